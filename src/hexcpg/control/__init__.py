@@ -1,0 +1,1 @@
+"""Control: differential-kinematics tracking of the foot targets (thesis Ch. 4.3)."""

@@ -1,0 +1,246 @@
+"""The robot description: legs, mounts, limits, masses and servos, loaded from TOML.
+
+:func:`load_robot` reads a TOML file (the shipped default when no path is given),
+validates every value, and returns a frozen :class:`Robot`. A bad file raises
+:class:`~hexcpg.errors.ConfigError` naming the file, the key and what is allowed.
+
+Angles are stored in radians, lengths in metres. The file may give angles in degrees
+under keys ending in ``_deg``; they are converted on load.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from dataclasses import dataclass
+from importlib import resources
+from pathlib import Path
+
+import numpy as np
+
+from .errors import ConfigError
+from .legs import LEG_NAMES, N_LEGS
+
+N_JOINTS = 4
+DEFAULT_ROBOT_FILE = "default_robot.toml"
+# AX-12A: 0-300 deg over ticks 0-1023 (Table 2.1), so a servo reaches +-150 deg about tick 512.
+AX12A_HALF_RANGE_RAD = math.radians(150.0)
+ORTHONORMAL_TOL = 1e-6
+
+
+@dataclass(frozen=True)
+class DHRow:
+    """One standard DH row, Rz(theta) Tz(d) Tx(a) Rx(alpha); theta is the joint angle."""
+
+    d_m: float
+    a_m: float
+    alpha_rad: float
+
+
+@dataclass(frozen=True)
+class Robot:
+    """A six-legged robot with identical 4-joint legs.
+
+    Attributes
+    ----------
+    name : a label.
+    dh : four DH rows of one leg (Table 2.4).
+    mount_xyz : (6, 3) m, each leg's frame-0 origin in the body frame.
+    mount_rot : (6, 3, 3), each leg's frame-0 axes in the body frame (columns).
+    standing_q : (4,) rad, the stand pose of every leg.
+    lower, upper : (4,) rad, joint position limits.
+    velocity_limit : (4,) rad/s.
+    body_mass_kg : the body without legs.
+    link_mass_kg : (4,) kg per link, joint 1 outwards.
+    servo_id, servo_direction : (6, 4) int.
+    servo_zero : (6, 4) rad, the joint angle at the servo's centre tick.
+    E_m, L_m, W_m : the body dimensions of Fig. 2.20 that gave the mounts.
+    source : where the description came from.
+    """
+
+    name: str
+    dh: tuple[DHRow, ...]
+    mount_xyz: np.ndarray
+    mount_rot: np.ndarray
+    standing_q: np.ndarray
+    lower: np.ndarray
+    upper: np.ndarray
+    velocity_limit: np.ndarray
+    body_mass_kg: float
+    link_mass_kg: np.ndarray
+    servo_id: np.ndarray
+    servo_direction: np.ndarray
+    servo_zero: np.ndarray
+    E_m: float
+    L_m: float
+    W_m: float
+    source: str
+
+    @property
+    def total_mass_kg(self) -> float:
+        return float(self.body_mass_kg + N_LEGS * self.link_mass_kg.sum())
+
+    def mount_transform(self, leg: int) -> np.ndarray:
+        """(4, 4) homogeneous transform from leg ``leg``'s frame 0 to the body frame."""
+        t = np.eye(4)
+        t[:3, :3] = self.mount_rot[leg]
+        t[:3, 3] = self.mount_xyz[leg]
+        return t
+
+
+def thesis_mounts(E: float, L: float, W: float) -> tuple[np.ndarray, np.ndarray]:
+    """Mount origins (6, 3) and rotations (6, 3, 3) of eqs. 2.10-2.15 in hexcpg's frame.
+
+    The thesis puts L1 at (x_b, y_b) = (E/2, L/2) with x_b to the left and y_b forward,
+    and turns the right legs by pi. In hexcpg's body frame (x forward, y left, z up)
+    that is L1 at (L/2, E/2); every leg's x_0 points outwards, its z_0 up.
+    """
+    xy = {"L1": (L / 2, E / 2), "L2": (0.0, W / 2), "L3": (-L / 2, E / 2),
+          "R3": (-L / 2, -E / 2), "R2": (0.0, -W / 2), "R1": (L / 2, -E / 2)}
+    xyz = np.array([[*xy[name], 0.0] for name in LEG_NAMES])
+    rot = np.empty((N_LEGS, 3, 3))
+    for i, name in enumerate(LEG_NAMES):
+        yaw = math.pi / 2 if name.startswith("L") else -math.pi / 2
+        c, s = math.cos(yaw), math.sin(yaw)
+        rot[i] = [[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]]
+    return xyz, np.round(rot, 15)
+
+
+class _Reader:
+    """Typed access to a parsed TOML table; every failure names file and key."""
+
+    def __init__(self, path: str, table: dict, prefix: str = ""):
+        self.path, self.table, self.prefix = path, table, prefix
+
+    def fail(self, key: str, allowed: str) -> ConfigError:
+        return ConfigError(self.path, self.prefix + key, allowed)
+
+    def sub(self, key: str, required: bool = True) -> "_Reader | None":
+        value = self.table.get(key)
+        if value is None and not required:
+            return None
+        if not isinstance(value, dict):
+            raise self.fail(key, "a table is required")
+        return _Reader(self.path, value, f"{self.prefix}{key}.")
+
+    def number(self, key: str, low: float = -math.inf, low_open: bool = False) -> float:
+        value = self.table.get(key)
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+            raise self.fail(key, f"a finite number is required, got {value!r}")
+        if value < low or (low_open and value == low):
+            raise self.fail(key, f"must be {'>' if low_open else '>='} {low:g}, got {value!r}")
+        return float(value)
+
+    def array(self, key: str, shape: tuple[int, ...], kind: type = float) -> np.ndarray:
+        value = self.table.get(key)
+        try:
+            a = np.array(value, dtype=float)
+        except (TypeError, ValueError):
+            raise self.fail(key, f"a numeric array of shape {shape} is required") from None
+        if a.shape != shape or not np.all(np.isfinite(a)):
+            raise self.fail(key, f"a finite array of shape {shape} is required, got shape {a.shape}")
+        if kind is int:
+            if not np.all(a == np.round(a)):
+                raise self.fail(key, "integers are required")
+            return a.astype(int)
+        return a
+
+    def angles(self, key: str, shape: tuple[int, ...]) -> np.ndarray:
+        """An angle array given as ``key_deg`` (degrees) or ``key_rad`` (radians)."""
+        has_deg, has_rad = f"{key}_deg" in self.table, f"{key}_rad" in self.table
+        if has_deg == has_rad:
+            raise self.fail(f"{key}_deg", f"give exactly one of {key}_deg or {key}_rad")
+        if has_deg:
+            return np.radians(self.array(f"{key}_deg", shape))
+        return self.array(f"{key}_rad", shape)
+
+
+def _rotation(reader: _Reader, key: str) -> np.ndarray:
+    rot = reader.array(key, (3, 3))
+    if not np.allclose(rot @ rot.T, np.eye(3), atol=ORTHONORMAL_TOL) or np.linalg.det(rot) < 0:
+        raise reader.fail(key, "must be a proper rotation (orthonormal rows, determinant +1)")
+    return rot
+
+
+def _dh_rows(leg: _Reader) -> tuple[DHRow, ...]:
+    rows = leg.table.get("dh")
+    if not isinstance(rows, list) or len(rows) != N_JOINTS:
+        raise leg.fail("dh", f"a list of {N_JOINTS} tables {{d_m, a_m, alpha_deg}} is required")
+    out = []
+    for j, row in enumerate(rows):
+        if not isinstance(row, dict):
+            raise leg.fail(f"dh[{j}]", "a table {d_m, a_m, alpha_deg} is required")
+        r = _Reader(leg.path, row, f"{leg.prefix}dh[{j}].")
+        alpha = r.angles("alpha", ())
+        out.append(DHRow(r.number("d_m", 0.0), r.number("a_m", 0.0), float(alpha)))
+    return tuple(out)
+
+
+def parse_robot(data: dict, source: str) -> Robot:
+    """A validated :class:`Robot` from a parsed TOML document."""
+    top = _Reader(source, data)
+    name = data.get("name", "robot")
+    if not isinstance(name, str):
+        raise top.fail("name", "a string is required")
+    body, leg, servos = top.sub("body"), top.sub("leg"), top.sub("servos")
+    E, L, W = body.number("E_m", 0.0, True), body.number("L_m", 0.0, True), body.number("W_m", 0.0, True)
+    mount_xyz, mount_rot = thesis_mounts(E, L, W)
+    mounts = top.sub("mounts", required=False)
+    if mounts is not None:
+        for key in mounts.table:
+            if key.upper() not in LEG_NAMES:
+                raise mounts.fail(key, f"unknown leg; choose one of {', '.join(LEG_NAMES)}")
+            m = mounts.sub(key)
+            i = LEG_NAMES.index(key.upper())
+            mount_xyz[i] = m.array("xyz_m", (3,))
+            mount_rot[i] = _rotation(m, "rotation")
+    lower, upper = leg.angles("lower", (N_JOINTS,)), leg.angles("upper", (N_JOINTS,))
+    bad = np.flatnonzero(lower >= upper)
+    if bad.size:
+        raise leg.fail("lower_deg", f"joint {bad[0] + 1}: lower limit must be below the upper limit")
+    standing = leg.angles("standing_q", (N_JOINTS,))
+    bad = np.flatnonzero((standing < lower) | (standing > upper))
+    if bad.size:
+        raise leg.fail("standing_q_deg", f"joint {bad[0] + 1}: must lie inside [lower, upper]")
+    vel = leg.array("velocity_limit_rad_s", (N_JOINTS,))
+    if np.any(vel <= 0):
+        raise leg.fail("velocity_limit_rad_s", "every limit must be > 0")
+    link_mass = leg.array("link_mass_kg", (N_JOINTS,))
+    if np.any(link_mass < 0):
+        raise leg.fail("link_mass_kg", "masses must be >= 0")
+    shape = (N_LEGS, N_JOINTS)
+    ids = servos.array("id", shape, int)
+    if np.any((ids < 0) | (ids > 252)) or len(set(ids.ravel())) != ids.size:
+        raise servos.fail("id", "24 distinct Dynamixel IDs in 0..252 are required")
+    direction = servos.array("direction", shape, int)
+    if not np.all(np.abs(direction) == 1):
+        raise servos.fail("direction", "every direction must be +1 or -1")
+    zero = servos.angles("zero", shape)
+    # Every joint limit must be a position the servo can reach (0-300 deg about its zero).
+    reach = np.abs(np.stack([lower - zero, upper - zero])) > AX12A_HALF_RANGE_RAD + 1e-9
+    if np.any(reach):
+        _, i, j = np.argwhere(reach)[0]
+        raise servos.fail("zero_deg", f"{LEG_NAMES[i]} joint {j + 1}: limits must lie within "
+                                      "+-150 deg of the servo zero (AX-12A range 0-300 deg)")
+    return Robot(name=name, dh=_dh_rows(leg), mount_xyz=mount_xyz, mount_rot=mount_rot,
+                 standing_q=standing, lower=lower, upper=upper, velocity_limit=vel,
+                 body_mass_kg=body.number("mass_kg", 0.0, True), link_mass_kg=link_mass,
+                 servo_id=ids, servo_direction=direction, servo_zero=zero,
+                 E_m=E, L_m=L, W_m=W, source=source)
+
+
+def load_robot(path: str | Path | None = None) -> Robot:
+    """The robot described by the TOML file ``path``; the shipped default when None."""
+    if path is None:
+        ref = resources.files("hexcpg.data") / DEFAULT_ROBOT_FILE
+        return parse_robot(tomllib.loads(ref.read_text()), f"<hexcpg>/{DEFAULT_ROBOT_FILE}")
+    p = Path(path)
+    try:
+        text = p.read_text()
+    except OSError as exc:
+        raise ConfigError(str(p), "(file)", f"cannot be read: {exc.strerror}") from None
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(str(p), "(syntax)", f"not valid TOML: {exc}") from None
+    return parse_robot(data, str(p))

@@ -1,0 +1,248 @@
+"""One compiled control tick: CPG substeps, mapping and tracking of six legs (numba).
+
+It computes exactly what :meth:`hexcpg.walker.Walker.tick_reference` computes with
+numpy (``tests/test_walker.py`` holds them to 1e-9), in one call without temporaries,
+so a tick costs microseconds (``benchmarks/run.py``). Arrays are updated in place;
+:meth:`hexcpg.walker.Walker.tick` gives it copies, so the tick stays a pure function.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba
+import numpy as np
+
+from .cpg.kernels import step_single
+
+LAW_CODES = {"thesis": 0, "pinv": 1, "dls": 2}
+# Columns of the per-leg flag output.
+FLAG_VELOCITY, FLAG_POSITION, FLAG_INVALID, FLAG_UNREACHABLE = 0, 1, 2, 3
+
+
+@numba.njit(cache=True, inline="always")
+def _inv3(a, out):
+    """out = a^-1 for a 3x3 matrix (cofactors)."""
+    c00 = a[1, 1] * a[2, 2] - a[1, 2] * a[2, 1]
+    c01 = a[1, 2] * a[2, 0] - a[1, 0] * a[2, 2]
+    c02 = a[1, 0] * a[2, 1] - a[1, 1] * a[2, 0]
+    det = a[0, 0] * c00 + a[0, 1] * c01 + a[0, 2] * c02
+    inv = 1.0 / det
+    out[0, 0] = c00 * inv
+    out[1, 0] = c01 * inv
+    out[2, 0] = c02 * inv
+    out[0, 1] = (a[0, 2] * a[2, 1] - a[0, 1] * a[2, 2]) * inv
+    out[1, 1] = (a[0, 0] * a[2, 2] - a[0, 2] * a[2, 0]) * inv
+    out[2, 1] = (a[0, 1] * a[2, 0] - a[0, 0] * a[2, 1]) * inv
+    out[0, 2] = (a[0, 1] * a[1, 2] - a[0, 2] * a[1, 1]) * inv
+    out[1, 2] = (a[0, 2] * a[1, 0] - a[0, 0] * a[1, 2]) * inv
+    out[2, 2] = (a[0, 0] * a[1, 1] - a[0, 1] * a[1, 0]) * inv
+
+
+@numba.njit(cache=True, inline="always")
+def _min_eig_sym3(a):
+    """The smallest eigenvalue of a symmetric 3x3 matrix (Smith 1961)."""
+    p1 = a[0, 1] ** 2 + a[0, 2] ** 2 + a[1, 2] ** 2
+    q = (a[0, 0] + a[1, 1] + a[2, 2]) / 3.0
+    if p1 == 0.0:
+        return min(a[0, 0], min(a[1, 1], a[2, 2]))
+    p2 = (a[0, 0] - q) ** 2 + (a[1, 1] - q) ** 2 + (a[2, 2] - q) ** 2 + 2.0 * p1
+    p = math.sqrt(p2 / 6.0)
+    b00, b11, b22 = (a[0, 0] - q) / p, (a[1, 1] - q) / p, (a[2, 2] - q) / p
+    b01, b02, b12 = a[0, 1] / p, a[0, 2] / p, a[1, 2] / p
+    r = 0.5 * (b00 * (b11 * b22 - b12 * b12) - b01 * (b01 * b22 - b12 * b02) + b02 * (b01 * b12 - b11 * b02))
+    r = min(1.0, max(-1.0, r))
+    phi = math.acos(r) / 3.0
+    return q + 2.0 * p * math.cos(phi + 2.0 * math.pi / 3.0)
+
+
+@numba.njit(cache=True, inline="always")
+def _fk_jac(dh, q, rot, xyz, p, jac, frames):
+    """Body-frame foot ``p`` (3,) and Jacobian ``jac`` (3, 4) of one leg; frames (5, 4, 4) scratch."""
+    for r in range(4):
+        for c in range(4):
+            frames[0, r, c] = rot[r, c] if (r < 3 and c < 3) else 0.0
+        if r < 3:
+            frames[0, r, 3] = xyz[r]
+    frames[0, 3, 3] = 1.0
+    for j in range(4):
+        d, a, alpha = dh[j, 0], dh[j, 1], dh[j, 2]
+        ct, st, ca, sa = math.cos(q[j]), math.sin(q[j]), math.cos(alpha), math.sin(alpha)
+        # A = Rz(theta) Tz(d) Tx(a) Rx(alpha)
+        m00, m01, m02, m03 = ct, -st * ca, st * sa, a * ct
+        m10, m11, m12, m13 = st, ct * ca, -ct * sa, a * st
+        m21, m22, m23 = sa, ca, d
+        for r in range(3):
+            f0, f1, f2, f3 = frames[j, r, 0], frames[j, r, 1], frames[j, r, 2], frames[j, r, 3]
+            frames[j + 1, r, 0] = f0 * m00 + f1 * m10
+            frames[j + 1, r, 1] = f0 * m01 + f1 * m11 + f2 * m21
+            frames[j + 1, r, 2] = f0 * m02 + f1 * m12 + f2 * m22
+            frames[j + 1, r, 3] = f0 * m03 + f1 * m13 + f2 * m23 + f3
+    for r in range(3):
+        p[r] = frames[4, r, 3]
+    for j in range(4):
+        zx, zy, zz = frames[j, 0, 2], frames[j, 1, 2], frames[j, 2, 2]
+        dx, dy, dz = p[0] - frames[j, 0, 3], p[1] - frames[j, 1, 3], p[2] - frames[j, 2, 3]
+        jac[0, j] = zy * dz - zz * dy
+        jac[1, j] = zz * dx - zx * dz
+        jac[2, j] = zx * dy - zy * dx
+
+
+@numba.njit(cache=True)
+def tick_kernel(cpg, W, P, cpg_dt, substeps,
+                t, swing, phase_start, start_off, offset, y_prev,
+                thr, lift, swing_s, stance_s, aep, pep, cosine,
+                q, target, feet0, law, K, k0, eps, lam, dt, lower, upper, vmax,
+                dh, mount_rot, mount_xyz, reach,
+                foot, err, qdot_out, flags, y_now):
+    """Advance everything by one tick in place; returns the CPG state after the tick.
+
+    Shapes: cpg (6, 4); swing (6,) bool; start_off, offset, aep, pep, target, feet0,
+    foot, err (6, 3); q, qdot_out, flags (6, 4); K (3, 3); dh (4, 3); mount_rot
+    (6, 3, 3). ``y_now`` (6,) receives the outputs at the tick's start.
+    """
+    n = q.shape[0]
+    F = np.zeros((n, 2))
+    for i in range(n):
+        y_now[i] = max(cpg[i, 2], 0.0) - max(cpg[i, 0], 0.0)
+    x = cpg
+    for _ in range(substeps):
+        x = step_single(x, W, P, F, cpg_dt, False)
+    t_next = t + dt
+    frames = np.empty((5, 4, 4))
+    jac = np.empty((3, 4))
+    jjt = np.empty((3, 3))
+    inv = np.empty((3, 3))
+    pinv = np.empty((4, 3))
+    pt = np.empty(3)
+    tnext = np.empty(3)
+    prim = np.empty(4)
+    sec = np.empty(4)
+    for i in range(n):
+        # --- mapping (hexcpg.mapping.map_step) ---
+        y = max(x[i, 2], 0.0) - max(x[i, 0], 0.0)
+        finite = math.isfinite(y)
+        above = finite and y > thr[i]
+        onset = finite and (not swing[i]) and above and y_prev[i] <= thr[i]
+        touchdown = swing[i] and not above
+        if onset or touchdown:
+            phase_start[i] = t_next
+            for c in range(3):
+                start_off[i, c] = offset[i, c]
+            start_off[i, 2] = 0.0
+        sw = (swing[i] or onset) and not touchdown
+        swing[i] = sw
+        elapsed = t_next - phase_start[i]
+        if sw:
+            s = min(1.0, max(0.0, elapsed / swing_s[i]))
+            h = 0.5 - 0.5 * math.cos(math.pi * s) if cosine else s
+        else:
+            h = min(1.0, max(0.0, elapsed / stance_s[i]))
+        for c in range(3):
+            goal = aep[i, c] if sw else pep[i, c]
+            offset[i, c] = start_off[i, c] + (goal - start_off[i, c]) * h
+        z = lift[i] * (y - thr[i]) if finite else 0.0
+        offset[i, 2] = max(z, 0.0) if sw else 0.0
+        if finite:
+            y_prev[i] = y
+        # --- tracking (hexcpg.control.tracking) ---
+        _fk_jac(dh, q[i], mount_rot[i], mount_xyz[i], pt, jac, frames)
+        valid = True
+        dist2 = 0.0
+        for c in range(3):
+            tnext[c] = feet0[i, c] + offset[i, c]
+            foot[i, c] = pt[c]
+            err[i, c] = target[i, c] - pt[c]
+            valid = valid and math.isfinite(target[i, c]) and math.isfinite(tnext[c])
+            dist2 += (target[i, c] - mount_xyz[i, c]) ** 2
+        unreachable = not (math.sqrt(dist2) <= reach)
+        for r in range(3):
+            for c in range(3):
+                acc = 0.0
+                for j in range(4):
+                    acc += jac[r, j] * jac[c, j]
+                jjt[r, c] = acc
+        _inv3(jjt, inv)
+        for j in range(4):
+            for c in range(3):
+                acc = 0.0
+                for r in range(3):
+                    acc += jac[r, j] * inv[r, c]
+                pinv[j, c] = acc
+        # secondary = (I - J+ J) qdot0, qdot0 = -k0 [0, 0, q3, 0]
+        g3 = -k0 * q[i, 2]
+        for j in range(4):
+            acc = 0.0
+            for r in range(3):
+                acc += pinv[j, r] * jac[r, 2]
+            sec[j] = ((1.0 if j == 2 else 0.0) - acc) * g3
+        v = np.empty(3)
+        for r in range(3):
+            e_r = 0.0
+            for c in range(3):
+                e_r += K[r, c] * (err[i, c] if valid else 0.0)
+            v[r] = e_r
+        if law == 0:
+            for j in range(4):
+                acc = 0.0
+                for r in range(3):
+                    acc += jac[r, j] * v[r]
+                prim[j] = acc
+        else:
+            for r in range(3):
+                v[r] += (tnext[r] - target[i, r]) / dt if valid else 0.0
+            if law == 2:
+                sig = math.sqrt(max(_min_eig_sym3(jjt), 0.0))
+                if sig < eps:
+                    ratio = sig / max(eps, 1e-12)
+                    lam2 = (1.0 - ratio * ratio) * lam * lam
+                    for r in range(3):
+                        jjt[r, r] += lam2
+                    _inv3(jjt, inv)
+                    for j in range(4):
+                        for c in range(3):
+                            acc = 0.0
+                            for r in range(3):
+                                acc += jac[r, j] * inv[r, c]
+                            pinv[j, c] = acc
+            for j in range(4):
+                acc = 0.0
+                for r in range(3):
+                    acc += pinv[j, r] * v[r]
+                prim[j] = acc
+        ok = valid
+        for j in range(4):
+            ok = ok and math.isfinite(prim[j]) and math.isfinite(sec[j])
+        if not ok:
+            for j in range(4):
+                prim[j] = 0.0
+                sec[j] = 0.0
+        # --- limits (hexcpg.control.tracking.task_scale / limited_step) ---
+        vel_sat = False
+        over = 0.0
+        for j in range(4):
+            vel_sat = vel_sat or abs(prim[j] + sec[j]) > vmax[j]
+            over = max(over, abs(sec[j]) / vmax[j])
+        if over > 1.0:
+            for j in range(4):
+                sec[j] /= over
+        s = 1.0
+        for j in range(4):
+            if prim[j] != 0.0:
+                sgn = 1.0 if prim[j] > 0 else -1.0
+                s = min(s, (vmax[j] - sgn * sec[j]) / abs(prim[j]))
+        s = max(s, 0.0)
+        pos_sat = False
+        for j in range(4):
+            qn = q[i, j] + dt * (s * prim[j] + sec[j])
+            qc = min(upper[j], max(lower[j], qn))
+            pos_sat = pos_sat or qc != qn
+            qdot_out[i, j] = (qc - q[i, j]) / dt
+            q[i, j] = qc
+        flags[i, FLAG_VELOCITY] = vel_sat
+        flags[i, FLAG_POSITION] = pos_sat
+        flags[i, FLAG_INVALID] = not ok
+        flags[i, FLAG_UNREACHABLE] = unreachable
+        for c in range(3):
+            target[i, c] = tnext[c]
+    return x

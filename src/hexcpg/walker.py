@@ -1,0 +1,251 @@
+"""The walking loop: CPG step -> mapping -> tracking -> 24 joint angles (thesis Fig. 4.13).
+
+:class:`Walker` holds what does not change while walking (robot, network, gains, the
+calibrated CPG cycle). :meth:`Walker.tick` is one synchronous control tick, a pure
+function of a :class:`WalkerState`; the MuJoCo and Dynamixel backends call the same
+tick. :func:`walk` runs it for a while and records a :class:`WalkLog`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Callable
+
+import numpy as np
+
+from .control.tracking import TrackingParams, joint_velocity, limited_step
+from .cpg.analysis import measure_oscillation
+from .cpg.network import CPGNetwork, simulate
+from .cpg.oscillator import DEFAULT_DT_S, initial_state, output
+from .cpg.theory import run_length_s
+from .errors import NotOscillatingError, ParameterError
+from .kinematics.body import foot_jacobians, foot_positions, max_reach_m, standing_q
+from .legs import N_LEGS
+from .mapping import Calibration, MapperState, MappingParams, calibrate, initial_mapper_state, map_step, strokes
+from .robot import Robot
+from .tick_kernel import FLAG_INVALID, FLAG_POSITION, FLAG_UNREACHABLE, FLAG_VELOCITY, LAW_CODES, tick_kernel
+
+DEFAULT_CONTROL_HZ = 100.0
+# The mapping starts from the settled CPG (thesis 4.2); cycles simulated before it starts.
+WARMUP_CYCLES = 15
+
+
+@dataclass(frozen=True)
+class WalkerState:
+    """Everything that changes from tick to tick.
+
+    Attributes
+    ----------
+    t : s.  cpg : (6, 4) oscillator states.  mapper : the mapping's state.
+    q : (6, 4) rad, commanded joint angles.  target : (6, 3) m, body-frame foot targets.
+    """
+
+    t: float
+    cpg: np.ndarray
+    mapper: MapperState
+    q: np.ndarray
+    target: np.ndarray
+
+
+@dataclass(frozen=True)
+class Tick:
+    """What one tick computed (all body frame, SI).
+
+    Attributes
+    ----------
+    t : s, the tick's time.  y : (6,) CPG outputs.  swing : (6,) bool.
+    q : (6, 4) rad, the joint angles at ``t``.  qdot : (6, 4) rad/s, the velocity applied.
+    foot : (6, 3) m, where ``q`` puts the feet.  target : (6, 3) m.  error : (6, 3) m.
+    saturated : (6,) bool, a velocity or position limit acted.
+    unreachable : (6,) bool, the target is farther than the leg can reach.
+    invalid : (6,) bool, the target was not finite (the leg was held).
+    """
+
+    t: float
+    y: np.ndarray
+    swing: np.ndarray
+    q: np.ndarray
+    qdot: np.ndarray
+    foot: np.ndarray
+    target: np.ndarray
+    error: np.ndarray
+    saturated: np.ndarray
+    unreachable: np.ndarray
+    invalid: np.ndarray
+
+
+@dataclass(frozen=True)
+class Walker:
+    """A configured walking controller.
+
+    Build one with :meth:`create`, which runs the CPG to its settled cycle and
+    calibrates the mapping from it.
+    """
+
+    robot: Robot
+    network: CPGNetwork
+    mapping: MappingParams
+    tracking: TrackingParams
+    calibration: Calibration
+    feet0: np.ndarray
+    stroke: np.ndarray
+    cpg_dt: float = DEFAULT_DT_S
+    substeps: int = 10
+    reach_m: float = field(default=0.0)
+
+    @classmethod
+    def create(cls, robot: Robot, network: CPGNetwork, duty_factor: float, mapping: MappingParams,
+               tracking: TrackingParams, x0: np.ndarray | None = None, feet0: np.ndarray | None = None,
+               q0: np.ndarray | None = None,
+               cpg_dt: float = DEFAULT_DT_S, align_leg: int | None = None) -> tuple["Walker", WalkerState]:
+        """A walker and its first state, standing, with the CPG settled.
+
+        Parameters
+        ----------
+        duty_factor : the gait's designed duty factor.
+        x0 : (6, 4) CPG initial state before the warm-up (default Table 5.1's).
+        feet0 : (6, 3) m, P_0 of eq. 4.1 (default: the feet at the stand pose).
+        q0 : (6, 4) rad, the joint angles to start from (default: the stand pose).
+        align_leg : start at this leg's swing onset (the thesis's one-cycle plots).
+        """
+        # The CPG steps at most cpg_dt, a whole number of times per tick.
+        substeps = int(np.ceil(tracking.dt / cpg_dt - 1e-9))
+        cpg_dt = tracking.dt / substeps
+        warm = simulate(network, run_length_s(network.params, WARMUP_CYCLES),
+                        initial_state(N_LEGS) if x0 is None else x0, dt=cpg_dt)
+        osc = measure_oscillation(warm.t, warm.y[:, 0])
+        if not osc.oscillates:
+            raise NotOscillatingError(f"the CPG cannot drive a walk: {osc.reason}")
+        n_cycle = int(round(osc.period_s / cpg_dt))
+        cal = calibrate(warm.y[-n_cycle:], osc.period_s, duty_factor, mapping)
+        q_start = standing_q(robot) if q0 is None else np.array(q0, dtype=float)
+        f0 = foot_positions(robot, q_start) if feet0 is None else np.asarray(feet0, dtype=float)
+        x = warm.final_state
+        if align_leg is not None:
+            x = _run_to_onset(network, x, cpg_dt, align_leg, cal.threshold[align_leg], n_cycle)
+        walker = cls(robot=robot, network=network, mapping=mapping, tracking=tracking, calibration=cal,
+                     feet0=f0, stroke=strokes(mapping, f0, cal.stance_s), cpg_dt=cpg_dt, substeps=substeps,
+                     reach_m=max_reach_m(robot))
+        y0 = output(x)
+        state = WalkerState(t=0.0, cpg=x, mapper=initial_mapper_state(0.0, y0), q=q_start,
+                            target=f0.copy())
+        if align_leg is not None:  # the aligned leg's onset is this very instant
+            state = _start_swing(walker, state, align_leg, y0)
+        return walker, state
+
+    def __post_init__(self) -> None:
+        cal, m = self.calibration, self.mapping
+        consts = dict(
+            W=np.array(self.network.weights), P=np.array(self.network.rows),
+            thr=np.array(cal.threshold, dtype=float), lift=m.lift_gain_m * cal.lift_scale,
+            swing_s=np.array(cal.swing_s), stance_s=np.array(cal.stance_s),
+            aep=self.stroke * (0.5 if m.centred else 1.0),
+            pep=-0.5 * self.stroke if m.centred else np.zeros_like(self.stroke),
+            K=np.array(self.tracking.k), dh=np.array([[r.d_m, r.a_m, r.alpha_rad] for r in self.robot.dh]))
+        object.__setattr__(self, "_consts", consts)
+
+    def tick(self, state: WalkerState) -> tuple[WalkerState, Tick]:
+        """One control tick: advance the CPG by ``tracking.dt``, map, track (compiled)."""
+        c, m, tr, rb = self._consts, state.mapper, self.tracking, self.robot  # type: ignore[attr-defined]
+        swing, start, start_off = m.swing.copy(), m.phase_start_s.copy(), m.start_offset.copy()
+        offset, y_prev, q, target = m.offset.copy(), m.y_prev.copy(), state.q.copy(), state.target.copy()
+        foot, err, qdot = np.empty((N_LEGS, 3)), np.empty((N_LEGS, 3)), np.empty((N_LEGS, 4))
+        flags, y_now = np.zeros((N_LEGS, 4), dtype=np.bool_), np.empty(N_LEGS)
+        x = tick_kernel(state.cpg, c["W"], c["P"], self.cpg_dt, self.substeps,
+                        state.t, swing, start, start_off, offset, y_prev,
+                        c["thr"], c["lift"], c["swing_s"], c["stance_s"], c["aep"], c["pep"],
+                        self.mapping.swing_profile == "cosine",
+                        q, target, self.feet0, LAW_CODES[tr.law], c["K"], tr.null_gain, tr.dls_epsilon_m,
+                        tr.dls_lambda_m, tr.dt, rb.lower, rb.upper, rb.velocity_limit,
+                        c["dh"], rb.mount_rot, rb.mount_xyz, self.reach_m, foot, err, qdot, flags, y_now)
+        t_next = state.t + tr.dt
+        mapper = MapperState(t=t_next, swing=swing, phase_start_s=start, start_offset=start_off,
+                             offset=offset, y_prev=y_prev)
+        tick = Tick(t=state.t, y=y_now, swing=m.swing, q=state.q, qdot=qdot, foot=foot, target=state.target,
+                    error=err, saturated=flags[:, FLAG_VELOCITY] | flags[:, FLAG_POSITION],
+                    unreachable=flags[:, FLAG_UNREACHABLE], invalid=flags[:, FLAG_INVALID])
+        return WalkerState(t=t_next, cpg=x, mapper=mapper, q=q, target=target), tick
+
+    def tick_reference(self, state: WalkerState) -> tuple[WalkerState, Tick]:
+        """:meth:`tick` written plainly with numpy, leg by leg (the kernel's reference)."""
+        dt = self.tracking.dt
+        foot = foot_positions(self.robot, state.q)
+        jac = foot_jacobians(self.robot, state.q)
+        x = state.cpg
+        for _ in range(self.substeps):
+            x = self.network.step(x, self.cpg_dt)
+        t_next = state.t + dt
+        y_next = output(x)
+        mapper = map_step(self.mapping, self.calibration, self.stroke, state.mapper, y_next, t_next)
+        target_next = self.feet0 + mapper.offset
+        error = state.target - foot
+        valid = np.all(np.isfinite(state.target), axis=1) & np.all(np.isfinite(target_next), axis=1)
+        pd_dot = np.where(valid[:, None], (target_next - state.target) / dt, 0.0)
+        primary, secondary = joint_velocity(self.tracking, jac, np.where(valid[:, None], error, 0.0),
+                                            pd_dot, state.q)
+        q_next, lim = limited_step(state.q, primary, secondary, dt, self.robot.lower, self.robot.upper,
+                                   self.robot.velocity_limit, valid)
+        applied = (q_next - state.q) / dt
+        reach = np.linalg.norm(state.target - self.robot.mount_xyz, axis=1)
+        tick = Tick(t=state.t, y=output(state.cpg), swing=state.mapper.swing, q=state.q, qdot=applied,
+                    foot=foot, target=state.target, error=error, saturated=lim.saturated,
+                    unreachable=~(reach <= self.reach_m), invalid=lim.invalid_target)
+        return WalkerState(t=t_next, cpg=x, mapper=mapper, q=q_next, target=target_next), tick
+
+
+def _run_to_onset(network: CPGNetwork, x: np.ndarray, dt: float, leg: int, threshold: float,
+                  max_steps: int) -> np.ndarray:
+    """Step the CPG until ``leg``'s output crosses ``threshold`` upwards."""
+    y_prev = output(x)[leg]
+    for _ in range(2 * max_steps):
+        x_new = network.step(x, dt)
+        y = output(x_new)[leg]
+        if y_prev <= threshold < y:
+            return x_new
+        x, y_prev = x_new, y
+    raise NotOscillatingError(f"leg {leg} never crossed its swing threshold {threshold:.3g}")
+
+
+def _start_swing(walker: Walker, state: WalkerState, leg: int, y0: np.ndarray) -> WalkerState:
+    m = state.mapper
+    swing = m.swing.copy()
+    swing[leg] = True
+    y_prev = m.y_prev.copy()
+    y_prev[leg] = walker.calibration.threshold[leg]
+    mapper = MapperState(t=m.t, swing=swing, phase_start_s=m.phase_start_s, start_offset=m.start_offset,
+                         offset=m.offset, y_prev=y_prev)
+    return WalkerState(t=state.t, cpg=state.cpg, mapper=mapper, q=state.q, target=state.target)
+
+
+@dataclass(frozen=True)
+class WalkLog:
+    """A recorded walk: every :class:`Tick` field stacked over time (leading axis T)."""
+
+    t: np.ndarray
+    y: np.ndarray
+    swing: np.ndarray
+    q: np.ndarray
+    qdot: np.ndarray
+    foot: np.ndarray
+    target: np.ndarray
+    error: np.ndarray
+    saturated: np.ndarray
+    unreachable: np.ndarray
+    invalid: np.ndarray
+
+    @classmethod
+    def stack(cls, ticks: list[Tick]) -> "WalkLog":
+        names = cls.__dataclass_fields__.keys()
+        return cls(**{k: np.array([getattr(tk, k) for tk in ticks]) for k in names})
+
+
+def run(walker: Walker, state: WalkerState, n_ticks: int,
+        on_tick: Callable[[Tick], None] | None = None) -> tuple[WalkerState, WalkLog]:
+    """Run ``n_ticks`` ticks; ``on_tick`` sees each one as it happens (telemetry)."""
+    ticks = []
+    for _ in range(n_ticks):
+        state, tk = walker.tick(state)
+        ticks.append(tk)
+        if on_tick is not None:
+            on_tick(tk)
+    return state, WalkLog.stack(ticks)
