@@ -26,6 +26,8 @@ EXAMPLES = {
     "transition": "hexcpg transition tripod wave --plot switch.png",
     "map": "hexcpg map --plot map.png",
     "demo": "hexcpg demo --out hexcpg-out",
+    "track": "hexcpg track --law pinv --plot track.png --json",
+    "walk": "hexcpg walk --gait wave --cycles 4 --export wave.csv --plot wave.png --json",
 }
 
 
@@ -222,6 +224,70 @@ def cmd_map(args) -> None:
                       f"Matsuoka's conditions agree at {100 * m.agreement:.1f} % of them")
 
 
+def cmd_track(args) -> None:
+    from .control.tracking import TrackingParams
+    from .tracking_scenario import SCENARIO_DT_S, track_section_5_3
+
+    tracking = TrackingParams(law=args.law, dt=args.dt or SCENARIO_DT_S, gain=args.gain, null_gain=args.k0)
+    res = track_section_5_3(tracking=tracking, robot=_robot(args))
+    if args.plot:
+        from .plotting import plot_tracking
+
+        lg = res.log
+        plot_tracking(lg.t, lg.error, lg.qdot, lg.q, lg.foot, lg.target, lg.swing, args.plot, leg=res.leg,
+                      title=f"Section 5.3, one leg (L1), law {res.law}, dt {res.dt_s:g} s")
+    d = res.to_dict()
+    _emit(args, d, f"Section 5.3 with the {res.law} law (dt {res.dt_s:g} s): converges in "
+                   f"{res.converge_time_s:.3f} s (thesis 0.3 s); retract |e| <= "
+                   f"{1e3 * res.retract_error_max_m:.4f} mm (thesis 0.5 mm); |theta3| <= "
+                   f"{res.joint3_max_abs_rad:.2e} rad; {res.saturated_ticks} saturated ticks"
+                   + ("" if res.meets_thesis else "; does NOT meet the thesis's figures"))
+
+
+def _robot(args):
+    from .robot import load_robot
+
+    return load_robot(args.robot)
+
+
+def cmd_walk(args) -> None:
+    from .walk import TelemetryCSV, export_log, make_walker, summarise_walk, walk_mapping
+    from .walker import run
+
+    mapping = walk_mapping(args.preset, heading_rad=args.heading, yaw_rate_rad_s=args.yaw_rate,
+                           **({} if args.step_length is None else {"step_length_m": args.step_length}))
+    from .errors import ParameterError
+
+    if args.cycles < 2:
+        raise ParameterError("--cycles", args.cycles, "a whole number >= 2 (the first cycle is not measured)")
+    if args.export and Path(args.export).suffix not in (".csv", ".npz"):
+        raise ParameterError("--export", args.export, "a file ending in .csv or .npz")
+    walker, state = make_walker(args.gait, args.preset, args.law, args.rate, mapping, _robot(args))
+    n = int(round(args.cycles * walker.calibration.period_s * args.rate))
+    if args.export and args.export.endswith(".csv"):
+        with TelemetryCSV(args.export) as telemetry:  # flushed every tick
+            _, log = run(walker, state, n, telemetry)
+    else:
+        _, log = run(walker, state, n)
+        if args.export:
+            export_log(log, args.export)
+    res = summarise_walk(walker, log, args.gait, args.preset)
+    if args.plot:
+        from .plotting import plot_footfall
+
+        plot_footfall(log.t, log.swing, args.plot,
+                      title=f"{args.gait} gait ({args.preset}): feet on the ground")
+    d = res.to_dict()
+    duty = ", ".join(f"{k} {v:.3f}" for k, v in res.duty_factor.items())
+    _emit(args, d, f"{args.gait} gait, {args.preset} preset, {res.law} law, {res.cycles} cycles measured\n"
+                   f"  duty factor (designed {res.designed_duty_factor:.3f}): {duty}\n"
+                   f"  stability margin min {1e3 * res.stability.margin_min_m:.1f} mm -> "
+                   f"{'statically stable' if res.stability.statically_stable else 'NOT statically stable'}\n"
+                   f"  tracking error max {1e3 * res.tracking_error_max_m:.3f} mm; "
+                   f"{res.saturated_ticks} saturated leg-ticks, {res.unreachable_ticks} unreachable\n"
+                   f"  body speed {res.body_speed_mps:.4f} m/s, yaw rate {res.yaw_rate_rad_s:.4f} rad/s")
+
+
 def cmd_demo(args) -> None:
     from .demo import run_demo
 
@@ -296,6 +362,31 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--n", type=int, default=25, help="grid points per axis")
     p.add_argument("--plot", metavar="FILE")
     p.set_defaults(func=cmd_map)
+
+    from .control.tracking import LAWS
+
+    p = add("track", "one leg tracks one 2 s tripod cycle (thesis Section 5.3)")
+    p.add_argument("--law", choices=LAWS, default="thesis", help="tracking law (default %(default)s)")
+    p.add_argument("--dt", type=_finite("--dt"), default=None, help="sample time, s (default 1e-4)")
+    p.add_argument("--gain", type=_finite("--gain"), default=None, help="K = gain * I (default: per law)")
+    p.add_argument("--k0", type=_finite("--k0"), default=None, help="null-space gain k0, 1/s")
+    p.add_argument("--robot", metavar="TOML", default=None, help="robot description (default: shipped)")
+    p.add_argument("--plot", metavar="FILE", help="errors, joint velocities and angles, foot path")
+    p.set_defaults(func=cmd_track)
+
+    p = add("walk", "a kinematic six-leg walk: duty factors, stability, tracking, speed")
+    p.add_argument("--gait", choices=GAIT_NAMES, default="tripod")
+    p.add_argument("--preset", choices=PRESET_NAMES, default="default")
+    p.add_argument("--law", choices=LAWS, default="pinv")
+    p.add_argument("--cycles", type=int, default=6, help="CPG cycles, the first not measured (default 6)")
+    p.add_argument("--rate", type=_finite("--rate"), default=100.0, help="control rate, Hz (default 100)")
+    p.add_argument("--heading", type=_finite("--heading"), default=0.0, help="walking direction beta, rad")
+    p.add_argument("--yaw-rate", type=_finite("--yaw-rate"), default=0.0, help="turning rate, rad/s")
+    p.add_argument("--step-length", type=_finite("--step-length"), default=None, help="stroke r, m (default 0.07)")
+    p.add_argument("--robot", metavar="TOML", default=None, help="robot description (default: shipped)")
+    p.add_argument("--export", metavar="FILE", help="joint trajectories and targets, .csv or .npz")
+    p.add_argument("--plot", metavar="FILE", help="footfall diagram")
+    p.set_defaults(func=cmd_walk)
 
     p = add("demo", "the main job: simulate the default gaits and write figures and metrics.json")
     p.add_argument("--out", default="hexcpg-out", help="output folder (default %(default)s)")

@@ -21,7 +21,8 @@ along the walking direction ``u = (cos heading, sin heading)``::
     statically stable = gait stability margin > 0.
 
 When the COG is not strictly inside the polygon, or the polygon is degenerate (fewer
-than 3 feet on the ground, or all of them on one line), the margin is minus the
+than 3 feet on the ground, or all of them on one line to within
+:data:`GEOMETRY_TOL_M`), the margin is minus the
 Euclidean distance from the COG to the point, segment or polygon the feet span
 (0 when the COG lies on it), and the front and rear margins report that same number.
 With no foot on the ground the margin is minus infinity; it is reported as the finite
@@ -40,12 +41,12 @@ import numpy as np
 
 from .errors import ParameterError, ShapeError
 
-# Margin reported when no foot is on the ground: the true margin is -inf (nothing
-# supports the body), replaced by a finite sentinel so results stay JSON-safe. It is a
+# m, the margin reported for "no foot on the ground". The true margin is -inf (nothing
+# supports the body); a finite sentinel keeps results JSON-safe and NaN-free. It is a
 # flag, not a distance: check ``n_support == 0`` to tell it from a real -1 m margin.
 NO_SUPPORT_MARGIN_M = -1.0
 
-# A foot within this distance of the line through its hull neighbours is dropped as
+# A foot within this distance of the segment between its hull neighbours is dropped as
 # collinear, and a COG within it of the polygon's boundary counts as on the boundary
 # (margin 0). Far above float64 round-off at robot scale (~1e-17 m for 0.1-1 m
 # coordinates), far below anything physical.
@@ -202,8 +203,8 @@ def support_polygon(feet_xy: np.ndarray, contact: np.ndarray) -> np.ndarray:
     -------
     (m, 2) float, m: the hull's vertices counter-clockwise, starting at the lowest-x
     (then lowest-y) vertex; feet within :data:`GEOMETRY_TOL_M` of an edge and coincident
-    feet dropped. ``m`` is 0 with no
-    foot down, 1 when the feet coincide, 2 when they lie on one line.
+    feet dropped. ``m`` is 0 with no foot down, 1 when the feet coincide, 2 when they
+    lie on one line.
     """
     feet, down = _check_feet_contact(feet_xy, contact)
     return _hull(feet[down])

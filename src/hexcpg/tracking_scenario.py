@@ -32,7 +32,7 @@ TABLE_5_4_FOOT_M = (0.129, 0.0, -0.188)
 TABLE_5_4_Q_RAD = (0.0, np.pi / 2, 0.0, 0.0)
 # Table 5.1's oscillator has a 0.6273 s period (Euler, 1 ms); this scale makes it 2 s.
 SCENARIO_TIME_SCALE = 2.0 / 0.6273
-SCENARIO_DT_S = 1e-3
+SCENARIO_DT_S = 1e-4  # 10 kHz: the thesis law needs it (thesis-notes T3)
 SCENARIO_LEG = 0  # L1
 # Section 5.3: "after 0.3 s the errors converge"; "within +-0.5 mm" in retract.
 THESIS_CONVERGE_S = 0.3

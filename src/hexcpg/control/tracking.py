@@ -27,12 +27,16 @@ LAWS = ("thesis", "pinv", "dls")
 NULL_OBJECTIVE = np.array([0.0, 0.0, 1.0, 0.0])
 
 # Default gains, chosen by the Section 5.3 scenario (docs/thesis-notes.md, T1-T3).
-# K = THESIS_GAIN_DT / dt * I in eq. 4.15 (1/(m^2 s)). J J^T K has eigenvalues up to
+# K = diag(THESIS_GAIN_DT) / dt in eq. 4.15 (1/(m^2 s)). J J^T K has eigenvalues up to
 # K sigma_max^2 with sigma_max ~ 0.23 m/rad, so K dt sigma_max^2 ~ 1.6 < 2 keeps the
-# Euler step stable; 30 / 1 ms = 3e4 is the Section 5.3 choice (thesis-notes T3).
-THESIS_GAIN_DT = 30.0
+# Euler step stable. The vertical gain is larger because a foot below the hip moves
+# up least per radian (sigma_z ~ 0.03-0.06 m/rad). Chosen in Section 5.3 (thesis-notes T3).
+THESIS_GAIN_DT = (30.0, 30.0, 100.0)
 PINV_GAIN_PER_DT = 0.5  # K dt of the pinv/dls laws (1 = dead-beat)
-NULL_GAIN = 20.0  # k0 of eq. 4.13, 1/s
+# k0 of eq. 4.13, 1/s: min(NULL_GAIN, NULL_GAIN_DT / dt). Joint 3 relaxes at ~k0/2 1/s,
+# and 1500 1/s holds it within 1e-3 rad in Section 5.3; k0 dt <= 1 keeps Euler stable.
+NULL_GAIN = 1500.0
+NULL_GAIN_DT = 1.0
 DLS_EPSILON_M = 0.02  # smallest singular value (m/rad) below which damping starts
 DLS_LAMBDA_M = 0.01  # damping at a singularity, m/rad
 
@@ -47,15 +51,15 @@ class TrackingParams:
     dt : s, the sample time of eq. 4.19.
     gain : K, a float (K = gain I), three floats (a diagonal) or a symmetric positive
         definite 3x3 matrix, in the body frame: 1/(m^2 s) for "thesis", 1/s for "pinv" and "dls". None picks the
-        default of the law (``THESIS_GAIN_DT / dt`` or ``PINV_GAIN_PER_DT / dt``).
-    null_gain : k0 of eq. 4.13, 1/s.
+        default of the law (``diag(THESIS_GAIN_DT) / dt`` or ``PINV_GAIN_PER_DT / dt``).
+    null_gain : k0 of eq. 4.13, 1/s; None picks ``min(NULL_GAIN, NULL_GAIN_DT / dt)``.
     dls_epsilon_m, dls_lambda_m : the damped inverse's threshold and maximum damping.
     """
 
     law: str = "pinv"
     dt: float = 0.01
     gain: float | tuple | None = None
-    null_gain: float = NULL_GAIN
+    null_gain: float | None = None
     dls_epsilon_m: float = DLS_EPSILON_M
     dls_lambda_m: float = DLS_LAMBDA_M
 
@@ -66,6 +70,8 @@ class TrackingParams:
             raise ParameterError("dt", self.dt, "> 0 s")
         if self.gain is not None:
             object.__setattr__(self, "gain", _gain_matrix(self.gain))
+        if self.null_gain is None:
+            object.__setattr__(self, "null_gain", min(NULL_GAIN, NULL_GAIN_DT / self.dt))
         for name in ("null_gain", "dls_epsilon_m", "dls_lambda_m"):
             v = getattr(self, name)
             if not np.isfinite(v) or v < 0:
@@ -78,7 +84,9 @@ class TrackingParams:
         """(3, 3) the gain matrix K in use (body frame)."""
         if self.gain is not None:
             return np.array(self.gain)
-        return np.eye(3) * ((THESIS_GAIN_DT if self.law == "thesis" else PINV_GAIN_PER_DT) / self.dt)
+        if self.law == "thesis":
+            return np.diag(THESIS_GAIN_DT) / self.dt
+        return np.eye(3) * PINV_GAIN_PER_DT / self.dt
 
     def replace(self, **changes) -> "TrackingParams":
         return replace(self, **changes)

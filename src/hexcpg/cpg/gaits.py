@@ -54,6 +54,10 @@ THESIS_WEIGHTS = {
 # of each gait (docs/thesis-notes.md, "Designing gaits that work"): oscillator i is
 # inhibited most by the legs that swing about 0.35 cycle after it.
 DESIGN_STRENGTH = 1.2  # peak inhibition
+# The tripod's two anti-phase triples lock at a quarter of that strength too; stronger
+# coupling turns its output into a spike and a plateau that lifts a foot at 1.8 m/s
+# per metre of k_z, too fast for AX-12As (thesis-notes M3). Per gait:
+GAIT_STRENGTH = {"wave": DESIGN_STRENGTH, "quadruped": DESIGN_STRENGTH, "tripod": 0.3}
 DESIGN_PEAK_LAG_CYCLES = 0.35
 DESIGN_SHARPNESS = 2.0  # exponent of the raised-cosine kernel
 DESIGN_IN_GROUP = 0.0  # legs of one group synchronise through the common inhibition
@@ -62,7 +66,7 @@ DESIGN_IN_GROUP = 0.0  # legs of one group synchronise through the common inhibi
 DEFAULT_PERIOD_S = 2.0
 # time_scale that gives each default gait a 2.000 s period with Table 5.1 parameters,
 # Euler at 1 ms (found by hexcpg.cpg.tuning.tune_period; tests/test_gaits.py re-measures).
-DEFAULT_TIME_SCALE = {"wave": 6.2629, "quadruped": 5.5412, "tripod": 1.4038}
+DEFAULT_TIME_SCALE = {"wave": 6.2629, "quadruped": 5.5412, "tripod": 2.7165}
 
 
 @dataclass(frozen=True)
@@ -191,7 +195,7 @@ def gait_network(gait: str | GaitSpec, preset: str = "default",
     if preset == "thesis":
         return CPGNetwork(THESIS_WEIGHTS[gait], params or KimuraParams())
     p = params or KimuraParams(time_scale=DEFAULT_TIME_SCALE[gait])
-    return CPGNetwork(design_weights(DEFAULT_SPECS[gait]), p)
+    return CPGNetwork(design_weights(DEFAULT_SPECS[gait], strength=GAIT_STRENGTH[gait]), p)
 
 
 def _check_gait(gait: str) -> None:
