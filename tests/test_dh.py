@@ -39,3 +39,10 @@ def test_table_5_4_initial_foot_position_is_not_the_dh_product():
     p = foot_position_leg(np.array([0.0, -np.pi / 2, 0.0, 0.0]))
     np.testing.assert_allclose(p, [0.005, 0.0, 0.1957], atol=1e-4)
     assert np.linalg.norm(p - [0.129, 0.0, -0.188]) > 0.3
+
+
+def test_table_5_4_with_theta2_sign_corrected_matches_x_and_is_7_7_mm_off_in_z():
+    # theta2 = +pi/2 puts the foot at [a1 + d3, 0, -(a2 + a3 + a4)] = [0.129, 0, -0.1957]:
+    # x exactly as printed, z 7.7 mm lower than the printed -0.188 (thesis-notes K3).
+    p = foot_position_leg(np.array([0.0, np.pi / 2, 0.0, 0.0]))
+    np.testing.assert_allclose(p, [0.129, 0.0, -0.1957], atol=1e-12)

@@ -11,8 +11,10 @@ import matplotlib
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
+from matplotlib.patches import Patch  # noqa: E402
 import numpy as np  # noqa: E402
 
+from .errors import ParameterError, ShapeError  # noqa: E402
 from .legs import LEG_NAMES  # noqa: E402
 
 plt.rcParams.update({"font.size": 10, "axes.grid": True, "grid.alpha": 0.3})
@@ -75,4 +77,289 @@ def plot_oscillation_map(beta: np.ndarray, w_fe: np.ndarray, period: np.ndarray,
     ax.set_ylabel("beta (-)")
     ax.set_title("Where the oscillator oscillates")
     ax.legend(loc="lower right", fontsize=8)
+    return _save(fig, path)
+
+
+# --- Walking figures (thesis Ch. 5): mapping, tracking, footfall, stability -------------------
+
+# mm, the tracking-error bound the thesis reads off Figs. 5.8-5.9.
+THESIS_ERROR_BOUND_MM = 0.5
+_SWING_COLOUR, _STANCE_COLOUR = "C3", "C0"
+
+
+def _check_leg(leg) -> int:
+    """``leg`` as a 0-based index into LEG_NAMES, or ParameterError."""
+    if isinstance(leg, (bool, np.bool_)) or not isinstance(leg, (int, np.integer)) \
+            or not 0 <= int(leg) < len(LEG_NAMES):
+        raise ParameterError("leg", leg, f"an integer in 0..{len(LEG_NAMES) - 1} "
+                                         f"({', '.join(LEG_NAMES)})")
+    return int(leg)
+
+
+def _check_series(t, **arrays) -> tuple[np.ndarray, ...]:
+    """``t`` and each array as numpy arrays, checking they share the leading T axis.
+
+    Each keyword is ``name=(array, trailing_shape)``; ``trailing_shape`` is the shape an
+    array must have after its leading axis. Raises ShapeError naming the first misfit.
+    """
+    t = np.asarray(t, dtype=float)
+    if t.ndim != 1 or t.shape[0] < 2 or not np.all(np.isfinite(t)):
+        raise ShapeError("t", t.shape, "(T,) of finite times with T >= 2")
+    T = t.shape[0]
+    out = [t]
+    for name, (arr, trailing) in arrays.items():
+        a = np.asarray(arr)
+        if a.shape != (T, *trailing):
+            raise ShapeError(name, a.shape, str((T, *trailing)) + " (leading axis = len(t))")
+        out.append(a)
+    return tuple(out)
+
+
+def _intervals(t: np.ndarray, mask: np.ndarray) -> list[tuple[float, float]]:
+    """(start, end) times of the runs where ``mask`` is True; sample k spans [t_k, t_k+1)."""
+    m = np.asarray(mask, dtype=bool)
+    edges = np.append(t, t[-1] + (t[-1] - t[-2]))
+    d = np.diff(np.concatenate(([0], m.astype(np.int8), [0])))
+    return [(edges[a], edges[b]) for a, b in zip(np.flatnonzero(d == 1), np.flatnonzero(d == -1))]
+
+
+def _shade(ax, t: np.ndarray, mask: np.ndarray, colour: str, label: str | None) -> None:
+    for k, (a, b) in enumerate(_intervals(t, mask)):
+        ax.axvspan(a, b, color=colour, alpha=0.12, lw=0, label=label if k == 0 else None)
+
+
+def _headroom(ax, frac: float = 0.25) -> None:
+    """Raise the top of ``ax``'s y range so that a legend in the upper corner hides no data."""
+    lo, hi = ax.get_ylim()
+    ax.set_ylim(lo, hi + frac * (hi - lo))
+
+
+def _grow(mask: np.ndarray) -> np.ndarray:
+    """``mask`` widened by one sample on each side, so that split traces join up."""
+    m = np.asarray(mask, dtype=bool).copy()
+    m[1:] |= mask[:-1]
+    m[:-1] |= mask[1:]
+    return m
+
+
+def plot_mapping_cycle(t: np.ndarray, y: np.ndarray, target: np.ndarray, p0: np.ndarray,
+                       swing: np.ndarray, path: str | Path, leg: int = 0,
+                       title: str | None = None) -> Path:
+    """The CPG-to-trajectory mapping of one leg (thesis Figs. 5.4-5.6), three panels.
+
+    Top: the CPG output y(t) with the swing intervals shaded. Middle: the transformed
+    trajectory along body x (forward; the thesis's y axis), ``target[:, leg, 0] - p0[0]``.
+    Bottom: the lift, ``target[:, leg, 2] - p0[2]``.
+
+    Parameters
+    ----------
+    t : (T,) s.
+    y : (T, 6) CPG outputs y = y_f - y_e.
+    target : (T, 6, 3) m, body-frame foot targets.
+    p0 : (3,) m, the leg's P_0 of eq. 4.1 (or (6, 3), all legs' P_0; row ``leg`` is used).
+    swing : (T, 6) bool, True while a leg swings.
+    path : where the PNG goes.
+    leg : 0-based leg index (0 = L1 ... 5 = R1, see LEG_NAMES).
+    title : figure title (default names the leg).
+
+    Returns
+    -------
+    Path of the PNG.
+
+    Raises
+    ------
+    ShapeError : an array does not match ``t``'s length or its expected shape.
+    ParameterError : ``leg`` is not a leg index.
+    """
+    leg = _check_leg(leg)
+    t, y, target, swing = _check_series(t, y=(y, (6,)), target=(target, (6, 3)), swing=(swing, (6,)))
+    p0 = np.asarray(p0, dtype=float)
+    if p0.shape == (6, 3):
+        p0 = p0[leg]
+    if p0.shape != (3,):
+        raise ShapeError("p0", p0.shape, "(3,) or (6, 3)")
+    sw = swing[:, leg].astype(bool)
+    fig, axes = plt.subplots(3, 1, figsize=(8, 7), sharex=True)
+    panels = [(y[:, leg], "CPG output y (-)", f"y of oscillator {leg + 1}"),
+              (1e3 * (target[:, leg, 0] - p0[0]), "x - P0,x (mm)\nforward (thesis y)", "target along x"),
+              (1e3 * (target[:, leg, 2] - p0[2]), "z - P0,z (mm)\nlift", "target along z")]
+    for k, (ax, (v, ylabel, label)) in enumerate(zip(axes, panels)):
+        _shade(ax, t, sw, _SWING_COLOUR, "swing" if k == 0 else None)
+        ax.plot(t, v, lw=1.4, color="k", label=label)
+        ax.set_ylabel(ylabel)
+        ax.legend(loc="upper right", fontsize=8)
+    axes[0].axhline(0.0, color="0.5", lw=0.8)
+    axes[-1].set_xlabel("time (s)")
+    axes[0].set_title(title or f"Mapping of {LEG_NAMES[leg]}: CPG output to foot trajectory "
+                               "(cf. thesis Figs. 5.4-5.6)")
+    fig.align_ylabels(axes)
+    return _save(fig, path)
+
+
+def plot_tracking(t: np.ndarray, error: np.ndarray, qdot: np.ndarray, q: np.ndarray, foot: np.ndarray,
+                  target: np.ndarray, swing: np.ndarray, path: str | Path, leg: int = 0,
+                  title: str | None = None) -> Path:
+    """Tracking of one leg (thesis Figs. 5.8-5.11) in a 2x2 figure.
+
+    (a) tracking errors e_x, e_y, e_z (mm) with the thesis's +-0.5 mm bound dashed and
+    the retract (stance) phase shaded; (b) joint velocities (rad/s); (c) joint angles
+    (rad); (d) the foot path in the body x-z plane (side view, mm), target dashed and
+    actual solid, swing and retract in different colours.
+
+    Parameters
+    ----------
+    t : (T,) s.
+    error : (T, 6, 3) m, target - foot.
+    qdot : (T, 6, 4) rad/s, joint velocities.
+    q : (T, 6, 4) rad, joint angles.
+    foot : (T, 6, 3) m, body-frame foot positions.
+    target : (T, 6, 3) m, body-frame foot targets.
+    swing : (T, 6) bool, True while a leg swings (False = retract/stance).
+    path : where the PNG goes.
+    leg : 0-based leg index (0 = L1 ... 5 = R1, see LEG_NAMES).
+    title : figure title (default names the leg).
+
+    Returns
+    -------
+    Path of the PNG.
+
+    Raises
+    ------
+    ShapeError : an array does not match ``t``'s length or its expected shape.
+    ParameterError : ``leg`` is not a leg index.
+    """
+    leg = _check_leg(leg)
+    t, error, qdot, q, foot, target, swing = _check_series(
+        t, error=(error, (6, 3)), qdot=(qdot, (6, 4)), q=(q, (6, 4)), foot=(foot, (6, 3)),
+        target=(target, (6, 3)), swing=(swing, (6,)))
+    sw = swing[:, leg].astype(bool)
+    fig, ((ax_e, ax_v), (ax_q, ax_p)) = plt.subplots(2, 2, figsize=(12, 8))
+
+    _shade(ax_e, t, ~sw, _STANCE_COLOUR, "retract")
+    for i, (axis, c) in enumerate(zip("xyz", ("C0", "C1", "C2"))):
+        ax_e.plot(t, 1e3 * error[:, leg, i], lw=1.2, color=c, label=f"$e_{axis}$")
+    for s in (1, -1):
+        ax_e.axhline(s * THESIS_ERROR_BOUND_MM, color="k", ls="--", lw=1,
+                     label=f"±{THESIS_ERROR_BOUND_MM:g} mm (thesis)" if s > 0 else None)
+    ax_e.set_xlabel("time (s)")
+    ax_e.set_ylabel("tracking error (mm)")
+    ax_e.set_title("(a) tracking error, target - foot (cf. Figs. 5.8-5.9)", fontsize=10)
+    _headroom(ax_e)
+    ax_e.legend(loc="upper right", fontsize=8, ncol=3)
+
+    for ax, data, sym, unit, name in ((ax_v, qdot, r"\dot\theta", "rad/s",
+                                       "(b) joint angular velocities (cf. Fig. 5.10)"),
+                                      (ax_q, q, r"\theta", "rad", "(c) joint angles (cf. Fig. 5.11)")):
+        _shade(ax, t, ~sw, _STANCE_COLOUR, "retract")
+        for j in range(data.shape[2]):
+            ax.plot(t, data[:, leg, j], lw=1.2, color=f"C{j}", label=f"${sym}_{j + 1}$")
+        ax.set_xlabel("time (s)")
+        ax.set_ylabel(f"${sym}$ ({unit})")
+        ax.set_title(name, fontsize=10)
+        _headroom(ax)
+        ax.legend(loc="upper right", fontsize=8, ncol=5)
+
+    for mask, c, phase in ((sw, _SWING_COLOUR, "swing"), (~sw, _STANCE_COLOUR, "retract")):
+        if not mask.any():
+            continue
+        m = _grow(mask)
+        for arr, ls, kind in ((target, "--", "target"), (foot, "-", "actual")):
+            x = np.where(m, 1e3 * arr[:, leg, 0], np.nan)
+            z = np.where(m, 1e3 * arr[:, leg, 2], np.nan)
+            ax_p.plot(x, z, ls=ls, lw=1.6 if ls == "-" else 1.2, color=c, label=f"{phase} {kind}")
+    ax_p.plot(1e3 * foot[0, leg, 0], 1e3 * foot[0, leg, 2], "ko", ms=4, label="start (actual)")
+    ax_p.set_xlabel("x, forward (mm)")
+    ax_p.set_ylabel("z, up (mm)")
+    ax_p.set_title("(d) foot path, side view (body frame)", fontsize=10)
+    ax_p.set_aspect("equal", adjustable="datalim")
+    ax_p.legend(loc="best", fontsize=8)
+
+    fig.suptitle(title or f"Tracking of {LEG_NAMES[leg]} (cf. thesis Figs. 5.8-5.11)")
+    fig.tight_layout()
+    return _save(fig, path)
+
+
+def plot_footfall(t: np.ndarray, swing: np.ndarray, path: str | Path, title: str | None = None) -> Path:
+    """Footfall (gait) diagram, Hildebrand style: filled bars = stance (foot on the ground).
+
+    One row per leg in thesis order, L1 at the top, then L2, L3, R3, R2, R1; time on x.
+    Each row is labelled on the right with the leg's measured duty factor.
+
+    Parameters
+    ----------
+    t : (T,) s.
+    swing : (T, 6) bool, True while a leg swings.
+    path : where the PNG goes.
+    title : figure title.
+
+    Returns
+    -------
+    Path of the PNG.
+
+    Raises
+    ------
+    ShapeError : ``swing`` does not have shape (len(t), 6).
+    """
+    t, swing = _check_series(t, swing=(swing, (len(LEG_NAMES),)))
+    stance = ~swing.astype(bool)
+    n = len(LEG_NAMES)
+    fig, ax = plt.subplots(figsize=(9, 3.6))
+    for i, name in enumerate(LEG_NAMES):
+        row = n - 1 - i  # L1 at the top
+        spans = [(a, b - a) for a, b in _intervals(t, stance[:, i])]
+        ax.broken_barh(spans, (row - 0.35, 0.7), facecolors="k")
+        ax.text(1.01, (row + 0.5) / n, f"{np.mean(stance[:, i]):.2f}", transform=ax.transAxes,
+                va="center", fontsize=8)
+    ax.text(1.01, 1.02, "duty", transform=ax.transAxes, fontsize=8)
+    ax.set_yticks(range(n))
+    ax.set_yticklabels(LEG_NAMES[::-1])
+    ax.set_ylim(-0.6, n - 0.4)
+    ax.set_xlim(t[0], t[-1] + (t[-1] - t[-2]))
+    ax.grid(axis="y", visible=False)
+    ax.set_xlabel("time (s)")
+    ax.set_ylabel("leg")
+    ax.set_title(title or "Footfall diagram (filled = stance, foot on the ground; blank = swing)")
+    handles = [Patch(facecolor="k", label="stance (foot on the ground)"),
+               Patch(facecolor="w", edgecolor="k", label="swing (foot in the air)")]
+    ax.legend(handles=handles, loc="upper left", bbox_to_anchor=(0.0, -0.18), ncol=2, fontsize=8,
+              frameon=False)
+    return _save(fig, path)
+
+
+def plot_stability(t: np.ndarray, longitudinal_m: np.ndarray, path: str | Path,
+                   title: str | None = None) -> Path:
+    """Longitudinal static stability margin (mm) versus time, zero line and minimum marked.
+
+    Parameters
+    ----------
+    t : (T,) s.
+    longitudinal_m : (T,) m, e.g. ``StabilityTrace.longitudinal_m``; negative = unstable.
+    path : where the PNG goes.
+    title : figure title.
+
+    Returns
+    -------
+    Path of the PNG.
+
+    Raises
+    ------
+    ShapeError : ``longitudinal_m`` does not have shape (len(t),) or holds no finite value.
+    """
+    t, lon = _check_series(t, longitudinal_m=(longitudinal_m, ()))
+    lon = lon.astype(float)
+    ok = np.isfinite(lon)
+    if not ok.any():
+        raise ShapeError("longitudinal_m", lon.shape, "at least one finite margin")
+    mm = 1e3 * lon
+    k = int(np.flatnonzero(ok)[np.argmin(mm[ok])])
+    fig, ax = plt.subplots(figsize=(8, 3.6))
+    ax.plot(t, mm, lw=1.3, color="C0", label="longitudinal margin")
+    if np.any(mm[ok] < 0):
+        ax.fill_between(t, mm, 0.0, where=ok & (mm < 0), color="C3", alpha=0.3, label="unstable (< 0)")
+    ax.axhline(0.0, color="k", lw=1, label="0 (stability limit)")
+    ax.plot(t[k], mm[k], "v", color="C3", ms=8, label=f"minimum {mm[k]:.1f} mm at {t[k]:.2f} s")
+    ax.set_xlabel("time (s)")
+    ax.set_ylabel("stability margin (mm)")
+    ax.set_title(title or "Longitudinal static stability margin")
+    ax.legend(loc="best", fontsize=8)
     return _save(fig, path)

@@ -1,0 +1,121 @@
+"""The walking figures (thesis Ch. 5) from short real runs: valid PNGs, shape checks."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from hexcpg.errors import ParameterError, ShapeError
+from hexcpg.plotting import plot_footfall, plot_mapping_cycle, plot_stability, plot_tracking
+from hexcpg.tracking_scenario import track_section_5_3
+from hexcpg.walk import kinematic_walk
+
+PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
+
+
+@pytest.fixture(scope="module")
+def walk():
+    return kinematic_walk("tripod", cycles=2)
+
+
+@pytest.fixture(scope="module")
+def track():
+    """The Section 5.3 cycle, every 20th tick (1 kHz is plenty for a figure)."""
+    tr = track_section_5_3("pinv")
+    return tr, slice(None, None, 20)
+
+
+def _assert_png(path):
+    assert path.exists()
+    with path.open("rb") as f:
+        assert f.read(8) == PNG_SIGNATURE
+    assert path.stat().st_size > 10_000
+
+
+def _stability_t(walk):
+    """Times of the stability trace, which covers the cycles after the first."""
+    log, n = walk.log, len(walk.stability.longitudinal_m)
+    start = int(round(walk.period_s / (log.t[1] - log.t[0])))
+    return log.t[start:start + n]
+
+
+def test_mapping_cycle(walk, tmp_path):
+    log, leg = walk.log, 1
+    out = plot_mapping_cycle(log.t, log.y, log.target, log.target[0, leg], log.swing,
+                             tmp_path / "sub" / "mapping.png", leg=leg)
+    assert out == tmp_path / "sub" / "mapping.png"
+    _assert_png(out)
+
+
+def test_mapping_cycle_accepts_all_legs_p0(walk, tmp_path):
+    log = walk.log
+    _assert_png(plot_mapping_cycle(log.t, log.y, log.target, log.target[0], log.swing,
+                                   tmp_path / "m.png", leg=5, title="all P0"))
+
+
+def test_tracking(track, tmp_path):
+    tr, s = track
+    log = tr.log
+    out = plot_tracking(log.t[s], log.error[s], log.qdot[s], log.q[s], log.foot[s], log.target[s],
+                        log.swing[s], tmp_path / "tracking.png", leg=tr.leg)
+    _assert_png(out)
+
+
+def test_footfall(walk, tmp_path):
+    _assert_png(plot_footfall(walk.log.t, walk.log.swing, tmp_path / "footfall.png"))
+
+
+def test_stability(walk, tmp_path):
+    t = _stability_t(walk)
+    _assert_png(plot_stability(t, walk.stability.longitudinal_m, tmp_path / "stab.png", title="tripod"))
+
+
+def test_mapping_cycle_rejects_bad_shapes(walk, tmp_path):
+    log, p = walk.log, tmp_path / "x.png"
+    p0 = log.target[0, 0]
+    with pytest.raises(ShapeError):
+        plot_mapping_cycle(log.t[:-1], log.y, log.target, p0, log.swing, p)
+    with pytest.raises(ShapeError):
+        plot_mapping_cycle(log.t, log.y[:-1], log.target, p0, log.swing, p)
+    with pytest.raises(ShapeError):
+        plot_mapping_cycle(log.t, log.y, log.target[:, :, :2], p0, log.swing, p)
+    with pytest.raises(ShapeError):
+        plot_mapping_cycle(log.t, log.y, log.target, p0[:2], log.swing, p)
+    for leg in (-1, 6, 1.0, True):
+        with pytest.raises(ParameterError):
+            plot_mapping_cycle(log.t, log.y, log.target, p0, log.swing, p, leg=leg)
+    assert not p.exists()
+
+
+def test_tracking_rejects_bad_shapes(track, tmp_path):
+    tr, s = track
+    log, p = tr.log, tmp_path / "x.png"
+    args = [log.t[s], log.error[s], log.qdot[s], log.q[s], log.foot[s], log.target[s], log.swing[s]]
+    for i in range(len(args)):
+        bad = list(args)
+        bad[i] = bad[i][:-1]
+        with pytest.raises(ShapeError):
+            plot_tracking(*bad, p)
+    with pytest.raises(ShapeError):
+        plot_tracking(args[0], *[a[:, :3] for a in args[1:]], p)
+    with pytest.raises(ParameterError):
+        plot_tracking(*args, p, leg=6)
+    assert not p.exists()
+
+
+def test_footfall_and_stability_reject_bad_shapes(walk, tmp_path):
+    log, p = walk.log, tmp_path / "x.png"
+    with pytest.raises(ShapeError):
+        plot_footfall(log.t, log.swing[1:], p)
+    with pytest.raises(ShapeError):
+        plot_footfall(log.t, log.swing[:, :5], p)
+    with pytest.raises(ShapeError):
+        plot_footfall(log.t[:1], log.swing[:1], p)
+    lon = walk.stability.longitudinal_m
+    with pytest.raises(ShapeError):
+        plot_stability(log.t, lon, p)
+    with pytest.raises(ShapeError):
+        plot_stability(log.t[:len(lon)], lon[:, None], p)
+    with pytest.raises(ShapeError):
+        plot_stability(log.t[:3], np.full(3, np.nan), p)
+    assert not p.exists()

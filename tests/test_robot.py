@@ -1,0 +1,92 @@
+"""The robot description: the shipped default, and a clear error for every bad file."""
+
+import numpy as np
+import pytest
+
+from hexcpg.errors import ConfigError
+from hexcpg.kinematics.body import standing_feet
+from hexcpg.legs import LEG_NAMES
+from hexcpg.robot import load_robot, thesis_mounts
+from hexcpg.data import __file__ as data_init
+
+DEFAULT_TOML = (__import__("pathlib").Path(data_init).parent / "default_robot.toml").read_text()
+
+
+def test_default_robot_is_the_thesis_leg():
+    r = load_robot()
+    assert [(row.d_m, row.a_m) for row in r.dh] == [(0, 0.067), (0, 0.0605), (0.062, 0.0225), (0, 0.1127)]
+    assert np.allclose([row.alpha_rad for row in r.dh], [-np.pi / 2, np.pi / 2, -np.pi / 2, 0])
+    assert r.velocity_limit == pytest.approx(np.full(4, 59 * 2 * np.pi / 60), rel=1e-3)  # 59 rpm
+    assert r.servo_id.shape == (6, 4) and len(set(r.servo_id.ravel())) == 24
+    assert 2.0 < r.total_mass_kg < 3.0  # 24 AX-12A alone are 1.31 kg
+
+
+def test_standing_feet_are_on_one_ground_plane_below_the_body():
+    feet = standing_feet(load_robot())
+    assert np.ptp(feet[:, 2]) < 1e-12 and feet[0, 2] < -0.1
+    # each foot is outboard of its mount, on its own side of the body
+    r = load_robot()
+    side = np.array([1 if n.startswith("L") else -1 for n in LEG_NAMES])
+    assert np.all(side * feet[:, 1] > side * r.mount_xyz[:, 1])
+
+
+def test_mounts_follow_eqs_2_10_to_2_15_in_hexcpgs_frame():
+    xyz, rot = thesis_mounts(E=0.12, L=0.24, W=0.16)
+    # thesis (x_b left, y_b forward): L1 (E/2, L/2), L2 (W/2, 0), R3 (-E/2, -L/2) ...
+    thesis_xy = {"L1": (0.06, 0.12), "L2": (0.08, 0.0), "L3": (0.06, -0.12),
+                 "R3": (-0.06, -0.12), "R2": (-0.08, 0.0), "R1": (-0.06, 0.12)}
+    for i, name in enumerate(LEG_NAMES):
+        xb, yb = thesis_xy[name]
+        assert xyz[i, :2] == pytest.approx([yb, xb])  # hexcpg x = thesis y_b, y = thesis x_b
+        assert np.allclose(rot[i] @ rot[i].T, np.eye(3)) and np.linalg.det(rot[i]) == pytest.approx(1)
+        # x_0 points outwards (the thesis turns the right legs by pi)
+        assert np.sign(rot[i][1, 0]) == (1 if name.startswith("L") else -1)
+
+
+def _write(tmp_path, text):
+    p = tmp_path / "robot.toml"
+    p.write_text(text)
+    return p
+
+
+@pytest.mark.parametrize("old, new, key", [
+    ("E_m = 0.12", "E_m = -0.12", "body.E_m"),
+    ("d_m = 0.062", "d_m = -0.062", "leg.dh[2].d_m"),
+    ("mass_kg = 0.90", 'mass_kg = "heavy"', "body.mass_kg"),
+    ("standing_q_deg = [0.0, 60.0, 0.0, 45.0]", "standing_q_deg = [0.0, 170.0, 0.0, 45.0]", "leg.standing_q_deg"),
+    ("velocity_limit_rad_s = [6.178, 6.178, 6.178, 6.178]", "velocity_limit_rad_s = [6.178, 0, 6.178, 6.178]",
+     "leg.velocity_limit_rad_s"),
+    ("id = [[1, 2, 3, 4]", "id = [[1, 1, 3, 4]", "servos.id"),
+    ("direction = [[1, 1, 1, 1]", "direction = [[2, 1, 1, 1]", "servos.direction"),
+    ("lower_deg = [-60.0, -30.0, -45.0, -90.0]", "lower_deg = [-60.0, -30.0, -45.0]", "leg.lower_deg"),
+])
+def test_bad_values_name_the_file_and_key(tmp_path, old, new, key):
+    assert old in DEFAULT_TOML
+    p = _write(tmp_path, DEFAULT_TOML.replace(old, new, 1))
+    with pytest.raises(ConfigError) as exc:
+        load_robot(p)
+    assert exc.value.key == key and exc.value.path == str(p)
+    assert str(p) in str(exc.value) and key in str(exc.value)
+
+
+def test_mount_override_must_be_a_rotation_and_a_known_leg(tmp_path):
+    good = DEFAULT_TOML + "\n[mounts.L1]\nxyz_m = [0.1, 0.05, 0.0]\nrotation = [[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]]\n"
+    r = load_robot(_write(tmp_path, good))
+    assert r.mount_xyz[0] == pytest.approx([0.1, 0.05, 0.0])
+    sheared = good.replace("[1.0, 0.0, 0.0], [0.0, 0.0, 1.0]]", "[1.0, 0.2, 0.0], [0.0, 0.0, 1.0]]")
+    with pytest.raises(ConfigError, match="mounts.L1.rotation.*proper rotation"):
+        load_robot(_write(tmp_path, sheared))
+    mirrored = good.replace("[0.0, 0.0, 1.0]]\n", "[0.0, 0.0, -1.0]]\n")
+    with pytest.raises(ConfigError, match="determinant"):
+        load_robot(_write(tmp_path, mirrored))
+    with pytest.raises(ConfigError, match="mounts.L4.*unknown leg"):
+        load_robot(_write(tmp_path, good.replace("[mounts.L1]", "[mounts.L4]")))
+
+
+def test_unreadable_and_malformed_files(tmp_path):
+    with pytest.raises(ConfigError, match="cannot be read"):
+        load_robot(tmp_path / "missing.toml")
+    with pytest.raises(ConfigError, match="not valid TOML"):
+        load_robot(_write(tmp_path, "name = [unclosed"))
+    with pytest.raises(ConfigError, match="body: a table is required"):
+        load_robot(_write(tmp_path, 'name = "x"\n'))
