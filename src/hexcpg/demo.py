@@ -1,8 +1,15 @@
 """The main job, ``hexcpg demo``: the default gaits simulated, plotted and measured.
 
-For now (issue 2) it runs the CPG layer: the default tripod gait is simulated from the
-thesis's Table 5.1 initial state, and so are the other default gaits and the thesis's
-printed matrices for comparison. It writes one figure per gait and ``metrics.json``.
+1. The CPG layer: every gait network of both presets from Table 5.1's initial state
+   (``cpg_{gait}_{preset}.png``, like Figs. 5.1-5.3).
+2. The kinematic walk of every gait and preset (``walk_{gait}_{preset}_footfall.png``),
+   with the mapping of one tripod cycle (``walk_tripod_mapping.png``, Figs. 5.4-5.6) and
+   its stability margin (``walk_tripod_stability.png``).
+3. Section 5.3's one-leg tracking with the thesis's law and the pseudo-inverse
+   (``track_{law}.png``, Figs. 5.8-5.11).
+
+Everything measured goes to ``metrics.json``, rewritten after every step so that an
+interrupted run keeps what it measured.
 """
 
 from __future__ import annotations
@@ -11,14 +18,21 @@ import json
 import time
 from pathlib import Path
 
+import numpy as np
+
 from .cpg.gaits import GAIT_NAMES, gait_network, gait_spec
 from .cpg.network import simulate
 from .cpg.report import analyse_run, single_amplitude
 from .cpg.theory import run_length_s
-from .plotting import plot_network_output
+from .errors import HexcpgError
+from .plotting import plot_footfall, plot_mapping_cycle, plot_network_output, plot_stability, plot_tracking
+from .tracking_scenario import track_section_5_3
+from .walk import kinematic_walk
 
 DEMO_GAIT = "tripod"
 DEMO_CYCLES = 30
+WALK_CYCLES = 5
+TRACK_LAWS = ("thesis", "pinv")
 
 
 def run_demo(out: Path, progress: bool = True) -> dict:
@@ -30,23 +44,65 @@ def run_demo(out: Path, progress: bool = True) -> dict:
     started = time.time()
     jobs = [(DEMO_GAIT, "default")] + [(g, "default") for g in GAIT_NAMES if g != DEMO_GAIT] \
         + [(g, "thesis") for g in GAIT_NAMES]
-    reports, files = {}, []
-    for gait, preset in tqdm(jobs, desc="demo", disable=not progress):
-        net = gait_network(gait, preset)
-        tr = simulate(net, run_length_s(net.params, DEMO_CYCLES), record_dt=2e-3)
-        rep = analyse_run(tr, gait_spec(gait, preset), single_amplitude(net), gait, preset)
-        reports[f"{preset}/{gait}"] = rep.to_dict()
-        name = f"cpg_{gait}_{preset}.png"
-        plot_network_output(tr.t, tr.y, out / name, f"Output of CPG network for {gait} gait ({preset})",
-                            last_s=min(tr.t[-1], 4 * rep.period_s) if rep.healthy else None)
-        files.append(name)
-        # Written after every gait, so an interrupted run keeps what it measured.
-        _write(metrics_path, {"main": f"default/{DEMO_GAIT}", "gaits": reports, "files": files,
-                              "complete": False})
-    result = {"main": f"default/{DEMO_GAIT}", "gaits": reports, "files": files + ["metrics.json"],
-              "complete": True, "elapsed_s": round(time.time() - started, 2)}
+    reports, walks, tracks, files = {}, {}, {}, []
+    result = {"main": f"default/{DEMO_GAIT}", "gaits": reports, "walks": walks, "track": tracks,
+              "files": files, "complete": False}
+    steps = [("cpg", job) for job in jobs] + [("walk", job) for job in jobs] + [("track", law) for law in TRACK_LAWS]
+    for kind, job in tqdm(steps, desc="demo", disable=not progress):
+        if kind == "cpg":
+            files.append(_cpg(out, *job, reports))
+        elif kind == "walk":
+            files.extend(_walk(out, *job, walks))
+        else:
+            res = track_section_5_3(job)
+            tracks[job] = res.to_dict()
+            name = f"track_{job}.png"
+            lg = res.log
+            plot_tracking(lg.t, lg.error, lg.qdot, lg.q, lg.foot, lg.target, lg.swing, out / name, leg=res.leg,
+                          title=f"Section 5.3, leg L1, {job} law (dt {res.dt_s:g} s)")
+            files.append(name)
+        _write(metrics_path, result)  # after every step: an interrupted run keeps what it measured
+    result.update(files=files + ["metrics.json"], complete=True, elapsed_s=round(time.time() - started, 2))
     _write(metrics_path, result)
     return result
+
+
+def _cpg(out: Path, gait: str, preset: str, reports: dict) -> str:
+    net = gait_network(gait, preset)
+    tr = simulate(net, run_length_s(net.params, DEMO_CYCLES), record_dt=2e-3)
+    rep = analyse_run(tr, gait_spec(gait, preset), single_amplitude(net), gait, preset)
+    reports[f"{preset}/{gait}"] = rep.to_dict()
+    name = f"cpg_{gait}_{preset}.png"
+    plot_network_output(tr.t, tr.y, out / name, f"Output of CPG network for {gait} gait ({preset})",
+                        last_s=min(tr.t[-1], 4 * rep.period_s) if rep.healthy else None)
+    return name
+
+
+def _walk(out: Path, gait: str, preset: str, walks: dict) -> list[str]:
+    key = f"{preset}/{gait}"
+    try:
+        res = kinematic_walk(gait, preset, cycles=WALK_CYCLES)
+    except HexcpgError as exc:  # the thesis tripod: its CPG runs away, nothing can walk
+        walks[key] = {"gait": gait, "preset": preset, "walks": False, "reason": str(exc)}
+        return []
+    walks[key] = {**res.to_dict(), "walks": True}
+    lg = res.log
+    names = [f"walk_{gait}_{preset}_footfall.png"]
+    plot_footfall(lg.t, lg.swing, out / names[0], title=f"{gait} gait ({preset}): feet on the ground")
+    if (gait, preset) == (DEMO_GAIT, "default"):
+        n = int(round(res.period_s / (lg.t[1] - lg.t[0])))
+        start = n  # after the first cycle, like the measurements
+        onsets = np.flatnonzero(lg.swing[1:, 0] & ~lg.swing[:-1, 0]) + 1
+        first = int(onsets[onsets >= start][0])  # one cycle from an L1 swing onset, like Fig. 5.4
+        cyc = slice(first, first + n)
+        names.append("walk_tripod_mapping.png")
+        plot_mapping_cycle(lg.t[cyc], lg.y[cyc], lg.target[cyc], lg.target[0], lg.swing[cyc], out / names[-1],
+                           leg=0, title="One tripod cycle of leg L1: CPG output and mapped targets")
+        names.append("walk_tripod_stability.png")
+        m = res.stability.longitudinal_m
+        plot_stability(lg.t[start:start + len(m)], m, out / names[-1],
+                       title="Tripod gait: longitudinal stability margin")
+    return names
 
 
 def _write(path: Path, data: dict) -> None:
