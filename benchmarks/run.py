@@ -103,6 +103,36 @@ def bench_single(quick: bool) -> dict:
             "speedup": statistics.median(base) / statistics.median(samples), "goal_median_us": 10.0}
 
 
+def bench_tick(quick: bool) -> dict:
+    """One full control tick at 100 Hz: 10 CPG substeps, mapping and tracking of six legs."""
+    from hexcpg.walk import make_walker
+
+    out = {}
+    n = 5000 if quick else 20000
+    for law in ("pinv", "thesis", "dls"):
+        walker, state = make_walker("tripod", law=law)
+        s = state
+        for _ in range(200):  # compile and warm up
+            s, _ = walker.tick(s)
+        fast = []
+        for _ in range(n):
+            t0 = time.perf_counter_ns()
+            s, _ = walker.tick(s)
+            fast.append(time.perf_counter_ns() - t0)
+        s = state
+        slow = []
+        for _ in range(n // 20):
+            t0 = time.perf_counter_ns()
+            s, _ = walker.tick_reference(s)
+            slow.append(time.perf_counter_ns() - t0)
+        med, base = statistics.median(fast) / 1e3, statistics.median(slow) / 1e3
+        out[law] = {"tick_median_us": med, "tick_p99_us": float(np.percentile(fast, 99)) / 1e3,
+                    "reference_median_us": base, "speedup": base / med,
+                    "budget_ratio_100hz": 1e4 / med}
+    out["goal_median_us"] = 50.0
+    return out
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true")
@@ -110,7 +140,8 @@ def main() -> None:
     res = {"machine": {"platform": platform.platform(), "processor": platform.processor(),
                        "python": platform.python_version(), "numpy": np.__version__,
                        "cores_allowed": len(os.sched_getaffinity(0))},
-           "batch": bench_batch(args.quick), "single_step": bench_single(args.quick)}
+           "batch": bench_batch(args.quick), "single_step": bench_single(args.quick),
+           "control_tick": bench_tick(args.quick)}
     b, s = res["batch"], res["single_step"]
     print(f"batch Euler, {b['oscillators']} oscillators: {b['compiled_osc_steps_per_s']:.3g} osc-steps/s "
           f"vs python loop {b['python_loop_osc_steps_per_s']:.3g} -> {b['speedup']:.0f}x "
@@ -118,6 +149,12 @@ def main() -> None:
     print(f"one 6-oscillator step: median {s['network_step_median_us']:.2f} us (p99 "
           f"{s['network_step_p99_us']:.2f}; kernel alone {s['kernel_only_median_us']:.2f}) vs python loop "
           f"{s['python_loop_median_us']:.2f} us -> {s['speedup']:.1f}x (goal <= 10 us)")
+    for law, t in res["control_tick"].items():
+        if law == "goal_median_us":
+            continue
+        print(f"control tick ({law}): median {t['tick_median_us']:.1f} us (p99 {t['tick_p99_us']:.1f}) vs numpy "
+              f"reference {t['reference_median_us']:.0f} us -> {t['speedup']:.0f}x; "
+              f"{t['budget_ratio_100hz']:.0f}x inside a 100 Hz budget (goal <= 50 us)")
     Path(__file__).with_name("results.json").write_text(json.dumps(res, indent=2))
 
 
