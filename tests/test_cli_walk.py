@@ -1,0 +1,73 @@
+"""The CLI contract of issue 3: `hexcpg track` and `hexcpg walk` JSON keys, exports,
+figures, and one-line errors with exit code 2."""
+
+import csv
+import json
+
+import numpy as np
+import pytest
+
+from hexcpg.cli import main
+
+TRACK_KEYS = {"law", "converge_time_s", "retract_error_max_m", "joint3_max_abs_rad", "saturated_ticks"}
+WALK_KEYS = {"gait", "duty_factor", "stability_margin_min_m", "statically_stable", "tracking_error_max_m",
+             "body_speed_mps"}
+
+
+def run_json(capsys, *argv):
+    assert main([*argv, "--json"]) == 0
+    return json.loads(capsys.readouterr().out)
+
+
+def test_track_json_and_plot(capsys, tmp_path):
+    plot = tmp_path / "track.png"
+    d = run_json(capsys, "track", "--law", "dls", "--plot", str(plot))
+    assert TRACK_KEYS <= d.keys() and d["law"] == "dls"
+    assert d["retract_error_max_m"] <= 5e-5 and d["joint3_max_abs_rad"] <= 1e-3
+    assert isinstance(d["saturated_ticks"], int) and plot.stat().st_size > 10_000
+
+
+def test_walk_json_export_and_plot(capsys, tmp_path):
+    out, plot = tmp_path / "walk.csv", tmp_path / "walk.png"
+    d = run_json(capsys, "walk", "--gait", "quadruped", "--cycles", "3", "--export", str(out), "--plot", str(plot))
+    assert WALK_KEYS <= d.keys() and d["gait"] == "quadruped"
+    assert set(d["duty_factor"]) == {"L1", "L2", "L3", "R3", "R2", "R1"}
+    assert all(abs(v - 2 / 3) <= 0.03 for v in d["duty_factor"].values())
+    assert d["statically_stable"] is True and d["stability_margin_min_m"] > 0
+    rows = list(csv.DictReader(out.open()))
+    assert abs(len(rows) - 3 * 2.0 * 100) <= 2  # 3 cycles of ~2 s at 100 Hz
+    assert plot.stat().st_size > 10_000
+    npz = tmp_path / "walk.npz"
+    run_json(capsys, "walk", "--gait", "wave", "--cycles", "2", "--export", str(npz))
+    assert np.load(npz)["q"].shape[1:] == (6, 4)
+
+
+@pytest.mark.parametrize("argv, words", [
+    (["walk", "--preset", "thesis", "--gait", "tripod"], "runs away"),
+    (["walk", "--cycles", "1"], "--cycles"),
+    (["walk", "--export", "walk.txt"], ".csv or .npz"),
+    (["walk", "--heading", "nan"], "--heading must be finite"),
+    (["walk", "--rate", "0"], "control_hz"),
+    (["walk", "--robot", "/no/such/robot.toml"], "cannot be read"),
+    (["track", "--law", "jacobian"], "invalid choice"),
+    (["track", "--dt", "0.01", "--gain", "300", "--law", "pinv"], "stable Euler step"),
+])
+def test_bad_input_is_one_line_and_exit_2(capsys, argv, words):
+    try:
+        rc = main(argv)
+    except SystemExit as exc:  # argparse errors
+        rc = exc.code
+    err = capsys.readouterr().err.strip()
+    assert rc == 2 and words in err and len(err.splitlines()) == 1
+
+
+def test_a_bad_robot_file_names_file_and_key(capsys, tmp_path):
+    from hexcpg.data import __file__ as data_init
+    from pathlib import Path
+
+    text = (Path(data_init).parent / "default_robot.toml").read_text().replace("a_m = 0.1127", "a_m = -0.1127")
+    bad = tmp_path / "bad.toml"
+    bad.write_text(text)
+    assert main(["walk", "--robot", str(bad)]) == 2
+    err = capsys.readouterr().err
+    assert str(bad) in err and "leg.dh[3].a_m" in err
