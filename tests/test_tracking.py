@@ -113,3 +113,16 @@ def test_params_reject_bad_values():
     with pytest.raises(ParameterError, match="stable Euler step"):
         TrackingParams(law="pinv", dt=0.01, gain=300.0)
     assert TrackingParams(law="thesis", dt=1e-4).k[2, 2] == pytest.approx(1e6)
+
+
+@pytest.mark.parametrize("law", LAWS)
+def test_a_nan_target_holds_that_leg_and_the_walk_never_emits_nan(law):
+    from dataclasses import replace
+
+    walker, state = make_walker("tripod", law=law)
+    feet0 = walker.feet0.copy()
+    feet0[2, 1] = np.nan
+    _, log = run(replace(walker, feet0=feet0), state, 100)
+    assert np.all(np.isfinite(log.q)) and np.all(np.isfinite(log.qdot))
+    assert log.invalid[1:, 2].all() and not log.invalid[:, [0, 1, 3, 4, 5]].any()
+    np.testing.assert_array_equal(log.q[:, 2], np.broadcast_to(log.q[0, 2], log.q[:, 2].shape))

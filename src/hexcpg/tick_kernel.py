@@ -40,6 +40,18 @@ def _inv3(a, out):
 
 
 @numba.njit(cache=True, inline="always")
+def _right_inverse(jac, jjt, inv, out):
+    """out (4, 3) = J^T (jjt)^-1, with ``inv`` (3, 3) scratch: eq. 4.16 (or its damped form)."""
+    _inv3(jjt, inv)
+    for j in range(4):
+        for c in range(3):
+            acc = 0.0
+            for r in range(3):
+                acc += jac[r, j] * inv[r, c]
+            out[j, c] = acc
+
+
+@numba.njit(cache=True, inline="always")
 def _min_eig_sym3(a):
     """The smallest eigenvalue of a symmetric 3x3 matrix (Smith 1961)."""
     p1 = a[0, 1] ** 2 + a[0, 2] ** 2 + a[1, 2] ** 2
@@ -162,13 +174,7 @@ def tick_kernel(cpg, W, P, cpg_dt, substeps,
                 for j in range(4):
                     acc += jac[r, j] * jac[c, j]
                 jjt[r, c] = acc
-        _inv3(jjt, inv)
-        for j in range(4):
-            for c in range(3):
-                acc = 0.0
-                for r in range(3):
-                    acc += jac[r, j] * inv[r, c]
-                pinv[j, c] = acc
+        _right_inverse(jac, jjt, inv, pinv)
         # secondary = (I - J+ J) qdot0, qdot0 = -k0 [0, 0, q3, 0]
         g3 = -k0 * q[i, 2]
         for j in range(4):
@@ -198,13 +204,7 @@ def tick_kernel(cpg, W, P, cpg_dt, substeps,
                     lam2 = (1.0 - ratio * ratio) * lam * lam
                     for r in range(3):
                         jjt[r, r] += lam2
-                    _inv3(jjt, inv)
-                    for j in range(4):
-                        for c in range(3):
-                            acc = 0.0
-                            for r in range(3):
-                                acc += jac[r, j] * inv[r, c]
-                            pinv[j, c] = acc
+                    _right_inverse(jac, jjt, inv, pinv)
             for j in range(4):
                 acc = 0.0
                 for r in range(3):
