@@ -36,7 +36,7 @@ def test_thesis_law_decreases_the_lyapunov_function_for_a_fixed_target(rng):
     q[:, 2] = 0.0
     p = TrackingParams(law="thesis", dt=1e-4)
     target = foot_positions(ROBOT, q) + rng.normal(0, 2e-3, (6, 3))
-    v_prev = None
+    v0 = v_prev = None
     for _ in range(50):
         jac = foot_jacobians(ROBOT, q)
         e = target - foot_positions(ROBOT, q)
@@ -44,7 +44,7 @@ def test_thesis_law_decreases_the_lyapunov_function_for_a_fixed_target(rng):
         if v_prev is not None:
             # (below ~1e-14 m^2/s^2 scale V is round-off: |e| ~ 1e-9 m)
             assert np.all((v < v_prev) | (v < 1e-14))
-        v0 = v if v_prev is None else v0
+        v0 = v if v0 is None else v0
         v_prev = v
         prim, sec = joint_velocity(p, jac, e, np.zeros((6, 3)), q)
         q = q + p.dt * (prim + sec)

@@ -18,7 +18,7 @@ from .cpg.analysis import measure_oscillation
 from .cpg.network import CPGNetwork, simulate
 from .cpg.oscillator import DEFAULT_DT_S, initial_state, output
 from .cpg.theory import run_length_s
-from .errors import NotOscillatingError, ParameterError
+from .errors import NotOscillatingError
 from .kinematics.body import foot_jacobians, foot_positions, max_reach_m, standing_q
 from .legs import N_LEGS
 from .mapping import Calibration, MapperState, MappingParams, calibrate, initial_mapper_state, map_step, strokes
