@@ -67,3 +67,17 @@ def test_export_round_trips(tmp_path):
     np.testing.assert_allclose(q, log.q.reshape(50, 24), atol=1e-8)
     with pytest.raises(Exception, match="csv or .npz"):
         export_log(log, tmp_path / "walk.txt")
+
+
+def test_feedback_overrides_match_the_reference():
+    walker, s1 = make_walker("tripod")
+    s2 = s1
+    rng = np.random.default_rng(3)
+    for k in range(150):
+        feet0 = walker.feet0 + rng.normal(0, 1e-3, (6, 3))
+        feed = rng.normal(0, 0.05, (6, 2))
+        stroke = walker.stroke * (1 + 0.1 * np.sin(k / 20))
+        s1, a = walker.tick(s1, feet0=feet0, feed=feed, stroke=stroke)
+        s2, b = walker.tick_reference(s2, feet0=feet0, feed=feed, stroke=stroke)
+        for f in FIELDS:
+            np.testing.assert_allclose(getattr(a, f), getattr(b, f), atol=1e-9, err_msg=f)

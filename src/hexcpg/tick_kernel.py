@@ -106,15 +106,15 @@ def tick_kernel(cpg, W, P, cpg_dt, substeps,
                 thr, lift, swing_s, stance_s, aep, pep, cosine,
                 q, target, feet0, law, K, k0, eps, lam, dt, lower, upper, vmax,
                 dh, mount_rot, mount_xyz, reach,
-                foot, err, qdot_out, flags, y_now):
+                foot, err, qdot_out, flags, y_now, F):
     """Advance everything by one tick in place; returns the CPG state after the tick.
 
     Shapes: cpg (6, 4); swing (6,) bool; start_off, offset, aep, pep, target, feet0,
     foot, err (6, 3); q, qdot_out, flags (6, 4); K (3, 3); dh (4, 3); mount_rot
-    (6, 3, 3). ``y_now`` (6,) receives the outputs at the tick's start.
+    (6, 3, 3). ``y_now`` (6,) receives the outputs at the tick's start. ``F`` (6, 2) is
+    the CPG's feed input.
     """
     n = q.shape[0]
-    F = np.zeros((n, 2))
     for i in range(n):
         y_now[i] = max(cpg[i, 2], 0.0) - max(cpg[i, 0], 0.0)
     x = cpg

@@ -139,25 +139,39 @@ class Walker:
             W=np.array(self.network.weights), P=np.array(self.network.rows),
             thr=np.array(cal.threshold, dtype=float), lift=m.lift_gain_m * cal.lift_scale,
             swing_s=np.array(cal.swing_s), stance_s=np.array(cal.stance_s),
-            aep=self.stroke * (0.5 if m.centred else 1.0),
-            pep=-0.5 * self.stroke if m.centred else np.zeros_like(self.stroke),
+            aep=self._ends(self.stroke)[0], pep=self._ends(self.stroke)[1],
             K=np.array(self.tracking.k), dh=np.array([[r.d_m, r.a_m, r.alpha_rad] for r in self.robot.dh]))
         object.__setattr__(self, "_consts", consts)
 
-    def tick(self, state: WalkerState) -> tuple[WalkerState, Tick]:
-        """One control tick: advance the CPG by ``tracking.dt``, map, track (compiled)."""
+    def _ends(self, stroke: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """AEP and PEP offsets (6, 3) of a stroke."""
+        if self.mapping.centred:
+            return 0.5 * stroke, -0.5 * stroke
+        return stroke, np.zeros_like(stroke)
+
+    def tick(self, state: WalkerState, feet0: np.ndarray | None = None, feed: np.ndarray | None = None,
+             stroke: np.ndarray | None = None) -> tuple[WalkerState, Tick]:
+        """One control tick: advance the CPG by ``tracking.dt``, map, track (compiled).
+
+        Feedback may override, for this tick: ``feet0`` (6, 3), P_0 of eq. 4.1 (attitude
+        and terrain feedback move it); ``feed`` (6, 2), the CPG's feed input (eq. 3.2);
+        ``stroke`` (6, 3), AEP - PEP (heading feedback turns it).
+        """
         c, m, tr, rb = self._consts, state.mapper, self.tracking, self.robot  # type: ignore[attr-defined]
+        aep, pep = (c["aep"], c["pep"]) if stroke is None else self._ends(np.asarray(stroke, dtype=float))
         swing, start, start_off = m.swing.copy(), m.phase_start_s.copy(), m.start_offset.copy()
         offset, y_prev, q, target = m.offset.copy(), m.y_prev.copy(), state.q.copy(), state.target.copy()
         foot, err, qdot = np.empty((N_LEGS, 3)), np.empty((N_LEGS, 3)), np.empty((N_LEGS, 4))
         flags, y_now = np.zeros((N_LEGS, 4), dtype=np.bool_), np.empty(N_LEGS)
         x = tick_kernel(state.cpg, c["W"], c["P"], self.cpg_dt, self.substeps,
                         state.t, swing, start, start_off, offset, y_prev,
-                        c["thr"], c["lift"], c["swing_s"], c["stance_s"], c["aep"], c["pep"],
+                        c["thr"], c["lift"], c["swing_s"], c["stance_s"], aep, pep,
                         self.mapping.swing_profile == "cosine",
-                        q, target, self.feet0, LAW_CODES[tr.law], c["K"], tr.null_gain, tr.dls_epsilon_m,
+                        q, target, self.feet0 if feet0 is None else np.asarray(feet0, dtype=float),
+                        LAW_CODES[tr.law], c["K"], tr.null_gain, tr.dls_epsilon_m,
                         tr.dls_lambda_m, tr.dt, rb.lower, rb.upper, rb.velocity_limit,
-                        c["dh"], rb.mount_rot, rb.mount_xyz, self.reach_m, foot, err, qdot, flags, y_now)
+                        c["dh"], rb.mount_rot, rb.mount_xyz, self.reach_m, foot, err, qdot, flags, y_now,
+                        np.zeros((N_LEGS, 2)) if feed is None else np.asarray(feed, dtype=float))
         t_next = state.t + tr.dt
         mapper = MapperState(t=t_next, swing=swing, phase_start_s=start, start_offset=start_off,
                              offset=offset, y_prev=y_prev)
@@ -166,18 +180,21 @@ class Walker:
                     unreachable=flags[:, FLAG_UNREACHABLE], invalid=flags[:, FLAG_INVALID])
         return WalkerState(t=t_next, cpg=x, mapper=mapper, q=q, target=target), tick
 
-    def tick_reference(self, state: WalkerState) -> tuple[WalkerState, Tick]:
+    def tick_reference(self, state: WalkerState, feet0: np.ndarray | None = None,
+                       feed: np.ndarray | None = None,
+                       stroke: np.ndarray | None = None) -> tuple[WalkerState, Tick]:
         """:meth:`tick` written plainly with numpy, leg by leg (the kernel's reference)."""
         dt = self.tracking.dt
         foot = foot_positions(self.robot, state.q)
         jac = foot_jacobians(self.robot, state.q)
         x = state.cpg
         for _ in range(self.substeps):
-            x = self.network.step(x, self.cpg_dt)
+            x = self.network.step(x, self.cpg_dt, feed=feed)
         t_next = state.t + dt
         y_next = output(x)
-        mapper = map_step(self.mapping, self.calibration, self.stroke, state.mapper, y_next, t_next)
-        target_next = self.feet0 + mapper.offset
+        mapper = map_step(self.mapping, self.calibration, self.stroke if stroke is None else stroke,
+                          state.mapper, y_next, t_next)
+        target_next = (self.feet0 if feet0 is None else feet0) + mapper.offset
         error = state.target - foot
         valid = np.all(np.isfinite(state.target), axis=1) & np.all(np.isfinite(target_next), axis=1)
         pd_dot = np.where(valid[:, None], (target_next - state.target) / dt, 0.0)

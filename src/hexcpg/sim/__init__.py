@@ -1,0 +1,1 @@
+"""Physics: the robot in MuJoCo, its scenes, sensors, the closed-loop walk and video."""

@@ -1,0 +1,157 @@
+"""The MuJoCo backend: joint commands in, servo-like sensor readings out.
+
+:class:`MujocoBackend` offers the interface the hardware driver will offer too:
+``command(q)`` sends 24 joint angles (checked: finite and inside the limits, quantised
+to servo ticks), ``step()`` lets one control period of physics pass, and ``read()``
+returns what the servos and the IMU would report. ``truth()`` gives what only a
+simulation knows (base pose, foot contacts), for measuring.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+
+from ..errors import HexcpgError, ParameterError, ShapeError
+from ..legs import LEG_NAMES, N_LEGS
+from ..robot import Robot
+from . import servo
+from .mjcf import FOOT_RADIUS_M, Terrain
+
+N_JOINTS = 4
+
+
+class SimulationError(HexcpgError):
+    """The simulation went unstable (a MuJoCo warning or a non-finite state)."""
+
+    def __init__(self, t: float, what: str):
+        self.t = t
+        self.what = what
+        super().__init__(f"simulation unstable at t = {t:.3f} s: {what}; no metrics are reported")
+
+
+@dataclass(frozen=True)
+class Reading:
+    """What the robot's own sensors report (servo ticks already undone: SI units).
+
+    q : (6, 4) rad, quantised joint positions.  load : (6, 4) N m, joint loads.
+    quat : (4,) w, x, y, z, the IMU's true orientation (noise is added by the IMU model).
+    """
+
+    t: float
+    q: np.ndarray
+    load: np.ndarray
+    quat: np.ndarray
+
+
+@dataclass(frozen=True)
+class Truth:
+    """Ground truth: base position (3,), orientation (4,), COM (3,), foot positions (6, 3),
+    foot velocities (6, 3), foot contacts (6,) bool, actuator torques (6, 4)."""
+
+    base_pos: np.ndarray
+    base_quat: np.ndarray
+    com: np.ndarray
+    foot_pos: np.ndarray
+    foot_vel: np.ndarray
+    contact: np.ndarray
+    torque: np.ndarray
+
+
+class MujocoBackend:
+    """One robot in one scene, stepped at a fixed control period."""
+
+    def __init__(self, model: mujoco.MjModel, robot: Robot, control_dt: float):
+        self.model, self.robot = model, robot
+        self.data = mujoco.MjData(model)
+        self.substeps = int(round(control_dt / model.opt.timestep))
+        if self.substeps < 1 or abs(self.substeps * model.opt.timestep - control_dt) > 1e-9:
+            raise ParameterError("control_dt", control_dt, f"a whole multiple of the {model.opt.timestep:g} s timestep")
+        names = [f"{leg}_j{j + 1}" for leg in LEG_NAMES for j in range(N_JOINTS)]
+        self._qadr = np.array([model.jnt_qposadr[model.joint(n).id] for n in names])
+        self._dadr = np.array([model.jnt_dofadr[model.joint(n).id] for n in names])
+        self._act = np.array([model.actuator(n).id for n in names])
+        self._foot_geom = np.array([model.geom(f"{leg}_foot").id for leg in LEG_NAMES])
+        self._foot_site = np.array([model.site(f"{leg}_foot").id for leg in LEG_NAMES])
+        self._floor = model.geom("floor").id
+        self._base = model.body("base").id
+        self._imu = model.site("imu").id
+        self.zero = robot.servo_zero
+        self.last_command = np.tile(robot.standing_q, (N_LEGS, 1))
+
+    @property
+    def t(self) -> float:
+        return float(self.data.time)
+
+    def reset(self, terrain: Terrain, q: np.ndarray | None = None, clearance_m: float = 0.005) -> None:
+        """The ``home`` keyframe, lifted so the lowest foot is ``clearance_m`` above the ground."""
+        m, d = self.model, self.data
+        mujoco.mj_resetDataKeyframe(m, d, m.key("home").id)
+        if q is not None:
+            d.qpos[self._qadr] = np.asarray(q).ravel()
+        mujoco.mj_forward(m, d)
+        feet = d.site_xpos[self._foot_site]
+        gap = min(f[2] - terrain.height(f[0], f[1]) for f in feet) - FOOT_RADIUS_M
+        d.qpos[2] += clearance_m - gap + self._rough_top(terrain)
+        d.ctrl[self._act] = d.qpos[self._qadr]
+        self.last_command = d.qpos[self._qadr].reshape(N_LEGS, N_JOINTS).copy()
+        mujoco.mj_forward(m, d)
+
+    @staticmethod
+    def _rough_top(terrain: Terrain) -> float:
+        return terrain.bump_height_m / 2 if terrain.kind == "rough" else 0.0
+
+    def command(self, q: np.ndarray) -> None:
+        """Send 24 joint angles (6, 4) rad. Non-finite or out-of-limit commands are refused."""
+        q = np.asarray(q, dtype=float)
+        if q.shape != (N_LEGS, N_JOINTS):
+            raise ShapeError("q", q.shape, "(6, 4)")
+        if not np.all(np.isfinite(q)):
+            raise ParameterError("q", "non-finite", "finite joint angles (nothing was sent)")
+        lo, hi = self.robot.lower - 1e-9, self.robot.upper + 1e-9
+        if np.any(q < lo) or np.any(q > hi):
+            i, j = np.argwhere((q < lo) | (q > hi))[0]
+            raise ParameterError(f"q[{LEG_NAMES[i]} joint {j + 1}]", float(q[i, j]),
+                                 f"within [{self.robot.lower[j]:.3f}, {self.robot.upper[j]:.3f}] rad (nothing was sent)")
+        cmd = np.clip(servo.quantise(q, self.zero), self.robot.lower, self.robot.upper)
+        self.data.ctrl[self._act] = cmd.ravel()
+        self.last_command = cmd
+
+    def step(self) -> None:
+        """One control period of physics; raises :class:`SimulationError` if it goes unstable."""
+        m, d = self.model, self.data
+        for _ in range(self.substeps):
+            mujoco.mj_step(m, d)
+        bad = [mujoco.mjtWarning(i).name for i in range(len(d.warning)) if d.warning[i].number > 0]
+        if bad or not np.all(np.isfinite(d.qpos)) or not np.all(np.isfinite(d.qvel)):
+            raise SimulationError(self.t, ", ".join(bad) or "non-finite state")
+
+    def read(self) -> Reading:
+        d = self.data
+        q = servo.quantise(d.qpos[self._qadr].reshape(N_LEGS, N_JOINTS), self.zero)
+        load = d.actuator_force[self._act].reshape(N_LEGS, N_JOINTS).copy()
+        quat = np.empty(4)
+        mujoco.mju_mat2Quat(quat, d.site_xmat[self._imu])
+        return Reading(t=self.t, q=q, load=load, quat=quat)
+
+    def truth(self) -> Truth:
+        m, d = self.model, self.data
+        contact = np.zeros(N_LEGS, bool)
+        for k in range(d.ncon):
+            c = d.contact[k]
+            for g in (c.geom1, c.geom2):
+                hit = np.flatnonzero(self._foot_geom == g)
+                if hit.size and self._floor in (c.geom1, c.geom2):
+                    contact[hit[0]] = True
+        vel = np.empty((N_LEGS, 3))
+        v6 = np.empty(6)
+        for i, s in enumerate(self._foot_site):
+            mujoco.mj_objectVelocity(m, d, mujoco.mjtObj.mjOBJ_SITE, s, v6, 0)
+            vel[i] = v6[3:]
+        return Truth(base_pos=d.xpos[self._base].copy(), base_quat=d.xquat[self._base].copy(),
+                     com=d.subtree_com[self._base].copy(), foot_pos=d.site_xpos[self._foot_site].copy(),
+                     foot_vel=vel, contact=contact,
+                     torque=d.actuator_force[self._act].reshape(N_LEGS, N_JOINTS).copy())
+
