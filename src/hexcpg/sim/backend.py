@@ -49,13 +49,12 @@ class Reading:
 @dataclass(frozen=True)
 class Truth:
     """Ground truth: base position (3,), orientation (4,), COM (3,), foot positions (6, 3),
-    foot velocities (6, 3), foot contacts (6,) bool, actuator torques (6, 4)."""
+    foot contacts (6,) bool, actuator torques (6, 4)."""
 
     base_pos: np.ndarray
     base_quat: np.ndarray
     com: np.ndarray
     foot_pos: np.ndarray
-    foot_vel: np.ndarray
     contact: np.ndarray
     torque: np.ndarray
 
@@ -76,6 +75,8 @@ class MujocoBackend:
         self._foot_geom = np.array([model.geom(f"{leg}_foot").id for leg in LEG_NAMES])
         self._foot_site = np.array([model.site(f"{leg}_foot").id for leg in LEG_NAMES])
         self._floor = model.geom("floor").id
+        self._leg_of_geom = np.full(model.ngeom, -1)
+        self._leg_of_geom[self._foot_geom] = np.arange(N_LEGS)
         self._base = model.body("base").id
         self._imu = model.site("imu").id
         self.zero = robot.servo_zero
@@ -137,21 +138,12 @@ class MujocoBackend:
         return Reading(t=self.t, q=q, load=load, quat=quat)
 
     def truth(self) -> Truth:
-        m, d = self.model, self.data
+        d = self.data
+        nc = d.ncon
+        g1, g2 = d.contact.geom1[:nc], d.contact.geom2[:nc]
+        legs = np.concatenate([self._leg_of_geom[g1[g2 == self._floor]], self._leg_of_geom[g2[g1 == self._floor]]])
         contact = np.zeros(N_LEGS, bool)
-        for k in range(d.ncon):
-            c = d.contact[k]
-            for g in (c.geom1, c.geom2):
-                hit = np.flatnonzero(self._foot_geom == g)
-                if hit.size and self._floor in (c.geom1, c.geom2):
-                    contact[hit[0]] = True
-        vel = np.empty((N_LEGS, 3))
-        v6 = np.empty(6)
-        for i, s in enumerate(self._foot_site):
-            mujoco.mj_objectVelocity(m, d, mujoco.mjtObj.mjOBJ_SITE, s, v6, 0)
-            vel[i] = v6[3:]
+        contact[legs[legs >= 0]] = True
         return Truth(base_pos=d.xpos[self._base].copy(), base_quat=d.xquat[self._base].copy(),
                      com=d.subtree_com[self._base].copy(), foot_pos=d.site_xpos[self._foot_site].copy(),
-                     foot_vel=vel, contact=contact,
-                     torque=d.actuator_force[self._act].reshape(N_LEGS, N_JOINTS).copy())
-
+                     contact=contact, torque=d.actuator_force[self._act].reshape(N_LEGS, N_JOINTS).copy())

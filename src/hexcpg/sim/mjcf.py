@@ -25,7 +25,10 @@ from ..legs import LEG_NAMES
 from ..robot import Robot
 from . import servo
 
-TIMESTEP_S = 0.002
+# 5 ms: two physics steps per 100 Hz tick. The servo (kp 10 N m/rad on ~6e-3 kg m^2)
+# rings at ~40 rad/s, so omega dt = 0.2; contacts use solref 0.01 = 2 dt, MuJoCo's
+# minimum. Walking speed and height agree with 2 ms to 0.1 mm/s and 0.1 mm (measured).
+TIMESTEP_S = 0.005
 FOOT_RADIUS_M = 0.010
 FOOT_FRICTION = 1.0
 BODY_HALF_HEIGHT_M = 0.02

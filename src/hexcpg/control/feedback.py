@@ -1,0 +1,139 @@
+"""Sensory feedback around the walker: attitude, heading and touch (thesis 1.3, 2.2).
+
+One pure :func:`feedback_step` per control tick turns sensor readings into overrides
+for :meth:`hexcpg.walker.Walker.tick`:
+
+* **attitude** (IMU roll and pitch): a PI law on the body's tilt moves every foot's
+  P_0 up or down so the body levels. Turning the body by ``delta`` while the feet stay
+  put moves a foot at ``p`` by ``-delta x p`` in the body frame, so correcting roll phi
+  and pitch theta needs ``dz_i = c_phi y_i - c_theta x_i``;
+* **heading** (IMU yaw): a proportional law turns the strokes (a yaw rate, as the
+  mapping's turning does) to hold the heading the walk started with;
+* **touch** (foot contact): a swing that meets the ground in its second half ends
+  there. The leg's P_0 keeps the height it touched at and relaxes back to the nominal
+  ground over its next swing, so each step lands where the ground really is.
+
+Both the MuJoCo and the Dynamixel backends use it.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from ..legs import N_LEGS
+from ..mapping import MapperState
+from ..walker import Walker, WalkerState
+
+# Attitude PI: c = KP * tilt + KI * integral(tilt), rad per rad; time constant ~1/KI.
+ATTITUDE_KP = 0.3
+ATTITUDE_KI_PER_S = 3.0
+ATTITUDE_MAX_RAD = math.radians(20.0)
+MAX_FOOT_OFFSET_M = 0.04  # the most attitude and terrain feedback move a foot's P_0
+HEADING_GAIN_PER_S = 1.0  # yaw rate per radian of heading error
+HEADING_MAX_RATE_RAD_S = 0.15
+TOUCH_MIN_PROGRESS = 0.5  # a contact ends a swing only in its second half
+GROUND_RELAX_FRACTION = 0.25  # touch height relaxes with this time constant (x swing time)
+
+
+@dataclass(frozen=True)
+class FeedbackGains:
+    """Which feedback is on, and its gains (module constants by default)."""
+
+    attitude: bool = False
+    heading: bool = True
+    touch: bool = False
+    attitude_kp: float = ATTITUDE_KP
+    attitude_ki: float = ATTITUDE_KI_PER_S
+    heading_gain: float = HEADING_GAIN_PER_S
+
+
+@dataclass(frozen=True)
+class FeedbackState:
+    """attitude_i (2,) rad, integrated roll and pitch corrections; yaw_ref rad;
+    ground_z (6,) m, each foot's touched-ground height relative to nominal."""
+
+    attitude_i: np.ndarray
+    yaw_ref: float
+    ground_z: np.ndarray
+
+
+@dataclass(frozen=True)
+class Overrides:
+    """What one feedback step asks of the next tick (``Walker.tick`` keyword arguments)."""
+
+    feet0: np.ndarray
+    stroke: np.ndarray
+    correction_rad: np.ndarray  # (2,) roll, pitch corrections in use
+    yaw_rate_rad_s: float
+
+
+def feedback_init(yaw0: float) -> FeedbackState:
+    return FeedbackState(attitude_i=np.zeros(2), yaw_ref=float(yaw0), ground_z=np.zeros(N_LEGS))
+
+
+def _wrap(a: float) -> float:
+    return (a + math.pi) % (2 * math.pi) - math.pi
+
+
+def feedback_step(gains: FeedbackGains, fs: FeedbackState, walker: Walker, ws: WalkerState,
+                  rpy: np.ndarray, touch: np.ndarray, dt: float,
+                  yaw_rate_cmd: float = 0.0) -> tuple[FeedbackState, WalkerState, Overrides]:
+    """One tick of feedback from the IMU's ``rpy`` (3,) rad and ``touch`` (6,) bool."""
+    roll, pitch, yaw = float(rpy[0]), float(rpy[1]), float(rpy[2])
+    att_i, ground, mapper = fs.attitude_i, fs.ground_z, ws.mapper
+    corr = np.zeros(2)
+    feet0 = walker.feet0
+    if gains.attitude or gains.touch:
+        if gains.attitude:
+            tilt = np.array([roll, pitch])
+            att_i = np.clip(att_i + gains.attitude_ki * dt * tilt, -ATTITUDE_MAX_RAD, ATTITUDE_MAX_RAD)
+            corr = np.clip(gains.attitude_kp * tilt + att_i, -ATTITUDE_MAX_RAD, ATTITUDE_MAX_RAD)
+        if gains.touch:
+            mapper, ground = _touchdowns(walker, mapper, ground, np.asarray(touch, bool), dt)
+        dz = math.tan(corr[0]) * feet0[:, 1] - math.tan(corr[1]) * feet0[:, 0] + ground
+        feet0 = feet0.copy()
+        feet0[:, 2] += np.clip(dz, -MAX_FOOT_OFFSET_M, MAX_FOOT_OFFSET_M)
+    rate = yaw_rate_cmd
+    if gains.heading:
+        err = _wrap(yaw - fs.yaw_ref)
+        rate += max(-HEADING_MAX_RATE_RAD_S, min(HEADING_MAX_RATE_RAD_S, -gains.heading_gain * err))
+    fs_new = FeedbackState(attitude_i=att_i, yaw_ref=fs.yaw_ref + yaw_rate_cmd * dt, ground_z=ground)
+    ws_new = ws if mapper is ws.mapper else replace(ws, mapper=mapper)
+    return fs_new, ws_new, Overrides(feet0=feet0, stroke=_stroke(walker, rate), correction_rad=corr,
+                                     yaw_rate_rad_s=rate)
+
+
+def _stroke(walker: Walker, yaw_rate: float) -> np.ndarray:
+    """The walker's strokes with ``yaw_rate`` in place of its mapping's (mapping.strokes)."""
+    base = walker.stroke
+    if yaw_rate == walker.mapping.yaw_rate_rad_s:
+        return base
+    f0 = walker.feet0
+    k = (yaw_rate - walker.mapping.yaw_rate_rad_s) * walker.calibration.stance_s
+    out = base.copy()
+    out[:, 0] -= k * f0[:, 1]
+    out[:, 1] += k * f0[:, 0]
+    return out
+
+
+def _touchdowns(walker: Walker, m: MapperState, ground: np.ndarray, touch: np.ndarray,
+                dt: float) -> tuple[MapperState, np.ndarray]:
+    """End swings that touch the ground late in the swing; relax ground heights in swing."""
+    cal = walker.calibration
+    progress = (m.t - m.phase_start_s) / cal.swing_s
+    end = m.swing & touch & (progress >= TOUCH_MIN_PROGRESS)
+    relax = np.exp(-dt / (GROUND_RELAX_FRACTION * cal.swing_s))
+    ground = np.where(m.swing & ~end, ground * relax, ground)
+    if not end.any():
+        return m, ground
+    ground = np.where(end, ground + m.offset[:, 2], ground)
+    swing = m.swing & ~end
+    start = np.where(end, m.t, m.phase_start_s)
+    start_off = np.where(end[:, None], m.offset, m.start_offset)
+    start_off[end, 2] = 0.0
+    offset = m.offset.copy()
+    offset[end, 2] = 0.0
+    return replace(m, swing=swing, phase_start_s=start, start_offset=start_off, offset=offset), ground

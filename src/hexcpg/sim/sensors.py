@@ -1,0 +1,639 @@
+"""The robot's sensors as the simulation reads them: the IMU and touch from joint loads.
+
+IMU (thesis Fig. 2.10, the mySen-M board): roll, pitch and yaw at 100 Hz, static
+accuracy 1 deg in roll and pitch and 2 deg in heading, resolution 0.1 deg. The model
+adds a per-run constant bias and white noise to the true angles, holds each sample
+until the next is due, wraps to (-pi, pi] and quantises (:class:`ImuModel`,
+:func:`imu_init`, :func:`imu_read`).
+
+Attitude convention (body frame x forward, y left, z up; world z up)::
+
+    R = Rz(yaw) @ Ry(pitch) @ Rx(roll)        (ZYX, intrinsic yaw -> pitch -> roll)
+
+    roll  > 0: about +x, the left side rises (the right side goes down);
+    pitch > 0: about +y, the nose goes DOWN (Ry(p) takes x to (cos p, 0, -sin p));
+    yaw   > 0: about +z, the nose turns left.
+
+Quaternions are ``(w, x, y, z)``, MuJoCo's order (``data.qpos[3:7]`` of a free joint).
+
+Touch (thesis 2.2.2, Fig. 2.8): the AX-12A reports the direction of its load, and the
+thesis uses it "only to detect the direction of the torque tau_1i" on joint 1 of each
+leg: :func:`touch_from_direction`. :func:`touch_from_load` is a magnitude detector with
+hysteresis for a joint that carries the weight (joint 2). :func:`quantise_load` gives
+what the servo's Present Load register would report; :func:`touch_accuracy` scores a
+detector against ground truth, and :func:`calibrate_direction_sign` picks each leg's
+sign from a labelled run.
+
+Every function is pure; randomness comes only from the ``np.random.Generator`` passed in.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..errors import ParameterError, ShapeError
+from ..legs import N_LEGS
+from .servo import AX12A_STALL_TORQUE_NM
+
+# ---------------------------------------------------------------------------------------
+# IMU: mySen-M (thesis Fig. 2.10)
+# ---------------------------------------------------------------------------------------
+
+IMU_RATE_HZ = 100.0  # Hz, update rate (Fig. 2.10)
+IMU_ROLL_PITCH_ACCURACY_RAD = math.radians(1.0)  # rad, static accuracy, roll and pitch (Fig. 2.10)
+IMU_YAW_ACCURACY_RAD = math.radians(2.0)  # rad, static accuracy, heading (Fig. 2.10)
+IMU_RESOLUTION_RAD = math.radians(0.1)  # rad, angular resolution (Fig. 2.10)
+
+# Chosen, not from the datasheet (which gives only the accuracy bound): the per-run bias
+# is drawn uniformly within +-IMU_BIAS_FRACTION of the accuracy, and the noise sigma is
+# set so that bias + IMU_COVERAGE_Z sigma + resolution / 2 <= accuracy. z = 2.576 is the
+# two-sided 99 % point of the normal distribution, so even at the largest bias at most
+# 0.5 % of samples (one tail) leave the accuracy bound.
+IMU_BIAS_FRACTION = 0.3
+IMU_COVERAGE_Z = 2.576
+
+# s, slack in "has t advanced by a whole sample period?": far above the round-off of a
+# time summed from ~1e5 steps (~1e-12 s), far below a sample period (10 ms).
+IMU_TIME_TOL_S = 1e-9
+
+
+def _mysen_noise_std(accuracy_rad: float) -> float:
+    """rad, the noise sigma that fits the bias, the 99 % tail and the quantisation in ``accuracy_rad``."""
+    return (accuracy_rad * (1.0 - IMU_BIAS_FRACTION) - IMU_RESOLUTION_RAD / 2.0) / IMU_COVERAGE_Z
+
+
+def _as_float_or_none(value) -> np.ndarray | None:
+    """``value`` as a float array, or None if it is ragged or not numeric."""
+    try:
+        return np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        return None
+
+
+def _check_vector3(name: str, value, nonneg: bool = True) -> tuple[float, float, float]:
+    """``value`` as a 3-tuple of finite (non-negative) floats, or :class:`ParameterError`."""
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ParameterError(name, value, "3 finite numbers") from None
+    if arr.shape != (3,) or not np.all(np.isfinite(arr)) or (nonneg and np.any(arr < 0)):
+        raise ParameterError(name, value, "3 finite numbers >= 0" if nonneg else "3 finite numbers")
+    return (float(arr[0]), float(arr[1]), float(arr[2]))
+
+
+def _check_scalar(name: str, value, allowed: str, lo: float = 0.0, strict: bool = False) -> float:
+    """``value`` as a finite float ``> lo`` (strict) or ``>= lo``, or :class:`ParameterError`."""
+    try:
+        x = float(value) if np.ndim(value) == 0 and not isinstance(value, (bool, np.bool_)) else math.nan
+    except (TypeError, ValueError):
+        x = math.nan
+    if not math.isfinite(x) or (x <= lo if strict else x < lo):
+        raise ParameterError(name, value, allowed)
+    return x
+
+
+@dataclass(frozen=True)
+class ImuModel:
+    """An attitude sensor: sample rate, per-axis bias and noise, resolution.
+
+    The defaults are the mySen-M of thesis Fig. 2.10 (see :meth:`mysen_m`): a bias
+    drawn once per run uniformly within ``+-bias_limit_rad`` (0.3 of the accuracy), and
+    white noise of ``noise_std_rad`` with ``0.3 acc + 2.576 sigma + res / 2 = acc``:
+    sigma = 0.252 deg in roll and pitch, 0.524 deg in yaw. The error
+    ``reading - true`` then stays within the accuracy in >= 99.5 % of samples whatever
+    bias was drawn (only the noise tail on the bias's side can cross it).
+
+    Attributes
+    ----------
+    rate_hz : Hz, > 0, samples per second; between samples the last one is held.
+    bias_limit_rad : (roll, pitch, yaw) rad, >= 0, half-width of the uniform bias draw.
+    noise_std_rad : (roll, pitch, yaw) rad, >= 0, white-noise sigma per sample.
+    resolution_rad : rad, >= 0, quantisation step of the reading (0: none).
+    """
+
+    rate_hz: float = IMU_RATE_HZ
+    bias_limit_rad: tuple[float, float, float] = (
+        IMU_BIAS_FRACTION * IMU_ROLL_PITCH_ACCURACY_RAD,
+        IMU_BIAS_FRACTION * IMU_ROLL_PITCH_ACCURACY_RAD,
+        IMU_BIAS_FRACTION * IMU_YAW_ACCURACY_RAD,
+    )
+    noise_std_rad: tuple[float, float, float] = (
+        _mysen_noise_std(IMU_ROLL_PITCH_ACCURACY_RAD),
+        _mysen_noise_std(IMU_ROLL_PITCH_ACCURACY_RAD),
+        _mysen_noise_std(IMU_YAW_ACCURACY_RAD),
+    )
+    resolution_rad: float = IMU_RESOLUTION_RAD
+
+    def __post_init__(self):
+        object.__setattr__(self, "rate_hz", _check_scalar("rate_hz", self.rate_hz, "a finite number > 0",
+                                                          strict=True))
+        object.__setattr__(self, "bias_limit_rad", _check_vector3("bias_limit_rad", self.bias_limit_rad))
+        object.__setattr__(self, "noise_std_rad", _check_vector3("noise_std_rad", self.noise_std_rad))
+        object.__setattr__(self, "resolution_rad",
+                           _check_scalar("resolution_rad", self.resolution_rad, "a finite number >= 0"))
+
+    @classmethod
+    def mysen_m(cls) -> "ImuModel":
+        """The thesis's IMU (Fig. 2.10): 100 Hz, 1 / 1 / 2 deg accuracy, 0.1 deg resolution."""
+        return cls()
+
+    @classmethod
+    def ideal(cls, rate_hz: float = IMU_RATE_HZ) -> "ImuModel":
+        """No bias, no noise, no quantisation; only the sample-and-hold remains."""
+        return cls(rate_hz=rate_hz, bias_limit_rad=(0.0, 0.0, 0.0), noise_std_rad=(0.0, 0.0, 0.0),
+                   resolution_rad=0.0)
+
+    @property
+    def period_s(self) -> float:
+        """s, time between samples."""
+        return 1.0 / self.rate_hz
+
+
+@dataclass(frozen=True, eq=False)
+class ImuState:
+    """What an IMU remembers between reads.
+
+    Samples fall on the grid ``t0_s + k / rate_hz`` anchored at the first read, so the
+    mean rate is ``rate_hz`` whatever rate the simulation calls at.
+
+    Attributes
+    ----------
+    bias_rad : (3,) rad, the run's constant (roll, pitch, yaw) bias; read-only.
+    t0_s : s, time of the first sample; None before the first read.
+    sample_index : k of the held sample on the grid; -1 before the first read.
+    t_sample_s : s, nominal time of the held sample, ``t0_s + k / rate_hz``; None
+        before the first read.
+    reading_rad : (3,) rad, the held (roll, pitch, yaw) reading; read-only; None before
+        the first read.
+    """
+
+    bias_rad: np.ndarray
+    t0_s: float | None = None
+    sample_index: int = -1
+    t_sample_s: float | None = None
+    reading_rad: np.ndarray | None = None
+
+
+def _check_rng(rng) -> np.random.Generator:
+    if not isinstance(rng, np.random.Generator):
+        raise ParameterError("rng", rng, "a numpy.random.Generator (e.g. np.random.default_rng(seed))")
+    return rng
+
+
+def _readonly(a: np.ndarray) -> np.ndarray:
+    a = np.array(a, dtype=float)
+    a.setflags(write=False)
+    return a
+
+
+def imu_init(model: ImuModel, rng: np.random.Generator, bias_rad=None) -> ImuState:
+    """A fresh IMU: draw the run's bias, hold nothing yet.
+
+    Parameters
+    ----------
+    model : the sensor.
+    rng : the run's random generator; the bias takes three uniform draws from it.
+    bias_rad : (3,) rad, optional: use this bias instead of drawing one (no draw is made).
+
+    Returns
+    -------
+    :class:`ImuState` with no sample; the first :func:`imu_read` takes one.
+
+    Raises
+    ------
+    ParameterError : ``model`` is not an :class:`ImuModel`, ``rng`` not a Generator, or
+        ``bias_rad`` not 3 finite numbers.
+    """
+    if not isinstance(model, ImuModel):
+        raise ParameterError("model", model, "an ImuModel")
+    _check_rng(rng)
+    if bias_rad is None:
+        limit = np.asarray(model.bias_limit_rad)
+        bias = rng.uniform(-1.0, 1.0, size=3) * limit
+    else:
+        bias = np.asarray(_check_vector3("bias_rad", bias_rad, nonneg=False))
+    return ImuState(bias_rad=_readonly(bias))
+
+
+def wrap_angle(angle_rad) -> np.ndarray:
+    """Angles wrapped to (-pi, pi] (pi stays pi; -pi becomes pi)."""
+    a = np.asarray(angle_rad, dtype=float)
+    return np.pi - np.mod(np.pi - a, 2.0 * np.pi)
+
+
+def _quantise_angle(angle_rad: np.ndarray, resolution_rad: float) -> np.ndarray:
+    """Wrapped to (-pi, pi] and rounded to whole ``resolution_rad`` steps.
+
+    When the step divides a full turn (0.1 deg does: 3600 steps), the wrap is done on the
+    integer step count, so the result is an exact multiple of the step and pi stays in.
+    """
+    w = wrap_angle(angle_rad)
+    if resolution_rad == 0.0:
+        return w
+    k = np.round(w / resolution_rad)
+    n_turn = 2.0 * np.pi / resolution_rad
+    n = round(n_turn)
+    if n >= 2 and n % 2 == 0 and abs(n_turn - n) < 1e-9 * n:
+        half = n // 2
+        k = half - np.mod(half - k, n)  # into (-n/2, n/2]
+        return k * resolution_rad
+    return wrap_angle(k * resolution_rad)
+
+
+def imu_read(model: ImuModel, state: ImuState, t: float, true_rpy, rng: np.random.Generator
+             ) -> tuple[ImuState, np.ndarray]:
+    """Read the IMU at time ``t``: a new sample if one is due, else the held one.
+
+    A sample is due on the first read and whenever ``t`` has reached the next point of
+    the grid ``t0 + k / rate_hz`` (within :data:`IMU_TIME_TOL_S`); it is
+    ``true + bias + noise``, wrapped to (-pi, pi] and quantised to ``resolution_rad``.
+    Grid points skipped by a slow caller are not sampled (the noise is white, so that
+    loses nothing). Between samples the reading is held and ``rng`` is not used.
+
+    Parameters
+    ----------
+    model : the sensor (the same one given to :func:`imu_init`).
+    state : the IMU's state after the previous read (or :func:`imu_init`).
+    t : s, simulation time, not earlier than the held sample's.
+    true_rpy : (3,) rad, the true (roll, pitch, yaw), e.g. ``quat_to_rpy(qpos[3:7])``.
+    rng : the run's random generator; a new sample takes three normal draws from it.
+
+    Returns
+    -------
+    (new state, (3,) float rad reading); the reading is read-only. ``state`` is unchanged.
+
+    Raises
+    ------
+    ParameterError : bad ``model``, ``state``, ``t`` or ``rng``; ``t`` before the held sample.
+    ShapeError : ``true_rpy`` is not 3 finite numbers.
+    """
+    if not isinstance(model, ImuModel):
+        raise ParameterError("model", model, "an ImuModel")
+    if not isinstance(state, ImuState):
+        raise ParameterError("state", state, "an ImuState from imu_init or imu_read")
+    t = _check_scalar("t", t, "a finite number of seconds", lo=-math.inf)
+    true = _as_float_or_none(true_rpy)
+    if true is None or true.shape != (3,) or not np.all(np.isfinite(true)):
+        raise ShapeError("true_rpy", np.shape(true_rpy) if true is None else true.shape,
+                         "(3,) finite (roll, pitch, yaw) in rad")
+    _check_rng(rng)
+    if state.t0_s is None:
+        t0, k = t, 0
+    else:
+        t0 = state.t0_s
+        k = math.floor((t - t0 + IMU_TIME_TOL_S) * model.rate_hz)
+        if k < state.sample_index:
+            raise ParameterError("t", t, f">= the held sample's time {state.t_sample_s!r} s")
+        if k == state.sample_index:
+            return state, state.reading_rad
+    noise = rng.standard_normal(3) * np.asarray(model.noise_std_rad)
+    reading = _readonly(_quantise_angle(true + state.bias_rad + noise, model.resolution_rad))
+    return ImuState(state.bias_rad, t0, k, t0 + k * model.period_s, reading), reading
+
+
+# ---------------------------------------------------------------------------------------
+# Attitude: quaternion <-> roll, pitch, yaw
+# ---------------------------------------------------------------------------------------
+
+# cos(pitch) below which quat_to_rpy treats the attitude as gimbal-locked. Off lock, roll
+# and yaw come from atan2 of entries ~cos(pitch) with ~1e-16 round-off, so their error
+# is ~1e-16 / cos(pitch); the lock branch errs by ~cos(pitch). 1e-8 balances the two:
+# either way the returned rotation is within ~1e-8 rad of the input.
+GIMBAL_LOCK_TOL = 1e-8
+
+
+def quat_to_rpy(quat_wxyz) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Roll, pitch, yaw of a quaternion, for ``R = Rz(yaw) Ry(pitch) Rx(roll)``.
+
+    Parameters
+    ----------
+    quat_wxyz : (..., 4) float, ``(w, x, y, z)``; need not be unit (it is normalised),
+        must not be zero.
+
+    Returns
+    -------
+    (roll, pitch, yaw), each (...) float rad: roll and yaw in (-pi, pi], pitch in
+    [-pi/2, pi/2]. At pitch = +-pi/2 (gimbal lock) only yaw - roll (pitch > 0) or
+    yaw + roll (pitch < 0) is defined; within :data:`GIMBAL_LOCK_TOL` of it, roll is
+    returned as 0 and yaw carries that combination.
+
+    Raises
+    ------
+    ShapeError : the last axis is not 4, an entry is not finite, or a quaternion is ~0.
+    """
+    q = _as_float_or_none(quat_wxyz)
+    if q is None or q.ndim < 1 or q.shape[-1] != 4 or not np.all(np.isfinite(q)):
+        raise ShapeError("quat_wxyz", np.shape(quat_wxyz) if q is None else q.shape,
+                         "(..., 4) finite (w, x, y, z)")
+    norm = np.linalg.norm(q, axis=-1, keepdims=True)
+    if np.any(norm < 1e-12):
+        raise ShapeError("quat_wxyz", q.shape, "(..., 4) with no zero quaternion")
+    w, x, y, z = np.moveaxis(q / norm, -1, 0)
+    r31 = 2.0 * (x * z - w * y)
+    r32 = 2.0 * (y * z + w * x)
+    r33 = 1.0 - 2.0 * (x * x + y * y)
+    cos_pitch = np.hypot(r32, r33)
+    pitch = np.arctan2(-r31, cos_pitch)  # better than arcsin near +-pi/2
+    lock = cos_pitch < GIMBAL_LOCK_TOL
+    roll = np.where(lock, 0.0, np.arctan2(r32, r33))
+    # At lock, R = Rz(yaw) Ry(pitch) (roll = 0), whose middle column is (-sin yaw, cos yaw, 0).
+    yaw = np.where(lock, np.arctan2(-2.0 * (x * y - w * z), 1.0 - 2.0 * (x * x + z * z)),
+                   np.arctan2(2.0 * (x * y + w * z), 1.0 - 2.0 * (y * y + z * z)))
+    return wrap_angle(roll), pitch, wrap_angle(yaw)
+
+
+def rpy_to_quat(roll, pitch, yaw) -> np.ndarray:
+    """The unit quaternion ``(w, x, y, z)`` of ``R = Rz(yaw) Ry(pitch) Rx(roll)``.
+
+    Parameters
+    ----------
+    roll, pitch, yaw : float or arrays broadcastable together, rad.
+
+    Returns
+    -------
+    (..., 4) float, with ``w >= 0`` (q and -q are the same rotation).
+
+    Raises
+    ------
+    ShapeError : the angles do not broadcast or are not finite.
+    """
+    try:
+        r, p, y = np.broadcast_arrays(*(np.asarray(a, dtype=float) for a in (roll, pitch, yaw)))
+    except (TypeError, ValueError):
+        raise ShapeError("roll, pitch, yaw", tuple(np.shape(a) for a in (roll, pitch, yaw)),
+                         "numbers or arrays that broadcast together") from None
+    if not (np.all(np.isfinite(r)) and np.all(np.isfinite(p)) and np.all(np.isfinite(y))):
+        raise ShapeError("roll, pitch, yaw", r.shape, "finite angles in rad")
+    cr, sr = np.cos(r / 2), np.sin(r / 2)
+    cp, sp = np.cos(p / 2), np.sin(p / 2)
+    cy, sy = np.cos(y / 2), np.sin(y / 2)
+    q = np.stack([cr * cp * cy + sr * sp * sy,
+                  sr * cp * cy - cr * sp * sy,
+                  cr * sp * cy + sr * cp * sy,
+                  cr * cp * sy - sr * sp * cy], axis=-1)
+    return np.where(q[..., :1] < 0, -q, q)
+
+
+# ---------------------------------------------------------------------------------------
+# Touch from joint loads (thesis 2.2.2, Fig. 2.8)
+# ---------------------------------------------------------------------------------------
+
+# AX-12A Present Load (ROBOTIS e-manual, address 40): bits 0-9 the magnitude, 0..1023,
+# "about 0.1 %" of the maximum torque per unit (512 is ~50 %); bit 10 the direction
+# (clear: CCW, set: CW). A fraction of the stall torque per register unit:
+AX12A_LOAD_MAX_COUNT = 1023
+AX12A_LOAD_RESOLUTION = 1.0 / AX12A_LOAD_MAX_COUNT
+AX12A_LOAD_DIRECTION_BIT = 1 << 10
+
+# N m, default deadband of the direction detector. Chosen, not from the thesis: ten
+# register units at the 1.5 N m stall torque (0.0147 N m, 1 % of stall), so that the
+# register's last bits and a lightly loaded joint in swing do not flip the decision.
+DIRECTION_DEADBAND_NM = 10 * AX12A_LOAD_RESOLUTION * AX12A_STALL_TORQUE_NM
+
+
+def _check_load(load, name: str = "load") -> np.ndarray:
+    """Load as a finite float (T, 6) or (6,) array, or :class:`ShapeError`."""
+    a = _as_float_or_none(load)
+    if a is None or a.ndim not in (1, 2) or a.shape[-1] != N_LEGS or not np.all(np.isfinite(a)):
+        raise ShapeError(name, np.shape(load) if a is None else a.shape,
+                         f"(T, {N_LEGS}) or ({N_LEGS},) finite N m")
+    return a
+
+
+def _check_bool(name: str, value, shape: tuple) -> np.ndarray:
+    """``value`` as a bool array of ``shape`` (bool or 0/1 accepted), or :class:`ShapeError`."""
+    raw = np.asarray(value)
+    if raw.shape != shape:
+        raise ShapeError(name, raw.shape, f"{shape}")
+    if raw.dtype != bool and (raw.dtype.kind not in "biuf" or not np.all((raw == 0) | (raw == 1))):
+        raise ShapeError(name, raw.shape, f"{shape} of booleans (or 0/1)")
+    return raw.astype(bool)
+
+
+def _check_initial(initial) -> np.ndarray:
+    """The decision before the first sample: a bool, or (6,) bools."""
+    raw = np.asarray(initial)
+    if raw.shape == ():
+        raw = np.broadcast_to(raw, (N_LEGS,))
+    return _check_bool("initial", raw, (N_LEGS,))
+
+
+def _hold(on: np.ndarray, off: np.ndarray, initial: np.ndarray) -> np.ndarray:
+    """Decisions along axis 0: True where ``on``, False where ``off``, else the previous one.
+
+    ``on`` and ``off`` are (T, 6) and never both True; before the first decided sample
+    a leg keeps ``initial``.
+    """
+    T = on.shape[0]
+    decided = on | off
+    idx = np.where(decided, np.arange(T)[:, None], -1)
+    last = np.maximum.accumulate(idx, axis=0)  # the latest decided sample, or -1
+    cols = np.broadcast_to(np.arange(on.shape[1]), on.shape)
+    return np.where(last >= 0, on[np.maximum(last, 0), cols], initial[None, :])
+
+
+def touch_from_direction(load, sign, deadband_nm: float = DIRECTION_DEADBAND_NM,
+                         initial=False) -> np.ndarray:
+    """The thesis's touch detector: a leg touches when its joint-1 load has ``sign``.
+
+    At each sample, leg i touches when ``sign[i] * load[i] > deadband_nm``, does not
+    when ``sign[i] * load[i] < -deadband_nm``, and inside the deadband keeps its previous
+    decision: along a time series the one from the sample before, and at the first
+    sample (or for a single (6,) sample) ``initial``.
+
+    Parameters
+    ----------
+    load : (T, 6) or (6,) float, N m, joint-1 load of each leg (L1, L2, L3, R3, R2, R1).
+    sign : (6,) of +1 / -1, the direction of the joint-1 load when the leg bears weight
+        (see :func:`calibrate_direction_sign`).
+    deadband_nm : N m, >= 0.
+    initial : bool or (6,) bool, the decision before the first sample (False); pass the
+        last decision of the previous chunk to process a run in pieces.
+
+    Returns
+    -------
+    bool array, the shape of ``load``.
+
+    Raises
+    ------
+    ShapeError : ``load``, ``sign`` or ``initial`` has the wrong shape or bad entries.
+    ParameterError : ``deadband_nm`` is not a finite number >= 0.
+    """
+    a = _check_load(load)
+    s = _check_sign(sign)
+    db = _check_scalar("deadband_nm", deadband_nm, "a finite number >= 0 (N m)")
+    init = _check_initial(initial)
+    a2 = np.atleast_2d(a) * s
+    out = _hold(a2 > db, a2 < -db, init)
+    return out.reshape(a.shape)
+
+
+def touch_from_load(load, threshold_nm: float, hysteresis_nm: float = 0.0, initial=False) -> np.ndarray:
+    """A magnitude detector with hysteresis (a Schmitt trigger on ``|load|``).
+
+    A leg switches to touching when ``|load| >= threshold_nm`` and back to not touching
+    when ``|load| < threshold_nm - hysteresis_nm``; in between it keeps its previous
+    decision (``initial`` at the first sample or for a single (6,) sample). With
+    ``hysteresis_nm = 0`` it is memoryless: touching iff ``|load| >= threshold_nm``.
+
+    Parameters
+    ----------
+    load : (T, 6) or (6,) float, N m, e.g. the joint-2 load, which carries the weight.
+    threshold_nm : N m, > 0, the switch-on level.
+    hysteresis_nm : N m, in [0, threshold_nm], how far below the switch-on level the
+        switch-off level lies.
+    initial : bool or (6,) bool, the decision before the first sample (False).
+
+    Returns
+    -------
+    bool array, the shape of ``load``.
+
+    Raises
+    ------
+    ShapeError : ``load`` or ``initial`` has the wrong shape or bad entries.
+    ParameterError : a threshold is out of range.
+    """
+    a = _check_load(load)
+    thr = _check_scalar("threshold_nm", threshold_nm, "a finite number > 0 (N m)", strict=True)
+    hys = _check_scalar("hysteresis_nm", hysteresis_nm, f"a finite number in [0, threshold_nm={thr!r}] (N m)")
+    if hys > thr:
+        raise ParameterError("hysteresis_nm", hysteresis_nm, f"<= threshold_nm={thr!r} (N m)")
+    init = _check_initial(initial)
+    mag = np.abs(np.atleast_2d(a))
+    out = _hold(mag >= thr, mag < thr - hys, init)
+    return out.reshape(a.shape)
+
+
+def _check_sign(sign) -> np.ndarray:
+    s = _as_float_or_none(sign)
+    if s is None or s.shape != (N_LEGS,) or not np.all(np.abs(s) == 1.0):
+        raise ShapeError("sign", np.shape(sign) if s is None else s.shape, f"({N_LEGS},) of +1 / -1")
+    return s
+
+
+def quantise_load(load_nm, stall_nm: float = AX12A_STALL_TORQUE_NM) -> np.ndarray:
+    """The load as the AX-12A's Present Load register reports it, back in N m.
+
+    The magnitude is rounded to whole register units of ``stall_nm / 1023`` and
+    saturates at 1023 units (the stall torque); the sign (the register's direction bit)
+    is kept. A load that rounds to 0 units reports 0.
+
+    Parameters
+    ----------
+    load_nm : float or array, N m, signed (positive: the register's CCW direction).
+    stall_nm : N m, > 0, the servo's maximum torque (AX-12A: 1.5 N m, Table 2.1).
+
+    Returns
+    -------
+    float array, the shape of ``load_nm``, N m.
+
+    Raises
+    ------
+    ShapeError : ``load_nm`` is not finite numbers.
+    ParameterError : ``stall_nm`` is not a finite number > 0.
+    """
+    counts = load_register(load_nm, stall_nm)
+    mag = (counts & (AX12A_LOAD_DIRECTION_BIT - 1)).astype(float)
+    sign = np.where(counts & AX12A_LOAD_DIRECTION_BIT, -1.0, 1.0)
+    return sign * mag * (AX12A_LOAD_RESOLUTION * stall_nm)
+
+
+def load_register(load_nm, stall_nm: float = AX12A_STALL_TORQUE_NM) -> np.ndarray:
+    """The raw Present Load register value, 0..2047: magnitude in bits 0-9, bit 10 set for CW (< 0).
+
+    Parameters and errors as :func:`quantise_load`; returns an int array of ``load_nm``'s shape.
+    """
+    a = _as_float_or_none(load_nm)
+    if a is None or not np.all(np.isfinite(a)):
+        raise ShapeError("load_nm", np.shape(load_nm) if a is None else a.shape, "finite numbers (N m)")
+    stall = _check_scalar("stall_nm", stall_nm, "a finite number > 0 (N m)", strict=True)
+    mag = np.minimum(np.round(np.abs(a) / (AX12A_LOAD_RESOLUTION * stall)), AX12A_LOAD_MAX_COUNT).astype(int)
+    return np.where((a < 0) & (mag > 0), mag | AX12A_LOAD_DIRECTION_BIT, mag)
+
+
+def touch_accuracy(detected, truth) -> dict:
+    """How well a touch detector agrees with the true contacts.
+
+    Parameters
+    ----------
+    detected, truth : (T, 6) bool (or 0/1), T >= 1; a (6,) single sample is accepted too.
+
+    Returns
+    -------
+    dict of floats:
+
+    - ``accuracy``: fraction of leg-samples where the two agree;
+    - ``recall``: true-positive rate, TP / (TP + FN); 1.0 when ``truth`` has no
+      contact (nothing to miss);
+    - ``precision``: TP / (TP + FP); 1.0 when nothing is detected (no false alarm).
+      Either vacuous 1.0 is paired with the other metric, which then shows the failure
+      (e.g. detecting nothing gives precision 1.0 but recall 0.0 when there are contacts);
+    - ``balanced_accuracy``: the mean of the true-positive and true-negative rates over
+      the classes present in ``truth`` (with only one class present, that class's rate),
+      so an always-True detector scores 0.5 on a run with both classes;
+    - ``n``: the number of leg-samples.
+
+    None is NaN.
+
+    Raises
+    ------
+    ShapeError : the shapes differ, are not (T, 6) / (6,), T is 0, or an entry is not 0/1.
+    """
+    d_raw = np.asarray(detected)
+    if d_raw.ndim not in (1, 2) or d_raw.shape[-1] != N_LEGS or d_raw.size == 0:
+        raise ShapeError("detected", d_raw.shape, f"(T, {N_LEGS}) with T >= 1, or ({N_LEGS},)")
+    d = _check_bool("detected", d_raw, d_raw.shape)
+    g = _check_bool("truth", truth, d.shape)
+    tp = float(np.count_nonzero(d & g))
+    tn = float(np.count_nonzero(~d & ~g))
+    fp = float(np.count_nonzero(d & ~g))
+    fn = float(np.count_nonzero(~d & g))
+    n = float(d.size)
+    pos, neg = tp + fn, tn + fp
+    recall = tp / pos if pos else 1.0
+    tnr = tn / neg if neg else 1.0
+    rates = [r for r, present in ((recall, pos), (tnr, neg)) if present]
+    return {
+        "accuracy": (tp + tn) / n,
+        "balanced_accuracy": float(np.mean(rates)),
+        "precision": tp / (tp + fp) if tp + fp else 1.0,
+        "recall": recall,
+        "n": n,
+    }
+
+
+def calibrate_direction_sign(load, truth, deadband_nm: float = DIRECTION_DEADBAND_NM) -> np.ndarray:
+    """Per-leg sign for :func:`touch_from_direction` that best matches a labelled run.
+
+    For each leg, the detector is run with sign +1 and with -1 (same deadband, starting
+    from False) and the sign whose decisions agree with ``truth`` at more samples wins;
+    a tie gives +1. Calibrate on flat ground, where the true contacts are known (e.g.
+    from the simulator's contact list).
+
+    Parameters
+    ----------
+    load : (T, 6) float, N m, joint-1 loads, T >= 1.
+    truth : (T, 6) bool, the true contacts.
+    deadband_nm : N m, >= 0, the deadband the detector will run with.
+
+    Returns
+    -------
+    (6,) float of +1.0 / -1.0.
+
+    Raises
+    ------
+    ShapeError : bad shapes or entries.
+    ParameterError : bad ``deadband_nm``.
+    """
+    a = _check_load(load)
+    if a.ndim != 2 or a.shape[0] < 1:
+        raise ShapeError("load", a.shape, f"(T, {N_LEGS}) with T >= 1")
+    g = _check_bool("truth", truth, a.shape)
+    plus = touch_from_direction(a, np.ones(N_LEGS), deadband_nm)
+    minus = touch_from_direction(a, -np.ones(N_LEGS), deadband_nm)
+    agree_plus = np.count_nonzero(plus == g, axis=0)
+    agree_minus = np.count_nonzero(minus == g, axis=0)
+    return np.where(agree_minus > agree_plus, -1.0, 1.0)
