@@ -31,7 +31,11 @@ def test_swings_start_and_end_on_the_ground_without_jumps(default_walks, gait):
     # one 10 ms tick next to a phase change: the foot is within 3 mm of the ground
     # (lift-off and touchdown speeds are < 0.3 m/s)
     assert np.max(np.abs(lift[1:][change])) < 3e-3 and np.max(np.abs(lift[:-1][change])) < 3e-3
-    assert np.all(lift[~log.swing] == 0.0)
+    # on the ground the foot starts where the swing ended and settles to the ground plane
+    # before it lifts again (no jump at touchdown)
+    assert np.max(np.abs(lift[~log.swing])) < 3e-3
+    onset = np.diff(log.swing.astype(int), axis=0) == 1
+    assert np.max(np.abs(lift[:-1][onset])) < 1e-4  # (a stance can end a few ms early)
     # no jumps: targets move at most ~ what the servos can follow (0.5 m/s) per tick
     step = np.linalg.norm(np.diff(log.target, axis=0), axis=-1)
     assert step.max() < 0.5 * 0.01

@@ -28,6 +28,7 @@ EXAMPLES = {
     "demo": "hexcpg demo --out hexcpg-out",
     "track": "hexcpg track --law pinv --plot track.png --json",
     "walk": "hexcpg walk --gait wave --cycles 4 --export wave.csv --plot wave.png --json",
+    "sim": "hexcpg sim --gait tripod --terrain slope:10 --attitude-control --video walk.mp4 --json",
 }
 
 
@@ -288,7 +289,86 @@ def cmd_walk(args) -> None:
                    f"  body speed {res.body_speed_mps:.4f} m/s, yaw rate {res.yaw_rate_rad_s:.4f} rad/s")
 
 
+def cmd_sim(args) -> None:
+    from .sim.video import ensure_offscreen_gl
+
+    if args.video:
+        ensure_offscreen_gl()  # before mujoco is imported
+    from .sim.run import SimConfig, simulate_walk
+
+    transitions = ()
+    if args.transitions:
+        try:
+            transitions = tuple((float(t), g) for g, t in (item.split("@") for item in args.transitions.split(",")))
+        except ValueError:
+            from .errors import ParameterError
+
+            raise ParameterError("--transitions", args.transitions, "GAIT@SECONDS,... e.g. quadruped@10,wave@20") from None
+    if args.video and Path(args.video).suffix not in (".mp4", ".gif"):
+        from .errors import ParameterError
+
+        raise ParameterError("--video", args.video, "a file ending in .mp4 or .gif")
+    cfg = SimConfig(gait=args.gait, preset=args.preset, terrain=args.terrain, duration_s=args.duration,
+                    attitude_control=args.attitude_control, touch_feedback=args.touch_feedback,
+                    heading_control=not args.no_heading_control, seed=args.seed, law=args.law,
+                    period_s=args.period, step_length_m=args.step_length, transitions=transitions,
+                    video_fps=25.0 if (args.video or args.viewer) else None)
+    robot = _robot(args)
+    res = simulate_walk(cfg, robot)
+    log = res.log
+    if args.plot:
+        from .plotting import plot_sim
+
+        plot_sim(log.t, log.base_pos, log.rpy, log.contact, log.load, args.plot,
+                 title=f"{args.gait} gait on {res.to_dict()['terrain']} ({args.duration:g} s)")
+    if args.video or args.viewer:
+        from .sim.mjcf import build_model, parse_terrain
+
+        model = build_model(robot, parse_terrain(args.terrain), args.seed)
+        fps = cfg.control_hz / max(1, int(round(cfg.control_hz / cfg.video_fps)))
+        if args.video:
+            from .sim.video import render_video
+
+            render_video(model, log.frames, args.video, fps=fps)
+        if args.viewer:
+            _view(model, log.frames, fps)
+    d = res.to_dict()
+    fell = f"FELL at {res.fell_at_s:.1f} s" if res.fell else "did not fall"
+    _emit(args, d, f"{args.gait} gait on {d['terrain']}, {res.duration_s:g} s: {fell}\n"
+                   f"  speed {res.speed_mps:.4f} m/s = {res.speed_ratio:.3f} x the kinematic {res.ideal_speed_mps:.4f}\n"
+                   f"  heading drift {res.heading_drift_deg_per_m:.2f} deg/m, lateral drift {res.lateral_drift_m:.3f} m\n"
+                   f"  roll max {res.roll_max_deg:.2f} deg, pitch max {res.pitch_max_deg:.2f} deg\n"
+                   f"  peak joint torque {res.torque_max_nm:.2f} N m (stall 1.5); realtime factor "
+                   f"{res.realtime_factor:.0f}x")
+
+
+def _view(model, frames, fps: float) -> None:
+    """Replay recorded frames in MuJoCo's interactive viewer (needs a desktop)."""
+    import os
+    import time as _time
+
+    from .errors import HexcpgError
+
+    if not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
+        raise HexcpgError("--viewer needs a desktop (no DISPLAY); use --video FILE.mp4 instead")
+    import mujoco
+    import mujoco.viewer
+
+    data = mujoco.MjData(model)
+    with mujoco.viewer.launch_passive(model, data) as viewer:
+        for q in frames:
+            if not viewer.is_running():
+                break
+            data.qpos[:] = q
+            mujoco.mj_forward(model, data)
+            viewer.sync()
+            _time.sleep(1.0 / fps)
+
+
 def cmd_demo(args) -> None:
+    from .sim.video import ensure_offscreen_gl
+
+    ensure_offscreen_gl()  # the demo renders a video; before mujoco is imported
     from .demo import run_demo
 
     out = run_demo(Path(args.out), progress=not args.json)
@@ -387,6 +467,25 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--export", metavar="FILE", help="joint trajectories and targets, .csv or .npz")
     p.add_argument("--plot", metavar="FILE", help="footfall diagram")
     p.set_defaults(func=cmd_walk)
+
+    p = add("sim", "walk the robot in MuJoCo physics and measure it from ground truth")
+    p.add_argument("--gait", choices=GAIT_NAMES, default="tripod")
+    p.add_argument("--preset", choices=PRESET_NAMES, default="default")
+    p.add_argument("--terrain", default="flat", help="flat, slope:DEG[:DIR_DEG] or rough:HEIGHT_M (default flat)")
+    p.add_argument("--duration", type=_finite("--duration"), default=20.0, help="s (default 20)")
+    p.add_argument("--attitude-control", action="store_true", help="level the body with the IMU")
+    p.add_argument("--touch-feedback", action="store_true", help="end swings where the feet touch")
+    p.add_argument("--no-heading-control", action="store_true", help="do not hold the heading with the IMU")
+    p.add_argument("--law", choices=LAWS, default="pinv")
+    p.add_argument("--period", type=_finite("--period"), default=None, help="CPG cycle, s (default 2)")
+    p.add_argument("--step-length", type=_finite("--step-length"), default=None, help="stroke r, m (default 0.07)")
+    p.add_argument("--transitions", metavar="GAIT@S,...", default=None, help="switch gaits while walking")
+    p.add_argument("--seed", type=int, default=0, help="terrain and sensor noise seed")
+    p.add_argument("--robot", metavar="TOML", default=None, help="robot description (default: shipped)")
+    p.add_argument("--video", metavar="FILE", help="render to .mp4 or .gif (offscreen, follows the robot)")
+    p.add_argument("--viewer", action="store_true", help="replay in MuJoCo's interactive viewer (desktop)")
+    p.add_argument("--plot", metavar="FILE", help="path, attitude, contacts and torques")
+    p.set_defaults(func=cmd_sim)
 
     p = add("demo", "the main job: simulate the default gaits and write figures and metrics.json")
     p.add_argument("--out", default="hexcpg-out", help="output folder (default %(default)s)")

@@ -9,6 +9,9 @@ while its oscillator output is above a threshold and is on the ground otherwise:
 * stance (eq. 4.3): the foot travels on the ground to the posterior extreme position
   (PEP) at constant speed.
 
+A stroke may have a vertical part (feedback tilts it to follow a slope); the lift adds
+to the swing's interpolated height.
+
 Why a threshold: the thesis says both "swing while y > 0" and "swing for T/6, T/3, T/2"
 (duty factors 5/6, 2/3, 1/2). A Kimura output is positive for about half a cycle, so
 the first rule gives every gait a duty factor near 1/2. Putting the threshold at the
@@ -206,8 +209,7 @@ def map_step(params: MappingParams, cal: Calibration, stroke: np.ndarray, state:
     changed = onset | touchdown
     swing = (state.swing | onset) & ~touchdown
     start = np.where(changed, t, state.phase_start_s)
-    start_off = np.where(changed[:, None], state.offset, state.start_offset)
-    start_off[changed, 2] = 0.0  # a phase begins with the foot on the ground
+    start_off = np.where(changed[:, None], state.offset, state.start_offset)  # continuous
     aep = stroke * (0.5 if params.centred else 1.0)
     pep = -stroke * 0.5 if params.centred else np.zeros_like(stroke)
     elapsed = t - start
@@ -217,6 +219,6 @@ def map_step(params: MappingParams, cal: Calibration, stroke: np.ndarray, state:
     goal = np.where(swing[:, None], aep, pep)
     offset = start_off + (goal - start_off) * h
     lift = params.lift_gain_m * cal.lift_scale * np.where(finite, y - thr, 0.0)
-    offset[:, 2] = np.where(swing, np.maximum(lift, 0.0), 0.0)
+    offset[:, 2] += np.where(swing, np.maximum(lift, 0.0), 0.0)
     return MapperState(t=float(t), swing=swing, phase_start_s=start, start_offset=start_off,
                        offset=offset, y_prev=np.where(finite, y, state.y_prev))

@@ -363,3 +363,53 @@ def plot_stability(t: np.ndarray, longitudinal_m: np.ndarray, path: str | Path,
     ax.set_title(title or "Longitudinal static stability margin")
     ax.legend(loc="best", fontsize=8)
     return _save(fig, path)
+
+
+def plot_sim(t: np.ndarray, base_pos: np.ndarray, rpy: np.ndarray, contact: np.ndarray, load: np.ndarray,
+             path: str | Path, title: str | None = None, stall_nm: float = 1.5) -> Path:
+    """A simulated walk in a 2x2 figure: (a) the base's path seen from above; (b) roll and
+    pitch; (c) which feet MuJoCo finds on the ground (filled = contact); (d) the largest
+    joint torque against the servos' stall torque.
+
+    t : (T,) s.  base_pos : (T, 3) m, world.  rpy : (T, 3) rad.  contact : (T, 6) bool.
+    load : (T, 6, 4) N m, joint torques.
+    """
+    t, base_pos, rpy, contact, load = _check_series(t, base_pos=(base_pos, (3,)), rpy=(rpy, (3,)),
+                                                    contact=(contact, (6,)), load=(load, (6, 4)))
+    fig, ax = plt.subplots(2, 2, figsize=(11, 7))
+    a = ax[0, 0]
+    a.plot(base_pos[:, 0], base_pos[:, 1], color="k", lw=1.2)
+    a.plot(base_pos[0, 0], base_pos[0, 1], "o", color="C2", label="start")
+    a.plot(base_pos[-1, 0], base_pos[-1, 1], "s", color="C3", label="end")
+    a.set_xlabel("x (m)")
+    a.set_ylabel("y (m)")
+    a.set_aspect("equal", adjustable="datalim")
+    a.set_title("(a) path of the body, from above")
+    a.legend(fontsize=8)
+    b = ax[0, 1]
+    b.plot(t, np.degrees(rpy[:, 0]), label="roll", color="C0")
+    b.plot(t, np.degrees(rpy[:, 1]), label="pitch", color="C1")
+    b.set_xlabel("time (s)")
+    b.set_ylabel("angle (deg)")
+    b.set_title("(b) body attitude")
+    b.legend(fontsize=8)
+    c = ax[1, 0]
+    for i in range(6):
+        row = 5 - i
+        for s, e in _intervals(t, contact[:, i]):
+            c.add_patch(plt.Rectangle((s, row + 0.15), e - s, 0.7, color="k", lw=0))
+    c.set_xlim(t[0], t[-1] + (t[-1] - t[-2]))
+    c.set_ylim(0, 6)
+    c.set_yticks(np.arange(6) + 0.5, LEG_NAMES[::-1])
+    c.set_xlabel("time (s)")
+    c.set_title("(c) feet on the ground (MuJoCo contacts)")
+    d = ax[1, 1]
+    d.plot(t, np.max(np.abs(load), axis=(1, 2)), color="C3", lw=0.8, label="largest |joint torque|")
+    d.axhline(stall_nm, color="k", ls="--", lw=1, label=f"stall torque {stall_nm:g} N m")
+    d.set_xlabel("time (s)")
+    d.set_ylabel("torque (N m)")
+    d.set_title("(d) servo load")
+    d.legend(fontsize=8)
+    fig.suptitle(title or "Simulated walk")
+    fig.tight_layout()
+    return _save(fig, path)

@@ -141,7 +141,6 @@ def tick_kernel(cpg, W, P, cpg_dt, substeps,
             phase_start[i] = t_next
             for c in range(3):
                 start_off[i, c] = offset[i, c]
-            start_off[i, 2] = 0.0
         sw = (swing[i] or onset) and not touchdown
         swing[i] = sw
         elapsed = t_next - phase_start[i]
@@ -154,7 +153,8 @@ def tick_kernel(cpg, W, P, cpg_dt, substeps,
             goal = aep[i, c] if sw else pep[i, c]
             offset[i, c] = start_off[i, c] + (goal - start_off[i, c]) * h
         z = lift[i] * (y - thr[i]) if finite else 0.0
-        offset[i, 2] = max(z, 0.0) if sw else 0.0
+        if sw:
+            offset[i, 2] += max(z, 0.0)
         if finite:
             y_prev[i] = y
         # --- tracking (hexcpg.control.tracking) ---
@@ -246,3 +246,16 @@ def tick_kernel(cpg, W, P, cpg_dt, substeps,
         for c in range(3):
             target[i, c] = tnext[c]
     return x
+
+
+@numba.njit(cache=True)
+def feet_kernel(dh, mount_rot, mount_xyz, q, out):
+    """Body-frame feet (6, 3) at joint angles ``q`` (6, 4), written to ``out``."""
+    frames = np.empty((5, 4, 4))
+    jac = np.empty((3, 4))
+    p = np.empty(3)
+    for i in range(q.shape[0]):
+        _fk_jac(dh, q[i], mount_rot[i], mount_xyz[i], p, jac, frames)
+        for c in range(3):
+            out[i, c] = p[c]
+    return out

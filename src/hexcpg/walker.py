@@ -23,7 +23,8 @@ from .kinematics.body import foot_jacobians, foot_positions, max_reach_m, standi
 from .legs import N_LEGS
 from .mapping import Calibration, MapperState, MappingParams, calibrate, initial_mapper_state, map_step, strokes
 from .robot import Robot
-from .tick_kernel import FLAG_INVALID, FLAG_POSITION, FLAG_UNREACHABLE, FLAG_VELOCITY, LAW_CODES, tick_kernel
+from .tick_kernel import (FLAG_INVALID, FLAG_POSITION, FLAG_UNREACHABLE, FLAG_VELOCITY, LAW_CODES, feet_kernel,
+                          tick_kernel)
 
 DEFAULT_CONTROL_HZ = 100.0
 # The mapping starts from the settled CPG (thesis 4.2); cycles simulated before it starts.
@@ -142,6 +143,12 @@ class Walker:
             aep=self._ends(self.stroke)[0], pep=self._ends(self.stroke)[1],
             K=np.array(self.tracking.k), dh=np.array([[r.d_m, r.a_m, r.alpha_rad] for r in self.robot.dh]))
         object.__setattr__(self, "_consts", consts)
+
+    def feet(self, q: np.ndarray) -> np.ndarray:
+        """(6, 3) m, body-frame feet at joint angles ``q`` (6, 4) (compiled forward kinematics)."""
+        c = self._consts  # type: ignore[attr-defined]
+        return feet_kernel(c["dh"], self.robot.mount_rot, self.robot.mount_xyz, np.asarray(q, dtype=float),
+                           np.empty((N_LEGS, 3)))
 
     def _ends(self, stroke: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """AEP and PEP offsets (6, 3) of a stroke."""

@@ -4,7 +4,8 @@ One pure :func:`feedback_step` per control tick turns sensor readings into overr
 for :meth:`hexcpg.walker.Walker.tick`:
 
 * **attitude** (IMU roll and pitch): a PI law on the body's tilt moves every foot's
-  P_0 up or down so the body levels. Turning the body by ``delta`` while the feet stay
+  P_0 up or down so the body levels, and tilts the strokes by the same angle so the
+  feet travel along the ground rather than into it. Turning the body by ``delta`` while the feet stay
   put moves a foot at ``p`` by ``-delta x p`` in the body frame, so correcting roll phi
   and pitch theta needs ``dz_i = c_phi y_i - c_theta x_i``;
 * **heading** (IMU yaw): a proportional law turns the strokes (a yaw rate, as the
@@ -34,8 +35,8 @@ ATTITUDE_MAX_RAD = math.radians(20.0)
 MAX_FOOT_OFFSET_M = 0.04  # the most attitude and terrain feedback move a foot's P_0
 HEADING_GAIN_PER_S = 1.0  # yaw rate per radian of heading error
 HEADING_MAX_RATE_RAD_S = 0.15
-TOUCH_MIN_PROGRESS = 0.5  # a contact ends a swing only in its second half
-GROUND_RELAX_FRACTION = 0.25  # touch height relaxes with this time constant (x swing time)
+TOUCH_MIN_PROGRESS = 0.9  # a contact ends a swing only this late in it
+GROUND_RELAX_FRACTION = 0.5  # touch height relaxes with this time constant (x swing time)
 
 
 @dataclass(frozen=True)
@@ -79,9 +80,11 @@ def _wrap(a: float) -> float:
 
 
 def feedback_step(gains: FeedbackGains, fs: FeedbackState, walker: Walker, ws: WalkerState,
-                  rpy: np.ndarray, touch: np.ndarray, dt: float,
+                  rpy: np.ndarray, touch: np.ndarray, dt: float, feet_z: np.ndarray | None = None,
                   yaw_rate_cmd: float = 0.0) -> tuple[FeedbackState, WalkerState, Overrides]:
-    """One tick of feedback from the IMU's ``rpy`` (3,) rad and ``touch`` (6,) bool."""
+    """One tick of feedback from the IMU's ``rpy`` (3,) rad, ``touch`` (6,) bool and the
+    feet's measured body-frame heights ``feet_z`` (6,) m (forward kinematics of the servos'
+    positions; needed for touch feedback)."""
     roll, pitch, yaw = float(rpy[0]), float(rpy[1]), float(rpy[2])
     att_i, ground, mapper = fs.attitude_i, fs.ground_z, ws.mapper
     corr = np.zeros(2)
@@ -92,7 +95,7 @@ def feedback_step(gains: FeedbackGains, fs: FeedbackState, walker: Walker, ws: W
             att_i = np.clip(att_i + gains.attitude_ki * dt * tilt, -ATTITUDE_MAX_RAD, ATTITUDE_MAX_RAD)
             corr = np.clip(gains.attitude_kp * tilt + att_i, -ATTITUDE_MAX_RAD, ATTITUDE_MAX_RAD)
         if gains.touch:
-            mapper, ground = _touchdowns(walker, mapper, ground, np.asarray(touch, bool), dt)
+            mapper, ground = _touchdowns(walker, mapper, ground, np.asarray(touch, bool), feet_z, dt)
         dz = math.tan(corr[0]) * feet0[:, 1] - math.tan(corr[1]) * feet0[:, 0] + ground
         feet0 = feet0.copy()
         feet0[:, 2] += np.clip(dz, -MAX_FOOT_OFFSET_M, MAX_FOOT_OFFSET_M)
@@ -102,8 +105,11 @@ def feedback_step(gains: FeedbackGains, fs: FeedbackState, walker: Walker, ws: W
         rate += max(-HEADING_MAX_RATE_RAD_S, min(HEADING_MAX_RATE_RAD_S, -gains.heading_gain * err))
     fs_new = FeedbackState(attitude_i=att_i, yaw_ref=fs.yaw_ref + yaw_rate_cmd * dt, ground_z=ground)
     ws_new = ws if mapper is ws.mapper else replace(ws, mapper=mapper)
-    return fs_new, ws_new, Overrides(feet0=feet0, stroke=_stroke(walker, rate), correction_rad=corr,
-                                     yaw_rate_rad_s=rate)
+    stroke = _stroke(walker, rate)
+    if gains.attitude:  # the ground is tilted by the correction: strokes follow it
+        stroke = stroke.copy()
+        stroke[:, 2] = math.tan(corr[0]) * stroke[:, 1] - math.tan(corr[1]) * stroke[:, 0]
+    return fs_new, ws_new, Overrides(feet0=feet0, stroke=stroke, correction_rad=corr, yaw_rate_rad_s=rate)
 
 
 def _stroke(walker: Walker, yaw_rate: float) -> np.ndarray:
@@ -119,21 +125,28 @@ def _stroke(walker: Walker, yaw_rate: float) -> np.ndarray:
     return out
 
 
-def _touchdowns(walker: Walker, m: MapperState, ground: np.ndarray, touch: np.ndarray,
+def _touchdowns(walker: Walker, m: MapperState, ground: np.ndarray, touch: np.ndarray, feet_z: np.ndarray,
                 dt: float) -> tuple[MapperState, np.ndarray]:
-    """End swings that touch the ground late in the swing; relax ground heights in swing."""
+    """End swings that touch the ground late in the swing; relax ground heights in swing.
+
+    A touching leg's ground height is where its foot is, measured against the feet on
+    the ground (whose own ground heights are known): on flat ground it is ~0 whatever
+    the servos' sag, on a bump it is the bump.
+    """
     cal = walker.calibration
     progress = (m.t - m.phase_start_s) / cal.swing_s
     end = m.swing & touch & (progress >= TOUCH_MIN_PROGRESS)
     relax = np.exp(-dt / (GROUND_RELAX_FRACTION * cal.swing_s))
     ground = np.where(m.swing & ~end, ground * relax, ground)
-    if not end.any():
+    support = ~m.swing & touch
+    if not end.any() or support.sum() < 2 or feet_z is None:
         return m, ground
-    ground = np.where(end, ground + m.offset[:, 2], ground)
+    ref = float(np.mean(feet_z[support] - ground[support]))
+    ground = np.where(end, np.clip(feet_z - ref, -MAX_FOOT_OFFSET_M, MAX_FOOT_OFFSET_M), ground)
+    aep_z = walker._ends(walker.stroke)[0][:, 2]
     swing = m.swing & ~end
     start = np.where(end, m.t, m.phase_start_s)
-    start_off = np.where(end[:, None], m.offset, m.start_offset)
-    start_off[end, 2] = 0.0
     offset = m.offset.copy()
-    offset[end, 2] = 0.0
+    offset[end, 2] = aep_z[end]
+    start_off = np.where(end[:, None], offset, m.start_offset)
     return replace(m, swing=swing, phase_start_s=start, start_offset=start_off, offset=offset), ground

@@ -72,23 +72,23 @@ def parse_terrain(spec: str) -> Terrain:
     """``flat``, ``slope:DEG[:DIR_DEG]`` (uphill towards DIR, 0 = +x) or ``rough:HEIGHT_M``."""
     parts = str(spec).strip().lower().split(":")
     try:
-        if parts == ["flat"]:
-            return Terrain()
-        if parts[0] == "slope" and len(parts) in (2, 3):
-            deg = float(parts[1])
-            direction = float(parts[2]) if len(parts) == 3 else 0.0
-            if not (math.isfinite(deg) and math.isfinite(direction)) or not 0.0 <= deg < 90.0:
-                raise ParameterError("terrain", spec, "slope:DEG with 0 <= DEG < 90")
-            if deg > MAX_SLOPE_DEG:
-                raise ParameterError("terrain", spec, f"slope:DEG with DEG <= {MAX_SLOPE_DEG:g}")
-            return Terrain("slope", math.radians(deg), math.radians(direction))
-        if parts[0] == "rough" and len(parts) == 2:
-            h = float(parts[1])
-            if not math.isfinite(h) or not 0.0 < h <= 0.1:
-                raise ParameterError("terrain", spec, "rough:HEIGHT_M with 0 < HEIGHT_M <= 0.1")
-            return Terrain("rough", bump_height_m=h)
+        nums = [float(v) for v in parts[1:]]
     except ValueError:
-        pass
+        raise ParameterError("terrain", spec, TERRAIN_FORMS) from None
+    if parts == ["flat"]:
+        return Terrain()
+    if parts[0] == "slope" and len(nums) in (1, 2):
+        deg, direction = nums[0], (nums[1] if len(nums) == 2 else 0.0)
+        if not (math.isfinite(deg) and math.isfinite(direction)) or not 0.0 <= deg < 90.0:
+            raise ParameterError("terrain", spec, "slope:DEG with 0 <= DEG < 90 (degrees)")
+        if deg > MAX_SLOPE_DEG:
+            raise ParameterError("terrain", spec, f"slope:DEG with DEG <= {MAX_SLOPE_DEG:g} (the servos cannot hold more)")
+        return Terrain("slope", math.radians(deg), math.radians(direction))
+    if parts[0] == "rough" and len(nums) == 1:
+        h = nums[0]
+        if not math.isfinite(h) or not 0.0 < h <= 0.1:
+            raise ParameterError("terrain", spec, "rough:HEIGHT_M with 0 < HEIGHT_M <= 0.1 (metres)")
+        return Terrain("rough", bump_height_m=h)
     raise ParameterError("terrain", spec, TERRAIN_FORMS)
 
 
@@ -214,12 +214,12 @@ def scene_xml(terrain: Terrain, seed: int = 0) -> tuple[str, dict]:
   <include file="robot.xml"/>
   <statistic center="0 0 0.1" extent="0.8"/>
   <visual>
-    <headlight diffuse="0.6 0.6 0.6" ambient="0.3 0.3 0.3" specular="0 0 0"/>
+    <headlight diffuse="0.7 0.7 0.7" ambient="0.4 0.4 0.4" specular="0.1 0.1 0.1"/>
     <global offwidth="1280" offheight="960"/>
   </visual>
   <asset>
-    <texture name="grid" type="2d" builtin="checker" rgb1="0.2 0.3 0.4" rgb2="0.1 0.2 0.3" width="512" height="512"/>
-    <material name="grid" texture="grid" texrepeat="1 1" texuniform="true" reflectance="0.1"/>
+    <texture name="grid" type="2d" builtin="checker" rgb1="0.55 0.6 0.65" rgb2="0.4 0.45 0.5" width="512" height="512"/>
+    <material name="grid" texture="grid" texrepeat="4 4" texuniform="true" reflectance="0.05"/>
     {asset}
   </asset>
   <worldbody>

@@ -50,7 +50,7 @@ class SimConfig:
     terrain: str = "flat"
     duration_s: float = 20.0
     attitude_control: bool = False
-    touch_feedback: bool | None = None  # default: on for rough terrain
+    touch_feedback: bool = False  # measured to slow the walk (thesis-notes P6); opt in
     heading_control: bool = True
     seed: int = 0
     control_hz: float = 100.0
@@ -71,7 +71,7 @@ class SimConfig:
 
     @property
     def touch(self) -> bool:
-        return parse_terrain(self.terrain).kind == "rough" if self.touch_feedback is None else self.touch_feedback
+        return bool(self.touch_feedback)
 
 
 @dataclass(frozen=True)
@@ -246,7 +246,8 @@ def simulate_walk(cfg: SimConfig, robot: Robot | None = None) -> SimResult:
                 feed = seed_feed(phase, ws.t - t0s, period, u0)
             else:
                 seeding = None
-        fs, ws, ov = feedback_step(gains, fs, walker, ws, imu_rpy, touch_state, dt)
+        feet_z = walker.feet(reading.q)[:, 2] - walker.feet0[:, 2] if gains.touch else None
+        fs, ws, ov = feedback_step(gains, fs, walker, ws, imu_rpy, touch_state, dt, feet_z)
         swing_now = ws.mapper.swing.copy()
         ws, _tick = walker.tick(ws, feet0=ov.feet0, feed=feed, stroke=ov.stroke)
         backend.command(ws.q)
