@@ -290,8 +290,11 @@ def cmd_walk(args) -> None:
 
 
 def cmd_sim(args) -> None:
+    from .errors import ParameterError
     from .sim.video import ensure_offscreen_gl
 
+    if args.video and Path(args.video).suffix not in (".mp4", ".gif"):
+        raise ParameterError("--video", args.video, "a file ending in .mp4 or .gif")
     if args.video:
         ensure_offscreen_gl()  # before mujoco is imported
     from .sim.run import SimConfig, simulate_walk
@@ -301,13 +304,7 @@ def cmd_sim(args) -> None:
         try:
             transitions = tuple((float(t), g) for g, t in (item.split("@") for item in args.transitions.split(",")))
         except ValueError:
-            from .errors import ParameterError
-
             raise ParameterError("--transitions", args.transitions, "GAIT@SECONDS,... e.g. quadruped@10,wave@20") from None
-    if args.video and Path(args.video).suffix not in (".mp4", ".gif"):
-        from .errors import ParameterError
-
-        raise ParameterError("--video", args.video, "a file ending in .mp4 or .gif")
     cfg = SimConfig(gait=args.gait, preset=args.preset, terrain=args.terrain, duration_s=args.duration,
                     attitude_control=args.attitude_control, touch_feedback=args.touch_feedback,
                     heading_control=not args.no_heading_control, seed=args.seed, law=args.law,

@@ -1,0 +1,111 @@
+"""The robot walking in MuJoCo, measured from ground truth against issue 4's goals."""
+
+import numpy as np
+import pytest
+
+from hexcpg.cli import main
+from hexcpg.cpg.gaits import GAIT_NAMES
+from hexcpg.sim import sensors
+from hexcpg.sim.run import TOUCH_SIGN, SimConfig, simulate_walk
+from hexcpg.sim.servo import AX12A_NO_LOAD_SPEED_RAD_S, AX12A_RESOLUTION_RAD, AX12A_STALL_TORQUE_NM
+
+SLOPES = {"uphill": "slope:10:0", "downhill": "slope:10:180", "across": "slope:10:90"}
+
+
+@pytest.fixture(scope="module")
+def flat():
+    return {g: simulate_walk(SimConfig(gait=g, duration_s=60.0)) for g in GAIT_NAMES}
+
+
+@pytest.mark.parametrize("gait", GAIT_NAMES)
+def test_flat_ground_each_gait(flat, gait):
+    # Goals (thesis parameters: 2 s cycle, r = 70 mm): >= 90 % of the kinematic speed,
+    # heading drift <= 2 deg/m, no fall in 60 s.
+    r = flat[gait]
+    assert not r.fell and r.duration_s == pytest.approx(60.0)
+    assert r.speed_ratio >= 0.90
+    assert r.heading_drift_deg_per_m <= 2.0
+    assert r.torque_max_nm <= AX12A_STALL_TORQUE_NM
+    # actual contacts: duty factors near the design, and the body stays level
+    # (feet touch a little longer than the schedule says: they land before the swing ends)
+    designed = {"tripod": 0.5, "quadruped": 2 / 3, "wave": 5 / 6}[gait]
+    assert all(abs(d - designed) < 0.08 for d in r.duty_factor.values())
+    assert r.roll_max_deg < 3 and r.pitch_max_deg < 3
+
+
+def test_thesis_touch_detector_works_with_these_joint_axes(flat):
+    # Joint 1 turns about the vertical: in stance the ground's friction loads it one way,
+    # in swing the leg's own swing loads it the other way. Its direction detects contact.
+    for r in flat.values():
+        assert r.touch_accuracy["joint1_direction"] >= 0.9
+        assert r.touch_accuracy["joint1_direction"] > r.touch_accuracy["joint2_load"]
+    log = flat["tripod"].log
+    np.testing.assert_array_equal(sensors.calibrate_direction_sign(log.load[200:, :, 0], log.contact[200:]),
+                                  TOUCH_SIGN)
+
+
+@pytest.fixture(scope="module")
+def slopes():
+    out = {name: simulate_walk(SimConfig(terrain=spec, duration_s=30.0, attitude_control=True))
+           for name, spec in SLOPES.items()}
+    out["uphill, no attitude control"] = simulate_walk(SimConfig(terrain=SLOPES["uphill"], duration_s=30.0))
+    return out
+
+
+@pytest.mark.parametrize("name", list(SLOPES))
+def test_ten_degree_slopes_with_attitude_control(flat, slopes, name):
+    r = slopes[name]
+    assert not r.fell
+    assert r.speed_mps >= 0.8 * flat["tripod"].speed_mps
+    # the body is held level within +-2 deg (after the first cycle, which settles it)
+    assert r.roll_max_deg <= 2.0 and r.pitch_max_deg <= 2.0
+
+
+def test_without_attitude_control_the_body_tilts_with_the_slope(slopes):
+    r = slopes["uphill, no attitude control"]
+    assert not r.fell
+    assert r.pitch_rms_deg > 8.0  # ~the 10 deg slope (the IMU sees it, nothing corrects it)
+
+
+def test_rough_terrain_for_60_s():
+    r = simulate_walk(SimConfig(terrain="rough:0.02", duration_s=60.0, seed=3))
+    assert not r.fell and r.speed_ratio > 0.8
+
+
+def test_gait_transitions_while_walking():
+    r = simulate_walk(SimConfig(duration_s=40.0, transitions=((10.0, "quadruped"), (20.0, "wave"), (30.0, "tripod"))))
+    assert not r.fell
+    # no jump in joint commands: no tick moves a joint further than the servo can turn in
+    # it (59 rpm x 10 ms) plus one tick of quantisation
+    assert r.command_step_max_rad <= AX12A_NO_LOAD_SPEED_RAD_S * 0.01 + AX12A_RESOLUTION_RAD
+    swing = r.log.swing
+    assert swing[:1000].mean() == pytest.approx(0.5, abs=0.05)  # tripod ...
+    assert swing[2200:3000].mean() == pytest.approx(1 / 6, abs=0.05)  # ... wave ...
+    assert swing[3300:].mean() == pytest.approx(0.5, abs=0.05)  # ... and tripod again
+
+
+def test_a_fast_tripod_within_the_servo_limits():
+    # PhantomX's ROS stack (AX-12A) configures 0.082 m/s; the goal is twice that.
+    r = simulate_walk(SimConfig(duration_s=20.0, period_s=1.0, step_length_m=0.1))
+    assert not r.fell and r.speed_mps >= 2 * 0.082
+    assert r.torque_max_nm < AX12A_STALL_TORQUE_NM
+
+
+def test_sim_cli_contract(capsys, tmp_path):
+    import json
+
+    plot = tmp_path / "sim.png"
+    assert main(["sim", "--duration", "6", "--gait", "wave", "--terrain", "slope:5:90", "--plot", str(plot),
+                 "--json"]) == 0
+    d = json.loads(capsys.readouterr().out)
+    keys = {"gait", "terrain", "duration_s", "speed_mps", "ideal_speed_mps", "speed_ratio", "heading_drift_deg_per_m",
+            "lateral_drift_m", "roll_max_deg", "pitch_max_deg", "fell", "duty_factor", "stability_margin_min_m",
+            "touch_accuracy", "torque_max_nm", "realtime_factor"}
+    assert keys <= d.keys() and d["terrain"] == "slope:5:90" and set(d["duty_factor"]) == {
+        "L1", "L2", "L3", "R3", "R2", "R1"}
+    assert plot.stat().st_size > 10_000
+    for argv, words in [(["sim", "--terrain", "slope:90"], "< 90"), (["sim", "--duration", "-1"], "duration"),
+                        (["sim", "--video", "x.avi"], ".mp4 or .gif"), (["sim", "--transitions", "wave"], "GAIT@")]:
+        assert main(argv) == 2
+        err = capsys.readouterr().err.strip()
+        assert words in err and len(err.splitlines()) == 1
