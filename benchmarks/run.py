@@ -133,6 +133,38 @@ def bench_tick(quick: bool) -> dict:
     return out
 
 
+def bench_sim(quick: bool) -> dict:
+    """Realtime factor of the default tripod in MuJoCo, flat ground, controller in the loop,
+    against the physics alone (same model and steps, commands held) in the same run."""
+    import mujoco
+
+    from hexcpg.robot import load_robot
+    from hexcpg.sim.backend import MujocoBackend
+    from hexcpg.sim.mjcf import build_model, parse_terrain
+    from hexcpg.sim.run import SimConfig, simulate_walk
+
+    duration = 10.0 if quick else 30.0
+    simulate_walk(SimConfig(duration_s=1.0))  # compile
+    runs = [simulate_walk(SimConfig(duration_s=duration)) for _ in range(3)]
+    rtf = statistics.median(r.realtime_factor for r in runs)
+    share = statistics.median(r.controller_share for r in runs)
+    robot, terrain = load_robot(), parse_terrain("flat")
+    be = MujocoBackend(build_model(robot, terrain), robot, 0.01)
+    be.reset(terrain)
+    n = int(duration * 100)
+    best = np.inf
+    for _ in range(3):
+        mujoco.mj_resetDataKeyframe(be.model, be.data, 0)
+        t0 = time.perf_counter()
+        for _ in range(n):
+            be.step()
+        best = min(best, time.perf_counter() - t0)
+    phys = duration / best
+    return {"sim_s": duration, "realtime_factor": rtf, "controller_share": share,
+            "physics_only_realtime_factor": phys, "ratio_to_physics_only": rtf / phys,
+            "speed_mps": runs[0].speed_mps, "goal_realtime_factor": 50.0}
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true")
@@ -141,7 +173,7 @@ def main() -> None:
                        "python": platform.python_version(), "numpy": np.__version__,
                        "cores_allowed": len(os.sched_getaffinity(0))},
            "batch": bench_batch(args.quick), "single_step": bench_single(args.quick),
-           "control_tick": bench_tick(args.quick)}
+           "control_tick": bench_tick(args.quick), "sim": bench_sim(args.quick)}
     b, s = res["batch"], res["single_step"]
     print(f"batch Euler, {b['oscillators']} oscillators: {b['compiled_osc_steps_per_s']:.3g} osc-steps/s "
           f"vs python loop {b['python_loop_osc_steps_per_s']:.3g} -> {b['speedup']:.0f}x "
@@ -155,6 +187,10 @@ def main() -> None:
         print(f"control tick ({law}): median {t['tick_median_us']:.1f} us (p99 {t['tick_p99_us']:.1f}) vs numpy "
               f"reference {t['reference_median_us']:.0f} us -> {t['speedup']:.0f}x; "
               f"{t['budget_ratio_100hz']:.0f}x inside a 100 Hz budget (goal <= 50 us)")
+    m = res["sim"]
+    print(f"MuJoCo tripod walk, flat, controller in the loop: {m['realtime_factor']:.0f}x realtime "
+          f"(controller {100 * m['controller_share']:.0f} % of the loop) vs physics alone "
+          f"{m['physics_only_realtime_factor']:.0f}x -> {m['ratio_to_physics_only']:.2f} (goal >= 50x)")
     Path(__file__).with_name("results.json").write_text(json.dumps(res, indent=2))
 
 

@@ -7,6 +7,8 @@
    its stability margin (``walk_tripod_stability.png``).
 3. Section 5.3's one-leg tracking with the thesis's law and the pseudo-inverse
    (``track_{law}.png``, Figs. 5.8-5.11).
+4. The default tripod walking in MuJoCo physics on flat ground (``sim_tripod.mp4``, a
+   video that follows the robot, and ``sim_tripod.png``), measured from ground truth.
 
 Everything measured goes to ``metrics.json``, rewritten after every step so that an
 interrupted run keeps what it measured.
@@ -25,7 +27,8 @@ from .cpg.network import simulate
 from .cpg.report import analyse_run, single_amplitude
 from .cpg.theory import run_length_s
 from .errors import HexcpgError
-from .plotting import plot_footfall, plot_mapping_cycle, plot_network_output, plot_stability, plot_tracking
+from .plotting import (plot_footfall, plot_mapping_cycle, plot_network_output, plot_sim, plot_stability,
+                       plot_tracking)
 from .tracking_scenario import track_section_5_3
 from .walk import kinematic_walk
 
@@ -33,6 +36,9 @@ DEMO_GAIT = "tripod"
 DEMO_CYCLES = 30
 WALK_CYCLES = 5
 TRACK_LAWS = ("thesis", "pinv")
+SIM_DURATION_S = 20.0
+VIDEO_FPS = 12.5  # every 8th 100 Hz tick
+VIDEO_SIZE = (320, 240)
 
 
 def run_demo(out: Path, progress: bool = True) -> dict:
@@ -45,11 +51,14 @@ def run_demo(out: Path, progress: bool = True) -> dict:
     jobs = [(DEMO_GAIT, "default")] + [(g, "default") for g in GAIT_NAMES if g != DEMO_GAIT] \
         + [(g, "thesis") for g in GAIT_NAMES]
     reports, walks, tracks, files = {}, {}, {}, []
-    result = {"main": f"default/{DEMO_GAIT}", "gaits": reports, "walks": walks, "track": tracks,
+    result = {"main": f"sim/default/{DEMO_GAIT}", "gaits": reports, "walks": walks, "track": tracks,
               "files": files, "complete": False}
-    steps = [("cpg", job) for job in jobs] + [("walk", job) for job in jobs] + [("track", law) for law in TRACK_LAWS]
+    steps = [("sim", None)] + [("cpg", job) for job in jobs] + [("walk", job) for job in jobs] \
+        + [("track", law) for law in TRACK_LAWS]
     for kind, job in tqdm(steps, desc="demo", disable=not progress):
-        if kind == "cpg":
+        if kind == "sim":
+            files.extend(_sim(out, result))
+        elif kind == "cpg":
             files.append(_cpg(out, *job, reports))
         elif kind == "walk":
             files.extend(_walk(out, *job, walks))
@@ -65,6 +74,29 @@ def run_demo(out: Path, progress: bool = True) -> dict:
     result.update(files=files + ["metrics.json"], complete=True, elapsed_s=round(time.time() - started, 2))
     _write(metrics_path, result)
     return result
+
+
+def _sim(out: Path, result: dict) -> list[str]:
+    from .robot import load_robot
+    from .sim.mjcf import build_model, parse_terrain
+    from .sim.run import SimConfig, simulate_walk
+    from .sim.video import render_video
+
+    cfg = SimConfig(gait=DEMO_GAIT, duration_s=SIM_DURATION_S, video_fps=VIDEO_FPS)
+    res = simulate_walk(cfg)
+    result["sim"] = res.to_dict()
+    lg = res.log
+    names = ["sim_tripod.png"]
+    plot_sim(lg.t, lg.base_pos, lg.rpy, lg.contact, lg.load, out / names[0],
+             title=f"Default tripod in MuJoCo, flat ground: {res.speed_mps:.3f} m/s")
+    try:
+        model = build_model(load_robot(), parse_terrain(cfg.terrain), cfg.seed)
+        render_video(model, lg.frames, out / "sim_tripod.mp4", fps=VIDEO_FPS, width=VIDEO_SIZE[0],
+                     height=VIDEO_SIZE[1])
+        names.append("sim_tripod.mp4")
+    except HexcpgError as exc:  # no offscreen GL here: the walk is still measured
+        result["sim"]["video_error"] = str(exc)
+    return names
 
 
 def _cpg(out: Path, gait: str, preset: str, reports: dict) -> str:

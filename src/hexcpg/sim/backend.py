@@ -75,11 +75,12 @@ class MujocoBackend:
         self._foot_geom = np.array([model.geom(f"{leg}_foot").id for leg in LEG_NAMES])
         self._foot_site = np.array([model.site(f"{leg}_foot").id for leg in LEG_NAMES])
         self._floor = model.geom("floor").id
-        self._leg_of_geom = np.full(model.ngeom, -1)
-        self._leg_of_geom[self._foot_geom] = np.arange(N_LEGS)
+        adr = model.sensor_adr
+        self._touch = np.array([adr[model.sensor(f"{leg}_touch").id] for leg in LEG_NAMES])
         self._base = model.body("base").id
         self._imu = model.site("imu").id
         self.zero = robot.servo_zero
+        self._lo, self._hi = robot.lower - 1e-9, robot.upper + 1e-9
         self.last_command = np.tile(robot.standing_q, (N_LEGS, 1))
 
     @property
@@ -109,15 +110,15 @@ class MujocoBackend:
         q = np.asarray(q, dtype=float)
         if q.shape != (N_LEGS, N_JOINTS):
             raise ShapeError("q", q.shape, "(6, 4)")
-        if not np.all(np.isfinite(q)):
-            raise ParameterError("q", "non-finite", "finite joint angles (nothing was sent)")
-        lo, hi = self.robot.lower - 1e-9, self.robot.upper + 1e-9
-        if np.any(q < lo) or np.any(q > hi):
+        lo, hi = self._lo, self._hi
+        if not (np.isfinite(q).all() and (q >= lo).all() and (q <= hi).all()):
+            if not np.isfinite(q).all():
+                raise ParameterError("q", "non-finite", "finite joint angles (nothing was sent)")
             i, j = np.argwhere((q < lo) | (q > hi))[0]
             raise ParameterError(f"q[{LEG_NAMES[i]} joint {j + 1}]", float(q[i, j]),
                                  f"within [{self.robot.lower[j]:.3f}, {self.robot.upper[j]:.3f}] rad (nothing was sent)")
         cmd = np.clip(servo.quantise(q, self.zero), self.robot.lower, self.robot.upper)
-        self.data.ctrl[self._act] = cmd.ravel()
+        self.data.ctrl[self._act] = cmd.reshape(-1)
         self.last_command = cmd
 
     def step(self) -> None:
@@ -125,8 +126,9 @@ class MujocoBackend:
         m, d = self.model, self.data
         for _ in range(self.substeps):
             mujoco.mj_step(m, d)
-        bad = [mujoco.mjtWarning(i).name for i in range(len(d.warning)) if d.warning[i].number > 0]
-        if bad or not np.all(np.isfinite(d.qpos)) or not np.all(np.isfinite(d.qvel)):
+        counts = d.warning.number
+        if counts.any() or not (np.isfinite(d.qpos).all() and np.isfinite(d.qvel).all()):
+            bad = [mujoco.mjtWarning(i).name for i in np.flatnonzero(counts)]
             raise SimulationError(self.t, ", ".join(bad) or "non-finite state")
 
     def read(self) -> Reading:
@@ -139,11 +141,7 @@ class MujocoBackend:
 
     def truth(self) -> Truth:
         d = self.data
-        nc = d.ncon
-        g1, g2 = d.contact.geom1[:nc], d.contact.geom2[:nc]
-        legs = np.concatenate([self._leg_of_geom[g1[g2 == self._floor]], self._leg_of_geom[g2[g1 == self._floor]]])
-        contact = np.zeros(N_LEGS, bool)
-        contact[legs[legs >= 0]] = True
+        contact = d.sensordata[self._touch] > 0.0  # MuJoCo's touch sensors at the feet
         return Truth(base_pos=d.xpos[self._base].copy(), base_quat=d.xquat[self._base].copy(),
                      com=d.subtree_com[self._base].copy(), foot_pos=d.site_xpos[self._foot_site].copy(),
                      contact=contact, torque=d.actuator_force[self._act].reshape(N_LEGS, N_JOINTS).copy())

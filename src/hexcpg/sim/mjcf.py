@@ -29,6 +29,10 @@ from . import servo
 # rings at ~40 rad/s, so omega dt = 0.2; contacts use solref 0.01 = 2 dt, MuJoCo's
 # minimum. Walking speed and height agree with 2 ms to 0.1 mm/s and 0.1 mm (measured).
 TIMESTEP_S = 0.005
+# Newton solver caps (MuJoCo's defaults are 100 and 50): the walk's speed, height and
+# slope speed are unchanged to 0.1 mm/s with them, and it runs ~15 % faster (measured).
+SOLVER_ITERATIONS = 20
+SOLVER_LS_ITERATIONS = 8
 FOOT_RADIUS_M = 0.010
 FOOT_FRICTION = 1.0
 BODY_HALF_HEIGHT_M = 0.02
@@ -118,7 +122,7 @@ def _leg_xml(robot: Robot, i: int) -> str:
         else:
             lines.append(f'<geom type="sphere" size="{LINK_RADIUS_M}" mass="{mass:.9g}"/>')
         pos, quat = end, _quat(child[:3, :3])
-    lines.append(f'<site name="{name}_foot" pos="{_f(pos)}" size="0.005"/>')
+    lines.append(f'<site name="{name}_foot" pos="{_f(pos)}" size="{FOOT_RADIUS_M + 0.002}" rgba="0 0 0 0"/>')
     lines.append(f'<geom name="{name}_foot" class="foot" pos="{_f(pos)}" size="{FOOT_RADIUS_M}" mass="0.005"/>')
     return "\n".join(lines) + "\n" + "</body>" * len(dh)
 
@@ -139,6 +143,7 @@ def robot_xml(robot: Robot) -> str:
                      f'{robot.upper[k % 4]:.9g}"/>' for k, jn in enumerate(joints))
     sensors = "\n".join([f'<jointpos name="{jn}_pos" joint="{jn}"/>' for jn in joints]
                         + [f'<actuatorfrc name="{jn}_load" actuator="{jn}"/>' for jn in joints]
+                        + [f'<touch name="{leg}_touch" site="{leg}_foot"/>' for leg in LEG_NAMES]
                         + ['<framequat name="imu_quat" objtype="site" objname="imu"/>',
                            '<gyro name="imu_gyro" site="imu"/>', '<accelerometer name="imu_acc" site="imu"/>'])
     z0 = standing_height_m(robot)
@@ -146,7 +151,7 @@ def robot_xml(robot: Robot) -> str:
     home_ctrl = home_q
     return f"""<mujoco model="{robot.name}">
   <compiler angle="radian" autolimits="true"/>
-  <option timestep="{TIMESTEP_S}" integrator="implicitfast"/>
+  <option timestep="{TIMESTEP_S}" integrator="implicitfast" iterations="{SOLVER_ITERATIONS}" ls_iterations="{SOLVER_LS_ITERATIONS}"/>
   <default>
     <joint type="hinge" axis="0 0 1" damping="{servo.SERVO_DAMPING_NM_S:.9g}"
            armature="{servo.SERVO_ARMATURE_KG_M2:.9g}" frictionloss="{servo.SERVO_FRICTION_NM:.9g}"/>
