@@ -1,3 +1,9 @@
+import os
+
+# MuJoCo reads MUJOCO_GL when it is first imported: headless EGL for every test that
+# renders, whichever test module imports mujoco first (as `hexcpg sim`/`demo` do).
+os.environ.setdefault("MUJOCO_GL", "egl")
+
 import numpy as np
 import pytest
 

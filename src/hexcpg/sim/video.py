@@ -116,6 +116,10 @@ def _check_qpos(model: mujoco.MjModel, qpos: np.ndarray) -> np.ndarray:
 
 def _open_renderer(mujoco_mod, model: mujoco.MjModel, width: int, height: int):
     """A mujoco.Renderer, or one clear VideoError when no GL context can be made."""
+    if not (os.environ.get("MUJOCO_GL") or os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
+        # GLFW without a display would crash the process rather than raise
+        raise VideoError("cannot render: no display and MUJOCO_GL is unset; set MUJOCO_GL=egl (or osmesa) "
+                         "before mujoco is imported, or call hexcpg.sim.video.ensure_offscreen_gl() first")
     vis = model.vis.global_
     if width > vis.offwidth or height > vis.offheight:
         model = copy.copy(model)  # grow the offscreen buffer on a copy, not the caller's
