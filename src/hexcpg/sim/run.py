@@ -37,7 +37,7 @@ FALL_TILT_DEG = 45.0  # ... or tilted more than this
 # The joint-1 load's sign on the ground, per leg (calibrated on flat ground with
 # sensors.calibrate_direction_sign; tests/test_sim_walk.py re-measures it).
 TOUCH_SIGN = np.array([1.0, 1.0, 1.0, -1.0, -1.0, -1.0])  # right legs are mirrored
-JOINT2_TOUCH_NM = 0.3
+JOINT2_TOUCH_NM = 0.2  # best of 0.2-0.7 on flat ground (thesis-notes P4)
 JOINT2_HYSTERESIS_NM = 0.1
 
 
@@ -194,8 +194,8 @@ def simulate_walk(cfg: SimConfig, robot: Robot | None = None) -> SimResult:
         backend.step()
     imu_model = sensors.ImuModel.mysen_m()
     imu = sensors.imu_init(imu_model, rng)
-    truth = backend.truth()
-    fs = feedback_init(_rpy(truth.base_quat)[2])
+    imu, first = sensors.imu_read(imu_model, imu, -dt, _rpy(backend.read().quat), rng)
+    fs = feedback_init(first[2])  # hold the heading the IMU reads at the start (its bias cancels)
     gains = FeedbackGains(attitude=cfg.attitude_control, heading=cfg.heading_control, touch=cfg.touch)
     stand_h = standing_height_m(robot)
     pending = sorted(cfg.transitions)
