@@ -165,6 +165,48 @@ def bench_sim(quick: bool) -> dict:
             "speed_mps": runs[0].speed_mps, "goal_realtime_factor": 50.0}
 
 
+def bench_bus(quick: bool) -> dict:
+    """The servo bus, measured against the emulator's timing model (real SDK, real bytes).
+
+    Per tick: one SYNC_WRITE of 24 goals, six joint-1 load reads and four round-robin
+    position reads, as the robot runner does. The theoretical limit counts only the
+    bytes on the wire (10 bits each) with a zero return delay.
+    """
+    from hexcpg.hardware.emulator import AX12Emulator, packet_time_s, status_time_s
+    from hexcpg.hardware.driver import DynamixelBus
+    from hexcpg.hardware.runner import DryRunBus, run_robot  # noqa: F401
+    from hexcpg.hardware.twin import EmulatorClock
+    from hexcpg.robot import load_robot
+    from hexcpg.walk import make_walker
+
+    robot = load_robot()
+    out = {}
+    sync_bytes = 8 + 3 * 24  # FF FF FE LEN 83 ADDR 2 [ID L H] x 24 CHK
+    read_bytes, status_bytes = 8, 8  # READ of 2 bytes, and its status
+    for baud in (1_000_000, 230400):
+        per_read = packet_time_s(read_bytes, baud) + status_time_s(status_bytes, baud, 0)
+        t_cmd_loads = packet_time_s(sync_bytes, baud) + 6 * per_read
+        t_tick = t_cmd_loads + 4 * per_read
+        res = {"theory_cmd_and_loads_hz": 1.0 / t_cmd_loads, "theory_runner_tick_hz": 1.0 / t_tick}
+        best = None
+        for rate in (400, 300, 200, 150, 120, 100, 80, 60):
+            walker, state = make_walker("tripod", robot=robot, control_hz=rate)
+            with AX12Emulator(baud=baud) as emu:
+                bus = DynamixelBus(emu.device, robot, baud=baud)
+                try:
+                    rep = run_robot(bus, walker, state, 1.0 if quick else 3.0, clock=EmulatorClock(emu))
+                finally:
+                    bus.close()
+            res[f"overruns_at_{rate}_hz"] = rep.overruns
+            if rep.overruns == 0 and not rep.held and best is None:
+                best = rate
+                res["measured_tick_ms_max"] = max(rep.tick_ms)
+        res["highest_sustained_hz"] = best
+        res["ratio_to_theory"] = (best or 0) / res["theory_runner_tick_hz"]
+        out[str(baud)] = res
+    return out
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true")
@@ -173,7 +215,7 @@ def main() -> None:
                        "python": platform.python_version(), "numpy": np.__version__,
                        "cores_allowed": len(os.sched_getaffinity(0))},
            "batch": bench_batch(args.quick), "single_step": bench_single(args.quick),
-           "control_tick": bench_tick(args.quick), "sim": bench_sim(args.quick)}
+           "control_tick": bench_tick(args.quick), "sim": bench_sim(args.quick), "bus": bench_bus(args.quick)}
     b, s = res["batch"], res["single_step"]
     print(f"batch Euler, {b['oscillators']} oscillators: {b['compiled_osc_steps_per_s']:.3g} osc-steps/s "
           f"vs python loop {b['python_loop_osc_steps_per_s']:.3g} -> {b['speedup']:.0f}x "
@@ -191,6 +233,11 @@ def main() -> None:
     print(f"MuJoCo tripod walk, flat, controller in the loop: {m['realtime_factor']:.0f}x realtime "
           f"(controller {100 * m['controller_share']:.0f} % of the loop) vs physics alone "
           f"{m['physics_only_realtime_factor']:.0f}x -> {m['ratio_to_physics_only']:.2f} (goal >= 50x)")
+    for baud, b in res["bus"].items():
+        print(f"servo bus at {int(baud)} bps: sustained {b['highest_sustained_hz']} Hz with no overruns "
+              f"(runner tick: 24-goal sync write + 6 load + 4 position reads); theoretical "
+              f"{b['theory_runner_tick_hz']:.0f} Hz -> {b['ratio_to_theory']:.2f} "
+              f"(command + 6 loads alone: {b['theory_cmd_and_loads_hz']:.0f} Hz)")
     Path(__file__).with_name("results.json").write_text(json.dumps(res, indent=2))
 
 

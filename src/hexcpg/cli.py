@@ -29,6 +29,8 @@ EXAMPLES = {
     "track": "hexcpg track --law pinv --plot track.png --json",
     "walk": "hexcpg walk --gait wave --cycles 4 --export wave.csv --plot wave.png --json",
     "sim": "hexcpg sim --gait tripod --terrain slope:10 --attitude-control --video walk.mp4 --json",
+    "emulate": "hexcpg emulate --sim --faults corrupt=0.01",
+    "robot": "hexcpg robot --port /dev/ttyUSB0 --gait tripod --duration 30 --log run.csv",
 }
 
 
@@ -362,6 +364,69 @@ def _view(model, frames, fps: float) -> None:
             _time.sleep(1.0 / fps)
 
 
+def cmd_emulate(args) -> None:
+    import time as _time
+
+    from .hardware.emulator import AX12Emulator, parse_faults
+
+    robot = _robot(args)
+    faults = parse_faults(args.faults) if args.faults else None
+    plant = None
+    if args.sim:
+        from .hardware.twin import MujocoPlant
+
+        plant = MujocoPlant(robot, args.terrain)
+    ids = [int(v) for v in robot.servo_id.ravel()]
+    with AX12Emulator(ids=ids, baud=args.baud, faults=faults, plant=plant, realtime=True) as emu:
+        print(emu.device, flush=True)
+        sys.stderr.write(f"hexcpg: emulating {len(ids)} AX-12As at {args.baud} bps on {emu.device}"
+                         f"{' (MuJoCo twin)' if args.sim else ''}; Ctrl-C stops\n")
+        try:
+            end = None if args.duration is None else _time.monotonic() + args.duration
+            while end is None or _time.monotonic() < end:
+                _time.sleep(0.1)
+        except KeyboardInterrupt:
+            pass
+        if args.json:
+            print(json.dumps(_clean(emu.stats())))
+
+
+def cmd_robot(args) -> None:
+    from .hardware.runner import DryRunBus, run_robot
+    from .walk import make_walker
+
+    robot = _robot(args)
+    walker, state = make_walker(args.gait, args.preset, robot=robot)
+    if args.dry_run:
+        bus = DryRunBus(robot)
+    else:
+        if not args.port:
+            from .errors import ParameterError
+
+            raise ParameterError("--port", None, "a serial device (or --dry-run)")
+        from .hardware.driver import DynamixelBus
+
+        bus = DynamixelBus(args.port, robot, baud=args.baud)
+    imu = None
+    if args.imu_port:
+        from .hardware.imu import SerialImuReader
+
+        imu = SerialImuReader(args.imu_port, args.imu_baud)
+    try:
+        rep = run_robot(bus, walker, state, args.duration, imu=imu, telemetry=args.log,
+                        attitude_control=args.attitude_control, torque_off_at_end=args.torque_off)
+    finally:
+        bus.close()
+        if imu is not None:
+            imu.close()
+    d = rep.to_dict()
+    _emit(args, d, f"{rep.ticks} ticks at {rep.achieved_hz:.1f} Hz (target {rep.rate_hz:g}), jitter "
+                   f"{rep.jitter_ms:.2f} ms, {rep.overruns} overruns, {rep.comm_errors} communication errors; "
+                   f"{rep.reason}")
+    if rep.held:
+        raise SystemExit(3)
+
+
 def cmd_demo(args) -> None:
     from .sim.video import ensure_offscreen_gl
 
@@ -483,6 +548,31 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--viewer", action="store_true", help="replay in MuJoCo's interactive viewer (desktop)")
     p.add_argument("--plot", metavar="FILE", help="path, attitude, contacts and torques")
     p.set_defaults(func=cmd_sim)
+
+    p = add("emulate", "serve 24 virtual AX-12As on a pseudo-terminal (prints its device path)")
+    p.add_argument("--sim", action="store_true", help="back the servos with the MuJoCo robot (digital twin)")
+    p.add_argument("--terrain", default="flat", help="the twin's terrain (with --sim)")
+    p.add_argument("--faults", metavar="SPEC", default=None,
+                   help="e.g. corrupt=0.01,drop=0.01,missing=5+7,overload=12,reset_id=1@2.0,seed=0")
+    p.add_argument("--baud", type=int, default=1_000_000)
+    p.add_argument("--duration", type=_finite("--duration"), default=None, help="s (default: until Ctrl-C)")
+    p.add_argument("--robot", metavar="TOML", default=None)
+    p.set_defaults(func=cmd_emulate)
+
+    p = add("robot", "walk the real robot (or the emulator) through the Dynamixel bus")
+    p.add_argument("--port", default=None, help="serial device of the servo bus")
+    p.add_argument("--baud", type=int, default=1_000_000)
+    p.add_argument("--gait", choices=GAIT_NAMES, default="tripod")
+    p.add_argument("--preset", choices=PRESET_NAMES, default="default")
+    p.add_argument("--duration", type=_finite("--duration"), default=10.0, help="s (default 10)")
+    p.add_argument("--dry-run", action="store_true", help="compute and log the commands without a port")
+    p.add_argument("--log", metavar="FILE", help="telemetry CSV, flushed every tick")
+    p.add_argument("--imu-port", default=None, help="serial device of the IMU ($IMU frames)")
+    p.add_argument("--imu-baud", type=int, default=115200)
+    p.add_argument("--attitude-control", action="store_true")
+    p.add_argument("--torque-off", action="store_true", help="turn the torque off at the end")
+    p.add_argument("--robot", metavar="TOML", default=None)
+    p.set_defaults(func=cmd_robot)
 
     p = add("demo", "the main job: simulate the default gaits and write figures and metrics.json")
     p.add_argument("--out", default="hexcpg-out", help="output folder (default %(default)s)")

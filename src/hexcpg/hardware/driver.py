@@ -1,0 +1,266 @@
+"""The AX-12A servo bus through ROBOTIS's dynamixel-sdk (Protocol 1.0) over pyserial.
+
+:class:`DynamixelBus` is the only place that knows servo IDs and ticks: it takes and
+returns joint angles in radians (6, 4), converting with each joint's ID, direction and
+zero from the robot description (:mod:`hexcpg.hardware.ax12a`). Each tick it sends the
+24 goal positions as one SYNC_WRITE; Protocol 1.0 has no sync read, so feedback is read
+servo by servo (:meth:`read_loads`, :meth:`read_positions`).
+
+The usual AX-12 pitfalls, handled here:
+
+* **return delay time** (EEPROM 5) ships as 250 (0.5 ms per reply); :meth:`configure`
+  sets it to 0, which on 24 servos x 7 reads per tick saves 3.5 ms;
+* **status return level** (EEPROM 16): 1 makes only READs answer, so writes cost no
+  reply time;
+* **USB adapter latency**: FTDI adapters buffer replies for 16 ms by default; set it to
+  1 ms (``echo 1 > /sys/bus/usb-serial/devices/ttyUSB0/latency_timer``, or
+  ``setserial /dev/ttyUSB0 low_latency``), or every read costs a 16 ms round trip;
+* the SDK's reply timeout is ``bytes x byte time + 2 x 16 ms + 2 ms``; hexcpg's port
+  uses its own latency (:data:`ADAPTER_LATENCY_MS`), so a servo that does not answer is
+  found within ~55 ms (three tries) and the watchdog holds inside 100 ms.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..errors import HexcpgError, ParameterError
+from ..legs import LEG_NAMES, N_LEGS
+from ..robot import Robot
+from . import ax12a
+
+PROTOCOL = 1.0
+AX12A_MODEL_NUMBER = 12
+SDK_BAUDS = (9600, 19200, 38400, 57600, 115200, 230400, 460800, 500000, 576000, 921600, 1000000)
+DEFAULT_RETRIES = 2  # two retries: 1 % corrupt replies almost never fail a read
+# The SDK assumes a 16 ms USB latency in every reply timeout (2 x 16 + 2 ms). With the
+# adapter's latency timer at 1 ms (see above) 8 ms is ample, and a missing servo is
+# found within 3 x ~18 ms instead of 3 x 34 ms.
+ADAPTER_LATENCY_MS = 8.0
+
+
+class DriverError(HexcpgError):
+    """The bus cannot be used (port, baud, configuration)."""
+
+
+class CommError(DriverError):
+    """A servo did not answer, or its answer was corrupt, after the retries.
+
+    Attributes: ``servo_id``, ``leg``, ``joint`` (1-4) and ``result`` (the SDK's text).
+    """
+
+    def __init__(self, servo_id: int, where: str, result: str):
+        self.servo_id, self.where, self.result = servo_id, where, result
+        super().__init__(f"servo {servo_id} ({where}): {result}")
+
+
+@dataclass(frozen=True)
+class ServoMap:
+    """Which servo is which joint, from the robot description."""
+
+    ids: np.ndarray  # (6, 4) int
+    direction: np.ndarray  # (6, 4) int
+    zero: np.ndarray  # (6, 4) rad
+    lower: np.ndarray  # (4,) rad
+    upper: np.ndarray  # (4,) rad
+
+    @classmethod
+    def of(cls, robot: Robot) -> "ServoMap":
+        return cls(ids=robot.servo_id, direction=robot.servo_direction, zero=robot.servo_zero,
+                   lower=robot.lower, upper=robot.upper)
+
+    def where(self, servo_id: int) -> str:
+        hit = np.argwhere(self.ids == servo_id)
+        if not hit.size:
+            return "not in the robot description"
+        i, j = hit[0]
+        return f"{LEG_NAMES[i]} joint {j + 1}"
+
+    def to_ticks(self, q: np.ndarray) -> np.ndarray:
+        """(6, 4) int ticks; raises ParameterError on a non-finite angle (nothing is sent)."""
+        return ax12a.rad_to_ticks(q, self.zero, self.direction, self.lower, self.upper)
+
+    def to_rad(self, ticks: np.ndarray) -> np.ndarray:
+        return ax12a.ticks_to_rad(ticks, self.zero, self.direction)
+
+
+class DynamixelBus:
+    """24 AX-12As on one serial port (a USB-TTL adapter, or a Bluetooth RFCOMM bridge)."""
+
+    def __init__(self, port: str, robot: Robot, baud: int = 1_000_000, retries: int = DEFAULT_RETRIES,
+                 latency_ms: float = ADAPTER_LATENCY_MS):
+        import dynamixel_sdk as sdk
+
+        if baud not in SDK_BAUDS:
+            raise ParameterError("baud", baud, f"one of {', '.join(map(str, SDK_BAUDS))} bps")
+        self.sdk, self.map, self.retries, self.baud = sdk, ServoMap.of(robot), int(retries), int(baud)
+        if not np.isfinite(latency_ms) or latency_ms <= 0:
+            raise ParameterError("latency_ms", latency_ms, "> 0 ms")
+        self.port = _port_handler(sdk, port, latency_ms)
+        self.reply_timeout_ms = 2.0 * latency_ms + 2.0  # plus the bytes' own time
+        self.packet = sdk.PacketHandler(PROTOCOL)
+        try:
+            ok = self.port.openPort()
+        except Exception as exc:  # noqa: BLE001 - pyserial raises several types
+            raise DriverError(f"port {port}: cannot open it ({_first_line(exc)}); is it the right device, "
+                              "or is another program using it?") from None
+        if not ok or not self.port.setBaudRate(baud):
+            raise DriverError(f"port {port}: cannot set {baud} bps")
+        self.errors = 0  # communication errors seen (after which a retry succeeded or not)
+        goal = ax12a.REG["goal_position"]
+        self._goal_writer = sdk.GroupSyncWrite(self.port, self.packet, goal.address, goal.size)
+        speed = ax12a.REG["moving_speed"]
+        self._speed_writer = sdk.GroupSyncWrite(self.port, self.packet, speed.address, speed.size)
+
+    # -- low level -------------------------------------------------------------------
+
+    def _check(self, servo_id: int, result: int, error: int, what: str) -> None:
+        if result != self.sdk.COMM_SUCCESS:
+            raise CommError(servo_id, self.map.where(servo_id), f"{what}: {self.packet.getTxRxResult(result)}")
+        if error:
+            raise ax12a.servo_error(servo_id, error)
+
+    def _read(self, servo_id: int, name: str) -> int:
+        reg = ax12a.REG[name]
+        fn = self.packet.read2ByteTxRx if reg.size == 2 else self.packet.read1ByteTxRx
+        for attempt in range(self.retries + 1):
+            value, result, error = fn(self.port, int(servo_id), reg.address)
+            if result == self.sdk.COMM_SUCCESS:
+                if error:
+                    raise ax12a.servo_error(int(servo_id), error)
+                return int(value)
+            self.errors += 1
+        self._check(int(servo_id), result, 0, f"reading {name}")
+        raise AssertionError  # pragma: no cover - _check raised
+
+    def _write(self, servo_id: int, name: str, value: int) -> None:
+        reg = ax12a.REG[name]
+        fn = self.packet.write2ByteTxRx if reg.size == 2 else self.packet.write1ByteTxRx
+        for attempt in range(self.retries + 1):
+            result, error = fn(self.port, int(servo_id), reg.address, int(value))
+            if result == self.sdk.COMM_SUCCESS:
+                if error:
+                    raise ax12a.servo_error(int(servo_id), error)
+                return
+            self.errors += 1
+        self._check(int(servo_id), result, 0, f"writing {name}")
+
+    def _sync(self, writer, values: dict[int, int], size: int) -> None:
+        writer.clearParam()
+        for sid, v in values.items():
+            v = int(v)
+            data = [v & 0xFF] if size == 1 else [v & 0xFF, (v >> 8) & 0xFF]
+            writer.addParam(int(sid), data)
+        result = writer.txPacket()
+        if result != self.sdk.COMM_SUCCESS:
+            self.errors += 1
+            raise DriverError(f"sync write failed: {self.packet.getTxRxResult(result)}")
+
+    # -- bring-up --------------------------------------------------------------------
+
+    def ping_all(self) -> dict[int, int | None]:
+        """Model number of every servo of the description, None for those that do not answer."""
+        found = {}
+        for sid in self.map.ids.ravel():
+            model = None
+            for _ in range(self.retries + 1):
+                m, result, error = self.packet.ping(self.port, int(sid))
+                if result == self.sdk.COMM_SUCCESS:
+                    model = int(m)
+                    break
+            found[int(sid)] = model
+        return found
+
+    def configure(self, return_delay_raw: int = 0, status_return_level: int = 1) -> None:
+        """Return delay 0 and status on READ only, on every servo (EEPROM; torque off first)."""
+        for sid in self.map.ids.ravel():
+            self._write(sid, "torque_enable", 0)
+            self._write(sid, "return_delay_time", return_delay_raw)
+        reg = ax12a.REG["status_return_level"]
+        for sid in self.map.ids.ravel():
+            # whether this very write is answered depends on the level it sets: send it
+            # without waiting, then read it back
+            self.packet.write1ByteTxOnly(self.port, int(sid), reg.address, int(status_return_level))
+            if self._read(sid, "status_return_level") != status_return_level:
+                raise DriverError(f"servo {sid} ({self.map.where(int(sid))}): status return level did not change")
+        self._write_only = status_return_level < 2
+
+    def torque(self, on: bool) -> None:
+        for sid in self.map.ids.ravel():
+            self._write_fast(sid, "torque_enable", 1 if on else 0)
+
+    def _write_fast(self, servo_id: int, name: str, value: int) -> None:
+        """A write that expects no status when the servos answer READs only."""
+        if getattr(self, "_write_only", False):
+            reg = ax12a.REG[name]
+            fn = self.packet.write2ByteTxOnly if reg.size == 2 else self.packet.write1ByteTxOnly
+            result = fn(self.port, int(servo_id), reg.address, int(value))
+            if result != self.sdk.COMM_SUCCESS:
+                raise DriverError(f"servo {servo_id}: write failed: {self.packet.getTxRxResult(result)}")
+        else:
+            self._write(servo_id, name, value)
+
+    # -- every tick ------------------------------------------------------------------
+
+    def write_goals(self, q: np.ndarray) -> np.ndarray:
+        """Send 24 goal angles (6, 4) rad in one SYNC_WRITE; returns the ticks sent."""
+        ticks = self.map.to_ticks(np.asarray(q, dtype=float))
+        self._sync(self._goal_writer, dict(zip(self.map.ids.ravel(), ticks.ravel())), 2)
+        return ticks
+
+    def set_speed(self, rad_s: float) -> None:
+        """Moving speed of every servo (0 = the servo's maximum)."""
+        raw = speed_raw(rad_s)
+        self._sync(self._speed_writer, {int(s): raw for s in self.map.ids.ravel()}, 2)
+
+    def read_positions(self, legs_joints: list[tuple[int, int]] | None = None) -> dict[tuple[int, int], float]:
+        """Present angles (rad) of the given (leg, joint) pairs (default: all 24)."""
+        pairs = legs_joints if legs_joints is not None else [(i, j) for i in range(N_LEGS) for j in range(4)]
+        out = {}
+        for i, j in pairs:
+            raw = self._read(self.map.ids[i, j], "present_position")
+            out[(i, j)] = float(ax12a.ticks_to_rad(raw, self.map.zero[i, j], self.map.direction[i, j]))
+        return out
+
+    def read_loads(self, joint: int = 0) -> np.ndarray:
+        """(6,) N m, the present load of one joint of every leg (joint 0 = joint 1)."""
+        loads = np.empty(N_LEGS)
+        for i in range(N_LEGS):
+            raw = self._read(self.map.ids[i, joint], "present_load")
+            loads[i] = self.map.direction[i, joint] * ax12a.load_to_nm(raw)
+        return loads
+
+    def close(self) -> None:
+        try:
+            self.port.closePort()
+        except Exception:  # noqa: BLE001 - closing twice is harmless
+            pass
+
+
+# Moving speed register: 0.111 rpm per unit (e-manual), 1..1023; 0 means "as fast as it can".
+SPEED_UNIT_RAD_S = 0.111 * 2 * np.pi / 60
+
+
+def speed_raw(rad_s: float) -> int:
+    """The moving-speed register for a joint speed (rad/s); 0 for 'no limit'."""
+    if not np.isfinite(rad_s) or rad_s < 0:
+        raise ParameterError("speed", rad_s, ">= 0 rad/s")
+    return 0 if rad_s == 0 else int(min(1023, max(1, round(rad_s / SPEED_UNIT_RAD_S))))
+
+
+def _port_handler(sdk, port: str, latency_ms: float):
+    """The SDK's PortHandler with the reply timeout computed from ``latency_ms``."""
+
+    class Port(sdk.PortHandler):
+        def setPacketTimeout(self, packet_length):  # noqa: N802 - the SDK's name
+            self.packet_start_time = self.getCurrentTime()
+            self.packet_timeout = self.tx_time_per_byte * packet_length + 2.0 * latency_ms + 2.0
+
+    return Port(port)
+
+
+def _first_line(exc: BaseException) -> str:
+    text = str(exc).strip()
+    return text.splitlines()[0] if text else type(exc).__name__

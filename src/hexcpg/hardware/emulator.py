@@ -1,0 +1,772 @@
+"""A byte-level emulator of a bus of AX-12A servos, served on a pseudo-terminal.
+
+The emulator lets the real driver stack (pyserial, ``dynamixel_sdk``) run with no
+hardware: :class:`AX12Emulator` opens a pty, and anything that opens ``emulator.device``
+as a serial port talks Protocol 1.0 to N virtual servos::
+
+    client (SDK)  --instruction bytes-->  pty slave | pty master  --> emulator thread
+                  <--status bytes-------                          <-- servos + Plant
+
+Each servo has a 50-byte control table (:mod:`.ax12a`) with EEPROM/RAM semantics, and
+answers PING, READ, WRITE, REG_WRITE/ACTION, SYNC_WRITE and RESET as the e-manual says.
+
+Time. Nothing here depends on the CPU's speed: the emulator keeps a *virtual bus
+clock*. Every byte that crosses the bus costs ``10 / baud`` seconds (8N1 framing), and a
+status packet costs the servo's return delay on top. The clock, and the :class:`Plant`
+that moves the servos, advance only by that bus time (and by :meth:`AX12Emulator.idle`),
+so a test that polls positions sees motion at the commanded speed in bus time. With
+``realtime=True`` the bus clock follows the wall clock instead: silence on the line
+counts as idle bus time (the plant moves on), and no status leaves before its bytes
+could have crossed the wire.
+
+Wall time still matters at one place: the SDK gives up on a status after
+``2 * LATENCY_TIMER + 2`` ms of *wall* time (34 ms by default). A slow
+``Plant.advance`` (it runs on the emulator thread, inside every packet) or a loaded
+machine can push a good answer past that; tests that need every answer raise
+``dynamixel_sdk.port_handler.LATENCY_TIMER``, the SDK's allowance for USB latency.
+
+Motion. A :class:`Plant` owns the servos' physical state. It is keyed by each servo's
+*original* ID (the one it had when the emulator was built), which stays its identity
+when its bus ID changes. :class:`KinematicPlant` moves each servo to its goal at the
+moving speed; a physics-backed plant can replace it.
+
+Faults. :class:`FaultSpec` (or its string form, :func:`parse_faults`) corrupts, drops or
+delays status packets at random (a seeded generator), removes servos from the bus,
+raises overload/overheating alarms, and resets a servo to factory settings (ID 1) after
+some bus time, as a brown-out does.
+
+Not modelled: wheel mode (both angle limits 0), compliance, punch, temperature and
+voltage dynamics, and the timing of byte collisions (two servos answering one packet
+garble each other's bytes; the emulator ANDs them, as a wired-AND line would).
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import select
+import threading
+import time
+import tty
+from dataclasses import dataclass, field, fields
+from typing import Iterable, Mapping, Protocol, Sequence, runtime_checkable
+
+import numpy as np
+
+from ..errors import HexcpgError, ParameterError, UnknownNameError
+from . import protocol1 as p1
+from .ax12a import (
+    AX12A_BAUD_CLOCK_BPS, AX12A_BAUD_TOLERANCE, AX12A_CENTRE_TICK, AX12A_DIRECTION_BIT,
+    AX12A_MAX_TICK, AX12A_RAD_PER_TICK, AX12A_RETURN_DELAY_UNIT_S, AX12A_SPEED_MAX_RAW,
+    AX12A_SPEED_UNIT_RAD_S, CONTROL_TABLE_SIZE, ERROR_BIT, REG, Register, factory_table,
+    registers_in,
+)
+
+DEFAULT_BAUD_BPS = 1_000_000  # e-manual: AX-12A factory baud (register value 1)
+BITS_PER_BYTE = 10  # 8N1 framing: start bit, 8 data bits, stop bit
+# dynamixel_sdk PortHandler.setPacketTimeout: 2 x 16 ms latency timer + 2 ms + bytes;
+# a status sent 50 ms late therefore arrives after the SDK has given up on it.
+LATE_DELAY_S = 0.050
+# A partial frame is dropped after this much silence, so a corrupted LENGTH byte cannot
+# swallow the next instruction (a real servo resets its receiver much sooner).
+RX_IDLE_FLUSH_S = 0.010
+STOP_JOIN_TIMEOUT_S = 2.0
+WRITE_WAIT_S = 0.1  # how long to wait for room in the pty before dropping a status
+FAULT_KEYS = ("corrupt", "drop", "late", "late_s", "missing", "overload", "overheat", "reset_id", "seed")
+
+
+# --- analytic bus timing ---------------------------------------------------------------
+def packet_time_s(n_bytes: int, baud: float) -> float:
+    """Seconds that ``n_bytes`` take on the wire at ``baud`` (8N1: 10 bits a byte)."""
+    return n_bytes * BITS_PER_BYTE / baud
+
+
+def status_time_s(n_bytes: int, baud: float, return_delay_raw: int) -> float:
+    """Seconds from the end of an instruction to the end of its ``n_bytes`` status packet."""
+    return return_delay_raw * AX12A_RETURN_DELAY_UNIT_S + packet_time_s(n_bytes, baud)
+
+
+# --- plants ------------------------------------------------------------------------------
+@runtime_checkable
+class Plant(Protocol):
+    """The physical side of the servos, driven by the emulator.
+
+    ``servo`` is a servo's original ID (stable across ID changes). Ticks, speed and
+    load are raw AX-12A register values (see :mod:`.ax12a`). The emulator calls
+    :meth:`advance` with bus time only, never wall time; a plant is used from the
+    emulator's thread alone, under its lock.
+    """
+
+    def set_torque(self, servo: int, enabled: bool) -> None:
+        """Torque on (hold/track the goal) or off (limp)."""
+
+    def set_goal(self, servo: int, ticks: int, speed_raw: int) -> None:
+        """New goal position (0..1023) and moving speed (0..1023, 0 = maximum)."""
+
+    def advance(self, dt_s: float) -> None:
+        """Let ``dt_s`` seconds of bus time pass."""
+
+    def present(self, servo: int) -> tuple[int, int, int]:
+        """(present_position 0..1023, present_speed 0..2047, present_load 0..2047)."""
+
+
+def _ticks_per_s(speed_raw: int) -> float:
+    """Position ticks per second at moving_speed ``speed_raw`` (0 means the maximum)."""
+    return (speed_raw or AX12A_SPEED_MAX_RAW) * AX12A_SPEED_UNIT_RAD_S / AX12A_RAD_PER_TICK
+
+
+class KinematicPlant:
+    """Servos that move straight to their goal at the moving speed, with no load.
+
+    With torque on, a servo moves towards its goal at ``moving_speed`` (0 means the
+    maximum, 1023 units = 114 rpm) and stops there; with torque off it stays where it
+    is. Present speed is the commanded speed while moving (bit 10 set when moving CW,
+    towards lower ticks) and 0 at rest; present load is always 0. Motion is piecewise
+    linear, so the result does not depend on how time is split into ``advance`` calls.
+    """
+
+    def __init__(self, servos: Iterable[int], initial_ticks: int | Mapping[int, int] = AX12A_CENTRE_TICK):
+        servos = tuple(int(s) for s in servos)
+        start = initial_ticks if isinstance(initial_ticks, Mapping) else {s: initial_ticks for s in servos}
+        self._pos: dict[int, float] = {}
+        for s in servos:
+            t = start.get(s, AX12A_CENTRE_TICK)
+            if not 0 <= t <= AX12A_MAX_TICK:
+                raise ParameterError(f"initial_ticks[{s}]", t, f"in 0..{AX12A_MAX_TICK}")
+            self._pos[s] = float(t)
+        self._goal = {s: self._pos[s] for s in servos}
+        self._speed_raw = {s: 0 for s in servos}
+        self._rate = {s: _ticks_per_s(0) for s in servos}
+        self._torque = {s: False for s in servos}
+        self._moving = {s: False for s in servos}
+
+    def set_torque(self, servo: int, enabled: bool) -> None:
+        self._torque[servo] = bool(enabled)
+        if not enabled:
+            self._moving[servo] = False
+
+    def set_goal(self, servo: int, ticks: int, speed_raw: int) -> None:
+        self._goal[servo] = float(ticks)
+        self._speed_raw[servo] = int(speed_raw)
+        self._rate[servo] = _ticks_per_s(int(speed_raw))
+
+    def advance(self, dt_s: float) -> None:
+        for s, pos in self._pos.items():
+            remaining = self._goal[s] - pos
+            if not self._torque[s] or remaining == 0.0:
+                self._moving[s] = False
+                continue
+            step = self._rate[s] * dt_s
+            self._pos[s] = self._goal[s] if abs(remaining) <= step else pos + math.copysign(step, remaining)
+            self._moving[s] = self._pos[s] != self._goal[s]
+
+    def present(self, servo: int) -> tuple[int, int, int]:
+        pos = self._pos[servo]
+        speed = 0
+        if self._moving[servo]:
+            speed = self._speed_raw[servo] or AX12A_SPEED_MAX_RAW
+            if self._goal[servo] < pos:
+                speed |= AX12A_DIRECTION_BIT
+        return min(max(int(round(pos)), 0), AX12A_MAX_TICK), speed, 0
+
+
+# --- faults ------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class FaultSpec:
+    """Faults to inject, all off by default.
+
+    Attributes
+    ----------
+    corrupt, drop, late : probability, per status packet, of flipping bits in one of
+        its bytes, of not sending it, of sending it ``late_s`` late.
+    late_s : how late, in wall-clock seconds; the default beats the SDK's default
+        34 ms timeout (raise it where the SDK's latency timer is raised).
+    missing : original IDs of servos that are not on the bus at all.
+    overload, overheat : (original ID, onset in s of bus time) pairs: from the onset
+        the servo's status carries that alarm bit and, as its shutdown register asks
+        (factory: both), its torque drops.
+    reset_id : (original ID, time in s of bus time) pairs: at that time the servo loses
+        its settings as in a brown-out: factory control table, ID 1, torque off.
+    seed : seed of the generator that draws the random faults.
+    """
+
+    corrupt: float = 0.0
+    drop: float = 0.0
+    late: float = 0.0
+    late_s: float = LATE_DELAY_S
+    missing: tuple[int, ...] = ()
+    overload: tuple[tuple[int, float], ...] = ()
+    overheat: tuple[tuple[int, float], ...] = ()
+    reset_id: tuple[tuple[int, float], ...] = ()
+    seed: int = 0
+
+    def __post_init__(self):
+        for name in ("corrupt", "drop", "late"):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and 0.0 <= v <= 1.0):
+                raise ParameterError(name, v, "a probability in [0, 1]")
+        if not (isinstance(self.late_s, (int, float)) and 0.0 < self.late_s < math.inf):
+            raise ParameterError("late_s", self.late_s, "a finite time > 0 s")
+        for name in ("overload", "overheat", "reset_id"):
+            for servo, t in getattr(self, name):
+                if not (math.isfinite(t) and t >= 0.0):
+                    raise ParameterError(f"{name} time", t, "a finite time >= 0 s")
+
+    @property
+    def servos(self) -> set[int]:
+        """Every original ID named by a fault."""
+        named = set(self.missing)
+        for pairs in (self.overload, self.overheat, self.reset_id):
+            named.update(s for s, _ in pairs)
+        return named
+
+
+def parse_faults(spec: str) -> FaultSpec:
+    """A :class:`FaultSpec` from ``"key=value,..."``.
+
+    Keys: ``corrupt``, ``drop``, ``late`` (probabilities), ``late_s`` (seconds),
+    ``missing`` (IDs joined by
+    ``+``), ``overload``, ``overheat``, ``reset_id`` (``ID`` or ``ID@seconds`` joined by
+    ``+``) and ``seed`` (an integer). Example:
+    ``"corrupt=0.01,drop=0.01,late=0.005,missing=5+7,overload=12,reset_id=1@2.0,seed=0"``.
+    """
+    allowed = f"comma-separated key=value pairs with keys from {', '.join(FAULT_KEYS)}"
+    values: dict[str, object] = {}
+    for item in (s.strip() for s in spec.split(",")):
+        if not item:
+            continue
+        key, sep, value = (x.strip() for x in item.partition("="))
+        if not sep or key not in FAULT_KEYS or key in values:
+            raise ParameterError("faults", item, allowed + ", each at most once")
+        try:
+            if key in ("corrupt", "drop", "late", "late_s"):
+                values[key] = float(value)
+            elif key == "seed":
+                values[key] = int(value)
+            elif key == "missing":
+                values[key] = tuple(int(x) for x in value.split("+"))
+            else:
+                pairs = []
+                for x in value.split("+"):
+                    servo, _, at = x.partition("@")
+                    pairs.append((int(servo), float(at) if at else 0.0))
+                values[key] = tuple(pairs)
+        except ValueError:
+            raise ParameterError(key, value, "a number, or IDs like 5+7, or ID@seconds like 1@2.0") from None
+    return FaultSpec(**values)
+
+
+# --- statistics --------------------------------------------------------------------------
+@dataclass(frozen=True)
+class BusStats:
+    """What crossed the virtual bus since the last :meth:`AX12Emulator.reset_stats`.
+
+    ``bus_time_s`` is the sum of the byte times of every byte in and out plus the
+    return delay of every status sent: the bus's busy time, while
+    :attr:`AX12Emulator.time_s` also counts idle time. ``packets_in`` counts well-formed instruction
+    packets; frames with a bad checksum are ``checksum_errors``, noise between frames
+    ``garbage_bytes``. ``packets_out`` counts statuses written (late ones included,
+    dropped ones not); ``error_statuses`` those with a non-zero error byte.
+    """
+
+    bus_time_s: float = 0.0
+    packets_in: int = 0
+    packets_out: int = 0
+    bytes_in: int = 0
+    bytes_out: int = 0
+    checksum_errors: int = 0
+    garbage_bytes: int = 0
+    error_statuses: int = 0
+    dropped: int = 0
+    corrupted: int = 0
+    late: int = 0
+    collisions: int = 0
+
+
+def _zero_counts() -> dict:
+    return {f.name: type(f.default)() for f in fields(BusStats)}
+
+
+# --- the emulator ------------------------------------------------------------------------
+@dataclass
+class _Servo:
+    """One virtual servo's mutable state (private to the emulator thread)."""
+
+    key: int  # original ID, the plant's key
+    table: bytearray
+    registered: tuple[int, bytes] | None = None
+    alarm: int = 0  # hardware alarm bits held until the fault goes away (never, here)
+    reset_done: bool = False
+    onsets_done: set = field(default_factory=set)
+
+    @property
+    def bus_id(self) -> int:
+        return self.table[REG["id"].address]
+
+    def get(self, reg: Register) -> int:
+        return int.from_bytes(self.table[reg.address:reg.address + reg.size], "little")
+
+    def put(self, reg: Register, value: int) -> None:
+        self.table[reg.address:reg.address + reg.size] = int(value).to_bytes(reg.size, "little")
+
+
+class AX12Emulator:
+    """Virtual AX-12A servos behind a pseudo-terminal, served by a background thread.
+
+    Parameters
+    ----------
+    ids : the servos' IDs; default the 24 IDs of :func:`hexcpg.robot.load_robot`.
+    plant : a :class:`Plant` keyed by these IDs; default a :class:`KinematicPlant`.
+    faults : a :class:`FaultSpec`, its string form, or None for none.
+    baud : the bus bit rate; servos whose baud_rate register disagrees by more than
+        3 % hear noise and never answer.
+    realtime : let the bus clock follow the wall clock: idle wall time is added to it
+        when the next bytes arrive, and a status waits until the wall clock reaches the
+        bus time at which it is complete.
+    answer_bad_checksum : answer an instruction with a wrong checksum with a status
+        carrying the checksum bit (as a real servo does), or stay silent.
+
+    Use as a context manager, or call :meth:`start` and :meth:`stop`::
+
+        with AX12Emulator() as emu:
+            port = dynamixel_sdk.PortHandler(emu.device)
+            ...
+            print(emu.stats().bus_time_s)
+    """
+
+    def __init__(self, ids: Sequence[int] | None = None, *, plant: Plant | None = None,
+                 faults: FaultSpec | str | None = None, baud: float = DEFAULT_BAUD_BPS,
+                 realtime: bool = False, answer_bad_checksum: bool = True):
+        if ids is None:
+            from ..robot import load_robot
+            ids = load_robot().servo_id.ravel().tolist()
+        ids = tuple(int(i) for i in ids)
+        if not ids or len(set(ids)) != len(ids) or not all(0 <= i <= p1.MAX_ID for i in ids):
+            raise ParameterError("ids", ids, f"distinct integers in 0..{p1.MAX_ID}, at least one")
+        if not (isinstance(baud, (int, float)) and math.isfinite(baud) and baud > 0):
+            raise ParameterError("baud", baud, "a finite bit rate > 0")
+        if isinstance(faults, str):
+            faults = parse_faults(faults)
+        if not (faults is None or isinstance(faults, FaultSpec)):
+            raise ParameterError("faults", faults, "a FaultSpec, its string form, or None")
+        self.faults = faults if faults is not None else FaultSpec()
+        unknown = sorted(self.faults.servos - set(ids))
+        if unknown:
+            raise ParameterError("faults", unknown, f"IDs among the emulated servos {ids}")
+        self.plant: Plant = plant if plant is not None else KinematicPlant(ids)
+        if not isinstance(self.plant, Plant):
+            raise ParameterError("plant", type(self.plant).__name__,
+                                 "an object with set_torque, set_goal, advance and present")
+        self.ids = ids
+        self.baud = float(baud)
+        self.realtime = bool(realtime)
+        self.answer_bad_checksum = bool(answer_bad_checksum)
+        self._rng = np.random.default_rng(self.faults.seed)
+        self._servos = {i: self._fresh_servo(i) for i in ids}
+        self._missing = frozenset(self.faults.missing)
+        self._clock_s = 0.0
+        self._counts = _zero_counts()
+        self._lock = threading.Lock()
+        self._thread: threading.Thread | None = None
+        self._stopping = threading.Event()
+        self._error: BaseException | None = None
+        self._fds: tuple[int, int, int, int] | None = None  # master, slave, wake_r, wake_w
+        self._device: str | None = None
+        self._parser = p1.PacketParser()
+        self._late: list[tuple[float, bytes]] = []
+
+    # -- lifecycle --
+    @property
+    def device(self) -> str:
+        """Path of the pty slave to open as a serial port, e.g. ``/dev/pts/3``."""
+        if self._device is None:
+            raise HexcpgError("the emulator has no device until start() (or `with`)")
+        return self._device
+
+    def start(self) -> "AX12Emulator":
+        if self._thread is not None:
+            raise HexcpgError("the emulator is already running")
+        master, slave = os.openpty()
+        tty.setraw(slave)
+        os.set_blocking(master, False)
+        wake_r, wake_w = os.pipe()
+        self._fds = (master, slave, wake_r, wake_w)
+        self._device = os.ttyname(slave)
+        self._stopping.clear()
+        self._parser, self._late = p1.PacketParser(), []
+        self._wall_origin = (time.monotonic(), self._clock_s)
+        self._thread = threading.Thread(target=self._run, name="AX12Emulator", daemon=True)
+        self._thread.start()
+        return self
+
+    def stop(self) -> None:
+        """Stop the thread and close the pty; re-raises an error the thread died of."""
+        if self._thread is None:
+            return
+        self._stopping.set()
+        os.write(self._fds[3], b"x")
+        self._thread.join(STOP_JOIN_TIMEOUT_S)
+        alive = self._thread.is_alive()
+        if not alive:
+            for fd in self._fds:
+                os.close(fd)
+            self._thread, self._fds, self._device = None, None, None
+        if alive:
+            raise HexcpgError("the emulator thread did not stop")
+        if self._error is not None:
+            error, self._error = self._error, None
+            raise error
+
+    def __enter__(self) -> "AX12Emulator":
+        return self.start()
+
+    def __exit__(self, *exc) -> None:
+        self.stop()
+
+    # -- inspection (thread-safe) --
+    @property
+    def time_s(self) -> float:
+        """The virtual bus clock, s (never reset)."""
+        with self._lock:
+            return self._clock_s
+
+    def stats(self) -> BusStats:
+        with self._lock:
+            return BusStats(**self._counts)
+
+    def reset_stats(self) -> None:
+        with self._lock:
+            self._counts = _zero_counts()
+
+    def register(self, servo: int, name: str) -> int:
+        """The value of register ``name`` of the servo with original ID ``servo``."""
+        if name not in REG:
+            raise UnknownNameError("register", name, tuple(REG))
+        with self._lock:
+            s = self._servo(servo)
+            if name in ("present_position", "present_speed", "present_load", "moving", "registered"):
+                self._refresh(s)
+            return s.get(REG[name])
+
+    def bus_id(self, servo: int) -> int:
+        """The ID the servo with original ID ``servo`` answers to now."""
+        with self._lock:
+            return self._servo(servo).bus_id
+
+    def disconnect(self, servo: int) -> None:
+        """From now on the servo with original ID ``servo`` never answers (a cable lost)."""
+        with self._lock:
+            if servo not in self._servos:
+                raise ParameterError("servo", servo, f"one of the emulated IDs {self.ids}")
+            self._missing = self._missing | {int(servo)}
+
+    def idle(self, dt_s: float) -> None:
+        """Let ``dt_s`` seconds of silence pass on the bus (the plant moves on)."""
+        if not (math.isfinite(dt_s) and dt_s >= 0.0):
+            raise ParameterError("dt_s", dt_s, "a finite time >= 0 s")
+        with self._lock:
+            self._advance(dt_s, busy=False)
+
+    # -- the servo model --
+    def _servo(self, servo: int) -> _Servo:
+        if servo not in self._servos:
+            raise ParameterError("servo", servo, f"one of the emulated IDs {self.ids}")
+        return self._servos[servo]
+
+    def _fresh_servo(self, key: int, bus_id: int | None = None) -> _Servo:
+        s = _Servo(key, bytearray(factory_table()))
+        s.put(REG["id"], key if bus_id is None else bus_id)
+        # After power-on a servo holds where it is: goal = present position.
+        pos, _, _ = self.plant.present(key)
+        s.put(REG["goal_position"], pos)
+        s.put(REG["present_position"], pos)
+        return s
+
+    def _factory_reset(self, s: _Servo) -> None:
+        fresh = self._fresh_servo(s.key, bus_id=REG["id"].default)
+        s.table[:] = fresh.table
+        s.registered = None
+        self.plant.set_torque(s.key, False)
+        self.plant.set_goal(s.key, s.get(REG["goal_position"]), s.get(REG["moving_speed"]))
+        self._enforce_alarms(s)
+
+    def _advance(self, dt_s: float, busy: bool = True) -> None:
+        """Advance the bus clock and the plant, and fire the faults that are due.
+
+        ``busy`` time (bytes on the wire, return delays) also counts in the statistics.
+        """
+        self._clock_s += dt_s
+        if busy:
+            self._counts["bus_time_s"] += dt_s
+        self.plant.advance(dt_s)
+        for name, bit in (("overload", ERROR_BIT["overload"]), ("overheat", ERROR_BIT["overheating"])):
+            for key, onset in getattr(self.faults, name):
+                s = self._servos[key]
+                if self._clock_s >= onset and (name, onset) not in s.onsets_done:
+                    s.onsets_done.add((name, onset))
+                    s.alarm |= bit
+                    self._enforce_alarms(s)
+        for key, at in self.faults.reset_id:
+            s = self._servos[key]
+            if self._clock_s >= at and not s.reset_done:
+                s.reset_done = True
+                self._factory_reset(s)
+
+    def _enforce_alarms(self, s: _Servo) -> None:
+        alarm = self._alarm_bits(s)
+        if alarm & s.get(REG["shutdown"]) and s.get(REG["torque_enable"]):
+            s.put(REG["torque_enable"], 0)
+            self.plant.set_torque(s.key, False)
+        if alarm & s.get(REG["alarm_led"]):
+            s.put(REG["led"], 1)
+
+    def _alarm_bits(self, s: _Servo) -> int:
+        volts = s.get(REG["present_voltage"])
+        low, high = s.get(REG["min_voltage"]), s.get(REG["max_voltage"])
+        return s.alarm | (ERROR_BIT["input_voltage"] if not low <= volts <= high else 0)
+
+    def _refresh(self, s: _Servo) -> None:
+        pos, speed, load = self.plant.present(s.key)
+        s.put(REG["present_position"], pos)
+        s.put(REG["present_speed"], speed)
+        s.put(REG["present_load"], load)
+        s.put(REG["moving"], 1 if speed & ~AX12A_DIRECTION_BIT else 0)
+        s.put(REG["registered"], 1 if s.registered else 0)
+
+    def _hears(self, s: _Servo) -> bool:
+        if s.key in self._missing:
+            return False
+        servo_baud = AX12A_BAUD_CLOCK_BPS / (s.table[REG["baud_rate"].address] + 1)
+        return abs(servo_baud - self.baud) <= AX12A_BAUD_TOLERANCE * self.baud
+
+    def _check_write(self, s: _Servo, address: int, data: bytes) -> tuple[int, list[tuple[Register, int]]]:
+        """Error bits of writing ``data`` at ``address``, and the (register, value) writes."""
+        end = address + len(data)
+        if not data or end > CONTROL_TABLE_SIZE:
+            return ERROR_BIT["range"], []
+        locked = s.get(REG["lock"]) == 1
+        writes: list[tuple[Register, int]] = []
+        for reg in registers_in(address, len(data)):
+            if reg.address < address or reg.address + reg.size > end:
+                return ERROR_BIT["range"], []  # a register written only in part
+            value = int.from_bytes(data[reg.address - address:reg.address - address + reg.size], "little")
+            if not reg.writable or not reg.accepts(value) or (locked and (reg.eeprom or reg.name == "lock")):
+                return ERROR_BIT["range"], []
+            writes.append((reg, value))
+        new = dict((r.name, v) for r, v in writes)
+        if "goal_position" in new:
+            cw = new.get("cw_angle_limit", s.get(REG["cw_angle_limit"]))
+            ccw = new.get("ccw_angle_limit", s.get(REG["ccw_angle_limit"]))
+            if not cw <= new["goal_position"] <= ccw:
+                return ERROR_BIT["angle_limit"], []
+        return 0, writes
+
+    def _apply(self, s: _Servo, writes: list[tuple[Register, int]]) -> None:
+        for reg, value in writes:
+            s.put(reg, value)
+        names = {r.name for r, _ in writes}
+        if "torque_enable" in names:
+            self.plant.set_torque(s.key, bool(s.get(REG["torque_enable"])))
+        if names & {"goal_position", "moving_speed"}:
+            self.plant.set_goal(s.key, s.get(REG["goal_position"]), s.get(REG["moving_speed"]))
+        self._enforce_alarms(s)
+
+    def _write(self, s: _Servo, address: int, data: bytes) -> int:
+        error, writes = self._check_write(s, address, data)
+        if not error:
+            self._apply(s, writes)
+        return error
+
+    def _execute(self, s: _Servo, pkt: p1.Packet) -> tuple[int, bytes] | None:
+        """Run one unicast or broadcast instruction on ``s``; (error bits, params) to answer."""
+        code, params = pkt.code, pkt.params
+        if code == p1.PING:
+            return (0, b"") if not params else (ERROR_BIT["instruction"], b"")
+        if code == p1.READ:
+            if len(params) != 2:
+                return ERROR_BIT["instruction"], b""
+            address, length = params
+            self._refresh(s)
+            data = bytes(s.table[address:address + length])
+            error = ERROR_BIT["range"] if address + length > CONTROL_TABLE_SIZE else 0
+            # Beyond the table: zeros, so a client always gets the length it asked for
+            # (as far as one status packet can hold).
+            return error, data.ljust(min(length, p1.MAX_PARAMS), b"\x00")
+        if code == p1.WRITE:
+            if len(params) < 2:
+                return ERROR_BIT["instruction"], b""
+            return self._write(s, params[0], params[1:]), b""
+        if code == p1.REG_WRITE:
+            if len(params) < 2:
+                return ERROR_BIT["instruction"], b""
+            error, _ = self._check_write(s, params[0], params[1:])
+            if not error:
+                s.registered = (params[0], bytes(params[1:]))
+            return error, b""
+        if code == p1.ACTION:
+            if s.registered is None:
+                return ERROR_BIT["instruction"], b""
+            address, data = s.registered
+            s.registered = None
+            return self._write(s, address, data), b""
+        if code == p1.RESET:
+            return 0, b""  # the reset itself happens after the answer (see _handle_packet)
+        return ERROR_BIT["instruction"], b""
+
+    def _answers(self, s: _Servo, instruction: int) -> bool:
+        level = s.get(REG["status_return_level"])  # e-manual: 0 PING only, 1 + READ, 2 all
+        return instruction == p1.PING or level == 2 or (level == 1 and instruction == p1.READ)
+
+    def _handle_packet(self, pkt: p1.Packet) -> list[tuple[_Servo, int, bytes]]:
+        listeners = [s for s in self._servos.values() if self._hears(s)]
+        if pkt.code == p1.SYNC_WRITE:
+            if pkt.servo_id == p1.BROADCAST_ID and len(pkt.params) >= 2:
+                address, n = pkt.params[0], pkt.params[1]
+                body = pkt.params[2:]
+                if n and len(body) % (n + 1) == 0:
+                    chunks = {body[i]: body[i + 1:i + 1 + n] for i in range(0, len(body), n + 1)}
+                    for s in listeners:
+                        if s.bus_id in chunks:
+                            self._write(s, address, chunks[s.bus_id])
+            return []
+        targets = [s for s in listeners if pkt.servo_id in (s.bus_id, p1.BROADCAST_ID)]
+        replies = []
+        for s in targets:
+            result = self._execute(s, pkt)
+            if result is not None and pkt.servo_id != p1.BROADCAST_ID and self._answers(s, pkt.code):
+                replies.append((s, *result))
+            if pkt.code == p1.RESET:
+                self._factory_reset(s)
+        return replies
+
+    def _handle_bad_checksum(self, bad: p1.BadChecksum) -> list[tuple[_Servo, int, bytes]]:
+        if not self.answer_bad_checksum or bad.servo_id == p1.BROADCAST_ID:
+            return []
+        return [(s, ERROR_BIT["checksum"], b"") for s in self._servos.values()
+                if self._hears(s) and s.bus_id == bad.servo_id and self._answers(s, bad.code)]
+
+    def _status(self, replies: list[tuple[_Servo, int, bytes]],
+                addressed_id: int) -> list[tuple[float, bytes, float]]:
+        """Build, time and fault one instruction's status: [(wall due or 0, bytes, bus time)]."""
+        if not replies:
+            return []
+        packets = [p1.status_packet(addressed_id, err | self._alarm_bits(s), params)
+                   for s, err, params in replies]
+        delay_raw = min(s.get(REG["return_delay_time"]) for s, _, _ in replies)
+        data = packets[0]
+        count = self._counts
+        if len(packets) > 1:  # several servos answer at once: the bytes collide
+            width = max(len(p) for p in packets)
+            out = bytearray(b"\xff" * width)
+            for p in packets:
+                for i, b in enumerate(p):
+                    out[i] &= b
+            data = bytes(out)
+            count["collisions"] += 1
+        # One draw of each kind per status, always in this order, so runs repeat.
+        u_drop, u_late, u_corrupt = self._rng.random(3)
+        if u_drop < self.faults.drop:
+            count["dropped"] += 1
+            return []
+        self._advance(status_time_s(len(data), self.baud, delay_raw))
+        count["packets_out"] += 1
+        count["bytes_out"] += len(data)
+        count["error_statuses"] += 1 if data[4] else 0
+        if u_corrupt < self.faults.corrupt:
+            i = int(self._rng.integers(len(data)))
+            mask = int(self._rng.integers(1, 256))
+            data = data[:i] + bytes((data[i] ^ mask,)) + data[i + 1:]
+            count["corrupted"] += 1
+        due = 0.0
+        if u_late < self.faults.late:
+            due = time.monotonic() + self.faults.late_s
+            count["late"] += 1
+        return [(due, data, self._clock_s)]
+
+    def _handle(self, events: list[p1.Event]) -> list[tuple[float, bytes, float]]:
+        out: list[tuple[float, bytes, float]] = []
+        count = self._counts
+        for ev in events:
+            if isinstance(ev, p1.Discarded):
+                count["bytes_in"] += len(ev.data)
+                count["garbage_bytes"] += len(ev.data)
+                self._advance(packet_time_s(len(ev.data), self.baud))
+                continue
+            if isinstance(ev, p1.BadChecksum):
+                count["bytes_in"] += len(ev.raw)
+                count["checksum_errors"] += 1
+                self._advance(packet_time_s(len(ev.raw), self.baud))
+                out += self._status(self._handle_bad_checksum(ev), ev.servo_id)
+                continue
+            raw_len = len(ev.params) + p1.HEADER_AND_ID_LENGTH + p1.MIN_LENGTH
+            count["bytes_in"] += raw_len
+            count["packets_in"] += 1
+            self._advance(packet_time_s(raw_len, self.baud))
+            out += self._status(self._handle_packet(ev), ev.servo_id)
+        return out
+
+    # -- the thread --
+    def _run(self) -> None:
+        master, _, wake_r, _ = self._fds
+        last_rx = time.monotonic()
+        try:
+            while not self._stopping.is_set():
+                now = time.monotonic()
+                deadlines = [due for due, _ in self._late]
+                if self._parser.pending:
+                    deadlines.append(last_rx + RX_IDLE_FLUSH_S)
+                timeout = max(0.0, min(deadlines) - now) if deadlines else None
+                readable, _, _ = select.select([master, wake_r], [], [], timeout)
+                if wake_r in readable:
+                    os.read(wake_r, 64)
+                out: list[tuple[float, bytes, float]] = []
+                if master in readable:
+                    try:
+                        data = os.read(master, 4096)
+                    except BlockingIOError:
+                        data = b""
+                    if data:
+                        last_rx = time.monotonic()
+                        with self._lock:
+                            self._catch_up()
+                            out = self._handle(self._parser.feed(data))
+                elif self._parser.pending and time.monotonic() - last_rx >= RX_IDLE_FLUSH_S:
+                    with self._lock:
+                        out = self._handle(self._parser.flush())
+                for due, data, bus_time in out:
+                    if due:
+                        self._late.append((due, data))
+                    else:
+                        self._keep_pace(bus_time)
+                        self._send(master, data)
+                now = time.monotonic()
+                for item in [x for x in self._late if x[0] <= now]:
+                    self._late.remove(item)
+                    self._send(master, item[1])
+        except BaseException as exc:  # handed to stop(), which re-raises it
+            self._error = exc
+
+    def _catch_up(self) -> None:
+        """In realtime mode, count the wall time since the bus clock last moved as idle."""
+        if self.realtime:
+            wall0, clock0 = self._wall_origin
+            lag = (time.monotonic() - wall0) - (self._clock_s - clock0)
+            if lag > 0:
+                self._advance(lag, busy=False)
+
+    def _keep_pace(self, bus_time_s: float) -> None:
+        """In realtime mode, wait until the wall clock reaches ``bus_time_s``."""
+        if self.realtime:
+            wall0, clock0 = self._wall_origin
+            ahead = (bus_time_s - clock0) - (time.monotonic() - wall0)
+            if ahead > 0:
+                time.sleep(ahead)
+
+    def _send(self, master: int, data: bytes) -> None:
+        while data:
+            try:
+                data = data[os.write(master, data):]
+            except BlockingIOError:
+                _, writable, _ = select.select([], [master], [], WRITE_WAIT_S)
+                if not writable:
+                    return  # nobody reads the port: the status is lost, as on a real bus

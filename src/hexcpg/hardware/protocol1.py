@@ -1,0 +1,222 @@
+"""Dynamixel Protocol 1.0 packets: building them and finding them in a byte stream.
+
+Frame (ROBOTIS e-manual, Protocol 1.0)::
+
+    instruction:  FF FF  ID  LENGTH  INSTRUCTION  PARAM_1 .. PARAM_N  CHECKSUM
+    status:       FF FF  ID  LENGTH  ERROR        PARAM_1 .. PARAM_N  CHECKSUM
+
+    LENGTH   = N + 2
+    CHECKSUM = ~(ID + LENGTH + INSTRUCTION/ERROR + PARAM_1 + .. + PARAM_N) & 0xFF
+
+Both directions share the frame, so one :class:`PacketParser` reads either; a
+:class:`Packet`'s ``code`` is the instruction or the error byte depending on who sent it.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from types import MappingProxyType
+from typing import Iterable, Mapping, Union
+
+from ..errors import ParameterError
+
+HEADER = b"\xff\xff"
+BROADCAST_ID = 0xFE  # e-manual: every servo executes, none answers
+MAX_ID = 0xFD  # 253, the highest unicast ID
+HEADER_AND_ID_LENGTH = 4  # FF FF ID LENGTH: bytes of a packet not counted in LENGTH
+MIN_LENGTH = 2  # instruction/error + checksum
+MAX_PARAMS = 0xFF - MIN_LENGTH  # LENGTH is one byte
+
+PING = 0x01
+READ = 0x02
+WRITE = 0x03
+REG_WRITE = 0x04
+ACTION = 0x05
+RESET = 0x06
+SYNC_WRITE = 0x83
+INSTRUCTIONS: Mapping[int, str] = MappingProxyType({
+    PING: "PING", READ: "READ", WRITE: "WRITE", REG_WRITE: "REG_WRITE",
+    ACTION: "ACTION", RESET: "RESET", SYNC_WRITE: "SYNC_WRITE",
+})
+
+
+def checksum(body: bytes) -> int:
+    """The Protocol 1.0 checksum of ``body`` = ID, LENGTH, instruction/error, params."""
+    return ~sum(body) & 0xFF
+
+
+def _byte(name: str, value: int, hi: int = 0xFF) -> int:
+    if isinstance(value, bool) or not isinstance(value, int) or not 0 <= value <= hi:
+        raise ParameterError(name, value, f"an integer in 0..{hi}")
+    return value
+
+
+def _bytes(name: str, data: bytes | Iterable[int]) -> bytes:
+    try:
+        return bytes(data)
+    except (TypeError, ValueError):
+        raise ParameterError(name, data, "bytes (integers in 0..255)") from None
+
+
+def _frame(servo_id: int, code: int, params: bytes | Iterable[int]) -> bytes:
+    _byte("servo_id", servo_id, BROADCAST_ID)
+    p = _bytes("params", params)
+    if len(p) > MAX_PARAMS:
+        raise ParameterError("params", f"{len(p)} bytes", f"at most {MAX_PARAMS} bytes")
+    body = bytes((servo_id, len(p) + MIN_LENGTH, code)) + p
+    return HEADER + body + bytes((checksum(body),))
+
+
+def instruction_packet(servo_id: int, instruction: int, params: bytes | Iterable[int] = b"") -> bytes:
+    """An instruction packet to ``servo_id`` (0..253, or 254 for broadcast)."""
+    return _frame(servo_id, _byte("instruction", instruction), params)
+
+
+def status_packet(servo_id: int, error: int, params: bytes | Iterable[int] = b"") -> bytes:
+    """A status packet from ``servo_id`` (0..253) with error byte ``error`` (0..127)."""
+    _byte("servo_id", servo_id, MAX_ID)
+    return _frame(servo_id, _byte("error", error, 0x7F), params)
+
+
+def ping_packet(servo_id: int) -> bytes:
+    return instruction_packet(servo_id, PING)
+
+
+def read_packet(servo_id: int, address: int, length: int) -> bytes:
+    """READ ``length`` bytes from ``address``."""
+    return instruction_packet(servo_id, READ, (_byte("address", address), _byte("length", length)))
+
+
+def write_packet(servo_id: int, address: int, data: bytes | Iterable[int]) -> bytes:
+    """WRITE ``data`` starting at ``address``."""
+    return instruction_packet(servo_id, WRITE, bytes((_byte("address", address),)) + _bytes("data", data))
+
+
+def reg_write_packet(servo_id: int, address: int, data: bytes | Iterable[int]) -> bytes:
+    """REG_WRITE: like WRITE, but held until an ACTION."""
+    return instruction_packet(servo_id, REG_WRITE, bytes((_byte("address", address),)) + _bytes("data", data))
+
+
+def action_packet(servo_id: int = BROADCAST_ID) -> bytes:
+    """ACTION: apply the registered REG_WRITE (broadcast by default)."""
+    return instruction_packet(servo_id, ACTION)
+
+
+def reset_packet(servo_id: int) -> bytes:
+    """RESET: factory defaults, ID 1."""
+    return instruction_packet(servo_id, RESET)
+
+
+def sync_write_packet(address: int, data_length: int, data: Mapping[int, bytes]) -> bytes:
+    """SYNC_WRITE (broadcast): ``data[id]`` of ``data_length`` bytes to each ``id`` at ``address``."""
+    _byte("data_length", data_length)
+    params = bytearray((_byte("address", address), data_length))
+    for servo_id, chunk in data.items():
+        chunk = _bytes(f"data[{servo_id}]", chunk)
+        if len(chunk) != data_length:
+            raise ParameterError(f"data[{servo_id}]", chunk, f"{data_length} byte(s)")
+        params.append(_byte("servo_id", servo_id, MAX_ID))
+        params += chunk
+    return instruction_packet(BROADCAST_ID, SYNC_WRITE, params)
+
+
+# --- parsing -------------------------------------------------------------------------
+@dataclass(frozen=True)
+class Packet:
+    """A complete packet with a good checksum.
+
+    ``code`` is the instruction (instruction packet) or error byte (status packet).
+    """
+
+    servo_id: int
+    code: int
+    params: bytes
+
+    @property
+    def raw(self) -> bytes:
+        return _frame(self.servo_id, self.code, self.params)
+
+
+@dataclass(frozen=True)
+class BadChecksum:
+    """A complete frame whose checksum byte is wrong; ``raw`` is the whole frame."""
+
+    servo_id: int
+    code: int
+    raw: bytes
+    expected: int
+    received: int
+
+
+@dataclass(frozen=True)
+class Discarded:
+    """Bytes skipped while looking for the next header (noise, or a cut-off frame)."""
+
+    data: bytes
+
+
+Event = Union[Packet, BadChecksum, Discarded]
+
+
+class PacketParser:
+    """Finds Protocol 1.0 frames in a byte stream fed in arbitrary pieces.
+
+    :meth:`feed` returns the events completed by the new bytes, in stream order:
+    :class:`Packet`, :class:`BadChecksum` (the frame is consumed, as a servo does) or
+    :class:`Discarded` (bytes before a header, an extra 0xFF before the ID, or a
+    header with a LENGTH below 2). A frame whose LENGTH promises more bytes than will
+    come waits for them; :meth:`flush` drops such a partial frame when the line has
+    gone quiet, so a corrupted LENGTH cannot swallow what follows for ever.
+    """
+
+    def __init__(self) -> None:
+        self._buf = bytearray()
+
+    @property
+    def pending(self) -> int:
+        """Bytes held back, waiting for the rest of a frame."""
+        return len(self._buf)
+
+    def feed(self, data: bytes) -> list[Event]:
+        self._buf += data
+        events: list[Event] = []
+        buf = self._buf
+        while True:
+            start = buf.find(HEADER)
+            if start < 0:
+                # Keep a trailing 0xFF: it may be the first half of a header.
+                keep = 1 if buf.endswith(b"\xff") else 0
+                if len(buf) > keep:
+                    events.append(Discarded(bytes(buf[:len(buf) - keep])))
+                    del buf[:len(buf) - keep]
+                break
+            if start:
+                events.append(Discarded(bytes(buf[:start])))
+                del buf[:start]
+            if len(buf) < HEADER_AND_ID_LENGTH:
+                break
+            servo_id, length = buf[2], buf[3]
+            if servo_id == 0xFF or length < MIN_LENGTH:
+                # 0xFF is no ID (a longer preamble); LENGTH < 2 is no frame: resync.
+                events.append(Discarded(bytes(buf[:1])))
+                del buf[:1]
+                continue
+            total = length + HEADER_AND_ID_LENGTH
+            if len(buf) < total:
+                break
+            frame = bytes(buf[:total])
+            del buf[:total]
+            expected = checksum(frame[2:-1])
+            if frame[-1] == expected:
+                events.append(Packet(servo_id, frame[4], frame[5:-1]))
+            else:
+                events.append(BadChecksum(servo_id, frame[4], frame, expected, frame[-1]))
+        return events
+
+    def flush(self) -> list[Event]:
+        """Drop a partial frame; returns it as a :class:`Discarded` event (or nothing)."""
+        if not self._buf:
+            return []
+        dropped = Discarded(bytes(self._buf))
+        self._buf.clear()
+        return [dropped]

@@ -1,0 +1,158 @@
+"""The driver and the robot runner, with the real dynamixel-sdk against the emulator."""
+
+import csv
+
+import numpy as np
+import pytest
+
+from hexcpg.hardware.driver import ADAPTER_LATENCY_MS, DEFAULT_RETRIES, DriverError, DynamixelBus
+from hexcpg.hardware.emulator import AX12Emulator
+from hexcpg.hardware.runner import BringUpError, DryRunBus, run_robot
+from hexcpg.hardware.twin import EmulatorClock
+from hexcpg.errors import ParameterError
+from hexcpg.robot import load_robot
+from hexcpg.walk import make_walker
+
+ROBOT = load_robot()
+# The emulator answers from a thread of this process, and a loaded 2-core machine can
+# stall a process for 50-130 ms (measured), far longer than a servo on its wire. The
+# tests give the driver a reply timeout that outlasts such stalls; the real-hardware
+# setting (ADAPTER_LATENCY_MS) is what the watchdog figure below is computed from.
+TEST_LATENCY_MS = 60.0
+
+
+def _bus(emu, **kw):
+    return DynamixelBus(emu.device, ROBOT, latency_ms=TEST_LATENCY_MS, **kw)
+
+
+def _walker():
+    return make_walker("tripod", robot=ROBOT)
+
+
+def test_goals_go_out_as_ticks_and_come_back_as_angles():
+    with AX12Emulator() as emu:
+        bus = _bus(emu)
+        try:
+            assert all(m == 12 for m in bus.ping_all().values())
+            bus.configure()
+            assert emu.register(1, "return_delay_time") == 0 and emu.register(1, "status_return_level") == 1
+            bus.torque(True)
+            q = np.tile(ROBOT.standing_q, (6, 1)) + 0.1
+            ticks = bus.write_goals(q)
+            bus.read_loads()  # a read's reply: the sync write before it has been handled
+            assert emu.register(int(ROBOT.servo_id[2, 1]), "goal_position") == ticks[2, 1]
+            emu.idle(1.0)  # the servos reach their goals
+            back = bus.read_positions()
+            err = max(abs(back[(i, j)] - q[i, j]) for i in range(6) for j in range(4))
+            assert err <= np.radians(300 / 1024)  # one tick
+            with pytest.raises(ParameterError, match="finite"):
+                bus.write_goals(q * np.nan)
+        finally:
+            bus.close()
+
+
+def test_bad_ports_and_bauds_are_one_line_errors():
+    with pytest.raises(DriverError, match="cannot open"):
+        DynamixelBus("/dev/no-such-port", ROBOT)
+    with pytest.raises(ParameterError, match="baud"):
+        DynamixelBus("/dev/null", ROBOT, baud=1234)
+
+
+def test_dry_run_logs_every_tick(tmp_path):
+    walker, state = _walker()
+    log = tmp_path / "dry.csv"
+    rep = run_robot(DryRunBus(ROBOT), walker, state, 1.0, telemetry=log)
+    rows = list(csv.DictReader(log.open()))
+    assert rep.ticks == 100 and len(rows) == 100 and rep.reason == "completed"
+    assert not rep.held and float(rows[-1]["t_s"]) > 0.9
+
+
+def test_runner_walks_the_emulated_bus_at_100_hz(tmp_path):
+    walker, state = _walker()
+    with AX12Emulator() as emu:
+        bus = _bus(emu)
+        try:
+            rep = run_robot(bus, walker, state, 2.0, telemetry=tmp_path / "run.csv", clock=EmulatorClock(emu))
+        finally:
+            bus.close()
+    # the timing model: a sync write of 24 goals and 10 reads fit in 10 ms at 1 Mbps
+    assert rep.ticks == 200 and rep.overruns == 0 and rep.achieved_hz == pytest.approx(100.0, rel=0.01)
+    assert max(rep.tick_ms) < 10.0
+
+
+def test_missing_servo_refuses_to_start_and_names_it():
+    walker, state = _walker()
+    with AX12Emulator(faults="missing=7") as emu:
+        bus = _bus(emu)
+        try:
+            with pytest.raises(BringUpError, match=r"servo 7 \(L2 joint 3\) does not answer"):
+                run_robot(bus, walker, state, 1.0, clock=EmulatorClock(emu))
+            assert emu.register(1, "torque_enable") == 0  # nothing was moved
+        finally:
+            bus.close()
+
+
+def test_corrupted_packets_are_retried_and_reported(tmp_path):
+    walker, state = _walker()
+    with AX12Emulator(faults="corrupt=0.01,seed=2") as emu:
+        bus = _bus(emu)
+        try:
+            rep = run_robot(bus, walker, state, 3.0, telemetry=tmp_path / "c.csv", clock=EmulatorClock(emu))
+        finally:
+            bus.close()
+    assert not rep.held and rep.ticks == 300 and rep.comm_errors > 0
+    assert sum(int(r["comm_errors"]) for r in csv.DictReader((tmp_path / "c.csv").open())) > 0
+
+
+def test_a_servo_lost_mid_run_triggers_the_watchdog_hold(tmp_path):
+    import time
+
+    walker, state = _walker()
+    log = tmp_path / "lost.csv"
+    with AX12Emulator() as emu:
+        bus = _bus(emu)
+        lost_at = {}
+
+        def on_tick(k):
+            if k == 99:  # after one second of walking, R2 joint 1 goes silent
+                emu.disconnect(int(ROBOT.servo_id[4, 0]))
+                lost_at["wall"] = time.perf_counter()
+
+        try:
+            rep = run_robot(bus, walker, state, 3.0, telemetry=log, clock=EmulatorClock(emu), on_tick=on_tick)
+            held_after = time.perf_counter() - lost_at["wall"]
+        finally:
+            bus.close()
+    assert rep.held and f"servo {ROBOT.servo_id[4, 0]} (R2 joint 1)" in rep.reason
+    # the hold comes on the very next tick (10 ms), once the driver's tries have run out;
+    # with the real-hardware reply timeout those tries take 3 x (2 x 8 + 2) ms
+    assert rep.ticks == 100
+    assert held_after < (DEFAULT_RETRIES + 1) * (2 * TEST_LATENCY_MS + 2) / 1e3 + 0.2
+    assert 0.010 + (DEFAULT_RETRIES + 1) * (2 * ADAPTER_LATENCY_MS + 2) / 1e3 < 0.100
+    rows = list(csv.DictReader(log.open()))
+    assert len(rows) == 101 and rows[-1]["held"] == "1"  # every tick up to the fault, and the hold
+    t = np.array([float(r["t_s"]) for r in rows[:100]])
+    # no tick missing from the log (the bus clock also counts a sync write the emulator is
+    # still handling when a tick starts, so single intervals vary by up to a packet time)
+    np.testing.assert_allclose(np.diff(t), 0.01, atol=2e-3)
+    assert np.mean(np.diff(t)) == pytest.approx(0.01, abs=1e-4)
+
+
+def test_digital_twin_walks_like_the_direct_simulation():
+    # The runner drives the MuJoCo robot through the real SDK, the emulated bus and an
+    # emulated IMU; the goal is the direct simulation's speed within 10 %.
+    from hexcpg.hardware.imu import EmulatedImu
+    from hexcpg.hardware.twin import MujocoPlant
+    from hexcpg.sim.run import SimConfig, simulate_walk
+
+    plant = MujocoPlant(ROBOT)
+    walker, state = _walker()
+    with AX12Emulator(ids=[int(v) for v in ROBOT.servo_id.ravel()], plant=plant) as emu:
+        bus = _bus(emu)
+        try:
+            rep = run_robot(bus, walker, state, 12.0, imu=EmulatedImu(plant.rpy), clock=EmulatorClock(emu))
+        finally:
+            bus.close()
+    assert not rep.held and rep.overruns == 0
+    direct = simulate_walk(SimConfig(duration_s=12.0)).speed_mps
+    assert plant.speed_mps(skip_s=4.0) == pytest.approx(direct, rel=0.10)
