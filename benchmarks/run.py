@@ -183,26 +183,30 @@ def bench_bus(quick: bool) -> dict:
     out = {}
     sync_bytes = 8 + 3 * 24  # FF FF FE LEN 83 ADDR 2 [ID L H] x 24 CHK
     read_bytes, status_bytes = 8, 8  # READ of 2 bytes, and its status
-    for baud in (1_000_000, 230400):
+    for baud, positions in ((1_000_000, 4), (230400, 1)):
         per_read = packet_time_s(read_bytes, baud) + status_time_s(status_bytes, baud, 0)
         t_cmd_loads = packet_time_s(sync_bytes, baud) + 6 * per_read
-        t_tick = t_cmd_loads + 4 * per_read
-        res = {"theory_cmd_and_loads_hz": 1.0 / t_cmd_loads, "theory_runner_tick_hz": 1.0 / t_tick}
+        t_tick = t_cmd_loads + positions * per_read
+        res = {"positions_per_tick": positions, "theory_cmd_and_loads_hz": 1.0 / t_cmd_loads,
+               "theory_runner_tick_hz": 1.0 / t_tick}
         best = None
-        for rate in (400, 300, 200, 150, 120, 100, 80, 60):
+        for rate in (400, 350, 300, 250, 200, 150, 125, 110, 100, 90, 80, 70, 60):
             walker, state = make_walker("tripod", robot=robot, control_hz=rate)
-            with AX12Emulator(baud=baud) as emu:
-                bus = DynamixelBus(emu.device, robot, baud=baud)
+            with AX12Emulator(baud=baud, relayed=baud != 1_000_000) as emu:
+                bus = DynamixelBus(emu.device, robot, baud=baud, latency_ms=60.0)  # CPU stalls are not bus time
                 try:
-                    rep = run_robot(bus, walker, state, 1.0 if quick else 3.0, clock=EmulatorClock(emu))
+                    rep = run_robot(bus, walker, state, 1.0 if quick else 3.0, clock=EmulatorClock(emu),
+                                    positions_per_tick=positions)
                 finally:
                     bus.close()
             res[f"overruns_at_{rate}_hz"] = rep.overruns
             if rep.overruns == 0 and not rep.held and best is None:
                 best = rate
                 res["measured_tick_ms_max"] = max(rep.tick_ms)
+                res["measured_tick_ms_mean"] = float(np.mean(rep.tick_ms))
         res["highest_sustained_hz"] = best
         res["ratio_to_theory"] = (best or 0) / res["theory_runner_tick_hz"]
+        res["mean_tick_ratio_to_theory"] = t_tick * 1e3 / res.get("measured_tick_ms_mean", np.inf)
         out[str(baud)] = res
     return out
 
@@ -235,7 +239,7 @@ def main() -> None:
           f"{m['physics_only_realtime_factor']:.0f}x -> {m['ratio_to_physics_only']:.2f} (goal >= 50x)")
     for baud, b in res["bus"].items():
         print(f"servo bus at {int(baud)} bps: sustained {b['highest_sustained_hz']} Hz with no overruns "
-              f"(runner tick: 24-goal sync write + 6 load + 4 position reads); theoretical "
+              f"(24-goal sync write + 6 load + {b['positions_per_tick']} position reads a tick); theoretical "
               f"{b['theory_runner_tick_hz']:.0f} Hz -> {b['ratio_to_theory']:.2f} "
               f"(command + 6 loads alone: {b['theory_cmd_and_loads_hz']:.0f} Hz)")
     Path(__file__).with_name("results.json").write_text(json.dumps(res, indent=2))

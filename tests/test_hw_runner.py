@@ -156,3 +156,51 @@ def test_digital_twin_walks_like_the_direct_simulation():
     assert not rep.held and rep.overruns == 0
     direct = simulate_walk(SimConfig(duration_s=12.0)).speed_mps
     assert plant.speed_mps(skip_s=4.0) == pytest.approx(direct, rel=0.10)
+
+
+def test_a_busy_port_and_clashing_ids_are_one_line_errors(tmp_path):
+    from hexcpg.data import __file__ as data_init
+    from pathlib import Path
+
+    from hexcpg.errors import ConfigError
+    from hexcpg.robot import load_robot as load
+
+    with AX12Emulator() as emu:
+        first = _bus(emu)
+        try:
+            with pytest.raises(DriverError, match="busy"):
+                DynamixelBus(emu.device, ROBOT)
+        finally:
+            first.close()
+    text = (Path(data_init).parent / "default_robot.toml").read_text().replace("[5, 6, 7, 8]", "[5, 6, 7, 1]")
+    bad = tmp_path / "clash.toml"
+    bad.write_text(text)
+    with pytest.raises(ConfigError, match="servos.id.*distinct"):
+        load(bad)
+
+
+def test_cli_robot_and_emulate(capsys, tmp_path):
+    import json
+    import subprocess
+    import sys
+
+    from hexcpg.cli import main
+
+    log = tmp_path / "dry.csv"
+    assert main(["robot", "--dry-run", "--duration", "0.5", "--log", str(log), "--json"]) == 0
+    d = json.loads(capsys.readouterr().out)
+    assert d["ticks"] == 50 and d["reason"] == "completed" and len(log.read_text().splitlines()) == 51
+    assert main(["robot", "--port", "/dev/no-such-port"]) == 2
+    assert "cannot open" in capsys.readouterr().err
+    # the emulator as a process, driven by `hexcpg robot` through its device path
+    emu = subprocess.Popen([sys.executable, "-m", "hexcpg.cli", "emulate", "--duration", "20"],
+                           stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        device = emu.stdout.readline().strip()
+        assert device.startswith("/dev/")
+        assert main(["robot", "--port", device, "--duration", "1", "--json"]) == 0
+        d = json.loads(capsys.readouterr().out)
+        assert d["ticks"] == 100 and not d["held"]
+    finally:
+        emu.terminate()
+        emu.wait(10)

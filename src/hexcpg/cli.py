@@ -388,7 +388,9 @@ def cmd_emulate(args) -> None:
         except KeyboardInterrupt:
             pass
         if args.json:
-            print(json.dumps(_clean(emu.stats())))
+            import dataclasses
+
+            print(json.dumps(_clean(dataclasses.asdict(emu.stats()))))
 
 
 def cmd_robot(args) -> None:

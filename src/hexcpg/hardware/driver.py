@@ -104,8 +104,10 @@ class DynamixelBus:
         try:
             ok = self.port.openPort()
         except Exception as exc:  # noqa: BLE001 - pyserial raises several types
-            raise DriverError(f"port {port}: cannot open it ({_first_line(exc)}); is it the right device, "
-                              "or is another program using it?") from None
+            why = _first_line(exc)
+            if "lock" in why.lower():
+                raise DriverError(f"port {port}: busy, another program has it open ({why})") from None
+            raise DriverError(f"port {port}: cannot open it ({why}); is it the right device?") from None
         if not ok or not self.port.setBaudRate(baud):
             raise DriverError(f"port {port}: cannot set {baud} bps")
         self.errors = 0  # communication errors seen (after which a retry succeeded or not)
@@ -253,10 +255,22 @@ def speed_raw(rad_s: float) -> int:
 def _port_handler(sdk, port: str, latency_ms: float):
     """The SDK's PortHandler with the reply timeout computed from ``latency_ms``."""
 
+    import serial
+
     class Port(sdk.PortHandler):
         def setPacketTimeout(self, packet_length):  # noqa: N802 - the SDK's name
             self.packet_start_time = self.getCurrentTime()
             self.packet_timeout = self.tx_time_per_byte * packet_length + 2.0 * latency_ms + 2.0
+
+        def setupPort(self, cflag_baud):  # noqa: N802 - as the SDK's, but locked for us alone
+            if self.is_open:
+                self.closePort()
+            self.ser = serial.Serial(port=self.port_name, baudrate=self.baudrate, bytesize=serial.EIGHTBITS,
+                                     timeout=0, exclusive=True)
+            self.is_open = True
+            self.ser.reset_input_buffer()
+            self.tx_time_per_byte = (1000.0 / self.baudrate) * 10.0
+            return True
 
     return Port(port)
 

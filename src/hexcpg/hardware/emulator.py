@@ -325,6 +325,9 @@ class AX12Emulator:
         bus time at which it is complete.
     answer_bad_checksum : answer an instruction with a wrong checksum with a status
         carrying the checksum bit (as a real servo does), or stay silent.
+    relayed : the line is a link to a relay (the thesis's DSP behind its Bluetooth
+        SD202), not the servo bus itself: the servos hear it whatever their baud
+        register says, and the timing model counts the link's bit rate.
 
     Use as a context manager, or call :meth:`start` and :meth:`stop`::
 
@@ -336,7 +339,7 @@ class AX12Emulator:
 
     def __init__(self, ids: Sequence[int] | None = None, *, plant: Plant | None = None,
                  faults: FaultSpec | str | None = None, baud: float = DEFAULT_BAUD_BPS,
-                 realtime: bool = False, answer_bad_checksum: bool = True):
+                 realtime: bool = False, answer_bad_checksum: bool = True, relayed: bool = False):
         if ids is None:
             from ..robot import load_robot
             ids = load_robot().servo_id.ravel().tolist()
@@ -361,6 +364,7 @@ class AX12Emulator:
         self.baud = float(baud)
         self.realtime = bool(realtime)
         self.answer_bad_checksum = bool(answer_bad_checksum)
+        self.relayed = bool(relayed)
         self._rng = np.random.default_rng(self.faults.seed)
         self._servos = {i: self._fresh_servo(i) for i in ids}
         self._missing = frozenset(self.faults.missing)
@@ -536,6 +540,8 @@ class AX12Emulator:
     def _hears(self, s: _Servo) -> bool:
         if s.key in self._missing:
             return False
+        if self.relayed:
+            return True
         servo_baud = AX12A_BAUD_CLOCK_BPS / (s.table[REG["baud_rate"].address] + 1)
         return abs(servo_baud - self.baud) <= AX12A_BAUD_TOLERANCE * self.baud
 

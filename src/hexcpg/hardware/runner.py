@@ -199,7 +199,8 @@ class Telemetry:
 def run_robot(bus: ServoBus, walker: Walker, state: WalkerState, duration_s: float,
               imu: ImuReader | None = None, telemetry: str | Path | None = None, clock: Clock | None = None,
               attitude_control: bool = False, torque_off_at_end: bool = False,
-              on_tick: Callable[[int], None] | None = None) -> RunReport:
+              on_tick: Callable[[int], None] | None = None,
+              positions_per_tick: int = POSITIONS_PER_TICK) -> RunReport:
     """Bring up, stand, walk for ``duration_s``, stand again; always leave the servos safe."""
     clock = clock or WallClock()
     dt = walker.tracking.dt
@@ -233,7 +234,7 @@ def run_robot(bus: ServoBus, walker: Walker, state: WalkerState, duration_s: flo
                 errors_before = getattr(bus, "errors", 0)
                 try:
                     load1 = bus.read_loads(0)
-                    pairs = [rr[(k * POSITIONS_PER_TICK + m) % len(rr)] for m in range(POSITIONS_PER_TICK)]
+                    pairs = [rr[(k * positions_per_tick + m) % len(rr)] for m in range(positions_per_tick)]
                     for (i, j), v in bus.read_positions(pairs).items():
                         q_meas[i, j] = v
                     bad_ticks = 0
