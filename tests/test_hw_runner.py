@@ -204,3 +204,15 @@ def test_cli_robot_and_emulate(capsys, tmp_path):
     finally:
         emu.terminate()
         emu.wait(10)
+
+
+def test_a_baud_the_servos_do_not_speak():
+    walker, state = _walker()
+    # the line runs at 57600 bps; the servos are at their factory 1 Mbps and hear noise
+    with AX12Emulator(baud=57600) as emu:
+        bus = DynamixelBus(emu.device, ROBOT, baud=57600, latency_ms=TEST_LATENCY_MS / 4, retries=0)
+        try:
+            with pytest.raises(BringUpError, match="no servo answers at 57600 bps: check the baud rate"):
+                run_robot(bus, walker, state, 1.0, clock=EmulatorClock(emu))
+        finally:
+            bus.close()

@@ -377,20 +377,87 @@ def cmd_emulate(args) -> None:
 
         plant = MujocoPlant(robot, args.terrain)
     ids = [int(v) for v in robot.servo_id.ravel()]
-    with AX12Emulator(ids=ids, baud=args.baud, faults=faults, plant=plant, realtime=True) as emu:
+    imu = _ImuPty(plant) if plant is not None else None
+    # With the twin, a pacer lets the physics follow the wall clock between packets (the
+    # emulator's own realtime mode would catch up only when the next bytes arrive).
+    with AX12Emulator(ids=ids, baud=args.baud, faults=faults, plant=plant, realtime=plant is None) as emu:
+        pacer = _Pacer(emu) if plant is not None else None
         print(emu.device, flush=True)
         sys.stderr.write(f"hexcpg: emulating {len(ids)} AX-12As at {args.baud} bps on {emu.device}"
-                         f"{' (MuJoCo twin)' if args.sim else ''}; Ctrl-C stops\n")
+                         f"{f' (MuJoCo twin; IMU frames on {imu.device})' if imu else ''}; Ctrl-C stops\n")
         try:
             end = None if args.duration is None else _time.monotonic() + args.duration
             while end is None or _time.monotonic() < end:
                 _time.sleep(0.1)
         except KeyboardInterrupt:
             pass
+        if imu is not None:
+            imu.stop()
+        if pacer is not None:
+            pacer.stop()
         if args.json:
             import dataclasses
 
             print(json.dumps(_clean(dataclasses.asdict(emu.stats()))))
+
+
+class _Pacer:
+    """Advances an emulator's bus clock (and its plant) to the wall clock every 5 ms."""
+
+    def __init__(self, emu):
+        import threading
+        import time as _time
+
+        self._stop = threading.Event()
+        t0 = _time.monotonic() - emu.time_s
+
+        def pace():
+            while not self._stop.wait(0.005):
+                lag = (_time.monotonic() - t0) - emu.time_s
+                if lag > 0:
+                    emu.idle(lag)
+
+        self._thread = threading.Thread(target=pace, daemon=True)
+        self._thread.start()
+
+    def stop(self) -> None:
+        self._stop.set()
+        self._thread.join(1.0)
+
+
+class _ImuPty:
+    """$IMU frames of the twin's true attitude on a pseudo-terminal, at 100 Hz (wall)."""
+
+    def __init__(self, plant):
+        import os
+        import threading
+        import tty
+
+        from .hardware.imu import format_frame
+
+        self._master, self._slave = os.openpty()
+        tty.setraw(self._slave)
+        self.device = os.ttyname(self._slave)
+        self._stop = threading.Event()
+
+        def pump():
+            while not self._stop.wait(0.01):
+                t, rpy = plant.rpy()
+                try:
+                    os.write(self._master, format_frame(t, rpy))
+                except OSError:
+                    break
+
+        self._thread = threading.Thread(target=pump, daemon=True)
+        self._thread.start()
+
+    def stop(self) -> None:
+        import os
+
+        self._stop.set()
+        self._thread.join(1.0)
+        os.close(self._master)
+        os.close(self._slave)
 
 
 def cmd_robot(args) -> None:

@@ -168,7 +168,11 @@ class DynamixelBus:
         for sid in self.map.ids.ravel():
             model = None
             for _ in range(self.retries + 1):
-                m, result, error = self.packet.ping(self.port, int(sid))
+                try:
+                    m, result, error = self.packet.ping(self.port, int(sid))
+                except IndexError:  # the SDK took a stale, shorter status for the model read
+                    self.errors += 1
+                    continue
                 if result == self.sdk.COMM_SUCCESS:
                     model = int(m)
                     break

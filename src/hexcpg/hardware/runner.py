@@ -141,6 +141,10 @@ class RunReport:
 def bring_up(bus: ServoBus) -> None:
     """Ping every servo of the description; raise :class:`BringUpError` naming the missing."""
     found = bus.ping_all()
+    if found and all(m is None for m in found.values()):
+        baud = getattr(bus, "baud", "this")
+        raise BringUpError([f"no servo answers at {baud} bps: check the baud rate (AX-12A factory "
+                            "default 1000000), the port and the power"])
     problems = []
     for sid, model in found.items():
         where = bus.map.where(sid)
