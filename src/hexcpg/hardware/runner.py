@@ -26,13 +26,12 @@ import numpy as np
 from ..control.feedback import FeedbackGains, feedback_init, feedback_step
 from ..errors import HexcpgError
 from ..legs import LEG_NAMES, N_LEGS
-from ..sim.sensors import DIRECTION_DEADBAND_NM
+from ..sim.sensors import touch_direction_step
 from ..walker import Walker, WalkerState
 from .ax12a import ServoError
 from .driver import AX12A_MODEL_NUMBER, CommError, DriverError
 from .imu import ImuReader
 
-TOUCH_SIGN = np.array([1.0, 1.0, 1.0, -1.0, -1.0, -1.0])  # joint-1 load sign on the ground
 POSITIONS_PER_TICK = 4  # round-robin: all 24 every 6 ticks
 STAND_SPEED_RAD_S = 0.5  # safe start and stop
 WATCHDOG_ERRORS = 1  # a tick whose reads failed after the driver's retries: hold
@@ -251,8 +250,7 @@ def run_robot(bus: ServoBus, walker: Walker, state: WalkerState, duration_s: flo
                         log.row(t0, 0.0, False, getattr(bus, "errors", 0) - errors_before, True, q_cmd, q_meas,
                                 load1, touch, rpy)
                         break
-                signed = TOUCH_SIGN * load1
-                touch = (signed > DIRECTION_DEADBAND_NM) | (touch & (signed >= -DIRECTION_DEADBAND_NM))
+                touch = touch_direction_step(load1, touch)
                 if imu is not None:
                     sample = imu.latest()
                     if sample is not None:

@@ -34,9 +34,7 @@ FALL_HEIGHT_FRACTION = 0.5  # fell: base lower than this fraction of the standin
 FALL_TILT_DEG = 45.0  # ... or tilted more than this
 # Touch detectors. Joint 1 (the thesis's): the direction of its load; joint 2: its load's
 # magnitude (it carries the weight), with hysteresis.
-# The joint-1 load's sign on the ground, per leg (calibrated on flat ground with
-# sensors.calibrate_direction_sign; tests/test_sim_walk.py re-measures it).
-TOUCH_SIGN = np.array([1.0, 1.0, 1.0, -1.0, -1.0, -1.0])  # right legs are mirrored
+TOUCH_SIGN = np.array(sensors.JOINT1_TOUCH_SIGN)  # tests/test_sim_walk.py re-measures it
 JOINT2_TOUCH_NM = 0.2  # best of 0.2-0.7 on flat ground (thesis-notes P4)
 JOINT2_HYSTERESIS_NM = 0.1
 
@@ -216,9 +214,7 @@ def simulate_walk(cfg: SimConfig, robot: Robot | None = None) -> SimResult:
         reading = backend.read()
         true_rpy = _rpy(reading.quat)
         imu, imu_rpy = sensors.imu_read(imu_model, imu, t, true_rpy, rng)
-        # sensors.touch_from_direction, one sample, inline (the loop's hot path)
-        signed = touch_sign * reading.load[:, 0]
-        touch_state = (signed > sensors.DIRECTION_DEADBAND_NM) | (touch_state & (signed >= -sensors.DIRECTION_DEADBAND_NM))
+        touch_state = sensors.touch_direction_step(reading.load[:, 0], touch_state, touch_sign)
         # gait transitions: at the first L1 swing onset after the requested time
         if pending and t >= pending[0][0] and switch_at is None:
             switch_at = pending[0][0]

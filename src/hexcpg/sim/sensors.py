@@ -435,6 +435,18 @@ def _hold(on: np.ndarray, off: np.ndarray, initial: np.ndarray) -> np.ndarray:
     return np.where(last >= 0, on[np.maximum(last, 0), cols], initial[None, :])
 
 
+# The joint-1 load's sign on the ground, per leg L1 L2 L3 R3 R2 R1: the right legs are
+# mirrored (calibrated on flat ground with calibrate_direction_sign; thesis-notes P3).
+JOINT1_TOUCH_SIGN = (1.0, 1.0, 1.0, -1.0, -1.0, -1.0)
+
+
+def touch_direction_step(load1: np.ndarray, previous: np.ndarray,
+                         sign=JOINT1_TOUCH_SIGN, deadband_nm: float = DIRECTION_DEADBAND_NM) -> np.ndarray:
+    """One sample of :func:`touch_from_direction` without its checks, for control loops."""
+    signed = np.asarray(sign) * load1
+    return (signed > deadband_nm) | (previous & (signed >= -deadband_nm))
+
+
 def touch_from_direction(load, sign, deadband_nm: float = DIRECTION_DEADBAND_NM,
                          initial=False) -> np.ndarray:
     """The thesis's touch detector: a leg touches when its joint-1 load has ``sign``.
