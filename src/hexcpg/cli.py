@@ -31,6 +31,7 @@ EXAMPLES = {
     "sim": "hexcpg sim --gait tripod --terrain slope:10 --attitude-control --video walk.mp4 --json",
     "emulate": "hexcpg emulate --sim --faults corrupt=0.01",
     "robot": "hexcpg robot --port /dev/ttyUSB0 --gait tripod --duration 30 --log run.csv",
+    "reproduce": "hexcpg reproduce --out report --quick",
 }
 
 
@@ -496,6 +497,17 @@ def cmd_robot(args) -> None:
         raise SystemExit(3)
 
 
+def cmd_reproduce(args) -> None:
+    from .sim.video import ensure_offscreen_gl
+
+    ensure_offscreen_gl()  # the report has a video still; before mujoco is imported
+    from .reproduce import run_reproduce
+
+    out = run_reproduce(Path(args.out), quick=args.quick, progress=not args.json)
+    _emit(args, out, f"wrote {args.out}/index.html: {out['claims']} claims, {out['agree']} agree, "
+                     f"{len(out['figures'])} figures, {out['elapsed_s']:.0f} s")
+
+
 def cmd_demo(args) -> None:
     from .sim.video import ensure_offscreen_gl
 
@@ -642,6 +654,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--torque-off", action="store_true", help="turn the torque off at the end")
     p.add_argument("--robot", metavar="TOML", default=None)
     p.set_defaults(func=cmd_robot)
+
+    p = add("reproduce", "regenerate the thesis's results and check its claims in one HTML report")
+    p.add_argument("--out", default="hexcpg-report", help="output folder (default %(default)s)")
+    p.add_argument("--quick", action="store_true", help="shorter simulations (for CI)")
+    p.set_defaults(func=cmd_reproduce)
 
     p = add("demo", "the main job: simulate the default gaits and write figures and metrics.json")
     p.add_argument("--out", default="hexcpg-out", help="output folder (default %(default)s)")
