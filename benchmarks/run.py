@@ -174,7 +174,7 @@ def bench_bus(quick: bool) -> dict:
     """
     from hexcpg.hardware.emulator import AX12Emulator, packet_time_s, status_time_s
     from hexcpg.hardware.driver import DynamixelBus
-    from hexcpg.hardware.runner import DryRunBus, run_robot  # noqa: F401
+    from hexcpg.hardware.runner import run_robot
     from hexcpg.hardware.twin import EmulatorClock
     from hexcpg.robot import load_robot
     from hexcpg.walk import make_walker

@@ -111,6 +111,7 @@ class DynamixelBus:
         if not ok or not self.port.setBaudRate(baud):
             raise DriverError(f"port {port}: cannot set {baud} bps")
         self.errors = 0  # communication errors seen (after which a retry succeeded or not)
+        self._write_only = False  # True once configure() makes the servos answer READs only
         goal = ax12a.REG["goal_position"]
         self._goal_writer = sdk.GroupSyncWrite(self.port, self.packet, goal.address, goal.size)
         speed = ax12a.REG["moving_speed"]
@@ -199,7 +200,7 @@ class DynamixelBus:
 
     def _write_fast(self, servo_id: int, name: str, value: int) -> None:
         """A write that expects no status when the servos answer READs only."""
-        if getattr(self, "_write_only", False):
+        if self._write_only:
             reg = ax12a.REG[name]
             fn = self.packet.write2ByteTxOnly if reg.size == 2 else self.packet.write1ByteTxOnly
             result = fn(self.port, int(servo_id), reg.address, int(value))

@@ -38,7 +38,10 @@ WATCHDOG_ERRORS = 1  # a tick whose reads failed after the driver's retries: hol
 
 
 class ServoBus(Protocol):
-    """What the runner needs of a servo bus (radians in, radians and N m out)."""
+    """What the runner needs of a servo bus (radians in, radians and N m out); ``errors``
+    counts the communication errors it has met."""
+
+    errors: int
 
     def ping_all(self) -> dict[int, int | None]: ...
     def configure(self) -> None: ...
@@ -234,7 +237,7 @@ def run_robot(bus: ServoBus, walker: Walker, state: WalkerState, duration_s: flo
             for k in range(n):
                 t0 = clock.now()
                 starts.append(t0)
-                errors_before = getattr(bus, "errors", 0)
+                errors_before = bus.errors
                 try:
                     load1 = bus.read_loads(0)
                     pairs = [rr[(k * positions_per_tick + m) % len(rr)] for m in range(positions_per_tick)]
@@ -247,7 +250,7 @@ def run_robot(bus: ServoBus, walker: Walker, state: WalkerState, duration_s: flo
                     if bad_ticks >= WATCHDOG_ERRORS or isinstance(exc, ServoError):
                         held, reason = True, f"watchdog hold: {exc}"
                         failed = str(exc)
-                        log.row(t0, 0.0, False, getattr(bus, "errors", 0) - errors_before, True, q_cmd, q_meas,
+                        log.row(t0, 0.0, False, bus.errors - errors_before, True, q_cmd, q_meas,
                                 load1, touch, rpy)
                         break
                 touch = touch_direction_step(load1, touch)
@@ -263,7 +266,7 @@ def run_robot(bus: ServoBus, walker: Walker, state: WalkerState, duration_s: flo
                 over = spent > dt * 1e3
                 overruns += int(over)
                 tick_ms.append(spent)
-                log.row(t0, spent, over, getattr(bus, "errors", 0) - errors_before, False, q_cmd, q_meas, load1,
+                log.row(t0, spent, over, bus.errors - errors_before, False, q_cmd, q_meas, load1,
                         touch, rpy)
                 if on_tick is not None:
                     on_tick(k)
@@ -287,5 +290,5 @@ def run_robot(bus: ServoBus, walker: Walker, state: WalkerState, duration_s: flo
     times = np.array(tick_ms) if tick_ms else np.zeros(1)
     intervals = np.diff(starts) if len(starts) > 1 else np.array([dt])
     return RunReport(ticks=len(tick_ms), rate_hz=1.0 / dt, achieved_hz=float(1.0 / np.mean(intervals)),
-                     jitter_ms=float(np.std(intervals) * 1e3), overruns=overruns, comm_errors=int(getattr(bus, "errors", 0)),
+                     jitter_ms=float(np.std(intervals) * 1e3), overruns=overruns, comm_errors=int(bus.errors),
                      held=held, reason=reason, failed_servo=failed, tick_ms=list(times))
