@@ -22,6 +22,7 @@ import numpy as np
 from .control.tracking import TrackingParams
 from .cpg.network import CPGNetwork
 from .cpg.oscillator import KimuraParams
+from .kinematics.body import leg_to_body
 from .legs import N_LEGS
 from .mapping import mapping_preset
 from .robot import Robot, load_robot
@@ -91,7 +92,7 @@ def track_section_5_3(law: str = "thesis", tracking: TrackingParams | None = Non
     robot = robot or load_robot()
     tracking = tracking or TrackingParams(law=law, dt=SCENARIO_DT_S)
     q0 = np.tile(np.array(TABLE_5_4_Q_RAD), (N_LEGS, 1))
-    feet0 = np.einsum("lij,j->li", robot.mount_rot, np.array(TABLE_5_4_FOOT_M)) + robot.mount_xyz
+    feet0 = leg_to_body(robot, np.array(TABLE_5_4_FOOT_M))
     walker, state = Walker.create(robot, scenario_network(), duty_factor=0.5, mapping=mapping_preset("thesis"),
                                   tracking=tracking, feet0=feet0, q0=q0, align_leg=SCENARIO_LEG)
     n = int(round(walker.calibration.period_s / tracking.dt))

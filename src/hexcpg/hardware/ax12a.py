@@ -331,6 +331,23 @@ def present_speed_to_rad_s(raw) -> np.ndarray:
     return sign * mag * AX12A_SPEED_UNIT_RAD_S
 
 
+def _encode_signed(value: np.ndarray, unit: float, name: str) -> np.ndarray:
+    """Magnitude in ``unit`` steps (clipped to 1023) plus bit 10 for a negative value."""
+    v = _finite(name, value)
+    mag = np.clip(np.rint(np.abs(v) / unit), 0, AX12A_MAGNITUDE_MASK).astype(np.int64)
+    return mag | np.where(v < 0, AX12A_DIRECTION_BIT, 0)
+
+
+def rad_s_to_present_speed(speed_rad_s) -> np.ndarray:
+    """present_speed values (0..2047) for signed speeds in rad/s; inverse of present_speed_to_rad_s."""
+    return _encode_signed(speed_rad_s, AX12A_SPEED_UNIT_RAD_S, "speed_rad_s")
+
+
+def nm_to_load(load_nm, stall_nm: float = AX12A_STALL_TORQUE_NM) -> np.ndarray:
+    """present_load values (0..2047) for signed loads in N m; inverse of load_to_nm."""
+    return _encode_signed(load_nm, float(stall_nm) / AX12A_LOAD_MAX_RAW, "load_nm")
+
+
 def load_to_nm(raw, stall_nm: float = AX12A_STALL_TORQUE_NM) -> np.ndarray:
     """Signed N m in the servo frame (CCW positive) from present_load (0..2047).
 

@@ -219,7 +219,9 @@ class DynamixelBus:
 
     def set_speed(self, rad_s: float) -> None:
         """Moving speed of every servo (0 = the servo's maximum)."""
-        raw = speed_raw(rad_s)
+        if not np.isfinite(rad_s) or rad_s < 0:
+            raise ParameterError("speed", rad_s, ">= 0 rad/s")
+        raw = 0 if rad_s == 0 else int(ax12a.rad_s_to_moving_speed(rad_s))  # 0: the servo's maximum
         self._sync(self._speed_writer, {int(s): raw for s in self.map.ids.ravel()}, 2)
 
     def read_positions(self, legs_joints: list[tuple[int, int]] | None = None) -> dict[tuple[int, int], float]:
@@ -244,17 +246,6 @@ class DynamixelBus:
             self.port.closePort()
         except Exception:  # noqa: BLE001 - closing twice is harmless
             pass
-
-
-# Moving speed register: 0.111 rpm per unit (e-manual), 1..1023; 0 means "as fast as it can".
-SPEED_UNIT_RAD_S = 0.111 * 2 * np.pi / 60
-
-
-def speed_raw(rad_s: float) -> int:
-    """The moving-speed register for a joint speed (rad/s); 0 for 'no limit'."""
-    if not np.isfinite(rad_s) or rad_s < 0:
-        raise ParameterError("speed", rad_s, ">= 0 rad/s")
-    return 0 if rad_s == 0 else int(min(1023, max(1, round(rad_s / SPEED_UNIT_RAD_S))))
 
 
 def _port_handler(sdk, port: str, latency_ms: float):

@@ -64,10 +64,8 @@ class MujocoPlant:
         zero, direction = self.robot.servo_zero[i, j], self.robot.servo_direction[i, j]
         pos = int(ax12a.rad_to_ticks(np.array(q), zero, direction, self.robot.lower[j] - 1.0,
                                      self.robot.upper[j] + 1.0))
-        qd = float(d.qvel[b._dadr[k]]) * direction
-        speed = min(1023, int(round(abs(qd) / (0.111 * 2 * np.pi / 60)))) | (1024 if qd < 0 else 0)
-        tau = float(d.actuator_force[b._act[k]]) * direction
-        load = min(1023, int(round(abs(tau) / 1.5 * 1023))) | (1024 if tau < 0 else 0)
+        speed = int(ax12a.rad_s_to_present_speed(float(d.qvel[b._dadr[k]]) * direction))
+        load = int(ax12a.nm_to_load(float(d.actuator_force[b._act[k]]) * direction))
         return pos, speed, load
 
     def rpy(self) -> tuple[float, np.ndarray]:

@@ -19,11 +19,16 @@ def dh_rows(robot: Robot) -> tuple[tuple[float, float, float], ...]:
     return tuple((r.d_m, r.a_m, r.alpha_rad) for r in robot.dh)
 
 
+def leg_to_body(robot: Robot, p_leg: np.ndarray) -> np.ndarray:
+    """(6, 3) m, one point per leg given in its frame 0 (6, 3) or (3,), in the body frame (eq. 2.16)."""
+    p = np.broadcast_to(np.asarray(p_leg, dtype=float), (N_LEGS, 3))
+    return np.einsum("lij,lj->li", robot.mount_rot, p) + robot.mount_xyz
+
+
 def foot_positions(robot: Robot, q: np.ndarray) -> np.ndarray:
     """(6, 3) m, every foot in the body frame at joint angles ``q`` (6, 4)."""
     rows = dh_rows(robot)
-    p_leg = np.array([foot_position_leg(q[i], rows) for i in range(N_LEGS)])
-    return np.einsum("lij,lj->li", robot.mount_rot, p_leg) + robot.mount_xyz
+    return leg_to_body(robot, np.array([foot_position_leg(q[i], rows) for i in range(N_LEGS)]))
 
 
 def foot_jacobians(robot: Robot, q: np.ndarray) -> np.ndarray:

@@ -201,7 +201,6 @@ def simulate_walk(cfg: SimConfig, robot: Robot | None = None) -> SimResult:
     seeding: tuple[float, np.ndarray, float, float] | None = None
     old_walker, target_walker, use_new = walker, walker, np.ones(N_LEGS, bool)
     touch_state = np.zeros(N_LEGS, bool)
-    touch_sign = TOUCH_SIGN
     every = max(1, int(round(cfg.control_hz / cfg.video_fps))) if cfg.video_fps else 0
     rec: dict[str, list] = {k: [] for k in SimLog.__dataclass_fields__}
     n = int(round(cfg.duration_s / dt))
@@ -214,7 +213,7 @@ def simulate_walk(cfg: SimConfig, robot: Robot | None = None) -> SimResult:
         reading = backend.read()
         true_rpy = _rpy(reading.quat)
         imu, imu_rpy = sensors.imu_read(imu_model, imu, t, true_rpy, rng)
-        touch_state = sensors.touch_direction_step(reading.load[:, 0], touch_state, touch_sign)
+        touch_state = sensors.touch_direction_step(reading.load[:, 0], touch_state, TOUCH_SIGN)
         # gait transitions: at the first L1 swing onset after the requested time
         if pending and t >= pending[0][0] and switch_at is None:
             switch_at = pending[0][0]
