@@ -105,7 +105,7 @@ def bench_single(quick: bool) -> dict:
 
 def bench_tick(quick: bool) -> dict:
     """One full control tick at 100 Hz: 10 CPG substeps, mapping and tracking of six legs."""
-    from hexcpg.walk import make_walker
+    from hexcpg.locomotion.walker import make_walker
 
     out = {}
     n = 5000 if quick else 20000
@@ -144,8 +144,8 @@ def bench_sim(quick: bool) -> dict:
     from hexcpg.sim.run import SimConfig, simulate_walk
 
     duration = 10.0 if quick else 30.0
-    simulate_walk(SimConfig(duration_s=1.0))  # compile
-    runs = [simulate_walk(SimConfig(duration_s=duration)) for _ in range(3)]
+    simulate_walk(SimConfig.of(duration_s=1.0))  # compile
+    runs = [simulate_walk(SimConfig.of(duration_s=duration)) for _ in range(3)]
     rtf = statistics.median(r.realtime_factor for r in runs)
     share = statistics.median(r.controller_share for r in runs)
     robot, terrain = load_robot(), parse_terrain("flat")
@@ -175,9 +175,9 @@ def bench_bus(quick: bool) -> dict:
     from hexcpg.hardware.emulator import AX12Emulator, packet_time_s, status_time_s
     from hexcpg.hardware.driver import DynamixelBus
     from hexcpg.hardware.runner import run_robot
-    from hexcpg.hardware.twin import EmulatorClock
+    from hexcpg.hardware.emulator import EmulatorClock
     from hexcpg.robot import load_robot
-    from hexcpg.walk import make_walker
+    from hexcpg.locomotion.walker import make_walker
 
     robot = load_robot()
     out = {}

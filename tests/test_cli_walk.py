@@ -29,25 +29,26 @@ def test_track_json_and_plot(capsys, tmp_path):
 
 def test_walk_json_export_and_plot(capsys, tmp_path):
     out, plot = tmp_path / "walk.csv", tmp_path / "walk.png"
-    d = run_json(capsys, "walk", "--gait", "quadruped", "--cycles", "3", "--export", str(out), "--plot", str(plot))
+    d = run_json(capsys, "walk", "--gait", "quadruped", "--duration", "6", "--log", str(out), "--plot", str(plot))
     assert WALK_KEYS <= d.keys() and d["gait"] == "quadruped"
     assert set(d["duty_factor"]) == {"L1", "L2", "L3", "R3", "R2", "R1"}
     assert all(abs(v - 2 / 3) <= 0.03 for v in d["duty_factor"].values())
     assert d["statically_stable"] is True and d["stability_margin_min_m"] > 0
     rows = list(csv.DictReader(out.open()))
-    assert abs(len(rows) - 3 * 2.0 * 100) <= 2  # 3 cycles of ~2 s at 100 Hz
+    assert len(rows) == 600  # 6 s at 100 Hz, one row a tick
     assert plot.stat().st_size > 10_000
     npz = tmp_path / "walk.npz"
-    run_json(capsys, "walk", "--gait", "wave", "--cycles", "2", "--export", str(npz))
+    run_json(capsys, "walk", "--gait", "wave", "--duration", "4", "--export", str(npz))
     assert np.load(npz)["q"].shape[1:] == (6, 4)
 
 
 @pytest.mark.parametrize("argv, words", [
     (["walk", "--preset", "thesis", "--gait", "tripod"], "runs away"),
-    (["walk", "--cycles", "1"], "--cycles"),
-    (["walk", "--export", "walk.txt"], ".csv or .npz"),
-    (["walk", "--heading", "nan"], "--heading must be finite"),
-    (["walk", "--rate", "0"], "control_hz"),
+    (["walk", "--duration", "1"], "cycles"),
+    (["walk", "--export", "walk.txt"], ".npz"),
+    (["walk", "--log", "walk.txt"], ".csv"),
+    (["walk", "--heading", "nan"], "--heading must be a finite number"),
+    (["walk", "--rate", "0"], "--rate"),
     (["walk", "--robot", "/no/such/robot.toml"], "cannot be read"),
     (["track", "--law", "jacobian"], "invalid choice"),
     (["track", "--dt", "0.01", "--gain", "300", "--law", "pinv"], "stable Euler step"),

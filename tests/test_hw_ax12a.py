@@ -9,7 +9,7 @@ from hypothesis import strategies as st
 
 from hexcpg.errors import HexcpgError, ParameterError
 from hexcpg.hardware import protocol1 as p1
-from hexcpg.hardware.ax12a import (
+from hexcpg.ax12a import (
     AX12A_RAD_PER_TICK, AX12A_SPEED_UNIT_RAD_S, CONTROL_TABLE, CONTROL_TABLE_SIZE, REG, REG_AT,
     OverheatingError, OverloadError, RangeError, ServoError, baud_rate_bps, baud_rate_register,
     decode_error, factory_table, load_to_nm, moving_speed_to_rad_s, present_speed_to_rad_s,

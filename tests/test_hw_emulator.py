@@ -23,7 +23,7 @@ import pytest
 
 from hexcpg.errors import ParameterError
 from hexcpg.hardware import protocol1 as p1
-from hexcpg.hardware.ax12a import (
+from hexcpg.ax12a import (
     AX12A_RAD_PER_TICK, REG, OverloadError, load_to_nm, moving_speed_to_rad_s, servo_error,
 )
 from hexcpg.hardware.emulator import (

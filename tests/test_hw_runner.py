@@ -7,11 +7,15 @@ import pytest
 
 from hexcpg.hardware.driver import ADAPTER_LATENCY_MS, DEFAULT_RETRIES, DriverError, DynamixelBus
 from hexcpg.hardware.emulator import AX12Emulator
-from hexcpg.hardware.runner import BringUpError, DryRunBus, run_robot
-from hexcpg.hardware.twin import EmulatorClock
+from hexcpg.hardware.backend import BringUpError, DynamixelBackend
+from hexcpg.hardware.emulator import EmulatorClock
 from hexcpg.errors import ParameterError
+from hexcpg.io.dryrun import DryRunBackend
+from hexcpg.io.loop import run
+from hexcpg.io.telemetry import TelemetryCSV
+from hexcpg.locomotion.config import WalkConfig
+from hexcpg.locomotion.controller import Controller
 from hexcpg.robot import load_robot
-from hexcpg.walk import make_walker
 
 ROBOT = load_robot()
 # The emulator answers from a thread of this process, and a loaded 2-core machine can
@@ -25,8 +29,18 @@ def _bus(emu, **kw):
     return DynamixelBus(emu.device, ROBOT, latency_ms=TEST_LATENCY_MS, **kw)
 
 
-def _walker():
-    return make_walker("tripod", robot=ROBOT)
+def _controller(**kw):
+    return Controller(WalkConfig(**kw), ROBOT)
+
+
+def run_robot(bus, duration_s, telemetry=None, clock=None, imu=None, observers=(), positions_per_tick=4):
+    """The robot path of ``hexcpg robot``: the controller and the one loop on the Dynamixel backend."""
+    controller = _controller()
+    backend = DynamixelBackend(bus, ROBOT, controller.dt, imu=imu, clock=clock,
+                               positions_per_tick=positions_per_tick)
+    obs = [TelemetryCSV(telemetry)] if telemetry else []
+    rep = run(backend, controller, duration_s, [*obs, *observers])
+    return rep, backend
 
 
 def test_goals_go_out_as_ticks_and_come_back_as_angles():
@@ -59,20 +73,21 @@ def test_bad_ports_and_bauds_are_one_line_errors():
 
 
 def test_dry_run_logs_every_tick(tmp_path):
-    walker, state = _walker()
+    controller = _controller()
     log = tmp_path / "dry.csv"
-    rep = run_robot(DryRunBus(ROBOT), walker, state, 1.0, telemetry=log)
+    rep = run(DryRunBackend(ROBOT, controller.dt), controller, 1.0, [TelemetryCSV(log)])
     rows = list(csv.DictReader(log.open()))
     assert rep.ticks == 100 and len(rows) == 100 and rep.reason == "completed"
-    assert not rep.held and float(rows[-1]["t_s"]) > 0.9
+    assert rep.ending == "stand" and float(rows[-1]["t_s"]) == pytest.approx(0.99)
+    # paced to the wall clock, as the robot is
+    assert rep.wall_s >= 0.98 and rep.achieved_hz == pytest.approx(100.0, rel=0.05)
 
 
 def test_runner_walks_the_emulated_bus_at_100_hz(tmp_path):
-    walker, state = _walker()
     with AX12Emulator() as emu:
         bus = _bus(emu)
         try:
-            rep = run_robot(bus, walker, state, 2.0, telemetry=tmp_path / "run.csv", clock=EmulatorClock(emu))
+            rep, _ = run_robot(bus, 2.0, telemetry=tmp_path / "run.csv", clock=EmulatorClock(emu))
         finally:
             bus.close()
     # the timing model: a sync write of 24 goals and 10 reads fit in 10 ms at 1 Mbps
@@ -81,56 +96,57 @@ def test_runner_walks_the_emulated_bus_at_100_hz(tmp_path):
 
 
 def test_missing_servo_refuses_to_start_and_names_it():
-    walker, state = _walker()
     with AX12Emulator(faults="missing=7") as emu:
         bus = _bus(emu)
         try:
             with pytest.raises(BringUpError, match=r"servo 7 \(L2 joint 3\) does not answer"):
-                run_robot(bus, walker, state, 1.0, clock=EmulatorClock(emu))
+                run_robot(bus, 1.0, clock=EmulatorClock(emu))
             assert emu.register(1, "torque_enable") == 0  # nothing was moved
         finally:
             bus.close()
 
 
 def test_corrupted_packets_are_retried_and_reported(tmp_path):
-    walker, state = _walker()
     with AX12Emulator(faults="corrupt=0.01,seed=2") as emu:
         bus = _bus(emu)
         try:
-            rep = run_robot(bus, walker, state, 3.0, telemetry=tmp_path / "c.csv", clock=EmulatorClock(emu))
+            rep, backend = run_robot(bus, 3.0, telemetry=tmp_path / "c.csv", clock=EmulatorClock(emu))
         finally:
             bus.close()
-    assert not rep.held and rep.ticks == 300 and rep.comm_errors > 0
-    assert sum(int(r["comm_errors"]) for r in csv.DictReader((tmp_path / "c.csv").open())) > 0
+    assert not rep.held and rep.ticks == 300 and backend.comm_errors > 0
+    assert len(list(csv.DictReader((tmp_path / "c.csv").open()))) == 300
 
 
 def test_a_servo_lost_mid_run_triggers_the_watchdog_hold(tmp_path):
     import time
 
-    walker, state = _walker()
     log = tmp_path / "lost.csv"
     with AX12Emulator() as emu:
         bus = _bus(emu)
         lost_at = {}
 
-        def on_tick(k):
-            if k == 99:  # after one second of walking, R2 joint 1 goes silent
-                emu.disconnect(int(ROBOT.servo_id[4, 0]))
-                lost_at["wall"] = time.perf_counter()
+        class Saboteur:
+            def on_tick(self, k, obs, action):
+                if k == 99:  # after one second of walking, R2 joint 1 goes silent
+                    emu.disconnect(int(ROBOT.servo_id[4, 0]))
+                    lost_at["wall"] = time.perf_counter()
+
+            def close(self):
+                pass
 
         try:
-            rep = run_robot(bus, walker, state, 3.0, telemetry=log, clock=EmulatorClock(emu), on_tick=on_tick)
+            rep, _ = run_robot(bus, 3.0, telemetry=log, clock=EmulatorClock(emu), observers=[Saboteur()])
             held_after = time.perf_counter() - lost_at["wall"]
         finally:
             bus.close()
-    assert rep.held and f"servo {ROBOT.servo_id[4, 0]} (R2 joint 1)" in rep.reason
+    assert rep.held and rep.ending == "hold" and f"servo {ROBOT.servo_id[4, 0]} (R2 joint 1)" in rep.reason
     # the hold comes on the very next tick (10 ms), once the driver's tries have run out;
     # with the real-hardware reply timeout those tries take 3 x (2 x 8 + 2) ms
     assert rep.ticks == 100
     assert held_after < (DEFAULT_RETRIES + 1) * (2 * TEST_LATENCY_MS + 2) / 1e3 + 0.2
     assert 0.010 + (DEFAULT_RETRIES + 1) * (2 * ADAPTER_LATENCY_MS + 2) / 1e3 < 0.100
     rows = list(csv.DictReader(log.open()))
-    assert len(rows) == 101 and rows[-1]["held"] == "1"  # every tick up to the fault, and the hold
+    assert len(rows) == 100  # every tick up to the fault
     t = np.array([float(r["t_s"]) for r in rows[:100]])
     # no tick missing from the log (the bus clock also counts a sync write the emulator is
     # still handling when a tick starts, so single intervals vary by up to a packet time)
@@ -142,19 +158,18 @@ def test_digital_twin_walks_like_the_direct_simulation():
     # The runner drives the MuJoCo robot through the real SDK, the emulated bus and an
     # emulated IMU; the goal is the direct simulation's speed within 10 %.
     from hexcpg.hardware.imu import EmulatedImu
-    from hexcpg.hardware.twin import MujocoPlant
+    from hexcpg.sim.twin import MujocoPlant
     from hexcpg.sim.run import SimConfig, simulate_walk
 
     plant = MujocoPlant(ROBOT)
-    walker, state = _walker()
     with AX12Emulator(ids=[int(v) for v in ROBOT.servo_id.ravel()], plant=plant) as emu:
         bus = _bus(emu)
         try:
-            rep = run_robot(bus, walker, state, 12.0, imu=EmulatedImu(plant.rpy), clock=EmulatorClock(emu))
+            rep, _ = run_robot(bus, 12.0, imu=EmulatedImu(plant.rpy), clock=EmulatorClock(emu))
         finally:
             bus.close()
     assert not rep.held and rep.overruns == 0
-    direct = simulate_walk(SimConfig(duration_s=12.0)).speed_mps
+    direct = simulate_walk(SimConfig.of(duration_s=12.0)).speed_mps
     assert plant.speed_mps(skip_s=4.0) == pytest.approx(direct, rel=0.10)
 
 
@@ -189,7 +204,8 @@ def test_cli_robot_and_emulate(capsys, tmp_path):
     log = tmp_path / "dry.csv"
     assert main(["robot", "--dry-run", "--duration", "0.5", "--log", str(log), "--json"]) == 0
     d = json.loads(capsys.readouterr().out)
-    assert d["ticks"] == 50 and d["reason"] == "completed" and len(log.read_text().splitlines()) == 51
+    assert d["ticks"] == 50 and d["reason"] == "completed" and d["ending"] == "stand"
+    assert len(log.read_text().splitlines()) == 51
     assert main(["robot", "--port", "/dev/no-such-port"]) == 2
     assert "cannot open" in capsys.readouterr().err
     # the emulator as a process, driven by `hexcpg robot` through its device path
@@ -207,12 +223,11 @@ def test_cli_robot_and_emulate(capsys, tmp_path):
 
 
 def test_a_baud_the_servos_do_not_speak():
-    walker, state = _walker()
     # the line runs at 57600 bps; the servos are at their factory 1 Mbps and hear noise
     with AX12Emulator(baud=57600) as emu:
         bus = DynamixelBus(emu.device, ROBOT, baud=57600, latency_ms=TEST_LATENCY_MS / 4, retries=0)
         try:
             with pytest.raises(BringUpError, match="no servo answers at 57600 bps: check the baud rate"):
-                run_robot(bus, walker, state, 1.0, clock=EmulatorClock(emu))
+                run_robot(bus, 1.0, clock=EmulatorClock(emu))
         finally:
             bus.close()

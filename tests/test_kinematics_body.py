@@ -9,7 +9,7 @@ from hypothesis import strategies as st
 from hexcpg.kinematics.body import body_to_leg, dh_rows, foot_jacobians, foot_positions, max_reach_m
 from hexcpg.kinematics.dh import foot_position_leg
 from hexcpg.robot import load_robot
-from hexcpg.tick_kernel import _fk_jac, _inv3, _min_eig_sym3
+from hexcpg.locomotion.tick_kernel import _fk_jac, _inv3, _min_eig_sym3
 
 ROBOT = load_robot()
 configs = st.lists(st.floats(-np.pi, np.pi, allow_nan=False), min_size=24, max_size=24).map(

@@ -7,8 +7,8 @@ import pytest
 
 from hexcpg.errors import ParameterError, ShapeError
 from hexcpg.plotting import plot_footfall, plot_mapping_cycle, plot_stability, plot_tracking
-from hexcpg.tracking_scenario import track_section_5_3
-from hexcpg.walk import kinematic_walk
+from hexcpg.experiments.tracking_scenario import track_section_5_3
+from hexcpg.experiments.kinematic_walk import kinematic_walk
 
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 

@@ -6,7 +6,7 @@ import re
 import pytest
 
 from hexcpg.cli import main
-from hexcpg.reproduce import SECTIONS
+from hexcpg.experiments.reproduce import SECTIONS
 
 
 @pytest.fixture(scope="module")

@@ -15,12 +15,11 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from hexcpg.errors import ParameterError, ShapeError
-from hexcpg.sim.sensors import (AX12A_LOAD_DIRECTION_BIT, AX12A_LOAD_RESOLUTION, DIRECTION_DEADBAND_NM,
-                                IMU_RATE_HZ, IMU_RESOLUTION_RAD, IMU_ROLL_PITCH_ACCURACY_RAD,
-                                IMU_YAW_ACCURACY_RAD, ImuModel, ImuState, calibrate_direction_sign,
-                                imu_init, imu_read, load_register, quantise_load, quat_to_rpy,
-                                rpy_to_quat, touch_accuracy, touch_from_direction, touch_from_load,
-                                wrap_angle)
+from hexcpg.ax12a import AX12A_LOAD_DIRECTION_BIT, AX12A_LOAD_RESOLUTION
+from hexcpg.locomotion.touch import (DIRECTION_DEADBAND_NM, calibrate_direction_sign, load_register, quantise_load,
+                                     touch_accuracy, touch_from_direction, touch_from_load)
+from hexcpg.sim.sensors import (IMU_RATE_HZ, IMU_RESOLUTION_RAD, IMU_ROLL_PITCH_ACCURACY_RAD, IMU_YAW_ACCURACY_RAD,
+                                ImuModel, ImuState, imu_init, imu_read, quat_to_rpy, rpy_to_quat, wrap_angle)
 
 TOL = 1e-9
 SPEC = np.array([IMU_ROLL_PITCH_ACCURACY_RAD, IMU_ROLL_PITCH_ACCURACY_RAD, IMU_YAW_ACCURACY_RAD])

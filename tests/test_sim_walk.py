@@ -5,8 +5,10 @@ import pytest
 
 from hexcpg.cli import main
 from hexcpg.cpg.gaits import GAIT_NAMES
-from hexcpg.sim import sensors
-from hexcpg.sim.run import TOUCH_SIGN, SimConfig, simulate_walk
+from hexcpg.locomotion import touch as sensors
+from hexcpg.locomotion.config import parse_transitions
+from hexcpg.locomotion.controller import TOUCH_SIGN
+from hexcpg.sim.run import SimConfig, simulate_walk
 from hexcpg.sim.servo import AX12A_NO_LOAD_SPEED_RAD_S, AX12A_RESOLUTION_RAD, AX12A_STALL_TORQUE_NM
 
 SLOPES = {"uphill": "slope:10:0", "downhill": "slope:10:180", "across": "slope:10:90"}
@@ -14,7 +16,7 @@ SLOPES = {"uphill": "slope:10:0", "downhill": "slope:10:180", "across": "slope:1
 
 @pytest.fixture(scope="module")
 def flat():
-    return {g: simulate_walk(SimConfig(gait=g, duration_s=60.0)) for g in GAIT_NAMES}
+    return {g: simulate_walk(SimConfig.of(gait=g, duration_s=60.0)) for g in GAIT_NAMES}
 
 
 @pytest.mark.parametrize("gait", GAIT_NAMES)
@@ -46,9 +48,9 @@ def test_thesis_touch_detector_works_with_these_joint_axes(flat):
 
 @pytest.fixture(scope="module")
 def slopes():
-    out = {name: simulate_walk(SimConfig(terrain=spec, duration_s=30.0, attitude_control=True))
+    out = {name: simulate_walk(SimConfig.of(terrain=spec, duration_s=30.0, attitude_control=True))
            for name, spec in SLOPES.items()}
-    out["uphill, no attitude control"] = simulate_walk(SimConfig(terrain=SLOPES["uphill"], duration_s=30.0))
+    out["uphill, no attitude control"] = simulate_walk(SimConfig.of(terrain=SLOPES["uphill"], duration_s=30.0))
     return out
 
 
@@ -68,12 +70,12 @@ def test_without_attitude_control_the_body_tilts_with_the_slope(slopes):
 
 
 def test_rough_terrain_for_60_s():
-    r = simulate_walk(SimConfig(terrain="rough:0.02", duration_s=60.0, seed=3))
+    r = simulate_walk(SimConfig.of(terrain="rough:0.02", duration_s=60.0, seed=3))
     assert not r.fell and r.speed_ratio > 0.8
 
 
 def test_gait_transitions_while_walking():
-    r = simulate_walk(SimConfig(duration_s=40.0, transitions=((10.0, "quadruped"), (20.0, "wave"), (30.0, "tripod"))))
+    r = simulate_walk(SimConfig.of(duration_s=40.0, schedule=parse_transitions("quadruped@10,wave@20,tripod@30")))
     assert not r.fell
     # no jump in joint commands: no tick moves a joint further than the servo can turn in
     # it (59 rpm x 10 ms) plus one tick of quantisation
@@ -86,7 +88,7 @@ def test_gait_transitions_while_walking():
 
 def test_a_fast_tripod_within_the_servo_limits():
     # PhantomX's ROS stack (AX-12A) configures 0.082 m/s; the goal is twice that.
-    r = simulate_walk(SimConfig(duration_s=20.0, period_s=1.0, step_length_m=0.1))
+    r = simulate_walk(SimConfig.of(duration_s=20.0, period_s=1.0, step_length_m=0.1))
     assert not r.fell and r.speed_mps >= 2 * 0.082
     assert r.torque_max_nm < AX12A_STALL_TORQUE_NM
 
@@ -105,7 +107,8 @@ def test_sim_cli_contract(capsys, tmp_path):
         "L1", "L2", "L3", "R3", "R2", "R1"}
     assert plot.stat().st_size > 10_000
     for argv, words in [(["sim", "--terrain", "slope:90"], "< 90"), (["sim", "--duration", "-1"], "duration"),
-                        (["sim", "--video", "x.avi"], ".mp4 or .gif"), (["sim", "--transitions", "wave"], "GAIT@")]:
+                        (["sim", "--video", "x.avi"], ".mp4 or .gif"), (["sim", "--transitions", "wave"], "GAIT@"),
+                        (["sim", "--script", str(tmp_path / "none.jsonl")], "not found")]:
         assert main(argv) == 2
         err = capsys.readouterr().err.strip()
         assert words in err and len(err.splitlines()) == 1

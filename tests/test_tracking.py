@@ -3,12 +3,12 @@
 import numpy as np
 import pytest
 
-from hexcpg.control.tracking import LAWS, TrackingParams, joint_velocity, limited_step, task_scale
+from hexcpg.locomotion.tracking import LAWS, TrackingParams, joint_velocity, limited_step, task_scale
 from hexcpg.errors import ParameterError, UnknownNameError
 from hexcpg.kinematics.body import foot_jacobians, foot_positions, standing_q
 from hexcpg.robot import load_robot
-from hexcpg.walk import make_walker
-from hexcpg.walker import run
+from hexcpg.locomotion.walker import make_walker
+from hexcpg.locomotion.walker import run
 
 ROBOT = load_robot()
 

@@ -5,8 +5,9 @@ import pytest
 
 from hexcpg.cpg.gaits import GAIT_NAMES, gait_spec
 from hexcpg.errors import NotOscillatingError, ParameterError
-from hexcpg.mapping import MappingParams, calibrate, mapping_preset, strokes
-from hexcpg.walk import body_twist, kinematic_walk, walk_mapping
+from hexcpg.locomotion.mapping import MappingParams, calibrate, mapping_preset, strokes
+from hexcpg.experiments.kinematic_walk import body_twist, kinematic_walk
+from hexcpg.locomotion.walker import walk_mapping
 
 
 @pytest.fixture(scope="module")
@@ -53,11 +54,11 @@ def test_default_gaits_are_statically_stable_and_tracked(default_walks, gait):
 
 
 def test_heading_and_yaw_rate_steer_the_body():
-    side = kinematic_walk("tripod", mapping=walk_mapping("default", heading_rad=np.pi / 2), cycles=3)
+    side = kinematic_walk("tripod", heading_rad=np.pi / 2, cycles=3)
     v, _ = body_twist(side.log.foot, ~side.log.swing, 0.01)
     heading = np.arctan2(*np.nanmean(v, axis=0)[::-1])
     assert heading == pytest.approx(np.pi / 2, abs=0.02)
-    turn = kinematic_walk("tripod", mapping=walk_mapping("default", yaw_rate_rad_s=0.2), cycles=3)
+    turn = kinematic_walk("tripod", yaw_rate_rad_s=0.2, cycles=3)
     assert turn.yaw_rate_rad_s == pytest.approx(0.2, rel=0.03)
 
 

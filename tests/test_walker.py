@@ -1,13 +1,10 @@
 """The control tick: compiled equals reference, the tick is pure, telemetry survives a crash."""
 
-import csv
-
 import numpy as np
 import pytest
 
-from hexcpg.control.tracking import LAWS
-from hexcpg.walk import TelemetryCSV, export_log, make_walker, walk_mapping
-from hexcpg.walker import WalkLog, run
+from hexcpg.locomotion.tracking import LAWS
+from hexcpg.locomotion.walker import make_walker
 
 FIELDS = ("y", "q", "qdot", "foot", "target", "error")
 
@@ -38,35 +35,6 @@ def test_tick_is_pure():
         np.testing.assert_array_equal(getattr(state, k), v)
     np.testing.assert_array_equal(state.mapper.offset, mapper_offset)
     np.testing.assert_array_equal(a1.q, a2.q)
-
-
-def test_telemetry_rows_are_on_disk_while_running(tmp_path):
-    walker, state = make_walker("tripod")
-    path = tmp_path / "telemetry.csv"
-    seen = []
-    with TelemetryCSV(path) as telemetry:
-        def on_tick(tk):
-            telemetry(tk)
-            seen.append(sum(1 for _ in path.open()))  # read back while the file is open
-        run(walker, state, 20, on_tick)
-    assert seen == list(range(2, 22))  # header + one flushed row per tick
-    rows = list(csv.DictReader(path.open()))
-    assert len(rows) == 20 and float(rows[-1]["t_s"]) == pytest.approx(0.19)
-    assert len(rows[0]) == 1 + 6 + 6 + 24 + 18 + 18 + 6
-
-
-def test_export_round_trips(tmp_path):
-    walker, state = make_walker("wave", mapping=walk_mapping("default"))
-    _, log = run(walker, state, 50)
-    npz = np.load(export_log(log, tmp_path / "walk.npz"))
-    for k in WalkLog.__dataclass_fields__:
-        np.testing.assert_array_equal(npz[k], getattr(log, k))
-    rows = list(csv.DictReader(export_log(log, tmp_path / "walk.csv").open()))
-    q = np.array([[float(r[f"q{j + 1}_{leg}_rad"]) for leg in ("L1", "L2", "L3", "R3", "R2", "R1")
-                   for j in range(4)] for r in rows])
-    np.testing.assert_allclose(q, log.q.reshape(50, 24), atol=1e-8)
-    with pytest.raises(Exception, match="csv or .npz"):
-        export_log(log, tmp_path / "walk.txt")
 
 
 def test_feedback_overrides_match_the_reference():

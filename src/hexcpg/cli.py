@@ -27,10 +27,11 @@ EXAMPLES = {
     "map": "hexcpg map --plot map.png",
     "demo": "hexcpg demo --out hexcpg-out",
     "track": "hexcpg track --law pinv --plot track.png --json",
-    "walk": "hexcpg walk --gait wave --cycles 4 --export wave.csv --plot wave.png --json",
+    "walk": "hexcpg walk --gait wave --duration 8 --log wave.csv --plot wave.png --json",
     "sim": "hexcpg sim --gait tripod --terrain slope:10 --attitude-control --video walk.mp4 --json",
+    "log": "hexcpg log run.csv --plot footfall.png --json",
     "emulate": "hexcpg emulate --sim --faults corrupt=0.01",
-    "robot": "hexcpg robot --port /dev/ttyUSB0 --gait tripod --duration 30 --log run.csv",
+    "robot": "hexcpg robot --port /dev/ttyUSB0 --gait tripod --duration 30 --log run.csv --commands -",
     "reproduce": "hexcpg reproduce --out report --quick",
 }
 
@@ -229,8 +230,8 @@ def cmd_map(args) -> None:
 
 
 def cmd_track(args) -> None:
-    from .control.tracking import TrackingParams
-    from .tracking_scenario import SCENARIO_DT_S, track_section_5_3
+    from .locomotion.tracking import TrackingParams
+    from .experiments.tracking_scenario import SCENARIO_DT_S, track_section_5_3
 
     tracking = TrackingParams(law=args.law, dt=args.dt or SCENARIO_DT_S, gain=args.gain, null_gain=args.k0)
     res = track_section_5_3(tracking=tracking, robot=_robot(args))
@@ -254,42 +255,78 @@ def _robot(args):
     return load_robot(args.robot)
 
 
-def cmd_walk(args) -> None:
-    from .walk import TelemetryCSV, export_log, make_walker, summarise_walk, walk_mapping
-    from .walker import run
-
-    mapping = walk_mapping(args.preset, heading_rad=args.heading, yaw_rate_rad_s=args.yaw_rate,
-                           **({} if args.step_length is None else {"step_length_m": args.step_length}))
+def _walk_setup(args):
+    """The shared walking options -> (validated config, command sources, telemetry); before anything moves."""
     from .errors import ParameterError
+    from .locomotion.config import CommandStream, config_from_args
 
-    if args.cycles < 2:
-        raise ParameterError("--cycles", args.cycles, "a whole number >= 2 (the first cycle is not measured)")
-    if args.export and Path(args.export).suffix not in (".csv", ".npz"):
-        raise ParameterError("--export", args.export, "a file ending in .csv or .npz")
-    walker, state = make_walker(args.gait, args.preset, args.law, args.rate, mapping, _robot(args))
-    n = int(round(args.cycles * walker.calibration.period_s * args.rate))
-    if args.export and args.export.endswith(".csv"):
-        with TelemetryCSV(args.export) as telemetry:  # flushed every tick
-            _, log = run(walker, state, n, telemetry)
-    else:
-        _, log = run(walker, state, n)
-        if args.export:
-            export_log(log, args.export)
-    res = summarise_walk(walker, log, args.gait, args.preset)
+    cfg = config_from_args(args)
+    if args.log and Path(args.log).suffix != ".csv":
+        raise ParameterError("--log", args.log, "a file ending in .csv")
+    if args.log and not Path(args.log).resolve().parent.is_dir():
+        raise ParameterError("--log", args.log, "a file in an existing folder")
+    sources = [CommandStream(sys.stdin.fileno())] if args.commands == "-" else []
+    return cfg, sources
+
+
+def _observers(args):
+    from .io.telemetry import TelemetryCSV
+
+    return [TelemetryCSV(args.log)] if args.log else []
+
+
+def _on_sigterm(signum, frame):  # SIGTERM stops like Ctrl-C: the loop ends at the stand
+    raise KeyboardInterrupt
+
+
+def _catch_sigterm() -> None:
+    import signal
+
+    signal.signal(signal.SIGTERM, _on_sigterm)
+
+
+def _run_line(r) -> str:
+    return (f"  {r.ticks} ticks ({r.duration_s:g} s) on {r.backend}; {r.reason}; ended {'in a HOLD' if r.held else 'at the stand'}"
+            + (f"; {r.rejected} commands rejected" if r.rejected else ""))
+
+
+def cmd_walk(args) -> None:
+    from .errors import ParameterError
+    from .experiments.kinematic_walk import Recorder, export_log, summarise_walk
+    from .io.kinematic import KinematicBackend
+    from .io.loop import run
+    from .locomotion.controller import Controller
+
+    cfg, sources = _walk_setup(args)
+    if args.export and Path(args.export).suffix != ".npz":
+        raise ParameterError("--export", args.export, "a file ending in .npz (per-tick CSV: --log FILE.csv)")
+    robot = _robot(args)
+    controller = Controller(cfg, robot)
+    period = controller.walker.calibration.period_s
+    if cfg.duration_s < 2 * period - 1e-9:
+        raise ParameterError("--duration", cfg.duration_s, f">= {2 * period:g} s (two CPG cycles: the first is not measured)")
+    rec = Recorder()
+    _catch_sigterm()
+    r = run(KinematicBackend(robot, controller.dt), controller, cfg.duration_s, [rec, *_observers(args)], sources)
+    log = rec.log()
+    res = summarise_walk(controller.walker, log, cfg.gait, cfg.preset, heading_rad=controller.heading_rad)
+    if args.export:
+        export_log(log, args.export)
     if args.plot:
         from .plotting import plot_footfall
 
         plot_footfall(log.t, log.swing, args.plot,
-                      title=f"{args.gait} gait ({args.preset}): feet on the ground")
-    d = res.to_dict()
+                      title=f"{cfg.gait} gait ({cfg.preset}): feet on the ground")
+    d = {**res.to_dict(), "run": r.to_dict()}
     duty = ", ".join(f"{k} {v:.3f}" for k, v in res.duty_factor.items())
-    _emit(args, d, f"{args.gait} gait, {args.preset} preset, {res.law} law, {res.cycles} cycles measured\n"
+    _emit(args, d, f"{cfg.gait} gait, {cfg.preset} preset, {res.law} law, {res.cycles} cycles measured\n"
                    f"  duty factor (designed {res.designed_duty_factor:.3f}): {duty}\n"
                    f"  stability margin min {1e3 * res.stability.margin_min_m:.1f} mm -> "
                    f"{'statically stable' if res.stability.statically_stable else 'NOT statically stable'}\n"
                    f"  tracking error max {1e3 * res.tracking_error_max_m:.3f} mm; "
                    f"{res.saturated_ticks} saturated leg-ticks, {res.unreachable_ticks} unreachable\n"
-                   f"  body speed {res.body_speed_mps:.4f} m/s, yaw rate {res.yaw_rate_rad_s:.4f} rad/s")
+                   f"  body speed {res.body_speed_mps:.4f} m/s, yaw rate {res.yaw_rate_rad_s:.4f} rad/s\n"
+                   + _run_line(r))
 
 
 def cmd_sim(args) -> None:
@@ -302,44 +339,37 @@ def cmd_sim(args) -> None:
         ensure_offscreen_gl()  # before mujoco is imported
     from .sim.run import SimConfig, simulate_walk
 
-    transitions = ()
-    if args.transitions:
-        try:
-            transitions = tuple((float(t), g) for g, t in (item.split("@") for item in args.transitions.split(",")))
-        except ValueError:
-            raise ParameterError("--transitions", args.transitions, "GAIT@SECONDS,... e.g. quadruped@10,wave@20") from None
-    cfg = SimConfig(gait=args.gait, preset=args.preset, terrain=args.terrain, duration_s=args.duration,
-                    attitude_control=args.attitude_control, touch_feedback=args.touch_feedback,
-                    heading_control=not args.no_heading_control, seed=args.seed, law=args.law,
-                    period_s=args.period, step_length_m=args.step_length, transitions=transitions,
+    walk, sources = _walk_setup(args)
+    cfg = SimConfig(walk=walk, terrain=args.terrain, seed=args.seed,
                     video_fps=25.0 if (args.video or args.viewer) else None)
     robot = _robot(args)
-    res = simulate_walk(cfg, robot)
+    _catch_sigterm()
+    res = simulate_walk(cfg, robot, observers=_observers(args), sources=sources)
     log = res.log
     if args.plot:
         from .plotting import plot_sim
 
         plot_sim(log.t, log.base_pos, log.rpy, log.contact, log.load, args.plot,
-                 title=f"{args.gait} gait on {res.to_dict()['terrain']} ({args.duration:g} s)")
+                 title=f"{walk.gait} gait on {res.to_dict()['terrain']} ({walk.duration_s:g} s)")
     if args.video or args.viewer:
         from .sim.mjcf import build_model, parse_terrain
 
         model = build_model(robot, parse_terrain(args.terrain), args.seed)
-        fps = cfg.control_hz / max(1, int(round(cfg.control_hz / cfg.video_fps)))
+        fps = walk.control_hz / max(1, int(round(walk.control_hz / cfg.video_fps)))
         if args.video:
             from .sim.video import render_video
 
             render_video(model, log.frames, args.video, fps=fps)
         if args.viewer:
             _view(model, log.frames, fps)
-    d = res.to_dict()
+    d = {**res.to_dict(), "run": res.run.to_dict()}
     fell = f"FELL at {res.fell_at_s:.1f} s" if res.fell else "did not fall"
-    _emit(args, d, f"{args.gait} gait on {d['terrain']}, {res.duration_s:g} s: {fell}\n"
+    _emit(args, d, f"{walk.gait} gait on {d['terrain']}, {res.duration_s:g} s: {fell}\n"
                    f"  speed {res.speed_mps:.4f} m/s = {res.speed_ratio:.3f} x the kinematic {res.ideal_speed_mps:.4f}\n"
                    f"  heading drift {res.heading_drift_deg_per_m:.2f} deg/m, lateral drift {res.lateral_drift_m:.3f} m\n"
                    f"  roll max {res.roll_max_deg:.2f} deg, pitch max {res.pitch_max_deg:.2f} deg\n"
                    f"  peak joint torque {res.torque_max_nm:.2f} N m (stall 1.5); realtime factor "
-                   f"{res.realtime_factor:.0f}x")
+                   f"{res.realtime_factor:.0f}x\n" + _run_line(res.run))
 
 
 def _view(model, frames, fps: float) -> None:
@@ -374,7 +404,7 @@ def cmd_emulate(args) -> None:
     faults = parse_faults(args.faults) if args.faults else None
     plant = None
     if args.sim:
-        from .hardware.twin import MujocoPlant
+        from .sim.twin import MujocoPlant
 
         plant = MujocoPlant(robot, args.terrain)
     ids = [int(v) for v in robot.servo_id.ravel()]
@@ -462,46 +492,70 @@ class _ImuPty:
 
 
 def cmd_robot(args) -> None:
-    from .hardware.runner import DryRunBus, run_robot
-    from .walk import make_walker
+    from .io.dryrun import DryRunBackend
+    from .io.loop import run
+    from .locomotion.controller import Controller
 
+    cfg, sources = _walk_setup(args)
     robot = _robot(args)
-    walker, state = make_walker(args.gait, args.preset, robot=robot)
+    controller = Controller(cfg, robot)  # every scheduled change is checked before anything moves
     if args.dry_run:
-        bus = DryRunBus(robot)
+        backend = DryRunBackend(robot, controller.dt)
     else:
         if not args.port:
             from .errors import ParameterError
 
             raise ParameterError("--port", None, "a serial device (or --dry-run)")
+        from .hardware.backend import DynamixelBackend
         from .hardware.driver import DynamixelBus
 
         bus = DynamixelBus(args.port, robot, baud=args.baud)
-    imu = None
-    if args.imu_port:
-        from .hardware.imu import SerialImuReader
+        imu = None
+        try:
+            if args.imu_port:
+                from .hardware.imu import SerialImuReader
 
-        imu = SerialImuReader(args.imu_port, args.imu_baud)
+                imu = SerialImuReader(args.imu_port, args.imu_baud)
+        except BaseException:
+            bus.close()
+            raise
+        backend = DynamixelBackend(bus, robot, controller.dt, imu=imu, torque_off_at_end=args.torque_off)
+    _catch_sigterm()
     try:
-        rep = run_robot(bus, walker, state, args.duration, imu=imu, telemetry=args.log,
-                        attitude_control=args.attitude_control, torque_off_at_end=args.torque_off)
+        rep = run(backend, controller, cfg.duration_s, _observers(args), sources)
     finally:
-        bus.close()
-        if imu is not None:
-            imu.close()
+        backend.close()
     d = rep.to_dict()
+    d["comm_errors"] = getattr(backend, "comm_errors", 0)
     _emit(args, d, f"{rep.ticks} ticks at {rep.achieved_hz:.1f} Hz (target {rep.rate_hz:g}), jitter "
-                   f"{rep.jitter_ms:.2f} ms, {rep.overruns} overruns, {rep.comm_errors} communication errors; "
-                   f"{rep.reason}")
+                   f"{rep.jitter_ms:.2f} ms, {rep.overruns} overruns, {d['comm_errors']} communication errors\n"
+                   + _run_line(rep))
     if rep.held:
         raise SystemExit(3)
+
+
+def cmd_log(args) -> None:
+    from .io.telemetry import load_log
+
+    lg = load_log(args.file)
+    if args.plot:
+        from .plotting import plot_footfall
+
+        plot_footfall(lg.t, lg.swing, args.plot, title=f"{Path(args.file).name}: feet on the ground")
+    gaits = list(dict.fromkeys(lg.gait))
+    d = {"ticks": len(lg.t), "duration_s": float(lg.t[-1] - lg.t[0]) if len(lg.t) else 0.0, "gaits": gaits,
+         "duty_factor": lg.duty_factor(), "measured_joints": bool(np.isfinite(lg.q_meas).any()),
+         "imu": bool(np.isfinite(lg.rpy).any()),
+         "margin_min_m": float(np.nanmin(lg.margin_m)) if np.isfinite(lg.margin_m).any() else None}
+    duty = ", ".join(f"{k} {v:.3f}" for k, v in d["duty_factor"].items())
+    _emit(args, d, f"{d['ticks']} ticks, {d['duration_s']:.2f} s, gaits {' -> '.join(gaits)}\n  duty factor: {duty}")
 
 
 def cmd_reproduce(args) -> None:
     from .sim.video import ensure_offscreen_gl
 
     ensure_offscreen_gl()  # the report has a video still; before mujoco is imported
-    from .reproduce import run_reproduce
+    from .experiments.reproduce import run_reproduce
 
     out = run_reproduce(Path(args.out), quick=args.quick, progress=not args.json)
     _emit(args, out, f"wrote {args.out}/index.html: {out['claims']} claims, {out['agree']} agree, "
@@ -512,7 +566,7 @@ def cmd_demo(args) -> None:
     from .sim.video import ensure_offscreen_gl
 
     ensure_offscreen_gl()  # the demo renders a video; before mujoco is imported
-    from .demo import run_demo
+    from .experiments.demo import run_demo
 
     out = run_demo(Path(args.out), progress=not args.json)
     _emit(args, out, f"wrote {len(out['files'])} files to {args.out}: " + ", ".join(out["files"]))
@@ -586,7 +640,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--plot", metavar="FILE")
     p.set_defaults(func=cmd_map)
 
-    from .control.tracking import LAWS
+    from .locomotion.tracking import LAWS
 
     p = add("track", "one leg tracks one 2 s tripod cycle (thesis Section 5.3)")
     p.add_argument("--law", choices=LAWS, default="thesis", help="tracking law (default %(default)s)")
@@ -597,32 +651,18 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--plot", metavar="FILE", help="errors, joint velocities and angles, foot path")
     p.set_defaults(func=cmd_track)
 
+    from .locomotion.config import add_walk_options
+
     p = add("walk", "a kinematic six-leg walk: duty factors, stability, tracking, speed")
-    p.add_argument("--gait", choices=GAIT_NAMES, default="tripod")
-    p.add_argument("--preset", choices=PRESET_NAMES, default="default")
-    p.add_argument("--law", choices=LAWS, default="pinv")
-    p.add_argument("--cycles", type=int, default=6, help="CPG cycles, the first not measured (default 6)")
-    p.add_argument("--rate", type=_finite("--rate"), default=100.0, help="control rate, Hz (default 100)")
-    p.add_argument("--heading", type=_finite("--heading"), default=0.0, help="walking direction beta, rad")
-    p.add_argument("--yaw-rate", type=_finite("--yaw-rate"), default=0.0, help="turning rate, rad/s")
-    p.add_argument("--step-length", type=_finite("--step-length"), default=None, help="stroke r, m (default 0.07)")
+    add_walk_options(p)
     p.add_argument("--robot", metavar="TOML", default=None, help="robot description (default: shipped)")
-    p.add_argument("--export", metavar="FILE", help="joint trajectories and targets, .csv or .npz")
+    p.add_argument("--export", metavar="FILE.npz", help="every array of the walk")
     p.add_argument("--plot", metavar="FILE", help="footfall diagram")
     p.set_defaults(func=cmd_walk)
 
     p = add("sim", "walk the robot in MuJoCo physics and measure it from ground truth")
-    p.add_argument("--gait", choices=GAIT_NAMES, default="tripod")
-    p.add_argument("--preset", choices=PRESET_NAMES, default="default")
+    add_walk_options(p)
     p.add_argument("--terrain", default="flat", help="flat, slope:DEG[:DIR_DEG] or rough:HEIGHT_M (default flat)")
-    p.add_argument("--duration", type=_finite("--duration"), default=20.0, help="s (default 20)")
-    p.add_argument("--attitude-control", action="store_true", help="level the body with the IMU")
-    p.add_argument("--touch-feedback", action="store_true", help="end swings where the feet touch")
-    p.add_argument("--no-heading-control", action="store_true", help="do not hold the heading with the IMU")
-    p.add_argument("--law", choices=LAWS, default="pinv")
-    p.add_argument("--period", type=_finite("--period"), default=None, help="CPG cycle, s (default 2)")
-    p.add_argument("--step-length", type=_finite("--step-length"), default=None, help="stroke r, m (default 0.07)")
-    p.add_argument("--transitions", metavar="GAIT@S,...", default=None, help="switch gaits while walking")
     p.add_argument("--seed", type=int, default=0, help="terrain and sensor noise seed")
     p.add_argument("--robot", metavar="TOML", default=None, help="robot description (default: shipped)")
     p.add_argument("--video", metavar="FILE", help="render to .mp4 or .gif (offscreen, follows the robot)")
@@ -641,19 +681,20 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_emulate)
 
     p = add("robot", "walk the real robot (or the emulator) through the Dynamixel bus")
+    add_walk_options(p)
     p.add_argument("--port", default=None, help="serial device of the servo bus")
     p.add_argument("--baud", type=int, default=1_000_000)
-    p.add_argument("--gait", choices=GAIT_NAMES, default="tripod")
-    p.add_argument("--preset", choices=PRESET_NAMES, default="default")
-    p.add_argument("--duration", type=_finite("--duration"), default=10.0, help="s (default 10)")
-    p.add_argument("--dry-run", action="store_true", help="compute and log the commands without a port")
-    p.add_argument("--log", metavar="FILE", help="telemetry CSV, flushed every tick")
+    p.add_argument("--dry-run", action="store_true", help="compute, check and log the commands without a port")
     p.add_argument("--imu-port", default=None, help="serial device of the IMU ($IMU frames)")
     p.add_argument("--imu-baud", type=int, default=115200)
-    p.add_argument("--attitude-control", action="store_true")
     p.add_argument("--torque-off", action="store_true", help="turn the torque off at the end")
     p.add_argument("--robot", metavar="TOML", default=None)
     p.set_defaults(func=cmd_robot)
+
+    p = add("log", "summarise and plot a telemetry log written by walk, sim or robot")
+    p.add_argument("file", help="the --log CSV")
+    p.add_argument("--plot", metavar="FILE", help="footfall diagram")
+    p.set_defaults(func=cmd_log)
 
     p = add("reproduce", "regenerate the thesis's results and check its claims in one HTML report")
     p.add_argument("--out", default="hexcpg-report", help="output folder (default %(default)s)")

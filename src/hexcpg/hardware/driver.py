@@ -2,7 +2,7 @@
 
 :class:`DynamixelBus` is the only place that knows servo IDs and ticks: it takes and
 returns joint angles in radians (6, 4), converting with each joint's ID, direction and
-zero from the robot description (:mod:`hexcpg.hardware.ax12a`). Each tick it sends the
+zero from the robot description (:mod:`hexcpg.ax12a`). Each tick it sends the
 24 goal positions as one SYNC_WRITE; Protocol 1.0 has no sync read, so feedback is read
 servo by servo (:meth:`read_loads`, :meth:`read_positions`).
 
@@ -22,17 +22,16 @@ The usual AX-12 pitfalls, handled here:
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 
 from ..errors import HexcpgError, ParameterError
 from ..legs import LEG_NAMES, N_LEGS
 from ..robot import Robot
-from . import ax12a
+from .. import ax12a
+from ..ax12a import ServoMap
 
 PROTOCOL = 1.0
-AX12A_MODEL_NUMBER = 12
+AX12A_MODEL_NUMBER = ax12a.AX12A_MODEL_NUMBER
 SDK_BAUDS = (9600, 19200, 38400, 57600, 115200, 230400, 460800, 500000, 576000, 921600, 1000000)
 DEFAULT_RETRIES = 2  # two retries: 1 % corrupt replies almost never fail a read
 # The SDK assumes a 16 ms USB latency in every reply timeout (2 x 16 + 2 ms). With the
@@ -54,36 +53,6 @@ class CommError(DriverError):
     def __init__(self, servo_id: int, where: str, result: str):
         self.servo_id, self.where, self.result = servo_id, where, result
         super().__init__(f"servo {servo_id} ({where}): {result}")
-
-
-@dataclass(frozen=True)
-class ServoMap:
-    """Which servo is which joint, from the robot description."""
-
-    ids: np.ndarray  # (6, 4) int
-    direction: np.ndarray  # (6, 4) int
-    zero: np.ndarray  # (6, 4) rad
-    lower: np.ndarray  # (4,) rad
-    upper: np.ndarray  # (4,) rad
-
-    @classmethod
-    def of(cls, robot: Robot) -> "ServoMap":
-        return cls(ids=robot.servo_id, direction=robot.servo_direction, zero=robot.servo_zero,
-                   lower=robot.lower, upper=robot.upper)
-
-    def where(self, servo_id: int) -> str:
-        hit = np.argwhere(self.ids == servo_id)
-        if not hit.size:
-            return "not in the robot description"
-        i, j = hit[0]
-        return f"{LEG_NAMES[i]} joint {j + 1}"
-
-    def to_ticks(self, q: np.ndarray) -> np.ndarray:
-        """(6, 4) int ticks; raises ParameterError on a non-finite angle (nothing is sent)."""
-        return ax12a.rad_to_ticks(q, self.zero, self.direction, self.lower, self.upper)
-
-    def to_rad(self, ticks: np.ndarray) -> np.ndarray:
-        return ax12a.ticks_to_rad(ticks, self.zero, self.direction)
 
 
 class DynamixelBus:

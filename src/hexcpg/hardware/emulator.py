@@ -55,7 +55,7 @@ import numpy as np
 
 from ..errors import HexcpgError, ParameterError, UnknownNameError
 from . import protocol1 as p1
-from .ax12a import (
+from ..ax12a import (
     AX12A_BAUD_CLOCK_BPS, AX12A_BAUD_TOLERANCE, AX12A_CENTRE_TICK, AX12A_DIRECTION_BIT,
     AX12A_MAX_TICK, AX12A_RAD_PER_TICK, AX12A_RETURN_DELAY_UNIT_S, AX12A_SPEED_MAX_RAW,
     AX12A_SPEED_UNIT_RAD_S, CONTROL_TABLE_SIZE, ERROR_BIT, REG, Register, factory_table,
@@ -776,3 +776,19 @@ class AX12Emulator:
                 _, writable, _ = select.select([], [master], [], WRITE_WAIT_S)
                 if not writable:
                     return  # nobody reads the port: the status is lost, as on a real bus
+
+
+class EmulatorClock:
+    """The emulator's bus clock as the runner's clock: waiting lets bus time (and the
+    twin's physics) pass, so a run's timing is the timing model's, not the CPU's."""
+
+    def __init__(self, emulator):
+        self.emulator = emulator
+
+    def now(self) -> float:
+        return float(self.emulator.time_s)
+
+    def sleep_until(self, t: float) -> None:
+        dt = t - self.now()
+        if dt > 0:
+            self.emulator.idle(dt)

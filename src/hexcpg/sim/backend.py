@@ -1,26 +1,31 @@
 """The MuJoCo backend: joint commands in, servo-like sensor readings out.
 
-:class:`MujocoBackend` offers the interface the hardware driver will offer too:
-``command(q)`` sends 24 joint angles (checked: finite and inside the limits, quantised
-to servo ticks), ``step()`` lets one control period of physics pass, and ``read()``
-returns what the servos and the IMU would report. ``truth()`` gives what only a
-simulation knows (base pose, foot contacts), for measuring.
+:class:`MujocoBackend` implements :class:`hexcpg.io.backend.Backend`, as the Dynamixel
+bus does: ``command(q)`` sends 24 joint angles (checked: finite and inside the limits,
+quantised to servo ticks), ``advance()`` lets one control period of physics pass, and
+``read()`` returns what the servos and the IMU would report. ``truth()`` and
+``joint_state()`` give what only a simulation knows (base pose, foot contacts, the
+joints' true state), for measuring and for the digital twin.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import mujoco
 import numpy as np
 
 from ..errors import HexcpgError, ParameterError, ShapeError
+from ..io.loop import move_to
+from ..locomotion.controller import Observation
 from ..legs import LEG_NAMES, N_LEGS
 from ..robot import Robot
-from . import servo
+from . import sensors, servo
 from .mjcf import FOOT_RADIUS_M, Terrain
 
 N_JOINTS = 4
+SETTLE_S = 0.5  # standing still after the drop onto the ground, before the walk
 
 
 class SimulationError(HexcpgError):
@@ -59,11 +64,39 @@ class Truth:
     torque: np.ndarray
 
 
-class MujocoBackend:
-    """One robot in one scene, stepped at a fixed control period."""
+def quat_rpy(quat: np.ndarray) -> np.ndarray:
+    """Roll, pitch, yaw (rad) of a w, x, y, z quaternion, R = Rz(yaw) Ry(pitch) Rx(roll)
+    (:func:`hexcpg.sim.sensors.quat_to_rpy` without its checks, for the loop)."""
+    w, x, y, z = quat
+    roll = math.atan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
+    pitch = math.asin(max(-1.0, min(1.0, 2 * (w * y - z * x))))
+    yaw = math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
+    return np.array([roll, pitch, yaw])
 
-    def __init__(self, model: mujoco.MjModel, robot: Robot, control_dt: float):
+
+class MujocoBackend:
+    """One robot in one scene, stepped at a fixed control period.
+
+    Parameters
+    ----------
+    model : the compiled scene (:func:`hexcpg.sim.mjcf.build_model`).
+    robot : its description.  control_dt : s, a whole multiple of the model's timestep.
+    terrain : the scene's terrain (for :meth:`start`; default flat).
+    rng : the IMU's noise and bias (default: seed 0).  imu : the IMU model (default mySen-M).
+    """
+
+    name = "mujoco"
+    realtime = False
+
+    def __init__(self, model: mujoco.MjModel, robot: Robot, control_dt: float, terrain: Terrain | None = None,
+                 rng: np.random.Generator | None = None, imu: sensors.ImuModel | None = None):
         self.model, self.robot = model, robot
+        self.dt_s = float(control_dt)
+        self.terrain = terrain
+        self._rng = rng if rng is not None else np.random.default_rng(0)
+        self._imu_model = imu or sensors.ImuModel.mysen_m()
+        self._imu = None
+        self._stand = None
         self.data = mujoco.MjData(model)
         self.substeps = int(round(control_dt / model.opt.timestep))
         if self.substeps < 1 or abs(self.substeps * model.opt.timestep - control_dt) > 1e-9:
@@ -78,7 +111,7 @@ class MujocoBackend:
         adr = model.sensor_adr
         self._touch = np.array([adr[model.sensor(f"{leg}_touch").id] for leg in LEG_NAMES])
         self._base = model.body("base").id
-        self._imu = model.site("imu").id
+        self._imu_site = model.site("imu").id
         self.zero = robot.servo_zero
         self._lo, self._hi = robot.lower - 1e-9, robot.upper + 1e-9
         self.last_command = np.tile(robot.standing_q, (N_LEGS, 1))
@@ -86,6 +119,53 @@ class MujocoBackend:
     @property
     def t(self) -> float:
         return float(self.data.time)
+
+    # -- the backend interface ------------------------------------------------------------
+    def start(self, q_stand: np.ndarray) -> None:
+        """Drop the robot at ``q_stand`` onto the terrain and let it settle for :data:`SETTLE_S`."""
+        from .mjcf import parse_terrain
+
+        self.reset(self.terrain or parse_terrain("flat"), q_stand)
+        self._stand = np.array(q_stand, dtype=float)
+        for _ in range(int(round(SETTLE_S / self.dt_s))):
+            self.step()
+        self._imu = sensors.imu_init(self._imu_model, self._rng)
+        self._t_start = self.t
+
+    def read(self) -> Observation:
+        """Servo positions (ticks), joint loads and the IMU's attitude (bias, noise, 100 Hz)."""
+        d = self.data
+        q = servo.quantise(d.qpos[self._qadr].reshape(N_LEGS, N_JOINTS), self.zero)
+        load = d.actuator_force[self._act].reshape(N_LEGS, N_JOINTS)
+        rpy = None
+        if self._imu is not None:
+            quat = np.empty(4)
+            mujoco.mju_mat2Quat(quat, d.site_xmat[self._imu_site])
+            self._imu, rpy = sensors.imu_read(self._imu_model, self._imu, self.t - self._t_start,
+                                              quat_rpy(quat), self._rng)
+        return Observation(t_s=self.t, q=q, load=load, rpy=rpy)
+
+    def advance(self) -> None:
+        self.step()
+
+    def now(self) -> float:
+        return self.t
+
+    def stop(self, hold: bool) -> str:
+        if hold or self._stand is None:
+            return "hold"
+        move_to(self, self.last_command, self._stand)
+        return "stand"
+
+    def close(self) -> None:
+        pass
+
+    # -- what only a simulation knows ---------------------------------------------------
+    def joint_state(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The joints' true angles (rad), velocities (rad/s) and actuator torques (N m), (6, 4) each."""
+        d = self.data
+        return (d.qpos[self._qadr].reshape(N_LEGS, N_JOINTS).copy(), d.qvel[self._dadr].reshape(N_LEGS, N_JOINTS).copy(),
+                d.actuator_force[self._act].reshape(N_LEGS, N_JOINTS).copy())
 
     def reset(self, terrain: Terrain, q: np.ndarray | None = None, clearance_m: float = 0.005) -> None:
         """The ``home`` keyframe, lifted so the lowest foot is ``clearance_m`` above the ground."""
@@ -131,12 +211,13 @@ class MujocoBackend:
             bad = [mujoco.mjtWarning(i).name for i in np.flatnonzero(counts)]
             raise SimulationError(self.t, ", ".join(bad) or "non-finite state")
 
-    def read(self) -> Reading:
+    def sense(self) -> Reading:
+        """The servos' and the IMU site's raw state (no IMU model)."""
         d = self.data
         q = servo.quantise(d.qpos[self._qadr].reshape(N_LEGS, N_JOINTS), self.zero)
         load = d.actuator_force[self._act].reshape(N_LEGS, N_JOINTS).copy()
         quat = np.empty(4)
-        mujoco.mju_mat2Quat(quat, d.site_xmat[self._imu])
+        mujoco.mju_mat2Quat(quat, d.site_xmat[self._imu_site])
         return Reading(t=self.t, q=q, load=load, quat=quat)
 
     def truth(self) -> Truth:

@@ -1,75 +1,54 @@
-"""The closed-loop walk in MuJoCo, and what it achieves (ground truth).
+"""A walk in MuJoCo, and what it achieves (ground truth).
 
-:func:`simulate_walk` runs one synchronous loop at the servo rate: read the sensors,
-run the feedback, tick the :class:`~hexcpg.walker.Walker`, command the servos, let the
-physics run to the next tick. Everything is recorded in a :class:`SimLog`; a
-:class:`SimResult` holds the metrics, computed from MuJoCo's ground truth.
+:func:`simulate_walk` builds the :class:`~hexcpg.locomotion.controller.Controller` and
+the :class:`~hexcpg.sim.backend.MujocoBackend` and hands them to the one loop
+(:func:`hexcpg.io.loop.run`). :class:`GroundTruth` is an observer of that loop: it
+records what only a simulation knows (base pose, contacts, COM), ends the run when the
+robot falls, and turns the record into a :class:`SimResult`.
 """
 
 from __future__ import annotations
 
 import math
-import time
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..control.feedback import FeedbackGains, feedback_init, feedback_step
-from ..cpg.gaits import gait_spec
-from ..cpg.transition import seed_feed
-from ..errors import ParameterError
+from ..ax12a import AX12A_STALL_TORQUE_NM
+from ..io.backend import StopRun
+from ..io.loop import RunResult, run
 from ..legs import LEG_NAMES, N_LEGS
-from ..mapping import Calibration
+from ..locomotion.config import WalkConfig
+from ..locomotion.controller import Action, Controller, Observation
+from ..locomotion.touch import calibrate_direction_sign, touch_accuracy, touch_from_direction, touch_from_load
 from ..robot import Robot, load_robot
 from ..stability import stability_trace
-from ..walk import make_walker, walk_mapping
-from ..walker import Walker, WalkerState
-from . import sensors
-from .backend import MujocoBackend
+from .backend import MujocoBackend, quat_rpy
 from .mjcf import Terrain, build_model, parse_terrain, standing_height_m
-from .servo import AX12A_STALL_TORQUE_NM
 
-SETTLE_S = 0.5  # standing still after the drop onto the ground
 FALL_HEIGHT_FRACTION = 0.5  # fell: base lower than this fraction of the standing height
 FALL_TILT_DEG = 45.0  # ... or tilted more than this
-# Touch detectors. Joint 1 (the thesis's): the direction of its load; joint 2: its load's
-# magnitude (it carries the weight), with hysteresis.
-TOUCH_SIGN = np.array(sensors.JOINT1_TOUCH_SIGN)  # tests/test_sim_walk.py re-measures it
+# Touch detector on joint 2: its load's magnitude (it carries the weight), with hysteresis.
 JOINT2_TOUCH_NM = 0.2  # best of 0.2-0.7 on flat ground (thesis-notes P4)
 JOINT2_HYSTERESIS_NM = 0.1
 
 
 @dataclass(frozen=True)
 class SimConfig:
-    """One simulated walk."""
+    """One simulated walk: the walking configuration, and the scene it walks in."""
 
-    gait: str = "tripod"
-    preset: str = "default"
+    walk: WalkConfig = field(default_factory=WalkConfig)
     terrain: str = "flat"
-    duration_s: float = 20.0
-    attitude_control: bool = False
-    touch_feedback: bool = False  # measured to slow the walk (thesis-notes P6); opt in
-    heading_control: bool = True
     seed: int = 0
-    control_hz: float = 100.0
-    law: str = "pinv"
-    period_s: float | None = None  # CPG cycle (default: the preset's, 2 s)
-    step_length_m: float | None = None
-    lift_gain_m: float | None = None
-    heading_rad: float = 0.0
-    transitions: tuple[tuple[float, str], ...] = ()  # (time s, gait) switches
     video_fps: float | None = None  # record frames for a video at this rate
 
     def __post_init__(self) -> None:
-        if not math.isfinite(self.duration_s) or self.duration_s <= 0:
-            raise ParameterError("duration", self.duration_s, "> 0 s")
-        if self.period_s is not None and not (math.isfinite(self.period_s) and self.period_s > 0):
-            raise ParameterError("period", self.period_s, "> 0 s")
         parse_terrain(self.terrain)
 
-    @property
-    def touch(self) -> bool:
-        return bool(self.touch_feedback)
+    @classmethod
+    def of(cls, terrain: str = "flat", seed: int = 0, video_fps: float | None = None, **walk) -> "SimConfig":
+        """``SimConfig(WalkConfig(**walk), terrain, seed, video_fps)``."""
+        return cls(walk=WalkConfig(**walk), terrain=terrain, seed=seed, video_fps=video_fps)
 
 
 @dataclass(frozen=True)
@@ -120,12 +99,14 @@ class SimResult:
     command_step_max_rad: float
     realtime_factor: float
     controller_share: float
+    run: RunResult = field(repr=False)
     log: SimLog = field(repr=False)
 
     def to_dict(self) -> dict:
-        c = self.config
-        return {"gait": c.gait, "preset": c.preset, "terrain": parse_terrain(c.terrain).spec,
-                "duration_s": self.duration_s, "attitude_control": c.attitude_control, "touch_feedback": c.touch,
+        w = self.config.walk
+        return {"gait": w.gait, "preset": w.preset, "terrain": parse_terrain(self.config.terrain).spec,
+                "duration_s": self.duration_s, "attitude_control": w.attitude_control,
+                "heading_hold": w.heading_hold, "touch_feedback": w.touch_feedback,
                 "speed_mps": self.speed_mps, "ideal_speed_mps": self.ideal_speed_mps,
                 "speed_ratio": self.speed_ratio, "heading_drift_deg_per_m": self.heading_drift_deg_per_m,
                 "lateral_drift_m": self.lateral_drift_m, "body_height_m": self.body_height_m,
@@ -136,154 +117,103 @@ class SimResult:
                 "touch_accuracy": self.touch_accuracy, "torque_max_nm": self.torque_max_nm,
                 "torque_stall_ratio": self.torque_max_nm / AX12A_STALL_TORQUE_NM,
                 "command_step_max_rad": self.command_step_max_rad,
-                "realtime_factor": self.realtime_factor, "controller_share": self.controller_share}
+                "realtime_factor": self.realtime_factor, "controller_share": self.controller_share,
+                "reason": self.run.reason, "ending": self.run.ending}
 
 
-def _walker_for(cfg: SimConfig, gait: str, robot: Robot) -> tuple[Walker, WalkerState]:
-    changes = {}
-    if cfg.step_length_m is not None:
-        changes["step_length_m"] = cfg.step_length_m
-    if cfg.lift_gain_m is not None:
-        changes["lift_gain_m"] = cfg.lift_gain_m
-    mapping = walk_mapping(cfg.preset, heading_rad=cfg.heading_rad, **changes)
-    if cfg.period_s is None:
-        return make_walker(gait, cfg.preset, cfg.law, cfg.control_hz, mapping, robot)
-    from ..control.tracking import TrackingParams
-    from ..cpg.gaits import gait_network
+class GroundTruth:
+    """Observer: records MuJoCo's ground truth every tick and stops the run at a fall."""
 
-    net = gait_network(gait, cfg.preset)
-    base = make_walker(gait, cfg.preset, cfg.law, cfg.control_hz, mapping, robot)[0].calibration.period_s
-    net = net.with_period_scale(cfg.period_s / base)
-    return Walker.create(robot, net, gait_spec(gait, cfg.preset).duty_factor, mapping,
-                         TrackingParams(law=cfg.law, dt=1.0 / cfg.control_hz))
+    def __init__(self, backend: MujocoBackend, terrain: Terrain, robot: Robot, n_ticks: int,
+                 video_every: int = 0):
+        self.backend, self.terrain = backend, terrain
+        self.stand_h = standing_height_m(robot)
+        self.every = video_every
+        nq = backend.model.nq
+        self.n = 0
+        shapes = {"t": (), "base_pos": (3,), "rpy": (3,), "imu_rpy": (3,), "com": (3,), "foot_pos": (N_LEGS, 3),
+                  "contact": (N_LEGS,), "swing": (N_LEGS,), "load": (N_LEGS, 4), "q_cmd": (N_LEGS, 4),
+                  "q_meas": (N_LEGS, 4)}
+        self._rec = {k: np.zeros((n_ticks, *s), dtype=bool if k in ("contact", "swing") else float)
+                     for k, s in shapes.items()}
+        self._frames: list[np.ndarray] = [] if video_every else None
+        self._nq = nq
+        self.fell_at: float | None = None
+
+    def on_tick(self, k: int, obs: Observation, action: Action) -> None:
+        tr = self.backend.truth()
+        r, i = self._rec, self.n
+        r["t"][i] = action.t_s
+        r["base_pos"][i] = tr.base_pos
+        r["rpy"][i] = rpy = quat_rpy(tr.base_quat)
+        r["imu_rpy"][i] = obs.rpy if obs.rpy is not None else np.nan
+        r["com"][i] = tr.com
+        r["foot_pos"][i] = tr.foot_pos
+        r["contact"][i] = tr.contact
+        r["swing"][i] = action.tick.swing
+        r["load"][i] = obs.load
+        r["q_cmd"][i] = action.q
+        r["q_meas"][i] = obs.q
+        self.n = i + 1
+        if self.every and k % self.every == 0:
+            self._frames.append(self.backend.data.qpos.copy())
+        # the physics has not stepped yet: this is the state the tick measured
+        height = tr.base_pos[2] - self.terrain.height(tr.base_pos[0], tr.base_pos[1])
+        tilt = math.degrees(math.acos(max(-1.0, min(1.0, math.cos(rpy[0]) * math.cos(rpy[1])))))
+        if height < FALL_HEIGHT_FRACTION * self.stand_h or tilt > FALL_TILT_DEG:
+            self.fell_at = action.t_s
+            raise StopRun(f"fell at {action.t_s:.2f} s")
+
+    def close(self) -> None:
+        pass
+
+    def log(self, dt: float) -> SimLog:
+        arrays = {k: v[:self.n] for k, v in self._rec.items()}
+        fp = arrays["foot_pos"]
+        arrays["foot_vel"] = np.gradient(fp, dt, axis=0) if len(fp) > 1 else np.zeros_like(fp)
+        frames = np.array(self._frames) if self._frames else np.zeros((0, self._nq))
+        return SimLog(frames=frames, **arrays)
 
 
-def _mixed(old: Walker, new: Walker, use_new: np.ndarray) -> Walker:
-    """``new`` with ``old``'s mapping calibration and strokes kept for legs not yet switched."""
-    a, b = old.calibration, new.calibration
-    pick = lambda x, y: np.where(use_new, y, x)  # noqa: E731
-    cal = Calibration(period_s=b.period_s, duty_factor=b.duty_factor, threshold=pick(a.threshold, b.threshold),
-                      peak=pick(a.peak, b.peak), swing_s=pick(a.swing_s, b.swing_s),
-                      stance_s=pick(a.stance_s, b.stance_s))
-    return replace(new, calibration=cal, stroke=np.where(use_new[:, None], new.stroke, old.stroke))
-
-
-def _rpy(quat: np.ndarray) -> np.ndarray:
-    """Roll, pitch, yaw (rad) of a w, x, y, z quaternion, R = Rz(yaw) Ry(pitch) Rx(roll)
-    (:func:`hexcpg.sim.sensors.quat_to_rpy` without its checks, for the loop)."""
-    w, x, y, z = quat
-    roll = math.atan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
-    pitch = math.asin(max(-1.0, min(1.0, 2 * (w * y - z * x))))
-    yaw = math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
-    return np.array([roll, pitch, yaw])
-
-
-def simulate_walk(cfg: SimConfig, robot: Robot | None = None) -> SimResult:
-    """Run ``cfg`` in MuJoCo and measure it."""
-    robot = robot or load_robot()
+def scene(robot: Robot, cfg: SimConfig) -> tuple[MujocoBackend, Terrain]:
+    """The MuJoCo backend for ``cfg``'s terrain and seed (the IMU's noise from the same seed)."""
     terrain = parse_terrain(cfg.terrain)
-    rng = np.random.default_rng(cfg.seed)
-    model = build_model(robot, terrain, cfg.seed)
-    dt = 1.0 / cfg.control_hz
-    backend = MujocoBackend(model, robot, dt)
-    walker, ws = _walker_for(cfg, cfg.gait, robot)
-    backend.reset(terrain, ws.q)
-    for _ in range(int(round(SETTLE_S / dt))):
-        backend.step()
-    imu_model = sensors.ImuModel.mysen_m()
-    imu = sensors.imu_init(imu_model, rng)
-    imu, first = sensors.imu_read(imu_model, imu, -dt, _rpy(backend.read().quat), rng)
-    fs = feedback_init(first[2])  # hold the heading the IMU reads at the start (its bias cancels)
-    gains = FeedbackGains(attitude=cfg.attitude_control, heading=cfg.heading_control, touch=cfg.touch)
-    stand_h = standing_height_m(robot)
-    pending = sorted(cfg.transitions)
-    switch_at: float | None = None
-    seeding: tuple[float, np.ndarray, float, float] | None = None
-    old_walker, target_walker, use_new = walker, walker, np.ones(N_LEGS, bool)
-    touch_state = np.zeros(N_LEGS, bool)
-    every = max(1, int(round(cfg.control_hz / cfg.video_fps))) if cfg.video_fps else 0
-    rec: dict[str, list] = {k: [] for k in SimLog.__dataclass_fields__}
-    n = int(round(cfg.duration_s / dt))
-    fell_at = None
-    t_ctrl = 0.0
-    wall0 = time.perf_counter()
-    for k in range(n):
-        t = k * dt
-        c0 = time.perf_counter()
-        reading = backend.read()
-        true_rpy = _rpy(reading.quat)
-        imu, imu_rpy = sensors.imu_read(imu_model, imu, t, true_rpy, rng)
-        touch_state = sensors.touch_direction_step(reading.load[:, 0], touch_state, TOUCH_SIGN)
-        # gait transitions: at the first L1 swing onset after the requested time
-        if pending and t >= pending[0][0] and switch_at is None:
-            switch_at = pending[0][0]
-        if switch_at is not None and ws.mapper.swing[0] and ws.mapper.phase_start_s[0] >= ws.t - 1.5 * dt:
-            gait_new = pending.pop(0)[1]
-            new_walker, _ = _walker_for(cfg, gait_new, robot)
-            old_walker, target_walker, use_new = walker, new_walker, ~ws.mapper.swing
-            walker = _mixed(old_walker, target_walker, use_new)
-            m = ws.mapper  # re-anchor every leg on the ground so its new durations start now
-            start_off = np.where(use_new[:, None], m.offset, m.start_offset)
-            start = np.where(use_new, m.t, m.phase_start_s)
-            ws = replace(ws, mapper=replace(m, start_offset=start_off, phase_start_s=start))
-            spec = gait_spec(gait_new, cfg.preset)
-            seeding = (ws.t, spec.target_phase(), new_walker.calibration.period_s, new_walker.network.params.u0)
-            switch_at = None
-        if not use_new.all():  # legs still finishing an old swing take the new rows at touchdown
-            landed = ~ws.mapper.swing & ~use_new
-            if landed.any():
-                use_new = use_new | landed
-                walker = _mixed(old_walker, target_walker, use_new)
-        feed = None
-        if seeding is not None:
-            t0s, phase, period, u0 = seeding
-            if ws.t - t0s < period:
-                feed = seed_feed(phase, ws.t - t0s, period, u0)
-            else:
-                seeding = None
-        feet_z = walker.feet(reading.q)[:, 2] - walker.feet0[:, 2] if gains.touch else None
-        fs, ws, ov = feedback_step(gains, fs, walker, ws, imu_rpy, touch_state, dt, feet_z)
-        swing_now = ws.mapper.swing.copy()
-        ws, _tick = walker.tick(ws, feet0=ov.feet0, feed=feed, stroke=ov.stroke)
-        backend.command(ws.q)
-        t_ctrl += time.perf_counter() - c0
-        backend.step()
-        tr = backend.truth()
-        for key, val in (("t", t), ("base_pos", tr.base_pos), ("rpy", true_rpy), ("imu_rpy", imu_rpy),
-                         ("com", tr.com), ("foot_pos", tr.foot_pos),
-                         ("contact", tr.contact), ("swing", swing_now), ("load", reading.load),
-                         ("q_cmd", ws.q), ("q_meas", reading.q)):
-            rec[key].append(val)
-        if every and k % every == 0:
-            rec["frames"].append(backend.data.qpos.copy())
-        height = tr.base_pos[2] - terrain.height(tr.base_pos[0], tr.base_pos[1])
-        tilt = math.degrees(math.acos(max(-1.0, min(1.0, 1 - 2 * (tr.base_quat[1] ** 2 + tr.base_quat[2] ** 2)))))
-        if height < FALL_HEIGHT_FRACTION * stand_h or tilt > FALL_TILT_DEG:
-            fell_at = t
-            break
-    wall = time.perf_counter() - wall0
-    frames = np.array(rec.pop("frames")) if rec["frames"] else np.zeros((0, model.nq))
-    arrays = {k: np.array(v) for k, v in rec.items() if k not in ("frames", "foot_vel")}
-    fp = arrays["foot_pos"]
-    arrays["foot_vel"] = np.gradient(fp, dt, axis=0) if len(fp) > 1 else np.zeros_like(fp)
-    log = SimLog(frames=frames, **arrays)
-    sim_t = len(log.t) * dt
-    return _measure(cfg, walker, terrain, log, dt, fell_at, sim_t / wall, t_ctrl / wall)
+    backend = MujocoBackend(build_model(robot, terrain, cfg.seed), robot, 1.0 / cfg.walk.control_hz,
+                            terrain=terrain, rng=np.random.default_rng(cfg.seed))
+    return backend, terrain
 
 
-def _measure(cfg: SimConfig, walker: Walker, terrain: Terrain, log: SimLog, dt: float, fell_at: float | None,
-             rtf: float, ctrl_share: float) -> SimResult:
+def simulate_walk(cfg: SimConfig, robot: Robot | None = None, observers=(), sources=()) -> SimResult:
+    """Run ``cfg`` in MuJoCo through the one loop and measure it from ground truth.
+
+    ``observers`` (e.g. a :class:`~hexcpg.io.telemetry.TelemetryCSV`) and command
+    ``sources`` are passed to :func:`hexcpg.io.loop.run` beside the ground truth.
+    """
+    robot = robot or load_robot()
+    controller = Controller(cfg.walk, robot)
+    backend, terrain = scene(robot, cfg)
+    dt = controller.dt
+    n = int(round(cfg.walk.duration_s / dt))
+    every = max(1, int(round(cfg.walk.control_hz / cfg.video_fps))) if cfg.video_fps else 0
+    truth = GroundTruth(backend, terrain, robot, n, every)
+    result = run(backend, controller, cfg.walk.duration_s, [truth, *observers], sources)
+    return _measure(cfg, controller, terrain, truth.log(dt), dt, truth.fell_at, result)
+
+
+def _measure(cfg: SimConfig, controller: Controller, terrain: Terrain, log: SimLog, dt: float,
+             fell_at: float | None, result: RunResult) -> SimResult:
+    walker = controller.walker
     period = walker.calibration.period_s
     start = min(int(round(period / dt)), max(len(log.t) - 2, 0))
     w = slice(start, len(log.t))
-    heading = _rpy_yaw0(log, start) + cfg.heading_rad
+    heading = (float(log.rpy[start, 2]) if len(log.rpy) else 0.0) + controller.heading_rad
     u = np.array([math.cos(heading), math.sin(heading)])
     v = np.array([-u[1], u[0]])
     d = log.base_pos[w][-1, :2] - log.base_pos[w][0, :2]
     span = max((len(log.t) - 1 - start) * dt, dt)
     along, lateral = float(d @ u), float(d @ v)
     speed = along / span
-    ideal = walker.mapping.step_length_m / (walker.calibration.duty_factor * period)
+    ideal = controller.step_length_m / (walker.calibration.duty_factor * period)
     yaw = np.unwrap(log.rpy[w][:, 2])
     drift = abs(math.degrees(yaw[-1] - yaw[0])) / max(abs(along), 1e-3)
     heights = log.base_pos[w][:, 2] - np.array([terrain.height(x, y) for x, y in log.base_pos[w][:, :2]])
@@ -295,9 +225,8 @@ def _measure(cfg: SimConfig, walker: Walker, terrain: Terrain, log: SimLog, dt: 
     c, s = np.cos(-log.rpy[w][:, 2]), np.sin(-log.rpy[w][:, 2])
     feet_xy = np.stack([c[:, None] * rel[..., 0] - s[:, None] * rel[..., 1],
                         s[:, None] * rel[..., 0] + c[:, None] * rel[..., 1]], axis=-1)
-    stab = stability_trace(feet_xy, contact, (0.0, 0.0), cfg.heading_rad)
+    stab = stability_trace(feet_xy, contact, (0.0, 0.0), controller.heading_rad)
     slip = np.linalg.norm(log.foot_vel[w][..., :2], axis=-1)[contact]
-    det = _touch_detectors(log, w)
     q = log.q_cmd
     step = float(np.max(np.abs(np.diff(q, axis=0)))) if len(q) > 1 else 0.0
     torque = float(np.max(np.abs(log.load))) if len(log.load) else 0.0
@@ -308,12 +237,8 @@ def _measure(cfg: SimConfig, walker: Walker, terrain: Terrain, log: SimLog, dt: 
                      pitch_rms_deg=float(np.sqrt(np.mean(pitch ** 2))), pitch_max_deg=float(np.max(np.abs(pitch))),
                      duty_factor=duty, stability_margin_min_m=stab.margin_min_m,
                      foot_slip_mps=float(np.mean(slip)) if slip.size else 0.0, torque_max_nm=torque,
-                     touch_accuracy=det, command_step_max_rad=step, realtime_factor=rtf,
-                     controller_share=ctrl_share, log=log)
-
-
-def _rpy_yaw0(log: SimLog, start: int) -> float:
-    return float(log.rpy[start, 2]) if len(log.rpy) else 0.0
+                     touch_accuracy=_touch_detectors(log, w), command_step_max_rad=step,
+                     realtime_factor=result.realtime_factor, controller_share=result.controller_share, run=result, log=log)
 
 
 def _touch_detectors(log: SimLog, w: slice) -> dict:
@@ -322,8 +247,11 @@ def _touch_detectors(log: SimLog, w: slice) -> dict:
     if len(truth) < 2:
         return {}
     load = log.load[w]
-    sign = sensors.calibrate_direction_sign(load[:, :, 0], truth)
-    j1 = sensors.touch_from_direction(load[:, :, 0], sign)
-    j2 = sensors.touch_from_load(load[:, :, 1], JOINT2_TOUCH_NM, JOINT2_HYSTERESIS_NM)
-    return {"joint1_direction": sensors.touch_accuracy(j1, truth)["balanced_accuracy"],
-            "joint2_load": sensors.touch_accuracy(j2, truth)["balanced_accuracy"]}
+    sign = calibrate_direction_sign(load[:, :, 0], truth)
+    j1 = touch_from_direction(load[:, :, 0], sign)
+    j2 = touch_from_load(load[:, :, 1], JOINT2_TOUCH_NM, JOINT2_HYSTERESIS_NM)
+    return {"joint1_direction": touch_accuracy(j1, truth)["balanced_accuracy"],
+            "joint2_load": touch_accuracy(j2, truth)["balanced_accuracy"]}
+
+
+__all__ = ["SimConfig", "SimLog", "SimResult", "GroundTruth", "simulate_walk", "scene"]

@@ -13,14 +13,7 @@ import math
 
 import numpy as np
 
-# Table 2.1
-AX12A_MASS_KG = 0.0546
-AX12A_STALL_TORQUE_NM = 1.5
-AX12A_NO_LOAD_SPEED_RAD_S = 59.0 * 2.0 * math.pi / 60.0  # 59 rpm = 6.178 rad/s
-AX12A_RANGE_RAD = math.radians(300.0)
-AX12A_TICKS = 1024  # 0..1023 over 300 deg
-AX12A_RESOLUTION_RAD = AX12A_RANGE_RAD / AX12A_TICKS  # 0.293 deg (Table 2.1: 0.29 deg)
-AX12A_CENTER_TICK = 512
+from ..ax12a import AX12A_NO_LOAD_SPEED_RAD_S, AX12A_RESOLUTION_RAD, AX12A_STALL_TORQUE_NM
 
 # Chosen (docs/thesis-notes.md, P1): the AX-12A's default compliance slope of 32 ramps
 # the torque to its limit over ~ +-8 deg of error; kp = 1.5 N m / 0.15 rad = 10 N m/rad.

@@ -1,7 +1,7 @@
 """Sensory feedback around the walker: attitude, heading and touch (thesis 1.3, 2.2).
 
 One pure :func:`feedback_step` per control tick turns sensor readings into overrides
-for :meth:`hexcpg.walker.Walker.tick`:
+for :meth:`hexcpg.locomotion.walker.Walker.tick`:
 
 * **attitude** (IMU roll and pitch): a PI law on the body's tilt moves every foot's
   P_0 up or down so the body levels, and tilts the strokes by the same angle so the
@@ -14,7 +14,7 @@ for :meth:`hexcpg.walker.Walker.tick`:
   there. The leg's P_0 keeps the height it touched at and relaxes back to the nominal
   ground over its next swing, so each step lands where the ground really is.
 
-Both the MuJoCo and the Dynamixel backends use it.
+The controller (:mod:`hexcpg.locomotion.controller`) runs it for every backend.
 """
 
 from __future__ import annotations
@@ -25,8 +25,8 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from ..legs import N_LEGS
-from ..mapping import MapperState
-from ..walker import Walker, WalkerState
+from .mapping import MapperState
+from .walker import Walker, WalkerState
 
 # Attitude PI: c = KP * tilt + KI * integral(tilt), rad per rad; time constant ~1/KI.
 ATTITUDE_KP = 0.3
@@ -35,6 +35,7 @@ ATTITUDE_MAX_RAD = math.radians(20.0)
 MAX_FOOT_OFFSET_M = 0.04  # the most attitude and terrain feedback move a foot's P_0
 HEADING_GAIN_PER_S = 1.0  # yaw rate per radian of heading error
 HEADING_MAX_RATE_RAD_S = 0.15
+_ZERO2 = np.zeros(2)
 TOUCH_MIN_PROGRESS = 0.9  # a contact ends a swing only this late in it
 GROUND_RELAX_FRACTION = 0.5  # touch height relaxes with this time constant (x swing time)
 
@@ -80,45 +81,56 @@ def _wrap(a: float) -> float:
 
 
 def feedback_step(gains: FeedbackGains, fs: FeedbackState, walker: Walker, ws: WalkerState,
-                  rpy: np.ndarray, touch: np.ndarray, dt: float, feet_z: np.ndarray | None = None,
-                  yaw_rate_cmd: float = 0.0) -> tuple[FeedbackState, WalkerState, Overrides]:
+                  rpy: np.ndarray | None, touch: np.ndarray | None, dt: float, feet_z: np.ndarray | None = None,
+                  yaw_rate_cmd: float = 0.0, stroke: np.ndarray | None = None,
+                  stroke_yaw_rate: float | None = None) -> tuple[FeedbackState, WalkerState, Overrides]:
     """One tick of feedback from the IMU's ``rpy`` (3,) rad, ``touch`` (6,) bool and the
     feet's measured body-frame heights ``feet_z`` (6,) m (forward kinematics of the servos'
-    positions; needed for touch feedback)."""
-    roll, pitch, yaw = float(rpy[0]), float(rpy[1]), float(rpy[2])
+    positions; needed for touch feedback).
+
+    A backend without an IMU gives ``rpy=None`` (attitude and heading feedback then rest),
+    one without load readings ``touch=None`` (touch feedback rests). ``stroke`` (6, 3) m
+    is the commanded stroke, which already turns at ``stroke_yaw_rate`` rad/s (default:
+    the walker's own stroke and yaw rate); ``yaw_rate_cmd`` rad/s is the commanded
+    turning that the heading reference follows.
+    """
+    has_imu, has_touch = rpy is not None, touch is not None
+    roll, pitch, yaw = (float(rpy[0]), float(rpy[1]), float(rpy[2])) if has_imu else (0.0, 0.0, 0.0)
     att_i, ground, mapper = fs.attitude_i, fs.ground_z, ws.mapper
-    corr = np.zeros(2)
+    corr = _ZERO2
     feet0 = walker.feet0
-    if gains.attitude or gains.touch:
-        if gains.attitude:
+    attitude, touching = gains.attitude and has_imu, gains.touch and has_touch
+    if attitude or touching:
+        if attitude:
             tilt = np.array([roll, pitch])
             att_i = np.clip(att_i + gains.attitude_ki * dt * tilt, -ATTITUDE_MAX_RAD, ATTITUDE_MAX_RAD)
             corr = np.clip(gains.attitude_kp * tilt + att_i, -ATTITUDE_MAX_RAD, ATTITUDE_MAX_RAD)
-        if gains.touch:
+        if touching:
             mapper, ground = _touchdowns(walker, mapper, ground, np.asarray(touch, bool), feet_z, dt)
         dz = math.tan(corr[0]) * feet0[:, 1] - math.tan(corr[1]) * feet0[:, 0] + ground
         feet0 = feet0.copy()
         feet0[:, 2] += np.clip(dz, -MAX_FOOT_OFFSET_M, MAX_FOOT_OFFSET_M)
     rate = yaw_rate_cmd
-    if gains.heading:
+    if gains.heading and has_imu:
         err = _wrap(yaw - fs.yaw_ref)
         rate += max(-HEADING_MAX_RATE_RAD_S, min(HEADING_MAX_RATE_RAD_S, -gains.heading_gain * err))
     fs_new = FeedbackState(attitude_i=att_i, yaw_ref=fs.yaw_ref + yaw_rate_cmd * dt, ground_z=ground)
     ws_new = ws if mapper is ws.mapper else replace(ws, mapper=mapper)
-    stroke = _stroke(walker, rate)
-    if gains.attitude:  # the ground is tilted by the correction: strokes follow it
+    base, base_rate = ((walker.stroke, walker.mapping.yaw_rate_rad_s) if stroke is None
+                       else (stroke, walker.mapping.yaw_rate_rad_s if stroke_yaw_rate is None else stroke_yaw_rate))
+    stroke = _stroke(walker, base, base_rate, rate)
+    if attitude:  # the ground is tilted by the correction: strokes follow it
         stroke = stroke.copy()
         stroke[:, 2] = math.tan(corr[0]) * stroke[:, 1] - math.tan(corr[1]) * stroke[:, 0]
     return fs_new, ws_new, Overrides(feet0=feet0, stroke=stroke, correction_rad=corr, yaw_rate_rad_s=rate)
 
 
-def _stroke(walker: Walker, yaw_rate: float) -> np.ndarray:
-    """The walker's strokes with ``yaw_rate`` in place of its mapping's (mapping.strokes)."""
-    base = walker.stroke
-    if yaw_rate == walker.mapping.yaw_rate_rad_s:
+def _stroke(walker: Walker, base: np.ndarray, base_rate: float, yaw_rate: float) -> np.ndarray:
+    """Strokes ``base`` (which turn at ``base_rate``) turning at ``yaw_rate`` instead (mapping.strokes)."""
+    if yaw_rate == base_rate:
         return base
     f0 = walker.feet0
-    k = (yaw_rate - walker.mapping.yaw_rate_rad_s) * walker.calibration.stance_s
+    k = (yaw_rate - base_rate) * walker.calibration.stance_s
     out = base.copy()
     out[:, 0] -= k * f0[:, 1]
     out[:, 1] += k * f0[:, 0]

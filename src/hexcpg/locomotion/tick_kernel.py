@@ -1,19 +1,20 @@
 """One compiled control tick: CPG substeps, mapping and tracking of six legs (numba).
 
-It computes exactly what :meth:`hexcpg.walker.Walker.tick_reference` computes with
+It computes exactly what :meth:`hexcpg.locomotion.walker.Walker.tick_reference` computes with
 numpy (``tests/test_walker.py`` holds them to 1e-9), in one call without temporaries,
 so a tick costs microseconds (``benchmarks/run.py``). Arrays are updated in place;
-:meth:`hexcpg.walker.Walker.tick` gives it copies, so the tick stays a pure function.
+:meth:`hexcpg.locomotion.walker.Walker.tick` gives it copies, so the tick stays a pure function.
 """
 
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numba
 import numpy as np
 
-from .cpg.kernels import step_single
+from ..cpg.kernels import step_single
 
 LAW_CODES = {"thesis": 0, "pinv": 1, "dls": 2}
 # Columns of the per-leg flag output.
@@ -100,20 +101,78 @@ def _fk_jac(dh, q, rot, xyz, p, jac, frames):
         jac[2, j] = zx * dy - zy * dx
 
 
+class TickConstants(NamedTuple):
+    """What a walker's tick reads but never changes (SI units, body frame).
+
+    W (6, 6) CPG weights; P (6, 4) oscillator rows; cpg_dt s and substeps per tick;
+    thr (6,) swing thresholds; lift (6,) m per unit output; swing_s, stance_s (6,) s;
+    cosine: the swing profile; law: a :data:`LAW_CODES` value; K (3, 3) 1/s gain;
+    k0 1/s null-space gain; eps, lam m: the damped law's band and damping; dt s, the
+    tick; lower, upper (4,) rad and vmax (4,) rad/s, the joint limits; dh (4, 3) DH
+    rows (d, a, alpha); mount_rot (6, 3, 3), mount_xyz (6, 3) m; reach m.
+    """
+
+    W: np.ndarray
+    P: np.ndarray
+    cpg_dt: float
+    substeps: int
+    thr: np.ndarray
+    lift: np.ndarray
+    swing_s: np.ndarray
+    stance_s: np.ndarray
+    cosine: bool
+    law: int
+    K: np.ndarray
+    k0: float
+    eps: float
+    lam: float
+    dt: float
+    lower: np.ndarray
+    upper: np.ndarray
+    vmax: np.ndarray
+    dh: np.ndarray
+    mount_rot: np.ndarray
+    mount_xyz: np.ndarray
+    reach: float
+
+
+class TickBuffers(NamedTuple):
+    """The state a tick updates in place, and what it reports.
+
+    In and out: swing (6,) bool; phase_start (6,) s; start_off, offset (6, 3) m; y_prev
+    (6,); q (6, 4) rad; target (6, 3) m. Out only: foot, err (6, 3) m; qdot (6, 4) rad/s;
+    flags (6, 4) bool (columns ``FLAG_*``); y_now (6,), the outputs at the tick's start.
+    """
+
+    swing: np.ndarray
+    phase_start: np.ndarray
+    start_off: np.ndarray
+    offset: np.ndarray
+    y_prev: np.ndarray
+    q: np.ndarray
+    target: np.ndarray
+    foot: np.ndarray
+    err: np.ndarray
+    qdot: np.ndarray
+    flags: np.ndarray
+    y_now: np.ndarray
+
+
 @numba.njit(cache=True)
-def tick_kernel(cpg, W, P, cpg_dt, substeps,
-                t, swing, phase_start, start_off, offset, y_prev,
-                thr, lift, swing_s, stance_s, aep, pep, cosine,
-                q, target, feet0, law, K, k0, eps, lam, dt, lower, upper, vmax,
-                dh, mount_rot, mount_xyz, reach,
-                foot, err, qdot_out, flags, y_now, F):
+def tick_kernel(cpg, c, b, t, feet0, aep, pep, F):
     """Advance everything by one tick in place; returns the CPG state after the tick.
 
-    Shapes: cpg (6, 4); swing (6,) bool; start_off, offset, aep, pep, target, feet0,
-    foot, err (6, 3); q, qdot_out, flags (6, 4); K (3, 3); dh (4, 3); mount_rot
-    (6, 3, 3). ``y_now`` (6,) receives the outputs at the tick's start. ``F`` (6, 2) is
-    the CPG's feed input.
+    ``cpg`` (6, 4) oscillator states; ``c`` :class:`TickConstants`; ``b``
+    :class:`TickBuffers`, updated in place; ``t`` s, the tick's time; ``feet0`` (6, 3) m,
+    P_0 of eq. 4.1; ``aep``, ``pep`` (6, 3) m, the stroke's ends; ``F`` (6, 2) the CPG's
+    feed input.
     """
+    W, P, cpg_dt, substeps = c.W, c.P, c.cpg_dt, c.substeps
+    thr, lift, swing_s, stance_s, cosine = c.thr, c.lift, c.swing_s, c.stance_s, c.cosine
+    law, K, k0, eps, lam, dt = c.law, c.K, c.k0, c.eps, c.lam, c.dt
+    lower, upper, vmax, dh, mount_rot, mount_xyz, reach = c.lower, c.upper, c.vmax, c.dh, c.mount_rot, c.mount_xyz, c.reach
+    swing, phase_start, start_off, offset, y_prev = b.swing, b.phase_start, b.start_off, b.offset, b.y_prev
+    q, target, foot, err, qdot_out, flags, y_now = b.q, b.target, b.foot, b.err, b.qdot, b.flags, b.y_now
     n = q.shape[0]
     for i in range(n):
         y_now[i] = max(cpg[i, 2], 0.0) - max(cpg[i, 0], 0.0)
@@ -131,7 +190,7 @@ def tick_kernel(cpg, W, P, cpg_dt, substeps,
     prim = np.empty(4)
     sec = np.empty(4)
     for i in range(n):
-        # --- mapping (hexcpg.mapping.map_step) ---
+        # --- mapping (hexcpg.locomotion.mapping.map_step) ---
         y = max(x[i, 2], 0.0) - max(x[i, 0], 0.0)
         finite = math.isfinite(y)
         above = finite and y > thr[i]
@@ -157,7 +216,7 @@ def tick_kernel(cpg, W, P, cpg_dt, substeps,
             offset[i, 2] += max(z, 0.0)
         if finite:
             y_prev[i] = y
-        # --- tracking (hexcpg.control.tracking) ---
+        # --- tracking (hexcpg.locomotion.tracking) ---
         _fk_jac(dh, q[i], mount_rot[i], mount_xyz[i], pt, jac, frames)
         valid = True
         dist2 = 0.0
@@ -217,7 +276,7 @@ def tick_kernel(cpg, W, P, cpg_dt, substeps,
             for j in range(4):
                 prim[j] = 0.0
                 sec[j] = 0.0
-        # --- limits (hexcpg.control.tracking.task_scale / limited_step) ---
+        # --- limits (hexcpg.locomotion.tracking.task_scale / limited_step) ---
         vel_sat = False
         over = 0.0
         for j in range(4):

@@ -1,4 +1,7 @@
-"""The Dynamixel AX-12A as data: control table, status error bits and units.
+"""The Dynamixel AX-12A as data: its facts (Table 2.1), control table, status error bits and units.
+
+The one module that holds AX-12A facts: the MuJoCo servo model, the touch detector,
+the driver and the emulator all take their numbers from here.
 
 Everything here follows the ROBOTIS e-manual for the AX-12A (Protocol 1.0). This is the
 only module that knows what a tick, a speed unit or a load unit is: the rest of hexcpg
@@ -24,7 +27,8 @@ from typing import Mapping
 
 import numpy as np
 
-from ..errors import HexcpgError, ParameterError
+from .errors import HexcpgError, ParameterError
+from .legs import LEG_NAMES
 
 # --- units ------------------------------------------------------------------------
 AX12A_TICKS = 1024  # e-manual: position 0..1023
@@ -40,6 +44,14 @@ AX12A_LOAD_MAX_RAW = 1023  # e-manual: load magnitude in 1/1023 of the maximum t
 AX12A_DIRECTION_BIT = 0x400  # e-manual: bit 10 of present speed/load, set = CW
 AX12A_MAGNITUDE_MASK = 0x3FF
 AX12A_STALL_TORQUE_NM = 1.5  # thesis Table 2.1 (stall torque at 12 V)
+AX12A_NO_LOAD_SPEED_RAD_S = 59.0 * 2.0 * math.pi / 60.0  # thesis Table 2.1: 59 rpm = 6.178 rad/s
+AX12A_MASS_KG = 0.0546  # thesis Table 2.1
+AX12A_RANGE_RAD = math.radians(AX12A_RANGE_DEG)
+AX12A_RESOLUTION_RAD = AX12A_RAD_PER_TICK  # 0.293 deg (Table 2.1: 0.29 deg)
+# Present Load (address 40): "about 0.1 %" of the maximum torque per unit; bit 10 the direction.
+AX12A_LOAD_MAX_COUNT = AX12A_LOAD_MAX_RAW
+AX12A_LOAD_RESOLUTION = 1.0 / AX12A_LOAD_MAX_COUNT  # fraction of the stall torque per unit
+AX12A_LOAD_DIRECTION_BIT = AX12A_DIRECTION_BIT
 AX12A_RETURN_DELAY_UNIT_S = 2e-6  # e-manual: return delay time is 2 us per unit
 AX12A_BAUD_CLOCK_BPS = 2_000_000  # e-manual: baud = 2 000 000 / (value + 1)
 AX12A_BAUD_TOLERANCE = 0.03  # e-manual: up to 3 % baud-rate error is tolerated
@@ -355,3 +367,34 @@ def load_to_nm(raw, stall_nm: float = AX12A_STALL_TORQUE_NM) -> np.ndarray:
     """
     sign, mag = _signed(raw)
     return sign * mag / AX12A_LOAD_MAX_RAW * float(stall_nm)
+
+
+@dataclass(frozen=True)
+class ServoMap:
+    """Which servo is which joint, from the robot description."""
+
+    ids: np.ndarray  # (6, 4) int
+    direction: np.ndarray  # (6, 4) int
+    zero: np.ndarray  # (6, 4) rad
+    lower: np.ndarray  # (4,) rad
+    upper: np.ndarray  # (4,) rad
+
+    @classmethod
+    def of(cls, robot) -> "ServoMap":
+        """From a :class:`hexcpg.robot.Robot`."""
+        return cls(ids=robot.servo_id, direction=robot.servo_direction, zero=robot.servo_zero,
+                   lower=robot.lower, upper=robot.upper)
+
+    def where(self, servo_id: int) -> str:
+        hit = np.argwhere(self.ids == servo_id)
+        if not hit.size:
+            return "not in the robot description"
+        i, j = hit[0]
+        return f"{LEG_NAMES[i]} joint {j + 1}"
+
+    def to_ticks(self, q: np.ndarray) -> np.ndarray:
+        """(6, 4) int ticks; raises ParameterError on a non-finite angle (nothing is sent)."""
+        return rad_to_ticks(q, self.zero, self.direction, self.lower, self.upper)
+
+    def to_rad(self, ticks: np.ndarray) -> np.ndarray:
+        return ticks_to_rad(ticks, self.zero, self.direction)

@@ -19,7 +19,7 @@ import numpy as np
 
 SECTIONS = ("sweeps", "gaits", "mapping", "tracking", "slope", "stability", "transitions", "tuner", "touch",
             "rough", "claims")
-NOTES = Path(__file__).resolve().parents[2] / "docs" / "thesis-notes.md"
+NOTES = Path(__file__).resolve().parents[3] / "docs" / "thesis-notes.md"
 
 
 @dataclass(frozen=True)
@@ -64,8 +64,8 @@ def _fmt(v: float, unit: str = "", digits: int = 3) -> str:
 
 
 def _sweeps(rep: Report) -> None:
-    from .cpg.sweep import THESIS_SWEEP_VALUES, check_thesis_trends, sweep
-    from .plotting import plot_sweep
+    from ..cpg.sweep import THESIS_SWEEP_VALUES, check_thesis_trends, sweep
+    from ..plotting import plot_sweep
 
     rep.section("sweeps", "Ch. 3.2 and Figs. 3.2-3.6: one parameter at a time",
                 "Table 5.1's oscillator (eq. 3.2), each parameter swept over the values of the thesis's figures.")
@@ -83,11 +83,11 @@ def _sweeps(rep: Report) -> None:
 
 
 def _gaits(rep: Report) -> dict:
-    from .cpg.gaits import GAIT_NAMES, gait_network, gait_spec
-    from .cpg.network import simulate
-    from .cpg.report import analyse_run, single_amplitude
-    from .cpg.theory import run_length_s
-    from .plotting import plot_network_output
+    from ..cpg.gaits import GAIT_NAMES, gait_network, gait_spec
+    from ..cpg.network import simulate
+    from ..cpg.report import analyse_run, single_amplitude
+    from ..cpg.theory import run_length_s
+    from ..plotting import plot_network_output
 
     rep.section("gaits", "Figs. 5.1-5.3: the gait networks (eqs. 5.1-5.3) and hexcpg's designed ones",
                 "Each network from Table 5.1's initial state. The swing order and phases are measured from "
@@ -119,7 +119,7 @@ def _gaits(rep: Report) -> dict:
 
 
 def _mapping(rep: Report) -> None:
-    from .plotting import plot_mapping_cycle
+    from ..plotting import plot_mapping_cycle
     from .tracking_scenario import track_section_5_3
 
     res = track_section_5_3("pinv")
@@ -141,8 +141,8 @@ def _mapping(rep: Report) -> None:
 
 
 def _tracking(rep: Report) -> None:
-    from .kinematics.dh import foot_position_leg
-    from .plotting import plot_tracking
+    from ..kinematics.dh import foot_position_leg
+    from ..plotting import plot_tracking
     from .tracking_scenario import TABLE_5_4_FOOT_M, track_section_5_3
 
     rep.section("tracking", "Figs. 5.7-5.11 and Tables 5.3-5.4: one leg tracking the cycle",
@@ -182,8 +182,8 @@ def _tracking(rep: Report) -> None:
 
 
 def _slope(rep: Report) -> None:
-    from .plotting import plot_sim
-    from .sim.run import SimConfig, simulate_walk
+    from ..plotting import plot_sim
+    from ..sim.run import SimConfig, simulate_walk
 
     dur = 10.0 if rep.quick else 30.0
     rep.section("slope", "The slope experiment (Ch. 1.3, 5), in physics",
@@ -191,7 +191,7 @@ def _slope(rep: Report) -> None:
                 "attitude stabilisation.")
     rows = []
     for att in (False, True):
-        cfg = SimConfig(terrain="slope:10:0", duration_s=dur, attitude_control=att, video_fps=5.0 if att else None)
+        cfg = SimConfig.of(terrain="slope:10:0", duration_s=dur, attitude_control=att, video_fps=5.0 if att else None)
         res = simulate_walk(cfg)
         lg = res.log
         name = f"slope_{'attitude' if att else 'none'}.png"
@@ -210,14 +210,14 @@ def _slope(rep: Report) -> None:
 
 def _still(rep: Report, cfg, frames: np.ndarray) -> None:
     """One frame of the slope walk as a PNG (offscreen rendering; skipped without GL)."""
-    from .errors import HexcpgError
+    from ..errors import HexcpgError
 
     try:
         import imageio.v3 as iio
         import mujoco
 
-        from .robot import load_robot
-        from .sim.mjcf import build_model, parse_terrain
+        from ..robot import load_robot
+        from ..sim.mjcf import build_model, parse_terrain
 
         model = build_model(load_robot(), parse_terrain(cfg.terrain), cfg.seed)
         data = mujoco.MjData(model)
@@ -235,10 +235,10 @@ def _still(rep: Report, cfg, frames: np.ndarray) -> None:
 
 
 def _stability(rep: Report) -> None:
-    from .cpg.gaits import GAIT_NAMES
-    from .errors import HexcpgError
-    from .plotting import plot_footfall
-    from .walk import kinematic_walk
+    from ..cpg.gaits import GAIT_NAMES
+    from ..errors import HexcpgError
+    from ..plotting import plot_footfall
+    from .kinematic_walk import kinematic_walk
 
     rep.section("stability", "Stability margins of each gait (Ch. 2.3)",
                 "Kinematic six-leg walks, measured after the first cycle; COG at the body centre.")
@@ -266,8 +266,8 @@ def _stability(rep: Report) -> None:
 
 
 def _transitions(rep: Report) -> None:
-    from .cpg.transition import transition
-    from .plotting import plot_network_output
+    from ..cpg.transition import transition
+    from ..plotting import plot_network_output
 
     rep.section("transitions", "Gait transitions (1.4, 6.2)", "Weights switched at an L1 swing onset, with one "
                 "cycle of seeding through the feed input.")
@@ -285,8 +285,8 @@ def _transitions(rep: Report) -> None:
 
 
 def _tuner(rep: Report) -> None:
-    from .cpg.gaits import gait_network
-    from .cpg.tuning import tune
+    from ..cpg.gaits import gait_network
+    from ..cpg.tuning import tune
 
     r = tune(2.0, network=gait_network("tripod", "default"))
     rep.section("tuner", "Reaching the 2 s cycle of Fig. 5.4", "hexcpg's tuner on the default tripod network.")
@@ -296,16 +296,16 @@ def _tuner(rep: Report) -> None:
 
 
 def _touch_and_rough(rep: Report) -> None:
-    from .sim.run import SimConfig, simulate_walk
+    from ..sim.run import SimConfig, simulate_walk
 
     dur = 10.0 if rep.quick else 60.0
-    flat = simulate_walk(SimConfig(duration_s=dur))
+    flat = simulate_walk(SimConfig.of(duration_s=dur))
     rep.section("touch", "Touch detection from the joint-1 load (2.2.2)",
                 "Balanced accuracy against MuJoCo's foot contacts, flat ground, default tripod.")
     rep.table(["detector", "balanced accuracy"], [[k, f"{v:.3f}"] for k, v in flat.touch_accuracy.items()])
     acc = flat.touch_accuracy["joint1_direction"]
     rep.claim("the direction of the joint-1 load detects touch (2.2.2)", "detects", f"{acc:.3f}", acc >= 0.9, "P3")
-    rough = simulate_walk(SimConfig(terrain="rough:0.02", duration_s=dur, seed=3))
+    rough = simulate_walk(SimConfig.of(terrain="rough:0.02", duration_s=dur, seed=3))
     rep.section("rough", "Rough terrain (future work, 6.2)", f"2 cm seeded bumps, {dur:g} s.")
     rep.table(["fell", "speed", "speed / ideal"], [[rough.fell, _fmt(rough.speed_mps, "m/s"), f"{rough.speed_ratio:.3f}"]])
     rep.claim("walking over rough terrain (6.2, future work)", "future work",

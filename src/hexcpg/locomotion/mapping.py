@@ -30,8 +30,8 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from .errors import ParameterError, ShapeError, UnknownNameError
-from .legs import N_LEGS
+from ..errors import ParameterError, ShapeError, UnknownNameError
+from ..legs import N_LEGS
 
 # Thesis Table 5.2.
 THESIS_STEP_LENGTH_M = 0.070  # r, 70 mm

@@ -13,22 +13,28 @@ from typing import Callable
 
 import numpy as np
 
-from .control.tracking import TrackingParams, joint_velocity, limited_step
-from .cpg.analysis import measure_oscillation
-from .cpg.network import CPGNetwork, simulate
-from .cpg.oscillator import DEFAULT_DT_S, initial_state, output
-from .cpg.theory import run_length_s
-from .errors import NotOscillatingError
-from .kinematics.body import foot_jacobians, foot_positions, max_reach_m, standing_q
-from .legs import N_LEGS
-from .mapping import Calibration, MapperState, MappingParams, calibrate, initial_mapper_state, map_step, strokes
-from .robot import Robot
-from .tick_kernel import (FLAG_INVALID, FLAG_POSITION, FLAG_UNREACHABLE, FLAG_VELOCITY, LAW_CODES, feet_kernel,
-                          tick_kernel)
+from .tracking import TrackingParams, joint_velocity, limited_step
+from ..cpg.analysis import measure_oscillation
+from ..cpg.network import CPGNetwork, simulate
+from ..cpg.oscillator import DEFAULT_DT_S, initial_state, output
+from ..cpg.theory import run_length_s
+from ..cpg.gaits import gait_network, gait_spec
+from ..errors import NotOscillatingError, ParameterError
+from ..kinematics.body import foot_jacobians, foot_positions, max_reach_m, standing_q
+from ..legs import N_LEGS
+from .mapping import (Calibration, MapperState, MappingParams, calibrate, initial_mapper_state, map_step,
+                      mapping_preset, strokes)
+from ..robot import Robot, load_robot
+from .tick_kernel import (FLAG_INVALID, FLAG_POSITION, FLAG_UNREACHABLE, FLAG_VELOCITY, LAW_CODES, TickBuffers,
+                          TickConstants, feet_kernel, tick_kernel)
 
 DEFAULT_CONTROL_HZ = 100.0
+# Default lift of the shipped mapping: 30 mm at the CPG's peak. Table 5.2's k_z = 0.05
+# lifts 42 mm and asks the feet to rise faster than AX-12As can (thesis-notes M3).
+DEFAULT_LIFT_GAIN_M = 0.03
 # The mapping starts from the settled CPG (thesis 4.2); cycles simulated before it starts.
 WARMUP_CYCLES = 15
+_NO_FEED = np.zeros((N_LEGS, 2))
 
 
 @dataclass(frozen=True)
@@ -135,19 +141,27 @@ class Walker:
         return walker, state
 
     def __post_init__(self) -> None:
-        cal, m = self.calibration, self.mapping
-        consts = dict(
-            W=np.array(self.network.weights), P=np.array(self.network.rows),
-            thr=np.array(cal.threshold, dtype=float), lift=m.lift_gain_m * cal.lift_scale,
-            swing_s=np.array(cal.swing_s), stance_s=np.array(cal.stance_s),
-            aep=self._ends(self.stroke)[0], pep=self._ends(self.stroke)[1],
-            K=np.array(self.tracking.k), dh=np.array([[r.d_m, r.a_m, r.alpha_rad] for r in self.robot.dh]))
-        object.__setattr__(self, "_consts", consts)
+        cal, m, tr, rb = self.calibration, self.mapping, self.tracking, self.robot
+        aep, pep = self._ends(self.stroke)
+        consts = TickConstants(
+            W=np.array(self.network.weights, dtype=float), P=np.array(self.network.rows, dtype=float),
+            cpg_dt=float(self.cpg_dt), substeps=int(self.substeps),
+            thr=np.array(cal.threshold, dtype=float), lift=np.asarray(m.lift_gain_m * cal.lift_scale, dtype=float),
+            swing_s=np.array(cal.swing_s, dtype=float), stance_s=np.array(cal.stance_s, dtype=float),
+            cosine=m.swing_profile == "cosine", law=LAW_CODES[tr.law], K=np.array(tr.k, dtype=float),
+            k0=float(tr.null_gain), eps=float(tr.dls_epsilon_m), lam=float(tr.dls_lambda_m), dt=float(tr.dt),
+            lower=np.asarray(rb.lower, dtype=float), upper=np.asarray(rb.upper, dtype=float),
+            vmax=np.asarray(rb.velocity_limit, dtype=float),
+            dh=np.array([[r.d_m, r.a_m, r.alpha_rad] for r in rb.dh], dtype=float),
+            mount_rot=np.asarray(rb.mount_rot, dtype=float), mount_xyz=np.asarray(rb.mount_xyz, dtype=float),
+            reach=float(self.reach_m))
+        object.__setattr__(self, "consts", consts)
+        object.__setattr__(self, "_aep_pep", (aep, pep))
 
     def feet(self, q: np.ndarray) -> np.ndarray:
         """(6, 3) m, body-frame feet at joint angles ``q`` (6, 4) (compiled forward kinematics)."""
-        c = self._consts  # type: ignore[attr-defined]
-        return feet_kernel(c["dh"], self.robot.mount_rot, self.robot.mount_xyz, np.asarray(q, dtype=float),
+        c = self.consts
+        return feet_kernel(c.dh, self.robot.mount_rot, self.robot.mount_xyz, np.asarray(q, dtype=float),
                            np.empty((N_LEGS, 3)))
 
     def _ends(self, stroke: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -164,28 +178,23 @@ class Walker:
         and terrain feedback move it); ``feed`` (6, 2), the CPG's feed input (eq. 3.2);
         ``stroke`` (6, 3), AEP - PEP (heading feedback turns it).
         """
-        c, m, tr, rb = self._consts, state.mapper, self.tracking, self.robot  # type: ignore[attr-defined]
-        aep, pep = (c["aep"], c["pep"]) if stroke is None else self._ends(np.asarray(stroke, dtype=float))
-        swing, start, start_off = m.swing.copy(), m.phase_start_s.copy(), m.start_offset.copy()
-        offset, y_prev, q, target = m.offset.copy(), m.y_prev.copy(), state.q.copy(), state.target.copy()
-        foot, err, qdot = np.empty((N_LEGS, 3)), np.empty((N_LEGS, 3)), np.empty((N_LEGS, 4))
-        flags, y_now = np.zeros((N_LEGS, 4), dtype=np.bool_), np.empty(N_LEGS)
-        x = tick_kernel(state.cpg, c["W"], c["P"], self.cpg_dt, self.substeps,
-                        state.t, swing, start, start_off, offset, y_prev,
-                        c["thr"], c["lift"], c["swing_s"], c["stance_s"], aep, pep,
-                        self.mapping.swing_profile == "cosine",
-                        q, target, self.feet0 if feet0 is None else np.asarray(feet0, dtype=float),
-                        LAW_CODES[tr.law], c["K"], tr.null_gain, tr.dls_epsilon_m,
-                        tr.dls_lambda_m, tr.dt, rb.lower, rb.upper, rb.velocity_limit,
-                        c["dh"], rb.mount_rot, rb.mount_xyz, self.reach_m, foot, err, qdot, flags, y_now,
-                        np.zeros((N_LEGS, 2)) if feed is None else np.asarray(feed, dtype=float))
+        m, tr = state.mapper, self.tracking
+        aep, pep = self._aep_pep if stroke is None else self._ends(np.asarray(stroke, dtype=float))
+        buf = TickBuffers(swing=m.swing.copy(), phase_start=m.phase_start_s.copy(), start_off=m.start_offset.copy(),
+                          offset=m.offset.copy(), y_prev=m.y_prev.copy(), q=state.q.copy(), target=state.target.copy(),
+                          foot=np.empty((N_LEGS, 3)), err=np.empty((N_LEGS, 3)), qdot=np.empty((N_LEGS, 4)),
+                          flags=np.zeros((N_LEGS, 4), dtype=np.bool_), y_now=np.empty(N_LEGS))
+        x = tick_kernel(state.cpg, self.consts, buf, state.t,
+                        self.feet0 if feet0 is None else np.asarray(feet0, dtype=float), aep, pep,
+                        _NO_FEED if feed is None else np.asarray(feed, dtype=float))
         t_next = state.t + tr.dt
-        mapper = MapperState(t=t_next, swing=swing, phase_start_s=start, start_offset=start_off,
-                             offset=offset, y_prev=y_prev)
-        tick = Tick(t=state.t, y=y_now, swing=m.swing, q=state.q, qdot=qdot, foot=foot, target=state.target,
-                    error=err, saturated=flags[:, FLAG_VELOCITY] | flags[:, FLAG_POSITION],
+        mapper = MapperState(t=t_next, swing=buf.swing, phase_start_s=buf.phase_start, start_offset=buf.start_off,
+                             offset=buf.offset, y_prev=buf.y_prev)
+        flags = buf.flags
+        tick = Tick(t=state.t, y=buf.y_now, swing=m.swing, q=state.q, qdot=buf.qdot, foot=buf.foot,
+                    target=state.target, error=buf.err, saturated=flags[:, FLAG_VELOCITY] | flags[:, FLAG_POSITION],
                     unreachable=flags[:, FLAG_UNREACHABLE], invalid=flags[:, FLAG_INVALID])
-        return WalkerState(t=t_next, cpg=x, mapper=mapper, q=q, target=target), tick
+        return WalkerState(t=t_next, cpg=x, mapper=mapper, q=buf.q, target=buf.target), tick
 
     def tick_reference(self, state: WalkerState, feet0: np.ndarray | None = None,
                        feed: np.ndarray | None = None,
@@ -273,3 +282,23 @@ def run(walker: Walker, state: WalkerState, n_ticks: int,
         if on_tick is not None:
             on_tick(tk)
     return state, WalkLog.stack(ticks)
+
+
+def walk_mapping(preset: str, **changes) -> MappingParams:
+    """The mapping of a walk preset; "default" lifts :data:`DEFAULT_LIFT_GAIN_M`."""
+    if preset == "default":
+        changes.setdefault("lift_gain_m", DEFAULT_LIFT_GAIN_M)
+    return mapping_preset(preset, **changes)
+
+
+def make_walker(gait: str, preset: str = "default", law: str = "pinv", control_hz: float = DEFAULT_CONTROL_HZ,
+                mapping: MappingParams | None = None, robot: Robot | None = None,
+                x0: np.ndarray | None = None):
+    """A walker (and its first state) for a named gait and preset."""
+    if not np.isfinite(control_hz) or control_hz <= 0:
+        raise ParameterError("control_hz", control_hz, "> 0 Hz")
+    robot = robot or load_robot()
+    spec = gait_spec(gait, preset)
+    tracking = TrackingParams(law=law, dt=1.0 / control_hz)
+    return Walker.create(robot, gait_network(gait, preset), spec.duty_factor, mapping or walk_mapping(preset),
+                         tracking, x0=x0)

@@ -1,6 +1,7 @@
 """The digital twin: the MuJoCo robot behind the AX-12A emulator.
 
-:class:`MujocoPlant` is a :class:`hexcpg.hardware.emulator` plant: the emulator's
+:class:`MujocoPlant` is a plant for :class:`hexcpg.hardware.emulator.AX12Emulator`
+(it meets the emulator's ``Plant`` protocol without importing it): the emulator's
 servos take their goal positions from SYNC_WRITEs and report present position, speed
 and load from MuJoCo, while the emulator's bus clock advances the physics. The robot
 runner then walks the simulated robot through the real SDK and the real bytes.
@@ -12,10 +13,10 @@ import numpy as np
 
 from ..legs import N_LEGS
 from ..robot import Robot
-from ..sim import sensors
-from ..sim.backend import MujocoBackend
-from ..sim.mjcf import TIMESTEP_S, build_model, parse_terrain
-from . import ax12a
+from . import sensors
+from .backend import MujocoBackend
+from .mjcf import TIMESTEP_S, build_model, parse_terrain
+from .. import ax12a
 
 
 class MujocoPlant:
@@ -58,14 +59,12 @@ class MujocoPlant:
     def present(self, servo_id: int) -> tuple[int, int, int]:
         """(position ticks, speed register, load register) as the servo reports them."""
         i, j = self._where[int(servo_id)]
-        d, b = self.backend.data, self.backend
-        k = i * 4 + j
-        q = float(d.qpos[b._qadr[k]])
+        q, qd, torque = self.backend.joint_state()  # the backend's public accessors only
         zero, direction = self.robot.servo_zero[i, j], self.robot.servo_direction[i, j]
-        pos = int(ax12a.rad_to_ticks(np.array(q), zero, direction, self.robot.lower[j] - 1.0,
+        pos = int(ax12a.rad_to_ticks(np.array(q[i, j]), zero, direction, self.robot.lower[j] - 1.0,
                                      self.robot.upper[j] + 1.0))
-        speed = int(ax12a.rad_s_to_present_speed(float(d.qvel[b._dadr[k]]) * direction))
-        load = int(ax12a.nm_to_load(float(d.actuator_force[b._act[k]]) * direction))
+        speed = int(ax12a.rad_s_to_present_speed(float(qd[i, j]) * direction))
+        load = int(ax12a.nm_to_load(float(torque[i, j]) * direction))
         return pos, speed, load
 
     def rpy(self) -> tuple[float, np.ndarray]:
@@ -82,19 +81,3 @@ class MujocoPlant:
         if len(keep) < 2:
             return 0.0
         return float((keep[-1, 1] - keep[0, 1]) / (keep[-1, 0] - keep[0, 0]))
-
-
-class EmulatorClock:
-    """The emulator's bus clock as the runner's clock: waiting lets bus time (and the
-    twin's physics) pass, so a run's timing is the timing model's, not the CPU's."""
-
-    def __init__(self, emulator):
-        self.emulator = emulator
-
-    def now(self) -> float:
-        return float(self.emulator.time_s)
-
-    def sleep_until(self, t: float) -> None:
-        dt = t - self.now()
-        if dt > 0:
-            self.emulator.idle(dt)

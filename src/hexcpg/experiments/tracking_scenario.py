@@ -19,14 +19,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .control.tracking import TrackingParams
-from .cpg.network import CPGNetwork
-from .cpg.oscillator import KimuraParams
-from .kinematics.body import leg_to_body
-from .legs import N_LEGS
-from .mapping import mapping_preset
-from .robot import Robot, load_robot
-from .walker import WalkLog, Walker, run
+from ..locomotion.tracking import TrackingParams
+from ..cpg.network import CPGNetwork
+from ..cpg.oscillator import KimuraParams
+from ..kinematics.body import leg_to_body
+from ..legs import N_LEGS
+from ..locomotion.mapping import mapping_preset
+from ..robot import Robot, load_robot
+from ..locomotion.walker import WalkLog, Walker, run
 
 # Table 5.4 (printed in "mm"; the values are metres) and its pose, theta2's sign corrected.
 TABLE_5_4_FOOT_M = (0.129, 0.0, -0.188)

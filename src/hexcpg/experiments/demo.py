@@ -22,15 +22,15 @@ from pathlib import Path
 
 import numpy as np
 
-from .cpg.gaits import GAIT_NAMES, gait_network, gait_spec
-from .cpg.network import simulate
-from .cpg.report import analyse_run, single_amplitude
-from .cpg.theory import run_length_s
-from .errors import HexcpgError
-from .plotting import (plot_footfall, plot_mapping_cycle, plot_network_output, plot_sim, plot_stability,
+from ..cpg.gaits import GAIT_NAMES, gait_network, gait_spec
+from ..cpg.network import simulate
+from ..cpg.report import analyse_run, single_amplitude
+from ..cpg.theory import run_length_s
+from ..errors import HexcpgError
+from ..plotting import (plot_footfall, plot_mapping_cycle, plot_network_output, plot_sim, plot_stability,
                        plot_tracking)
 from .tracking_scenario import track_section_5_3
-from .walk import kinematic_walk
+from .kinematic_walk import kinematic_walk
 
 DEMO_GAIT = "tripod"
 DEMO_CYCLES = 30
@@ -77,12 +77,12 @@ def run_demo(out: Path, progress: bool = True) -> dict:
 
 
 def _sim(out: Path, result: dict) -> list[str]:
-    from .robot import load_robot
-    from .sim.mjcf import build_model, parse_terrain
-    from .sim.run import SimConfig, simulate_walk
-    from .sim.video import render_video
+    from ..robot import load_robot
+    from ..sim.mjcf import build_model, parse_terrain
+    from ..sim.run import SimConfig, simulate_walk
+    from ..sim.video import render_video
 
-    cfg = SimConfig(gait=DEMO_GAIT, duration_s=SIM_DURATION_S, video_fps=VIDEO_FPS)
+    cfg = SimConfig.of(gait=DEMO_GAIT, duration_s=SIM_DURATION_S, video_fps=VIDEO_FPS)
     res = simulate_walk(cfg)
     result["sim"] = res.to_dict()
     lg = res.log

@@ -1,6 +1,6 @@
 """A kinematic six-leg walk and what it achieves (duty factors, stability, tracking, speed).
 
-:func:`kinematic_walk` builds a :class:`~hexcpg.walker.Walker` for a gait and preset,
+:func:`kinematic_walk` runs the controller on the kinematic backend through the one loop,
 runs it for some cycles and summarises the run in a :class:`WalkResult`. The body is
 not simulated here: its speed is the one it would have if the stance feet did not slip
 (a least-squares fit of a planar body twist to the stance feet's motion).
@@ -8,26 +8,21 @@ not simulated here: its speed is the one it would have if the stance feet did no
 
 from __future__ import annotations
 
-import csv
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
-from typing import Callable
 
 import numpy as np
 
-from .control.tracking import TrackingParams
-from .cpg.gaits import gait_network, gait_spec
-from .errors import ParameterError
-from .legs import LEG_NAMES
-from .mapping import MappingParams, mapping_preset
-from .robot import Robot, load_robot
-from .stability import StabilityTrace, stability_trace
-from .walker import DEFAULT_CONTROL_HZ, Tick, WalkLog, Walker, run
+from ..errors import ParameterError
+from ..legs import LEG_NAMES
+from ..robot import Robot, load_robot
+from ..stability import StabilityTrace, stability_trace
+from ..io.kinematic import KinematicBackend
+from ..io.loop import run
+from ..locomotion.config import WalkConfig
+from ..locomotion.controller import Controller
+from ..locomotion.walker import DEFAULT_CONTROL_HZ, Tick, WalkLog, Walker, make_walker
 
-# Default lift of the shipped mapping: 30 mm at the CPG's peak. Table 5.2's k_z = 0.05
-# lifts 42 mm and asks the feet to rise faster than AX-12As can (thesis-notes M3).
-DEFAULT_LIFT_GAIN_M = 0.03
-EXPORT_SUFFIXES = (".csv", ".npz")
 
 
 @dataclass(frozen=True)
@@ -75,26 +70,6 @@ class WalkResult:
                 "invalid_ticks": self.invalid_ticks}
 
 
-def walk_mapping(preset: str, **changes) -> MappingParams:
-    """The mapping of a walk preset; "default" lifts :data:`DEFAULT_LIFT_GAIN_M`."""
-    if preset == "default":
-        changes.setdefault("lift_gain_m", DEFAULT_LIFT_GAIN_M)
-    return mapping_preset(preset, **changes)
-
-
-def make_walker(gait: str, preset: str = "default", law: str = "pinv", control_hz: float = DEFAULT_CONTROL_HZ,
-                mapping: MappingParams | None = None, robot: Robot | None = None,
-                x0: np.ndarray | None = None):
-    """A walker (and its first state) for a named gait and preset."""
-    if not np.isfinite(control_hz) or control_hz <= 0:
-        raise ParameterError("control_hz", control_hz, "> 0 Hz")
-    robot = robot or load_robot()
-    spec = gait_spec(gait, preset)
-    tracking = TrackingParams(law=law, dt=1.0 / control_hz)
-    return Walker.create(robot, gait_network(gait, preset), spec.duty_factor, mapping or walk_mapping(preset),
-                         tracking, x0=x0)
-
-
 def body_twist(foot: np.ndarray, stance: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
     """Per tick, the planar body velocity (T-1, 2) and yaw rate (T-1,) the stance feet imply.
 
@@ -119,7 +94,8 @@ def body_twist(foot: np.ndarray, stance: np.ndarray, dt: float) -> tuple[np.ndar
     return v, w
 
 
-def summarise_walk(walker: Walker, log: WalkLog, gait: str, preset: str, skip_cycles: int = 1) -> WalkResult:
+def summarise_walk(walker: Walker, log: WalkLog, gait: str, preset: str, skip_cycles: int = 1,
+                   heading_rad: float | None = None) -> WalkResult:
     """A :class:`WalkResult` of ``log``, leaving out its first ``skip_cycles`` cycles."""
     period, dt = walker.calibration.period_s, walker.tracking.dt
     start = int(round(skip_cycles * period / dt))
@@ -130,7 +106,8 @@ def summarise_walk(walker: Walker, log: WalkLog, gait: str, preset: str, skip_cy
     stance = ~log.swing[window]
     duty = {name: float(np.mean(stance[:, i])) for i, name in enumerate(LEG_NAMES)}
     feet = log.foot[window]
-    stab = stability_trace(feet[:, :, :2], stance, (0.0, 0.0), walker.mapping.heading_rad)
+    heading = walker.mapping.heading_rad if heading_rad is None else heading_rad
+    stab = stability_trace(feet[:, :, :2], stance, (0.0, 0.0), heading)
     v, w = body_twist(feet, stance, dt)
     ok = np.isfinite(w)
     err = np.linalg.norm(log.error[window], axis=-1)
@@ -144,67 +121,54 @@ def summarise_walk(walker: Walker, log: WalkLog, gait: str, preset: str, skip_cy
                       invalid_ticks=int(log.invalid[window].sum()), log=log)
 
 
-def kinematic_walk(gait: str, preset: str = "default", cycles: int = 6, law: str = "pinv",
-                   mapping: MappingParams | None = None, control_hz: float = DEFAULT_CONTROL_HZ,
-                   on_tick: Callable[[Tick], None] | None = None) -> WalkResult:
-    """Walk ``cycles`` CPG cycles (the first is not measured)."""
+class Recorder:
+    """Observer: keeps every tick the controller computed, for :func:`summarise_walk`."""
+
+    def __init__(self) -> None:
+        self.ticks: list[Tick] = []
+
+    def on_tick(self, k: int, obs, action) -> None:
+        self.ticks.append(action.tick)
+
+    def close(self) -> None:
+        pass
+
+    def log(self) -> WalkLog:
+        return WalkLog.stack(self.ticks)
+
+
+def walk_config(gait: str = "tripod", preset: str = "default", cycles: int = 6, law: str = "pinv",
+                control_hz: float = DEFAULT_CONTROL_HZ, **changes) -> WalkConfig:
+    """The open-loop :class:`WalkConfig` of a kinematic walk of ``cycles`` CPG cycles."""
     if int(cycles) != cycles or cycles < 2:
         raise ParameterError("cycles", cycles, "a whole number >= 2 (the first cycle is not measured)")
-    walker, state = make_walker(gait, preset, law, control_hz, mapping)
-    n = int(round(cycles * walker.calibration.period_s * control_hz))
-    _, log = run(walker, state, n, on_tick)
-    return summarise_walk(walker, log, gait, preset)
+    cfg = WalkConfig(gait=gait, preset=preset, law=law, control_hz=control_hz, **changes).open_loop()
+    period = cfg.period_s or make_walker(gait, preset, law, control_hz)[0].calibration.period_s
+    return replace(cfg, duration_s=cycles * period)
 
 
-def _csv_header() -> list[str]:
-    cols = ["t_s"] + [f"y_{leg}" for leg in LEG_NAMES] + [f"swing_{leg}" for leg in LEG_NAMES]
-    cols += [f"q{j + 1}_{leg}_rad" for leg in LEG_NAMES for j in range(4)]
-    cols += [f"{a}_{leg}_target_m" for leg in LEG_NAMES for a in "xyz"]
-    cols += [f"{a}_{leg}_foot_m" for leg in LEG_NAMES for a in "xyz"]
-    return cols + [f"saturated_{leg}" for leg in LEG_NAMES]
+def kinematic_walk(gait: str = "tripod", preset: str = "default", cycles: int = 6, law: str = "pinv",
+                   control_hz: float = DEFAULT_CONTROL_HZ, config: WalkConfig | None = None,
+                   robot: Robot | None = None, observers=(), sources=(), **changes) -> WalkResult:
+    """Walk the ideal robot for ``cycles`` CPG cycles (the first is not measured).
 
-
-def _csv_row(tk: Tick) -> list:
-    return ([f"{tk.t:.6f}"] + [f"{v:.6g}" for v in tk.y] + [int(s) for s in tk.swing]
-            + [f"{v:.9g}" for v in tk.q.ravel()] + [f"{v:.9g}" for v in tk.target.ravel()]
-            + [f"{v:.9g}" for v in tk.foot.ravel()] + [int(s) for s in tk.saturated])
-
-
-class TelemetryCSV:
-    """Writes one CSV row per tick and flushes it, so a crash keeps what ran.
-
-    Use as ``on_tick`` of :func:`hexcpg.walker.run`, inside a ``with`` block.
+    The walk runs through the one loop (:func:`hexcpg.io.loop.run`) on the
+    :class:`~hexcpg.io.kinematic.KinematicBackend`; ``changes`` are
+    :class:`WalkConfig` fields (``heading_rad``, ``yaw_rate_rad_s``, ``step_length_m``,
+    ...). A ``config`` given is used as it is (its duration included).
     """
-
-    def __init__(self, path: str | Path):
-        self.path = Path(path)
-
-    def __enter__(self) -> "TelemetryCSV":
-        self._file = self.path.open("w", newline="")
-        self._writer = csv.writer(self._file)
-        self._writer.writerow(_csv_header())
-        self._file.flush()
-        return self
-
-    def __call__(self, tk: Tick) -> None:
-        self._writer.writerow(_csv_row(tk))
-        self._file.flush()
-
-    def __exit__(self, *exc) -> None:
-        self._file.close()
+    cfg = config or walk_config(gait, preset, cycles, law, control_hz, **changes)
+    robot = robot or load_robot()
+    controller = Controller(cfg, robot)
+    rec = Recorder()
+    run(KinematicBackend(robot, controller.dt), controller, cfg.duration_s, [rec, *observers], sources)
+    return summarise_walk(controller.walker, rec.log(), cfg.gait, cfg.preset, heading_rad=controller.heading_rad)
 
 
 def export_log(log: WalkLog, path: str | Path) -> Path:
-    """Write a log as CSV (one row per tick) or NPZ (every array), by the file's suffix."""
+    """Write every array of a log to an ``.npz`` file (the per-tick CSV is ``--log``)."""
     p = Path(path)
-    if p.suffix not in EXPORT_SUFFIXES:
-        raise ParameterError("export", str(p), f"a file ending in {' or '.join(EXPORT_SUFFIXES)}")
-    if p.suffix == ".npz":
-        np.savez(p, leg_names=np.array(LEG_NAMES), **{k: getattr(log, k) for k in WalkLog.__dataclass_fields__})
-        return p
-    with TelemetryCSV(p) as out:
-        for k in range(len(log.t)):
-            out(Tick(**{f: getattr(log, f)[k] for f in WalkLog.__dataclass_fields__}))
+    if p.suffix != ".npz":
+        raise ParameterError("export", str(p), "a file ending in .npz (per-tick CSV: --log FILE.csv)")
+    np.savez(p, leg_names=np.array(LEG_NAMES), **{k: getattr(log, k) for k in WalkLog.__dataclass_fields__})
     return p
-
-

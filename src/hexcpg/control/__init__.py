@@ -1,1 +1,0 @@
-"""Control: differential-kinematics tracking of the foot targets (thesis Ch. 4.3)."""

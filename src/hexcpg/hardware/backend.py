@@ -1,0 +1,169 @@
+"""The Dynamixel backend: the real robot (or ``hexcpg emulate``) behind the one loop.
+
+:class:`DynamixelBackend` implements :class:`hexcpg.io.backend.Backend` over a
+:class:`ServoBus` (the real :class:`~.driver.DynamixelBus`). Each tick it reads the six
+joint-1 loads (touch detection) and a few positions round-robin, and the IMU's latest
+frame; a command is the 24 goals in one SYNC_WRITE; :meth:`advance` waits for the wall
+clock (or the emulator's bus clock).
+
+Safety: :meth:`start` refuses to move when a servo is missing or is not an AX-12A
+(:class:`BringUpError`), then moves slowly from where the servos are to the stand; a
+read that fails after the driver's retries is a :class:`~hexcpg.io.backend.BackendFault`,
+on which the loop holds (stops commanding motion); :meth:`stop` returns slowly to the
+stand unless holding and, if asked, turns the torque off.
+"""
+
+from __future__ import annotations
+
+from typing import Protocol
+
+import numpy as np
+
+from ..ax12a import AX12A_MODEL_NUMBER, ServoError, ServoMap
+from ..errors import HexcpgError
+from ..io.backend import BackendFault
+from ..io.clock import Pacer, WallClock
+from ..io.kinematic import check_command
+from ..io.loop import move_to
+from ..legs import N_LEGS
+from ..locomotion.controller import Observation
+from .driver import CommError, DriverError
+from .imu import ImuReader
+
+POSITIONS_PER_TICK = 4  # round-robin: all 24 every 6 ticks
+
+
+class ServoBus(Protocol):
+    """What the backend needs of a servo bus (radians in, radians and N m out); ``errors``
+    counts the communication errors it has met."""
+
+    errors: int
+    map: ServoMap
+
+    def ping_all(self) -> dict[int, int | None]: ...
+    def configure(self) -> None: ...
+    def torque(self, on: bool) -> None: ...
+    def set_speed(self, rad_s: float) -> None: ...
+    def write_goals(self, q: np.ndarray) -> np.ndarray: ...
+    def read_positions(self, pairs=None) -> dict: ...
+    def read_loads(self, joint: int = 0) -> np.ndarray: ...
+    def close(self) -> None: ...
+
+
+class BringUpError(HexcpgError):
+    """Servos are missing or are not AX-12As; nothing was moved."""
+
+    def __init__(self, problems: list[str]):
+        self.problems = problems
+        super().__init__("refusing to start: " + "; ".join(problems))
+
+
+def bring_up(bus: ServoBus) -> None:
+    """Ping every servo of the description; raise :class:`BringUpError` naming the missing."""
+    found = bus.ping_all()
+    if found and all(m is None for m in found.values()):
+        baud = getattr(bus, "baud", "this")
+        raise BringUpError([f"no servo answers at {baud} bps: check the baud rate (AX-12A factory "
+                            "default 1000000), the port and the power"])
+    problems = []
+    for sid, model in found.items():
+        where = bus.map.where(sid)
+        if model is None:
+            problems.append(f"servo {sid} ({where}) does not answer")
+        elif model != AX12A_MODEL_NUMBER:
+            problems.append(f"servo {sid} ({where}) is model {model}, not an AX-12A ({AX12A_MODEL_NUMBER})")
+    if problems:
+        raise BringUpError(problems)
+
+
+class DynamixelBackend:
+    """24 servos on a bus, paced to ``clock`` (default: the wall clock).
+
+    Parameters
+    ----------
+    bus : the servo bus.  robot : its description.  dt_s : s, the control period.
+    imu : an IMU reader, or None.  clock : ``now()`` / ``sleep_until(t)``.
+    positions_per_tick : position reads per tick, round-robin.
+    torque_off_at_end : turn the torque off after the stop.
+    """
+
+    name = "dynamixel"
+    realtime = True
+
+    def __init__(self, bus: ServoBus, robot, dt_s: float, imu: ImuReader | None = None, clock=None,
+                 positions_per_tick: int = POSITIONS_PER_TICK, torque_off_at_end: bool = False):
+        self.bus, self.robot, self.dt_s, self.imu = bus, robot, float(dt_s), imu
+        self.clock = clock or WallClock()
+        self._pacer = Pacer(dt_s, self.clock)
+        self.positions_per_tick = int(positions_per_tick)
+        self.torque_off_at_end = torque_off_at_end
+        self._rr = [(i, j) for i in range(N_LEGS) for j in range(4)]
+        self._k = 0
+        self.q_meas = np.full((N_LEGS, 4), np.nan)
+        self.last_command: np.ndarray | None = None
+        self._stand: np.ndarray | None = None
+        self.errors_at_start = 0
+
+    def start(self, q_stand: np.ndarray) -> None:
+        stand = check_command(self.robot, q_stand).copy()
+        bring_up(self.bus)
+        self.bus.configure()
+        for (i, j), v in self.bus.read_positions().items():
+            self.q_meas[i, j] = v
+        self.bus.set_speed(0.0)
+        self.bus.torque(True)
+        self._stand = stand
+        here = np.where(np.isfinite(self.q_meas), self.q_meas, stand)
+        self.last_command = here
+        move_to(self, here, stand)
+        self._pacer.reset()
+        self.errors_at_start = self.bus.errors
+
+    def read(self) -> Observation:
+        bus, n = self.bus, self.positions_per_tick
+        try:
+            load1 = bus.read_loads(0)
+            pairs = [self._rr[(self._k * n + m) % len(self._rr)] for m in range(n)]
+            for (i, j), v in bus.read_positions(pairs).items():
+                self.q_meas[i, j] = v
+        except (CommError, ServoError) as exc:
+            raise BackendFault(str(exc), failed=str(exc)) from None
+        load = np.full((N_LEGS, 4), np.nan)
+        load[:, 0] = load1
+        rpy = None
+        if self.imu is not None:
+            sample = self.imu.latest()
+            rpy = None if sample is None else np.asarray(sample.rpy, dtype=float)
+        return Observation(t_s=self.clock.now(), q=self.q_meas.copy(), load=load, rpy=rpy)
+
+    def command(self, q: np.ndarray) -> None:
+        self.bus.write_goals(check_command(self.robot, q))  # the bus converts (and checks) again
+        self.last_command = np.asarray(q, dtype=float).copy()
+
+    def advance(self) -> None:
+        self._k += 1
+        self._pacer.wait()
+
+    def now(self) -> float:
+        return self.clock.now()
+
+    def stop(self, hold: bool) -> str:
+        ending = "hold"
+        try:
+            if not hold and self._stand is not None and self.last_command is not None:
+                move_to(self, self.last_command, self._stand)
+                ending = "stand"
+            if self.torque_off_at_end and self._stand is not None:
+                self.bus.torque(False)
+        except (CommError, ServoError, DriverError):
+            ending = "hold"
+        return ending
+
+    @property
+    def comm_errors(self) -> int:
+        return int(self.bus.errors)
+
+    def close(self) -> None:
+        self.bus.close()
+        if self.imu is not None:
+            self.imu.close()

@@ -1,0 +1,63 @@
+"""The dry run: the robot runner's path without a port.
+
+Every command goes through the same checks and tick conversion as the servo bus
+(:class:`hexcpg.ax12a.ServoMap`), and the positions read back are the commanded ones
+as whole ticks. Paced to the wall clock by default, as the robot is.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..ax12a import ServoMap
+from ..legs import N_LEGS
+from ..locomotion.controller import Observation
+from ..robot import Robot
+from .clock import Pacer, WallClock
+from .kinematic import check_command
+from .loop import move_to
+
+
+class DryRunBackend:
+    """Commands are checked, turned into ticks and echoed back; no port, no IMU."""
+
+    name = "dry-run"
+
+    def __init__(self, robot: Robot, dt_s: float, paced: bool = True, clock=None):
+        self.robot, self.dt_s, self.realtime = robot, float(dt_s), bool(paced)
+        self.map = ServoMap.of(robot)
+        self.clock = clock or WallClock()
+        self._pacer = Pacer(dt_s, self.clock) if paced else None
+        self._k = 0
+        self.q = self.map.to_rad(self.map.to_ticks(np.tile(robot.standing_q, (N_LEGS, 1))))
+        self._stand = self.q.copy()
+        self.sent = 0
+
+    def start(self, q_stand: np.ndarray) -> None:
+        self._stand = check_command(self.robot, q_stand).copy()
+        move_to(self, self.q, self._stand)
+
+    def read(self) -> Observation:
+        return Observation(t_s=self.now(), q=self.q.copy())
+
+    def command(self, q: np.ndarray) -> None:
+        ticks = self.map.to_ticks(check_command(self.robot, q))  # the real bus's checks
+        self.q = self.map.to_rad(ticks)
+        self.sent += 1
+
+    def advance(self) -> None:
+        self._k += 1
+        if self._pacer is not None:
+            self._pacer.wait()
+
+    def now(self) -> float:
+        return self.clock.now() if self._pacer is not None else self._k * self.dt_s
+
+    def stop(self, hold: bool) -> str:
+        if hold:
+            return "hold"
+        move_to(self, self.q, self._stand)
+        return "stand"
+
+    def close(self) -> None:
+        pass

@@ -1,0 +1,70 @@
+"""The kinematic (ideal) backend behind ``hexcpg walk``: every joint is where it was sent.
+
+No physics and no sensors beyond the joints: ``read`` reports the last command exactly,
+there is no IMU (heading and attitude feedback rest) and no load (touch feedback
+rests). Its clock is the tick count, so it runs as fast as the controller does.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..errors import ParameterError, ShapeError
+from ..legs import LEG_NAMES, N_LEGS
+from ..locomotion.controller import Observation
+from ..robot import Robot
+from .loop import move_to
+
+
+def check_command(robot: Robot, q: np.ndarray) -> np.ndarray:
+    """``q`` as a (6, 4) float array, or an error naming the first bad joint (nothing is sent)."""
+    q = np.asarray(q, dtype=float)
+    if q.shape != (N_LEGS, 4):
+        raise ShapeError("q", q.shape, "(6, 4)")
+    if not np.isfinite(q).all():
+        raise ParameterError("q", "non-finite", "finite joint angles (nothing was sent)")
+    lo, hi = robot.lower - 1e-9, robot.upper + 1e-9
+    bad = (q < lo) | (q > hi)
+    if bad.any():
+        i, j = np.argwhere(bad)[0]
+        raise ParameterError(f"q[{LEG_NAMES[i]} joint {j + 1}]", float(q[i, j]),
+                             f"within [{robot.lower[j]:.3f}, {robot.upper[j]:.3f}] rad (nothing was sent)")
+    return q
+
+
+class KinematicBackend:
+    """The ideal robot: joints follow their commands exactly, nothing else is measured."""
+
+    name = "kinematic"
+    realtime = False
+
+    def __init__(self, robot: Robot, dt_s: float):
+        self.robot, self.dt_s = robot, float(dt_s)
+        self.q = np.tile(robot.standing_q, (N_LEGS, 1)).astype(float)
+        self._stand = self.q.copy()
+        self._k = 0
+
+    def start(self, q_stand: np.ndarray) -> None:
+        self._stand = check_command(self.robot, q_stand).copy()
+        self.q = self._stand.copy()
+
+    def read(self) -> Observation:
+        return Observation(t_s=self._k * self.dt_s, q=self.q.copy())
+
+    def command(self, q: np.ndarray) -> None:
+        self.q = check_command(self.robot, q).copy()
+
+    def advance(self) -> None:
+        self._k += 1
+
+    def now(self) -> float:
+        return self._k * self.dt_s
+
+    def stop(self, hold: bool) -> str:
+        if hold:
+            return "hold"
+        move_to(self, self.q, self._stand)
+        return "stand"
+
+    def close(self) -> None:
+        pass

@@ -1,0 +1,179 @@
+"""The one loop: the only place where ticks happen, for every backend.
+
+:func:`run` (in the manner of dm_control's ``Environment.step`` over a ``Physics``)::
+
+    backend.start(stand)
+    for k in range(n):
+        commands -> controller          (live sources, polled without blocking)
+        obs = backend.read()
+        action = controller.step(obs)   (driven by the tick index k, not a clock)
+        backend.command(action.q)
+        observers see (k, obs, action)  (telemetry, ground truth, ...)
+        backend.advance()               (physics steps, or the wall clock is waited for)
+    backend.stop(hold)                  (always: the stand, or a hold after a fault)
+
+Every stop (the end of the run, a stop command, Ctrl-C or SIGTERM as
+``KeyboardInterrupt``, an observer's :class:`~.backend.StopRun`, a lost servo as a
+:class:`~.backend.BackendFault`) ends at the stand or in a hold, and the
+:class:`RunResult` says which.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+import time
+from dataclasses import dataclass, field
+from typing import Iterable, Protocol
+
+import numpy as np
+
+from ..errors import HexcpgError, ParameterError
+from ..locomotion.config import Command
+from ..locomotion.controller import Action, Controller, Observation
+from .backend import Backend, BackendFault, StopRun
+
+STAND_SPEED_RAD_S = 0.5  # the slow moves to and from the stand
+
+
+class Observer(Protocol):
+    """Sees every tick; may raise :class:`StopRun`. ``close`` runs at the end, always."""
+
+    def on_tick(self, k: int, obs: Observation, action: Action) -> None: ...
+    def close(self) -> None: ...
+
+
+class CommandSource(Protocol):
+    def poll(self) -> list[Command]: ...
+
+
+@dataclass(frozen=True)
+class RunResult:
+    """How a run went.
+
+    Attributes
+    ----------
+    backend : its name.  ticks : walking ticks run.  duration_s : ticks x dt.  wall_s : the loop's wall time.
+    realtime_factor : duration_s / wall_s.  rate_hz : the control rate asked for.
+    achieved_hz, jitter_ms : from the backend's clock at each tick's start.
+    overruns : ticks whose work took longer than dt (backend clock).
+    tick_ms : each tick's work on the backend's clock; busy_ms : on the wall clock.
+    reason : why it ended.  ending : "stand" or "hold".  failed : what failed, if anything.
+    rejected : live commands refused (each also printed as one line on stderr).
+    """
+
+    backend: str
+    ticks: int
+    duration_s: float
+    wall_s: float
+    realtime_factor: float
+    rate_hz: float
+    achieved_hz: float
+    jitter_ms: float
+    overruns: int
+    reason: str
+    ending: str
+    failed: str | None = None
+    rejected: int = 0
+    tick_ms: np.ndarray = field(default_factory=lambda: np.zeros(0), repr=False)
+    busy_ms: np.ndarray = field(default_factory=lambda: np.zeros(0), repr=False)
+
+    @property
+    def controller_share(self) -> float:
+        """The share of the loop's wall time spent outside :meth:`Backend.advance`:
+        reading, the controller, commanding and the observers."""
+        return float(np.sum(self.busy_ms) / 1e3 / self.wall_s) if self.wall_s > 0 else 0.0
+
+    @property
+    def held(self) -> bool:
+        return self.ending == "hold"
+
+    def to_dict(self) -> dict:
+        return {"backend": self.backend, "ticks": self.ticks, "duration_s": self.duration_s, "wall_s": self.wall_s,
+                "realtime_factor": self.realtime_factor, "rate_hz": self.rate_hz, "achieved_hz": self.achieved_hz,
+                "jitter_ms": self.jitter_ms, "overruns": self.overruns, "reason": self.reason,
+                "ending": self.ending, "held": self.held, "failed": self.failed, "rejected_commands": self.rejected}
+
+
+def move_to(backend: Backend, q_from: np.ndarray, q_to: np.ndarray, speed_rad_s: float = STAND_SPEED_RAD_S) -> None:
+    """Interpolate the commands from ``q_from`` to ``q_to`` at ``speed_rad_s`` at most."""
+    span = float(np.max(np.abs(np.asarray(q_to) - np.asarray(q_from))))
+    n = max(1, int(math.ceil(span / (speed_rad_s * backend.dt_s))))
+    for k in range(1, n + 1):
+        backend.command(q_from + (q_to - q_from) * k / n)
+        backend.advance()
+
+
+def _reject(exc: HexcpgError) -> None:
+    sys.stderr.write(f"hexcpg: command rejected, still walking: {exc}\n")
+    sys.stderr.flush()
+
+
+def run(backend: Backend, controller: Controller, duration_s: float, observers: Iterable[Observer] = (),
+        sources: Iterable[CommandSource] = ()) -> RunResult:
+    """Walk ``controller`` on ``backend`` for ``duration_s`` and end at the stand (or a hold)."""
+    if not (math.isfinite(duration_s) and duration_s > 0):
+        raise ParameterError("--duration", duration_s, "> 0 s")
+    dt = controller.dt
+    if abs(backend.dt_s - dt) > 1e-12:
+        raise ParameterError("control period", backend.dt_s, f"the controller's {dt:g} s")
+    observers, sources = list(observers), list(sources)
+    n = int(round(duration_s / dt))
+    starts, work, busy = np.empty(n), np.empty(n), np.empty(n)
+    reason, failed, hold, rejected, k = "completed", None, False, 0, 0
+    wall0 = wall = time.perf_counter()
+    try:
+        backend.start(controller.q_stand)
+        wall0 = time.perf_counter()
+        for k in range(n):
+            t0, w0 = backend.now(), time.perf_counter()
+            starts[k] = t0
+            for src in sources:
+                for cmd in src.poll():
+                    try:
+                        controller.submit(cmd)
+                    except HexcpgError as exc:
+                        rejected += 1
+                        _reject(exc)
+            obs = backend.read()
+            action = controller.step(obs)
+            if controller.stopped:
+                reason = "stopped by a command"
+                break
+            backend.command(action.q)
+            for o in observers:
+                o.on_tick(k, obs, action)
+            work[k], busy[k] = backend.now() - t0, time.perf_counter() - w0
+            backend.advance()
+        else:
+            k = n
+    except StopRun as exc:
+        reason, k = exc.reason, k + 1
+    except BackendFault as exc:
+        reason, failed, hold = f"watchdog hold: {exc.reason}", exc.failed, True
+    except KeyboardInterrupt:
+        reason = "stopped by the user (Ctrl-C or SIGTERM)"
+    finally:
+        wall = time.perf_counter() - wall0
+        try:
+            ending = backend.stop(True) if hold else _stand(backend)
+        finally:
+            for o in observers:
+                o.close()
+    ticks = k
+    st = starts[:ticks]
+    intervals = np.diff(st) if ticks > 1 else np.array([dt])
+    return RunResult(backend=backend.name, ticks=ticks, duration_s=ticks * dt, wall_s=wall,
+                     realtime_factor=ticks * dt / wall if wall > 0 else math.inf, rate_hz=1.0 / dt,
+                     achieved_hz=float(1.0 / np.mean(intervals)), jitter_ms=float(np.std(intervals) * 1e3),
+                     overruns=int(np.sum(work[:ticks] > dt)), reason=reason, ending=ending, failed=failed,
+                     rejected=rejected, tick_ms=work[:ticks] * 1e3,
+                     busy_ms=busy[:ticks] * 1e3)
+
+
+def _stand(backend: Backend) -> str:
+    """Back to the stand; if the way there fails, hold (and say so)."""
+    try:
+        return backend.stop(False)
+    except (BackendFault, KeyboardInterrupt):
+        return backend.stop(True)

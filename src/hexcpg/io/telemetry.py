@@ -1,0 +1,140 @@
+"""One telemetry format for every backend: a CSV row per tick, flushed every tick.
+
+Columns (legs ``L1 L2 L3 R3 R2 R1``, joints counted from 1, SI units)::
+
+    t_s, gait,
+    y_{leg}                 CPG output
+    swing_{leg}             1 in swing, 0 in stance (the mapping's)
+    q_cmd_{leg}_{j}         rad, commanded
+    q_meas_{leg}_{j}        rad, measured (empty where the backend did not measure it)
+    load_{leg}_{j}          N m (empty where not measured)
+    touch_{leg}             the touch detector (1 = on the ground)
+    roll_rad, pitch_rad, yaw_rad   the IMU (empty without one)
+    margin_m                static stability margin of the commanded stance along the heading
+
+A log written by any backend reads back with :func:`load_log` and plots with the same
+tools (``hexcpg log FILE --plot``).
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import ConfigError
+from ..legs import LEG_NAMES, N_LEGS
+from ..locomotion.controller import Action, Observation
+from ..stability import margins
+
+N_JOINTS = 4
+
+
+def columns() -> list[str]:
+    """The telemetry header, in order."""
+    cols = ["t_s", "gait"] + [f"y_{leg}" for leg in LEG_NAMES] + [f"swing_{leg}" for leg in LEG_NAMES]
+    for kind in ("q_cmd", "q_meas", "load"):
+        cols += [f"{kind}_{leg}_{j + 1}" for leg in LEG_NAMES for j in range(N_JOINTS)]
+    cols += [f"touch_{leg}" for leg in LEG_NAMES]
+    return cols + ["roll_rad", "pitch_rad", "yaw_rad", "margin_m"]
+
+
+def _num(v: float, fmt: str) -> str:
+    return format(v, fmt) if math.isfinite(v) else ""
+
+
+def tick_margin(action: Action) -> float:
+    """m, the static stability margin of the tick's commanded feet on the ground."""
+    tk = action.tick
+    stance = ~np.asarray(tk.swing, bool)
+    m = margins(tk.foot[:, :2], stance, (0.0, 0.0), action.heading_rad)
+    return float(m.longitudinal_m)
+
+
+class TelemetryCSV:
+    """Observer: one CSV row per tick, flushed every tick (a crash keeps what ran)."""
+
+    def __init__(self, path: str | Path):
+        self.path = Path(path)
+        self._file = self.path.open("w", newline="")
+        self._w = csv.writer(self._file)
+        self._w.writerow(columns())
+        self._file.flush()
+        self.rows = 0
+
+    def on_tick(self, k: int, obs: Observation, action: Action) -> None:
+        tk = action.tick
+        nan24 = (math.nan,) * (N_LEGS * N_JOINTS)
+        q_meas = obs.q.ravel() if obs.q is not None else nan24
+        load = obs.load.ravel() if obs.load is not None else nan24
+        rpy = obs.rpy if obs.rpy is not None else (math.nan,) * 3
+        row = [f"{action.t_s:.6f}", action.gait] + [_num(float(v), ".9g") for v in tk.y]
+        row += [int(s) for s in tk.swing] + [_num(float(v), ".12g") for v in action.q.ravel()]
+        row += [_num(float(v), ".9g") for v in q_meas] + [_num(float(v), ".6g") for v in load]
+        row += [int(s) for s in action.touch] + [_num(float(v), ".6g") for v in rpy]
+        row.append(_num(tick_margin(action), ".6g"))
+        self._w.writerow(row)
+        self._file.flush()
+        self.rows += 1
+
+    def close(self) -> None:
+        if not self._file.closed:
+            self._file.close()
+
+
+@dataclass(frozen=True)
+class TelemetryLog:
+    """A telemetry file read back (leading axis T; NaN where a value was not measured)."""
+
+    t: np.ndarray
+    gait: tuple[str, ...]
+    y: np.ndarray
+    swing: np.ndarray
+    q_cmd: np.ndarray
+    q_meas: np.ndarray
+    load: np.ndarray
+    touch: np.ndarray
+    rpy: np.ndarray
+    margin_m: np.ndarray
+
+    def duty_factor(self) -> dict[str, float]:
+        """Fraction of ticks each leg spent on the ground (the mapping's stance)."""
+        return {leg: float(1.0 - np.mean(self.swing[:, i])) for i, leg in enumerate(LEG_NAMES)}
+
+
+def load_log(path: str | Path) -> TelemetryLog:
+    """Read a telemetry CSV; a file without the telemetry columns is a :class:`ConfigError`."""
+    p = Path(path)
+    if not p.is_file():
+        raise ConfigError(str(p), "file", "not found")
+    with p.open(newline="") as f:
+        reader = csv.reader(f)
+        header = next(reader, None)
+        rows = list(reader)
+    want = columns()
+    if header is None or [h for h in want if h not in header]:
+        missing = [h for h in want if header is None or h not in header]
+        raise ConfigError(str(p), "columns", f"a hexcpg telemetry log (missing {', '.join(missing[:3])} ...)")
+    idx = {h: i for i, h in enumerate(header)}
+
+    def block(names: list[str]) -> np.ndarray:
+        out = np.full((len(rows), len(names)), np.nan)
+        for r, row in enumerate(rows):
+            for c, n in enumerate(names):
+                text = row[idx[n]]
+                out[r, c] = float(text) if text else np.nan
+        return out
+
+    legs = LEG_NAMES
+    joints = [f"{leg}_{j + 1}" for leg in legs for j in range(N_JOINTS)]
+    return TelemetryLog(
+        t=block(["t_s"])[:, 0], gait=tuple(row[idx["gait"]] for row in rows),
+        y=block([f"y_{g}" for g in legs]), swing=block([f"swing_{g}" for g in legs]).astype(bool),
+        q_cmd=block([f"q_cmd_{n}" for n in joints]).reshape(-1, N_LEGS, N_JOINTS),
+        q_meas=block([f"q_meas_{n}" for n in joints]).reshape(-1, N_LEGS, N_JOINTS),
+        load=block([f"load_{n}" for n in joints]).reshape(-1, N_LEGS, N_JOINTS),
+        touch=block([f"touch_{g}" for g in legs]).astype(bool),
+        rpy=block(["roll_rad", "pitch_rad", "yaw_rad"]), margin_m=block(["margin_m"])[:, 0])

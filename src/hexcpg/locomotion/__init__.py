@@ -1,0 +1,1 @@
+"""The controller: gait scheduler, mapping, tracking laws, feedback and touch detection."""

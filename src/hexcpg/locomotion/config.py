@@ -1,0 +1,443 @@
+"""The one validated walking configuration, and the commands that change a running walk.
+
+Every backend (kinematic, MuJoCo, hardware) walks from a :class:`WalkConfig`. It is
+built from defaults, a TOML file (:func:`load_config`) and CLI options
+(:func:`add_walk_options`, :func:`config_from_args`), in that order of precedence.
+A walk can be changed while it runs by :class:`Command` s: scheduled ones (the
+``schedule`` of a config, ``--transitions``, a JSON-lines ``--script``) and live ones read
+without blocking from stdin (:class:`CommandStream`). SI units, radians throughout.
+
+A command line / script line / ``[[schedule]]`` table uses the keys ``t`` (s from the
+start), ``gait``, ``heading`` (rad), ``yaw_rate`` (rad/s), ``period`` (s),
+``step_length`` (m), ``speed`` (m/s) and ``stop`` (bool).
+"""
+
+from __future__ import annotations
+
+import argparse
+import difflib
+import json
+import math
+import os
+import select
+import sys
+import tomllib
+from dataclasses import dataclass, fields, replace
+
+from ..cpg.gaits import GAIT_NAMES, PRESET_NAMES
+from ..errors import ConfigError, HexcpgError, ParameterError, UnknownNameError
+
+try:
+    from .tracking import LAWS
+except ImportError:
+    from .tracking import LAWS
+
+MAX_STEP_LENGTH_M = 0.2
+MAX_LIFT_M = 0.08
+MAX_CONTROL_HZ = 1000.0
+# JSON / TOML key of a command -> Command field.
+COMMAND_KEYS = {"t": "t_s", "gait": "gait", "heading": "heading_rad",
+                "yaw_rate": "yaw_rate_rad_s", "period": "period_s",
+                "step_length": "step_length_m", "speed": "speed_mps", "stop": "stop"}
+# TOML key -> (WalkConfig field, CLI option, type).
+CONFIG_KEYS = {
+    "gait": ("gait", "--gait", str), "preset": ("preset", "--preset", str),
+    "law": ("law", "--law", str), "period": ("period_s", "--period", float),
+    "step_length": ("step_length_m", "--step-length", float),
+    "lift": ("lift_m", "--lift", float), "heading": ("heading_rad", "--heading", float),
+    "yaw_rate": ("yaw_rate_rad_s", "--yaw-rate", float),
+    "control_hz": ("control_hz", "--rate", float),
+    "attitude_control": ("attitude_control", "--attitude-control", bool),
+    "heading_hold": ("heading_hold", "--no-heading-hold", bool),
+    "touch_feedback": ("touch_feedback", "--touch-feedback", bool),
+    "duration": ("duration_s", "--duration", float),
+}
+_TYPE_NAMES = {str: "a string", float: "a number", bool: "true or false"}
+
+
+def _is_number(v) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool)
+
+
+def _check_number(name: str, v, allowed: str, ok=lambda x: True):
+    """Return float(v) if v is a finite number satisfying ok, else raise ParameterError."""
+    try:
+        good = not isinstance(v, bool) and math.isfinite(float(v)) and ok(float(v))
+    except (TypeError, ValueError):
+        good = False
+    if not good:
+        raise ParameterError(name, v, allowed)
+    return float(v)
+
+
+def _unknown_key(where: str, key: str, allowed) -> ConfigError:
+    near = difflib.get_close_matches(str(key), list(allowed), n=1)
+    hint = f" (did you mean {near[0]!r}?)" if near else ""
+    return ConfigError(where, str(key), f"unknown key; allowed: {', '.join(allowed)}{hint}")
+
+
+def _check_type(where: str, key: str, v, kind: type) -> None:
+    ok = _is_number(v) if kind is float else isinstance(v, kind)
+    if not ok:
+        raise ConfigError(where, key, f"must be {_TYPE_NAMES[kind]}, got {v!r}")
+
+
+@dataclass(frozen=True)
+class Command:
+    """One change to a running walk.
+
+    Attributes
+    ----------
+    t_s : when, s from the start of the walk; None = as soon as it arrives.
+    gait : a gait of ``GAIT_NAMES`` to change to.
+    heading_rad, yaw_rate_rad_s : new walking direction (rad) and turning rate (rad/s).
+    period_s : new CPG cycle, s (> 0).
+    step_length_m : new stroke, m, in [0, 0.2].
+    speed_mps : new forward speed, m/s (>= 0).
+    stop : stop the walk.
+    """
+
+    t_s: float | None = None
+    gait: str | None = None
+    heading_rad: float | None = None
+    yaw_rate_rad_s: float | None = None
+    period_s: float | None = None
+    step_length_m: float | None = None
+    speed_mps: float | None = None
+    stop: bool = False
+
+    def __post_init__(self):
+        checks = {"t_s": ("t", ">= 0 s", lambda x: x >= 0),
+                  "heading_rad": ("heading", "a finite angle, rad", lambda x: True),
+                  "yaw_rate_rad_s": ("yaw_rate", "a finite rate, rad/s", lambda x: True),
+                  "period_s": ("period", "> 0 s", lambda x: x > 0),
+                  "step_length_m": ("step_length", f"in [0, {MAX_STEP_LENGTH_M}] m",
+                                    lambda x: 0 <= x <= MAX_STEP_LENGTH_M),
+                  "speed_mps": ("speed", ">= 0 m/s", lambda x: x >= 0)}
+        for name, (key, allowed, ok) in checks.items():
+            v = getattr(self, name)
+            if v is not None:
+                object.__setattr__(self, name, _check_number(key, v, allowed, ok))
+        if self.gait is not None and self.gait not in GAIT_NAMES:
+            raise UnknownNameError("gait", self.gait, GAIT_NAMES)
+        if not isinstance(self.stop, bool):
+            raise ParameterError("stop", self.stop, "true or false")
+        if not self.changes():
+            raise ParameterError("command", "no change", "at least one change ("
+                                 + ", ".join(k for k in COMMAND_KEYS if k != "t") + ")")
+
+    def changes(self) -> dict:
+        """The fields this command changes (not t_s; stop only if True)."""
+        out = {f.name: getattr(self, f.name) for f in fields(self)
+               if f.name not in ("t_s", "stop") and getattr(self, f.name) is not None}
+        if self.stop:
+            out["stop"] = True
+        return out
+
+    def to_json_obj(self) -> dict:
+        """This command with the JSON key names (inverse of :meth:`from_json_obj`)."""
+        return {k: getattr(self, f) for k, f in COMMAND_KEYS.items()
+                if getattr(self, f) is not None and (k != "stop" or self.stop)}
+
+    @classmethod
+    def from_json_obj(cls, obj: dict, where: str) -> "Command":
+        """A command from a JSON object; faults raise ConfigError(where, key, ...)."""
+        if not isinstance(obj, dict):
+            raise ConfigError(where, "json", f"expected a JSON object, got {obj!r}")
+        kwargs = {}
+        for key, v in obj.items():
+            if key not in COMMAND_KEYS:
+                raise _unknown_key(where, key, COMMAND_KEYS)
+            kind = str if key == "gait" else bool if key == "stop" else float
+            _check_type(where, key, v, kind)
+            kwargs[COMMAND_KEYS[key]] = v
+        try:
+            return cls(**kwargs)
+        except UnknownNameError as e:
+            raise ConfigError(where, "gait", str(e)) from None
+        except ParameterError as e:
+            got = "" if e.name == "command" else f", got {e.value!r}"
+            raise ConfigError(where, e.name, f"must be {e.allowed}{got}") from None
+
+
+def parse_transitions(text: str) -> tuple[Command, ...]:
+    """``GAIT@SECONDS,GAIT@SECONDS`` (e.g. ``quadruped@4,wave@8``) as timed gait Commands."""
+    out = []
+    for part in str(text).split(","):
+        gait, at, sec = part.strip().partition("@")
+        try:
+            t = float(sec)
+        except ValueError:
+            t = math.nan
+        if not at or not gait or not math.isfinite(t) or t < 0:
+            raise ParameterError("--transitions", text, "GAIT@SECONDS,... e.g. quadruped@10,wave@20")
+        if gait not in GAIT_NAMES:
+            raise UnknownNameError("gait", gait, GAIT_NAMES)
+        out.append(Command(t_s=t, gait=gait))
+    return tuple(sorted(out, key=lambda c: c.t_s))
+
+
+def _parse_line(line: str, where: str, need_t: bool) -> Command | None:
+    """A Command from one JSON line; None for a blank or ``#`` line."""
+    line = line.strip()
+    if not line or line.startswith("#"):
+        return None
+    try:
+        obj = json.loads(line)
+    except json.JSONDecodeError as e:
+        raise ConfigError(where, "json", f"{e.msg} (column {e.colno})") from None
+    if need_t and isinstance(obj, dict) and "t" not in obj:
+        raise ConfigError(where, "t", "required in a script line (seconds from the start)")
+    return Command.from_json_obj(obj, where)
+
+
+def _read_text(path) -> str:
+    try:
+        with open(path, encoding="utf-8") as f:
+            return f.read()
+    except FileNotFoundError:
+        raise ConfigError(str(path), "file", "not found") from None
+    except (OSError, UnicodeDecodeError) as e:
+        raise ConfigError(str(path), "file", f"cannot be read: {e}") from None
+
+
+def load_script(path) -> tuple[Command, ...]:
+    """Timed Commands from a JSON-lines file (one object per line, each with ``t``)."""
+    cmds = []
+    for lineno, line in enumerate(_read_text(path).splitlines(), 1):
+        cmd = _parse_line(line, f"{path}:{lineno}", need_t=True)
+        if cmd is not None:
+            cmds.append(cmd)
+    return tuple(sorted(cmds, key=lambda c: c.t_s))
+
+
+@dataclass(frozen=True)
+class WalkConfig:
+    """How to walk: gait, CPG preset, tracking law, stroke, feedback, schedule, duration.
+
+    Attributes
+    ----------
+    gait, preset, law : names from GAIT_NAMES, PRESET_NAMES, LAWS.
+    period_s : CPG cycle, s; None = the preset's.
+    step_length_m : stroke of a straight walk, m, in [0, 0.2]; None = mapping default (0.07).
+    lift_m : foot lift, m, in [0, 0.08]; None = the mapping's default.
+    heading_rad, yaw_rate_rad_s : walking direction (rad) and turning rate (rad/s).
+    control_hz : control rate, Hz, in (0, 1000].
+    attitude_control, heading_hold, touch_feedback : feedback loops on or off.
+    schedule : timed Commands, sorted by time.
+    duration_s : length of the walk, s (> 0).
+    """
+
+    gait: str = "tripod"
+    preset: str = "default"
+    law: str = "pinv"
+    period_s: float | None = None
+    step_length_m: float | None = None
+    lift_m: float | None = None
+    heading_rad: float = 0.0
+    yaw_rate_rad_s: float = 0.0
+    control_hz: float = 100.0
+    attitude_control: bool = False
+    heading_hold: bool = True
+    touch_feedback: bool = False
+    schedule: tuple[Command, ...] = ()
+    duration_s: float = 20.0
+
+    def __post_init__(self):
+        for name, choices, kind in (("gait", GAIT_NAMES, "gait"), ("preset", PRESET_NAMES, "preset"),
+                                    ("law", LAWS, "tracking law")):
+            if getattr(self, name) not in choices:
+                raise UnknownNameError(kind, getattr(self, name), choices)
+        checks = {"period_s": ("> 0 s", lambda x: x > 0),
+                  "step_length_m": (f"in [0, {MAX_STEP_LENGTH_M}] m", lambda x: 0 <= x <= MAX_STEP_LENGTH_M),
+                  "lift_m": (f"in [0, {MAX_LIFT_M}] m", lambda x: 0 <= x <= MAX_LIFT_M),
+                  "heading_rad": ("a finite angle, rad", lambda x: True),
+                  "yaw_rate_rad_s": ("a finite rate, rad/s", lambda x: True),
+                  "control_hz": (f"in (0, {MAX_CONTROL_HZ:g}] Hz", lambda x: 0 < x <= MAX_CONTROL_HZ),
+                  "duration_s": ("> 0 s", lambda x: x > 0)}
+        option = {f: opt for f, opt, _ in CONFIG_KEYS.values()}
+        for name, (allowed, ok) in checks.items():
+            v = getattr(self, name)
+            if v is not None or name in ("heading_rad", "yaw_rate_rad_s", "control_hz", "duration_s"):
+                object.__setattr__(self, name, _check_number(option[name], v, allowed, ok))
+        for name in ("attitude_control", "heading_hold", "touch_feedback"):
+            if not isinstance(getattr(self, name), bool):
+                raise ParameterError(option[name], getattr(self, name), "true or false")
+        sched = tuple(self.schedule) if isinstance(self.schedule, (tuple, list)) else None
+        if sched is None or any(not isinstance(c, Command) or c.t_s is None for c in sched):
+            raise ParameterError("schedule", self.schedule, "a sequence of Commands with t given")
+        object.__setattr__(self, "schedule", tuple(sorted(sched, key=lambda c: c.t_s)))
+
+    def open_loop(self) -> "WalkConfig":
+        """A copy with every feedback loop off."""
+        return replace(self, attitude_control=False, heading_hold=False, touch_feedback=False)
+
+    def to_dict(self) -> dict:
+        """JSON-able dict with the TOML key names (None = the default of the backend)."""
+        out = {key: getattr(self, f) for key, (f, _, _) in CONFIG_KEYS.items()}
+        out["schedule"] = [c.to_json_obj() for c in self.schedule]
+        return out
+
+    def to_toml(self) -> str:
+        """TOML text that :func:`load_config` reads back to an equal WalkConfig."""
+        def val(v):
+            return ("true" if v else "false") if isinstance(v, bool) else \
+                json.dumps(v) if isinstance(v, str) else repr(float(v))
+        d = self.to_dict()
+        sched = d.pop("schedule")
+        lines = [f"{k} = {val(v)}" for k, v in d.items() if v is not None]
+        for c in sched:
+            lines += ["", "[[schedule]]"] + [f"{k} = {val(v)}" for k, v in c.items()]
+        return "\n".join(lines) + "\n"
+
+
+def load_config(path) -> WalkConfig:
+    """A WalkConfig from a TOML file; every fault is a ConfigError naming file and key."""
+    text, where = _read_text(path), str(path)
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as e:
+        raise ConfigError(where, "toml", str(e)) from None
+    kwargs = {}
+    for key, v in data.items():
+        if key == "schedule":
+            continue
+        if key not in CONFIG_KEYS:
+            raise _unknown_key(where, key, list(CONFIG_KEYS) + ["schedule"])
+        field, _, kind = CONFIG_KEYS[key]
+        _check_type(where, key, v, kind)
+        try:
+            WalkConfig(**{field: v})
+        except (UnknownNameError, ParameterError) as e:
+            msg = str(e) if isinstance(e, UnknownNameError) else f"must be {e.allowed}, got {v!r}"
+            raise ConfigError(where, key, msg) from None
+        kwargs[field] = v
+    sched = data.get("schedule", [])
+    if not isinstance(sched, list) or not all(isinstance(s, dict) for s in sched):
+        raise ConfigError(where, "schedule", "must be [[schedule]] tables")
+    cmds = []
+    for i, obj in enumerate(sched):
+        if "t" not in obj:
+            raise ConfigError(where, f"schedule[{i}].t", "required (seconds from the start)")
+        try:
+            cmds.append(Command.from_json_obj(obj, where))
+        except ConfigError as e:
+            raise ConfigError(where, f"schedule[{i}].{e.key}", e.allowed) from None
+    return WalkConfig(**kwargs, schedule=tuple(cmds))
+
+
+def _number(option: str, unit: str):
+    def parse(text: str) -> float:
+        try:
+            v = float(text)
+        except ValueError:
+            v = math.nan
+        if not math.isfinite(v):
+            raise argparse.ArgumentTypeError(f"{option} must be a finite number ({unit}), got {text!r}")
+        return v
+    return parse
+
+
+def add_walk_options(parser: argparse.ArgumentParser) -> None:
+    """Add the walking options shared by every backend (default None = not given)."""
+    g = parser.add_argument_group("walking")
+    g.add_argument("--config", metavar="FILE", help="TOML walk configuration; options given override it")
+    g.add_argument("--gait", choices=GAIT_NAMES, help="gait (default: tripod)")
+    g.add_argument("--preset", choices=PRESET_NAMES, help="CPG preset (default: default)")
+    g.add_argument("--law", choices=LAWS, help="foot tracking law (default: pinv)")
+    for opt, meta, unit, text in (
+            ("--period", "S", "s", "CPG cycle, s (default: the preset's, 2 s)"),
+            ("--step-length", "M", "m", f"stroke length, m, 0..{MAX_STEP_LENGTH_M} (default: 0.07)"),
+            ("--lift", "M", "m", f"foot lift, m, 0..{MAX_LIFT_M} (default: the mapping's)"),
+            ("--heading", "RAD", "rad", "walking direction, rad (default: 0 = forward)"),
+            ("--yaw-rate", "RAD_S", "rad/s", "turning rate, rad/s (default: 0)"),
+            ("--rate", "HZ", "Hz", "control rate, Hz, up to 1000 (default: 100)"),
+            ("--duration", "S", "s", "length of the walk, s (default: 20)")):
+        g.add_argument(opt, metavar=meta, type=_number(opt, unit), help=text)
+    g.add_argument("--transitions", metavar="GAIT@S,...", help="gait changes, e.g. quadruped@10,wave@20")
+    g.add_argument("--script", metavar="FILE.jsonl", help="timed commands, one JSON object per line")
+    g.add_argument("--commands", metavar="SRC", choices=("-",),
+                   help="read live JSON-lines commands from SRC ('-' = stdin)")
+    g.add_argument("--attitude-control", action="store_true", help="level the body from the IMU")
+    g.add_argument("--touch-feedback", action="store_true", help="end swings at foot contact")
+    g.add_argument("--no-heading-hold", action="store_true", help="do not correct heading drift")
+    g.add_argument("--open-loop", action="store_true", help="all feedback off (applied last)")
+    g.add_argument("--log", metavar="FILE.csv", help="write a CSV log of the walk")
+
+
+def config_from_args(args: argparse.Namespace, base: WalkConfig | None = None) -> WalkConfig:
+    """The WalkConfig of parsed walking options: file (or base, or defaults), then options."""
+    cfg = load_config(args.config) if getattr(args, "config", None) else (base or WalkConfig())
+    over = {}
+    for dest, field in (("gait", "gait"), ("preset", "preset"), ("law", "law"),
+                        ("period", "period_s"), ("step_length", "step_length_m"),
+                        ("lift", "lift_m"), ("heading", "heading_rad"),
+                        ("yaw_rate", "yaw_rate_rad_s"), ("rate", "control_hz"),
+                        ("duration", "duration_s")):
+        if getattr(args, dest, None) is not None:
+            over[field] = getattr(args, dest)
+    for dest, field, value in (("attitude_control", "attitude_control", True),
+                               ("touch_feedback", "touch_feedback", True),
+                               ("no_heading_hold", "heading_hold", False)):
+        if getattr(args, dest, False):
+            over[field] = value
+    extra = ()
+    if getattr(args, "transitions", None):
+        extra += parse_transitions(args.transitions)
+    if getattr(args, "script", None):
+        extra += load_script(args.script)
+    if extra:
+        over["schedule"] = cfg.schedule + extra
+    cfg = replace(cfg, **over)
+    return cfg.open_loop() if getattr(args, "open_loop", False) else cfg
+
+
+def _warn(msg: str) -> None:
+    sys.stderr.write(f"hexcpg: ignored command: {msg}\n")
+
+
+class CommandStream:
+    """Live JSON-lines Commands from a file descriptor, read without blocking or threads.
+
+    Parameters
+    ----------
+    fd : the descriptor to read (0 for stdin).
+    name : how error messages name the source (``name:lineno``).
+    on_error : called with a one-line message for each bad line, which is skipped.
+    """
+
+    def __init__(self, fd: int, name: str = "stdin", on_error=_warn):
+        self.fd, self.name, self.on_error = fd, name, on_error
+        self.eof = False
+        self._buf = b""
+        self._lineno = 0
+
+    def poll(self) -> list[Command]:
+        """The Commands of every complete line available now (never blocks)."""
+        if self.eof:
+            return []
+        while select.select([self.fd], [], [], 0)[0]:
+            data = os.read(self.fd, 4096)
+            if not data:
+                self.eof = True
+                break
+            self._buf += data
+        *lines, self._buf = self._buf.split(b"\n")
+        if self.eof and self._buf:
+            lines.append(self._buf)
+            self._buf = b""
+        out = []
+        for raw in lines:
+            self._lineno += 1
+            where = f"{self.name}:{self._lineno}"
+            try:
+                cmd = _parse_line(raw.decode("utf-8"), where, need_t=False)
+            except UnicodeDecodeError:
+                self.on_error(f"{where}: text: not UTF-8")
+                continue
+            except HexcpgError as e:
+                self.on_error(str(e))
+                continue
+            if cmd is not None:
+                out.append(cmd)
+        return out

@@ -1,0 +1,252 @@
+"""The one walking controller: CPG, gait scheduler, mapping, tracking and feedback.
+
+:class:`Controller` turns an :class:`Observation` (what a backend measured) into an
+:class:`Action` (24 joint commands and what the tick computed). It never knows which
+backend it drives: the kinematic ideal, MuJoCo, the dry run and the Dynamixel bus all
+hand it the same observation, and the tick index, not a clock, drives it, so with the
+feedback off its commands are the same on every backend.
+
+Changes arrive while it runs (:meth:`Controller.submit`, a :class:`~.config.Command`),
+and each is applied at a safe phase:
+
+* **gait or period**: the new network takes over at the next swing onset of L1; the
+  legs on the ground take the new mapping rows at once (re-anchored, so nothing jumps),
+  a leg still in swing at its touchdown, and a feed input seeds the new phase pattern
+  for one cycle (:func:`hexcpg.cpg.transition.seed_feed`);
+* **step length, speed or heading**: each leg takes the new stroke when its next swing
+  or stance begins;
+* **yaw rate**: at once (the strokes turn by it, as the heading hold's turning does);
+* **stop**: at once; the loop then brings the robot to its stand.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from ..cpg.gaits import gait_network, gait_spec
+from ..cpg.transition import seed_feed
+from ..errors import ParameterError
+from ..legs import N_LEGS
+from ..robot import Robot, load_robot
+from .config import MAX_STEP_LENGTH_M, Command, WalkConfig
+from .feedback import FeedbackGains, feedback_init, feedback_step
+from .mapping import Calibration, strokes
+from .touch import JOINT1_TOUCH_SIGN, touch_direction_step
+from .tracking import TrackingParams
+from .walker import Tick, Walker, WalkerState, make_walker, walk_mapping
+
+TOUCH_SIGN = np.array(JOINT1_TOUCH_SIGN)
+
+
+@dataclass(frozen=True)
+class Observation:
+    """What a backend measured at the start of a tick (SI units).
+
+    Attributes
+    ----------
+    t_s : s, the backend's own time (informational: the controller counts ticks).
+    q : (6, 4) rad, measured joint angles (NaN where a joint was not read), or None.
+    load : (6, 4) N m, joint loads (NaN where not read), or None.
+    rpy : (3,) rad, the IMU's roll, pitch and yaw, or None without an IMU.
+    """
+
+    t_s: float
+    q: np.ndarray | None = None
+    load: np.ndarray | None = None
+    rpy: np.ndarray | None = None
+
+
+@dataclass(frozen=True)
+class Action:
+    """What one controller step decided.
+
+    Attributes
+    ----------
+    t_s : s, the tick's time (tick index x dt).  q : (6, 4) rad, the joint commands.
+    gait : the gait in force.  tick : what the walker computed (:class:`Tick`).
+    touch : (6,) bool, the touch detector's state.  yaw_rate_rad_s : the turning applied.
+    heading_rad : the walking direction in force.
+    """
+
+    t_s: float
+    q: np.ndarray
+    gait: str
+    tick: Tick
+    touch: np.ndarray
+    yaw_rate_rad_s: float
+    heading_rad: float
+
+
+def _mixed(old: Walker, new: Walker, use_new: np.ndarray) -> Walker:
+    """``new`` with ``old``'s mapping calibration and strokes kept for legs not yet switched."""
+    a, b = old.calibration, new.calibration
+
+    def pick(x, y):
+        return np.where(use_new, y, x)
+
+    cal = Calibration(period_s=b.period_s, duty_factor=b.duty_factor, threshold=pick(a.threshold, b.threshold),
+                      peak=pick(a.peak, b.peak), swing_s=pick(a.swing_s, b.swing_s),
+                      stance_s=pick(a.stance_s, b.stance_s))
+    return replace(new, calibration=cal, stroke=np.where(use_new[:, None], new.stroke, old.stroke))
+
+
+class Controller:
+    """One configured walk: build it, then call :meth:`step` once per tick.
+
+    Parameters
+    ----------
+    config : the validated :class:`~.config.WalkConfig`; its schedule is checked here,
+        before anything moves.
+    robot : the robot description (default: the shipped one).
+    """
+
+    def __init__(self, config: WalkConfig, robot: Robot | None = None):
+        self.config = config
+        self.robot = robot or load_robot()
+        self.dt = 1.0 / config.control_hz
+        self._walkers: dict[tuple[str, float | None], tuple[Walker, WalkerState]] = {}
+        self.gait, self.period_s = config.gait, config.period_s
+        self.walker, self.state = self._build(self.gait, self.period_s)
+        self.q_stand = self.state.q.copy()
+        self.gains = FeedbackGains(attitude=config.attitude_control, heading=config.heading_hold,
+                                   touch=config.touch_feedback)
+        self.step_length_m = self.walker.mapping.step_length_m
+        self.heading_rad = float(config.heading_rad)
+        self.yaw_rate_rad_s = float(config.yaw_rate_rad_s)
+        self._stroke_goal = self._straight_stroke()
+        self._stroke_now = self._stroke_goal.copy()
+        self._fs = None
+        self._touch = np.zeros(N_LEGS, bool)
+        self._pending = list(config.schedule)
+        for cmd in self._pending:  # every scheduled change is checked before anything moves
+            self._check(cmd)
+        self._switch: tuple[str, float | None] | None = None
+        self._old = self._target = self.walker
+        self._use_new = np.ones(N_LEGS, bool)
+        self._seeding: tuple[float, np.ndarray, float, float] | None = None
+        self.k = 0
+        self.stopped = False
+
+    # -- building walkers ---------------------------------------------------------------
+    def _build(self, gait: str, period_s: float | None) -> tuple[Walker, WalkerState]:
+        key = (gait, period_s)
+        if key not in self._walkers:
+            cfg = self.config
+            changes = {}
+            if cfg.step_length_m is not None:
+                changes["step_length_m"] = cfg.step_length_m
+            if cfg.lift_m is not None:
+                changes["lift_gain_m"] = cfg.lift_m
+            mapping = walk_mapping(cfg.preset, heading_rad=cfg.heading_rad, **changes)
+            walker, state = make_walker(gait, cfg.preset, cfg.law, cfg.control_hz, mapping, self.robot)
+            if period_s is not None:
+                net = gait_network(gait, cfg.preset).with_period_scale(period_s / walker.calibration.period_s)
+                walker, state = Walker.create(self.robot, net, gait_spec(gait, cfg.preset).duty_factor, mapping,
+                                              TrackingParams(law=cfg.law, dt=1.0 / cfg.control_hz))
+            self._walkers[key] = (walker, state)
+        return self._walkers[key]
+
+    def _straight_stroke(self) -> np.ndarray:
+        mapping = self.walker.mapping.replace(step_length_m=self.step_length_m, heading_rad=self.heading_rad,
+                                              yaw_rate_rad_s=0.0)
+        return strokes(mapping, self.walker.feet0, self.walker.calibration.stance_s)
+
+    # -- commands -------------------------------------------------------------------------
+    def _check(self, cmd: Command) -> None:
+        """Raise :class:`ParameterError` for a change this walk cannot make (nothing is applied)."""
+        if cmd.gait is not None or cmd.period_s is not None:
+            self._build(cmd.gait or self.gait, cmd.period_s if cmd.period_s is not None else self.period_s)
+        if cmd.speed_mps is not None:
+            cal = self.walker.calibration
+            step = cmd.speed_mps * cal.duty_factor * cal.period_s
+            if step > MAX_STEP_LENGTH_M:
+                top = MAX_STEP_LENGTH_M / (cal.duty_factor * cal.period_s)
+                raise ParameterError("speed", cmd.speed_mps, f"<= {top:.3f} m/s for the {self.gait} gait at a "
+                                     f"{cal.period_s:g} s cycle (a {MAX_STEP_LENGTH_M} m stroke)")
+
+    def submit(self, cmd: Command) -> None:
+        """Queue a change; one without a time applies from the next tick, at its safe phase."""
+        self._check(cmd)
+        if cmd.t_s is None:
+            self._apply(cmd)
+        else:
+            self._pending.append(cmd)
+            self._pending.sort(key=lambda c: c.t_s)
+
+    def _apply(self, cmd: Command) -> None:
+        if cmd.stop:
+            self.stopped = True
+        if cmd.gait is not None or cmd.period_s is not None:
+            self._switch = (cmd.gait or self.gait, cmd.period_s if cmd.period_s is not None else self.period_s)
+        if cmd.yaw_rate_rad_s is not None:
+            self.yaw_rate_rad_s = cmd.yaw_rate_rad_s
+        if cmd.heading_rad is not None:
+            self.heading_rad = cmd.heading_rad
+        if cmd.step_length_m is not None:
+            self.step_length_m = cmd.step_length_m
+        if cmd.speed_mps is not None:
+            cal = self.walker.calibration
+            self.step_length_m = cmd.speed_mps * cal.duty_factor * cal.period_s
+        if cmd.heading_rad is not None or cmd.step_length_m is not None or cmd.speed_mps is not None:
+            self._stroke_goal = self._straight_stroke()
+
+    # -- the tick -------------------------------------------------------------------------
+    def _start_switch(self, ws: WalkerState) -> WalkerState:
+        gait, period = self._switch
+        new_walker, _ = self._build(gait, period)
+        self._old, self._target, self._use_new = self.walker, new_walker, ~ws.mapper.swing
+        self.walker = _mixed(self._old, self._target, self._use_new)
+        m = ws.mapper  # re-anchor every leg on the ground so its new durations start now
+        start_off = np.where(self._use_new[:, None], m.offset, m.start_offset)
+        start = np.where(self._use_new, m.t, m.phase_start_s)
+        spec = gait_spec(gait, self.config.preset)
+        self._seeding = (ws.t, spec.target_phase(), new_walker.calibration.period_s, new_walker.network.params.u0)
+        self.gait, self.period_s, self._switch = gait, period, None
+        return replace(ws, mapper=replace(m, start_offset=start_off, phase_start_s=start))
+
+    def step(self, obs: Observation) -> Action:
+        """One tick: from what was measured to the next 24 joint commands."""
+        t, dt, ws = self.k * self.dt, self.dt, self.state
+        while self._pending and self._pending[0].t_s <= t + 1e-9:
+            self._apply(self._pending.pop(0))
+        if self._fs is None:  # hold the heading the IMU reads at the start (its bias cancels)
+            self._fs = feedback_init(float(obs.rpy[2]) if obs.rpy is not None else 0.0)
+        touch = None
+        if obs.load is not None and math.isfinite(obs.load[0, 0]):
+            self._touch = touch_direction_step(obs.load[:, 0], self._touch, TOUCH_SIGN)
+            touch = self._touch
+        m = ws.mapper
+        if self._switch is not None and m.swing[0] and m.phase_start_s[0] >= ws.t - 1.5 * dt:
+            ws = self._start_switch(ws)
+        if not self._use_new.all():  # legs still finishing an old swing take the new rows at touchdown
+            landed = ~ws.mapper.swing & ~self._use_new
+            if landed.any():
+                self._use_new = self._use_new | landed
+                self.walker = _mixed(self._old, self._target, self._use_new)
+        walker = self.walker
+        feed = None
+        if self._seeding is not None:
+            t0s, phase, period, u0 = self._seeding
+            if ws.t - t0s < period:
+                feed = seed_feed(phase, ws.t - t0s, period, u0)
+            else:
+                self._seeding = None
+        feet_z = None
+        if self.gains.touch and obs.q is not None and np.isfinite(obs.q).all():
+            feet_z = walker.feet(obs.q)[:, 2] - walker.feet0[:, 2]
+        self._fs, ws, ov = feedback_step(self.gains, self._fs, walker, ws, obs.rpy, touch, dt, feet_z,
+                                         self.yaw_rate_rad_s, stroke=self._stroke_now, stroke_yaw_rate=0.0)
+        ws, tick = walker.tick(ws, feet0=ov.feet0, feed=feed, stroke=ov.stroke)
+        if self._stroke_goal is not self._stroke_now:  # a new stroke starts with a leg's next phase
+            began = ws.mapper.phase_start_s >= ws.t - 0.5 * dt
+            if began.any():
+                self._stroke_now = np.where(began[:, None], self._stroke_goal, self._stroke_now)
+                if np.array_equal(self._stroke_now, self._stroke_goal):
+                    self._stroke_now = self._stroke_goal
+        self.state = ws
+        self.k += 1
+        return Action(t_s=t, q=ws.q, gait=self.gait, tick=tick, touch=self._touch.copy(),
+                      yaw_rate_rad_s=ov.yaw_rate_rad_s, heading_rad=self.heading_rad)

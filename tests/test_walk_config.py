@@ -1,0 +1,257 @@
+"""Tests of hexcpg.locomotion.config: the one walking configuration and its commands."""
+
+import argparse
+import math
+import os
+
+import pytest
+
+from hexcpg.errors import ConfigError, ParameterError, UnknownNameError
+from hexcpg.locomotion.config import (
+    Command, CommandStream, WalkConfig, add_walk_options, config_from_args, load_config,
+    load_script, parse_transitions,
+)
+
+
+def parser():
+    p = argparse.ArgumentParser()
+    add_walk_options(p)
+    return p
+
+
+def write(tmp_path, name, text):
+    path = tmp_path / name
+    path.write_text(text, encoding="utf-8")
+    return path
+
+
+def test_defaults():
+    c = WalkConfig()
+    assert (c.gait, c.preset, c.law) == ("tripod", "default", "pinv")
+    assert c.period_s is None and c.step_length_m is None and c.lift_m is None
+    assert (c.heading_rad, c.yaw_rate_rad_s, c.control_hz, c.duration_s) == (0.0, 0.0, 100.0, 20.0)
+    assert (c.attitude_control, c.heading_hold, c.touch_feedback) == (False, True, False)
+    assert c.schedule == ()
+
+
+@pytest.mark.parametrize("kwargs, option, allowed", [
+    ({"period_s": 0.0}, "--period", "> 0"),
+    ({"period_s": math.inf}, "--period", "> 0"),
+    ({"step_length_m": 0.3}, "--step-length", "[0, 0.2]"),
+    ({"step_length_m": -0.01}, "--step-length", "[0, 0.2]"),
+    ({"lift_m": 0.1}, "--lift", "[0, 0.08]"),
+    ({"heading_rad": math.nan}, "--heading", "finite"),
+    ({"yaw_rate_rad_s": math.inf}, "--yaw-rate", "finite"),
+    ({"control_hz": 0.0}, "--rate", "(0, 1000]"),
+    ({"control_hz": 2000.0}, "--rate", "(0, 1000]"),
+    ({"duration_s": -1.0}, "--duration", "> 0"),
+    ({"heading_hold": 1}, "--no-heading-hold", "true or false"),
+    ({"schedule": (Command(gait="wave"),)}, "schedule", "t given"),
+])
+def test_walkconfig_parameter_errors(kwargs, option, allowed):
+    with pytest.raises(ParameterError) as e:
+        WalkConfig(**kwargs)
+    assert e.value.name == option
+    assert option in str(e.value) and allowed in str(e.value)
+
+
+@pytest.mark.parametrize("kwargs, kind", [
+    ({"gait": "gallop"}, "gait"), ({"preset": "fast"}, "preset"), ({"law": "jt"}, "tracking law")])
+def test_walkconfig_unknown_names(kwargs, kind):
+    with pytest.raises(UnknownNameError) as e:
+        WalkConfig(**kwargs)
+    assert e.value.kind == kind and "choose one of" in str(e.value)
+
+
+def test_schedule_sorted_and_open_loop():
+    c = WalkConfig(schedule=(Command(t_s=5, gait="wave"), Command(t_s=1, stop=True)),
+                   attitude_control=True, touch_feedback=True)
+    assert [x.t_s for x in c.schedule] == [1.0, 5.0]
+    o = c.open_loop()
+    assert (o.attitude_control, o.heading_hold, o.touch_feedback) == (False, False, False)
+    assert o.schedule == c.schedule and c.attitude_control
+
+
+@pytest.mark.parametrize("kwargs, name", [
+    ({"t_s": -1, "gait": "wave"}, "t"), ({"period_s": 0}, "period"),
+    ({"step_length_m": 0.25}, "step_length"), ({"speed_mps": -0.1}, "speed"),
+    ({"heading_rad": math.nan}, "heading"), ({"yaw_rate_rad_s": math.inf}, "yaw_rate"),
+    ({"t_s": 1.0}, "command"), ({}, "command"),
+])
+def test_command_errors(kwargs, name):
+    with pytest.raises(ParameterError) as e:
+        Command(**kwargs)
+    assert e.value.name == name
+
+
+def test_command_changes_and_unknown_gait():
+    with pytest.raises(UnknownNameError):
+        Command(gait="gallop")
+    c = Command(t_s=2, gait="wave", speed_mps=0.1)
+    assert c.changes() == {"gait": "wave", "speed_mps": 0.1}
+    assert Command(stop=True).changes() == {"stop": True}
+    assert Command(heading_rad=0.5).changes() == {"heading_rad": 0.5}
+
+
+def test_command_from_json_obj():
+    c = Command.from_json_obj({"t": 1, "gait": "wave", "heading": 0.5, "yaw_rate": 0.1,
+                               "period": 1.5, "step_length": 0.05, "speed": 0.02, "stop": True}, "x")
+    assert c == Command(1.0, "wave", 0.5, 0.1, 1.5, 0.05, 0.02, True)
+    with pytest.raises(ConfigError) as e:
+        Command.from_json_obj({"step_lenght": 0.05}, "stdin:4")
+    assert "stdin:4" in str(e.value) and "did you mean 'step_length'" in str(e.value)
+    assert e.value.key == "step_lenght"
+    with pytest.raises(ConfigError) as e:
+        Command.from_json_obj({"period": "2"}, "w")
+    assert e.value.key == "period" and "number" in str(e.value)
+    with pytest.raises(ConfigError) as e:
+        Command.from_json_obj({"speed": True}, "w")
+    assert e.value.key == "speed" and "number" in str(e.value)
+    with pytest.raises(ConfigError) as e:
+        Command.from_json_obj({"stop": 1}, "w")
+    assert e.value.key == "stop" and "true or false" in str(e.value)
+    with pytest.raises(ConfigError) as e:
+        Command.from_json_obj({"period": -2}, "w")
+    assert e.value.key == "period" and "> 0" in str(e.value)
+    with pytest.raises(ConfigError) as e:
+        Command.from_json_obj({"gait": "gallop"}, "w")
+    assert e.value.key == "gait" and "tripod" in str(e.value)
+
+
+def test_parse_transitions():
+    cmds = parse_transitions("wave@8, quadruped@4")
+    assert [(c.t_s, c.gait) for c in cmds] == [(4.0, "quadruped"), (8.0, "wave")]
+    for bad in ("wave", "wave@", "@3", "wave@x", "wave@-1", "wave@inf", ""):
+        with pytest.raises(ParameterError) as e:
+            parse_transitions(bad)
+        assert e.value.name == "--transitions" and "quadruped@10,wave@20" in str(e.value)
+    with pytest.raises(UnknownNameError):
+        parse_transitions("gallop@3")
+
+
+def test_toml_round_trip(tmp_path):
+    c = WalkConfig(gait="wave", preset="thesis", law="dls", period_s=1.5, step_length_m=0.05,
+                   lift_m=0.03, heading_rad=-0.25, yaw_rate_rad_s=0.1, control_hz=250.0,
+                   attitude_control=True, heading_hold=False, touch_feedback=True, duration_s=7.5,
+                   schedule=(Command(t_s=3, gait="tripod", speed_mps=0.02),
+                             Command(t_s=1e-5, heading_rad=0.3), Command(t_s=6, stop=True)))
+    path = write(tmp_path, "walk.toml", c.to_toml())
+    assert load_config(path) == c
+    assert load_config(write(tmp_path, "d.toml", WalkConfig().to_toml())) == WalkConfig()
+    d = c.to_dict()
+    assert d["period"] == 1.5 and d["schedule"][0] == {"t": 1e-5, "heading": 0.3}
+    assert WalkConfig().to_dict()["lift"] is None
+
+
+def test_load_config_errors(tmp_path):
+    with pytest.raises(ConfigError) as e:
+        load_config(tmp_path / "missing.toml")
+    assert e.value.key == "file" and "not found" in str(e.value)
+    with pytest.raises(ConfigError) as e:
+        load_config(write(tmp_path, "a.toml", "gait = 'wave'\nstep_lenght = 0.05\n"))
+    assert e.value.key == "step_lenght" and "did you mean 'step_length'" in str(e.value)
+    assert "a.toml" in str(e.value) and "allowed:" in str(e.value)
+    with pytest.raises(ConfigError) as e:
+        load_config(write(tmp_path, "bad.toml", "gait = 'wave'\nperiod = = 2\n"))
+    assert e.value.key == "toml" and "bad.toml" in str(e.value) and "line 2" in str(e.value)
+    with pytest.raises(ConfigError) as e:
+        load_config(write(tmp_path, "b.toml", "period = '2'\n"))
+    assert e.value.key == "period" and "number" in str(e.value)
+    with pytest.raises(ConfigError) as e:
+        load_config(write(tmp_path, "c.toml", "heading_hold = 1\n"))
+    assert e.value.key == "heading_hold" and "true or false" in str(e.value)
+    with pytest.raises(ConfigError) as e:
+        load_config(write(tmp_path, "d.toml", "control_hz = 5000\n"))
+    assert e.value.key == "control_hz" and "(0, 1000]" in str(e.value)
+    with pytest.raises(ConfigError) as e:
+        load_config(write(tmp_path, "e.toml", "law = 'jt'\n"))
+    assert e.value.key == "law" and "pinv" in str(e.value)
+    with pytest.raises(ConfigError) as e:
+        load_config(write(tmp_path, "f.toml", "[[schedule]]\nt = 1\ngait = 'wave'\n"
+                                              "[[schedule]]\nt = 2\nperiod = -1\n"))
+    assert e.value.key == "schedule[1].period" and "> 0" in str(e.value)
+    with pytest.raises(ConfigError) as e:
+        load_config(write(tmp_path, "g.toml", "[[schedule]]\ngait = 'wave'\n"))
+    assert e.value.key == "schedule[0].t"
+
+
+def test_load_script(tmp_path):
+    path = write(tmp_path, "plan.jsonl", '# a plan\n{"t": 5, "stop": true}\n\n'
+                                         '{"t": 2, "gait": "wave"}\n{"t": 2, "heading": 1}\n')
+    cmds = load_script(path)
+    assert [(c.t_s, c.gait, c.heading_rad, c.stop) for c in cmds] == [
+        (2.0, "wave", None, False), (2.0, None, 1.0, False), (5.0, None, None, True)]
+    for text, key in (('{"t": 1, "gait": "wave"}\n\n{"t": 2, "gait": }\n', "json"),
+                      ('{"t": 1, "gait": "wave"}\n#\n{"gait": "wave"}\n', "t"),
+                      ('{"t": 1, "stop": true}\n\n{"t": 2, "speeed": 1}\n', "speeed"),
+                      ('{"t": 1, "stop": true}\n\n{"t": 2}\n', "command")):
+        with pytest.raises(ConfigError) as e:
+            load_script(write(tmp_path, "plan.jsonl", text))
+        assert "plan.jsonl:3" in str(e.value) and e.value.key == key
+    with pytest.raises(ConfigError) as e:
+        load_script(tmp_path / "none.jsonl")
+    assert e.value.key == "file"
+
+
+def test_config_from_args_precedence(tmp_path):
+    cfg = write(tmp_path, "walk.toml", "gait = 'wave'\nperiod = 3.0\nlaw = 'dls'\n"
+                                       "attitude_control = true\n[[schedule]]\nt = 9\nstop = true\n")
+    script = write(tmp_path, "plan.jsonl", '{"t": 6, "speed": 0.01}\n')
+    args = parser().parse_args(["--config", str(cfg), "--period", "1.25", "--rate", "200",
+                                "--transitions", "quadruped@4", "--script", str(script),
+                                "--no-heading-hold", "--touch-feedback"])
+    c = config_from_args(args)
+    assert (c.gait, c.law, c.period_s, c.control_hz) == ("wave", "dls", 1.25, 200.0)
+    assert (c.attitude_control, c.heading_hold, c.touch_feedback) == (True, False, True)
+    assert [x.t_s for x in c.schedule] == [4.0, 6.0, 9.0]
+    c = config_from_args(parser().parse_args(["--config", str(cfg), "--attitude-control", "--open-loop"]))
+    assert (c.attitude_control, c.heading_hold, c.touch_feedback) == (False, False, False)
+    assert c.gait == "wave"
+    assert config_from_args(parser().parse_args([])) == WalkConfig()
+    base = WalkConfig(gait="wave")
+    assert config_from_args(parser().parse_args(["--law", "thesis"]), base) == WalkConfig(gait="wave", law="thesis")
+    with pytest.raises(ParameterError) as e:
+        config_from_args(parser().parse_args(["--period", "-1"]))
+    assert e.value.name == "--period"
+
+
+def test_walk_options_reject_bad_numbers(capsys):
+    for argv in (["--period", "abc"], ["--heading", "nan"], ["--duration", "inf"], ["--commands", "x"]):
+        with pytest.raises(SystemExit):
+            parser().parse_args(argv)
+        assert argv[0] in capsys.readouterr().err
+    args = parser().parse_args(["--commands", "-", "--log", "w.csv", "--heading", "-0.5"])
+    assert (args.commands, args.log, args.heading, args.gait, args.open_loop) == ("-", "w.csv", -0.5, None, False)
+
+
+def test_command_stream_over_pipe():
+    r, w = os.pipe()
+    errors = []
+    stream = CommandStream(r, on_error=errors.append)
+    try:
+        assert stream.poll() == [] and not stream.eof
+        os.write(w, b'{"gait": "wave"}\n{"speed": "fast"}\n{"t": 3, "stop": true}\n{"heading"')
+        cmds = stream.poll()
+        assert cmds == [Command(gait="wave"), Command(t_s=3.0, stop=True)]
+        assert len(errors) == 1 and "stdin:2" in errors[0] and "speed" in errors[0]
+        os.write(w, b': 0.5}\n{"yaw_rate": 0.2}')
+        assert stream.poll() == [Command(heading_rad=0.5)]
+        os.close(w)
+        w = None
+        assert stream.poll() == [Command(yaw_rate_rad_s=0.2)]
+        assert stream.eof and stream.poll() == [] and len(errors) == 1
+    finally:
+        if w is not None:
+            os.close(w)
+        os.close(r)
+
+
+def test_command_stream_default_on_error(capsys):
+    r, w = os.pipe()
+    try:
+        os.write(w, b"not json\n")
+        os.close(w)
+        assert CommandStream(r, name="cmds").poll() == []
+    finally:
+        os.close(r)
+    assert "hexcpg: ignored command: cmds:1" in capsys.readouterr().err
