@@ -120,7 +120,7 @@ def run(backend: Backend, controller: Controller, duration_s: float, observers: 
     observers, sources = list(observers), list(sources)
     n = int(round(duration_s / dt))
     starts, work, busy = np.empty(n), np.empty(n), np.empty(n)
-    reason, failed, hold, rejected, k = "completed", None, False, 0, 0
+    reason, failed, hold, rejected, done = "completed", None, False, 0, 0
     wall0 = wall = time.perf_counter()
     try:
         backend.start(controller.q_stand)
@@ -141,14 +141,13 @@ def run(backend: Backend, controller: Controller, duration_s: float, observers: 
                 reason = "stopped by a command"
                 break
             backend.command(action.q)
+            done = k + 1
             for o in observers:
                 o.on_tick(k, obs, action)
             work[k], busy[k] = backend.now() - t0, time.perf_counter() - w0
             backend.advance()
-        else:
-            k = n
     except StopRun as exc:
-        reason, k = exc.reason, k + 1
+        reason = exc.reason
     except BackendFault as exc:
         reason, failed, hold = f"watchdog hold: {exc.reason}", exc.failed, True
     except KeyboardInterrupt:
@@ -160,7 +159,7 @@ def run(backend: Backend, controller: Controller, duration_s: float, observers: 
         finally:
             for o in observers:
                 o.close()
-    ticks = k
+    ticks = done
     st = starts[:ticks]
     intervals = np.diff(st) if ticks > 1 else np.array([dt])
     return RunResult(backend=backend.name, ticks=ticks, duration_s=ticks * dt, wall_s=wall,

@@ -55,17 +55,26 @@ def tick_margin(action: Action) -> float:
 
 
 class TelemetryCSV:
-    """Observer: one CSV row per tick, flushed every tick (a crash keeps what ran)."""
+    """Observer: one CSV row per tick, flushed every tick (a crash keeps what ran).
+
+    The file is created at the first tick (or, for a run of no ticks, at its end), so a
+    run refused before it starts leaves nothing behind.
+    """
 
     def __init__(self, path: str | Path):
         self.path = Path(path)
+        self._file = None
+        self.rows = 0
+
+    def _open(self) -> None:
         self._file = self.path.open("w", newline="")
         self._w = csv.writer(self._file)
         self._w.writerow(columns())
         self._file.flush()
-        self.rows = 0
 
     def on_tick(self, k: int, obs: Observation, action: Action) -> None:
+        if self._file is None:
+            self._open()
         tk = action.tick
         nan24 = (math.nan,) * (N_LEGS * N_JOINTS)
         q_meas = obs.q.ravel() if obs.q is not None else nan24
@@ -81,6 +90,8 @@ class TelemetryCSV:
         self.rows += 1
 
     def close(self) -> None:
+        if self._file is None:
+            self._open()
         if not self._file.closed:
             self._file.close()
 

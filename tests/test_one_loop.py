@@ -1,0 +1,305 @@
+"""One controller, one loop, every backend (issue 10): the same commands everywhere,
+transitions in physics, one telemetry format, live commands, safe stops, bad input."""
+
+import csv
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+from hexcpg.cli import main
+from hexcpg.cpg.gaits import gait_spec
+from hexcpg.io.backend import BackendFault
+from hexcpg.io.dryrun import DryRunBackend
+from hexcpg.io.kinematic import KinematicBackend
+from hexcpg.io.loop import run
+from hexcpg.io.telemetry import TelemetryCSV, columns, load_log
+from hexcpg.legs import LEG_NAMES
+from hexcpg.locomotion.config import Command, WalkConfig, parse_transitions
+from hexcpg.locomotion.controller import Controller
+from hexcpg.robot import load_robot
+from hexcpg.sim.run import SimConfig, simulate_walk
+
+ROBOT = load_robot()
+# 12 s, two gait transitions and a heading change (issue 10's "same commands" goal)
+SCHEDULE = parse_transitions("quadruped@4,wave@8") + (Command(t_s=6.0, heading_rad=0.3),)
+OPEN_LOOP = WalkConfig(duration_s=12.0, schedule=SCHEDULE).open_loop()
+Q_CMD = [f"q_cmd_{leg}_{j}" for leg in LEG_NAMES for j in range(1, 5)]
+
+
+class Recorder:
+    def __init__(self):
+        self.q, self.gait, self.swing = [], [], []
+
+    def on_tick(self, k, obs, action):
+        self.q.append(action.q.copy())
+        self.gait.append(action.gait)
+        self.swing.append(action.tick.swing.copy())
+
+    def close(self):
+        pass
+
+
+def _q_cmd(path):
+    with open(path, newline="") as f:
+        return np.array([[float(r[c]) for c in Q_CMD] for r in csv.DictReader(f)])
+
+
+@pytest.fixture(scope="module")
+def three_backends(tmp_path_factory):
+    """The open-loop schedule on the kinematic backend, MuJoCo and the dry run, logged."""
+    d = tmp_path_factory.mktemp("logs")
+    out = {}
+    for name in ("kinematic", "mujoco", "dry-run"):
+        log, rec = d / f"{name}.csv", Recorder()
+        observers = [TelemetryCSV(log), rec]
+        if name == "mujoco":
+            res = simulate_walk(SimConfig(walk=OPEN_LOOP), ROBOT, observers=observers).run
+        else:
+            c = Controller(OPEN_LOOP, ROBOT)
+            be = KinematicBackend(ROBOT, c.dt) if name == "kinematic" else DryRunBackend(ROBOT, c.dt, paced=False)
+            res = run(be, c, OPEN_LOOP.duration_s, observers)
+        out[name] = (res, log, rec)
+    return out
+
+
+def test_the_same_commands_on_every_backend(three_backends):
+    ref = _q_cmd(three_backends["kinematic"][1])
+    assert ref.shape == (1200, 24)
+    for name, (res, log, rec) in three_backends.items():
+        assert res.ticks == 1200 and res.reason == "completed" and res.ending == "stand", name
+        np.testing.assert_allclose(_q_cmd(log), ref, rtol=0, atol=1e-9, err_msg=name)
+        assert list(dict.fromkeys(rec.gait)) == ["tripod", "quadruped", "wave"], name
+    # the schedule did change the commands: a run without it differs by far more than 1e-9
+    c = Controller(WalkConfig(duration_s=12.0).open_loop(), ROBOT)
+    rec = Recorder()
+    run(KinematicBackend(ROBOT, c.dt), c, 12.0, [rec])
+    assert np.max(np.abs(np.array(rec.q).reshape(-1, 24) - ref)) > 0.05
+
+
+def test_one_telemetry_format_from_every_backend(three_backends):
+    logs = {name: load_log(log) for name, (_, log, _) in three_backends.items()}
+    for name, (_, path, _) in three_backends.items():
+        with open(path) as f:
+            assert f.readline().strip().split(",") == columns(), name
+    kin, mj = logs["kinematic"], logs["mujoco"]
+    assert len(kin.t) == len(mj.t) == 1200
+    np.testing.assert_allclose(np.diff(kin.t), 0.01, atol=1e-9)
+    # what each backend measures: MuJoCo has an IMU and loads, the ideal backend neither
+    assert np.isfinite(mj.rpy).all() and np.isfinite(mj.load).all()
+    assert np.isnan(kin.rpy).all() and np.isnan(kin.load).all()
+    np.testing.assert_allclose(kin.q_meas[1:], kin.q_cmd[:-1], atol=1e-8)  # the ideal joint follows exactly
+    assert np.isfinite(kin.margin_m).all()
+    # a log from one backend reads back through another's tools (the CLI's log summary)
+    np.testing.assert_array_equal(mj.swing, kin.swing)
+    assert kin.gait[0] == "tripod" and kin.gait[-1] == "wave"
+
+
+def test_transitions_in_physics_with_feedback_on():
+    cfg = WalkConfig(duration_s=40.0, attitude_control=True, heading_hold=True,
+                     schedule=parse_transitions("quadruped@10,wave@20,tripod@30"))
+    rec = Recorder()
+    r = simulate_walk(SimConfig(walk=cfg), ROBOT, observers=[rec])
+    assert not r.fell and r.run.ending == "stand"
+    swing, gait, contact = np.array(rec.swing), np.array(rec.gait), r.log.contact
+    # each 10 s stretch over its last two cycles (2 s each): a switch comes at the first L1
+    # swing onset after the request (up to one cycle late) and the duty factors settle
+    # within three cycles of it (the kinematic walk of this schedule shows it cycle by cycle)
+    for name, t0 in (("tripod", 6.0), ("quadruped", 16.0), ("wave", 26.0), ("tripod", 36.0)):
+        w = slice(int(t0 * 100), int((t0 + 4.0) * 100))
+        assert set(gait[w]) == {name}
+        designed = gait_spec(name, "default").duty_factor
+        duty = 1.0 - swing[w].mean(axis=0)
+        assert np.all(np.abs(duty - designed) <= 0.03), (name, duty)
+        assert abs(contact[w].mean() - designed) <= 0.03, (name, contact[w].mean())
+
+
+def test_commands_apply_at_a_safe_phase_and_stop_ends_at_the_stand():
+    cfg = WalkConfig(duration_s=20.0, schedule=(Command(t_s=3.0, step_length_m=0.03), Command(t_s=9.0, stop=True)))
+    c = Controller(cfg.open_loop(), ROBOT)
+    rec = Recorder()
+    res = run(KinematicBackend(ROBOT, c.dt), c, cfg.duration_s, [rec])
+    assert res.reason == "stopped by a command" and res.ticks == 900 and res.ending == "stand"
+    q = np.array(rec.q)
+    # a stroke change waits for each leg's next phase: no command step beyond what the
+    # steady walk itself takes
+    steady = np.max(np.abs(np.diff(q[100:300], axis=0)))
+    assert np.max(np.abs(np.diff(q[250:450], axis=0))) <= steady * 1.05
+    assert c.step_length_m == pytest.approx(0.03)
+
+
+def test_an_impossible_speed_is_refused_before_anything_moves():
+    with pytest.raises(Exception, match="speed"):
+        Controller(WalkConfig(schedule=(Command(t_s=1.0, speed_mps=5.0),)), ROBOT)
+
+
+class _FailingBackend(KinematicBackend):
+    """The ideal robot whose 51st read fails: a servo lost, or Ctrl-C arriving there."""
+
+    def __init__(self, robot, dt, error):
+        super().__init__(robot, dt)
+        self.error, self.reads = error, 0
+
+    def read(self):
+        self.reads += 1
+        if self.reads == 51:
+            raise self.error
+        return super().read()
+
+
+@pytest.mark.parametrize("error, reason, ending", [
+    (BackendFault("servo 17 (R2 joint 1): no status packet", failed="17"), "watchdog hold", "hold"),
+    (KeyboardInterrupt(), "Ctrl-C", "stand")])
+def test_every_stop_ends_at_the_stand_or_in_a_hold(error, reason, ending):
+    c = Controller(WalkConfig(duration_s=5.0), ROBOT)
+    be = _FailingBackend(ROBOT, c.dt, error)
+    res = run(be, c, 5.0)
+    assert reason in res.reason and res.ending == ending and res.ticks == 50
+    at_stand = np.max(np.abs(be.q - c.q_stand)) < 1e-9
+    assert at_stand == (ending == "stand")
+
+
+def test_the_loop_runs_as_fast_as_it_can_in_simulation_and_paces_on_the_dry_run():
+    c = Controller(WalkConfig(duration_s=1.0), ROBOT)
+    fast = run(KinematicBackend(ROBOT, c.dt), c, 1.0)
+    c = Controller(WalkConfig(duration_s=1.0), ROBOT)
+    paced = run(DryRunBackend(ROBOT, c.dt), c, 1.0)
+    assert fast.realtime_factor > 5.0  # 1 s of walking well under 0.2 s
+    assert paced.wall_s >= 0.98 and paced.realtime_factor == pytest.approx(1.0, abs=0.05)
+
+
+def test_a_bad_config_file_or_script_line_is_one_line_before_anything_moves(tmp_path, capsys):
+    log = tmp_path / "run.csv"
+    bad_toml = tmp_path / "walk.toml"
+    bad_toml.write_text('gait = "tripod"\nstep_lenght = 0.05\n')
+    script = tmp_path / "plan.jsonl"
+    script.write_text('{"t": 1.0, "gait": "wave"}\n\n{"t": 2.0, "heading": "left"}\n')
+    far = tmp_path / "far.jsonl"
+    far.write_text('{"t": 1.0, "speed": 9.0}\n')
+    for argv, words in [(["--config", str(bad_toml)], ["walk.toml", "step_lenght", "step_length"]),
+                        (["--script", str(script)], ["plan.jsonl:3", "heading"]),
+                        (["--script", str(far)], ["speed", "m/s"])]:
+        for command in ("walk", "sim", "robot"):
+            extra = ["--dry-run"] if command == "robot" else []
+            assert main([command, *extra, *argv, "--log", str(log)]) == 2
+            err = capsys.readouterr().err.strip()
+            assert len(err.splitlines()) == 1 and all(w in err for w in words), (command, err)
+            assert not log.exists()  # nothing ran, nothing was written
+
+
+def test_a_config_file_runs_unchanged_on_walk_sim_and_robot(tmp_path, capsys):
+    cfg = WalkConfig(gait="quadruped", duration_s=4.0, heading_rad=0.2, control_hz=100.0)
+    path = tmp_path / "walk.toml"
+    path.write_text(cfg.to_toml())
+    logs = {}
+    for command in ("walk", "sim", "robot"):
+        logs[command] = tmp_path / f"{command}.csv"
+        extra = ["--dry-run"] if command == "robot" else []
+        assert main([command, *extra, "--config", str(path), "--open-loop", "--log", str(logs[command]),
+                     "--json"]) == 0, command
+        json.loads(capsys.readouterr().out)
+    ref = _q_cmd(logs["walk"])
+    assert ref.shape == (400, 24)
+    for command, log in logs.items():
+        np.testing.assert_allclose(_q_cmd(log), ref, atol=1e-9, err_msg=command)
+    assert set(load_log(logs["sim"]).gait) == {"quadruped"}
+    assert main(["log", str(logs["sim"]), "--json"]) == 0
+    d = json.loads(capsys.readouterr().out)
+    assert d["ticks"] == 400 and d["imu"] is True and abs(d["duty_factor"]["L1"] - 2 / 3) < 0.1
+
+
+def _emulator(duration_s):
+    emu = subprocess.Popen([sys.executable, "-m", "hexcpg.cli", "emulate", "--duration", str(duration_s)],
+                           stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    device = emu.stdout.readline().strip()
+    assert device.startswith("/dev/"), emu.stderr.read()
+    return emu, device
+
+
+def _robot_cmd(device, *args):
+    return [sys.executable, "-m", "hexcpg.cli", "robot", "--port", device, *args]
+
+
+def test_the_emulated_robot_runs_the_same_commands(tmp_path, capsys):
+    log_walk, log_robot = tmp_path / "walk.csv", tmp_path / "robot.csv"
+    script = tmp_path / "plan.jsonl"
+    script.write_text('{"t": 6.0, "heading": 0.3}\n')
+    common = ["--open-loop", "--duration", "12", "--transitions", "quadruped@4,wave@8", "--script", str(script)]
+    assert main(["walk", *common, "--log", str(log_walk), "--json"]) == 0
+    capsys.readouterr()
+    emu, device = _emulator(60)
+    try:
+        out = subprocess.run(_robot_cmd(device, *common, "--log", str(log_robot), "--json"),
+                             capture_output=True, text=True, timeout=120)
+    finally:
+        emu.terminate()
+        emu.wait(10)
+    assert out.returncode == 0, out.stderr
+    d = json.loads(out.stdout)
+    assert d["ticks"] == 1200 and d["ending"] == "stand" and d["backend"] == "dynamixel"
+    np.testing.assert_allclose(_q_cmd(log_robot), _q_cmd(log_walk), atol=1e-9)
+    robot = load_log(log_robot)
+    assert np.isfinite(robot.q_meas).all() and np.isfinite(robot.load[:, :, 0]).all()
+
+
+def test_live_commands_drive_the_emulated_robot(tmp_path):
+    log = tmp_path / "live.csv"
+    emu, device = _emulator(60)
+    try:
+        robot = subprocess.Popen(_robot_cmd(device, "--duration", "30", "--commands", "-", "--log", str(log),
+                                            "--json"), stdin=subprocess.PIPE, stdout=subprocess.PIPE,
+                                 stderr=subprocess.PIPE, text=True)
+
+        def ticks():
+            return max(0, sum(1 for _ in log.open()) - 1) if log.exists() else 0
+
+        def send(obj, at_tick):
+            while ticks() < at_tick:
+                time.sleep(0.02)
+            robot.stdin.write((obj if isinstance(obj, str) else json.dumps(obj)) + "\n")
+            robot.stdin.flush()
+            return ticks()
+
+        sent = {"wave": send({"gait": "wave"}, 200), "bad": send('{"gait": "gallop"}', 300),
+                "heading": send({"heading": 0.4}, 700), "stop": send({"stop": True}, 900)}
+        out, err = robot.communicate(timeout=60)
+    finally:
+        emu.terminate()
+        emu.wait(10)
+    assert robot.returncode == 0, err
+    d = json.loads(out)
+    assert d["reason"] == "stopped by a command" and d["ending"] == "stand" and d["rejected_commands"] == 0
+    # the bad line was refused on one line of stderr, and the robot kept walking
+    bad = [line for line in err.splitlines() if "gallop" in line]
+    assert len(bad) == 1 and "stdin:2" in bad[0]
+    lg = load_log(log)
+    gait = np.array(lg.gait)
+    first_wave = int(np.argmax(gait == "wave"))
+    assert gait[0] == "tripod" and sent["wave"] <= first_wave <= sent["wave"] + 200  # within one 2 s cycle
+    assert sent["stop"] <= len(lg.t) <= sent["stop"] + 10  # at once
+    # the heading change: the feet's stroke turns within one cycle
+    assert len(lg.t) > sent["heading"] + 100
+
+
+def test_sigterm_ends_the_dry_run_at_the_stand(tmp_path):
+    log = tmp_path / "dry.csv"
+    p = subprocess.Popen([sys.executable, "-m", "hexcpg.cli", "robot", "--dry-run", "--duration", "30",
+                          "--log", str(log), "--json"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        while not log.exists() or sum(1 for _ in log.open()) < 50:
+            time.sleep(0.05)
+        p.send_signal(signal.SIGTERM)
+        out, err = p.communicate(timeout=30)
+    finally:
+        if p.poll() is None:
+            p.kill()
+    assert p.returncode == 0, err
+    d = json.loads(out)
+    assert "SIGTERM" in d["reason"] and d["ending"] == "stand" and 49 <= d["ticks"] < 3000
+    assert sum(1 for _ in log.open()) == d["ticks"] + 1  # every tick that ran is in the log
+    assert os.path.getsize(log) > 0
