@@ -104,7 +104,10 @@ def bench_single(quick: bool) -> dict:
 
 
 def bench_tick(quick: bool) -> dict:
-    """One full control tick at 100 Hz: 10 CPG substeps, mapping and tracking of six legs."""
+    """One full 100 Hz control tick: the controller's step (touch, feedback, 10 CPG substeps,
+    mapping and tracking of six legs), the walker's pure tick, and the numpy reference."""
+    from hexcpg.locomotion.config import WalkConfig
+    from hexcpg.locomotion.controller import Controller, Observation
     from hexcpg.locomotion.walker import make_walker
 
     out = {}
@@ -114,10 +117,19 @@ def bench_tick(quick: bool) -> dict:
         s = state
         for _ in range(200):  # compile and warm up
             s, _ = walker.tick(s)
-        fast = []
+        pure = []
         for _ in range(n):
             t0 = time.perf_counter_ns()
             s, _ = walker.tick(s)
+            pure.append(time.perf_counter_ns() - t0)
+        ctl = Controller(WalkConfig(law=law, duration_s=1e6), None)
+        obs = Observation(0.0, q=ctl.q_stand.copy(), load=np.full((6, 4), 0.05), rpy=np.array([0.01, -0.01, 0.0]))
+        for _ in range(200):
+            ctl.step(obs)
+        fast = []
+        for _ in range(n):
+            t0 = time.perf_counter_ns()
+            ctl.step(obs)
             fast.append(time.perf_counter_ns() - t0)
         s = state
         slow = []
@@ -126,43 +138,52 @@ def bench_tick(quick: bool) -> dict:
             s, _ = walker.tick_reference(s)
             slow.append(time.perf_counter_ns() - t0)
         med, base = statistics.median(fast) / 1e3, statistics.median(slow) / 1e3
-        out[law] = {"tick_median_us": med, "tick_p99_us": float(np.percentile(fast, 99)) / 1e3,
-                    "reference_median_us": base, "speedup": base / med,
-                    "budget_ratio_100hz": 1e4 / med}
-    out["goal_median_us"] = 50.0
+        out[law] = {"controller_step_median_us": med, "controller_step_p99_us": float(np.percentile(fast, 99)) / 1e3,
+                    "walker_tick_median_us": statistics.median(pure) / 1e3,
+                    "reference_median_us": base, "speedup": base / med, "budget_ratio_100hz": 1e4 / med}
+    out["goal_median_us"] = 20.0
     return out
 
 
 def bench_sim(quick: bool) -> dict:
-    """Realtime factor of the default tripod in MuJoCo, flat ground, controller in the loop,
-    against the physics alone (same model and steps, commands held) in the same run."""
+    """Realtime factor of the default tripod in MuJoCo, flat ground, controller in the loop
+    (``simulate_walk``: the one loop, with the ground-truth observer), against the physics
+    alone in the same run: the same model and 5 ms step (a) replaying the very commands the
+    loop sent, and (b) holding the stand (the baseline the issue quotes)."""
     import mujoco
 
+    from hexcpg.locomotion.config import WalkConfig
     from hexcpg.robot import load_robot
-    from hexcpg.sim.backend import MujocoBackend
-    from hexcpg.sim.mjcf import build_model, parse_terrain
-    from hexcpg.sim.run import SimConfig, simulate_walk
+    from hexcpg.sim.run import SimConfig, scene, simulate_walk
 
     duration = 10.0 if quick else 30.0
-    simulate_walk(SimConfig.of(duration_s=1.0))  # compile
+    simulate_walk(SimConfig.of(duration_s=1.0))  # load the compiled kernels
     runs = [simulate_walk(SimConfig.of(duration_s=duration)) for _ in range(3)]
     rtf = statistics.median(r.realtime_factor for r in runs)
     share = statistics.median(r.controller_share for r in runs)
-    robot, terrain = load_robot(), parse_terrain("flat")
-    be = MujocoBackend(build_model(robot, terrain), robot, 0.01)
-    be.reset(terrain)
-    n = int(duration * 100)
-    best = np.inf
+    robot = load_robot()
+    q_cmd = runs[0].log.q_cmd
+    replay, held = np.inf, np.inf
     for _ in range(3):
-        mujoco.mj_resetDataKeyframe(be.model, be.data, 0)
-        t0 = time.perf_counter()
-        for _ in range(n):
-            be.step()
-        best = min(best, time.perf_counter() - t0)
-    phys = duration / best
+        for mode in ("replay", "held"):
+            be, _ = scene(robot, SimConfig(walk=WalkConfig(duration_s=duration)))
+            be.start(q_cmd[0])
+            ctrl, act = be.data.ctrl, be._act
+            t0 = time.perf_counter()
+            if mode == "replay":
+                for q in q_cmd:
+                    ctrl[act] = q.ravel()
+                    be.step()
+                replay = min(replay, time.perf_counter() - t0)
+            else:
+                for _ in range(len(q_cmd)):
+                    be.step()
+                held = min(held, time.perf_counter() - t0)
+    sim_s = len(q_cmd) * 0.01
     return {"sim_s": duration, "realtime_factor": rtf, "controller_share": share,
-            "physics_only_realtime_factor": phys, "ratio_to_physics_only": rtf / phys,
-            "speed_mps": runs[0].speed_mps, "goal_realtime_factor": 50.0}
+            "physics_replay_realtime_factor": sim_s / replay, "physics_held_realtime_factor": sim_s / held,
+            "ratio_to_physics_replay": rtf / (sim_s / replay), "ratio_to_physics_held": rtf / (sim_s / held),
+            "speed_mps": runs[0].speed_mps, "goal_ratio": 0.75, "mujoco": mujoco.__version__}
 
 
 def bench_bus(quick: bool) -> dict:
@@ -172,12 +193,13 @@ def bench_bus(quick: bool) -> dict:
     position reads, as the robot runner does. The theoretical limit counts only the
     bytes on the wire (10 bits each) with a zero return delay.
     """
-    from hexcpg.hardware.emulator import AX12Emulator, packet_time_s, status_time_s
+    from hexcpg.hardware.backend import DynamixelBackend
     from hexcpg.hardware.driver import DynamixelBus
-    from hexcpg.hardware.runner import run_robot
-    from hexcpg.hardware.emulator import EmulatorClock
+    from hexcpg.hardware.emulator import AX12Emulator, EmulatorClock, packet_time_s, status_time_s
+    from hexcpg.io.loop import run
+    from hexcpg.locomotion.config import WalkConfig
+    from hexcpg.locomotion.controller import Controller
     from hexcpg.robot import load_robot
-    from hexcpg.locomotion.walker import make_walker
 
     robot = load_robot()
     out = {}
@@ -191,15 +213,16 @@ def bench_bus(quick: bool) -> dict:
                "theory_runner_tick_hz": 1.0 / t_tick}
         best = None
         for rate in (400, 350, 300, 250, 200, 150, 125, 110, 100, 90, 80, 70, 60):
-            walker, state = make_walker("tripod", robot=robot, control_hz=rate)
+            controller = Controller(WalkConfig(control_hz=rate), robot)
             with AX12Emulator(baud=baud, relayed=baud != 1_000_000) as emu:
                 bus = DynamixelBus(emu.device, robot, baud=baud, latency_ms=60.0)  # CPU stalls are not bus time
                 try:
-                    rep = run_robot(bus, walker, state, 1.0 if quick else 3.0, clock=EmulatorClock(emu),
-                                    positions_per_tick=positions)
+                    backend = DynamixelBackend(bus, robot, controller.dt, clock=EmulatorClock(emu),
+                                               positions_per_tick=positions)
+                    rep = run(backend, controller, 1.0 if quick else 3.0)
                 finally:
                     bus.close()
-            res[f"overruns_at_{rate}_hz"] = rep.overruns
+                res[f"overruns_at_{rate}_hz"] = rep.overruns
             if rep.overruns == 0 and not rep.held and best is None:
                 best = rate
                 res["measured_tick_ms_max"] = max(rep.tick_ms)
@@ -211,38 +234,34 @@ def bench_bus(quick: bool) -> dict:
     return out
 
 
+def _cpu() -> str:
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor()
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true")
     args = ap.parse_args()
-    res = {"machine": {"platform": platform.platform(), "processor": platform.processor(),
-                       "python": platform.python_version(), "numpy": np.__version__,
-                       "cores_allowed": len(os.sched_getaffinity(0))},
+    import mujoco
+    import numba
+
+    res = {"machine": {"platform": platform.platform(), "processor": _cpu(), "python": platform.python_version(),
+                       "numpy": np.__version__, "numba": numba.__version__, "mujoco": mujoco.__version__,
+                       "cores_allowed": len(os.sched_getaffinity(0)), "date": time.strftime("%Y-%m-%d"),
+                       "quick": args.quick},
            "batch": bench_batch(args.quick), "single_step": bench_single(args.quick),
            "control_tick": bench_tick(args.quick), "sim": bench_sim(args.quick), "bus": bench_bus(args.quick)}
-    b, s = res["batch"], res["single_step"]
-    print(f"batch Euler, {b['oscillators']} oscillators: {b['compiled_osc_steps_per_s']:.3g} osc-steps/s "
-          f"vs python loop {b['python_loop_osc_steps_per_s']:.3g} -> {b['speedup']:.0f}x "
-          f"(goal 1e8 and 100x)")
-    print(f"one 6-oscillator step: median {s['network_step_median_us']:.2f} us (p99 "
-          f"{s['network_step_p99_us']:.2f}; kernel alone {s['kernel_only_median_us']:.2f}) vs python loop "
-          f"{s['python_loop_median_us']:.2f} us -> {s['speedup']:.1f}x (goal <= 10 us)")
-    for law, t in res["control_tick"].items():
-        if law == "goal_median_us":
-            continue
-        print(f"control tick ({law}): median {t['tick_median_us']:.1f} us (p99 {t['tick_p99_us']:.1f}) vs numpy "
-              f"reference {t['reference_median_us']:.0f} us -> {t['speedup']:.0f}x; "
-              f"{t['budget_ratio_100hz']:.0f}x inside a 100 Hz budget (goal <= 50 us)")
-    m = res["sim"]
-    print(f"MuJoCo tripod walk, flat, controller in the loop: {m['realtime_factor']:.0f}x realtime "
-          f"(controller {100 * m['controller_share']:.0f} % of the loop) vs physics alone "
-          f"{m['physics_only_realtime_factor']:.0f}x -> {m['ratio_to_physics_only']:.2f} (goal >= 50x)")
-    for baud, b in res["bus"].items():
-        print(f"servo bus at {int(baud)} bps: sustained {b['highest_sustained_hz']} Hz with no overruns "
-              f"(24-goal sync write + 6 load + {b['positions_per_tick']} position reads a tick); theoretical "
-              f"{b['theory_runner_tick_hz']:.0f} Hz -> {b['ratio_to_theory']:.2f} "
-              f"(command + 6 loads alone: {b['theory_cmd_and_loads_hz']:.0f} Hz)")
-    Path(__file__).with_name("results.json").write_text(json.dumps(res, indent=2))
+    out = Path(__file__).with_name("results.json")
+    out.write_text(json.dumps(res, indent=2))
+    from report import write_performance_md  # benchmarks/report.py: docs/performance.md from the results
+
+    print(write_performance_md(out))
 
 
 if __name__ == "__main__":

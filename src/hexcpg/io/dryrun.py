@@ -14,17 +14,18 @@ from ..legs import N_LEGS
 from ..locomotion.controller import Observation
 from ..robot import Robot
 from .clock import Pacer, WallClock
-from .kinematic import check_command
+from .kinematic import KinematicBackend, check_command
 from .loop import move_to
 
 
-class DryRunBackend:
+class DryRunBackend(KinematicBackend):
     """Commands are checked, turned into ticks and echoed back; no port, no IMU."""
 
     name = "dry-run"
 
     def __init__(self, robot: Robot, dt_s: float, paced: bool = True, clock=None):
-        self.robot, self.dt_s, self.realtime = robot, float(dt_s), bool(paced)
+        super().__init__(robot, dt_s)
+        self.realtime = bool(paced)
         self.map = ServoMap.of(robot)
         self.clock = clock or WallClock()
         self._pacer = Pacer(dt_s, self.clock) if paced else None
@@ -52,12 +53,3 @@ class DryRunBackend:
 
     def now(self) -> float:
         return self.clock.now() if self._pacer is not None else self._k * self.dt_s
-
-    def stop(self, hold: bool) -> str:
-        if hold:
-            return "hold"
-        move_to(self, self.q, self._stand)
-        return "stand"
-
-    def close(self) -> None:
-        pass

@@ -22,7 +22,8 @@ and each is applied at a safe phase:
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, replace
+from dataclasses import replace
+from typing import NamedTuple
 
 import numpy as np
 
@@ -33,17 +34,18 @@ from ..legs import N_LEGS
 from ..robot import Robot, load_robot
 from .config import MAX_STEP_LENGTH_M, Command, WalkConfig
 from .feedback import FeedbackGains, feedback_init, feedback_step
-from .mapping import Calibration, strokes
-from .touch import JOINT1_TOUCH_SIGN, touch_direction_step
+from .mapping import Calibration, MapperState, strokes
+from .touch import DIRECTION_DEADBAND_NM, JOINT1_TOUCH_SIGN, _direction_step
 from .tracking import TrackingParams
+from .tick_kernel import FLAG_INVALID, FLAG_POSITION, FLAG_UNREACHABLE, FLAG_VELOCITY, TickBuffers
 from .walker import Tick, Walker, WalkerState, make_walker, walk_mapping
 
 TOUCH_SIGN = np.array(JOINT1_TOUCH_SIGN)
+_NO_FEED = np.zeros((N_LEGS, 2))
 
 
-@dataclass(frozen=True)
-class Observation:
-    """What a backend measured at the start of a tick (SI units).
+class Observation(NamedTuple):
+    """What a backend measured at the start of a tick (SI units); a named tuple, made every tick.
 
     Attributes
     ----------
@@ -59,9 +61,8 @@ class Observation:
     rpy: np.ndarray | None = None
 
 
-@dataclass(frozen=True)
-class Action:
-    """What one controller step decided.
+class Action(NamedTuple):
+    """What one controller step decided; a named tuple, made every tick.
 
     Attributes
     ----------
@@ -109,8 +110,9 @@ class Controller:
         self.dt = 1.0 / config.control_hz
         self._walkers: dict[tuple[str, float | None], tuple[Walker, WalkerState]] = {}
         self.gait, self.period_s = config.gait, config.period_s
-        self.walker, self.state = self._build(self.gait, self.period_s)
-        self.q_stand = self.state.q.copy()
+        self.walker, first = self._build(self.gait, self.period_s)
+        self._load(first)
+        self.q_stand = first.q.copy()
         self.gains = FeedbackGains(attitude=config.attitude_control, heading=config.heading_hold,
                                    touch=config.touch_feedback)
         self.step_length_m = self.walker.mapping.step_length_m
@@ -129,6 +131,9 @@ class Controller:
         self._seeding: tuple[float, np.ndarray, float, float] | None = None
         self.k = 0
         self.stopped = False
+        # load the compiled kernels now, not in the first tick (a paced loop would overrun)
+        self.walker.tick(first)
+        _direction_step(np.zeros(N_LEGS), self._touch, TOUCH_SIGN, DIRECTION_DEADBAND_NM, np.empty(N_LEGS, bool))
 
     # -- building walkers ---------------------------------------------------------------
     def _build(self, gait: str, period_s: float | None) -> tuple[Walker, WalkerState]:
@@ -194,35 +199,54 @@ class Controller:
             self._stroke_goal = self._straight_stroke()
 
     # -- the tick -------------------------------------------------------------------------
-    def _start_switch(self, ws: WalkerState) -> WalkerState:
+    @property
+    def state(self) -> WalkerState:
+        """The walker's state now (a copy)."""
+        b = self._buf
+        mapper = MapperState(t=self._t, swing=b.swing.copy(), phase_start_s=b.phase_start.copy(),
+                             start_offset=b.start_off.copy(), offset=b.offset.copy(), y_prev=b.y_prev.copy())
+        return WalkerState(t=self._t, cpg=self._cpg.copy(), mapper=mapper, q=b.q.copy(), target=b.target.copy())
+
+    def _load(self, ws: WalkerState) -> None:
+        """Take ``ws`` into the controller's own buffers (the tick then updates them in place)."""
+        m = ws.mapper
+        self._t, self._cpg = float(ws.t), np.array(ws.cpg, dtype=float)
+        self._buf = TickBuffers(swing=m.swing.copy(), phase_start=np.array(m.phase_start_s, dtype=float),
+                                start_off=np.array(m.start_offset, dtype=float), offset=np.array(m.offset, dtype=float),
+                                y_prev=np.array(m.y_prev, dtype=float), q=np.array(ws.q, dtype=float),
+                                target=np.array(ws.target, dtype=float), foot=np.empty((N_LEGS, 3)),
+                                err=np.empty((N_LEGS, 3)), qdot=np.empty((N_LEGS, 4)),
+                                flags=np.zeros((N_LEGS, 4), dtype=np.bool_), y_now=np.empty(N_LEGS))
+
+    def _start_switch(self) -> None:
         gait, period = self._switch
         new_walker, _ = self._build(gait, period)
-        self._old, self._target, self._use_new = self.walker, new_walker, ~ws.mapper.swing
+        b = self._buf
+        self._old, self._target, self._use_new = self.walker, new_walker, ~b.swing
         self.walker = _mixed(self._old, self._target, self._use_new)
-        m = ws.mapper  # re-anchor every leg on the ground so its new durations start now
-        start_off = np.where(self._use_new[:, None], m.offset, m.start_offset)
-        start = np.where(self._use_new, m.t, m.phase_start_s)
+        # re-anchor every leg on the ground so its new durations start now
+        b.start_off[self._use_new] = b.offset[self._use_new]
+        b.phase_start[self._use_new] = self._t
         spec = gait_spec(gait, self.config.preset)
-        self._seeding = (ws.t, spec.target_phase(), new_walker.calibration.period_s, new_walker.network.params.u0)
+        self._seeding = (self._t, spec.target_phase(), new_walker.calibration.period_s, new_walker.network.params.u0)
         self.gait, self.period_s, self._switch = gait, period, None
-        return replace(ws, mapper=replace(m, start_offset=start_off, phase_start_s=start))
 
     def step(self, obs: Observation) -> Action:
         """One tick: from what was measured to the next 24 joint commands."""
-        t, dt, ws = self.k * self.dt, self.dt, self.state
+        t, dt, b = self.k * self.dt, self.dt, self._buf
         while self._pending and self._pending[0].t_s <= t + 1e-9:
             self._apply(self._pending.pop(0))
         if self._fs is None:  # hold the heading the IMU reads at the start (its bias cancels)
             self._fs = feedback_init(float(obs.rpy[2]) if obs.rpy is not None else 0.0)
         touch = None
         if obs.load is not None and math.isfinite(obs.load[0, 0]):
-            self._touch = touch_direction_step(obs.load[:, 0], self._touch, TOUCH_SIGN)
+            self._touch = _direction_step(obs.load[:, 0], self._touch, TOUCH_SIGN, DIRECTION_DEADBAND_NM,
+                                          np.empty(N_LEGS, dtype=np.bool_))
             touch = self._touch
-        m = ws.mapper
-        if self._switch is not None and m.swing[0] and m.phase_start_s[0] >= ws.t - 1.5 * dt:
-            ws = self._start_switch(ws)
+        if self._switch is not None and b.swing[0] and b.phase_start[0] >= self._t - 1.5 * dt:
+            self._start_switch()
         if not self._use_new.all():  # legs still finishing an old swing take the new rows at touchdown
-            landed = ~ws.mapper.swing & ~self._use_new
+            landed = ~b.swing & ~self._use_new
             if landed.any():
                 self._use_new = self._use_new | landed
                 self.walker = _mixed(self._old, self._target, self._use_new)
@@ -230,23 +254,36 @@ class Controller:
         feed = None
         if self._seeding is not None:
             t0s, phase, period, u0 = self._seeding
-            if ws.t - t0s < period:
-                feed = seed_feed(phase, ws.t - t0s, period, u0)
+            if self._t - t0s < period:
+                feed = seed_feed(phase, self._t - t0s, period, u0)
             else:
                 self._seeding = None
+        ws = None
+        if self.gains.touch and touch is not None:  # touch feedback reads and may end swings
+            ws = self.state
         feet_z = None
-        if self.gains.touch and obs.q is not None and np.isfinite(obs.q).all():
+        if ws is not None and obs.q is not None and np.isfinite(obs.q).all():
             feet_z = walker.feet(obs.q)[:, 2] - walker.feet0[:, 2]
-        self._fs, ws, ov = feedback_step(self.gains, self._fs, walker, ws, obs.rpy, touch, dt, feet_z,
-                                         self.yaw_rate_rad_s, stroke=self._stroke_now, stroke_yaw_rate=0.0)
-        ws, tick = walker.tick(ws, feet0=ov.feet0, feed=feed, stroke=ov.stroke)
+        self._fs, ws_new, ov = feedback_step(self.gains, self._fs, walker, ws, obs.rpy, touch, dt, feet_z,
+                                             self.yaw_rate_rad_s, stroke=self._stroke_now, stroke_yaw_rate=0.0)
+        if ws_new is not ws:
+            self._load(replace(ws_new, cpg=self._cpg))
+            b = self._buf
+        swing0, q0, target0 = b.swing.copy(), b.q.copy(), b.target.copy()
+        aep, pep = walker._ends(ov.stroke)
+        self._cpg = walker._kernel(self._cpg, walker.consts, b, self._t, ov.feet0, aep, pep,
+                                   _NO_FEED if feed is None else feed)
+        self._t += dt
+        f = b.flags
+        tick = Tick(t=t, y=b.y_now.copy(), swing=swing0, q=q0, qdot=b.qdot.copy(), foot=b.foot.copy(),
+                    target=target0, error=b.err.copy(), saturated=f[:, FLAG_VELOCITY] | f[:, FLAG_POSITION],
+                    unreachable=f[:, FLAG_UNREACHABLE].copy(), invalid=f[:, FLAG_INVALID].copy())
         if self._stroke_goal is not self._stroke_now:  # a new stroke starts with a leg's next phase
-            began = ws.mapper.phase_start_s >= ws.t - 0.5 * dt
+            began = b.phase_start >= self._t - 0.5 * dt
             if began.any():
                 self._stroke_now = np.where(began[:, None], self._stroke_goal, self._stroke_now)
                 if np.array_equal(self._stroke_now, self._stroke_goal):
                     self._stroke_now = self._stroke_goal
-        self.state = ws
         self.k += 1
-        return Action(t_s=t, q=ws.q, gait=self.gait, tick=tick, touch=self._touch.copy(),
+        return Action(t_s=t, q=b.q.copy(), gait=self.gait, tick=tick, touch=self._touch.copy(),
                       yaw_rate_rad_s=ov.yaw_rate_rad_s, heading_rad=self.heading_rad)

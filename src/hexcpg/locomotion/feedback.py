@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, replace
+from typing import NamedTuple
 
 import numpy as np
 
@@ -52,8 +53,7 @@ class FeedbackGains:
     heading_gain: float = HEADING_GAIN_PER_S
 
 
-@dataclass(frozen=True)
-class FeedbackState:
+class FeedbackState(NamedTuple):
     """attitude_i (2,) rad, integrated roll and pitch corrections; yaw_ref rad;
     ground_z (6,) m, each foot's touched-ground height relative to nominal."""
 
@@ -62,8 +62,7 @@ class FeedbackState:
     ground_z: np.ndarray
 
 
-@dataclass(frozen=True)
-class Overrides:
+class Overrides(NamedTuple):
     """What one feedback step asks of the next tick (``Walker.tick`` keyword arguments)."""
 
     feet0: np.ndarray
@@ -92,14 +91,15 @@ def feedback_step(gains: FeedbackGains, fs: FeedbackState, walker: Walker, ws: W
     one without load readings ``touch=None`` (touch feedback rests). ``stroke`` (6, 3) m
     is the commanded stroke, which already turns at ``stroke_yaw_rate`` rad/s (default:
     the walker's own stroke and yaw rate); ``yaw_rate_cmd`` rad/s is the commanded
-    turning that the heading reference follows.
+    turning that the heading reference follows. ``ws`` is read only by touch feedback
+    (it may be None when that is off) and comes back changed only by it.
     """
     has_imu, has_touch = rpy is not None, touch is not None
     roll, pitch, yaw = (float(rpy[0]), float(rpy[1]), float(rpy[2])) if has_imu else (0.0, 0.0, 0.0)
-    att_i, ground, mapper = fs.attitude_i, fs.ground_z, ws.mapper
+    attitude, touching = gains.attitude and has_imu, gains.touch and has_touch
+    att_i, ground, mapper = fs.attitude_i, fs.ground_z, ws.mapper if touching else None
     corr = _ZERO2
     feet0 = walker.feet0
-    attitude, touching = gains.attitude and has_imu, gains.touch and has_touch
     if attitude or touching:
         if attitude:
             tilt = np.array([roll, pitch])
@@ -115,7 +115,7 @@ def feedback_step(gains: FeedbackGains, fs: FeedbackState, walker: Walker, ws: W
         err = _wrap(yaw - fs.yaw_ref)
         rate += max(-HEADING_MAX_RATE_RAD_S, min(HEADING_MAX_RATE_RAD_S, -gains.heading_gain * err))
     fs_new = FeedbackState(attitude_i=att_i, yaw_ref=fs.yaw_ref + yaw_rate_cmd * dt, ground_z=ground)
-    ws_new = ws if mapper is ws.mapper else replace(ws, mapper=mapper)
+    ws_new = ws if not touching or mapper is ws.mapper else replace(ws, mapper=mapper)
     base, base_rate = ((walker.stroke, walker.mapping.yaw_rate_rad_s) if stroke is None
                        else (stroke, walker.mapping.yaw_rate_rad_s if stroke_yaw_rate is None else stroke_yaw_rate))
     stroke = _stroke(walker, base, base_rate, rate)

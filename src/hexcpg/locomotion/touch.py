@@ -13,32 +13,14 @@ from __future__ import annotations
 
 import math
 
+import numba
 import numpy as np
 
 from ..ax12a import AX12A_LOAD_DIRECTION_BIT, AX12A_LOAD_MAX_COUNT, AX12A_LOAD_RESOLUTION, AX12A_STALL_TORQUE_NM
 from ..errors import ParameterError, ShapeError
+from ..checks import as_float_or_none as _as_float_or_none
+from ..checks import check_scalar as _check_scalar
 from ..legs import N_LEGS
-
-
-def _as_float_or_none(value) -> np.ndarray | None:
-    """``value`` as a float array, or None if it is ragged or not numeric."""
-    try:
-        return np.asarray(value, dtype=float)
-    except (TypeError, ValueError):
-        return None
-
-
-
-
-def _check_scalar(name: str, value, allowed: str, lo: float = 0.0, strict: bool = False) -> float:
-    """``value`` as a finite float ``> lo`` (strict) or ``>= lo``, or :class:`ParameterError`."""
-    try:
-        x = float(value) if np.ndim(value) == 0 and not isinstance(value, (bool, np.bool_)) else math.nan
-    except (TypeError, ValueError):
-        x = math.nan
-    if not math.isfinite(x) or (x <= lo if strict else x < lo):
-        raise ParameterError(name, value, allowed)
-    return x
 
 
 # ---------------------------------------------------------------------------------------
@@ -101,11 +83,19 @@ def _hold(on: np.ndarray, off: np.ndarray, initial: np.ndarray) -> np.ndarray:
 JOINT1_TOUCH_SIGN = (1.0, 1.0, 1.0, -1.0, -1.0, -1.0)
 
 
+@numba.njit(cache=True)
+def _direction_step(load1, previous, sign, deadband_nm, out):
+    for i in range(out.shape[0]):
+        s = sign[i] * load1[i]
+        out[i] = s > deadband_nm or (previous[i] and s >= -deadband_nm)
+    return out
+
+
 def touch_direction_step(load1: np.ndarray, previous: np.ndarray,
                          sign=JOINT1_TOUCH_SIGN, deadband_nm: float = DIRECTION_DEADBAND_NM) -> np.ndarray:
-    """One sample of :func:`touch_from_direction` without its checks, for control loops."""
-    signed = np.asarray(sign) * load1
-    return (signed > deadband_nm) | (previous & (signed >= -deadband_nm))
+    """One sample of :func:`touch_from_direction` without its checks, for control loops (compiled)."""
+    return _direction_step(np.ascontiguousarray(load1, dtype=float), np.asarray(previous, dtype=np.bool_),
+                           np.asarray(sign, dtype=float), float(deadband_nm), np.empty(len(previous), dtype=np.bool_))
 
 
 def touch_from_direction(load, sign, deadband_nm: float = DIRECTION_DEADBAND_NM,

@@ -9,8 +9,9 @@ tick. :func:`walk` runs it for a while and records a :class:`WalkLog`.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Callable
+from typing import Callable, NamedTuple
 
+import numba
 import numpy as np
 
 from .tracking import TrackingParams, joint_velocity, limited_step
@@ -54,9 +55,8 @@ class WalkerState:
     target: np.ndarray
 
 
-@dataclass(frozen=True)
-class Tick:
-    """What one tick computed (all body frame, SI).
+class Tick(NamedTuple):
+    """What one tick computed (all body frame, SI); a named tuple, cheap to make every tick.
 
     Attributes
     ----------
@@ -158,6 +158,17 @@ class Walker:
         object.__setattr__(self, "consts", consts)
         object.__setattr__(self, "_aep_pep", (aep, pep))
 
+    def _kernel(self, *args):
+        """:func:`tick_kernel` through its compiled entry point once its types are known: the
+        dispatcher's type inference of the two named structures costs more than the tick."""
+        entry = self.__dict__.get("_entry")
+        if entry is None:
+            x = tick_kernel(*args)
+            sig = tuple(numba.typeof(a) for a in args)
+            object.__setattr__(self, "_entry", tick_kernel.overloads[sig].entry_point)
+            return x
+        return entry(*args)
+
     def feet(self, q: np.ndarray) -> np.ndarray:
         """(6, 3) m, body-frame feet at joint angles ``q`` (6, 4) (compiled forward kinematics)."""
         c = self.consts
@@ -184,9 +195,9 @@ class Walker:
                           offset=m.offset.copy(), y_prev=m.y_prev.copy(), q=state.q.copy(), target=state.target.copy(),
                           foot=np.empty((N_LEGS, 3)), err=np.empty((N_LEGS, 3)), qdot=np.empty((N_LEGS, 4)),
                           flags=np.zeros((N_LEGS, 4), dtype=np.bool_), y_now=np.empty(N_LEGS))
-        x = tick_kernel(state.cpg, self.consts, buf, state.t,
-                        self.feet0 if feet0 is None else np.asarray(feet0, dtype=float), aep, pep,
-                        _NO_FEED if feed is None else np.asarray(feed, dtype=float))
+        x = self._kernel(_plain(state.cpg), self.consts, buf, float(state.t),
+                         self.feet0 if feet0 is None else _plain(feet0), _plain(aep), _plain(pep),
+                         _NO_FEED if feed is None else _plain(feed))
         t_next = state.t + tr.dt
         mapper = MapperState(t=t_next, swing=buf.swing, phase_start_s=buf.phase_start, start_offset=buf.start_off,
                              offset=buf.offset, y_prev=buf.y_prev)
@@ -224,6 +235,13 @@ class Walker:
                     foot=foot, target=state.target, error=error, saturated=lim.saturated,
                     unreachable=~(reach <= self.reach_m), invalid=lim.invalid_target)
         return WalkerState(t=t_next, cpg=x, mapper=mapper, q=q_next, target=target_next), tick
+
+
+def _plain(a) -> np.ndarray:
+    """``a`` as a writable, C-ordered float64 array (the kernel's compiled types), copied only if need be."""
+    if isinstance(a, np.ndarray) and a.dtype == np.float64 and a.flags.c_contiguous and a.flags.writeable:
+        return a
+    return np.array(a, dtype=np.float64, order="C")
 
 
 def _run_to_onset(network: CPGNetwork, x: np.ndarray, dt: float, leg: int, threshold: float,

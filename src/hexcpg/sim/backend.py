@@ -14,6 +14,7 @@ import math
 from dataclasses import dataclass
 
 import mujoco
+import numba
 import numpy as np
 
 from ..errors import HexcpgError, ParameterError, ShapeError
@@ -64,6 +65,67 @@ class Truth:
     torque: np.ndarray
 
 
+@numba.njit(cache=True)
+def _sense(qpos, qadr, zero, res, force, act, q_out, load_out):
+    """Quantised joint positions and the actuator loads, (6, 4) each, in place (servo.quantise)."""
+    for k in range(qadr.shape[0]):
+        i, j = k // 4, k % 4
+        z = zero[i, j]
+        q_out[i, j] = z + np.round((qpos[qadr[k]] - z) / res) * res
+        load_out[i, j] = force[act[k]]
+
+
+@numba.njit(cache=True)
+def _command(q, lo, hi, zero, res, ctrl, act, out):
+    """Check, quantise and clip 24 commands into ``ctrl``; -1, or the first bad flat index
+    (nothing is written then)."""
+    for k in range(24):
+        v = q[k // 4, k % 4]
+        if not (math.isfinite(v) and lo[k % 4] <= v <= hi[k % 4]):
+            return k
+    for k in range(24):
+        i, j = k // 4, k % 4
+        z = zero[i, j]
+        c = z + np.round((q[i, j] - z) / res) * res
+        c = min(hi[j] - 1e-9, max(lo[j] + 1e-9, c))
+        out[i, j] = c
+        ctrl[act[k]] = c
+    return -1
+
+
+@numba.njit(cache=True)
+def _finite(a, b):
+    for v in a:
+        if not math.isfinite(v):
+            return False
+    for v in b:
+        if not math.isfinite(v):
+            return False
+    return True
+
+
+@numba.njit(cache=True)
+def _truth_into(xpos, xmat, com, site_xpos, sensordata, base, sites, touch, i, pos_out, rpy_out, com_out,
+                feet_out, contact_out):
+    """Row ``i`` of the ground-truth record: base position and roll/pitch/yaw, COM, feet, contacts."""
+    for c in range(3):
+        pos_out[i, c] = xpos[base, c]
+        com_out[i, c] = com[base, c]
+    m = xmat[base]
+    rpy_out[i, 0] = math.atan2(m[7], m[8])
+    rpy_out[i, 1] = math.asin(max(-1.0, min(1.0, -m[6])))
+    rpy_out[i, 2] = math.atan2(m[3], m[0])
+    for leg in range(sites.shape[0]):
+        for c in range(3):
+            feet_out[i, leg, c] = site_xpos[sites[leg], c]
+        contact_out[i, leg] = sensordata[touch[leg]] > 0.0
+
+
+def mat_rpy(m: np.ndarray) -> np.ndarray:
+    """Roll, pitch, yaw (rad) of a row-major 3x3 rotation (9,), R = Rz(yaw) Ry(pitch) Rx(roll)."""
+    return np.array([math.atan2(m[7], m[8]), math.asin(max(-1.0, min(1.0, -m[6]))), math.atan2(m[3], m[0])])
+
+
 def quat_rpy(quat: np.ndarray) -> np.ndarray:
     """Roll, pitch, yaw (rad) of a w, x, y, z quaternion, R = Rz(yaw) Ry(pitch) Rx(roll)
     (:func:`hexcpg.sim.sensors.quat_to_rpy` without its checks, for the loop)."""
@@ -112,8 +174,8 @@ class MujocoBackend:
         self._touch = np.array([adr[model.sensor(f"{leg}_touch").id] for leg in LEG_NAMES])
         self._base = model.body("base").id
         self._imu_site = model.site("imu").id
-        self.zero = robot.servo_zero
-        self._lo, self._hi = robot.lower - 1e-9, robot.upper + 1e-9
+        self.zero = np.asarray(robot.servo_zero, dtype=float)
+        self._lo, self._hi = np.asarray(robot.lower, float) - 1e-9, np.asarray(robot.upper, float) + 1e-9
         self.last_command = np.tile(robot.standing_q, (N_LEGS, 1))
 
     @property
@@ -127,23 +189,24 @@ class MujocoBackend:
 
         self.reset(self.terrain or parse_terrain("flat"), q_stand)
         self._stand = np.array(q_stand, dtype=float)
+        self.command(self._stand)  # the servos hold the stand (and the command path is compiled now)
         for _ in range(int(round(SETTLE_S / self.dt_s))):
             self.step()
-        self._imu = sensors.imu_init(self._imu_model, self._rng)
+        self._imu = sensors.ImuSampler(self._imu_model, self._rng)
         self._t_start = self.t
+        _sense(self.data.qpos, self._qadr, self.zero, servo.AX12A_RESOLUTION_RAD, self.data.actuator_force,
+               self._act, np.empty((N_LEGS, N_JOINTS)), np.empty((N_LEGS, N_JOINTS)))  # compiled before the walk
 
     def read(self) -> Observation:
         """Servo positions (ticks), joint loads and the IMU's attitude (bias, noise, 100 Hz)."""
         d = self.data
-        q = servo.quantise(d.qpos[self._qadr].reshape(N_LEGS, N_JOINTS), self.zero)
-        load = d.actuator_force[self._act].reshape(N_LEGS, N_JOINTS)
+        q, load = np.empty((N_LEGS, N_JOINTS)), np.empty((N_LEGS, N_JOINTS))
+        _sense(d.qpos, self._qadr, self.zero, servo.AX12A_RESOLUTION_RAD, d.actuator_force, self._act, q, load)
+        t = d.time
         rpy = None
         if self._imu is not None:
-            quat = np.empty(4)
-            mujoco.mju_mat2Quat(quat, d.site_xmat[self._imu_site])
-            self._imu, rpy = sensors.imu_read(self._imu_model, self._imu, self.t - self._t_start,
-                                              quat_rpy(quat), self._rng)
-        return Observation(t_s=self.t, q=q, load=load, rpy=rpy)
+            rpy = self._imu.read(t - self._t_start, mat_rpy(d.site_xmat[self._imu_site]))
+        return Observation(t_s=t, q=q, load=load, rpy=rpy)
 
     def advance(self) -> None:
         self.step()
@@ -190,15 +253,14 @@ class MujocoBackend:
         q = np.asarray(q, dtype=float)
         if q.shape != (N_LEGS, N_JOINTS):
             raise ShapeError("q", q.shape, "(6, 4)")
-        lo, hi = self._lo, self._hi
-        if not (np.isfinite(q).all() and (q >= lo).all() and (q <= hi).all()):
-            if not np.isfinite(q).all():
+        cmd = np.empty((N_LEGS, N_JOINTS))
+        bad = _command(q, self._lo, self._hi, self.zero, servo.AX12A_RESOLUTION_RAD, self.data.ctrl, self._act, cmd)
+        if bad >= 0:
+            i, j = divmod(bad, N_JOINTS)
+            if not math.isfinite(q[i, j]):
                 raise ParameterError("q", "non-finite", "finite joint angles (nothing was sent)")
-            i, j = np.argwhere((q < lo) | (q > hi))[0]
             raise ParameterError(f"q[{LEG_NAMES[i]} joint {j + 1}]", float(q[i, j]),
                                  f"within [{self.robot.lower[j]:.3f}, {self.robot.upper[j]:.3f}] rad (nothing was sent)")
-        cmd = np.clip(servo.quantise(q, self.zero), self.robot.lower, self.robot.upper)
-        self.data.ctrl[self._act] = cmd.reshape(-1)
         self.last_command = cmd
 
     def step(self) -> None:
@@ -207,7 +269,7 @@ class MujocoBackend:
         for _ in range(self.substeps):
             mujoco.mj_step(m, d)
         counts = d.warning.number
-        if counts.any() or not (np.isfinite(d.qpos).all() and np.isfinite(d.qvel).all()):
+        if counts.any() or not _finite(d.qpos, d.qvel):
             bad = [mujoco.mjtWarning(i).name for i in np.flatnonzero(counts)]
             raise SimulationError(self.t, ", ".join(bad) or "non-finite state")
 
@@ -219,6 +281,13 @@ class MujocoBackend:
         quat = np.empty(4)
         mujoco.mju_mat2Quat(quat, d.site_xmat[self._imu_site])
         return Reading(t=self.t, q=q, load=load, quat=quat)
+
+    def record_truth(self, i: int, base_pos: np.ndarray, rpy: np.ndarray, com: np.ndarray, foot_pos: np.ndarray,
+                     contact: np.ndarray) -> None:
+        """Write the ground truth now into row ``i`` of the given (T, ...) arrays (the loop's fast path)."""
+        d = self.data
+        _truth_into(d.xpos, d.xmat, d.subtree_com, d.site_xpos, d.sensordata, self._base, self._foot_site,
+                    self._touch, i, base_pos, rpy, com, foot_pos, contact)
 
     def truth(self) -> Truth:
         d = self.data

@@ -23,7 +23,7 @@ from ..locomotion.controller import Action, Controller, Observation
 from ..locomotion.touch import calibrate_direction_sign, touch_accuracy, touch_from_direction, touch_from_load
 from ..robot import Robot, load_robot
 from ..stability import stability_trace
-from .backend import MujocoBackend, quat_rpy
+from .backend import MujocoBackend
 from .mjcf import Terrain, build_model, parse_terrain, standing_height_m
 
 FALL_HEIGHT_FRACTION = 0.5  # fell: base lower than this fraction of the standing height
@@ -139,17 +139,17 @@ class GroundTruth:
         self._frames: list[np.ndarray] = [] if video_every else None
         self._nq = nq
         self.fell_at: float | None = None
+        self._fall_height = FALL_HEIGHT_FRACTION * self.stand_h
+        self._fall_cos = math.cos(math.radians(FALL_TILT_DEG))  # tilt of the body's z from the world's
+        r = self._rec  # load the compiled recorder before the walk (row 0 is written again at tick 0)
+        if n_ticks:
+            backend.record_truth(0, r["base_pos"], r["rpy"], r["com"], r["foot_pos"], r["contact"])
 
     def on_tick(self, k: int, obs: Observation, action: Action) -> None:
-        tr = self.backend.truth()
         r, i = self._rec, self.n
+        self.backend.record_truth(i, r["base_pos"], r["rpy"], r["com"], r["foot_pos"], r["contact"])
         r["t"][i] = action.t_s
-        r["base_pos"][i] = tr.base_pos
-        r["rpy"][i] = rpy = quat_rpy(tr.base_quat)
         r["imu_rpy"][i] = obs.rpy if obs.rpy is not None else np.nan
-        r["com"][i] = tr.com
-        r["foot_pos"][i] = tr.foot_pos
-        r["contact"][i] = tr.contact
         r["swing"][i] = action.tick.swing
         r["load"][i] = obs.load
         r["q_cmd"][i] = action.q
@@ -158,9 +158,10 @@ class GroundTruth:
         if self.every and k % self.every == 0:
             self._frames.append(self.backend.data.qpos.copy())
         # the physics has not stepped yet: this is the state the tick measured
-        height = tr.base_pos[2] - self.terrain.height(tr.base_pos[0], tr.base_pos[1])
-        tilt = math.degrees(math.acos(max(-1.0, min(1.0, math.cos(rpy[0]) * math.cos(rpy[1])))))
-        if height < FALL_HEIGHT_FRACTION * self.stand_h or tilt > FALL_TILT_DEG:
+        x, y, z = r["base_pos"][i]
+        roll, pitch = r["rpy"][i, 0], r["rpy"][i, 1]
+        height = z - self.terrain.height(x, y)
+        if height < self._fall_height or math.cos(roll) * math.cos(pitch) < self._fall_cos:
             self.fell_at = action.t_s
             raise StopRun(f"fell at {action.t_s:.2f} s")
 

@@ -29,6 +29,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import ParameterError, ShapeError
+from ..checks import as_float_or_none as _as_float_or_none
+from ..checks import check_scalar as _check_scalar
 from ..legs import N_LEGS
 
 # ---------------------------------------------------------------------------------------
@@ -58,14 +60,6 @@ def _mysen_noise_std(accuracy_rad: float) -> float:
     return (accuracy_rad * (1.0 - IMU_BIAS_FRACTION) - IMU_RESOLUTION_RAD / 2.0) / IMU_COVERAGE_Z
 
 
-def _as_float_or_none(value) -> np.ndarray | None:
-    """``value`` as a float array, or None if it is ragged or not numeric."""
-    try:
-        return np.asarray(value, dtype=float)
-    except (TypeError, ValueError):
-        return None
-
-
 def _check_vector3(name: str, value, nonneg: bool = True) -> tuple[float, float, float]:
     """``value`` as a 3-tuple of finite (non-negative) floats, or :class:`ParameterError`."""
     try:
@@ -75,17 +69,6 @@ def _check_vector3(name: str, value, nonneg: bool = True) -> tuple[float, float,
     if arr.shape != (3,) or not np.all(np.isfinite(arr)) or (nonneg and np.any(arr < 0)):
         raise ParameterError(name, value, "3 finite numbers >= 0" if nonneg else "3 finite numbers")
     return (float(arr[0]), float(arr[1]), float(arr[2]))
-
-
-def _check_scalar(name: str, value, allowed: str, lo: float = 0.0, strict: bool = False) -> float:
-    """``value`` as a finite float ``> lo`` (strict) or ``>= lo``, or :class:`ParameterError`."""
-    try:
-        x = float(value) if np.ndim(value) == 0 and not isinstance(value, (bool, np.bool_)) else math.nan
-    except (TypeError, ValueError):
-        x = math.nan
-    if not math.isfinite(x) or (x <= lo if strict else x < lo):
-        raise ParameterError(name, value, allowed)
-    return x
 
 
 @dataclass(frozen=True)
@@ -285,6 +268,52 @@ def imu_read(model: ImuModel, state: ImuState, t: float, true_rpy, rng: np.rando
     noise = rng.standard_normal(3) * np.asarray(model.noise_std_rad)
     reading = _readonly(_quantise_angle(true + state.bias_rad + noise, model.resolution_rad))
     return ImuState(state.bias_rad, t0, k, t0 + k * model.period_s, reading), reading
+
+
+class ImuSampler:
+    """:func:`imu_read` as a small stateful object for the control loop, without its checks.
+
+    The same sensor: the bias drawn as :func:`imu_init` draws it, a new sample on the
+    same time grid with the same three normal draws from ``rng``, wrapped and quantised
+    the same way (``tests/test_sim_sensors.py`` holds the two equal).
+    """
+
+    def __init__(self, model: ImuModel, rng: np.random.Generator):
+        self.model, self.rng = model, rng
+        st = imu_init(model, rng)
+        self._bias = [float(v) for v in st.bias_rad]
+        self._std = [float(v) for v in model.noise_std_rad]
+        self._res, self._rate = float(model.resolution_rad), float(model.rate_hz)
+        self._t0: float | None = None
+        self._k = -1
+        self._reading = None
+        n_turn = 2.0 * math.pi / self._res if self._res > 0 else 0.0
+        n = round(n_turn)
+        self._steps = n if (n >= 2 and n % 2 == 0 and abs(n_turn - n) < 1e-9 * n) else 0  # as _quantise_angle
+
+    def _quantise(self, a: float) -> float:
+        w = math.pi - math.fmod(math.fmod(math.pi - a, 2.0 * math.pi) + 2.0 * math.pi, 2.0 * math.pi)
+        if self._res == 0.0:
+            return w
+        k = round(w / self._res)
+        if self._steps:
+            half = self._steps // 2
+            return (half - (half - k) % self._steps) * self._res
+        return float(wrap_angle(k * self._res))
+
+    def read(self, t: float, true_rpy) -> np.ndarray:
+        """(3,) rad, the reading at time ``t`` s of the true ``(roll, pitch, yaw)``."""
+        if self._t0 is None:
+            self._t0, k = t, 0
+        else:
+            k = math.floor((t - self._t0 + IMU_TIME_TOL_S) * self._rate)
+            if k <= self._k:
+                return self._reading
+        self._k = k
+        noise = self.rng.standard_normal(3)
+        self._reading = np.array([self._quantise(float(true_rpy[i]) + self._bias[i] + float(noise[i]) * self._std[i])
+                                  for i in range(3)])
+        return self._reading
 
 
 # ---------------------------------------------------------------------------------------
