@@ -15,6 +15,7 @@ import pytest
 from hexcpg.cli import main
 from hexcpg.cpg.gaits import gait_spec
 from hexcpg.io.backend import BackendFault
+from hexcpg.kinematics.body import foot_positions
 from hexcpg.io.dryrun import DryRunBackend
 from hexcpg.io.kinematic import KinematicBackend
 from hexcpg.io.loop import run
@@ -266,7 +267,7 @@ def test_live_commands_drive_the_emulated_robot(tmp_path):
             return ticks()
 
         sent = {"wave": send({"gait": "wave"}, 200), "bad": send('{"gait": "gallop"}', 300),
-                "heading": send({"heading": 0.4}, 700), "stop": send({"stop": True}, 900)}
+                "heading": send({"heading": 0.4}, 500), "stop": send({"stop": True}, 1100)}
         out, err = robot.communicate(timeout=60)
     finally:
         emu.terminate()
@@ -282,8 +283,20 @@ def test_live_commands_drive_the_emulated_robot(tmp_path):
     first_wave = int(np.argmax(gait == "wave"))
     assert gait[0] == "tripod" and sent["wave"] <= first_wave <= sent["wave"] + 200  # within one 2 s cycle
     assert sent["stop"] <= len(lg.t) <= sent["stop"] + 10  # at once
-    # the heading change: the feet's stroke turns within one cycle
-    assert len(lg.t) > sent["heading"] + 100
+    # the heading change is in force at once, and every leg's stroke has turned within a cycle
+    first_heading = int(np.argmax(lg.heading_rad > 0.39))
+    assert lg.heading_rad[0] == 0.0 and sent["heading"] <= first_heading <= sent["heading"] + 10
+    # stance feet (from the commanded joints) move against the walking direction: at 0 rad
+    # before; each leg takes the new stroke at its next phase (within one cycle), so its
+    # first whole stance along 0.4 rad begins within two
+    feet = np.array([foot_positions(ROBOT, q) for q in lg.q_cmd])
+    for w, heading in ((slice(first_heading - 150, first_heading), 0.0),
+                       (slice(first_heading + 400, first_heading + 550), 0.4)):
+        v = np.diff(feet[w, :, :2], axis=0)
+        stance = ~lg.swing[w][1:] & ~lg.swing[w][:-1]
+        for leg in range(6):
+            d = -v[stance[:, leg], leg].sum(axis=0)
+            assert abs(np.arctan2(d[1], d[0]) - heading) < 0.05, (leg, heading)
 
 
 def test_sigterm_ends_the_dry_run_at_the_stand(tmp_path):

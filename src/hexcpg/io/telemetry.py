@@ -11,6 +11,7 @@ Columns (legs ``L1 L2 L3 R3 R2 R1``, joints counted from 1, SI units)::
     touch_{leg}             the touch detector (1 = on the ground)
     roll_rad, pitch_rad, yaw_rad   the IMU (empty without one)
     margin_m                static stability margin of the commanded stance along the heading
+    heading_rad, yaw_rate_rad_s    the walking direction commanded, the turning applied
 
 A log written by any backend reads back with :func:`load_log` and plots with the same
 tools (``hexcpg log FILE --plot``).
@@ -39,7 +40,7 @@ def columns() -> list[str]:
     for kind in ("q_cmd", "q_meas", "load"):
         cols += [f"{kind}_{leg}_{j + 1}" for leg in LEG_NAMES for j in range(N_JOINTS)]
     cols += [f"touch_{leg}" for leg in LEG_NAMES]
-    return cols + ["roll_rad", "pitch_rad", "yaw_rad", "margin_m"]
+    return cols + ["roll_rad", "pitch_rad", "yaw_rad", "margin_m", "heading_rad", "yaw_rate_rad_s"]
 
 
 def _num(v: float, fmt: str) -> str:
@@ -84,7 +85,7 @@ class TelemetryCSV:
         row += [int(s) for s in tk.swing] + [_num(float(v), ".12g") for v in action.q.ravel()]
         row += [_num(float(v), ".9g") for v in q_meas] + [_num(float(v), ".6g") for v in load]
         row += [int(s) for s in action.touch] + [_num(float(v), ".6g") for v in rpy]
-        row.append(_num(tick_margin(action), ".6g"))
+        row += [_num(tick_margin(action), ".6g"), _num(action.heading_rad, ".9g"), _num(action.yaw_rate_rad_s, ".6g")]
         self._w.writerow(row)
         self._file.flush()
         self.rows += 1
@@ -110,6 +111,8 @@ class TelemetryLog:
     touch: np.ndarray
     rpy: np.ndarray
     margin_m: np.ndarray
+    heading_rad: np.ndarray
+    yaw_rate_rad_s: np.ndarray
 
     def duty_factor(self) -> dict[str, float]:
         """Fraction of ticks each leg spent on the ground (the mapping's stance)."""
@@ -148,4 +151,5 @@ def load_log(path: str | Path) -> TelemetryLog:
         q_meas=block([f"q_meas_{n}" for n in joints]).reshape(-1, N_LEGS, N_JOINTS),
         load=block([f"load_{n}" for n in joints]).reshape(-1, N_LEGS, N_JOINTS),
         touch=block([f"touch_{g}" for g in legs]).astype(bool),
-        rpy=block(["roll_rad", "pitch_rad", "yaw_rad"]), margin_m=block(["margin_m"])[:, 0])
+        rpy=block(["roll_rad", "pitch_rad", "yaw_rad"]), margin_m=block(["margin_m"])[:, 0],
+        heading_rad=block(["heading_rad"])[:, 0], yaw_rate_rad_s=block(["yaw_rate_rad_s"])[:, 0])
