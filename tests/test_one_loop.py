@@ -316,3 +316,50 @@ def test_sigterm_ends_the_dry_run_at_the_stand(tmp_path):
     assert "SIGTERM" in d["reason"] and d["ending"] == "stand" and 49 <= d["ticks"] < 3000
     assert sum(1 for _ in log.open()) == d["ticks"] + 1  # every tick that ran is in the log
     assert os.path.getsize(log) > 0
+
+
+def test_a_speed_is_checked_against_the_gait_it_will_walk():
+    # 0.15 m/s is a 0.15 m stroke for the tripod but 0.25 m for the wave scheduled before it
+    Controller(WalkConfig(schedule=(Command(t_s=6.0, speed_mps=0.15),)), ROBOT)
+    with pytest.raises(Exception, match="wave gait"):
+        Controller(WalkConfig(schedule=(Command(t_s=2.0, gait="wave"), Command(t_s=6.0, speed_mps=0.15))), ROBOT)
+    c = Controller(WalkConfig(), ROBOT)
+    c.submit(Command(gait="wave", speed_mps=0.05))  # one command: the stroke of the wave at 0.05 m/s
+    wave = c._build("wave", None)[0].calibration
+    assert c.step_length_m == pytest.approx(0.05 * wave.duty_factor * wave.period_s)
+
+
+class _StopAt:
+    def __init__(self, at):
+        self.at = at
+
+    def on_tick(self, k, obs, action):
+        if k == self.at:
+            from hexcpg.io.backend import StopRun
+            raise StopRun("planted stop")
+
+    def close(self):
+        pass
+
+
+def test_an_observer_that_stops_the_run_leaves_a_complete_log(tmp_path):
+    c = Controller(WalkConfig(duration_s=5.0), ROBOT)
+    log = tmp_path / "stop.csv"
+    res = run(KinematicBackend(ROBOT, c.dt), c, 5.0, [TelemetryCSV(log), _StopAt(120)])
+    assert res.reason == "planted stop" and res.ending == "stand"
+    assert res.ticks == 121 == len(load_log(log).t)  # the stopping tick ran, and is logged
+    assert np.all(res.busy_ms >= 0) and len(res.busy_ms) == 121
+
+
+@pytest.mark.parametrize("argv, words", [
+    (["sim", "--seed", "-1"], "--seed"),
+    (["walk", "--log", "."], "--log"),
+    (["robot", "--dry-run", "--script", "BIG"], "t"),
+])
+def test_more_bad_input_is_one_line(tmp_path, capsys, argv, words):
+    big = tmp_path / "big.jsonl"
+    big.write_text('{"t": 1' + "0" * 400 + ', "gait": "wave"}\n')
+    argv = [str(big) if a == "BIG" else a for a in argv]
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and words in err, err

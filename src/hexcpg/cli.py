@@ -263,8 +263,12 @@ def _walk_setup(args):
     cfg = config_from_args(args)
     if args.log and Path(args.log).suffix != ".csv":
         raise ParameterError("--log", args.log, "a file ending in .csv")
-    if args.log and not Path(args.log).resolve().parent.is_dir():
-        raise ParameterError("--log", args.log, "a file in an existing folder")
+    if args.log:
+        import os
+
+        log = Path(args.log)
+        if log.is_dir() or not log.resolve().parent.is_dir() or not os.access(log.resolve().parent, os.W_OK):
+            raise ParameterError("--log", args.log, "a new or writable file in an existing, writable folder")
     sources = [CommandStream(sys.stdin.fileno())] if args.commands == "-" else []
     return cfg, sources
 

@@ -110,10 +110,12 @@ class DynamixelBackend:
         self.bus.configure()
         for (i, j), v in self.bus.read_positions().items():
             self.q_meas[i, j] = v
+        # goals where the servos are (inside the limits) before the torque comes on: nothing jumps
+        here = np.clip(np.where(np.isfinite(self.q_meas), self.q_meas, stand), self.robot.lower, self.robot.upper)
+        self.bus.write_goals(here)
         self.bus.set_speed(0.0)
         self.bus.torque(True)
         self._stand = stand
-        here = np.where(np.isfinite(self.q_meas), self.q_meas, stand)
         self.last_command = here
         move_to(self, here, stand)
         self._pacer.reset()
@@ -132,13 +134,20 @@ class DynamixelBackend:
         load[:, 0] = load1
         rpy = None
         if self.imu is not None:
-            sample = self.imu.latest()
+            try:
+                sample = self.imu.latest()
+            except (HexcpgError, OSError) as exc:
+                raise BackendFault(f"IMU: {exc}", failed="imu") from None
             rpy = None if sample is None else np.asarray(sample.rpy, dtype=float)
         return Observation(t_s=self.clock.now(), q=self.q_meas.copy(), load=load, rpy=rpy)
 
     def command(self, q: np.ndarray) -> None:
-        self.bus.write_goals(check_command(self.robot, q))  # the bus converts (and checks) again
-        self.last_command = np.asarray(q, dtype=float).copy()
+        q = check_command(self.robot, q)
+        try:
+            self.bus.write_goals(q)  # the bus converts (and checks) again
+        except (CommError, ServoError, DriverError) as exc:
+            raise BackendFault(f"goals not sent: {exc}", failed="bus") from None
+        self.last_command = q.copy()
 
     def advance(self) -> None:
         self._k += 1
@@ -155,7 +164,7 @@ class DynamixelBackend:
                 ending = "stand"
             if self.torque_off_at_end and self._stand is not None:
                 self.bus.torque(False)
-        except (CommError, ServoError, DriverError):
+        except (CommError, ServoError, DriverError, BackendFault):
             ending = "hold"
         return ending
 

@@ -32,18 +32,26 @@ class DryRunBackend(KinematicBackend):
         self._k = 0
         self.q = self.map.to_rad(self.map.to_ticks(np.tile(robot.standing_q, (N_LEGS, 1))))
         self._stand = self.q.copy()
+        self.last_command = self.q.copy()
         self.sent = 0
 
     def start(self, q_stand: np.ndarray) -> None:
         self._stand = check_command(self.robot, q_stand).copy()
-        move_to(self, self.q, self._stand)
+        move_to(self, np.clip(self.q, self.robot.lower, self.robot.upper), self._stand)
+
+    def stop(self, hold: bool) -> str:
+        if hold:
+            return "hold"
+        move_to(self, self.last_command, self._stand)  # from the command, not its rounded echo
+        return "stand"
 
     def read(self) -> Observation:
         return Observation(t_s=self.now(), q=self.q.copy())
 
     def command(self, q: np.ndarray) -> None:
-        ticks = self.map.to_ticks(check_command(self.robot, q))  # the real bus's checks
-        self.q = self.map.to_rad(ticks)
+        q = check_command(self.robot, q)
+        ticks = self.map.to_ticks(q)  # the real bus's checks
+        self.q, self.last_command = self.map.to_rad(ticks), q.copy()
         self.sent += 1
 
     def advance(self) -> None:

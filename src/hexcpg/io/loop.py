@@ -119,7 +119,7 @@ def run(backend: Backend, controller: Controller, duration_s: float, observers: 
         raise ParameterError("control period", backend.dt_s, f"the controller's {dt:g} s")
     observers, sources = list(observers), list(sources)
     n = int(round(duration_s / dt))
-    starts, work, busy = np.empty(n), np.empty(n), np.empty(n)
+    starts, work, busy = np.zeros(n), np.zeros(n), np.zeros(n)
     reason, failed, hold, rejected, done = "completed", None, False, 0, 0
     wall0 = wall = time.perf_counter()
     try:
@@ -141,10 +141,12 @@ def run(backend: Backend, controller: Controller, duration_s: float, observers: 
                 reason = "stopped by a command"
                 break
             backend.command(action.q)
-            done = k + 1
-            for o in observers:
-                o.on_tick(k, obs, action)
-            work[k], busy[k] = backend.now() - t0, time.perf_counter() - w0
+            try:
+                for o in observers:
+                    o.on_tick(k, obs, action)
+            finally:  # the commands went out: the tick counts, whatever an observer did
+                done = k + 1
+                work[k], busy[k] = backend.now() - t0, time.perf_counter() - w0
             backend.advance()
     except StopRun as exc:
         reason = exc.reason
@@ -171,8 +173,12 @@ def run(backend: Backend, controller: Controller, duration_s: float, observers: 
 
 
 def _stand(backend: Backend) -> str:
-    """Back to the stand; if the way there fails, hold (and say so)."""
+    """Back to the stand; if the way there fails in any way, hold (and say so)."""
     try:
         return backend.stop(False)
-    except (BackendFault, KeyboardInterrupt):
-        return backend.stop(True)
+    except (Exception, KeyboardInterrupt) as exc:  # noqa: BLE001 - any failure on the way: hold
+        sys.stderr.write(f"hexcpg: could not return to the stand ({exc!r}); holding\n")
+        try:
+            return backend.stop(True)
+        except (Exception, KeyboardInterrupt):  # noqa: BLE001
+            return "hold"

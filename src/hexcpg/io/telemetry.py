@@ -58,8 +58,8 @@ def tick_margin(action: Action) -> float:
 class TelemetryCSV:
     """Observer: one CSV row per tick, flushed every tick (a crash keeps what ran).
 
-    The file is created at the first tick (or, for a run of no ticks, at its end), so a
-    run refused before it starts leaves nothing behind.
+    The file is created at the first tick, so a run refused before it starts (or one that
+    runs no tick) leaves nothing behind.
     """
 
     def __init__(self, path: str | Path):
@@ -91,9 +91,7 @@ class TelemetryCSV:
         self.rows += 1
 
     def close(self) -> None:
-        if self._file is None:
-            self._open()
-        if not self._file.closed:
+        if self._file is not None and not self._file.closed:
             self._file.close()
 
 

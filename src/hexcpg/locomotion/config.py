@@ -63,7 +63,7 @@ def _check_number(name: str, v, allowed: str, ok=lambda x: True):
     """Return float(v) if v is a finite number satisfying ok, else raise ParameterError."""
     try:
         good = not isinstance(v, bool) and math.isfinite(float(v)) and ok(float(v))
-    except (TypeError, ValueError):
+    except (TypeError, ValueError, OverflowError):
         good = False
     if not good:
         raise ParameterError(name, v, allowed)

@@ -123,9 +123,10 @@ class Controller:
         self._fs = None
         self._touch = np.zeros(N_LEGS, bool)
         self._pending = list(config.schedule)
-        for cmd in self._pending:  # every scheduled change is checked before anything moves
-            self._check(cmd)
         self._switch: tuple[str, float | None] | None = None
+        plan = (self.gait, self.period_s)
+        for cmd in self._pending:  # every scheduled change is checked, its walker built, before anything moves
+            plan = self._check(cmd, plan)
         self._old = self._target = self.walker
         self._use_new = np.ones(N_LEGS, bool)
         self._seeding: tuple[float, np.ndarray, float, float] | None = None
@@ -160,21 +161,36 @@ class Controller:
         return strokes(mapping, self.walker.feet0, self.walker.calibration.stance_s)
 
     # -- commands -------------------------------------------------------------------------
-    def _check(self, cmd: Command) -> None:
-        """Raise :class:`ParameterError` for a change this walk cannot make (nothing is applied)."""
-        if cmd.gait is not None or cmd.period_s is not None:
-            self._build(cmd.gait or self.gait, cmd.period_s if cmd.period_s is not None else self.period_s)
+    @staticmethod
+    def _after(cmd: Command, plan: tuple[str, float | None]) -> tuple[str, float | None]:
+        """The (gait, period) in force after ``cmd`` when ``plan`` was."""
+        return (cmd.gait or plan[0], cmd.period_s if cmd.period_s is not None else plan[1])
+
+    def _plan_at(self, t_s: float | None) -> tuple[str, float | None]:
+        """The (gait, period) that will be in force at ``t_s`` (None: now), scheduled changes included."""
+        plan = self._switch or (self.gait, self.period_s)
+        for cmd in self._pending:
+            if t_s is not None and cmd.t_s <= t_s:
+                plan = self._after(cmd, plan)
+        return plan
+
+    def _check(self, cmd: Command, plan: tuple[str, float | None]) -> tuple[str, float | None]:
+        """The plan after ``cmd``, its walker built now; :class:`ParameterError` for a change this
+        walk cannot make (nothing is applied then)."""
+        new = self._after(cmd, plan)
+        walker, _ = self._build(*new)
         if cmd.speed_mps is not None:
-            cal = self.walker.calibration
+            cal = walker.calibration
             step = cmd.speed_mps * cal.duty_factor * cal.period_s
             if step > MAX_STEP_LENGTH_M:
                 top = MAX_STEP_LENGTH_M / (cal.duty_factor * cal.period_s)
-                raise ParameterError("speed", cmd.speed_mps, f"<= {top:.3f} m/s for the {self.gait} gait at a "
+                raise ParameterError("speed", cmd.speed_mps, f"<= {top:.3f} m/s for the {new[0]} gait at a "
                                      f"{cal.period_s:g} s cycle (a {MAX_STEP_LENGTH_M} m stroke)")
+        return new
 
     def submit(self, cmd: Command) -> None:
         """Queue a change; one without a time applies from the next tick, at its safe phase."""
-        self._check(cmd)
+        self._check(cmd, self._plan_at(cmd.t_s))
         if cmd.t_s is None:
             self._apply(cmd)
         else:
@@ -184,16 +200,17 @@ class Controller:
     def _apply(self, cmd: Command) -> None:
         if cmd.stop:
             self.stopped = True
+        target = self._after(cmd, self._switch or (self.gait, self.period_s))
         if cmd.gait is not None or cmd.period_s is not None:
-            self._switch = (cmd.gait or self.gait, cmd.period_s if cmd.period_s is not None else self.period_s)
+            self._switch = target
         if cmd.yaw_rate_rad_s is not None:
             self.yaw_rate_rad_s = cmd.yaw_rate_rad_s
         if cmd.heading_rad is not None:
             self.heading_rad = cmd.heading_rad
         if cmd.step_length_m is not None:
             self.step_length_m = cmd.step_length_m
-        if cmd.speed_mps is not None:
-            cal = self.walker.calibration
+        if cmd.speed_mps is not None:  # the stroke for this speed in the gait and period it will walk
+            cal = self._build(*target)[0].calibration
             self.step_length_m = cmd.speed_mps * cal.duty_factor * cal.period_s
         if cmd.heading_rad is not None or cmd.step_length_m is not None or cmd.speed_mps is not None:
             self._stroke_goal = self._straight_stroke()
@@ -240,7 +257,7 @@ class Controller:
             self._fs = feedback_init(float(obs.rpy[2]) if obs.rpy is not None else 0.0)
         touch = None
         if obs.load is not None and math.isfinite(obs.load[0, 0]):
-            self._touch = _direction_step(obs.load[:, 0], self._touch, TOUCH_SIGN, DIRECTION_DEADBAND_NM,
+            self._touch = _direction_step(np.ascontiguousarray(obs.load[:, 0]), self._touch, TOUCH_SIGN, DIRECTION_DEADBAND_NM,
                                           np.empty(N_LEGS, dtype=np.bool_))
             touch = self._touch
         if self._switch is not None and b.swing[0] and b.phase_start[0] >= self._t - 1.5 * dt:
@@ -258,6 +275,8 @@ class Controller:
                 feed = seed_feed(phase, self._t - t0s, period, u0)
             else:
                 self._seeding = None
+        turning = self._stroke_goal is not self._stroke_now
+        ps0 = b.phase_start.copy() if turning else None
         ws = None
         if self.gains.touch and touch is not None:  # touch feedback reads and may end swings
             ws = self.state
@@ -278,8 +297,8 @@ class Controller:
         tick = Tick(t=t, y=b.y_now.copy(), swing=swing0, q=q0, qdot=b.qdot.copy(), foot=b.foot.copy(),
                     target=target0, error=b.err.copy(), saturated=f[:, FLAG_VELOCITY] | f[:, FLAG_POSITION],
                     unreachable=f[:, FLAG_UNREACHABLE].copy(), invalid=f[:, FLAG_INVALID].copy())
-        if self._stroke_goal is not self._stroke_now:  # a new stroke starts with a leg's next phase
-            began = b.phase_start >= self._t - 0.5 * dt
+        if turning:  # a new stroke starts with a leg's next phase (a swing onset, a touchdown)
+            began = b.phase_start != ps0
             if began.any():
                 self._stroke_now = np.where(began[:, None], self._stroke_goal, self._stroke_now)
                 if np.array_equal(self._stroke_now, self._stroke_goal):

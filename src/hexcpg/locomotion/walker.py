@@ -141,6 +141,8 @@ class Walker:
         return walker, state
 
     def __post_init__(self) -> None:
+        object.__setattr__(self, "feet0", _plain(self.feet0))  # the compiled kernel's array types
+        object.__setattr__(self, "stroke", _plain(self.stroke))
         cal, m, tr, rb = self.calibration, self.mapping, self.tracking, self.robot
         aep, pep = self._ends(self.stroke)
         consts = TickConstants(

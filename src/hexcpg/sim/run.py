@@ -15,6 +15,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..ax12a import AX12A_STALL_TORQUE_NM
+from ..errors import ParameterError
 from ..io.backend import StopRun
 from ..io.loop import RunResult, run
 from ..legs import LEG_NAMES, N_LEGS
@@ -44,6 +45,8 @@ class SimConfig:
 
     def __post_init__(self) -> None:
         parse_terrain(self.terrain)
+        if int(self.seed) != self.seed or self.seed < 0:
+            raise ParameterError("--seed", self.seed, "a whole number >= 0")
 
     @classmethod
     def of(cls, terrain: str = "flat", seed: int = 0, video_fps: float | None = None, **walk) -> "SimConfig":
@@ -197,7 +200,10 @@ def simulate_walk(cfg: SimConfig, robot: Robot | None = None, observers=(), sour
     n = int(round(cfg.walk.duration_s / dt))
     every = max(1, int(round(cfg.walk.control_hz / cfg.video_fps))) if cfg.video_fps else 0
     truth = GroundTruth(backend, terrain, robot, n, every)
-    result = run(backend, controller, cfg.walk.duration_s, [truth, *observers], sources)
+    result = run(backend, controller, cfg.walk.duration_s, [*observers, truth], sources)  # truth last: it may stop the run
+    if truth.n < 2:
+        raise ParameterError("walk", f"{truth.n} ticks ({result.reason}, ended at the {result.ending})",
+                             "at least 2 ticks for a measurement")
     return _measure(cfg, controller, terrain, truth.log(dt), dt, truth.fell_at, result)
 
 
