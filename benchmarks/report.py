@@ -20,60 +20,94 @@ def _g(x: float, digits: int = 3) -> str:
 
 
 def render(res: dict) -> str:
-    m, b, s, t, sim, bus = (res["machine"], res["batch"], res["single_step"], res["control_tick"], res["sim"],
-                            res["bus"])
+    m, b, s, t, sim, bus = (
+        res["machine"],
+        res["batch"],
+        res["single_step"],
+        res["control_tick"],
+        res["sim"],
+        res["bus"],
+    )
     rows = [
-        ("batch Euler, 1000 tripod networks = 6,000 oscillators, "
-         f"{b['steps']:,} steps", f"{_g(b['compiled_osc_steps_per_s'])} oscillator-steps/s",
-         f"plain Python loop per step: {_g(b['python_loop_osc_steps_per_s'])}", f"{b['speedup']:.0f}x",
-         ">= 1e8 and >= 100x"),
-        ("one 6-oscillator network step (`CPGNetwork.step`, Euler)",
-         f"{s['network_step_median_us']:.2f} us median (p99 {s['network_step_p99_us']:.2f} us; compiled kernel "
-         f"alone {s['kernel_only_median_us']:.2f} us)", f"plain Python loop: {s['python_loop_median_us']:.1f} us",
-         f"{s['speedup']:.1f}x", "<= 10 us median"),
+        (
+            f"batch Euler, 1000 tripod networks = 6,000 oscillators, {b['steps']:,} steps",
+            f"{_g(b['compiled_osc_steps_per_s'])} oscillator-steps/s",
+            f"plain Python loop per step: {_g(b['python_loop_osc_steps_per_s'])}",
+            f"{b['speedup']:.0f}x",
+            ">= 1e8 and >= 100x",
+        ),
+        (
+            "one 6-oscillator network step (`CPGNetwork.step`, Euler)",
+            f"{s['network_step_median_us']:.2f} us median (p99 {s['network_step_p99_us']:.2f} us; compiled kernel "
+            f"alone {s['kernel_only_median_us']:.2f} us)",
+            f"plain Python loop: {s['python_loop_median_us']:.1f} us",
+            f"{s['speedup']:.1f}x",
+            "<= 10 us median",
+        ),
     ]
     p = t["pinv"]
-    rows.append(("one 100 Hz control tick of the controller (`Controller.step`, pinv law): touch detection, "
-                 "attitude and heading feedback, 10 CPG substeps of 1 ms, mapping and tracking of six legs",
-                 f"{p['controller_step_median_us']:.1f} us median (p99 {p['controller_step_p99_us']:.1f} us): "
-                 f"{p['budget_ratio_100hz']:.0f}x inside the 10 ms budget; the walker's pure tick alone "
-                 f"(`Walker.tick`) {p['walker_tick_median_us']:.1f} us",
-                 f"the numpy reference `Walker.tick_reference`: {p['reference_median_us']:.0f} us",
-                 f"{p['speedup']:.0f}x", f"<= {t['goal_median_us']:g} us median"))
-    rows.append(("the same controller step, thesis law / DLS",
-                 f"{t['thesis']['controller_step_median_us']:.1f} / {t['dls']['controller_step_median_us']:.1f} us",
-                 f"{t['thesis']['reference_median_us']:.0f} / {t['dls']['reference_median_us']:.0f} us",
-                 f"{t['thesis']['speedup']:.0f}x / {t['dls']['speedup']:.0f}x", "<= 20 us"))
-    rows.append((f"the default tripod walking in MuJoCo, flat ground, the one loop with the controller, sensors and "
-                 f"ground-truth observer (`simulate_walk`, {sim['sim_s']:g} s, median of 3)",
-                 f"{sim['realtime_factor']:.0f}x realtime; the work outside the physics (read, controller, "
-                 f"command, observers) is {100 * sim['controller_share']:.0f} % of the loop",
-                 f"the physics alone, same model and 5 ms step, replaying the loop's own commands: "
-                 f"{sim['physics_replay_realtime_factor']:.0f}x (holding the stand: "
-                 f"{sim['physics_held_realtime_factor']:.0f}x)",
-                 f"{sim['ratio_to_physics_replay']:.2f} ({sim['ratio_to_physics_held']:.2f} against the stand)",
-                 f">= {sim['goal_ratio']:g}"))
+    rows.append(
+        (
+            "one 100 Hz control tick of the controller (`Controller.step`, pinv law): touch detection, "
+            "attitude and heading feedback, 10 CPG substeps of 1 ms, mapping and tracking of six legs",
+            f"{p['controller_step_median_us']:.1f} us median (p99 {p['controller_step_p99_us']:.1f} us): "
+            f"{p['budget_ratio_100hz']:.0f}x inside the 10 ms budget; the walker's pure tick alone "
+            f"(`Walker.tick`) {p['walker_tick_median_us']:.1f} us",
+            f"the numpy reference `Walker.tick_reference`: {p['reference_median_us']:.0f} us",
+            f"{p['speedup']:.0f}x",
+            f"<= {t['goal_median_us']:g} us median",
+        )
+    )
+    rows.append(
+        (
+            "the same controller step, thesis law / DLS",
+            f"{t['thesis']['controller_step_median_us']:.1f} / {t['dls']['controller_step_median_us']:.1f} us",
+            f"{t['thesis']['reference_median_us']:.0f} / {t['dls']['reference_median_us']:.0f} us",
+            f"{t['thesis']['speedup']:.0f}x / {t['dls']['speedup']:.0f}x",
+            "<= 20 us",
+        )
+    )
+    rows.append(
+        (
+            f"the default tripod walking in MuJoCo, flat ground, the one loop with the controller, sensors and "
+            f"ground-truth observer (`simulate_walk`, {sim['sim_s']:g} s, median of 3)",
+            f"{sim['realtime_factor']:.0f}x realtime; the work outside the physics (read, controller, "
+            f"command, observers) is {100 * sim['controller_share']:.0f} % of the loop",
+            f"the physics alone, same model and 5 ms step, replaying the loop's own commands: "
+            f"{sim['physics_replay_realtime_factor']:.0f}x (holding the stand: "
+            f"{sim['physics_held_realtime_factor']:.0f}x)",
+            f"{sim['ratio_to_physics_replay']:.2f} ({sim['ratio_to_physics_held']:.2f} against the stand)",
+            f">= {sim['goal_ratio']:g}",
+        )
+    )
     for baud, r in bus.items():
-        rows.append((f"servo bus at {int(baud)} bps against the emulator's timing model (real dynamixel-sdk, real "
-                     f"bytes): per tick one 24-goal SYNC_WRITE, six joint-1 load reads and {r['positions_per_tick']} "
-                     "round-robin position reads",
-                     f"{r['highest_sustained_hz']} Hz sustained with no overrun "
-                     f"(mean tick {r.get('measured_tick_ms_mean', float('nan')):.2f} ms)",
-                     f"the wire's limit from packet sizes: {r['theory_runner_tick_hz']:.0f} Hz",
-                     f"{r['ratio_to_theory']:.2f}", "the highest sustainable rate"))
-    table = ["| benchmark | hexcpg | baseline in the same run | ratio | goal |",
-             "|-----------|--------|--------------------------|-------|------|"]
+        rows.append(
+            (
+                f"servo bus at {int(baud)} bps against the emulator's timing model (real dynamixel-sdk, real "
+                f"bytes): per tick one 24-goal SYNC_WRITE, six joint-1 load reads and {r['positions_per_tick']} "
+                "round-robin position reads",
+                f"{r['highest_sustained_hz']} Hz sustained with no overrun "
+                f"(mean tick {r.get('measured_tick_ms_mean', float('nan')):.2f} ms)",
+                f"the wire's limit from packet sizes: {r['theory_runner_tick_hz']:.0f} Hz",
+                f"{r['ratio_to_theory']:.2f}",
+                "the highest sustainable rate",
+            )
+        )
+    table = [
+        "| benchmark | hexcpg | baseline in the same run | ratio | goal |",
+        "|-----------|--------|--------------------------|-------|------|",
+    ]
     table += ["| " + " | ".join(r) + " |" for r in rows]
     return f"""# Performance
 
 Generated by `benchmarks/report.py` from `benchmarks/results.json`; do not edit by hand.
-Run: `taskset -c 0 python benchmarks/run.py` (one core){' (this run: --quick)' if m.get('quick') else ''}.
+Run: `taskset -c 0 python benchmarks/run.py` (one core){" (this run: --quick)" if m.get("quick") else ""}.
 Every figure is a ratio against a baseline measured in the same run, with the absolute
 numbers beside it; every time is wall-clock time (`time.perf_counter`), except the bus rows,
 which count what crosses the emulated wire on the emulator's bus clock.
 
-Machine: {m['processor']} ({m['cores_allowed']} core(s) allowed), {m['platform']}, Python {m['python']},
-numpy {m['numpy']}, numba {m.get('numba', '?')}, mujoco {m.get('mujoco', '?')}; measured {m.get('date', '?')}.
+Machine: {m["processor"]} ({m["cores_allowed"]} core(s) allowed), {m["platform"]}, Python {m["python"]},
+numpy {m["numpy"]}, numba {m.get("numba", "?")}, mujoco {m.get("mujoco", "?")}; measured {m.get("date", "?")}.
 This machine is shared: timings of the same code vary by 20-50 % from run to run, so
 compare the ratios, which are measured in the same run.
 

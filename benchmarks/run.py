@@ -67,9 +67,16 @@ def bench_batch(quick: bool) -> dict:
     for _ in range(base_steps):
         xs = [python_loop_step(x, W, p, 1e-3) for x in xs]
     slow = 10 * 6 * base_steps / (time.perf_counter() - t0)
-    return {"oscillators": n_networks * 6, "steps": steps, "method": "euler",
-            "compiled_osc_steps_per_s": fast, "python_loop_osc_steps_per_s": slow,
-            "speedup": fast / slow, "goal_osc_steps_per_s": 1e8, "goal_speedup": 100}
+    return {
+        "oscillators": n_networks * 6,
+        "steps": steps,
+        "method": "euler",
+        "compiled_osc_steps_per_s": fast,
+        "python_loop_osc_steps_per_s": slow,
+        "speedup": fast / slow,
+        "goal_osc_steps_per_s": 1e8,
+        "goal_speedup": 100,
+    }
 
 
 def bench_single(quick: bool) -> dict:
@@ -97,10 +104,14 @@ def bench_single(quick: bool) -> dict:
         xl = python_loop_step(xl, W, p, 1e-3)
         base.append(time.perf_counter_ns() - t0)
     med = statistics.median(samples) / 1e3
-    return {"network_step_median_us": med, "network_step_p99_us": float(np.percentile(samples, 99)) / 1e3,
-            "kernel_only_median_us": statistics.median(raw) / 1e3,
-            "python_loop_median_us": statistics.median(base) / 1e3,
-            "speedup": statistics.median(base) / statistics.median(samples), "goal_median_us": 10.0}
+    return {
+        "network_step_median_us": med,
+        "network_step_p99_us": float(np.percentile(samples, 99)) / 1e3,
+        "kernel_only_median_us": statistics.median(raw) / 1e3,
+        "python_loop_median_us": statistics.median(base) / 1e3,
+        "speedup": statistics.median(base) / statistics.median(samples),
+        "goal_median_us": 10.0,
+    }
 
 
 def bench_tick(quick: bool) -> dict:
@@ -138,9 +149,14 @@ def bench_tick(quick: bool) -> dict:
             s, _ = walker.tick_reference(s)
             slow.append(time.perf_counter_ns() - t0)
         med, base = statistics.median(fast) / 1e3, statistics.median(slow) / 1e3
-        out[law] = {"controller_step_median_us": med, "controller_step_p99_us": float(np.percentile(fast, 99)) / 1e3,
-                    "walker_tick_median_us": statistics.median(pure) / 1e3,
-                    "reference_median_us": base, "speedup": base / med, "budget_ratio_100hz": 1e4 / med}
+        out[law] = {
+            "controller_step_median_us": med,
+            "controller_step_p99_us": float(np.percentile(fast, 99)) / 1e3,
+            "walker_tick_median_us": statistics.median(pure) / 1e3,
+            "reference_median_us": base,
+            "speedup": base / med,
+            "budget_ratio_100hz": 1e4 / med,
+        }
     out["goal_median_us"] = 20.0
     return out
 
@@ -180,10 +196,18 @@ def bench_sim(quick: bool) -> dict:
                     be.step()
                 held = min(held, time.perf_counter() - t0)
     sim_s = len(q_cmd) * 0.01
-    return {"sim_s": duration, "realtime_factor": rtf, "controller_share": share,
-            "physics_replay_realtime_factor": sim_s / replay, "physics_held_realtime_factor": sim_s / held,
-            "ratio_to_physics_replay": rtf / (sim_s / replay), "ratio_to_physics_held": rtf / (sim_s / held),
-            "speed_mps": runs[0].speed_mps, "goal_ratio": 0.75, "mujoco": mujoco.__version__}
+    return {
+        "sim_s": duration,
+        "realtime_factor": rtf,
+        "controller_share": share,
+        "physics_replay_realtime_factor": sim_s / replay,
+        "physics_held_realtime_factor": sim_s / held,
+        "ratio_to_physics_replay": rtf / (sim_s / replay),
+        "ratio_to_physics_held": rtf / (sim_s / held),
+        "speed_mps": runs[0].speed_mps,
+        "goal_ratio": 0.75,
+        "mujoco": mujoco.__version__,
+    }
 
 
 def bench_bus(quick: bool) -> dict:
@@ -209,16 +233,20 @@ def bench_bus(quick: bool) -> dict:
         per_read = packet_time_s(read_bytes, baud) + status_time_s(status_bytes, baud, 0)
         t_cmd_loads = packet_time_s(sync_bytes, baud) + 6 * per_read
         t_tick = t_cmd_loads + positions * per_read
-        res = {"positions_per_tick": positions, "theory_cmd_and_loads_hz": 1.0 / t_cmd_loads,
-               "theory_runner_tick_hz": 1.0 / t_tick}
+        res = {
+            "positions_per_tick": positions,
+            "theory_cmd_and_loads_hz": 1.0 / t_cmd_loads,
+            "theory_runner_tick_hz": 1.0 / t_tick,
+        }
         best = None
         for rate in (400, 350, 300, 250, 200, 150, 125, 110, 100, 90, 80, 70, 60):
             controller = Controller(WalkConfig(control_hz=rate), robot)
             with AX12Emulator(baud=baud, relayed=baud != 1_000_000) as emu:
                 bus = DynamixelBus(emu.device, robot, baud=baud, latency_ms=60.0)  # CPU stalls are not bus time
                 try:
-                    backend = DynamixelBackend(bus, robot, controller.dt, clock=EmulatorClock(emu),
-                                               positions_per_tick=positions)
+                    backend = DynamixelBackend(
+                        bus, robot, controller.dt, clock=EmulatorClock(emu), positions_per_tick=positions
+                    )
                     rep = run(backend, controller, 1.0 if quick else 3.0)
                 finally:
                     bus.close()
@@ -251,12 +279,24 @@ def main() -> None:
     import mujoco
     import numba
 
-    res = {"machine": {"platform": platform.platform(), "processor": _cpu(), "python": platform.python_version(),
-                       "numpy": np.__version__, "numba": numba.__version__, "mujoco": mujoco.__version__,
-                       "cores_allowed": len(os.sched_getaffinity(0)), "date": time.strftime("%Y-%m-%d"),
-                       "quick": args.quick},
-           "batch": bench_batch(args.quick), "single_step": bench_single(args.quick),
-           "control_tick": bench_tick(args.quick), "sim": bench_sim(args.quick), "bus": bench_bus(args.quick)}
+    res = {
+        "machine": {
+            "platform": platform.platform(),
+            "processor": _cpu(),
+            "python": platform.python_version(),
+            "numpy": np.__version__,
+            "numba": numba.__version__,
+            "mujoco": mujoco.__version__,
+            "cores_allowed": len(os.sched_getaffinity(0)),
+            "date": time.strftime("%Y-%m-%d"),
+            "quick": args.quick,
+        },
+        "batch": bench_batch(args.quick),
+        "single_step": bench_single(args.quick),
+        "control_tick": bench_tick(args.quick),
+        "sim": bench_sim(args.quick),
+        "bus": bench_bus(args.quick),
+    }
     out = Path(__file__).with_name("results.json")
     out.write_text(json.dumps(res, indent=2))
     from report import write_performance_md  # benchmarks/report.py: docs/performance.md from the results

@@ -1,24 +1,43 @@
 """The physics measurements of docs/thesis-notes.md (P6-P10): flat, slopes, rough
 terrain, transitions and the speed grid. ``python benchmarks/sim_scenarios.py`` (~2 min);
 prints one line per scenario and writes ``benchmarks/sim_scenarios.json``."""
+
 import json
+from pathlib import Path
+
 from hexcpg.locomotion.config import parse_transitions
 from hexcpg.sim.run import SimConfig, simulate_walk
-out = {}
-def run(name, **kw):
-    r = simulate_walk(SimConfig.of(**kw)); d = r.to_dict(); out[name] = d
-    print(name, {k: (round(v, 4) if isinstance(v, float) else v) for k, v in d.items() if k not in ('duty_factor', 'gait', 'preset')}, flush=True)
-for g in ['tripod', 'quadruped', 'wave']:
-    run(f'flat/{g}', gait=g, duration_s=60)
-for name, spec in [('uphill', 'slope:10:0'), ('downhill', 'slope:10:180'), ('across', 'slope:10:90')]:
-    run(f'{name}/attitude', terrain=spec, duration_s=60, attitude_control=True)
-    run(f'{name}/none', terrain=spec, duration_s=60)
-run('rough/none', terrain='rough:0.02', duration_s=60, seed=3)
-run('rough/touch', terrain='rough:0.02', duration_s=60, seed=3, touch_feedback=True)
-run('rough/attitude', terrain='rough:0.02', duration_s=60, seed=3, attitude_control=True)
-run('flat/touch', duration_s=60, touch_feedback=True)
-run('transitions', duration_s=40, schedule=parse_transitions('quadruped@10,wave@20,tripod@30'))
-for T in [2.0, 1.6, 1.2, 1.0, 0.9, 0.8]:
-    for rr in [0.07, 0.085, 0.1, 0.12]:
-        run(f'speed/T{T}/r{rr}', duration_s=20, period_s=T, step_length_m=rr)
-json.dump(out, open('sim_scenarios.json', 'w'), indent=1)
+
+OUT: dict = {}
+
+
+def run(name: str, **kw) -> None:
+    d = simulate_walk(SimConfig.of(**kw)).to_dict()
+    OUT[name] = d
+    shown = {
+        k: (round(v, 4) if isinstance(v, float) else v)
+        for k, v in d.items()
+        if k not in ("duty_factor", "gait", "preset")
+    }
+    print(name, shown, flush=True)
+
+
+def main() -> None:
+    for g in ["tripod", "quadruped", "wave"]:
+        run(f"flat/{g}", gait=g, duration_s=60)
+    for name, spec in [("uphill", "slope:10:0"), ("downhill", "slope:10:180"), ("across", "slope:10:90")]:
+        run(f"{name}/attitude", terrain=spec, duration_s=60, attitude_control=True)
+        run(f"{name}/none", terrain=spec, duration_s=60)
+    run("rough/none", terrain="rough:0.02", duration_s=60, seed=3)
+    run("rough/touch", terrain="rough:0.02", duration_s=60, seed=3, touch_feedback=True)
+    run("rough/attitude", terrain="rough:0.02", duration_s=60, seed=3, attitude_control=True)
+    run("flat/touch", duration_s=60, touch_feedback=True)
+    run("transitions", duration_s=40, schedule=parse_transitions("quadruped@10,wave@20,tripod@30"))
+    for period in [2.0, 1.6, 1.2, 1.0, 0.9, 0.8]:
+        for stroke in [0.07, 0.085, 0.1, 0.12]:
+            run(f"speed/T{period}/r{stroke}", duration_s=20, period_s=period, step_length_m=stroke)
+    Path(__file__).with_name("sim_scenarios.json").write_text(json.dumps(OUT, indent=1))
+
+
+if __name__ == "__main__":
+    main()

@@ -42,15 +42,18 @@ def test_sweep_tune_transition_json(capsys):
     assert d["settle_cycles"] <= 3
 
 
-@pytest.mark.parametrize("argv,needle", [
-    (["gait", "trot"], "invalid choice"),
-    (["oscillator", "--tau", "0"], "tau=0.0 is not allowed: tau must be > 0"),
-    (["oscillator", "--beta", "nan"], "--beta must be finite"),
-    (["oscillator", "--u0", "abc"], "--u0 must be a number"),
-    (["sweep", "gamma", "1"], "invalid choice"),
-    (["tune", "--period", "-2"], "period=-2.0 is not allowed"),
-    (["oscillator", "--dt", "0.5"], "dt=0.5 is not allowed"),
-])
+@pytest.mark.parametrize(
+    "argv,needle",
+    [
+        (["gait", "trot"], "invalid choice"),
+        (["oscillator", "--tau", "0"], "tau=0.0 is not allowed: tau must be > 0"),
+        (["oscillator", "--beta", "nan"], "--beta must be finite"),
+        (["oscillator", "--u0", "abc"], "--u0 must be a number"),
+        (["sweep", "gamma", "1"], "invalid choice"),
+        (["tune", "--period", "-2"], "period=-2.0 is not allowed"),
+        (["oscillator", "--dt", "0.5"], "dt=0.5 is not allowed"),
+    ],
+)
 def test_bad_input_is_one_line_exit_2(argv, needle):
     p = subprocess.run([sys.executable, "-m", "hexcpg.cli", *argv], capture_output=True, text=True)
     assert p.returncode == 2
@@ -77,6 +80,7 @@ def test_demo_writes_figures_and_metrics(tmp_path, capsys):
 def test_gait_with_a_user_sequence(capsys):
     d = run_json(capsys, "gait", "wave", "--sequence", "R1,L3,R2,L1,R3,L2", "--seed", "1")
     assert d["matches_intended"] and d["order"] == [["L1"], ["R3"], ["L2"], ["R1"], ["L3"], ["R2"]]
-    p = subprocess.run([sys.executable, "-m", "hexcpg.cli", "gait", "wave", "--sequence", "L1,L2"],
-                       capture_output=True, text=True)
+    p = subprocess.run(
+        [sys.executable, "-m", "hexcpg.cli", "gait", "wave", "--sequence", "L1,L2"], capture_output=True, text=True
+    )
     assert p.returncode == 2 and "exactly once" in p.stderr

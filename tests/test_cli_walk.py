@@ -10,8 +10,14 @@ import pytest
 from hexcpg.cli import main
 
 TRACK_KEYS = {"law", "converge_time_s", "retract_error_max_m", "joint3_max_abs_rad", "saturated_ticks"}
-WALK_KEYS = {"gait", "duty_factor", "stability_margin_min_m", "statically_stable", "tracking_error_max_m",
-             "body_speed_mps"}
+WALK_KEYS = {
+    "gait",
+    "duty_factor",
+    "stability_margin_min_m",
+    "statically_stable",
+    "tracking_error_max_m",
+    "body_speed_mps",
+}
 
 
 def run_json(capsys, *argv):
@@ -42,17 +48,20 @@ def test_walk_json_export_and_plot(capsys, tmp_path):
     assert np.load(npz)["q"].shape[1:] == (6, 4)
 
 
-@pytest.mark.parametrize("argv, words", [
-    (["walk", "--preset", "thesis", "--gait", "tripod"], "runs away"),
-    (["walk", "--duration", "1"], "cycles"),
-    (["walk", "--export", "walk.txt"], ".npz"),
-    (["walk", "--log", "walk.txt"], ".csv"),
-    (["walk", "--heading", "nan"], "--heading must be a finite number"),
-    (["walk", "--rate", "0"], "--rate"),
-    (["walk", "--robot", "/no/such/robot.toml"], "cannot be read"),
-    (["track", "--law", "jacobian"], "invalid choice"),
-    (["track", "--dt", "0.01", "--gain", "300", "--law", "pinv"], "stable Euler step"),
-])
+@pytest.mark.parametrize(
+    "argv, words",
+    [
+        (["walk", "--preset", "thesis", "--gait", "tripod"], "runs away"),
+        (["walk", "--duration", "1"], "cycles"),
+        (["walk", "--export", "walk.txt"], ".npz"),
+        (["walk", "--log", "walk.txt"], ".csv"),
+        (["walk", "--heading", "nan"], "--heading must be a finite number"),
+        (["walk", "--rate", "0"], "--rate"),
+        (["walk", "--robot", "/no/such/robot.toml"], "cannot be read"),
+        (["track", "--law", "jacobian"], "invalid choice"),
+        (["track", "--dt", "0.01", "--gain", "300", "--law", "pinv"], "stable Euler step"),
+    ],
+)
 def test_bad_input_is_one_line_and_exit_2(capsys, argv, words):
     try:
         rc = main(argv)
@@ -63,8 +72,9 @@ def test_bad_input_is_one_line_and_exit_2(capsys, argv, words):
 
 
 def test_a_bad_robot_file_names_file_and_key(capsys, tmp_path):
-    from hexcpg.data import __file__ as data_init
     from pathlib import Path
+
+    from hexcpg.data import __file__ as data_init
 
     text = (Path(data_init).parent / "default_robot.toml").read_text().replace("a_m = 0.1127", "a_m = -0.1127")
     bad = tmp_path / "bad.toml"

@@ -16,8 +16,7 @@ def test_jacobian_matches_central_differences(q):
     # Central differences with h = 1e-6 rad are accurate to ~1e-12 m/rad for these
     # 0.1 m links; 1e-8 leaves room for round-off.
     h = 1e-6
-    fd = np.stack([(foot_position_leg(q + h * e) - foot_position_leg(q - h * e)) / (2 * h)
-                   for e in np.eye(4)], axis=1)
+    fd = np.stack([(foot_position_leg(q + h * e) - foot_position_leg(q - h * e)) / (2 * h) for e in np.eye(4)], axis=1)
     np.testing.assert_allclose(leg_jacobian_leg(q), fd, atol=1e-8)
 
 

@@ -4,8 +4,16 @@ import numpy as np
 import pytest
 
 from hexcpg.cpg.analysis import measure_oscillation, phase_history, settle_cycles
-from hexcpg.cpg.gaits import (DEFAULT_PERIOD_S, DEFAULT_SPECS, GAIT_NAMES, THESIS_WEIGHTS, GaitSpec,
-                              design_weights, gait_network, gait_spec)
+from hexcpg.cpg.gaits import (
+    DEFAULT_PERIOD_S,
+    DEFAULT_SPECS,
+    GAIT_NAMES,
+    THESIS_WEIGHTS,
+    GaitSpec,
+    design_weights,
+    gait_network,
+    gait_spec,
+)
 from hexcpg.cpg.network import CPGNetwork, simulate
 from hexcpg.cpg.oscillator import initial_state
 from hexcpg.cpg.report import gait_report
@@ -82,8 +90,7 @@ def test_designed_custom_sequence_and_groups():
     assert rep.healthy and rep.matches_intended
     groups = GaitSpec("pairs", (("L1", "R3"), ("L2", "R1"), ("L3", "R2")))
     rep = gait_report(gait_network(groups), groups)
-    assert rep.matches_intended and {frozenset(g) for g in rep.order} == {
-        frozenset(g) for g in groups.groups}
+    assert rep.matches_intended and {frozenset(g) for g in rep.order} == {frozenset(g) for g in groups.groups}
 
 
 def test_design_breaks_symmetry_only_where_needed():

@@ -7,30 +7,69 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from hexcpg.ax12a import (
+    AX12A_RAD_PER_TICK,
+    AX12A_SPEED_UNIT_RAD_S,
+    CONTROL_TABLE,
+    CONTROL_TABLE_SIZE,
+    REG,
+    REG_AT,
+    OverheatingError,
+    OverloadError,
+    RangeError,
+    ServoError,
+    baud_rate_bps,
+    baud_rate_register,
+    decode_error,
+    factory_table,
+    load_to_nm,
+    moving_speed_to_rad_s,
+    present_speed_to_rad_s,
+    rad_s_to_moving_speed,
+    rad_to_ticks,
+    registers_in,
+    return_delay_s,
+    servo_error,
+    ticks_to_rad,
+)
 from hexcpg.errors import HexcpgError, ParameterError
 from hexcpg.hardware import protocol1 as p1
-from hexcpg.ax12a import (
-    AX12A_RAD_PER_TICK, AX12A_SPEED_UNIT_RAD_S, CONTROL_TABLE, CONTROL_TABLE_SIZE, REG, REG_AT,
-    OverheatingError, OverloadError, RangeError, ServoError, baud_rate_bps, baud_rate_register,
-    decode_error, factory_table, load_to_nm, moving_speed_to_rad_s, present_speed_to_rad_s,
-    rad_s_to_moving_speed, rad_to_ticks, registers_in, return_delay_s, servo_error, ticks_to_rad,
-)
 from hexcpg.robot import load_robot
 
 # --- control table ------------------------------------------------------------------------
 # Golden rows from the e-manual (Protocol 1.0, AX-12A): name -> (address, size, default).
 GOLDEN_TABLE = {
-    "model_number": (0, 2, 12), "id": (3, 1, 1), "baud_rate": (4, 1, 1),
-    "return_delay_time": (5, 1, 250), "cw_angle_limit": (6, 2, 0), "ccw_angle_limit": (8, 2, 1023),
-    "temperature_limit": (11, 1, 70), "min_voltage": (12, 1, 60), "max_voltage": (13, 1, 140),
-    "max_torque": (14, 2, 1023), "status_return_level": (16, 1, 2), "alarm_led": (17, 1, 36),
-    "shutdown": (18, 1, 36), "torque_enable": (24, 1, 0), "led": (25, 1, 0),
-    "cw_compliance_margin": (26, 1, 1), "ccw_compliance_margin": (27, 1, 1),
-    "cw_compliance_slope": (28, 1, 32), "ccw_compliance_slope": (29, 1, 32),
-    "goal_position": (30, 2, 512), "moving_speed": (32, 2, 0), "torque_limit": (34, 2, 1023),
-    "present_position": (36, 2, 512), "present_speed": (38, 2, 0), "present_load": (40, 2, 0),
-    "present_voltage": (42, 1, None), "present_temperature": (43, 1, None),
-    "registered": (44, 1, 0), "moving": (46, 1, 0), "lock": (47, 1, 0), "punch": (48, 2, 32),
+    "model_number": (0, 2, 12),
+    "id": (3, 1, 1),
+    "baud_rate": (4, 1, 1),
+    "return_delay_time": (5, 1, 250),
+    "cw_angle_limit": (6, 2, 0),
+    "ccw_angle_limit": (8, 2, 1023),
+    "temperature_limit": (11, 1, 70),
+    "min_voltage": (12, 1, 60),
+    "max_voltage": (13, 1, 140),
+    "max_torque": (14, 2, 1023),
+    "status_return_level": (16, 1, 2),
+    "alarm_led": (17, 1, 36),
+    "shutdown": (18, 1, 36),
+    "torque_enable": (24, 1, 0),
+    "led": (25, 1, 0),
+    "cw_compliance_margin": (26, 1, 1),
+    "ccw_compliance_margin": (27, 1, 1),
+    "cw_compliance_slope": (28, 1, 32),
+    "ccw_compliance_slope": (29, 1, 32),
+    "goal_position": (30, 2, 512),
+    "moving_speed": (32, 2, 0),
+    "torque_limit": (34, 2, 1023),
+    "present_position": (36, 2, 512),
+    "present_speed": (38, 2, 0),
+    "present_load": (40, 2, 0),
+    "present_voltage": (42, 1, None),
+    "present_temperature": (43, 1, None),
+    "registered": (44, 1, 0),
+    "moving": (46, 1, 0),
+    "lock": (47, 1, 0),
+    "punch": (48, 2, 32),
     "firmware": (2, 1, None),
 }
 
@@ -75,8 +114,15 @@ def test_decode_error_bits():
     assert decode_error(0) == ()
     assert decode_error(0x01) == ("input_voltage",)
     assert decode_error(0x24) == ("overheating", "overload")
-    assert decode_error(0x7F) == ("input_voltage", "angle_limit", "overheating", "range",
-                                  "checksum", "overload", "instruction")
+    assert decode_error(0x7F) == (
+        "input_voltage",
+        "angle_limit",
+        "overheating",
+        "range",
+        "checksum",
+        "overload",
+        "instruction",
+    )
     for bad in (0x80, -1, 1.0):
         with pytest.raises(ParameterError):
             decode_error(bad)
@@ -116,8 +162,9 @@ def test_round_trip_within_half_a_tick(fraction):
     # Angles inside the joint limits come back within half a tick (rounding), which
     # is 0.146 deg; the servo cannot resolve them any finer.
     lo, hi, zero = ROBOT.lower, ROBOT.upper, ROBOT.servo_zero[2]
-    q = np.where(np.array(fraction) < 0, zero + np.array(fraction) * (zero - lo),
-                 zero + np.array(fraction) * (hi - zero))
+    q = np.where(
+        np.array(fraction) < 0, zero + np.array(fraction) * (zero - lo), zero + np.array(fraction) * (hi - zero)
+    )
     direction = ROBOT.servo_direction[2]
     ticks = rad_to_ticks(q, zero, direction, lo, hi)
     assert np.all(np.abs(ticks_to_rad(ticks, zero, direction) - q) <= AX12A_RAD_PER_TICK / 2 + 1e-12)
@@ -177,11 +224,19 @@ GOLDEN_PACKETS = [
     (p1.write_packet(p1.BROADCAST_ID, 3, [1]), "FF FF FE 04 03 03 01 F6"),  # set ID 1
     (p1.action_packet(), "FF FF FE 02 05 FA"),
     (p1.reset_packet(0), "FF FF 00 02 06 F7"),
-    (p1.sync_write_packet(0x1E, 4, {0: bytes((0x10, 0x00, 0x50, 0x01)),
-                                    1: bytes((0x20, 0x02, 0x60, 0x03)),
-                                    2: bytes((0x30, 0x00, 0x70, 0x01)),
-                                    3: bytes((0x20, 0x02, 0x80, 0x03))}),
-     "FF FF FE 18 83 1E 04 00 10 00 50 01 01 20 02 60 03 02 30 00 70 01 03 20 02 80 03 12"),
+    (
+        p1.sync_write_packet(
+            0x1E,
+            4,
+            {
+                0: bytes((0x10, 0x00, 0x50, 0x01)),
+                1: bytes((0x20, 0x02, 0x60, 0x03)),
+                2: bytes((0x30, 0x00, 0x70, 0x01)),
+                3: bytes((0x20, 0x02, 0x80, 0x03)),
+            },
+        ),
+        "FF FF FE 18 83 1E 04 00 10 00 50 01 01 20 02 60 03 02 30 00 70 01 03 20 02 80 03 12",
+    ),
 ]
 
 

@@ -21,13 +21,24 @@ import dynamixel_sdk as sdk
 import dynamixel_sdk.port_handler as sdk_port
 import pytest
 
+from hexcpg.ax12a import (
+    AX12A_RAD_PER_TICK,
+    REG,
+    OverloadError,
+    load_to_nm,
+    moving_speed_to_rad_s,
+    servo_error,
+)
 from hexcpg.errors import ParameterError
 from hexcpg.hardware import protocol1 as p1
-from hexcpg.ax12a import (
-    AX12A_RAD_PER_TICK, REG, OverloadError, load_to_nm, moving_speed_to_rad_s, servo_error,
-)
 from hexcpg.hardware.emulator import (
-    FAULT_KEYS, AX12Emulator, FaultSpec, KinematicPlant, Plant, packet_time_s, parse_faults,
+    FAULT_KEYS,
+    AX12Emulator,
+    FaultSpec,
+    KinematicPlant,
+    Plant,
+    packet_time_s,
+    parse_faults,
     status_time_s,
 )
 
@@ -275,8 +286,9 @@ def test_bus_time_equals_the_byte_time_formula():
         bytes_in, bytes_out = [6, 8, 9, 8 + 3 * 24, 8], [6, 8, 6, 7]
         assert (s.packets_in, s.packets_out) == (5, 4)
         assert (s.bytes_in, s.bytes_out) == (sum(bytes_in), sum(bytes_out))
-        expected = (sum(packet_time_s(n, BAUD) for n in bytes_in)
-                    + sum(status_time_s(n, BAUD, DELAY_RAW) for n in bytes_out))
+        expected = sum(packet_time_s(n, BAUD) for n in bytes_in) + sum(
+            status_time_s(n, BAUD, DELAY_RAW) for n in bytes_out
+        )
         assert s.bus_time_s == pytest.approx(expected, rel=1e-12)  # float sums only
         # With no return delay, a 24-servo read sweep costs 24 x 16 bytes x 10 us.
         for i in ROBOT_IDS:
@@ -310,10 +322,17 @@ def test_realtime_bus_clock_follows_the_wall_clock():
 
 # --- faults --------------------------------------------------------------------------------
 def test_parse_faults():
-    spec = parse_faults("corrupt=0.01,drop=0.01,late=0.005,missing=5+7,overload=12,"
-                        "overheat=3,reset_id=1@2.0,seed=0")
-    assert spec == FaultSpec(corrupt=0.01, drop=0.01, late=0.005, missing=(5, 7),
-                             overload=((12, 0.0),), overheat=((3, 0.0),), reset_id=((1, 2.0),), seed=0)
+    spec = parse_faults("corrupt=0.01,drop=0.01,late=0.005,missing=5+7,overload=12,overheat=3,reset_id=1@2.0,seed=0")
+    assert spec == FaultSpec(
+        corrupt=0.01,
+        drop=0.01,
+        late=0.005,
+        missing=(5, 7),
+        overload=((12, 0.0),),
+        overheat=((3, 0.0),),
+        reset_id=((1, 2.0),),
+        seed=0,
+    )
     assert parse_faults("") == FaultSpec()
     with pytest.raises(ParameterError) as info:
         parse_faults("corupt=0.1")

@@ -33,7 +33,9 @@ def test_serial_reader_on_a_pseudo_terminal():
     reader = SerialImuReader(os.ttyname(slave))
     try:
         assert reader.latest() is None
-        os.write(master, format_frame(0.01, np.radians([0.5, 0.0, 10.0])) + format_frame(0.02, np.radians([0.6, 0, 10])))
+        os.write(
+            master, format_frame(0.01, np.radians([0.5, 0.0, 10.0])) + format_frame(0.02, np.radians([0.6, 0, 10]))
+        )
         for _ in range(50):
             s = reader.latest()
             if s is not None and s.t_s == pytest.approx(0.02):

@@ -5,11 +5,10 @@ import csv
 import numpy as np
 import pytest
 
-from hexcpg.hardware.driver import ADAPTER_LATENCY_MS, DEFAULT_RETRIES, DriverError, DynamixelBus
-from hexcpg.hardware.emulator import AX12Emulator
-from hexcpg.hardware.backend import BringUpError, DynamixelBackend
-from hexcpg.hardware.emulator import EmulatorClock
 from hexcpg.errors import ParameterError
+from hexcpg.hardware.backend import BringUpError, DynamixelBackend
+from hexcpg.hardware.driver import ADAPTER_LATENCY_MS, DEFAULT_RETRIES, DriverError, DynamixelBus
+from hexcpg.hardware.emulator import AX12Emulator, EmulatorClock
 from hexcpg.io.dryrun import DryRunBackend
 from hexcpg.io.loop import run
 from hexcpg.io.telemetry import TelemetryCSV
@@ -36,8 +35,7 @@ def _controller(**kw):
 def run_robot(bus, duration_s, telemetry=None, clock=None, imu=None, observers=(), positions_per_tick=4):
     """The robot path of ``hexcpg robot``: the controller and the one loop on the Dynamixel backend."""
     controller = _controller()
-    backend = DynamixelBackend(bus, ROBOT, controller.dt, imu=imu, clock=clock,
-                               positions_per_tick=positions_per_tick)
+    backend = DynamixelBackend(bus, ROBOT, controller.dt, imu=imu, clock=clock, positions_per_tick=positions_per_tick)
     obs = [TelemetryCSV(telemetry)] if telemetry else []
     rep = run(backend, controller, duration_s, [*obs, *observers])
     return rep, backend
@@ -158,8 +156,8 @@ def test_digital_twin_walks_like_the_direct_simulation():
     # The runner drives the MuJoCo robot through the real SDK, the emulated bus and an
     # emulated IMU; the goal is the direct simulation's speed within 10 %.
     from hexcpg.hardware.imu import EmulatedImu
-    from hexcpg.sim.twin import MujocoPlant
     from hexcpg.sim.run import SimConfig, simulate_walk
+    from hexcpg.sim.twin import MujocoPlant
 
     plant = MujocoPlant(ROBOT)
     with AX12Emulator(ids=[int(v) for v in ROBOT.servo_id.ravel()], plant=plant) as emu:
@@ -174,9 +172,9 @@ def test_digital_twin_walks_like_the_direct_simulation():
 
 
 def test_a_busy_port_and_clashing_ids_are_one_line_errors(tmp_path):
-    from hexcpg.data import __file__ as data_init
     from pathlib import Path
 
+    from hexcpg.data import __file__ as data_init
     from hexcpg.errors import ConfigError
     from hexcpg.robot import load_robot as load
 
@@ -209,8 +207,12 @@ def test_cli_robot_and_emulate(capsys, tmp_path):
     assert main(["robot", "--port", "/dev/no-such-port"]) == 2
     assert "cannot open" in capsys.readouterr().err
     # the emulator as a process, driven by `hexcpg robot` through its device path
-    emu = subprocess.Popen([sys.executable, "-m", "hexcpg.cli", "emulate", "--duration", "20"],
-                           stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    emu = subprocess.Popen(
+        [sys.executable, "-m", "hexcpg.cli", "emulate", "--duration", "20"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     try:
         device = emu.stdout.readline().strip()
         assert device.startswith("/dev/")

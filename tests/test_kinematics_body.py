@@ -8,12 +8,13 @@ from hypothesis import strategies as st
 
 from hexcpg.kinematics.body import body_to_leg, dh_rows, foot_jacobians, foot_positions, max_reach_m
 from hexcpg.kinematics.dh import foot_position_leg
-from hexcpg.robot import load_robot
 from hexcpg.locomotion.tick_kernel import _fk_jac, _inv3, _min_eig_sym3
+from hexcpg.robot import load_robot
 
 ROBOT = load_robot()
 configs = st.lists(st.floats(-np.pi, np.pi, allow_nan=False), min_size=24, max_size=24).map(
-    lambda v: np.array(v).reshape(6, 4))
+    lambda v: np.array(v).reshape(6, 4)
+)
 
 
 @settings(max_examples=40, deadline=None)
@@ -47,8 +48,7 @@ def test_body_to_leg_inverts_the_mount_and_every_foot_is_within_reach(q):
     feet = foot_positions(ROBOT, q)
     reach = max_reach_m(ROBOT)
     for i in range(6):
-        np.testing.assert_allclose(body_to_leg(ROBOT, i, feet[i]), foot_position_leg(q[i], dh_rows(ROBOT)),
-                                   atol=1e-12)
+        np.testing.assert_allclose(body_to_leg(ROBOT, i, feet[i]), foot_position_leg(q[i], dh_rows(ROBOT)), atol=1e-12)
         assert np.linalg.norm(feet[i] - ROBOT.mount_xyz[i]) <= reach + 1e-12
 
 

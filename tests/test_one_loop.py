@@ -15,11 +15,11 @@ import pytest
 from hexcpg.cli import main
 from hexcpg.cpg.gaits import gait_spec
 from hexcpg.io.backend import BackendFault
-from hexcpg.kinematics.body import foot_positions
 from hexcpg.io.dryrun import DryRunBackend
 from hexcpg.io.kinematic import KinematicBackend
 from hexcpg.io.loop import run
 from hexcpg.io.telemetry import TelemetryCSV, columns, load_log
+from hexcpg.kinematics.body import foot_positions
 from hexcpg.legs import LEG_NAMES
 from hexcpg.locomotion.config import Command, WalkConfig, parse_transitions
 from hexcpg.locomotion.controller import Controller
@@ -102,8 +102,12 @@ def test_one_telemetry_format_from_every_backend(three_backends):
 
 
 def test_transitions_in_physics_with_feedback_on():
-    cfg = WalkConfig(duration_s=40.0, attitude_control=True, heading_hold=True,
-                     schedule=parse_transitions("quadruped@10,wave@20,tripod@30"))
+    cfg = WalkConfig(
+        duration_s=40.0,
+        attitude_control=True,
+        heading_hold=True,
+        schedule=parse_transitions("quadruped@10,wave@20,tripod@30"),
+    )
     rec = Recorder()
     r = simulate_walk(SimConfig(walk=cfg), ROBOT, observers=[rec])
     assert not r.fell and r.run.ending == "stand"
@@ -153,9 +157,13 @@ class _FailingBackend(KinematicBackend):
         return super().read()
 
 
-@pytest.mark.parametrize("error, reason, ending", [
-    (BackendFault("servo 17 (R2 joint 1): no status packet", failed="17"), "watchdog hold", "hold"),
-    (KeyboardInterrupt(), "Ctrl-C", "stand")])
+@pytest.mark.parametrize(
+    "error, reason, ending",
+    [
+        (BackendFault("servo 17 (R2 joint 1): no status packet", failed="17"), "watchdog hold", "hold"),
+        (KeyboardInterrupt(), "Ctrl-C", "stand"),
+    ],
+)
 def test_every_stop_ends_at_the_stand_or_in_a_hold(error, reason, ending):
     c = Controller(WalkConfig(duration_s=5.0), ROBOT)
     be = _FailingBackend(ROBOT, c.dt, error)
@@ -182,9 +190,11 @@ def test_a_bad_config_file_or_script_line_is_one_line_before_anything_moves(tmp_
     script.write_text('{"t": 1.0, "gait": "wave"}\n\n{"t": 2.0, "heading": "left"}\n')
     far = tmp_path / "far.jsonl"
     far.write_text('{"t": 1.0, "speed": 9.0}\n')
-    for argv, words in [(["--config", str(bad_toml)], ["walk.toml", "step_lenght", "step_length"]),
-                        (["--script", str(script)], ["plan.jsonl:3", "heading"]),
-                        (["--script", str(far)], ["speed", "m/s"])]:
+    for argv, words in [
+        (["--config", str(bad_toml)], ["walk.toml", "step_lenght", "step_length"]),
+        (["--script", str(script)], ["plan.jsonl:3", "heading"]),
+        (["--script", str(far)], ["speed", "m/s"]),
+    ]:
         for command in ("walk", "sim", "robot"):
             extra = ["--dry-run"] if command == "robot" else []
             assert main([command, *extra, *argv, "--log", str(log)]) == 2
@@ -201,8 +211,9 @@ def test_a_config_file_runs_unchanged_on_walk_sim_and_robot(tmp_path, capsys):
     for command in ("walk", "sim", "robot"):
         logs[command] = tmp_path / f"{command}.csv"
         extra = ["--dry-run"] if command == "robot" else []
-        assert main([command, *extra, "--config", str(path), "--open-loop", "--log", str(logs[command]),
-                     "--json"]) == 0, command
+        assert (
+            main([command, *extra, "--config", str(path), "--open-loop", "--log", str(logs[command]), "--json"]) == 0
+        ), command
         json.loads(capsys.readouterr().out)
     ref = _q_cmd(logs["walk"])
     assert ref.shape == (400, 24)
@@ -215,8 +226,12 @@ def test_a_config_file_runs_unchanged_on_walk_sim_and_robot(tmp_path, capsys):
 
 
 def _emulator(duration_s):
-    emu = subprocess.Popen([sys.executable, "-m", "hexcpg.cli", "emulate", "--duration", str(duration_s)],
-                           stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    emu = subprocess.Popen(
+        [sys.executable, "-m", "hexcpg.cli", "emulate", "--duration", str(duration_s)],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     device = emu.stdout.readline().strip()
     assert device.startswith("/dev/"), emu.stderr.read()
     return emu, device
@@ -235,8 +250,9 @@ def test_the_emulated_robot_runs_the_same_commands(tmp_path, capsys):
     capsys.readouterr()
     emu, device = _emulator(60)
     try:
-        out = subprocess.run(_robot_cmd(device, *common, "--log", str(log_robot), "--json"),
-                             capture_output=True, text=True, timeout=120)
+        out = subprocess.run(
+            _robot_cmd(device, *common, "--log", str(log_robot), "--json"), capture_output=True, text=True, timeout=120
+        )
     finally:
         emu.terminate()
         emu.wait(10)
@@ -252,9 +268,13 @@ def test_live_commands_drive_the_emulated_robot(tmp_path):
     log = tmp_path / "live.csv"
     emu, device = _emulator(60)
     try:
-        robot = subprocess.Popen(_robot_cmd(device, "--duration", "30", "--commands", "-", "--log", str(log),
-                                            "--json"), stdin=subprocess.PIPE, stdout=subprocess.PIPE,
-                                 stderr=subprocess.PIPE, text=True)
+        robot = subprocess.Popen(
+            _robot_cmd(device, "--duration", "30", "--commands", "-", "--log", str(log), "--json"),
+            stdin=subprocess.PIPE,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+        )
 
         def ticks():
             return max(0, sum(1 for _ in log.open()) - 1) if log.exists() else 0
@@ -266,8 +286,12 @@ def test_live_commands_drive_the_emulated_robot(tmp_path):
             robot.stdin.flush()
             return ticks()
 
-        sent = {"wave": send({"gait": "wave"}, 200), "bad": send('{"gait": "gallop"}', 300),
-                "heading": send({"heading": 0.4}, 500), "stop": send({"stop": True}, 1100)}
+        sent = {
+            "wave": send({"gait": "wave"}, 200),
+            "bad": send('{"gait": "gallop"}', 300),
+            "heading": send({"heading": 0.4}, 500),
+            "stop": send({"stop": True}, 1100),
+        }
         out, err = robot.communicate(timeout=60)
     finally:
         emu.terminate()
@@ -290,8 +314,10 @@ def test_live_commands_drive_the_emulated_robot(tmp_path):
     # before; each leg takes the new stroke at its next phase (within one cycle), so its
     # first whole stance along 0.4 rad begins within two
     feet = np.array([foot_positions(ROBOT, q) for q in lg.q_cmd])
-    for w, heading in ((slice(first_heading - 150, first_heading), 0.0),
-                       (slice(first_heading + 400, first_heading + 550), 0.4)):
+    for w, heading in (
+        (slice(first_heading - 150, first_heading), 0.0),
+        (slice(first_heading + 400, first_heading + 550), 0.4),
+    ):
         v = np.diff(feet[w, :, :2], axis=0)
         stance = ~lg.swing[w][1:] & ~lg.swing[w][:-1]
         for leg in range(6):
@@ -301,8 +327,12 @@ def test_live_commands_drive_the_emulated_robot(tmp_path):
 
 def test_sigterm_ends_the_dry_run_at_the_stand(tmp_path):
     log = tmp_path / "dry.csv"
-    p = subprocess.Popen([sys.executable, "-m", "hexcpg.cli", "robot", "--dry-run", "--duration", "30",
-                          "--log", str(log), "--json"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    p = subprocess.Popen(
+        [sys.executable, "-m", "hexcpg.cli", "robot", "--dry-run", "--duration", "30", "--log", str(log), "--json"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     try:
         while not log.exists() or sum(1 for _ in log.open()) < 50:
             time.sleep(0.05)
@@ -336,6 +366,7 @@ class _StopAt:
     def on_tick(self, k, obs, action):
         if k == self.at:
             from hexcpg.io.backend import StopRun
+
             raise StopRun("planted stop")
 
     def close(self):
@@ -351,11 +382,14 @@ def test_an_observer_that_stops_the_run_leaves_a_complete_log(tmp_path):
     assert np.all(res.busy_ms >= 0) and len(res.busy_ms) == 121
 
 
-@pytest.mark.parametrize("argv, words", [
-    (["sim", "--seed", "-1"], "--seed"),
-    (["walk", "--log", "."], "--log"),
-    (["robot", "--dry-run", "--script", "BIG"], "t"),
-])
+@pytest.mark.parametrize(
+    "argv, words",
+    [
+        (["sim", "--seed", "-1"], "--seed"),
+        (["walk", "--log", "."], "--log"),
+        (["robot", "--dry-run", "--script", "BIG"], "t"),
+    ],
+)
 def test_more_bad_input_is_one_line(tmp_path, capsys, argv, words):
     big = tmp_path / "big.jsonl"
     big.write_text('{"t": 1' + "0" * 400 + ', "gait": "wave"}\n')

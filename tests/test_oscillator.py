@@ -6,11 +6,10 @@ import numpy as np
 import pytest
 
 from hexcpg.cpg import kernels
-from hexcpg.cpg.analysis import measure_oscillation, phase_history, circular_diff
+from hexcpg.cpg.analysis import circular_diff, measure_oscillation, phase_history
 from hexcpg.cpg.gaits import gait_network
 from hexcpg.cpg.network import CPGNetwork, simulate
-from hexcpg.cpg.oscillator import (THESIS_INITIAL_STATE, KimuraParams, derivative, initial_state,
-                                   output, step)
+from hexcpg.cpg.oscillator import THESIS_INITIAL_STATE, KimuraParams, derivative, initial_state, output, step
 from hexcpg.errors import ParameterError, ShapeError, UnknownNameError
 
 ONE = np.zeros((1, 1))
@@ -92,6 +91,7 @@ def test_u0_scales_amplitude_and_not_period():
         p = KimuraParams(u0=u0)
         tr = simulate(CPGNetwork(ONE, p), 20.0, x0=X1 * u0 / 2.0)
         return measure_oscillation(tr.t, tr.y[:, 0]).require()
+
     a, b = run(1.0), run(4.0)
     assert b.amplitude / a.amplitude == pytest.approx(4.0, rel=1e-6)
     assert b.period_s == pytest.approx(a.period_s, rel=1e-6)
@@ -106,9 +106,18 @@ def test_thesis_single_oscillator_golden():
     assert o.fraction_positive == pytest.approx(0.5, abs=0.01)
 
 
-@pytest.mark.parametrize("field,value", [("tau", 0.0), ("tau", -1.0), ("tau_prime", 0.0),
-                                         ("beta", math.nan), ("u0", math.inf), ("w_fe", -1.0),
-                                         ("time_scale", 0.0)])
+@pytest.mark.parametrize(
+    "field,value",
+    [
+        ("tau", 0.0),
+        ("tau", -1.0),
+        ("tau_prime", 0.0),
+        ("beta", math.nan),
+        ("u0", math.inf),
+        ("w_fe", -1.0),
+        ("time_scale", 0.0),
+    ],
+)
 def test_bad_parameters_are_refused(field, value):
     with pytest.raises(ParameterError, match=field):
         KimuraParams(**{field: value})

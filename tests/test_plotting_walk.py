@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 
 from hexcpg.errors import ParameterError, ShapeError
-from hexcpg.plotting import plot_footfall, plot_mapping_cycle, plot_stability, plot_tracking
-from hexcpg.experiments.tracking_scenario import track_section_5_3
 from hexcpg.experiments.kinematic_walk import kinematic_walk
+from hexcpg.experiments.tracking_scenario import track_section_5_3
+from hexcpg.plotting import plot_footfall, plot_mapping_cycle, plot_stability, plot_tracking
 
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 
@@ -36,28 +36,41 @@ def _stability_t(walk):
     """Times of the stability trace, which covers the cycles after the first."""
     log, n = walk.log, len(walk.stability.longitudinal_m)
     start = int(round(walk.period_s / (log.t[1] - log.t[0])))
-    return log.t[start:start + n]
+    return log.t[start : start + n]
 
 
 def test_mapping_cycle(walk, tmp_path):
     log, leg = walk.log, 1
-    out = plot_mapping_cycle(log.t, log.y, log.target, log.target[0, leg], log.swing,
-                             tmp_path / "sub" / "mapping.png", leg=leg)
+    out = plot_mapping_cycle(
+        log.t, log.y, log.target, log.target[0, leg], log.swing, tmp_path / "sub" / "mapping.png", leg=leg
+    )
     assert out == tmp_path / "sub" / "mapping.png"
     _assert_png(out)
 
 
 def test_mapping_cycle_accepts_all_legs_p0(walk, tmp_path):
     log = walk.log
-    _assert_png(plot_mapping_cycle(log.t, log.y, log.target, log.target[0], log.swing,
-                                   tmp_path / "m.png", leg=5, title="all P0"))
+    _assert_png(
+        plot_mapping_cycle(
+            log.t, log.y, log.target, log.target[0], log.swing, tmp_path / "m.png", leg=5, title="all P0"
+        )
+    )
 
 
 def test_tracking(track, tmp_path):
     tr, s = track
     log = tr.log
-    out = plot_tracking(log.t[s], log.error[s], log.qdot[s], log.q[s], log.foot[s], log.target[s],
-                        log.swing[s], tmp_path / "tracking.png", leg=tr.leg)
+    out = plot_tracking(
+        log.t[s],
+        log.error[s],
+        log.qdot[s],
+        log.q[s],
+        log.foot[s],
+        log.target[s],
+        log.swing[s],
+        tmp_path / "tracking.png",
+        leg=tr.leg,
+    )
     _assert_png(out)
 
 
@@ -115,7 +128,7 @@ def test_footfall_and_stability_reject_bad_shapes(walk, tmp_path):
     with pytest.raises(ShapeError):
         plot_stability(log.t, lon, p)
     with pytest.raises(ShapeError):
-        plot_stability(log.t[:len(lon)], lon[:, None], p)
+        plot_stability(log.t[: len(lon)], lon[:, None], p)
     with pytest.raises(ShapeError):
         plot_stability(log.t[:3], np.full(3, np.nan), p)
     assert not p.exists()

@@ -31,7 +31,7 @@ def test_every_section_and_figure_is_present(report):
 
 def test_claim_table_is_complete_and_links_to_the_notes(report):
     out, doc = report
-    table = doc[doc.index('id="claim-table"'):]
+    table = doc[doc.index('id="claim-table"') :]
     rows = re.findall(r"<tr>(.*?)</tr>", table)[1:]
     assert len(rows) >= 30
     notes = (out / "thesis-notes.md").read_text()

@@ -3,11 +3,11 @@
 import numpy as np
 import pytest
 
+from hexcpg.data import __file__ as data_init
 from hexcpg.errors import ConfigError
 from hexcpg.kinematics.body import standing_feet
 from hexcpg.legs import LEG_NAMES
 from hexcpg.robot import load_robot, thesis_mounts
-from hexcpg.data import __file__ as data_init
 
 DEFAULT_TOML = (__import__("pathlib").Path(data_init).parent / "default_robot.toml").read_text()
 
@@ -33,8 +33,14 @@ def test_standing_feet_are_on_one_ground_plane_below_the_body():
 def test_mounts_follow_eqs_2_10_to_2_15_in_hexcpgs_frame():
     xyz, rot = thesis_mounts(E=0.12, L=0.24, W=0.16)
     # thesis (x_b left, y_b forward): L1 (E/2, L/2), L2 (W/2, 0), R3 (-E/2, -L/2) ...
-    thesis_xy = {"L1": (0.06, 0.12), "L2": (0.08, 0.0), "L3": (0.06, -0.12),
-                 "R3": (-0.06, -0.12), "R2": (-0.08, 0.0), "R1": (-0.06, 0.12)}
+    thesis_xy = {
+        "L1": (0.06, 0.12),
+        "L2": (0.08, 0.0),
+        "L3": (0.06, -0.12),
+        "R3": (-0.06, -0.12),
+        "R2": (-0.08, 0.0),
+        "R1": (-0.06, 0.12),
+    }
     for i, name in enumerate(LEG_NAMES):
         xb, yb = thesis_xy[name]
         assert xyz[i, :2] == pytest.approx([yb, xb])  # hexcpg x = thesis y_b, y = thesis x_b
@@ -49,17 +55,23 @@ def _write(tmp_path, text):
     return p
 
 
-@pytest.mark.parametrize("old, new, key", [
-    ("E_m = 0.12", "E_m = -0.12", "body.E_m"),
-    ("d_m = 0.062", "d_m = -0.062", "leg.dh[2].d_m"),
-    ("mass_kg = 0.90", 'mass_kg = "heavy"', "body.mass_kg"),
-    ("standing_q_deg = [0.0, 60.0, 0.0, 45.0]", "standing_q_deg = [0.0, 170.0, 0.0, 45.0]", "leg.standing_q_deg"),
-    ("velocity_limit_rad_s = [6.178, 6.178, 6.178, 6.178]", "velocity_limit_rad_s = [6.178, 0, 6.178, 6.178]",
-     "leg.velocity_limit_rad_s"),
-    ("id = [[1, 2, 3, 4]", "id = [[1, 1, 3, 4]", "servos.id"),
-    ("direction = [[1, 1, 1, 1]", "direction = [[2, 1, 1, 1]", "servos.direction"),
-    ("lower_deg = [-60.0, -30.0, -45.0, -90.0]", "lower_deg = [-60.0, -30.0, -45.0]", "leg.lower_deg"),
-])
+@pytest.mark.parametrize(
+    "old, new, key",
+    [
+        ("E_m = 0.12", "E_m = -0.12", "body.E_m"),
+        ("d_m = 0.062", "d_m = -0.062", "leg.dh[2].d_m"),
+        ("mass_kg = 0.90", 'mass_kg = "heavy"', "body.mass_kg"),
+        ("standing_q_deg = [0.0, 60.0, 0.0, 45.0]", "standing_q_deg = [0.0, 170.0, 0.0, 45.0]", "leg.standing_q_deg"),
+        (
+            "velocity_limit_rad_s = [6.178, 6.178, 6.178, 6.178]",
+            "velocity_limit_rad_s = [6.178, 0, 6.178, 6.178]",
+            "leg.velocity_limit_rad_s",
+        ),
+        ("id = [[1, 2, 3, 4]", "id = [[1, 1, 3, 4]", "servos.id"),
+        ("direction = [[1, 1, 1, 1]", "direction = [[2, 1, 1, 1]", "servos.direction"),
+        ("lower_deg = [-60.0, -30.0, -45.0, -90.0]", "lower_deg = [-60.0, -30.0, -45.0]", "leg.lower_deg"),
+    ],
+)
 def test_bad_values_name_the_file_and_key(tmp_path, old, new, key):
     assert old in DEFAULT_TOML
     p = _write(tmp_path, DEFAULT_TOML.replace(old, new, 1))
@@ -70,7 +82,10 @@ def test_bad_values_name_the_file_and_key(tmp_path, old, new, key):
 
 
 def test_mount_override_must_be_a_rotation_and_a_known_leg(tmp_path):
-    good = DEFAULT_TOML + "\n[mounts.L1]\nxyz_m = [0.1, 0.05, 0.0]\nrotation = [[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]]\n"
+    good = (
+        DEFAULT_TOML
+        + "\n[mounts.L1]\nxyz_m = [0.1, 0.05, 0.0]\nrotation = [[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]]\n"
+    )
     r = load_robot(_write(tmp_path, good))
     assert r.mount_xyz[0] == pytest.approx([0.1, 0.05, 0.0])
     sheared = good.replace("[1.0, 0.0, 0.0], [0.0, 0.0, 1.0]]", "[1.0, 0.2, 0.0], [0.0, 0.0, 1.0]]")

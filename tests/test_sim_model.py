@@ -94,11 +94,17 @@ def test_an_unstable_simulation_stops_with_a_report():
 
 
 def test_bad_terrain_specs_and_models():
-    for spec, words in [("slope:90", "< 90"), ("slope:60", "<= 45"), ("rough:-0.01", "HEIGHT_M"),
-                        ("hills", "flat, slope"), ("slope:ten", "flat, slope")]:
+    for spec, words in [
+        ("slope:90", "< 90"),
+        ("slope:60", "<= 45"),
+        ("rough:-0.01", "HEIGHT_M"),
+        ("hills", "flat, slope"),
+        ("slope:ten", "flat, slope"),
+    ]:
         with pytest.raises(ParameterError, match=words):
             parse_terrain(spec)
     from dataclasses import replace
+
     bad = replace(ROBOT, mount_xyz=ROBOT.mount_xyz * np.nan)
     with pytest.raises(ConfigError, match="cannot build a model"):
         build_model(bad, parse_terrain("flat"))

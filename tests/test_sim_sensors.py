@@ -14,12 +14,30 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from hexcpg.errors import ParameterError, ShapeError
 from hexcpg.ax12a import AX12A_LOAD_DIRECTION_BIT, AX12A_LOAD_RESOLUTION
-from hexcpg.locomotion.touch import (DIRECTION_DEADBAND_NM, calibrate_direction_sign, load_register, quantise_load,
-                                     touch_accuracy, touch_from_direction, touch_from_load)
-from hexcpg.sim.sensors import (IMU_RATE_HZ, IMU_RESOLUTION_RAD, IMU_ROLL_PITCH_ACCURACY_RAD, IMU_YAW_ACCURACY_RAD,
-                                ImuModel, ImuState, imu_init, imu_read, quat_to_rpy, rpy_to_quat, wrap_angle)
+from hexcpg.errors import ParameterError, ShapeError
+from hexcpg.locomotion.touch import (
+    DIRECTION_DEADBAND_NM,
+    calibrate_direction_sign,
+    load_register,
+    quantise_load,
+    touch_accuracy,
+    touch_from_direction,
+    touch_from_load,
+)
+from hexcpg.sim.sensors import (
+    IMU_RATE_HZ,
+    IMU_RESOLUTION_RAD,
+    IMU_ROLL_PITCH_ACCURACY_RAD,
+    IMU_YAW_ACCURACY_RAD,
+    ImuModel,
+    ImuState,
+    imu_init,
+    imu_read,
+    quat_to_rpy,
+    rpy_to_quat,
+    wrap_angle,
+)
 
 TOL = 1e-9
 SPEC = np.array([IMU_ROLL_PITCH_ACCURACY_RAD, IMU_ROLL_PITCH_ACCURACY_RAD, IMU_YAW_ACCURACY_RAD])
@@ -42,9 +60,13 @@ def rot_z(a):
 
 def quat_to_matrix(q):
     w, x, y, z = q / np.linalg.norm(q)
-    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-                     [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-                     [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])
+    return np.array(
+        [
+            [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+            [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+            [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
+        ]
+    )
 
 
 angle = st.floats(-math.pi + 1e-6, math.pi, allow_nan=False)
@@ -52,6 +74,7 @@ pitch_angle = st.floats(-math.pi / 2 + 1e-3, math.pi / 2 - 1e-3, allow_nan=False
 
 
 # ----------------------------------------------------------------- attitude conventions
+
 
 def test_90_deg_yaw_turns_the_nose_left():
     q = rpy_to_quat(0.0, 0.0, math.pi / 2)
@@ -94,8 +117,7 @@ def test_quat_round_trip_up_to_sign(v):
     assert abs(float(q @ q2)) == pytest.approx(1.0, abs=1e-6)
 
 
-@pytest.mark.parametrize("r, p, y", [(0.3, math.pi / 2, 1.0), (-0.7, -math.pi / 2, 2.0),
-                                     (0.0, math.pi / 2, 0.0)])
+@pytest.mark.parametrize("r, p, y", [(0.3, math.pi / 2, 1.0), (-0.7, -math.pi / 2, 2.0), (0.0, math.pi / 2, 0.0)])
 def test_gimbal_lock_gives_roll_zero_and_the_defined_combination(r, p, y):
     q = rpy_to_quat(r, p, y)
     r2, p2, y2 = quat_to_rpy(q)
@@ -129,11 +151,11 @@ def test_quat_to_rpy_rejects_bad_input(bad):
 
 
 def test_wrap_angle_is_half_open():
-    np.testing.assert_allclose(wrap_angle([math.pi, -math.pi, 3 * math.pi, 0.5]),
-                               [math.pi, math.pi, math.pi, 0.5])
+    np.testing.assert_allclose(wrap_angle([math.pi, -math.pi, 3 * math.pi, 0.5]), [math.pi, math.pi, math.pi, 0.5])
 
 
 # ------------------------------------------------------------------------------ the IMU
+
 
 def read_series(model, state, ts, true, rng):
     out = []
@@ -164,7 +186,7 @@ def test_sample_and_hold_at_100_hz_when_called_at_500_hz(rng):
     idx = np.array([s.sample_index for s in states])
     np.testing.assert_array_equal(idx, np.arange(500) // 5)  # a new sample every 5th call
     for k in range(100):
-        block = readings[5 * k:5 * k + 5]
+        block = readings[5 * k : 5 * k + 5]
         assert np.all(block == block[0])
         assert states[5 * k].t_sample_s == pytest.approx(k * 0.01, abs=1e-12)
 
@@ -210,8 +232,7 @@ def test_imu_read_is_pure(rng):
 def test_error_within_spec_in_99_percent_of_20000_samples(rng):
     m = ImuModel.mysen_m()
     n = 20000
-    true = np.column_stack([rng.uniform(-0.5, 0.5, n), rng.uniform(-0.5, 0.5, n),
-                            rng.uniform(-np.pi, np.pi, n)])
+    true = np.column_stack([rng.uniform(-0.5, 0.5, n), rng.uniform(-0.5, 0.5, n), rng.uniform(-np.pi, np.pi, n)])
     # a drawn bias over 20000 samples, and the largest bias either way over 5000 each
     for bias, k in ((None, n), (0.3 * SPEC, 5000), (-0.3 * SPEC, 5000)):
         state = imu_init(m, rng, bias_rad=bias)
@@ -261,9 +282,18 @@ def test_same_seed_same_readings():
     assert not np.array_equal(run(7), run(8))
 
 
-@pytest.mark.parametrize("kwargs", [dict(rate_hz=0.0), dict(rate_hz=math.inf), dict(rate_hz=True),
-                                    dict(bias_limit_rad=(0.1, -0.1, 0.0)), dict(noise_std_rad=(0.1, 0.1)),
-                                    dict(resolution_rad=-1e-3), dict(resolution_rad=math.nan)])
+@pytest.mark.parametrize(
+    "kwargs",
+    [
+        dict(rate_hz=0.0),
+        dict(rate_hz=math.inf),
+        dict(rate_hz=True),
+        dict(bias_limit_rad=(0.1, -0.1, 0.0)),
+        dict(noise_std_rad=(0.1, 0.1)),
+        dict(resolution_rad=-1e-3),
+        dict(resolution_rad=math.nan),
+    ],
+)
 def test_imu_model_rejects_bad_parameters(kwargs):
     with pytest.raises(ParameterError):
         ImuModel(**kwargs)
@@ -308,8 +338,7 @@ def test_direction_detector_deadband_holds_the_previous_decision():
     assert not got[:, 2:].any()
     # a single sample inside the deadband is False (or `initial`)
     assert not touch_from_direction(np.full(6, 0.01), SIGN, db).any()
-    np.testing.assert_array_equal(touch_from_direction(np.full(6, 0.01), SIGN, db, initial=True),
-                                  np.ones(6, bool))
+    np.testing.assert_array_equal(touch_from_direction(np.full(6, 0.01), SIGN, db, initial=True), np.ones(6, bool))
     np.testing.assert_array_equal(touch_from_direction(np.full(6, 0.1), SIGN, db), SIGN > 0)
 
 
@@ -324,8 +353,7 @@ def test_direction_detector_in_chunks_equals_whole(rng):
 @given(st.lists(st.floats(-1, 1, allow_nan=False), min_size=6, max_size=60))
 def test_flipping_sign_and_load_gives_the_same_decisions(v):
     load = np.array(v[: len(v) // 6 * 6]).reshape(-1, 6)
-    np.testing.assert_array_equal(touch_from_direction(load, SIGN, 0.1),
-                                  touch_from_direction(-load, -SIGN, 0.1))
+    np.testing.assert_array_equal(touch_from_direction(load, SIGN, 0.1), touch_from_direction(-load, -SIGN, 0.1))
 
 
 def test_load_detector_hysteresis():
@@ -346,12 +374,16 @@ def test_load_detector_hysteresis():
 def test_quantise_load_matches_the_register():
     step = 1.5 / 1023
     assert AX12A_LOAD_RESOLUTION == pytest.approx(1 / 1023)
-    np.testing.assert_allclose(quantise_load([0.0, 0.4 * step, 0.6 * step, -0.6 * step, 512 * step + 1e-6]),
-                               [0.0, 0.0, step, -step, 512 * step], rtol=1e-12)
+    np.testing.assert_allclose(
+        quantise_load([0.0, 0.4 * step, 0.6 * step, -0.6 * step, 512 * step + 1e-6]),
+        [0.0, 0.0, step, -step, 512 * step],
+        rtol=1e-12,
+    )
     np.testing.assert_allclose(quantise_load([2.0, -5.0]), [1.5, -1.5])  # saturates at stall
     np.testing.assert_allclose(quantise_load(1.0, stall_nm=2.0), round(1.0 / (2.0 / 1023)) * 2.0 / 1023)
-    np.testing.assert_array_equal(load_register([0.0, 0.75, -0.75, -9.0, -1e-9]),
-                                  [0, 512, 512 | AX12A_LOAD_DIRECTION_BIT, 1023 | 1024, 0])
+    np.testing.assert_array_equal(
+        load_register([0.0, 0.75, -0.75, -9.0, -1e-9]), [0, 512, 512 | AX12A_LOAD_DIRECTION_BIT, 1023 | 1024, 0]
+    )
     assert quantise_load(np.zeros((3, 6))).shape == (3, 6)
     with pytest.raises(ParameterError):
         quantise_load(0.1, stall_nm=0.0)
@@ -422,28 +454,34 @@ def test_calibrate_direction_sign_recovers_a_known_sign(rng):
     np.testing.assert_array_equal(tie, np.ones(6))
 
 
-@pytest.mark.parametrize("call", [
-    lambda: touch_from_direction(np.zeros((3, 5)), SIGN),
-    lambda: touch_from_direction(np.zeros((3, 6)), np.array([1, 0, 1, 1, 1, 1])),
-    lambda: touch_from_direction(np.full((3, 6), np.nan), SIGN),
-    lambda: touch_from_direction(np.zeros((2, 3, 6)), SIGN),
-    lambda: touch_from_direction(np.zeros((3, 6)), SIGN, initial=np.zeros(5, bool)),
-    lambda: touch_from_load(np.zeros(7), 1.0),
-    lambda: calibrate_direction_sign(np.zeros(6), np.zeros(6, bool)),
-    lambda: calibrate_direction_sign(np.zeros((3, 6)), np.zeros((4, 6), bool)),
-])
+@pytest.mark.parametrize(
+    "call",
+    [
+        lambda: touch_from_direction(np.zeros((3, 5)), SIGN),
+        lambda: touch_from_direction(np.zeros((3, 6)), np.array([1, 0, 1, 1, 1, 1])),
+        lambda: touch_from_direction(np.full((3, 6), np.nan), SIGN),
+        lambda: touch_from_direction(np.zeros((2, 3, 6)), SIGN),
+        lambda: touch_from_direction(np.zeros((3, 6)), SIGN, initial=np.zeros(5, bool)),
+        lambda: touch_from_load(np.zeros(7), 1.0),
+        lambda: calibrate_direction_sign(np.zeros(6), np.zeros(6, bool)),
+        lambda: calibrate_direction_sign(np.zeros((3, 6)), np.zeros((4, 6), bool)),
+    ],
+)
 def test_detectors_reject_bad_shapes(call):
     with pytest.raises(ShapeError):
         call()
 
 
-@pytest.mark.parametrize("call", [
-    lambda: touch_from_direction(np.zeros(6), SIGN, -0.1),
-    lambda: touch_from_load(np.zeros(6), 0.0),
-    lambda: touch_from_load(np.zeros(6), 1.0, -0.1),
-    lambda: touch_from_load(np.zeros(6), 1.0, 1.5),
-    lambda: touch_from_load(np.zeros(6), math.nan),
-])
+@pytest.mark.parametrize(
+    "call",
+    [
+        lambda: touch_from_direction(np.zeros(6), SIGN, -0.1),
+        lambda: touch_from_load(np.zeros(6), 0.0),
+        lambda: touch_from_load(np.zeros(6), 1.0, -0.1),
+        lambda: touch_from_load(np.zeros(6), 1.0, 1.5),
+        lambda: touch_from_load(np.zeros(6), math.nan),
+    ],
+)
 def test_detectors_reject_bad_parameters(call):
     with pytest.raises(ParameterError):
         call()

@@ -4,14 +4,13 @@ import os
 
 os.environ.setdefault("MUJOCO_GL", "egl")  # before mujoco is imported
 
-import imageio.v3 as iio  # noqa: E402
-import mujoco  # noqa: E402
-import numpy as np  # noqa: E402
-import pytest  # noqa: E402
+import imageio.v3 as iio
+import mujoco
+import numpy as np
+import pytest
 
-from hexcpg.errors import ParameterError, ShapeError, UnknownNameError  # noqa: E402
-from hexcpg.sim.video import (  # noqa: E402
-    VideoError, ensure_offscreen_gl, every_n_ticks, frame_times, render_video)
+from hexcpg.errors import ParameterError, ShapeError, UnknownNameError
+from hexcpg.sim.video import VideoError, ensure_offscreen_gl, every_n_ticks, frame_times, render_video
 
 MJCF = """
 <mujoco>

@@ -42,14 +42,15 @@ def test_thesis_touch_detector_works_with_these_joint_axes(flat):
         assert r.touch_accuracy["joint1_direction"] >= 0.9
         assert r.touch_accuracy["joint1_direction"] > r.touch_accuracy["joint2_load"]
     log = flat["tripod"].log
-    np.testing.assert_array_equal(sensors.calibrate_direction_sign(log.load[200:, :, 0], log.contact[200:]),
-                                  TOUCH_SIGN)
+    np.testing.assert_array_equal(sensors.calibrate_direction_sign(log.load[200:, :, 0], log.contact[200:]), TOUCH_SIGN)
 
 
 @pytest.fixture(scope="module")
 def slopes():
-    out = {name: simulate_walk(SimConfig.of(terrain=spec, duration_s=30.0, attitude_control=True))
-           for name, spec in SLOPES.items()}
+    out = {
+        name: simulate_walk(SimConfig.of(terrain=spec, duration_s=30.0, attitude_control=True))
+        for name, spec in SLOPES.items()
+    }
     out["uphill, no attitude control"] = simulate_walk(SimConfig.of(terrain=SLOPES["uphill"], duration_s=30.0))
     return out
 
@@ -97,18 +98,42 @@ def test_sim_cli_contract(capsys, tmp_path):
     import json
 
     plot = tmp_path / "sim.png"
-    assert main(["sim", "--duration", "6", "--gait", "wave", "--terrain", "slope:5:90", "--plot", str(plot),
-                 "--json"]) == 0
+    assert (
+        main(["sim", "--duration", "6", "--gait", "wave", "--terrain", "slope:5:90", "--plot", str(plot), "--json"])
+        == 0
+    )
     d = json.loads(capsys.readouterr().out)
-    keys = {"gait", "terrain", "duration_s", "speed_mps", "ideal_speed_mps", "speed_ratio", "heading_drift_deg_per_m",
-            "lateral_drift_m", "roll_max_deg", "pitch_max_deg", "fell", "duty_factor", "stability_margin_min_m",
-            "touch_accuracy", "torque_max_nm", "realtime_factor"}
-    assert keys <= d.keys() and d["terrain"] == "slope:5:90" and set(d["duty_factor"]) == {
-        "L1", "L2", "L3", "R3", "R2", "R1"}
+    keys = {
+        "gait",
+        "terrain",
+        "duration_s",
+        "speed_mps",
+        "ideal_speed_mps",
+        "speed_ratio",
+        "heading_drift_deg_per_m",
+        "lateral_drift_m",
+        "roll_max_deg",
+        "pitch_max_deg",
+        "fell",
+        "duty_factor",
+        "stability_margin_min_m",
+        "touch_accuracy",
+        "torque_max_nm",
+        "realtime_factor",
+    }
+    assert (
+        keys <= d.keys()
+        and d["terrain"] == "slope:5:90"
+        and set(d["duty_factor"]) == {"L1", "L2", "L3", "R3", "R2", "R1"}
+    )
     assert plot.stat().st_size > 10_000
-    for argv, words in [(["sim", "--terrain", "slope:90"], "< 90"), (["sim", "--duration", "-1"], "duration"),
-                        (["sim", "--video", "x.avi"], ".mp4 or .gif"), (["sim", "--transitions", "wave"], "GAIT@"),
-                        (["sim", "--script", str(tmp_path / "none.jsonl")], "not found")]:
+    for argv, words in [
+        (["sim", "--terrain", "slope:90"], "< 90"),
+        (["sim", "--duration", "-1"], "duration"),
+        (["sim", "--video", "x.avi"], ".mp4 or .gif"),
+        (["sim", "--transitions", "wave"], "GAIT@"),
+        (["sim", "--script", str(tmp_path / "none.jsonl")], "not found"),
+    ]:
         assert main(argv) == 2
         err = capsys.readouterr().err.strip()
         assert words in err and len(err.splitlines()) == 1

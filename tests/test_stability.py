@@ -14,8 +14,15 @@ from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 from hexcpg.errors import ParameterError, ShapeError
-from hexcpg.stability import (GEOMETRY_TOL_M, NO_SUPPORT_MARGIN_M, Margins, StabilityTrace,
-                              margins, stability_trace, support_polygon)
+from hexcpg.stability import (
+    GEOMETRY_TOL_M,
+    NO_SUPPORT_MARGIN_M,
+    Margins,
+    StabilityTrace,
+    margins,
+    stability_trace,
+    support_polygon,
+)
 
 TOL = 1e-12
 
@@ -44,6 +51,7 @@ def assert_margins(m, front, rear, lon, n):
 
 # --- support polygon --------------------------------------------------------------------
 
+
 def test_support_polygon_is_ccw_without_swing_interior_or_collinear_feet():
     feet = np.vstack([RECT[:4], [[0.0, 0.15], [0.2, 0.0], [0.05, 0.02]], [[0.9, 0.9]]])
     down = np.array([True] * 7 + [False])  # two edge midpoints and an interior foot down
@@ -54,15 +62,17 @@ def test_support_polygon_is_ccw_without_swing_interior_or_collinear_feet():
 
 def test_support_polygon_does_not_depend_on_foot_order(rng):
     perm = rng.permutation(len(RECT))
-    np.testing.assert_array_equal(support_polygon(RECT[perm], RECT_DOWN[perm]),
-                                  support_polygon(RECT, RECT_DOWN))
+    np.testing.assert_array_equal(support_polygon(RECT[perm], RECT_DOWN[perm]), support_polygon(RECT, RECT_DOWN))
 
 
-@pytest.mark.parametrize("feet, down, expected", [
-    (RECT, np.zeros(6, bool), np.zeros((0, 2))),
-    (np.array([[0.1, 0.2], [0.1, 0.2], [0.1, 0.2]]), np.ones(3, bool), [[0.1, 0.2]]),
-    (np.array([[0.2, 0.1], [0.0, 0.1], [-0.2, 0.1]]), np.ones(3, bool), [[-0.2, 0.1], [0.2, 0.1]]),
-])
+@pytest.mark.parametrize(
+    "feet, down, expected",
+    [
+        (RECT, np.zeros(6, bool), np.zeros((0, 2))),
+        (np.array([[0.1, 0.2], [0.1, 0.2], [0.1, 0.2]]), np.ones(3, bool), [[0.1, 0.2]]),
+        (np.array([[0.2, 0.1], [0.0, 0.1], [-0.2, 0.1]]), np.ones(3, bool), [[-0.2, 0.1], [0.2, 0.1]]),
+    ],
+)
 def test_support_polygon_degenerate(feet, down, expected):
     np.testing.assert_array_equal(support_polygon(feet, down), np.asarray(expected).reshape(-1, 2))
 
@@ -78,6 +88,7 @@ def test_nearly_vertical_line_of_feet_keeps_both_end_points():
 
 
 # --- golden margins ---------------------------------------------------------------------
+
 
 def test_rectangle_margins():
     assert_margins(margins(RECT, RECT_DOWN), 0.2, 0.2, 0.2, 4)
@@ -97,8 +108,9 @@ def test_square_heading_45_degrees_runs_to_the_corner():
 
 def test_tripod_margins_by_hand():
     assert_margins(margins(TRIPOD, TRIPOD_DOWN), 0.95 / 7, 0.65 / 7, 0.65 / 7, 3)
-    assert_margins(margins(TRIPOD, TRIPOD_DOWN, cog_xy=(0.02, 0.0)),
-                   0.95 / 7 - 0.02, 0.65 / 7 + 0.02, 0.65 / 7 + 0.02, 3)
+    assert_margins(
+        margins(TRIPOD, TRIPOD_DOWN, cog_xy=(0.02, 0.0)), 0.95 / 7 - 0.02, 0.65 / 7 + 0.02, 0.65 / 7 + 0.02, 3
+    )
 
 
 def test_turning_round_swaps_front_and_rear():
@@ -106,11 +118,14 @@ def test_turning_round_swaps_front_and_rear():
     assert_margins(m, 0.65 / 7, 0.95 / 7, 0.65 / 7, 3)
 
 
-@pytest.mark.parametrize("cog, dist", [
-    ((0.5, 0.0), 0.3),                         # ahead of the front edge
-    ((0.5, 0.3), math.hypot(0.3, 0.15)),       # beyond the front-left corner
-    ((0.0, -0.25), 0.1),                       # right of the right edge
-])
+@pytest.mark.parametrize(
+    "cog, dist",
+    [
+        ((0.5, 0.0), 0.3),  # ahead of the front edge
+        ((0.5, 0.3), math.hypot(0.3, 0.15)),  # beyond the front-left corner
+        ((0.0, -0.25), 0.1),  # right of the right edge
+    ],
+)
 def test_cog_outside_gives_minus_the_distance(cog, dist):
     assert_margins(margins(RECT, RECT_DOWN, cog_xy=cog), -dist, -dist, -dist, 4)
 
@@ -121,12 +136,15 @@ def test_cog_on_the_boundary_gives_zero(cog):
     assert_margins(margins(RECT, RECT_DOWN, cog_xy=cog), 0.0, 0.0, 0.0, 4)
 
 
-@pytest.mark.parametrize("cog, dist", [
-    ((0.0, 0.0), 0.15),                        # perpendicular foot inside the segment
-    ((0.3, 0.15), 0.1),                        # beyond the L1 end, along the segment
-    ((0.5, 0.55), 0.5),                        # beyond the L1 end: hypot(0.3, 0.4)
-    ((0.1, 0.15), 0.0),                        # on the segment
-])
+@pytest.mark.parametrize(
+    "cog, dist",
+    [
+        ((0.0, 0.0), 0.15),  # perpendicular foot inside the segment
+        ((0.3, 0.15), 0.1),  # beyond the L1 end, along the segment
+        ((0.5, 0.55), 0.5),  # beyond the L1 end: hypot(0.3, 0.4)
+        ((0.1, 0.15), 0.0),  # on the segment
+    ],
+)
 def test_two_feet_give_minus_the_distance_to_the_segment(cog, dist):
     down = np.array([True, False, False, True, False, False])  # L1 (0.2, 0.15), L3 (-0.2, 0.15)
     assert_margins(margins(RECT, down, cog_xy=cog), -dist, -dist, -dist, 2)
@@ -164,27 +182,37 @@ angle = st.floats(-np.pi, np.pi, allow_nan=False)
 
 
 def feet_and_contact(n):
-    return st.tuples(st.lists(point, min_size=n, max_size=n).map(lambda p: np.array(p).reshape(-1, 2)),
-                     st.lists(st.booleans(), min_size=n, max_size=n).map(lambda c: np.array(c, bool)))
+    return st.tuples(
+        st.lists(point, min_size=n, max_size=n).map(lambda p: np.array(p).reshape(-1, 2)),
+        st.lists(st.booleans(), min_size=n, max_size=n).map(lambda c: np.array(c, bool)),
+    )
 
 
 def around_origin(n):
     """n feet at increasing angles around the origin (gaps < pi), so they span a polygon."""
-    return st.tuples(st.lists(st.floats(-0.4, 0.4), min_size=n, max_size=n),
-                     st.lists(st.floats(0.05, 0.5), min_size=n, max_size=n)).map(
-        lambda jr: np.array([[r * np.cos(2 * np.pi * i / n + j), r * np.sin(2 * np.pi * i / n + j)]
-                             for i, (j, r) in enumerate(zip(*jr))]))
+    return st.tuples(
+        st.lists(st.floats(-0.4, 0.4), min_size=n, max_size=n), st.lists(st.floats(0.05, 0.5), min_size=n, max_size=n)
+    ).map(
+        lambda jr: np.array(
+            [
+                [r * np.cos(2 * np.pi * i / n + j), r * np.sin(2 * np.pi * i / n + j)]
+                for i, (j, r) in enumerate(zip(*jr))
+            ]
+        )
+    )
 
 
 def cog_inside(n):
     """(feet, all down, COG): the COG a convex combination of the feet, weights > 0."""
     return st.tuples(around_origin(n), st.lists(st.floats(0.1, 1.0), min_size=n, max_size=n)).map(
-        lambda fw: (fw[0], np.ones(n, bool), np.array(fw[1]) @ fw[0] / sum(fw[1])))
+        lambda fw: (fw[0], np.ones(n, bool), np.array(fw[1]) @ fw[0] / sum(fw[1]))
+    )
 
 
 # Anything (mostly degenerate or COG outside: random points rarely enclose a random COG)...
-any_stance = st.integers(0, 6).flatmap(feet_and_contact).flatmap(
-    lambda fd: st.tuples(st.just(fd[0]), st.just(fd[1]), point))
+any_stance = (
+    st.integers(0, 6).flatmap(feet_and_contact).flatmap(lambda fd: st.tuples(st.just(fd[0]), st.just(fd[1]), point))
+)
 # ...and stances with the COG inside a polygon of 3 to 6 feet.
 inside_stance = st.integers(3, 6).flatmap(cog_inside)
 
@@ -269,26 +297,39 @@ def test_margin_is_positive_exactly_when_the_cog_is_inside(stance, heading):
 
 # --- trace ------------------------------------------------------------------------------
 
+
 def test_trace_min_argmin_and_stability():
     feet = np.stack([RECT, RECT, RECT, RECT])
-    down = np.stack([RECT_DOWN,
-                     [True, True, False, True, False, True],    # a kite; margin 0.15 ahead
-                     RECT_DOWN,
-                     [True, False, False, True, False, False]])  # only L1 and L3: unstable
+    down = np.stack(
+        [
+            RECT_DOWN,
+            [True, True, False, True, False, True],  # a kite; margin 0.15 ahead
+            RECT_DOWN,
+            [True, False, False, True, False, False],
+        ]
+    )  # only L1 and L3: unstable
     cog = np.array([[0.0, 0.0], [0.05, 0.0], [0.0, 0.0], [0.0, 0.0]])
     tr = stability_trace(feet, down, cog)
     assert isinstance(tr, StabilityTrace)
     for k in range(4):
         m = margins(feet[k], down[k], cog[k])
         assert (tr.front_m[k], tr.rear_m[k], tr.longitudinal_m[k], tr.n_support[k]) == (
-            m.front_m, m.rear_m, m.longitudinal_m, m.n_support)
+            m.front_m,
+            m.rear_m,
+            m.longitudinal_m,
+            m.n_support,
+        )
     assert tr.margin_min_m == pytest.approx(-0.15, abs=TOL) and tr.argmin_tick == 3
     assert not tr.statically_stable
     stable = stability_trace(feet[:3], down[:3], cog[:3])
     assert stable.statically_stable and stable.margin_min_m > 0
     assert stable.argmin_tick == int(np.argmin(stable.longitudinal_m)) == 1
-    assert stable.to_dict() == {"margin_min_m": stable.margin_min_m, "statically_stable": True,
-                                "argmin_tick": 1, "mean_n_support": 4.0}
+    assert stable.to_dict() == {
+        "margin_min_m": stable.margin_min_m,
+        "statically_stable": True,
+        "argmin_tick": 1,
+        "mean_n_support": 4.0,
+    }
     json.dumps(tr.to_dict())
 
 
@@ -314,17 +355,21 @@ def test_trace_arrays_are_read_only():
 
 # --- validation -------------------------------------------------------------------------
 
-@pytest.mark.parametrize("kwargs, name", [
-    (dict(feet_xy=np.zeros((6, 3))), "feet_xy"),
-    (dict(feet_xy=np.zeros(12)), "feet_xy"),
-    (dict(feet_xy=np.where(np.eye(6, 2) > 0, np.nan, RECT)), "feet_xy"),
-    (dict(feet_xy=[[0.0, 0.0], [1.0]]), "feet_xy"),
-    (dict(contact=RECT_DOWN[:5]), "contact"),
-    (dict(contact=np.full(6, 2)), "contact"),
-    (dict(contact=np.full(6, np.nan)), "contact"),
-    (dict(cog_xy=(0.0, 0.0, 0.0)), "cog_xy"),
-    (dict(cog_xy=(np.inf, 0.0)), "cog_xy"),
-])
+
+@pytest.mark.parametrize(
+    "kwargs, name",
+    [
+        (dict(feet_xy=np.zeros((6, 3))), "feet_xy"),
+        (dict(feet_xy=np.zeros(12)), "feet_xy"),
+        (dict(feet_xy=np.where(np.eye(6, 2) > 0, np.nan, RECT)), "feet_xy"),
+        (dict(feet_xy=[[0.0, 0.0], [1.0]]), "feet_xy"),
+        (dict(contact=RECT_DOWN[:5]), "contact"),
+        (dict(contact=np.full(6, 2)), "contact"),
+        (dict(contact=np.full(6, np.nan)), "contact"),
+        (dict(cog_xy=(0.0, 0.0, 0.0)), "cog_xy"),
+        (dict(cog_xy=(np.inf, 0.0)), "cog_xy"),
+    ],
+)
 def test_margins_bad_arrays_raise_shape_error_naming_the_argument(kwargs, name):
     args = dict(feet_xy=RECT, contact=RECT_DOWN) | kwargs
     with pytest.raises(ShapeError) as err:
@@ -341,13 +386,16 @@ def test_bad_heading_raises_parameter_error(heading):
         stability_trace(RECT[None], RECT_DOWN[None], heading_rad=heading)
 
 
-@pytest.mark.parametrize("feet, down, cog, name", [
-    (np.zeros((0, 6, 2)), np.zeros((0, 6), bool), (0.0, 0.0), "feet_xy"),
-    (RECT, RECT_DOWN, (0.0, 0.0), "feet_xy"),
-    (np.stack([RECT] * 2), np.stack([RECT_DOWN] * 3), (0.0, 0.0), "contact"),
-    (np.stack([RECT] * 2), np.stack([RECT_DOWN] * 2), np.zeros((3, 2)), "cog_xy"),
-    (np.stack([RECT] * 2), np.stack([RECT_DOWN] * 2), [[0.0, 0.0], [np.nan, 0.0]], "cog_xy"),
-])
+@pytest.mark.parametrize(
+    "feet, down, cog, name",
+    [
+        (np.zeros((0, 6, 2)), np.zeros((0, 6), bool), (0.0, 0.0), "feet_xy"),
+        (RECT, RECT_DOWN, (0.0, 0.0), "feet_xy"),
+        (np.stack([RECT] * 2), np.stack([RECT_DOWN] * 3), (0.0, 0.0), "contact"),
+        (np.stack([RECT] * 2), np.stack([RECT_DOWN] * 2), np.zeros((3, 2)), "cog_xy"),
+        (np.stack([RECT] * 2), np.stack([RECT_DOWN] * 2), [[0.0, 0.0], [np.nan, 0.0]], "cog_xy"),
+    ],
+)
 def test_trace_bad_arrays_raise_shape_error(feet, down, cog, name):
     with pytest.raises(ShapeError) as err:
         stability_trace(feet, down, cog)

@@ -3,12 +3,11 @@
 import numpy as np
 import pytest
 
-from hexcpg.locomotion.tracking import LAWS, TrackingParams, joint_velocity, limited_step, task_scale
 from hexcpg.errors import ParameterError, UnknownNameError
 from hexcpg.kinematics.body import foot_jacobians, foot_positions, standing_q
+from hexcpg.locomotion.tracking import LAWS, TrackingParams, joint_velocity, limited_step, task_scale
+from hexcpg.locomotion.walker import make_walker, run
 from hexcpg.robot import load_robot
-from hexcpg.locomotion.walker import make_walker
-from hexcpg.locomotion.walker import run
 
 ROBOT = load_robot()
 
@@ -97,6 +96,7 @@ def test_an_unreachable_target_is_flagged_and_never_gives_nan(law):
     far = state.target.copy()
     far[0] = walker.robot.mount_xyz[0] + [0.0, 1.0, 0.0]  # 1 m away: beyond the 0.3 m leg
     from dataclasses import replace
+
     far_walker = replace(walker, feet0=walker.feet0 + (far - state.target))
     _, log = run(far_walker, replace(state, target=far), 100)
     assert np.all(np.isfinite(log.q)) and np.all(log.q <= ROBOT.upper) and np.all(log.q >= ROBOT.lower)

@@ -3,10 +3,10 @@
 import numpy as np
 import pytest
 
-from hexcpg.locomotion.tracking import TrackingParams
 from hexcpg.cpg.analysis import measure_oscillation
 from hexcpg.cpg.network import simulate
 from hexcpg.experiments.tracking_scenario import THESIS_RETRACT_BOUND_M, scenario_network, track_section_5_3
+from hexcpg.locomotion.tracking import TrackingParams
 
 
 @pytest.fixture(scope="module")

@@ -5,9 +5,8 @@ import pytest
 
 from hexcpg.cpg.gaits import GAIT_NAMES, gait_spec
 from hexcpg.errors import NotOscillatingError, ParameterError
-from hexcpg.locomotion.mapping import MappingParams, calibrate, mapping_preset, strokes
 from hexcpg.experiments.kinematic_walk import body_twist, kinematic_walk
-from hexcpg.locomotion.walker import walk_mapping
+from hexcpg.locomotion.mapping import MappingParams, calibrate, mapping_preset, strokes
 
 
 @pytest.fixture(scope="module")

@@ -8,8 +8,14 @@ import pytest
 
 from hexcpg.errors import ConfigError, ParameterError, UnknownNameError
 from hexcpg.locomotion.config import (
-    Command, CommandStream, WalkConfig, add_walk_options, config_from_args, load_config,
-    load_script, parse_transitions,
+    Command,
+    CommandStream,
+    WalkConfig,
+    add_walk_options,
+    config_from_args,
+    load_config,
+    load_script,
+    parse_transitions,
 )
 
 
@@ -34,20 +40,23 @@ def test_defaults():
     assert c.schedule == ()
 
 
-@pytest.mark.parametrize("kwargs, option, allowed", [
-    ({"period_s": 0.0}, "--period", "> 0"),
-    ({"period_s": math.inf}, "--period", "> 0"),
-    ({"step_length_m": 0.3}, "--step-length", "[0, 0.2]"),
-    ({"step_length_m": -0.01}, "--step-length", "[0, 0.2]"),
-    ({"lift_m": 0.1}, "--lift", "[0, 0.08]"),
-    ({"heading_rad": math.nan}, "--heading", "finite"),
-    ({"yaw_rate_rad_s": math.inf}, "--yaw-rate", "finite"),
-    ({"control_hz": 0.0}, "--rate", "(0, 1000]"),
-    ({"control_hz": 2000.0}, "--rate", "(0, 1000]"),
-    ({"duration_s": -1.0}, "--duration", "> 0"),
-    ({"heading_hold": 1}, "--no-heading-hold", "true or false"),
-    ({"schedule": (Command(gait="wave"),)}, "schedule", "t given"),
-])
+@pytest.mark.parametrize(
+    "kwargs, option, allowed",
+    [
+        ({"period_s": 0.0}, "--period", "> 0"),
+        ({"period_s": math.inf}, "--period", "> 0"),
+        ({"step_length_m": 0.3}, "--step-length", "[0, 0.2]"),
+        ({"step_length_m": -0.01}, "--step-length", "[0, 0.2]"),
+        ({"lift_m": 0.1}, "--lift", "[0, 0.08]"),
+        ({"heading_rad": math.nan}, "--heading", "finite"),
+        ({"yaw_rate_rad_s": math.inf}, "--yaw-rate", "finite"),
+        ({"control_hz": 0.0}, "--rate", "(0, 1000]"),
+        ({"control_hz": 2000.0}, "--rate", "(0, 1000]"),
+        ({"duration_s": -1.0}, "--duration", "> 0"),
+        ({"heading_hold": 1}, "--no-heading-hold", "true or false"),
+        ({"schedule": (Command(gait="wave"),)}, "schedule", "t given"),
+    ],
+)
 def test_walkconfig_parameter_errors(kwargs, option, allowed):
     with pytest.raises(ParameterError) as e:
         WalkConfig(**kwargs)
@@ -55,8 +64,9 @@ def test_walkconfig_parameter_errors(kwargs, option, allowed):
     assert option in str(e.value) and allowed in str(e.value)
 
 
-@pytest.mark.parametrize("kwargs, kind", [
-    ({"gait": "gallop"}, "gait"), ({"preset": "fast"}, "preset"), ({"law": "jt"}, "tracking law")])
+@pytest.mark.parametrize(
+    "kwargs, kind", [({"gait": "gallop"}, "gait"), ({"preset": "fast"}, "preset"), ({"law": "jt"}, "tracking law")]
+)
 def test_walkconfig_unknown_names(kwargs, kind):
     with pytest.raises(UnknownNameError) as e:
         WalkConfig(**kwargs)
@@ -64,20 +74,28 @@ def test_walkconfig_unknown_names(kwargs, kind):
 
 
 def test_schedule_sorted_and_open_loop():
-    c = WalkConfig(schedule=(Command(t_s=5, gait="wave"), Command(t_s=1, stop=True)),
-                   attitude_control=True, touch_feedback=True)
+    c = WalkConfig(
+        schedule=(Command(t_s=5, gait="wave"), Command(t_s=1, stop=True)), attitude_control=True, touch_feedback=True
+    )
     assert [x.t_s for x in c.schedule] == [1.0, 5.0]
     o = c.open_loop()
     assert (o.attitude_control, o.heading_hold, o.touch_feedback) == (False, False, False)
     assert o.schedule == c.schedule and c.attitude_control
 
 
-@pytest.mark.parametrize("kwargs, name", [
-    ({"t_s": -1, "gait": "wave"}, "t"), ({"period_s": 0}, "period"),
-    ({"step_length_m": 0.25}, "step_length"), ({"speed_mps": -0.1}, "speed"),
-    ({"heading_rad": math.nan}, "heading"), ({"yaw_rate_rad_s": math.inf}, "yaw_rate"),
-    ({"t_s": 1.0}, "command"), ({}, "command"),
-])
+@pytest.mark.parametrize(
+    "kwargs, name",
+    [
+        ({"t_s": -1, "gait": "wave"}, "t"),
+        ({"period_s": 0}, "period"),
+        ({"step_length_m": 0.25}, "step_length"),
+        ({"speed_mps": -0.1}, "speed"),
+        ({"heading_rad": math.nan}, "heading"),
+        ({"yaw_rate_rad_s": math.inf}, "yaw_rate"),
+        ({"t_s": 1.0}, "command"),
+        ({}, "command"),
+    ],
+)
 def test_command_errors(kwargs, name):
     with pytest.raises(ParameterError) as e:
         Command(**kwargs)
@@ -94,8 +112,19 @@ def test_command_changes_and_unknown_gait():
 
 
 def test_command_from_json_obj():
-    c = Command.from_json_obj({"t": 1, "gait": "wave", "heading": 0.5, "yaw_rate": 0.1,
-                               "period": 1.5, "step_length": 0.05, "speed": 0.02, "stop": True}, "x")
+    c = Command.from_json_obj(
+        {
+            "t": 1,
+            "gait": "wave",
+            "heading": 0.5,
+            "yaw_rate": 0.1,
+            "period": 1.5,
+            "step_length": 0.05,
+            "speed": 0.02,
+            "stop": True,
+        },
+        "x",
+    )
     assert c == Command(1.0, "wave", 0.5, 0.1, 1.5, 0.05, 0.02, True)
     with pytest.raises(ConfigError) as e:
         Command.from_json_obj({"step_lenght": 0.05}, "stdin:4")
@@ -130,11 +159,26 @@ def test_parse_transitions():
 
 
 def test_toml_round_trip(tmp_path):
-    c = WalkConfig(gait="wave", preset="thesis", law="dls", period_s=1.5, step_length_m=0.05,
-                   lift_m=0.03, heading_rad=-0.25, yaw_rate_rad_s=0.1, control_hz=250.0,
-                   attitude_control=True, heading_hold=False, touch_feedback=True, duration_s=7.5,
-                   schedule=(Command(t_s=3, gait="tripod", speed_mps=0.02),
-                             Command(t_s=1e-5, heading_rad=0.3), Command(t_s=6, stop=True)))
+    c = WalkConfig(
+        gait="wave",
+        preset="thesis",
+        law="dls",
+        period_s=1.5,
+        step_length_m=0.05,
+        lift_m=0.03,
+        heading_rad=-0.25,
+        yaw_rate_rad_s=0.1,
+        control_hz=250.0,
+        attitude_control=True,
+        heading_hold=False,
+        touch_feedback=True,
+        duration_s=7.5,
+        schedule=(
+            Command(t_s=3, gait="tripod", speed_mps=0.02),
+            Command(t_s=1e-5, heading_rad=0.3),
+            Command(t_s=6, stop=True),
+        ),
+    )
     path = write(tmp_path, "walk.toml", c.to_toml())
     assert load_config(path) == c
     assert load_config(write(tmp_path, "d.toml", WalkConfig().to_toml())) == WalkConfig()
@@ -167,8 +211,7 @@ def test_load_config_errors(tmp_path):
         load_config(write(tmp_path, "e.toml", "law = 'jt'\n"))
     assert e.value.key == "law" and "pinv" in str(e.value)
     with pytest.raises(ConfigError) as e:
-        load_config(write(tmp_path, "f.toml", "[[schedule]]\nt = 1\ngait = 'wave'\n"
-                                              "[[schedule]]\nt = 2\nperiod = -1\n"))
+        load_config(write(tmp_path, "f.toml", "[[schedule]]\nt = 1\ngait = 'wave'\n[[schedule]]\nt = 2\nperiod = -1\n"))
     assert e.value.key == "schedule[1].period" and "> 0" in str(e.value)
     with pytest.raises(ConfigError) as e:
         load_config(write(tmp_path, "g.toml", "[[schedule]]\ngait = 'wave'\n"))
@@ -176,15 +219,21 @@ def test_load_config_errors(tmp_path):
 
 
 def test_load_script(tmp_path):
-    path = write(tmp_path, "plan.jsonl", '# a plan\n{"t": 5, "stop": true}\n\n'
-                                         '{"t": 2, "gait": "wave"}\n{"t": 2, "heading": 1}\n')
+    path = write(
+        tmp_path, "plan.jsonl", '# a plan\n{"t": 5, "stop": true}\n\n{"t": 2, "gait": "wave"}\n{"t": 2, "heading": 1}\n'
+    )
     cmds = load_script(path)
     assert [(c.t_s, c.gait, c.heading_rad, c.stop) for c in cmds] == [
-        (2.0, "wave", None, False), (2.0, None, 1.0, False), (5.0, None, None, True)]
-    for text, key in (('{"t": 1, "gait": "wave"}\n\n{"t": 2, "gait": }\n', "json"),
-                      ('{"t": 1, "gait": "wave"}\n#\n{"gait": "wave"}\n', "t"),
-                      ('{"t": 1, "stop": true}\n\n{"t": 2, "speeed": 1}\n', "speeed"),
-                      ('{"t": 1, "stop": true}\n\n{"t": 2}\n', "command")):
+        (2.0, "wave", None, False),
+        (2.0, None, 1.0, False),
+        (5.0, None, None, True),
+    ]
+    for text, key in (
+        ('{"t": 1, "gait": "wave"}\n\n{"t": 2, "gait": }\n', "json"),
+        ('{"t": 1, "gait": "wave"}\n#\n{"gait": "wave"}\n', "t"),
+        ('{"t": 1, "stop": true}\n\n{"t": 2, "speeed": 1}\n', "speeed"),
+        ('{"t": 1, "stop": true}\n\n{"t": 2}\n', "command"),
+    ):
         with pytest.raises(ConfigError) as e:
             load_script(write(tmp_path, "plan.jsonl", text))
         assert "plan.jsonl:3" in str(e.value) and e.value.key == key
@@ -194,12 +243,28 @@ def test_load_script(tmp_path):
 
 
 def test_config_from_args_precedence(tmp_path):
-    cfg = write(tmp_path, "walk.toml", "gait = 'wave'\nperiod = 3.0\nlaw = 'dls'\n"
-                                       "attitude_control = true\n[[schedule]]\nt = 9\nstop = true\n")
+    cfg = write(
+        tmp_path,
+        "walk.toml",
+        "gait = 'wave'\nperiod = 3.0\nlaw = 'dls'\nattitude_control = true\n[[schedule]]\nt = 9\nstop = true\n",
+    )
     script = write(tmp_path, "plan.jsonl", '{"t": 6, "speed": 0.01}\n')
-    args = parser().parse_args(["--config", str(cfg), "--period", "1.25", "--rate", "200",
-                                "--transitions", "quadruped@4", "--script", str(script),
-                                "--no-heading-hold", "--touch-feedback"])
+    args = parser().parse_args(
+        [
+            "--config",
+            str(cfg),
+            "--period",
+            "1.25",
+            "--rate",
+            "200",
+            "--transitions",
+            "quadruped@4",
+            "--script",
+            str(script),
+            "--no-heading-hold",
+            "--touch-feedback",
+        ]
+    )
     c = config_from_args(args)
     assert (c.gait, c.law, c.period_s, c.control_hz) == ("wave", "dls", 1.25, 200.0)
     assert (c.attitude_control, c.heading_hold, c.touch_feedback) == (True, False, True)

@@ -21,9 +21,9 @@ Joint frame: ``q = zero + direction * (ticks - 512) * AX12A_RAD_PER_TICK``, wher
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass
 from types import MappingProxyType
-from typing import Mapping
 
 import numpy as np
 
@@ -157,7 +157,7 @@ def factory_table() -> bytes:
     """The 50-byte control table of a servo fresh from the factory (reserved bytes 0)."""
     table = bytearray(CONTROL_TABLE_SIZE)
     for r in CONTROL_TABLE:
-        table[r.address:r.address + r.size] = r.default.to_bytes(r.size, "little")
+        table[r.address : r.address + r.size] = r.default.to_bytes(r.size, "little")
     return bytes(table)
 
 
@@ -185,7 +185,13 @@ def return_delay_s(value: int) -> float:
 
 # --- status error byte --------------------------------------------------------------
 ERROR_FLAGS: tuple[str, ...] = (  # e-manual, Protocol 1.0 status packet: bits 0..6
-    "input_voltage", "angle_limit", "overheating", "range", "checksum", "overload", "instruction",
+    "input_voltage",
+    "angle_limit",
+    "overheating",
+    "range",
+    "checksum",
+    "overload",
+    "instruction",
 )
 ERROR_BIT: Mapping[str, int] = MappingProxyType({f: 1 << i for i, f in enumerate(ERROR_FLAGS)})
 
@@ -211,8 +217,7 @@ class ServoError(HexcpgError):
         self.servo_id = int(servo_id)
         self.flags = tuple(flags)
         self.error_byte = int(error_byte)
-        super().__init__(
-            f"servo {self.servo_id}: {', '.join(self.flags)} (status error 0x{self.error_byte:02X})")
+        super().__init__(f"servo {self.servo_id}: {', '.join(self.flags)} (status error 0x{self.error_byte:02X})")
 
 
 class InputVoltageError(ServoError):
@@ -380,10 +385,15 @@ class ServoMap:
     upper: np.ndarray  # (4,) rad
 
     @classmethod
-    def of(cls, robot) -> "ServoMap":
+    def of(cls, robot) -> ServoMap:
         """From a :class:`hexcpg.robot.Robot`."""
-        return cls(ids=robot.servo_id, direction=robot.servo_direction, zero=robot.servo_zero,
-                   lower=robot.lower, upper=robot.upper)
+        return cls(
+            ids=robot.servo_id,
+            direction=robot.servo_direction,
+            zero=robot.servo_zero,
+            lower=robot.lower,
+            upper=robot.upper,
+        )
 
     def where(self, servo_id: int) -> str:
         hit = np.argwhere(self.ids == servo_id)

@@ -17,8 +17,6 @@ def as_float_or_none(value) -> np.ndarray | None:
         return None
 
 
-
-
 def check_scalar(name: str, value, allowed: str, lo: float = 0.0, strict: bool = False) -> float:
     """``value`` as a finite float ``> lo`` (strict) or ``>= lo``, or :class:`ParameterError`."""
     try:

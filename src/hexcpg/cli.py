@@ -10,8 +10,8 @@ import argparse
 import json
 import math
 import sys
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Sequence
 
 import numpy as np
 
@@ -51,6 +51,7 @@ def _finite(name: str):
         if not math.isfinite(value):
             raise argparse.ArgumentTypeError(f"{name} must be finite, got {text!r}")
         return value
+
     return parse
 
 
@@ -85,14 +86,14 @@ def _progress(desc: str, enabled: bool):
         bar.refresh()
         if done >= total:
             bar.close()
+
     return update
 
 
 def _params(args):
     from .cpg.oscillator import KimuraParams
 
-    return KimuraParams(tau=args.tau, tau_prime=args.tau_prime, beta=args.beta, u0=args.u0,
-                        w_fe=args.wfe)
+    return KimuraParams(tau=args.tau, tau_prime=args.tau_prime, beta=args.beta, u0=args.u0, w_fe=args.wfe)
 
 
 def cmd_oscillator(args) -> None:
@@ -102,17 +103,25 @@ def cmd_oscillator(args) -> None:
     from .cpg.theory import matsuoka_period_s, predicts_oscillation
 
     p = _params(args)
-    tr = simulate(CPGNetwork(np.zeros((1, 1)), p), args.duration, x0=initial_state(6)[:1],
-                  dt=args.dt, method=args.method)
+    tr = simulate(
+        CPGNetwork(np.zeros((1, 1)), p), args.duration, x0=initial_state(6)[:1], dt=args.dt, method=args.method
+    )
     o = measure_oscillation(tr.t, tr.y[:, 0])
-    data = {"period_s": o.period_s if o.oscillates else None, "amplitude": o.amplitude,
-            "oscillates": o.oscillates, "reason": o.reason,
-            "matsuoka_predicts_oscillation": predicts_oscillation(p),
-            "matsuoka_period_s": matsuoka_period_s(p), "params": vars(p)}
+    data = {
+        "period_s": o.period_s if o.oscillates else None,
+        "amplitude": o.amplitude,
+        "oscillates": o.oscillates,
+        "reason": o.reason,
+        "matsuoka_predicts_oscillation": predicts_oscillation(p),
+        "matsuoka_period_s": matsuoka_period_s(p),
+        "params": vars(p),
+    }
     if o.oscillates:
-        summary = (f"oscillates: period {o.period_s:.4f} s, amplitude {o.amplitude:.4f}, "
-                   f"y > 0 for {100 * o.fraction_positive:.1f} % of the cycle "
-                   f"(Matsuoka 2011 estimate {matsuoka_period_s(p):.4f} s)")
+        summary = (
+            f"oscillates: period {o.period_s:.4f} s, amplitude {o.amplitude:.4f}, "
+            f"y > 0 for {100 * o.fraction_positive:.1f} % of the cycle "
+            f"(Matsuoka 2011 estimate {matsuoka_period_s(p):.4f} s)"
+        )
     else:
         summary = f"does not oscillate: {o.reason}"
     _emit(args, data, summary)
@@ -139,23 +148,34 @@ def cmd_gait(args) -> None:
     else:
         net = gait_network(args.gait, args.preset)
         spec = gait_spec(args.gait, args.preset)
-    tr = simulate(net, run_length_s(net.params, args.cycles), x0=_x0(args.seed), record_dt=2e-3,
-                  progress=_progress(f"{args.gait} ({args.preset})", not args.json))
+    tr = simulate(
+        net,
+        run_length_s(net.params, args.cycles),
+        x0=_x0(args.seed),
+        record_dt=2e-3,
+        progress=_progress(f"{args.gait} ({args.preset})", not args.json),
+    )
     rep = analyse_run(tr, spec, single_amplitude(net), args.gait, args.preset)
     if args.plot:
         from .plotting import plot_network_output
 
-        plot_network_output(tr.t, tr.y, args.plot,
-                            f"Output of CPG network for {args.gait} gait ({args.preset} preset)",
-                            last_s=min(tr.t[-1], 4 * rep.period_s) if rep.healthy else None)
+        plot_network_output(
+            tr.t,
+            tr.y,
+            args.plot,
+            f"Output of CPG network for {args.gait} gait ({args.preset} preset)",
+            last_s=min(tr.t[-1], 4 * rep.period_s) if rep.healthy else None,
+        )
     word = "healthy" if rep.healthy else f"UNHEALTHY ({rep.reason})"
-    summary = (f"{args.gait} gait, {args.preset} preset: {word}\n"
-               f"  period {rep.period_s:.3f} s, amplitude {rep.amplitude:.3f} "
-               f"({rep.amplitude_ratio:.2f}x one oscillator)\n"
-               f"  swing order {rep.order_text() or '-'}; settles in {rep.settle_cycles:.1f} cycles\n"
-               f"  phase vs L1: " + ", ".join(f"{k} {v:.3f}" for k, v in rep.phase.items()) + "\n"
-               f"  intended {rep.intended}: max phase error {rep.max_phase_error:.3f} cycle -> "
-               + ("matches" if rep.matches_intended else "does NOT match"))
+    summary = (
+        f"{args.gait} gait, {args.preset} preset: {word}\n"
+        f"  period {rep.period_s:.3f} s, amplitude {rep.amplitude:.3f} "
+        f"({rep.amplitude_ratio:.2f}x one oscillator)\n"
+        f"  swing order {rep.order_text() or '-'}; settles in {rep.settle_cycles:.1f} cycles\n"
+        f"  phase vs L1: " + ", ".join(f"{k} {v:.3f}" for k, v in rep.phase.items()) + "\n"
+        f"  intended {rep.intended}: max phase error {rep.max_phase_error:.3f} cycle -> "
+        + ("matches" if rep.matches_intended else "does NOT match")
+    )
     _emit(args, rep.to_dict(), summary)
 
 
@@ -167,9 +187,15 @@ def cmd_sweep(args) -> None:
         from .plotting import plot_sweep
 
         plot_sweep(res.t, res.y, res.values, args.param, args.plot)
-    lines = [f"{args.param} = {v:g}: " + (f"period {r.period_s:.4f} s, amplitude {r.amplitude:.4f}"
-                                          if r.oscillates else f"no oscillation ({r.reason})")
-             for v, r in zip(res.values, res.results)]
+    lines = [
+        f"{args.param} = {v:g}: "
+        + (
+            f"period {r.period_s:.4f} s, amplitude {r.amplitude:.4f}"
+            if r.oscillates
+            else f"no oscillation ({r.reason})"
+        )
+        for v, r in zip(res.values, res.results)
+    ]
     _emit(args, res.to_dict(), "\n".join(lines))
 
 
@@ -180,15 +206,27 @@ def cmd_tune(args) -> None:
     net = None if args.gait is None else gait_network(args.gait, args.preset)
     r = tune(args.period, args.amplitude, net)
     p = r.params
-    data = {"tau": p.tau, "tau_prime": p.tau_prime, "beta": p.beta, "u0": p.u0, "w_fe": p.w_fe,
-            "period_s": r.period_s, "amplitude": r.amplitude, "target_period_s": r.target_period_s,
-            "target_amplitude": r.target_amplitude, "gait": args.gait,
-            "first_guess_period_s": r.first_guess_period_s, "iterations": r.iterations}
+    data = {
+        "tau": p.tau,
+        "tau_prime": p.tau_prime,
+        "beta": p.beta,
+        "u0": p.u0,
+        "w_fe": p.w_fe,
+        "period_s": r.period_s,
+        "amplitude": r.amplitude,
+        "target_period_s": r.target_period_s,
+        "target_amplitude": r.target_amplitude,
+        "gait": args.gait,
+        "first_guess_period_s": r.first_guess_period_s,
+        "iterations": r.iterations,
+    }
     what = "one oscillator" if args.gait is None else f"the {args.gait} network ({args.preset})"
-    summary = (f"{what}: tau={p.tau:.5f} s, tau'={p.tau_prime:.5f} s, beta={p.beta:g}, "
-               f"u0={p.u0:.5f}, w_fe={p.w_fe:g}\n  achieves period {r.period_s:.4f} s, amplitude "
-               f"{r.amplitude:.4f} (first guess gave {r.first_guess_period_s:.4f} s; "
-               f"{r.iterations} refinements)")
+    summary = (
+        f"{what}: tau={p.tau:.5f} s, tau'={p.tau_prime:.5f} s, beta={p.beta:g}, "
+        f"u0={p.u0:.5f}, w_fe={p.w_fe:g}\n  achieves period {r.period_s:.4f} s, amplitude "
+        f"{r.amplitude:.4f} (first guess gave {r.first_guess_period_s:.4f} s; "
+        f"{r.iterations} refinements)"
+    )
     _emit(args, data, summary)
 
 
@@ -199,20 +237,33 @@ def cmd_transition(args) -> None:
     if args.plot:
         from .plotting import plot_network_output
 
-        plot_network_output(r.t, r.y, args.plot, f"Gait transition {r.from_gait} -> {r.to_gait}",
-                            last_s=r.t[-1] - r.t_switch_s + 6.0, switch_s=r.t_switch_s)
-    data = {"from": r.from_gait, "to": r.to_gait, "settle_cycles": r.settle_cycles,
-            "t_switch_s": r.t_switch_s, "max_output_jump": r.max_output_jump,
-            "typical_output_step": r.typical_output_step}
-    summary = (f"{r.from_gait} -> {r.to_gait}: settles in {r.settle_cycles:.2f} cycles; output jump "
-               f"at the switch {r.max_output_jump:.4f} (largest step of the run {r.typical_output_step:.4f})")
+        plot_network_output(
+            r.t,
+            r.y,
+            args.plot,
+            f"Gait transition {r.from_gait} -> {r.to_gait}",
+            last_s=r.t[-1] - r.t_switch_s + 6.0,
+            switch_s=r.t_switch_s,
+        )
+    data = {
+        "from": r.from_gait,
+        "to": r.to_gait,
+        "settle_cycles": r.settle_cycles,
+        "t_switch_s": r.t_switch_s,
+        "max_output_jump": r.max_output_jump,
+        "typical_output_step": r.typical_output_step,
+    }
+    summary = (
+        f"{r.from_gait} -> {r.to_gait}: settles in {r.settle_cycles:.2f} cycles; output jump "
+        f"at the switch {r.max_output_jump:.4f} (largest step of the run {r.typical_output_step:.4f})"
+    )
     _emit(args, data, summary)
 
 
 def cmd_map(args) -> None:
+    from .cpg.oscillator import KimuraParams
     from .cpg.sweep import oscillation_map
     from .cpg.theory import oscillation_bounds
-    from .cpg.oscillator import KimuraParams
 
     beta = np.linspace(args.beta_min, args.beta_max, args.n)
     w_fe = np.linspace(args.wfe_min, args.wfe_max, args.n)
@@ -223,15 +274,24 @@ def cmd_map(args) -> None:
 
         bounds = np.array([oscillation_bounds(KimuraParams(beta=b)) for b in beta])
         plot_oscillation_map(beta, w_fe, m.period_s, bounds[:, 0], bounds[:, 1], args.plot)
-    data = {"beta": beta.tolist(), "w_fe": w_fe.tolist(), "oscillates": m.oscillates.tolist(),
-            "predicted": m.predicted.tolist(), "agreement": m.agreement}
-    _emit(args, data, f"{m.oscillates.sum()} of {m.oscillates.size} grid points oscillate; "
-                      f"Matsuoka's conditions agree at {100 * m.agreement:.1f} % of them")
+    data = {
+        "beta": beta.tolist(),
+        "w_fe": w_fe.tolist(),
+        "oscillates": m.oscillates.tolist(),
+        "predicted": m.predicted.tolist(),
+        "agreement": m.agreement,
+    }
+    _emit(
+        args,
+        data,
+        f"{m.oscillates.sum()} of {m.oscillates.size} grid points oscillate; "
+        f"Matsuoka's conditions agree at {100 * m.agreement:.1f} % of them",
+    )
 
 
 def cmd_track(args) -> None:
-    from .locomotion.tracking import TrackingParams
     from .experiments.tracking_scenario import SCENARIO_DT_S, track_section_5_3
+    from .locomotion.tracking import TrackingParams
 
     tracking = TrackingParams(law=args.law, dt=args.dt or SCENARIO_DT_S, gain=args.gain, null_gain=args.k0)
     res = track_section_5_3(tracking=tracking, robot=_robot(args))
@@ -239,14 +299,28 @@ def cmd_track(args) -> None:
         from .plotting import plot_tracking
 
         lg = res.log
-        plot_tracking(lg.t, lg.error, lg.qdot, lg.q, lg.foot, lg.target, lg.swing, args.plot, leg=res.leg,
-                      title=f"Section 5.3, one leg (L1), law {res.law}, dt {res.dt_s:g} s")
+        plot_tracking(
+            lg.t,
+            lg.error,
+            lg.qdot,
+            lg.q,
+            lg.foot,
+            lg.target,
+            lg.swing,
+            args.plot,
+            leg=res.leg,
+            title=f"Section 5.3, one leg (L1), law {res.law}, dt {res.dt_s:g} s",
+        )
     d = res.to_dict()
-    _emit(args, d, f"Section 5.3 with the {res.law} law (dt {res.dt_s:g} s): converges in "
-                   f"{res.converge_time_s:.3f} s (thesis 0.3 s); retract |e| <= "
-                   f"{1e3 * res.retract_error_max_m:.4f} mm (thesis 0.5 mm); |theta3| <= "
-                   f"{res.joint3_max_abs_rad:.2e} rad; {res.saturated_ticks} saturated ticks"
-                   + ("" if res.meets_thesis else "; does NOT meet the thesis's figures"))
+    _emit(
+        args,
+        d,
+        f"Section 5.3 with the {res.law} law (dt {res.dt_s:g} s): converges in "
+        f"{res.converge_time_s:.3f} s (thesis 0.3 s); retract |e| <= "
+        f"{1e3 * res.retract_error_max_m:.4f} mm (thesis 0.5 mm); |theta3| <= "
+        f"{res.joint3_max_abs_rad:.2e} rad; {res.saturated_ticks} saturated ticks"
+        + ("" if res.meets_thesis else "; does NOT meet the thesis's figures"),
+    )
 
 
 def _robot(args):
@@ -290,8 +364,11 @@ def _catch_sigterm() -> None:
 
 
 def _run_line(r) -> str:
-    return (f"  {r.ticks} ticks ({r.duration_s:g} s) on {r.backend}; {r.reason}; ended {'in a HOLD' if r.held else 'at the stand'}"
-            + (f"; {r.rejected} commands rejected" if r.rejected else ""))
+    return (
+        f"  {r.ticks} ticks ({r.duration_s:g} s) on {r.backend}; {r.reason}; "
+        f"ended {'in a HOLD' if r.held else 'at the stand'}"
+        + (f"; {r.rejected} commands rejected" if r.rejected else "")
+    )
 
 
 def cmd_walk(args) -> None:
@@ -308,7 +385,9 @@ def cmd_walk(args) -> None:
     controller = Controller(cfg, robot)
     period = controller.walker.calibration.period_s
     if cfg.duration_s < 2 * period - 1e-9:
-        raise ParameterError("--duration", cfg.duration_s, f">= {2 * period:g} s (two CPG cycles: the first is not measured)")
+        raise ParameterError(
+            "--duration", cfg.duration_s, f">= {2 * period:g} s (two CPG cycles: the first is not measured)"
+        )
     rec = Recorder()
     _catch_sigterm()
     r = run(KinematicBackend(robot, controller.dt), controller, cfg.duration_s, [rec, *_observers(args)], sources)
@@ -319,18 +398,20 @@ def cmd_walk(args) -> None:
     if args.plot:
         from .plotting import plot_footfall
 
-        plot_footfall(log.t, log.swing, args.plot,
-                      title=f"{cfg.gait} gait ({cfg.preset}): feet on the ground")
+        plot_footfall(log.t, log.swing, args.plot, title=f"{cfg.gait} gait ({cfg.preset}): feet on the ground")
     d = {**res.to_dict(), "run": r.to_dict()}
     duty = ", ".join(f"{k} {v:.3f}" for k, v in res.duty_factor.items())
-    _emit(args, d, f"{cfg.gait} gait, {cfg.preset} preset, {res.law} law, {res.cycles} cycles measured\n"
-                   f"  duty factor (designed {res.designed_duty_factor:.3f}): {duty}\n"
-                   f"  stability margin min {1e3 * res.stability.margin_min_m:.1f} mm -> "
-                   f"{'statically stable' if res.stability.statically_stable else 'NOT statically stable'}\n"
-                   f"  tracking error max {1e3 * res.tracking_error_max_m:.3f} mm; "
-                   f"{res.saturated_ticks} saturated leg-ticks, {res.unreachable_ticks} unreachable\n"
-                   f"  body speed {res.body_speed_mps:.4f} m/s, yaw rate {res.yaw_rate_rad_s:.4f} rad/s\n"
-                   + _run_line(r))
+    _emit(
+        args,
+        d,
+        f"{cfg.gait} gait, {cfg.preset} preset, {res.law} law, {res.cycles} cycles measured\n"
+        f"  duty factor (designed {res.designed_duty_factor:.3f}): {duty}\n"
+        f"  stability margin min {1e3 * res.stability.margin_min_m:.1f} mm -> "
+        f"{'statically stable' if res.stability.statically_stable else 'NOT statically stable'}\n"
+        f"  tracking error max {1e3 * res.tracking_error_max_m:.3f} mm; "
+        f"{res.saturated_ticks} saturated leg-ticks, {res.unreachable_ticks} unreachable\n"
+        f"  body speed {res.body_speed_mps:.4f} m/s, yaw rate {res.yaw_rate_rad_s:.4f} rad/s\n" + _run_line(r),
+    )
 
 
 def cmd_sim(args) -> None:
@@ -344,8 +425,9 @@ def cmd_sim(args) -> None:
     from .sim.run import SimConfig, simulate_walk
 
     walk, sources = _walk_setup(args)
-    cfg = SimConfig(walk=walk, terrain=args.terrain, seed=args.seed,
-                    video_fps=25.0 if (args.video or args.viewer) else None)
+    cfg = SimConfig(
+        walk=walk, terrain=args.terrain, seed=args.seed, video_fps=25.0 if (args.video or args.viewer) else None
+    )
     robot = _robot(args)
     _catch_sigterm()
     res = simulate_walk(cfg, robot, observers=_observers(args), sources=sources)
@@ -353,8 +435,15 @@ def cmd_sim(args) -> None:
     if args.plot:
         from .plotting import plot_sim
 
-        plot_sim(log.t, log.base_pos, log.rpy, log.contact, log.load, args.plot,
-                 title=f"{walk.gait} gait on {res.to_dict()['terrain']} ({walk.duration_s:g} s)")
+        plot_sim(
+            log.t,
+            log.base_pos,
+            log.rpy,
+            log.contact,
+            log.load,
+            args.plot,
+            title=f"{walk.gait} gait on {res.to_dict()['terrain']} ({walk.duration_s:g} s)",
+        )
     if args.video or args.viewer:
         from .sim.mjcf import build_model, parse_terrain
 
@@ -368,12 +457,16 @@ def cmd_sim(args) -> None:
             _view(model, log.frames, fps)
     d = {**res.to_dict(), "run": res.run.to_dict()}
     fell = f"FELL at {res.fell_at_s:.1f} s" if res.fell else "did not fall"
-    _emit(args, d, f"{walk.gait} gait on {d['terrain']}, {res.duration_s:g} s: {fell}\n"
-                   f"  speed {res.speed_mps:.4f} m/s = {res.speed_ratio:.3f} x the kinematic {res.ideal_speed_mps:.4f}\n"
-                   f"  heading drift {res.heading_drift_deg_per_m:.2f} deg/m, lateral drift {res.lateral_drift_m:.3f} m\n"
-                   f"  roll max {res.roll_max_deg:.2f} deg, pitch max {res.pitch_max_deg:.2f} deg\n"
-                   f"  peak joint torque {res.torque_max_nm:.2f} N m (stall 1.5); realtime factor "
-                   f"{res.realtime_factor:.0f}x\n" + _run_line(res.run))
+    _emit(
+        args,
+        d,
+        f"{walk.gait} gait on {d['terrain']}, {res.duration_s:g} s: {fell}\n"
+        f"  speed {res.speed_mps:.4f} m/s = {res.speed_ratio:.3f} x the kinematic {res.ideal_speed_mps:.4f}\n"
+        f"  heading drift {res.heading_drift_deg_per_m:.2f} deg/m, lateral drift {res.lateral_drift_m:.3f} m\n"
+        f"  roll max {res.roll_max_deg:.2f} deg, pitch max {res.pitch_max_deg:.2f} deg\n"
+        f"  peak joint torque {res.torque_max_nm:.2f} N m (stall 1.5); realtime factor "
+        f"{res.realtime_factor:.0f}x\n" + _run_line(res.run),
+    )
 
 
 def _view(model, frames, fps: float) -> None:
@@ -418,8 +511,10 @@ def cmd_emulate(args) -> None:
     with AX12Emulator(ids=ids, baud=args.baud, faults=faults, plant=plant, realtime=plant is None) as emu:
         pacer = _Pacer(emu) if plant is not None else None
         print(emu.device, flush=True)
-        sys.stderr.write(f"hexcpg: emulating {len(ids)} AX-12As at {args.baud} bps on {emu.device}"
-                         f"{f' (MuJoCo twin; IMU frames on {imu.device})' if imu else ''}; Ctrl-C stops\n")
+        sys.stderr.write(
+            f"hexcpg: emulating {len(ids)} AX-12As at {args.baud} bps on {emu.device}"
+            f"{f' (MuJoCo twin; IMU frames on {imu.device})' if imu else ''}; Ctrl-C stops\n"
+        )
         try:
             end = None if args.duration is None else _time.monotonic() + args.duration
             while end is None or _time.monotonic() < end:
@@ -531,9 +626,12 @@ def cmd_robot(args) -> None:
         backend.close()
     d = rep.to_dict()
     d["comm_errors"] = getattr(backend, "comm_errors", 0)
-    _emit(args, d, f"{rep.ticks} ticks at {rep.achieved_hz:.1f} Hz (target {rep.rate_hz:g}), jitter "
-                   f"{rep.jitter_ms:.2f} ms, {rep.overruns} overruns, {d['comm_errors']} communication errors\n"
-                   + _run_line(rep))
+    _emit(
+        args,
+        d,
+        f"{rep.ticks} ticks at {rep.achieved_hz:.1f} Hz (target {rep.rate_hz:g}), jitter "
+        f"{rep.jitter_ms:.2f} ms, {rep.overruns} overruns, {d['comm_errors']} communication errors\n" + _run_line(rep),
+    )
     if rep.held:
         raise SystemExit(3)
 
@@ -547,10 +645,15 @@ def cmd_log(args) -> None:
 
         plot_footfall(lg.t, lg.swing, args.plot, title=f"{Path(args.file).name}: feet on the ground")
     gaits = list(dict.fromkeys(lg.gait))
-    d = {"ticks": len(lg.t), "duration_s": float(lg.t[-1] - lg.t[0]) if len(lg.t) else 0.0, "gaits": gaits,
-         "duty_factor": lg.duty_factor(), "measured_joints": bool(np.isfinite(lg.q_meas).any()),
-         "imu": bool(np.isfinite(lg.rpy).any()),
-         "margin_min_m": float(np.nanmin(lg.margin_m)) if np.isfinite(lg.margin_m).any() else None}
+    d = {
+        "ticks": len(lg.t),
+        "duration_s": float(lg.t[-1] - lg.t[0]) if len(lg.t) else 0.0,
+        "gaits": gaits,
+        "duty_factor": lg.duty_factor(),
+        "measured_joints": bool(np.isfinite(lg.q_meas).any()),
+        "imu": bool(np.isfinite(lg.rpy).any()),
+        "margin_min_m": float(np.nanmin(lg.margin_m)) if np.isfinite(lg.margin_m).any() else None,
+    }
     duty = ", ".join(f"{k} {v:.3f}" for k, v in d["duty_factor"].items())
     _emit(args, d, f"{d['ticks']} ticks, {d['duration_s']:.2f} s, gaits {' -> '.join(gaits)}\n  duty factor: {duty}")
 
@@ -562,8 +665,12 @@ def cmd_reproduce(args) -> None:
     from .experiments.reproduce import run_reproduce
 
     out = run_reproduce(Path(args.out), quick=args.quick, progress=not args.json)
-    _emit(args, out, f"wrote {args.out}/index.html: {out['claims']} claims, {out['agree']} agree, "
-                     f"{len(out['figures'])} figures, {out['elapsed_s']:.0f} s")
+    _emit(
+        args,
+        out,
+        f"wrote {args.out}/index.html: {out['claims']} claims, {out['agree']} agree, "
+        f"{len(out['figures'])} figures, {out['elapsed_s']:.0f} s",
+    )
 
 
 def cmd_demo(args) -> None:
@@ -578,12 +685,22 @@ def cmd_demo(args) -> None:
 
 def build_parser() -> argparse.ArgumentParser:
     from .cpg.gaits import GAIT_NAMES, PRESET_NAMES
-    from .cpg.oscillator import (DEFAULT_DT_S, INTEGRATORS, THESIS_BETA, THESIS_TAU_PRIME_S,
-                                 THESIS_TAU_S, THESIS_U0, THESIS_W_FE)
+    from .cpg.oscillator import (
+        DEFAULT_DT_S,
+        INTEGRATORS,
+        THESIS_BETA,
+        THESIS_TAU_PRIME_S,
+        THESIS_TAU_S,
+        THESIS_U0,
+        THESIS_W_FE,
+    )
     from .cpg.sweep import SWEEP_PARAMS
 
-    parser = _Parser(prog="hexcpg", description="Walk a six-legged robot with a CPG network.",
-                     epilog="Run 'hexcpg COMMAND --help' for each command's options and an example.")
+    parser = _Parser(
+        prog="hexcpg",
+        description="Walk a six-legged robot with a CPG network.",
+        epilog="Run 'hexcpg COMMAND --help' for each command's options and an example.",
+    )
     parser.add_argument("--version", action="version", version=f"hexcpg {__version__}")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
 
@@ -594,7 +711,9 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = add("oscillator", "period and amplitude of one Kimura oscillator (eq. 3.2)")
     p.add_argument("--tau", type=_finite("--tau"), default=THESIS_TAU_S, help="s (default %(default)s)")
-    p.add_argument("--tau-prime", type=_finite("--tau-prime"), default=THESIS_TAU_PRIME_S, help="s (default %(default)s)")
+    p.add_argument(
+        "--tau-prime", type=_finite("--tau-prime"), default=THESIS_TAU_PRIME_S, help="s (default %(default)s)"
+    )
     p.add_argument("--beta", type=_finite("--beta"), default=THESIS_BETA, help="(default %(default)s)")
     p.add_argument("--u0", type=_finite("--u0"), default=THESIS_U0, help="(default %(default)s)")
     p.add_argument("--wfe", type=_finite("--wfe"), default=THESIS_W_FE, help="(default %(default)s)")
@@ -607,9 +726,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("gait", choices=GAIT_NAMES)
     p.add_argument("--preset", choices=PRESET_NAMES, default="default")
     p.add_argument("--seed", type=int, default=None, help="random initial state (default: Table 5.1's)")
-    p.add_argument("--sequence", metavar="LEGS", default=None,
-                   help="design your own gait: groups in swing order, comma-separated, legs of a group "
-                        "joined by '+', e.g. L3,L2,L1,R3,R2,R1 or L1+R2,L3+R1,L2+R3")
+    p.add_argument(
+        "--sequence",
+        metavar="LEGS",
+        default=None,
+        help="design your own gait: groups in swing order, comma-separated, legs of a group "
+        "joined by '+', e.g. L3,L2,L1,R3,R2,R1 or L1+R2,L3+R1,L2+R3",
+    )
     p.add_argument("--cycles", type=int, default=30, help="cycles to simulate (default %(default)s)")
     p.add_argument("--plot", metavar="FILE", help="write the six outputs (like Figs. 5.1-5.3)")
     p.set_defaults(func=cmd_gait)
@@ -677,8 +800,12 @@ def build_parser() -> argparse.ArgumentParser:
     p = add("emulate", "serve 24 virtual AX-12As on a pseudo-terminal (prints its device path)")
     p.add_argument("--sim", action="store_true", help="back the servos with the MuJoCo robot (digital twin)")
     p.add_argument("--terrain", default="flat", help="the twin's terrain (with --sim)")
-    p.add_argument("--faults", metavar="SPEC", default=None,
-                   help="e.g. corrupt=0.01,drop=0.01,missing=5+7,overload=12,reset_id=1@2.0,seed=0")
+    p.add_argument(
+        "--faults",
+        metavar="SPEC",
+        default=None,
+        help="e.g. corrupt=0.01,drop=0.01,missing=5+7,overload=12,reset_id=1@2.0,seed=0",
+    )
     p.add_argument("--baud", type=int, default=1_000_000)
     p.add_argument("--duration", type=_finite("--duration"), default=None, help="s (default: until Ctrl-C)")
     p.add_argument("--robot", metavar="TOML", default=None)

@@ -7,7 +7,7 @@ array in hexcpg is thesis leg ``i + 1``.
 
 from __future__ import annotations
 
-from typing import Iterable
+from collections.abc import Iterable
 
 from .errors import UnknownNameError
 

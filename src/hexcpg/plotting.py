@@ -10,12 +10,12 @@ from pathlib import Path
 import matplotlib
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-from matplotlib.patches import Patch  # noqa: E402
-import numpy as np  # noqa: E402
+import matplotlib.pyplot as plt
+import numpy as np
+from matplotlib.patches import Patch
 
-from .errors import ParameterError, ShapeError  # noqa: E402
-from .legs import LEG_NAMES  # noqa: E402
+from .errors import ParameterError, ShapeError
+from .legs import LEG_NAMES
 
 plt.rcParams.update({"font.size": 10, "axes.grid": True, "grid.alpha": 0.3})
 
@@ -28,8 +28,14 @@ def _save(fig, path: str | Path) -> Path:
     return path
 
 
-def plot_network_output(t: np.ndarray, y: np.ndarray, path: str | Path, title: str,
-                        last_s: float | None = None, switch_s: float | None = None) -> Path:
+def plot_network_output(
+    t: np.ndarray,
+    y: np.ndarray,
+    path: str | Path,
+    title: str,
+    last_s: float | None = None,
+    switch_s: float | None = None,
+) -> Path:
     """Outputs of six oscillators, one panel per leg (thesis Figs. 5.1-5.3).
 
     t : (T,) s.  y : (T, 6) CPG outputs y = y_f - y_e.  last_s : show only the last seconds.
@@ -50,8 +56,9 @@ def plot_network_output(t: np.ndarray, y: np.ndarray, path: str | Path, title: s
     return _save(fig, path)
 
 
-def plot_sweep(t: np.ndarray, y: np.ndarray, values: np.ndarray, param: str, path: str | Path,
-               window_s: float = 5.0) -> Path:
+def plot_sweep(
+    t: np.ndarray, y: np.ndarray, values: np.ndarray, param: str, path: str | Path, window_s: float = 5.0
+) -> Path:
     """Output versus time, one trace per parameter value (thesis Figs. 3.2-3.6)."""
     keep = t <= window_s
     fig, ax = plt.subplots(figsize=(8, 4))
@@ -64,8 +71,9 @@ def plot_sweep(t: np.ndarray, y: np.ndarray, values: np.ndarray, param: str, pat
     return _save(fig, path)
 
 
-def plot_oscillation_map(beta: np.ndarray, w_fe: np.ndarray, period: np.ndarray,
-                         lower: np.ndarray, upper: np.ndarray, path: str | Path) -> Path:
+def plot_oscillation_map(
+    beta: np.ndarray, w_fe: np.ndarray, period: np.ndarray, lower: np.ndarray, upper: np.ndarray, path: str | Path
+) -> Path:
     """Simulated period over (beta, w_fe) with Matsuoka's bounds drawn on top."""
     fig, ax = plt.subplots(figsize=(7, 5))
     m = ax.pcolormesh(w_fe, beta, period, shading="nearest", cmap="viridis")
@@ -89,10 +97,12 @@ _SWING_COLOUR, _STANCE_COLOUR = "C3", "C0"
 
 def _check_leg(leg) -> int:
     """``leg`` as a 0-based index into LEG_NAMES, or ParameterError."""
-    if isinstance(leg, (bool, np.bool_)) or not isinstance(leg, (int, np.integer)) \
-            or not 0 <= int(leg) < len(LEG_NAMES):
-        raise ParameterError("leg", leg, f"an integer in 0..{len(LEG_NAMES) - 1} "
-                                         f"({', '.join(LEG_NAMES)})")
+    if (
+        isinstance(leg, (bool, np.bool_))
+        or not isinstance(leg, (int, np.integer))
+        or not 0 <= int(leg) < len(LEG_NAMES)
+    ):
+        raise ParameterError("leg", leg, f"an integer in 0..{len(LEG_NAMES) - 1} ({', '.join(LEG_NAMES)})")
     return int(leg)
 
 
@@ -142,9 +152,16 @@ def _grow(mask: np.ndarray) -> np.ndarray:
     return m
 
 
-def plot_mapping_cycle(t: np.ndarray, y: np.ndarray, target: np.ndarray, p0: np.ndarray,
-                       swing: np.ndarray, path: str | Path, leg: int = 0,
-                       title: str | None = None) -> Path:
+def plot_mapping_cycle(
+    t: np.ndarray,
+    y: np.ndarray,
+    target: np.ndarray,
+    p0: np.ndarray,
+    swing: np.ndarray,
+    path: str | Path,
+    leg: int = 0,
+    title: str | None = None,
+) -> Path:
     """The CPG-to-trajectory mapping of one leg (thesis Figs. 5.4-5.6), three panels.
 
     Top: the CPG output y(t) with the swing intervals shaded. Middle: the transformed
@@ -180,9 +197,11 @@ def plot_mapping_cycle(t: np.ndarray, y: np.ndarray, target: np.ndarray, p0: np.
         raise ShapeError("p0", p0.shape, "(3,) or (6, 3)")
     sw = swing[:, leg].astype(bool)
     fig, axes = plt.subplots(3, 1, figsize=(8, 7), sharex=True)
-    panels = [(y[:, leg], "CPG output y (-)", f"y of oscillator {leg + 1}"),
-              (1e3 * (target[:, leg, 0] - p0[0]), "x - P0,x (mm)\nforward (thesis y)", "target along x"),
-              (1e3 * (target[:, leg, 2] - p0[2]), "z - P0,z (mm)\nlift", "target along z")]
+    panels = [
+        (y[:, leg], "CPG output y (-)", f"y of oscillator {leg + 1}"),
+        (1e3 * (target[:, leg, 0] - p0[0]), "x - P0,x (mm)\nforward (thesis y)", "target along x"),
+        (1e3 * (target[:, leg, 2] - p0[2]), "z - P0,z (mm)\nlift", "target along z"),
+    ]
     for k, (ax, (v, ylabel, label)) in enumerate(zip(axes, panels)):
         _shade(ax, t, sw, _SWING_COLOUR, "swing" if k == 0 else None)
         ax.plot(t, v, lw=1.4, color="k", label=label)
@@ -190,15 +209,23 @@ def plot_mapping_cycle(t: np.ndarray, y: np.ndarray, target: np.ndarray, p0: np.
         ax.legend(loc="upper right", fontsize=8)
     axes[0].axhline(0.0, color="0.5", lw=0.8)
     axes[-1].set_xlabel("time (s)")
-    axes[0].set_title(title or f"Mapping of {LEG_NAMES[leg]}: CPG output to foot trajectory "
-                               "(cf. thesis Figs. 5.4-5.6)")
+    axes[0].set_title(title or f"Mapping of {LEG_NAMES[leg]}: CPG output to foot trajectory (cf. thesis Figs. 5.4-5.6)")
     fig.align_ylabels(axes)
     return _save(fig, path)
 
 
-def plot_tracking(t: np.ndarray, error: np.ndarray, qdot: np.ndarray, q: np.ndarray, foot: np.ndarray,
-                  target: np.ndarray, swing: np.ndarray, path: str | Path, leg: int = 0,
-                  title: str | None = None) -> Path:
+def plot_tracking(
+    t: np.ndarray,
+    error: np.ndarray,
+    qdot: np.ndarray,
+    q: np.ndarray,
+    foot: np.ndarray,
+    target: np.ndarray,
+    swing: np.ndarray,
+    path: str | Path,
+    leg: int = 0,
+    title: str | None = None,
+) -> Path:
     """Tracking of one leg (thesis Figs. 5.8-5.11) in a 2x2 figure.
 
     (a) tracking errors e_x, e_y, e_z (mm) with the thesis's +-0.5 mm bound dashed and
@@ -230,8 +257,14 @@ def plot_tracking(t: np.ndarray, error: np.ndarray, qdot: np.ndarray, q: np.ndar
     """
     leg = _check_leg(leg)
     t, error, qdot, q, foot, target, swing = _check_series(
-        t, error=(error, (6, 3)), qdot=(qdot, (6, 4)), q=(q, (6, 4)), foot=(foot, (6, 3)),
-        target=(target, (6, 3)), swing=(swing, (6,)))
+        t,
+        error=(error, (6, 3)),
+        qdot=(qdot, (6, 4)),
+        q=(q, (6, 4)),
+        foot=(foot, (6, 3)),
+        target=(target, (6, 3)),
+        swing=(swing, (6,)),
+    )
     sw = swing[:, leg].astype(bool)
     fig, ((ax_e, ax_v), (ax_q, ax_p)) = plt.subplots(2, 2, figsize=(12, 8))
 
@@ -239,17 +272,23 @@ def plot_tracking(t: np.ndarray, error: np.ndarray, qdot: np.ndarray, q: np.ndar
     for i, (axis, c) in enumerate(zip("xyz", ("C0", "C1", "C2"))):
         ax_e.plot(t, 1e3 * error[:, leg, i], lw=1.2, color=c, label=f"$e_{axis}$")
     for s in (1, -1):
-        ax_e.axhline(s * THESIS_ERROR_BOUND_MM, color="k", ls="--", lw=1,
-                     label=f"±{THESIS_ERROR_BOUND_MM:g} mm (thesis)" if s > 0 else None)
+        ax_e.axhline(
+            s * THESIS_ERROR_BOUND_MM,
+            color="k",
+            ls="--",
+            lw=1,
+            label=f"±{THESIS_ERROR_BOUND_MM:g} mm (thesis)" if s > 0 else None,
+        )
     ax_e.set_xlabel("time (s)")
     ax_e.set_ylabel("tracking error (mm)")
     ax_e.set_title("(a) tracking error, target - foot (cf. Figs. 5.8-5.9)", fontsize=10)
     _headroom(ax_e)
     ax_e.legend(loc="upper right", fontsize=8, ncol=3)
 
-    for ax, data, sym, unit, name in ((ax_v, qdot, r"\dot\theta", "rad/s",
-                                       "(b) joint angular velocities (cf. Fig. 5.10)"),
-                                      (ax_q, q, r"\theta", "rad", "(c) joint angles (cf. Fig. 5.11)")):
+    for ax, data, sym, unit, name in (
+        (ax_v, qdot, r"\dot\theta", "rad/s", "(b) joint angular velocities (cf. Fig. 5.10)"),
+        (ax_q, q, r"\theta", "rad", "(c) joint angles (cf. Fig. 5.11)"),
+    ):
         _shade(ax, t, ~sw, _STANCE_COLOUR, "retract")
         for j in range(data.shape[2]):
             ax.plot(t, data[:, leg, j], lw=1.2, color=f"C{j}", label=f"${sym}_{j + 1}$")
@@ -304,12 +343,11 @@ def plot_footfall(t: np.ndarray, swing: np.ndarray, path: str | Path, title: str
     stance = ~swing.astype(bool)
     n = len(LEG_NAMES)
     fig, ax = plt.subplots(figsize=(9, 3.6))
-    for i, name in enumerate(LEG_NAMES):
+    for i, _name in enumerate(LEG_NAMES):
         row = n - 1 - i  # L1 at the top
         spans = [(a, b - a) for a, b in _intervals(t, stance[:, i])]
         ax.broken_barh(spans, (row - 0.35, 0.7), facecolors="k")
-        ax.text(1.01, (row + 0.5) / n, f"{np.mean(stance[:, i]):.2f}", transform=ax.transAxes,
-                va="center", fontsize=8)
+        ax.text(1.01, (row + 0.5) / n, f"{np.mean(stance[:, i]):.2f}", transform=ax.transAxes, va="center", fontsize=8)
     ax.text(1.01, 1.02, "duty", transform=ax.transAxes, fontsize=8)
     ax.set_yticks(range(n))
     ax.set_yticklabels(LEG_NAMES[::-1])
@@ -319,15 +357,15 @@ def plot_footfall(t: np.ndarray, swing: np.ndarray, path: str | Path, title: str
     ax.set_xlabel("time (s)")
     ax.set_ylabel("leg")
     ax.set_title(title or "Footfall diagram (filled = stance, foot on the ground; blank = swing)")
-    handles = [Patch(facecolor="k", label="stance (foot on the ground)"),
-               Patch(facecolor="w", edgecolor="k", label="swing (foot in the air)")]
-    ax.legend(handles=handles, loc="upper left", bbox_to_anchor=(0.0, -0.18), ncol=2, fontsize=8,
-              frameon=False)
+    handles = [
+        Patch(facecolor="k", label="stance (foot on the ground)"),
+        Patch(facecolor="w", edgecolor="k", label="swing (foot in the air)"),
+    ]
+    ax.legend(handles=handles, loc="upper left", bbox_to_anchor=(0.0, -0.18), ncol=2, fontsize=8, frameon=False)
     return _save(fig, path)
 
 
-def plot_stability(t: np.ndarray, longitudinal_m: np.ndarray, path: str | Path,
-                   title: str | None = None) -> Path:
+def plot_stability(t: np.ndarray, longitudinal_m: np.ndarray, path: str | Path, title: str | None = None) -> Path:
     """Longitudinal static stability margin (mm) versus time, zero line and minimum marked.
 
     Parameters
@@ -365,8 +403,16 @@ def plot_stability(t: np.ndarray, longitudinal_m: np.ndarray, path: str | Path,
     return _save(fig, path)
 
 
-def plot_sim(t: np.ndarray, base_pos: np.ndarray, rpy: np.ndarray, contact: np.ndarray, load: np.ndarray,
-             path: str | Path, title: str | None = None, stall_nm: float = 1.5) -> Path:
+def plot_sim(
+    t: np.ndarray,
+    base_pos: np.ndarray,
+    rpy: np.ndarray,
+    contact: np.ndarray,
+    load: np.ndarray,
+    path: str | Path,
+    title: str | None = None,
+    stall_nm: float = 1.5,
+) -> Path:
     """A simulated walk in a 2x2 figure: (a) the base's path seen from above; (b) roll and
     pitch; (c) which feet MuJoCo finds on the ground (filled = contact); (d) the largest
     joint torque against the servos' stall torque.
@@ -374,8 +420,9 @@ def plot_sim(t: np.ndarray, base_pos: np.ndarray, rpy: np.ndarray, contact: np.n
     t : (T,) s.  base_pos : (T, 3) m, world.  rpy : (T, 3) rad.  contact : (T, 6) bool.
     load : (T, 6, 4) N m, joint torques.
     """
-    t, base_pos, rpy, contact, load = _check_series(t, base_pos=(base_pos, (3,)), rpy=(rpy, (3,)),
-                                                    contact=(contact, (6,)), load=(load, (6, 4)))
+    t, base_pos, rpy, contact, load = _check_series(
+        t, base_pos=(base_pos, (3,)), rpy=(rpy, (3,)), contact=(contact, (6,)), load=(load, (6, 4))
+    )
     fig, ax = plt.subplots(2, 2, figsize=(11, 7))
     a = ax[0, 0]
     a.plot(base_pos[:, 0], base_pos[:, 1], color="k", lw=1.2)

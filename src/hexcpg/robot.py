@@ -95,8 +95,14 @@ def thesis_mounts(E: float, L: float, W: float) -> tuple[np.ndarray, np.ndarray]
     and turns the right legs by pi. In hexcpg's body frame (x forward, y left, z up)
     that is L1 at (L/2, E/2); every leg's x_0 points outwards, its z_0 up.
     """
-    xy = {"L1": (L / 2, E / 2), "L2": (0.0, W / 2), "L3": (-L / 2, E / 2),
-          "R3": (-L / 2, -E / 2), "R2": (0.0, -W / 2), "R1": (L / 2, -E / 2)}
+    xy = {
+        "L1": (L / 2, E / 2),
+        "L2": (0.0, W / 2),
+        "L3": (-L / 2, E / 2),
+        "R3": (-L / 2, -E / 2),
+        "R2": (0.0, -W / 2),
+        "R1": (L / 2, -E / 2),
+    }
     xyz = np.array([[*xy[name], 0.0] for name in LEG_NAMES])
     rot = np.empty((N_LEGS, 3, 3))
     for i, name in enumerate(LEG_NAMES):
@@ -115,7 +121,7 @@ class _Reader:
     def fail(self, key: str, allowed: str) -> ConfigError:
         return ConfigError(self.path, self.prefix + key, allowed)
 
-    def sub(self, key: str, required: bool = True) -> "_Reader | None":
+    def sub(self, key: str, required: bool = True) -> _Reader | None:
         value = self.table.get(key)
         if value is None and not required:
             return None
@@ -220,13 +226,30 @@ def parse_robot(data: dict, source: str) -> Robot:
     reach = np.abs(np.stack([lower - zero, upper - zero])) > AX12A_HALF_RANGE_RAD + 1e-9
     if np.any(reach):
         _, i, j = np.argwhere(reach)[0]
-        raise servos.fail("zero_deg", f"{LEG_NAMES[i]} joint {j + 1}: limits must lie within "
-                                      "+-150 deg of the servo zero (AX-12A range 0-300 deg)")
-    return Robot(name=name, dh=_dh_rows(leg), mount_xyz=mount_xyz, mount_rot=mount_rot,
-                 standing_q=standing, lower=lower, upper=upper, velocity_limit=vel,
-                 body_mass_kg=body.number("mass_kg", 0.0, True), link_mass_kg=link_mass,
-                 servo_id=ids, servo_direction=direction, servo_zero=zero,
-                 E_m=E, L_m=L, W_m=W, source=source)
+        raise servos.fail(
+            "zero_deg",
+            f"{LEG_NAMES[i]} joint {j + 1}: limits must lie within "
+            "+-150 deg of the servo zero (AX-12A range 0-300 deg)",
+        )
+    return Robot(
+        name=name,
+        dh=_dh_rows(leg),
+        mount_xyz=mount_xyz,
+        mount_rot=mount_rot,
+        standing_q=standing,
+        lower=lower,
+        upper=upper,
+        velocity_limit=vel,
+        body_mass_kg=body.number("mass_kg", 0.0, True),
+        link_mass_kg=link_mass,
+        servo_id=ids,
+        servo_direction=direction,
+        servo_zero=zero,
+        E_m=E,
+        L_m=L,
+        W_m=W,
+        source=source,
+    )
 
 
 def load_robot(path: str | Path | None = None) -> Robot:

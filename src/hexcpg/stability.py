@@ -154,12 +154,13 @@ def _hull(points: np.ndarray) -> np.ndarray:
     return np.array(hull[first:] + hull[:first])
 
 
-def _check_feet_contact(feet_xy: np.ndarray, contact: np.ndarray, lead: tuple[int, ...] = ()
-                        ) -> tuple[np.ndarray, np.ndarray]:
+def _check_feet_contact(
+    feet_xy: np.ndarray, contact: np.ndarray, lead: tuple[int, ...] = ()
+) -> tuple[np.ndarray, np.ndarray]:
     """Validated float feet ``lead + (n, 2)`` and bool contact ``lead + (n,)``."""
     dims = "T, " * len(lead)
     feet = _as_float("feet_xy", feet_xy, f"({dims}n, 2)")
-    if feet.ndim != len(lead) + 2 or feet.shape[-1] != 2 or feet.shape[:len(lead)] != lead:
+    if feet.ndim != len(lead) + 2 or feet.shape[-1] != 2 or feet.shape[: len(lead)] != lead:
         raise ShapeError("feet_xy", np.shape(feet_xy), f"({dims}n, 2)")
     if not np.all(np.isfinite(feet)):
         raise ShapeError("feet_xy", feet.shape, f"({dims}n, 2) of finite numbers")
@@ -241,8 +242,7 @@ def _margins(feet: np.ndarray, down: np.ndarray, c: np.ndarray, u: np.ndarray) -
     return Margins(neg, neg, neg, n_support)
 
 
-def margins(feet_xy: np.ndarray, contact: np.ndarray, cog_xy=(0.0, 0.0),
-            heading_rad: float = 0.0) -> Margins:
+def margins(feet_xy: np.ndarray, contact: np.ndarray, cog_xy=(0.0, 0.0), heading_rad: float = 0.0) -> Margins:
     """Front, rear and longitudinal stability margins of one stance.
 
     Parameters
@@ -269,8 +269,9 @@ def margins(feet_xy: np.ndarray, contact: np.ndarray, cog_xy=(0.0, 0.0),
     return _margins(feet, down, c, np.array([np.cos(h), np.sin(h)]))
 
 
-def stability_trace(feet_xy: np.ndarray, contact: np.ndarray, cog_xy=(0.0, 0.0),
-                    heading_rad: float = 0.0) -> StabilityTrace:
+def stability_trace(
+    feet_xy: np.ndarray, contact: np.ndarray, cog_xy=(0.0, 0.0), heading_rad: float = 0.0
+) -> StabilityTrace:
     """Stability margins at every tick of a gait, and the gait stability margin.
 
     Parameters

@@ -61,7 +61,7 @@ class Oscillation:
     fraction_positive: float
     reason: str = ""
 
-    def require(self) -> "Oscillation":
+    def require(self) -> Oscillation:
         """Self, or :class:`NotOscillatingError` saying why not."""
         if not self.oscillates:
             raise NotOscillatingError(self.reason)
@@ -75,11 +75,16 @@ def measure_oscillation(t: np.ndarray, y: np.ndarray, n_last: int = 5) -> Oscill
         return Oscillation(False, np.nan, np.inf, np.nan, np.nan, "the output runs away (unbounded)")
     tc = crossing_times(t, y)
     if len(tc) < n_last + 2:
-        peak = float(np.max(np.abs(y[len(y) // 2:])))
-        return Oscillation(False, np.nan, peak, np.nan, np.nan,
-                           f"only {len(tc)} cycles in {t[-1]:.3g} s; the output settles at "
-                           f"y = {y[-1]:.3g}")
-    periods = np.diff(tc[-(n_last + 1):])
+        peak = float(np.max(np.abs(y[len(y) // 2 :])))
+        return Oscillation(
+            False,
+            np.nan,
+            peak,
+            np.nan,
+            np.nan,
+            f"only {len(tc)} cycles in {t[-1]:.3g} s; the output settles at y = {y[-1]:.3g}",
+        )
+    periods = np.diff(tc[-(n_last + 1) :])
     period = float(np.mean(periods))
     spread = float(np.std(periods) / period)
     window = t >= tc[-(n_last + 1)]
@@ -87,14 +92,14 @@ def measure_oscillation(t: np.ndarray, y: np.ndarray, n_last: int = 5) -> Oscill
     amp = float(np.max(yw))
     frac = float(np.mean(yw[:-1] > 0.0))
     if np.ptp(yw) < AMPLITUDE_FLOOR:
-        return Oscillation(False, np.nan, amp, spread, frac,
-                           f"the output settles at y = {y[-1]:.3g} (a fixed point)")
+        return Oscillation(False, np.nan, amp, spread, frac, f"the output settles at y = {y[-1]:.3g} (a fixed point)")
     half = len(yw) // 2
     if np.max(yw[half:]) < (1.0 - DECAY_REL_TOL) * np.max(yw[:half]):
         return Oscillation(False, np.nan, amp, spread, frac, "the oscillation decays")
     if spread > PERIODIC_REL_TOL:
-        return Oscillation(False, period, amp, spread, frac,
-                           f"irregular: the period varies by {100 * spread:.1f} % cycle to cycle")
+        return Oscillation(
+            False, period, amp, spread, frac, f"irregular: the period varies by {100 * spread:.1f} % cycle to cycle"
+        )
     return Oscillation(True, period, amp, spread, frac)
 
 
@@ -139,8 +144,9 @@ def phase_history(t: np.ndarray, y: np.ndarray) -> PhaseHistory:
     return PhaseHistory(np.array(times), np.array(rows).reshape(-1, n))
 
 
-def settle_cycles(history: PhaseHistory, target: np.ndarray, period_s: float,
-                  t_start: float = 0.0, tol: float = PHASE_TOL_CYCLES) -> float:
+def settle_cycles(
+    history: PhaseHistory, target: np.ndarray, period_s: float, t_start: float = 0.0, tol: float = PHASE_TOL_CYCLES
+) -> float:
     """Cycles after ``t_start`` until every phase stays within ``tol`` of ``target``.
 
     Returns ``inf`` if the pattern is not held at the end of the run.

@@ -16,8 +16,8 @@ Two presets build a :class:`~hexcpg.cpg.network.CPGNetwork` for each gait:
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Sequence
 
 import numpy as np
 
@@ -32,22 +32,28 @@ PRESET_NAMES = ("default", "thesis")
 # Thesis eqs. (5.1)-(5.3), rows/columns = oscillators 1..6 = L1, L2, L3, R3, R2, R1.
 THESIS_WEIGHTS = {
     "wave": -(np.ones((6, 6)) - np.eye(6)),
-    "quadruped": np.array([
-        [0, -1, -1, -1, 1, -1],
-        [-1, 0, -1, -1, -1, 1],
-        [-1, -1, 0, 1, -1, -1],
-        [-1, -1, 1, 0, -1, -1],
-        [1, -1, -1, -1, 0, -1],
-        [-1, 1, -1, -1, -1, 0],
-    ], dtype=float),
-    "tripod": np.array([
-        [0, -1, 1, -1, 1, -1],
-        [-1, 0, -1, 1, -1, 1],
-        [1, -1, 0, -1, 1, -1],
-        [-1, 1, -1, 0, -1, 1],
-        [1, -1, 1, -1, 0, -1],
-        [-1, 1, -1, 1, -1, 0],
-    ], dtype=float),
+    "quadruped": np.array(
+        [
+            [0, -1, -1, -1, 1, -1],
+            [-1, 0, -1, -1, -1, 1],
+            [-1, -1, 0, 1, -1, -1],
+            [-1, -1, 1, 0, -1, -1],
+            [1, -1, -1, -1, 0, -1],
+            [-1, 1, -1, -1, -1, 0],
+        ],
+        dtype=float,
+    ),
+    "tripod": np.array(
+        [
+            [0, -1, 1, -1, 1, -1],
+            [-1, 0, -1, 1, -1, 1],
+            [1, -1, 0, -1, 1, -1],
+            [-1, 1, -1, 0, -1, 1],
+            [1, -1, 1, -1, 0, -1],
+            [-1, 1, -1, 1, -1, 0],
+        ],
+        dtype=float,
+    ),
 }
 
 # Coupling kernel of design_weights, chosen by a search over 100 random initial states
@@ -86,12 +92,15 @@ class GaitSpec:
         groups = tuple(tuple(LEG_NAMES[leg_index(leg)] for leg in g) for g in self.groups)
         flat = [leg for g in groups for leg in g]
         if sorted(flat) != sorted(LEG_NAMES) or any(len(g) == 0 for g in groups):
-            raise ParameterError("groups", [list(g) for g in self.groups],
-                                 "non-empty groups that name each of L1 L2 L3 R3 R2 R1 exactly once")
+            raise ParameterError(
+                "groups",
+                [list(g) for g in self.groups],
+                "non-empty groups that name each of L1 L2 L3 R3 R2 R1 exactly once",
+            )
         object.__setattr__(self, "groups", groups)
 
     @classmethod
-    def from_sequence(cls, sequence: Sequence[str], name: str = "custom") -> "GaitSpec":
+    def from_sequence(cls, sequence: Sequence[str], name: str = "custom") -> GaitSpec:
         """One leg per group, e.g. ``["L3", "L2", "L1", "R3", "R2", "R1"]`` (a wave)."""
         return cls(name, tuple((leg,) for leg in sequence))
 
@@ -146,9 +155,13 @@ THESIS_TEXT_SPECS = {
 }
 
 
-def design_weights(spec: GaitSpec, strength: float = DESIGN_STRENGTH,
-                   peak_lag: float = DESIGN_PEAK_LAG_CYCLES, sharpness: float = DESIGN_SHARPNESS,
-                   in_group: float = DESIGN_IN_GROUP) -> np.ndarray:
+def design_weights(
+    spec: GaitSpec,
+    strength: float = DESIGN_STRENGTH,
+    peak_lag: float = DESIGN_PEAK_LAG_CYCLES,
+    sharpness: float = DESIGN_SHARPNESS,
+    in_group: float = DESIGN_IN_GROUP,
+) -> np.ndarray:
     """A weight matrix whose stable pattern is the gait ``spec``.
 
     ``w_ij = -strength * ((1 + cos 2 pi (d_ij - peak_lag)) / 2) ** sharpness`` where
@@ -178,8 +191,7 @@ def gait_spec(gait: str, preset: str = "default") -> GaitSpec:
     return (DEFAULT_SPECS if preset == "default" else THESIS_TEXT_SPECS)[gait]
 
 
-def gait_network(gait: str | GaitSpec, preset: str = "default",
-                 params: KimuraParams | None = None) -> CPGNetwork:
+def gait_network(gait: str | GaitSpec, preset: str = "default", params: KimuraParams | None = None) -> CPGNetwork:
     """The network of a gait.
 
     Parameters

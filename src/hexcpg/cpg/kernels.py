@@ -92,8 +92,9 @@ def integrate_soa(X, W, P, F, dt, n_steps, rk4, record_every):
             for c in range(4):
                 for i in range(n):
                     for b in range(nb):
-                        X[c, i, b] += (dt / 6.0) * (k[0, c, i, b] + 2.0 * k[1, c, i, b]
-                                                    + 2.0 * k[2, c, i, b] + k[3, c, i, b])
+                        X[c, i, b] += (dt / 6.0) * (
+                            k[0, c, i, b] + 2.0 * k[1, c, i, b] + 2.0 * k[2, c, i, b] + k[3, c, i, b]
+                        )
         if (s + 1) % record_every == 0:
             for i in range(n):
                 for b in range(nb):

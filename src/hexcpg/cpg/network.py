@@ -8,15 +8,14 @@ in one compiled array computation.
 
 from __future__ import annotations
 
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from typing import Callable, Sequence
 
 import numpy as np
 
 from ..errors import ParameterError, ShapeError, UnknownNameError
 from . import kernels
 from .oscillator import DEFAULT_DT_S, INTEGRATORS, KimuraParams, check_weights, initial_state
-
 
 PROGRESS_CHUNKS = 20
 
@@ -91,20 +90,21 @@ class CPGNetwork:
         """(5, N) kernel parameter rows."""
         return self._rows  # type: ignore[attr-defined]
 
-    def with_weights(self, weights: np.ndarray) -> "CPGNetwork":
+    def with_weights(self, weights: np.ndarray) -> CPGNetwork:
         """The same network with other weights (e.g. a gait switch while running)."""
         return CPGNetwork(weights, self.params, self.u0)
 
-    def with_params(self, **changes: float) -> "CPGNetwork":
+    def with_params(self, **changes: float) -> CPGNetwork:
         """The same network with some :class:`KimuraParams` fields changed."""
         return CPGNetwork(self.weights, self.params.replace(**changes), self.u0)
 
-    def with_period_scale(self, k: float) -> "CPGNetwork":
+    def with_period_scale(self, k: float) -> CPGNetwork:
         """The period multiplied by exactly ``k`` (scales tau and tau')."""
         return self.with_params(time_scale=self.params.time_scale * k)
 
-    def step(self, state: np.ndarray, dt: float = DEFAULT_DT_S, method: str = "euler",
-             feed: np.ndarray | None = None) -> np.ndarray:
+    def step(
+        self, state: np.ndarray, dt: float = DEFAULT_DT_S, method: str = "euler", feed: np.ndarray | None = None
+    ) -> np.ndarray:
         """The next state after ``dt`` seconds.
 
         Parameters
@@ -148,10 +148,16 @@ class Trajectory:
     method: str
 
 
-def simulate(network: CPGNetwork | Sequence[CPGNetwork], duration_s: float,
-             x0: np.ndarray | None = None, dt: float = DEFAULT_DT_S, method: str = "euler",
-             record_dt: float | None = None, feed: np.ndarray | None = None,
-             progress: Callable[[float, float], None] | None = None) -> Trajectory:
+def simulate(
+    network: CPGNetwork | Sequence[CPGNetwork],
+    duration_s: float,
+    x0: np.ndarray | None = None,
+    dt: float = DEFAULT_DT_S,
+    method: str = "euler",
+    record_dt: float | None = None,
+    feed: np.ndarray | None = None,
+    progress: Callable[[float, float], None] | None = None,
+) -> Trajectory:
     """Integrate one network, or a batch, from ``x0`` for ``duration_s`` seconds.
 
     Parameters
@@ -223,5 +229,6 @@ def simulate(network: CPGNetwork | Sequence[CPGNetwork], duration_s: float,
     t = np.arange(y.shape[0]) * every * dt
     if single:
         y, final = y[:, 0], final[0]
-    return Trajectory(t=t, y=np.ascontiguousarray(y), final_state=final, dt=float(dt),
-                      record_dt=every * dt, method=method)
+    return Trajectory(
+        t=t, y=np.ascontiguousarray(y), final_state=final, dt=float(dt), record_dt=every * dt, method=method
+    )

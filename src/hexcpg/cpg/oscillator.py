@@ -103,7 +103,7 @@ class KimuraParams:
         """s, the time constant of v after the time scale."""
         return self.tau_prime * self.time_scale
 
-    def replace(self, **changes: float) -> "KimuraParams":
+    def replace(self, **changes: float) -> KimuraParams:
         """A copy with some fields changed (validated again)."""
         return replace(self, **changes)
 
@@ -125,8 +125,9 @@ def check_weights(weights: np.ndarray, n: int | None = None) -> np.ndarray:
     return w
 
 
-def initial_state(n: int, rng: np.random.Generator | None = None, batch: tuple[int, ...] = (),
-                  scale: float = 0.03) -> np.ndarray:
+def initial_state(
+    n: int, rng: np.random.Generator | None = None, batch: tuple[int, ...] = (), scale: float = 0.03
+) -> np.ndarray:
     """A small random state like the thesis's Table 5.1 (entries uniform in [0, scale)).
 
     With ``rng=None`` and ``n == 6`` and no batch, it is the thesis's own matrix.
@@ -138,8 +139,9 @@ def initial_state(n: int, rng: np.random.Generator | None = None, batch: tuple[i
     return rng.uniform(0.0, scale, size=(*batch, n, 4))
 
 
-def derivative(state: np.ndarray, weights: np.ndarray, params: KimuraParams,
-               feed: np.ndarray | None = None) -> np.ndarray:
+def derivative(
+    state: np.ndarray, weights: np.ndarray, params: KimuraParams, feed: np.ndarray | None = None
+) -> np.ndarray:
     """d(state)/dt of eq. 3.2.
 
     Parameters
@@ -170,8 +172,14 @@ def output(state: np.ndarray) -> np.ndarray:
     return np.maximum(state[..., 2], 0.0) - np.maximum(state[..., 0], 0.0)
 
 
-def step(state: np.ndarray, weights: np.ndarray, params: KimuraParams, dt: float,
-         method: str = "euler", feed: np.ndarray | None = None) -> np.ndarray:
+def step(
+    state: np.ndarray,
+    weights: np.ndarray,
+    params: KimuraParams,
+    dt: float,
+    method: str = "euler",
+    feed: np.ndarray | None = None,
+) -> np.ndarray:
     """One fixed step of length ``dt`` (s) with explicit Euler or classical RK4."""
     if method == "euler":
         return state + dt * derivative(state, weights, params, feed)

@@ -11,8 +11,16 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from ..legs import LEG_NAMES
-from .analysis import (AMPLITUDE_RATIO_LIMITS, PERIODIC_REL_TOL, PHASE_TOL_CYCLES, RUNAWAY_LIMIT,
-                       circular_diff, measure_oscillation, phase_history, settle_cycles)
+from .analysis import (
+    AMPLITUDE_RATIO_LIMITS,
+    PERIODIC_REL_TOL,
+    PHASE_TOL_CYCLES,
+    RUNAWAY_LIMIT,
+    circular_diff,
+    measure_oscillation,
+    phase_history,
+    settle_cycles,
+)
 from .gaits import GaitSpec, format_groups
 from .network import CPGNetwork, Trajectory, simulate
 from .oscillator import DEFAULT_DT_S, initial_state
@@ -67,6 +75,7 @@ class GaitReport:
 
     def to_dict(self) -> dict:
         """JSON-ready; non-finite numbers become None."""
+
         def clean(v):
             if isinstance(v, float) and not np.isfinite(v):
                 return None
@@ -75,6 +84,7 @@ class GaitReport:
             if isinstance(v, list):
                 return [clean(x) for x in v]
             return v
+
         return {k: clean(v) for k, v in asdict(self).items()}
 
 
@@ -100,8 +110,7 @@ def group_by_phase(phase: np.ndarray, tol: float = PHASE_TOL_CYCLES) -> list[lis
     return groups[start:] + groups[:start]
 
 
-def analyse_run(tr: Trajectory, intended: GaitSpec, single_amp: float, gait: str = "",
-                preset: str = "") -> GaitReport:
+def analyse_run(tr: Trajectory, intended: GaitSpec, single_amp: float, gait: str = "", preset: str = "") -> GaitReport:
     """Build a :class:`GaitReport` from a simulated (T, 6) run."""
     y = tr.y
     osc = [measure_oscillation(tr.t, y[:, i]) for i in range(y.shape[1])]
@@ -109,10 +118,23 @@ def analyse_run(tr: Trajectory, intended: GaitSpec, single_amp: float, gait: str
     nan_legs = {leg: float("nan") for leg in LEG_NAMES}
     reason = next((f"{LEG_NAMES[i]}: {o.reason}" for i, o in enumerate(osc) if not o.oscillates), "")
     if reason:
-        return GaitReport(gait, preset, False, reason, float("nan"),
-                          float(np.max(np.abs(y))) if np.all(np.isfinite(y)) else float("inf"),
-                          float("nan"), nan_legs, [], nan_legs, float("inf"), intended.describe(),
-                          dict(zip(LEG_NAMES, map(float, target))), float("nan"), False)
+        return GaitReport(
+            gait,
+            preset,
+            False,
+            reason,
+            float("nan"),
+            float(np.max(np.abs(y))) if np.all(np.isfinite(y)) else float("inf"),
+            float("nan"),
+            nan_legs,
+            [],
+            nan_legs,
+            float("inf"),
+            intended.describe(),
+            dict(zip(LEG_NAMES, map(float, target))),
+            float("nan"),
+            False,
+        )
     period = osc[0].period_s
     periods = np.array([o.period_s for o in osc])
     amp = float(max(o.amplitude for o in osc))
@@ -125,10 +147,13 @@ def analyse_run(tr: Trajectory, intended: GaitSpec, single_amp: float, gait: str
         phase = hist.phase[-1]
     if not reason and np.max(np.abs(periods - period)) > PERIODIC_REL_TOL * period:
         reason = "legs oscillate at different periods: " + ", ".join(
-            f"{leg} {p:.3f} s" for leg, p in zip(LEG_NAMES, periods))
+            f"{leg} {p:.3f} s" for leg, p in zip(LEG_NAMES, periods)
+        )
     if not reason and not (AMPLITUDE_RATIO_LIMITS[0] <= ratio <= AMPLITUDE_RATIO_LIMITS[1]):
-        reason = (f"amplitude {amp:.3g} is {ratio:.2f}x a single oscillator's {single_amp:.3g}; "
-                  f"allowed {AMPLITUDE_RATIO_LIMITS[0]}x to {AMPLITUDE_RATIO_LIMITS[1]}x")
+        reason = (
+            f"amplitude {amp:.3g} is {ratio:.2f}x a single oscillator's {single_amp:.3g}; "
+            f"allowed {AMPLITUDE_RATIO_LIMITS[0]}x to {AMPLITUDE_RATIO_LIMITS[1]}x"
+        )
     if not reason and np.max(np.abs(y)) > RUNAWAY_LIMIT:
         reason = "the output runs away"
     healthy = reason == ""
@@ -136,20 +161,33 @@ def analyse_run(tr: Trajectory, intended: GaitSpec, single_amp: float, gait: str
     err = float(np.max(np.abs(circular_diff(phase, target))))
     groups = group_by_phase(phase) if np.all(np.isfinite(phase)) else []
     return GaitReport(
-        gait=gait, preset=preset, healthy=healthy, reason=reason, period_s=float(period),
-        amplitude=amp, amplitude_ratio=float(ratio),
+        gait=gait,
+        preset=preset,
+        healthy=healthy,
+        reason=reason,
+        period_s=float(period),
+        amplitude=amp,
+        amplitude_ratio=float(ratio),
         phase={leg: round(float(p), 4) for leg, p in zip(LEG_NAMES, phase)},
         order=[[LEG_NAMES[i] for i in g] for g in groups],
         swing_fraction={leg: round(o.fraction_positive, 4) for leg, o in zip(LEG_NAMES, osc)},
-        settle_cycles=float(settle), intended=intended.describe(),
+        settle_cycles=float(settle),
+        intended=intended.describe(),
         intended_phase={leg: round(float(p), 4) for leg, p in zip(LEG_NAMES, target)},
-        max_phase_error=err, matches_intended=healthy and err <= PHASE_TOL_CYCLES,
+        max_phase_error=err,
+        matches_intended=healthy and err <= PHASE_TOL_CYCLES,
     )
 
 
-def gait_report(network: CPGNetwork, intended: GaitSpec, x0: np.ndarray | None = None,
-                gait: str = "", preset: str = "", dt: float = DEFAULT_DT_S,
-                cycles: int = REPORT_CYCLES) -> GaitReport:
+def gait_report(
+    network: CPGNetwork,
+    intended: GaitSpec,
+    x0: np.ndarray | None = None,
+    gait: str = "",
+    preset: str = "",
+    dt: float = DEFAULT_DT_S,
+    cycles: int = REPORT_CYCLES,
+) -> GaitReport:
     """Simulate ``network`` from ``x0`` (default Table 5.1) and report what it does."""
     tr = simulate(network, run_length_s(network.params, cycles), x0=x0, dt=dt, record_dt=max(dt, 2e-3))
     return analyse_run(tr, intended, single_amplitude(network, dt), gait, preset)

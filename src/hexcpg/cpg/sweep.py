@@ -6,8 +6,8 @@ measures period, amplitude and whether it oscillates.
 
 from __future__ import annotations
 
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import Callable, Sequence
 
 import numpy as np
 
@@ -51,10 +51,20 @@ class SweepResult:
     def to_dict(self) -> dict:
         def f(x):
             return None if not np.isfinite(x) else float(x)
-        return {"param": self.param, "results": [
-            {"value": float(v), "period_s": f(r.period_s), "amplitude": f(r.amplitude),
-             "oscillates": bool(r.oscillates), "reason": r.reason}
-            for v, r in zip(self.values, self.results)]}
+
+        return {
+            "param": self.param,
+            "results": [
+                {
+                    "value": float(v),
+                    "period_s": f(r.period_s),
+                    "amplitude": f(r.amplitude),
+                    "oscillates": bool(r.oscillates),
+                    "reason": r.reason,
+                }
+                for v, r in zip(self.values, self.results)
+            ],
+        }
 
 
 def _check_param(param: str) -> None:
@@ -62,9 +72,14 @@ def _check_param(param: str) -> None:
         raise UnknownNameError("parameter", param, SWEEP_PARAMS)
 
 
-def sweep(param: str, values: Sequence[float], base: KimuraParams | None = None,
-          duration_s: float = SWEEP_DURATION_S, dt: float = DEFAULT_DT_S,
-          progress: Callable[[float, float], None] | None = None) -> SweepResult:
+def sweep(
+    param: str,
+    values: Sequence[float],
+    base: KimuraParams | None = None,
+    duration_s: float = SWEEP_DURATION_S,
+    dt: float = DEFAULT_DT_S,
+    progress: Callable[[float, float], None] | None = None,
+) -> SweepResult:
     """Simulate one oscillator per value of ``param`` from the Table 5.1 initial state."""
     _check_param(param)
     base = base or KimuraParams()
@@ -103,9 +118,14 @@ class OscillationMap:
         return float(np.mean(self.oscillates == self.predicted))
 
 
-def oscillation_map(beta: Sequence[float], w_fe: Sequence[float], base: KimuraParams | None = None,
-                    duration_s: float = SWEEP_DURATION_S, dt: float = DEFAULT_DT_S,
-                    progress: Callable[[int, int], None] | None = None) -> OscillationMap:
+def oscillation_map(
+    beta: Sequence[float],
+    w_fe: Sequence[float],
+    base: KimuraParams | None = None,
+    duration_s: float = SWEEP_DURATION_S,
+    dt: float = DEFAULT_DT_S,
+    progress: Callable[[int, int], None] | None = None,
+) -> OscillationMap:
     """Simulate the grid row by row (one batch per beta) and compare with theory."""
     base = base or KimuraParams()
     b, w = np.asarray(beta, float), np.asarray(w_fe, float)
@@ -141,25 +161,44 @@ def check_thesis_trends(base: KimuraParams | None = None) -> list[TrendCheck]:
 
     def series(p):
         ok = [(v, r) for v, r in zip(s[p].values, s[p].results) if r.oscillates]
-        return (np.array([v for v, _ in ok]), np.array([r.period_s for _, r in ok]),
-                np.array([r.amplitude for _, r in ok]))
+        return (
+            np.array([v for v, _ in ok]),
+            np.array([r.period_s for _, r in ok]),
+            np.array([r.amplitude for _, r in ok]),
+        )
 
     def fmt(p):
-        return "; ".join(f"{p}={v:g}: " + (f"T={r.period_s:.3f} s, A={r.amplitude:.3f}"
-                                            if r.oscillates else "no oscillation")
-                         for v, r in zip(s[p].values, s[p].results))
+        return "; ".join(
+            f"{p}={v:g}: " + (f"T={r.period_s:.3f} s, A={r.amplitude:.3f}" if r.oscillates else "no oscillation")
+            for v, r in zip(s[p].values, s[p].results)
+        )
 
     v, T, A = series("u0")
-    out.append(TrendCheck("3.2.1", "u0 has no relation with the period",
-                          f"period spread {np.ptp(T) / np.mean(T) * 100:.3f} % over u0 > 0; " + fmt("u0"),
-                          bool(np.ptp(T) / np.mean(T) < 0.01)))
-    out.append(TrendCheck("3.2.1", "u0 mainly determines the amplitude (A proportional to u0)",
-                          f"A/u0 = {', '.join(f'{a / x:.4f}' for a, x in zip(A, v))}",
-                          bool(np.ptp(A / v) / np.mean(A / v) < 0.01)))
+    out.append(
+        TrendCheck(
+            "3.2.1",
+            "u0 has no relation with the period",
+            f"period spread {np.ptp(T) / np.mean(T) * 100:.3f} % over u0 > 0; " + fmt("u0"),
+            bool(np.ptp(T) / np.mean(T) < 0.01),
+        )
+    )
+    out.append(
+        TrendCheck(
+            "3.2.1",
+            "u0 mainly determines the amplitude (A proportional to u0)",
+            f"A/u0 = {', '.join(f'{a / x:.4f}' for a, x in zip(A, v))}",
+            bool(np.ptp(A / v) / np.mean(A / v) < 0.01),
+        )
+    )
     dead = [r for x, r in zip(s["u0"].values, s["u0"].results) if x <= 0]
-    out.append(TrendCheck("3.2.1", "u0 <= 0: the output goes to 0",
-                          ", ".join(f"peak |y| late = {r.amplitude:.2e}" for r in dead),
-                          all((not r.oscillates) and r.amplitude < 1e-3 for r in dead)))
+    out.append(
+        TrendCheck(
+            "3.2.1",
+            "u0 <= 0: the output goes to 0",
+            ", ".join(f"peak |y| late = {r.amplitude:.2e}" for r in dead),
+            all((not r.oscillates) and r.amplitude < 1e-3 for r in dead),
+        )
+    )
     for p, sec, what in (("beta", "3.2.2", "smaller"), ("w_fe", "3.2.3", "larger")):
         v, T, A = series(p)
         sign = -1 if what == "smaller" else 1
@@ -169,6 +208,5 @@ def check_thesis_trends(base: KimuraParams | None = None) -> list[TrendCheck]:
         out.append(TrendCheck(sec, f"larger {p}: the amplitude becomes {what}", fmt(p), mono_A))
     for p, sec in (("tau", "3.2.4"), ("tau_prime", "3.2.5")):
         v, T, A = series(p)
-        out.append(TrendCheck(sec, f"larger {p}: the period becomes larger", fmt(p),
-                              bool(np.all(np.diff(T) > 0))))
+        out.append(TrendCheck(sec, f"larger {p}: the period becomes larger", fmt(p), bool(np.all(np.diff(T) > 0))))
     return out

@@ -30,8 +30,9 @@ SEED_CYCLES = 1.0
 SEED_CHUNK_S = 0.02  # the seeding input is held constant over chunks of this length
 
 
-def seed_feed(target_phase: np.ndarray, t_since_s: float, period_s: float, u0: float,
-              amplitude: float = SEED_AMPLITUDE) -> np.ndarray:
+def seed_feed(
+    target_phase: np.ndarray, t_since_s: float, period_s: float, u0: float, amplitude: float = SEED_AMPLITUDE
+) -> np.ndarray:
     """(6, 2) feed [feed_e, feed_f] that pulls each leg towards its target phase.
 
     Leg i's flexor gets ``amplitude * u0 * max(cos 2 pi (t/T - phase_i), 0)`` and its
@@ -69,9 +70,15 @@ class TransitionResult:
     y: np.ndarray
 
 
-def transition(from_gait: str, to_gait: str, preset: str = "default", x0: np.ndarray | None = None,
-               dt: float = DEFAULT_DT_S, cycles_before: int = CYCLES_BEFORE,
-               cycles_after: int = CYCLES_AFTER) -> TransitionResult:
+def transition(
+    from_gait: str,
+    to_gait: str,
+    preset: str = "default",
+    x0: np.ndarray | None = None,
+    dt: float = DEFAULT_DT_S,
+    cycles_before: int = CYCLES_BEFORE,
+    cycles_after: int = CYCLES_AFTER,
+) -> TransitionResult:
     """Run ``from_gait``, switch to ``to_gait`` at an L1 swing onset, and measure."""
     a = gait_network(from_gait, preset)
     b = gait_network(to_gait, preset)

@@ -55,11 +55,15 @@ def _measure(net: CPGNetwork, period_guess: float, dt: float) -> tuple[float, fl
     x0 = initial_state(6)[: net.n] if net.n <= 6 else initial_state(net.n, np.random.default_rng(0))
     tr = simulate(net, MEASURE_CYCLES * period_guess, x0=x0, dt=dt)
     osc = measure_oscillation(tr.t, tr.y[:, 0]).require()
-    return osc.period_s, float(np.max(tr.y[-int(5 * osc.period_s / dt):]))
+    return osc.period_s, float(np.max(tr.y[-int(5 * osc.period_s / dt) :]))
 
 
-def tune(target_period_s: float, target_amplitude: float | None = None,
-         network: CPGNetwork | None = None, dt: float = DEFAULT_DT_S) -> TuneResult:
+def tune(
+    target_period_s: float,
+    target_amplitude: float | None = None,
+    network: CPGNetwork | None = None,
+    dt: float = DEFAULT_DT_S,
+) -> TuneResult:
     """Parameters giving ``network`` (default: one oscillator) the target period/amplitude.
 
     Raises
@@ -79,7 +83,7 @@ def tune(target_period_s: float, target_amplitude: float | None = None,
     k = target_period_s / guess
     u0 = base.u0
     first = None
-    for it in range(MAX_ITERATIONS + 1):
+    for it in range(MAX_ITERATIONS + 1):  # noqa: B007 - the count is returned after the loop
         trial = net.with_params(time_scale=k, u0=u0)
         period, amp = _measure(trial, target_period_s, dt)
         if first is None:
@@ -91,7 +95,5 @@ def tune(target_period_s: float, target_amplitude: float | None = None,
         k *= target_period_s / period
         if target_amplitude is not None:
             u0 *= target_amplitude / amp
-    final = KimuraParams(tau=base.tau * k, tau_prime=base.tau_prime * k, beta=base.beta,
-                         u0=u0, w_fe=base.w_fe)
-    return TuneResult(final, float(period), float(amp), float(target_period_s), target_amplitude,
-                      float(first), it)
+    final = KimuraParams(tau=base.tau * k, tau_prime=base.tau_prime * k, beta=base.beta, u0=u0, w_fe=base.w_fe)
+    return TuneResult(final, float(period), float(amp), float(target_period_s), target_amplitude, float(first), it)

@@ -27,10 +27,9 @@ from ..cpg.network import simulate
 from ..cpg.report import analyse_run, single_amplitude
 from ..cpg.theory import run_length_s
 from ..errors import HexcpgError
-from ..plotting import (plot_footfall, plot_mapping_cycle, plot_network_output, plot_sim, plot_stability,
-                       plot_tracking)
-from .tracking_scenario import track_section_5_3
+from ..plotting import plot_footfall, plot_mapping_cycle, plot_network_output, plot_sim, plot_stability, plot_tracking
 from .kinematic_walk import kinematic_walk
+from .tracking_scenario import track_section_5_3
 
 DEMO_GAIT = "tripod"
 DEMO_CYCLES = 30
@@ -48,13 +47,26 @@ def run_demo(out: Path, progress: bool = True) -> dict:
     out.mkdir(parents=True, exist_ok=True)
     metrics_path = out / "metrics.json"
     started = time.time()
-    jobs = [(DEMO_GAIT, "default")] + [(g, "default") for g in GAIT_NAMES if g != DEMO_GAIT] \
+    jobs = (
+        [(DEMO_GAIT, "default")]
+        + [(g, "default") for g in GAIT_NAMES if g != DEMO_GAIT]
         + [(g, "thesis") for g in GAIT_NAMES]
+    )
     reports, walks, tracks, files = {}, {}, {}, []
-    result = {"main": f"sim/default/{DEMO_GAIT}", "gaits": reports, "walks": walks, "track": tracks,
-              "files": files, "complete": False}
-    steps = [("sim", None)] + [("cpg", job) for job in jobs] + [("walk", job) for job in jobs] \
+    result = {
+        "main": f"sim/default/{DEMO_GAIT}",
+        "gaits": reports,
+        "walks": walks,
+        "track": tracks,
+        "files": files,
+        "complete": False,
+    }
+    steps = (
+        [("sim", None)]
+        + [("cpg", job) for job in jobs]
+        + [("walk", job) for job in jobs]
         + [("track", law) for law in TRACK_LAWS]
+    )
     for kind, job in tqdm(steps, desc="demo", disable=not progress):
         if kind == "sim":
             files.extend(_sim(out, result))
@@ -67,8 +79,18 @@ def run_demo(out: Path, progress: bool = True) -> dict:
             tracks[job] = res.to_dict()
             name = f"track_{job}.png"
             lg = res.log
-            plot_tracking(lg.t, lg.error, lg.qdot, lg.q, lg.foot, lg.target, lg.swing, out / name, leg=res.leg,
-                          title=f"Section 5.3, leg L1, {job} law (dt {res.dt_s:g} s)")
+            plot_tracking(
+                lg.t,
+                lg.error,
+                lg.qdot,
+                lg.q,
+                lg.foot,
+                lg.target,
+                lg.swing,
+                out / name,
+                leg=res.leg,
+                title=f"Section 5.3, leg L1, {job} law (dt {res.dt_s:g} s)",
+            )
             files.append(name)
         _write(metrics_path, result)  # after every step: an interrupted run keeps what it measured
     result.update(files=files + ["metrics.json"], complete=True, elapsed_s=round(time.time() - started, 2))
@@ -87,12 +109,18 @@ def _sim(out: Path, result: dict) -> list[str]:
     result["sim"] = res.to_dict()
     lg = res.log
     names = ["sim_tripod.png"]
-    plot_sim(lg.t, lg.base_pos, lg.rpy, lg.contact, lg.load, out / names[0],
-             title=f"Default tripod in MuJoCo, flat ground: {res.speed_mps:.3f} m/s")
+    plot_sim(
+        lg.t,
+        lg.base_pos,
+        lg.rpy,
+        lg.contact,
+        lg.load,
+        out / names[0],
+        title=f"Default tripod in MuJoCo, flat ground: {res.speed_mps:.3f} m/s",
+    )
     try:
         model = build_model(load_robot(), parse_terrain(cfg.terrain), cfg.seed)
-        render_video(model, lg.frames, out / "sim_tripod.mp4", fps=VIDEO_FPS, width=VIDEO_SIZE[0],
-                     height=VIDEO_SIZE[1])
+        render_video(model, lg.frames, out / "sim_tripod.mp4", fps=VIDEO_FPS, width=VIDEO_SIZE[0], height=VIDEO_SIZE[1])
         names.append("sim_tripod.mp4")
     except HexcpgError as exc:  # no offscreen GL here: the walk is still measured
         result["sim"]["video_error"] = str(exc)
@@ -105,8 +133,13 @@ def _cpg(out: Path, gait: str, preset: str, reports: dict) -> str:
     rep = analyse_run(tr, gait_spec(gait, preset), single_amplitude(net), gait, preset)
     reports[f"{preset}/{gait}"] = rep.to_dict()
     name = f"cpg_{gait}_{preset}.png"
-    plot_network_output(tr.t, tr.y, out / name, f"Output of CPG network for {gait} gait ({preset})",
-                        last_s=min(tr.t[-1], 4 * rep.period_s) if rep.healthy else None)
+    plot_network_output(
+        tr.t,
+        tr.y,
+        out / name,
+        f"Output of CPG network for {gait} gait ({preset})",
+        last_s=min(tr.t[-1], 4 * rep.period_s) if rep.healthy else None,
+    )
     return name
 
 
@@ -128,12 +161,21 @@ def _walk(out: Path, gait: str, preset: str, walks: dict) -> list[str]:
         first = int(onsets[onsets >= start][0])  # one cycle from an L1 swing onset, like Fig. 5.4
         cyc = slice(first, first + n)
         names.append("walk_tripod_mapping.png")
-        plot_mapping_cycle(lg.t[cyc], lg.y[cyc], lg.target[cyc], lg.target[0], lg.swing[cyc], out / names[-1],
-                           leg=0, title="One tripod cycle of leg L1: CPG output and mapped targets")
+        plot_mapping_cycle(
+            lg.t[cyc],
+            lg.y[cyc],
+            lg.target[cyc],
+            lg.target[0],
+            lg.swing[cyc],
+            out / names[-1],
+            leg=0,
+            title="One tripod cycle of leg L1: CPG output and mapped targets",
+        )
         names.append("walk_tripod_stability.png")
         m = res.stability.longitudinal_m
-        plot_stability(lg.t[start:start + len(m)], m, out / names[-1],
-                       title="Tripod gait: longitudinal stability margin")
+        plot_stability(
+            lg.t[start : start + len(m)], m, out / names[-1], title="Tripod gait: longitudinal stability margin"
+        )
     return names
 
 

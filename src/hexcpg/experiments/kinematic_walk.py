@@ -14,15 +14,14 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import ParameterError
-from ..legs import LEG_NAMES
-from ..robot import Robot, load_robot
-from ..stability import StabilityTrace, stability_trace
 from ..io.kinematic import KinematicBackend
 from ..io.loop import run
+from ..legs import LEG_NAMES
 from ..locomotion.config import WalkConfig
 from ..locomotion.controller import Controller
-from ..locomotion.walker import DEFAULT_CONTROL_HZ, Tick, WalkLog, Walker, make_walker
-
+from ..locomotion.walker import DEFAULT_CONTROL_HZ, Tick, Walker, WalkLog, make_walker
+from ..robot import Robot, load_robot
+from ..stability import StabilityTrace, stability_trace
 
 
 @dataclass(frozen=True)
@@ -59,15 +58,23 @@ class WalkResult:
     log: WalkLog
 
     def to_dict(self) -> dict:
-        return {"gait": self.gait, "preset": self.preset, "law": self.law, "period_s": self.period_s,
-                "cycles": self.cycles, "designed_duty_factor": self.designed_duty_factor,
-                "duty_factor": self.duty_factor,
-                "stability_margin_min_m": self.stability.margin_min_m,
-                "statically_stable": self.stability.statically_stable,
-                "tracking_error_max_m": self.tracking_error_max_m,
-                "body_speed_mps": self.body_speed_mps, "yaw_rate_rad_s": self.yaw_rate_rad_s,
-                "saturated_ticks": self.saturated_ticks, "unreachable_ticks": self.unreachable_ticks,
-                "invalid_ticks": self.invalid_ticks}
+        return {
+            "gait": self.gait,
+            "preset": self.preset,
+            "law": self.law,
+            "period_s": self.period_s,
+            "cycles": self.cycles,
+            "designed_duty_factor": self.designed_duty_factor,
+            "duty_factor": self.duty_factor,
+            "stability_margin_min_m": self.stability.margin_min_m,
+            "statically_stable": self.stability.statically_stable,
+            "tracking_error_max_m": self.tracking_error_max_m,
+            "body_speed_mps": self.body_speed_mps,
+            "yaw_rate_rad_s": self.yaw_rate_rad_s,
+            "saturated_ticks": self.saturated_ticks,
+            "unreachable_ticks": self.unreachable_ticks,
+            "invalid_ticks": self.invalid_ticks,
+        }
 
 
 def body_twist(foot: np.ndarray, stance: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
@@ -94,8 +101,9 @@ def body_twist(foot: np.ndarray, stance: np.ndarray, dt: float) -> tuple[np.ndar
     return v, w
 
 
-def summarise_walk(walker: Walker, log: WalkLog, gait: str, preset: str, skip_cycles: int = 1,
-                   heading_rad: float | None = None) -> WalkResult:
+def summarise_walk(
+    walker: Walker, log: WalkLog, gait: str, preset: str, skip_cycles: int = 1, heading_rad: float | None = None
+) -> WalkResult:
     """A :class:`WalkResult` of ``log``, leaving out its first ``skip_cycles`` cycles."""
     period, dt = walker.calibration.period_s, walker.tracking.dt
     start = int(round(skip_cycles * period / dt))
@@ -111,14 +119,23 @@ def summarise_walk(walker: Walker, log: WalkLog, gait: str, preset: str, skip_cy
     v, w = body_twist(feet, stance, dt)
     ok = np.isfinite(w)
     err = np.linalg.norm(log.error[window], axis=-1)
-    return WalkResult(gait=gait, preset=preset, law=walker.tracking.law, period_s=period, cycles=n_cyc,
-                      designed_duty_factor=walker.calibration.duty_factor, duty_factor=duty, stability=stab,
-                      tracking_error_max_m=float(np.nanmax(err)),
-                      body_speed_mps=float(np.linalg.norm(np.mean(v[ok], axis=0))) if ok.any() else 0.0,
-                      yaw_rate_rad_s=float(np.mean(w[ok])) if ok.any() else 0.0,
-                      saturated_ticks=int(log.saturated[window].sum()),
-                      unreachable_ticks=int(log.unreachable[window].sum()),
-                      invalid_ticks=int(log.invalid[window].sum()), log=log)
+    return WalkResult(
+        gait=gait,
+        preset=preset,
+        law=walker.tracking.law,
+        period_s=period,
+        cycles=n_cyc,
+        designed_duty_factor=walker.calibration.duty_factor,
+        duty_factor=duty,
+        stability=stab,
+        tracking_error_max_m=float(np.nanmax(err)),
+        body_speed_mps=float(np.linalg.norm(np.mean(v[ok], axis=0))) if ok.any() else 0.0,
+        yaw_rate_rad_s=float(np.mean(w[ok])) if ok.any() else 0.0,
+        saturated_ticks=int(log.saturated[window].sum()),
+        unreachable_ticks=int(log.unreachable[window].sum()),
+        invalid_ticks=int(log.invalid[window].sum()),
+        log=log,
+    )
 
 
 class Recorder:
@@ -137,8 +154,14 @@ class Recorder:
         return WalkLog.stack(self.ticks)
 
 
-def walk_config(gait: str = "tripod", preset: str = "default", cycles: int = 6, law: str = "pinv",
-                control_hz: float = DEFAULT_CONTROL_HZ, **changes) -> WalkConfig:
+def walk_config(
+    gait: str = "tripod",
+    preset: str = "default",
+    cycles: int = 6,
+    law: str = "pinv",
+    control_hz: float = DEFAULT_CONTROL_HZ,
+    **changes,
+) -> WalkConfig:
     """The open-loop :class:`WalkConfig` of a kinematic walk of ``cycles`` CPG cycles."""
     if int(cycles) != cycles or cycles < 2:
         raise ParameterError("cycles", cycles, "a whole number >= 2 (the first cycle is not measured)")
@@ -147,9 +170,18 @@ def walk_config(gait: str = "tripod", preset: str = "default", cycles: int = 6, 
     return replace(cfg, duration_s=cycles * period)
 
 
-def kinematic_walk(gait: str = "tripod", preset: str = "default", cycles: int = 6, law: str = "pinv",
-                   control_hz: float = DEFAULT_CONTROL_HZ, config: WalkConfig | None = None,
-                   robot: Robot | None = None, observers=(), sources=(), **changes) -> WalkResult:
+def kinematic_walk(
+    gait: str = "tripod",
+    preset: str = "default",
+    cycles: int = 6,
+    law: str = "pinv",
+    control_hz: float = DEFAULT_CONTROL_HZ,
+    config: WalkConfig | None = None,
+    robot: Robot | None = None,
+    observers=(),
+    sources=(),
+    **changes,
+) -> WalkResult:
     """Walk the ideal robot for ``cycles`` CPG cycles (the first is not measured).
 
     The walk runs through the one loop (:func:`hexcpg.io.loop.run`) on the

@@ -17,8 +17,19 @@ from pathlib import Path
 
 import numpy as np
 
-SECTIONS = ("sweeps", "gaits", "mapping", "tracking", "slope", "stability", "transitions", "tuner", "touch",
-            "rough", "claims")
+SECTIONS = (
+    "sweeps",
+    "gaits",
+    "mapping",
+    "tracking",
+    "slope",
+    "stability",
+    "transitions",
+    "tuner",
+    "touch",
+    "rough",
+    "claims",
+)
 NOTES = Path(__file__).resolve().parents[3] / "docs" / "thesis-notes.md"
 
 
@@ -47,8 +58,10 @@ class Report:
 
     def figure(self, name: str, caption: str) -> None:
         self.figures.append(name)
-        self.parts.append(f'<figure><img src="{name}" alt="{html.escape(caption)}" style="max-width:100%">'
-                          f'<figcaption>{html.escape(caption)}</figcaption></figure>')
+        self.parts.append(
+            f'<figure><img src="{name}" alt="{html.escape(caption)}" style="max-width:100%">'
+            f"<figcaption>{html.escape(caption)}</figcaption></figure>"
+        )
 
     def table(self, header: list[str], rows: list[list[object]]) -> None:
         head = "".join(f"<th>{html.escape(str(h))}</th>" for h in header)
@@ -67,8 +80,11 @@ def _sweeps(rep: Report) -> None:
     from ..cpg.sweep import THESIS_SWEEP_VALUES, check_thesis_trends, sweep
     from ..plotting import plot_sweep
 
-    rep.section("sweeps", "Ch. 3.2 and Figs. 3.2-3.6: one parameter at a time",
-                "Table 5.1's oscillator (eq. 3.2), each parameter swept over the values of the thesis's figures.")
+    rep.section(
+        "sweeps",
+        "Ch. 3.2 and Figs. 3.2-3.6: one parameter at a time",
+        "Table 5.1's oscillator (eq. 3.2), each parameter swept over the values of the thesis's figures.",
+    )
     fig = {"u0": "3.2", "beta": "3.3", "w_fe": "3.4", "tau": "3.5", "tau_prime": "3.6"}
     for param, values in THESIS_SWEEP_VALUES.items():
         res = sweep(param, values, duration_s=15.0 if rep.quick else 30.0)
@@ -89,9 +105,12 @@ def _gaits(rep: Report) -> dict:
     from ..cpg.theory import run_length_s
     from ..plotting import plot_network_output
 
-    rep.section("gaits", "Figs. 5.1-5.3: the gait networks (eqs. 5.1-5.3) and hexcpg's designed ones",
-                "Each network from Table 5.1's initial state. The swing order and phases are measured from "
-                "the outputs' upward zero crossings.")
+    rep.section(
+        "gaits",
+        "Figs. 5.1-5.3: the gait networks (eqs. 5.1-5.3) and hexcpg's designed ones",
+        "Each network from Table 5.1's initial state. The swing order and phases are measured from "
+        "the outputs' upward zero crossings.",
+    )
     fig = {"wave": "5.1", "quadruped": "5.2", "tripod": "5.3"}
     rows, reports = [], {}
     for preset in ("thesis", "default"):
@@ -101,20 +120,44 @@ def _gaits(rep: Report) -> dict:
             r = analyse_run(tr, gait_spec(gait, preset), single_amplitude(net), gait, preset)
             reports[(gait, preset)] = r
             name = f"gait_{gait}_{preset}.png"
-            plot_network_output(tr.t, tr.y, rep.out / name, f"Output of CPG network for {gait} gait ({preset})",
-                                last_s=min(tr.t[-1], 4 * r.period_s) if r.healthy else None)
+            plot_network_output(
+                tr.t,
+                tr.y,
+                rep.out / name,
+                f"Output of CPG network for {gait} gait ({preset})",
+                last_s=min(tr.t[-1], 4 * r.period_s) if r.healthy else None,
+            )
             rep.figure(name, f"{gait} gait, {preset} preset (cf. Fig. {fig[gait]})")
-            rows.append([gait, preset, r.healthy, _fmt(r.period_s, "s") if r.healthy else "-",
-                         r.order_text() or "-", r.intended, r.matches_intended])
+            rows.append(
+                [
+                    gait,
+                    preset,
+                    r.healthy,
+                    _fmt(r.period_s, "s") if r.healthy else "-",
+                    r.order_text() or "-",
+                    r.intended,
+                    r.matches_intended,
+                ]
+            )
     rep.table(["gait", "preset", "healthy", "period", "measured order", "intended", "matches"], rows)
     note = {"wave": "G2", "quadruped": "G4", "tripod": "G6"}
     for gait in GAIT_NAMES:
         r = reports[(gait, "thesis")]
-        rep.claim(f"eq. {fig[gait]} gives the {gait} gait", r.intended,
-                  (r.order_text() or "-") if r.healthy else f"no gait: {r.reason}", r.matches_intended, note[gait])
+        rep.claim(
+            f"eq. {fig[gait]} gives the {gait} gait",
+            r.intended,
+            (r.order_text() or "-") if r.healthy else f"no gait: {r.reason}",
+            r.matches_intended,
+            note[gait],
+        )
         d = reports[(gait, "default")]
-        rep.claim(f"a {gait} gait with a 2 s cycle (Fig. 5.4)", "2 s", _fmt(d.period_s, "s"),
-                  abs(d.period_s - 2.0) < 0.02 and d.matches_intended, "C2")
+        rep.claim(
+            f"a {gait} gait with a 2 s cycle (Fig. 5.4)",
+            "2 s",
+            _fmt(d.period_s, "s"),
+            abs(d.period_s - 2.0) < 0.02 and d.matches_intended,
+            "C2",
+        )
     return reports
 
 
@@ -124,20 +167,37 @@ def _mapping(rep: Report) -> None:
 
     res = track_section_5_3("pinv")
     lg = res.log
-    rep.section("mapping", "Figs. 5.4-5.6: one tripod cycle and its transformed foot trajectories",
-                "The thesis's mapping (eqs. 4.2-4.3, Table 5.2: r = 70 mm, k_z = 0.05, beta = 0) applied to one "
-                "2 s cycle of Table 5.1's oscillator, for leg L1.")
+    rep.section(
+        "mapping",
+        "Figs. 5.4-5.6: one tripod cycle and its transformed foot trajectories",
+        "The thesis's mapping (eqs. 4.2-4.3, Table 5.2: r = 70 mm, k_z = 0.05, beta = 0) applied to one "
+        "2 s cycle of Table 5.1's oscillator, for leg L1.",
+    )
     name = "mapping_cycle.png"
-    plot_mapping_cycle(lg.t, lg.y, lg.target, lg.target[0], lg.swing, rep.out / name, leg=0,
-                       title="One tripod cycle of L1: CPG output, forward and lift targets (cf. Figs. 5.4-5.6)")
+    plot_mapping_cycle(
+        lg.t,
+        lg.y,
+        lg.target,
+        lg.target[0],
+        lg.swing,
+        rep.out / name,
+        leg=0,
+        title="One tripod cycle of L1: CPG output, forward and lift targets (cf. Figs. 5.4-5.6)",
+    )
     rep.figure(name, "CPG output, transformed y (forward) and z trajectories")
     swing_s = float(np.mean(lg.swing[:, 0])) * res.period_s
     lift = float(np.max(lg.target[:, 0, 2] - lg.target[0, 0, 2]))
-    rep.claim("one tripod cycle lasts 2 s (Fig. 5.4)", "2 s", _fmt(res.period_s, "s"), abs(res.period_s - 2) < 0.02, "C2")
+    rep.claim(
+        "one tripod cycle lasts 2 s (Fig. 5.4)", "2 s", _fmt(res.period_s, "s"), abs(res.period_s - 2) < 0.02, "C2"
+    )
     rep.claim("the tripod's swing lasts 1 s (5.2)", "1 s", _fmt(swing_s, "s"), abs(swing_s - 1.0) < 0.05, "M1")
-    rep.claim("the lift rises in swing and is flat in retract (Fig. 5.6)", "> 0 in swing, 0 in retract",
-              f"peak {1e3 * lift:.1f} mm", lift > 0 and np.allclose(lg.target[~lg.swing[:, 0], 0, 2],
-                                                                     lg.target[0, 0, 2], atol=2e-3), "M3")
+    rep.claim(
+        "the lift rises in swing and is flat in retract (Fig. 5.6)",
+        "> 0 in swing, 0 in retract",
+        f"peak {1e3 * lift:.1f} mm",
+        lift > 0 and np.allclose(lg.target[~lg.swing[:, 0], 0, 2], lg.target[0, 0, 2], atol=2e-3),
+        "M3",
+    )
 
 
 def _tracking(rep: Report) -> None:
@@ -145,31 +205,73 @@ def _tracking(rep: Report) -> None:
     from ..plotting import plot_tracking
     from .tracking_scenario import TABLE_5_4_FOOT_M, track_section_5_3
 
-    rep.section("tracking", "Figs. 5.7-5.11 and Tables 5.3-5.4: one leg tracking the cycle",
-                "Differential-kinematics tracking of L1 (eq. 4.15 and the pseudo-inverse with feedforward), "
-                "AX-12A limits on, 0.1 ms sample time.")
+    rep.section(
+        "tracking",
+        "Figs. 5.7-5.11 and Tables 5.3-5.4: one leg tracking the cycle",
+        "Differential-kinematics tracking of L1 (eq. 4.15 and the pseudo-inverse with feedforward), "
+        "AX-12A limits on, 0.1 ms sample time.",
+    )
     rows = []
     for law in ("thesis", "pinv"):
         res = track_section_5_3(law)
         lg = res.log
         name = f"tracking_{law}.png"
-        plot_tracking(lg.t, lg.error, lg.qdot, lg.q, lg.foot, lg.target, lg.swing, rep.out / name, leg=0,
-                      title=f"Section 5.3, L1, {law} law")
-        rep.figure(name, f"Tracking errors, joint velocities, joint angles and foot path, {law} law "
-                         "(cf. Figs. 5.8-5.11)")
+        plot_tracking(
+            lg.t,
+            lg.error,
+            lg.qdot,
+            lg.q,
+            lg.foot,
+            lg.target,
+            lg.swing,
+            rep.out / name,
+            leg=0,
+            title=f"Section 5.3, L1, {law} law",
+        )
+        rep.figure(
+            name, f"Tracking errors, joint velocities, joint angles and foot path, {law} law (cf. Figs. 5.8-5.11)"
+        )
         q = lg.q[:, 0]
         dq = [float(q[np.argmax(np.abs(q[:, j] - q[0, j])), j] - q[0, j]) for j in range(4)]
-        rows.append([law, _fmt(res.converge_time_s, "s"), _fmt(1e3 * res.retract_error_max_m, "mm"),
-                     " / ".join(f"{v:+.2f}" for v in dq), res.saturated_ticks])
+        rows.append(
+            [
+                law,
+                _fmt(res.converge_time_s, "s"),
+                _fmt(1e3 * res.retract_error_max_m, "mm"),
+                " / ".join(f"{v:+.2f}" for v in dq),
+                res.saturated_ticks,
+            ]
+        )
         if law == "thesis":
-            rep.claim("the error converges within 0.3 s (Fig. 5.8)", "0.3 s", _fmt(res.converge_time_s, "s"),
-                      res.converge_time_s <= 0.3, "T1")
-            rep.claim("retract error within +-0.5 mm (Fig. 5.8)", "0.5 mm", _fmt(1e3 * res.retract_error_max_m, "mm"),
-                      res.retract_error_max_m <= 5e-4, "T2")
-            rep.claim("joint 3 stays at 0 (Fig. 5.10)", "0 rad", _fmt(res.joint3_max_abs_rad, "rad", 2),
-                      res.joint3_max_abs_rad <= 1e-3, "T4")
-            for j, (word, thesis_v) in enumerate([("joint 1 up by 0.25 rad", 0.25), ("joint 2 down by 0.2 rad", -0.2),
-                                                  (None, None), ("joint 4 up by 0.4 rad", 0.4)]):
+            rep.claim(
+                "the error converges within 0.3 s (Fig. 5.8)",
+                "0.3 s",
+                _fmt(res.converge_time_s, "s"),
+                res.converge_time_s <= 0.3,
+                "T1",
+            )
+            rep.claim(
+                "retract error within +-0.5 mm (Fig. 5.8)",
+                "0.5 mm",
+                _fmt(1e3 * res.retract_error_max_m, "mm"),
+                res.retract_error_max_m <= 5e-4,
+                "T2",
+            )
+            rep.claim(
+                "joint 3 stays at 0 (Fig. 5.10)",
+                "0 rad",
+                _fmt(res.joint3_max_abs_rad, "rad", 2),
+                res.joint3_max_abs_rad <= 1e-3,
+                "T4",
+            )
+            for j, (word, thesis_v) in enumerate(
+                [
+                    ("joint 1 up by 0.25 rad", 0.25),
+                    ("joint 2 down by 0.2 rad", -0.2),
+                    (None, None),
+                    ("joint 4 up by 0.4 rad", 0.4),
+                ]
+            ):
                 if word is None:
                     continue
                 ours = dq[j]
@@ -177,8 +279,13 @@ def _tracking(rep: Report) -> None:
                 rep.claim(f"in the cycle, {word} (Fig. 5.10)", f"{thesis_v:+.2f} rad", f"{ours:+.2f} rad", agree, "T6")
     rep.table(["law", "converges", "retract max |e|", "largest change of theta1..4 (rad)", "saturated ticks"], rows)
     printed = foot_position_leg(np.array([0.0, -np.pi / 2, 0.0, 0.0]))
-    rep.claim("Table 5.4: theta = [0, -pi/2, 0, 0] puts the foot at [0.129, 0, -0.188] m", str(list(TABLE_5_4_FOOT_M)),
-              "[" + ", ".join(f"{v:.3f}" for v in printed) + "]", np.allclose(printed, TABLE_5_4_FOOT_M, atol=5e-3), "K3")
+    rep.claim(
+        "Table 5.4: theta = [0, -pi/2, 0, 0] puts the foot at [0.129, 0, -0.188] m",
+        str(list(TABLE_5_4_FOOT_M)),
+        "[" + ", ".join(f"{v:.3f}" for v in printed) + "]",
+        np.allclose(printed, TABLE_5_4_FOOT_M, atol=5e-3),
+        "K3",
+    )
 
 
 def _slope(rep: Report) -> None:
@@ -186,24 +293,48 @@ def _slope(rep: Report) -> None:
     from ..sim.run import SimConfig, simulate_walk
 
     dur = 10.0 if rep.quick else 30.0
-    rep.section("slope", "The slope experiment (Ch. 1.3, 5), in physics",
-                f"The default tripod walking up a 10 deg slope in MuJoCo for {dur:g} s, with and without IMU "
-                "attitude stabilisation.")
+    rep.section(
+        "slope",
+        "The slope experiment (Ch. 1.3, 5), in physics",
+        f"The default tripod walking up a 10 deg slope in MuJoCo for {dur:g} s, with and without IMU "
+        "attitude stabilisation.",
+    )
     rows = []
     for att in (False, True):
         cfg = SimConfig.of(terrain="slope:10:0", duration_s=dur, attitude_control=att, video_fps=5.0 if att else None)
         res = simulate_walk(cfg)
         lg = res.log
         name = f"slope_{'attitude' if att else 'none'}.png"
-        plot_sim(lg.t, lg.base_pos, lg.rpy, lg.contact, lg.load, rep.out / name,
-                 title=f"10 deg uphill, attitude control {'on' if att else 'off'}")
+        plot_sim(
+            lg.t,
+            lg.base_pos,
+            lg.rpy,
+            lg.contact,
+            lg.load,
+            rep.out / name,
+            title=f"10 deg uphill, attitude control {'on' if att else 'off'}",
+        )
         rep.figure(name, f"Path, attitude, contacts and torques; attitude control {'on' if att else 'off'}")
-        rows.append(["on" if att else "off", res.fell, _fmt(res.speed_mps, "m/s"), _fmt(res.pitch_max_deg, "deg"),
-                     _fmt(res.pitch_rms_deg, "deg")])
+        rows.append(
+            [
+                "on" if att else "off",
+                res.fell,
+                _fmt(res.speed_mps, "m/s"),
+                _fmt(res.pitch_max_deg, "deg"),
+                _fmt(res.pitch_rms_deg, "deg"),
+            ]
+        )
         if att:
-            rep.claim("the robot walks up a slope (Ch. 5)", "walks", "walks" if not res.fell else "fell", not res.fell, "P7")
-            rep.claim("attitude stabilising control keeps the body level (1.3)", "level", f"pitch max "
-                      f"{res.pitch_max_deg:.2f} deg", res.pitch_max_deg <= 2.0, "P6")
+            rep.claim(
+                "the robot walks up a slope (Ch. 5)", "walks", "walks" if not res.fell else "fell", not res.fell, "P7"
+            )
+            rep.claim(
+                "attitude stabilising control keeps the body level (1.3)",
+                "level",
+                f"pitch max {res.pitch_max_deg:.2f} deg",
+                res.pitch_max_deg <= 2.0,
+                "P6",
+            )
             _still(rep, cfg, lg.frames)
     rep.table(["attitude control", "fell", "speed", "pitch max", "pitch RMS"], rows)
 
@@ -240,8 +371,11 @@ def _stability(rep: Report) -> None:
     from ..plotting import plot_footfall
     from .kinematic_walk import kinematic_walk
 
-    rep.section("stability", "Stability margins of each gait (Ch. 2.3)",
-                "Kinematic six-leg walks, measured after the first cycle; COG at the body centre.")
+    rep.section(
+        "stability",
+        "Stability margins of each gait (Ch. 2.3)",
+        "Kinematic six-leg walks, measured after the first cycle; COG at the body centre.",
+    )
     rows = []
     for preset in ("default", "thesis"):
         for gait in GAIT_NAMES:
@@ -251,17 +385,33 @@ def _stability(rep: Report) -> None:
                 rows.append([gait, preset, "-", "-", f"no walk: {exc}"])
                 continue
             duty = list(res.duty_factor.values())
-            rows.append([gait, preset, f"{min(duty):.3f}-{max(duty):.3f} ({res.designed_duty_factor:.3f})",
-                         _fmt(1e3 * res.stability.margin_min_m, "mm"), res.stability.statically_stable])
+            rows.append(
+                [
+                    gait,
+                    preset,
+                    f"{min(duty):.3f}-{max(duty):.3f} ({res.designed_duty_factor:.3f})",
+                    _fmt(1e3 * res.stability.margin_min_m, "mm"),
+                    res.stability.statically_stable,
+                ]
+            )
             if preset == "default":
                 name = f"footfall_{gait}.png"
                 plot_footfall(res.log.t, res.log.swing, rep.out / name, title=f"{gait} gait: feet on the ground")
                 rep.figure(name, f"Footfall diagram of the {gait} gait (default preset)")
-                rep.claim(f"the {gait} gait has duty factor {res.designed_duty_factor:.3f} (5.1)",
-                          f"{res.designed_duty_factor:.3f}", f"{min(duty):.3f}-{max(duty):.3f}",
-                          max(abs(d - res.designed_duty_factor) for d in duty) <= 0.03, "M1")
-                rep.claim(f"the {gait} gait is statically stable (2.3)", "stable",
-                          f"margin {1e3 * res.stability.margin_min_m:.1f} mm", res.stability.statically_stable, "S1")
+                rep.claim(
+                    f"the {gait} gait has duty factor {res.designed_duty_factor:.3f} (5.1)",
+                    f"{res.designed_duty_factor:.3f}",
+                    f"{min(duty):.3f}-{max(duty):.3f}",
+                    max(abs(d - res.designed_duty_factor) for d in duty) <= 0.03,
+                    "M1",
+                )
+                rep.claim(
+                    f"the {gait} gait is statically stable (2.3)",
+                    "stable",
+                    f"margin {1e3 * res.stability.margin_min_m:.1f} mm",
+                    res.stability.statically_stable,
+                    "S1",
+                )
     rep.table(["gait", "preset", "duty factor (designed)", "stability margin", "statically stable"], rows)
 
 
@@ -269,18 +419,34 @@ def _transitions(rep: Report) -> None:
     from ..cpg.transition import transition
     from ..plotting import plot_network_output
 
-    rep.section("transitions", "Gait transitions (1.4, 6.2)", "Weights switched at an L1 swing onset, with one "
-                "cycle of seeding through the feed input.")
+    rep.section(
+        "transitions",
+        "Gait transitions (1.4, 6.2)",
+        "Weights switched at an L1 swing onset, with one cycle of seeding through the feed input.",
+    )
     rows = []
     for a, b in (("tripod", "wave"), ("wave", "quadruped"), ("quadruped", "tripod")):
         r = transition(a, b)
-        rows.append([a, b, _fmt(r.settle_cycles, "cycles"), f"{r.max_output_jump:.3g} (step {r.typical_output_step:.3g})"])
+        rows.append(
+            [a, b, _fmt(r.settle_cycles, "cycles"), f"{r.max_output_jump:.3g} (step {r.typical_output_step:.3g})"]
+        )
         if (a, b) == ("tripod", "wave"):
-            plot_network_output(r.t, r.y, rep.out / "transition_tripod_wave.png", "Tripod to wave",
-                                switch_s=r.t_switch_s, last_s=min(r.t[-1], r.t[-1] - r.t_switch_s + 4.0))
+            plot_network_output(
+                r.t,
+                r.y,
+                rep.out / "transition_tripod_wave.png",
+                "Tripod to wave",
+                switch_s=r.t_switch_s,
+                last_s=min(r.t[-1], r.t[-1] - r.t_switch_s + 4.0),
+            )
             rep.figure("transition_tripod_wave.png", "CPG outputs across a tripod -> wave switch")
-        rep.claim(f"{a} -> {b} by changing the weights", "achieved", _fmt(r.settle_cycles, "cycles"),
-                  np.isfinite(r.settle_cycles) and r.settle_cycles < 5, "G7")
+        rep.claim(
+            f"{a} -> {b} by changing the weights",
+            "achieved",
+            _fmt(r.settle_cycles, "cycles"),
+            np.isfinite(r.settle_cycles) and r.settle_cycles < 5,
+            "G7",
+        )
     rep.table(["from", "to", "settles in", "output jump at the switch"], rows)
 
 
@@ -290,8 +456,10 @@ def _tuner(rep: Report) -> None:
 
     r = tune(2.0, network=gait_network("tripod", "default"))
     rep.section("tuner", "Reaching the 2 s cycle of Fig. 5.4", "hexcpg's tuner on the default tripod network.")
-    rep.table(["target", "reached", "first guess", "iterations"],
-              [["2 s", _fmt(r.period_s, "s", 4), _fmt(r.first_guess_period_s, "s"), r.iterations]])
+    rep.table(
+        ["target", "reached", "first guess", "iterations"],
+        [["2 s", _fmt(r.period_s, "s", 4), _fmt(r.first_guess_period_s, "s"), r.iterations]],
+    )
     rep.claim("a 2 s cycle with the CPG (Fig. 5.4)", "2 s", _fmt(r.period_s, "s", 4), abs(r.period_s - 2) <= 0.01, "C2")
 
 
@@ -300,16 +468,26 @@ def _touch_and_rough(rep: Report) -> None:
 
     dur = 10.0 if rep.quick else 60.0
     flat = simulate_walk(SimConfig.of(duration_s=dur))
-    rep.section("touch", "Touch detection from the joint-1 load (2.2.2)",
-                "Balanced accuracy against MuJoCo's foot contacts, flat ground, default tripod.")
+    rep.section(
+        "touch",
+        "Touch detection from the joint-1 load (2.2.2)",
+        "Balanced accuracy against MuJoCo's foot contacts, flat ground, default tripod.",
+    )
     rep.table(["detector", "balanced accuracy"], [[k, f"{v:.3f}"] for k, v in flat.touch_accuracy.items()])
     acc = flat.touch_accuracy["joint1_direction"]
     rep.claim("the direction of the joint-1 load detects touch (2.2.2)", "detects", f"{acc:.3f}", acc >= 0.9, "P3")
     rough = simulate_walk(SimConfig.of(terrain="rough:0.02", duration_s=dur, seed=3))
     rep.section("rough", "Rough terrain (future work, 6.2)", f"2 cm seeded bumps, {dur:g} s.")
-    rep.table(["fell", "speed", "speed / ideal"], [[rough.fell, _fmt(rough.speed_mps, "m/s"), f"{rough.speed_ratio:.3f}"]])
-    rep.claim("walking over rough terrain (6.2, future work)", "future work",
-              f"{rough.speed_mps:.3f} m/s, fell: {rough.fell}", not rough.fell, "P8")
+    rep.table(
+        ["fell", "speed", "speed / ideal"], [[rough.fell, _fmt(rough.speed_mps, "m/s"), f"{rough.speed_ratio:.3f}"]]
+    )
+    rep.claim(
+        "walking over rough terrain (6.2, future work)",
+        "future work",
+        f"{rough.speed_mps:.3f} m/s, fell: {rough.fell}",
+        not rough.fell,
+        "P8",
+    )
 
 
 def _anchors() -> dict[str, str]:
@@ -343,10 +521,14 @@ def run_reproduce(out: Path, quick: bool = False, progress: bool = True) -> dict
     rep.section("claims", "The claims, one by one", "Thesis value, ours (computed in this run), and the note.")
     rows = "".join(
         f"<tr><td>{html.escape(c.claim)}</td><td>{html.escape(c.thesis)}</td><td>{html.escape(c.ours)}</td>"
-        f"<td>{'agree' if c.agree else 'disagree'}</td><td><a href=\"thesis-notes.md#{anchors.get(c.note, '')}\">"
-        f"{html.escape(c.note)}</a></td></tr>" for c in rep.claims)
-    rep.parts.append("<table id=\"claim-table\"><tr><th>claim</th><th>thesis</th><th>hexcpg</th><th>verdict</th>"
-                     f"<th>note</th></tr>{rows}</table>")
+        f'<td>{"agree" if c.agree else "disagree"}</td><td><a href="thesis-notes.md#{anchors.get(c.note, "")}">'
+        f"{html.escape(c.note)}</a></td></tr>"
+        for c in rep.claims
+    )
+    rep.parts.append(
+        '<table id="claim-table"><tr><th>claim</th><th>thesis</th><th>hexcpg</th><th>verdict</th>'
+        f"<th>note</th></tr>{rows}</table>"
+    )
     agree = sum(c.agree for c in rep.claims)
     doc = f"""<!DOCTYPE html>
 <html><head><meta charset="utf-8"><title>hexcpg reproduce</title>
@@ -355,10 +537,16 @@ td,th{{border:1px solid #999;padding:3px 6px;font-size:90%}}figure{{margin:1em 0
 <h1>The thesis's results, regenerated by hexcpg</h1>
 <p>Sheng, "Locomotion Control of a Six-Legged Walking Robot Based on Central Pattern Generator Network",
 Pukyong National University, 2016. {len(rep.claims)} claims checked, {agree} agree. Run took
-{time.time() - started:.0f} s{' (--quick)' if quick else ''}. Sections:
-{', '.join(f'<a href="#{s}">{s}</a>' for s in SECTIONS)}.</p>
+{time.time() - started:.0f} s{" (--quick)" if quick else ""}. Sections:
+{", ".join(f'<a href="#{s}">{s}</a>' for s in SECTIONS)}.</p>
 {chr(10).join(rep.parts)}
 </body></html>"""
     (out / "index.html").write_text(doc)
-    return {"out": str(out), "claims": len(rep.claims), "agree": agree, "figures": rep.figures,
-            "elapsed_s": round(time.time() - started, 1), "quick": quick}
+    return {
+        "out": str(out),
+        "claims": len(rep.claims),
+        "agree": agree,
+        "figures": rep.figures,
+        "elapsed_s": round(time.time() - started, 1),
+        "quick": quick,
+    }

@@ -19,14 +19,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..locomotion.tracking import TrackingParams
 from ..cpg.network import CPGNetwork
 from ..cpg.oscillator import KimuraParams
 from ..kinematics.body import leg_to_body
 from ..legs import N_LEGS
 from ..locomotion.mapping import mapping_preset
+from ..locomotion.tracking import TrackingParams
+from ..locomotion.walker import Walker, WalkLog, run
 from ..robot import Robot, load_robot
-from ..locomotion.walker import WalkLog, Walker, run
 
 # Table 5.4 (printed in "mm"; the values are metres) and its pose, theta2's sign corrected.
 TABLE_5_4_FOOT_M = (0.129, 0.0, -0.188)
@@ -74,11 +74,18 @@ class TrackResult:
         return self.converge_time_s <= THESIS_CONVERGE_S and self.retract_error_max_m <= THESIS_RETRACT_BOUND_M
 
     def to_dict(self) -> dict:
-        return {"law": self.law, "dt_s": self.dt_s, "converge_time_s": self.converge_time_s,
-                "retract_error_max_m": self.retract_error_max_m, "swing_error_max_m": self.swing_error_max_m,
-                "joint3_max_abs_rad": self.joint3_max_abs_rad, "saturated_ticks": self.saturated_ticks,
-                "unreachable_ticks": self.unreachable_ticks, "period_s": self.period_s,
-                "meets_thesis": self.meets_thesis}
+        return {
+            "law": self.law,
+            "dt_s": self.dt_s,
+            "converge_time_s": self.converge_time_s,
+            "retract_error_max_m": self.retract_error_max_m,
+            "swing_error_max_m": self.swing_error_max_m,
+            "joint3_max_abs_rad": self.joint3_max_abs_rad,
+            "saturated_ticks": self.saturated_ticks,
+            "unreachable_ticks": self.unreachable_ticks,
+            "period_s": self.period_s,
+            "meets_thesis": self.meets_thesis,
+        }
 
 
 def scenario_network() -> CPGNetwork:
@@ -86,15 +93,24 @@ def scenario_network() -> CPGNetwork:
     return CPGNetwork(np.zeros((N_LEGS, N_LEGS)), KimuraParams(time_scale=SCENARIO_TIME_SCALE))
 
 
-def track_section_5_3(law: str = "thesis", tracking: TrackingParams | None = None,
-                      robot: Robot | None = None) -> TrackResult:
+def track_section_5_3(
+    law: str = "thesis", tracking: TrackingParams | None = None, robot: Robot | None = None
+) -> TrackResult:
     """Run the Section 5.3 cycle with ``law`` (or fully given ``tracking`` parameters)."""
     robot = robot or load_robot()
     tracking = tracking or TrackingParams(law=law, dt=SCENARIO_DT_S)
     q0 = np.tile(np.array(TABLE_5_4_Q_RAD), (N_LEGS, 1))
     feet0 = leg_to_body(robot, np.array(TABLE_5_4_FOOT_M))
-    walker, state = Walker.create(robot, scenario_network(), duty_factor=0.5, mapping=mapping_preset("thesis"),
-                                  tracking=tracking, feet0=feet0, q0=q0, align_leg=SCENARIO_LEG)
+    walker, state = Walker.create(
+        robot,
+        scenario_network(),
+        duty_factor=0.5,
+        mapping=mapping_preset("thesis"),
+        tracking=tracking,
+        feet0=feet0,
+        q0=q0,
+        align_leg=SCENARIO_LEG,
+    )
     n = int(round(walker.calibration.period_s / tracking.dt))
     _, log = run(walker, state, n)
     return summarise(log, tracking, walker.calibration.period_s, SCENARIO_LEG)
@@ -106,10 +122,16 @@ def summarise(log: WalkLog, tracking: TrackingParams, period_s: float, leg: int)
     within = np.flatnonzero(e <= THESIS_RETRACT_BOUND_M)
     converge = float(log.t[within[0]]) if within.size else float("inf")
     retract, swing = ~log.swing[:, leg], log.swing[:, leg] & (log.t >= converge)
-    return TrackResult(law=tracking.law, dt_s=tracking.dt, converge_time_s=converge,
-                       retract_error_max_m=float(e[retract].max()) if retract.any() else 0.0,
-                       swing_error_max_m=float(e[swing].max()) if swing.any() else 0.0,
-                       joint3_max_abs_rad=float(np.abs(log.q[:, leg, 2]).max()),
-                       saturated_ticks=int(log.saturated[:, leg].sum()),
-                       unreachable_ticks=int(log.unreachable[:, leg].sum()),
-                       period_s=float(period_s), leg=leg, log=log)
+    return TrackResult(
+        law=tracking.law,
+        dt_s=tracking.dt,
+        converge_time_s=converge,
+        retract_error_max_m=float(e[retract].max()) if retract.any() else 0.0,
+        swing_error_max_m=float(e[swing].max()) if swing.any() else 0.0,
+        joint3_max_abs_rad=float(np.abs(log.q[:, leg, 2]).max()),
+        saturated_ticks=int(log.saturated[:, leg].sum()),
+        unreachable_ticks=int(log.unreachable[:, leg].sum()),
+        period_s=float(period_s),
+        leg=leg,
+        log=log,
+    )

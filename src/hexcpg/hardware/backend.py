@@ -63,8 +63,12 @@ def bring_up(bus: ServoBus) -> None:
     found = bus.ping_all()
     if found and all(m is None for m in found.values()):
         baud = getattr(bus, "baud", "this")
-        raise BringUpError([f"no servo answers at {baud} bps: check the baud rate (AX-12A factory "
-                            "default 1000000), the port and the power"])
+        raise BringUpError(
+            [
+                f"no servo answers at {baud} bps: check the baud rate (AX-12A factory "
+                "default 1000000), the port and the power"
+            ]
+        )
     problems = []
     for sid, model in found.items():
         where = bus.map.where(sid)
@@ -90,8 +94,16 @@ class DynamixelBackend:
     name = "dynamixel"
     realtime = True
 
-    def __init__(self, bus: ServoBus, robot, dt_s: float, imu: ImuReader | None = None, clock=None,
-                 positions_per_tick: int = POSITIONS_PER_TICK, torque_off_at_end: bool = False):
+    def __init__(
+        self,
+        bus: ServoBus,
+        robot,
+        dt_s: float,
+        imu: ImuReader | None = None,
+        clock=None,
+        positions_per_tick: int = POSITIONS_PER_TICK,
+        torque_off_at_end: bool = False,
+    ):
         self.bus, self.robot, self.dt_s, self.imu = bus, robot, float(dt_s), imu
         self.clock = clock or WallClock()
         self._pacer = Pacer(dt_s, self.clock)

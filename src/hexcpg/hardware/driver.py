@@ -24,11 +24,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..errors import HexcpgError, ParameterError
-from ..legs import LEG_NAMES, N_LEGS
-from ..robot import Robot
 from .. import ax12a
 from ..ax12a import ServoMap
+from ..errors import HexcpgError, ParameterError
+from ..legs import N_LEGS
+from ..robot import Robot
 
 PROTOCOL = 1.0
 AX12A_MODEL_NUMBER = ax12a.AX12A_MODEL_NUMBER
@@ -58,8 +58,14 @@ class CommError(DriverError):
 class DynamixelBus:
     """24 AX-12As on one serial port (a USB-TTL adapter, or a Bluetooth RFCOMM bridge)."""
 
-    def __init__(self, port: str, robot: Robot, baud: int = 1_000_000, retries: int = DEFAULT_RETRIES,
-                 latency_ms: float = ADAPTER_LATENCY_MS):
+    def __init__(
+        self,
+        port: str,
+        robot: Robot,
+        baud: int = 1_000_000,
+        retries: int = DEFAULT_RETRIES,
+        latency_ms: float = ADAPTER_LATENCY_MS,
+    ):
         import dynamixel_sdk as sdk
 
         if baud not in SDK_BAUDS:
@@ -72,7 +78,7 @@ class DynamixelBus:
         self.packet = sdk.PacketHandler(PROTOCOL)
         try:
             ok = self.port.openPort()
-        except Exception as exc:  # noqa: BLE001 - pyserial raises several types
+        except Exception as exc:
             why = _first_line(exc)
             if "lock" in why.lower():
                 raise DriverError(f"port {port}: busy, another program has it open ({why})") from None
@@ -97,7 +103,7 @@ class DynamixelBus:
     def _read(self, servo_id: int, name: str) -> int:
         reg = ax12a.REG[name]
         fn = self.packet.read2ByteTxRx if reg.size == 2 else self.packet.read1ByteTxRx
-        for attempt in range(self.retries + 1):
+        for _attempt in range(self.retries + 1):
             value, result, error = fn(self.port, int(servo_id), reg.address)
             if result == self.sdk.COMM_SUCCESS:
                 if error:
@@ -110,7 +116,7 @@ class DynamixelBus:
     def _write(self, servo_id: int, name: str, value: int) -> None:
         reg = ax12a.REG[name]
         fn = self.packet.write2ByteTxRx if reg.size == 2 else self.packet.write1ByteTxRx
-        for attempt in range(self.retries + 1):
+        for _attempt in range(self.retries + 1):
             result, error = fn(self.port, int(servo_id), reg.address, int(value))
             if result == self.sdk.COMM_SUCCESS:
                 if error:
@@ -213,7 +219,7 @@ class DynamixelBus:
     def close(self) -> None:
         try:
             self.port.closePort()
-        except Exception:  # noqa: BLE001 - closing twice is harmless
+        except Exception:
             pass
 
 
@@ -223,15 +229,16 @@ def _port_handler(sdk, port: str, latency_ms: float):
     import serial
 
     class Port(sdk.PortHandler):
-        def setPacketTimeout(self, packet_length):  # noqa: N802 - the SDK's name
+        def setPacketTimeout(self, packet_length):
             self.packet_start_time = self.getCurrentTime()
             self.packet_timeout = self.tx_time_per_byte * packet_length + 2.0 * latency_ms + 2.0
 
-        def setupPort(self, cflag_baud):  # noqa: N802 - as the SDK's, but locked for us alone
+        def setupPort(self, cflag_baud):
             if self.is_open:
                 self.closePort()
-            self.ser = serial.Serial(port=self.port_name, baudrate=self.baudrate, bytesize=serial.EIGHTBITS,
-                                     timeout=0, exclusive=True)
+            self.ser = serial.Serial(
+                port=self.port_name, baudrate=self.baudrate, bytesize=serial.EIGHTBITS, timeout=0, exclusive=True
+            )
             self.is_open = True
             self.ser.reset_input_buffer()
             self.tx_time_per_byte = (1000.0 / self.baudrate) * 10.0

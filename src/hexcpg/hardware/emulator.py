@@ -48,19 +48,31 @@ import select
 import threading
 import time
 import tty
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field, fields
-from typing import Iterable, Mapping, Protocol, Sequence, runtime_checkable
+from typing import Protocol, runtime_checkable
 
 import numpy as np
 
-from ..errors import HexcpgError, ParameterError, UnknownNameError
-from . import protocol1 as p1
 from ..ax12a import (
-    AX12A_BAUD_CLOCK_BPS, AX12A_BAUD_TOLERANCE, AX12A_CENTRE_TICK, AX12A_DIRECTION_BIT,
-    AX12A_MAX_TICK, AX12A_RAD_PER_TICK, AX12A_RETURN_DELAY_UNIT_S, AX12A_SPEED_MAX_RAW,
-    AX12A_SPEED_UNIT_RAD_S, CONTROL_TABLE_SIZE, ERROR_BIT, REG, Register, factory_table,
+    AX12A_BAUD_CLOCK_BPS,
+    AX12A_BAUD_TOLERANCE,
+    AX12A_CENTRE_TICK,
+    AX12A_DIRECTION_BIT,
+    AX12A_MAX_TICK,
+    AX12A_RAD_PER_TICK,
+    AX12A_RETURN_DELAY_UNIT_S,
+    AX12A_SPEED_MAX_RAW,
+    AX12A_SPEED_UNIT_RAD_S,
+    CONTROL_TABLE_SIZE,
+    ERROR_BIT,
+    REG,
+    Register,
+    factory_table,
     registers_in,
 )
+from ..errors import HexcpgError, ParameterError, UnknownNameError
+from . import protocol1 as p1
 
 DEFAULT_BAUD_BPS = 1_000_000  # e-manual: AX-12A factory baud (register value 1)
 BITS_PER_BYTE = 10  # 8N1 framing: start bit, 8 data bits, stop bit
@@ -208,7 +220,7 @@ class FaultSpec:
         if not (isinstance(self.late_s, (int, float)) and 0.0 < self.late_s < math.inf):
             raise ParameterError("late_s", self.late_s, "a finite time > 0 s")
         for name in ("overload", "overheat", "reset_id"):
-            for servo, t in getattr(self, name):
+            for _servo, t in getattr(self, name):
                 if not (math.isfinite(t) and t >= 0.0):
                     raise ParameterError(f"{name} time", t, "a finite time >= 0 s")
 
@@ -304,10 +316,10 @@ class _Servo:
         return self.table[REG["id"].address]
 
     def get(self, reg: Register) -> int:
-        return int.from_bytes(self.table[reg.address:reg.address + reg.size], "little")
+        return int.from_bytes(self.table[reg.address : reg.address + reg.size], "little")
 
     def put(self, reg: Register, value: int) -> None:
-        self.table[reg.address:reg.address + reg.size] = int(value).to_bytes(reg.size, "little")
+        self.table[reg.address : reg.address + reg.size] = int(value).to_bytes(reg.size, "little")
 
 
 class AX12Emulator:
@@ -337,11 +349,20 @@ class AX12Emulator:
             print(emu.stats().bus_time_s)
     """
 
-    def __init__(self, ids: Sequence[int] | None = None, *, plant: Plant | None = None,
-                 faults: FaultSpec | str | None = None, baud: float = DEFAULT_BAUD_BPS,
-                 realtime: bool = False, answer_bad_checksum: bool = True, relayed: bool = False):
+    def __init__(
+        self,
+        ids: Sequence[int] | None = None,
+        *,
+        plant: Plant | None = None,
+        faults: FaultSpec | str | None = None,
+        baud: float = DEFAULT_BAUD_BPS,
+        realtime: bool = False,
+        answer_bad_checksum: bool = True,
+        relayed: bool = False,
+    ):
         if ids is None:
             from ..robot import load_robot
+
             ids = load_robot().servo_id.ravel().tolist()
         ids = tuple(int(i) for i in ids)
         if not ids or len(set(ids)) != len(ids) or not all(0 <= i <= p1.MAX_ID for i in ids):
@@ -358,8 +379,9 @@ class AX12Emulator:
             raise ParameterError("faults", unknown, f"IDs among the emulated servos {ids}")
         self.plant: Plant = plant if plant is not None else KinematicPlant(ids)
         if not isinstance(self.plant, Plant):
-            raise ParameterError("plant", type(self.plant).__name__,
-                                 "an object with set_torque, set_goal, advance and present")
+            raise ParameterError(
+                "plant", type(self.plant).__name__, "an object with set_torque, set_goal, advance and present"
+            )
         self.ids = ids
         self.baud = float(baud)
         self.realtime = bool(realtime)
@@ -387,7 +409,7 @@ class AX12Emulator:
             raise HexcpgError("the emulator has no device until start() (or `with`)")
         return self._device
 
-    def start(self) -> "AX12Emulator":
+    def start(self) -> AX12Emulator:
         if self._thread is not None:
             raise HexcpgError("the emulator is already running")
         master, slave = os.openpty()
@@ -421,7 +443,7 @@ class AX12Emulator:
             error, self._error = self._error, None
             raise error
 
-    def __enter__(self) -> "AX12Emulator":
+    def __enter__(self) -> AX12Emulator:
         return self.start()
 
     def __exit__(self, *exc) -> None:
@@ -555,7 +577,7 @@ class AX12Emulator:
         for reg in registers_in(address, len(data)):
             if reg.address < address or reg.address + reg.size > end:
                 return ERROR_BIT["range"], []  # a register written only in part
-            value = int.from_bytes(data[reg.address - address:reg.address - address + reg.size], "little")
+            value = int.from_bytes(data[reg.address - address : reg.address - address + reg.size], "little")
             if not reg.writable or not reg.accepts(value) or (locked and (reg.eeprom or reg.name == "lock")):
                 return ERROR_BIT["range"], []
             writes.append((reg, value))
@@ -593,7 +615,7 @@ class AX12Emulator:
                 return ERROR_BIT["instruction"], b""
             address, length = params
             self._refresh(s)
-            data = bytes(s.table[address:address + length])
+            data = bytes(s.table[address : address + length])
             error = ERROR_BIT["range"] if address + length > CONTROL_TABLE_SIZE else 0
             # Beyond the table: zeros, so a client always gets the length it asked for
             # (as far as one status packet can hold).
@@ -630,7 +652,7 @@ class AX12Emulator:
                 address, n = pkt.params[0], pkt.params[1]
                 body = pkt.params[2:]
                 if n and len(body) % (n + 1) == 0:
-                    chunks = {body[i]: body[i + 1:i + 1 + n] for i in range(0, len(body), n + 1)}
+                    chunks = {body[i]: body[i + 1 : i + 1 + n] for i in range(0, len(body), n + 1)}
                     for s in listeners:
                         if s.bus_id in chunks:
                             self._write(s, address, chunks[s.bus_id])
@@ -648,16 +670,17 @@ class AX12Emulator:
     def _handle_bad_checksum(self, bad: p1.BadChecksum) -> list[tuple[_Servo, int, bytes]]:
         if not self.answer_bad_checksum or bad.servo_id == p1.BROADCAST_ID:
             return []
-        return [(s, ERROR_BIT["checksum"], b"") for s in self._servos.values()
-                if self._hears(s) and s.bus_id == bad.servo_id and self._answers(s, bad.code)]
+        return [
+            (s, ERROR_BIT["checksum"], b"")
+            for s in self._servos.values()
+            if self._hears(s) and s.bus_id == bad.servo_id and self._answers(s, bad.code)
+        ]
 
-    def _status(self, replies: list[tuple[_Servo, int, bytes]],
-                addressed_id: int) -> list[tuple[float, bytes, float]]:
+    def _status(self, replies: list[tuple[_Servo, int, bytes]], addressed_id: int) -> list[tuple[float, bytes, float]]:
         """Build, time and fault one instruction's status: [(wall due or 0, bytes, bus time)]."""
         if not replies:
             return []
-        packets = [p1.status_packet(addressed_id, err | self._alarm_bits(s), params)
-                   for s, err, params in replies]
+        packets = [p1.status_packet(addressed_id, err | self._alarm_bits(s), params) for s, err, params in replies]
         delay_raw = min(s.get(REG["return_delay_time"]) for s, _, _ in replies)
         data = packets[0]
         count = self._counts
@@ -681,7 +704,7 @@ class AX12Emulator:
         if u_corrupt < self.faults.corrupt:
             i = int(self._rng.integers(len(data)))
             mask = int(self._rng.integers(1, 256))
-            data = data[:i] + bytes((data[i] ^ mask,)) + data[i + 1:]
+            data = data[:i] + bytes((data[i] ^ mask,)) + data[i + 1 :]
             count["corrupted"] += 1
         due = 0.0
         if u_late < self.faults.late:
@@ -771,7 +794,7 @@ class AX12Emulator:
     def _send(self, master: int, data: bytes) -> None:
         while data:
             try:
-                data = data[os.write(master, data):]
+                data = data[os.write(master, data) :]
             except BlockingIOError:
                 _, writable, _ = select.select([], [master], [], WRITE_WAIT_S)
                 if not writable:

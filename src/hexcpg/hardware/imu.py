@@ -16,8 +16,9 @@ function of time (the simulation in digital-twin mode), through the mySen-M nois
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Callable, Protocol
+from typing import Protocol
 
 import numpy as np
 
@@ -82,8 +83,8 @@ class FrameParser:
                     del self._buf[:1]
                     continue
                 break
-            frame = bytes(self._buf[:end + 1])
-            del self._buf[:end + 1]
+            frame = bytes(self._buf[: end + 1])
+            del self._buf[: end + 1]
             sample = self._parse(frame)
             if sample is None:
                 self.bad_frames += 1

@@ -14,9 +14,9 @@ Both directions share the frame, so one :class:`PacketParser` reads either; a
 
 from __future__ import annotations
 
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 from types import MappingProxyType
-from typing import Iterable, Mapping, Union
 
 from ..errors import ParameterError
 
@@ -34,10 +34,17 @@ REG_WRITE = 0x04
 ACTION = 0x05
 RESET = 0x06
 SYNC_WRITE = 0x83
-INSTRUCTIONS: Mapping[int, str] = MappingProxyType({
-    PING: "PING", READ: "READ", WRITE: "WRITE", REG_WRITE: "REG_WRITE",
-    ACTION: "ACTION", RESET: "RESET", SYNC_WRITE: "SYNC_WRITE",
-})
+INSTRUCTIONS: Mapping[int, str] = MappingProxyType(
+    {
+        PING: "PING",
+        READ: "READ",
+        WRITE: "WRITE",
+        REG_WRITE: "REG_WRITE",
+        ACTION: "ACTION",
+        RESET: "RESET",
+        SYNC_WRITE: "SYNC_WRITE",
+    }
+)
 
 
 def checksum(body: bytes) -> int:
@@ -155,7 +162,7 @@ class Discarded:
     data: bytes
 
 
-Event = Union[Packet, BadChecksum, Discarded]
+Event = Packet | BadChecksum | Discarded
 
 
 class PacketParser:
@@ -187,8 +194,8 @@ class PacketParser:
                 # Keep a trailing 0xFF: it may be the first half of a header.
                 keep = 1 if buf.endswith(b"\xff") else 0
                 if len(buf) > keep:
-                    events.append(Discarded(bytes(buf[:len(buf) - keep])))
-                    del buf[:len(buf) - keep]
+                    events.append(Discarded(bytes(buf[: len(buf) - keep])))
+                    del buf[: len(buf) - keep]
                 break
             if start:
                 events.append(Discarded(bytes(buf[:start])))

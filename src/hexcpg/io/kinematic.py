@@ -27,8 +27,11 @@ def check_command(robot: Robot, q: np.ndarray) -> np.ndarray:
     bad = (q < lo) | (q > hi)
     if bad.any():
         i, j = np.argwhere(bad)[0]
-        raise ParameterError(f"q[{LEG_NAMES[i]} joint {j + 1}]", float(q[i, j]),
-                             f"within [{robot.lower[j]:.3f}, {robot.upper[j]:.3f}] rad (nothing was sent)")
+        raise ParameterError(
+            f"q[{LEG_NAMES[i]} joint {j + 1}]",
+            float(q[i, j]),
+            f"within [{robot.lower[j]:.3f}, {robot.upper[j]:.3f}] rad (nothing was sent)",
+        )
     return q
 
 

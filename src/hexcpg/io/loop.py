@@ -23,8 +23,9 @@ from __future__ import annotations
 import math
 import sys
 import time
+from collections.abc import Iterable
 from dataclasses import dataclass, field
-from typing import Iterable, Protocol
+from typing import Protocol
 
 import numpy as np
 
@@ -89,10 +90,22 @@ class RunResult:
         return self.ending == "hold"
 
     def to_dict(self) -> dict:
-        return {"backend": self.backend, "ticks": self.ticks, "duration_s": self.duration_s, "wall_s": self.wall_s,
-                "realtime_factor": self.realtime_factor, "rate_hz": self.rate_hz, "achieved_hz": self.achieved_hz,
-                "jitter_ms": self.jitter_ms, "overruns": self.overruns, "reason": self.reason,
-                "ending": self.ending, "held": self.held, "failed": self.failed, "rejected_commands": self.rejected}
+        return {
+            "backend": self.backend,
+            "ticks": self.ticks,
+            "duration_s": self.duration_s,
+            "wall_s": self.wall_s,
+            "realtime_factor": self.realtime_factor,
+            "rate_hz": self.rate_hz,
+            "achieved_hz": self.achieved_hz,
+            "jitter_ms": self.jitter_ms,
+            "overruns": self.overruns,
+            "reason": self.reason,
+            "ending": self.ending,
+            "held": self.held,
+            "failed": self.failed,
+            "rejected_commands": self.rejected,
+        }
 
 
 def move_to(backend: Backend, q_from: np.ndarray, q_to: np.ndarray, speed_rad_s: float = STAND_SPEED_RAD_S) -> None:
@@ -109,8 +122,13 @@ def _reject(exc: HexcpgError) -> None:
     sys.stderr.flush()
 
 
-def run(backend: Backend, controller: Controller, duration_s: float, observers: Iterable[Observer] = (),
-        sources: Iterable[CommandSource] = ()) -> RunResult:
+def run(
+    backend: Backend,
+    controller: Controller,
+    duration_s: float,
+    observers: Iterable[Observer] = (),
+    sources: Iterable[CommandSource] = (),
+) -> RunResult:
     """Walk ``controller`` on ``backend`` for ``duration_s`` and end at the stand (or a hold)."""
     if not (math.isfinite(duration_s) and duration_s > 0):
         raise ParameterError("--duration", duration_s, "> 0 s")
@@ -164,21 +182,32 @@ def run(backend: Backend, controller: Controller, duration_s: float, observers: 
     ticks = done
     st = starts[:ticks]
     intervals = np.diff(st) if ticks > 1 else np.array([dt])
-    return RunResult(backend=backend.name, ticks=ticks, duration_s=ticks * dt, wall_s=wall,
-                     realtime_factor=ticks * dt / wall if wall > 0 else math.inf, rate_hz=1.0 / dt,
-                     achieved_hz=float(1.0 / np.mean(intervals)), jitter_ms=float(np.std(intervals) * 1e3),
-                     overruns=int(np.sum(work[:ticks] > dt)), reason=reason, ending=ending, failed=failed,
-                     rejected=rejected, tick_ms=work[:ticks] * 1e3,
-                     busy_ms=busy[:ticks] * 1e3)
+    return RunResult(
+        backend=backend.name,
+        ticks=ticks,
+        duration_s=ticks * dt,
+        wall_s=wall,
+        realtime_factor=ticks * dt / wall if wall > 0 else math.inf,
+        rate_hz=1.0 / dt,
+        achieved_hz=float(1.0 / np.mean(intervals)),
+        jitter_ms=float(np.std(intervals) * 1e3),
+        overruns=int(np.sum(work[:ticks] > dt)),
+        reason=reason,
+        ending=ending,
+        failed=failed,
+        rejected=rejected,
+        tick_ms=work[:ticks] * 1e3,
+        busy_ms=busy[:ticks] * 1e3,
+    )
 
 
 def _stand(backend: Backend) -> str:
     """Back to the stand; if the way there fails in any way, hold (and say so)."""
     try:
         return backend.stop(False)
-    except (Exception, KeyboardInterrupt) as exc:  # noqa: BLE001 - any failure on the way: hold
+    except (Exception, KeyboardInterrupt) as exc:
         sys.stderr.write(f"hexcpg: could not return to the stand ({exc!r}); holding\n")
         try:
             return backend.stop(True)
-        except (Exception, KeyboardInterrupt):  # noqa: BLE001
+        except (Exception, KeyboardInterrupt):
             return "hold"

@@ -143,11 +143,16 @@ def load_log(path: str | Path) -> TelemetryLog:
     legs = LEG_NAMES
     joints = [f"{leg}_{j + 1}" for leg in legs for j in range(N_JOINTS)]
     return TelemetryLog(
-        t=block(["t_s"])[:, 0], gait=tuple(row[idx["gait"]] for row in rows),
-        y=block([f"y_{g}" for g in legs]), swing=block([f"swing_{g}" for g in legs]).astype(bool),
+        t=block(["t_s"])[:, 0],
+        gait=tuple(row[idx["gait"]] for row in rows),
+        y=block([f"y_{g}" for g in legs]),
+        swing=block([f"swing_{g}" for g in legs]).astype(bool),
         q_cmd=block([f"q_cmd_{n}" for n in joints]).reshape(-1, N_LEGS, N_JOINTS),
         q_meas=block([f"q_meas_{n}" for n in joints]).reshape(-1, N_LEGS, N_JOINTS),
         load=block([f"load_{n}" for n in joints]).reshape(-1, N_LEGS, N_JOINTS),
         touch=block([f"touch_{g}" for g in legs]).astype(bool),
-        rpy=block(["roll_rad", "pitch_rad", "yaw_rad"]), margin_m=block(["margin_m"])[:, 0],
-        heading_rad=block(["heading_rad"])[:, 0], yaw_rate_rad_s=block(["yaw_rate_rad_s"])[:, 0])
+        rpy=block(["roll_rad", "pitch_rad", "yaw_rad"]),
+        margin_m=block(["margin_m"])[:, 0],
+        heading_rad=block(["heading_rad"])[:, 0],
+        yaw_rate_rad_s=block(["yaw_rate_rad_s"])[:, 0],
+    )

@@ -25,10 +25,7 @@ THESIS_ALPHA_RAD = (-np.pi / 2, np.pi / 2, -np.pi / 2, 0.0)
 def dh_transform(theta: float, d: float, a: float, alpha: float) -> np.ndarray:
     """(4, 4) homogeneous transform Rz(theta) Tz(d) Tx(a) Rx(alpha)."""
     c, s, ca, sa = np.cos(theta), np.sin(theta), np.cos(alpha), np.sin(alpha)
-    return np.array([[c, -s * ca, s * sa, a * c],
-                     [s, c * ca, -c * sa, a * s],
-                     [0.0, sa, ca, d],
-                     [0.0, 0.0, 0.0, 1.0]])
+    return np.array([[c, -s * ca, s * sa, a * c], [s, c * ca, -c * sa, a * s], [0.0, sa, ca, d], [0.0, 0.0, 0.0, 1.0]])
 
 
 def thesis_dh_rows() -> tuple[tuple[float, float, float], ...]:
@@ -66,9 +63,23 @@ def thesis_eq_2_7_to_2_9(q: np.ndarray) -> np.ndarray:
     """(3,) m, the thesis's printed expansion of the foot position (eqs. 2.7-2.9), verbatim."""
     c1, s1, c2, s2, c3, s3, c4, s4 = (f(x) for x in q for f in (np.cos, np.sin))
     a1, a2, a3, a4, d3 = THESIS_A1_M, THESIS_A2_M, THESIS_A3_M, THESIS_A4_M, THESIS_D3_M
-    x = a1 * c1 - a4 * c4 * (s1 * s3 - c1 * c2 * c3) + a2 * c1 * c2 + d3 * c1 * s2 - a3 * s1 * s3 \
-        + a3 * c1 * c2 * c3 - a4 * c1 * s2 * s4
-    y = a1 * s1 + a4 * c4 * (c1 * s3 - s1 * c2 * c3) + a2 * s1 * c2 + a3 * c1 * s3 - d3 * s1 * s2 \
-        + a3 * s1 * c2 * c3 - a4 * s1 * s2 * s4
+    x = (
+        a1 * c1
+        - a4 * c4 * (s1 * s3 - c1 * c2 * c3)
+        + a2 * c1 * c2
+        + d3 * c1 * s2
+        - a3 * s1 * s3
+        + a3 * c1 * c2 * c3
+        - a4 * c1 * s2 * s4
+    )
+    y = (
+        a1 * s1
+        + a4 * c4 * (c1 * s3 - s1 * c2 * c3)
+        + a2 * s1 * c2
+        + a3 * c1 * s3
+        - d3 * s1 * s2
+        + a3 * s1 * c2 * c3
+        - a4 * s1 * s2 * s4
+    )
     z = d3 * c2 - a2 * s2 - a3 * c3 * s2 - a4 * c2 * s4 - a4 * s2 * c3 * c4
     return np.array([x, y, z])

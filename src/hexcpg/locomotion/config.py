@@ -36,15 +36,25 @@ MAX_STEP_LENGTH_M = 0.2
 MAX_LIFT_M = 0.08
 MAX_CONTROL_HZ = 1000.0
 # JSON / TOML key of a command -> Command field.
-COMMAND_KEYS = {"t": "t_s", "gait": "gait", "heading": "heading_rad",
-                "yaw_rate": "yaw_rate_rad_s", "period": "period_s",
-                "step_length": "step_length_m", "speed": "speed_mps", "stop": "stop"}
+COMMAND_KEYS = {
+    "t": "t_s",
+    "gait": "gait",
+    "heading": "heading_rad",
+    "yaw_rate": "yaw_rate_rad_s",
+    "period": "period_s",
+    "step_length": "step_length_m",
+    "speed": "speed_mps",
+    "stop": "stop",
+}
 # TOML key -> (WalkConfig field, CLI option, type).
 CONFIG_KEYS = {
-    "gait": ("gait", "--gait", str), "preset": ("preset", "--preset", str),
-    "law": ("law", "--law", str), "period": ("period_s", "--period", float),
+    "gait": ("gait", "--gait", str),
+    "preset": ("preset", "--preset", str),
+    "law": ("law", "--law", str),
+    "period": ("period_s", "--period", float),
     "step_length": ("step_length_m", "--step-length", float),
-    "lift": ("lift_m", "--lift", float), "heading": ("heading_rad", "--heading", float),
+    "lift": ("lift_m", "--lift", float),
+    "heading": ("heading_rad", "--heading", float),
     "yaw_rate": ("yaw_rate_rad_s", "--yaw-rate", float),
     "control_hz": ("control_hz", "--rate", float),
     "attitude_control": ("attitude_control", "--attitude-control", bool),
@@ -107,13 +117,14 @@ class Command:
     stop: bool = False
 
     def __post_init__(self):
-        checks = {"t_s": ("t", ">= 0 s", lambda x: x >= 0),
-                  "heading_rad": ("heading", "a finite angle, rad", lambda x: True),
-                  "yaw_rate_rad_s": ("yaw_rate", "a finite rate, rad/s", lambda x: True),
-                  "period_s": ("period", "> 0 s", lambda x: x > 0),
-                  "step_length_m": ("step_length", f"in [0, {MAX_STEP_LENGTH_M}] m",
-                                    lambda x: 0 <= x <= MAX_STEP_LENGTH_M),
-                  "speed_mps": ("speed", ">= 0 m/s", lambda x: x >= 0)}
+        checks = {
+            "t_s": ("t", ">= 0 s", lambda x: x >= 0),
+            "heading_rad": ("heading", "a finite angle, rad", lambda x: True),
+            "yaw_rate_rad_s": ("yaw_rate", "a finite rate, rad/s", lambda x: True),
+            "period_s": ("period", "> 0 s", lambda x: x > 0),
+            "step_length_m": ("step_length", f"in [0, {MAX_STEP_LENGTH_M}] m", lambda x: 0 <= x <= MAX_STEP_LENGTH_M),
+            "speed_mps": ("speed", ">= 0 m/s", lambda x: x >= 0),
+        }
         for name, (key, allowed, ok) in checks.items():
             v = getattr(self, name)
             if v is not None:
@@ -123,24 +134,31 @@ class Command:
         if not isinstance(self.stop, bool):
             raise ParameterError("stop", self.stop, "true or false")
         if not self.changes():
-            raise ParameterError("command", "no change", "at least one change ("
-                                 + ", ".join(k for k in COMMAND_KEYS if k != "t") + ")")
+            raise ParameterError(
+                "command", "no change", "at least one change (" + ", ".join(k for k in COMMAND_KEYS if k != "t") + ")"
+            )
 
     def changes(self) -> dict:
         """The fields this command changes (not t_s; stop only if True)."""
-        out = {f.name: getattr(self, f.name) for f in fields(self)
-               if f.name not in ("t_s", "stop") and getattr(self, f.name) is not None}
+        out = {
+            f.name: getattr(self, f.name)
+            for f in fields(self)
+            if f.name not in ("t_s", "stop") and getattr(self, f.name) is not None
+        }
         if self.stop:
             out["stop"] = True
         return out
 
     def to_json_obj(self) -> dict:
         """This command with the JSON key names (inverse of :meth:`from_json_obj`)."""
-        return {k: getattr(self, f) for k, f in COMMAND_KEYS.items()
-                if getattr(self, f) is not None and (k != "stop" or self.stop)}
+        return {
+            k: getattr(self, f)
+            for k, f in COMMAND_KEYS.items()
+            if getattr(self, f) is not None and (k != "stop" or self.stop)
+        }
 
     @classmethod
-    def from_json_obj(cls, obj: dict, where: str) -> "Command":
+    def from_json_obj(cls, obj: dict, where: str) -> Command:
         """A command from a JSON object; faults raise ConfigError(where, key, ...)."""
         if not isinstance(obj, dict):
             raise ConfigError(where, "json", f"expected a JSON object, got {obj!r}")
@@ -244,17 +262,22 @@ class WalkConfig:
     duration_s: float = 20.0
 
     def __post_init__(self):
-        for name, choices, kind in (("gait", GAIT_NAMES, "gait"), ("preset", PRESET_NAMES, "preset"),
-                                    ("law", LAWS, "tracking law")):
+        for name, choices, kind in (
+            ("gait", GAIT_NAMES, "gait"),
+            ("preset", PRESET_NAMES, "preset"),
+            ("law", LAWS, "tracking law"),
+        ):
             if getattr(self, name) not in choices:
                 raise UnknownNameError(kind, getattr(self, name), choices)
-        checks = {"period_s": ("> 0 s", lambda x: x > 0),
-                  "step_length_m": (f"in [0, {MAX_STEP_LENGTH_M}] m", lambda x: 0 <= x <= MAX_STEP_LENGTH_M),
-                  "lift_m": (f"in [0, {MAX_LIFT_M}] m", lambda x: 0 <= x <= MAX_LIFT_M),
-                  "heading_rad": ("a finite angle, rad", lambda x: True),
-                  "yaw_rate_rad_s": ("a finite rate, rad/s", lambda x: True),
-                  "control_hz": (f"in (0, {MAX_CONTROL_HZ:g}] Hz", lambda x: 0 < x <= MAX_CONTROL_HZ),
-                  "duration_s": ("> 0 s", lambda x: x > 0)}
+        checks = {
+            "period_s": ("> 0 s", lambda x: x > 0),
+            "step_length_m": (f"in [0, {MAX_STEP_LENGTH_M}] m", lambda x: 0 <= x <= MAX_STEP_LENGTH_M),
+            "lift_m": (f"in [0, {MAX_LIFT_M}] m", lambda x: 0 <= x <= MAX_LIFT_M),
+            "heading_rad": ("a finite angle, rad", lambda x: True),
+            "yaw_rate_rad_s": ("a finite rate, rad/s", lambda x: True),
+            "control_hz": (f"in (0, {MAX_CONTROL_HZ:g}] Hz", lambda x: 0 < x <= MAX_CONTROL_HZ),
+            "duration_s": ("> 0 s", lambda x: x > 0),
+        }
         option = {f: opt for f, opt, _ in CONFIG_KEYS.values()}
         for name, (allowed, ok) in checks.items():
             v = getattr(self, name)
@@ -268,7 +291,7 @@ class WalkConfig:
             raise ParameterError("schedule", self.schedule, "a sequence of Commands with t given")
         object.__setattr__(self, "schedule", tuple(sorted(sched, key=lambda c: c.t_s)))
 
-    def open_loop(self) -> "WalkConfig":
+    def open_loop(self) -> WalkConfig:
         """A copy with every feedback loop off."""
         return replace(self, attitude_control=False, heading_hold=False, touch_feedback=False)
 
@@ -280,9 +303,16 @@ class WalkConfig:
 
     def to_toml(self) -> str:
         """TOML text that :func:`load_config` reads back to an equal WalkConfig."""
+
         def val(v):
-            return ("true" if v else "false") if isinstance(v, bool) else \
-                json.dumps(v) if isinstance(v, str) else repr(float(v))
+            return (
+                ("true" if v else "false")
+                if isinstance(v, bool)
+                else json.dumps(v)
+                if isinstance(v, str)
+                else repr(float(v))
+            )
+
         d = self.to_dict()
         sched = d.pop("schedule")
         lines = [f"{k} = {val(v)}" for k, v in d.items() if v is not None]
@@ -335,6 +365,7 @@ def _number(option: str, unit: str):
         if not math.isfinite(v):
             raise argparse.ArgumentTypeError(f"{option} must be a finite number ({unit}), got {text!r}")
         return v
+
     return parse
 
 
@@ -346,18 +377,20 @@ def add_walk_options(parser: argparse.ArgumentParser) -> None:
     g.add_argument("--preset", choices=PRESET_NAMES, help="CPG preset (default: default)")
     g.add_argument("--law", choices=LAWS, help="foot tracking law (default: pinv)")
     for opt, meta, unit, text in (
-            ("--period", "S", "s", "CPG cycle, s (default: the preset's, 2 s)"),
-            ("--step-length", "M", "m", f"stroke length, m, 0..{MAX_STEP_LENGTH_M} (default: 0.07)"),
-            ("--lift", "M", "m", f"foot lift, m, 0..{MAX_LIFT_M} (default: the mapping's)"),
-            ("--heading", "RAD", "rad", "walking direction, rad (default: 0 = forward)"),
-            ("--yaw-rate", "RAD_S", "rad/s", "turning rate, rad/s (default: 0)"),
-            ("--rate", "HZ", "Hz", "control rate, Hz, up to 1000 (default: 100)"),
-            ("--duration", "S", "s", "length of the walk, s (default: 20)")):
+        ("--period", "S", "s", "CPG cycle, s (default: the preset's, 2 s)"),
+        ("--step-length", "M", "m", f"stroke length, m, 0..{MAX_STEP_LENGTH_M} (default: 0.07)"),
+        ("--lift", "M", "m", f"foot lift, m, 0..{MAX_LIFT_M} (default: the mapping's)"),
+        ("--heading", "RAD", "rad", "walking direction, rad (default: 0 = forward)"),
+        ("--yaw-rate", "RAD_S", "rad/s", "turning rate, rad/s (default: 0)"),
+        ("--rate", "HZ", "Hz", "control rate, Hz, up to 1000 (default: 100)"),
+        ("--duration", "S", "s", "length of the walk, s (default: 20)"),
+    ):
         g.add_argument(opt, metavar=meta, type=_number(opt, unit), help=text)
     g.add_argument("--transitions", metavar="GAIT@S,...", help="gait changes, e.g. quadruped@10,wave@20")
     g.add_argument("--script", metavar="FILE.jsonl", help="timed commands, one JSON object per line")
-    g.add_argument("--commands", metavar="SRC", choices=("-",),
-                   help="read live JSON-lines commands from SRC ('-' = stdin)")
+    g.add_argument(
+        "--commands", metavar="SRC", choices=("-",), help="read live JSON-lines commands from SRC ('-' = stdin)"
+    )
     g.add_argument("--attitude-control", action="store_true", help="level the body from the IMU")
     g.add_argument("--touch-feedback", action="store_true", help="end swings at foot contact")
     g.add_argument("--no-heading-hold", action="store_true", help="do not correct heading drift")
@@ -369,16 +402,25 @@ def config_from_args(args: argparse.Namespace, base: WalkConfig | None = None) -
     """The WalkConfig of parsed walking options: file (or base, or defaults), then options."""
     cfg = load_config(args.config) if getattr(args, "config", None) else (base or WalkConfig())
     over = {}
-    for dest, field in (("gait", "gait"), ("preset", "preset"), ("law", "law"),
-                        ("period", "period_s"), ("step_length", "step_length_m"),
-                        ("lift", "lift_m"), ("heading", "heading_rad"),
-                        ("yaw_rate", "yaw_rate_rad_s"), ("rate", "control_hz"),
-                        ("duration", "duration_s")):
+    for dest, field in (
+        ("gait", "gait"),
+        ("preset", "preset"),
+        ("law", "law"),
+        ("period", "period_s"),
+        ("step_length", "step_length_m"),
+        ("lift", "lift_m"),
+        ("heading", "heading_rad"),
+        ("yaw_rate", "yaw_rate_rad_s"),
+        ("rate", "control_hz"),
+        ("duration", "duration_s"),
+    ):
         if getattr(args, dest, None) is not None:
             over[field] = getattr(args, dest)
-    for dest, field, value in (("attitude_control", "attitude_control", True),
-                               ("touch_feedback", "touch_feedback", True),
-                               ("no_heading_hold", "heading_hold", False)):
+    for dest, field, value in (
+        ("attitude_control", "attitude_control", True),
+        ("touch_feedback", "touch_feedback", True),
+        ("no_heading_hold", "heading_hold", False),
+    ):
         if getattr(args, dest, False):
             over[field] = value
     extra = ()

@@ -35,9 +35,9 @@ from ..robot import Robot, load_robot
 from .config import MAX_STEP_LENGTH_M, Command, WalkConfig
 from .feedback import FeedbackGains, feedback_init, feedback_step
 from .mapping import Calibration, MapperState, strokes
+from .tick_kernel import FLAG_INVALID, FLAG_POSITION, FLAG_UNREACHABLE, FLAG_VELOCITY, TickBuffers
 from .touch import DIRECTION_DEADBAND_NM, JOINT1_TOUCH_SIGN, _direction_step
 from .tracking import TrackingParams
-from .tick_kernel import FLAG_INVALID, FLAG_POSITION, FLAG_UNREACHABLE, FLAG_VELOCITY, TickBuffers
 from .walker import Tick, Walker, WalkerState, make_walker, walk_mapping
 
 TOUCH_SIGN = np.array(JOINT1_TOUCH_SIGN)
@@ -88,9 +88,14 @@ def _mixed(old: Walker, new: Walker, use_new: np.ndarray) -> Walker:
     def pick(x, y):
         return np.where(use_new, y, x)
 
-    cal = Calibration(period_s=b.period_s, duty_factor=b.duty_factor, threshold=pick(a.threshold, b.threshold),
-                      peak=pick(a.peak, b.peak), swing_s=pick(a.swing_s, b.swing_s),
-                      stance_s=pick(a.stance_s, b.stance_s))
+    cal = Calibration(
+        period_s=b.period_s,
+        duty_factor=b.duty_factor,
+        threshold=pick(a.threshold, b.threshold),
+        peak=pick(a.peak, b.peak),
+        swing_s=pick(a.swing_s, b.swing_s),
+        stance_s=pick(a.stance_s, b.stance_s),
+    )
     return replace(new, calibration=cal, stroke=np.where(use_new[:, None], new.stroke, old.stroke))
 
 
@@ -113,8 +118,9 @@ class Controller:
         self.walker, first = self._build(self.gait, self.period_s)
         self._load(first)
         self.q_stand = first.q.copy()
-        self.gains = FeedbackGains(attitude=config.attitude_control, heading=config.heading_hold,
-                                   touch=config.touch_feedback)
+        self.gains = FeedbackGains(
+            attitude=config.attitude_control, heading=config.heading_hold, touch=config.touch_feedback
+        )
         self.step_length_m = self.walker.mapping.step_length_m
         self.heading_rad = float(config.heading_rad)
         self.yaw_rate_rad_s = float(config.yaw_rate_rad_s)
@@ -150,14 +156,20 @@ class Controller:
             walker, state = make_walker(gait, cfg.preset, cfg.law, cfg.control_hz, mapping, self.robot)
             if period_s is not None:
                 net = gait_network(gait, cfg.preset).with_period_scale(period_s / walker.calibration.period_s)
-                walker, state = Walker.create(self.robot, net, gait_spec(gait, cfg.preset).duty_factor, mapping,
-                                              TrackingParams(law=cfg.law, dt=1.0 / cfg.control_hz))
+                walker, state = Walker.create(
+                    self.robot,
+                    net,
+                    gait_spec(gait, cfg.preset).duty_factor,
+                    mapping,
+                    TrackingParams(law=cfg.law, dt=1.0 / cfg.control_hz),
+                )
             self._walkers[key] = (walker, state)
         return self._walkers[key]
 
     def _straight_stroke(self) -> np.ndarray:
-        mapping = self.walker.mapping.replace(step_length_m=self.step_length_m, heading_rad=self.heading_rad,
-                                              yaw_rate_rad_s=0.0)
+        mapping = self.walker.mapping.replace(
+            step_length_m=self.step_length_m, heading_rad=self.heading_rad, yaw_rate_rad_s=0.0
+        )
         return strokes(mapping, self.walker.feet0, self.walker.calibration.stance_s)
 
     # -- commands -------------------------------------------------------------------------
@@ -184,8 +196,12 @@ class Controller:
             step = cmd.speed_mps * cal.duty_factor * cal.period_s
             if step > MAX_STEP_LENGTH_M:
                 top = MAX_STEP_LENGTH_M / (cal.duty_factor * cal.period_s)
-                raise ParameterError("speed", cmd.speed_mps, f"<= {top:.3f} m/s for the {new[0]} gait at a "
-                                     f"{cal.period_s:g} s cycle (a {MAX_STEP_LENGTH_M} m stroke)")
+                raise ParameterError(
+                    "speed",
+                    cmd.speed_mps,
+                    f"<= {top:.3f} m/s for the {new[0]} gait at a "
+                    f"{cal.period_s:g} s cycle (a {MAX_STEP_LENGTH_M} m stroke)",
+                )
         return new
 
     def submit(self, cmd: Command) -> None:
@@ -220,20 +236,34 @@ class Controller:
     def state(self) -> WalkerState:
         """The walker's state now (a copy)."""
         b = self._buf
-        mapper = MapperState(t=self._t, swing=b.swing.copy(), phase_start_s=b.phase_start.copy(),
-                             start_offset=b.start_off.copy(), offset=b.offset.copy(), y_prev=b.y_prev.copy())
+        mapper = MapperState(
+            t=self._t,
+            swing=b.swing.copy(),
+            phase_start_s=b.phase_start.copy(),
+            start_offset=b.start_off.copy(),
+            offset=b.offset.copy(),
+            y_prev=b.y_prev.copy(),
+        )
         return WalkerState(t=self._t, cpg=self._cpg.copy(), mapper=mapper, q=b.q.copy(), target=b.target.copy())
 
     def _load(self, ws: WalkerState) -> None:
         """Take ``ws`` into the controller's own buffers (the tick then updates them in place)."""
         m = ws.mapper
         self._t, self._cpg = float(ws.t), np.array(ws.cpg, dtype=float)
-        self._buf = TickBuffers(swing=m.swing.copy(), phase_start=np.array(m.phase_start_s, dtype=float),
-                                start_off=np.array(m.start_offset, dtype=float), offset=np.array(m.offset, dtype=float),
-                                y_prev=np.array(m.y_prev, dtype=float), q=np.array(ws.q, dtype=float),
-                                target=np.array(ws.target, dtype=float), foot=np.empty((N_LEGS, 3)),
-                                err=np.empty((N_LEGS, 3)), qdot=np.empty((N_LEGS, 4)),
-                                flags=np.zeros((N_LEGS, 4), dtype=np.bool_), y_now=np.empty(N_LEGS))
+        self._buf = TickBuffers(
+            swing=m.swing.copy(),
+            phase_start=np.array(m.phase_start_s, dtype=float),
+            start_off=np.array(m.start_offset, dtype=float),
+            offset=np.array(m.offset, dtype=float),
+            y_prev=np.array(m.y_prev, dtype=float),
+            q=np.array(ws.q, dtype=float),
+            target=np.array(ws.target, dtype=float),
+            foot=np.empty((N_LEGS, 3)),
+            err=np.empty((N_LEGS, 3)),
+            qdot=np.empty((N_LEGS, 4)),
+            flags=np.zeros((N_LEGS, 4), dtype=np.bool_),
+            y_now=np.empty(N_LEGS),
+        )
 
     def _start_switch(self) -> None:
         gait, period = self._switch
@@ -257,8 +287,13 @@ class Controller:
             self._fs = feedback_init(float(obs.rpy[2]) if obs.rpy is not None else 0.0)
         touch = None
         if obs.load is not None and math.isfinite(obs.load[0, 0]):
-            self._touch = _direction_step(np.ascontiguousarray(obs.load[:, 0]), self._touch, TOUCH_SIGN, DIRECTION_DEADBAND_NM,
-                                          np.empty(N_LEGS, dtype=np.bool_))
+            self._touch = _direction_step(
+                np.ascontiguousarray(obs.load[:, 0]),
+                self._touch,
+                TOUCH_SIGN,
+                DIRECTION_DEADBAND_NM,
+                np.empty(N_LEGS, dtype=np.bool_),
+            )
             touch = self._touch
         if self._switch is not None and b.swing[0] and b.phase_start[0] >= self._t - 1.5 * dt:
             self._start_switch()
@@ -283,20 +318,42 @@ class Controller:
         feet_z = None
         if ws is not None and obs.q is not None and np.isfinite(obs.q).all():
             feet_z = walker.feet(obs.q)[:, 2] - walker.feet0[:, 2]
-        self._fs, ws_new, ov = feedback_step(self.gains, self._fs, walker, ws, obs.rpy, touch, dt, feet_z,
-                                             self.yaw_rate_rad_s, stroke=self._stroke_now, stroke_yaw_rate=0.0)
+        self._fs, ws_new, ov = feedback_step(
+            self.gains,
+            self._fs,
+            walker,
+            ws,
+            obs.rpy,
+            touch,
+            dt,
+            feet_z,
+            self.yaw_rate_rad_s,
+            stroke=self._stroke_now,
+            stroke_yaw_rate=0.0,
+        )
         if ws_new is not ws:
             self._load(replace(ws_new, cpg=self._cpg))
             b = self._buf
         swing0, q0, target0 = b.swing.copy(), b.q.copy(), b.target.copy()
         aep, pep = walker._ends(ov.stroke)
-        self._cpg = walker._kernel(self._cpg, walker.consts, b, self._t, ov.feet0, aep, pep,
-                                   _NO_FEED if feed is None else feed)
+        self._cpg = walker._kernel(
+            self._cpg, walker.consts, b, self._t, ov.feet0, aep, pep, _NO_FEED if feed is None else feed
+        )
         self._t += dt
         f = b.flags
-        tick = Tick(t=t, y=b.y_now.copy(), swing=swing0, q=q0, qdot=b.qdot.copy(), foot=b.foot.copy(),
-                    target=target0, error=b.err.copy(), saturated=f[:, FLAG_VELOCITY] | f[:, FLAG_POSITION],
-                    unreachable=f[:, FLAG_UNREACHABLE].copy(), invalid=f[:, FLAG_INVALID].copy())
+        tick = Tick(
+            t=t,
+            y=b.y_now.copy(),
+            swing=swing0,
+            q=q0,
+            qdot=b.qdot.copy(),
+            foot=b.foot.copy(),
+            target=target0,
+            error=b.err.copy(),
+            saturated=f[:, FLAG_VELOCITY] | f[:, FLAG_POSITION],
+            unreachable=f[:, FLAG_UNREACHABLE].copy(),
+            invalid=f[:, FLAG_INVALID].copy(),
+        )
         if turning:  # a new stroke starts with a leg's next phase (a swing onset, a touchdown)
             began = b.phase_start != ps0
             if began.any():
@@ -304,5 +361,12 @@ class Controller:
                 if np.array_equal(self._stroke_now, self._stroke_goal):
                     self._stroke_now = self._stroke_goal
         self.k += 1
-        return Action(t_s=t, q=b.q.copy(), gait=self.gait, tick=tick, touch=self._touch.copy(),
-                      yaw_rate_rad_s=ov.yaw_rate_rad_s, heading_rad=self.heading_rad)
+        return Action(
+            t_s=t,
+            q=b.q.copy(),
+            gait=self.gait,
+            tick=tick,
+            touch=self._touch.copy(),
+            yaw_rate_rad_s=ov.yaw_rate_rad_s,
+            heading_rad=self.heading_rad,
+        )

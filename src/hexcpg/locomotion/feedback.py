@@ -79,10 +79,19 @@ def _wrap(a: float) -> float:
     return (a + math.pi) % (2 * math.pi) - math.pi
 
 
-def feedback_step(gains: FeedbackGains, fs: FeedbackState, walker: Walker, ws: WalkerState,
-                  rpy: np.ndarray | None, touch: np.ndarray | None, dt: float, feet_z: np.ndarray | None = None,
-                  yaw_rate_cmd: float = 0.0, stroke: np.ndarray | None = None,
-                  stroke_yaw_rate: float | None = None) -> tuple[FeedbackState, WalkerState, Overrides]:
+def feedback_step(
+    gains: FeedbackGains,
+    fs: FeedbackState,
+    walker: Walker,
+    ws: WalkerState,
+    rpy: np.ndarray | None,
+    touch: np.ndarray | None,
+    dt: float,
+    feet_z: np.ndarray | None = None,
+    yaw_rate_cmd: float = 0.0,
+    stroke: np.ndarray | None = None,
+    stroke_yaw_rate: float | None = None,
+) -> tuple[FeedbackState, WalkerState, Overrides]:
     """One tick of feedback from the IMU's ``rpy`` (3,) rad, ``touch`` (6,) bool and the
     feet's measured body-frame heights ``feet_z`` (6,) m (forward kinematics of the servos'
     positions; needed for touch feedback).
@@ -116,8 +125,11 @@ def feedback_step(gains: FeedbackGains, fs: FeedbackState, walker: Walker, ws: W
         rate += max(-HEADING_MAX_RATE_RAD_S, min(HEADING_MAX_RATE_RAD_S, -gains.heading_gain * err))
     fs_new = FeedbackState(attitude_i=att_i, yaw_ref=fs.yaw_ref + yaw_rate_cmd * dt, ground_z=ground)
     ws_new = ws if not touching or mapper is ws.mapper else replace(ws, mapper=mapper)
-    base, base_rate = ((walker.stroke, walker.mapping.yaw_rate_rad_s) if stroke is None
-                       else (stroke, walker.mapping.yaw_rate_rad_s if stroke_yaw_rate is None else stroke_yaw_rate))
+    base, base_rate = (
+        (walker.stroke, walker.mapping.yaw_rate_rad_s)
+        if stroke is None
+        else (stroke, walker.mapping.yaw_rate_rad_s if stroke_yaw_rate is None else stroke_yaw_rate)
+    )
     stroke = _stroke(walker, base, base_rate, rate)
     if attitude:  # the ground is tilted by the correction: strokes follow it
         stroke = stroke.copy()
@@ -137,8 +149,9 @@ def _stroke(walker: Walker, base: np.ndarray, base_rate: float, yaw_rate: float)
     return out
 
 
-def _touchdowns(walker: Walker, m: MapperState, ground: np.ndarray, touch: np.ndarray, feet_z: np.ndarray,
-                dt: float) -> tuple[MapperState, np.ndarray]:
+def _touchdowns(
+    walker: Walker, m: MapperState, ground: np.ndarray, touch: np.ndarray, feet_z: np.ndarray, dt: float
+) -> tuple[MapperState, np.ndarray]:
     """End swings that touch the ground late in the swing; relax ground heights in swing.
 
     A touching leg's ground height is where its foot is, measured against the feet on

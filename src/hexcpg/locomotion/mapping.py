@@ -80,17 +80,20 @@ class MappingParams:
         for name in ("heading_rad", "yaw_rate_rad_s"):
             if not np.isfinite(getattr(self, name)):
                 raise ParameterError(name, getattr(self, name), "finite")
-        for name, choices in (("threshold", THRESHOLD_RULES), ("swing_profile", SWING_PROFILES),
-                              ("swing_time", SWING_TIMES)):
+        for name, choices in (
+            ("threshold", THRESHOLD_RULES),
+            ("swing_profile", SWING_PROFILES),
+            ("swing_time", SWING_TIMES),
+        ):
             if getattr(self, name) not in choices:
                 raise UnknownNameError(name, getattr(self, name), choices)
 
-    def replace(self, **changes) -> "MappingParams":
+    def replace(self, **changes) -> MappingParams:
         return replace(self, **changes)
 
 
 def mapping_preset(preset: str, **changes) -> MappingParams:
-    """"default" (centred stroke, duty threshold, cosine swing) or "thesis" (eqs. 4.2-4.3)."""
+    """ "default" (centred stroke, duty threshold, cosine swing) or "thesis" (eqs. 4.2-4.3)."""
     if preset not in MAPPING_PRESETS:
         raise UnknownNameError("preset", preset, MAPPING_PRESETS)
     if preset == "thesis":
@@ -126,8 +129,7 @@ class Calibration:
         return self.peak / np.maximum(self.peak - self.threshold, 1e-12)
 
 
-def calibrate(y_cycle: np.ndarray, period_s: float, duty_factor: float,
-              params: MappingParams) -> Calibration:
+def calibrate(y_cycle: np.ndarray, period_s: float, duty_factor: float, params: MappingParams) -> Calibration:
     """A :class:`Calibration` from one settled cycle of outputs ``y_cycle`` (T, 6).
 
     The samples must cover one period at a uniform rate.
@@ -147,9 +149,14 @@ def calibrate(y_cycle: np.ndarray, period_s: float, duty_factor: float,
     if params.swing_time == "designed":
         frac_swing = np.full(N_LEGS, 1.0 - duty_factor)
     frac_swing = np.clip(frac_swing, 1e-3, 1 - 1e-3)
-    return Calibration(period_s=float(period_s), duty_factor=float(duty_factor), threshold=threshold,
-                       peak=y.max(axis=0), swing_s=frac_swing * period_s,
-                       stance_s=(1.0 - frac_swing) * period_s)
+    return Calibration(
+        period_s=float(period_s),
+        duty_factor=float(duty_factor),
+        threshold=threshold,
+        peak=y.max(axis=0),
+        swing_s=frac_swing * period_s,
+        stance_s=(1.0 - frac_swing) * period_s,
+    )
 
 
 def strokes(params: MappingParams, feet0: np.ndarray, stance_s: np.ndarray) -> np.ndarray:
@@ -188,9 +195,14 @@ class MapperState:
 
 def initial_mapper_state(t0: float, y0: np.ndarray) -> MapperState:
     """Every foot standing at P_0. A leg swings only after an upward threshold crossing."""
-    return MapperState(t=float(t0), swing=np.zeros(N_LEGS, bool), phase_start_s=np.full(N_LEGS, float(t0)),
-                       start_offset=np.zeros((N_LEGS, 3)), offset=np.zeros((N_LEGS, 3)),
-                       y_prev=np.full(N_LEGS, np.inf))
+    return MapperState(
+        t=float(t0),
+        swing=np.zeros(N_LEGS, bool),
+        phase_start_s=np.full(N_LEGS, float(t0)),
+        start_offset=np.zeros((N_LEGS, 3)),
+        offset=np.zeros((N_LEGS, 3)),
+        y_prev=np.full(N_LEGS, np.inf),
+    )
 
 
 def _progress(elapsed: np.ndarray, duration: np.ndarray, profile: str) -> np.ndarray:
@@ -198,8 +210,9 @@ def _progress(elapsed: np.ndarray, duration: np.ndarray, profile: str) -> np.nda
     return 0.5 - 0.5 * np.cos(np.pi * s) if profile == "cosine" else s
 
 
-def map_step(params: MappingParams, cal: Calibration, stroke: np.ndarray, state: MapperState,
-             y: np.ndarray, t: float) -> MapperState:
+def map_step(
+    params: MappingParams, cal: Calibration, stroke: np.ndarray, state: MapperState, y: np.ndarray, t: float
+) -> MapperState:
     """The mapping at time ``t`` for outputs ``y`` (6,); ``new_state.offset`` is T_m (eq. 4.1)."""
     y = np.asarray(y, dtype=float)
     thr = cal.threshold
@@ -220,5 +233,11 @@ def map_step(params: MappingParams, cal: Calibration, stroke: np.ndarray, state:
     offset = start_off + (goal - start_off) * h
     lift = params.lift_gain_m * cal.lift_scale * np.where(finite, y - thr, 0.0)
     offset[:, 2] += np.where(swing, np.maximum(lift, 0.0), 0.0)
-    return MapperState(t=float(t), swing=swing, phase_start_s=start, start_offset=start_off,
-                       offset=offset, y_prev=np.where(finite, y, state.y_prev))
+    return MapperState(
+        t=float(t),
+        swing=swing,
+        phase_start_s=start,
+        start_offset=start_off,
+        offset=offset,
+        y_prev=np.where(finite, y, state.y_prev),
+    )

@@ -170,7 +170,15 @@ def tick_kernel(cpg, c, b, t, feet0, aep, pep, F):
     W, P, cpg_dt, substeps = c.W, c.P, c.cpg_dt, c.substeps
     thr, lift, swing_s, stance_s, cosine = c.thr, c.lift, c.swing_s, c.stance_s, c.cosine
     law, K, k0, eps, lam, dt = c.law, c.K, c.k0, c.eps, c.lam, c.dt
-    lower, upper, vmax, dh, mount_rot, mount_xyz, reach = c.lower, c.upper, c.vmax, c.dh, c.mount_rot, c.mount_xyz, c.reach
+    lower, upper, vmax, dh, mount_rot, mount_xyz, reach = (
+        c.lower,
+        c.upper,
+        c.vmax,
+        c.dh,
+        c.mount_rot,
+        c.mount_xyz,
+        c.reach,
+    )
     swing, phase_start, start_off, offset, y_prev = b.swing, b.phase_start, b.start_off, b.offset, b.y_prev
     q, target, foot, err, qdot_out, flags, y_now = b.q, b.target, b.foot, b.err, b.qdot, b.flags, b.y_now
     n = q.shape[0]

@@ -11,17 +11,14 @@ magnitude detector with hysteresis for a joint that carries the weight (joint 2)
 
 from __future__ import annotations
 
-import math
-
 import numba
 import numpy as np
 
 from ..ax12a import AX12A_LOAD_DIRECTION_BIT, AX12A_LOAD_MAX_COUNT, AX12A_LOAD_RESOLUTION, AX12A_STALL_TORQUE_NM
-from ..errors import ParameterError, ShapeError
 from ..checks import as_float_or_none as _as_float_or_none
 from ..checks import check_scalar as _check_scalar
+from ..errors import ParameterError, ShapeError
 from ..legs import N_LEGS
-
 
 # ---------------------------------------------------------------------------------------
 # Touch from joint loads (thesis 2.2.2, Fig. 2.8)
@@ -41,8 +38,7 @@ def _check_load(load, name: str = "load") -> np.ndarray:
     """Load as a finite float (T, 6) or (6,) array, or :class:`ShapeError`."""
     a = _as_float_or_none(load)
     if a is None or a.ndim not in (1, 2) or a.shape[-1] != N_LEGS or not np.all(np.isfinite(a)):
-        raise ShapeError(name, np.shape(load) if a is None else a.shape,
-                         f"(T, {N_LEGS}) or ({N_LEGS},) finite N m")
+        raise ShapeError(name, np.shape(load) if a is None else a.shape, f"(T, {N_LEGS}) or ({N_LEGS},) finite N m")
     return a
 
 
@@ -91,15 +87,20 @@ def _direction_step(load1, previous, sign, deadband_nm, out):
     return out
 
 
-def touch_direction_step(load1: np.ndarray, previous: np.ndarray,
-                         sign=JOINT1_TOUCH_SIGN, deadband_nm: float = DIRECTION_DEADBAND_NM) -> np.ndarray:
+def touch_direction_step(
+    load1: np.ndarray, previous: np.ndarray, sign=JOINT1_TOUCH_SIGN, deadband_nm: float = DIRECTION_DEADBAND_NM
+) -> np.ndarray:
     """One sample of :func:`touch_from_direction` without its checks, for control loops (compiled)."""
-    return _direction_step(np.ascontiguousarray(load1, dtype=float), np.asarray(previous, dtype=np.bool_),
-                           np.asarray(sign, dtype=float), float(deadband_nm), np.empty(len(previous), dtype=np.bool_))
+    return _direction_step(
+        np.ascontiguousarray(load1, dtype=float),
+        np.asarray(previous, dtype=np.bool_),
+        np.asarray(sign, dtype=float),
+        float(deadband_nm),
+        np.empty(len(previous), dtype=np.bool_),
+    )
 
 
-def touch_from_direction(load, sign, deadband_nm: float = DIRECTION_DEADBAND_NM,
-                         initial=False) -> np.ndarray:
+def touch_from_direction(load, sign, deadband_nm: float = DIRECTION_DEADBAND_NM, initial=False) -> np.ndarray:
     """The thesis's touch detector: a leg touches when its joint-1 load has ``sign``.
 
     At each sample, leg i touches when ``sign[i] * load[i] > deadband_nm``, does not

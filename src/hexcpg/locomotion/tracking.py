@@ -88,7 +88,7 @@ class TrackingParams:
             return np.diag(THESIS_GAIN_DT) / self.dt
         return np.eye(3) * PINV_GAIN_PER_DT / self.dt
 
-    def replace(self, **changes) -> "TrackingParams":
+    def replace(self, **changes) -> TrackingParams:
         return replace(self, **changes)
 
 
@@ -99,10 +99,10 @@ def _gain_matrix(gain) -> tuple:
         g = g * np.eye(3)
     elif g.shape == (3,):
         g = np.diag(g)
-    if g.shape != (3, 3) or not np.all(np.isfinite(g)) or not np.allclose(g, g.T) \
-            or np.min(np.linalg.eigvalsh(g)) <= 0:
-        raise ParameterError("gain", gain, "a number > 0, three numbers > 0 (a diagonal) or a "
-                                           "symmetric positive definite 3x3 matrix")
+    if g.shape != (3, 3) or not np.all(np.isfinite(g)) or not np.allclose(g, g.T) or np.min(np.linalg.eigvalsh(g)) <= 0:
+        raise ParameterError(
+            "gain", gain, "a number > 0, three numbers > 0 (a diagonal) or a symmetric positive definite 3x3 matrix"
+        )
     return tuple(tuple(float(v) for v in row) for row in g)
 
 
@@ -112,13 +112,14 @@ def _inverse(law: str, jac: np.ndarray, params: TrackingParams) -> np.ndarray:
     if law == "dls":
         sigma_min = np.sqrt(np.maximum(np.linalg.eigvalsh(jjt)[..., 0], 0.0))
         ratio = np.clip(sigma_min / max(params.dls_epsilon_m, 1e-12), 0.0, 1.0)
-        lam2 = np.where(sigma_min < params.dls_epsilon_m, (1.0 - ratio ** 2) * params.dls_lambda_m ** 2, 0.0)
+        lam2 = np.where(sigma_min < params.dls_epsilon_m, (1.0 - ratio**2) * params.dls_lambda_m**2, 0.0)
         jjt = jjt + lam2[..., None, None] * np.eye(3)
     return np.swapaxes(np.linalg.solve(jjt, jac), -1, -2)
 
 
-def joint_velocity(params: TrackingParams, jac: np.ndarray, e: np.ndarray, pd_dot: np.ndarray,
-                   q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def joint_velocity(
+    params: TrackingParams, jac: np.ndarray, e: np.ndarray, pd_dot: np.ndarray, q: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
     """The law's joint velocity as (primary, null-space) parts, each (..., 4) rad/s.
 
     ``jac`` (..., 3, 4), ``e`` and ``pd_dot`` (..., 3), ``q`` (..., 4). The sum is eq. 4.15
@@ -167,9 +168,16 @@ def task_scale(primary: np.ndarray, secondary: np.ndarray, vmax: np.ndarray) -> 
     return s * primary + sec
 
 
-def limited_step(q: np.ndarray, primary: np.ndarray, secondary: np.ndarray, dt: float,
-                 lower: np.ndarray, upper: np.ndarray, vmax: np.ndarray,
-                 valid: np.ndarray) -> tuple[np.ndarray, StepLimits]:
+def limited_step(
+    q: np.ndarray,
+    primary: np.ndarray,
+    secondary: np.ndarray,
+    dt: float,
+    lower: np.ndarray,
+    upper: np.ndarray,
+    vmax: np.ndarray,
+    valid: np.ndarray,
+) -> tuple[np.ndarray, StepLimits]:
     """Euler step (eq. 4.19) under velocity and position limits.
 
     ``q``, ``primary``, ``secondary`` (L, 4); ``valid`` (L,) False holds a leg still (a

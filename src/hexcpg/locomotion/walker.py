@@ -8,26 +8,44 @@ tick. :func:`walk` runs it for a while and records a :class:`WalkLog`.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Callable, NamedTuple
+from typing import NamedTuple
 
 import numba
 import numpy as np
 
-from .tracking import TrackingParams, joint_velocity, limited_step
 from ..cpg.analysis import measure_oscillation
+from ..cpg.gaits import gait_network, gait_spec
 from ..cpg.network import CPGNetwork, simulate
 from ..cpg.oscillator import DEFAULT_DT_S, initial_state, output
 from ..cpg.theory import run_length_s
-from ..cpg.gaits import gait_network, gait_spec
 from ..errors import NotOscillatingError, ParameterError
 from ..kinematics.body import foot_jacobians, foot_positions, max_reach_m, standing_q
 from ..legs import N_LEGS
-from .mapping import (Calibration, MapperState, MappingParams, calibrate, initial_mapper_state, map_step,
-                      mapping_preset, strokes)
 from ..robot import Robot, load_robot
-from .tick_kernel import (FLAG_INVALID, FLAG_POSITION, FLAG_UNREACHABLE, FLAG_VELOCITY, LAW_CODES, TickBuffers,
-                          TickConstants, feet_kernel, tick_kernel)
+from .mapping import (
+    Calibration,
+    MapperState,
+    MappingParams,
+    calibrate,
+    initial_mapper_state,
+    map_step,
+    mapping_preset,
+    strokes,
+)
+from .tick_kernel import (
+    FLAG_INVALID,
+    FLAG_POSITION,
+    FLAG_UNREACHABLE,
+    FLAG_VELOCITY,
+    LAW_CODES,
+    TickBuffers,
+    TickConstants,
+    feet_kernel,
+    tick_kernel,
+)
+from .tracking import TrackingParams, joint_velocity, limited_step
 
 DEFAULT_CONTROL_HZ = 100.0
 # Default lift of the shipped mapping: 30 mm at the CPG's peak. Table 5.2's k_z = 0.05
@@ -101,10 +119,19 @@ class Walker:
     reach_m: float = field(default=0.0)
 
     @classmethod
-    def create(cls, robot: Robot, network: CPGNetwork, duty_factor: float, mapping: MappingParams,
-               tracking: TrackingParams, x0: np.ndarray | None = None, feet0: np.ndarray | None = None,
-               q0: np.ndarray | None = None,
-               cpg_dt: float = DEFAULT_DT_S, align_leg: int | None = None) -> tuple["Walker", WalkerState]:
+    def create(
+        cls,
+        robot: Robot,
+        network: CPGNetwork,
+        duty_factor: float,
+        mapping: MappingParams,
+        tracking: TrackingParams,
+        x0: np.ndarray | None = None,
+        feet0: np.ndarray | None = None,
+        q0: np.ndarray | None = None,
+        cpg_dt: float = DEFAULT_DT_S,
+        align_leg: int | None = None,
+    ) -> tuple[Walker, WalkerState]:
         """A walker and its first state, standing, with the CPG settled.
 
         Parameters
@@ -118,8 +145,9 @@ class Walker:
         # The CPG steps at most cpg_dt, a whole number of times per tick.
         substeps = int(np.ceil(tracking.dt / cpg_dt - 1e-9))
         cpg_dt = tracking.dt / substeps
-        warm = simulate(network, run_length_s(network.params, WARMUP_CYCLES),
-                        initial_state(N_LEGS) if x0 is None else x0, dt=cpg_dt)
+        warm = simulate(
+            network, run_length_s(network.params, WARMUP_CYCLES), initial_state(N_LEGS) if x0 is None else x0, dt=cpg_dt
+        )
         osc = measure_oscillation(warm.t, warm.y[:, 0])
         if not osc.oscillates:
             raise NotOscillatingError(f"the CPG cannot drive a walk: {osc.reason}")
@@ -130,12 +158,20 @@ class Walker:
         x = warm.final_state
         if align_leg is not None:
             x = _run_to_onset(network, x, cpg_dt, align_leg, cal.threshold[align_leg], n_cycle)
-        walker = cls(robot=robot, network=network, mapping=mapping, tracking=tracking, calibration=cal,
-                     feet0=f0, stroke=strokes(mapping, f0, cal.stance_s), cpg_dt=cpg_dt, substeps=substeps,
-                     reach_m=max_reach_m(robot))
+        walker = cls(
+            robot=robot,
+            network=network,
+            mapping=mapping,
+            tracking=tracking,
+            calibration=cal,
+            feet0=f0,
+            stroke=strokes(mapping, f0, cal.stance_s),
+            cpg_dt=cpg_dt,
+            substeps=substeps,
+            reach_m=max_reach_m(robot),
+        )
         y0 = output(x)
-        state = WalkerState(t=0.0, cpg=x, mapper=initial_mapper_state(0.0, y0), q=q_start,
-                            target=f0.copy())
+        state = WalkerState(t=0.0, cpg=x, mapper=initial_mapper_state(0.0, y0), q=q_start, target=f0.copy())
         if align_leg is not None:  # the aligned leg's onset is this very instant
             state = _start_swing(walker, state, align_leg, y0)
         return walker, state
@@ -146,17 +182,29 @@ class Walker:
         cal, m, tr, rb = self.calibration, self.mapping, self.tracking, self.robot
         aep, pep = self._ends(self.stroke)
         consts = TickConstants(
-            W=np.array(self.network.weights, dtype=float), P=np.array(self.network.rows, dtype=float),
-            cpg_dt=float(self.cpg_dt), substeps=int(self.substeps),
-            thr=np.array(cal.threshold, dtype=float), lift=np.asarray(m.lift_gain_m * cal.lift_scale, dtype=float),
-            swing_s=np.array(cal.swing_s, dtype=float), stance_s=np.array(cal.stance_s, dtype=float),
-            cosine=m.swing_profile == "cosine", law=LAW_CODES[tr.law], K=np.array(tr.k, dtype=float),
-            k0=float(tr.null_gain), eps=float(tr.dls_epsilon_m), lam=float(tr.dls_lambda_m), dt=float(tr.dt),
-            lower=np.asarray(rb.lower, dtype=float), upper=np.asarray(rb.upper, dtype=float),
+            W=np.array(self.network.weights, dtype=float),
+            P=np.array(self.network.rows, dtype=float),
+            cpg_dt=float(self.cpg_dt),
+            substeps=int(self.substeps),
+            thr=np.array(cal.threshold, dtype=float),
+            lift=np.asarray(m.lift_gain_m * cal.lift_scale, dtype=float),
+            swing_s=np.array(cal.swing_s, dtype=float),
+            stance_s=np.array(cal.stance_s, dtype=float),
+            cosine=m.swing_profile == "cosine",
+            law=LAW_CODES[tr.law],
+            K=np.array(tr.k, dtype=float),
+            k0=float(tr.null_gain),
+            eps=float(tr.dls_epsilon_m),
+            lam=float(tr.dls_lambda_m),
+            dt=float(tr.dt),
+            lower=np.asarray(rb.lower, dtype=float),
+            upper=np.asarray(rb.upper, dtype=float),
             vmax=np.asarray(rb.velocity_limit, dtype=float),
             dh=np.array([[r.d_m, r.a_m, r.alpha_rad] for r in rb.dh], dtype=float),
-            mount_rot=np.asarray(rb.mount_rot, dtype=float), mount_xyz=np.asarray(rb.mount_xyz, dtype=float),
-            reach=float(self.reach_m))
+            mount_rot=np.asarray(rb.mount_rot, dtype=float),
+            mount_xyz=np.asarray(rb.mount_xyz, dtype=float),
+            reach=float(self.reach_m),
+        )
         object.__setattr__(self, "consts", consts)
         object.__setattr__(self, "_aep_pep", (aep, pep))
 
@@ -174,8 +222,9 @@ class Walker:
     def feet(self, q: np.ndarray) -> np.ndarray:
         """(6, 3) m, body-frame feet at joint angles ``q`` (6, 4) (compiled forward kinematics)."""
         c = self.consts
-        return feet_kernel(c.dh, self.robot.mount_rot, self.robot.mount_xyz, np.asarray(q, dtype=float),
-                           np.empty((N_LEGS, 3)))
+        return feet_kernel(
+            c.dh, self.robot.mount_rot, self.robot.mount_xyz, np.asarray(q, dtype=float), np.empty((N_LEGS, 3))
+        )
 
     def _ends(self, stroke: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """AEP and PEP offsets (6, 3) of a stroke."""
@@ -183,8 +232,13 @@ class Walker:
             return 0.5 * stroke, -0.5 * stroke
         return stroke, np.zeros_like(stroke)
 
-    def tick(self, state: WalkerState, feet0: np.ndarray | None = None, feed: np.ndarray | None = None,
-             stroke: np.ndarray | None = None) -> tuple[WalkerState, Tick]:
+    def tick(
+        self,
+        state: WalkerState,
+        feet0: np.ndarray | None = None,
+        feed: np.ndarray | None = None,
+        stroke: np.ndarray | None = None,
+    ) -> tuple[WalkerState, Tick]:
         """One control tick: advance the CPG by ``tracking.dt``, map, track (compiled).
 
         Feedback may override, for this tick: ``feet0`` (6, 3), P_0 of eq. 4.1 (attitude
@@ -193,25 +247,62 @@ class Walker:
         """
         m, tr = state.mapper, self.tracking
         aep, pep = self._aep_pep if stroke is None else self._ends(np.asarray(stroke, dtype=float))
-        buf = TickBuffers(swing=m.swing.copy(), phase_start=m.phase_start_s.copy(), start_off=m.start_offset.copy(),
-                          offset=m.offset.copy(), y_prev=m.y_prev.copy(), q=state.q.copy(), target=state.target.copy(),
-                          foot=np.empty((N_LEGS, 3)), err=np.empty((N_LEGS, 3)), qdot=np.empty((N_LEGS, 4)),
-                          flags=np.zeros((N_LEGS, 4), dtype=np.bool_), y_now=np.empty(N_LEGS))
-        x = self._kernel(_plain(state.cpg), self.consts, buf, float(state.t),
-                         self.feet0 if feet0 is None else _plain(feet0), _plain(aep), _plain(pep),
-                         _NO_FEED if feed is None else _plain(feed))
+        buf = TickBuffers(
+            swing=m.swing.copy(),
+            phase_start=m.phase_start_s.copy(),
+            start_off=m.start_offset.copy(),
+            offset=m.offset.copy(),
+            y_prev=m.y_prev.copy(),
+            q=state.q.copy(),
+            target=state.target.copy(),
+            foot=np.empty((N_LEGS, 3)),
+            err=np.empty((N_LEGS, 3)),
+            qdot=np.empty((N_LEGS, 4)),
+            flags=np.zeros((N_LEGS, 4), dtype=np.bool_),
+            y_now=np.empty(N_LEGS),
+        )
+        x = self._kernel(
+            _plain(state.cpg),
+            self.consts,
+            buf,
+            float(state.t),
+            self.feet0 if feet0 is None else _plain(feet0),
+            _plain(aep),
+            _plain(pep),
+            _NO_FEED if feed is None else _plain(feed),
+        )
         t_next = state.t + tr.dt
-        mapper = MapperState(t=t_next, swing=buf.swing, phase_start_s=buf.phase_start, start_offset=buf.start_off,
-                             offset=buf.offset, y_prev=buf.y_prev)
+        mapper = MapperState(
+            t=t_next,
+            swing=buf.swing,
+            phase_start_s=buf.phase_start,
+            start_offset=buf.start_off,
+            offset=buf.offset,
+            y_prev=buf.y_prev,
+        )
         flags = buf.flags
-        tick = Tick(t=state.t, y=buf.y_now, swing=m.swing, q=state.q, qdot=buf.qdot, foot=buf.foot,
-                    target=state.target, error=buf.err, saturated=flags[:, FLAG_VELOCITY] | flags[:, FLAG_POSITION],
-                    unreachable=flags[:, FLAG_UNREACHABLE], invalid=flags[:, FLAG_INVALID])
+        tick = Tick(
+            t=state.t,
+            y=buf.y_now,
+            swing=m.swing,
+            q=state.q,
+            qdot=buf.qdot,
+            foot=buf.foot,
+            target=state.target,
+            error=buf.err,
+            saturated=flags[:, FLAG_VELOCITY] | flags[:, FLAG_POSITION],
+            unreachable=flags[:, FLAG_UNREACHABLE],
+            invalid=flags[:, FLAG_INVALID],
+        )
         return WalkerState(t=t_next, cpg=x, mapper=mapper, q=buf.q, target=buf.target), tick
 
-    def tick_reference(self, state: WalkerState, feet0: np.ndarray | None = None,
-                       feed: np.ndarray | None = None,
-                       stroke: np.ndarray | None = None) -> tuple[WalkerState, Tick]:
+    def tick_reference(
+        self,
+        state: WalkerState,
+        feet0: np.ndarray | None = None,
+        feed: np.ndarray | None = None,
+        stroke: np.ndarray | None = None,
+    ) -> tuple[WalkerState, Tick]:
         """:meth:`tick` written plainly with numpy, leg by leg (the kernel's reference)."""
         dt = self.tracking.dt
         foot = foot_positions(self.robot, state.q)
@@ -221,21 +312,32 @@ class Walker:
             x = self.network.step(x, self.cpg_dt, feed=feed)
         t_next = state.t + dt
         y_next = output(x)
-        mapper = map_step(self.mapping, self.calibration, self.stroke if stroke is None else stroke,
-                          state.mapper, y_next, t_next)
+        mapper = map_step(
+            self.mapping, self.calibration, self.stroke if stroke is None else stroke, state.mapper, y_next, t_next
+        )
         target_next = (self.feet0 if feet0 is None else feet0) + mapper.offset
         error = state.target - foot
         valid = np.all(np.isfinite(state.target), axis=1) & np.all(np.isfinite(target_next), axis=1)
         pd_dot = np.where(valid[:, None], (target_next - state.target) / dt, 0.0)
-        primary, secondary = joint_velocity(self.tracking, jac, np.where(valid[:, None], error, 0.0),
-                                            pd_dot, state.q)
-        q_next, lim = limited_step(state.q, primary, secondary, dt, self.robot.lower, self.robot.upper,
-                                   self.robot.velocity_limit, valid)
+        primary, secondary = joint_velocity(self.tracking, jac, np.where(valid[:, None], error, 0.0), pd_dot, state.q)
+        q_next, lim = limited_step(
+            state.q, primary, secondary, dt, self.robot.lower, self.robot.upper, self.robot.velocity_limit, valid
+        )
         applied = (q_next - state.q) / dt
         reach = np.linalg.norm(state.target - self.robot.mount_xyz, axis=1)
-        tick = Tick(t=state.t, y=output(state.cpg), swing=state.mapper.swing, q=state.q, qdot=applied,
-                    foot=foot, target=state.target, error=error, saturated=lim.saturated,
-                    unreachable=~(reach <= self.reach_m), invalid=lim.invalid_target)
+        tick = Tick(
+            t=state.t,
+            y=output(state.cpg),
+            swing=state.mapper.swing,
+            q=state.q,
+            qdot=applied,
+            foot=foot,
+            target=state.target,
+            error=error,
+            saturated=lim.saturated,
+            unreachable=~(reach <= self.reach_m),
+            invalid=lim.invalid_target,
+        )
         return WalkerState(t=t_next, cpg=x, mapper=mapper, q=q_next, target=target_next), tick
 
 
@@ -246,8 +348,9 @@ def _plain(a) -> np.ndarray:
     return np.array(a, dtype=np.float64, order="C")
 
 
-def _run_to_onset(network: CPGNetwork, x: np.ndarray, dt: float, leg: int, threshold: float,
-                  max_steps: int) -> np.ndarray:
+def _run_to_onset(
+    network: CPGNetwork, x: np.ndarray, dt: float, leg: int, threshold: float, max_steps: int
+) -> np.ndarray:
     """Step the CPG until ``leg``'s output crosses ``threshold`` upwards."""
     y_prev = output(x)[leg]
     for _ in range(2 * max_steps):
@@ -265,8 +368,9 @@ def _start_swing(walker: Walker, state: WalkerState, leg: int, y0: np.ndarray) -
     swing[leg] = True
     y_prev = m.y_prev.copy()
     y_prev[leg] = walker.calibration.threshold[leg]
-    mapper = MapperState(t=m.t, swing=swing, phase_start_s=m.phase_start_s, start_offset=m.start_offset,
-                         offset=m.offset, y_prev=y_prev)
+    mapper = MapperState(
+        t=m.t, swing=swing, phase_start_s=m.phase_start_s, start_offset=m.start_offset, offset=m.offset, y_prev=y_prev
+    )
     return WalkerState(t=state.t, cpg=state.cpg, mapper=mapper, q=state.q, target=state.target)
 
 
@@ -287,13 +391,14 @@ class WalkLog:
     invalid: np.ndarray
 
     @classmethod
-    def stack(cls, ticks: list[Tick]) -> "WalkLog":
+    def stack(cls, ticks: list[Tick]) -> WalkLog:
         names = cls.__dataclass_fields__.keys()
         return cls(**{k: np.array([getattr(tk, k) for tk in ticks]) for k in names})
 
 
-def run(walker: Walker, state: WalkerState, n_ticks: int,
-        on_tick: Callable[[Tick], None] | None = None) -> tuple[WalkerState, WalkLog]:
+def run(
+    walker: Walker, state: WalkerState, n_ticks: int, on_tick: Callable[[Tick], None] | None = None
+) -> tuple[WalkerState, WalkLog]:
     """Run ``n_ticks`` ticks; ``on_tick`` sees each one as it happens (telemetry)."""
     ticks = []
     for _ in range(n_ticks):
@@ -311,14 +416,21 @@ def walk_mapping(preset: str, **changes) -> MappingParams:
     return mapping_preset(preset, **changes)
 
 
-def make_walker(gait: str, preset: str = "default", law: str = "pinv", control_hz: float = DEFAULT_CONTROL_HZ,
-                mapping: MappingParams | None = None, robot: Robot | None = None,
-                x0: np.ndarray | None = None):
+def make_walker(
+    gait: str,
+    preset: str = "default",
+    law: str = "pinv",
+    control_hz: float = DEFAULT_CONTROL_HZ,
+    mapping: MappingParams | None = None,
+    robot: Robot | None = None,
+    x0: np.ndarray | None = None,
+):
     """A walker (and its first state) for a named gait and preset."""
     if not np.isfinite(control_hz) or control_hz <= 0:
         raise ParameterError("control_hz", control_hz, "> 0 Hz")
     robot = robot or load_robot()
     spec = gait_spec(gait, preset)
     tracking = TrackingParams(law=law, dt=1.0 / control_hz)
-    return Walker.create(robot, gait_network(gait, preset), spec.duty_factor, mapping or walk_mapping(preset),
-                         tracking, x0=x0)
+    return Walker.create(
+        robot, gait_network(gait, preset), spec.duty_factor, mapping or walk_mapping(preset), tracking, x0=x0
+    )

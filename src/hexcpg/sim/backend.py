@@ -19,8 +19,8 @@ import numpy as np
 
 from ..errors import HexcpgError, ParameterError, ShapeError
 from ..io.loop import move_to
-from ..locomotion.controller import Observation
 from ..legs import LEG_NAMES, N_LEGS
+from ..locomotion.controller import Observation
 from ..robot import Robot
 from . import sensors, servo
 from .mjcf import FOOT_RADIUS_M, Terrain
@@ -105,8 +105,9 @@ def _finite(a, b):
 
 
 @numba.njit(cache=True)
-def _truth_into(xpos, xmat, com, site_xpos, sensordata, base, sites, touch, i, pos_out, rpy_out, com_out,
-                feet_out, contact_out):
+def _truth_into(
+    xpos, xmat, com, site_xpos, sensordata, base, sites, touch, i, pos_out, rpy_out, com_out, feet_out, contact_out
+):
     """Row ``i`` of the ground-truth record: base position and roll/pitch/yaw, COM, feet, contacts."""
     for c in range(3):
         pos_out[i, c] = xpos[base, c]
@@ -150,8 +151,15 @@ class MujocoBackend:
     name = "mujoco"
     realtime = False
 
-    def __init__(self, model: mujoco.MjModel, robot: Robot, control_dt: float, terrain: Terrain | None = None,
-                 rng: np.random.Generator | None = None, imu: sensors.ImuModel | None = None):
+    def __init__(
+        self,
+        model: mujoco.MjModel,
+        robot: Robot,
+        control_dt: float,
+        terrain: Terrain | None = None,
+        rng: np.random.Generator | None = None,
+        imu: sensors.ImuModel | None = None,
+    ):
         self.model, self.robot = model, robot
         self.dt_s = float(control_dt)
         self.terrain = terrain
@@ -194,8 +202,16 @@ class MujocoBackend:
             self.step()
         self._imu = sensors.ImuSampler(self._imu_model, self._rng)
         self._t_start = self.t
-        _sense(self.data.qpos, self._qadr, self.zero, servo.AX12A_RESOLUTION_RAD, self.data.actuator_force,
-               self._act, np.empty((N_LEGS, N_JOINTS)), np.empty((N_LEGS, N_JOINTS)))  # compiled before the walk
+        _sense(
+            self.data.qpos,
+            self._qadr,
+            self.zero,
+            servo.AX12A_RESOLUTION_RAD,
+            self.data.actuator_force,
+            self._act,
+            np.empty((N_LEGS, N_JOINTS)),
+            np.empty((N_LEGS, N_JOINTS)),
+        )  # compiled before the walk
 
     def read(self) -> Observation:
         """Servo positions (ticks), joint loads and the IMU's attitude (bias, noise, 100 Hz)."""
@@ -227,8 +243,11 @@ class MujocoBackend:
     def joint_state(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """The joints' true angles (rad), velocities (rad/s) and actuator torques (N m), (6, 4) each."""
         d = self.data
-        return (d.qpos[self._qadr].reshape(N_LEGS, N_JOINTS).copy(), d.qvel[self._dadr].reshape(N_LEGS, N_JOINTS).copy(),
-                d.actuator_force[self._act].reshape(N_LEGS, N_JOINTS).copy())
+        return (
+            d.qpos[self._qadr].reshape(N_LEGS, N_JOINTS).copy(),
+            d.qvel[self._dadr].reshape(N_LEGS, N_JOINTS).copy(),
+            d.actuator_force[self._act].reshape(N_LEGS, N_JOINTS).copy(),
+        )
 
     def reset(self, terrain: Terrain, q: np.ndarray | None = None, clearance_m: float = 0.005) -> None:
         """The ``home`` keyframe, lifted so the lowest foot is ``clearance_m`` above the ground."""
@@ -259,8 +278,11 @@ class MujocoBackend:
             i, j = divmod(bad, N_JOINTS)
             if not math.isfinite(q[i, j]):
                 raise ParameterError("q", "non-finite", "finite joint angles (nothing was sent)")
-            raise ParameterError(f"q[{LEG_NAMES[i]} joint {j + 1}]", float(q[i, j]),
-                                 f"within [{self.robot.lower[j]:.3f}, {self.robot.upper[j]:.3f}] rad (nothing was sent)")
+            raise ParameterError(
+                f"q[{LEG_NAMES[i]} joint {j + 1}]",
+                float(q[i, j]),
+                f"within [{self.robot.lower[j]:.3f}, {self.robot.upper[j]:.3f}] rad (nothing was sent)",
+            )
         self.last_command = cmd
 
     def step(self) -> None:
@@ -282,16 +304,36 @@ class MujocoBackend:
         mujoco.mju_mat2Quat(quat, d.site_xmat[self._imu_site])
         return Reading(t=self.t, q=q, load=load, quat=quat)
 
-    def record_truth(self, i: int, base_pos: np.ndarray, rpy: np.ndarray, com: np.ndarray, foot_pos: np.ndarray,
-                     contact: np.ndarray) -> None:
+    def record_truth(
+        self, i: int, base_pos: np.ndarray, rpy: np.ndarray, com: np.ndarray, foot_pos: np.ndarray, contact: np.ndarray
+    ) -> None:
         """Write the ground truth now into row ``i`` of the given (T, ...) arrays (the loop's fast path)."""
         d = self.data
-        _truth_into(d.xpos, d.xmat, d.subtree_com, d.site_xpos, d.sensordata, self._base, self._foot_site,
-                    self._touch, i, base_pos, rpy, com, foot_pos, contact)
+        _truth_into(
+            d.xpos,
+            d.xmat,
+            d.subtree_com,
+            d.site_xpos,
+            d.sensordata,
+            self._base,
+            self._foot_site,
+            self._touch,
+            i,
+            base_pos,
+            rpy,
+            com,
+            foot_pos,
+            contact,
+        )
 
     def truth(self) -> Truth:
         d = self.data
         contact = d.sensordata[self._touch] > 0.0  # MuJoCo's touch sensors at the feet
-        return Truth(base_pos=d.xpos[self._base].copy(), base_quat=d.xquat[self._base].copy(),
-                     com=d.subtree_com[self._base].copy(), foot_pos=d.site_xpos[self._foot_site].copy(),
-                     contact=contact, torque=d.actuator_force[self._act].reshape(N_LEGS, N_JOINTS).copy())
+        return Truth(
+            base_pos=d.xpos[self._base].copy(),
+            base_quat=d.xquat[self._base].copy(),
+            com=d.subtree_com[self._base].copy(),
+            foot_pos=d.site_xpos[self._foot_site].copy(),
+            contact=contact,
+            torque=d.actuator_force[self._act].reshape(N_LEGS, N_JOINTS).copy(),
+        )

@@ -86,7 +86,9 @@ def parse_terrain(spec: str) -> Terrain:
         if not (math.isfinite(deg) and math.isfinite(direction)) or not 0.0 <= deg < 90.0:
             raise ParameterError("terrain", spec, "slope:DEG with 0 <= DEG < 90 (degrees)")
         if deg > MAX_SLOPE_DEG:
-            raise ParameterError("terrain", spec, f"slope:DEG with DEG <= {MAX_SLOPE_DEG:g} (the servos cannot hold more)")
+            raise ParameterError(
+                "terrain", spec, f"slope:DEG with DEG <= {MAX_SLOPE_DEG:g} (the servos cannot hold more)"
+            )
         return Terrain("slope", math.radians(deg), math.radians(direction))
     if parts[0] == "rough" and len(nums) == 1:
         h = nums[0]
@@ -139,24 +141,33 @@ def robot_xml(robot: Robot) -> str:
     half = [robot.L_m / 2, max(robot.E_m, robot.W_m) / 2 * 0.8, BODY_HALF_HEIGHT_M]
     legs = "\n".join(_leg_xml(robot, i) for i in range(len(LEG_NAMES)))
     joints = [f"{leg}_j{j + 1}" for leg in LEG_NAMES for j in range(4)]
-    acts = "\n".join(f'<position name="{jn}" joint="{jn}" ctrlrange="{robot.lower[k % 4]:.9g} '
-                     f'{robot.upper[k % 4]:.9g}"/>' for k, jn in enumerate(joints))
-    sensors = "\n".join([f'<jointpos name="{jn}_pos" joint="{jn}"/>' for jn in joints]
-                        + [f'<actuatorfrc name="{jn}_load" actuator="{jn}"/>' for jn in joints]
-                        + [f'<touch name="{leg}_touch" site="{leg}_foot"/>' for leg in LEG_NAMES]
-                        + ['<framequat name="imu_quat" objtype="site" objname="imu"/>',
-                           '<gyro name="imu_gyro" site="imu"/>', '<accelerometer name="imu_acc" site="imu"/>'])
+    acts = "\n".join(
+        f'<position name="{jn}" joint="{jn}" ctrlrange="{robot.lower[k % 4]:.9g} {robot.upper[k % 4]:.9g}"/>'
+        for k, jn in enumerate(joints)
+    )
+    sensors = "\n".join(
+        [f'<jointpos name="{jn}_pos" joint="{jn}"/>' for jn in joints]
+        + [f'<actuatorfrc name="{jn}_load" actuator="{jn}"/>' for jn in joints]
+        + [f'<touch name="{leg}_touch" site="{leg}_foot"/>' for leg in LEG_NAMES]
+        + [
+            '<framequat name="imu_quat" objtype="site" objname="imu"/>',
+            '<gyro name="imu_gyro" site="imu"/>',
+            '<accelerometer name="imu_acc" site="imu"/>',
+        ]
+    )
     z0 = standing_height_m(robot)
     home_q = _f(np.tile(robot.standing_q, len(LEG_NAMES)))
     home_ctrl = home_q
     return f"""<mujoco model="{robot.name}">
   <compiler angle="radian" autolimits="true"/>
-  <option timestep="{TIMESTEP_S}" integrator="implicitfast" iterations="{SOLVER_ITERATIONS}" ls_iterations="{SOLVER_LS_ITERATIONS}"/>
+  <option timestep="{TIMESTEP_S}" integrator="implicitfast" iterations="{SOLVER_ITERATIONS}"
+          ls_iterations="{SOLVER_LS_ITERATIONS}"/>
   <default>
     <joint type="hinge" axis="0 0 1" damping="{servo.SERVO_DAMPING_NM_S:.9g}"
            armature="{servo.SERVO_ARMATURE_KG_M2:.9g}" frictionloss="{servo.SERVO_FRICTION_NM:.9g}"/>
     <geom contype="0" conaffinity="0" rgba="0.25 0.3 0.4 1"/>
-    <position kp="{servo.SERVO_KP_NM_PER_RAD:.9g}" forcerange="{-servo.AX12A_STALL_TORQUE_NM:.9g} {servo.AX12A_STALL_TORQUE_NM:.9g}"/>
+    <position kp="{servo.SERVO_KP_NM_PER_RAD:.9g}"
+              forcerange="{-servo.AX12A_STALL_TORQUE_NM:.9g} {servo.AX12A_STALL_TORQUE_NM:.9g}"/>
     <default class="foot">
       <geom type="sphere" contype="1" conaffinity="1" condim="3" friction="{FOOT_FRICTION} 0.005 0.0001"
             solref="0.01 1" rgba="0.9 0.5 0.1 1"/>
@@ -204,17 +215,23 @@ def scene_xml(terrain: Terrain, seed: int = 0) -> tuple[str, dict]:
         ground = '<geom name="floor" type="plane" size="0 0 0.05" material="grid" contype="1" conaffinity="1"/>'
     elif terrain.kind == "slope":
         axis = (-math.sin(terrain.direction_rad), math.cos(terrain.direction_rad), 0.0)
-        ground = (f'<geom name="floor" type="plane" size="0 0 0.05" material="grid" contype="1" conaffinity="1" '
-                  f'axisangle="{_f(axis)} {-terrain.slope_rad:.9g}"/>')
+        ground = (
+            f'<geom name="floor" type="plane" size="0 0 0.05" material="grid" contype="1" conaffinity="1" '
+            f'axisangle="{_f(axis)} {-terrain.slope_rad:.9g}"/>'
+        )
     else:
         n = int(round(ROUGH_SIZE_M / ROUGH_CELL_M)) + 1
         h = rough_heights(terrain.bump_height_m, seed, n)
         half = ROUGH_SIZE_M / 2
-        asset = (f'<hfield name="terrain" nrow="{n}" ncol="{n}" size="{half} {half} {terrain.bump_height_m:.9g} 0.05" '
-                 f'elevation="{_f(np.round(h, 5))}"/>')
+        asset = (
+            f'<hfield name="terrain" nrow="{n}" ncol="{n}" size="{half} {half} {terrain.bump_height_m:.9g} 0.05" '
+            f'elevation="{_f(np.round(h, 5))}"/>'
+        )
         # The field spans [0, bump]; lower it by half so its mean height is ~0.
-        ground = (f'<geom name="floor" type="hfield" hfield="terrain" material="grid" contype="1" conaffinity="1" '
-                  f'pos="0 0 {-terrain.bump_height_m / 2:.9g}"/>')
+        ground = (
+            f'<geom name="floor" type="hfield" hfield="terrain" material="grid" contype="1" conaffinity="1" '
+            f'pos="0 0 {-terrain.bump_height_m / 2:.9g}"/>'
+        )
     xml = f"""<mujoco model="hexcpg scene: {terrain.spec}">
   <include file="robot.xml"/>
   <statistic center="0 0 0.1" extent="0.8"/>

@@ -49,7 +49,7 @@ class SimConfig:
             raise ParameterError("--seed", self.seed, "a whole number >= 0")
 
     @classmethod
-    def of(cls, terrain: str = "flat", seed: int = 0, video_fps: float | None = None, **walk) -> "SimConfig":
+    def of(cls, terrain: str = "flat", seed: int = 0, video_fps: float | None = None, **walk) -> SimConfig:
         """``SimConfig(WalkConfig(**walk), terrain, seed, video_fps)``."""
         return cls(walk=WalkConfig(**walk), terrain=terrain, seed=seed, video_fps=video_fps)
 
@@ -107,38 +107,65 @@ class SimResult:
 
     def to_dict(self) -> dict:
         w = self.config.walk
-        return {"gait": w.gait, "preset": w.preset, "terrain": parse_terrain(self.config.terrain).spec,
-                "duration_s": self.duration_s, "attitude_control": w.attitude_control,
-                "heading_hold": w.heading_hold, "touch_feedback": w.touch_feedback,
-                "speed_mps": self.speed_mps, "ideal_speed_mps": self.ideal_speed_mps,
-                "speed_ratio": self.speed_ratio, "heading_drift_deg_per_m": self.heading_drift_deg_per_m,
-                "lateral_drift_m": self.lateral_drift_m, "body_height_m": self.body_height_m,
-                "roll_rms_deg": self.roll_rms_deg, "roll_max_deg": self.roll_max_deg,
-                "pitch_rms_deg": self.pitch_rms_deg, "pitch_max_deg": self.pitch_max_deg,
-                "fell": self.fell, "fell_at_s": self.fell_at_s, "duty_factor": self.duty_factor,
-                "stability_margin_min_m": self.stability_margin_min_m, "foot_slip_mps": self.foot_slip_mps,
-                "touch_accuracy": self.touch_accuracy, "torque_max_nm": self.torque_max_nm,
-                "torque_stall_ratio": self.torque_max_nm / AX12A_STALL_TORQUE_NM,
-                "command_step_max_rad": self.command_step_max_rad,
-                "realtime_factor": self.realtime_factor, "controller_share": self.controller_share,
-                "reason": self.run.reason, "ending": self.run.ending}
+        return {
+            "gait": w.gait,
+            "preset": w.preset,
+            "terrain": parse_terrain(self.config.terrain).spec,
+            "duration_s": self.duration_s,
+            "attitude_control": w.attitude_control,
+            "heading_hold": w.heading_hold,
+            "touch_feedback": w.touch_feedback,
+            "speed_mps": self.speed_mps,
+            "ideal_speed_mps": self.ideal_speed_mps,
+            "speed_ratio": self.speed_ratio,
+            "heading_drift_deg_per_m": self.heading_drift_deg_per_m,
+            "lateral_drift_m": self.lateral_drift_m,
+            "body_height_m": self.body_height_m,
+            "roll_rms_deg": self.roll_rms_deg,
+            "roll_max_deg": self.roll_max_deg,
+            "pitch_rms_deg": self.pitch_rms_deg,
+            "pitch_max_deg": self.pitch_max_deg,
+            "fell": self.fell,
+            "fell_at_s": self.fell_at_s,
+            "duty_factor": self.duty_factor,
+            "stability_margin_min_m": self.stability_margin_min_m,
+            "foot_slip_mps": self.foot_slip_mps,
+            "touch_accuracy": self.touch_accuracy,
+            "torque_max_nm": self.torque_max_nm,
+            "torque_stall_ratio": self.torque_max_nm / AX12A_STALL_TORQUE_NM,
+            "command_step_max_rad": self.command_step_max_rad,
+            "realtime_factor": self.realtime_factor,
+            "controller_share": self.controller_share,
+            "reason": self.run.reason,
+            "ending": self.run.ending,
+        }
 
 
 class GroundTruth:
     """Observer: records MuJoCo's ground truth every tick and stops the run at a fall."""
 
-    def __init__(self, backend: MujocoBackend, terrain: Terrain, robot: Robot, n_ticks: int,
-                 video_every: int = 0):
+    def __init__(self, backend: MujocoBackend, terrain: Terrain, robot: Robot, n_ticks: int, video_every: int = 0):
         self.backend, self.terrain = backend, terrain
         self.stand_h = standing_height_m(robot)
         self.every = video_every
         nq = backend.model.nq
         self.n = 0
-        shapes = {"t": (), "base_pos": (3,), "rpy": (3,), "imu_rpy": (3,), "com": (3,), "foot_pos": (N_LEGS, 3),
-                  "contact": (N_LEGS,), "swing": (N_LEGS,), "load": (N_LEGS, 4), "q_cmd": (N_LEGS, 4),
-                  "q_meas": (N_LEGS, 4)}
-        self._rec = {k: np.zeros((n_ticks, *s), dtype=bool if k in ("contact", "swing") else float)
-                     for k, s in shapes.items()}
+        shapes = {
+            "t": (),
+            "base_pos": (3,),
+            "rpy": (3,),
+            "imu_rpy": (3,),
+            "com": (3,),
+            "foot_pos": (N_LEGS, 3),
+            "contact": (N_LEGS,),
+            "swing": (N_LEGS,),
+            "load": (N_LEGS, 4),
+            "q_cmd": (N_LEGS, 4),
+            "q_meas": (N_LEGS, 4),
+        }
+        self._rec = {
+            k: np.zeros((n_ticks, *s), dtype=bool if k in ("contact", "swing") else float) for k, s in shapes.items()
+        }
         self._frames: list[np.ndarray] = [] if video_every else None
         self._nq = nq
         self.fell_at: float | None = None
@@ -172,7 +199,7 @@ class GroundTruth:
         pass
 
     def log(self, dt: float) -> SimLog:
-        arrays = {k: v[:self.n] for k, v in self._rec.items()}
+        arrays = {k: v[: self.n] for k, v in self._rec.items()}
         fp = arrays["foot_pos"]
         arrays["foot_vel"] = np.gradient(fp, dt, axis=0) if len(fp) > 1 else np.zeros_like(fp)
         frames = np.array(self._frames) if self._frames else np.zeros((0, self._nq))
@@ -182,8 +209,13 @@ class GroundTruth:
 def scene(robot: Robot, cfg: SimConfig) -> tuple[MujocoBackend, Terrain]:
     """The MuJoCo backend for ``cfg``'s terrain and seed (the IMU's noise from the same seed)."""
     terrain = parse_terrain(cfg.terrain)
-    backend = MujocoBackend(build_model(robot, terrain, cfg.seed), robot, 1.0 / cfg.walk.control_hz,
-                            terrain=terrain, rng=np.random.default_rng(cfg.seed))
+    backend = MujocoBackend(
+        build_model(robot, terrain, cfg.seed),
+        robot,
+        1.0 / cfg.walk.control_hz,
+        terrain=terrain,
+        rng=np.random.default_rng(cfg.seed),
+    )
     return backend, terrain
 
 
@@ -200,15 +232,27 @@ def simulate_walk(cfg: SimConfig, robot: Robot | None = None, observers=(), sour
     n = int(round(cfg.walk.duration_s / dt))
     every = max(1, int(round(cfg.walk.control_hz / cfg.video_fps))) if cfg.video_fps else 0
     truth = GroundTruth(backend, terrain, robot, n, every)
-    result = run(backend, controller, cfg.walk.duration_s, [*observers, truth], sources)  # truth last: it may stop the run
+    result = run(
+        backend, controller, cfg.walk.duration_s, [*observers, truth], sources
+    )  # truth last: it may stop the run
     if truth.n < 2:
-        raise ParameterError("walk", f"{truth.n} ticks ({result.reason}, ended at the {result.ending})",
-                             "at least 2 ticks for a measurement")
+        raise ParameterError(
+            "walk",
+            f"{truth.n} ticks ({result.reason}, ended at the {result.ending})",
+            "at least 2 ticks for a measurement",
+        )
     return _measure(cfg, controller, terrain, truth.log(dt), dt, truth.fell_at, result)
 
 
-def _measure(cfg: SimConfig, controller: Controller, terrain: Terrain, log: SimLog, dt: float,
-             fell_at: float | None, result: RunResult) -> SimResult:
+def _measure(
+    cfg: SimConfig,
+    controller: Controller,
+    terrain: Terrain,
+    log: SimLog,
+    dt: float,
+    fell_at: float | None,
+    result: RunResult,
+) -> SimResult:
     walker = controller.walker
     period = walker.calibration.period_s
     start = min(int(round(period / dt)), max(len(log.t) - 2, 0))
@@ -230,22 +274,41 @@ def _measure(cfg: SimConfig, controller: Controller, terrain: Terrain, log: SimL
     # stability from the actual contacts, in the body's yaw frame around the true COM
     rel = log.foot_pos[w][:, :, :2] - log.com[w][:, None, :2]
     c, s = np.cos(-log.rpy[w][:, 2]), np.sin(-log.rpy[w][:, 2])
-    feet_xy = np.stack([c[:, None] * rel[..., 0] - s[:, None] * rel[..., 1],
-                        s[:, None] * rel[..., 0] + c[:, None] * rel[..., 1]], axis=-1)
+    feet_xy = np.stack(
+        [c[:, None] * rel[..., 0] - s[:, None] * rel[..., 1], s[:, None] * rel[..., 0] + c[:, None] * rel[..., 1]],
+        axis=-1,
+    )
     stab = stability_trace(feet_xy, contact, (0.0, 0.0), controller.heading_rad)
     slip = np.linalg.norm(log.foot_vel[w][..., :2], axis=-1)[contact]
     q = log.q_cmd
     step = float(np.max(np.abs(np.diff(q, axis=0)))) if len(q) > 1 else 0.0
     torque = float(np.max(np.abs(log.load))) if len(log.load) else 0.0
-    return SimResult(config=cfg, duration_s=len(log.t) * dt, fell=fell_at is not None, fell_at_s=fell_at,
-                     speed_mps=speed, ideal_speed_mps=ideal, speed_ratio=speed / ideal, heading_drift_deg_per_m=drift,
-                     lateral_drift_m=lateral, body_height_m=float(np.mean(heights)),
-                     roll_rms_deg=float(np.sqrt(np.mean(roll ** 2))), roll_max_deg=float(np.max(np.abs(roll))),
-                     pitch_rms_deg=float(np.sqrt(np.mean(pitch ** 2))), pitch_max_deg=float(np.max(np.abs(pitch))),
-                     duty_factor=duty, stability_margin_min_m=stab.margin_min_m,
-                     foot_slip_mps=float(np.mean(slip)) if slip.size else 0.0, torque_max_nm=torque,
-                     touch_accuracy=_touch_detectors(log, w), command_step_max_rad=step,
-                     realtime_factor=result.realtime_factor, controller_share=result.controller_share, run=result, log=log)
+    return SimResult(
+        config=cfg,
+        duration_s=len(log.t) * dt,
+        fell=fell_at is not None,
+        fell_at_s=fell_at,
+        speed_mps=speed,
+        ideal_speed_mps=ideal,
+        speed_ratio=speed / ideal,
+        heading_drift_deg_per_m=drift,
+        lateral_drift_m=lateral,
+        body_height_m=float(np.mean(heights)),
+        roll_rms_deg=float(np.sqrt(np.mean(roll**2))),
+        roll_max_deg=float(np.max(np.abs(roll))),
+        pitch_rms_deg=float(np.sqrt(np.mean(pitch**2))),
+        pitch_max_deg=float(np.max(np.abs(pitch))),
+        duty_factor=duty,
+        stability_margin_min_m=stab.margin_min_m,
+        foot_slip_mps=float(np.mean(slip)) if slip.size else 0.0,
+        torque_max_nm=torque,
+        touch_accuracy=_touch_detectors(log, w),
+        command_step_max_rad=step,
+        realtime_factor=result.realtime_factor,
+        controller_share=result.controller_share,
+        run=result,
+        log=log,
+    )
 
 
 def _touch_detectors(log: SimLog, w: slice) -> dict:
@@ -257,8 +320,10 @@ def _touch_detectors(log: SimLog, w: slice) -> dict:
     sign = calibrate_direction_sign(load[:, :, 0], truth)
     j1 = touch_from_direction(load[:, :, 0], sign)
     j2 = touch_from_load(load[:, :, 1], JOINT2_TOUCH_NM, JOINT2_HYSTERESIS_NM)
-    return {"joint1_direction": touch_accuracy(j1, truth)["balanced_accuracy"],
-            "joint2_load": touch_accuracy(j2, truth)["balanced_accuracy"]}
+    return {
+        "joint1_direction": touch_accuracy(j1, truth)["balanced_accuracy"],
+        "joint2_load": touch_accuracy(j2, truth)["balanced_accuracy"],
+    }
 
 
 __all__ = ["SimConfig", "SimLog", "SimResult", "GroundTruth", "simulate_walk", "scene"]

@@ -28,10 +28,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import ParameterError, ShapeError
 from ..checks import as_float_or_none as _as_float_or_none
 from ..checks import check_scalar as _check_scalar
-from ..legs import N_LEGS
+from ..errors import ParameterError, ShapeError
 
 # ---------------------------------------------------------------------------------------
 # IMU: mySen-M (thesis Fig. 2.10)
@@ -104,23 +103,22 @@ class ImuModel:
     resolution_rad: float = IMU_RESOLUTION_RAD
 
     def __post_init__(self):
-        object.__setattr__(self, "rate_hz", _check_scalar("rate_hz", self.rate_hz, "a finite number > 0",
-                                                          strict=True))
+        object.__setattr__(self, "rate_hz", _check_scalar("rate_hz", self.rate_hz, "a finite number > 0", strict=True))
         object.__setattr__(self, "bias_limit_rad", _check_vector3("bias_limit_rad", self.bias_limit_rad))
         object.__setattr__(self, "noise_std_rad", _check_vector3("noise_std_rad", self.noise_std_rad))
-        object.__setattr__(self, "resolution_rad",
-                           _check_scalar("resolution_rad", self.resolution_rad, "a finite number >= 0"))
+        object.__setattr__(
+            self, "resolution_rad", _check_scalar("resolution_rad", self.resolution_rad, "a finite number >= 0")
+        )
 
     @classmethod
-    def mysen_m(cls) -> "ImuModel":
+    def mysen_m(cls) -> ImuModel:
         """The thesis's IMU (Fig. 2.10): 100 Hz, 1 / 1 / 2 deg accuracy, 0.1 deg resolution."""
         return cls()
 
     @classmethod
-    def ideal(cls, rate_hz: float = IMU_RATE_HZ) -> "ImuModel":
+    def ideal(cls, rate_hz: float = IMU_RATE_HZ) -> ImuModel:
         """No bias, no noise, no quantisation; only the sample-and-hold remains."""
-        return cls(rate_hz=rate_hz, bias_limit_rad=(0.0, 0.0, 0.0), noise_std_rad=(0.0, 0.0, 0.0),
-                   resolution_rad=0.0)
+        return cls(rate_hz=rate_hz, bias_limit_rad=(0.0, 0.0, 0.0), noise_std_rad=(0.0, 0.0, 0.0), resolution_rad=0.0)
 
     @property
     def period_s(self) -> float:
@@ -219,8 +217,9 @@ def _quantise_angle(angle_rad: np.ndarray, resolution_rad: float) -> np.ndarray:
     return wrap_angle(k * resolution_rad)
 
 
-def imu_read(model: ImuModel, state: ImuState, t: float, true_rpy, rng: np.random.Generator
-             ) -> tuple[ImuState, np.ndarray]:
+def imu_read(
+    model: ImuModel, state: ImuState, t: float, true_rpy, rng: np.random.Generator
+) -> tuple[ImuState, np.ndarray]:
     """Read the IMU at time ``t``: a new sample if one is due, else the held one.
 
     A sample is due on the first read and whenever ``t`` has reached the next point of
@@ -253,8 +252,9 @@ def imu_read(model: ImuModel, state: ImuState, t: float, true_rpy, rng: np.rando
     t = _check_scalar("t", t, "a finite number of seconds", lo=-math.inf)
     true = _as_float_or_none(true_rpy)
     if true is None or true.shape != (3,) or not np.all(np.isfinite(true)):
-        raise ShapeError("true_rpy", np.shape(true_rpy) if true is None else true.shape,
-                         "(3,) finite (roll, pitch, yaw) in rad")
+        raise ShapeError(
+            "true_rpy", np.shape(true_rpy) if true is None else true.shape, "(3,) finite (roll, pitch, yaw) in rad"
+        )
     _check_rng(rng)
     if state.t0_s is None:
         t0, k = t, 0
@@ -311,8 +311,9 @@ class ImuSampler:
                 return self._reading
         self._k = k
         noise = self.rng.standard_normal(3)
-        self._reading = np.array([self._quantise(float(true_rpy[i]) + self._bias[i] + float(noise[i]) * self._std[i])
-                                  for i in range(3)])
+        self._reading = np.array(
+            [self._quantise(float(true_rpy[i]) + self._bias[i] + float(noise[i]) * self._std[i]) for i in range(3)]
+        )
         return self._reading
 
 
@@ -348,8 +349,7 @@ def quat_to_rpy(quat_wxyz) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """
     q = _as_float_or_none(quat_wxyz)
     if q is None or q.ndim < 1 or q.shape[-1] != 4 or not np.all(np.isfinite(q)):
-        raise ShapeError("quat_wxyz", np.shape(quat_wxyz) if q is None else q.shape,
-                         "(..., 4) finite (w, x, y, z)")
+        raise ShapeError("quat_wxyz", np.shape(quat_wxyz) if q is None else q.shape, "(..., 4) finite (w, x, y, z)")
     norm = np.linalg.norm(q, axis=-1, keepdims=True)
     if np.any(norm < 1e-12):
         raise ShapeError("quat_wxyz", q.shape, "(..., 4) with no zero quaternion")
@@ -362,8 +362,11 @@ def quat_to_rpy(quat_wxyz) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     lock = cos_pitch < GIMBAL_LOCK_TOL
     roll = np.where(lock, 0.0, np.arctan2(r32, r33))
     # At lock, R = Rz(yaw) Ry(pitch) (roll = 0), whose middle column is (-sin yaw, cos yaw, 0).
-    yaw = np.where(lock, np.arctan2(-2.0 * (x * y - w * z), 1.0 - 2.0 * (x * x + z * z)),
-                   np.arctan2(2.0 * (x * y + w * z), 1.0 - 2.0 * (y * y + z * z)))
+    yaw = np.where(
+        lock,
+        np.arctan2(-2.0 * (x * y - w * z), 1.0 - 2.0 * (x * x + z * z)),
+        np.arctan2(2.0 * (x * y + w * z), 1.0 - 2.0 * (y * y + z * z)),
+    )
     return wrap_angle(roll), pitch, wrap_angle(yaw)
 
 
@@ -385,15 +388,23 @@ def rpy_to_quat(roll, pitch, yaw) -> np.ndarray:
     try:
         r, p, y = np.broadcast_arrays(*(np.asarray(a, dtype=float) for a in (roll, pitch, yaw)))
     except (TypeError, ValueError):
-        raise ShapeError("roll, pitch, yaw", tuple(np.shape(a) for a in (roll, pitch, yaw)),
-                         "numbers or arrays that broadcast together") from None
+        raise ShapeError(
+            "roll, pitch, yaw",
+            tuple(np.shape(a) for a in (roll, pitch, yaw)),
+            "numbers or arrays that broadcast together",
+        ) from None
     if not (np.all(np.isfinite(r)) and np.all(np.isfinite(p)) and np.all(np.isfinite(y))):
         raise ShapeError("roll, pitch, yaw", r.shape, "finite angles in rad")
     cr, sr = np.cos(r / 2), np.sin(r / 2)
     cp, sp = np.cos(p / 2), np.sin(p / 2)
     cy, sy = np.cos(y / 2), np.sin(y / 2)
-    q = np.stack([cr * cp * cy + sr * sp * sy,
-                  sr * cp * cy - cr * sp * sy,
-                  cr * sp * cy + sr * cp * sy,
-                  cr * cp * sy - sr * sp * cy], axis=-1)
+    q = np.stack(
+        [
+            cr * cp * cy + sr * sp * sy,
+            sr * cp * cy - cr * sp * sy,
+            cr * sp * cy + sr * cp * sy,
+            cr * cp * sy - sr * sp * cy,
+        ],
+        axis=-1,
+    )
     return np.where(q[..., :1] < 0, -q, q)

@@ -9,8 +9,6 @@ position readings are quantised to the servo's 0.29 deg ticks.
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
 from ..ax12a import AX12A_NO_LOAD_SPEED_RAD_S, AX12A_RESOLUTION_RAD, AX12A_STALL_TORQUE_NM

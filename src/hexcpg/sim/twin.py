@@ -11,12 +11,12 @@ from __future__ import annotations
 
 import numpy as np
 
+from .. import ax12a
 from ..legs import N_LEGS
 from ..robot import Robot
 from . import sensors
 from .backend import MujocoBackend
 from .mjcf import TIMESTEP_S, build_model, parse_terrain
-from .. import ax12a
 
 
 class MujocoPlant:
@@ -61,8 +61,9 @@ class MujocoPlant:
         i, j = self._where[int(servo_id)]
         q, qd, torque = self.backend.joint_state()  # the backend's public accessors only
         zero, direction = self.robot.servo_zero[i, j], self.robot.servo_direction[i, j]
-        pos = int(ax12a.rad_to_ticks(np.array(q[i, j]), zero, direction, self.robot.lower[j] - 1.0,
-                                     self.robot.upper[j] + 1.0))
+        pos = int(
+            ax12a.rad_to_ticks(np.array(q[i, j]), zero, direction, self.robot.lower[j] - 1.0, self.robot.upper[j] + 1.0)
+        )
         speed = int(ax12a.rad_s_to_present_speed(float(qd[i, j]) * direction))
         load = int(ax12a.nm_to_load(float(torque[i, j]) * direction))
         return pos, speed, load

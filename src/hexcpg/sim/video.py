@@ -50,9 +50,12 @@ def ensure_offscreen_gl() -> str | None:
         return current or None
     os.environ["MUJOCO_GL"] = "egl"
     if "mujoco" in sys.modules:
-        warnings.warn("ensure_offscreen_gl() was called after mujoco was imported; "
-                      "MUJOCO_GL=egl takes effect only in a new process", RuntimeWarning,
-                      stacklevel=2)
+        warnings.warn(
+            "ensure_offscreen_gl() was called after mujoco was imported; "
+            "MUJOCO_GL=egl takes effect only in a new process",
+            RuntimeWarning,
+            stacklevel=2,
+        )
     return "egl"
 
 
@@ -118,8 +121,10 @@ def _open_renderer(mujoco_mod, model: mujoco.MjModel, width: int, height: int):
     """A mujoco.Renderer, or one clear VideoError when no GL context can be made."""
     if not (os.environ.get("MUJOCO_GL") or os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
         # GLFW without a display would crash the process rather than raise
-        raise VideoError("cannot render: no display and MUJOCO_GL is unset; set MUJOCO_GL=egl (or osmesa) "
-                         "before mujoco is imported, or call hexcpg.sim.video.ensure_offscreen_gl() first")
+        raise VideoError(
+            "cannot render: no display and MUJOCO_GL is unset; set MUJOCO_GL=egl (or osmesa) "
+            "before mujoco is imported, or call hexcpg.sim.video.ensure_offscreen_gl() first"
+        )
     vis = model.vis.global_
     if width > vis.offwidth or height > vis.offheight:
         model = copy.copy(model)  # grow the offscreen buffer on a copy, not the caller's
@@ -129,13 +134,14 @@ def _open_renderer(mujoco_mod, model: mujoco.MjModel, width: int, height: int):
         with warnings.catch_warnings():  # GLFW warns on stderr before failing
             warnings.simplefilter("ignore")
             return mujoco_mod.Renderer(model, height=height, width=width)
-    except Exception as exc:  # noqa: BLE001 - GL failures come as many types
+    except Exception as exc:
         backend = os.environ.get("MUJOCO_GL", "<unset>")
         reason = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
         raise VideoError(
             f"cannot create an offscreen MuJoCo renderer (MUJOCO_GL={backend}): {reason}; "
             "headless rendering needs MUJOCO_GL=egl or MUJOCO_GL=osmesa set before "
-            "mujoco is imported") from exc
+            "mujoco is imported"
+        ) from exc
 
 
 def _open_writer(path: Path, fps: float):
@@ -144,12 +150,18 @@ def _open_writer(path: Path, fps: float):
 
     if path.suffix.lower() == ".mp4":
         try:
-            writer = iio2.get_writer(path, format="FFMPEG", mode="I", fps=fps,
-                                     codec="libx264", pixelformat="yuv420p",
-                                     macro_block_size=2, ffmpeg_log_level="error")
-        except Exception as exc:  # noqa: BLE001 - missing ffmpeg binary, plugin, ...
-            raise VideoError(f"cannot open an MP4 writer for {path}: {exc} "
-                             "(needs imageio and imageio-ffmpeg)") from exc
+            writer = iio2.get_writer(
+                path,
+                format="FFMPEG",
+                mode="I",
+                fps=fps,
+                codec="libx264",
+                pixelformat="yuv420p",
+                macro_block_size=2,
+                ffmpeg_log_level="error",
+            )
+        except Exception as exc:
+            raise VideoError(f"cannot open an MP4 writer for {path}: {exc} (needs imageio and imageio-ffmpeg)") from exc
         return writer, writer.append_data
 
     # GIF: Pillow assembles an animated GIF only on close, so it holds the frames
@@ -165,10 +177,18 @@ def _open_writer(path: Path, fps: float):
     return writer, append
 
 
-def render_video(model: mujoco.MjModel, qpos: np.ndarray, path: str | Path, fps: float,
-                 width: int = 480, height: int = 360, track_body: str = "base",
-                 distance: float = 0.9, elevation: float = -25.0,
-                 azimuth: float = 135.0) -> Path:
+def render_video(
+    model: mujoco.MjModel,
+    qpos: np.ndarray,
+    path: str | Path,
+    fps: float,
+    width: int = 480,
+    height: int = 360,
+    track_body: str = "base",
+    distance: float = 0.9,
+    elevation: float = -25.0,
+    azimuth: float = 135.0,
+) -> Path:
     """Replay recorded joint configurations and write them as an MP4 or a GIF.
 
     model : the MjModel the frames were recorded on (not modified).
