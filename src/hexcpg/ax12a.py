@@ -24,11 +24,16 @@ import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 from types import MappingProxyType
+from typing import TYPE_CHECKING
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from .errors import HexcpgError, ParameterError
 from .legs import LEG_NAMES
+
+if TYPE_CHECKING:
+    from .robot import Robot
 
 # --- units ------------------------------------------------------------------------
 AX12A_TICKS = 1024  # e-manual: position 0..1023
@@ -271,28 +276,28 @@ def servo_error(servo_id: int, byte: int) -> ServoError:
 
 
 # --- unit conversions ----------------------------------------------------------------
-def _finite(name: str, x) -> np.ndarray:
+def _finite(name: str, x: ArrayLike) -> np.ndarray:
     a = np.asarray(x, dtype=float)
     if not np.all(np.isfinite(a)):
         raise ParameterError(name, a[~np.isfinite(a)].tolist(), "finite (no NaN or inf)")
     return a
 
 
-def _direction(direction) -> np.ndarray:
+def _direction(direction: ArrayLike) -> np.ndarray:
     d = np.asarray(direction)
     if not np.all((d == 1) | (d == -1)):
         raise ParameterError("direction", d.tolist(), "+1 or -1")
     return d.astype(float)
 
 
-def _raw(name: str, raw, hi: int) -> np.ndarray:
+def _raw(name: str, raw: ArrayLike, hi: int) -> np.ndarray:
     r = np.asarray(raw)
     if r.dtype.kind not in "iu" or np.any(r < 0) or np.any(r > hi):
         raise ParameterError(name, r.tolist(), f"integers in 0..{hi}")
     return r.astype(np.int64)
 
 
-def rad_to_ticks(q, zero, direction, lower, upper) -> np.ndarray:
+def rad_to_ticks(q: ArrayLike, zero: ArrayLike, direction: ArrayLike, lower: ArrayLike, upper: ArrayLike) -> np.ndarray:
     """Goal-position ticks for joint angles, clamped to the joint and servo limits.
 
     Parameters
@@ -315,19 +320,19 @@ def rad_to_ticks(q, zero, direction, lower, upper) -> np.ndarray:
     return np.clip(ticks, 0, AX12A_MAX_TICK).astype(np.int64)
 
 
-def ticks_to_rad(ticks, zero, direction) -> np.ndarray:
+def ticks_to_rad(ticks: ArrayLike, zero: ArrayLike, direction: ArrayLike) -> np.ndarray:
     """(...,) rad joint angles for position ticks (0..1023), the inverse of rad_to_ticks."""
     t = _raw("ticks", ticks, AX12A_MAX_TICK)
     return _finite("zero", zero) + _direction(direction) * (t - AX12A_CENTRE_TICK) * AX12A_RAD_PER_TICK
 
 
-def moving_speed_to_rad_s(raw) -> np.ndarray:
+def moving_speed_to_rad_s(raw: ArrayLike) -> np.ndarray:
     """Speed magnitude in rad/s that a moving_speed value commands (0 means maximum)."""
     r = _raw("moving_speed", raw, AX12A_SPEED_MAX_RAW)
     return np.where(r == 0, AX12A_SPEED_MAX_RAW, r) * AX12A_SPEED_UNIT_RAD_S
 
 
-def rad_s_to_moving_speed(speed_rad_s) -> np.ndarray:
+def rad_s_to_moving_speed(speed_rad_s: ArrayLike) -> np.ndarray:
     """moving_speed values for speed magnitudes in rad/s, in 1..1023.
 
     Never 0, which the servo reads as "as fast as you can" rather than "stop".
@@ -336,36 +341,36 @@ def rad_s_to_moving_speed(speed_rad_s) -> np.ndarray:
     return np.clip(np.rint(s / AX12A_SPEED_UNIT_RAD_S), 1, AX12A_SPEED_MAX_RAW).astype(np.int64)
 
 
-def _signed(raw) -> tuple[np.ndarray, np.ndarray]:
+def _signed(raw: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
     r = _raw("raw", raw, AX12A_DIRECTION_BIT | AX12A_MAGNITUDE_MASK)
     sign = np.where(r & AX12A_DIRECTION_BIT, -1.0, 1.0)
     return sign, (r & AX12A_MAGNITUDE_MASK).astype(float)
 
 
-def present_speed_to_rad_s(raw) -> np.ndarray:
+def present_speed_to_rad_s(raw: ArrayLike) -> np.ndarray:
     """Signed rad/s in the servo frame (CCW positive) from present_speed (0..2047)."""
     sign, mag = _signed(raw)
     return sign * mag * AX12A_SPEED_UNIT_RAD_S
 
 
-def _encode_signed(value: np.ndarray, unit: float, name: str) -> np.ndarray:
+def _encode_signed(value: ArrayLike, unit: float, name: str) -> np.ndarray:
     """Magnitude in ``unit`` steps (clipped to 1023) plus bit 10 for a negative value."""
     v = _finite(name, value)
     mag = np.clip(np.rint(np.abs(v) / unit), 0, AX12A_MAGNITUDE_MASK).astype(np.int64)
     return mag | np.where(v < 0, AX12A_DIRECTION_BIT, 0)
 
 
-def rad_s_to_present_speed(speed_rad_s) -> np.ndarray:
+def rad_s_to_present_speed(speed_rad_s: ArrayLike) -> np.ndarray:
     """present_speed values (0..2047) for signed speeds in rad/s; inverse of present_speed_to_rad_s."""
     return _encode_signed(speed_rad_s, AX12A_SPEED_UNIT_RAD_S, "speed_rad_s")
 
 
-def nm_to_load(load_nm, stall_nm: float = AX12A_STALL_TORQUE_NM) -> np.ndarray:
+def nm_to_load(load_nm: ArrayLike, stall_nm: float = AX12A_STALL_TORQUE_NM) -> np.ndarray:
     """present_load values (0..2047) for signed loads in N m; inverse of load_to_nm."""
     return _encode_signed(load_nm, float(stall_nm) / AX12A_LOAD_MAX_RAW, "load_nm")
 
 
-def load_to_nm(raw, stall_nm: float = AX12A_STALL_TORQUE_NM) -> np.ndarray:
+def load_to_nm(raw: ArrayLike, stall_nm: float = AX12A_STALL_TORQUE_NM) -> np.ndarray:
     """Signed N m in the servo frame (CCW positive) from present_load (0..2047).
 
     The magnitude is in 1/1023 of the maximum torque, taken as the stall torque.
@@ -385,7 +390,7 @@ class ServoMap:
     upper: np.ndarray  # (4,) rad
 
     @classmethod
-    def of(cls, robot) -> ServoMap:
+    def of(cls, robot: Robot) -> ServoMap:
         """From a :class:`hexcpg.robot.Robot`."""
         return cls(
             ids=robot.servo_id,

@@ -9,7 +9,7 @@ import numpy as np
 from .errors import ParameterError
 
 
-def as_float_or_none(value) -> np.ndarray | None:
+def as_float_or_none(value: object) -> np.ndarray | None:
     """``value`` as a float array, or None if it is ragged or not numeric."""
     try:
         return np.asarray(value, dtype=float)

@@ -10,13 +10,27 @@ import argparse
 import json
 import math
 import sys
-from collections.abc import Sequence
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING, NoReturn
 
 import numpy as np
 
 from . import __version__
 from .errors import HexcpgError
+
+if TYPE_CHECKING:
+    from types import FrameType
+
+    import mujoco
+
+    from .cpg.oscillator import KimuraParams
+    from .hardware.emulator import AX12Emulator
+    from .io.loop import RunResult
+    from .io.telemetry import TelemetryCSV
+    from .locomotion.config import CommandStream, WalkConfig
+    from .robot import Robot
+    from .sim.twin import MujocoPlant
 
 EXAMPLES = {
     "oscillator": "hexcpg oscillator --u0 1 --beta 2.5 --json",
@@ -37,12 +51,12 @@ EXAMPLES = {
 
 
 class _Parser(argparse.ArgumentParser):
-    def error(self, message: str) -> None:  # one line, exit 2
+    def error(self, message: str) -> NoReturn:  # one line, exit 2
         sys.stderr.write(f"hexcpg: error: {message} (see 'hexcpg --help')\n")
         raise SystemExit(2)
 
 
-def _finite(name: str):
+def _finite(name: str) -> Callable[[str], float]:
     def parse(text: str) -> float:
         try:
             value = float(text)
@@ -55,7 +69,7 @@ def _finite(name: str):
     return parse
 
 
-def _clean(obj):
+def _clean(obj: object) -> object:
     if isinstance(obj, float):
         return obj if math.isfinite(obj) else None
     if isinstance(obj, dict):
@@ -69,14 +83,14 @@ def _clean(obj):
     return obj
 
 
-def _emit(args, data: dict, summary: str) -> None:
+def _emit(args: argparse.Namespace, data: Mapping[str, object], summary: str) -> None:
     if args.json:
         print(json.dumps(_clean(data)))
     else:
         print(summary)
 
 
-def _progress(desc: str, enabled: bool):
+def _progress(desc: str, enabled: bool) -> Callable[[float, float], None]:
     from tqdm import tqdm
 
     bar = tqdm(total=100, desc=desc, unit="%", disable=not enabled, leave=False, file=sys.stderr)
@@ -90,13 +104,13 @@ def _progress(desc: str, enabled: bool):
     return update
 
 
-def _params(args):
+def _params(args: argparse.Namespace) -> KimuraParams:
     from .cpg.oscillator import KimuraParams
 
     return KimuraParams(tau=args.tau, tau_prime=args.tau_prime, beta=args.beta, u0=args.u0, w_fe=args.wfe)
 
 
-def cmd_oscillator(args) -> None:
+def cmd_oscillator(args: argparse.Namespace) -> None:
     from .cpg.analysis import measure_oscillation
     from .cpg.network import CPGNetwork, simulate
     from .cpg.oscillator import initial_state
@@ -127,13 +141,13 @@ def cmd_oscillator(args) -> None:
     _emit(args, data, summary)
 
 
-def _x0(seed):
+def _x0(seed: int | None) -> np.ndarray | None:
     from .cpg.oscillator import initial_state
 
     return None if seed is None else initial_state(6, np.random.default_rng(seed))
 
 
-def cmd_gait(args) -> None:
+def cmd_gait(args: argparse.Namespace) -> None:
     from .cpg.gaits import gait_network, gait_spec
     from .cpg.network import simulate
     from .cpg.report import analyse_run, single_amplitude
@@ -179,7 +193,7 @@ def cmd_gait(args) -> None:
     _emit(args, rep.to_dict(), summary)
 
 
-def cmd_sweep(args) -> None:
+def cmd_sweep(args: argparse.Namespace) -> None:
     from .cpg.sweep import sweep
 
     res = sweep(args.param, args.values, progress=_progress(f"sweep {args.param}", not args.json))
@@ -199,7 +213,7 @@ def cmd_sweep(args) -> None:
     _emit(args, res.to_dict(), "\n".join(lines))
 
 
-def cmd_tune(args) -> None:
+def cmd_tune(args: argparse.Namespace) -> None:
     from .cpg.gaits import gait_network
     from .cpg.tuning import tune
 
@@ -230,7 +244,7 @@ def cmd_tune(args) -> None:
     _emit(args, data, summary)
 
 
-def cmd_transition(args) -> None:
+def cmd_transition(args: argparse.Namespace) -> None:
     from .cpg.transition import transition
 
     r = transition(args.from_gait, args.to_gait, args.preset, x0=_x0(args.seed))
@@ -260,7 +274,7 @@ def cmd_transition(args) -> None:
     _emit(args, data, summary)
 
 
-def cmd_map(args) -> None:
+def cmd_map(args: argparse.Namespace) -> None:
     from .cpg.oscillator import KimuraParams
     from .cpg.sweep import oscillation_map
     from .cpg.theory import oscillation_bounds
@@ -268,7 +282,7 @@ def cmd_map(args) -> None:
     beta = np.linspace(args.beta_min, args.beta_max, args.n)
     w_fe = np.linspace(args.wfe_min, args.wfe_max, args.n)
     bar = _progress("oscillation map", not args.json)
-    m = oscillation_map(beta, w_fe, progress=lambda i, n: bar(i, n))
+    m = oscillation_map(list(beta), list(w_fe), progress=lambda i, n: bar(i, n))
     if args.plot:
         from .plotting import plot_oscillation_map
 
@@ -289,7 +303,7 @@ def cmd_map(args) -> None:
     )
 
 
-def cmd_track(args) -> None:
+def cmd_track(args: argparse.Namespace) -> None:
     from .experiments.tracking_scenario import SCENARIO_DT_S, track_section_5_3
     from .locomotion.tracking import TrackingParams
 
@@ -323,13 +337,13 @@ def cmd_track(args) -> None:
     )
 
 
-def _robot(args):
+def _robot(args: argparse.Namespace) -> Robot:
     from .robot import load_robot
 
     return load_robot(args.robot)
 
 
-def _walk_setup(args):
+def _walk_setup(args: argparse.Namespace) -> tuple[WalkConfig, list[CommandStream]]:
     """The shared walking options -> (validated config, command sources, telemetry); before anything moves."""
     from .errors import ParameterError
     from .locomotion.config import CommandStream, config_from_args
@@ -347,13 +361,14 @@ def _walk_setup(args):
     return cfg, sources
 
 
-def _observers(args):
+def _observers(args: argparse.Namespace) -> list[TelemetryCSV]:
     from .io.telemetry import TelemetryCSV
 
     return [TelemetryCSV(args.log)] if args.log else []
 
 
-def _on_sigterm(signum, frame):  # SIGTERM stops like Ctrl-C: the loop ends at the stand
+def _on_sigterm(signum: int, frame: FrameType | None) -> NoReturn:
+    # SIGTERM stops like Ctrl-C: the loop ends at the stand
     raise KeyboardInterrupt
 
 
@@ -363,7 +378,7 @@ def _catch_sigterm() -> None:
     signal.signal(signal.SIGTERM, _on_sigterm)
 
 
-def _run_line(r) -> str:
+def _run_line(r: RunResult) -> str:
     return (
         f"  {r.ticks} ticks ({r.duration_s:g} s) on {r.backend}; {r.reason}; "
         f"ended {'in a HOLD' if r.held else 'at the stand'}"
@@ -371,7 +386,7 @@ def _run_line(r) -> str:
     )
 
 
-def cmd_walk(args) -> None:
+def cmd_walk(args: argparse.Namespace) -> None:
     from .errors import ParameterError
     from .experiments.kinematic_walk import Recorder, export_log, summarise_walk
     from .io.kinematic import KinematicBackend
@@ -414,7 +429,7 @@ def cmd_walk(args) -> None:
     )
 
 
-def cmd_sim(args) -> None:
+def cmd_sim(args: argparse.Namespace) -> None:
     from .errors import ParameterError
     from .sim.video import ensure_offscreen_gl
 
@@ -425,8 +440,9 @@ def cmd_sim(args) -> None:
     from .sim.run import SimConfig, simulate_walk
 
     walk, sources = _walk_setup(args)
+    video_fps = 25.0  # frames recorded for --video / --viewer
     cfg = SimConfig(
-        walk=walk, terrain=args.terrain, seed=args.seed, video_fps=25.0 if (args.video or args.viewer) else None
+        walk=walk, terrain=args.terrain, seed=args.seed, video_fps=video_fps if (args.video or args.viewer) else None
     )
     robot = _robot(args)
     _catch_sigterm()
@@ -448,7 +464,7 @@ def cmd_sim(args) -> None:
         from .sim.mjcf import build_model, parse_terrain
 
         model = build_model(robot, parse_terrain(args.terrain), args.seed)
-        fps = walk.control_hz / max(1, int(round(walk.control_hz / cfg.video_fps)))
+        fps = walk.control_hz / max(1, int(round(walk.control_hz / video_fps)))
         if args.video:
             from .sim.video import render_video
 
@@ -469,7 +485,7 @@ def cmd_sim(args) -> None:
     )
 
 
-def _view(model, frames, fps: float) -> None:
+def _view(model: mujoco.MjModel, frames: np.ndarray, fps: float) -> None:
     """Replay recorded frames in MuJoCo's interactive viewer (needs a desktop)."""
     import os
     import time as _time
@@ -492,7 +508,7 @@ def _view(model, frames, fps: float) -> None:
             _time.sleep(1.0 / fps)
 
 
-def cmd_emulate(args) -> None:
+def cmd_emulate(args: argparse.Namespace) -> None:
     import time as _time
 
     from .hardware.emulator import AX12Emulator, parse_faults
@@ -534,14 +550,14 @@ def cmd_emulate(args) -> None:
 class _Pacer:
     """Advances an emulator's bus clock (and its plant) to the wall clock every 5 ms."""
 
-    def __init__(self, emu):
+    def __init__(self, emu: AX12Emulator) -> None:
         import threading
         import time as _time
 
         self._stop = threading.Event()
         t0 = _time.monotonic() - emu.time_s
 
-        def pace():
+        def pace() -> None:
             while not self._stop.wait(0.005):
                 lag = (_time.monotonic() - t0) - emu.time_s
                 if lag > 0:
@@ -558,7 +574,7 @@ class _Pacer:
 class _ImuPty:
     """$IMU frames of the twin's true attitude on a pseudo-terminal, at 100 Hz (wall)."""
 
-    def __init__(self, plant):
+    def __init__(self, plant: MujocoPlant) -> None:
         import os
         import threading
         import tty
@@ -570,7 +586,7 @@ class _ImuPty:
         self.device = os.ttyname(self._slave)
         self._stop = threading.Event()
 
-        def pump():
+        def pump() -> None:
             while not self._stop.wait(0.01):
                 t, rpy = plant.rpy()
                 try:
@@ -590,7 +606,8 @@ class _ImuPty:
         os.close(self._slave)
 
 
-def cmd_robot(args) -> None:
+def cmd_robot(args: argparse.Namespace) -> None:
+    from .io.backend import Backend
     from .io.dryrun import DryRunBackend
     from .io.loop import run
     from .locomotion.controller import Controller
@@ -598,6 +615,7 @@ def cmd_robot(args) -> None:
     cfg, sources = _walk_setup(args)
     robot = _robot(args)
     controller = Controller(cfg, robot)  # every scheduled change is checked before anything moves
+    backend: Backend
     if args.dry_run:
         backend = DryRunBackend(robot, controller.dt)
     else:
@@ -636,7 +654,7 @@ def cmd_robot(args) -> None:
         raise SystemExit(3)
 
 
-def cmd_log(args) -> None:
+def cmd_log(args: argparse.Namespace) -> None:
     from .io.telemetry import load_log
 
     lg = load_log(args.file)
@@ -645,20 +663,21 @@ def cmd_log(args) -> None:
 
         plot_footfall(lg.t, lg.swing, args.plot, title=f"{Path(args.file).name}: feet on the ground")
     gaits = list(dict.fromkeys(lg.gait))
+    duty_factor = lg.duty_factor()
     d = {
         "ticks": len(lg.t),
         "duration_s": float(lg.t[-1] - lg.t[0]) if len(lg.t) else 0.0,
         "gaits": gaits,
-        "duty_factor": lg.duty_factor(),
+        "duty_factor": duty_factor,
         "measured_joints": bool(np.isfinite(lg.q_meas).any()),
         "imu": bool(np.isfinite(lg.rpy).any()),
         "margin_min_m": float(np.nanmin(lg.margin_m)) if np.isfinite(lg.margin_m).any() else None,
     }
-    duty = ", ".join(f"{k} {v:.3f}" for k, v in d["duty_factor"].items())
+    duty = ", ".join(f"{k} {v:.3f}" for k, v in duty_factor.items())
     _emit(args, d, f"{d['ticks']} ticks, {d['duration_s']:.2f} s, gaits {' -> '.join(gaits)}\n  duty factor: {duty}")
 
 
-def cmd_reproduce(args) -> None:
+def cmd_reproduce(args: argparse.Namespace) -> None:
     from .sim.video import ensure_offscreen_gl
 
     ensure_offscreen_gl()  # the report has a video still; before mujoco is imported
@@ -673,7 +692,7 @@ def cmd_reproduce(args) -> None:
     )
 
 
-def cmd_demo(args) -> None:
+def cmd_demo(args: argparse.Namespace) -> None:
     from .sim.video import ensure_offscreen_gl
 
     ensure_offscreen_gl()  # the demo renders a video; before mujoco is imported
@@ -704,7 +723,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=f"hexcpg {__version__}")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
 
-    def add(name: str, help_: str):
+    def add(name: str, help_: str) -> argparse.ArgumentParser:
         p = sub.add_parser(name, help=help_, description=help_, epilog=f"example: {EXAMPLES[name]}")
         p.add_argument("--json", action="store_true", help="print one JSON object")
         return p

@@ -32,7 +32,7 @@ class ParameterError(HexcpgError, ValueError):
 class ShapeError(HexcpgError, ValueError):
     """An array has the wrong shape or holds non-finite numbers."""
 
-    def __init__(self, name: str, shape: tuple, expected: str):
+    def __init__(self, name: str, shape: tuple[int, ...], expected: str):
         self.name = name
         self.shape = shape
         self.expected = expected
@@ -49,7 +49,7 @@ class UnknownNameError(HexcpgError, KeyError):
         super().__init__(f"unknown {kind} {name!r}; choose one of: {', '.join(self.choices)}")
 
     def __str__(self) -> str:  # KeyError would otherwise quote the message
-        return self.args[0]
+        return str(self.args[0])
 
 
 class NotOscillatingError(HexcpgError):

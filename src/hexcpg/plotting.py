@@ -12,7 +12,10 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
+from matplotlib.axes import Axes
+from matplotlib.figure import Figure
 from matplotlib.patches import Patch
+from numpy.typing import ArrayLike
 
 from .errors import ParameterError, ShapeError
 from .legs import LEG_NAMES
@@ -20,7 +23,7 @@ from .legs import LEG_NAMES
 plt.rcParams.update({"font.size": 10, "axes.grid": True, "grid.alpha": 0.3})
 
 
-def _save(fig, path: str | Path) -> Path:
+def _save(fig: Figure, path: str | Path) -> Path:
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=120, bbox_inches="tight")
@@ -95,7 +98,7 @@ THESIS_ERROR_BOUND_MM = 0.5
 _SWING_COLOUR, _STANCE_COLOUR = "C3", "C0"
 
 
-def _check_leg(leg) -> int:
+def _check_leg(leg: object) -> int:
     """``leg`` as a 0-based index into LEG_NAMES, or ParameterError."""
     if (
         isinstance(leg, (bool, np.bool_))
@@ -106,7 +109,7 @@ def _check_leg(leg) -> int:
     return int(leg)
 
 
-def _check_series(t, **arrays) -> tuple[np.ndarray, ...]:
+def _check_series(t: ArrayLike, **arrays: tuple[ArrayLike, tuple[int, ...]]) -> tuple[np.ndarray, ...]:
     """``t`` and each array as numpy arrays, checking they share the leading T axis.
 
     Each keyword is ``name=(array, trailing_shape)``; ``trailing_shape`` is the shape an
@@ -133,12 +136,12 @@ def _intervals(t: np.ndarray, mask: np.ndarray) -> list[tuple[float, float]]:
     return [(edges[a], edges[b]) for a, b in zip(np.flatnonzero(d == 1), np.flatnonzero(d == -1))]
 
 
-def _shade(ax, t: np.ndarray, mask: np.ndarray, colour: str, label: str | None) -> None:
+def _shade(ax: Axes, t: np.ndarray, mask: np.ndarray, colour: str, label: str | None) -> None:
     for k, (a, b) in enumerate(_intervals(t, mask)):
         ax.axvspan(a, b, color=colour, alpha=0.12, lw=0, label=label if k == 0 else None)
 
 
-def _headroom(ax, frac: float = 0.25) -> None:
+def _headroom(ax: Axes, frac: float = 0.25) -> None:
     """Raise the top of ``ax``'s y range so that a legend in the upper corner hides no data."""
     lo, hi = ax.get_ylim()
     ax.set_ylim(lo, hi + frac * (hi - lo))

@@ -15,6 +15,7 @@ import tomllib
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
+from typing import Any, Literal, overload
 
 import numpy as np
 
@@ -115,12 +116,16 @@ def thesis_mounts(E: float, L: float, W: float) -> tuple[np.ndarray, np.ndarray]
 class _Reader:
     """Typed access to a parsed TOML table; every failure names file and key."""
 
-    def __init__(self, path: str, table: dict, prefix: str = ""):
+    def __init__(self, path: str, table: dict[str, Any], prefix: str = ""):
         self.path, self.table, self.prefix = path, table, prefix
 
     def fail(self, key: str, allowed: str) -> ConfigError:
         return ConfigError(self.path, self.prefix + key, allowed)
 
+    @overload
+    def sub(self, key: str, required: Literal[True] = ...) -> _Reader: ...
+    @overload
+    def sub(self, key: str, required: bool) -> _Reader | None: ...
     def sub(self, key: str, required: bool = True) -> _Reader | None:
         value = self.table.get(key)
         if value is None and not required:
@@ -157,7 +162,8 @@ class _Reader:
         if has_deg == has_rad:
             raise self.fail(f"{key}_deg", f"give exactly one of {key}_deg or {key}_rad")
         if has_deg:
-            return np.radians(self.array(f"{key}_deg", shape))
+            rad: np.ndarray = np.radians(self.array(f"{key}_deg", shape))
+            return rad
         return self.array(f"{key}_rad", shape)
 
 
@@ -182,7 +188,7 @@ def _dh_rows(leg: _Reader) -> tuple[DHRow, ...]:
     return tuple(out)
 
 
-def parse_robot(data: dict, source: str) -> Robot:
+def parse_robot(data: dict[str, Any], source: str) -> Robot:
     """A validated :class:`Robot` from a parsed TOML document."""
     top = _Reader(source, data)
     name = data.get("name", "robot")

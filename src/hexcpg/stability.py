@@ -35,9 +35,11 @@ outside the edge, it is ~0. That is the definition, not a fault of this code.
 
 from __future__ import annotations
 
+from collections.abc import Iterable
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from .errors import ParameterError, ShapeError
 
@@ -95,7 +97,7 @@ class StabilityTrace:
     statically_stable: bool
     argmin_tick: int
 
-    def to_dict(self) -> dict:
+    def to_dict(self) -> dict[str, float | bool | int]:
         """JSON-safe summary: the gait margin, whether stable, where, and the mean support count."""
         return {
             "margin_min_m": float(self.margin_min_m),
@@ -134,7 +136,7 @@ def _hull(points: np.ndarray) -> np.ndarray:
     if len(pts) <= 2:
         return pts
 
-    def chain(seq) -> list[np.ndarray]:
+    def chain(seq: Iterable[np.ndarray]) -> list[np.ndarray]:
         out: list[np.ndarray] = []
         for p in seq:
             while len(out) >= 2 and _cross(out[-2], out[-1], p) <= 0.0:
@@ -173,7 +175,7 @@ def _check_feet_contact(
     return feet, raw.astype(bool)
 
 
-def _as_float(name: str, value, expected: str) -> np.ndarray:
+def _as_float(name: str, value: ArrayLike, expected: str) -> np.ndarray:
     """``value`` as a float array, or :class:`ShapeError` if it is ragged or not numeric."""
     try:
         return np.asarray(value, dtype=float)
@@ -181,7 +183,7 @@ def _as_float(name: str, value, expected: str) -> np.ndarray:
         raise ShapeError(name, np.shape(np.asarray(value, dtype=object)), expected) from None
 
 
-def _check_heading(heading_rad) -> float:
+def _check_heading(heading_rad: float) -> float:
     """``heading_rad`` as a finite float, or :class:`ParameterError`."""
     try:
         h = float(heading_rad) if np.ndim(heading_rad) == 0 else float("nan")
@@ -242,7 +244,9 @@ def _margins(feet: np.ndarray, down: np.ndarray, c: np.ndarray, u: np.ndarray) -
     return Margins(neg, neg, neg, n_support)
 
 
-def margins(feet_xy: np.ndarray, contact: np.ndarray, cog_xy=(0.0, 0.0), heading_rad: float = 0.0) -> Margins:
+def margins(
+    feet_xy: np.ndarray, contact: np.ndarray, cog_xy: ArrayLike = (0.0, 0.0), heading_rad: float = 0.0
+) -> Margins:
     """Front, rear and longitudinal stability margins of one stance.
 
     Parameters
@@ -270,7 +274,7 @@ def margins(feet_xy: np.ndarray, contact: np.ndarray, cog_xy=(0.0, 0.0), heading
 
 
 def stability_trace(
-    feet_xy: np.ndarray, contact: np.ndarray, cog_xy=(0.0, 0.0), heading_rad: float = 0.0
+    feet_xy: np.ndarray, contact: np.ndarray, cog_xy: ArrayLike = (0.0, 0.0), heading_rad: float = 0.0
 ) -> StabilityTrace:
     """Stability margins at every tick of a gait, and the gait stability margin.
 

@@ -20,6 +20,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
+import numpy.typing as npt
 
 from ..errors import ParameterError, UnknownNameError
 from ..legs import LEG_NAMES, N_LEGS, leg_index
@@ -121,10 +122,11 @@ class GaitSpec:
                 g[leg_index(leg)] = k
         return g
 
-    def target_phase(self) -> np.ndarray:
+    def target_phase(self) -> npt.NDArray[np.float64]:
         """(6,) cycles in [0, 1), each leg's designed swing onset after L1's."""
         g = self.group_of()
-        return ((g - g[0]) % self.n_groups) / self.n_groups
+        phase: npt.NDArray[np.float64] = ((g - g[0]) % self.n_groups) / self.n_groups
+        return phase
 
     def describe(self) -> str:
         """E.g. ``"{L1 L3 R2} -> {L2 R3 R1}"``."""

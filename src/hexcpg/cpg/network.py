@@ -65,6 +65,9 @@ class CPGNetwork:
     weights: np.ndarray
     params: KimuraParams = field(default_factory=KimuraParams)
     u0: np.ndarray | None = None
+    # Derived in __post_init__: the kernel parameter rows and a writable copy of the weights.
+    _rows: np.ndarray = field(init=False, repr=False, compare=False)
+    _w: np.ndarray = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "weights", _frozen(check_weights(self.weights)))
@@ -83,12 +86,12 @@ class CPGNetwork:
     @property
     def n(self) -> int:
         """Number of oscillators."""
-        return self.weights.shape[0]
+        return len(self.weights)
 
     @property
     def rows(self) -> np.ndarray:
         """(5, N) kernel parameter rows."""
-        return self._rows  # type: ignore[attr-defined]
+        return self._rows
 
     def with_weights(self, weights: np.ndarray) -> CPGNetwork:
         """The same network with other weights (e.g. a gait switch while running)."""
@@ -124,7 +127,8 @@ class CPGNetwork:
         f = np.zeros((self.n, 2)) if feed is None else np.asarray(feed, dtype=float)
         if f.shape != (self.n, 2):
             raise ShapeError("feed", f.shape, f"({self.n}, 2)")
-        return kernels.step_single(x, self._w, self.rows, f, dt, rk4)
+        x_next: np.ndarray = kernels.step_single(x, self._w, self.rows, f, dt, rk4)
+        return x_next
 
 
 @dataclass(frozen=True)
@@ -216,7 +220,8 @@ def simulate(
     else:
         n_rec = n_steps // every
         chunk = max(1, n_rec // PROGRESS_CHUNKS) * every
-        parts, done = [], 0
+        parts: list[np.ndarray] = []
+        done = 0
         while done < n_rec * every:
             k = min(chunk, n_rec * every - done)
             part = kernels.integrate_soa(X, W, P, F, float(dt), k, rk4, every)

@@ -26,6 +26,7 @@ import math
 from dataclasses import dataclass, fields, replace
 
 import numpy as np
+import numpy.typing as npt
 
 from ..errors import ParameterError, ShapeError, UnknownNameError
 
@@ -141,7 +142,7 @@ def initial_state(
 
 def derivative(
     state: np.ndarray, weights: np.ndarray, params: KimuraParams, feed: np.ndarray | None = None
-) -> np.ndarray:
+) -> npt.NDArray[np.float64]:
     """d(state)/dt of eq. 3.2.
 
     Parameters
@@ -167,7 +168,7 @@ def derivative(
     return out
 
 
-def output(state: np.ndarray) -> np.ndarray:
+def output(state: npt.NDArray[np.float64]) -> np.ndarray:
     """y = y_f - y_e for every oscillator, shape ``state.shape[:-1]``."""
     return np.maximum(state[..., 2], 0.0) - np.maximum(state[..., 0], 0.0)
 

@@ -74,7 +74,7 @@ def _check_param(param: str) -> None:
 
 def sweep(
     param: str,
-    values: Sequence[float],
+    values: Sequence[float] | np.ndarray,
     base: KimuraParams | None = None,
     duration_s: float = SWEEP_DURATION_S,
     dt: float = DEFAULT_DT_S,

@@ -95,5 +95,6 @@ def tune(
         k *= target_period_s / period
         if target_amplitude is not None:
             u0 *= target_amplitude / amp
+    first = period if first is None else first  # set by the first iteration; this only narrows the type
     final = KimuraParams(tau=base.tau * k, tau_prime=base.tau_prime * k, beta=base.beta, u0=u0, w_fe=base.w_fe)
     return TuneResult(final, float(period), float(amp), float(target_period_s), target_amplitude, float(first), it)

@@ -18,7 +18,9 @@ from __future__ import annotations
 
 import json
 import time
+from collections.abc import Mapping
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -40,7 +42,7 @@ VIDEO_FPS = 12.5  # every 8th 100 Hz tick
 VIDEO_SIZE = (320, 240)
 
 
-def run_demo(out: Path, progress: bool = True) -> dict:
+def run_demo(out: Path, progress: bool = True) -> dict[str, Any]:
     """Simulate, plot and measure; returns what ``metrics.json`` holds."""
     from tqdm import tqdm
 
@@ -52,8 +54,11 @@ def run_demo(out: Path, progress: bool = True) -> dict:
         + [(g, "default") for g in GAIT_NAMES if g != DEMO_GAIT]
         + [(g, "thesis") for g in GAIT_NAMES]
     )
-    reports, walks, tracks, files = {}, {}, {}, []
-    result = {
+    reports: dict[str, Mapping[str, object]] = {}
+    walks: dict[str, Mapping[str, object]] = {}
+    tracks: dict[str, Mapping[str, object]] = {}
+    files: list[str] = []
+    result: dict[str, object] = {  # what metrics.json holds
         "main": f"sim/default/{DEMO_GAIT}",
         "gaits": reports,
         "walks": walks,
@@ -61,19 +66,19 @@ def run_demo(out: Path, progress: bool = True) -> dict:
         "files": files,
         "complete": False,
     }
-    steps = (
-        [("sim", None)]
-        + [("cpg", job) for job in jobs]
-        + [("walk", job) for job in jobs]
-        + [("track", law) for law in TRACK_LAWS]
+    steps = (  # (kind, gait or law, preset)
+        [("sim", "", "")]
+        + [("cpg", gait, preset) for gait, preset in jobs]
+        + [("walk", gait, preset) for gait, preset in jobs]
+        + [("track", law, "") for law in TRACK_LAWS]
     )
-    for kind, job in tqdm(steps, desc="demo", disable=not progress):
+    for kind, job, preset in tqdm(steps, desc="demo", disable=not progress):
         if kind == "sim":
             files.extend(_sim(out, result))
         elif kind == "cpg":
-            files.append(_cpg(out, *job, reports))
+            files.append(_cpg(out, job, preset, reports))
         elif kind == "walk":
-            files.extend(_walk(out, *job, walks))
+            files.extend(_walk(out, job, preset, walks))
         else:
             res = track_section_5_3(job)
             tracks[job] = res.to_dict()
@@ -98,7 +103,7 @@ def run_demo(out: Path, progress: bool = True) -> dict:
     return result
 
 
-def _sim(out: Path, result: dict) -> list[str]:
+def _sim(out: Path, result: dict[str, object]) -> list[str]:
     from ..robot import load_robot
     from ..sim.mjcf import build_model, parse_terrain
     from ..sim.run import SimConfig, simulate_walk
@@ -106,7 +111,7 @@ def _sim(out: Path, result: dict) -> list[str]:
 
     cfg = SimConfig.of(gait=DEMO_GAIT, duration_s=SIM_DURATION_S, video_fps=VIDEO_FPS)
     res = simulate_walk(cfg)
-    result["sim"] = res.to_dict()
+    result["sim"] = sim = res.to_dict()
     lg = res.log
     names = ["sim_tripod.png"]
     plot_sim(
@@ -123,11 +128,11 @@ def _sim(out: Path, result: dict) -> list[str]:
         render_video(model, lg.frames, out / "sim_tripod.mp4", fps=VIDEO_FPS, width=VIDEO_SIZE[0], height=VIDEO_SIZE[1])
         names.append("sim_tripod.mp4")
     except HexcpgError as exc:  # no offscreen GL here: the walk is still measured
-        result["sim"]["video_error"] = str(exc)
+        sim["video_error"] = str(exc)
     return names
 
 
-def _cpg(out: Path, gait: str, preset: str, reports: dict) -> str:
+def _cpg(out: Path, gait: str, preset: str, reports: dict[str, Mapping[str, object]]) -> str:
     net = gait_network(gait, preset)
     tr = simulate(net, run_length_s(net.params, DEMO_CYCLES), record_dt=2e-3)
     rep = analyse_run(tr, gait_spec(gait, preset), single_amplitude(net), gait, preset)
@@ -143,7 +148,7 @@ def _cpg(out: Path, gait: str, preset: str, reports: dict) -> str:
     return name
 
 
-def _walk(out: Path, gait: str, preset: str, walks: dict) -> list[str]:
+def _walk(out: Path, gait: str, preset: str, walks: dict[str, Mapping[str, object]]) -> list[str]:
     key = f"{preset}/{gait}"
     try:
         res = kinematic_walk(gait, preset, cycles=WALK_CYCLES)
@@ -179,7 +184,7 @@ def _walk(out: Path, gait: str, preset: str, walks: dict) -> list[str]:
     return names
 
 
-def _write(path: Path, data: dict) -> None:
+def _write(path: Path, data: Mapping[str, object]) -> None:
     tmp = path.with_suffix(".tmp")
     with open(tmp, "w") as fh:
         json.dump(data, fh, indent=2)

@@ -8,17 +8,19 @@ not simulated here: its speed is the one it would have if the stance feet did no
 
 from __future__ import annotations
 
+from collections.abc import Iterable
 from dataclasses import dataclass, replace
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
 from ..errors import ParameterError
 from ..io.kinematic import KinematicBackend
-from ..io.loop import run
+from ..io.loop import CommandSource, Observer, run
 from ..legs import LEG_NAMES
 from ..locomotion.config import WalkConfig
-from ..locomotion.controller import Controller
+from ..locomotion.controller import Action, Controller, Observation
 from ..locomotion.walker import DEFAULT_CONTROL_HZ, Tick, Walker, WalkLog, make_walker
 from ..robot import Robot, load_robot
 from ..stability import StabilityTrace, stability_trace
@@ -47,7 +49,7 @@ class WalkResult:
     period_s: float
     cycles: int
     designed_duty_factor: float
-    duty_factor: dict
+    duty_factor: dict[str, float]
     stability: StabilityTrace
     tracking_error_max_m: float
     body_speed_mps: float
@@ -57,7 +59,7 @@ class WalkResult:
     invalid_ticks: int
     log: WalkLog
 
-    def to_dict(self) -> dict:
+    def to_dict(self) -> dict[str, object]:
         return {
             "gait": self.gait,
             "preset": self.preset,
@@ -144,7 +146,7 @@ class Recorder:
     def __init__(self) -> None:
         self.ticks: list[Tick] = []
 
-    def on_tick(self, k: int, obs, action) -> None:
+    def on_tick(self, k: int, obs: Observation, action: Action) -> None:
         self.ticks.append(action.tick)
 
     def close(self) -> None:
@@ -160,7 +162,7 @@ def walk_config(
     cycles: int = 6,
     law: str = "pinv",
     control_hz: float = DEFAULT_CONTROL_HZ,
-    **changes,
+    **changes: Any,
 ) -> WalkConfig:
     """The open-loop :class:`WalkConfig` of a kinematic walk of ``cycles`` CPG cycles."""
     if int(cycles) != cycles or cycles < 2:
@@ -178,9 +180,9 @@ def kinematic_walk(
     control_hz: float = DEFAULT_CONTROL_HZ,
     config: WalkConfig | None = None,
     robot: Robot | None = None,
-    observers=(),
-    sources=(),
-    **changes,
+    observers: Iterable[Observer] = (),
+    sources: Iterable[CommandSource] = (),
+    **changes: Any,
 ) -> WalkResult:
     """Walk the ideal robot for ``cycles`` CPG cycles (the first is not measured).
 

@@ -12,10 +12,16 @@ import html
 import re
 import shutil
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from ..cpg.report import GaitReport
+    from ..sim.run import SimConfig
 
 SECTIONS = (
     "sweeps",
@@ -63,7 +69,7 @@ class Report:
             f"<figcaption>{html.escape(caption)}</figcaption></figure>"
         )
 
-    def table(self, header: list[str], rows: list[list[object]]) -> None:
+    def table(self, header: Sequence[str], rows: Sequence[Sequence[object]]) -> None:
         head = "".join(f"<th>{html.escape(str(h))}</th>" for h in header)
         body = "".join("<tr>" + "".join(f"<td>{html.escape(str(c))}</td>" for c in r) + "</tr>" for r in rows)
         self.parts.append(f"<table><tr>{head}</tr>{body}</table>")
@@ -98,7 +104,7 @@ def _sweeps(rep: Report) -> None:
         rep.claim(f"{c.section}: {c.claim}", c.claim, c.measured, c.holds, notes.get(c.section[:5], "C4"))
 
 
-def _gaits(rep: Report) -> dict:
+def _gaits(rep: Report) -> dict[tuple[str, str], GaitReport]:
     from ..cpg.gaits import GAIT_NAMES, gait_network, gait_spec
     from ..cpg.network import simulate
     from ..cpg.report import analyse_run, single_amplitude
@@ -272,7 +278,7 @@ def _tracking(rep: Report) -> None:
                     ("joint 4 up by 0.4 rad", 0.4),
                 ]
             ):
-                if word is None:
+                if word is None or thesis_v is None:
                     continue
                 ours = dq[j]
                 agree = np.sign(ours) == np.sign(thesis_v) and abs(abs(ours) - abs(thesis_v)) <= 0.5 * abs(thesis_v)
@@ -339,7 +345,7 @@ def _slope(rep: Report) -> None:
     rep.table(["attitude control", "fell", "speed", "pitch max", "pitch RMS"], rows)
 
 
-def _still(rep: Report, cfg, frames: np.ndarray) -> None:
+def _still(rep: Report, cfg: SimConfig, frames: np.ndarray) -> None:
     """One frame of the slope walk as a PNG (offscreen rendering; skipped without GL)."""
     from ..errors import HexcpgError
 
@@ -376,7 +382,7 @@ def _stability(rep: Report) -> None:
         "Stability margins of each gait (Ch. 2.3)",
         "Kinematic six-leg walks, measured after the first cycle; COG at the body centre.",
     )
-    rows = []
+    rows: list[list[object]] = []
     for preset in ("default", "thesis"):
         for gait in GAIT_NAMES:
             try:
@@ -505,7 +511,7 @@ def _anchors() -> dict[str, str]:
     return out
 
 
-def run_reproduce(out: Path, quick: bool = False, progress: bool = True) -> dict:
+def run_reproduce(out: Path, quick: bool = False, progress: bool = True) -> dict[str, Any]:
     """Write ``out/index.html`` and its figures; returns a summary."""
     from tqdm import tqdm
 

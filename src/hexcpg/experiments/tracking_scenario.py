@@ -73,7 +73,7 @@ class TrackResult:
         """Converged within 0.3 s and within +-0.5 mm all through retract."""
         return self.converge_time_s <= THESIS_CONVERGE_S and self.retract_error_max_m <= THESIS_RETRACT_BOUND_M
 
-    def to_dict(self) -> dict:
+    def to_dict(self) -> dict[str, object]:
         return {
             "law": self.law,
             "dt_s": self.dt_s,

@@ -229,11 +229,14 @@ def _port_handler(sdk, port: str, latency_ms: float):
     import serial
 
     class Port(sdk.PortHandler):
-        def setPacketTimeout(self, packet_length):
+        tx_time_per_byte: float  # set by setupPort, as the SDK's own does
+        is_open: bool
+
+        def setPacketTimeout(self, packet_length: int) -> None:
             self.packet_start_time = self.getCurrentTime()
             self.packet_timeout = self.tx_time_per_byte * packet_length + 2.0 * latency_ms + 2.0
 
-        def setupPort(self, cflag_baud):
+        def setupPort(self, cflag_baud: int) -> bool:
             if self.is_open:
                 self.closePort()
             self.ser = serial.Serial(

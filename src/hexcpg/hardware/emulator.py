@@ -49,8 +49,8 @@ import threading
 import time
 import tty
 from collections.abc import Iterable, Mapping, Sequence
-from dataclasses import dataclass, field, fields
-from typing import Protocol, runtime_checkable
+from dataclasses import asdict, dataclass, field
+from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
@@ -212,7 +212,7 @@ class FaultSpec:
     reset_id: tuple[tuple[int, float], ...] = ()
     seed: int = 0
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         for name in ("corrupt", "drop", "late"):
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and 0.0 <= v <= 1.0):
@@ -243,7 +243,7 @@ def parse_faults(spec: str) -> FaultSpec:
     ``"corrupt=0.01,drop=0.01,late=0.005,missing=5+7,overload=12,reset_id=1@2.0,seed=0"``.
     """
     allowed = f"comma-separated key=value pairs with keys from {', '.join(FAULT_KEYS)}"
-    values: dict[str, object] = {}
+    values: dict[str, Any] = {}  # FaultSpec's keyword arguments, each of its field's type
     for item in (s.strip() for s in spec.split(",")):
         if not item:
             continue
@@ -295,8 +295,8 @@ class BusStats:
     collisions: int = 0
 
 
-def _zero_counts() -> dict:
-    return {f.name: type(f.default)() for f in fields(BusStats)}
+def _zero_counts() -> dict[str, Any]:
+    return asdict(BusStats())
 
 
 # --- the emulator ------------------------------------------------------------------------
@@ -309,7 +309,7 @@ class _Servo:
     registered: tuple[int, bytes] | None = None
     alarm: int = 0  # hardware alarm bits held until the fault goes away (never, here)
     reset_done: bool = False
-    onsets_done: set = field(default_factory=set)
+    onsets_done: set[tuple[str, float]] = field(default_factory=set)
 
     @property
     def bus_id(self) -> int:
@@ -416,25 +416,26 @@ class AX12Emulator:
         tty.setraw(slave)
         os.set_blocking(master, False)
         wake_r, wake_w = os.pipe()
-        self._fds = (master, slave, wake_r, wake_w)
+        self._fds = fds = (master, slave, wake_r, wake_w)
         self._device = os.ttyname(slave)
         self._stopping.clear()
         self._parser, self._late = p1.PacketParser(), []
         self._wall_origin = (time.monotonic(), self._clock_s)
-        self._thread = threading.Thread(target=self._run, name="AX12Emulator", daemon=True)
+        self._thread = threading.Thread(target=self._run, args=(fds,), name="AX12Emulator", daemon=True)
         self._thread.start()
         return self
 
     def stop(self) -> None:
         """Stop the thread and close the pty; re-raises an error the thread died of."""
-        if self._thread is None:
+        fds = self._fds
+        if self._thread is None or fds is None:
             return
         self._stopping.set()
-        os.write(self._fds[3], b"x")
+        os.write(fds[3], b"x")
         self._thread.join(STOP_JOIN_TIMEOUT_S)
         alive = self._thread.is_alive()
         if not alive:
-            for fd in self._fds:
+            for fd in fds:
                 os.close(fd)
             self._thread, self._fds, self._device = None, None, None
         if alive:
@@ -446,7 +447,7 @@ class AX12Emulator:
     def __enter__(self) -> AX12Emulator:
         return self.start()
 
-    def __exit__(self, *exc) -> None:
+    def __exit__(self, *exc: object) -> None:
         self.stop()
 
     # -- inspection (thread-safe) --
@@ -735,8 +736,8 @@ class AX12Emulator:
         return out
 
     # -- the thread --
-    def _run(self) -> None:
-        master, _, wake_r, _ = self._fds
+    def _run(self, fds: tuple[int, int, int, int]) -> None:
+        master, _, wake_r, _ = fds
         last_rx = time.monotonic()
         try:
             while not self._stopping.is_set():
@@ -805,7 +806,7 @@ class EmulatorClock:
     """The emulator's bus clock as the runner's clock: waiting lets bus time (and the
     twin's physics) pass, so a run's timing is the timing model's, not the CPU's."""
 
-    def __init__(self, emulator):
+    def __init__(self, emulator: AX12Emulator) -> None:
         self.emulator = emulator
 
     def now(self) -> float:

@@ -16,7 +16,7 @@ function of time (the simulation in digital-twin mode), through the mySen-M nois
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 from typing import Protocol
 
@@ -51,7 +51,7 @@ def _checksum(body: bytes) -> int:
     return cs
 
 
-def format_frame(t_s: float, rpy_rad) -> bytes:
+def format_frame(t_s: float, rpy_rad: Iterable[float]) -> bytes:
     """One frame for a sample (the format of the module docstring)."""
     r, p, y = (math.degrees(float(v)) for v in rpy_rad)
     body = f"IMU,{int(round(t_s * 1000))},{r:.1f},{p:.1f},{y:.1f}".encode()
@@ -163,7 +163,9 @@ class EmulatedImu:
         if self._last is not None and t < self._last.t_s:
             return self._last
         self._state, reading = self._sensors.imu_read(self._model, self._state, t, rpy, self._rng)
-        self._last = ImuSample(t_s=float(self._state.t_sample_s), rpy=np.array(reading))
+        t_sample = self._state.t_sample_s
+        t_sample = t if t_sample is None else t_sample  # imu_read always holds a sample; this narrows the type
+        self._last = ImuSample(t_s=float(t_sample), rpy=np.array(reading))
         return self._last
 
     def close(self) -> None:

@@ -89,7 +89,7 @@ class RunResult:
     def held(self) -> bool:
         return self.ending == "hold"
 
-    def to_dict(self) -> dict:
+    def to_dict(self) -> dict[str, object]:
         return {
             "backend": self.backend,
             "ticks": self.ticks,

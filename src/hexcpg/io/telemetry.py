@@ -23,6 +23,7 @@ import csv
 import math
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TextIO
 
 import numpy as np
 
@@ -64,30 +65,33 @@ class TelemetryCSV:
 
     def __init__(self, path: str | Path):
         self.path = Path(path)
-        self._file = None
+        self._file: TextIO | None = None
         self.rows = 0
 
-    def _open(self) -> None:
-        self._file = self.path.open("w", newline="")
-        self._w = csv.writer(self._file)
+    def _open(self) -> TextIO:
+        f = self._file = self.path.open("w", newline="")
+        self._w = csv.writer(f)
         self._w.writerow(columns())
-        self._file.flush()
+        f.flush()
+        return f
 
     def on_tick(self, k: int, obs: Observation, action: Action) -> None:
-        if self._file is None:
-            self._open()
+        f = self._file
+        if f is None:
+            f = self._open()
         tk = action.tick
         nan24 = (math.nan,) * (N_LEGS * N_JOINTS)
         q_meas = obs.q.ravel() if obs.q is not None else nan24
         load = obs.load.ravel() if obs.load is not None else nan24
         rpy = obs.rpy if obs.rpy is not None else (math.nan,) * 3
-        row = [f"{action.t_s:.6f}", action.gait] + [_num(float(v), ".9g") for v in tk.y]
+        row: list[str | int] = [f"{action.t_s:.6f}", action.gait]
+        row += [_num(float(v), ".9g") for v in tk.y]
         row += [int(s) for s in tk.swing] + [_num(float(v), ".12g") for v in action.q.ravel()]
         row += [_num(float(v), ".9g") for v in q_meas] + [_num(float(v), ".6g") for v in load]
         row += [int(s) for s in action.touch] + [_num(float(v), ".6g") for v in rpy]
         row += [_num(tick_margin(action), ".6g"), _num(action.heading_rad, ".9g"), _num(action.yaw_rate_rad_s, ".6g")]
         self._w.writerow(row)
-        self._file.flush()
+        f.flush()
         self.rows += 1
 
     def close(self) -> None:

@@ -14,6 +14,8 @@ the robot description of issue 3 will build on it.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 import numpy as np
 
 # Thesis Table 5.3, converted from mm to m.
@@ -35,7 +37,7 @@ def thesis_dh_rows() -> tuple[tuple[float, float, float], ...]:
     return tuple(zip(d, a, THESIS_ALPHA_RAD))
 
 
-def leg_frames(q: np.ndarray, rows=None) -> list[np.ndarray]:
+def leg_frames(q: np.ndarray, rows: Sequence[tuple[float, float, float]] | None = None) -> list[np.ndarray]:
     """Transforms of frames 0..4 in frame 0 (five (4, 4) arrays) at joint angles ``q`` (4,)."""
     rows = rows or thesis_dh_rows()
     frames = [np.eye(4)]
@@ -44,12 +46,12 @@ def leg_frames(q: np.ndarray, rows=None) -> list[np.ndarray]:
     return frames
 
 
-def foot_position_leg(q: np.ndarray, rows=None) -> np.ndarray:
+def foot_position_leg(q: np.ndarray, rows: Sequence[tuple[float, float, float]] | None = None) -> np.ndarray:
     """(3,) m, the foot in frame 0 (eq. 2.6: the last column of eq. 2.5)."""
     return leg_frames(q, rows)[-1][:3, 3]
 
 
-def leg_jacobian_leg(q: np.ndarray, rows=None) -> np.ndarray:
+def leg_jacobian_leg(q: np.ndarray, rows: Sequence[tuple[float, float, float]] | None = None) -> np.ndarray:
     """(3, 4) analytic position Jacobian d p / d q in frame 0 (eq. 4.6).
 
     Column j is z_{j} x (p - o_{j}) for revolute joint j + 1, whose axis is frame j's z.

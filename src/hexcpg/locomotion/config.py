@@ -22,7 +22,9 @@ import os
 import select
 import sys
 import tomllib
+from collections.abc import Callable, Collection
 from dataclasses import dataclass, fields, replace
+from typing import Any
 
 from ..cpg.gaits import GAIT_NAMES, PRESET_NAMES
 from ..errors import ConfigError, HexcpgError, ParameterError, UnknownNameError
@@ -65,11 +67,11 @@ CONFIG_KEYS = {
 _TYPE_NAMES = {str: "a string", float: "a number", bool: "true or false"}
 
 
-def _is_number(v) -> bool:
+def _is_number(v: object) -> bool:
     return isinstance(v, (int, float)) and not isinstance(v, bool)
 
 
-def _check_number(name: str, v, allowed: str, ok=lambda x: True):
+def _check_number(name: str, v: Any, allowed: str, ok: Callable[[float], bool] = lambda x: True) -> float:
     """Return float(v) if v is a finite number satisfying ok, else raise ParameterError."""
     try:
         good = not isinstance(v, bool) and math.isfinite(float(v)) and ok(float(v))
@@ -80,13 +82,13 @@ def _check_number(name: str, v, allowed: str, ok=lambda x: True):
     return float(v)
 
 
-def _unknown_key(where: str, key: str, allowed) -> ConfigError:
+def _unknown_key(where: str, key: str, allowed: Collection[str]) -> ConfigError:
     near = difflib.get_close_matches(str(key), list(allowed), n=1)
     hint = f" (did you mean {near[0]!r}?)" if near else ""
     return ConfigError(where, str(key), f"unknown key; allowed: {', '.join(allowed)}{hint}")
 
 
-def _check_type(where: str, key: str, v, kind: type) -> None:
+def _check_type(where: str, key: str, v: object, kind: type) -> None:
     ok = _is_number(v) if kind is float else isinstance(v, kind)
     if not ok:
         raise ConfigError(where, key, f"must be {_TYPE_NAMES[kind]}, got {v!r}")
@@ -116,7 +118,7 @@ class Command:
     speed_mps: float | None = None
     stop: bool = False
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         checks = {
             "t_s": ("t", ">= 0 s", lambda x: x >= 0),
             "heading_rad": ("heading", "a finite angle, rad", lambda x: True),
@@ -138,7 +140,7 @@ class Command:
                 "command", "no change", "at least one change (" + ", ".join(k for k in COMMAND_KEYS if k != "t") + ")"
             )
 
-    def changes(self) -> dict:
+    def changes(self) -> dict[str, str | float | bool]:
         """The fields this command changes (not t_s; stop only if True)."""
         out = {
             f.name: getattr(self, f.name)
@@ -149,7 +151,7 @@ class Command:
             out["stop"] = True
         return out
 
-    def to_json_obj(self) -> dict:
+    def to_json_obj(self) -> dict[str, str | float | bool]:
         """This command with the JSON key names (inverse of :meth:`from_json_obj`)."""
         return {
             k: getattr(self, f)
@@ -158,7 +160,7 @@ class Command:
         }
 
     @classmethod
-    def from_json_obj(cls, obj: dict, where: str) -> Command:
+    def from_json_obj(cls, obj: object, where: str) -> Command:
         """A command from a JSON object; faults raise ConfigError(where, key, ...)."""
         if not isinstance(obj, dict):
             raise ConfigError(where, "json", f"expected a JSON object, got {obj!r}")
@@ -178,6 +180,13 @@ class Command:
             raise ConfigError(where, e.name, f"must be {e.allowed}{got}") from None
 
 
+def _time_key(cmd: Command) -> float:
+    """Sort key of a timed Command: its ``t_s``, which must be given."""
+    if cmd.t_s is None:
+        raise ParameterError("t", cmd.t_s, "given (seconds from the start) for a timed command")
+    return cmd.t_s
+
+
 def parse_transitions(text: str) -> tuple[Command, ...]:
     """``GAIT@SECONDS,GAIT@SECONDS`` (e.g. ``quadruped@4,wave@8``) as timed gait Commands."""
     out = []
@@ -192,7 +201,7 @@ def parse_transitions(text: str) -> tuple[Command, ...]:
         if gait not in GAIT_NAMES:
             raise UnknownNameError("gait", gait, GAIT_NAMES)
         out.append(Command(t_s=t, gait=gait))
-    return tuple(sorted(out, key=lambda c: c.t_s))
+    return tuple(sorted(out, key=_time_key))
 
 
 def _parse_line(line: str, where: str, need_t: bool) -> Command | None:
@@ -209,7 +218,7 @@ def _parse_line(line: str, where: str, need_t: bool) -> Command | None:
     return Command.from_json_obj(obj, where)
 
 
-def _read_text(path) -> str:
+def _read_text(path: str | os.PathLike[str]) -> str:
     try:
         with open(path, encoding="utf-8") as f:
             return f.read()
@@ -219,14 +228,14 @@ def _read_text(path) -> str:
         raise ConfigError(str(path), "file", f"cannot be read: {e}") from None
 
 
-def load_script(path) -> tuple[Command, ...]:
+def load_script(path: str | os.PathLike[str]) -> tuple[Command, ...]:
     """Timed Commands from a JSON-lines file (one object per line, each with ``t``)."""
     cmds = []
     for lineno, line in enumerate(_read_text(path).splitlines(), 1):
         cmd = _parse_line(line, f"{path}:{lineno}", need_t=True)
         if cmd is not None:
             cmds.append(cmd)
-    return tuple(sorted(cmds, key=lambda c: c.t_s))
+    return tuple(sorted(cmds, key=_time_key))
 
 
 @dataclass(frozen=True)
@@ -261,7 +270,7 @@ class WalkConfig:
     schedule: tuple[Command, ...] = ()
     duration_s: float = 20.0
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         for name, choices, kind in (
             ("gait", GAIT_NAMES, "gait"),
             ("preset", PRESET_NAMES, "preset"),
@@ -289,13 +298,13 @@ class WalkConfig:
         sched = tuple(self.schedule) if isinstance(self.schedule, (tuple, list)) else None
         if sched is None or any(not isinstance(c, Command) or c.t_s is None for c in sched):
             raise ParameterError("schedule", self.schedule, "a sequence of Commands with t given")
-        object.__setattr__(self, "schedule", tuple(sorted(sched, key=lambda c: c.t_s)))
+        object.__setattr__(self, "schedule", tuple(sorted(sched, key=_time_key)))
 
     def open_loop(self) -> WalkConfig:
         """A copy with every feedback loop off."""
         return replace(self, attitude_control=False, heading_hold=False, touch_feedback=False)
 
-    def to_dict(self) -> dict:
+    def to_dict(self) -> dict[str, Any]:
         """JSON-able dict with the TOML key names (None = the default of the backend)."""
         out = {key: getattr(self, f) for key, (f, _, _) in CONFIG_KEYS.items()}
         out["schedule"] = [c.to_json_obj() for c in self.schedule]
@@ -304,7 +313,7 @@ class WalkConfig:
     def to_toml(self) -> str:
         """TOML text that :func:`load_config` reads back to an equal WalkConfig."""
 
-        def val(v):
+        def val(v: str | float) -> str:
             return (
                 ("true" if v else "false")
                 if isinstance(v, bool)
@@ -321,7 +330,7 @@ class WalkConfig:
         return "\n".join(lines) + "\n"
 
 
-def load_config(path) -> WalkConfig:
+def load_config(path: str | os.PathLike[str]) -> WalkConfig:
     """A WalkConfig from a TOML file; every fault is a ConfigError naming file and key."""
     text, where = _read_text(path), str(path)
     try:
@@ -356,7 +365,7 @@ def load_config(path) -> WalkConfig:
     return WalkConfig(**kwargs, schedule=tuple(cmds))
 
 
-def _number(option: str, unit: str):
+def _number(option: str, unit: str) -> Callable[[str], float]:
     def parse(text: str) -> float:
         try:
             v = float(text)
@@ -423,7 +432,7 @@ def config_from_args(args: argparse.Namespace, base: WalkConfig | None = None) -
     ):
         if getattr(args, dest, False):
             over[field] = value
-    extra = ()
+    extra: tuple[Command, ...] = ()
     if getattr(args, "transitions", None):
         extra += parse_transitions(args.transitions)
     if getattr(args, "script", None):
@@ -448,7 +457,7 @@ class CommandStream:
     on_error : called with a one-line message for each bad line, which is skipped.
     """
 
-    def __init__(self, fd: int, name: str = "stdin", on_error=_warn):
+    def __init__(self, fd: int, name: str = "stdin", on_error: Callable[[str], None] = _warn) -> None:
         self.fd, self.name, self.on_error = fd, name, on_error
         self.eof = False
         self._buf = b""

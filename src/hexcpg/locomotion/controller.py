@@ -23,7 +23,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import replace
-from typing import NamedTuple
+from typing import NamedTuple, cast
 
 import numpy as np
 
@@ -33,7 +33,7 @@ from ..errors import ParameterError
 from ..legs import N_LEGS
 from ..robot import Robot, load_robot
 from .config import MAX_STEP_LENGTH_M, Command, WalkConfig
-from .feedback import FeedbackGains, feedback_init, feedback_step
+from .feedback import FeedbackGains, FeedbackState, feedback_init, feedback_step
 from .mapping import Calibration, MapperState, strokes
 from .tick_kernel import FLAG_INVALID, FLAG_POSITION, FLAG_UNREACHABLE, FLAG_VELOCITY, TickBuffers
 from .touch import DIRECTION_DEADBAND_NM, JOINT1_TOUCH_SIGN, _direction_step
@@ -85,7 +85,7 @@ def _mixed(old: Walker, new: Walker, use_new: np.ndarray) -> Walker:
     """``new`` with ``old``'s mapping calibration and strokes kept for legs not yet switched."""
     a, b = old.calibration, new.calibration
 
-    def pick(x, y):
+    def pick(x: np.ndarray, y: np.ndarray) -> np.ndarray:
         return np.where(use_new, y, x)
 
     cal = Calibration(
@@ -126,7 +126,7 @@ class Controller:
         self.yaw_rate_rad_s = float(config.yaw_rate_rad_s)
         self._stroke_goal = self._straight_stroke()
         self._stroke_now = self._stroke_goal.copy()
-        self._fs = None
+        self._fs: FeedbackState | None = None
         self._touch = np.zeros(N_LEGS, bool)
         self._pending = list(config.schedule)
         self._switch: tuple[str, float | None] | None = None
@@ -182,7 +182,7 @@ class Controller:
         """The (gait, period) that will be in force at ``t_s`` (None: now), scheduled changes included."""
         plan = self._switch or (self.gait, self.period_s)
         for cmd in self._pending:
-            if t_s is not None and cmd.t_s <= t_s:
+            if t_s is not None and cast(float, cmd.t_s) <= t_s:  # queued commands are timed
                 plan = self._after(cmd, plan)
         return plan
 
@@ -211,7 +211,7 @@ class Controller:
             self._apply(cmd)
         else:
             self._pending.append(cmd)
-            self._pending.sort(key=lambda c: c.t_s)
+            self._pending.sort(key=lambda c: cast(float, c.t_s))  # queued commands are timed
 
     def _apply(self, cmd: Command) -> None:
         if cmd.stop:
@@ -266,6 +266,8 @@ class Controller:
         )
 
     def _start_switch(self) -> None:
+        if self._switch is None:  # called only with a switch pending
+            return
         gait, period = self._switch
         new_walker, _ = self._build(gait, period)
         b = self._buf
@@ -281,7 +283,7 @@ class Controller:
     def step(self, obs: Observation) -> Action:
         """One tick: from what was measured to the next 24 joint commands."""
         t, dt, b = self.k * self.dt, self.dt, self._buf
-        while self._pending and self._pending[0].t_s <= t + 1e-9:
+        while self._pending and cast(float, self._pending[0].t_s) <= t + 1e-9:  # queued commands are timed
             self._apply(self._pending.pop(0))
         if self._fs is None:  # hold the heading the IMU reads at the start (its bias cancels)
             self._fs = feedback_init(float(obs.rpy[2]) if obs.rpy is not None else 0.0)
@@ -331,7 +333,7 @@ class Controller:
             stroke=self._stroke_now,
             stroke_yaw_rate=0.0,
         )
-        if ws_new is not ws:
+        if ws_new is not ws and ws_new is not None:
             self._load(replace(ws_new, cpg=self._cpg))
             b = self._buf
         swing0, q0, target0 = b.swing.copy(), b.q.copy(), b.target.copy()

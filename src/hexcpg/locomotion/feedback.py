@@ -25,6 +25,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from ..errors import ParameterError
 from ..legs import N_LEGS
 from .mapping import MapperState
 from .walker import Walker, WalkerState
@@ -83,7 +84,7 @@ def feedback_step(
     gains: FeedbackGains,
     fs: FeedbackState,
     walker: Walker,
-    ws: WalkerState,
+    ws: WalkerState | None,
     rpy: np.ndarray | None,
     touch: np.ndarray | None,
     dt: float,
@@ -91,7 +92,7 @@ def feedback_step(
     yaw_rate_cmd: float = 0.0,
     stroke: np.ndarray | None = None,
     stroke_yaw_rate: float | None = None,
-) -> tuple[FeedbackState, WalkerState, Overrides]:
+) -> tuple[FeedbackState, WalkerState | None, Overrides]:
     """One tick of feedback from the IMU's ``rpy`` (3,) rad, ``touch`` (6,) bool and the
     feet's measured body-frame heights ``feet_z`` (6,) m (forward kinematics of the servos'
     positions; needed for touch feedback).
@@ -104,18 +105,23 @@ def feedback_step(
     (it may be None when that is off) and comes back changed only by it.
     """
     has_imu, has_touch = rpy is not None, touch is not None
-    roll, pitch, yaw = (float(rpy[0]), float(rpy[1]), float(rpy[2])) if has_imu else (0.0, 0.0, 0.0)
+    roll, pitch, yaw = (float(rpy[0]), float(rpy[1]), float(rpy[2])) if rpy is not None else (0.0, 0.0, 0.0)
     attitude, touching = gains.attitude and has_imu, gains.touch and has_touch
-    att_i, ground, mapper = fs.attitude_i, fs.ground_z, ws.mapper if touching else None
+    att_i, ground = fs.attitude_i, fs.ground_z
     corr = _ZERO2
     feet0 = walker.feet0
+    ws_new = ws
     if attitude or touching:
         if attitude:
             tilt = np.array([roll, pitch])
             att_i = np.clip(att_i + gains.attitude_ki * dt * tilt, -ATTITUDE_MAX_RAD, ATTITUDE_MAX_RAD)
             corr = np.clip(gains.attitude_kp * tilt + att_i, -ATTITUDE_MAX_RAD, ATTITUDE_MAX_RAD)
         if touching:
-            mapper, ground = _touchdowns(walker, mapper, ground, np.asarray(touch, bool), feet_z, dt)
+            if ws is None:
+                raise ParameterError("ws", None, "the walker state when touch feedback is on")
+            mapper, ground = _touchdowns(walker, ws.mapper, ground, np.asarray(touch, bool), feet_z, dt)
+            if mapper is not ws.mapper:
+                ws_new = replace(ws, mapper=mapper)
         dz = math.tan(corr[0]) * feet0[:, 1] - math.tan(corr[1]) * feet0[:, 0] + ground
         feet0 = feet0.copy()
         feet0[:, 2] += np.clip(dz, -MAX_FOOT_OFFSET_M, MAX_FOOT_OFFSET_M)
@@ -124,7 +130,6 @@ def feedback_step(
         err = _wrap(yaw - fs.yaw_ref)
         rate += max(-HEADING_MAX_RATE_RAD_S, min(HEADING_MAX_RATE_RAD_S, -gains.heading_gain * err))
     fs_new = FeedbackState(attitude_i=att_i, yaw_ref=fs.yaw_ref + yaw_rate_cmd * dt, ground_z=ground)
-    ws_new = ws if not touching or mapper is ws.mapper else replace(ws, mapper=mapper)
     base, base_rate = (
         (walker.stroke, walker.mapping.yaw_rate_rad_s)
         if stroke is None
@@ -150,7 +155,7 @@ def _stroke(walker: Walker, base: np.ndarray, base_rate: float, yaw_rate: float)
 
 
 def _touchdowns(
-    walker: Walker, m: MapperState, ground: np.ndarray, touch: np.ndarray, feet_z: np.ndarray, dt: float
+    walker: Walker, m: MapperState, ground: np.ndarray, touch: np.ndarray, feet_z: np.ndarray | None, dt: float
 ) -> tuple[MapperState, np.ndarray]:
     """End swings that touch the ground late in the swing; relax ground heights in swing.
 

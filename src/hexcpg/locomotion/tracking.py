@@ -71,7 +71,7 @@ class TrackingParams:
         if self.gain is not None:
             object.__setattr__(self, "gain", _gain_matrix(self.gain))
         if self.null_gain is None:
-            object.__setattr__(self, "null_gain", min(NULL_GAIN, NULL_GAIN_DT / self.dt))
+            object.__setattr__(self, "null_gain", self.k0)
         for name in ("null_gain", "dls_epsilon_m", "dls_lambda_m"):
             v = getattr(self, name)
             if not np.isfinite(v) or v < 0:
@@ -87,6 +87,11 @@ class TrackingParams:
         if self.law == "thesis":
             return np.diag(THESIS_GAIN_DT) / self.dt
         return np.eye(3) * PINV_GAIN_PER_DT / self.dt
+
+    @property
+    def k0(self) -> float:
+        """k0 of eq. 4.13 in use, 1/s: ``null_gain``, by default ``min(NULL_GAIN, NULL_GAIN_DT / dt)``."""
+        return min(NULL_GAIN, NULL_GAIN_DT / self.dt) if self.null_gain is None else self.null_gain
 
     def replace(self, **changes) -> TrackingParams:
         return replace(self, **changes)
@@ -129,7 +134,7 @@ def joint_velocity(
     # The null-space projector always uses the exact pseudo-inverse (eq. 4.16).
     pinv = _inverse("pinv", jac, params)
     null = np.eye(4) - pinv @ jac
-    qdot0 = -params.null_gain * q * NULL_OBJECTIVE
+    qdot0 = -params.k0 * q * NULL_OBJECTIVE
     secondary = (null @ qdot0[..., None])[..., 0]
     if params.law == "thesis":
         primary = (jt @ (e @ params.k)[..., None])[..., 0]

@@ -14,6 +14,7 @@ from typing import NamedTuple
 
 import numba
 import numpy as np
+import numpy.typing as npt
 
 from ..cpg.analysis import measure_oscillation
 from ..cpg.gaits import gait_network, gait_spec
@@ -117,6 +118,9 @@ class Walker:
     cpg_dt: float = DEFAULT_DT_S
     substeps: int = 10
     reach_m: float = field(default=0.0)
+    # Derived in __post_init__: what the compiled tick reads, and the stroke's ends.
+    consts: TickConstants = field(init=False, repr=False, compare=False)
+    _aep_pep: tuple[np.ndarray, np.ndarray] = field(init=False, repr=False, compare=False)
 
     @classmethod
     def create(
@@ -193,7 +197,7 @@ class Walker:
             cosine=m.swing_profile == "cosine",
             law=LAW_CODES[tr.law],
             K=np.array(tr.k, dtype=float),
-            k0=float(tr.null_gain),
+            k0=float(tr.k0),
             eps=float(tr.dls_epsilon_m),
             lam=float(tr.dls_lambda_m),
             dt=float(tr.dt),
@@ -208,14 +212,14 @@ class Walker:
         object.__setattr__(self, "consts", consts)
         object.__setattr__(self, "_aep_pep", (aep, pep))
 
-    def _kernel(self, *args):
+    def _kernel(self, *args: object) -> np.ndarray:
         """:func:`tick_kernel` through its compiled entry point once its types are known: the
         dispatcher's type inference of the two named structures costs more than the tick."""
         entry = self.__dict__.get("_entry")
         if entry is None:
-            x = tick_kernel(*args)
+            x: np.ndarray = tick_kernel(*args)
             sig = tuple(numba.typeof(a) for a in args)
-            object.__setattr__(self, "_entry", tick_kernel.overloads[sig].entry_point)
+            object.__setattr__(self, "_entry", tick_kernel.get_overload(sig))
             return x
         return entry(*args)
 
@@ -341,7 +345,7 @@ class Walker:
         return WalkerState(t=t_next, cpg=x, mapper=mapper, q=q_next, target=target_next), tick
 
 
-def _plain(a) -> np.ndarray:
+def _plain(a: npt.ArrayLike) -> np.ndarray:
     """``a`` as a writable, C-ordered float64 array (the kernel's compiled types), copied only if need be."""
     if isinstance(a, np.ndarray) and a.dtype == np.float64 and a.flags.c_contiguous and a.flags.writeable:
         return a
@@ -424,7 +428,7 @@ def make_walker(
     mapping: MappingParams | None = None,
     robot: Robot | None = None,
     x0: np.ndarray | None = None,
-):
+) -> tuple[Walker, WalkerState]:
     """A walker (and its first state) for a named gait and preset."""
     if not np.isfinite(control_hz) or control_hz <= 0:
         raise ParameterError("control_hz", control_hz, "> 0 Hz")

@@ -66,7 +66,16 @@ class Truth:
 
 
 @numba.njit(cache=True)
-def _sense(qpos, qadr, zero, res, force, act, q_out, load_out):
+def _sense(
+    qpos: np.ndarray,
+    qadr: np.ndarray,
+    zero: np.ndarray,
+    res: float,
+    force: np.ndarray,
+    act: np.ndarray,
+    q_out: np.ndarray,
+    load_out: np.ndarray,
+) -> None:
     """Quantised joint positions and the actuator loads, (6, 4) each, in place (servo.quantise)."""
     for k in range(qadr.shape[0]):
         i, j = k // 4, k % 4
@@ -76,7 +85,16 @@ def _sense(qpos, qadr, zero, res, force, act, q_out, load_out):
 
 
 @numba.njit(cache=True)
-def _command(q, lo, hi, zero, res, ctrl, act, out):
+def _command(
+    q: np.ndarray,
+    lo: np.ndarray,
+    hi: np.ndarray,
+    zero: np.ndarray,
+    res: float,
+    ctrl: np.ndarray,
+    act: np.ndarray,
+    out: np.ndarray,
+) -> int:
     """Check, quantise and clip 24 commands into ``ctrl``; -1, or the first bad flat index
     (nothing is written then)."""
     for k in range(24):
@@ -94,7 +112,7 @@ def _command(q, lo, hi, zero, res, ctrl, act, out):
 
 
 @numba.njit(cache=True)
-def _finite(a, b):
+def _finite(a: np.ndarray, b: np.ndarray) -> bool:
     for v in a:
         if not math.isfinite(v):
             return False
@@ -106,8 +124,21 @@ def _finite(a, b):
 
 @numba.njit(cache=True)
 def _truth_into(
-    xpos, xmat, com, site_xpos, sensordata, base, sites, touch, i, pos_out, rpy_out, com_out, feet_out, contact_out
-):
+    xpos: np.ndarray,
+    xmat: np.ndarray,
+    com: np.ndarray,
+    site_xpos: np.ndarray,
+    sensordata: np.ndarray,
+    base: int,
+    sites: np.ndarray,
+    touch: np.ndarray,
+    i: int,
+    pos_out: np.ndarray,
+    rpy_out: np.ndarray,
+    com_out: np.ndarray,
+    feet_out: np.ndarray,
+    contact_out: np.ndarray,
+) -> None:
     """Row ``i`` of the ground-truth record: base position and roll/pitch/yaw, COM, feet, contacts."""
     for c in range(3):
         pos_out[i, c] = xpos[base, c]
@@ -165,8 +196,8 @@ class MujocoBackend:
         self.terrain = terrain
         self._rng = rng if rng is not None else np.random.default_rng(0)
         self._imu_model = imu or sensors.ImuModel.mysen_m()
-        self._imu = None
-        self._stand = None
+        self._imu: sensors.ImuSampler | None = None
+        self._stand: np.ndarray | None = None
         self.data = mujoco.MjData(model)
         self.substeps = int(round(control_dt / model.opt.timestep))
         if self.substeps < 1 or abs(self.substeps * model.opt.timestep - control_dt) > 1e-9:

@@ -17,6 +17,7 @@ from dataclasses import dataclass
 
 import mujoco
 import numpy as np
+from numpy.typing import ArrayLike
 
 from ..errors import ConfigError, ParameterError
 from ..kinematics.body import standing_feet
@@ -98,7 +99,7 @@ def parse_terrain(spec: str) -> Terrain:
     raise ParameterError("terrain", spec, TERRAIN_FORMS)
 
 
-def _f(v) -> str:
+def _f(v: ArrayLike) -> str:
     return " ".join(f"{x:.9g}" for x in np.ravel(v))
 
 
@@ -207,7 +208,7 @@ def rough_heights(bump_height_m: float, seed: int, n: int) -> np.ndarray:
     return z
 
 
-def scene_xml(terrain: Terrain, seed: int = 0) -> tuple[str, dict]:
+def scene_xml(terrain: Terrain, seed: int = 0) -> tuple[str, dict[str, bytes]]:
     """A scene including ``robot.xml``, and any extra assets it needs."""
     ground = ""
     asset = ""

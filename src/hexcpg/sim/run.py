@@ -10,14 +10,16 @@ robot falls, and turns the record into a :class:`SimResult`.
 from __future__ import annotations
 
 import math
+from collections.abc import Iterable
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
 from ..ax12a import AX12A_STALL_TORQUE_NM
 from ..errors import ParameterError
 from ..io.backend import StopRun
-from ..io.loop import RunResult, run
+from ..io.loop import CommandSource, Observer, RunResult, run
 from ..legs import LEG_NAMES, N_LEGS
 from ..locomotion.config import WalkConfig
 from ..locomotion.controller import Action, Controller, Observation
@@ -49,7 +51,7 @@ class SimConfig:
             raise ParameterError("--seed", self.seed, "a whole number >= 0")
 
     @classmethod
-    def of(cls, terrain: str = "flat", seed: int = 0, video_fps: float | None = None, **walk) -> SimConfig:
+    def of(cls, terrain: str = "flat", seed: int = 0, video_fps: float | None = None, **walk: Any) -> SimConfig:
         """``SimConfig(WalkConfig(**walk), terrain, seed, video_fps)``."""
         return cls(walk=WalkConfig(**walk), terrain=terrain, seed=seed, video_fps=video_fps)
 
@@ -94,18 +96,18 @@ class SimResult:
     roll_max_deg: float
     pitch_rms_deg: float
     pitch_max_deg: float
-    duty_factor: dict
+    duty_factor: dict[str, float]
     stability_margin_min_m: float
     foot_slip_mps: float
     torque_max_nm: float
-    touch_accuracy: dict
+    touch_accuracy: dict[str, float]
     command_step_max_rad: float
     realtime_factor: float
     controller_share: float
     run: RunResult = field(repr=False)
     log: SimLog = field(repr=False)
 
-    def to_dict(self) -> dict:
+    def to_dict(self) -> dict[str, object]:
         w = self.config.walk
         return {
             "gait": w.gait,
@@ -166,7 +168,7 @@ class GroundTruth:
         self._rec = {
             k: np.zeros((n_ticks, *s), dtype=bool if k in ("contact", "swing") else float) for k, s in shapes.items()
         }
-        self._frames: list[np.ndarray] = [] if video_every else None
+        self._frames: list[np.ndarray] = []  # filled only when video_every
         self._nq = nq
         self.fell_at: float | None = None
         self._fall_height = FALL_HEIGHT_FRACTION * self.stand_h
@@ -219,7 +221,12 @@ def scene(robot: Robot, cfg: SimConfig) -> tuple[MujocoBackend, Terrain]:
     return backend, terrain
 
 
-def simulate_walk(cfg: SimConfig, robot: Robot | None = None, observers=(), sources=()) -> SimResult:
+def simulate_walk(
+    cfg: SimConfig,
+    robot: Robot | None = None,
+    observers: Iterable[Observer] = (),
+    sources: Iterable[CommandSource] = (),
+) -> SimResult:
     """Run ``cfg`` in MuJoCo through the one loop and measure it from ground truth.
 
     ``observers`` (e.g. a :class:`~hexcpg.io.telemetry.TelemetryCSV`) and command
@@ -311,7 +318,7 @@ def _measure(
     )
 
 
-def _touch_detectors(log: SimLog, w: slice) -> dict:
+def _touch_detectors(log: SimLog, w: slice) -> dict[str, float]:
     """Balanced accuracy of each detector against MuJoCo's foot contacts."""
     truth = log.contact[w]
     if len(truth) < 2:

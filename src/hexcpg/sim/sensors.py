@@ -27,6 +27,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from ..checks import as_float_or_none as _as_float_or_none
 from ..checks import check_scalar as _check_scalar
@@ -59,7 +60,7 @@ def _mysen_noise_std(accuracy_rad: float) -> float:
     return (accuracy_rad * (1.0 - IMU_BIAS_FRACTION) - IMU_RESOLUTION_RAD / 2.0) / IMU_COVERAGE_Z
 
 
-def _check_vector3(name: str, value, nonneg: bool = True) -> tuple[float, float, float]:
+def _check_vector3(name: str, value: ArrayLike, nonneg: bool = True) -> tuple[float, float, float]:
     """``value`` as a 3-tuple of finite (non-negative) floats, or :class:`ParameterError`."""
     try:
         arr = np.asarray(value, dtype=float)
@@ -102,7 +103,7 @@ class ImuModel:
     )
     resolution_rad: float = IMU_RESOLUTION_RAD
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         object.__setattr__(self, "rate_hz", _check_scalar("rate_hz", self.rate_hz, "a finite number > 0", strict=True))
         object.__setattr__(self, "bias_limit_rad", _check_vector3("bias_limit_rad", self.bias_limit_rad))
         object.__setattr__(self, "noise_std_rad", _check_vector3("noise_std_rad", self.noise_std_rad))
@@ -151,7 +152,7 @@ class ImuState:
     reading_rad: np.ndarray | None = None
 
 
-def _check_rng(rng) -> np.random.Generator:
+def _check_rng(rng: object) -> np.random.Generator:
     if not isinstance(rng, np.random.Generator):
         raise ParameterError("rng", rng, "a numpy.random.Generator (e.g. np.random.default_rng(seed))")
     return rng
@@ -163,7 +164,7 @@ def _readonly(a: np.ndarray) -> np.ndarray:
     return a
 
 
-def imu_init(model: ImuModel, rng: np.random.Generator, bias_rad=None) -> ImuState:
+def imu_init(model: ImuModel, rng: np.random.Generator, bias_rad: ArrayLike | None = None) -> ImuState:
     """A fresh IMU: draw the run's bias, hold nothing yet.
 
     Parameters
@@ -192,7 +193,7 @@ def imu_init(model: ImuModel, rng: np.random.Generator, bias_rad=None) -> ImuSta
     return ImuState(bias_rad=_readonly(bias))
 
 
-def wrap_angle(angle_rad) -> np.ndarray:
+def wrap_angle(angle_rad: ArrayLike) -> np.ndarray:
     """Angles wrapped to (-pi, pi] (pi stays pi; -pi becomes pi)."""
     a = np.asarray(angle_rad, dtype=float)
     return np.pi - np.mod(np.pi - a, 2.0 * np.pi)
@@ -218,7 +219,7 @@ def _quantise_angle(angle_rad: np.ndarray, resolution_rad: float) -> np.ndarray:
 
 
 def imu_read(
-    model: ImuModel, state: ImuState, t: float, true_rpy, rng: np.random.Generator
+    model: ImuModel, state: ImuState, t: float, true_rpy: ArrayLike, rng: np.random.Generator
 ) -> tuple[ImuState, np.ndarray]:
     """Read the IMU at time ``t``: a new sample if one is due, else the held one.
 
@@ -263,7 +264,7 @@ def imu_read(
         k = math.floor((t - t0 + IMU_TIME_TOL_S) * model.rate_hz)
         if k < state.sample_index:
             raise ParameterError("t", t, f">= the held sample's time {state.t_sample_s!r} s")
-        if k == state.sample_index:
+        if k == state.sample_index and state.reading_rad is not None:
             return state, state.reading_rad
     noise = rng.standard_normal(3) * np.asarray(model.noise_std_rad)
     reading = _readonly(_quantise_angle(true + state.bias_rad + noise, model.resolution_rad))
@@ -286,7 +287,7 @@ class ImuSampler:
         self._res, self._rate = float(model.resolution_rad), float(model.rate_hz)
         self._t0: float | None = None
         self._k = -1
-        self._reading = None
+        self._reading: np.ndarray = np.full(3, np.nan)  # replaced by the first read, which always samples
         n_turn = 2.0 * math.pi / self._res if self._res > 0 else 0.0
         n = round(n_turn)
         self._steps = n if (n >= 2 and n % 2 == 0 and abs(n_turn - n) < 1e-9 * n) else 0  # as _quantise_angle
@@ -301,7 +302,7 @@ class ImuSampler:
             return (half - (half - k) % self._steps) * self._res
         return float(wrap_angle(k * self._res))
 
-    def read(self, t: float, true_rpy) -> np.ndarray:
+    def read(self, t: float, true_rpy: np.ndarray) -> np.ndarray:
         """(3,) rad, the reading at time ``t`` s of the true ``(roll, pitch, yaw)``."""
         if self._t0 is None:
             self._t0, k = t, 0
@@ -328,7 +329,7 @@ class ImuSampler:
 GIMBAL_LOCK_TOL = 1e-8
 
 
-def quat_to_rpy(quat_wxyz) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def quat_to_rpy(quat_wxyz: ArrayLike) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Roll, pitch, yaw of a quaternion, for ``R = Rz(yaw) Ry(pitch) Rx(roll)``.
 
     Parameters

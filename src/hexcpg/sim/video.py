@@ -15,7 +15,9 @@ import math
 import os
 import sys
 import warnings
+from collections.abc import Callable
 from pathlib import Path
+from types import ModuleType
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -117,7 +119,7 @@ def _check_qpos(model: mujoco.MjModel, qpos: np.ndarray) -> np.ndarray:
     return q
 
 
-def _open_renderer(mujoco_mod, model: mujoco.MjModel, width: int, height: int):
+def _open_renderer(mujoco_mod: ModuleType, model: mujoco.MjModel, width: int, height: int) -> mujoco.Renderer:
     """A mujoco.Renderer, or one clear VideoError when no GL context can be made."""
     if not (os.environ.get("MUJOCO_GL") or os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
         # GLFW without a display would crash the process rather than raise
@@ -144,7 +146,9 @@ def _open_renderer(mujoco_mod, model: mujoco.MjModel, width: int, height: int):
         ) from exc
 
 
-def _open_writer(path: Path, fps: float):
+def _open_writer(
+    path: Path, fps: float
+) -> tuple[contextlib.AbstractContextManager[object], Callable[[np.ndarray], None]]:
     import imageio.v2 as iio2
     import imageio.v3 as iio3
 
@@ -169,12 +173,12 @@ def _open_writer(path: Path, fps: float):
     # GIF stores delays in whole centiseconds (Pillow truncates, so round here) and
     # viewers replace delays under 20 ms by 100 ms: GIFs play at 50 fps at most.
     duration_ms = max(20, 10 * round(100.0 / fps))
-    writer = iio3.imopen(path, "w", plugin="pillow")
+    gif = iio3.imopen(path, "w", plugin="pillow")
 
     def append(frame: np.ndarray) -> None:
-        writer.write(frame, duration=duration_ms, loop=0, bits=8)
+        gif.write(frame, duration=duration_ms, loop=0, bits=8)
 
-    return writer, append
+    return gif, append
 
 
 def render_video(

@@ -1,0 +1,52 @@
+"""CLI paths the other tests do not reach: the oscillation map, the MuJoCo twin behind the
+emulator with its IMU pseudo-terminal, and touch feedback in the loop."""
+
+import json
+import re
+import subprocess
+import sys
+
+import numpy as np
+
+from hexcpg.cli import main
+from hexcpg.sim.run import SimConfig, simulate_walk
+
+
+def test_map_json_and_plot(capsys, tmp_path):
+    plot = tmp_path / "map.png"
+    assert main(["map", "--n", "4", "--beta-max", "5", "--plot", str(plot), "--json"]) == 0
+    d = json.loads(capsys.readouterr().out)
+    osc = np.array(d["oscillates"])
+    assert osc.shape == (4, 4) and 0.0 <= d["agreement"] <= 1.0
+    # Table 5.1's beta = 2.5 lies inside the range, and some of the grid oscillates, some does not
+    assert osc.any() and not osc.all()
+    assert plot.stat().st_size > 10_000
+
+
+def test_the_robot_walks_the_twin_through_the_emulated_bus_and_imu(tmp_path):
+    emu = subprocess.Popen([sys.executable, "-m", "hexcpg.cli", "emulate", "--sim", "--duration", "40"],
+                           stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        device = emu.stdout.readline().strip()
+        banner = emu.stderr.readline()
+        imu = re.search(r"IMU frames on (\S+)\)", banner)
+        assert device.startswith("/dev/") and imu, banner
+        log = tmp_path / "twin.csv"
+        out = subprocess.run([sys.executable, "-m", "hexcpg.cli", "robot", "--port", device, "--imu-port", imu.group(1),
+                              "--attitude-control", "--duration", "3", "--log", str(log), "--json"],
+                             capture_output=True, text=True, timeout=120)
+    finally:
+        emu.terminate()
+        emu.wait(10)
+    assert out.returncode == 0, out.stderr
+    d = json.loads(out.stdout)
+    assert d["ticks"] == 300 and d["ending"] == "stand"
+    assert main(["log", str(log), "--json"]) == 0  # the IMU's attitude is in the robot's log
+
+
+def test_touch_feedback_ends_swings_at_contact():
+    plain = simulate_walk(SimConfig.of(duration_s=8.0))
+    touch = simulate_walk(SimConfig.of(duration_s=8.0, touch_feedback=True))
+    assert not touch.fell and touch.run.ending == "stand"
+    # swings that meet the ground late end there: less time in swing than the CPG's own
+    assert touch.log.swing[200:].mean() < plain.log.swing[200:].mean() - 0.005
