@@ -24,17 +24,39 @@ def test_map_json_and_plot(capsys, tmp_path):
 
 
 def test_the_robot_walks_the_twin_through_the_emulated_bus_and_imu(tmp_path):
-    emu = subprocess.Popen([sys.executable, "-m", "hexcpg.cli", "emulate", "--sim", "--duration", "40"],
-                           stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    emu = subprocess.Popen(
+        [sys.executable, "-m", "hexcpg.cli", "emulate", "--sim", "--duration", "40"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     try:
         device = emu.stdout.readline().strip()
         banner = emu.stderr.readline()
         imu = re.search(r"IMU frames on (\S+)\)", banner)
         assert device.startswith("/dev/") and imu, banner
         log = tmp_path / "twin.csv"
-        out = subprocess.run([sys.executable, "-m", "hexcpg.cli", "robot", "--port", device, "--imu-port", imu.group(1),
-                              "--attitude-control", "--duration", "3", "--log", str(log), "--json"],
-                             capture_output=True, text=True, timeout=120)
+        out = subprocess.run(
+            [
+                sys.executable,
+                "-m",
+                "hexcpg.cli",
+                "robot",
+                "--port",
+                device,
+                "--imu-port",
+                imu.group(1),
+                "--attitude-control",
+                "--duration",
+                "3",
+                "--log",
+                str(log),
+                "--json",
+            ],
+            capture_output=True,
+            text=True,
+            timeout=120,
+        )
     finally:
         emu.terminate()
         emu.wait(10)

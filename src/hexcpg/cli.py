@@ -44,7 +44,8 @@ EXAMPLES = {
     "walk": "hexcpg walk --gait wave --duration 8 --log wave.csv --plot wave.png --json",
     "sim": "hexcpg sim --gait tripod --terrain slope:10 --attitude-control --video walk.mp4 --json",
     "log": "hexcpg log run.csv --plot footfall.png --json",
-    "emulate": "hexcpg emulate --sim --faults corrupt=0.01",
+    "emulate": "hexcpg emulate --sim --faults corrupt=0.01 --truth-log truth.csv --json",
+    "twin-check": "hexcpg twin-check --gait wave --terrain slope:10 --attitude-control --duration 20 --json",
     "robot": "hexcpg robot --port /dev/ttyUSB0 --gait tripod --duration 30 --log run.csv --commands -",
     "reproduce": "hexcpg reproduce --out report --quick",
 }
@@ -472,15 +473,10 @@ def cmd_sim(args: argparse.Namespace) -> None:
         if args.viewer:
             _view(model, log.frames, fps)
     d = {**res.to_dict(), "run": res.run.to_dict()}
-    fell = f"FELL at {res.fell_at_s:.1f} s" if res.fell else "did not fall"
     _emit(
         args,
         d,
-        f"{walk.gait} gait on {d['terrain']}, {res.duration_s:g} s: {fell}\n"
-        f"  speed {res.speed_mps:.4f} m/s = {res.speed_ratio:.3f} x the kinematic {res.ideal_speed_mps:.4f}\n"
-        f"  heading drift {res.heading_drift_deg_per_m:.2f} deg/m, lateral drift {res.lateral_drift_m:.3f} m\n"
-        f"  roll max {res.roll_max_deg:.2f} deg, pitch max {res.pitch_max_deg:.2f} deg\n"
-        f"  peak joint torque {res.torque_max_nm:.2f} N m (stall 1.5); realtime factor "
+        _truth_lines(f"{walk.gait} gait on {d['terrain']}", d) + f"; realtime factor "
         f"{res.realtime_factor:.0f}x\n" + _run_line(res.run),
     )
 
@@ -511,17 +507,28 @@ def _view(model: mujoco.MjModel, frames: np.ndarray, fps: float) -> None:
 def cmd_emulate(args: argparse.Namespace) -> None:
     import time as _time
 
+    from .errors import ParameterError
     from .hardware.emulator import AX12Emulator, parse_faults
 
     robot = _robot(args)
     faults = parse_faults(args.faults) if args.faults else None
+    if (args.truth_log or args.config) and not args.sim:
+        raise ParameterError("--truth-log/--config", args.truth_log or args.config, "used with --sim (the MuJoCo twin)")
+    if args.truth_log:
+        _check_output(args.truth_log, "--truth-log", (".csv",))
+    walk = None
+    if args.config:
+        from .locomotion.config import load_config
+
+        walk = load_config(args.config)
     plant = None
     if args.sim:
         from .sim.twin import MujocoPlant
 
-        plant = MujocoPlant(robot, args.terrain)
+        plant = MujocoPlant(robot, args.terrain, seed=args.seed)
     ids = [int(v) for v in robot.servo_id.ravel()]
     imu = _ImuPty(plant) if plant is not None else None
+    _catch_sigterm()  # SIGTERM ends the emulation like Ctrl-C: the twin's truth is still reported
     # With the twin, a pacer lets the physics follow the wall clock between packets (the
     # emulator's own realtime mode would catch up only when the next bytes arrive).
     with AX12Emulator(ids=ids, baud=args.baud, faults=faults, plant=plant, realtime=plant is None) as emu:
@@ -531,20 +538,227 @@ def cmd_emulate(args: argparse.Namespace) -> None:
             f"hexcpg: emulating {len(ids)} AX-12As at {args.baud} bps on {emu.device}"
             f"{f' (MuJoCo twin; IMU frames on {imu.device})' if imu else ''}; Ctrl-C stops\n"
         )
+        sys.stderr.flush()
         try:
             end = None if args.duration is None else _time.monotonic() + args.duration
             while end is None or _time.monotonic() < end:
                 _time.sleep(0.1)
         except KeyboardInterrupt:
             pass
-        if imu is not None:
-            imu.stop()
-        if pacer is not None:
-            pacer.stop()
-        if args.json:
-            import dataclasses
+        finally:
+            if imu is not None:
+                imu.stop()
+            if pacer is not None:
+                pacer.stop()
+        import dataclasses
 
-            print(json.dumps(_clean(dataclasses.asdict(emu.stats()))))
+        bus = dataclasses.asdict(emu.stats())
+    if plant is None:
+        if args.json:
+            print(json.dumps(bus))
+        return
+    _twin_exit(args, plant, robot, walk, bus)
+
+
+TWIN_SPEED_RATIO_MIN = 0.9  # issue 17: the twin walks at least 0.9 x what hexcpg sim measures
+TWIN_HEADING_DRIFT_MAX_DEG_PER_M = 2.0
+
+
+def cmd_twin_check(args: argparse.Namespace) -> None:
+    """Start the twin (``hexcpg emulate --sim``), walk ``hexcpg robot``'s path against it through
+    the real driver and IMU reader, then judge the twin's truth against ``hexcpg sim``."""
+    import re
+    import subprocess
+    import tempfile
+    import time as _time
+
+    from .errors import HexcpgError
+    from .hardware.backend import DynamixelBackend
+    from .hardware.driver import DynamixelBus
+    from .hardware.imu import SerialImuReader
+    from .io.loop import run
+    from .locomotion.controller import Controller
+    from .sim.mjcf import parse_terrain
+    from .sim.run import SimConfig, WalkRef, simulate_walk
+    from .sim.twin import TRUTH_DT_S, read_truth_log, truth_summary
+
+    cfg, sources = _walk_setup(args)
+    terrain = parse_terrain(args.terrain)
+    if args.truth_log:
+        _check_output(args.truth_log, "--truth-log", (".csv",))
+    robot = _robot(args)
+    controller = Controller(cfg, robot)  # checked before the twin starts
+    observers = _observers(args)
+
+    class WallTicks:  # the machine's monotonic clock at each tick, to line the twin's truth up
+        def __init__(self) -> None:
+            self.wall: list[float] = []
+
+        def on_tick(self, k: int, obs: object, action: object) -> None:
+            self.wall.append(_time.monotonic())
+
+        def close(self) -> None:
+            pass
+
+    ticks = WallTicks()
+    with tempfile.TemporaryDirectory(prefix="hexcpg-twin-") as tmp:
+        truth_csv = Path(tmp) / "truth.csv"
+        argv = [
+            sys.executable,
+            "-m",
+            "hexcpg.cli",
+            "emulate",
+            "--sim",
+            "--terrain",
+            terrain.spec,
+            "--duration",
+            str(cfg.duration_s + 120.0),
+            "--truth-log",
+            str(truth_csv),
+        ]
+        if args.robot:
+            argv += ["--robot", args.robot]
+        if args.faults:
+            argv += ["--faults", args.faults]
+        emu = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        try:
+            device = (emu.stdout.readline() if emu.stdout else "").strip()
+            banner = emu.stderr.readline() if emu.stderr else ""
+            found = re.search(r"IMU frames on (\S+)\)", banner)
+            if not device or not found:
+                raise HexcpgError(f"the twin did not start: {banner.strip() or 'no output'}")
+            bus = DynamixelBus(device, robot)
+            imu = SerialImuReader(found.group(1))
+            backend = DynamixelBackend(bus, robot, controller.dt, imu=imu)
+            _catch_sigterm()
+            try:
+                rep = run(backend, controller, cfg.duration_s, [*observers, ticks], sources)
+            finally:
+                backend.close()
+        finally:
+            emu.terminate()
+            try:
+                emu.wait(30)
+            except subprocess.TimeoutExpired:
+                emu.kill()
+        log, wall = read_truth_log(truth_csv)
+    ref = WalkRef.of(controller)
+    if len(ticks.wall) >= 2:  # the walk's own ticks, one CPG cycle in, on the shared clock
+        w0, w1 = ticks.wall[0] + ref.period_s, ticks.wall[-1]
+        window = slice(int(np.searchsorted(wall, w0)), int(np.searchsorted(wall, w1)))
+    else:
+        window = slice(0, 0)
+    truth = truth_summary(log, terrain, robot, ref, window)
+    if args.truth_log and ticks.wall:  # the truth of the walk, on the controller's clock
+        from dataclasses import replace as _replace
+
+        from .sim.twin import write_truth_log
+
+        keep = slice(int(np.searchsorted(wall, ticks.wall[0])), int(np.searchsorted(wall, ticks.wall[-1])) + 1)
+        sub = {
+            f: getattr(log, f)[keep]
+            for f in (
+                "t",
+                "base_pos",
+                "rpy",
+                "imu_rpy",
+                "com",
+                "foot_pos",
+                "foot_vel",
+                "contact",
+                "swing",
+                "load",
+                "q_cmd",
+                "q_meas",
+            )
+        }
+        sub["t"] = wall[keep] - ticks.wall[0]
+        write_truth_log(args.truth_log, _replace(log, **sub), wall[keep])
+    sim = simulate_walk(SimConfig(walk=cfg, terrain=terrain.spec), robot).to_dict()
+    walked = bool(truth.get("walked")) and not truth["fell"] and rep.ending == "stand"
+    sim_speed = float(sim["speed_mps"])  # type: ignore[arg-type]  # to_dict's values are numbers here
+    ratio = float(truth["speed_mps"]) / sim_speed if truth.get("walked") and sim_speed > 0 else math.nan
+    passed = (
+        walked
+        and ratio >= TWIN_SPEED_RATIO_MIN
+        and float(truth["heading_drift_deg_per_m"]) <= TWIN_HEADING_DRIFT_MAX_DEG_PER_M
+    )
+    verdict = {"walked": walked, "speed_vs_sim": ratio, "passed": bool(passed)}
+    d = {
+        "robot": rep.to_dict(),
+        "twin": truth,
+        "sim": {k: sim[k] for k in ("speed_mps", "heading_drift_deg_per_m", "fell", "duty_factor")},
+        "verdict": verdict,
+        "truth_dt_s": TRUTH_DT_S,
+        "criteria": {
+            "speed_vs_sim_min": TWIN_SPEED_RATIO_MIN,
+            "heading_drift_max_deg_per_m": TWIN_HEADING_DRIFT_MAX_DEG_PER_M,
+        },
+    }
+    if args.log:
+        d["twin_truth_rows"] = len(log.t)
+    summary = _run_line(rep) + "\n"
+    if truth.get("walked"):
+        summary += _truth_lines(f"the twin's truth ({terrain.spec})", truth) + "\n"
+        summary += (
+            f"  hexcpg sim, same walk: {sim['speed_mps']:.4f} m/s -> the twin walks "
+            f"{verdict['speed_vs_sim']:.3f} x it (at least {TWIN_SPEED_RATIO_MIN}); drift limit "
+            f"{TWIN_HEADING_DRIFT_MAX_DEG_PER_M} deg/m\n"
+        )
+    summary += "PASSED" if verdict["passed"] else "FAILED"
+    _emit(args, d, summary)
+    if not verdict["passed"]:
+        raise SystemExit(1)
+
+
+def _twin_exit(args: argparse.Namespace, plant: MujocoPlant, robot: Robot, walk: WalkConfig | None, bus: dict) -> None:
+    """The twin's ground truth at the emulator's exit, by the metric names of ``hexcpg sim``."""
+    from .locomotion.config import WalkConfig
+    from .locomotion.controller import Controller
+    from .sim.run import WalkRef
+    from .sim.twin import truth_summary, walking_window, write_truth_log
+
+    log, wall = plant.truth.log()
+    ref = WalkRef.of(Controller(walk or WalkConfig(), robot))
+    truth = truth_summary(log, plant.terrain, robot, ref, walking_window(log, ref.period_s))
+    if args.truth_log:
+        write_truth_log(args.truth_log, log, wall)
+    d = {"terrain": plant.terrain.spec, "truth": truth, "bus": bus}
+    if args.json:
+        print(json.dumps(_clean(d)), flush=True)
+        return
+    if not truth["walked"]:
+        print(f"twin on {plant.terrain.spec}: the servos did not walk; fell: {truth['fell']}", flush=True)
+        return
+    print(_truth_lines(f"twin on {plant.terrain.spec}", truth), flush=True)
+
+
+def _truth_lines(title: str, m: dict) -> str:
+    """The ground-truth summary that ``sim``, ``emulate --sim`` and ``twin-check`` print."""
+    fell = f"FELL at {m['fell_at_s']:.1f} s" if m["fell"] else "did not fall"
+    return (
+        f"{title}, {m['duration_s']:g} s measured: {fell}\n"
+        f"  speed {m['speed_mps']:.4f} m/s = {m['speed_ratio']:.3f} x the kinematic {m['ideal_speed_mps']:.4f}\n"
+        f"  heading drift {m['heading_drift_deg_per_m']:.2f} deg/m, "
+        f"lateral drift {m['lateral_drift_m']:.3f} m\n"
+        f"  roll rms/max {m['roll_rms_deg']:.2f}/{m['roll_max_deg']:.2f} deg, "
+        f"pitch rms/max {m['pitch_rms_deg']:.2f}/{m['pitch_max_deg']:.2f} deg\n"
+        f"  foot slip {m['foot_slip_mps']:.4f} m/s; peak torque {m['torque_max_nm']:.2f} N m, "
+        f"{100 * m['torque_clamp_share']:.2f} % of joint-ticks at the 1.5 N m clamp"
+    )
+
+
+def _check_output(path: str, option: str, suffixes: tuple[str, ...]) -> None:
+    """An output path must end in one of ``suffixes`` and be writable where it is."""
+    import os
+
+    from .errors import ParameterError
+
+    p = Path(path)
+    if p.suffix not in suffixes:
+        raise ParameterError(option, path, f"a file ending in {' or '.join(suffixes)}")
+    if p.is_dir() or not p.resolve().parent.is_dir() or not os.access(p.resolve().parent, os.W_OK):
+        raise ParameterError(option, path, "a new or writable file in an existing, writable folder")
 
 
 class _Pacer:
@@ -827,8 +1041,34 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--baud", type=int, default=1_000_000)
     p.add_argument("--duration", type=_finite("--duration"), default=None, help="s (default: until Ctrl-C)")
+    p.add_argument("--seed", type=int, default=0, help="the twin's terrain seed (with --sim)")
+    p.add_argument(
+        "--truth-log",
+        metavar="FILE.csv",
+        default=None,
+        help="the twin's ground truth every 10 ms, in the telemetry format (with --sim)",
+    )
+    p.add_argument(
+        "--config",
+        metavar="FILE.toml",
+        default=None,
+        help="the walk the client runs, for the ideal speed the truth is compared with (with --sim)",
+    )
     p.add_argument("--robot", metavar="TOML", default=None)
     p.set_defaults(func=cmd_emulate)
+
+    p = add("twin-check", "prove the robot path in physics: hexcpg robot on the MuJoCo twin, with its ground truth")
+    add_walk_options(p)
+    p.add_argument("--terrain", default="flat", help="the twin's terrain (default flat)")
+    p.add_argument("--faults", metavar="SPEC", default=None, help="bus faults, as for emulate (e.g. corrupt=0.01)")
+    p.add_argument(
+        "--truth-log",
+        metavar="FILE.csv",
+        default=None,
+        help="the twin's ground truth during the walk, on the controller's clock (t_s)",
+    )
+    p.add_argument("--robot", metavar="TOML", default=None)
+    p.set_defaults(func=cmd_twin_check)
 
     p = add("robot", "walk the real robot (or the emulator) through the Dynamixel bus")
     add_walk_options(p)

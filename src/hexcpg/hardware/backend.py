@@ -15,6 +15,7 @@ stand unless holding and, if asked, turns the torque off.
 
 from __future__ import annotations
 
+import time
 from typing import Protocol
 
 import numpy as np
@@ -31,6 +32,8 @@ from .driver import CommError, DriverError
 from .imu import ImuReader
 
 POSITIONS_PER_TICK = 4  # round-robin: all 24 every 6 ticks
+IMU_FRAME_PERIOD_S = 0.01  # the mySen-M sends 100 frames a second (thesis Fig. 2.10)
+IMU_BRINGUP_PERIODS = 3  # no valid frame within 3 periods at bring-up: not the IMU's port
 
 
 class ServoBus(Protocol):
@@ -119,6 +122,8 @@ class DynamixelBackend:
     def start(self, q_stand: np.ndarray) -> None:
         stand = check_command(self.robot, q_stand).copy()
         bring_up(self.bus)
+        if self.imu is not None:
+            self._check_imu()
         self.bus.configure()
         for (i, j), v in self.bus.read_positions().items():
             self.q_meas[i, j] = v
@@ -132,6 +137,23 @@ class DynamixelBackend:
         move_to(self, here, stand)
         self._pacer.reset()
         self.errors_at_start = self.bus.errors
+
+    def _check_imu(self) -> None:
+        """Refuse to start (nothing has moved) unless the IMU port delivers a valid frame in time."""
+        if self.imu is None:
+            return
+        wait_s = IMU_BRINGUP_PERIODS * IMU_FRAME_PERIOD_S
+        deadline = time.monotonic() + wait_s
+        while self.imu.latest() is None:
+            if time.monotonic() >= deadline:
+                bad = getattr(self.imu, "bad_frames", 0)
+                raise BringUpError(
+                    [
+                        f"no valid IMU frame within {1e3 * wait_s:.0f} ms ({IMU_BRINGUP_PERIODS} frame "
+                        f"periods; {bad} bad frames): is --imu-port the IMU's port, sending $IMU frames?"
+                    ]
+                )
+            time.sleep(0.002)
 
     def read(self) -> Observation:
         bus, n = self.bus, self.positions_per_tick

@@ -34,6 +34,8 @@ FALL_TILT_DEG = 45.0  # ... or tilted more than this
 # Touch detector on joint 2: its load's magnitude (it carries the weight), with hysteresis.
 JOINT2_TOUCH_NM = 0.2  # best of 0.2-0.7 on flat ground (thesis-notes P4)
 JOINT2_HYSTERESIS_NM = 0.1
+# An actuator at its force clamp reports exactly the stall torque (MuJoCo forcerange).
+TORQUE_CLAMP_TOL_NM = 1e-6
 
 
 @dataclass(frozen=True)
@@ -100,6 +102,7 @@ class SimResult:
     stability_margin_min_m: float
     foot_slip_mps: float
     torque_max_nm: float
+    torque_clamp_share: float
     touch_accuracy: dict[str, float]
     command_step_max_rad: float
     realtime_factor: float
@@ -135,6 +138,7 @@ class SimResult:
             "touch_accuracy": self.touch_accuracy,
             "torque_max_nm": self.torque_max_nm,
             "torque_stall_ratio": self.torque_max_nm / AX12A_STALL_TORQUE_NM,
+            "torque_clamp_share": self.torque_clamp_share,
             "command_step_max_rad": self.command_step_max_rad,
             "realtime_factor": self.realtime_factor,
             "controller_share": self.controller_share,
@@ -251,6 +255,99 @@ def simulate_walk(
     return _measure(cfg, controller, terrain, truth.log(dt), dt, truth.fell_at, result)
 
 
+@dataclass(frozen=True)
+class WalkRef:
+    """What ground truth is measured against: the walk's CPG cycle, designed duty factor,
+    stroke and walking direction (from the controller, or from a configuration)."""
+
+    period_s: float
+    duty_factor: float
+    step_length_m: float
+    heading_rad: float = 0.0
+
+    @classmethod
+    def of(cls, controller: Controller) -> WalkRef:
+        cal = controller.walker.calibration
+        return cls(cal.period_s, cal.duty_factor, controller.step_length_m, controller.heading_rad)
+
+
+def fall_time(log: SimLog, terrain: Terrain, robot: Robot) -> float | None:
+    """The first time the base is below :data:`FALL_HEIGHT_FRACTION` of the standing height or
+    tilted beyond :data:`FALL_TILT_DEG` (the same test :class:`GroundTruth` makes online)."""
+    if not len(log.t):
+        return None
+    heights = log.base_pos[:, 2] - np.array([terrain.height(x, y) for x, y in log.base_pos[:, :2]])
+    tilt_cos = np.cos(log.rpy[:, 0]) * np.cos(log.rpy[:, 1])
+    bad = (heights < FALL_HEIGHT_FRACTION * standing_height_m(robot)) | (
+        tilt_cos < math.cos(math.radians(FALL_TILT_DEG))
+    )
+    return float(log.t[int(np.argmax(bad))]) if bad.any() else None
+
+
+def measure(
+    log: SimLog, dt: float, terrain: Terrain, ref: WalkRef, fell_at: float | None, window: slice | None = None
+) -> dict[str, Any]:
+    """Ground-truth metrics of a walk over ``window`` of ``log`` (default: after its first CPG cycle).
+
+    The names are those of ``hexcpg sim --json``: speed along the heading and its ratio to the
+    kinematic ideal (stroke / (duty x period)), heading drift per metre, attitude, duty factors
+    from the true contacts, stability, foot slip, the peak torque and the share of joint-ticks at
+    the actuators' torque clamp.
+    """
+    if window is None:
+        start = min(int(round(ref.period_s / dt)), max(len(log.t) - 2, 0))
+        window = slice(start, len(log.t))
+    w = window
+    start = w.start or 0
+    n = len(log.t[w])
+    heading = (float(log.rpy[start, 2]) if n else 0.0) + ref.heading_rad
+    u = np.array([math.cos(heading), math.sin(heading)])
+    v = np.array([-u[1], u[0]])
+    d = log.base_pos[w][-1, :2] - log.base_pos[w][0, :2]
+    span = max(float(log.t[w][-1] - log.t[w][0]), dt)
+    along, lateral = float(d @ u), float(d @ v)
+    speed = along / span
+    ideal = ref.step_length_m / (ref.duty_factor * ref.period_s)
+    yaw = np.unwrap(log.rpy[w][:, 2])
+    drift = abs(math.degrees(yaw[-1] - yaw[0])) / max(abs(along), 1e-3)
+    heights = log.base_pos[w][:, 2] - np.array([terrain.height(x, y) for x, y in log.base_pos[w][:, :2]])
+    roll, pitch = np.degrees(log.rpy[w][:, 0]), np.degrees(log.rpy[w][:, 1])
+    contact = log.contact[w]
+    # stability from the actual contacts, in the body's yaw frame around the true COM
+    rel = log.foot_pos[w][:, :, :2] - log.com[w][:, None, :2]
+    c, s = np.cos(-log.rpy[w][:, 2]), np.sin(-log.rpy[w][:, 2])
+    feet_xy = np.stack(
+        [c[:, None] * rel[..., 0] - s[:, None] * rel[..., 1], s[:, None] * rel[..., 0] + c[:, None] * rel[..., 1]],
+        axis=-1,
+    )
+    stab = stability_trace(feet_xy, contact, (0.0, 0.0), ref.heading_rad)
+    slip = np.linalg.norm(log.foot_vel[w][..., :2], axis=-1)[contact]
+    q = log.q_cmd[w]
+    load = np.abs(log.load[w])
+    return {
+        "duration_s": n * dt,
+        "fell": fell_at is not None,
+        "fell_at_s": fell_at,
+        "speed_mps": speed,
+        "ideal_speed_mps": ideal,
+        "speed_ratio": speed / ideal if ideal > 0 else math.nan,
+        "heading_drift_deg_per_m": drift,
+        "lateral_drift_m": lateral,
+        "body_height_m": float(np.mean(heights)),
+        "roll_rms_deg": float(np.sqrt(np.mean(roll**2))),
+        "roll_max_deg": float(np.max(np.abs(roll))),
+        "pitch_rms_deg": float(np.sqrt(np.mean(pitch**2))),
+        "pitch_max_deg": float(np.max(np.abs(pitch))),
+        "duty_factor": {name: float(np.mean(contact[:, i])) for i, name in enumerate(LEG_NAMES)},
+        "stability_margin_min_m": stab.margin_min_m,
+        "foot_slip_mps": float(np.mean(slip)) if slip.size else 0.0,
+        "torque_max_nm": float(np.max(load)) if load.size else 0.0,
+        "torque_clamp_share": float(np.mean(load >= AX12A_STALL_TORQUE_NM - TORQUE_CLAMP_TOL_NM)) if load.size else 0.0,
+        "touch_accuracy": _touch_detectors(log, w),
+        "command_step_max_rad": float(np.max(np.abs(np.diff(q, axis=0)))) if len(q) > 1 else 0.0,
+    }
+
+
 def _measure(
     cfg: SimConfig,
     controller: Controller,
@@ -260,61 +357,15 @@ def _measure(
     fell_at: float | None,
     result: RunResult,
 ) -> SimResult:
-    walker = controller.walker
-    period = walker.calibration.period_s
-    start = min(int(round(period / dt)), max(len(log.t) - 2, 0))
-    w = slice(start, len(log.t))
-    heading = (float(log.rpy[start, 2]) if len(log.rpy) else 0.0) + controller.heading_rad
-    u = np.array([math.cos(heading), math.sin(heading)])
-    v = np.array([-u[1], u[0]])
-    d = log.base_pos[w][-1, :2] - log.base_pos[w][0, :2]
-    span = max((len(log.t) - 1 - start) * dt, dt)
-    along, lateral = float(d @ u), float(d @ v)
-    speed = along / span
-    ideal = controller.step_length_m / (walker.calibration.duty_factor * period)
-    yaw = np.unwrap(log.rpy[w][:, 2])
-    drift = abs(math.degrees(yaw[-1] - yaw[0])) / max(abs(along), 1e-3)
-    heights = log.base_pos[w][:, 2] - np.array([terrain.height(x, y) for x, y in log.base_pos[w][:, :2]])
-    roll, pitch = np.degrees(log.rpy[w][:, 0]), np.degrees(log.rpy[w][:, 1])
-    contact = log.contact[w]
-    duty = {name: float(np.mean(contact[:, i])) for i, name in enumerate(LEG_NAMES)}
-    # stability from the actual contacts, in the body's yaw frame around the true COM
-    rel = log.foot_pos[w][:, :, :2] - log.com[w][:, None, :2]
-    c, s = np.cos(-log.rpy[w][:, 2]), np.sin(-log.rpy[w][:, 2])
-    feet_xy = np.stack(
-        [c[:, None] * rel[..., 0] - s[:, None] * rel[..., 1], s[:, None] * rel[..., 0] + c[:, None] * rel[..., 1]],
-        axis=-1,
-    )
-    stab = stability_trace(feet_xy, contact, (0.0, 0.0), controller.heading_rad)
-    slip = np.linalg.norm(log.foot_vel[w][..., :2], axis=-1)[contact]
-    q = log.q_cmd
-    step = float(np.max(np.abs(np.diff(q, axis=0)))) if len(q) > 1 else 0.0
-    torque = float(np.max(np.abs(log.load))) if len(log.load) else 0.0
+    m = measure(log, dt, terrain, WalkRef.of(controller), fell_at)
+    m["duration_s"] = len(log.t) * dt
     return SimResult(
         config=cfg,
-        duration_s=len(log.t) * dt,
-        fell=fell_at is not None,
-        fell_at_s=fell_at,
-        speed_mps=speed,
-        ideal_speed_mps=ideal,
-        speed_ratio=speed / ideal,
-        heading_drift_deg_per_m=drift,
-        lateral_drift_m=lateral,
-        body_height_m=float(np.mean(heights)),
-        roll_rms_deg=float(np.sqrt(np.mean(roll**2))),
-        roll_max_deg=float(np.max(np.abs(roll))),
-        pitch_rms_deg=float(np.sqrt(np.mean(pitch**2))),
-        pitch_max_deg=float(np.max(np.abs(pitch))),
-        duty_factor=duty,
-        stability_margin_min_m=stab.margin_min_m,
-        foot_slip_mps=float(np.mean(slip)) if slip.size else 0.0,
-        torque_max_nm=torque,
-        touch_accuracy=_touch_detectors(log, w),
-        command_step_max_rad=step,
         realtime_factor=result.realtime_factor,
         controller_share=result.controller_share,
         run=result,
         log=log,
+        **m,
     )
 
 

@@ -9,14 +9,72 @@ runner then walks the simulated robot through the real SDK and the real bytes.
 
 from __future__ import annotations
 
+import csv
+import math
+import os
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
 import numpy as np
 
 from .. import ax12a
-from ..legs import N_LEGS
+from ..errors import ConfigError
+from ..io.telemetry import columns
+from ..legs import LEG_NAMES, N_LEGS
 from ..robot import Robot
 from . import sensors
 from .backend import MujocoBackend
-from .mjcf import TIMESTEP_S, build_model, parse_terrain
+from .mjcf import TIMESTEP_S, Terrain, build_model, parse_terrain
+from .run import SimLog, WalkRef, fall_time, measure
+
+TRUTH_DT_S = 0.01  # the twin records its ground truth every 10 ms (two physics steps)
+_TRUTH_KEYS = {
+    "t": (),
+    "wall_s": (),
+    "base_pos": (3,),
+    "rpy": (3,),
+    "com": (3,),
+    "foot_pos": (N_LEGS, 3),
+    "contact": (N_LEGS,),
+    "load": (N_LEGS, 4),
+    "q_cmd": (N_LEGS, 4),
+    "q_meas": (N_LEGS, 4),
+}
+TRUTH_COLUMNS = ["wall_s", "base_x_m", "base_y_m", "base_z_m", "com_x_m", "com_y_m", "com_z_m"] + [
+    f"foot_{leg}_{a}_m" for leg in LEG_NAMES for a in "xyz"
+]
+
+
+class TruthRecord:
+    """The twin's ground truth every :data:`TRUTH_DT_S`: the fields of a :class:`SimLog`
+    (``q_cmd`` the servos' goals, ``q_meas`` the true joint angles, ``load`` the actuator
+    torques) and ``wall_s``, the machine's monotonic clock (``time.monotonic``), which other
+    processes on the machine share, so a client can line its own ticks up with the truth."""
+
+    def __init__(self, capacity: int = 6000):
+        self.n = 0
+        self._a = {
+            k: np.zeros((capacity, *shape), dtype=bool if k == "contact" else float) for k, shape in _TRUTH_KEYS.items()
+        }
+
+    def row(self) -> dict[str, np.ndarray]:
+        """The arrays, grown if full, with room for row ``self.n``."""
+        if self.n == len(self._a["t"]):
+            self._a = {k: np.concatenate([v, np.zeros_like(v)]) for k, v in self._a.items()}
+        return self._a
+
+    def log(self) -> tuple[SimLog, np.ndarray]:
+        """(the truth as a :class:`SimLog`, its ``wall_s`` column)."""
+        a = {k: v[: self.n].copy() for k, v in self._a.items()}
+        wall = a.pop("wall_s")
+        fp = a["foot_pos"]
+        a["foot_vel"] = np.gradient(fp, TRUTH_DT_S, axis=0) if len(fp) > 1 else np.zeros_like(fp)
+        n = len(a["t"])
+        return SimLog(
+            imu_rpy=np.full((n, 3), np.nan), swing=np.zeros((n, N_LEGS), bool), frames=np.zeros((0, 0)), **a
+        ), wall
 
 
 class MujocoPlant:
@@ -33,6 +91,7 @@ class MujocoPlant:
         self._acc = 0.0
         self.t = 0.0
         self.base_path: list[np.ndarray] = []
+        self.truth = TruthRecord()
         for _ in range(int(round(settle_s / TIMESTEP_S))):
             self.backend.step()
 
@@ -55,6 +114,15 @@ class MujocoPlant:
             self.t += TIMESTEP_S
             if int(round(self.t / TIMESTEP_S)) % 2 == 0:
                 self.base_path.append(np.array([self.t, *self.backend.truth().base_pos]))
+                self._record()
+
+    def _record(self) -> None:
+        r, i = self.truth.row(), self.truth.n
+        self.backend.record_truth(i, r["base_pos"], r["rpy"], r["com"], r["foot_pos"], r["contact"])
+        q, _, torque = self.backend.joint_state()
+        r["t"][i], r["wall_s"][i] = self.t, time.monotonic()
+        r["load"][i], r["q_cmd"][i], r["q_meas"][i] = torque, self._goal, q
+        self.truth.n = i + 1
 
     def present(self, servo_id: int) -> tuple[int, int, int]:
         """(position ticks, speed register, load register) as the servo reports them."""
@@ -82,3 +150,89 @@ class MujocoPlant:
         if len(keep) < 2:
             return 0.0
         return float((keep[-1, 1] - keep[0, 1]) / (keep[-1, 0] - keep[0, 0]))
+
+
+def walking_window(log: SimLog, period_s: float, settle_cycles: float = 1.0) -> slice:
+    """The rows of a twin's truth while the servos walked: from one CPG cycle after the goals
+    first moved away from the stand to the last goal change (the emulator alone does not know
+    when the client's walk began; ``hexcpg twin-check`` lines it up from the wall clock)."""
+    q = log.q_cmd.reshape(len(log.t), -1)
+    moved = np.flatnonzero(np.any(np.abs(np.diff(q, axis=0)) > 1e-9, axis=1))
+    if moved.size < 2:
+        return slice(0, 0)
+    first, last = int(moved[0]) + 1, int(moved[-1]) + 1
+    start = min(last, first + int(round(settle_cycles * period_s / TRUTH_DT_S)))
+    return slice(start, last + 1)
+
+
+def truth_summary(log: SimLog, terrain: Terrain, robot: Robot, ref: WalkRef, window: slice) -> dict[str, Any]:
+    """The twin's metrics over ``window``, by the names ``hexcpg sim`` uses (and a fall anywhere)."""
+    fell = fall_time(log, terrain, robot)
+    if window.stop is None or window.stop - (window.start or 0) < 2:
+        return {"fell": fell is not None, "fell_at_s": fell, "walked": False}
+    return {
+        "walked": True,
+        "window_s": [float(log.t[window][0]), float(log.t[window][-1])],
+        **measure(log, TRUTH_DT_S, terrain, ref, fell, window),
+    }
+
+
+def write_truth_log(path: str | Path, log: SimLog, wall: np.ndarray) -> Path:
+    """The truth as a telemetry CSV (:func:`hexcpg.io.telemetry.columns`: goals as ``q_cmd``, true
+    angles as ``q_meas``, torques as ``load``, contacts as ``touch``, the true attitude) with the
+    truth's own columns after them (:data:`TRUTH_COLUMNS`); written to a temporary file, then renamed."""
+    p = Path(path)
+    fd, tmp = tempfile.mkstemp(dir=p.resolve().parent, prefix=f".{p.name}.")
+    nan6: list[str | int] = [""] * N_LEGS
+    with os.fdopen(fd, "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(columns() + TRUTH_COLUMNS)
+        for k in range(len(log.t)):
+            row: list[str | int] = [f"{log.t[k]:.6f}", ""] + nan6 + nan6
+            row += [f"{v:.9g}" for v in log.q_cmd[k].ravel()] + [f"{v:.9g}" for v in log.q_meas[k].ravel()]
+            row += [f"{v:.6g}" for v in log.load[k].ravel()] + [int(c) for c in log.contact[k]]
+            row += [f"{v:.6g}" for v in log.rpy[k]] + ["", "", ""]  # margin, heading, yaw rate: the client's
+            row += [f"{wall[k]:.6f}"] + [f"{v:.9g}" for v in (*log.base_pos[k], *log.com[k], *log.foot_pos[k].ravel())]
+            w.writerow(row)
+    os.replace(tmp, p)
+    return p
+
+
+def read_truth_log(path: str | Path) -> tuple[SimLog, np.ndarray]:
+    """A truth CSV of :func:`write_truth_log` read back: (its :class:`SimLog`, its ``wall_s``)."""
+    p = Path(path)
+    if not p.is_file():
+        raise ConfigError(str(p), "file", "not found")
+    with p.open(newline="") as f:
+        reader = csv.reader(f)
+        header = next(reader, [])
+        rows = list(reader)
+    missing = [c for c in ["t_s", *TRUTH_COLUMNS] if c not in header]
+    if missing:
+        raise ConfigError(str(p), "columns", f"a twin truth log (missing {', '.join(missing[:3])} ...)")
+    idx = {h: i for i, h in enumerate(header)}
+
+    def col(names: list[str]) -> np.ndarray:
+        return np.array([[float(r[idx[n]]) if r[idx[n]] else math.nan for n in names] for r in rows]).reshape(
+            len(rows), len(names)
+        )
+
+    joints = [f"{leg}_{j + 1}" for leg in LEG_NAMES for j in range(4)]
+    t = col(["t_s"])[:, 0]
+    feet = col([f"foot_{leg}_{a}_m" for leg in LEG_NAMES for a in "xyz"]).reshape(-1, N_LEGS, 3)
+    log = SimLog(
+        t=t,
+        base_pos=col(["base_x_m", "base_y_m", "base_z_m"]),
+        rpy=col(["roll_rad", "pitch_rad", "yaw_rad"]),
+        imu_rpy=np.full((len(t), 3), np.nan),
+        com=col(["com_x_m", "com_y_m", "com_z_m"]),
+        foot_pos=feet,
+        foot_vel=np.gradient(feet, TRUTH_DT_S, axis=0) if len(t) > 1 else np.zeros_like(feet),
+        contact=col([f"touch_{leg}" for leg in LEG_NAMES]).astype(bool),
+        swing=np.zeros((len(t), N_LEGS), bool),
+        load=col([f"load_{n}" for n in joints]).reshape(-1, N_LEGS, 4),
+        q_cmd=col([f"q_cmd_{n}" for n in joints]).reshape(-1, N_LEGS, 4),
+        q_meas=col([f"q_meas_{n}" for n in joints]).reshape(-1, N_LEGS, 4),
+        frames=np.zeros((0, 0)),
+    )
+    return log, col(["wall_s"])[:, 0]

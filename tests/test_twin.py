@@ -1,0 +1,115 @@
+"""The robot path proven in physics (issue 17): `hexcpg robot` walking the MuJoCo twin behind
+the emulated bus and IMU, on the wall clock, judged by the twin's own ground truth."""
+
+import json
+import re
+import signal
+import subprocess
+import sys
+
+import pytest
+
+from hexcpg.cli import main
+from hexcpg.cpg.gaits import gait_spec
+from hexcpg.sim.run import SimConfig, simulate_walk
+from hexcpg.sim.twin import read_truth_log
+
+SIM_KEYS = set(simulate_walk(SimConfig.of(duration_s=2.1)).to_dict())
+
+
+def twin_check(capsys, *argv):
+    """`hexcpg twin-check ... --json`: (exit code, its JSON)."""
+    try:
+        rc = main(["twin-check", *argv, "--json"])
+    except SystemExit as exc:  # a failed verdict exits 1
+        rc = exc.code
+    return rc, json.loads(capsys.readouterr().out)
+
+
+@pytest.mark.parametrize("gait", ["tripod", "quadruped", "wave"])
+def test_every_gait_on_the_twin(capsys, gait):
+    rc, d = twin_check(capsys, "--gait", gait, "--attitude-control", "--duration", "20")
+    twin, v = d["twin"], d["verdict"]
+    assert rc == 0 and v["passed"], d
+    assert not twin["fell"] and d["robot"]["ending"] == "stand" and d["robot"]["ticks"] == 2000
+    assert v["speed_vs_sim"] >= 0.9 and twin["heading_drift_deg_per_m"] <= 2.0
+    assert {k for k in twin if k not in ("walked", "window_s")} <= SIM_KEYS  # the names hexcpg sim uses
+
+
+def test_a_ten_degree_slope_on_the_twin(capsys):
+    rc, d = twin_check(capsys, "--terrain", "slope:10", "--attitude-control", "--duration", "20")
+    assert rc == 0 and d["verdict"]["passed"] and not d["twin"]["fell"], d
+    assert d["twin"]["pitch_max_deg"] < 5.0  # the attitude control holds the body level on the slope
+
+
+def test_a_transition_on_the_robot_shows_in_the_twins_truth(capsys, tmp_path):
+    truth = tmp_path / "truth.csv"
+    rc, d = twin_check(
+        capsys, "--transitions", "quadruped@6", "--attitude-control", "--duration", "20", "--truth-log", str(truth)
+    )
+    assert rc == 0 and not d["twin"]["fell"], d
+    log, _ = read_truth_log(truth)  # on the controller's clock
+    for gait, t0 in (("tripod", 1.0), ("quadruped", 16.0)):  # the last whole cycles of each stretch
+        w = (log.t >= t0) & (log.t < t0 + 4.0)
+        duty = log.contact[w].mean()
+        assert abs(duty - gait_spec(gait, "default").duty_factor) <= 0.03, (gait, duty)
+
+
+def test_the_twin_with_corrupted_packets_still_walks(capsys):
+    rc, d = twin_check(capsys, "--faults", "corrupt=0.01,seed=1", "--attitude-control", "--duration", "20")
+    assert rc == 0 and d["verdict"]["passed"], d
+    assert d["twin"]["heading_drift_deg_per_m"] <= 2.0
+
+
+@pytest.fixture
+def twin():
+    emu = subprocess.Popen(
+        [sys.executable, "-m", "hexcpg.cli", "emulate", "--sim", "--duration", "60", "--json"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    device = emu.stdout.readline().strip()
+    banner = emu.stderr.readline()
+    imu = re.search(r"IMU frames on (\S+)\)", banner)
+    assert device.startswith("/dev/") and imu, banner
+    yield emu, device, imu.group(1)
+    if emu.poll() is None:
+        emu.kill()
+        emu.wait(10)
+
+
+def test_wrong_ports_are_refused_before_anything_moves(capsys, twin):
+    emu, device, imu = twin
+    # the servo bus given as the IMU: no $IMU frame comes
+    assert main(["robot", "--port", device, "--imu-port", device, "--duration", "2"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "no valid IMU frame within 30 ms" in err, err
+    # the IMU given as the servo bus: no servo answers
+    assert main(["robot", "--port", imu, "--duration", "2"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "no servo answers" in err, err
+
+
+def test_the_twin_reports_its_ground_truth_when_it_ends(capsys, twin):
+    emu, device, imu = twin
+    assert main(["robot", "--port", device, "--imu-port", imu, "--duration", "6", "--json"]) == 0
+    capsys.readouterr()
+    emu.send_signal(signal.SIGTERM)
+    out, _ = emu.communicate(timeout=30)
+    d = json.loads(out.strip().splitlines()[-1])
+    truth = d["truth"]
+    assert emu.returncode == 0 and truth["walked"] and not truth["fell"]
+    assert truth["speed_mps"] == pytest.approx(simulate_walk(SimConfig.of(duration_s=6.0)).speed_mps, rel=0.15)
+    assert {
+        "speed_mps",
+        "speed_ratio",
+        "heading_drift_deg_per_m",
+        "roll_rms_deg",
+        "pitch_max_deg",
+        "fell",
+        "fell_at_s",
+        "foot_slip_mps",
+        "torque_clamp_share",
+    } <= set(truth)
+    assert d["bus"]["packets_in"] > 600 * 10  # a sync write and ten reads a tick, for 6 s at 100 Hz
