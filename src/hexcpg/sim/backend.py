@@ -112,6 +112,15 @@ def _command(
 
 
 @numba.njit(cache=True)
+def _healthy(warnings: np.ndarray, a: np.ndarray, b: np.ndarray) -> bool:
+    """No MuJoCo warning has been counted and the state is finite."""
+    for n in warnings:
+        if n != 0:
+            return False
+    return _finite(a, b)
+
+
+@numba.njit(cache=True)
 def _finite(a: np.ndarray, b: np.ndarray) -> bool:
     for v in a:
         if not math.isfinite(v):
@@ -199,6 +208,10 @@ class MujocoBackend:
         self._imu: sensors.ImuSampler | None = None
         self._stand: np.ndarray | None = None
         self.data = mujoco.MjData(model)
+        d = self.data  # MjData's arrays are views of memory it keeps: taken once, for the loop
+        self._qpos, self._qvel, self._force, self._ctrl = d.qpos, d.qvel, d.actuator_force, d.ctrl
+        self._xpos, self._xmat, self._com, self._site_xpos = d.xpos, d.xmat, d.subtree_com, d.site_xpos
+        self._site_xmat, self._sensordata, self._warnings = d.site_xmat, d.sensordata, d.warning.number
         self.substeps = int(round(control_dt / model.opt.timestep))
         if self.substeps < 1 or abs(self.substeps * model.opt.timestep - control_dt) > 1e-9:
             raise ParameterError("control_dt", control_dt, f"a whole multiple of the {model.opt.timestep:g} s timestep")
@@ -246,13 +259,12 @@ class MujocoBackend:
 
     def read(self) -> Observation:
         """Servo positions (ticks), joint loads and the IMU's attitude (bias, noise, 100 Hz)."""
-        d = self.data
         q, load = np.empty((N_LEGS, N_JOINTS)), np.empty((N_LEGS, N_JOINTS))
-        _sense(d.qpos, self._qadr, self.zero, servo.AX12A_RESOLUTION_RAD, d.actuator_force, self._act, q, load)
-        t = d.time
+        _sense(self._qpos, self._qadr, self.zero, servo.AX12A_RESOLUTION_RAD, self._force, self._act, q, load)
+        t = self.data.time
         rpy = None
         if self._imu is not None:
-            rpy = self._imu.read(t - self._t_start, mat_rpy(d.site_xmat[self._imu_site]))
+            rpy = self._imu.read(t - self._t_start, mat_rpy(self._site_xmat[self._imu_site]))
         return Observation(t_s=t, q=q, load=load, rpy=rpy)
 
     def advance(self) -> None:
@@ -304,7 +316,7 @@ class MujocoBackend:
         if q.shape != (N_LEGS, N_JOINTS):
             raise ShapeError("q", q.shape, "(6, 4)")
         cmd = np.empty((N_LEGS, N_JOINTS))
-        bad = _command(q, self._lo, self._hi, self.zero, servo.AX12A_RESOLUTION_RAD, self.data.ctrl, self._act, cmd)
+        bad = _command(q, self._lo, self._hi, self.zero, servo.AX12A_RESOLUTION_RAD, self._ctrl, self._act, cmd)
         if bad >= 0:
             i, j = divmod(bad, N_JOINTS)
             if not math.isfinite(q[i, j]):
@@ -321,9 +333,8 @@ class MujocoBackend:
         m, d = self.model, self.data
         for _ in range(self.substeps):
             mujoco.mj_step(m, d)
-        counts = d.warning.number
-        if counts.any() or not _finite(d.qpos, d.qvel):
-            bad = [mujoco.mjtWarning(i).name for i in np.flatnonzero(counts)]
+        if not _healthy(self._warnings, self._qpos, self._qvel):
+            bad = [mujoco.mjtWarning(i).name for i in np.flatnonzero(self._warnings)]
             raise SimulationError(self.t, ", ".join(bad) or "non-finite state")
 
     def sense(self) -> Reading:
@@ -339,13 +350,12 @@ class MujocoBackend:
         self, i: int, base_pos: np.ndarray, rpy: np.ndarray, com: np.ndarray, foot_pos: np.ndarray, contact: np.ndarray
     ) -> None:
         """Write the ground truth now into row ``i`` of the given (T, ...) arrays (the loop's fast path)."""
-        d = self.data
         _truth_into(
-            d.xpos,
-            d.xmat,
-            d.subtree_com,
-            d.site_xpos,
-            d.sensordata,
+            self._xpos,
+            self._xmat,
+            self._com,
+            self._site_xpos,
+            self._sensordata,
             self._base,
             self._foot_site,
             self._touch,
