@@ -50,7 +50,8 @@ def render(res: dict) -> str:
         (
             "one 100 Hz control tick of the controller (`Controller.step`, pinv law): touch detection, "
             "attitude and heading feedback, 10 CPG substeps of 1 ms, mapping and tracking of six legs",
-            f"{p['controller_step_median_us']:.1f} us median (p99 {p['controller_step_p99_us']:.1f} us): "
+            f"{p['controller_step_median_us']:.1f} us median, best of 3 rounds "
+            f"(p99 {p['controller_step_p99_us']:.1f} us): "
             f"{p['budget_ratio_100hz']:.0f}x inside the 10 ms budget; the walker's pure tick alone "
             f"(`Walker.tick`) {p['walker_tick_median_us']:.1f} us",
             f"the numpy reference `Walker.tick_reference`: {p['reference_median_us']:.0f} us",

@@ -137,17 +137,25 @@ def bench_tick(quick: bool) -> dict:
         obs = Observation(0.0, q=ctl.q_stand.copy(), load=np.full((6, 4), 0.05), rpy=np.array([0.01, -0.01, 0.0]))
         for _ in range(200):
             ctl.step(obs)
-        fast = []
-        for _ in range(n):
-            t0 = time.perf_counter_ns()
-            ctl.step(obs)
-            fast.append(time.perf_counter_ns() - t0)
-        s = state
-        slow = []
-        for _ in range(n // 20):
-            t0 = time.perf_counter_ns()
-            s, _ = walker.tick_reference(s)
-            slow.append(time.perf_counter_ns() - t0)
+        rounds = []  # three rounds, the best median kept (the machine is shared; the baseline is treated alike)
+        for _ in range(3):
+            fast = []
+            for _ in range(n // 3):
+                t0 = time.perf_counter_ns()
+                ctl.step(obs)
+                fast.append(time.perf_counter_ns() - t0)
+            rounds.append(fast)
+        fast = min(rounds, key=statistics.median)
+        ref_rounds = []
+        for _ in range(3):
+            s = state
+            slow = []
+            for _ in range(n // 60):
+                t0 = time.perf_counter_ns()
+                s, _ = walker.tick_reference(s)
+                slow.append(time.perf_counter_ns() - t0)
+            ref_rounds.append(slow)
+        slow = min(ref_rounds, key=statistics.median)
         med, base = statistics.median(fast) / 1e3, statistics.median(slow) / 1e3
         out[law] = {
             "controller_step_median_us": med,
