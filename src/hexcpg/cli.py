@@ -534,6 +534,8 @@ def cmd_emulate(args: argparse.Namespace) -> None:
     with AX12Emulator(ids=ids, baud=args.baud, faults=faults, plant=plant, realtime=plant is None) as emu:
         pacer = _Pacer(emu) if plant is not None else None
         print(emu.device, flush=True)
+        if imu is not None:
+            print(imu.device, flush=True)  # the twin's IMU: the second line
         sys.stderr.write(
             f"hexcpg: emulating {len(ids)} AX-12As at {args.baud} bps on {emu.device}"
             f"{f' (MuJoCo twin; IMU frames on {imu.device})' if imu else ''}; Ctrl-C stops\n"
@@ -567,7 +569,6 @@ TWIN_HEADING_DRIFT_MAX_DEG_PER_M = 2.0
 def cmd_twin_check(args: argparse.Namespace) -> None:
     """Start the twin (``hexcpg emulate --sim``), walk ``hexcpg robot``'s path against it through
     the real driver and IMU reader, then judge the twin's truth against ``hexcpg sim``."""
-    import re
     import subprocess
     import tempfile
     import time as _time
@@ -620,17 +621,28 @@ def cmd_twin_check(args: argparse.Namespace) -> None:
             argv += ["--robot", args.robot]
         if args.faults:
             argv += ["--faults", args.faults]
-        emu = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        err_path = Path(tmp) / "emulate.err"
+        _catch_sigterm()  # from here on SIGTERM stops the walk at the stand and the twin with it
+        with err_path.open("w") as err_file:
+            # its own session: a Ctrl-C meant for the walk must not stop the twin under it
+            emu = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=err_file, text=True, start_new_session=True)
+
+        def twin_error(what: str) -> HexcpgError:
+            tail = err_path.read_text().strip().splitlines()[-1:] if err_path.exists() else []
+            return HexcpgError(f"the twin {what}" + (f": {tail[0]}" if tail else ""))
+
         try:
             device = (emu.stdout.readline() if emu.stdout else "").strip()
-            banner = emu.stderr.readline() if emu.stderr else ""
-            found = re.search(r"IMU frames on (\S+)\)", banner)
-            if not device or not found:
-                raise HexcpgError(f"the twin did not start: {banner.strip() or 'no output'}")
+            imu_device = (emu.stdout.readline() if emu.stdout else "").strip()
+            if not device.startswith("/dev/") or not imu_device.startswith("/dev/"):
+                raise twin_error("did not start")
             bus = DynamixelBus(device, robot)
-            imu = SerialImuReader(found.group(1))
+            try:
+                imu = SerialImuReader(imu_device)
+            except BaseException:
+                bus.close()
+                raise
             backend = DynamixelBackend(bus, robot, controller.dt, imu=imu)
-            _catch_sigterm()
             try:
                 rep = run(backend, controller, cfg.duration_s, [*observers, ticks], sources)
             finally:
@@ -638,9 +650,12 @@ def cmd_twin_check(args: argparse.Namespace) -> None:
         finally:
             emu.terminate()
             try:
-                emu.wait(30)
+                emu.communicate(timeout=30)
             except subprocess.TimeoutExpired:
                 emu.kill()
+                emu.communicate()
+        if emu.returncode != 0 or not truth_csv.exists():
+            raise twin_error(f"ended with exit code {emu.returncode} and no ground truth")
         log, wall = read_truth_log(truth_csv)
     ref = WalkRef.of(controller)
     if len(ticks.wall) >= 2:  # the walk's own ticks, one CPG cycle in, on the shared clock
@@ -761,6 +776,9 @@ def _check_output(path: str, option: str, suffixes: tuple[str, ...]) -> None:
         raise ParameterError(option, path, "a new or writable file in an existing, writable folder")
 
 
+PACER_MAX_STEP_S = 0.01
+
+
 class _Pacer:
     """Advances an emulator's bus clock (and its plant) to the wall clock every 5 ms."""
 
@@ -774,8 +792,10 @@ class _Pacer:
         def pace() -> None:
             while not self._stop.wait(0.005):
                 lag = (_time.monotonic() - t0) - emu.time_s
-                if lag > 0:
-                    emu.idle(lag)
+                while lag > 0:  # in steps of 10 ms at most, so packets are served in between
+                    step = min(lag, PACER_MAX_STEP_S)
+                    emu.idle(step)
+                    lag -= step
 
         self._thread = threading.Thread(target=pace, daemon=True)
         self._thread.start()

@@ -144,7 +144,12 @@ class DynamixelBackend:
             return
         wait_s = IMU_BRINGUP_PERIODS * IMU_FRAME_PERIOD_S
         deadline = time.monotonic() + wait_s
-        while self.imu.latest() is None:
+        while True:
+            try:
+                if self.imu.latest() is not None:
+                    return
+            except (HexcpgError, OSError) as exc:
+                raise BringUpError([f"the IMU port cannot be read ({exc})"]) from None
             if time.monotonic() >= deadline:
                 bad = getattr(self.imu, "bad_frames", 0)
                 raise BringUpError(

@@ -90,7 +90,7 @@ class MujocoPlant:
         self._torque = np.ones((N_LEGS, 4), bool)
         self._acc = 0.0
         self.t = 0.0
-        self.base_path: list[np.ndarray] = []
+        self._attitude: tuple[float, np.ndarray] = (0.0, np.zeros(3))
         self.truth = TruthRecord()
         for _ in range(int(round(settle_s / TIMESTEP_S))):
             self.backend.step()
@@ -113,7 +113,6 @@ class MujocoPlant:
             self._acc -= TIMESTEP_S
             self.t += TIMESTEP_S
             if int(round(self.t / TIMESTEP_S)) % 2 == 0:
-                self.base_path.append(np.array([self.t, *self.backend.truth().base_pos]))
                 self._record()
 
     def _record(self) -> None:
@@ -122,6 +121,7 @@ class MujocoPlant:
         q, _, torque = self.backend.joint_state()
         r["t"][i], r["wall_s"][i] = self.t, time.monotonic()
         r["load"][i], r["q_cmd"][i], r["q_meas"][i] = torque, self._goal, q
+        self._attitude = (self.t, r["rpy"][i].copy())  # what the IMU pump reads, between physics steps
         self.truth.n = i + 1
 
     def present(self, servo_id: int) -> tuple[int, int, int]:
@@ -137,19 +137,24 @@ class MujocoPlant:
         return pos, speed, load
 
     def rpy(self) -> tuple[float, np.ndarray]:
-        """(t, true roll/pitch/yaw) for an :class:`~hexcpg.hardware.imu.EmulatedImu`."""
-        q = self.backend.truth().base_quat
-        return self.t, np.array([float(v) for v in sensors.quat_to_rpy(q)])
+        """(t, true roll/pitch/yaw) for an IMU: the last truth record's (every 10 ms), a consistent
+        snapshot even while another thread steps the physics."""
+        t, rpy = self._attitude
+        if t == 0.0:
+            return self.t, np.array([float(v) for v in sensors.quat_to_rpy(self.backend.truth().base_quat)])
+        return t, rpy
 
     def speed_mps(self, skip_s: float = 2.0) -> float:
-        """Mean forward (x) speed of the base after ``skip_s``."""
-        path = np.array(self.base_path)
-        if len(path) < 2:
+        """Mean forward (x) speed of the base after ``skip_s`` (from the truth record)."""
+        n = self.truth.n
+        if n < 2:
             return 0.0
-        keep = path[path[:, 0] >= path[0, 0] + skip_s]
-        if len(keep) < 2:
+        log, _ = self.truth.log()
+        keep = log.t >= log.t[0] + skip_s
+        if keep.sum() < 2:
             return 0.0
-        return float((keep[-1, 1] - keep[0, 1]) / (keep[-1, 0] - keep[0, 0]))
+        t, x = log.t[keep], log.base_pos[keep, 0]
+        return float((x[-1] - x[0]) / (t[-1] - t[0]))
 
 
 def walking_window(log: SimLog, period_s: float, settle_cycles: float = 1.0) -> slice:
@@ -188,7 +193,7 @@ def write_truth_log(path: str | Path, log: SimLog, wall: np.ndarray) -> Path:
         w = csv.writer(f)
         w.writerow(columns() + TRUTH_COLUMNS)
         for k in range(len(log.t)):
-            row: list[str | int] = [f"{log.t[k]:.6f}", ""] + nan6 + nan6
+            row: list[str | int] = [f"{log.t[k]:.6f}", ""] + nan6 + [int(not c) for c in log.contact[k]]
             row += [f"{v:.9g}" for v in log.q_cmd[k].ravel()] + [f"{v:.9g}" for v in log.q_meas[k].ravel()]
             row += [f"{v:.6g}" for v in log.load[k].ravel()] + [int(c) for c in log.contact[k]]
             row += [f"{v:.6g}" for v in log.rpy[k]] + ["", "", ""]  # margin, heading, yaw rate: the client's
