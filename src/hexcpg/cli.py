@@ -311,20 +311,11 @@ def cmd_track(args: argparse.Namespace) -> None:
     tracking = TrackingParams(law=args.law, dt=args.dt or SCENARIO_DT_S, gain=args.gain, null_gain=args.k0)
     res = track_section_5_3(tracking=tracking, robot=_robot(args))
     if args.plot:
-        from .plotting import plot_tracking
+        from .plotting import plot_tracking_log
 
         lg = res.log
-        plot_tracking(
-            lg.t,
-            lg.error,
-            lg.qdot,
-            lg.q,
-            lg.foot,
-            lg.target,
-            lg.swing,
-            args.plot,
-            leg=res.leg,
-            title=f"Section 5.3, one leg (L1), law {res.law}, dt {res.dt_s:g} s",
+        plot_tracking_log(
+            lg, args.plot, leg=res.leg, title=f"Section 5.3, one leg (L1), law {res.law}, dt {res.dt_s:g} s"
         )
     d = res.to_dict()
     _emit(

@@ -6,6 +6,7 @@ Every function takes results (never runs a simulation) and writes one PNG.
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 import matplotlib
 
@@ -463,3 +464,9 @@ def plot_sim(
     fig.suptitle(title or "Simulated walk")
     fig.tight_layout()
     return _save(fig, path)
+
+
+def plot_tracking_log(log: Any, path: str | Path, leg: int = 0, title: str | None = None) -> Path:
+    """:func:`plot_tracking` of a walk log (a :class:`~hexcpg.locomotion.walker.WalkLog`, or any
+    object with its ``t``, ``error``, ``qdot``, ``q``, ``foot``, ``target`` and ``swing``)."""
+    return plot_tracking(log.t, log.error, log.qdot, log.q, log.foot, log.target, log.swing, path, leg=leg, title=title)

@@ -29,7 +29,14 @@ from ..cpg.network import simulate
 from ..cpg.report import analyse_run, single_amplitude
 from ..cpg.theory import run_length_s
 from ..errors import HexcpgError
-from ..plotting import plot_footfall, plot_mapping_cycle, plot_network_output, plot_sim, plot_stability, plot_tracking
+from ..plotting import (
+    plot_footfall,
+    plot_mapping_cycle,
+    plot_network_output,
+    plot_sim,
+    plot_stability,
+    plot_tracking_log,
+)
 from .kinematic_walk import kinematic_walk
 from .tracking_scenario import track_section_5_3
 
@@ -84,18 +91,7 @@ def run_demo(out: Path, progress: bool = True) -> dict[str, Any]:
             tracks[job] = res.to_dict()
             name = f"track_{job}.png"
             lg = res.log
-            plot_tracking(
-                lg.t,
-                lg.error,
-                lg.qdot,
-                lg.q,
-                lg.foot,
-                lg.target,
-                lg.swing,
-                out / name,
-                leg=res.leg,
-                title=f"Section 5.3, leg L1, {job} law (dt {res.dt_s:g} s)",
-            )
+            plot_tracking_log(lg, out / name, leg=res.leg, title=f"Section 5.3, leg L1, {job} law (dt {res.dt_s:g} s)")
             files.append(name)
         _write(metrics_path, result)  # after every step: an interrupted run keeps what it measured
     result.update(files=files + ["metrics.json"], complete=True, elapsed_s=round(time.time() - started, 2))

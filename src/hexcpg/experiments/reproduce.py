@@ -208,7 +208,7 @@ def _mapping(rep: Report) -> None:
 
 def _tracking(rep: Report) -> None:
     from ..kinematics.dh import foot_position_leg
-    from ..plotting import plot_tracking
+    from ..plotting import plot_tracking_log
     from .tracking_scenario import TABLE_5_4_FOOT_M, track_section_5_3
 
     rep.section(
@@ -222,18 +222,7 @@ def _tracking(rep: Report) -> None:
         res = track_section_5_3(law)
         lg = res.log
         name = f"tracking_{law}.png"
-        plot_tracking(
-            lg.t,
-            lg.error,
-            lg.qdot,
-            lg.q,
-            lg.foot,
-            lg.target,
-            lg.swing,
-            rep.out / name,
-            leg=0,
-            title=f"Section 5.3, L1, {law} law",
-        )
+        plot_tracking_log(lg, rep.out / name, leg=0, title=f"Section 5.3, L1, {law} law")
         rep.figure(
             name, f"Tracking errors, joint velocities, joint angles and foot path, {law} law (cf. Figs. 5.8-5.11)"
         )
