@@ -72,3 +72,34 @@ def test_touch_feedback_ends_swings_at_contact():
     assert not touch.fell and touch.run.ending == "stand"
     # swings that meet the ground late end there: less time in swing than the CPG's own
     assert touch.log.swing[200:].mean() < plain.log.swing[200:].mean() - 0.005
+
+
+def test_attitude_control_without_an_imu_is_refused(capsys):
+    for argv in (["walk", "--attitude-control"], ["robot", "--dry-run", "--attitude-control"]):
+        assert main(argv) == 2
+        err = capsys.readouterr().err.strip()
+        assert len(err.splitlines()) == 1 and "--attitude-control" in err and "IMU" in err, err
+
+
+def test_a_closed_pipe_and_ctrl_c_end_without_a_traceback():
+    import signal
+    import time
+
+    piped = subprocess.run(
+        f"{sys.executable} -m hexcpg.cli sweep u0 1 2 3 --json | head -c 5",
+        shell=True,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert len(piped.stdout) == 5 and "Traceback" not in piped.stderr, piped.stderr
+    p = subprocess.Popen(
+        [sys.executable, "-m", "hexcpg.cli", "map", "--n", "300"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    time.sleep(3.0)
+    p.send_signal(signal.SIGINT)
+    out, err = p.communicate(timeout=60)
+    assert p.returncode == 130 and "interrupted" in err and "Traceback" not in err, err

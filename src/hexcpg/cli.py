@@ -365,9 +365,11 @@ def _on_sigterm(signum: int, frame: FrameType | None) -> NoReturn:
 
 
 def _catch_sigterm() -> None:
+    """SIGTERM and SIGHUP (a closed terminal) stop a walk as Ctrl-C does: at the stand."""
     import signal
 
     signal.signal(signal.SIGTERM, _on_sigterm)
+    signal.signal(signal.SIGHUP, _on_sigterm)
 
 
 def _run_line(r: RunResult) -> str:
@@ -386,6 +388,10 @@ def cmd_walk(args: argparse.Namespace) -> None:
     from .locomotion.controller import Controller
 
     cfg, sources = _walk_setup(args)
+    if cfg.attitude_control:
+        raise ParameterError(
+            "--attitude-control", True, "a backend with an IMU: hexcpg sim, or hexcpg robot --imu-port"
+        )
     if args.export and Path(args.export).suffix != ".npz":
         raise ParameterError("--export", args.export, "a file ending in .npz (per-tick CSV: --log FILE.csv)")
     robot = _robot(args)
@@ -838,6 +844,10 @@ def cmd_robot(args: argparse.Namespace) -> None:
     from .locomotion.controller import Controller
 
     cfg, sources = _walk_setup(args)
+    if cfg.attitude_control and not args.imu_port:
+        from .errors import ParameterError
+
+        raise ParameterError("--attitude-control", True, "an IMU to level the body with: add --imu-port DEV")
     robot = _robot(args)
     controller = Controller(cfg, robot)  # every scheduled change is checked before anything moves
     backend: Backend
@@ -1113,9 +1123,22 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         args.func(args)
     except HexcpgError as exc:
-        sys.stderr.write(f"hexcpg: error: {exc}\n")
+        sys.stderr.write(f"\nhexcpg: error: {exc}\n" if _progress_shown(args) else f"hexcpg: error: {exc}\n")
         return 2
+    except KeyboardInterrupt:  # outside a walk (a walk ends at the stand and reports it)
+        sys.stderr.write("hexcpg: interrupted\n")
+        return 130
+    except BrokenPipeError:  # e.g. `hexcpg ... --json | head`: the reader left; nothing more to say
+        import os
+
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 0
     return 0
+
+
+def _progress_shown(args: argparse.Namespace) -> bool:
+    """A progress bar may be on stderr's current line: the error then starts a line of its own."""
+    return not getattr(args, "json", True) and args.command in ("gait", "sweep", "map", "demo", "reproduce")
 
 
 if __name__ == "__main__":
