@@ -7,7 +7,8 @@ import tty
 import numpy as np
 import pytest
 
-from hexcpg.hardware.imu import EmulatedImu, FrameParser, ImuError, SerialImuReader, format_frame
+from hexcpg.hardware.imu import FrameParser, ImuError, SerialImuReader, format_frame
+from hexcpg.sim.sensors import EmulatedImu
 
 
 def test_frame_round_trip_and_checksum():

@@ -155,8 +155,8 @@ def test_a_servo_lost_mid_run_triggers_the_watchdog_hold(tmp_path):
 def test_digital_twin_walks_like_the_direct_simulation():
     # The runner drives the MuJoCo robot through the real SDK, the emulated bus and an
     # emulated IMU; the goal is the direct simulation's speed within 10 %.
-    from hexcpg.hardware.imu import EmulatedImu
     from hexcpg.sim.run import SimConfig, simulate_walk
+    from hexcpg.sim.sensors import EmulatedImu
     from hexcpg.sim.twin import MujocoPlant
 
     plant = MujocoPlant(ROBOT)

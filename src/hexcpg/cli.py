@@ -337,18 +337,11 @@ def _robot(args: argparse.Namespace) -> Robot:
 
 def _walk_setup(args: argparse.Namespace) -> tuple[WalkConfig, list[CommandStream]]:
     """The shared walking options -> (validated config, command sources, telemetry); before anything moves."""
-    from .errors import ParameterError
     from .locomotion.config import CommandStream, config_from_args
 
     cfg = config_from_args(args)
-    if args.log and Path(args.log).suffix != ".csv":
-        raise ParameterError("--log", args.log, "a file ending in .csv")
     if args.log:
-        import os
-
-        log = Path(args.log)
-        if log.is_dir() or not log.resolve().parent.is_dir() or not os.access(log.resolve().parent, os.W_OK):
-            raise ParameterError("--log", args.log, "a new or writable file in an existing, writable folder")
+        _check_output(args.log, "--log", (".csv",))
     sources = [CommandStream(sys.stdin.fileno())] if args.commands == "-" else []
     return cfg, sources
 
@@ -447,17 +440,9 @@ def cmd_sim(args: argparse.Namespace) -> None:
     res = simulate_walk(cfg, robot, observers=_observers(args), sources=sources)
     log = res.log
     if args.plot:
-        from .plotting import plot_sim
+        from .plotting import plot_sim_log
 
-        plot_sim(
-            log.t,
-            log.base_pos,
-            log.rpy,
-            log.contact,
-            log.load,
-            args.plot,
-            title=f"{walk.gait} gait on {res.to_dict()['terrain']} ({walk.duration_s:g} s)",
-        )
+        plot_sim_log(log, args.plot, title=f"{walk.gait} gait on {res.to_dict()['terrain']} ({walk.duration_s:g} s)")
     if args.video or args.viewer:
         from .sim.mjcf import build_model, parse_terrain
 

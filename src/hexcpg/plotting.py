@@ -470,3 +470,9 @@ def plot_tracking_log(log: Any, path: str | Path, leg: int = 0, title: str | Non
     """:func:`plot_tracking` of a walk log (a :class:`~hexcpg.locomotion.walker.WalkLog`, or any
     object with its ``t``, ``error``, ``qdot``, ``q``, ``foot``, ``target`` and ``swing``)."""
     return plot_tracking(log.t, log.error, log.qdot, log.q, log.foot, log.target, log.swing, path, leg=leg, title=title)
+
+
+def plot_sim_log(log: Any, path: str | Path, title: str | None = None) -> Path:
+    """:func:`plot_sim` of a simulated walk's log (a :class:`~hexcpg.sim.run.SimLog`, or any object
+    with its ``t``, ``base_pos``, ``rpy``, ``contact`` and ``load``)."""
+    return plot_sim(log.t, log.base_pos, log.rpy, log.contact, log.load, path, title=title)

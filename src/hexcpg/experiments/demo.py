@@ -33,7 +33,7 @@ from ..plotting import (
     plot_footfall,
     plot_mapping_cycle,
     plot_network_output,
-    plot_sim,
+    plot_sim_log,
     plot_stability,
     plot_tracking_log,
 )
@@ -110,15 +110,7 @@ def _sim(out: Path, result: dict[str, object]) -> list[str]:
     result["sim"] = sim = res.to_dict()
     lg = res.log
     names = ["sim_tripod.png"]
-    plot_sim(
-        lg.t,
-        lg.base_pos,
-        lg.rpy,
-        lg.contact,
-        lg.load,
-        out / names[0],
-        title=f"Default tripod in MuJoCo, flat ground: {res.speed_mps:.3f} m/s",
-    )
+    plot_sim_log(lg, out / names[0], title=f"Default tripod in MuJoCo, flat ground: {res.speed_mps:.3f} m/s")
     try:
         model = build_model(load_robot(), parse_terrain(cfg.terrain), cfg.seed)
         render_video(model, lg.frames, out / "sim_tripod.mp4", fps=VIDEO_FPS, width=VIDEO_SIZE[0], height=VIDEO_SIZE[1])

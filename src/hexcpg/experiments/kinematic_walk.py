@@ -9,7 +9,7 @@ not simulated here: its speed is the one it would have if the stance feet did no
 from __future__ import annotations
 
 from collections.abc import Iterable
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -21,7 +21,7 @@ from ..io.loop import CommandSource, Observer, run
 from ..legs import LEG_NAMES
 from ..locomotion.config import WalkConfig
 from ..locomotion.controller import Action, Controller, Observation
-from ..locomotion.walker import DEFAULT_CONTROL_HZ, Tick, Walker, WalkLog, make_walker
+from ..locomotion.walker import DEFAULT_CONTROL_HZ, Tick, Walker, WalkLog
 from ..robot import Robot, load_robot
 from ..stability import StabilityTrace, stability_trace
 
@@ -156,22 +156,6 @@ class Recorder:
         return WalkLog.stack(self.ticks)
 
 
-def walk_config(
-    gait: str = "tripod",
-    preset: str = "default",
-    cycles: int = 6,
-    law: str = "pinv",
-    control_hz: float = DEFAULT_CONTROL_HZ,
-    **changes: Any,
-) -> WalkConfig:
-    """The open-loop :class:`WalkConfig` of a kinematic walk of ``cycles`` CPG cycles."""
-    if int(cycles) != cycles or cycles < 2:
-        raise ParameterError("cycles", cycles, "a whole number >= 2 (the first cycle is not measured)")
-    cfg = WalkConfig(gait=gait, preset=preset, law=law, control_hz=control_hz, **changes).open_loop()
-    period = cfg.period_s or make_walker(gait, preset, law, control_hz)[0].calibration.period_s
-    return replace(cfg, duration_s=cycles * period)
-
-
 def kinematic_walk(
     gait: str = "tripod",
     preset: str = "default",
@@ -191,11 +175,14 @@ def kinematic_walk(
     :class:`WalkConfig` fields (``heading_rad``, ``yaw_rate_rad_s``, ``step_length_m``,
     ...). A ``config`` given is used as it is (its duration included).
     """
-    cfg = config or walk_config(gait, preset, cycles, law, control_hz, **changes)
+    if config is None and (int(cycles) != cycles or cycles < 2):
+        raise ParameterError("cycles", cycles, "a whole number >= 2 (the first cycle is not measured)")
+    cfg = config or WalkConfig(gait=gait, preset=preset, law=law, control_hz=control_hz, **changes).open_loop()
     robot = robot or load_robot()
     controller = Controller(cfg, robot)
+    duration = cfg.duration_s if config is not None else cycles * controller.walker.calibration.period_s
     rec = Recorder()
-    run(KinematicBackend(robot, controller.dt), controller, cfg.duration_s, [rec, *observers], sources)
+    run(KinematicBackend(robot, controller.dt), controller, duration, [rec, *observers], sources)
     return summarise_walk(controller.walker, rec.log(), cfg.gait, cfg.preset, heading_rad=controller.heading_rad)
 
 

@@ -284,7 +284,7 @@ def _tracking(rep: Report) -> None:
 
 
 def _slope(rep: Report) -> None:
-    from ..plotting import plot_sim
+    from ..plotting import plot_sim_log
     from ..sim.run import SimConfig, simulate_walk
 
     dur = 10.0 if rep.quick else 30.0
@@ -300,15 +300,7 @@ def _slope(rep: Report) -> None:
         res = simulate_walk(cfg)
         lg = res.log
         name = f"slope_{'attitude' if att else 'none'}.png"
-        plot_sim(
-            lg.t,
-            lg.base_pos,
-            lg.rpy,
-            lg.contact,
-            lg.load,
-            rep.out / name,
-            title=f"10 deg uphill, attitude control {'on' if att else 'off'}",
-        )
+        plot_sim_log(lg, rep.out / name, title=f"10 deg uphill, attitude control {'on' if att else 'off'}")
         rep.figure(name, f"Path, attitude, contacts and torques; attitude control {'on' if att else 'off'}")
         rows.append(
             [

@@ -24,12 +24,12 @@ from ..ax12a import AX12A_MODEL_NUMBER, ServoError, ServoMap
 from ..errors import HexcpgError
 from ..io.backend import BackendFault
 from ..io.clock import Pacer, WallClock
+from ..io.imu import ImuReader
 from ..io.kinematic import check_command
 from ..io.loop import move_to
 from ..legs import N_LEGS
 from ..locomotion.controller import Observation
 from .driver import CommError, DriverError
-from .imu import ImuReader
 
 POSITIONS_PER_TICK = 4  # round-robin: all 24 every 6 ticks
 IMU_FRAME_PERIOD_S = 0.01  # the mySen-M sends 100 frames a second (thesis Fig. 2.10)
@@ -117,7 +117,6 @@ class DynamixelBackend:
         self.q_meas = np.full((N_LEGS, 4), np.nan)
         self.last_command: np.ndarray | None = None
         self._stand: np.ndarray | None = None
-        self.errors_at_start = 0
 
     def start(self, q_stand: np.ndarray) -> None:
         stand = check_command(self.robot, q_stand).copy()
@@ -136,7 +135,6 @@ class DynamixelBackend:
         self.last_command = here
         move_to(self, here, stand)
         self._pacer.reset()
-        self.errors_at_start = self.bus.errors
 
     def _check_imu(self) -> None:
         """Refuse to start (nothing has moved) unless the IMU port delivers a valid frame in time."""

@@ -16,32 +16,15 @@ function of time (the simulation in digital-twin mode), through the mySen-M nois
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Iterable
-from dataclasses import dataclass
-from typing import Protocol
+from collections.abc import Iterable
 
 import numpy as np
 
-from ..errors import HexcpgError, ParameterError
+from ..errors import HexcpgError
+from ..io.imu import ImuReader, ImuSample
 
 FRAME_TAG = b"$IMU,"
 MAX_FRAME_BYTES = 96
-
-
-@dataclass(frozen=True)
-class ImuSample:
-    """One IMU reading: device time (s) and roll, pitch, yaw (rad)."""
-
-    t_s: float
-    rpy: np.ndarray
-
-
-class ImuReader(Protocol):
-    """What the robot runner needs of an IMU: the newest sample, or None if none yet."""
-
-    def latest(self) -> ImuSample | None: ...
-
-    def close(self) -> None: ...
 
 
 def _checksum(body: bytes) -> int:
@@ -142,31 +125,4 @@ class SerialImuReader:
         self._ser.close()
 
 
-class EmulatedImu:
-    """An IMU whose truth is ``source(t) -> (roll, pitch, yaw)`` rad, read through the
-    mySen-M model of :mod:`hexcpg.sim.sensors` (100 Hz, bias, noise, 0.1 deg)."""
-
-    def __init__(self, source: Callable[[], tuple[float, np.ndarray]], seed: int = 0):
-        from ..sim import sensors
-
-        self._sensors = sensors
-        self._source = source
-        self._model = sensors.ImuModel.mysen_m()
-        self._rng = np.random.default_rng(seed)
-        self._state = sensors.imu_init(self._model, self._rng)
-        self._last: ImuSample | None = None
-
-    def latest(self) -> ImuSample | None:
-        t, rpy = self._source()
-        if not np.all(np.isfinite(rpy)):
-            raise ParameterError("imu source", rpy, "finite roll, pitch, yaw")
-        if self._last is not None and t < self._last.t_s:
-            return self._last
-        self._state, reading = self._sensors.imu_read(self._model, self._state, t, rpy, self._rng)
-        t_sample = self._state.t_sample_s
-        t_sample = t if t_sample is None else t_sample  # imu_read always holds a sample; this narrows the type
-        self._last = ImuSample(t_s=float(t_sample), rpy=np.array(reading))
-        return self._last
-
-    def close(self) -> None:
-        pass
+__all__ = ["FRAME_TAG", "FrameParser", "ImuError", "ImuReader", "ImuSample", "SerialImuReader", "format_frame"]

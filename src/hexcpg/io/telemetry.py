@@ -21,11 +21,13 @@ from __future__ import annotations
 
 import csv
 import math
-from dataclasses import dataclass
+from collections.abc import Sequence
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TextIO
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from ..errors import ConfigError
 from ..legs import LEG_NAMES, N_LEGS
@@ -46,6 +48,36 @@ def columns() -> list[str]:
 
 def _num(v: float, fmt: str) -> str:
     return format(v, fmt) if math.isfinite(v) else ""
+
+
+_NAN24 = (math.nan,) * (N_LEGS * N_JOINTS)
+_NAN3 = (math.nan,) * 3
+
+
+def format_row(
+    t_s: float,
+    gait: str,
+    y: ArrayLike,
+    swing: ArrayLike,
+    q_cmd: np.ndarray,
+    q_meas: np.ndarray | None,
+    load: np.ndarray | None,
+    touch: ArrayLike,
+    rpy: ArrayLike | None,
+    margin_m: float = math.nan,
+    heading_rad: float = math.nan,
+    yaw_rate_rad_s: float = math.nan,
+) -> list[str | int]:
+    """One row of :func:`columns` (what was not measured, None or NaN, stays empty)."""
+    row: list[str | int] = [f"{t_s:.6f}", gait]
+    row += [_num(float(v), ".9g") for v in np.ravel(y)]
+    row += [int(s) for s in np.ravel(swing)] + [_num(float(v), ".12g") for v in q_cmd.ravel()]
+    row += [_num(float(v), ".9g") for v in (_NAN24 if q_meas is None else q_meas.ravel())]
+    row += [_num(float(v), ".6g") for v in (_NAN24 if load is None else load.ravel())]
+    row += [int(s) for s in np.ravel(touch)] + [
+        _num(float(v), ".6g") for v in (_NAN3 if rpy is None else np.ravel(rpy))
+    ]
+    return row + [_num(margin_m, ".6g"), _num(heading_rad, ".9g"), _num(yaw_rate_rad_s, ".6g")]
 
 
 def tick_margin(action: Action) -> float:
@@ -80,17 +112,22 @@ class TelemetryCSV:
         if f is None:
             f = self._open()
         tk = action.tick
-        nan24 = (math.nan,) * (N_LEGS * N_JOINTS)
-        q_meas = obs.q.ravel() if obs.q is not None else nan24
-        load = obs.load.ravel() if obs.load is not None else nan24
-        rpy = obs.rpy if obs.rpy is not None else (math.nan,) * 3
-        row: list[str | int] = [f"{action.t_s:.6f}", action.gait]
-        row += [_num(float(v), ".9g") for v in tk.y]
-        row += [int(s) for s in tk.swing] + [_num(float(v), ".12g") for v in action.q.ravel()]
-        row += [_num(float(v), ".9g") for v in q_meas] + [_num(float(v), ".6g") for v in load]
-        row += [int(s) for s in action.touch] + [_num(float(v), ".6g") for v in rpy]
-        row += [_num(tick_margin(action), ".6g"), _num(action.heading_rad, ".9g"), _num(action.yaw_rate_rad_s, ".6g")]
-        self._w.writerow(row)
+        self._w.writerow(
+            format_row(
+                action.t_s,
+                action.gait,
+                tk.y,
+                tk.swing,
+                action.q,
+                obs.q,
+                obs.load,
+                action.touch,
+                obs.rpy,
+                tick_margin(action),
+                action.heading_rad,
+                action.yaw_rate_rad_s,
+            )
+        )
         f.flush()
         self.rows += 1
 
@@ -115,14 +152,16 @@ class TelemetryLog:
     margin_m: np.ndarray
     heading_rad: np.ndarray
     yaw_rate_rad_s: np.ndarray
+    extra: dict[str, np.ndarray] = field(default_factory=dict)  # the ``extra`` columns asked for
 
     def duty_factor(self) -> dict[str, float]:
         """Fraction of ticks each leg spent on the ground (the mapping's stance)."""
         return {leg: float(1.0 - np.mean(self.swing[:, i])) for i, leg in enumerate(LEG_NAMES)}
 
 
-def load_log(path: str | Path) -> TelemetryLog:
-    """Read a telemetry CSV; a file without the telemetry columns is a :class:`ConfigError`."""
+def load_log(path: str | Path, extra: Sequence[str] = ()) -> TelemetryLog:
+    """Read a telemetry CSV, and its ``extra`` columns (numbers) into ``TelemetryLog.extra``;
+    a file without them is a :class:`ConfigError`."""
     p = Path(path)
     if not p.is_file():
         raise ConfigError(str(p), "file", "not found")
@@ -130,7 +169,7 @@ def load_log(path: str | Path) -> TelemetryLog:
         reader = csv.reader(f)
         header = next(reader, None)
         rows = list(reader)
-    want = columns()
+    want = columns() + list(extra)
     if header is None or [h for h in want if h not in header]:
         missing = [h for h in want if header is None or h not in header]
         raise ConfigError(str(p), "columns", f"a hexcpg telemetry log (missing {', '.join(missing[:3])} ...)")
@@ -159,4 +198,5 @@ def load_log(path: str | Path) -> TelemetryLog:
         margin_m=block(["margin_m"])[:, 0],
         heading_rad=block(["heading_rad"])[:, 0],
         yaw_rate_rad_s=block(["yaw_rate_rad_s"])[:, 0],
+        extra={n: block([n])[:, 0] for n in extra},
     )

@@ -27,7 +27,7 @@ from typing import NamedTuple, cast
 
 import numpy as np
 
-from ..cpg.gaits import gait_network, gait_spec
+from ..cpg.gaits import gait_spec
 from ..cpg.transition import seed_feed
 from ..errors import ParameterError
 from ..legs import N_LEGS
@@ -36,8 +36,7 @@ from .config import MAX_STEP_LENGTH_M, Command, WalkConfig
 from .feedback import FeedbackGains, FeedbackState, feedback_init, feedback_step
 from .mapping import Calibration, MapperState, strokes
 from .tick_kernel import FLAG_INVALID, FLAG_POSITION, FLAG_UNREACHABLE, FLAG_VELOCITY, TickBuffers
-from .touch import DIRECTION_DEADBAND_NM, JOINT1_TOUCH_SIGN, _direction_step
-from .tracking import TrackingParams
+from .touch import JOINT1_TOUCH_SIGN, touch_direction_step
 from .walker import Tick, Walker, WalkerState, make_walker, walk_mapping
 
 TOUCH_SIGN = np.array(JOINT1_TOUCH_SIGN)
@@ -140,7 +139,7 @@ class Controller:
         self.stopped = False
         # load the compiled kernels now, not in the first tick (a paced loop would overrun)
         self.walker.tick(first)
-        _direction_step(np.zeros(N_LEGS), self._touch, TOUCH_SIGN, DIRECTION_DEADBAND_NM, np.empty(N_LEGS, bool))
+        touch_direction_step(np.zeros(N_LEGS), self._touch, TOUCH_SIGN)
 
     # -- building walkers ---------------------------------------------------------------
     def _build(self, gait: str, period_s: float | None) -> tuple[Walker, WalkerState]:
@@ -153,17 +152,9 @@ class Controller:
             if cfg.lift_m is not None:
                 changes["lift_gain_m"] = cfg.lift_m
             mapping = walk_mapping(cfg.preset, heading_rad=cfg.heading_rad, **changes)
-            walker, state = make_walker(gait, cfg.preset, cfg.law, cfg.control_hz, mapping, self.robot)
-            if period_s is not None:
-                net = gait_network(gait, cfg.preset).with_period_scale(period_s / walker.calibration.period_s)
-                walker, state = Walker.create(
-                    self.robot,
-                    net,
-                    gait_spec(gait, cfg.preset).duty_factor,
-                    mapping,
-                    TrackingParams(law=cfg.law, dt=1.0 / cfg.control_hz),
-                )
-            self._walkers[key] = (walker, state)
+            self._walkers[key] = make_walker(
+                gait, cfg.preset, cfg.law, cfg.control_hz, mapping, self.robot, period_s=period_s
+            )
         return self._walkers[key]
 
     def _straight_stroke(self) -> np.ndarray:
@@ -289,13 +280,7 @@ class Controller:
             self._fs = feedback_init(float(obs.rpy[2]) if obs.rpy is not None else 0.0)
         touch = None
         if obs.load is not None and math.isfinite(obs.load[0, 0]):
-            self._touch = _direction_step(
-                np.ascontiguousarray(obs.load[:, 0]),
-                self._touch,
-                TOUCH_SIGN,
-                DIRECTION_DEADBAND_NM,
-                np.empty(N_LEGS, dtype=np.bool_),
-            )
+            self._touch = touch_direction_step(obs.load[:, 0], self._touch, TOUCH_SIGN)
             touch = self._touch
         if self._switch is not None and b.swing[0] and b.phase_start[0] >= self._t - 1.5 * dt:
             self._start_switch()
@@ -368,7 +353,7 @@ class Controller:
             q=b.q.copy(),
             gait=self.gait,
             tick=tick,
-            touch=self._touch.copy(),
+            touch=self._touch,  # a new array every tick (touch_direction_step), never written in place
             yaw_rate_rad_s=ov.yaw_rate_rad_s,
             heading_rad=self.heading_rad,
         )

@@ -428,13 +428,21 @@ def make_walker(
     mapping: MappingParams | None = None,
     robot: Robot | None = None,
     x0: np.ndarray | None = None,
+    period_s: float | None = None,
 ) -> tuple[Walker, WalkerState]:
-    """A walker (and its first state) for a named gait and preset."""
+    """A walker (and its first state) for a named gait and preset.
+
+    ``period_s`` s: the CPG cycle, the preset's network slowed or sped up to it (default: the
+    preset's own cycle).
+    """
     if not np.isfinite(control_hz) or control_hz <= 0:
         raise ParameterError("control_hz", control_hz, "> 0 Hz")
     robot = robot or load_robot()
     spec = gait_spec(gait, preset)
     tracking = TrackingParams(law=law, dt=1.0 / control_hz)
-    return Walker.create(
-        robot, gait_network(gait, preset), spec.duty_factor, mapping or walk_mapping(preset), tracking, x0=x0
-    )
+    mapping = mapping or walk_mapping(preset)
+    walker, state = Walker.create(robot, gait_network(gait, preset), spec.duty_factor, mapping, tracking, x0=x0)
+    if period_s is None:
+        return walker, state
+    net = gait_network(gait, preset).with_period_scale(period_s / walker.calibration.period_s)
+    return Walker.create(robot, net, spec.duty_factor, mapping, tracking, x0=x0)

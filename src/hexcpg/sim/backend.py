@@ -39,20 +39,6 @@ class SimulationError(HexcpgError):
 
 
 @dataclass(frozen=True)
-class Reading:
-    """What the robot's own sensors report (servo ticks already undone: SI units).
-
-    q : (6, 4) rad, quantised joint positions.  load : (6, 4) N m, joint loads.
-    quat : (4,) w, x, y, z, the IMU's true orientation (noise is added by the IMU model).
-    """
-
-    t: float
-    q: np.ndarray
-    load: np.ndarray
-    quat: np.ndarray
-
-
-@dataclass(frozen=True)
 class Truth:
     """Ground truth: base position (3,), orientation (4,), COM (3,), foot positions (6, 3),
     foot contacts (6,) bool, actuator torques (6, 4)."""
@@ -165,16 +151,6 @@ def _truth_into(
 def mat_rpy(m: np.ndarray) -> np.ndarray:
     """Roll, pitch, yaw (rad) of a row-major 3x3 rotation (9,), R = Rz(yaw) Ry(pitch) Rx(roll)."""
     return np.array([math.atan2(m[7], m[8]), math.asin(max(-1.0, min(1.0, -m[6]))), math.atan2(m[3], m[0])])
-
-
-def quat_rpy(quat: np.ndarray) -> np.ndarray:
-    """Roll, pitch, yaw (rad) of a w, x, y, z quaternion, R = Rz(yaw) Ry(pitch) Rx(roll)
-    (:func:`hexcpg.sim.sensors.quat_to_rpy` without its checks, for the loop)."""
-    w, x, y, z = quat
-    roll = math.atan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
-    pitch = math.asin(max(-1.0, min(1.0, 2 * (w * y - z * x))))
-    yaw = math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
-    return np.array([roll, pitch, yaw])
 
 
 class MujocoBackend:
@@ -292,6 +268,11 @@ class MujocoBackend:
             d.actuator_force[self._act].reshape(N_LEGS, N_JOINTS).copy(),
         )
 
+    def joint(self, leg: int, joint: int) -> tuple[float, float, float]:
+        """One joint's true angle (rad), velocity (rad/s) and actuator torque (N m)."""
+        k = leg * N_JOINTS + joint
+        return float(self._qpos[self._qadr[k]]), float(self._qvel[self._dadr[k]]), float(self._force[self._act[k]])
+
     def reset(self, terrain: Terrain, q: np.ndarray | None = None, clearance_m: float = 0.005) -> None:
         """The ``home`` keyframe, lifted so the lowest foot is ``clearance_m`` above the ground."""
         m, d = self.model, self.data
@@ -336,15 +317,6 @@ class MujocoBackend:
         if not _healthy(self._warnings, self._qpos, self._qvel):
             bad = [mujoco.mjtWarning(i).name for i in np.flatnonzero(self._warnings)]
             raise SimulationError(self.t, ", ".join(bad) or "non-finite state")
-
-    def sense(self) -> Reading:
-        """The servos' and the IMU site's raw state (no IMU model)."""
-        d = self.data
-        q = servo.quantise(d.qpos[self._qadr].reshape(N_LEGS, N_JOINTS), self.zero)
-        load = d.actuator_force[self._act].reshape(N_LEGS, N_JOINTS).copy()
-        quat = np.empty(4)
-        mujoco.mju_mat2Quat(quat, d.site_xmat[self._imu_site])
-        return Reading(t=self.t, q=q, load=load, quat=quat)
 
     def record_truth(
         self, i: int, base_pos: np.ndarray, rpy: np.ndarray, com: np.ndarray, foot_pos: np.ndarray, contact: np.ndarray

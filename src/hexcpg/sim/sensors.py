@@ -24,6 +24,7 @@ Every function is pure; randomness comes only from the ``np.random.Generator`` p
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -32,6 +33,7 @@ from numpy.typing import ArrayLike
 from ..checks import as_float_or_none as _as_float_or_none
 from ..checks import check_scalar as _check_scalar
 from ..errors import ParameterError, ShapeError
+from ..io.imu import ImuSample
 
 # ---------------------------------------------------------------------------------------
 # IMU: mySen-M (thesis Fig. 2.10)
@@ -409,3 +411,30 @@ def rpy_to_quat(roll, pitch, yaw) -> np.ndarray:
         axis=-1,
     )
     return np.where(q[..., :1] < 0, -q, q)
+
+
+class EmulatedImu:
+    """An IMU whose truth is ``source(t) -> (roll, pitch, yaw)`` rad, read through the
+    mySen-M model of this module (100 Hz, bias, noise, 0.1 deg)."""
+
+    def __init__(self, source: Callable[[], tuple[float, np.ndarray]], seed: int = 0):
+        self._source = source
+        self._model = ImuModel.mysen_m()
+        self._rng = np.random.default_rng(seed)
+        self._state = imu_init(self._model, self._rng)
+        self._last: ImuSample | None = None
+
+    def latest(self) -> ImuSample | None:
+        t, rpy = self._source()
+        if not np.all(np.isfinite(rpy)):
+            raise ParameterError("imu source", rpy, "finite roll, pitch, yaw")
+        if self._last is not None and t < self._last.t_s:
+            return self._last
+        self._state, reading = imu_read(self._model, self._state, t, rpy, self._rng)
+        t_sample = self._state.t_sample_s
+        t_sample = t if t_sample is None else t_sample  # imu_read always holds a sample; this narrows the type
+        self._last = ImuSample(t_s=float(t_sample), rpy=np.array(reading))
+        return self._last
+
+    def close(self) -> None:
+        pass

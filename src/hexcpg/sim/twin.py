@@ -20,8 +20,7 @@ from typing import Any
 import numpy as np
 
 from .. import ax12a
-from ..errors import ConfigError
-from ..io.telemetry import columns
+from ..io.telemetry import columns, format_row, load_log
 from ..legs import LEG_NAMES, N_LEGS
 from ..robot import Robot
 from . import sensors
@@ -127,13 +126,13 @@ class MujocoPlant:
     def present(self, servo_id: int) -> tuple[int, int, int]:
         """(position ticks, speed register, load register) as the servo reports them."""
         i, j = self._where[int(servo_id)]
-        q, qd, torque = self.backend.joint_state()  # the backend's public accessors only
+        q, qd, torque = self.backend.joint(i, j)  # the backend's public accessors only
         zero, direction = self.robot.servo_zero[i, j], self.robot.servo_direction[i, j]
         pos = int(
-            ax12a.rad_to_ticks(np.array(q[i, j]), zero, direction, self.robot.lower[j] - 1.0, self.robot.upper[j] + 1.0)
+            ax12a.rad_to_ticks(np.array(q), zero, direction, self.robot.lower[j] - 1.0, self.robot.upper[j] + 1.0)
         )
-        speed = int(ax12a.rad_s_to_present_speed(float(qd[i, j]) * direction))
-        load = int(ax12a.nm_to_load(float(torque[i, j]) * direction))
+        speed = int(ax12a.rad_s_to_present_speed(qd * direction))
+        load = int(ax12a.nm_to_load(torque * direction))
         return pos, speed, load
 
     def rpy(self) -> tuple[float, np.ndarray]:
@@ -184,19 +183,20 @@ def truth_summary(log: SimLog, terrain: Terrain, robot: Robot, ref: WalkRef, win
 
 def write_truth_log(path: str | Path, log: SimLog, wall: np.ndarray) -> Path:
     """The truth as a telemetry CSV (:func:`hexcpg.io.telemetry.columns`: goals as ``q_cmd``, true
-    angles as ``q_meas``, torques as ``load``, contacts as ``touch``, the true attitude) with the
-    truth's own columns after them (:data:`TRUTH_COLUMNS`); written to a temporary file, then renamed."""
+    angles as ``q_meas``, torques as ``load``, contacts as ``touch`` and their complement as
+    ``swing``, the true attitude) with the truth's own columns after them (:data:`TRUTH_COLUMNS`);
+    written to a temporary file, then renamed."""
     p = Path(path)
     fd, tmp = tempfile.mkstemp(dir=p.resolve().parent, prefix=f".{p.name}.")
-    nan6: list[str | int] = [""] * N_LEGS
+    no_cpg = (math.nan,) * N_LEGS
     with os.fdopen(fd, "w", newline="") as f:
         w = csv.writer(f)
         w.writerow(columns() + TRUTH_COLUMNS)
         for k in range(len(log.t)):
-            row: list[str | int] = [f"{log.t[k]:.6f}", ""] + nan6 + [int(not c) for c in log.contact[k]]
-            row += [f"{v:.9g}" for v in log.q_cmd[k].ravel()] + [f"{v:.9g}" for v in log.q_meas[k].ravel()]
-            row += [f"{v:.6g}" for v in log.load[k].ravel()] + [int(c) for c in log.contact[k]]
-            row += [f"{v:.6g}" for v in log.rpy[k]] + ["", "", ""]  # margin, heading, yaw rate: the client's
+            contact = log.contact[k]
+            row = format_row(
+                log.t[k], "", no_cpg, ~contact, log.q_cmd[k], log.q_meas[k], log.load[k], contact, log.rpy[k]
+            )
             row += [f"{wall[k]:.6f}"] + [f"{v:.9g}" for v in (*log.base_pos[k], *log.com[k], *log.foot_pos[k].ravel())]
             w.writerow(row)
     os.replace(tmp, p)
@@ -205,39 +205,23 @@ def write_truth_log(path: str | Path, log: SimLog, wall: np.ndarray) -> Path:
 
 def read_truth_log(path: str | Path) -> tuple[SimLog, np.ndarray]:
     """A truth CSV of :func:`write_truth_log` read back: (its :class:`SimLog`, its ``wall_s``)."""
-    p = Path(path)
-    if not p.is_file():
-        raise ConfigError(str(p), "file", "not found")
-    with p.open(newline="") as f:
-        reader = csv.reader(f)
-        header = next(reader, [])
-        rows = list(reader)
-    missing = [c for c in ["t_s", *TRUTH_COLUMNS] if c not in header]
-    if missing:
-        raise ConfigError(str(p), "columns", f"a twin truth log (missing {', '.join(missing[:3])} ...)")
-    idx = {h: i for i, h in enumerate(header)}
-
-    def col(names: list[str]) -> np.ndarray:
-        return np.array([[float(r[idx[n]]) if r[idx[n]] else math.nan for n in names] for r in rows]).reshape(
-            len(rows), len(names)
-        )
-
-    joints = [f"{leg}_{j + 1}" for leg in LEG_NAMES for j in range(4)]
-    t = col(["t_s"])[:, 0]
-    feet = col([f"foot_{leg}_{a}_m" for leg in LEG_NAMES for a in "xyz"]).reshape(-1, N_LEGS, 3)
+    lg = load_log(path, extra=TRUTH_COLUMNS)
+    x = lg.extra
+    t = lg.t
+    feet = np.stack([x[f"foot_{leg}_{a}_m"] for leg in LEG_NAMES for a in "xyz"], axis=1).reshape(-1, N_LEGS, 3)
     log = SimLog(
         t=t,
-        base_pos=col(["base_x_m", "base_y_m", "base_z_m"]),
-        rpy=col(["roll_rad", "pitch_rad", "yaw_rad"]),
+        base_pos=np.stack([x["base_x_m"], x["base_y_m"], x["base_z_m"]], axis=1),
+        rpy=lg.rpy,
         imu_rpy=np.full((len(t), 3), np.nan),
-        com=col(["com_x_m", "com_y_m", "com_z_m"]),
+        com=np.stack([x["com_x_m"], x["com_y_m"], x["com_z_m"]], axis=1),
         foot_pos=feet,
         foot_vel=np.gradient(feet, TRUTH_DT_S, axis=0) if len(t) > 1 else np.zeros_like(feet),
-        contact=col([f"touch_{leg}" for leg in LEG_NAMES]).astype(bool),
+        contact=lg.touch,
         swing=np.zeros((len(t), N_LEGS), bool),
-        load=col([f"load_{n}" for n in joints]).reshape(-1, N_LEGS, 4),
-        q_cmd=col([f"q_cmd_{n}" for n in joints]).reshape(-1, N_LEGS, 4),
-        q_meas=col([f"q_meas_{n}" for n in joints]).reshape(-1, N_LEGS, 4),
+        load=lg.load,
+        q_cmd=lg.q_cmd,
+        q_meas=lg.q_meas,
         frames=np.zeros((0, 0)),
     )
-    return log, col(["wall_s"])[:, 0]
+    return log, x["wall_s"]
