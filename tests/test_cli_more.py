@@ -7,6 +7,7 @@ import subprocess
 import sys
 
 import numpy as np
+import pytest
 
 from hexcpg.cli import main
 from hexcpg.sim.run import SimConfig, simulate_walk
@@ -17,7 +18,8 @@ def test_map_json_and_plot(capsys, tmp_path):
     assert main(["map", "--n", "4", "--beta-max", "5", "--plot", str(plot), "--json"]) == 0
     d = json.loads(capsys.readouterr().out)
     osc = np.array(d["oscillates"])
-    assert osc.shape == (4, 4) and 0.0 <= d["agreement"] <= 1.0
+    assert osc.shape == (4, 4)
+    assert d["agreement"] == pytest.approx(np.mean(osc == np.array(d["predicted"])))  # as the map reports it
     # Table 5.1's beta = 2.5 lies inside the range, and some of the grid oscillates, some does not
     assert osc.any() and not osc.all()
     assert plot.stat().st_size > 10_000

@@ -135,7 +135,9 @@ def test_commands_apply_at_a_safe_phase_and_stop_ends_at_the_stand():
     # steady walk itself takes
     steady = np.max(np.abs(np.diff(q[100:300], axis=0)))
     assert np.max(np.abs(np.diff(q[250:450], axis=0))) <= steady * 1.05
-    assert c.step_length_m == pytest.approx(0.03)
+    # and the walk did take the shorter stroke: joint 1 of every leg sweeps less than before
+    sweep = [np.ptp(q[w, :, 0], axis=0) for w in (slice(100, 300), slice(700, 900))]
+    assert np.all(sweep[1] < 0.7 * sweep[0]), sweep
 
 
 def test_an_impossible_speed_is_refused_before_anything_moves():
@@ -379,7 +381,7 @@ def test_an_observer_that_stops_the_run_leaves_a_complete_log(tmp_path):
     res = run(KinematicBackend(ROBOT, c.dt), c, 5.0, [TelemetryCSV(log), _StopAt(120)])
     assert res.reason == "planted stop" and res.ending == "stand"
     assert res.ticks == 121 == len(load_log(log).t)  # the stopping tick ran, and is logged
-    assert np.all(res.busy_ms >= 0) and len(res.busy_ms) == 121
+    assert len(res.busy_ms) == 121 and np.all(res.busy_ms > 0)  # every tick that ran has its time recorded
 
 
 @pytest.mark.parametrize(
