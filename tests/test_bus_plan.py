@@ -15,6 +15,9 @@ from hexcpg.locomotion.config import WalkConfig
 from hexcpg.locomotion.controller import Controller
 from hexcpg.robot import load_robot
 
+# timed on the wall clock (real-time emulator, subprocesses, browser): runs alone, after the parallel part
+pytestmark = pytest.mark.wallclock
+
 ROBOT = load_robot()
 TEST_LATENCY_MS = 60.0  # the driver's timeout allowance: a loaded machine stalls the emulator thread
 

@@ -21,6 +21,9 @@ from hexcpg.hardware.driver import CommError, DynamixelBus
 from hexcpg.hardware.emulator import AX12Emulator
 from hexcpg.robot import load_robot
 
+# timed on the wall clock (real-time emulator, subprocesses, browser): runs alone, after the parallel part
+pytestmark = pytest.mark.wallclock
+
 ROBOT = load_robot()
 POS, LOAD = REG["present_position"].address, REG["present_load"].address
 PHANTOM_LOAD_RAW = 1024 | 700  # a CW load of 0.68 x stall: a leg pushing hard

@@ -17,6 +17,9 @@ from hexcpg.errors import ParameterError
 from hexcpg.hardware import protocol1 as p1
 from hexcpg.hardware.emulator import PTY_HOP_CAP_S, AX12Emulator, packet_time_s
 
+# timed on the wall clock (real-time emulator, subprocesses, browser): runs alone, after the parallel part
+pytestmark = pytest.mark.wallclock
+
 A = {name: REG[name].address for name in REG}
 
 

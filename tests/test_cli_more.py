@@ -12,6 +12,9 @@ import pytest
 from hexcpg.cli import main
 from hexcpg.sim.run import SimConfig, simulate_walk
 
+# timed on the wall clock (real-time emulator, subprocesses, browser): runs alone, after the parallel part
+pytestmark = pytest.mark.wallclock
+
 
 def test_map_json_and_plot(capsys, tmp_path):
     plot = tmp_path / "map.png"

@@ -42,6 +42,9 @@ from hexcpg.hardware.emulator import (
     status_time_s,
 )
 
+# timed on the wall clock (real-time emulator, subprocesses, browser): runs alone, after the parallel part
+pytestmark = pytest.mark.wallclock
+
 BAUD = 1_000_000
 DELAY_RAW = REG["return_delay_time"].default  # 250 -> 500 us
 ROBOT_IDS = list(range(1, 25))

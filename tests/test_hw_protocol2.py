@@ -12,6 +12,9 @@ from hexcpg.legs import LEG_NAMES
 from hexcpg.robots import resolve_robot
 from hexcpg.servos import servo_model
 
+# timed on the wall clock (real-time emulator, subprocesses, browser): runs alone, after the parallel part
+pytestmark = pytest.mark.wallclock
+
 XL430 = resolve_robot("xl430-hexapod")
 MODEL = servo_model("XL430-W250")
 # see tests/test_hw_runner.py: the emulator answers from a thread of this loaded process

@@ -16,6 +16,9 @@ from hexcpg.locomotion.config import WalkConfig
 from hexcpg.locomotion.controller import Controller
 from hexcpg.robot import load_robot
 
+# timed on the wall clock (real-time emulator, subprocesses, browser): runs alone, after the parallel part
+pytestmark = pytest.mark.wallclock
+
 ROBOT = load_robot()
 # The emulator answers from a thread of this process, and a loaded 2-core machine can
 # stall a process for 50-130 ms (measured), far longer than a servo on its wire. The

@@ -26,6 +26,9 @@ from hexcpg.locomotion.controller import Controller
 from hexcpg.robot import load_robot
 from hexcpg.sim.run import SimConfig, simulate_walk
 
+# timed on the wall clock (real-time emulator, subprocesses, browser): runs alone, after the parallel part
+pytestmark = pytest.mark.wallclock
+
 ROBOT = load_robot()
 # 12 s, two gait transitions and a heading change (issue 10's "same commands" goal)
 SCHEDULE = parse_transitions("quadruped@4,wave@8") + (Command(t_s=6.0, heading_rad=0.3),)

@@ -21,6 +21,9 @@ from hexcpg.locomotion.config import WalkConfig
 from hexcpg.locomotion.controller import Controller
 from hexcpg.robot import load_robot
 
+# timed on the wall clock (real-time emulator, subprocesses, browser): runs alone, after the parallel part
+pytestmark = pytest.mark.wallclock
+
 ROBOT = load_robot()
 MAP = ServoMap.of(ROBOT)
 IDS = [int(v) for v in MAP.ids.ravel()]

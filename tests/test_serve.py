@@ -25,6 +25,9 @@ from hexcpg.serve.server import DashboardServer, bind, needs_token
 from hexcpg.serve.session import LiveBackend, Session
 from hexcpg.stability import support_polygon
 
+# timed on the wall clock (real-time emulator, subprocesses, browser): runs alone, after the parallel part
+pytestmark = pytest.mark.wallclock
+
 ROBOT = load_robot()
 
 

@@ -23,6 +23,9 @@ from hexcpg.locomotion.config import WalkConfig
 from hexcpg.locomotion.controller import Controller
 from hexcpg.robot import load_robot
 
+# timed on the wall clock (real-time emulator, subprocesses, browser): runs alone, after the parallel part
+pytestmark = pytest.mark.wallclock
+
 playwright_sync = pytest.importorskip("playwright.sync_api")
 
 STOP_WITHIN_S = 0.100  # issue 13: the stand (or a hold) within 100 ms of the server seeing the stop

@@ -14,6 +14,9 @@ from hexcpg.cpg.gaits import gait_spec
 from hexcpg.sim.run import SimConfig, simulate_walk
 from hexcpg.sim.twin import read_truth_log
 
+# timed on the wall clock (real-time emulator, subprocesses, browser): runs alone, after the parallel part
+pytestmark = pytest.mark.wallclock
+
 SIM_KEYS = set(simulate_walk(SimConfig.of(duration_s=2.1)).to_dict())
 
 
