@@ -114,21 +114,20 @@ class RecordingPlant(KinematicPlant):
         super().set_goal(servo, ticks, speed_raw)
 
 
-def _settled_at(goals, stand: dict[int, int], t_from: float, t_to: float) -> tuple[float, dict[int, int]]:
-    """The earliest time after which every servo's goal only approaches its stand, and the last goals."""
+def _at_stand_from(goals, stand: dict[int, int], t_from: float, t_to: float) -> tuple[float, dict[int, int]]:
+    """The earliest time from which every servo's goal is its stand, and the last goals."""
     per: dict[int, list[tuple[float, int]]] = {}
     for t, sid, ticks in goals:
         if t_from <= t < t_to:
             per.setdefault(sid, []).append((t, ticks))
-    settled, last = -math.inf, {}
+    reached, last = -math.inf, {}
     for sid, seq in per.items():
-        dist = [abs(g - stand[sid]) for _, g in seq]
-        k = len(dist) - 1
-        while k > 0 and dist[k - 1] >= dist[k]:
+        k = len(seq)
+        while k > 0 and seq[k - 1][1] == stand[sid]:
             k -= 1
-        settled = max(settled, seq[k][0])
+        reached = max(reached, seq[k][0] if k < len(seq) else math.inf)
         last[sid] = seq[-1][1]
-    return settled, last
+    return reached, last
 
 
 def test_stop_button_and_closed_page_bring_the_servos_to_the_stand(browser_context):
@@ -162,9 +161,10 @@ def test_stop_button_and_closed_page_bring_the_servos_to_the_stand(browser_conte
         seen = w["stop"]["seen_monotonic_s"]
         moving = [g for t, _, g in plant.goals if t_from <= t < seen]
         assert max(moving) - min(moving) > 20  # it was walking: the goals swept many ticks
-        settled, last = _settled_at(plant.goals, stand, max(t_from, seen - 1.0), t_to)
-        assert last == stand  # the last goals are the stand
-        assert settled - seen <= STOP_WITHIN_S, (settled - seen, w["stop"])
+        # every goal is the stand (the servos' moving speed takes the legs there) within 100 ms
+        reached, last = _at_stand_from(plant.goals, stand, max(t_from, seen - 1.0), t_to)
+        assert last == stand, w["stop"]
+        assert reached - seen <= STOP_WITHIN_S, (reached - seen, w["stop"])
 
 
 def test_token_required_off_loopback(browser_context):

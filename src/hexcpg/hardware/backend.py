@@ -20,6 +20,7 @@ stop signal never cuts one short.
 
 from __future__ import annotations
 
+import math
 import sys
 import termios
 import time
@@ -34,7 +35,7 @@ from ..io.backend import BackendFault
 from ..io.clock import Pacer, WallClock
 from ..io.imu import ImuReader
 from ..io.kinematic import check_command
-from ..io.loop import StopFailed, move_to
+from ..io.loop import STAND_SPEED_RAD_S, StopFailed, move_to
 from ..io.signals import NoSignals, StopSignals
 from ..legs import N_LEGS
 from ..locomotion.controller import Observation
@@ -57,6 +58,10 @@ IMU_STALE_PERIODS = 3  # issue 11: no new frame for 3 periods mid-run: the IMU i
 REFIT_TICKS = 50
 BRINGUP_TICKS = 20  # ticks of the touch reads timed at bring-up (0.2 s at 100 Hz), before the plan is fitted
 SWING_LIFT_M = 0.005  # a foot commanded 5 mm above its stance height is in swing (its touch matters)
+# a stop waits this much longer than span / speed for the servos to reach the stand: the speed
+# register's unit rounds the speed (AX-12A 0.0116 rad/s a unit: 2 % at 0.5 rad/s), and a loaded
+# servo lags its profile
+STAND_WAIT_MARGIN = 1.25
 # The watchdog's hold budget. A servo whose reads fail (after the driver's retries) is
 # lost once two reads in a row have failed and its failures have lasted this long (wall
 # clock, from the start of the first); until then its last value stands, and it is read
@@ -481,8 +486,7 @@ class DynamixelBackend:
             problems.append(f"the port could not be reset ({exc})")
         if not hold and self._stand is not None and self.last_command is not None:
             try:
-                move_to(self, self.last_command, self._stand)
-                ending = "stand"
+                ending = self._to_stand()
             except BackendFault as exc:
                 if exc.failed != "signal":
                     problems.append(f"the return to the stand failed ({exc.reason}); holding")
@@ -497,6 +501,49 @@ class DynamixelBackend:
         if problems:
             raise StopFailed(ending, "; ".join(problems))
         return ending
+
+    def _to_stand(self) -> str:
+        """The stand's goals at once, the servos' own moving speed taking the legs there.
+
+        The commands are at the stand within a tick of the stop (the dashboard's stop within
+        100 ms, issue 13), the legs move at ``STAND_SPEED_RAD_S`` as with the ramp the start uses,
+        and a host that dies on the way leaves the servos going on to the stand. A second
+        signal on the way holds: the goals become where the servos are.
+        """
+        assert self._stand is not None and self.last_command is not None
+        span = float(np.max(np.abs(self._stand - self.last_command)))
+        try:
+            with self.signals.critical:
+                self.bus.set_speed(STAND_SPEED_RAD_S)
+                self.bus.write_goals(self._stand)
+        except BUS_ERRORS as exc:
+            raise BackendFault(f"goals not sent: {exc}", failed="bus") from None
+        self.last_command = self._stand.copy()
+        for _ in range(max(1, math.ceil(STAND_WAIT_MARGIN * span / (STAND_SPEED_RAD_S * self.dt_s)))):
+            if len(self.signals.received) > self._signals_at_stop:
+                if self._hold_here():
+                    raise BackendFault("a stop signal on the way to the stand: holding where it is", failed="signal")
+                self._signals_at_stop = len(self.signals.received)  # not read: they go on to the stand
+            self.advance()
+        return "stand"
+
+    def _hold_here(self) -> bool:
+        """Goals where the servos are; False (they go on to the stand) if they cannot be read."""
+        try:
+            with self.signals.critical:
+                here = self.bus.read_positions()
+        except BUS_ERRORS:
+            return False
+        q = self.last_command.copy() if self.last_command is not None else np.zeros_like(self.q_meas)
+        for (i, j), v in here.items():
+            q[i, j] = v
+        try:
+            with self.signals.critical:
+                self.bus.write_goals(check_command(self.robot, np.clip(q, self.robot.lower, self.robot.upper)))
+        except (BUS_ERRORS, HexcpgError):
+            return False
+        self.last_command = q
+        return True
 
     @property
     def comm_errors(self) -> int:
