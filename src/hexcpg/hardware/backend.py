@@ -540,7 +540,7 @@ class DynamixelBackend:
         try:
             with self.signals.critical:
                 self.bus.write_goals(check_command(self.robot, np.clip(q, self.robot.lower, self.robot.upper)))
-        except (BUS_ERRORS, HexcpgError):
+        except (*BUS_ERRORS, HexcpgError):
             return False
         self.last_command = q
         return True
