@@ -102,6 +102,40 @@ def test_sim_page_draws_the_robot_and_the_wave_button_changes_the_gait(browser_c
         page.close()
 
 
+CANVAS_PIXELS = """() => { const c = document.getElementById('robot'), g = c.getContext('2d');
+     const d = g.getImageData(0, 0, c.width, c.height).data; let off = 0, orange = 0, down = 0;
+     for (let i = 0; i < d.length; i += 4) {
+       if (Math.abs(d[i] - 0x20) + Math.abs(d[i+1] - 0x26) + Math.abs(d[i+2] - 0x2c) > 30) off++;
+       if (d[i] > 200 && d[i+1] > 100 && d[i+1] < 190 && d[i+2] < 80) orange++;
+       if (d[i] === 0x3d && d[i+1] === 0xdc && d[i+2] === 0x5a) down++; }
+     return {off: off / (d.length / 4), orange: orange, down: down}; }"""
+FOOT_DOT_PX = 100  # a foot down is a filled disc of radius 7 px (about 154 px), partly hidden by its leg
+
+
+def test_three_joint_robot_page_draws_its_feet(browser_context):
+    from hexcpg.robots import resolve_robot
+    from hexcpg.servos import servo_model
+
+    robot = resolve_robot("phantomx-ax12a")
+    assert robot.n_joints == 3
+    with serving("--dry-run", "--robot", "phantomx-ax12a") as srv:
+        page, errors = _open(browser_context, srv.url)
+        page.click("#walk")
+        page.wait_for_function("window.hexcpg.frames > 20", timeout=10_000)
+        page.wait_for_timeout(200)  # a drawn animation frame after the last
+        last = _last(page)
+        assert [len(leg) for leg in last["legs"]] == [robot.n_joints + 1] * 6
+        px = page.evaluate(CANVAS_PIXELS)
+        assert px["off"] > 0.01 and px["orange"] > 50, px
+        # a green disc for every foot down (tripod: at least 3), so the feet were drawn at the legs' ends
+        assert px["down"] >= FOOT_DOT_PX * sum(last["contact"]) and sum(last["contact"]) >= 3, (px, last["contact"])
+        caption = page.text_content("#loads-caption")
+        stall = servo_model(robot.servo_models[0]).stall_torque_nm
+        assert f"joints 1-{robot.n_joints} per leg" in caption and f"{stall:g} N m" in caption, caption
+        assert errors == []
+        page.close()
+
+
 class RecordingPlant(KinematicPlant):
     """The emulator's servos, recording every goal they are given with the time it came."""
 

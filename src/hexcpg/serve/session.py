@@ -27,6 +27,7 @@ from ..locomotion.config import Command, WalkConfig
 from ..locomotion.controller import Controller, Observation
 from ..outputs import json_safe
 from ..robot import Robot
+from ..servos import servo_model
 from .app import Clients
 from .hub import Hub, StopEvent
 from .replay import Replay
@@ -141,12 +142,24 @@ class Session:
                 "control_hz": c.control_hz,
                 "duration": c.duration_s,
             },
+            "robot": self.robot_info(),
             "summary": self.walks[-1].to_dict() if self.walks else None,
         }
         if self.replay is not None:
             r = self.replay
             out["replay"] = {"file": r.path.name, "t0": r.t0, "t1": r.t1, "ticks": len(r.log.t)}
         return out
+
+    def robot_info(self) -> dict[str, Any]:
+        """What the page needs of the description: joints per leg and each joint's servo and
+        stall torque (N m, the servo catalogue's), the loads chart's full scale."""
+        models = self.robot.servo_models
+        return {
+            "name": self.robot.name,
+            "joints_per_leg": self.robot.n_joints,
+            "servos": list(models),
+            "stall_torque_nm": [servo_model(m).stall_torque_nm for m in models],
+        }
 
     def log_path(self, walk: int) -> Path | None:
         """The telemetry CSV of walk number ``walk`` (1, 2, ...), or None without ``--log``."""

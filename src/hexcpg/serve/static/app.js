@@ -43,6 +43,9 @@
     document.body.className = h.mode;
     $("backend").textContent = h.backend;
     setWalking(h.walking);
+    const rb = h.robot, models = [...new Set(rb.servos)].join(", ");
+    $("loads-caption").textContent = `joint loads |N m| (joints 1-${rb.joints_per_leg} per leg; ` +
+      `full scale: the ${models} stall torque ${Math.max(...rb.stall_torque_nm)} N m)`;
     const box = $("gaits");
     box.textContent = "";
     for (const g of h.gaits) {
@@ -209,8 +212,9 @@
     g.fillRect(0, 0, W, H);
     const pts = f.legs.map((leg) => leg.map((p) => rotRP(p, f.rpy)));
     let ground = Infinity;
-    pts.forEach((leg, i) => { if (f.contact[i]) ground = Math.min(ground, leg[4][2]); });
-    if (!Number.isFinite(ground)) pts.forEach((leg) => { ground = Math.min(ground, leg[4][2]); });
+    const footOf = (leg) => leg[leg.length - 1];  // the frames' last origin: 3 or 4 joints per leg
+    pts.forEach((leg, i) => { if (f.contact[i]) ground = Math.min(ground, footOf(leg)[2]); });
+    if (!Number.isFinite(ground)) pts.forEach((leg) => { ground = Math.min(ground, footOf(leg)[2]); });
     const ca = Math.cos(view.az), sa = Math.sin(view.az), ce = Math.cos(view.el), se = Math.sin(view.el);
     const dist = 0.9, focal = 700;
     const proj = (p) => {
@@ -244,7 +248,7 @@
       g.strokeStyle = COLORS[i]; g.lineWidth = 4; g.beginPath();
       leg.forEach((p, j) => { const q = proj(p); if (j) g.lineTo(q[0], q[1]); else g.moveTo(q[0], q[1]); });
       g.stroke();
-      const foot = proj(leg[4]);
+      const foot = proj(footOf(leg));
       g.beginPath(); g.arc(foot[0], foot[1], 7, 0, 2 * Math.PI);
       if (f.contact[i]) { g.fillStyle = "#3ddc5a"; g.fill(); } else { g.strokeStyle = "#ddd"; g.lineWidth = 2; g.stroke(); }
       g.fillStyle = "#eee"; g.font = "12px sans-serif"; g.fillText(LEGS[i], foot[0] + 9, foot[1] - 6);
@@ -309,10 +313,11 @@
     g.fillStyle = "#fff"; g.fillRect(0, 0, c.width, c.height);
     g.fillStyle = "#555"; g.font = "10px sans-serif";
     if (!load) { g.fillText("not measured by this backend", 40, 25); return; }
-    const nj = load[0].length;  // joints per leg: 3 or 4
-    const full = 1.5, base = c.height - 18, top = 8, bw = (c.width - 40) / (6 * nj);
+    const rb = state.hello.robot, nj = rb.joints_per_leg;  // from the description: 3 or 4
+    const full = Math.max(...rb.stall_torque_nm);  // N m, the servo catalogue's stall torque
+    const base = c.height - 18, top = 8, bw = (c.width - 40) / (6 * nj);
     g.strokeStyle = "#c00"; g.beginPath(); g.moveTo(30, top); g.lineTo(c.width, top); g.stroke();
-    g.fillText("1.5", 5, top + 4); g.fillText("0", 5, base);
+    g.fillText(String(full), 5, top + 4); g.fillText("0", 5, base);
     LEGS.forEach((leg, i) => {
       for (let j = 0; j < nj; j++) {
         const v = load[i][j];
