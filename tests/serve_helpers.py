@@ -75,3 +75,76 @@ def serving(*args: str, timeout: float = 60.0):
             except Exception:
                 proc.kill()
                 proc.communicate()
+
+
+class FreezableLink:
+    """A TCP proxy on 127.0.0.1 to ``port`` that can freeze: after :meth:`freeze` it keeps both
+    sockets open and forwards nothing, a link that died without closing (a cable pulled, Wi-Fi
+    gone). ``last_up_s`` is the ``time.monotonic`` of the last bytes it forwarded to the server."""
+
+    def __init__(self, port: int):
+        import socket
+        import threading
+
+        self._frozen, self._closed = threading.Event(), threading.Event()
+        self.last_up_s = 0.0
+        self._listen = socket.create_server(("127.0.0.1", 0))
+        self.port = self._listen.getsockname()[1]
+        self._socks: list[socket.socket] = []
+
+        def pump(a: socket.socket, b: socket.socket, up: bool) -> None:
+            import time
+
+            while True:
+                try:
+                    data = a.recv(65536)
+                except OSError:
+                    return
+                if not data:
+                    return
+                if self._frozen.is_set():
+                    self._closed.wait()  # hold these bytes and read no more: nothing forwarded, nothing closed
+                    return
+                b.sendall(data)
+                if up:
+                    self.last_up_s = time.monotonic()
+
+        def accept() -> None:
+            client, _ = self._listen.accept()
+            server = socket.create_connection(("127.0.0.1", port))
+            self._socks += [client, server]
+            threading.Thread(target=pump, args=(client, server, True), daemon=True).start()
+            threading.Thread(target=pump, args=(server, client, False), daemon=True).start()
+
+        threading.Thread(target=accept, daemon=True).start()
+
+    def freeze(self) -> None:
+        self._frozen.set()
+
+    def close(self) -> None:
+        self._closed.set()
+        for s in [*self._socks, self._listen]:
+            s.close()
+
+
+@contextmanager
+def beating(ws, interval_s: float = 0.1):
+    """Send the page's heartbeat (``{"beat": true}``) on ``ws`` every ``interval_s`` while the block runs."""
+    import threading
+
+    done = threading.Event()
+
+    def beat() -> None:
+        while not done.wait(interval_s):
+            try:
+                ws.send(json.dumps({"beat": True}))
+            except Exception:
+                return
+
+    t = threading.Thread(target=beat, daemon=True)
+    t.start()
+    try:
+        yield
+    finally:
+        done.set()
+        t.join()

@@ -10,6 +10,7 @@ import time
 
 import numpy as np
 import pytest
+from serve_helpers import FreezableLink, beating
 
 from hexcpg.io.dryrun import DryRunBackend
 from hexcpg.io.loop import run
@@ -103,7 +104,7 @@ def _recv_until(ws, kind: str, n: int = 200) -> dict:
 def test_malformed_messages_get_an_error_and_the_walk_goes_on(dry_server):
     import websockets.sync.client as wsc
 
-    with wsc.connect(dry_server.url.replace("http", "ws") + "ws") as ws:
+    with wsc.connect(dry_server.url.replace("http", "ws") + "ws") as ws, beating(ws):
         assert json.loads(ws.recv(timeout=5))["type"] == "hello"
         ws.send(json.dumps({"gait": "wave"}))
         assert "no walk is running" in _recv_until(ws, "error")["message"]
@@ -140,6 +141,38 @@ def test_malformed_messages_get_an_error_and_the_walk_goes_on(dry_server):
         time.sleep(0.05)
     walk = dry_server.session.walks[-1]
     assert walk.stop.reason == "browser connection lost" and walk.run.ending == "stand"
+
+
+# The hub looks at the silence once a tick (10 ms at 100 Hz) and the loop takes its stop at the
+# next tick's poll: 2 ticks; the rest is this 2-core machine's scheduling of the server's threads.
+SILENT_MARGIN_S = 0.1
+
+
+def test_a_silent_browser_stops_the_walk_at_the_stand(dry_server):
+    import websockets.sync.client as wsc
+
+    from hexcpg.serve.hub import HEARTBEAT_TIMEOUT_S
+
+    link = FreezableLink(int(dry_server.url.rsplit(":", 1)[1].strip("/")))
+    try:
+        with wsc.connect(f"ws://127.0.0.1:{link.port}/ws") as ws, beating(ws):
+            _recv_until(ws, "hello")
+            ws.send(json.dumps({"walk": True}))
+            _recv_until(ws, "status")
+            time.sleep(1.0)
+            assert dry_server.session.walking  # beating, it walks on past the bound
+            link.freeze()  # the link dies without closing: the beats no longer arrive
+            deadline = time.monotonic() + 10
+            while dry_server.session.walking and time.monotonic() < deadline:
+                time.sleep(0.01)
+            walk = dry_server.session.walks[-1]
+            assert walk.stop is not None and walk.stop.reason.startswith("browser silent"), walk.stop
+            assert walk.run.ending == "stand" and walk.run.reason == "stopped by a command"
+            silent_s = walk.stop.seen_monotonic_s - link.last_up_s
+            assert HEARTBEAT_TIMEOUT_S <= silent_s <= HEARTBEAT_TIMEOUT_S + SILENT_MARGIN_S, silent_s
+            print(f"stop seen {silent_s * 1e3:.1f} ms after the last bytes reached the server")
+    finally:
+        link.close()
 
 
 def test_only_loopback_binds_without_a_token():

@@ -9,7 +9,9 @@ A browser sends:
   keys of :data:`hexcpg.locomotion.config.COMMAND_KEYS`);
 * ``{"walk": true}``: start a walk (the robot stands until then);
 * ``{"seek": T}``: the replayed frame at T s;
-* ``{"echo": TS}``: a tick's ``ts`` sent back (the latency benchmark).
+* ``{"echo": TS}``: a tick's ``ts`` sent back (the latency benchmark);
+* ``{"beat": true}``: the heartbeat, every :data:`~.hub.BEAT_INTERVAL_S` (no reply). A walk
+  stops when an open browser has sent nothing for :data:`~.hub.HEARTBEAT_TIMEOUT_S`.
 
 A malformed message is answered with ``error`` and changes nothing. Every request must
 carry the token when one is set (``?token=`` once, then a same-site cookie), and a
@@ -20,6 +22,7 @@ from __future__ import annotations
 
 import asyncio
 import hmac
+import itertools
 import json
 import time
 from collections.abc import Awaitable, Callable, MutableMapping
@@ -156,6 +159,8 @@ def handle_message(session: Session, text: str) -> list[str]:
         return [_error(f"not JSON: {e.msg} (column {e.colno})")]
     if not isinstance(obj, dict):
         return [_error(f"expected a JSON object, got {type(obj).__name__}")]
+    if "beat" in obj:
+        return [] if obj == {"beat": True} else [_error('beat: send {"beat": true}')]
     if "echo" in obj:
         ts = obj["echo"]
         if isinstance(ts, (int, float)) and not isinstance(ts, bool):
@@ -191,6 +196,7 @@ def handle_message(session: Session, text: str) -> list[str]:
 def build_app(session: Session, token: str | None) -> ASGIApp:
     """The dashboard's ASGI app over ``session``, guarded by ``token`` (None = no token)."""
     clients = session.clients
+    numbers = itertools.count(1)  # each WebSocket's number, for its heartbeat
 
     async def index(request: Any) -> Response:
         return FileResponse(STATIC / "index.html", headers={"Cache-Control": "no-store"})
@@ -198,6 +204,8 @@ def build_app(session: Session, token: str | None) -> ASGIApp:
     async def ws(websocket: WebSocket) -> None:
         clients.loop = asyncio.get_running_loop()
         await websocket.accept()
+        browser = next(numbers)
+        session.heard(browser)
         q: asyncio.Queue[str] = asyncio.Queue(QUEUE_FRAMES)
         await websocket.send_text(json.dumps(session.hello()))
         clients.queues.add(q)
@@ -210,6 +218,7 @@ def build_app(session: Session, token: str | None) -> ASGIApp:
         try:
             while True:
                 text = await websocket.receive_text()
+                session.heard(browser)
                 for reply in handle_message(session, text):
                     await websocket.send_text(reply)
         except (WebSocketDisconnect, RuntimeError):
@@ -217,7 +226,7 @@ def build_app(session: Session, token: str | None) -> ASGIApp:
         finally:
             clients.queues.discard(q)
             task.cancel()
-            session.lost("browser connection lost")
+            session.lost("browser connection lost", browser)
 
     routes = [
         Route("/", index),

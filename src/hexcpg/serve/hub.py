@@ -33,6 +33,11 @@ from .frames import make_frame
 
 SEND_HZ = 50.0  # frames per second to the browsers (issue 13: >= 30 Hz)
 SEND_PERIOD_S = 0.9 / SEND_HZ  # a frame is due this long after the last (10 % early allowed: ticks jitter)
+BEAT_INTERVAL_S = 0.1  # s, the page's heartbeat ({"beat": true}) interval
+# s, the longest a browser may be silent before the walk stops: 5 beats missed. A link that
+# died without closing (a cable pulled, Wi-Fi gone) is never reported by TCP, so silence is
+# the only sign; a beat late by a stalled page or a busy machine (a few 100 ms) is not.
+HEARTBEAT_TIMEOUT_S = 0.5
 
 
 @dataclass(frozen=True)
@@ -55,6 +60,8 @@ class Hub:
         None = the controller's touch detector if ``use_touch`` (touch feedback on), else the
         mapping's stance.
     period_s : s, the CPG cycle, the window of the live duty factors.
+    silence_s : called each tick: s since the quietest browser was last heard (0 = none open);
+        over :data:`HEARTBEAT_TIMEOUT_S` the walk stops ("browser silent"). None = not watched.
     """
 
     def __init__(
@@ -65,8 +72,10 @@ class Hub:
         contact: Callable[[], np.ndarray] | None = None,
         period_s: float = 2.0,
         use_touch: bool = False,
+        silence_s: Callable[[], float] | None = None,
     ) -> None:
         self.robot, self.publish, self.contact = robot, publish, contact
+        self.silence_s = silence_s
         self.use_touch = use_touch
         self._next_send = -math.inf
         self._window = max(2, int(round(period_s * control_hz)))
@@ -91,6 +100,10 @@ class Hub:
 
     # -- the loop's side ----------------------------------------------------------------------
     def poll(self) -> list[Command]:
+        if self.silence_s is not None and self.stop_event is None:
+            silent = self.silence_s()
+            if silent > HEARTBEAT_TIMEOUT_S:
+                self.stop(f"browser silent (nothing heard for {silent:.2f} s > {HEARTBEAT_TIMEOUT_S:g} s)")
         out = []
         while self._commands:
             out.append(self._commands.popleft())

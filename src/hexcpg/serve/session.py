@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import json
 import threading
+import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
@@ -29,7 +30,7 @@ from ..outputs import json_safe
 from ..robot import Robot
 from ..servos import servo_model
 from .app import Clients
-from .hub import Hub, StopEvent
+from .hub import BEAT_INTERVAL_S, Hub, StopEvent
 from .replay import Replay
 
 STOP_JOIN_S = 30.0  # s, the longest the server waits for a walk to reach its stand at shutdown
@@ -123,6 +124,8 @@ class Session:
         self._thread: threading.Thread | None = None
         self.hub: Hub | None = None
         self.ended = "stand"
+        self._heard: dict[int, float] = {}  # each open browser's last message, time.monotonic s
+        self._heard_lock = threading.Lock()
 
     # -- what the page is told --------------------------------------------------------------
     def hello(self) -> dict[str, Any]:
@@ -142,6 +145,7 @@ class Session:
                 "control_hz": c.control_hz,
                 "duration": c.duration_s,
             },
+            "beat_interval_s": BEAT_INTERVAL_S,
             "robot": self.robot_info(),
             "summary": self.walks[-1].to_dict() if self.walks else None,
         }
@@ -197,6 +201,7 @@ class Session:
                 contact,
                 cal.period_s,
                 use_touch=self.config.touch_feedback,
+                silence_s=self.silence_s,
             )
             self.hub = hub
             self._thread = threading.Thread(
@@ -214,8 +219,22 @@ class Session:
         else:
             hub.submit(cmd)
 
-    def lost(self, reason: str) -> None:
+    def heard(self, browser: int) -> None:
+        """Browser ``browser`` (a connection's number) sent something: it is alive."""
+        with self._heard_lock:
+            self._heard[browser] = time.monotonic()
+
+    def silence_s(self) -> float:
+        """s since the quietest open browser was last heard (0 when none is open)."""
+        now = time.monotonic()
+        with self._heard_lock:
+            return max((now - t for t in self._heard.values()), default=0.0)
+
+    def lost(self, reason: str, browser: int | None = None) -> None:
         """A browser went away: a running walk stops."""
+        if browser is not None:
+            with self._heard_lock:
+                self._heard.pop(browser, None)
         if self.walking and self.hub is not None:
             self.hub.stop(reason)
 

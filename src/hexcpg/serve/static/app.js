@@ -14,7 +14,10 @@
   const ws = new WebSocket((location.protocol === "https:" ? "wss://" : "ws://") + location.host + "/ws");
   state.send = (obj) => ws.send(JSON.stringify(obj));
   ws.onopen = () => { state.connected = true; $("conn").textContent = "online"; $("conn").className = "good"; };
-  ws.onclose = () => { state.connected = false; $("conn").textContent = "offline"; $("conn").className = "bad"; };
+  // the heartbeat (hello's beat_interval_s): the server stops a walk when a page falls silent
+  const beat = new Worker("static/beat.js");
+  beat.onmessage = () => { if (ws.readyState === WebSocket.OPEN) state.send({ beat: true }); };
+  ws.onclose = () => { beat.terminate(); state.connected = false; $("conn").textContent = "offline"; $("conn").className = "bad"; };
   ws.onmessage = (ev) => {
     const m = JSON.parse(ev.data);
     if (m.type === "tick") onTick(m);
@@ -40,6 +43,7 @@
 
   function onHello(h) {
     state.hello = h;
+    beat.postMessage(1e3 * h.beat_interval_s);
     document.body.className = h.mode;
     $("backend").textContent = h.backend;
     setWalking(h.walking);
