@@ -108,6 +108,8 @@ def test_malformed_messages_get_an_error_and_the_walk_goes_on(dry_server):
         assert json.loads(ws.recv(timeout=5))["type"] == "hello"
         ws.send(json.dumps({"gait": "wave"}))
         assert "no walk is running" in _recv_until(ws, "error")["message"]
+        ws.send(json.dumps({"walk": 1}))  # 1 == True in Python, but not a walk request
+        assert "walk: send" in _recv_until(ws, "error")["message"] and not dry_server.session.walking
         ws.send(json.dumps({"walk": True}))
         _recv_until(ws, "status")
         before = _recv_until(ws, "tick")
@@ -123,7 +125,11 @@ def test_malformed_messages_get_an_error_and_the_walk_goes_on(dry_server):
             json.dumps({"seek": 1.0}),
             json.dumps({"walk": 1}),
             json.dumps({"echo": "x"}),
+            json.dumps({"beat": 1}),
             "\u00ff" * 3,
+            b'{"gait": "wave"}',  # a binary frame
+            "[" * 100_000 + "]" * 100_000,  # nested deeper than the parser's recursion
+            json.dumps({"gait": "wave", "x": [[[[[[[[1]]]]]]]]}),
         ]
         for text in bad:
             ws.send(text)

@@ -157,10 +157,12 @@ def handle_message(session: Session, text: str) -> list[str]:
         obj = json.loads(text)
     except json.JSONDecodeError as e:
         return [_error(f"not JSON: {e.msg} (column {e.colno})")]
+    except RecursionError:
+        return [_error("not a command: JSON nested too deeply (a command is a flat object)")]
     if not isinstance(obj, dict):
         return [_error(f"expected a JSON object, got {type(obj).__name__}")]
     if "beat" in obj:
-        return [] if obj == {"beat": True} else [_error('beat: send {"beat": true}')]
+        return [] if len(obj) == 1 and obj["beat"] is True else [_error('beat: send {"beat": true}')]
     if "echo" in obj:
         ts = obj["echo"]
         if isinstance(ts, (int, float)) and not isinstance(ts, bool):
@@ -175,7 +177,7 @@ def handle_message(session: Session, text: str) -> list[str]:
             return [_error(f"seek: a time in s, got {t!r}")]
         return [json.dumps(session.replay.frame_at(session.robot, float(t)), separators=(",", ":"))]
     if "walk" in obj:
-        if obj != {"walk": True}:
+        if len(obj) != 1 or obj["walk"] is not True:  # 1 == True in Python: not a walk
             return [_error('walk: send {"walk": true}')]
         try:
             session.start_walk()
@@ -217,8 +219,14 @@ def build_app(session: Session, token: str | None) -> ASGIApp:
         task = asyncio.create_task(sender())
         try:
             while True:
-                text = await websocket.receive_text()
+                message = await websocket.receive()
+                if message["type"] == "websocket.disconnect":
+                    break
                 session.heard(browser)
+                text = message.get("text")
+                if text is None:  # a binary frame
+                    await websocket.send_text(_error("a binary frame: send a JSON text message"))
+                    continue
                 for reply in handle_message(session, text):
                     await websocket.send_text(reply)
         except (WebSocketDisconnect, RuntimeError):
