@@ -48,6 +48,22 @@ def test_walk_json_export_and_plot(capsys, tmp_path):
     assert np.load(npz)["q"].shape[1:] == (6, 4)
 
 
+DUTY_AGREE = 0.005  # issue 13: the log's duty factors equal the walk's metrics to 0.005
+
+
+@pytest.mark.parametrize("gait", ["wave", "quadruped", "tripod"])
+def test_log_counts_duty_factors_as_the_walk_does(capsys, tmp_path, gait):
+    log = tmp_path / "walk.csv"
+    walk = run_json(capsys, "walk", "--gait", gait, "--duration", "5", "--log", str(log))
+    d = run_json(capsys, "log", str(log), "--plot", str(tmp_path / "footfall.png"))
+    assert d["cycles_measured"] == walk["cycles"]
+    for leg, duty in walk["duty_factor"].items():
+        assert abs(d["duty_factor"][leg] - duty) <= DUTY_AGREE, (gait, leg, d["duty_factor"][leg], duty)
+    # the start-up cycle, which the walk leaves out, holds other duty factors: counting it shows
+    every_tick = d["duty_factor_every_tick"]
+    assert max(abs(every_tick[leg] - walk["duty_factor"][leg]) for leg in every_tick) > DUTY_AGREE
+
+
 @pytest.mark.parametrize(
     "argv, words",
     [

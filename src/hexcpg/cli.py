@@ -1142,26 +1142,47 @@ def _robot_backend(args: argparse.Namespace, robot: Robot, dt: float, signals: S
 
 
 def cmd_log(args: argparse.Namespace) -> None:
+    from .errors import ParameterError
+    from .experiments.kinematic_walk import duty_factors, measurement_window
     from .io.telemetry import load_log
 
     lg = load_log(args.file)
+    # the duty factors as the walk's metrics count them: whole cycles after the first
+    period, cycles, window = lg.period_s(), 0, slice(0, len(lg.t))
+    if period is not None and len(lg.t) >= 2:
+        try:
+            window, cycles = measurement_window(len(lg.t), float(lg.t[1] - lg.t[0]), period)
+        except ParameterError:  # under two cycles: every tick, and said so
+            period = None
     if args.plot:
         from .plotting import plot_footfall
 
-        plot_footfall(lg.t, lg.swing, args.plot, title=f"{Path(args.file).name}: feet on the ground")
+        plot_footfall(lg.t, lg.swing, args.plot, title=f"{Path(args.file).name}: feet on the ground", period_s=period)
     gaits = list(dict.fromkeys(lg.gait))
-    duty_factor = lg.duty_factor()
+    duty_factor = duty_factors(lg.swing[window])
     d = {
         "ticks": len(lg.t),
         "duration_s": float(lg.t[-1] - lg.t[0]) if len(lg.t) else 0.0,
         "gaits": gaits,
+        "period_s": period,
+        "cycles_measured": cycles,
         "duty_factor": duty_factor,
+        "duty_factor_every_tick": lg.duty_factor(),
         "measured_joints": bool(np.isfinite(lg.q_meas).any()),
         "imu": bool(np.isfinite(lg.rpy).any()),
         "margin_min_m": float(np.nanmin(lg.margin_m)) if np.isfinite(lg.margin_m).any() else None,
     }
     duty = ", ".join(f"{k} {v:.3f}" for k, v in duty_factor.items())
-    _emit(args, d, f"{d['ticks']} ticks, {d['duration_s']:.2f} s, gaits {' -> '.join(gaits)}\n  duty factor: {duty}")
+    over = (
+        f"the {cycles} whole cycles of {period:.4g} s (estimated from the swing onsets) after the first"
+        if period is not None
+        else "every tick (under two CPG cycles)"
+    )
+    _emit(
+        args,
+        d,
+        f"{d['ticks']} ticks, {d['duration_s']:.2f} s, gaits {' -> '.join(gaits)}\n  duty factor over {over}: {duty}",
+    )
 
 
 def cmd_reproduce(args: argparse.Namespace) -> None:

@@ -35,6 +35,15 @@ def crossing_times(t: np.ndarray, y: np.ndarray) -> np.ndarray:
     return t[idx] + frac * (t[idx + 1] - t[idx])
 
 
+def onset_period_s(t: np.ndarray, y: np.ndarray) -> float | None:
+    """s, the cycle of outputs ``y`` (T, N): the median time between successive swing onsets
+    (upward zero crossings) of each column, pooled; None when no column has two onsets."""
+    y2 = np.asarray(y, dtype=float).reshape(len(t), -1)
+    gaps = [np.diff(crossing_times(t, y2[:, i])) for i in range(y2.shape[1])]
+    pooled = np.concatenate(gaps) if gaps else np.zeros(0)
+    return float(np.median(pooled)) if len(pooled) else None
+
+
 def circular_diff(a: np.ndarray | float, b: np.ndarray | float) -> np.ndarray:
     """Signed difference a - b of phases in cycles, wrapped to [-0.5, 0.5)."""
     return (np.asarray(a) - np.asarray(b) + 0.5) % 1.0 - 0.5

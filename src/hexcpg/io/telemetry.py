@@ -166,8 +166,17 @@ class TelemetryLog:
     extra: dict[str, np.ndarray] = field(default_factory=dict)  # the ``extra`` columns asked for
 
     def duty_factor(self) -> dict[str, float]:
-        """Fraction of ticks each leg spent on the ground (the mapping's stance)."""
+        """Fraction of all ticks each leg spent on the ground (the mapping's stance), the
+        start-up cycle included; the walk's metrics leave it out (:meth:`period_s`)."""
         return {leg: float(1.0 - np.mean(self.swing[:, i])) for i, leg in enumerate(LEG_NAMES)}
+
+    def period_s(self) -> float | None:
+        """s, the CPG cycle, estimated from the log (it has no period column): the median time
+        between the legs' swing onsets; None when no leg has two."""
+        from ..cpg.analysis import onset_period_s
+
+        finite = np.isfinite(self.y).all(axis=1)
+        return onset_period_s(self.t[finite], self.y[finite]) if finite.sum() >= 2 else None
 
 
 def load_log(path: str | Path, extra: Sequence[str] = ()) -> TelemetryLog:
