@@ -144,3 +144,15 @@ def test_help_shows_every_default():
             if "default" not in shown:  # the string argparse prints for the option
                 missing.append(f"{name} {action.option_strings[0]}")
     assert missing == []
+
+
+def test_help_gives_the_duration_each_command_uses():
+    from hexcpg.cli import _subparser, build_parser
+    from hexcpg.locomotion.config import WalkConfig
+    from hexcpg.serve.cli import SERVE_DURATION_S
+
+    parser = build_parser()
+    for name, used_s in (("walk", WalkConfig().duration_s), ("serve", SERVE_DURATION_S)):
+        sub = _subparser(parser, name)
+        (action,) = [a for a in sub._actions if "--duration" in a.option_strings]
+        assert f"(default: {used_s:g})" in sub._get_formatter()._get_help_string(action), name

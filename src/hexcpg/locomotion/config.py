@@ -478,8 +478,14 @@ def _number(option: str, unit: str) -> Callable[[str], float]:
     return parse
 
 
-def add_walk_options(parser: argparse.ArgumentParser) -> None:
-    """Add the walking options shared by every backend (default None = not given)."""
+def add_walk_options(parser: argparse.ArgumentParser, duration_s: float | None = None) -> None:
+    """Add the walking options shared by every backend (default None = not given).
+
+    ``duration_s`` : s, the walk's length when ``--duration`` is not given, for its help
+    (default: :class:`WalkConfig`'s).
+    """
+    if duration_s is None:
+        duration_s = WalkConfig().duration_s
     g = parser.add_argument_group("walking")
     g.add_argument("--config", metavar="FILE", help="TOML walk configuration; options given override it")
     g.add_argument("--gait", choices=GAIT_NAMES, help="gait (default: tripod)")
@@ -492,7 +498,7 @@ def add_walk_options(parser: argparse.ArgumentParser) -> None:
         ("--heading", "RAD", "rad", "walking direction, rad (default: 0 = forward)"),
         ("--yaw-rate", "RAD_S", "rad/s", "turning rate, rad/s (default: 0)"),
         ("--rate", "HZ", "Hz", "control rate, Hz, up to 1000 (default: 100)"),
-        ("--duration", "S", "s", "length of the walk, s (default: 20)"),
+        ("--duration", "S", "s", f"length of the walk, s (default: {duration_s:g})"),
     ):
         g.add_argument(opt, metavar=meta, type=_number(opt, unit), help=text)
     g.add_argument("--transitions", metavar="GAIT@S,...", help="gait changes, e.g. quadruped@10,wave@20")

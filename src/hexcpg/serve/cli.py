@@ -27,7 +27,7 @@ def add_serve_parser(p: argparse.ArgumentParser) -> None:
     src.add_argument("--port", metavar="DEV", help="the robot's servo bus, or a `hexcpg emulate` device")
     src.add_argument("--dry-run", action="store_true", help="the robot's path without a port")
     src.add_argument("--replay", metavar="FILE.csv", help="a telemetry log (--log of walk, sim, robot), with a slider")
-    add_walk_options(p)
+    add_walk_options(p, duration_s=SERVE_DURATION_S)
     g = p.add_argument_group("server")
     g.add_argument("--host", default="127.0.0.1", help="address to bind; any but loopback needs the printed token")
     g.add_argument(
