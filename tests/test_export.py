@@ -149,6 +149,15 @@ def test_cli_export_writes_both_and_refuses_bad_outputs(tmp_path):
     assert sorted(p.name for p in (tmp_path / "missing").iterdir()) == ["h.urdf"]  # no temporary file left
 
 
+def test_cli_export_into_a_non_empty_folder_says_it_replaces_files(tmp_path):
+    first = _cli("--mjcf", str(tmp_path / "m"))
+    assert first.returncode == 0 and first.stderr == "", first.stderr  # a new folder: nothing to say
+    again = _cli("--mjcf", str(tmp_path / "m"))
+    assert again.returncode == 0, again.stderr
+    n = len(list((tmp_path / "m").iterdir()))
+    assert f"{tmp_path / 'm'} is not empty ({n} entries): files of the same names there are replaced" in again.stderr
+
+
 def test_a_description_s_link_inertias_reach_both_exports(tmp_path):
     base = shipped_robot("phantomx-ax12a")
     moments = np.array([[2e-5, 5e-5, 4e-5], [1.5e-5, 6e-5, 6.5e-5], [1e-5, 9e-5, 8.5e-5]])

@@ -385,6 +385,22 @@ def test_a_killed_run_resumed_from_its_checkpoint_ends_where_an_uninterrupted_on
     assert best_toml == Path(want["files"]["best"]).read_text()
 
 
+def test_a_rerun_says_it_replaces_files_and_the_summary_lists_every_file_written(tmp_path):
+    out = tmp_path / "opt"
+    argv = ["optimize", "--budget", "4", "--popsize", "4", "--seeds", "1", "--rollout", "3.5", "--out", str(out)]
+    first = _cli(*argv)
+    assert first.returncode == 0, first.stderr
+    assert "is not empty" not in first.stderr  # a new folder
+    written = sorted(p.name for p in out.iterdir())
+    listed = first.stdout.strip().splitlines()[-1]
+    assert listed.startswith(f"wrote {out}: ") and sorted(listed.split(": ", 1)[1].split(", ")) == written, listed
+    again = _cli(*argv)
+    assert again.returncode == 0, again.stderr
+    assert f"{out} is not empty ({len(written)} entries): files of the same names there are replaced" in again.stderr
+    resumed = _cli(*argv, "--resume")  # goes on in its folder: nothing is replaced, nothing to say
+    assert resumed.returncode == 0 and "is not empty" not in resumed.stderr, resumed.stderr
+
+
 def test_the_best_walk_file_runs_in_hexcpg_sim_unchanged(local_run, tmp_path):
     from hexcpg.optimize import write_results
 

@@ -904,15 +904,22 @@ def _output_suffixes(dest: str) -> tuple[str, ...]:
 
 
 def _check_outputs(args: argparse.Namespace) -> None:
-    """Every output path of the command, checked before any work starts (hexcpg.outputs). ``--out``
-    is checked as a folder where the command sets ``out_is_folder`` (demo, reproduce)."""
+    """Every output path of the command, checked before any work starts (hexcpg.outputs). The
+    folders a command names in ``output_folders`` ((dest, option) pairs: demo, reproduce and
+    optimize ``--out``, export ``--mjcf``) are checked as folders, and ``args.replaced`` gets
+    each non-empty one with the names a rerun replaces (not optimize's ``--resume``, which goes on there)."""
     from .outputs import check_output_dir
 
     for dest, option in _OUTPUT_OPTIONS.items():
         if getattr(args, dest, None):
             _check_output(getattr(args, dest), option, _output_suffixes(dest))
-    if getattr(args, "out", None) and getattr(args, "out_is_folder", False):  # set by the command
-        args.replaced = check_output_dir(args.out, "--out")  # the names a rerun replaces
+    args.replaced = []
+    for dest, option in getattr(args, "output_folders", ()):  # set by the command
+        folder = getattr(args, dest, None)
+        if folder and not getattr(args, "resume", False):
+            names = check_output_dir(folder, option)
+            if names:
+                args.replaced.append((folder, names))
 
 
 # Sizes and times that cannot fit are refused before any work, with the limit named. The
@@ -1433,7 +1440,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = add("reproduce", "regenerate the thesis's results and check its claims in one HTML report")
     p.add_argument("--out", default="hexcpg-report", help="output folder (default %(default)s)")
     p.add_argument("--quick", action="store_true", help="shorter simulations (for CI)")
-    p.set_defaults(func=cmd_reproduce, out_is_folder=True)
+    p.set_defaults(func=cmd_reproduce, output_folders=(("out", "--out"),))
 
     add_serve_parser(add("serve", "a live dashboard in the browser: the robot in 3D, CPG, gait, attitude; controls"))
     add_export_parser(add)
@@ -1441,7 +1448,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = add("demo", "the main job: simulate the default gaits and write figures and metrics.json")
     p.add_argument("--out", default="hexcpg-out", help="output folder (default %(default)s)")
-    p.set_defaults(func=cmd_demo, out_is_folder=True)
+    p.set_defaults(func=cmd_demo, output_folders=(("out", "--out"),))
 
     add_optimize_parser(add)
     return parser
@@ -1457,10 +1464,9 @@ def main(argv: Sequence[str] | None = None) -> int:
             return int(exc.code or 0)
         _check_outputs(args)  # every output path, before any work (hexcpg.outputs)
         _check_budget(args)  # sizes and times that cannot fit, before any work
-        if getattr(args, "replaced", None):
+        for folder, names in args.replaced:
             sys.stderr.write(
-                f"hexcpg: {args.out} is not empty ({len(args.replaced)} entries): "
-                "files of the same names there are replaced\n"
+                f"hexcpg: {folder} is not empty ({len(names)} entries): files of the same names there are replaced\n"
             )
         args.func(args)
     except HexcpgError as exc:

@@ -6,7 +6,6 @@ import argparse
 from collections.abc import Callable
 
 from ..errors import ParameterError
-from ..outputs import check_output_dir
 
 EXAMPLE = "hexcpg export --urdf hexapod.urdf --mjcf hexapod-mjcf --json"
 
@@ -18,9 +17,7 @@ def cmd_export(args: argparse.Namespace) -> None:
 
     if args.urdf is None and args.mjcf is None:
         raise ParameterError("--urdf", None, "a FILE.urdf, or give --mjcf DIR (at least one of the two)")
-    # --urdf is checked with every output file before the command runs (hexcpg.cli._check_outputs)
-    if args.mjcf is not None:
-        check_output_dir(args.mjcf, "--mjcf")  # the one output policy (hexcpg.outputs)
+    # --urdf and the --mjcf folder are checked before the command runs (hexcpg.cli._check_outputs)
     robot = _robot(args)
     out: dict[str, object] = {"robot": robot.name, "source": robot.source}
     lines = [f"{robot.name} ({robot.source}):"]
@@ -42,4 +39,4 @@ def add_export_parser(add: Callable[[str, str], argparse.ArgumentParser]) -> Non
     )
     p.add_argument("--urdf", metavar="FILE", default=None, help="write the URDF here (.urdf)")
     p.add_argument("--mjcf", metavar="DIR", default=None, help="write robot.xml and scene.xml into this folder")
-    p.set_defaults(func=cmd_export)
+    p.set_defaults(func=cmd_export, output_folders=(("mjcf", "--mjcf"),))

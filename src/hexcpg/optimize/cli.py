@@ -82,7 +82,7 @@ def add_optimize_parser(add: Callable[[str, str], argparse.ArgumentParser]) -> N
     p.add_argument("--ray", metavar="auto|ADDRESS", default=None, help="run candidates as Ray tasks on this cluster")
     p.add_argument("--out", default="hexcpg-optimize", help="results folder (default %(default)s)")
     p.add_argument("--resume", action="store_true", help="go on from the checkpoint in --out")
-    p.set_defaults(func=cmd_optimize)
+    p.set_defaults(func=cmd_optimize, output_folders=(("out", "--out"),))
 
 
 def cmd_optimize(args: argparse.Namespace) -> None:
@@ -143,7 +143,10 @@ def cmd_optimize(args: argparse.Namespace) -> None:
     finally:
         pool.close()
         bar(-1, settings.budget, None)
-    files = write_results(result, out)
+    # every file the run wrote: optimize's checkpoint and log, then the results
+    kept = (("checkpoint", "checkpoint.pkl"), ("evaluations", "evaluations.jsonl"))
+    files = {k: str(out / name) for k, name in kept if (out / name).exists()}
+    files.update(write_results(result, out))
     d = {**result.to_dict(), "files": files}
     if args.json:
         import json
@@ -202,9 +205,8 @@ def _summary(d: dict[str, Any]) -> str:
     if d["holdout"]:
         h = d["holdout"]
         lines.append(f"held-out seeds {h['seeds']}: base {fig(h['baseline'])}; best {fig(h['best'])}")
-    lines.append(
-        f"results in {d['files']['result']}" + (f"; best walk {d['files']['best']}" if "best" in d["files"] else "")
-    )
+    out = Path(d["files"]["result"]).parent
+    lines.append(f"wrote {out}: " + ", ".join(Path(f).name for f in d["files"].values()))
     return "\n".join(lines)
 
 
