@@ -180,3 +180,26 @@ def test_verdict_rule():
     assert verdict_of(True, None) == verdict_of(True, True) == verdict_of(True, False) == "reproduced"
     assert verdict_of(False, True) == verdict_of(None, True) == "redesign"
     assert verdict_of(False, False) == verdict_of(False, None) == verdict_of(None, False) == "contradicted"
+
+
+def test_the_progress_bar_moves_inside_the_first_step(tmp_path, monkeypatch):
+    """Issue 13: progress from the first second, not ``0/9 [?]`` until the first step ends."""
+    import tqdm
+
+    from hexcpg.experiments import reproduce
+
+    first = reproduce.REPRODUCE_STEPS[0]
+    monkeypatch.setattr(reproduce, "REPRODUCE_STEPS", (first, (lambda rep: None, 1.0, 0)))
+    shown: list[float] = []
+    refresh = tqdm.tqdm.refresh
+
+    def record(self, *args, **kwargs):
+        shown.append(float(self.n))
+        return refresh(self, *args, **kwargs)
+
+    monkeypatch.setattr(tqdm.tqdm, "refresh", record)
+    reproduce.run_reproduce(tmp_path / "r", quick=True, progress=True)
+    total = first[1] + 1.0
+    inside = [n for n in shown if 0.0 < n < first[1]]  # shown while the first step ran
+    assert len(inside) >= first[2] - 1 >= 2, shown  # a figure at a time
+    assert inside == sorted(inside) and shown[-1] == total

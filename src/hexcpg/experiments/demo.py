@@ -44,6 +44,7 @@ from ..plotting import (
 )
 from ..sim.video import DEFAULT_FPS, DEFAULT_HEIGHT, DEFAULT_WIDTH
 from .kinematic_walk import kinematic_walk
+from .progress import StepBar
 from .tracking_scenario import track_section_5_3
 
 DEMO_GAIT = "tripod"
@@ -60,38 +61,6 @@ VIDEO_SIZE = (DEFAULT_WIDTH, DEFAULT_HEIGHT)
 # cores with software EGL: the sim step ~77 s (walk ~1.5 s), the 14 others ~1.3 s each.
 SIM_STEP_WEIGHT = 50.0
 SIM_WALK_SHARE = 0.02
-
-
-class _StepBar:
-    """The demo's bar, in % of the estimated work: a weight a step, and fractions inside the
-    long one, so it moves from the first second."""
-
-    def __init__(self, weights: list[float], enabled: bool) -> None:
-        from tqdm import tqdm
-
-        fmt = "{desc}: {percentage:3.0f}%|{bar}| [{elapsed}<{remaining}]"
-        self.weights = weights
-        self.bar = tqdm(total=sum(weights), desc="demo", disable=not enabled, bar_format=fmt)
-        self.step, self.done = 0, 0.0
-
-    def start(self, what: str) -> None:
-        self.bar.set_description_str(f"demo: {what}")
-
-    def part(self, start: float, width: float) -> Callable[[float, float], None]:
-        """A callback ``(done, total)`` that fills ``[start, start + width]`` of the current step."""
-
-        def update(done: float, total: float) -> None:
-            w = self.weights[self.step]
-            self.bar.n = self.done + w * (start + width * min(1.0, done / max(total, 1)))
-            self.bar.refresh()
-
-        return update
-
-    def finish_step(self) -> None:
-        self.done += self.weights[self.step]
-        self.step += 1
-        self.bar.n = self.done
-        self.bar.refresh()
 
 
 class _TickProgress:
@@ -138,7 +107,7 @@ def run_demo(out: Path, progress: bool = True) -> dict[str, Any]:
         + [("walk", gait, preset) for gait, preset in jobs]
         + [("track", law, "") for law in TRACK_LAWS]
     )
-    bar = _StepBar([SIM_STEP_WEIGHT if kind == "sim" else 1.0 for kind, _, _ in steps], progress)
+    bar = StepBar([SIM_STEP_WEIGHT if kind == "sim" else 1.0 for kind, _, _ in steps], progress, "demo")
     for kind, job, preset in steps:
         bar.start(f"MuJoCo {DEMO_GAIT} walk and video" if kind == "sim" else f"{kind} {job} {preset}".strip())
         if kind == "sim":
@@ -156,13 +125,13 @@ def run_demo(out: Path, progress: bool = True) -> dict[str, Any]:
             files.append(name)
         bar.finish_step()
         _write(metrics_path, result)  # after every step: an interrupted run keeps what it measured
-    bar.bar.close()
+    bar.close()
     result.update(files=files + ["metrics.json"], complete=True, elapsed_s=round(time.time() - started, 2))
     _write(metrics_path, result)
     return result
 
 
-def _sim(out: Path, result: dict[str, object], failed: list[str], bar: _StepBar) -> list[str]:
+def _sim(out: Path, result: dict[str, object], failed: list[str], bar: StepBar) -> list[str]:
     from ..robot import load_robot
     from ..sim.mjcf import build_model, parse_terrain
     from ..sim.run import SimConfig, simulate_walk

@@ -13,7 +13,7 @@ from __future__ import annotations
 import html
 import re
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -98,6 +98,7 @@ class Report:
         self.claims: list[Claim] = []
         self.figures: list[str] = []
         self.shared: dict[str, Any] = {}  # results one section hands to a later one
+        self.on_figure: Callable[[], None] | None = None  # the progress bar's, after each figure
 
     def section(self, key: str, title: str, text: str) -> None:
         self.parts.append(f'<h2 id="{key}">{html.escape(title)}</h2>\n<p>{text}</p>')
@@ -108,6 +109,8 @@ class Report:
             f'<figure><img src="{name}" alt="{html.escape(caption)}" style="max-width:100%">'
             f"<figcaption>{html.escape(caption)}</figcaption></figure>"
         )
+        if self.on_figure is not None:
+            self.on_figure()
 
     def table(self, header: Sequence[str], rows: Sequence[Sequence[object]]) -> None:
         head = "".join(f"<th>{html.escape(str(h))}</th>" for h in header)
@@ -808,6 +811,22 @@ def render_notes(markdown_text: str) -> str:
     )
 
 
+# The steps, each with its share of the bar (its seconds in a full run) and the figures it
+# makes (the bar moves a figure at a time inside a step). Measured on 2 shared cores
+# (load 1.5) by timing each step of run_reproduce on 2026-12-17: 41 s in all.
+REPRODUCE_STEPS: tuple[tuple[Callable[[Report], object], float, int], ...] = (
+    (_sweeps, 2.6, 5),
+    (_gaits, 6.3, 6),
+    (_mapping, 2.4, 1),
+    (_tracking, 7.8, 2),
+    (_slope, 5.6, 3),
+    (_stability, 1.8, 3),
+    (_transitions, 1.6, 1),
+    (_tuner, 0.1, 0),
+    (_touch_and_rough, 7.0, 0),
+)
+
+
 def provenance(quick: bool) -> dict[str, str]:
     """What produced a report: versions, commit, date, machine, and whether ``--quick``."""
     import datetime
@@ -872,20 +891,35 @@ def _claim_table(claims: Sequence[Claim]) -> str:
     )
 
 
+def _figure_counter(rep: Report, update: Callable[[float, float], None], figures: int) -> Callable[[], None]:
+    """The bar's callback inside one step: the share of its ``figures`` made so far."""
+    first = len(rep.figures)
+
+    def made() -> None:
+        update(len(rep.figures) - first, figures)
+
+    return made
+
+
 def run_reproduce(out: Path, quick: bool = False, progress: bool = True) -> dict[str, Any]:
     """Write ``out/index.html``, its figures and ``out/thesis-notes.html``; returns a summary.
 
     The summary (``hexcpg reproduce --json``) has the verdict counts, every claim with its
     verdict, the provenance and the figures.
     """
-    from tqdm import tqdm
+    from .progress import StepBar
 
     out.mkdir(parents=True, exist_ok=True)
     started = time.time()
     rep = Report(out, quick)
-    steps = [_sweeps, _gaits, _mapping, _tracking, _slope, _stability, _transitions, _tuner, _touch_and_rough]
-    for step in tqdm(steps, desc="reproduce", disable=not progress):
+    bar = StepBar([weight for _, weight, _ in REPRODUCE_STEPS], progress, "reproduce")
+    for step, _, figures in REPRODUCE_STEPS:
+        bar.start(step.__name__.strip("_").replace("_", " "))
+        rep.on_figure = _figure_counter(rep, bar.part(0.0, 1.0), figures)
         step(rep)
+        bar.finish_step()
+    rep.on_figure = None
+    bar.close()
     notes = notes_markdown()
     _write_atomic(out / NOTES_HTML, render_notes(notes))
     counts = rep.counts()
