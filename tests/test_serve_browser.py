@@ -29,6 +29,7 @@ pytestmark = pytest.mark.wallclock
 playwright_sync = pytest.importorskip("playwright.sync_api")
 
 STOP_WITHIN_S = 0.100  # issue 13: the stand (or a hold) within 100 ms of the server seeing the stop
+TELEMETRY_MIN_HZ = 30.0  # issue 13: telemetry over the WebSocket at >= 30 Hz (the hub sends 50)
 
 
 @pytest.fixture(scope="module")
@@ -46,11 +47,15 @@ def browser_context(tmp_path_factory):
             ctx.close()
 
 
-def _open(ctx, url: str):
+def _open(ctx, url: str, requests: list[str] | None = None):
+    """A page at ``url`` and its console errors; ``requests`` gets every URL it asks for."""
     page = ctx.new_page()
     errors: list[str] = []
     page.on("console", lambda m: errors.append(m.text) if m.type == "error" else None)
     page.on("pageerror", lambda e: errors.append(str(e)))
+    if requests is not None:
+        page.on("request", lambda r: requests.append(r.url))
+        page.on("websocket", lambda w: requests.append(w.url))
     page.goto(url)
     page.wait_for_function("window.hexcpg && window.hexcpg.hello !== null", timeout=10_000)
     return page, errors
@@ -71,10 +76,17 @@ def test_sim_page_draws_the_robot_and_the_wave_button_changes_the_gait(browser_c
     tripod = Controller(WalkConfig(gait="tripod")).walker.calibration
     wave = Controller(WalkConfig(gait="wave")).walker.calibration
     with serving("--sim", "--gait", "tripod") as srv:
-        page, errors = _open(browser_context, srv.url)
+        requests: list[str] = []
+        page, errors = _open(browser_context, srv.url, requests)
         assert page.evaluate("window.hexcpg.hello.backend").startswith("MuJoCo")
         page.click("#walk")
         page.wait_for_function("window.hexcpg.frames > 20", timeout=10_000)
+        # telemetry: the frames that reach the page over 2 s of its own clock
+        frames, ms = page.evaluate(
+            """() => new Promise((done) => { const f0 = window.hexcpg.frames, t0 = performance.now();
+                 setTimeout(() => done([window.hexcpg.frames - f0, performance.now() - t0]), 2000); })"""
+        )
+        assert frames / (ms / 1e3) >= TELEMETRY_MIN_HZ, (frames, ms)
         # the 3D canvas is drawn: many pixels differ from its background, the body's orange among them
         px = page.evaluate(
             """() => { const c = document.getElementById('robot'), g = c.getContext('2d');
@@ -98,6 +110,10 @@ def test_sim_page_draws_the_robot_and_the_wave_button_changes_the_gait(browser_c
         # the simulation follows: its feet stay down for about wave's designed share of the cycle
         assert after - before > 0.15, (before, after)
         assert abs(after - wave.duty_factor) < 0.1, (after, wave.duty_factor)
+        # everything the page asked for came from the server itself (ws:// for the WebSocket)
+        origins = (srv.base, srv.base.replace("http://", "ws://", 1))
+        assert requests and [u for u in requests if not u.startswith(origins)] == [], requests
+        assert any(u.endswith("/static/app.js") for u in requests) and any(u.endswith("/ws") for u in requests)
         assert errors == []
         page.close()
 
