@@ -235,6 +235,25 @@ def test_bad_input_is_one_line_and_exit_2(tmp_path):
     _one_line_exit_2(_serve("--replay", str(empty), "--http-port", "0"), "none")
 
 
+def test_a_replay_with_the_wrong_robot_is_refused_naming_both(tmp_path):
+    from hexcpg.robots import resolve_robot
+
+    three = resolve_robot("phantomx-ax12a")
+    logs = {}
+    for robot in (ROBOT, three):
+        controller = Controller(WalkConfig(duration_s=0.3), robot)
+        logs[robot.n_joints] = tmp_path / f"joints{robot.n_joints}.csv"
+        run(DryRunBackend(robot, controller.dt, paced=False), controller, 0.3, [TelemetryCSV(logs[robot.n_joints])])
+    for log, robot_arg, wrong in ((logs[3], [], ROBOT), (logs[4], ["--robot", "phantomx-ax12a"], three)):
+        p = _serve("--replay", str(log), *robot_arg, "--http-port", "0")
+        other = 4 if wrong is three else 3
+        _one_line_exit_2(p, log.name, f"{other} joints per leg", f"{wrong.name} has {wrong.n_joints}")
+    # the right robot replays: each drawn leg is its mount and its 3 joints' frames, all finite
+    replay = read_replay(logs[3], three)
+    f = replay.frame_at(three, 0.2)
+    assert np.array(f["legs"], dtype=float).shape == (6, 4, 3) and np.isfinite(np.array(f["legs"], dtype=float)).all()
+
+
 def test_each_walk_writes_its_own_log(tmp_path):
     from hexcpg.io.telemetry import load_log
 

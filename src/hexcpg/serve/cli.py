@@ -69,7 +69,7 @@ def cmd_serve(args: argparse.Namespace) -> None:
         if Path(args.log).suffix != ".csv" or not Path(args.log).resolve().parent.is_dir():
             raise ParameterError("--log", args.log, "a .csv file in an existing folder")
     robot = resolve_robot(args.robot)
-    replay = read_replay(args.replay) if args.replay else None
+    replay = read_replay(args.replay, robot) if args.replay else None
     sock = bind(args.host, args.http_port)  # a port in use is refused before anything moves
     backend: LiveBackend | None = None
     try:

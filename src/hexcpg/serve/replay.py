@@ -81,6 +81,12 @@ class Replay:
     def t1(self) -> float:
         return float(self.log.t[-1])
 
+    @property
+    def joints_per_leg(self) -> int:
+        """The joints the log commanded per leg (the CSV has 4 columns a leg; a 3-joint robot's
+        fourth stays empty)."""
+        return int(np.isfinite(self.log.q_cmd).any(axis=(0, 1)).sum())
+
     def index_at(self, t_s: float) -> int:
         """The last tick at or before ``t_s`` (the first one before the log starts)."""
         i = int(np.searchsorted(self.log.t, t_s, side="right")) - 1
@@ -90,7 +96,8 @@ class Replay:
         """The frame at ``t_s`` with ``hist``: t, y, stance, contact, rpy and margin of the
         :data:`HISTORY_S` before it, for the plots."""
         lg, i = self.log, self.index_at(t_s)
-        load = lg.load[i] if np.isfinite(lg.load[i]).any() else None
+        n = robot.n_joints  # the log's columns past the robot's joints are empty
+        load = lg.load[i, :, :n] if np.isfinite(lg.load[i]).any() else None
         rpy = lg.rpy[i] if np.isfinite(lg.rpy[i]).all() else None
         contact = lg.touch[i] if load is not None else ~lg.swing[i]
         f = make_frame(
@@ -99,7 +106,7 @@ class Replay:
             lg.gait[i],
             lg.y[i],
             lg.swing[i],
-            lg.q_cmd[i],
+            lg.q_cmd[i, :, :n],
             contact,
             rpy,
             float(lg.margin_m[i]),
@@ -127,8 +134,9 @@ class Replay:
         return f
 
 
-def read_replay(path: str | Path) -> Replay:
-    """A checked :class:`Replay` of the telemetry CSV at ``path`` (ConfigError if it is not one)."""
+def read_replay(path: str | Path, robot: Robot | None = None) -> Replay:
+    """A checked :class:`Replay` of the telemetry CSV at ``path`` (ConfigError if it is not one,
+    or if given, not a log of a robot with ``robot``'s joints per leg)."""
     p = Path(path)
     if not p.is_file():
         raise ConfigError(str(p), "file", "not found (a telemetry CSV written with --log)")
@@ -136,4 +144,12 @@ def read_replay(path: str | Path) -> Replay:
     log = load_log(p)
     if not np.all(np.isfinite(log.t)) or np.any(np.diff(log.t) < 0):
         raise ConfigError(str(p), "t_s", "finite times that never decrease")
-    return Replay(p, log)
+    replay = Replay(p, log)
+    if robot is not None and replay.joints_per_leg != robot.n_joints:
+        raise ConfigError(
+            str(p),
+            "robot",
+            f"a log of {replay.joints_per_leg} joints per leg, but --robot {robot.name} has {robot.n_joints}: "
+            "give --robot the robot that walked it",
+        )
+    return replay
