@@ -80,7 +80,7 @@ def serving(*args: str, timeout: float = 60.0):
 class FreezableLink:
     """A TCP proxy on 127.0.0.1 to ``port`` that can freeze: after :meth:`freeze` it keeps both
     sockets open and forwards nothing, a link that died without closing (a cable pulled, Wi-Fi
-    gone). ``last_up_s`` is the ``time.monotonic`` of the last bytes it forwarded to the server."""
+    gone). ``last_up_s`` is the ``time.monotonic`` just before it last forwarded bytes to the server."""
 
     def __init__(self, port: int):
         import socket
@@ -105,9 +105,9 @@ class FreezableLink:
                 if self._frozen.is_set():
                     self._closed.wait()  # hold these bytes and read no more: nothing forwarded, nothing closed
                     return
-                b.sendall(data)
-                if up:
+                if up:  # before the bytes go: the server cannot have heard them earlier
                     self.last_up_s = time.monotonic()
+                b.sendall(data)
 
         def accept() -> None:
             client, _ = self._listen.accept()

@@ -161,7 +161,7 @@ def test_a_silent_browser_stops_the_walk_at_the_stand(dry_server):
 
     link = FreezableLink(int(dry_server.url.rsplit(":", 1)[1].strip("/")))
     try:
-        with wsc.connect(f"ws://127.0.0.1:{link.port}/ws") as ws, beating(ws):
+        with wsc.connect(f"ws://127.0.0.1:{link.port}/ws", close_timeout=0.5) as ws, beating(ws):
             _recv_until(ws, "hello")
             ws.send(json.dumps({"walk": True}))
             _recv_until(ws, "status")
@@ -176,7 +176,7 @@ def test_a_silent_browser_stops_the_walk_at_the_stand(dry_server):
             assert walk.run.ending == "stand" and walk.run.reason == "stopped by a command"
             silent_s = walk.stop.seen_monotonic_s - link.last_up_s
             assert HEARTBEAT_TIMEOUT_S <= silent_s <= HEARTBEAT_TIMEOUT_S + SILENT_MARGIN_S, silent_s
-            print(f"stop seen {silent_s * 1e3:.1f} ms after the last bytes reached the server")
+            print(f"stop seen {silent_s * 1e3:.1f} ms after the last bytes went to the server")
     finally:
         link.close()
 
