@@ -10,6 +10,7 @@ import time
 
 import numpy as np
 import pytest
+from serve_helpers import FreezableLink, beating
 
 from hexcpg.io.dryrun import DryRunBackend
 from hexcpg.io.loop import run
@@ -103,10 +104,12 @@ def _recv_until(ws, kind: str, n: int = 200) -> dict:
 def test_malformed_messages_get_an_error_and_the_walk_goes_on(dry_server):
     import websockets.sync.client as wsc
 
-    with wsc.connect(dry_server.url.replace("http", "ws") + "ws") as ws:
+    with wsc.connect(dry_server.url.replace("http", "ws") + "ws") as ws, beating(ws):
         assert json.loads(ws.recv(timeout=5))["type"] == "hello"
         ws.send(json.dumps({"gait": "wave"}))
         assert "no walk is running" in _recv_until(ws, "error")["message"]
+        ws.send(json.dumps({"walk": 1}))  # 1 == True in Python, but not a walk request
+        assert "walk: send" in _recv_until(ws, "error")["message"] and not dry_server.session.walking
         ws.send(json.dumps({"walk": True}))
         _recv_until(ws, "status")
         before = _recv_until(ws, "tick")
@@ -122,7 +125,11 @@ def test_malformed_messages_get_an_error_and_the_walk_goes_on(dry_server):
             json.dumps({"seek": 1.0}),
             json.dumps({"walk": 1}),
             json.dumps({"echo": "x"}),
+            json.dumps({"beat": 1}),
             "\u00ff" * 3,
+            b'{"gait": "wave"}',  # a binary frame
+            "[" * 100_000 + "]" * 100_000,  # nested deeper than the parser's recursion
+            json.dumps({"gait": "wave", "x": [[[[[[[[1]]]]]]]]}),
         ]
         for text in bad:
             ws.send(text)
@@ -140,6 +147,38 @@ def test_malformed_messages_get_an_error_and_the_walk_goes_on(dry_server):
         time.sleep(0.05)
     walk = dry_server.session.walks[-1]
     assert walk.stop.reason == "browser connection lost" and walk.run.ending == "stand"
+
+
+# The hub looks at the silence once a tick (10 ms at 100 Hz) and the loop takes its stop at the
+# next tick's poll: 2 ticks; the rest is this 2-core machine's scheduling of the server's threads.
+SILENT_MARGIN_S = 0.1
+
+
+def test_a_silent_browser_stops_the_walk_at_the_stand(dry_server):
+    import websockets.sync.client as wsc
+
+    from hexcpg.serve.hub import HEARTBEAT_TIMEOUT_S
+
+    link = FreezableLink(int(dry_server.url.rsplit(":", 1)[1].strip("/")))
+    try:
+        with wsc.connect(f"ws://127.0.0.1:{link.port}/ws", close_timeout=0.5) as ws, beating(ws):
+            _recv_until(ws, "hello")
+            ws.send(json.dumps({"walk": True}))
+            _recv_until(ws, "status")
+            time.sleep(1.0)
+            assert dry_server.session.walking  # beating, it walks on past the bound
+            link.freeze()  # the link dies without closing: the beats no longer arrive
+            deadline = time.monotonic() + 10
+            while dry_server.session.walking and time.monotonic() < deadline:
+                time.sleep(0.01)
+            walk = dry_server.session.walks[-1]
+            assert walk.stop is not None and walk.stop.reason.startswith("browser silent"), walk.stop
+            assert walk.run.ending == "stand" and walk.run.reason == "stopped by a command"
+            silent_s = walk.stop.seen_monotonic_s - link.last_up_s
+            assert HEARTBEAT_TIMEOUT_S <= silent_s <= HEARTBEAT_TIMEOUT_S + SILENT_MARGIN_S, silent_s
+            print(f"stop seen {silent_s * 1e3:.1f} ms after the last bytes went to the server")
+    finally:
+        link.close()
 
 
 def test_only_loopback_binds_without_a_token():
@@ -194,6 +233,25 @@ def test_bad_input_is_one_line_and_exit_2(tmp_path):
     empty = tmp_path / "empty.csv"
     empty.write_text(",".join(columns()) + "\n")
     _one_line_exit_2(_serve("--replay", str(empty), "--http-port", "0"), "none")
+
+
+def test_a_replay_with_the_wrong_robot_is_refused_naming_both(tmp_path):
+    from hexcpg.robots import resolve_robot
+
+    three = resolve_robot("phantomx-ax12a")
+    logs = {}
+    for robot in (ROBOT, three):
+        controller = Controller(WalkConfig(duration_s=0.3), robot)
+        logs[robot.n_joints] = tmp_path / f"joints{robot.n_joints}.csv"
+        run(DryRunBackend(robot, controller.dt, paced=False), controller, 0.3, [TelemetryCSV(logs[robot.n_joints])])
+    for log, robot_arg, wrong in ((logs[3], [], ROBOT), (logs[4], ["--robot", "phantomx-ax12a"], three)):
+        p = _serve("--replay", str(log), *robot_arg, "--http-port", "0")
+        other = 4 if wrong is three else 3
+        _one_line_exit_2(p, log.name, f"{other} joints per leg", f"{wrong.name} has {wrong.n_joints}")
+    # the right robot replays: each drawn leg is its mount and its 3 joints' frames, all finite
+    replay = read_replay(logs[3], three)
+    f = replay.frame_at(three, 0.2)
+    assert np.array(f["legs"], dtype=float).shape == (6, 4, 3) and np.isfinite(np.array(f["legs"], dtype=float)).all()
 
 
 def test_each_walk_writes_its_own_log(tmp_path):

@@ -9,7 +9,9 @@ A browser sends:
   keys of :data:`hexcpg.locomotion.config.COMMAND_KEYS`);
 * ``{"walk": true}``: start a walk (the robot stands until then);
 * ``{"seek": T}``: the replayed frame at T s;
-* ``{"echo": TS}``: a tick's ``ts`` sent back (the latency benchmark).
+* ``{"echo": TS}``: a tick's ``ts`` sent back (the latency benchmark);
+* ``{"beat": true}``: the heartbeat, every :data:`~.hub.BEAT_INTERVAL_S` (no reply). A walk
+  stops when an open browser has sent nothing for :data:`~.hub.HEARTBEAT_TIMEOUT_S`.
 
 A malformed message is answered with ``error`` and changes nothing. Every request must
 carry the token when one is set (``?token=`` once, then a same-site cookie), and a
@@ -20,6 +22,7 @@ from __future__ import annotations
 
 import asyncio
 import hmac
+import itertools
 import json
 import time
 from collections.abc import Awaitable, Callable, MutableMapping
@@ -154,8 +157,12 @@ def handle_message(session: Session, text: str) -> list[str]:
         obj = json.loads(text)
     except json.JSONDecodeError as e:
         return [_error(f"not JSON: {e.msg} (column {e.colno})")]
+    except RecursionError:
+        return [_error("not a command: JSON nested too deeply (a command is a flat object)")]
     if not isinstance(obj, dict):
         return [_error(f"expected a JSON object, got {type(obj).__name__}")]
+    if "beat" in obj:
+        return [] if len(obj) == 1 and obj["beat"] is True else [_error('beat: send {"beat": true}')]
     if "echo" in obj:
         ts = obj["echo"]
         if isinstance(ts, (int, float)) and not isinstance(ts, bool):
@@ -170,7 +177,7 @@ def handle_message(session: Session, text: str) -> list[str]:
             return [_error(f"seek: a time in s, got {t!r}")]
         return [json.dumps(session.replay.frame_at(session.robot, float(t)), separators=(",", ":"))]
     if "walk" in obj:
-        if obj != {"walk": True}:
+        if len(obj) != 1 or obj["walk"] is not True:  # 1 == True in Python: not a walk
             return [_error('walk: send {"walk": true}')]
         try:
             session.start_walk()
@@ -191,6 +198,7 @@ def handle_message(session: Session, text: str) -> list[str]:
 def build_app(session: Session, token: str | None) -> ASGIApp:
     """The dashboard's ASGI app over ``session``, guarded by ``token`` (None = no token)."""
     clients = session.clients
+    numbers = itertools.count(1)  # each WebSocket's number, for its heartbeat
 
     async def index(request: Any) -> Response:
         return FileResponse(STATIC / "index.html", headers={"Cache-Control": "no-store"})
@@ -198,6 +206,8 @@ def build_app(session: Session, token: str | None) -> ASGIApp:
     async def ws(websocket: WebSocket) -> None:
         clients.loop = asyncio.get_running_loop()
         await websocket.accept()
+        browser = next(numbers)
+        session.heard(browser)
         q: asyncio.Queue[str] = asyncio.Queue(QUEUE_FRAMES)
         await websocket.send_text(json.dumps(session.hello()))
         clients.queues.add(q)
@@ -209,7 +219,14 @@ def build_app(session: Session, token: str | None) -> ASGIApp:
         task = asyncio.create_task(sender())
         try:
             while True:
-                text = await websocket.receive_text()
+                message = await websocket.receive()
+                if message["type"] == "websocket.disconnect":
+                    break
+                session.heard(browser)
+                text = message.get("text")
+                if text is None:  # a binary frame
+                    await websocket.send_text(_error("a binary frame: send a JSON text message"))
+                    continue
                 for reply in handle_message(session, text):
                     await websocket.send_text(reply)
         except (WebSocketDisconnect, RuntimeError):
@@ -217,7 +234,7 @@ def build_app(session: Session, token: str | None) -> ASGIApp:
         finally:
             clients.queues.discard(q)
             task.cancel()
-            session.lost("browser connection lost")
+            session.lost("browser connection lost", browser)
 
     routes = [
         Route("/", index),
