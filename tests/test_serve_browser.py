@@ -200,7 +200,10 @@ def test_stop_button_and_closed_page_bring_the_servos_to_the_stand(browser_conte
         page.click("#walk")
         _wait_sim_time(page, 1.3)
         page.close()
-        page2, _ = _open(browser_context, srv.url)  # the second walk ends without a browser: wait for it here
+        # the second walk ends without a browser; a new page's renderer would take this 2-core
+        # machine's CPU just as the server sees the close, so it opens once the stop is done
+        time.sleep(1.5)
+        page2, _ = _open(browser_context, srv.url)  # wait here for the walk to end
         page2.wait_for_function("window.hexcpg.walking === false", timeout=15_000)
         page2.close()
         result = srv.finish()
