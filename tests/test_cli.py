@@ -69,12 +69,18 @@ def test_every_command_has_help_with_an_example():
 
 
 def test_demo_writes_figures_and_metrics(tmp_path, capsys):
-    d = run_json(capsys, "demo", "--out", str(tmp_path))
+    # a small video (the default 640x480 at 25 fps is CI's own `hexcpg demo`, and test_sim_video's)
+    d = run_json(capsys, "demo", "--out", str(tmp_path), "--video-size", "320x240", "--video-fps", "10")
     metrics = json.loads((tmp_path / "metrics.json").read_text())
     assert metrics["complete"] and metrics["gaits"]["default/tripod"]["matches_intended"]
     assert not metrics["gaits"]["thesis/tripod"]["healthy"]
     for name in d["files"]:
         assert (tmp_path / name).stat().st_size > 0
+    import imageio.v3 as iio
+
+    video = tmp_path / "sim_tripod.mp4"
+    assert iio.imread(video, index=None).shape[1:3] == (240, 320)
+    assert iio.immeta(video)["fps"] == pytest.approx(10.0)
 
 
 def test_gait_with_a_user_sequence(capsys):

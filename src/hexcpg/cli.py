@@ -1214,7 +1214,7 @@ def cmd_demo(args: argparse.Namespace) -> None:
     ensure_offscreen_gl()  # the demo renders a video; before mujoco is imported
     from .experiments.demo import run_demo
 
-    out = run_demo(Path(args.out), progress=not args.json)
+    out = run_demo(Path(args.out), progress=not args.json, video_size=args.video_size, video_fps=args.video_fps)
     failed = out["failed"]
     _emit(
         args,
@@ -1448,6 +1448,9 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = add("demo", "the main job: simulate the default gaits and write figures and metrics.json")
     p.add_argument("--out", default="hexcpg-out", help="output folder (default %(default)s)")
+    from .sim.video import add_video_format_options
+
+    add_video_format_options(p)
     p.set_defaults(func=cmd_demo, output_folders=(("out", "--out"),))
 
     add_optimize_parser(add)

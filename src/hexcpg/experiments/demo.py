@@ -77,7 +77,12 @@ class _TickProgress:
         pass
 
 
-def run_demo(out: Path, progress: bool = True) -> dict[str, Any]:
+def run_demo(
+    out: Path,
+    progress: bool = True,
+    video_size: tuple[int, int] = VIDEO_SIZE,
+    video_fps: float = VIDEO_FPS,
+) -> dict[str, Any]:
     """Simulate, plot and measure; returns what ``metrics.json`` holds."""
     out.mkdir(parents=True, exist_ok=True)
     metrics_path = out / "metrics.json"
@@ -111,7 +116,7 @@ def run_demo(out: Path, progress: bool = True) -> dict[str, Any]:
     for kind, job, preset in steps:
         bar.start(f"MuJoCo {DEMO_GAIT} walk and video" if kind == "sim" else f"{kind} {job} {preset}".strip())
         if kind == "sim":
-            files.extend(_sim(out, result, failed, bar))
+            files.extend(_sim(out, result, failed, bar, video_size, video_fps))
         elif kind == "cpg":
             files.append(_cpg(out, job, preset, reports))
         elif kind == "walk":
@@ -131,13 +136,20 @@ def run_demo(out: Path, progress: bool = True) -> dict[str, Any]:
     return result
 
 
-def _sim(out: Path, result: dict[str, object], failed: list[str], bar: StepBar) -> list[str]:
+def _sim(
+    out: Path,
+    result: dict[str, object],
+    failed: list[str],
+    bar: StepBar,
+    video_size: tuple[int, int],
+    video_fps: float,
+) -> list[str]:
     from ..robot import load_robot
     from ..sim.mjcf import build_model, parse_terrain
     from ..sim.run import SimConfig, simulate_walk
     from ..sim.video import render_video
 
-    cfg = SimConfig.of(gait=DEMO_GAIT, duration_s=SIM_DURATION_S, video_fps=VIDEO_FPS)
+    cfg = SimConfig.of(gait=DEMO_GAIT, duration_s=SIM_DURATION_S, video_fps=video_fps)
     ticks = int(round(SIM_DURATION_S * cfg.walk.control_hz))
     res = simulate_walk(cfg, observers=[_TickProgress(ticks, bar.part(0.0, SIM_WALK_SHARE))])
     result["sim"] = sim = res.to_dict()
@@ -150,9 +162,9 @@ def _sim(out: Path, result: dict[str, object], failed: list[str], bar: StepBar) 
             model,
             lg.frames,
             out / "sim_tripod.mp4",
-            fps=VIDEO_FPS,
-            width=VIDEO_SIZE[0],
-            height=VIDEO_SIZE[1],
+            fps=cfg.walk.control_hz / max(1, round(cfg.walk.control_hz / video_fps)),
+            width=video_size[0],
+            height=video_size[1],
             progress=bar.part(SIM_WALK_SHARE, 1.0 - SIM_WALK_SHARE),
         )
         names.append("sim_tripod.mp4")

@@ -813,7 +813,8 @@ def render_notes(markdown_text: str) -> str:
 
 # The steps, each with its share of the bar (its seconds in a full run) and the figures it
 # makes (the bar moves a figure at a time inside a step). Measured on 2 shared cores
-# (load 1.5) by timing each step of run_reproduce on 2026-12-17: 41 s in all.
+# (load 1.5) by timing each step of run_reproduce on 2026-12-17: 39 s in all (only the
+# weights' shares matter).
 REPRODUCE_STEPS: tuple[tuple[Callable[[Report], object], float, int], ...] = (
     (_sweeps, 2.6, 5),
     (_gaits, 6.3, 6),

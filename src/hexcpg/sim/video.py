@@ -102,6 +102,11 @@ def _video_fps(text: str) -> float:
 def add_video_options(parser: argparse.ArgumentParser) -> None:
     """``--video FILE``, ``--video-size WxH`` and ``--video-fps N`` (imports nothing heavy)."""
     parser.add_argument("--video", metavar="FILE", help="render to .mp4 or .gif (offscreen, follows the robot)")
+    add_video_format_options(parser)
+
+
+def add_video_format_options(parser: argparse.ArgumentParser) -> None:
+    """``--video-size WxH`` and ``--video-fps N`` (``sim``, and ``demo``, whose video has its own name)."""
     parser.add_argument(
         "--video-size",
         metavar="WxH",
