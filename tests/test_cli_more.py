@@ -108,3 +108,50 @@ def test_a_closed_pipe_and_ctrl_c_end_without_a_traceback():
     p.send_signal(signal.SIGINT)
     out, err = p.communicate(timeout=60)
     assert p.returncode == 130 and "interrupted" in err and "Traceback" not in err, err
+
+
+@pytest.mark.parametrize("sig", ["SIGINT", "SIGTERM", "SIGHUP"])
+def test_a_walk_a_signal_stops_ends_at_the_stand_and_exits_128_plus_its_number(tmp_path, sig):
+    # issue 11: Ctrl-C anywhere exits 130; a walk stopped by a signal reports its end, then exits
+    # 128 + the signal's number (SIGINT 130, SIGTERM 143, SIGHUP 129), as `hexcpg robot` does
+    import signal
+    import time
+
+    log = tmp_path / "walk.csv"
+    p = subprocess.Popen(
+        [sys.executable, "-m", "hexcpg.cli", "walk", "--duration", "4999", "--log", str(log), "--json"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        end = time.monotonic() + 60
+        while not log.exists() or sum(1 for _ in log.open()) < 50:  # walking: the loop has the signal
+            assert p.poll() is None and time.monotonic() < end, p.communicate()
+            time.sleep(0.05)
+        p.send_signal(getattr(signal, sig))
+        out, err = p.communicate(timeout=60)
+    finally:
+        if p.poll() is None:
+            p.kill()
+    assert p.returncode == 128 + getattr(signal, sig), err
+    run = json.loads(out)["run"]
+    assert run["reason"] == f"stopped by the user ({sig})" and run["signal"] == sig and run["ending"] == "stand", run
+    assert "Traceback" not in err, err
+
+
+@pytest.mark.parametrize(
+    "command", ["robots --json | true", "robots --json | head -c 1", "walk --duration 5 --json | head -c 1"]
+)
+def test_a_reader_that_leaves_ends_the_command_without_a_traceback(command):
+    # `| true` closes the pipe before hexcpg writes (its imports take longer): the write meets a
+    # broken pipe for certain; `head -c 1` leaves after one byte
+    piped = subprocess.run(
+        ["bash", "-c", f"{sys.executable} -m hexcpg.cli {command}; echo rc=${{PIPESTATUS[0]}} >&2"],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert "Traceback" not in piped.stderr and "Exception ignored" not in piped.stderr, piped.stderr
+    assert piped.stderr.strip().splitlines()[-1] == "rc=0", piped.stderr
+    assert len(piped.stdout) == (0 if command.endswith("true") else 1), piped.stdout

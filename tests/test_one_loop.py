@@ -18,6 +18,7 @@ from hexcpg.io.backend import BackendFault
 from hexcpg.io.dryrun import DryRunBackend
 from hexcpg.io.kinematic import KinematicBackend
 from hexcpg.io.loop import run
+from hexcpg.io.signals import StopRequested
 from hexcpg.io.telemetry import TelemetryCSV, columns, load_log
 from hexcpg.kinematics.body import foot_positions
 from hexcpg.legs import LEG_NAMES
@@ -166,7 +167,8 @@ class _FailingBackend(KinematicBackend):
     "error, reason, ending",
     [
         (BackendFault("servo 17 (R2 joint 1): no status packet", failed="17"), "watchdog hold", "hold"),
-        (KeyboardInterrupt(), "Ctrl-C", "stand"),
+        (KeyboardInterrupt(), "stopped by the user (SIGINT)", "stand"),  # Python's own Ctrl-C
+        (StopRequested("SIGHUP"), "stopped by the user (SIGHUP)", "stand"),
     ],
 )
 def test_every_stop_ends_at_the_stand_or_in_a_hold(error, reason, ending):
@@ -174,6 +176,7 @@ def test_every_stop_ends_at_the_stand_or_in_a_hold(error, reason, ending):
     be = _FailingBackend(ROBOT, c.dt, error)
     res = run(be, c, 5.0)
     assert reason in res.reason and res.ending == ending and res.ticks == 50
+    assert res.signal == (None if isinstance(error, BackendFault) else getattr(error, "signal", "SIGINT"))
     at_stand = np.max(np.abs(be.q - c.q_stand)) < 1e-9
     assert at_stand == (ending == "stand")
 
@@ -358,7 +361,7 @@ def test_sigterm_ends_the_dry_run_at_the_stand(tmp_path):
     finally:
         if p.poll() is None:
             p.kill()
-    assert p.returncode == 0, err
+    assert p.returncode == 128 + signal.SIGTERM, err  # at the stand, and the signal's exit: 143
     d = json.loads(out)
     assert "SIGTERM" in d["reason"] and d["ending"] == "stand" and 49 <= d["ticks"] < 3000
     assert sum(1 for _ in log.open()) == d["ticks"] + 1  # every tick that ran is in the log

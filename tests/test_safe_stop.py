@@ -57,43 +57,64 @@ def _wait_for_bus(emu, proc, timeout_s=60.0):
     return time.monotonic()
 
 
+RUNS, LANES = 20, 2  # issue 11: 20 of 20; two runs at a time, each with its own emulator and robot process
+WINDOW_S = 3.2  # s from the first packet: bring-up (~0.3 s), the move to the stand (~1 s), then the walk
+# wall time on the robot: the walk (from ~1.3 s) outlasts the window's end, and a run stopped at
+# the stand has ended by its wait for the servos (1.25 x span / speed, ~1.3 s)
+WALK_S = "3"
+
+
+def _stopped_run(k, delay, sig):
+    """One run of `hexcpg robot` against its own emulator, stopped by ``sig`` ``delay`` s after its first packet."""
+    with AX12Emulator(realtime=True, plant=KinematicPlant(IDS, AWAY_TICKS)) as emu:
+        before = _goals(emu)
+        proc = _robot(emu.device, "--duration", WALK_S)
+        t0 = _wait_for_bus(emu, proc)
+        time.sleep(max(0.0, t0 + delay - time.monotonic()))
+        torque_on = emu.register(IDS[-1], "torque_enable") == 1  # the last step of bring-up
+        proc.send_signal(sig)
+        out, err = proc.communicate(timeout=60)
+        return before, _goals(emu), torque_on, proc.returncode, out, err
+
+
 @pytest.mark.no_cover
 def test_a_stop_signal_at_any_moment_ends_at_the_stand_or_in_a_hold():
-    # 14 runs, each stopped by SIGINT, SIGTERM or SIGHUP at a random moment from the robot's
-    # first packet: spread over 3.2 s, the bring-up (~0.3 s), the move to the stand (~1 s) and
-    # the walk. Each must end with all 24 goals at the stand, or say "hold" (which only a stop
-    # before the first goal went out may choose: then no goal has changed).
+    # 20 runs, each stopped by SIGINT, SIGTERM or SIGHUP at a random moment from the robot's
+    # first packet, spread over the window. Each must end with all 24 goals at the stand, or in
+    # a hold with no goal changed, and exit 128 + the signal's number. The one allowance: a
+    # stall of this shared machine (two runs at a time on 2 cores) may make bring-up refuse,
+    # or the watchdog hold, before anything moved; that is a hold with no goal changed, what
+    # a stop in bring-up must give, so it is checked as one. A hold after the goals moved fails.
+    from concurrent.futures import ThreadPoolExecutor
+
+    from hexcpg.io.signals import signal_exit_code
+
     rng = np.random.default_rng(11)
-    window_s = 3.2
+    u = rng.uniform(size=RUNS)
+    # stratified, so every phase is hit: eight in the first 0.3 s, twelve over the rest
+    delays = [0.3 * (k + u[k]) / 8 if k < 8 else 0.3 + (WINDOW_S - 0.3) * (k - 8 + u[k]) / 12 for k in range(RUNS)]
+    sigs = [SIGNALS[k % 3] for k in range(RUNS)]
+    with ThreadPoolExecutor(LANES) as pool:
+        runs = list(pool.map(_stopped_run, range(RUNS), delays, sigs))
     phases = {"bring-up": 0, "move to the stand": 0, "walk": 0}
     stalls = 0
-    for k in range(14):
-        # stratified, so every phase is hit: six in the first 0.3 s, eight over the rest
-        u = rng.uniform()
-        delay = 0.3 * (k + u) / 6 if k < 6 else 0.3 + (window_s - 0.3) * (k - 6 + u) / 8
-        sig = SIGNALS[k % 3]
-        with AX12Emulator(realtime=True, plant=KinematicPlant(IDS, AWAY_TICKS)) as emu:
-            before = _goals(emu)
-            proc = _robot(emu.device, "--duration", "5")
-            t0 = _wait_for_bus(emu, proc)
-            time.sleep(max(0.0, t0 + delay - time.monotonic()))
-            torque_on = emu.register(IDS[-1], "torque_enable") == 1  # the last step of bring-up
-            proc.send_signal(sig)
-            out, err = proc.communicate(timeout=60)
-            goals = _goals(emu)
-        if not out.strip():  # a stall of this shared machine made bring-up refuse: nothing moved
-            assert "refusing to start" in err, (k, sig.name, delay, proc.returncode, err)
+    for k, (before, goals, torque_on, rc, out, err) in enumerate(runs):
+        sig, delay = sigs[k], delays[k]
+        if not out.strip():  # a stall made bring-up refuse: nothing moved
+            assert "refusing to start" in err, (k, sig.name, delay, rc, err)
             np.testing.assert_array_equal(goals, before)
             stalls += 1
             continue
         d = json.loads(out.strip().splitlines()[-1])
-        what = (k, sig.name, round(delay, 3), d["reason"], d["ending"], err)
-        assert d["stop_failed"] is None and proc.returncode == (0 if d["ending"] == "stand" else 3), what
-        if d["reason"].startswith("watchdog hold"):  # a stall of this shared machine beat the signal
-            assert d["ending"] == "hold", what
+        what = (k, sig.name, round(delay, 3), rc, d["reason"], d["ending"], err)
+        assert d["stop_failed"] is None, what
+        if d["reason"].startswith("watchdog hold"):  # a stall beat the signal: only before anything moved
+            assert rc == 3 and d["ending"] == "hold" and d["stopped_in"] == "start", what
+            np.testing.assert_array_equal(goals, before, err_msg=str(what))
             stalls += 1
             continue
-        assert d["reason"] == f"stopped by the user ({sig.name})", what
+        assert d["reason"] == f"stopped by the user ({sig.name})" and d["signal"] == sig.name, what
+        assert rc == signal_exit_code(sig.name) == 128 + sig.value, what
         if d["ending"] == "stand":
             np.testing.assert_array_equal(goals, STAND_TICKS, err_msg=str(what))
         else:
@@ -114,8 +135,9 @@ def test_a_second_signal_on_the_way_to_the_stand_holds():
         out, err = proc.communicate(timeout=60)
         goals = _goals(emu)
     d = json.loads(out.strip().splitlines()[-1])
-    assert proc.returncode == 3 and d["ending"] == "hold" and d["stop_failed"] is None, (d, err)
-    assert d["reason"] == "stopped by the user (SIGINT)", d
+    # held on the way, and the exit is the first signal's (128 + 2), as for every signal stop
+    assert proc.returncode == 130 and d["ending"] == "hold" and d["stop_failed"] is None, (d, err)
+    assert d["reason"] == "stopped by the user (SIGINT)" and d["signal"] == "SIGINT", d
     assert np.any(goals != STAND_TICKS)  # held on the way, short of the stand
 
 

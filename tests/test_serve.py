@@ -10,7 +10,7 @@ import time
 
 import numpy as np
 import pytest
-from serve_helpers import FreezableLink, beating
+from serve_helpers import FreezableLink, beating, serving
 
 from hexcpg.io.dryrun import DryRunBackend
 from hexcpg.io.loop import run
@@ -268,3 +268,17 @@ def test_each_walk_writes_its_own_log(tmp_path):
     assert [w.run.reason for w in session.walks] == ["completed", "completed"]
     for name in ("run.csv", "run-2.csv"):
         assert len(load_log(tmp_path / name).t) == 50
+
+
+@pytest.mark.parametrize("sig", ["SIGINT", "SIGTERM"])
+def test_a_signal_ends_serve_after_its_summary_with_128_plus_its_number(sig):
+    # issue 11: the rule of every command that runs the loop (docs/safety.md): 130 / 143
+    import signal
+
+    with serving("--dry-run") as srv:
+        srv.proc.send_signal(getattr(signal, sig))
+        out, err = srv.proc.communicate(timeout=40)
+    assert out.strip(), (srv.proc.returncode, err)
+    d = json.loads([ln for ln in out.splitlines() if ln.strip()][-1])
+    assert srv.proc.returncode == 128 + getattr(signal, sig) and d["signal"] == sig, (srv.proc.returncode, d, err)
+    assert d["ending"] == "stand" and "Traceback" not in err, err

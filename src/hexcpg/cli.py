@@ -24,8 +24,6 @@ from .optimize.cli import add_optimize_parser
 from .outputs import json_safe
 
 if TYPE_CHECKING:
-    from types import FrameType
-
     import mujoco
 
     from .cpg.oscillator import KimuraParams
@@ -462,17 +460,30 @@ class _TickBar:
         self.update(self.ticks, self.ticks)  # closes (and clears) the bar
 
 
-def _on_sigterm(signum: int, frame: FrameType | None) -> NoReturn:
-    # SIGTERM stops like Ctrl-C: the loop ends at the stand
-    raise KeyboardInterrupt
-
-
 def _catch_sigterm() -> None:
     """SIGTERM and SIGHUP (a closed terminal) stop a walk as Ctrl-C does: at the stand."""
     import signal
 
-    signal.signal(signal.SIGTERM, _on_sigterm)
-    signal.signal(signal.SIGHUP, _on_sigterm)
+    from .io.signals import raise_stop
+
+    signal.signal(signal.SIGTERM, raise_stop)
+    signal.signal(signal.SIGHUP, raise_stop)
+
+
+def _exit_of(r: RunResult) -> None:
+    """The exit code of a run, after its summary (docs/safety.md): 4 where the stop itself
+    failed, 3 for a watchdog hold (or a robot run's other holds), 128 + the signal's number
+    for a run a stop signal ended (SIGINT 130, SIGTERM 143, SIGHUP 129), at the stand or in a
+    hold alike (the summary says which); otherwise the command goes on (0)."""
+    from .io.signals import signal_exit_code
+
+    if r.stop_failed:
+        sys.stderr.write(f"hexcpg: the stop failed: {r.stop_failed}\n")
+        raise SystemExit(4)
+    if r.signal is not None:
+        raise SystemExit(signal_exit_code(r.signal))
+    if r.held:
+        raise SystemExit(3)
 
 
 def _run_line(r: RunResult) -> str:
@@ -509,7 +520,14 @@ def cmd_walk(args: argparse.Namespace) -> None:
         KinematicBackend(robot, controller.dt), controller, cfg.duration_s, [rec, *_observers(args, ticks)], sources
     )
     log = rec.log()
-    res = summarise_walk(controller.walker, log, cfg.gait, cfg.preset, heading_rad=controller.heading_rad)
+    try:
+        res = summarise_walk(controller.walker, log, cfg.gait, cfg.preset, heading_rad=controller.heading_rad)
+    except ParameterError:
+        if r.signal is None:
+            raise
+        _emit(args, {"run": r.to_dict()}, _run_line(r) + " (too short to measure a cycle)")  # stopped early
+        _exit_of(r)
+        raise
     if args.export:
         export_log(log, args.export)
     if args.plot:
@@ -530,6 +548,7 @@ def cmd_walk(args: argparse.Namespace) -> None:
         f"{res.saturated_ticks} saturated leg-ticks, {res.unreachable_ticks} unreachable\n"
         f"  body speed {res.body_speed_mps:.4f} m/s, yaw rate {res.yaw_rate_rad_s:.4f} rad/s\n" + _run_line(r),
     )
+    _exit_of(r)
 
 
 def cmd_sim(args: argparse.Namespace) -> None:
@@ -572,6 +591,7 @@ def cmd_sim(args: argparse.Namespace) -> None:
         _truth_lines(f"{walk.gait} gait on {d['terrain']}", d) + f"; realtime factor "
         f"{res.realtime_factor:.0f}x\n" + _run_line(res.run),
     )
+    _exit_of(res.run)
 
 
 def _view(model: mujoco.MjModel, frames: np.ndarray, fps: float) -> None:
@@ -835,6 +855,7 @@ def cmd_twin_check(args: argparse.Namespace) -> None:
         )
     summary += "PASSED" if verdict["passed"] else "FAILED"
     _emit(args, d, summary)
+    _exit_of(rep)  # a stopped walk says so first: its verdict is of a walk cut short
     if not verdict["passed"]:
         raise SystemExit(1)
 
@@ -1116,11 +1137,7 @@ def cmd_robot(args: argparse.Namespace) -> None:
                 if c
             ),
         )
-    if rep.stop_failed:
-        sys.stderr.write(f"hexcpg: the stop failed: {rep.stop_failed}\n")
-        raise SystemExit(4)
-    if rep.held:
-        raise SystemExit(3)
+    _exit_of(rep)
 
 
 def _robot_backend(args: argparse.Namespace, robot: Robot, dt: float, signals: StopSignals) -> Backend:
@@ -1473,10 +1490,12 @@ def main(argv: Sequence[str] | None = None) -> int:
         _close_bars()
         sys.stderr.write(f"hexcpg: error: {_as_typed(parser, args, exc)}\n")
         return 2
-    except KeyboardInterrupt:  # outside a walk (a walk ends at the stand and reports it)
+    except KeyboardInterrupt as exc:  # outside a walk (a walk ends at the stand and reports it)
+        from .io.signals import signal_exit_code
+
         _close_bars()
         sys.stderr.write("hexcpg: interrupted\n")
-        return 130
+        return signal_exit_code(getattr(exc, "signal", "SIGINT"))  # Python's own SIGINT handler raises a bare one
     except BrokenPipeError:  # e.g. `hexcpg ... --json | head`: the reader left; nothing more to say
         import os
 

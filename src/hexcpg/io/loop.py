@@ -80,6 +80,7 @@ class RunResult:
     stopped_in : "start" (bring-up and the move to the stand) or "walk": where the run ended.
     stop_failed : what went wrong in the stop itself (the return to the stand, the torque off), or None.
     stop_monotonic_s : ``time.monotonic()`` when the loop stopped (shared by the machine's processes).
+    signal : the stop signal that ended the run ("SIGINT", "SIGTERM", "SIGHUP"), or None.
     """
 
     backend: str
@@ -99,6 +100,7 @@ class RunResult:
     stopped_in: str = "walk"
     stop_failed: str | None = None
     stop_monotonic_s: float = 0.0
+    signal: str | None = None
     tick_ms: np.ndarray = field(default_factory=lambda: np.zeros(0), repr=False)
     busy_ms: np.ndarray = field(default_factory=lambda: np.zeros(0), repr=False)
 
@@ -134,6 +136,7 @@ class RunResult:
             "stopped_in": self.stopped_in,
             "stop_failed": self.stop_failed,
             "stop_monotonic_s": self.stop_monotonic_s,
+            "signal": self.signal,
         }
 
 
@@ -167,7 +170,7 @@ def run(
     observers, sources = list(observers), list(sources)
     n = int(round(duration_s / dt))
     starts, work, busy = np.zeros(n), np.zeros(n), np.zeros(n)
-    reason, failed, hold, rejected, done = "completed", None, False, 0, 0
+    reason, failed, hold, rejected, done, stop_signal = "completed", None, False, 0, 0, None
     phase, stop_failed, stopped_at = "start", None, 0.0
     wall0 = wall = time.perf_counter()
     try:
@@ -206,8 +209,9 @@ def run(
         reason = exc.reason
     except BackendFault as exc:
         reason, failed, hold = f"watchdog hold: {exc.reason}", exc.failed, True
-    except KeyboardInterrupt as exc:
-        reason = f"stopped by the user ({getattr(exc, 'signal', 'Ctrl-C, SIGTERM or SIGHUP')})"
+    except KeyboardInterrupt as exc:  # Python's own SIGINT handler raises a bare one
+        stop_signal = getattr(exc, "signal", "SIGINT")
+        reason = f"stopped by the user ({stop_signal})"
     finally:
         stopped_at = time.monotonic()
         wall = time.perf_counter() - wall0
@@ -237,6 +241,7 @@ def run(
         stopped_in=phase,
         stop_failed=stop_failed,
         stop_monotonic_s=stopped_at,
+        signal=stop_signal,
         tick_ms=work[:ticks] * 1e3,
         busy_ms=busy[:ticks] * 1e3,
     )

@@ -23,6 +23,17 @@ from types import FrameType, TracebackType
 from typing import Any
 
 STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
+SIGNAL_EXIT_BASE = 128  # POSIX shells: a command ended by signal N exits 128 + N (SIGINT 130, SIGTERM 143, SIGHUP 129)
+
+
+def signal_exit_code(name: str) -> int:
+    """The exit code of a run a stop signal ended: 128 + its number (``"SIGINT"`` -> 130)."""
+    return SIGNAL_EXIT_BASE + int(signal.Signals[name])
+
+
+def raise_stop(signum: int, frame: FrameType | None) -> None:
+    """A plain signal handler: the signal as a :class:`StopRequested` at once (no bus to protect)."""
+    raise StopRequested(signal.Signals(signum).name)
 
 
 class StopRequested(KeyboardInterrupt):

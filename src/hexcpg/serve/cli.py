@@ -110,7 +110,15 @@ def cmd_serve(args: argparse.Namespace) -> None:
     d = served.to_dict()
     if args.json:
         print(json.dumps(d))
-        return
+    else:
+        _print_walks(d)
+    if served.signal is not None:  # Ctrl-C or SIGTERM ended the serving: 128 + its number (docs/safety.md)
+        from ..io.signals import signal_exit_code
+
+        raise SystemExit(signal_exit_code(served.signal))
+
+
+def _print_walks(d: dict) -> None:
     lines = [f"served {d['mode']} ({d['backend']}) at {d['url']}; {len(d['walks'])} walks"]
     for i, w in enumerate(d["walks"], 1):
         r = w["run"]

@@ -8,7 +8,6 @@ served. Ctrl-C or SIGTERM stops a running walk at the stand before the process e
 
 from __future__ import annotations
 
-import contextlib
 import ipaddress
 import secrets
 import signal
@@ -16,12 +15,12 @@ import socket
 import threading
 from collections.abc import Callable
 from dataclasses import dataclass
-from types import FrameType
 from typing import Any
 
 import uvicorn
 
 from ..errors import ParameterError
+from ..io.signals import raise_stop
 from .app import build_app
 from .session import Session
 
@@ -69,6 +68,7 @@ class Served:
     url: str
     token: str | None
     session: Session
+    signal: str | None = None  # the stop signal that ended the serving ("SIGINT", "SIGTERM"), if one did
 
     def to_dict(self) -> dict[str, Any]:
         s = self.session
@@ -80,13 +80,10 @@ class Served:
             "backend": s.backend_label,
             "walks": [w.to_dict() for w in s.walks],
             "ending": s.walks[-1].run.ending if s.walks else "stand",
+            "signal": self.signal,
             "error": s.error,
             "echoes": len(lat),
         }
-
-
-def _interrupt(signum: int, frame: FrameType | None) -> None:
-    raise KeyboardInterrupt
 
 
 class DashboardServer:
@@ -107,10 +104,13 @@ class DashboardServer:
         )
         self.server = uvicorn.Server(config)
         self._thread: threading.Thread | None = None
+        self.signal: str | None = None
 
     def run(self) -> None:
-        with contextlib.suppress(KeyboardInterrupt):
+        try:  # uvicorn shuts down on SIGINT or SIGTERM, then raises the signal again: here
             self.server.run(sockets=[self.sock])
+        except KeyboardInterrupt as exc:  # Python's own SIGINT handler raises a bare one
+            self.signal = getattr(exc, "signal", "SIGINT")
 
     def start_thread(self) -> DashboardServer:
         self._thread = threading.Thread(target=self.run, name="hexcpg-serve", daemon=True)
@@ -138,13 +138,16 @@ def serve(
         token = secrets.token_urlsafe(16)
     try:
         server = DashboardServer(session, sock, host, token)
-        announce(server.url)
-        old = signal.signal(signal.SIGTERM, _interrupt)
+        old = signal.signal(signal.SIGTERM, raise_stop)  # before the address is out: a client may stop it at once
         try:
-            server.run()
+            try:
+                announce(server.url)
+                server.run()
+            except KeyboardInterrupt as exc:  # a signal before uvicorn took them over
+                server.signal = getattr(exc, "signal", "SIGINT")
         finally:
             signal.signal(signal.SIGTERM, old)
             session.shutdown()
-        return Served(server.url, token, session)
+        return Served(server.url, token, session, server.signal)
     finally:
         sock.close()
