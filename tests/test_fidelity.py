@@ -100,3 +100,20 @@ def test_corrected_eq_2_8_equals_the_dh_product():
         assert y == pytest.approx(truth, abs=1e-12)
         worst_printed = max(worst_printed, abs(thesis_eq_2_7_to_2_9(q)[1] - truth))
     assert worst_printed > 0.1  # the printed one misses by over 10 cm somewhere
+
+
+def test_hexcpg_walk_prints_the_fidelity_of_its_walk(capsys):
+    # thesis-notes S4 cites `hexcpg walk --open-loop ... --json` (key "fidelity") for its numbers:
+    # the command's walk is the library's 6-cycle walk, so the two agree to the tick
+    import json
+
+    from hexcpg.cli import main
+
+    assert main(["walk", "--open-loop", "--gait", "wave", "--preset", "thesis", "--duration", "3.61", "--json"]) == 0
+    got = json.loads(capsys.readouterr().out)["fidelity"]
+    f = gait_fidelity("wave", "thesis")
+    assert got["ticks"] == f.ticks == 361 and got["max_lifted"] == f.max_lifted == 3
+    assert got["ticks_over"] == f.ticks_over and got["ideal_margin_m"] == pytest.approx(f.ideal_margin_m, abs=1e-9)
+    # a walk with a transition is not one gait's: no fidelity is claimed for it
+    assert main(["walk", "--open-loop", "--transitions", "wave@4", "--duration", "8", "--json"]) == 0
+    assert "fidelity" not in json.loads(capsys.readouterr().out)

@@ -536,6 +536,17 @@ def cmd_walk(args: argparse.Namespace) -> None:
         title = f"{cfg.gait} gait ({cfg.preset}): feet on the ground"
         plot_footfall(log.t, log.swing, args.plot, title=title, period_s=res.period_s)
     d = {**res.to_dict(), "run": r.to_dict()}
+    fidelity = ""
+    if not cfg.schedule:  # one gait: how it keeps to its design (docs/thesis-notes.md S4)
+        from .experiments.fidelity import fidelity_of
+
+        f = fidelity_of(res)
+        d["fidelity"] = f.to_dict()
+        fidelity = (
+            f"  legs in the air at most {f.max_lifted} (designed {f.designed_lifted}; {f.ticks_over} of "
+            f"{f.ticks} ticks over); ideal schedule's margin {1e3 * f.ideal_margin_m:.1f} mm "
+            f"(walk / ideal {f.margin_ratio:.3f})\n"
+        )
     duty = ", ".join(f"{k} {v:.3f}" for k, v in res.duty_factor.items())
     _emit(
         args,
@@ -544,6 +555,7 @@ def cmd_walk(args: argparse.Namespace) -> None:
         f"  duty factor (designed {res.designed_duty_factor:.3f}): {duty}\n"
         f"  stability margin min {1e3 * res.stability.margin_min_m:.1f} mm -> "
         f"{'statically stable' if res.stability.statically_stable else 'NOT statically stable'}\n"
+        f"{fidelity}"
         f"  tracking error max {1e3 * res.tracking_error_max_m:.3f} mm; "
         f"{res.saturated_ticks} saturated leg-ticks, {res.unreachable_ticks} unreachable\n"
         f"  body speed {res.body_speed_mps:.4f} m/s, yaw rate {res.yaw_rate_rad_s:.4f} rad/s\n" + _run_line(r),

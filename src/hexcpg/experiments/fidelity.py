@@ -9,7 +9,7 @@ and no swings overlap. The ideal margin is the static stability margin of that s
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 
 import numpy as np
 
@@ -35,6 +35,7 @@ class GaitFidelity:
     ticks_over : ticks with more legs in the air than ``designed_lifted``.
     margin_m : the walk's static stability margin (after its first cycle).
     ideal_margin_m : the ideal schedule's margin on the same feet and stroke.
+    ticks : the ticks of the walk, the start included (``ticks_over`` counts among them).
     """
 
     gait: str
@@ -44,11 +45,15 @@ class GaitFidelity:
     ticks_over: int
     margin_m: float
     ideal_margin_m: float
+    ticks: int
 
     @property
     def margin_ratio(self) -> float:
         """The walk's margin over the ideal one (1 = as good as the geometry allows)."""
         return self.margin_m / self.ideal_margin_m
+
+    def to_dict(self) -> dict[str, object]:
+        return {**asdict(self), "margin_ratio": self.margin_ratio}
 
 
 def ideal_margin_m(res: WalkResult, samples: int = IDEAL_SAMPLES) -> float:
@@ -79,15 +84,20 @@ def ideal_margin_m(res: WalkResult, samples: int = IDEAL_SAMPLES) -> float:
 
 def gait_fidelity(gait: str, preset: str = "default", cycles: int = 6) -> GaitFidelity:
     """Walk ``gait`` for ``cycles`` cycles and compare it with its design (see the module)."""
-    res = kinematic_walk(gait, preset, cycles=cycles)
+    return fidelity_of(kinematic_walk(gait, preset, cycles=cycles))
+
+
+def fidelity_of(res: WalkResult) -> GaitFidelity:
+    """How the walk ``res`` (of one gait) keeps to its design (see the module); ``hexcpg walk`` prints it."""
     lifted = res.log.swing.sum(axis=1)
     n = designed_lifted(res.designed_duty_factor)
     return GaitFidelity(
-        gait=gait,
-        preset=preset,
+        gait=res.gait,
+        preset=res.preset,
         designed_lifted=n,
         max_lifted=int(lifted.max()),
         ticks_over=int(np.sum(lifted > n)),
         margin_m=res.stability.margin_min_m,
         ideal_margin_m=ideal_margin_m(res),
+        ticks=len(lifted),
     )
