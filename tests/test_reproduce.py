@@ -37,9 +37,10 @@ EXPECTED = {
     "a tripod gait with a 2 s cycle (Fig. 5.4)": "redesign",
     "a 2 s cycle with the CPG (Fig. 5.4)": "redesign",
     "one tripod cycle lasts 2 s (Fig. 5.4)": "redesign",
-    # the "y > 0" rule: the wave's duty factor fails, the quadruped's happens to hold (M1)
+    # the "y > 0" rule fails both: the wave's 0.54, the quadruped's 0.688-0.696 is 2-3 ticks of its
+    # 83-tick cycle off 0.667, past a duty factor's one-tick resolution (M1)
     "the wave gait has duty factor 0.833 (5.1)": "redesign",
-    "the quadruped gait has duty factor 0.667 (5.1)": "reproduced",
+    "the quadruped gait has duty factor 0.667 (5.1)": "redesign",
     "the tripod gait has duty factor 0.500 (5.1)": "redesign",
     # the printed quadruped is not statically stable (S1)
     "the quadruped gait is statically stable (2.3)": "redesign",
@@ -47,8 +48,11 @@ EXPECTED = {
     # transitions: the printed matrices cannot; weights alone fail tripod -> wave (G7)
     "tripod -> wave by changing the weights": "redesign",
     "wave -> quadruped by changing the weights": "redesign",
-    # the tracking law of eq. 4.15 meets Fig. 5.8's bounds, Fig. 5.10's joint travel is not met
-    "retract error within +-0.5 mm (Fig. 5.8)": "reproduced",
+    # eq. 4.15 meets Fig. 5.8's bounds only with the sample time and gains hexcpg chose (the thesis
+    # prints none, T3); Fig. 5.10's joint travel is not met
+    "the error converges within 0.3 s (Fig. 5.8)": "redesign",
+    "retract error within +-0.5 mm (Fig. 5.8)": "redesign",
+    "joint 3 stays at 0 (Fig. 5.10)": "redesign",
     "in the cycle, joint 1 up by 0.25 rad (Fig. 5.10)": "contradicted",
     "Table 5.4: theta = [0, -pi/2, 0, 0] puts the foot at [0.129, 0, -0.188] m": "contradicted",
     # future work and hardware

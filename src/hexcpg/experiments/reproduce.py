@@ -122,21 +122,23 @@ class Report:
         claim: str,
         thesis: str,
         note: str,
-        printed: tuple[str, bool] | None = None,
+        printed: tuple[str, bool | None] | None = None,
         hexcpg: tuple[str, bool] | None = None,
         untestable: str | None = None,
     ) -> Claim:
         """Add a claim row.
 
         ``printed``: what the thesis's own setting gives and whether that meets the claim
-        (None: the thesis prints no setting that can be run). ``hexcpg``: what hexcpg's
+        (None: the thesis prints no setting that can be run; a text with None: the row says
+        what the thesis leaves out). ``hexcpg``: what hexcpg's
         redesign gives (saying how it departs) and whether that meets it. ``untestable``:
         why software cannot test it (the verdict is then ``untestable``).
         """
         if untestable is not None:
             c = Claim(claim, thesis, untestable, "", "untestable", note)
         else:
-            v = verdict_of(None if printed is None else bool(printed[1]), None if hexcpg is None else bool(hexcpg[1]))
+            printed_ok = None if printed is None or printed[1] is None else bool(printed[1])
+            v = verdict_of(printed_ok, None if hexcpg is None else bool(hexcpg[1]))
             c = Claim(
                 claim,
                 thesis,
@@ -412,24 +414,30 @@ def _tracking(rep: Report) -> None:
             ]
         )
         if law == "thesis":  # eq. 4.15; the thesis prints no gains or sample time (T3): 0.1 ms, K chosen
-            law_text = "eq. 4.15 at 0.1 ms, gains chosen (none printed, T3)"
+            # Section 5.3 and Tables 5.3-5.4 give the leg and its start, no sample time, K or k0:
+            # the bounds are met only with the ones hexcpg chose, so they are its redesign's
+            none_printed = ("the thesis prints no sample time or gains (T3): nothing to run as printed", None)
+            law_text = "eq. 4.15 with hexcpg's 0.1 ms sample time, K and k0 (T3)"
             rep.claim(
                 "the error converges within 0.3 s (Fig. 5.8)",
                 "0.3 s",
                 "T1",
-                printed=(f"{law_text}: {_fmt(res.converge_time_s, 's')}", res.converge_time_s <= 0.3),
+                printed=none_printed,
+                hexcpg=(f"{law_text}: {_fmt(res.converge_time_s, 's')}", res.converge_time_s <= 0.3),
             )
             rep.claim(
                 "retract error within +-0.5 mm (Fig. 5.8)",
                 "0.5 mm",
                 "T2",
-                printed=(f"{law_text}: {_fmt(1e3 * res.retract_error_max_m, 'mm')}", res.retract_error_max_m <= 5e-4),
+                printed=none_printed,
+                hexcpg=(f"{law_text}: {_fmt(1e3 * res.retract_error_max_m, 'mm')}", res.retract_error_max_m <= 5e-4),
             )
             rep.claim(
                 "joint 3 stays at 0 (Fig. 5.10)",
                 "0 rad",
                 "T4",
-                printed=(f"{law_text}: {_fmt(res.joint3_max_abs_rad, 'rad', 2)}", res.joint3_max_abs_rad <= 1e-3),
+                printed=none_printed,
+                hexcpg=(f"{law_text}: {_fmt(res.joint3_max_abs_rad, 'rad', 2)}", res.joint3_max_abs_rad <= 1e-3),
             )
             for j, (word, thesis_v) in enumerate(
                 [
@@ -619,7 +627,7 @@ def _stability(rep: Report) -> None:
         designed = d.designed_duty_factor
 
         def duty_ok(r: Any, designed: float = designed) -> bool:
-            return not isinstance(r, str) and max(abs(x - designed) for x in r.duty_factor.values()) <= 0.03
+            return not isinstance(r, str) and max(abs(x - designed) for x in r.duty_factor.values()) <= _duty_tol(r)
 
         def printed(r: Any, what: str, gait: str = gait) -> str:
             return f"eq. {FIG[gait]}, swing while y > 0: " + (f"no walk ({r})" if isinstance(r, str) else what)
@@ -645,6 +653,14 @@ def _stability(rep: Report) -> None:
             ),
         )
     rep.table(["gait", "preset", "duty factor (designed)", "stability margin", "statically stable"], rows)
+
+
+def _duty_tol(res: Any) -> float:
+    """The resolution of a measured duty factor: it counts control ticks, so each cycle's stance
+    is within one tick (dt / period) of the true one, and so is their mean (0.005 at 100 Hz and
+    the 2 s cycle; 0.012 for the thesis quadruped's 0.83 s)."""
+    dt = float(np.median(np.diff(res.log.t)))
+    return dt / res.period_s
 
 
 def _duty_text(res: Any) -> str:
