@@ -417,3 +417,32 @@ def test_more_bad_input_is_one_line(tmp_path, capsys, argv, words):
     assert main(argv) == 2
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and words in err, err
+
+
+class _SignalAt:
+    """An observer that stands in for a stop signal landing at tick ``k``."""
+
+    def __init__(self, k, name):
+        self.k, self.name = k, name
+
+    def on_tick(self, k, obs, action):
+        if k == self.k:
+            raise StopRequested(self.name)
+
+    def close(self):
+        pass
+
+
+def test_a_signal_in_a_library_walk_ends_it_at_the_stand_and_goes_on_to_the_caller():
+    # issue 11: a walk inside reproduce, tune or optimize that a signal cuts short is no result:
+    # the stop is raised again after the stand, so the command exits 128 + N (not carry on)
+    from hexcpg.experiments.kinematic_walk import kinematic_walk
+
+    with pytest.raises(StopRequested) as exc:
+        kinematic_walk("tripod", observers=[_SignalAt(30, "SIGTERM")])
+    assert exc.value.signal == "SIGTERM"
+    with pytest.raises(StopRequested):
+        simulate_walk(SimConfig.of(duration_s=1.0), observers=[_SignalAt(30, "SIGHUP")])
+    # hexcpg sim reports the walk it cut short (report_signal), which ended at the stand
+    res = simulate_walk(SimConfig.of(duration_s=1.0), observers=[_SignalAt(30, "SIGHUP")], report_signal=True)
+    assert res.run.signal == "SIGHUP" and res.run.ending == "stand" and res.run.ticks == 31

@@ -578,7 +578,7 @@ def cmd_sim(args: argparse.Namespace) -> None:
     robot = _robot(args)
     _catch_sigterm()
     ticks = int(round(walk.duration_s * walk.control_hz))
-    res = simulate_walk(cfg, robot, observers=_observers(args, ticks), sources=sources)
+    res = simulate_walk(cfg, robot, observers=_observers(args, ticks), sources=sources, report_signal=True)
     log = res.log
     if args.plot:
         from .plotting import plot_sim_log

@@ -18,6 +18,7 @@ import numpy as np
 from ..errors import ParameterError
 from ..io.kinematic import KinematicBackend
 from ..io.loop import CommandSource, Observer, run
+from ..io.signals import StopRequested
 from ..legs import LEG_NAMES
 from ..locomotion.config import WalkConfig
 from ..locomotion.controller import Action, Controller, Observation
@@ -197,7 +198,9 @@ def kinematic_walk(
     controller = Controller(cfg, robot)
     duration = cfg.duration_s if config is not None else cycles * controller.walker.calibration.period_s
     rec = Recorder()
-    run(KinematicBackend(robot, controller.dt), controller, duration, [rec, *observers], sources)
+    r = run(KinematicBackend(robot, controller.dt), controller, duration, [rec, *observers], sources)
+    if r.signal is not None:  # a walk a stop signal cut short is no result: the stop goes on to the caller
+        raise StopRequested(r.signal)
     return summarise_walk(controller.walker, rec.log(), cfg.gait, cfg.preset, heading_rad=controller.heading_rad)
 
 

@@ -20,6 +20,7 @@ from ..ax12a import AX12A_STALL_TORQUE_NM
 from ..errors import ParameterError
 from ..io.backend import StopRun
 from ..io.loop import CommandSource, Observer, RunResult, run
+from ..io.signals import StopRequested
 from ..legs import LEG_NAMES, N_LEGS
 from ..locomotion.config import WalkConfig
 from ..locomotion.controller import Action, Controller, Observation
@@ -269,8 +270,14 @@ def simulate_walk(
     observers: Iterable[Observer] = (),
     sources: Iterable[CommandSource] = (),
     probes: Iterable[Callable[[MujocoBackend, int], Observer]] = (),
+    report_signal: bool = False,
 ) -> SimResult:
     """Run ``cfg`` in MuJoCo through the one loop and measure it from ground truth.
+
+    A stop signal (Ctrl-C, SIGTERM, SIGHUP) ends the walk at the stand and is then raised
+    again (:class:`~hexcpg.io.signals.StopRequested`), so a caller does not take a walk it cut
+    short for a result; ``report_signal`` returns the walk instead (``hexcpg sim`` reports it,
+    ``result.run.signal`` says which signal) where it has ticks to measure.
 
     ``observers`` (e.g. a :class:`~hexcpg.io.telemetry.TelemetryCSV`) and command
     ``sources`` are passed to :func:`hexcpg.io.loop.run` beside the ground truth;
@@ -290,6 +297,8 @@ def simulate_walk(
     result = run(
         backend, controller, cfg.walk.duration_s, [*observers, truth], sources
     )  # truth last: it may stop the run
+    if result.signal is not None and not (report_signal and truth.n >= 2):
+        raise StopRequested(result.signal)
     if truth.n < 2:
         raise ParameterError(
             "walk",
