@@ -18,6 +18,7 @@ from hexcpg.io.backend import BackendFault
 from hexcpg.io.dryrun import DryRunBackend
 from hexcpg.io.kinematic import KinematicBackend
 from hexcpg.io.loop import run
+from hexcpg.io.signals import StopRequested
 from hexcpg.io.telemetry import TelemetryCSV, columns, load_log
 from hexcpg.kinematics.body import foot_positions
 from hexcpg.legs import LEG_NAMES
@@ -166,7 +167,8 @@ class _FailingBackend(KinematicBackend):
     "error, reason, ending",
     [
         (BackendFault("servo 17 (R2 joint 1): no status packet", failed="17"), "watchdog hold", "hold"),
-        (KeyboardInterrupt(), "Ctrl-C", "stand"),
+        (KeyboardInterrupt(), "stopped by the user (SIGINT)", "stand"),  # Python's own Ctrl-C
+        (StopRequested("SIGHUP"), "stopped by the user (SIGHUP)", "stand"),
     ],
 )
 def test_every_stop_ends_at_the_stand_or_in_a_hold(error, reason, ending):
@@ -174,6 +176,7 @@ def test_every_stop_ends_at_the_stand_or_in_a_hold(error, reason, ending):
     be = _FailingBackend(ROBOT, c.dt, error)
     res = run(be, c, 5.0)
     assert reason in res.reason and res.ending == ending and res.ticks == 50
+    assert res.signal == (None if isinstance(error, BackendFault) else getattr(error, "signal", "SIGINT"))
     at_stand = np.max(np.abs(be.q - c.q_stand)) < 1e-9
     assert at_stand == (ending == "stand")
 
@@ -358,7 +361,7 @@ def test_sigterm_ends_the_dry_run_at_the_stand(tmp_path):
     finally:
         if p.poll() is None:
             p.kill()
-    assert p.returncode == 0, err
+    assert p.returncode == 128 + signal.SIGTERM, err  # at the stand, and the signal's exit: 143
     d = json.loads(out)
     assert "SIGTERM" in d["reason"] and d["ending"] == "stand" and 49 <= d["ticks"] < 3000
     assert sum(1 for _ in log.open()) == d["ticks"] + 1  # every tick that ran is in the log
@@ -414,3 +417,32 @@ def test_more_bad_input_is_one_line(tmp_path, capsys, argv, words):
     assert main(argv) == 2
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and words in err, err
+
+
+class _SignalAt:
+    """An observer that stands in for a stop signal landing at tick ``k``."""
+
+    def __init__(self, k, name):
+        self.k, self.name = k, name
+
+    def on_tick(self, k, obs, action):
+        if k == self.k:
+            raise StopRequested(self.name)
+
+    def close(self):
+        pass
+
+
+def test_a_signal_in_a_library_walk_ends_it_at_the_stand_and_goes_on_to_the_caller():
+    # issue 11: a walk inside reproduce, tune or optimize that a signal cuts short is no result:
+    # the stop is raised again after the stand, so the command exits 128 + N (not carry on)
+    from hexcpg.experiments.kinematic_walk import kinematic_walk
+
+    with pytest.raises(StopRequested) as exc:
+        kinematic_walk("tripod", observers=[_SignalAt(30, "SIGTERM")])
+    assert exc.value.signal == "SIGTERM"
+    with pytest.raises(StopRequested):
+        simulate_walk(SimConfig.of(duration_s=1.0), observers=[_SignalAt(30, "SIGHUP")])
+    # hexcpg sim reports the walk it cut short (report_signal), which ended at the stand
+    res = simulate_walk(SimConfig.of(duration_s=1.0), observers=[_SignalAt(30, "SIGHUP")], report_signal=True)
+    assert res.run.signal == "SIGHUP" and res.run.ending == "stand" and res.run.ticks == 31
