@@ -133,6 +133,18 @@ def test_unreadable_and_malformed_files(tmp_path):
             "leg.link_mass_kg",
             "[0.001, 2] kg",
         ),
+        # an integer beyond any float (tomllib reads integers of any size)
+        ("mass_kg = 0.90", "mass_kg = 1" + "0" * 400, "body.mass_kg", "an integer of 401 digits"),
+        (
+            "link_mass_kg = [0.075, 0.075, 0.075, 0.035]",
+            "link_mass_kg = [1" + "0" * 400 + ", 0.075, 0.075, 0.035]",
+            "leg.link_mass_kg",
+            "a numeric array",
+        ),
+        # a zero-length link that carries the foot (the total reach alone still passes)
+        ("a_m = 0.1127", "a_m = 0.0", "leg.dh[3].a_m", "the last link carries the foot"),
+        ("a_m = 0.0605", "a_m = 0.0", "leg.dh[1].a_m", "the femur carries the foot"),
+        ("a_m = 0.1127", "a_m = 0.005", "leg.dh[3].a_m", ">= 0.01 m, got 0.005 m"),
         # deeply nested arrays
         (
             "link_mass_kg = [0.075, 0.075, 0.075, 0.035]",

@@ -36,12 +36,17 @@ ORTHONORMAL_TOL = 1e-6
 # value is a typo or a unit slip (mm for m, g for kg), refused naming file and key.
 MAX_LINK_LENGTH_M = 0.5  # one DH length
 MIN_LEG_REACH_M = 0.02  # sum of one leg's DH lengths: a leg of zero length cannot step
+# The femur (joint 2's link) and the last link carry the foot: each must be at least as long
+# as a servo horn's reach (the AX-12A's horn is ~20 mm across, thesis Table 2.1's servo),
+# else the foot sits on a joint axis and the leg cannot lift or step (the shipped legs: >= 52 mm).
+MIN_CARRYING_LINK_M = 0.01
 MAX_BODY_SIZE_M = 2.0  # E, L, W (Fig. 2.20)
 MAX_BODY_MASS_KG = 20.0
 MIN_LINK_MASS_KG = 1e-3  # MuJoCo needs a mass on every moving body; the AX-12A alone is 54.6 g
 MAX_LINK_MASS_KG = 2.0
 MIN_MOUNT_SPACING_M = 0.02  # two legs closer than this share a mount (their servos overlap)
 MAX_TOML_BYTES = 1_000_000  # a description is a few kB
+MAX_TOML_INT = 2**63 - 1  # TOML 1.0's integers are 64-bit; Python's tomllib reads any size
 GRAVITY_MPS2 = 9.81
 STAND_FEET_DOWN = 3  # a tripod stance: the fewest feet that carry the body while walking
 # Keys each table may hold (unknown keys are refused with the nearest valid one).
@@ -207,6 +212,8 @@ class _Reader:
 
     def number(self, key: str, low: float = -math.inf, low_open: bool = False, high: float = math.inf) -> float:
         value = self.table.get(key)
+        if isinstance(value, int) and not isinstance(value, bool) and abs(value) > MAX_TOML_INT:
+            raise self.fail(key, f"a finite number is required, got an integer of {len(str(abs(value)))} digits")
         if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
             raise self.fail(key, f"a finite number is required, got {value!r}")
         if value < low or (low_open and value == low):
@@ -221,7 +228,7 @@ class _Reader:
             raise self.fail(key, f"an array nested {len(shape)} deep (shape {shape}), got one nested deeper")
         try:
             a = np.array(value, dtype=float)
-        except (TypeError, ValueError):
+        except (TypeError, ValueError, OverflowError):  # OverflowError: an integer beyond a float
             raise self.fail(key, f"a numeric array of shape {shape} is required") from None
         if a.shape != shape or not np.all(np.isfinite(a)):
             raise self.fail(key, f"a finite array of shape {shape} is required, got shape {a.shape}")
@@ -274,6 +281,13 @@ def _dh_rows(leg: _Reader) -> tuple[DHRow, ...]:
         out.append(DHRow(d, a, float(alpha)))
     if sum(row.d_m + row.a_m for row in out) < MIN_LEG_REACH_M:
         raise leg.fail("dh", f"the leg's lengths must add up to >= {MIN_LEG_REACH_M:g} m (a leg that can step)")
+    for j in (1, len(out) - 1):  # the femur and the last link carry the foot
+        if math.hypot(out[j].d_m, out[j].a_m) < MIN_CARRYING_LINK_M:
+            raise leg.fail(
+                f"dh[{j}].a_m",
+                f"the {'femur' if j == 1 else 'last link'} carries the foot: its length sqrt(d_m^2 + a_m^2) "
+                f"must be >= {MIN_CARRYING_LINK_M:g} m, got {math.hypot(out[j].d_m, out[j].a_m):g} m",
+            )
     return tuple(out)
 
 
