@@ -90,6 +90,8 @@ CASES = [
     (["walk", "--script", "gait.jsonl"], "gait"),
     # robot files (the rest: tests/test_robot.py)
     (["walk", "--robot", "binary.toml"], "binary.toml"),
+    # a telemetry log that is not text (the same check as serve --replay's)
+    (["log", "binary.toml"], "binary.toml: file: not text (UTF-8)"),
 ]
 
 

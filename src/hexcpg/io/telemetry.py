@@ -179,13 +179,57 @@ class TelemetryLog:
         return onset_period_s(self.t[finite], self.y[finite]) if finite.sum() >= 2 else None
 
 
+def check_log(path: Path) -> None:
+    """Refuse a file that is not a telemetry CSV: not UTF-8 text (a binary file), not CSV, a
+    missing column, a row of another width than the header or a word where a number belongs."""
+    want = columns()
+    try:
+        with path.open(newline="", encoding="utf-8") as f:
+            reader = csv.reader(f)
+            header = next(reader, None)
+            if header is None:
+                raise ConfigError(str(path), "file", "empty; expected a hexcpg telemetry CSV (hexcpg sim --log)")
+            missing = [h for h in want if h not in header]
+            if missing:
+                raise ConfigError(
+                    str(path),
+                    "columns",
+                    f"not a hexcpg telemetry log: missing {', '.join(missing[:3])}"
+                    f"{' ...' if len(missing) > 3 else ''} (write one with --log FILE.csv)",
+                )
+            gait = header.index("gait")
+            n = 0
+            for n, row in enumerate(reader, 1):
+                if len(row) != len(header):
+                    raise ConfigError(
+                        str(path), f"row {n}", f"has {len(row)} fields, the header {len(header)} (truncated?)"
+                    )
+                for i, text in enumerate(row):
+                    if i != gait and text:
+                        try:
+                            float(text)
+                        except ValueError:
+                            raise ConfigError(
+                                str(path), f"row {n}, {header[i]}", f"a number or empty, got {text[:20]!r}"
+                            ) from None
+            if n == 0:
+                raise ConfigError(str(path), "rows", "none; a log needs at least one tick")
+    except UnicodeDecodeError:
+        raise ConfigError(str(path), "file", "not text (UTF-8); expected a hexcpg telemetry CSV") from None
+    except csv.Error as e:
+        raise ConfigError(str(path), "file", f"not CSV ({e})") from None
+    except OSError as e:
+        raise ConfigError(str(path), "file", f"cannot be read ({e.strerror})") from None
+
+
 def load_log(path: str | Path, extra: Sequence[str] = ()) -> TelemetryLog:
     """Read a telemetry CSV, and its ``extra`` columns (numbers) into ``TelemetryLog.extra``;
     a file without them is a :class:`ConfigError`."""
     p = Path(path)
     if not p.is_file():
         raise ConfigError(str(p), "file", "not found")
-    with p.open(newline="") as f:
+    check_log(p)
+    with p.open(newline="", encoding="utf-8") as f:
         reader = csv.reader(f)
         header = next(reader, None)
         rows = list(reader)

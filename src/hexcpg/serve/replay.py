@@ -8,7 +8,6 @@ page shows at a time of the slider, with the plots' recent history.
 
 from __future__ import annotations
 
-import csv
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -17,53 +16,11 @@ from typing import Any
 import numpy as np
 
 from ..errors import ConfigError
-from ..io.telemetry import TelemetryLog, columns, load_log
+from ..io.telemetry import TelemetryLog, load_log
 from ..robot import Robot
 from .frames import make_frame
 
 HISTORY_S = 6.0  # s of history sent with a replayed frame (the live plots' window)
-
-
-def _check_rows(path: Path) -> None:
-    """Every row has the header's width and numbers where numbers belong."""
-    want = columns()
-    try:
-        with path.open(newline="", encoding="utf-8") as f:
-            reader = csv.reader(f)
-            header = next(reader, None)
-            if header is None:
-                raise ConfigError(str(path), "file", "empty; expected a hexcpg telemetry CSV (hexcpg sim --log)")
-            missing = [h for h in want if h not in header]
-            if missing:
-                raise ConfigError(
-                    str(path),
-                    "columns",
-                    f"not a hexcpg telemetry log: missing {', '.join(missing[:3])}"
-                    f"{' ...' if len(missing) > 3 else ''} (write one with --log FILE.csv)",
-                )
-            gait = header.index("gait")
-            n = 0
-            for n, row in enumerate(reader, 1):
-                if len(row) != len(header):
-                    raise ConfigError(
-                        str(path), f"row {n}", f"has {len(row)} fields, the header {len(header)} (truncated?)"
-                    )
-                for i, text in enumerate(row):
-                    if i != gait and text:
-                        try:
-                            float(text)
-                        except ValueError:
-                            raise ConfigError(
-                                str(path), f"row {n}, {header[i]}", f"a number or empty, got {text[:20]!r}"
-                            ) from None
-            if n == 0:
-                raise ConfigError(str(path), "rows", "none; a replay needs at least one tick")
-    except UnicodeDecodeError:
-        raise ConfigError(str(path), "file", "not text (UTF-8); expected a hexcpg telemetry CSV") from None
-    except csv.Error as e:
-        raise ConfigError(str(path), "file", f"not CSV ({e})") from None
-    except OSError as e:
-        raise ConfigError(str(path), "file", f"cannot be read ({e.strerror})") from None
 
 
 @dataclass(frozen=True)
@@ -140,7 +97,6 @@ def read_replay(path: str | Path, robot: Robot | None = None) -> Replay:
     p = Path(path)
     if not p.is_file():
         raise ConfigError(str(p), "file", "not found (a telemetry CSV written with --log)")
-    _check_rows(p)
     log = load_log(p)
     if not np.all(np.isfinite(log.t)) or np.any(np.diff(log.t) < 0):
         raise ConfigError(str(p), "t_s", "finite times that never decrease")
