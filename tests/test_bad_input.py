@@ -50,7 +50,11 @@ CASES = [
     (["walk", "--duration", "1e9"], "at most 500,000 ticks"),
     (["sim", "--duration", "1e300"], "--duration must be <="),
     (["robot", "--dry-run", "--duration", "1e9"], "at most 20,000,000 ticks"),
-    (["walk", "--rate", "1e9"], "--rate must be in (0, 1000] Hz"),
+    (["walk", "--rate", "1e9"], "--rate must be in [10, 1000] Hz"),
+    (["walk", "--rate", "1e-6"], "--rate must be in [10, 1000] Hz (ticks of at most 0.1 s)"),
+    (["sim", "--rate", "5"], "--rate must be in [10, 1000] Hz"),
+    (["twin-check", "--rate", "0.001"], "--rate must be in [10, 1000] Hz"),
+    (["robot", "--dry-run", "--rate", "0.5"], "--rate must be in [10, 1000] Hz"),
     (["walk", "--period", "1e6"], "--period must be <= 100 s"),
     (["tune", "--period", "1e9"], "--period must be in"),
     # numbers: negative seeds, NaN / inf, negative option values, --dt 0 and --dt 10

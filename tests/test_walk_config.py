@@ -51,8 +51,9 @@ def test_defaults():
         ({"lift_m": 0.1}, "--lift", "[0, 0.08]"),
         ({"heading_rad": math.nan}, "--heading", "finite"),
         ({"yaw_rate_rad_s": math.inf}, "--yaw-rate", "finite"),
-        ({"control_hz": 0.0}, "--rate", "(0, 1000]"),
-        ({"control_hz": 2000.0}, "--rate", "(0, 1000]"),
+        ({"control_hz": 0.0}, "--rate", "[10, 1000]"),
+        ({"control_hz": 9.99}, "--rate", "[10, 1000] Hz (ticks of at most 0.1 s)"),
+        ({"control_hz": 2000.0}, "--rate", "[10, 1000]"),
         ({"duration_s": -1.0}, "--duration", "> 0"),
         ({"heading_hold": 1}, "--no-heading-hold", "true or false"),
         ({"schedule": (Command(gait="wave"),)}, "schedule", "t given"),
@@ -256,7 +257,7 @@ def test_load_config_errors(tmp_path):
     assert e.value.key == "heading_hold" and "true or false" in str(e.value)
     with pytest.raises(ConfigError) as e:
         load_config(write(tmp_path, "d.toml", "control_hz = 5000\n"))
-    assert e.value.key == "control_hz" and "(0, 1000]" in str(e.value)
+    assert e.value.key == "control_hz" and "[10, 1000]" in str(e.value)
     with pytest.raises(ConfigError) as e:
         load_config(write(tmp_path, "e.toml", "law = 'jt'\n"))
     assert e.value.key == "law" and "pinv" in str(e.value)

@@ -39,6 +39,11 @@ except ImportError:
 MAX_STEP_LENGTH_M = 0.2
 MAX_LIFT_M = 0.08
 MAX_CONTROL_HZ = 1000.0
+# The tracking laws step the feet by one tick's motion and the touch detector samples the load
+# once a tick: both assume ticks of at most 0.1 s (20 ticks in the default 2 s CPG cycle). Far
+# below it a tick lasts days (--rate 1e-6: 11.6 days), and the audit of issue 11 saw
+# `twin-check --rate 0.001` and `walk --rate 1e-6` hang, deaf to signals.
+MIN_CONTROL_HZ = 10.0
 MAX_LEG_SCALE = 2.0  # a leg's stroke at most twice the step length (and never beyond MAX_STEP_LENGTH_M)
 MAX_DUTY_FACTOR = 0.95  # a swing of 5 % of the cycle; the servos' speed bounds it further (optimize.space)
 MAX_STAND_OFFSET_RAD = math.pi / 2  # the robot's joint limits bound it further (locomotion.stand)
@@ -290,7 +295,7 @@ class WalkConfig:
         the thesis robot, hexcpg.locomotion.scaling).
     lift_m : foot lift, m, in [0, 0.08]; None = the robot's default (likewise scaled).
     heading_rad, yaw_rate_rad_s : walking direction (rad) and turning rate (rad/s).
-    control_hz : control rate, Hz, in (0, 1000].
+    control_hz : control rate, Hz, in [10, 1000] (MIN_CONTROL_HZ, MAX_CONTROL_HZ).
     attitude_control, heading_hold, touch_feedback : feedback loops on or off.
     schedule : timed Commands, sorted by time.
     duration_s : length of the walk, s (> 0).
@@ -344,7 +349,10 @@ class WalkConfig:
             "lift_m": (f"in [0, {MAX_LIFT_M}] m", lambda x: 0 <= x <= MAX_LIFT_M),
             "heading_rad": ("a finite angle, rad", lambda x: True),
             "yaw_rate_rad_s": ("a finite rate, rad/s", lambda x: True),
-            "control_hz": (f"in (0, {MAX_CONTROL_HZ:g}] Hz", lambda x: 0 < x <= MAX_CONTROL_HZ),
+            "control_hz": (
+                f"in [{MIN_CONTROL_HZ:g}, {MAX_CONTROL_HZ:g}] Hz (ticks of at most {1 / MIN_CONTROL_HZ:g} s)",
+                lambda x: MIN_CONTROL_HZ <= x <= MAX_CONTROL_HZ,
+            ),
             "duration_s": ("> 0 s", lambda x: x > 0),
             "duty_factor": (f"in (0, {MAX_DUTY_FACTOR}]", lambda x: 0 < x <= MAX_DUTY_FACTOR),
             "stand_femur_rad": (f"within +-{MAX_STAND_OFFSET_RAD:.4g} rad", lambda x: abs(x) <= MAX_STAND_OFFSET_RAD),
@@ -497,7 +505,7 @@ def add_walk_options(parser: argparse.ArgumentParser, duration_s: float | None =
         ("--lift", "M", "m", f"foot lift, m, 0..{MAX_LIFT_M} (default: the robot's; thesis 0.03)"),
         ("--heading", "RAD", "rad", "walking direction, rad (default: 0 = forward)"),
         ("--yaw-rate", "RAD_S", "rad/s", "turning rate, rad/s (default: 0)"),
-        ("--rate", "HZ", "Hz", "control rate, Hz, up to 1000 (default: 100)"),
+        ("--rate", "HZ", "Hz", "control rate, Hz, 10 to 1000 (default: 100)"),
         ("--duration", "S", "s", f"length of the walk, s (default: {duration_s:g})"),
     ):
         g.add_argument(opt, metavar=meta, type=_number(opt, unit), help=text)
