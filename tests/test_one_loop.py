@@ -178,6 +178,25 @@ def test_every_stop_ends_at_the_stand_or_in_a_hold(error, reason, ending):
     assert at_stand == (ending == "stand")
 
 
+class _InterruptedStop(KinematicBackend):
+    """The ideal robot whose return to the stand is cut short by a signal (Ctrl-C, SIGTERM)."""
+
+    def stop(self, hold):
+        if not hold:
+            raise KeyboardInterrupt
+        return super().stop(hold)
+
+
+def test_a_stop_cut_short_by_a_signal_reports_the_user_and_the_hold(capsys):
+    """The reason and the ending agree: not "completed ... at the stand" after a failed return."""
+    c = Controller(WalkConfig(duration_s=1.0), ROBOT)
+    res = run(_InterruptedStop(ROBOT, c.dt), c, 1.0)
+    assert res.ending == "hold" and res.held and "KeyboardInterrupt" in res.stop_failed, res
+    assert res.reason.startswith("stopped by the user on the way to the stand"), res.reason
+    assert "completed" in res.reason and res.ticks == 100  # the walk itself did complete
+    assert capsys.readouterr().err.count("\n") == 1  # the one line that says the stop failed
+
+
 def test_the_loop_runs_as_fast_as_it_can_in_simulation_and_paces_on_the_dry_run():
     c = Controller(WalkConfig(duration_s=1.0), ROBOT)
     fast = run(KinematicBackend(ROBOT, c.dt), c, 1.0)

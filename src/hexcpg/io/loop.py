@@ -212,7 +212,9 @@ def run(
         stopped_at = time.monotonic()
         wall = time.perf_counter() - wall0
         try:
-            ending, stop_failed = _end(backend, hold)
+            ending, stop_failed, interrupted = _end(backend, hold)
+            if interrupted:  # a signal cut the stop short: the user stopped the run, in a hold
+                reason = f"stopped by the user on the way to the {'hold' if hold else 'stand'} (after: {reason})"
         finally:
             for o in observers:
                 o.close()
@@ -242,13 +244,14 @@ def run(
     )
 
 
-def _end(backend: Backend, hold: bool) -> tuple[str, str | None]:
-    """The stop: (the ending, what failed in it or None). A stop that fails in any way holds."""
+def _end(backend: Backend, hold: bool) -> tuple[str, str | None, bool]:
+    """The stop: (the ending, what failed in it or None, whether a signal cut it short). A stop
+    that fails in any way holds."""
     try:
-        return (backend.stop(True) if hold else backend.stop(False)), None
+        return (backend.stop(True) if hold else backend.stop(False)), None, False
     except StopFailed as exc:
         sys.stderr.write(f"hexcpg: {exc.reason}\n")
-        return exc.ending, exc.reason
+        return exc.ending, exc.reason, False
     except (Exception, KeyboardInterrupt) as exc:
         why = f"the {'hold' if hold else 'return to the stand'} failed ({exc!r})"
         sys.stderr.write(f"hexcpg: {why}; holding\n")
@@ -256,4 +259,4 @@ def _end(backend: Backend, hold: bool) -> tuple[str, str | None]:
             backend.stop(True)
         except (Exception, KeyboardInterrupt):
             pass
-        return "hold", why
+        return "hold", why, isinstance(exc, KeyboardInterrupt)
