@@ -209,6 +209,17 @@ def _stalled_evaluate(problem, index, x):
     return evaluate(problem, index, x)
 
 
+def _raising_evaluate(problem, index, x):
+    """evaluate, but candidate 1 raises (as numpy's MemoryError did for a 1e9 s rollout)."""
+    calls = Path(os.environ["HEXCPG_TEST_CALLS"])
+    (calls / f"{index}.{os.getpid()}.{time.monotonic_ns()}").touch()
+    if index == 1:
+        raise MemoryError("Unable to allocate 745. GiB for an array")  # numpy's _ArrayMemoryError is one
+    if index == 2:
+        time.sleep(60)  # busy when candidate 1 raises: the pool must not wait for it
+    return evaluate(problem, index, x)
+
+
 def _runs(calls):
     """How many times each candidate was started (the files _dying_evaluate leaves)."""
     runs = {}
@@ -336,6 +347,25 @@ def test_a_ray_worker_that_dies_loses_only_its_candidate(local_run, tmp_path, mo
     assert _runs(calls) == {i: 2 if i == 2 else 1 for i in range(-1, SETTINGS.budget)}
     assert all(e.failed is None for e in result.evaluations)
     assert _key(result) == _key(local_run)
+
+
+def test_a_candidate_that_raises_ends_the_search_at_once_and_is_not_run_again(tmp_path, monkeypatch):
+    """Not a dying worker: the same candidate would raise again, so it is run once and the search ends."""
+    from hexcpg.optimize.pool import CandidateRaised
+
+    calls = tmp_path / "calls"
+    calls.mkdir()
+    monkeypatch.setenv("HEXCPG_TEST_CALLS", str(calls))
+    pool = LocalPool(2)
+    t0 = time.monotonic()
+    try:
+        with pytest.raises(CandidateRaised, match="candidate 1 raised MemoryError: Unable to allocate") as exc:
+            optimize(_problem(), SETTINGS, pool, tmp_path / "run", fn=_raising_evaluate)
+    finally:
+        pool.close()
+    assert _runs(calls)[1] == 1 and pool.reruns == 0 and exc.value.kind == "MemoryError"
+    assert time.monotonic() - t0 < 45  # candidate 2's 60 s sleep was not waited for
+    assert "Traceback" in "".join(exc.value.__notes__)  # the worker's, for HEXCPG_DEBUG=1
 
 
 def test_an_unstable_candidate_is_logged_and_the_search_goes_on(tmp_path):

@@ -44,6 +44,9 @@ MAX_CONTROL_HZ = 1000.0
 # below it a tick lasts days (--rate 1e-6: 11.6 days), and the audit of issue 11 saw
 # `twin-check --rate 0.001` and `walk --rate 1e-6` hang, deaf to signals.
 MIN_CONTROL_HZ = 10.0
+# hexcpg walk and sim (and each optimize rollout) keep every tick: ~2-4 KB a tick -> <= 2 GB
+# (measured with `/usr/bin/time -f "%e s %M KB" hexcpg sim ...`, 2 cores, 2026-12-15)
+MAX_RECORDED_TICKS = 500_000
 MAX_LEG_SCALE = 2.0  # a leg's stroke at most twice the step length (and never beyond MAX_STEP_LENGTH_M)
 MAX_DUTY_FACTOR = 0.95  # a swing of 5 % of the cycle; the servos' speed bounds it further (optimize.space)
 MAX_STAND_OFFSET_RAD = math.pi / 2  # the robot's joint limits bound it further (locomotion.stand)

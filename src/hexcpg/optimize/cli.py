@@ -24,7 +24,8 @@ def _number(name: str, kind: type = float) -> Callable[[str], float]:
         try:
             v = kind(text)
         except ValueError:
-            raise argparse.ArgumentTypeError(f"{name} must be a {kind.__name__}, got {text!r}") from None
+            what = "a whole number (digits, e.g. 120)" if kind is int else "a number"
+            raise argparse.ArgumentTypeError(f"{name} must be {what}, got {text!r}") from None
         if not math.isfinite(v):
             raise argparse.ArgumentTypeError(f"{name} must be finite, got {text!r}")
         return float(v) if kind is float else int(v)

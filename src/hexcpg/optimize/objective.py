@@ -23,7 +23,7 @@ from typing import cast
 import numpy as np
 
 from ..errors import HexcpgError, ParameterError, UnknownNameError
-from ..locomotion.config import WalkConfig
+from ..locomotion.config import MAX_RECORDED_TICKS, WalkConfig
 from ..robot import Robot
 from ..robots import resolve_robot
 from ..sim.mjcf import parse_terrain
@@ -81,6 +81,14 @@ class Problem:
                 self.rollout_s,
                 f">= {longest + MIN_MEASURED_S:g} s: the longest CPG cycle searched ({longest:g} s, not measured) "
                 f"and {MIN_MEASURED_S:g} s measured",
+            )
+        hz = self.base.control_hz
+        if self.rollout_s * hz > MAX_RECORDED_TICKS:  # a rollout keeps every tick, as hexcpg sim does
+            raise ParameterError(
+                "--rollout",
+                self.rollout_s,
+                f"<= {MAX_RECORDED_TICKS / hz:g} s at the walk's {hz:g} Hz (a rollout keeps every tick in memory, "
+                f"at most {MAX_RECORDED_TICKS:,} as hexcpg sim)",
             )
         if not 0 <= self.torque_margin < 1:
             raise ParameterError("--torque-margin", self.torque_margin, "in [0, 1), a share of the stall torque")

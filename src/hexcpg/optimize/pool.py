@@ -5,12 +5,17 @@ the same order, whatever order they finish in, so the search does not depend on 
 A worker that dies loses only the candidate it was running: :class:`LocalPool` starts a new
 process and runs that candidate again; :class:`RayPool` leaves it to Ray's task retries
 (``max_retries``). A candidate whose worker dies :data:`MAX_ATTEMPTS` times is scored as failed.
+A candidate whose evaluation raises (a bug, memory that ran out: not a worker that died) ends
+the search: running it again would raise again. :class:`LocalPool` raises it in the parent as
+:class:`CandidateRaised` (a :class:`~hexcpg.errors.HexcpgError` the worker raised stays one).
 """
 
 from __future__ import annotations
 
 import multiprocessing as mp
+import os
 import socket
+import traceback
 from collections import deque
 from collections.abc import Callable, Sequence
 from multiprocessing.connection import Connection, wait
@@ -18,10 +23,13 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from ..errors import ParameterError
+from ..errors import HexcpgError, ParameterError
 from .objective import Evaluation, Problem, failed_evaluation
 
 MAX_ATTEMPTS = 3  # runs of one candidate before a dying worker counts against it
+# More local workers than this many per CPU only time-share the CPUs, each a spawned process
+# with its own interpreter and MuJoCo model (--workers 100000 would fork-bomb the machine).
+MAX_WORKERS_PER_CPU = 4
 RAY_CONNECT_TIMEOUT_S = 5.0  # reachability check of a Ray address, before ray.init
 
 Job = tuple[int, np.ndarray | None]
@@ -38,13 +46,34 @@ class Pool(Protocol):
     def close(self) -> None: ...
 
 
+class CandidateRaised(RuntimeError):
+    """A candidate's evaluation raised ``kind`` (the exception's type name) with ``message``;
+    ``worker_traceback`` is the worker's traceback text (shown with HEXCPG_DEBUG=1)."""
+
+    def __init__(self, index: int, kind: str, message: str, worker_traceback: str = ""):
+        self.index, self.kind, self.message = index, kind, message
+        super().__init__(f"candidate {index} raised {kind}: {message}")
+        if worker_traceback:
+            self.add_note(f"in the worker:\n{worker_traceback}")
+
+
 def _worker(conn: Connection, fn: EvaluateFn, problem: Problem) -> None:
-    """A worker process: evaluate each (index, x) received until None."""
+    """A worker process: evaluate each (index, x) received until None; an exception is sent
+    back (as data: it may not pickle) for the parent to end the search with."""
     while True:
         job = conn.recv()
         if job is None:
             return
-        conn.send(fn(problem, *job))
+        try:
+            result: Evaluation | tuple[str, str, str, bool] = fn(problem, *job)
+        except Exception as exc:
+            result = (type(exc).__name__, str(exc), traceback.format_exc(), isinstance(exc, HexcpgError))
+        conn.send(result)
+
+
+def max_workers() -> int:
+    """The most local workers: :data:`MAX_WORKERS_PER_CPU` per CPU of this machine."""
+    return (os.cpu_count() or 1) * MAX_WORKERS_PER_CPU
 
 
 class LocalPool:
@@ -57,8 +86,13 @@ class LocalPool:
     """
 
     def __init__(self, workers: int = 1):
-        if int(workers) != workers or workers < 1:
-            raise ParameterError("--workers", workers, "a whole number >= 1")
+        if int(workers) != workers or not 1 <= workers <= max_workers():
+            raise ParameterError(
+                "--workers",
+                workers,
+                f"a whole number in 1..{max_workers()} ({MAX_WORKERS_PER_CPU} per CPU of this machine's "
+                f"{os.cpu_count() or 1}: more only time-share them)",
+            )
         self.workers = int(workers)
         self.reruns = 0
         self._ctx = mp.get_context("spawn")
@@ -96,11 +130,21 @@ class LocalPool:
                     continue
                 i = busy.pop(conn)
                 try:
-                    results[i] = conn.recv()
+                    got = conn.recv()
+                except (EOFError, OSError):  # the worker died: only its candidate is lost
+                    got = None
+                if isinstance(got, tuple):  # the candidate raised: it would raise again, end here
+                    kind, message, worker_tb, ours = got
+                    for other in busy:  # the others' candidates are moot: do not wait for them
+                        self._procs[other].terminate()
+                    self.close()
+                    if ours:
+                        raise HexcpgError(f"candidate {jobs[i][0]}: {message}")
+                    raise CandidateRaised(jobs[i][0], kind, message, worker_tb)
+                if got is not None:
+                    results[i] = got
                     idle.append(conn)
                     continue
-                except (EOFError, OSError):  # the worker died: only its candidate is lost
-                    pass
                 self._procs.pop(conn).join(timeout=1.0)
                 conn.close()
                 if attempts[i] < MAX_ATTEMPTS:
@@ -190,4 +234,13 @@ class RayPool:
             ray.shutdown()
 
 
-__all__ = ["Pool", "LocalPool", "RayPool", "check_ray_address", "MAX_ATTEMPTS"]
+__all__ = [
+    "Pool",
+    "LocalPool",
+    "RayPool",
+    "CandidateRaised",
+    "check_ray_address",
+    "max_workers",
+    "MAX_ATTEMPTS",
+    "MAX_WORKERS_PER_CPU",
+]
