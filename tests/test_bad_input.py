@@ -57,6 +57,9 @@ CASES = [
     (["robot", "--dry-run", "--rate", "0.5"], "--rate must be in [10, 1000] Hz"),
     (["walk", "--period", "1e6"], "--period must be <= 100 s"),
     (["tune", "--period", "1e9"], "--period must be in"),
+    (["optimize", "--rollout", "1e9"], "--rollout must be <= 5000 s at the walk's 100 Hz"),
+    (["optimize", "--workers", "100000"], "--workers must be a whole number in 1.."),
+    (["optimize", "--budget", "1e12"], "--budget must be a whole number (digits, e.g. 120), got '1e12'"),
     # numbers: negative seeds, NaN / inf, negative option values, --dt 0 and --dt 10
     (["gait", "tripod", "--seed", "-1"], "--seed must be a whole number >= 0"),
     (["transition", "tripod", "wave", "--seed", "-4"], "--seed"),
@@ -155,3 +158,23 @@ def test_a_failed_write_leaves_the_old_file(tmp_path):
     with atomic_output(target) as tmp:
         tmp.write_text("new")
     assert target.read_text() == "new" and sorted(p.name for p in tmp_path.iterdir()) == ["result.json"]
+
+
+def test_an_internal_error_is_one_line_exit_1_unless_hexcpg_debug(capsys, monkeypatch):
+    """A bug (not a HexcpgError) is one line naming its type, exit 1; HEXCPG_DEBUG=1 re-raises it."""
+    import hexcpg.cli
+
+    def broken(args):
+        raise ZeroDivisionError("a bug\nover two lines")
+
+    monkeypatch.setattr(hexcpg.cli, "cmd_gait", broken)
+    monkeypatch.delenv("HEXCPG_DEBUG", raising=False)
+    assert main(["gait", "tripod"]) == 1
+    out, err = capsys.readouterr()
+    assert err == (
+        "hexcpg: internal error: ZeroDivisionError: a bug over two lines (set HEXCPG_DEBUG=1 for the traceback)\n"
+    )
+    assert out == ""
+    monkeypatch.setenv("HEXCPG_DEBUG", "1")
+    with pytest.raises(ZeroDivisionError, match="a bug"):
+        main(["gait", "tripod"])

@@ -930,7 +930,6 @@ MAX_GAIT_CYCLES = 3_000  # gait at 2 ms samples: ~0.3 MB a 2 s cycle -> ~1 GB, ~
 MAX_MAP_N = 1_000  # map: ~0.36 ms a grid point -> 1e6 points in ~6 min
 MAX_TRACK_STEPS = 200_000  # track: ~4.5 KB a step -> ~0.9 GB, ~20 s (--dt 1e-5 on its 2 s cycle)
 MAX_TRACK_DT_S = 0.01  # one 100 Hz control tick: 200 samples on the 2 s cycle
-MAX_RECORDED_TICKS = 500_000  # walk and sim keep every tick: ~2-4 KB a tick -> <= 2 GB
 MAX_LOOP_TICKS = 20_000_000  # robot / twin-check: the loop's 24 B a tick -> 480 MB (55 h at 100 Hz)
 MAX_WALK_PERIOD_S = 100.0  # the walker calibrates over CPG cycles at 1 ms: ~2.5 MB a period-second
 # A heading is an angle (one turn either way); a yaw rate of a turn a second is far beyond a
@@ -977,6 +976,7 @@ def _check_budget(args: argparse.Namespace) -> None:
 def _check_walk_budget(args: argparse.Namespace, cfg: WalkConfig) -> None:
     """The walk's ticks (duration x rate) and CPG period must fit in memory."""
     from .errors import ParameterError
+    from .locomotion.config import MAX_RECORDED_TICKS
 
     limit = MAX_RECORDED_TICKS if args.command in ("walk", "sim") else MAX_LOOP_TICKS
     ticks = cfg.duration_s * cfg.control_hz
@@ -1482,7 +1482,21 @@ def main(argv: Sequence[str] | None = None) -> int:
 
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 0
+    except Exception as exc:  # a bug, not the user's input: one line, exit 1 (HEXCPG_DEBUG=1: the traceback)
+        import os
+
+        if os.environ.get(DEBUG_ENV) == "1":
+            raise
+        _close_bars()
+        message = " ".join(str(exc).split())  # one line, whatever the message holds
+        sys.stderr.write(
+            f"hexcpg: internal error: {type(exc).__name__}: {message} (set {DEBUG_ENV}=1 for the traceback)\n"
+        )
+        return 1
     return 0
+
+
+DEBUG_ENV = "HEXCPG_DEBUG"  # =1: an internal error shows its traceback instead of one line
 
 
 # Library parameter names -> the CLI option that sets them, so an error names what the user typed.
