@@ -81,6 +81,7 @@ CASES = [
     (["map", "--beta-min", "-1"], "--beta-min"),
     (["map", "--beta-min", "4", "--beta-max", "2"], "--beta-max"),
     (["sweep", "tau", "-1"], "tau=-1.0 is not allowed: tau must be > 0"),  # the name typed
+    (["sweep", "tau", "0.04", "1e-12"], "tau=1e-12 is not allowed: tau must be >= 2.4e-06 s"),  # the step budget
     (["tune", "--period", "2", "--amplitude", "-1e-3"], "--amplitude"),
     (["robot", "--dry-run", "--baud", "-1"], "--baud"),
     (["emulate", "--duration", "-1"], "--duration must be > 0"),
@@ -178,3 +179,24 @@ def test_an_internal_error_is_one_line_exit_1_unless_hexcpg_debug(capsys, monkey
     monkeypatch.setenv("HEXCPG_DEBUG", "1")
     with pytest.raises(ZeroDivisionError, match="a bug"):
         main(["gait", "tripod"])
+
+
+def test_ctrl_c_interrupts_a_sweep_with_exit_130_and_no_traceback(tmp_path):
+    """A sweep near its step budget (about 5e7 steps: seconds) stops at Ctrl-C between its chunks."""
+    import signal
+    import time
+
+    argv = [sys.executable, "-m", "hexcpg.cli", "sweep", "tau", *["2.5e-6"] * 4]
+    p = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, cwd=tmp_path)
+    assert p.stderr is not None
+    seen, deadline = b"", time.monotonic() + 120
+    while b"sweep tau" not in seen and time.monotonic() < deadline:  # the bar: the sweep has started
+        seen += p.stderr.read1(256)
+    assert b"sweep tau" in seen, seen
+    sent = time.monotonic()
+    p.send_signal(signal.SIGINT)
+    out, err = p.communicate(timeout=60)
+    err_text = (seen + err).decode()
+    # a chunk is 1/20 of the sweep (network.PROGRESS_CHUNKS): well under 5 s even on 2 loaded cores
+    assert p.returncode == 130 and time.monotonic() - sent < 5, (p.returncode, err_text)
+    assert "hexcpg: interrupted" in err_text and "Traceback" not in err_text and out == b""

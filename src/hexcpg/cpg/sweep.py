@@ -29,6 +29,11 @@ THESIS_SWEEP_VALUES = {
 }
 SWEEP_DURATION_S = 30.0
 RECORD_DT_S = 2e-3
+# A sweep steps at min(dt, tau_eff / 4) for every value: a tiny tau makes a tiny step. 1.2e8
+# steps took 15 s (`/usr/bin/time hexcpg sweep tau 1e-6`, 2 loaded cores, 2026-12-17), so this
+# keeps a sweep to seconds (and the same 5e7 steps as hexcpg oscillator's MAX_OSCILLATOR_STEPS).
+MAX_SWEEP_STEPS = 50_000_000
+SWEEP_STEP_PER_TAU = 0.25  # the sweep's step, a share of tau_eff (network._check_dt allows 0.5)
 
 
 @dataclass(frozen=True)
@@ -87,7 +92,16 @@ def sweep(
     if vals.size == 0:
         raise ParameterError("values", [], "at least one value")
     nets = [CPGNetwork(np.zeros((1, 1)), base.replace(**{param: float(v)})) for v in vals]
-    dt = min([dt] + [0.25 * n.params.tau_eff for n in nets])
+    for v, net in zip(vals, nets):  # the step budget, per value, before anything runs
+        if duration_s / min(dt, SWEEP_STEP_PER_TAU * net.params.tau_eff) > MAX_SWEEP_STEPS:
+            low = duration_s / MAX_SWEEP_STEPS / SWEEP_STEP_PER_TAU / base.time_scale
+            raise ParameterError(
+                param,
+                float(v),
+                f">= {low:g} s: the sweep steps at tau/4 and a {duration_s:g} s sweep takes at most "
+                f"{MAX_SWEEP_STEPS:.0e} steps",
+            )
+    dt = min([dt] + [SWEEP_STEP_PER_TAU * n.params.tau_eff for n in nets])
     x0 = np.broadcast_to(initial_state(6)[:1], (len(nets), 1, 4))
     tr = simulate(nets, duration_s, x0=x0, dt=dt, record_dt=max(dt, RECORD_DT_S), progress=progress)
     y = tr.y[:, :, 0]
