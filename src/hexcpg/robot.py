@@ -36,9 +36,9 @@ ORTHONORMAL_TOL = 1e-6
 # value is a typo or a unit slip (mm for m, g for kg), refused naming file and key.
 MAX_LINK_LENGTH_M = 0.5  # one DH length
 MIN_LEG_REACH_M = 0.02  # sum of one leg's DH lengths: a leg of zero length cannot step
-# The femur (joint 2's link) and the last link carry the foot: each must be at least as long
-# as a servo horn's reach (the AX-12A's horn is ~20 mm across, thesis Table 2.1's servo),
-# else the foot sits on a joint axis and the leg cannot lift or step (the shipped legs: >= 52 mm).
+# The femur (joint 2's link) and the last link carry the foot: one shorter than this puts the
+# foot (nearly) on a joint's axis, and the leg cannot lift or step. A floor against typos, not a
+# design rule: the shipped robots' femurs and last links are 52 mm or longer.
 MIN_CARRYING_LINK_M = 0.01
 MAX_BODY_SIZE_M = 2.0  # E, L, W (Fig. 2.20)
 MAX_BODY_MASS_KG = 20.0
