@@ -50,9 +50,16 @@ CASES = [
     (["walk", "--duration", "1e9"], "at most 500,000 ticks"),
     (["sim", "--duration", "1e300"], "--duration must be <="),
     (["robot", "--dry-run", "--duration", "1e9"], "at most 20,000,000 ticks"),
-    (["walk", "--rate", "1e9"], "--rate must be in (0, 1000] Hz"),
+    (["walk", "--rate", "1e9"], "--rate must be in [10, 1000] Hz"),
+    (["walk", "--rate", "1e-6"], "--rate must be in [10, 1000] Hz (ticks of at most 0.1 s)"),
+    (["sim", "--rate", "5"], "--rate must be in [10, 1000] Hz"),
+    (["twin-check", "--rate", "0.001"], "--rate must be in [10, 1000] Hz"),
+    (["robot", "--dry-run", "--rate", "0.5"], "--rate must be in [10, 1000] Hz"),
     (["walk", "--period", "1e6"], "--period must be <= 100 s"),
     (["tune", "--period", "1e9"], "--period must be in"),
+    (["optimize", "--rollout", "1e9"], "--rollout must be <= 5000 s at the walk's 100 Hz"),
+    (["optimize", "--workers", "100000"], "--workers must be a whole number in 1.."),
+    (["optimize", "--budget", "1e12"], "--budget must be a whole number (digits, e.g. 120), got '1e12'"),
     # numbers: negative seeds, NaN / inf, negative option values, --dt 0 and --dt 10
     (["gait", "tripod", "--seed", "-1"], "--seed must be a whole number >= 0"),
     (["transition", "tripod", "wave", "--seed", "-4"], "--seed"),
@@ -74,6 +81,7 @@ CASES = [
     (["map", "--beta-min", "-1"], "--beta-min"),
     (["map", "--beta-min", "4", "--beta-max", "2"], "--beta-max"),
     (["sweep", "tau", "-1"], "tau=-1.0 is not allowed: tau must be > 0"),  # the name typed
+    (["sweep", "tau", "0.04", "1e-12"], "tau=1e-12 is not allowed: tau must be >= 2.4e-06 s"),  # the step budget
     (["tune", "--period", "2", "--amplitude", "-1e-3"], "--amplitude"),
     (["robot", "--dry-run", "--baud", "-1"], "--baud"),
     (["emulate", "--duration", "-1"], "--duration must be > 0"),
@@ -90,6 +98,8 @@ CASES = [
     (["walk", "--script", "gait.jsonl"], "gait"),
     # robot files (the rest: tests/test_robot.py)
     (["walk", "--robot", "binary.toml"], "binary.toml"),
+    # a telemetry log that is not text (the same check as serve --replay's)
+    (["log", "binary.toml"], "binary.toml: file: not text (UTF-8)"),
 ]
 
 
@@ -149,3 +159,44 @@ def test_a_failed_write_leaves_the_old_file(tmp_path):
     with atomic_output(target) as tmp:
         tmp.write_text("new")
     assert target.read_text() == "new" and sorted(p.name for p in tmp_path.iterdir()) == ["result.json"]
+
+
+def test_an_internal_error_is_one_line_exit_1_unless_hexcpg_debug(capsys, monkeypatch):
+    """A bug (not a HexcpgError) is one line naming its type, exit 1; HEXCPG_DEBUG=1 re-raises it."""
+    import hexcpg.cli
+
+    def broken(args):
+        raise ZeroDivisionError("a bug\nover two lines")
+
+    monkeypatch.setattr(hexcpg.cli, "cmd_gait", broken)
+    monkeypatch.delenv("HEXCPG_DEBUG", raising=False)
+    assert main(["gait", "tripod"]) == 1
+    out, err = capsys.readouterr()
+    assert err == (
+        "hexcpg: internal error: ZeroDivisionError: a bug over two lines (set HEXCPG_DEBUG=1 for the traceback)\n"
+    )
+    assert out == ""
+    monkeypatch.setenv("HEXCPG_DEBUG", "1")
+    with pytest.raises(ZeroDivisionError, match="a bug"):
+        main(["gait", "tripod"])
+
+
+def test_ctrl_c_interrupts_a_sweep_with_exit_130_and_no_traceback(tmp_path):
+    """A sweep near its step budget (about 5e7 steps: seconds) stops at Ctrl-C between its chunks."""
+    import signal
+    import time
+
+    argv = [sys.executable, "-m", "hexcpg.cli", "sweep", "tau", *["2.5e-6"] * 4]
+    p = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, cwd=tmp_path)
+    assert p.stderr is not None
+    seen, deadline = b"", time.monotonic() + 120
+    while b"sweep tau" not in seen and time.monotonic() < deadline:  # the bar: the sweep has started
+        seen += p.stderr.read1(256)
+    assert b"sweep tau" in seen, seen
+    sent = time.monotonic()
+    p.send_signal(signal.SIGINT)
+    out, err = p.communicate(timeout=60)
+    err_text = (seen + err).decode()
+    # a chunk is 1/20 of the sweep (network.PROGRESS_CHUNKS): well under 5 s even on 2 loaded cores
+    assert p.returncode == 130 and time.monotonic() - sent < 5, (p.returncode, err_text)
+    assert "hexcpg: interrupted" in err_text and "Traceback" not in err_text and out == b""
