@@ -257,7 +257,13 @@ def rows(r: dict) -> list[tuple[str, str, str, str, str]]:
             "-",
             "<= 100 ms",
         ),
-        ("stop button -> stand reached (median)", f"{s['stand_reached_median_ms']:.0f} ms", "-", "-", "-"),
+        (
+            "stop button -> every servo's goal at the stand (median)",
+            f"{s['stand_reached_median_ms']:.0f} ms (max {max(s['stand_reached_ms']):.0f})",
+            "-",
+            "-",
+            "<= 100 ms",
+        ),
     ]
 
 
@@ -268,6 +274,7 @@ def notes(r: dict) -> str:
         "frame at 50 Hz from a bare `websockets` server to a page that only parses and echoes it. The dashboard's "
         "path adds the loop thread's hand-off, uvicorn, and a page that also draws; on a loaded machine the "
         "walk's thread competes with the server's for the GIL. The stop rows: `serve --port` on an "
-        "in-process emulator that records every goal; the stand is reached by the loop's slow move "
-        "(`STAND_SPEED_RAD_S`), which begins within the first figure."
+        "in-process emulator that records every goal; the stop writes the stand's goals at once and the "
+        "servos' own moving speed (`STAND_SPEED_RAD_S`, 0.5 rad/s) takes the legs there, so the goals are at "
+        "the stand within a tick or two and the legs arrive about span / 0.5 rad/s later."
     )
