@@ -270,9 +270,9 @@ def test_each_walk_writes_its_own_log(tmp_path):
         assert len(load_log(tmp_path / name).t) == 50
 
 
-@pytest.mark.parametrize("sig", ["SIGINT", "SIGTERM"])
+@pytest.mark.parametrize("sig", ["SIGINT", "SIGTERM", "SIGHUP"])
 def test_a_signal_ends_serve_after_its_summary_with_128_plus_its_number(sig):
-    # issue 11: the rule of every command that runs the loop (docs/safety.md): 130 / 143
+    # issue 11: the rule of every command that runs the loop (docs/safety.md): 130 / 143 / 129
     import signal
 
     with serving("--dry-run") as srv:

@@ -3,7 +3,7 @@
 Everything that can be refused is refused before anything moves: the address (a port in
 use), the ``--replay`` file, the walking options, then the backend's start (the robot
 goes to its stand, or the simulation settles). Only then is the address printed and
-served. Ctrl-C or SIGTERM stops a running walk at the stand before the process ends.
+served. Ctrl-C, SIGTERM or SIGHUP stops a running walk at the stand before the process ends.
 """
 
 from __future__ import annotations
@@ -138,7 +138,9 @@ def serve(
         token = secrets.token_urlsafe(16)
     try:
         server = DashboardServer(session, sock, host, token)
-        old = signal.signal(signal.SIGTERM, raise_stop)  # before the address is out: a client may stop it at once
+        # before the address is out (a client may stop it at once); uvicorn takes SIGINT and
+        # SIGTERM over while it runs, but not SIGHUP (a closed terminal), which stays ours
+        old = {sig: signal.signal(sig, raise_stop) for sig in (signal.SIGTERM, signal.SIGHUP)}
         try:
             try:
                 announce(server.url)
@@ -146,7 +148,8 @@ def serve(
             except KeyboardInterrupt as exc:  # a signal before uvicorn took them over
                 server.signal = getattr(exc, "signal", "SIGINT")
         finally:
-            signal.signal(signal.SIGTERM, old)
+            for sig, handler in old.items():
+                signal.signal(sig, handler)
             session.shutdown()
         return Served(server.url, token, session, server.signal)
     finally:
