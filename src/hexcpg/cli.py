@@ -462,12 +462,9 @@ class _TickBar:
 
 def _catch_sigterm() -> None:
     """SIGTERM and SIGHUP (a closed terminal) stop a walk as Ctrl-C does: at the stand."""
-    import signal
+    from .io.signals import raise_on_stop_signals
 
-    from .io.signals import raise_stop
-
-    signal.signal(signal.SIGTERM, raise_stop)
-    signal.signal(signal.SIGHUP, raise_stop)
+    raise_on_stop_signals()
 
 
 def _exit_of(r: RunResult) -> None:
@@ -1506,11 +1503,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         sys.stderr.write(f"hexcpg: error: {_as_typed(parser, args, exc)}\n")
         return 2
     except KeyboardInterrupt as exc:  # outside a walk (a walk ends at the stand and reports it)
-        from .io.signals import signal_exit_code
+        from .io.signals import signal_exit_code, signal_of
 
         _close_bars()
         sys.stderr.write("hexcpg: interrupted\n")
-        return signal_exit_code(getattr(exc, "signal", "SIGINT"))  # Python's own SIGINT handler raises a bare one
+        return signal_exit_code(signal_of(exc))
     except BrokenPipeError:  # e.g. `hexcpg ... --json | head`: the reader left; nothing more to say
         import os
 

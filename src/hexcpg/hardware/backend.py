@@ -534,12 +534,14 @@ class DynamixelBackend:
                 here = self.bus.read_positions()
         except BUS_ERRORS:
             return False
-        q = self.last_command.copy() if self.last_command is not None else np.zeros_like(self.q_meas)
+        assert self.last_command is not None  # the stop's goals went out (_to_stand)
+        q = self.last_command.copy()
         for (i, j), v in here.items():
             q[i, j] = v
         try:
+            q = check_command(self.robot, np.clip(q, self.robot.lower, self.robot.upper))
             with self.signals.critical:
-                self.bus.write_goals(check_command(self.robot, np.clip(q, self.robot.lower, self.robot.upper)))
+                self.bus.write_goals(q)
         except (*BUS_ERRORS, HexcpgError):
             return False
         self.last_command = q

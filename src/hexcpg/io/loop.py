@@ -35,6 +35,7 @@ from ..errors import HexcpgError, ParameterError
 from ..locomotion.config import Command
 from ..locomotion.controller import Action, Controller, Observation
 from .backend import Backend, BackendFault, StopRun
+from .signals import signal_of
 
 STAND_SPEED_RAD_S = 0.5  # the slow moves to and from the stand
 
@@ -209,8 +210,8 @@ def run(
         reason = exc.reason
     except BackendFault as exc:
         reason, failed, hold = f"watchdog hold: {exc.reason}", exc.failed, True
-    except KeyboardInterrupt as exc:  # Python's own SIGINT handler raises a bare one
-        stop_signal = getattr(exc, "signal", "SIGINT")
+    except KeyboardInterrupt as exc:
+        stop_signal = signal_of(exc)
         reason = f"stopped by the user ({stop_signal})"
     finally:
         stopped_at = time.monotonic()

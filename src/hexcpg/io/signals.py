@@ -36,6 +36,23 @@ def raise_stop(signum: int, frame: FrameType | None) -> None:
     raise StopRequested(signal.Signals(signum).name)
 
 
+def raise_on_stop_signals() -> dict[int, Any]:
+    """SIGTERM and SIGHUP (a closed terminal) raise as Ctrl-C does (:func:`raise_stop`), where
+    no bus needs :class:`StopSignals`; the previous handlers, for :func:`restore_handlers`."""
+    return {sig: signal.signal(sig, raise_stop) for sig in (signal.SIGTERM, signal.SIGHUP)}
+
+
+def restore_handlers(old: dict[int, Any]) -> None:
+    for sig, handler in old.items():
+        signal.signal(sig, handler)
+
+
+def signal_of(exc: KeyboardInterrupt) -> str:
+    """The stop signal's name that ``exc`` stands for: Python's own SIGINT handler raises a
+    bare ``KeyboardInterrupt``, hexcpg's handlers a :class:`StopRequested` naming theirs."""
+    return getattr(exc, "signal", "SIGINT")
+
+
 class StopRequested(KeyboardInterrupt):
     """A stop signal arrived; ``signal`` is its name ("SIGINT", "SIGTERM", "SIGHUP")."""
 

@@ -179,9 +179,10 @@ class TelemetryLog:
         return onset_period_s(self.t[finite], self.y[finite]) if finite.sum() >= 2 else None
 
 
-def check_log(path: Path) -> None:
-    """Refuse a file that is not a telemetry CSV: not UTF-8 text (a binary file), not CSV, a
-    missing column, a row of another width than the header or a word where a number belongs."""
+def _read_rows(path: Path, extra: Sequence[str]) -> tuple[list[str], list[list[str]]]:
+    """The header and rows of a telemetry CSV, read once and refused where it is not one: not
+    UTF-8 text (a binary file), not CSV, a missing column, a row of another width than the
+    header, a word where a number belongs, or no row."""
     want = columns()
     try:
         with path.open(newline="", encoding="utf-8") as f:
@@ -198,7 +199,7 @@ def check_log(path: Path) -> None:
                     f"{' ...' if len(missing) > 3 else ''} (write one with --log FILE.csv)",
                 )
             gait = header.index("gait")
-            n = 0
+            rows = []
             for n, row in enumerate(reader, 1):
                 if len(row) != len(header):
                     raise ConfigError(
@@ -212,7 +213,8 @@ def check_log(path: Path) -> None:
                             raise ConfigError(
                                 str(path), f"row {n}, {header[i]}", f"a number or empty, got {text[:20]!r}"
                             ) from None
-            if n == 0:
+                rows.append(row)
+            if not rows:
                 raise ConfigError(str(path), "rows", "none; a log needs at least one tick")
     except UnicodeDecodeError:
         raise ConfigError(str(path), "file", "not text (UTF-8); expected a hexcpg telemetry CSV") from None
@@ -220,23 +222,19 @@ def check_log(path: Path) -> None:
         raise ConfigError(str(path), "file", f"not CSV ({e})") from None
     except OSError as e:
         raise ConfigError(str(path), "file", f"cannot be read ({e.strerror})") from None
+    missing = [h for h in extra if h not in header]
+    if missing:
+        raise ConfigError(str(path), "columns", f"a hexcpg telemetry log (missing {', '.join(missing[:3])} ...)")
+    return header, rows
 
 
 def load_log(path: str | Path, extra: Sequence[str] = ()) -> TelemetryLog:
     """Read a telemetry CSV, and its ``extra`` columns (numbers) into ``TelemetryLog.extra``;
-    a file without them is a :class:`ConfigError`."""
+    a file that is not one, or without them, is a :class:`ConfigError`."""
     p = Path(path)
     if not p.is_file():
         raise ConfigError(str(p), "file", "not found")
-    check_log(p)
-    with p.open(newline="", encoding="utf-8") as f:
-        reader = csv.reader(f)
-        header = next(reader, None)
-        rows = list(reader)
-    want = columns() + list(extra)
-    if header is None or [h for h in want if h not in header]:
-        missing = [h for h in want if header is None or h not in header]
-        raise ConfigError(str(p), "columns", f"a hexcpg telemetry log (missing {', '.join(missing[:3])} ...)")
+    header, rows = _read_rows(p, extra)
     idx = {h: i for i, h in enumerate(header)}
 
     def block(names: list[str]) -> np.ndarray:

@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import ipaddress
 import secrets
-import signal
 import socket
 import threading
 from collections.abc import Callable
@@ -20,7 +19,7 @@ from typing import Any
 import uvicorn
 
 from ..errors import ParameterError
-from ..io.signals import raise_stop
+from ..io.signals import raise_on_stop_signals, restore_handlers, signal_of
 from .app import build_app
 from .session import Session
 
@@ -109,8 +108,8 @@ class DashboardServer:
     def run(self) -> None:
         try:  # uvicorn shuts down on SIGINT or SIGTERM, then raises the signal again: here
             self.server.run(sockets=[self.sock])
-        except KeyboardInterrupt as exc:  # Python's own SIGINT handler raises a bare one
-            self.signal = getattr(exc, "signal", "SIGINT")
+        except KeyboardInterrupt as exc:
+            self.signal = signal_of(exc)
 
     def start_thread(self) -> DashboardServer:
         self._thread = threading.Thread(target=self.run, name="hexcpg-serve", daemon=True)
@@ -140,16 +139,15 @@ def serve(
         server = DashboardServer(session, sock, host, token)
         # before the address is out (a client may stop it at once); uvicorn takes SIGINT and
         # SIGTERM over while it runs, but not SIGHUP (a closed terminal), which stays ours
-        old = {sig: signal.signal(sig, raise_stop) for sig in (signal.SIGTERM, signal.SIGHUP)}
+        old = raise_on_stop_signals()
         try:
             try:
                 announce(server.url)
                 server.run()
             except KeyboardInterrupt as exc:  # a signal before uvicorn took them over
-                server.signal = getattr(exc, "signal", "SIGINT")
+                server.signal = signal_of(exc)
         finally:
-            for sig, handler in old.items():
-                signal.signal(sig, handler)
+            restore_handlers(old)
             session.shutdown()
         return Served(server.url, token, session, server.signal)
     finally:
