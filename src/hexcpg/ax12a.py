@@ -314,10 +314,43 @@ def rad_to_ticks(q: ArrayLike, zero: ArrayLike, direction: ArrayLike, lower: Arr
     q = _finite("q", q)
     zero = _finite("zero", zero)
     lower, upper = _finite("lower", lower), _finite("upper", upper)
-    d = _direction(direction)
+    return _ticks(q, zero, _direction(direction), lower, upper)
+
+
+def _ticks(q: np.ndarray, zero: np.ndarray, d: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> np.ndarray:
+    """rad_to_ticks's arithmetic, on arguments already checked."""
     q = np.clip(q, lower, upper)
     ticks = np.rint(AX12A_CENTRE_TICK + d * (q - zero) / AX12A_RAD_PER_TICK)
     return np.clip(ticks, 0, AX12A_MAX_TICK).astype(np.int64)
+
+
+class GoalEncoder:
+    """:func:`rad_to_ticks` for fixed joint constants, checked once: the bus converts every
+    tick's 24 goals with it (the four constant checks cost more than the conversion)."""
+
+    def __init__(self, zero: ArrayLike, direction: ArrayLike, lower: ArrayLike, upper: ArrayLike):
+        self._args = (_finite("zero", zero), _direction(direction), _finite("lower", lower), _finite("upper", upper))
+
+    def __call__(self, q: ArrayLike) -> np.ndarray:
+        """Ticks for ``q`` rad, as rad_to_ticks gives them; a NaN or inf in ``q`` raises ParameterError."""
+        zero, d, lower, upper = self._args
+        return _ticks(_finite("q", q), zero, d, lower, upper)
+
+
+def tick_to_rad(tick: int, zero: float, direction: float) -> float:
+    """:func:`ticks_to_rad` of one position tick (a Python int), with the same arithmetic: a
+    tick's few reads convert without numpy's per-call cost (~20 us a call)."""
+    if not 0 <= tick <= AX12A_MAX_TICK:
+        raise ParameterError("ticks", [tick], f"integers in 0..{AX12A_MAX_TICK}")
+    return zero + direction * (tick - AX12A_CENTRE_TICK) * AX12A_RAD_PER_TICK
+
+
+def load_raw_to_nm(raw: int, stall_nm: float = AX12A_STALL_TORQUE_NM) -> float:
+    """:func:`load_to_nm` of one present_load value (a Python int), with the same arithmetic."""
+    if not 0 <= raw <= AX12A_DIRECTION_BIT | AX12A_MAGNITUDE_MASK:
+        raise ParameterError("raw", [raw], f"integers in 0..{AX12A_DIRECTION_BIT | AX12A_MAGNITUDE_MASK}")
+    sign = -1.0 if raw & AX12A_DIRECTION_BIT else 1.0
+    return sign * (raw & AX12A_MAGNITUDE_MASK) / AX12A_LOAD_MAX_RAW * float(stall_nm)
 
 
 def ticks_to_rad(ticks: ArrayLike, zero: ArrayLike, direction: ArrayLike) -> np.ndarray:

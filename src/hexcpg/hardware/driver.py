@@ -68,6 +68,17 @@ STALE_HORIZON_S = 0.5
 READ_CHUNK = 256  # bytes taken from the port per os.read
 POSITION_LOAD_BYTES = 6  # present position, speed and load (addresses 36..41) in one READ
 TIMING_TICKS = 2000  # ticks kept for the bus's own timing figures
+GOAL_ADDRESS = ax12a.REG["goal_position"].address
+# Waiting for a status: a process asleep in select wakes some 30-100 us after the bytes come
+# (a virtual CPU that has halted is woken by the host), which at 1 Mbps is a fifth to a half of
+# a READ's 160 us on the wire. So the wait sleeps until REPLY_SPIN_S before the status is due
+# (its bytes' time on the wire, plus the least time beyond the wire of the last
+# REPLY_EXTRA_WINDOW replies: the adapter's latency and the host's), then polls the port for at
+# most REPLY_SPIN_WINDOW_S, then sleeps again: a core is taken for ~0.2 ms a READ, not for the
+# whole wait, and a servo that does not answer costs no more CPU than before.
+REPLY_SPIN_S = 200e-6
+REPLY_SPIN_WINDOW_S = 600e-6
+REPLY_EXTRA_WINDOW = 16
 
 
 class DriverError(HexcpgError):
@@ -137,6 +148,11 @@ class DynamixelBus:
             raise ParameterError("baud", baud, f"one of {', '.join(map(str, self.bauds))} bps")
         self.sdk, self.map, self.retries, self.baud = sdk, ServoMap.of(robot), int(retries), int(baud)
         self._ids: list[list[int]] = self.map.ids.tolist()  # Python ints: indexed on every READ
+        m = self.map  # the conversions' constants as Python floats, and checked once
+        self._zero: list[list[float]] = m.zero.astype(float).tolist()
+        self._dir: list[list[float]] = m.direction.astype(float).tolist()
+        self._encode = ax12a.GoalEncoder(m.zero, m.direction, m.lower, m.upper)
+        self._flat_ids: list[int] = m.ids.ravel().tolist()
         self._read_packets: dict[tuple[int, int, int], bytes] = {}  # (ID, address, length): built once
         if not np.isfinite(latency_ms) or latency_ms <= 0:
             raise ParameterError("latency_ms", latency_ms, "> 0 ms")
@@ -165,6 +181,8 @@ class DynamixelBus:
         self._tick_busy = 0.0  # s the bus worked for this tick: sends and transactions
         self._tick_reads = self._tick_bytes = 0
         self._traffic = [0, 0, 0]  # ticks, reads, bytes over all ticks
+        self._reply_extra_s = 0.0  # the least time a status took beyond its wire time, lately
+        self._extras: list[float] = []  # the last replies' time beyond the wire (REPLY_EXTRA_WINDOW)
 
     # -- transactions ------------------------------------------------------------------
 
@@ -196,6 +214,8 @@ class DynamixelBus:
     # The protocol's status packets: Protocol 1.0 here, 2.0 in driver2.Protocol2Bus.
     _STATUS: type[Any] = p1.Packet
     _CORRUPT: type[Any] = p1.BadChecksum
+    # a whole status in one read, checked without the parser (None: always the parser)
+    _exact_status: Any = staticmethod(p1.exact_status)
 
     def _new_parser(self) -> Any:
         return p1.PacketParser()
@@ -241,13 +261,14 @@ class DynamixelBus:
     def _transact_timed(self, servo_id: int, packet: bytes, n_params: int, what: str, t0: float) -> Any:
         self._drain()
         self._send(packet)
-        timeout_s = self._byte_s * (len(packet) + self._status_length(n_params)) + self.reply_timeout_ms * 1e-3
+        wire_s = self._byte_s * (len(packet) + self._status_length(n_params))
+        timeout_s = wire_s + self.reply_timeout_ms * 1e-3
         deadline = t0 + timeout_s
+        due = t0 + wire_s + self._reply_extra_s
         parser = self._new_parser()
-        status, corrupt = self._STATUS, self._CORRUPT
+        status, corrupt, exact = self._STATUS, self._CORRUPT, self._exact_status
         while True:
-            left = deadline - time.perf_counter()
-            if left <= 0 or not select.select([self._fd], [], [], left)[0]:
+            if not self._wait_readable(deadline, due):
                 self._late.setdefault(servo_id, []).append((n_params, time.perf_counter() + STALE_HORIZON_S))
                 return f"{what}: no status within {timeout_s * 1e3:.1f} ms"
             try:
@@ -256,15 +277,46 @@ class DynamixelBus:
                 continue
             if not data:  # a tty with VMIN 0 reads b"" where a socket raises (pyserial's timeout=0)
                 continue
-            for ev in parser.feed(data):
+            one = exact(data, servo_id, n_params) if exact is not None and not parser.pending else None
+            for ev in (one,) if one is not None else parser.feed(data):
                 if isinstance(ev, status):
                     if ev.servo_id == servo_id and len(ev.params) == n_params:
+                        took = time.perf_counter() - t0
                         if what.startswith("reading"):
-                            self._reads.append(time.perf_counter() - t0)
+                            self._reads.append(took)
+                        self._learn_reply(took - wire_s)
                         return ev
                     self._skip_stale(ev)  # that late status came: it can match nothing now
                 elif isinstance(ev, corrupt) and ev.servo_id == servo_id:
                     return f"{what}: {self._corrupt_text(ev)}"
+
+    def _wait_readable(self, deadline: float, due: float) -> bool:
+        """Wait until the port has bytes (True) or ``time.perf_counter()`` reaches ``deadline``
+        (False): asleep in ``select`` until :data:`REPLY_SPIN_S` before ``due``, when the
+        status is expected, then polling for at most :data:`REPLY_SPIN_WINDOW_S`, then asleep."""
+        fd, sel = self._fd, select.select
+        spin_from = due - REPLY_SPIN_S
+        spin_to = min(spin_from + REPLY_SPIN_WINDOW_S, deadline)
+        while True:
+            now = time.perf_counter()
+            if now >= deadline:
+                return False
+            if spin_from <= now < spin_to:
+                if sel([fd], [], [], 0.0)[0]:
+                    return True
+                continue
+            until = spin_from if now < spin_from else deadline
+            if sel([fd], [], [], until - now)[0]:
+                return True
+
+    def _learn_reply(self, extra_s: float) -> None:
+        """Count a status's time beyond its wire time; every :data:`REPLY_EXTRA_WINDOW` of them,
+        the least is when the next statuses are expected (see :meth:`_wait_readable`)."""
+        extras = self._extras
+        extras.append(extra_s)
+        if len(extras) >= REPLY_EXTRA_WINDOW:
+            self._reply_extra_s = max(0.0, min(extras))
+            extras.clear()
 
     def _read_bytes(self, servo_id: int, address: int, length: int, what: str, retries: int | None = None) -> bytes:
         """``length`` bytes of the control table from ``address``, checked, after ``retries``
@@ -435,12 +487,22 @@ class DynamixelBus:
         It starts a tick of :meth:`timing`: the reads that follow, until the next
         :meth:`write_goals`, are counted in it.
         """
-        ticks = self.map.to_ticks(np.asarray(q, dtype=float))
+        ticks = self._goal_ticks(q)
         if self._tick_open:
             self._end_tick()
         self._tick_open, self._tick_busy, self._tick_reads, self._tick_bytes = True, 0.0, 0, 0
-        self._sync("goal_position", dict(zip(self.map.ids.ravel(), ticks.ravel())))
+        self._send_goals(ticks)
         return ticks
+
+    def _goal_ticks(self, q: np.ndarray) -> np.ndarray:
+        """The goal ticks of ``q`` rad (raises ParameterError on a non-finite angle)."""
+        return self._encode(q)
+
+    def _send_goals(self, ticks: np.ndarray) -> None:
+        """One SYNC_WRITE of the goal ticks, in the order of the robot's servo IDs."""
+        t0 = time.perf_counter()
+        self._send(p1.sync_write_words(GOAL_ADDRESS, self._flat_ids, ticks.ravel().tolist()))
+        self._tick_busy += time.perf_counter() - t0
 
     def _end_tick(self) -> None:
         if not self._tick_reads:
@@ -491,29 +553,25 @@ class DynamixelBus:
         return self._angles(pairs, raw)
 
     def _angles(self, pairs: list[tuple[int, int]], raw: list[int]) -> dict[tuple[int, int], float]:
-        """{(leg, joint): rad} for the position ticks ``raw`` of ``pairs``, converted at once
-        (one numpy call a tick, not one a READ: each costs ~20 us)."""
-        if not pairs:
-            return {}
-        legs, joints = [i for i, _ in pairs], [j for _, j in pairs]
-        m = self.map
-        rad = ax12a.ticks_to_rad(raw, m.zero[legs, joints], m.direction[legs, joints])
-        return dict(zip(pairs, rad.tolist()))
+        """{(leg, joint): rad} for the position ticks ``raw`` of ``pairs`` (Python floats: a
+        numpy call a READ would cost ~20 us)."""
+        zero, d = self._zero, self._dir
+        return {(i, j): ax12a.tick_to_rad(r, zero[i][j], d[i][j]) for (i, j), r in zip(pairs, raw)}
 
     def read_load(self, leg: int, joint: int = 0, retries: int | None = None) -> float:
         """N m, the present load of one servo (joint 0 = joint 1), with ``retries`` (default the bus's)."""
-        raw = self._read(self.map.ids[leg, joint], "present_load", retries)
-        return float(self.map.direction[leg, joint] * ax12a.load_to_nm(raw))
+        raw = self._read(self._ids[leg][joint], "present_load", retries)
+        return self._dir[leg][joint] * ax12a.load_raw_to_nm(raw)
 
     def read_position(self, leg: int, joint: int, retries: int | None = None) -> float:
         """rad, the present angle of one servo, with ``retries`` (default the bus's)."""
-        raw = self._read(self.map.ids[leg, joint], "present_position", retries)
-        return float(ax12a.ticks_to_rad(raw, self.map.zero[leg, joint], self.map.direction[leg, joint]))
+        raw = self._read(self._ids[leg][joint], "present_position", retries)
+        return ax12a.tick_to_rad(raw, self._zero[leg][joint], self._dir[leg][joint])
 
     def read_loads(self, joint: int = 0) -> np.ndarray:
         """(6,) N m, the present load of one joint of every leg (joint 0 = joint 1)."""
         raw = [self._read(self._ids[i][joint], "present_load") for i in range(N_LEGS)]
-        return self.map.direction[:, joint] * ax12a.load_to_nm(raw)
+        return np.array([self._dir[i][joint] * ax12a.load_raw_to_nm(r) for i, r in enumerate(raw)])
 
     def read_state(
         self,
@@ -567,8 +625,8 @@ class DynamixelBus:
                 failures[(i, j)] = (exc, t0)
                 continue
             pairs.append((i, j))
-        if read_legs:
-            loads[read_legs] = self.map.direction[read_legs, 0] * ax12a.load_to_nm(raw_loads)
+        for i, r in zip(read_legs, raw_loads):
+            loads[i] = self._dir[i][0] * ax12a.load_raw_to_nm(r)
         return loads, self._angles(pairs, raw)
 
     def close(self) -> None:

@@ -107,6 +107,7 @@ class Protocol2Bus(DynamixelBus):
 
     _STATUS = p2.Status
     _CORRUPT = p2.BadCrc
+    _exact_status = None  # a Protocol 2.0 status (CRC-16, stuffing) always goes through the parser
 
     def _new_parser(self) -> Any:
         return p2.PacketParser()
@@ -178,6 +179,12 @@ class Protocol2Bus(DynamixelBus):
         reg = self._reg(servo_id, name)
         self._drain()
         self._send(p2.write_packet(int(servo_id), reg.address, int(value).to_bytes(reg.size, "little")))
+
+    def _goal_ticks(self, q: np.ndarray) -> np.ndarray:
+        return self.map.to_ticks(np.asarray(q, dtype=float))
+
+    def _send_goals(self, ticks: np.ndarray) -> None:
+        self._sync("goal_position", dict(zip(self.map.ids.ravel(), ticks.ravel())))
 
     def _sync(self, name: str, values: dict[int, int]) -> None:
         reg = self._sync_reg(name)

@@ -375,6 +375,7 @@ _CW_LIMIT, _CCW_LIMIT = REG["cw_angle_limit"], REG["ccw_angle_limit"]
 _POSITION_AT, _PSPEED_AT, _LOAD_AT = (REG[n].address for n in ("present_position", "present_speed", "present_load"))
 _MOVING_AT, _REGISTERED_AT = REG["moving"].address, REG["registered"].address
 _DELAY_AT, _VOLTS_AT = REG["return_delay_time"].address, REG["present_voltage"].address
+_LEVEL_AT = REG["status_return_level"].address
 _MIN_VOLTS_AT, _MAX_VOLTS_AT = REG["min_voltage"].address, REG["max_voltage"].address
 _VOLTAGE_BIT = ERROR_BIT["input_voltage"]
 
@@ -873,6 +874,47 @@ class AX12Emulator:
             count["late"] += 1
         return [(due, data, self._clock_s)]
 
+    def _fast_read(self, data: bytes) -> list[tuple[float, bytes, float]] | None:
+        """``data`` when it is one READ of one servo that hears and answers it, on a bus without
+        random faults (every control tick's READs): its status as :meth:`_handle` gives it, the
+        same counts, bus time and alarms, without the parser and the general dispatch; None for
+        anything else (then :meth:`_handle` takes it). ``tests/test_hw_emulator.py`` compares
+        the two on every READ the control table allows."""
+        if (
+            len(data) != 8
+            or data[0] != 0xFF
+            or data[1] != 0xFF
+            or data[3] != 4
+            or data[4] != p1.READ
+            or self._random_faults
+            or data[7] != ~sum(data[2:7]) & 0xFF
+        ):
+            return None
+        servo_id, address, length = data[2], data[5], data[6]
+        if self._by_id is None or not 0 < length <= CONTROL_TABLE_SIZE - address:
+            return None
+        targets = self._by_id.get(servo_id, ())
+        if len(targets) != 1:
+            return None
+        s = targets[0]
+        if not self._hears(s) or not s.table[_LEVEL_AT]:
+            return None  # status return level 0: no status (the general path counts it)
+        count = self._counts
+        count["bytes_in"] += 8
+        count["packets_in"] += 1
+        self._advance(packet_time_s(8, self.baud))
+        self._refresh(s)
+        error = self._alarm_bits(s)
+        t = s.table
+        frame = bytearray((0xFF, 0xFF, servo_id, length + 2, error))
+        frame += t[address : address + length]
+        frame.append(~sum(frame[2:]) & 0xFF)
+        self._advance(status_time_s(len(frame), self.baud, t[_DELAY_AT]))
+        count["packets_out"] += 1
+        count["bytes_out"] += len(frame)
+        count["error_statuses"] += 1 if error else 0
+        return [(0.0, bytes(frame), self._clock_s)]
+
     def _handle(self, events: list[p1.Event]) -> list[tuple[float, bytes, float]]:
         out: list[tuple[float, bytes, float]] = []
         count = self._counts
@@ -922,7 +964,8 @@ class AX12Emulator:
                     last_rx = time.monotonic()
                     with self._lock:
                         self._catch_up(last_rx - self._hop_s[0])
-                        out = self._handle(self._parser.feed(data))
+                        fast = None if self._parser.pending else self._fast_read(data)
+                        out = fast if fast is not None else self._handle(self._parser.feed(data))
                 elif self._parser.pending and time.monotonic() - last_rx >= RX_IDLE_FLUSH_S:
                     with self._lock:
                         out = self._handle(self._parser.flush())

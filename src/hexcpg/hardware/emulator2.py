@@ -203,6 +203,10 @@ class XEmulator(AX12Emulator):
             poll_s=poll_s,
         )
 
+    def _fast_read(self, data: bytes) -> None:
+        """No fast path on Protocol 2.0: every packet goes through the parser."""
+        return None
+
     def _new_parser(self) -> Any:
         return p2.PacketParser()
 

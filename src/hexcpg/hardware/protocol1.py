@@ -14,7 +14,7 @@ Both directions share the frame, so one :class:`PacketParser` reads either; a
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Mapping
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from types import MappingProxyType
 
@@ -127,6 +127,25 @@ def sync_write_packet(address: int, data_length: int, data: Mapping[int, bytes])
     return instruction_packet(BROADCAST_ID, SYNC_WRITE, params)
 
 
+def sync_write_words(address: int, ids: Sequence[int], words: Sequence[int]) -> bytes:
+    """SYNC_WRITE of one 2-byte value per servo, ``words[k]`` to ``ids[k]`` (every tick's 24
+    goals): the bytes of ``sync_write_packet(address, 2, {id: word as 2 bytes})``, built in
+    one pass."""
+    _byte("address", address)
+    if len(ids) != len(words) or not ids:
+        raise ParameterError("words", len(words), f"one value for each of the {len(ids)} IDs")
+    params = bytearray((address, 2))
+    for servo_id, word in zip(ids, words):
+        if not (0 <= servo_id <= MAX_ID and 0 <= word <= 0xFFFF):
+            _byte("servo_id", servo_id, MAX_ID)
+            raise ParameterError("word", word, "an integer in 0..65535")
+        params += bytes((servo_id, word & 0xFF, word >> 8))
+    if len(params) > MAX_PARAMS:
+        raise ParameterError("params", f"{len(params)} bytes", f"at most {MAX_PARAMS} bytes")
+    body = bytes((BROADCAST_ID, len(params) + MIN_LENGTH, SYNC_WRITE)) + params
+    return HEADER + body + bytes((checksum(body),))
+
+
 # --- parsing -------------------------------------------------------------------------
 @dataclass(frozen=True)
 class Packet:
@@ -163,6 +182,24 @@ class Discarded:
 
 
 Event = Packet | BadChecksum | Discarded
+
+
+def exact_status(data: bytes, servo_id: int, n_params: int) -> Packet | None:
+    """``data`` as the one status of ``servo_id`` with ``n_params`` parameters and a good
+    checksum, or None (anything else: a :class:`PacketParser` then reads it).
+
+    The common case of a transaction, a whole status in one read, without the parser's
+    search for headers (a READ's few microseconds on the wire at 1 Mbps)."""
+    if (
+        len(data) == n_params + HEADER_AND_ID_LENGTH + MIN_LENGTH
+        and data[0] == 0xFF
+        and data[1] == 0xFF
+        and data[2] == servo_id
+        and data[3] == n_params + MIN_LENGTH
+        and data[-1] == ~sum(data[2:-1]) & 0xFF
+    ):
+        return Packet(servo_id, data[4], data[5:-1])
+    return None
 
 
 class PacketParser:
