@@ -104,6 +104,57 @@ def _emulator_reply(device: str, baud: int, n: int) -> dict:
     }
 
 
+_ECHO = """
+import os, select, sys
+fd = int(sys.argv[1])
+os.set_blocking(fd, False)
+while True:
+    select.select([fd], [], [])
+    data = os.read(fd, 4096)
+    if data == b"q":
+        break
+    os.write(fd, data)
+"""
+
+
+def _pty_floor(n: int) -> dict:
+    """The host's own cost of one transaction: an 8-byte packet through a pty to a process that
+    sends it straight back (no timing model, no servo, no parsing; the sender polls, as the
+    fastest client does), the median round trip, and what is left of it once the emulator's
+    credit for the pty's hops (2 x ``PTY_HOP_CAP_S``) is taken off: no client on this host can
+    see a READ sooner than its wire time plus that."""
+    import tty
+
+    from hexcpg.hardware.emulator import PTY_HOP_CAP_S
+
+    master, slave = os.openpty()
+    tty.setraw(master)
+    tty.setraw(slave)
+    echo = subprocess.Popen([sys.executable, "-c", _ECHO, str(master)], pass_fds=(master,))
+    try:
+        os.set_blocking(slave, False)
+        times = []
+        for _ in range(n):
+            t0 = time.perf_counter()
+            os.write(slave, b"\xff\xff\x01\x04\x02\x24\x02\xd2")
+            got = 0
+            while got < 8 and time.perf_counter() - t0 < 0.5:
+                try:
+                    got += len(os.read(slave, 64))
+                except BlockingIOError:
+                    pass
+            times.append(time.perf_counter() - t0)
+        os.write(slave, b"q")
+        echo.wait(timeout=10)
+    finally:
+        if echo.poll() is None:
+            echo.kill()
+        os.close(master)
+        os.close(slave)
+    rtt = statistics.median(times[n // 10 :])
+    return {"rtt_us": rtt * 1e6, "uncredited_us": (rtt - 2 * PTY_HOP_CAP_S) * 1e6, "n": n}
+
+
 class _Hexcpg:
     """hexcpg's driver: ``traffic`` "same" (the issue's packets), "all" (its plan with the six
     touch reads: joint 1's position and load in one READ) or "swing" (its plan with the legs
@@ -304,6 +355,7 @@ def run(quick: bool) -> dict:
     pypot_missing = _pypot_status()
     out: dict = {"rounds": rounds, "round_s": round_s, "positions": POSITIONS, "pypot": pypot_missing or "5.0.2"}
     out["load_average_before"] = os.getloadavg()[0]
+    out["pty_floor"] = floor = _pty_floor(300 if quick else 3000)
     out["emulator_polling"] = _polling_reply(robot, 300 if quick else 3000)
     for baud, latency_ms in BUSES:
         model = BusModel(baud, latency_ms * 1e-3)
@@ -345,6 +397,11 @@ def run(quick: bool) -> dict:
         res["emulator_read_wire_ms"] = model.write_s(16) * 1e3
         med = res["median_hz"]
         res["share_of_wire"] = {t: med[n] / traffic[t]["wire_limit_hz"] for n, t in HEXCPG.items()}
+        # the best any client can do on this host: the wire plus the host's floor a READ
+        res["host_ceiling_hz"] = ceiling = {
+            t: 1.0 / (1.0 / v["wire_limit_hz"] + v["reads"] * floor["uncredited_us"] * 1e-6) for t, v in traffic.items()
+        }
+        res["share_of_host_ceiling"] = {t: med[n] / ceiling[t] for n, t in HEXCPG.items()}
         if "pypot" in med:
             res["over_pypot"] = {t: med[n] / med["pypot"] for n, t in HEXCPG.items()}
             res["bytes_pypot_over_swing"] = traffic["same"]["bytes"] / traffic["swing"]["bytes"]
@@ -361,6 +418,19 @@ def _buses(result: dict):
 
 def rows(result: dict) -> list[tuple[str, str, str, str, str]]:
     out = []
+    if "pty_floor" in result:
+        f = result["pty_floor"]
+        out.append(
+            (
+                f"the host's floor: an 8-byte packet through a pty to a process that sends it straight back "
+                f"({f['n']} round trips; no servo, no timing model)",
+                f"{f['rtt_us']:.0f} us median; {f['uncredited_us']:.0f} us once the emulator's credit for the "
+                "pty's two hops is taken off",
+                "0 (a wire)",
+                "-",
+                "what every READ on this host costs beyond its wire time, at least",
+            )
+        )
     if "emulator_polling" in result:
         e = result["emulator_polling"]
         out.append(
@@ -406,7 +476,13 @@ def rows(result: dict) -> list[tuple[str, str, str, str, str]]:
                 f"six joint-1 load READs and {result['positions']} position READs ({tr['same']['bytes']} bytes), "
                 "each client in turn on one `hexcpg emulate`",
                 f"hexcpg {m['hexcpg_same']:.0f} Hz = {share['same']:.2f} of the wire's "
-                f"{tr['same']['wire_limit_hz']:.0f} Hz",
+                f"{tr['same']['wire_limit_hz']:.0f} Hz"
+                + (
+                    f" ({r['share_of_host_ceiling']['same']:.2f} of the {r['host_ceiling_hz']['same']:.0f} Hz "
+                    "the host's floor leaves)"
+                    if "host_ceiling_hz" in r
+                    else ""
+                ),
                 f"{pypot}; raw dynamixel-sdk {m['sdk']:.0f} Hz",
                 (f"{vs['same']:.2f}x pypot, " if vs else "") + f"{r['over_sdk']['same']:.2f}x the SDK",
                 f">= {GOAL_WIRE_SHARE:g} of the wire; >= {GOAL_VS_PYPOT:g}x pypot",

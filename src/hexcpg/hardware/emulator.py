@@ -86,8 +86,14 @@ RX_IDLE_FLUSH_S = 0.010
 STOP_JOIN_TIMEOUT_S = 2.0
 WRITE_WAIT_S = 0.1  # how long to wait for room in the pty before dropping a status
 # A status is held until its due time on the wall clock: time.sleep for all but the last
-# SPIN_S of the wait (Linux overshoots a sleep by ~50-100 us), then a spin to the due time.
-SPIN_S = 150e-6
+# SPIN_S of the wait, then a spin to the due time. Linux lets a sleep overshoot by the thread's
+# timer slack (50 us by default) plus its wake-up; the emulator's thread sets its slack to
+# TIMER_SLACK_NS, so that its spin is short and leaves the other core to the client and to the
+# kernel's worker that moves the pty's bytes (on a 2-core machine, two spinning processes hold
+# that worker off).
+SPIN_S = 80e-6
+TIMER_SLACK_NS = 1000
+PR_SET_TIMERSLACK = 29  # linux/prctl.h
 # The pty's own hop (the kernel moving bytes from one side to the other) stands for the wire,
 # not for the servos: it is measured at start (the least of PTY_HOP_SAMPLES one-way hops) and
 # credited, at most PTY_HOP_CAP_S each way, an instruction's bytes being on the wire while they
@@ -940,6 +946,8 @@ class AX12Emulator:
     # -- the thread --
     def _run(self, fds: tuple[int, int, int, int]) -> None:
         master, _, wake_r, _ = fds
+        if self.realtime:
+            _precise_sleeps()
         last_rx = time.monotonic()
         poll_until = 0.0  # after a status, with poll_s: the pty is polled until then
         try:
@@ -1023,6 +1031,17 @@ class AX12Emulator:
                 _, writable, _ = select.select([], [master], [], WRITE_WAIT_S)
                 if not writable:
                     return  # nobody reads the port: the status is lost, as on a real bus
+
+
+def _precise_sleeps() -> None:
+    """Set the calling thread's timer slack to :data:`TIMER_SLACK_NS` (Linux; elsewhere, or
+    where the call fails, sleeps keep their slack and the spin still ends on time)."""
+    try:
+        import ctypes
+
+        ctypes.CDLL(None, use_errno=True).prctl(PR_SET_TIMERSLACK, TIMER_SLACK_NS, 0, 0, 0)
+    except (OSError, AttributeError):
+        pass
 
 
 def _wait_until(t: float) -> None:
