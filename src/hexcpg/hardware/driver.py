@@ -198,7 +198,7 @@ class DynamixelBus:
     def _drain(self) -> None:
         """Drop bytes left on the line (a late or unasked-for status) before a request; a
         late status dropped here can match nothing now, so its length is free again."""
-        parser = self._new_parser()
+        parser = None  # made only when there are bytes to drop
         while True:
             try:
                 data = os.read(self._fd, READ_CHUNK)
@@ -207,6 +207,7 @@ class DynamixelBus:
             if not data:
                 return
             self.stale += 1  # a chunk of bytes nobody asked for
+            parser = parser or self._new_parser()
             for ev in parser.feed(data):
                 if isinstance(ev, self._STATUS):
                     self._forget_late(ev)

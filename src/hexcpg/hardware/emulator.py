@@ -489,6 +489,7 @@ class AX12Emulator:
         self.poll_s = float(poll_s)
         self._hop_s = (0.0, 0.0)  # the pty's hop, s: (client to emulator, emulator to client)
         self._random_faults = bool(self.faults.corrupt or self.faults.drop or self.faults.late)
+        self._timed_faults = bool(self.faults.overload or self.faults.overheat or self.faults.reset_id)
         self._plant_dt = 0.0  # bus time not yet handed to the plant (see _sync_plant)
         self._processing: list[float] = []
         self._lateness: list[float] = []
@@ -657,6 +658,8 @@ class AX12Emulator:
         if busy:
             self._counts["bus_time_s"] += dt_s
         self._plant_dt += dt_s
+        if not self._timed_faults:
+            return
         for name, bit in (("overload", ERROR_BIT["overload"]), ("overheat", ERROR_BIT["overheating"])):
             for key, onset in getattr(self.faults, name):
                 s = self._servos[key]
@@ -948,7 +951,7 @@ class AX12Emulator:
         master, _, wake_r, _ = fds
         if self.realtime:
             _precise_sleeps()
-        last_rx = time.monotonic()
+        last_rx = got = seen = time.monotonic()  # bytes last seen, and read
         poll_until = 0.0  # after a status, with poll_s: the pty is polled until then
         try:
             while not self._stopping.is_set():
@@ -963,13 +966,16 @@ class AX12Emulator:
                     if wake_r in readable:
                         os.read(wake_r, 64)
                     if master in readable:
+                        seen = time.monotonic()  # the bytes were there when select said so
                         try:
                             data = os.read(master, 4096)
                         except BlockingIOError:
                             pass
+                else:
+                    seen = time.monotonic()
                 out: list[tuple[float, bytes, float]] = []
                 if data:
-                    last_rx = time.monotonic()
+                    last_rx, got = seen, time.monotonic()
                     with self._lock:
                         self._catch_up(last_rx - self._hop_s[0])
                         fast = None if self._parser.pending else self._fast_read(data)
@@ -984,8 +990,9 @@ class AX12Emulator:
                     else:
                         due = self._due(bus_time, built) - self._hop_s[1]  # it reaches the client at its due time
                         _wait_until(due)
+                        left = time.monotonic()
                         self._send(master, data)
-                        self._record(built - last_rx, time.monotonic() - due)
+                        self._record(built - got, left - due)
                 if out and self.poll_s:
                     poll_until = time.monotonic() + self.poll_s
                 now = time.monotonic()
