@@ -69,9 +69,9 @@ READ_CHUNK = 256  # bytes taken from the port per os.read
 POSITION_LOAD_BYTES = 6  # present position, speed and load (addresses 36..41) in one READ
 TIMING_TICKS = 2000  # ticks kept for the bus's own timing figures
 GOAL_ADDRESS = ax12a.REG["goal_position"].address
-# Waiting for a status: a process asleep in select wakes some 30-100 us after the bytes come
-# (a virtual CPU that has halted is woken by the host), which at 1 Mbps is a fifth to a half of
-# a READ's 160 us on the wire. So the wait sleeps until REPLY_SPIN_S before the status is due
+# Waiting for a status: a process asleep in select wakes late after the bytes come (a virtual
+# CPU that has halted is woken by the host), late enough to matter against a READ's 160 us on
+# the wire at 1 Mbps. So the wait sleeps until REPLY_SPIN_S before the status is due
 # (its bytes' time on the wire, plus the least time beyond the wire of the last
 # REPLY_EXTRA_WINDOW replies: the adapter's latency and the host's), then polls the port for at
 # most REPLY_SPIN_WINDOW_S, then sleeps again: a core is taken for ~0.1 ms a READ, not for the
