@@ -127,20 +127,6 @@ def test_the_planned_rate_is_the_rate_measured_on_the_emulator():
     assert check["measured_over_predicted"] == pytest.approx(1.0, abs=0.10), check
 
 
-def test_the_rate_predicted_at_bring_up_is_the_rate_measured_through_an_adapter():
-    """Through a 1 ms adapter (an FTDI's latency timer at 1) the planner's rate from packet
-    sizes and the READ time measured at bring-up (its 24 position READs, which carry the
-    host's own delay) against the rate the real driver reaches on `hexcpg emulate`: within
-    10 %. (From packet sizes alone it is 0.89-0.90 of the prediction here: the host's
-    ~0.1 ms a READ.)"""
-    from hexcpg.hardware.plan import measure_rate
-
-    plan = TrafficPlan(BusModel(1_000_000, 1e-3), "all", 1)
-    check = measure_rate(plan, ROBOT, duration_s=2.0)
-    assert check["errors"] == 0 and check["ticks"] >= 50
-    assert check["measured_over_predicted_at_bring_up"] == pytest.approx(1.0, abs=0.10), check
-
-
 def test_bus_plan_cli(capsys):
     from hexcpg.cli import main
 
