@@ -74,9 +74,9 @@ GOAL_ADDRESS = ax12a.REG["goal_position"].address
 # the wire at 1 Mbps. So the wait sleeps until REPLY_SPIN_S before the status is due
 # (its bytes' time on the wire, plus the least time beyond the wire of the last
 # REPLY_EXTRA_WINDOW replies: the adapter's latency and the host's), then polls the port for at
-# most REPLY_SPIN_WINDOW_S, then sleeps again: a core is taken for ~0.1 ms a READ, not for the
+# most REPLY_SPIN_WINDOW_S, then sleeps again: a core is taken for ~0.3 ms a READ, not for the
 # whole wait, and a servo that does not answer costs no more CPU than before.
-REPLY_SPIN_S = 100e-6
+REPLY_SPIN_S = 300e-6
 REPLY_SPIN_WINDOW_S = 600e-6
 REPLY_EXTRA_WINDOW = 16
 
