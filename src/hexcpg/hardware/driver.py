@@ -77,6 +77,10 @@ GOAL_ADDRESS = ax12a.REG["goal_position"].address
 # most REPLY_SPIN_WINDOW_S, then sleeps again: a core is taken for ~0.3 ms a READ, not for the
 # whole wait, and a servo that does not answer costs no more CPU than before.
 REPLY_SPIN_S = 300e-6
+# ... but never for more than this share of the wait: on a 2-core machine a process that polls
+# straight after its write holds off the kernel's worker that carries the bytes to the servo
+# side (at 1 Mbps a READ's whole wait is ~0.2 ms).
+REPLY_SPIN_SHARE = 0.5
 REPLY_SPIN_WINDOW_S = 600e-6
 REPLY_EXTRA_WINDOW = 16
 
@@ -293,10 +297,11 @@ class DynamixelBus:
 
     def _wait_readable(self, deadline: float, due: float) -> bool:
         """Wait until the port has bytes (True) or ``time.perf_counter()`` reaches ``deadline``
-        (False): asleep in ``select`` until :data:`REPLY_SPIN_S` before ``due``, when the
-        status is expected, then polling for at most :data:`REPLY_SPIN_WINDOW_S`, then asleep."""
+        (False): asleep in ``select`` until :data:`REPLY_SPIN_S` (at most
+        :data:`REPLY_SPIN_SHARE` of the wait) before ``due``, when the status is expected, then
+        polling for at most :data:`REPLY_SPIN_WINDOW_S`, then asleep."""
         fd, sel = self._fd, select.select
-        spin_from = due - REPLY_SPIN_S
+        spin_from = due - min(REPLY_SPIN_S, REPLY_SPIN_SHARE * (due - time.perf_counter()))
         spin_to = min(spin_from + REPLY_SPIN_WINDOW_S, deadline)
         while True:
             now = time.perf_counter()
