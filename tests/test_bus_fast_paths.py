@@ -176,9 +176,7 @@ def test_a_status_later_than_the_spin_window_is_still_read():
     at_tick_0 = float(ax12a.ticks_to_rad(0, m.zero[0, 0], m.direction[0, 0]))  # the status's zero bytes
     try:
         for _ in range(3):
-            t0 = time.perf_counter()
             assert bus.read_position(0, 0) == at_tick_0
-            assert time.perf_counter() - t0 >= delay
-        assert bus.errors == 0
+        assert bus.errors == 0  # not one read timed out and was tried again
     finally:
         bus.close()

@@ -561,7 +561,7 @@ def cmd_walk(args: argparse.Namespace) -> None:
 
 
 def cmd_sim(args: argparse.Namespace) -> None:
-    from .sim.video import ensure_offscreen_gl
+    from .sim.video import ensure_offscreen_gl, every_n_ticks
 
     if args.video:
         ensure_offscreen_gl()  # before mujoco is imported
@@ -585,7 +585,7 @@ def cmd_sim(args: argparse.Namespace) -> None:
         from .sim.mjcf import build_model, parse_terrain
 
         model = build_model(robot, parse_terrain(args.terrain), args.seed)
-        fps = walk.control_hz / max(1, int(round(walk.control_hz / video_fps)))
+        fps = walk.control_hz / every_n_ticks(walk.control_hz, video_fps)
         if args.video:
             from .sim.video import render_video
 

@@ -147,7 +147,7 @@ def _sim(
     from ..robot import load_robot
     from ..sim.mjcf import build_model, parse_terrain
     from ..sim.run import SimConfig, simulate_walk
-    from ..sim.video import render_video
+    from ..sim.video import every_n_ticks, render_video
 
     cfg = SimConfig.of(gait=DEMO_GAIT, duration_s=SIM_DURATION_S, video_fps=video_fps)
     ticks = int(round(SIM_DURATION_S * cfg.walk.control_hz))
@@ -162,7 +162,7 @@ def _sim(
             model,
             lg.frames,
             out / "sim_tripod.mp4",
-            fps=cfg.walk.control_hz / max(1, round(cfg.walk.control_hz / video_fps)),
+            fps=cfg.walk.control_hz / every_n_ticks(cfg.walk.control_hz, video_fps),
             width=video_size[0],
             height=video_size[1],
             progress=bar.part(SIM_WALK_SHARE, 1.0 - SIM_WALK_SHARE),

@@ -301,7 +301,7 @@ class DynamixelBus:
         :data:`REPLY_SPIN_SHARE` of the wait) before ``due``, when the status is expected, then
         polling for at most :data:`REPLY_SPIN_WINDOW_S`, then asleep."""
         fd, sel = self._fd, select.select
-        spin_from = due - min(REPLY_SPIN_S, REPLY_SPIN_SHARE * (due - time.perf_counter()))
+        spin_from = due - min(REPLY_SPIN_S, REPLY_SPIN_SHARE * max(0.0, due - time.perf_counter()))
         spin_to = min(spin_from + REPLY_SPIN_WINDOW_S, deadline)
         while True:
             now = time.perf_counter()

@@ -887,7 +887,7 @@ class AX12Emulator:
         """``data`` when it is one READ of one servo that hears and answers it, on a bus without
         random faults (every control tick's READs): its status as :meth:`_handle` gives it, the
         same counts, bus time and alarms, without the parser and the general dispatch; None for
-        anything else (then :meth:`_handle` takes it). ``tests/test_hw_emulator.py`` compares
+        anything else (then :meth:`_handle` takes it). ``tests/test_bus_fast_paths.py`` compares
         the two on every READ the control table allows."""
         if (
             len(data) != 8
@@ -896,7 +896,7 @@ class AX12Emulator:
             or data[3] != 4
             or data[4] != p1.READ
             or self._random_faults
-            or data[7] != ~sum(data[2:7]) & 0xFF
+            or data[7] != p1.checksum(data[2:7])
         ):
             return None
         servo_id, address, length = data[2], data[5], data[6]
@@ -914,15 +914,12 @@ class AX12Emulator:
         self._advance(packet_time_s(8, self.baud))
         self._refresh(s)
         error = self._alarm_bits(s)
-        t = s.table
-        frame = bytearray((0xFF, 0xFF, servo_id, length + 2, error))
-        frame += t[address : address + length]
-        frame.append(~sum(frame[2:]) & 0xFF)
-        self._advance(status_time_s(len(frame), self.baud, t[_DELAY_AT]))
+        frame = p1.status_packet(servo_id, error, s.table[address : address + length])
+        self._advance(status_time_s(len(frame), self.baud, s.table[_DELAY_AT]))
         count["packets_out"] += 1
         count["bytes_out"] += len(frame)
         count["error_statuses"] += 1 if error else 0
-        return [(0.0, bytes(frame), self._clock_s)]
+        return [(0.0, frame, self._clock_s)]
 
     def _handle(self, events: list[p1.Event]) -> list[tuple[float, bytes, float]]:
         out: list[tuple[float, bytes, float]] = []

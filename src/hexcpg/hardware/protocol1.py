@@ -140,10 +140,7 @@ def sync_write_words(address: int, ids: Sequence[int], words: Sequence[int]) -> 
             _byte("servo_id", servo_id, MAX_ID)
             raise ParameterError("word", word, "an integer in 0..65535")
         params += bytes((servo_id, word & 0xFF, word >> 8))
-    if len(params) > MAX_PARAMS:
-        raise ParameterError("params", f"{len(params)} bytes", f"at most {MAX_PARAMS} bytes")
-    body = bytes((BROADCAST_ID, len(params) + MIN_LENGTH, SYNC_WRITE)) + params
-    return HEADER + body + bytes((checksum(body),))
+    return instruction_packet(BROADCAST_ID, SYNC_WRITE, params)
 
 
 # --- parsing -------------------------------------------------------------------------
@@ -196,7 +193,7 @@ def exact_status(data: bytes, servo_id: int, n_params: int) -> Packet | None:
         and data[1] == 0xFF
         and data[2] == servo_id
         and data[3] == n_params + MIN_LENGTH
-        and data[-1] == ~sum(data[2:-1]) & 0xFF
+        and data[-1] == checksum(data[2:-1])
     ):
         return Packet(servo_id, data[4], data[5:-1])
     return None
