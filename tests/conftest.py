@@ -1,4 +1,5 @@
 import os
+import sys
 
 # MuJoCo reads MUJOCO_GL when it is first imported: headless EGL for every test that
 # renders, whichever test module imports mujoco first (as `hexcpg sim`/`demo` do).
@@ -17,3 +18,18 @@ def rng():
 def _run_in_a_temporary_directory(tmp_path, monkeypatch):
     """Tests never write into the working tree (MuJoCo writes MUJOCO_LOG.TXT into the cwd)."""
     monkeypatch.chdir(tmp_path)
+
+
+@pytest.fixture(autouse=True)
+def _short_gil_switch_interval():
+    """The emulators answer from a thread of the test's own process (a real servo, or
+    ``hexcpg emulate``, is never in the client's process). dynamixel-sdk's client polls its
+    port without sleeping, and CPython hands the GIL to a waiting thread only after the
+    switch interval (5 ms): a status could then wait 5 ms per hand-over. Measured with the
+    SDK reading one emulated servo 300 times beside 4 CPU hogs on the 2-core VM: the slowest
+    read took 16 ms at 5 ms and 5 ms at 0.2 ms; CI once timed 13 of 300 reads out at the SDK's
+    34 ms. The test's own process only: restored after each test."""
+    old = sys.getswitchinterval()
+    sys.setswitchinterval(2e-4)
+    yield
+    sys.setswitchinterval(old)

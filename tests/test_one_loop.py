@@ -465,3 +465,64 @@ def test_a_signal_in_a_library_walk_ends_it_at_the_stand_and_goes_on_to_the_call
     # hexcpg sim reports the walk it cut short (report_signal), which ended at the stand
     res = simulate_walk(SimConfig.of(duration_s=1.0), observers=[_SignalAt(30, "SIGHUP")], report_signal=True)
     assert res.run.signal == "SIGHUP" and res.run.ending == "stand" and res.run.ticks == 31
+
+
+class _KillsItselfAt:
+    """An observer that sends this process ``sig`` at tick ``k`` and then goes on with its
+    tick: what it records after the kill is the part a signal landing mid-tick would lose."""
+
+    def __init__(self, k, sig):
+        self.k, self.sig, self.finished = k, sig, []
+
+    def on_tick(self, k, obs, action):
+        if k == self.k:
+            os.kill(os.getpid(), self.sig)  # the handler runs before os.kill returns
+        self.finished.append(k)
+
+    def close(self):
+        pass
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM, signal.SIGHUP], ids=["SIGINT", "SIGTERM", "SIGHUP"])
+def test_a_real_signal_ends_the_walk_between_ticks_never_inside_one(tmp_path, sig):
+    # the CI flakes this replaces: a SIGHUP that landed inside numpy came out as a TypeError
+    # (exit 1), and a SIGTERM that landed inside the telemetry observer lost the tick's line
+    from hexcpg.io.signals import StopSignals
+
+    c = Controller(WalkConfig(duration_s=5.0), ROBOT)
+    log = tmp_path / "t.csv"
+    killer = _KillsItselfAt(40, sig)
+    with StopSignals() as signals:
+        res = run(KinematicBackend(ROBOT, c.dt), c, 5.0, [killer, TelemetryCSV(log)], signals=signals)
+    assert res.signal == signal.Signals(sig).name and res.ending == "stand", res
+    assert killer.finished[-1] == 40 and res.ticks == 41  # the tick the signal came in completed
+    assert len(load_log(log).t) == 41  # ... its telemetry line included, after the observer that was hit
+
+
+class _FaultAfterSignal(KinematicBackend):
+    """The ideal robot whose 51st read gets Ctrl-C inside a bus transaction, and then loses a servo."""
+
+    def __init__(self, robot, dt, signals):
+        super().__init__(robot, dt)
+        self.signals, self.reads = signals, 0
+
+    def read(self):
+        self.reads += 1
+        if self.reads == 51:
+            with self.signals.critical:
+                os.kill(os.getpid(), signal.SIGINT)
+                raise BackendFault("servo 17 (R2 joint 1): no status packet", failed="17")
+        return super().read()
+
+
+def test_a_lost_servo_holds_even_when_ctrl_c_came_during_its_transaction():
+    # the fault's hold wins: a Ctrl-C that waited for the transaction must not turn it into
+    # "stopped by the user" and a walk back to the stand on a robot with a servo gone
+    from hexcpg.io.signals import StopSignals
+
+    c = Controller(WalkConfig(duration_s=5.0), ROBOT)
+    with StopSignals() as signals:
+        be = _FaultAfterSignal(ROBOT, c.dt, signals)
+        res = run(be, c, 5.0, signals=signals)
+    assert res.ending == "hold" and "watchdog hold" in res.reason and res.failed == "17", res
+    assert signals.received == ["SIGINT"] and res.ticks == 50

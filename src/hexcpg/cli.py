@@ -496,6 +496,7 @@ def cmd_walk(args: argparse.Namespace) -> None:
     from .experiments.kinematic_walk import Recorder, export_log, summarise_walk
     from .io.kinematic import KinematicBackend
     from .io.loop import run
+    from .io.signals import StopSignals
     from .locomotion.controller import Controller
 
     cfg, sources = _walk_setup(args)
@@ -513,9 +514,15 @@ def cmd_walk(args: argparse.Namespace) -> None:
     rec = Recorder()
     _catch_sigterm()
     ticks = int(round(cfg.duration_s * cfg.control_hz))
-    r = run(
-        KinematicBackend(robot, controller.dt), controller, cfg.duration_s, [rec, *_observers(args, ticks)], sources
-    )
+    with StopSignals() as signals:  # a stop signal ends the walk between two ticks
+        r = run(
+            KinematicBackend(robot, controller.dt),
+            controller,
+            cfg.duration_s,
+            [rec, *_observers(args, ticks)],
+            sources,
+            signals=signals,
+        )
     log = rec.log()
     try:
         res = summarise_walk(controller.walker, log, cfg.gait, cfg.preset, heading_rad=controller.heading_rad)
@@ -565,6 +572,7 @@ def cmd_sim(args: argparse.Namespace) -> None:
 
     if args.video:
         ensure_offscreen_gl()  # before mujoco is imported
+    from .io.signals import StopSignals
     from .sim.run import SimConfig, simulate_walk
 
     walk, sources = _walk_setup(args)
@@ -575,7 +583,10 @@ def cmd_sim(args: argparse.Namespace) -> None:
     robot = _robot(args)
     _catch_sigterm()
     ticks = int(round(walk.duration_s * walk.control_hz))
-    res = simulate_walk(cfg, robot, observers=_observers(args, ticks), sources=sources, report_signal=True)
+    with StopSignals() as signals:  # a stop signal ends the walk between two ticks
+        res = simulate_walk(
+            cfg, robot, observers=_observers(args, ticks), sources=sources, report_signal=True, signals=signals
+        )
     log = res.log
     if args.plot:
         from .plotting import plot_sim_log
@@ -720,6 +731,7 @@ def cmd_twin_check(args: argparse.Namespace) -> None:
     from .hardware.driver import DynamixelBus
     from .hardware.imu import SerialImuReader
     from .io.loop import run
+    from .io.signals import StopSignals
     from .locomotion.controller import Controller
     from .sim.mjcf import parse_terrain
     from .sim.run import SimConfig, WalkRef, simulate_walk
@@ -784,11 +796,12 @@ def cmd_twin_check(args: argparse.Namespace) -> None:
             except BaseException:
                 bus.close()
                 raise
-            backend = DynamixelBackend(bus, robot, controller.dt, imu=imu)
-            try:
-                rep = run(backend, controller, cfg.duration_s, [*observers, ticks], sources)
-            finally:
-                backend.close()
+            with StopSignals() as signals:  # a stop signal waits for the bus transaction, and the tick, under way
+                backend = DynamixelBackend(bus, robot, controller.dt, imu=imu, signals=signals)
+                try:
+                    rep = run(backend, controller, cfg.duration_s, [*observers, ticks], sources, signals=signals)
+                finally:
+                    backend.close()
         finally:
             emu.terminate()
             try:
@@ -1118,7 +1131,7 @@ def cmd_robot(args: argparse.Namespace) -> None:
         else:
             backend = _robot_backend(args, robot, controller.dt, signals)
         try:
-            rep = run(backend, controller, cfg.duration_s, _observers(args), sources)
+            rep = run(backend, controller, cfg.duration_s, _observers(args), sources, signals=signals)
         finally:
             signals.disarm()  # the summary comes out whatever arrives now
             backend.close()

@@ -35,7 +35,7 @@ from ..errors import HexcpgError, ParameterError
 from ..locomotion.config import Command
 from ..locomotion.controller import Action, Controller, Observation
 from .backend import Backend, BackendFault, StopRun
-from .signals import signal_of
+from .signals import NoSignals, StopSignals, signal_of
 
 STAND_SPEED_RAD_S = 0.5  # the slow moves to and from the stand
 
@@ -161,14 +161,20 @@ def run(
     duration_s: float,
     observers: Iterable[Observer] = (),
     sources: Iterable[CommandSource] = (),
+    signals: StopSignals | NoSignals | None = None,
 ) -> RunResult:
-    """Walk ``controller`` on ``backend`` for ``duration_s`` and end at the stand (or a hold)."""
+    """Walk ``controller`` on ``backend`` for ``duration_s`` and end at the stand (or a hold).
+
+    ``signals``: the process's :class:`~.signals.StopSignals`, where the caller owns them;
+    each tick then runs inside ``signals.critical``, so a stop signal ends the run between
+    two ticks (the tick under way, its observers included, completes first)."""
     if not (math.isfinite(duration_s) and duration_s > 0):
         raise ParameterError("--duration", duration_s, "> 0 s")
     dt = controller.dt
     if abs(backend.dt_s - dt) > 1e-12:
         raise ParameterError("control period", backend.dt_s, f"the controller's {dt:g} s")
     observers, sources = list(observers), list(sources)
+    tick_guard = (signals if signals is not None else NoSignals()).critical
     n = int(round(duration_s / dt))
     starts, work, busy = np.zeros(n), np.zeros(n), np.zeros(n)
     reason, failed, hold, rejected, done, stop_signal = "completed", None, False, 0, 0, None
@@ -182,30 +188,31 @@ def run(
         # that overran leave fewer ticks in it, and RunResult.overruns counts them
         t_end = backend.now() + duration_s - 0.5 * dt if backend.realtime else math.inf
         for k in range(n):
-            t0, w0 = backend.now(), time.perf_counter()
-            if t0 >= t_end:
-                break
-            starts[k] = t0
-            for src in sources:
-                for cmd in src.poll():
-                    try:
-                        controller.submit(cmd)
-                    except HexcpgError as exc:
-                        rejected += 1
-                        _reject(exc)
-            obs = backend.read()
-            action = controller.step(obs)
-            if controller.stopped:
-                reason = "stopped by a command"
-                break
-            backend.command(action.q)
-            try:
-                for o in observers:
-                    o.on_tick(k, obs, action)
-            finally:  # the commands went out: the tick counts, whatever an observer did
-                done = k + 1
-                work[k], busy[k] = backend.now() - t0, time.perf_counter() - w0
-            backend.advance()
+            with tick_guard:  # a stop signal waits for the end of the tick
+                t0, w0 = backend.now(), time.perf_counter()
+                if t0 >= t_end:
+                    break
+                starts[k] = t0
+                for src in sources:
+                    for cmd in src.poll():
+                        try:
+                            controller.submit(cmd)
+                        except HexcpgError as exc:
+                            rejected += 1
+                            _reject(exc)
+                obs = backend.read()
+                action = controller.step(obs)
+                if controller.stopped:
+                    reason = "stopped by a command"
+                    break
+                backend.command(action.q)
+                try:
+                    for o in observers:
+                        o.on_tick(k, obs, action)
+                finally:  # the commands went out: the tick counts, whatever an observer did
+                    done = k + 1
+                    work[k], busy[k] = backend.now() - t0, time.perf_counter() - w0
+                backend.advance()
     except StopRun as exc:
         reason = exc.reason
     except BackendFault as exc:

@@ -11,9 +11,15 @@ ones are recorded, and a backend on its way to the stand that sees one holds ins
 second Ctrl-C means "stop now"). A backend's stop disarms the handler (:meth:`disarm`), so
 no signal interrupts the way back.
 
+The one loop (:func:`hexcpg.io.loop.run`) runs each whole tick inside ``signals.critical``
+as well, so a stop lands between ticks: never inside the controller's arithmetic, nor
+between a tick's commands and its telemetry line. A stop that comes while another
+exception is under way (a lost servo) is recorded, not raised: that exception's stop, a
+hold, goes on.
+
 Signal handlers are process-wide, so the command line owns the one instance
-(``with StopSignals() as signals:``) and hands it to the backend; the previous handlers
-come back when the block ends.
+(``with StopSignals() as signals:``) and hands it to the loop and the backend; the
+previous handlers come back when the block ends.
 """
 
 from __future__ import annotations
@@ -73,6 +79,8 @@ class _Critical:
     def __exit__(self, kind: type[BaseException] | None, exc: BaseException | None, tb: TracebackType | None) -> None:
         owner = self._owner
         owner._depth -= 1
+        if kind is not None:
+            return  # the exception under way (a lost servo's hold, say) ends the run; the signal stays recorded
         if owner._depth == 0 and owner.received and not owner.raised:
             owner.raised = True
             raise StopRequested(owner.received[0])

@@ -20,7 +20,7 @@ from ..ax12a import AX12A_STALL_TORQUE_NM
 from ..errors import ParameterError
 from ..io.backend import StopRun
 from ..io.loop import CommandSource, Observer, RunResult, run
-from ..io.signals import StopRequested
+from ..io.signals import StopRequested, StopSignals
 from ..legs import LEG_NAMES, N_LEGS
 from ..locomotion.config import WalkConfig
 from ..locomotion.controller import Action, Controller, Observation
@@ -271,6 +271,7 @@ def simulate_walk(
     sources: Iterable[CommandSource] = (),
     probes: Iterable[Callable[[MujocoBackend, int], Observer]] = (),
     report_signal: bool = False,
+    signals: StopSignals | None = None,
 ) -> SimResult:
     """Run ``cfg`` in MuJoCo through the one loop and measure it from ground truth.
 
@@ -282,7 +283,9 @@ def simulate_walk(
     ``observers`` (e.g. a :class:`~hexcpg.io.telemetry.TelemetryCSV`) and command
     ``sources`` are passed to :func:`hexcpg.io.loop.run` beside the ground truth;
     ``probes`` are observers built from the backend and the walk's tick count (e.g.
-    :class:`ActuatorWork`), found afterwards in ``result.probes``.
+    :class:`ActuatorWork`), found afterwards in ``result.probes``. ``signals``: the
+    process's :class:`~hexcpg.io.signals.StopSignals`, where the caller owns them (a stop
+    then lands between two ticks).
     """
     robot = robot or load_robot()
     controller = Controller(cfg.walk, robot)
@@ -295,7 +298,7 @@ def simulate_walk(
     every = max(1, int(round(cfg.walk.control_hz / cfg.video_fps))) if cfg.video_fps else 0
     truth = GroundTruth(backend, terrain, robot, n, every)
     result = run(
-        backend, controller, cfg.walk.duration_s, [*observers, truth], sources
+        backend, controller, cfg.walk.duration_s, [*observers, truth], sources, signals=signals
     )  # truth last: it may stop the run
     if result.signal is not None and not (report_signal and truth.n >= 2):
         raise StopRequested(result.signal)
