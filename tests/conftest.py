@@ -27,8 +27,9 @@ def _short_gil_switch_interval():
     port without sleeping, and CPython hands the GIL to a waiting thread only after the
     switch interval (5 ms): a status could then wait 5 ms per hand-over. Measured with the
     SDK reading one emulated servo 300 times beside 4 CPU hogs on the 2-core VM: the slowest
-    read took 16 ms at 5 ms and 5 ms at 0.2 ms; CI once timed 13 of 300 reads out at the SDK's
-    34 ms. The test's own process only: restored after each test."""
+    read took 16 ms at 5 ms and 5 ms at 0.2 ms. (Longer stalls of the whole process, 100+ ms
+    on CI, are what the patient SDK timeouts of tests/sdk_helpers.py are for.) The test's own
+    process only: restored after each test."""
     old = sys.getswitchinterval()
     sys.setswitchinterval(2e-4)
     yield

@@ -20,6 +20,7 @@ from contextlib import contextmanager, nullcontext
 import dynamixel_sdk as sdk
 import dynamixel_sdk.port_handler as sdk_port
 import pytest
+from sdk_helpers import PATIENT_LATENCY_MS, expect_silence
 
 from hexcpg.ax12a import (
     AX12A_RAD_PER_TICK,
@@ -51,26 +52,9 @@ ROBOT_IDS = list(range(1, 25))
 A = {name: REG[name].address for name in REG}
 
 
-# For calls expected to time out: 2 x 40 + 2 = 82 ms. (The SDK's default LATENCY_TIMER, 16, gives
-# 34 ms, which a slow CI machine's emulator thread overran often enough to count extra timeouts.)
-SDK_LATENCY_MS = 40
-PATIENT_LATENCY_MS = 150  # a 302 ms timeout: answers stalled 100+ ms on a busy VM pass
-
-
 @pytest.fixture(autouse=True)
 def patient_sdk(monkeypatch):
     monkeypatch.setattr(sdk_port, "LATENCY_TIMER", PATIENT_LATENCY_MS)
-
-
-@contextmanager
-def expect_silence():
-    """The SDK's default timeout, for calls expected to time out (or to fail fast)."""
-    patient = sdk_port.LATENCY_TIMER
-    sdk_port.LATENCY_TIMER = SDK_LATENCY_MS
-    try:
-        yield
-    finally:
-        sdk_port.LATENCY_TIMER = patient
 
 
 @contextmanager
@@ -372,10 +356,11 @@ def test_corrupted_statuses_fail_at_the_set_rate():
     # With position 512, a status with any one byte flipped never passes the SDK's
     # checks (a single flip breaks the checksum, or the header, or makes it wait for
     # bytes that never come), so every corruption is a failed read.
+    # The reads take the patient timeout (302 ms): a corruption fails at once (the checksum or
+    # header), while with 82 ms a CI run once timed out 13 clean reads (the process stalled).
     n, rate = 300, 0.1  # Binomial(300, 0.1): mean 30, sd 5.2
     with sdk_bus(ids=[1], faults=f"corrupt={rate},seed=1") as (emu, port, ph):
-        with expect_silence():
-            results = [ph.read2ByteTxRx(port, 1, A["present_position"]) for _ in range(n)]
+        results = [ph.read2ByteTxRx(port, 1, A["present_position"]) for _ in range(n)]
         failures = [r for _, r, _ in results if r != sdk.COMM_SUCCESS]
         corrupted = emu.stats().corrupted
         assert set(failures) <= {sdk.COMM_RX_CORRUPT, sdk.COMM_RX_TIMEOUT}
@@ -386,10 +371,11 @@ def test_corrupted_statuses_fail_at_the_set_rate():
 
 
 def test_dropped_statuses_time_out_at_the_set_rate():
+    # the patient timeout (302 ms) for every read, a dropped one's included (about 12 x 0.3 s):
+    # a clean read that times out then needs a stall of the whole process longer than that
     n, rate = 60, 0.2  # Binomial(60, 0.2): mean 12, sd 3.1
     with sdk_bus(ids=[1], faults=f"drop={rate},seed=2") as (emu, port, ph):
-        with expect_silence():
-            results = [ph.read1ByteTxRx(port, 1, A["led"])[1] for _ in range(n)]
+        results = [ph.read1ByteTxRx(port, 1, A["led"])[1] for _ in range(n)]
         timeouts, dropped = results.count(sdk.COMM_RX_TIMEOUT), emu.stats().dropped
         assert timeouts + results.count(sdk.COMM_SUCCESS) == n
         assert dropped <= timeouts <= dropped + SPURIOUS_SHARE * n
@@ -398,7 +384,7 @@ def test_dropped_statuses_time_out_at_the_set_rate():
 
 def test_late_status_misses_the_sdk_timeout_and_arrives_after():
     with sdk_bus(ids=[1], faults="late=1.0,late_s=0.15") as (emu, port, ph):
-        with expect_silence():  # gives up after 34 ms
+        with expect_silence():  # gives up after 82 ms
             assert ph.read1ByteTxRx(port, 1, A["led"])[1] == sdk.COMM_RX_TIMEOUT
         time.sleep(0.25)
         assert port.getBytesAvailable() == 7  # the stale status a driver must flush

@@ -1,8 +1,10 @@
 """Protocol 2.0 on the emulator, through the real dynamixel-sdk and hexcpg's driver (issue 12)."""
 
 import dynamixel_sdk as sdk
+import dynamixel_sdk.port_handler as sdk_port
 import numpy as np
 import pytest
+from sdk_helpers import PATIENT_LATENCY_MS, SDK_LATENCY_MS
 
 from hexcpg.ax12a import OverloadError
 from hexcpg.hardware import protocol2 as p2
@@ -21,6 +23,14 @@ MODEL = servo_model("XL430-W250")
 TEST_LATENCY_MS = 60.0
 
 
+@pytest.fixture(autouse=True)
+def patient_sdk(monkeypatch):
+    """The raw SDK's reads, beside the emulator's thread in this process, wait 302 ms
+    (LATENCY_TIMER 150, as tests/test_hw_emulator.py does): at the SDK's default 34 ms a CI
+    run's stall timed out a ping that the emulator answered."""
+    monkeypatch.setattr(sdk_port, "LATENCY_TIMER", PATIENT_LATENCY_MS)
+
+
 def _sdk_port(emu):
     port = sdk.PortHandler(emu.device)
     assert port.openPort() and port.setBaudRate(1_000_000)
@@ -36,6 +46,7 @@ def test_the_sdk_pings_all_18_servos_and_gets_the_catalogues_model_number():
             assert {sid: a[1:] for sid, a in answers.items()} == dict.fromkeys(answers, (sdk.COMM_SUCCESS, 0))
             assert {a[0] for a in answers.values()} == {MODEL.model_number} == {1060}
             # no servo answers an ID that is not on the bus
+            sdk_port.LATENCY_TIMER = SDK_LATENCY_MS  # an answer that never comes: 82 ms, not 302
             assert handler.ping(port, 99)[1] == sdk.COMM_RX_TIMEOUT
         finally:
             port.closePort()
@@ -80,10 +91,10 @@ def test_sync_read_answers_in_order_and_a_missing_servo_leaves_a_gap():
             port.closePort()
 
 
-def _bus(emu, robot=XL430, **kw):
+def _bus(emu, robot=XL430, latency_ms=TEST_LATENCY_MS, **kw):
     from hexcpg.hardware.driver2 import bus_for
 
-    return bus_for(emu.device, robot, latency_ms=TEST_LATENCY_MS, **kw)
+    return bus_for(emu.device, robot, latency_ms=latency_ms, **kw)
 
 
 def test_the_driver_reads_positions_and_loads_with_one_sync_read():
@@ -156,7 +167,9 @@ def test_three_joint_robots_walk_on_their_emulated_bus(name):
     robot = resolve_robot(name)
     stand = np.tile(robot.standing_q, (6, 1))
     with robot_emulator(robot) as emu:
-        bus = _bus(emu, robot)
+        # no failed transaction is allowed here, so the reply timeout outlasts the longest stall
+        # of this process seen on CI (302 ms; at 122 ms one SYNC_READ once timed out and was retried)
+        bus = _bus(emu, robot, latency_ms=PATIENT_LATENCY_MS)
         try:
             controller = Controller(WalkConfig(), robot)
             backend = DynamixelBackend(bus, robot, controller.dt, clock=EmulatorClock(emu))
