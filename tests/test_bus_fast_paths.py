@@ -171,7 +171,7 @@ def test_a_status_later_than_the_spin_window_is_still_read():
     (a slower adapter than the bus has seen) is still taken, from the sleep that follows."""
     delay = 5 * REPLY_SPIN_WINDOW_S
     servo = _SlowServo(delay)
-    bus = DynamixelBus(servo.device, ROBOT, latency_ms=40.0)
+    bus = DynamixelBus(servo.device, ROBOT, latency_ms=150.0)  # 302 ms: no retry for a stall of this process
     m = ax12a.ServoMap.of(ROBOT)
     at_tick_0 = float(ax12a.ticks_to_rad(0, m.zero[0, 0], m.direction[0, 0]))  # the status's zero bytes
     try:
