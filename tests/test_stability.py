@@ -17,8 +17,10 @@ from hexcpg.errors import ParameterError, ShapeError
 from hexcpg.stability import (
     GEOMETRY_TOL_M,
     NO_SUPPORT_MARGIN_M,
+    TRACE_CHUNK_TICKS,
     Margins,
     StabilityTrace,
+    _inside_margins,
     margins,
     stability_trace,
     support_polygon,
@@ -413,3 +415,73 @@ def test_the_printed_quadruped_matrix_is_unstable_through_the_default_mapping_to
     assert -0.025 < quad.stability.margin_min_m < -0.005  # the COG a centimetre or two outside
     assert wave.stability.statically_stable and wave.stability.margin_min_m > 0.02
     assert max(abs(d - 5 / 6) for d in wave.duty_factor.values()) <= 0.03
+
+
+six_feet_stance = st.one_of(
+    feet_and_contact(6).flatmap(lambda fd: st.tuples(st.just(fd[0]), st.just(fd[1]), point)),
+    cog_inside(6),
+    # the COG inside a polygon of some of the six feet, the others in the air anywhere
+    st.tuples(cog_inside(4), st.lists(point, min_size=2, max_size=2)).map(
+        lambda s: (np.vstack([s[0][0], s[1]]), np.array([True] * 4 + [False] * 2), s[0][2])
+    ),
+)
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.lists(six_feet_stance, min_size=1, max_size=6), angle)
+def test_the_trace_of_all_ticks_at_once_is_the_margins_tick_by_tick(stances, heading):
+    # stability_trace solves the ticks whose COG is strictly inside without building hulls;
+    # margins() builds each hull. Tolerance as in the rigid-motion test (well-posed stances).
+    assume(all(well_posed(f, d, c) for f, d, c in stances))
+    feet = np.stack([f for f, _, _ in stances])
+    down = np.stack([d for _, d, _ in stances])
+    cog = np.stack([c for _, _, c in stances])
+    tr = stability_trace(feet, down, cog, heading)
+    for k, (f, d, c) in enumerate(stances):
+        m = margins(f, d, c, heading)
+        assert tr.n_support[k] == m.n_support
+        for got, want in ((tr.front_m, m.front_m), (tr.rear_m, m.rear_m), (tr.longitudinal_m, m.longitudinal_m)):
+            assert got[k] == pytest.approx(want, abs=1e-9), (k, f, d, c)
+
+
+def test_the_trace_of_a_walk_and_its_degenerate_ticks_are_the_margins_tick_by_tick():
+    # a real walk's stances (3 to 6 feet down), then the cases the fast path must leave to
+    # margins(): two feet, three in a line, the COG on an edge, coincident feet, none down
+    from hexcpg.experiments.kinematic_walk import kinematic_walk
+
+    for gait in ("tripod", "quadruped", "wave"):
+        log = kinematic_walk(gait, cycles=2).log
+        feet, down = log.foot[:, :, :2], ~log.swing
+        tr = stability_trace(feet, down, (0.0, 0.0), 0.0)
+        want = np.array([margins(feet[k], down[k]).longitudinal_m for k in range(len(down))])
+        assert np.max(np.abs(tr.longitudinal_m - want)) < 1e-12, gait
+        reps = TRACE_CHUNK_TICKS // len(down) + 2  # the same walk again and again, over a chunk's end
+        long = stability_trace(np.tile(feet, (reps, 1, 1)), np.tile(down, (reps, 1)))
+        assert np.array_equal(long.longitudinal_m, np.tile(tr.longitudinal_m, reps))
+        # statically stable at every tick, so every tick is one the hull-free path solves
+        assert (
+            tr.margin_min_m > 1e-3
+            and _inside_margins(feet, down, np.zeros((len(down), 2)), np.array([1.0, 0]))[2].all()
+        )
+    line = RECT.copy()
+    line[:3] = [[0.2, 0.0], [0.0, 0.0], [-0.2, 0.0]]  # three feet down on the centre line
+    odd = [
+        (RECT, np.array([True, True, False, False, False, False]), (0.0, 0.0)),
+        (line, np.array([True, True, True, False, False, False]), (0.0, 0.0)),
+        (line, np.array([True, True, True, False, False, False]), (0.0, 0.1)),
+        (RECT, RECT_DOWN, (0.2, 0.0)),  # on the front edge
+        (RECT, RECT_DOWN, (0.3, 0.05)),  # outside
+        (np.repeat(RECT[:1], 6, axis=0), np.ones(6, bool), (0.0, 0.0)),  # all six feet at one point
+        (RECT, np.zeros(6, bool), (0.0, 0.0)),
+    ]
+    tr = stability_trace(np.stack([f for f, _, _ in odd]), np.stack([d for _, d, _ in odd]), [c for _, _, c in odd])
+    for k, (f, d, c) in enumerate(odd):
+        m = margins(f, d, c)
+        assert (tr.front_m[k], tr.rear_m[k], tr.longitudinal_m[k]) == (m.front_m, m.rear_m, m.longitudinal_m), k
+    solved = _inside_margins(
+        np.stack([f for f, _, _ in odd]),
+        np.stack([d for _, d, _ in odd]),
+        np.array([c for _, _, c in odd]),
+        np.array([1.0, 0]),
+    )[2]
+    assert not solved.any()  # each is left to margins()

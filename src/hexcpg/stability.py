@@ -54,6 +54,11 @@ NO_SUPPORT_MARGIN_M = -1.0
 # coordinates), far below anything physical.
 GEOMETRY_TOL_M = 1e-12
 
+# :func:`stability_trace` solves this many ticks at a time: with six feet its arrays take
+# about 3 kB a tick (30 pairs x 6 feet x 2 floats, and their products), so ~12 MB a chunk
+# whatever the walk's length (``hexcpg sim`` records up to 500,000 ticks).
+TRACE_CHUNK_TICKS = 4096
+
 
 @dataclass(frozen=True)
 class Margins:
@@ -244,6 +249,49 @@ def _margins(feet: np.ndarray, down: np.ndarray, c: np.ndarray, u: np.ndarray) -
     return Margins(neg, neg, neg, n_support)
 
 
+def _inside_margins(
+    feet: np.ndarray, down: np.ndarray, c: np.ndarray, u: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Front and rear margins of every tick at once where the COG is strictly inside the
+    support polygon: ``(front, rear, solved)``, each (T,); a tick not ``solved`` (fewer than
+    3 feet down, the feet on one line, the COG within :data:`GEOMETRY_TOL_M` of the boundary
+    or outside) is left to :func:`_margins`.
+
+    No hull is built. A line through two feet on the ground with every foot on the ground on
+    its left (to within the tolerance) is a supporting line of the polygon: the polygon is the
+    intersection of their left half-planes, and its edges are among them. So the COG is inside
+    when it is inside every supporting line, and the centre line leaves the polygon ahead
+    where it first leaves one of their half-planes (a supporting line that is not an edge is
+    never met first). With n feet that is n (n - 1) ordered pairs a tick, in one array
+    operation for all ticks rather than a hull a tick."""
+    T, n = down.shape
+    if n < 3:
+        return np.zeros(T), np.zeros(T), np.zeros(T, dtype=bool)
+    i, j = (a.ravel() for a in np.nonzero(~np.eye(n, dtype=bool)))
+    d = feet[:, j] - feet[:, i]  # (T, P, 2): each pair's direction
+    length = np.hypot(d[..., 0], d[..., 1])
+    rel = feet[:, None, :, :] - feet[:, i, None, :]  # (T, P, n, 2): every foot from the pair's first
+    side = d[..., None, 0] * rel[..., 1] - d[..., None, 1] * rel[..., 0]  # (T, P, n): left > 0, x length
+    left = np.all(~down[:, None, :] | (side >= -GEOMETRY_TOL_M * length[..., None]), axis=2)
+    support = down[:, i] & down[:, j] & (length > 0) & left
+    with np.errstate(divide="ignore", invalid="ignore"):
+        to_c = c[:, None, :] - feet[:, i]
+        slack = (d[..., 0] * to_c[..., 1] - d[..., 1] * to_c[..., 0]) / length  # m, COG inside each line
+        along = (d[..., 1] * u[0] - d[..., 0] * u[1]) / length  # the outward normal . u
+        ahead = np.where(support & (along > 0), slack / along, np.inf)
+        behind = np.where(support & (along < 0), slack / -along, np.inf)
+    inner = np.min(np.where(support, slack, np.inf), axis=1)
+    front, rear = np.min(ahead, axis=1), np.min(behind, axis=1)
+    solved = (
+        (np.count_nonzero(down, axis=1) >= 3)
+        & np.isfinite(inner)
+        & (inner > GEOMETRY_TOL_M)
+        & np.isfinite(front)
+        & np.isfinite(rear)
+    )
+    return np.where(solved, front, 0.0), np.where(solved, rear, 0.0), solved
+
+
 def margins(
     feet_xy: np.ndarray, contact: np.ndarray, cog_xy: ArrayLike = (0.0, 0.0), heading_rad: float = 0.0
 ) -> Margins:
@@ -306,11 +354,16 @@ def stability_trace(
         raise ShapeError("cog_xy", np.shape(cog_xy), f"(2,) or ({T}, 2) of finite numbers")
     h = _check_heading(heading_rad)
     u = np.array([np.cos(h), np.sin(h)])
-    ticks = [_margins(feet[k], down[k], c[k], u) for k in range(T)]
-    front = np.array([m.front_m for m in ticks])
-    rear = np.array([m.rear_m for m in ticks])
-    lon = np.array([m.longitudinal_m for m in ticks])
-    n_support = np.array([m.n_support for m in ticks], dtype=int)
+    parts = [
+        _inside_margins(feet[s], down[s], c[s], u)
+        for s in (slice(a, a + TRACE_CHUNK_TICKS) for a in range(0, T, TRACE_CHUNK_TICKS))
+    ]
+    front, rear, solved = (np.concatenate(p) for p in zip(*parts))
+    n_support = np.count_nonzero(down, axis=1).astype(int)
+    for t in np.flatnonzero(~solved):  # the COG on or outside the polygon, or a degenerate one
+        m = _margins(feet[t], down[t], c[t], u)
+        front[t], rear[t] = m.front_m, m.rear_m
+    lon = np.minimum(front, rear)
     for arr in (front, rear, lon, n_support):
         arr.setflags(write=False)
     k = int(np.argmin(lon))
