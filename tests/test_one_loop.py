@@ -468,15 +468,17 @@ def test_a_signal_in_a_library_walk_ends_it_at_the_stand_and_goes_on_to_the_call
 
 
 class _KillsItselfAt:
-    """An observer that sends this process ``sig`` at tick ``k`` and then goes on with its
-    tick: what it records after the kill is the part a signal landing mid-tick would lose."""
+    """An observer that sends this process ``sig`` (``times`` times) at tick ``k`` and then
+    goes on with its tick: what it records after the kill is the part a signal landing
+    mid-tick would lose."""
 
-    def __init__(self, k, sig):
-        self.k, self.sig, self.finished = k, sig, []
+    def __init__(self, k, sig, times=1):
+        self.k, self.sig, self.times, self.finished = k, sig, times, []
 
     def on_tick(self, k, obs, action):
         if k == self.k:
-            os.kill(os.getpid(), self.sig)  # the handler runs before os.kill returns
+            for _ in range(self.times):
+                os.kill(os.getpid(), self.sig)  # the handler runs before os.kill returns
         self.finished.append(k)
 
     def close(self):
@@ -526,3 +528,20 @@ def test_a_lost_servo_holds_even_when_ctrl_c_came_during_its_transaction():
         res = run(be, c, 5.0, signals=signals)
     assert res.ending == "hold" and "watchdog hold" in res.reason and res.failed == "17", res
     assert signals.received == ["SIGINT"] and res.ticks == 50
+
+
+@pytest.mark.parametrize("times, finished, ending", [(2, True, "hold"), (3, False, "hold")])
+def test_a_second_signal_in_the_tick_holds_and_a_third_stops_the_tick_at_once(times, finished, ending):
+    # two: the tick completes, then the run stops now, in a hold (as a second Ctrl-C on the way
+    # to the stand does); three: raised where it lands (a tick stuck in a write still stops)
+    from hexcpg.io.signals import StopSignals
+
+    c = Controller(WalkConfig(duration_s=5.0), ROBOT)
+    killer = _KillsItselfAt(40, signal.SIGINT, times=times)
+    with StopSignals() as signals:
+        be = KinematicBackend(ROBOT, c.dt)
+        res = run(be, c, 5.0, [killer], signals=signals)
+    assert (killer.finished[-1] == 40) == finished and killer.finished[-1] == (40 if finished else 39)
+    assert res.ending == ending and res.signal == "SIGINT" and "holding" in res.reason, res
+    assert np.max(np.abs(be.q - c.q_stand)) > 1e-3  # held where it was, not walked back to the stand
+    assert signals.received == ["SIGINT"] * times

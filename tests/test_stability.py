@@ -473,15 +473,21 @@ def test_the_trace_of_a_walk_and_its_degenerate_ticks_are_the_margins_tick_by_ti
         (RECT, RECT_DOWN, (0.3, 0.05)),  # outside
         (np.repeat(RECT[:1], 6, axis=0), np.ones(6, bool), (0.0, 0.0)),  # all six feet at one point
         (RECT, np.zeros(6, bool), (0.0, 0.0)),
+        # a foot 4e-13 m inside the edge between its neighbours (the hull drops it; a line
+        # through it would cut a sliver off), the heading 1e-6 rad off that edge
+        (np.array([[-1, 0], [0, 4e-13], [1, 0], [1, 1], [-1, 1], [0, 1]]), np.ones(6, bool), (0.5, 1e-7)),
     ]
-    tr = stability_trace(np.stack([f for f, _, _ in odd]), np.stack([d for _, d, _ in odd]), [c for _, _, c in odd])
+    heading = -1e-6
+    tr = stability_trace(
+        np.stack([f for f, _, _ in odd]), np.stack([d for _, d, _ in odd]), [c for _, _, c in odd], heading
+    )
     for k, (f, d, c) in enumerate(odd):
-        m = margins(f, d, c)
+        m = margins(f, d, c, heading)
         assert (tr.front_m[k], tr.rear_m[k], tr.longitudinal_m[k]) == (m.front_m, m.rear_m, m.longitudinal_m), k
     solved = _inside_margins(
         np.stack([f for f, _, _ in odd]),
         np.stack([d for _, d, _ in odd]),
         np.array([c for _, _, c in odd]),
-        np.array([1.0, 0]),
+        np.array([np.cos(heading), np.sin(heading)]),
     )[2]
     assert not solved.any()  # each is left to margins()

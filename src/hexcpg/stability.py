@@ -58,6 +58,9 @@ GEOMETRY_TOL_M = 1e-12
 # about 3 kB a tick (30 pairs x 6 feet x 2 floats, and their products), so ~12 MB a chunk
 # whatever the walk's length (``hexcpg sim`` records up to 500,000 ticks).
 TRACE_CHUNK_TICKS = 4096
+# ... and only up to this many feet: its arrays grow as n^3 (and beyond ~20 feet it is slower
+# than a hull a tick); a robot with more legs takes the per-tick code.
+AT_ONCE_MAX_FEET = 8
 
 
 @dataclass(frozen=True)
@@ -254,8 +257,9 @@ def _inside_margins(
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Front and rear margins of every tick at once where the COG is strictly inside the
     support polygon: ``(front, rear, solved)``, each (T,); a tick not ``solved`` (fewer than
-    3 feet down, the feet on one line, the COG within :data:`GEOMETRY_TOL_M` of the boundary
-    or outside) is left to :func:`_margins`.
+    3 feet down, the feet on one line, a foot within :data:`GEOMETRY_TOL_M` of an edge, the COG
+    within it of the boundary or outside, more than :data:`AT_ONCE_MAX_FEET` feet) is left to
+    :func:`_margins`.
 
     No hull is built. A line through two feet on the ground with every foot on the ground on
     its left (to within the tolerance) is a supporting line of the polygon: the polygon is the
@@ -265,25 +269,33 @@ def _inside_margins(
     never met first). With n feet that is n (n - 1) ordered pairs a tick, in one array
     operation for all ticks rather than a hull a tick."""
     T, n = down.shape
-    if n < 3:
+    if not 3 <= n <= AT_ONCE_MAX_FEET:
         return np.zeros(T), np.zeros(T), np.zeros(T, dtype=bool)
     i, j = (a.ravel() for a in np.nonzero(~np.eye(n, dtype=bool)))
+    others = (np.arange(n) != i[:, None]) & (np.arange(n) != j[:, None])  # (P, n): neither of the pair
     d = feet[:, j] - feet[:, i]  # (T, P, 2): each pair's direction
     length = np.hypot(d[..., 0], d[..., 1])
-    rel = feet[:, None, :, :] - feet[:, i, None, :]  # (T, P, n, 2): every foot from the pair's first
-    side = d[..., None, 0] * rel[..., 1] - d[..., None, 1] * rel[..., 0]  # (T, P, n): left > 0, x length
-    left = np.all(~down[:, None, :] | (side >= -GEOMETRY_TOL_M * length[..., None]), axis=2)
-    support = down[:, i] & down[:, j] & (length > 0) & left
     with np.errstate(divide="ignore", invalid="ignore"):
-        to_c = c[:, None, :] - feet[:, i]
-        slack = (d[..., 0] * to_c[..., 1] - d[..., 1] * to_c[..., 0]) / length  # m, COG inside each line
-        along = (d[..., 1] * u[0] - d[..., 0] * u[1]) / length  # the outward normal . u
+        e = d / length[..., None]  # unit directions (NaN for coincident feet, never support)
+    rel = feet[:, None, :, :] - feet[:, i, None, :]  # (T, P, n, 2): every foot from the pair's first
+    side = e[..., None, 0] * rel[..., 1] - e[..., None, 1] * rel[..., 0]  # (T, P, n), m: left > 0
+    down_k = down[:, None, :] & others
+    left = np.all(~down_k | (side >= -GEOMETRY_TOL_M), axis=2)
+    support = down[:, i] & down[:, j] & (length > 0) & left
+    # a foot on the ground within the tolerance on the wrong side of a supporting line: the hull
+    # drops it as collinear, but this line would cut a sliver off the polygon; the hull decides
+    sliver = np.any(support[..., None] & down_k & (side < 0.0), axis=(1, 2))
+    to_c = c[:, None, :] - feet[:, i]
+    slack = e[..., 0] * to_c[..., 1] - e[..., 1] * to_c[..., 0]  # m, the COG inside each line
+    along = e[..., 1] * u[0] - e[..., 0] * u[1]  # the outward normal . u
+    with np.errstate(divide="ignore", invalid="ignore"):
         ahead = np.where(support & (along > 0), slack / along, np.inf)
         behind = np.where(support & (along < 0), slack / -along, np.inf)
     inner = np.min(np.where(support, slack, np.inf), axis=1)
     front, rear = np.min(ahead, axis=1), np.min(behind, axis=1)
     solved = (
         (np.count_nonzero(down, axis=1) >= 3)
+        & ~sliver
         & np.isfinite(inner)
         & (inner > GEOMETRY_TOL_M)
         & np.isfinite(front)

@@ -220,6 +220,9 @@ def run(
     except KeyboardInterrupt as exc:
         stop_signal = signal_of(exc)
         reason = f"stopped by the user ({stop_signal})"
+        if signals is not None and signals.repeated:  # a second signal before the stop began: stop now
+            hold = True
+            reason += f", then {signals.received[1]}: holding"
     finally:
         stopped_at = time.monotonic()
         wall = time.perf_counter() - wall0

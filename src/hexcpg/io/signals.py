@@ -6,10 +6,11 @@ that lands inside a dynamixel-sdk read leaves the SDK's port "in use"
 fails. :class:`StopSignals` turns SIGINT, SIGTERM and SIGHUP into one
 :class:`StopRequested` (a ``KeyboardInterrupt``, which the loop turns into a stop at the
 stand), but only *between* transactions: inside ``with signals.critical:`` the signal
-waits, and is raised when the transaction ends. Only the first signal is raised; later
-ones are recorded, and a backend on its way to the stand that sees one holds instead (a
-second Ctrl-C means "stop now"). A backend's stop disarms the handler (:meth:`disarm`), so
-no signal interrupts the way back.
+waits, and is raised when the transaction ends (the third signal that comes meanwhile is
+raised at once, wherever it lands: :data:`FORCE_AFTER_SIGNALS`). Only the first stop is
+raised; later signals are recorded, and a second one means "stop now": the run ends in a hold,
+and a backend on its way to the stand that sees one holds instead. A backend's stop disarms
+the handler (:meth:`disarm`), so no signal interrupts the way back.
 
 The one loop (:func:`hexcpg.io.loop.run`) runs each whole tick inside ``signals.critical``
 as well, so a stop lands between ticks: never inside the controller's arithmetic, nor
@@ -29,6 +30,10 @@ from types import FrameType, TracebackType
 from typing import Any
 
 STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
+# The third stop signal that comes while the first still waits for a transaction or a tick to end
+# is raised where it lands: a tick stuck in a write to a stalled pipe still stops. (The stop then
+# clears the SDK's busy flag, ``DynamixelBus.reset_port``, before its own packets.)
+FORCE_AFTER_SIGNALS = 3
 SIGNAL_EXIT_BASE = 128  # POSIX shells: a command ended by signal N exits 128 + N (SIGINT 130, SIGTERM 143, SIGHUP 129)
 
 
@@ -115,8 +120,10 @@ class StopSignals:
 
     def _handle(self, signum: int, frame: FrameType | None) -> None:
         self.received.append(signal.Signals(signum).name)
-        if self.raised or self._depth:
-            return  # inside a transaction the stop waits for its end; after the first, none is raised
+        if self.raised:
+            return  # after the first stop, none is raised
+        if self._depth and len(self.received) < FORCE_AFTER_SIGNALS:
+            return  # inside a transaction (or a tick) the stop waits for its end
         if _in_finalizer(frame):
             return  # Python drops an exception raised in a __del__: the stop waits for the next transaction's end
         self.raised = True
