@@ -34,3 +34,11 @@ def _short_gil_switch_interval():
     sys.setswitchinterval(2e-4)
     yield
     sys.setswitchinterval(old)
+
+
+@pytest.fixture
+def patient_sdk(monkeypatch):
+    """The raw dynamixel-sdk beside an in-process emulator: see tests/sdk_helpers.py."""
+    import sdk_helpers
+
+    sdk_helpers.patient_sdk(monkeypatch)

@@ -16,6 +16,12 @@ SDK_LATENCY_MS = 40
 PATIENT_LATENCY_MS = 150  # a 302 ms timeout: answers stalled 100+ ms on a busy VM pass
 
 
+def patient_sdk(monkeypatch):
+    """Every call of the raw SDK waits 302 ms for its answer (``PATIENT_LATENCY_MS``): at the
+    SDK's default 34 ms a CI run's stall timed out a ping that the emulator answered."""
+    monkeypatch.setattr(sdk_port, "LATENCY_TIMER", PATIENT_LATENCY_MS)
+
+
 @contextmanager
 def expect_silence():
     """The short timeout (82 ms), for calls expected to time out (or to fail fast)."""

@@ -18,9 +18,8 @@ import time
 from contextlib import contextmanager, nullcontext
 
 import dynamixel_sdk as sdk
-import dynamixel_sdk.port_handler as sdk_port
 import pytest
-from sdk_helpers import PATIENT_LATENCY_MS, expect_silence
+from sdk_helpers import expect_silence
 
 from hexcpg.ax12a import (
     AX12A_RAD_PER_TICK,
@@ -44,17 +43,12 @@ from hexcpg.hardware.emulator import (
 )
 
 # timed on the wall clock (real-time emulator, subprocesses, browser): runs alone, after the parallel part
-pytestmark = pytest.mark.wallclock
+pytestmark = [pytest.mark.wallclock, pytest.mark.usefixtures("patient_sdk")]
 
 BAUD = 1_000_000
 DELAY_RAW = REG["return_delay_time"].default  # 250 -> 500 us
 ROBOT_IDS = list(range(1, 25))
 A = {name: REG[name].address for name in REG}
-
-
-@pytest.fixture(autouse=True)
-def patient_sdk(monkeypatch):
-    monkeypatch.setattr(sdk_port, "LATENCY_TIMER", PATIENT_LATENCY_MS)
 
 
 @contextmanager

@@ -1,10 +1,9 @@
 """Protocol 2.0 on the emulator, through the real dynamixel-sdk and hexcpg's driver (issue 12)."""
 
 import dynamixel_sdk as sdk
-import dynamixel_sdk.port_handler as sdk_port
 import numpy as np
 import pytest
-from sdk_helpers import PATIENT_LATENCY_MS, SDK_LATENCY_MS
+from sdk_helpers import PATIENT_LATENCY_MS, expect_silence
 
 from hexcpg.ax12a import OverloadError
 from hexcpg.hardware import protocol2 as p2
@@ -15,20 +14,12 @@ from hexcpg.robots import resolve_robot
 from hexcpg.servos import servo_model
 
 # timed on the wall clock (real-time emulator, subprocesses, browser): runs alone, after the parallel part
-pytestmark = pytest.mark.wallclock
+pytestmark = [pytest.mark.wallclock, pytest.mark.usefixtures("patient_sdk")]
 
 XL430 = resolve_robot("xl430-hexapod")
 MODEL = servo_model("XL430-W250")
 # see tests/test_hw_runner.py: the emulator answers from a thread of this loaded process
 TEST_LATENCY_MS = 60.0
-
-
-@pytest.fixture(autouse=True)
-def patient_sdk(monkeypatch):
-    """The raw SDK's reads, beside the emulator's thread in this process, wait 302 ms
-    (LATENCY_TIMER 150, as tests/test_hw_emulator.py does): at the SDK's default 34 ms a CI
-    run's stall timed out a ping that the emulator answered."""
-    monkeypatch.setattr(sdk_port, "LATENCY_TIMER", PATIENT_LATENCY_MS)
 
 
 def _sdk_port(emu):
@@ -46,8 +37,8 @@ def test_the_sdk_pings_all_18_servos_and_gets_the_catalogues_model_number():
             assert {sid: a[1:] for sid, a in answers.items()} == dict.fromkeys(answers, (sdk.COMM_SUCCESS, 0))
             assert {a[0] for a in answers.values()} == {MODEL.model_number} == {1060}
             # no servo answers an ID that is not on the bus
-            sdk_port.LATENCY_TIMER = SDK_LATENCY_MS  # an answer that never comes: 82 ms, not 302
-            assert handler.ping(port, 99)[1] == sdk.COMM_RX_TIMEOUT
+            with expect_silence():  # an answer that never comes: 82 ms, not 302
+                assert handler.ping(port, 99)[1] == sdk.COMM_RX_TIMEOUT
         finally:
             port.closePort()
 

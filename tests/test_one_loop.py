@@ -501,20 +501,19 @@ def test_a_real_signal_ends_the_walk_between_ticks_never_inside_one(tmp_path, si
     assert len(load_log(log).t) == 41  # ... its telemetry line included, after the observer that was hit
 
 
-class _FaultAfterSignal(KinematicBackend):
+class _FaultAfterSignal(_FailingBackend):
     """The ideal robot whose 51st read gets Ctrl-C inside a bus transaction, and then loses a servo."""
 
     def __init__(self, robot, dt, signals):
-        super().__init__(robot, dt)
-        self.signals, self.reads = signals, 0
+        super().__init__(robot, dt, BackendFault("servo 17 (R2 joint 1): no status packet", failed="17"))
+        self.signals = signals
 
     def read(self):
-        self.reads += 1
-        if self.reads == 51:
-            with self.signals.critical:
-                os.kill(os.getpid(), signal.SIGINT)
-                raise BackendFault("servo 17 (R2 joint 1): no status packet", failed="17")
-        return super().read()
+        if self.reads + 1 < 51:
+            return super().read()
+        with self.signals.critical:
+            os.kill(os.getpid(), signal.SIGINT)
+            return super().read()  # the 51st: the fault
 
 
 def test_a_lost_servo_holds_even_when_ctrl_c_came_during_its_transaction():

@@ -174,7 +174,7 @@ def run(
     if abs(backend.dt_s - dt) > 1e-12:
         raise ParameterError("control period", backend.dt_s, f"the controller's {dt:g} s")
     observers, sources = list(observers), list(sources)
-    tick_guard = (signals if signals is not None else NoSignals()).critical
+    signals = signals if signals is not None else NoSignals()
     n = int(round(duration_s / dt))
     starts, work, busy = np.zeros(n), np.zeros(n), np.zeros(n)
     reason, failed, hold, rejected, done, stop_signal = "completed", None, False, 0, 0, None
@@ -188,7 +188,7 @@ def run(
         # that overran leave fewer ticks in it, and RunResult.overruns counts them
         t_end = backend.now() + duration_s - 0.5 * dt if backend.realtime else math.inf
         for k in range(n):
-            with tick_guard:  # a stop signal waits for the end of the tick
+            with signals.critical:  # a stop signal waits for the end of the tick
                 t0, w0 = backend.now(), time.perf_counter()
                 if t0 >= t_end:
                     break
@@ -220,7 +220,7 @@ def run(
     except KeyboardInterrupt as exc:
         stop_signal = signal_of(exc)
         reason = f"stopped by the user ({stop_signal})"
-        if signals is not None and signals.repeated:  # a second signal before the stop began: stop now
+        if signals.repeated:  # a second signal before the stop began: stop now
             hold = True
             reason += f", then {signals.received[1]}: holding"
     finally:

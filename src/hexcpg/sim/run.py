@@ -31,6 +31,7 @@ from ..stability import stability_trace
 from .backend import MujocoBackend
 from .mjcf import Terrain, build_model, parse_terrain, standing_height_m
 from .servo import SERVO_KP_NM_PER_RAD
+from .video import every_n_ticks
 
 FALL_HEIGHT_FRACTION = 0.5  # fell: base lower than this fraction of the standing height
 FALL_TILT_DEG = 45.0  # ... or tilted more than this
@@ -295,7 +296,7 @@ def simulate_walk(
     observers = [*observers, *built]
     dt = controller.dt
     n = int(round(cfg.walk.duration_s / dt))
-    every = max(1, int(round(cfg.walk.control_hz / cfg.video_fps))) if cfg.video_fps else 0
+    every = every_n_ticks(cfg.walk.control_hz, cfg.video_fps) if cfg.video_fps else 0
     truth = GroundTruth(backend, terrain, robot, n, every)
     result = run(
         backend, controller, cfg.walk.duration_s, [*observers, truth], sources, signals=signals
