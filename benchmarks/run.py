@@ -2,7 +2,9 @@
 
 Every figure is a ratio against a baseline measured in the same run; the absolute
 numbers are printed beside it. Results go to stdout and, as JSON, to
-``benchmarks/results.json``. Run on one core: ``taskset -c 0 python benchmarks/run.py``.
+``benchmarks/results.json``, each section with its own provenance (``provenance.py``: date,
+commit, library versions, cores allowed, load average before and after), so ``--only``
+re-measures some sections and leaves the others', figures and provenance, as they were.
 """
 
 from __future__ import annotations
@@ -10,7 +12,6 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import platform
 import statistics
 import time
 from pathlib import Path
@@ -303,16 +304,6 @@ def bench_bus(quick: bool) -> dict:
     return out
 
 
-def _cpu() -> str:
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor()
-
-
 CORE = {
     "batch": bench_batch,
     "single_step": bench_single,
@@ -322,15 +313,33 @@ CORE = {
 }
 
 
+def _extra_modules() -> list:
+    from report import extra_modules  # benchmarks/report.py
+
+    return extra_modules()
+
+
 def sections() -> dict:
     """Every benchmark section: the core ones above plus each ``benchmarks/bench_*.py`` module,
     which defines ``NAME``, ``run(quick) -> dict`` and ``rows(result) -> list`` (see report.py)."""
-    from report import extra_modules
-
     found = dict(CORE)
-    for mod in extra_modules():
+    for mod in _extra_modules():
         found[mod.NAME] = mod.run
     return found
+
+
+def measure(res: dict, chosen: dict, quick: bool, libraries: dict) -> dict:
+    """Run each of ``chosen`` (name -> ``run(quick)``) into ``res`` with its own provenance record;
+    every other section of ``res``, figures and provenance, stays as it was."""
+    import provenance  # benchmarks/provenance.py
+
+    res.pop("machine", None)  # the one machine block of old runs: now each section has its own provenance
+    res.setdefault("provenance", {})
+    for name, fn in chosen.items():
+        before = provenance.start()
+        res[name] = fn(quick)
+        res["provenance"][name] = provenance.record(before, quick, libraries.get(name, ()))
+    return res
 
 
 def main() -> None:
@@ -345,29 +354,15 @@ def main() -> None:
     from hexcpg.sim.video import ensure_offscreen_gl
 
     ensure_offscreen_gl()  # before mujoco is imported: the video section renders offscreen
-    import mujoco
-    import numba
-
     avail = sections()
+    libraries = {mod.NAME: tuple(getattr(mod, "LIBRARIES", ())) for mod in _extra_modules()}
     chosen = [s for s in args.only.split(",") if s] or list(avail)
     unknown = [s for s in chosen if s not in avail]
     if unknown:
         ap.error(f"unknown section(s) {', '.join(unknown)}; allowed: {', '.join(avail)}")
     out = Path(__file__).with_name("results.json")
     res = json.loads(out.read_text()) if args.only and out.exists() else {}
-    res["machine"] = {
-        "platform": platform.platform(),
-        "processor": _cpu(),
-        "python": platform.python_version(),
-        "numpy": np.__version__,
-        "numba": numba.__version__,
-        "mujoco": mujoco.__version__,
-        "cores_allowed": len(os.sched_getaffinity(0)),
-        "date": time.strftime("%Y-%m-%d"),
-        "quick": args.quick,
-    }
-    for name in chosen:
-        res[name] = avail[name](args.quick)
+    measure(res, {name: avail[name] for name in chosen}, args.quick, libraries)
     tmp = out.with_suffix(".json.tmp")
     tmp.write_text(json.dumps(res, indent=2))
     os.replace(tmp, out)

@@ -24,3 +24,43 @@ def test_the_performance_page_is_the_rendering_of_the_results():
     # the comparison can fail: a result that changes changes the page
     results["single_step"]["network_step_median_us"] *= 2.0
     assert report.render(results) != page
+
+
+def _run_module():
+    import sys
+
+    sys.path.insert(0, str(ROOT / "benchmarks"))
+    spec = importlib.util.spec_from_file_location("hexcpg_bench_run", ROOT / "benchmarks" / "run.py")
+    assert spec is not None and spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_every_section_has_its_own_provenance_on_the_page():
+    report = _report()
+    results = json.loads((ROOT / "benchmarks" / "results.json").read_text())
+    assert "machine" not in results, "one machine block for every section: provenance is per section"
+    sections = [k for k in results if k != "provenance"]
+    missing = [k for k in sections if k not in results["provenance"]]
+    assert not missing, f"sections without provenance: {missing}"
+    for key in ("date", "commit", "libraries", "cores_allowed", "load_average_before", "load_average_after"):
+        assert all(key in results["provenance"][k] for k in sections), key
+    page = report.render(results)
+    results["provenance"]["sim"]["date"] = "1999-01-01"  # a planted change shows on the page
+    assert "| sim | 1999-01-01" in report.render(results) and "1999-01-01" not in page
+
+
+def test_an_only_run_leaves_the_other_sections_provenance_alone():
+    run = _run_module()
+    res = {
+        "machine": {"date": "old"},
+        "a": {"x": 1},
+        "b": {"x": 2},
+        "provenance": {"a": {"date": "2000-01-01"}, "b": {"date": "2000-01-01"}},
+    }
+    run.measure(res, {"b": lambda quick: {"x": 3}}, False, {"b": ("numpy",)})
+    assert res["a"] == {"x": 1} and res["provenance"]["a"] == {"date": "2000-01-01"}
+    assert res["b"] == {"x": 3} and res["provenance"]["b"]["date"] != "2000-01-01"
+    assert "numpy" in res["provenance"]["b"]["libraries"] and "machine" not in res
+    assert res["provenance"]["b"]["cores_allowed"] >= 1
