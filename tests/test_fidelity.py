@@ -2,12 +2,14 @@
 changes pattern as its coupling is scaled, how many legs are in the air, and the static margin
 against the one the gait's geometry allows."""
 
+import re
+
 import numpy as np
 import pytest
 
 from hexcpg.cpg.gaits import GAIT_NAMES, gait_network
 from hexcpg.cpg.network import CPGNetwork
-from hexcpg.cpg.report import COUPLING_GAINS, coupling_sweep, long_run
+from hexcpg.cpg.report import COUPLING_GAINS, LongRun, coupling_sweep, long_run
 from hexcpg.experiments.fidelity import gait_fidelity
 
 TRIPOD_GROUPS = [["L1", "L3", "R2"], ["L2", "R3", "R1"]]
@@ -117,3 +119,45 @@ def test_hexcpg_walk_prints_the_fidelity_of_its_walk(capsys):
     # a walk with a transition is not one gait's: no fidelity is claimed for it
     assert main(["walk", "--open-loop", "--transitions", "wave@4", "--duration", "8", "--json"]) == 0
     assert "fidelity" not in json.loads(capsys.readouterr().out)
+
+
+def _g6_disagreements(notes: str, lr: dict) -> list[str]:
+    """Where thesis-notes G6's figures differ from ``hexcpg gait``'s long run, to the digits the note prints."""
+    row = next(line for line in notes.splitlines() if line.startswith("| G6 |"))
+    after = row[row.index("After the transient") :]
+    found = {
+        "peak": (float(re.search(r"bursts up to \\\|y\\\| = (\d+)", after).group(1)), round(lr["peak"])),
+        "peak_ratio": (float(re.search(r"\((\d+)x a single", after).group(1)), round(lr["peak_ratio"])),
+        "period_s": (float(re.search(r"every \*\*([\d.]+) s", after).group(1)), round(lr["period_s"], 2)),
+        "quiet %": (
+            float(re.search(r"at rest .*? (\d+) % of the time", after).group(1)),
+            round(100 * lr["quiet_fraction"]),
+        ),
+        "transient peak": (float(re.search(r"\\\|y\\\| reaches (\d+)", row).group(1)), round(lr["peak_transient"])),
+    }
+    out = [f"{k}: notes {a:g}, gait {b:g}" for k, (a, b) in found.items() if a != b]
+    groups = " / ".join("{" + " ".join(g) + "}" for g in lr["groups"])
+    if f"grouped exactly {groups}" not in after or lr["anti_phase"] != ("anti-phase" in after):
+        out.append(f"groups: gait {groups}, anti-phase {lr['anti_phase']}")
+    return out
+
+
+def test_gait_reports_the_long_run_the_notes_give(capsys):
+    # issue 26 item 3: the printed tripod's transient passes the health limit, so `hexcpg gait`
+    # says what follows it (bounded, period, amplitude, grouping), and that is G6's figures
+    import json
+    from pathlib import Path
+
+    from hexcpg.cli import main
+
+    assert main(["gait", "tripod", "--preset", "thesis", "--json"]) == 0
+    lr = json.loads(capsys.readouterr().out)["long_run"]
+    assert lr["bounded"] and lr["groups"] == TRIPOD_GROUPS and lr["anti_phase"]
+    notes = (Path(__file__).resolve().parents[1] / "docs" / "thesis-notes.md").read_text()
+    assert _g6_disagreements(notes, lr) == []
+    planted = notes.replace("every **4.06 s**", "every **4.16 s**")  # the check can fail
+    assert _g6_disagreements(planted, lr) == ["period_s: notes 4.16, gait 4.06"]
+    text = LongRun(**lr).describe()  # the line the table prints
+    assert "bounded, bursts of |y| up to 430" in text and "every 4.058 s" in text and "{L1 L3 R2} / {L2 R3 R1}" in text
+    assert main(["gait", "tripod", "--json"]) == 0  # a healthy network needs no long run
+    assert "long_run" not in json.loads(capsys.readouterr().out)

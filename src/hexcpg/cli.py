@@ -227,7 +227,7 @@ def _x0(seed: int | None) -> np.ndarray | None:
 def cmd_gait(args: argparse.Namespace) -> None:
     from .cpg.gaits import gait_network, gait_spec
     from .cpg.network import simulate
-    from .cpg.report import analyse_run, single_amplitude
+    from .cpg.report import analyse_run, long_run, single_amplitude, transient_exceeds_limit
     from .cpg.theory import run_length_s
 
     if args.sequence:
@@ -247,6 +247,12 @@ def cmd_gait(args: argparse.Namespace) -> None:
         progress=_progress(f"{args.gait} ({args.preset})", not args.json),
     )
     rep = analyse_run(tr, spec, single_amplitude(net), args.gait, args.preset)
+    data, after = rep.to_dict(), ""
+    # what the notes measure (G6): the motion after a transient past the health limit
+    lr = long_run(net, x0=_x0(args.seed)) if transient_exceeds_limit(rep) else None
+    if lr is not None:
+        data["long_run"] = lr.to_dict()
+        after = f"\n  its {float(tr.t[-1]):.0f} s run passed the health limit; the long run, {lr.describe()}"
     if args.plot:
         from .plotting import plot_network_output
 
@@ -258,16 +264,23 @@ def cmd_gait(args: argparse.Namespace) -> None:
             last_s=min(tr.t[-1], 4 * rep.period_s) if rep.healthy else None,
         )
     word = "healthy" if rep.healthy else f"UNHEALTHY ({rep.reason})"
+    if lr is not None:  # the run's own period and amplitude are the transient's: say what follows it
+        word = f"UNHEALTHY (its transient passes the health limit: |y| {rep.amplitude:.0f})"
+        level = f"after the transient {'bounded' if lr.bounded else 'unbounded'}: "
+        size = f"period {lr.period_s:.3f} s, amplitude {lr.peak:.3f} ({lr.peak_ratio:.2f}x one oscillator)"
+    else:
+        level = ""
+        size = f"period {rep.period_s:.3f} s, amplitude {rep.amplitude:.3f} ({rep.amplitude_ratio:.2f}x one oscillator)"
     summary = (
         f"{args.gait} gait, {args.preset} preset: {word}\n"
-        f"  period {rep.period_s:.3f} s, amplitude {rep.amplitude:.3f} "
-        f"({rep.amplitude_ratio:.2f}x one oscillator)\n"
+        f"  {level}{size}\n"
         f"  swing order {rep.order_text() or '-'}; settles in {rep.settle_cycles:.1f} cycles\n"
         f"  phase vs L1: " + ", ".join(f"{k} {v:.3f}" for k, v in rep.phase.items()) + "\n"
         f"  intended {rep.intended}: max phase error {rep.max_phase_error:.3f} cycle -> "
         + ("matches" if rep.matches_intended else "does NOT match")
+        + after
     )
-    _emit(args, rep.to_dict(), summary)
+    _emit(args, data, summary)
 
 
 def cmd_sweep(args: argparse.Namespace) -> None:

@@ -230,6 +230,36 @@ class LongRun:
     groups: list[list[str]]
     anti_phase: bool
 
+    def to_dict(self) -> dict:
+        """JSON-ready; non-finite numbers become None."""
+        return {k: (None if isinstance(v, float) and not np.isfinite(v) else v) for k, v in asdict(self).items()}
+
+    def describe(self) -> str:
+        """One line: what the network does after its transient (the words of thesis-notes G6)."""
+        head = (
+            f"over {self.duration_s:.0f} s, after its {self.transient_s:.0f} s transient "
+            f"(peak |y| {self.peak_transient:.0f})"
+        )
+        if not self.bounded:
+            return f"{head}: unbounded (peak |y| {self.peak:.3g}, the limit {RUNAWAY_LIMIT:g})"
+        period = (
+            f"every {self.period_s:.3f} s (spread {100 * self.period_spread:.2f} %)"
+            if np.isfinite(self.period_s)
+            else "no period"
+        )
+        groups = " / ".join("{" + " ".join(g) + "}" for g in self.groups) or "-"
+        return (
+            f"{head}: bounded, bursts of |y| up to {self.peak:.0f} ({self.peak_ratio:.0f}x one oscillator) {period}, "
+            f"at rest (|y| < {QUIET_Y:g}) {100 * self.quiet_fraction:.0f} % of the time, legs grouped {groups}"
+            + (", in anti-phase" if self.anti_phase else "")
+        )
+
+
+def transient_exceeds_limit(report: GaitReport) -> bool:
+    """Whether a run's output passed the health limit (:data:`RUNAWAY_LIMIT`): then only a
+    :func:`long_run` says whether it settles after its transient, and into what."""
+    return not np.isfinite(report.amplitude) or report.amplitude > RUNAWAY_LIMIT
+
 
 def long_run(
     network: CPGNetwork,
