@@ -44,11 +44,18 @@ from ..errors import HexcpgError, ParameterError
 from ..legs import N_LEGS
 from ..robot import Robot, load_robot
 from .config import MAX_STEP_LENGTH_M, Command, WalkConfig
-from .feedback import FeedbackGains, FeedbackState, feedback_init, feedback_step
+from .feedback import FeedbackGains, FeedbackState, feedback_init, feedback_step, heading_rate
 from .mapping import Calibration, MapperState, strokes
 from .stand import check_stand
-from .tick_kernel import FLAG_INVALID, FLAG_POSITION, FLAG_UNREACHABLE, FLAG_VELOCITY, TickBuffers
-from .touch import JOINT1_TOUCH_SIGN, touch_direction_step
+from .tick_kernel import (
+    FLAG_INVALID,
+    FLAG_POSITION,
+    FLAG_UNREACHABLE,
+    FLAG_VELOCITY,
+    TickBuffers,
+    stroke_ends_kernel,
+)
+from .touch import JOINT1_TOUCH_SIGN, touch_tick
 from .walker import Tick, Walker, WalkerState, finish, make_walker_steps, walk_mapping
 
 TOUCH_SIGN = np.array(JOINT1_TOUCH_SIGN)
@@ -227,12 +234,15 @@ class Controller:
             plan = self._check(cmd, plan)
         self._old = self._target = self.walker
         self._use_new = np.ones(N_LEGS, bool)
+        self._all_new = True  # self._use_new.all(), kept beside it (the tick asks every time)
+        self._aep, self._pep = np.empty((N_LEGS, 3)), np.empty((N_LEGS, 3))  # the stroke's ends, each tick
         self._seeding: tuple[float, np.ndarray, float, float] | None = None
         self.k = 0
         self.stopped = False
         # load the compiled kernels now, not in the first tick (a paced loop would overrun)
         self.walker.tick(first)
-        touch_direction_step(np.zeros(N_LEGS), self._touch, TOUCH_SIGN)
+        touch_tick(np.zeros((N_LEGS, 1)), self._touch, TOUCH_SIGN)
+        self._lean_stroke(0.0)
 
     # -- building walkers ---------------------------------------------------------------
     def _build(self, gait: str, period_s: float | None) -> Built:
@@ -570,6 +580,7 @@ class Controller:
         new_walker, _ = self._build(gait, period)
         b = self._buf
         self._old, self._target, self._use_new = self.walker, new_walker, ~b.swing
+        self._all_new = bool(self._use_new.all())
         self.walker = _mixed(self._old, self._target, self._use_new)
         # re-anchor every leg on the ground so its new durations start now
         b.start_off[self._use_new] = b.offset[self._use_new]
@@ -577,6 +588,43 @@ class Controller:
         spec = gait_spec(gait, self.config.preset)
         self._seeding = (self._t, spec.target_phase(), new_walker.calibration.period_s, new_walker.network.params.u0)
         self.gait, self.period_s, self._switch = gait, period, None
+
+    def _lean_stroke(self, yaw_rate: float) -> tuple[np.ndarray, np.ndarray]:
+        """The ends (6, 3) m of the stroke in force turning at ``yaw_rate`` rad/s (the controller's
+        own buffers, rewritten each tick): ``feedback_step``'s stroke and ``Walker._ends``, compiled."""
+        w = self.walker
+        c = w.calibration
+        stroke_ends_kernel(
+            self._stroke_now, 0.0, yaw_rate, w.feet0, c.stance_s, w.mapping.centred, self._aep, self._pep
+        )
+        return self._aep, self._pep
+
+    def _feedback(
+        self, fs: FeedbackState, obs: Observation, touch: np.ndarray | None, walker: Walker
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
+        """Attitude or touch feedback (:func:`~.feedback.feedback_step`): P_0 (6, 3) m, the stroke's
+        ends (6, 3) m and the turning rad/s of this tick; a touchdown it finds goes into the buffers."""
+        ws = self.state if self.gains.touch and touch is not None else None  # touch feedback may end swings
+        feet_z = None
+        if ws is not None and obs.q is not None and np.isfinite(obs.q).all():
+            feet_z = walker.feet(obs.q)[:, 2] - walker.feet0[:, 2]
+        self._fs, ws_new, ov = feedback_step(
+            self.gains,
+            fs,
+            walker,
+            ws,
+            obs.rpy,
+            touch,
+            self.dt,
+            feet_z,
+            self.yaw_rate_rad_s,
+            stroke=self._stroke_now,
+            stroke_yaw_rate=0.0,
+        )
+        if ws_new is not ws and ws_new is not None:
+            self._load(replace(ws_new, cpg=self._cpg))
+        aep, pep = walker._ends(ov.stroke)
+        return ov.feet0, aep, pep, ov.yaw_rate_rad_s
 
     def step(self, obs: Observation) -> Action:
         """One tick: from what was measured to the next 24 joint commands."""
@@ -588,16 +636,18 @@ class Controller:
         if self._fs is None:  # hold the heading the IMU reads at the start (its bias cancels)
             self._fs = feedback_init(float(obs.rpy[2]) if obs.rpy is not None else 0.0)
         touch = None
-        if obs.load is not None and np.isfinite(obs.load[:, 0]).any():  # legs not read keep their state
-            self._touch = touch_direction_step(obs.load[:, 0], self._touch, TOUCH_SIGN)
-            touch = self._touch
+        if obs.load is not None:  # None where no leg was read: they keep their state
+            touch = touch_tick(obs.load, self._touch, TOUCH_SIGN)
+            if touch is not None:
+                self._touch = touch
         if self._switch is not None and b.swing[0] and b.phase_start[0] >= self._t - 1.5 * dt:
             if not self.defer_builds or self._switch in self._walkers:  # else at an onset after it is built
                 self._start_switch()
-        if not self._use_new.all():  # legs still finishing an old swing take the new rows at touchdown
+        if not self._all_new:  # legs still finishing an old swing take the new rows at touchdown
             landed = ~b.swing & ~self._use_new
             if landed.any():
                 self._use_new = self._use_new | landed
+                self._all_new = bool(self._use_new.all())
                 self.walker = _mixed(self._old, self._target, self._use_new)
         walker = self.walker
         feed = None
@@ -609,35 +659,22 @@ class Controller:
                 self._seeding = None
         turning = self._stroke_goal is not self._stroke_now
         ps0 = b.phase_start.copy() if turning else None
-        ws = None
-        if self.gains.touch and touch is not None:  # touch feedback reads and may end swings
-            ws = self.state
-        feet_z = None
-        if ws is not None and obs.q is not None and np.isfinite(obs.q).all():
-            feet_z = walker.feet(obs.q)[:, 2] - walker.feet0[:, 2]
-        self._fs, ws_new, ov = feedback_step(
-            self.gains,
-            self._fs,
-            walker,
-            ws,
-            obs.rpy,
-            touch,
-            dt,
-            feet_z,
-            self.yaw_rate_rad_s,
-            stroke=self._stroke_now,
-            stroke_yaw_rate=0.0,
-        )
-        if ws_new is not ws and ws_new is not None:
-            self._load(replace(ws_new, cpg=self._cpg))
+        if (self.gains.attitude and obs.rpy is not None) or (self.gains.touch and touch is not None):
+            feet0, aep, pep, rate = self._feedback(self._fs, obs, touch, walker)
             b = self._buf
+        else:  # the heading hold alone, or no feedback: its turning and the stroke's ends, compiled
+            yaw = float(obs.rpy[2]) if obs.rpy is not None else None
+            rate = heading_rate(self.gains, self._fs, yaw, self.yaw_rate_rad_s)
+            fs = self._fs
+            self._fs = FeedbackState(fs.attitude_i, fs.yaw_ref + self.yaw_rate_rad_s * dt, fs.ground_z)
+            feet0 = walker.feet0
+            aep, pep = self._lean_stroke(rate)
         swing0, q0, target0 = b.swing.copy(), b.q.copy(), b.target.copy()
-        aep, pep = walker._ends(ov.stroke)
         self._cpg = walker._kernel(
-            self._cpg, walker.consts, b, self._t, ov.feet0, aep, pep, _NO_FEED if feed is None else feed
+            self._cpg, walker.consts, b, self._t, feet0, aep, pep, _NO_FEED if feed is None else feed
         )
         self._t += dt
-        f = b.flags
+        f = b.flags.T.copy()  # one copy: the rows below are views of it
         tick = Tick(
             t=t,
             y=b.y_now.copy(),
@@ -647,9 +684,9 @@ class Controller:
             foot=b.foot.copy(),
             target=target0,
             error=b.err.copy(),
-            saturated=f[:, FLAG_VELOCITY] | f[:, FLAG_POSITION],
-            unreachable=f[:, FLAG_UNREACHABLE].copy(),
-            invalid=f[:, FLAG_INVALID].copy(),
+            saturated=f[FLAG_VELOCITY] | f[FLAG_POSITION],
+            unreachable=f[FLAG_UNREACHABLE],
+            invalid=f[FLAG_INVALID],
         )
         if turning:  # a new stroke starts with a leg's next phase (a swing onset, a touchdown)
             began = b.phase_start != ps0
@@ -663,7 +700,7 @@ class Controller:
             q=b.q.copy(),
             gait=self.gait,
             tick=tick,
-            touch=self._touch,  # a new array every tick (touch_direction_step), never written in place
-            yaw_rate_rad_s=ov.yaw_rate_rad_s,
+            touch=self._touch,  # a new array every tick (touch_tick), never written in place
+            yaw_rate_rad_s=rate,
             heading_rad=self.heading_rad,
         )

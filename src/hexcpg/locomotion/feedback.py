@@ -125,10 +125,7 @@ def feedback_step(
         dz = math.tan(corr[0]) * feet0[:, 1] - math.tan(corr[1]) * feet0[:, 0] + ground
         feet0 = feet0.copy()
         feet0[:, 2] += np.clip(dz, -MAX_FOOT_OFFSET_M, MAX_FOOT_OFFSET_M)
-    rate = yaw_rate_cmd
-    if gains.heading and has_imu:
-        err = _wrap(yaw - fs.yaw_ref)
-        rate += max(-HEADING_MAX_RATE_RAD_S, min(HEADING_MAX_RATE_RAD_S, -gains.heading_gain * err))
+    rate = heading_rate(gains, fs, yaw if has_imu else None, yaw_rate_cmd)
     fs_new = FeedbackState(attitude_i=att_i, yaw_ref=fs.yaw_ref + yaw_rate_cmd * dt, ground_z=ground)
     base, base_rate = (
         (walker.stroke, walker.mapping.yaw_rate_rad_s)
@@ -140,6 +137,16 @@ def feedback_step(
         stroke = stroke.copy()
         stroke[:, 2] = math.tan(corr[0]) * stroke[:, 1] - math.tan(corr[1]) * stroke[:, 0]
     return fs_new, ws_new, Overrides(feet0=feet0, stroke=stroke, correction_rad=corr, yaw_rate_rad_s=rate)
+
+
+def heading_rate(gains: FeedbackGains, fs: FeedbackState, yaw: float | None, yaw_rate_cmd: float) -> float:
+    """rad/s, the turning of a tick: the commanded ``yaw_rate_cmd`` plus the heading hold's
+    correction of the IMU's ``yaw`` (rad; None without an IMU) towards ``fs.yaw_ref``."""
+    rate = yaw_rate_cmd
+    if gains.heading and yaw is not None:
+        err = _wrap(yaw - fs.yaw_ref)
+        rate += max(-HEADING_MAX_RATE_RAD_S, min(HEADING_MAX_RATE_RAD_S, -gains.heading_gain * err))
+    return rate
 
 
 def _stroke(walker: Walker, base: np.ndarray, base_rate: float, yaw_rate: float) -> np.ndarray:

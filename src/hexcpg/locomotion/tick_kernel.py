@@ -358,3 +358,23 @@ def feet_kernel(dh, mount_rot, mount_xyz, q, out):
         for c in range(3):
             out[i, c] = p[c]
     return out
+
+
+@numba.njit(cache=True)
+def stroke_ends_kernel(base, base_rate, yaw_rate, feet0, stance_s, centred, aep, pep):
+    """The stroke's ends (6, 3) m into ``aep`` and ``pep``: the stroke ``base``, which turns at
+    ``base_rate`` rad/s, turning at ``yaw_rate`` instead (``feedback._stroke``), then
+    ``Walker._ends`` (centred: +-half the stroke; else the stroke and 0); the same arithmetic."""
+    turn = yaw_rate != base_rate
+    for i in range(base.shape[0]):
+        s0, s1, s2 = base[i, 0], base[i, 1], base[i, 2]
+        if turn:
+            k = (yaw_rate - base_rate) * stance_s[i]
+            s0 = s0 - k * feet0[i, 1]
+            s1 = s1 + k * feet0[i, 0]
+        if centred:
+            aep[i, 0], aep[i, 1], aep[i, 2] = 0.5 * s0, 0.5 * s1, 0.5 * s2
+            pep[i, 0], pep[i, 1], pep[i, 2] = -0.5 * s0, -0.5 * s1, -0.5 * s2
+        else:
+            aep[i, 0], aep[i, 1], aep[i, 2] = s0, s1, s2
+            pep[i, 0], pep[i, 1], pep[i, 2] = 0.0, 0.0, 0.0

@@ -11,6 +11,8 @@ magnitude detector with hysteresis for a joint that carries the weight (joint 2)
 
 from __future__ import annotations
 
+import math
+
 import numba
 import numpy as np
 
@@ -98,6 +100,27 @@ def touch_direction_step(
         float(deadband_nm),
         np.empty(len(previous), dtype=np.bool_),
     )
+
+
+@numba.njit(cache=True)
+def _touch_tick(load, previous, sign, deadband_nm, out):
+    read = False
+    for i in range(out.shape[0]):
+        v = load[i, 0]
+        read = read or math.isfinite(v)
+        s = sign[i] * v
+        out[i] = s > deadband_nm or (previous[i] and s >= -deadband_nm)
+    return read
+
+
+def touch_tick(
+    load: np.ndarray, previous: np.ndarray, sign: np.ndarray, deadband_nm: float = DIRECTION_DEADBAND_NM
+) -> np.ndarray | None:
+    """The control tick's touch: :func:`touch_direction_step` of column 0 (joint 1) of ``load``
+    (6, n) N m, in one compiled call; None where no leg's joint-1 load was read (all NaN: every
+    leg keeps its state). ``previous`` (6,) bool, ``sign`` (6,) float; a new array each tick."""
+    out = np.empty(N_LEGS, dtype=np.bool_)
+    return out if _touch_tick(np.asarray(load, dtype=float), previous, sign, float(deadband_nm), out) else None
 
 
 def touch_from_direction(load, sign, deadband_nm: float = DIRECTION_DEADBAND_NM, initial=False) -> np.ndarray:
