@@ -88,6 +88,33 @@ def test_every_thesis_trend_is_checked_and_holds():
     checks = check_thesis_trends()
     assert len(checks) == 9
     assert all(c.holds for c in checks), [c.claim for c in checks if not c.holds]
+    # each says how many of its values oscillate (beta = 1, w_fe = 0.5 and 1 do not: measured)
+    counts = {c.claim: (c.n_oscillating, c.n_values) for c in checks}
+    assert counts["larger beta: the period becomes smaller"] == (4, 5)
+    assert counts["larger w_fe: the amplitude becomes larger"] == (3, 5)
+    assert counts["larger tau: the period becomes larger"] == (5, 5)
+    for c in checks:
+        if c.n_oscillating < c.n_values and c.section != "3.2.1":
+            assert c.measured.startswith(f"{c.n_oscillating} of {c.n_values} values oscillate"), c.measured
+
+
+def test_a_trend_on_too_few_oscillating_values_does_not_hold():
+    # np.all over an empty (or one-point) difference would pass vacuously: it must not
+    from hexcpg.cpg.analysis import Oscillation
+    from hexcpg.cpg.sweep import MIN_TREND_VALUES, monotone_trend
+
+    def osc(period):
+        ok = np.isfinite(period)
+        return Oscillation(bool(ok), period, 1.0 if ok else 0.0, 0.0, 0.5, "" if ok else "decays")
+
+    rising = [osc(p) for p in (1.0, 2.0, 3.0, 4.0)]
+    assert monotone_trend([1, 2, 3, 4], rising, "period_s", 1) == (True, 4)
+    assert monotone_trend([1, 2, 3, 4], rising, "period_s", -1) == (False, 4)
+    planted = [osc(1.0), osc(3.0), osc(2.0), osc(4.0)]  # one value out of order
+    assert monotone_trend([1, 2, 3, 4], planted, "period_s", 1) == (False, 4)
+    few = [osc(np.nan), osc(np.nan), osc(2.0), osc(3.0)]
+    assert MIN_TREND_VALUES == 3 and monotone_trend([1, 2, 3, 4], few, "period_s", 1) == (False, 2)
+    assert monotone_trend([1, 2], [osc(np.nan), osc(np.nan)], "period_s", 1) == (False, 0)
 
 
 def test_sweep_flags_non_oscillation():

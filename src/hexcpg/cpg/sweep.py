@@ -158,14 +158,51 @@ def oscillation_map(
     return OscillationMap(b, w, osc, pred, per)
 
 
+# A trend is a claim about how a quantity moves along the swept values: it needs at least this
+# many oscillating values (two points always make a "trend"; np.all over an empty difference
+# would pass vacuously).
+MIN_TREND_VALUES = 3
+
+
 @dataclass(frozen=True)
 class TrendCheck:
-    """One claim of thesis Ch. 3.2 checked against a sweep."""
+    """One claim of thesis Ch. 3.2 checked against a sweep.
+
+    Attributes
+    ----------
+    section, claim : the thesis's section and what it says.
+    measured : the values, each with its period and amplitude, or "no oscillation".
+    holds : the trend holds over the oscillating values, and there are at least
+        :data:`MIN_TREND_VALUES` of them.
+    n_oscillating, n_values : how many of the swept values (of the claim's range) oscillate.
+    """
 
     section: str
     claim: str
     measured: str
     holds: bool
+    n_oscillating: int
+    n_values: int
+
+
+def monotone_trend(
+    values: Sequence[float], results: Sequence[Oscillation], quantity: str, sign: int
+) -> tuple[bool, int]:
+    """Whether ``quantity`` ("period_s" or "amplitude") strictly rises (``sign`` +1) or falls (-1)
+    with the value over the oscillating results, and how many oscillate; fewer than
+    :data:`MIN_TREND_VALUES` oscillating values never hold."""
+    ok = [(v, getattr(r, quantity)) for v, r in sorted(zip(values, results), key=lambda p: p[0]) if r.oscillates]
+    if len(ok) < MIN_TREND_VALUES:
+        return False, len(ok)
+    q = np.array([x for _, x in ok])
+    return bool(np.all(sign * np.diff(q) > 0)), len(ok)
+
+
+def _counted(n_osc: int, n: int, text: str) -> str:
+    """``text``, led by how many values oscillate when not all do."""
+    if n_osc == n:
+        return f"all {n} values oscillate; {text}"
+    return f"{n_osc} of {n} values oscillate (a trend needs {MIN_TREND_VALUES}); {text}"
 
 
 def check_thesis_trends(base: KimuraParams | None = None) -> list[TrendCheck]:
@@ -173,35 +210,37 @@ def check_thesis_trends(base: KimuraParams | None = None) -> list[TrendCheck]:
     out = []
     s = {p: sweep(p, v, base) for p, v in THESIS_SWEEP_VALUES.items()}
 
-    def series(p):
-        ok = [(v, r) for v, r in zip(s[p].values, s[p].results) if r.oscillates]
-        return (
-            np.array([v for v, _ in ok]),
-            np.array([r.period_s for _, r in ok]),
-            np.array([r.amplitude for _, r in ok]),
-        )
-
     def fmt(p):
         return "; ".join(
             f"{p}={v:g}: " + (f"T={r.period_s:.3f} s, A={r.amplitude:.3f}" if r.oscillates else "no oscillation")
             for v, r in zip(s[p].values, s[p].results)
         )
 
-    v, T, A = series("u0")
+    live = [(x, r) for x, r in zip(s["u0"].values, s["u0"].results) if x > 0]  # the claims' range: u0 > 0
+    n_live = sum(r.oscillates for _, r in live)
+    T = np.array([r.period_s for _, r in live if r.oscillates])
+    ratio = np.array([r.amplitude / x for x, r in live if r.oscillates])
+    enough = n_live == len(live) and n_live >= MIN_TREND_VALUES
+    spread_T = float(np.ptp(T) / np.mean(T)) if n_live else float("nan")
+    spread_A = float(np.ptp(ratio) / np.mean(ratio)) if n_live else float("nan")
     out.append(
         TrendCheck(
             "3.2.1",
             "u0 has no relation with the period",
-            f"period spread {np.ptp(T) / np.mean(T) * 100:.3f} % over u0 > 0; " + fmt("u0"),
-            bool(np.ptp(T) / np.mean(T) < 0.01),
+            _counted(n_live, len(live), f"period spread {100 * spread_T:.3f} % over u0 > 0; " + fmt("u0")),
+            bool(enough and spread_T < 0.01),
+            n_live,
+            len(live),
         )
     )
     out.append(
         TrendCheck(
             "3.2.1",
             "u0 mainly determines the amplitude (A proportional to u0)",
-            f"A/u0 = {', '.join(f'{a / x:.4f}' for a, x in zip(A, v))}",
-            bool(np.ptp(A / v) / np.mean(A / v) < 0.01),
+            _counted(n_live, len(live), f"A/u0 = {', '.join(f'{a:.4f}' for a in ratio)} over u0 > 0"),
+            bool(enough and spread_A < 0.01),
+            n_live,
+            len(live),
         )
     )
     dead = [r for x, r in zip(s["u0"].values, s["u0"].results) if x <= 0]
@@ -210,17 +249,20 @@ def check_thesis_trends(base: KimuraParams | None = None) -> list[TrendCheck]:
             "3.2.1",
             "u0 <= 0: the output goes to 0",
             ", ".join(f"peak |y| late = {r.amplitude:.2e}" for r in dead),
-            all((not r.oscillates) and r.amplitude < 1e-3 for r in dead),
+            bool(dead) and all((not r.oscillates) and r.amplitude < 1e-3 for r in dead),
+            sum(r.oscillates for r in dead),
+            len(dead),
         )
     )
-    for p, sec, what in (("beta", "3.2.2", "smaller"), ("w_fe", "3.2.3", "larger")):
-        v, T, A = series(p)
-        sign = -1 if what == "smaller" else 1
-        mono_T = bool(np.all(sign * np.diff(T) > 0))
-        mono_A = bool(np.all(sign * np.diff(A) > 0))
-        out.append(TrendCheck(sec, f"larger {p}: the period becomes {what}", fmt(p), mono_T))
-        out.append(TrendCheck(sec, f"larger {p}: the amplitude becomes {what}", fmt(p), mono_A))
-    for p, sec in (("tau", "3.2.4"), ("tau_prime", "3.2.5")):
-        v, T, A = series(p)
-        out.append(TrendCheck(sec, f"larger {p}: the period becomes larger", fmt(p), bool(np.all(np.diff(T) > 0))))
+    claims = [("beta", "3.2.2", "period_s", -1), ("beta", "3.2.2", "amplitude", -1)]
+    claims += [("w_fe", "3.2.3", "period_s", 1), ("w_fe", "3.2.3", "amplitude", 1)]
+    claims += [("tau", "3.2.4", "period_s", 1), ("tau_prime", "3.2.5", "period_s", 1)]
+    for p, sec, quantity, sign in claims:
+        holds, n_osc = monotone_trend(s[p].values, s[p].results, quantity, sign)
+        word = {"period_s": "period", "amplitude": "amplitude"}[quantity]
+        what = "smaller" if sign < 0 else "larger"
+        n = len(s[p].values)
+        out.append(
+            TrendCheck(sec, f"larger {p}: the {word} becomes {what}", _counted(n_osc, n, fmt(p)), holds, n_osc, n)
+        )
     return out
