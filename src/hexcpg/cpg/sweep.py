@@ -186,7 +186,7 @@ class TrendCheck:
 
 
 def monotone_trend(
-    values: Sequence[float], results: Sequence[Oscillation], quantity: str, sign: int
+    values: Sequence[float] | np.ndarray, results: Sequence[Oscillation], quantity: str, sign: int
 ) -> tuple[bool, int]:
     """Whether ``quantity`` ("period_s" or "amplitude") strictly rises (``sign`` +1) or falls (-1)
     with the value over the oscillating results, and how many oscillate; fewer than
