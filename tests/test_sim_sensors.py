@@ -22,8 +22,10 @@ from hexcpg.locomotion.touch import (
     load_register,
     quantise_load,
     touch_accuracy,
+    touch_direction_step,
     touch_from_direction,
     touch_from_load,
+    touch_tick,
 )
 from hexcpg.sim.sensors import (
     IMU_RATE_HZ,
@@ -31,6 +33,7 @@ from hexcpg.sim.sensors import (
     IMU_ROLL_PITCH_ACCURACY_RAD,
     IMU_YAW_ACCURACY_RAD,
     ImuModel,
+    ImuSampler,
     ImuState,
     imu_init,
     imu_read,
@@ -283,6 +286,31 @@ def test_same_seed_same_readings():
 
 
 @pytest.mark.parametrize(
+    "model",
+    [
+        ImuModel.mysen_m(),  # 0.1 deg: the wrap on the step count
+        ImuModel.ideal(),  # no quantisation
+        ImuModel(resolution_rad=0.007),  # a step that does not divide the turn: the float wrap
+    ],
+    ids=["mysen-m", "ideal", "odd-step"],
+)
+def test_compiled_sampler_equals_imu_read(model):
+    """The loop's compiled ImuSampler reads what imu_read reads (same bias, same draws, same wrap and
+    quantisation) over 3000 reads at 200 Hz of angles that cross +-pi: bit for bit where the reading
+    is quantised; unquantised, to 1e-12 rad (the two wrap by fmod and by a floored modulo, which may
+    differ in the last bit of 2 pi, ~1e-15)."""
+    tol = 1e-12 if model.resolution_rad == 0.0 else 0.0
+    rng_a, rng_b = np.random.default_rng(7), np.random.default_rng(7)
+    sampler, state = ImuSampler(model, rng_a), imu_init(model, rng_b)
+    truth = np.random.default_rng(8).uniform(-4.0, 4.0, size=(3000, 3))
+    truth[::7] = [math.pi - 1e-4, -math.pi + 1e-4, math.pi]  # at the wrap
+    for k, tr in enumerate(truth):
+        got = sampler.read(k * 0.005, tr.copy())
+        state, want = imu_read(model, state, k * 0.005, tr, rng_b)
+        assert np.max(np.abs(got - want)) <= tol, (k, got, want)
+
+
+@pytest.mark.parametrize(
     "kwargs",
     [
         dict(rate_hz=0.0),
@@ -348,6 +376,21 @@ def test_direction_detector_in_chunks_equals_whole(rng):
     first = touch_from_direction(load[:40], SIGN)
     second = touch_from_direction(load[40:], SIGN, initial=first[-1])
     np.testing.assert_array_equal(np.vstack([first, second]), whole)
+
+
+def test_touch_tick_equals_the_step_and_keeps_the_state_when_nothing_was_read(rng):
+    """The controller's compiled touch (joint-1 column of the loads) decides as touch_direction_step,
+    legs not read (NaN) included; with no joint-1 load read at all it says so (None)."""
+    sign = np.array([1.0, 1.0, 1.0, -1.0, -1.0, -1.0])
+    prev = np.zeros(6, bool)
+    for _ in range(500):
+        load = rng.normal(0.0, 3 * DIRECTION_DEADBAND_NM, size=(6, 4))
+        load[rng.random(6) < 0.2, 0] = np.nan
+        got = touch_tick(load, prev, sign)
+        assert got is not None and got is not prev
+        assert np.array_equal(got, touch_direction_step(load[:, 0], prev, sign))
+        prev = got
+    assert touch_tick(np.full((6, 4), np.nan), prev, sign) is None
 
 
 @given(st.lists(st.floats(-1, 1, allow_nan=False), min_size=6, max_size=60))

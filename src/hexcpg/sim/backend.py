@@ -62,15 +62,23 @@ def _sense(
     act: np.ndarray,
     q_out: np.ndarray,
     load_out: np.ndarray,
+    site_xmat: np.ndarray,
+    imu_site: int,
+    rpy_out: np.ndarray,
 ) -> None:
     """Quantised joint positions and the actuator loads, (6, n) each, in place (servo.quantise);
-    ``res`` (n,) rad per tick of each joint's servo."""
+    ``res`` (n,) rad per tick of each joint's servo; the IMU site's true roll, pitch and yaw
+    (3,) rad into ``rpy_out`` (:func:`mat_rpy`)."""
     n = q_out.shape[1]
     for k in range(qadr.shape[0]):
         i, j = k // n, k % n
         z = zero[i, j]
         q_out[i, j] = z + np.round((qpos[qadr[k]] - z) / res[j]) * res[j]
         load_out[i, j] = force[act[k]]
+    m = site_xmat[imu_site]
+    rpy_out[0] = math.atan2(m[7], m[8])
+    rpy_out[1] = math.asin(max(-1.0, min(1.0, -m[6])))
+    rpy_out[2] = math.atan2(m[3], m[0])
 
 
 @numba.njit(cache=True)
@@ -209,6 +217,7 @@ class MujocoBackend:
         self._touch = np.array([adr[model.sensor(f"{leg}_touch").id] for leg in LEG_NAMES])
         self._base = model.body(BASE_BODY).id
         self._imu_site = model.site("imu").id
+        self._rpy_true = np.empty(3)  # rad, the IMU site's attitude, rewritten by each read
         self.zero = np.asarray(robot.servo_zero, dtype=float)
         self._lo, self._hi = np.asarray(robot.lower, float) - 1e-9, np.asarray(robot.upper, float) + 1e-9
         self.last_command = np.tile(robot.standing_q, (N_LEGS, 1))
@@ -238,16 +247,29 @@ class MujocoBackend:
             self._act,
             np.empty((N_LEGS, self.n_joints)),
             np.empty((N_LEGS, self.n_joints)),
+            self._site_xmat,
+            self._imu_site,
+            self._rpy_true,
         )  # compiled before the walk
 
     def read(self) -> Observation:
         """Servo positions (ticks), joint loads and the IMU's attitude (bias, noise, 100 Hz)."""
-        q, load = np.empty((N_LEGS, self.n_joints)), np.empty((N_LEGS, self.n_joints))
-        _sense(self._qpos, self._qadr, self.zero, self._res, self._force, self._act, q, load)
+        q, load, true_rpy = np.empty((N_LEGS, self.n_joints)), np.empty((N_LEGS, self.n_joints)), self._rpy_true
+        _sense(
+            self._qpos,
+            self._qadr,
+            self.zero,
+            self._res,
+            self._force,
+            self._act,
+            q,
+            load,
+            self._site_xmat,
+            self._imu_site,
+            true_rpy,
+        )  # one compiled call for the servos and the IMU's truth
         t = self.data.time
-        rpy = None
-        if self._imu is not None:
-            rpy = self._imu.read(t - self._t_start, mat_rpy(self._site_xmat[self._imu_site]))
+        rpy = None if self._imu is None else self._imu.read(t - self._t_start, true_rpy)
         return Observation(t_s=t, q=q, load=load, rpy=rpy)
 
     def advance(self) -> None:

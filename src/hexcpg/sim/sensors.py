@@ -27,6 +27,7 @@ import math
 from collections.abc import Callable
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 from numpy.typing import ArrayLike
 
@@ -273,19 +274,43 @@ def imu_read(
     return ImuState(state.bias_rad, t0, k, t0 + k * model.period_s, reading), reading
 
 
+@numba.njit(cache=True)
+def _imu_sample(true_rpy, bias, noise, std, res, steps, out):
+    """``out`` (3,) rad: ``true + bias + noise * std``, wrapped to (-pi, pi] and quantised as
+    :func:`_quantise_angle` does (on the step count where ``steps`` > 0 divides the turn)."""
+    two_pi = 2.0 * math.pi
+    for i in range(3):
+        a = true_rpy[i] + bias[i] + noise[i] * std[i]
+        w = math.pi - np.fmod(np.fmod(math.pi - a, two_pi) + two_pi, two_pi)  # math.fmod, as numba has it
+        if res == 0.0:
+            out[i] = w
+            continue
+        k = np.rint(w / res)  # half to even, as round() and np.round
+        if steps > 0:
+            half = steps // 2
+            out[i] = (half - (half - np.int64(k)) % steps) * res
+        else:  # np.pi - np.mod(np.pi - x, 2 pi), numpy's floored modulo
+            m = np.fmod(math.pi - k * res, two_pi)
+            if m < 0.0:
+                m += two_pi
+            elif m == 0.0:
+                m = 0.0
+            out[i] = math.pi - m
+
+
 class ImuSampler:
     """:func:`imu_read` as a small stateful object for the control loop, without its checks.
 
     The same sensor: the bias drawn as :func:`imu_init` draws it, a new sample on the
     same time grid with the same three normal draws from ``rng``, wrapped and quantised
-    the same way (``tests/test_sim_sensors.py`` holds the two equal).
+    the same way, in one compiled call (``tests/test_sim_sensors.py`` holds the two equal).
     """
 
     def __init__(self, model: ImuModel, rng: np.random.Generator):
         self.model, self.rng = model, rng
         st = imu_init(model, rng)
-        self._bias = [float(v) for v in st.bias_rad]
-        self._std = [float(v) for v in model.noise_std_rad]
+        self._bias = np.array(st.bias_rad, dtype=float)
+        self._std = np.array(model.noise_std_rad, dtype=float)
         self._res, self._rate = float(model.resolution_rad), float(model.rate_hz)
         self._t0: float | None = None
         self._k = -1
@@ -293,19 +318,13 @@ class ImuSampler:
         n_turn = 2.0 * math.pi / self._res if self._res > 0 else 0.0
         n = round(n_turn)
         self._steps = n if (n >= 2 and n % 2 == 0 and abs(n_turn - n) < 1e-9 * n) else 0  # as _quantise_angle
-
-    def _quantise(self, a: float) -> float:
-        w = math.pi - math.fmod(math.fmod(math.pi - a, 2.0 * math.pi) + 2.0 * math.pi, 2.0 * math.pi)
-        if self._res == 0.0:
-            return w
-        k = round(w / self._res)
-        if self._steps:
-            half = self._steps // 2
-            return (half - (half - k) % self._steps) * self._res
-        return float(wrap_angle(k * self._res))
+        _imu_sample(
+            np.zeros(3), self._bias, np.zeros(3), self._std, self._res, self._steps, np.empty(3)
+        )  # compiled now
 
     def read(self, t: float, true_rpy: np.ndarray) -> np.ndarray:
-        """(3,) rad, the reading at time ``t`` s of the true ``(roll, pitch, yaw)``."""
+        """(3,) rad, the reading at time ``t`` s of the true ``(roll, pitch, yaw)``; a new array
+        at each new sample, the held one between samples."""
         if self._t0 is None:
             self._t0, k = t, 0
         else:
@@ -314,9 +333,8 @@ class ImuSampler:
                 return self._reading
         self._k = k
         noise = self.rng.standard_normal(3)
-        self._reading = np.array(
-            [self._quantise(float(true_rpy[i]) + self._bias[i] + float(noise[i]) * self._std[i]) for i in range(3)]
-        )
+        self._reading = np.empty(3)
+        _imu_sample(true_rpy, self._bias, noise, self._std, self._res, self._steps, self._reading)
         return self._reading
 
 
