@@ -28,6 +28,7 @@ if TYPE_CHECKING:
 
     from .cpg.oscillator import KimuraParams
     from .hardware.emulator import AX12Emulator
+    from .hardware.scramble import Scramble
     from .io.backend import Backend
     from .io.loop import Observer, RunResult
     from .io.signals import StopSignals
@@ -56,6 +57,7 @@ EXAMPLES = {
     "serve": "hexcpg serve --sim --gait tripod",
     "export": "hexcpg export --urdf hexapod.urdf --mjcf hexapod-mjcf --json",
     "robots": "hexcpg robots --json",
+    "scan": "hexcpg scan --port /dev/ttyUSB0 --robot phantomx-ax12a --json",
 }
 
 
@@ -663,7 +665,7 @@ def cmd_emulate(args: argparse.Namespace) -> None:
     latency_s = adapter_latency_s(args)
     if not (math.isfinite(args.poll_ms) and 0.0 <= args.poll_ms <= MAX_POLL_S * 1e3):
         raise ParameterError("--poll-ms", args.poll_ms, f"a polling time in 0..{MAX_POLL_S * 1e3:g} ms")
-    robot = _robot(args)
+    robot, scrambled = _scrambled(args, _robot(args))
     faults = parse_faults(args.faults) if args.faults else None
     if (args.truth_log or args.config) and not args.sim:
         raise ParameterError("--truth-log/--config", args.truth_log or args.config, "used with --sim (the MuJoCo twin)")
@@ -689,7 +691,10 @@ def cmd_emulate(args: argparse.Namespace) -> None:
         latency_s=latency_s,
         relayed=args.relayed,
         poll_s=args.poll_ms * 1e-3,
+        line_baud=scrambled is not None,
     )
+    if scrambled is not None:
+        scrambled.apply(emulator)
     _catch_sigterm()  # SIGTERM ends the emulation like Ctrl-C: the twin's truth is still reported
     # With the twin, a pacer lets the physics follow the wall clock between packets (the
     # emulator's own realtime mode would catch up only when the next bytes arrive).
@@ -726,6 +731,42 @@ def cmd_emulate(args: argparse.Namespace) -> None:
             print(json.dumps(json_safe(bus)))
         return
     _twin_exit(args, plant, robot, walk, bus)
+
+
+def _scrambled(args: argparse.Namespace, robot: Robot) -> tuple[Robot, Scramble | None]:
+    """emulate --scramble SEED [--truth F.json]: the servos as they really are (the true zeros and
+    directions; the description is the owner's) and what was drawn, its truth written first."""
+    from .errors import ParameterError
+
+    if args.scramble is None:
+        if args.truth:
+            raise ParameterError("--truth", args.truth, "used with --scramble SEED")
+        return robot, None
+    from .hardware.scramble import scramble
+    from .outputs import write_bytes_atomic
+
+    if args.relayed:
+        raise ParameterError("--relayed", True, "left out with --scramble (its servos hear one baud rate each)")
+    if args.truth:
+        _check_output(args.truth, "--truth", (".json",))
+    drawn = scramble(robot, args.scramble)
+    if args.truth:
+        write_bytes_atomic(args.truth, (json.dumps(drawn.to_dict(), indent=1) + "\n").encode())
+    return drawn.truth_robot(robot), drawn
+
+
+def cmd_scan(args: argparse.Namespace) -> None:
+    from .hardware.scan import against, format_table, parse_bauds, parse_ids, plan_scan, scan
+    from .robots import resolve_robot
+
+    protocols = (1.0, 2.0) if args.protocol is None else (float(args.protocol),)
+    bauds = parse_bauds(args.bauds) if args.bauds else None
+    plan = plan_scan(protocols, bauds, parse_ids(args.ids), args.latency_ms)
+    robot = resolve_robot(args.robot) if args.robot else None
+    result = scan(args.port, plan, _progress("scan", not args.json))
+    if robot is not None:
+        result = against(result, robot)
+    _emit(args, result.to_dict(), format_table(result))
 
 
 TWIN_SPEED_RATIO_MIN = 0.9  # issue 17: the twin walks at least 0.9 x what hexcpg sim measures
@@ -1454,7 +1495,25 @@ def build_parser() -> argparse.ArgumentParser:
         help="after each status, poll the pty this long for the next request instead of sleeping "
         "(a core to spare: the emulator's wake-up leaves its reply; default 0, never)",
     )
+    p.add_argument(
+        "--scramble",
+        type=_seed,
+        default=None,
+        metavar="SEED",
+        help="the owner's robot out of the box: servos at unknown IDs and baud rates, horns off by up to 30 deg "
+        "(docs/bring-up.md)",
+    )
+    p.add_argument("--truth", metavar="F.json", default=None, help="write what --scramble drew (for tests)")
     p.set_defaults(func=cmd_emulate)
+
+    p = add("scan", "which servos answer on a port: protocol, baud rate, ID, model, state (reads only)")
+    p.add_argument("--port", required=True, help="the serial device, e.g. /dev/ttyUSB0")
+    p.add_argument("--protocol", choices=("1", "2"), default=None, help="one protocol (default both)")
+    p.add_argument("--bauds", default=None, help="rates to try, e.g. 1M,57600 (default each protocol's standard rates)")
+    p.add_argument("--ids", default="0-30", help="IDs to ask, e.g. 0-30 or 1,3,5-8")
+    p.add_argument("--latency-ms", type=float, default=8.0, help="USB adapter latency allowed in each reply, ms")
+    p.add_argument("--robot", metavar="NAME|TOML", default=None, help="name the description's servos that are silent")
+    p.set_defaults(func=cmd_scan)
 
     p = add("twin-check", "prove the robot path in physics: hexcpg robot on the MuJoCo twin, with its ground truth")
     add_walk_options(p)

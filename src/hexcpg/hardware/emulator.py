@@ -229,6 +229,14 @@ class KinematicPlant:
     def advance(self, dt_s: float) -> None:
         self._t += dt_s
 
+    def move_by_hand(self, servo: int, ticks: int) -> None:
+        """A hand turns a torque-off servo to ``ticks`` (ParameterError outside its travel)."""
+        self._update(servo)
+        if not 0 <= ticks <= self._max_tick(servo):
+            raise ParameterError(f"ticks[{servo}]", ticks, f"in 0..{self._max_tick(servo)}")
+        self._pos[servo] = float(ticks)
+        self._moving[servo] = False
+
     def present(self, servo: int) -> tuple[int, int, int]:
         self._update(servo)
         pos = self._pos[servo]
@@ -536,6 +544,9 @@ class AX12Emulator:
         SD202), not the servo bus itself: the servos hear it whatever their baud
         register says, and the timing model counts the link's bit rate.
     record_goals : keep every goal position written to a servo (:meth:`goals`).
+    line_baud : the bus bit rate is the line's, as the client last set it on the pty (read with
+        ``TCGETS2`` before each packet; ``baud`` until the client sets one): servos left at
+        different baud rates each answer only at their own, as on a real bus (``hexcpg scan``).
     set_baud : the servos' baud-rate registers start at ``baud`` (a robot set up for its bus,
         as :func:`~.emulator2.robot_emulator` serves it: the MX-28 ships at 57600 bps), where
         their model can run it within 3 %; otherwise (and after a brown-out) the factory value.
@@ -563,6 +574,7 @@ class AX12Emulator:
         poll_s: float = 0.0,
         record_goals: bool = False,
         set_baud: bool = False,
+        line_baud: bool = False,
     ):
         if models is not None:
             if not isinstance(models, Mapping) or not models:
@@ -598,9 +610,8 @@ class AX12Emulator:
                 "plant", type(self.plant).__name__, "an object with set_torque, set_goal, advance and present"
             )
         self.ids = ids
-        self.baud = float(baud)
-        self.realtime = bool(realtime)
-        self.answer_bad_checksum = bool(answer_bad_checksum)
+        self.baud, self.line_baud = float(baud), bool(line_baud)
+        self.realtime, self.answer_bad_checksum = bool(realtime), bool(answer_bad_checksum)
         self.relayed = bool(relayed)
         self._p1_baud = _baud_value(self.baud) if set_baud and not self.relayed else None
         self.latency_s = float(latency_s)
@@ -753,6 +764,46 @@ class AX12Emulator:
             if servo not in self._servos:
                 raise ParameterError("servo", servo, f"one of the emulated IDs {self.ids}")
             self._missing = self._missing | {int(servo)}
+
+    def connect(self, servo: int) -> None:
+        """The servo with original ID ``servo`` is on the bus again (its cable plugged back in)."""
+        with self._lock:
+            self._servo(servo)
+            self._missing = self._missing - {int(servo)}
+
+    def preset(self, servo: int, **registers: int) -> None:
+        """Set EEPROM or RAM registers of the servo with original ID ``servo`` directly, as a
+        previous owner (or the factory) left them: e.g. ``preset(5, id=23, baud_rate=3)``."""
+        with self._lock:
+            s = self._servo(servo)
+            for name, value in registers.items():
+                self._preset(s, name, int(value))
+            self._by_id = None
+
+    def _preset(self, s: _Servo, name: str, value: int) -> None:
+        reg = s.control.reg.get(name)
+        if reg is None:
+            raise UnknownNameError(f"{s.control.model.name} register", name, tuple(s.control.reg))
+        s.put(reg, value)
+
+    def hand_move(self, servo: int, ticks: int) -> bool:
+        """The owner's hand turns the servo with original ID ``servo`` to ``ticks`` (the test
+        channel, docs/bring-up.md): a torque-off servo follows, and its goal is left
+        as it was; a servo holding with its torque on resists (False, nothing moves)."""
+        with self._lock:
+            s = self._servo(servo)
+            move = getattr(self.plant, "move_by_hand", None)
+            if move is None:
+                raise ParameterError("plant", type(self.plant).__name__, "a plant that hands can move (KinematicPlant)")
+            self._sync_plant()
+            if self._torque_on(s):
+                return False
+            move(s.key, int(ticks))
+            self._refresh(s)
+            return True
+
+    def _torque_on(self, s: _Servo) -> bool:
+        return bool(s.get(s.control.reg["torque_enable"]))
 
     def idle(self, dt_s: float) -> None:
         """Let ``dt_s`` seconds of silence pass on the bus (the plant moves on)."""
@@ -1121,6 +1172,8 @@ class AX12Emulator:
                 if data:
                     last_rx, got = seen, time.monotonic()
                     with self._lock:
+                        if self.line_baud:
+                            self.baud = line_rate_bps(fds[1], self.baud)
                         self._catch_up(last_rx - self._hop_s[0])
                         fast = None if self._parser.pending else self._fast_read(data)
                         out = fast if fast is not None else self._handle(self._parser.feed(data))
@@ -1182,6 +1235,24 @@ class AX12Emulator:
                 _, writable, _ = select.select([], [master], [], WRITE_WAIT_S)
                 if not writable:
                     return  # nobody reads the port: the status is lost, as on a real bus
+
+
+TCGETS2 = 0x802C542A  # linux asm-generic/ioctls.h: _IOR('T', 0x2A, struct termios2)
+TERMIOS2_SIZE = 44  # struct termios2: 4 flags, c_line, 19 c_cc, c_ispeed, c_ospeed
+
+
+def line_rate_bps(fd: int, default: float) -> float:
+    """The output bit rate the pty's client last set (any rate, BOTHER included), or ``default``
+    where the line has none (0) or the ioctl is not there."""
+    import fcntl
+    import struct
+
+    try:
+        raw = fcntl.ioctl(fd, TCGETS2, bytes(TERMIOS2_SIZE))
+    except OSError:
+        return default
+    ospeed = struct.unpack("4IB19sII", raw)[-1]
+    return float(ospeed) if ospeed > 0 else default
 
 
 def _precise_sleeps() -> None:

@@ -187,6 +187,7 @@ class XEmulator(AX12Emulator):
         latency_s: float = 0.0,
         poll_s: float = 0.0,
         record_goals: bool = False,
+        line_baud: bool = False,
     ):
         if not isinstance(models, Mapping) or not models:
             raise ParameterError("models", models, "a mapping {servo ID: servo model}, at least one")
@@ -213,6 +214,7 @@ class XEmulator(AX12Emulator):
             latency_s=latency_s,
             poll_s=poll_s,
             record_goals=record_goals,
+            line_baud=line_baud,
         )
 
     def _control_tables(self, models: Mapping[int, ServoModel]) -> dict[str, ControlTable]:
@@ -267,6 +269,15 @@ class XEmulator(AX12Emulator):
         self.plant.set_torque(x.key, False)
         self.plant.set_goal(x.key, x.value("goal_position"), self._speed(x))
         self._enforce_alarms(x)
+
+    def _preset(self, s: _Servo, name: str, value: int) -> None:
+        x = self._x(s)
+        if name not in x.regs:
+            raise UnknownNameError(f"{x.model.name if x.model else ''} register", name, tuple(x.regs))
+        x.set(name, value)
+
+    def _torque_on(self, s: _Servo) -> bool:
+        return bool(self._x(s).value("torque_enable"))
 
     def _speed(self, s: _XServo) -> int:
         name = next((n for n in SPEED_REGISTERS if n in s.regs), None)
