@@ -13,7 +13,7 @@ import re
 import sys
 from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
-from typing import TYPE_CHECKING, NoReturn
+from typing import TYPE_CHECKING, Any, NoReturn
 
 import numpy as np
 
@@ -30,10 +30,13 @@ if TYPE_CHECKING:
     from .hardware.emulator import AX12Emulator
     from .hardware.scramble import Scramble
     from .io.backend import Backend
+    from .io.foxglove_live import FoxgloveServer
     from .io.loop import Observer, RunResult
+    from .io.ros2_topics import BasePose
     from .io.signals import StopSignals
     from .locomotion.config import CommandStream, WalkConfig
     from .robot import Robot
+    from .sim.backend import MujocoBackend
     from .sim.twin import MujocoPlant
 
 EXAMPLES = {
@@ -149,9 +152,10 @@ def _written(args: argparse.Namespace) -> dict[str, int]:
     """The output files of the command's options that exist now: path -> bytes."""
     out = {}
     for dest in _OUTPUT_OPTIONS:
-        path = getattr(args, dest, None)
-        if path and Path(path).is_file():
-            out[str(path)] = Path(path).stat().st_size
+        value = getattr(args, dest, None)
+        for path in value if isinstance(value, list) else [value] if value else []:  # --log may come twice
+            if Path(path).is_file():
+                out[str(path)] = Path(path).stat().st_size
     return out
 
 
@@ -435,7 +439,7 @@ def _robot(args: argparse.Namespace) -> Robot:
     robot = resolve_robot(args.robot)
     # the kinematic walk, MuJoCo and the hardware path (robot, emulate without --sim) take 3-joint legs too
     hardware = args.command == "robot" or (args.command == "emulate" and not args.sim)
-    if args.command not in ("export", "walk", "sim") and not hardware:
+    if args.command not in ("export", "walk", "sim", "log") and not hardware:
         require_four_joint_legs(robot, f"hexcpg {args.command}{' --sim' if args.command == 'emulate' else ''}")
     return robot
 
@@ -450,14 +454,94 @@ def _walk_setup(args: argparse.Namespace) -> tuple[WalkConfig, list[CommandStrea
     return cfg, sources
 
 
-def _observers(args: argparse.Namespace, progress_ticks: int = 0) -> list[Observer]:
-    """The telemetry log (``--log``), and a progress bar of ``progress_ticks`` ticks (0: none)."""
-    from .io.telemetry import TelemetryCSV
-
-    out: list[Observer] = [TelemetryCSV(args.log)] if args.log else []
+def _observers(
+    args: argparse.Namespace,
+    progress_ticks: int = 0,
+    robot: Robot | None = None,
+    foxglove: FoxgloveServer | None = None,
+    with_streams: bool = True,
+) -> list[Observer]:
+    """The telemetry logs (``--log``, CSV or MCAP) and the live Foxglove stream (unless not
+    ``with_streams``: ``hexcpg sim`` builds them from its backend), and a progress bar of
+    ``progress_ticks`` ticks (0: none)."""
+    out: list[Observer] = _streams(args, robot, foxglove) if with_streams else []
     if progress_ticks and not args.json:
         out.append(_TickBar(f"{args.command} {progress_ticks:,} ticks", progress_ticks))
     return out
+
+
+def _streams(
+    args: argparse.Namespace,
+    robot: Robot | None,
+    foxglove: FoxgloveServer | None,
+    paced: bool = False,
+    base_pose: BasePose | None = None,
+) -> list[Observer]:
+    """The ``--log`` files and the ``--foxglove`` stream of a walk (``base_pose``: the
+    simulation's ground truth of the body, for ``odom -> base_link``)."""
+    from .io.ros2_bag import log_observer
+
+    out: list[Observer] = [log_observer(p, robot or _robot(args), base_pose) for p in args.log or []]
+    if foxglove is not None:
+        from .io.foxglove_live import FoxgloveLive
+
+        out.append(FoxgloveLive(foxglove, robot or _robot(args), base_pose, paced))
+    return out
+
+
+def add_foxglove_options(p: argparse.ArgumentParser) -> None:
+    """``--foxglove [HOST:]PORT`` and ``--foxglove-public`` (sim, robot, serve)."""
+    g = p.add_argument_group("ROS 2 tools")
+    g.add_argument(
+        "--foxglove",
+        metavar="[HOST:]PORT",
+        default=None,
+        help="publish the walk live to Foxglove (WebSocket, foxglove.websocket.v1) on PORT of HOST "
+        "(default host 127.0.0.1; PORT 0 = any free one)",
+    )
+    g.add_argument(
+        "--foxglove-public",
+        action="store_true",
+        help="let --foxglove bind an address off loopback (the protocol has no authentication)",
+    )
+
+
+def _foxglove_server(args: argparse.Namespace, robot: Robot) -> FoxgloveServer | None:
+    """The ``--foxglove`` server, started (and announced on stderr), or None without it."""
+    if not getattr(args, "foxglove", None):
+        return None
+    from .io.foxglove_live import FoxgloveServer, parse_address
+
+    addr = parse_address(args.foxglove, args.foxglove_public)
+    server = FoxgloveServer(addr, robot)
+    sys.stderr.write(f"hexcpg: Foxglove WebSocket at {server.url} (open it in Foxglove: Open connection)\n")
+    if addr.public:
+        sys.stderr.write(
+            f"hexcpg: warning: the Foxglove stream on {addr.host} is open to the network, without "
+            "authentication (--foxglove-public)\n"
+        )
+    sys.stderr.flush()
+    return server
+
+
+class _Fanout:
+    """Observer: several observers as one (the probe ``simulate_walk`` builds from its backend)."""
+
+    def __init__(self, observers: list[Observer]) -> None:
+        self.observers = observers
+
+    def on_tick(self, k: int, obs: Any, action: Any) -> None:
+        for o in self.observers:
+            o.on_tick(k, obs, action)
+
+    def ended(self, reason: str, ending: str, failed: str | None) -> None:
+        for o in self.observers:
+            if hasattr(o, "ended"):
+                o.ended(reason, ending, failed)
+
+    def close(self) -> None:
+        for o in self.observers:
+            o.close()
 
 
 class _TickBar:
@@ -534,7 +618,7 @@ def cmd_walk(args: argparse.Namespace) -> None:
             KinematicBackend(robot, controller.dt),
             controller,
             cfg.duration_s,
-            [rec, *_observers(args, ticks)],
+            [rec, *_observers(args, ticks, robot)],
             sources,
             signals=signals,
         )
@@ -596,12 +680,29 @@ def cmd_sim(args: argparse.Namespace) -> None:
         walk=walk, terrain=args.terrain, seed=args.seed, video_fps=video_fps if (args.video or args.viewer) else None
     )
     robot = _robot(args)
+    from .sim.base_pose import base_pose
+
+    fox = _foxglove_server(args, robot)  # a port in use is refused before anything moves
+
+    def streams(backend: MujocoBackend, n: int) -> Observer:  # the logs and Foxglove, with the truth
+        return _Fanout(_streams(args, robot, fox, True, base_pose(backend)))
+
     _catch_sigterm()
     ticks = int(round(walk.duration_s * walk.control_hz))
-    with StopSignals() as signals:  # a stop signal ends the walk between two ticks
-        res = simulate_walk(
-            cfg, robot, observers=_observers(args, ticks), sources=sources, report_signal=True, signals=signals
-        )
+    try:
+        with StopSignals() as signals:  # a stop signal ends the walk between two ticks
+            res = simulate_walk(
+                cfg,
+                robot,
+                observers=_observers(args, ticks, with_streams=False),
+                sources=sources,
+                probes=[streams],
+                report_signal=True,
+                signals=signals,
+            )
+    finally:
+        if fox is not None:
+            fox.stop()
     log = res.log
     if args.plot:
         from .plotting import plot_sim_log
@@ -797,7 +898,7 @@ def cmd_twin_check(args: argparse.Namespace) -> None:
         _check_output(args.truth_log, "--truth-log", (".csv",))
     robot = _robot(args)
     controller = Controller(cfg, robot)  # checked before the twin starts
-    observers = _observers(args)
+    observers = _observers(args, robot=robot)
 
     class WallTicks:  # the machine's monotonic clock at each tick, to line the twin's truth up
         def __init__(self) -> None:
@@ -993,6 +1094,7 @@ _OUTPUT_OPTIONS = {
     "log": "--log",
     "truth_log": "--truth-log",
     "urdf": "--urdf",
+    "to": "--to",
 }
 
 
@@ -1002,6 +1104,10 @@ def _output_suffixes(dest: str) -> tuple[str, ...]:
 
     if dest == "plot":
         return figure_suffixes()
+    if dest in ("log", "to"):
+        from .io.ros2_bag import LOG_SUFFIXES
+
+        return LOG_SUFFIXES
     return {"video": VIDEO_SUFFIXES, "export": EXPORT_SUFFIXES, "urdf": (".urdf",)}.get(dest, CSV_SUFFIXES)
 
 
@@ -1013,8 +1119,13 @@ def _check_outputs(args: argparse.Namespace) -> None:
     from .outputs import check_output_dir
 
     for dest, option in _OUTPUT_OPTIONS.items():
-        if getattr(args, dest, None):
-            _check_output(getattr(args, dest), option, _output_suffixes(dest))
+        value = getattr(args, dest, None)
+        for path in value if isinstance(value, list) else [value] if value else []:  # --log may come twice
+            _check_output(path, option, _output_suffixes(dest))
+    if isinstance(getattr(args, "log", None), list):
+        from .io.ros2_bag import check_log_paths
+
+        check_log_paths(args.log)
     args.replaced = []
     for dest, option in getattr(args, "output_folders", ()):  # set by the command
         folder = getattr(args, dest, None)
@@ -1179,6 +1290,7 @@ def cmd_robot(args: argparse.Namespace) -> None:
         )
     robot = _robot(args)
     controller = Controller(cfg, robot)  # every scheduled change is checked before anything moves
+    fox = _foxglove_server(args, robot)  # a port in use is refused before anything moves
     backend: Backend
     with StopSignals() as signals:  # from here on a stop signal waits for the bus transaction under way
         if args.dry_run:
@@ -1186,10 +1298,14 @@ def cmd_robot(args: argparse.Namespace) -> None:
         else:
             backend = _robot_backend(args, robot, controller.dt, signals)
         try:
-            rep = run(backend, controller, cfg.duration_s, _observers(args), sources, signals=signals)
+            rep = run(
+                backend, controller, cfg.duration_s, _observers(args, 0, robot, fox), sources, signals=signals
+            )
         finally:
             signals.disarm()  # the summary comes out whatever arrives now
             backend.close()
+            if fox is not None:
+                fox.stop()
         d = rep.to_dict()
         d["comm_errors"] = getattr(backend, "comm_errors", 0)
         d["tolerated_reads"] = getattr(backend, "tolerated_reads", 0)
@@ -1248,7 +1364,16 @@ def cmd_log(args: argparse.Namespace) -> None:
     from .experiments.kinematic_walk import duty_factors, measurement_window
     from .io.telemetry import load_log
 
-    lg = load_log(args.file)
+    if args.to:
+        from .io.ros2_bag_reader import convert_log
+
+        if Path(args.to).suffix == Path(args.file).suffix:
+            raise ParameterError("--to", args.to, f"the other format than {args.file}'s (.csv <-> .mcap)")
+        lg, _ = convert_log(args.file, args.to, _robot(args))
+    else:
+        lg = load_log(args.file)
+    if lg.note:
+        sys.stderr.write(f"hexcpg: {args.file}: {lg.note}\n")
     # the duty factors as the walk's metrics count them: whole cycles after the first
     period, cycles, window = lg.period_s(), 0, slice(0, len(lg.t))
     if period is not None and len(lg.t) >= 2:
@@ -1273,6 +1398,8 @@ def cmd_log(args: argparse.Namespace) -> None:
         "measured_joints": bool(np.isfinite(lg.q_meas).any()),
         "imu": bool(np.isfinite(lg.rpy).any()),
         "margin_min_m": float(np.nanmin(lg.margin_m)) if np.isfinite(lg.margin_m).any() else None,
+        "note": lg.note or None,
+        "written": args.to,
     }
     duty = ", ".join(f"{k} {v:.3f}" for k, v in duty_factor.items())
     over = (
@@ -1453,6 +1580,7 @@ def build_parser() -> argparse.ArgumentParser:
     add_video_options(p)
     p.add_argument("--viewer", action="store_true", help="replay in MuJoCo's interactive viewer (desktop)")
     p.add_argument("--plot", metavar="FILE", help="path, attitude, contacts and torques")
+    add_foxglove_options(p)
     p.set_defaults(func=cmd_sim)
 
     p = add("emulate", "serve the robot's servos (AX-12A or X-series) on a pseudo-terminal (prints its device path)")
@@ -1538,6 +1666,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--imu-port", default=None, help="serial device of the IMU ($IMU frames)")
     p.add_argument("--imu-baud", type=_whole("--imu-baud", 1), default=115200, help="bit rate, bps")
     p.add_argument("--torque-off", action="store_true", help="turn the torque off at the end")
+    add_foxglove_options(p)
     p.add_argument(
         "--robot", metavar="NAME|TOML", default=None, help="shipped robot or description file (default thesis-hexapod)"
     )
@@ -1546,8 +1675,17 @@ def build_parser() -> argparse.ArgumentParser:
     register_bus_plan(add)
 
     p = add("log", "summarise and plot a telemetry log written by walk, sim or robot")
-    p.add_argument("file", help="the --log CSV")
+    p.add_argument("file", help="the --log file: a telemetry CSV or a hexcpg ROS 2 bag (.mcap)")
     p.add_argument("--plot", metavar="FILE", help="footfall diagram")
+    p.add_argument(
+        "--to", metavar="FILE.mcap|FILE.csv", default=None, help="convert the log to the other format (by the suffix)"
+    )
+    p.add_argument(
+        "--robot",
+        metavar="NAME|TOML",
+        default=None,
+        help="with --to FILE.mcap: the robot that walked it, for the bag's URDF and TF (default thesis-hexapod)",
+    )
     p.set_defaults(func=cmd_log)
 
     p = add("reproduce", "regenerate the thesis's results and check its claims in one HTML report")
