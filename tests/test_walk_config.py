@@ -337,7 +337,7 @@ def test_walk_options_reject_bad_numbers(capsys):
             parser().parse_args(argv)
         assert argv[0] in capsys.readouterr().err
     args = parser().parse_args(["--commands", "-", "--log", "w.csv", "--heading", "-0.5"])
-    assert (args.commands, args.log, args.heading, args.gait, args.open_loop) == ("-", "w.csv", -0.5, None, False)
+    assert (args.commands, args.log, args.heading, args.gait, args.open_loop) == ("-", ["w.csv"], -0.5, None, False)
 
 
 def test_command_stream_over_pipe():

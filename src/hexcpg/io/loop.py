@@ -308,7 +308,11 @@ def run(
             finally:  # refusals during the return to the stand count too
                 rejected = answers.rejected + sum(int(getattr(src, "rejected", 0)) for src in sources)
                 for o in observers:
-                    o.close()
+                    try:  # an observer with ``ended`` hears how the run ended (the bag's stop event)
+                        if hasattr(o, "ended") and done:
+                            o.ended(reason, ending, failed)
+                    finally:
+                        o.close()
     ticks = done
     st = starts[:ticks]
     intervals = np.diff(st) if ticks > 1 else np.array([dt])

@@ -165,6 +165,7 @@ class TelemetryLog:
     heading_rad: np.ndarray
     yaw_rate_rad_s: np.ndarray
     extra: dict[str, np.ndarray] = field(default_factory=dict)  # the ``extra`` columns asked for
+    note: str = ""  # what the reader had to say (an MCAP log cut short: where it was read up to)
 
     def duty_factor(self) -> dict[str, float]:
         """Fraction of all ticks each leg spent on the ground (the mapping's stance), the
@@ -231,8 +232,15 @@ def _read_rows(path: Path, extra: Sequence[str]) -> tuple[list[str], list[list[s
 
 def load_log(path: str | Path, extra: Sequence[str] = ()) -> TelemetryLog:
     """Read a telemetry CSV, and its ``extra`` columns (numbers) into ``TelemetryLog.extra``;
-    a file that is not one, or without them, is a :class:`ConfigError`."""
+    a file that is not one, or without them, is a :class:`ConfigError`. A ``.mcap`` file is
+    read as a hexcpg ROS 2 bag (:func:`hexcpg.io.ros2_bag_reader.load_bag`; no ``extra``)."""
     p = Path(path)
+    if p.suffix == ".mcap":
+        from .ros2_bag_reader import load_bag
+
+        if extra:
+            raise ConfigError(str(p), "columns", f"a telemetry CSV for {', '.join(extra[:3])} (a bag has none)")
+        return load_bag(p)
     if not p.is_file():
         raise ConfigError(str(p), "file", "not found")
     check_size(p, "a telemetry log", MAX_LOG_BYTES)  # it is read whole: ~6 bytes of memory a byte

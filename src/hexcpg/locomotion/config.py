@@ -599,7 +599,12 @@ def add_walk_options(parser: argparse.ArgumentParser, duration_s: float | None =
     g.add_argument("--touch-feedback", action="store_true", help="end swings at foot contact")
     g.add_argument("--no-heading-hold", action="store_true", help="do not correct heading drift")
     g.add_argument("--open-loop", action="store_true", help="all feedback off (applied last)")
-    g.add_argument("--log", metavar="FILE.csv", help="write a CSV log of the walk")
+    g.add_argument(
+        "--log",
+        metavar="FILE.csv|FILE.mcap",
+        action="append",
+        help="write a log of the walk: a CSV, or a ROS 2 bag (MCAP) by the suffix; give it twice for both",
+    )
 
 
 def config_from_args(args: argparse.Namespace, base: WalkConfig | None = None) -> WalkConfig:

@@ -1,0 +1,156 @@
+"""The run live in Foxglove (``--foxglove [HOST:]PORT``): a Foxglove WebSocket server
+(``foxglove-sdk``, subprotocol ``foxglove.websocket.v1``) publishing the topics of the ROS 2
+bag (:mod:`hexcpg.io.ros2_topics`), the same CDR messages with the same ``ros2msg`` schemas.
+
+The server binds loopback unless told otherwise: the Foxglove protocol has no
+authentication, so any other address needs ``--foxglove-public`` (:func:`parse_address`), and
+the command says, on stderr, that the stream is open to the network. ``/robot_description``
+is latched: sent again to each client that subscribes to it.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from typing import Any
+
+from ..errors import HexcpgError, ParameterError
+from ..locomotion.controller import Action, Observation
+from ..robot import Robot
+from .ros2_bag import EventTracker, urdf_text
+from .ros2_msgs import TOPICS, schema_name, schema_text
+from .ros2_topics import BasePose, TickEncoder, encode_event, encode_string, stamp_ns
+from .telemetry import tick_margin
+
+LOOPBACK_HOSTS = ("127.0.0.1", "::1", "localhost")
+DEFAULT_FOXGLOVE_PORT = 8766  # Foxglove's own default is 8765, hexcpg serve's HTTP port
+
+
+@dataclass(frozen=True)
+class Address:
+    host: str
+    port: int
+
+    @property
+    def public(self) -> bool:
+        return self.host not in LOOPBACK_HOSTS
+
+
+def parse_address(text: str, public_ok: bool, option: str = "--foxglove") -> Address:
+    """``[HOST:]PORT`` (``[::1]:PORT`` for IPv6; PORT 0 = any free one) -> :class:`Address`;
+    a host off loopback only with ``public_ok`` (``--foxglove-public``)."""
+    host, sep, port_text = text.rpartition(":")
+    host = host.strip("[]") if sep else "127.0.0.1"
+    try:
+        port = int(port_text)
+    except ValueError:
+        port = -1
+    if not 0 <= port <= 65535 or not host:
+        raise ParameterError(option, text, "[HOST:]PORT with PORT in 0..65535 (0: any free port), e.g. 8766")
+    addr = Address(host, port)
+    if addr.public and not public_ok:
+        raise ParameterError(
+            option,
+            text,
+            f"on loopback ({', '.join(LOOPBACK_HOSTS)}) unless --foxglove-public is given: the Foxglove "
+            "protocol has no authentication, so anyone who reaches the port sees the robot's data",
+        )
+    return addr
+
+
+class FoxgloveServer:
+    """A started Foxglove WebSocket server with a channel for every topic; :meth:`publish`
+    sends a message, :meth:`stop` closes it."""
+
+    def __init__(self, addr: Address, robot: Robot):
+        try:
+            import foxglove
+        except ImportError:  # pragma: no cover - a dependency
+            raise HexcpgError("--foxglove needs foxglove-sdk: pip install foxglove-sdk") from None
+        self._context = foxglove.Context()
+        self._robot_description = encode_string(urdf_text(robot))
+        schemas = {
+            typ: foxglove.Schema(name=schema_name(typ), encoding="ros2msg", data=schema_text(typ).encode())
+            for typ in set(TOPICS.values())
+        }
+        self._channels = {
+            topic: foxglove.Channel(topic, schema=schemas[typ], message_encoding="cdr", context=self._context)
+            for topic, typ in TOPICS.items()
+        }
+        try:
+            self._server = foxglove.start_server(
+                name="hexcpg", host=addr.host, port=addr.port, context=self._context, server_listener=self
+            )
+        except Exception as e:  # the SDK's bind error (a port in use, an address not here)
+            raise ParameterError("--foxglove", f"{addr.host}:{addr.port}", f"a free port on this host ({e})") from None
+        self.host, self.port = addr.host, int(self._server.port)
+        self.published = 0
+
+    @property
+    def url(self) -> str:
+        host = f"[{self.host}]" if ":" in self.host else self.host
+        return f"ws://{host}:{self.port}"
+
+    def on_subscribe(self, client: Any, channel: Any) -> None:  # foxglove.ServerListener
+        if channel.topic == "/robot_description":  # latched: each new subscriber gets it
+            self._channels["/robot_description"].log(self._robot_description, log_time=time.time_ns())
+
+    def publish(self, topic: str, data: bytes, t_ns: int) -> None:
+        self._channels[topic].log(data, log_time=t_ns)
+        self.published += 1
+
+    def stop(self) -> None:
+        self._server.stop()
+
+
+class FoxgloveLive:
+    """Observer: each tick's messages to a :class:`FoxgloveServer`. ``paced``: wait for the
+    wall clock to reach each tick (a simulation that would outrun the viewer runs at the
+    control rate)."""
+
+    def __init__(self, server: FoxgloveServer, robot: Robot, base_pose: BasePose | None = None, paced: bool = False):
+        self.server, self.base_pose, self.paced = server, base_pose, paced
+        self.encoder = TickEncoder(robot)
+        self.events = EventTracker()
+        self._wall0: float | None = None
+        self._t0 = self._t = 0.0
+
+    def on_tick(self, k: int, obs: Observation, action: Action) -> None:
+        t = self._t = action.t_s
+        if self._wall0 is None:
+            self._wall0, self._t0 = time.monotonic(), t
+        elif self.paced:
+            wait = self._wall0 + (t - self._t0) - time.monotonic()
+            if wait > 0:
+                time.sleep(wait)
+        ns = stamp_ns(t)
+        for kind, detail in self.events.changes(action.gait, action.heading_rad, action.yaw_rate_rad_s):
+            self.server.publish("/hexcpg/events", encode_event(t, kind, detail), ns)
+        tk = action.tick
+        for topic, data in self.encoder.encode(
+            t,
+            action.gait,
+            tk.y,
+            tk.swing,
+            action.touch,
+            action.q,
+            obs.q,
+            obs.load,
+            obs.rpy,
+            tick_margin(action),
+            action.heading_rad,
+            action.yaw_rate_rad_s,
+            tk.foot,
+            self.base_pose() if self.base_pose is not None else None,
+        ):
+            self.server.publish(topic, data, ns)
+
+    def ended(self, reason: str, ending: str, failed: str | None) -> None:
+        ns = stamp_ns(self._t)
+        if failed:
+            self.server.publish("/hexcpg/events", encode_event(self._t, "fault", failed), ns)
+        detail = f"{reason}; ended {'in a hold' if ending == 'hold' else 'at the stand'}"
+        self.server.publish("/hexcpg/events", encode_event(self._t, "stop", detail), ns)
+
+    def close(self) -> None:
+        """The server outlives the walk (its owner stops it)."""

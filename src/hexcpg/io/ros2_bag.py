@@ -1,0 +1,201 @@
+"""The telemetry as a ROS 2 bag in MCAP (``--log run.mcap``), read back and converted.
+
+:class:`TelemetryMCAP` is the observer beside :class:`~hexcpg.io.telemetry.TelemetryCSV`:
+the same tick, as the ROS 2 messages of :mod:`hexcpg.io.ros2_topics`, in an MCAP file with
+the ``ros2`` profile (``ros2msg`` schemas, CDR messages, zstd chunks), which ``ros2 bag``,
+Foxglove and PlotJuggler open. A chunk is closed and flushed to the file every
+:data:`FLUSH_S` of the run's clock or of the wall clock, whichever comes first, so a run
+killed at any moment keeps every tick but those of its last :data:`FLUSH_S` (the chunk under
+way); :func:`load_bag` reads such a file up to its last whole chunk and says so.
+
+:func:`load_bag` gives the same :class:`~hexcpg.io.telemetry.TelemetryLog` as ``load_log``
+gives of a CSV, decoded with ``mcap-ros2-support``; :func:`csv_to_bag` and :func:`bag_to_csv`
+convert a log (CSV -> MCAP -> CSV gives the CSV back byte for byte).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from pathlib import Path
+from typing import IO, Any
+
+from .. import __version__
+from ..errors import HexcpgError
+from ..locomotion.controller import Action, Observation
+from ..robot import Robot
+from .ros2_msgs import LATCHED_QOS_YAML, LATCHED_TOPICS, TOPICS, schema_name, schema_text
+from .ros2_topics import BasePose, TickEncoder, encode_event, encode_string, stamp_ns
+from .telemetry import TelemetryCSV, tick_margin
+
+FLUSH_S = 0.5  # s: a chunk is written at least this often (run clock or wall clock), the most a kill loses
+METADATA_NAME = "hexcpg"  # the MCAP metadata record: robot, joints per leg, hexcpg version
+# The hexcpg topics a log needs to be read back as telemetry (the others are for the viewers).
+NEEDED_TOPICS = ("/joint_states", "/joint_commands", "/hexcpg/cpg", "/hexcpg/stability")
+
+
+def _mcap() -> Any:
+    try:
+        import mcap.writer
+    except ImportError:  # pragma: no cover - a dependency
+        raise HexcpgError("MCAP logs need mcap and mcap-ros2-support: pip install mcap mcap-ros2-support") from None
+    return mcap.writer
+
+
+def urdf_text(robot: Robot) -> str:
+    """The URDF that ``hexcpg export --urdf`` writes, as text (``/robot_description``)."""
+    from ..export.urdf import urdf_robot
+
+    xml = urdf_robot(robot).write_xml_string()
+    return xml.decode() if isinstance(xml, bytes) else str(xml)
+
+
+class BagWriter:
+    """The MCAP file of a run: schemas and channels of every topic, the robot's URDF (latched)
+    and metadata at the start; :meth:`write` a tick's messages; :meth:`finish` the summary."""
+
+    def __init__(self, stream: IO[bytes], robot: Robot, t0_s: float):
+        mw = _mcap()
+        self._w = mw.Writer(stream, chunk_size=1 << 26, compression=mw.CompressionType.ZSTD)
+        self._w.start(profile="ros2", library=f"hexcpg {__version__}")
+        schemas: dict[str, int] = {}
+        self.channel: dict[str, int] = {}
+        for topic, typ in TOPICS.items():
+            if typ not in schemas:
+                schemas[typ] = self._w.register_schema(schema_name(typ), "ros2msg", schema_text(typ).encode())
+            meta = {"offered_qos_profiles": LATCHED_QOS_YAML} if topic in LATCHED_TOPICS else {}
+            self.channel[topic] = self._w.register_channel(topic, "cdr", schemas[typ], meta)
+        self._w.add_metadata(
+            METADATA_NAME, {"robot": robot.name, "joints_per_leg": str(robot.n_joints), "hexcpg": __version__}
+        )
+        ns = stamp_ns(t0_s)
+        self._w.add_message(self.channel["/robot_description"], ns, encode_string(urdf_text(robot)), ns)
+        self.finished = False
+
+    def write(self, t_ns: int, messages: list[tuple[str, bytes]]) -> None:
+        add, ch = self._w.add_message, self.channel
+        for topic, data in messages:
+            add(ch[topic], t_ns, data, t_ns)
+
+    def event(self, t_s: float, kind: str, detail: str) -> None:
+        ns = stamp_ns(t_s)
+        self._w.add_message(self.channel["/hexcpg/events"], ns, encode_event(t_s, kind, detail), ns)
+
+    def flush(self) -> None:
+        """Close the chunk under way and flush the file."""
+        self._w.flush()
+
+    def finish(self) -> None:
+        if not self.finished:
+            self.finished = True
+            self._w.finish()
+
+
+class EventTracker:
+    """What changed since the last tick, as (kind, detail) events: the gait and the heading in
+    force (the commands that took effect; the yaw rate applied moves with the heading hold's
+    correction every tick, so it is not an event)."""
+
+    def __init__(self) -> None:
+        self._last: tuple[str, float, float] | None = None
+
+    def changes(self, gait: str, heading_rad: float, yaw_rate_rad_s: float) -> list[tuple[str, str]]:
+        now = (gait, heading_rad, yaw_rate_rad_s)
+        last, self._last = self._last, now
+        if last is None:
+            return [("start", f"gait {gait}, heading {heading_rad:.6g} rad, yaw rate {yaw_rate_rad_s:.6g} rad/s")]
+        out = []
+        if gait != last[0]:
+            out.append(("gait", f"{last[0]} -> {gait}"))
+        if heading_rad != last[1] and not (math.isnan(heading_rad) and math.isnan(last[1])):
+            out.append(("command", f"heading {last[1]:.6g} -> {heading_rad:.6g} rad"))
+        return out
+
+
+class TelemetryMCAP:
+    """Observer: the run as a ROS 2 bag (MCAP), a chunk flushed at least every :data:`FLUSH_S`.
+
+    Like the CSV, the file is created at the first tick. ``base_pose``: the ground truth of
+    base_link in odom (the simulation's), else the IMU's attitude at the stand's height.
+    """
+
+    def __init__(self, path: str | Path, robot: Robot, base_pose: BasePose | None = None):
+        self.path = Path(path)
+        self.robot = robot
+        self.base_pose = base_pose
+        self.encoder = TickEncoder(robot)
+        self.events = EventTracker()
+        self._file: IO[bytes] | None = None
+        self._bag: BagWriter | None = None
+        self._flushed_t = self._flushed_wall = 0.0
+        self._t = 0.0
+        self.rows = 0
+
+    def _open(self, t_s: float) -> BagWriter:
+        self.path.parent.mkdir(parents=True, exist_ok=True)  # missing folders are created (hexcpg.outputs)
+        self._file = self.path.open("wb")
+        self._bag = BagWriter(self._file, self.robot, t_s)
+        self._flushed_t, self._flushed_wall = t_s, time.monotonic()
+        return self._bag
+
+    def on_tick(self, k: int, obs: Observation, action: Action) -> None:
+        bag = self._bag or self._open(action.t_s)
+        tk = action.tick
+        t = self._t = action.t_s
+        for kind, detail in self.events.changes(action.gait, action.heading_rad, action.yaw_rate_rad_s):
+            bag.event(t, kind, detail)
+        base = self.base_pose() if self.base_pose is not None else None
+        msgs = self.encoder.encode(
+            t,
+            action.gait,
+            tk.y,
+            tk.swing,
+            action.touch,
+            action.q,
+            obs.q,
+            obs.load,
+            obs.rpy,
+            tick_margin(action),
+            action.heading_rad,
+            action.yaw_rate_rad_s,
+            tk.foot,
+            base,
+        )
+        bag.write(stamp_ns(t), msgs)
+        self.rows += 1
+        if t - self._flushed_t >= FLUSH_S - 1e-9 or time.monotonic() - self._flushed_wall >= FLUSH_S:
+            bag.flush()
+            self._flushed_t, self._flushed_wall = t, time.monotonic()
+
+    def ended(self, reason: str, ending: str, failed: str | None) -> None:
+        """The loop's end of the run: a ``stop`` event (and a ``fault`` one for what failed)."""
+        if self._bag is None:
+            return
+        if failed:
+            self._bag.event(self._t, "fault", failed)
+        self._bag.event(self._t, "stop", f"{reason}; ended {'in a hold' if ending == 'hold' else 'at the stand'}")
+
+    def close(self) -> None:
+        if self._bag is not None:
+            self._bag.finish()
+        if self._file is not None and not self._file.closed:
+            self._file.close()
+
+
+LOG_SUFFIXES = (".csv", ".mcap")  # --log: a telemetry CSV, or a ROS 2 bag
+
+
+def check_log_paths(paths: list[str]) -> None:
+    """``--log`` given once or twice: at most one file of each suffix, each named once."""
+    from ..errors import ParameterError
+
+    suffixes = [Path(p).suffix for p in paths]
+    if len(set(suffixes)) != len(suffixes):
+        raise ParameterError("--log", paths, "one FILE.csv, one FILE.mcap, or one of each")
+
+
+def log_observer(path: str | Path, robot: Robot, base_pose: BasePose | None = None) -> TelemetryCSV | TelemetryMCAP:
+    """The telemetry observer of ``--log path``: a ROS 2 bag for ``.mcap``, else the CSV."""
+    if Path(path).suffix == ".mcap":
+        return TelemetryMCAP(path, robot, base_pose)
+    return TelemetryCSV(path)
