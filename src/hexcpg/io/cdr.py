@@ -33,10 +33,10 @@ class CdrWriter:
 
     def __init__(self) -> None:
         self.buf = bytearray(ENCAPSULATION_CDR_LE)
-        self.stamps: list[int] = []  # byte offset of each marked stamp (8 bytes: sec, nanosec)
-        self.f64: list[int] = []  # byte offset of each marked float64
-        self.f32: list[int] = []  # byte offset of each marked float32
-        self.u8: list[int] = []  # byte offset of each marked bool
+        self.stamps_at: list[int] = []  # byte offset of each marked stamp (8 bytes: sec, nanosec)
+        self.f64_at: list[int] = []  # byte offset of each marked float64
+        self.f32_at: list[int] = []  # byte offset of each marked float32
+        self.u8_at: list[int] = []  # byte offset of each marked bool
 
     def _align(self, n: int) -> None:
         pad = -(len(self.buf) - _HEADER) % n
@@ -85,7 +85,7 @@ class CdrWriter:
 
     def slot_stamp(self) -> None:
         self._align(4)
-        self.stamps.append(len(self.buf))
+        self.stamps_at.append(len(self.buf))
         self.stamp(0)
 
     def slot_f64(self, n: int, sequence: bool = False) -> None:
@@ -93,18 +93,18 @@ class CdrWriter:
         if sequence:
             self.u32(n)
         self._align(8)
-        self.f64 += range(len(self.buf), len(self.buf) + 8 * n, 8)
+        self.f64_at += range(len(self.buf), len(self.buf) + 8 * n, 8)
         self.buf += bytes(8 * n)
 
     def slot_f32(self, n: int) -> None:
         """``n`` float32s to fill in (a fixed array, or a sequence of structs of float32s)."""
         self._align(4)
-        self.f32 += range(len(self.buf), len(self.buf) + 4 * n, 4)
+        self.f32_at += range(len(self.buf), len(self.buf) + 4 * n, 4)
         self.buf += bytes(4 * n)
 
     def slot_u8(self, n: int) -> None:
         """``n`` bools (or uint8s) to fill in, a fixed array."""
-        self.u8 += range(len(self.buf), len(self.buf) + n)
+        self.u8_at += range(len(self.buf), len(self.buf) + n)
         self.buf += bytes(n)
 
     def template(self) -> Template:
@@ -113,10 +113,10 @@ class CdrWriter:
 
         return Template(
             np.frombuffer(bytes(self.buf), dtype=np.uint8),
-            byte_index(self.stamps, 8),
-            byte_index(self.f64, 8),
-            np.asarray(self.u8, dtype=np.intp),
-            byte_index(self.f32, 4),
+            byte_index(self.stamps_at, 8),
+            byte_index(self.f64_at, 8),
+            np.asarray(self.u8_at, dtype=np.intp),
+            byte_index(self.f32_at, 4),
         )
 
 

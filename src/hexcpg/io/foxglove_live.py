@@ -58,6 +58,17 @@ def parse_address(text: str, public_ok: bool, option: str = "--foxglove") -> Add
     return addr
 
 
+def _latch(server: FoxgloveServer) -> Any:
+    """The server's listener (foxglove.ServerListener): each subscription to it told."""
+    from foxglove import ServerListener
+
+    class Latch(ServerListener):
+        def on_subscribe(self, client: Any, channel: Any) -> None:
+            server.subscribed(channel.topic)
+
+    return Latch()
+
+
 class FoxgloveServer:
     """A started Foxglove WebSocket server with a channel for every topic; :meth:`publish`
     sends a message, :meth:`stop` closes it."""
@@ -79,7 +90,7 @@ class FoxgloveServer:
         }
         try:
             self._server = foxglove.start_server(
-                name="hexcpg", host=addr.host, port=addr.port, context=self._context, server_listener=self
+                name="hexcpg", host=addr.host, port=addr.port, context=self._context, server_listener=_latch(self)
             )
         except Exception as e:  # the SDK's bind error (a port in use, an address not here)
             raise ParameterError("--foxglove", f"{addr.host}:{addr.port}", f"a free port on this host ({e})") from None
@@ -91,9 +102,10 @@ class FoxgloveServer:
         host = f"[{self.host}]" if ":" in self.host else self.host
         return f"ws://{host}:{self.port}"
 
-    def on_subscribe(self, client: Any, channel: Any) -> None:  # foxglove.ServerListener
-        if channel.topic == "/robot_description":  # latched: each new subscriber gets it
-            self._channels["/robot_description"].log(self._robot_description, log_time=time.time_ns())
+    def subscribed(self, topic: str) -> None:
+        """A client subscribed to ``topic``: ``/robot_description`` is latched, sent again."""
+        if topic == "/robot_description":
+            self._channels[topic].log(self._robot_description, log_time=time.time_ns())
 
     def publish(self, topic: str, data: bytes, t_ns: int) -> None:
         self._channels[topic].log(data, log_time=t_ns)

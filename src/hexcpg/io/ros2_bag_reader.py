@@ -118,13 +118,18 @@ def load_bag(path: str | Path) -> TelemetryLog:
     ids = _check_schemas(p, channels, schemas)
     topic_of = {cid: t for t, cid in ids.items() if t in NEEDED_TOPICS}
     factory = DecoderFactory()
-    decoders = {cid: factory.decoder_for("cdr", schemas[channels[cid].schema_id]) for cid in topic_of}
+    decoders = {}
+    for cid, topic in topic_of.items():
+        decoder = factory.decoder_for("cdr", schemas[channels[cid].schema_id])
+        if decoder is None:  # pragma: no cover - _check_schemas admitted only CDR with ros2msg
+            raise ConfigError(str(p), topic, "CDR messages with a ros2msg schema (a hexcpg bag)")
+        decoders[cid] = decoder
     ticks: dict[int, dict[str, Any]] = {}
     try:
         for m in messages:
-            topic = topic_of.get(m.channel_id)
-            if topic is not None:
-                ticks.setdefault(m.log_time, {})[topic] = decoders[m.channel_id](m.data)
+            name = topic_of.get(m.channel_id)
+            if name is not None:
+                ticks.setdefault(m.log_time, {})[name] = decoders[m.channel_id](m.data)
     except _read_errors() as e:
         raise ConfigError(str(p), "messages", f"CDR that decodes with hexcpg's schemas ({e})") from None
     whole = sorted(ns for ns, d in ticks.items() if len(d) == len(NEEDED_TOPICS))

@@ -262,7 +262,9 @@ class TickEncoder:
         has_q = qm is not None and bool(np.isfinite(qm).any())
         has_load = ld is not None and bool(np.isfinite(ld).any())
         state = self._states[has_q, has_load]
-        meas = np.concatenate([qm, ld]) if has_q and has_load else qm if has_q else ld if has_load else ()
+        meas: np.ndarray = np.empty(0)
+        if has_q or has_load:
+            meas = np.concatenate([a for a, there in ((qm, has_q), (ld, has_load)) if there and a is not None])
         out = [
             ("/joint_states", state.fill(ns, meas)),
             ("/joint_commands", self._states[True, False].fill(ns, qc)),
