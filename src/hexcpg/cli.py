@@ -22,6 +22,7 @@ from .errors import HexcpgError
 from .hardware.plan import add_adapter_options, register_bus_plan
 from .optimize.cli import add_optimize_parser
 from .outputs import json_safe
+from .sim.profile_option import add_servo_profile_option
 
 if TYPE_CHECKING:
     import mujoco
@@ -37,6 +38,7 @@ if TYPE_CHECKING:
     from .locomotion.config import CommandStream, WalkConfig
     from .robot import Robot
     from .sim.backend import MujocoBackend
+    from .sim.profile import ServoProfile
     from .sim.twin import MujocoPlant
 
 EXAMPLES = {
@@ -666,6 +668,14 @@ def cmd_walk(args: argparse.Namespace) -> None:
     _exit_of(r)
 
 
+def _servo_profile(args: argparse.Namespace) -> ServoProfile | None:
+    """``--servo-profile F``, validated (none: the model as built, the default profile's constants)."""
+    from .sim.profile import load_profile
+
+    path = getattr(args, "servo_profile", None)
+    return load_profile(path) if path else None
+
+
 def cmd_sim(args: argparse.Namespace) -> None:
     from .sim.video import ensure_offscreen_gl, every_n_ticks
 
@@ -677,7 +687,11 @@ def cmd_sim(args: argparse.Namespace) -> None:
     walk, sources = _walk_setup(args)
     video_fps = args.video_fps  # frames recorded for --video / --viewer
     cfg = SimConfig(
-        walk=walk, terrain=args.terrain, seed=args.seed, video_fps=video_fps if (args.video or args.viewer) else None
+        walk=walk,
+        terrain=args.terrain,
+        seed=args.seed,
+        video_fps=video_fps if (args.video or args.viewer) else None,
+        servo_profile=_servo_profile(args),
     )
     robot = _robot(args)
     from .sim.base_pose import base_pose
@@ -1570,6 +1584,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = add("sim", "walk the robot in MuJoCo physics and measure it from ground truth")
     add_walk_options(p)
+    add_servo_profile_option(p)
     p.add_argument("--terrain", default="flat", help="flat, slope:DEG[:DIR_DEG] or rough:HEIGHT_M (default flat)")
     p.add_argument("--seed", type=_seed, default=0, help="terrain and sensor noise seed")
     p.add_argument(

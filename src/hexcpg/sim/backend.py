@@ -26,6 +26,7 @@ from ..robot import Robot
 from ..servos import servo_model
 from . import sensors
 from .mjcf import BASE_BODY, Terrain
+from .profile import ServoProfile, servo_shaper
 
 SETTLE_S = 0.5  # standing still after the drop onto the ground, before the walk
 
@@ -187,8 +188,10 @@ class MujocoBackend:
         terrain: Terrain | None = None,
         rng: np.random.Generator | None = None,
         imu: sensors.ImuModel | None = None,
+        profile: ServoProfile | None = None,
     ):
         self.model, self.robot = model, robot
+        self._shaper = servo_shaper(model, robot, control_dt, profile)
         self.dt_s = float(control_dt)
         self.terrain = terrain
         self._rng = rng if rng is not None else np.random.default_rng(0)
@@ -314,6 +317,8 @@ class MujocoBackend:
         d.qpos[2] += clearance_m - gap + self._rough_top(terrain)
         d.ctrl[self._act] = d.qpos[self._qadr]
         self.last_command = d.qpos[self._qadr].reshape(N_LEGS, self.n_joints).copy()
+        if self._shaper is not None:
+            self._shaper.reset(self.last_command)
         mujoco.mj_forward(m, d)
 
     @staticmethod
@@ -337,6 +342,8 @@ class MujocoBackend:
                 f"within [{self.robot.lower[j]:.3f}, {self.robot.upper[j]:.3f}] rad (nothing was sent)",
             )
         self.last_command = cmd
+        if self._shaper is not None:  # the profile's delay and backlash (sim.servo.CommandShaper)
+            self._ctrl[self._act] = self._shaper.shape(cmd).ravel()
 
     def step(self) -> None:
         """One control period of physics; raises :class:`SimulationError` if it goes unstable."""

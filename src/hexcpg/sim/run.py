@@ -30,6 +30,7 @@ from ..servos import servo_model
 from ..stability import stability_trace
 from .backend import MujocoBackend
 from .mjcf import Terrain, build_model, parse_terrain, standing_height_m
+from .profile import ServoProfile
 from .servo import SERVO_KP_NM_PER_RAD
 from .video import every_n_ticks
 
@@ -50,6 +51,7 @@ class SimConfig:
     terrain: str = "flat"
     seed: int = 0
     video_fps: float | None = None  # record frames for a video at this rate
+    servo_profile: ServoProfile | None = None  # the servos' model (--servo-profile; none: the model as built)
 
     def __post_init__(self) -> None:
         parse_terrain(self.terrain)
@@ -232,6 +234,7 @@ def scene(robot: Robot, cfg: SimConfig) -> tuple[MujocoBackend, Terrain]:
         1.0 / cfg.walk.control_hz,
         terrain=terrain,
         rng=np.random.default_rng(cfg.seed),
+        profile=cfg.servo_profile,
     )
     return backend, terrain
 

@@ -28,3 +28,44 @@ SERVO_FRICTION_NM = 0.02
 def quantise(q: np.ndarray, zero: np.ndarray) -> np.ndarray:
     """Joint angles as the servo can command or report them: whole ticks about ``zero``."""
     return zero + np.round((np.asarray(q) - zero) / AX12A_RESOLUTION_RAD) * AX12A_RESOLUTION_RAD
+
+
+class CommandShaper:
+    """What a servo does to a command before its motor acts on it: a delay and gear play.
+
+    ``delay_ticks`` (6, n): the command takes effect this many control ticks late (a
+    fraction interpolates between two ticks' commands, so the delay is continuous).
+    ``backlash_rad`` (6, n): the gear's dead band as a play operator on the delayed
+    command: the output's target follows it only once it has moved ``backlash_rad / 2``
+    past the target, so a reversal is lost motion of ``backlash_rad`` (docs/identify.md).
+    """
+
+    def __init__(self, delay_ticks: np.ndarray, backlash_rad: np.ndarray):
+        self.delay = np.asarray(delay_ticks, dtype=float)
+        self.half_play = 0.5 * np.asarray(backlash_rad, dtype=float)
+        self._whole = np.floor(self.delay).astype(int)
+        self._frac = self.delay - self._whole
+        self._depth = int(self._whole.max()) + 2
+        self._buf = np.zeros((self._depth, *self.delay.shape))
+        self._head = 0
+        self._target = np.zeros(self.delay.shape)
+
+    @property
+    def active(self) -> bool:
+        return bool(np.any(self.delay > 0) or np.any(self.half_play > 0))
+
+    def reset(self, q: np.ndarray) -> None:
+        """Every queued command and the play's target at ``q`` (6, n): the servo has held it."""
+        self._buf[:] = q
+        self._target = np.array(q, dtype=float)
+
+    def shape(self, q: np.ndarray) -> np.ndarray:
+        """Queue this tick's command (6, n) rad; return the target the motor acts on now."""
+        self._head = (self._head + 1) % self._depth
+        self._buf[self._head] = q
+        rows = np.arange(self.delay.shape[0])[:, None], np.arange(self.delay.shape[1])[None, :]
+        late = self._buf[(self._head - self._whole) % self._depth, rows[0], rows[1]]
+        later = self._buf[(self._head - self._whole - 1) % self._depth, rows[0], rows[1]]
+        delayed = (1.0 - self._frac) * late + self._frac * later
+        self._target = np.clip(self._target, delayed - self.half_play, delayed + self.half_play)
+        return self._target.copy()

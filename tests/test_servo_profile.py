@@ -1,0 +1,124 @@
+"""Servo profiles (issue 28): validated on load, the default is the twin's constants, and the
+MuJoCo model implements every key (gain, force limit, damping, friction, armature, delay, backlash)."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from hexcpg.errors import ConfigError
+from hexcpg.legs import N_LEGS
+from hexcpg.robot import load_robot
+from hexcpg.servos import servo_model
+from hexcpg.sim.backend import MujocoBackend
+from hexcpg.sim.mjcf import build_model, parse_terrain
+from hexcpg.sim.profile import (
+    PROFILE_KEYS,
+    ServoParams,
+    apply_profile,
+    default_profile,
+    load_profile,
+    parse_profile,
+    profile_toml,
+)
+from hexcpg.sim.servo import CommandShaper
+
+ROW = default_profile().models["AX-12A"].to_dict()
+
+
+def test_default_profile_is_the_models_constants() -> None:
+    """Every catalogue model's default damping is its stall torque over its no-load speed (to the
+    4 figures the file keeps), and a model built with it matches the model as built."""
+    prof = default_profile()
+    for name, p in prof.models.items():
+        s = servo_model(name)
+        assert p.damping_nm_s_per_rad == pytest.approx(s.stall_torque_nm / s.no_load_speed_rad_s, rel=5e-4)
+    robot = load_robot()
+    built, profiled = build_model(robot, parse_terrain("flat")), build_model(robot, parse_terrain("flat"))
+    apply_profile(profiled, robot, prof)
+    for field in ("dof_damping", "dof_frictionloss", "dof_armature", "actuator_gainprm", "actuator_forcerange"):
+        np.testing.assert_allclose(getattr(profiled, field), getattr(built, field), rtol=5e-4, err_msg=field)
+
+
+def test_profile_round_trips_through_toml(tmp_path) -> None:
+    prof = parse_profile(
+        {"models": {"AX-12A": {**ROW, "ramp_rad": 0.2}}, "joints": {"j2": {"delay_s": 0.02}}, "uncertainty": {}},
+        "x",
+    )
+    path = tmp_path / "p.toml"
+    path.write_text(profile_toml(prof, "a test"))
+    back = load_profile(path)
+    assert back.models == prof.models and back.joints == prof.joints
+    assert back.params("AX-12A", "L1", 2).delay_s == 0.02 and back.params("AX-12A", "L1", 1).delay_s == 0.0
+
+
+@pytest.mark.parametrize(
+    ("table", "needle"),
+    [
+        ({"models": {"AX-12A": {**ROW, "stiffness": 1.0}}}, "unknown key"),
+        ({"models": {"AX-12A": {**ROW, "ramp_rad": 5.0}}}, "out of range"),
+        ({"models": {"AX-12A": {**ROW, "delay_s": -0.01}}}, "out of range"),
+        ({"models": {"AX-12A": {k: v for k, v in ROW.items() if k != "delay_s"}}}, "missing delay_s"),
+        ({"models": {"AX-99": ROW}}, "not a catalogue model"),
+        ({"models": {"AX-12A": ROW}, "joints": {"L7_j2": {"delay_s": 0.0}}}, "a joint row"),
+        ({"models": {"AX-12A": ROW}, "servo": {}}, "unknown table"),
+        ({"models": {"AX-12A": {**ROW, "friction_nm": "a lot"}}}, "a finite number"),
+    ],
+)
+def test_bad_profiles_are_one_line(table: dict, needle: str) -> None:
+    with pytest.raises(ConfigError) as e:
+        parse_profile(table, "bad.toml")
+    assert needle in str(e.value) and "\n" not in str(e.value)
+
+
+def test_cli_refuses_a_bad_profile_with_exit_2(tmp_path) -> None:
+    bad = tmp_path / "bad.toml"
+    bad.write_text('[models."AX-12A"]\nramp_rad = 0.15\nspring = 2\n')
+    out = subprocess.run(
+        [sys.executable, "-m", "hexcpg.cli", "sim", "--duration", "1", "--servo-profile", str(bad)],
+        capture_output=True,
+        text=True,
+        cwd=tmp_path,
+    )
+    assert out.returncode == 2, out.stderr
+    assert len(out.stderr.strip().splitlines()) == 1 and "spring" in out.stderr and "Traceback" not in out.stderr
+
+
+def test_shaper_delays_by_a_fraction_of_a_tick_and_plays_on_reversal() -> None:
+    """A 2.5-tick delay: a step shows half at tick 2 after it and whole at tick 3. A play of 0.1 rad:
+    a reversal moves the target only after the command came back 0.1 rad."""
+    sh = CommandShaper(np.full((1, 1), 2.5), np.zeros((1, 1)))
+    sh.reset(np.zeros((1, 1)))
+    got = [float(sh.shape(np.ones((1, 1)))[0, 0]) for _ in range(5)]
+    assert got == pytest.approx([0.0, 0.0, 0.5, 1.0, 1.0])
+    play = CommandShaper(np.zeros((1, 1)), np.full((1, 1), 0.1))
+    play.reset(np.zeros((1, 1)))
+    path = [0.2, 0.15, 0.1, 0.05, 0.2]
+    got = [float(play.shape(np.full((1, 1), v))[0, 0]) for v in path]
+    assert got == pytest.approx([0.15, 0.15, 0.15, 0.1, 0.15])
+
+
+def _held_error(profile_row: dict) -> tuple[float, float]:
+    """Joint 2's sag (rad) and its load (N m) after standing 1 s under a profile."""
+    robot = load_robot()
+    prof = parse_profile({"models": {"AX-12A": profile_row}}, "t")
+    b = MujocoBackend(build_model(robot, parse_terrain("flat")), robot, 0.01, profile=prof)
+    b.start(np.tile(robot.standing_q, (N_LEGS, 1)))
+    q, _, tau = b.joint_state()
+    return float(np.mean(np.abs(q[:, 1] - robot.standing_q[1]))), float(np.mean(np.abs(tau[:, 1])))
+
+
+def test_the_ramp_sets_the_gain_the_legs_sag_under() -> None:
+    """Standing, joint 2 carries the body: its sag is load / kp, kp = stall / ramp. A ramp twice as
+    long sags twice as far (10 %: the load shifts a little as the body sinks)."""
+    sag1, load1 = _held_error(ROW)
+    sag2, load2 = _held_error({**ROW, "ramp_rad": 2 * ROW["ramp_rad"]})
+    assert sag1 == pytest.approx(load1 * ROW["ramp_rad"] / 1.5, rel=0.1)
+    assert sag2 / sag1 == pytest.approx(2.0 * load2 / load1, rel=0.1)
+
+
+def test_every_key_is_in_the_dataclass() -> None:
+    assert set(PROFILE_KEYS) == {f for f in ServoParams.__dataclass_fields__}
