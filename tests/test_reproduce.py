@@ -5,6 +5,7 @@ import contextlib
 import html
 import io
 import json
+import os
 import re
 from pathlib import Path
 
@@ -29,37 +30,43 @@ EXPECTED = {
     # Ch. 3.2's trends hold for Table 5.1's oscillator as printed
     "3.2.1: u0 has no relation with the period": "reproduced",
     "3.2.2: larger beta: the period becomes smaller": "reproduced",
-    # the printed gait matrices do not give their gaits (G2, G4, G6)
+    # the printed wave and quadruped matrices do not give their gaits (G2, G4); the printed tripod
+    # groups its legs as the sentence says, after its transient (G6)
     "eq. 5.1 gives the wave gait": "contradicted",
     "eq. 5.2 gives the quadruped gait": "contradicted",
-    "eq. 5.3 gives the tripod gait": "contradicted",
+    "eq. 5.3 gives the tripod gait": "reproduced",
     # the 2 s cycle comes from hexcpg's time scales (C2)
-    "a tripod gait with a 2 s cycle (Fig. 5.4)": "redesign",
-    "a 2 s cycle with the CPG (Fig. 5.4)": "redesign",
     "one tripod cycle lasts 2 s (Fig. 5.4)": "redesign",
     # the "y > 0" rule fails both: the wave's 0.54, the quadruped's 0.688-0.696 is 2-3 ticks of its
     # 83-tick cycle off 0.667, past a duty factor's one-tick resolution (M1)
     "the wave gait has duty factor 0.833 (5.1)": "redesign",
     "the quadruped gait has duty factor 0.667 (5.1)": "redesign",
     "the tripod gait has duty factor 0.500 (5.1)": "redesign",
-    # the printed quadruped is not statically stable (S1)
-    "the quadruped gait is statically stable (2.3)": "redesign",
-    "the wave gait is statically stable (2.3)": "redesign",
     # transitions: the printed matrices cannot; weights alone fail tripod -> wave (G7)
-    "tripod -> wave by changing the weights": "redesign",
-    "wave -> quadruped by changing the weights": "redesign",
+    "a gait transition by changing the weights, for each of tripod -> wave, wave -> quadruped, "
+    "quadruped -> tripod": "redesign",
     # eq. 4.15 meets Fig. 5.8's bounds only with the sample time and gains hexcpg chose (the thesis
-    # prints none, T3); Fig. 5.10's joint travel is not met
+    # prints none, T3); Fig. 5.10's joint travel is not met even so
     "the error converges within 0.3 s (Fig. 5.8)": "redesign",
     "retract error within +-0.5 mm (Fig. 5.8)": "redesign",
     "joint 3 stays at 0 (Fig. 5.10)": "redesign",
     "in the cycle, joint 1 up by 0.25 rad (Fig. 5.10)": "contradicted",
     "Table 5.4: theta = [0, -pi/2, 0, 0] puts the foot at [0.129, 0, -0.188] m": "contradicted",
-    # future work and hardware
-    "walking over rough terrain (6.2, future work)": "redesign",
+    # the thesis's own detector, scored as the printed setting (P3)
+    "the direction of the joint-1 load detects touch (2.2.2)": "reproduced",
     "the real robot walks up the slope (Ch. 5's experiment)": "untestable",
-    "the AX-12A's 1.5 N m carries the walk (Table 2.1)": "redesign",
 }
+# The verdict counts of the whole table (issue 26): 30 claims, each quoting its sentence.
+COUNTS = {"reproduced": 11, "contradicted": 6, "redesign": 12, "untestable": 1}
+# Checks that test no sentence of the thesis: not claims, not counted (issue 26 item 1).
+BEYOND = (
+    "a wave gait with a 2 s cycle",
+    "a quadruped gait with a 2 s cycle",
+    "the tripod gait is statically stable",
+    "the AX-12A's 1.5 N m carries the walk (Table 2.1)",
+    "walking over rough terrain (2 cm bumps)",
+)
+THESIS_TEXT = Path(os.environ.get("HEXCPG_THESIS_TEXT", "/work/shared/seed/000_830cd73e35ab0b54.txt"))
 
 
 @pytest.fixture(scope="module")
@@ -112,27 +119,66 @@ def test_claim_table_comes_first_with_counted_coloured_verdicts(report):
     assert doc.index('id="claim-table"') < doc.index("<img")
     assert doc.index('id="verdict-counts"') < doc.index('id="claim-table"')
     rows = _claim_rows(doc)
-    assert len(rows) == summary["n_claims"] >= 40
+    assert len(rows) == summary["n_claims"]
     verdicts = [summary_row["verdict"] for summary_row in summary["claims"]]
     for (cls, cells, _), v in zip(rows, verdicts):
-        assert len(cells) == 6 and all(cells[:3]) and cells[5], cells
-        assert cls == f"v-{v}" and cells[4] == VERDICT_TEXT[v]  # coloured by class, in words
+        assert len(cells) == 8 and all(cells[:5]) and cells[7], cells
+        assert cls == f"v-{v}" and cells[6] == VERDICT_TEXT[v]  # coloured by class, in words
         assert "True" not in cells and "False" not in cells
-        if v == "redesign":
-            assert cells[3], cells  # the row says how hexcpg meets it
+        if v == "redesign" or cells[4].startswith("not testable as printed"):
+            assert cells[5], cells  # the row says how hexcpg meets it, or what it measured
     # the counts at the top and in --json are the rows' verdicts
     counts = summary["counts"]
     assert set(counts) == set(VERDICTS) and sum(counts.values()) == summary["n_claims"]
     for v in VERDICTS:
         assert counts[v] == verdicts.count(v)
         assert f"{counts[v]} {html.escape(VERDICT_TEXT[v])}</span>" in doc
-    assert all(counts[v] >= 2 for v in VERDICTS)
+    assert counts == COUNTS
     # the contradictions are listed at the top, before the table
     top = doc[doc.index('id="disagreements"') : doc.index('id="claim-table"')]
     assert len(re.findall(r"<li>", top)) == counts["contradicted"]
     for c in summary["claims"]:
         if c["verdict"] == "contradicted":
             assert html.escape(c["claim"]) in top
+
+
+def test_every_claim_quotes_its_thesis_sentence(report):
+    from hexcpg.experiments.thesis_sources import SOURCES, unsourced
+
+    _, doc, summary = report
+    text = THESIS_TEXT.read_text(encoding="utf-8") if THESIS_TEXT.exists() else None
+    assert unsourced(summary["claims"], text) == []
+    if text is not None:  # every quote the package keeps is the thesis's, word for word
+        assert unsourced([{"claim": k, "source": v.where, "quote": v.quote} for k, v in SOURCES.items()], text) == []
+    for c in summary["claims"]:
+        assert f"<q>{html.escape(c['quote'])}</q>" in doc
+    # the check can fail: a row with no source, no quote, or a quote the thesis never printed
+    planted = dict(summary["claims"][0])
+    assert unsourced([{**planted, "source": ""}]) == [f"{planted['claim']}: no thesis source"]
+    assert unsourced([{**planted, "quote": ""}]) == [f"{planted['claim']}: no thesis source"]
+    if text is not None:
+        made_up = {**planted, "quote": "The robot walks over rough terrain at 1 m/s."}
+        assert unsourced([made_up], text) == [f"{planted['claim']}: the quote is not in the thesis"]
+
+
+def test_checks_beyond_the_thesis_are_listed_apart_and_not_counted(report):
+    _, doc, summary = report
+    beyond = [b["check"] for b in summary["beyond_the_thesis"]]
+    claims = [c["claim"] for c in summary["claims"]]
+    for check in BEYOND:
+        assert check in beyond and check not in claims, check
+    table = doc[doc.index('id="beyond-table"') : doc.index("</table>", doc.index('id="beyond-table"'))]
+    assert "verdict" not in table and all(html.escape(b) in table for b in beyond)
+    assert doc.index('id="verdict-counts"') < doc.index('id="claim-table"') < doc.index('id="beyond-table"')
+
+
+def test_not_testable_as_printed_rows_carry_the_redesigns_result(report):
+    _, _, summary = report
+    rows = {c["claim"]: c for c in summary["claims"]}
+    travel = rows["in the cycle, joint 1 up by 0.25 rad (Fig. 5.10)"]
+    assert travel["printed"].startswith("not testable as printed") and "theta2 sign-corrected" in travel["hexcpg"]
+    touch = rows["the direction of the joint-1 load detects touch (2.2.2)"]
+    assert "the thesis's detector" in touch["printed"] and touch["hexcpg"] == ""
 
 
 def test_key_rows_have_their_pinned_verdicts(report):

@@ -20,8 +20,10 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from .thesis_sources import BEYOND, SOURCES, ThesisSource
+
 if TYPE_CHECKING:
-    from ..cpg.report import GaitReport
+    from ..cpg.report import GaitReport, LongRun
     from ..sim.run import SimConfig
 
 SECTIONS = (
@@ -59,9 +61,11 @@ class Claim:
     Attributes
     ----------
     claim : what the thesis claims, with its section or figure.
+    source : where the thesis says it (section, figure, table or equation).
+    quote : the sentence of the thesis the row tests, as printed.
     thesis : the thesis's value.
-    printed : what the thesis's own printed setting gives in this run ("" when the thesis
-        prints nothing that can be run, e.g. no method).
+    printed : what the thesis's own printed setting gives in this run; "not testable as
+        printed: ..." where the thesis prints no setting that can be run (no method, no gains).
     hexcpg : what hexcpg's redesign gives, and how it differs ("" when not run).
     verdict : one of :data:`VERDICTS`: ``reproduced`` (the printed setting gives it),
         ``contradicted``, ``redesign`` (the printed setting fails or is missing and hexcpg's
@@ -70,6 +74,8 @@ class Claim:
     """
 
     claim: str
+    source: str
+    quote: str
     thesis: str
     printed: str
     hexcpg: str
@@ -78,6 +84,28 @@ class Claim:
 
     def to_dict(self) -> dict[str, str]:
         return asdict(self)
+
+
+@dataclass(frozen=True)
+class Beyond:
+    """A check the report keeps that tests no sentence of the thesis (no verdict, not counted).
+
+    Attributes
+    ----------
+    check : what is checked.  why : why it is not a claim of the thesis (:data:`BEYOND`).
+    result : what this run measured.  note : a row ID of docs/thesis-notes.md.
+    """
+
+    check: str
+    why: str
+    result: str
+    note: str
+
+    def to_dict(self) -> dict[str, str]:
+        return asdict(self)
+
+
+NOT_AS_PRINTED = "not testable as printed"
 
 
 def verdict_of(printed_ok: bool | None, redesign_ok: bool | None) -> str:
@@ -96,6 +124,7 @@ class Report:
         self.out, self.quick = out, quick
         self.parts: list[str] = []
         self.claims: list[Claim] = []
+        self.beyond_rows: list[Beyond] = []
         self.figures: list[str] = []
         self.shared: dict[str, Any] = {}  # results one section hands to a later one
         self.on_figure: Callable[[], None] | None = None  # the progress bar's, after each figure
@@ -120,35 +149,38 @@ class Report:
     def claim(
         self,
         claim: str,
+        src: ThesisSource,
         thesis: str,
         note: str,
         printed: tuple[str, bool | None] | None = None,
         hexcpg: tuple[str, bool] | None = None,
         untestable: str | None = None,
     ) -> Claim:
-        """Add a claim row.
+        """Add a claim row, with ``src``, where the thesis says it (:data:`SOURCES`).
 
-        ``printed``: what the thesis's own setting gives and whether that meets the claim
-        (None: the thesis prints no setting that can be run; a text with None: the row says
-        what the thesis leaves out). ``hexcpg``: what hexcpg's
-        redesign gives (saying how it departs) and whether that meets it. ``untestable``:
-        why software cannot test it (the verdict is then ``untestable``).
+        ``printed``: what the thesis's own setting gives and whether that meets the claim; a
+        text with None (or no ``printed``): the thesis prints no setting that can be run, the
+        row says "not testable as printed" and what is missing, and ``hexcpg`` carries the
+        result. ``hexcpg``: what hexcpg's redesign gives (saying how it departs) and whether
+        that meets it. ``untestable``: why software cannot test it (verdict ``untestable``).
         """
         if untestable is not None:
-            c = Claim(claim, thesis, untestable, "", "untestable", note)
+            c = Claim(claim, src.where, src.quote, thesis, untestable, "", "untestable", note)
         else:
             printed_ok = None if printed is None or printed[1] is None else bool(printed[1])
+            text = printed[0] if printed else "the thesis prints no method"
+            if printed_ok is None:
+                text = f"{NOT_AS_PRINTED}: {text}"
             v = verdict_of(printed_ok, None if hexcpg is None else bool(hexcpg[1]))
-            c = Claim(
-                claim,
-                thesis,
-                printed[0] if printed else "(nothing printed to run)",
-                hexcpg[0] if hexcpg else "",
-                v,
-                note,
-            )
+            c = Claim(claim, src.where, src.quote, thesis, text, hexcpg[0] if hexcpg else "", v, note)
         self.claims.append(c)
         return c
+
+    def beyond(self, check: str, why: str, result: str, note: str) -> Beyond:
+        """Add a row to the "beyond the thesis" table: ``why`` a key of :data:`BEYOND`."""
+        b = Beyond(check, BEYOND[why], result, note)
+        self.beyond_rows.append(b)
+        return b
 
     def counts(self) -> dict[str, int]:
         return {v: sum(c.verdict == v for c in self.claims) for v in VERDICTS}
@@ -181,10 +213,16 @@ def _sweeps(rep: Report) -> None:
         plot_sweep(res.t, res.y, res.values, param, rep.out / name)
         rep.figure(name, f"Output of the CPG for several {param} (cf. Fig. {fig[param]})")
     checks = check_thesis_trends()
-    rep.table(["section", "thesis", "measured", "holds"], [[c.section, c.claim, c.measured, c.holds] for c in checks])
+    rep.table(
+        ["section", "thesis", "measured", "oscillating values", "holds"],
+        [[c.section, c.claim, c.measured, f"{c.n_oscillating} of {c.n_values}", c.holds] for c in checks],
+    )
     notes = {"3.2.1": "C4", "3.2.2": "C5", "3.2.3": "C6", "3.2.4": "C7", "3.2.5": "C7"}
-    for c in checks:  # Table 5.1's oscillator, the printed setting
-        rep.claim(f"{c.section}: {c.claim}", c.claim, notes.get(c.section[:5], "C4"), printed=(c.measured, c.holds))
+    u0 = iter(("u0 period", "u0 amplitude", "u0 dead"))
+    params = {"3.2.2": "beta", "3.2.3": "w_fe", "3.2.4": "tau", "3.2.5": "tau_prime"}
+    for c in checks:  # Table 5.1's oscillator, the printed setting (3.2 prints its default values)
+        src = SOURCES[next(u0) if c.section == "3.2.1" else params[c.section]]
+        rep.claim(f"{c.section}: {c.claim}", src, c.claim, notes[c.section], printed=(c.measured, c.holds))
 
 
 def _gaits(rep: Report) -> dict[tuple[str, str], GaitReport]:
@@ -246,31 +284,63 @@ def _gaits(rep: Report) -> dict[tuple[str, str], GaitReport]:
                 ]
             )
     rep.table(["gait", "preset", "healthy", "period", "measured order", "intended", "matches"], rows)
-    _printed_matrices(rep)
-    note = {"wave": "G2", "quadruped": "G4", "tripod": "G6"}
-    for gait in GAIT_NAMES:
-        r, d = reports[(gait, "thesis")], reports[(gait, "default")]
-        # the claim names the printed equation: hexcpg's designed weights cannot meet it
-        rep.claim(
-            f"eq. {fig[gait]} gives the {gait} gait",
-            r.intended,
-            note[gait],
-            printed=(_gait_text(r), r.matches_intended),
-        )
-        scale = gait_network(gait, "default").params.time_scale
-        rep.claim(
-            f"a {gait} gait with a 2 s cycle (Fig. 5.4)",
-            "2 s",
-            "C2",
-            printed=(f"eq. {fig[gait]}, Table 5.1: {_period_text(r)}", _two_s(r)),
-            hexcpg=(f"{_fmt(d.period_s, 's')}: designed weights, tau and tau' scaled {scale:.2f}x", _two_s(d)),
-        )
+    lr = _printed_matrices(rep)
+    rep.shared["tripod_long_run"] = lr
+    _gait_claims(rep, reports, lr)
     rep.shared["gaits"] = reports
     return reports
 
 
-def _printed_matrices(rep: Report) -> None:
-    """G6: what eq. 5.3's tripod does after its transient; G8: each printed matrix scaled by a gain."""
+def _gait_claims(rep: Report, reports: dict[tuple[str, str], GaitReport], lr: LongRun) -> None:
+    """Sections 5.1-5.2's claims on the gait networks; the other gaits' 2 s cycles go beyond the thesis."""
+    from ..cpg.gaits import GAIT_NAMES, gait_network
+
+    fig = FIG
+    note = {"wave": "G2", "quadruped": "G4", "tripod": "G6"}
+    for gait in GAIT_NAMES:
+        r, d = reports[(gait, "thesis")], reports[(gait, "default")]
+        # the claim names the printed equation: hexcpg's designed weights cannot meet it
+        printed = (_gait_text(r), r.matches_intended)
+        if gait == "tripod" and not r.healthy:  # the sentence is the grouping: what follows the transient (G6)
+            grouped = lr.bounded and lr.anti_phase and _groups_are(lr.groups, r.intended)
+            printed = (
+                f"{_gait_text(r)} in its {lr.transient_s:.0f} s transient; after it "
+                f"{' / '.join('{' + ' '.join(g) + '}' for g in lr.groups)}"
+                f"{' in anti-phase' if lr.anti_phase else ''}, but as bursts of |y| up to {lr.peak:.0f} every "
+                f"{lr.period_s:.2f} s, not Fig. 5.3's waveform (G6)",
+                grouped,
+            )
+        rep.claim(f"eq. {fig[gait]} gives the {gait} gait", SOURCES[gait], r.intended, note[gait], printed=printed)
+        if gait == "tripod":
+            scale = gait_network(gait, "default").params.time_scale
+            after = f"; after the transient {lr.period_s:.2f} s bursts (G6)" if lr.bounded else ""
+            rep.claim(
+                "one tripod cycle lasts 2 s (Fig. 5.4)",
+                SOURCES["cycle 2 s"],
+                "2 s",
+                "C2",
+                printed=(f"eq. 5.3, Table 5.1: {_period_text(r)}{after}", _two_s(r)),
+                hexcpg=(f"{_fmt(d.period_s, 's')}: designed weights, tau and tau' scaled {scale:.2f}x", _two_s(d)),
+            )
+        else:  # Fig. 5.4 is the tripod's: the others' 2 s is hexcpg's design, not a claim
+            scale = gait_network(gait, "default").params.time_scale
+            rep.beyond(
+                f"a {gait} gait with a 2 s cycle",
+                "2 s other gaits",
+                f"eq. {fig[gait]}, Table 5.1: {_period_text(r)}; designed weights, tau and tau' scaled "
+                f"{scale:.2f}x: {_fmt(d.period_s, 's')}",
+                "C2",
+            )
+
+
+def _groups_are(groups: list[list[str]], intended: str) -> bool:
+    """Whether ``groups`` are the groups of ``intended`` (e.g. "{L1 L3 R2} -> {L2 R1 R3}"), in any order."""
+    want = sorted(sorted(g.split()) for g in re.findall(r"\{([^}]*)\}", intended))
+    return bool(want) and sorted(sorted(g) for g in groups) == want
+
+
+def _printed_matrices(rep: Report) -> LongRun:
+    """G6: what eq. 5.3's tripod does after its transient (returned); G8: each printed matrix scaled by a gain."""
     from ..cpg.gaits import GAIT_NAMES, gait_network
     from ..cpg.report import coupling_sweep, long_run
 
@@ -300,6 +370,7 @@ def _printed_matrices(rep: Report) -> None:
             )
     rep.parts.append("<p>Each printed matrix scaled by a coupling gain, from Table 5.1's state (G8):</p>")
     rep.table(["gait", "gain", "healthy", "period", "amplitude", "measured order", "as the thesis says"], rows)
+    return lr
 
 
 def _one_oscillator_period_s() -> float:
@@ -356,29 +427,44 @@ def _mapping(rep: Report) -> None:
     tripod = rep.shared["gaits"][("tripod", "thesis")]
     printed_swing = tripod.swing_fraction["L1"] * tripod.period_s
     slowed = f"Table 5.1's oscillator slowed {res.period_s / rep.shared['one_period_s']:.2f}x"
-    rep.claim(
-        "one tripod cycle lasts 2 s (Fig. 5.4)",
-        "2 s",
+    rep.beyond(
+        "one tripod cycle of 2 s for the mapping",
+        "2 s routes",
+        f"{_fmt(res.period_s, 's')}: {slowed}",
         "C2",
-        printed=(f"eq. 5.3: {_period_text(tripod)}", _two_s(tripod)),
-        hexcpg=(f"{_fmt(res.period_s, 's')}: {slowed}", abs(res.period_s - 2) < 0.02),
     )
+    lr = rep.shared["tripod_long_run"]
+    no_cycle = f"eq. 5.3 has no 2 s cycle to split: {_period_text(tripod)}" + (
+        f"; after its transient {lr.period_s:.2f} s bursts (G6)" if lr.bounded else ""
+    )
+    # within 0.01 s: one tick of the thesis's 100 Hz loop, the finest a swing's end can be placed
     rep.claim(
         "the tripod's swing lasts 1 s (5.2)",
+        SOURCES["swing 1 s"],
         "1 s",
         "M1",
         printed=(
-            f"eq. 5.3: {_fmt(printed_swing, 's')}" if np.isfinite(printed_swing) else f"eq. 5.3: {tripod.reason}",
-            bool(np.isfinite(printed_swing) and abs(printed_swing - 1.0) < 0.05),
+            f"eq. 5.3: {_fmt(printed_swing, 's')}" if np.isfinite(printed_swing) else no_cycle,
+            bool(np.isfinite(printed_swing) and abs(printed_swing - 1.0) < 0.01),
         ),
-        hexcpg=(f"{_fmt(swing_s, 's')}: y > 0 on {slowed}", abs(swing_s - 1.0) < 0.05),
+        hexcpg=(f"{_fmt(swing_s, 's')}: y > 0 on {slowed} (within 0.01 s, one 100 Hz tick)", abs(swing_s - 1.0) < 0.01),
     )
-    flat = bool(np.allclose(lg.target[~lg.swing[:, 0], 0, 2], lg.target[0, 0, 2], atol=2e-3))
+    # flat within 0.5 mm: the band Fig. 5.8's sentence calls bounded
+    flat = bool(np.allclose(lg.target[~lg.swing[:, 0], 0, 2], lg.target[0, 0, 2], atol=5e-4))
     rep.claim(
-        "the lift rises in swing and is flat in retract (Fig. 5.6)",
+        "the lift rises in swing and is flat in retract (Figs. 5.5-5.6)",
+        SOURCES["lift"],
         "> 0 in swing, 0 in retract",
         "M3",
-        printed=(f"eqs. 4.2-4.3, Table 5.2: peak {1e3 * lift:.1f} mm, retract flat: {_cell(flat)}", lift > 0 and flat),
+        printed=(
+            "the mapping (eqs. 4.2-4.3, Table 5.2) needs Fig. 5.4's 2 s cycle, which no printed network gives (C2)",
+            None,
+        ),
+        hexcpg=(
+            f"eqs. 4.2-4.3 and Table 5.2 as printed on {slowed}: peak {1e3 * lift:.1f} mm, retract flat within 0.5 mm: "
+            f"{_cell(flat)}",
+            lift > 0 and flat,
+        ),
     )
 
 
@@ -414,60 +500,87 @@ def _tracking(rep: Report) -> None:
             ]
         )
         if law == "thesis":  # eq. 4.15; the thesis prints no gains or sample time (T3): 0.1 ms, K chosen
-            # Section 5.3 and Tables 5.3-5.4 give the leg and its start, no sample time, K or k0:
-            # the bounds are met only with the ones hexcpg chose, so they are its redesign's
-            none_printed = ("the thesis prints no sample time or gains (T3): nothing to run as printed", None)
-            law_text = "eq. 4.15 with hexcpg's 0.1 ms sample time, K and k0 (T3)"
-            rep.claim(
-                "the error converges within 0.3 s (Fig. 5.8)",
-                "0.3 s",
-                "T1",
-                printed=none_printed,
-                hexcpg=(f"{law_text}: {_fmt(res.converge_time_s, 's')}", res.converge_time_s <= 0.3),
-            )
-            rep.claim(
-                "retract error within +-0.5 mm (Fig. 5.8)",
-                "0.5 mm",
-                "T2",
-                printed=none_printed,
-                hexcpg=(f"{law_text}: {_fmt(1e3 * res.retract_error_max_m, 'mm')}", res.retract_error_max_m <= 5e-4),
-            )
-            rep.claim(
-                "joint 3 stays at 0 (Fig. 5.10)",
-                "0 rad",
-                "T4",
-                printed=none_printed,
-                hexcpg=(f"{law_text}: {_fmt(res.joint3_max_abs_rad, 'rad', 2)}", res.joint3_max_abs_rad <= 1e-3),
-            )
-            for j, (word, thesis_v) in enumerate(
-                [
-                    ("joint 1 up by 0.25 rad", 0.25),
-                    ("joint 2 down by 0.2 rad", -0.2),
-                    (None, None),
-                    ("joint 4 up by 0.4 rad", 0.4),
-                ]
-            ):
-                if word is None or thesis_v is None:
-                    continue
-                ours = dq[j]
-                agree = np.sign(ours) == np.sign(thesis_v) and abs(abs(ours) - abs(thesis_v)) <= 0.5 * abs(thesis_v)
-                rep.claim(
-                    f"in the cycle, {word} (Fig. 5.10)",
-                    f"{thesis_v:+.2f} rad",
-                    "T6",
-                    printed=(f"{ours:+.2f} rad", agree),
-                )
+            _tracking_claims(rep, res, dq)
     rep.table(["law", "converges", "retract max |e|", "largest change of theta1..4 (rad)", "saturated ticks"], rows)
     printed = foot_position_leg(np.array([0.0, -np.pi / 2, 0.0, 0.0]))
     rep.claim(
         "Table 5.4: theta = [0, -pi/2, 0, 0] puts the foot at [0.129, 0, -0.188] m",
+        SOURCES["stand foot"],
         str(list(TABLE_5_4_FOOT_M)),
         "K3",
         printed=(
-            "Table 2.4's DH product: [" + ", ".join(f"{v:.3f}" for v in printed) + "]",
-            bool(np.allclose(printed, TABLE_5_4_FOOT_M, atol=5e-3)),
+            "Table 2.4's DH product: ["
+            + ", ".join(f"{v:.3f}" for v in printed)
+            + "] (to Table 5.4's resolution, 0.5 mm)",
+            bool(np.allclose(printed, TABLE_5_4_FOOT_M, atol=5e-4)),
         ),
     )
+
+
+def _tracking_claims(rep: Report, res: Any, dq: list[float]) -> None:
+    """Figs. 5.8 and 5.10's claims on the thesis law's run ``res`` (L1's largest joint changes ``dq``, rad)."""
+    # Section 5.3 and Tables 5.3-5.4 give the leg and its start, no sample time, K or k0:
+    # the bounds are met only with the ones hexcpg chose, so they are its redesign's
+    none_printed = ("the thesis prints no sample time or gains (T3)", None)
+    law_text = "eq. 4.15 with hexcpg's 0.1 ms sample time, K and k0 (T3)"
+    rep.claim(
+        "the error converges within 0.3 s (Fig. 5.8)",
+        SOURCES["converge"],
+        "0.3 s",
+        "T1",
+        printed=none_printed,
+        hexcpg=(f"{law_text}: {_fmt(res.converge_time_s, 's')}", res.converge_time_s <= 0.3),
+    )
+    rep.claim(
+        "retract error within +-0.5 mm (Fig. 5.8)",
+        SOURCES["retract error"],
+        "0.5 mm",
+        "T2",
+        printed=none_printed,
+        hexcpg=(f"{law_text}: {_fmt(1e3 * res.retract_error_max_m, 'mm')}", res.retract_error_max_m <= 5e-4),
+    )
+    # zero to the servo's resolution: an AX-12A tick is 300/1024 deg = 5.1e-3 rad (Table 2.1)
+    tick_rad = np.deg2rad(300.0 / 1024)
+    rep.claim(
+        "joint 3 stays at 0 (Fig. 5.10)",
+        SOURCES["joint 3"],
+        "0 rad",
+        "T4",
+        printed=none_printed,
+        hexcpg=(
+            f"{law_text}: {_fmt(res.joint3_max_abs_rad, 'rad', 2)} (zero within one AX-12A tick, {tick_rad:.4f} rad)",
+            res.joint3_max_abs_rad <= tick_rad,
+        ),
+    )
+    # Fig. 5.10's travel needs the printed stand pose, which puts the foot above the hip
+    # (K3): hexcpg's run has theta2 sign-corrected and the oscillator slowed to 2 s (C2)
+    travel = (
+        "the thesis prints no sample time or gains (T3), its stand pose puts the foot above the hip (K3) "
+        "and no printed network gives the 2 s cycle (C2)",
+        None,
+    )
+    how = "eq. 4.15 with hexcpg's dt, K and k0, theta2 sign-corrected, the oscillator slowed to 2 s"
+    for j, (word, thesis_v) in enumerate(
+        [
+            ("joint 1 up by 0.25 rad", 0.25),
+            ("joint 2 down by 0.2 rad", -0.2),
+            (None, None),
+            ("joint 4 up by 0.4 rad", 0.4),
+        ]
+    ):
+        if word is None or thesis_v is None:
+            continue
+        ours = dq[j]
+        # to the printed value's resolution: half a unit of its last digit (0.25: 0.005; 0.2, 0.4: 0.05)
+        tol = 0.5 * 10.0 ** -len(f"{abs(thesis_v):g}".split(".")[1])
+        rep.claim(
+            f"in the cycle, {word} (Fig. 5.10)",
+            SOURCES["joint travel"],
+            f"{thesis_v:+.2f} rad",
+            "T6",
+            printed=travel,
+            hexcpg=(f"{how}: {ours:+.2f} rad (the thesis's to +-{tol:g} rad)", abs(ours - thesis_v) <= tol),
+        )
 
 
 def _slope(rep: Report) -> None:
@@ -501,22 +614,27 @@ def _slope(rep: Report) -> None:
         if att:
             rep.claim(
                 "the robot walks up a slope (Ch. 5)",
+                SOURCES["slope"],
                 "walks",
                 "P7",
-                printed=("eq. 5.3's tripod cannot walk: its CPG runs away (G6)", False),
+                printed=("eq. 5.3's tripod cannot walk: its CPG runs away, then bursts 575x too large (G6)", False),
                 hexcpg=(
                     f"{'fell' if res.fell else 'walks'} at {res.speed_mps:.3f} m/s: designed tripod, "
                     "2 s time scale, duty-factor mapping, PI attitude control",
                     not res.fell,
                 ),
             )
+            # level within 2 deg: twice the IMU's 1 deg static accuracy (Fig. 2.10), the least tilt
+            # the feedback can see and then correct
             rep.claim(
                 "attitude stabilising control keeps the body level (1.3)",
+                SOURCES["attitude"],
                 "level",
                 "P6",
-                printed=None,  # the thesis gives no method
+                printed=("the thesis gives no method", None),
                 hexcpg=(
-                    f"pitch max {res.pitch_max_deg:.2f} deg: hexcpg's PI law on IMU roll and pitch",
+                    f"pitch max {res.pitch_max_deg:.2f} deg (level: within 2 deg, twice the IMU's 1 deg accuracy): "
+                    "hexcpg's PI law on IMU roll and pitch",
                     res.pitch_max_deg <= 2.0,
                 ),
             )
@@ -524,15 +642,16 @@ def _slope(rep: Report) -> None:
     rep.table(["attitude control", "fell", "speed", "pitch max", "pitch RMS"], rows)
     rep.claim(
         "the real robot walks up the slope (Ch. 5's experiment)",
+        SOURCES["slope robot"],
         "walks",
         "H6",
         untestable="a hardware experiment: hexcpg measures its MuJoCo model and the emulated bus, not the robot",
     )
-    rep.claim(
+    rep.beyond(
         "the mySen-M IMU reads roll and pitch within 1 deg (Fig. 2.10)",
-        "1 deg",
+        "imu",
+        "not testable in software: a property of the sensor, which hexcpg's IMU model assumes",
         "P5",
-        untestable="a property of the sensor: hexcpg's IMU model assumes it",
     )
 
 
@@ -634,23 +753,21 @@ def _stability(rep: Report) -> None:
 
         rep.claim(
             f"the {gait} gait has duty factor {designed:.3f} (5.1)",
+            SOURCES[f"{gait} duty"],
             f"{designed:.3f}",
             "M1",
-            printed=(printed(t, "" if isinstance(t, str) else _duty_text(t)), duty_ok(t)),
+            printed=(
+                printed(t, "" if isinstance(t, str) else _duty_text(t)) + " (to one tick of the cycle)",
+                duty_ok(t),
+            ),
             hexcpg=(f"{_duty_text(d)}: designed weights, swing above the duty-factor quantile of y", duty_ok(d)),
         )
-        rep.claim(
-            f"the {gait} gait is statically stable (2.3)",
-            "stable",
+        rep.beyond(
+            f"the {gait} gait is statically stable",
+            "statically stable",
+            printed(t, "" if isinstance(t, str) else f"margin {1e3 * t.stability.margin_min_m:.1f} mm")
+            + f"; designed weights and duty-factor mapping: margin {1e3 * d.stability.margin_min_m:.1f} mm",
             "S1",
-            printed=(
-                printed(t, "" if isinstance(t, str) else f"margin {1e3 * t.stability.margin_min_m:.1f} mm"),
-                not isinstance(t, str) and t.stability.statically_stable,
-            ),
-            hexcpg=(
-                f"margin {1e3 * d.stability.margin_min_m:.1f} mm: designed weights and duty-factor mapping",
-                d.stability.statically_stable,
-            ),
         )
     rep.table(["gait", "preset", "duty factor (designed)", "stability margin", "statically stable"], rows)
 
@@ -680,7 +797,9 @@ def _transitions(rep: Report) -> None:
         "seeding through the feed input. Continuity: the output's step across the switch against its largest "
         "step anywhere else in the run.",
     )
-    rows = []
+    rows: list[list[object]] = []
+    printed_all: list[tuple[str, bool]] = []
+    ours_all: list[tuple[str, bool]] = []
     for a, b in (("tripod", "wave"), ("wave", "quadruped"), ("quadruped", "tripod")):
         r = transition(a, b)
         alone = transition(a, b, seeding=False)
@@ -717,13 +836,18 @@ def _transitions(rep: Report) -> None:
                 f"designed weights alone never settle; with one cycle of feed seeding: "
                 f"{_fmt(r.settle_cycles, 'cycles')}"
             )
-        rep.claim(
-            f"{a} -> {b} by changing the weights",
-            "achieved",
-            "G7",
-            printed=(printed_text, printed_ok),
-            hexcpg=(how, (_settles(alone.settle_cycles) or _settles(r.settle_cycles)) and r.continuity.continuous),
-        )
+        printed_all.append((f"{a} -> {b}: {printed_text}", printed_ok))
+        ok = (_settles(alone.settle_cycles) or _settles(r.settle_cycles)) and r.continuity.continuous
+        ours_all.append((f"{a} -> {b}: {how}", ok))
+    # settled within 5 cycles (_settles): a phase within 0.05 cycle of the new gait's for good
+    rep.claim(
+        "a gait transition by changing the weights, for each of tripod -> wave, wave -> quadruped, quadruped -> tripod",
+        SOURCES["transition"],
+        "achieved",
+        "G7",
+        printed=("; ".join(t for t, _ in printed_all), all(ok for _, ok in printed_all)),
+        hexcpg=("; ".join(t for t, _ in ours_all), all(ok for _, ok in ours_all)),
+    )
     rep.table(
         ["from", "to", "weights alone settle in", "seeded settle in", "output jump at the switch", "continuous"], rows
     )
@@ -744,12 +868,11 @@ def _tuner(rep: Report) -> None:
         [["2 s", _fmt(r.period_s, "s", 4), _fmt(r.first_guess_period_s, "s"), r.iterations]],
     )
     one = rep.shared["one_period_s"]
-    rep.claim(
-        "a 2 s cycle with the CPG (Fig. 5.4)",
-        "2 s",
+    rep.beyond(
+        "a 2 s cycle from hexcpg's tuner",
+        "2 s routes",
+        f"Table 5.1's oscillator: {_fmt(one, 's')}; the tuner scales the time constants: {_fmt(r.period_s, 's', 4)}",
         "C2",
-        printed=(f"Table 5.1's oscillator: {_fmt(one, 's')}", abs(one - 2) <= 0.01),
-        hexcpg=(f"{_fmt(r.period_s, 's', 4)}: hexcpg's tuner scales the time constants", abs(r.period_s - 2) <= 0.01),
     )
 
 
@@ -766,36 +889,40 @@ def _touch_and_rough(rep: Report) -> None:
     )
     rep.table(["detector", "balanced accuracy"], [[k, f"{v:.3f}"] for k, v in flat.touch_accuracy.items()])
     acc = flat.touch_accuracy["joint1_direction"]
-    no_walk = ("eq. 5.3's tripod cannot walk: its CPG runs away (G6)", False)
+    other = flat.touch_accuracy["joint2_load"]
+    # the thesis's own detector (the sign of the joint-1 load) is the printed setting; it is run
+    # on hexcpg's walk (eq. 5.3's tripod cannot walk, G6). "Detects": balanced accuracy >= 0.9,
+    # wrong at most one tick in ten of stance and of swing alike
     rep.claim(
         "the direction of the joint-1 load detects touch (2.2.2)",
+        SOURCES["touch"],
         "detects",
         "P3",
-        printed=no_walk,
-        hexcpg=(f"balanced accuracy {acc:.3f} on the default walk, by friction, not gravity (P3)", acc >= 0.9),
-    )
-    rep.claim(
-        "the AX-12A's 1.5 N m carries the walk (Table 2.1)",
-        "within the servo",
-        "P10",
-        printed=no_walk,
-        hexcpg=(
-            f"default tripod: {100 * flat.torque_clamp_share:.2f} % of joint-ticks at the clamp, demanded torque "
-            f"max {flat.torque_demand_max_nm:.2f} N m, p99 {flat.torque_demand_p99_nm:.2f} N m",
-            flat.torque_clamp_share <= 1e-3 and flat.torque_demand_max_nm < AX12A_STALL_TORQUE_NM,
+        printed=(
+            f"the thesis's detector, the sign of the joint-1 load: balanced accuracy {acc:.3f} (detects: >= 0.9) "
+            f"against MuJoCo's contacts on the default walk; by friction, not gravity (P3); a joint-2 load "
+            f"threshold scores {other:.3f}",
+            acc >= 0.9,
         ),
+    )
+    rep.beyond(
+        "the AX-12A's 1.5 N m carries the walk (Table 2.1)",
+        "stall torque",
+        f"default tripod: {100 * flat.torque_clamp_share:.2f} % of joint-ticks at the clamp, demanded torque "
+        f"max {flat.torque_demand_max_nm:.2f} N m (stall {AX12A_STALL_TORQUE_NM:g}), p99 "
+        f"{flat.torque_demand_p99_nm:.2f} N m",
+        "P10",
     )
     rough = simulate_walk(SimConfig.of(terrain="rough:0.02", duration_s=dur, seed=3))
     rep.section("rough", "Rough terrain (future work, 6.2)", f"2 cm seeded bumps, {dur:g} s.")
     rep.table(
         ["fell", "speed", "speed / ideal"], [[rough.fell, _fmt(rough.speed_mps, "m/s"), f"{rough.speed_ratio:.3f}"]]
     )
-    rep.claim(
-        "walking over rough terrain (6.2, future work)",
-        "future work",
+    rep.beyond(
+        "walking over rough terrain (2 cm bumps)",
+        "rough",
+        f"{rough.speed_mps:.3f} m/s, fell: {_cell(rough.fell)}, on the default walk",
         "P8",
-        printed=("future work: the thesis prints no setting; eq. 5.3's tripod cannot walk (G6)", False),
-        hexcpg=(f"{rough.speed_mps:.3f} m/s, fell: {_cell(rough.fell)}, on the default walk", not rough.fell),
     )
 
 
@@ -896,16 +1023,36 @@ def _write_atomic(path: Path, text: str) -> None:
 
 def _claim_table(claims: Sequence[Claim]) -> str:
     rows = "".join(
-        f'<tr class="v-{c.verdict}"><td>{html.escape(c.claim)}</td><td>{html.escape(c.thesis)}</td>'
+        f'<tr class="v-{c.verdict}"><td>{html.escape(c.claim)}</td><td>{html.escape(c.source)}</td>'
+        f"<td><q>{html.escape(c.quote)}</q></td><td>{html.escape(c.thesis)}</td>"
         f"<td>{html.escape(c.printed)}</td><td>{html.escape(c.hexcpg)}</td>"
         f'<td class="verdict">{html.escape(VERDICT_TEXT[c.verdict])}</td>'
         f'<td><a href="{NOTES_HTML}#{c.note}">{html.escape(c.note)}</a></td></tr>'
         for c in claims
     )
     return (
-        '<table id="claim-table"><tr><th>claim</th><th>thesis</th><th>the thesis\'s printed setting gives</th>'
+        '<table id="claim-table"><tr><th>claim</th><th>source</th><th>the thesis says</th><th>thesis</th>'
+        "<th>the thesis's printed setting gives</th>"
         f"<th>hexcpg's redesign gives (and how)</th><th>verdict</th><th>note</th></tr>{rows}</table>"
     )
+
+
+def _beyond_table(rows: Sequence[Beyond]) -> str:
+    body = "".join(
+        f"<tr><td>{html.escape(b.check)}</td><td>{html.escape(b.why)}</td><td>{html.escape(b.result)}</td>"
+        f'<td><a href="{NOTES_HTML}#{b.note}">{html.escape(b.note)}</a></td></tr>'
+        for b in rows
+    )
+    return (
+        '<table id="beyond-table"><tr><th>check</th><th>why it is not a claim of the thesis</th>'
+        f"<th>this run measured</th><th>note</th></tr>{body}</table>"
+    )
+
+
+def _measured(c: Claim) -> str:
+    """What a contradicted row measured: the printed setting's result, or the redesign's where
+    the thesis prints no setting."""
+    return c.hexcpg if c.printed.startswith(NOT_AS_PRINTED) and c.hexcpg else c.printed
 
 
 def _figure_counter(rep: Report, update: Callable[[float, float], None], figures: int) -> Callable[[], None]:
@@ -945,7 +1092,7 @@ def run_reproduce(out: Path, quick: bool = False, progress: bool = True) -> dict
     badges = " ".join(f'<span class="badge v-{v}">{counts[v]} {html.escape(VERDICT_TEXT[v])}</span>' for v in VERDICTS)
     against = [c for c in rep.claims if c.verdict == "contradicted"]
     disagreements = "".join(
-        f"<li>{html.escape(c.claim)}: thesis {html.escape(c.thesis)}, measured {html.escape(c.printed)} "
+        f"<li>{html.escape(c.claim)}: thesis {html.escape(c.thesis)}, measured {html.escape(_measured(c))} "
         f'(<a href="{NOTES_HTML}#{c.note}">{html.escape(c.note)}</a>)</li>'
         for c in against
     )
@@ -967,7 +1114,12 @@ and hexcpg's redesign does not meet it either; <b>met only by hexcpg's redesign<
 <h2 id="disagreements">Contradicted ({len(against)})</h2>
 <ul>{disagreements}</ul>
 <h2 id="claims">The claims, one by one</h2>
+<p>Each row quotes the sentence of the thesis it tests. Where the thesis prints no setting that can be
+run, the printed column says "not testable as printed" and the redesign column carries the result.</p>
 {_claim_table(rep.claims)}
+<h2 id="beyond">Beyond the thesis ({len(rep.beyond_rows)} checks, no verdicts)</h2>
+<p>Checks this report keeps that test no sentence of the thesis; they are not counted above.</p>
+{_beyond_table(rep.beyond_rows)}
 <p>Sections: {", ".join(f'<a href="#{s}">{s}</a>' for s in SECTIONS[1:])}. Notes:
 <a href="{NOTES_HTML}">docs/thesis-notes.md</a>.</p>
 {chr(10).join(rep.parts)}
@@ -978,6 +1130,7 @@ and hexcpg's redesign does not meet it either; <b>met only by hexcpg's redesign<
         "counts": counts,
         "n_claims": len(rep.claims),
         "claims": [c.to_dict() for c in rep.claims],
+        "beyond_the_thesis": [b.to_dict() for b in rep.beyond_rows],
         "provenance": prov,
         "figures": rep.figures,
         "elapsed_s": round(elapsed, 1),
