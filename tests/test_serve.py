@@ -278,7 +278,7 @@ def test_each_walk_writes_its_own_log(tmp_path):
     controller = Controller(cfg, ROBOT)
     backend = LiveBackend(DryRunBackend(ROBOT, controller.dt, paced=False))
     backend.start(controller.q_stand)
-    session = Session(robot=ROBOT, config=cfg, backend=backend, log=tmp_path / "run.csv")
+    session = Session(robot=ROBOT, config=cfg, backend=backend, logs=(tmp_path / "run.csv",))
     for _ in range(2):
         session.start_walk()
         session._thread.join(30)

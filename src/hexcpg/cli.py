@@ -491,41 +491,6 @@ def _streams(
     return out
 
 
-def add_foxglove_options(p: argparse.ArgumentParser) -> None:
-    """``--foxglove [HOST:]PORT`` and ``--foxglove-public`` (sim, robot, serve)."""
-    g = p.add_argument_group("ROS 2 tools")
-    g.add_argument(
-        "--foxglove",
-        metavar="[HOST:]PORT",
-        default=None,
-        help="publish the walk live to Foxglove (WebSocket, foxglove.websocket.v1) on PORT of HOST "
-        "(default host 127.0.0.1; PORT 0 = any free one)",
-    )
-    g.add_argument(
-        "--foxglove-public",
-        action="store_true",
-        help="let --foxglove bind an address off loopback (the protocol has no authentication)",
-    )
-
-
-def _foxglove_server(args: argparse.Namespace, robot: Robot) -> FoxgloveServer | None:
-    """The ``--foxglove`` server, started (and announced on stderr), or None without it."""
-    if not getattr(args, "foxglove", None):
-        return None
-    from .io.foxglove_live import FoxgloveServer, parse_address
-
-    addr = parse_address(args.foxglove, args.foxglove_public)
-    server = FoxgloveServer(addr, robot)
-    sys.stderr.write(f"hexcpg: Foxglove WebSocket at {server.url} (open it in Foxglove: Open connection)\n")
-    if addr.public:
-        sys.stderr.write(
-            f"hexcpg: warning: the Foxglove stream on {addr.host} is open to the network, without "
-            "authentication (--foxglove-public)\n"
-        )
-    sys.stderr.flush()
-    return server
-
-
 class _Fanout:
     """Observer: several observers as one (the probe ``simulate_walk`` builds from its backend)."""
 
@@ -694,9 +659,10 @@ def cmd_sim(args: argparse.Namespace) -> None:
         servo_profile=_servo_profile(args),
     )
     robot = _robot(args)
+    from .io.foxglove_live import foxglove_server
     from .sim.base_pose import base_pose
 
-    fox = _foxglove_server(args, robot)  # a port in use is refused before anything moves
+    fox = foxglove_server(args.foxglove, args.foxglove_public, robot)  # a port in use is refused before anything moves
 
     def streams(backend: MujocoBackend, n: int) -> Observer:  # the logs and Foxglove, with the truth
         return _Fanout(_streams(args, robot, fox, True, base_pose(backend)))
@@ -1304,7 +1270,9 @@ def cmd_robot(args: argparse.Namespace) -> None:
         )
     robot = _robot(args)
     controller = Controller(cfg, robot)  # every scheduled change is checked before anything moves
-    fox = _foxglove_server(args, robot)  # a port in use is refused before anything moves
+    from .io.foxglove_live import foxglove_server
+
+    fox = foxglove_server(args.foxglove, args.foxglove_public, robot)  # a port in use is refused before anything moves
     backend: Backend
     with StopSignals() as signals:  # from here on a stop signal waits for the bus transaction under way
         if args.dry_run:
@@ -1312,9 +1280,7 @@ def cmd_robot(args: argparse.Namespace) -> None:
         else:
             backend = _robot_backend(args, robot, controller.dt, signals)
         try:
-            rep = run(
-                backend, controller, cfg.duration_s, _observers(args, 0, robot, fox), sources, signals=signals
-            )
+            rep = run(backend, controller, cfg.duration_s, _observers(args, 0, robot, fox), sources, signals=signals)
         finally:
             signals.disarm()  # the summary comes out whatever arrives now
             backend.close()
@@ -1376,7 +1342,7 @@ def _robot_backend(args: argparse.Namespace, robot: Robot, dt: float, signals: S
 def cmd_log(args: argparse.Namespace) -> None:
     from .errors import ParameterError
     from .experiments.kinematic_walk import duty_factors, measurement_window
-    from .io.telemetry import load_log
+    from .io.ros2_bag_reader import read_log
 
     if args.to:
         from .io.ros2_bag_reader import convert_log
@@ -1385,7 +1351,7 @@ def cmd_log(args: argparse.Namespace) -> None:
             raise ParameterError("--to", args.to, f"the other format than {args.file}'s (.csv <-> .mcap)")
         lg, _ = convert_log(args.file, args.to, _robot(args))
     else:
-        lg = load_log(args.file)
+        lg = read_log(args.file)  # a telemetry CSV or a hexcpg ROS 2 bag
     if lg.note:
         sys.stderr.write(f"hexcpg: {args.file}: {lg.note}\n")
     # the duty factors as the walk's metrics count them: whole cycles after the first
@@ -1478,7 +1444,7 @@ def build_parser() -> argparse.ArgumentParser:
     from .cpg.sweep import SWEEP_PARAMS
     from .export.command import add_export_parser
     from .robots import add_robots_parser
-    from .serve.cli import add_serve_parser
+    from .serve.cli import add_foxglove_options, add_serve_parser
 
     parser = _Parser(
         prog="hexcpg",

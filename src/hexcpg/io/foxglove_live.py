@@ -10,6 +10,7 @@ is latched: sent again to each client that subscribes to it.
 
 from __future__ import annotations
 
+import sys
 import time
 from dataclasses import dataclass
 from typing import Any
@@ -166,3 +167,20 @@ class FoxgloveLive:
 
     def close(self) -> None:
         """The server outlives the walk (its owner stops it)."""
+
+
+def foxglove_server(address: str | None, public_ok: bool, robot: Robot) -> FoxgloveServer | None:
+    """The server of ``--foxglove address`` (``public_ok``: ``--foxglove-public``), started and
+    announced on stderr, or None without one."""
+    if not address:
+        return None
+    addr = parse_address(address, public_ok)
+    server = FoxgloveServer(addr, robot)
+    sys.stderr.write(f"hexcpg: Foxglove WebSocket at {server.url} (open it in Foxglove: Open connection)\n")
+    if addr.public:
+        sys.stderr.write(
+            f"hexcpg: warning: the Foxglove stream on {addr.host} is open to the network, without "
+            "authentication (--foxglove-public)\n"
+        )
+    sys.stderr.flush()
+    return server

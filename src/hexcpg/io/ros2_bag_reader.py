@@ -255,10 +255,16 @@ def write_bag(log: TelemetryLog, robot: Robot, path: str | Path) -> Path:
     return out
 
 
+def read_log(path: str | Path) -> TelemetryLog:
+    """A telemetry log, whichever its format: a ``.mcap`` file as a hexcpg ROS 2 bag
+    (:func:`load_bag`), any other as a telemetry CSV (:func:`~hexcpg.io.telemetry.load_log`)."""
+    return load_bag(path) if Path(path).suffix == ".mcap" else load_log(path)
+
+
 def convert_log(src: str | Path, dst: str | Path, robot: Robot) -> tuple[TelemetryLog, Path]:
     """Read the log ``src`` (CSV or MCAP) and write it as ``dst`` (the other format, by its
     suffix): the log read and the path written."""
-    log = load_log(src)
+    log = read_log(src)
     if Path(dst).suffix == ".mcap":
         return log, write_bag(log, robot, dst)
     return log, write_csv(log, dst)

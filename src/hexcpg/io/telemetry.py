@@ -232,15 +232,9 @@ def _read_rows(path: Path, extra: Sequence[str]) -> tuple[list[str], list[list[s
 
 def load_log(path: str | Path, extra: Sequence[str] = ()) -> TelemetryLog:
     """Read a telemetry CSV, and its ``extra`` columns (numbers) into ``TelemetryLog.extra``;
-    a file that is not one, or without them, is a :class:`ConfigError`. A ``.mcap`` file is
-    read as a hexcpg ROS 2 bag (:func:`hexcpg.io.ros2_bag_reader.load_bag`; no ``extra``)."""
+    a file that is not one, or without them, is a :class:`ConfigError`. (A CSV or a ROS 2 bag:
+    :func:`hexcpg.io.ros2_bag_reader.read_log`.)"""
     p = Path(path)
-    if p.suffix == ".mcap":
-        from .ros2_bag_reader import load_bag
-
-        if extra:
-            raise ConfigError(str(p), "columns", f"a telemetry CSV for {', '.join(extra[:3])} (a bag has none)")
-        return load_bag(p)
     if not p.is_file():
         raise ConfigError(str(p), "file", "not found")
     check_size(p, "a telemetry log", MAX_LOG_BYTES)  # it is read whole: ~6 bytes of memory a byte

@@ -10,11 +10,29 @@ from pathlib import Path
 
 from ..errors import ParameterError
 from ..hardware.driver import ADAPTER_LATENCY_MS
+from ..io.ros2_bag import LOG_SUFFIXES
 from ..locomotion.config import WalkConfig, add_walk_options, config_from_args
 from .replay import MAX_REPLAY_BYTES
 
 SERVE_DURATION_S = 600.0  # a dashboard walk lasts up to 10 min unless --duration says otherwise
 DEFAULT_HTTP_PORT = 8765
+
+
+def add_foxglove_options(p: argparse.ArgumentParser) -> None:
+    """``--foxglove [HOST:]PORT`` and ``--foxglove-public`` (sim, robot, serve)."""
+    g = p.add_argument_group("ROS 2 tools")
+    g.add_argument(
+        "--foxglove",
+        metavar="[HOST:]PORT",
+        default=None,
+        help="publish the walk live to Foxglove (WebSocket, foxglove.websocket.v1) on PORT of HOST "
+        "(default host 127.0.0.1; PORT 0 = any free one)",
+    )
+    g.add_argument(
+        "--foxglove-public",
+        action="store_true",
+        help="let --foxglove bind an address off loopback (the protocol has no authentication)",
+    )
 
 
 def add_serve_parser(p: argparse.ArgumentParser) -> None:
@@ -54,6 +72,7 @@ def add_serve_parser(p: argparse.ArgumentParser) -> None:
     g.add_argument(
         "--robot", metavar="NAME|TOML", default=None, help="shipped robot or description file (default thesis-hexapod)"
     )
+    add_foxglove_options(p)
     p.set_defaults(func=cmd_serve)
 
 
@@ -64,6 +83,7 @@ def _announce(url: str) -> None:
 
 
 def cmd_serve(args: argparse.Namespace) -> None:
+    from ..io.foxglove_live import foxglove_server
     from ..robots import resolve_robot
     from .replay import read_replay
     from .server import bind, serve
@@ -74,14 +94,18 @@ def cmd_serve(args: argparse.Namespace) -> None:
     cfg = config_from_args(args, base=WalkConfig(duration_s=SERVE_DURATION_S))
     if args.duration is None and args.config is None:
         cfg = replace(cfg, duration_s=SERVE_DURATION_S)
-    if args.log:
-        if Path(args.log).suffix != ".csv" or not Path(args.log).resolve().parent.is_dir():
-            raise ParameterError("--log", args.log, "a .csv file in an existing folder")
+    for log in args.log or []:
+        if Path(log).suffix not in LOG_SUFFIXES or not Path(log).resolve().parent.is_dir():
+            raise ParameterError("--log", log, "a .csv or .mcap file in an existing folder")
     robot = resolve_robot(args.robot)
     replay = read_replay(args.replay, robot) if args.replay else None
     sock = bind(args.host, args.http_port)  # a port in use is refused before anything moves
     backend: LiveBackend | None = None
+    fox = None
     try:
+        fox = foxglove_server(
+            args.foxglove, args.foxglove_public, robot
+        )  # started before anything moves; a port in use is refused
         session = Session(robot=robot, config=cfg, replay=replay)
         if replay is not None:
             session.backend_label = f"replay of {Path(args.replay).name}"
@@ -110,12 +134,15 @@ def cmd_serve(args: argparse.Namespace) -> None:
                 session.backend_label = f"Dynamixel bus on {args.port}"
             backend.start(controller.q_stand)  # a backend that fails to start: one line, exit 2
             session.backend = backend
-            session.log = Path(args.log) if args.log else None
+            session.logs = tuple(Path(p) for p in args.log or [])
+            session.foxglove = fox
         served = serve(session, sock, args.host, _announce)
     finally:
         sock.close()
         if backend is not None:
             backend.close()
+        if fox is not None:
+            fox.stop()
     d = served.to_dict()
     if args.json:
         print(json.dumps(d))

@@ -102,7 +102,7 @@ class Replay:
 def read_replay(path: str | Path, robot: Robot | None = None) -> Replay:
     """A checked :class:`Replay` of the telemetry CSV at ``path`` (ConfigError if it is not one,
     or if given, not a log of a robot with ``robot``'s joints per leg)."""
-    from ..io.telemetry import load_log
+    from ..io.ros2_bag_reader import read_log
 
     p = Path(path)
     if not p.is_file():
@@ -112,7 +112,7 @@ def read_replay(path: str | Path, robot: Robot | None = None) -> Replay:
         raise ConfigError(
             str(p), "file", f"{size / 2**20:.1f} MiB; a replay is at most {MAX_REPLAY_BYTES / 2**20:g} MiB"
         )
-    log = load_log(p)
+    log = read_log(p)  # a telemetry CSV or a hexcpg ROS 2 bag
     if not np.all(np.isfinite(log.t)) or np.any(np.diff(log.t) < 0):
         raise ConfigError(str(p), "t_s", "finite times that never decrease")
     replay = Replay(p, log)

@@ -31,8 +31,9 @@ from ..cpg.gaits import GAIT_NAMES
 from ..errors import HexcpgError
 from ..io.backend import Backend
 from ..io.clock import Pacer
+from ..io.foxglove_live import FoxgloveLive
 from ..io.loop import Observer, RunResult, run
-from ..io.telemetry import TelemetryCSV
+from ..io.ros2_bag import log_observer
 from ..locomotion.config import Command, WalkConfig
 from ..locomotion.controller import Controller, Observation
 from ..outputs import json_safe
@@ -111,8 +112,9 @@ class Session:
     """The state the web app serves (see the module's docstring).
 
     ``backend`` is None for a replay; ``sim`` is the MuJoCo backend under the pacing (for its
-    true contacts and ground truth), else None; ``log`` is the ``--log`` CSV: walk 1 writes
-    it, walk n > 1 ``STEM-n.csv`` beside it (:meth:`log_path`).
+    true contacts and ground truth), else None; ``logs`` are the ``--log`` files (a CSV, a ROS 2
+    bag, or one of each): walk 1 writes them, walk n > 1 ``STEM-n.csv`` (``.mcap``) beside them
+    (:meth:`log_paths`); ``foxglove`` the ``--foxglove`` server each walk streams to, or None.
     """
 
     robot: Robot
@@ -122,7 +124,8 @@ class Session:
     replay: Replay | None = None
     sim: Any = None
     terrain: Any = None
-    log: Path | None = None
+    logs: tuple[Path, ...] = ()
+    foxglove: Any = None
     clients: Clients = field(default_factory=Clients)
     walks: list[WalkRecord] = field(default_factory=list)
     latency_s: list[float] = field(default_factory=list)
@@ -194,11 +197,9 @@ class Session:
             "stall_torque_nm": [servo_model(m).stall_torque_nm for m in models],
         }
 
-    def log_path(self, walk: int) -> Path | None:
-        """The telemetry CSV of walk number ``walk`` (1, 2, ...), or None without ``--log``."""
-        if self.log is None:
-            return None
-        return self.log if walk == 1 else self.log.with_name(f"{self.log.stem}-{walk}{self.log.suffix}")
+    def log_paths(self, walk: int) -> list[Path]:
+        """The telemetry files of walk number ``walk`` (1, 2, ...): none without ``--log``."""
+        return [p if walk == 1 else p.with_name(f"{p.stem}-{walk}{p.suffix}") for p in self.logs]
 
     @property
     def walking(self) -> bool:
@@ -316,9 +317,14 @@ class Session:
     # -- the walk's thread --------------------------------------------------------------------
     def _walk(self, backend: Backend, controller: Controller, hub: Hub) -> None:
         observers: list[Observer] = [hub]
-        log = self.log_path(len(self.walks) + 1)
-        if log is not None:
-            observers.append(TelemetryCSV(log))
+        pose = None
+        if self.sim is not None and (self.logs or self.foxglove is not None):
+            from ..sim.base_pose import base_pose
+
+            pose = base_pose(self.sim)  # odom -> base_link from the ground truth
+        observers += [log_observer(p, self.robot, pose) for p in self.log_paths(len(self.walks) + 1)]
+        if self.foxglove is not None:
+            observers.append(FoxgloveLive(self.foxglove, self.robot, pose))
         truth = None
         if self.sim is not None:
             from ..sim.run import GroundTruth
