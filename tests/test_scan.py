@@ -16,9 +16,9 @@ from hexcpg.robots import resolve_robot
 from hexcpg.servos import servo_model
 
 SEED = 3
-# In process, the SDK's reply loop and the emulator thread share one GIL: 3 ms of latency each
-# way leaves a reply 8.5 ms (a loaded 2-core machine stalls a thread a few ms; 1 ms missed one).
-LATENCY_MS = 3.0
+# In process, the SDK's reply loop and the emulator thread share one GIL: 5 ms of latency each
+# way leaves a reply 12.5 ms (the GIL switches every 5 ms; on a loaded machine 1 ms missed one).
+LATENCY_MS = 5.0
 SCAN_GOAL_S = 10.0  # issue 25: a one-protocol scan of all baud rates at IDs 0-30
 
 

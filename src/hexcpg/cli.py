@@ -63,6 +63,7 @@ EXAMPLES = {
     "export": "hexcpg export --urdf hexapod.urdf --mjcf hexapod-mjcf --json",
     "robots": "hexcpg robots --json",
     "scan": "hexcpg scan --port /dev/ttyUSB0 --robot phantomx-ax12a --json",
+    "setup-ids": "hexcpg setup-ids --robot phantomx-ax12a --port /dev/ttyUSB0 --baud 1000000",
 }
 
 
@@ -850,6 +851,16 @@ def cmd_scan(args: argparse.Namespace) -> None:
     _emit(args, result.to_dict(), format_table(result))
 
 
+def cmd_setup_ids(args: argparse.Namespace) -> None:
+    from .hardware.setup_ids import answer_source, setup_ids
+    from .robots import resolve_robot
+
+    robot = resolve_robot(args.robot)
+    ask, expected = answer_source(args.answers)
+    res = setup_ids(robot, args.port, ask, args.baud, args.latency_ms, expected_prompts=expected)
+    _emit(args, res.to_dict(), res.summary())
+
+
 TWIN_SPEED_RATIO_MIN = 0.9  # issue 17: the twin walks at least 0.9 x what hexcpg sim measures
 TWIN_HEADING_DRIFT_MAX_DEG_PER_M = 2.0
 
@@ -1623,6 +1634,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--latency-ms", type=float, default=8.0, help="USB adapter latency allowed in each reply, ms")
     p.add_argument("--robot", metavar="NAME|TOML", default=None, help="name the description's servos that are silent")
     p.set_defaults(func=cmd_scan)
+
+    p = add("setup-ids", "give factory-fresh servos the description's IDs and baud rate, one at a time (resumable)")
+    p.add_argument("--robot", metavar="NAME|TOML", required=True, help="the description whose IDs to give")
+    p.add_argument("--port", required=True, help="the serial device, e.g. /dev/ttyUSB0")
+    p.add_argument("--baud", type=_whole("--baud", 1), default=1_000_000, help="the rate to leave every servo at, bps")
+    p.add_argument("--answers", metavar="FILE|-", default=None, help="one answer a prompt: ok (or empty), skip, quit")
+    p.add_argument("--latency-ms", type=float, default=8.0, help="USB adapter latency allowed in each reply, ms")
+    p.set_defaults(func=cmd_setup_ids)
 
     p = add("twin-check", "prove the robot path in physics: hexcpg robot on the MuJoCo twin, with its ground truth")
     add_walk_options(p)

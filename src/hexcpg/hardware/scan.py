@@ -22,7 +22,7 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 from typing import Any
 
 from ..ax12a import ERROR_BIT
@@ -288,6 +288,50 @@ class ScanPort:
             if result == self.sdk.COMM_SUCCESS:
                 out.append((sid, int(model)))
         return out
+
+    def answering(self, protocol: float, ids: Sequence[int], tries: int = 1) -> list[tuple[int, int]]:
+        """:meth:`ping_ids`, by one broadcast PING a try on Protocol 2.0 (its wait capped at ``ids``)."""
+        if protocol != 2.0:
+            return self.ping_ids(protocol, ids, tries)
+        wanted, got = {int(i) for i in ids}, {}
+        self.port.broadcast_cap_ms = replace(self.plan, ids=tuple(sorted(wanted))).broadcast_timeout_ms(self.baud)
+        for _ in range(tries):
+            data, _ = self.handlers[protocol].broadcastPing(self.port)
+            got.update({int(i): int(v[0]) for i, v in data.items() if int(i) in wanted})
+            if set(got) == wanted:
+                break
+        return sorted(got.items())
+
+    def ping_ids(self, protocol: float, ids: Sequence[int], tries: int = 1) -> list[tuple[int, int]]:
+        """(ID, model number) of those of ``ids`` that answer a unicast PING at the line's rate
+        (a silent one asked ``tries`` times; a corrupt one COLLISION_TRIES times, then a collision)."""
+        ph = self.handlers[protocol]
+        out = []
+        for sid in ids:
+            silent = 0
+            for _ in range(COLLISION_TRIES + tries):
+                model, result, _ = ph.ping(self.port, int(sid))
+                silent += result == self.sdk.COMM_RX_TIMEOUT
+                if result == self.sdk.COMM_SUCCESS or silent >= tries:
+                    break
+            if result == self.sdk.COMM_RX_CORRUPT:
+                raise self.collision(protocol, int(sid))
+            if result == self.sdk.COMM_SUCCESS:
+                out.append((int(sid), int(model)))
+        return out
+
+    def write(self, protocol: float, sid: int, model: ServoModel, name: str, value: int) -> None:
+        """Write register ``name``, no status awaited (after a new ID or rate the servo answers
+        from its new settings): the caller verifies it."""
+        reg = model.register(name)
+        if not reg.accepts(value) or "W" not in reg.access:
+            raise ParameterError(name, value, f"a value {model.name}'s {name} takes: {reg.lo}..{reg.hi}")
+        data = list(int(value).to_bytes(reg.size, "little"))
+        result = self.handlers[protocol].writeTxOnly(self.port, sid, reg.address, reg.size, data)
+        if result != self.sdk.COMM_SUCCESS:
+            raise ScanError(self.name, f"cannot send a write to ID {sid} (SDK result {result})", sid, self.baud)
+        time.sleep(self.plan.reply_timeout_ms(self.baud, P2_PING_STATUS_BYTES) / 1e3)  # its status, if any, came
+        self.port.clearPort()  # and is dropped: it must not be read as the answer to the next request
 
     def collision(self, protocol: float, sid: int) -> ScanError:
         return ScanError(
