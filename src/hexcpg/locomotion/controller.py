@@ -53,6 +53,7 @@ from .tick_kernel import (
     FLAG_UNREACHABLE,
     FLAG_VELOCITY,
     TickBuffers,
+    TickConstants,
     stroke_ends_kernel,
 )
 from .touch import JOINT1_TOUCH_SIGN, touch_tick
@@ -146,6 +147,29 @@ class Action(NamedTuple):
     touch: np.ndarray
     yaw_rate_rad_s: float
     heading_rad: float
+
+
+class LeanTick(NamedTuple):
+    """What a batch of walks ticks in one compiled call (:func:`hexcpg.sim.batch.simulate_batch`):
+    a controller's own state, updated in place, and what its lean ticks read.
+
+    cpg (6, 4) oscillator states; consts and buffers: the walker's :class:`TickConstants` and
+    the controller's :class:`TickBuffers`; t_s s, the walker's clock; feet0 (6, 3) m, P_0;
+    stroke (6, 3) m, the stroke in force; stance_s (6,) s; centred: the stroke's ends about P_0;
+    yaw_rate_rad_s, the commanded turning; heading: the heading hold is on, at heading_gain 1/s.
+    """
+
+    cpg: np.ndarray
+    consts: TickConstants
+    buffers: TickBuffers
+    t_s: float
+    feet0: np.ndarray
+    stroke: np.ndarray
+    stance_s: np.ndarray
+    centred: bool
+    yaw_rate_rad_s: float
+    heading: bool
+    heading_gain: float
 
 
 def _mixed(old: Walker, new: Walker, use_new: np.ndarray) -> Walker:
@@ -625,6 +649,31 @@ class Controller:
             self._load(replace(ws_new, cpg=self._cpg))
         aep, pep = walker._ends(ov.stroke)
         return ov.feet0, aep, pep, ov.yaw_rate_rad_s
+
+    def lean(self) -> LeanTick | None:
+        """This walk's state for ticks that only the compiled kernels make, or None where a tick may
+        need Python (attitude or touch feedback, a command or a gait change waiting or under way, a
+        stroke turning to a new one): a fresh controller of a plain walk, before its first step."""
+        g = self.gains
+        plain = not (g.attitude or g.touch or self._pending or self._waiting or self._job is not None)
+        settled = self._switch is None and self._seeding is None and self._all_new and self.k == 0
+        turning = not np.array_equal(self._stroke_goal, self._stroke_now)  # a copy of it at the start
+        if not (plain and settled and not turning and self._fs is None):
+            return None
+        w = self.walker
+        return LeanTick(
+            cpg=self._cpg,
+            consts=w.consts,
+            buffers=self._buf,
+            t_s=self._t,
+            feet0=w.feet0,
+            stroke=self._stroke_now,
+            stance_s=np.asarray(w.calibration.stance_s, dtype=float),
+            centred=bool(w.mapping.centred),
+            yaw_rate_rad_s=float(self.yaw_rate_rad_s),
+            heading=bool(g.heading),
+            heading_gain=float(g.heading_gain),
+        )
 
     def step(self, obs: Observation) -> Action:
         """One tick: from what was measured to the next 24 joint commands."""

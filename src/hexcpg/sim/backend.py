@@ -54,7 +54,7 @@ class Truth:
 
 
 @numba.njit(cache=True)
-def _sense(
+def sense_kernel(
     qpos: np.ndarray,
     qadr: np.ndarray,
     zero: np.ndarray,
@@ -83,7 +83,7 @@ def _sense(
 
 
 @numba.njit(cache=True)
-def _command(
+def command_kernel(
     q: np.ndarray,
     lo: np.ndarray,
     hi: np.ndarray,
@@ -131,7 +131,7 @@ def _finite(a: np.ndarray, b: np.ndarray) -> bool:
 
 
 @numba.njit(cache=True)
-def _truth_into(
+def truth_kernel(
     xpos: np.ndarray,
     xmat: np.ndarray,
     com: np.ndarray,
@@ -159,6 +159,29 @@ def _truth_into(
         for c in range(3):
             feet_out[i, leg, c] = site_xpos[sites[leg], c]
         contact_out[i, leg] = sensordata[touch[leg]] > 0.0
+
+
+@dataclass(frozen=True)
+class SenseLayout:
+    """Where a tick's readings and commands sit in a :class:`MujocoBackend`'s ``MjData``, and their
+    units (for code that ticks many backends in one compiled call: :mod:`hexcpg.sim.batch`).
+
+    qadr, act (6 n,): each joint's ``qpos`` address and actuator, legs L1..R1, joints outwards;
+    zero (6, n) rad, each servo's zero; res (n,) rad per tick; lo, hi (n,) rad, the joint limits
+    (with 1e-9 of slack); base: the base body; imu_site; foot_site (6,) sites; touch (6,) the feet's
+    touch sensors' ``sensordata`` addresses.
+    """
+
+    qadr: np.ndarray
+    act: np.ndarray
+    zero: np.ndarray
+    res: np.ndarray
+    lo: np.ndarray
+    hi: np.ndarray
+    base: int
+    imu_site: int
+    foot_site: np.ndarray
+    touch: np.ndarray
 
 
 def mat_rpy(m: np.ndarray) -> np.ndarray:
@@ -229,6 +252,27 @@ class MujocoBackend:
     def t(self) -> float:
         return float(self.data.time)
 
+    @property
+    def layout(self) -> SenseLayout:
+        """Where the readings and commands sit in :attr:`data`."""
+        return SenseLayout(
+            self._qadr,
+            self._act,
+            self.zero,
+            self._res,
+            self._lo,
+            self._hi,
+            self._base,
+            self._imu_site,
+            self._foot_site,
+            self._touch,
+        )
+
+    @property
+    def imu(self) -> tuple[sensors.ImuSampler, float] | None:
+        """The IMU's sampler and the time it reads 0 at (the walk's start), once :meth:`start` ran."""
+        return None if self._imu is None else (self._imu, self._t_start)
+
     # -- the backend interface ------------------------------------------------------------
     def start(self, q_stand: np.ndarray) -> None:
         """Drop the robot at ``q_stand`` onto the terrain and let it settle for :data:`SETTLE_S`."""
@@ -241,7 +285,7 @@ class MujocoBackend:
             self.step()
         self._imu = sensors.ImuSampler(self._imu_model, self._rng)
         self._t_start = self.t
-        _sense(
+        sense_kernel(
             self.data.qpos,
             self._qadr,
             self.zero,
@@ -258,7 +302,7 @@ class MujocoBackend:
     def read(self) -> Observation:
         """Servo positions (ticks), joint loads and the IMU's attitude (bias, noise, 100 Hz)."""
         q, load, true_rpy = np.empty((N_LEGS, self.n_joints)), np.empty((N_LEGS, self.n_joints)), self._rpy_true
-        _sense(
+        sense_kernel(
             self._qpos,
             self._qadr,
             self.zero,
@@ -331,7 +375,7 @@ class MujocoBackend:
         if q.shape != (N_LEGS, self.n_joints):
             raise ShapeError("q", q.shape, f"({N_LEGS}, {self.n_joints})")
         cmd = np.empty((N_LEGS, self.n_joints))
-        bad = _command(q, self._lo, self._hi, self.zero, self._res, self._ctrl, self._act, cmd)
+        bad = command_kernel(q, self._lo, self._hi, self.zero, self._res, self._ctrl, self._act, cmd)
         if bad >= 0:
             i, j = divmod(bad, self.n_joints)
             if not math.isfinite(q[i, j]):
@@ -358,7 +402,7 @@ class MujocoBackend:
         self, i: int, base_pos: np.ndarray, rpy: np.ndarray, com: np.ndarray, foot_pos: np.ndarray, contact: np.ndarray
     ) -> None:
         """Write the ground truth now into row ``i`` of the given (T, ...) arrays (the loop's fast path)."""
-        _truth_into(
+        truth_kernel(
             self._xpos,
             self._xmat,
             self._com,

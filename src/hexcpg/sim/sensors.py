@@ -275,7 +275,7 @@ def imu_read(
 
 
 @numba.njit(cache=True)
-def _imu_sample(true_rpy, bias, noise, std, res, steps, out):
+def imu_sample_kernel(true_rpy, bias, noise, std, res, steps, out):
     """``out`` (3,) rad: ``true + bias + noise * std``, wrapped to (-pi, pi] and quantised as
     :func:`_quantise_angle` does (on the step count where ``steps`` > 0 divides the turn)."""
     two_pi = 2.0 * math.pi
@@ -318,9 +318,15 @@ class ImuSampler:
         n_turn = 2.0 * math.pi / self._res if self._res > 0 else 0.0
         n = round(n_turn)
         self._steps = n if (n >= 2 and n % 2 == 0 and abs(n_turn - n) < 1e-9 * n) else 0  # as _quantise_angle
-        _imu_sample(
+        imu_sample_kernel(
             np.zeros(3), self._bias, np.zeros(3), self._std, self._res, self._steps, np.empty(3)
         )  # compiled now
+
+    @property
+    def constants(self) -> tuple[np.ndarray, np.ndarray, float, int, float]:
+        """What :func:`imu_sample_kernel` is given: bias (3,) rad, noise sigma (3,) rad, resolution rad,
+        steps in a turn (0: the wrap is not on the step count), rate Hz (for batched reads)."""
+        return self._bias, self._std, self._res, self._steps, self._rate
 
     def read(self, t: float, true_rpy: np.ndarray) -> np.ndarray:
         """(3,) rad, the reading at time ``t`` s of the true ``(roll, pitch, yaw)``; a new array
@@ -334,7 +340,7 @@ class ImuSampler:
         self._k = k
         noise = self.rng.standard_normal(3)
         self._reading = np.empty(3)
-        _imu_sample(true_rpy, self._bias, noise, self._std, self._res, self._steps, self._reading)
+        imu_sample_kernel(true_rpy, self._bias, noise, self._std, self._res, self._steps, self._reading)
         return self._reading
 
 

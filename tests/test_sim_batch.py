@@ -1,0 +1,93 @@
+"""Many walks ticked together (hexcpg.sim.batch) are the walks the one loop makes, one by one.
+
+Tolerance 1e-9 (the issue's): the batch calls the loop's own compiled kernels in the loop's order
+on the same numbers, so its logs agree bit for bit; only the actuators' power is summed in another
+order (24 terms of ~0.1 W: ~1e-15 W apart).
+"""
+
+import numpy as np
+import pytest
+
+from hexcpg.errors import HexcpgError
+from hexcpg.sim.batch import simulate_batch
+from hexcpg.sim.run import ActuatorWork, SimConfig, simulate_walk
+
+TOL = 1e-9
+LOG_FIELDS = ("t", "base_pos", "rpy", "imu_rpy", "com", "foot_pos", "foot_vel", "contact", "swing", "load", "q_cmd")
+WALL_CLOCK_KEYS = ("realtime_factor", "controller_share")
+
+
+def _same_walk(batched, single):
+    """Every metric and every logged tick of the two walks agree to TOL."""
+    assert batched.run.ticks == single.run.ticks
+    assert (batched.run.reason, batched.run.ending) == (single.run.reason, single.run.ending)
+    got, want = batched.to_dict(), single.to_dict()
+    for key, value in want.items():
+        if key in WALL_CLOCK_KEYS:
+            continue
+        if isinstance(value, float):
+            assert got[key] == pytest.approx(value, rel=TOL, abs=TOL, nan_ok=True), key
+        else:
+            assert got[key] == value, key
+    for f in (*LOG_FIELDS, "q_meas"):
+        a, b = np.asarray(getattr(batched.log, f), float), np.asarray(getattr(single.log, f), float)
+        assert a.shape == b.shape, f
+        assert np.max(np.abs(a - b), initial=0.0) <= TOL, f
+
+
+# Walks that differ in every way a batch may mix them: seed, terrain (flat, slope, rough), period,
+# gait, turning, the heading hold off, length.
+MIXED = [
+    SimConfig.of(duration_s=0.8, seed=0),
+    SimConfig.of(duration_s=0.8, terrain="slope:5", seed=1, period_s=1.2),
+    SimConfig.of(duration_s=0.6, gait="wave", terrain="rough:0.01", seed=2, yaw_rate_rad_s=0.1),
+    SimConfig.of(duration_s=0.8, heading_hold=False, seed=4),
+]
+
+
+def test_a_batch_walks_as_the_one_loop_walks_each():
+    batched = simulate_batch(MIXED, actuator_work=True)
+    for cfg, b in zip(MIXED, batched):
+        s = simulate_walk(cfg, probes=[ActuatorWork])
+        _same_walk(b, s)
+        wb, ws = b.probes[0], s.probes[0]
+        assert wb.n == ws.n
+        assert np.max(np.abs(wb.power_w - ws.power_w)) <= TOL
+        assert wb.cost_of_transport(0.01, 1.0, b.speed_mps) == pytest.approx(
+            ws.cost_of_transport(0.01, 1.0, s.speed_mps), rel=TOL
+        )
+
+
+def test_threads_step_the_same_physics():
+    one = simulate_batch(MIXED[:2], threads=1)
+    two = simulate_batch(MIXED[:2], threads=2)
+    for a, b in zip(one, two):
+        _same_walk(a, b)
+
+
+def test_a_fall_ends_that_walk_alone_and_walks_the_loop_cannot_batch_are_walked_by_it():
+    """A robot that falls stops at its fall as the loop's GroundTruth stops it, the others walk on; a
+    walk with attitude and touch feedback (Python in its tick) is walked by simulate_walk."""
+    falls = SimConfig.of(duration_s=0.8, terrain="slope:20")
+    feedback = SimConfig.of(duration_s=0.6, attitude_control=True, touch_feedback=True, seed=5)
+    cfgs = [falls, MIXED[0], feedback]
+    batched = simulate_batch(cfgs)
+    assert batched[0].fell and batched[0].run.reason.startswith("fell at")
+    assert not batched[1].fell and batched[1].run.ticks == 80
+    for cfg, b in zip(cfgs, batched):
+        _same_walk(b, simulate_walk(cfg))
+
+
+def test_a_walk_with_no_measurement_is_an_error_in_its_place():
+    """simulate_walk raises for a walk too short to measure; the batch returns that error in its place."""
+    short = SimConfig.of(duration_s=0.01)
+    with pytest.raises(HexcpgError) as single:
+        simulate_walk(short)
+    got = simulate_batch([short, MIXED[0]])
+    assert isinstance(got[0], HexcpgError) and str(got[0]) == str(single.value)
+    assert not isinstance(got[1], HexcpgError)
+
+
+def test_bad_threads_are_refused():
+    with pytest.raises(HexcpgError, match="threads"):
+        simulate_batch(MIXED[:1], threads=0)
