@@ -5,10 +5,13 @@
   takes the difference when the echo arrives (a round trip: tick -> hub -> uvicorn -> browser
   -> server). Baseline, in the same run and the same browser: the same frame, stamped and sent
   by a bare ``websockets`` server on localhost to a page that only parses and echoes it.
-* **frame rate**: the frames the page received per second of the walk.
+* **frame rate**: the frames the page received per second of the walk, median of the rounds.
 * **stop**: the stop button on the emulator (``serve --port`` on an in-process AX-12A emulator
-  recording every goal): from the server seeing the click to the moment after which every
-  servo's goal only approaches the stand, and to the last goal (the stand reached).
+  recording every goal on the machine's monotonic clock): from the user's act, the moment
+  Playwright presses the button in the page, to the moment from which every servo's goal is
+  the stand. Only goals after the press count, so no motion from before the stop is credited;
+  a walk whose goals never all reach the stand, or a negative time, is a failed measurement,
+  counted and reported, never a figure.
 """
 
 from __future__ import annotations
@@ -50,8 +53,10 @@ def _percentiles(samples_s: list[float]) -> dict:
 
 
 def _browser(p):
+    """A context of the system's headless Chromium; Playwright's own probes (``wait_for_function``)
+    evaluate strings, which the page's Content-Security-Policy may forbid, so they bypass it."""
     exe = shutil.which("chromium") or "/usr/bin/chromium"
-    return p.chromium.launch(executable_path=exe, headless=True, args=CHROMIUM_ARGS)
+    return p.chromium.launch(executable_path=exe, headless=True, args=CHROMIUM_ARGS).new_context(bypass_csp=True)
 
 
 def _dashboard_latency(browser, seconds: float) -> tuple[list[float], float, str]:
@@ -73,9 +78,9 @@ def _dashboard_latency(browser, seconds: float) -> tuple[list[float], float, str
     try:
         page = browser.new_page()
         page.goto(server.url + "?echo=1")
-        page.wait_for_function("window.hexcpg.connected === true", polling=100)
+        page.wait_for_function("() => window.hexcpg.connected === true", polling=100)
         page.click("#walk")
-        page.wait_for_function("window.hexcpg.frames > 25", polling=100)
+        page.wait_for_function("() => window.hexcpg.frames > 25", polling=100)
         session.latency_s.clear()
         f0, t0 = page.evaluate("window.hexcpg.frames"), time.perf_counter()
         time.sleep(seconds)
@@ -133,6 +138,26 @@ def _raw_latency(browser, frame_text: str, seconds: float, rate_hz: float) -> li
     return got
 
 
+def stand_reached_after(goals: list[tuple[float, int, int]], stand: dict[int, int], press: float, end: float) -> float:
+    """Seconds from ``press`` to the first moment from which every servo's goal (``goals``:
+    time, servo, ticks) is its ``stand``, over goals in [press, end); nan when a servo's goals
+    there do not end at the stand or a servo got none (a failed measurement)."""
+    per: dict[int, list[tuple[float, int]]] = {sid: [] for sid in stand}
+    for t, sid, g in goals:
+        if press <= t < end:
+            per[sid].append((t, g))
+    reached = -math.inf
+    for sid, seq in per.items():
+        if not seq or seq[-1][1] != stand[sid]:
+            return math.nan
+        k = len(seq)
+        while k > 0 and seq[k - 1][1] == stand[sid]:
+            k -= 1
+        reached = max(reached, seq[k][0])
+    out = reached - press
+    return out if out >= 0 else math.nan  # a goal before the press cannot be the stop's
+
+
 def _stop_on_emulator(browser, walks: int) -> dict:
     from hexcpg.ax12a import ServoMap
     from hexcpg.hardware.emulator import AX12Emulator, KinematicPlant
@@ -151,52 +176,42 @@ def _stop_on_emulator(browser, walks: int) -> dict:
 
     stand_ticks = ServoMap.of(robot).to_ticks(Controller(WalkConfig(), robot).q_stand)
     stand = {int(robot.servo_id[i, j]): int(stand_ticks[i, j]) for i in range(6) for j in range(4)}
-    onset, arrive, starts = [], [], []
+    presses, starts = [], []
     with AX12Emulator(ids=ids, plant=Recording(ids)) as emu:
-        cmd = [sys.executable, "-m", "hexcpg.cli", "serve", "--port", emu.device, "--latency-ms", "60"]
+        cmd = [sys.executable, "-m", "hexcpg.cli", "serve", "--port", emu.device]  # the default adapter latency
         proc = subprocess.Popen(
             [*cmd, "--http-port", "0", "--json"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
         )
         url = proc.stdout.readline().strip()
         page = browser.new_page()
         page.goto(url)
-        page.wait_for_function("window.hexcpg.connected === true", polling=100)
+        page.wait_for_function("() => window.hexcpg.connected === true", polling=100)
         for w in range(walks):
             starts.append(time.monotonic())
             page.evaluate("window.hexcpg.summary = null")
             page.click("#walk")
-            page.wait_for_function("window.hexcpg.last !== null && window.hexcpg.walking === true")
+            page.wait_for_function("() => window.hexcpg.last !== null && window.hexcpg.walking === true")
             time.sleep(1.0 + 0.37 * w)  # stop at different phases
-            page.click("#stop")
-            page.wait_for_function("window.hexcpg.summary !== null", timeout=20_000)
+            box = page.locator("#stop").bounding_box()  # found first: Playwright's checks are not the user's
+            presses.append(time.monotonic())  # the user's act: Playwright presses the button now
+            page.mouse.click(box["x"] + box["width"] / 2, box["y"] + box["height"] / 2)
+            page.wait_for_function("() => window.hexcpg.summary !== null", timeout=20_000)
         page.close()
         proc.send_signal(signal.SIGINT)
         out, _ = proc.communicate(timeout=60)
     result = json.loads(out.strip().splitlines()[-1])
-    starts.append(math.inf)
-    for k, walk in enumerate(result["walks"]):
-        seen = walk["stop"]["seen_monotonic_s"]
-        per: dict[int, list[tuple[float, int]]] = {}
-        for t, sid, g in goals:
-            if max(starts[k], seen - 1.0) <= t < starts[k + 1]:
-                per.setdefault(sid, []).append((t, g))
-        settled, last_t = -math.inf, -math.inf
-        for sid, seq in per.items():
-            d = [abs(g - stand[sid]) for _, g in seq]
-            i = len(d) - 1
-            while i > 0 and d[i - 1] >= d[i]:
-                i -= 1
-            settled = max(settled, seq[i][0])
-            first_at_stand = next(t for (t, g) in seq[i:] if g == stand[sid])
-            last_t = max(last_t, first_at_stand)
-        onset.append(settled - seen)
-        arrive.append(last_t - seen)
+    ends = [*starts[1:], math.inf]
+    reached = [stand_reached_after(goals, stand, p, e) for p, e in zip(presses, ends)]
+    seen = [w["stop"]["seen_monotonic_s"] - p for w, p in zip(result["walks"], presses)]
+    ok = [1e3 * v for v in reached if math.isfinite(v)]
     return {
-        "walks": len(onset),
-        "onset_ms": [1e3 * v for v in onset],
-        "onset_max_ms": 1e3 * max(onset),
-        "stand_reached_ms": [1e3 * v for v in arrive],
-        "stand_reached_median_ms": 1e3 * statistics.median(arrive),
+        "walks": len(reached),
+        "failed_measurements": len(reached) - len(ok),
+        "stand_reached_ms": [1e3 * v if math.isfinite(v) else None for v in reached],
+        "stand_reached_median_ms": statistics.median(ok) if ok else None,
+        "stand_reached_min_ms": min(ok) if ok else None,
+        "stand_reached_max_ms": max(ok) if ok else None,
+        "server_saw_press_ms": [1e3 * v for v in seen],
         "endings": [w["run"]["ending"] for w in result["walks"]],
     }
 
@@ -219,21 +234,36 @@ def run(quick: bool) -> dict:
                     raw += _raw_latency(browser, sample, seconds, rate_hz=50.0)
                 stop = _stop_on_emulator(browser, 2 if quick else 4)
             finally:
-                browser.close()
+                browser.browser.close()
     return {
         "seconds": seconds * rounds,
         "frame_bytes": len(sample),
         "dashboard": _percentiles(dash),
         "raw_websocket": _percentiles(raw),
-        "frames_per_s": min(fps),
+        "frames_per_s": statistics.median(fps),
+        "frames_per_s_rounds": fps,
         "stop": stop,
         "goal_frames_per_s": 30.0,
         "goal_stop_ms": 100.0,
     }
 
 
+def _met(ok: bool) -> str:
+    return " (met)" if ok else " (not met)"
+
+
 def rows(r: dict) -> list[tuple[str, str, str, str, str]]:
     d, b, s = r["dashboard"], r["raw_websocket"], r["stop"]
+    fps = r.get("frames_per_s_rounds", [r["frames_per_s"]])
+    med = s.get("stand_reached_median_ms")
+    stop_goal = r["goal_stop_ms"]
+    stop_ok = med is not None and s["failed_measurements"] == 0 and s["stand_reached_max_ms"] <= stop_goal
+    stop_text = (
+        f"{med:.0f} ms median of {s['walks'] - s['failed_measurements']} walks "
+        f"({s['stand_reached_min_ms']:.0f}-{s['stand_reached_max_ms']:.0f})"
+        if med is not None
+        else "no walk measured"
+    ) + (f"; {s['failed_measurements']} failed measurement(s)" if s["failed_measurements"] else "")
     return [
         (
             "dashboard telemetry round trip, tick -> browser -> server, median",
@@ -249,20 +279,20 @@ def rows(r: dict) -> list[tuple[str, str, str, str, str]]:
             f"{d['p99_ms'] / b['p99_ms']:.1f}x",
             "-",
         ),
-        ("dashboard frames received per second (worst round)", f"{r['frames_per_s']:.1f} /s", "-", "-", ">= 30 /s"),
         (
-            f"stop button -> servos heading to the stand (emulator, {s['walks']} walks, max)",
-            f"{s['onset_max_ms']:.0f} ms",
+            f"dashboard frames received per second (median of {len(fps)} rounds)",
+            f"{statistics.median(fps):.1f} /s ({min(fps):.1f}-{max(fps):.1f})",
             "-",
             "-",
-            "<= 100 ms",
+            f">= {r['goal_frames_per_s']:g} /s" + _met(min(fps) >= r["goal_frames_per_s"]),
         ),
         (
-            "stop button -> every servo's goal at the stand (median)",
-            f"{s['stand_reached_median_ms']:.0f} ms (max {max(s['stand_reached_ms']):.0f})",
+            "stop button pressed in the page (Playwright, the user's act) -> every servo's goal at the stand "
+            "(emulator; only goals after the press count)",
+            stop_text,
             "-",
             "-",
-            "<= 100 ms",
+            f"<= {stop_goal:g} ms in every walk" + _met(stop_ok),
         ),
     ]
 
@@ -273,8 +303,11 @@ def notes(r: dict) -> str:
         "bytes a frame), in the system's headless Chromium, interleaved with as long of the baseline: the same "
         "frame at 50 Hz from a bare `websockets` server to a page that only parses and echoes it. The dashboard's "
         "path adds the loop thread's hand-off, uvicorn, and a page that also draws; on a loaded machine the "
-        "walk's thread competes with the server's for the GIL. The stop rows: `serve --port` on an "
-        "in-process emulator that records every goal; the stop writes the stand's goals at once and the "
+        "walk's thread competes with the server's for the GIL. The stop row: `serve --port` on an "
+        "in-process emulator that records every goal on the monotonic clock, timed from the moment Playwright "
+        "presses the button (the server saw the press "
+        + ", ".join(f"{v:.0f}" for v in r["stop"].get("server_saw_press_ms", []))
+        + " ms after it); the stop writes the stand's goals at once and the "
         "servos' own moving speed (`STAND_SPEED_RAD_S`, 0.5 rad/s) takes the legs there, so the goals are at "
         "the stand within a tick or two and the legs arrive about span / 0.5 rad/s later."
     )

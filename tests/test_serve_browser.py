@@ -27,7 +27,9 @@ from hexcpg.robot import load_robot
 # timed on the wall clock (real-time emulator, subprocesses, browser): runs alone, after the parallel part
 pytestmark = pytest.mark.wallclock
 
-STOP_WITHIN_S = 0.100  # issue 13: the stand (or a hold) within 100 ms of the server seeing the stop
+# issue 13: the stand (or a hold) within 100 ms; issue 26: of the user's act (the press in the page,
+# or the page's close, on Playwright's side of the monotonic clock), not of the server seeing it
+STOP_WITHIN_S = 0.100
 TELEMETRY_MIN_HZ = 30.0  # issue 13: telemetry over the WebSocket at >= 30 Hz (the hub sends 50)
 
 
@@ -164,7 +166,8 @@ class RecordingPlant(KinematicPlant):
 
 
 def _at_stand_from(goals, stand: dict[int, int], t_from: float, t_to: float) -> tuple[float, dict[int, int]]:
-    """The earliest time from which every servo's goal is its stand, and the last goals."""
+    """The earliest time from which every servo's goal is its stand, and the last goals; only
+    goals from ``t_from`` (the user's act) count, so no goal from before it is credited."""
     per: dict[int, list[tuple[float, int]]] = {}
     for t, sid, ticks in goals:
         if t_from <= t < t_to:
@@ -187,17 +190,21 @@ def test_stop_button_and_closed_page_bring_the_servos_to_the_stand(browser_conte
     smap = ServoMap.of(robot)
     stand_ticks = smap.to_ticks(stand_q)
     stand = {int(robot.servo_id[i, j]): int(stand_ticks[i, j]) for i in range(6) for j in range(4)}
+    acts = []  # the user's acts, on the monotonic clock the goals are recorded on
     with AX12Emulator(ids=ids, plant=plant) as emu, serving("--port", emu.device) as srv:
         page, errors = _open(browser_context, srv.url)
         page.click("#walk")
         _wait_sim_time(page, 1.3)  # mid-stride
-        page.click("#stop")
+        box = page.locator("#stop").bounding_box()  # found first: Playwright's checks are not the user's
+        acts.append(time.monotonic())
+        page.mouse.click(box["x"] + box["width"] / 2, box["y"] + box["height"] / 2)
         page.wait_for_function("window.hexcpg.summary !== null", timeout=15_000)
         assert errors == []
         walk2 = time.monotonic()
         page.evaluate("window.hexcpg.summary = null")
         page.click("#walk")
         _wait_sim_time(page, 1.3)
+        acts.append(time.monotonic())
         page.close()
         # the second walk ends without a browser; a new page's renderer would take this 2-core
         # machine's CPU just as the server sees the close, so it opens once the stop is done
@@ -209,14 +216,14 @@ def test_stop_button_and_closed_page_bring_the_servos_to_the_stand(browser_conte
     walks = result["walks"]
     assert [w["stop"]["reason"] for w in walks] == ["stop button", "browser connection lost"]
     assert all(w["run"]["ending"] == "stand" for w in walks)
-    for w, (t_from, t_to) in zip(walks, [(0.0, walk2), (walk2, math.inf)]):
-        seen = w["stop"]["seen_monotonic_s"]
-        moving = [g for t, _, g in plant.goals if t_from <= t < seen]
+    for w, act, (t_from, t_to) in zip(walks, acts, [(0.0, walk2), (walk2, math.inf)]):
+        moving = [g for t, _, g in plant.goals if t_from <= t < act]
         assert max(moving) - min(moving) > 20  # it was walking: the goals swept many ticks
         # every goal is the stand (the servos' moving speed takes the legs there) within 100 ms
-        reached, last = _at_stand_from(plant.goals, stand, max(t_from, seen - 1.0), t_to)
+        # of the act; a time below 0 would be a failed measurement, not a fast stop
+        reached, last = _at_stand_from(plant.goals, stand, act, t_to)
         assert last == stand, w["stop"]
-        assert reached - seen <= STOP_WITHIN_S, (reached - seen, w["stop"])
+        assert 0.0 <= reached - act <= STOP_WITHIN_S, (reached - act, w["stop"]["seen_monotonic_s"] - act)
 
 
 def test_token_required_off_loopback(browser_context):
