@@ -58,14 +58,16 @@ async def _listen(url: str, seconds: float):
         await ws.send(json.dumps({"op": "subscribe", "subscriptions": subs}))
         topic_of = {s["id"]: t for s, t in zip(subs, channels)}
         got: dict[str, list] = {}
-        end = time.monotonic() + seconds
+        end = time.monotonic() + 60  # the walk starts once its model is built: then ``seconds`` of it
         while time.monotonic() < end:
             try:
-                data = await asyncio.wait_for(ws.recv(), 2)
+                data = await asyncio.wait_for(ws.recv(), end - time.monotonic())
             except (TimeoutError, websockets.ConnectionClosed):
                 break
             if isinstance(data, bytes) and data[0] == MESSAGE_DATA:
                 sub, log_ns = struct.unpack_from("<IQ", data, 1)
+                if topic_of[sub] == "/joint_states" and "/joint_states" not in got:
+                    end = time.monotonic() + seconds
                 got.setdefault(topic_of[sub], []).append((time.monotonic(), log_ns, data[13:]))
         return channels, got
 
