@@ -64,6 +64,7 @@ EXAMPLES = {
     "robots": "hexcpg robots --json",
     "scan": "hexcpg scan --port /dev/ttyUSB0 --robot phantomx-ax12a --json",
     "setup-ids": "hexcpg setup-ids --robot phantomx-ax12a --port /dev/ttyUSB0 --baud 1000000",
+    "calibrate": "hexcpg calibrate --robot phantomx-ax12a --port /dev/ttyUSB0 --out my-robot.toml",
 }
 
 
@@ -861,6 +862,18 @@ def cmd_setup_ids(args: argparse.Namespace) -> None:
     _emit(args, res.to_dict(), res.summary())
 
 
+def cmd_calibrate(args: argparse.Namespace) -> None:
+    from .hardware.calibrate import run_calibration
+    from .hardware.setup_ids import answer_source
+    from .robots import resolve_robot
+
+    robot = resolve_robot(args.robot)
+    _check_output(args.out, "--out", (".toml",))
+    ask, expected = answer_source(args.answers)
+    run = run_calibration(robot, args.port, args.out, ask, args.baud, args.latency_ms, expected_prompts=expected)
+    _emit(args, {**run.to_dict(), "out": args.out}, run.summary(args.out))
+
+
 TWIN_SPEED_RATIO_MIN = 0.9  # issue 17: the twin walks at least 0.9 x what hexcpg sim measures
 TWIN_HEADING_DRIFT_MAX_DEG_PER_M = 2.0
 
@@ -1642,6 +1655,15 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--answers", metavar="FILE|-", default=None, help="one answer a prompt: ok (or empty), skip, quit")
     p.add_argument("--latency-ms", type=float, default=8.0, help="USB adapter latency allowed in each reply, ms")
     p.set_defaults(func=cmd_setup_ids)
+
+    p = add("calibrate", "measure each servo's zero and direction by hand, write the description, check the stand")
+    p.add_argument("--robot", metavar="NAME|TOML", required=True, help="the description to calibrate")
+    p.add_argument("--port", required=True, help="the serial device, e.g. /dev/ttyUSB0")
+    p.add_argument("--out", metavar="FILE.toml", required=True, help="the calibrated description (written atomically)")
+    p.add_argument("--baud", type=_whole("--baud", 1), default=1_000_000, help="the servos' rate, bps")
+    p.add_argument("--answers", metavar="FILE|-", default=None, help="one answer a prompt: ok (or empty), quit")
+    p.add_argument("--latency-ms", type=float, default=8.0, help="USB adapter latency allowed in each reply, ms")
+    p.set_defaults(func=cmd_calibrate)
 
     p = add("twin-check", "prove the robot path in physics: hexcpg robot on the MuJoCo twin, with its ground truth")
     add_walk_options(p)

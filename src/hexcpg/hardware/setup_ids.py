@@ -105,7 +105,7 @@ def read_answers(text: str, where: str) -> list[str]:
     return out
 
 
-def answer_source(path: str | None) -> tuple[Callable[[Prompt], str], int | None]:
+def answer_source(path: str | None) -> tuple[Callable[[Any], str], int | None]:
     """``ask`` and the answers there are: from a file (read and checked whole, first), or the
     owner at the terminal (each prompt on stderr, a line from stdin; its end is ``quit``)."""
     import sys
