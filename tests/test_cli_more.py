@@ -12,9 +12,6 @@ import pytest
 from hexcpg.cli import main
 from hexcpg.sim.run import SimConfig, simulate_walk
 
-# timed on the wall clock (real-time emulator, subprocesses, browser): runs alone, after the parallel part
-pytestmark = pytest.mark.wallclock
-
 
 def test_map_json_and_plot(capsys, tmp_path):
     plot = tmp_path / "map.png"
@@ -28,6 +25,8 @@ def test_map_json_and_plot(capsys, tmp_path):
     assert plot.stat().st_size > 10_000
 
 
+# the robot paces its ticks on the wall clock against the twin, which follows it: run alone, after the parallel part
+@pytest.mark.wallclock
 def test_the_robot_walks_the_twin_through_the_emulated_bus_and_imu(tmp_path):
     emu = subprocess.Popen(
         [sys.executable, "-m", "hexcpg.cli", "emulate", "--sim", "--duration", "40"],
@@ -88,7 +87,6 @@ def test_attitude_control_without_an_imu_is_refused(capsys):
 
 def test_a_closed_pipe_and_ctrl_c_end_without_a_traceback():
     import signal
-    import time
 
     piped = subprocess.run(
         f"{sys.executable} -m hexcpg.cli sweep u0 1 2 3 --json | head -c 5",
@@ -104,9 +102,15 @@ def test_a_closed_pipe_and_ctrl_c_end_without_a_traceback():
         stderr=subprocess.PIPE,
         text=True,
     )
-    time.sleep(3.0)
+    # Ctrl-C once the map's progress bar shows (its imports done), however long a loaded machine takes
+    start = ""
+    while "oscillation map" not in start:
+        c = p.stderr.read(1)
+        assert c, (p.wait(60), start)  # it ended before its progress bar showed
+        start += c
     p.send_signal(signal.SIGINT)
     out, err = p.communicate(timeout=60)
+    err = start + err
     assert p.returncode == 130 and "interrupted" in err and "Traceback" not in err, err
 
 

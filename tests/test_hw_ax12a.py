@@ -36,9 +36,6 @@ from hexcpg.errors import HexcpgError, ParameterError
 from hexcpg.hardware import protocol1 as p1
 from hexcpg.robot import load_robot
 
-# timed on the wall clock (real-time emulator, subprocesses, browser): runs alone, after the parallel part
-pytestmark = pytest.mark.wallclock
-
 # --- control table ------------------------------------------------------------------------
 # Golden rows from the e-manual (Protocol 1.0, AX-12A): name -> (address, size, default).
 GOLDEN_TABLE = {

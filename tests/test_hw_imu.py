@@ -10,9 +10,6 @@ import pytest
 from hexcpg.hardware.imu import FrameParser, ImuError, SerialImuReader, format_frame
 from hexcpg.sim.sensors import EmulatedImu
 
-# timed on the wall clock (real-time emulator, subprocesses, browser): runs alone, after the parallel part
-pytestmark = pytest.mark.wallclock
-
 
 def test_frame_round_trip_and_checksum():
     frame = format_frame(1.234, np.radians([1.0, -2.5, 179.9]))

@@ -374,6 +374,7 @@ def test_sigterm_ends_the_dry_run_at_the_stand(tmp_path):
     )
     try:
         while not log.exists() or sum(1 for _ in log.open()) < 50:
+            assert p.poll() is None, p.communicate()  # it ended before its 50th tick: fail, never hang
             time.sleep(0.05)
         p.send_signal(signal.SIGTERM)
         out, err = p.communicate(timeout=30)
