@@ -1099,6 +1099,7 @@ _OUTPUT_OPTIONS = {
     "truth_log": "--truth-log",
     "urdf": "--urdf",
     "to": "--to",
+    "ros2_control_yaml": "--ros2-control-yaml",
 }
 
 
@@ -1112,6 +1113,8 @@ def _output_suffixes(dest: str) -> tuple[str, ...]:
         from .io.ros2_bag import LOG_SUFFIXES
 
         return LOG_SUFFIXES
+    if dest == "ros2_control_yaml":
+        return (".yaml", ".yml")
     return {"video": VIDEO_SUFFIXES, "export": EXPORT_SUFFIXES, "urdf": (".urdf",)}.get(dest, CSV_SUFFIXES)
 
 

@@ -3,11 +3,14 @@
 The root link is ``body``; each leg is a chain of revolute joints ``{leg}_j{k}`` (axis z
 of link ``k``, the DH convention) and ends in a fixed joint to the link ``{leg}_foot``,
 whose origin is the foot point of hexcpg's forward kinematics. Each joint's ``effort``
-is its servo's stall torque and ``velocity`` its no-load speed (hexcpg.servos).
+is its servo's stall torque and ``velocity`` its no-load speed (hexcpg.servos). The file
+also holds a ``<ros2_control>`` block (:func:`ros2_control_element`), and
+:func:`ros2_control_yaml` the settings of a joint trajectory controller over the same joints.
 """
 
 from __future__ import annotations
 
+import xml.etree.ElementTree as ET
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -130,5 +133,80 @@ def export_urdf(robot: Robot, path: str | Path) -> Path:
     """Write the robot's URDF to ``path`` atomically (a temporary file, then a rename)."""
     out = Path(path)
     with atomic_output(out) as tmp:  # missing parent folders are created (hexcpg.outputs)
-        urdf_robot(robot).write_xml_file(str(tmp))
+        tmp.write_text(urdf_xml(robot))
+    return out
+
+
+# ros2_control (control.ros.org, ros2_control's URDF tag): one <joint> per servo, commanded in
+# position, its position and effort read back; the mock hardware (mock_components/GenericSystem,
+# ros2_control's own) until a Dynamixel plugin is named, with each servo's bus ID as "id" (the
+# parameter dynamixel_hardware/DynamixelHardware reads).
+ROS2_CONTROL_PLUGIN = "mock_components/GenericSystem"
+ROS2_CONTROL_NAME = "hexcpg"
+
+
+def ros2_control_element(robot: Robot) -> ET.Element:
+    """The ``<ros2_control>`` block: position command limited to the joint's range (inside what
+    its servo reaches about its zero: hexcpg.robot checks that), position and effort state."""
+    from .geometry import leg_links
+
+    rc = ET.Element("ros2_control", name=ROS2_CONTROL_NAME, type="system")
+    hw = ET.SubElement(rc, "hardware")
+    ET.SubElement(hw, "plugin").text = ROS2_CONTROL_PLUGIN
+    for leg in range(N_LEGS):
+        for link in leg_links(robot, leg):
+            j = ET.SubElement(rc, "joint", name=link.joint)
+            cmd = ET.SubElement(j, "command_interface", name="position")
+            ET.SubElement(cmd, "param", name="min").text = repr(link.lower_rad)
+            ET.SubElement(cmd, "param", name="max").text = repr(link.upper_rad)
+            for state in ("position", "effort"):
+                ET.SubElement(j, "state_interface", name=state)
+            ET.SubElement(j, "param", name="id").text = str(int(robot.servo_id[leg, link.k - 1]))
+            ET.SubElement(j, "param", name="model").text = link.servo.name
+    return rc
+
+
+def urdf_xml(robot: Robot) -> str:
+    """The URDF text ``hexcpg export --urdf`` writes (the bags' ``/robot_description``): the
+    links and joints of :func:`urdf_robot` and the ``<ros2_control>`` block."""
+    root = ET.fromstring(urdf_robot(robot).write_xml_string())
+    root.append(ros2_control_element(robot))
+    ET.indent(root)
+    return '<?xml version="1.0" encoding="utf-8"?>\n' + ET.tostring(root, encoding="unicode") + "\n"
+
+
+def ros2_control_yaml(robot: Robot, rate_hz: float) -> str:
+    """The controller manager's settings for a joint trajectory controller over every joint (the
+    bags' joint names, ``{leg}_j{k}``), position command, position state (the controller takes
+    no effort state), and the joint state broadcaster, at ``rate_hz``."""
+    from .geometry import joint_names
+
+    joints = "\n".join(f"      - {name}" for name in joint_names(robot))
+    return (
+        f"# hexcpg export --ros2-control-yaml: {robot.name}; load with the URDF's <ros2_control> block\n"
+        "controller_manager:\n"
+        "  ros__parameters:\n"
+        f"    update_rate: {rate_hz:g}  # Hz, hexcpg's control rate\n"
+        "    joint_state_broadcaster:\n"
+        "      type: joint_state_broadcaster/JointStateBroadcaster\n"
+        "    joint_trajectory_controller:\n"
+        "      type: joint_trajectory_controller/JointTrajectoryController\n"
+        "joint_trajectory_controller:\n"
+        "  ros__parameters:\n"
+        "    joints:\n"
+        f"{joints}\n"
+        "    command_interfaces:\n"
+        "      - position\n"
+        "    state_interfaces:\n"
+        "      - position\n"
+        "    allow_partial_joints_goal: false\n"
+        "    interpolation_method: splines\n"
+    )
+
+
+def export_ros2_control_yaml(robot: Robot, path: str | Path, rate_hz: float) -> Path:
+    """Write :func:`ros2_control_yaml` to ``path`` atomically."""
+    out = Path(path)
+    with atomic_output(out) as tmp:
+        tmp.write_text(ros2_control_yaml(robot, rate_hz))
     return out

@@ -44,10 +44,9 @@ def _mcap() -> Any:
 
 def urdf_text(robot: Robot) -> str:
     """The URDF that ``hexcpg export --urdf`` writes, as text (``/robot_description``)."""
-    from ..export.urdf import urdf_robot
+    from ..export.urdf import urdf_xml
 
-    xml = urdf_robot(robot).write_xml_string()
-    return xml.decode() if isinstance(xml, bytes) else str(xml)
+    return urdf_xml(robot)
 
 
 class BagWriter:
