@@ -416,6 +416,10 @@ def _buses(result: dict):
     return [(k, v) for k, v in result.items() if isinstance(v, dict) and "median_hz" in v]
 
 
+def _met(ok: bool) -> str:
+    return " (met)" if ok else " (not met)"
+
+
 def rows(result: dict) -> list[tuple[str, str, str, str, str]]:
     out = []
     if "pty_floor" in result:
@@ -465,7 +469,9 @@ def rows(result: dict) -> list[tuple[str, str, str, str, str]]:
                     + " us",
                     f"the READ and its status on the wire: {e['wire_ms'] * 1e3:.0f} us",
                     f"{e['ratio']:.2f}",
-                    f"<= {GOAL_EMULATOR_RATIO:g}; processing < {GOAL_PROCESSING_SHARE:.0%}",
+                    f"<= {GOAL_EMULATOR_RATIO:g}{_met(e['ratio'] <= GOAL_EMULATOR_RATIO)}; processing < "
+                    f"{GOAL_PROCESSING_SHARE:.0%}"
+                    + _met(r["emulator_processing_median_ms"] / r["emulator_read_wire_ms"] < GOAL_PROCESSING_SHARE),
                 )
             )
         pypot = f"pypot DxlIO {m['pypot']:.0f} Hz" if "pypot" in m else f"pypot: {result.get('pypot')}"
@@ -485,7 +491,8 @@ def rows(result: dict) -> list[tuple[str, str, str, str, str]]:
                 ),
                 f"{pypot}; raw dynamixel-sdk {m['sdk']:.0f} Hz",
                 (f"{vs['same']:.2f}x pypot, " if vs else "") + f"{r['over_sdk']['same']:.2f}x the SDK",
-                f">= {GOAL_WIRE_SHARE:g} of the wire; >= {GOAL_VS_PYPOT:g}x pypot",
+                f">= {GOAL_WIRE_SHARE:g} of the wire{_met(share['same'] >= GOAL_WIRE_SHARE)}; "
+                f">= {GOAL_VS_PYPOT:g}x pypot{_met(bool(vs) and vs['same'] >= GOAL_VS_PYPOT)}",
             )
         )
         out.append(
@@ -498,7 +505,7 @@ def rows(result: dict) -> list[tuple[str, str, str, str, str]]:
                 f"swing: {m['hexcpg_swing']:.0f} Hz = {share['swing']:.2f} of {tr['swing']['wire_limit_hz']:.0f} Hz",
                 pypot + f" on the issue's {tr['same']['bytes']} bytes",
                 (f"swing {vs['swing']:.2f}x pypot, {r['bytes_pypot_over_swing']:.2f}x fewer bytes" if vs else "-"),
-                f">= {GOAL_VS_PYPOT:g}x pypot by fewer bytes",
+                f">= {GOAL_VS_PYPOT:g}x pypot by fewer bytes{_met(bool(vs) and vs['swing'] >= GOAL_VS_PYPOT)}",
             )
         )
         if "robot_100hz" in r:
@@ -513,7 +520,8 @@ def rows(result: dict) -> list[tuple[str, str, str, str, str]]:
                     + (f"; it said: {d['said_on_stderr']}" if d["said_on_stderr"] else ""),
                     f"the plan's {d['planned_tick_ms']:.2f} ms a tick, the period 10 ms",
                     f"{d['achieved_hz'] / d['rate_hz']:.2f}",
-                    "100 Hz with touch on all six legs, or said at bring-up",
+                    "100 Hz with touch on all six legs, or said at bring-up"
+                    + _met(d["achieved_hz"] >= 0.99 * d["rate_hz"] or bool(d["said_on_stderr"])),
                 )
             )
     return out + rows_protocol2(result)
@@ -645,19 +653,22 @@ def rows_protocol2(result: dict) -> list[tuple[str, str, str, str, str]]:
     if not isinstance(p2, dict):
         return []
     out = []
-    for r in (v for v in p2.values() if isinstance(v, dict) and "p2_best_hz" in v):
-        b = r["p2_best_hz"]
+    for r in (v for v in p2.values() if isinstance(v, dict) and "rates_hz" in v):
+        h, s = r["rates_hz"]["hexcpg"], r["rates_hz"]["sdk"]
+        mh, ms = statistics.median(h), statistics.median(s)
+        share = mh / r["wire_limit_hz"]
         where = f"{r['baud'] / 1e6:g} Mbps, {r['latency_ms']:g} ms adapter latency"
         out.append(
             (
                 f"Protocol 2.0 bus on the wall clock, {where}: {p2['servos']} XL430-W250s ({p2['robot']}), per tick "
                 f"one SYNC_WRITE of the goals and one SYNC_READ of every servo's load, velocity and position "
-                f"({r['bytes_per_tick']} bytes), each client in turn on one `hexcpg emulate --robot {p2['robot']}`",
-                f"hexcpg {b['hexcpg']:.0f} Hz = {r['hexcpg_share_of_wire']:.2f} of the wire's "
+                f"({r['bytes_per_tick']} bytes), each client in turn on one `hexcpg emulate --robot {p2['robot']}`, "
+                f"median of {len(h)} rounds (range)",
+                f"hexcpg {mh:.0f} Hz ({min(h):.0f}-{max(h):.0f}) = {share:.3f} of the wire's "
                 f"{r['wire_limit_hz']:.0f} Hz (every position and load every tick)",
-                f"raw dynamixel-sdk GroupSyncWrite + GroupSyncRead {b['sdk']:.0f} Hz",
-                f"{r['hexcpg_over_sdk']:.2f}x the SDK",
-                f">= {GOAL_WIRE_SHARE:g} of the wire",
+                f"raw dynamixel-sdk GroupSyncWrite + GroupSyncRead {ms:.0f} Hz ({min(s):.0f}-{max(s):.0f})",
+                f"{mh / ms:.2f}x the SDK",
+                f">= {GOAL_WIRE_SHARE:g} of the wire" + _met(share >= GOAL_WIRE_SHARE),
             )
         )
     return out

@@ -176,6 +176,10 @@ def run(quick: bool) -> dict:
     return {"scaling": scaling, "speed": speed, "cot": cot}
 
 
+def _met(ok: bool) -> str:
+    return " (met)" if ok else " (not met)"
+
+
 def rows(r: dict) -> list[tuple[str, str, str, str, str]]:
     s, c, k = r["speed"], r["cot"], r["scaling"]
     sb, sd = s["holdout_best"], s["holdout_baseline"]
@@ -185,18 +189,18 @@ def rows(r: dict) -> list[tuple[str, str, str, str, str]]:
             f"optimize --objective speed ({s['evaluations']} candidates x 2 seeds, 6 s rollouts), "
             "re-measured on 3 held-out seeds",
             f"{sb['speed_mps']:.3f} m/s, peak torque {sb['torque_max_nm']:.3f} N m (searched under "
-            f"{s['search_torque_limit_nm']:.3f}); within the limit held out: {sb['feasible']}",
+            f"{s['search_torque_limit_nm']:.3f}); within the limit held out: {'yes' if sb['feasible'] else 'no'}",
             f"the default tripod: {sd['speed_mps']:.3f} m/s, peak {sd['torque_max_nm']:.3f} N m "
             f"(limit {s['torque_limit_nm']:.2f} for both)",
             f"{s['ratio']:.2f}x",
-            ">= 1.3x",
+            ">= 1.3x" + _met(s["ratio"] >= 1.3 and bool(sb["feasible"])),
         ),
         (
             f"optimize --objective cot ({c['evaluations']} candidates x 2 seeds), re-measured on 3 held-out seeds",
             f"CoT {cb['cost_of_transport']:.3f} at {cb['speed_mps']:.3f} m/s",
             f"the default tripod: CoT {cd['cost_of_transport']:.3f} at {cd['speed_mps']:.3f} m/s",
             f"{c['ratio']:.2f}x CoT at {c['speed_ratio']:.2f}x speed",
-            "<= 0.8x at >= 1x speed",
+            "<= 0.8x at >= 1x speed" + _met(c["ratio"] <= 0.8 and c["speed_ratio"] >= 1.0),
         ),
         (
             f"rollouts/s of warm worker processes ({k['candidates']} candidates, 4 s rollouts, "
@@ -206,7 +210,7 @@ def rows(r: dict) -> list[tuple[str, str, str, str, str]]:
             f"1 worker: {k['one_worker_rollouts_per_s']:.2f} rollouts/s; waiting for a core "
             f"{100 * k['runqueue_share']['1']:.0f} %",
             f"{k['ratio']:.2f}x (without the waiting: {k['unwaited_ratio']:.2f}x)",
-            ">= 1.7x",
+            ">= 1.7x" + _met(k["ratio"] >= 1.7),
         ),
     ]
 

@@ -132,7 +132,8 @@ def rows(r: dict) -> list[tuple[str, str, str, str, str]]:
             f"the emulator's byte-clock model of the same loop: {r['model_hz']:.1f} Hz, "
             f"mean tick {r['model_tick_ms_mean']:.2f} ms",
             f"{r['wall_hz'] / r['model_hz']:.2f} (tick {r['wall_tick_ms_mean'] / r['model_tick_ms_mean']:.1f}x)",
-            "100 Hz on the wall clock",
+            "100 Hz on the wall clock"
+            + (" (met)" if r["wall_hz"] >= 99.0 and r["wall_overruns"] == 0 else " (not met)"),
         ),
         (
             "the watchdog's hold after a joint-1 servo is cut mid-walk, wall clock (median of 3 cuts)",
@@ -140,7 +141,7 @@ def rows(r: dict) -> list[tuple[str, str, str, str, str]]:
             f"the model: a tick + the watchdog's {r['model_detect_ms']:.0f} ms (lost once its failures last 50 ms: "
             f"the first read's tries of a {r['model_try_ms']:.1f} ms reply timeout): {r['model_hold_ms']:.0f} ms",
             "n/a" if hold is None else f"{hold / r['model_hold_ms']:.2f}",
-            "< 100 ms",
+            "< 100 ms" + (" (met)" if hold is not None and max(r["hold_ms"]) < 100 else " (not met)"),
         ),
     ]
 

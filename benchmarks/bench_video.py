@@ -59,7 +59,8 @@ def rows(r: dict) -> list[tuple[str, str, str, str, str]]:
             f"{r['render_s']:.1f} s",
             f"{r['old_defaults_render_s']:.1f} s (old: 320x240 at 12.5 fps, shadows, {r['old_frames']} frames)",
             f"{r['render_s'] / r['old_defaults_render_s']:.2f}x",
-            f"<= {r['goal_ratio']:g}x",
+            f"<= {r['goal_ratio']:g}x"
+            + (" (met)" if r["render_s"] / r["old_defaults_render_s"] <= r["goal_ratio"] else " (not met)"),
         )
     ]
 

@@ -115,7 +115,8 @@ def render(res: dict) -> str:
             f"{sim['physics_replay_realtime_factor']:.0f}x (holding the stand: "
             f"{sim['physics_held_realtime_factor']:.0f}x)",
             f"{sim['ratio_to_physics_replay']:.2f} ({sim['ratio_to_physics_held']:.2f} against the stand)",
-            f">= {sim['goal_ratio']:g}",
+            f">= {sim['goal_ratio']:g}"
+            + (" (met)" if sim["ratio_to_physics_replay"] >= sim["goal_ratio"] else " (not met)"),
         )
     )
     for baud, r in bus.items():

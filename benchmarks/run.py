@@ -366,9 +366,12 @@ def main() -> None:
     tmp = out.with_suffix(".json.tmp")
     tmp.write_text(json.dumps(res, indent=2))
     os.replace(tmp, out)
+    from doc_figures import write_docs  # benchmarks/doc_figures.py: the figures the other docs quote
     from report import write_performance_md  # benchmarks/report.py: docs/performance.md from the results
 
     print(write_performance_md(out))
+    for doc in write_docs(out):
+        print(f"re-rendered its figures: {doc}")
 
 
 if __name__ == "__main__":

@@ -64,3 +64,45 @@ def test_an_only_run_leaves_the_other_sections_provenance_alone():
     assert res["b"] == {"x": 3} and res["provenance"]["b"]["date"] != "2000-01-01"
     assert "numpy" in res["provenance"]["b"]["libraries"] and "machine" not in res
     assert res["provenance"]["b"]["cores_allowed"] >= 1
+
+
+def _doc_figures():
+    import sys
+
+    sys.path.insert(0, str(ROOT / "benchmarks"))
+    spec = importlib.util.spec_from_file_location("hexcpg_bench_doc_figures", ROOT / "benchmarks" / "doc_figures.py")
+    assert spec is not None and spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+# one figure each rendered doc quotes, planted changed: (doc, source, path into it)
+PLANTED = {
+    "docs/thesis-notes.md": ("scenarios", ["flat/tripod", "touch_accuracy", "joint1_direction"]),
+    "src/hexcpg/data/thesis-notes.md": ("results", ["bus", "230400", "highest_sustained_hz"]),
+    "docs/bus.md": ("results", ["bus_wire", "protocol2", "1000000_0ms", "rates_hz", "hexcpg", 2]),
+    "docs/optimize.md": ("results", ["optimize", "scaling", "runs", "two", 2, "rollouts_per_s"]),
+}
+
+
+def test_every_doc_quotes_the_benchmark_figures_the_results_hold():
+    # issue 26 item 4: a figure a benchmark produces is rendered from the results wherever a doc
+    # quotes it (benchmarks/doc_figures.py); each doc must be its own rendering
+    figs = _doc_figures()
+    results, scenarios = figs.load()
+    assert set(PLANTED) == set(figs.DOCS)
+    for rel in figs.DOCS:
+        text = (ROOT / rel).read_text(encoding="utf-8")
+        assert figs.spans(text), f"{rel} renders no figure"
+        assert figs.render_doc(text, results, scenarios) == text, f"{rel} is stale: python benchmarks/doc_figures.py"
+        # the check can fail: one figure planted changed changes the doc
+        import copy
+
+        which, path = PLANTED[rel]
+        planted = copy.deepcopy({"results": results, "scenarios": scenarios})
+        node = planted[which]
+        for key in path[:-1]:
+            node = node[key]
+        node[path[-1]] = node[path[-1]] * 0.5 + 1.0
+        assert figs.render_doc(text, planted["results"], planted["scenarios"]) != text, rel
