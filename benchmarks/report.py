@@ -53,6 +53,22 @@ def provenance_table(res: dict) -> str:
     return "\n".join(lines)
 
 
+def _met(ok: bool) -> str:
+    return " (met)" if ok else " (not met)"
+
+
+def _how(sec: dict, key: str) -> str:
+    return "median of 3 rounds" if key in sec else "best of 3, measured before the rounds were kept"
+
+
+def _span(sec: dict, key: str, work: float) -> str:
+    """`` (lo-hi)`` of a rate over a section's timed rounds ``key`` (s each, ``work`` done a round)."""
+    if key not in sec:
+        return ""
+    rates = sorted(work / t for t in sec[key])
+    return f" ({_g(rates[0])}-{_g(rates[-1])})"
+
+
 def render(res: dict) -> str:
     b, s, t, sim, bus = (
         res["batch"],
@@ -61,12 +77,13 @@ def render(res: dict) -> str:
         res["sim"],
         res["bus"],
     )
+    work = b["oscillators"] * b["steps"]  # oscillator-steps a round
     rows = [
         (
             f"batch Euler, 1000 tripod networks = 6,000 oscillators, {b['steps']:,} steps",
-            f"{_g(b['compiled_osc_steps_per_s'])} oscillator-steps/s",
-            f"the numpy reference `oscillator.step` on the same 1000 networks (best of 3, warmed up): "
-            f"{_g(b['numpy_reference_osc_steps_per_s'])}",
+            f"{_g(b['compiled_osc_steps_per_s'])} oscillator-steps/s{_span(b, 'compiled_rounds_s', work)}",
+            f"the numpy reference `oscillator.step` on the same 1000 networks ({_how(b, 'compiled_rounds_s')}, "
+            f"warmed up): {_g(b['numpy_reference_osc_steps_per_s'])}{_span(b, 'numpy_reference_rounds_s', work)}",
             f"{b['speedup']:.0f}x",
             f">= {_g(b['goal_osc_steps_per_s'])} oscillator-steps/s"
             + (" (met)" if b["compiled_osc_steps_per_s"] >= b["goal_osc_steps_per_s"] else " (not met)")
@@ -79,7 +96,7 @@ def render(res: dict) -> str:
             f"the faster simple alternative, here the {s['baseline']}: the numpy reference `oscillator.step` "
             f"{s['numpy_reference_median_us']:.1f} us, the plain Python loop {s['python_loop_median_us']:.1f} us",
             f"{s['speedup']:.1f}x",
-            "<= 10 us median",
+            f"<= {s['goal_median_us']:g} us median" + _met(s["network_step_median_us"] <= s["goal_median_us"]),
         ),
     ]
     p = t["pinv"]
@@ -87,13 +104,19 @@ def render(res: dict) -> str:
         (
             "one 100 Hz control tick of the controller (`Controller.step`, pinv law): touch detection, "
             "attitude and heading feedback, 10 CPG substeps of 1 ms, mapping and tracking of six legs",
-            f"{p['controller_step_median_us']:.1f} us median, best of 3 rounds "
-            f"(p99 {p['controller_step_p99_us']:.1f} us): "
+            f"{p['controller_step_median_us']:.1f} us median, "
+            + (
+                "the median of 3 rounds' medians "
+                f"({min(p['controller_step_round_medians_us']):.1f}-{max(p['controller_step_round_medians_us']):.1f}) "
+                if "controller_step_round_medians_us" in p
+                else "best of 3 rounds (measured before the rounds were kept) "
+            )
+            + f"(p99 {p['controller_step_p99_us']:.1f} us): "
             f"{p['budget_ratio_100hz']:.0f}x inside the 10 ms budget; the walker's pure tick alone "
             f"(`Walker.tick`) {p['walker_tick_median_us']:.1f} us",
             f"the numpy reference `Walker.tick_reference`: {p['reference_median_us']:.0f} us",
             f"{p['speedup']:.0f}x",
-            f"<= {t['goal_median_us']:g} us median",
+            f"<= {t['goal_median_us']:g} us median" + _met(p["controller_step_median_us"] <= t["goal_median_us"]),
         )
     )
     rows.append(
@@ -102,18 +125,31 @@ def render(res: dict) -> str:
             f"{t['thesis']['controller_step_median_us']:.1f} / {t['dls']['controller_step_median_us']:.1f} us",
             f"{t['thesis']['reference_median_us']:.0f} / {t['dls']['reference_median_us']:.0f} us",
             f"{t['thesis']['speedup']:.0f}x / {t['dls']['speedup']:.0f}x",
-            "<= 20 us",
+            f"<= {t['goal_median_us']:g} us"
+            + _met(max(t[law]["controller_step_median_us"] for law in ("thesis", "dls")) <= t["goal_median_us"]),
         )
     )
     rows.append(
         (
             f"the default tripod walking in MuJoCo, flat ground, the one loop with the controller, sensors and "
             f"ground-truth observer (`simulate_walk`, {sim['sim_s']:g} s, median of 3)",
-            f"{sim['realtime_factor']:.0f}x realtime; the work outside the physics (read, controller, "
+            f"{sim['realtime_factor']:.0f}x realtime"
+            + (
+                f" ({min(sim['realtime_factor_rounds']):.0f}-{max(sim['realtime_factor_rounds']):.0f})"
+                if "realtime_factor_rounds" in sim
+                else ""
+            )
+            + "; the work outside the physics (read, controller, "
             f"command, observers) is {100 * sim['controller_share']:.0f} % of the loop",
-            f"the physics alone, same model and 5 ms step, replaying the loop's own commands: "
-            f"{sim['physics_replay_realtime_factor']:.0f}x (holding the stand: "
-            f"{sim['physics_held_realtime_factor']:.0f}x)",
+            "the physics alone, same model and 5 ms step, replaying the loop's own commands"
+            + (
+                f" (median of 3): {sim['physics_replay_realtime_factor']:.0f}x "
+                f"({min(sim['physics_replay_realtime_factor_rounds']):.0f}-"
+                f"{max(sim['physics_replay_realtime_factor_rounds']):.0f})"
+                if "physics_replay_realtime_factor_rounds" in sim
+                else f" (best of 3, measured before the rounds were kept): {sim['physics_replay_realtime_factor']:.0f}x"
+            )
+            + f" (holding the stand: {sim['physics_held_realtime_factor']:.0f}x)",
             f"{sim['ratio_to_physics_replay']:.2f} ({sim['ratio_to_physics_held']:.2f} against the stand)",
             f">= {sim['goal_ratio']:g}"
             + (" (met)" if sim["ratio_to_physics_replay"] >= sim["goal_ratio"] else " (not met)"),

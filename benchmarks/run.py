@@ -47,20 +47,20 @@ def _plain_params(net) -> dict:
     return {"tau": p.tau_eff, "tau_prime": p.tau_prime_eff, "beta": p.beta, "u0": p.u0, "w_fe": p.w_fe}
 
 
-def _best_of(fn, repeats: int = 3) -> float:
-    """The best wall time of ``repeats`` calls (the machine is shared: the least disturbed run)."""
-    best = np.inf
+def _rounds_of(fn, repeats: int = 3) -> list[float]:
+    """The wall times of ``repeats`` calls (their median is the figure, their range beside it)."""
+    out = []
     for _ in range(repeats):
         t0 = time.perf_counter()
         fn()
-        best = min(best, time.perf_counter() - t0)
-    return best
+        out.append(time.perf_counter() - t0)
+    return out
 
 
 def bench_batch(quick: bool) -> dict:
     """1000 tripod networks integrated together: the compiled batch kernel (``simulate``)
     against the numpy reference (``oscillator.step``, vectorised over the same 1000
-    networks), same size, same steps, each warmed up and timed best of 3."""
+    networks), same size, same steps, each warmed up and timed in 3 rounds (the median)."""
     from hexcpg.cpg import oscillator
 
     net = gait_network("tripod")
@@ -69,7 +69,8 @@ def bench_batch(quick: bool) -> dict:
     steps = 2000 if quick else 10000
     dt = 1e-3
     simulate(net, 0.01, x0=x0, record_dt=1.0)  # compile and warm up
-    fast_s = _best_of(lambda: simulate(net, steps * dt, x0=x0, dt=dt, record_dt=1.0))
+    fast_rounds = _rounds_of(lambda: simulate(net, steps * dt, x0=x0, dt=dt, record_dt=1.0))
+    fast_s = statistics.median(fast_rounds)
     fast = n_networks * 6 * steps / fast_s
 
     def reference() -> np.ndarray:
@@ -81,7 +82,8 @@ def bench_batch(quick: bool) -> dict:
     x = x0
     for _ in range(50):  # warm up
         x = oscillator.step(x, net.weights, net.params, dt)
-    ref_s = _best_of(reference)
+    ref_rounds = _rounds_of(reference)
+    ref_s = statistics.median(ref_rounds)
     slow = n_networks * 6 * steps / ref_s
     # the two compute the same thing: final states agree to rounding
     agree = float(np.max(np.abs(simulate(net, steps * dt, x0=x0, dt=dt, record_dt=1.0).final_state - reference())))
@@ -93,6 +95,8 @@ def bench_batch(quick: bool) -> dict:
         "numpy_reference_osc_steps_per_s": slow,
         "compiled_s": fast_s,
         "numpy_reference_s": ref_s,
+        "compiled_rounds_s": fast_rounds,
+        "numpy_reference_rounds_s": ref_rounds,
         "max_state_difference": agree,
         "speedup": fast / slow,
         "goal_osc_steps_per_s": 1e8,
@@ -171,7 +175,7 @@ def bench_tick(quick: bool) -> dict:
         obs = Observation(0.0, q=ctl.q_stand.copy(), load=np.full((6, 4), 0.05), rpy=np.array([0.01, -0.01, 0.0]))
         for _ in range(200):
             ctl.step(obs)
-        rounds = []  # three rounds, the best median kept (the machine is shared; the baseline is treated alike)
+        rounds = []  # three rounds: the median of their medians, their range beside it (the baseline alike)
         for _ in range(3):
             fast = []
             for _ in range(n // 3):
@@ -179,7 +183,8 @@ def bench_tick(quick: bool) -> dict:
                 ctl.step(obs)
                 fast.append(time.perf_counter_ns() - t0)
             rounds.append(fast)
-        fast = min(rounds, key=statistics.median)
+        fast_medians = sorted(statistics.median(r) / 1e3 for r in rounds)
+        fast = sorted(rounds, key=statistics.median)[1]  # the median round
         ref_rounds = []
         for _ in range(3):
             s = state
@@ -189,11 +194,14 @@ def bench_tick(quick: bool) -> dict:
                 s, _ = walker.tick_reference(s)
                 slow.append(time.perf_counter_ns() - t0)
             ref_rounds.append(slow)
-        slow = min(ref_rounds, key=statistics.median)
+        slow_medians = sorted(statistics.median(r) / 1e3 for r in ref_rounds)
+        slow = sorted(ref_rounds, key=statistics.median)[1]
         med, base = statistics.median(fast) / 1e3, statistics.median(slow) / 1e3
         out[law] = {
             "controller_step_median_us": med,
             "controller_step_p99_us": float(np.percentile(fast, 99)) / 1e3,
+            "controller_step_round_medians_us": fast_medians,
+            "reference_round_medians_us": slow_medians,
             "walker_tick_median_us": statistics.median(pure) / 1e3,
             "reference_median_us": base,
             "speedup": base / med,
@@ -221,7 +229,8 @@ def bench_sim(quick: bool) -> dict:
     share = statistics.median(r.controller_share for r in runs)
     robot = load_robot()
     q_cmd = runs[0].log.q_cmd
-    replay, held = np.inf, np.inf
+    replays: list[float] = []
+    helds: list[float] = []
     for _ in range(3):
         for mode in ("replay", "held"):
             be, _ = scene(robot, SimConfig(walk=WalkConfig(duration_s=duration)))
@@ -232,18 +241,21 @@ def bench_sim(quick: bool) -> dict:
                 for q in q_cmd:
                     ctrl[act] = q.ravel()
                     be.step()
-                replay = min(replay, time.perf_counter() - t0)
+                replays.append(time.perf_counter() - t0)
             else:
                 for _ in range(len(q_cmd)):
                     be.step()
-                held = min(held, time.perf_counter() - t0)
+                helds.append(time.perf_counter() - t0)
     sim_s = len(q_cmd) * 0.01
+    replay, held = statistics.median(replays), statistics.median(helds)
     return {
         "sim_s": duration,
         "realtime_factor": rtf,
         "controller_share": share,
         "physics_replay_realtime_factor": sim_s / replay,
         "physics_held_realtime_factor": sim_s / held,
+        "realtime_factor_rounds": [r.realtime_factor for r in runs],
+        "physics_replay_realtime_factor_rounds": [sim_s / v for v in replays],
         "ratio_to_physics_replay": rtf / (sim_s / replay),
         "ratio_to_physics_held": rtf / (sim_s / held),
         "speed_mps": runs[0].speed_mps,
