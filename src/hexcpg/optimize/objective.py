@@ -1,9 +1,11 @@
 """What one candidate of ``hexcpg optimize`` scores: MuJoCo rollouts on several seeds, constraints.
 
 :func:`evaluate` is a pure function of a :class:`Problem` and a point of the search space: it
-runs :func:`hexcpg.sim.run.simulate_walk` (headless, the one loop) once per terrain-and-noise
-seed and returns an :class:`Evaluation`. It runs in a worker process or a Ray task and depends
-on nothing else, so a generation scores the same wherever and in whatever order it runs.
+walks one rollout per terrain-and-noise seed, together (:func:`hexcpg.sim.batch.simulate_batch`:
+the walks :func:`hexcpg.sim.run.simulate_walk` makes, headless), and returns an
+:class:`Evaluation`; :func:`evaluate_many` walks several candidates' rollouts in one batch. It
+runs in a worker process or a Ray task and depends on nothing else, so a generation scores the
+same wherever and in whatever order it runs.
 
 Scores are minimised (CMA-ES): ``speed`` and ``terrain`` score minus the mean forward speed
 (m/s), ``cot`` the mean cost of transport (positive actuator work / (m g distance)). A candidate
@@ -17,6 +19,7 @@ from __future__ import annotations
 import functools
 import math
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
 from typing import cast
 
@@ -26,8 +29,9 @@ from ..errors import HexcpgError, ParameterError, UnknownNameError
 from ..locomotion.config import MAX_RECORDED_TICKS, WalkConfig
 from ..robot import Robot
 from ..robots import resolve_robot
+from ..sim.batch import simulate_batch
 from ..sim.mjcf import parse_terrain
-from ..sim.run import ActuatorWork, SimConfig, simulate_walk, stall_torque_nm
+from ..sim.run import ActuatorWork, SimConfig, SimResult, stall_torque_nm
 from .options import DEFAULT_CLAMP_SHARE_MAX, DEFAULT_TORQUE_MARGIN, MIN_MEASURED_S, OBJECTIVES
 from .space import DEFAULT_PERIOD_S, SearchSpace
 
@@ -145,26 +149,63 @@ def failed_evaluation(
 
 
 def evaluate(problem: Problem, index: int, x: np.ndarray | None) -> Evaluation:
-    """Score the point ``x`` of the unit cube (None: the base walk itself) on every seed."""
-    params = problem.space.decode(x) if x is not None else {}
+    """Score the point ``x`` of the unit cube (None: the base walk itself) on every seed (its
+    rollouts walked together: :func:`evaluate_many`)."""
+    return evaluate_many(problem, [(index, x)])[0]
+
+
+def rollout_config(problem: Problem, walk: WalkConfig, seed: int) -> SimConfig:
+    """The simulated walk of one rollout of ``walk`` on ``seed``."""
+    return SimConfig(walk, problem.terrain, seed)
+
+
+def evaluate_many(problem: Problem, jobs: Sequence[tuple[int, np.ndarray | None]]) -> list[Evaluation]:
+    """Score several ``(index, x)`` points at once: every rollout of every candidate on every seed
+    walked in one batch (:func:`hexcpg.sim.batch.simulate_batch`, the walks :func:`simulate_walk`
+    makes); the evaluations :func:`evaluate` gives each, ``wall_s`` the batch's time shared out."""
     t0 = time.perf_counter()
-    try:
-        walk = problem.space.apply(problem.base, params)
-    except HexcpgError as e:
-        return failed_evaluation(index, params, f"not a walk: {e}")
-    walk = replace(walk, duration_s=problem.rollout_s)
-    robot = _robot(problem.robot_path)
-    rows = []
-    for k, seed in enumerate(problem.seeds):
+    candidates: list[tuple[int, dict[str, float], WalkConfig | None, str]] = []
+    cfgs = []
+    for index, x in jobs:
+        params = problem.space.decode(x) if x is not None else {}
         try:
-            res = simulate_walk(SimConfig(walk, problem.terrain, seed), robot, probes=[ActuatorWork])
-        except HexcpgError as e:  # unstable physics, a target the legs cannot reach, ...
-            return failed_evaluation(index, params, f"seed {seed}: {e}", 1.0 - k / len(problem.seeds), k + 1)
+            walk = problem.space.apply(problem.base, params)
+        except HexcpgError as e:
+            candidates.append((index, params, None, f"not a walk: {e}"))
+            continue
+        walk = replace(walk, duration_s=problem.rollout_s)
+        candidates.append((index, params, walk, ""))
+        cfgs += [rollout_config(problem, walk, seed) for seed in problem.seeds]
+    walked = iter(simulate_batch(cfgs, _robot(problem.robot_path), actuator_work=True))
+    wall_s = (time.perf_counter() - t0) / max(len(jobs), 1)
+    out = []
+    for index, params, candidate, why in candidates:
+        if candidate is None:
+            out.append(failed_evaluation(index, params, why))
+            continue
+        out.append(_score(problem, index, params, candidate, [next(walked) for _ in problem.seeds], wall_s))
+    return out
+
+
+def _score(
+    problem: Problem,
+    index: int,
+    params: dict[str, float],
+    walk: WalkConfig,
+    results: list[SimResult | HexcpgError],
+    wall_s: float,
+) -> Evaluation:
+    """A candidate's evaluation from its rollouts, one a seed (a result, or why it has none)."""
+    rows = []
+    n = len(problem.seeds)
+    for k, (seed, res) in enumerate(zip(problem.seeds, results)):
+        if isinstance(res, HexcpgError):  # unstable physics, a target the legs cannot reach, ...
+            return failed_evaluation(index, params, f"seed {seed}: {res}", 1.0 - k / n, n)
         if res.fell:
             fell = res.fell_at_s or 0.0
-            missed = (1.0 - fell / problem.rollout_s + len(problem.seeds) - 1 - k) / len(problem.seeds)
-            return failed_evaluation(index, params, f"seed {seed}: fell at {fell:.2f} s", missed, k + 1)
-        work = cast(ActuatorWork, res.probes[0])  # the probe given above
+            missed = (1.0 - fell / problem.rollout_s + n - 1 - k) / n
+            return failed_evaluation(index, params, f"seed {seed}: fell at {fell:.2f} s", missed, n)
+        work = cast(ActuatorWork, res.probes[0])  # the probe asked for
         cot = work.cost_of_transport(1.0 / walk.control_hz, walk.period_s or DEFAULT_PERIOD_S, res.speed_mps)
         rows.append((res.speed_mps, cot, res.torque_max_nm, res.torque_clamp_share, res.stability_margin_min_m))
     speed, cot, _, clamp, _ = (float(v) for v in np.mean(rows, axis=0))
@@ -196,9 +237,9 @@ def evaluate(problem: Problem, index: int, x: np.ndarray | None) -> Evaluation:
         clamp,
         stability,
         viol,
-        len(problem.seeds),
-        time.perf_counter() - t0,
+        n,
+        wall_s,
     )
 
 
-__all__ = ["OBJECTIVES", "Problem", "Evaluation", "evaluate", "failed_evaluation"]
+__all__ = ["OBJECTIVES", "Problem", "Evaluation", "evaluate", "evaluate_many", "failed_evaluation", "rollout_config"]

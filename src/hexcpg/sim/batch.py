@@ -416,12 +416,14 @@ class _Batch:
         """The IMUs the started backends drew (bias, then one normal draw of 3 per sample, from the
         backend's own generator, which nothing else draws from: so drawn ahead, the same numbers)."""
         rows = []
+        T = int(self.n_ticks.max())
         for be in self.backends:
             got = be.imu
-            if got is None:
-                raise ParameterError("backend", "not started", "a started MuJoCo backend")
+            if got is None:  # its start failed: it does not walk
+                rows.append((np.zeros(3), np.zeros(3), 0.0, 0, 1.0, 0.0, np.zeros((T, 3))))
+                continue
             sampler, t_start = got
-            rows.append((*sampler.constants, t_start, sampler.rng.standard_normal((int(self.n_ticks.max()), 3))))
+            rows.append((*sampler.constants, t_start, sampler.rng.standard_normal((T, 3))))
         return _Imu(
             bias=_stack([r[0] for r in rows], float),
             std=_stack([r[1] for r in rows], float),
@@ -473,16 +475,20 @@ class _Batch:
 
     def run(self, actuator_work: bool, threads: int) -> list[BatchItem]:
         """Walk the batch: start every robot, tick them together, stop each at the stand."""
-        for be, w in zip(self.backends, self.walks):
-            be.start(w.controller.q_stand)
-        st, imu, rec = self._state(), self._imu(), self._records()
-        addr, dims = self._addresses()
         N = len(self.walks)
         live = np.ones(N, dtype=bool)
-        status = np.zeros(N, dtype=np.int64)
-        done = self.n_ticks.copy()  # ticks each walk ran
-        starts = np.zeros(rec.t.shape)
         errors: dict[int, HexcpgError] = {}
+        for i, (be, w) in enumerate(zip(self.backends, self.walks)):
+            try:
+                be.start(w.controller.q_stand)
+            except HexcpgError as exc:  # the drop onto the ground went unstable: as the loop, held
+                errors[i], live[i] = exc, False
+                be.stop(True)
+        st, imu, rec = self._state(), self._imu(), self._records()
+        addr, dims = self._addresses()
+        status = np.zeros(N, dtype=np.int64)
+        done = np.where(live, self.n_ticks, 0)  # ticks each walk ran
+        starts = np.zeros(rec.t.shape)
         fell_at: dict[int, float] = {}
         tick = _entry(_batch_tick, (0, live, starts[:, 0], addr, dims, self.layout, st, imu, rec, status))
         pool = ThreadPoolExecutor(threads) if threads > 1 else None
