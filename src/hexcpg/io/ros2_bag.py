@@ -53,7 +53,7 @@ class BagWriter:
     """The MCAP file of a run: schemas and channels of every topic, the robot's URDF (latched)
     and metadata at the start; :meth:`write` a tick's messages; :meth:`finish` the summary."""
 
-    def __init__(self, stream: IO[bytes], robot: Robot, t0_s: float):
+    def __init__(self, stream: IO[bytes], robot: Robot, t0_s: float, urdf: str | None = None):
         mw = _mcap()
         self._w = mw.Writer(stream, chunk_size=1 << 26, compression=mw.CompressionType.ZSTD)
         self._w.start(profile="ros2", library=f"hexcpg {__version__}")
@@ -68,7 +68,8 @@ class BagWriter:
             METADATA_NAME, {"robot": robot.name, "joints_per_leg": str(robot.n_joints), "hexcpg": __version__}
         )
         ns = stamp_ns(t0_s)
-        self._w.add_message(self.channel["/robot_description"], ns, encode_string(urdf_text(robot)), ns)
+        text = urdf if urdf is not None else urdf_text(robot)
+        self._w.add_message(self.channel["/robot_description"], ns, encode_string(text), ns)
         self.finished = False
 
     def write(self, t_ns: int, messages: list[tuple[str, bytes]]) -> None:
@@ -124,6 +125,8 @@ class TelemetryMCAP:
         self.base_pose = base_pose
         self.encoder = TickEncoder(robot)
         self.events = EventTracker()
+        _mcap()  # imported now, and the URDF built now: not in the first tick (3.5 s at load 10)
+        self._urdf = urdf_text(robot)
         self._file: IO[bytes] | None = None
         self._bag: BagWriter | None = None
         self._flushed_t = self._flushed_wall = 0.0
@@ -133,7 +136,7 @@ class TelemetryMCAP:
     def _open(self, t_s: float) -> BagWriter:
         self.path.parent.mkdir(parents=True, exist_ok=True)  # missing folders are created (hexcpg.outputs)
         self._file = self.path.open("wb")
-        self._bag = BagWriter(self._file, self.robot, t_s)
+        self._bag = BagWriter(self._file, self.robot, t_s, self._urdf)
         self._flushed_t, self._flushed_wall = t_s, time.monotonic()
         return self._bag
 
