@@ -17,9 +17,6 @@ from hexcpg.errors import ParameterError
 from hexcpg.hardware import protocol1 as p1
 from hexcpg.hardware.emulator import PTY_HOP_CAP_S, AX12Emulator, packet_time_s
 
-# timed on the wall clock (real-time emulator, subprocesses, browser): runs alone, after the parallel part
-pytestmark = pytest.mark.wallclock
-
 A = {name: REG[name].address for name in REG}
 
 
@@ -47,6 +44,7 @@ def _round_trips(emu: AX12Emulator, baud: int, n: int) -> list[float]:
     return times
 
 
+@pytest.mark.wallclock
 def test_realtime_statuses_wait_for_the_wire():
     # 9600 bps: a READ of 2 bytes (8) and its status (8) are 16.7 ms on the wire
     baud = 9600
@@ -59,6 +57,7 @@ def test_realtime_statuses_wait_for_the_wire():
     assert timing.processing_median_s < wire  # its own work is a small part of a 16.7 ms read
 
 
+@pytest.mark.wallclock
 def test_the_pty_hop_credited_never_makes_a_status_beat_the_wire():
     """The emulator credits the pty's own hop (measured at start, at most PTY_HOP_CAP_S each
     way) to the wire. At 1 Mbps a READ and its status are 160 us on the wire: no round trip of
@@ -72,6 +71,7 @@ def test_the_pty_hop_credited_never_makes_a_status_beat_the_wire():
     assert min(times) >= packet_time_s(16, baud), min(times)
 
 
+@pytest.mark.wallclock
 def test_adapter_latency_delays_every_status():
     latency = 0.02  # 20 ms: far above a pty's and a loaded machine's own delays
     with AX12Emulator(ids=[1], realtime=True, latency_s=latency) as emu:

@@ -23,9 +23,7 @@ from hexcpg.locomotion.config import WalkConfig
 from hexcpg.locomotion.controller import Controller
 from hexcpg.robot import load_robot
 
-# in-process emulator threads answering the SDK: run alone, after the parallel part
-pytestmark = pytest.mark.wallclock
-
+# on the bus model's clock, not the wall clock: runs in the parallel part
 ROBOT = load_robot()
 REAL_TIMEOUT_S = (2 * ADAPTER_LATENCY_MS + 2) / 1e3  # the driver's reply timeout on the robot: 18 ms
 FTDI = BusModel(1_000_000, ADAPTER_LATENCY_S["ftdi"])  # the 1 ms adapter

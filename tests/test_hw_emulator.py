@@ -42,8 +42,9 @@ from hexcpg.hardware.emulator import (
     status_time_s,
 )
 
-# timed on the wall clock (real-time emulator, subprocesses, browser): runs alone, after the parallel part
-pytestmark = [pytest.mark.wallclock, pytest.mark.usefixtures("patient_sdk")]
+# the emulator runs on its own bus clock (the SDK patient, tests/sdk_helpers.py): these run in the parallel part,
+# but for the few marked wallclock (a real-time emulator, a status late by wall time): those run alone, after it
+pytestmark = pytest.mark.usefixtures("patient_sdk")
 
 BAUD = 1_000_000
 DELAY_RAW = REG["return_delay_time"].default  # 250 -> 500 us
@@ -282,6 +283,7 @@ def test_bus_time_equals_the_byte_time_formula():
         assert emu.stats().bus_time_s == pytest.approx(24 * 16 * 10 / BAUD, rel=1e-12)
 
 
+@pytest.mark.wallclock
 def test_realtime_bus_clock_follows_the_wall_clock():
     per_read_s = packet_time_s(8, BAUD) + status_time_s(7, BAUD, 254)  # 0.65 ms
     t_start = time.monotonic()
@@ -376,6 +378,7 @@ def test_dropped_statuses_time_out_at_the_set_rate():
         assert binomial_ok(dropped, n, rate)
 
 
+@pytest.mark.wallclock
 def test_late_status_misses_the_sdk_timeout_and_arrives_after():
     with sdk_bus(ids=[1], faults="late=1.0,late_s=0.15") as (emu, port, ph):
         with expect_silence():  # gives up after 82 ms

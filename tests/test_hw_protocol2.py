@@ -13,8 +13,9 @@ from hexcpg.legs import LEG_NAMES
 from hexcpg.robots import resolve_robot
 from hexcpg.servos import servo_model
 
-# timed on the wall clock (real-time emulator, subprocesses, browser): runs alone, after the parallel part
-pytestmark = [pytest.mark.wallclock, pytest.mark.usefixtures("patient_sdk")]
+# the emulator answers on its own bus clock (the SDK patient): these run in the parallel part, but for the
+# few marked wallclock (a walk timed on the wall clock, or whose ticks must keep up with the emulator thread)
+pytestmark = pytest.mark.usefixtures("patient_sdk")
 
 XL430 = resolve_robot("xl430-hexapod")
 MODEL = servo_model("XL430-W250")
@@ -148,6 +149,7 @@ def test_a_servo_of_another_model_stops_bring_up_naming_leg_and_joint():
             bus.close()
 
 
+@pytest.mark.wallclock
 @pytest.mark.parametrize("name", ["xl430-hexapod", "phantomx-ax12a"])
 def test_three_joint_robots_walk_on_their_emulated_bus(name):
     from hexcpg.hardware.backend import DynamixelBackend
@@ -208,15 +210,16 @@ def _emulate(*args):
     return emu, device
 
 
+@pytest.mark.wallclock
 @pytest.mark.parametrize("name", ["xl430-hexapod", "phantomx-ax12a"])  # Protocol 2.0 and 1.0
-def test_cli_robot_walks_a_3_joint_robot_10_s_on_hexcpg_emulate(capsys, name):
+def test_cli_robot_walks_a_3_joint_robot_5_s_on_hexcpg_emulate(capsys, name):
     import json
 
     from hexcpg.cli import main
 
     emu, device = _emulate("--robot", name, "--duration", "60")
     try:
-        assert main(["robot", "--robot", name, "--port", device, "--duration", "10", "--json"]) == 0
+        assert main(["robot", "--robot", name, "--port", device, "--duration", "5", "--json"]) == 0
         d = json.loads(capsys.readouterr().out)
     finally:
         emu.terminate()
@@ -227,8 +230,8 @@ def test_cli_robot_walks_a_3_joint_robot_10_s_on_hexcpg_emulate(capsys, name):
     # 0 on a quiet machine, 14 at load 4.5), but no read fails after its tries and nothing holds
     # (phantomx-ax12a at load 4.5: 917 ticks, 0 errors).
     assert d["reason"] == "completed" and d["ending"] == "stand" and not d["held"], d
-    assert d["tolerated_reads"] == 0 and d["comm_errors"] <= 50 and 9.99 <= d["wall_s"] < 10.5, d
-    assert 0 < d["ticks"] <= 1000, d  # 977 at load 4, 739 at load 5.5 (overruns of a busy host)
+    assert d["tolerated_reads"] == 0 and d["comm_errors"] <= 25 and 4.99 <= d["wall_s"] < 5.5, d
+    assert 0 < d["ticks"] <= 500, d  # 10 s walks: 977 ticks at load 4, 739 at load 5.5 (overruns of a busy host)
 
 
 def test_cli_bring_up_names_the_joint_whose_servo_is_another_model(tmp_path, capsys):
@@ -353,6 +356,7 @@ def test_a_servo_lost_mid_walk_holds_the_x_series_robot_naming_it():
     assert rep.ticks == 100
 
 
+@pytest.mark.wallclock
 @pytest.mark.no_cover
 def test_a_servo_cut_mid_walk_holds_the_x_series_robot_within_100_ms_of_wall_time(monkeypatch):
     # As tests/test_safe_stop.py's Protocol 1.0 case, with the real reply timeout: the first

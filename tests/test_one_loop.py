@@ -27,9 +27,6 @@ from hexcpg.locomotion.controller import Controller
 from hexcpg.robot import load_robot
 from hexcpg.sim.run import SimConfig, simulate_walk
 
-# timed on the wall clock (real-time emulator, subprocesses, browser): runs alone, after the parallel part
-pytestmark = pytest.mark.wallclock
-
 ROBOT = load_robot()
 # 12 s, two gait transitions and a heading change (issue 10's "same commands" goal)
 SCHEDULE = parse_transitions("quadruped@4,wave@8") + (Command(t_s=6.0, heading_rad=0.3),)
@@ -200,6 +197,8 @@ def test_a_stop_cut_short_by_a_signal_reports_the_user_and_the_hold(capsys):
     assert capsys.readouterr().err.count("\n") == 1  # the one line that says the stop failed
 
 
+# paced on the wall clock (a dry run, or hexcpg robot against hexcpg emulate): runs alone, after the parallel part
+@pytest.mark.wallclock
 def test_the_loop_runs_as_fast_as_it_can_in_simulation_and_paces_on_the_dry_run():
     c = Controller(WalkConfig(duration_s=1.0), ROBOT)
     fast = run(KinematicBackend(ROBOT, c.dt), c, 1.0)
@@ -271,6 +270,8 @@ def _robot_cmd(device, *args):
     return [sys.executable, "-m", "hexcpg.cli", "robot", "--port", device, *args]
 
 
+# paced on the wall clock (a dry run, or hexcpg robot against hexcpg emulate): runs alone, after the parallel part
+@pytest.mark.wallclock
 def test_the_emulated_robot_runs_the_same_commands(tmp_path, capsys):
     log_walk, log_robot = tmp_path / "walk.csv", tmp_path / "robot.csv"
     script = tmp_path / "plan.jsonl"
@@ -301,6 +302,8 @@ def test_the_emulated_robot_runs_the_same_commands(tmp_path, capsys):
     assert np.isfinite(robot.q_meas).all() and np.isfinite(robot.load[:, :, 0]).all()
 
 
+# paced on the wall clock (a dry run, or hexcpg robot against hexcpg emulate): runs alone, after the parallel part
+@pytest.mark.wallclock
 def test_live_commands_drive_the_emulated_robot(tmp_path):
     log = tmp_path / "live.csv"
     emu, device = _emulator(60)
@@ -364,6 +367,8 @@ def test_live_commands_drive_the_emulated_robot(tmp_path):
             assert abs(np.arctan2(d[1], d[0]) - heading) < 0.05, (leg, heading)
 
 
+# paced on the wall clock (a dry run, or hexcpg robot against hexcpg emulate): runs alone, after the parallel part
+@pytest.mark.wallclock
 def test_sigterm_ends_the_dry_run_at_the_stand(tmp_path):
     log = tmp_path / "dry.csv"
     p = subprocess.Popen(

@@ -5,13 +5,13 @@ from __future__ import annotations
 import json
 import socket
 import subprocess
-import sys
 import time
 
 import numpy as np
 import pytest
 from serve_helpers import FreezableLink, beating, serving
 
+from hexcpg.cli import main
 from hexcpg.io.dryrun import DryRunBackend
 from hexcpg.io.loop import run
 from hexcpg.io.telemetry import TelemetryCSV, columns
@@ -25,9 +25,6 @@ from hexcpg.serve.replay import read_replay
 from hexcpg.serve.server import DashboardServer, bind, needs_token
 from hexcpg.serve.session import LiveBackend, Session
 from hexcpg.stability import support_polygon
-
-# timed on the wall clock (real-time emulator, subprocesses, browser): runs alone, after the parallel part
-pytestmark = pytest.mark.wallclock
 
 ROBOT = load_robot()
 
@@ -101,6 +98,8 @@ def _recv_until(ws, kind: str, n: int = 200) -> dict:
     raise AssertionError(f"no {kind} message")
 
 
+# a paced dry run behind the page's heartbeat, timed on the wall clock: runs alone, after the parallel part
+@pytest.mark.wallclock
 def test_malformed_messages_get_an_error_and_the_walk_goes_on(dry_server):
     import websockets.sync.client as wsc
 
@@ -154,6 +153,8 @@ def test_malformed_messages_get_an_error_and_the_walk_goes_on(dry_server):
 SILENT_MARGIN_S = 0.1
 
 
+# a paced dry run behind the page's heartbeat, timed on the wall clock: runs alone, after the parallel part
+@pytest.mark.wallclock
 def test_a_silent_browser_stops_the_walk_at_the_stand(dry_server):
     import websockets.sync.client as wsc
 
@@ -190,10 +191,12 @@ def test_only_loopback_binds_without_a_token():
     assert needs_token("0.0.0.0") and needs_token("192.168.1.5") and needs_token("robot.local")
 
 
-def _serve(*args: str) -> subprocess.CompletedProcess[str]:
-    return subprocess.run(
-        [sys.executable, "-m", "hexcpg.cli", "serve", *args], capture_output=True, text=True, timeout=60
-    )
+def _serve(capsys, *args: str) -> subprocess.CompletedProcess[str]:
+    """``hexcpg serve ARGS`` refused in this process (the same main() a user's process runs: its
+    exit code and streams), not in a new one (1-2 s of imports each)."""
+    rc = main(["serve", *args])
+    out, err = capsys.readouterr()
+    return subprocess.CompletedProcess(["hexcpg", "serve", *args], rc, out, err)
 
 
 def _one_line_exit_2(p: subprocess.CompletedProcess[str], *words: str) -> None:
@@ -205,20 +208,20 @@ def _one_line_exit_2(p: subprocess.CompletedProcess[str], *words: str) -> None:
     assert p.stdout == ""  # no URL: nothing was served
 
 
-def test_bad_input_is_one_line_and_exit_2(tmp_path):
+def test_bad_input_is_one_line_and_exit_2(tmp_path, capsys):
     busy = socket.socket()
     busy.bind(("127.0.0.1", 0))
     busy.listen(1)
     try:
-        _one_line_exit_2(_serve("--dry-run", "--http-port", str(busy.getsockname()[1])), "in use")
+        _one_line_exit_2(_serve(capsys, "--dry-run", "--http-port", str(busy.getsockname()[1])), "in use")
     finally:
         busy.close()
-    _one_line_exit_2(_serve("--port", "/dev/no-such-port", "--http-port", "0"), "/dev/no-such-port")
-    _one_line_exit_2(_serve("--dry-run", "--commands", "-", "--http-port", "0"), "--commands")
-    _one_line_exit_2(_serve("--replay", "missing.csv", "--http-port", "0"), "not found")
+    _one_line_exit_2(_serve(capsys, "--port", "/dev/no-such-port", "--http-port", "0"), "/dev/no-such-port")
+    _one_line_exit_2(_serve(capsys, "--dry-run", "--commands", "-", "--http-port", "0"), "--commands")
+    _one_line_exit_2(_serve(capsys, "--replay", "missing.csv", "--http-port", "0"), "not found")
     wrong = tmp_path / "wrong.csv"
     wrong.write_text("a,b,c\n1,2,3\n")
-    _one_line_exit_2(_serve("--replay", str(wrong), "--http-port", "0"), "missing t_s")
+    _one_line_exit_2(_serve(capsys, "--replay", str(wrong), "--http-port", "0"), "missing t_s")
     good = tmp_path / "good.csv"
     controller = Controller(WalkConfig(duration_s=0.3), ROBOT)
     run(DryRunBackend(ROBOT, controller.dt, paced=False), controller, 0.3, [TelemetryCSV(good)])
@@ -226,16 +229,16 @@ def test_bad_input_is_one_line_and_exit_2(tmp_path):
     assert len(read_replay(good).log.t) == 30  # the good file replays
     cut = tmp_path / "cut.csv"
     cut.write_text(text[: len(text) - 200])  # the last row loses fields
-    _one_line_exit_2(_serve("--replay", str(cut), "--http-port", "0"), "row 30", "truncated")
+    _one_line_exit_2(_serve(capsys, "--replay", str(cut), "--http-port", "0"), "row 30", "truncated")
     binary = tmp_path / "binary.csv"
     binary.write_bytes(bytes(range(256)) * 4)
-    _one_line_exit_2(_serve("--replay", str(binary), "--http-port", "0"), "binary.csv")
+    _one_line_exit_2(_serve(capsys, "--replay", str(binary), "--http-port", "0"), "binary.csv")
     nan = tmp_path / "word.csv"
     nan.write_text(text.replace(text.splitlines()[5].split(",")[2], "abc", 1))
-    _one_line_exit_2(_serve("--replay", str(nan), "--http-port", "0"), "row 5")
+    _one_line_exit_2(_serve(capsys, "--replay", str(nan), "--http-port", "0"), "row 5")
     empty = tmp_path / "empty.csv"
     empty.write_text(",".join(columns()) + "\n")
-    _one_line_exit_2(_serve("--replay", str(empty), "--http-port", "0"), "none")
+    _one_line_exit_2(_serve(capsys, "--replay", str(empty), "--http-port", "0"), "none")
     # a replay over the size limit (a sparse file: no disk used), refused before it is read
     from hexcpg.serve.replay import MAX_REPLAY_BYTES
 
@@ -243,16 +246,18 @@ def test_bad_input_is_one_line_and_exit_2(tmp_path):
     with huge.open("wb") as f:
         f.write(text.encode())
         f.truncate(MAX_REPLAY_BYTES + 1)
-    _one_line_exit_2(_serve("--replay", str(huge), "--http-port", "0"), "huge.csv", f"{MAX_REPLAY_BYTES // 2**20} MiB")
+    _one_line_exit_2(
+        _serve(capsys, "--replay", str(huge), "--http-port", "0"), "huge.csv", f"{MAX_REPLAY_BYTES // 2**20} MiB"
+    )
     at_limit = tmp_path / "at_limit.csv"  # the limit itself is allowed: refused later, for its NUL padding
     with at_limit.open("wb") as f:
         f.write(text.encode())
         f.truncate(MAX_REPLAY_BYTES)
-    p = _serve("--replay", str(at_limit), "--http-port", "0")
+    p = _serve(capsys, "--replay", str(at_limit), "--http-port", "0")
     assert p.returncode == 2 and "MiB" not in p.stderr, p.stderr
 
 
-def test_a_replay_with_the_wrong_robot_is_refused_naming_both(tmp_path):
+def test_a_replay_with_the_wrong_robot_is_refused_naming_both(tmp_path, capsys):
     from hexcpg.robots import resolve_robot
 
     three = resolve_robot("phantomx-ax12a")
@@ -262,7 +267,7 @@ def test_a_replay_with_the_wrong_robot_is_refused_naming_both(tmp_path):
         logs[robot.n_joints] = tmp_path / f"joints{robot.n_joints}.csv"
         run(DryRunBackend(robot, controller.dt, paced=False), controller, 0.3, [TelemetryCSV(logs[robot.n_joints])])
     for log, robot_arg, wrong in ((logs[3], [], ROBOT), (logs[4], ["--robot", "phantomx-ax12a"], three)):
-        p = _serve("--replay", str(log), *robot_arg, "--http-port", "0")
+        p = _serve(capsys, "--replay", str(log), *robot_arg, "--http-port", "0")
         other = 4 if wrong is three else 3
         _one_line_exit_2(p, log.name, f"{other} joints per leg", f"{wrong.name} has {wrong.n_joints}")
     # the right robot replays: each drawn leg is its mount and its 3 joints' frames, all finite
@@ -316,6 +321,8 @@ def _wait(cond, timeout_s: float = 10.0) -> None:
         time.sleep(0.02)
 
 
+# a paced dry run behind the page's heartbeat, timed on the wall clock: runs alone, after the parallel part
+@pytest.mark.wallclock
 def test_one_page_controls_the_others_watch_and_take_control_explicitly(dry_server):
     # issue 23 item 7: a second tab's gait, heading and stop acted on the first tab's walk, untold
     import websockets.sync.client as wsc
@@ -376,6 +383,8 @@ class _FailingDryRun(DryRunBackend):
         return super().stop(hold)
 
 
+# a paced dry run behind the page's heartbeat, timed on the wall clock: runs alone, after the parallel part
+@pytest.mark.wallclock
 def test_a_failed_walk_thread_tells_the_page_and_ends_at_the_stand():
     # issue 23 item 4: {"period": 1e9} killed the walk thread and the page went on showing "walking"
     import websockets.sync.client as wsc
@@ -407,6 +416,8 @@ def test_a_failed_walk_thread_tells_the_page_and_ends_at_the_stand():
     assert "planted fault" in session.error
 
 
+# a paced dry run behind the page's heartbeat, timed on the wall clock: runs alone, after the parallel part
+@pytest.mark.wallclock
 def test_a_bug_in_handling_a_message_is_told_and_the_connection_stays(dry_server, monkeypatch, capfd):
     # the last resort behind the checks: a planted fault in the handler, not a real message
     import websockets.sync.client as wsc
@@ -452,6 +463,8 @@ def _rss_mb() -> float:
         return int(f.read().split()[1]) * os.sysconf("SC_PAGE_SIZE") / 1e6
 
 
+# a paced dry run behind the page's heartbeat, timed on the wall clock: runs alone, after the parallel part
+@pytest.mark.wallclock
 @pytest.mark.no_cover  # a wall-clock tick budget: the loop's time, not coverage's tracer's
 def test_a_burst_of_100_live_changes_over_the_websocket_never_holds_a_tick_up(dry_server):
     # issue 23 item 3: {"period": 100} then {"period": 300} on the dashboard gave a 5.2 s tick and

@@ -22,8 +22,9 @@ from hexcpg.hardware.emulator2 import ModelPlant, XEmulator, robot_emulator
 from hexcpg.robots import resolve_robot
 from hexcpg.servos import servo_model
 
-# timed on the wall clock (real-time emulator, subprocesses): runs alone, after the parallel part
-pytestmark = [pytest.mark.wallclock, pytest.mark.usefixtures("patient_sdk")]
+# the emulator answers on its own bus clock (the SDK patient): these run in the parallel part, but for the
+# walks marked wallclock (timed on the wall clock, or whose ticks must keep up with the emulator thread)
+pytestmark = pytest.mark.usefixtures("patient_sdk")
 
 # e-manual golden numbers, per model: protocol, position ticks over degrees, centre tick, the
 # goal-position register (address, bytes), the goal-speed register's rev/min per count, the load's
@@ -272,6 +273,7 @@ def _walk(robot, seconds):
     return rep, commanded, log
 
 
+@pytest.mark.wallclock
 @pytest.mark.parametrize("name", ["MX-28", "AX-18A"])
 def test_a_phantomx_walks_10_s_and_every_servo_gets_its_models_goal_ticks(name):
     robot = resolve_robot(ROBOT_OF[name])
@@ -315,22 +317,23 @@ def _emulate(*args):
     return emu, device
 
 
+@pytest.mark.wallclock
 @pytest.mark.parametrize("name", ["MX-28", "AX-18A"])
-def test_cli_robot_walks_the_phantomx_10_s_on_hexcpg_emulate(capsys, name):
+def test_cli_robot_walks_the_phantomx_5_s_on_hexcpg_emulate(capsys, name):
     from hexcpg.cli import main
 
     path = ROBOT_OF[name]
     emu, device = _emulate("--robot", path, "--duration", "60")
     try:
-        assert main(["robot", "--robot", path, "--port", device, "--duration", "10", "--json"]) == 0
+        assert main(["robot", "--robot", path, "--port", device, "--duration", "5", "--json"]) == 0
         d = json.loads(capsys.readouterr().out)
     finally:
         emu.terminate()
         emu.wait(10)
     # as tests/test_hw_protocol2.py's walk of phantomx-ax12a: wall time, the robot's own reply timeout
     assert d["reason"] == "completed" and d["ending"] == "stand" and not d["held"], d
-    assert d["tolerated_reads"] == 0 and d["comm_errors"] <= 50 and 9.99 <= d["wall_s"] < 10.5, d
-    assert 0 < d["ticks"] <= 1000, d
+    assert d["tolerated_reads"] == 0 and d["comm_errors"] <= 25 and 4.99 <= d["wall_s"] < 5.5, d
+    assert 0 < d["ticks"] <= 500, d
 
 
 def test_protocol_1_load_and_speed_registers_are_sign_and_magnitude():

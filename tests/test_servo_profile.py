@@ -3,9 +3,6 @@ MuJoCo model implements every key (gain, force limit, damping, friction, armatur
 
 from __future__ import annotations
 
-import subprocess
-import sys
-
 import numpy as np
 import pytest
 
@@ -74,17 +71,19 @@ def test_bad_profiles_are_one_line(table: dict, needle: str) -> None:
     assert needle in str(e.value) and "\n" not in str(e.value)
 
 
-def test_cli_refuses_a_bad_profile_with_exit_2(tmp_path) -> None:
+def test_cli_refuses_a_bad_profile_with_exit_2(tmp_path, capsys) -> None:
+    """sim, emulate --sim and twin-check read the profile before anything moves (in process, as
+    the command runs)."""
+    from hexcpg.cli import main
+
     bad = tmp_path / "bad.toml"
     bad.write_text('[models."AX-12A"]\nramp_rad = 0.15\nspring = 2\n')
-    out = subprocess.run(
-        [sys.executable, "-m", "hexcpg.cli", "sim", "--duration", "1", "--servo-profile", str(bad)],
-        capture_output=True,
-        text=True,
-        cwd=tmp_path,
-    )
-    assert out.returncode == 2, out.stderr
-    assert len(out.stderr.strip().splitlines()) == 1 and "spring" in out.stderr and "Traceback" not in out.stderr
+    for argv in (["sim", "--duration", "4.01"], ["emulate", "--sim", "--duration", "1"], ["twin-check"]):
+        assert main([*argv, "--servo-profile", str(bad)]) == 2
+        err = capsys.readouterr().err
+        assert len(err.strip().splitlines()) == 1 and "spring" in err and "Traceback" not in err, err
+    assert main(["emulate", "--servo-profile", str(bad)]) == 2
+    assert "used with --sim" in capsys.readouterr().err
 
 
 def test_shaper_delays_by_a_fraction_of_a_tick_and_plays_on_reversal() -> None:
@@ -122,3 +121,42 @@ def test_the_ramp_sets_the_gain_the_legs_sag_under() -> None:
 
 def test_every_key_is_in_the_dataclass() -> None:
     assert set(PROFILE_KEYS) == {f for f in ServoParams.__dataclass_fields__}
+
+
+def test_sample_profile_draws_within_the_uncertainty_and_the_ranges() -> None:
+    """500 draws of ramp_rad 0.2 +- 0.02: mean within 3 sd/sqrt(n), sd within 10 %; a key at its
+    range's edge is clipped into it; keys without uncertainty stay."""
+    from hexcpg.sim.profile import sample_profile
+
+    prof = parse_profile(
+        {
+            "models": {"AX-12A": {**ROW, "ramp_rad": 0.2, "delay_s": 0.0}},
+            "uncertainty": {"AX-12A": {"ramp_rad": 0.02, "delay_s": 0.01}},
+        },
+        "u",
+    )
+    rng = np.random.default_rng(1)
+    draws = [sample_profile(prof, rng).models["AX-12A"] for _ in range(500)]
+    ramps = np.array([d.ramp_rad for d in draws])
+    assert abs(ramps.mean() - 0.2) < 3 * 0.02 / np.sqrt(500)
+    assert ramps.std() == pytest.approx(0.02, rel=0.1)
+    assert min(d.delay_s for d in draws) == 0.0 and max(d.delay_s for d in draws) > 0.01
+    assert {d.damping_nm_s_per_rad for d in draws} == {ROW["damping_nm_s_per_rad"]}
+
+
+def test_the_env_takes_a_servo_profile_and_randomizes_per_episode(tmp_path) -> None:
+    from hexcpg.envs.hexapod import HexapodEnv
+
+    path = tmp_path / "p.toml"
+    text = profile_toml(
+        parse_profile({"models": {"AX-12A": ROW}, "uncertainty": {"AX-12A": {"damping_nm_s_per_rad": 0.05}}}, "u")
+    )
+    path.write_text(text)
+    env = HexapodEnv(servo_profile=str(path), randomize=True, episode_s=0.2)
+    seen = set()
+    for seed in (0, 1):
+        env.reset(seed=seed)
+        seen.add(float(env._backend.model.dof_damping[env._backend.model.joint("L1_j2").dofadr[0]]))
+    assert len(seen) == 2
+    with pytest.raises(Exception, match="uncertainty"):
+        HexapodEnv(randomize=True)

@@ -44,7 +44,7 @@ def untraced(monkeypatch):
 
 
 def twin_check(capsys, *argv):
-    """`hexcpg twin-check ... --json`: (exit code, its JSON)."""
+    """`hexcpg twin-check ... --json` in this process (traced): (exit code, its JSON)."""
     try:
         rc = main(["twin-check", *argv, "--json"])
     except SystemExit as exc:  # a failed verdict exits 1
@@ -52,10 +52,27 @@ def twin_check(capsys, *argv):
     return rc, json.loads(capsys.readouterr().out)
 
 
+def twin_check_alone(*argv):
+    """`hexcpg twin-check ... --json` in its own process, as a user runs it: (exit code, its JSON).
+    The robot's 100 Hz loop then shares no heap with pytest (whose full collections, 60-130 ms on
+    CI, stalled a READ past the watchdog's 50 ms and held an in-process walk), and with
+    ``untraced`` no coverage tracer slows it."""
+    p = subprocess.run(
+        [sys.executable, "-m", "hexcpg.cli", "twin-check", *argv, "--json"], capture_output=True, text=True, timeout=180
+    )
+    assert p.stdout.strip(), (p.returncode, p.stderr)
+    return p.returncode, json.loads(p.stdout)
+
+
+# tripod walks with 1 % of its packets corrupted: every gait's verdict, and the bus faults ridden
+# out, from one 20 s walk rather than two (the verdict is the same walk's, faults or not)
+GAIT_RUNS = {"tripod": ("--faults", "corrupt=0.01,seed=1"), "quadruped": (), "wave": ()}
+
+
 @pytest.mark.no_cover
-@pytest.mark.parametrize("gait", ["tripod", "quadruped", "wave"])
-def test_every_gait_on_the_twin(capsys, untraced, gait):
-    rc, d = twin_check(capsys, "--gait", gait, "--attitude-control", "--duration", "20")
+@pytest.mark.parametrize("gait", list(GAIT_RUNS))
+def test_every_gait_on_the_twin(untraced, gait):
+    rc, d = twin_check_alone("--gait", gait, *GAIT_RUNS[gait], "--attitude-control", "--duration", "20")
     twin, v = d["twin"], d["verdict"]
     assert rc == 0 and v["passed"], d
     assert not twin["fell"] and d["robot"]["ending"] == "stand" and 1900 <= d["robot"]["ticks"] <= 2000
@@ -64,17 +81,17 @@ def test_every_gait_on_the_twin(capsys, untraced, gait):
 
 
 @pytest.mark.no_cover
-def test_a_ten_degree_slope_on_the_twin(capsys, untraced):
-    rc, d = twin_check(capsys, "--terrain", "slope:10", "--attitude-control", "--duration", "20")
+def test_a_ten_degree_slope_on_the_twin(untraced):
+    rc, d = twin_check_alone("--terrain", "slope:10", "--attitude-control", "--duration", "20")
     assert rc == 0 and d["verdict"]["passed"] and not d["twin"]["fell"], d
     assert d["twin"]["pitch_max_deg"] < 5.0  # the attitude control holds the body level on the slope
 
 
 @pytest.mark.no_cover
-def test_a_transition_on_the_robot_shows_in_the_twins_truth(capsys, untraced, tmp_path):
+def test_a_transition_on_the_robot_shows_in_the_twins_truth(untraced, tmp_path):
     truth = tmp_path / "truth.csv"
-    rc, d = twin_check(
-        capsys, "--transitions", "quadruped@6", "--attitude-control", "--duration", "20", "--truth-log", str(truth)
+    rc, d = twin_check_alone(
+        "--transitions", "quadruped@6", "--attitude-control", "--duration", "20", "--truth-log", str(truth)
     )
     assert rc == 0 and not d["twin"]["fell"], d
     log, _ = read_truth_log(truth)  # on the controller's clock
@@ -82,13 +99,6 @@ def test_a_transition_on_the_robot_shows_in_the_twins_truth(capsys, untraced, tm
         w = (log.t >= t0) & (log.t < t0 + 4.0)
         duty = log.contact[w].mean()
         assert abs(duty - gait_spec(gait, "default").duty_factor) <= 0.03, (gait, duty)
-
-
-@pytest.mark.no_cover
-def test_the_twin_with_corrupted_packets_still_walks(capsys, untraced):
-    rc, d = twin_check(capsys, "--faults", "corrupt=0.01,seed=1", "--attitude-control", "--duration", "20")
-    assert rc == 0 and d["verdict"]["passed"], d
-    assert d["twin"]["heading_drift_deg_per_m"] <= 2.0
 
 
 def test_twin_check_reports_the_robot_the_twin_and_the_simulation(capsys, tmp_path):
@@ -144,10 +154,16 @@ def test_wrong_ports_are_refused_before_anything_moves(capsys, twin):
 
 
 @pytest.mark.no_cover  # the robot's READs under the tracer cost 1.75 ms beyond the wire: too slow to watch
-def test_the_twin_reports_its_ground_truth_when_it_ends(capsys, untraced, twin):
+def test_the_twin_reports_its_ground_truth_when_it_ends(untraced, twin):
     emu, device, imu = twin
-    assert main(["robot", "--port", device, "--imu-port", imu, "--duration", "10", "--json"]) == 0
-    capsys.readouterr()
+    # the robot in its own process, as a user runs it (the reason is twin_check_alone's)
+    robot = subprocess.run(
+        [sys.executable, "-m", "hexcpg.cli", "robot", "--port", device, "--imu-port", imu, "--duration", "10"],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert robot.returncode == 0, robot.stderr
     emu.send_signal(signal.SIGTERM)
     out, _ = emu.communicate(timeout=30)
     d = json.loads(out.strip().splitlines()[-1])

@@ -22,7 +22,6 @@ from .errors import HexcpgError
 from .hardware.plan import add_adapter_options, register_bus_plan
 from .optimize.cli import add_optimize_parser
 from .outputs import json_safe
-from .sim.profile_option import add_servo_profile_option
 
 if TYPE_CHECKING:
     import mujoco
@@ -62,6 +61,8 @@ EXAMPLES = {
     "serve": "hexcpg serve --sim --gait tripod",
     "export": "hexcpg export --urdf hexapod.urdf --mjcf hexapod-mjcf --json",
     "robots": "hexcpg robots --json",
+    "identify": "hexcpg identify robot.csv --robot thesis-hexapod --out profile.toml",
+    "compare": "hexcpg compare robot.csv replay.csv --out gap --json",
     "scan": "hexcpg scan --port /dev/ttyUSB0 --robot phantomx-ax12a --json",
     "setup-ids": "hexcpg setup-ids --robot phantomx-ax12a --port /dev/ttyUSB0 --baud 1000000",
     "calibrate": "hexcpg calibrate --robot phantomx-ax12a --port /dev/ttyUSB0 --out my-robot.toml",
@@ -643,6 +644,60 @@ def _servo_profile(args: argparse.Namespace) -> ServoProfile | None:
     return load_profile(path) if path else None
 
 
+def add_servo_profile_option(p: argparse.ArgumentParser) -> None:
+    """``--servo-profile F`` of every command that runs the MuJoCo twin (read by :func:`_servo_profile`)."""
+    p.add_argument(
+        "--servo-profile",
+        metavar="F.toml",
+        default=None,
+        help="servo profile: ramp, damping, friction, armature, backlash, delay, torque scale per servo model "
+        "(docs/identify.md) (default: the shipped profile, the twin's constants)",
+    )
+
+
+def cmd_identify(args: argparse.Namespace) -> None:
+    from .identify.fit import identify
+    from .identify.replay import read_log, replay_input
+    from .outputs import check_output_file, write_bytes_atomic
+    from .sim.profile import profile_toml
+
+    out = check_output_file(args.out, "--out", (".toml",))
+    robot = _robot(args)
+    data = replay_input(read_log(args.log), robot, args.log)
+    res = identify(data, robot, per_joint=args.per_joint, workers=args.workers, max_iterations=args.iterations)
+    write_bytes_atomic(out, profile_toml(res.profile, res.header(args.log)).encode())
+    _emit(args, {**res.to_dict(), "profile": str(out)}, res.summary(args.log, str(out)))
+
+
+def cmd_compare(args: argparse.Namespace) -> None:
+    from .identify.compare import compare_logs, write_report
+    from .identify.replay import read_log
+
+    a, b = read_log(args.a), read_log(args.b)
+    cmp = compare_logs(a, b, args.a, args.b)
+    wrote = write_report(cmp, a, b, (Path(args.a).name, Path(args.b).name), Path(args.out)) if args.out else []
+    _emit(args, {**cmp.to_dict(), "report": [str(w) for w in wrote]}, cmp.summary(args.a, args.b, wrote))
+
+
+def _add_identify_parsers(add: Callable[[str, str], argparse.ArgumentParser]) -> None:
+    """``identify`` and ``compare`` (issue 28: hexcpg.identify)."""
+    p = add("identify", "fit a servo profile to a telemetry log by replaying its commands in MuJoCo")
+    p.add_argument("log", help="telemetry log of sim, robot or the twin (--log FILE.csv or .mcap)")
+    p.add_argument(
+        "--robot", metavar="NAME|TOML", default=None, help="shipped robot or description file (default thesis-hexapod)"
+    )
+    p.add_argument("--out", metavar="FILE.toml", required=True, help="the identified servo profile")
+    p.add_argument("--per-joint", action="store_true", help="one row per joint (j1..jn) rather than per servo model")
+    p.add_argument("--workers", type=int, default=2, help="processes for the replays (default 2)")
+    p.add_argument("--iterations", type=int, default=15, help="least-squares iterations (default 15)")
+    p.set_defaults(func=cmd_identify)
+    p = add("compare", "the sim-to-real gap: two logs of the same commands side by side (HTML, PNG)")
+    p.add_argument("a", help="the first log (e.g. the robot's)")
+    p.add_argument("b", help="the second log (e.g. its commands replayed in sim)")
+    p.add_argument("--out", metavar="DIR", default=None, help="write index.html and joints.png here")
+    p.set_defaults(func=cmd_compare, output_folders=(("out", "--out"),))
+
+
 def cmd_sim(args: argparse.Namespace) -> None:
     from .sim.video import ensure_offscreen_gl, every_n_ticks
 
@@ -750,8 +805,9 @@ def cmd_emulate(args: argparse.Namespace) -> None:
         raise ParameterError("--poll-ms", args.poll_ms, f"a polling time in 0..{MAX_POLL_S * 1e3:g} ms")
     robot, scrambled = _scrambled(args, _robot(args))
     faults = parse_faults(args.faults) if args.faults else None
-    if (args.truth_log or args.config) and not args.sim:
-        raise ParameterError("--truth-log/--config", args.truth_log or args.config, "used with --sim (the MuJoCo twin)")
+    if (args.truth_log or args.config or args.servo_profile) and not args.sim:
+        what = args.truth_log or args.config or args.servo_profile
+        raise ParameterError("--truth-log/--config/--servo-profile", what, "used with --sim (the MuJoCo twin)")
     if args.truth_log:
         _check_output(args.truth_log, "--truth-log", (".csv",))
     walk = None
@@ -763,7 +819,7 @@ def cmd_emulate(args: argparse.Namespace) -> None:
     if args.sim:
         from .sim.twin import MujocoPlant
 
-        plant = MujocoPlant(robot, args.terrain, seed=args.seed)
+        plant = MujocoPlant(robot, args.terrain, seed=args.seed, profile=_servo_profile(args))
     imu = _ImuPty(plant) if plant is not None else None
     emulator = robot_emulator(
         robot,
@@ -901,6 +957,7 @@ def cmd_twin_check(args: argparse.Namespace) -> None:
     if args.truth_log:
         _check_output(args.truth_log, "--truth-log", (".csv",))
     robot = _robot(args)
+    profile = _servo_profile(args)  # checked before the twin starts
     controller = Controller(cfg, robot)  # checked before the twin starts
     observers = _observers(args, robot=robot)
 
@@ -934,6 +991,8 @@ def cmd_twin_check(args: argparse.Namespace) -> None:
             argv += ["--robot", args.robot]
         if args.faults:
             argv += ["--faults", args.faults]
+        if args.servo_profile:
+            argv += ["--servo-profile", args.servo_profile]
         err_path = Path(tmp) / "emulate.err"
         _catch_sigterm()  # from here on SIGTERM stops the walk at the stand and the twin with it
         with err_path.open("w") as err_file:
@@ -1006,7 +1065,7 @@ def cmd_twin_check(args: argparse.Namespace) -> None:
         }
         sub["t"] = wall[keep] - ticks.wall[0]
         write_truth_log(args.truth_log, _replace(log, **sub), wall[keep])
-    sim = simulate_walk(SimConfig(walk=cfg, terrain=terrain.spec), robot).to_dict()
+    sim = simulate_walk(SimConfig(walk=cfg, terrain=terrain.spec, servo_profile=profile), robot).to_dict()
     walked = bool(truth.get("walked")) and not truth["fell"] and rep.ending == "stand"
     sim_speed = float(sim["speed_mps"])  # type: ignore[arg-type]  # to_dict's values are numbers here
     ratio = float(truth["speed_mps"]) / sim_speed if truth.get("walked") and sim_speed > 0 else math.nan
@@ -1594,6 +1653,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = add("emulate", "serve the robot's servos (AX-12A or X-series) on a pseudo-terminal (prints its device path)")
     p.add_argument("--sim", action="store_true", help="back the servos with the MuJoCo robot (digital twin)")
     p.add_argument("--terrain", default="flat", help="the twin's terrain (with --sim)")
+    add_servo_profile_option(p)
     p.add_argument(
         "--faults",
         metavar="SPEC",
@@ -1671,6 +1731,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = add("twin-check", "prove the robot path in physics: hexcpg robot on the MuJoCo twin, with its ground truth")
     add_walk_options(p)
     p.add_argument("--terrain", default="flat", help="the twin's terrain (default flat)")
+    add_servo_profile_option(p)
     p.add_argument("--faults", metavar="SPEC", default=None, help="bus faults, as for emulate (e.g. corrupt=0.01)")
     p.add_argument(
         "--truth-log",
@@ -1730,6 +1791,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_demo, output_folders=(("out", "--out"),))
 
     add_optimize_parser(add)
+    _add_identify_parsers(add)
     return parser
 
 

@@ -51,6 +51,7 @@ from ..robot import Robot
 from ..robots import resolve_robot
 from ..sim.backend import MujocoBackend, SimulationError, mat_rpy
 from ..sim.mjcf import parse_terrain, standing_height_m
+from ..sim.profile import ServoProfile, load_profile, sample_profile
 from ..sim.run import FALL_HEIGHT_FRACTION, FALL_TILT_DEG, SimConfig, scene
 
 DEFAULT_PERIOD_S = 2.0  # the default preset's cycle
@@ -115,8 +116,15 @@ class HexapodEnv(gym.Env[np.ndarray, np.ndarray]):
         episode_s: float = 10.0,
         energy_weight: float = DEFAULT_ENERGY_WEIGHT,
         reward: Callable[[dict[str, Any]], float] | None = None,
+        servo_profile: str | ServoProfile | None = None,
+        randomize: bool = False,
     ):
         self.robot = robot if isinstance(robot, Robot) else resolve_robot(robot)
+        # the servos (--servo-profile); randomize: one robot drawn from its uncertainty each episode
+        self.servo_profile = load_profile(servo_profile) if isinstance(servo_profile, str) else servo_profile
+        if randomize and (self.servo_profile is None or not self.servo_profile.uncertainty):
+            raise ParameterError("randomize", randomize, "a servo_profile with [uncertainty] tables to draw from")
+        self.randomize = randomize
         parse_terrain(terrain)
         self.terrain = terrain
         self.walk = walk or WalkConfig()
@@ -188,7 +196,10 @@ class HexapodEnv(gym.Env[np.ndarray, np.ndarray]):
         sim_seed = int(self.np_random.integers(2**31 - 1))
         walk = replace(self.walk, period_s=self.base_period_s, schedule=())
         self._controller = Controller(walk, self.robot, self._walkers)
-        self._backend, self._terrain = scene(self.robot, SimConfig(walk, self.terrain, sim_seed))
+        prof = self.servo_profile
+        if prof is not None and self.randomize:
+            prof = sample_profile(prof, self.np_random)
+        self._backend, self._terrain = scene(self.robot, SimConfig(walk, self.terrain, sim_seed, servo_profile=prof))
         self._backend.start(self._controller.q_stand)
         self._mass = float(np.sum(self._backend.model.body_mass))
         self._g = float(np.linalg.norm(self._backend.model.opt.gravity))

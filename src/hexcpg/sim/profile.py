@@ -214,3 +214,33 @@ def servo_shaper(
     apply_profile(model, robot, profile)
     shaper = CommandShaper(profile.array(robot, "delay_s") / control_dt, profile.array(robot, "backlash_rad"))
     return shaper if shaper.active else None
+
+
+def sample_profile(profile: ServoProfile, rng: np.random.Generator) -> ServoProfile:
+    """One plausible robot: each key with an ``[uncertainty]`` sd drawn from a normal about its
+    value, clipped to :data:`PROFILE_KEYS`' range (domain randomisation; ``optimize --randomize``
+    and the Gymnasium env's ``randomize``). A profile without uncertainty is itself."""
+    models = dict(profile.models)
+    joints = {k: dict(v) for k, v in profile.joints.items()}
+    for name, sds in profile.uncertainty.items():
+        if name in models:
+            row = models[name].to_dict()
+            drawn = {k: _drawn(k, row[k], sd, rng) for k, sd in sds.items()}
+            models[name] = replace(models[name], **drawn)
+        else:  # a joint row: its keys, or its model's where the row has none
+            base = joints.setdefault(name, {})
+            j = int(name.rpartition("j")[2])
+            model = next(iter(profile.models.values())) if len(profile.models) == 1 else None
+            for k, sd in sds.items():
+                value = base.get(k, getattr(model, k) if model is not None else None)
+                if value is None:
+                    raise ConfigError(
+                        profile.source, f"uncertainty.{name}.{k}", f"needs a value in joints.{name} (j{j})"
+                    )
+                base[k] = _drawn(k, value, sd, rng)
+    return replace(profile, models=models, joints=joints)
+
+
+def _drawn(key: str, value: float, sd: float, rng: np.random.Generator) -> float:
+    lo, hi, _ = PROFILE_KEYS[key]
+    return float(min(hi, max(lo, value + sd * rng.standard_normal()))) if sd > 0 else float(value)

@@ -31,6 +31,7 @@ from ..robot import Robot
 from . import sensors
 from .backend import MujocoBackend
 from .mjcf import TIMESTEP_S, Terrain, build_model, parse_terrain
+from .profile import ServoProfile
 from .run import SimLog, WalkRef, fall_time, measure
 
 TRUTH_DT_S = 0.01  # the twin records its ground truth every 10 ms (two physics steps)
@@ -81,10 +82,17 @@ class TruthRecord:
 class MujocoPlant:
     """The robot in MuJoCo, as its 6 x n servos addressed by ID."""
 
-    def __init__(self, robot: Robot, terrain: str = "flat", seed: int = 0, settle_s: float = 0.5):
+    def __init__(
+        self,
+        robot: Robot,
+        terrain: str = "flat",
+        seed: int = 0,
+        settle_s: float = 0.5,
+        profile: ServoProfile | None = None,
+    ):
         self.robot = robot
         self.terrain = parse_terrain(terrain)
-        self.backend = MujocoBackend(build_model(robot, self.terrain, seed), robot, TIMESTEP_S)
+        self.backend = MujocoBackend(build_model(robot, self.terrain, seed), robot, TIMESTEP_S, profile=profile)
         self.backend.reset(self.terrain)
         n = robot.n_joints
         self._where = {int(robot.servo_id[i, j]): (i, j) for i in range(N_LEGS) for j in range(n)}

@@ -1,0 +1,131 @@
+"""`hexcpg identify` on the twin with a hidden profile (issue 28): a 20 s tripod walk of a robot
+whose servos no code of `identify` sees (HIDDEN, well away from the default), then the fitted
+profile against that robot on another walk (wave gait, heading 0.5 rad): its joints, replayed from
+the hidden walk's commands, and its speed, each beside the default profile's (the baseline)."""
+
+from __future__ import annotations
+
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+NAME = "identify"
+# The hidden robot: soft (ramp 0.24 rad, not 0.15), slow (damping 0.40, not 0.243), late (30 ms),
+# with play (0.012 rad), more friction and rotor inertia, on a sagging supply (0.9 of the stall torque).
+HIDDEN = {
+    "ramp_rad": 0.24,
+    "damping_nm_s_per_rad": 0.40,
+    "friction_nm": 0.035,
+    "armature_kg_m2": 8e-3,
+    "backlash_rad": 0.012,
+    "delay_s": 0.03,
+    "torque_scale": 0.9,
+}
+
+
+def _walk(profile, gait: str, heading: float, duration_s: float, log: Path | None):
+    from hexcpg.io.telemetry import TelemetryCSV
+    from hexcpg.sim.run import SimConfig, simulate_walk
+
+    obs = [TelemetryCSV(log)] if log else []
+    cfg = SimConfig.of(gait=gait, heading_rad=heading, duration_s=duration_s)
+    cfg = SimConfig(walk=cfg.walk, servo_profile=profile)
+    return simulate_walk(cfg, observers=obs)
+
+
+def run(quick: bool) -> dict:
+    from hexcpg.identify.fit import identify
+    from hexcpg.identify.replay import Replayer, read_log, replay_input
+    from hexcpg.robot import load_robot
+    from hexcpg.sim.profile import default_profile, parse_profile
+
+    robot = load_robot()
+    hidden = parse_profile({"models": {"AX-12A": HIDDEN}}, "hidden")
+    fit_s, test_s = (8.0, 8.0) if quick else (20.0, 20.0)
+    with tempfile.TemporaryDirectory() as tmp:
+        tripod, wave = Path(tmp) / "tripod.csv", Path(tmp) / "wave.csv"
+        _walk(hidden, "tripod", 0.0, fit_s, tripod)
+        data = replay_input(read_log(tripod), robot, str(tripod))
+        t0 = time.perf_counter()
+        res = identify(data, robot, workers=2)
+        wall = time.perf_counter() - t0
+        truth = _walk(hidden, "wave", 0.5, test_s, wave)
+        test = replay_input(read_log(wave), robot, str(wave))
+    rep = Replayer(robot, test)
+    rms = {
+        name: float(np.sqrt(np.mean((rep.run(p).q - test.q_meas) ** 2)))
+        for name, p in (("default", default_profile()), ("identified", res.profile))
+    }
+    speed = {
+        name: _walk(p, "wave", 0.5, test_s, None).speed_mps
+        for name, p in (("default", default_profile()), ("identified", res.profile))
+    }
+    est = {e.key: e for e in res.estimates}
+    got = res.profile.models["AX-12A"]
+    gain_ramp = HIDDEN["ramp_rad"] / HIDDEN["torque_scale"]
+    return {
+        "fit_log_s": fit_s,
+        "test_log_s": test_s,
+        "hidden": HIDDEN,
+        "identified": got.to_dict(),
+        "sd": {k: e.sd for k, e in est.items()},
+        "not_identifiable": {k: e.reason for k, e in est.items() if not e.identifiable},
+        "ramp_rel_error": got.ramp_rad / HIDDEN["ramp_rad"] - 1,
+        "gain_ramp_rel_error": got.ramp_rad / got.torque_scale / gain_ramp - 1,
+        "damping_rel_error": got.damping_nm_s_per_rad / HIDDEN["damping_nm_s_per_rad"] - 1,
+        "delay_rel_error": got.delay_s / HIDDEN["delay_s"] - 1,
+        "fit_joint_rms_rad": res.joint_rms_rad,
+        "fit_joint_rms_default_rad": res.joint_rms_default_rad,
+        "identify_wall_s": wall,
+        "replays": res.replays,
+        "wave_joint_rms_rad": rms,
+        "wave_joint_rms_ratio": rms["default"] / rms["identified"],
+        "wave_speed_hidden_mps": truth.speed_mps,
+        "wave_speed_mps": speed,
+        "wave_speed_rel_error": {k: v / truth.speed_mps - 1 for k, v in speed.items()},
+    }
+
+
+def rows(r: dict) -> list[tuple[str, str, str, str, str]]:
+    pct = r["wave_speed_rel_error"]
+    return [
+        (
+            f"identify from a {r['fit_log_s']:g} s tripod log of the hidden twin (2 workers, {r['replays']} replays)",
+            f"{r['identify_wall_s']:.0f} s",
+            "-",
+            "-",
+            f"<= 120 s: {'met' if r['identify_wall_s'] <= 120 else 'NOT met'}",
+        ),
+        (
+            "recovered: ramp_rad / torque_scale (the gain), damping, delay (relative error)",
+            f"{100 * r['gain_ramp_rel_error']:+.1f} %, {100 * r['damping_rel_error']:+.1f} %, "
+            f"{100 * r['delay_rel_error']:+.1f} %",
+            f"ramp_rad itself {100 * r['ramp_rel_error']:+.1f} % (torque_scale not identifiable)",
+            "-",
+            "15 %, 15 %, 50 %: "
+            + (
+                "met"
+                if abs(r["gain_ramp_rel_error"]) <= 0.15
+                and abs(r["damping_rel_error"]) <= 0.15
+                and abs(r["delay_rel_error"]) <= 0.5
+                else "NOT met"
+            ),
+        ),
+        (
+            f"predicting the hidden robot's joints on a {r['test_log_s']:g} s wave walk at heading 0.5 rad "
+            "(its commands replayed): RMS error, identified profile",
+            f"{1e3 * r['wave_joint_rms_rad']['identified']:.1f} mrad",
+            f"default profile {1e3 * r['wave_joint_rms_rad']['default']:.1f} mrad",
+            f"{r['wave_joint_rms_ratio']:.1f}x lower",
+            f">= 3x: {'met' if r['wave_joint_rms_ratio'] >= 3 else 'NOT met'}",
+        ),
+        (
+            f"predicting its speed on the wave walk (hidden robot {1e3 * r['wave_speed_hidden_mps']:.1f} mm/s)",
+            f"{100 * pct['identified']:+.1f} %",
+            f"default profile {100 * pct['default']:+.1f} %",
+            "-",
+            f"within 3 %: {'met' if abs(pct['identified']) <= 0.03 else 'NOT met'}",
+        ),
+    ]
