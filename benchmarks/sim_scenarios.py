@@ -3,6 +3,7 @@ terrain, transitions and the speed grid. ``python benchmarks/sim_scenarios.py`` 
 prints one line per scenario and writes ``benchmarks/sim_scenarios.json``."""
 
 import json
+import os
 from pathlib import Path
 
 from hexcpg.locomotion.config import parse_transitions
@@ -37,7 +38,14 @@ def main() -> None:
         for stroke in [0.07, 0.085, 0.1, 0.12]:
             run(f"speed/T{period}/r{stroke}", duration_s=20, period_s=period, step_length_m=stroke)
     fastest()
-    Path(__file__).with_name("sim_scenarios.json").write_text(json.dumps(OUT, indent=1))
+    out = Path(__file__).with_name("sim_scenarios.json")
+    tmp = out.with_suffix(".json.tmp")
+    tmp.write_text(json.dumps(OUT, indent=1))
+    os.replace(tmp, out)  # atomically
+    from doc_figures import write_docs  # benchmarks/doc_figures.py: the notes' figures from it
+
+    for doc in write_docs(scenarios=out):
+        print(f"re-rendered its figures: {doc}")
 
 
 def fastest() -> None:
