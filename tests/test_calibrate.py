@@ -5,6 +5,7 @@ import math
 
 import numpy as np
 import pytest
+from bringup_helpers import owner_pose
 
 from hexcpg.cli import main
 from hexcpg.hardware.calibrate import (
@@ -24,13 +25,11 @@ STAND_ERROR_MAX_DEG = 2.0
 
 
 def _owner(emu, truth, q_ref, log, move_deg=HAND_MOVE_DEG):
-    """The emulated owner: holds the leg in the pose asked, or moves the one joint asked."""
+    """The emulated owner: holds the leg in the pose asked, or moves the joint asked the way its words say."""
 
     def ask(a):
-        q = q_ref.copy()
-        if a.joint is not None:
-            q[a.joint] += a.sign * math.radians(move_deg)
-        hand_pose(emu, truth, a.leg, q)
+        leg, q = owner_pose(truth, q_ref, a.text, move_deg)
+        hand_pose(emu, truth, leg, q)
         log.append(a)
         return "ok"
 
@@ -93,10 +92,8 @@ def _calibrate_with(owner_q, tmp_path, preset=None, answers=None):
     return str(err.value), torques, out
 
 
-def _moved(q, a):
-    if a.joint is not None:
-        q[a.joint] += a.sign * math.radians(HAND_MOVE_DEG)
-    return q
+def _moved(q_ref, a):
+    return owner_pose(resolve_robot("phantomx-ax12a"), q_ref, a.text)[1]
 
 
 def test_a_pose_read_outside_the_joints_range_is_refused(tmp_path):

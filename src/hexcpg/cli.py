@@ -791,7 +791,6 @@ def _view(model: mujoco.MjModel, frames: np.ndarray, fps: float) -> None:
 
 
 def cmd_emulate(args: argparse.Namespace) -> None:
-    import time as _time
     from collections import Counter
 
     from .errors import ParameterError
@@ -851,9 +850,7 @@ def cmd_emulate(args: argparse.Namespace) -> None:
         )
         sys.stderr.flush()
         try:
-            end = None if args.duration is None else _time.monotonic() + args.duration
-            while end is None or _time.monotonic() < end:
-                _time.sleep(0.1)
+            _serve_until_end(args, emu, robot)
         except KeyboardInterrupt:
             pass
         finally:
@@ -877,6 +874,15 @@ def _scrambled(args: argparse.Namespace, robot: Robot) -> tuple[Robot, Scramble 
     directions; the description is the owner's) and what was drawn, its truth written first."""
     from .errors import ParameterError
 
+    if args.servos_as:  # the servos' horns and directions as a truth file says, their IDs set up
+        from .hardware.scramble import scramble_from_dict
+        from .inputs import parse_json, read_text
+
+        if args.scramble is not None:
+            raise ParameterError("--servos-as", args.servos_as, "left out with --scramble (which draws them)")
+        text = read_text(args.servos_as, "--servos-as")
+        drawn = scramble_from_dict(parse_json(text, args.servos_as), robot, args.servos_as)
+        return drawn.truth_robot(robot), None
     if args.scramble is None:
         if args.truth:
             raise ParameterError("--truth", args.truth, "used with --scramble SEED")
@@ -892,6 +898,22 @@ def _scrambled(args: argparse.Namespace, robot: Robot) -> tuple[Robot, Scramble 
     if args.truth:
         write_bytes_atomic(args.truth, (json.dumps(drawn.to_dict(), indent=1) + "\n").encode())
     return drawn.truth_robot(robot), drawn
+
+
+def _serve_until_end(args: argparse.Namespace, emu: AX12Emulator, robot: Robot) -> None:
+    """emulate's wait for --duration (or Ctrl-C), serving the owner's hands (``--hands SOCKET``) meanwhile."""
+    import time as _time
+
+    from .hardware.scramble import HandsChannel
+
+    hands = HandsChannel(args.hands, emu, robot) if args.hands else None
+    try:
+        end = None if args.duration is None else _time.monotonic() + args.duration
+        while end is None or _time.monotonic() < end:
+            hands.serve_for(0.1) if hands else _time.sleep(0.1)
+    finally:
+        if hands is not None:
+            hands.close()
 
 
 def cmd_scan(args: argparse.Namespace) -> None:
@@ -993,6 +1015,8 @@ def cmd_twin_check(args: argparse.Namespace) -> None:
             argv += ["--faults", args.faults]
         if args.servo_profile:
             argv += ["--servo-profile", args.servo_profile]
+        if args.servos_as:
+            argv += ["--servos-as", args.servos_as]
         err_path = Path(tmp) / "emulate.err"
         _catch_sigterm()  # from here on SIGTERM stops the walk at the stand and the twin with it
         with err_path.open("w") as err_file:
@@ -1700,6 +1724,10 @@ def build_parser() -> argparse.ArgumentParser:
         "(docs/bring-up.md)",
     )
     p.add_argument("--truth", metavar="F.json", default=None, help="write what --scramble drew (for tests)")
+    p.add_argument(
+        "--servos-as", metavar="F.json", default=None, help="the horns and directions of a --truth file, IDs set up"
+    )
+    p.add_argument("--hands", metavar="SOCKET", default=None, help="the owner's hands: a Unix socket (bring-up.md)")
     p.set_defaults(func=cmd_emulate)
 
     p = add("scan", "which servos answer on a port: protocol, baud rate, ID, model, state (reads only)")
@@ -1730,6 +1758,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = add("twin-check", "prove the robot path in physics: hexcpg robot on the MuJoCo twin, with its ground truth")
     add_walk_options(p)
+    p.add_argument("--servos-as", metavar="F.json", default=None, help="the twin's horns as emulate --truth wrote them")
     p.add_argument("--terrain", default="flat", help="the twin's terrain (default flat)")
     add_servo_profile_option(p)
     p.add_argument("--faults", metavar="SPEC", default=None, help="bus faults, as for emulate (e.g. corrupt=0.01)")

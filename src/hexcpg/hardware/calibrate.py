@@ -114,15 +114,23 @@ def reference_pose(robot: Robot) -> tuple[np.ndarray, str]:
     return q, "the stand pose: joint angles " + ", ".join(f"{math.degrees(a):.0f}" for a in q) + " deg"
 
 
+MOTIONS = ("lifts the foot", "moves the foot forward", "moves the foot outwards, away from the body")
+
+
 def hand_signs(robot: Robot, q_ref: np.ndarray) -> tuple[np.ndarray, list[str]]:
-    """(6, n) the sign in joint angle of the motion asked of each joint, and its words per joint."""
-    jac = foot_jacobians(robot, np.tile(q_ref, (len(LEG_NAMES), 1)))  # (6, 3, n)
+    """(6, n) the sign in joint angle of the motion asked of each joint, and its words per joint:
+    of the foot's motions up, forward and outwards (the leg frame's x_0, in the body frame), the
+    one the joint moves it along most at the reference pose on every leg (never one it barely
+    moves: a tibia hanging vertical swings the foot outwards, not up)."""
+    jac = foot_jacobians(robot, np.tile(q_ref, (len(LEG_NAMES), 1)))  # (6, 3, n), body frame
+    outward = robot.mount_rot[:, :, 0]  # (6, 3): each leg's x_0
+    along = np.stack([jac[:, 2, :], jac[:, 0, :], np.einsum("lk,lkn->ln", outward, jac)], axis=1)  # (6, 3, n)
     signs = np.zeros((len(LEG_NAMES), robot.n_joints), dtype=int)
     words = []
     for j in range(robot.n_joints):
-        lift = np.abs(jac[:, 2, j]).min() >= np.abs(jac[:, 0, j]).min()
-        words.append("lifts the foot" if lift else "moves the foot forward")
-        signs[:, j] = np.where(jac[:, 2 if lift else 0, j] >= 0, 1, -1)
+        m = int(np.argmax(np.abs(along[:, :, j]).min(axis=0)))
+        words.append(MOTIONS[m])
+        signs[:, j] = np.where(along[:, m, j] >= 0, 1, -1)
     return signs, words
 
 

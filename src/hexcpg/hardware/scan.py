@@ -276,18 +276,7 @@ class ScanPort:
             self.port.broadcast_cap_ms = self.plan.broadcast_timeout_ms(baud)
             data, _ = ph.broadcastPing(self.port)
             return sorted((int(i), int(v[0])) for i, v in data.items() if int(i) in wanted)
-        out = []
-        for sid in self.plan.ids:
-            model, result, _ = ph.ping(self.port, sid)
-            tries = 1
-            while result == self.sdk.COMM_RX_CORRUPT and tries < COLLISION_TRIES:
-                model, result, _ = ph.ping(self.port, sid)
-                tries += 1
-            if result == self.sdk.COMM_RX_CORRUPT:
-                raise self.collision(protocol, sid)
-            if result == self.sdk.COMM_SUCCESS:
-                out.append((sid, int(model)))
-        return out
+        return self.ping_ids(protocol, self.plan.ids)
 
     def answering(self, protocol: float, ids: Sequence[int], tries: int = 1) -> list[tuple[int, int]]:
         """:meth:`ping_ids`, by one broadcast PING a try on Protocol 2.0 (its wait capped at ``ids``)."""
@@ -305,20 +294,25 @@ class ScanPort:
     def ping_ids(self, protocol: float, ids: Sequence[int], tries: int = 1) -> list[tuple[int, int]]:
         """(ID, model number) of those of ``ids`` that answer a unicast PING at the line's rate
         (a silent one asked ``tries`` times; a corrupt one COLLISION_TRIES times, then a collision)."""
-        ph = self.handlers[protocol]
         out = []
         for sid in ids:
-            silent = 0
-            for _ in range(COLLISION_TRIES + tries):
-                model, result, _ = ph.ping(self.port, int(sid))
-                silent += result == self.sdk.COMM_RX_TIMEOUT
-                if result == self.sdk.COMM_SUCCESS or silent >= tries:
-                    break
-            if result == self.sdk.COMM_RX_CORRUPT:
-                raise self.collision(protocol, int(sid))
-            if result == self.sdk.COMM_SUCCESS:
-                out.append((int(sid), int(model)))
+            found = self._ping_one(protocol, int(sid), tries)
+            if found is not None:
+                out.append((int(sid), found))
         return out
+
+    def _ping_one(self, protocol: float, sid: int, tries: int) -> int | None:
+        ph = self.handlers[protocol]
+        silent = 0
+        for _ in range(COLLISION_TRIES + tries):
+            self.port.clearPort()
+            model, result, _ = ph.ping(self.port, sid)
+            silent += result == self.sdk.COMM_RX_TIMEOUT
+            if result == self.sdk.COMM_SUCCESS or silent >= tries:
+                break
+        if result == self.sdk.COMM_RX_CORRUPT:
+            raise self.collision(protocol, sid)
+        return int(model) if result == self.sdk.COMM_SUCCESS else None
 
     def write(self, protocol: float, sid: int, model: ServoModel, name: str, value: int) -> None:
         """Write register ``name``, no status awaited (after a new ID or rate the servo answers
@@ -351,6 +345,7 @@ class ScanPort:
         ph = self.handlers[protocol]
         corrupt = False
         for _ in range(COLLISION_TRIES):
+            self.port.clearPort()  # a late status of an earlier request must not answer this one
             data, result, error = ph.readTxRx(self.port, sid, reg.address, reg.size)
             if result == self.sdk.COMM_SUCCESS:
                 return int.from_bytes(bytes(data), "little"), int(error)

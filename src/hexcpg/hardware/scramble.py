@@ -6,8 +6,9 @@ offsets and directions unknown (``hexcpg emulate --scramble SEED --truth F.json`
 * each joint's servo answers at a bus ID in 0..:data:`SCRAMBLE_MAX_ID` (IDs distinct) and one of
   its protocol's standard baud rates (:data:`~.bauds.P1_BAUDS_BPS`, :data:`~.bauds.P2_BAUDS_BPS`);
 * :data:`FACTORY_FRESH` of them are factory-fresh: ID 1 at the model's factory baud rate;
-* each horn sits up to :data:`HORN_OFFSET_MAX_DEG` off the description's zero, and each servo
-  turns either way (``direction`` +1 or -1 at random).
+* each horn sits up to :data:`HORN_OFFSET_MAX_DEG` off the description's zero (as far as keeps
+  the joint's range inside the servo's travel), and each servo turns either way (``direction``
+  +1 or -1 at random).
 
 The result, :class:`Scramble`, is the truth a test checks a procedure against (:meth:`Scramble.to_dict`,
 written to ``--truth F.json``); :meth:`Scramble.truth_robot` is the description that would be
@@ -21,14 +22,16 @@ leg there does; a servo holding with its torque on resists.
 from __future__ import annotations
 
 import dataclasses
+import json
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from ..errors import ParameterError
+from ..errors import HexcpgError, ParameterError
 from ..legs import LEG_NAMES
 from ..robot import Robot
 from ..servos import ModelServoMap, robot_protocol, servo_model
@@ -92,6 +95,20 @@ class Scramble:
             emulator.preset(j.description_id, id=j.bus_id, baud_rate=raw)
 
 
+def scramble_from_dict(d: Any, robot: Robot, where: str) -> Scramble:
+    """The :class:`Scramble` a ``--truth`` file holds (ConfigError unless it is one of ``robot``'s)."""
+    from ..errors import ConfigError
+
+    try:
+        joints = tuple(ScrambledJoint(**j) for j in d["joints"])
+        drawn = Scramble(str(d["robot"]), int(d["seed"]), float(d["protocol"]), joints)
+    except (KeyError, TypeError, ValueError):
+        raise ConfigError(where, "joints", "a truth file that hexcpg emulate --scramble --truth wrote") from None
+    if len(joints) != robot.servo_id.size:
+        raise ConfigError(where, "joints", f"{robot.servo_id.size} joints, as {robot.name} has")
+    return drawn
+
+
 def scramble(robot: Robot, seed: int) -> Scramble:
     """Draw ``robot``'s servos as they come to their owner (see the module's docstring)."""
     if not isinstance(seed, int) or seed < 0:
@@ -108,8 +125,9 @@ def scramble(robot: Robot, seed: int) -> Scramble:
     joints = []
     for k, (leg, j) in enumerate(np.ndindex(robot.servo_id.shape)):
         model = servo_model(robot.servo_models[j])
-        offset = float(rng.uniform(-HORN_OFFSET_MAX_DEG, HORN_OFFSET_MAX_DEG))
         direction = int(rng.choice((-1, 1)))
+        lo, hi = _offsets_that_fit(robot, leg, j, direction)
+        offset = float(rng.uniform(lo, hi))
         is_fresh = k in fresh
         baud = _factory_baud(model.name) if is_fresh else int(rng.choice(_runnable(model.name, bauds)))
         joints.append(
@@ -127,6 +145,23 @@ def scramble(robot: Robot, seed: int) -> Scramble:
             )
         )
     return Scramble(robot.name, seed, protocol, tuple(joints))
+
+
+def _offsets_that_fit(robot: Robot, leg: int, j: int, direction: int) -> tuple[float, float]:
+    """deg, the horn offsets within +-HORN_OFFSET_MAX_DEG that keep the joint's whole range inside
+    its servo's travel (a robot is built so: its joint limits are ticks its servos can reach)."""
+    m = servo_model(robot.servo_models[j])
+    below, above = m.centre_tick * m.rad_per_tick, (m.max_tick - m.centre_tick) * m.rad_per_tick
+    if direction < 0:
+        below, above = above, below
+    zero, lower, upper = float(robot.servo_zero[leg, j]), float(robot.lower[j]), float(robot.upper[j])
+    lo = max(-HORN_OFFSET_MAX_DEG, math.degrees(upper - above - zero))
+    hi = min(HORN_OFFSET_MAX_DEG, math.degrees(lower + below - zero))
+    if lo > hi:
+        raise ParameterError(
+            "--robot", robot.name, f"joint ranges its servos can reach ({LEG_NAMES[leg]} joint {j + 1})"
+        )
+    return lo, hi
 
 
 def _runnable(model: str, bauds: Sequence[int]) -> list[int]:
@@ -155,7 +190,56 @@ def hand_pose(emulator: AX12Emulator, truth: Robot, leg: int, q: Sequence[float]
     return moved
 
 
+class HandsChannel:
+    """The owner's hands as a test channel of ``hexcpg emulate --hands SOCKET``: a Unix socket
+    (its own path, so nothing listens on the network) that takes one JSON line a request,
+    ``{"leg": 0, "q_deg": [0, 0, 90]}`` (the leg by index, L1 0 ... R1 5, its joint angles in
+    degrees), moves that leg's torque-off servos by :func:`hand_pose` and answers one line,
+    ``{"moved": [true, true, true]}`` (or ``{"error": "..."}``). Served without a thread:
+    :meth:`serve_for` waits on the socket."""
+
+    def __init__(self, path: str | Path, emulator: AX12Emulator, truth: Robot):
+        import socket
+
+        self.path, self.emulator, self.truth = Path(path), emulator, truth
+        self.sock = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
+        self.sock.bind(str(self.path))
+        self.sock.listen(1)
+        self.clients: list[Any] = []
+
+    def serve_for(self, timeout_s: float) -> None:
+        import select
+
+        readable, _, _ = select.select([self.sock, *self.clients], [], [], timeout_s)
+        for r in readable:
+            if r is self.sock:
+                self.clients.append(self.sock.accept()[0])
+                continue
+            data = r.recv(65536)
+            if not data:
+                self.clients.remove(r)
+                r.close()
+                continue
+            for line in data.decode(errors="replace").splitlines():
+                r.sendall((json.dumps(self.answer(line)) + "\n").encode())
+
+    def answer(self, line: str) -> dict[str, Any]:
+        try:
+            req = json.loads(line)
+            q = [math.radians(float(a)) for a in req["q_deg"]]
+            return {"moved": hand_pose(self.emulator, self.truth, int(req["leg"]), q)}
+        except (HexcpgError, KeyError, TypeError, ValueError, IndexError) as exc:
+            return {"error": str(exc)}
+
+    def close(self) -> None:
+        for c in self.clients:
+            c.close()
+        self.sock.close()
+        self.path.unlink(missing_ok=True)
+
+
 __all__ = [
+    "HandsChannel",
     "FACTORY_FRESH",
     "HORN_OFFSET_MAX_DEG",
     "SCRAMBLE_MAX_ID",
@@ -163,4 +247,5 @@ __all__ = [
     "ScrambledJoint",
     "hand_pose",
     "scramble",
+    "scramble_from_dict",
 ]

@@ -1,0 +1,128 @@
+"""Issue 25's whole path through the CLI, one test per protocol: a robot out of the box
+(``emulate --scramble``), ``scan`` finds every servo, ``calibrate`` driven by an owner at the
+terminal whose hands are the emulator's test channel (``emulate --hands``), and, where the
+MuJoCo twin serves the robot (AX-12As, 4-joint legs), ``twin-check`` of the calibrated
+description against the true servos (``--servos-as``)."""
+
+import json
+import math
+import os
+import signal
+import socket
+import subprocess
+import sys
+import tomllib
+from pathlib import Path
+
+import numpy as np
+import pytest
+from bringup_helpers import owner_pose
+
+from hexcpg.robots import resolve_robot
+from hexcpg.servos import servo_model
+
+pytestmark = pytest.mark.wallclock  # subprocesses, a real-time emulator and twin
+LATENCY_MS = "8"  # the CLI default: two loaded cores run the emulator and the client processes
+PROMPT_END = b"press Enter: "
+
+
+def _hexcpg(*argv, **kw):
+    return subprocess.Popen([sys.executable, "-m", "hexcpg.cli", *argv], **kw)
+
+
+def _emulate(*argv):
+    p = _hexcpg("emulate", "--duration", "300", *argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    device = p.stdout.readline().strip()
+    assert device.startswith("/dev/"), p.stderr.read()
+    return p, device
+
+
+def _stop(p):
+    p.send_signal(signal.SIGINT)
+    p.wait(timeout=20)
+
+
+def _calibrate(robot_name, device, hands, out, q_ref):
+    robot = resolve_robot(robot_name)
+    p = _hexcpg(
+        "calibrate", "--robot", robot_name, "--port", device, "--out", str(out), "--answers", "-",
+        "--latency-ms", LATENCY_MS, "--json",
+        stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+    )  # fmt: skip
+    chan = socket.socket(socket.AF_UNIX)
+    chan.connect(str(hands))
+    replies = chan.makefile("r")
+    buf, prompts = b"", 0
+    while True:
+        ch = p.stderr.read(1)
+        if not ch:
+            break
+        buf += ch
+        if buf.endswith(PROMPT_END):
+            leg, q = owner_pose(robot, q_ref, buf.decode())
+            chan.sendall((json.dumps({"leg": leg, "q_deg": np.degrees(q).tolist()}) + "\n").encode())
+            assert "moved" in json.loads(replies.readline())
+            p.stdin.write(b"ok\n")
+            p.stdin.flush()
+            buf, prompts = b"", prompts + 1
+    out_text, _ = p.communicate(timeout=60)
+    chan.close()
+    assert p.returncode == 0, buf.decode()[-500:]
+    return json.loads(out_text), prompts
+
+
+def _check_against_truth(truth, out, model):
+    desc = tomllib.loads(Path(out).read_text())["servos"]
+    tick_deg = math.degrees(servo_model(model).rad_per_tick)
+    zero = np.ravel(desc["zero_deg"])
+    direction = np.ravel(desc["direction"])
+    for k, j in enumerate(truth["joints"]):
+        assert direction[k] == j["direction"], j
+        assert abs(zero[k] - j["zero_deg"]) <= tick_deg, (j, zero[k])
+
+
+def _path(tmp_path, robot_name, protocol, model):
+    robot = resolve_robot(robot_name)
+    truth_file = tmp_path / "truth.json"
+    emu, device = _emulate("--robot", robot_name, "--scramble", "8", "--truth", str(truth_file))
+    try:
+        scan = subprocess.run(
+            [sys.executable, "-m", "hexcpg.cli", "scan", "--port", device, "--protocol", protocol,
+             "--robot", robot_name, "--latency-ms", LATENCY_MS, "--json"],
+            capture_output=True, text=True, timeout=60,
+        )  # fmt: skip
+    finally:
+        _stop(emu)
+    assert scan.returncode == 0, scan.stderr
+    found, truth = json.loads(scan.stdout), json.loads(truth_file.read_text())
+    assert {(s["id"], s["baud_bps"], s["model"]) for s in found["servos"]} == {
+        (j["bus_id"], j["baud_bps"], j["model"]) for j in truth["joints"]
+    }
+    assert found["elapsed_s"] <= 10.0  # issue 25: a one-protocol scan of all rates at IDs 0-30
+    hands = tmp_path / "hands.sock"
+    emu, device = _emulate("--robot", robot_name, "--servos-as", str(truth_file), "--hands", str(hands))
+    try:
+        from hexcpg.hardware.calibrate import reference_pose
+
+        report, prompts = _calibrate(robot_name, device, hands, tmp_path / "mine.toml", reference_pose(robot)[0])
+    finally:
+        _stop(emu)
+    assert prompts == 6 * (1 + 2 * robot.n_joints)
+    _check_against_truth(truth, tmp_path / "mine.toml", model)
+    assert report["stand"]["passed"], report["stand"]
+    return truth_file, tmp_path / "mine.toml"
+
+
+def test_ax12a_robot_from_the_box_to_the_twin(tmp_path):
+    truth, mine = _path(tmp_path, "thesis-hexapod", "1", "AX-12A")
+    check = subprocess.run(
+        [sys.executable, "-m", "hexcpg.cli", "twin-check", "--robot", str(mine), "--servos-as", str(truth),
+         "--gait", "tripod", "--duration", "4", "--json"],
+        capture_output=True, text=True, timeout=180, env={**os.environ, "PYTHONUNBUFFERED": "1"},
+    )  # fmt: skip
+    assert check.returncode == 0, check.stderr[-2000:]
+
+
+def test_xl430_robot_from_the_box_to_the_stand(tmp_path):
+    """Protocol 2.0: the twin serves AX-12A robots only, so the path ends at calibrate's stand check."""
+    _path(tmp_path, "xl430-hexapod", "2", "XL430-W250")
