@@ -160,3 +160,22 @@ def test_the_env_takes_a_servo_profile_and_randomizes_per_episode(tmp_path) -> N
     assert len(seen) == 2
     with pytest.raises(Exception, match="uncertainty"):
         HexapodEnv(randomize=True)
+
+
+def test_optimize_randomize_draws_one_robot_a_seed() -> None:
+    """--randomize: each seed's rollouts run on a robot drawn from the profile's uncertainty, the
+    same robot for every candidate on that seed; without [uncertainty] it is refused."""
+    from hexcpg.errors import ParameterError
+    from hexcpg.locomotion.config import WalkConfig
+    from hexcpg.optimize.objective import Problem, rollout_config
+    from hexcpg.optimize.space import space_from_bounds
+
+    row = {**ROW, "delay_s": 0.05}  # 5 sd inside the range: no draw is clipped to the same edge
+    prof = parse_profile({"models": {"AX-12A": row}, "uncertainty": {"AX-12A": {"delay_s": 0.01}}}, "u")
+    base = WalkConfig()
+    problem = Problem("speed", space_from_bounds([], base), base, servo_profile=prof, randomize=True)
+    delay = [rollout_config(problem, base, s).servo_profile.models["AX-12A"].delay_s for s in (0, 1, 0)]
+    assert delay[0] == delay[2] != delay[1]
+    assert rollout_config(Problem("speed", space_from_bounds([], base), base), base, 0).servo_profile is None
+    with pytest.raises(ParameterError, match="uncertainty"):
+        Problem("speed", space_from_bounds([], base), base, servo_profile=default_profile(), randomize=True)

@@ -78,6 +78,17 @@ def add_optimize_parser(add: Callable[[str, str], argparse.ArgumentParser]) -> N
         metavar="M",
         help="require a statically stable gait: stability margin >= M metres (default 0 when given)",
     )
+    p.add_argument(
+        "--servo-profile",
+        metavar="F.toml",
+        default=None,
+        help="the servos' profile (hexcpg identify; docs/identify.md)",
+    )
+    p.add_argument(
+        "--randomize",
+        action="store_true",
+        help="each seed's rollouts on a robot drawn from the profile's [uncertainty] (domain randomisation)",
+    )
     p.add_argument("--holdout", type=_number("--holdout", int), default=0, help="re-measure on N unseen seeds")
     p.add_argument("--workers", type=_number("--workers", int), default=1, help="local worker processes (default 1)")
     p.add_argument("--ray", metavar="auto|ADDRESS", default=None, help="run candidates as Ray tasks on this cluster")
@@ -89,6 +100,7 @@ def add_optimize_parser(add: Callable[[str, str], argparse.ArgumentParser]) -> N
 def cmd_optimize(args: argparse.Namespace) -> None:
     from ..locomotion.config import WalkConfig, load_config
     from ..robots import resolve_robot
+    from ..sim.profile import load_profile
     from .objective import Problem
     from .pool import LocalPool, Pool, RayPool
     from .search import Settings, optimize, remeasure, write_results
@@ -117,6 +129,8 @@ def cmd_optimize(args: argparse.Namespace) -> None:
         clamp_share_max=args.clamp_share,
         min_speed_mps=args.min_speed,
         min_stability_m=args.static_stability,
+        servo_profile=load_profile(args.servo_profile) if args.servo_profile else None,
+        randomize=args.randomize,
     )
     settings = Settings(budget=args.budget, popsize=args.popsize, seed=args.seed)
     check_space(space, base, robot)

@@ -31,6 +31,7 @@ from ..robot import Robot
 from ..robots import resolve_robot
 from ..sim.batch import simulate_batch
 from ..sim.mjcf import parse_terrain
+from ..sim.profile import ServoProfile, sample_profile
 from ..sim.run import ActuatorWork, SimConfig, SimResult, stall_torque_nm
 from .options import DEFAULT_CLAMP_SHARE_MAX, DEFAULT_TORQUE_MARGIN, MIN_MEASURED_S, OBJECTIVES
 from .space import DEFAULT_PERIOD_S, SearchSpace
@@ -68,8 +69,14 @@ class Problem:
     clamp_share_max: float = DEFAULT_CLAMP_SHARE_MAX
     min_speed_mps: float | None = None
     min_stability_m: float | None = None
+    servo_profile: ServoProfile | None = None
+    randomize: bool = False
 
     def __post_init__(self) -> None:
+        if self.randomize and (self.servo_profile is None or not self.servo_profile.uncertainty):
+            raise ParameterError(
+                "--randomize", True, "a --servo-profile with [uncertainty] tables (identify writes them)"
+            )
         if self.objective not in OBJECTIVES:
             raise UnknownNameError("objective", self.objective, OBJECTIVES)
         if self.objective == "terrain" and parse_terrain(self.terrain).kind == "flat":
@@ -107,6 +114,9 @@ class Problem:
     @property
     def torque_limit_nm(self) -> float:
         return (1.0 - self.torque_margin) * self.stall_torque_nm
+
+
+RANDOMIZE_STREAM = 28  # the robots drawn for --randomize: their own random stream beside the seed's noise
 
 
 @dataclass(frozen=True)
@@ -155,8 +165,13 @@ def evaluate(problem: Problem, index: int, x: np.ndarray | None) -> Evaluation:
 
 
 def rollout_config(problem: Problem, walk: WalkConfig, seed: int) -> SimConfig:
-    """The simulated walk of one rollout of ``walk`` on ``seed``."""
-    return SimConfig(walk, problem.terrain, seed)
+    """The simulated walk of one rollout of ``walk`` on ``seed``; with ``randomize``, on the robot
+    drawn from the profile's uncertainty for that seed (the same for every candidate, so they
+    compare on the same robots)."""
+    profile = problem.servo_profile
+    if profile is not None and problem.randomize:
+        profile = sample_profile(profile, np.random.default_rng([RANDOMIZE_STREAM, seed]))
+    return SimConfig(walk, problem.terrain, seed, servo_profile=profile)
 
 
 def evaluate_many(problem: Problem, jobs: Sequence[tuple[int, np.ndarray | None]]) -> list[Evaluation]:
