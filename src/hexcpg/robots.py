@@ -91,6 +91,8 @@ def cmd_robots(args: argparse.Namespace) -> None:
     from .cli import _emit
     from .locomotion.walker import walk_mapping
 
+    if args.template or args.check:
+        return _template_or_check(args)
     rows, lines = [], []
     for name in SHIPPED_ROBOTS:
         robot = shipped_robot(name)
@@ -106,7 +108,35 @@ def cmd_robots(args: argparse.Namespace) -> None:
     _emit(args, {"robots": rows, "default": DEFAULT_ROBOT}, "\n".join(lines))
 
 
+def _template_or_check(args: argparse.Namespace) -> None:
+    """robots --template KIND [--out FILE.toml] (stdout without --out), or robots --check FILE.toml."""
+    import sys
+
+    from .cli import _emit
+    from .errors import ParameterError
+    from .outputs import check_output_file, write_bytes_atomic
+    from .robot_check import check_robot, template_text
+
+    if args.template and args.check:
+        raise ParameterError("--check", args.check, "given alone (not with --template)")
+    if args.check:
+        res = check_robot(args.check)
+        return _emit(args, res.to_dict(), res.summary())
+    text = template_text(args.template)
+    if not args.out:
+        sys.stdout.write(text)
+        return None
+    check_output_file(args.out, "--out", (".toml",))
+    write_bytes_atomic(args.out, text.encode())
+    return _emit(args, {"template": args.template, "out": args.out}, f"wrote {args.out} ({args.template} legs)")
+
+
 def add_robots_parser(add: Callable[[str, str], argparse.ArgumentParser]) -> None:
     """Register ``robots`` through the CLI's ``add(name, help)`` (which adds --json)."""
     p = add("robots", "list the shipped robots (any of them, or a FILE.toml, goes to --robot)")
+    p.add_argument(
+        "--template", choices=("3-joint", "4-joint"), default=None, help="a commented description to fill in"
+    )
+    p.add_argument("--out", metavar="FILE.toml", default=None, help="where --template writes (default stdout)")
+    p.add_argument("--check", metavar="FILE.toml", default=None, help="validate a description: reach, stroke, margin")
     p.set_defaults(func=cmd_robots)
