@@ -92,7 +92,7 @@ def cmd_robots(args: argparse.Namespace) -> None:
     from .locomotion.walker import walk_mapping
 
     if args.template or args.check:
-        return _template_or_check(args)
+        return _template_or_check(args, _emit)
     rows, lines = [], []
     for name in SHIPPED_ROBOTS:
         robot = shipped_robot(name)
@@ -108,11 +108,10 @@ def cmd_robots(args: argparse.Namespace) -> None:
     _emit(args, {"robots": rows, "default": DEFAULT_ROBOT}, "\n".join(lines))
 
 
-def _template_or_check(args: argparse.Namespace) -> None:
+def _template_or_check(args: argparse.Namespace, emit: Callable[..., None]) -> None:
     """robots --template KIND [--out FILE.toml] (stdout without --out), or robots --check FILE.toml."""
     import sys
 
-    from .cli import _emit
     from .errors import ParameterError
     from .outputs import check_output_file, write_bytes_atomic
     from .robot_check import check_robot, template_text
@@ -121,14 +120,14 @@ def _template_or_check(args: argparse.Namespace) -> None:
         raise ParameterError("--check", args.check, "given alone (not with --template)")
     if args.check:
         res = check_robot(args.check)
-        return _emit(args, res.to_dict(), res.summary())
+        return emit(args, res.to_dict(), res.summary())
     text = template_text(args.template)
     if not args.out:
         sys.stdout.write(text)
         return None
     check_output_file(args.out, "--out", (".toml",))
     write_bytes_atomic(args.out, text.encode())
-    return _emit(args, {"template": args.template, "out": args.out}, f"wrote {args.out} ({args.template} legs)")
+    return emit(args, {"template": args.template, "out": args.out}, f"wrote {args.out} ({args.template} legs)")
 
 
 def add_robots_parser(add: Callable[[str, str], argparse.ArgumentParser]) -> None:
