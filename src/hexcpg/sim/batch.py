@@ -29,6 +29,7 @@ from collections.abc import Sequence
 from concurrent.futures import ThreadPoolExecutor
 from typing import Any, NamedTuple
 
+import mujoco
 import numba
 import numpy as np
 from numba import types
@@ -43,7 +44,7 @@ from ..locomotion.feedback import HEADING_MAX_RATE_RAD_S
 from ..locomotion.tick_kernel import TickBuffers, TickConstants, stroke_ends_kernel, tick_kernel
 from ..robot import Robot, load_robot
 from .backend import MujocoBackend, command_kernel, sense_kernel, truth_kernel
-from .mjcf import Terrain, standing_height_m
+from .mjcf import Terrain, build_model, parse_terrain, standing_height_m
 from .run import (
     FALL_HEIGHT_FRACTION,
     FALL_TILT_DEG,
@@ -53,7 +54,6 @@ from .run import (
     SimResult,
     WalkRef,
     measure,
-    scene,
     simulate_walk,
 )
 from .sensors import IMU_TIME_TOL_S, imu_sample_kernel
@@ -376,7 +376,8 @@ class _Batch:
 
     def __init__(self, walks: Sequence[_Walk], robot: Robot):
         self.walks, self.robot = walks, robot
-        made = [scene(robot, w.cfg) for w in walks]
+        models: dict[tuple[str, int | None], mujoco.MjModel] = {}
+        made = [_scene(robot, w.cfg, models) for w in walks]
         self.backends: list[MujocoBackend] = [b for b, _ in made]
         self.terrains: list[Terrain] = [t for _, t in made]
         self.n_ticks = np.array([int(round(w.cfg.walk.duration_s / w.controller.dt)) for w in walks])
@@ -500,8 +501,8 @@ class _Batch:
                 if not live.any():
                     break
                 times = starts[:, k]
-                for i in np.flatnonzero(live):
-                    times[i] = self.backends[i].data.time
+                for j in np.flatnonzero(live):
+                    times[j] = self.backends[j].data.time
                 w0 = time.perf_counter()
                 tick(k, live, times, addr, dims, self.layout, st, imu, rec, status)
                 busy += time.perf_counter() - w0
@@ -632,6 +633,20 @@ class _Batch:
             stall_torque_nm=ref.stall_torque_nm,
             **m,
         )
+
+
+def _scene(
+    robot: Robot, cfg: SimConfig, models: dict[tuple[str, int | None], mujoco.MjModel]
+) -> tuple[MujocoBackend, Terrain]:
+    """:func:`~.run.scene`, with one compiled model for the walks whose scenes are the same (the seed
+    shapes only rough ground): MuJoCo only reads a model, and 16 copies of its ~0.9 MB would crowd
+    the caches that 16 ``MjData`` of ~50 kB each share."""
+    terrain = parse_terrain(cfg.terrain)
+    key = (terrain.spec, cfg.seed if terrain.kind == "rough" else None)
+    if key not in models:
+        models[key] = build_model(robot, terrain, cfg.seed)
+    rng = np.random.default_rng(cfg.seed)
+    return MujocoBackend(models[key], robot, 1.0 / cfg.walk.control_hz, terrain=terrain, rng=rng), terrain
 
 
 def _advance(be: MujocoBackend) -> HexcpgError | None:
