@@ -13,7 +13,7 @@ import re
 import sys
 from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, NoReturn
+from typing import TYPE_CHECKING, NoReturn
 
 import numpy as np
 
@@ -494,26 +494,6 @@ def _streams(
     return out
 
 
-class _Fanout:
-    """Observer: several observers as one (the probe ``simulate_walk`` builds from its backend)."""
-
-    def __init__(self, observers: list[Observer]) -> None:
-        self.observers = observers
-
-    def on_tick(self, k: int, obs: Any, action: Any) -> None:
-        for o in self.observers:
-            o.on_tick(k, obs, action)
-
-    def ended(self, reason: str, ending: str, failed: str | None) -> None:
-        for o in self.observers:
-            if hasattr(o, "ended"):
-                o.ended(reason, ending, failed)
-
-    def close(self) -> None:
-        for o in self.observers:
-            o.close()
-
-
 class _TickBar:
     """Observer: a progress bar of the walk's ticks, drawn on stderr from the first tick."""
 
@@ -717,12 +697,13 @@ def cmd_sim(args: argparse.Namespace) -> None:
     )
     robot = _robot(args)
     from .io.foxglove_live import foxglove_server
+    from .io.loop import Fanout
     from .sim.base_pose import base_pose
 
     fox = foxglove_server(args.foxglove, args.foxglove_public, robot)  # a port in use is refused before anything moves
 
     def streams(backend: MujocoBackend, n: int) -> Observer:  # the logs and Foxglove, with the truth
-        return _Fanout(_streams(args, robot, fox, True, base_pose(backend)))
+        return Fanout(_streams(args, robot, fox, True, base_pose(backend)))
 
     _catch_sigterm()
     ticks = int(round(walk.duration_s * walk.control_hz))

@@ -67,6 +67,28 @@ class Observer(Protocol):
     def close(self) -> None: ...
 
 
+class Fanout:
+    """Observer: several observers as one (e.g. a ``simulate_walk`` probe that makes several);
+    each one's ``ended``, where it has one, too."""
+
+    def __init__(self, observers: list[Observer]) -> None:
+        self.observers = observers
+
+    def on_tick(self, k: int, obs: Observation, action: Action) -> None:
+        for o in self.observers:
+            o.on_tick(k, obs, action)
+
+    def ended(self, reason: str, ending: str, failed: str | None) -> None:
+        for o in self.observers:
+            end = getattr(o, "ended", None)
+            if end is not None:
+                end(reason, ending, failed)
+
+    def close(self) -> None:
+        for o in self.observers:
+            o.close()
+
+
 class CommandSource(Protocol):
     """Where live commands come from (``--commands -``, the dashboard). Optionally it has
     ``applied(cmd)`` and ``refused(cmd, error)`` (the loop then answers each of its commands
