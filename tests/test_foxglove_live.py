@@ -122,3 +122,38 @@ def test_foxglove_binds_loopback_unless_told(capsys):
             assert main(["sim", "--duration", "1", "--foxglove", value]) == 2
             err = capsys.readouterr().err
             assert err.count("\n") == 1 and "--foxglove" in err and why in err, err
+
+
+def test_serve_walks_write_their_bags_and_stream(tmp_path):
+    """hexcpg serve's session: each walk writes its own bag beside its CSV and streams each
+    tick to the --foxglove server (5 messages a tick: no /imu on a backend without an IMU)."""
+    from hexcpg.io.dryrun import DryRunBackend
+    from hexcpg.io.foxglove_live import Address, FoxgloveServer
+    from hexcpg.io.ros2_bag_reader import read_log, write_csv
+    from hexcpg.locomotion.config import WalkConfig
+    from hexcpg.locomotion.controller import Controller
+    from hexcpg.robot import load_robot
+    from hexcpg.serve.session import LiveBackend, Session
+
+    robot = load_robot()
+    cfg = WalkConfig(duration_s=0.5)
+    controller = Controller(cfg, robot)
+    backend = LiveBackend(DryRunBackend(robot, controller.dt, paced=False))
+    backend.start(controller.q_stand)
+    server = FoxgloveServer(Address("127.0.0.1", 0), robot)
+    try:
+        logs = (tmp_path / "run.mcap", tmp_path / "run.csv")
+        session = Session(robot=robot, config=cfg, backend=backend, logs=logs, foxglove=server)
+        for _ in range(2):
+            session.start_walk()
+            session._thread.join(30)
+    finally:
+        server.stop()
+    assert [w.run.reason for w in session.walks] == ["completed", "completed"]
+    for stem in ("run", "run-2"):
+        bag = read_log(tmp_path / f"{stem}.mcap")
+        assert len(bag.t) == 50 and bag.note == ""
+        write_csv(bag, tmp_path / f"{stem}-back.csv")
+        assert (tmp_path / f"{stem}-back.csv").read_bytes() == (tmp_path / f"{stem}.csv").read_bytes()
+    events = 2 * 2  # each walk's start and stop
+    assert server.published == 2 * 50 * 5 + events, server.published
