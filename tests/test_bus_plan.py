@@ -17,8 +17,9 @@ from hexcpg.locomotion.config import WalkConfig
 from hexcpg.locomotion.controller import Controller
 from hexcpg.robot import load_robot
 
-# the tests marked wallclock are timed on the wall clock (an emulator thread or process): they run
-# alone, after the parallel part; the others are arithmetic of the plan, in process
+# the tests marked wallclock are timed on the wall clock (a real-time emulator, or its own process): they
+# run alone, after the parallel part; the others are arithmetic of the plan, or walks on the emulator's
+# bus clock (EmulatorClock), in process
 wallclock = pytest.mark.wallclock
 
 ROBOT = load_robot()
@@ -61,7 +62,6 @@ def _walk(emu, duration_s=1.0, **kw):
     return rep, backend, bus.timing()
 
 
-@wallclock
 def test_the_driver_sends_what_the_plan_counts():
     with AX12Emulator() as emu:
         rep, backend, timing = _walk(emu, positions_per_tick=2)
@@ -74,7 +74,6 @@ def test_the_driver_sends_what_the_plan_counts():
     assert timing.reads_per_tick == pytest.approx(plan.touch_reads + plan.positions, rel=0.01)
 
 
-@wallclock
 def test_swing_reads_only_the_legs_in_swing():
     with AX12Emulator() as emu:
         rep, backend, timing = _walk(emu, duration_s=2.0, positions_per_tick=1, touch="swing")

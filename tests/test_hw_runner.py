@@ -16,8 +16,8 @@ from hexcpg.locomotion.config import WalkConfig
 from hexcpg.locomotion.controller import Controller
 from hexcpg.robot import load_robot
 
-# timed on the wall clock (real-time emulator, subprocesses, browser): runs alone, after the parallel part
-pytestmark = pytest.mark.wallclock
+# the walks on the emulator's bus clock and the refusals run in the parallel part; the tests marked wallclock
+# are timed on the wall clock, or count ticks that must keep up with the emulator thread: run alone, after it
 
 ROBOT = load_robot()
 # The emulator answers from a thread of this process, and a loaded 2-core machine can
@@ -73,6 +73,7 @@ def test_bad_ports_and_bauds_are_one_line_errors():
         DynamixelBus("/dev/null", ROBOT, baud=1234)
 
 
+@pytest.mark.wallclock
 def test_dry_run_logs_every_tick(tmp_path):
     controller = _controller()
     log = tmp_path / "dry.csv"
@@ -85,6 +86,7 @@ def test_dry_run_logs_every_tick(tmp_path):
     assert float(rows[-1]["t_s"]) == pytest.approx(0.01 * (rep.ticks - 1))
 
 
+@pytest.mark.wallclock
 def test_runner_walks_the_emulated_bus_at_100_hz(tmp_path):
     with AX12Emulator() as emu:
         bus = _bus(emu)
@@ -110,6 +112,7 @@ def test_missing_servo_refuses_to_start_and_names_it():
             bus.close()
 
 
+@pytest.mark.wallclock
 def test_corrupted_packets_are_retried_and_reported(tmp_path):
     with AX12Emulator(faults="corrupt=0.01,seed=2") as emu:
         bus = _bus(emu)
@@ -122,6 +125,7 @@ def test_corrupted_packets_are_retried_and_reported(tmp_path):
     assert len(list(csv.DictReader((tmp_path / "c.csv").open()))) == rep.ticks
 
 
+@pytest.mark.wallclock
 def test_a_servo_lost_mid_run_triggers_the_watchdog_hold(tmp_path):
     import time
 
@@ -201,6 +205,7 @@ def test_a_busy_port_and_clashing_ids_are_one_line_errors(tmp_path):
         load(bad)
 
 
+@pytest.mark.wallclock
 def test_cli_robot_and_emulate(capsys, tmp_path):
     import json
     import subprocess

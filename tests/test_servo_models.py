@@ -275,11 +275,13 @@ def _walk(robot, seconds):
 
 @pytest.mark.wallclock
 @pytest.mark.parametrize("name", ["MX-28", "AX-18A"])
-def test_a_phantomx_walks_10_s_and_every_servo_gets_its_models_goal_ticks(name):
+def test_a_phantomx_walks_and_every_servo_gets_its_models_goal_ticks(name):
     robot = resolve_robot(ROBOT_OF[name])
-    rep, commanded, log = _walk(robot, 10.0)
+    # 3 s of bus time (1.5 tripod cycles): every goal is checked one by one, so a longer walk
+    # adds goals of the same conversion, not a new case (it was 10 s)
+    rep, commanded, log = _walk(robot, 3.0)
     assert rep.reason == "completed" and rep.ending == "stand" and not rep.held
-    assert rep.ticks >= 990  # 10 s at 100 Hz (a tick or two for the first goals' catch-up)
+    assert rep.ticks >= 297  # 3 s at 100 Hz (a tick or two for the first goals' catch-up)
     per_servo: dict[int, list[int]] = {}
     for _t, sid, ticks in log:
         per_servo.setdefault(sid, []).append(ticks)
@@ -294,7 +296,7 @@ def test_a_phantomx_walks_10_s_and_every_servo_gets_its_models_goal_ticks(name):
             bad += sum(per_servo[int(robot.servo_id[i, j])][k] != want[i, j] for i, j in np.ndindex(want.shape))
         return bad
 
-    # goal k of each servo is the k-th write's angle in its model's ticks, every one of ~18 000
+    # goal k of each servo is the k-th write's angle in its model's ticks, every one of ~5 400
     assert mismatches(name) == 0
     # the planted defect: another model's units (the MX-28's for the AX-18A, the AX-12A's for
     # the MX-28) miss nearly every goal

@@ -17,7 +17,11 @@ from hexcpg.sim.twin import read_truth_log
 # timed on the wall clock (real-time emulator, subprocesses, browser): runs alone, after the parallel part
 pytestmark = pytest.mark.wallclock
 
-SIM_KEYS = set(simulate_walk(SimConfig.of(duration_s=2.1)).to_dict())
+
+def sim_keys() -> set[str]:
+    """The metric names hexcpg sim reports (a short walk, when a test asks: not at collection,
+    which every process of the test command pays)."""
+    return set(simulate_walk(SimConfig.of(duration_s=2.1)).to_dict())
 
 
 @pytest.fixture(autouse=True)
@@ -64,20 +68,15 @@ def twin_check_alone(*argv):
     return p.returncode, json.loads(p.stdout)
 
 
-# tripod walks with 1 % of its packets corrupted: every gait's verdict, and the bus faults ridden
-# out, from one 20 s walk rather than two (the verdict is the same walk's, faults or not)
-GAIT_RUNS = {"tripod": ("--faults", "corrupt=0.01,seed=1"), "quadruped": (), "wave": ()}
-
-
 @pytest.mark.no_cover
-@pytest.mark.parametrize("gait", list(GAIT_RUNS))
+@pytest.mark.parametrize("gait", ["tripod", "quadruped", "wave"])
 def test_every_gait_on_the_twin(untraced, gait):
-    rc, d = twin_check_alone("--gait", gait, *GAIT_RUNS[gait], "--attitude-control", "--duration", "20")
+    rc, d = twin_check_alone("--gait", gait, "--attitude-control", "--duration", "20")
     twin, v = d["twin"], d["verdict"]
     assert rc == 0 and v["passed"], d
     assert not twin["fell"] and d["robot"]["ending"] == "stand" and 1900 <= d["robot"]["ticks"] <= 2000
     assert v["speed_vs_sim"] >= 0.9 and twin["heading_drift_deg_per_m"] <= 2.0
-    assert {k for k in twin if k not in ("walked", "window_s")} <= SIM_KEYS  # the names hexcpg sim uses
+    assert {k for k in twin if k not in ("walked", "window_s")} <= sim_keys()  # the names hexcpg sim uses
 
 
 @pytest.mark.no_cover
@@ -99,6 +98,15 @@ def test_a_transition_on_the_robot_shows_in_the_twins_truth(untraced, tmp_path):
         w = (log.t >= t0) & (log.t < t0 + 4.0)
         duty = log.contact[w].mean()
         assert abs(duty - gait_spec(gait, "default").duty_factor) <= 0.03, (gait, duty)
+
+
+@pytest.mark.no_cover
+def test_the_twin_with_corrupted_packets_still_walks(untraced):
+    # its retries cost wall time (77-87 overruns of 2000 ticks, docs/thesis-notes.md H6): a walk of
+    # its own, with no bound on its ticks
+    rc, d = twin_check_alone("--faults", "corrupt=0.01,seed=1", "--attitude-control", "--duration", "20")
+    assert rc == 0 and d["verdict"]["passed"], d
+    assert d["twin"]["heading_drift_deg_per_m"] <= 2.0
 
 
 def test_twin_check_reports_the_robot_the_twin_and_the_simulation(capsys, tmp_path):
