@@ -485,12 +485,14 @@ def _streams(
     """The ``--log`` files and the ``--foxglove`` stream of a walk (``base_pose``: the
     simulation's ground truth of the body, for ``odom -> base_link``)."""
     from .io.ros2_bag import log_observer
+    from .io.telemetry import TickMargins
 
-    out: list[Observer] = [log_observer(p, robot or _robot(args), base_pose) for p in args.log or []]
+    margin = TickMargins()  # each tick's stability margin computed once for all of them
+    out: list[Observer] = [log_observer(p, robot or _robot(args), base_pose, margin) for p in args.log or []]
     if foxglove is not None:
         from .io.foxglove_live import FoxgloveLive
 
-        out.append(FoxgloveLive(foxglove, robot or _robot(args), base_pose, paced))
+        out.append(FoxgloveLive(foxglove, robot or _robot(args), base_pose, paced, margin))
     return out
 
 

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import sys
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
@@ -121,8 +122,15 @@ class FoxgloveLive:
     wall clock to reach each tick (a simulation that would outrun the viewer runs at the
     control rate)."""
 
-    def __init__(self, server: FoxgloveServer, robot: Robot, base_pose: BasePose | None = None, paced: bool = False):
-        self.server, self.base_pose, self.paced = server, base_pose, paced
+    def __init__(
+        self,
+        server: FoxgloveServer,
+        robot: Robot,
+        base_pose: BasePose | None = None,
+        paced: bool = False,
+        margin: Callable[[Action], float] = tick_margin,
+    ):
+        self.server, self.base_pose, self.paced, self.margin = server, base_pose, paced, margin
         self.encoder = TickEncoder(robot)
         self.events = EventTracker()
         self._wall0: float | None = None
@@ -150,7 +158,7 @@ class FoxgloveLive:
             obs.q,
             obs.load,
             obs.rpy,
-            tick_margin(action),
+            self.margin(action),
             action.heading_rad,
             action.yaw_rate_rad_s,
             tk.foot,

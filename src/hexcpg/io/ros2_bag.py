@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import IO, Any
 
@@ -119,10 +120,16 @@ class TelemetryMCAP:
     base_link in odom (the simulation's), else the IMU's attitude at the stand's height.
     """
 
-    def __init__(self, path: str | Path, robot: Robot, base_pose: BasePose | None = None):
+    def __init__(
+        self,
+        path: str | Path,
+        robot: Robot,
+        base_pose: BasePose | None = None,
+        margin: Callable[[Action], float] = tick_margin,
+    ):
         self.path = Path(path)
         self.robot = robot
-        self.base_pose = base_pose
+        self.base_pose, self.margin = base_pose, margin
         self.encoder = TickEncoder(robot)
         self.events = EventTracker()
         _mcap()  # imported now, and the URDF built now: not in the first tick (3.5 s at load 10)
@@ -157,7 +164,7 @@ class TelemetryMCAP:
             obs.q,
             obs.load,
             obs.rpy,
-            tick_margin(action),
+            self.margin(action),
             action.heading_rad,
             action.yaw_rate_rad_s,
             tk.foot,
@@ -196,8 +203,14 @@ def check_log_paths(paths: list[str]) -> None:
         raise ParameterError("--log", paths, "one FILE.csv, one FILE.mcap, or one of each")
 
 
-def log_observer(path: str | Path, robot: Robot, base_pose: BasePose | None = None) -> TelemetryCSV | TelemetryMCAP:
-    """The telemetry observer of ``--log path``: a ROS 2 bag for ``.mcap``, else the CSV."""
+def log_observer(
+    path: str | Path,
+    robot: Robot,
+    base_pose: BasePose | None = None,
+    margin: Callable[[Action], float] = tick_margin,
+) -> TelemetryCSV | TelemetryMCAP:
+    """The telemetry observer of ``--log path``: a ROS 2 bag for ``.mcap``, else the CSV
+    (``margin``: a :class:`~hexcpg.io.telemetry.TickMargins` the walk's observers share)."""
     if Path(path).suffix == ".mcap":
-        return TelemetryMCAP(path, robot, base_pose)
-    return TelemetryCSV(path)
+        return TelemetryMCAP(path, robot, base_pose, margin)
+    return TelemetryCSV(path, margin)

@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import csv
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TextIO
@@ -99,15 +99,31 @@ def tick_margin(action: Action) -> float:
     return float(m.longitudinal_m)
 
 
+class TickMargins:
+    """:func:`tick_margin` of each tick, computed once for the observers that share this one
+    (the CSV, the ROS 2 bag and the live stream of one walk: ~60 % of a bag's cost a tick)."""
+
+    def __init__(self) -> None:
+        self._action: Action | None = None
+        self._margin = math.nan
+
+    def __call__(self, action: Action) -> float:
+        if action is not self._action:
+            self._action, self._margin = action, tick_margin(action)
+        return self._margin
+
+
 class TelemetryCSV:
     """Observer: one CSV row per tick, flushed every tick (a crash keeps what ran).
 
     The file is created at the first tick, so a run refused before it starts (or one that
-    runs no tick) leaves nothing behind.
+    runs no tick) leaves nothing behind. ``margin``: the tick's stability margin
+    (:class:`TickMargins` shares it with the other observers of the walk).
     """
 
-    def __init__(self, path: str | Path):
+    def __init__(self, path: str | Path, margin: Callable[[Action], float] = tick_margin):
         self.path = Path(path)
+        self.margin = margin
         self._file: TextIO | None = None
         self.rows = 0
 
@@ -135,7 +151,7 @@ class TelemetryCSV:
                 obs.load,
                 action.touch,
                 obs.rpy,
-                tick_margin(action),
+                self.margin(action),
                 action.heading_rad,
                 action.yaw_rate_rad_s,
             )

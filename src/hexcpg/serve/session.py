@@ -34,6 +34,7 @@ from ..io.clock import Pacer
 from ..io.foxglove_live import FoxgloveLive
 from ..io.loop import Observer, RunResult, run
 from ..io.ros2_bag import log_observer
+from ..io.telemetry import TickMargins
 from ..locomotion.config import Command, WalkConfig
 from ..locomotion.controller import Controller, Observation
 from ..outputs import json_safe
@@ -322,9 +323,10 @@ class Session:
             from ..sim.base_pose import base_pose
 
             pose = base_pose(self.sim)  # odom -> base_link from the ground truth
-        observers += [log_observer(p, self.robot, pose) for p in self.log_paths(len(self.walks) + 1)]
+        margin = TickMargins()  # each tick's stability margin computed once for the logs and the stream
+        observers += [log_observer(p, self.robot, pose, margin) for p in self.log_paths(len(self.walks) + 1)]
         if self.foxglove is not None:
-            observers.append(FoxgloveLive(self.foxglove, self.robot, pose))
+            observers.append(FoxgloveLive(self.foxglove, self.robot, pose, margin=margin))
         truth = None
         if self.sim is not None:
             from ..sim.run import GroundTruth
