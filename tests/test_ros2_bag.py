@@ -252,3 +252,38 @@ def test_bad_bags_are_one_line_exit_2(walk, tmp_path, capsys):
         assert main(argv) == 2
         err = capsys.readouterr().err
         assert err.count("\n") == 1 and why in err, err
+
+
+def _decode(typ, data):
+    from mcap.records import Schema
+
+    from hexcpg.io.ros2_msgs import schema_name, schema_text
+
+    schema = Schema(id=1, name=schema_name(typ), encoding="ros2msg", data=schema_text(typ).encode())
+    return DecoderFactory().decoder_for("cdr", schema)(data)
+
+
+@pytest.mark.parametrize("planted", [False, True])
+def test_the_tf_check_catches_a_wrong_turn(planted, monkeypatch):
+    """The feet check of the TF tree fails on a planted defect: each joint turned the wrong way."""
+    from hexcpg.io import ros2_topics
+
+    if planted:
+        values = ros2_topics.TfFrames.values
+        monkeypatch.setattr(ros2_topics.TfFrames, "values", lambda self, p, quat, q: values(self, p, quat, -q))
+    rng = np.random.default_rng(7)
+    q = ROBOT.lower + rng.uniform(0.2, 0.8, (6, 4)) * (ROBOT.upper - ROBOT.lower)
+    enc = ros2_topics.TickEncoder(ROBOT)
+    feet = foot_positions(ROBOT, q)
+    msgs = dict(
+        enc.encode(
+            0.5, "tripod", np.zeros(6), np.zeros(6, bool), np.ones(6, bool), q, q, None, None, 0.0, 0.0, 0.0, feet
+        )
+    )
+    tfs = _decode("tf2_msgs/TFMessage", msgs["/tf"]).transforms
+    base, _ = _tf_chain(tfs, "base_link")
+    worst = max(
+        np.linalg.norm(np.linalg.solve(base, _tf_chain(tfs, f"{name}_foot")[0])[:3, 3] - feet[leg])
+        for leg, name in enumerate(LEG_NAMES)
+    )
+    assert (worst > 1e-3) if planted else (worst < 1e-9), worst
