@@ -21,6 +21,8 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import IO, Any
 
+import numpy as np
+
 from .. import __version__
 from ..errors import HexcpgError
 from ..locomotion.controller import Action, Observation
@@ -120,16 +122,11 @@ class TelemetryMCAP:
     base_link in odom (the simulation's), else the IMU's attitude at the stand's height.
     """
 
-    def __init__(
-        self,
-        path: str | Path,
-        robot: Robot,
-        base_pose: BasePose | None = None,
-        margin: Callable[[Action], float] = tick_margin,
-    ):
+    def __init__(self, path: str | Path, robot: Robot, base_pose: BasePose | None = None):
         self.path = Path(path)
         self.robot = robot
-        self.base_pose, self.margin = base_pose, margin
+        self.base_pose = base_pose
+        self._stances: list[tuple[float, np.ndarray, np.ndarray, float, np.ndarray | None]] = []
         self.encoder = TickEncoder(robot)
         self.events = EventTracker()
         _mcap()  # imported now, and the URDF built now: not in the first tick (3.5 s at load 10)
@@ -164,17 +161,39 @@ class TelemetryMCAP:
             obs.q,
             obs.load,
             obs.rpy,
-            self.margin(action),
+            None,  # /hexcpg/stability at the chunk's end: the margins of its ticks at once
             action.heading_rad,
             action.yaw_rate_rad_s,
             tk.foot,
             base,
         )
         bag.write(stamp_ns(t), msgs)
+        rpy = None if obs.rpy is None else np.array(obs.rpy, dtype=float)
+        self._stances.append((t, np.array(tk.foot, dtype=float), np.array(tk.swing, bool), action.heading_rad, rpy))
         self.rows += 1
         if t - self._flushed_t >= FLUSH_S - 1e-9 or time.monotonic() - self._flushed_wall >= FLUSH_S:
-            bag.flush()
+            self._flush(bag)
             self._flushed_t, self._flushed_wall = t, time.monotonic()
+
+    def _flush(self, bag: BagWriter) -> None:
+        """The chunk's /hexcpg/stability, then the chunk to the file. The margins are those of
+        :func:`~hexcpg.io.telemetry.tick_margin`, the commanded stance's along the heading, from
+        :func:`~hexcpg.stability.stability_trace` over the chunk's ticks at once (the same
+        margins, 25x cheaper than one hull a tick: benchmarks' stability section)."""
+        from ..stability import stability_trace
+
+        ticks, self._stances = self._stances, []
+        if ticks:
+            margin = np.empty(len(ticks))
+            headings = np.array([h for _, _, _, h, _ in ticks])
+            feet = np.array([f[:, :2] for _, f, _, _, _ in ticks])
+            down = ~np.array([sw for _, _, sw, _, _ in ticks])
+            for h in np.unique(headings):  # one trace a heading in force (a command may change it)
+                at = np.flatnonzero(headings == h)
+                margin[at] = stability_trace(feet[at], down[at], (0.0, 0.0), float(h)).longitudinal_m
+            for (t, f, sw, _, rpy), m in zip(ticks, margin):
+                bag.write(stamp_ns(t), [("/hexcpg/stability", self.encoder.stability(t, float(m), rpy, f, sw))])
+        bag.flush()
 
     def ended(self, reason: str, ending: str, failed: str | None) -> None:
         """The loop's end of the run: a ``stop`` event (and a ``fault`` one for what failed)."""
@@ -186,6 +205,8 @@ class TelemetryMCAP:
 
     def close(self) -> None:
         if self._bag is not None:
+            if self._stances:
+                self._flush(self._bag)
             self._bag.finish()
         if self._file is not None and not self._file.closed:
             self._file.close()
@@ -212,5 +233,5 @@ def log_observer(
     """The telemetry observer of ``--log path``: a ROS 2 bag for ``.mcap``, else the CSV
     (``margin``: a :class:`~hexcpg.io.telemetry.TickMargins` the walk's observers share)."""
     if Path(path).suffix == ".mcap":
-        return TelemetryMCAP(path, robot, base_pose, margin)
+        return TelemetryMCAP(path, robot, base_pose)  # its margins a chunk at a time
     return TelemetryCSV(path, margin)

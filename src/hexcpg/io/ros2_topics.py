@@ -245,7 +245,7 @@ class TickEncoder:
         q_meas: np.ndarray | None,
         load: np.ndarray | None,
         rpy: np.ndarray | None,
-        margin_m: float,
+        margin_m: float | None,
         heading_rad: float,
         yaw_rate_rad_s: float,
         feet: np.ndarray,
@@ -284,10 +284,18 @@ class TickEncoder:
             cpg = self._cpg[gait] = _cpg(gait)
         flags = np.concatenate([np.asarray(swing, bool), np.asarray(touch, bool)])
         out.append(("/hexcpg/cpg", cpg.fill(ns, [*y, heading_rad, yaw_rate_rad_s], flags)))
+        if margin_m is not None:
+            out.append(("/hexcpg/stability", self.stability(t_s, margin_m, rpy, feet, swing)))
+        return out
+
+    def stability(
+        self, t_s: float, margin_m: float, rpy: np.ndarray | None, feet: np.ndarray, swing: np.ndarray
+    ) -> bytes:
+        """``/hexcpg/stability`` of a tick: its margin (m), attitude, and the support polygon of
+        the ``feet`` (6, 3) m on the ground (not ``swing``), at their mean height."""
         down = [(float(p[0]), float(p[1]), float(p[2])) for p, sw in zip(feet, swing) if not sw]
         hull = hull_xy([p[:2] for p in down])
-        z = sum(p[2] for p in down) / len(down) if down else 0.0  # the polygon at the feet's mean height
+        z = sum(p[2] for p in down) / len(down) if down else 0.0
         pts = [c for x, y_ in hull for c in (x, y_, z)]
         att = (math.nan,) * 3 if rpy is None else rpy
-        out.append(("/hexcpg/stability", self._stability[len(hull)].fill(ns, [margin_m, *att], f32=pts)))
-        return out
+        return self._stability[len(hull)].fill(stamp_ns(t_s), [margin_m, *att], f32=pts)
