@@ -277,6 +277,20 @@ def test_ray_returns_the_same_best_candidate_as_the_local_run(local_run, tmp_pat
     assert result.best.params == local_run.best.params
 
 
+def test_batched_workers_find_what_single_candidate_workers_find(local_run, tmp_path):
+    """With --batch, each worker walks its share of a generation's rollouts together (sim.batch):
+    the same scores, to the bit, as one candidate at a time."""
+    pool = LocalPool(2, batch=4)
+    try:
+        result = optimize(_problem(), SETTINGS, pool, tmp_path / "batched")
+    finally:
+        pool.close()
+    assert _key(result) == _key(local_run)
+    assert [e.to_dict() | {"wall_s": 0} for e in result.evaluations] == [
+        e.to_dict() | {"wall_s": 0} for e in local_run.evaluations
+    ]
+
+
 def test_a_worker_killed_mid_run_loses_only_its_candidate(local_run, tmp_path, monkeypatch):
     calls = tmp_path / "calls"
     calls.mkdir()

@@ -91,6 +91,12 @@ def add_optimize_parser(add: Callable[[str, str], argparse.ArgumentParser]) -> N
     )
     p.add_argument("--holdout", type=_number("--holdout", int), default=0, help="re-measure on N unseen seeds")
     p.add_argument("--workers", type=_number("--workers", int), default=1, help="local worker processes (default 1)")
+    p.add_argument(
+        "--batch",
+        type=_number("--batch", int),
+        default=1,
+        help="candidates a local worker walks together, their rollouts in one batch (default 1: one at a time)",
+    )
     p.add_argument("--ray", metavar="auto|ADDRESS", default=None, help="run candidates as Ray tasks on this cluster")
     p.add_argument("--out", default="hexcpg-optimize", help="results folder (default %(default)s)")
     p.add_argument("--resume", action="store_true", help="go on from the checkpoint in --out")
@@ -144,11 +150,13 @@ def cmd_optimize(args: argparse.Namespace) -> None:
         raise ParameterError("--resume", str(out / "checkpoint.pkl"), "an existing checkpoint (run without --resume)")
     if args.ray is not None and args.workers != 1:
         raise ParameterError("--workers", args.workers, "1 (the default) with --ray: the cluster's CPUs run the tasks")
+    if args.ray is not None and args.batch != 1:
+        raise ParameterError("--batch", args.batch, "1 (the default) with --ray: each task walks one candidate")
     try:
         import cma  # noqa: F401
     except ImportError:
         raise ParameterError("optimize", "cma missing", "installed: pip install 'hexcpg[optimize]'") from None
-    pool: Pool = RayPool(args.ray) if args.ray is not None else LocalPool(args.workers)
+    pool: Pool = RayPool(args.ray) if args.ray is not None else LocalPool(args.workers, args.batch)
     bar = _bar(settings.budget, not args.json, problem.objective)
     try:
         result = optimize(problem, settings, pool, out, resume=args.resume, on_generation=bar)

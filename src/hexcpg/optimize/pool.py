@@ -19,12 +19,12 @@ import traceback
 from collections import deque
 from collections.abc import Callable, Sequence
 from multiprocessing.connection import Connection, wait
-from typing import Any, Protocol
+from typing import Any, Protocol, cast
 
 import numpy as np
 
 from ..errors import HexcpgError, ParameterError
-from .objective import Evaluation, Problem, failed_evaluation
+from .objective import Evaluation, Problem, evaluate, evaluate_many, failed_evaluation
 
 MAX_ATTEMPTS = 3  # runs of one candidate before a dying worker counts against it
 # More local workers than this many per CPU only time-share the CPUs, each a spawned process
@@ -65,10 +65,20 @@ def _worker(conn: Connection, fn: EvaluateFn, problem: Problem) -> None:
         if job is None:
             return
         try:
-            result: Evaluation | tuple[str, str, str, bool] = fn(problem, *job)
+            result: Evaluation | list[Evaluation] | tuple[str, str, str, bool] = (
+                _evaluate_unit(fn, problem, job) if isinstance(job, list) else fn(problem, *job)
+            )
         except Exception as exc:
             result = (type(exc).__name__, str(exc), traceback.format_exc(), isinstance(exc, HexcpgError))
         conn.send(result)
+
+
+def _evaluate_unit(fn: EvaluateFn, problem: Problem, jobs: list[Job]) -> list[Evaluation]:
+    """Several candidates in one worker: :func:`~.objective.evaluate`'s in one batch of rollouts
+    (:func:`~.objective.evaluate_many`, the same evaluations), any other ``fn`` one by one."""
+    if fn is evaluate:
+        return evaluate_many(problem, jobs)
+    return [fn(problem, *job) for job in jobs]
 
 
 def max_workers() -> int:
@@ -85,7 +95,10 @@ class LocalPool:
     next generation would add to the run.
     """
 
-    def __init__(self, workers: int = 1):
+    def __init__(self, workers: int = 1, batch: int = 1):
+        if int(batch) != batch or batch < 1:
+            raise ParameterError("--batch", batch, "a whole number >= 1 of candidates a worker walks together")
+        self.batch = int(batch)
         if int(workers) != workers or not 1 <= workers <= max_workers():
             raise ParameterError(
                 "--workers",
@@ -107,12 +120,21 @@ class LocalPool:
         self._procs[parent] = p
 
     def map(self, fn: EvaluateFn, problem: Problem, jobs: Sequence[Job]) -> list[Evaluation]:
+        """The evaluations of ``jobs``, in order; with ``batch`` > 1, each worker takes up to ``batch``
+        candidates at once and walks their rollouts together (:func:`~.objective.evaluate_many`)."""
+        if self.batch == 1:
+            return cast(list[Evaluation], self._map(fn, problem, list(jobs)))
+        size = min(self.batch, max(1, -(-len(jobs) // self.workers)))  # every worker gets some
+        units = [list(jobs[i : i + size]) for i in range(0, len(jobs), size)]
+        return [e for got in self._map(fn, problem, units) for e in cast(list[Evaluation], got)]
+
+    def _map(self, fn: EvaluateFn, problem: Problem, jobs: Sequence[Job | list[Job]]) -> list[Any]:
         if self._key != (fn, problem):  # workers are built for one problem
             self.close()
             self._key = (fn, problem)
         while len(self._procs) < self.workers:  # all at once: their start-up overlaps the first job
             self._start(fn, problem)
-        results: dict[int, Evaluation] = {}
+        results: dict[int, Evaluation | list[Evaluation]] = {}
         attempts = dict.fromkeys(range(len(jobs)), 0)
         todo = deque(range(len(jobs)))
         busy: dict[Connection, int] = {}
@@ -138,9 +160,10 @@ class LocalPool:
                     for other in busy:  # the others' candidates are moot: do not wait for them
                         self._procs[other].terminate()
                     self.close()
+                    first = _first(jobs[i])
                     if ours:
-                        raise HexcpgError(f"candidate {jobs[i][0]}: {message}")
-                    raise CandidateRaised(jobs[i][0], kind, message, worker_tb)
+                        raise HexcpgError(f"candidate {first}: {message}")
+                    raise CandidateRaised(first, kind, message, worker_tb)
                 if got is not None:
                     results[i] = got
                     idle.append(conn)
@@ -148,12 +171,10 @@ class LocalPool:
                 self._procs.pop(conn).join(timeout=1.0)
                 conn.close()
                 if attempts[i] < MAX_ATTEMPTS:
-                    self.reruns += 1
+                    self.reruns += len(jobs[i]) if isinstance(jobs[i], list) else 1  # candidates run again
                     todo.appendleft(i)
                 else:
-                    index, x = jobs[i]
-                    params = problem.space.decode(x) if x is not None else {}
-                    results[i] = failed_evaluation(index, params, f"its worker died {MAX_ATTEMPTS} times")
+                    results[i] = _died(problem, jobs[i])
                 self._start(fn, problem)
                 idle.append(next(reversed(self._procs)))
         return [results[i] for i in range(len(jobs))]
@@ -174,6 +195,20 @@ class LocalPool:
                 p.terminate()
             conn.close()
         self._procs.clear()
+
+
+def _first(unit: Job | list[Job]) -> int:
+    """The first candidate's index of a job or of a unit of jobs."""
+    return unit[0][0] if isinstance(unit, list) else unit[0]
+
+
+def _died(problem: Problem, unit: Job | list[Job]) -> Evaluation | list[Evaluation]:
+    """The evaluations of a job (or a unit of jobs) whose worker died :data:`MAX_ATTEMPTS` times."""
+    if isinstance(unit, list):
+        return [cast(Evaluation, _died(problem, job)) for job in unit]
+    index, x = unit
+    params = problem.space.decode(x) if x is not None else {}
+    return failed_evaluation(index, params, f"its worker died {MAX_ATTEMPTS} times")
 
 
 def check_ray_address(address: str) -> None:
