@@ -138,3 +138,20 @@ def test_compare_reports_the_gap_and_the_lag(hidden_log: Path, tmp_path: Path, c
     d = json.loads(capsys.readouterr().out)
     assert d["gap_rms_rad_mean"] == 0.0 and (tmp_path / "gap" / "index.html").exists()
     assert (tmp_path / "gap" / "joints.png").stat().st_size > 1000
+
+
+def test_a_reused_model_replays_as_a_fresh_one(hidden_log: Path) -> None:
+    """identify's workers keep one compiled model and write each replay's profile into it: a replay
+    after another profile's is the same, to the bit, as one on a fresh model; and the hidden
+    profile replays its own log to within a tenth of a tick (the log's first command stands in
+    for the stand, its settle is the same)."""
+    from hexcpg.identify.replay import Replayer
+
+    robot = load_robot()
+    data = replay_input(read_log(hidden_log), robot, "h")
+    hidden = parse_profile({"models": {"AX-12A": HIDDEN}}, "hidden")
+    reused = Replayer(robot, data)
+    reused.run(default_profile())
+    again = reused.run(hidden)
+    assert np.array_equal(again.q, Replayer(robot, data).run(hidden).q)
+    assert float(np.sqrt(np.mean((again.q - data.q_meas) ** 2))) < 0.1 * 0.00511

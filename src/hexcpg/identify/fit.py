@@ -26,6 +26,7 @@ from dataclasses import dataclass, replace
 from importlib import resources
 from multiprocessing import get_context
 
+import mujoco
 import numpy as np
 from scipy.optimize import least_squares
 
@@ -33,6 +34,7 @@ from ..errors import ParameterError
 from ..inputs import parse_toml, read_text
 from ..robot import Robot, parse_robot
 from ..servos import servo_model
+from ..sim.mjcf import build_model, parse_terrain
 from ..sim.profile import PROFILE_KEYS, ServoParams, ServoProfile, default_profile
 from .loads import delayed, gain_and_delay, shows_torque_limit
 from .replay import Replayed, Replayer, ReplayInput
@@ -125,13 +127,20 @@ class IdentifyResult:
 def _replay(task: tuple[tuple[str, str], ReplayInput, ServoProfile]) -> Replayed:
     """One replay, in a worker: the robot from its description's text (a Robot does not pickle)."""
     robot, data, profile = task
-    return Replayer(_robot(*robot), data).run(profile)
+    return Replayer(_robot(*robot), data, model=_model(*robot)).run(profile)
 
 
 @functools.lru_cache(maxsize=4)
 def _robot(text: str, source: str) -> Robot:
     """A worker's robot, parsed once (as :mod:`hexcpg.optimize.objective` reads its own)."""
     return parse_robot(parse_toml(text, source), source)
+
+
+@functools.lru_cache(maxsize=4)
+def _model(text: str, source: str) -> mujoco.MjModel:
+    """A worker's compiled model of the robot on flat ground, built once (each replay rewrites
+    every key of its profile into it)."""
+    return build_model(_robot(text, source), parse_terrain("flat"))
 
 
 def robot_text(robot: Robot) -> tuple[str, str]:

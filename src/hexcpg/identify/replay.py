@@ -13,6 +13,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
+import mujoco
 import numpy as np
 
 from ..errors import ConfigError
@@ -122,10 +123,11 @@ class Replayed:
 class Replayer:
     """Replays one log's commands, on one compiled model, under any profile."""
 
-    def __init__(self, robot: Robot, data: ReplayInput, terrain: str = "flat"):
+    def __init__(self, robot: Robot, data: ReplayInput, terrain: str = "flat", model: mujoco.MjModel | None = None):
         self.robot, self.data = robot, data
         self.terrain = parse_terrain(terrain)
-        self.model = build_model(robot, self.terrain)
+        # a model given is reused: each run writes every key of its profile into it
+        self.model = model if model is not None else build_model(robot, self.terrain)
 
     def run(self, profile: ServoProfile) -> Replayed:
         """The log's commands through the twin under ``profile`` (the log's first command is the stand)."""
