@@ -35,7 +35,7 @@ from ..io.foxglove_live import FoxgloveLive
 from ..io.loop import Observer, RunResult, run
 from ..io.ros2_bag import log_observer
 from ..io.telemetry import TickMargins
-from ..locomotion.config import Command, WalkConfig
+from ..locomotion.config import COMMAND_KEYS, LIMITS, Command, WalkConfig
 from ..locomotion.controller import Controller, Observation
 from ..outputs import json_safe
 from ..robot import Robot
@@ -43,6 +43,13 @@ from ..servos import servo_model
 from .app import Clients
 from .hub import BEAT_INTERVAL_S, Hub, StopEvent
 from .replay import Replay
+
+# The ranges drive.js keeps the keyboard's and the gamepad's commands in: the one table every
+# command source is checked against (hexcpg.locomotion.config.LIMITS), by command key.
+DRIVE_LIMITS = {
+    key: [LIMITS[COMMAND_KEYS[key]].low, LIMITS[COMMAND_KEYS[key]].high]
+    for key in ("heading", "yaw_rate", "step_length")
+}
 
 STOP_JOIN_S = 30.0  # s, the longest the server waits for a walk to reach its stand at shutdown
 
@@ -162,6 +169,8 @@ class Session:
                 "duration": c.duration_s,
             },
             "beat_interval_s": BEAT_INTERVAL_S,
+            "limits": DRIVE_LIMITS,  # what the keyboard and gamepad (drive.js) keep their commands in
+            "stroke_m": self.stroke_m(),  # the stroke a walk starts with (drive.js's first step from it)
             "robot": self.robot_info(),
             "summary": self.walks[-1].to_dict() if self.walks else None,
         }
@@ -186,6 +195,15 @@ class Session:
                 if why is not None:
                     msg["why"] = why
                 self.clients.send(page, json.dumps(msg))
+
+    def stroke_m(self) -> float:
+        """m, the step length a walk of this configuration starts with (its preset's, scaled to the robot)."""
+        from ..locomotion.walker import walk_mapping
+
+        c = self.config
+        return float(
+            c.step_length_m if c.step_length_m is not None else walk_mapping(c.preset, self.robot).step_length_m
+        )
 
     def robot_info(self) -> dict[str, Any]:
         """What the page needs of the description: joints per leg and each joint's servo and
