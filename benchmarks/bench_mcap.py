@@ -85,7 +85,8 @@ def rows(r: dict) -> list[tuple[str, str, str, str, str]]:
 def notes(r: dict) -> str:
     return (
         "The bag's cost is its encoding (CDR into per-message templates), the `mcap` writer's "
-        "six records a tick and the stability margin, which the CSV computes too. Against a robot's "
+        "six records a tick, and the stability margins, a chunk's ticks at once (the CSV takes one "
+        "hull a tick). Against a robot's "
         f"100 Hz loop, paced to the clock, it is {100 * r['mcap_share_of_control_period']:.1f} % of the "
         f"period; against `hexcpg sim`'s unpaced loop, which runs a tick in {r['none_us_per_tick']:.0f} us, "
         f"it is {100 * r['mcap_share_of_unpaced_loop']:.0f} % (the CSV "
