@@ -14,6 +14,7 @@ from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field, replace
 from typing import Any
 
+import numba
 import numpy as np
 
 from ..ax12a import AX12A_STALL_TORQUE_NM
@@ -160,6 +161,22 @@ class SimResult:
         }
 
 
+_NO_IMU = np.full(3, np.nan)  # the record of a tick without an IMU reading
+
+
+@numba.njit(cache=True)
+def _record_row(  # type: ignore[no-untyped-def]
+    i, t, rpy, swing, load, q_cmd, q_meas, t_out, rpy_out, swing_out, load_out, q_cmd_out, q_meas_out
+):
+    """Row ``i`` of what a tick measured and commanded, in one compiled call."""
+    t_out[i] = t
+    rpy_out[i] = rpy
+    swing_out[i] = swing
+    load_out[i] = load
+    q_cmd_out[i] = q_cmd
+    q_meas_out[i] = q_meas
+
+
 class GroundTruth:
     """Observer: records MuJoCo's ground truth every tick and stops the run at a fall."""
 
@@ -190,19 +207,18 @@ class GroundTruth:
         self.fell_at: float | None = None
         self._fall_height = FALL_HEIGHT_FRACTION * self.stand_h
         self._fall_cos = math.cos(math.radians(FALL_TILT_DEG))  # tilt of the body's z from the world's
-        r = self._rec  # load the compiled recorder before the walk (row 0 is written again at tick 0)
+        r = self._rec  # load the compiled recorders before the walk (row 0 is written again at tick 0)
+        self._rows = tuple(r[k] for k in ("t", "imu_rpy", "swing", "load", "q_cmd", "q_meas"))
         if n_ticks:
             backend.record_truth(0, r["base_pos"], r["rpy"], r["com"], r["foot_pos"], r["contact"])
+            n = (N_LEGS, robot.n_joints)
+            _record_row(0, 0.0, _NO_IMU, np.zeros(N_LEGS, bool), np.zeros(n), np.zeros(n), np.zeros(n), *self._rows)
 
     def on_tick(self, k: int, obs: Observation, action: Action) -> None:
         r, i = self._rec, self.n
         self.backend.record_truth(i, r["base_pos"], r["rpy"], r["com"], r["foot_pos"], r["contact"])
-        r["t"][i] = action.t_s
-        r["imu_rpy"][i] = obs.rpy if obs.rpy is not None else np.nan
-        r["swing"][i] = action.tick.swing
-        r["load"][i] = obs.load
-        r["q_cmd"][i] = action.q
-        r["q_meas"][i] = obs.q
+        rpy = obs.rpy if obs.rpy is not None else _NO_IMU
+        _record_row(i, action.t_s, rpy, action.tick.swing, obs.load, action.q, obs.q, *self._rows)
         self.n = i + 1
         if self.every and k % self.every == 0:
             self._frames.append(self.backend.data.qpos.copy())
