@@ -1,4 +1,4 @@
-"""The telemetry as a ROS 2 bag in MCAP (``--log run.mcap``), read back and converted.
+"""The telemetry as a ROS 2 bag in MCAP (``--log run.mcap``): the writer.
 
 :class:`TelemetryMCAP` is the observer beside :class:`~hexcpg.io.telemetry.TelemetryCSV`:
 the same tick, as the ROS 2 messages of :mod:`hexcpg.io.ros2_topics`, in an MCAP file with
@@ -6,10 +6,9 @@ the ``ros2`` profile (``ros2msg`` schemas, CDR messages, zstd chunks), which ``r
 Foxglove and PlotJuggler open. A chunk is closed and flushed to the file every
 :data:`FLUSH_S` of the run's clock or of the wall clock, whichever comes first, so a run
 killed at any moment keeps every tick but those of its last :data:`FLUSH_S` (the chunk under
-way); :func:`load_bag` reads such a file up to its last whole chunk and says so.
-
-:func:`load_bag` gives the same :class:`~hexcpg.io.telemetry.TelemetryLog` as ``load_log``
-gives of a CSV, decoded with ``mcap-ros2-support``; :func:`csv_to_bag` and :func:`bag_to_csv`
+way); :func:`hexcpg.io.ros2_bag_reader.load_bag` reads such a file up to its last whole
+chunk and says so, gives the same :class:`~hexcpg.io.telemetry.TelemetryLog` as ``load_log``
+gives of a CSV (decoded with ``mcap-ros2-support``), and ``write_bag`` / ``write_csv`` there
 convert a log (CSV -> MCAP -> CSV gives the CSV back byte for byte).
 """
 
@@ -33,8 +32,6 @@ from .telemetry import TelemetryCSV, tick_margin
 
 FLUSH_S = 0.5  # s: a chunk is written at least this often (run clock or wall clock), the most a kill loses
 METADATA_NAME = "hexcpg"  # the MCAP metadata record: robot, joints per leg, hexcpg version
-# The hexcpg topics a log needs to be read back as telemetry (the others are for the viewers).
-NEEDED_TOPICS = ("/joint_states", "/joint_commands", "/hexcpg/cpg", "/hexcpg/stability")
 
 
 def _mcap() -> Any:

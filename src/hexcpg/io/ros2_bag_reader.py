@@ -29,6 +29,7 @@ from .ros2_topics import TickEncoder, stamp_ns
 from .telemetry import N_JOINTS, TelemetryLog, columns, format_row, load_log
 
 MCAP_MAGIC = b"\x89MCAP0\r\n"
+# The topics a bag needs to be read back as telemetry (the others are for the viewers).
 NEEDED_TOPICS = ("/joint_states", "/joint_commands", "/hexcpg/cpg", "/hexcpg/stability")
 _JOINT = {f"{leg}_j{k + 1}": (i, k) for i, leg in enumerate(LEG_NAMES) for k in range(N_JOINTS)}
 
