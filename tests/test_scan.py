@@ -136,6 +136,10 @@ def test_silent_port_and_bad_options_exit_2(capsys, tmp_path):
     for bad in (["--ids", "0-300"], ["--ids", "a-b"], ["--bauds", "12345"], ["--bauds", "fast"]):
         assert main(["scan", "--port", str(tmp_path / "none"), *bad]) == 2
         assert "is not allowed" in capsys.readouterr().err
+    for argv in (["scan", "--protocol", "2"], ["setup-ids", "--robot", "xl430-hexapod"]):  # no such port
+        assert main([*argv, "--port", str(tmp_path / "none")]) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and "cannot open it" in err[0], err
     with pytest.raises(ParameterError):
         scramble(robot, -1)
 

@@ -254,14 +254,15 @@ class ScanPort:
         self.baud = 0
 
     def __enter__(self) -> ScanPort:
-        try:
-            self.port.openPort()
+        try:  # pyserial opens it at any rate (the SDK's openPort would refuse 4.5M and say nothing)
+            self.port.setupPort(self.port.baudrate)
         except Exception as exc:
             raise ScanError(self.name, f"cannot open it ({str(exc).splitlines()[0] if str(exc) else exc!r})") from None
         return self
 
     def __exit__(self, *exc: object) -> None:
-        self.port.closePort()
+        if getattr(self.port, "ser", None) is not None:
+            self.port.closePort()
 
     def set_baud(self, baud: int) -> None:
         self.port.baudrate = baud
