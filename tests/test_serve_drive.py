@@ -128,8 +128,12 @@ def test_gamepad_drives_while_its_dead_man_is_held_and_stops_at_the_stand_on_rel
         page.evaluate("window.__pad.axes[0] = 0.05")  # inside the dead zone: centred
         _applied(page, "heading", 0.0)
         time.sleep(1.0)  # mid-stride
-        act = time.monotonic()
-        page.evaluate("window.__pad.buttons[4].pressed = false")
+        # the release happens in the page: its moment on the page's clock (the epoch, as time.time()),
+        # put on the monotonic clock the goals are recorded on (Playwright's own hop is not the user's)
+        released_ms = page.evaluate(
+            "() => { window.__pad.buttons[4].pressed = false; return performance.timeOrigin + performance.now(); }"
+        )
+        act = released_ms / 1e3 - (time.time() - time.monotonic())
         page.wait_for_function("() => window.hexcpg.summary !== null", timeout=30_000)
         assert page.evaluate("window.hexcpgDrive.stops.map((s) => s.why)") == ["dead-man released"]
         assert errors == []
