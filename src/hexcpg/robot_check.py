@@ -86,7 +86,6 @@ def check_robot(path: str) -> RobotCheck:
     """Load and measure the description at ``path`` (ConfigError, one line, if it is not valid)."""
     from .kinematics.body import max_reach_m, standing_feet
     from .locomotion.walker import walk_mapping
-    from .robots import stand_height_m
 
     robot = load_robot(path)
     mapping = walk_mapping("default", robot)
@@ -97,7 +96,7 @@ def check_robot(path: str) -> RobotCheck:
         joints_per_leg=robot.n_joints,
         reach_m=float(np.hypot(foot[0], foot[1])),
         max_reach_m=max_reach_m(robot),
-        stand_height_m=stand_height_m(robot),
+        stand_height_m=float(-standing_feet(robot)[:, 2].max()),  # the hips above the lowest foot
         default_step_length_m=mapping.step_length_m,
         default_lift_m=mapping.lift_gain_m,
         stand_margin_m=six,
