@@ -207,7 +207,7 @@ def bench_tick(quick: bool) -> dict:
             "speedup": base / med,
             "budget_ratio_100hz": 1e4 / med,
         }
-    out["goal_median_us"] = 20.0
+    out["goal_median_us"] = 10.0  # Controller.step (issue 29; it was 20)
     return out
 
 
