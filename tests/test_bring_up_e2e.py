@@ -120,7 +120,8 @@ def test_ax12a_robot_from_the_box_to_the_twin(tmp_path):
          "--gait", "tripod", "--duration", "4", "--json"],
         capture_output=True, text=True, timeout=180, env={**os.environ, "PYTHONUNBUFFERED": "1"},
     )  # fmt: skip
-    assert check.returncode == 0, check.stderr[-2000:]
+    verdict = json.loads(check.stdout.splitlines()[-1])["verdict"] if check.stdout.strip() else None
+    assert check.returncode == 0, (verdict, check.stderr[-1500:])
 
 
 def test_xl430_robot_from_the_box_to_the_stand(tmp_path):
