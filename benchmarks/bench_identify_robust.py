@@ -1,0 +1,107 @@
+"""`hexcpg optimize --servo-profile F --randomize` (issue 28, robust gaits): a speed search on the
+nominal robot with and without domain randomisation, each best gait then walked on the nominal
+robot and on 5 hidden robots drawn from the same spread with a seed no search sees."""
+
+from __future__ import annotations
+
+import statistics
+import tempfile
+from dataclasses import replace
+
+import numpy as np
+
+NAME = "identify_robust"
+# the nominal robot (the hidden twin of bench_identify, as identify recovers it) and a spread a
+# person would set for a worn fleet: 15 % of each key (1 sd; the delay 10 ms), torque scale 10 %
+NOMINAL = {
+    "ramp_rad": 0.27,
+    "damping_nm_s_per_rad": 0.42,
+    "friction_nm": 0.03,
+    "armature_kg_m2": 6e-3,
+    "backlash_rad": 0.009,
+    "delay_s": 0.03,
+    "torque_scale": 1.0,
+}
+SPREAD = {k: 0.15 * v for k, v in NOMINAL.items() if k not in ("delay_s", "torque_scale")}
+SPREAD.update({"delay_s": 0.01, "torque_scale": 0.1})
+HIDDEN_SEED = 2028  # the hidden robots' draw: no search uses it
+N_HIDDEN = 5
+WALK_S = 10.0
+
+
+def _search(profile, randomize: bool, quick: bool, out: str):
+    from hexcpg.locomotion.config import WalkConfig
+    from hexcpg.optimize.objective import Problem
+    from hexcpg.optimize.pool import LocalPool
+    from hexcpg.optimize.search import Settings, optimize
+    from hexcpg.optimize.space import space_from_bounds
+
+    base = WalkConfig()
+    problem = Problem(
+        "speed",
+        space_from_bounds([], base),
+        base,
+        seeds=(0, 1),
+        rollout_s=6.0,
+        servo_profile=profile,
+        randomize=randomize,
+    )
+    pool = LocalPool(2)
+    try:
+        return optimize(problem, Settings(budget=16 if quick else 32, popsize=8, seed=0), pool, out)
+    finally:
+        pool.close()
+
+
+def _speed(walk, profile) -> float:
+    from hexcpg.sim.run import SimConfig, simulate_walk
+
+    res = simulate_walk(SimConfig(walk=replace(walk, duration_s=WALK_S), servo_profile=profile))
+    return 0.0 if res.fell else res.speed_mps
+
+
+def run(quick: bool) -> dict:
+    from hexcpg.sim.profile import parse_profile, sample_profile
+
+    nominal = parse_profile({"models": {"AX-12A": NOMINAL}, "uncertainty": {"AX-12A": SPREAD}}, "nominal")
+    rng = np.random.default_rng(HIDDEN_SEED)
+    hidden = [replace(sample_profile(nominal, rng), uncertainty={}) for _ in range(N_HIDDEN)]
+    out: dict = {"nominal": NOMINAL, "spread_sd": SPREAD, "hidden": [h.models["AX-12A"].to_dict() for h in hidden]}
+    for name, randomize in (("randomized", True), ("plain", False)):
+        with tempfile.TemporaryDirectory() as tmp:
+            res = _search(nominal, randomize, quick, tmp)
+        if res.best is None:
+            out[name] = {"found": False}
+            continue
+        walk = res.problem.space.apply(res.problem.base, res.best.params)
+        v0 = _speed(walk, replace(nominal, uncertainty={}))
+        vs = [_speed(walk, h) for h in hidden]
+        out[name] = {
+            "found": True,
+            "params": res.best.params,
+            "nominal_speed_mps": v0,
+            "hidden_speed_mps": vs,
+            "worst_ratio": min(vs) / v0 if v0 > 0 else 0.0,
+            "median_ratio": statistics.median(vs) / v0 if v0 > 0 else 0.0,
+            "search_wall_s": res.wall_s,
+            "candidates": len(res.evaluations),
+        }
+    return out
+
+
+def rows(r: dict) -> list[tuple[str, str, str, str, str]]:
+    rz, pl = r["randomized"], r["plain"]
+    if not (rz.get("found") and pl.get("found")):
+        return [("robust gaits: a search found no feasible gait", "-", "-", "-", "not met")]
+    return [
+        (
+            f"a speed gait found with --randomize ({rz['candidates']} candidates, 2 seeds, 6 s) on {N_HIDDEN} "
+            f"hidden robots ({WALK_S:g} s each): worst speed / its nominal speed",
+            f"{rz['worst_ratio']:.2f} (median {rz['median_ratio']:.2f}; nominal "
+            f"{1e3 * rz['nominal_speed_mps']:.1f} mm/s)",
+            f"found without it: {pl['worst_ratio']:.2f} (median {pl['median_ratio']:.2f}; nominal "
+            f"{1e3 * pl['nominal_speed_mps']:.1f} mm/s)",
+            "-",
+            f">= 0.9: {'met' if rz['worst_ratio'] >= 0.9 else 'NOT met'}",
+        )
+    ]
