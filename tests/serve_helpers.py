@@ -15,6 +15,10 @@ CHROMIUM_ARGS = [
     "--headless",
     "--no-sandbox",
     "--disable-gpu",
+    # WebGL for the 3D view in software (SwiftShader through ANGLE): there is no GPU here, and
+    # Chromium's silent fallback to software WebGL is deprecated
+    "--use-angle=swiftshader",
+    "--enable-unsafe-swiftshader",
     "--disable-quic",
     "--no-first-run",
     "--disable-background-networking",
@@ -28,6 +32,26 @@ def chromium_path() -> str:
     if not Path(path).exists():
         raise RuntimeError("the browser tests need the system Chromium: apt-get install -y chromium")
     return path
+
+
+def shown_pixels(page, selector: str = "#robot"):
+    """(h, w, 3) uint8, what the page shows of ``selector`` (a screenshot: the 3D view is drawn by
+    a worker on an OffscreenCanvas, so the page's own canvas cannot be read back)."""
+    import imageio.v3 as iio
+
+    return iio.imread(page.locator(selector).screenshot(animations="disabled"))[..., :3]
+
+
+def orange_px(px) -> int:
+    """The pixels of the robot's body colour (#ffa500, lit: its faces from bright to brown-orange)."""
+    r, g, b = (px[..., k].astype(int) for k in range(3))
+    return int(((r > 150) & (g > 70) & (g < 200) & (b < 70) & (r - g > 40)).sum())
+
+
+def foot_down_px(px) -> int:
+    """The pixels of the unlit rings under the feet down (#3ddc5a, drawn as it is; 8 of slack for
+    the antialiased edges' blend)."""
+    return int((abs(px.astype(int) - (0x3D, 0xDC, 0x5A)).max(axis=2) <= 8).sum())
 
 
 class Served:

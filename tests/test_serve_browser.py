@@ -16,7 +16,7 @@ import urllib.request
 import numpy as np
 import playwright.sync_api as playwright_sync  # a test dependency: these safety tests never skip
 import pytest
-from serve_helpers import CHROMIUM_ARGS, chromium_path, serving
+from serve_helpers import CHROMIUM_ARGS, chromium_path, foot_down_px, orange_px, serving, shown_pixels
 
 from hexcpg.ax12a import ServoMap
 from hexcpg.hardware.emulator import AX12Emulator, KinematicPlant
@@ -58,7 +58,7 @@ def _open(ctx, url: str, requests: list[str] | None = None):
         page.on("request", lambda r: requests.append(r.url))
         page.on("websocket", lambda w: requests.append(w.url))
     page.goto(url)
-    page.wait_for_function("window.hexcpg && window.hexcpg.hello !== null", timeout=10_000)
+    page.wait_for_function("() => window.hexcpg && window.hexcpg.hello !== null", timeout=10_000)
     return page, errors
 
 
@@ -67,9 +67,9 @@ def _last(page) -> dict:
 
 
 def _wait_sim_time(page, dt_s: float) -> dict:
-    page.wait_for_function("window.hexcpg.last !== null", timeout=15_000)
+    page.wait_for_function("() => window.hexcpg.last !== null", timeout=15_000)
     t0 = _last(page)["t"]
-    page.wait_for_function(f"window.hexcpg.last.t >= {t0 + dt_s}", timeout=int(1e3 * (3 * dt_s + 10)))
+    page.wait_for_function(f"() => window.hexcpg.last.t >= {t0 + dt_s}", timeout=int(1e3 * (3 * dt_s + 10)))
     return _last(page)
 
 
@@ -81,29 +81,23 @@ def test_sim_page_draws_the_robot_and_the_wave_button_changes_the_gait(browser_c
         page, errors = _open(browser_context, srv.url, requests)
         assert page.evaluate("window.hexcpg.hello.backend").startswith("MuJoCo")
         page.click("#walk")
-        page.wait_for_function("window.hexcpg.frames > 20", timeout=10_000)
+        page.wait_for_function("() => window.hexcpg.frames > 20", timeout=10_000)
         # telemetry: the frames that reach the page over 2 s of its own clock
         frames, ms = page.evaluate(
             """() => new Promise((done) => { const f0 = window.hexcpg.frames, t0 = performance.now();
                  setTimeout(() => done([window.hexcpg.frames - f0, performance.now() - t0]), 2000); })"""
         )
         assert frames / (ms / 1e3) >= TELEMETRY_MIN_HZ, (frames, ms)
-        # the 3D canvas is drawn: many pixels differ from its background, the body's orange among them
-        px = page.evaluate(
-            """() => { const c = document.getElementById('robot'), g = c.getContext('2d');
-                 const d = g.getImageData(0, 0, c.width, c.height).data; let off = 0, orange = 0;
-                 for (let i = 0; i < d.length; i += 4) {
-                   if (Math.abs(d[i] - 0x20) + Math.abs(d[i+1] - 0x26) + Math.abs(d[i+2] - 0x2c) > 30) off++;
-                   if (d[i] > 200 && d[i+1] > 100 && d[i+1] < 190 && d[i+2] < 80) orange++; }
-                 return [off / (d.length / 4), orange]; }"""
-        )
-        assert px[0] > 0.01 and px[1] > 50, px
+        # the 3D view is drawn (tests/test_serve_view3d.py has the rest): the body's orange among its pixels
+        page.wait_for_function("() => window.hexcpg.view3d.drawnT !== null", timeout=20_000)
+        page.wait_for_timeout(300)  # shown
+        assert orange_px(shown_pixels(page)) > ORANGE_MIN_PX
         # two tripod cycles, then the duty factors of MuJoCo's true contacts over the last cycle
         _wait_sim_time(page, 2 * tripod.period_s)
         before = np.mean(list(_last(page)["live"]["duty"].values()))
         t_click = _last(page)["t"]
         page.click("#gait-wave")
-        page.wait_for_function("window.hexcpg.last.gait === 'wave'", timeout=int(1e3 * (2 * tripod.period_s + 5)))
+        page.wait_for_function("() => window.hexcpg.last.gait === 'wave'", timeout=int(1e3 * (2 * tripod.period_s + 5)))
         t_wave = _last(page)["t"]
         assert t_wave - t_click <= tripod.period_s + 0.05  # within one cycle (one frame = 20 ms of slack)
         after_frame = _wait_sim_time(page, 2 * wave.period_s)
@@ -119,14 +113,10 @@ def test_sim_page_draws_the_robot_and_the_wave_button_changes_the_gait(browser_c
         page.close()
 
 
-CANVAS_PIXELS = """() => { const c = document.getElementById('robot'), g = c.getContext('2d');
-     const d = g.getImageData(0, 0, c.width, c.height).data; let off = 0, orange = 0, down = 0;
-     for (let i = 0; i < d.length; i += 4) {
-       if (Math.abs(d[i] - 0x20) + Math.abs(d[i+1] - 0x26) + Math.abs(d[i+2] - 0x2c) > 30) off++;
-       if (d[i] > 200 && d[i+1] > 100 && d[i+1] < 190 && d[i+2] < 80) orange++;
-       if (d[i] === 0x3d && d[i+1] === 0xdc && d[i+2] === 0x5a) down++; }
-     return {off: off / (d.length / 4), orange: orange, down: down}; }"""
-FOOT_DOT_PX = 100  # a foot down is a filled disc of radius 7 px (about 154 px), partly hidden by its leg
+ORANGE_MIN_PX = 400  # the 3D view's body box (#ffa500) at the start camera: thousands of pixels
+# a foot down's ring (12-22 mm radius) covers ~300 px at the start camera; drawn at software GL's
+# half resolution, its blurred edges leave about a fifth in its exact colour (59 a ring found)
+FOOT_RING_PX = 30
 
 
 def test_three_joint_robot_page_draws_its_feet(browser_context):
@@ -137,15 +127,26 @@ def test_three_joint_robot_page_draws_its_feet(browser_context):
     assert robot.n_joints == 3
     with serving("--dry-run", "--robot", "phantomx-ax12a") as srv:
         page, errors = _open(browser_context, srv.url)
+        page.wait_for_function("() => window.hexcpg.view3d.ready", timeout=30_000)  # its shaders built
         page.click("#walk")
-        page.wait_for_function("window.hexcpg.frames > 20", timeout=10_000)
+        page.wait_for_function("() => window.hexcpg.frames > 20", timeout=10_000)
         page.wait_for_timeout(200)  # a drawn animation frame after the last
         last = _last(page)
         assert [len(leg) for leg in last["legs"]] == [robot.n_joints + 1] * 6
-        px = page.evaluate(CANVAS_PIXELS)
-        assert px["off"] > 0.01 and px["orange"] > 50, px
-        # a green disc for every foot down (tripod: at least 3), so the feet were drawn at the legs' ends
-        assert px["down"] >= FOOT_DOT_PX * sum(last["contact"]) and sum(last["contact"]) >= 3, (px, last["contact"])
+        page.click("#stop")  # the view then holds the last frame, which the checks below compare with
+        page.wait_for_function("() => window.hexcpg.walking === false", timeout=15_000)
+        last = _last(page)
+        page.wait_for_function(f"() => window.hexcpg.view3d.drawnT >= {last['t']}", timeout=30_000)  # drawn
+        px = shown_pixels(page)
+        for _ in range(20):  # and shown: the compositor takes the worker's render a moment later
+            if orange_px(px) > ORANGE_MIN_PX:
+                break
+            page.wait_for_timeout(200)
+            px = shown_pixels(page)
+        assert orange_px(px) > ORANGE_MIN_PX, orange_px(px)
+        # a green ring for every foot down (tripod: at least 3), so the feet were drawn at the legs' ends
+        down = sum(last["contact"])
+        assert foot_down_px(px) >= FOOT_RING_PX * down and down >= 3, (foot_down_px(px), last["contact"])
         caption = page.text_content("#loads-caption")
         stall = servo_model(robot.servo_models[0]).stall_torque_nm
         assert f"joints 1-{robot.n_joints} per leg" in caption and f"{stall:g} N m" in caption, caption
@@ -198,7 +199,7 @@ def test_stop_button_and_closed_page_bring_the_servos_to_the_stand(browser_conte
         box = page.locator("#stop").bounding_box()  # found first: Playwright's checks are not the user's
         acts.append(time.monotonic())
         page.mouse.click(box["x"] + box["width"] / 2, box["y"] + box["height"] / 2)
-        page.wait_for_function("window.hexcpg.summary !== null", timeout=15_000)
+        page.wait_for_function("() => window.hexcpg.summary !== null", timeout=15_000)
         assert errors == []
         walk2 = time.monotonic()
         page.evaluate("window.hexcpg.summary = null")
@@ -210,7 +211,7 @@ def test_stop_button_and_closed_page_bring_the_servos_to_the_stand(browser_conte
         # machine's CPU just as the server sees the close, so it opens once the stop is done
         time.sleep(1.5)
         page2, _ = _open(browser_context, srv.url)  # wait here for the walk to end
-        page2.wait_for_function("window.hexcpg.walking === false", timeout=15_000)
+        page2.wait_for_function("() => window.hexcpg.walking === false", timeout=15_000)
         page2.close()
         result = srv.finish()
     walks = result["walks"]
@@ -237,11 +238,11 @@ def test_token_required_off_loopback(browser_context):
             assert e.value.code == 403
         assert urllib.request.urlopen(f"{local}?token={token}", timeout=5).status == 200
         page, errors = _open(browser_context, f"{local}?token={token}&echo=0")
-        page.wait_for_function("window.hexcpg.connected === true", timeout=10_000)
+        page.wait_for_function("() => window.hexcpg.connected === true", timeout=10_000)
         # once loaded, the token is out of the address bar (replaced, not a new history entry)
         assert "token" not in page.url and page.url.endswith("/?echo=0"), page.url
         page.reload()  # the cookie carries it now
-        page.wait_for_function("window.hexcpg && window.hexcpg.connected === true", timeout=10_000)
+        page.wait_for_function("() => window.hexcpg && window.hexcpg.connected === true", timeout=10_000)
         assert errors == []
         page.close()
         import websockets.sync.client as wsc
@@ -267,7 +268,7 @@ def test_replay_shows_the_csv_values_at_chosen_times(browser_context, tmp_path):
                 f"() => {{ const s = document.getElementById('slider'); s.value = {t};"
                 " s.dispatchEvent(new Event('input')); }"
             )
-            page.wait_for_function(f"window.hexcpg.last && Math.abs(window.hexcpg.last.t - {t}) < 0.011")
+            page.wait_for_function(f"() => window.hexcpg.last && Math.abs(window.hexcpg.last.t - {t}) < 0.011")
             row = rows[int(np.searchsorted(times, t, side="right")) - 1]
             assert page.text_content("#gait") == row["gait"]
             shown = {
@@ -299,30 +300,30 @@ def test_a_second_page_watches_and_takes_control_only_by_its_button(browser_cont
         assert second.is_visible("#take-control") and second.is_disabled("#walk")
         assert second.is_disabled("#gait-wave") and second.is_disabled("#heading")
         first.click("#walk")
-        second.wait_for_function("window.hexcpg.frames > 10", timeout=10_000)  # it sees the walk
+        second.wait_for_function("() => window.hexcpg.frames > 10", timeout=10_000)  # it sees the walk
         # a command sent anyway is refused, and the first page's walk goes on untouched
         second.evaluate("window.hexcpg.send({gait: 'wave'})")
-        second.wait_for_function("window.hexcpg.errors.length > 0", timeout=10_000)
+        second.wait_for_function("() => window.hexcpg.errors.length > 0", timeout=10_000)
         assert "another page" in second.evaluate("window.hexcpg.errors[0]")
         first.wait_for_timeout(300)
         assert first.evaluate("window.hexcpg.walking"), first.evaluate("window.hexcpg.summary")
         assert first.evaluate("window.hexcpg.last.gait") == "tripod"
         # the explicit take-over: the first page is told it lost control
         second.click("#take-control")
-        first.wait_for_function("window.hexcpg.control.you === false", timeout=10_000)
+        first.wait_for_function("() => window.hexcpg.control.you === false", timeout=10_000)
         theirs = second.evaluate("window.hexcpg.control.page")
         assert first.text_content("#control") == f"another page (page {theirs}) controls this walk"
         notes = first.evaluate("window.hexcpg.notes")
         assert any("lost control" in n and f"page {theirs} took control" in n for n in notes), notes
         assert first.is_visible("#take-control") and first.is_disabled("#walk")
-        second.wait_for_function("window.hexcpg.control.you === true", timeout=10_000)
+        second.wait_for_function("() => window.hexcpg.control.you === true", timeout=10_000)
         assert second.text_content("#control") == "this page controls this walk"
         second.click("#gait-wave")
-        first.wait_for_function("window.hexcpg.last.gait === 'wave'", timeout=15_000)  # one walk, seen by both
+        first.wait_for_function("() => window.hexcpg.last.gait === 'wave'", timeout=15_000)  # one walk, seen by both
         assert second.evaluate("window.hexcpg.acks") == 1
         second.click("#stop")
-        second.wait_for_function("window.hexcpg.summary !== null", timeout=15_000)
-        first.wait_for_function("window.hexcpg.walking === false", timeout=15_000)
+        second.wait_for_function("() => window.hexcpg.summary !== null", timeout=15_000)
+        first.wait_for_function("() => window.hexcpg.walking === false", timeout=15_000)
         # a page of another site cannot frame the dashboard
         framer = browser_context.new_page()
         framer.set_content(f'<iframe id="f" src="{srv.url}" width="400" height="300"></iframe>')

@@ -29,7 +29,9 @@ Every request must name this server in its ``Host`` (the bound address, ``localh
 from a page of one of those origins if it says where it comes from (``Origin``, HTTP 403),
 and carry the token when one is set (``?token=`` once, then a same-site cookie; HTTP 403).
 Every HTTP response forbids framing (``frame-ancestors 'none'``, ``X-Frame-Options``) and
-referrers.
+referrers; the page's own policy (:data:`PAGE_CSP`) lets it load scripts, styles and data
+from this server only, without eval. ``GET /robot.urdf`` is the export's URDF, which the
+page's 3D view draws (:mod:`.robot_model`).
 """
 
 from __future__ import annotations
@@ -54,6 +56,7 @@ from starlette.websockets import WebSocket, WebSocketDisconnect
 
 from ..errors import HexcpgError
 from ..locomotion.config import Command
+from .robot_model import RobotUrdf
 
 if TYPE_CHECKING:
     from .session import Session
@@ -70,6 +73,12 @@ SECURITY_HEADERS = (
     (b"x-content-type-options", b"nosniff"),
 )
 FRAME_ANCESTORS = b"frame-ancestors 'none'"
+# the page's own policy: scripts (module or classic), styles, workers, fetches and the WebSocket
+# from this server only ('self'; CSP 3 counts ws:// of the same host), no eval, no inline script
+PAGE_CSP = (
+    "default-src 'self'; script-src 'self'; style-src 'self'; img-src 'self' data:; connect-src 'self'; "
+    "worker-src 'self'; object-src 'none'; base-uri 'none'; form-action 'none'"
+)
 
 Scope = MutableMapping[str, Any]
 Message = MutableMapping[str, Any]
@@ -338,7 +347,8 @@ def build_app(session: Session, token: str | None, hosts: Collection[str]) -> AS
     numbers = itertools.count(1)  # each WebSocket's number: its page
 
     async def index(request: Any) -> Response:
-        return FileResponse(STATIC / "index.html", headers={"Cache-Control": "no-store"})
+        headers = {"Cache-Control": "no-store", "Content-Security-Policy": PAGE_CSP}
+        return FileResponse(STATIC / "index.html", headers=headers)
 
     async def ws(websocket: WebSocket) -> None:
         clients.loop = asyncio.get_running_loop()
@@ -386,6 +396,7 @@ def build_app(session: Session, token: str | None, hosts: Collection[str]) -> AS
 
     routes = [
         Route("/", index),
+        Route("/robot.urdf", RobotUrdf(session.robot).response),  # the 3D view's robot
         WebSocketRoute("/ws", ws),
         Mount("/static", app=StaticFiles(directory=STATIC), name="static"),
     ]

@@ -8,10 +8,11 @@ A frame is a JSON-able dict (SI units, radians, body frame; legs L1 L2 L3 R3 R2 
     rpy        (3,) rad or null              margin     m, static stability margin
     heading, yaw_rate                        load       (6, n) N m or null (n joints per leg)
     legs       (6, n + 1, 3) m: each leg's mount and the origins of its frames 1..n (the foot last)
+    q          (6, n) rad: the joint angles (the URDF's ``{leg}_j{k}``, DH theta), commanded
     support    (n, 2) m: the support polygon of the feet down, counter-clockwise
 
-The browser draws the robot from ``legs`` (hexcpg's own DH kinematics, computed here), so
-the page needs no model of the robot.
+The browser's 3D view turns the joints of the export's URDF (``GET /robot.urdf``) by ``q``;
+``legs`` (hexcpg's own DH kinematics, computed here) put its feet and the floor.
 """
 
 from __future__ import annotations
@@ -80,5 +81,6 @@ def make_frame(
         "yaw_rate": _num(yaw_rate_rad_s),
         "load": _arr(load, 4),
         "legs": _arr(pts, 4),
+        "q": _arr(np.asarray(q, dtype=float)[:, : robot.n_joints]),
         "support": _arr(hull, 4),
     }

@@ -1,5 +1,6 @@
-// hexcpg dashboard: one WebSocket, plain <canvas> drawing, no library, nothing fetched from elsewhere.
-// The server computes every point (hexcpg's kinematics); this file only draws and sends commands.
+// hexcpg dashboard: one WebSocket, plain <canvas> plots, nothing fetched from elsewhere; the 3D
+// view is view3d.js (three.js). The server computes every point (hexcpg's kinematics); this file
+// only draws and sends commands.
 "use strict";
 (function () {
   const LEGS = ["L1", "L2", "L3", "R3", "R2", "R1"];
@@ -150,6 +151,7 @@
     if (echo) ws.send(JSON.stringify({ echo: f.ts }));
     push(f);
     show(f);
+    if (state.view3d && state.view3d.frame) state.view3d.frame(f);
     if (f.live) showLive(f.live);
   }
 
@@ -162,6 +164,7 @@
     }));
     $("slider-t").textContent = f.t.toFixed(2);
     show(f);
+    if (state.view3d && state.view3d.frame) state.view3d.frame(f);
   }
 
   const fmt = (v, d) => (v === null || v === undefined ? "-" : v.toFixed(d));
@@ -222,83 +225,12 @@
   function drawAll() {
     const f = state.last;
     if (!f) return;
-    drawRobot(f);
     drawLines($("cpg"), state.hist.map((h) => h.y), COLORS, null);
     drawGait($("gaitdiag"));
     drawLines($("rpy"), state.hist.map((h) => (h.rpy ? h.rpy.map((v) => v * 180 / Math.PI) : [null, null, null])),
       ["#d62728", "#2ca02c", "#1f77b4"], ["roll", "pitch", "yaw"]);
     drawLines($("margin"), state.hist.map((h) => [h.margin === null ? null : 1e3 * h.margin]), ["#333"], null);
     drawLoads($("loads"), f.load);
-  }
-
-  const view = { az: -0.6, el: 0.45, dragging: false, x: 0, y: 0 };
-  const robotCanvas = $("robot");
-  robotCanvas.onmousedown = (e) => { view.dragging = true; view.x = e.clientX; view.y = e.clientY; };
-  window.onmouseup = () => { view.dragging = false; };
-  window.onmousemove = (e) => {
-    if (!view.dragging) return;
-    view.az += (e.clientX - view.x) * 0.01;
-    view.el = Math.max(0.05, Math.min(1.5, view.el + (e.clientY - view.y) * 0.01));
-    view.x = e.clientX; view.y = e.clientY;
-    requestDraw();
-  };
-
-  function rotRP(p, rpy) {
-    if (!rpy) return p;
-    const [r, pt] = rpy;
-    const cr = Math.cos(r), sr = Math.sin(r), cp = Math.cos(pt), sp = Math.sin(pt);
-    const y1 = cr * p[1] - sr * p[2], z1 = sr * p[1] + cr * p[2];
-    return [cp * p[0] + sp * z1, y1, -sp * p[0] + cp * z1];
-  }
-
-  function drawRobot(f) {
-    const c = robotCanvas, g = c.getContext("2d");
-    const W = c.width, H = c.height;
-    g.fillStyle = "#20262c";
-    g.fillRect(0, 0, W, H);
-    const pts = f.legs.map((leg) => leg.map((p) => rotRP(p, f.rpy)));
-    let ground = Infinity;
-    const footOf = (leg) => leg[leg.length - 1];  // the frames' last origin: 3 or 4 joints per leg
-    pts.forEach((leg, i) => { if (f.contact[i]) ground = Math.min(ground, footOf(leg)[2]); });
-    if (!Number.isFinite(ground)) pts.forEach((leg) => { ground = Math.min(ground, footOf(leg)[2]); });
-    const ca = Math.cos(view.az), sa = Math.sin(view.az), ce = Math.cos(view.el), se = Math.sin(view.el);
-    const dist = 0.9, focal = 700;
-    const proj = (p) => {
-      const x = ca * p[0] + sa * p[1], y = -sa * p[0] + ca * p[1], z = p[2] - ground - 0.05;
-      const depth = ce * x + se * z + dist;      // distance along the view axis
-      const u = y, v = -se * x + ce * z;         // screen axes
-      return [W / 2 - focal * u / depth, H * 0.55 - focal * v / depth];
-    };
-    const line = (a, b) => { const p = proj(a), q = proj(b); g.moveTo(p[0], p[1]); g.lineTo(q[0], q[1]); };
-    g.strokeStyle = "#3c4650"; g.lineWidth = 1; g.beginPath();
-    for (let k = -5; k <= 5; k++) {
-      line([k * 0.06, -0.3, ground], [k * 0.06, 0.3, ground]);
-      line([-0.3, k * 0.06, ground], [0.3, k * 0.06, ground]);
-    }
-    g.stroke();
-    if (f.support && f.support.length >= 3) {
-      g.beginPath();
-      f.support.forEach((p, i) => { const q = proj([p[0], p[1], ground]); if (i) g.lineTo(q[0], q[1]); else g.moveTo(q[0], q[1]); });
-      g.closePath();
-      g.fillStyle = "rgba(80, 200, 120, 0.25)"; g.fill();
-      g.strokeStyle = "#50c878"; g.lineWidth = 2; g.stroke();
-    }
-    g.beginPath();
-    pts.forEach((leg, i) => { const q = proj(leg[0]); if (i) g.lineTo(q[0], q[1]); else g.moveTo(q[0], q[1]); });
-    g.closePath();
-    g.fillStyle = "rgba(255, 165, 0, 0.55)"; g.fill();
-    g.strokeStyle = "#ffa500"; g.lineWidth = 3; g.stroke();
-    const fwd = proj([0.12, 0, pts[0][0][2]]), mid = proj([0, 0, pts[0][0][2]]);
-    g.strokeStyle = "#fff"; g.lineWidth = 2; g.beginPath(); g.moveTo(mid[0], mid[1]); g.lineTo(fwd[0], fwd[1]); g.stroke();
-    pts.forEach((leg, i) => {
-      g.strokeStyle = COLORS[i]; g.lineWidth = 4; g.beginPath();
-      leg.forEach((p, j) => { const q = proj(p); if (j) g.lineTo(q[0], q[1]); else g.moveTo(q[0], q[1]); });
-      g.stroke();
-      const foot = proj(footOf(leg));
-      g.beginPath(); g.arc(foot[0], foot[1], 7, 0, 2 * Math.PI);
-      if (f.contact[i]) { g.fillStyle = "#3ddc5a"; g.fill(); } else { g.strokeStyle = "#ddd"; g.lineWidth = 2; g.stroke(); }
-      g.fillStyle = "#eee"; g.font = "12px sans-serif"; g.fillText(LEGS[i], foot[0] + 9, foot[1] - 6);
-    });
   }
 
   function axes(c, t0, t1) {
