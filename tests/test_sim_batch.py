@@ -88,6 +88,19 @@ def test_a_walk_with_no_measurement_is_an_error_in_its_place():
     assert not isinstance(got[1], HexcpgError)
 
 
+def test_only_a_plain_walk_is_ticked_without_python():
+    """Controller.lean: a fresh controller of a walk with the heading hold alone (or no feedback) ticks
+    in the batch's kernel; attitude or touch feedback and a schedule need Python in the tick."""
+    from hexcpg.locomotion.config import Command, WalkConfig
+    from hexcpg.locomotion.controller import Controller
+
+    assert Controller(WalkConfig()).lean() is not None
+    assert Controller(WalkConfig(heading_hold=False)).lean() is not None
+    assert Controller(WalkConfig(attitude_control=True)).lean() is None
+    assert Controller(WalkConfig(touch_feedback=True)).lean() is None
+    assert Controller(WalkConfig(schedule=(Command(t_s=0.5, yaw_rate_rad_s=0.1),))).lean() is None
+
+
 def test_bad_threads_are_refused():
     with pytest.raises(HexcpgError, match="threads"):
         simulate_batch(MIXED[:1], threads=0)

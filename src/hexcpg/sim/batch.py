@@ -86,34 +86,14 @@ def _view(addr, dims, i, which):
 @numba.njit(cache=True)
 def _batch_tick(k, live, times, addr, dims, lay, st, imu, rec, status):
     """Tick ``k`` of every live robot (see the module's docstring); ``status`` says how it went."""
-    qadr, act, zero, res, lo, hi, base, imu_site, foot_site, touch = lay
-    n_legs, n = zero.shape
+    n_legs = lay.zero.shape[0]
     F0 = np.zeros((n_legs, 2))
     aep, pep = np.empty((n_legs, 3)), np.empty((n_legs, 3))
     rpy_true = np.empty(3)
     for i in range(live.shape[0]):
         if not live[i]:
             continue
-        qpos, force = _view(addr, dims, i, QPOS)[0], _view(addr, dims, i, FORCE)[0]
-        xmat = _view(addr, dims, i, SITE_XMAT)
-        # -- read: the servos, then the IMU (sample and hold on its grid) --
-        q_meas, load = rec.q_meas[i, k], rec.load[i, k]
-        sense_kernel(qpos, qadr, zero, res, force, act, q_meas, load, xmat, imu_site, rpy_true)
-        t_rel = times[i] - imu.t_start[i]
-        due = imu.k[i] < 0
-        if due:
-            imu.t0[i], kk = t_rel, 0
-        else:
-            kk = math.floor((t_rel - imu.t0[i] + IMU_TIME_TOL_S) * imu.rate[i])
-            due = kk > imu.k[i]
-        if due:
-            imu.k[i] = kk
-            imu_sample_kernel(
-                rpy_true, imu.bias[i], imu.noise[i, imu.drawn[i]], imu.std[i], imu.res[i], imu.steps[i], imu.reading[i]
-            )
-            imu.drawn[i] += 1
-        yaw = imu.reading[i, 2]
-        rec.imu_rpy[i, k] = imu.reading[i]
+        yaw = _read(k, i, times, addr, dims, lay, imu, rec, rpy_true)
         # -- the controller's lean tick (Controller.step without feedback but the heading hold) --
         if k == 0:
             st.yaw_ref[i] = yaw  # feedback_init: the heading the IMU reads at the start
@@ -130,38 +110,78 @@ def _batch_tick(k, live, times, addr, dims, lay, st, imu, rec, status):
         rec.q_cmd[i, k] = b.q
         # -- the command: checked, quantised, into ctrl (nothing is sent if a joint is bad) --
         ctrl = _view(addr, dims, i, CTRL)[0]
-        if command_kernel(b.q, lo, hi, zero, res, ctrl, act, st.last_command[i]) >= 0:
+        if command_kernel(b.q, lay.lo, lay.hi, lay.zero, lay.res, ctrl, lay.act, st.last_command[i]) >= 0:
             status[i] = BAD_COMMAND
             continue
-        # -- the observers: the actuators' power, then the ground truth and the fall test --
-        vel = _view(addr, dims, i, VEL)[0]
-        p = 0.0
-        for a in range(force.shape[0]):
-            p += max(force[a] * vel[a], 0.0)
-        rec.power[i, k] = p
-        truth_kernel(
-            _view(addr, dims, i, XPOS),
-            _view(addr, dims, i, XMAT),
-            _view(addr, dims, i, COM),
-            _view(addr, dims, i, SITE_XPOS),
-            _view(addr, dims, i, SENSORDATA)[0],
-            base,
-            foot_site,
-            touch,
-            k,
-            rec.base_pos[i],
-            rec.rpy[i],
-            rec.com[i],
-            rec.foot_pos[i],
-            rec.contact[i],
-        )
-        rec.t[i, k] = k * st.dt[i]
-        x, y, z = rec.base_pos[i, k, 0], rec.base_pos[i, k, 1], rec.base_pos[i, k, 2]
-        ground = (math.cos(st.slope_dir[i]) * x + math.sin(st.slope_dir[i]) * y) * math.tan(st.slope[i])
-        height = z - (ground if st.sloped[i] else 0.0)
-        tilt = math.cos(rec.rpy[i, k, 0]) * math.cos(rec.rpy[i, k, 1])
-        if height < st.fall_height[i] or tilt < st.fall_cos:
+        if _observe(k, i, addr, dims, lay, st, rec):
             status[i] = FELL
+
+
+@numba.njit(cache=True, inline="always")
+def _read(k, i, times, addr, dims, lay, imu, rec, rpy_true):
+    """Robot ``i``'s servos into its record, then its IMU (sample and hold on its grid, as
+    ImuSampler.read); returns the IMU's yaw."""
+    force = _view(addr, dims, i, FORCE)[0]
+    sense_kernel(
+        _view(addr, dims, i, QPOS)[0],
+        lay.qadr,
+        lay.zero,
+        lay.res,
+        force,
+        lay.act,
+        rec.q_meas[i, k],
+        rec.load[i, k],
+        _view(addr, dims, i, SITE_XMAT),
+        lay.imu_site,
+        rpy_true,
+    )
+    t_rel = times[i] - imu.t_start[i]
+    due = imu.k[i] < 0
+    if due:
+        imu.t0[i], kk = t_rel, 0
+    else:
+        kk = math.floor((t_rel - imu.t0[i] + IMU_TIME_TOL_S) * imu.rate[i])
+        due = kk > imu.k[i]
+    if due:
+        imu.k[i] = kk
+        noise = imu.noise[i, imu.drawn[i]]
+        imu_sample_kernel(rpy_true, imu.bias[i], noise, imu.std[i], imu.res[i], imu.steps[i], imu.reading[i])
+        imu.drawn[i] += 1
+    rec.imu_rpy[i, k] = imu.reading[i]
+    return imu.reading[i, 2]
+
+
+@numba.njit(cache=True, inline="always")
+def _observe(k, i, addr, dims, lay, st, rec):
+    """The observers of robot ``i``'s tick: the actuators' power (ActuatorWork), the ground truth
+    and the fall test (GroundTruth); True where it fell."""
+    force, vel = _view(addr, dims, i, FORCE)[0], _view(addr, dims, i, VEL)[0]
+    p = 0.0
+    for a in range(force.shape[0]):
+        p += max(force[a] * vel[a], 0.0)
+    rec.power[i, k] = p
+    truth_kernel(
+        _view(addr, dims, i, XPOS),
+        _view(addr, dims, i, XMAT),
+        _view(addr, dims, i, COM),
+        _view(addr, dims, i, SITE_XPOS),
+        _view(addr, dims, i, SENSORDATA)[0],
+        lay.base,
+        lay.foot_site,
+        lay.touch,
+        k,
+        rec.base_pos[i],
+        rec.rpy[i],
+        rec.com[i],
+        rec.foot_pos[i],
+        rec.contact[i],
+    )
+    rec.t[i, k] = k * st.dt[i]
+    x, y, z = rec.base_pos[i, k, 0], rec.base_pos[i, k, 1], rec.base_pos[i, k, 2]
+    ground = (math.cos(st.slope_dir[i]) * x + math.sin(st.slope_dir[i]) * y) * math.tan(st.slope[i])
+    height = z - (ground if st.sloped[i] else 0.0)
+    tilt = math.cos(rec.rpy[i, k, 0]) * math.cos(rec.rpy[i, k, 1])
+    return height < st.fall_height[i] or tilt < st.fall_cos
 
 
 @numba.njit(cache=True, inline="always")
@@ -225,8 +245,8 @@ class _Layout(NamedTuple):
 
 
 # The fields of the controllers' buffers and constants, stacked over the batch (leading axis N).
-_BUFFER_FIELDS = TickBuffers._fields
-_CONST_FIELDS = TickConstants._fields
+_BUFFER_FIELDS = tuple(TickBuffers.__annotations__)
+_CONST_FIELDS = tuple(TickConstants.__annotations__)
 
 
 class _State(NamedTuple):
