@@ -11,6 +11,7 @@ import signal
 import socket
 import subprocess
 import sys
+import threading
 import tomllib
 from pathlib import Path
 
@@ -21,9 +22,9 @@ from bringup_helpers import owner_pose
 from hexcpg.robots import resolve_robot
 from hexcpg.servos import servo_model
 
-pytestmark = pytest.mark.wallclock  # subprocesses, a real-time emulator and twin
 LATENCY_MS = "8"  # the CLI default: two loaded cores run the emulator and the client processes
 PROMPT_END = b"press Enter: "
+CALIBRATE_TIMEOUT_S = 180.0  # 42-54 prompts, each a hand move and a few reads: ~20 s here at load 10
 
 
 def _hexcpg(*argv, **kw):
@@ -49,6 +50,8 @@ def _calibrate(robot_name, device, hands, out, q_ref):
         "--latency-ms", LATENCY_MS, "--json",
         stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
     )  # fmt: skip
+    watchdog = threading.Timer(CALIBRATE_TIMEOUT_S, p.kill)  # a prompt misread must fail, not hang
+    watchdog.start()
     chan = socket.socket(socket.AF_UNIX)
     chan.connect(str(hands))
     replies = chan.makefile("r")
@@ -66,6 +69,7 @@ def _calibrate(robot_name, device, hands, out, q_ref):
             p.stdin.flush()
             buf, prompts = b"", prompts + 1
     out_text, _ = p.communicate(timeout=60)
+    watchdog.cancel()
     chan.close()
     assert p.returncode == 0, buf.decode()[-500:]
     return json.loads(out_text), prompts
@@ -113,6 +117,8 @@ def _path(tmp_path, robot_name, protocol, model):
     return truth_file, tmp_path / "mine.toml"
 
 
+# wall clock: hexcpg emulate (real time) in its own process, scan's 10 s goal, and the twin's walk
+@pytest.mark.wallclock
 def test_ax12a_robot_from_the_box_to_the_twin(tmp_path):
     truth, mine = _path(tmp_path, "thesis-hexapod", "1", "AX-12A")
     check = subprocess.run(
@@ -124,6 +130,8 @@ def test_ax12a_robot_from_the_box_to_the_twin(tmp_path):
     assert check.returncode == 0, (verdict, check.stderr[-1500:])
 
 
+# wall clock: hexcpg emulate (real time) in its own process, and scan's 10 s goal
+@pytest.mark.wallclock
 def test_xl430_robot_from_the_box_to_the_stand(tmp_path):
     """Protocol 2.0: the twin serves AX-12A robots only, so the path ends at calibrate's stand check."""
     _path(tmp_path, "xl430-hexapod", "2", "XL430-W250")

@@ -20,8 +20,6 @@ from hexcpg.locomotion.config import LIMITS, WalkConfig
 from hexcpg.locomotion.controller import Controller
 from hexcpg.robot import load_robot
 
-pytestmark = pytest.mark.wallclock  # a browser and a real-time server
-
 # A standard-mapping gamepad the test holds: window.__pad's axes and buttons are the sticks and
 # buttons (the dead-man is button 4); connected until the test says otherwise.
 GAMEPAD_STUB = """
@@ -74,6 +72,8 @@ def _applied(page, key, value, timeout_ms=15_000):
     )
 
 
+# wall clock: a browser, and the page's heartbeat to a paced server
+@pytest.mark.wallclock
 def test_keys_change_heading_stroke_and_yaw_rate_within_the_limits(browser_context):
     with serving("--dry-run", "--gait", "tripod") as srv:
         page, errors = _open(browser_context, srv.url)
@@ -112,6 +112,8 @@ def test_keys_change_heading_stroke_and_yaw_rate_within_the_limits(browser_conte
     assert srv.result["walks"][-1]["run"]["ending"] == "stand"
 
 
+# wall clock: a browser, and the stand within 100 ms of the release on the machine's clock
+@pytest.mark.wallclock
 def test_gamepad_drives_while_its_dead_man_is_held_and_stops_at_the_stand_on_release(browser_context):
     robot = load_robot()
     ids = [int(i) for i in robot.servo_id.ravel()]
@@ -148,6 +150,8 @@ def test_gamepad_drives_while_its_dead_man_is_held_and_stops_at_the_stand_on_rel
     assert 0.0 <= reached - act <= STOP_WITHIN_S, reached - act
 
 
+# wall clock: a browser, and the page's heartbeat to a paced server
+@pytest.mark.wallclock
 def test_losing_the_gamepad_or_the_page_focus_stops_the_walk(browser_context):
     with serving("--dry-run", "--gait", "tripod") as srv:
         page, errors = _open(browser_context, srv.url)
