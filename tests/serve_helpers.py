@@ -42,6 +42,19 @@ def shown_pixels(page, selector: str = "#robot"):
     return iio.imread(page.locator(selector).screenshot(animations="disabled"))[..., :3]
 
 
+def shown_once(page, check, timeout_s: float = 10.0, selector: str = "#robot"):
+    """What the page shows of ``selector`` once ``check(pixels)`` holds (the compositor shows the
+    3D view's worker's render a moment after it is drawn), or the last look after ``timeout_s``."""
+    import time
+
+    end = time.monotonic() + timeout_s
+    px = shown_pixels(page, selector)
+    while not check(px) and time.monotonic() < end:
+        page.wait_for_timeout(200)
+        px = shown_pixels(page, selector)
+    return px
+
+
 def orange_px(px) -> int:
     """The pixels of the robot's body colour (#ffa500, lit: its faces from bright to brown-orange)."""
     r, g, b = (px[..., k].astype(int) for k in range(3))

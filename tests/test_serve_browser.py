@@ -16,7 +16,7 @@ import urllib.request
 import numpy as np
 import playwright.sync_api as playwright_sync  # a test dependency: these safety tests never skip
 import pytest
-from serve_helpers import CHROMIUM_ARGS, chromium_path, foot_down_px, orange_px, serving, shown_pixels
+from serve_helpers import CHROMIUM_ARGS, chromium_path, foot_down_px, orange_px, serving, shown_once
 
 from hexcpg.ax12a import ServoMap
 from hexcpg.hardware.emulator import AX12Emulator, KinematicPlant
@@ -90,8 +90,8 @@ def test_sim_page_draws_the_robot_and_the_wave_button_changes_the_gait(browser_c
         assert frames / (ms / 1e3) >= TELEMETRY_MIN_HZ, (frames, ms)
         # the 3D view is drawn (tests/test_serve_view3d.py has the rest): the body's orange among its pixels
         page.wait_for_function("() => window.hexcpg.view3d.drawnT !== null", timeout=20_000)
-        page.wait_for_timeout(300)  # shown
-        assert orange_px(shown_pixels(page)) > ORANGE_MIN_PX
+        px = shown_once(page, lambda px: orange_px(px) > ORANGE_MIN_PX)
+        assert orange_px(px) > ORANGE_MIN_PX, orange_px(px)
         # two tripod cycles, then the duty factors of MuJoCo's true contacts over the last cycle
         _wait_sim_time(page, 2 * tripod.period_s)
         before = np.mean(list(_last(page)["live"]["duty"].values()))
@@ -137,12 +137,7 @@ def test_three_joint_robot_page_draws_its_feet(browser_context):
         page.wait_for_function("() => window.hexcpg.walking === false", timeout=15_000)
         last = _last(page)
         page.wait_for_function(f"() => window.hexcpg.view3d.drawnT >= {last['t']}", timeout=30_000)  # drawn
-        px = shown_pixels(page)
-        for _ in range(20):  # and shown: the compositor takes the worker's render a moment later
-            if orange_px(px) > ORANGE_MIN_PX:
-                break
-            page.wait_for_timeout(200)
-            px = shown_pixels(page)
+        px = shown_once(page, lambda px: orange_px(px) > ORANGE_MIN_PX)
         assert orange_px(px) > ORANGE_MIN_PX, orange_px(px)
         # a green ring for every foot down (tripod: at least 3), so the feet were drawn at the legs' ends
         down = sum(last["contact"])

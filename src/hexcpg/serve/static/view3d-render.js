@@ -14,7 +14,7 @@ const PATH_POINTS = 4000;  // the path's last points, one each PATH_STEP_M: 40 m
 const FLOOR_Z_M = 0.001;  // polygon, rings and path just above the floor (no z-fighting)
 const SHADOW_HALF_M = 0.45;  // the shadow camera's half width around the robot
 const MIN_FRAME_MS = 33;  // at most ~30 renders a second (frames come at 50 Hz)
-const SOFTWARE_FRAME_MS = 100;  // at most 10 in software GL (~30-200 ms of CPU each, on 2 cores)
+const SOFTWARE_FRAME_MS = 200;  // at most 5 in software GL: each costs the CPU ~20-200 ms (2 cores, loaded)
 
 // -- the scene: floor, light and shadows, support polygon, contacts, path ---------------------
 // A software renderer (SwiftShader, llvmpipe: no GPU) draws every pixel on the CPU that the
