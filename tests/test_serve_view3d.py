@@ -18,7 +18,7 @@ import playwright.sync_api as playwright_sync  # a test dependency: never skippe
 import pytest
 from serve_helpers import CHROMIUM_ARGS, chromium_path, orange_px, shown_pixels
 
-from hexcpg.export.urdf import urdf_robot
+from hexcpg.export.urdf import urdf_robot, urdf_xml
 from hexcpg.io.dryrun import DryRunBackend
 from hexcpg.locomotion.config import WalkConfig
 from hexcpg.locomotion.controller import Controller
@@ -74,7 +74,7 @@ def test_robot_urdf_is_the_exports_and_guarded_and_the_page_allows_only_its_own_
         robot = session.robot
         status, headers, body = _get(port, "/robot.urdf")
         assert status == 200 and headers["content-type"].startswith("application/xml")
-        assert body == urdf_robot(robot).write_xml_string()
+        assert body == urdf_xml(robot).encode()  # the file export_urdf writes
         assert _get(port, "/robot.urdf", host=f"evil.example:{port}")[0] == 421  # the same Host check
         status, headers, _ = _get(port, "/")
         csp = [d.strip() for d in headers["content-security-policy"].split(";")]

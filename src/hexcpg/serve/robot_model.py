@@ -31,10 +31,9 @@ class RobotUrdf:
         """The export's URDF as bytes (a HexcpgError without yourdfpy, the ``export`` extra)."""
         with self._lock:
             if self._xml is None:
-                from ..export.urdf import urdf_robot
+                from ..export.urdf import urdf_xml
 
-                text = urdf_robot(self.robot).write_xml_string()
-                self._xml = text if isinstance(text, bytes) else text.encode()
+                self._xml = urdf_xml(self.robot).encode()  # what export_urdf writes, ros2_control and all
             return self._xml
 
     def response(self, request: Request) -> Response:
