@@ -23,7 +23,7 @@ from hexcpg.io.dryrun import DryRunBackend
 from hexcpg.locomotion.config import WalkConfig
 from hexcpg.locomotion.controller import Controller
 from hexcpg.robot import load_robot
-from hexcpg.robots import SHIPPED_ROBOTS
+from hexcpg.robots import DEFAULT_ROBOT, SHIPPED_ROBOTS
 from hexcpg.serve.server import DashboardServer, bind
 from hexcpg.serve.session import LiveBackend, Session
 
@@ -182,9 +182,26 @@ def _drag(page, dx: float, dy: float) -> None:
     page.mouse.up()
 
 
+def _orbit_and_zoom(page, stood: np.ndarray) -> None:
+    """Standing and untouched the picture holds; a drag orbits it, the wheel zooms."""
+    page.wait_for_timeout(300)
+    still = shown_pixels(page)
+    assert changed_share(stood, still) <= STILL_SHARE, changed_share(stood, still)
+    n = page.evaluate("window.hexcpg.view3d.renders")
+    _drag(page, 120, 30)
+    _rendered_since(page, n)
+    orbited = _shown_after(page, still)
+    assert changed_share(still, orbited) > MOVED_SHARE, changed_share(still, orbited)
+    n = page.evaluate("window.hexcpg.view3d.renders")
+    page.mouse.wheel(0, 400)
+    _rendered_since(page, n)
+    zoomed = _shown_after(page, orbited)
+    assert changed_share(orbited, zoomed) > MOVED_SHARE and orange_px(zoomed) < orange_px(orbited)
+
+
 @BROWSER
 @pytest.mark.parametrize("name", list(SHIPPED_ROBOTS))
-def test_the_3d_view_draws_each_shipped_robot_from_its_urdf_walks_and_orbits(browser, name):
+def test_the_3d_view_draws_each_shipped_robot_from_its_urdf_as_it_walks_and_orbits_one(browser, name):
     from hexcpg.robots import resolve_robot
 
     robot = resolve_robot(name)
@@ -202,20 +219,8 @@ def test_the_3d_view_draws_each_shipped_robot_from_its_urdf_walks_and_orbits(bro
         stood = _still(page)
         assert orange_px(stood) > ORANGE_MIN_PX, orange_px(stood)
         assert _feet_error_m(page) < FEET_TOL_M  # the URDF's feet, posed by q, are the frame's feet
-        # the camera: standing and untouched the picture holds; a drag orbits it, the wheel zooms out
-        page.wait_for_timeout(300)
-        still = shown_pixels(page)
-        assert changed_share(stood, still) <= STILL_SHARE, changed_share(stood, still)
-        n = page.evaluate("window.hexcpg.view3d.renders")
-        _drag(page, 120, 30)
-        _rendered_since(page, n)
-        orbited = _shown_after(page, still)
-        assert changed_share(still, orbited) > MOVED_SHARE, changed_share(still, orbited)
-        n = page.evaluate("window.hexcpg.view3d.renders")
-        page.mouse.wheel(0, 400)
-        _rendered_since(page, n)
-        zoomed = _shown_after(page, orbited)
-        assert changed_share(orbited, zoomed) > MOVED_SHARE and orange_px(zoomed) < orange_px(orbited)
+        if name == DEFAULT_ROBOT:  # the camera is the page's, the same for every robot
+            _orbit_and_zoom(page, stood)
         assert errors == [], errors
         page.close()
 
