@@ -85,6 +85,9 @@ def test_attitude_control_without_an_imu_is_refused(capsys):
         assert len(err.splitlines()) == 1 and "--attitude-control" in err and "IMU" in err, err
 
 
+# under load 10-16 (a shared machine) its Ctrl-C took over 60 s to end the map, in the parallel part
+# and alone: run alone, after the parallel part, until that is understood
+@pytest.mark.wallclock
 def test_a_closed_pipe_and_ctrl_c_end_without_a_traceback():
     import signal
 
@@ -102,9 +105,10 @@ def test_a_closed_pipe_and_ctrl_c_end_without_a_traceback():
         stderr=subprocess.PIPE,
         text=True,
     )
-    # Ctrl-C once the map's progress bar shows (its imports done), however long a loaded machine takes
+    # Ctrl-C once the map's progress bar has counted a step (its imports and its kernel's compilation
+    # done, the map under way), however long a loaded machine takes
     start = ""
-    while "oscillation map" not in start:
+    while not re.search(r" [1-9][0-9]*/100 ", start):
         c = p.stderr.read(1)
         assert c, (p.wait(60), start)  # it ended before its progress bar showed
         start += c

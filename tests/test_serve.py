@@ -292,6 +292,8 @@ def test_each_walk_writes_its_own_log(tmp_path):
         assert len(load_log(tmp_path / name).t) == 50
 
 
+# in the parallel part under load 10-16, serve took over 40 s to end on its SIGINT: run alone, after it
+@pytest.mark.wallclock
 @pytest.mark.parametrize("sig", ["SIGINT", "SIGTERM", "SIGHUP"])
 def test_a_signal_ends_serve_after_its_summary_with_128_plus_its_number(sig):
     # issue 11: the rule of every command that runs the loop (docs/safety.md): 130 / 143 / 129
