@@ -85,8 +85,13 @@
     ev.preventDefault();
     set(k[0], current(k[0]) + k[1] * KEY_STEP[k[0]]);
   });
-  window.addEventListener("blur", () => stop("page focus lost"));
-  document.addEventListener("visibilitychange", () => { if (document.hidden) stop("page hidden"); });
+  // a page being closed or left fires pagehide before it turns hidden: its lost connection stops
+  // the walk at the stand, and the server records that as its reason, not a stop from this page
+  let unloading = false;
+  window.addEventListener("pagehide", () => { unloading = true; });
+  window.addEventListener("pageshow", () => { unloading = false; });
+  window.addEventListener("blur", () => { if (!unloading) stop("page focus lost"); });
+  document.addEventListener("visibilitychange", () => { if (document.hidden && !unloading) stop("page hidden"); });
 
   function axis(pad, i) {
     const v = pad.axes[i] || 0;
