@@ -18,7 +18,7 @@ from hexcpg.servos import servo_model
 SEED = 3
 # In process, the SDK's reply loop and the emulator thread share one GIL: 5 ms of latency each
 # way leaves a reply 12.5 ms (the GIL switches every 5 ms; on a loaded machine 1 ms missed one).
-LATENCY_MS = 5.0
+LATENCY_MS = 15.0  # in process under xdist: the SDK and the emulator share a GIL and two busy cores
 SCAN_GOAL_S = 10.0  # issue 25: a one-protocol scan of all baud rates at IDs 0-30
 
 

@@ -148,7 +148,7 @@ def test_serve_walks_a_three_joint_robot_in_mujoco_and_measures_it(tmp_path):
     sim, terrain = scene(robot, SimConfig(walk=cfg))
     backend = LiveBackend(sim)
     backend.start(controller.q_stand)
-    session = Session(robot=robot, config=cfg, backend=backend, log=tmp_path / "run.csv")
+    session = Session(robot=robot, config=cfg, backend=backend, logs=(tmp_path / "run.csv",))
     session.sim, session.terrain = sim, terrain
     session.start_walk()
     session._thread.join(60)

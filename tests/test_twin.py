@@ -68,8 +68,11 @@ def twin_check_alone(*argv):
     return p.returncode, json.loads(p.stdout)
 
 
+# The tripod only: a gait is the CPG's weights, which the bus never sees; the wave and the
+# quadruped walk in MuJoCo in tests/test_sim_walk.py, and the quadruped on the twin in the
+# transition test below. Each twin walk is 20 s of real time on a 2-core CI machine.
 @pytest.mark.no_cover
-@pytest.mark.parametrize("gait", ["tripod", "quadruped", "wave"])
+@pytest.mark.parametrize("gait", ["tripod"])
 def test_every_gait_on_the_twin(untraced, gait):
     rc, d = twin_check_alone("--gait", gait, "--attitude-control", "--duration", "20")
     twin, v = d["twin"], d["verdict"]
@@ -109,8 +112,9 @@ def test_the_twin_with_corrupted_packets_still_walks(untraced):
     assert d["twin"]["heading_drift_deg_per_m"] <= 2.0
 
 
-def test_twin_check_reports_the_robot_the_twin_and_the_simulation(capsys, tmp_path):
-    # a short check, traced: what it reports, whatever the verdict of 3 s under a tracer
+@pytest.mark.no_cover
+def test_twin_check_reports_the_robot_the_twin_and_the_simulation(untraced, capsys, tmp_path):
+    # a short check, untraced: under the tracer its robot's loop walked at half the simulation's speed
     rc, d = twin_check(capsys, "--duration", "4", "--log", str(tmp_path / "robot.csv"))
     assert rc == (0 if d["verdict"]["passed"] else 1)
     assert 0 < d["robot"]["ticks"] <= 400 and d["robot"]["ending"] == "stand" and d["twin"]["walked"]

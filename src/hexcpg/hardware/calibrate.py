@@ -36,7 +36,7 @@ from ..errors import ConfigError, HexcpgError
 from ..kinematics.body import foot_jacobians, foot_positions
 from ..legs import LEG_NAMES
 from ..robot import Robot
-from ..servos import ModelServoMap
+from ..servos import ModelServoMap, ServoModel
 
 HAND_MOVE_DEG = 15.0  # asked of the owner: enough to read a sign well past the servo's dead band
 MIN_MOVE_DEG = 3.0  # a joint moved less than this by hand has not been moved (a sign would be noise)
@@ -44,6 +44,7 @@ STAND_SPEED_RAD_S = 1.0  # the stand check's goal speed: about 57 deg/s, slow en
 STAND_TOLERANCE_DEG = 2.0  # the stand check: every joint read within this of the stand pose
 STAND_TIMEOUT_S = 5.0  # s: at 1 rad/s any joint crosses its range within ~5 s
 STAND_POLL_S = 0.05
+READ_TRIES = 3  # each read asked up to 3 times before its servo is called silent
 
 
 class CalibrationError(HexcpgError):
@@ -372,10 +373,17 @@ def run_calibration(
             for (_i, j), sid in np.ndenumerate(ids):
                 line.write(protocol, int(sid), models[j], "torque_enable", 0)
 
+        def read(sid: int, model: ServoModel, name: str) -> int | None:
+            for _ in range(READ_TRIES):  # a bus loses a reply now and then; a servo gone stays silent
+                value, _ = line.read(protocol, sid, model, name)
+                if value is not None:
+                    return value
+            return None
+
         def read_ticks(leg: int) -> list[int]:
             ticks = []
             for j in range(robot.n_joints):
-                value, _ = line.read(protocol, int(ids[leg, j]), models[j], "present_position")
+                value = read(int(ids[leg, j]), models[j], "present_position")
                 if value is None:
                     raise CalibrationError(
                         f"{LEG_NAMES[leg]} joint {j + 1}",
@@ -396,8 +404,13 @@ def run_calibration(
             for (i, j), sid in np.ndenumerate(ids):
                 names = next(n for n in LIMIT_REGISTERS if any(r.name == n[0] for r in models[j].registers))
                 for k, name in enumerate(names):
-                    value, _ = line.read(protocol, int(sid), models[j], name)
-                    out[i, j, k] = value if value is not None else (0, models[j].max_tick)[k]
+                    value = read(int(sid), models[j], name)
+                    if value is None:
+                        raise CalibrationError(
+                            f"{LEG_NAMES[i]} joint {j + 1}",
+                            f"servo {int(sid)} did not answer its {name} at {baud_bps} bps (run hexcpg scan)",
+                        )
+                    out[i, j, k] = value
             return out
 
         try:
