@@ -43,6 +43,9 @@ def _scrambled(name, seed):
     return robot, drawn, truth, robot_emulator(truth, line_baud=True)
 
 
+# wall clock: ~900 reads from an in-process emulator whose replies, beside xdist's other worker on
+# 2 cores, came late enough in CI to be misread (a limit register read 0..0); it runs alone
+@pytest.mark.wallclock
 @pytest.mark.parametrize("name", ["phantomx-ax12a", "xl430-hexapod"])
 def test_recovers_every_zero_within_a_tick_and_every_direction(name, tmp_path):
     robot, drawn, truth, emu = _scrambled(name, 4)

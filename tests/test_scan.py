@@ -110,6 +110,9 @@ def test_hands_move_torque_off_servos_only():
         assert emu.register(sid, "present_position") == tick
 
 
+# wall clock: the two replies garble only when they overlap on the line, and beside xdist's other
+# worker on 2 cores CI once read the first whole before the second came (a clean reply); runs alone
+@pytest.mark.wallclock
 def test_two_servos_at_one_id_is_a_collision(capsys):
     """Two servos at one ID and rate answer with garbled bytes: exit 2, one line, nothing written."""
     robot = resolve_robot("phantomx-ax12a")
