@@ -48,25 +48,6 @@ def browser_context(tmp_path_factory):
             ctx.close()
 
 
-@pytest.fixture(scope="module")
-def stop_context(tmp_path_factory):
-    """A browser with no WebGL (the 3D view's fallback) for the timed stops: SwiftShader's
-    renders cost this 2-core machine's CPU 20-200 ms each, beside the server and the emulator,
-    which a user's GPU does not; the stop path is what is timed."""
-    args = [a for a in CHROMIUM_ARGS if "swiftshader" not in a] + ["--disable-software-rasterizer"]
-    with playwright_sync.sync_playwright() as p:
-        ctx = p.chromium.launch_persistent_context(
-            str(tmp_path_factory.mktemp("chromium-profile-stop")),
-            executable_path=chromium_path(),
-            headless=True,
-            args=args,
-        )
-        try:
-            yield ctx
-        finally:
-            ctx.close()
-
-
 def _open(ctx, url: str, requests: list[str] | None = None):
     """A page at ``url`` and its console errors; ``requests`` gets every URL it asks for."""
     page = ctx.new_page()
@@ -197,7 +178,7 @@ def _at_stand_from(goals, stand: dict[int, int], t_from: float, t_to: float) -> 
     return reached, last
 
 
-def test_stop_button_and_closed_page_bring_the_servos_to_the_stand(stop_context):
+def test_stop_button_and_closed_page_bring_the_servos_to_the_stand(browser_context):
     robot = load_robot()
     ids = [int(i) for i in robot.servo_id.ravel()]
     plant = RecordingPlant(ids)
@@ -207,7 +188,7 @@ def test_stop_button_and_closed_page_bring_the_servos_to_the_stand(stop_context)
     stand = {int(robot.servo_id[i, j]): int(stand_ticks[i, j]) for i in range(6) for j in range(4)}
     acts = []  # the user's acts, on the monotonic clock the goals are recorded on
     with AX12Emulator(ids=ids, plant=plant) as emu, serving("--port", emu.device) as srv:
-        page, errors = _open(stop_context, srv.url)
+        page, errors = _open(browser_context, srv.url)
         page.click("#walk")
         _wait_sim_time(page, 1.3)  # mid-stride
         box = page.locator("#stop").bounding_box()  # found first: Playwright's checks are not the user's
@@ -230,7 +211,7 @@ def test_stop_button_and_closed_page_bring_the_servos_to_the_stand(stop_context)
         # the second walk ends without a browser; a new page's renderer would take this 2-core
         # machine's CPU just as the server sees the close, so it opens once the stop is done
         time.sleep(1.5)
-        page2, _ = _open(stop_context, srv.url)  # wait here for the walk to end
+        page2, _ = _open(browser_context, srv.url)  # wait here for the walk to end
         page2.wait_for_function("() => window.hexcpg.walking === false", timeout=15_000)
         page2.close()
         result = srv.finish()
