@@ -14,6 +14,11 @@ import dynamixel_sdk.port_handler as sdk_port
 # 34 ms, which a slow CI machine's emulator thread overran often enough to count extra timeouts.)
 SDK_LATENCY_MS = 40
 PATIENT_LATENCY_MS = 150  # a 302 ms timeout: answers stalled 100+ ms on a busy VM pass
+# The adapter latency that scan, setup-ids and calibrate are given beside an in-process emulator:
+# a 62 ms reply timeout. Their default 8 ms (18 ms) is a real adapter's; under coverage's tracer,
+# beside xdist's other worker on 2 busy cores, the emulator thread answered systematically later
+# than 18 ms (3 of 22 such tests failed in each of 3 runs beside 2 CPU hogs; all passed at 30).
+IN_PROCESS_LATENCY_MS = 30.0
 
 
 def patient_sdk(monkeypatch):

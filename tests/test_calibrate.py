@@ -5,6 +5,7 @@ import math
 
 import numpy as np
 import pytest
+from sdk_helpers import IN_PROCESS_LATENCY_MS
 from bringup_helpers import owner_pose
 
 from hexcpg.cli import main
@@ -20,7 +21,7 @@ from hexcpg.hardware.scramble import hand_pose, scramble
 from hexcpg.robots import resolve_robot
 from hexcpg.servos import servo_model
 
-LATENCY_MS = 8.0  # in process: the SDK's reply loop and the emulator share a GIL (test_setup_ids.py)
+LATENCY_MS = IN_PROCESS_LATENCY_MS  # beside an in-process emulator (tests/sdk_helpers.py)
 STAND_ERROR_MAX_DEG = 2.0
 
 
@@ -43,9 +44,6 @@ def _scrambled(name, seed):
     return robot, drawn, truth, robot_emulator(truth, line_baud=True)
 
 
-# wall clock: ~900 reads from an in-process emulator whose replies, beside xdist's other worker on
-# 2 cores, came late enough in CI to be misread (a limit register read 0..0); it runs alone
-@pytest.mark.wallclock
 @pytest.mark.parametrize("name", ["phantomx-ax12a", "xl430-hexapod"])
 def test_recovers_every_zero_within_a_tick_and_every_direction(name, tmp_path):
     robot, drawn, truth, emu = _scrambled(name, 4)

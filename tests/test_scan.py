@@ -5,6 +5,7 @@ import json
 
 import numpy as np
 import pytest
+from sdk_helpers import IN_PROCESS_LATENCY_MS
 
 from hexcpg.cli import main
 from hexcpg.errors import ParameterError
@@ -16,9 +17,7 @@ from hexcpg.robots import resolve_robot
 from hexcpg.servos import servo_model
 
 SEED = 3
-# In process, the SDK's reply loop and the emulator thread share one GIL: 5 ms of latency each
-# way leaves a reply 12.5 ms (the GIL switches every 5 ms; on a loaded machine 1 ms missed one).
-LATENCY_MS = 15.0  # in process under xdist: the SDK and the emulator share a GIL and two busy cores
+LATENCY_MS = IN_PROCESS_LATENCY_MS  # beside an in-process emulator (tests/sdk_helpers.py)
 SCAN_GOAL_S = 10.0  # issue 25: a one-protocol scan of all baud rates at IDs 0-30
 
 
@@ -110,9 +109,6 @@ def test_hands_move_torque_off_servos_only():
         assert emu.register(sid, "present_position") == tick
 
 
-# wall clock: the two replies garble only when they overlap on the line, and beside xdist's other
-# worker on 2 cores CI once read the first whole before the second came (a clean reply); runs alone
-@pytest.mark.wallclock
 def test_two_servos_at_one_id_is_a_collision(capsys):
     """Two servos at one ID and rate answer with garbled bytes: exit 2, one line, nothing written."""
     robot = resolve_robot("phantomx-ax12a")
@@ -121,8 +117,8 @@ def test_two_servos_at_one_id_is_a_collision(capsys):
         emu.preset(3, id=1)  # servo 3 now shares ID 1 with servo 1
         emu.hand_move(3, 700)
         with pytest.raises(ScanError, match="ID 1 .*two servos share"):
-            scan(emu.device, plan_scan([1.0], [1_000_000], ids=range(0, 3), latency_ms=8.0))
-        rc = main(["scan", "--port", emu.device, "--protocol", "1", "--bauds", "1M", "--ids", "0-2"])
+            scan(emu.device, plan_scan([1.0], [1_000_000], ids=range(0, 3), latency_ms=LATENCY_MS))
+        rc = main(["scan", "--port", emu.device, "--protocol", "1", "--bauds", "1M", "--ids", "0-2", "--latency-ms", str(LATENCY_MS)])
         assert emu.stats().packets_in > 0
     out = capsys.readouterr()
     err = out.err.strip().splitlines()

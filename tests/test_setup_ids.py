@@ -5,6 +5,7 @@ import json
 
 import numpy as np
 import pytest
+from sdk_helpers import IN_PROCESS_LATENCY_MS
 
 from hexcpg.cli import main
 from hexcpg.errors import ConfigError
@@ -12,9 +13,7 @@ from hexcpg.hardware.emulator2 import XEmulator, robot_emulator
 from hexcpg.hardware.setup_ids import SetupError, read_answers, setup_ids
 from hexcpg.robots import resolve_robot
 
-# In process the SDK's reply loop spins holding the GIL, which the emulator's thread waits for
-# (switched every 5 ms): 8 ms of latency each way, as the CLI's default, leaves a reply 18.5 ms.
-LATENCY_MS = 8.0
+LATENCY_MS = IN_PROCESS_LATENCY_MS  # beside an in-process emulator (tests/sdk_helpers.py)
 
 
 def _fresh_bus(name):

@@ -267,6 +267,7 @@ class ScanPort:
     def set_baud(self, baud: int) -> None:
         self.port.baudrate = baud
         self.port.setupPort(baud)
+        self.port.clearPort()  # bytes heard at the old rate answer nothing asked at this one
         self.baud = baud
 
     def ping(self, protocol: float, baud: int) -> list[tuple[int, int]]:
