@@ -173,12 +173,12 @@ def test_a_failed_write_leaves_the_old_file(tmp_path):
 
 def test_an_internal_error_is_one_line_exit_1_unless_hexcpg_debug(capsys, monkeypatch):
     """A bug (not a HexcpgError) is one line naming its type, exit 1; HEXCPG_DEBUG=1 re-raises it."""
-    import hexcpg.cli
+    import hexcpg.cli.cpg
 
     def broken(args):
         raise ZeroDivisionError("a bug\nover two lines")
 
-    monkeypatch.setattr(hexcpg.cli, "cmd_gait", broken)
+    monkeypatch.setattr(hexcpg.cli.cpg, "cmd_gait", broken)
     monkeypatch.delenv("HEXCPG_DEBUG", raising=False)
     assert main(["gait", "tripod"]) == 1
     out, err = capsys.readouterr()

@@ -212,7 +212,8 @@ def test_bus_plan_of_protocol_2_applies_the_hold_budget_too(capsys):
     import json
 
     from hexcpg.cli import main
-    from hexcpg.hardware.plan import UnwatchedError, robot_hold
+    from hexcpg.hardware.bus_plan import robot_hold
+    from hexcpg.hardware.plan import UnwatchedError
     from hexcpg.hardware.plan2 import SyncReadPlan
 
     assert main(["bus-plan", "--robot", "xl430-hexapod", "--baud", "115200", "--rate", "100", "--json"]) == 0

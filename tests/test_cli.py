@@ -137,12 +137,11 @@ def test_help_shows_every_default():
     """Issue 13: every option of every command says its default in --help."""
     import argparse
 
-    from hexcpg.cli import _subparser, build_parser
+    from hexcpg.cli import build_parser
 
     parser = build_parser()
     missing = []
-    for name in parser._subparsers._group_actions[0].choices:
-        sub = _subparser(parser, name)
+    for name, sub in parser.commands.items():
         for action in sub._actions:
             if not action.option_strings or action.default is argparse.SUPPRESS:
                 continue
@@ -153,12 +152,12 @@ def test_help_shows_every_default():
 
 
 def test_help_gives_the_duration_each_command_uses():
-    from hexcpg.cli import _subparser, build_parser
+    from hexcpg.cli import build_parser
     from hexcpg.locomotion.config import WalkConfig
-    from hexcpg.serve.cli import SERVE_DURATION_S
+    from hexcpg.serve import SERVE_DURATION_S
 
     parser = build_parser()
     for name, used_s in (("walk", WalkConfig().duration_s), ("serve", SERVE_DURATION_S)):
-        sub = _subparser(parser, name)
+        sub = parser.commands[name]
         (action,) = [a for a in sub._actions if "--duration" in a.option_strings]
         assert f"(default: {used_s:g})" in sub._get_formatter()._get_help_string(action), name

@@ -7,13 +7,12 @@ import os
 import numpy as np
 import pytest
 
+from hexcpg.cli.common import add_walk_options, config_from_args
 from hexcpg.errors import ConfigError, ParameterError, UnknownNameError
 from hexcpg.locomotion.config import (
     Command,
     CommandStream,
     WalkConfig,
-    add_walk_options,
-    config_from_args,
     load_config,
     load_script,
     parse_transitions,

@@ -7,9 +7,8 @@ A shipped robot is a description file in ``hexcpg/data`` under a name;
 
 from __future__ import annotations
 
-import argparse
 import difflib
-from collections.abc import Callable, Mapping
+from collections.abc import Mapping
 from importlib import resources
 from pathlib import Path
 from types import MappingProxyType
@@ -30,7 +29,6 @@ SHIPPED_ROBOTS: Mapping[str, str] = MappingProxyType(
 )
 DEFAULT_ROBOT = "thesis-hexapod"
 ROBOT_FORMS = "a shipped robot's name (see 'hexcpg robots') or a FILE.toml"
-EXAMPLE = "hexcpg robots --json"
 
 
 def shipped_robot(name: str) -> Robot:
@@ -85,57 +83,3 @@ def robot_summary(name: str, robot: Robot) -> dict[str, object]:
         "default_lift_m": mapping.lift_gain_m,
         "source": robot.source,
     }
-
-
-def cmd_robots(args: argparse.Namespace) -> None:
-    from .cli import _emit
-    from .locomotion.walker import walk_mapping
-
-    if args.template or args.check:
-        return _template_or_check(args, _emit)
-    rows, lines = [], []
-    for name in SHIPPED_ROBOTS:
-        robot = shipped_robot(name)
-        row = robot_summary(name, robot)
-        mapping = walk_mapping("default", robot)
-        servos = ", ".join(f"{robot.servo_models.count(m) * N_LEGS} x {m}" for m in sorted(set(robot.servo_models)))
-        lines.append(
-            f"{name}: {N_LEGS} legs x {len(robot.dh)} joints, {servos}, {robot.total_mass_kg:.3f} kg, "
-            f"stands {1e3 * stand_height_m(robot):.1f} mm, default stroke {1e3 * mapping.step_length_m:.1f} mm "
-            f"and lift {1e3 * mapping.lift_gain_m:.1f} mm ({robot.source})"
-        )
-        rows.append(row)
-    _emit(args, {"robots": rows, "default": DEFAULT_ROBOT}, "\n".join(lines))
-
-
-def _template_or_check(args: argparse.Namespace, emit: Callable[..., None]) -> None:
-    """robots --template KIND [--out FILE.toml] (stdout without --out), or robots --check FILE.toml."""
-    import sys
-
-    from .errors import ParameterError
-    from .outputs import check_output_file, write_bytes_atomic
-    from .robot_check import check_robot, template_text
-
-    if args.template and args.check:
-        raise ParameterError("--check", args.check, "given alone (not with --template)")
-    if args.check:
-        res = check_robot(args.check)
-        return emit(args, res.to_dict(), res.summary())
-    text = template_text(args.template)
-    if not args.out:
-        sys.stdout.write(text)
-        return None
-    check_output_file(args.out, "--out", (".toml",))
-    write_bytes_atomic(args.out, text.encode())
-    return emit(args, {"template": args.template, "out": args.out}, f"wrote {args.out} ({args.template} legs)")
-
-
-def add_robots_parser(add: Callable[[str, str], argparse.ArgumentParser]) -> None:
-    """Register ``robots`` through the CLI's ``add(name, help)`` (which adds --json)."""
-    p = add("robots", "list the shipped robots (any of them, or a FILE.toml, goes to --robot)")
-    p.add_argument(
-        "--template", choices=("3-joint", "4-joint"), default=None, help="a commented description to fill in"
-    )
-    p.add_argument("--out", metavar="FILE.toml", default=None, help="where --template writes (default stdout)")
-    p.add_argument("--check", metavar="FILE.toml", default=None, help="validate a description: reach, stroke, margin")
-    p.set_defaults(func=cmd_robots)

@@ -24,7 +24,7 @@ import math
 import sys
 import termios
 import time
-from typing import Protocol
+from typing import TYPE_CHECKING, Protocol
 
 import numpy as np
 
@@ -41,8 +41,11 @@ from ..locomotion.controller import Observation
 from ..locomotion.tick_kernel import feet_kernel
 from ..servos import servo_catalogue, servo_model
 from .driver import CommError, DriverError
-from .plan import RATE_MARGIN, BusModel, TrafficPlan, UnwatchedError, _legs_for, plan_for_period
+from .plan import RATE_MARGIN, BusModel, TrafficPlan, UnwatchedError, legs_for, plan_for_period
 from .plan2 import SyncReadPlan
+
+if TYPE_CHECKING:
+    from ..robot import Robot
 
 # what a bus that went away raises: the SDK's errors, pyserial's (OSError) and termios's (a tcflush)
 BUS_ERRORS = (DriverError, ServoError, OSError, termios.error)
@@ -366,7 +369,7 @@ class DynamixelBackend:
         n_servos = int(self.bus.map.ids.size)  # the positions just read, one a servo
         model = self.plan.model.calibrated(timing(reads=n_servos).read_median_s)  # beyond the wire: adapter, host
         touch = TrafficPlan(model, self.plan.touch, 0)
-        legs = _legs_for(touch)
+        legs = legs_for(touch)
         try:
             with self.signals.critical:
                 for _ in range(BRINGUP_TICKS):
@@ -691,3 +694,39 @@ class DynamixelBackend:
         self.bus.close()
         if self.imu is not None:
             self.imu.close()
+
+
+def open_robot_backend(
+    port: str | None,
+    robot: Robot,
+    dt: float,
+    *,
+    baud: int = 1_000_000,
+    imu_port: str | None = None,
+    imu_baud: int = 115200,
+    torque_off: bool = False,
+    signals: StopSignals | None = None,
+) -> DynamixelBackend:
+    """The bus and the IMU of ``hexcpg robot``, their ports checked and opened before anything moves
+    (the bus closed again where the IMU fails to open)."""
+    from pathlib import Path
+
+    from .driver2 import bus_for
+
+    if not port:
+        raise ParameterError("--port", None, "a serial device (or --dry-run)")
+    if not (0 < imu_baud <= 4_000_000):
+        raise ParameterError("--imu-baud", imu_baud, "a bit rate in 1..4000000 bps, e.g. 115200")
+    if imu_port and Path(imu_port).resolve() == Path(port).resolve():
+        raise ParameterError("--imu-port", imu_port, "a device other than the servo bus's --port")
+    bus = bus_for(port, robot, baud=baud)
+    imu = None
+    try:
+        if imu_port:
+            from .imu import SerialImuReader
+
+            imu = SerialImuReader(imu_port, imu_baud)
+    except BaseException:
+        bus.close()
+        raise
+    return DynamixelBackend(bus, robot, dt, imu=imu, torque_off_at_end=torque_off, signals=signals)

@@ -15,11 +15,7 @@ allow and the traffic that achieves it (``hexcpg bus-plan``).
 
 from __future__ import annotations
 
-import argparse
-import json
 import math
-import subprocess
-import sys
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, replace
@@ -45,32 +41,16 @@ TOUCH_LEGS = {"all": N_LEGS, "swing": N_LEGS // 2, "none": 0}
 RATE_MARGIN = 0.95  # plan a tick to fill at most 95 % of its period (jitter of the host)
 
 
-def add_adapter_options(p: argparse.ArgumentParser) -> None:
-    """``--latency-ms`` and ``--adapter``: the USB adapter's latency, the same on every command."""
-    p.add_argument(
-        "--latency-ms",
-        type=float,
-        default=None,
-        help=f"USB adapter latency, ms, 0..{MAX_LATENCY_S * 1e3:g} (default: the --adapter preset)",
-    )
-    p.add_argument(
-        "--adapter",
-        choices=tuple(ADAPTER_LATENCY_S),
-        default="none",
-        help="latency preset: none 0 ms, ftdi 1 ms (latency timer at 1), ftdi-default 16 ms (default none)",
-    )
-
-
-def adapter_latency_s(args: argparse.Namespace) -> float:
+def adapter_latency_s(latency_ms: float | None, adapter: str = "none") -> float:
     """The latency, s, that ``--latency-ms`` or ``--adapter`` ask for (one of them)."""
-    if args.latency_ms is None:
-        return ADAPTER_LATENCY_S[args.adapter]
-    ms = args.latency_ms
+    if latency_ms is None:
+        return ADAPTER_LATENCY_S[adapter]
+    ms = latency_ms
     if not (math.isfinite(ms) and 0.0 <= ms <= MAX_LATENCY_S * 1e3):
         raise ParameterError("--latency-ms", ms, f"a latency in 0..{MAX_LATENCY_S * 1e3:g} ms")
-    if args.adapter != "none" and not math.isclose(ms * 1e-3, ADAPTER_LATENCY_S[args.adapter]):
-        preset_ms = ADAPTER_LATENCY_S[args.adapter] * 1e3
-        raise ParameterError("--latency-ms", ms, f"given alone: --adapter {args.adapter} already sets {preset_ms:g} ms")
+    if adapter != "none" and not math.isclose(ms * 1e-3, ADAPTER_LATENCY_S[adapter]):
+        preset_ms = ADAPTER_LATENCY_S[adapter] * 1e3
+        raise ParameterError("--latency-ms", ms, f"given alone: --adapter {adapter} already sets {preset_ms:g} ms")
     return ms * 1e-3
 
 
@@ -367,7 +347,7 @@ CHECK_DURATION_S = 2.0  # s of planned traffic timed on the emulator by `bus-pla
 CHECK_START_TIMEOUT_S = 30.0
 
 
-def _legs_for(plan: TrafficPlan) -> list[int]:
+def legs_for(plan: TrafficPlan) -> list[int]:
     """The legs whose touch a timed tick reads: every leg, three (a tripod's swing), none."""
     return list(range(plan.touch_reads))
 
@@ -375,8 +355,9 @@ def _legs_for(plan: TrafficPlan) -> list[int]:
 def measure_rate(
     plan: TrafficPlan, robot: Any, duration_s: float = CHECK_DURATION_S, robot_path: str | None = None
 ) -> dict[str, Any]:
-    """Run ``plan``'s traffic back to back on ``hexcpg emulate`` (its own process, paced to the
-    wall clock, with the plan's baud and adapter latency) for ``duration_s``; the loop rate
+    """Run ``plan``'s traffic back to back on the emulator (its own process,
+    :class:`~.emulate_process.EmulatorProcess`, paced to the wall clock, with the plan's baud and
+    adapter latency) for ``duration_s``; the loop rate
     the client reaches on the wall clock, beside the predicted one: ``measured_hz`` from
     the median tick (robust to the stalls of a shared machine), ``mean_hz`` from the total.
 
@@ -385,21 +366,15 @@ def measure_rate(
     """
     import numpy as np
 
-    from .driver import DriverError, DynamixelBus
+    from .driver import DynamixelBus
+    from .emulate_process import EmulatorProcess, last_json
 
     model = plan.model
-    argv = [sys.executable, "-m", "hexcpg.cli", "emulate", "--json", "--baud", f"{model.baud:.0f}"]
-    argv += ["--latency-ms", f"{model.latency_s * 1e3:g}", "--duration", f"{duration_s + 30:g}"]
-    if model.baud != DEFAULT_BAUD_BPS:
-        argv.append("--relayed")  # the servos stay at their 1 Mbps; the link runs at the plan's baud
-    if robot_path is not None:
-        argv += ["--robot", robot_path]
-    emu = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    try:
-        device = emu.stdout.readline().strip() if emu.stdout is not None else ""
-        if not device.startswith("/dev/"):
-            raise DriverError(f"the emulator did not start: {emu.communicate(timeout=5)[1].strip()}")
-        bus = DynamixelBus(device, robot, baud=int(model.baud), latency_ms=60.0)
+    options: dict[str, Any] = {"baud": int(model.baud), "latency_s": model.latency_s, "duration_s": duration_s + 30}
+    # off 1 Mbps the servos stay at theirs; the link runs at the plan's baud
+    options.update(relayed=model.baud != DEFAULT_BAUD_BPS, robot=robot_path)
+    with EmulatorProcess(options) as emu:
+        bus = DynamixelBus(emu.device, robot, baud=int(model.baud), latency_ms=60.0)
         try:
             bus.ping_all()
             bus.configure()
@@ -407,7 +382,7 @@ def measure_rate(
             bring_up_read_s = bus.timing(reads=N_SERVOS).read_median_s
             q = np.asarray(robot.standing_q, dtype=float)
             q = np.tile(q, (6, 1)) if q.ndim == 1 else q
-            legs = _legs_for(plan)
+            legs = legs_for(plan)
             rest = [(i, j) for i in range(N_LEGS) for j in range(4) if not (j == 0 and plan.touch == "all")]
             starts, k = [], 0
             t0 = time.perf_counter()
@@ -421,17 +396,8 @@ def measure_rate(
             timing = bus.timing()
         finally:
             bus.close()
-    finally:
-        emu.terminate()  # SIGTERM ends `emulate` as Ctrl-C does: it prints its statistics
-        try:
-            tail = emu.communicate(timeout=10)[0].strip().splitlines()
-        except subprocess.TimeoutExpired:
-            emu.kill()
-            tail = []
-    try:
-        emu_timing = json.loads(tail[-1])["timing"] if tail else {}
-    except (ValueError, KeyError):
-        emu_timing = {}
+        _, tail = emu.stop()  # SIGTERM ends the emulation as Ctrl-C does: it prints its statistics
+    emu_timing = last_json(tail).get("timing") or {}
     periods = np.diff(starts)
     measured = 1.0 / float(np.median(periods))
     calibrated = replace(plan, model=model.calibrated(bring_up_read_s))
@@ -453,155 +419,14 @@ def measure_rate(
     }
 
 
-def cmd_bus_plan(args: argparse.Namespace) -> None:
-    """``hexcpg bus-plan``: the highest loop rate and its traffic, from packet sizes."""
-    from ..robots import resolve_robot
-    from ..servos import robot_protocol
-    from .driver2 import bus_class
-    from .plan2 import cmd_bus_plan2
-
-    robot = resolve_robot(args.robot)
-    bauds = bus_class(robot).bauds
-    if args.baud not in bauds:
-        raise ParameterError("--baud", args.baud, f"one of {', '.join(map(str, bauds))} bps")
-    if args.positions is not None and not (0 <= args.positions <= N_SERVOS):
-        raise ParameterError("--positions", args.positions, f"an integer in 0..{N_SERVOS}")
-    if args.rate is not None and not (math.isfinite(args.rate) and 0 < args.rate <= 1000):
-        raise ParameterError("--rate", args.rate, "a loop rate in (0, 1000] Hz")
-    model = BusModel(float(args.baud), adapter_latency_s(args))
-    if robot_protocol(robot) == 2.0:  # one SYNC_READ a tick: hexcpg.hardware.plan2
-        return cmd_bus_plan2(args, model, robot)
-    if robot.servo_id.size != N_SERVOS:
-        raise ParameterError("--robot", robot.servo_id.size, f"a robot of {N_SERVOS} servos")
-    notes: list[str] = []
-    if args.rate is not None:
-        hold = robot_hold(1.0 / args.rate)
-        asked = TrafficPlan(model, args.touch, 0)
-        try:
-            most, budget_s = _max_positions(args), hold["hold_budget_s"]
-            plan = plan_for_period(asked, 1.0 / args.rate, most, hold["max_interval_s"], budget_s, notes.append)
-        except UnwatchedError as exc:
-            raise HexcpgError(f"at {args.rate:g} Hz bring-up refuses: {exc.refusal(hold['hold_budget_s'])}") from None
-    else:
-        plan = TrafficPlan(model, args.touch, 1 if args.positions is None else args.positions)
-    modes = {m: TrafficPlan(model, m, plan.positions).max_rate_hz for m in TOUCH_MODES}
-    out: dict[str, Any] = {"plan": plan.as_dict(), "max_rate_hz_by_touch": modes}
-    lines = [str(plan)]
-    if args.rate is not None:
-        _rate_report(args.rate, plan, hold, notes, out, lines)
-    lines.append("highest rate by touch reads: " + ", ".join(f"{m} {hz:.1f} Hz" for m, hz in modes.items()))
-    if args.check:
-        check = measure_rate(plan, robot, robot_path=args.robot)
-        out["check"] = check
-        lines.append(
-            f"measured on the emulator (wall clock): {check['measured_hz']:.1f} Hz, "
-            f"{check['measured_over_predicted']:.3f} x the prediction from packet sizes; "
-            f"{check['measured_over_predicted_at_bring_up']:.3f} x the {check['predicted_at_bring_up_hz']:.1f} Hz "
-            f"predicted with the READ time measured at bring-up ({check['bring_up_read_ms']:.3f} ms)"
-        )
-    if args.json:
-        print(json.dumps(_json_safe(out)))
-    else:
-        print("\n".join(lines))
-
-
-def robot_hold(period_s: float) -> dict[str, float]:
-    """The hold budget that ``hexcpg robot``'s bring-up plans with at ``period_s``: ``hold_budget_s``
-    (:data:`~.backend.HOLD_BUDGET_S`), ``detect_s`` (the watchdog's time to tell a silent servo
-    with the driver's default reply timeout and retries, :func:`~.backend.watchdog_detect_s`) and
-    ``max_interval_s``, the longest a servo may go unread (the one less the other)."""
-    from types import SimpleNamespace
-
-    from .backend import HOLD_BUDGET_S, watchdog_detect_s
-    from .driver import DEFAULT_RETRIES, reply_timeout_ms_for
-
-    bus = SimpleNamespace(reply_timeout_ms=reply_timeout_ms_for(), retries=DEFAULT_RETRIES)
-    detect = watchdog_detect_s(bus, period_s)
-    return {"hold_budget_s": HOLD_BUDGET_S, "detect_s": detect, "max_interval_s": HOLD_BUDGET_S - detect}
-
-
-def _max_positions(args: argparse.Namespace) -> int:
-    """``--positions`` with ``--rate``: the most position reads a tick, as the backend's
-    ``positions_per_tick`` (default its :data:`~.backend.POSITIONS_PER_TICK`, as ``hexcpg robot``)."""
-    from .backend import POSITIONS_PER_TICK
-
-    if args.positions is None:
-        return POSITIONS_PER_TICK
-    if args.positions < 1:
-        allowed = f"an integer in 1..{N_SERVOS} with --rate (every servo is watched)"
-        raise ParameterError("--positions", args.positions, allowed)
-    return int(args.positions)
-
-
-def _rate_report(
-    rate_hz: float, plan: Any, hold: dict[str, float], notes: list[str], out: dict, lines: list[str]
-) -> None:
-    """``bus-plan --rate``'s lines and JSON: what bring-up says, and the rate the loop runs at."""
-    period_s = 1.0 / rate_hz
-    fits = plan.tick_s <= RATE_MARGIN * period_s
-    loop_hz = rate_hz if plan.tick_s <= period_s else plan.max_rate_hz
-    interval_s = plan.read_interval_s(period_s)
-    lines.extend(f"bring-up says: {note}" for note in notes)
-    lines.append(
-        f"at {rate_hz:g} Hz: the loop runs at {loop_hz:.0f} Hz with {plan.positions} position read(s) a tick; "
-        f"every servo read within {interval_s * 1e3:.0f} ms (at most {hold['max_interval_s'] * 1e3:.0f} ms: the "
-        f"{hold['hold_budget_s'] * 1e3:.0f} ms hold budget less {hold['detect_s'] * 1e3:.0f} ms to tell a silent servo)"
-    )
-    out.update(
-        rate_hz=rate_hz,
-        fits=fits,
-        loop_rate_hz=loop_hz,
-        bring_up_says=notes,
-        read_interval_ms=interval_s * 1e3,
-        max_read_interval_ms=hold["max_interval_s"] * 1e3,
-        hold_budget_ms=hold["hold_budget_s"] * 1e3,
-        watchdog_detect_ms=hold["detect_s"] * 1e3,
-    )
-
-
-def _json_safe(obj: Any) -> Any:
-    if isinstance(obj, float):
-        return obj if math.isfinite(obj) else None
-    if isinstance(obj, dict):
-        return {k: _json_safe(v) for k, v in obj.items()}
-    return obj
-
-
-def register_bus_plan(add: Callable[[str, str], argparse.ArgumentParser]) -> None:
-    """Add ``bus-plan`` to the CLI (``add(name, help)`` makes a subparser with ``--json``)."""
-    p = add("bus-plan", "the highest loop rate of the servo bus and the traffic that achieves it")
-    p.add_argument(
-        "--robot", metavar="NAME|TOML", default=None, help="shipped robot or description file (default thesis-hexapod)"
-    )
-    p.add_argument("--baud", type=int, default=1_000_000, help="bps (default %(default)s)")
-    add_adapter_options(p)
-    p.add_argument("--touch", choices=TOUCH_MODES, default="all", help="whose joint-1 load a tick reads")
-    p.add_argument(
-        "--positions",
-        type=int,
-        default=None,
-        help="position reads a tick (default 1); with --rate the most a tick, as bring-up's (default 4)",
-    )
-    p.add_argument(
-        "--rate",
-        type=float,
-        default=None,
-        help="Hz: the plan bring-up uses at this rate (the hold budget: a lower rate, or its refusal)",
-    )
-    p.add_argument("--check", action="store_true", help="time the plan on `hexcpg emulate` (wall clock, ~3 s)")
-    p.set_defaults(func=cmd_bus_plan)
-
-
 __all__ = [
     "BusModel",
     "TrafficPlan",
     "UnwatchedError",
-    "add_adapter_options",
     "adapter_latency_s",
     "best_plan",
+    "legs_for",
     "measure_rate",
-    "register_bus_plan",
-    "robot_hold",
     "packet_time_s",
     "plan_for_period",
     "rate_plans",

@@ -17,16 +17,12 @@ rate the wire allows is ``1 / tick``.
 
 from __future__ import annotations
 
-import json
 import math
-import subprocess
-import sys
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
-from ..outputs import json_safe
 from . import protocol2 as p2
 from .emulator import packet_time_s
 from .plan import BusModel, UnwatchedError, traffic_table
@@ -139,33 +135,19 @@ class SyncReadPlan:
 
 def measure_rate2(plan: SyncReadPlan, robot: Any, robot_spec: str, duration_s: float = 2.0) -> dict[str, Any]:
     """Run ``plan``'s traffic back to back (the goals, then the feedback of every servo by one
-    SYNC_READ) on ``hexcpg emulate --robot robot_spec`` (its own process, paced to the wall clock,
-    the plan's baud and adapter latency) for ``duration_s``, through :class:`~.driver2.Protocol2Bus`:
+    SYNC_READ) on the emulator of ``robot_spec`` (its own process,
+    :class:`~.emulate_process.EmulatorProcess`, paced to the wall clock, the plan's baud and adapter
+    latency) for ``duration_s``, through :class:`~.driver2.Protocol2Bus`:
     the loop rate the client reaches on the wall clock (median tick), beside the predicted one."""
     import numpy as np
 
-    from .driver import DriverError
     from .driver2 import Protocol2Bus
+    from .emulate_process import EmulatorProcess
 
     model = plan.model
-    argv = [
-        sys.executable,
-        "-m",
-        "hexcpg.cli",
-        "emulate",
-        "--json",
-        "--robot",
-        robot_spec,
-        "--baud",
-        f"{model.baud:.0f}",
-    ]
-    argv += ["--latency-ms", f"{model.latency_s * 1e3:g}", "--duration", f"{duration_s + 30:g}"]
-    emu = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    try:
-        device = emu.stdout.readline().strip() if emu.stdout is not None else ""
-        if not device.startswith("/dev/"):
-            raise DriverError(f"the emulator did not start: {emu.communicate(timeout=5)[1].strip()}")
-        bus = Protocol2Bus(device, robot, baud=int(model.baud), latency_ms=60.0)
+    options = {"robot": robot_spec, "baud": int(model.baud), "latency_s": model.latency_s}
+    with EmulatorProcess({**options, "duration_s": duration_s + 30}) as emu:
+        bus = Protocol2Bus(emu.device, robot, baud=int(model.baud), latency_ms=60.0)
         try:
             bus.ping_all()
             bus.configure()
@@ -183,12 +165,6 @@ def measure_rate2(plan: SyncReadPlan, robot: Any, robot_spec: str, duration_s: f
             timing = bus.timing()
         finally:
             bus.close()
-    finally:
-        emu.terminate()
-        try:
-            emu.communicate(timeout=10)
-        except subprocess.TimeoutExpired:
-            emu.kill()
     measured = 1.0 / float(np.median(np.diff(starts)))
     return {
         "measured_hz": measured,
@@ -206,32 +182,4 @@ def plan_for(robot: Any, model: BusModel) -> SyncReadPlan:
     return SyncReadPlan(model, n_servos=int(robot.servo_id.size), n_legs=int(robot.servo_id.shape[0]))
 
 
-def cmd_bus_plan2(args: Any, model: BusModel, robot: Any) -> None:
-    """``hexcpg bus-plan`` for a Protocol 2.0 robot: the tick's traffic and the rate the wire allows
-    (``--touch``/``--positions`` change nothing: one SYNC_READ reads every servo); with ``--rate``,
-    the rate bring-up runs the loop at, or its refusal (the hold budget)."""
-    from ..errors import HexcpgError
-    from .plan import _rate_report, robot_hold
-
-    plan = plan_for(robot, model)
-    out: dict[str, Any] = {"plan": plan.as_dict()}
-    lines = [str(plan)]
-    if args.rate is not None:  # what bring-up plans at this rate: the same traffic, or its refusal
-        hold = robot_hold(1.0 / args.rate)
-        notes: list[str] = []
-        try:
-            plan.for_period(1.0 / args.rate, hold["max_interval_s"], notes.append)
-        except UnwatchedError as exc:
-            raise HexcpgError(f"at {args.rate:g} Hz bring-up refuses: {exc.refusal(hold['hold_budget_s'])}") from None
-        _rate_report(args.rate, plan, hold, notes, out, lines)
-    if args.check:
-        check = measure_rate2(plan, robot, args.robot)
-        out["check"] = check
-        lines.append(
-            f"measured on the emulator (wall clock): {check['measured_hz']:.1f} Hz, "
-            f"{check['measured_over_predicted']:.3f} x the prediction"
-        )
-    print(json.dumps(json_safe(out)) if args.json else "\n".join(lines))
-
-
-__all__ = ["SyncReadPlan", "cmd_bus_plan2", "measure_rate2", "plan_for"]
+__all__ = ["SyncReadPlan", "measure_rate2", "plan_for"]

@@ -2,7 +2,7 @@
 
 Every backend (kinematic, MuJoCo, hardware) walks from a :class:`WalkConfig`. It is
 built from defaults, a TOML file (:func:`load_config`) and CLI options
-(:func:`add_walk_options`, :func:`config_from_args`), in that order of precedence.
+(:func:`hexcpg.cli.common.add_walk_options`, :func:`~hexcpg.cli.common.config_from_args`), in that order of precedence.
 A walk can be changed while it runs by :class:`Command` s: scheduled ones (the
 ``schedule`` of a config, ``--transitions``, a JSON-lines ``--script``) and live ones read
 without blocking from stdin (:class:`CommandStream`). SI units, radians throughout.
@@ -15,7 +15,6 @@ step length, in leg order L1 L2 L3 R3 R2 R1) and ``stop`` (bool).
 
 from __future__ import annotations
 
-import argparse
 import difflib
 import json
 import math
@@ -552,95 +551,6 @@ def load_config(path: str | os.PathLike[str]) -> WalkConfig:
         except ConfigError as e:
             raise ConfigError(where, f"schedule[{i}].{e.key}", e.allowed) from None
     return WalkConfig(**kwargs, schedule=tuple(cmds))
-
-
-def _number(option: str, unit: str) -> Callable[[str], float]:
-    def parse(text: str) -> float:
-        try:
-            v = float(text)
-        except ValueError:
-            v = math.nan
-        if not math.isfinite(v):
-            raise argparse.ArgumentTypeError(f"{option} must be a finite number ({unit}), got {text!r}")
-        return v
-
-    return parse
-
-
-def add_walk_options(parser: argparse.ArgumentParser, duration_s: float | None = None) -> None:
-    """Add the walking options shared by every backend (default None = not given).
-
-    ``duration_s`` : s, the walk's length when ``--duration`` is not given, for its help
-    (default: :class:`WalkConfig`'s).
-    """
-    if duration_s is None:
-        duration_s = WalkConfig().duration_s
-    g = parser.add_argument_group("walking")
-    g.add_argument("--config", metavar="FILE", help="TOML walk configuration; options given override it")
-    g.add_argument("--gait", choices=GAIT_NAMES, help="gait (default: tripod)")
-    g.add_argument("--preset", choices=PRESET_NAMES, help="CPG preset (default: default)")
-    g.add_argument("--law", choices=LAWS, help="foot tracking law (default: pinv)")
-    for opt, meta, unit, text in (
-        ("--period", "S", "s", "CPG cycle, s (default: the preset's, 2 s)"),
-        ("--step-length", "M", "m", f"stroke length, m, 0..{MAX_STEP_LENGTH_M} (default: the robot's; thesis 0.07)"),
-        ("--lift", "M", "m", f"foot lift, m, 0..{MAX_LIFT_M} (default: the robot's; thesis 0.03)"),
-        ("--heading", "RAD", "rad", "walking direction, rad (default: 0 = forward)"),
-        ("--yaw-rate", "RAD_S", "rad/s", "turning rate, rad/s (default: 0)"),
-        ("--rate", "HZ", "Hz", "control rate, Hz, 10 to 1000 (default: 100)"),
-        ("--duration", "S", "s", f"length of the walk, s (default: {duration_s:g})"),
-    ):
-        g.add_argument(opt, metavar=meta, type=_number(opt, unit), help=text)
-    g.add_argument("--transitions", metavar="GAIT@S,...", help="gait changes, e.g. quadruped@10,wave@20")
-    g.add_argument("--script", metavar="FILE.jsonl", help="timed commands, one JSON object per line")
-    g.add_argument(
-        "--commands", metavar="SRC", choices=("-",), help="read live JSON-lines commands from SRC ('-' = stdin)"
-    )
-    g.add_argument("--attitude-control", action="store_true", help="level the body from the IMU")
-    g.add_argument("--touch-feedback", action="store_true", help="end swings at foot contact")
-    g.add_argument("--no-heading-hold", action="store_true", help="do not correct heading drift")
-    g.add_argument("--open-loop", action="store_true", help="all feedback off (applied last)")
-    g.add_argument(
-        "--log",
-        metavar="FILE.csv|FILE.mcap",
-        action="append",
-        help="write a log of the walk: a CSV, or a ROS 2 bag (MCAP) by the suffix; give it twice for both",
-    )
-
-
-def config_from_args(args: argparse.Namespace, base: WalkConfig | None = None) -> WalkConfig:
-    """The WalkConfig of parsed walking options: file (or base, or defaults), then options."""
-    cfg = load_config(args.config) if getattr(args, "config", None) else (base or WalkConfig())
-    over = {}
-    for dest, field in (
-        ("gait", "gait"),
-        ("preset", "preset"),
-        ("law", "law"),
-        ("period", "period_s"),
-        ("step_length", "step_length_m"),
-        ("lift", "lift_m"),
-        ("heading", "heading_rad"),
-        ("yaw_rate", "yaw_rate_rad_s"),
-        ("rate", "control_hz"),
-        ("duration", "duration_s"),
-    ):
-        if getattr(args, dest, None) is not None:
-            over[field] = getattr(args, dest)
-    for dest, field, value in (
-        ("attitude_control", "attitude_control", True),
-        ("touch_feedback", "touch_feedback", True),
-        ("no_heading_hold", "heading_hold", False),
-    ):
-        if getattr(args, dest, False):
-            over[field] = value
-    extra: tuple[Command, ...] = ()
-    if getattr(args, "transitions", None):
-        extra += parse_transitions(args.transitions)
-    if getattr(args, "script", None):
-        extra += load_script(args.script)
-    if extra:
-        over["schedule"] = cfg.schedule + extra
-    cfg = replace(cfg, **over)
-    return cfg.open_loop() if getattr(args, "open_loop", False) else cfg
 
 
 def _warn(msg: str) -> None:

@@ -1,10 +1,10 @@
 """Gait optimisation: CMA-ES over headless MuJoCo rollouts, on local processes or Ray.
 
-``hexcpg optimize`` (:mod:`.cli`) declares a :class:`~.space.SearchSpace`, a
+``hexcpg optimize`` (:mod:`hexcpg.cli.optimize`) declares a :class:`~.space.SearchSpace`, a
 :class:`~.objective.Problem` (objective, constraints, terrain and noise seeds) and
 :class:`~.search.Settings`, and runs :func:`~.search.optimize` on a :class:`~.pool.LocalPool`
 or a :class:`~.pool.RayPool`. The names below are imported on first use, so that the CLI's
-parser (which imports :mod:`.cli`) does not load MuJoCo.
+parser does not load MuJoCo.
 """
 
 from __future__ import annotations

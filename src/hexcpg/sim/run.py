@@ -484,4 +484,21 @@ def _touch_detectors(log: SimLog, w: slice) -> dict[str, float]:
     }
 
 
-__all__ = ["SimConfig", "SimLog", "SimResult", "GroundTruth", "ActuatorWork", "simulate_walk", "scene"]
+__all__ = ["SimConfig", "SimLog", "SimResult", "GroundTruth", "ActuatorWork", "simulate_walk", "scene", "truth_lines"]
+
+
+def truth_lines(title: str, m: dict[str, Any]) -> str:
+    """The ground-truth summary that ``sim``, ``emulate --sim`` and ``twin-check`` print."""
+    fell = f"FELL at {m['fell_at_s']:.1f} s" if m["fell"] else "did not fall"
+    # each joint's servo's stall torque (the twin's AX-12A where a truth does not say)
+    clamp = "/".join(f"{nm:g}" for nm in sorted(set(m.get("stall_torque_nm") or [1.5])))
+    return (
+        f"{title}, {m['duration_s']:g} s measured: {fell}\n"
+        f"  speed {m['speed_mps']:.4f} m/s = {m['speed_ratio']:.3f} x the kinematic {m['ideal_speed_mps']:.4f}\n"
+        f"  heading drift {m['heading_drift_deg_per_m']:.2f} deg/m, "
+        f"lateral drift {m['lateral_drift_m']:.3f} m\n"
+        f"  roll rms/max {m['roll_rms_deg']:.2f}/{m['roll_max_deg']:.2f} deg, "
+        f"pitch rms/max {m['pitch_rms_deg']:.2f}/{m['pitch_max_deg']:.2f} deg\n"
+        f"  foot slip {m['foot_slip_mps']:.4f} m/s; peak torque {m['torque_max_nm']:.2f} N m, "
+        f"{100 * m['torque_clamp_share']:.2f} % of joint-ticks at the {clamp} N m clamp"
+    )

@@ -9,7 +9,6 @@ caller through :func:`ensure_offscreen_gl` (the CLI calls it first thing).
 
 from __future__ import annotations
 
-import argparse
 import contextlib
 import copy
 import math
@@ -76,51 +75,6 @@ def ensure_offscreen_gl() -> str | None:
             stacklevel=2,
         )
     return "egl"
-
-
-def _video_size(text: str) -> tuple[int, int]:
-    w, x, h = str(text).lower().partition("x")
-    try:
-        size = (int(w), int(h))
-    except ValueError:
-        size = (0, 0)
-    if not x or min(size) < 16 or max(size) > 3840:
-        raise argparse.ArgumentTypeError(f"--video-size must be WIDTHxHEIGHT, 16..3840 pixels each, got {text!r}")
-    return size
-
-
-def _video_fps(text: str) -> float:
-    try:
-        fps = float(text)
-    except ValueError:
-        fps = math.nan
-    if not (math.isfinite(fps) and 1 <= fps <= 100):
-        raise argparse.ArgumentTypeError(f"--video-fps must be a number in 1..100, got {text!r}")
-    return fps
-
-
-def add_video_options(parser: argparse.ArgumentParser) -> None:
-    """``--video FILE``, ``--video-size WxH`` and ``--video-fps N`` (imports nothing heavy)."""
-    parser.add_argument("--video", metavar="FILE", help="render to .mp4 or .gif (offscreen, follows the robot)")
-    add_video_format_options(parser)
-
-
-def add_video_format_options(parser: argparse.ArgumentParser) -> None:
-    """``--video-size WxH`` and ``--video-fps N`` (``sim``, and ``demo``, whose video has its own name)."""
-    parser.add_argument(
-        "--video-size",
-        metavar="WxH",
-        type=_video_size,
-        default=(DEFAULT_WIDTH, DEFAULT_HEIGHT),
-        help=f"video pixels (default {DEFAULT_WIDTH}x{DEFAULT_HEIGHT})",
-    )
-    parser.add_argument(
-        "--video-fps",
-        metavar="N",
-        type=_video_fps,
-        default=DEFAULT_FPS,
-        help=f"video frames per second, recorded every round(rate / N) ticks (default {DEFAULT_FPS:g})",
-    )
 
 
 def _positive(name: str, value: float) -> float:
@@ -462,3 +416,23 @@ def render_video(
             raise
         raise VideoError(f"writing {path} failed: {type(exc).__name__}: {exc}") from exc
     return path
+
+
+def view_frames(model: mujoco.MjModel, frames: np.ndarray, fps: float) -> None:
+    """Replay recorded frames in MuJoCo's interactive viewer (needs a desktop)."""
+    import time as _time
+
+    if not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
+        raise HexcpgError("--viewer needs a desktop (no DISPLAY); use --video FILE.mp4 instead")
+    import mujoco
+    import mujoco.viewer
+
+    data = mujoco.MjData(model)
+    with mujoco.viewer.launch_passive(model, data) as viewer:
+        for q in frames:
+            if not viewer.is_running():
+                break
+            data.qpos[:] = q
+            mujoco.mj_forward(model, data)
+            viewer.sync()
+            _time.sleep(1.0 / fps)

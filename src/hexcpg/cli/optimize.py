@@ -1,4 +1,4 @@
-"""``hexcpg optimize``: the subcommand's options, and the thin command that runs the search.
+"""``optimize``: the subcommand's options, and the thin command that runs the search.
 
 Every option is checked, the search space against the robot and its servos and a Ray address
 by connecting to it, before any rollout starts.
@@ -16,7 +16,14 @@ from pathlib import Path
 from typing import Any
 
 from ..errors import ParameterError
-from .options import DEFAULT_CLAMP_SHARE_MAX, DEFAULT_TORQUE_MARGIN, HOLDOUT_SEED_OFFSET, OBJECTIVES, PARAMETER_NAMES
+from ..optimize.options import (
+    DEFAULT_CLAMP_SHARE_MAX,
+    DEFAULT_TORQUE_MARGIN,
+    HOLDOUT_SEED_OFFSET,
+    OBJECTIVES,
+    PARAMETER_NAMES,
+)
+from .common import Add
 
 
 def _number(name: str, kind: type = float) -> Callable[[str], float]:
@@ -33,7 +40,7 @@ def _number(name: str, kind: type = float) -> Callable[[str], float]:
     return parse
 
 
-def add_optimize_parser(add: Callable[[str, str], argparse.ArgumentParser]) -> None:
+def add_optimize(add: Add) -> None:
     """Register ``optimize`` through the CLI's ``add(name, help)`` (which adds ``--json``)."""
     p = add("optimize", "search gait parameters with CMA-ES over MuJoCo rollouts (local processes or Ray)")
     p.add_argument("--objective", choices=OBJECTIVES, default="speed", help="what to optimise (default speed)")
@@ -105,12 +112,12 @@ def add_optimize_parser(add: Callable[[str, str], argparse.ArgumentParser]) -> N
 
 def cmd_optimize(args: argparse.Namespace) -> None:
     from ..locomotion.config import WalkConfig, load_config
+    from ..optimize.objective import Problem
+    from ..optimize.pool import LocalPool, Pool, RayPool
+    from ..optimize.search import Settings, optimize, remeasure, write_results
+    from ..optimize.space import check_space, parse_bound, space_from_bounds
     from ..robots import resolve_robot
     from ..sim.profile import load_profile
-    from .objective import Problem
-    from .pool import LocalPool, Pool, RayPool
-    from .search import Settings, optimize, remeasure, write_results
-    from .space import check_space, parse_bound, space_from_bounds
 
     base = load_config(args.config) if args.config else WalkConfig()
     if args.gait:
@@ -231,6 +238,3 @@ def _summary(d: dict[str, Any]) -> str:
     out = Path(d["files"]["result"]).parent
     lines.append(f"wrote {out}: " + ", ".join(Path(f).name for f in d["files"].values()))
     return "\n".join(lines)
-
-
-__all__ = ["add_optimize_parser", "cmd_optimize"]

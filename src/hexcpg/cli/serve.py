@@ -1,4 +1,4 @@
-"""``hexcpg serve``: its options and the thin command (the work is in :mod:`.server`)."""
+"""``serve``: the live dashboard's options and the thin command (the work is in :mod:`hexcpg.serve`)."""
 
 from __future__ import annotations
 
@@ -11,32 +11,15 @@ from pathlib import Path
 from ..errors import ParameterError
 from ..hardware.driver import ADAPTER_LATENCY_MS
 from ..io.ros2_bag import LOG_SUFFIXES
-from ..locomotion.config import WalkConfig, add_walk_options, config_from_args
-from .replay import MAX_REPLAY_BYTES
-
-SERVE_DURATION_S = 600.0  # a dashboard walk lasts up to 10 min unless --duration says otherwise
-DEFAULT_HTTP_PORT = 8765
-
-
-def add_foxglove_options(p: argparse.ArgumentParser) -> None:
-    """``--foxglove [HOST:]PORT`` and ``--foxglove-public`` (sim, robot, serve)."""
-    g = p.add_argument_group("ROS 2 tools")
-    g.add_argument(
-        "--foxglove",
-        metavar="[HOST:]PORT",
-        default=None,
-        help="publish the walk live to Foxglove (WebSocket, foxglove.websocket.v1) on PORT of HOST "
-        "(default host 127.0.0.1; PORT 0 = any free one)",
-    )
-    g.add_argument(
-        "--foxglove-public",
-        action="store_true",
-        help="let --foxglove bind an address off loopback (the protocol has no authentication)",
-    )
+from ..locomotion.config import WalkConfig
+from ..serve import DEFAULT_HTTP_PORT, SERVE_DURATION_S
+from ..serve.replay import MAX_REPLAY_BYTES
+from .common import Add, add_foxglove_options, add_walk_options, config_from_args
 
 
-def add_serve_parser(p: argparse.ArgumentParser) -> None:
-    """The options of ``hexcpg serve`` on its subparser ``p``."""
+def add_serve(add: Add) -> None:
+    """The options of ``hexcpg serve``."""
+    p = add("serve", "a live dashboard in the browser: the robot in 3D, CPG, gait, attitude; controls")
     p.description = (
         f"{p.description}. The robot stands until the page's walk button; a walk lasts up to "
         f"{SERVE_DURATION_S:g} s here unless --duration says otherwise, and ends at the stand."
@@ -85,9 +68,9 @@ def _announce(url: str) -> None:
 def cmd_serve(args: argparse.Namespace) -> None:
     from ..io.foxglove_live import foxglove_server
     from ..robots import resolve_robot
-    from .replay import read_replay
-    from .server import bind, serve
-    from .session import LiveBackend, Session
+    from ..serve.replay import read_replay
+    from ..serve.server import bind, serve
+    from ..serve.session import LiveBackend, Session
 
     if args.commands:
         raise ParameterError("--commands", args.commands, "left out: serve takes its live commands from the page")

@@ -1,0 +1,179 @@
+"""``scan``, ``setup-ids``, ``calibrate``, ``robots``, ``export``: an owner's robot, from the box to its description."""
+
+from __future__ import annotations
+
+import argparse
+from collections.abc import Callable
+
+from ..errors import ParameterError
+from ..legs import N_LEGS
+from .common import Add, check_output, emit, progress, robot_of, whole
+
+
+def cmd_scan(args: argparse.Namespace) -> None:
+    from ..hardware.scan import against, format_table, parse_bauds, parse_ids, plan_scan, scan
+    from ..robots import resolve_robot
+
+    protocols = (1.0, 2.0) if args.protocol is None else (float(args.protocol),)
+    bauds = parse_bauds(args.bauds) if args.bauds else None
+    plan = plan_scan(protocols, bauds, parse_ids(args.ids), args.latency_ms)
+    robot = resolve_robot(args.robot) if args.robot else None
+    result = scan(args.port, plan, progress("scan", not args.json))
+    if robot is not None:
+        result = against(result, robot)
+    emit(args, result.to_dict(), format_table(result))
+
+
+def cmd_setup_ids(args: argparse.Namespace) -> None:
+    from ..hardware.setup_ids import answer_source, setup_ids
+    from ..robots import resolve_robot
+
+    robot = resolve_robot(args.robot)
+    ask, expected = answer_source(args.answers)
+    res = setup_ids(robot, args.port, ask, args.baud, args.latency_ms, expected_prompts=expected)
+    emit(args, res.to_dict(), res.summary())
+
+
+def cmd_calibrate(args: argparse.Namespace) -> None:
+    from ..hardware.calibrate import run_calibration
+    from ..hardware.setup_ids import answer_source
+    from ..robots import resolve_robot
+
+    robot = resolve_robot(args.robot)
+    check_output(args.out, "--out", (".toml",))
+    ask, expected = answer_source(args.answers)
+    run = run_calibration(robot, args.port, args.out, ask, args.baud, args.latency_ms, expected_prompts=expected)
+    emit(args, {**run.to_dict(), "out": args.out}, run.summary(args.out))
+
+
+def cmd_robots(args: argparse.Namespace) -> None:
+    from ..locomotion.walker import walk_mapping
+    from ..robots import DEFAULT_ROBOT, SHIPPED_ROBOTS, robot_summary, shipped_robot, stand_height_m
+
+    if args.template or args.check:
+        return _template_or_check(args, emit)
+    rows, lines = [], []
+    for name in SHIPPED_ROBOTS:
+        robot = shipped_robot(name)
+        row = robot_summary(name, robot)
+        mapping = walk_mapping("default", robot)
+        servos = ", ".join(f"{robot.servo_models.count(m) * N_LEGS} x {m}" for m in sorted(set(robot.servo_models)))
+        lines.append(
+            f"{name}: {N_LEGS} legs x {len(robot.dh)} joints, {servos}, {robot.total_mass_kg:.3f} kg, "
+            f"stands {1e3 * stand_height_m(robot):.1f} mm, default stroke {1e3 * mapping.step_length_m:.1f} mm "
+            f"and lift {1e3 * mapping.lift_gain_m:.1f} mm ({robot.source})"
+        )
+        rows.append(row)
+    emit(args, {"robots": rows, "default": DEFAULT_ROBOT}, "\n".join(lines))
+
+
+def _template_or_check(args: argparse.Namespace, emit: Callable[..., None]) -> None:
+    """robots --template KIND [--out FILE.toml] (stdout without --out), or robots --check FILE.toml."""
+    import sys
+
+    from ..errors import ParameterError
+    from ..outputs import check_output_file, write_bytes_atomic
+    from ..robot_check import check_robot, template_text
+
+    if args.template and args.check:
+        raise ParameterError("--check", args.check, "given alone (not with --template)")
+    if args.check:
+        res = check_robot(args.check)
+        return emit(args, res.to_dict(), res.summary())
+    text = template_text(args.template)
+    if not args.out:
+        sys.stdout.write(text)
+        return None
+    check_output_file(args.out, "--out", (".toml",))
+    write_bytes_atomic(args.out, text.encode())
+    return emit(args, {"template": args.template, "out": args.out}, f"wrote {args.out} ({args.template} legs)")
+
+
+def add_robots(add: Add) -> None:
+    """Register ``robots`` through the CLI's ``add(name, help)`` (which adds --json)."""
+    p = add("robots", "list the shipped robots (any of them, or a FILE.toml, goes to --robot)")
+    p.add_argument(
+        "--template", choices=("3-joint", "4-joint"), default=None, help="a commented description to fill in"
+    )
+    p.add_argument("--out", metavar="FILE.toml", default=None, help="where --template writes (default stdout)")
+    p.add_argument("--check", metavar="FILE.toml", default=None, help="validate a description: reach, stroke, margin")
+    p.set_defaults(func=cmd_robots)
+
+
+def cmd_export(args: argparse.Namespace) -> None:
+    from ..export.mjcf import export_mjcf
+    from ..export.urdf import export_ros2_control_yaml, export_urdf
+
+    if args.urdf is None and args.mjcf is None:
+        raise ParameterError("--urdf", None, "a FILE.urdf, or give --mjcf DIR (at least one of the two)")
+    if args.ros2_control_yaml is not None and args.urdf is None:
+        raise ParameterError("--ros2-control-yaml", args.ros2_control_yaml, "given with --urdf (it drives its joints)")
+    if not (10.0 <= args.rate <= 1000.0):
+        raise ParameterError("--rate", args.rate, "a control rate in 10..1000 Hz")
+    # --urdf and the --mjcf folder are checked before the command runs (hexcpg.cli._check_outputs)
+    robot = robot_of(args)
+    out: dict[str, object] = {"robot": robot.name, "source": robot.source}
+    lines = [f"{robot.name} ({robot.source}):"]
+    if args.urdf is not None:
+        out["urdf"] = str(export_urdf(robot, args.urdf))
+        lines.append(f"URDF {out['urdf']} (with its <ros2_control> block)")
+    if args.ros2_control_yaml is not None:
+        out["ros2_control_yaml"] = str(export_ros2_control_yaml(robot, args.ros2_control_yaml, args.rate))
+        lines.append(f"ros2_control settings {out['ros2_control_yaml']} (joint trajectory controller)")
+    if args.mjcf is not None:
+        robot_xml, scene_xml = export_mjcf(robot, args.mjcf)
+        out["mjcf_robot"], out["mjcf_scene"] = str(robot_xml), str(scene_xml)
+        lines.append(f"MJCF {robot_xml} and {scene_xml} (python -m mujoco.viewer --mjcf {scene_xml})")
+    emit(args, out, "\n".join(lines))
+
+
+def add_export(add: Add) -> None:
+    """Register ``export`` through the CLI's ``add(name, help)`` (which adds --json)."""
+    p = add("export", "write the robot as URDF (ROS, RViz, PyBullet, Isaac) and MJCF (MuJoCo)")
+    p.add_argument(
+        "--robot", metavar="NAME|TOML", default=None, help="shipped robot or description file (default thesis-hexapod)"
+    )
+    p.add_argument("--urdf", metavar="FILE", default=None, help="write the URDF here (.urdf)")
+    p.add_argument("--mjcf", metavar="DIR", default=None, help="write robot.xml and scene.xml into this folder")
+    p.add_argument(
+        "--ros2-control-yaml",
+        metavar="FILE",
+        default=None,
+        help="with --urdf: write the controller manager's settings for a joint trajectory controller (.yaml)",
+    )
+    p.add_argument(
+        "--rate", type=float, default=100.0, help="the controller manager's update rate, Hz (default %(default)s)"
+    )
+    p.set_defaults(func=cmd_export, output_folders=(("mjcf", "--mjcf"),))
+
+
+def add_scan(add: Add) -> None:
+    p = add("scan", "which servos answer on a port: protocol, baud rate, ID, model, state (reads only)")
+    p.add_argument("--port", required=True, help="the serial device, e.g. /dev/ttyUSB0")
+    p.add_argument("--protocol", choices=("1", "2"), default=None, help="one protocol (default both)")
+    p.add_argument("--bauds", default=None, help="rates to try, e.g. 1M,57600 (default each protocol's standard rates)")
+    p.add_argument("--ids", default="0-30", help="IDs to ask, e.g. 0-30 or 1,3,5-8")
+    p.add_argument("--latency-ms", type=float, default=8.0, help="USB adapter latency allowed in each reply, ms")
+    p.add_argument("--robot", metavar="NAME|TOML", default=None, help="name the description's servos that are silent")
+    p.set_defaults(func=cmd_scan)
+
+
+def add_setup_ids(add: Add) -> None:
+    p = add("setup-ids", "give factory-fresh servos the description's IDs and baud rate, one at a time (resumable)")
+    p.add_argument("--robot", metavar="NAME|TOML", required=True, help="the description whose IDs to give")
+    p.add_argument("--port", required=True, help="the serial device, e.g. /dev/ttyUSB0")
+    p.add_argument("--baud", type=whole("--baud", 1), default=1_000_000, help="the rate to leave every servo at, bps")
+    p.add_argument("--answers", metavar="FILE|-", default=None, help="one answer a prompt: ok (or empty), skip, quit")
+    p.add_argument("--latency-ms", type=float, default=8.0, help="USB adapter latency allowed in each reply, ms")
+    p.set_defaults(func=cmd_setup_ids)
+
+
+def add_calibrate(add: Add) -> None:
+    p = add("calibrate", "measure each servo's zero and direction by hand, write the description, check the stand")
+    p.add_argument("--robot", metavar="NAME|TOML", required=True, help="the description to calibrate")
+    p.add_argument("--port", required=True, help="the serial device, e.g. /dev/ttyUSB0")
+    p.add_argument("--out", metavar="FILE.toml", required=True, help="the calibrated description (written atomically)")
+    p.add_argument("--baud", type=whole("--baud", 1), default=1_000_000, help="the servos' rate, bps")
+    p.add_argument("--answers", metavar="FILE|-", default=None, help="one answer a prompt: ok (or empty), quit")
+    p.add_argument("--latency-ms", type=float, default=8.0, help="USB adapter latency allowed in each reply, ms")
+    p.set_defaults(func=cmd_calibrate)

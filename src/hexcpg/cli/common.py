@@ -1,0 +1,611 @@
+"""What every command shares: the parser, option types and adders, emit, the robot option,
+the output checks, the walk's setup and observers, and the exit codes (docs/safety.md)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import re
+import sys
+from collections.abc import Callable, Mapping
+from dataclasses import replace
+from pathlib import Path
+from typing import TYPE_CHECKING, NoReturn
+
+from ..outputs import json_safe
+
+if TYPE_CHECKING:
+    from ..io.foxglove_live import FoxgloveServer
+    from ..io.loop import Observer, RunResult
+    from ..io.ros2_topics import BasePose
+    from ..locomotion.config import CommandStream, WalkConfig
+    from ..robot import Robot
+    from ..sim.profile import ServoProfile
+
+EXAMPLES = {
+    "oscillator": "hexcpg oscillator --u0 1 --beta 2.5 --json",
+    "gait": "hexcpg gait tripod --preset thesis --plot tripod.png",
+    "sweep": "hexcpg sweep u0 -1 0 1 2 4 --plot sweep_u0.png",
+    "tune": "hexcpg tune --period 2 --amplitude 1 --gait tripod --json",
+    "transition": "hexcpg transition tripod wave --plot switch.png",
+    "map": "hexcpg map --plot map.png",
+    "demo": "hexcpg demo --out hexcpg-out",
+    "track": "hexcpg track --law pinv --plot track.png --json",
+    "walk": "hexcpg walk --gait wave --duration 8 --log wave.csv --plot wave.png --json",
+    "sim": "hexcpg sim --gait tripod --terrain slope:10 --attitude-control --video walk.mp4 --json",
+    "log": "hexcpg log run.csv --plot footfall.png --json",
+    "emulate": "hexcpg emulate --sim --faults corrupt=0.01 --truth-log truth.csv --json",
+    "bus-plan": "hexcpg bus-plan --baud 1000000 --adapter ftdi --rate 100",
+    "twin-check": "hexcpg twin-check --gait wave --terrain slope:10 --attitude-control --duration 20 --json",
+    "robot": "hexcpg robot --port /dev/ttyUSB0 --gait tripod --duration 30 --log run.csv --commands -",
+    "reproduce": "hexcpg reproduce --out report --quick",
+    "optimize": "hexcpg optimize --objective speed --budget 96 --workers 2 --out opt-speed",
+    "serve": "hexcpg serve --sim --gait tripod",
+    "export": "hexcpg export --urdf hexapod.urdf --mjcf hexapod-mjcf --json",
+    "robots": "hexcpg robots --json",
+    "identify": "hexcpg identify robot.csv --robot thesis-hexapod --out profile.toml",
+    "compare": "hexcpg compare robot.csv replay.csv --out gap --json",
+    "scan": "hexcpg scan --port /dev/ttyUSB0 --robot phantomx-ax12a --json",
+    "setup-ids": "hexcpg setup-ids --robot phantomx-ax12a --port /dev/ttyUSB0 --baud 1000000",
+    "calibrate": "hexcpg calibrate --robot phantomx-ax12a --port /dev/ttyUSB0 --out my-robot.toml",
+}
+
+
+# argparse takes "-1e9", "-inf" or "-.5e-3" for an option unless told that they are numbers
+# (its own pattern knows only "-1" and "-1.5"): every float literal is a value.
+_NEGATIVE_NUMBER = re.compile(r"^-((\d+\.?\d*|\.\d+)([eE][-+]?\d+)?|inf|infinity|nan)$", re.IGNORECASE)
+
+
+class HelpFormatter(argparse.ArgumentDefaultsHelpFormatter):
+    """``--help`` shows every default (ArgumentDefaultsHelpFormatter), once."""
+
+    def _get_help_string(self, action: argparse.Action) -> str | None:
+        text = action.help or ""
+        if "default" in text or action.default is argparse.SUPPRESS or not action.option_strings:
+            return text
+        if action.default is None:
+            return f"{text} (default: none)".lstrip()
+        if action.default is False:
+            return f"{text} (default: off)".lstrip()
+        return super()._get_help_string(action)
+
+
+class Parser(argparse.ArgumentParser):
+    """hexcpg's parser: every default in ``--help``, negative numbers as values, errors on one line
+    (exit 2); ``commands``: each subcommand's parser by name (set by ``build_parser``)."""
+
+    def __init__(self, *args: object, **kwargs: object) -> None:
+        self.commands: dict[str, argparse.ArgumentParser] = {}
+        kwargs.setdefault("formatter_class", HelpFormatter)
+        super().__init__(*args, **kwargs)  # type: ignore[arg-type]
+        self._negative_number_matcher = _NEGATIVE_NUMBER
+
+    def error(self, message: str) -> NoReturn:  # one line, exit 2
+        sys.stderr.write(f"hexcpg: error: {message} (see 'hexcpg --help')\n")
+        raise SystemExit(2)
+
+
+def finite(name: str) -> Callable[[str], float]:
+    def parse(text: str) -> float:
+        try:
+            value = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{name} must be a number, got {text!r}") from None
+        if not math.isfinite(value):
+            raise argparse.ArgumentTypeError(f"{name} must be finite, got {text!r}")
+        return value
+
+    return parse
+
+
+def whole(name: str, lo: int, hi: int | None = None, why: str = "") -> Callable[[str], int]:
+    """An argparse type: a whole number in [lo, hi]; the error names the option and the range."""
+    allowed = f"a whole number >= {lo}" if hi is None else f"a whole number in {lo}..{hi}"
+
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{name} must be {allowed}, got {text!r}") from None
+        if value < lo or (hi is not None and value > hi):
+            raise argparse.ArgumentTypeError(f"{name} must be {allowed}{why}, got {text!r}")
+        return value
+
+    return parse
+
+
+seed_number = whole("--seed", 0)  # numpy's generators take seeds >= 0
+
+
+def positive(name: str) -> Callable[[str], float]:
+    """An argparse type: a finite number > 0."""
+    as_finite = finite(name)
+
+    def parse(text: str) -> float:
+        value = as_finite(text)
+        if value <= 0:
+            raise argparse.ArgumentTypeError(f"{name} must be > 0, got {text!r}")
+        return value
+
+    return parse
+
+
+def emit(args: argparse.Namespace, data: Mapping[str, object], summary: str) -> None:
+    """Print the summary (or ``data`` as JSON), with the output files written ("wrote")."""
+    wrote = written(args)
+    if args.json:
+        print(json.dumps(json_safe({**data, "wrote": wrote} if wrote else data)))
+    else:
+        print(summary + "".join(f"\nwrote {path} ({size:,} bytes)" for path, size in wrote.items()))
+
+
+def written(args: argparse.Namespace) -> dict[str, int]:
+    """The output files of the command's options that exist now: path -> bytes."""
+    out = {}
+    for dest in OUTPUT_OPTIONS:
+        value = getattr(args, dest, None)
+        for path in value if isinstance(value, list) else [value] if value else []:  # --log may come twice
+            if Path(path).is_file():
+                out[str(path)] = Path(path).stat().st_size
+    return out
+
+
+def progress(desc: str, enabled: bool) -> Callable[[float, float], None]:
+    """A 0-100 % bar on stderr, drawn at the first update (so input refused first draws none)."""
+    from tqdm import tqdm
+
+    bars: list[tqdm] = []
+
+    def update(done: float, total: float) -> None:
+        if not enabled:
+            return
+        if not bars:
+            bars.append(tqdm(total=100, desc=desc, unit="%", leave=False, file=sys.stderr))
+        bar = bars[0]
+        bar.n = int(100 * done / total)
+        bar.refresh()
+        if done >= total:
+            bar.close()
+
+    return update
+
+
+def close_bars() -> None:
+    """Clear every open tqdm bar (tqdm's own registry), so an error starts a clean line."""
+    tqdm_mod = sys.modules.get("tqdm")
+    if tqdm_mod is not None:
+        for bar in list(getattr(tqdm_mod.tqdm, "_instances", ())):
+            bar.close()
+
+
+def robot_of(args: argparse.Namespace) -> Robot:
+    from ..robot import require_four_joint_legs
+    from ..robots import resolve_robot
+
+    robot = resolve_robot(args.robot)
+    # the kinematic walk, MuJoCo and the hardware path (robot, emulate without --sim) take 3-joint legs too
+    hardware = args.command == "robot" or (args.command == "emulate" and not args.sim)
+    if args.command not in ("export", "walk", "sim", "log") and not hardware:
+        require_four_joint_legs(robot, f"hexcpg {args.command}{' --sim' if args.command == 'emulate' else ''}")
+    return robot
+
+
+def walk_setup(args: argparse.Namespace) -> tuple[WalkConfig, list[CommandStream]]:
+    """The shared walking options -> (validated config, command sources, telemetry); before anything moves."""
+    from ..locomotion.config import CommandStream
+
+    cfg = config_from_args(args)
+    check_walk_budget(args, cfg)
+    sources = [CommandStream(sys.stdin.fileno())] if args.commands == "-" else []
+    return cfg, sources
+
+
+def observers(
+    args: argparse.Namespace,
+    progress_ticks: int = 0,
+    robot: Robot | None = None,
+    foxglove: FoxgloveServer | None = None,
+    with_streams: bool = True,
+) -> list[Observer]:
+    """The telemetry logs (``--log``, CSV or MCAP) and the live Foxglove stream (unless not
+    ``with_streams``: ``hexcpg sim`` builds them from its backend), and a progress bar of
+    ``progress_ticks`` ticks (0: none)."""
+    out: list[Observer] = streams(args, robot, foxglove) if with_streams else []
+    if progress_ticks and not args.json:
+        out.append(TickBar(f"{args.command} {progress_ticks:,} ticks", progress_ticks))
+    return out
+
+
+def streams(
+    args: argparse.Namespace,
+    robot: Robot | None,
+    foxglove: FoxgloveServer | None,
+    paced: bool = False,
+    base_pose: BasePose | None = None,
+) -> list[Observer]:
+    """The ``--log`` files and the ``--foxglove`` stream of a walk (``base_pose``: the
+    simulation's ground truth of the body, for ``odom -> base_link``)."""
+    from ..io.ros2_bag import log_observer
+    from ..io.telemetry import TickMargins
+
+    margin = TickMargins()  # each tick's stability margin computed once for all of them
+    out: list[Observer] = [log_observer(p, robot or robot_of(args), base_pose, margin) for p in args.log or []]
+    if foxglove is not None:
+        from ..io.foxglove_live import FoxgloveLive
+
+        out.append(FoxgloveLive(foxglove, robot or robot_of(args), base_pose, paced, margin))
+    return out
+
+
+class TickBar:
+    """Observer: a progress bar of the walk's ticks, drawn on stderr from the first tick."""
+
+    def __init__(self, desc: str, ticks: int) -> None:
+        self.update = progress(desc, True)
+        self.ticks = ticks
+
+    def on_tick(self, k: int, obs: object, action: object) -> None:
+        if k % 50 == 0 or k + 1 == self.ticks:
+            self.update(k + 1, self.ticks)
+
+    def close(self) -> None:
+        self.update(self.ticks, self.ticks)  # closes (and clears) the bar
+
+
+def catch_sigterm() -> None:
+    """SIGTERM and SIGHUP (a closed terminal) stop a walk as Ctrl-C does: at the stand."""
+    from ..io.signals import raise_on_stop_signals
+
+    raise_on_stop_signals()
+
+
+def exit_of(r: RunResult) -> None:
+    """The exit code of a run, after its summary (docs/safety.md): 4 where the stop itself
+    failed, 3 for a watchdog hold (or a robot run's other holds), 128 + the signal's number
+    for a run a stop signal ended (SIGINT 130, SIGTERM 143, SIGHUP 129), at the stand or in a
+    hold alike (the summary says which); otherwise the command goes on (0)."""
+    from ..io.signals import signal_exit_code
+
+    if r.stop_failed:
+        sys.stderr.write(f"hexcpg: the stop failed: {r.stop_failed}\n")
+        raise SystemExit(4)
+    if r.signal is not None:
+        raise SystemExit(signal_exit_code(r.signal))
+    if r.held:
+        raise SystemExit(3)
+
+
+def run_line(r: RunResult) -> str:
+    return (
+        f"  {r.ticks} ticks ({r.duration_s:g} s) on {r.backend}; {r.reason}; "
+        f"ended {'in a HOLD' if r.held else 'at the stand'}"
+        + (f"; {r.rejected} commands rejected" if r.rejected else "")
+    )
+
+
+def servo_profile(args: argparse.Namespace) -> ServoProfile | None:
+    """``--servo-profile F``, validated (none: the model as built, the default profile's constants)."""
+    from ..sim.profile import load_profile
+
+    path = getattr(args, "servo_profile", None)
+    return load_profile(path) if path else None
+
+
+def add_servo_profile_option(p: argparse.ArgumentParser) -> None:
+    """``--servo-profile F`` of every command that runs the MuJoCo twin (read by :func:`servo_profile`)."""
+    p.add_argument(
+        "--servo-profile",
+        metavar="F.toml",
+        default=None,
+        help="servo profile: ramp, damping, friction, armature, backlash, delay, torque scale per servo model "
+        "(docs/identify.md) (default: the shipped profile, the twin's constants)",
+    )
+
+
+def check_output(path: str, option: str, suffixes: tuple[str, ...]) -> None:
+    """An output path must end in one of ``suffixes`` and be writable where it is."""
+    from ..outputs import check_output_file
+
+    check_output_file(path, option, suffixes)
+
+
+# argparse dest -> the option of every output file; its suffixes: hexcpg.outputs.
+OUTPUT_OPTIONS = {
+    "plot": "--plot",
+    "video": "--video",
+    "export": "--export",
+    "log": "--log",
+    "truth_log": "--truth-log",
+    "urdf": "--urdf",
+    "to": "--to",
+    "ros2_control_yaml": "--ros2-control-yaml",
+}
+
+
+def output_suffixes(dest: str) -> tuple[str, ...]:
+    """The suffixes an output option accepts (matplotlib's formats only when --plot is given)."""
+    from ..outputs import CSV_SUFFIXES, EXPORT_SUFFIXES, VIDEO_SUFFIXES, figure_suffixes
+
+    if dest == "plot":
+        return figure_suffixes()
+    if dest in ("log", "to"):
+        from ..io.ros2_bag import LOG_SUFFIXES
+
+        return LOG_SUFFIXES
+    if dest == "ros2_control_yaml":
+        return (".yaml", ".yml")
+    return {"video": VIDEO_SUFFIXES, "export": EXPORT_SUFFIXES, "urdf": (".urdf",)}.get(dest, CSV_SUFFIXES)
+
+
+def check_outputs(args: argparse.Namespace) -> None:
+    """Every output path of the command, checked before any work starts (hexcpg.outputs). The
+    folders a command names in ``output_folders`` ((dest, option) pairs: demo, reproduce and
+    optimize ``--out``, export ``--mjcf``) are checked as folders, and ``args.replaced`` gets
+    each non-empty one with the names a rerun replaces (not optimize's ``--resume``, which goes on there)."""
+    from ..outputs import check_output_dir
+
+    for dest, option in OUTPUT_OPTIONS.items():
+        value = getattr(args, dest, None)
+        for path in value if isinstance(value, list) else [value] if value else []:  # --log may come twice
+            check_output(path, option, output_suffixes(dest))
+    if isinstance(getattr(args, "log", None), list):
+        from ..io.ros2_bag import check_log_paths
+
+        check_log_paths(args.log)
+    args.replaced = []
+    for dest, option in getattr(args, "output_folders", ()):  # set by the command
+        folder = getattr(args, dest, None)
+        if folder and not getattr(args, "resume", False):
+            names = check_output_dir(folder, option)
+            if names:
+                args.replaced.append((folder, names))
+
+
+# Sizes and times that cannot fit are refused before any work, with the limit named. The
+
+
+def walk_number(option: str, unit: str) -> Callable[[str], float]:
+    def parse(text: str) -> float:
+        try:
+            v = float(text)
+        except ValueError:
+            v = math.nan
+        if not math.isfinite(v):
+            raise argparse.ArgumentTypeError(f"{option} must be a finite number ({unit}), got {text!r}")
+        return v
+
+    return parse
+
+
+def add_walk_options(parser: argparse.ArgumentParser, duration_s: float | None = None) -> None:
+    """Add the walking options shared by every backend (default None = not given).
+
+    ``duration_s`` : s, the walk's length when ``--duration`` is not given, for its help
+    (default: :class:`WalkConfig`'s).
+    """
+    from ..cpg.gaits import GAIT_NAMES, PRESET_NAMES
+    from ..locomotion.config import MAX_LIFT_M, MAX_STEP_LENGTH_M, WalkConfig
+    from ..locomotion.tracking import LAWS
+
+    if duration_s is None:
+        duration_s = WalkConfig().duration_s
+    g = parser.add_argument_group("walking")
+    g.add_argument("--config", metavar="FILE", help="TOML walk configuration; options given override it")
+    g.add_argument("--gait", choices=GAIT_NAMES, help="gait (default: tripod)")
+    g.add_argument("--preset", choices=PRESET_NAMES, help="CPG preset (default: default)")
+    g.add_argument("--law", choices=LAWS, help="foot tracking law (default: pinv)")
+    for opt, meta, unit, text in (
+        ("--period", "S", "s", "CPG cycle, s (default: the preset's, 2 s)"),
+        ("--step-length", "M", "m", f"stroke length, m, 0..{MAX_STEP_LENGTH_M} (default: the robot's; thesis 0.07)"),
+        ("--lift", "M", "m", f"foot lift, m, 0..{MAX_LIFT_M} (default: the robot's; thesis 0.03)"),
+        ("--heading", "RAD", "rad", "walking direction, rad (default: 0 = forward)"),
+        ("--yaw-rate", "RAD_S", "rad/s", "turning rate, rad/s (default: 0)"),
+        ("--rate", "HZ", "Hz", "control rate, Hz, 10 to 1000 (default: 100)"),
+        ("--duration", "S", "s", f"length of the walk, s (default: {duration_s:g})"),
+    ):
+        g.add_argument(opt, metavar=meta, type=walk_number(opt, unit), help=text)
+    g.add_argument("--transitions", metavar="GAIT@S,...", help="gait changes, e.g. quadruped@10,wave@20")
+    g.add_argument("--script", metavar="FILE.jsonl", help="timed commands, one JSON object per line")
+    g.add_argument(
+        "--commands", metavar="SRC", choices=("-",), help="read live JSON-lines commands from SRC ('-' = stdin)"
+    )
+    g.add_argument("--attitude-control", action="store_true", help="level the body from the IMU")
+    g.add_argument("--touch-feedback", action="store_true", help="end swings at foot contact")
+    g.add_argument("--no-heading-hold", action="store_true", help="do not correct heading drift")
+    g.add_argument("--open-loop", action="store_true", help="all feedback off (applied last)")
+    g.add_argument(
+        "--log",
+        metavar="FILE.csv|FILE.mcap",
+        action="append",
+        help="write a log of the walk: a CSV, or a ROS 2 bag (MCAP) by the suffix; give it twice for both",
+    )
+
+
+def config_from_args(args: argparse.Namespace, base: WalkConfig | None = None) -> WalkConfig:
+    """The WalkConfig of parsed walking options: file (or base, or defaults), then options."""
+    from ..locomotion.config import Command, WalkConfig, load_config, load_script, parse_transitions
+
+    cfg = load_config(args.config) if getattr(args, "config", None) else (base or WalkConfig())
+    over = {}
+    for dest, field in (
+        ("gait", "gait"),
+        ("preset", "preset"),
+        ("law", "law"),
+        ("period", "period_s"),
+        ("step_length", "step_length_m"),
+        ("lift", "lift_m"),
+        ("heading", "heading_rad"),
+        ("yaw_rate", "yaw_rate_rad_s"),
+        ("rate", "control_hz"),
+        ("duration", "duration_s"),
+    ):
+        if getattr(args, dest, None) is not None:
+            over[field] = getattr(args, dest)
+    for dest, field, value in (
+        ("attitude_control", "attitude_control", True),
+        ("touch_feedback", "touch_feedback", True),
+        ("no_heading_hold", "heading_hold", False),
+    ):
+        if getattr(args, dest, False):
+            over[field] = value
+    extra: tuple[Command, ...] = ()
+    if getattr(args, "transitions", None):
+        extra += parse_transitions(args.transitions)
+    if getattr(args, "script", None):
+        extra += load_script(args.script)
+    if extra:
+        over["schedule"] = cfg.schedule + extra
+    cfg = replace(cfg, **over)
+    return cfg.open_loop() if getattr(args, "open_loop", False) else cfg
+
+
+def video_size(text: str) -> tuple[int, int]:
+    """An argparse type: ``--video-size WIDTHxHEIGHT``, 16..3840 pixels each."""
+    w, x, h = str(text).lower().partition("x")
+    try:
+        size = (int(w), int(h))
+    except ValueError:
+        size = (0, 0)
+    if not x or min(size) < 16 or max(size) > 3840:
+        raise argparse.ArgumentTypeError(f"--video-size must be WIDTHxHEIGHT, 16..3840 pixels each, got {text!r}")
+    return size
+
+
+def video_fps(text: str) -> float:
+    try:
+        fps = float(text)
+    except ValueError:
+        fps = math.nan
+    if not (math.isfinite(fps) and 1 <= fps <= 100):
+        raise argparse.ArgumentTypeError(f"--video-fps must be a number in 1..100, got {text!r}")
+    return fps
+
+
+def add_video_options(parser: argparse.ArgumentParser) -> None:
+    """``--video FILE``, ``--video-size WxH`` and ``--video-fps N`` (imports nothing heavy)."""
+    parser.add_argument("--video", metavar="FILE", help="render to .mp4 or .gif (offscreen, follows the robot)")
+    add_video_format_options(parser)
+
+
+def add_video_format_options(parser: argparse.ArgumentParser) -> None:
+    """``--video-size WxH`` and ``--video-fps N`` (``sim``, and ``demo``, whose video has its own name)."""
+    from ..sim.video import DEFAULT_FPS, DEFAULT_HEIGHT, DEFAULT_WIDTH
+
+    parser.add_argument(
+        "--video-size",
+        metavar="WxH",
+        type=video_size,
+        default=(DEFAULT_WIDTH, DEFAULT_HEIGHT),
+        help=f"video pixels (default {DEFAULT_WIDTH}x{DEFAULT_HEIGHT})",
+    )
+    parser.add_argument(
+        "--video-fps",
+        metavar="N",
+        type=video_fps,
+        default=DEFAULT_FPS,
+        help=f"video frames per second, recorded every round(rate / N) ticks (default {DEFAULT_FPS:g})",
+    )
+
+
+def add_foxglove_options(p: argparse.ArgumentParser) -> None:
+    """``--foxglove [HOST:]PORT`` and ``--foxglove-public`` (sim, robot, serve)."""
+    g = p.add_argument_group("ROS 2 tools")
+    g.add_argument(
+        "--foxglove",
+        metavar="[HOST:]PORT",
+        default=None,
+        help="publish the walk live to Foxglove (WebSocket, foxglove.websocket.v1) on PORT of HOST "
+        "(default host 127.0.0.1; PORT 0 = any free one)",
+    )
+    g.add_argument(
+        "--foxglove-public",
+        action="store_true",
+        help="let --foxglove bind an address off loopback (the protocol has no authentication)",
+    )
+
+
+def add_adapter_options(p: argparse.ArgumentParser) -> None:
+    """``--latency-ms`` and ``--adapter``: the USB adapter's latency, the same on every command."""
+    from ..hardware.emulator import ADAPTER_LATENCY_S, MAX_LATENCY_S
+
+    p.add_argument(
+        "--latency-ms",
+        type=float,
+        default=None,
+        help=f"USB adapter latency, ms, 0..{MAX_LATENCY_S * 1e3:g} (default: the --adapter preset)",
+    )
+    p.add_argument(
+        "--adapter",
+        choices=tuple(ADAPTER_LATENCY_S),
+        default="none",
+        help="latency preset: none 0 ms, ftdi 1 ms (latency timer at 1), ftdi-default 16 ms (default none)",
+    )
+
+
+def adapter_latency(args: argparse.Namespace) -> float:
+    """s, the latency that ``--latency-ms`` or ``--adapter`` ask for (one of them)."""
+    from ..hardware.plan import adapter_latency_s
+
+    return adapter_latency_s(args.latency_ms, args.adapter)
+
+
+def add_robot_option(p: argparse.ArgumentParser, help_: str = "", required: bool = False) -> None:
+    """``--robot NAME|TOML``: a shipped robot (hexcpg robots) or a description file."""
+    p.add_argument(
+        "--robot",
+        metavar="NAME|TOML",
+        default=None,
+        required=required,
+        help=help_ or "shipped robot or description file (default thesis-hexapod)",
+    )
+
+
+def check_budget(args: argparse.Namespace) -> None:
+    """Refuse a run whose memory or time cannot fit, naming the option and its limit (hexcpg.budgets)."""
+    from .. import budgets
+
+    if args.command == "oscillator":
+        from ..cpg.oscillator import DEFAULT_DT_S
+
+        budgets.check_oscillator_steps(args.duration, args.dt, DEFAULT_DT_S)
+    elif args.command == "track":
+        budgets.check_track_dt(args.dt)
+    elif args.command == "transition":
+        budgets.check_transition(args.from_gait, args.to_gait)
+    elif args.command == "map":
+        budgets.check_map_grid(args.beta_min, args.beta_max, args.wfe_min, args.wfe_max)
+
+
+def check_walk_budget(args: argparse.Namespace, cfg: WalkConfig) -> None:
+    """The walk's ticks must fit in memory (walk and sim keep every tick), its schedule in its duration."""
+    from ..budgets import MAX_LOOP_TICKS
+    from ..budgets import check_walk_budget as check
+    from ..locomotion.config import MAX_RECORDED_TICKS
+
+    limit = MAX_RECORDED_TICKS if args.command in ("walk", "sim") else MAX_LOOP_TICKS
+    option = "--transitions" if args.transitions else "--script" if args.script else "--config"
+    check(cfg, limit, args.command, option)
+
+
+class Commands:
+    """The subcommands as they are added: ``add(name, help)`` makes one (with ``--json``) and keeps
+    it by name, so that an error can name the option of the command that was run."""
+
+    def __init__(self, parser: argparse.ArgumentParser) -> None:
+        self.parsers: dict[str, argparse.ArgumentParser] = {}
+        self._sub = parser.add_subparsers(dest="command", required=True, parser_class=Parser)
+
+    def add(self, name: str, help_: str) -> argparse.ArgumentParser:
+        p = self._sub.add_parser(name, help=help_, description=help_, epilog=f"example: {EXAMPLES[name]}")
+        p.add_argument("--json", action="store_true", help="print one JSON object")
+        self.parsers[name] = p
+        return p
+
+
+def has_option(parser: argparse.ArgumentParser, option: str) -> bool:
+    """Whether ``option`` is one of ``parser``'s (read from its usage line, argparse's public text)."""
+    return re.search(rf"(?<![\w-]){re.escape(option)}(?![\w-])", parser.format_usage()) is not None
+
+
+Add = Callable[[str, str], argparse.ArgumentParser]  # Commands.add: a subcommand's parser, with --json

@@ -1,0 +1,295 @@
+"""``emulate``, ``twin-check``, ``robot``, ``bus-plan``: the servo bus, real or emulated, and the twin."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from typing import TYPE_CHECKING
+
+from ..hardware.plan import TOUCH_MODES
+from ..outputs import json_safe
+from .common import (
+    Add,
+    adapter_latency,
+    add_adapter_options,
+    add_foxglove_options,
+    add_robot_option,
+    add_servo_profile_option,
+    add_walk_options,
+    catch_sigterm,
+    check_output,
+    emit,
+    exit_of,
+    observers,
+    positive,
+    robot_of,
+    run_line,
+    seed_number,
+    servo_profile,
+    walk_setup,
+    whole,
+)
+
+if TYPE_CHECKING:
+    from ..io.backend import Backend
+
+
+def cmd_emulate(args: argparse.Namespace) -> None:
+    from ..emulation import EmulateOptions, serve_emulation
+
+    opts = EmulateOptions(
+        robot=args.robot,
+        baud=args.baud,
+        latency_s=adapter_latency(args),
+        duration_s=args.duration,
+        relayed=args.relayed,
+        poll_ms=args.poll_ms,
+        faults=args.faults,
+        sim=args.sim,
+        terrain=args.terrain,
+        seed=args.seed,
+        truth_log=args.truth_log,
+        config=args.config,
+        servo_profile=args.servo_profile,
+        scramble=args.scramble,
+        truth=args.truth,
+        servos_as=args.servos_as,
+        hands=args.hands,
+    )
+
+    def announce(devices: list[str], line: str) -> None:
+        print("\n".join(devices), flush=True)  # the bus, then the twin's IMU: one line each
+        sys.stderr.write(f"hexcpg: {line}\n")
+        sys.stderr.flush()
+
+    catch_sigterm()  # SIGTERM ends the emulation like Ctrl-C: the twin's truth is still reported
+    res = serve_emulation(opts, announce)
+    if args.json:
+        print(json.dumps(json_safe(res.to_dict())), flush=True)
+    elif res.truth is not None:
+        print(res.summary(), flush=True)
+
+
+def cmd_twin_check(args: argparse.Namespace) -> None:
+    """``hexcpg robot``'s path against the MuJoCo twin, judged by its truth against ``hexcpg sim``."""
+    from ..experiments.twin_check import TwinSpec, twin_check
+    from ..sim.mjcf import parse_terrain
+
+    cfg, sources = walk_setup(args)
+    parse_terrain(args.terrain)  # checked before the twin starts, as the robot and the profile are
+    if args.truth_log:
+        check_output(args.truth_log, "--truth-log", (".csv",))
+    robot, profile = robot_of(args), servo_profile(args)
+    spec = TwinSpec(args.robot, args.terrain, args.faults, args.servo_profile, args.servos_as)
+    obs = observers(args, robot=robot)
+    catch_sigterm()  # from here on SIGTERM stops the walk at the stand and the twin with it
+    res = twin_check(cfg, robot, spec, profile, obs, sources, args.truth_log)
+    emit(args, res.to_dict(with_rows=bool(args.log)), res.summary(run_line(res.run)))
+    exit_of(res.run)  # a stopped walk says so first: its verdict is of a walk cut short
+    if not res.passed:
+        raise SystemExit(1)
+
+
+def cmd_bus_plan(args: argparse.Namespace) -> None:
+    """``hexcpg bus-plan``: the highest loop rate and its traffic, from packet sizes."""
+    from ..hardware.bus_plan import bus_plan, check_request
+    from ..hardware.plan import BusModel
+    from ..robots import resolve_robot
+
+    robot = resolve_robot(args.robot)
+    check_request(robot, args.baud, args.positions, args.rate)
+    model = BusModel(float(args.baud), adapter_latency(args))
+    rep = bus_plan(robot, model, args.touch, args.positions, args.rate, args.check, args.robot)
+    emit(args, rep.data, rep.summary())
+
+
+def cmd_robot(args: argparse.Namespace) -> None:
+    from ..errors import ParameterError
+    from ..hardware.backend import open_robot_backend
+    from ..io.dryrun import DryRunBackend
+    from ..io.loop import run
+    from ..io.signals import StopSignals
+    from ..locomotion.controller import Controller
+
+    cfg, sources = walk_setup(args)
+    if args.dry_run and args.imu_port:  # refused, not ignored: a walk that seems to read an IMU must read one
+        raise ParameterError(
+            "--imu-port", args.imu_port, "left out with --dry-run: the dry run reads no IMU (a --port walk reads it)"
+        )
+    if cfg.attitude_control and (args.dry_run or not args.imu_port):
+        raise ParameterError(
+            "--attitude-control",
+            True,
+            "an IMU to level the body with: the dry run reads none (hexcpg sim, or --port DEV --imu-port DEV)"
+            if args.dry_run
+            else "an IMU to level the body with: add --imu-port DEV",
+        )
+    robot = robot_of(args)
+    controller = Controller(cfg, robot)  # every scheduled change is checked before anything moves
+    from ..io.foxglove_live import foxglove_server
+
+    fox = foxglove_server(args.foxglove, args.foxglove_public, robot)  # a port in use is refused before anything moves
+    backend: Backend
+    with StopSignals() as signals:  # from here on a stop signal waits for the bus transaction under way
+        if args.dry_run:
+            backend = DryRunBackend(robot, controller.dt)
+        else:
+            backend = open_robot_backend(
+                args.port,
+                robot,
+                controller.dt,
+                baud=args.baud,
+                imu_port=args.imu_port,
+                imu_baud=args.imu_baud,
+                torque_off=args.torque_off,
+                signals=signals,
+            )
+        try:
+            rep = run(backend, controller, cfg.duration_s, observers(args, 0, robot, fox), sources, signals=signals)
+        finally:
+            signals.disarm()  # the summary comes out whatever arrives now
+            backend.close()
+            if fox is not None:
+                fox.stop()
+        d = rep.to_dict()
+        d["comm_errors"] = getattr(backend, "comm_errors", 0)
+        d["tolerated_reads"] = getattr(backend, "tolerated_reads", 0)
+        d["imu_bad_frames"] = getattr(backend, "imu_bad_frames", 0)
+        d["hold_latency_s"] = getattr(backend, "hold_latency_s", None)
+        changed = getattr(backend, "changed", {})
+        d["bringup_changed"] = {reg: {str(k): v for k, v in c.items()} for reg, c in changed.items()}
+        emit(
+            args,
+            d,
+            f"{rep.ticks} ticks at {rep.achieved_hz:.1f} Hz (target {rep.rate_hz:g}), jitter "
+            f"{rep.jitter_ms:.2f} ms, {rep.overruns} overruns ({rep.lost_ticks} ticks lost to them in the "
+            f"{cfg.duration_s:g} s; longest tick {d['tick_ms_max'] or 0:.1f} ms, longest gap between ticks "
+            f"{rep.interval_ms_max:.1f} ms), {d['comm_errors']} communication errors "
+            f"({d['tolerated_reads']} failed reads tolerated)"
+            + (f", {d['imu_bad_frames']} bad IMU frames" if args.imu_port else "")
+            + "\n"
+            + run_line(rep)
+            + "".join(
+                f"\n  bring-up set {reg.replace('_', ' ')} on servos {', '.join(map(str, c))} (they had "
+                f"{', '.join(sorted(set(map(str, c.values()))))}; left so: the next run finds them ready)"
+                for reg, c in changed.items()
+                if c
+            ),
+        )
+    exit_of(rep)
+
+
+def add_emulate(add: Add) -> None:
+    p = add("emulate", "serve the robot's servos (AX-12A or X-series) on a pseudo-terminal (prints its device path)")
+    p.add_argument("--sim", action="store_true", help="back the servos with the MuJoCo robot (digital twin)")
+    p.add_argument("--terrain", default="flat", help="the twin's terrain (with --sim)")
+    add_servo_profile_option(p)
+    p.add_argument(
+        "--faults",
+        metavar="SPEC",
+        default=None,
+        help="e.g. corrupt=0.01,drop=0.01,missing=5+7,overload=12,reset_id=1@2.0,seed=0",
+    )
+    p.add_argument("--baud", type=whole("--baud", 1), default=1_000_000, help="bit rate, bps")
+    p.add_argument("--duration", type=positive("--duration"), default=None, help="s (default: until Ctrl-C)")
+    p.add_argument("--seed", type=seed_number, default=0, help="the twin's terrain seed (with --sim)")
+    p.add_argument(
+        "--truth-log",
+        metavar="FILE.csv",
+        default=None,
+        help="the twin's ground truth every 10 ms, in the telemetry format (with --sim)",
+    )
+    p.add_argument(
+        "--config",
+        metavar="FILE.toml",
+        default=None,
+        help="the walk the client runs, for the ideal speed the truth is compared with (with --sim)",
+    )
+    p.add_argument(
+        "--robot", metavar="NAME|TOML", default=None, help="shipped robot or description file (default thesis-hexapod)"
+    )
+    add_adapter_options(p)
+    p.add_argument(
+        "--relayed",
+        action="store_true",
+        help="the line is a link to a relay (the thesis's Bluetooth bridge): the servos hear it at any --baud",
+    )
+    p.add_argument(
+        "--poll-ms",
+        type=float,
+        default=0.0,
+        help="after each status, poll the pty this long for the next request instead of sleeping "
+        "(a core to spare: the emulator's wake-up leaves its reply; default 0, never)",
+    )
+    p.add_argument(
+        "--scramble",
+        type=seed_number,
+        default=None,
+        metavar="SEED",
+        help="the owner's robot out of the box: servos at unknown IDs and baud rates, horns off by up to 30 deg "
+        "(docs/bring-up.md)",
+    )
+    p.add_argument("--truth", metavar="F.json", default=None, help="write what --scramble drew (for tests)")
+    p.add_argument(
+        "--servos-as", metavar="F.json", default=None, help="the horns and directions of a --truth file, IDs set up"
+    )
+    p.add_argument("--hands", metavar="SOCKET", default=None, help="the owner's hands: a Unix socket (bring-up.md)")
+    p.set_defaults(func=cmd_emulate)
+
+
+def add_twin_check(add: Add) -> None:
+    p = add("twin-check", "prove the robot path in physics: hexcpg robot on the MuJoCo twin, with its ground truth")
+    add_walk_options(p)
+    p.add_argument("--servos-as", metavar="F.json", default=None, help="the twin's horns as emulate --truth wrote them")
+    p.add_argument("--terrain", default="flat", help="the twin's terrain (default flat)")
+    add_servo_profile_option(p)
+    p.add_argument("--faults", metavar="SPEC", default=None, help="bus faults, as for emulate (e.g. corrupt=0.01)")
+    p.add_argument(
+        "--truth-log",
+        metavar="FILE.csv",
+        default=None,
+        help="the twin's ground truth during the walk, on the controller's clock (t_s)",
+    )
+    p.add_argument(
+        "--robot", metavar="NAME|TOML", default=None, help="shipped robot or description file (default thesis-hexapod)"
+    )
+    p.set_defaults(func=cmd_twin_check)
+
+
+def add_robot(add: Add) -> None:
+    p = add("robot", "walk the real robot (or the emulator) through the Dynamixel bus")
+    add_walk_options(p)
+    p.add_argument("--port", default=None, help="serial device of the servo bus")
+    p.add_argument("--baud", type=whole("--baud", 1), default=1_000_000, help="bit rate, bps")
+    p.add_argument("--dry-run", action="store_true", help="compute, check and log the commands without a port")
+    p.add_argument("--imu-port", default=None, help="serial device of the IMU ($IMU frames)")
+    p.add_argument("--imu-baud", type=whole("--imu-baud", 1), default=115200, help="bit rate, bps")
+    p.add_argument("--torque-off", action="store_true", help="turn the torque off at the end")
+    add_foxglove_options(p)
+    p.add_argument(
+        "--robot", metavar="NAME|TOML", default=None, help="shipped robot or description file (default thesis-hexapod)"
+    )
+    p.set_defaults(func=cmd_robot)
+
+
+def add_bus_plan(add: Add) -> None:
+    p = add("bus-plan", "the highest loop rate of the servo bus and the traffic that achieves it")
+    add_robot_option(p)
+    p.add_argument("--baud", type=int, default=1_000_000, help="bps (default %(default)s)")
+    add_adapter_options(p)
+    p.add_argument("--touch", choices=TOUCH_MODES, default="all", help="whose joint-1 load a tick reads")
+    p.add_argument(
+        "--positions",
+        type=int,
+        default=None,
+        help="position reads a tick (default 1); with --rate the most a tick, as bring-up's (default 4)",
+    )
+    p.add_argument(
+        "--rate",
+        type=float,
+        default=None,
+        help="Hz: the plan bring-up uses at this rate (the hold budget: a lower rate, or its refusal)",
+    )
+    p.add_argument("--check", action="store_true", help="time the plan on `hexcpg emulate` (wall clock, ~3 s)")
+    p.set_defaults(func=cmd_bus_plan)

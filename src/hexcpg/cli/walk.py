@@ -1,0 +1,256 @@
+"""``walk``, ``sim``, ``reproduce``, ``demo``: the controller on the kinematic and MuJoCo backends."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+from .common import (
+    Add,
+    add_foxglove_options,
+    add_servo_profile_option,
+    add_video_format_options,
+    add_video_options,
+    add_walk_options,
+    catch_sigterm,
+    emit,
+    exit_of,
+    observers,
+    robot_of,
+    run_line,
+    seed_number,
+    servo_profile,
+    streams,
+    walk_setup,
+)
+
+if TYPE_CHECKING:
+    from ..io.loop import Observer
+    from ..sim.backend import MujocoBackend
+
+
+def cmd_walk(args: argparse.Namespace) -> None:
+    from ..errors import ParameterError
+    from ..experiments.kinematic_walk import Recorder, export_log, summarise_walk
+    from ..io.kinematic import KinematicBackend
+    from ..io.loop import run
+    from ..io.signals import StopSignals
+    from ..locomotion.controller import Controller
+
+    cfg, sources = walk_setup(args)
+    if cfg.attitude_control:
+        raise ParameterError(
+            "--attitude-control", True, "a backend with an IMU: hexcpg sim, or hexcpg robot --imu-port"
+        )
+    robot = robot_of(args)
+    controller = Controller(cfg, robot)
+    period = controller.walker.calibration.period_s
+    if cfg.duration_s < 2 * period - 1e-9:
+        raise ParameterError(
+            "--duration", cfg.duration_s, f">= {2 * period:g} s (two CPG cycles: the first is not measured)"
+        )
+    rec = Recorder()
+    catch_sigterm()
+    ticks = int(round(cfg.duration_s * cfg.control_hz))
+    with StopSignals() as signals:  # a stop signal ends the walk between two ticks
+        r = run(
+            KinematicBackend(robot, controller.dt),
+            controller,
+            cfg.duration_s,
+            [rec, *observers(args, ticks, robot)],
+            sources,
+            signals=signals,
+        )
+    log = rec.log()
+    try:
+        res = summarise_walk(controller.walker, log, cfg.gait, cfg.preset, heading_rad=controller.heading_rad)
+    except ParameterError:
+        if r.signal is None:
+            raise
+        emit(args, {"run": r.to_dict()}, run_line(r) + " (too short to measure a cycle)")  # stopped early
+        exit_of(r)
+        raise
+    if args.export:
+        export_log(log, args.export)
+    if args.plot:
+        from ..plotting import plot_footfall
+
+        title = f"{cfg.gait} gait ({cfg.preset}): feet on the ground"
+        plot_footfall(log.t, log.swing, args.plot, title=title, period_s=res.period_s)
+    d = {**res.to_dict(), "run": r.to_dict()}
+    fidelity = ""
+    if not cfg.schedule:  # one gait: how it keeps to its design (docs/thesis-notes.md S4)
+        from ..experiments.fidelity import fidelity_of
+
+        f = fidelity_of(res)
+        d["fidelity"] = f.to_dict()
+        fidelity = (
+            f"  legs in the air at most {f.max_lifted} (designed {f.designed_lifted}; {f.ticks_over} of "
+            f"{f.ticks} ticks over); ideal schedule's margin {1e3 * f.ideal_margin_m:.1f} mm "
+            f"(walk / ideal {f.margin_ratio:.3f})\n"
+        )
+    duty = ", ".join(f"{k} {v:.3f}" for k, v in res.duty_factor.items())
+    emit(
+        args,
+        d,
+        f"{cfg.gait} gait, {cfg.preset} preset, {res.law} law, {res.cycles} cycles measured\n"
+        f"  duty factor (designed {res.designed_duty_factor:.3f}): {duty}\n"
+        f"  stability margin min {1e3 * res.stability.margin_min_m:.1f} mm -> "
+        f"{'statically stable' if res.stability.statically_stable else 'NOT statically stable'}\n"
+        f"{fidelity}"
+        f"  tracking error max {1e3 * res.tracking_error_max_m:.3f} mm; "
+        f"{res.saturated_ticks} saturated leg-ticks, {res.unreachable_ticks} unreachable\n"
+        f"  body speed {res.body_speed_mps:.4f} m/s, yaw rate {res.yaw_rate_rad_s:.4f} rad/s\n" + run_line(r),
+    )
+    exit_of(r)
+
+
+def cmd_sim(args: argparse.Namespace) -> None:
+    from ..sim.video import ensure_offscreen_gl, every_n_ticks
+
+    if args.video:
+        ensure_offscreen_gl()  # before mujoco is imported
+    from ..io.signals import StopSignals
+    from ..sim.run import SimConfig, simulate_walk, truth_lines
+
+    walk, sources = walk_setup(args)
+    video_fps = args.video_fps  # frames recorded for --video / --viewer
+    cfg = SimConfig(
+        walk=walk,
+        terrain=args.terrain,
+        seed=args.seed,
+        video_fps=video_fps if (args.video or args.viewer) else None,
+        servo_profile=servo_profile(args),
+    )
+    robot = robot_of(args)
+    from ..io.foxglove_live import foxglove_server
+    from ..io.loop import Fanout
+    from ..sim.base_pose import base_pose
+
+    fox = foxglove_server(args.foxglove, args.foxglove_public, robot)  # a port in use is refused before anything moves
+
+    def probe(backend: MujocoBackend, n: int) -> Observer:  # the logs and Foxglove, with the truth
+        return Fanout(streams(args, robot, fox, True, base_pose(backend)))
+
+    catch_sigterm()
+    ticks = int(round(walk.duration_s * walk.control_hz))
+    try:
+        with StopSignals() as signals:  # a stop signal ends the walk between two ticks
+            res = simulate_walk(
+                cfg,
+                robot,
+                observers=observers(args, ticks, with_streams=False),
+                sources=sources,
+                probes=[probe],
+                report_signal=True,
+                signals=signals,
+            )
+    finally:
+        if fox is not None:
+            fox.stop()
+    log = res.log
+    if args.plot:
+        from ..plotting import plot_sim_log
+
+        plot_sim_log(log, args.plot, title=f"{walk.gait} gait on {res.to_dict()['terrain']} ({walk.duration_s:g} s)")
+    if args.video or args.viewer:
+        from ..sim.mjcf import build_model, parse_terrain
+
+        model = build_model(robot, parse_terrain(args.terrain), args.seed)
+        fps = walk.control_hz / every_n_ticks(walk.control_hz, video_fps)
+        if args.video:
+            from ..sim.video import render_video
+
+            width, height = args.video_size
+            render_video(model, log.frames, args.video, fps=fps, width=width, height=height)
+        if args.viewer:
+            from ..sim.video import view_frames
+
+            view_frames(model, log.frames, fps)
+    d = {**res.to_dict(), "run": res.run.to_dict()}
+    emit(
+        args,
+        d,
+        truth_lines(f"{walk.gait} gait on {d['terrain']}", d) + f"; realtime factor "
+        f"{res.realtime_factor:.0f}x\n" + run_line(res.run),
+    )
+    exit_of(res.run)
+
+
+def cmd_reproduce(args: argparse.Namespace) -> None:
+    from ..sim.video import ensure_offscreen_gl
+
+    ensure_offscreen_gl()  # the report has a video still; before mujoco is imported
+    from ..experiments.reproduce import run_reproduce
+
+    out = run_reproduce(Path(args.out), quick=args.quick, progress=not args.json)
+    emit(
+        args,
+        out,
+        f"wrote {args.out}/index.html and thesis-notes.html: {out['n_claims']} claims ("
+        + ", ".join(f"{n} {v}" for v, n in out["counts"].items())
+        + f"), {len(out['figures'])} figures, {out['elapsed_s']:.0f} s",
+    )
+
+
+def cmd_demo(args: argparse.Namespace) -> None:
+    from ..sim.video import ensure_offscreen_gl
+
+    ensure_offscreen_gl()  # the demo renders a video; before mujoco is imported
+    from ..experiments.demo import run_demo
+
+    out = run_demo(Path(args.out), progress=not args.json, video_size=args.video_size, video_fps=args.video_fps)
+    failed = out["failed"]
+    emit(
+        args,
+        out,
+        f"wrote {len(out['files'])} files to {args.out}: "
+        + ", ".join(out["files"])
+        + "".join(f"\n  FAILED: {f}" for f in failed),
+    )
+    if failed:  # the figures and metrics are there, but the demo is not complete
+        sys.stderr.write(f"hexcpg: error: {len(failed)} output(s) failed: {'; '.join(failed)}\n")
+        raise SystemExit(1)
+
+
+def add_walk(add: Add) -> None:
+    p = add("walk", "a kinematic six-leg walk: duty factors, stability, tracking, speed")
+    add_walk_options(p)
+    p.add_argument(
+        "--robot", metavar="NAME|TOML", default=None, help="shipped robot or description file (default thesis-hexapod)"
+    )
+    p.add_argument("--export", metavar="FILE.npz", help="every array of the walk")
+    p.add_argument("--plot", metavar="FILE", help="footfall diagram")
+    p.set_defaults(func=cmd_walk)
+
+
+def add_sim(add: Add) -> None:
+    p = add("sim", "walk the robot in MuJoCo physics and measure it from ground truth")
+    add_walk_options(p)
+    add_servo_profile_option(p)
+    p.add_argument("--terrain", default="flat", help="flat, slope:DEG[:DIR_DEG] or rough:HEIGHT_M (default flat)")
+    p.add_argument("--seed", type=seed_number, default=0, help="terrain and sensor noise seed")
+    p.add_argument(
+        "--robot", metavar="NAME|TOML", default=None, help="shipped robot or description file (default thesis-hexapod)"
+    )
+    add_video_options(p)
+    p.add_argument("--viewer", action="store_true", help="replay in MuJoCo's interactive viewer (desktop)")
+    p.add_argument("--plot", metavar="FILE", help="path, attitude, contacts and torques")
+    add_foxglove_options(p)
+    p.set_defaults(func=cmd_sim)
+
+
+def add_reproduce(add: Add) -> None:
+    p = add("reproduce", "regenerate the thesis's results and check its claims in one HTML report")
+    p.add_argument("--out", default="hexcpg-report", help="output folder (default %(default)s)")
+    p.add_argument("--quick", action="store_true", help="shorter simulations (for CI)")
+    p.set_defaults(func=cmd_reproduce, output_folders=(("out", "--out"),))
+
+
+def add_demo(add: Add) -> None:
+    p = add("demo", "the main job: simulate the default gaits and write figures and metrics.json")
+    p.add_argument("--out", default="hexcpg-out", help="output folder (default %(default)s)")
+    add_video_format_options(p)
+    p.set_defaults(func=cmd_demo, output_folders=(("out", "--out"),))
