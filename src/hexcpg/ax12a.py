@@ -24,16 +24,13 @@ import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 from types import MappingProxyType
-from typing import TYPE_CHECKING
+from typing import Protocol
 
 import numpy as np
 from numpy.typing import ArrayLike
 
 from .errors import HexcpgError, ParameterError
 from .legs import LEG_NAMES
-
-if TYPE_CHECKING:
-    from .robot import Robot
 
 # --- units ------------------------------------------------------------------------
 AX12A_TICKS = 1024  # e-manual: position 0..1023
@@ -412,6 +409,26 @@ def load_to_nm(raw: ArrayLike, stall_nm: float = AX12A_STALL_TORQUE_NM) -> np.nd
     return sign * mag / AX12A_LOAD_MAX_RAW * float(stall_nm)
 
 
+class ServoLayout(Protocol):
+    """What a servo map is built from: the description's servo fields (:class:`hexcpg.robot.Robot`
+    has them; a protocol, so that this module does not import the description's)."""
+
+    @property
+    def servo_id(self) -> np.ndarray: ...
+    @property
+    def servo_direction(self) -> np.ndarray: ...
+    @property
+    def servo_zero(self) -> np.ndarray: ...
+    @property
+    def lower(self) -> np.ndarray: ...
+    @property
+    def upper(self) -> np.ndarray: ...
+    @property
+    def servo_models(self) -> tuple[str, ...]: ...
+    @property
+    def source(self) -> str: ...
+
+
 @dataclass(frozen=True)
 class ServoMap:
     """Which servo is which joint, from the robot description."""
@@ -423,7 +440,7 @@ class ServoMap:
     upper: np.ndarray  # (4,) rad
 
     @classmethod
-    def of(cls, robot: Robot) -> ServoMap:
+    def of(cls, robot: ServoLayout) -> ServoMap:
         """From a :class:`hexcpg.robot.Robot`."""
         return cls(
             ids=robot.servo_id,

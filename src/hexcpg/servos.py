@@ -23,15 +23,12 @@ from dataclasses import dataclass, field
 from functools import cache
 from importlib import resources
 from types import MappingProxyType
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 
-from .ax12a import ServoMap
+from .ax12a import ServoLayout, ServoMap
 from .errors import ConfigError, ParameterError, UnknownNameError
-
-if TYPE_CHECKING:
-    from .robot import Robot
 
 SERVO_CATALOGUE_FILE = "servos.toml"
 PROTOCOLS = (1.0, 2.0)  # Dynamixel protocol versions (ROBOTIS e-manual, "Protocol 1.0/2.0")
@@ -195,7 +192,7 @@ class ModelServoMap(ServoMap):
     _scalars: tuple[Any, ...] = field(default=(), init=False, repr=False, compare=False)
 
     @classmethod
-    def of(cls, robot: Robot) -> ModelServoMap:
+    def of(cls, robot: ServoLayout) -> ModelServoMap:
         models = [servo_model(m) for m in robot.servo_models]
         speed = [_goal_speed_register(m) for m in models]
         return cls(
@@ -419,7 +416,7 @@ def servo_catalogue() -> Mapping[str, ServoModel]:
     return parse_catalogue(tomllib.loads(ref.read_text()), f"<hexcpg>/{SERVO_CATALOGUE_FILE}")
 
 
-def robot_protocol(robot: Robot) -> float:
+def robot_protocol(robot: ServoLayout) -> float:
     """The protocol a robot's bus speaks: the one every servo model of its description speaks
     (ConfigError naming ``servos.model`` when they differ: one bus speaks one protocol)."""
     protocols = sorted({servo_model(m).protocol for m in robot.servo_models})

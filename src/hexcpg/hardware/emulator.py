@@ -489,7 +489,7 @@ class ControlTable:
 
 
 @dataclass
-class _Servo:
+class EmulatedServo:
     """One virtual servo's mutable state (private to the emulator thread)."""
 
     key: int  # original ID, the plant's key
@@ -626,7 +626,7 @@ class AX12Emulator:
         self._lateness: list[float] = []
         self._rng = np.random.default_rng(self.faults.seed)
         self._servos = {i: self._fresh_servo(i) for i in ids}
-        self._by_id: dict[int, list[_Servo]] | None = None  # bus ID -> its servos, built when needed
+        self._by_id: dict[int, list[EmulatedServo]] | None = None  # bus ID -> its servos, built when needed
         self._missing = frozenset(self.faults.missing)
         self._clock_s = 0.0
         self._counts = _zero_counts()
@@ -644,7 +644,7 @@ class AX12Emulator:
         """Each model's control table, by name (ParameterError for a model it cannot serve)."""
         return {m.name: ControlTable.of(m) for m in models.values()}
 
-    def _log_goal(self, s: _Servo, ticks: int) -> None:
+    def _log_goal(self, s: EmulatedServo, ticks: int) -> None:
         if self._goal_log is not None:
             self._goal_log.append((self._clock_s, s.key, int(ticks)))
 
@@ -780,7 +780,7 @@ class AX12Emulator:
                 self._preset(s, name, int(value))
             self._by_id = None
 
-    def _preset(self, s: _Servo, name: str, value: int) -> None:
+    def _preset(self, s: EmulatedServo, name: str, value: int) -> None:
         reg = s.control.reg.get(name)
         if reg is None:
             raise UnknownNameError(f"{s.control.model.name} register", name, tuple(s.control.reg))
@@ -802,7 +802,7 @@ class AX12Emulator:
             self._refresh(s)
             return True
 
-    def _torque_on(self, s: _Servo) -> bool:
+    def _torque_on(self, s: EmulatedServo) -> bool:
         return bool(s.get(s.control.reg["torque_enable"]))
 
     def idle(self, dt_s: float) -> None:
@@ -814,14 +814,14 @@ class AX12Emulator:
             self._sync_plant()  # idle time moves the plant now (the twin's physics follows it)
 
     # -- the servo model --
-    def _servo(self, servo: int) -> _Servo:
+    def _servo(self, servo: int) -> EmulatedServo:
         if servo not in self._servos:
             raise ParameterError("servo", servo, f"one of the emulated IDs {self.ids}")
         return self._servos[servo]
 
-    def _fresh_servo(self, key: int, bus_id: int | None = None) -> _Servo:
+    def _fresh_servo(self, key: int, bus_id: int | None = None) -> EmulatedServo:
         tab = self._tables[self.models[key].name]
-        s = _Servo(key, bytearray(tab.factory), tab=tab)
+        s = EmulatedServo(key, bytearray(tab.factory), tab=tab)
         s.put(_L["id"], key if bus_id is None else bus_id)
         if self._p1_baud is not None and bus_id is None and tab.reg["baud_rate"].accepts(self._p1_baud):
             s.put(_L["baud_rate"], self._p1_baud)
@@ -831,7 +831,7 @@ class AX12Emulator:
         s.put(_L["present_position"], pos)
         return s
 
-    def _factory_reset(self, s: _Servo) -> None:
+    def _factory_reset(self, s: EmulatedServo) -> None:
         self._sync_plant()
         fresh = self._fresh_servo(s.key, bus_id=s.control.reg["id"].default)
         s.table[:] = fresh.table
@@ -876,7 +876,7 @@ class AX12Emulator:
             dt, self._plant_dt = self._plant_dt, 0.0
             self.plant.advance(dt)
 
-    def _enforce_alarms(self, s: _Servo) -> None:
+    def _enforce_alarms(self, s: EmulatedServo) -> None:
         alarm = self._alarm_bits(s)
         if alarm & s.get(_L["shutdown"]) and s.get(_L["torque_enable"]):
             self._sync_plant()
@@ -885,11 +885,11 @@ class AX12Emulator:
         if alarm & s.get(_L["alarm_led"]):
             s.put(_L["led"], 1)
 
-    def _alarm_bits(self, s: _Servo) -> int:
+    def _alarm_bits(self, s: EmulatedServo) -> int:
         t = s.table  # the three voltages are one byte each
         return s.alarm | (_VOLTAGE_BIT if not t[_MIN_VOLTS_AT] <= t[_VOLTS_AT] <= t[_MAX_VOLTS_AT] else 0)
 
-    def _refresh(self, s: _Servo) -> None:
+    def _refresh(self, s: EmulatedServo) -> None:
         """The present registers from the plant (before every READ: byte stores, no Register lookups)."""
         self._sync_plant()
         pos, speed, load = self.plant.present(s.key)
@@ -899,7 +899,7 @@ class AX12Emulator:
         t[_MOVING_AT] = 1 if speed & p1.MAGNITUDE_MASK else 0
         t[_REGISTERED_AT] = 1 if s.registered else 0
 
-    def _hears(self, s: _Servo) -> bool:
+    def _hears(self, s: EmulatedServo) -> bool:
         if s.key in self._missing:
             return False
         if self.relayed:
@@ -907,7 +907,7 @@ class AX12Emulator:
         servo_baud = AX12A_BAUD_CLOCK_BPS / (s.table[_L["baud_rate"].address] + 1)
         return abs(servo_baud - self.baud) <= AX12A_BAUD_TOLERANCE * self.baud
 
-    def _check_write(self, s: _Servo, address: int, data: bytes) -> tuple[int, list[tuple[ServoRegister, int]]]:
+    def _check_write(self, s: EmulatedServo, address: int, data: bytes) -> tuple[int, list[tuple[ServoRegister, int]]]:
         """Error bits of writing ``data`` at ``address``, and the (register, value) writes."""
         end = address + len(data)
         if not data or end > len(s.table):
@@ -929,7 +929,7 @@ class AX12Emulator:
                 return ERROR_BIT["angle_limit"], []
         return 0, writes
 
-    def _apply(self, s: _Servo, writes: list[tuple[ServoRegister, int]]) -> None:
+    def _apply(self, s: EmulatedServo, writes: list[tuple[ServoRegister, int]]) -> None:
         for reg, value in writes:
             s.put(reg, value)
         names = {r.name for r, _ in writes}
@@ -945,7 +945,7 @@ class AX12Emulator:
             self.plant.set_goal(s.key, s.get(_GOAL), s.get(_SPEED))
         self._enforce_alarms(s)
 
-    def _write(self, s: _Servo, address: int, data: bytes) -> int:
+    def _write(self, s: EmulatedServo, address: int, data: bytes) -> int:
         if address == _GOAL.address and len(data) == _GOAL.size:  # every tick's SYNC_WRITE: a fast path
             value = data[0] | data[1] << 8
             if value <= s.control.goal_hi:
@@ -963,7 +963,7 @@ class AX12Emulator:
             self._apply(s, writes)
         return error
 
-    def _execute(self, s: _Servo, pkt: p1.Packet) -> tuple[int, bytes] | None:
+    def _execute(self, s: EmulatedServo, pkt: p1.Packet) -> tuple[int, bytes] | None:
         """Run one unicast or broadcast instruction on ``s``; (error bits, params) to answer."""
         code, params = pkt.code, pkt.params
         if code == p1.PING:
@@ -999,11 +999,11 @@ class AX12Emulator:
             return 0, b""  # the reset itself happens after the answer (see _handle_packet)
         return ERROR_BIT["instruction"], b""
 
-    def _answers(self, s: _Servo, instruction: int) -> bool:
+    def _answers(self, s: EmulatedServo, instruction: int) -> bool:
         level = s.table[_LEVEL_AT]  # e-manual: 0 PING only, 1 + READ, 2 all
         return instruction == p1.PING or level == 2 or (level == 1 and instruction == p1.READ)
 
-    def _handle_packet(self, pkt: p1.Packet) -> list[tuple[_Servo, int, bytes]]:
+    def _handle_packet(self, pkt: p1.Packet) -> list[tuple[EmulatedServo, int, bytes]]:
         if pkt.servo_id != p1.BROADCAST_ID:  # the common case: find the addressee first
             if self._by_id is None:  # rebuilt after an ID changed (a WRITE of the ID, a reset)
                 self._by_id = {}
@@ -1024,7 +1024,7 @@ class AX12Emulator:
             return []
         return self._run_on(listeners, pkt)
 
-    def _run_on(self, targets: list[_Servo], pkt: p1.Packet) -> list[tuple[_Servo, int, bytes]]:
+    def _run_on(self, targets: list[EmulatedServo], pkt: p1.Packet) -> list[tuple[EmulatedServo, int, bytes]]:
         replies = []
         for s in targets:
             result = self._execute(s, pkt)
@@ -1034,7 +1034,7 @@ class AX12Emulator:
                 self._factory_reset(s)
         return replies
 
-    def _handle_bad_checksum(self, bad: p1.BadChecksum) -> list[tuple[_Servo, int, bytes]]:
+    def _handle_bad_checksum(self, bad: p1.BadChecksum) -> list[tuple[EmulatedServo, int, bytes]]:
         if not self.answer_bad_checksum or bad.servo_id == p1.BROADCAST_ID:
             return []
         return [
@@ -1043,7 +1043,9 @@ class AX12Emulator:
             if self._hears(s) and s.bus_id == bad.servo_id and self._answers(s, bad.code)
         ]
 
-    def _status(self, replies: list[tuple[_Servo, int, bytes]], addressed_id: int) -> list[tuple[float, bytes, float]]:
+    def _status(
+        self, replies: list[tuple[EmulatedServo, int, bytes]], addressed_id: int
+    ) -> list[tuple[float, bytes, float]]:
         """Build, time and fault one instruction's status: [(wall due or 0, bytes, bus time)]."""
         if not replies:
             return []

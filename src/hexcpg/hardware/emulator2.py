@@ -45,10 +45,10 @@ from .emulator import (
     PRESENT_VOLTAGE_RAW,
     AX12Emulator,
     ControlTable,
+    EmulatedServo,
     FaultSpec,
     KinematicPlant,
     Plant,
-    _Servo,
     packet_time_s,
     status_time_s,
 )
@@ -122,7 +122,7 @@ def _no_load_counts(model: ServoModel, reg: ServoRegister | None) -> int:
 
 
 @dataclass
-class _XServo(_Servo):
+class _XServo(EmulatedServo):
     """One virtual X-series servo: its control table laid out by its catalogue model."""
 
     model: ServoModel | None = None
@@ -243,11 +243,11 @@ class XEmulator(AX12Emulator):
 
     # -- the servo model --
     @staticmethod
-    def _x(s: _Servo) -> _XServo:
+    def _x(s: EmulatedServo) -> _XServo:
         assert isinstance(s, _XServo)
         return s
 
-    def _fresh_servo(self, key: int, bus_id: int | None = None) -> _Servo:
+    def _fresh_servo(self, key: int, bus_id: int | None = None) -> EmulatedServo:
         model = self.models[key]
         s = _XServo(key, _factory_table(model), model=model, regs=self._regs[model.name])
         s.set("id", key if bus_id is None else bus_id)
@@ -260,7 +260,7 @@ class XEmulator(AX12Emulator):
         s.set("present_position", pos)
         return s
 
-    def _factory_reset(self, s: _Servo) -> None:
+    def _factory_reset(self, s: EmulatedServo) -> None:
         x = self._x(s)
         self._sync_plant()
         fresh = self._x(self._fresh_servo(x.key, bus_id=x.reg("id").initial))
@@ -270,20 +270,20 @@ class XEmulator(AX12Emulator):
         self.plant.set_goal(x.key, x.value("goal_position"), self._speed(x))
         self._enforce_alarms(x)
 
-    def _preset(self, s: _Servo, name: str, value: int) -> None:
+    def _preset(self, s: EmulatedServo, name: str, value: int) -> None:
         x = self._x(s)
         if name not in x.regs:
             raise UnknownNameError(f"{x.model.name if x.model else ''} register", name, tuple(x.regs))
         x.set(name, value)
 
-    def _torque_on(self, s: _Servo) -> bool:
+    def _torque_on(self, s: EmulatedServo) -> bool:
         return bool(self._x(s).value("torque_enable"))
 
     def _speed(self, s: _XServo) -> int:
         name = next((n for n in SPEED_REGISTERS if n in s.regs), None)
         return s.value(name) if name else 0
 
-    def _enforce_alarms(self, s: _Servo) -> None:
+    def _enforce_alarms(self, s: EmulatedServo) -> None:
         # The fault bits (overload 0x20, overheating 0x04) are the X-series Hardware Error
         # Status bits too (e-manual); its Shutdown register selects which drop the torque.
         x = self._x(s)
@@ -293,7 +293,7 @@ class XEmulator(AX12Emulator):
             x.set("torque_enable", 0)
             self.plant.set_torque(x.key, False)
 
-    def _refresh(self, s: _Servo) -> None:
+    def _refresh(self, s: EmulatedServo) -> None:
         x = self._x(s)
         self._sync_plant()
         pos, velocity, load = self.plant.present(x.key)
@@ -305,7 +305,7 @@ class XEmulator(AX12Emulator):
         x.set("moving", 1 if velocity else 0)
         x.set("registered_instruction", 1 if x.registered else 0)
 
-    def _hears(self, s: _Servo) -> bool:
+    def _hears(self, s: EmulatedServo) -> bool:
         if s.key in self._missing:
             return False
         if self.relayed:
@@ -313,7 +313,7 @@ class XEmulator(AX12Emulator):
         rate = X_BAUD_BPS.get(self._x(s).value("baud_rate"))
         return rate is not None and abs(rate - self.baud) <= X_BAUD_TOLERANCE * self.baud
 
-    def _check_write2(self, s: _Servo, address: int, data: bytes) -> tuple[int, list[tuple[ServoRegister, int]]]:
+    def _check_write2(self, s: EmulatedServo, address: int, data: bytes) -> tuple[int, list[tuple[ServoRegister, int]]]:
         """Error number of writing ``data`` at ``address`` (0: none), and the (register, value) writes."""
         x = self._x(s)
         end = address + len(data)
@@ -340,7 +340,7 @@ class XEmulator(AX12Emulator):
                 return E["data limit error"], []
         return 0, writes
 
-    def _write(self, s: _Servo, address: int, data: bytes) -> int:
+    def _write(self, s: EmulatedServo, address: int, data: bytes) -> int:
         error, writes = self._check_write2(s, address, data)
         if error:
             return error
@@ -360,14 +360,14 @@ class XEmulator(AX12Emulator):
             self._enforce_alarms(x)
         return 0
 
-    def _read(self, s: _Servo, address: int, length: int) -> tuple[int, bytes]:
+    def _read(self, s: EmulatedServo, address: int, length: int) -> tuple[int, bytes]:
         x = self._x(s)
         self._refresh(x)
         if not length or address + length > len(x.table):
             return E["data range error"], b""
         return 0, bytes(x.table[address : address + length])
 
-    def _execute(self, s: _Servo, pkt: p2.Packet) -> tuple[int, bytes] | None:  # type: ignore[override]
+    def _execute(self, s: EmulatedServo, pkt: p2.Packet) -> tuple[int, bytes] | None:  # type: ignore[override]
         """Run one instruction on ``s``; (error byte, params) to answer."""
         code, params = pkt.instruction, pkt.params
         x = self._x(s)
@@ -399,7 +399,7 @@ class XEmulator(AX12Emulator):
             return 0, b""  # the reset itself happens after the answer (see _run_on)
         return E["instruction error"], b""
 
-    def _answers(self, s: _Servo, instruction: int) -> bool:
+    def _answers(self, s: EmulatedServo, instruction: int) -> bool:
         level = self._x(s).value("status_return_level")  # e-manual: 0 PING only, 1 + READ, 2 all
         reads = (p2.READ, p2.SYNC_READ)
         return instruction == p2.PING or level == 2 or (level == 1 and instruction in reads)
@@ -407,10 +407,10 @@ class XEmulator(AX12Emulator):
     def _listeners(self) -> list[_XServo]:
         return [self._x(s) for s in self._servos.values() if self._hears(s)]
 
-    def _handle_packet(self, pkt: p2.Packet) -> list[list[tuple[_Servo, int, bytes]]]:  # type: ignore[override]
+    def _handle_packet(self, pkt: p2.Packet) -> list[list[tuple[EmulatedServo, int, bytes]]]:  # type: ignore[override]
         """The statuses one instruction draws, in order; each a list of the servos answering at once."""
         if pkt.servo_id != p2.BROADCAST_ID:
-            targets: list[_Servo] = [s for s in self._listeners() if s.bus_id == pkt.servo_id]
+            targets: list[EmulatedServo] = [s for s in self._listeners() if s.bus_id == pkt.servo_id]
             replies = self._run_on(targets, pkt)
             return [replies] if replies else []
         params = pkt.params
@@ -429,7 +429,7 @@ class XEmulator(AX12Emulator):
                 return []
             address, n = params[0] | params[1] << 8, params[2] | params[3] << 8
             by_id = {s.bus_id: s for s in self._listeners()}
-            out: list[list[tuple[_Servo, int, bytes]]] = []
+            out: list[list[tuple[EmulatedServo, int, bytes]]] = []
             for sid in params[4:]:
                 servo = by_id.get(sid)
                 if servo is not None and self._answers(servo, p2.SYNC_READ):
@@ -441,7 +441,7 @@ class XEmulator(AX12Emulator):
         self._run_on(list(self._listeners()), pkt)  # broadcast WRITE, ACTION, ...: no answer
         return []
 
-    def _run_on(self, targets: list[_Servo], pkt: p2.Packet) -> list[tuple[_Servo, int, bytes]]:  # type: ignore[override]
+    def _run_on(self, targets: list[EmulatedServo], pkt: p2.Packet) -> list[tuple[EmulatedServo, int, bytes]]:  # type: ignore[override]
         replies = []
         for s in targets:
             result = self._execute(s, pkt)
@@ -451,7 +451,9 @@ class XEmulator(AX12Emulator):
                 self._factory_reset(s)
         return replies
 
-    def _status2(self, replies: list[tuple[_Servo, int, bytes]], addressed_id: int) -> list[tuple[float, bytes, float]]:
+    def _status2(
+        self, replies: list[tuple[EmulatedServo, int, bytes]], addressed_id: int
+    ) -> list[tuple[float, bytes, float]]:
         """Build, time and fault one status (several servos at once collide): [(wall due or 0, bytes, bus time)]."""
         packets = []
         for s, err, params in replies:
@@ -505,7 +507,7 @@ class XEmulator(AX12Emulator):
                 count["checksum_errors"] += 1
                 self._advance(packet_time_s(len(ev.raw), self.baud))
                 if self.answer_bad_checksum and ev.servo_id != p2.BROADCAST_ID:
-                    hit: list[tuple[_Servo, int, bytes]] = [
+                    hit: list[tuple[EmulatedServo, int, bytes]] = [
                         (s, E["CRC error"], b"")
                         for s in self._listeners()
                         if s.bus_id == ev.servo_id and self._answers(s, ev.instruction)

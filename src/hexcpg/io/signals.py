@@ -79,14 +79,14 @@ class _Critical:
         self._owner = owner
 
     def __enter__(self) -> None:
-        self._owner._depth += 1
+        self._owner.depth += 1
 
     def __exit__(self, kind: type[BaseException] | None, exc: BaseException | None, tb: TracebackType | None) -> None:
         owner = self._owner
-        owner._depth -= 1
+        owner.depth -= 1
         if kind is not None:
             return  # the exception under way (a lost servo's hold, say) ends the run; the signal stays recorded
-        if owner._depth == 0 and owner.received and not owner.raised:
+        if owner.depth == 0 and owner.received and not owner.raised:
             owner.raised = True
             raise StopRequested(owner.received[0])
 
@@ -104,7 +104,7 @@ class StopSignals:
     def __init__(self) -> None:
         self.received: list[str] = []
         self.raised = False
-        self._depth = 0
+        self.depth = 0
         self.critical = _Critical(self)
         self._previous: dict[int, Any] = {}
 
@@ -122,7 +122,7 @@ class StopSignals:
         self.received.append(signal.Signals(signum).name)
         if self.raised:
             return  # after the first stop, none is raised
-        if self._depth and len(self.received) < FORCE_AFTER_SIGNALS:
+        if self.depth and len(self.received) < FORCE_AFTER_SIGNALS:
             return  # inside a transaction (or a tick) the stop waits for its end
         if _in_finalizer(frame):
             return  # Python drops an exception raised in a __del__: the stop waits for the next transaction's end

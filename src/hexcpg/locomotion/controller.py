@@ -615,7 +615,7 @@ class Controller:
 
     def _lean_stroke(self, yaw_rate: float) -> tuple[np.ndarray, np.ndarray]:
         """The ends (6, 3) m of the stroke in force turning at ``yaw_rate`` rad/s (the controller's
-        own buffers, rewritten each tick): ``feedback_step``'s stroke and ``Walker._ends``, compiled."""
+        own buffers, rewritten each tick): ``feedback_step``'s stroke and ``Walker.stroke_ends``, compiled."""
         w = self.walker
         c = w.calibration
         stroke_ends_kernel(
@@ -647,7 +647,7 @@ class Controller:
         )
         if ws_new is not ws and ws_new is not None:
             self._load(replace(ws_new, cpg=self._cpg))
-        aep, pep = walker._ends(ov.stroke)
+        aep, pep = walker.stroke_ends(ov.stroke)
         return ov.feet0, aep, pep, ov.yaw_rate_rad_s
 
     def lean(self) -> LeanTick | None:
@@ -719,7 +719,7 @@ class Controller:
             feet0 = walker.feet0
             aep, pep = self._lean_stroke(rate)
         swing0, q0, target0 = b.swing.copy(), b.q.copy(), b.target.copy()
-        self._cpg = walker._kernel(
+        self._cpg = walker.cpg_kernel(
             self._cpg, walker.consts, b, self._t, feet0, aep, pep, _NO_FEED if feed is None else feed
         )
         self._t += dt

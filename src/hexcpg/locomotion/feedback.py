@@ -180,7 +180,7 @@ def _touchdowns(
         return m, ground
     ref = float(np.mean(feet_z[support] - ground[support]))
     ground = np.where(end, np.clip(feet_z - ref, -MAX_FOOT_OFFSET_M, MAX_FOOT_OFFSET_M), ground)
-    aep_z = walker._ends(walker.stroke)[0][:, 2]
+    aep_z = walker.stroke_ends(walker.stroke)[0][:, 2]
     swing = m.swing & ~end
     start = np.where(end, m.t, m.phase_start_s)
     offset = m.offset.copy()

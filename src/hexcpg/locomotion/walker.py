@@ -221,7 +221,7 @@ class Walker:
         object.__setattr__(self, "feet0", _plain(self.feet0))  # the compiled kernel's array types
         object.__setattr__(self, "stroke", _plain(self.stroke))
         cal, m, tr, rb = self.calibration, self.mapping, self.tracking, self.robot
-        aep, pep = self._ends(self.stroke)
+        aep, pep = self.stroke_ends(self.stroke)
         consts = TickConstants(
             W=np.array(self.network.weights, dtype=float),
             P=np.array(self.network.rows, dtype=float),
@@ -250,7 +250,7 @@ class Walker:
         object.__setattr__(self, "consts", consts)
         object.__setattr__(self, "_aep_pep", (aep, pep))
 
-    def _kernel(self, *args: object) -> np.ndarray:
+    def cpg_kernel(self, *args: object) -> np.ndarray:
         """:func:`tick_kernel` through its compiled entry point once its types are known: the
         dispatcher's type inference of the two named structures costs more than the tick."""
         entry = self.__dict__.get("_entry")
@@ -268,7 +268,7 @@ class Walker:
             c.dh, self.robot.mount_rot, self.robot.mount_xyz, np.asarray(q, dtype=float), np.empty((N_LEGS, 3))
         )
 
-    def _ends(self, stroke: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def stroke_ends(self, stroke: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """AEP and PEP offsets (6, 3) of a stroke."""
         if self.mapping.centred:
             return 0.5 * stroke, -0.5 * stroke
@@ -288,7 +288,7 @@ class Walker:
         ``stroke`` (6, 3), AEP - PEP (heading feedback turns it).
         """
         m, tr = state.mapper, self.tracking
-        aep, pep = self._aep_pep if stroke is None else self._ends(np.asarray(stroke, dtype=float))
+        aep, pep = self._aep_pep if stroke is None else self.stroke_ends(np.asarray(stroke, dtype=float))
         buf = TickBuffers(
             swing=m.swing.copy(),
             phase_start=m.phase_start_s.copy(),
@@ -303,7 +303,7 @@ class Walker:
             flags=np.zeros((N_LEGS, 4), dtype=np.bool_),  # the four FLAG_* columns
             y_now=np.empty(N_LEGS),
         )
-        x = self._kernel(
+        x = self.cpg_kernel(
             _plain(state.cpg),
             self.consts,
             buf,

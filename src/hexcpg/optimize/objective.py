@@ -109,7 +109,7 @@ class Problem:
     @property
     def stall_torque_nm(self) -> float:
         """N m, the weakest joint servo's stall torque (the AX-12A's 1.5 for the thesis robot)."""
-        return min(stall_torque_nm(_robot(self.robot_path)))
+        return min(stall_torque_nm(problem_robot(self.robot_path)))
 
     @property
     def torque_limit_nm(self) -> float:
@@ -146,7 +146,7 @@ class Evaluation:
 
 
 @functools.lru_cache(maxsize=4)
-def _robot(path: str | None) -> Robot:
+def problem_robot(path: str | None) -> Robot:
     return resolve_robot(path)
 
 
@@ -191,7 +191,7 @@ def evaluate_many(problem: Problem, jobs: Sequence[tuple[int, np.ndarray | None]
         walk = replace(walk, duration_s=problem.rollout_s)
         candidates.append((index, params, walk, ""))
         cfgs += [rollout_config(problem, walk, seed) for seed in problem.seeds]
-    walked = iter(simulate_batch(cfgs, _robot(problem.robot_path), actuator_work=True))
+    walked = iter(simulate_batch(cfgs, problem_robot(problem.robot_path), actuator_work=True))
     wall_s = (time.perf_counter() - t0) / max(len(jobs), 1)
     out = []
     for index, params, candidate, why in candidates:

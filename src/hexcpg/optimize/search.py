@@ -118,11 +118,11 @@ class OptimizeResult:
 def _new_es(problem: Problem, settings: Settings) -> Any:
     import cma
 
-    from .objective import _robot
+    from .objective import problem_robot
     from .space import base_value
 
     # CMA-ES's mean starts at the base walk (the middle of a range that does not hold it)
-    robot = _robot(problem.robot_path)
+    robot = problem_robot(problem.robot_path)
     base = [base_value(problem.base, b.name, robot) for b in problem.space.bounds]
     x0 = np.array(
         [(v - b.low) / (b.high - b.low) if b.low <= v <= b.high else 0.5 for b, v in zip(problem.space.bounds, base)]

@@ -42,7 +42,6 @@ import itertools
 import json
 import time
 import traceback
-from collections import deque
 from collections.abc import Awaitable, Callable, Collection, MutableMapping
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -56,6 +55,7 @@ from starlette.websockets import WebSocket, WebSocketDisconnect
 
 from ..errors import HexcpgError
 from ..locomotion.config import Command
+from .clients import Outbox
 from .robot_model import RobotUrdf
 
 if TYPE_CHECKING:
@@ -63,7 +63,6 @@ if TYPE_CHECKING:
 
 STATIC = Path(__file__).parent / "static"
 COOKIE = "hexcpg_token"
-QUEUE_FRAMES = 8  # frames held for a slow browser; older ones are dropped, never the newest (nor a reply)
 MAX_MESSAGE_CHARS = 4096  # a command is a flat object of a few keys: ~100 characters
 MAX_INT_DIGITS = 32  # digits of a JSON integer (a 5000-digit one is a ValueError in Python's int())
 WS_MAX_BYTES = 1 << 20  # a WebSocket message over 1 MiB closes the connection (1009), unread
@@ -192,75 +191,6 @@ class Guard:
             await Response(refused[1], refused[0])(scope, receive, guarded)
             return
         await self.app(scope, receive, guarded)
-
-
-class Outbox:
-    """One page's messages waiting to be sent, fed from any thread through the event loop:
-    at most :data:`QUEUE_FRAMES` tick frames (a slow page loses the oldest), and every reply."""
-
-    def __init__(self) -> None:
-        self._items: deque[tuple[bool, str]] = deque()
-        self._frames = 0
-        self.ready = asyncio.Event()
-
-    def put(self, text: str, frame: bool) -> None:
-        """On the event loop only: queue ``text`` (``frame``: a tick, which may be dropped)."""
-        if frame:
-            if self._frames >= QUEUE_FRAMES:
-                for i, (is_frame, _) in enumerate(self._items):
-                    if is_frame:
-                        del self._items[i]
-                        self._frames -= 1
-                        break
-            self._frames += 1
-        self._items.append((frame, text))
-        self.ready.set()
-
-    async def get(self) -> str:
-        while not self._items:
-            self.ready.clear()
-            await self.ready.wait()
-        frame, text = self._items.popleft()
-        self._frames -= frame
-        return text
-
-
-class Clients:
-    """The open pages (by number) and their outboxes, fed from any thread."""
-
-    def __init__(self) -> None:
-        self.loop: asyncio.AbstractEventLoop | None = None
-        self.pages: dict[int, Outbox] = {}  # changed on the event loop only
-
-    def _call(self, fn: Callable[..., None], *args: Any) -> None:
-        loop = self.loop
-        if loop is None or loop.is_closed():
-            return
-        try:
-            loop.call_soon_threadsafe(fn, *args)
-        except RuntimeError:  # the event loop closed meanwhile
-            pass
-
-    def publish(self, text: str) -> None:
-        """Thread-safe: ``text`` (not a frame: never dropped) to every page."""
-        self._call(self._put_all, text, False)
-
-    def publish_frame(self, text: str) -> None:
-        """Thread-safe: a tick frame to every page (a slow page's oldest frame is dropped)."""
-        self._call(self._put_all, text, True)
-
-    def send(self, page: int, text: str) -> None:
-        """Thread-safe: ``text`` to page ``page`` only (nothing if it has gone)."""
-        self._call(self._put_one, page, text)
-
-    def _put_all(self, text: str, frame: bool) -> None:
-        for box in list(self.pages.values()):
-            box.put(text, frame)
-
-    def _put_one(self, page: int, text: str) -> None:
-        box = self.pages.get(page)
-        if box is not None:
-            box.put(text, False)
 
 
 def _error(message: str) -> str:

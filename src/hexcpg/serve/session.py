@@ -40,7 +40,7 @@ from ..locomotion.controller import Controller, Observation
 from ..outputs import json_safe
 from ..robot import Robot
 from ..servos import servo_model
-from .app import Clients
+from .clients import Clients
 from .hub import BEAT_INTERVAL_S, Hub, StopEvent
 from .replay import Replay
 
