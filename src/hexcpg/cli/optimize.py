@@ -7,13 +7,12 @@ by connecting to it, before any rollout starts.
 from __future__ import annotations
 
 import argparse
+import json
 import math
-import os
 import sys
 from collections.abc import Callable
 from dataclasses import replace
 from pathlib import Path
-from typing import Any
 
 from ..errors import ParameterError
 from ..optimize.options import (
@@ -23,6 +22,7 @@ from ..optimize.options import (
     OBJECTIVES,
     PARAMETER_NAMES,
 )
+from ..outputs import json_safe
 from .common import Add
 
 
@@ -114,7 +114,7 @@ def cmd_optimize(args: argparse.Namespace) -> None:
     from ..locomotion.config import WalkConfig, load_config
     from ..optimize.objective import Problem
     from ..optimize.pool import LocalPool, Pool, RayPool
-    from ..optimize.search import Settings, optimize, remeasure, write_results
+    from ..optimize.search import Settings, check_run, optimize, remeasure, result_summary, run_files
     from ..optimize.space import check_space, parse_bound, space_from_bounds
     from ..robots import resolve_robot
     from ..sim.profile import load_profile
@@ -124,10 +124,9 @@ def cmd_optimize(args: argparse.Namespace) -> None:
         base = replace(base, gait=args.gait)
     robot = resolve_robot(args.robot)
     space = space_from_bounds([parse_bound(b) for b in args.bound], base)
-    if args.seeds < 1:
-        raise ParameterError("--seeds", args.seeds, ">= 1")
-    if args.holdout < 0:
-        raise ParameterError("--holdout", args.holdout, ">= 0")
+    for option, value, lo, allowed in (("--seeds", args.seeds, 1, ">= 1"), ("--holdout", args.holdout, 0, ">= 0")):
+        if value < lo:
+            raise ParameterError(option, value, allowed)
     if args.seed < 0:
         raise ParameterError("--seed", args.seed, "a whole number >= 0")
     problem = Problem(
@@ -148,21 +147,7 @@ def cmd_optimize(args: argparse.Namespace) -> None:
     settings = Settings(budget=args.budget, popsize=args.popsize, seed=args.seed)
     check_space(space, base, robot)
     out = Path(args.out)
-    if out.exists() and not out.is_dir():
-        raise ParameterError("--out", args.out, "a folder (this is a file)")
-    parent = out.resolve().parent
-    if not parent.is_dir() or not os.access(parent, os.W_OK):
-        raise ParameterError("--out", args.out, "a folder in an existing, writable folder")
-    if args.resume and not (out / "checkpoint.pkl").exists():
-        raise ParameterError("--resume", str(out / "checkpoint.pkl"), "an existing checkpoint (run without --resume)")
-    if args.ray is not None and args.workers != 1:
-        raise ParameterError("--workers", args.workers, "1 (the default) with --ray: the cluster's CPUs run the tasks")
-    if args.ray is not None and args.batch != 1:
-        raise ParameterError("--batch", args.batch, "1 (the default) with --ray: each task walks one candidate")
-    try:
-        import cma  # noqa: F401
-    except ImportError:
-        raise ParameterError("optimize", "cma missing", "installed: pip install 'hexcpg[optimize]'") from None
+    check_run(args.out, args.resume, args.ray, args.workers, args.batch)
     pool: Pool = RayPool(args.ray) if args.ray is not None else LocalPool(args.workers, args.batch)
     bar = _bar(settings.budget, not args.json, problem.objective)
     try:
@@ -173,19 +158,8 @@ def cmd_optimize(args: argparse.Namespace) -> None:
     finally:
         pool.close()
         bar(-1, settings.budget, None)
-    # every file the run wrote: optimize's checkpoint and log, then the results
-    kept = (("checkpoint", "checkpoint.pkl"), ("evaluations", "evaluations.jsonl"))
-    files = {k: str(out / name) for k, name in kept if (out / name).exists()}
-    files.update(write_results(result, out))
-    d = {**result.to_dict(), "files": files}
-    if args.json:
-        import json
-
-        from ..outputs import json_safe
-
-        print(json.dumps(json_safe(d)))
-        return
-    print(_summary(d))
+    d = {**result.to_dict(), "files": run_files(result, out)}
+    print(json.dumps(json_safe(d)) if args.json else result_summary(d))
 
 
 def _bar(total: int, enabled: bool, objective: str) -> Callable[[int, int, object], None]:
@@ -206,35 +180,3 @@ def _bar(total: int, enabled: bool, objective: str) -> Callable[[int, int, objec
         bar.refresh()
 
     return update
-
-
-def _params(params: dict[str, float]) -> str:
-    return ", ".join(f"{k} {v:.4g}" for k, v in params.items())
-
-
-def _summary(d: dict[str, Any]) -> str:
-    obj, base, best = d["objective"], d["baseline"], d["best"]
-    unit = "" if obj == "cot" else " m/s"
-
-    def fig(e: dict[str, Any]) -> str:
-        v = e["cost_of_transport"] if obj == "cot" else e["speed_mps"]
-        return f"{v:.4g}{unit} (speed {e['speed_mps']:.3f} m/s, CoT {e['cost_of_transport']:.3f})"
-
-    lines = [
-        f"optimize {obj} on {d['terrain']}: {d['evaluations']} candidates in {d['generations']} generations, "
-        f"{d['rollouts']} rollouts in {d['wall_s']:.1f} s ({d['rollouts_per_s']:.2f} rollouts/s, "
-        f"{d['workers']} workers); {d['failed']} failed, {d['infeasible']} infeasible, {d['reruns']} re-run",
-        "base walk: " + (fig(base) if base["failed"] is None else f"failed ({base['failed']})"),
-        "best: "
-        + (
-            fig(best) + " at " + ", ".join(f"{k} {v:.4g}" for k, v in best["params"].items())
-            if best
-            else "none feasible"
-        ),
-    ]
-    if d["holdout"]:
-        h = d["holdout"]
-        lines.append(f"held-out seeds {h['seeds']}: base {fig(h['baseline'])}; best {fig(h['best'])}")
-    out = Path(d["files"]["result"]).parent
-    lines.append(f"wrote {out}: " + ", ".join(Path(f).name for f in d["files"].values()))
-    return "\n".join(lines)

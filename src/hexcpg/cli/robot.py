@@ -105,26 +105,15 @@ def cmd_bus_plan(args: argparse.Namespace) -> None:
 
 
 def cmd_robot(args: argparse.Namespace) -> None:
-    from ..errors import ParameterError
     from ..hardware.backend import open_robot_backend
     from ..io.dryrun import DryRunBackend
     from ..io.loop import run
+    from ..io.run_report import check_imu_request
     from ..io.signals import StopSignals
     from ..locomotion.controller import Controller
 
     cfg, sources = walk_setup(args)
-    if args.dry_run and args.imu_port:  # refused, not ignored: a walk that seems to read an IMU must read one
-        raise ParameterError(
-            "--imu-port", args.imu_port, "left out with --dry-run: the dry run reads no IMU (a --port walk reads it)"
-        )
-    if cfg.attitude_control and (args.dry_run or not args.imu_port):
-        raise ParameterError(
-            "--attitude-control",
-            True,
-            "an IMU to level the body with: the dry run reads none (hexcpg sim, or --port DEV --imu-port DEV)"
-            if args.dry_run
-            else "an IMU to level the body with: add --imu-port DEV",
-        )
+    check_imu_request(args.dry_run, args.imu_port, cfg.attitude_control)
     robot = robot_of(args)
     controller = Controller(cfg, robot)  # every scheduled change is checked before anything moves
     from ..io.foxglove_live import foxglove_server
@@ -135,15 +124,9 @@ def cmd_robot(args: argparse.Namespace) -> None:
         if args.dry_run:
             backend = DryRunBackend(robot, controller.dt)
         else:
+            ports = {"baud": args.baud, "imu_port": args.imu_port, "imu_baud": args.imu_baud}
             backend = open_robot_backend(
-                args.port,
-                robot,
-                controller.dt,
-                baud=args.baud,
-                imu_port=args.imu_port,
-                imu_baud=args.imu_baud,
-                torque_off=args.torque_off,
-                signals=signals,
+                args.port, robot, controller.dt, **ports, torque_off=args.torque_off, signals=signals
             )
         try:
             rep = run(backend, controller, cfg.duration_s, observers(args, 0, robot, fox), sources, signals=signals)
@@ -152,31 +135,10 @@ def cmd_robot(args: argparse.Namespace) -> None:
             backend.close()
             if fox is not None:
                 fox.stop()
-        d = rep.to_dict()
-        d["comm_errors"] = getattr(backend, "comm_errors", 0)
-        d["tolerated_reads"] = getattr(backend, "tolerated_reads", 0)
-        d["imu_bad_frames"] = getattr(backend, "imu_bad_frames", 0)
-        d["hold_latency_s"] = getattr(backend, "hold_latency_s", None)
-        changed = getattr(backend, "changed", {})
-        d["bringup_changed"] = {reg: {str(k): v for k, v in c.items()} for reg, c in changed.items()}
-        emit(
-            args,
-            d,
-            f"{rep.ticks} ticks at {rep.achieved_hz:.1f} Hz (target {rep.rate_hz:g}), jitter "
-            f"{rep.jitter_ms:.2f} ms, {rep.overruns} overruns ({rep.lost_ticks} ticks lost to them in the "
-            f"{cfg.duration_s:g} s; longest tick {d['tick_ms_max'] or 0:.1f} ms, longest gap between ticks "
-            f"{rep.interval_ms_max:.1f} ms), {d['comm_errors']} communication errors "
-            f"({d['tolerated_reads']} failed reads tolerated)"
-            + (f", {d['imu_bad_frames']} bad IMU frames" if args.imu_port else "")
-            + "\n"
-            + run_line(rep)
-            + "".join(
-                f"\n  bring-up set {reg.replace('_', ' ')} on servos {', '.join(map(str, c))} (they had "
-                f"{', '.join(sorted(set(map(str, c.values()))))}; left so: the next run finds them ready)"
-                for reg, c in changed.items()
-                if c
-            ),
-        )
+        from ..io.run_report import bring_up_lines, robot_run_report
+
+        d, line = robot_run_report(rep, backend, cfg.duration_s, with_imu=bool(args.imu_port))
+        emit(args, d, line + "\n" + run_line(rep) + bring_up_lines(backend))
     exit_of(rep)
 
 

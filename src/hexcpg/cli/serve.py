@@ -70,7 +70,7 @@ def cmd_serve(args: argparse.Namespace) -> None:
     from ..robots import resolve_robot
     from ..serve.replay import read_replay
     from ..serve.server import bind, serve
-    from ..serve.session import LiveBackend, Session
+    from ..serve.session import LiveBackend, Session, open_live_backend
 
     if args.commands:
         raise ParameterError("--commands", args.commands, "left out: serve takes its live commands from the page")
@@ -93,29 +93,8 @@ def cmd_serve(args: argparse.Namespace) -> None:
         if replay is not None:
             session.backend_label = f"replay of {Path(args.replay).name}"
         else:
-            from ..locomotion.controller import Controller
-
-            controller = Controller(cfg, robot)  # every option checked before anything moves
-            if args.sim:
-                from ..sim.run import SimConfig, scene
-
-                sim, terrain = scene(robot, SimConfig(walk=cfg, terrain=args.terrain, seed=args.seed))
-                backend = LiveBackend(sim, paced=True)
-                session.sim, session.terrain = sim, terrain
-                session.backend_label = f"MuJoCo ({terrain.spec})"
-            elif args.dry_run:
-                from ..io.dryrun import DryRunBackend
-
-                backend = LiveBackend(DryRunBackend(robot, controller.dt))
-                session.backend_label = "dry run"
-            else:
-                from ..hardware.backend import DynamixelBackend
-                from ..hardware.driver import DynamixelBus
-
-                bus = DynamixelBus(args.port, robot, baud=args.baud, latency_ms=args.latency_ms)
-                backend = LiveBackend(DynamixelBackend(bus, robot, controller.dt))
-                session.backend_label = f"Dynamixel bus on {args.port}"
-            backend.start(controller.q_stand)  # a backend that fails to start: one line, exit 2
+            how = {"sim": args.sim, "terrain": args.terrain, "seed": args.seed, "dry_run": args.dry_run}
+            backend = open_live_backend(session, port=args.port, baud=args.baud, latency_ms=args.latency_ms, **how)
             session.backend = backend
             session.logs = tuple(Path(p) for p in args.log or [])
             session.foxglove = fox

@@ -79,36 +79,15 @@ def cmd_walk(args: argparse.Namespace) -> None:
 
         title = f"{cfg.gait} gait ({cfg.preset}): feet on the ground"
         plot_footfall(log.t, log.swing, args.plot, title=title, period_s=res.period_s)
-    d = {**res.to_dict(), "run": r.to_dict()}
-    fidelity = ""
-    if not cfg.schedule:  # one gait: how it keeps to its design (docs/thesis-notes.md S4)
-        from ..experiments.fidelity import fidelity_of
+    from ..experiments.fidelity import walk_report
 
-        f = fidelity_of(res)
-        d["fidelity"] = f.to_dict()
-        fidelity = (
-            f"  legs in the air at most {f.max_lifted} (designed {f.designed_lifted}; {f.ticks_over} of "
-            f"{f.ticks} ticks over); ideal schedule's margin {1e3 * f.ideal_margin_m:.1f} mm "
-            f"(walk / ideal {f.margin_ratio:.3f})\n"
-        )
-    duty = ", ".join(f"{k} {v:.3f}" for k, v in res.duty_factor.items())
-    emit(
-        args,
-        d,
-        f"{cfg.gait} gait, {cfg.preset} preset, {res.law} law, {res.cycles} cycles measured\n"
-        f"  duty factor (designed {res.designed_duty_factor:.3f}): {duty}\n"
-        f"  stability margin min {1e3 * res.stability.margin_min_m:.1f} mm -> "
-        f"{'statically stable' if res.stability.statically_stable else 'NOT statically stable'}\n"
-        f"{fidelity}"
-        f"  tracking error max {1e3 * res.tracking_error_max_m:.3f} mm; "
-        f"{res.saturated_ticks} saturated leg-ticks, {res.unreachable_ticks} unreachable\n"
-        f"  body speed {res.body_speed_mps:.4f} m/s, yaw rate {res.yaw_rate_rad_s:.4f} rad/s\n" + run_line(r),
-    )
+    d, summary = walk_report(res, r.to_dict(), with_fidelity=not cfg.schedule)  # one gait: its fidelity
+    emit(args, d, summary + "\n" + run_line(r))
     exit_of(r)
 
 
 def cmd_sim(args: argparse.Namespace) -> None:
-    from ..sim.video import ensure_offscreen_gl, every_n_ticks
+    from ..sim.video import ensure_offscreen_gl
 
     if args.video:
         ensure_offscreen_gl()  # before mujoco is imported
@@ -116,14 +95,8 @@ def cmd_sim(args: argparse.Namespace) -> None:
     from ..sim.run import SimConfig, simulate_walk, truth_lines
 
     walk, sources = walk_setup(args)
-    video_fps = args.video_fps  # frames recorded for --video / --viewer
-    cfg = SimConfig(
-        walk=walk,
-        terrain=args.terrain,
-        seed=args.seed,
-        video_fps=video_fps if (args.video or args.viewer) else None,
-        servo_profile=servo_profile(args),
-    )
+    video_fps = args.video_fps if (args.video or args.viewer) else None  # frames recorded for them
+    cfg = SimConfig(walk, terrain=args.terrain, seed=args.seed, video_fps=video_fps, servo_profile=servo_profile(args))
     robot = robot_of(args)
     from ..io.foxglove_live import foxglove_server
     from ..io.loop import Fanout
@@ -156,26 +129,13 @@ def cmd_sim(args: argparse.Namespace) -> None:
 
         plot_sim_log(log, args.plot, title=f"{walk.gait} gait on {res.to_dict()['terrain']} ({walk.duration_s:g} s)")
     if args.video or args.viewer:
-        from ..sim.mjcf import build_model, parse_terrain
+        from ..sim.run import replay_walk
 
-        model = build_model(robot, parse_terrain(args.terrain), args.seed)
-        fps = walk.control_hz / every_n_ticks(walk.control_hz, video_fps)
-        if args.video:
-            from ..sim.video import render_video
-
-            width, height = args.video_size
-            render_video(model, log.frames, args.video, fps=fps, width=width, height=height)
-        if args.viewer:
-            from ..sim.video import view_frames
-
-            view_frames(model, log.frames, fps)
+        fps, size = args.video_fps, args.video_size
+        replay_walk(robot, args.terrain, args.seed, log.frames, walk.control_hz, fps, args.video, size, args.viewer)
     d = {**res.to_dict(), "run": res.run.to_dict()}
-    emit(
-        args,
-        d,
-        truth_lines(f"{walk.gait} gait on {d['terrain']}", d) + f"; realtime factor "
-        f"{res.realtime_factor:.0f}x\n" + run_line(res.run),
-    )
+    speed = f"; realtime factor {res.realtime_factor:.0f}x\n"
+    emit(args, d, truth_lines(f"{walk.gait} gait on {d['terrain']}", d) + speed + run_line(res.run))
     exit_of(res.run)
 
 

@@ -101,3 +101,31 @@ def fidelity_of(res: WalkResult) -> GaitFidelity:
         ideal_margin_m=ideal_margin_m(res),
         ticks=len(lifted),
     )
+
+
+def walk_report(res: WalkResult, run: dict[str, object], with_fidelity: bool = True) -> tuple[dict[str, object], str]:
+    """What ``hexcpg walk`` prints of a walk: its metrics and ``run`` (the loop's result) as JSON,
+    and their summary; with ``with_fidelity`` (a walk of one gait) how it keeps to its design
+    (docs/thesis-notes.md S4)."""
+    d: dict[str, object] = {**res.to_dict(), "run": run}
+    fidelity = ""
+    if with_fidelity:
+        f = fidelity_of(res)
+        d["fidelity"] = f.to_dict()
+        fidelity = (
+            f"  legs in the air at most {f.max_lifted} (designed {f.designed_lifted}; {f.ticks_over} of "
+            f"{f.ticks} ticks over); ideal schedule's margin {1e3 * f.ideal_margin_m:.1f} mm "
+            f"(walk / ideal {f.margin_ratio:.3f})\n"
+        )
+    duty = ", ".join(f"{k} {v:.3f}" for k, v in res.duty_factor.items())
+    stable = "statically stable" if res.stability.statically_stable else "NOT statically stable"
+    summary = (
+        f"{res.gait} gait, {res.preset} preset, {res.law} law, {res.cycles} cycles measured\n"
+        f"  duty factor (designed {res.designed_duty_factor:.3f}): {duty}\n"
+        f"  stability margin min {1e3 * res.stability.margin_min_m:.1f} mm -> {stable}\n"
+        f"{fidelity}"
+        f"  tracking error max {1e3 * res.tracking_error_max_m:.3f} mm; "
+        f"{res.saturated_ticks} saturated leg-ticks, {res.unreachable_ticks} unreachable\n"
+        f"  body speed {res.body_speed_mps:.4f} m/s, yaw rate {res.yaw_rate_rad_s:.4f} rad/s"
+    )
+    return d, summary

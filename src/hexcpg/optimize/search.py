@@ -319,4 +319,71 @@ def _convergence_png(result: OptimizeResult) -> bytes:
     return buf.getvalue()
 
 
-__all__ = ["Settings", "OptimizeResult", "optimize", "remeasure", "write_results"]
+def run_files(result: OptimizeResult, out: Path) -> dict[str, str]:
+    """Every file a run wrote in ``out``: optimize's checkpoint and log, then the results (written here)."""
+    kept = (("checkpoint", "checkpoint.pkl"), ("evaluations", "evaluations.jsonl"))
+    files = {k: str(out / name) for k, name in kept if (out / name).exists()}
+    files.update(write_results(result, out))
+    return files
+
+
+def check_run(out_arg: str, resume: bool, ray: str | None, workers: int, batch: int) -> None:
+    """Refuse a results folder that cannot be written (or resumed), and workers or batches with Ray,
+    before any rollout starts; and a missing ``cma`` (the ``optimize`` extra)."""
+    out = Path(out_arg)
+    if out.exists() and not out.is_dir():
+        raise ParameterError("--out", out_arg, "a folder (this is a file)")
+    parent = out.resolve().parent
+    if not parent.is_dir() or not os.access(parent, os.W_OK):
+        raise ParameterError("--out", out_arg, "a folder in an existing, writable folder")
+    if resume and not (out / "checkpoint.pkl").exists():
+        raise ParameterError("--resume", str(out / "checkpoint.pkl"), "an existing checkpoint (run without --resume)")
+    if ray is not None and workers != 1:
+        raise ParameterError("--workers", workers, "1 (the default) with --ray: the cluster's CPUs run the tasks")
+    if ray is not None and batch != 1:
+        raise ParameterError("--batch", batch, "1 (the default) with --ray: each task walks one candidate")
+    try:
+        import cma  # noqa: F401
+    except ImportError:
+        raise ParameterError("optimize", "cma missing", "installed: pip install 'hexcpg[optimize]'") from None
+
+
+def result_summary(d: dict[str, Any]) -> str:
+    """What ``hexcpg optimize`` prints of a result's JSON (``to_dict`` with its ``files``)."""
+    obj, base, best = d["objective"], d["baseline"], d["best"]
+    unit = "" if obj == "cot" else " m/s"
+
+    def fig(e: dict[str, Any]) -> str:
+        v = e["cost_of_transport"] if obj == "cot" else e["speed_mps"]
+        return f"{v:.4g}{unit} (speed {e['speed_mps']:.3f} m/s, CoT {e['cost_of_transport']:.3f})"
+
+    lines = [
+        f"optimize {obj} on {d['terrain']}: {d['evaluations']} candidates in {d['generations']} generations, "
+        f"{d['rollouts']} rollouts in {d['wall_s']:.1f} s ({d['rollouts_per_s']:.2f} rollouts/s, "
+        f"{d['workers']} workers); {d['failed']} failed, {d['infeasible']} infeasible, {d['reruns']} re-run",
+        "base walk: " + (fig(base) if base["failed"] is None else f"failed ({base['failed']})"),
+        "best: "
+        + (
+            fig(best) + " at " + ", ".join(f"{k} {v:.4g}" for k, v in best["params"].items())
+            if best
+            else "none feasible"
+        ),
+    ]
+    if d["holdout"]:
+        h = d["holdout"]
+        lines.append(f"held-out seeds {h['seeds']}: base {fig(h['baseline'])}; best {fig(h['best'])}")
+    out = Path(d["files"]["result"]).parent
+    lines.append(f"wrote {out}: " + ", ".join(Path(f).name for f in d["files"].values()))
+    return "\n".join(lines)
+
+
+__all__ = [
+    "Settings",
+    "OptimizeResult",
+    "optimize",
+    "remeasure",
+    "write_results",
+    "check_run",
+    "result_summary",
+    "run_files",
+]

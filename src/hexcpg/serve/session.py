@@ -379,3 +379,44 @@ class Session:
         if thread is not None and thread.is_alive() and self.hub is not None:
             self.hub.stop(reason)
             thread.join(STOP_JOIN_S)
+
+
+def open_live_backend(
+    session: Session,
+    *,
+    sim: bool = False,
+    terrain: str = "flat",
+    seed: int = 0,
+    dry_run: bool = False,
+    port: str = "",
+    baud: int = 1_000_000,
+    latency_ms: float = 8.0,
+) -> LiveBackend:
+    """The backend ``session`` walks on, started at the stand (``sim``: MuJoCo paced to the wall
+    clock; ``dry_run``; else the Dynamixel bus on ``port``), its label (and with ``sim`` its scene)
+    set on the session. Every option is checked (the controller built) before anything moves."""
+    from ..locomotion.controller import Controller
+
+    robot, cfg = session.robot, session.config
+    controller = Controller(cfg, robot)  # every option checked before anything moves
+    if sim:
+        from ..sim.run import SimConfig, scene
+
+        model, where = scene(robot, SimConfig(walk=cfg, terrain=terrain, seed=seed))
+        backend = LiveBackend(model, paced=True)
+        session.sim, session.terrain = model, where
+        session.backend_label = f"MuJoCo ({where.spec})"
+    elif dry_run:
+        from ..io.dryrun import DryRunBackend
+
+        backend = LiveBackend(DryRunBackend(robot, controller.dt))
+        session.backend_label = "dry run"
+    else:
+        from ..hardware.backend import DynamixelBackend
+        from ..hardware.driver import DynamixelBus
+
+        bus = DynamixelBus(port, robot, baud=baud, latency_ms=latency_ms)
+        backend = LiveBackend(DynamixelBackend(bus, robot, controller.dt))
+        session.backend_label = f"Dynamixel bus on {port}"
+    backend.start(controller.q_stand)  # a backend that fails to start: one line, exit 2
+    return backend

@@ -484,7 +484,41 @@ def _touch_detectors(log: SimLog, w: slice) -> dict[str, float]:
     }
 
 
-__all__ = ["SimConfig", "SimLog", "SimResult", "GroundTruth", "ActuatorWork", "simulate_walk", "scene", "truth_lines"]
+def replay_walk(
+    robot: Robot,
+    terrain: str,
+    seed: int,
+    frames: np.ndarray,
+    control_hz: float,
+    video_fps: float,
+    video: str | None = None,
+    size: tuple[int, int] = (640, 480),
+    viewer: bool = False,
+) -> None:
+    """A walk's recorded ``frames`` (recorded every round(rate / fps) ticks) rendered to ``video``
+    (.mp4 or .gif, ``size`` pixels) and/or replayed in MuJoCo's interactive ``viewer``."""
+    from .mjcf import build_model, parse_terrain
+    from .video import every_n_ticks, render_video, view_frames
+
+    model = build_model(robot, parse_terrain(terrain), seed)
+    fps = control_hz / every_n_ticks(control_hz, video_fps)
+    if video:
+        render_video(model, frames, video, fps=fps, width=size[0], height=size[1])
+    if viewer:
+        view_frames(model, frames, fps)
+
+
+__all__ = [
+    "SimConfig",
+    "SimLog",
+    "SimResult",
+    "GroundTruth",
+    "ActuatorWork",
+    "simulate_walk",
+    "scene",
+    "truth_lines",
+    "replay_walk",
+]
 
 
 def truth_lines(title: str, m: dict[str, Any]) -> str:
