@@ -8,12 +8,9 @@ every Command check them, whichever source they come from.
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
+from collections.abc import Iterable
 
 from .errors import ParameterError
-
-if TYPE_CHECKING:
-    from .locomotion.config import WalkConfig
 
 MAX_OSCILLATOR_STEPS = 50_000_000  # oscillator records every step: ~24 B a step -> ~1.2 GB
 MAX_GAIT_CYCLES = 3_000  # gait at 2 ms samples: ~0.3 MB a 2 s cycle -> ~1 GB, ~11 s
@@ -63,18 +60,25 @@ def check_map_grid(beta_min: float, beta_max: float, wfe_min: float, wfe_max: fl
         raise ParameterError("--wfe-max", wfe_max, f"> --wfe-min ({wfe_min:g})")
 
 
-def check_walk_budget(cfg: WalkConfig, max_ticks: int, command: str, schedule_option: str) -> None:
-    """The walk's ticks (duration x rate) must fit in ``max_ticks``, and its schedule in its duration
-    (``schedule_option`` names where the schedule came from). The numbers themselves are checked by
-    WalkConfig and Command against config.LIMITS."""
-    ticks = cfg.duration_s * cfg.control_hz
-    if ticks > max_ticks:
+def check_walk_budget(
+    duration_s: float,
+    control_hz: float,
+    schedule_s: Iterable[float | None],
+    max_ticks: int,
+    command: str,
+    schedule_option: str,
+) -> None:
+    """A walk's ticks (``duration_s`` x ``control_hz``) must fit in ``max_ticks``, and its schedule's
+    times (``schedule_s``; None: at once) in its duration (``schedule_option`` names where the
+    schedule came from). The numbers themselves are checked by WalkConfig and Command against
+    config.LIMITS."""
+    if duration_s * control_hz > max_ticks:
         raise ParameterError(
             "--duration",
-            cfg.duration_s,
-            f"<= {max_ticks / cfg.control_hz:g} s at --rate {cfg.control_hz:g} Hz "
+            duration_s,
+            f"<= {max_ticks / control_hz:g} s at --rate {control_hz:g} Hz "
             f"(hexcpg {command} keeps at most {max_ticks:,} ticks in memory)",
         )
-    late = [c.t_s for c in cfg.schedule if c.t_s is not None and c.t_s >= cfg.duration_s]
+    late = [t for t in schedule_s if t is not None and t >= duration_s]
     if late:
-        raise ParameterError(schedule_option, late[0], f"a time inside the walk, < --duration ({cfg.duration_s:g} s)")
+        raise ParameterError(schedule_option, late[0], f"a time inside the walk, < --duration ({duration_s:g} s)")

@@ -585,7 +585,7 @@ def check_walk_budget(args: argparse.Namespace, cfg: WalkConfig) -> None:
 
     limit = MAX_RECORDED_TICKS if args.command in ("walk", "sim") else MAX_LOOP_TICKS
     option = "--transitions" if args.transitions else "--script" if args.script else "--config"
-    check(cfg, limit, args.command, option)
+    check(cfg.duration_s, cfg.control_hz, [c.t_s for c in cfg.schedule], limit, args.command, option)
 
 
 class Commands:

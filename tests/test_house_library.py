@@ -1,0 +1,243 @@
+"""The library code that left the CLI (issue 24): budgets, the emulator process and its threads,
+twin-check's pure steps, the log summary, the IMU and bus-plan checks. Fast; each a measured property."""
+
+from __future__ import annotations
+
+import math
+import os
+import select
+import time
+
+import numpy as np
+import pytest
+
+from hexcpg.budgets import (
+    MAX_OSCILLATOR_STEPS,
+    MAX_TRACK_DT_S,
+    MAX_TRACK_STEPS,
+    check_map_grid,
+    check_oscillator_steps,
+    check_track_dt,
+    check_transition,
+    check_walk_budget,
+)
+from hexcpg.errors import HexcpgError, ParameterError
+
+
+def test_the_oscillator_budget_names_dt_below_its_default_and_duration_otherwise():
+    check_oscillator_steps(MAX_OSCILLATOR_STEPS * 1e-3, 1e-3, 1e-3)  # exactly the limit: runs
+    with pytest.raises(ParameterError, match="--duration") as e:
+        check_oscillator_steps(MAX_OSCILLATOR_STEPS * 1e-3 * 1.01, 1e-3, 1e-3)
+    assert e.value.value == pytest.approx(MAX_OSCILLATOR_STEPS * 1e-3 * 1.01)
+    with pytest.raises(ParameterError, match="--dt"):
+        check_oscillator_steps(10.0, 1e-7, 1e-3)  # 1e8 steps, dt under the default
+
+
+def test_track_dt_map_grid_and_transition_checks_refuse_their_edges():
+    check_track_dt(None)
+    check_track_dt(MAX_TRACK_DT_S)
+    check_track_dt(2.0 / MAX_TRACK_STEPS)
+    for dt in (MAX_TRACK_DT_S * 1.01, 2.0 / MAX_TRACK_STEPS / 2):
+        with pytest.raises(ParameterError, match="--dt"):
+            check_track_dt(dt)
+    check_map_grid(0, 1, 0, 1)
+    for grid, option in (((-1, 1, 0, 1), "--beta-min"), ((0, 1, -1, 1), "--wfe-min"), ((1, 1, 0, 1), "--beta-max")):
+        with pytest.raises(ParameterError, match=option):
+            check_map_grid(*grid)
+    with pytest.raises(ParameterError, match="--wfe-max"):
+        check_map_grid(0, 1, 2, 1)
+    with pytest.raises(ParameterError, match="TO"):
+        check_transition("tripod", "tripod")
+
+
+def test_the_walk_budget_refuses_too_many_ticks_and_a_command_after_the_end():
+    check_walk_budget(10.0, 100.0, [None, 9.99], 1000, "walk", "--script")  # 1000 ticks: the limit
+    with pytest.raises(ParameterError, match=r"--duration.*<= 10 s at --rate 100 Hz"):
+        check_walk_budget(10.01, 100.0, [], 1000, "walk", "--script")
+    with pytest.raises(ParameterError, match="--transitions") as e:
+        check_walk_budget(10.0, 100.0, [3.0, 10.0], 10_000, "sim", "--transitions")
+    assert e.value.value == 10.0  # the first time outside the walk
+
+
+def test_catch_up_steps_close_the_lag_in_steps_of_at_most_the_maximum():
+    from hexcpg.hardware.emulate_process import PACER_MAX_STEP_S, catch_up_steps
+
+    steps = catch_up_steps(0.0537)
+    assert math.isclose(sum(steps), 0.0537) and max(steps) <= PACER_MAX_STEP_S and len(steps) == 6
+    assert catch_up_steps(0.0) == [] and catch_up_steps(-0.1) == []
+
+
+class _FakeEmulator:
+    def __init__(self) -> None:
+        self.time_s = 5.0
+        self.steps: list[float] = []
+
+    def idle(self, dt_s: float) -> None:
+        self.steps.append(dt_s)
+        self.time_s += dt_s
+
+
+def test_the_pacer_keeps_the_bus_clock_on_the_wall_clock_it_is_given():
+    from hexcpg.hardware.emulate_process import PACER_MAX_STEP_S, BusClockPacer
+
+    now = [100.0]
+    emu = _FakeEmulator()
+    pacer = BusClockPacer(emu, clock=lambda: now[0])
+    try:
+        now[0] += 0.25  # a quarter second of wall clock at once
+        deadline = time.monotonic() + 5.0
+        while emu.time_s < 5.25 - 1e-9 and time.monotonic() < deadline:
+            time.sleep(0.005)
+    finally:
+        pacer.stop()
+    assert emu.time_s == pytest.approx(5.25)
+    assert max(emu.steps) <= PACER_MAX_STEP_S + 1e-12  # packets are served between the steps
+
+
+def test_the_imu_pty_writes_the_plants_attitude_as_frames_the_reader_parses():
+    from hexcpg.hardware.emulate_process import ImuPty
+    from hexcpg.hardware.imu import FrameParser
+
+    class Plant:
+        def rpy(self):
+            return 1.5, np.array([0.1, -0.2, 0.3])
+
+    pty = ImuPty(Plant())
+    try:
+        fd = os.open(pty.device, os.O_RDONLY | os.O_NOCTTY)
+        parser, samples = FrameParser(), []
+        deadline = time.monotonic() + 5.0
+        while len(samples) < 2 and time.monotonic() < deadline:
+            if select.select([fd], [], [], 0.1)[0]:
+                samples += parser.feed(os.read(fd, 4096))
+        os.close(fd)
+    finally:
+        pty.stop()
+    assert len(samples) >= 2 and parser.bad_frames == 0
+    assert np.allclose(samples[-1].rpy, [0.1, -0.2, 0.3], atol=1e-3)
+
+
+def test_the_emulator_process_serves_a_device_and_reports_its_statistics_when_stopped():
+    from hexcpg.hardware.emulate_process import EmulatorProcess, last_json
+
+    with EmulatorProcess({"duration_s": 30.0}) as emu:
+        assert emu.device.startswith("/dev/")
+        code, line = emu.stop()
+    assert code == 0 and "timing" in last_json(line)
+
+
+def test_an_emulator_process_that_cannot_start_says_why():
+    from hexcpg.hardware.emulate_process import EmulatorProcess, EmulatorStartError
+
+    with pytest.raises(EmulatorStartError, match="poll-ms"):
+        EmulatorProcess({"poll_ms": -1.0})
+
+
+def test_emulate_options_refuse_twin_options_without_the_twin(tmp_path):
+    from hexcpg.emulation import EmulateOptions
+
+    EmulateOptions(sim=True, truth_log=str(tmp_path / "t.csv")).check()
+    with pytest.raises(ParameterError, match="--truth-log"):
+        EmulateOptions(truth_log=str(tmp_path / "t.csv")).check()
+    with pytest.raises(ParameterError, match="--poll-ms"):
+        EmulateOptions(poll_ms=math.inf).check()
+
+
+def test_twin_check_lines_the_truth_up_with_the_walks_ticks():
+    from hexcpg.experiments.twin_check import walk_window
+
+    wall = np.arange(0.0, 10.0, 0.01)  # truth rows every 10 ms from t = 0
+    window = walk_window(wall, [2.0, 2.01, 8.0], period_s=1.0)
+    assert wall[window.start] == pytest.approx(3.0) and wall[window.stop] == pytest.approx(8.0)
+    assert walk_window(wall, [2.0], 1.0) == slice(0, 0)
+
+
+def test_twin_check_slices_the_truth_to_the_walk_on_the_controllers_clock():
+    from hexcpg.experiments.twin_check import truth_of_walk
+    from hexcpg.sim.run import SimLog
+
+    n = 500
+    log = SimLog(
+        t=np.arange(n) * 0.01,
+        base_pos=np.zeros((n, 3)),
+        rpy=np.zeros((n, 3)),
+        imu_rpy=np.zeros((n, 3)),
+        com=np.zeros((n, 3)),
+        foot_pos=np.zeros((n, 6, 3)),
+        foot_vel=np.zeros((n, 6, 3)),
+        contact=np.zeros((n, 6), dtype=bool),
+        swing=np.zeros((n, 6), dtype=bool),
+        load=np.zeros((n, 6, 4)),
+        q_cmd=np.zeros((n, 6, 4)),
+        q_meas=np.zeros((n, 6, 4)),
+        frames=np.zeros((0, 7)),
+    )
+    wall = 1000.0 + np.arange(n) * 0.01
+    sub, sub_wall = truth_of_walk(log, wall, [1001.0, 1002.0, 1003.0])
+    assert sub.t[0] == pytest.approx(0.0) and sub.t[-1] == pytest.approx(2.0)
+    assert len(sub.t) == len(sub_wall) == len(sub.base_pos) == 201
+
+
+def test_twin_check_judges_a_fall_a_slow_twin_and_a_drift_as_failures():
+    from hexcpg.experiments.twin_check import TWIN_HEADING_DRIFT_MAX_DEG_PER_M, TWIN_SPEED_RATIO_MIN, judge
+
+    good = {"walked": True, "fell": False, "speed_mps": 0.1, "heading_drift_deg_per_m": 0.5}
+    assert judge(good, 0.1, "stand") == {"walked": True, "speed_vs_sim": 1.0, "passed": True}
+    assert not judge({**good, "fell": True}, 0.1, "stand")["passed"]
+    assert not judge(good, 0.1, "hold")["passed"]  # a walk that ended in a hold
+    slow = judge({**good, "speed_mps": 0.1 * TWIN_SPEED_RATIO_MIN * 0.99}, 0.1, "stand")
+    assert not slow["passed"] and slow["speed_vs_sim"] < TWIN_SPEED_RATIO_MIN
+    drift = {**good, "heading_drift_deg_per_m": TWIN_HEADING_DRIFT_MAX_DEG_PER_M * 1.01}
+    assert not judge(drift, 0.1, "stand")["passed"]
+    assert math.isnan(judge({**good, "walked": False}, 0.1, "stand")["speed_vs_sim"])
+
+
+def test_the_log_summary_measures_whole_cycles_after_the_first(tmp_path):
+    from hexcpg.cli import main
+    from hexcpg.experiments.log_summary import summarise_log
+    from hexcpg.io.ros2_bag_reader import read_log
+
+    log = tmp_path / "walk.csv"
+    assert main(["walk", "--duration", "6", "--log", str(log), "--json"]) == 0
+    res = summarise_log(read_log(log))
+    assert res.ticks == 600 and res.gaits == ["tripod"]
+    assert res.period_s == pytest.approx(2.0, rel=0.02) and res.cycles_measured == 2
+    assert all(v == pytest.approx(0.5, abs=0.05) for v in res.duty_factor.values())  # tripod: half on the ground
+    assert "2 whole cycles" in res.summary()
+
+
+def test_the_log_conversion_goes_to_the_other_format():
+    from hexcpg.experiments.log_summary import check_conversion
+
+    check_conversion("a.csv", "b.mcap")
+    with pytest.raises(ParameterError, match="--to"):
+        check_conversion("a.csv", "b.csv")
+
+
+def test_an_imu_is_refused_on_the_dry_run_and_required_for_attitude_control():
+    from hexcpg.io.run_report import check_imu_request
+
+    check_imu_request(False, "/dev/ttyUSB1", True)
+    check_imu_request(True, None, False)
+    with pytest.raises(ParameterError, match="--imu-port"):
+        check_imu_request(True, "/dev/ttyUSB1", False)
+    for dry in (True, False):
+        with pytest.raises(ParameterError, match="--attitude-control"):
+            check_imu_request(dry, None, True)
+
+
+def test_bus_plan_refuses_a_baud_the_servos_do_not_speak_and_plans_the_rest():
+    from hexcpg.hardware.bus_plan import bus_plan, check_request
+    from hexcpg.hardware.plan import BusModel
+    from hexcpg.robots import resolve_robot
+
+    robot = resolve_robot(None)
+    with pytest.raises(ParameterError, match="--baud"):
+        check_request(robot, 12345, None, None)
+    with pytest.raises(ParameterError, match="--rate"):
+        check_request(robot, 1_000_000, None, 0.0)
+    rep = bus_plan(robot, BusModel(1e6), rate_hz=100.0)
+    assert rep.data["rate_hz"] == 100.0 and rep.data["loop_rate_hz"] <= 100.0
+    assert rep.data["read_interval_ms"] <= rep.data["max_read_interval_ms"]
+    with pytest.raises(HexcpgError, match="bring-up refuses"):
+        bus_plan(robot, BusModel(57600.0), rate_hz=1000.0)
