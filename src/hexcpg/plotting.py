@@ -289,55 +289,9 @@ def plot_tracking(
     ax_v, ax_q = fig.add_subplot(gs[1, 0]), fig.add_subplot(gs[1, 1])
     ax_p = fig.add_subplot(gs[2, :])
 
-    for ax in (ax_e, ax_z):
-        _shade(ax, t, ~sw, _STANCE_COLOUR, "retract")
-        for i, (axis, c) in enumerate(zip("xyz", ("C0", "C1", "C2"))):
-            ax.plot(t, 1e3 * error[:, leg, i], lw=1.2, color=c, label=f"$e_{axis}$")
-        for s in (1, -1):
-            ax.axhline(
-                s * THESIS_ERROR_BOUND_MM,
-                color="k",
-                ls="--",
-                lw=1,
-                label=f"±{THESIS_ERROR_BOUND_MM:g} mm (thesis)" if s > 0 else None,
-            )
-        ax.set_xlabel("time (s)")
-        ax.set_ylabel("tracking error (mm)")
-    ax_e.set_title("(a) tracking error, target - foot (cf. Figs. 5.8-5.9)", fontsize=10)
-    _headroom(ax_e)
-    ax_e.legend(loc="upper right", fontsize=8, ncol=3)
-    # the claim is about sub-millimetre errors: the same traces at +-2x the thesis's bound
-    ax_z.set_ylim(-ZOOM_ERROR_MM, ZOOM_ERROR_MM)
-    ax_z.set_title(f"(a') zoom: ±{ZOOM_ERROR_MM:g} mm around the ±{THESIS_ERROR_BOUND_MM:g} mm bound", fontsize=10)
-    ax_z.legend(loc="upper right", fontsize=8, ncol=3)
-
-    for ax, data, sym, unit, name in (
-        (ax_v, qdot, r"\dot\theta", "rad/s", "(b) joint angular velocities (cf. Fig. 5.10)"),
-        (ax_q, q, r"\theta", "rad", "(c) joint angles (cf. Fig. 5.11)"),
-    ):
-        _shade(ax, t, ~sw, _STANCE_COLOUR, "retract")
-        for j in range(data.shape[2]):
-            ax.plot(t, data[:, leg, j], lw=1.2, color=f"C{j}", label=f"${sym}_{j + 1}$")
-        ax.set_xlabel("time (s)")
-        ax.set_ylabel(f"${sym}$ ({unit})")
-        ax.set_title(name, fontsize=10)
-        _headroom(ax)
-        ax.legend(loc="upper right", fontsize=8, ncol=5)
-
-    for mask, c, phase in ((sw, _SWING_COLOUR, "swing"), (~sw, _STANCE_COLOUR, "retract")):
-        if not mask.any():
-            continue
-        m = _grow(mask)
-        for arr, ls, kind in ((target, "--", "target"), (foot, "-", "actual")):
-            x = np.where(m, 1e3 * arr[:, leg, 0], np.nan)
-            z = np.where(m, 1e3 * arr[:, leg, 2], np.nan)
-            ax_p.plot(x, z, ls=ls, lw=1.6 if ls == "-" else 1.2, color=c, label=f"{phase} {kind}")
-    ax_p.plot(1e3 * foot[0, leg, 0], 1e3 * foot[0, leg, 2], "ko", ms=4, label="start (actual)")
-    ax_p.set_xlabel("x, forward (mm)")
-    ax_p.set_ylabel("z, up (mm)")
-    ax_p.set_title("(d) foot path, side view (body frame)", fontsize=10)
-    ax_p.set_aspect("equal", adjustable="datalim")
-    ax_p.legend(loc="best", fontsize=8)
+    _plot_error_panels(ax_e, ax_z, t, error, sw, leg)
+    _plot_joint_panels(ax_v, ax_q, t, qdot, q, sw, leg)
+    _plot_foot_path(ax_p, foot, target, sw, leg)
 
     fig.suptitle(title or f"Tracking of {LEG_NAMES[leg]} (cf. thesis Figs. 5.8-5.11)")
     fig.tight_layout()
@@ -531,6 +485,67 @@ def plot_sim(
     fig.suptitle(title or "Simulated walk")
     fig.tight_layout()
     return _save(fig, path)
+
+
+def _plot_error_panels(ax_e: Any, ax_z: Any, t: np.ndarray, error: np.ndarray, sw: np.ndarray, leg: int) -> None:
+    """Panels (a) and (a'): the tracking errors, the thesis's bound dashed, retract shaded."""
+    for ax in (ax_e, ax_z):
+        _shade(ax, t, ~sw, _STANCE_COLOUR, "retract")
+        for i, (axis, c) in enumerate(zip("xyz", ("C0", "C1", "C2"))):
+            ax.plot(t, 1e3 * error[:, leg, i], lw=1.2, color=c, label=f"$e_{axis}$")
+        for s in (1, -1):
+            ax.axhline(
+                s * THESIS_ERROR_BOUND_MM,
+                color="k",
+                ls="--",
+                lw=1,
+                label=f"±{THESIS_ERROR_BOUND_MM:g} mm (thesis)" if s > 0 else None,
+            )
+        ax.set_xlabel("time (s)")
+        ax.set_ylabel("tracking error (mm)")
+    ax_e.set_title("(a) tracking error, target - foot (cf. Figs. 5.8-5.9)", fontsize=10)
+    _headroom(ax_e)
+    ax_e.legend(loc="upper right", fontsize=8, ncol=3)
+    # the claim is about sub-millimetre errors: the same traces at +-2x the thesis's bound
+    ax_z.set_ylim(-ZOOM_ERROR_MM, ZOOM_ERROR_MM)
+    ax_z.set_title(f"(a') zoom: ±{ZOOM_ERROR_MM:g} mm around the ±{THESIS_ERROR_BOUND_MM:g} mm bound", fontsize=10)
+    ax_z.legend(loc="upper right", fontsize=8, ncol=3)
+
+
+def _plot_joint_panels(
+    ax_v: Any, ax_q: Any, t: np.ndarray, qdot: np.ndarray, q: np.ndarray, sw: np.ndarray, leg: int
+) -> None:
+    """Panels (b) and (c): joint velocities and angles, retract shaded."""
+    for ax, data, sym, unit, name in (
+        (ax_v, qdot, r"\dot\theta", "rad/s", "(b) joint angular velocities (cf. Fig. 5.10)"),
+        (ax_q, q, r"\theta", "rad", "(c) joint angles (cf. Fig. 5.11)"),
+    ):
+        _shade(ax, t, ~sw, _STANCE_COLOUR, "retract")
+        for j in range(data.shape[2]):
+            ax.plot(t, data[:, leg, j], lw=1.2, color=f"C{j}", label=f"${sym}_{j + 1}$")
+        ax.set_xlabel("time (s)")
+        ax.set_ylabel(f"${sym}$ ({unit})")
+        ax.set_title(name, fontsize=10)
+        _headroom(ax)
+        ax.legend(loc="upper right", fontsize=8, ncol=5)
+
+
+def _plot_foot_path(ax_p: Any, foot: np.ndarray, target: np.ndarray, sw: np.ndarray, leg: int) -> None:
+    """Panel (d): the foot path in the body x-z plane, target dashed and actual solid."""
+    for mask, c, phase in ((sw, _SWING_COLOUR, "swing"), (~sw, _STANCE_COLOUR, "retract")):
+        if not mask.any():
+            continue
+        m = _grow(mask)
+        for arr, ls, kind in ((target, "--", "target"), (foot, "-", "actual")):
+            x = np.where(m, 1e3 * arr[:, leg, 0], np.nan)
+            z = np.where(m, 1e3 * arr[:, leg, 2], np.nan)
+            ax_p.plot(x, z, ls=ls, lw=1.6 if ls == "-" else 1.2, color=c, label=f"{phase} {kind}")
+    ax_p.plot(1e3 * foot[0, leg, 0], 1e3 * foot[0, leg, 2], "ko", ms=4, label="start (actual)")
+    ax_p.set_xlabel("x, forward (mm)")
+    ax_p.set_ylabel("z, up (mm)")
+    ax_p.set_title("(d) foot path, side view (body frame)", fontsize=10)
+    ax_p.set_aspect("equal", adjustable="datalim")
+    ax_p.legend(loc="best", fontsize=8)
 
 
 def plot_tracking_log(log: Any, path: str | Path, leg: int = 0, title: str | None = None) -> Path:

@@ -152,6 +152,32 @@ class Trajectory:
     method: str
 
 
+def _integrate_in_chunks(
+    X: np.ndarray,
+    W: np.ndarray,
+    P: np.ndarray,
+    F: np.ndarray,
+    dt: float,
+    n_steps: int,
+    rk4: bool,
+    every: int,
+    progress: Callable[[float, float], None],
+) -> np.ndarray:
+    """``kernels.integrate_soa`` in :data:`PROGRESS_CHUNKS` chunks, telling ``progress`` after each
+    (``X`` advances in place; the samples are the unchunked run's)."""
+    n_rec = n_steps // every
+    chunk = max(1, n_rec // PROGRESS_CHUNKS) * every
+    parts: list[np.ndarray] = []
+    done = 0
+    while done < n_rec * every:
+        k = min(chunk, n_rec * every - done)
+        part = kernels.integrate_soa(X, W, P, F, dt, k, rk4, every)
+        parts.append(part if not parts else part[1:])
+        done += k
+        progress(done * dt, n_steps * dt)
+    return np.concatenate(parts)
+
+
 def simulate(
     network: CPGNetwork | Sequence[CPGNetwork],
     duration_s: float,
@@ -218,17 +244,7 @@ def simulate(
     if progress is None:
         Y = kernels.integrate_soa(X, W, P, F, float(dt), n_steps, rk4, every)
     else:
-        n_rec = n_steps // every
-        chunk = max(1, n_rec // PROGRESS_CHUNKS) * every
-        parts: list[np.ndarray] = []
-        done = 0
-        while done < n_rec * every:
-            k = min(chunk, n_rec * every - done)
-            part = kernels.integrate_soa(X, W, P, F, float(dt), k, rk4, every)
-            parts.append(part if not parts else part[1:])
-            done += k
-            progress(done * dt, n_steps * dt)
-        Y = np.concatenate(parts)
+        Y = _integrate_in_chunks(X, W, P, F, float(dt), n_steps, rk4, every, progress)
     y = Y.transpose(0, 2, 1)  # (T, B, N)
     final = X.transpose(2, 1, 0).copy()
     t = np.arange(y.shape[0]) * every * dt

@@ -739,6 +739,15 @@ def _stability(rep: Report) -> None:
                 res.stability.statically_stable,
             ]
         )
+    _stability_claims(rep, walks)
+    rep.table(["gait", "preset", "duty factor (designed)", "stability margin", "statically stable"], rows)
+
+
+def _stability_claims(rep: Report, walks: dict[tuple[str, str], Any]) -> None:
+    """Each gait's duty factor (5.1) and static stability, from its walks of the default and the
+    thesis preset (``walks``: a WalkResult, or why there is none)."""
+    from ..cpg.gaits import GAIT_NAMES
+
     for gait in GAIT_NAMES:
         d, t = walks[(gait, "default")], walks[(gait, "thesis")]
         if isinstance(d, str):
@@ -769,7 +778,6 @@ def _stability(rep: Report) -> None:
             + f"; designed weights and duty-factor mapping: margin {1e3 * d.stability.margin_min_m:.1f} mm",
             "S1",
         )
-    rep.table(["gait", "preset", "duty factor (designed)", "stability margin", "statically stable"], rows)
 
 
 def _duty_tol(res: Any) -> float:

@@ -46,14 +46,9 @@ def standing_height_m(robot: Robot) -> float:
     return float(-standing_feet(robot)[:, 2].max() + FOOT_RADIUS_M)
 
 
-def robot_spec(robot: Robot) -> mujoco.MjSpec:
-    """The robot alone as an :class:`mujoco.MjSpec` (``robot.xml``)."""
-    spec = mujoco.MjSpec()
-    spec.modelname = robot.name
-    spec.compiler.degree = False
-    spec.compiler.autolimits = True
-    spec.option.timestep = TIMESTEP_S
-    spec.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
+def _default_classes(spec: mujoco.MjSpec) -> tuple[mujoco.MjsDefault, mujoco.MjsDefault]:
+    """The joints' defaults (hinges about z, the servos' armature and friction) and the ``link``
+    and ``foot`` classes of ``spec``."""
     main = spec.default
     main.joint.type = mujoco.mjtJoint.mjJNT_HINGE
     main.joint.axis = [0.0, 0.0, 1.0]
@@ -69,6 +64,18 @@ def robot_spec(robot: Robot) -> mujoco.MjSpec:
     foot.geom.contype, foot.geom.conaffinity, foot.geom.condim = 1, 1, 3
     foot.geom.friction = [FOOT_FRICTION, 0.005, 0.0001]
     foot.geom.rgba = [0.9, 0.5, 0.1, 1.0]
+    return link_class, foot
+
+
+def robot_spec(robot: Robot) -> mujoco.MjSpec:
+    """The robot alone as an :class:`mujoco.MjSpec` (``robot.xml``)."""
+    spec = mujoco.MjSpec()
+    spec.modelname = robot.name
+    spec.compiler.degree = False
+    spec.compiler.autolimits = True
+    spec.option.timestep = TIMESTEP_S
+    spec.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
+    link_class, foot = _default_classes(spec)
 
     base = spec.worldbody.add_body(name=BODY_NAME, pos=[0.0, 0.0, standing_height_m(robot)])
     base.add_freejoint(name="root")

@@ -114,7 +114,7 @@ def _bus_plan2(
 ) -> BusPlanReport:
     """``bus-plan`` for a Protocol 2.0 robot (``touch``/``positions`` change nothing: one SYNC_READ
     reads every servo); with ``rate_hz``, the rate bring-up runs the loop at, or its refusal."""
-    from .plan2 import measure_rate2, plan_for
+    from .plan2 import measure_sync_read_rate, plan_for
 
     plan = plan_for(robot, model)
     rep = BusPlanReport({"plan": plan.as_dict()}, [str(plan)])
@@ -127,7 +127,7 @@ def _bus_plan2(
             raise HexcpgError(f"at {rate_hz:g} Hz bring-up refuses: {exc.refusal(hold['hold_budget_s'])}") from None
         rate_report(rate_hz, plan, hold, notes, rep)
     if check:
-        c = measure_rate2(plan, robot, robot_spec)  # type: ignore[arg-type]
+        c = measure_sync_read_rate(plan, robot, robot_spec)  # type: ignore[arg-type]
         rep.data["check"] = c
         rep.lines.append(
             f"measured on the emulator (wall clock): {c['measured_hz']:.1f} Hz, "

@@ -133,7 +133,7 @@ class SyncReadPlan:
         return traffic_table(self, "Protocol 2.0 traffic")
 
 
-def measure_rate2(plan: SyncReadPlan, robot: Any, robot_spec: str, duration_s: float = 2.0) -> dict[str, Any]:
+def measure_sync_read_rate(plan: SyncReadPlan, robot: Any, robot_spec: str, duration_s: float = 2.0) -> dict[str, Any]:
     """Run ``plan``'s traffic back to back (the goals, then the feedback of every servo by one
     SYNC_READ) on the emulator of ``robot_spec`` (its own process,
     :class:`~.emulate_process.EmulatorProcess`, paced to the wall clock, the plan's baud and adapter
@@ -182,4 +182,4 @@ def plan_for(robot: Any, model: BusModel) -> SyncReadPlan:
     return SyncReadPlan(model, n_servos=int(robot.servo_id.size), n_legs=int(robot.servo_id.shape[0]))
 
 
-__all__ = ["SyncReadPlan", "measure_rate2", "plan_for"]
+__all__ = ["SyncReadPlan", "measure_sync_read_rate", "plan_for"]
