@@ -87,6 +87,16 @@ class TrackResult:
             "meets_thesis": self.meets_thesis,
         }
 
+    def summary(self) -> str:
+        """What ``hexcpg track`` prints: the figures beside the thesis's."""
+        return (
+            f"Section 5.3 with the {self.law} law (dt {self.dt_s:g} s): converges in "
+            f"{self.converge_time_s:.3f} s (thesis 0.3 s); retract |e| <= "
+            f"{1e3 * self.retract_error_max_m:.4f} mm (thesis 0.5 mm); |theta3| <= "
+            f"{self.joint3_max_abs_rad:.2e} rad; {self.saturated_ticks} saturated ticks"
+            + ("" if self.meets_thesis else "; does NOT meet the thesis's figures")
+        )
+
 
 def scenario_network() -> CPGNetwork:
     """Six uncoupled Table 5.1 oscillators with a 2 s cycle (only L1's is tracked)."""
