@@ -83,3 +83,16 @@ def robot_summary(name: str, robot: Robot) -> dict[str, object]:
         "default_lift_m": mapping.lift_gain_m,
         "source": robot.source,
     }
+
+
+def robot_line(name: str, robot: Robot) -> str:
+    """One line of ``hexcpg robots``: legs, joints, servos, mass, stand height, default stroke and lift."""
+    from .locomotion.walker import walk_mapping
+
+    mapping = walk_mapping("default", robot)
+    servos = ", ".join(f"{robot.servo_models.count(m) * N_LEGS} x {m}" for m in sorted(set(robot.servo_models)))
+    return (
+        f"{name}: {N_LEGS} legs x {len(robot.dh)} joints, {servos}, {robot.total_mass_kg:.3f} kg, "
+        f"stands {1e3 * stand_height_m(robot):.1f} mm, default stroke {1e3 * mapping.step_length_m:.1f} mm "
+        f"and lift {1e3 * mapping.lift_gain_m:.1f} mm ({robot.source})"
+    )

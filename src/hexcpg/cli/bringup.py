@@ -6,7 +6,6 @@ import argparse
 from collections.abc import Callable
 
 from ..errors import ParameterError
-from ..legs import N_LEGS
 from .common import Add, check_output, emit, progress, robot_of, whole
 
 
@@ -47,23 +46,12 @@ def cmd_calibrate(args: argparse.Namespace) -> None:
 
 
 def cmd_robots(args: argparse.Namespace) -> None:
-    from ..locomotion.walker import walk_mapping
-    from ..robots import DEFAULT_ROBOT, SHIPPED_ROBOTS, robot_summary, shipped_robot, stand_height_m
+    from ..robots import DEFAULT_ROBOT, SHIPPED_ROBOTS, robot_line, robot_summary, shipped_robot
 
     if args.template or args.check:
         return _template_or_check(args, emit)
-    rows, lines = [], []
-    for name in SHIPPED_ROBOTS:
-        robot = shipped_robot(name)
-        row = robot_summary(name, robot)
-        mapping = walk_mapping("default", robot)
-        servos = ", ".join(f"{robot.servo_models.count(m) * N_LEGS} x {m}" for m in sorted(set(robot.servo_models)))
-        lines.append(
-            f"{name}: {N_LEGS} legs x {len(robot.dh)} joints, {servos}, {robot.total_mass_kg:.3f} kg, "
-            f"stands {1e3 * stand_height_m(robot):.1f} mm, default stroke {1e3 * mapping.step_length_m:.1f} mm "
-            f"and lift {1e3 * mapping.lift_gain_m:.1f} mm ({robot.source})"
-        )
-        rows.append(row)
+    robots = {name: shipped_robot(name) for name in SHIPPED_ROBOTS}
+    rows, lines = [robot_summary(n, r) for n, r in robots.items()], [robot_line(n, r) for n, r in robots.items()]
     emit(args, {"robots": rows, "default": DEFAULT_ROBOT}, "\n".join(lines))
 
 
@@ -71,7 +59,6 @@ def _template_or_check(args: argparse.Namespace, emit: Callable[..., None]) -> N
     """robots --template KIND [--out FILE.toml] (stdout without --out), or robots --check FILE.toml."""
     import sys
 
-    from ..errors import ParameterError
     from ..outputs import check_output_file, write_bytes_atomic
     from ..robot_check import check_robot, template_text
 
@@ -101,30 +88,11 @@ def add_robots(add: Add) -> None:
 
 
 def cmd_export(args: argparse.Namespace) -> None:
-    from ..export.mjcf import export_mjcf
-    from ..export.urdf import export_ros2_control_yaml, export_urdf
+    from ..export.files import check_export, export_files
 
-    if args.urdf is None and args.mjcf is None:
-        raise ParameterError("--urdf", None, "a FILE.urdf, or give --mjcf DIR (at least one of the two)")
-    if args.ros2_control_yaml is not None and args.urdf is None:
-        raise ParameterError("--ros2-control-yaml", args.ros2_control_yaml, "given with --urdf (it drives its joints)")
-    if not (10.0 <= args.rate <= 1000.0):
-        raise ParameterError("--rate", args.rate, "a control rate in 10..1000 Hz")
-    # --urdf and the --mjcf folder are checked before the command runs (hexcpg.cli._check_outputs)
-    robot = robot_of(args)
-    out: dict[str, object] = {"robot": robot.name, "source": robot.source}
-    lines = [f"{robot.name} ({robot.source}):"]
-    if args.urdf is not None:
-        out["urdf"] = str(export_urdf(robot, args.urdf))
-        lines.append(f"URDF {out['urdf']} (with its <ros2_control> block)")
-    if args.ros2_control_yaml is not None:
-        out["ros2_control_yaml"] = str(export_ros2_control_yaml(robot, args.ros2_control_yaml, args.rate))
-        lines.append(f"ros2_control settings {out['ros2_control_yaml']} (joint trajectory controller)")
-    if args.mjcf is not None:
-        robot_xml, scene_xml = export_mjcf(robot, args.mjcf)
-        out["mjcf_robot"], out["mjcf_scene"] = str(robot_xml), str(scene_xml)
-        lines.append(f"MJCF {robot_xml} and {scene_xml} (python -m mujoco.viewer --mjcf {scene_xml})")
-    emit(args, out, "\n".join(lines))
+    check_export(args.urdf, args.mjcf, args.ros2_control_yaml, args.rate)
+    # --urdf and the --mjcf folder are checked before the command runs (hexcpg.cli.common.check_outputs)
+    emit(args, *export_files(robot_of(args), args.urdf, args.mjcf, args.ros2_control_yaml, args.rate))
 
 
 def add_export(add: Add) -> None:

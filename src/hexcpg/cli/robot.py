@@ -36,27 +36,12 @@ if TYPE_CHECKING:
 
 
 def cmd_emulate(args: argparse.Namespace) -> None:
+    from dataclasses import fields
+
     from ..emulation import EmulateOptions, serve_emulation
 
-    opts = EmulateOptions(
-        robot=args.robot,
-        baud=args.baud,
-        latency_s=adapter_latency(args),
-        duration_s=args.duration,
-        relayed=args.relayed,
-        poll_ms=args.poll_ms,
-        faults=args.faults,
-        sim=args.sim,
-        terrain=args.terrain,
-        seed=args.seed,
-        truth_log=args.truth_log,
-        config=args.config,
-        servo_profile=args.servo_profile,
-        scramble=args.scramble,
-        truth=args.truth,
-        servos_as=args.servos_as,
-        hands=args.hands,
-    )
+    same = {f.name: getattr(args, f.name) for f in fields(EmulateOptions) if hasattr(args, f.name)}
+    opts = EmulateOptions(**{**same, "latency_s": adapter_latency(args), "duration_s": args.duration})
 
     def announce(devices: list[str], line: str) -> None:
         print("\n".join(devices), flush=True)  # the bus, then the twin's IMU: one line each
