@@ -241,3 +241,18 @@ def test_bus_plan_refuses_a_baud_the_servos_do_not_speak_and_plans_the_rest():
     assert rep.data["read_interval_ms"] <= rep.data["max_read_interval_ms"]
     with pytest.raises(HexcpgError, match="bring-up refuses"):
         bus_plan(robot, BusModel(57600.0), rate_hz=1000.0)
+
+
+def test_the_robot_backend_refuses_its_ports_before_opening_any(tmp_path):
+    from hexcpg.hardware.backend import open_robot_backend
+    from hexcpg.robots import resolve_robot
+
+    robot = resolve_robot(None)
+    with pytest.raises(ParameterError, match="--port"):
+        open_robot_backend(None, robot, 0.01)
+    with pytest.raises(ParameterError, match="--imu-baud"):
+        open_robot_backend("/dev/ttyUSB0", robot, 0.01, imu_baud=0)
+    dev = tmp_path / "tty"
+    dev.write_text("")
+    with pytest.raises(ParameterError, match="--imu-port.*other than the servo bus"):
+        open_robot_backend(str(dev), robot, 0.01, imu_port=str(tmp_path / "." / "tty"))

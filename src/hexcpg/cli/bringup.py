@@ -6,7 +6,7 @@ import argparse
 from collections.abc import Callable
 
 from ..errors import ParameterError
-from .common import Add, check_output, emit, progress, robot_of, whole
+from .common import Add, add_robot_option, check_output, emit, progress, robot_of, whole
 
 
 def cmd_scan(args: argparse.Namespace) -> None:
@@ -98,9 +98,7 @@ def cmd_export(args: argparse.Namespace) -> None:
 def add_export(add: Add) -> None:
     """Register ``export`` through the CLI's ``add(name, help)`` (which adds --json)."""
     p = add("export", "write the robot as URDF (ROS, RViz, PyBullet, Isaac) and MJCF (MuJoCo)")
-    p.add_argument(
-        "--robot", metavar="NAME|TOML", default=None, help="shipped robot or description file (default thesis-hexapod)"
-    )
+    add_robot_option(p)
     p.add_argument("--urdf", metavar="FILE", default=None, help="write the URDF here (.urdf)")
     p.add_argument("--mjcf", metavar="DIR", default=None, help="write robot.xml and scene.xml into this folder")
     p.add_argument(

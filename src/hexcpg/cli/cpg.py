@@ -19,7 +19,7 @@ from ..cpg.oscillator import (
 )
 from ..cpg.sweep import SWEEP_PARAMS
 from ..locomotion.tracking import LAWS
-from .common import Add, emit, finite, progress, robot_of, seed_number, whole
+from .common import Add, add_robot_option, emit, finite, progress, robot_of, seed_number, whole
 
 
 def cmd_oscillator(args: argparse.Namespace) -> None:
@@ -197,8 +197,6 @@ def add_track(add: Add) -> None:
     p.add_argument("--dt", type=finite("--dt"), default=None, help="sample time, s (default 1e-4)")
     p.add_argument("--gain", type=finite("--gain"), default=None, help="K = gain * I (default: per law)")
     p.add_argument("--k0", type=finite("--k0"), default=None, help="null-space gain k0, 1/s")
-    p.add_argument(
-        "--robot", metavar="NAME|TOML", default=None, help="shipped robot or description file (default thesis-hexapod)"
-    )
+    add_robot_option(p)
     p.add_argument("--plot", metavar="FILE", help="errors, joint velocities and angles, foot path")
     p.set_defaults(func=cmd_track)

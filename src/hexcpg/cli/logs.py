@@ -6,7 +6,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from .common import Add, emit, robot_of
+from .common import Add, add_robot_option, emit, robot_of
 
 
 def cmd_identify(args: argparse.Namespace) -> None:
@@ -73,9 +73,7 @@ def add_identify_compare(add: Add) -> None:
     """``identify`` and ``compare`` (issue 28: hexcpg.identify)."""
     p = add("identify", "fit a servo profile to a telemetry log by replaying its commands in MuJoCo")
     p.add_argument("log", help="telemetry log of sim, robot or the twin (--log FILE.csv or .mcap)")
-    p.add_argument(
-        "--robot", metavar="NAME|TOML", default=None, help="shipped robot or description file (default thesis-hexapod)"
-    )
+    add_robot_option(p)
     p.add_argument("--out", metavar="FILE.toml", required=True, help="the identified servo profile")
     p.add_argument("--per-joint", action="store_true", help="one row per joint (j1..jn) rather than per servo model")
     p.add_argument("--workers", type=int, default=2, help="processes for the replays (default 2)")

@@ -153,9 +153,7 @@ def add_emulate(add: Add) -> None:
         default=None,
         help="the walk the client runs, for the ideal speed the truth is compared with (with --sim)",
     )
-    p.add_argument(
-        "--robot", metavar="NAME|TOML", default=None, help="shipped robot or description file (default thesis-hexapod)"
-    )
+    add_robot_option(p)
     add_adapter_options(p)
     p.add_argument(
         "--relayed",
@@ -198,9 +196,7 @@ def add_twin_check(add: Add) -> None:
         default=None,
         help="the twin's ground truth during the walk, on the controller's clock (t_s)",
     )
-    p.add_argument(
-        "--robot", metavar="NAME|TOML", default=None, help="shipped robot or description file (default thesis-hexapod)"
-    )
+    add_robot_option(p)
     p.set_defaults(func=cmd_twin_check)
 
 
@@ -214,9 +210,7 @@ def add_robot(add: Add) -> None:
     p.add_argument("--imu-baud", type=whole("--imu-baud", 1), default=115200, help="bit rate, bps")
     p.add_argument("--torque-off", action="store_true", help="turn the torque off at the end")
     add_foxglove_options(p)
-    p.add_argument(
-        "--robot", metavar="NAME|TOML", default=None, help="shipped robot or description file (default thesis-hexapod)"
-    )
+    add_robot_option(p)
     p.set_defaults(func=cmd_robot)
 
 

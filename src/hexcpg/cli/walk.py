@@ -10,6 +10,7 @@ from typing import TYPE_CHECKING
 from .common import (
     Add,
     add_foxglove_options,
+    add_robot_option,
     add_servo_profile_option,
     add_video_format_options,
     add_video_options,
@@ -178,9 +179,7 @@ def cmd_demo(args: argparse.Namespace) -> None:
 def add_walk(add: Add) -> None:
     p = add("walk", "a kinematic six-leg walk: duty factors, stability, tracking, speed")
     add_walk_options(p)
-    p.add_argument(
-        "--robot", metavar="NAME|TOML", default=None, help="shipped robot or description file (default thesis-hexapod)"
-    )
+    add_robot_option(p)
     p.add_argument("--export", metavar="FILE.npz", help="every array of the walk")
     p.add_argument("--plot", metavar="FILE", help="footfall diagram")
     p.set_defaults(func=cmd_walk)
@@ -192,9 +191,7 @@ def add_sim(add: Add) -> None:
     add_servo_profile_option(p)
     p.add_argument("--terrain", default="flat", help="flat, slope:DEG[:DIR_DEG] or rough:HEIGHT_M (default flat)")
     p.add_argument("--seed", type=seed_number, default=0, help="terrain and sensor noise seed")
-    p.add_argument(
-        "--robot", metavar="NAME|TOML", default=None, help="shipped robot or description file (default thesis-hexapod)"
-    )
+    add_robot_option(p)
     add_video_options(p)
     p.add_argument("--viewer", action="store_true", help="replay in MuJoCo's interactive viewer (desktop)")
     p.add_argument("--plot", metavar="FILE", help="path, attitude, contacts and torques")
