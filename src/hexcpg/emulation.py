@@ -164,8 +164,8 @@ def serve_emulation(opts: EmulateOptions, announce: Callable[[list[str], str], N
     # emulator's own realtime mode would catch up only when the next bytes arrive).
     with emulator as emu:
         pacer = BusClockPacer(emu) if plant is not None else None
-        announce([emu.device] + ([imu.device] if imu else []), _serving_line(opts, robot, emu.device, imu))
-        try:
+        try:  # a stop signal as soon as the device is out (even while announcing it) ends the serving
+            announce([emu.device] + ([imu.device] if imu else []), _serving_line(opts, robot, emu.device, imu))
             _serve_until_end(opts, emu, robot)
         except KeyboardInterrupt:
             pass
@@ -255,6 +255,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     except (HexcpgError, TypeError, ValueError) as exc:
         sys.stderr.write(f"hexcpg: error: {exc}\n")
         return 2
+    except KeyboardInterrupt as exc:  # a stop signal before the emulator was up: 128 + its number
+        from .io.signals import signal_exit_code, signal_of
+
+        sys.stderr.write("hexcpg: interrupted\n")
+        return signal_exit_code(signal_of(exc))
     print(json.dumps(json_safe(res.to_dict())), flush=True)
     return 0
 
