@@ -5,8 +5,8 @@ import math
 
 import numpy as np
 import pytest
-from sdk_helpers import IN_PROCESS_LATENCY_MS
 from bringup_helpers import owner_pose
+from sdk_helpers import IN_PROCESS_LATENCY_MS
 
 from hexcpg.cli import main
 from hexcpg.hardware.calibrate import (

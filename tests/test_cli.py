@@ -68,8 +68,12 @@ def test_every_command_has_help_with_an_example():
         assert p.returncode == 0 and "example: hexcpg" in p.stdout
 
 
-def test_demo_writes_figures_and_metrics(tmp_path, capsys):
-    # a small video (the default 640x480 at 25 fps is CI's own `hexcpg demo`, and test_sim_video's)
+def test_demo_writes_figures_and_metrics(tmp_path, capsys, monkeypatch):
+    from hexcpg.experiments import demo
+
+    # a small video of 6 s of physics (the default 20 s at 640x480 and 25 fps is CI's own `hexcpg
+    # demo`, and test_sim_video's): every file, every gait and both laws, as the full demo writes
+    monkeypatch.setattr(demo, "SIM_DURATION_S", 6.0)
     d = run_json(capsys, "demo", "--out", str(tmp_path), "--video-size", "320x240", "--video-fps", "10")
     metrics = json.loads((tmp_path / "metrics.json").read_text())
     assert metrics["complete"] and metrics["gaits"]["default/tripod"]["matches_intended"]

@@ -118,7 +118,21 @@ def test_two_servos_at_one_id_is_a_collision(capsys):
         emu.hand_move(3, 700)
         with pytest.raises(ScanError, match="ID 1 .*two servos share"):
             scan(emu.device, plan_scan([1.0], [1_000_000], ids=range(0, 3), latency_ms=LATENCY_MS))
-        rc = main(["scan", "--port", emu.device, "--protocol", "1", "--bauds", "1M", "--ids", "0-2", "--latency-ms", str(LATENCY_MS)])
+        rc = main(
+            [
+                "scan",
+                "--port",
+                emu.device,
+                "--protocol",
+                "1",
+                "--bauds",
+                "1M",
+                "--ids",
+                "0-2",
+                "--latency-ms",
+                str(LATENCY_MS),
+            ]
+        )
         assert emu.stats().packets_in > 0
     out = capsys.readouterr()
     err = out.err.strip().splitlines()

@@ -10,9 +10,7 @@ import sys
 import pytest
 
 from hexcpg.cli import main
-from hexcpg.cpg.gaits import gait_spec
 from hexcpg.sim.run import SimConfig, simulate_walk
-from hexcpg.sim.twin import read_truth_log
 
 # timed on the wall clock (real-time emulator, subprocesses, browser): runs alone, after the parallel part
 pytestmark = pytest.mark.wallclock
@@ -69,47 +67,18 @@ def twin_check_alone(*argv):
 
 
 # The tripod only: a gait is the CPG's weights, which the bus never sees; the wave and the
-# quadruped walk in MuJoCo in tests/test_sim_walk.py, and the quadruped on the twin in the
-# transition test below. Each twin walk is 20 s of real time on a 2-core CI machine.
+# quadruped walk in MuJoCo in tests/test_sim_walk.py, and the quadruped on the twin in
+# tests/test_twin_bus_clock.py, with the slope and the corrupted packets: there on the bus's
+# clock, here as a user runs it, on the wall clock. 12 s: five whole 2 s cycles after the first.
 @pytest.mark.no_cover
 @pytest.mark.parametrize("gait", ["tripod"])
 def test_every_gait_on_the_twin(untraced, gait):
-    rc, d = twin_check_alone("--gait", gait, "--attitude-control", "--duration", "20")
+    rc, d = twin_check_alone("--gait", gait, "--attitude-control", "--duration", "12")
     twin, v = d["twin"], d["verdict"]
     assert rc == 0 and v["passed"], d
-    assert not twin["fell"] and d["robot"]["ending"] == "stand" and 1900 <= d["robot"]["ticks"] <= 2000
+    assert not twin["fell"] and d["robot"]["ending"] == "stand" and 1140 <= d["robot"]["ticks"] <= 1200
     assert v["speed_vs_sim"] >= 0.9 and twin["heading_drift_deg_per_m"] <= 2.0
     assert {k for k in twin if k not in ("walked", "window_s")} <= sim_keys()  # the names hexcpg sim uses
-
-
-@pytest.mark.no_cover
-def test_a_ten_degree_slope_on_the_twin(untraced):
-    rc, d = twin_check_alone("--terrain", "slope:10", "--attitude-control", "--duration", "20")
-    assert rc == 0 and d["verdict"]["passed"] and not d["twin"]["fell"], d
-    assert d["twin"]["pitch_max_deg"] < 5.0  # the attitude control holds the body level on the slope
-
-
-@pytest.mark.no_cover
-def test_a_transition_on_the_robot_shows_in_the_twins_truth(untraced, tmp_path):
-    truth = tmp_path / "truth.csv"
-    rc, d = twin_check_alone(
-        "--transitions", "quadruped@6", "--attitude-control", "--duration", "20", "--truth-log", str(truth)
-    )
-    assert rc == 0 and not d["twin"]["fell"], d
-    log, _ = read_truth_log(truth)  # on the controller's clock
-    for gait, t0 in (("tripod", 1.0), ("quadruped", 16.0)):  # the last whole cycles of each stretch
-        w = (log.t >= t0) & (log.t < t0 + 4.0)
-        duty = log.contact[w].mean()
-        assert abs(duty - gait_spec(gait, "default").duty_factor) <= 0.03, (gait, duty)
-
-
-@pytest.mark.no_cover
-def test_the_twin_with_corrupted_packets_still_walks(untraced):
-    # its retries cost wall time (77-87 overruns of 2000 ticks, docs/thesis-notes.md H6): a walk of
-    # its own, with no bound on its ticks
-    rc, d = twin_check_alone("--faults", "corrupt=0.01,seed=1", "--attitude-control", "--duration", "20")
-    assert rc == 0 and d["verdict"]["passed"], d
-    assert d["twin"]["heading_drift_deg_per_m"] <= 2.0
 
 
 @pytest.mark.no_cover

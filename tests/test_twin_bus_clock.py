@@ -1,0 +1,80 @@
+"""The robot path in physics on the emulator's bus clock: `hexcpg robot`'s loop, controller and
+driver walk the MuJoCo twin through the real SDK and the emulated bus and IMU, in this process,
+with time taken from the bus (``EmulatorClock``), so no tick is lost to the host. What depends
+on the terrain, the bus's faults and the gait is judged here by the twin's own ground truth,
+against the direct simulation; keeping real time (`hexcpg twin-check`, `hexcpg emulate --sim`
+in their own processes) is tests/test_twin.py's, on the wall clock."""
+
+import numpy as np
+
+from hexcpg.cpg.gaits import gait_spec
+from hexcpg.hardware.backend import DynamixelBackend
+from hexcpg.hardware.driver import DynamixelBus
+from hexcpg.hardware.emulator import AX12Emulator, EmulatorClock
+from hexcpg.io.loop import run
+from hexcpg.locomotion.config import WalkConfig, parse_transitions
+from hexcpg.locomotion.controller import Controller
+from hexcpg.robot import load_robot
+from hexcpg.sim.run import SimConfig, WalkRef, simulate_walk
+from hexcpg.sim.sensors import EmulatedImu
+from hexcpg.sim.twin import MujocoPlant, truth_summary, walking_window
+
+ROBOT = load_robot()
+# In process, a loaded 2-core machine can stall the emulator thread 50-130 ms (tests/test_hw_runner.py):
+# a reply timeout that outlasts it. The bus clock does not advance while the process stalls.
+LATENCY_MS = 60.0
+# `hexcpg twin-check`'s criteria (its --help): the twin walks at >= 0.9 of the simulation's speed
+# and holds its heading within 2 deg per metre.
+SPEED_VS_SIM_MIN, DRIFT_MAX_DEG_PER_M = 0.9, 2.0
+
+
+def walk_the_twin(duration_s, terrain="flat", faults=None, **walk):
+    """(loop report, truth summary, the plant, the driver's counters) of a walk of ``duration_s``."""
+    plant = MujocoPlant(ROBOT, terrain)
+    ids = [int(v) for v in ROBOT.servo_id.ravel()]
+    controller = Controller(WalkConfig(duration_s=duration_s, **walk), ROBOT)
+    with AX12Emulator(ids=ids, plant=plant, faults=faults) as emu:
+        bus = DynamixelBus(emu.device, ROBOT, latency_ms=LATENCY_MS)
+        try:
+            backend = DynamixelBackend(bus, ROBOT, controller.dt, imu=EmulatedImu(plant.rpy), clock=EmulatorClock(emu))
+            rep = run(backend, controller, duration_s)
+            stats = emu.stats()
+        finally:
+            bus.close()
+    log, _ = plant.truth.log()
+    ref = WalkRef.of(controller)
+    summary = truth_summary(log, plant.terrain, ROBOT, ref, walking_window(log, ref.period_s))
+    return rep, summary, log, stats
+
+
+def sim_speed(duration_s, terrain="flat", **walk):
+    return simulate_walk(SimConfig.of(terrain=terrain, duration_s=duration_s, **walk)).speed_mps
+
+
+def test_a_ten_degree_slope_on_the_twin():
+    # 8 s: four 2 s cycles, the first one settling (the walking window's)
+    rep, twin, _, _ = walk_the_twin(8.0, "slope:10", attitude_control=True)
+    assert rep.ending == "stand" and rep.overruns == 0 and not twin["fell"], (rep, twin)
+    assert twin["speed_mps"] >= SPEED_VS_SIM_MIN * sim_speed(8.0, "slope:10", attitude_control=True), twin
+    assert twin["heading_drift_deg_per_m"] <= DRIFT_MAX_DEG_PER_M, twin
+    assert twin["pitch_max_deg"] < 5.0, twin  # the attitude control holds the body level on the slope
+
+
+def test_the_twin_with_corrupted_packets_still_walks():
+    # 1 % of the statuses corrupted: the driver's retries keep the walk; 8 s, as the slope's
+    rep, twin, _, stats = walk_the_twin(8.0, faults="corrupt=0.01,seed=1", attitude_control=True)
+    assert stats.corrupted > 15, stats  # ~1 % of the ~3000 statuses of 800 ticks: the faults were there
+    assert rep.ending == "stand" and not rep.held and not twin["fell"], (rep, twin)
+    assert twin["speed_mps"] >= SPEED_VS_SIM_MIN * sim_speed(8.0, attitude_control=True), twin
+    assert twin["heading_drift_deg_per_m"] <= DRIFT_MAX_DEG_PER_M, twin
+
+
+def test_a_transition_on_the_robot_shows_in_the_twins_truth():
+    # tripod until 5 s, then the quadruped, which settles within 3 of its 2 s cycles (issue 10)
+    rep, twin, log, _ = walk_the_twin(15.0, schedule=parse_transitions("quadruped@5"), attitude_control=True)
+    assert rep.ending == "stand" and not twin["fell"], (rep, twin)
+    for gait, t0 in (("tripod", 1.0), ("quadruped", 11.0)):  # the last two whole cycles of each stretch
+        w = (log.t >= t0) & (log.t < t0 + 4.0)
+        duty = log.contact[w].mean()
+        assert abs(duty - gait_spec(gait, "default").duty_factor) <= 0.03, (gait, duty)
+    assert np.all(np.isfinite(log.base_pos))
