@@ -20,6 +20,29 @@ def _run_in_a_temporary_directory(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
 
 
+# The environment coverage's subprocess patch (pyproject's [tool.coverage.run] patch) passes to a child.
+COVERAGE_CHILD_ENV = ("COVERAGE_PROCESS_CONFIG", "COVERAGE_PROCESS_START", "COVERAGE_CORE")
+
+
+@pytest.fixture(autouse=True)
+def _wall_clock_processes_untraced(request, monkeypatch):
+    """A ``wallclock`` test measures real time: the processes it starts (`hexcpg robot`,
+    `hexcpg emulate`, a twin) run without coverage's tracer, which slows a robot's 100 Hz loop
+    (its READs cost 1.75 ms more beyond the wire, and a traced twin-check walked at half the
+    simulation's speed) and would measure the tracer, not the robot. Their code is covered by the
+    parallel part's in-process tests; this test's own process is still traced."""
+    if request.node.get_closest_marker("wallclock") is not None:
+        for name in COVERAGE_CHILD_ENV:
+            monkeypatch.delenv(name, raising=False)
+
+
+@pytest.fixture
+def untraced(monkeypatch):
+    """The same for a test that is not ``wallclock``: its children run without the tracer."""
+    for name in COVERAGE_CHILD_ENV:
+        monkeypatch.delenv(name, raising=False)
+
+
 @pytest.fixture(autouse=True)
 def _short_gil_switch_interval():
     """The emulators answer from a thread of the test's own process (a real servo, or

@@ -372,8 +372,6 @@ def test_a_servo_cut_mid_walk_holds_the_x_series_robot_within_100_ms_of_wall_tim
 
     from hexcpg.hardware.backend import HOLD_BUDGET_S
 
-    for name in ("COVERAGE_PROCESS_CONFIG", "COVERAGE_PROCESS_START", "COVERAGE_CORE"):
-        monkeypatch.delenv(name, raising=False)
     latencies, rates = [], []
     for leg in (4, 1):
         sid = int(XL430.servo_id[leg, 0])

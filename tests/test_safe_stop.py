@@ -201,14 +201,6 @@ def test_bring_up_works_again_whatever_the_servos_were_left_at():
         assert {emu.register(s, "return_delay_time") for s in IDS} == {0}
 
 
-@pytest.fixture
-def untraced(monkeypatch):
-    """Wall-clock runs measure the robot path's timing: without the coverage tracer in the
-    robot's process, which would slow its 100 Hz loop and measure the tracer instead."""
-    for name in ("COVERAGE_PROCESS_CONFIG", "COVERAGE_PROCESS_START", "COVERAGE_CORE"):
-        monkeypatch.delenv(name, raising=False)
-
-
 @pytest.mark.no_cover
 def test_a_servo_cut_mid_walk_holds_within_100_ms_of_wall_time(untraced):
     # A joint-1 servo (read every tick) goes silent 2 s after the first packet (walking by then:

@@ -36,15 +36,6 @@ def _frozen_test_heap():
     gc.unfreeze()
 
 
-@pytest.fixture
-def untraced(monkeypatch):
-    """Wall-clock runs measure the robot path's speed: they run without the coverage tracer
-    (here and in the twin's process), which would slow the 100 Hz loop and the emulator and
-    measure the tracer instead."""
-    for name in ("COVERAGE_PROCESS_CONFIG", "COVERAGE_PROCESS_START", "COVERAGE_CORE"):
-        monkeypatch.delenv(name, raising=False)
-
-
 def twin_check(capsys, *argv):
     """`hexcpg twin-check ... --json` in this process (traced): (exit code, its JSON)."""
     try:
