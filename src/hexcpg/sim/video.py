@@ -311,12 +311,14 @@ def _add_trail(mj: ModuleType, scene: mujoco.MjvScene, path_xyz: np.ndarray) -> 
     """The path so far as line segments on the floor (as many as the scene has room for)."""
     step = max(1, len(path_xyz) // TRAIL_SEGMENTS)
     pts = path_xyz[::step]
-    for a, b in zip(pts[:-1], pts[1:]):
-        if scene.ngeom >= scene.maxgeom or np.allclose(a, b):
-            continue
+    a, b = pts[:-1], pts[1:]
+    moved = ~np.all(np.abs(a - b) <= 1e-8 + 1e-5 * np.abs(b), axis=1)  # np.allclose's test, per segment
+    room = max(0, scene.maxgeom - scene.ngeom)
+    zero, eye, rgba = np.zeros(3), np.eye(3).ravel(), np.array(TRAIL_RGBA, dtype=float)
+    for k in np.flatnonzero(moved)[:room]:
         g = scene.geoms[scene.ngeom]
-        mj.mjv_initGeom(g, mj.mjtGeom.mjGEOM_LINE, np.zeros(3), np.zeros(3), np.eye(3).ravel(), np.array(TRAIL_RGBA))
-        mj.mjv_connector(g, mj.mjtGeom.mjGEOM_LINE, TRAIL_WIDTH_PX, a, b)
+        mj.mjv_initGeom(g, mj.mjtGeom.mjGEOM_LINE, zero, zero, eye, rgba)
+        mj.mjv_connector(g, mj.mjtGeom.mjGEOM_LINE, TRAIL_WIDTH_PX, a[k], b[k])
         scene.ngeom += 1
 
 
