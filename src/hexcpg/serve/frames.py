@@ -45,9 +45,12 @@ def _num(v: float, digits: int = 5) -> float | None:
 
 
 def _arr(a: np.ndarray | None, digits: int = 5) -> Any:
+    """Nested lists of ``a`` rounded to ``digits``, a non-finite value as None (JSON's null)."""
     if a is None:
         return None
-    return [_arr(x, digits) if np.ndim(x) else _num(x, digits) for x in np.asarray(a, dtype=float)]
+    x = np.round(np.asarray(a, dtype=float), digits)
+    finite = np.isfinite(x)
+    return x.tolist() if finite.all() else np.where(finite, x, None).tolist()
 
 
 def make_frame(
