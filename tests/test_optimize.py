@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from hexcpg.cli import main
 from hexcpg.errors import ParameterError
 from hexcpg.locomotion.config import WalkConfig
 from hexcpg.optimize import LocalPool, Problem, RayPool, SearchSpace, Settings, evaluate, optimize
@@ -39,8 +40,13 @@ def _key(result):
     return [(e.index, e.params, e.score) for e in result.evaluations], result.best.index
 
 
-def _cli(*argv, **kw):
-    return subprocess.run([sys.executable, "-m", "hexcpg.cli", *argv], capture_output=True, text=True, **kw)
+def _cli(capsys, *argv):
+    """``hexcpg ARGV`` in this process (the same code as ``python -m hexcpg.cli``, without a
+    process's imports and coverage start-up): its exit code, stdout and stderr."""
+    capsys.readouterr()  # what earlier output the test made is not this command's
+    rc = main(list(argv))
+    out, err = capsys.readouterr()
+    return subprocess.CompletedProcess(["hexcpg", *argv], rc, out, err)
 
 
 # -- the search space -----------------------------------------------------------------------
@@ -114,7 +120,7 @@ def test_each_searched_parameter_reaches_the_controller(bound):
 
 
 @pytest.mark.parametrize("attitude", [False, True], ids=["default space", "with attitude gains"])
-def test_a_walk_of_every_parameter_runs_unchanged_in_sim_and_robot(attitude, tmp_path):
+def test_a_walk_of_every_parameter_runs_unchanged_in_sim_and_robot(attitude, tmp_path, capsys):
     from hexcpg.optimize.space import space_from_bounds
 
     base = WalkConfig(attitude_control=attitude)  # with attitude control on, its gains are searched too
@@ -127,10 +133,10 @@ def test_a_walk_of_every_parameter_runs_unchanged_in_sim_and_robot(attitude, tmp
     path.write_text(space.apply(base, e.params).to_toml())
     text = path.read_text()
     assert all(f"{name} = " in text for name in space.names)
-    sim = _cli("sim", "--config", str(path), "--duration", str(ROLLOUT_S), "--json")
+    sim = _cli(capsys, "sim", "--config", str(path), "--duration", str(ROLLOUT_S), "--json")
     assert sim.returncode == 0, sim.stderr
     assert json.loads(sim.stdout)["speed_mps"] == pytest.approx(e.speed_mps, rel=1e-9)  # the same walk, seed 0
-    robot = _cli("robot", "--config", str(path), "--dry-run", "--duration", "0.3", "--json")
+    robot = _cli(capsys, "robot", "--config", str(path), "--dry-run", "--duration", "0.3", "--json")
     if attitude:  # the robot refuses attitude control without an IMU to level by: one line, exit 2
         assert robot.returncode == 2 and "--imu-port" in robot.stderr
     else:
@@ -264,19 +270,6 @@ def test_local_search_evaluates_its_budget_and_beats_the_base_walk(local_run):
     assert local_run.best.speed_mps > local_run.baseline.speed_mps
 
 
-def test_ray_returns_the_same_best_candidate_as_the_local_run(local_run, tmp_path):
-    ray = pytest.importorskip("ray")
-    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
-    try:
-        pool = RayPool(None)
-        assert pool.workers == 2
-        result = optimize(_problem(), SETTINGS, pool, tmp_path / "ray")
-    finally:
-        ray.shutdown()
-    assert _key(result) == _key(local_run)
-    assert result.best.params == local_run.best.params
-
-
 def test_batched_workers_find_what_single_candidate_workers_find(local_run, tmp_path):
     """With --batch, each worker walks its share of a generation's rollouts together (sim.batch):
     the same scores, to the bit, as one candidate at a time."""
@@ -344,23 +337,40 @@ def test_a_worker_process_killed_from_outside_loses_only_its_candidate(local_run
     assert _key(result) == _key(local_run)
 
 
-def test_a_ray_worker_that_dies_loses_only_its_candidate(local_run, tmp_path, monkeypatch):
+@pytest.fixture(scope="class")
+def ray_calls(tmp_path_factory):
+    """One local Ray instance (2 CPUs) for the Ray tests, shut down after them (before the bad
+    input tests, whose ``--ray ADDRESS`` must find none in this process). Its workers inherit
+    HEXCPG_TEST_CALLS, set before ``ray.init``: the folder where _dying_evaluate leaves its files."""
     ray = pytest.importorskip("ray")
-    calls = tmp_path / "calls"
-    calls.mkdir()
-    monkeypatch.setenv("HEXCPG_TEST_CALLS", str(calls))  # before ray.init: the workers it starts inherit it
+    calls = tmp_path_factory.mktemp("ray-calls")
     this = sys.modules[__name__]
-    ray.cloudpickle.register_pickle_by_value(this)  # Ray's workers cannot import this test module by name
-    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
-    try:
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setenv("HEXCPG_TEST_CALLS", str(calls))
+        ray.cloudpickle.register_pickle_by_value(this)  # Ray's workers cannot import this test module by name
+        ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
+        try:
+            yield calls
+        finally:
+            ray.shutdown()
+            ray.cloudpickle.unregister_pickle_by_value(this)
+
+
+class TestRay:
+    def test_ray_returns_the_same_best_candidate_as_the_local_run(self, ray_calls, local_run, tmp_path):
+        pool = RayPool(None)
+        assert pool.workers == 2
+        result = optimize(_problem(), SETTINGS, pool, tmp_path / "ray")
+        assert _key(result) == _key(local_run)
+        assert result.best.params == local_run.best.params
+
+    def test_a_ray_worker_that_dies_loses_only_its_candidate(self, ray_calls, local_run, tmp_path):
+        calls = ray_calls  # only this test's candidates leave files there
         result = optimize(_problem(), SETTINGS, RayPool(None), tmp_path / "ray", fn=_dying_evaluate)
-    finally:
-        ray.shutdown()
-        ray.cloudpickle.unregister_pickle_by_value(this)
-    assert (calls / "died").exists()  # the worker of candidate 2 did exit; Ray ran it again on another
-    assert _runs(calls) == {i: 2 if i == 2 else 1 for i in range(-1, SETTINGS.budget)}
-    assert all(e.failed is None for e in result.evaluations)
-    assert _key(result) == _key(local_run)
+        assert (calls / "died").exists()  # the worker of candidate 2 did exit; Ray ran it again on another
+        assert _runs(calls) == {i: 2 if i == 2 else 1 for i in range(-1, SETTINGS.budget)}
+        assert all(e.failed is None for e in result.evaluations)
+        assert _key(result) == _key(local_run)
 
 
 def test_a_candidate_that_raises_ends_the_search_at_once_and_is_not_run_again(tmp_path, monkeypatch):
@@ -396,16 +406,19 @@ def test_an_unstable_candidate_is_logged_and_the_search_goes_on(tmp_path):
     assert sum(r["failed"] is None for r in rows) == SETTINGS.budget - 1
 
 
-OPT_ARGS = ["--budget", "12", "--popsize", "4", "--seeds", "1", "--rollout", "3", "--seed", "3", "--json"]
+# Two generations of two: the kill lands after the first generation's checkpoint and the resumed
+# run must restore what the second one samples from (CMA-ES's state and random stream). More
+# generations repeat the same restore; the budget's size is not what resuming tests.
+OPT_ARGS = ["--budget", "4", "--popsize", "2", "--seeds", "1", "--rollout", "3", "--seed", "3", "--json"]
 OPT_ARGS += ["--bound", "period=0.9:2"]
 
 
-def test_a_killed_run_resumed_from_its_checkpoint_ends_where_an_uninterrupted_one_ends(tmp_path):
-    whole = _cli("optimize", *OPT_ARGS, "--out", str(tmp_path / "whole"))
+def test_a_killed_run_resumed_from_its_checkpoint_ends_where_an_uninterrupted_one_ends(tmp_path, capsys):
+    whole = _cli(capsys, "optimize", *OPT_ARGS, "--out", str(tmp_path / "whole"))
     assert whole.returncode == 0, whole.stderr
     want = json.loads(whole.stdout)
     out = tmp_path / "killed"
-    p = subprocess.Popen(
+    p = subprocess.Popen(  # a process: what is killed is the run and its workers, as a user's kill -9
         [sys.executable, "-m", "hexcpg.cli", "optimize", *OPT_ARGS, "--out", str(out)],
         stdout=subprocess.DEVNULL,
         stderr=subprocess.DEVNULL,
@@ -419,39 +432,40 @@ def test_a_killed_run_resumed_from_its_checkpoint_ends_where_an_uninterrupted_on
     p.wait()
     assert ckpt.exists() and not (out / "result.json").exists()  # killed before it finished
     done = [json.loads(line) for line in (out / "evaluations.jsonl").read_text().splitlines()]
-    assert 4 <= len(done) < 12
-    resumed = _cli("optimize", *OPT_ARGS, "--out", str(out), "--resume")
+    assert 2 <= len(done) < 4
+    resumed = _cli(capsys, "optimize", *OPT_ARGS, "--out", str(out), "--resume")
     assert resumed.returncode == 0, resumed.stderr
     got = json.loads(resumed.stdout)
     assert got["best"] == {**want["best"], "wall_s": got["best"]["wall_s"]}
-    assert got["evaluations"] == want["evaluations"] == 12
+    assert got["evaluations"] == want["evaluations"] == 4
     best_toml = Path(got["files"]["best"]).read_text()
     assert best_toml == Path(want["files"]["best"]).read_text()
 
 
-def test_a_rerun_says_it_replaces_files_and_the_summary_lists_every_file_written(tmp_path):
+def test_a_rerun_says_it_replaces_files_and_the_summary_lists_every_file_written(tmp_path, capsys):
     out = tmp_path / "opt"
-    argv = ["optimize", "--budget", "4", "--popsize", "4", "--seeds", "1", "--rollout", "3.5", "--out", str(out)]
-    first = _cli(*argv)
+    # one generation of two: the files a run writes do not depend on its size
+    argv = ["optimize", "--budget", "2", "--popsize", "2", "--seeds", "1", "--rollout", "3.5", "--out", str(out)]
+    first = _cli(capsys, *argv)
     assert first.returncode == 0, first.stderr
     assert "is not empty" not in first.stderr  # a new folder
     written = sorted(p.name for p in out.iterdir())
     listed = first.stdout.strip().splitlines()[-1]
     assert listed.startswith(f"wrote {out}: ") and sorted(listed.split(": ", 1)[1].split(", ")) == written, listed
-    again = _cli(*argv)
+    again = _cli(capsys, *argv)
     assert again.returncode == 0, again.stderr
     assert f"{out} is not empty ({len(written)} entries): files of the same names there are replaced" in again.stderr
-    resumed = _cli(*argv, "--resume")  # goes on in its folder: nothing is replaced, nothing to say
+    resumed = _cli(capsys, *argv, "--resume")  # goes on in its folder: nothing is replaced, nothing to say
     assert resumed.returncode == 0 and "is not empty" not in resumed.stderr, resumed.stderr
 
 
-def test_the_best_walk_file_runs_in_hexcpg_sim_unchanged(local_run, tmp_path):
+def test_the_best_walk_file_runs_in_hexcpg_sim_unchanged(local_run, tmp_path, capsys):
     from hexcpg.optimize import write_results
 
     files = write_results(local_run, tmp_path)
     for name in ("candidates.csv", "convergence.png", "result.json", "best.toml"):
         assert (tmp_path / name).stat().st_size > 0
-    p = _cli("sim", "--config", files["best"], "--duration", str(ROLLOUT_S), "--json")
+    p = _cli(capsys, "sim", "--config", files["best"], "--duration", str(ROLLOUT_S), "--json")
     assert p.returncode == 0, p.stderr
     sim = json.loads(p.stdout)
     assert sim["speed_mps"] == pytest.approx(local_run.best.speed_mps, rel=1e-9)  # the same walk, seed 0
@@ -478,8 +492,8 @@ def test_the_best_walk_file_runs_in_hexcpg_sim_unchanged(local_run, tmp_path):
         (["--resume"], "an existing checkpoint"),
     ],
 )
-def test_bad_input_is_one_line_exit_2_before_any_rollout(argv, says, tmp_path):
-    p = _cli("optimize", *argv, "--out", str(tmp_path / "out"))
+def test_bad_input_is_one_line_exit_2_before_any_rollout(argv, says, tmp_path, capsys):
+    p = _cli(capsys, "optimize", *argv, "--out", str(tmp_path / "out"))
     assert p.returncode == 2
     lines = p.stderr.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("hexcpg: error:") and says in lines[0], p.stderr
