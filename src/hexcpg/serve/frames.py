@@ -50,7 +50,11 @@ def _arr(a: np.ndarray | None, digits: int = 5) -> Any:
         return None
     x = np.round(np.asarray(a, dtype=float), digits)
     finite = np.isfinite(x)
-    return x.tolist() if finite.all() else np.where(finite, x, None).tolist()
+    if finite.all():
+        return x.tolist()
+    out = x.astype(object)
+    out[~finite] = None
+    return out.tolist()
 
 
 def make_frame(
