@@ -21,8 +21,10 @@ from hexcpg.locomotion.config import WalkConfig
 from hexcpg.locomotion.controller import Controller
 from hexcpg.robot import load_robot
 
-# timed on the wall clock (real-time emulator, subprocesses, browser): runs alone, after the parallel part
-pytestmark = pytest.mark.wallclock
+# The tests with a real-time emulator and `hexcpg robot` processes (signals, holds and stands on
+# the wall clock) are marked wallclock: they run alone, after the parallel part. Those on the
+# emulator's bus clock (EmulatorClock) run in the parallel part.
+WALL = pytest.mark.wallclock
 
 ROBOT = load_robot()
 MAP = ServoMap.of(ROBOT)
@@ -77,6 +79,7 @@ def _stopped_run(k, delay, sig):
         return before, _goals(emu), torque_on, proc.returncode, out, err
 
 
+@WALL
 @pytest.mark.no_cover
 def test_a_stop_signal_at_any_moment_ends_at_the_stand_or_in_a_hold():
     # 20 runs, each stopped by SIGINT, SIGTERM or SIGHUP at a random moment from the robot's
@@ -124,6 +127,7 @@ def test_a_stop_signal_at_any_moment_ends_at_the_stand_or_in_a_hold():
     assert all(n >= 2 for n in phases.values()) and stalls <= 3, (phases, stalls)
 
 
+@WALL
 def test_a_second_signal_on_the_way_to_the_stand_holds():
     with AX12Emulator(realtime=True, plant=KinematicPlant(IDS, AWAY_TICKS)) as emu:
         proc = _robot(emu.device, "--duration", "5")
@@ -174,6 +178,7 @@ def _run(device, *extra):
     return 0 if walked else proc.returncode, d
 
 
+@WALL
 def test_bring_up_works_again_whatever_the_servos_were_left_at():
     with AX12Emulator(realtime=True) as emu:
         rc, d = _run(emu.device)  # factory servos: level 2, return delay 250
@@ -201,6 +206,7 @@ def test_bring_up_works_again_whatever_the_servos_were_left_at():
         assert {emu.register(s, "return_delay_time") for s in IDS} == {0}
 
 
+@WALL
 @pytest.mark.no_cover
 def test_a_servo_cut_mid_walk_holds_within_100_ms_of_wall_time(untraced):
     # A joint-1 servo (read every tick) goes silent 2 s after the first packet (walking by then:
@@ -309,6 +315,7 @@ class _ImuPump:
         return int(lines[-1]) if lines else 0
 
 
+@WALL
 def test_a_stale_imu_holds_the_robot_and_bad_frames_are_counted():
     from hexcpg.hardware.imu import SerialImuReader
     from hexcpg.io.loop import run
@@ -363,6 +370,7 @@ def test_a_stop_that_fails_says_what_failed():
     assert "the return to the stand failed" in rep.stop_failed and "torque could not be turned off" in rep.stop_failed
 
 
+@WALL
 def test_the_cli_exits_non_zero_when_the_torque_cannot_be_turned_off(capsys):
     with AX12Emulator(realtime=True) as emu:
         timer = threading.Timer(2.5, emu.stop)  # the adapter unplugged mid-walk
