@@ -3,13 +3,13 @@
 import dataclasses
 import json
 import subprocess
-import sys
 import xml.etree.ElementTree as ET
 
 import mujoco
 import numpy as np
 import pytest
 
+from hexcpg.cli import main
 from hexcpg.export.geometry import FOOT_MASS_KG, joint_names
 from hexcpg.export.mjcf import export_mjcf, robot_spec
 from hexcpg.export.urdf import export_urdf
@@ -123,12 +123,17 @@ def test_exported_scene_stands_for_a_second_without_warnings(robot, tmp_path):
     assert np.abs(data.qpos[7:] - model.key("home").qpos[7:]).max() < 0.1
 
 
-def _cli(*args):
-    return subprocess.run([sys.executable, "-m", "hexcpg.cli", "export", *args], capture_output=True, text=True)
+def _cli(capsys, *args):
+    """``hexcpg export ARGS`` in this process (the same code as ``python -m hexcpg.cli``, without
+    a process's imports and coverage start-up): its exit code, stdout and stderr."""
+    capsys.readouterr()
+    rc = main(["export", *args])
+    out, err = capsys.readouterr()
+    return subprocess.CompletedProcess(["hexcpg", "export", *args], rc, out, err)
 
 
-def test_cli_export_writes_both_and_refuses_bad_outputs(tmp_path):
-    res = _cli("--urdf", str(tmp_path / "h.urdf"), "--mjcf", str(tmp_path / "m"), "--json")
+def test_cli_export_writes_both_and_refuses_bad_outputs(tmp_path, capsys):
+    res = _cli(capsys, "--urdf", str(tmp_path / "h.urdf"), "--mjcf", str(tmp_path / "m"), "--json")
     assert res.returncode == 0, res.stderr
     out = json.loads(res.stdout)
     assert (tmp_path / "h.urdf").is_file() and (tmp_path / "m" / "scene.xml").is_file()
@@ -139,20 +144,20 @@ def test_cli_export_writes_both_and_refuses_bad_outputs(tmp_path):
         (("--urdf", str(tmp_path / "h.xml")), ".urdf"),
         (("--mjcf", str(tmp_path / "h.urdf")), "--mjcf"),
     ]:
-        res = _cli(*bad)
+        res = _cli(capsys, *bad)
         assert res.returncode == 2 and what in res.stderr and len(res.stderr.strip().splitlines()) == 1
         assert "Traceback" not in res.stderr
     # the one output policy (hexcpg.outputs): missing parent folders are created, like mkdir -p
-    res = _cli("--urdf", str(tmp_path / "missing" / "h.urdf"), "--mjcf", str(tmp_path / "new" / "m"))
+    res = _cli(capsys, "--urdf", str(tmp_path / "missing" / "h.urdf"), "--mjcf", str(tmp_path / "new" / "m"))
     assert res.returncode == 0, res.stderr
     assert (tmp_path / "missing" / "h.urdf").is_file() and (tmp_path / "new" / "m" / "robot.xml").is_file()
     assert sorted(p.name for p in (tmp_path / "missing").iterdir()) == ["h.urdf"]  # no temporary file left
 
 
-def test_cli_export_into_a_non_empty_folder_says_it_replaces_files(tmp_path):
-    first = _cli("--mjcf", str(tmp_path / "m"))
+def test_cli_export_into_a_non_empty_folder_says_it_replaces_files(tmp_path, capsys):
+    first = _cli(capsys, "--mjcf", str(tmp_path / "m"))
     assert first.returncode == 0 and first.stderr == "", first.stderr  # a new folder: nothing to say
-    again = _cli("--mjcf", str(tmp_path / "m"))
+    again = _cli(capsys, "--mjcf", str(tmp_path / "m"))
     assert again.returncode == 0, again.stderr
     n = len(list((tmp_path / "m").iterdir()))
     assert f"{tmp_path / 'm'} is not empty ({n} entries): files of the same names there are replaced" in again.stderr
