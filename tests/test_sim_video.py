@@ -243,7 +243,9 @@ def test_the_robot_contrasts_with_the_floor_and_its_trail_shows_progress(robot_w
     assert body_vs_floor(False) < 80
 
     def blue_pixels(trail):
-        rgb = list(iter_frames(model, q, width=320, height=240, trail=trail))[-1].rgb.astype(int)
+        # every 5th frame (5 a second): the last frame's trail runs through the same whole 4 s path,
+        # from the first pose to the last, in 20 renders instead of 100
+        rgb = list(iter_frames(model, q[::5], width=320, height=240, trail=trail))[-1].rgb.astype(int)
         return int(np.sum((rgb[..., 2] > 150) & (rgb[..., 0] < 90) & (rgb[..., 1] < 140)))
 
     assert blue_pixels(False) == 0 and blue_pixels(True) > 20  # 0.2 m walked, drawn on the floor
