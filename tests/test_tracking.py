@@ -55,7 +55,9 @@ def test_null_space_term_drives_joint_3_to_zero_without_moving_the_foot():
     q[:, 2] = 0.2
     p = TrackingParams(law="pinv", dt=1e-3)
     target = foot_positions(ROBOT, q)
-    for _ in range(2000):
+    # 0.2 s: joint 3's 0.2 rad at the 6.18 rad/s velocity limit takes 33 ms, then the null gain's
+    # 1000/s brings it below 1e-3 rad by ~36 ticks and the foot back within 1e-6 m by ~40 (measured)
+    for _ in range(200):
         jac = foot_jacobians(ROBOT, q)
         prim, sec = joint_velocity(p, jac, target - foot_positions(ROBOT, q), np.zeros((6, 3)), q)
         q, _ = limited_step(q, prim, sec, p.dt, ROBOT.lower, ROBOT.upper, ROBOT.velocity_limit, np.ones(6, bool))
