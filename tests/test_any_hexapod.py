@@ -1,14 +1,13 @@
 """Any hexapod: 3-joint descriptions, square-Jacobian tracking, and files refused on load."""
 
 import json
-import subprocess
-import sys
 import tomllib
 from importlib import resources
 
 import numpy as np
 import pytest
 
+from hexcpg.cli import main
 from hexcpg.errors import ConfigError
 from hexcpg.kinematics.body import foot_jacobians, foot_positions, standing_q
 from hexcpg.locomotion.tracking import TrackingParams, joint_velocity, limited_step
@@ -105,23 +104,23 @@ def test_named_poses_load_in_radians():
     assert set(shipped_robot("phantomx-ax12a").poses) == {"stand", "park"}
 
 
-def test_commands_that_need_four_joint_legs_refuse_a_three_joint_robot_before_moving(tmp_path):
+def test_commands_that_need_four_joint_legs_refuse_a_three_joint_robot_before_moving(tmp_path, capsys):
     # Section 5.3's experiment retracts the thesis leg's joint 3 (a 4-joint leg's null space)
-    cmd = [sys.executable, "-m", "hexcpg.cli", "track", "--robot", "xl430-hexapod"]
-    res = subprocess.run([*cmd, "--plot", str(tmp_path / "t.png")], capture_output=True, text=True)
-    assert res.returncode == 2 and "needs 4-joint legs" in res.stderr
-    assert len(res.stderr.strip().splitlines()) == 1 and "Traceback" not in res.stderr
+    rc = main(["track", "--robot", "xl430-hexapod", "--plot", str(tmp_path / "t.png")])
+    err = capsys.readouterr().err
+    assert rc == 2 and "needs 4-joint legs" in err
+    assert len(err.strip().splitlines()) == 1 and "Traceback" not in err
     assert not (tmp_path / "t.png").exists()
 
 
-def test_cli_walk_takes_a_three_joint_robot_and_its_log_reads_back(tmp_path):
+def test_cli_walk_takes_a_three_joint_robot_and_its_log_reads_back(tmp_path, capsys):
     from hexcpg.io.telemetry import load_log
 
     log = tmp_path / "px.csv"
-    cmd = [sys.executable, "-m", "hexcpg.cli", "walk", "--robot", "phantomx-ax12a", "--duration", "6"]
-    res = subprocess.run([*cmd, "--log", str(log), "--json"], capture_output=True, text=True)
-    assert res.returncode == 0, res.stderr
-    out = json.loads(res.stdout)
+    rc = main(["walk", "--robot", "phantomx-ax12a", "--duration", "6", "--log", str(log), "--json"])
+    res = capsys.readouterr()
+    assert rc == 0, res.err
+    out = json.loads(res.out)
     assert out["saturated_ticks"] == 0 and out["tracking_error_max_m"] < 1e-3
     rows = log.read_text().splitlines()
     assert len({len(r.split(",")) for r in rows}) == 1  # every row has the header's columns

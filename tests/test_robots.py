@@ -1,13 +1,12 @@
 """Shipped robots and --robot NAME|FILE.toml."""
 
 import json
-import subprocess
-import sys
 from importlib import resources
 
 import numpy as np
 import pytest
 
+from hexcpg.cli import main
 from hexcpg.errors import ConfigError
 from hexcpg.robot import load_robot
 from hexcpg.robots import SHIPPED_ROBOTS, resolve_robot, robot_summary, shipped_robot
@@ -44,13 +43,14 @@ def test_every_shipped_robot_loads_and_a_misspelt_name_is_refused_with_the_neare
         resolve_robot("missing.toml")
 
 
-def test_cli_robots_lists_them_and_export_takes_a_name(tmp_path):
-    res = subprocess.run([sys.executable, "-m", "hexcpg.cli", "robots", "--json"], capture_output=True, text=True)
-    assert res.returncode == 0, res.stderr
-    rows = {r["name"]: r for r in json.loads(res.stdout)["robots"]}
+def test_cli_robots_lists_them_and_export_takes_a_name(tmp_path, capsys):
+    rc = main(["robots", "--json"])
+    res = capsys.readouterr()
+    assert rc == 0, res.err
+    rows = {r["name"]: r for r in json.loads(res.out)["robots"]}
     assert set(rows) == set(SHIPPED_ROBOTS)
     assert rows["thesis-hexapod"]["servos"] == {"AX-12A": 24}
-    cmd = [sys.executable, "-m", "hexcpg.cli", "export", "--robot", "thesis-hexapd", "--urdf", str(tmp_path / "a.urdf")]
-    res = subprocess.run(cmd, capture_output=True, text=True)
-    assert res.returncode == 2 and "did you mean 'thesis-hexapod'" in res.stderr
-    assert len(res.stderr.strip().splitlines()) == 1 and not (tmp_path / "a.urdf").exists()
+    rc = main(["export", "--robot", "thesis-hexapd", "--urdf", str(tmp_path / "a.urdf")])
+    err = capsys.readouterr().err
+    assert rc == 2 and "did you mean 'thesis-hexapod'" in err
+    assert len(err.strip().splitlines()) == 1 and not (tmp_path / "a.urdf").exists()

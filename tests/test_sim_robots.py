@@ -2,8 +2,6 @@
 the servo catalogue, their backend checks commands, their default stroke and lift scale with
 the leg and the servos, and they walk: a subset of ``python benchmarks/sim_robots.py``."""
 
-import subprocess
-import sys
 from dataclasses import replace
 
 import gymnasium as gym
@@ -12,6 +10,7 @@ import numpy as np
 import pytest
 
 import hexcpg.envs  # noqa: F401  (registers the environment)
+from hexcpg.cli import main
 from hexcpg.envs import obs_size
 from hexcpg.errors import ShapeError
 from hexcpg.experiments.every_robot import (
@@ -125,11 +124,10 @@ def test_the_gym_env_takes_a_three_joint_robot():
     env.close()
 
 
-def test_cli_sim_takes_a_three_joint_robot_and_its_log_reads_back(tmp_path):
-    log = tmp_path / "s.csv"
-    cmd = [sys.executable, "-m", "hexcpg.cli", "sim", "--robot", "phantomx-ax12a", "--duration", "2", "--log", str(log)]
-    res = subprocess.run(cmd, capture_output=True, text=True, cwd=tmp_path)
-    assert res.returncode == 0, res.stderr
+def test_cli_sim_takes_a_three_joint_robot_and_its_log_reads_back(tmp_path, capsys):
+    log = tmp_path / "s.csv"  # the working directory is tmp_path already (tests/conftest.py)
+    rc = main(["sim", "--robot", "phantomx-ax12a", "--duration", "2", "--log", str(log)])
+    assert rc == 0, capsys.readouterr().err
     lg = load_log(log)
     assert lg.q_cmd.shape[1:] == (6, 4) and np.isnan(lg.q_cmd[:, :, 3]).all()  # 3 joints; the 4th column is empty
     assert np.isfinite(lg.q_cmd[:, :, :3]).all() and len(lg.q_cmd) == 200
