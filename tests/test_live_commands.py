@@ -97,10 +97,10 @@ def _paced_dry_run(controller: Controller) -> DryRunBackend:
     return DryRunBackend(ROBOT, controller.dt, paced=True, clock=CpuClock())
 
 
-def _burst() -> list[bytes]:
-    """100 distinct valid changes: periods, gaits and step lengths in turn."""
+def _burst(n: int = 100) -> list[bytes]:
+    """``n`` distinct valid changes: periods, gaits and step lengths in turn."""
     out = []
-    for i in range(100):
+    for i in range(n):
         if i % 3 == 0:
             out.append({"period": round(1.0 + 0.013 * i, 3)})
         elif i % 3 == 1:
@@ -122,9 +122,9 @@ class NeverDefers(Controller):
         pass
 
 
-def _walk_burst(cls: type[Controller], duration_s: float):
+def _walk_burst(cls: type[Controller], duration_s: float, n: int = 100):
     controller = cls(WalkConfig(duration_s=duration_s), ROBOT)
-    src = Counting(_stream(_burst()))
+    src = Counting(_stream(_burst(n)))
     rss0 = _rss_mb()
     result = run(_paced_dry_run(controller), controller, duration_s, sources=[src])
     return controller, src, result, _rss_mb() - rss0
@@ -149,7 +149,8 @@ def test_a_burst_of_100_live_changes_never_holds_a_tick_up():
 
 
 def test_the_burst_check_catches_a_controller_that_builds_in_the_tick():
-    _, _, r, _ = _walk_burst(NeverDefers, 2.0)
+    # one walker built in a tick is what the check must see: 3 changes (one of each kind), not 100
+    _, _, r, _ = _walk_burst(NeverDefers, 2.0, n=3)
     assert float(np.max(r.tick_ms)) > 2e3 * DT_S  # a walker built inside a tick: tens of ms
 
 
