@@ -29,7 +29,9 @@ from hexcpg.locomotion.controller import Controller
 from hexcpg.robot import load_robot
 
 ROBOT = load_robot()
-DURATION_S, RATE_HZ = 20.0, 100.0
+# 6 s: the properties are per tick (one message a tick, the CSV's values, the tf tree) or per
+# chunk (12 of FLUSH_S for the truncated bag); 6 s walks the 0.2 m the tf check asks for
+DURATION_S, RATE_HZ = 6.0, 100.0
 TICKS = int(DURATION_S * RATE_HZ)
 
 
@@ -57,7 +59,7 @@ class _Topic(list):
 
 @pytest.fixture(scope="module")
 def walk(tmp_path_factory):
-    """(bag, csv, {topic: messages}) of one 20 s simulated walk logged both ways."""
+    """(bag, csv, {topic: messages}) of one 6 s simulated walk logged both ways."""
     d = tmp_path_factory.mktemp("bag")
     bag, csv = d / "run.mcap", d / "run.csv"
     assert main(["sim", "--duration", str(DURATION_S), "--log", str(bag), "--log", str(csv), "--json"]) == 0
