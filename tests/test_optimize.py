@@ -17,7 +17,6 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from hexcpg.cli import main
 from hexcpg.errors import ParameterError
 from hexcpg.locomotion.config import WalkConfig
 from hexcpg.optimize import LocalPool, Problem, RayPool, SearchSpace, Settings, evaluate, optimize
@@ -43,6 +42,8 @@ def _key(result):
 def _cli(capsys, *argv):
     """``hexcpg ARGV`` in this process (the same code as ``python -m hexcpg.cli``, without a
     process's imports and coverage start-up): its exit code, stdout and stderr."""
+    from hexcpg.cli import main  # here: the workers that import this module for its evaluate functions need not
+
     capsys.readouterr()  # what earlier output the test made is not this command's
     rc = main(list(argv))
     out, err = capsys.readouterr()
