@@ -6,7 +6,7 @@ import pytest
 from hexcpg.errors import ParameterError, UnknownNameError
 from hexcpg.kinematics.body import foot_jacobians, foot_positions, standing_q
 from hexcpg.locomotion.tracking import LAWS, TrackingParams, joint_velocity, limited_step, task_scale
-from hexcpg.locomotion.walker import make_walker, run
+from hexcpg.locomotion.walker import make_walker, run_ticks
 from hexcpg.robot import load_robot
 
 ROBOT = load_robot()
@@ -100,7 +100,7 @@ def test_an_unreachable_target_is_flagged_and_never_gives_nan(law):
     from dataclasses import replace
 
     far_walker = replace(walker, feet0=walker.feet0 + (far - state.target))
-    _, log = run(far_walker, replace(state, target=far), 100)
+    _, log = run_ticks(far_walker, replace(state, target=far), 100)
     assert np.all(np.isfinite(log.q)) and np.all(log.q <= ROBOT.upper) and np.all(log.q >= ROBOT.lower)
     assert log.unreachable[:, 0].all() and not log.unreachable[:, 1:].any()
 
@@ -124,7 +124,7 @@ def test_a_nan_target_holds_that_leg_and_the_walk_never_emits_nan(law):
     walker, state = make_walker("tripod", law=law)
     feet0 = walker.feet0.copy()
     feet0[2, 1] = np.nan
-    _, log = run(replace(walker, feet0=feet0), state, 100)
+    _, log = run_ticks(replace(walker, feet0=feet0), state, 100)
     assert np.all(np.isfinite(log.q)) and np.all(np.isfinite(log.qdot))
     assert log.invalid[1:, 2].all() and not log.invalid[:, [0, 1, 3, 4, 5]].any()
     np.testing.assert_array_equal(log.q[:, 2], np.broadcast_to(log.q[0, 2], log.q[:, 2].shape))

@@ -208,12 +208,11 @@ def printed_weights_walk(gait: str, cycles: int = 4, robot: Robot | None = None)
     """The thesis's printed coupling matrix (eqs. 5.1-5.3) through hexcpg's default
     (duty-factor) mapping: which stability problems are the matrix's, not the mapping's
     (notes S1, S2). A direct walker run: the controller takes only named presets."""
-    from ..locomotion.walker import make_walker, walk_mapping
-    from ..locomotion.walker import run as run_walker
+    from ..locomotion.walker import make_walker, run_ticks, walk_mapping
 
     walker, state = make_walker(gait, "thesis", mapping=walk_mapping("default"), robot=robot)
     n_ticks = int(round(cycles * walker.calibration.period_s / walker.tracking.dt))
-    _, log = run_walker(walker, state, n_ticks)
+    _, log = run_ticks(walker, state, n_ticks)
     return summarise_walk(walker, log, gait, "thesis")
 
 

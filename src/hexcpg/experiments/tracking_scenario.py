@@ -25,7 +25,7 @@ from ..kinematics.body import leg_to_body
 from ..legs import N_LEGS
 from ..locomotion.mapping import mapping_preset
 from ..locomotion.tracking import TrackingParams
-from ..locomotion.walker import Walker, WalkLog, run
+from ..locomotion.walker import Walker, WalkLog, run_ticks
 from ..robot import Robot, load_robot
 
 # Table 5.4 (printed in "mm"; the values are metres) and its pose, theta2's sign corrected.
@@ -122,7 +122,7 @@ def track_section_5_3(
         align_leg=SCENARIO_LEG,
     )
     n = int(round(walker.calibration.period_s / tracking.dt))
-    _, log = run(walker, state, n)
+    _, log = run_ticks(walker, state, n)
     return summarise(log, tracking, walker.calibration.period_s, SCENARIO_LEG)
 
 

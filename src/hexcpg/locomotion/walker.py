@@ -506,10 +506,11 @@ class WalkLog:
         return cls(**{k: np.array([getattr(tk, k) for tk in ticks]) for k in names})
 
 
-def run(
+def run_ticks(
     walker: Walker, state: WalkerState, n_ticks: int, on_tick: Callable[[Tick], None] | None = None
 ) -> tuple[WalkerState, WalkLog]:
-    """Run ``n_ticks`` ticks; ``on_tick`` sees each one as it happens (telemetry)."""
+    """``n_ticks`` ticks of ``walker`` alone, no backend (:func:`hexcpg.io.loop.run` is the loop of a
+    walk); ``on_tick`` sees each one as it happens (telemetry)."""
     ticks = []
     for _ in range(n_ticks):
         state, tk = walker.tick(state)
