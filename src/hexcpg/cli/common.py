@@ -9,7 +9,6 @@ import math
 import re
 import sys
 from collections.abc import Callable, Mapping
-from dataclasses import replace
 from pathlib import Path
 from typing import TYPE_CHECKING, NoReturn
 
@@ -422,42 +421,32 @@ def add_walk_options(parser: argparse.ArgumentParser, duration_s: float | None =
     )
 
 
+# The walking options -> WalkConfig's fields (``--no-heading-hold`` clears heading_hold).
+WALK_OPTION_FIELDS = {
+    "gait": "gait",
+    "preset": "preset",
+    "law": "law",
+    "period": "period_s",
+    "step_length": "step_length_m",
+    "lift": "lift_m",
+    "heading": "heading_rad",
+    "yaw_rate": "yaw_rate_rad_s",
+    "rate": "control_hz",
+    "duration": "duration_s",
+}
+WALK_SWITCH_FIELDS = {"attitude_control": True, "touch_feedback": True, "no_heading_hold": False}
+
+
 def config_from_args(args: argparse.Namespace, base: WalkConfig | None = None) -> WalkConfig:
     """The WalkConfig of parsed walking options: file (or base, or defaults), then options."""
-    from ..locomotion.config import Command, WalkConfig, load_config, load_script, parse_transitions
+    from ..locomotion.config import config_with
 
-    cfg = load_config(args.config) if getattr(args, "config", None) else (base or WalkConfig())
-    over = {}
-    for dest, field in (
-        ("gait", "gait"),
-        ("preset", "preset"),
-        ("law", "law"),
-        ("period", "period_s"),
-        ("step_length", "step_length_m"),
-        ("lift", "lift_m"),
-        ("heading", "heading_rad"),
-        ("yaw_rate", "yaw_rate_rad_s"),
-        ("rate", "control_hz"),
-        ("duration", "duration_s"),
-    ):
-        if getattr(args, dest, None) is not None:
-            over[field] = getattr(args, dest)
-    for dest, field, value in (
-        ("attitude_control", "attitude_control", True),
-        ("touch_feedback", "touch_feedback", True),
-        ("no_heading_hold", "heading_hold", False),
-    ):
+    values = {f: getattr(args, d) for d, f in WALK_OPTION_FIELDS.items() if getattr(args, d, None) is not None}
+    for dest, value in WALK_SWITCH_FIELDS.items():
         if getattr(args, dest, False):
-            over[field] = value
-    extra: tuple[Command, ...] = ()
-    if getattr(args, "transitions", None):
-        extra += parse_transitions(args.transitions)
-    if getattr(args, "script", None):
-        extra += load_script(args.script)
-    if extra:
-        over["schedule"] = cfg.schedule + extra
-    cfg = replace(cfg, **over)
-    return cfg.open_loop() if getattr(args, "open_loop", False) else cfg
+            values["heading_hold" if dest == "no_heading_hold" else dest] = value
+    files = {k: getattr(args, k, None) for k in ("config", "transitions", "script")}
+    return config_with(base, values, **files, open_loop=getattr(args, "open_loop", False))
 
 
 def video_size(text: str) -> tuple[int, int]:

@@ -553,6 +553,30 @@ def load_config(path: str | os.PathLike[str]) -> WalkConfig:
     return WalkConfig(**kwargs, schedule=tuple(cmds))
 
 
+def config_with(
+    base: WalkConfig | None = None,
+    values: dict[str, Any] | None = None,
+    config: str | None = None,
+    transitions: str | None = None,
+    script: str | None = None,
+    open_loop: bool = False,
+) -> WalkConfig:
+    """A walk from, in order of precedence: the ``config`` file (or ``base``, or the defaults), then
+    ``values`` (WalkConfig's fields), the ``transitions`` (GAIT@S,...) and the ``script`` (JSON
+    lines) added to its schedule, and ``open_loop`` (all feedback off) last."""
+    cfg = load_config(config) if config else (base or WalkConfig())
+    over: dict[str, Any] = dict(values or {})
+    extra: tuple[Command, ...] = ()
+    if transitions:
+        extra += parse_transitions(transitions)
+    if script:
+        extra += load_script(script)
+    if extra:
+        over["schedule"] = cfg.schedule + extra
+    cfg = replace(cfg, **over)
+    return cfg.open_loop() if open_loop else cfg
+
+
 def _warn(msg: str) -> None:
     sys.stderr.write(f"hexcpg: ignored command: {msg}\n")
 
