@@ -182,7 +182,13 @@ def test_twin_check_judges_a_fall_a_slow_twin_and_a_drift_as_failures():
     from hexcpg.experiments.twin_check import TWIN_HEADING_DRIFT_MAX_DEG_PER_M, TWIN_SPEED_RATIO_MIN, judge
 
     good = {"walked": True, "fell": False, "speed_mps": 0.1, "heading_drift_deg_per_m": 0.5}
-    assert judge(good, 0.1, "stand") == {"walked": True, "speed_vs_sim": 1.0, "passed": True}
+    assert judge(good, 0.1, "stand") == {
+        "walked": True,
+        "speed_vs_sim": 1.0,
+        "speed_vs_sim_wall": 1.0,
+        "host_pace": 1.0,
+        "passed": True,
+    }
     assert not judge({**good, "fell": True}, 0.1, "stand")["passed"]
     assert not judge(good, 0.1, "hold")["passed"]  # a walk that ended in a hold
     slow = judge({**good, "speed_mps": 0.1 * TWIN_SPEED_RATIO_MIN * 0.99}, 0.1, "stand")
@@ -190,6 +196,28 @@ def test_twin_check_judges_a_fall_a_slow_twin_and_a_drift_as_failures():
     drift = {**good, "heading_drift_deg_per_m": TWIN_HEADING_DRIFT_MAX_DEG_PER_M * 1.01}
     assert not judge(drift, 0.1, "stand")["passed"]
     assert math.isnan(judge({**good, "walked": False}, 0.1, "stand")["speed_vs_sim"])
+
+
+def test_twin_check_judges_the_speed_on_the_controllers_clock_and_refuses_a_slow_host():
+    from hexcpg.experiments.twin_check import TWIN_PACE_MIN, TWIN_SPEED_RATIO_MIN, host_pace, judge
+
+    dt, period = 0.01, 2.0
+    on_time = 100.0 + np.arange(1000) * dt
+    assert host_pace(on_time, period, dt) == pytest.approx(1.0)
+    # every fifth tick 10 ms late (an overrun): 1000 ticks over 12 s of wall time after the first cycle
+    late = 100.0 + np.cumsum(np.where(np.arange(1200) % 5 == 4, 2 * dt, dt))
+    pace = host_pace(late, period, dt)
+    assert pace == pytest.approx(1 / 1.2, rel=0.01)
+    # the twin walked at the sim's speed per tick, so 1 / 1.2 of it on the wall clock: passed
+    good = {"walked": True, "fell": False, "speed_mps": 0.1 * pace, "heading_drift_deg_per_m": 0.5}
+    v = judge(good, 0.1, "stand", pace)
+    assert v["passed"] and v["speed_vs_sim"] == pytest.approx(1.0) and v["speed_vs_sim_wall"] == pytest.approx(pace)
+    # slower than the sim per tick as well: failed
+    assert not judge({**good, "speed_mps": 0.1 * pace * TWIN_SPEED_RATIO_MIN * 0.99}, 0.1, "stand", pace)["passed"]
+    # a host under the pace cannot judge it, however it walked per tick
+    slow_host = TWIN_PACE_MIN * 0.99
+    assert not judge({**good, "speed_mps": 0.1 * slow_host}, 0.1, "stand", slow_host)["passed"]
+    assert math.isnan(host_pace(on_time[:1], period, dt))
 
 
 def test_the_log_summary_measures_whole_cycles_after_the_first(tmp_path):

@@ -67,8 +67,10 @@ def test_every_gait_on_the_twin(untraced, gait):
     rc, d = twin_check_alone("--gait", gait, "--attitude-control", "--duration", "12")
     twin, v = d["twin"], d["verdict"]
     assert rc == 0 and v["passed"], d
-    assert not twin["fell"] and d["robot"]["ending"] == "stand" and 1140 <= d["robot"]["ticks"] <= 1200
-    assert v["speed_vs_sim"] >= 0.9 and twin["heading_drift_deg_per_m"] <= 2.0
+    assert not twin["fell"] and d["robot"]["ending"] == "stand" and 0 < d["robot"]["ticks"] <= 1200
+    # judged per s of the controller's clock, on a host that kept at least 0.8 of real time
+    # (experiments/twin_check.py's TWIN_PACE_MIN: the twin's physics shares this machine's 2 cores)
+    assert v["host_pace"] >= 0.8 and v["speed_vs_sim"] >= 0.9 and twin["heading_drift_deg_per_m"] <= 2.0
     assert {k for k in twin if k not in ("walked", "window_s")} <= sim_keys()  # the names hexcpg sim uses
 
 
@@ -79,7 +81,7 @@ def test_twin_check_reports_the_robot_the_twin_and_the_simulation(untraced, caps
     assert rc == (0 if d["verdict"]["passed"] else 1)
     assert 0 < d["robot"]["ticks"] <= 400 and d["robot"]["ending"] == "stand" and d["twin"]["walked"]
     assert d["twin"]["speed_mps"] > 0.5 * d["sim"]["speed_mps"] > 0  # it walked forwards, like the simulation
-    assert set(d["criteria"]) == {"speed_vs_sim_min", "heading_drift_max_deg_per_m"}
+    assert set(d["criteria"]) == {"speed_vs_sim_min", "heading_drift_max_deg_per_m", "host_pace_min"}
     assert main(["twin-check", "--truth-log", str(tmp_path / "truth.txt")]) == 2  # checked before the twin starts
     assert ".csv" in capsys.readouterr().err
 

@@ -31,6 +31,12 @@ if TYPE_CHECKING:
 
 TWIN_SPEED_RATIO_MIN = 0.9  # issue 17: the twin walks at least 0.9 x what hexcpg sim measures
 TWIN_HEADING_DRIFT_MAX_DEG_PER_M = 2.0
+# The host's pace: s of the controller's clock per s of wall time while the walk is judged. A
+# tick the host could not start on time is not skipped but late (the loop's overrun), so the gait
+# runs slower on the wall clock and so does the twin: the speed is judged per s of the
+# controller's clock, and a host under this pace cannot judge the walk (the twin's physics and
+# the robot's loop share its cores: a loaded 2-core CI machine kept 0.85, a quiet one 0.97).
+TWIN_PACE_MIN = 0.8
 TWIN_EXTRA_S = 120.0  # the twin outlives the walk by this much (bring-up, the stand, the summary)
 TRUTH_FIELDS = ("t", "base_pos", "rpy", "imu_rpy", "com", "foot_pos", "foot_vel", "contact", "swing", "load")
 
@@ -66,17 +72,39 @@ def truth_of_walk(log: SimLog, wall: np.ndarray, tick_wall: Sequence[float]) -> 
     return replace(log, **sub), wall[keep]
 
 
-def judge(truth: dict[str, Any], sim_speed_mps: float, ending: str) -> dict[str, Any]:
+def host_pace(tick_wall: Sequence[float], period_s: float, dt_s: float) -> float:
+    """s of the controller's clock per s of wall time over the ticks :func:`walk_window` judges
+    (from one CPG cycle in): 1 where every tick started on time; NaN for too short a walk."""
+    t = np.asarray(tick_wall, dtype=float)
+    if len(t) < 2:
+        return math.nan
+    k0 = int(np.searchsorted(t, t[0] + period_s))
+    span = float(t[-1] - t[k0]) if k0 < len(t) - 1 else 0.0
+    return (len(t) - 1 - k0) * dt_s / span if span > 0 else math.nan
+
+
+def judge(truth: dict[str, Any], sim_speed_mps: float, ending: str, pace: float = 1.0) -> dict[str, Any]:
     """The verdict: the twin walked (no fall, the walk ended at the stand), at least
-    :data:`TWIN_SPEED_RATIO_MIN` x the simulation's speed, within the heading drift limit."""
+    :data:`TWIN_SPEED_RATIO_MIN` x the simulation's speed per s of the controller's clock
+    (``pace``: :func:`host_pace`), within the heading drift limit, on a host that kept at least
+    :data:`TWIN_PACE_MIN` of real time."""
     walked = bool(truth.get("walked")) and not truth["fell"] and ending == "stand"
-    ratio = float(truth["speed_mps"]) / sim_speed_mps if truth.get("walked") and sim_speed_mps > 0 else math.nan
+    ok = truth.get("walked") and sim_speed_mps > 0 and math.isfinite(pace) and pace > 0
+    wall_ratio = float(truth["speed_mps"]) / sim_speed_mps if ok else math.nan
+    ratio = wall_ratio / pace if ok else math.nan
     passed = (
         walked
+        and pace >= TWIN_PACE_MIN
         and ratio >= TWIN_SPEED_RATIO_MIN
         and float(truth["heading_drift_deg_per_m"]) <= TWIN_HEADING_DRIFT_MAX_DEG_PER_M
     )
-    return {"walked": walked, "speed_vs_sim": ratio, "passed": bool(passed)}
+    return {
+        "walked": walked,
+        "speed_vs_sim": ratio,
+        "speed_vs_sim_wall": wall_ratio,
+        "host_pace": pace,
+        "passed": bool(passed),
+    }
 
 
 @dataclass(frozen=True)
@@ -106,6 +134,7 @@ class TwinCheckResult:
             "criteria": {
                 "speed_vs_sim_min": TWIN_SPEED_RATIO_MIN,
                 "heading_drift_max_deg_per_m": TWIN_HEADING_DRIFT_MAX_DEG_PER_M,
+                "host_pace_min": TWIN_PACE_MIN,
             },
         }
         if with_rows:
@@ -120,8 +149,10 @@ class TwinCheckResult:
             out += truth_lines(f"the twin's truth ({self.terrain})", self.truth) + "\n"
             out += (
                 f"  hexcpg sim, same walk: {self.sim['speed_mps']:.4f} m/s -> the twin walks "
-                f"{self.verdict['speed_vs_sim']:.3f} x it (at least {TWIN_SPEED_RATIO_MIN}); drift limit "
-                f"{TWIN_HEADING_DRIFT_MAX_DEG_PER_M} deg/m\n"
+                f"{self.verdict['speed_vs_sim']:.3f} x it per s of the controller's clock (at least "
+                f"{TWIN_SPEED_RATIO_MIN}); drift limit {TWIN_HEADING_DRIFT_MAX_DEG_PER_M} deg/m\n"
+                f"  the host kept {self.verdict['host_pace']:.3f} of real time (at least {TWIN_PACE_MIN}): "
+                f"{self.verdict['speed_vs_sim_wall']:.3f} x the simulation's speed on the wall clock\n"
             )
         return out + ("PASSED" if self.passed else "FAILED")
 
@@ -166,7 +197,8 @@ def twin_check(
     if truth_log and ticks.wall:  # the truth of the walk, on the controller's clock
         write_truth_log(truth_log, *truth_of_walk(log, wall, ticks.wall))
     sim = simulate_walk(SimConfig(walk=cfg, terrain=terrain.spec, servo_profile=profile), robot).to_dict()
-    verdict = judge(truth, float(sim["speed_mps"]), run.ending)  # type: ignore[arg-type]
+    pace = host_pace(ticks.wall, ref.period_s, controller.dt)
+    verdict = judge(truth, float(sim["speed_mps"]), run.ending, pace)  # type: ignore[arg-type]
     return TwinCheckResult(run, truth, sim, verdict, terrain.spec, len(log.t))
 
 
