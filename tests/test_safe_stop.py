@@ -254,6 +254,9 @@ def _backend(emu, clock=None, imu=None, **kw):
     return DynamixelBackend(bus, ROBOT, 0.01, imu=imu, clock=clock, hold_budget_s=None, **kw)
 
 
+# wall clock: the ticks are on the bus clock, but the watchdog's "failing for" is the machine's
+# (a read stalled 51 ms beside xdist's other worker held the walk)
+@WALL
 def test_five_percent_corrupt_replies_do_not_stop_the_walk():
     from hexcpg.hardware.emulator import EmulatorClock
     from hexcpg.io.loop import run
