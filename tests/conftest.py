@@ -1,5 +1,7 @@
 import os
+import signal
 import sys
+import warnings
 
 # MuJoCo reads MUJOCO_GL when it is first imported: headless EGL for every test that
 # renders, whichever test module imports mujoco first (as `hexcpg sim`/`demo` do).
@@ -41,6 +43,26 @@ def untraced(monkeypatch):
     """The same for a test that is not ``wallclock``: its children run without the tracer."""
     for name in COVERAGE_CHILD_ENV:
         monkeypatch.delenv(name, raising=False)
+
+
+def _sigint_ignored_or_blocked() -> bool:
+    """SIGINT's state in the kernel (a library's C code can change it without Python's knowing)."""
+    with open("/proc/self/status") as status:
+        masks = dict(line.split(":", 1) for line in status if line.startswith(("SigIgn", "SigBlk")))
+    return any(int(v.strip(), 16) >> (signal.SIGINT - 1) & 1 for v in masks.values())
+
+
+@pytest.fixture(autouse=True)
+def _sigint_as_from_a_terminal(request):
+    """Every test starts with SIGINT at Python's handler and unblocked, and a test that leaves it
+    ignored or blocked is named in a warning. A child process inherits an ignored or blocked
+    SIGINT: in CI a `hexcpg sweep` started by a later test in the same xdist worker ran to exit 0
+    after its Ctrl-C."""
+    yield
+    if _sigint_ignored_or_blocked():
+        signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
+        signal.signal(signal.SIGINT, signal.default_int_handler)
+        warnings.warn(f"{request.node.nodeid} left SIGINT ignored or blocked; restored", stacklevel=1)
 
 
 @pytest.fixture(autouse=True)

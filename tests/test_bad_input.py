@@ -196,7 +196,15 @@ def test_ctrl_c_interrupts_a_sweep_with_exit_130_and_no_traceback(tmp_path):
     import signal
     import time
 
-    argv = [sys.executable, "-m", "hexcpg.cli", "sweep", "tau", *["2.5e-6"] * 4]
+    # The sweep starts as from a terminal, with SIGINT at its default and unblocked: a child inherits
+    # an ignored or blocked SIGINT, and in CI one ran its whole sweep to exit 0 after the signal
+    # (something run before in the same xdist worker had left SIGINT so in that process).
+    parent = (signal.getsignal(signal.SIGINT), signal.pthread_sigmask(signal.SIG_BLOCK, []))
+    terminal = (
+        "import os, signal, sys; signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT}); "
+        "signal.signal(signal.SIGINT, signal.SIG_DFL); os.execv(sys.executable, [sys.executable, *sys.argv[1:]])"
+    )
+    argv = [sys.executable, "-c", terminal, "-m", "hexcpg.cli", "sweep", "tau", *["2.5e-6"] * 4]
     p = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, cwd=tmp_path)
     assert p.stderr is not None
     seen, deadline = b"", time.monotonic() + 120
@@ -208,7 +216,7 @@ def test_ctrl_c_interrupts_a_sweep_with_exit_130_and_no_traceback(tmp_path):
     out, err = p.communicate(timeout=60)
     err_text = (seen + err).decode()
     # a chunk is 1/20 of the sweep (network.PROGRESS_CHUNKS): well under 5 s even on 2 loaded cores
-    assert p.returncode == 130 and time.monotonic() - sent < 5, (p.returncode, err_text)
+    assert p.returncode == 130 and time.monotonic() - sent < 5, (p.returncode, err_text, parent)
     assert "hexcpg: interrupted" in err_text and "Traceback" not in err_text and out == b""
 
 

@@ -130,6 +130,9 @@ def _walk_burst(cls: type[Controller], duration_s: float, n: int = 100):
     return controller, src, result, _rss_mb() - rss0
 
 
+# timed on this thread's CPU time, which coverage's tracer inflates (CI: one 20.07 ms interval
+# against the 20 ms bound lost a tick of 800): measured untraced; the code is traced elsewhere
+@pytest.mark.no_cover
 def test_a_burst_of_100_live_changes_never_holds_a_tick_up():
     controller, src, r, grown_mb = _walk_burst(Controller, 8.0)
     assert r.reason == "completed" and r.ending == "stand" and r.ticks == 800 and r.lost_ticks == 0
@@ -396,6 +399,9 @@ def _fuzz_lines(seed: int, n: int) -> list[bytes]:
     return out + nasties
 
 
+# timed on this thread's CPU time, which coverage's tracer inflates (CI: one 20.07 ms interval
+# against the 20 ms bound lost a tick of 800): measured untraced; the code is traced elsewhere
+@pytest.mark.no_cover
 def test_a_fuzz_of_the_stdin_commands_is_refused_or_applied_never_an_internal_error():
     lines = _fuzz_lines(seed=23, n=220)
     verdicts = [_verdict(line) for line in lines]

@@ -196,12 +196,12 @@ def test_bring_up_works_again_whatever_the_servos_were_left_at():
             "status_return_level": {"3": 0, "4": 2},
             "return_delay_time": {"5": 100, "6": 254},
         }
-        # every servo at level 0 (they answer PING only) and at level 2 (they answer every write)
-        for level in (0, 2):
-            _set_register(emu, "status_return_level", dict.fromkeys(IDS, level))
-            rc, d = _run(emu.device)
-            assert rc == 0, (level, d)
-            assert d["bringup_changed"]["status_return_level"] == {str(s): level for s in IDS}
+        # every servo at level 0 (they answer PING only; every servo at level 2, which answers every
+        # write, is the factory servos' first run above)
+        _set_register(emu, "status_return_level", dict.fromkeys(IDS, 0))
+        rc, d = _run(emu.device)
+        assert rc == 0, d
+        assert d["bringup_changed"]["status_return_level"] == {str(s): 0 for s in IDS}
         assert {emu.register(s, "status_return_level") for s in IDS} == {1}
         assert {emu.register(s, "return_delay_time") for s in IDS} == {0}
 
