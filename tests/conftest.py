@@ -52,16 +52,24 @@ def _sigint_ignored_or_blocked() -> bool:
     return any(int(v.strip(), 16) >> (signal.SIGINT - 1) & 1 for v in masks.values())
 
 
+def _restore_sigint() -> None:
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
+    signal.signal(signal.SIGINT, signal.default_int_handler)
+
+
 @pytest.fixture(autouse=True)
 def _sigint_as_from_a_terminal(request):
-    """Every test starts with SIGINT at Python's handler and unblocked, and a test that leaves it
-    ignored or blocked is named in a warning. A child process inherits an ignored or blocked
-    SIGINT: in CI a `hexcpg sweep` started by a later test in the same xdist worker ran to exit 0
-    after its Ctrl-C."""
+    """Every test runs with SIGINT at Python's handler and unblocked, as a program started from a
+    terminal has it, and the processes it starts inherit that. A process started in the background
+    by a non-interactive shell (`bash .ci/run &`) ignores SIGINT, and so do its children: pytest,
+    xdist's workers and every `hexcpg` a test starts, which then outlived its Ctrl-C (a sweep ran
+    to exit 0, an emulator did not stop). A test that leaves SIGINT ignored or blocked is named in
+    a warning."""
+    if _sigint_ignored_or_blocked():
+        _restore_sigint()  # inherited from the process that started pytest
     yield
     if _sigint_ignored_or_blocked():
-        signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
-        signal.signal(signal.SIGINT, signal.default_int_handler)
+        _restore_sigint()
         warnings.warn(f"{request.node.nodeid} left SIGINT ignored or blocked; restored", stacklevel=1)
 
 

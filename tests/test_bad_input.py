@@ -197,8 +197,8 @@ def test_ctrl_c_interrupts_a_sweep_with_exit_130_and_no_traceback(tmp_path):
     import time
 
     # The sweep starts as from a terminal, with SIGINT at its default and unblocked: a child inherits
-    # an ignored or blocked SIGINT, and in CI one ran its whole sweep to exit 0 after the signal
-    # (something run before in the same xdist worker had left SIGINT so in that process).
+    # an ignored or blocked SIGINT (from a background `bash .ci/run &`, through pytest and its
+    # xdist worker), and one ran its whole sweep to exit 0 after the signal.
     parent = (signal.getsignal(signal.SIGINT), signal.pthread_sigmask(signal.SIG_BLOCK, []))
     terminal = (
         "import os, signal, sys; signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT}); "
