@@ -131,7 +131,9 @@ def _walk_burst(cls: type[Controller], duration_s: float, n: int = 100):
 
 
 # timed on this thread's CPU time, which coverage's tracer inflates (CI: one 20.07 ms interval
-# against the 20 ms bound lost a tick of 800): measured untraced; the code is traced elsewhere
+# against the 20 ms bound lost a tick of 800): measured untraced; and alone (wallclock), because
+# xdist's other worker on the 2 cores inflated it too (untraced, CI: a 21.3 ms interval)
+@pytest.mark.wallclock
 @pytest.mark.no_cover
 def test_a_burst_of_100_live_changes_never_holds_a_tick_up():
     controller, src, r, grown_mb = _walk_burst(Controller, 8.0)
