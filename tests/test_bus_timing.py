@@ -50,6 +50,10 @@ def test_realtime_statuses_wait_for_the_wire():
     baud = 9600
     with AX12Emulator(ids=[1], baud=baud, realtime=True, relayed=True) as emu:
         times = _round_trips(emu, baud, 5)
+        # the emulator records a status's timing after it wrote it: the client may read it first
+        deadline = time.monotonic() + 1.0
+        while emu.timing().replies < 6 and time.monotonic() < deadline:
+            time.sleep(0.01)
         timing = emu.timing()
     wire = packet_time_s(16, baud)
     assert min(times) >= 0.98 * wire  # 2 %: the emulator's clock starts when it reads the bytes
