@@ -38,13 +38,6 @@ def _wall_clock_processes_untraced(request, monkeypatch):
             monkeypatch.delenv(name, raising=False)
 
 
-@pytest.fixture
-def untraced(monkeypatch):
-    """The same for a test that is not ``wallclock``: its children run without the tracer."""
-    for name in COVERAGE_CHILD_ENV:
-        monkeypatch.delenv(name, raising=False)
-
-
 def _sigint_ignored_or_blocked() -> bool:
     """SIGINT's state in the kernel (a library's C code can change it without Python's knowing)."""
     with open("/proc/self/status") as status:

@@ -196,15 +196,9 @@ def test_ctrl_c_interrupts_a_sweep_with_exit_130_and_no_traceback(tmp_path):
     import signal
     import time
 
-    # The sweep starts as from a terminal, with SIGINT at its default and unblocked: a child inherits
-    # an ignored or blocked SIGINT (from a background `bash .ci/run &`, through pytest and its
-    # xdist worker), and one ran its whole sweep to exit 0 after the signal.
-    parent = (signal.getsignal(signal.SIGINT), signal.pthread_sigmask(signal.SIG_BLOCK, []))
-    terminal = (
-        "import os, signal, sys; signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT}); "
-        "signal.signal(signal.SIGINT, signal.SIG_DFL); os.execv(sys.executable, [sys.executable, *sys.argv[1:]])"
-    )
-    argv = [sys.executable, "-c", terminal, "-m", "hexcpg.cli", "sweep", "tau", *["2.5e-6"] * 4]
+    # the child inherits this process's SIGINT, at Python's handler and unblocked for every test
+    # (tests/conftest.py): a sweep started with SIGINT ignored ran to exit 0 after the signal
+    argv = [sys.executable, "-m", "hexcpg.cli", "sweep", "tau", *["2.5e-6"] * 4]
     p = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, cwd=tmp_path)
     assert p.stderr is not None
     seen, deadline = b"", time.monotonic() + 120
@@ -216,7 +210,7 @@ def test_ctrl_c_interrupts_a_sweep_with_exit_130_and_no_traceback(tmp_path):
     out, err = p.communicate(timeout=60)
     err_text = (seen + err).decode()
     # a chunk is 1/20 of the sweep (network.PROGRESS_CHUNKS): well under 5 s even on 2 loaded cores
-    assert p.returncode == 130 and time.monotonic() - sent < 5, (p.returncode, err_text, parent)
+    assert p.returncode == 130 and time.monotonic() - sent < 5, (p.returncode, err_text)
     assert "hexcpg: interrupted" in err_text and "Traceback" not in err_text and out == b""
 
 

@@ -358,7 +358,7 @@ def test_a_servo_lost_mid_walk_holds_the_x_series_robot_naming_it():
 
 @pytest.mark.wallclock
 @pytest.mark.no_cover
-def test_a_servo_cut_mid_walk_holds_the_x_series_robot_within_100_ms_of_wall_time(monkeypatch):
+def test_a_servo_cut_mid_walk_holds_the_x_series_robot_within_100_ms_of_wall_time():
     # As tests/test_safe_stop.py's Protocol 1.0 case, with the real reply timeout: the first
     # SYNC_READ without servo sid waits 22.1 ms, its two retries (sid alone) 18.5 ms each: the
     # hold <= 10 ms until the next tick + 59 ms = 69 ms. Every cut is a measurement (issue 23:

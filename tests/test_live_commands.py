@@ -137,9 +137,9 @@ def _walk_burst(cls: type[Controller], duration_s: float, n: int = 100):
 @pytest.mark.no_cover
 def test_a_burst_of_100_live_changes_never_holds_a_tick_up():
     controller, src, r, grown_mb = _walk_burst(Controller, 8.0)
-    # every tick of the 8 s ran but those an allowed overrun (a tick over dt, below) pushed past the end
-    assert r.reason == "completed" and r.ending == "stand" and r.ticks + r.lost_ticks == 800, r
-    assert r.lost_ticks <= r.overruns, r
+    # every tick of the 8 s ran but those an allowed overrun (a tick over dt, below) pushed past the
+    # end (the loop counts lost_ticks as 800 - ticks of a completed walk)
+    assert r.reason == "completed" and r.ending == "stand" and r.lost_ticks <= r.overruns, r
     # no tick's work, and no gap between two ticks' starts (what the servos go without a goal),
     # over 2 x dt of this thread's CPU time
     assert float(np.max(r.tick_ms)) <= 2e3 * DT_S and r.interval_ms_max <= 2e3 * DT_S, (

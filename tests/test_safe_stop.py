@@ -208,7 +208,7 @@ def test_bring_up_works_again_whatever_the_servos_were_left_at():
 
 @WALL
 @pytest.mark.no_cover
-def test_a_servo_cut_mid_walk_holds_within_100_ms_of_wall_time(untraced):
+def test_a_servo_cut_mid_walk_holds_within_100_ms_of_wall_time():
     # A joint-1 servo (read every tick) goes silent 2 s after the first packet (walking by then:
     # bring-up ~0.3 s, the move to the stand from the power-on pose ~0.2 s). The hold is the
     # loop's stop, on the machine's monotonic clock, which both processes share. Expected:

@@ -48,8 +48,8 @@ def twin_check(capsys, *argv):
 def twin_check_alone(*argv):
     """`hexcpg twin-check ... --json` in its own process, as a user runs it: (exit code, its JSON).
     The robot's 100 Hz loop then shares no heap with pytest (whose full collections, 60-130 ms on
-    CI, stalled a READ past the watchdog's 50 ms and held an in-process walk), and with
-    ``untraced`` no coverage tracer slows it."""
+    CI, stalled a READ past the watchdog's 50 ms and held an in-process walk), and, as every
+    wall-clock test's child (tests/conftest.py), no coverage tracer slows it."""
     p = subprocess.run(
         [sys.executable, "-m", "hexcpg.cli", "twin-check", *argv, "--json"], capture_output=True, text=True, timeout=180
     )
@@ -63,7 +63,7 @@ def twin_check_alone(*argv):
 # clock, here as a user runs it, on the wall clock. 12 s: five whole 2 s cycles after the first.
 @pytest.mark.no_cover
 @pytest.mark.parametrize("gait", ["tripod"])
-def test_every_gait_on_the_twin(untraced, gait):
+def test_every_gait_on_the_twin(gait):
     rc, d = twin_check_alone("--gait", gait, "--attitude-control", "--duration", "12")
     twin, v = d["twin"], d["verdict"]
     assert rc == 0 and v["passed"], d
@@ -75,7 +75,7 @@ def test_every_gait_on_the_twin(untraced, gait):
 
 
 @pytest.mark.no_cover
-def test_twin_check_reports_the_robot_the_twin_and_the_simulation(untraced, capsys, tmp_path):
+def test_twin_check_reports_the_robot_the_twin_and_the_simulation(capsys, tmp_path):
     # a short check, untraced: under the tracer its robot's loop walked at half the simulation's speed
     rc, d = twin_check(capsys, "--duration", "4", "--log", str(tmp_path / "robot.csv"))
     assert rc == (0 if d["verdict"]["passed"] else 1)
@@ -128,7 +128,7 @@ def test_wrong_ports_are_refused_before_anything_moves(capsys, twin):
 
 
 @pytest.mark.no_cover  # the robot's READs under the tracer cost 1.75 ms beyond the wire: too slow to watch
-def test_the_twin_reports_its_ground_truth_when_it_ends(untraced, twin):
+def test_the_twin_reports_its_ground_truth_when_it_ends(twin):
     emu, device, imu = twin
     # the robot in its own process, as a user runs it (the reason is twin_check_alone's)
     robot = subprocess.run(
