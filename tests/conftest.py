@@ -32,10 +32,20 @@ def _wall_clock_processes_untraced(request, monkeypatch):
     `hexcpg emulate`, a twin) run without coverage's tracer, which slows a robot's 100 Hz loop
     (its READs cost 1.75 ms more beyond the wire, and a traced twin-check walked at half the
     simulation's speed) and would measure the tracer, not the robot. Their code is covered by the
-    parallel part's in-process tests; this test's own process is still traced."""
+    parallel part's in-process tests. The test itself runs untraced too (below)."""
     if request.node.get_closest_marker("wallclock") is not None:
         for name in COVERAGE_CHILD_ENV:
             monkeypatch.delenv(name, raising=False)
+
+
+def pytest_collection_modifyitems(config, items):
+    """Every ``wallclock`` test runs untraced in its own process as well (pytest-cov's
+    ``no_cover``: coverage paused for the test, its threads included). An in-process emulator or
+    server traced answers late: a dead-man stop measured 116 ms at the servos in CI (2026-12-23),
+    where the tracer, not the robot, was measured."""
+    for item in items:
+        if item.get_closest_marker("wallclock") is not None:
+            item.add_marker(pytest.mark.no_cover)
 
 
 def _sigint_ignored_or_blocked() -> bool:

@@ -1190,6 +1190,11 @@ class AX12Emulator:
                         due = self._due(bus_time, built) - self._hop_s[1]  # it reaches the client at its due time
                         _wait_until(due)
                         left = time.monotonic()
+                        if self.line_baud and line_rate_bps(fds[1], self.baud) != self.baud:
+                            # the client changed its rate meanwhile (it gave up on this reply): at its
+                            # new rate the servo's bytes are noise it cannot decode, as on a real wire,
+                            # never a late answer to its next packet
+                            continue
                         self._send(master, data)
                         self._record(built - got, left - due)
                 if out and self.poll_s:
