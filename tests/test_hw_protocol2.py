@@ -149,6 +149,11 @@ def test_a_servo_of_another_model_stops_bring_up_naming_leg_and_joint():
             bus.close()
 
 
+# 2.5 s of walking (the move to the stand before it): a whole tripod cycle and more on the bus; the
+# retry bound is 5 a second, as 25 in the 5 s walks measured before (0 on a quiet machine)
+WALK_S = "2.5"
+
+
 @pytest.mark.wallclock
 @pytest.mark.parametrize("name", ["xl430-hexapod", "phantomx-ax12a"])
 def test_three_joint_robots_walk_on_their_emulated_bus(name):
@@ -210,16 +215,21 @@ def _emulate(*args):
     return emu, device
 
 
+# 2.5 s of walking (the move to the stand before it): a whole tripod cycle and more on the bus; the
+# retry bound is 5 a second, as 25 in the 5 s walks measured before (0 on a quiet machine)
+WALK_S = "2.5"
+
+
 @pytest.mark.wallclock
 @pytest.mark.parametrize("name", ["xl430-hexapod", "phantomx-ax12a"])  # Protocol 2.0 and 1.0
-def test_cli_robot_walks_a_3_joint_robot_5_s_on_hexcpg_emulate(capsys, name):
+def test_cli_robot_walks_a_3_joint_robot_2_5_s_on_hexcpg_emulate(capsys, name):
     import json
 
     from hexcpg.cli import main
 
     emu, device = _emulate("--robot", name, "--duration", "60")
     try:
-        assert main(["robot", "--robot", name, "--port", device, "--duration", "5", "--json"]) == 0
+        assert main(["robot", "--robot", name, "--port", device, "--duration", WALK_S, "--json"]) == 0
         d = json.loads(capsys.readouterr().out)
     finally:
         emu.terminate()
@@ -230,8 +240,8 @@ def test_cli_robot_walks_a_3_joint_robot_5_s_on_hexcpg_emulate(capsys, name):
     # 0 on a quiet machine, 14 at load 4.5), but no read fails after its tries and nothing holds
     # (phantomx-ax12a at load 4.5: 917 ticks, 0 errors).
     assert d["reason"] == "completed" and d["ending"] == "stand" and not d["held"], d
-    assert d["tolerated_reads"] == 0 and d["comm_errors"] <= 25 and 4.99 <= d["wall_s"] < 5.5, d
-    assert 0 < d["ticks"] <= 500, d  # 10 s walks: 977 ticks at load 4, 739 at load 5.5 (overruns of a busy host)
+    assert d["tolerated_reads"] == 0 and d["comm_errors"] <= 13 and 2.49 <= d["wall_s"] < 3.0, d
+    assert 0 < d["ticks"] <= 250, d  # 10 s walks: 977 ticks at load 4, 739 at load 5.5 (overruns of a busy host)
 
 
 def test_cli_bring_up_names_the_joint_whose_servo_is_another_model(tmp_path, capsys):
@@ -357,7 +367,6 @@ def test_a_servo_lost_mid_walk_holds_the_x_series_robot_naming_it():
 
 
 @pytest.mark.wallclock
-@pytest.mark.no_cover
 def test_a_servo_cut_mid_walk_holds_the_x_series_robot_within_100_ms_of_wall_time():
     # As tests/test_safe_stop.py's Protocol 1.0 case, with the real reply timeout: the first
     # SYNC_READ without servo sid waits 22.1 ms, its two retries (sid alone) 18.5 ms each: the

@@ -134,7 +134,6 @@ def _walk_burst(cls: type[Controller], duration_s: float, n: int = 100):
 # against the 20 ms bound lost a tick of 800): measured untraced; and alone (wallclock), because
 # xdist's other worker on the 2 cores inflated it too (untraced, CI: a 21.3 ms interval)
 @pytest.mark.wallclock
-@pytest.mark.no_cover
 def test_a_burst_of_100_live_changes_never_holds_a_tick_up():
     controller, src, r, grown_mb = _walk_burst(Controller, 8.0)
     # every tick of the 8 s ran but those an allowed overrun (a tick over dt, below) pushed past the

@@ -275,16 +275,17 @@ def _robot_cmd(device, *args):
 def test_the_emulated_robot_runs_the_same_commands(tmp_path, capsys):
     log_walk, log_robot = tmp_path / "walk.csv", tmp_path / "robot.csv"
     script = tmp_path / "plan.jsonl"
-    # two transitions and a turn in 6 s: each command is in force from its tick, which is what is compared
-    script.write_text('{"t": 3.0, "heading": 0.3}\n')
-    common = ["--open-loop", "--transitions", "quadruped@2,wave@4", "--script", str(script)]
-    assert main(["walk", *common, "--duration", "6", "--log", str(log_walk), "--json"]) == 0
+    # two transitions and a turn in 4.5 s (`walk` needs two cycles): each command is in force from
+    # its tick, which is what is compared
+    script.write_text('{"t": 1.5, "heading": 0.3}\n')
+    common = ["--open-loop", "--transitions", "quadruped@1,wave@2", "--script", str(script)]
+    assert main(["walk", *common, "--duration", "4.5", "--log", str(log_walk), "--json"]) == 0
     capsys.readouterr()
     emu, device = _emulator(60)
     try:
         out = subprocess.run(
-            # --duration is wall time on the robot: 7 s holds the wave's stretch where ticks overran
-            _robot_cmd(device, *common, "--duration", "7", "--log", str(log_robot), "--json"),
+            # --duration is wall time on the robot: 4 s holds the wave's stretch where ticks overran
+            _robot_cmd(device, *common, "--duration", "4", "--log", str(log_robot), "--json"),
             capture_output=True,
             text=True,
             timeout=120,
@@ -294,8 +295,8 @@ def test_the_emulated_robot_runs_the_same_commands(tmp_path, capsys):
         emu.wait(10)
     assert out.returncode == 0, out.stderr
     d = json.loads(out.stdout)
-    # past the wave transition at 4 s (tick 400), however many ticks overran
-    assert 400 < d["ticks"] <= 700 and d["ending"] == "stand" and d["backend"] == "dynamixel"
+    # past the wave transition at 2 s (tick 200), however many ticks overran
+    assert 200 < d["ticks"] <= 400 and d["ending"] == "stand" and d["backend"] == "dynamixel"
     q_robot, q_walk = _q_cmd(log_robot), _q_cmd(log_walk)
     n = min(len(q_robot), len(q_walk))
     np.testing.assert_allclose(q_robot[:n], q_walk[:n], atol=1e-9)

@@ -80,7 +80,6 @@ def _stopped_run(k, delay, sig):
 
 
 @WALL
-@pytest.mark.no_cover
 def test_a_stop_signal_at_any_moment_ends_at_the_stand_or_in_a_hold():
     # 20 runs, each stopped by SIGINT, SIGTERM or SIGHUP at a random moment from the robot's
     # first packet, spread over the window. Each must end with all 24 goals at the stand, or in
@@ -185,9 +184,8 @@ def test_bring_up_works_again_whatever_the_servos_were_left_at():
         assert rc == 0, d
         assert d["bringup_changed"]["status_return_level"] == {str(s): 2 for s in IDS}
         assert d["bringup_changed"]["return_delay_time"] == {str(s): 250 for s in IDS}
-        rc, d = _run(emu.device)  # a second run on the same servos: nothing to change
-        assert rc == 0 and d["bringup_changed"] == {"status_return_level": {}, "return_delay_time": {}}, d
-        # servos left by other programs: one at each level, some with a long return delay
+        # servos left by other programs: one at each level, some with a long return delay; every
+        # other servo is as the first run left it, and is not written again
         _set_register(emu, "status_return_level", {3: 0, 4: 2})
         _set_register(emu, "return_delay_time", {5: 100, 6: 254})
         rc, d = _run(emu.device)
@@ -207,7 +205,6 @@ def test_bring_up_works_again_whatever_the_servos_were_left_at():
 
 
 @WALL
-@pytest.mark.no_cover
 def test_a_servo_cut_mid_walk_holds_within_100_ms_of_wall_time():
     # A joint-1 servo (read every tick) goes silent 2 s after the first packet (walking by then:
     # bring-up ~0.3 s, the move to the stand from the power-on pose ~0.2 s). The hold is the

@@ -467,7 +467,6 @@ def _rss_mb() -> float:
 
 # a paced dry run behind the page's heartbeat, timed on the wall clock: runs alone, after the parallel part
 @pytest.mark.wallclock
-@pytest.mark.no_cover  # a wall-clock tick budget: the loop's time, not coverage's tracer's
 def test_a_burst_of_100_live_changes_over_the_websocket_never_holds_a_tick_up(dry_server):
     # issue 23 item 3: {"period": 100} then {"period": 300} on the dashboard gave a 5.2 s tick and
     # +720 MB; a new gait or period now builds its walker between ticks

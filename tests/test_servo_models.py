@@ -273,6 +273,11 @@ def _walk(robot, seconds):
     return rep, commanded, log
 
 
+# 2.5 s of walking (the move to the stand before it): a whole tripod cycle and more on the bus; the
+# retry bound is 5 a second, as 25 in the 5 s walks measured before (0 on a quiet machine)
+WALK_S = "2.5"
+
+
 @pytest.mark.wallclock
 @pytest.mark.parametrize("name", ["MX-28", "AX-18A"])
 def test_a_phantomx_walks_and_every_servo_gets_its_models_goal_ticks(name):
@@ -319,23 +324,28 @@ def _emulate(*args):
     return emu, device
 
 
+# 2.5 s of walking (the move to the stand before it): a whole tripod cycle and more on the bus; the
+# retry bound is 5 a second, as 25 in the 5 s walks measured before (0 on a quiet machine)
+WALK_S = "2.5"
+
+
 @pytest.mark.wallclock
 @pytest.mark.parametrize("name", ["MX-28", "AX-18A"])
-def test_cli_robot_walks_the_phantomx_5_s_on_hexcpg_emulate(capsys, name):
+def test_cli_robot_walks_the_phantomx_2_5_s_on_hexcpg_emulate(capsys, name):
     from hexcpg.cli import main
 
     path = ROBOT_OF[name]
     emu, device = _emulate("--robot", path, "--duration", "60")
     try:
-        assert main(["robot", "--robot", path, "--port", device, "--duration", "5", "--json"]) == 0
+        assert main(["robot", "--robot", path, "--port", device, "--duration", WALK_S, "--json"]) == 0
         d = json.loads(capsys.readouterr().out)
     finally:
         emu.terminate()
         emu.wait(10)
     # as tests/test_hw_protocol2.py's walk of phantomx-ax12a: wall time, the robot's own reply timeout
     assert d["reason"] == "completed" and d["ending"] == "stand" and not d["held"], d
-    assert d["tolerated_reads"] == 0 and d["comm_errors"] <= 25 and 4.99 <= d["wall_s"] < 5.5, d
-    assert 0 < d["ticks"] <= 500, d
+    assert d["tolerated_reads"] == 0 and d["comm_errors"] <= 13 and 2.49 <= d["wall_s"] < 3.0, d
+    assert 0 < d["ticks"] <= 250, d
 
 
 def test_protocol_1_load_and_speed_registers_are_sign_and_magnitude():

@@ -37,7 +37,7 @@ def _frozen_test_heap():
 
 
 def twin_check(capsys, *argv):
-    """`hexcpg twin-check ... --json` in this process (traced): (exit code, its JSON)."""
+    """`hexcpg twin-check ... --json` in this process: (exit code, its JSON)."""
     try:
         rc = main(["twin-check", *argv, "--json"])
     except SystemExit as exc:  # a failed verdict exits 1
@@ -61,7 +61,6 @@ def twin_check_alone(*argv):
 # quadruped walk in MuJoCo in tests/test_sim_walk.py, and the quadruped on the twin in
 # tests/test_twin_bus_clock.py, with the slope and the corrupted packets: there on the bus's
 # clock, here as a user runs it, on the wall clock. 12 s: five whole 2 s cycles after the first.
-@pytest.mark.no_cover
 @pytest.mark.parametrize("gait", ["tripod"])
 def test_every_gait_on_the_twin(gait):
     rc, d = twin_check_alone("--gait", gait, "--attitude-control", "--duration", "12")
@@ -74,7 +73,6 @@ def test_every_gait_on_the_twin(gait):
     assert {k for k in twin if k not in ("walked", "window_s")} <= sim_keys()  # the names hexcpg sim uses
 
 
-@pytest.mark.no_cover
 def test_twin_check_reports_the_robot_the_twin_and_the_simulation(capsys, tmp_path):
     # a short check, untraced: under the tracer its robot's loop walked at half the simulation's speed
     rc, d = twin_check(capsys, "--duration", "4", "--log", str(tmp_path / "robot.csv"))
@@ -127,12 +125,15 @@ def test_wrong_ports_are_refused_before_anything_moves(capsys, twin):
     assert len(err.splitlines()) == 1 and "no servo answers" in err, err
 
 
-@pytest.mark.no_cover  # the robot's READs under the tracer cost 1.75 ms beyond the wire: too slow to watch
+# 6 s: two whole 2 s cycles in the truth's window (from one cycle after the goals first move)
+WALK_S = "6"
+
+
 def test_the_twin_reports_its_ground_truth_when_it_ends(twin):
     emu, device, imu = twin
     # the robot in its own process, as a user runs it (the reason is twin_check_alone's)
     robot = subprocess.run(
-        [sys.executable, "-m", "hexcpg.cli", "robot", "--port", device, "--imu-port", imu, "--duration", "10"],
+        [sys.executable, "-m", "hexcpg.cli", "robot", "--port", device, "--imu-port", imu, "--duration", WALK_S],
         capture_output=True,
         text=True,
         timeout=120,
@@ -144,8 +145,8 @@ def test_the_twin_reports_its_ground_truth_when_it_ends(twin):
     truth = d["truth"]
     assert emu.returncode == 0 and truth["walked"] and not truth["fell"]
     # the window runs from one cycle after the goals first move to their last change, so it holds
-    # the slow return to the stand (~1 s of 9): the mean speed is ~0.9 of the walk's (a tracer may slow it)
-    assert 0.6 < truth["speed_mps"] / simulate_walk(SimConfig.of(duration_s=10.0)).speed_mps < 1.05
+    # the slow return to the stand (~1 s of 5): the mean speed is ~0.8 of the walk's
+    assert 0.6 < truth["speed_mps"] / simulate_walk(SimConfig.of(duration_s=float(WALK_S))).speed_mps < 1.05
     assert {
         "speed_mps",
         "speed_ratio",
@@ -159,8 +160,8 @@ def test_the_twin_reports_its_ground_truth_when_it_ends(twin):
     } <= set(truth)
     # A sync write and ten reads a tick, or, where bring-up measured a host too slow for all six
     # legs' touch (a tracer, a loaded machine), the legs in swing: a sync write and at least three
-    # reads a tick. Either way, for ~10 s at 100 Hz (less a slow host's lost ticks: 0.75 of them).
-    assert d["bus"]["packets_in"] > 4 * 100 * 10 * 0.75
+    # reads a tick. Either way, for ~6 s at 100 Hz (less a slow host's lost ticks: 0.75 of them).
+    assert d["bus"]["packets_in"] > 4 * 100 * float(WALK_S) * 0.75
 
 
 def test_the_twin_honours_the_moving_speed_and_torque_off():
