@@ -168,13 +168,18 @@ _NO_IMU = np.full(3, np.nan)  # the record of a tick without an IMU reading
 def _record_row(  # type: ignore[no-untyped-def]
     i, t, rpy, swing, load, q_cmd, q_meas, t_out, rpy_out, swing_out, load_out, q_cmd_out, q_meas_out
 ):
-    """Row ``i`` of what a tick measured and commanded, in one compiled call."""
+    """Row ``i`` of what a tick measured and commanded, in one compiled call. Element by element:
+    an array assigned to a slice compiles numba's shape-mismatch message (its string formatting),
+    which cost ~15 s of a fresh install's first walk."""
     t_out[i] = t
-    rpy_out[i] = rpy
-    swing_out[i] = swing
-    load_out[i] = load
-    q_cmd_out[i] = q_cmd
-    q_meas_out[i] = q_meas
+    for a in range(rpy.shape[0]):
+        rpy_out[i, a] = rpy[a]
+    for leg in range(swing.shape[0]):
+        swing_out[i, leg] = swing[leg]
+        for j in range(load.shape[1]):
+            load_out[i, leg, j] = load[leg, j]
+            q_cmd_out[i, leg, j] = q_cmd[leg, j]
+            q_meas_out[i, leg, j] = q_meas[leg, j]
 
 
 class GroundTruth:
