@@ -1,8 +1,6 @@
 """The CLI contract of issue 2: JSON keys, and one-line errors with exit code 2."""
 
 import json
-import subprocess
-import sys
 
 import pytest
 
@@ -54,26 +52,31 @@ def test_sweep_tune_transition_json(capsys):
         (["oscillator", "--dt", "0.5"], "--dt=0.5 is not allowed"),
     ],
 )
-def test_bad_input_is_one_line_exit_2(argv, needle):
-    p = subprocess.run([sys.executable, "-m", "hexcpg.cli", *argv], capture_output=True, text=True)
-    assert p.returncode == 2
-    lines = p.stderr.strip().splitlines()
-    assert len(lines) == 1 and needle in lines[0], p.stderr
-    assert "Traceback" not in p.stderr
+def test_bad_input_is_one_line_exit_2(argv, needle, capsys):
+    # in process (tests/README.md): the same code as `python -m hexcpg.cli`; the contract seen from
+    # a shell, in a real process, is tests/test_bad_input.py's test_in_a_real_process_...
+    rc = main(argv)
+    out, err = capsys.readouterr()
+    assert rc == 2
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and needle in lines[0], err
+    assert "Traceback" not in err and out == ""
 
 
-def test_every_command_has_help_with_an_example():
+def test_every_command_has_help_with_an_example(capsys, monkeypatch):
+    monkeypatch.setenv("COLUMNS", "80")  # argparse wraps to the terminal: a pipe's width, as a subprocess sees
     for cmd in ("oscillator", "gait", "sweep", "tune", "transition", "map", "demo"):
-        p = subprocess.run([sys.executable, "-m", "hexcpg.cli", cmd, "--help"], capture_output=True, text=True)
-        assert p.returncode == 0 and "example: hexcpg" in p.stdout
+        rc = main([cmd, "--help"])  # in process: argparse's --help exit 0 is main's return value
+        assert rc == 0 and "example: hexcpg" in capsys.readouterr().out, cmd
 
 
 def test_demo_writes_figures_and_metrics(tmp_path, capsys, monkeypatch):
     from hexcpg.experiments import demo
 
-    # a small video of 6 s of physics (the default 20 s at 640x480 and 25 fps is CI's own `hexcpg
-    # demo`, and test_sim_video's): every file, every gait and both laws, as the full demo writes
-    monkeypatch.setattr(demo, "SIM_DURATION_S", 6.0)
+    # a small video of 3 s of physics, the 2 s default cycle the sim's metrics skip and 1 s they
+    # measure (the default 20 s at 640x480 and 25 fps is CI's own `hexcpg demo`, and
+    # test_sim_video's): every file, every gait and both laws, as the full demo writes
+    monkeypatch.setattr(demo, "SIM_DURATION_S", 3.0)
     d = run_json(capsys, "demo", "--out", str(tmp_path), "--video-size", "320x240", "--video-fps", "10")
     metrics = json.loads((tmp_path / "metrics.json").read_text())
     assert metrics["complete"] and metrics["gaits"]["default/tripod"]["matches_intended"]
@@ -90,10 +93,8 @@ def test_demo_writes_figures_and_metrics(tmp_path, capsys, monkeypatch):
 def test_gait_with_a_user_sequence(capsys):
     d = run_json(capsys, "gait", "wave", "--sequence", "R1,L3,R2,L1,R3,L2", "--seed", "1")
     assert d["matches_intended"] and d["order"] == [["L1"], ["R3"], ["L2"], ["R1"], ["L3"], ["R2"]]
-    p = subprocess.run(
-        [sys.executable, "-m", "hexcpg.cli", "gait", "wave", "--sequence", "L1,L2"], capture_output=True, text=True
-    )
-    assert p.returncode == 2 and "exactly once" in p.stderr
+    assert main(["gait", "wave", "--sequence", "L1,L2"]) == 2
+    assert "exactly once" in capsys.readouterr().err
 
 
 def test_tune_that_misses_its_target_says_so_and_exits_non_zero(capsys, monkeypatch):
@@ -122,9 +123,12 @@ def test_a_demo_whose_video_failed_exits_non_zero(tmp_path, capsys, monkeypatch)
         raise video.VideoError("no offscreen OpenGL here (planted)")
 
     monkeypatch.setattr(video, "render_video", no_gl)
-    monkeypatch.setattr(demo, "GAIT_NAMES", ("tripod",))  # a short demo: one gait, one law, 4 s of physics
-    monkeypatch.setattr(demo, "TRACK_LAWS", ("pinv",))
-    monkeypatch.setattr(demo, "SIM_DURATION_S", 4.0)
+    # a short demo: one gait (both presets), no tracking (both laws are the full demo test's), 3 s
+    # of physics (the 2 s cycle the sim's metrics skip and 1 s measured): the failed video is the
+    # first step, and the CPG and walk steps after it show the demo goes on
+    monkeypatch.setattr(demo, "GAIT_NAMES", ("tripod",))
+    monkeypatch.setattr(demo, "TRACK_LAWS", ())
+    monkeypatch.setattr(demo, "SIM_DURATION_S", 3.0)
     (tmp_path / "d").mkdir()
     (tmp_path / "d" / "metrics.json").write_text("{}")  # a previous run's
     with pytest.raises(SystemExit) as exc:
@@ -134,7 +138,10 @@ def test_a_demo_whose_video_failed_exits_non_zero(tmp_path, capsys, monkeypatch)
     assert "is not empty (1 entries): files of the same names there are replaced" in cap.err
     metrics = json.loads((tmp_path / "d" / "metrics.json").read_text())
     assert metrics["failed"] and "sim_tripod.mp4" not in metrics["files"]
-    assert (tmp_path / "d" / "sim_tripod.png").stat().st_size > 10_000  # the rest was written
+    assert metrics["complete"]  # every step after the failed one ran
+    # the rest was written
+    for name in ("sim_tripod.png", "cpg_tripod_default.png", "walk_tripod_default_footfall.png"):
+        assert name in metrics["files"] and (tmp_path / "d" / name).stat().st_size > 10_000, name
 
 
 def test_help_shows_every_default():
