@@ -74,11 +74,14 @@ def test_the_twin_with_corrupted_packets_still_walks():
 
 
 def test_a_transition_on_the_robot_shows_in_the_twins_truth():
-    # tripod until 5 s, then the quadruped, which settles within 3 of its 2 s cycles (issue 10)
-    rep, twin, log, _ = walk_the_twin(15.0, schedule=parse_transitions("quadruped@5"), attitude_control=True)
+    # tripod until 3 s, then the quadruped, which settles within 3 of its 2 s cycles (issue 10), and
+    # one whole cycle of it measured: 11 s. A duty factor is a share of one cycle, so one whole cycle
+    # of each stretch measures it (its tick resolution 1/200, against the 0.03 allowed); the two
+    # cycles each of a 15 s walk measured the same to 0.003
+    rep, twin, log, _ = walk_the_twin(11.0, schedule=parse_transitions("quadruped@3"), attitude_control=True)
     assert rep.ending == "stand" and not twin["fell"], (rep, twin)
-    for gait, t0 in (("tripod", 1.0), ("quadruped", 11.0)):  # the last two whole cycles of each stretch
-        w = (log.t >= t0) & (log.t < t0 + 4.0)
+    for gait, t0 in (("tripod", 1.0), ("quadruped", 9.0)):  # the last whole cycle of each stretch
+        w = (log.t >= t0) & (log.t < t0 + 2.0)
         duty = log.contact[w].mean()
         assert abs(duty - gait_spec(gait, "default").duty_factor) <= 0.03, (gait, duty)
     assert np.all(np.isfinite(log.base_pos))
