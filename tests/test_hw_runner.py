@@ -168,20 +168,30 @@ def test_a_servo_lost_mid_run_triggers_the_watchdog_hold(tmp_path):
 def test_digital_twin_walks_like_the_direct_simulation():
     # The runner drives the MuJoCo robot through the real SDK, the emulated bus and an
     # emulated IMU; the goal is the direct simulation's speed within 10 %.
-    from hexcpg.sim.run import SimConfig, simulate_walk
+    from hexcpg.sim.run import SimConfig, WalkRef, simulate_walk
     from hexcpg.sim.sensors import EmulatedImu
-    from hexcpg.sim.twin import MujocoPlant
+    from hexcpg.sim.twin import MujocoPlant, truth_summary, walking_window
 
+    # 6 s: three 2 s cycles, the first settling and two measured, on both sides over the same
+    # window (`hexcpg twin-check`'s: from one cycle after the goals first move to the last goal
+    # change, so the stand after the walk is not averaged in; the simulation's: after its first
+    # cycle). Measured: 0.99-1.00 of the direct speed at 6, 8 and 12 s alike.
+    duration_s = 6.0
     plant = MujocoPlant(ROBOT)
     with AX12Emulator(ids=[int(v) for v in ROBOT.servo_id.ravel()], plant=plant) as emu:
         bus = _bus(emu)
         try:
-            rep, _ = run_robot(bus, 12.0, imu=EmulatedImu(plant.rpy), clock=EmulatorClock(emu))
+            rep, _ = run_robot(bus, duration_s, imu=EmulatedImu(plant.rpy), clock=EmulatorClock(emu))
         finally:
             bus.close()
     assert not rep.held and rep.overruns == 0
-    direct = simulate_walk(SimConfig.of(duration_s=12.0)).speed_mps
-    assert plant.speed_mps(skip_s=4.0) == pytest.approx(direct, rel=0.10)
+    direct = simulate_walk(SimConfig.of(duration_s=duration_s)).speed_mps
+    log, _ = plant.truth.log()
+    ref = WalkRef.of(_controller())
+    twin = truth_summary(log, plant.terrain, ROBOT, ref, walking_window(log, ref.period_s))
+    assert twin["walked"] and not twin["fell"], twin
+    assert twin["window_s"][1] - twin["window_s"][0] >= 2 * ref.period_s, twin  # two whole cycles measured
+    assert twin["speed_mps"] == pytest.approx(direct, rel=0.10)
 
 
 def test_a_busy_port_and_clashing_ids_are_one_line_errors(tmp_path):
