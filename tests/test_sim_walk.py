@@ -49,13 +49,20 @@ def test_thesis_touch_detector_works_with_these_joint_axes(flat):
     np.testing.assert_array_equal(sensors.calibrate_direction_sign(log.load[200:, :, 0], log.contact[200:]), TOUCH_SIGN)
 
 
+# 10 s: the first 2 s cycle settles, four are measured. A uniform slope is the same under every
+# cycle: over 30 s each cycle's roll and pitch maxima stayed within 0.15 deg of the others (with
+# attitude control 0.5-0.8 and 0.85-1.3 deg, against the 2 deg bound; without, pitch 16.7-17.8),
+# and the 10 s walks measured the same speeds to 0.3 % and the same pitch maxima.
+SLOPE_S = 10.0
+
+
 @pytest.fixture(scope="module")
 def slopes():
     out = {
-        name: simulate_walk(SimConfig.of(terrain=spec, duration_s=30.0, attitude_control=True))
+        name: simulate_walk(SimConfig.of(terrain=spec, duration_s=SLOPE_S, attitude_control=True))
         for name, spec in SLOPES.items()
     }
-    out["uphill, no attitude control"] = simulate_walk(SimConfig.of(terrain=SLOPES["uphill"], duration_s=30.0))
+    out["uphill, no attitude control"] = simulate_walk(SimConfig.of(terrain=SLOPES["uphill"], duration_s=SLOPE_S))
     return out
 
 
