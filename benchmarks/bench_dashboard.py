@@ -7,16 +7,18 @@
   by a bare ``websockets`` server on localhost to a page that only parses and echoes it.
 * **frame rate**: the frames the page received per second of the walk, median of the rounds.
 * **stop**: the stop button on the emulator (``serve --port`` on an in-process AX-12A emulator
-  recording every goal on the machine's monotonic clock): from the user's act, the moment
-  Playwright presses the button in the page, to the moment from which every servo's goal is
-  the stand. Only goals after the press count, so no motion from before the stop is credited;
-  a walk whose goals never all reach the stand, or a negative time, is a failed measurement,
-  counted and reported, never a figure.
+  recording every goal on the machine's monotonic clock): from the user's act, the button's
+  ``pointerdown`` in the page (its event time, put on the monotonic clock), to the moment from
+  which every servo's goal is the stand. Playwright's own hop, from its call to the press in the
+  page, is measured beside it and is not the user's. Only goals after the press count, so no
+  motion from before the stop is credited; a walk whose goals never all reach the stand, or a
+  negative time, is a failed measurement, counted and reported, never a figure.
 """
 
 from __future__ import annotations
 
 import asyncio
+import gc
 import json
 import math
 import shutil
@@ -176,7 +178,12 @@ def _stop_on_emulator(browser, walks: int) -> dict:
 
     stand_ticks = ServoMap.of(robot).to_ticks(Controller(WalkConfig(), robot).q_stand)
     stand = {int(robot.servo_id[i, j]): int(stand_ticks[i, j]) for i in range(6) for j in range(4)}
-    presses, starts = [], []
+    presses, starts, hops = [], [], []
+    # the emulator answers from a thread of this process, whose heap (Playwright, the benchmarks
+    # before) is not a robot's: frozen, a full collection no longer stalls its answers (a goal
+    # recorded 113 ms after the server saw the press, against 11-34 in the other walks)
+    gc.collect()
+    gc.freeze()
     with AX12Emulator(ids=ids, plant=Recording(ids)) as emu:
         cmd = [sys.executable, "-m", "hexcpg.cli", "serve", "--port", emu.device]  # the default adapter latency
         proc = subprocess.Popen(
@@ -186,6 +193,10 @@ def _stop_on_emulator(browser, walks: int) -> dict:
         page = browser.new_page()
         page.goto(url)
         page.wait_for_function("() => window.hexcpg.connected === true", polling=100)
+        page.evaluate(  # the press's own moment, on the epoch clock as time.time()
+            "() => document.getElementById('stop').addEventListener('pointerdown',"
+            " (e) => { window.__pressed_ms = performance.timeOrigin + e.timeStamp; }, { capture: true })"
+        )
         for w in range(walks):
             starts.append(time.monotonic())
             page.evaluate("window.hexcpg.summary = null")
@@ -193,12 +204,16 @@ def _stop_on_emulator(browser, walks: int) -> dict:
             page.wait_for_function("() => window.hexcpg.last !== null && window.hexcpg.walking === true")
             time.sleep(1.0 + 0.37 * w)  # stop at different phases
             box = page.locator("#stop").bounding_box()  # found first: Playwright's checks are not the user's
-            presses.append(time.monotonic())  # the user's act: Playwright presses the button now
+            called = time.monotonic()
             page.mouse.click(box["x"] + box["width"] / 2, box["y"] + box["height"] / 2)
+            # the user's act: the press in the page, put on the monotonic clock the goals are on
+            presses.append(page.evaluate("() => window.__pressed_ms") / 1e3 - (time.time() - time.monotonic()))
+            hops.append(presses[-1] - called)
             page.wait_for_function("() => window.hexcpg.summary !== null", timeout=20_000)
         page.close()
         proc.send_signal(signal.SIGINT)
         out, _ = proc.communicate(timeout=60)
+    gc.unfreeze()
     result = json.loads(out.strip().splitlines()[-1])
     ends = [*starts[1:], math.inf]
     reached = [stand_reached_after(goals, stand, p, e) for p, e in zip(presses, ends)]
@@ -212,6 +227,7 @@ def _stop_on_emulator(browser, walks: int) -> dict:
         "stand_reached_min_ms": min(ok) if ok else None,
         "stand_reached_max_ms": max(ok) if ok else None,
         "server_saw_press_ms": [1e3 * v for v in seen],
+        "playwright_call_to_press_ms": [1e3 * v for v in hops],
         "endings": [w["run"]["ending"] for w in result["walks"]],
     }
 
@@ -287,8 +303,8 @@ def rows(r: dict) -> list[tuple[str, str, str, str, str]]:
             f">= {r['goal_frames_per_s']:g} /s" + _met(min(fps) >= r["goal_frames_per_s"]),
         ),
         (
-            "stop button pressed in the page (Playwright, the user's act) -> every servo's goal at the stand "
-            "(emulator; only goals after the press count)",
+            "stop button pressed in the page (its pointerdown, the user's act) -> every servo's goal at the "
+            "stand (emulator; only goals after the press count)",
             stop_text,
             "-",
             "-",
@@ -304,10 +320,12 @@ def notes(r: dict) -> str:
         "frame at 50 Hz from a bare `websockets` server to a page that only parses and echoes it. The dashboard's "
         "path adds the loop thread's hand-off, uvicorn, and a page that also draws; on a loaded machine the "
         "walk's thread competes with the server's for the GIL. The stop row: `serve --port` on an "
-        "in-process emulator that records every goal on the monotonic clock, timed from the moment Playwright "
-        "presses the button (the server saw the press "
+        "in-process emulator that records every goal on the monotonic clock, timed from the button's "
+        "pointerdown in the page (the server saw the press "
         + ", ".join(f"{v:.0f}" for v in r["stop"].get("server_saw_press_ms", []))
-        + " ms after it); the stop writes the stand's goals at once and the "
+        + " ms after it; Playwright's call reached the page "
+        + ", ".join(f"{v:.0f}" for v in r["stop"].get("playwright_call_to_press_ms", []))
+        + " ms after it was made, not counted); the stop writes the stand's goals at once and the "
         "servos' own moving speed (`STAND_SPEED_RAD_S`, 0.5 rad/s) takes the legs there, so the goals are at "
         "the stand within a tick or two and the legs arrive about span / 0.5 rad/s later."
     )

@@ -1,3 +1,4 @@
+import gc
 import os
 import signal
 import sys
@@ -32,10 +33,24 @@ def _wall_clock_processes_untraced(request, monkeypatch):
     `hexcpg emulate`, a twin) run without coverage's tracer, which slows a robot's 100 Hz loop
     (its READs cost 1.75 ms more beyond the wire, and a traced twin-check walked at half the
     simulation's speed) and would measure the tracer, not the robot. Their code is covered by the
-    parallel part's in-process tests. The test itself runs untraced too (below)."""
-    if request.node.get_closest_marker("wallclock") is not None:
-        for name in COVERAGE_CHILD_ENV:
-            monkeypatch.delenv(name, raising=False)
+    parallel part's in-process tests. The test itself runs untraced too (below).
+
+    And this process's heap is frozen for the test: what runs here on the wall clock (an
+    emulator's thread answering the bus, a robot's loop) is not a robot's, and a full collection
+    over pytest's heap (every test module: 60-130 ms on CI) stalled it (a READ past the
+    watchdog's 50 ms; an emulator that recorded a stop's goals 113 ms after the server sent them,
+    against 11-34 ms in other walks). Frozen, the collector sees what the test makes."""
+    if request.node.get_closest_marker("wallclock") is None:
+        yield
+        return
+    for name in COVERAGE_CHILD_ENV:
+        monkeypatch.delenv(name, raising=False)
+    gc.collect()
+    gc.freeze()
+    try:
+        yield
+    finally:
+        gc.unfreeze()
 
 
 def pytest_collection_modifyitems(config, items):

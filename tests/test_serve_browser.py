@@ -221,15 +221,17 @@ def test_stop_button_and_closed_page_bring_the_servos_to_the_stand(browser_conte
     for w, act, (t_from, t_to) in zip(walks, acts, [(0.0, walk2), (walk2, math.inf)]):
         moving = [g for t, _, g in plant.goals if t_from <= t < act]
         assert max(moving) - min(moving) > 20  # it was walking: the goals swept many ticks
-        # every goal is the stand (the servos' moving speed takes the legs there) within 100 ms of
-        # the server seeing the act (issue 13's bound), timed from the act itself (issue 26); a time
-        # below 0 would be a failed measurement, not a fast stop. The browser's own hop (the act to
-        # the server: 15-88 ms on the loaded 2-core machine) is measured, not bounded: from the act
-        # to the stand is 100-140 ms here, over issue 26's 100 ms (not met, docs/performance.md)
+        # every goal is the stand (the servos' moving speed takes the legs there) within 100 ms,
+        # timed from the act itself (issue 26): the press in the page (23-57 ms measured on 2 cores,
+        # untraced); a time below 0 would be a failed measurement, not a fast stop. A closed page is
+        # an act the server learns of only when the browser's connection ends (86-225 ms later
+        # here): there the 100 ms run from the server seeing it (issue 13's bound)
         reached, last = _at_stand_from(plant.goals, stand, act, t_to)
         seen = w["stop"]["seen_monotonic_s"]
         assert last == stand, w["stop"]
-        assert 0.0 <= seen - act and 0.0 <= reached - seen <= STOP_WITHIN_S, (reached - act, seen - act)
+        assert 0.0 <= seen - act, (reached - act, seen - act)
+        since = act if w["stop"]["reason"] == "stop button" else seen
+        assert 0.0 <= reached - since <= STOP_WITHIN_S, (reached - act, seen - act)
 
 
 def test_token_required_off_loopback(browser_context):

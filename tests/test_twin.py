@@ -22,20 +22,6 @@ def sim_keys() -> set[str]:
     return set(simulate_walk(SimConfig.of(duration_s=2.1)).to_dict())
 
 
-@pytest.fixture(autouse=True)
-def _frozen_test_heap():
-    """The robot's loop runs in this test process here, as it never does for a user (`hexcpg
-    robot` is its own process): the process's heap (pytest, every test module) is not the
-    robot's, and its full collections (60-130 ms on CI) would stall a READ past the watchdog's
-    50 ms. Frozen, the collector sees what the walk makes."""
-    import gc
-
-    gc.collect()
-    gc.freeze()
-    yield
-    gc.unfreeze()
-
-
 def twin_check(capsys, *argv):
     """`hexcpg twin-check ... --json` in this process: (exit code, its JSON)."""
     try:
@@ -125,8 +111,9 @@ def test_wrong_ports_are_refused_before_anything_moves(capsys, twin):
     assert len(err.splitlines()) == 1 and "no servo answers" in err, err
 
 
-# 6 s: two whole 2 s cycles in the truth's window (from one cycle after the goals first move)
-WALK_S = "6"
+# 10 s: the truth's window runs from one cycle after the goals first move (the move to the stand
+# among them) to their last change (a 6 s walk measured 0.22 of the simulation's speed there)
+WALK_S = "10"
 
 
 def test_the_twin_reports_its_ground_truth_when_it_ends(twin):
@@ -145,7 +132,7 @@ def test_the_twin_reports_its_ground_truth_when_it_ends(twin):
     truth = d["truth"]
     assert emu.returncode == 0 and truth["walked"] and not truth["fell"]
     # the window runs from one cycle after the goals first move to their last change, so it holds
-    # the slow return to the stand (~1 s of 5): the mean speed is ~0.8 of the walk's
+    # the slow return to the stand (~1 s of 9): the mean speed is ~0.9 of the walk's
     assert 0.6 < truth["speed_mps"] / simulate_walk(SimConfig.of(duration_s=float(WALK_S))).speed_mps < 1.05
     assert {
         "speed_mps",
@@ -160,7 +147,7 @@ def test_the_twin_reports_its_ground_truth_when_it_ends(twin):
     } <= set(truth)
     # A sync write and ten reads a tick, or, where bring-up measured a host too slow for all six
     # legs' touch (a tracer, a loaded machine), the legs in swing: a sync write and at least three
-    # reads a tick. Either way, for ~6 s at 100 Hz (less a slow host's lost ticks: 0.75 of them).
+    # reads a tick. Either way, for ~10 s at 100 Hz (less a slow host's lost ticks: 0.75 of them).
     assert d["bus"]["packets_in"] > 4 * 100 * float(WALK_S) * 0.75
 
 
