@@ -189,29 +189,32 @@ def _stop_on_emulator(browser, walks: int) -> dict:
         proc = subprocess.Popen(
             [*cmd, "--http-port", "0", "--json"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
         )
-        url = proc.stdout.readline().strip()
-        page = browser.new_page()
-        page.goto(url)
-        page.wait_for_function("() => window.hexcpg.connected === true", polling=100)
-        page.evaluate(  # the press's own moment, on the epoch clock as time.time()
-            "() => document.getElementById('stop').addEventListener('pointerdown',"
-            " (e) => { window.__pressed_ms = performance.timeOrigin + e.timeStamp; }, { capture: true })"
-        )
-        for w in range(walks):
-            starts.append(time.monotonic())
-            page.evaluate("window.hexcpg.summary = null")
-            page.click("#walk")
-            page.wait_for_function("() => window.hexcpg.last !== null && window.hexcpg.walking === true")
-            time.sleep(1.0 + 0.37 * w)  # stop at different phases
-            box = page.locator("#stop").bounding_box()  # found first: Playwright's checks are not the user's
-            called = time.monotonic()
-            page.mouse.click(box["x"] + box["width"] / 2, box["y"] + box["height"] / 2)
-            # the user's act: the press in the page, put on the monotonic clock the goals are on
-            presses.append(page.evaluate("() => window.__pressed_ms") / 1e3 - (time.time() - time.monotonic()))
-            hops.append(presses[-1] - called)
-            page.wait_for_function("() => window.hexcpg.summary !== null", timeout=20_000)
-        page.close()
-        proc.send_signal(signal.SIGINT)
+        try:
+            url = proc.stdout.readline().strip()
+            page = browser.new_page()
+            page.goto(url)
+            page.wait_for_function("() => window.hexcpg.connected === true", polling=100)
+            page.evaluate(  # the press's own moment, on the epoch clock as time.time()
+                "() => document.getElementById('stop').addEventListener('pointerdown',"
+                " (e) => { window.__pressed_ms = performance.timeOrigin + e.timeStamp; }, { capture: true })"
+            )
+            for w in range(walks):
+                starts.append(time.monotonic())
+                page.evaluate("window.hexcpg.summary = null")
+                page.click("#walk")
+                page.wait_for_function("() => window.hexcpg.last !== null && window.hexcpg.walking === true")
+                time.sleep(1.0 + 0.37 * w)  # stop at different phases
+                box = page.locator("#stop").bounding_box()  # found first: Playwright's checks are not the user's
+                called = time.monotonic()
+                page.mouse.click(box["x"] + box["width"] / 2, box["y"] + box["height"] / 2)
+                # the user's act: the press in the page, put on the monotonic clock the goals are on
+                presses.append(page.evaluate("() => window.__pressed_ms") / 1e3 - (time.time() - time.monotonic()))
+                hops.append(presses[-1] - called)
+                page.wait_for_function("() => window.hexcpg.summary !== null", timeout=20_000)
+            page.close()
+        finally:  # a failed round leaves no server behind (an orphan held its port and CPU)
+            if proc.poll() is None:
+                proc.send_signal(signal.SIGINT)
         out, _ = proc.communicate(timeout=60)
     gc.unfreeze()
     result = json.loads(out.strip().splitlines()[-1])
