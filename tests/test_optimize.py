@@ -274,6 +274,11 @@ def test_local_search_evaluates_its_budget_and_beats_the_base_walk(local_run):
 def test_batched_workers_find_what_single_candidate_workers_find(local_run, tmp_path):
     """With --batch, each worker walks its share of a generation's rollouts together (sim.batch):
     the same scores, to the bit, as one candidate at a time."""
+    from hexcpg.optimize.objective import evaluate_many
+
+    # the batch kernel compiled here first: the pool's 2 workers then load it from numba's cache,
+    # instead of both compiling it at once (a fresh clone's CI: 53 s for this test)
+    assert evaluate_many(_problem(), [(-1, None)])[0].failed is None
     pool = LocalPool(2, batch=4)
     try:
         result = optimize(_problem(), SETTINGS, pool, tmp_path / "batched")

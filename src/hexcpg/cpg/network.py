@@ -238,7 +238,7 @@ def simulate(
         f = np.asarray(feed, dtype=float)
         if f.shape[-2:] != (n, 2) or not np.all(np.isfinite(f)):
             raise ShapeError("feed", f.shape, f"({n}, 2) or (B, {n}, 2), finite")
-        F = np.array(np.broadcast_to(f, (nb, n, 2)).transpose(2, 1, 0))
+        F = np.ascontiguousarray(np.broadcast_to(f, (nb, n, 2)).transpose(2, 1, 0))  # C order: one compiled kernel
     n_steps = int(round(duration_s / dt))
     every = 1 if record_dt is None else max(1, int(round(record_dt / dt)))
     if progress is None:

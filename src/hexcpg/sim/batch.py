@@ -509,9 +509,11 @@ class _Batch:
         addr, dims = self._addresses()
         status = np.zeros(N, dtype=np.int64)
         done = np.where(live, self.n_ticks, 0)  # ticks each walk ran
-        starts = np.zeros(rec.t.shape)
+        # tick by robot, so that a tick's times are one contiguous row whatever the batch's size
+        # (a column of (N, T) is contiguous only for N = 1: two compiled kernels, ~30 s each cold)
+        starts = np.zeros(rec.t.shape[::-1])
         fell_at: dict[int, float] = {}
-        tick = _entry(_batch_tick, (0, live, starts[:, 0], addr, dims, self.layout, st, imu, rec, status))
+        tick = _entry(_batch_tick, (0, live, starts[0], addr, dims, self.layout, st, imu, rec, status))
         pool = ThreadPoolExecutor(threads) if threads > 1 else None
         wall0 = time.perf_counter()
         busy = 0.0
@@ -520,7 +522,7 @@ class _Batch:
                 live &= k < self.n_ticks
                 if not live.any():
                     break
-                times = starts[:, k]
+                times = starts[k]
                 for j in np.flatnonzero(live):
                     times[j] = self.backends[j].data.time
                 w0 = time.perf_counter()
@@ -535,7 +537,7 @@ class _Batch:
         wall = time.perf_counter() - wall0
         return [
             self._result(
-                i, st, rec, starts, int(done[i]), errors.get(i), fell_at.get(i), wall / N, busy / N, actuator_work
+                i, st, rec, starts.T, int(done[i]), errors.get(i), fell_at.get(i), wall / N, busy / N, actuator_work
             )
             for i in range(N)
         ]
