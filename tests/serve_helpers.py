@@ -25,6 +25,12 @@ CHROMIUM_ARGS = [
     "--disable-component-update",
     "--disable-sync",
 ]
+# The stop and drive tests' browser: no WebGL at all (no GPU, no software GL), so the 3D view is
+# off, says so, and draws nothing. In software GL each render costs this GPU-less machine's CPU
+# 20-200 ms (view3d-render.js), beside the server's 100 Hz loop and the emulator that these tests
+# time a stop on (CI: one stop at 168 ms, one walk that did not start within 14 s, against
+# 31-69 ms quiet); a user's browser renders on its GPU. tests/test_serve_view3d.py tests the view.
+NO_WEBGL_ARGS = [a for a in CHROMIUM_ARGS if "swiftshader" not in a] + ["--disable-software-rasterizer"]
 
 
 def chromium_path() -> str:

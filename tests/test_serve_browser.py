@@ -16,7 +16,7 @@ import urllib.request
 import numpy as np
 import playwright.sync_api as playwright_sync  # a test dependency: these safety tests never skip
 import pytest
-from serve_helpers import CHROMIUM_ARGS, chromium_path, foot_down_px, orange_px, serving, shown_once
+from serve_helpers import CHROMIUM_ARGS, NO_WEBGL_ARGS, chromium_path, foot_down_px, orange_px, serving, shown_once
 
 from hexcpg.ax12a import ServoMap
 from hexcpg.hardware.emulator import AX12Emulator, KinematicPlant
@@ -34,18 +34,33 @@ TELEMETRY_MIN_HZ = 30.0  # issue 13: telemetry over the WebSocket at >= 30 Hz (t
 
 
 @pytest.fixture(scope="module")
-def browser_context(tmp_path_factory):
+def playwright():
     with playwright_sync.sync_playwright() as p:
-        ctx = p.chromium.launch_persistent_context(
-            str(tmp_path_factory.mktemp("chromium-profile")),
-            executable_path=chromium_path(),
-            headless=True,
-            args=CHROMIUM_ARGS,
-        )
-        try:
-            yield ctx
-        finally:
-            ctx.close()
+        yield p
+
+
+@pytest.fixture(scope="module")
+def browser_context(playwright, tmp_path_factory):
+    ctx = playwright.chromium.launch_persistent_context(
+        str(tmp_path_factory.mktemp("chromium-profile")),
+        executable_path=chromium_path(),
+        headless=True,
+        args=CHROMIUM_ARGS,
+    )
+    try:
+        yield ctx
+    finally:
+        ctx.close()
+
+
+@pytest.fixture(scope="module")
+def plain_context(playwright):
+    """A browser with the 3D view off (serve_helpers.NO_WEBGL_ARGS), where a stop is timed."""
+    browser = playwright.chromium.launch(executable_path=chromium_path(), headless=True, args=NO_WEBGL_ARGS)
+    try:
+        yield browser.new_context()
+    finally:
+        browser.close()
 
 
 def _open(ctx, url: str, requests: list[str] | None = None):
@@ -178,7 +193,7 @@ def _at_stand_from(goals, stand: dict[int, int], t_from: float, t_to: float) -> 
     return reached, last
 
 
-def test_stop_button_and_closed_page_bring_the_servos_to_the_stand(browser_context):
+def test_stop_button_and_closed_page_bring_the_servos_to_the_stand(plain_context):
     robot = load_robot()
     ids = [int(i) for i in robot.servo_id.ravel()]
     plant = RecordingPlant(ids)
@@ -188,7 +203,7 @@ def test_stop_button_and_closed_page_bring_the_servos_to_the_stand(browser_conte
     stand = {int(robot.servo_id[i, j]): int(stand_ticks[i, j]) for i in range(6) for j in range(4)}
     acts = []  # the user's acts, on the monotonic clock the goals are recorded on
     with AX12Emulator(ids=ids, plant=plant) as emu, serving("--port", emu.device) as srv:
-        page, errors = _open(browser_context, srv.url)
+        page, errors = _open(plain_context, srv.url)
         page.click("#walk")
         _wait_sim_time(page, 1.3)  # mid-stride
         box = page.locator("#stop").bounding_box()  # found first: Playwright's checks are not the user's
@@ -211,7 +226,7 @@ def test_stop_button_and_closed_page_bring_the_servos_to_the_stand(browser_conte
         # the second walk ends without a browser; a new page's renderer would take this 2-core
         # machine's CPU just as the server sees the close, so it opens once the stop is done
         time.sleep(1.5)
-        page2, _ = _open(browser_context, srv.url)  # wait here for the walk to end
+        page2, _ = _open(plain_context, srv.url)  # wait here for the walk to end
         page2.wait_for_function("() => window.hexcpg.walking === false", timeout=15_000)
         page2.close()
         result = srv.finish()

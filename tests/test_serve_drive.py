@@ -11,7 +11,7 @@ import time
 
 import playwright.sync_api as playwright_sync  # a test dependency: these safety tests never skip
 import pytest
-from serve_helpers import CHROMIUM_ARGS, chromium_path, serving
+from serve_helpers import NO_WEBGL_ARGS, chromium_path, serving
 from test_serve_browser import STOP_WITHIN_S, RecordingPlant, _at_stand_from
 
 from hexcpg.ax12a import ServoMap
@@ -36,7 +36,7 @@ def browser_context(tmp_path_factory):
             str(tmp_path_factory.mktemp("chromium-profile")),
             executable_path=chromium_path(),
             headless=True,
-            args=CHROMIUM_ARGS,
+            args=NO_WEBGL_ARGS,  # the 3D view off: its software renders are not what a stop is timed on
         )
         ctx.add_init_script(GAMEPAD_STUB)
         try:
