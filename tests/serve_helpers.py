@@ -33,6 +33,16 @@ CHROMIUM_ARGS = [
 NO_WEBGL_ARGS = [a for a in CHROMIUM_ARGS if "swiftshader" not in a] + ["--disable-software-rasterizer"]
 
 
+def busy_processes(n: int = 8) -> str:
+    """The host's load and its busiest processes: what a wall-clock failure's reader needs to know
+    of what else ran (``ps``; the processes' CPU shares over their lives)."""
+    import subprocess
+
+    ps = subprocess.run(["ps", "-eo", "pcpu,etimes,args", "--sort=-pcpu"], capture_output=True, text=True).stdout
+    lines = [line[:140] for line in ps.splitlines()[: n + 1]]
+    return f"load {os.getloadavg()}; " + " | ".join(lines)
+
+
 def chromium_path() -> str:
     path = os.environ.get("HEXCPG_CHROMIUM") or shutil.which("chromium") or "/usr/bin/chromium"
     if not Path(path).exists():

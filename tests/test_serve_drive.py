@@ -11,7 +11,7 @@ import time
 
 import playwright.sync_api as playwright_sync  # a test dependency: these safety tests never skip
 import pytest
-from serve_helpers import NO_WEBGL_ARGS, chromium_path, serving
+from serve_helpers import NO_WEBGL_ARGS, busy_processes, chromium_path, serving
 from test_serve_browser import STOP_WITHIN_S, RecordingPlant, _at_stand_from
 
 from hexcpg.ax12a import ServoMap
@@ -116,6 +116,7 @@ def test_keys_change_heading_stroke_and_yaw_rate_within_the_limits(browser_conte
 @pytest.mark.wallclock
 def test_gamepad_drives_while_its_dead_man_is_held_and_stops_at_the_stand_on_release(browser_context):
     robot = load_robot()
+    host = busy_processes()  # what else runs, for a failure's reader
     ids = [int(i) for i in robot.servo_id.ravel()]
     plant = RecordingPlant(ids)
     ticks = ServoMap.of(robot).to_ticks(Controller(WalkConfig(), robot).q_stand)
@@ -147,7 +148,8 @@ def test_gamepad_drives_while_its_dead_man_is_held_and_stops_at_the_stand_on_rel
     assert max(moving) - min(moving) > 20  # it was walking
     reached, last = _at_stand_from(plant.goals, stand, act, math.inf)
     assert last == stand, walk["stop"]
-    assert 0.0 <= reached - act <= STOP_WITHIN_S, reached - act
+    seen = walk["stop"]["seen_monotonic_s"]  # the server's part of it, beside, for a failure's reader
+    assert 0.0 <= reached - act <= STOP_WITHIN_S, (reached - act, seen - act, walk["stop"], host, busy_processes())
 
 
 # wall clock: a browser, and the page's heartbeat to a paced server
