@@ -352,6 +352,10 @@ class ScanPort:
             if result == self.sdk.COMM_SUCCESS:
                 return int.from_bytes(bytes(data), "little"), int(error)
             corrupt = corrupt or result == self.sdk.COMM_RX_CORRUPT
+            # a reply later than the timeout (a slow host, an adapter's latency) lands in this wait,
+            # and the next try's clearPort drops it: it must not answer the next request (a
+            # calibration read a late min_position_limit as the max: limits 0..0)
+            time.sleep(self.port.packet_timeout / 1e3)
         if corrupt:  # garbled and never once clean: two servos answering together
             raise self.collision(protocol, sid)
         return None, 0  # no answer: a status return level of 0
