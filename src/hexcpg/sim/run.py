@@ -170,7 +170,7 @@ def _record_row(  # type: ignore[no-untyped-def]
 ):
     """Row ``i`` of what a tick measured and commanded, in one compiled call. Element by element:
     an array assigned to a slice compiles numba's shape-mismatch message (its string formatting),
-    which cost ~15 s of a fresh install's first walk."""
+    which cost ~25 s of a fresh install's first demo (cold cache: 75.8 -> 50.7 s)."""
     t_out[i] = t
     for a in range(rpy.shape[0]):
         rpy_out[i, a] = rpy[a]
