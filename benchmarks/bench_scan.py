@@ -115,7 +115,7 @@ def rows(r: dict) -> list[tuple[str, str, str, str, str]]:
                 f"`hexcpg scan`, Protocol {protocol}: a scrambled {x['servos']} x {x['robot']} bus, all 8 rates, "
                 f"IDs 0-30, 8 ms latency (median of {x['rounds']}, real-time emulator)",
                 f"{x['hexcpg_s']:.1f} s ({lo:.1f}-{hi:.1f}); {'every' if x['hexcpg_all_right'] else 'NOT every'} "
-                f"servo right; bound {x['bound_s']:.1f} s",
+                f"servo right; bound {x['bound_s']:.1f} s with nothing answering",
                 f"dynamixel-sdk's defaults at the rates its port sets: {x['sdk_s']:.1f} s, "
                 f"{x['sdk_found']}/{x['servos']} found",
                 f"{x['sdk_s'] / x['hexcpg_s']:.1f}x",

@@ -2,6 +2,7 @@
 through the real dynamixel-sdk over the emulator's pty, which hears each servo at its own rate."""
 
 import json
+import time
 
 import numpy as np
 import pytest
@@ -165,3 +166,42 @@ def test_emulate_scramble_writes_its_truth(tmp_path, capsys):
     assert d == json.loads(json.dumps(scramble(resolve_robot("phantomx-ax12a"), 11).to_dict()))
     assert main(["emulate", "--truth", str(tmp_path / "t.json"), "--duration", "0.1"]) == 2
     assert not (tmp_path / "t.json").exists()
+
+
+@pytest.mark.parametrize("name", ["phantomx-ax12a", "xl430-hexapod"])
+def test_a_reply_later_than_its_timeout_never_answers_another_read(name):
+    """The bus stalls (the emulator held, then answering every request in order, late) for 0.5 to
+    4 reply timeouts while two registers of one size are read: a read answers its own register or
+    nothing, and the next reads answer. CI once read a late min_position_limit as the max."""
+    import threading
+
+    from hexcpg.hardware.calibrate import LIMIT_REGISTERS
+    from hexcpg.hardware.scan import ScanPort
+
+    robot = resolve_robot(name)
+    model = servo_model(robot.servo_models[2])
+    names = next(n for n in LIMIT_REGISTERS if any(r.name == n[0] for r in model.registers))
+    truth = dict(zip(names, (100, 900)))
+    sid, protocol = int(robot.servo_id[3, 2]), model.protocol
+    plan = plan_scan([protocol], [1_000_000], ids=[sid], latency_ms=LATENCY_MS)
+    timeout_s = plan.reply_timeout_ms(1_000_000, 4 + 11) / 1e3
+    emu = robot_emulator(robot, line_baud=True)
+    with emu, ScanPort(emu.device, plan) as line:
+        emu.preset(sid, **truth)
+        line.set_baud(1_000_000)
+        for hold in (0.5, 1.5, 2.5, 4.0):
+            held = threading.Event()
+
+            def stall(hold=hold, held=held):
+                with emu.held():
+                    held.set()
+                    time.sleep(hold * timeout_s)
+
+            staller = threading.Thread(target=stall)
+            staller.start()
+            held.wait()
+            during = {n: line.read(protocol, sid, model, n)[0] for n in names}
+            staller.join()
+            after = {n: line.read(protocol, sid, model, n)[0] for n in names}
+            assert all(v in (None, truth[n]) for n, v in during.items()), (hold, during, truth)
+            assert after == truth, (hold, after, truth)

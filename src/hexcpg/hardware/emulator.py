@@ -46,13 +46,14 @@ garble each other's bytes; the emulator ANDs them, as a wired-AND line would).
 
 from __future__ import annotations
 
+import contextlib
 import math
 import os
 import select
 import threading
 import time
 import tty
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Iterable, Iterator, Mapping, Sequence
 from dataclasses import asdict, dataclass, field
 from types import MappingProxyType
 from typing import Any, Protocol, runtime_checkable
@@ -785,6 +786,14 @@ class AX12Emulator:
         if reg is None:
             raise UnknownNameError(f"{s.control.model.name} register", name, tuple(s.control.reg))
         s.put(reg, value)
+
+    @contextlib.contextmanager
+    def held(self) -> Iterator[None]:
+        """While held, the bus answers nothing; afterwards it answers every request heard, in
+        order and late: a stalled host, or an adapter that held the bytes (scan's resync is
+        tested so)."""
+        with self._lock:
+            yield
 
     def hand_move(self, servo: int, ticks: int) -> bool:
         """The owner's hand turns the servo with original ID ``servo`` to ``ticks`` (the test

@@ -14,7 +14,10 @@ Each servo found is read for its model, firmware, return delay, status return le
 temperature and hardware error bits (registers from the catalogue, :mod:`hexcpg.servos`) and
 its present position: two servos at one ID answer with bytes that collide (the line is a
 wired AND), so a reply that stays corrupt over :data:`COLLISION_TRIES` tries is a collision
-(:class:`ScanError`), never a servo. The scan only reads: nothing is written to a servo.
+(:class:`ScanError`), never a servo. A reply later than its timeout (a stalled host, an
+adapter's latency) would answer the next request, since a status does not say what it answers:
+after a try that got none, a fence read of a length no other request has (:meth:`ScanPort.resync`)
+drops everything the servo still owed. The scan only reads: nothing is written to a servo.
 """
 
 from __future__ import annotations
@@ -42,6 +45,9 @@ P2_PING_STATUS_BYTES = 14  # a Protocol 2.0 PING status (model number, firmware)
 REQUEST_BYTES = 14  # the longest request a scan sends (a Protocol 2.0 READ)
 MAX_RETURN_DELAY_MS = 0.508  # return delay time 254 x 2 us, the slowest a servo can be set to
 COLLISION_TRIES = 3  # a corrupt reply this many times in a row: two servos at one ID
+# A resync's fence reads 5..20 bytes at address 0, the next length each time: no register is longer
+# than 4 bytes, and an earlier fence's late reply has another length than the one awaited.
+FENCE_BYTES = range(5, 21)
 DETAIL_READS = 7  # the registers read of each servo found (for the bound)
 VOLTAGE_REGISTERS = ("present_voltage", "present_input_voltage")
 
@@ -87,8 +93,15 @@ class ScanPlan:
         return ms / 1e3
 
     def per_servo_s(self, baud: int) -> float:
-        """s, the most that reading one servo's details costs (each read tried COLLISION_TRIES times)."""
-        return DETAIL_READS * COLLISION_TRIES * self.reply_timeout_ms(baud, 16) / 1e3
+        """s, the most that reading one servo's details costs (each read tried COLLISION_TRIES
+        times, each failed try followed by a fence: :meth:`ScanPort.resync`)."""
+        fence_bytes = 11 + FENCE_BYTES[-1]
+        return (
+            DETAIL_READS
+            * COLLISION_TRIES
+            * (self.reply_timeout_ms(baud, 16) + self.reply_timeout_ms(baud, fence_bytes))
+            / 1e3
+        )
 
 
 @dataclass(frozen=True)
@@ -252,6 +265,8 @@ class ScanPort:
         self.handlers = {p: sdk.PacketHandler(p) for p in PROTOCOLS}
         self.port = _scan_port_handler(sdk, port, plan)
         self.baud = 0
+        self.unsynced: set[int] = set()  # IDs whose last fence got no answer (see resync)
+        self.fences = 0
 
     def __enter__(self) -> ScanPort:
         try:  # pyserial opens it at any rate (the SDK's openPort would refuse 4.5M and say nothing)
@@ -269,6 +284,7 @@ class ScanPort:
         self.port.setupPort(baud)
         self.port.clearPort()  # bytes heard at the old rate answer nothing asked at this one
         self.baud = baud
+        self.unsynced.clear()  # and nothing owed at the old rate arrives at this one
 
     def ping(self, protocol: float, baud: int) -> list[tuple[int, int]]:
         """(ID, model number) of the servos that answer a PING at ``baud``, in ID order."""
@@ -340,25 +356,60 @@ class ScanPort:
         )
 
     def read(self, protocol: float, sid: int, model: ServoModel, name: str) -> tuple[int | None, int]:
-        """(value or None, the status's error byte) of register ``name``; a collision raises."""
+        """(value or None, the status's error byte) of register ``name``; a collision raises.
+
+        A reply can come later than its timeout (a slow host, an adapter's latency) and would then
+        answer the next request: Protocol 1.0 and 2.0 statuses do not say what they answer (a
+        calibration once read a late min_position_limit as the max, limits 0..0). So a try that got
+        no answer is followed by a fence (:meth:`resync`), and a reply of another length than the
+        request's is dropped (:meth:`_read_once`)."""
         reg = next((r for r in model.registers if r.name == name), None)
         if reg is None:
             return None, 0
-        ph = self.handlers[protocol]
+        if sid in self.unsynced and self.resync(protocol, sid) == self.sdk.COMM_RX_TIMEOUT:
+            return None, 0
         corrupt = False
         for _ in range(COLLISION_TRIES):
             self.port.clearPort()  # a late status of an earlier request must not answer this one
-            data, result, error = ph.readTxRx(self.port, sid, reg.address, reg.size)
-            if result == self.sdk.COMM_SUCCESS:
-                return int.from_bytes(bytes(data), "little"), int(error)
+            data, result, error = self._read_once(protocol, sid, reg.address, reg.size)
+            if data is not None:
+                return int.from_bytes(bytes(data), "little"), error
             corrupt = corrupt or result == self.sdk.COMM_RX_CORRUPT
-            # a reply later than the timeout (a slow host, an adapter's latency) lands in this wait,
-            # and the next try's clearPort drops it: it must not answer the next request (a
-            # calibration read a late min_position_limit as the max: limits 0..0)
-            time.sleep(self.port.packet_timeout / 1e3)
+            fence = self.resync(protocol, sid)
+            corrupt = corrupt or fence == self.sdk.COMM_RX_CORRUPT
+            if result == fence == self.sdk.COMM_RX_TIMEOUT:
+                break  # silent to both: a status return level of 0, or no servo
         if corrupt:  # garbled and never once clean: two servos answering together
             raise self.collision(protocol, sid)
-        return None, 0  # no answer: a status return level of 0
+        return None, 0
+
+    def resync(self, protocol: float, sid: int) -> int:
+        """Read a fence from ``sid`` (the next of :data:`FENCE_BYTES`) and drop every reply before
+        the fence's own: a servo answers in order, so whatever it still owed came first. The SDK's
+        result; until one succeeds, ``sid`` stays in :attr:`unsynced` and its next read fences first."""
+        self.port.clearPort()
+        self.fences += 1
+        _, result, _ = self._read_once(protocol, sid, 0, FENCE_BYTES[self.fences % len(FENCE_BYTES)])
+        if result == self.sdk.COMM_SUCCESS:
+            self.unsynced.discard(sid)
+        else:
+            self.unsynced.add(sid)
+        return int(result)
+
+    def _read_once(self, protocol: float, sid: int, address: int, size: int) -> tuple[list[int] | None, int, int]:
+        """One READ of ``size`` bytes at ``address``: (data or None, the SDK's result, the error
+        byte). Until the reply's deadline, a status from another ID or of another length (a late
+        answer to an earlier request) is dropped and the next one awaited."""
+        ph = self.handlers[protocol]
+        result = ph.readTx(self.port, sid, address, size)
+        while result == self.sdk.COMM_SUCCESS:
+            rx, result = ph.rxPacket(self.port, False) if protocol == 2.0 else ph.rxPacket(self.port)
+            if result != self.sdk.COMM_SUCCESS:
+                break
+            first, n, id_at, error_at = _status_layout(protocol, rx)
+            if rx[id_at] == sid and n == size:
+                return rx[first : first + size], result, int(rx[error_at])
+        return None, int(result), 0
 
     def details(self, protocol: float, baud: int, sid: int, model_number: int) -> FoundServo:
         model = model_named(protocol, model_number)
@@ -386,6 +437,14 @@ class ScanPort:
             hardware_errors=_error_names(protocol, hw if protocol == 2.0 else error),
             present_position=values["present_position"],
         )
+
+
+def _status_layout(protocol: float, rx: list[int]) -> tuple[int, int, int, int]:
+    """(index of the first parameter, number of parameters, index of the ID, index of the error
+    byte) of a status packet as the SDK's ``rxPacket`` returns it (byte stuffing removed)."""
+    if protocol == 2.0:  # FF FF FD 00 ID LEN_L LEN_H 0x55 ERR params CRC_L CRC_H
+        return 9, rx[5] + 256 * rx[6] - 4, 4, 8
+    return 5, rx[3] - 2, 2, 4  # FF FF ID LEN ERR params CHECKSUM
 
 
 def _error_names(protocol: float, bits: int | None) -> tuple[str, ...]:
