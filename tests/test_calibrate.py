@@ -150,3 +150,64 @@ def test_cli_refuses_an_answers_file_that_does_not_match(tmp_path, capsys):
         assert emu.stats().packets_in == 0  # refused before anything was sent
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "42 answers, one a prompt (it has 5)" in err[0]
+
+
+FOOT_STAND_MAX_MM = 2.0  # issue 25: the calibrated robot stands on the twin with every foot within 2 mm
+LYING_MIN_MM = 20.0  # before the stand check the robot lies limp: its feet that far from the stand at least
+SAG_MAX_MM = 6.0  # the twin's servos sag under the body's weight: a robot described perfectly stands 2.9-4.6 mm off
+
+
+def _stand_on_twin(truth, description=None, tmp_path=None):
+    """The robot ``truth`` on the MuJoCo twin, calibrated there (``description`` None: by the
+    emulated owner's hands, each joint held at rest, torque off; else that description as
+    given), let go to fall limp for 1.5 s, then raised by calibrate's own stand check at
+    1 rad/s: (the check, its feet lying and 0.5 s after the check, mm from the stand, body frame)."""
+    from hexcpg.hardware.calibrate import check_stand
+    from hexcpg.hardware.driver2 import bus_for
+    from hexcpg.kinematics.body import foot_positions
+    from hexcpg.sim.twin import MujocoPlant
+
+    robot = resolve_robot("thesis-hexapod")
+    plant = MujocoPlant(truth)
+    emu = robot_emulator(truth, plant=plant, line_baud=True)
+    stand = foot_positions(robot, np.tile(robot.standing_q, (6, 1)))
+
+    def feet():
+        return foot_positions(robot, plant.backend.joint_state()[0])
+
+    with emu:
+        clock = EmulatorClock(emu)
+        if description is None:
+            ask = _owner(emu, truth, reference_pose(robot)[0], [])
+            out = tmp_path / "mine.toml"
+            description = run_calibration(robot, emu.device, out, ask, latency_ms=LATENCY_MS, stand=False).robot
+        with emu.held():
+            plant.let_go()
+            for sid in truth.servo_id.ravel():
+                plant.set_torque(int(sid), False)
+        emu.idle(1.5)
+        lying = feet()
+        bus = bus_for(emu.device, description, baud=1_000_000, latency_ms=LATENCY_MS)
+        try:
+            check = check_stand(bus, description, clock)
+            emu.idle(0.5)
+            standing = feet()
+        finally:
+            bus.close()
+    return check, lying, standing, stand
+
+
+def test_the_calibrated_robot_stands_on_the_twin_as_a_perfectly_described_one(tmp_path):
+    """Calibrated on the MuJoCo twin itself, the scrambled robot stands where the same robot,
+    described perfectly, stands by the same procedure: every foot within 2 mm of it. Against
+    the description's stand itself both are 2.9-4.6 mm off, the twin's servos sagging under the
+    body's weight (joint 2 by 1.2-1.7 deg), which no calibration removes."""
+    robot = resolve_robot("thesis-hexapod")
+    truth = scramble(robot, 4).truth_robot(robot)
+    check, lying, standing, stand = _stand_on_twin(truth, tmp_path=tmp_path)
+    _, _, ideal, _ = _stand_on_twin(robot, robot)
+    mm = lambda a, b: 1e3 * np.linalg.norm(a - b, axis=-1)  # noqa: E731
+    assert mm(lying, stand).min() >= LYING_MIN_MM, mm(lying, stand).round(1)
+    assert check.passed, check
+    assert mm(standing, ideal).max() <= FOOT_STAND_MAX_MM, (mm(standing, ideal).round(2), mm(standing, stand).round(2))
+    assert mm(standing, stand).max() <= SAG_MAX_MM, mm(standing, stand).round(2)

@@ -349,6 +349,12 @@ class MujocoBackend:
         k = leg * self.n_joints + joint
         return float(self._qpos[self._qadr[k]]), float(self._qvel[self._dadr[k]]), float(self._force[self._act[k]])
 
+    def place_joint(self, leg: int, joint: int, q: float) -> None:
+        """Put one joint at ``q`` (rad), at rest: a hand holding it (the twin's emulated owner)."""
+        k = leg * self.n_joints + joint
+        self._qpos[self._qadr[k]] = q
+        self._qvel[self._dadr[k]] = 0.0
+
     def reset(self, terrain: Terrain, q: np.ndarray | None = None, clearance_m: float = 0.005) -> None:
         """The ``home`` keyframe, lifted so the lowest foot is ``clearance_m`` above the ground."""
         m, d = self.model, self.data

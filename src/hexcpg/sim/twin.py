@@ -25,6 +25,7 @@ from typing import Any
 import numpy as np
 
 from .. import ax12a
+from ..errors import ParameterError
 from ..io.telemetry import columns, format_row, load_log
 from ..legs import LEG_NAMES, N_LEGS
 from ..robot import Robot
@@ -100,6 +101,7 @@ class MujocoPlant:
         self._setpoint = self._goal.copy()  # where each servo drives now, slewing to its goal
         self._rate = np.full((N_LEGS, n), np.inf)  # rad/s, the moving speed (inf: the servo's maximum)
         self._torque = np.ones((N_LEGS, n), bool)
+        self._held: dict[tuple[int, int], float] = {}  # torque-off joints an owner's hand holds, rad
         m = self.backend.model
         self._act = np.array([[m.actuator(f"{leg}_j{j + 1}").id for j in range(n)] for leg in LEG_NAMES])
         self._kp = m.actuator_gainprm[:, 0].copy()  # each servo's gain (it scales with its stall torque)
@@ -126,8 +128,25 @@ class MujocoPlant:
         self.backend.model.actuator_gainprm[k, 0] = kp  # a position actuator: kp (ctrl - q)
         self.backend.model.actuator_biasprm[k, 1] = -kp
         if on:
+            self._held.pop((i, j), None)  # the servo holds it now
             q, _, _ = self.backend.joint(i, j)  # from where it is, at its moving speed
             self._setpoint[i, j] = min(self.robot.upper[j], max(self.robot.lower[j], q))
+
+    def move_by_hand(self, servo_id: int, ticks: int) -> None:
+        """The owner's hand turns a torque-off servo to ``ticks`` and holds it there, at rest,
+        until its torque comes on (ParameterError outside the joint's range, which a hand
+        cannot pass either)."""
+        i, j = self._where[int(servo_id)]
+        q = float(ax12a.ticks_to_rad(int(ticks), self.robot.servo_zero[i, j], self.robot.servo_direction[i, j]))
+        lo, hi = self.robot.lower[j], self.robot.upper[j]
+        if not lo - 1e-9 <= q <= hi + 1e-9:
+            raise ParameterError(f"ticks[{servo_id}]", ticks, f"a pose in the joint's range {lo:.3f}..{hi:.3f} rad")
+        self._held[(i, j)] = q
+        self.backend.place_joint(i, j, q)
+
+    def let_go(self) -> None:
+        """The owner's hands let go: the torque-off joints they held fall limp."""
+        self._held.clear()
 
     def advance(self, dt_s: float) -> None:
         """Let ``dt_s`` of physics pass (in whole 5 ms steps; the rest is carried over)."""
@@ -139,6 +158,8 @@ class MujocoPlant:
             )
             self.backend.command(self._setpoint)
             self.backend.step()
+            for (i, j), q in self._held.items():
+                self.backend.place_joint(i, j, q)
             self._acc -= TIMESTEP_S
             self.t += TIMESTEP_S
             if int(round(self.t / TIMESTEP_S)) % 2 == 0:
