@@ -1,8 +1,8 @@
 """Issue 25's whole path through the CLI, one test per protocol: a robot out of the box
 (``emulate --scramble``), ``scan`` finds every servo, ``calibrate`` driven by an owner at the
 terminal whose hands are the emulator's test channel (``emulate --hands``), and the
-calibrated robot's stand check. (``twin-check`` of the calibrated description against the true
-servos, ``--servos-as``, is not yet met: see test_ax12a_robot_from_the_box_to_the_stand.)"""
+calibrated robot's stand check; for the AX-12A robot, then ``twin-check`` of the calibrated
+description against the true servos (``--servos-as``) on the MuJoCo twin."""
 
 import json
 import math
@@ -116,12 +116,22 @@ def _path(tmp_path, robot_name, protocol, model):
     return truth_file, tmp_path / "mine.toml"
 
 
-# wall clock: hexcpg emulate (real time) in its own process, and scan's 10 s goal. The path ends
-# at calibrate's stand check: twin-check of the calibrated robot (issue 25's last step) is not met
-# yet; on the quiet 2-core machine its robot walked at 0.84 of the simulation's speed (goal 0.9)
+# wall clock: hexcpg emulate (real time) in its own process, scan's 10 s goal, and twin-check's
+# walk on the twin against the wall clock
 @pytest.mark.wallclock
-def test_ax12a_robot_from_the_box_to_the_stand(tmp_path):
-    _path(tmp_path, "thesis-hexapod", "1", "AX-12A")
+def test_ax12a_robot_from_the_box_to_the_twin(tmp_path):
+    """Protocol 1.0, to issue 25's last step: the calibrated description walks the tripod on the
+    MuJoCo twin of the true servos (``twin-check --servos-as``) and passes."""
+    truth, mine = _path(tmp_path, "thesis-hexapod", "1", "AX-12A")
+    p = subprocess.run(
+        [sys.executable, "-m", "hexcpg.cli", "twin-check", "--robot", str(mine), "--servos-as", str(truth),
+         "--gait", "tripod", "--json"],
+        capture_output=True, text=True, timeout=300, cwd=tmp_path,
+    )  # fmt: skip
+    assert p.returncode == 0, p.stderr[-2000:]
+    out = json.loads(p.stdout)
+    assert out["verdict"]["passed"], out["verdict"]
+    assert out["robot"]["ending"] == "stand", out["robot"]
 
 
 # wall clock: hexcpg emulate (real time) in its own process, and scan's 10 s goal

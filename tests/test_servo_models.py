@@ -286,7 +286,9 @@ def test_a_phantomx_walks_and_every_servo_gets_its_models_goal_ticks(name):
     # adds goals of the same conversion, not a new case (it was 10 s)
     rep, commanded, log = _walk(robot, 3.0)
     assert rep.reason == "completed" and rep.ending == "stand" and not rep.held
-    assert rep.ticks >= 297  # 3 s at 100 Hz (a tick or two for the first goals' catch-up)
+    # 3 s at 100 Hz, less the ticks that a lost reply's retry skips: a CI run on a quiet machine
+    # lost one, whose tick took 46 ms of bus time and skipped 4 (296); 10 ticks allow two
+    assert rep.ticks >= 290, rep
     per_servo: dict[int, list[int]] = {}
     for _t, sid, ticks in log:
         per_servo.setdefault(sid, []).append(ticks)
