@@ -122,16 +122,24 @@ def _path(tmp_path, robot_name, protocol, model):
 def test_ax12a_robot_from_the_box_to_the_twin(tmp_path):
     """Protocol 1.0, to issue 25's last step: the calibrated description walks the tripod on the
     MuJoCo twin of the true servos (``twin-check --servos-as``) and passes."""
+    from test_twin import sim_keys
+
     truth, mine = _path(tmp_path, "thesis-hexapod", "1", "AX-12A")
+    # 12 s: five whole 2 s cycles after the first; the attitude control on, as its one twin walk
     p = subprocess.run(
         [sys.executable, "-m", "hexcpg.cli", "twin-check", "--robot", str(mine), "--servos-as", str(truth),
-         "--gait", "tripod", "--json"],
+         "--gait", "tripod", "--attitude-control", "--duration", "12", "--json"],
         capture_output=True, text=True, timeout=300, cwd=tmp_path,
     )  # fmt: skip
-    assert p.returncode == 0, p.stderr[-2000:]
-    out = json.loads(p.stdout)
-    assert out["verdict"]["passed"], out["verdict"]
-    assert out["robot"]["ending"] == "stand", out["robot"]
+    assert p.stdout.strip(), (p.returncode, p.stderr[-2000:])
+    d = json.loads(p.stdout)
+    twin, v = d["twin"], d["verdict"]
+    assert p.returncode == 0 and v["passed"], d
+    assert not twin["fell"] and d["robot"]["ending"] == "stand" and 0 < d["robot"]["ticks"] <= 1200
+    # judged per s of the controller's clock, on a host that kept at least 0.8 of real time
+    # (experiments/twin_check.py's TWIN_PACE_MIN: the twin's physics shares this machine's 2 cores)
+    assert v["host_pace"] >= 0.8 and v["speed_vs_sim"] >= 0.9 and twin["heading_drift_deg_per_m"] <= 2.0
+    assert {k for k in twin if k not in ("walked", "window_s")} <= sim_keys()  # the names hexcpg sim uses
 
 
 # wall clock: hexcpg emulate (real time) in its own process, and scan's 10 s goal

@@ -31,32 +31,10 @@ def twin_check(capsys, *argv):
     return rc, json.loads(capsys.readouterr().out)
 
 
-def twin_check_alone(*argv):
-    """`hexcpg twin-check ... --json` in its own process, as a user runs it: (exit code, its JSON).
-    The robot's 100 Hz loop then shares no heap with pytest (whose full collections, 60-130 ms on
-    CI, stalled a READ past the watchdog's 50 ms and held an in-process walk), and, as every
-    wall-clock test's child (tests/conftest.py), no coverage tracer slows it."""
-    p = subprocess.run(
-        [sys.executable, "-m", "hexcpg.cli", "twin-check", *argv, "--json"], capture_output=True, text=True, timeout=180
-    )
-    assert p.stdout.strip(), (p.returncode, p.stderr)
-    return p.returncode, json.loads(p.stdout)
-
-
-# The tripod only: a gait is the CPG's weights, which the bus never sees; the wave and the
-# quadruped walk in MuJoCo in tests/test_sim_walk.py, and the quadruped on the twin in
-# tests/test_twin_bus_clock.py, with the slope and the corrupted packets: there on the bus's
-# clock, here as a user runs it, on the wall clock. 12 s: five whole 2 s cycles after the first.
-@pytest.mark.parametrize("gait", ["tripod"])
-def test_every_gait_on_the_twin(gait):
-    rc, d = twin_check_alone("--gait", gait, "--attitude-control", "--duration", "12")
-    twin, v = d["twin"], d["verdict"]
-    assert rc == 0 and v["passed"], d
-    assert not twin["fell"] and d["robot"]["ending"] == "stand" and 0 < d["robot"]["ticks"] <= 1200
-    # judged per s of the controller's clock, on a host that kept at least 0.8 of real time
-    # (experiments/twin_check.py's TWIN_PACE_MIN: the twin's physics shares this machine's 2 cores)
-    assert v["host_pace"] >= 0.8 and v["speed_vs_sim"] >= 0.9 and twin["heading_drift_deg_per_m"] <= 2.0
-    assert {k for k in twin if k not in ("walked", "window_s")} <= sim_keys()  # the names hexcpg sim uses
+# twin-check as a user runs it, on the wall clock, walks the tripod in
+# tests/test_bring_up_e2e.py::test_ax12a_robot_from_the_box_to_the_twin, on a robot calibrated
+# from the box; the wave and the quadruped walk in MuJoCo in tests/test_sim_walk.py, and the
+# quadruped on the twin in tests/test_twin_bus_clock.py, with the slope and the corrupted packets.
 
 
 def test_twin_check_reports_the_robot_the_twin_and_the_simulation(capsys, tmp_path):
@@ -118,7 +96,9 @@ WALK_S = "10"
 
 def test_the_twin_reports_its_ground_truth_when_it_ends(twin):
     emu, device, imu = twin
-    # the robot in its own process, as a user runs it (the reason is twin_check_alone's)
+    # the robot in its own process, as a user runs it: its 100 Hz loop shares no heap with pytest
+    # (whose full collections, 60-130 ms on CI, stalled a READ past the watchdog's 50 ms and held an
+    # in-process walk), and, as every wall-clock test's child (tests/conftest.py), runs untraced
     robot = subprocess.run(
         [sys.executable, "-m", "hexcpg.cli", "robot", "--port", device, "--imu-port", imu, "--duration", WALK_S],
         capture_output=True,
