@@ -48,8 +48,10 @@ def test_a_burst_of_100_live_changes_keeps_the_dry_run_on_time():
     d, rss = _robot([json.dumps(c) for c in burst], 6.0)
     dt_ms = 10.0
     # measured on 2 cores: longest tick 3-7 ms, longest gap between ticks 12-13 ms (the old
-    # code's first tick after 40 periods: 2.6-4.5 s)
-    assert d["tick_ms_max"] <= 2 * dt_ms and d["interval_ms_max"] <= 2 * dt_ms, d
+    # code's first tick after 40 periods: 2.6-4.5 s). 3 x dt: a walker built in a tick (100-700 ms)
+    # still fails it, and a shared machine's stall does not (the dashboard's burst, on the same
+    # bound, once measured a 20.7 ms gap in CI)
+    assert d["tick_ms_max"] <= 3 * dt_ms and d["interval_ms_max"] <= 3 * dt_ms, d
     assert d["ending"] == "stand" and d["reason"] == "completed" and d["rejected_commands"] == 0
     assert (rss - rss_quiet) / 1e3 < 50.0, (rss, rss_quiet)  # measured: +1 MB
     assert quiet["ending"] == "stand"

@@ -510,10 +510,13 @@ def test_a_burst_of_100_live_changes_over_the_websocket_never_holds_a_tick_up(dr
     r = walk.run
     assert [a["type"] for a in answers] == ["ack"] * 100, [a for a in answers if a["type"] != "ack"][:3]
     assert r.ending == "stand" and r.rejected == 0, r
-    # no tick's work and no gap between two ticks' starts over 2 x dt (10 ms at 100 Hz), wall clock
+    # no tick's work and no gap between two ticks' starts over 3 x dt (10 ms at 100 Hz), wall clock:
+    # the bug held a tick 5.2 s and a walker's build takes 100-700 ms, so 30 ms fails any build in a
+    # tick; a CI run on the shared 2-core machine measured a 17 ms tick of work and a 20.7 ms gap
+    # (no GC pass over 0.33 ms), which 2 x dt failed
     worst = (float(np.max(r.tick_ms)), r.interval_ms_max)
     gc.callbacks.remove(timed)
     gc.unfreeze()
     figures = (worst, int(np.argmax(r.tick_ms)), np.sort(r.tick_ms)[-5:], sorted(gcs)[-3:])
-    assert max(worst) <= 2e3 * session.backend.dt_s, figures  # the worst ticks, the longest GC passes
+    assert max(worst) <= 3e3 * session.backend.dt_s, figures  # the worst ticks, the longest GC passes
     assert grown_mb < 50.0, grown_mb
