@@ -83,6 +83,21 @@ def _view(addr, dims, i, which):
     return numba.carray(ptr, (dims[i, 2 * which], dims[i, 2 * which + 1]))
 
 
+# Element by element: an array assigned to a slice compiles numba's shape-mismatch message (its
+# string formatting), which cost ~25 s of _batch_tick's ~60 s cold compile (as sim.run._record_row).
+@numba.njit(cache=True, inline="always")
+def _put1(dst, src):
+    for a in range(src.shape[0]):
+        dst[a] = src[a]
+
+
+@numba.njit(cache=True, inline="always")
+def _put2(dst, src):
+    for a in range(src.shape[0]):
+        for b in range(src.shape[1]):
+            dst[a, b] = src[a, b]
+
+
 @numba.njit(cache=True)
 def _batch_tick(k, live, times, addr, dims, lay, st, imu, rec, status):
     """Tick ``k`` of every live robot (see the module's docstring); ``status`` says how it went."""
@@ -104,10 +119,10 @@ def _batch_tick(k, live, times, addr, dims, lay, st, imu, rec, status):
         st.yaw_ref[i] = st.yaw_ref[i] + st.yaw_rate[i] * st.dt[i]
         stroke_ends_kernel(st.stroke[i], 0.0, rate, st.feet0[i], st.stance_s[i], st.centred[i], aep, pep)
         b = _buffers(st, i)
-        rec.swing[i, k] = b.swing
-        st.cpg[i] = tick_kernel(st.cpg[i], _constants(st, i), b, st.t[i], st.feet0[i], aep, pep, F0)
+        _put1(rec.swing[i, k], b.swing)
+        _put2(st.cpg[i], tick_kernel(st.cpg[i], _constants(st, i), b, st.t[i], st.feet0[i], aep, pep, F0))
         st.t[i] += st.dt[i]
-        rec.q_cmd[i, k] = b.q
+        _put2(rec.q_cmd[i, k], b.q)
         # -- the command: checked, quantised, into ctrl (nothing is sent if a joint is bad) --
         ctrl = _view(addr, dims, i, CTRL)[0]
         if command_kernel(b.q, lay.lo, lay.hi, lay.zero, lay.res, ctrl, lay.act, st.last_command[i]) >= 0:
@@ -147,7 +162,7 @@ def _read(k, i, times, addr, dims, lay, imu, rec, rpy_true):
         noise = imu.noise[i, imu.drawn[i]]
         imu_sample_kernel(rpy_true, imu.bias[i], noise, imu.std[i], imu.res[i], imu.steps[i], imu.reading[i])
         imu.drawn[i] += 1
-    rec.imu_rpy[i, k] = imu.reading[i]
+    _put1(rec.imu_rpy[i, k], imu.reading[i])
     return imu.reading[i, 2]
 
 
