@@ -23,7 +23,8 @@ def _run_in_a_temporary_directory(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
 
 
-# The environment coverage's subprocess patch (pyproject's [tool.coverage.run] patch) passes to a child.
+# The environment that makes a child start coverage (its subprocess patch, off in pyproject since
+# the children run untraced; or COVERAGE_PROCESS_START set by hand): a wall-clock test drops it.
 COVERAGE_CHILD_ENV = ("COVERAGE_PROCESS_CONFIG", "COVERAGE_PROCESS_START", "COVERAGE_CORE")
 
 
