@@ -5,7 +5,7 @@ Decisions per second of 4 robots (0.1 s decisions, random actions but for the fr
 stepped by :class:`hexcpg.envs.HexapodVectorEnv` on a pool of one thread per core (``threads=``), against
 Gymnasium's own two ways over the same robots in the same round: ``SyncVectorEnv`` (the robots
 in turn, one core) and ``AsyncVectorEnv`` (a process per robot). Medians of 3 rounds with their
-range; the cores allowed and the load average are recorded.
+range; the cores and the load are the section's provenance (benchmarks/provenance.py).
 """
 
 from __future__ import annotations
@@ -23,15 +23,19 @@ STEPS = 100
 MODES = ("threads", "sync", "async")
 
 
+def _pool_threads() -> int:
+    """A thread per core this process may use."""
+    return len(os.sched_getaffinity(0))
+
+
 def _decisions_per_s(mode: str, steps: int) -> float:
     import gymnasium as gym
 
     import hexcpg.envs  # noqa: F401 - registers hexcpg/Hexapod-v0
     from hexcpg.envs import ENV_ID
-    from hexcpg.envs.vector import cores
 
     if mode == "threads":
-        kind, extra = "vector_entry_point", {"threads": cores()}
+        kind, extra = "vector_entry_point", {"threads": _pool_threads()}
     else:
         kind, extra = mode, {}
     envs = gym.make_vec(ENV_ID, num_envs=N_ENVS, vectorization_mode=kind, episode_s=60.0, **extra)
@@ -49,7 +53,6 @@ def _decisions_per_s(mode: str, steps: int) -> float:
 
 
 def run(quick: bool) -> dict:
-    load_before = os.getloadavg()
     steps = 10 if quick else STEPS
     rounds = [{m: _decisions_per_s(m, steps) for m in MODES} for _ in range(ROUNDS)]
     out: dict[str, object] = {}
@@ -64,9 +67,7 @@ def run(quick: bool) -> dict:
     out.update(
         n_envs=N_ENVS,
         steps=steps,
-        cores_allowed=len(os.sched_getaffinity(0)),
-        load_before=list(load_before),
-        load_after=list(os.getloadavg()),
+        pool_threads=_pool_threads(),
     )
     return out
 
@@ -79,7 +80,7 @@ def rows(r: dict) -> list[tuple[str, str, str, str, str]]:
     what = (
         f"{r['n_envs']} robots of `hexcpg/Hexapod-v0` (0.1 s decisions, {r['steps']} random actions, the "
         "frequency held), "
-        f"{r['cores_allowed']} cores, median of {ROUNDS} rounds"
+        f"{r['pool_threads']} threads, median of {ROUNDS} rounds"
     )
     return [
         (
@@ -102,11 +103,10 @@ def rows(r: dict) -> list[tuple[str, str, str, str, str]]:
 
 
 def notes(r: dict) -> str:
-    lb, la = r["load_before"], r["load_after"]
     return (
-        f"The vector env rows were measured with {r['cores_allowed']} core(s) allowed, load average {lb[0]:.1f} "
-        f"before and {la[0]:.1f} after. HexapodVectorEnv's robots walk as single envs with the same seeds, "
-        "bit for bit (`tests/test_env_vector.py`). A thread per core can overlap one robot's physics "
-        "(MuJoCo releases the GIL) only with another's Python, which holds it: an env's tick is about two "
-        "thirds Python, so the threads gain little or lose to their switching."
+        "HexapodVectorEnv's robots walk as single envs with the same seeds, bit for bit "
+        "(`tests/test_env_vector.py`). A thread per core can overlap one robot's physics (MuJoCo releases "
+        "the GIL) only with another's Python, which holds it: an env's tick is about two thirds Python, so "
+        "the threads gain little or lose to their switching. The cores and the load are the section's "
+        "provenance, above."
     )

@@ -15,7 +15,6 @@ robots in turn (``python benchmarks/run.py --only vector_env``). Hence the defau
 
 from __future__ import annotations
 
-import os
 from collections.abc import Sequence
 from concurrent.futures import Future, ThreadPoolExecutor
 from typing import Any
@@ -27,11 +26,6 @@ from gymnasium.vector.utils import iterate
 
 from ..errors import ParameterError
 from .hexapod import HexapodEnv
-
-
-def cores() -> int:
-    """The cores this process may use."""
-    return len(os.sched_getaffinity(0))
 
 
 class _Prefetched(gym.Wrapper[np.ndarray, np.ndarray, np.ndarray, np.ndarray]):
@@ -105,4 +99,4 @@ class HexapodVectorEnv(gym.vector.SyncVectorEnv):
         super().close_extras(**kwargs)
 
 
-__all__ = ["HexapodVectorEnv", "cores"]
+__all__ = ["HexapodVectorEnv"]

@@ -48,7 +48,6 @@ COLLISION_TRIES = 3  # a corrupt reply this many times in a row: two servos at o
 # A resync's fence reads 5..20 bytes at address 0, the next length each time: no register is longer
 # than 4 bytes, and an earlier fence's late reply has another length than the one awaited.
 FENCE_BYTES = range(5, 21)
-DETAIL_READS = 7  # the registers read of each servo found (for the bound)
 VOLTAGE_REGISTERS = ("present_voltage", "present_input_voltage")
 
 
@@ -91,17 +90,6 @@ class ScanPlan:
             for b in self.bauds[p]:
                 ms += self.broadcast_timeout_ms(b) if p == 2.0 else len(self.ids) * self.reply_timeout_ms(b, 6)
         return ms / 1e3
-
-    def per_servo_s(self, baud: int) -> float:
-        """s, the most that reading one servo's details costs (each read tried COLLISION_TRIES
-        times, each failed try followed by a fence: :meth:`ScanPort.resync`)."""
-        fence_bytes = 11 + FENCE_BYTES[-1]
-        return (
-            DETAIL_READS
-            * COLLISION_TRIES
-            * (self.reply_timeout_ms(baud, 16) + self.reply_timeout_ms(baud, fence_bytes))
-            / 1e3
-        )
 
 
 @dataclass(frozen=True)

@@ -112,9 +112,13 @@ class MujocoPlant:
         for _ in range(int(round(settle_s / TIMESTEP_S))):
             self.backend.step()
 
+    def _angle(self, i: int, j: int, ticks: int) -> float:
+        """Joint (i, j)'s angle, rad, at its servo's ``ticks`` (the true horn and direction)."""
+        return float(ax12a.ticks_to_rad(int(ticks), self.robot.servo_zero[i, j], self.robot.servo_direction[i, j]))
+
     def set_goal(self, servo_id: int, ticks: int, speed_raw: int = 0) -> None:
         i, j = self._where[int(servo_id)]
-        q = float(ax12a.ticks_to_rad(int(ticks), self.robot.servo_zero[i, j], self.robot.servo_direction[i, j]))
+        q = self._angle(i, j, ticks)
         self._goal[i, j] = min(self.robot.upper[j], max(self.robot.lower[j], q))
         speed = int(speed_raw) & (ax12a.AX12A_DIRECTION_BIT - 1)
         self._rate[i, j] = np.inf if speed == 0 else speed * ax12a.AX12A_SPEED_UNIT_RAD_S
@@ -137,7 +141,7 @@ class MujocoPlant:
         until its torque comes on (ParameterError outside the joint's range, which a hand
         cannot pass either)."""
         i, j = self._where[int(servo_id)]
-        q = float(ax12a.ticks_to_rad(int(ticks), self.robot.servo_zero[i, j], self.robot.servo_direction[i, j]))
+        q = self._angle(i, j, ticks)
         lo, hi = self.robot.lower[j], self.robot.upper[j]
         if not lo - 1e-9 <= q <= hi + 1e-9:
             raise ParameterError(f"ticks[{servo_id}]", ticks, f"a pose in the joint's range {lo:.3f}..{hi:.3f} rad")
