@@ -354,19 +354,19 @@ class ScanPort:
         reg = next((r for r in model.registers if r.name == name), None)
         if reg is None:
             return None, 0
-        if sid in self.unsynced and self.resync(protocol, sid) == self.sdk.COMM_RX_TIMEOUT:
+        # a servo still owing replies from an earlier read is fenced first, as patiently as a read
+        if sid in self.unsynced and all(
+            self.resync(protocol, sid) != self.sdk.COMM_SUCCESS for _ in range(COLLISION_TRIES)
+        ):
             return None, 0
         corrupt = False
-        for _ in range(COLLISION_TRIES):
+        for _ in range(COLLISION_TRIES):  # within one read, only this register's late replies can be owed
             self.port.clearPort()  # a late status of an earlier request must not answer this one
             data, result, error = self._read_once(protocol, sid, reg.address, reg.size)
             if data is not None:
                 return int.from_bytes(bytes(data), "little"), error
             corrupt = corrupt or result == self.sdk.COMM_RX_CORRUPT
-            fence = self.resync(protocol, sid)
-            corrupt = corrupt or fence == self.sdk.COMM_RX_CORRUPT
-            if result == fence == self.sdk.COMM_RX_TIMEOUT:
-                break  # silent to both: a status return level of 0, or no servo
+            corrupt = corrupt or self.resync(protocol, sid) == self.sdk.COMM_RX_CORRUPT
         if corrupt:  # garbled and never once clean: two servos answering together
             raise self.collision(protocol, sid)
         return None, 0
