@@ -5,7 +5,14 @@ import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from hexcpg.kinematics.dh import foot_position_leg, leg_jacobian_leg, thesis_eq_2_7_to_2_9
+from hexcpg.kinematics.dh import (
+    chain_origins,
+    foot_position_leg,
+    leg_frames,
+    leg_jacobian_leg,
+    thesis_dh_rows,
+    thesis_eq_2_7_to_2_9,
+)
 
 angles = st.lists(st.floats(-np.pi, np.pi, allow_nan=False), min_size=4, max_size=4).map(np.array)
 
@@ -45,3 +52,17 @@ def test_table_5_4_with_theta2_sign_corrected_matches_x_and_is_7_7_mm_off_in_z()
     # x exactly as printed, z 7.7 mm lower than the printed -0.188 (thesis-notes K3).
     p = foot_position_leg(np.array([0.0, np.pi / 2, 0.0, 0.0]))
     np.testing.assert_allclose(p, [0.129, 0.0, -0.1957], atol=1e-12)
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.integers(3, 4), st.integers(0, 2**32 - 1))
+def test_every_legs_frame_origins_at_once_are_each_legs_matrix_product(n, seed):
+    # the dashboard draws every joint of six legs a frame (chain_origins); each leg's own chain of
+    # 4x4 products (leg_frames) is the reference, to round-off on 0.1 m links
+    q = np.random.default_rng(seed).uniform(-np.pi, np.pi, (6, n))
+    rows = thesis_dh_rows()[:n]
+    got = chain_origins(q, rows)
+    assert got.shape == (6, n + 1, 3)
+    for leg in range(6):
+        ref = np.array([f[:3, 3] for f in leg_frames(q[leg], rows)])
+        np.testing.assert_allclose(got[leg], ref, atol=1e-14)

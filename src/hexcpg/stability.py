@@ -35,6 +35,7 @@ outside the edge, it is ~0. That is the definition, not a fault of this code.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Iterable
 from dataclasses import dataclass
 
@@ -115,37 +116,39 @@ class StabilityTrace:
         }
 
 
-def _cross(o: np.ndarray, a: np.ndarray, b: np.ndarray) -> float:
+Point = tuple[float, float]
+
+
+def _cross(o: Point, a: Point, b: Point) -> float:
     """z of (a - o) x (b - o): > 0 when o -> a -> b turns left (counter-clockwise)."""
-    return float((a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0]))
+    return (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
 
 
-def _segment_distances(c: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """(m,) m, distance from ``c`` ((2,) or (m, 2)) to each segment ``a[i] -> b[i]`` ((m, 2)).
-
-    A zero-length segment is its end point.
-    """
-    d = b - a
-    dd = np.einsum("ij,ij->i", d, d)
-    t = np.divide(np.einsum("ij,ij->i", c - a, d), dd, out=np.zeros(len(a)), where=dd > 0)
-    return np.hypot(*(c - a - np.clip(t, 0.0, 1.0)[:, None] * d).T)
+def _segment_distance(c: Point, a: Point, b: Point) -> float:
+    """m, distance from ``c`` to the segment ``a -> b`` (a zero-length segment is its end point)."""
+    dx, dy = b[0] - a[0], b[1] - a[1]
+    dd = dx * dx + dy * dy
+    t = min(max(((c[0] - a[0]) * dx + (c[1] - a[1]) * dy) / dd, 0.0), 1.0) if dd > 0 else 0.0
+    return math.hypot(c[0] - a[0] - t * dx, c[1] - a[1] - t * dy)
 
 
-def _hull(points: np.ndarray) -> np.ndarray:
-    """(m, 2) CCW convex hull of (k, 2) points by Andrew's monotone chain.
+def _hull_points(points: Iterable[Point]) -> list[Point]:
+    """The CCW convex hull of ``points`` by Andrew's monotone chain, in plain floats (a stance
+    has a handful of feet: numpy's per-call cost was ~1 ms a tick of a 100 Hz loop's observers).
 
     The chain drops exactly collinear points; then, while any vertex lies within
     :data:`GEOMETRY_TOL_M` of the segment between its neighbours, the closest one is
     dropped, so nearly collinear feet give a 2-vertex segment. (Measuring to the
     segment, not its line, keeps the end points of a near-vertical line of feet, which
-    the x-sorted chain does not meet in order along the line.)
+    the x-sorted chain does not meet in order along the line.) The first vertex is the
+    lowest-x (then lowest-y) one.
     """
-    pts = np.unique(points, axis=0)  # sorted by x, then y: the order the chain needs
+    pts = sorted(set(points))  # sorted by x, then y: the order the chain needs
     if len(pts) <= 2:
         return pts
 
-    def chain(seq: Iterable[np.ndarray]) -> list[np.ndarray]:
-        out: list[np.ndarray] = []
+    def chain(seq: Iterable[Point]) -> list[Point]:
+        out: list[Point] = []
         for p in seq:
             while len(out) >= 2 and _cross(out[-2], out[-1], p) <= 0.0:
                 out.pop()
@@ -154,14 +157,23 @@ def _hull(points: np.ndarray) -> np.ndarray:
 
     hull = chain(pts)[:-1] + chain(pts[::-1])[:-1]
     while len(hull) >= 3:
-        h = np.array(hull)
-        gap = _segment_distances(h, np.roll(h, 1, axis=0), np.roll(h, -1, axis=0))
-        i = int(np.argmin(gap))
-        if gap[i] > GEOMETRY_TOL_M:
+        m = len(hull)
+        gaps = [_segment_distance(hull[i], hull[i - 1], hull[(i + 1) % m]) for i in range(m)]
+        i = min(range(m), key=gaps.__getitem__)
+        if gaps[i] > GEOMETRY_TOL_M:
             break
         hull.pop(i)
-    first = min(range(len(hull)), key=lambda i: (hull[i][0], hull[i][1]))
-    return np.array(hull[first:] + hull[:first])
+    first = min(range(len(hull)), key=hull.__getitem__)
+    return hull[first:] + hull[:first]
+
+
+def _as_points(xy: np.ndarray) -> list[Point]:
+    return [(float(x), float(y)) for x, y in xy.tolist()]
+
+
+def _hull(points: np.ndarray) -> np.ndarray:
+    """(m, 2) :func:`_hull_points` of (k, 2) points."""
+    return np.array(_hull_points(_as_points(points)), dtype=float).reshape(-1, 2)
 
 
 def _check_feet_contact(
@@ -221,13 +233,14 @@ def support_polygon(feet_xy: np.ndarray, contact: np.ndarray) -> np.ndarray:
     return _hull(feet[down])
 
 
-def _distance_to_boundary(c: np.ndarray, hull: np.ndarray) -> float:
+def _distance_to_boundary(c: Point, hull: list[Point]) -> float:
     """m, Euclidean distance from point ``c`` to the closed polyline through ``hull``.
 
     One vertex is a point and two a segment (each edge has zero length or is traversed
     twice), so this is also the distance to a degenerate support set.
     """
-    return float(np.min(_segment_distances(c, hull, np.roll(hull, -1, axis=0))))
+    m = len(hull)
+    return min(_segment_distance(c, hull[i], hull[(i + 1) % m]) for i in range(m))
 
 
 def _margins(feet: np.ndarray, down: np.ndarray, c: np.ndarray, u: np.ndarray) -> Margins:
@@ -235,19 +248,24 @@ def _margins(feet: np.ndarray, down: np.ndarray, c: np.ndarray, u: np.ndarray) -
     n_support = int(np.count_nonzero(down))
     if n_support == 0:
         return Margins(NO_SUPPORT_MARGIN_M, NO_SUPPORT_MARGIN_M, NO_SUPPORT_MARGIN_M, 0)
-    hull = _hull(feet[down])
-    if len(hull) >= 3:
-        edge = np.roll(hull, -1, axis=0) - hull
-        normal = np.stack([edge[:, 1], -edge[:, 0]], axis=1) / np.hypot(*edge.T)[:, None]  # outward (CCW)
-        slack = np.einsum("ij,ij->i", normal, hull - c)  # m, COG's distance inside each edge line
-        if np.min(slack) > GEOMETRY_TOL_M:
+    hull = _hull_points(_as_points(feet[down]))
+    (cx, cy), (ux, uy) = (float(c[0]), float(c[1])), (float(u[0]), float(u[1]))
+    m = len(hull)
+    if m >= 3:
+        slack, along = [], []  # per edge: the COG's distance inside its line, the heading along its outward normal
+        for i in range(m):
+            (x0, y0), (x1, y1) = hull[i], hull[(i + 1) % m]
+            length = math.hypot(x1 - x0, y1 - y0)
+            nx, ny = (y1 - y0) / length, -(x1 - x0) / length  # outward (CCW)
+            slack.append(nx * (x0 - cx) + ny * (y0 - cy))
+            along.append(nx * ux + ny * uy)
+        if min(slack) > GEOMETRY_TOL_M:
             # The line c + t u leaves the half-plane of edge i at t = slack_i / (n_i . u)
             # when n_i . u > 0 (ahead) and at t = -slack_i / (n_i . u) when < 0 (behind).
-            along = normal @ u
-            front = float(np.min(slack[along > 0] / along[along > 0]))
-            rear = float(np.min(slack[along < 0] / -along[along < 0]))
+            front = min(s / a for s, a in zip(slack, along) if a > 0)
+            rear = min(s / -a for s, a in zip(slack, along) if a < 0)
             return Margins(front, rear, min(front, rear), n_support)
-    dist = _distance_to_boundary(c, hull)
+    dist = _distance_to_boundary((cx, cy), hull)
     neg = -dist if dist > GEOMETRY_TOL_M else 0.0
     return Margins(neg, neg, neg, n_support)
 

@@ -46,6 +46,29 @@ def leg_frames(q: np.ndarray, rows: Sequence[tuple[float, float, float]] | None 
     return frames
 
 
+def chain_origins(q: np.ndarray, rows: Sequence[tuple[float, float, float]]) -> np.ndarray:
+    """(L, n + 1, 3) m: the origins of frames 0..n in frame 0 of L legs at once, joint angles
+    ``q`` (L, n) (:func:`leg_frames`' chain, vectorised over the legs: one of the dashboard's
+    frames draws every leg's joints, which leg by leg cost ~0.5 ms)."""
+    q = np.asarray(q, dtype=float)
+    n_legs, n = q.shape
+    d, a, alpha = (np.array(col, dtype=float) for col in zip(*rows[:n]))
+    c, s, ca, sa = np.cos(q), np.sin(q), np.cos(alpha), np.sin(alpha)
+    step = np.empty((n_legs, n, 3, 3))  # Rz(theta) Rx(alpha) of each joint
+    step[..., 0, 0], step[..., 0, 1], step[..., 0, 2] = c, -s * ca, s * sa
+    step[..., 1, 0], step[..., 1, 1], step[..., 1, 2] = s, c * ca, -c * sa
+    step[..., 2, 0], step[..., 2, 1], step[..., 2, 2] = 0.0, sa, ca
+    shift = np.empty((n_legs, n, 3, 1))  # Tz(d) Tx(a), in the frame before the joint
+    shift[..., 0, 0], shift[..., 1, 0], shift[..., 2, 0] = a * c, a * s, d
+    out = np.zeros((n_legs, n + 1, 3))
+    rot = step[:, 0]
+    out[:, 1] = shift[:, 0, :, 0]
+    for j in range(1, n):
+        out[:, j + 1] = out[:, j] + (rot @ shift[:, j])[..., 0]
+        rot = rot @ step[:, j]
+    return out
+
+
 def foot_position_leg(q: np.ndarray, rows: Sequence[tuple[float, float, float]] | None = None) -> np.ndarray:
     """(3,) m, the foot in frame 0 (eq. 2.6: the last column of eq. 2.5)."""
     return leg_frames(q, rows)[-1][:3, 3]

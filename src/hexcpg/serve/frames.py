@@ -23,20 +23,15 @@ from typing import Any
 import numpy as np
 
 from ..kinematics.body import dh_rows
-from ..kinematics.dh import leg_frames
-from ..legs import N_LEGS
+from ..kinematics.dh import chain_origins
 from ..robot import Robot
 from ..stability import support_polygon
 
 
 def leg_points_body(robot: Robot, q: np.ndarray) -> np.ndarray:
     """(6, n + 1, 3) m: each leg's frame-0 origin (its mount) and frames 1..n origins, body frame."""
-    rows = dh_rows(robot)
-    out = np.empty((N_LEGS, robot.n_joints + 1, 3))
-    for i in range(N_LEGS):
-        origins = np.array([f[:3, 3] for f in leg_frames(q[i], rows)])  # (n + 1, 3) in frame 0
-        out[i] = origins @ robot.mount_rot[i].T + robot.mount_xyz[i]
-    return out
+    origins = chain_origins(np.asarray(q, dtype=float)[:, : robot.n_joints], dh_rows(robot))  # frame 0 of each leg
+    return np.einsum("lij,lkj->lki", robot.mount_rot, origins) + robot.mount_xyz[:, None, :]
 
 
 def _num(v: float, digits: int = 5) -> float | None:

@@ -97,6 +97,7 @@ class Hub:
         self._next_send = -math.inf
         self._window = max(2, int(round(period_s * control_hz)))
         self._down: deque[np.ndarray] = deque(maxlen=self._window)
+        self._down_sum = np.zeros(N_LEGS)  # the sum of the window's downs: duty factors without a pass over it
         self._commands: deque[Command] = deque()
         self._senders: dict[int, tuple[Command, int]] = {}  # id(command) -> (command, its page)
         self._lock = threading.Lock()
@@ -186,7 +187,10 @@ class Hub:
         self.ticks += 1
         stamp = time.perf_counter()
         down = self._down_now(obs, action)
+        if len(self._down) == self._window:
+            self._down_sum -= self._down[0]
         self._down.append(down)
+        self._down_sum += down
         margin = tick_margin(action)
         if math.isfinite(margin):
             self.margin_min_m = min(self.margin_min_m, margin)
@@ -216,7 +220,7 @@ class Hub:
 
     def live_figures(self) -> dict[str, object]:
         """Summary figures so far: duty factors over the last CPG cycle, margin min, peak load."""
-        duty = np.mean(np.array(self._down), axis=0) if self._down else np.full(N_LEGS, math.nan)
+        duty = self._down_sum / len(self._down) if self._down else np.full(N_LEGS, math.nan)
         return {
             "ticks": self.ticks,
             "duty": {leg: round(float(d), 4) for leg, d in zip(LEG_NAMES, duty)},
