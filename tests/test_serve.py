@@ -471,9 +471,9 @@ def test_a_burst_of_100_live_changes_over_the_websocket_never_holds_a_tick_up(dr
     # issue 23 item 3: {"period": 100} then {"period": 300} on the dashboard gave a 5.2 s tick and
     # +720 MB; a new gait or period now builds its walker between ticks
     import gc
+    import sys
     import threading
-
-    import websockets.sync.client as wsc
+    from pathlib import Path
 
     url = dry_server.url.replace("http", "ws") + "ws"
     session = dry_server.session
@@ -492,20 +492,25 @@ def test_a_burst_of_100_live_changes_over_the_websocket_never_holds_a_tick_up(dr
     gc.callbacks.append(timed)
     tracer = threading.gettrace()  # coverage's, in CI: the walk's thread would run its tracer's time
     threading.settrace(None)  # type: ignore[arg-type]
-    with wsc.connect(url) as ws, beating(ws):
-        _recv_until(ws, "hello")
-        ws.send(json.dumps({"walk": True}))
-        _recv_until(ws, "status")
+    # the page in its own process, as a browser is: in this one, its threads (the sender, the
+    # WebSocket's reader, the heartbeat) took the interpreter from the walk's thread, and a tick
+    # then measured the test (16-21 ms of a tick's wall time, 3 in 10 runs on 2 cores)
+    burst = _burst_messages()
+    client = subprocess.Popen(
+        [sys.executable, str(Path(__file__).with_name("ws_burst_client.py")), url, json.dumps(burst)],
+        stdout=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        _wait(lambda: session.walking)
         threading.settrace(tracer)  # type: ignore[arg-type]
         rss0 = _rss_mb()
-        burst = _burst_messages()
-        for m in burst:  # as fast as a slider drags (500 a second), within the hub's 32 a tick
-            ws.send(json.dumps(m))
-            time.sleep(0.002)
-        answers = [_reply(ws, 2000) for _ in burst]
-        ws.send(json.dumps({"stop": True}))
-        _wait(lambda: not session.walking)
-        grown_mb = _rss_mb() - rss0
+        out, _ = client.communicate(timeout=60)
+    finally:
+        client.kill()
+    answers = json.loads(out)
+    _wait(lambda: not session.walking)
+    grown_mb = _rss_mb() - rss0
     walk = session.walks[-1]
     r = walk.run
     assert [a["type"] for a in answers] == ["ack"] * 100, [a for a in answers if a["type"] != "ack"][:3]
@@ -513,7 +518,9 @@ def test_a_burst_of_100_live_changes_over_the_websocket_never_holds_a_tick_up(dr
     # no tick's work and no gap between two ticks' starts over 3 x dt (10 ms at 100 Hz), wall clock:
     # the bug held a tick 5.2 s and a walker's build takes 100-700 ms, so 30 ms fails any build in a
     # tick; a CI run on the shared 2-core machine measured a 17 ms tick of work and a 20.7 ms gap
-    # (no GC pass over 0.33 ms), which 2 x dt failed
+    # (no GC pass over 0.33 ms), which 2 x dt failed, and later 20.5 and 39 ms with the page in
+    # this process; with the page in its own process, a dashboard frame 4x cheaper and a walker's
+    # slice 2.5 -> 0.85 ms, 3.7-7.2 ms and 10-14 ms here (4 runs, 2 cores)
     worst = (float(np.max(r.tick_ms)), r.interval_ms_max)
     gc.callbacks.remove(timed)
     gc.unfreeze()

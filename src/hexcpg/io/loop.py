@@ -98,7 +98,7 @@ class CommandSource(Protocol):
 
 
 # On a backend paced to the wall clock, walkers are built between ticks until this share of
-# the period has passed since the tick began (a slice lasts ~1.3 ms: walker.BUILD_SLICE_STEPS),
+# the period has passed since the tick began (a slice lasts ~1 ms: walker.BUILD_SLICE_STEPS),
 # leaving the rest for the pacer's wake-up.
 BUILD_SHARE = 0.6
 

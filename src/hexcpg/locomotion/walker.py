@@ -56,10 +56,12 @@ DEFAULT_CONTROL_HZ = 100.0
 DEFAULT_LIFT_GAIN_M = 0.03
 # The mapping starts from the settled CPG (thesis 4.2); cycles simulated before it starts.
 WARMUP_CYCLES = 15
-# A walker is built in slices of this many CPG steps (~1.3 ms at 0.62 us a step and ~0.1 ms a
-# call, 2 cores, 2026-12-23), so that a live change can build its walker between ticks
-# (:meth:`~hexcpg.locomotion.controller.Controller.work`) without holding a tick up.
-BUILD_SLICE_STEPS = 2000
+# A walker is built in slices of this many CPG steps, so that a live change can build its walker
+# between ticks (:meth:`~hexcpg.locomotion.controller.Controller.work`) without holding a tick
+# up. 2000 steps took 2.5 ms a slice (median; 8.3 ms the longest of 601) on the 2-core machine
+# on 2026-12-24, where a loop leaves them 6 ms of a 10 ms tick; 1000 took 0.85 ms (3.0 ms the
+# longest of 1179), the same builds in no more time in all (five walkers, 1.1 s).
+BUILD_SLICE_STEPS = 1000
 # The warm-up's period is measured on its last third (>= 14 cycles of the 43 that a 2 s cycle's run
 # holds): the same figures as the whole run's (the last 6 crossings decide them), with a third of
 # the memory and time; any doubt (a runaway before it, too few crossings in it) measures it all.
