@@ -54,6 +54,26 @@ def _wall_clock_processes_untraced(request, monkeypatch):
         gc.unfreeze()
 
 
+@pytest.fixture(autouse=True)
+def _no_page_outlives_its_test(request):
+    """Every page a test opened in a browser fixture (a Playwright ``BrowserContext``, or a
+    ``Browser``'s contexts) is closed when the test ends, passed or failed. A failed test's page
+    went on drawing the 3D view in software on the module's browser, and the next tests of the
+    2-core machine timed it (CI, 2026-12-24: a walk that made no progress in 13.9 s)."""
+    yield
+    for value in list(request.node.funcargs.values()):
+        contexts = getattr(value, "contexts", None)
+        for ctx in contexts if isinstance(contexts, list) else [value]:
+            pages = getattr(ctx, "pages", None)
+            if not isinstance(pages, list):
+                continue
+            for page in pages:
+                try:
+                    page.close()
+                except Exception as exc:  # a browser already gone: nothing left to draw
+                    warnings.warn(f"{request.node.nodeid}: a page did not close: {exc}", stacklevel=1)
+
+
 def pytest_collection_modifyitems(config, items):
     """Every ``wallclock`` test runs untraced in its own process as well (pytest-cov's
     ``no_cover``: coverage paused for the test, its threads included). An in-process emulator or

@@ -43,11 +43,34 @@ def busy_processes(n: int = 8) -> str:
     return f"load {os.getloadavg()}; " + " | ".join(lines)
 
 
+# The browser's niceness: the robot's side (the server's loop, the emulator) wins the CPU from it.
+# A user's browser is on a laptop or tablet beside the robot, or it is on the robot's computer and
+# the loop runs first. Chromium run as root (as CI runs) raises its own browser and GPU processes
+# to niceness -8 (its "display critical" threads), above the server and the emulator: on the
+# 2-core test machine the server saw a dead-man's release 21 ms after it and the servos got the
+# stand 182 ms after it (CI, 2026-12-24; 34-67 ms quiet). So it starts at this niceness, without
+# the capability to lower it (CAP_SYS_NICE dropped by util-linux's setpriv).
+BROWSER_NICENESS = 10
+
+
 def chromium_path() -> str:
+    """The system Chromium, started through a wrapper at :data:`BROWSER_NICENESS`, unable to raise
+    its priority (in a temporary directory: ``exec`` keeps the process, so the pipes Playwright
+    talks to it on)."""
+    import atexit
+    import tempfile
+
     path = os.environ.get("HEXCPG_CHROMIUM") or shutil.which("chromium") or "/usr/bin/chromium"
     if not Path(path).exists():
         raise RuntimeError("the browser tests need the system Chromium: apt-get install -y chromium")
-    return path
+    folder = tempfile.mkdtemp(prefix="hexcpg-chromium-")
+    atexit.register(shutil.rmtree, folder, True)
+    wrapper = Path(folder) / "chromium"
+    setpriv = shutil.which("setpriv")
+    no_boost = f"{setpriv} --bounding-set -sys_nice --inh-caps -sys_nice " if os.geteuid() == 0 and setpriv else ""
+    wrapper.write_text(f'#!/bin/sh\nexec {no_boost}nice -n {BROWSER_NICENESS} "{path}" "$@"\n')
+    wrapper.chmod(0o755)
+    return str(wrapper)
 
 
 def shown_pixels(page, selector: str = "#robot"):

@@ -138,8 +138,12 @@ def test_malformed_messages_get_an_error_and_the_walk_goes_on(dry_server):
         assert dry_server.session.walking and dry_server.session.hub.stop_event is None
         ws.send(json.dumps({"walk": True}))
         assert "already running" in _recv_until(ws, "error")["message"]
+        sent_after = _recv_until(ws, "tick")["t"]
         ws.send(json.dumps({"gait": "wave"}))
-        assert _recv_until(ws, "ack")["command"] == {"gait": "wave"}
+        ack = _recv_until(ws, "ack")
+        assert ack["command"] == {"gait": "wave"}
+        # the controller's time of the tick before it took the command: after the frame before it was sent
+        assert ack["t"] >= sent_after, (ack, sent_after)
     # the connection closed: the walk stops at the stand
     deadline = time.monotonic() + 10
     while dry_server.session.walking and time.monotonic() < deadline:

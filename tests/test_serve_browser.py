@@ -110,11 +110,17 @@ def test_sim_page_draws_the_robot_and_the_wave_button_changes_the_gait(browser_c
         # two tripod cycles, then the duty factors of MuJoCo's true contacts over the last cycle
         _wait_sim_time(page, 2 * tripod.period_s)
         before = np.mean(list(_last(page)["live"]["duty"].values()))
-        t_click = _last(page)["t"]
+        t_click, acks = _last(page)["t"], page.evaluate("window.hexcpg.acks")
         page.click("#gait-wave")
         page.wait_for_function("() => window.hexcpg.last.gait === 'wave'", timeout=int(1e3 * (2 * tripod.period_s + 5)))
         t_wave = _last(page)["t"]
-        assert t_wave - t_click <= tripod.period_s + 0.05  # within one cycle (one frame = 20 ms of slack)
+        page.wait_for_function(f"() => window.hexcpg.acks > {acks}", timeout=5_000)
+        ack = page.evaluate("window.hexcpg.lastAck")
+        assert ack["command"] == {"gait": "wave"}, ack
+        # the gait changes within one cycle of the controller's taking the command (one frame = 20 ms
+        # of slack), on the controller's clock: the click's way to the server is the host's, which
+        # a CI run on the loaded 2-core machine took 0.2 s over (from the page's last frame, 2.26 s)
+        assert t_wave - ack["t"] <= tripod.period_s + 0.05, (t_wave - ack["t"], ack["t"] - t_click)
         after_frame = _wait_sim_time(page, 2 * wave.period_s)
         after = np.mean(list(after_frame["live"]["duty"].values()))
         # the simulation follows: its feet stay down for about wave's designed share of the cycle

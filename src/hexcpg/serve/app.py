@@ -10,7 +10,8 @@ A browser sends:
   keys of :data:`hexcpg.locomotion.config.COMMAND_KEYS`), checked by
   :meth:`~hexcpg.locomotion.config.Command.from_json_obj` as every command source is; the
   controller takes it at the loop's next tick, and only then is it answered: ``ack`` if it
-  was applied, ``error`` if it was refused;
+  was applied (with ``t``, the controller's time at the tick before it was taken), ``error``
+  if it was refused;
 * ``{"walk": true}``: start a walk (the robot stands until then);
 * ``{"control": true}``: take control of the walk (the page that had it is told);
 * ``{"seek": T}``: the replayed frame at T s;

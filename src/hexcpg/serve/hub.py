@@ -105,6 +105,7 @@ class Hub:
         self.refused_at_server = 0  # messages refused before they became commands (server thread)
         self.stop_event: StopEvent | None = None
         self.ticks = 0
+        self.t_s = math.nan  # s, the controller's time at the last tick observed
         self.margin_min_m = math.inf
         self.load_max_nm = 0.0
 
@@ -152,10 +153,12 @@ class Hub:
         return None if entry is None else entry[1]
 
     def applied(self, cmd: Command) -> None:
-        """The controller took ``cmd`` (the loop says so): its page gets an ``ack``."""
+        """The controller took ``cmd`` (the loop says so): its page gets an ``ack``, with ``t``, the
+        controller's time (s) at the last tick before it took it (null before the first tick)."""
         page = self._sender(cmd)
         if page is not None and self.answer is not None:
-            self.answer(page, json.dumps({"type": "ack", "command": cmd.to_json_obj()}))
+            t = round(self.t_s, 6) if math.isfinite(self.t_s) else None
+            self.answer(page, json.dumps({"type": "ack", "command": cmd.to_json_obj(), "t": t}))
 
     def refused(self, cmd: Command, error: BaseException) -> None:
         """The controller refused ``cmd`` (the loop says so): its page gets an ``error`` saying why."""
@@ -185,6 +188,7 @@ class Hub:
 
     def on_tick(self, k: int, obs: Observation, action: Action) -> None:
         self.ticks += 1
+        self.t_s = action.t_s
         stamp = time.perf_counter()
         down = self._down_now(obs, action)
         if len(self._down) == self._window:

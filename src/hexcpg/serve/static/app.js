@@ -11,7 +11,7 @@
   const echo = params.get("echo") === "1";
   const token = params.get("token");
   const state = {
-    last: null, frames: 0, hello: null, errors: [], summary: null, hist: [], acks: 0, connected: false,
+    last: null, frames: 0, hello: null, errors: [], summary: null, hist: [], acks: 0, lastAck: null, connected: false,
     control: null, walking: false, notes: [],
   };
   window.hexcpg = state;
@@ -40,7 +40,7 @@
     else if (m.type === "status") { setWalking(m.walking); if (m.failed) message("walk failed: " + m.failed); }
     else if (m.type === "control") onControl(m);
     else if (m.type === "summary") onSummary(m);
-    else if (m.type === "ack") state.acks += 1;
+    else if (m.type === "ack") { state.acks += 1; state.lastAck = m; }
     else if (m.type === "error") message(m.message);
   };
 
