@@ -8,6 +8,7 @@ import subprocess
 import sys
 
 import pytest
+from serve_helpers import busy_processes
 
 from hexcpg.cli import main
 from hexcpg.sim.run import SimConfig, simulate_walk
@@ -113,7 +114,10 @@ def test_the_twin_reports_its_ground_truth_when_it_ends(twin):
     assert emu.returncode == 0 and truth["walked"] and not truth["fell"]
     # the window runs from one cycle after the goals first move to their last change, so it holds
     # the slow return to the stand (~1 s of 9): the mean speed is ~0.9 of the walk's
-    assert 0.6 < truth["speed_mps"] / simulate_walk(SimConfig.of(duration_s=float(WALK_S))).speed_mps < 1.05
+    ratio = truth["speed_mps"] / simulate_walk(SimConfig.of(duration_s=float(WALK_S))).speed_mps
+    # (a failure's reader gets the robot's own summary and the twin's window: a run here walked at
+    # 0.25 of the simulation's speed, 1 of ~10, and said nothing more)
+    assert 0.6 < ratio < 1.05, (ratio, truth, robot.stdout[-1500:], busy_processes())
     assert {
         "speed_mps",
         "speed_ratio",
