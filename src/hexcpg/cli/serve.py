@@ -10,7 +10,6 @@ from pathlib import Path
 
 from ..errors import ParameterError
 from ..hardware.driver import ADAPTER_LATENCY_MS
-from ..io.ros2_bag import LOG_SUFFIXES
 from ..locomotion.config import WalkConfig
 from ..serve import DEFAULT_HTTP_PORT, SERVE_DURATION_S
 from ..serve.replay import MAX_REPLAY_BYTES
@@ -77,6 +76,8 @@ def cmd_serve(args: argparse.Namespace) -> None:
     cfg = config_from_args(args, base=WalkConfig(duration_s=SERVE_DURATION_S))
     if args.duration is None and args.config is None:
         cfg = replace(cfg, duration_s=SERVE_DURATION_S)
+    from ..io.ros2_bag import LOG_SUFFIXES  # the bag's writer pulls in the controller: not at the CLI's import
+
     for log in args.log or []:
         if Path(log).suffix not in LOG_SUFFIXES or not Path(log).resolve().parent.is_dir():
             raise ParameterError("--log", log, "a .csv or .mcap file in an existing folder")

@@ -14,10 +14,17 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..errors import ParameterError, ShapeError, UnknownNameError
-from . import kernels
 from .oscillator import DEFAULT_DT_S, INTEGRATORS, KimuraParams, check_weights, initial_state
 
 PROGRESS_CHUNKS = 20
+
+
+def _kernels():
+    """The compiled kernels (:mod:`.kernels`), imported at their first use: numba's import took
+    1.2-1.5 s of every ``hexcpg`` process's start, the emulator's and the scan's among them."""
+    from . import kernels
+
+    return kernels
 
 
 def _frozen(a: np.ndarray) -> np.ndarray:
@@ -29,7 +36,7 @@ def _frozen(a: np.ndarray) -> np.ndarray:
 def param_rows(params: KimuraParams | Sequence[KimuraParams], n: int) -> np.ndarray:
     """Parameter rows of the kernels, shape (5, n, B) (B = 1 for one set)."""
     plist = [params] if isinstance(params, KimuraParams) else list(params)
-    rows = np.empty((kernels.N_PARAM_ROWS, n, len(plist)))
+    rows = np.empty((_kernels().N_PARAM_ROWS, n, len(plist)))
     for b, p in enumerate(plist):
         rows[:, :, b] = np.array([1.0 / p.tau_eff, 1.0 / p.tau_prime_eff, p.beta, p.u0, p.w_fe])[:, None]
     return rows
@@ -127,7 +134,7 @@ class CPGNetwork:
         f = np.zeros((self.n, 2)) if feed is None else np.asarray(feed, dtype=float)
         if f.shape != (self.n, 2):
             raise ShapeError("feed", f.shape, f"({self.n}, 2)")
-        x_next: np.ndarray = kernels.step_single(x, self._w, self.rows, f, dt, rk4)
+        x_next: np.ndarray = _kernels().step_single(x, self._w, self.rows, f, dt, rk4)
         return x_next
 
 
@@ -171,7 +178,7 @@ def _integrate_in_chunks(
     done = 0
     while done < n_rec * every:
         k = min(chunk, n_rec * every - done)
-        part = kernels.integrate_soa(X, W, P, F, dt, k, rk4, every)
+        part = _kernels().integrate_soa(X, W, P, F, dt, k, rk4, every)
         parts.append(part if not parts else part[1:])
         done += k
         progress(done * dt, n_steps * dt)
@@ -242,7 +249,7 @@ def simulate(
     n_steps = int(round(duration_s / dt))
     every = 1 if record_dt is None else max(1, int(round(record_dt / dt)))
     if progress is None:
-        Y = kernels.integrate_soa(X, W, P, F, float(dt), n_steps, rk4, every)
+        Y = _kernels().integrate_soa(X, W, P, F, float(dt), n_steps, rk4, every)
     else:
         Y = _integrate_in_chunks(X, W, P, F, float(dt), n_steps, rk4, every, progress)
     y = Y.transpose(0, 2, 1)  # (T, B, N)
