@@ -101,7 +101,19 @@ def test_the_twin_reports_its_ground_truth_when_it_ends(twin):
     # (whose full collections, 60-130 ms on CI, stalled a READ past the watchdog's 50 ms and held an
     # in-process walk), and, as every wall-clock test's child (tests/conftest.py), runs untraced
     robot = subprocess.run(
-        [sys.executable, "-m", "hexcpg.cli", "robot", "--port", device, "--imu-port", imu, "--duration", WALK_S],
+        [
+            sys.executable,
+            "-m",
+            "hexcpg.cli",
+            "robot",
+            "--port",
+            device,
+            "--imu-port",
+            imu,
+            "--duration",
+            WALK_S,
+            "--json",
+        ],
         capture_output=True,
         text=True,
         timeout=120,
@@ -113,11 +125,17 @@ def test_the_twin_reports_its_ground_truth_when_it_ends(twin):
     truth = d["truth"]
     assert emu.returncode == 0 and truth["walked"] and not truth["fell"]
     # the window runs from one cycle after the goals first move to their last change, so it holds
-    # the slow return to the stand (~1 s of 9): the mean speed is ~0.9 of the walk's
-    ratio = truth["speed_mps"] / simulate_walk(SimConfig.of(duration_s=float(WALK_S))).speed_mps
-    # (a failure's reader gets the robot's own summary and the twin's window: a run here walked at
-    # 0.25 of the simulation's speed, 1 of ~10, and said nothing more)
-    assert 0.6 < ratio < 1.05, (ratio, truth, robot.stdout[-1500:], busy_processes())
+    # the slow return to the stand (~1 s of 9): the mean speed is ~0.9 of the walk's. On the
+    # controller's clock, as twin-check judges it: a tick late on the wall clock walks the CPG's
+    # cycle slower on the twin's (the robot kept 65-86 Hz of 100 against the twin on the 2-core
+    # machine on 2026-12-24, its ticks waiting on the twin's answers, and walked 0.47-0.59 of the
+    # simulation's speed on the wall clock)
+    run = json.loads(robot.stdout.strip().splitlines()[-1])
+    pace = run["achieved_hz"] / run["rate_hz"]
+    ratio = truth["speed_mps"] / simulate_walk(SimConfig.of(duration_s=float(WALK_S))).speed_mps / pace
+    if not 0.6 < ratio < 1.05:  # pytest shortens a long assertion message: the figures in full
+        print(json.dumps({"ratio": ratio, "pace": pace, "truth": truth, "robot": run}), busy_processes(), sep="\n")
+    assert 0.6 < ratio < 1.05, (ratio, pace)
     assert {
         "speed_mps",
         "speed_ratio",
