@@ -21,7 +21,6 @@ import asyncio
 import gc
 import json
 import math
-import shutil
 import signal
 import statistics
 import subprocess
@@ -57,8 +56,21 @@ def _percentiles(samples_s: list[float]) -> dict:
 def _browser(p):
     """A context of the system's headless Chromium; Playwright's own probes (``wait_for_function``)
     evaluate strings, which the page's Content-Security-Policy may forbid, so they bypass it."""
-    exe = shutil.which("chromium") or "/usr/bin/chromium"
-    return p.chromium.launch(executable_path=exe, headless=True, args=CHROMIUM_ARGS).new_context(bypass_csp=True)
+    browser = p.chromium.launch(executable_path=_chromium(), headless=True, args=CHROMIUM_ARGS)
+    return browser.new_context(bypass_csp=True)
+
+
+def _chromium() -> str:
+    """The system Chromium as the browser tests start it (tests/serve_helpers.py): at a lower
+    priority than the server and the emulator, unable to raise it. Run as root, as on the test
+    machine, Chromium raised its own processes to niceness -8, above them, which no user's
+    browser can (one stop of 4 took 169 ms, the others 25-60)."""
+    from pathlib import Path
+
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
+    from serve_helpers import chromium_path
+
+    return chromium_path()
 
 
 def _dashboard_latency(browser, seconds: float) -> tuple[list[float], float, str]:
