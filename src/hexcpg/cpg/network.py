@@ -10,6 +10,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
+from types import ModuleType
 
 import numpy as np
 
@@ -19,7 +20,7 @@ from .oscillator import DEFAULT_DT_S, INTEGRATORS, KimuraParams, check_weights, 
 PROGRESS_CHUNKS = 20
 
 
-def _kernels():
+def _kernels() -> ModuleType:
     """The compiled kernels (:mod:`.kernels`), imported at their first use: numba's import took
     1.2-1.5 s of every ``hexcpg`` process's start, the emulator's and the scan's among them."""
     from . import kernels
