@@ -211,3 +211,19 @@ def test_the_calibrated_robot_stands_on_the_twin_as_a_perfectly_described_one(tm
     assert check.passed, check
     assert mm(standing, ideal).max() <= FOOT_STAND_MAX_MM, (mm(standing, ideal).round(2), mm(standing, stand).round(2))
     assert mm(standing, stand).max() <= SAG_MAX_MM, mm(standing, stand).round(2)
+
+
+def test_the_hands_socket_listens_before_the_emulator_announces_its_devices(tmp_path):
+    # a client starts as soon as `hexcpg emulate` prints its device path: a calibration that
+    # connected to the hands' socket then found none (the socket was made after the announcement)
+    from hexcpg.emulation import EmulateOptions, serve_emulation
+
+    sock = tmp_path / "hands.sock"
+    seen: list[bool] = []
+
+    def announce(devices: list[str], line: str) -> None:
+        seen.append(sock.is_socket())
+        raise KeyboardInterrupt  # as Ctrl-C: the serving ends
+
+    serve_emulation(EmulateOptions(hands=str(sock), duration_s=5.0), announce)
+    assert seen == [True]

@@ -26,7 +26,7 @@ from .errors import HexcpgError, ParameterError
 
 if TYPE_CHECKING:
     from .hardware.emulator import AX12Emulator
-    from .hardware.scramble import Scramble
+    from .hardware.scramble import HandsChannel, Scramble
     from .robot import Robot
     from .sim.twin import MujocoPlant
 
@@ -164,12 +164,19 @@ def serve_emulation(opts: EmulateOptions, announce: Callable[[list[str], str], N
     # emulator's own realtime mode would catch up only when the next bytes arrive).
     with emulator as emu:
         pacer = BusClockPacer(emu) if plant is not None else None
+        hands = None
         try:  # a stop signal as soon as the device is out (even while announcing it) ends the serving
+            # everything it serves is up before its devices are announced: a client that starts as
+            # the path is printed finds the hands' socket too (a calibration did not, once numba's
+            # import no longer delayed it)
+            hands = _hands(opts, emu, robot)
             announce([emu.device] + ([imu.device] if imu else []), _serving_line(opts, robot, emu.device, imu))
-            _serve_until_end(opts, emu, robot)
+            _serve_until_end(opts, hands)
         except KeyboardInterrupt:
             pass
         finally:
+            if hands is not None:
+                hands.close()
             if imu is not None:
                 imu.stop()
             if pacer is not None:
@@ -203,18 +210,20 @@ def _serving_line(opts: EmulateOptions, robot: Robot, device: str, imu: Any) -> 
     )
 
 
-def _serve_until_end(opts: EmulateOptions, emu: AX12Emulator, robot: Robot) -> None:
-    """Wait for the duration (or Ctrl-C), serving the owner's hands (``hands`` SOCKET) meanwhile."""
+def _hands(opts: EmulateOptions, emu: AX12Emulator, robot: Robot) -> HandsChannel | None:
+    """The owner's hands' socket (``hands`` SOCKET), listening, or None."""
+    if not opts.hands:
+        return None
     from .hardware.scramble import HandsChannel
 
-    hands = HandsChannel(opts.hands, emu, robot) if opts.hands else None
-    try:
-        end = None if opts.duration_s is None else time.monotonic() + opts.duration_s
-        while end is None or time.monotonic() < end:
-            hands.serve_for(0.1) if hands else time.sleep(0.1)
-    finally:
-        if hands is not None:
-            hands.close()
+    return HandsChannel(opts.hands, emu, robot)
+
+
+def _serve_until_end(opts: EmulateOptions, hands: HandsChannel | None) -> None:
+    """Wait for the duration (or Ctrl-C), serving the owner's hands meanwhile."""
+    end = None if opts.duration_s is None else time.monotonic() + opts.duration_s
+    while end is None or time.monotonic() < end:
+        hands.serve_for(0.1) if hands else time.sleep(0.1)
 
 
 def twin_truth(plant: MujocoPlant, robot: Robot, walk: Any, truth_log: str | None) -> dict[str, Any]:
