@@ -7,6 +7,7 @@ the SYNC_WRITE of the goals in one pass. Each is compared here with the general 
 stands for, on every case where the shortcut applies, and on the cases where it must not.
 """
 
+import math
 import os
 import threading
 import time
@@ -141,6 +142,22 @@ def test_the_scalar_conversions_are_the_array_ones():
         ax12a.tick_to_rad(1024, 0.0, 1.0)
     with pytest.raises(ParameterError):
         ax12a.load_raw_to_nm(2048)
+    # the twin's READ answers (sim.twin.MujocoPlant.present): one joint's angle, speed and load
+    # encoded in plain floats, equal to the array functions, at the clamps and at ties (k + 0.5
+    # steps, which both round to even) too
+    unit, load_unit = ax12a.AX12A_SPEED_UNIT_RAD_S, ax12a.AX12A_STALL_TORQUE_NM / ax12a.AX12A_LOAD_MAX_RAW
+    ties = [k * u for k in (0.5, 1.5, 2.5, 1022.5, 1023.5) for u in (unit, -unit)]
+    for q in [*rng.uniform(-4.0, 4.0, 300), -3.0, 3.0, 0.0, *ties]:
+        for zero, d, lo, hi in ((0.0, 1.0, -2.6, 2.6), (0.3, -1.0, -1.5, 2.0), (-1.2, 1.0, -3.0, 1.0)):
+            assert ax12a.rad_to_tick(float(q), zero, d, lo, hi) == int(ax12a.rad_to_ticks(q, zero, d, lo, hi))
+        assert ax12a.rad_s_to_speed_raw(float(q)) == int(ax12a.rad_s_to_present_speed(q))
+        torque = float(q) * load_unit / unit  # the same ties, in N m
+        assert ax12a.nm_to_load_raw(torque) == int(ax12a.nm_to_load(torque))
+    for bad in (math.nan, math.inf):
+        with pytest.raises(ParameterError):
+            ax12a.rad_to_tick(bad, 0.0, 1.0, -2.6, 2.6)
+        with pytest.raises(ParameterError):
+            ax12a.nm_to_load_raw(bad)
 
 
 class _SlowServo:

@@ -350,6 +350,33 @@ def load_raw_to_nm(raw: int, stall_nm: float = AX12A_STALL_TORQUE_NM) -> float:
     return sign * (raw & AX12A_MAGNITUDE_MASK) / AX12A_LOAD_MAX_RAW * float(stall_nm)
 
 
+def rad_to_tick(q: float, zero: float, direction: float, lower: float, upper: float) -> int:
+    """:func:`rad_to_ticks` of one joint (Python floats; the joint's constants already checked),
+    with the same arithmetic: the twin answers every READ with it, where numpy's per-call cost
+    was about 40 % of its emulator thread. A NaN or inf ``q`` raises ParameterError."""
+    if not math.isfinite(q):
+        raise ParameterError("q", [q], "finite (no NaN or inf)")
+    tick = round(AX12A_CENTRE_TICK + direction * (min(max(q, lower), upper) - zero) / AX12A_RAD_PER_TICK)
+    return min(max(tick, 0), AX12A_MAX_TICK)
+
+
+def _encode_signed_one(value: float, unit: float, name: str) -> int:
+    """:func:`_encode_signed` of one value (a Python float), with the same arithmetic."""
+    if not math.isfinite(value):
+        raise ParameterError(name, [value], "finite (no NaN or inf)")
+    return min(round(abs(value) / unit), AX12A_MAGNITUDE_MASK) | (AX12A_DIRECTION_BIT if value < 0 else 0)
+
+
+def rad_s_to_speed_raw(speed_rad_s: float) -> int:
+    """:func:`rad_s_to_present_speed` of one speed (a Python float), with the same arithmetic."""
+    return _encode_signed_one(speed_rad_s, AX12A_SPEED_UNIT_RAD_S, "speed_rad_s")
+
+
+def nm_to_load_raw(load_nm: float, stall_nm: float = AX12A_STALL_TORQUE_NM) -> int:
+    """:func:`nm_to_load` of one load (a Python float), with the same arithmetic."""
+    return _encode_signed_one(load_nm, float(stall_nm) / AX12A_LOAD_MAX_RAW, "load_nm")
+
+
 def ticks_to_rad(ticks: ArrayLike, zero: ArrayLike, direction: ArrayLike) -> np.ndarray:
     """(...,) rad joint angles for position ticks (0..1023), the inverse of rad_to_ticks."""
     t = _raw("ticks", ticks, AX12A_MAX_TICK)

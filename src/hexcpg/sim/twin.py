@@ -114,7 +114,8 @@ class MujocoPlant:
 
     def _angle(self, i: int, j: int, ticks: int) -> float:
         """Joint (i, j)'s angle, rad, at its servo's ``ticks`` (the true horn and direction)."""
-        return float(ax12a.ticks_to_rad(int(ticks), self.robot.servo_zero[i, j], self.robot.servo_direction[i, j]))
+        zero, direction = float(self.robot.servo_zero[i, j]), float(self.robot.servo_direction[i, j])
+        return ax12a.tick_to_rad(int(ticks), zero, direction)
 
     def set_goal(self, servo_id: int, ticks: int, speed_raw: int = 0) -> None:
         i, j = self._where[int(servo_id)]
@@ -181,14 +182,11 @@ class MujocoPlant:
     def present(self, servo_id: int) -> tuple[int, int, int]:
         """(position ticks, speed register, load register) as the servo reports them."""
         i, j = self._where[int(servo_id)]
-        q, qd, torque = self.backend.joint(i, j)  # the backend's public accessors only
-        zero, direction = self.robot.servo_zero[i, j], self.robot.servo_direction[i, j]
-        pos = int(
-            ax12a.rad_to_ticks(np.array(q), zero, direction, self.robot.lower[j] - 1.0, self.robot.upper[j] + 1.0)
-        )
-        speed = int(ax12a.rad_s_to_present_speed(qd * direction))
-        load = int(ax12a.nm_to_load(torque * direction))
-        return pos, speed, load
+        q, qd, torque = (float(v) for v in self.backend.joint(i, j))  # the backend's public accessors only
+        zero, direction = float(self.robot.servo_zero[i, j]), float(self.robot.servo_direction[i, j])
+        lower, upper = float(self.robot.lower[j]) - 1.0, float(self.robot.upper[j]) + 1.0
+        pos = ax12a.rad_to_tick(q, zero, direction, lower, upper)  # one servo's: plain floats, no numpy
+        return pos, ax12a.rad_s_to_speed_raw(qd * direction), ax12a.nm_to_load_raw(torque * direction)
 
     def rpy(self) -> tuple[float, np.ndarray]:
         """(t, true roll/pitch/yaw) for an IMU: the last truth record's (every 10 ms), a consistent
