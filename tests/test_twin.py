@@ -100,20 +100,9 @@ def test_the_twin_reports_its_ground_truth_when_it_ends(twin):
     # the robot in its own process, as a user runs it: its 100 Hz loop shares no heap with pytest
     # (whose full collections, 60-130 ms on CI, stalled a READ past the watchdog's 50 ms and held an
     # in-process walk), and, as every wall-clock test's child (tests/conftest.py), runs untraced
+    robot_cmd = [sys.executable, "-m", "hexcpg.cli", "robot", "--port", device, "--imu-port", imu]
     robot = subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "hexcpg.cli",
-            "robot",
-            "--port",
-            device,
-            "--imu-port",
-            imu,
-            "--duration",
-            WALK_S,
-            "--json",
-        ],
+        [*robot_cmd, "--duration", WALK_S, "--json"],
         capture_output=True,
         text=True,
         timeout=120,

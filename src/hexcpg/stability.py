@@ -168,7 +168,8 @@ def _hull_points(points: Iterable[Point]) -> list[Point]:
 
 
 def _as_points(xy: np.ndarray) -> list[Point]:
-    return [(float(x), float(y)) for x, y in xy.tolist()]
+    """(k, 2) float points as Python float pairs (``tolist`` converts them)."""
+    return [(x, y) for x, y in xy.tolist()]
 
 
 def _hull(points: np.ndarray) -> np.ndarray:

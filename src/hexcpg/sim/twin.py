@@ -97,6 +97,18 @@ class MujocoPlant:
         self.backend.reset(self.terrain)
         n = robot.n_joints
         self._where = {int(robot.servo_id[i, j]): (i, j) for i in range(N_LEGS) for j in range(n)}
+        # each servo's horn, direction and reported range as Python floats, converted once: every
+        # READ and goal converts with them (ax12a's scalar conversions)
+        self._horn = {
+            (i, j): (
+                float(robot.servo_zero[i, j]),
+                float(robot.servo_direction[i, j]),
+                float(robot.lower[j]) - 1.0,
+                float(robot.upper[j]) + 1.0,
+            )
+            for i in range(N_LEGS)
+            for j in range(n)
+        }
         self._goal = np.tile(robot.standing_q, (N_LEGS, 1))
         self._setpoint = self._goal.copy()  # where each servo drives now, slewing to its goal
         self._rate = np.full((N_LEGS, n), np.inf)  # rad/s, the moving speed (inf: the servo's maximum)
@@ -114,7 +126,7 @@ class MujocoPlant:
 
     def _angle(self, i: int, j: int, ticks: int) -> float:
         """Joint (i, j)'s angle, rad, at its servo's ``ticks`` (the true horn and direction)."""
-        zero, direction = float(self.robot.servo_zero[i, j]), float(self.robot.servo_direction[i, j])
+        zero, direction, _, _ = self._horn[i, j]
         return ax12a.tick_to_rad(int(ticks), zero, direction)
 
     def set_goal(self, servo_id: int, ticks: int, speed_raw: int = 0) -> None:
@@ -183,8 +195,7 @@ class MujocoPlant:
         """(position ticks, speed register, load register) as the servo reports them."""
         i, j = self._where[int(servo_id)]
         q, qd, torque = (float(v) for v in self.backend.joint(i, j))  # the backend's public accessors only
-        zero, direction = float(self.robot.servo_zero[i, j]), float(self.robot.servo_direction[i, j])
-        lower, upper = float(self.robot.lower[j]) - 1.0, float(self.robot.upper[j]) + 1.0
+        zero, direction, lower, upper = self._horn[i, j]
         pos = ax12a.rad_to_tick(q, zero, direction, lower, upper)  # one servo's: plain floats, no numpy
         return pos, ax12a.rad_s_to_speed_raw(qd * direction), ax12a.nm_to_load_raw(torque * direction)
 
