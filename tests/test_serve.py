@@ -312,6 +312,36 @@ def test_a_signal_ends_serve_after_its_summary_with_128_plus_its_number(sig):
     assert d["ending"] == "stand" and "Traceback" not in err, err
 
 
+@pytest.mark.parametrize("sig", ["SIGINT", "SIGTERM", "SIGHUP"])
+def test_a_stop_signal_after_the_address_is_out_only_asks_the_server_to_end(sig):
+    # a CI run: a SIGINT just after the address, raised as KeyboardInterrupt at whatever bytecode it
+    # landed on (one inside an import is dropped by importlib), left serve running past its summary.
+    # The handler now only records the signal and ends the server; the code it lands in goes on.
+    import signal
+
+    from hexcpg.serve.server import serve
+
+    cfg = WalkConfig(duration_s=60.0)
+    backend = LiveBackend(DryRunBackend(ROBOT, Controller(cfg, ROBOT).dt))
+    backend.start(Controller(cfg, ROBOT).q_stand)
+    session = Session(robot=ROBOT, config=cfg, backend=backend, backend_label="dry run")
+    went_on = []
+
+    def announce(url: str) -> None:
+        signal.raise_signal(getattr(signal, sig))  # lands here, as one could land in any import
+        went_on.append(url)
+
+    before = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)}
+    t0 = time.monotonic()
+    served = serve(session, bind("127.0.0.1", 0), "127.0.0.1", announce)
+    took = time.monotonic() - t0
+    backend.close()
+    assert went_on, "the signal was raised where it landed"
+    assert served.signal == sig and served.to_dict()["ending"] == "stand", served.to_dict()
+    assert took < 5.0, f"serve took {took:.1f} s to end after the signal"
+    assert {s: signal.getsignal(s) for s in before} == before  # the caller's handlers are back
+
+
 def _reply(ws, n: int = 400) -> dict:
     """The next answer to a message (an ``ack`` or an ``error``), past frames and status."""
     for _ in range(n):

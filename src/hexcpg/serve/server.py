@@ -16,16 +16,18 @@ from __future__ import annotations
 
 import ipaddress
 import secrets
+import signal
 import socket
 import threading
 from collections.abc import Callable
 from dataclasses import dataclass
+from types import FrameType
 from typing import Any
 
 import uvicorn
 
 from ..errors import ParameterError
-from ..io.signals import raise_on_stop_signals, restore_handlers, signal_of
+from ..io.signals import STOP_SIGNALS, restore_handlers, signal_of
 from .app import WS_MAX_BYTES, build_app
 from .session import Session
 
@@ -133,6 +135,11 @@ class DashboardServer:
         except KeyboardInterrupt as exc:
             self.signal = signal_of(exc)
 
+    def on_stop_signal(self, signum: int, frame: FrameType | None) -> None:
+        """A stop signal's handler: the first one names the ending, each asks the server to end."""
+        self.signal = self.signal or signal.Signals(signum).name
+        self.server.should_exit = True
+
     def start_thread(self) -> DashboardServer:
         self._thread = threading.Thread(target=self.run, name="hexcpg-serve", daemon=True)
         self._thread.start()
@@ -160,18 +167,20 @@ def serve(
         token = secrets.token_urlsafe(16)
     try:
         server = DashboardServer(session, sock, host, token)
-        # before the address is out (a client may stop it at once); uvicorn takes SIGINT and
-        # SIGTERM over while it runs, but not SIGHUP (a closed terminal), which stays ours
-        old = raise_on_stop_signals()
+        server.server.config.load()  # uvicorn's protocols imported before the address is out
+        # A stop signal only asks the server to end (never an exception at an arbitrary bytecode:
+        # one that lands inside an import is dropped by importlib, the signal with it). uvicorn takes
+        # SIGINT and SIGTERM over while it runs and gives them back here when it has shut down;
+        # SIGHUP (a closed terminal) stays ours throughout.
+        old: dict[int, Any] = {sig: signal.signal(sig, server.on_stop_signal) for sig in STOP_SIGNALS}
         try:
-            try:
-                announce(server.url)
-                server.run()
-            except KeyboardInterrupt as exc:  # a signal before uvicorn took them over
-                server.signal = signal_of(exc)
+            announce(server.url)
+            server.run()
         finally:
-            restore_handlers(old)
-            session.shutdown()
+            try:  # the walk reaches its stand with the handlers still ours: a second signal is only recorded
+                session.shutdown()
+            finally:
+                restore_handlers(old)
         return Served(server.url, token, session, server.signal)
     finally:
         sock.close()
