@@ -284,3 +284,79 @@ def test_the_robot_backend_refuses_its_ports_before_opening_any(tmp_path):
     dev.write_text("")
     with pytest.raises(ParameterError, match="--imu-port.*other than the servo bus"):
         open_robot_backend(str(dev), robot, 0.01, imu_port=str(tmp_path / "." / "tty"))
+
+
+def test_the_percent_bar_draws_nothing_until_its_first_update_and_none_when_off(capsys):
+    import sys
+
+    from hexcpg.experiments.progress import close_bars, progress
+
+    quiet = progress("quiet", False)
+    quiet(1, 2)
+    assert capsys.readouterr().err == ""
+    bar = progress("half", True)
+    assert capsys.readouterr().err == ""  # nothing before the first update
+    bar(1, 2)
+    err = capsys.readouterr().err
+    assert "half" in err and "50%" in err  # drawn at the first update
+    tqdm = sys.modules["tqdm"].tqdm
+    assert len(getattr(tqdm, "_instances", ())) >= 1
+    close_bars()
+    assert len(getattr(tqdm, "_instances", ())) == 0
+
+
+def test_the_tick_bar_updates_every_50_ticks_and_at_the_last():
+    from hexcpg.experiments.progress import TickBar
+
+    seen: list[tuple[float, float]] = []
+    bar = TickBar("walk", 120)
+    bar.update = lambda done, total: seen.append((done, total))
+    for k in range(120):
+        bar.on_tick(k, None, None)
+    bar.close()
+    assert seen == [(1, 120), (51, 120), (101, 120), (120, 120), (120, 120)]
+
+
+def test_optimize_seed_checks_name_the_option_and_holdout_seeds_are_ones_the_search_never_walks():
+    from hexcpg.optimize.options import HOLDOUT_SEED_OFFSET, check_seeds, holdout_seeds
+
+    check_seeds(0, 1, 0)
+    for args, option in (((0, 0, 0), "--seeds"), ((0, 1, -1), "--holdout"), ((-1, 1, 0), "--seed")):
+        with pytest.raises(ParameterError, match=option):
+            check_seeds(*args)
+    assert holdout_seeds(3, 2) == (3 + HOLDOUT_SEED_OFFSET, 4 + HOLDOUT_SEED_OFFSET)
+    assert holdout_seeds(3, 0) == ()
+
+
+def test_the_generation_bar_shows_the_best_score_in_the_objective_s_unit(capsys):
+    from types import SimpleNamespace
+
+    from hexcpg.optimize.search import generation_bar
+
+    for objective, score, shown in (("speed", -0.25, "best 0.25 m/s"), ("cot", 1.5, "best CoT 1.5")):
+        bar = generation_bar(8, True, objective)
+        bar(2, 8, None)
+        assert "no feasible candidate yet" in capsys.readouterr().err
+        bar(4, 8, SimpleNamespace(score=score))
+        assert shown in capsys.readouterr().err
+        bar(-1, 8, None)
+        capsys.readouterr()  # the closed bar's clearing
+    quiet = generation_bar(8, False, "speed")
+    quiet(4, 8, SimpleNamespace(score=-1.0))
+    quiet(-1, 8, None)
+    assert capsys.readouterr().err == ""
+
+
+def test_a_run_s_exit_code_puts_a_failed_stop_before_a_signal_before_a_hold_and_its_line_says_where():
+    from dataclasses import replace
+
+    from hexcpg.io.loop import RunResult
+
+    r = RunResult("kinematic", 200, 2.0, 0.1, 20.0, 100.0, 100.0, 0.0, 0, "duration reached", "stand")
+    assert r.exit_code == 0
+    assert r.summary() == "  200 ticks (2 s) on kinematic; duration reached; ended at the stand"
+    held = replace(r, ending="hold", rejected=2)
+    assert held.exit_code == 3
+    assert held.summary().endswith("ended in a HOLD; 2 commands rejected")
+    assert replace(held, signal="SIGTERM").exit_code == 143 and replace(r, signal="SIGINT").exit_code == 130
+    assert replace(held, signal="SIGHUP", stop_failed="torque off: no reply").exit_code == 4

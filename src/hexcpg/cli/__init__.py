@@ -14,8 +14,9 @@ from collections.abc import Sequence
 
 from .. import __version__
 from ..errors import HexcpgError
+from ..experiments.progress import close_bars
 from . import bringup, cpg, logs, optimize, robot, serve, walk
-from .common import Commands, Parser, check_budget, check_outputs, close_bars, has_option
+from .common import Commands, Parser, check_budget, check_outputs, has_option
 
 # The subcommands in the order ``hexcpg --help`` lists them.
 ADDERS = (

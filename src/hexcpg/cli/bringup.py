@@ -6,7 +6,9 @@ import argparse
 from collections.abc import Callable
 
 from ..errors import ParameterError
-from .common import Add, add_robot_option, check_output, emit, progress, robot_of, whole
+from ..experiments.progress import progress
+from ..outputs import check_output_file, write_bytes_atomic
+from .common import Add, add_robot_option, emit, robot_of, whole
 
 
 def cmd_scan(args: argparse.Namespace) -> None:
@@ -39,7 +41,7 @@ def cmd_calibrate(args: argparse.Namespace) -> None:
     from ..robots import resolve_robot
 
     robot = resolve_robot(args.robot)
-    check_output(args.out, "--out", (".toml",))
+    check_output_file(args.out, "--out", (".toml",))
     ask, expected = answer_source(args.answers)
     run = run_calibration(robot, args.port, args.out, ask, args.baud, args.latency_ms, expected_prompts=expected)
     emit(args, {**run.to_dict(), "out": args.out}, run.summary(args.out))
@@ -59,7 +61,6 @@ def _template_or_check(args: argparse.Namespace, emit: Callable[..., None]) -> N
     """robots --template KIND [--out FILE.toml] (stdout without --out), or robots --check FILE.toml."""
     import sys
 
-    from ..outputs import check_output_file, write_bytes_atomic
     from ..robot_check import check_robot, template_text
 
     if args.template and args.check:

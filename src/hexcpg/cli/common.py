@@ -12,7 +12,7 @@ from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import TYPE_CHECKING, NoReturn
 
-from ..outputs import json_safe
+from ..outputs import check_output_file, json_safe
 
 if TYPE_CHECKING:
     from ..io.foxglove_live import FoxgloveServer
@@ -150,34 +150,6 @@ def written(args: argparse.Namespace) -> dict[str, int]:
     return out
 
 
-def progress(desc: str, enabled: bool) -> Callable[[float, float], None]:
-    """A 0-100 % bar on stderr, drawn at the first update (so input refused first draws none)."""
-    from tqdm import tqdm
-
-    bars: list[tqdm] = []
-
-    def update(done: float, total: float) -> None:
-        if not enabled:
-            return
-        if not bars:
-            bars.append(tqdm(total=100, desc=desc, unit="%", leave=False, file=sys.stderr))
-        bar = bars[0]
-        bar.n = int(100 * done / total)
-        bar.refresh()
-        if done >= total:
-            bar.close()
-
-    return update
-
-
-def close_bars() -> None:
-    """Clear every open tqdm bar (tqdm's own registry), so an error starts a clean line."""
-    tqdm_mod = sys.modules.get("tqdm")
-    if tqdm_mod is not None:
-        for bar in list(getattr(tqdm_mod.tqdm, "_instances", ())):
-            bar.close()
-
-
 def robot_of(args: argparse.Namespace) -> Robot:
     from ..robot import require_four_joint_legs
     from ..robots import resolve_robot
@@ -212,6 +184,8 @@ def observers(
     ``progress_ticks`` ticks (0: none)."""
     out: list[Observer] = streams(args, robot, foxglove) if with_streams else []
     if progress_ticks and not args.json:
+        from ..experiments.progress import TickBar
+
         out.append(TickBar(f"{args.command} {progress_ticks:,} ticks", progress_ticks))
     return out
 
@@ -237,50 +211,13 @@ def streams(
     return out
 
 
-class TickBar:
-    """Observer: a progress bar of the walk's ticks, drawn on stderr from the first tick."""
-
-    def __init__(self, desc: str, ticks: int) -> None:
-        self.update = progress(desc, True)
-        self.ticks = ticks
-
-    def on_tick(self, k: int, obs: object, action: object) -> None:
-        if k % 50 == 0 or k + 1 == self.ticks:
-            self.update(k + 1, self.ticks)
-
-    def close(self) -> None:
-        self.update(self.ticks, self.ticks)  # closes (and clears) the bar
-
-
-def catch_sigterm() -> None:
-    """SIGTERM and SIGHUP (a closed terminal) stop a walk as Ctrl-C does: at the stand."""
-    from ..io.signals import raise_on_stop_signals
-
-    raise_on_stop_signals()
-
-
 def exit_of(r: RunResult) -> None:
-    """The exit code of a run, after its summary (docs/safety.md): 4 where the stop itself
-    failed, 3 for a watchdog hold (or a robot run's other holds), 128 + the signal's number
-    for a run a stop signal ended (SIGINT 130, SIGTERM 143, SIGHUP 129), at the stand or in a
-    hold alike (the summary says which); otherwise the command goes on (0)."""
-    from ..io.signals import signal_exit_code
-
+    """Exit with the run's code after its summary (:attr:`RunResult.exit_code`, docs/safety.md),
+    the stop's failure on stderr first; where it is 0 the command goes on."""
     if r.stop_failed:
         sys.stderr.write(f"hexcpg: the stop failed: {r.stop_failed}\n")
-        raise SystemExit(4)
-    if r.signal is not None:
-        raise SystemExit(signal_exit_code(r.signal))
-    if r.held:
-        raise SystemExit(3)
-
-
-def run_line(r: RunResult) -> str:
-    return (
-        f"  {r.ticks} ticks ({r.duration_s:g} s) on {r.backend}; {r.reason}; "
-        f"ended {'in a HOLD' if r.held else 'at the stand'}"
-        + (f"; {r.rejected} commands rejected" if r.rejected else "")
-    )
+    if r.exit_code:
+        raise SystemExit(r.exit_code)
 
 
 def servo_profile(args: argparse.Namespace) -> ServoProfile | None:
@@ -300,13 +237,6 @@ def add_servo_profile_option(p: argparse.ArgumentParser) -> None:
         help="servo profile: ramp, damping, friction, armature, backlash, delay, torque scale per servo model "
         "(docs/identify.md) (default: the shipped profile, the twin's constants)",
     )
-
-
-def check_output(path: str, option: str, suffixes: tuple[str, ...]) -> None:
-    """An output path must end in one of ``suffixes`` and be writable where it is."""
-    from ..outputs import check_output_file
-
-    check_output_file(path, option, suffixes)
 
 
 # argparse dest -> the option of every output file; its suffixes: hexcpg.outputs.
@@ -347,7 +277,7 @@ def check_outputs(args: argparse.Namespace) -> None:
     for dest, option in OUTPUT_OPTIONS.items():
         value = getattr(args, dest, None)
         for path in value if isinstance(value, list) else [value] if value else []:  # --log may come twice
-            check_output(path, option, output_suffixes(dest))
+            check_output_file(path, option, output_suffixes(dest))
     if isinstance(getattr(args, "log", None), list):
         from ..io.ros2_bag import check_log_paths
 
@@ -530,13 +460,6 @@ def add_adapter_options(p: argparse.ArgumentParser) -> None:
         default="none",
         help="latency preset: none 0 ms, ftdi 1 ms (latency timer at 1), ftdi-default 16 ms (default none)",
     )
-
-
-def adapter_latency(args: argparse.Namespace) -> float:
-    """s, the latency that ``--latency-ms`` or ``--adapter`` ask for (one of them)."""
-    from ..hardware.plan import adapter_latency_s
-
-    return adapter_latency_s(args.latency_ms, args.adapter)
 
 
 def add_robot_option(p: argparse.ArgumentParser, help_: str = "", required: bool = False) -> None:

@@ -18,8 +18,9 @@ from ..cpg.oscillator import (
     THESIS_W_FE,
 )
 from ..cpg.sweep import SWEEP_PARAMS
+from ..experiments.progress import progress
 from ..locomotion.tracking import LAWS
-from .common import Add, add_robot_option, emit, finite, progress, robot_of, seed_number, whole
+from .common import Add, add_robot_option, emit, finite, robot_of, seed_number, whole
 
 
 def cmd_oscillator(args: argparse.Namespace) -> None:

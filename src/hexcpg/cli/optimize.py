@@ -9,18 +9,17 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import sys
 from collections.abc import Callable
 from dataclasses import replace
 from pathlib import Path
 
-from ..errors import ParameterError
 from ..optimize.options import (
     DEFAULT_CLAMP_SHARE_MAX,
     DEFAULT_TORQUE_MARGIN,
-    HOLDOUT_SEED_OFFSET,
     OBJECTIVES,
     PARAMETER_NAMES,
+    check_seeds,
+    holdout_seeds,
 )
 from ..outputs import json_safe
 from .common import Add
@@ -114,7 +113,7 @@ def cmd_optimize(args: argparse.Namespace) -> None:
     from ..locomotion.config import WalkConfig, load_config
     from ..optimize.objective import Problem
     from ..optimize.pool import LocalPool, Pool, RayPool
-    from ..optimize.search import Settings, check_run, optimize, remeasure, result_summary, run_files
+    from ..optimize.search import Settings, check_run, generation_bar, optimize, remeasure, result_summary, run_files
     from ..optimize.space import check_space, parse_bound, space_from_bounds
     from ..robots import resolve_robot
     from ..sim.profile import load_profile
@@ -124,11 +123,7 @@ def cmd_optimize(args: argparse.Namespace) -> None:
         base = replace(base, gait=args.gait)
     robot = resolve_robot(args.robot)
     space = space_from_bounds([parse_bound(b) for b in args.bound], base)
-    for option, value, lo, allowed in (("--seeds", args.seeds, 1, ">= 1"), ("--holdout", args.holdout, 0, ">= 0")):
-        if value < lo:
-            raise ParameterError(option, value, allowed)
-    if args.seed < 0:
-        raise ParameterError("--seed", args.seed, "a whole number >= 0")
+    check_seeds(args.seed, args.seeds, args.holdout)
     problem = Problem(
         objective=args.objective,
         space=space,
@@ -149,34 +144,13 @@ def cmd_optimize(args: argparse.Namespace) -> None:
     out = Path(args.out)
     check_run(args.out, args.resume, args.ray, args.workers, args.batch)
     pool: Pool = RayPool(args.ray) if args.ray is not None else LocalPool(args.workers, args.batch)
-    bar = _bar(settings.budget, not args.json, problem.objective)
+    bar = generation_bar(settings.budget, not args.json, problem.objective)
     try:
         result = optimize(problem, settings, pool, out, resume=args.resume, on_generation=bar)
         if args.holdout:
-            first = args.seed + HOLDOUT_SEED_OFFSET
-            result = replace(result, holdout=remeasure(result, pool, tuple(range(first, first + args.holdout))))
+            result = replace(result, holdout=remeasure(result, pool, holdout_seeds(args.seed, args.holdout)))
     finally:
         pool.close()
         bar(-1, settings.budget, None)
     d = {**result.to_dict(), "files": run_files(result, out)}
     print(json.dumps(json_safe(d)) if args.json else result_summary(d))
-
-
-def _bar(total: int, enabled: bool, objective: str) -> Callable[[int, int, object], None]:
-    from tqdm import tqdm
-
-    bar = tqdm(total=total, desc="optimize", unit="cand", disable=not enabled, leave=False, file=sys.stderr)
-
-    def update(done: int, budget: int, best: object) -> None:
-        if done < 0:
-            bar.close()
-            return
-        bar.n = done
-        score = getattr(best, "score", None)
-        shown = "no feasible candidate yet"
-        if score is not None:
-            shown = f"best CoT {score:.4g}" if objective == "cot" else f"best {-score:.4g} m/s"
-        bar.set_postfix_str(shown)
-        bar.refresh()
-
-    return update

@@ -7,24 +7,21 @@ import json
 import sys
 from typing import TYPE_CHECKING
 
-from ..hardware.plan import TOUCH_MODES
-from ..outputs import json_safe
+from ..hardware.plan import TOUCH_MODES, adapter_latency_s
+from ..io.signals import raise_on_stop_signals
+from ..outputs import check_output_file, json_safe
 from .common import (
     Add,
-    adapter_latency,
     add_adapter_options,
     add_foxglove_options,
     add_robot_option,
     add_servo_profile_option,
     add_walk_options,
-    catch_sigterm,
-    check_output,
     emit,
     exit_of,
     observers,
     positive,
     robot_of,
-    run_line,
     seed_number,
     servo_profile,
     walk_setup,
@@ -41,14 +38,15 @@ def cmd_emulate(args: argparse.Namespace) -> None:
     from ..emulation import EmulateOptions, serve_emulation
 
     same = {f.name: getattr(args, f.name) for f in fields(EmulateOptions) if hasattr(args, f.name)}
-    opts = EmulateOptions(**{**same, "latency_s": adapter_latency(args), "duration_s": args.duration})
+    latency_s = adapter_latency_s(args.latency_ms, args.adapter)
+    opts = EmulateOptions(**{**same, "latency_s": latency_s, "duration_s": args.duration})
 
     def announce(devices: list[str], line: str) -> None:
         print("\n".join(devices), flush=True)  # the bus, then the twin's IMU: one line each
         sys.stderr.write(f"hexcpg: {line}\n")
         sys.stderr.flush()
 
-    catch_sigterm()  # SIGTERM ends the emulation like Ctrl-C: the twin's truth is still reported
+    raise_on_stop_signals()  # SIGTERM ends the emulation like Ctrl-C: the twin's truth is still reported
     res = serve_emulation(opts, announce)
     if args.json:
         print(json.dumps(json_safe(res.to_dict())), flush=True)
@@ -64,13 +62,13 @@ def cmd_twin_check(args: argparse.Namespace) -> None:
     cfg, sources = walk_setup(args)
     parse_terrain(args.terrain)  # checked before the twin starts, as the robot and the profile are
     if args.truth_log:
-        check_output(args.truth_log, "--truth-log", (".csv",))
+        check_output_file(args.truth_log, "--truth-log", (".csv",))
     robot, profile = robot_of(args), servo_profile(args)
     spec = TwinSpec(args.robot, args.terrain, args.faults, args.servo_profile, args.servos_as)
     obs = observers(args, robot=robot)
-    catch_sigterm()  # from here on SIGTERM stops the walk at the stand and the twin with it
+    raise_on_stop_signals()  # from here on SIGTERM stops the walk at the stand and the twin with it
     res = twin_check(cfg, robot, spec, profile, obs, sources, args.truth_log)
-    emit(args, res.to_dict(with_rows=bool(args.log)), res.summary(run_line(res.run)))
+    emit(args, res.to_dict(with_rows=bool(args.log)), res.summary(res.run.summary()))
     exit_of(res.run)  # a stopped walk says so first: its verdict is of a walk cut short
     if not res.passed:
         raise SystemExit(1)
@@ -84,7 +82,7 @@ def cmd_bus_plan(args: argparse.Namespace) -> None:
 
     robot = resolve_robot(args.robot)
     check_request(robot, args.baud, args.positions, args.rate)
-    model = BusModel(float(args.baud), adapter_latency(args))
+    model = BusModel(float(args.baud), adapter_latency_s(args.latency_ms, args.adapter))
     rep = bus_plan(robot, model, args.touch, args.positions, args.rate, args.check, args.robot)
     emit(args, rep.data, rep.summary())
 
@@ -123,7 +121,7 @@ def cmd_robot(args: argparse.Namespace) -> None:
         from ..io.run_report import bring_up_lines, robot_run_report
 
         d, line = robot_run_report(rep, backend, cfg.duration_s, with_imu=bool(args.imu_port))
-        emit(args, d, line + "\n" + run_line(rep) + bring_up_lines(backend))
+        emit(args, d, line + "\n" + rep.summary() + bring_up_lines(backend))
     exit_of(rep)
 
 

@@ -7,6 +7,7 @@ import sys
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+from ..io.signals import raise_on_stop_signals
 from .common import (
     Add,
     add_foxglove_options,
@@ -15,12 +16,10 @@ from .common import (
     add_video_format_options,
     add_video_options,
     add_walk_options,
-    catch_sigterm,
     emit,
     exit_of,
     observers,
     robot_of,
-    run_line,
     seed_number,
     servo_profile,
     streams,
@@ -53,7 +52,7 @@ def cmd_walk(args: argparse.Namespace) -> None:
             "--duration", cfg.duration_s, f">= {2 * period:g} s (two CPG cycles: the first is not measured)"
         )
     rec = Recorder()
-    catch_sigterm()
+    raise_on_stop_signals()
     ticks = int(round(cfg.duration_s * cfg.control_hz))
     with StopSignals() as signals:  # a stop signal ends the walk between two ticks
         r = run(
@@ -70,7 +69,7 @@ def cmd_walk(args: argparse.Namespace) -> None:
     except ParameterError:
         if r.signal is None:
             raise
-        emit(args, {"run": r.to_dict()}, run_line(r) + " (too short to measure a cycle)")  # stopped early
+        emit(args, {"run": r.to_dict()}, r.summary() + " (too short to measure a cycle)")  # stopped early
         exit_of(r)
         raise
     if args.export:
@@ -83,7 +82,7 @@ def cmd_walk(args: argparse.Namespace) -> None:
     from ..experiments.fidelity import walk_report
 
     d, summary = walk_report(res, r.to_dict(), with_fidelity=not cfg.schedule)  # one gait: its fidelity
-    emit(args, d, summary + "\n" + run_line(r))
+    emit(args, d, summary + "\n" + r.summary())
     exit_of(r)
 
 
@@ -108,7 +107,7 @@ def cmd_sim(args: argparse.Namespace) -> None:
     def probe(backend: MujocoBackend, n: int) -> Observer:  # the logs and Foxglove, with the truth
         return Fanout(streams(args, robot, fox, True, base_pose(backend)))
 
-    catch_sigterm()
+    raise_on_stop_signals()
     ticks = int(round(walk.duration_s * walk.control_hz))
     try:
         with StopSignals() as signals:  # a stop signal ends the walk between two ticks
@@ -136,7 +135,7 @@ def cmd_sim(args: argparse.Namespace) -> None:
         replay_walk(robot, args.terrain, args.seed, log.frames, walk.control_hz, fps, args.video, size, args.viewer)
     d = {**res.to_dict(), "run": res.run.to_dict()}
     speed = f"; realtime factor {res.realtime_factor:.0f}x\n"
-    emit(args, d, truth_lines(f"{walk.gait} gait on {d['terrain']}", d) + speed + run_line(res.run))
+    emit(args, d, truth_lines(f"{walk.gait} gait on {d['terrain']}", d) + speed + res.run.summary())
     exit_of(res.run)
 
 

@@ -44,7 +44,7 @@ from ..errors import HexcpgError, ParameterError
 from ..locomotion.config import Command
 from ..locomotion.controller import Action, Controller, Observation
 from .backend import Backend, BackendFault, StopRun
-from .signals import NoSignals, StopSignals, signal_of
+from .signals import NoSignals, StopSignals, signal_exit_code, signal_of
 
 STAND_SPEED_RAD_S = 0.5  # the slow moves to and from the stand
 
@@ -159,6 +159,26 @@ class RunResult:
     @property
     def held(self) -> bool:
         return self.ending == "hold"
+
+    @property
+    def exit_code(self) -> int:
+        """The exit code of a run (docs/safety.md): 4 where the stop itself failed, 3 for a
+        watchdog hold (or a robot run's other holds), 128 + the signal's number for a run a stop
+        signal ended (SIGINT 130, SIGTERM 143, SIGHUP 129), at the stand or in a hold alike (the
+        summary says which); otherwise 0 (the command goes on)."""
+        if self.stop_failed:
+            return 4
+        if self.signal is not None:
+            return signal_exit_code(self.signal)
+        return 3 if self.held else 0
+
+    def summary(self) -> str:
+        """The run in one indented line: ticks, duration, backend, why it ended, and where."""
+        return (
+            f"  {self.ticks} ticks ({self.duration_s:g} s) on {self.backend}; {self.reason}; "
+            f"ended {'in a HOLD' if self.held else 'at the stand'}"
+            + (f"; {self.rejected} commands rejected" if self.rejected else "")
+        )
 
     def to_dict(self) -> dict[str, object]:
         return {

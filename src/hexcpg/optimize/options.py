@@ -1,4 +1,7 @@
-"""The names and defaults ``hexcpg optimize`` offers, light to import (the CLI's parser reads them)."""
+"""The names and defaults ``hexcpg optimize`` offers, light to import (the CLI's parser reads them),
+and the checks of its seed options."""
+
+from ..errors import ParameterError
 
 OBJECTIVES = ("speed", "cot", "terrain")
 DEFAULT_TORQUE_MARGIN = 0.3  # share of the stall torque the peak must leave unused (default walk: 0.30)
@@ -22,6 +25,22 @@ PARAMETER_NAMES = (
     "heading_gain",
 )
 
+
+def check_seeds(seed: int, seeds: int, holdout: int) -> None:
+    """Refuse fewer than one seed a candidate, a negative holdout, or a negative first seed."""
+    for option, value, lo, allowed in (("--seeds", seeds, 1, ">= 1"), ("--holdout", holdout, 0, ">= 0")):
+        if value < lo:
+            raise ParameterError(option, value, allowed)
+    if seed < 0:
+        raise ParameterError("--seed", seed, "a whole number >= 0")
+
+
+def holdout_seeds(seed: int, n: int) -> tuple[int, ...]:
+    """The ``n`` held-out seeds of a search from ``seed``: :data:`HOLDOUT_SEED_OFFSET` above it."""
+    first = seed + HOLDOUT_SEED_OFFSET
+    return tuple(range(first, first + n))
+
+
 __all__ = [
     "PARAMETER_NAMES",
     "OBJECTIVES",
@@ -29,4 +48,6 @@ __all__ = [
     "DEFAULT_CLAMP_SHARE_MAX",
     "MIN_MEASURED_S",
     "HOLDOUT_SEED_OFFSET",
+    "check_seeds",
+    "holdout_seeds",
 ]

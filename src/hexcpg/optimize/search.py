@@ -348,6 +348,30 @@ def check_run(out_arg: str, resume: bool, ray: str | None, workers: int, batch: 
         raise ParameterError("optimize", "cma missing", "installed: pip install 'hexcpg[optimize]'") from None
 
 
+def generation_bar(total: int, enabled: bool, objective: str) -> Callable[[int, int, object], None]:
+    """An ``on_generation`` callback for :func:`optimize`: a bar on stderr of the candidates done,
+    with the best score so far (CoT, or m/s); called with ``done < 0`` it closes."""
+    import sys
+
+    from tqdm import tqdm
+
+    bar = tqdm(total=total, desc="optimize", unit="cand", disable=not enabled, leave=False, file=sys.stderr)
+
+    def update(done: int, budget: int, best: object) -> None:
+        if done < 0:
+            bar.close()
+            return
+        bar.n = done
+        score = getattr(best, "score", None)
+        shown = "no feasible candidate yet"
+        if score is not None:
+            shown = f"best CoT {score:.4g}" if objective == "cot" else f"best {-score:.4g} m/s"
+        bar.set_postfix_str(shown)
+        bar.refresh()
+
+    return update
+
+
 def result_summary(d: dict[str, Any]) -> str:
     """What ``hexcpg optimize`` prints of a result's JSON (``to_dict`` with its ``files``)."""
     obj, base, best = d["objective"], d["baseline"], d["best"]
@@ -384,6 +408,7 @@ __all__ = [
     "remeasure",
     "write_results",
     "check_run",
+    "generation_bar",
     "result_summary",
     "run_files",
 ]
