@@ -95,8 +95,13 @@ def cmd_sim(args: argparse.Namespace) -> None:
     from ..sim.run import SimConfig, simulate_walk, truth_lines
 
     walk, sources = walk_setup(args)
+    if args.excite:  # the excitation for identify, checked before anything moves (docs/identify.md)
+        from ..locomotion.excite import excite_config
+
+        walk = excite_config(vars(args), walk, robot_of(args))
     video_fps = args.video_fps if (args.video or args.viewer) else None  # frames recorded for them
-    cfg = SimConfig(walk, terrain=args.terrain, seed=args.seed, video_fps=video_fps, servo_profile=servo_profile(args))
+    profile = servo_profile(args)
+    cfg = SimConfig(walk, args.terrain, args.seed, video_fps, profile, excite=args.excite)
     robot = robot_of(args)
     from ..io.foxglove_live import foxglove_server
     from ..io.loop import Fanout
@@ -135,7 +140,8 @@ def cmd_sim(args: argparse.Namespace) -> None:
         replay_walk(robot, args.terrain, args.seed, log.frames, walk.control_hz, fps, args.video, size, args.viewer)
     d = {**res.to_dict(), "run": res.run.to_dict()}
     speed = f"; realtime factor {res.realtime_factor:.0f}x\n"
-    emit(args, d, truth_lines(f"{walk.gait} gait on {d['terrain']}", d) + speed + res.run.summary())
+    what = "the excitation (chirps per joint at the stand)" if args.excite else f"{walk.gait} gait"
+    emit(args, d, truth_lines(f"{what} on {d['terrain']}", d) + speed + res.run.summary())
     exit_of(res.run)
 
 
@@ -194,6 +200,7 @@ def add_sim(add: Add) -> None:
     add_video_options(p)
     p.add_argument("--viewer", action="store_true", help="replay in MuJoCo's interactive viewer (desktop)")
     p.add_argument("--plot", metavar="FILE", help="path, attitude, contacts and torques")
+    p.add_argument("--excite", action="store_true", help="chirps per joint at the stand, for identify")
     add_foxglove_options(p)
     p.set_defaults(func=cmd_sim)
 

@@ -25,6 +25,7 @@ from ..io.signals import StopRequested, StopSignals
 from ..legs import LEG_NAMES, N_LEGS
 from ..locomotion.config import WalkConfig
 from ..locomotion.controller import Action, Controller, Observation
+from ..locomotion.excite import ExciteController
 from ..locomotion.touch import calibrate_direction_sign, touch_accuracy, touch_from_direction, touch_from_load
 from ..robot import Robot, load_robot
 from ..servos import servo_model
@@ -53,6 +54,7 @@ class SimConfig:
     seed: int = 0
     video_fps: float | None = None  # record frames for a video at this rate
     servo_profile: ServoProfile | None = None  # the servos' model (--servo-profile; none: the model as built)
+    excite: bool = False  # the excitation for identify (--excite; hexcpg.locomotion.excite), not the walk
 
     def __post_init__(self) -> None:
         parse_terrain(self.terrain)
@@ -314,7 +316,7 @@ def simulate_walk(
     then lands between two ticks).
     """
     robot = robot or load_robot()
-    controller = Controller(cfg.walk, robot)
+    controller = ExciteController(cfg.walk, robot) if cfg.excite else Controller(cfg.walk, robot)
     backend, terrain = scene(robot, cfg)
     n_ticks = int(round(cfg.walk.duration_s / controller.dt))
     built = [make(backend, n_ticks) for make in probes]
