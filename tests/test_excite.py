@@ -21,6 +21,7 @@ from hexcpg.kinematics.body import foot_positions, standing_q
 from hexcpg.locomotion.config import Command, WalkConfig
 from hexcpg.locomotion.excite import (
     EXCITE_GAIT,
+    PACED_SLACK,
     SPEED_SHARE,
     ExciteController,
     check_plan,
@@ -105,15 +106,16 @@ def test_check_plan_refuses_an_unsafe_plan() -> None:
 
 def test_it_plays_through_the_one_loop_on_the_dry_run(tmp_path: Path) -> None:
     """The dry run (unpaced), the loop and the CSV, with hexcpg robot's controller (walk_or_excite):
-    every tick the plan's command, the log's gait "excite", the lifted legs in swing, the walk
-    completed at the stand; a live command is refused."""
+    every tick the plan's command, the log's gait "excite", the lifted legs in swing, the run
+    ended by the excitation itself at the stand; a live command is refused."""
     robot = load_robot()
     cfg, ctrl = walk_or_excite({"excite": True}, WalkConfig(), robot)  # hexcpg robot --excite's
-    assert isinstance(ctrl, ExciteController) and cfg.duration_s == excite_length_s(4)
+    assert isinstance(ctrl, ExciteController) and cfg.duration_s == pytest.approx(PACED_SLACK * excite_length_s(4))
     assert not isinstance(walk_or_excite({"excite": False}, WalkConfig(), robot)[1], ExciteController)
     log = tmp_path / "dry.csv"
     res = run(DryRunBackend(robot, ctrl.dt, paced=False), ctrl, cfg.duration_s, [TelemetryCSV(log)])
-    assert (res.reason, res.ending, res.ticks) == ("completed", "stand", len(ctrl.plan.q))
+    # given PACED_SLACK x its length on the wall clock, the excitation ends itself once played
+    assert (res.reason, res.ending, res.ticks) == ("the excitation completed", "stand", len(ctrl.plan.q))
     back = read_log(log)
     assert np.allclose(back.q_cmd, ctrl.plan.q, rtol=0, atol=1e-9)
     assert set(back.gait) == {EXCITE_GAIT}
@@ -162,9 +164,14 @@ def logs(tmp_path_factory) -> dict[str, Path]:
     return {"excite": d / "ex.csv", "walk": d / "walk.csv"}
 
 
-def _fit(path: Path):
+def _fit(path: Path, joint1_loads_only: bool = False):
     robot = load_robot()
-    data = replay_input(read_log(path), robot, path.name).window(WINDOW_S)
+    log = read_log(path)
+    if joint1_loads_only:  # as hexcpg robot logs them: joint 1's loads (the touch detector's), no others
+        load = log.load.copy()
+        load[:, :, 1:] = np.nan
+        log = replace(log, load=load)
+    data = replay_input(log, robot, path.name).window(WINDOW_S)
     res = identify(data, robot, workers=1, max_iterations=3, coarse_s=WINDOW_S, keys=KEYS)
     got = res.profile.models["AX-12A"].to_dict()
     err = {k: got[k] / HIDDEN[k] - 1 for k in KEYS}
@@ -198,3 +205,15 @@ def test_an_excitation_identifies_as_well_as_a_walk_and_more(logs, excite_fit) -
         if k not in none_w:
             assert abs(err_x[k]) <= abs(err_w[k]) + 0.02, (k, err_x[k], err_w[k])
     assert abs(err_w["ramp_rad"]) > 0.15 > abs(err_x["ramp_rad"])  # the walk's ramp misses the goal
+
+
+def test_a_robot_log_with_joint_1_loads_only_still_shows_the_torque_limit(logs) -> None:
+    """hexcpg robot reads only joint 1's loads (for the touch detector); the excitation's torque
+    limit shows on joint 1 (its widest chirp), so identify, taking the joints whose loads the log
+    has, still identifies all four keys (before, such a log gave it no loads at all: torque_scale
+    not identifiable). Measured: ramp +5.6 %, damping +0.1 %, delay -0.6 %, torque scale +2.2 %
+    (2026-12-24); asserted within the goals, as from every joint's loads."""
+    err, not_identified = _fit(logs["excite"], joint1_loads_only=True)
+    assert not not_identified
+    assert abs(err["ramp_rad"]) <= 0.15 and abs(err["damping_nm_s_per_rad"]) <= 0.15
+    assert abs(err["delay_s"]) <= 0.5 and abs(err["torque_scale"]) <= 0.15

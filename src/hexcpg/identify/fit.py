@@ -213,7 +213,8 @@ def _start(
         cols = _columns(robot, g)
         p = (prior.params(robot.servo_models[cols[0]], "L1", cols[0] + 1) if per_joint else prior.models[g]).to_dict()
         p["ramp_rad"] /= p["torque_scale"]
-        if data.load is not None:
+        cols = [c for c in cols if data.load_joints[c]]  # the group's joints whose loads the log has
+        if data.load is not None and cols:
             stall = servo_model(robot.servo_models[cols[0]]).stall_torque_nm
             guess = gain_and_delay(data.q_cmd[:, :, cols], data.q_meas[:, :, cols], data.load[:, :, cols], data.dt_s)
             if math.isfinite(guess.kp_nm_per_rad):
@@ -242,14 +243,15 @@ class _Residuals:
 
     def __init__(self, problem: _Problem, data: ReplayInput, pool: ProcessPoolExecutor | None):
         self.problem, self.data, self.pool = problem, data, pool
+        self.loaded = data.load_joints
         self.replays = 0
         self.cache: dict[bytes, np.ndarray] = {}
 
     def of(self, replayed: Replayed) -> np.ndarray:
         d = self.data
         r = [((replayed.q - d.q_meas) / Q_SIGMA_RAD).ravel()]
-        if d.load is not None:
-            r.append(((replayed.load - d.load) / LOAD_SIGMA_NM).ravel())
+        if d.load is not None:  # the joints whose loads the log has
+            r.append(((replayed.load - d.load)[:, :, self.loaded] / LOAD_SIGMA_NM).ravel())
         return np.concatenate(r)
 
     def many(self, xs: Sequence[np.ndarray]) -> list[np.ndarray]:

@@ -37,8 +37,16 @@ class ReplayInput:
     t_s: np.ndarray
     q_cmd: np.ndarray
     q_meas: np.ndarray
-    load: np.ndarray | None  # None where the log measured no loads
+    load: np.ndarray | None  # None where the log measured no loads; NaN in a joint it did not load on every tick
     rpy: np.ndarray | None  # None without an IMU
+
+    @property
+    def load_joints(self) -> np.ndarray:
+        """(n,) bool: the joints whose loads the log has, every leg on every tick (hexcpg robot
+        reads joint 1's, for the touch detector; sim and the twin's truth every joint's)."""
+        if self.load is None:
+            return np.zeros(self.q_cmd.shape[2], bool)
+        return np.isfinite(self.load).all(axis=(0, 1))
 
     @property
     def duration_s(self) -> float:
@@ -100,6 +108,7 @@ def replay_input(log: TelemetryLog, robot: Robot, source: str, min_s: float = MI
         )
     dt = PHYSICS_STEP_S * max(1, round(dt / PHYSICS_STEP_S))  # the replay's control period: whole physics steps
     load = log.load[:, :, :n]
+    loaded = np.isfinite(load).all(axis=(0, 1))  # (n,) the joints loaded on every leg and tick
     rpy = log.rpy
     return ReplayInput(
         source,
@@ -107,7 +116,7 @@ def replay_input(log: TelemetryLog, robot: Robot, source: str, min_s: float = MI
         log.t.copy(),
         log.q_cmd[:, :, :n].copy(),
         q_meas.copy(),
-        load.copy() if np.isfinite(load).all() else None,
+        np.where(loaded, load, np.nan) if loaded.any() else None,
         rpy.copy() if np.isfinite(rpy).all() else None,
     )
 

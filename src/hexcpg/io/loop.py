@@ -312,7 +312,7 @@ def run(
                 for cmd, err in controller.take_answers():
                     answers.answer(cmd, err)
                 if controller.stopped:
-                    reason = "stopped by a command"
+                    reason = getattr(controller, "stop_reason", "stopped by a command")  # an excitation ends itself
                     break
                 backend.command(action.q)
                 try:

@@ -77,6 +77,10 @@ LIMIT_MARGIN_RAD = 0.05  # rad, the chirps keep this far inside the joint limits
 MIN_CLEARANCE_M = 0.015  # m, a lifted foot's height over the stance feet, at every tick
 MIN_FOOT_GAP_M = 0.05  # m, a chirping foot's distance (horizontal) from every foot on the ground
 MIN_MARGIN_M = 0.03  # m, the stance tripod's static stability margin, ahead, behind and to the sides
+# on a loop paced by the wall clock (hexcpg robot) a run lasts its duration on that clock, and ticks
+# that overrun leave fewer ticks in it (the twin on this 2-core machine: 81 Hz of 100): the excitation
+# is given this much more time, and ends itself once played (down to 67 Hz it plays whole)
+PACED_SLACK = 1.5
 # what a walk would change, and that an excitation does not have: argparse dest -> option
 WALK_OPTIONS = {
     "gait": "--gait",
@@ -264,17 +268,21 @@ def excite_config(options: Mapping[str, object], cfg: WalkConfig, robot: Robot) 
 
 def walk_or_excite(options: Mapping[str, object], cfg: WalkConfig, robot: Robot) -> tuple[WalkConfig, Controller]:
     """The walk's config and controller, or where ``options["excite"]`` (``hexcpg robot --excite``)
-    the excitation's (:func:`excite_config`, :class:`ExciteController`); each checked before anything moves."""
+    the excitation's (:func:`excite_config`, :class:`ExciteController`), given :data:`PACED_SLACK`
+    times its length on the wall clock; each checked before anything moves."""
     if not options.get("excite"):
         return cfg, Controller(cfg, robot)
     cfg = excite_config(options, cfg, robot)
-    return cfg, ExciteController(cfg, robot)
+    return replace(cfg, duration_s=PACED_SLACK * cfg.duration_s), ExciteController(cfg, robot)
 
 
 class ExciteController(Controller):
     """The excitation as the loop's controller: each tick the plan's next command (then the
     stand), with a :class:`~.walker.Tick` for the telemetry (the lifted legs in swing, the feet
-    where the commands put them, no CPG: its outputs 0). It takes no live command."""
+    where the commands put them, no CPG: its outputs 0). It takes no live command, and once the
+    plan is played it stops the loop (``stopped``, :attr:`stop_reason`) at the stand."""
+
+    stop_reason = "the excitation completed"
 
     def __init__(self, config: WalkConfig, robot: Robot | None = None):
         super().__init__(replace(config, schedule=()), robot)
@@ -290,6 +298,7 @@ class ExciteController(Controller):
 
     def step(self, obs: Observation) -> Action:
         p = self.plan
+        self.stopped = self.k >= len(p.q)  # played: the loop ends here, at the stand
         i = min(self.k, len(p.q) - 1)
         q = p.q[i].copy()
         qdot = (q - p.q[i - 1]) / self.dt if i > 0 else np.zeros_like(q)
