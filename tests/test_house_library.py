@@ -360,3 +360,13 @@ def test_a_run_s_exit_code_puts_a_failed_stop_before_a_signal_before_a_hold_and_
     assert held.summary().endswith("ended in a HOLD; 2 commands rejected")
     assert replace(held, signal="SIGTERM").exit_code == 143 and replace(r, signal="SIGINT").exit_code == 130
     assert replace(held, signal="SIGHUP", stop_failed="torque off: no reply").exit_code == 4
+
+
+def test_output_suffixes_by_kind_a_figure_s_from_matplotlib_and_a_csv_otherwise():
+    from hexcpg.outputs import LOG_SUFFIXES, output_suffixes
+
+    assert ".png" in output_suffixes("plot") and ".svg" in output_suffixes("plot")
+    assert output_suffixes("log") == LOG_SUFFIXES == (".csv", ".mcap")
+    assert output_suffixes("video") == (".mp4", ".gif") and output_suffixes("urdf") == (".urdf",)
+    assert output_suffixes("ros2_control_yaml") == (".yaml", ".yml") and output_suffixes("export") == (".npz",)
+    assert output_suffixes("truth_log") == (".csv",)

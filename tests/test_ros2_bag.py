@@ -289,3 +289,13 @@ def test_the_tf_check_catches_a_wrong_turn(planted, monkeypatch):
         for leg, name in enumerate(LEG_NAMES)
     )
     assert (worst > 1e-3) if planted else (worst < 1e-9), worst
+
+
+def test_serve_s_log_files_are_a_csv_or_an_mcap_in_an_existing_folder(tmp_path):
+    from hexcpg.errors import ParameterError
+    from hexcpg.io.ros2_bag import check_log_folders
+
+    check_log_folders([str(tmp_path / "a.csv"), str(tmp_path / "a.mcap")])
+    for bad in (tmp_path / "a.txt", tmp_path / "missing" / "a.csv"):
+        with pytest.raises(ParameterError, match="--log"):
+            check_log_folders([str(bad)])

@@ -561,3 +561,39 @@ def test_a_burst_of_100_live_changes_over_the_websocket_never_holds_a_tick_up(dr
     figures = (worst, int(np.argmax(r.tick_ms)), np.sort(r.tick_ms)[-5:], sorted(gcs)[-3:])
     assert max(worst) <= 3e3 * session.backend.dt_s, figures  # the worst ticks, the longest GC passes
     assert grown_mb < 50.0, grown_mb
+
+
+def test_served_summary_a_line_a_walk_and_open_session_labels_its_replay_or_starts_its_backend(tmp_path):
+    from hexcpg.serve.server import Served
+    from hexcpg.serve.session import open_session
+
+    class Walk:
+        def __init__(self, run: dict, stop: dict | None) -> None:
+            self.run, self._d = type("R", (), {"ending": run["ending"]})(), {"run": run, "stop": stop}
+
+        def to_dict(self) -> dict:
+            return self._d
+
+    run1 = {"ticks": 200, "duration_s": 2.0, "reason": "duration reached", "held": False, "ending": "stand"}
+    run2 = {**run1, "ticks": 50, "duration_s": 0.5, "reason": "stop command", "held": True, "ending": "hold"}
+    session = Session(robot=ROBOT, config=WalkConfig())
+    session.backend_label = "dry run"
+    session.walks = [Walk(run1, None), Walk(run2, {"reason": "page gone"})]  # type: ignore[list-item]
+    assert Served("http://127.0.0.1:1/", None, session).summary().splitlines() == [
+        "served live (dry run) at http://127.0.0.1:1/; 2 walks",
+        "  walk 1: 200 ticks (2 s); duration reached; ended at the stand",
+        "  walk 2: 50 ticks (0.5 s); stop command; stop seen: page gone; ended in a HOLD",
+    ]
+    log = tmp_path / "walk.csv"
+    log.write_text(",".join(columns()) + "\n" + "\n".join(",".join(["0"] * len(columns())) for _ in range(3)) + "\n")
+    replay = read_replay(str(log), ROBOT)
+    session, backend = open_session(ROBOT, WalkConfig(), replay, "walk.csv", [str(tmp_path / "x.csv")])
+    assert backend is None and session.backend is None and session.backend_label == "replay of walk.csv"
+    assert session.logs == ()  # a replay writes no log
+    session, backend = open_session(ROBOT, WalkConfig(), logs=[str(tmp_path / "x.csv")], foxglove=None, dry_run=True)
+    try:
+        assert backend is session.backend and session.backend_label == "dry run"
+        assert session.logs == (tmp_path / "x.csv",)
+    finally:
+        assert backend is not None
+        backend.close()

@@ -32,6 +32,15 @@ from .errors import ParameterError
 VIDEO_SUFFIXES = (".mp4", ".gif")
 EXPORT_SUFFIXES = (".npz",)
 CSV_SUFFIXES = (".csv",)
+LOG_SUFFIXES = (".csv", ".mcap")  # --log: a telemetry CSV, or a ROS 2 bag
+# The suffixes of each kind of output, by its option's name; a figure's: figure_suffixes(); any other a CSV.
+OUTPUT_SUFFIXES = {
+    "video": VIDEO_SUFFIXES,
+    "export": EXPORT_SUFFIXES,
+    "urdf": (".urdf",),
+    "log": LOG_SUFFIXES,
+    "ros2_control_yaml": (".yaml", ".yml"),
+}
 
 
 def figure_suffixes() -> tuple[str, ...]:
@@ -39,6 +48,14 @@ def figure_suffixes() -> tuple[str, ...]:
     from matplotlib.backend_bases import FigureCanvasBase
 
     return tuple(sorted(f".{ext}" for ext in FigureCanvasBase.get_supported_filetypes()))
+
+
+def output_suffixes(kind: str) -> tuple[str, ...]:
+    """The suffixes an output of ``kind`` (:data:`OUTPUT_SUFFIXES`, or ``plot``) accepts: matplotlib's
+    formats are asked for only when a figure is to be written; a kind not listed is a CSV."""
+    if kind == "plot":
+        return figure_suffixes()
+    return OUTPUT_SUFFIXES.get(kind, CSV_SUFFIXES)
 
 
 def _nearest_existing(p: Path) -> Path:

@@ -12,7 +12,7 @@ from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import TYPE_CHECKING, NoReturn
 
-from ..outputs import check_output_file, json_safe
+from ..outputs import check_output_file, json_safe, output_suffixes
 
 if TYPE_CHECKING:
     from ..io.foxglove_live import FoxgloveServer
@@ -197,18 +197,12 @@ def streams(
     paced: bool = False,
     base_pose: BasePose | None = None,
 ) -> list[Observer]:
-    """The ``--log`` files and the ``--foxglove`` stream of a walk (``base_pose``: the
-    simulation's ground truth of the body, for ``odom -> base_link``)."""
-    from ..io.ros2_bag import log_observer
-    from ..io.telemetry import TickMargins
+    """The ``--log`` files and the ``--foxglove`` stream of a walk (io.foxglove_live.walk_streams)."""
+    from ..io.foxglove_live import walk_streams
 
-    margin = TickMargins()  # each tick's stability margin computed once for all of them
-    out: list[Observer] = [log_observer(p, robot or robot_of(args), base_pose, margin) for p in args.log or []]
-    if foxglove is not None:
-        from ..io.foxglove_live import FoxgloveLive
-
-        out.append(FoxgloveLive(foxglove, robot or robot_of(args), base_pose, paced, margin))
-    return out
+    if not (args.log or foxglove is not None):
+        return []
+    return list(walk_streams(args.log or [], robot or robot_of(args), base_pose, foxglove, paced))
 
 
 def exit_of(r: RunResult) -> None:
@@ -252,21 +246,6 @@ OUTPUT_OPTIONS = {
 }
 
 
-def output_suffixes(dest: str) -> tuple[str, ...]:
-    """The suffixes an output option accepts (matplotlib's formats only when --plot is given)."""
-    from ..outputs import CSV_SUFFIXES, EXPORT_SUFFIXES, VIDEO_SUFFIXES, figure_suffixes
-
-    if dest == "plot":
-        return figure_suffixes()
-    if dest in ("log", "to"):
-        from ..io.ros2_bag import LOG_SUFFIXES
-
-        return LOG_SUFFIXES
-    if dest == "ros2_control_yaml":
-        return (".yaml", ".yml")
-    return {"video": VIDEO_SUFFIXES, "export": EXPORT_SUFFIXES, "urdf": (".urdf",)}.get(dest, CSV_SUFFIXES)
-
-
 def check_outputs(args: argparse.Namespace) -> None:
     """Every output path of the command, checked before any work starts (hexcpg.outputs). The
     folders a command names in ``output_folders`` ((dest, option) pairs: demo, reproduce and
@@ -277,7 +256,7 @@ def check_outputs(args: argparse.Namespace) -> None:
     for dest, option in OUTPUT_OPTIONS.items():
         value = getattr(args, dest, None)
         for path in value if isinstance(value, list) else [value] if value else []:  # --log may come twice
-            check_output_file(path, option, output_suffixes(dest))
+            check_output_file(path, option, output_suffixes("log" if dest == "to" else dest))  # --to: a log
     if isinstance(getattr(args, "log", None), list):
         from ..io.ros2_bag import check_log_paths
 

@@ -69,18 +69,16 @@ def cmd_serve(args: argparse.Namespace) -> None:
     from ..robots import resolve_robot
     from ..serve.replay import read_replay
     from ..serve.server import bind, serve
-    from ..serve.session import LiveBackend, Session, open_live_backend
+    from ..serve.session import LiveBackend, open_session
 
     if args.commands:
         raise ParameterError("--commands", args.commands, "left out: serve takes its live commands from the page")
     cfg = config_from_args(args, base=WalkConfig(duration_s=SERVE_DURATION_S))
     if args.duration is None and args.config is None:
         cfg = replace(cfg, duration_s=SERVE_DURATION_S)
-    from ..io.ros2_bag import LOG_SUFFIXES  # the bag's writer pulls in the controller: not at the CLI's import
+    from ..io.ros2_bag import check_log_folders  # the bag's writer pulls in the controller: not at the CLI's import
 
-    for log in args.log or []:
-        if Path(log).suffix not in LOG_SUFFIXES or not Path(log).resolve().parent.is_dir():
-            raise ParameterError("--log", log, "a .csv or .mcap file in an existing folder")
+    check_log_folders(args.log or [])
     robot = resolve_robot(args.robot)
     replay = read_replay(args.replay, robot) if args.replay else None
     sock = bind(args.host, args.http_port)  # a port in use is refused before anything moves
@@ -90,15 +88,10 @@ def cmd_serve(args: argparse.Namespace) -> None:
         fox = foxglove_server(
             args.foxglove, args.foxglove_public, robot
         )  # started before anything moves; a port in use is refused
-        session = Session(robot=robot, config=cfg, replay=replay)
-        if replay is not None:
-            session.backend_label = f"replay of {Path(args.replay).name}"
-        else:
-            how = {"sim": args.sim, "terrain": args.terrain, "seed": args.seed, "dry_run": args.dry_run}
-            backend = open_live_backend(session, port=args.port, baud=args.baud, latency_ms=args.latency_ms, **how)
-            session.backend = backend
-            session.logs = tuple(Path(p) for p in args.log or [])
-            session.foxglove = fox
+        live = {"sim": args.sim, "terrain": args.terrain, "seed": args.seed, "dry_run": args.dry_run}
+        live.update(port=args.port, baud=args.baud, latency_ms=args.latency_ms)
+        replay_name = Path(args.replay).name if args.replay else ""
+        session, backend = open_session(robot, cfg, replay, replay_name, args.log or [], fox, **live)
         served = serve(session, sock, args.host, _announce)
     finally:
         sock.close()
@@ -106,24 +99,8 @@ def cmd_serve(args: argparse.Namespace) -> None:
             backend.close()
         if fox is not None:
             fox.stop()
-    d = served.to_dict()
-    if args.json:
-        print(json.dumps(d))
-    else:
-        _print_walks(d)
+    print(json.dumps(served.to_dict()) if args.json else served.summary())
     if served.signal is not None:  # Ctrl-C or SIGTERM ended the serving: 128 + its number (docs/safety.md)
         from ..io.signals import signal_exit_code
 
         raise SystemExit(signal_exit_code(served.signal))
-
-
-def _print_walks(d: dict) -> None:
-    lines = [f"served {d['mode']} ({d['backend']}) at {d['url']}; {len(d['walks'])} walks"]
-    for i, w in enumerate(d["walks"], 1):
-        r = w["run"]
-        stop = f"; stop seen: {w['stop']['reason']}" if w["stop"] else ""
-        lines.append(
-            f"  walk {i}: {r['ticks']} ticks ({r['duration_s']:g} s); {r['reason']}{stop}; "
-            f"ended {'in a HOLD' if r['held'] else 'at the stand'}"
-        )
-    print("\n".join(lines))

@@ -12,17 +12,18 @@ from __future__ import annotations
 
 import sys
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 from ..errors import HexcpgError, ParameterError
 from ..locomotion.controller import Action, Observation
 from ..robot import Robot
-from .ros2_bag import EventTracker, urdf_text
+from .ros2_bag import EventTracker, TelemetryMCAP, log_observer, urdf_text
 from .ros2_msgs import TOPICS, schema_name, schema_text
 from .ros2_topics import BasePose, TickEncoder, encode_event, encode_string, stamp_ns
-from .telemetry import tick_margin
+from .telemetry import TelemetryCSV, TickMargins, tick_margin
 
 LOOPBACK_HOSTS = ("127.0.0.1", "::1", "localhost")
 DEFAULT_FOXGLOVE_PORT = 8766  # Foxglove's own default is 8765, hexcpg serve's HTTP port
@@ -175,6 +176,23 @@ class FoxgloveLive:
 
     def close(self) -> None:
         """The server outlives the walk (its owner stops it)."""
+
+
+def walk_streams(
+    logs: Iterable[str | Path],
+    robot: Robot,
+    base_pose: BasePose | None = None,
+    foxglove: FoxgloveServer | None = None,
+    paced: bool = False,
+) -> list[TelemetryCSV | TelemetryMCAP | FoxgloveLive]:
+    """The observers of a walk's ``--log`` files (a CSV or a ROS 2 bag each, by the suffix) and of
+    its ``--foxglove`` stream (``base_pose``: the simulation's ground truth of the body, for
+    ``odom -> base_link``; ``paced``: :class:`FoxgloveLive`'s), sharing each tick's stability margin."""
+    margin = TickMargins()  # each tick's stability margin computed once for the logs and the stream
+    out: list[TelemetryCSV | TelemetryMCAP | FoxgloveLive] = [log_observer(p, robot, base_pose, margin) for p in logs]
+    if foxglove is not None:
+        out.append(FoxgloveLive(foxglove, robot, base_pose, paced, margin))
+    return out
 
 
 def foxglove_server(address: str | None, public_ok: bool, robot: Robot) -> FoxgloveServer | None:

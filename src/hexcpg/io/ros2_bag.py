@@ -25,6 +25,7 @@ import numpy as np
 from .. import __version__
 from ..errors import HexcpgError
 from ..locomotion.controller import Action, Observation
+from ..outputs import LOG_SUFFIXES
 from ..robot import Robot
 from .ros2_msgs import LATCHED_QOS_YAML, LATCHED_TOPICS, TOPICS, schema_name, schema_text
 from .ros2_topics import BasePose, TickEncoder, encode_event, encode_string, stamp_ns
@@ -209,9 +210,6 @@ class TelemetryMCAP:
             self._file.close()
 
 
-LOG_SUFFIXES = (".csv", ".mcap")  # --log: a telemetry CSV, or a ROS 2 bag
-
-
 def check_log_paths(paths: list[str]) -> None:
     """``--log`` given once or twice: at most one file of each suffix, each named once."""
     from ..errors import ParameterError
@@ -219,6 +217,16 @@ def check_log_paths(paths: list[str]) -> None:
     suffixes = [Path(p).suffix for p in paths]
     if len(set(suffixes)) != len(suffixes):
         raise ParameterError("--log", paths, "one FILE.csv, one FILE.mcap, or one of each")
+
+
+def check_log_folders(paths: list[str]) -> None:
+    """Each ``--log`` path a ``.csv`` or ``.mcap`` file in an existing folder (``hexcpg serve``'s:
+    walk 1 writes it, walk n > 1 ``STEM-n`` beside it)."""
+    from ..errors import ParameterError
+
+    for log in paths:
+        if Path(log).suffix not in LOG_SUFFIXES or not Path(log).resolve().parent.is_dir():
+            raise ParameterError("--log", log, "a .csv or .mcap file in an existing folder")
 
 
 def log_observer(

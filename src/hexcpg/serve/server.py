@@ -106,6 +106,19 @@ class Served:
             "echoes": len(lat),
         }
 
+    def summary(self) -> str:
+        """What ``hexcpg serve`` prints at the end: the mode, backend and address, a line a walk."""
+        d = self.to_dict()
+        lines = [f"served {d['mode']} ({d['backend']}) at {d['url']}; {len(d['walks'])} walks"]
+        for i, w in enumerate(d["walks"], 1):
+            r = w["run"]
+            stop = f"; stop seen: {w['stop']['reason']}" if w["stop"] else ""
+            lines.append(
+                f"  walk {i}: {r['ticks']} ticks ({r['duration_s']:g} s); {r['reason']}{stop}; "
+                f"ended {'in a HOLD' if r['held'] else 'at the stand'}"
+            )
+        return "\n".join(lines)
+
 
 class DashboardServer:
     """The uvicorn server of one session on a bound socket; :meth:`run` blocks, or

@@ -21,6 +21,7 @@ from __future__ import annotations
 import json
 import threading
 import time
+from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
@@ -31,10 +32,8 @@ from ..cpg.gaits import GAIT_NAMES
 from ..errors import HexcpgError
 from ..io.backend import Backend
 from ..io.clock import Pacer
-from ..io.foxglove_live import FoxgloveLive
+from ..io.foxglove_live import walk_streams
 from ..io.loop import Observer, RunResult, run
-from ..io.ros2_bag import log_observer
-from ..io.telemetry import TickMargins
 from ..locomotion.config import COMMAND_KEYS, LIMITS, Command, WalkConfig
 from ..locomotion.controller import Controller, Observation
 from ..outputs import json_safe
@@ -341,10 +340,7 @@ class Session:
             from ..sim.base_pose import base_pose
 
             pose = base_pose(self.sim)  # odom -> base_link from the ground truth
-        margin = TickMargins()  # each tick's stability margin computed once for the logs and the stream
-        observers += [log_observer(p, self.robot, pose, margin) for p in self.log_paths(len(self.walks) + 1)]
-        if self.foxglove is not None:
-            observers.append(FoxgloveLive(self.foxglove, self.robot, pose, margin=margin))
+        observers += walk_streams(self.log_paths(len(self.walks) + 1), self.robot, pose, self.foxglove)
         truth = None
         if self.sim is not None:
             from ..sim.run import GroundTruth
@@ -420,3 +416,26 @@ def open_live_backend(
         session.backend_label = f"Dynamixel bus on {port}"
     backend.start(controller.q_stand)  # a backend that fails to start: one line, exit 2
     return backend
+
+
+def open_session(
+    robot: Robot,
+    config: WalkConfig,
+    replay: Replay | None = None,
+    replay_name: str = "",
+    logs: Sequence[str] = (),
+    foxglove: Any = None,
+    **live: Any,
+) -> tuple[Session, LiveBackend | None]:
+    """``hexcpg serve``'s session and its backend: a ``replay`` (labelled by its file's name,
+    no backend), or the live backend :func:`open_live_backend` starts with the ``live`` options,
+    with the ``--log`` files and the Foxglove server each walk writes to. The caller closes the backend."""
+    session = Session(robot=robot, config=config, replay=replay)
+    if replay is not None:
+        session.backend_label = f"replay of {replay_name}"
+        return session, None
+    backend = open_live_backend(session, **live)
+    session.backend = backend
+    session.logs = tuple(Path(p) for p in logs)
+    session.foxglove = foxglove
+    return session, backend
