@@ -139,6 +139,7 @@ def test_hostile_input_is_one_line_exit_2_and_writes_nothing(capsys, tmp_path, a
     assert _files(tmp_path) == before
 
 
+@pytest.mark.no_cover  # its lines are traced by other tests: tests/README.md
 def test_in_a_real_process_no_traceback_and_no_progress_bar(tmp_path):
     """The same contract seen from a shell: one line, even for commands that draw a bar."""
     for argv in (["sweep", "tau", "-1"], ["gait", "tripod", "--plot", "x.xyz"], ["track", "--k0", "-1e9"]):
@@ -191,6 +192,7 @@ def test_an_internal_error_is_one_line_exit_1_unless_hexcpg_debug(capsys, monkey
         main(["gait", "tripod"])
 
 
+@pytest.mark.no_cover  # its lines are traced by other tests: tests/README.md
 def test_ctrl_c_interrupts_a_sweep_with_exit_130_and_no_traceback(tmp_path):
     """A sweep near its step budget (about 5e7 steps: seconds) stops at Ctrl-C between its chunks."""
     import signal

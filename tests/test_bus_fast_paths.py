@@ -48,6 +48,7 @@ def _same_moves(a: AX12Emulator, b: AX12Emulator, packets) -> None:
         _general(b, packet)
 
 
+@pytest.mark.no_cover  # its lines are traced by other tests: tests/README.md
 def test_the_emulators_read_fast_path_answers_as_the_general_path_does():
     fast, slow = _emulator(), _emulator()
     # some state a READ can see: a servo moving, one with an overload alarm, one whose

@@ -44,6 +44,7 @@ def sweeps():
     return {g: coupling_sweep(g) for g in GAIT_NAMES}
 
 
+@pytest.mark.no_cover  # its lines are traced by other tests: tests/README.md
 def test_coupling_sweep_of_the_printed_matrices(sweeps):
     # G8, measured from Table 5.1's state over gains 0.1-1.0
     assert [p.gain for p in sweeps["tripod"]] == list(COUPLING_GAINS)

@@ -348,6 +348,7 @@ def binomial_ok(k, n, p):
     return abs(k - n * p) <= 4 * math.sqrt(n * p * (1 - p))
 
 
+@pytest.mark.no_cover  # its lines are traced by other tests: tests/README.md
 def test_corrupted_statuses_fail_at_the_set_rate():
     # With position 512, a status with any one byte flipped never passes the SDK's
     # checks (a single flip breaks the checksum, or the header, or makes it wait for

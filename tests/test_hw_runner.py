@@ -165,6 +165,7 @@ def test_a_servo_lost_mid_run_triggers_the_watchdog_hold(tmp_path):
     assert np.mean(np.diff(t)) == pytest.approx(0.01, abs=1e-4)
 
 
+@pytest.mark.no_cover  # its lines are traced by other tests: tests/README.md
 def test_digital_twin_walks_like_the_direct_simulation():
     # The runner drives the MuJoCo robot through the real SDK, the emulated bus and an
     # emulated IMU; the goal is the direct simulation's speed within 10 %.

@@ -404,6 +404,7 @@ def _fuzz_lines(seed: int, n: int) -> list[bytes]:
 
 # timed on this thread's CPU time, which coverage's tracer inflates (CI: one 20.07 ms interval
 # against the 20 ms bound lost a tick of 800): measured untraced; the code is traced elsewhere
+@pytest.mark.no_cover  # its lines are traced by other tests: tests/README.md
 @pytest.mark.no_cover
 def test_a_fuzz_of_the_stdin_commands_is_refused_or_applied_never_an_internal_error():
     lines = _fuzz_lines(seed=23, n=220)
@@ -539,6 +540,7 @@ def test_a_line_that_never_ends_is_read_a_bounded_amount_a_poll(tmp_path):
     assert src.rejected == 1 and len(errors) == 1 and "stdin:1" in errors[0]
 
 
+@pytest.mark.no_cover  # its lines are traced by other tests: tests/README.md
 def test_a_refused_live_command_reaches_no_internal_error_on_the_robot_dry_run(tmp_path):
     """The issue's own lines, on `hexcpg robot --dry-run --commands -`: a 5000-digit integer,
     1e300 headings and yaw rates, a 1e9 s period; each refused on one stderr line, the walk

@@ -70,6 +70,7 @@ def three_backends(tmp_path_factory):
     return out
 
 
+@pytest.mark.no_cover  # its lines are traced by other tests: tests/README.md
 def test_the_same_commands_on_every_backend(three_backends):
     ref = _q_cmd(three_backends["kinematic"][1])
     assert ref.shape == (1200, 24)
@@ -102,6 +103,7 @@ def test_one_telemetry_format_from_every_backend(three_backends):
     assert kin.gait[0] == "tripod" and kin.gait[-1] == "wave"
 
 
+@pytest.mark.no_cover  # its lines are traced by other tests: tests/README.md
 def test_transitions_in_physics_with_feedback_on():
     cfg = WalkConfig(
         duration_s=40.0,

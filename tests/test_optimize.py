@@ -263,6 +263,7 @@ def local_run(tmp_path_factory):
         pool.close()
 
 
+@pytest.mark.no_cover  # its lines are traced by other tests: tests/README.md
 def test_local_search_evaluates_its_budget_and_beats_the_base_walk(local_run):
     assert len(local_run.evaluations) == SETTINGS.budget and local_run.generations == 2
     assert [e.index for e in local_run.evaluations] == list(range(SETTINGS.budget))
@@ -315,6 +316,7 @@ def test_every_local_worker_starts_with_the_first_generation():
         pool.close()
 
 
+@pytest.mark.no_cover  # its lines are traced by other tests: tests/README.md
 def test_a_worker_process_killed_from_outside_loses_only_its_candidate(local_run, tmp_path, monkeypatch):
     calls = tmp_path / "calls"
     calls.mkdir()
@@ -370,6 +372,7 @@ class TestRay:
         assert _key(result) == _key(local_run)
         assert result.best.params == local_run.best.params
 
+    @pytest.mark.no_cover  # its lines are traced by other tests: tests/README.md
     def test_a_ray_worker_that_dies_loses_only_its_candidate(self, ray_calls, local_run, tmp_path):
         calls = ray_calls  # only this test's candidates leave files there
         result = optimize(_problem(), SETTINGS, RayPool(None), tmp_path / "ray", fn=_dying_evaluate)
@@ -398,6 +401,7 @@ def test_a_candidate_that_raises_ends_the_search_at_once_and_is_not_run_again(tm
     assert "Traceback" in "".join(exc.value.__notes__)  # the worker's, for HEXCPG_DEBUG=1
 
 
+@pytest.mark.no_cover  # its lines are traced by other tests: tests/README.md
 def test_an_unstable_candidate_is_logged_and_the_search_goes_on(tmp_path):
     pool = LocalPool(1)
     try:
@@ -419,6 +423,7 @@ OPT_ARGS = ["--budget", "4", "--popsize", "2", "--seeds", "1", "--rollout", "3",
 OPT_ARGS += ["--bound", "period=0.9:2"]
 
 
+@pytest.mark.no_cover  # its lines are traced by other tests: tests/README.md
 def test_a_killed_run_resumed_from_its_checkpoint_ends_where_an_uninterrupted_one_ends(tmp_path, capsys):
     whole = _cli(capsys, "optimize", *OPT_ARGS, "--out", str(tmp_path / "whole"))
     assert whole.returncode == 0, whole.stderr

@@ -57,6 +57,7 @@ def test_mapping_cycle_accepts_all_legs_p0(walk, tmp_path):
     )
 
 
+@pytest.mark.no_cover  # its lines are traced by other tests: tests/README.md
 def test_tracking(track, tmp_path):
     tr, s = track
     log = tr.log
@@ -74,6 +75,7 @@ def test_tracking(track, tmp_path):
     _assert_png(out)
 
 
+@pytest.mark.no_cover  # its lines are traced by other tests: tests/README.md
 def test_tracking_has_a_zoomed_error_panel_that_shows_the_retract_error(track, tmp_path, monkeypatch):
     # Issue 13: scaled to +-12 mm, the sub-millimetre error the claim is about could not be read.
     from hexcpg import plotting

@@ -47,6 +47,7 @@ def test_scan_finds_every_scrambled_xl430_at_every_rate():
     assert [(s.baud_bps, s.return_delay_us, s.status_return_level) for s in fresh] == [(57_600, 500.0, 2)]
 
 
+@pytest.mark.no_cover  # its lines are traced by other tests: tests/README.md
 def test_scan_finds_scrambled_ax12a_only_at_their_rates():
     """Protocol 1.0, unicast PINGs at three rates (400 kbps one the SDK's own port refuses): the
     servos at those rates answer, those at the five others stay silent."""

@@ -14,6 +14,7 @@ import socket
 import urllib.parse
 from contextlib import contextmanager
 
+import pytest
 from serve_helpers import serving
 
 from hexcpg.io.dryrun import DryRunBackend
@@ -187,6 +188,7 @@ def test_a_wrong_or_non_ascii_token_is_refused_with_403_never_500():
         assert not server.session.walking
 
 
+@pytest.mark.no_cover  # its lines are traced by other tests: tests/README.md
 def test_any_address_but_127_0_0_1_needs_the_token():
     # issue 23: --host 127.0.0.2 ran with no token
     with serving("--dry-run", "--host", "127.0.0.2") as srv:

@@ -221,6 +221,7 @@ def test_the_camera_keeps_all_six_feet_in_view(robot_walk):
     assert not np.all((close[..., 0] > margin) & (close[..., 0] < 320 - margin) & (close[..., 1] > margin))
 
 
+@pytest.mark.no_cover  # its lines are traced by other tests: tests/README.md
 def test_the_robot_contrasts_with_the_floor_and_its_trail_shows_progress(robot_walk):
     from hexcpg.sim.video import iter_frames, project
 

@@ -81,6 +81,7 @@ def test_without_attitude_control_the_body_tilts_with_the_slope(slopes):
     assert r.pitch_rms_deg > 8.0  # ~the 10 deg slope (the IMU sees it, nothing corrects it)
 
 
+@pytest.mark.no_cover  # its lines are traced by other tests: tests/README.md
 def test_rough_terrain_for_60_s():
     r = simulate_walk(SimConfig.of(terrain="rough:0.02", duration_s=60.0, seed=3))
     assert not r.fell and r.speed_ratio > 0.8

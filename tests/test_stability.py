@@ -427,6 +427,7 @@ six_feet_stance = st.one_of(
 )
 
 
+@pytest.mark.no_cover  # its lines are traced by other tests: tests/README.md
 @settings(max_examples=200, deadline=None)
 @given(st.lists(six_feet_stance, min_size=1, max_size=6), angle)
 def test_the_trace_of_all_ticks_at_once_is_the_margins_tick_by_tick(stances, heading):

@@ -14,6 +14,7 @@ def results():
     return {law: track_section_5_3(law) for law in ("thesis", "pinv")}
 
 
+@pytest.mark.no_cover  # its lines are traced by other tests: tests/README.md
 def test_the_signal_is_a_2_s_cycle_and_the_start_has_table_5_4s_error(results):
     tr = simulate(scenario_network(), 20.0)
     assert measure_oscillation(tr.t, tr.y[:, 0]).period_s == pytest.approx(2.0, rel=5e-3)

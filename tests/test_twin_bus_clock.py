@@ -52,6 +52,7 @@ def sim_speed(duration_s, terrain="flat", **walk):
     return simulate_walk(SimConfig.of(terrain=terrain, duration_s=duration_s, **walk)).speed_mps
 
 
+@pytest.mark.no_cover  # its lines are traced by other tests: tests/README.md
 def test_a_ten_degree_slope_on_the_twin():
     # 8 s: four 2 s cycles, the first one settling (the walking window's)
     rep, twin, _, _ = walk_the_twin(8.0, "slope:10", attitude_control=True)
