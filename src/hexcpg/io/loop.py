@@ -312,7 +312,7 @@ def run(
                 for cmd, err in controller.take_answers():
                     answers.answer(cmd, err)
                 if controller.stopped:
-                    reason = getattr(controller, "stop_reason", "stopped by a command")  # an excitation ends itself
+                    reason = controller.stop_reason  # a stop command's, or an excitation that ended itself
                     break
                 backend.command(action.q)
                 try:

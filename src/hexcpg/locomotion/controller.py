@@ -205,6 +205,8 @@ class Controller:
 
     Attributes
     ----------
+    stopped : True once a command (``stop``) ended the walk: the loop ends it at the stand, giving
+        :attr:`stop_reason` as the run's reason.
     defer_builds : False (default): :meth:`submit` builds a new walker at once. True: no tick and
         no submit builds one; :meth:`work` does, between ticks (the loop sets it on a backend paced
         to the wall clock).
@@ -263,6 +265,7 @@ class Controller:
         self._seeding: tuple[float, np.ndarray, float, float] | None = None
         self.k = 0
         self.stopped = False
+        self.stop_reason = "stopped by a command"
         # load the compiled kernels now, not in the first tick (a paced loop would overrun)
         self.walker.tick(first)
         touch_tick(np.zeros((N_LEGS, 1)), self._touch, TOUCH_SIGN)

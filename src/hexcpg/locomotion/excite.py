@@ -282,10 +282,9 @@ class ExciteController(Controller):
     where the commands put them, no CPG: its outputs 0). It takes no live command, and once the
     plan is played it stops the loop (``stopped``, :attr:`stop_reason`) at the stand."""
 
-    stop_reason = "the excitation completed"
-
     def __init__(self, config: WalkConfig, robot: Robot | None = None):
         super().__init__(replace(config, schedule=()), robot)
+        self.stop_reason = "the excitation completed"
         self.q_stand = self._stand.copy()  # the stand itself, not a walk's first pose
         self.plan = excitation_plan(self.robot, self.dt, self.q_stand)
         self._zeros = (np.zeros(N_LEGS), np.zeros((N_LEGS, 3)), np.zeros(N_LEGS, bool))
