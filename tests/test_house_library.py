@@ -370,3 +370,12 @@ def test_output_suffixes_by_kind_a_figure_s_from_matplotlib_and_a_csv_otherwise(
     assert output_suffixes("video") == (".mp4", ".gif") and output_suffixes("urdf") == (".urdf",)
     assert output_suffixes("ros2_control_yaml") == (".yaml", ".yml") and output_suffixes("export") == (".npz",)
     assert output_suffixes("truth_log") == (".csv",)
+
+
+def test_demo_summary_lists_the_files_and_each_failed_output():
+    from hexcpg.experiments.demo import demo_summary
+
+    assert demo_summary({"files": ["a.png", "metrics.json"], "failed": []}, "out") == (
+        "wrote 2 files to out: a.png, metrics.json"
+    )
+    assert demo_summary({"files": ["a.png"], "failed": ["video: no GL"]}, "o").endswith("a.png\n  FAILED: video: no GL")

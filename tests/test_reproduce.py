@@ -253,3 +253,12 @@ def test_the_progress_bar_moves_inside_the_first_step(tmp_path, monkeypatch):
     inside = [n for n in shown if 0.0 < n < first[1]]  # shown while the first step ran
     assert len(inside) >= first[2] - 1 >= 2, shown  # a figure at a time
     assert inside == sorted(inside) and shown[-1] == total
+
+
+def test_reproduce_summary_counts_each_verdict_and_names_the_folder():
+    from hexcpg.experiments.reproduce import reproduce_summary
+
+    out = {"n_claims": 3, "counts": {"reproduced": 2, "refuted": 1}, "figures": ["a.png"], "elapsed_s": 61.6}
+    assert reproduce_summary(out, "rep") == (
+        "wrote rep/index.html and thesis-notes.html: 3 claims (2 reproduced, 1 refuted), 1 figures, 62 s"
+    )

@@ -90,3 +90,20 @@ def test_strokes_and_bad_mapping_values():
         MappingParams(heading_rad=float("nan"))
     with pytest.raises(ParameterError, match="cycles"):
         kinematic_walk("tripod", cycles=1)
+
+
+def test_the_cli_walk_refuses_attitude_control_and_a_walk_shorter_than_two_cycles():
+    from hexcpg.errors import ParameterError
+    from hexcpg.experiments.kinematic_walk import check_measurable, check_no_imu
+    from hexcpg.locomotion.config import WalkConfig
+    from hexcpg.locomotion.controller import Controller
+    from hexcpg.robot import load_robot
+
+    check_no_imu(WalkConfig())
+    with pytest.raises(ParameterError, match="--attitude-control"):
+        check_no_imu(WalkConfig(attitude_control=True))
+    controller = Controller(WalkConfig(), load_robot())
+    two = 2 * controller.walker.calibration.period_s
+    check_measurable(WalkConfig(duration_s=two), controller)
+    with pytest.raises(ParameterError, match="--duration.*two CPG cycles"):
+        check_measurable(WalkConfig(duration_s=two - 0.01), controller)

@@ -370,3 +370,27 @@ def test_command_stream_default_on_error(capsys):
     finally:
         os.close(r)
     assert "hexcpg: ignored command: cmds:1" in capsys.readouterr().err
+
+
+def test_option_fields_maps_every_walking_option_to_its_field_and_a_switch_only_when_on():
+    from hexcpg.locomotion.config import option_fields
+
+    assert option_fields(vars(parser().parse_args([]))) == {}
+    argv = "--gait wave --preset thesis --law dls --period 1.5 --step-length 0.05 --lift 0.02 --heading 0.1"
+    argv += " --yaw-rate 0.2 --rate 200 --duration 3 --attitude-control --touch-feedback --no-heading-hold"
+    assert option_fields(vars(parser().parse_args(argv.split()))) == {
+        "gait": "wave",
+        "preset": "thesis",
+        "law": "dls",
+        "period_s": 1.5,
+        "step_length_m": 0.05,
+        "lift_m": 0.02,
+        "heading_rad": 0.1,
+        "yaw_rate_rad_s": 0.2,
+        "control_hz": 200.0,
+        "duration_s": 3.0,
+        "attitude_control": True,
+        "touch_feedback": True,
+        "heading_hold": False,
+    }
+    assert option_fields({"period": 0.0, "no_heading_hold": False, "duty_factor": 0.9}) == {"period_s": 0.0}

@@ -330,32 +330,13 @@ def add_walk_options(parser: argparse.ArgumentParser, duration_s: float | None =
     )
 
 
-# The walking options -> WalkConfig's fields (``--no-heading-hold`` clears heading_hold).
-WALK_OPTION_FIELDS = {
-    "gait": "gait",
-    "preset": "preset",
-    "law": "law",
-    "period": "period_s",
-    "step_length": "step_length_m",
-    "lift": "lift_m",
-    "heading": "heading_rad",
-    "yaw_rate": "yaw_rate_rad_s",
-    "rate": "control_hz",
-    "duration": "duration_s",
-}
-WALK_SWITCH_FIELDS = {"attitude_control": True, "touch_feedback": True, "no_heading_hold": False}
-
-
 def config_from_args(args: argparse.Namespace, base: WalkConfig | None = None) -> WalkConfig:
-    """The WalkConfig of parsed walking options: file (or base, or defaults), then options."""
-    from ..locomotion.config import config_with
+    """The WalkConfig of parsed walking options: file (or base, or defaults), then options (their
+    fields: locomotion.config.CONFIG_KEYS)."""
+    from ..locomotion.config import config_with, option_fields
 
-    values = {f: getattr(args, d) for d, f in WALK_OPTION_FIELDS.items() if getattr(args, d, None) is not None}
-    for dest, value in WALK_SWITCH_FIELDS.items():
-        if getattr(args, dest, False):
-            values["heading_hold" if dest == "no_heading_hold" else dest] = value
     files = {k: getattr(args, k, None) for k in ("config", "transitions", "script")}
-    return config_with(base, values, **files, open_loop=getattr(args, "open_loop", False))
+    return config_with(base, option_fields(vars(args)), **files, open_loop=getattr(args, "open_loop", False))
 
 
 def video_size(text: str) -> tuple[int, int]:

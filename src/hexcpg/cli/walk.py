@@ -33,24 +33,17 @@ if TYPE_CHECKING:
 
 def cmd_walk(args: argparse.Namespace) -> None:
     from ..errors import ParameterError
-    from ..experiments.kinematic_walk import Recorder, export_log, summarise_walk
+    from ..experiments.kinematic_walk import Recorder, check_measurable, check_no_imu, export_log, summarise_walk
     from ..io.kinematic import KinematicBackend
     from ..io.loop import run
     from ..io.signals import StopSignals
     from ..locomotion.controller import Controller
 
     cfg, sources = walk_setup(args)
-    if cfg.attitude_control:
-        raise ParameterError(
-            "--attitude-control", True, "a backend with an IMU: hexcpg sim, or hexcpg robot --imu-port"
-        )
+    check_no_imu(cfg)
     robot = robot_of(args)
     controller = Controller(cfg, robot)
-    period = controller.walker.calibration.period_s
-    if cfg.duration_s < 2 * period - 1e-9:
-        raise ParameterError(
-            "--duration", cfg.duration_s, f">= {2 * period:g} s (two CPG cycles: the first is not measured)"
-        )
+    check_measurable(cfg, controller)
     rec = Recorder()
     raise_on_stop_signals()
     ticks = int(round(cfg.duration_s * cfg.control_hz))
@@ -149,33 +142,21 @@ def cmd_reproduce(args: argparse.Namespace) -> None:
     from ..sim.video import ensure_offscreen_gl
 
     ensure_offscreen_gl()  # the report has a video still; before mujoco is imported
-    from ..experiments.reproduce import run_reproduce
+    from ..experiments.reproduce import reproduce_summary, run_reproduce
 
     out = run_reproduce(Path(args.out), quick=args.quick, progress=not args.json)
-    emit(
-        args,
-        out,
-        f"wrote {args.out}/index.html and thesis-notes.html: {out['n_claims']} claims ("
-        + ", ".join(f"{n} {v}" for v, n in out["counts"].items())
-        + f"), {len(out['figures'])} figures, {out['elapsed_s']:.0f} s",
-    )
+    emit(args, out, reproduce_summary(out, args.out))
 
 
 def cmd_demo(args: argparse.Namespace) -> None:
     from ..sim.video import ensure_offscreen_gl
 
     ensure_offscreen_gl()  # the demo renders a video; before mujoco is imported
-    from ..experiments.demo import run_demo
+    from ..experiments.demo import demo_summary, run_demo
 
     out = run_demo(Path(args.out), progress=not args.json, video_size=args.video_size, video_fps=args.video_fps)
     failed = out["failed"]
-    emit(
-        args,
-        out,
-        f"wrote {len(out['files'])} files to {args.out}: "
-        + ", ".join(out["files"])
-        + "".join(f"\n  FAILED: {f}" for f in failed),
-    )
+    emit(args, out, demo_summary(out, args.out))
     if failed:  # the figures and metrics are there, but the demo is not complete
         sys.stderr.write(f"hexcpg: error: {len(failed)} output(s) failed: {'; '.join(failed)}\n")
         raise SystemExit(1)

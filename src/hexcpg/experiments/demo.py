@@ -77,6 +77,13 @@ class _TickProgress:
         pass
 
 
+def demo_summary(out: Mapping[str, Any], folder: str) -> str:
+    """What ``hexcpg demo`` prints of :func:`run_demo`'s result, written into ``folder``: its files,
+    and each output that failed."""
+    failed = "".join(f"\n  FAILED: {f}" for f in out["failed"])
+    return f"wrote {len(out['files'])} files to {folder}: " + ", ".join(out["files"]) + failed
+
+
 def run_demo(
     out: Path,
     progress: bool = True,

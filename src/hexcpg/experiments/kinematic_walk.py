@@ -172,6 +172,23 @@ class Recorder:
         return WalkLog.stack(self.ticks)
 
 
+def check_no_imu(cfg: WalkConfig) -> None:
+    """The ideal backend has no IMU: a walk with attitude control is refused (before the robot is read)."""
+    if cfg.attitude_control:
+        raise ParameterError(
+            "--attitude-control", True, "a backend with an IMU: hexcpg sim, or hexcpg robot --imu-port"
+        )
+
+
+def check_measurable(cfg: WalkConfig, controller: Controller) -> None:
+    """A walk to summarise lasts two CPG cycles at least: the first is not measured."""
+    period = controller.walker.calibration.period_s
+    if cfg.duration_s < 2 * period - 1e-9:
+        raise ParameterError(
+            "--duration", cfg.duration_s, f">= {2 * period:g} s (two CPG cycles: the first is not measured)"
+        )
+
+
 def kinematic_walk(
     gait: str = "tripod",
     preset: str = "default",

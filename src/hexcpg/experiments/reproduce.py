@@ -13,7 +13,7 @@ from __future__ import annotations
 import html
 import re
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -1071,6 +1071,15 @@ def _figure_counter(rep: Report, update: Callable[[float, float], None], figures
         update(len(rep.figures) - first, figures)
 
     return made
+
+
+def reproduce_summary(out: Mapping[str, Any], folder: str) -> str:
+    """What ``hexcpg reproduce`` prints of :func:`run_reproduce`'s result, written into ``folder``."""
+    counts = ", ".join(f"{n} {v}" for v, n in out["counts"].items())
+    return (
+        f"wrote {folder}/index.html and thesis-notes.html: {out['n_claims']} claims ({counts}), "
+        f"{len(out['figures'])} figures, {out['elapsed_s']:.0f} s"
+    )
 
 
 def run_reproduce(out: Path, quick: bool = False, progress: bool = True) -> dict[str, Any]:

@@ -24,7 +24,7 @@ import reprlib
 import select
 import sys
 from collections import deque
-from collections.abc import Callable, Collection
+from collections.abc import Callable, Collection, Mapping
 from dataclasses import dataclass, fields, replace
 from typing import Any
 
@@ -551,6 +551,20 @@ def load_config(path: str | os.PathLike[str]) -> WalkConfig:
         except ConfigError as e:
             raise ConfigError(where, f"schedule[{i}].{e.key}", e.allowed) from None
     return WalkConfig(**kwargs, schedule=tuple(cmds))
+
+
+def option_fields(given: Mapping[str, Any]) -> dict[str, Any]:
+    """The WalkConfig fields that the walking options of :data:`CONFIG_KEYS` set, from ``given``:
+    each option's value by its argparse name (``--step-length`` -> ``step_length``), None where it
+    was not given; a switch sets its field only when on (``--no-heading-hold``: heading_hold False)."""
+    out: dict[str, Any] = {}
+    for name, option, kind in CONFIG_KEYS.values():
+        value = given.get(option[2:].replace("-", "_")) if option.startswith("--") else None
+        if kind is bool and value:
+            out[name] = not option.startswith("--no-")
+        elif kind is not bool and value is not None:
+            out[name] = value
+    return out
 
 
 def config_with(
