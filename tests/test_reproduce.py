@@ -232,6 +232,7 @@ def test_verdict_rule():
     assert verdict_of(False, False) == verdict_of(False, None) == verdict_of(None, False) == "contradicted"
 
 
+@pytest.mark.no_cover  # its lines are traced by other tests: tests/README.md
 def test_the_progress_bar_moves_inside_the_first_step(tmp_path, monkeypatch):
     """Issue 13: progress from the first second, not ``0/9 [?]`` until the first step ends."""
     import tqdm
