@@ -379,3 +379,26 @@ def test_demo_summary_lists_the_files_and_each_failed_output():
         "wrote 2 files to out: a.png, metrics.json"
     )
     assert demo_summary({"files": ["a.png"], "failed": ["video: no GL"]}, "o").endswith("a.png\n  FAILED: video: no GL")
+
+
+def test_typed_numbers_are_parsed_or_refused_with_the_option_the_range_and_the_text():
+    from hexcpg.checks import parse_finite, parse_in_range, parse_measure, parse_positive, parse_size, parse_whole
+
+    assert parse_finite("-1.5e3", "--x") == -1500.0 and parse_positive("0.25", "--d") == 0.25
+    assert parse_whole("7", "--n", 2, 9) == 7 and parse_measure("-3", "--heading", "rad") == -3.0
+    assert parse_in_range("100", "--fps", 1, 100) == 100.0 and parse_size("640X480", "--size", 16, 3840) == (640, 480)
+    refusals = [
+        (parse_finite, ("abc", "--x"), "--x must be a number, got 'abc'"),
+        (parse_finite, ("inf", "--x"), "--x must be finite, got 'inf'"),
+        (parse_positive, ("0", "--d"), "--d must be > 0, got '0'"),
+        (parse_whole, ("1.5", "--n", 2), "--n must be a whole number >= 2, got '1.5'"),
+        (parse_whole, ("10", "--n", 2, 9, " (too long)"), "--n must be a whole number in 2..9 (too long), got '10'"),
+        (parse_measure, ("nan", "--rate", "Hz"), "--rate must be a finite number (Hz), got 'nan'"),
+        (parse_in_range, ("0.5", "--fps", 1, 100), "--fps must be a number in 1..100, got '0.5'"),
+        (parse_size, ("15x20", "--size", 16, 3840), "--size must be WIDTHxHEIGHT, 16..3840 pixels each, got '15x20'"),
+        (parse_size, ("640", "--size", 16, 3840), "--size must be WIDTHxHEIGHT, 16..3840 pixels each, got '640'"),
+    ]
+    for parse, args, message in refusals:
+        with pytest.raises(ValueError) as e:
+            parse(*args)
+        assert str(e.value) == message

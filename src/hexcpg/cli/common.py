@@ -5,13 +5,13 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import re
 import sys
 from collections.abc import Callable, Mapping
 from pathlib import Path
-from typing import TYPE_CHECKING, NoReturn
+from typing import TYPE_CHECKING, NoReturn, TypeVar
 
+from ..checks import parse_finite, parse_in_range, parse_measure, parse_positive, parse_size, parse_whole
 from ..outputs import check_output_file, json_safe, output_suffixes
 
 if TYPE_CHECKING:
@@ -85,33 +85,29 @@ class Parser(argparse.ArgumentParser):
         raise SystemExit(2)
 
 
-def finite(name: str) -> Callable[[str], float]:
-    def parse(text: str) -> float:
-        try:
-            value = float(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"{name} must be a number, got {text!r}") from None
-        if not math.isfinite(value):
-            raise argparse.ArgumentTypeError(f"{name} must be finite, got {text!r}")
-        return value
+T = TypeVar("T")
 
-    return parse
+
+def arg_type(parse: Callable[..., T], *spec: object) -> Callable[[str], T]:
+    """An argparse type of a parser of hexcpg.checks, ``parse(text, *spec)``: its ValueError is
+    argparse's one-line error."""
+
+    def typed(text: str) -> T:
+        try:
+            return parse(text, *spec)
+        except ValueError as e:
+            raise argparse.ArgumentTypeError(str(e)) from None
+
+    return typed
+
+
+def finite(name: str) -> Callable[[str], float]:
+    return arg_type(parse_finite, name)
 
 
 def whole(name: str, lo: int, hi: int | None = None, why: str = "") -> Callable[[str], int]:
     """An argparse type: a whole number in [lo, hi]; the error names the option and the range."""
-    allowed = f"a whole number >= {lo}" if hi is None else f"a whole number in {lo}..{hi}"
-
-    def parse(text: str) -> int:
-        try:
-            value = int(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"{name} must be {allowed}, got {text!r}") from None
-        if value < lo or (hi is not None and value > hi):
-            raise argparse.ArgumentTypeError(f"{name} must be {allowed}{why}, got {text!r}")
-        return value
-
-    return parse
+    return arg_type(parse_whole, name, lo, hi, why)
 
 
 seed_number = whole("--seed", 0)  # numpy's generators take seeds >= 0
@@ -119,15 +115,7 @@ seed_number = whole("--seed", 0)  # numpy's generators take seeds >= 0
 
 def positive(name: str) -> Callable[[str], float]:
     """An argparse type: a finite number > 0."""
-    as_finite = finite(name)
-
-    def parse(text: str) -> float:
-        value = as_finite(text)
-        if value <= 0:
-            raise argparse.ArgumentTypeError(f"{name} must be > 0, got {text!r}")
-        return value
-
-    return parse
+    return arg_type(parse_positive, name)
 
 
 def emit(args: argparse.Namespace, data: Mapping[str, object], summary: str) -> None:
@@ -274,16 +262,7 @@ def check_outputs(args: argparse.Namespace) -> None:
 
 
 def walk_number(option: str, unit: str) -> Callable[[str], float]:
-    def parse(text: str) -> float:
-        try:
-            v = float(text)
-        except ValueError:
-            v = math.nan
-        if not math.isfinite(v):
-            raise argparse.ArgumentTypeError(f"{option} must be a finite number ({unit}), got {text!r}")
-        return v
-
-    return parse
+    return arg_type(parse_measure, option, unit)
 
 
 def add_walk_options(parser: argparse.ArgumentParser, duration_s: float | None = None) -> None:
@@ -339,26 +318,8 @@ def config_from_args(args: argparse.Namespace, base: WalkConfig | None = None) -
     return config_with(base, option_fields(vars(args)), **files, open_loop=getattr(args, "open_loop", False))
 
 
-def video_size(text: str) -> tuple[int, int]:
-    """An argparse type: ``--video-size WIDTHxHEIGHT``, 16..3840 pixels each."""
-    w, x, h = str(text).lower().partition("x")
-    try:
-        size = (int(w), int(h))
-    except ValueError:
-        size = (0, 0)
-    if not x or min(size) < 16 or max(size) > 3840:
-        raise argparse.ArgumentTypeError(f"--video-size must be WIDTHxHEIGHT, 16..3840 pixels each, got {text!r}")
-    return size
-
-
-def video_fps(text: str) -> float:
-    try:
-        fps = float(text)
-    except ValueError:
-        fps = math.nan
-    if not (math.isfinite(fps) and 1 <= fps <= 100):
-        raise argparse.ArgumentTypeError(f"--video-fps must be a number in 1..100, got {text!r}")
-    return fps
+video_size = arg_type(parse_size, "--video-size", 16, 3840)  # --video-size WIDTHxHEIGHT
+video_fps = arg_type(parse_in_range, "--video-fps", 1, 100)
 
 
 def add_video_options(parser: argparse.ArgumentParser) -> None:
