@@ -193,3 +193,22 @@ def test_footfall_duty_labels_equal_the_metrics(gait, preset, tmp_path, monkeypa
     if preset == "default":
         whole = plotting.footfall_duty(res.log.t, res.log.swing)
         assert max(abs(whole[k] - res.duty_factor[k]) for k in whole) > 0.01
+
+
+def test_the_gait_transition_and_map_figures_of_the_cli_are_written(tmp_path):
+    from hexcpg.cpg.runs import gait_run
+    from hexcpg.cpg.sweep import oscillation_map
+    from hexcpg.cpg.transition import transition
+    from hexcpg.plotting import plot_gait_run, plot_oscillation_map_bounds, plot_transition
+
+    run = gait_run("tripod", "default", 3, None, None, lambda done, total: None)
+    r = transition("tripod", "wave", "default")
+    beta, w_fe = np.linspace(1.0, 3.0, 2), np.linspace(1.0, 3.0, 2)
+    m = oscillation_map(list(beta), list(w_fe))
+    paths = [
+        plot_gait_run(run, "tripod", "default", tmp_path / "gait.png"),
+        plot_transition(r, tmp_path / "switch.png"),
+        plot_oscillation_map_bounds(beta, w_fe, m.period_s, tmp_path / "map.png"),
+    ]
+    for p in paths:
+        assert p.stat().st_size > 1000 and p.read_bytes()[:4] == b"\x89PNG"

@@ -85,6 +85,30 @@ def plot_sweep(
     return _save(fig, path)
 
 
+def plot_gait_run(run: Any, gait: str, preset: str, path: str | Path) -> Path:
+    """A gait network's six outputs (``hexcpg gait``, like Figs. 5.1-5.3): the last four periods
+    where it oscillates, else the whole run."""
+    tr, rep = run.trajectory, run.report
+    title = f"Output of CPG network for {gait} gait ({preset} preset)"
+    last_s = min(tr.t[-1], 4 * rep.period_s) if rep.healthy else None
+    return plot_network_output(tr.t, tr.y, path, title, last_s=last_s)
+
+
+def plot_transition(r: Any, path: str | Path) -> Path:
+    """The six outputs around a gait switch (``hexcpg transition``): from 6 s before it to the end."""
+    title, last_s = f"Gait transition {r.from_gait} -> {r.to_gait}", r.t[-1] - r.t_switch_s + 6.0
+    return plot_network_output(r.t, r.y, path, title, last_s=last_s, switch_s=r.t_switch_s)
+
+
+def plot_oscillation_map_bounds(beta: np.ndarray, w_fe: np.ndarray, period: np.ndarray, path: str | Path) -> Path:
+    """:func:`plot_oscillation_map` with Matsuoka's bounds of each ``beta`` (``hexcpg map``)."""
+    from .cpg.oscillator import KimuraParams
+    from .cpg.theory import oscillation_bounds
+
+    bounds = np.array([oscillation_bounds(KimuraParams(beta=b)) for b in beta])
+    return plot_oscillation_map(beta, w_fe, period, bounds[:, 0], bounds[:, 1], path)
+
+
 def plot_oscillation_map(
     beta: np.ndarray, w_fe: np.ndarray, period: np.ndarray, lower: np.ndarray, upper: np.ndarray, path: str | Path
 ) -> Path:

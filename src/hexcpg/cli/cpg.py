@@ -37,12 +37,9 @@ def cmd_gait(args: argparse.Namespace) -> None:
     bar = progress(f"{args.gait} ({args.preset})", not args.json)
     run = gait_run(args.gait, args.preset, args.cycles, args.seed, args.sequence, bar)
     if args.plot:
-        from ..plotting import plot_network_output
+        from ..plotting import plot_gait_run
 
-        tr, rep = run.trajectory, run.report
-        title = f"Output of CPG network for {args.gait} gait ({args.preset} preset)"
-        last_s = min(tr.t[-1], 4 * rep.period_s) if rep.healthy else None
-        plot_network_output(tr.t, tr.y, args.plot, title, last_s=last_s)
+        plot_gait_run(run, args.gait, args.preset, args.plot)
     emit(args, run.to_dict(), run.summary())
 
 
@@ -75,10 +72,9 @@ def cmd_transition(args: argparse.Namespace) -> None:
 
     r = transition(args.from_gait, args.to_gait, args.preset, x0=seeded_state(args.seed))
     if args.plot:
-        from ..plotting import plot_network_output
+        from ..plotting import plot_transition
 
-        title, last_s = f"Gait transition {r.from_gait} -> {r.to_gait}", r.t[-1] - r.t_switch_s + 6.0
-        plot_network_output(r.t, r.y, args.plot, title, last_s=last_s, switch_s=r.t_switch_s)
+        plot_transition(r, args.plot)
     emit(args, *transition_report(r))
 
 
@@ -91,12 +87,9 @@ def cmd_map(args: argparse.Namespace) -> None:
     bar = progress("oscillation map", not args.json)
     m = oscillation_map(list(beta), list(w_fe), progress=lambda i, n: bar(i, n))
     if args.plot:
-        from ..cpg.oscillator import KimuraParams
-        from ..cpg.theory import oscillation_bounds
-        from ..plotting import plot_oscillation_map
+        from ..plotting import plot_oscillation_map_bounds
 
-        bounds = np.array([oscillation_bounds(KimuraParams(beta=b)) for b in beta])
-        plot_oscillation_map(beta, w_fe, m.period_s, bounds[:, 0], bounds[:, 1], args.plot)
+        plot_oscillation_map_bounds(beta, w_fe, m.period_s, args.plot)
     emit(args, *map_report(beta, w_fe, m))
 
 
