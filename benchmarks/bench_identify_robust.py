@@ -86,7 +86,34 @@ def run(quick: bool) -> dict:
             "search_wall_s": res.wall_s,
             "candidates": len(res.evaluations),
         }
+    if out["randomized"].get("found"):
+        out["worst_robot"] = _why_worst(nominal, hidden, out["randomized"]["hidden_speed_mps"])
     return out
+
+
+def _why_worst(nominal, hidden, speeds) -> dict:
+    """What slows the randomised gait's worst robot: the default walk's speed on it against the
+    nominal robot, then on it with one key at a time given back its nominal value. A servo's
+    stiffness is its torque over its ramp (``sim.servo``), so the nominal stiffness at the worst
+    robot's torque limit is a ramp scaled by its torque scale."""
+    from hexcpg.locomotion.config import WalkConfig
+
+    k = int(np.argmin(speeds))
+    worst = hidden[k].models["AX-12A"]
+    walk = WalkConfig()
+    v0 = _speed(walk, replace(nominal, uncertainty={}))
+
+    def ratio(**keys) -> float:
+        return _speed(walk, replace(hidden[k], models={"AX-12A": replace(worst, **keys)})) / v0
+
+    return {
+        "index": k,
+        "stiffness_vs_nominal": (worst.torque_scale / worst.ramp_rad) / (NOMINAL["torque_scale"] / NOMINAL["ramp_rad"]),
+        "default_walk_ratio": ratio(),
+        "with_nominal_stiffness": ratio(ramp_rad=NOMINAL["ramp_rad"] * worst.torque_scale),
+        "with_nominal_torque": ratio(torque_scale=NOMINAL["torque_scale"]),
+        "with_nominal_delay": ratio(delay_s=NOMINAL["delay_s"]),
+    }
 
 
 def rows(r: dict) -> list[tuple[str, str, str, str, str]]:
@@ -103,5 +130,21 @@ def rows(r: dict) -> list[tuple[str, str, str, str, str]]:
             f"{1e3 * pl['nominal_speed_mps']:.1f} mm/s)",
             "-",
             f">= 0.9: {'met' if rz['worst_ratio'] >= 0.9 else 'NOT met'}",
+        )
+    ] + _why_rows(r.get("worst_robot"))
+
+
+def _why_rows(w: dict | None) -> list[tuple[str, str, str, str, str]]:
+    if w is None:
+        return []
+    return [
+        (
+            f"why: the default walk on that worst robot (hidden robot {w['index'] + 1}, servo stiffness "
+            f"{w['stiffness_vs_nominal']:.2f} of nominal): speed / its nominal speed",
+            f"{w['default_walk_ratio']:.2f}",
+            f"the same robot with the nominal stiffness: {w['with_nominal_stiffness']:.2f}; with the nominal "
+            f"torque scale: {w['with_nominal_torque']:.2f}; with the nominal delay: {w['with_nominal_delay']:.2f}",
+            "-",
+            "diagnosis",
         )
     ]
