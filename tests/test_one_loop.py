@@ -554,3 +554,31 @@ def test_a_second_signal_in_the_tick_holds_and_a_third_stops_the_tick_at_once(ti
     assert res.ending == ending and res.signal == "SIGINT" and "holding" in res.reason, res
     assert np.max(np.abs(be.q - c.q_stand)) > 1e-3  # held where it was, not walked back to the stand
     assert signals.received == ["SIGINT"] * times
+
+
+def test_the_heap_built_before_a_run_is_frozen_while_it_walks_and_given_back_after():
+    # a full collection of serve's heap took 25-75 ms (a tick is 10 ms): during a walk the heap
+    # built before it is left out of the collector (gc.freeze), and is the collector's again after
+    import gc
+
+    class Seen:
+        frozen: list[int] = []
+
+        def on_tick(self, k, obs, action):
+            self.frozen.append(gc.get_freeze_count())
+
+        def close(self):
+            pass
+
+    assert gc.get_freeze_count() == 0
+    seen = Seen()
+    ctl = Controller(WalkConfig(duration_s=0.2))
+    run(KinematicBackend(ROBOT, ctl.dt), ctl, 0.2, observers=[seen])
+    assert len(seen.frozen) == 20 and min(seen.frozen) > 0, seen.frozen[:3]
+    assert gc.get_freeze_count() == 0  # given back
+    gc.freeze()  # a caller that froze the heap itself (the wall-clock tests do) keeps it frozen
+    try:
+        run(KinematicBackend(ROBOT, ctl.dt), Controller(WalkConfig(duration_s=0.2)), 0.2)
+        assert gc.get_freeze_count() > 0
+    finally:
+        gc.unfreeze()

@@ -342,6 +342,36 @@ def test_a_stop_signal_after_the_address_is_out_only_asks_the_server_to_end(sig)
     assert {s: signal.getsignal(s) for s in before} == before  # the caller's handlers are back
 
 
+def test_serve_builds_the_robots_urdf_before_its_address_is_out(monkeypatch):
+    # built at the first GET /robot.urdf, during a walk, yourdfpy's first import (1.4 s) held the
+    # interpreter from the walk's thread: 42 Hz of 100, and a dead-man stop 195 ms from its release
+    import signal
+
+    from hexcpg.serve.robot_model import RobotUrdf
+    from hexcpg.serve.server import serve
+
+    events = []
+    build = RobotUrdf.xml
+
+    def xml(self):
+        events.append("built")
+        return build(self)
+
+    monkeypatch.setattr(RobotUrdf, "xml", xml)
+    cfg = WalkConfig(duration_s=60.0)
+    backend = LiveBackend(DryRunBackend(ROBOT, Controller(cfg, ROBOT).dt))
+    backend.start(Controller(cfg, ROBOT).q_stand)
+    session = Session(robot=ROBOT, config=cfg, backend=backend, backend_label="dry run")
+
+    def announce(url: str) -> None:
+        events.append("announced")
+        signal.raise_signal(signal.SIGINT)  # and the serving ends
+
+    serve(session, bind("127.0.0.1", 0), "127.0.0.1", announce)
+    backend.close()
+    assert events == ["built", "announced"]
+
+
 def _reply(ws, n: int = 400) -> dict:
     """The next answer to a message (an ``ack`` or an ``error``), past frames and status."""
     for _ in range(n):

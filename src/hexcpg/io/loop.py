@@ -31,12 +31,14 @@ bring-up and the move to the stand, or "walk"), and whether the stop itself fail
 
 from __future__ import annotations
 
+import functools
+import gc
 import math
 import sys
 import time
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
-from typing import Protocol
+from typing import Any, Protocol, TypeVar
 
 import numpy as np
 
@@ -255,6 +257,32 @@ class _Answers:
         self._from.clear()
 
 
+F = TypeVar("F", bound=Callable[..., Any])
+
+
+def _heap_frozen(fn: F) -> F:
+    """``fn`` with the heap built before it (the imports, the controller, its walkers, a server)
+    left out of the garbage collector while it runs (``gc.freeze``), and given back after. A full
+    collection of that heap took 25-75 ms in ``hexcpg serve`` (a tick is 10 ms): a dead-man stop
+    reached the stand 195 ms after its release, 179 ms after the server had it. Frozen, a
+    collection sees only what the run itself made. Nothing is collected first (one collection
+    of a test process's heap costs more than the walk it precedes); cyclic garbage made before
+    the run waits for its end. Where a caller froze the heap already, it unfreezes it."""
+
+    @functools.wraps(fn)
+    def frozen(*args: Any, **kwargs: Any) -> Any:
+        outer = gc.get_freeze_count() > 0  # a caller froze the heap already: it gives it back
+        gc.freeze()
+        try:
+            return fn(*args, **kwargs)
+        finally:
+            if not outer:
+                gc.unfreeze()
+
+    return frozen  # type: ignore[return-value]
+
+
+@_heap_frozen
 def run(
     backend: Backend,
     controller: Controller,

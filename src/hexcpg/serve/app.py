@@ -271,9 +271,9 @@ def _handle(session: Session, page: int, text: str) -> list[str]:
     return []
 
 
-def build_app(session: Session, token: str | None, hosts: Collection[str]) -> ASGIApp:
+def build_app(session: Session, token: str | None, hosts: Collection[str], urdf: RobotUrdf | None = None) -> ASGIApp:
     """The dashboard's ASGI app over ``session``, answering only to ``hosts`` (``name:port``)
-    and guarded by ``token`` (None = no token)."""
+    and guarded by ``token`` (None = no token); ``urdf``: the robot's URDF route (one is made)."""
     clients = session.clients
     numbers = itertools.count(1)  # each WebSocket's number: its page
 
@@ -327,7 +327,7 @@ def build_app(session: Session, token: str | None, hosts: Collection[str]) -> AS
 
     routes = [
         Route("/", index),
-        Route("/robot.urdf", RobotUrdf(session.robot).response),  # the 3D view's robot
+        Route("/robot.urdf", (urdf or RobotUrdf(session.robot)).response),  # the 3D view's robot
         WebSocketRoute("/ws", ws),
         Mount("/static", app=StaticFiles(directory=STATIC), name="static"),
     ]

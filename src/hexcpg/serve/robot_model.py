@@ -3,7 +3,11 @@
 ``GET /robot.urdf`` answers it (behind the app's ``Host``/``Origin``/token checks, as every
 request is); the page (``static/view3d.js``) parses its links, joints, origins and box,
 cylinder and sphere visuals, and turns the joints ``{leg}_j{k}`` by each frame's ``q``.
-The XML is built once a server, at the first request (yourdfpy's first import costs ~2 s).
+The XML is built once a server: ``hexcpg serve`` builds it before its address is out
+(:meth:`RobotUrdf.prepare`), because built at the first request, during a walk, yourdfpy's first
+import (1.4 s here) held the interpreter from the walk's thread: the walk ran at 42 Hz of 100 and
+a dead-man stop reached the stand 195 ms after its release. A server in a test builds it at the
+first request.
 """
 
 from __future__ import annotations
@@ -35,6 +39,13 @@ class RobotUrdf:
 
                 self._xml = urdf_xml(self.robot).encode()  # what export_urdf writes, ros2_control and all
             return self._xml
+
+    def prepare(self) -> None:
+        """Build the XML now (where yourdfpy is missing, the route answers why, as before)."""
+        try:
+            self.xml()
+        except HexcpgError:
+            pass
 
     def response(self, request: Request) -> Response:
         """The route (sync: Starlette runs it in its thread pool, off the event loop)."""

@@ -29,6 +29,7 @@ import uvicorn
 from ..errors import ParameterError
 from ..io.signals import STOP_SIGNALS, restore_handlers, signal_of
 from .app import WS_MAX_BYTES, build_app
+from .robot_model import RobotUrdf
 from .session import Session
 
 # the addresses served without a token: this machine's own loopback names (not the rest of
@@ -129,8 +130,9 @@ class DashboardServer:
         port = sock.getsockname()[1]
         shown = f"[{host}]" if ":" in host else host
         self.url = f"http://{shown}:{port}/" + (f"?token={token}" if token else "")
+        self.urdf = RobotUrdf(session.robot)  # the 3D view's robot (:meth:`RobotUrdf.prepare`)
         config = uvicorn.Config(
-            build_app(session, token, allowed_hosts(host, port)),
+            build_app(session, token, allowed_hosts(host, port), self.urdf),
             log_level="warning",
             timeout_graceful_shutdown=GRACEFUL_SHUTDOWN_S,
             ws_ping_interval=None,
@@ -181,6 +183,7 @@ def serve(
     try:
         server = DashboardServer(session, sock, host, token)
         server.server.config.load()  # uvicorn's protocols imported before the address is out
+        server.urdf.prepare()  # and the robot's URDF built: not in a request during a walk
         # A stop signal only asks the server to end (never an exception at an arbitrary bytecode:
         # one that lands inside an import is dropped by importlib, the signal with it). uvicorn takes
         # SIGINT and SIGTERM over while it runs and gives them back here when it has shut down;
