@@ -2,25 +2,14 @@ import gc
 import os
 import signal
 import sys
-import tempfile
 import warnings
 
 # MuJoCo reads MUJOCO_GL when it is first imported: headless EGL for every test that
 # renders, whichever test module imports mujoco first (as `hexcpg sim`/`demo` do).
 os.environ.setdefault("MUJOCO_GL", "egl")
 
-
 import numpy as np
 import pytest
-
-# Every process the tests start (a CLI call, a robot, an emulator) imports hexcpg. Where Python
-# writes no bytecode (PYTHONDONTWRITEBYTECODE=1, as on this project's machines), each compiled
-# the package's sources again: 0.3 s of a 1.3 s import. The tests keep the bytecode outside the
-# working tree instead, in one cache that the processes of a run (and later runs) share.
-PYCACHE_PREFIX = os.path.join(tempfile.gettempdir(), f"hexcpg-tests-pycache-{os.getuid()}")
-os.environ["PYTHONPYCACHEPREFIX"] = PYCACHE_PREFIX
-os.environ.pop("PYTHONDONTWRITEBYTECODE", None)
-sys.pycache_prefix, sys.dont_write_bytecode = PYCACHE_PREFIX, False
 
 
 @pytest.fixture

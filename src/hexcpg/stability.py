@@ -307,7 +307,7 @@ def _inside_margins(
     to_c = c[:, None, :] - feet[:, i]
     slack = e[..., 0] * to_c[..., 1] - e[..., 1] * to_c[..., 0]  # m, the COG inside each line
     along = e[..., 1] * u[0] - e[..., 0] * u[1]  # the outward normal . u
-    with np.errstate(divide="ignore", invalid="ignore"):
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):  # the masked-out lines only
         ahead = np.where(support & (along > 0), slack / along, np.inf)
         behind = np.where(support & (along < 0), slack / -along, np.inf)
     inner = np.min(np.where(support, slack, np.inf), axis=1)
