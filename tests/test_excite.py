@@ -10,6 +10,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from test_identify import HIDDEN as IDENTIFY_HIDDEN
 
 from hexcpg.errors import ParameterError
 from hexcpg.identify.fit import identify
@@ -36,17 +37,9 @@ from hexcpg.robots import resolve_robot
 from hexcpg.sim.profile import parse_profile
 from hexcpg.sim.run import SimConfig, simulate_walk
 
-# a hidden robot away from the default (0.15 rad, 0.243 N m s/rad, no delay, torque scale 1) in the
+# test_identify's hidden robot (away from the default: 0.15 rad, 0.243 N m s/rad, no delay) in the
 # four keys the reduced fit below frees; the torque scale 0.8 is a sagging supply
-HIDDEN = {
-    "ramp_rad": 0.24,
-    "damping_nm_s_per_rad": 0.40,
-    "friction_nm": 0.02,
-    "armature_kg_m2": 5e-3,
-    "backlash_rad": 0.0,
-    "delay_s": 0.03,
-    "torque_scale": 0.8,
-}
+HIDDEN = {**IDENTIFY_HIDDEN, "torque_scale": 0.8}
 KEYS = ("ramp_rad", "damping_nm_s_per_rad", "delay_s", "torque_scale")
 # s of each log fitted: the excitation's stand, first lift and its joint-1 and joint-2 chirps (the
 # joint-1 chirp is where a servo meets its torque limit); the walk's first 4.6 s (two cycles and more)
