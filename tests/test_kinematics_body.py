@@ -8,7 +8,7 @@ from hypothesis import strategies as st
 
 from hexcpg.kinematics.body import body_to_leg, dh_rows, foot_jacobians, foot_positions, max_reach_m
 from hexcpg.kinematics.dh import foot_position_leg
-from hexcpg.locomotion.tick_kernel import _fk_jac, _inv3, _min_eig_sym3
+from hexcpg.locomotion.tick_kernel import fk_jac, _inv3, _min_eig_sym3
 from hexcpg.robot import load_robot
 
 ROBOT = load_robot()
@@ -37,7 +37,7 @@ def test_compiled_fk_and_jacobian_equal_the_dh_product(q):
     p, jac, frames = np.empty(3), np.empty((3, 4)), np.empty((5, 4, 4))
     ref_p, ref_j = foot_positions(ROBOT, q), foot_jacobians(ROBOT, q)
     for i in range(6):
-        _fk_jac(dh, q[i], ROBOT.mount_rot[i], ROBOT.mount_xyz[i], p, jac, frames)
+        fk_jac(dh, q[i], ROBOT.mount_rot[i], ROBOT.mount_xyz[i], p, jac, frames)
         np.testing.assert_allclose(p, ref_p[i], atol=1e-12)
         np.testing.assert_allclose(jac, ref_j[i], atol=1e-12)
 

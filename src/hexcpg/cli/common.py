@@ -300,6 +300,11 @@ def add_walk_options(parser: argparse.ArgumentParser, duration_s: float | None =
     g.add_argument("--attitude-control", action="store_true", help="level the body from the IMU")
     g.add_argument("--touch-feedback", action="store_true", help="end swings at foot contact")
     g.add_argument("--no-heading-hold", action="store_true", help="do not correct heading drift")
+    g.add_argument(
+        "--sag-compensation",
+        action="store_true",
+        help="command each stance joint ahead by its servo's sag under the body (sim, robot, twin-check)",
+    )
     g.add_argument("--open-loop", action="store_true", help="all feedback off (applied last)")
     g.add_argument(
         "--log",

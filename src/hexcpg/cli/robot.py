@@ -94,11 +94,13 @@ def cmd_robot(args: argparse.Namespace) -> None:
     from ..io.run_report import check_imu_request
     from ..io.signals import StopSignals
     from ..locomotion.excite import walk_or_excite
+    from ..sim.profile import robot_sag
 
     cfg, sources = walk_setup(args)
     check_imu_request(args.dry_run, args.imu_port, cfg.attitude_control)
     robot = robot_of(args)
-    cfg, controller = walk_or_excite(vars(args), cfg, robot)  # every change is checked before anything moves
+    sag = robot_sag(robot, args.servo_profile, cfg.sag_compensation, 1.0 / cfg.control_hz)
+    cfg, controller = walk_or_excite(vars(args), cfg, robot, sag)  # every change is checked before anything moves
     from ..io.foxglove_live import foxglove_server
 
     fox = foxglove_server(args.foxglove, args.foxglove_public, robot)  # a port in use is refused before anything moves
@@ -208,6 +210,7 @@ def add_robot(add: Add) -> None:
     p.add_argument("--imu-baud", type=whole("--imu-baud", 1), default=115200, help="bit rate, bps")
     p.add_argument("--torque-off", action="store_true", help="turn the torque off at the end")
     p.add_argument("--excite", action="store_true", help="chirps per joint at the stand, for identify")
+    add_servo_profile_option(p)
     add_foxglove_options(p)
     add_robot_option(p)
     p.set_defaults(func=cmd_robot)

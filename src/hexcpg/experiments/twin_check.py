@@ -182,11 +182,12 @@ def twin_check(
     ``hexcpg sim``'s walk of ``cfg`` (``profile``: the servo profile both use)."""
     from ..locomotion.controller import Controller
     from ..sim.mjcf import parse_terrain
+    from ..sim.profile import sag_compensation
     from ..sim.run import SimConfig, WalkRef, simulate_walk
     from ..sim.twin import read_truth_log, truth_summary, write_truth_log
 
     terrain = parse_terrain(twin.terrain)
-    controller = Controller(cfg, robot)  # checked before the twin starts
+    controller = Controller(cfg, robot, sag=sag_compensation(cfg, robot, profile))  # checked before the twin starts
     ticks = WallTicks()
     with tempfile.TemporaryDirectory(prefix="hexcpg-twin-") as tmp:
         truth_csv = Path(tmp) / "truth.csv"

@@ -158,6 +158,7 @@ CONFIG_KEYS = {
     "attitude_control": ("attitude_control", "--attitude-control", bool),
     "heading_hold": ("heading_hold", "--no-heading-hold", bool),
     "touch_feedback": ("touch_feedback", "--touch-feedback", bool),
+    "sag_compensation": ("sag_compensation", "--sag-compensation", bool),
     "duration": ("duration_s", "--duration", float),
     # Settable in the TOML only (hexcpg optimize searches them): the option named is the key.
     "duty_factor": ("duty_factor", "duty_factor", float),
@@ -400,6 +401,8 @@ class WalkConfig:
     heading_rad, yaw_rate_rad_s : walking direction (rad) and turning rate (rad/s).
     control_hz : control rate, Hz, in [10, 1000] (MIN_CONTROL_HZ, MAX_CONTROL_HZ).
     attitude_control, heading_hold, touch_feedback : feedback loops on or off.
+    sag_compensation : each stance joint commanded ahead by its servo's deflection under the
+        body's weight (:mod:`~.sag`; the stiffness from the walk's servo profile). Off by default.
     schedule : timed Commands, sorted by time.
     duration_s : length of the walk, s (> 0).
     duty_factor : share of the cycle a foot is on the ground, in [the gait's design, 0.95];
@@ -426,6 +429,7 @@ class WalkConfig:
     attitude_control: bool = False
     heading_hold: bool = True
     touch_feedback: bool = False
+    sag_compensation: bool = False
     schedule: tuple[Command, ...] = ()
     duration_s: float = 20.0
     duty_factor: float | None = None
@@ -453,7 +457,7 @@ class WalkConfig:
             v = getattr(self, name)
             if v is not None or name in ("heading_rad", "yaw_rate_rad_s", "control_hz", "duration_s"):
                 object.__setattr__(self, name, LIMITS[name].check(option[name], v))
-        for name in ("attitude_control", "heading_hold", "touch_feedback"):
+        for name in ("attitude_control", "heading_hold", "touch_feedback", "sag_compensation"):
             if not isinstance(getattr(self, name), bool):
                 raise ParameterError(option[name], getattr(self, name), "true or false")
         sched = tuple(self.schedule) if isinstance(self.schedule, (tuple, list)) else None

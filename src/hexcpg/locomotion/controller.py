@@ -46,6 +46,7 @@ from ..robot import Robot, load_robot
 from .config import MAX_STEP_LENGTH_M, Command, WalkConfig
 from .feedback import FeedbackGains, FeedbackState, feedback_init, feedback_step, heading_rate
 from .mapping import Calibration, MapperState, strokes
+from .sag import SagCompensation
 from .stand import check_stand
 from .tick_kernel import (
     FLAG_INVALID,
@@ -202,6 +203,10 @@ class Controller:
     walkers : a cache of the walkers built for each (gait, period), shared by controllers of the
         same config and robot (e.g. an environment's episodes); default: this controller's own
         :class:`WalkerCache`.
+    sag : the servos' :class:`~.sag.SagCompensation`, or None (default): the commands are the
+        walk's own. Given, every command (the stand too) is taken ahead by each stance joint's
+        deflection under the body's weight; ``config.sag_compensation`` asks for it, and a config
+        that asks for it without one is refused here, before anything moves.
 
     Attributes
     ----------
@@ -217,7 +222,17 @@ class Controller:
         config: WalkConfig,
         robot: Robot | None = None,
         walkers: MutableMapping[WalkerKey, Built] | None = None,
+        sag: SagCompensation | None = None,
     ):
+        if config.sag_compensation and sag is None:
+            raise ParameterError(
+                "--sag-compensation",
+                "on",
+                "given to a walk on servos, whose profile holds their stiffness: sim, robot, twin-check or optimize",
+            )
+        if sag is not None and not config.sag_compensation:
+            raise ValueError("a SagCompensation was given to a walk whose config does not ask for it")
+        self.sag = sag
         self.config = config
         self.robot = robot or load_robot()
         self.dt = 1.0 / config.control_hz
@@ -239,7 +254,9 @@ class Controller:
         self.gait, self.period_s = config.gait, config.period_s
         self.walker, first = self._build(self.gait, self.period_s)
         self._load(first)
-        self.q_stand = first.q.copy()
+        self.q_stand = first.q.copy() if sag is None else sag.stand(first.q)
+        self._last_q = self.q_stand.copy()  # the previous command (the sag's velocity limit)
+        self._offset = self.q_stand - first.q  # the sag's offset in force (the stand's)
         self.gains = FeedbackGains(
             attitude=config.attitude_control,
             heading=config.heading_hold,
@@ -653,11 +670,21 @@ class Controller:
         aep, pep = walker.stroke_ends(ov.stroke)
         return ov.feet0, aep, pep, ov.yaw_rate_rad_s
 
+    def _command(self) -> np.ndarray:
+        """This tick's joint commands: the walk's, taken ahead by its servos' sag and lag (:mod:`.sag`)."""
+        q, b = self._buf.q.copy(), self._buf
+        if self.sag is not None:
+            q, self._offset = self.sag.command(q, b.qdot, ~b.swing, self._last_q, self._offset)
+            self._last_q = q
+        return q
+
     def lean(self) -> LeanTick | None:
         """This walk's state for ticks that only the compiled kernels make, or None where a tick may
         need Python (attitude or touch feedback, a command or a gait change waiting or under way, a
         stroke turning to a new one): a fresh controller of a plain walk, before its first step."""
         g = self.gains
+        if self.sag is not None:  # the compensation is a tick of Python
+            return None
         plain = not (g.attitude or g.touch or self._pending or self._waiting or self._job is not None)
         settled = self._switch is None and self._seeding is None and self._all_new and self.k == 0
         turning = not np.array_equal(self._stroke_goal, self._stroke_now)  # a copy of it at the start
@@ -749,7 +776,7 @@ class Controller:
         self.k += 1
         return Action(
             t_s=t,
-            q=b.q.copy(),
+            q=self._command(),
             gait=self.gait,
             tick=tick,
             touch=self._touch,  # a new array every tick (touch_tick), never written in place

@@ -45,6 +45,7 @@ from ..robot import Robot
 from ..stability import margins
 from .config import Command, WalkConfig
 from .controller import Action, Controller, Observation
+from .sag import SagCompensation
 from .walker import Tick
 
 EXCITE_GAIT = "excite"  # the telemetry's gait column during the excitation
@@ -97,6 +98,7 @@ WALK_OPTIONS = {
     "commands": "--commands",
     "attitude_control": "--attitude-control",
     "touch_feedback": "--touch-feedback",
+    "sag_compensation": "--sag-compensation",
 }
 
 
@@ -258,7 +260,11 @@ def excite_config(options: Mapping[str, object], cfg: WalkConfig, robot: Robot) 
                 "without walking options: the excitation is fixed (chirps per joint at the stand, "
                 f"{excite_length_s(robot.n_joints):g} s; docs/identify.md); it takes --rate, --config's stand, --log",
             )
-    for name, on in (("a schedule", bool(cfg.schedule)), ("attitude control", cfg.attitude_control)):
+    for name, on in (
+        ("a schedule", bool(cfg.schedule)),
+        ("attitude control", cfg.attitude_control),
+        ("sag compensation", cfg.sag_compensation),
+    ):
         if on:
             raise ParameterError("--excite", f"with {name} (--config)", "given a walk without one")
     if cfg.touch_feedback:
@@ -266,12 +272,15 @@ def excite_config(options: Mapping[str, object], cfg: WalkConfig, robot: Robot) 
     return replace(cfg, duration_s=excite_length_s(robot.n_joints))
 
 
-def walk_or_excite(options: Mapping[str, object], cfg: WalkConfig, robot: Robot) -> tuple[WalkConfig, Controller]:
-    """The walk's config and controller, or where ``options["excite"]`` (``hexcpg robot --excite``)
-    the excitation's (:func:`excite_config`, :class:`ExciteController`), given :data:`PACED_SLACK`
-    times its length on the wall clock; each checked before anything moves."""
+def walk_or_excite(
+    options: Mapping[str, object], cfg: WalkConfig, robot: Robot, sag: SagCompensation | None = None
+) -> tuple[WalkConfig, Controller]:
+    """The walk's config and controller (``sag``: its servos' compensation, where it asks for one),
+    or where ``options["excite"]`` (``hexcpg robot --excite``) the excitation's
+    (:func:`excite_config`, :class:`ExciteController`), given :data:`PACED_SLACK` times its length
+    on the wall clock; each checked before anything moves."""
     if not options.get("excite"):
-        return cfg, Controller(cfg, robot)
+        return cfg, Controller(cfg, robot, sag=sag)
     cfg = excite_config(options, cfg, robot)
     return replace(cfg, duration_s=PACED_SLACK * cfg.duration_s), ExciteController(cfg, robot)
 

@@ -70,7 +70,7 @@ def _min_eig_sym3(a):
 
 
 @numba.njit(cache=True, inline="always")
-def _fk_jac(dh, q, rot, xyz, p, jac, frames):
+def fk_jac(dh, q, rot, xyz, p, jac, frames):
     """Body-frame foot ``p`` (3,) and Jacobian ``jac`` (3, n) of one n-joint leg; frames (n + 1, 4, 4) scratch."""
     nj = dh.shape[0]
     for r in range(4):
@@ -253,7 +253,7 @@ def tick_kernel(cpg, c, b, t, feet0, aep, pep, F):
         if finite:
             y_prev[i] = y
         # --- tracking (hexcpg.locomotion.tracking) ---
-        _fk_jac(dh, q[i], mount_rot[i], mount_xyz[i], pt, jac, frames)
+        fk_jac(dh, q[i], mount_rot[i], mount_xyz[i], pt, jac, frames)
         valid = True
         dist2 = 0.0
         for c in range(3):
@@ -354,7 +354,7 @@ def feet_kernel(dh, mount_rot, mount_xyz, q, out):
     jac = np.empty((3, dh.shape[0]))
     p = np.empty(3)
     for i in range(q.shape[0]):
-        _fk_jac(dh, q[i], mount_rot[i], mount_xyz[i], p, jac, frames)
+        fk_jac(dh, q[i], mount_rot[i], mount_xyz[i], p, jac, frames)
         for c in range(3):
             out[i, c] = p[c]
     return out

@@ -167,10 +167,12 @@ def evaluate(problem: Problem, index: int, x: np.ndarray | None) -> Evaluation:
 def rollout_config(problem: Problem, walk: WalkConfig, seed: int) -> SimConfig:
     """The simulated walk of one rollout of ``walk`` on ``seed``; with ``randomize``, on the robot
     drawn from the profile's uncertainty for that seed (the same for every candidate, so they
-    compare on the same robots)."""
+    compare on the same robots), whose sag compensation (where the walk asks for it) knows only
+    the profile given, as a robot's controller would."""
     profile = problem.servo_profile
     if profile is not None and problem.randomize:
-        profile = sample_profile(profile, np.random.default_rng([RANDOMIZE_STREAM, seed]))
+        drawn = sample_profile(profile, np.random.default_rng([RANDOMIZE_STREAM, seed]))
+        return SimConfig(walk, problem.terrain, seed, servo_profile=drawn, sag_profile=profile)
     return SimConfig(walk, problem.terrain, seed, servo_profile=profile)
 
 

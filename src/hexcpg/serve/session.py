@@ -271,7 +271,9 @@ class Session:
                 raise HexcpgError("walk: the last walk ended in a HOLD after a fault; restart the server")
             if self.failed is not None:
                 raise HexcpgError(f"walk: the last walk failed ({self.failed}); restart the server")
-            controller = Controller(self.config, self.robot)
+            from ..sim.profile import sag_compensation  # a walk that asks for it takes the shipped profile's
+
+            controller = Controller(self.config, self.robot, sag=sag_compensation(self.config, self.robot, None))
             cal = controller.walker.calibration
             contact = None
             if self.sim is not None:

@@ -361,8 +361,9 @@ class _Walk(NamedTuple):
 
 
 def _batchable(cfg: SimConfig) -> bool:
-    """Whether the walk's backend is the plain one (no video frames, no servo profile)."""
-    return cfg.video_fps is None and getattr(cfg, "servo_profile", None) is None
+    """Whether the walk's backend is the plain one (no video frames, no servo profile) and its
+    commands the walk's own (no sag compensation: a tick of Python)."""
+    return cfg.video_fps is None and getattr(cfg, "servo_profile", None) is None and not cfg.walk.sag_compensation
 
 
 def _single(cfg: SimConfig, robot: Robot, actuator_work: bool) -> BatchItem:
@@ -390,8 +391,11 @@ def simulate_batch(
     walks = []
     shared: dict[WalkConfig, dict[WalkerKey, Built]] = {}  # walks of one configuration build its walker once
     for j, cfg in enumerate(cfgs):
+        if not _batchable(cfg):
+            out[j] = _single(cfg, robot, actuator_work)
+            continue
         controller = Controller(cfg.walk, robot, shared.setdefault(cfg.walk, {}))
-        lean = controller.lean() if _batchable(cfg) else None
+        lean = controller.lean()
         if lean is None:
             out[j] = _single(cfg, robot, actuator_work)
         else:

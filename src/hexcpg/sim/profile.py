@@ -23,9 +23,11 @@ from typing import Any
 import mujoco
 import numpy as np
 
-from ..errors import ConfigError
+from ..errors import ConfigError, ParameterError
 from ..inputs import load_toml, parse_toml
 from ..legs import LEG_NAMES, N_LEGS
+from ..locomotion.config import WalkConfig
+from ..locomotion.sag import SagCompensation
 from ..robot import Robot
 from ..servos import servo_catalogue, servo_model
 from .servo import CommandShaper
@@ -89,6 +91,12 @@ class ServoProfile:
     def array(self, robot: Robot, key: str) -> np.ndarray:
         """(6, n) one key of every joint."""
         return np.array([[getattr(p, key) for p in row] for row in self.grid(robot)])
+
+    def stiffness(self, robot: Robot) -> np.ndarray:
+        """(6, n) N m/rad, every servo's spring: the catalogue's stall torque x ``torque_scale`` over
+        ``ramp_rad`` (the gain :func:`apply_profile` gives the twin's actuators)."""
+        stall = np.array([servo_model(m).stall_torque_nm for m in robot.servo_models])
+        return stall[None, :] * self.array(robot, "torque_scale") / self.array(robot, "ramp_rad")
 
 
 def _check_value(where: str, key: str, value: object, lo: float = -math.inf, hi: float = math.inf) -> float:
@@ -182,6 +190,29 @@ def profile_toml(profile: ServoProfile, header: str = "") -> str:
     for name, row in profile.uncertainty.items():
         table(f'uncertainty."{name}"', row)
     return "\n".join(lines).lstrip("\n") + "\n"
+
+
+def servo_sag(robot: Robot, profile: ServoProfile | None, dt: float) -> SagCompensation:
+    """The :class:`~hexcpg.locomotion.sag.SagCompensation` of ``robot``'s servos as ``profile``
+    (None: the shipped profile) models them, at a control period ``dt`` s."""
+    p = profile or default_profile()
+    return SagCompensation.of(robot, p.stiffness(robot), p.array(robot, "damping_nm_s_per_rad"), dt)
+
+
+def sag_compensation(walk: WalkConfig, robot: Robot, profile: ServoProfile | None) -> SagCompensation | None:
+    """The compensation ``walk`` asks for (:func:`servo_sag`), or None where it asks for none."""
+    return servo_sag(robot, profile, 1.0 / walk.control_hz) if walk.sag_compensation else None
+
+
+def robot_sag(robot: Robot, path: str | None, on: bool, dt: float) -> SagCompensation | None:
+    """``hexcpg robot``'s and ``calibrate``'s compensation where it is ``on``: the servos of the
+    profile at ``path`` (e.g. what ``hexcpg identify`` fitted to this robot; none: the shipped
+    profile). A profile given without it is refused (on a robot it would set nothing)."""
+    if not on:
+        if path:
+            raise ParameterError("--servo-profile", path, "given with --sag-compensation here")
+        return None
+    return servo_sag(robot, load_profile(path) if path else None, dt)
 
 
 def apply_profile(model: mujoco.MjModel, robot: Robot, profile: ServoProfile) -> None:

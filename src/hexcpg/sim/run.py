@@ -32,7 +32,7 @@ from ..servos import servo_model
 from ..stability import stability_trace
 from .backend import MujocoBackend
 from .mjcf import Terrain, build_model, parse_terrain, standing_height_m
-from .profile import ServoProfile
+from .profile import ServoProfile, sag_compensation
 from .servo import SERVO_KP_NM_PER_RAD
 from .video import every_n_ticks
 
@@ -54,6 +54,9 @@ class SimConfig:
     seed: int = 0
     video_fps: float | None = None  # record frames for a video at this rate
     servo_profile: ServoProfile | None = None  # the servos' model (--servo-profile; none: the model as built)
+    # the servos as the walk's sag compensation knows them (none: servo_profile's): a robot whose
+    # servos differ from what its controller was told (optimize --randomize, benchmarks)
+    sag_profile: ServoProfile | None = None
     excite: bool = False  # the excitation for identify (--excite; hexcpg.locomotion.excite), not the walk
 
     def __post_init__(self) -> None:
@@ -316,7 +319,8 @@ def simulate_walk(
     then lands between two ticks).
     """
     robot = robot or load_robot()
-    controller = ExciteController(cfg.walk, robot) if cfg.excite else Controller(cfg.walk, robot)
+    sag = sag_compensation(cfg.walk, robot, cfg.sag_profile or cfg.servo_profile)
+    controller = ExciteController(cfg.walk, robot) if cfg.excite else Controller(cfg.walk, robot, sag=sag)
     backend, terrain = scene(robot, cfg)
     n_ticks = int(round(cfg.walk.duration_s / controller.dt))
     built = [make(backend, n_ticks) for make in probes]
