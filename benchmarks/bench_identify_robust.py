@@ -1,6 +1,8 @@
 """`hexcpg optimize --servo-profile F --randomize` (issue 28, robust gaits): a speed search on the
-nominal robot with and without domain randomisation, each best gait then walked on the nominal
-robot and on 5 hidden robots drawn from the same spread with a seed no search sees."""
+nominal robot with and without domain randomisation, and with it and the walk's sag compensation
+(``sag_compensation = true``: the servos' stiffness from the same nominal profile), each best gait
+then walked on the nominal robot and on 5 hidden robots drawn from the same spread with a seed no
+search sees."""
 
 from __future__ import annotations
 
@@ -29,14 +31,14 @@ N_HIDDEN = 5
 WALK_S = 10.0
 
 
-def _search(profile, randomize: bool, quick: bool, out: str):
+def _search(profile, randomize: bool, quick: bool, out: str, sag: bool = False):
     from hexcpg.locomotion.config import WalkConfig
     from hexcpg.optimize.objective import Problem
     from hexcpg.optimize.pool import LocalPool
     from hexcpg.optimize.search import Settings, optimize
     from hexcpg.optimize.space import space_from_bounds
 
-    base = WalkConfig()
+    base = WalkConfig(sag_compensation=sag)
     problem = Problem(
         "speed",
         space_from_bounds([], base),
@@ -53,10 +55,13 @@ def _search(profile, randomize: bool, quick: bool, out: str):
         pool.close()
 
 
-def _speed(walk, profile) -> float:
+def _speed(walk, profile, sag=None) -> float:
+    """m/s of ``walk`` on the robot ``profile``, its sag compensation (where it has one) knowing the
+    servos as ``sag`` (none: as they are, as ``identify`` fits them)."""
     from hexcpg.sim.run import SimConfig, simulate_walk
 
-    res = simulate_walk(SimConfig(walk=replace(walk, duration_s=WALK_S), servo_profile=profile))
+    cfg = SimConfig(walk=replace(walk, duration_s=WALK_S), servo_profile=profile, sag_profile=sag)
+    res = simulate_walk(cfg)
     return 0.0 if res.fell else res.speed_mps
 
 
@@ -67,15 +72,16 @@ def run(quick: bool) -> dict:
     rng = np.random.default_rng(HIDDEN_SEED)
     hidden = [replace(sample_profile(nominal, rng), uncertainty={}) for _ in range(N_HIDDEN)]
     out: dict = {"nominal": NOMINAL, "spread_sd": SPREAD, "hidden": [h.models["AX-12A"].to_dict() for h in hidden]}
-    for name, randomize in (("randomized", True), ("plain", False)):
+    for name, randomize, sag in (("compensated", True, True), ("randomized", True, False), ("plain", False, False)):
         with tempfile.TemporaryDirectory() as tmp:
-            res = _search(nominal, randomize, quick, tmp)
+            res = _search(nominal, randomize, quick, tmp, sag)
         if res.best is None:
             out[name] = {"found": False}
             continue
         walk = res.problem.space.apply(res.problem.base, res.best.params)
-        v0 = _speed(walk, replace(nominal, uncertainty={}))
-        vs = [_speed(walk, h) for h in hidden]
+        flat = replace(nominal, uncertainty={})
+        v0 = _speed(walk, flat)
+        vs = [_speed(walk, h, flat) for h in hidden]  # the controller knows the nominal servos only
         out[name] = {
             "found": True,
             "params": res.best.params,
@@ -86,6 +92,9 @@ def run(quick: bool) -> dict:
             "search_wall_s": res.wall_s,
             "candidates": len(res.evaluations),
         }
+        if sag:  # each hidden robot's compensation told its own servos (as identify fits them)
+            own = [_speed(walk, h) for h in hidden]
+            out[name].update(own_profile_speed_mps=own, own_profile_worst_ratio=min(own) / v0 if v0 > 0 else 0.0)
     if out["randomized"].get("found"):
         out["worst_robot"] = _why_worst(nominal, hidden, out["randomized"]["hidden_speed_mps"])
     return out
@@ -101,7 +110,8 @@ def _why_worst(nominal, hidden, speeds) -> dict:
     k = int(np.argmin(speeds))
     worst = hidden[k].models["AX-12A"]
     walk = WalkConfig()
-    v0 = _speed(walk, replace(nominal, uncertainty={}))
+    flat = replace(nominal, uncertainty={})
+    v0 = _speed(walk, flat)
 
     def ratio(**keys) -> float:
         return _speed(walk, replace(hidden[k], models={"AX-12A": replace(worst, **keys)})) / v0
@@ -113,25 +123,49 @@ def _why_worst(nominal, hidden, speeds) -> dict:
         "with_nominal_stiffness": ratio(ramp_rad=NOMINAL["ramp_rad"] * worst.torque_scale),
         "with_nominal_torque": ratio(torque_scale=NOMINAL["torque_scale"]),
         "with_nominal_delay": ratio(delay_s=NOMINAL["delay_s"]),
+        # the same default walk, compensated from the nominal profile, against its own nominal speed
+        "compensated_walk_ratio": _speed(replace(walk, sag_compensation=True), hidden[k], flat)
+        / _speed(replace(walk, sag_compensation=True), flat),
     }
 
 
 def rows(r: dict) -> list[tuple[str, str, str, str, str]]:
-    rz, pl = r["randomized"], r["plain"]
+    rz, pl, cz = r["randomized"], r["plain"], r.get("compensated", {})
     if not (rz.get("found") and pl.get("found")):
         return [("robust gaits: a search found no feasible gait", "-", "-", "-", "not met")]
-    return [
-        (
-            f"a speed gait found with --randomize ({rz['candidates']} candidates, 2 seeds, 6 s) on {N_HIDDEN} "
-            f"hidden robots ({WALK_S:g} s each): worst speed / its nominal speed",
-            f"{rz['worst_ratio']:.2f} (median {rz['median_ratio']:.2f}; nominal "
-            f"{1e3 * rz['nominal_speed_mps']:.1f} mm/s)",
-            f"found without it: {pl['worst_ratio']:.2f} (median {pl['median_ratio']:.2f}; nominal "
-            f"{1e3 * pl['nominal_speed_mps']:.1f} mm/s)",
-            "-",
-            f">= 0.9: {'met' if rz['worst_ratio'] >= 0.9 else 'NOT met'}",
+    out = []
+    if cz.get("found"):
+        out.append(
+            (
+                f"a speed gait found with --randomize and sag_compensation ({cz['candidates']} candidates, 2 "
+                f"seeds, 6 s) on {N_HIDDEN} hidden robots ({WALK_S:g} s each), the compensation knowing only the "
+                "nominal servos: worst speed / its nominal speed",
+                f"{cz['worst_ratio']:.2f} (median {cz['median_ratio']:.2f}; nominal "
+                f"{1e3 * cz['nominal_speed_mps']:.1f} mm/s)",
+                f"each robot's compensation told its own servos (as identify fits them): "
+                f"{cz['own_profile_worst_ratio']:.2f}; found with --randomize, uncompensated: {rz['worst_ratio']:.2f} "
+                f"(median {rz['median_ratio']:.2f}; nominal {1e3 * rz['nominal_speed_mps']:.1f} mm/s)",
+                "-",
+                f">= 0.9: {'met' if cz['worst_ratio'] >= 0.9 else 'NOT met'} with the nominal servos; "
+                f"{'met' if cz['own_profile_worst_ratio'] >= 0.9 else 'NOT met'} with each robot's own",
+            )
         )
-    ] + _why_rows(r.get("worst_robot"))
+    return (
+        out
+        + [
+            (
+                f"a speed gait found with --randomize ({rz['candidates']} candidates, 2 seeds, 6 s) on {N_HIDDEN} "
+                f"hidden robots ({WALK_S:g} s each): worst speed / its nominal speed",
+                f"{rz['worst_ratio']:.2f} (median {rz['median_ratio']:.2f}; nominal "
+                f"{1e3 * rz['nominal_speed_mps']:.1f} mm/s)",
+                f"found without it: {pl['worst_ratio']:.2f} (median {pl['median_ratio']:.2f}; nominal "
+                f"{1e3 * pl['nominal_speed_mps']:.1f} mm/s)",
+                "-",
+                f">= 0.9: {'met' if rz['worst_ratio'] >= 0.9 else 'NOT met'}",
+            )
+        ]
+        + _why_rows(r.get("worst_robot"))
+    )
 
 
 def _why_rows(w: dict | None) -> list[tuple[str, str, str, str, str]]:
@@ -143,7 +177,12 @@ def _why_rows(w: dict | None) -> list[tuple[str, str, str, str, str]]:
             f"{w['stiffness_vs_nominal']:.2f} of nominal): speed / its nominal speed",
             f"{w['default_walk_ratio']:.2f}",
             f"the same robot with the nominal stiffness: {w['with_nominal_stiffness']:.2f}; with the nominal "
-            f"torque scale: {w['with_nominal_torque']:.2f}; with the nominal delay: {w['with_nominal_delay']:.2f}",
+            f"torque scale: {w['with_nominal_torque']:.2f}; with the nominal delay: {w['with_nominal_delay']:.2f}"
+            + (
+                f"; the default walk with sag compensation: {w['compensated_walk_ratio']:.2f}"
+                if "compensated_walk_ratio" in w
+                else ""
+            ),
             "-",
             "diagnosis",
         )
