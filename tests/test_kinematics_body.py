@@ -8,7 +8,7 @@ from hypothesis import strategies as st
 
 from hexcpg.kinematics.body import body_to_leg, dh_rows, foot_jacobians, foot_positions, max_reach_m
 from hexcpg.kinematics.dh import foot_position_leg
-from hexcpg.locomotion.tick_kernel import fk_jac, _inv3, _min_eig_sym3
+from hexcpg.locomotion.tick_kernel import _inv3, _min_eig_sym3, fk_jac
 from hexcpg.robot import load_robot
 
 ROBOT = load_robot()
