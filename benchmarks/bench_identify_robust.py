@@ -92,7 +92,7 @@ def run(quick: bool) -> dict:
             "search_wall_s": res.wall_s,
             "candidates": len(res.evaluations),
         }
-        if sag:  # each hidden robot's compensation told its own servos (as identify fits them)
+        if sag:  # each hidden robot's compensation told its true servos (a perfect identification)
             own = [_speed(walk, h) for h in hidden]
             out[name].update(own_profile_speed_mps=own, own_profile_worst_ratio=min(own) / v0 if v0 > 0 else 0.0)
     if out["randomized"].get("found"):
@@ -142,7 +142,7 @@ def rows(r: dict) -> list[tuple[str, str, str, str, str]]:
                 "nominal servos: worst speed / its nominal speed",
                 f"{cz['worst_ratio']:.2f} (median {cz['median_ratio']:.2f}; nominal "
                 f"{1e3 * cz['nominal_speed_mps']:.1f} mm/s)",
-                f"each robot's compensation told its own servos (as identify fits them): "
+                f"each robot's compensation told its true servos (a perfect identification): "
                 f"{cz['own_profile_worst_ratio']:.2f}; found with --randomize, uncompensated: {rz['worst_ratio']:.2f} "
                 f"(median {rz['median_ratio']:.2f}; nominal {1e3 * rz['nominal_speed_mps']:.1f} mm/s)",
                 "-",

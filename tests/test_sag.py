@@ -38,15 +38,19 @@ def _profile(keys: dict) -> object:
     return parse_profile({"models": {"AX-12A": keys}}, "test")
 
 
-def test_the_weight_is_shared_so_that_the_stance_feet_balance_it_without_sliding():
+@pytest.mark.parametrize("name", ["thesis-hexapod", "phantomx-ax12a"])
+def test_the_weight_is_shared_so_that_the_stance_feet_balance_it_without_sliding(name):
     """The offsets are -C J^T F: recovered from them, the stance feet's forces sum to the robot's
     weight, straight up, with no moment about the body's origin, every foot pushing; the feet's
     deflections ``J C J^T F`` are one rigid motion of the body (the feet do not slide); a swing
-    leg is left alone. On three feet (a tripod) and on all six."""
-    sag = servo_sag(ROBOT, None, 0.01)
-    q = np.tile(ROBOT.standing_q, (N_LEGS, 1))
-    feet, jac = foot_positions(ROBOT, q), foot_jacobians(ROBOT, q)
-    weight = ROBOT.total_mass_kg * GRAVITY_MPS2
+    leg is left alone. On three feet (a tripod) and on all six, of a 4-joint and a 3-joint robot."""
+    from hexcpg.robots import resolve_robot
+
+    robot = resolve_robot(name)
+    sag = servo_sag(robot, None, 0.01)
+    q = np.tile(robot.standing_q, (N_LEGS, 1))
+    feet, jac = foot_positions(robot, q), foot_jacobians(robot, q)
+    weight = robot.total_mass_kg * GRAVITY_MPS2
     for stance in (np.array([1, 0, 1, 0, 1, 0], bool), np.ones(N_LEGS, bool)):
         off = sag.offsets(q, stance)
         assert np.all(off[~stance] == 0.0) and np.abs(off[stance]).max() > 1e-3
@@ -143,12 +147,52 @@ def test_every_compensated_command_is_finite_and_within_the_joint_and_velocity_l
     assert np.abs(raw).max() > 0.3  # the limits were put to the test: the stand alone asks 0.3 rad ahead
 
 
-def test_a_batch_walks_a_compensated_walk_as_a_single_walk_does():
-    cfg = SimConfig(walk=WalkConfig(sag_compensation=True, duration_s=2.0))
-    (batched,) = simulate_batch([cfg])
-    single = simulate_walk(cfg)
-    assert batched.speed_mps == single.speed_mps
-    assert not np.array_equal(single.log.q_cmd, simulate_walk(replace(cfg, walk=WalkConfig(duration_s=2.0))).log.q_cmd)
+def test_a_batch_walks_compensated_and_plain_walks_each_as_a_single_walk_does():
+    """A batch of plain walks (ticked together) with a compensated one among them (walked alone):
+    each walk bit for bit its single walk's, and the compensated commands not the plain ones."""
+    sag = SimConfig(walk=WalkConfig(sag_compensation=True, duration_s=2.0))
+    plain = [SimConfig(walk=WalkConfig(duration_s=2.0), seed=s) for s in (0, 1)]
+    batched = simulate_batch([plain[0], sag, plain[1]])
+    for cfg, got in zip([plain[0], sag, plain[1]], batched):
+        assert np.array_equal(got.log.q_cmd, simulate_walk(cfg).log.q_cmd)
+    assert np.abs(batched[1].log.q_cmd - batched[0].log.q_cmd).max() > 1e-3
+
+
+def test_a_joint_without_a_pose_keeps_its_offset_and_the_rest_stay_compensated():
+    """A non-finite joint (a leg the kernel could not place) carries no share and changes no
+    offset; the command keeps it non-finite, for the backend to refuse, and the rest finite."""
+    sag = servo_sag(ROBOT, None, 0.01)
+    q = np.tile(ROBOT.standing_q, (N_LEGS, 1))
+    offset = sag.stand(q) - q
+    bad = q.copy()
+    bad[2, 1] = np.nan
+    out, kept = sag.command(bad, np.zeros_like(q), np.ones(N_LEGS, bool), q + offset, offset)
+    assert np.isfinite(kept).all()
+    assert np.isnan(out[2, 1]) and np.isfinite(np.delete(out, 2, axis=0)).all()
+
+
+def test_serve_and_the_env_walk_a_compensated_walk_from_the_stand_they_command():
+    """``serve`` starts its backend at the compensated stand (a config asking for it was refused
+    there, and the stand its walks return to would have been the uncompensated one); the
+    Gymnasium env compensates from the profile it was given."""
+    from hexcpg.envs.hexapod import HexapodEnv
+    from hexcpg.serve.session import open_session
+
+    cfg = WalkConfig(sag_compensation=True, duration_s=1.0)
+    session, backend = open_session(ROBOT, cfg, dry_run=True)
+    try:
+        q = np.tile(ROBOT.standing_q, (N_LEGS, 1))
+        held = backend.inner._stand
+        assert np.abs(held - servo_sag(ROBOT, None, 0.01).stand(q)).max() < 1e-12
+        assert np.abs(held - q).max() > 1e-2
+    finally:
+        backend.close()
+    env = HexapodEnv(walk=cfg)
+    try:
+        env.reset(seed=0)
+        assert env._controller.sag is not None
+    finally:
+        env.close()
 
 
 def test_optimize_randomize_compensates_each_drawn_robot_with_the_profile_it_was_given():

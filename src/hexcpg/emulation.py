@@ -17,7 +17,7 @@ import sys
 import time
 from collections import Counter
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -235,7 +235,8 @@ def twin_truth(plant: MujocoPlant, robot: Robot, walk: Any, truth_log: str | Non
     from .sim.twin import truth_summary, walking_window, write_truth_log
 
     log, wall = plant.truth.log()
-    ref = WalkRef.of(Controller(walk or WalkConfig(), robot))
+    walk = replace(walk or WalkConfig(), sag_compensation=False)  # the reference's stroke and period only
+    ref = WalkRef.of(Controller(walk, robot))
     truth = truth_summary(log, plant.terrain, robot, ref, walking_window(log, ref.period_s))
     if truth_log:
         write_truth_log(truth_log, log, wall)

@@ -51,7 +51,7 @@ from ..robot import Robot
 from ..robots import resolve_robot
 from ..sim.backend import MujocoBackend, SimulationError, mat_rpy
 from ..sim.mjcf import parse_terrain, standing_height_m
-from ..sim.profile import ServoProfile, load_profile, sample_profile
+from ..sim.profile import ServoProfile, load_profile, sag_compensation, sample_profile
 from ..sim.run import FALL_HEIGHT_FRACTION, FALL_TILT_DEG, SimConfig, scene
 
 DEFAULT_PERIOD_S = 2.0  # the default preset's cycle
@@ -195,7 +195,9 @@ class HexapodEnv(gym.Env[np.ndarray, np.ndarray]):
         super().reset(seed=seed)
         sim_seed = int(self.np_random.integers(2**31 - 1))
         walk = replace(self.walk, period_s=self.base_period_s, schedule=())
-        self._controller = Controller(walk, self.robot, self._walkers)
+        # a sag compensation knows the servos as given (a drawn robot's are its own: optimize --randomize's rule)
+        sag = sag_compensation(walk, self.robot, self.servo_profile)
+        self._controller = Controller(walk, self.robot, self._walkers, sag=sag)
         prof = self.servo_profile
         if prof is not None and self.randomize:
             prof = sample_profile(prof, self.np_random)

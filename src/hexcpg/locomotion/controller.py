@@ -228,7 +228,8 @@ class Controller:
             raise ParameterError(
                 "--sag-compensation",
                 "on",
-                "given to a walk on servos, whose profile holds their stiffness: sim, robot, twin-check or optimize",
+                "given to a walk on servos, whose profile holds their stiffness: sim, robot, twin-check, serve, "
+                "optimize or the Gymnasium env",
             )
         if sag is not None and not config.sag_compensation:
             raise ValueError("a SagCompensation was given to a walk whose config does not ask for it")

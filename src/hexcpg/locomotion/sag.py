@@ -23,14 +23,16 @@ Dynamixel bus that reads one joint per leg a tick can carry it):
    tick): the spring's deflection under that load and under its damping, taken ahead; the
    offset follows its target with a lag of :data:`OFFSET_TIME_S`.
 
-Left out, and why: the legs' own weight (a link is 1-2 % of the body here), the body's tilt
-(a few degrees: cos 5 deg = 0.996), friction beyond the no-slip shares, the armature's inertia
-(a walk's accelerations are small against its speeds) and the command's delay (a prediction,
-where the rest is a model of the servo). Measured on the twin (``tests/test_sag.py``): the
+The weight is the whole robot's (the legs' 1.56 of the default robot's 2.46 kg too), taken at
+the body's origin. Left out, and why: where the legs' own weight acts (on each leg's own
+joints), the body's tilt (a few degrees: cos 5 deg = 0.996), friction beyond the no-slip shares,
+the armature's inertia (a walk's accelerations are small against its speeds) and the command's
+delay (a prediction, where the rest is a model of the servo). One or two feet down cannot
+balance the body: each takes an equal share, straight up. Measured on the twin (``tests/test_sag.py``): the
 stand's worst foot on servos at 0.6 of the nominal stiffness 4.1 mm from the description's
 stand, 2.2 mm compensated (vertical forces alone put joint 2's load at twice the measured and
 made it worse, 7.7 mm); the default tripod on those servos at 0.62 of its nominal speed, 1.01
-compensated from their own profile (as ``identify`` fits it), 0.89 from the nominal profile.
+compensated from their own profile (a perfect identification), 0.89 from the nominal profile.
 ``benchmarks/bench_identify_robust.py`` measures it on five hidden robots (docs/identify.md).
 
 The command stays a servo's command: the compensated joints are clipped to the joint limits
@@ -50,11 +52,11 @@ from .tick_kernel import fk_jac
 
 # s: how fast the compensation follows its target, a first-order lag (and at least
 # OFFSET_MIN_RATE_RAD_S). A foot's share comes and goes at its touchdown and lift-off: taken at
-# once, a touchdown's share pressed the foot into the ground as a step of its whole load (a peak of
-# 1.50 N m on a drawn robot of the identify_robust benchmark, 0.82 uncompensated). Measured on the
-# twin (10 s walks, the benchmark's worst robot compensated from its own profile, against the
-# nominal robot): 0.05 s kept the default walk's speed 0.99 with a peak of 1.33 N m; 0.2 s 1.00,
-# 0.99 N m; a rate limit of 0.25 rad/s instead kept 0.83 of a faster gait's speed.
+# once, a touchdown's share pressed the foot into the ground as a step of its whole load. The
+# default walk, 6 s on the first drawn robot of the identify_robust benchmark, compensated from
+# the nominal profile: peak joint torque 0.79 N m uncompensated, 1.50 (the stall) compensated at
+# once, 1.16 with this lag. The lag on the damping's lead too: without it 1.50 again. A 0.25 rad/s
+# rate limit instead kept 0.83 of a faster gait's speed on the benchmark's worst robot, this lag 1.00.
 OFFSET_TIME_S = 0.2
 OFFSET_MIN_RATE_RAD_S = 0.05
 
@@ -139,13 +141,17 @@ class SagCompensation:
     def offsets(self, q: np.ndarray, stance: np.ndarray) -> np.ndarray:
         """(6, n) rad: what is added to the commanded joints ``q`` (6, n) with these feet down."""
         out = np.zeros_like(self.stiffness)
-        down = np.asarray(stance, dtype=bool)
+        down = np.asarray(stance, dtype=bool) & np.isfinite(q).all(axis=1)  # a leg without a pose carries nothing
         if not down.any():
             return out
         feet, jac = np.empty((N_LEGS, 3)), np.empty((N_LEGS, 3, self.dh.shape[0]))
         feet_and_jacobians_kernel(self.dh, self.mount_rot, self.mount_xyz, np.ascontiguousarray(q, float), feet, jac)
         j, c = jac[down], 1.0 / self.stiffness[down]  # (m, 3, n), (m, n)
-        force = foot_forces(feet[down], np.einsum("mij,mj,mkj->mik", j, c, j), self.weight_n)
+        if down.sum() < 3:  # one or two feet cannot balance the body: each its share of the weight, straight up
+            force = np.zeros((int(down.sum()), 3))
+            force[:, 2] = self.weight_n / down.sum()
+        else:
+            force = foot_forces(feet[down], np.einsum("mij,mj,mkj->mik", j, c, j), self.weight_n)
         out[down] = -c * np.einsum("mij,mi->mj", j, force)  # each joint's deflection, taken ahead
         return out
 
@@ -161,8 +167,10 @@ class SagCompensation:
         :data:`OFFSET_TIME_S`, and the command stays within the joint limits and one tick's
         velocity limit of ``previous`` (the last command)."""
         want = self.offsets(q, stance) + self.damping * qdot / self.stiffness
+        want = np.where(np.isfinite(want), want, offset)  # a joint without a pose or a speed keeps its offset
         step = np.maximum(np.abs(want - offset) * (self.dt / OFFSET_TIME_S), OFFSET_MIN_RATE_RAD_S * self.dt)
         offset = np.clip(want, offset - step, offset + step)
         reach = self.vmax * self.dt
         out = np.clip(np.clip(q + offset, previous - reach, previous + reach), self.lower, self.upper)
-        return out, out - q
+        applied = out - q
+        return out, np.where(np.isfinite(applied), applied, offset)  # what a bad joint's clip gave: its offset

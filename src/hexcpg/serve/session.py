@@ -394,9 +394,11 @@ def open_live_backend(
     clock; ``dry_run``; else the Dynamixel bus on ``port``), its label (and with ``sim`` its scene)
     set on the session. Every option is checked (the controller built) before anything moves."""
     from ..locomotion.controller import Controller
+    from ..sim.profile import sag_compensation
 
     robot, cfg = session.robot, session.config
-    controller = Controller(cfg, robot)  # every option checked before anything moves
+    # every option checked before anything moves; the stand the backend holds is the walks' own
+    controller = Controller(cfg, robot, sag=sag_compensation(cfg, robot, None))
     if sim:
         from ..sim.run import SimConfig, scene
 

@@ -205,7 +205,7 @@ def sag_compensation(walk: WalkConfig, robot: Robot, profile: ServoProfile | Non
 
 
 def robot_sag(robot: Robot, path: str | None, on: bool, dt: float) -> SagCompensation | None:
-    """``hexcpg robot``'s and ``calibrate``'s compensation where it is ``on``: the servos of the
+    """``hexcpg robot``'s compensation where it is ``on``: the servos of the
     profile at ``path`` (e.g. what ``hexcpg identify`` fitted to this robot; none: the shipped
     profile). A profile given without it is refused (on a robot it would set nothing)."""
     if not on:
