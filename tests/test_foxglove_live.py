@@ -160,15 +160,15 @@ def test_serve_walks_write_their_bags_and_stream(tmp_path):
 
 
 def test_walk_streams_are_a_log_observer_a_file_by_its_suffix(tmp_path):
+    from hexcpg.io.bag_recorder import BagRecorder
     from hexcpg.io.foxglove_live import walk_streams
-    from hexcpg.io.ros2_bag import TelemetryMCAP
     from hexcpg.io.telemetry import TelemetryCSV
     from hexcpg.robot import load_robot
 
     assert walk_streams([], load_robot()) == []
     csv_log, bag = walk_streams([tmp_path / "a.csv", tmp_path / "a.mcap"], load_robot())
     try:
-        assert isinstance(csv_log, TelemetryCSV) and isinstance(bag, TelemetryMCAP)
+        assert isinstance(csv_log, TelemetryCSV) and isinstance(bag, BagRecorder)
     finally:
         csv_log.close()
         bag.close()

@@ -14,7 +14,7 @@ import difflib
 import math
 import tomllib
 from collections.abc import Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from importlib import resources
 from pathlib import Path
 from types import MappingProxyType
@@ -68,6 +68,10 @@ LEG_KEYS = (
 DH_KEYS = ("d_m", "a_m", "alpha_deg", "alpha_rad")
 SERVO_KEYS = ("id", "direction", "zero_deg", "zero_rad", "model", "protocol")
 MOUNT_KEYS = ("xyz_m", "rotation", "yaw_deg")
+
+
+def _unpickle_robot(state: dict[str, Any]) -> Robot:
+    return Robot(**{**state, "poses": MappingProxyType(state["poses"])})
 
 
 @dataclass(frozen=True)
@@ -124,6 +128,13 @@ class Robot:
     servo_models: tuple[str, ...] = (DEFAULT_SERVO_MODEL,) * N_JOINTS
     poses: Mapping[str, np.ndarray] = field(default_factory=lambda: MappingProxyType({}))
     link_inertia_kg_m2: np.ndarray | None = None
+
+    def __reduce__(self) -> tuple[Any, tuple[dict[str, Any]]]:
+        """Pickled with its poses as a plain dict (a read-only mapping does not pickle): a robot
+        crosses to another process (the bag recorder, hexcpg.io.bag_recorder)."""
+        state = {f.name: getattr(self, f.name) for f in fields(self)}
+        state["poses"] = dict(self.poses)
+        return _unpickle_robot, (state,)
 
     @property
     def n_joints(self) -> int:

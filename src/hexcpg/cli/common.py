@@ -184,13 +184,16 @@ def streams(
     foxglove: FoxgloveServer | None,
     paced: bool = False,
     base_pose: BasePose | None = None,
+    wait: bool = True,
 ) -> list[Observer]:
-    """The ``--log`` files and the ``--foxglove`` stream of a walk (io.foxglove_live.walk_streams)."""
+    """The ``--log`` files and the ``--foxglove`` stream of a walk (io.foxglove_live.walk_streams;
+    ``wait``: False starts a bag's recorder without waiting for it)."""
     from ..io.foxglove_live import walk_streams
 
     if not (args.log or foxglove is not None):
         return []
-    return list(walk_streams(args.log or [], robot or robot_of(args), base_pose, foxglove, paced))
+    unpaced = foxglove is None and args.command in ("walk", "sim")  # a bag then encoded after the walk
+    return list(walk_streams(args.log or [], robot or robot_of(args), base_pose, foxglove, paced, unpaced, wait))
 
 
 def exit_of(r: RunResult) -> None:

@@ -102,8 +102,17 @@ def cmd_sim(args: argparse.Namespace) -> None:
 
     fox = foxglove_server(args.foxglove, args.foxglove_public, robot)  # a port in use is refused before anything moves
 
+    early = streams(args, robot, fox, True, wait=False)  # a bag's recorder starts while the walk is built
+
+    probed = []
+
     def probe(backend: MujocoBackend, n: int) -> Observer:  # the logs and Foxglove, with the truth
-        return Fanout(streams(args, robot, fox, True, base_pose(backend)))
+        probed.append(backend)
+        for stream in early:
+            if hasattr(stream, "base_pose"):
+                stream.base_pose = base_pose(backend)
+            getattr(stream, "ready", lambda: None)()
+        return Fanout(early)
 
     raise_on_stop_signals()
     ticks = int(round(walk.duration_s * walk.control_hz))
@@ -119,6 +128,9 @@ def cmd_sim(args: argparse.Namespace) -> None:
                 signals=signals,
             )
     finally:
+        if not probed:  # the walk never began: the streams started for it end here
+            for stream in early:
+                stream.close()
         if fox is not None:
             fox.stop()
     log = res.log

@@ -20,10 +20,11 @@ from typing import Any
 from ..errors import HexcpgError, ParameterError
 from ..locomotion.controller import Action, Observation
 from ..robot import Robot
-from .ros2_bag import EventTracker, TelemetryMCAP, log_observer, urdf_text
+from .bag_recorder import log_observer
+from .ros2_bag import EventTracker, urdf_text
 from .ros2_msgs import TOPICS, schema_name, schema_text
 from .ros2_topics import BasePose, TickEncoder, encode_event, encode_string, stamp_ns
-from .telemetry import TelemetryCSV, TickMargins, tick_margin
+from .telemetry import TickMargins, tick_margin
 
 LOOPBACK_HOSTS = ("127.0.0.1", "::1", "localhost")
 DEFAULT_FOXGLOVE_PORT = 8766  # Foxglove's own default is 8765, hexcpg serve's HTTP port
@@ -184,12 +185,16 @@ def walk_streams(
     base_pose: BasePose | None = None,
     foxglove: FoxgloveServer | None = None,
     paced: bool = False,
-) -> list[TelemetryCSV | TelemetryMCAP | FoxgloveLive]:
+    unpaced: bool = False,
+    wait: bool = True,
+) -> list[Any]:
     """The observers of a walk's ``--log`` files (a CSV or a ROS 2 bag each, by the suffix) and of
     its ``--foxglove`` stream (``base_pose``: the simulation's ground truth of the body, for
-    ``odom -> base_link``; ``paced``: :class:`FoxgloveLive`'s), sharing each tick's stability margin."""
+    ``odom -> base_link``; ``paced``: :class:`FoxgloveLive`'s; ``unpaced``: the walk runs as fast as
+    it can, so a bag's recorder waits for its end to encode it; ``wait``: False starts a bag's recorder
+    without waiting for it), sharing each tick's stability margin."""
     margin = TickMargins()  # each tick's stability margin computed once for the logs and the stream
-    out: list[TelemetryCSV | TelemetryMCAP | FoxgloveLive] = [log_observer(p, robot, base_pose, margin) for p in logs]
+    out: list[Any] = [log_observer(p, robot, base_pose, margin, unpaced, wait) for p in logs]
     if foxglove is not None:
         out.append(FoxgloveLive(foxglove, robot, base_pose, paced, margin))
     return out

@@ -1,7 +1,9 @@
 """The telemetry as a ROS 2 bag in MCAP (``--log run.mcap``): the writer.
 
-:class:`TelemetryMCAP` is the observer beside :class:`~hexcpg.io.telemetry.TelemetryCSV`:
-the same tick, as the ROS 2 messages of :mod:`hexcpg.io.ros2_topics`, in an MCAP file with
+:class:`BagTicks` writes a run's bag tick by tick (in ``--log run.mcap``'s recorder process,
+:mod:`hexcpg.io.bag_recorder`); :class:`TelemetryMCAP` is the same bag written in the loop's own
+process, an observer beside :class:`~hexcpg.io.telemetry.TelemetryCSV`: the same tick, as the
+ROS 2 messages of :mod:`hexcpg.io.ros2_topics`, in an MCAP file with
 the ``ros2`` profile (``ros2msg`` schemas, CDR messages, zstd chunks), which ``ros2 bag``,
 Foxglove and PlotJuggler open. A chunk is closed and flushed to the file every
 :data:`FLUSH_S` of the run's clock or of the wall clock, whichever comes first, so a run
@@ -16,20 +18,20 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Callable
 from pathlib import Path
-from typing import IO, Any
+from typing import IO, TYPE_CHECKING, Any
 
 import numpy as np
 
 from .. import __version__
 from ..errors import HexcpgError
-from ..locomotion.controller import Action, Observation
 from ..outputs import LOG_SUFFIXES
 from ..robot import Robot
 from .ros2_msgs import LATCHED_QOS_YAML, LATCHED_TOPICS, TOPICS, schema_name, schema_text
 from .ros2_topics import BasePose, TickEncoder, encode_event, encode_string, stamp_ns
-from .telemetry import TelemetryCSV, tick_margin
+
+if TYPE_CHECKING:
+    from ..locomotion.controller import Action, Observation
 
 FLUSH_S = 0.5  # s: a chunk is written at least this often (run clock or wall clock), the most a kill loses
 METADATA_NAME = "hexcpg"  # the MCAP metadata record: robot, joints per leg, hexcpg version
@@ -113,27 +115,21 @@ class EventTracker:
         return out
 
 
-class TelemetryMCAP:
-    """Observer: the run as a ROS 2 bag (MCAP), a chunk flushed at least every :data:`FLUSH_S`.
+class BagTicks:
+    """A run's bag at ``path``, tick by tick: :meth:`tick` a tick's messages, :meth:`event` one
+    event, :meth:`close` the rest. A chunk is flushed at least every :data:`FLUSH_S` (run clock or
+    wall clock), its ``/hexcpg/stability`` at its end. The file is created at the first tick."""
 
-    Like the CSV, the file is created at the first tick. ``base_pose``: the ground truth of
-    base_link in odom (the simulation's), else the IMU's attitude at the stand's height.
-    """
-
-    def __init__(self, path: str | Path, robot: Robot, base_pose: BasePose | None = None):
+    def __init__(self, path: str | Path, robot: Robot, urdf: str | None = None):
         self.path = Path(path)
         self.robot = robot
-        self.base_pose = base_pose
-        self._stances: list[tuple[float, np.ndarray, np.ndarray, float, np.ndarray | None]] = []
         self.encoder = TickEncoder(robot)
-        self.events = EventTracker()
         _mcap()  # imported now, and the URDF built now: not in the first tick (3.5 s at load 10)
-        self._urdf = urdf_text(robot)
+        self._urdf = urdf if urdf is not None else urdf_text(robot)
+        self._stances: list[tuple[float, np.ndarray, np.ndarray, float, np.ndarray | None]] = []
         self._file: IO[bytes] | None = None
         self._bag: BagWriter | None = None
         self._flushed_t = self._flushed_wall = 0.0
-        self._t = 0.0
-        self.rows = 0
 
     def _open(self, t_s: float) -> BagWriter:
         self.path.parent.mkdir(parents=True, exist_ok=True)  # missing folders are created (hexcpg.outputs)
@@ -142,33 +138,33 @@ class TelemetryMCAP:
         self._flushed_t, self._flushed_wall = t_s, time.monotonic()
         return self._bag
 
-    def on_tick(self, k: int, obs: Observation, action: Action) -> None:
-        bag = self._bag or self._open(action.t_s)
-        tk = action.tick
-        t = self._t = action.t_s
-        for kind, detail in self.events.changes(action.gait, action.heading_rad, action.yaw_rate_rad_s):
-            bag.event(t, kind, detail)
-        base = self.base_pose() if self.base_pose is not None else None
+    def event(self, t_s: float, kind: str, detail: str) -> None:
+        (self._bag or self._open(t_s)).event(t_s, kind, detail)
+
+    def tick(
+        self,
+        t: float,
+        gait: str,
+        y: np.ndarray,
+        swing: np.ndarray,
+        touch: np.ndarray,
+        q_cmd: np.ndarray,
+        q_meas: np.ndarray | None,
+        load: np.ndarray | None,
+        rpy: np.ndarray | None,
+        heading_rad: float,
+        yaw_rate_rad_s: float,
+        foot: np.ndarray,
+        base: tuple[np.ndarray, np.ndarray] | None,
+    ) -> None:
+        """One tick's messages (the arguments of :meth:`TickEncoder.encode`, the margin later)."""
+        bag = self._bag or self._open(t)
         msgs = self.encoder.encode(
-            t,
-            action.gait,
-            tk.y,
-            tk.swing,
-            action.touch,
-            action.q,
-            obs.q,
-            obs.load,
-            obs.rpy,
-            None,  # /hexcpg/stability at the chunk's end: the margins of its ticks at once
-            action.heading_rad,
-            action.yaw_rate_rad_s,
-            tk.foot,
-            base,
-        )
+            t, gait, y, swing, touch, q_cmd, q_meas, load, rpy, None, heading_rad, yaw_rate_rad_s, foot, base
+        )  # /hexcpg/stability at the chunk's end: the margins of its ticks at once
         bag.write(stamp_ns(t), msgs)
-        rpy = None if obs.rpy is None else np.array(obs.rpy, dtype=float)
-        self._stances.append((t, np.array(tk.foot, dtype=float), np.array(tk.swing, bool), action.heading_rad, rpy))
-        self.rows += 1
+        r = None if rpy is None else np.array(rpy, dtype=float)
+        self._stances.append((t, np.array(foot, dtype=float), np.array(swing, bool), heading_rad, r))
         if t - self._flushed_t >= FLUSH_S - 1e-9 or time.monotonic() - self._flushed_wall >= FLUSH_S:
             self._flush(bag)
             self._flushed_t, self._flushed_wall = t, time.monotonic()
@@ -193,14 +189,6 @@ class TelemetryMCAP:
                 bag.write(stamp_ns(t), [("/hexcpg/stability", self.encoder.stability(t, float(m), rpy, f, sw))])
         bag.flush()
 
-    def ended(self, reason: str, ending: str, failed: str | None) -> None:
-        """The loop's end of the run: a ``stop`` event (and a ``fault`` one for what failed)."""
-        if self._bag is None:
-            return
-        if failed:
-            self._bag.event(self._t, "fault", failed)
-        self._bag.event(self._t, "stop", f"{reason}; ended {'in a hold' if ending == 'hold' else 'at the stand'}")
-
     def close(self) -> None:
         if self._bag is not None:
             if self._stances:
@@ -208,6 +196,58 @@ class TelemetryMCAP:
             self._bag.finish()
         if self._file is not None and not self._file.closed:
             self._file.close()
+
+
+class TelemetryMCAP:
+    """Observer: the run as a ROS 2 bag (MCAP) written in the loop's own process (a chunk flushed
+    at least every :data:`FLUSH_S`). ``--log run.mcap`` writes it from a recorder process instead
+    (:class:`hexcpg.io.bag_recorder.BagRecorder`: the same bytes, off the loop), which this is the
+    baseline of. ``base_pose``: the ground truth of base_link in odom (the simulation's), else the
+    IMU's attitude at the stand's height.
+    """
+
+    def __init__(self, path: str | Path, robot: Robot, base_pose: BasePose | None = None):
+        self.path = Path(path)
+        self.robot = robot
+        self.base_pose = base_pose
+        self.ticks = BagTicks(path, robot)
+        self.events = EventTracker()
+        self._t = 0.0
+        self.rows = 0
+
+    def on_tick(self, k: int, obs: Observation, action: Action) -> None:
+        tk = action.tick
+        t = self._t = action.t_s
+        for kind, detail in self.events.changes(action.gait, action.heading_rad, action.yaw_rate_rad_s):
+            self.ticks.event(t, kind, detail)
+        base = self.base_pose() if self.base_pose is not None else None
+        self.ticks.tick(
+            t,
+            action.gait,
+            tk.y,
+            tk.swing,
+            action.touch,
+            action.q,
+            obs.q,
+            obs.load,
+            obs.rpy,
+            action.heading_rad,
+            action.yaw_rate_rad_s,
+            tk.foot,
+            base,
+        )
+        self.rows += 1
+
+    def ended(self, reason: str, ending: str, failed: str | None) -> None:
+        """The loop's end of the run: a ``stop`` event (and a ``fault`` one for what failed)."""
+        if self.rows == 0:
+            return
+        if failed:
+            self.ticks.event(self._t, "fault", failed)
+        self.ticks.event(self._t, "stop", f"{reason}; ended {'in a hold' if ending == 'hold' else 'at the stand'}")
+
+    def close(self) -> None:
+        self.ticks.close()
 
 
 def check_log_paths(paths: list[str]) -> None:
@@ -227,16 +267,3 @@ def check_log_folders(paths: list[str]) -> None:
     for log in paths:
         if Path(log).suffix not in LOG_SUFFIXES or not Path(log).resolve().parent.is_dir():
             raise ParameterError("--log", log, "a .csv or .mcap file in an existing folder")
-
-
-def log_observer(
-    path: str | Path,
-    robot: Robot,
-    base_pose: BasePose | None = None,
-    margin: Callable[[Action], float] = tick_margin,
-) -> TelemetryCSV | TelemetryMCAP:
-    """The telemetry observer of ``--log path``: a ROS 2 bag for ``.mcap``, else the CSV
-    (``margin``: a :class:`~hexcpg.io.telemetry.TickMargins` the walk's observers share)."""
-    if Path(path).suffix == ".mcap":
-        return TelemetryMCAP(path, robot, base_pose)  # its margins a chunk at a time
-    return TelemetryCSV(path, margin)

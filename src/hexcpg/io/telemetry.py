@@ -24,7 +24,7 @@ import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TextIO
+from typing import TYPE_CHECKING, TextIO
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -32,8 +32,10 @@ from numpy.typing import ArrayLike
 from ..errors import ConfigError
 from ..inputs import MAX_LOG_BYTES, check_size
 from ..legs import LEG_NAMES, N_LEGS
-from ..locomotion.controller import Action, Observation
 from ..stability import margins
+
+if TYPE_CHECKING:
+    from ..locomotion.controller import Action, Observation
 
 N_JOINTS = 4
 

@@ -1,0 +1,85 @@
+"""One tick's values into one row of floats, compiled: the loop's side of the bag recorder
+(:mod:`hexcpg.io.bag_recorder`, whose recorder process does not import numba)."""
+
+from __future__ import annotations
+
+import numba
+
+from .bag_layout import HEAD_WIDTH
+
+_F1, _F2, _B1 = numba.float64[:], numba.float64[:, :], numba.boolean[:]
+_ROW_SIGNATURE = numba.int64(
+    numba.float64[::1],
+    numba.float64,
+    numba.float64,
+    numba.float64,
+    numba.int64,
+    numba.boolean,
+    numba.boolean,
+    numba.boolean,
+    numba.boolean,
+    _F1,
+    _B1,
+    _B1,
+    _F2,
+    _F2,
+    _F2,
+    _F1,
+    _F2,
+    _F1,
+    _F1,
+)
+
+
+@numba.njit(_ROW_SIGNATURE, cache=True)
+def pack_row(
+    row,
+    t,
+    heading,
+    yaw_rate,
+    gait,
+    has_q,
+    has_load,
+    has_rpy,
+    has_base,
+    y,
+    swing,
+    touch,
+    q_cmd,
+    q_meas,
+    load,
+    rpy,
+    foot,
+    xyz,
+    quat,
+):
+    """One tick's values into ``row``, in :func:`tick_layout`'s order; returns the floats written."""
+    row[0], row[1], row[2], row[3] = t, heading, yaw_rate, gait
+    row[4], row[5], row[6], row[7] = has_q, has_load, has_rpy, has_base
+    i = HEAD_WIDTH
+    for k in range(y.shape[0]):
+        row[i] = y[k]
+        i += 1
+    for k in range(swing.shape[0]):
+        row[i] = swing[k]
+        i += 1
+    for k in range(touch.shape[0]):
+        row[i] = touch[k]
+        i += 1
+    for m in (q_cmd, q_meas, load):
+        for r in range(m.shape[0]):
+            for c in range(m.shape[1]):
+                row[i] = m[r, c]
+                i += 1
+    for k in range(rpy.shape[0]):
+        row[i] = rpy[k]
+        i += 1
+    for r in range(foot.shape[0]):
+        for c in range(foot.shape[1]):
+            row[i] = foot[r, c]
+            i += 1
+    for v in (xyz, quat):  # one type: a tuple it can walk
+        for k in range(v.shape[0]):
+            row[i] = v[k]
+            i += 1
+    return i
