@@ -36,11 +36,13 @@ def _messages(path):
 
 def _same_bag(a, b):
     """Every message of every topic the same bytes at the same stamps (chunks may differ: each
-    writer flushes on the wall clock too), and the events in the same order."""
+    writer flushes on the wall clock too), and the events in the same place among the ticks (the
+    file order of events and joint states: a chunk's stability messages come at its end)."""
     ma, mb = _messages(a), _messages(b)
     assert sorted(ma) == sorted(mb)
-    events = [m for m in ma if m[0] == "/hexcpg/events"]
-    assert events == [m for m in mb if m[0] == "/hexcpg/events"] and len(events) >= 2
+    order = [(t, stamp, data) for t, stamp, data in ma if t in ("/hexcpg/events", "/joint_states")]
+    assert order == [(t, stamp, data) for t, stamp, data in mb if t in ("/hexcpg/events", "/joint_states")]
+    assert sum(t == "/hexcpg/events" for t, _, _ in order) >= 2
     return ma
 
 
@@ -133,6 +135,65 @@ class _KillRecorder:
 
     def close(self):
         pass
+
+
+def test_a_recorder_that_fails_ends_the_run_at_the_stand_with_its_own_reason(tmp_path):
+    """The bag's folder is a file: the recorder fails at the first tick it writes, and the run
+    ends at the stand with the recorder's one line, not only its exit status."""
+    (tmp_path / "not-a-folder").write_text("")
+    cfg = WalkConfig(duration_s=3.0)
+    c = Controller(cfg, ROBOT)
+    backend = KinematicBackend(ROBOT, c.dt)
+    ended = []
+    orig_stop = backend.stop
+    backend.stop = lambda hold: ended.append(orig_stop(hold)) or ended[-1]  # type: ignore[method-assign]
+    bag = BagRecorder(tmp_path / "not-a-folder" / "run.mcap", ROBOT)
+    with pytest.raises(RecorderError, match="the bag recorder stopped: (FileExistsError|NotADirectoryError)"):
+        run(backend, c, cfg.duration_s, [bag, _Slow()])
+    assert ended == ["stand"]
+
+
+class _Slow:
+    """Observer: a paced loop's pace, 2 ms a tick (the recorder's failure reaches the loop)."""
+
+    def on_tick(self, k, obs, action):
+        time.sleep(0.002)
+
+    def close(self):
+        pass
+
+
+def test_the_excitation_s_gait_reaches_the_bag_by_its_name(tmp_path):
+    """`--excite` walks a gait of no catalogue ("excite"): named to the recorder, the same bag."""
+    from hexcpg.locomotion.excite import ExciteController, excite_config
+
+    cfg = excite_config({}, WalkConfig(), ROBOT)
+    c = ExciteController(cfg, ROBOT)
+    a, b = tmp_path / "recorder.mcap", tmp_path / "loop.mcap"
+    run(KinematicBackend(ROBOT, c.dt), c, cfg.duration_s, [BagRecorder(a, ROBOT), TelemetryMCAP(b, ROBOT)])
+    _same_bag(a, b)
+    assert set(read_log(a).gait) == {"excite"}
+
+
+def test_a_tick_of_another_shape_is_refused_not_written_over_its_neighbours(tmp_path):
+    captured = []
+
+    class Grab:
+        def on_tick(self, k, obs, action):
+            captured.append((obs, action))
+
+        def close(self):
+            pass
+
+    c = Controller(WalkConfig(duration_s=0.1), ROBOT)
+    run(KinematicBackend(ROBOT, c.dt), c, 0.1, [Grab()])
+    obs, action = captured[5]
+    rec = BagRecorder(tmp_path / "run.mcap", ROBOT)
+    try:
+        with pytest.raises(ValueError, match="values where the bag's rows hold"):
+            rec.on_tick(0, obs, action._replace(touch=np.ones(5, bool)))
+    finally:
+        rec.close()
 
 
 def test_a_recorder_that_dies_ends_the_run_at_the_stand_with_its_reason(tmp_path):

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 import sys
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -107,11 +108,11 @@ def cmd_sim(args: argparse.Namespace) -> None:
     probed = []
 
     def probe(backend: MujocoBackend, n: int) -> Observer:  # the logs and Foxglove, with the truth
-        probed.append(backend)
         for stream in early:
             if hasattr(stream, "base_pose"):
                 stream.base_pose = base_pose(backend)
             getattr(stream, "ready", lambda: None)()
+        probed.append(backend)  # the loop closes them from here on
         return Fanout(early)
 
     raise_on_stop_signals()
@@ -128,11 +129,14 @@ def cmd_sim(args: argparse.Namespace) -> None:
                 signals=signals,
             )
     finally:
-        if not probed:  # the walk never began: the streams started for it end here
-            for stream in early:
-                stream.close()
-        if fox is not None:
-            fox.stop()
+        try:
+            if not probed:  # the walk never began: the streams started for it end here, whatever it raised
+                for stream in early:
+                    with contextlib.suppress(Exception):
+                        stream.close()
+        finally:
+            if fox is not None:
+                fox.stop()
     log = res.log
     if args.plot:
         from ..plotting import plot_sim_log

@@ -15,14 +15,15 @@ has ended (up to :data:`DEFER_MAX_BYTES`, then as they come): a recorder at work
 core slows the loop (``benchmarks/bench_mcap.py`` measures both). :meth:`BagRecorder.close`
 waits for the bag.
 
-What a stop keeps: the recorder ignores SIGINT, SIGTERM and SIGHUP (a Ctrl-C reaches the whole
-process group) and ends when its pipe closes, so a run stopped by a signal, or killed outright,
-leaves a finished bag of every tick that reached the pipe: all but those of the last
-:data:`BATCH_S` of the wall clock (10 ticks of a 100 Hz loop; at most :data:`BATCH_TICKS`), and
-what the pipe had not taken yet (an unpaced simulation's backlog; a paced loop leaves none). A recorder killed too keeps
-every chunk it flushed, every :data:`~hexcpg.io.ros2_bag.FLUSH_S` of the run's clock or of the
-wall clock. A recorder that fails (a full disk) ends the run at the next batch with its one-line
-reason (:class:`RecorderError`).
+What a stop keeps: the recorder runs in its own session and ignores SIGINT, SIGTERM and SIGHUP
+(a terminal's Ctrl-C is the loop's to handle), and ends when its pipe closes, so a run stopped by
+a signal, or killed outright, leaves a finished bag of every tick that reached the pipe: all but
+those of the last :data:`BATCH_S` of the wall clock (10 ticks of a 100 Hz loop; at most
+:data:`BATCH_TICKS`), and what the pipe had not taken yet (an unpaced simulation's backlog; a
+paced loop leaves none). A recorder killed too keeps every chunk it flushed, every
+:data:`~hexcpg.io.ros2_bag.FLUSH_S` of the run's clock or of the wall clock; a deferred
+(unpaced) walk's recorder has flushed nothing before the walk's end. A recorder that fails (a
+full disk) ends the run at the next batch with its one-line reason (:class:`RecorderError`).
 """
 
 from __future__ import annotations
@@ -34,6 +35,7 @@ import signal
 import struct
 import subprocess
 import sys
+import tempfile
 import time
 from collections import deque
 from collections.abc import Callable
@@ -59,6 +61,7 @@ BATCH_S = 0.1  # s of the wall clock: a batch goes at least this often (10 ticks
 PIPE_BYTES = 1 << 20  # the pipe's capacity asked for (Linux's default most): 8 s of a 100 Hz walk
 DEFER_MAX_BYTES = 256 << 20  # the most a deferred (unpaced) walk's recorder holds: 260,000 ticks
 READY_TIMEOUT_S = 60.0  # s: the most the recorder may take to start (its imports and the URDF: 1.5 s here)
+PENDING_MAX_BYTES = 256 << 20  # the most the loop's side holds for a recorder behind it; then it waits
 CLOSE_TIMEOUT_S = 120.0  # s: the most close() waits for the recorder to write what it was sent
 READY = b"R"  # the recorder's word on its stdout once it is ready for the first tick
 _HEAD = struct.Struct("<cQ")  # a message: its kind (H header, T ticks, E events) and its length
@@ -102,27 +105,34 @@ class BagRecorder:
         self._rows, self._n = np.empty((BATCH_TICKS, self._width)), 0
         shapes = {"q": (N_LEGS, n), "rpy": (3,), "xyz": (3,), "quat": (4,)}
         self._none = {k: np.full(shape, np.nan) for k, shape in shapes.items()}  # what a tick lacks
-        self._gait = {g: i for i, g in enumerate(GAIT_NAMES)}
+        self._gait = {g: i for i, g in enumerate(GAIT_NAMES)}  # a gait's index in the rows (new ones are sent)
         self._sent_wall = time.monotonic()
+        self._failed: RecorderError | None = None  # the recorder's failure, once known
+        self._closed, self._ready = False, False
+        self._pending: deque[memoryview] = deque()
+        self._pending_bytes = 0
         from .bag_rows import pack_row  # compiled (numba): the loop's side only, not the recorder's
 
         self._pack = pack_row
+        self._stderr = tempfile.TemporaryFile()  # the recorder's one line, read whole at its end
         self._proc = subprocess.Popen(
             [sys.executable, "-m", "hexcpg.io.bag_recorder"],
             stdin=subprocess.PIPE,
-            stderr=subprocess.PIPE,
+            stderr=self._stderr,
             stdout=subprocess.PIPE,
             bufsize=0,
+            start_new_session=True,  # a terminal's Ctrl-C is the loop's to handle: the bag ends with its pipe
         )
-        assert self._proc.stdin is not None and self._proc.stdout is not None
-        self._fd = self._proc.stdin.fileno()
-        _widen(self._fd)
-        self._pending: deque[memoryview] = deque()
-        self._closed = False
-        self._put(b"H", pickle.dumps({"path": str(self.path), "robot": robot, "defer": defer}))
-        self._ready = False
-        if wait:
-            self.ready()
+        try:
+            assert self._proc.stdin is not None and self._proc.stdout is not None
+            self._fd = self._proc.stdin.fileno()
+            _widen(self._fd)
+            self._put(b"H", pickle.dumps({"path": str(self.path), "robot": robot, "defer": defer}))
+            if wait:
+                self.ready()
+        except BaseException:
+            self._kill()
+            raise
 
     def ready(self) -> None:
         """Wait for the recorder: its imports done, its encoder and the URDF built (1.5 s here). A
@@ -132,10 +142,10 @@ class BagRecorder:
             return
         assert self._proc.stdout is not None
         got, _, _ = select.select([self._proc.stdout], [], [], READY_TIMEOUT_S)
-        if not got or self._proc.stdout.read(1) != READY:
-            if not got:
-                self._proc.kill()
-            self._check(gone=True)
+        word = self._proc.stdout.read(1) if got else b""
+        if word != READY:
+            self._kill()
+            self._fail("did not start" if not got else "ended before it was ready")
         self._ready = True
         os.set_blocking(self._fd, False)  # the loop never waits on the pipe: what it cannot take waits here
         self._sent_wall = time.monotonic()  # a batch's wall clock starts now, not before the recorder was ready
@@ -156,7 +166,7 @@ class BagRecorder:
         load = none["q"] if load is None else load
         rpy = none["rpy"] if rpy is None else rpy
         try:  # compiled: the tick's values into its row, in tick_layout's order
-            self._pack(
+            n = self._pack(
                 row,
                 t,
                 action.heading_rad,
@@ -176,7 +186,10 @@ class BagRecorder:
             )
         except TypeError:  # a value of another dtype (a backend's float32, ints): as float64 and bool
             arrays = (tk.y, tk.swing, action.touch, action.q, q, load, rpy, tk.foot, xyz, quat)
-            self._pack(row, t, action.heading_rad, action.yaw_rate_rad_s, gait, *has, *map(_as, arrays, range(10)))
+            n = self._pack(row, t, action.heading_rad, action.yaw_rate_rad_s, gait, *has, *map(_as, arrays, range(10)))
+        if n != self._width:  # a value of another shape: its neighbours' columns are not its own
+            shapes = [np.shape(v) for v in (tk.y, tk.swing, action.touch, action.q, q, load, rpy, tk.foot, xyz, quat)]
+            raise ValueError(f"{self.path}: a tick of {n} values where the bag's rows hold {self._width}: {shapes}")
         self._n += 1
         self.rows += 1
         if self._n == BATCH_TICKS or time.monotonic() - self._sent_wall >= BATCH_S:
@@ -185,13 +198,18 @@ class BagRecorder:
     def _changed(self, t: float, action: Action) -> None:
         """The gait, heading or yaw rate changed: its events go before this tick (and the batch so far)."""
         self._last = (action.gait, action.heading_rad, action.yaw_rate_rad_s)
+        if action.gait not in self._gait:  # a gait of no catalogue (the excitation's): named to the recorder
+            if self._n:
+                self._send_ticks()
+            self._gait[action.gait] = len(self._gait)
+            self._put(b"G", pickle.dumps(action.gait))
         changes = self.events.changes(*self._last)
         if changes:
             self._events([(t, kind, detail) for kind, detail in changes])
 
     def ended(self, reason: str, ending: str, failed: str | None) -> None:
         """The loop's end of the run: a ``stop`` event (and a ``fault`` one for what failed)."""
-        if self.rows == 0:
+        if self.rows == 0 or self._failed is not None:
             return
         stop = f"{reason}; ended {'in a hold' if ending == 'hold' else 'at the stand'}"
         self._events([*([(self._t, "fault", failed)] if failed else []), (self._t, "stop", stop)], check=False)
@@ -201,18 +219,18 @@ class BagRecorder:
         if self._closed:
             return
         self._closed = True
-        if self._n:
-            self._send_ticks(check=False)
         try:
-            self._drain(block=True)
+            if self._failed is None:
+                if self._n:
+                    self._send_ticks(check=False)
+                self._drain(deadline=time.monotonic() + CLOSE_TIMEOUT_S)
         finally:
             self._proc.stdin.close()  # type: ignore[union-attr]
         try:
             self._proc.wait(CLOSE_TIMEOUT_S)
         except subprocess.TimeoutExpired:
-            self._proc.kill()
-            self._proc.wait()
-            raise RecorderError(f"{self.path}: the bag recorder did not finish within {CLOSE_TIMEOUT_S:g} s") from None
+            self._kill()
+            self._fail(f"did not finish within {CLOSE_TIMEOUT_S:g} s")
         self._check()
 
     # -- the pipe ------------------------------------------------------------------------
@@ -229,38 +247,67 @@ class BagRecorder:
         self._sent_wall = time.monotonic()
 
     def _put(self, kind: bytes, data: Any) -> None:
+        if self._failed is not None:
+            raise self._failed
         view = memoryview(data).cast("B")
         self._pending.append(memoryview(_HEAD.pack(kind, view.nbytes)))
         self._pending.append(view)
-        self._drain()
+        self._pending_bytes += _HEAD.size + view.nbytes
+        if self._pending_bytes > PENDING_MAX_BYTES:  # a recorder that fell this far behind: the loop waits
+            self._drain(deadline=time.monotonic() + CLOSE_TIMEOUT_S)
+        else:
+            self._drain()
 
-    def _drain(self, block: bool = False) -> None:
-        """Write what the pipe takes now (``block``: all of it); a closed pipe is the recorder's end."""
-        os.set_blocking(self._fd, block)
-        try:
-            while self._pending:
-                head = self._pending[0]
-                try:
-                    n = os.write(self._fd, head)
-                except BlockingIOError:
+    def _drain(self, deadline: float | None = None) -> None:
+        """Write what the pipe takes now (a ``deadline``: all of it by then, or the recorder is
+        killed); a closed pipe is the recorder's end."""
+        while self._pending:
+            head = self._pending[0]
+            try:
+                n = os.write(self._fd, head)
+            except BlockingIOError:
+                if deadline is None:
                     return
-                if n < len(head):
-                    self._pending[0] = head[n:]
-                else:
-                    self._pending.popleft()
-        except OSError:  # BrokenPipeError: the recorder is gone
-            self._pending.clear()
-            self._check(gone=True)
+                left = deadline - time.monotonic()
+                if left <= 0:
+                    self._kill()
+                    self._fail(f"took nothing for {CLOSE_TIMEOUT_S:g} s")
+                select.select([], [self._fd], [], left)
+                continue
+            except OSError:  # BrokenPipeError: the recorder is gone
+                self._pending.clear()
+                self._check(gone=True)
+                return
+            self._pending_bytes -= n
+            if n < len(head):
+                self._pending[0] = head[n:]
+            else:
+                self._pending.popleft()
+
+    def _kill(self) -> None:
+        if self._proc.poll() is None:
+            self._proc.kill()
+            self._proc.wait()
+
+    def _fail(self, why: str) -> None:
+        self._failed = RecorderError(f"{self.path}: the bag recorder {why}")
+        raise self._failed
 
     def _check(self, gone: bool = False) -> None:
-        """Raise the recorder's failure, if it ended (``gone``: its pipe closed: it did)."""
+        """Raise the recorder's failure, if it ended (``gone``: its pipe closed: it did), with its
+        one line; the same error again once it is known."""
+        if self._failed is not None:
+            raise self._failed
         if self._proc.poll() is None and not gone:
             return
-        self._proc.wait(CLOSE_TIMEOUT_S)
-        err = self._proc.stderr.read().decode(errors="replace").strip() if self._proc.stderr else ""
+        try:
+            self._proc.wait(CLOSE_TIMEOUT_S)
+        except subprocess.TimeoutExpired:
+            self._kill()
+        self._stderr.seek(0)
+        err = self._stderr.read().decode(errors="replace").strip()
         if self._proc.returncode != 0 or gone:
-            why = err.splitlines()[-1] if err else f"exit status {self._proc.returncode}"
-            raise RecorderError(f"{self.path}: the bag recorder stopped: {why}")
+            self._fail(f"stopped: {err.splitlines()[-1] if err else f'exit status {self._proc.returncode}'}")
 
 
 def log_observer(
@@ -310,6 +357,7 @@ def record(stream: IO[bytes], ready: IO[bytes]) -> None:
     robot: Robot = head["robot"]
     layout, width = tick_layout(robot.n_joints), tick_width(robot.n_joints)
     ticks = BagTicks(Path(head["path"]), robot)
+    gaits = list(GAIT_NAMES)  # a row's gait index: the catalogue's, then those the loop named (b"G")
     ready.write(READY)
     ready.flush()
     held: list[tuple[bytes, bytes]] = []  # a deferred walk's messages, encoded at its end
@@ -319,8 +367,10 @@ def record(stream: IO[bytes], ready: IO[bytes]) -> None:
         if kind == b"E":
             for t, what, detail in pickle.loads(data):
                 ticks.event(t, what, detail)
+        elif kind == b"G":
+            gaits.append(pickle.loads(data))
         else:
-            _write_ticks(ticks, np.frombuffer(data, np.float64).reshape(-1, width), layout)
+            _write_ticks(ticks, np.frombuffer(data, np.float64).reshape(-1, width), layout, gaits)
 
     try:
         while (msg := _read(stream)) is not None:
@@ -333,19 +383,21 @@ def record(stream: IO[bytes], ready: IO[bytes]) -> None:
             held.clear()
             write(*msg)
     finally:
-        for kind, data in held:
-            write(kind, data)
-        ticks.close()
+        try:
+            for kind, data in held:
+                write(kind, data)
+        finally:
+            ticks.close()
 
 
-def _write_ticks(ticks: BagTicks, rows: np.ndarray, layout: Layout) -> None:
+def _write_ticks(ticks: BagTicks, rows: np.ndarray, layout: Layout, gaits: list[str]) -> None:
     col = {name: rows[:, sl].reshape(-1, *shape) for name, (sl, shape) in layout.items()}
     swing, touch = col["swing"] != 0, col["touch"] != 0
     for i in range(len(rows)):
         t, heading, yaw_rate, gait, *has = col["head"][i]
         ticks.tick(
             float(t),
-            GAIT_NAMES[int(gait)],
+            gaits[int(gait)],
             col["y"][i],
             swing[i],
             touch[i],
