@@ -175,19 +175,28 @@ def test_the_excitation_s_gait_reaches_the_bag_by_its_name(tmp_path):
     assert set(read_log(a).gait) == {"excite"}
 
 
+class _Grab:
+    """Observer: keeps every tick's observation and action."""
+
+    def __init__(self):
+        self.ticks = []
+
+    def on_tick(self, k, obs, action):
+        self.ticks.append((obs, action))
+
+    def close(self):
+        pass
+
+
+def _a_tick():
+    """(observation, action) of the sixth tick of a kinematic walk."""
+    c, grab = Controller(WalkConfig(duration_s=0.1), ROBOT), _Grab()
+    run(KinematicBackend(ROBOT, c.dt), c, 0.1, [grab])
+    return grab.ticks[5]
+
+
 def test_a_tick_of_another_shape_is_refused_not_written_over_its_neighbours(tmp_path):
-    captured = []
-
-    class Grab:
-        def on_tick(self, k, obs, action):
-            captured.append((obs, action))
-
-        def close(self):
-            pass
-
-    c = Controller(WalkConfig(duration_s=0.1), ROBOT)
-    run(KinematicBackend(ROBOT, c.dt), c, 0.1, [Grab()])
-    obs, action = captured[5]
+    obs, action = _a_tick()
     rec = BagRecorder(tmp_path / "run.mcap", ROBOT)
     try:
         with pytest.raises(ValueError, match="values where the bag's rows hold"):
@@ -239,20 +248,9 @@ def test_a_ctrl_c_to_the_whole_process_group_ends_the_walk_and_its_bag_at_the_st
 
 def test_a_tick_of_other_dtypes_is_recorded_as_float64(tmp_path):
     """A backend's float32 joints and an integer touch take the slow path, with the same row."""
-    from hexcpg.io.bag_recorder import tick_layout
+    from hexcpg.io.bag_layout import tick_layout
 
-    captured = []
-
-    class Grab:
-        def on_tick(self, k, obs, action):
-            captured.append((obs, action))
-
-        def close(self):
-            pass
-
-    c = Controller(WalkConfig(duration_s=0.1), ROBOT)
-    run(KinematicBackend(ROBOT, c.dt), c, 0.1, [Grab()])
-    obs, action = captured[5]
+    obs, action = _a_tick()
     q = np.tile(ROBOT.standing_q, (6, 1))
     rec = BagRecorder(tmp_path / "run.mcap", ROBOT)
     rec._sent_wall = float("inf")  # both ticks in one batch, whatever the pace
