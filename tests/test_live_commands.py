@@ -439,8 +439,13 @@ def test_a_fuzz_of_the_stdin_commands_is_refused_or_applied_never_an_internal_er
     assert r.reason == "completed" and r.ending == "stand" and r.ticks >= 790, r
     assert stream.eof
     refused = src.refused_n + src.rejected
-    assert r.rejected == refused == verdicts.count("refused"), (r.rejected, refused, verdicts.count("refused"))
-    assert src.applied_n == verdicts.count("applied")
+    # a paced loop builds a new gait's or period's walker only in its ticks' slack: on a loaded
+    # machine the last few such changes still wait for theirs at the walk's end, and are answered
+    # refused for it, not lost (CI: 3 of the fuzz's valid lines, the rest applied)
+    unbuilt = sum("before its walker was built" in m for m in src.messages)
+    assert unbuilt <= 10, (unbuilt, src.messages[-12:])
+    assert r.rejected == refused == verdicts.count("refused") + unbuilt, (r.rejected, refused, unbuilt)
+    assert src.applied_n == verdicts.count("applied") - unbuilt
 
 
 @pytest.mark.parametrize(

@@ -206,3 +206,43 @@ def test_a_reply_later_than_its_timeout_never_answers_another_read(name):
             after = {n: line.read(protocol, sid, model, n)[0] for n in names}
             assert all(v in (None, truth[n]) for n, v in during.items()), (hold, during, truth)
             assert after == truth, (hold, after, truth)
+
+
+@pytest.mark.parametrize("name", ["phantomx-ax12a", "xl430-hexapod"])
+def test_a_ping_answered_later_than_its_timeout_still_names_the_servo(name):
+    """The bus stalls for 0.5 to 4 ping timeouts while one servo is pinged (three tries, as
+    setup-ids verifies a new ID): the ping finds the servo's model or nothing, never raises, and
+    the next ping finds it. CI once read a late PING status as the answer to the next, and the
+    SDK's Protocol 1.0 ping then read the next PING's status as its model number (IndexError).
+    At CPython's default switch interval (5 ms) the emulator's thread answers in the order that
+    showed it; conftest's shorter one had hidden it."""
+    import sys
+    import threading
+
+    from hexcpg.hardware.scan import ScanPort
+
+    robot = resolve_robot(name)
+    model = servo_model(robot.servo_models[2])
+    sid, protocol = int(robot.servo_id[3, 2]), model.protocol
+    plan = plan_scan([protocol], [1_000_000], ids=[sid], latency_ms=LATENCY_MS)
+    timeout_s = plan.reply_timeout_ms(1_000_000, 6) / 1e3
+    emu = robot_emulator(robot, line_baud=True)
+    with emu, ScanPort(emu.device, plan) as line:
+        line.set_baud(1_000_000)
+        sys.setswitchinterval(5e-3)  # conftest restores its own after the test
+        for hold in np.arange(0.5, 4.01, 0.25):
+            held = threading.Event()
+
+            def stall(hold=hold, held=held):
+                with emu.held():
+                    held.set()
+                    time.sleep(hold * timeout_s)
+
+            staller = threading.Thread(target=stall)
+            staller.start()
+            held.wait()
+            during = line.ping_ids(protocol, [sid], tries=3)
+            staller.join()
+            after = line.ping_ids(protocol, [sid], tries=3)
+            assert during in ([], [(sid, model.model_number)]), (hold, during)
+            assert after == [(sid, model.model_number)], (hold, after)

@@ -48,6 +48,7 @@ COLLISION_TRIES = 3  # a corrupt reply this many times in a row: two servos at o
 # A resync's fence reads 5..20 bytes at address 0, the next length each time: no register is longer
 # than 4 bytes, and an earlier fence's late reply has another length than the one awaited.
 FENCE_BYTES = range(5, 21)
+MODEL_NUMBER_ADDRESS, MODEL_NUMBER_BYTES = 0, 2  # Protocol 1.0: every model's model number (the SDK's ping reads it so)
 VOLTAGE_REGISTERS = ("present_voltage", "present_input_voltage")
 
 
@@ -308,11 +309,20 @@ class ScanPort:
         return out
 
     def _ping_one(self, protocol: float, sid: int, tries: int) -> int | None:
+        """The model number of ``sid``, or None. Protocol 2.0's PING status carries it. The SDK's
+        Protocol 1.0 ping is a PING and then a READ of the model number, and a PING status later
+        than its timeout answered the next PING, whose own status then answered the READ, with no
+        data (an IndexError in the SDK, on CI): here the READ alone, a status of another length
+        dropped (:meth:`_read_once`), which any servo that answers a PING answers."""
         ph = self.handlers[protocol]
         silent = 0
         for _ in range(COLLISION_TRIES + tries):
             self.port.clearPort()
-            model, result, _ = ph.ping(self.port, sid)
+            if protocol == 2.0:
+                model, result, _ = ph.ping(self.port, sid)
+            else:
+                data, result, _ = self._read_once(protocol, sid, MODEL_NUMBER_ADDRESS, MODEL_NUMBER_BYTES)
+                model = int.from_bytes(bytes(data), "little") if data is not None else 0
             silent += result == self.sdk.COMM_RX_TIMEOUT
             if result == self.sdk.COMM_SUCCESS or silent >= tries:
                 break
