@@ -2,10 +2,16 @@
 loop: the controller, MuJoCo and the ground truth) with no log, with the CSV log, with the ROS 2
 bag as ``--log run.mcap`` writes it (a recorder process beside the loop,
 ``hexcpg.io.bag_recorder``) and with the same bag written in the loop's own process (the
-design before: ``TelemetryMCAP``), in interleaved rounds, each the loop's own wall time
-(``RunResult.wall_s``, no start-up) and the walk's whole time (the observer built, the walk, the
-bag finished: a recorder finishes what it was sent after the walk). Every topic, the TF tree from
-the simulation's truth, a zstd chunk every 0.5 s."""
+design before: ``TelemetryMCAP``), in interleaved rounds, each the loop's wall time a tick and
+the walk's whole time (the observer built, the walk, the bag finished: a recorder finishes what
+it was sent after the walk). Every topic, the TF tree from the simulation's truth, a zstd chunk
+every 0.5 s.
+
+The loop's time a tick is the median, over a walk's blocks of :data:`BLOCK_TICKS` ticks, of a
+block's wall time: each block holds one of everything a log does every 100 ticks, and this
+machine's speed changes by up to 2x within a second (the host is shared), which the median of
+the blocks leaves out and a whole walk's time does not. A share is taken round by round, between
+the walks with and without the log next to each other in the round (in both orders)."""
 
 from __future__ import annotations
 
@@ -17,11 +23,37 @@ from pathlib import Path
 NAME = "mcap"
 LIBRARIES = ("mcap", "mcap-ros2-support", "zstandard")
 CONTROL_PERIOD_S = 0.01  # the loop's period at 100 Hz: its time a tick on a robot paced to the clock
+BLOCK_TICKS = 100  # ticks a block: the recorder's batch (BATCH_TICKS), the CSV's flush
 
 
-def _walk(kind: str, duration_s: float, folder: Path) -> tuple[float, float, int, int]:
-    """(loop wall s, whole wall s, ticks, bytes written) of one walk with ``kind`` of log ("none",
+class _TickStamps:
+    """Observer: the wall clock at each tick (the same small cost in every kind of walk)."""
+
+    def __init__(self, n: int) -> None:
+        import numpy as np
+
+        self.at, self.k = np.zeros(n), 0
+
+    def on_tick(self, k, obs, action) -> None:
+        self.at[self.k] = time.perf_counter()
+        self.k += 1
+
+    def close(self) -> None:
+        pass
+
+    def blocks_s(self):
+        """s a tick of each whole block: its wall time over its ticks."""
+        import numpy as np
+
+        return np.diff(self.at[: self.k : BLOCK_TICKS]) / BLOCK_TICKS
+
+
+def _walk(kind: str, duration_s: float, folder: Path) -> tuple[float, float, float, float, int, int]:
+    """(s a tick: the median block's, s a tick: the whole walk's, the blocks' 90th over 10th
+    percentile, whole wall s, ticks, bytes written) of one walk with ``kind`` of log ("none",
     "csv", "mcap": the recorder, "inproc": the bag in the loop's process)."""
+    import numpy as np
+
     from hexcpg.io.bag_recorder import log_observer
     from hexcpg.io.ros2_bag import TelemetryMCAP
     from hexcpg.io.telemetry import TelemetryCSV
@@ -40,41 +72,57 @@ def _walk(kind: str, duration_s: float, folder: Path) -> tuple[float, float, int
         probes = [lambda backend, n: log_observer(path, robot, base_pose(backend))]
     elif kind == "inproc":
         probes = [lambda backend, n: TelemetryMCAP(path, robot, base_pose(backend))]
+    stamps = _TickStamps(int(round(duration_s * 100)) + 1)
+    probes.append(lambda backend, n: stamps)
     t0 = time.perf_counter()
     res = simulate_walk(SimConfig.of(duration_s=duration_s), robot, probes=probes)
     whole = time.perf_counter() - t0
     size = path.stat().st_size if path.exists() else 0
-    return res.run.wall_s, whole, res.run.ticks, size
+    blocks = stamps.blocks_s()
+    spread = float(np.percentile(blocks, 90) / np.percentile(blocks, 10))
+    return float(np.median(blocks)), res.run.wall_s / res.run.ticks, spread, whole, res.run.ticks, size
 
 
 def run(quick: bool) -> dict:
     duration_s, rounds = (5.0, 3) if quick else (20.0, 7)
-    kinds = ("none", "csv", "mcap", "mcap_live", "inproc")
+    kinds = ("none", "mcap", "csv", "mcap_live", "inproc")  # the bag's walk next to the one without a log
     walls: dict[str, list[float]] = {k: [] for k in kinds}
+    loops: dict[str, list[float]] = {k: [] for k in kinds}
     wholes: dict[str, list[float]] = {k: [] for k in kinds}
+    spreads: list[float] = []
     sizes: dict[str, int] = {}
     with tempfile.TemporaryDirectory() as tmp:
-        _walk("none", 1.0, Path(tmp))  # compile and warm up
-        _walk("mcap", 1.0, Path(tmp))
-        for _ in range(rounds):  # interleaved: each round walks once of each kind
-            for kind in kinds:
-                wall, whole, ticks, size = _walk(kind, duration_s, Path(tmp))
-                walls[kind].append(wall / ticks)
+        _walk("none", 2.0, Path(tmp))  # compile and warm up
+        _walk("mcap", 2.0, Path(tmp))
+        for r in range(rounds):  # interleaved: each round walks once of each kind, every other one backwards
+            for kind in kinds if r % 2 == 0 else kinds[::-1]:
+                wall, loop, spread, whole, ticks, size = _walk(kind, duration_s, Path(tmp))
+                walls[kind].append(wall)
+                loops[kind].append(loop)
                 wholes[kind].append(whole)
                 sizes[kind] = size
+                if kind == "none":
+                    spreads.append(spread)
     med = {k: statistics.median(v) for k, v in walls.items()}
-    out: dict = {"ticks": ticks, "rounds": rounds, "duration_s": duration_s}
+    out: dict = {"ticks": ticks, "rounds": rounds, "duration_s": duration_s, "block_ticks": BLOCK_TICKS}
+    out["none_block_spread"] = statistics.median(spreads)  # within one walk: the machine's own noise
+    out["none_block_spread_range"] = [min(spreads), max(spreads)]
     for k in kinds:
         out[f"{k}_us_per_tick"] = med[k] * 1e6
         out[f"{k}_us_per_tick_range"] = [min(walls[k]) * 1e6, max(walls[k]) * 1e6]
         out[f"{k}_whole_s"] = statistics.median(wholes[k])
         out[f"{k}_whole_s_range"] = [min(wholes[k]), max(wholes[k])]
     for k in ("csv", "mcap", "mcap_live", "inproc"):
-        cost = med[k] - med["none"]
-        out[f"{k}_cost_us_per_tick"] = cost * 1e6
-        out[f"{k}_share_of_unpaced_loop"] = cost / med["none"]
-        out[f"{k}_share_of_control_period"] = cost / CONTROL_PERIOD_S
+        shares = [a / b - 1.0 for a, b in zip(walls[k], walls["none"])]  # round by round
+        costs = [a - b for a, b in zip(walls[k], walls["none"])]
+        out[f"{k}_cost_us_per_tick"] = statistics.median(costs) * 1e6
+        out[f"{k}_share_of_unpaced_loop"] = statistics.median(shares)
+        out[f"{k}_share_of_unpaced_loop_range"] = [min(shares), max(shares)]
+        out[f"{k}_share_of_control_period"] = statistics.median(costs) / CONTROL_PERIOD_S
         out[f"{k}_bytes_per_tick"] = sizes[k] / ticks
+        whole_walk = [a / b - 1.0 for a, b in zip(loops[k], loops["none"])]  # the statistic before the blocks
+        out[f"{k}_walk_share_of_unpaced_loop"] = statistics.median(whole_walk)
+        out[f"{k}_walk_share_of_unpaced_loop_range"] = [min(whole_walk), max(whole_walk)]
     out["mcap_cost_over_csv_cost"] = out["mcap_cost_us_per_tick"] / out["csv_cost_us_per_tick"]
     out["mcap_cost_over_inproc_cost"] = out["mcap_cost_us_per_tick"] / out["inproc_cost_us_per_tick"]
     return out
@@ -87,12 +135,14 @@ def rows(r: dict) -> list[tuple[str, str, str, str, str]]:
     out = [
         (
             f"`sim --log run.mcap`: the loop's wall time a tick of a {r['duration_s']:g} s walk "
-            f"({r['ticks']:,} ticks; median of {r['rounds']} interleaved rounds, range)",
+            f"({r['ticks']:,} ticks; its median {r.get('block_ticks', 100)}-tick block; median of {r['rounds']} "
+            "interleaved rounds, range)",
             f"{r['mcap_us_per_tick']:.0f} us ({lo:.0f}-{hi:.0f}); the bag costs "
             f"{r['mcap_cost_us_per_tick']:.0f} us a tick, {r['mcap_bytes_per_tick']:.0f} B",
             f"no log {r['none_us_per_tick']:.0f} us ({nlo:.0f}-{nhi:.0f}); the CSV {r['csv_us_per_tick']:.0f} us "
-            f"({clo:.0f}-{chi:.0f}), costing {r['csv_cost_us_per_tick']:.0f} us, {r['csv_bytes_per_tick']:.0f} B",
-            f"the bag {100 * r['mcap_share_of_unpaced_loop']:.0f} % of the unpaced loop, "
+            f"({clo:.0f}-{chi:.0f}), costing {r['csv_cost_us_per_tick']:.0f} us, {r['csv_bytes_per_tick']:.0f} B"
+            + _walk_statistic(r),
+            f"the bag {100 * r['mcap_share_of_unpaced_loop']:.1f} % of the unpaced loop" + _range_pct(r, "mcap") + ", "
             f"{100 * r['mcap_share_of_control_period']:.1f} % of the 10 ms period; bag / CSV cost "
             f"{r['mcap_cost_over_csv_cost']:.2f}x",
             f"<= 10 % of the loop's time ({'met' if r['mcap_share_of_unpaced_loop'] <= 0.10 else 'not met'})",
@@ -131,6 +181,28 @@ def rows(r: dict) -> list[tuple[str, str, str, str, str]]:
     return out
 
 
+def _spread(r: dict) -> str:
+    if "none_block_spread" not in r:
+        return "not measured"
+    lo, hi = r["none_block_spread_range"]
+    return f"the 90th percentile block over the 10th: {r['none_block_spread']:.2f}, {lo:.2f}-{hi:.2f} over the rounds"
+
+
+def _walk_statistic(r: dict) -> str:
+    if "mcap_walk_share_of_unpaced_loop" not in r:
+        return ""
+    lo, hi = r["mcap_walk_share_of_unpaced_loop_range"]
+    return (
+        f"; by the whole walks' times (the loop's wall time over its ticks, round by round) the bag is "
+        f"{100 * r['mcap_walk_share_of_unpaced_loop']:.1f} % ({100 * lo:.1f} to {100 * hi:.1f} %)"
+    )
+
+
+def _range_pct(r: dict, kind: str) -> str:
+    lo_hi = r.get(f"{kind}_share_of_unpaced_loop_range")
+    return f" (rounds {100 * lo_hi[0]:.1f} to {100 * lo_hi[1]:.1f} %)" if lo_hi else ""
+
+
 def notes(r: dict) -> str:
     period = 100 * r["mcap_share_of_control_period"]
     unpaced, csv = 100 * r["mcap_share_of_unpaced_loop"], 100 * r["csv_share_of_unpaced_loop"]
@@ -142,8 +214,12 @@ def notes(r: dict) -> str:
         "after it (a recorder at work on the other core slows the loop: the row beside it); a paced "
         f"loop's (`robot`, `serve`) is encoded as it goes. Against a robot's 100 Hz loop, paced to the "
         f"clock, the bag is {period:.1f} % of the period; against `hexcpg sim`'s unpaced loop, which runs a "
-        f"tick in {r['none_us_per_tick']:.0f} us, {unpaced:.1f} % (the CSV {csv:.0f} %): at the goal's edge, "
-        "where this machine's noise decides the verdict. The walks' whole times: the recorder's start "
+        f"tick in {r['none_us_per_tick']:.0f} us, {unpaced:.1f} % (the CSV {csv:.0f} %). A tick's time is "
+        f"the median {r.get('block_ticks', 100)}-tick block of a walk, and each share is taken between the "
+        "walks with and without the log that are next to each other in a round, then the median over "
+        "the rounds: this machine's speed changes by up to 2x between walks a second apart, which a "
+        "difference of medians over all rounds mixes into the cost. The blocks of one walk without a "
+        f"log vary less ({_spread(r)}). The walks' whole times: the recorder's start "
         "(1.5 s: its imports and the URDF, which `hexcpg sim` overlaps with its own start) and its "
         "encoding after the walk; the in-process writer's URDF came from this process's yourdfpy, "
         "imported by the rounds before (a fresh process pays 1.4 s for it too)."

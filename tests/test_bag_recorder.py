@@ -195,12 +195,24 @@ def _a_tick():
     return grab.ticks[5]
 
 
-def test_a_tick_of_another_shape_is_refused_not_written_over_its_neighbours(tmp_path):
+@pytest.mark.parametrize(
+    "change",
+    [{"touch": np.ones(5, bool)}, {"touch": np.ones(7, bool)}, {"q": np.zeros((6, 5))}],
+    ids=["a touch short", "a touch long", "a wider q"],
+)
+def test_a_tick_of_another_shape_is_refused_not_written_over_its_neighbours(tmp_path, change):
+    """Nothing is written, in its row or past it (the compiled copy writes without bounds checks:
+    a longer value would have run into the next row, or past the last)."""
     obs, action = _a_tick()
     rec = BagRecorder(tmp_path / "run.mcap", ROBOT)
     try:
+        rec._rows[:] = 7.0
+        rec._n = len(rec._rows) - 1  # the last row: a value too long would write past the buffer
+        rec._last = (action.gait, action.heading_rad, action.yaw_rate_rad_s)  # no event: no batch sent
         with pytest.raises(ValueError, match="values where the bag's rows hold"):
-            rec.on_tick(0, obs, action._replace(touch=np.ones(5, bool)))
+            rec.on_tick(0, obs, action._replace(**change))
+        assert np.all(rec._rows == 7.0)
+        rec._n = 0
     finally:
         rec.close()
 

@@ -154,45 +154,36 @@ class BagRecorder:
     def on_tick(self, k: int, obs: Observation, action: Action) -> None:
         if not self._ready:  # started early and not waited for: once, at the first tick
             self.ready()
-        t = self._t = action.t_s
-        if (action.gait, action.heading_rad, action.yaw_rate_rad_s) != self._last:  # (before this tick)
+        t, q_cmd, gait, tk, touch, yaw_rate, heading = action  # (unpacked at once: the loop's hot path)
+        self._t = t
+        if (gait, heading, yaw_rate) != self._last:  # (before this tick)
             self._changed(t, action)
-        tk, none = action.tick, self._none
-        q, load, rpy, pose = obs.q, obs.load, obs.rpy, self.base_pose
+        _, q, load, rpy = obs
+        none, pose = self._none, self.base_pose
         xyz, quat = pose() if pose is not None else (none["xyz"], none["quat"])
-        row, gait = self._rows[self._n], self._gait[action.gait]
-        has = (q is not None, load is not None, rpy is not None, pose is not None)
-        q = none["q"] if q is None else q
-        load = none["q"] if load is None else load
-        rpy = none["rpy"] if rpy is None else rpy
+        has_q, has_load, has_rpy = q is not None, load is not None, rpy is not None
+        if not has_q:
+            q = none["q"]
+        if not has_load:
+            load = none["q"]
+        if not has_rpy:
+            rpy = none["rpy"]
+        rows, i, g = self._rows, self._n, self._gait[gait]
         try:  # compiled: the tick's values into its row, in tick_layout's order
             n = self._pack(
-                row,
-                t,
-                action.heading_rad,
-                action.yaw_rate_rad_s,
-                gait,
-                *has,
-                tk.y,
-                tk.swing,
-                action.touch,
-                action.q,
-                q,
-                load,
-                rpy,
-                tk.foot,
-                xyz,
-                quat,
-            )
+                rows, i, t, heading, yaw_rate, g, has_q, has_load, has_rpy, pose is not None,
+                tk.y, tk.swing, touch, q_cmd, q, load, rpy, tk.foot, xyz, quat,
+            )  # fmt: skip
         except TypeError:  # a value of another dtype (a backend's float32, ints): as float64 and bool
-            arrays = (tk.y, tk.swing, action.touch, action.q, q, load, rpy, tk.foot, xyz, quat)
-            n = self._pack(row, t, action.heading_rad, action.yaw_rate_rad_s, gait, *has, *map(_as, arrays, range(10)))
-        if n != self._width:  # a value of another shape: its neighbours' columns are not its own
-            shapes = [np.shape(v) for v in (tk.y, tk.swing, action.touch, action.q, q, load, rpy, tk.foot, xyz, quat)]
+            arrays = (tk.y, tk.swing, touch, q_cmd, q, load, rpy, tk.foot, xyz, quat)
+            has = (has_q, has_load, has_rpy, pose is not None)
+            n = self._pack(rows, i, t, heading, yaw_rate, g, *has, *map(_as, arrays, range(10)))
+        if n != self._width:  # a value of another shape: nothing written, and refused
+            shapes = [np.shape(v) for v in (tk.y, tk.swing, touch, q_cmd, q, load, rpy, tk.foot, xyz, quat)]
             raise ValueError(f"{self.path}: a tick of {n} values where the bag's rows hold {self._width}: {shapes}")
-        self._n += 1
+        self._n = i = i + 1
         self.rows += 1
-        if self._n == BATCH_TICKS or time.monotonic() - self._sent_wall >= BATCH_S:
+        if i == BATCH_TICKS or time.monotonic() - self._sent_wall >= BATCH_S:
             self._send_ticks()
 
     def _changed(self, t: float, action: Action) -> None:
@@ -243,7 +234,9 @@ class BagRecorder:
         if check and self._proc.poll() is not None:
             self._check()
         self._put(b"T", self._rows[: self._n])
-        self._rows, self._n = np.empty((BATCH_TICKS, self._width)), 0
+        if self._pending:  # the pipe has not taken these rows yet: the next go into new ones
+            self._rows = np.empty((BATCH_TICKS, self._width))
+        self._n = 0
         self._sent_wall = time.monotonic()
 
     def _put(self, kind: bytes, data: Any) -> None:

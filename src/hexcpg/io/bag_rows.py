@@ -9,7 +9,8 @@ from .bag_layout import HEAD_WIDTH
 
 _F1, _F2, _B1 = numba.float64[:], numba.float64[:, :], numba.boolean[:]
 _ROW_SIGNATURE = numba.int64(
-    numba.float64[::1],
+    numba.float64[:, ::1],
+    numba.int64,
     numba.float64,
     numba.float64,
     numba.float64,
@@ -33,7 +34,8 @@ _ROW_SIGNATURE = numba.int64(
 
 @numba.njit(_ROW_SIGNATURE, cache=True)
 def pack_row(
-    row,
+    rows,
+    n,
     t,
     heading,
     yaw_rate,
@@ -53,7 +55,13 @@ def pack_row(
     xyz,
     quat,
 ):
-    """One tick's values into ``row``, in :func:`tick_layout`'s order; returns the floats written."""
+    """One tick's values into row ``n`` of ``rows``, in :func:`tick_layout`'s order; returns the
+    number of values the tick has (a tick of another width than the rows' is not written)."""
+    width = HEAD_WIDTH + y.size + swing.size + touch.size + q_cmd.size + q_meas.size + load.size
+    width += rpy.size + foot.size + xyz.size + quat.size
+    if width != rows.shape[1]:  # a tick of another shape writes nothing: the caller refuses it by the count
+        return width
+    row = rows[n]
     row[0], row[1], row[2], row[3] = t, heading, yaw_rate, gait
     row[4], row[5], row[6], row[7] = has_q, has_load, has_rpy, has_base
     i = HEAD_WIDTH
