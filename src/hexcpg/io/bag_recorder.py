@@ -179,7 +179,8 @@ class BagRecorder:
             has = (has_q, has_load, has_rpy, pose is not None)
             n = self._pack(rows, i, t, heading, yaw_rate, g, *has, *map(_as, arrays, range(10)))
         if n != self._width:  # a value of another shape: nothing written, and refused
-            shapes = [np.shape(v) for v in (tk.y, tk.swing, touch, q_cmd, q, load, rpy, tk.foot, xyz, quat)]
+            values = (tk.y, tk.swing, touch, q_cmd, q, load, rpy, tk.foot, xyz, quat)
+            shapes = [getattr(v, "shape", None) for v in values]
             raise ValueError(f"{self.path}: a tick of {n} values where the bag's rows hold {self._width}: {shapes}")
         self._n = i = i + 1
         self.rows += 1
