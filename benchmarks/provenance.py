@@ -51,6 +51,9 @@ def versions(extra: tuple[str, ...] = ()) -> dict:
     return found
 
 
+OUTPUTS = ("results.json", "sim_scenarios.json")  # what the benchmarks write: not a change to the code measured
+
+
 def start() -> dict:
     """What holds before a section runs: the time and the load average."""
     return {"started": time.time(), "load_average_before": os.getloadavg()[0]}
@@ -58,7 +61,8 @@ def start() -> dict:
 
 def record(before: dict, quick: bool, extra: tuple[str, ...] = ()) -> dict:
     """One section's provenance, from ``start()``'s ``before`` and the state after it ran."""
-    dirty = _git("status", "--porcelain", "--untracked-files=no", "--", "src", "benchmarks")
+    outputs = [f":(exclude)benchmarks/{name}" for name in OUTPUTS]  # a run before this one wrote them
+    dirty = _git("status", "--porcelain", "--untracked-files=no", "--", "src", "benchmarks", *outputs)
     return {
         "date": time.strftime("%Y-%m-%d", time.gmtime(before["started"])),
         "time_utc": time.strftime("%H:%M", time.gmtime(before["started"])),
