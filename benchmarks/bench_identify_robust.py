@@ -2,7 +2,9 @@
 nominal robot with and without domain randomisation, and with it and the walk's sag compensation
 (``sag_compensation = true``: the servos' stiffness from the same nominal profile), each best gait
 then walked on the nominal robot and on 5 hidden robots drawn from the same spread with a seed no
-search sees."""
+search sees. The compensated gait walks each hidden robot three ways: its compensation told the
+nominal servos, told the profile ``identify`` fits to a log of that robot's default walk (as an
+owner would: ``hexcpg robot --log``, then ``hexcpg identify``), and told its true servos."""
 
 from __future__ import annotations
 
@@ -29,6 +31,7 @@ SPREAD.update({"delay_s": 0.01, "torque_scale": 0.1})
 HIDDEN_SEED = 2028  # the hidden robots' draw: no search uses it
 N_HIDDEN = 5
 WALK_S = 10.0
+IDENTIFY_LOG_S = 20.0  # the log identify fits each hidden robot from (bench_identify's length)
 
 
 def _search(profile, randomize: bool, quick: bool, out: str, sag: bool = False):
@@ -95,9 +98,46 @@ def run(quick: bool) -> dict:
         if sag:  # each hidden robot's compensation told its true servos (a perfect identification)
             own = [_speed(walk, h) for h in hidden]
             out[name].update(own_profile_speed_mps=own, own_profile_worst_ratio=min(own) / v0 if v0 > 0 else 0.0)
+            fits = [_identified(h, 8.0 if quick else IDENTIFY_LOG_S) for h in hidden]  # from a log of each
+            via = [_speed(walk, h, fit.profile) for h, fit in zip(hidden, fits)]
+            stiff = [_stiffness(fit.profile) / _stiffness(h) - 1 for h, fit in zip(hidden, fits)]
+            out[name].update(
+                identified_speed_mps=via,
+                identified_worst_ratio=min(via) / v0 if v0 > 0 else 0.0,
+                identified_median_ratio=statistics.median(via) / v0 if v0 > 0 else 0.0,
+                identify_wall_s=[fit.wall_s for fit in fits],
+                identified_stiffness_rel_error=stiff,
+                identified=[fit.profile.models["AX-12A"].to_dict() for fit in fits],
+            )
     if out["randomized"].get("found"):
         out["worst_robot"] = _why_worst(nominal, hidden, out["randomized"]["hidden_speed_mps"])
     return out
+
+
+def _identified(profile, log_s: float):
+    """identify's fit to a log of the default tripod walk on the robot ``profile`` (uncompensated,
+    ``log_s`` s): what an owner records and fits before walking compensated."""
+    from pathlib import Path
+
+    from hexcpg.identify.fit import identify
+    from hexcpg.identify.replay import read_log, replay_input
+    from hexcpg.io.telemetry import TelemetryCSV
+    from hexcpg.robot import load_robot
+    from hexcpg.sim.run import SimConfig, simulate_walk
+
+    robot = load_robot()
+    with tempfile.TemporaryDirectory() as tmp:
+        log = Path(tmp) / "walk.csv"
+        cfg = SimConfig.of(duration_s=log_s)
+        simulate_walk(SimConfig(walk=cfg.walk, servo_profile=profile), robot, observers=[TelemetryCSV(log)])
+        data = replay_input(read_log(log), robot, str(log))
+    return identify(data, robot, workers=2)
+
+
+def _stiffness(profile) -> float:
+    """N m/rad over the stall torque: a servo's stiffness as the sag compensation takes it."""
+    m = profile.models["AX-12A"]
+    return m.torque_scale / m.ramp_rad
 
 
 def _why_worst(nominal, hidden, speeds) -> dict:
@@ -148,6 +188,22 @@ def rows(r: dict) -> list[tuple[str, str, str, str, str]]:
                 "-",
                 f">= 0.9: {'met' if cz['worst_ratio'] >= 0.9 else 'NOT met'} with the nominal servos; "
                 f"{'met' if cz['own_profile_worst_ratio'] >= 0.9 else 'NOT met'} with each robot's own",
+            )
+        )
+    if cz.get("identified_speed_mps"):
+        errs = cz["identified_stiffness_rel_error"]
+        walls = cz["identify_wall_s"]
+        out.append(
+            (
+                f"the same gait on the same {N_HIDDEN} hidden robots, each robot's compensation told the profile "
+                f"`identify` fits to a {IDENTIFY_LOG_S:g} s log of its default walk: worst speed / its nominal speed",
+                f"{cz['identified_worst_ratio']:.2f} (median {cz['identified_median_ratio']:.2f})",
+                f"the nominal servos: {cz['worst_ratio']:.2f}; the true servos: {cz['own_profile_worst_ratio']:.2f}; "
+                f"identify's stiffness (torque scale / ramp) off by {100 * min(errs):+.1f} to "
+                f"{100 * max(errs):+.1f} %, "
+                f"its fits {min(walls):.0f}-{max(walls):.0f} s each",
+                "-",
+                f">= 0.9: {'met' if cz['identified_worst_ratio'] >= 0.9 else 'NOT met'} through identify",
             )
         )
     return (
