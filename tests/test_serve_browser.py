@@ -158,10 +158,12 @@ def test_three_joint_robot_page_draws_its_feet(browser_context):
         page.wait_for_function("() => window.hexcpg.walking === false", timeout=15_000)
         last = _last(page)
         page.wait_for_function(f"() => window.hexcpg.view3d.drawnT >= {last['t']}", timeout=30_000)  # drawn
-        px = shown_once(page, lambda px: orange_px(px) > ORANGE_MIN_PX)
-        assert orange_px(px) > ORANGE_MIN_PX, orange_px(px)
-        # a green ring for every foot down (tripod: at least 3), so the feet were drawn at the legs' ends
+        # a green ring for every foot down (tripod: at least 3), so the feet were drawn at the legs' ends;
+        # the page shows the worker's render a moment after it is drawn (CI once looked while the
+        # compositor still showed an earlier one: 82 px), so the look waits for both
         down = sum(last["contact"])
+        px = shown_once(page, lambda px: orange_px(px) > ORANGE_MIN_PX and foot_down_px(px) >= FOOT_RING_PX * down)
+        assert orange_px(px) > ORANGE_MIN_PX, orange_px(px)
         assert foot_down_px(px) >= FOOT_RING_PX * down and down >= 3, (foot_down_px(px), last["contact"])
         caption = page.text_content("#loads-caption")
         stall = servo_model(robot.servo_models[0]).stall_torque_nm
