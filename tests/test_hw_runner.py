@@ -173,11 +173,11 @@ def test_digital_twin_walks_like_the_direct_simulation():
     from hexcpg.sim.sensors import EmulatedImu
     from hexcpg.sim.twin import MujocoPlant, truth_summary, walking_window
 
-    # 6 s: three 2 s cycles, the first settling and two measured, on both sides over the same
-    # window (`hexcpg twin-check`'s: from one cycle after the goals first move to the last goal
-    # change, so the stand after the walk is not averaged in; the simulation's: after its first
-    # cycle). Measured: 0.99-1.00 of the direct speed at 6, 8 and 12 s alike.
-    duration_s = 6.0
+    # 6.1 s: three 2.0006 s cycles, the first settling and two measured, on both sides over the same
+    # window (the twin's: from one cycle after the goals first move to the walk's last tick, so
+    # the stand after the walk is not averaged in; the simulation's: after its first cycle), and a
+    # tick to spare. Measured: 0.99-1.00 of the direct speed at 6, 8 and 12 s alike.
+    duration_s = 6.1
     plant = MujocoPlant(ROBOT)
     with AX12Emulator(ids=[int(v) for v in ROBOT.servo_id.ravel()], plant=plant) as emu:
         bus = _bus(emu)
@@ -189,7 +189,7 @@ def test_digital_twin_walks_like_the_direct_simulation():
     direct = simulate_walk(SimConfig.of(duration_s=duration_s)).speed_mps
     log, _ = plant.truth.log()
     ref = WalkRef.of(_controller())
-    twin = truth_summary(log, plant.terrain, ROBOT, ref, walking_window(log, ref.period_s))
+    twin = truth_summary(log, plant.terrain, ROBOT, ref, walking_window(log, ref.period_s, duration_s=duration_s))
     assert twin["walked"] and not twin["fell"], twin
     assert twin["window_s"][1] - twin["window_s"][0] >= 2 * ref.period_s, twin  # two whole cycles measured
     assert twin["speed_mps"] == pytest.approx(direct, rel=0.10)

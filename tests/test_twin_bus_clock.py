@@ -44,7 +44,7 @@ def walk_the_twin(duration_s, terrain="flat", faults=None, **walk):
             bus.close()
     log, _ = plant.truth.log()
     ref = WalkRef.of(controller)
-    summary = truth_summary(log, plant.terrain, ROBOT, ref, walking_window(log, ref.period_s))
+    summary = truth_summary(log, plant.terrain, ROBOT, ref, walking_window(log, ref.period_s, duration_s=duration_s))
     return rep, summary, log, stats
 
 

@@ -220,15 +220,21 @@ class MujocoPlant:
         return float((x[-1] - x[0]) / (t[-1] - t[0]))
 
 
-def walking_window(log: SimLog, period_s: float, settle_cycles: float = 1.0) -> slice:
+def walking_window(log: SimLog, period_s: float, settle_cycles: float = 1.0, duration_s: float | None = None) -> slice:
     """The rows of a twin's truth while the servos walked: from one CPG cycle after the goals
-    first moved away from the stand to the last goal change (the emulator alone does not know
-    when the client's walk began; ``hexcpg twin-check`` lines it up from the wall clock)."""
+    first moved away from the stand to the last goal change, or, where the walk's ``duration_s``
+    is known, to its last tick (the emulator alone does not know when the client's walk began;
+    ``hexcpg twin-check`` lines it up from the wall clock). Without it the window can take in
+    what the bus did after the walk: the return to the stand, and goals that moved 0.9 s after
+    it in one of about eight walks on the bus clock, whose speed then read 0.84-0.91 of the
+    simulation's where the others read 0.99."""
     q = log.q_cmd.reshape(len(log.t), -1)
     moved = np.flatnonzero(np.any(np.abs(np.diff(q, axis=0)) > 1e-9, axis=1))
     if moved.size < 2:
         return slice(0, 0)
     first, last = int(moved[0]) + 1, int(moved[-1]) + 1
+    if duration_s is not None:  # the walk's own ticks: its first moved the goals from the stand
+        last = min(last, first + int(round(duration_s / TRUTH_DT_S)) - 1)
     start = min(last, first + int(round(settle_cycles * period_s / TRUTH_DT_S)))
     return slice(start, last + 1)
 
