@@ -36,6 +36,7 @@ def _walk(profile, gait: str, heading: float, duration_s: float, log: Path | Non
 
 
 def run(quick: bool) -> dict:
+    from hexcpg.identify.compare import odometry_speed
     from hexcpg.identify.fit import identify
     from hexcpg.identify.replay import Replayer, read_log, replay_input
     from hexcpg.robot import load_robot
@@ -46,13 +47,17 @@ def run(quick: bool) -> dict:
     fit_s, test_s = (8.0, 8.0) if quick else (20.0, 20.0)
     with tempfile.TemporaryDirectory() as tmp:
         tripod, wave = Path(tmp) / "tripod.csv", Path(tmp) / "wave.csv"
-        _walk(hidden, "tripod", 0.0, fit_s, tripod)
+        fit_walk = _walk(hidden, "tripod", 0.0, fit_s, tripod)
         data = replay_input(read_log(tripod), robot, str(tripod))
         t0 = time.perf_counter()
         res = identify(data, robot, workers=2)
         wall = time.perf_counter() - t0
         truth = _walk(hidden, "wave", 0.5, test_s, wave)
         test = replay_input(read_log(wave), robot, str(wave))
+        odometry = {  # compare's speed (the legs' odometry of the log) against the twin's truth
+            name: (odometry_speed(read_log(path), robot), _truth_speed(res, read_log(path), heading))
+            for name, path, res, heading in (("tripod", tripod, fit_walk, 0.0), ("wave", wave, truth, 0.5))
+        }
     rep = Replayer(robot, test)
     rms = {
         name: float(np.sqrt(np.mean((rep.run(p).q - test.q_meas) ** 2)))
@@ -85,7 +90,21 @@ def run(quick: bool) -> dict:
         "wave_speed_hidden_mps": truth.speed_mps,
         "wave_speed_mps": speed,
         "wave_speed_rel_error": {k: v / truth.speed_mps - 1 for k, v in speed.items()},
+        "odometry_speed_mps": {k: v[0] for k, v in odometry.items()},
+        "odometry_truth_speed_mps": {k: v[1] for k, v in odometry.items()},
+        "odometry_rel_error": {k: v[0] / v[1] - 1 for k, v in odometry.items()},
     }
+
+
+def _truth_speed(res, log, heading: float) -> float:
+    """m/s of the true base along the heading (from the first tick's yaw) over the ticks the
+    odometry's speed is taken over: from the end of the log's first CPG cycle to its end."""
+    import math
+
+    start = int(np.searchsorted(log.t, log.t[0] + log.period_s()))
+    u = heading + float(res.log.rpy[0, 2])
+    d = res.log.base_pos[-1, :2] - res.log.base_pos[start, :2]
+    return float(d @ np.array([math.cos(u), math.sin(u)])) / float(log.t[-1] - log.t[start])
 
 
 def rows(r: dict) -> list[tuple[str, str, str, str, str]]:
@@ -128,4 +147,21 @@ def rows(r: dict) -> list[tuple[str, str, str, str, str]]:
             "-",
             f"within 3 %: {'met' if abs(pct['identified']) <= 0.03 else 'NOT met'}",
         ),
+    ] + _odometry_rows(r)
+
+
+def _odometry_rows(r: dict) -> list[tuple[str, str, str, str, str]]:
+    if "odometry_rel_error" not in r:
+        return []
+    e, v, t = r["odometry_rel_error"], r["odometry_speed_mps"], r["odometry_truth_speed_mps"]
+    return [
+        (
+            "`compare`'s walking speed, the legs' odometry of the hidden robot's logs, against the twin's truth "
+            "(the same ticks: from the first CPG cycle's end)",
+            f"tripod {100 * e['tripod']:+.1f} %, wave at heading 0.5 rad {100 * e['wave']:+.1f} %",
+            f"truth {1e3 * t['tripod']:.1f} and {1e3 * t['wave']:.1f} mm/s; odometry {1e3 * v['tripod']:.1f} and "
+            f"{1e3 * v['wave']:.1f} mm/s",
+            "-",
+            f"within 3 % (tests/test_odometry.py's bound): {'met' if max(map(abs, e.values())) <= 0.03 else 'NOT met'}",
+        )
     ]

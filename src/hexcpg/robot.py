@@ -165,7 +165,7 @@ def require_four_joint_legs(robot: Robot, what: str) -> None:
             robot.source,
             "leg.dh",
             f"{what} needs 4-joint legs so far, this robot's have {robot.n_joints} "
-            "(hexcpg walk, robot, emulate, export and robots take any)",
+            "(hexcpg walk, sim, robot, emulate, log, compare, export and robots take any)",
         )
 
 

@@ -28,7 +28,7 @@ def cmd_compare(args: argparse.Namespace) -> None:
     from ..identify.replay import read_log
 
     a, b = read_log(args.a), read_log(args.b)
-    cmp = compare_logs(a, b, args.a, args.b)
+    cmp = compare_logs(a, b, args.a, args.b, robot_of(args))
     wrote = write_report(cmp, a, b, (Path(args.a).name, Path(args.b).name), Path(args.out)) if args.out else []
     emit(args, {**cmp.to_dict(), "report": [str(w) for w in wrote]}, cmp.summary(args.a, args.b, wrote))
 
@@ -83,4 +83,5 @@ def add_identify_compare(add: Add) -> None:
     p.add_argument("a", help="the first log (e.g. the robot's)")
     p.add_argument("b", help="the second log (e.g. its commands replayed in sim)")
     p.add_argument("--out", metavar="DIR", default=None, help="write index.html and joints.png here")
+    add_robot_option(p)  # its kinematics give the legs' odometry (the speed)
     p.set_defaults(func=cmd_compare, output_folders=(("out", "--out"),))

@@ -4,8 +4,10 @@ For each log, from its own columns (any backend's :class:`~hexcpg.io.telemetry.T
 each joint's tracking RMS (measured - commanded) and lag (the shift of the commanded
 trajectory that best matches the measured one), each leg's duty factor from its touch
 detector and its touchdown times, the IMU's roll and pitch RMS and its heading drift (yaw
-rate). Between them: each joint's RMS gap (A's measured - B's measured), each leg's
-touchdown offset. The logs must have the same joints and ticks (the same commands).
+rate), and the walking speed from the legs' odometry (the measured joints of the legs in
+planned stance: :mod:`hexcpg.kinematics.odometry`; a log has no body velocity). Between them:
+each joint's RMS gap (A's measured - B's measured), each leg's touchdown offset, the speed's
+ratio. The logs must have the same joints and ticks (the same commands).
 """
 
 from __future__ import annotations
@@ -19,7 +21,9 @@ import numpy as np
 
 from ..errors import ConfigError
 from ..io.telemetry import TelemetryLog
+from ..kinematics.odometry import leg_odometry, speed_along
 from ..legs import LEG_NAMES
+from ..robot import Robot, load_robot
 
 MAX_LAG_S = 0.2  # the lag is looked for from 0 to 200 ms
 COMMAND_MATCH_RAD = 0.02  # the two logs' commands agree to ~4 AX-12A ticks (a feedback walk's may differ a little)
@@ -36,6 +40,7 @@ class LogSide:
     roll_rms_deg: float
     pitch_rms_deg: float
     heading_drift_deg_per_s: float
+    speed_mps: float = math.nan  # along the walk's heading, from the legs' odometry, after the first cycle
 
 
 @dataclass(frozen=True)
@@ -54,9 +59,15 @@ class Comparison:
         la, lb = float(np.median(self.a.lag_s)), float(np.median(self.b.lag_s))
         return (
             f"{a} vs {b} ({self.duration_s:.1f} s): mean joint gap {1e3 * float(np.mean(self.gap_rms_rad)):.1f} mrad; "
-            f"tracking RMS {1e3 * ta:.1f} / {1e3 * tb:.1f} mrad, median lag {1e3 * la:.0f} / {1e3 * lb:.0f} ms"
+            f"tracking RMS {1e3 * ta:.1f} / {1e3 * tb:.1f} mrad, median lag {1e3 * la:.0f} / {1e3 * lb:.0f} ms; "
+            f"speed (leg odometry) {1e3 * self.a.speed_mps:.1f} / {1e3 * self.b.speed_mps:.1f} mm/s"
             + "".join(f"\nwrote {w}" for w in wrote)
         )
+
+    @property
+    def speed_ratio(self) -> float:
+        """B's speed over A's (NaN where A's is not positive)."""
+        return self.b.speed_mps / self.a.speed_mps if self.a.speed_mps > 0 else math.nan
 
     def to_dict(self) -> dict[str, object]:
         def side(s: LogSide) -> dict[str, object]:
@@ -69,6 +80,7 @@ class Comparison:
                 "roll_rms_deg": s.roll_rms_deg,
                 "pitch_rms_deg": s.pitch_rms_deg,
                 "heading_drift_deg_per_s": s.heading_drift_deg_per_s,
+                "speed_mps": s.speed_mps,
             }
 
         return {
@@ -78,6 +90,7 @@ class Comparison:
             "gap_rms_rad": _by_joint(self.gap_rms_rad),
             "gap_rms_rad_mean": float(np.mean(self.gap_rms_rad)),
             "touchdown_offset_s": dict(zip(LEG_NAMES, map(float, self.touchdown_offset_s), strict=True)),
+            "speed_ratio": self.speed_ratio,
         }
 
 
@@ -100,7 +113,19 @@ def _lag_s(cmd: np.ndarray, meas: np.ndarray, dt: float) -> float:
     return lag
 
 
-def side(log: TelemetryLog, n: int) -> LogSide:
+def odometry_speed(log: TelemetryLog, robot: Robot) -> float:
+    """m/s along the walk's heading from the legs' odometry over the planned stance feet, from the
+    end of the first CPG cycle (the start-up) to the log's end; NaN without a cycle's log."""
+    period = log.period_s()
+    start = int(np.searchsorted(log.t, log.t[0] + period)) if period else 0
+    if start >= len(log.t) - 1:
+        return math.nan
+    odo = leg_odometry(robot, log.q_meas[:, :, : robot.n_joints], ~log.swing.astype(bool))
+    heading = float(log.heading_rad[start]) if np.isfinite(log.heading_rad[start]) else 0.0
+    return speed_along(log.t, odo, heading, start)
+
+
+def side(log: TelemetryLog, n: int, robot: Robot | None = None) -> LogSide:
     dt = float(np.median(np.diff(log.t)))
     cmd, meas = log.q_cmd[:, :, :n], log.q_meas[:, :, :n]
     rms = np.sqrt(np.mean((meas - cmd) ** 2, axis=0))
@@ -119,11 +144,16 @@ def side(log: TelemetryLog, n: int) -> LogSide:
         float(np.sqrt(np.mean(rpy[:, 0] ** 2))) if has_imu else math.nan,
         float(np.sqrt(np.mean(rpy[:, 1] ** 2))) if has_imu else math.nan,
         drift,
+        odometry_speed(log, robot) if robot is not None else math.nan,
     )
 
 
-def compare_logs(a: TelemetryLog, b: TelemetryLog, where_a: str, where_b: str) -> Comparison:
-    """The gap between two logs of the same commands; refused where they are not that."""
+def compare_logs(
+    a: TelemetryLog, b: TelemetryLog, where_a: str, where_b: str, robot: Robot | None = None
+) -> Comparison:
+    """The gap between two logs of the same commands on ``robot`` (default: the shipped one, whose
+    kinematics give the legs' odometry); refused where they are not that."""
+    robot = robot if robot is not None else load_robot()
     n = _joints(a)
     for log, where in ((a, where_a), (b, where_b)):
         if not np.isfinite(log.q_meas[:, :, :n]).all():
@@ -132,6 +162,10 @@ def compare_logs(a: TelemetryLog, b: TelemetryLog, where_a: str, where_b: str) -
             )
     if _joints(b) != n:
         raise ConfigError(where_b, "joints", f"{_joints(b)} joints a leg, {where_a} has {n}: the logs must match")
+    if n != robot.n_joints:
+        raise ConfigError(
+            where_a, "joints", f"{n} joints a leg, the robot {robot.name} has {robot.n_joints}: --robot the one it was"
+        )
     k = min(len(a.t), len(b.t))
     if k < 10:
         raise ConfigError(where_b, "t_s", f"{k} ticks in common: compare needs at least 10")
@@ -141,7 +175,7 @@ def compare_logs(a: TelemetryLog, b: TelemetryLog, where_a: str, where_b: str) -
         raise ConfigError(
             where_b, "q_cmd", f"commands differ from {where_a}'s by {off:.3f} rad: two logs of the same commands"
         )
-    sa, sb = side(a, n), side(b, n)
+    sa, sb = side(a, n, robot), side(b, n, robot)
     gap = np.sqrt(np.mean((a.q_meas[:, :, :n] - b.q_meas[:, :, :n]) ** 2, axis=0))
     offs = np.array([_touchdown_offset(sa.touchdowns_s[i], sb.touchdowns_s[i]) for i in range(len(LEG_NAMES))])
     return Comparison(sa, sb, gap, offs, float(k * np.median(np.diff(a.t))))
@@ -203,7 +237,8 @@ def write_report(cmp: Comparison, a: TelemetryLog, b: TelemetryLog, names: tuple
         f"<p>{d['duration_s']:.2f} s; mean gap {1e3 * d['gap_rms_rad_mean']:.1f} mrad; roll RMS "
         f"{d['a']['roll_rms_deg']:.2f} / {d['b']['roll_rms_deg']:.2f} deg, pitch RMS {d['a']['pitch_rms_deg']:.2f} / "
         f"{d['b']['pitch_rms_deg']:.2f} deg, heading drift {d['a']['heading_drift_deg_per_s']:.3f} / "
-        f"{d['b']['heading_drift_deg_per_s']:.3f} deg/s</p>"
+        f"{d['b']['heading_drift_deg_per_s']:.3f} deg/s; speed from the legs' odometry "
+        f"{1e3 * d['a']['speed_mps']:.1f} / {1e3 * d['b']['speed_mps']:.1f} mm/s (B / A {d['speed_ratio']:.3f})</p>"
         "<table><tr><th>joint</th><th>A RMS mrad</th><th>A lag ms</th><th>B RMS mrad</th><th>B lag ms</th>"
         f"<th>gap mrad</th></tr>{rows}</table>"
         "<table><tr><th>leg</th><th>A duty</th><th>B duty</th><th>touchdown B - A, ms</th></tr>"
