@@ -16,11 +16,13 @@ from hexcpg.robots import resolve_robot
 from hexcpg.sim.run import SimConfig, simulate_walk
 
 ROBOT = load_robot()
-# The planned stance feet's odometry against the truth over the same ticks, these tests' 8 s walks:
-# tripod -0.9 %, wave at heading 0.5 rad -2.3 %, the 3-joint PhantomX -1.0 %, a turn's yaw -0.6 %
-# (what a stance foot slips, and the body's roll and pitch, which the odometry's plane leaves out;
-# `python benchmarks/run.py --only identify` prints it for the hidden robot's logs). 3 %: the speed
-# compare reports is then as good as the prediction issue 28 asks of a profile (within 3 %).
+# compare's odometry (the planned stance, as late as the joints lag) against the truth over the
+# same ticks, these tests' 8 s walks: tripod -1.1 %, wave at heading 0.5 rad -1.9 %, the 3-joint
+# PhantomX +1.6 %, a lagging robot's wave (110 ms) -0.6 % where the plan's own stance put it 29 %
+# slow; a turn's yaw -0.6 % (what a stance foot slips, and the body's roll and pitch, which the
+# odometry's plane leaves out; `python benchmarks/run.py --only identify` prints it for the hidden
+# robot's 20 s logs). 3 %: the speed compare reports is then as good as the prediction issue 28
+# asks of a profile (within 3 %).
 SPEED_REL_TOL = 0.03
 
 
@@ -47,6 +49,29 @@ def test_the_legs_odometry_gives_the_twins_true_speed(tmp_path, walk):
     res, log = _walk(tmp_path, **walk)
     truth = _truth_speed(res, log, walk.get("heading_rad", 0.0))
     got = odometry_speed(log, ROBOT)
+    assert truth > 0.02 and abs(got / truth - 1) <= SPEED_REL_TOL, (got, truth)
+
+
+def test_a_robot_whose_servos_lag_walks_its_speed_too(tmp_path):
+    """Soft servos 30 ms late (the joints 110 ms behind their commands): its feet land after the
+    plan says, and the plan's own stance put this wave 29 % slow."""
+    from hexcpg.sim.profile import parse_profile
+
+    lagging = {  # benchmarks/bench_identify.py's hidden twin
+        "ramp_rad": 0.24,
+        "damping_nm_s_per_rad": 0.40,
+        "friction_nm": 0.035,
+        "armature_kg_m2": 8e-3,
+        "backlash_rad": 0.012,
+        "delay_s": 0.03,
+        "torque_scale": 0.9,
+    }
+    path = tmp_path / "lagging.csv"
+    cfg = SimConfig.of(gait="wave", heading_rad=0.5, duration_s=8.0)
+    prof = parse_profile({"models": {"AX-12A": lagging}}, "lagging")
+    res = simulate_walk(SimConfig(walk=cfg.walk, servo_profile=prof), ROBOT, observers=[TelemetryCSV(path)])
+    log = read_log(path)
+    truth, got = _truth_speed(res, log, 0.5), odometry_speed(log, ROBOT)
     assert truth > 0.02 and abs(got / truth - 1) <= SPEED_REL_TOL, (got, truth)
 
 

@@ -4,8 +4,9 @@ For each log, from its own columns (any backend's :class:`~hexcpg.io.telemetry.T
 each joint's tracking RMS (measured - commanded) and lag (the shift of the commanded
 trajectory that best matches the measured one), each leg's duty factor from its touch
 detector and its touchdown times, the IMU's roll and pitch RMS and its heading drift (yaw
-rate), and the walking speed from the legs' odometry (the measured joints of the legs in
-planned stance: :mod:`hexcpg.kinematics.odometry`; a log has no body velocity). Between them:
+rate), and the walking speed from the legs' odometry (the measured joints of the legs in planned
+stance, as late as the joints lag their commands: :mod:`hexcpg.kinematics.odometry`; a log has
+no body velocity). Between them:
 each joint's RMS gap (A's measured - B's measured), each leg's touchdown offset, the speed's
 ratio. The logs must have the same joints and ticks (the same commands).
 """
@@ -113,14 +114,26 @@ def _lag_s(cmd: np.ndarray, meas: np.ndarray, dt: float) -> float:
     return lag
 
 
-def odometry_speed(log: TelemetryLog, robot: Robot) -> float:
-    """m/s along the walk's heading from the legs' odometry over the planned stance feet, from the
-    end of the first CPG cycle (the start-up) to the log's end; NaN without a cycle's log."""
+def odometry_speed(log: TelemetryLog, robot: Robot, lag_s: float | None = None) -> float:
+    """m/s along the walk's heading from the legs' odometry, from the end of the first CPG cycle
+    (the start-up) to the log's end; NaN without a cycle's log. Its feet on the ground are the
+    planned stance (the log's swing flags) ``lag_s`` later, by default the joints' median tracking
+    lag (:func:`_lag_s`): the feet follow the commands that late, and the plan's own stance put a
+    lagging robot's wave 29 % slow (the hidden twin of ``benchmarks/bench_identify.py``: 110 ms).
+    The touch detector's stance was no better: 8-12 % slow on the 3-joint PhantomX."""
     period = log.period_s()
     start = int(np.searchsorted(log.t, log.t[0] + period)) if period else 0
     if start >= len(log.t) - 1:
         return math.nan
-    odo = leg_odometry(robot, log.q_meas[:, :, : robot.n_joints], ~log.swing.astype(bool))
+    n, dt = robot.n_joints, float(np.median(np.diff(log.t)))
+    if lag_s is None:
+        cmd, meas = log.q_cmd[:, :, :n], log.q_meas[:, :, :n]
+        lags = [_lag_s(cmd[:, i, j], meas[:, i, j], dt) for i in range(len(LEG_NAMES)) for j in range(n)]
+        lag_s = float(np.median(lags))
+    planned = ~np.nan_to_num(log.swing).astype(bool)
+    d = min(int(round(lag_s / dt)), len(planned) - 1)
+    stance = np.concatenate([np.repeat(planned[:1], d, axis=0), planned[: len(planned) - d]]) if d > 0 else planned
+    odo = leg_odometry(robot, log.q_meas[:, :, :n], stance)
     heading = float(log.heading_rad[start]) if np.isfinite(log.heading_rad[start]) else 0.0
     return speed_along(log.t, odo, heading, start)
 
@@ -144,7 +157,7 @@ def side(log: TelemetryLog, n: int, robot: Robot | None = None) -> LogSide:
         float(np.sqrt(np.mean(rpy[:, 0] ** 2))) if has_imu else math.nan,
         float(np.sqrt(np.mean(rpy[:, 1] ** 2))) if has_imu else math.nan,
         drift,
-        odometry_speed(log, robot) if robot is not None else math.nan,
+        odometry_speed(log, robot, float(np.median(lag))) if robot is not None else math.nan,
     )
 
 

@@ -7,9 +7,10 @@ both ticks, the body's planar step and turn are the rigid motion that best carri
 the second tick onto those of the first (least squares, 2-D Kabsch). Summed, they are the body's
 path in the floor's plane, from the log alone: no ground truth, no IMU.
 
-What it leaves out: a foot that slips (on the twin, the planned stance feet give the speed to
-within 2 %: ``tests/test_odometry.py``), the body's roll and pitch (the floor's plane is the
-body's), and height.
+Which legs are on the ground is the caller's (``hexcpg compare``: the planned stance, as late as
+the joints lag their commands). What it leaves out: a foot that slips (on the twin the speed is
+within 3 % of the truth: ``tests/test_odometry.py``), the body's roll and pitch (the floor's
+plane is the body's), and height.
 """
 
 from __future__ import annotations
