@@ -402,3 +402,46 @@ def test_typed_numbers_are_parsed_or_refused_with_the_option_the_range_and_the_t
         with pytest.raises(ValueError) as e:
             parse(*args)
         assert str(e.value) == message
+
+
+def test_a_simulated_walks_early_streams_get_the_truth_and_are_closed_once():
+    """sim's --log/--foxglove streams (sim.base_pose.TruthStreams): the probe gives each the
+    body's true pose and readies it, and the loop closes them; a walk that never began closes
+    them here, and one that began leaves them to the loop (a second close would lose nothing, but
+    the first belongs to the loop)."""
+    from hexcpg.robot import load_robot
+    from hexcpg.sim.backend import MujocoBackend
+    from hexcpg.sim.base_pose import TruthStreams
+    from hexcpg.sim.mjcf import BASE_BODY, build_model, parse_terrain
+
+    class Stream:
+        def __init__(self) -> None:
+            self.base_pose, self.readied, self.closed = None, 0, 0
+
+        def ready(self) -> None:
+            self.readied += 1
+
+        def on_tick(self, k, obs, action) -> None:
+            pass
+
+        def close(self) -> None:
+            self.closed += 1
+
+    never = [Stream(), Stream()]
+    TruthStreams(never).close_unprobed()
+    assert [s.closed for s in never] == [1, 1] and all(s.base_pose is None for s in never)
+    began = [Stream()]
+    early = TruthStreams(began)
+    robot = load_robot()
+    terrain = parse_terrain("flat")
+    backend = MujocoBackend(build_model(robot, terrain, seed=0), robot, 0.01)
+    backend.reset(terrain)
+    fan = early.probe(backend, 10)
+    xyz, quat = began[0].base_pose()
+    body = backend.model.body(BASE_BODY).id
+    assert began[0].readied == 1
+    assert np.allclose(xyz, backend.data.xpos[body]) and np.allclose(quat, backend.data.xquat[body])
+    early.close_unprobed()
+    assert began[0].closed == 0
+    fan.close()
+    assert began[0].closed == 1

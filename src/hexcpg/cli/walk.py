@@ -3,10 +3,8 @@
 from __future__ import annotations
 
 import argparse
-import contextlib
 import sys
 from pathlib import Path
-from typing import TYPE_CHECKING
 
 from ..io.signals import raise_on_stop_signals
 from .common import (
@@ -26,10 +24,6 @@ from .common import (
     streams,
     walk_setup,
 )
-
-if TYPE_CHECKING:
-    from ..io.loop import Observer
-    from ..sim.backend import MujocoBackend
 
 
 def cmd_walk(args: argparse.Namespace) -> None:
@@ -98,23 +92,10 @@ def cmd_sim(args: argparse.Namespace) -> None:
     cfg = SimConfig(walk, args.terrain, args.seed, video_fps, profile, excite=args.excite)
     robot = robot_of(args)
     from ..io.foxglove_live import foxglove_server
-    from ..io.loop import Fanout
-    from ..sim.base_pose import base_pose
+    from ..sim.base_pose import TruthStreams
 
     fox = foxglove_server(args.foxglove, args.foxglove_public, robot)  # a port in use is refused before anything moves
-
-    early = streams(args, robot, fox, True, wait=False)  # a bag's recorder starts while the walk is built
-
-    probed = []
-
-    def probe(backend: MujocoBackend, n: int) -> Observer:  # the logs and Foxglove, with the truth
-        for stream in early:
-            if hasattr(stream, "base_pose"):
-                stream.base_pose = base_pose(backend)
-            getattr(stream, "ready", lambda: None)()
-        probed.append(backend)  # the loop closes them from here on
-        return Fanout(early)
-
+    early = TruthStreams(streams(args, robot, fox, True, wait=False))  # a bag's recorder starts while the walk is built
     raise_on_stop_signals()
     ticks = int(round(walk.duration_s * walk.control_hz))
     try:
@@ -124,16 +105,13 @@ def cmd_sim(args: argparse.Namespace) -> None:
                 robot,
                 observers=observers(args, ticks, with_streams=False),
                 sources=sources,
-                probes=[probe],
+                probes=[early.probe],
                 report_signal=True,
                 signals=signals,
             )
     finally:
         try:
-            if not probed:  # the walk never began: the streams started for it end here, whatever it raised
-                for stream in early:
-                    with contextlib.suppress(Exception):
-                        stream.close()
+            early.close_unprobed()
         finally:
             if fox is not None:
                 fox.stop()

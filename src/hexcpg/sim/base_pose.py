@@ -2,8 +2,13 @@
 
 from __future__ import annotations
 
+import contextlib
+from collections.abc import Iterable
+from typing import Any
+
 import numpy as np
 
+from ..io.loop import Fanout, Observer
 from ..io.ros2_topics import BasePose
 from .backend import MujocoBackend
 from .mjcf import BASE_BODY
@@ -22,3 +27,28 @@ def base_pose(backend: MujocoBackend) -> BasePose:
         return views[1], views[2]
 
     return pose
+
+
+class TruthStreams:
+    """A simulated walk's ``--log`` and ``--foxglove`` observers, started before the walk is built
+    (a bag's recorder starts meanwhile) and given the simulation's ground truth of the body once
+    its backend exists: :meth:`probe` is ``simulate_walk``'s probe, and from it the loop closes
+    them. A walk that never began leaves them to :meth:`close_unprobed`."""
+
+    def __init__(self, streams: Iterable[Any]):
+        self.streams, self.probed = list(streams), False
+
+    def probe(self, backend: MujocoBackend, n: int) -> Observer:
+        for stream in self.streams:
+            if hasattr(stream, "base_pose"):
+                stream.base_pose = base_pose(backend)
+            getattr(stream, "ready", lambda: None)()  # a bag's recorder: ready before the first tick
+        self.probed = True
+        return Fanout(self.streams)
+
+    def close_unprobed(self) -> None:
+        """Close the streams if the walk never began (whatever it raised); the loop's otherwise."""
+        if not self.probed:
+            for stream in self.streams:
+                with contextlib.suppress(Exception):
+                    stream.close()
