@@ -109,45 +109,71 @@ def _truth_speed(res, log, heading: float) -> float:
 
 def rows(r: dict) -> list[tuple[str, str, str, str, str]]:
     pct = r["wave_speed_rel_error"]
+    return (
+        [
+            (
+                f"identify from a {r['fit_log_s']:g} s tripod log of the hidden twin (2 workers, 2 starts, "
+                f"{r['replays']} replays)",
+                f"{r['identify_wall_s']:.0f} s",
+                "-",
+                "-",
+                f"<= 120 s: {'met' if r['identify_wall_s'] <= 120 else 'NOT met'}",
+            ),
+            (
+                "recovered: ramp_rad / torque_scale (the gain), damping, delay (relative error)",
+                f"{100 * r['gain_ramp_rel_error']:+.1f} %, {100 * r['damping_rel_error']:+.1f} %, "
+                f"{100 * r['delay_rel_error']:+.1f} %",
+                f"ramp_rad itself {100 * r['ramp_rel_error']:+.1f} % (torque_scale not identifiable)",
+                "-",
+                "15 %, 15 %, 50 %: "
+                + (
+                    "met"
+                    if abs(r["gain_ramp_rel_error"]) <= 0.15
+                    and abs(r["damping_rel_error"]) <= 0.15
+                    and abs(r["delay_rel_error"]) <= 0.5
+                    else "NOT met"
+                ),
+            ),
+            (
+                f"predicting the hidden robot's joints on a {r['test_log_s']:g} s wave walk at heading 0.5 rad "
+                "(its commands replayed): RMS error, identified profile",
+                f"{1e3 * r['wave_joint_rms_rad']['identified']:.1f} mrad",
+                f"default profile {1e3 * r['wave_joint_rms_rad']['default']:.1f} mrad",
+                f"{r['wave_joint_rms_ratio']:.1f}x lower",
+                f">= 3x: {'met' if r['wave_joint_rms_ratio'] >= 3 else 'NOT met'}",
+            ),
+            (
+                f"predicting its speed on the wave walk (hidden robot {1e3 * r['wave_speed_hidden_mps']:.1f} mm/s)",
+                f"{100 * pct['identified']:+.1f} %",
+                f"default profile {100 * pct['default']:+.1f} %",
+                "-",
+                f"within 3 %: {'met' if abs(pct['identified']) <= 0.03 else 'NOT met'}",
+            ),
+        ]
+        + _sd_rows(r)
+        + _odometry_rows(r)
+    )
+
+
+def _sd_rows(r: dict) -> list[tuple[str, str, str, str, str]]:
+    """Each fitted key's error over the sd identify reported (the gain's ramp against the hidden
+    gain's: the torque scale is not identified from a walk)."""
+    h, got, sd = r["hidden"], r["identified"], r["sd"]
+    truth = {**h, "ramp_rad": h["ramp_rad"] / h["torque_scale"]}  # the ramp at torque scale 1, as written
+    keys = [k for k in ("ramp_rad", "damping_nm_s_per_rad", "delay_s", "backlash_rad", "friction_nm", "armature_kg_m2")]
+    fixed = [k for k in keys if k not in r.get("not_identifiable", {})]  # the others are written at the prior
+    ratio = {k: abs(got[k] - truth[k]) / sd[k] for k in fixed if sd.get(k) is not None and sd[k] == sd[k] and sd[k] > 0}
+    short = {"ramp_rad": "gain ramp", "damping_nm_s_per_rad": "damping", "delay_s": "delay", "backlash_rad": "backlash",
+             "friction_nm": "friction", "armature_kg_m2": "armature"}  # fmt: skip
     return [
         (
-            f"identify from a {r['fit_log_s']:g} s tripod log of the hidden twin (2 workers, {r['replays']} replays)",
-            f"{r['identify_wall_s']:.0f} s",
+            "each identified key's error over the sd identify reports (two starts: the sd widened to their spread)",
+            ", ".join(f"{short[k]} {v:.1f}" for k, v in ratio.items()),
+            "one start's Gauss-Newton sds were about 100x smaller than the errors (stop 34's run)",
             "-",
-            "-",
-            f"<= 120 s: {'met' if r['identify_wall_s'] <= 120 else 'NOT met'}",
-        ),
-        (
-            "recovered: ramp_rad / torque_scale (the gain), damping, delay (relative error)",
-            f"{100 * r['gain_ramp_rel_error']:+.1f} %, {100 * r['damping_rel_error']:+.1f} %, "
-            f"{100 * r['delay_rel_error']:+.1f} %",
-            f"ramp_rad itself {100 * r['ramp_rel_error']:+.1f} % (torque_scale not identifiable)",
-            "-",
-            "15 %, 15 %, 50 %: "
-            + (
-                "met"
-                if abs(r["gain_ramp_rel_error"]) <= 0.15
-                and abs(r["damping_rel_error"]) <= 0.15
-                and abs(r["delay_rel_error"]) <= 0.5
-                else "NOT met"
-            ),
-        ),
-        (
-            f"predicting the hidden robot's joints on a {r['test_log_s']:g} s wave walk at heading 0.5 rad "
-            "(its commands replayed): RMS error, identified profile",
-            f"{1e3 * r['wave_joint_rms_rad']['identified']:.1f} mrad",
-            f"default profile {1e3 * r['wave_joint_rms_rad']['default']:.1f} mrad",
-            f"{r['wave_joint_rms_ratio']:.1f}x lower",
-            f">= 3x: {'met' if r['wave_joint_rms_ratio'] >= 3 else 'NOT met'}",
-        ),
-        (
-            f"predicting its speed on the wave walk (hidden robot {1e3 * r['wave_speed_hidden_mps']:.1f} mm/s)",
-            f"{100 * pct['identified']:+.1f} %",
-            f"default profile {100 * pct['default']:+.1f} %",
-            "-",
-            f"within 3 %: {'met' if abs(pct['identified']) <= 0.03 else 'NOT met'}",
-        ),
-    ] + _odometry_rows(r)
+            f"within 2 sd: {sum(v <= 2 for v in ratio.values())} of {len(ratio)}",
+        )
+    ]
 
 
 def _odometry_rows(r: dict) -> list[tuple[str, str, str, str, str]]:

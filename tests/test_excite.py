@@ -165,7 +165,8 @@ def _fit(path: Path, joint1_loads_only: bool = False):
         load[:, :, 1:] = np.nan
         log = replace(log, load=load)
     data = replay_input(log, robot, path.name).window(WINDOW_S)
-    res = identify(data, robot, workers=1, max_iterations=3, coarse_s=WINDOW_S, keys=KEYS)
+    # one start: from the second, 3 iterations do not converge (tests/test_identify.py tests the two)
+    res = identify(data, robot, workers=1, max_iterations=3, coarse_s=WINDOW_S, keys=KEYS, starts=1)
     got = res.profile.models["AX-12A"].to_dict()
     err = {k: got[k] / HIDDEN[k] - 1 for k in KEYS}
     return err, {e.key for e in res.estimates if not e.identifiable}

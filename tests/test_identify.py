@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from hexcpg.errors import ConfigError
+from hexcpg.errors import ConfigError, ParameterError
 from hexcpg.identify.compare import compare_logs
 from hexcpg.identify.fit import identify
 from hexcpg.identify.loads import delayed, gain_and_delay, shows_torque_limit
@@ -73,7 +73,8 @@ def test_a_reduced_fit_recovers_the_hidden_servo(hidden_log: Path) -> None:
     the joints' RMS 3x lower than the default's; torque_scale is reported as not identifiable."""
     data = replay_input(read_log(hidden_log), load_robot(), "h")
     keys = ("ramp_rad", "damping_nm_s_per_rad", "delay_s", "torque_scale")
-    res = identify(data, load_robot(), workers=1, max_iterations=3, coarse_s=LOG_S, keys=keys)
+    # one start: from the second, 3 iterations do not converge on 4 s (its uncertainty is the test below's)
+    res = identify(data, load_robot(), workers=1, max_iterations=3, coarse_s=LOG_S, keys=keys, starts=1)
     p = res.profile.models["AX-12A"]
     assert p.ramp_rad == pytest.approx(HIDDEN["ramp_rad"], rel=0.15)
     assert p.damping_nm_s_per_rad == pytest.approx(HIDDEN["damping_nm_s_per_rad"], rel=0.15)
@@ -155,3 +156,22 @@ def test_a_reused_model_replays_as_a_fresh_one(hidden_log: Path) -> None:
     again = reused.run(hidden)
     assert np.array_equal(again.q, Replayer(robot, data).run(hidden).q)
     assert float(np.sqrt(np.mean((again.q - data.q_meas) ** 2))) < 0.1 * 0.00511
+
+
+def test_a_second_start_widens_the_sd_to_what_the_fit_depends_on_its_start(hidden_log: Path) -> None:
+    """Two starts (identify's default): the estimate is the fit with the smaller residual, so its
+    joints' RMS is no worse than one start's, and each key's sd is at least the Gauss-Newton one;
+    on this log the two fits differ by far more than s^2 (J^T J)^-1 says (the benchmark: errors
+    within 0.7-1.5 sd for damping, friction, armature and backlash, where one start's sds were
+    about 100x smaller than the errors)."""
+    data = replay_input(read_log(hidden_log), load_robot(), "h")
+    keys = ("ramp_rad", "damping_nm_s_per_rad", "delay_s")
+    one = identify(data, load_robot(), workers=1, max_iterations=3, coarse_s=LOG_S, keys=keys, starts=1)
+    two = identify(data, load_robot(), workers=1, max_iterations=3, coarse_s=LOG_S, keys=keys)
+    assert two.joint_rms_rad <= one.joint_rms_rad + 1e-12
+    sd1 = {e.key: e.sd for e in one.estimates if e.key in keys}
+    sd2 = {e.key: e.sd for e in two.estimates if e.key in keys}
+    assert all(sd2[k] >= sd1[k] for k in keys), (sd1, sd2)
+    assert max(sd2[k] / sd1[k] for k in keys) > 10, (sd1, sd2)
+    with pytest.raises(ParameterError, match="1 or 2"):
+        identify(data, load_robot(), workers=1, starts=3)
