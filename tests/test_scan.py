@@ -208,14 +208,17 @@ def test_a_reply_later_than_its_timeout_never_answers_another_read(name):
             assert after == truth, (hold, after, truth)
 
 
+@pytest.mark.parametrize("late", ["ping", "read"])
 @pytest.mark.parametrize("name", ["phantomx-ax12a", "xl430-hexapod"])
-def test_a_ping_answered_later_than_its_timeout_still_names_the_servo(name):
+def test_a_ping_answered_later_than_its_timeout_still_names_the_servo(name, late):
     """The bus stalls for 0.5 to 4 ping timeouts while one servo is pinged (three tries, as
-    setup-ids verifies a new ID): the ping finds the servo's model or nothing, never raises, and
-    the next ping finds it. CI once read a late PING status as the answer to the next, and the
-    SDK's Protocol 1.0 ping then read the next PING's status as its model number (IndexError).
-    At CPython's default switch interval (5 ms) the emulator's thread answers in the order that
-    showed it; conftest's shorter one had hidden it."""
+    setup-ids verifies a new ID), or while a register of it is read just before: the ping finds
+    the servo's model or nothing, never raises, and the next ping finds it. CI once read a late
+    PING status as the answer to the next, and the SDK's Protocol 1.0 ping then read the next
+    PING's status as its model number (IndexError); a late position read answered a ping as
+    model 512, a late temperature read as 2585 (a review). At CPython's default switch interval
+    (5 ms) the emulator's thread answers in the order that showed it; conftest's shorter one had
+    hidden it."""
     import sys
     import threading
 
@@ -226,6 +229,7 @@ def test_a_ping_answered_later_than_its_timeout_still_names_the_servo(name):
     sid, protocol = int(robot.servo_id[3, 2]), model.protocol
     plan = plan_scan([protocol], [1_000_000], ids=[sid], latency_ms=LATENCY_MS)
     timeout_s = plan.reply_timeout_ms(1_000_000, 6) / 1e3
+    register = "present_position" if protocol == 1.0 else "present_temperature"  # 2 bytes; 1 byte
     emu = robot_emulator(robot, line_baud=True)
     with emu, ScanPort(emu.device, plan) as line:
         line.set_baud(1_000_000)
@@ -241,6 +245,9 @@ def test_a_ping_answered_later_than_its_timeout_still_names_the_servo(name):
             staller = threading.Thread(target=stall)
             staller.start()
             held.wait()
+            if late == "read":  # a request nothing fenced (read() fences its own): its status comes late
+                reg = model.register(register)
+                line._read_once(protocol, sid, reg.address, reg.size)
             during = line.ping_ids(protocol, [sid], tries=3)
             staller.join()
             after = line.ping_ids(protocol, [sid], tries=3)

@@ -48,7 +48,12 @@ COLLISION_TRIES = 3  # a corrupt reply this many times in a row: two servos at o
 # A resync's fence reads 5..20 bytes at address 0, the next length each time: no register is longer
 # than 4 bytes, and an earlier fence's late reply has another length than the one awaited.
 FENCE_BYTES = range(5, 21)
-MODEL_NUMBER_ADDRESS, MODEL_NUMBER_BYTES = 0, 2  # Protocol 1.0: every model's model number (the SDK's ping reads it so)
+# A Protocol 1.0 ping is a READ of these 3 bytes at address 0: the model number and the firmware (no
+# register, and no fence, is 3 bytes long, so no late status of another request can answer it); a
+# Protocol 2.0 PING's status carries the same 3.
+MODEL_ADDRESS, MODEL_STATUS_PARAMS = 0, 3
+P1_MODEL_STATUS_BYTES = 6 + MODEL_STATUS_PARAMS  # FF FF ID LEN ERR, the 3 bytes, CHECKSUM
+P2_PING_STATUS_PACKET = 14  # its status: header 4, ID, length 2, instruction, error, the 3 bytes, CRC 2
 VOLTAGE_REGISTERS = ("present_voltage", "present_input_voltage")
 
 
@@ -89,7 +94,8 @@ class ScanPlan:
         ms = 0.0
         for p in self.protocols:
             for b in self.bauds[p]:
-                ms += self.broadcast_timeout_ms(b) if p == 2.0 else len(self.ids) * self.reply_timeout_ms(b, 6)
+                silent_id_ms = self.reply_timeout_ms(b, P1_MODEL_STATUS_BYTES)
+                ms += self.broadcast_timeout_ms(b) if p == 2.0 else len(self.ids) * silent_id_ms
         return ms / 1e3
 
 
@@ -309,26 +315,45 @@ class ScanPort:
         return out
 
     def _ping_one(self, protocol: float, sid: int, tries: int) -> int | None:
-        """The model number of ``sid``, or None. Protocol 2.0's PING status carries it. The SDK's
-        Protocol 1.0 ping is a PING and then a READ of the model number, and a PING status later
-        than its timeout answered the next PING, whose own status then answered the READ, with no
-        data (an IndexError in the SDK, on CI): here the READ alone, a status of another length
-        dropped (:meth:`_read_once`), which any servo that answers a PING answers."""
-        ph = self.handlers[protocol]
-        silent = 0
+        """The model number of ``sid``, or None. The SDK's ping takes whatever status comes next
+        as its answer: a status later than its timeout (a stalled host) answered the next request,
+        and CI read a late PING status as a model number (Protocol 1.0's ping, a PING and then a
+        READ, then raised IndexError), a late position read as model 512 and a late temperature
+        read as 2585. So a ping awaits a status of the model's 3 bytes (:data:`MODEL_STATUS_PARAMS`)
+        from ``sid`` and drops any other, as :meth:`read` does; a servo still owing replies is
+        fenced first. (A Protocol 1.0 servo at status return level 0 answers no READ: not found,
+        as with the SDK's ping, which reads too.)"""
+        if sid in self.unsynced and all(
+            self.resync(protocol, sid) != self.sdk.COMM_SUCCESS for _ in range(COLLISION_TRIES)
+        ):
+            return None
+        silent, model = 0, None
         for _ in range(COLLISION_TRIES + tries):
             self.port.clearPort()
-            if protocol == 2.0:
-                model, result, _ = ph.ping(self.port, sid)
-            else:
-                data, result, _ = self._read_once(protocol, sid, MODEL_NUMBER_ADDRESS, MODEL_NUMBER_BYTES)
-                model = int.from_bytes(bytes(data), "little") if data is not None else 0
-            silent += result == self.sdk.COMM_RX_TIMEOUT
-            if result == self.sdk.COMM_SUCCESS or silent >= tries:
+            data, result = self._ping_once(protocol, sid)
+            if data is not None:
+                model = data[0] | data[1] << 8
                 break
-        if result == self.sdk.COMM_RX_CORRUPT:
+            silent += result == self.sdk.COMM_RX_TIMEOUT
+            if silent >= tries:
+                break
+        if model is None and result == self.sdk.COMM_RX_CORRUPT:
             raise self.collision(protocol, sid)
-        return int(model) if result == self.sdk.COMM_SUCCESS else None
+        return model
+
+    def _ping_once(self, protocol: float, sid: int) -> tuple[list[int] | None, int]:
+        """One ping: (the model's 3 bytes or None, the SDK's result)."""
+        ph = self.handlers[protocol]
+        if protocol != 2.0:
+            data, result, _ = self._read_once(protocol, sid, MODEL_ADDRESS, MODEL_STATUS_PARAMS)
+            return data, result
+        tx = [0] * 10  # a PING (the SDK's packet): its status carries the 3 bytes, at any return level
+        tx[4], tx[5], tx[6], tx[7] = sid, 3, 0, self.sdk.INST_PING
+        result = ph.txPacket(self.port, tx)
+        if result == self.sdk.COMM_SUCCESS:
+            self.port.setPacketTimeout(P2_PING_STATUS_PACKET)
+        data, result, _ = self._await(protocol, sid, MODEL_STATUS_PARAMS, result)
+        return data, result
 
     def write(self, protocol: float, sid: int, model: ServoModel, name: str, value: int) -> None:
         """Write register ``name``, no status awaited (after a new ID or rate the servo answers
@@ -398,8 +423,13 @@ class ScanPort:
         """One READ of ``size`` bytes at ``address``: (data or None, the SDK's result, the error
         byte). Until the reply's deadline, a status from another ID or of another length (a late
         answer to an earlier request) is dropped and the next one awaited."""
+        result = self.handlers[protocol].readTx(self.port, sid, address, size)
+        return self._await(protocol, sid, size, result)
+
+    def _await(self, protocol: float, sid: int, size: int, result: int) -> tuple[list[int] | None, int, int]:
+        """After a request was sent (``result``: the SDK's), the status of ``size`` parameters from
+        ``sid``, any other dropped until the reply's deadline: (data or None, result, error byte)."""
         ph = self.handlers[protocol]
-        result = ph.readTx(self.port, sid, address, size)
         while result == self.sdk.COMM_SUCCESS:
             rx, result = ph.rxPacket(self.port, False) if protocol == 2.0 else ph.rxPacket(self.port)
             if result != self.sdk.COMM_SUCCESS:
