@@ -275,3 +275,43 @@ def test_a_tick_of_other_dtypes_is_recorded_as_float64(tmp_path):
             assert np.allclose(rows[0, sl], rows[1, sl], atol=1e-6), name
     finally:
         rec.close()
+
+
+def test_a_recorder_that_takes_nothing_for_a_while_loses_no_tick_and_repeats_none(tmp_path):
+    """The recorder stopped (SIGSTOP) while 5000 ticks go in, more than its pipe holds: each
+    batch the pipe could not take waits in its own buffer (a batch's buffer is reused only once
+    the pipe took it all), and once resumed the bag has every tick once, in order. Reusing the
+    buffer regardless (a review's planted defect) left 1123 of 5000, wrong ones."""
+    from hexcpg.io.ros2_bag_reader import read_log
+
+    obs, action = _a_tick()
+    rec = BagRecorder(tmp_path / "run.mcap", ROBOT)
+    os.kill(rec._proc.pid, signal.SIGSTOP)
+    try:
+        buffers = set()
+        for k in range(5000):
+            rec.on_tick(k, obs, action._replace(t_s=k * 0.01))
+            buffers.add(id(rec._rows))
+        assert rec._pending_bytes > 1 << 20 and len(buffers) > 10, (rec._pending_bytes, len(buffers))
+    finally:
+        os.kill(rec._proc.pid, signal.SIGCONT)
+        rec.close()
+    t = np.round(np.asarray(read_log(tmp_path / "run.mcap").t) / 0.01).astype(int)
+    assert np.array_equal(t, np.arange(5000)), (len(t), t[:5])
+
+
+def test_the_compiled_copy_writes_no_row_outside_its_batch():
+    """pack_row indexes without numba's bounds checks: a row index past the batch (a batch that
+    was not sent, after a failure) or below it writes nothing and says so (-1)."""
+    from hexcpg.io.bag_layout import tick_width
+    from hexcpg.io.bag_rows import pack_row
+
+    obs, action = _a_tick()
+    tk, nan = action.tick, (lambda *shape: np.full(shape, np.nan))
+    big = np.full((101, tick_width(ROBOT.n_joints)), 7.0)
+    values = (tk.y, tk.swing, action.touch, action.q, obs.q, nan(6, 4), nan(3), tk.foot, nan(3), nan(4))
+    for n in (100, -1):
+        assert pack_row(big[:100], n, 0.1, 0.0, 0.0, 1, True, False, False, False, *values) == -1
+    assert np.all(big == 7.0)
+    assert pack_row(big[:100], 99, 0.1, 0.0, 0.0, 1, True, False, False, False, *values) == big.shape[1]
+    assert np.all(big[100] == 7.0) and not np.all(big[99] == 7.0)

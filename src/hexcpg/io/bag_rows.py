@@ -56,11 +56,14 @@ def pack_row(
     quat,
 ):
     """One tick's values into row ``n`` of ``rows``, in :func:`tick_layout`'s order; returns the
-    number of values the tick has (a tick of another width than the rows' is not written)."""
+    number of values the tick has (a tick of another width than the rows' is not written), or -1
+    where ``rows`` has no row ``n`` (nothing written)."""
     width = HEAD_WIDTH + y.size + swing.size + touch.size + q_cmd.size + q_meas.size + load.size
     width += rpy.size + foot.size + xyz.size + quat.size
     if width != rows.shape[1]:  # a tick of another shape writes nothing: the caller refuses it by the count
         return width
+    if n < 0 or n >= rows.shape[0]:  # no row there (numba does not check): nothing written, refused
+        return -1
     row = rows[n]
     row[0], row[1], row[2], row[3] = t, heading, yaw_rate, gait
     row[4], row[5], row[6], row[7] = has_q, has_load, has_rpy, has_base
