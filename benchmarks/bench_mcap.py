@@ -8,10 +8,11 @@ it was sent after the walk). Every topic, the TF tree from the simulation's trut
 every 0.5 s.
 
 The loop's time a tick is the median, over a walk's blocks of :data:`BLOCK_TICKS` ticks, of a
-block's wall time: each block holds one of everything a log does every 100 ticks, and this
-machine's speed changes by up to 2x within a second (the host is shared), which the median of
-the blocks leaves out and a whole walk's time does not. A share is taken round by round, between
-the walks with and without the log next to each other in the round (in both orders)."""
+block's wall time: each block holds one of everything a log does every 100 ticks, and a burst
+of the shared host's (within a walk: the 90th over the 10th percentile block, recorded) weighs in
+a whole walk's time but not in the median block. A share is taken round by round: the walk
+without a log against each walk with one in the same round, in both orders round by round (the
+bag's walk next to it; the CSV's and the others' two to four walks away)."""
 
 from __future__ import annotations
 
@@ -216,10 +217,11 @@ def notes(r: dict) -> str:
         f"clock, the bag is {period:.1f} % of the period; against `hexcpg sim`'s unpaced loop, which runs a "
         f"tick in {r['none_us_per_tick']:.0f} us, {unpaced:.1f} % (the CSV {csv:.0f} %). A tick's time is "
         f"the median {r.get('block_ticks', 100)}-tick block of a walk, and each share is taken between the "
-        "walks with and without the log that are next to each other in a round, then the median over "
-        "the rounds: this machine's speed changes by up to 2x between walks a second apart, which a "
-        "difference of medians over all rounds mixes into the cost. The blocks of one walk without a "
-        f"log vary less ({_spread(r)}). The walks' whole times: the recorder's start "
+        "walk without a log and each walk with one in the same round (the bag's next to it), then the "
+        "median over the rounds: the shared host's speed changed by 2x between rounds of one run in "
+        "this work (no log: 55-121 us a tick, 2026-12-24), which a difference of medians over all rounds "
+        f"mixes into the cost. Within a walk the blocks vary less ({_spread(r)}). The walks' whole "
+        "times: the recorder's start "
         "(1.5 s: its imports and the URDF, which `hexcpg sim` overlaps with its own start) and its "
         "encoding after the walk; the in-process writer's URDF came from this process's yourdfpy, "
         "imported by the rounds before (a fresh process pays 1.4 s for it too)."

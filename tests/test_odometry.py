@@ -84,15 +84,16 @@ def test_a_three_joint_robot_walks_its_speed_too(tmp_path):
 
 
 def test_a_turning_walk_turns_the_odometry_as_the_body_turned(tmp_path):
-    """The turn comes from the feet alone (no IMU): within 10 % of the true yaw change, and the
-    path's length within the speed's tolerance of the truth's."""
+    """The turn comes from the feet alone (no IMU): within 3 % of the true yaw change (measured
+    -0.6 %), and the path's length within 5 % of the true base's (measured 1.3 %; the true base
+    also sways, which a path's length adds up)."""
     res, log = _walk(tmp_path, yaw_rate_rad_s=0.15)
     odo = leg_odometry(ROBOT, log.q_meas, ~log.swing.astype(bool))
     true_turn = float(np.unwrap(res.log.rpy[:, 2])[-1] - res.log.rpy[0, 2])
-    assert true_turn > 0.5 and abs(odo.yaw[-1] / true_turn - 1) <= 0.10, (odo.yaw[-1], true_turn)
+    assert true_turn > 0.5 and abs(odo.yaw[-1] / true_turn - 1) <= 0.03, (odo.yaw[-1], true_turn)
     path = np.sum(np.linalg.norm(np.diff(odo.xy, axis=0), axis=1))
     true_path = np.sum(np.linalg.norm(np.diff(res.log.base_pos[:, :2], axis=0), axis=1))
-    assert abs(path / true_path - 1) <= 0.15, (path, true_path)  # the true base also sways: a looser bound
+    assert abs(path / true_path - 1) <= 0.05, (path, true_path)
 
 
 def test_the_legs_in_the_air_do_not_move_the_body(tmp_path):
@@ -111,8 +112,9 @@ def test_the_legs_in_the_air_do_not_move_the_body(tmp_path):
 
 
 def test_compare_reports_each_logs_speed_and_their_ratio(tmp_path, capsys):
-    """A log against itself: each side's speed is the odometry's, the ratio 1; a robot of another
-    number of joints a leg than the log's is refused in one line (exit 2)."""
+    """A log against itself: each side's speed is the odometry's, the ratio 1. A robot of another
+    number of joints a leg than the logs' gives no speed, and says why, the rest of the comparison
+    as it was (compare took 3-joint logs without --robot before it had a speed)."""
     from hexcpg.cli import main
 
     _, log = _walk(tmp_path)
@@ -121,10 +123,13 @@ def test_compare_reports_each_logs_speed_and_their_ratio(tmp_path, capsys):
     assert main(["compare", path, path, "--json"]) == 0
     d = json.loads(capsys.readouterr().out)
     assert d["speed_ratio"] == 1.0 and d["a"]["speed_mps"] == pytest.approx(odometry_speed(log, ROBOT))
-    assert main(["compare", path, path, "--robot", "phantomx-ax12a"]) == 2
-    err = capsys.readouterr().err
-    assert err.count("\n") == 1 and "joints a leg" in err and "--robot" in err, err
     _walk(tmp_path, "three", resolve_robot("phantomx-ax12a"))  # a 3-joint robot's logs, with its own kinematics
     three = str(tmp_path / "three.csv")
     assert main(["compare", three, three, "--robot", "phantomx-ax12a", "--json"]) == 0
     assert json.loads(capsys.readouterr().out)["a"]["speed_mps"] > 0.02
+    assert main(["compare", three, three]) == 0
+    out = capsys.readouterr().out
+    assert "no speed: the logs have 3 joints a leg" in out and "--robot" in out, out
+    assert main(["compare", three, three, "--json"]) == 0
+    d = json.loads(capsys.readouterr().out)
+    assert d["a"]["speed_mps"] is None and d["gap_rms_rad_mean"] == 0.0 and "speed_note" in d, d

@@ -53,15 +53,17 @@ class Comparison:
     gap_rms_rad: np.ndarray  # (6, n) A's measured - B's measured
     touchdown_offset_s: np.ndarray  # (6,) median B - A, NaN where a leg never touched down in one
     duration_s: float
+    speed_note: str = ""  # why there is no speed (the robot's kinematics are not the logs')
 
     def summary(self, a: str, b: str, wrote: list[Path]) -> str:
         """One paragraph: the mean gap, each log's tracking and lag."""
         ta, tb = float(np.mean(self.a.tracking_rms_rad)), float(np.mean(self.b.tracking_rms_rad))
         la, lb = float(np.median(self.a.lag_s)), float(np.median(self.b.lag_s))
+        speed = f"speed (leg odometry) {1e3 * self.a.speed_mps:.1f} / {1e3 * self.b.speed_mps:.1f} mm/s"
         return (
             f"{a} vs {b} ({self.duration_s:.1f} s): mean joint gap {1e3 * float(np.mean(self.gap_rms_rad)):.1f} mrad; "
             f"tracking RMS {1e3 * ta:.1f} / {1e3 * tb:.1f} mrad, median lag {1e3 * la:.0f} / {1e3 * lb:.0f} ms; "
-            f"speed (leg odometry) {1e3 * self.a.speed_mps:.1f} / {1e3 * self.b.speed_mps:.1f} mm/s"
+            + (self.speed_note or speed)
             + "".join(f"\nwrote {w}" for w in wrote)
         )
 
@@ -92,6 +94,7 @@ class Comparison:
             "gap_rms_rad_mean": float(np.mean(self.gap_rms_rad)),
             "touchdown_offset_s": dict(zip(LEG_NAMES, map(float, self.touchdown_offset_s), strict=True)),
             "speed_ratio": self.speed_ratio,
+            **({"speed_note": self.speed_note} if self.speed_note else {}),
         }
 
 
@@ -175,10 +178,7 @@ def compare_logs(
             )
     if _joints(b) != n:
         raise ConfigError(where_b, "joints", f"{_joints(b)} joints a leg, {where_a} has {n}: the logs must match")
-    if n != robot.n_joints:
-        raise ConfigError(
-            where_a, "joints", f"{n} joints a leg, the robot {robot.name} has {robot.n_joints}: --robot the one it was"
-        )
+    odometry = robot if n == robot.n_joints else None  # another robot's kinematics would give a wrong speed
     k = min(len(a.t), len(b.t))
     if k < 10:
         raise ConfigError(where_b, "t_s", f"{k} ticks in common: compare needs at least 10")
@@ -188,10 +188,11 @@ def compare_logs(
         raise ConfigError(
             where_b, "q_cmd", f"commands differ from {where_a}'s by {off:.3f} rad: two logs of the same commands"
         )
-    sa, sb = side(a, n, robot), side(b, n, robot)
+    sa, sb = side(a, n, odometry), side(b, n, odometry)
     gap = np.sqrt(np.mean((a.q_meas[:, :, :n] - b.q_meas[:, :, :n]) ** 2, axis=0))
     offs = np.array([_touchdown_offset(sa.touchdowns_s[i], sb.touchdowns_s[i]) for i in range(len(LEG_NAMES))])
-    return Comparison(sa, sb, gap, offs, float(k * np.median(np.diff(a.t))))
+    note = "" if odometry else f"no speed: the logs have {n} joints a leg, {robot.name} {robot.n_joints} (--robot)"
+    return Comparison(sa, sb, gap, offs, float(k * np.median(np.diff(a.t))), note)
 
 
 def _touchdown_offset(ta: np.ndarray, tb: np.ndarray) -> float:

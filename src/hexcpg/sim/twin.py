@@ -233,8 +233,8 @@ def walking_window(log: SimLog, period_s: float, settle_cycles: float = 1.0, dur
     if moved.size < 2:
         return slice(0, 0)
     first, last = int(moved[0]) + 1, int(moved[-1]) + 1
-    if duration_s is not None:  # the walk's own ticks: its first moved the goals from the stand
-        last = min(last, first + int(round(duration_s / TRUTH_DT_S)) - 1)
+    if duration_s is not None:  # the walk's length from the first goal change (the bring-up's: a few
+        last = min(last, first + int(round(duration_s / TRUTH_DT_S)) - 1)  # rows before the walk's first tick)
     start = min(last, first + int(round(settle_cycles * period_s / TRUTH_DT_S)))
     return slice(start, last + 1)
 
