@@ -22,7 +22,8 @@ import numpy as np
 
 from ..legs import N_LEGS
 from ..robot import Robot
-from .body import foot_positions
+from .body import dh_rows
+from .dh import chain_origins
 
 MIN_STANCE_FEET = 2  # a planar step and turn need two feet on the ground at both ticks
 
@@ -40,37 +41,42 @@ class Odometry:
 
 def leg_odometry(robot: Robot, q: np.ndarray, stance: np.ndarray) -> Odometry:
     """The path of the body whose measured joints are ``q`` (T, 6, n) rad and whose legs are on
-    the ground where ``stance`` (T, 6) is true; a leg with a non-finite joint counts as in the air."""
+    the ground where ``stance`` (T, 6) is true; a leg with a non-finite joint counts as in the air.
+    Vectorised over the ticks (the feet by :func:`~hexcpg.kinematics.dh.chain_origins`)."""
     q = np.asarray(q, dtype=float)
     n = robot.n_joints
     if q.ndim != 3 or q.shape[1:] != (N_LEGS, n) or np.shape(stance) != q.shape[:2]:
         raise ValueError(f"q (T, {N_LEGS}, {n}) and stance (T, {N_LEGS}); got {q.shape} and {np.shape(stance)}")
     t_n = len(q)
     finite = np.isfinite(q).all(axis=2)
-    feet = np.full((t_n, N_LEGS, 2), np.nan)
-    for k in range(t_n):
-        feet[k] = foot_positions(robot, np.where(finite[k][:, None], q[k], 0.0))[:, :2]
     down = np.asarray(stance, dtype=bool) & finite
-    xy, yaw, steps = np.zeros((t_n, 2)), np.zeros(t_n), 0
-    for k in range(t_n - 1):
-        legs = down[k] & down[k + 1]
-        xy[k + 1], yaw[k + 1] = xy[k], yaw[k]
-        if legs.sum() < MIN_STANCE_FEET:
-            continue
-        p, r = feet[k, legs], feet[k + 1, legs]
-        pc, rc = p - p.mean(axis=0), r - r.mean(axis=0)
-        # the turn that best carries r onto p: atan2(sum of cross products, sum of dot products)
-        turn = math.atan2(float(np.sum(rc[:, 0] * pc[:, 1] - rc[:, 1] * pc[:, 0])), float(np.sum(rc * pc)))
-        yaw[k + 1] = yaw[k] + turn
-        # the feet stay put in the floor's frame: body_k + R_k p = body_k+1 + R_k+1 r
-        xy[k + 1] = xy[k] + np.mean(p @ _rot(yaw[k]).T - r @ _rot(yaw[k + 1]).T, axis=0)
-        steps += 1
-    return Odometry(xy, yaw, steps)
+    if t_n < 2:
+        return Odometry(np.zeros((t_n, 2)), np.zeros(t_n), 0)
+    legs = np.where(finite[..., None], q, 0.0).reshape(-1, n)
+    in_leg = chain_origins(legs, dh_rows(robot))[:, -1].reshape(t_n, N_LEGS, 3)
+    feet = (np.einsum("lij,tlj->tli", robot.mount_rot, in_leg) + robot.mount_xyz)[..., :2]
+    w = (down[:-1] & down[1:]).astype(float)  # (T-1, 6): the legs on the ground at both ticks
+    count = w.sum(axis=1)
+    step = count >= MIN_STANCE_FEET
+    safe = np.where(step, count, 1.0)[:, None]
+    p, r = feet[:-1], feet[1:]
+    cp, cr = (w[..., None] * p).sum(axis=1) / safe, (w[..., None] * r).sum(axis=1) / safe
+    pc, rc = p - cp[:, None], r - cr[:, None]
+    # the turn that best carries r onto p: atan2(sum of cross products, sum of dot products)
+    cross = (w * (rc[..., 0] * pc[..., 1] - rc[..., 1] * pc[..., 0])).sum(axis=1)
+    dot = (w * (rc * pc).sum(axis=2)).sum(axis=1)
+    turn = np.where(step, np.arctan2(cross, dot), 0.0)
+    yaw = np.concatenate([[0.0], np.cumsum(turn)])
+    # the feet stay put in the floor's frame: body_k + R_k p = body_k+1 + R_k+1 r, averaged
+    move = _rotate(yaw[:-1], cp) - _rotate(yaw[1:], cr)
+    xy = np.concatenate([np.zeros((1, 2)), np.cumsum(np.where(step[:, None], move, 0.0), axis=0)])
+    return Odometry(xy, yaw, int(step.sum()))
 
 
-def _rot(angle: float) -> np.ndarray:
-    c, s = math.cos(angle), math.sin(angle)
-    return np.array([[c, -s], [s, c]])
+def _rotate(angle: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """(K, 2): each row of ``v`` turned by its ``angle``."""
+    c, s = np.cos(angle), np.sin(angle)
+    return np.stack([c * v[:, 0] - s * v[:, 1], s * v[:, 0] + c * v[:, 1]], axis=1)
 
 
 def speed_along(t: np.ndarray, odo: Odometry, heading_rad: float, start: int = 0) -> float:
