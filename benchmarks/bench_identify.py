@@ -159,7 +159,9 @@ def _sd_rows(r: dict) -> list[tuple[str, str, str, str, str]]:
     """Each fitted key's error over the sd identify reported (the gain's ramp against the hidden
     gain's: the torque scale is not identified from a walk)."""
     h, got, sd = r["hidden"], r["identified"], r["sd"]
-    truth = {**h, "ramp_rad": h["ramp_rad"] / h["torque_scale"]}  # the ramp at torque scale 1, as written
+    truth = {**h, "ramp_rad": h["ramp_rad"] / h["torque_scale"]}  # the gain's ramp (ramp over torque scale)
+    got = {**got, "ramp_rad": got["ramp_rad"] / got["torque_scale"]}  # the written gain's, whatever its scale
+    sd = {**sd, "ramp_rad": sd["ramp_rad"] / got["torque_scale"]}
     keys = [k for k in ("ramp_rad", "damping_nm_s_per_rad", "delay_s", "backlash_rad", "friction_nm", "armature_kg_m2")]
     fixed = [k for k in keys if k not in r.get("not_identifiable", {})]  # the others are written at the prior
     ratio = {k: abs(got[k] - truth[k]) / sd[k] for k in fixed if sd.get(k) is not None and sd[k] == sd[k] and sd[k] > 0}

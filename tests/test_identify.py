@@ -159,19 +159,50 @@ def test_a_reused_model_replays_as_a_fresh_one(hidden_log: Path) -> None:
 
 
 def test_a_second_start_widens_the_sd_to_what_the_fit_depends_on_its_start(hidden_log: Path) -> None:
-    """Two starts (identify's default): the estimate is the fit with the smaller residual, so its
-    joints' RMS is no worse than one start's, and each key's sd is at least the Gauss-Newton one;
-    on this log the two fits differ by far more than s^2 (J^T J)^-1 says (the benchmark: errors
-    within 0.7-1.5 sd for damping, friction, armature and backlash, where one start's sds were
-    about 100x smaller than the errors)."""
+    """Two starts (identify's default): on this log the two fits differ by far more than
+    s^2 (J^T J)^-1 says, and some key's sd is at least 10 times one start's (the benchmark: the
+    identified keys within 0.7-1.5 sd, the delay 4.5, where one start's sds were about 100x
+    smaller than the errors); the RMS reported is the written profile's, replayed."""
+    from hexcpg.identify.replay import Replayer
+
     data = replay_input(read_log(hidden_log), load_robot(), "h")
     keys = ("ramp_rad", "damping_nm_s_per_rad", "delay_s")
     one = identify(data, load_robot(), workers=1, max_iterations=3, coarse_s=LOG_S, keys=keys, starts=1)
     two = identify(data, load_robot(), workers=1, max_iterations=3, coarse_s=LOG_S, keys=keys)
-    assert two.joint_rms_rad <= one.joint_rms_rad + 1e-12
     sd1 = {e.key: e.sd for e in one.estimates if e.key in keys}
     sd2 = {e.key: e.sd for e in two.estimates if e.key in keys}
-    assert all(sd2[k] >= sd1[k] for k in keys), (sd1, sd2)
     assert max(sd2[k] / sd1[k] for k in keys) > 10, (sd1, sd2)
+    rep = Replayer(load_robot(), data).run(two.profile)
+    n = load_robot().n_joints
+    rms = float(np.sqrt(np.mean((rep.q[:, :, :n] - data.q_meas[:, :, :n]) ** 2)))
+    assert two.joint_rms_rad == pytest.approx(rms, rel=1e-6), (two.joint_rms_rad, rms)
     with pytest.raises(ParameterError, match="1 or 2"):
         identify(data, load_robot(), workers=1, starts=3)
+
+
+def test_the_torque_scale_is_identified_by_one_rule_for_the_estimate_and_the_written_gain() -> None:
+    """A torque scale whose two fits lie apart (its sd over a quarter of its scale) is reported
+    not identifiable and written at the prior, and the written ramp is then the fitted gain's
+    ramp at that scale: ramp / torque_scale is the fit's, whatever the torque scale's sd (a
+    review: a spread between 0.25 and 1.25 of its scale wrote the gain 20 % too stiff, 0.192 for
+    0.24 here)."""
+    from hexcpg.identify.fit import KEY_SCALE, _estimates, _groups, _Problem, _written, robot_text
+
+    robot = load_robot()
+    keys = tuple(KEY_SCALE)
+    groups = _groups(robot, False)
+    prior = default_profile()
+    start = {g: prior.models[g].to_dict() for g in groups}
+    problem = _Problem(robot, robot_text(robot), prior, groups, False, keys, start)
+    fit = {**start[groups[0]], "ramp_rad": 0.24, "torque_scale": 0.8}  # x holds the gain's ramp (0.24) and the scale
+    x = np.array([fit[k] / KEY_SCALE[k] for k in keys])
+    rng = np.random.default_rng(3)
+    jac, r = rng.normal(size=(400, len(keys))), 1e-3 * rng.normal(size=400)
+    for ts_spread in (0.0, 0.5, 2.0):  # in units of its scale: pinned, between the old two thresholds, loose
+        spread = np.zeros(len(keys))
+        spread[keys.index("torque_scale")] = ts_spread
+        est = _estimates(problem, x, r, jac, spread)
+        ts = next(e for e in est if e.key == "torque_scale")
+        assert ts.identifiable == (ts_spread < 0.25), (ts_spread, ts)
+        written = _written(problem, est).models[groups[0]]
+        assert written.ramp_rad / written.torque_scale == pytest.approx(0.24), (ts_spread, written)

@@ -251,8 +251,14 @@ def write_report(cmp: Comparison, a: TelemetryLog, b: TelemetryLog, names: tuple
         f"<p>{d['duration_s']:.2f} s; mean gap {1e3 * d['gap_rms_rad_mean']:.1f} mrad; roll RMS "
         f"{d['a']['roll_rms_deg']:.2f} / {d['b']['roll_rms_deg']:.2f} deg, pitch RMS {d['a']['pitch_rms_deg']:.2f} / "
         f"{d['b']['pitch_rms_deg']:.2f} deg, heading drift {d['a']['heading_drift_deg_per_s']:.3f} / "
-        f"{d['b']['heading_drift_deg_per_s']:.3f} deg/s; speed from the legs' odometry "
-        f"{1e3 * d['a']['speed_mps']:.1f} / {1e3 * d['b']['speed_mps']:.1f} mm/s (B / A {d['speed_ratio']:.3f})</p>"
+        f"{d['b']['heading_drift_deg_per_s']:.3f} deg/s; "
+        + (
+            d["speed_note"]
+            if "speed_note" in d
+            else f"speed from the legs' odometry {1e3 * d['a']['speed_mps']:.1f} / {1e3 * d['b']['speed_mps']:.1f} "
+            f"mm/s (B / A {d['speed_ratio']:.3f})"
+        )
+        + "</p>"
         "<table><tr><th>joint</th><th>A RMS mrad</th><th>A lag ms</th><th>B RMS mrad</th><th>B lag ms</th>"
         f"<th>gap mrad</th></tr>{rows}</table>"
         "<table><tr><th>leg</th><th>A duty</th><th>B duty</th><th>touchdown B - A, ms</th></tr>"

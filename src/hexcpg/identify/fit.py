@@ -9,10 +9,12 @@ its Jacobian is forward differences, one replay per unknown, run on ``workers`` 
 
 The gain is fitted as ``ramp_rad / torque_scale`` (the catalogue's stall torque over kp),
 so that a log whose servos never reach their torque limit still fixes the gain and leaves
-only ``torque_scale`` unknown. Each estimate's standard deviation is the Gauss-Newton one,
-``s^2 (J^T J)^-1``, widened for the residual's correlation from tick to tick; a key whose
-deviation is over :data:`IDENTIFIABLE_REL_SD` of its scale, or that the log does not move,
-is reported as not identifiable, with the reason, and written at the default.
+only ``torque_scale`` unknown. The fit runs from two starts and keeps the one with the smaller
+residual; each estimate's standard deviation is the larger of the Gauss-Newton one,
+``s^2 (J^T J)^-1`` widened for the residual's correlation from tick to tick, and the two fits'
+difference over sqrt(2). A key whose deviation is over :data:`IDENTIFIABLE_REL_SD` of its
+scale, or that the log does not move, is reported as not identifiable, with the reason, and
+written at the default; the fit's RMS errors are the written profile's, replayed.
 """
 
 from __future__ import annotations
@@ -60,9 +62,10 @@ DEFAULT_MAX_EVALUATIONS = 15  # least-squares iterations on the log's first COAR
 COARSE_S = 6.0  # s: three 2 s cycles, fitted first (3x cheaper than 20 s), then FINE_ITERATIONS on the whole log
 FINE_ITERATIONS = 3
 # The second start (``starts=2``): every fitted key half as much again as the first start (at least
-# half its scale), the torque scale as it was. On the benchmark's hidden twin the two fits differed
-# by about what each was off (damping 0.402 and 0.412 against 0.40, delay 30.3 and 31.7 ms against
-# 30): the fit stops in its budget where the start leaves it, which s^2 (J^T J)^-1 does not see.
+# half its scale), the torque scale as it was. In a trial on the benchmark's hidden twin from three
+# priors (the default, and it scaled by 0.7 and 1.5), the fits landed at damping 0.402-0.422 and
+# delay 30.3-32.9 ms against 0.40 and 30: about as far apart as each was off. The fit stops in its
+# budget where its start leaves it, which s^2 (J^T J)^-1 does not see.
 SECOND_START_SCALE = 1.5
 
 
@@ -309,7 +312,7 @@ def identify(
     if not 1 <= workers <= 64:
         raise ParameterError("--workers", workers, "1 to 64 processes")
     if starts not in (1, 2):
-        raise ParameterError("--starts", starts, "1 or 2")
+        raise ParameterError("starts", starts, "1 or 2")
     if not 1 <= max_iterations <= 200:
         raise ParameterError("--iterations", max_iterations, "1 to 200")
     t0 = time.perf_counter()
@@ -333,12 +336,14 @@ def identify(
             fits.append(_fit_from(res, data, _second_start(problem, x0, lo, hi), lo, hi, max_iterations, coarse_s))
         best, *others = sorted(fits, key=lambda f: float(f.r @ f.r))
         jac = res.jac(best.x, lo, hi)
-    spread = np.abs(best.x - others[0].x) / math.sqrt(2.0) if others else None
-    fine, r_fit = best, best.r
-    estimates = _estimates(problem, fine.x, r_fit, jac, spread)
+        spread = np.abs(best.x - others[0].x) / math.sqrt(2.0) if others else None
+        estimates = _estimates(problem, best.x, best.r, jac, spread)
+        profile = _written(problem, estimates)
+        # what is written, replayed: a key not identified is written at the prior, not at the fit
+        r_fit = res.of_profile(profile)
     n_q = data.q_meas.size
     return IdentifyResult(
-        profile=_written(problem, estimates),
+        profile=profile,
         estimates=estimates,
         joint_rms_default_rad=_rms(r_default[:n_q]) * Q_SIGMA_RAD,
         joint_rms_rad=_rms(r_fit[:n_q]) * Q_SIGMA_RAD,
@@ -433,11 +438,15 @@ def _estimates(
     if spread is not None:
         sd_x = np.maximum(sd_x, spread)
     col = np.linalg.norm(jac, axis=0)
+
+    def _fixed(idx: int) -> bool:  # the one rule: the log moves the key, and pins it to a quarter of its scale
+        return col[idx] >= 1e-6 * max(1.0, float(col.max())) and sd_x[idx] <= IDENTIFIABLE_REL_SD
+
     vals = problem.values(x)
     out = []
     for g in problem.groups:
         ts = vals[g]["torque_scale"]
-        if "torque_scale" in problem.keys and sd_x[problem.index(g, "torque_scale")] * KEY_SCALE["torque_scale"] > 0.25:
+        if "torque_scale" in problem.keys and not _fixed(problem.index(g, "torque_scale")):
             ts = problem.group_params(g).torque_scale  # not identified: the ramp is the gain's at the prior's scale
         vals[g]["ramp_rad"] *= ts / vals[g]["torque_scale"]
         prior = problem.group_params(g).to_dict()

@@ -179,6 +179,8 @@ class BagRecorder:
             has = (has_q, has_load, has_rpy, pose is not None)
             n = self._pack(rows, i, t, heading, yaw_rate, g, *has, *map(_as, arrays, range(10)))
         if n == -1:
+            if self._failed is not None:  # the batch was not sent because the recorder failed: that, not this
+                raise self._failed
             raise IndexError(f"{self.path}: row {i} of a batch of {len(rows)}: a batch that was not sent")
         if n != self._width:  # a value of another shape: nothing written, and refused
             values = (tk.y, tk.swing, touch, q_cmd, q, load, rpy, tk.foot, xyz, quat)

@@ -26,6 +26,7 @@ from .body import dh_rows
 from .dh import chain_origins
 
 MIN_STANCE_FEET = 2  # a planar step and turn need two feet on the ground at both ticks
+CHUNK_TICKS = 20_000  # ticks whose feet are computed at once (about 60 MB of chain_origins' arrays)
 
 
 @dataclass(frozen=True)
@@ -52,9 +53,11 @@ def leg_odometry(robot: Robot, q: np.ndarray, stance: np.ndarray) -> Odometry:
     down = np.asarray(stance, dtype=bool) & finite
     if t_n < 2:
         return Odometry(np.zeros((t_n, 2)), np.zeros(t_n), 0)
-    legs = np.where(finite[..., None], q, 0.0).reshape(-1, n)
-    in_leg = chain_origins(legs, dh_rows(robot))[:, -1].reshape(t_n, N_LEGS, 3)
-    feet = (np.einsum("lij,tlj->tli", robot.mount_rot, in_leg) + robot.mount_xyz)[..., :2]
+    legs, rows = np.where(finite[..., None], q, 0.0), dh_rows(robot)
+    feet = np.empty((t_n, N_LEGS, 2))
+    for a in range(0, t_n, CHUNK_TICKS):  # in chunks: chain_origins' arrays for an hour's log would take a GB
+        in_leg = chain_origins(legs[a : a + CHUNK_TICKS].reshape(-1, n), rows)[:, -1].reshape(-1, N_LEGS, 3)
+        feet[a : a + CHUNK_TICKS] = (np.einsum("lij,tlj->tli", robot.mount_rot, in_leg) + robot.mount_xyz)[..., :2]
     w = (down[:-1] & down[1:]).astype(float)  # (T-1, 6): the legs on the ground at both ticks
     count = w.sum(axis=1)
     step = count >= MIN_STANCE_FEET
