@@ -169,13 +169,29 @@ def test_emulate_scramble_writes_its_truth(tmp_path, capsys):
     assert not (tmp_path / "t.json").exists()
 
 
+def _stall(emu, seconds: float):
+    """The bus held for ``seconds`` (the emulator answers nothing, then every request heard, in
+    order and late), from a thread started and holding when this returns; join it."""
+    import threading
+
+    held = threading.Event()
+
+    def stall():
+        with emu.held():
+            held.set()
+            time.sleep(seconds)
+
+    staller = threading.Thread(target=stall)
+    staller.start()
+    held.wait()
+    return staller
+
+
 @pytest.mark.parametrize("name", ["phantomx-ax12a", "xl430-hexapod"])
 def test_a_reply_later_than_its_timeout_never_answers_another_read(name):
     """The bus stalls (the emulator held, then answering every request in order, late) for 0.5 to
     4 reply timeouts while two registers of one size are read: a read answers its own register or
     nothing, and the next reads answer. CI once read a late min_position_limit as the max."""
-    import threading
-
     from hexcpg.hardware.calibrate import LIMIT_REGISTERS
     from hexcpg.hardware.scan import ScanPort
 
@@ -191,16 +207,7 @@ def test_a_reply_later_than_its_timeout_never_answers_another_read(name):
         emu.preset(sid, **truth)
         line.set_baud(1_000_000)
         for hold in (0.5, 1.5, 2.5, 4.0):
-            held = threading.Event()
-
-            def stall(hold=hold, held=held):
-                with emu.held():
-                    held.set()
-                    time.sleep(hold * timeout_s)
-
-            staller = threading.Thread(target=stall)
-            staller.start()
-            held.wait()
+            staller = _stall(emu, hold * timeout_s)
             during = {n: line.read(protocol, sid, model, n)[0] for n in names}
             staller.join()
             after = {n: line.read(protocol, sid, model, n)[0] for n in names}
@@ -220,7 +227,6 @@ def test_a_ping_answered_later_than_its_timeout_still_names_the_servo(name, late
     (5 ms) the emulator's thread answers in the order that showed it; conftest's shorter one had
     hidden it."""
     import sys
-    import threading
 
     from hexcpg.hardware.scan import ScanPort
 
@@ -235,16 +241,7 @@ def test_a_ping_answered_later_than_its_timeout_still_names_the_servo(name, late
         line.set_baud(1_000_000)
         sys.setswitchinterval(5e-3)  # conftest restores its own after the test
         for hold in np.arange(0.5, 4.01, 0.25):
-            held = threading.Event()
-
-            def stall(hold=hold, held=held):
-                with emu.held():
-                    held.set()
-                    time.sleep(hold * timeout_s)
-
-            staller = threading.Thread(target=stall)
-            staller.start()
-            held.wait()
+            staller = _stall(emu, hold * timeout_s)
             if late == "read":  # a request nothing fenced (read() fences its own): its status comes late
                 reg = model.register(register)
                 line._read_once(protocol, sid, reg.address, reg.size)

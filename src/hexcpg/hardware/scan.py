@@ -347,8 +347,10 @@ class ScanPort:
         if protocol != 2.0:
             data, result, _ = self._read_once(protocol, sid, MODEL_ADDRESS, MODEL_STATUS_PARAMS)
             return data, result
+        from dynamixel_sdk import protocol2_packet_handler as p2
+
         tx = [0] * 10  # a PING (the SDK's packet): its status carries the 3 bytes, at any return level
-        tx[4], tx[5], tx[6], tx[7] = sid, 3, 0, self.sdk.INST_PING
+        tx[p2.PKT_ID], tx[p2.PKT_LENGTH_L], tx[p2.PKT_LENGTH_H], tx[p2.PKT_INSTRUCTION] = sid, 3, 0, self.sdk.INST_PING
         result = ph.txPacket(self.port, tx)
         if result == self.sdk.COMM_SUCCESS:
             self.port.setPacketTimeout(P2_PING_STATUS_PACKET)

@@ -117,6 +117,12 @@ def _lag_s(cmd: np.ndarray, meas: np.ndarray, dt: float) -> float:
     return lag
 
 
+def _lags(log: TelemetryLog, n: int, dt: float) -> np.ndarray:
+    """(6, n) s: each joint's lag of its measured angle behind its command (:func:`_lag_s`)."""
+    cmd, meas = log.q_cmd[:, :, :n], log.q_meas[:, :, :n]
+    return np.array([[_lag_s(cmd[:, i, j], meas[:, i, j], dt) for j in range(n)] for i in range(len(LEG_NAMES))])
+
+
 def odometry_speed(log: TelemetryLog, robot: Robot, lag_s: float | None = None) -> float:
     """m/s along the walk's heading from the legs' odometry, from the end of the first CPG cycle
     (the start-up) to the log's end; NaN without a cycle's log. Its feet on the ground are the
@@ -130,9 +136,7 @@ def odometry_speed(log: TelemetryLog, robot: Robot, lag_s: float | None = None) 
         return math.nan
     n, dt = robot.n_joints, float(np.median(np.diff(log.t)))
     if lag_s is None:
-        cmd, meas = log.q_cmd[:, :, :n], log.q_meas[:, :, :n]
-        lags = [_lag_s(cmd[:, i, j], meas[:, i, j], dt) for i in range(len(LEG_NAMES)) for j in range(n)]
-        lag_s = float(np.median(lags))
+        lag_s = float(np.median(_lags(log, n, dt)))
     planned = ~np.nan_to_num(log.swing).astype(bool)
     d = min(int(round(lag_s / dt)), len(planned) - 1)
     stance = np.concatenate([np.repeat(planned[:1], d, axis=0), planned[: len(planned) - d]]) if d > 0 else planned
@@ -145,7 +149,7 @@ def side(log: TelemetryLog, n: int, robot: Robot | None = None) -> LogSide:
     dt = float(np.median(np.diff(log.t)))
     cmd, meas = log.q_cmd[:, :, :n], log.q_meas[:, :, :n]
     rms = np.sqrt(np.mean((meas - cmd) ** 2, axis=0))
-    lag = np.array([[_lag_s(cmd[:, i, j], meas[:, i, j], dt) for j in range(n)] for i in range(len(LEG_NAMES))])
+    lag = _lags(log, n, dt)
     touch = log.touch.astype(bool)
     downs = tuple(log.t[1:][touch[1:, i] & ~touch[:-1, i]] for i in range(len(LEG_NAMES)))
     rpy = np.degrees(log.rpy)

@@ -439,8 +439,10 @@ def _estimates(
         sd_x = np.maximum(sd_x, spread)
     col = np.linalg.norm(jac, axis=0)
 
+    moved = col >= 1e-6 * max(1.0, float(col.max()))
+
     def _fixed(idx: int) -> bool:  # the one rule: the log moves the key, and pins it to a quarter of its scale
-        return col[idx] >= 1e-6 * max(1.0, float(col.max())) and sd_x[idx] <= IDENTIFIABLE_REL_SD
+        return bool(moved[idx] and sd_x[idx] <= IDENTIFIABLE_REL_SD)
 
     vals = problem.values(x)
     out = []
@@ -462,14 +464,11 @@ def _estimates(
                 continue
             idx = problem.index(g, k)
             sd = float(sd_x[idx] * KEY_SCALE[k]) * (ts if k == "ramp_rad" else 1.0)
-            ok, why = True, ""
-            if col[idx] < 1e-6 * max(1.0, float(col.max())):
-                ok, why = False, "the log does not move it (the replay is the same either way)"
-            elif sd_x[idx] > IDENTIFIABLE_REL_SD:
-                ok, why = (
-                    False,
-                    f"the log fixes it only to +-{sd:.3g} (over {IDENTIFIABLE_REL_SD:.0%} of {KEY_SCALE[k]:g})",
-                )
+            ok, why = _fixed(idx), ""
+            if not moved[idx]:
+                why = "the log does not move it (the replay is the same either way)"
+            elif not ok:
+                why = f"the log fixes it only to +-{sd:.3g} (over {IDENTIFIABLE_REL_SD:.0%} of {KEY_SCALE[k]:g})"
             out.append(Estimate(g, k, vals[g][k], sd, prior[k], ok, why))
     return tuple(out)
 

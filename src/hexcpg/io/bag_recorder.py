@@ -49,7 +49,7 @@ from ..errors import HexcpgError
 from ..legs import N_LEGS
 from ..robot import Robot
 from .bag_layout import Layout, tick_layout, tick_width
-from .ros2_bag import BagTicks, EventTracker
+from .ros2_bag import BagTicks, EventTracker, end_events
 from .ros2_topics import BasePose
 from .telemetry import TelemetryCSV, tick_margin
 
@@ -207,8 +207,7 @@ class BagRecorder:
         """The loop's end of the run: a ``stop`` event (and a ``fault`` one for what failed)."""
         if self.rows == 0 or self._failed is not None:
             return
-        stop = f"{reason}; ended {'in a hold' if ending == 'hold' else 'at the stand'}"
-        self._events([*([(self._t, "fault", failed)] if failed else []), (self._t, "stop", stop)], check=False)
+        self._events([(self._t, kind, detail) for kind, detail in end_events(reason, ending, failed)], check=False)
 
     def close(self) -> None:
         """Send what is left, then wait for the recorder to finish the bag; its failure raises."""

@@ -21,7 +21,7 @@ from ..errors import HexcpgError, ParameterError
 from ..locomotion.controller import Action, Observation
 from ..robot import Robot
 from .bag_recorder import log_observer
-from .ros2_bag import EventTracker, urdf_text
+from .ros2_bag import EventTracker, end_events, urdf_text
 from .ros2_msgs import TOPICS, schema_name, schema_text
 from .ros2_topics import BasePose, TickEncoder, encode_event, encode_string, stamp_ns
 from .telemetry import TickMargins, tick_margin
@@ -170,10 +170,8 @@ class FoxgloveLive:
 
     def ended(self, reason: str, ending: str, failed: str | None) -> None:
         ns = stamp_ns(self._t)
-        if failed:
-            self.server.publish("/hexcpg/events", encode_event(self._t, "fault", failed), ns)
-        detail = f"{reason}; ended {'in a hold' if ending == 'hold' else 'at the stand'}"
-        self.server.publish("/hexcpg/events", encode_event(self._t, "stop", detail), ns)
+        for kind, detail in end_events(reason, ending, failed):
+            self.server.publish("/hexcpg/events", encode_event(self._t, kind, detail), ns)
 
     def close(self) -> None:
         """The server outlives the walk (its owner stops it)."""

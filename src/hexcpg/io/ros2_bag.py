@@ -115,6 +115,13 @@ class EventTracker:
         return out
 
 
+def end_events(reason: str, ending: str, failed: str | None) -> list[tuple[str, str]]:
+    """The loop's end of a run as events: a ``fault`` for what failed, if anything, then the
+    ``stop`` with its reason and where it ended (the bag's and Foxglove's ``/hexcpg/events``)."""
+    stop = f"{reason}; ended {'in a hold' if ending == 'hold' else 'at the stand'}"
+    return [*([("fault", failed)] if failed else []), ("stop", stop)]
+
+
 class BagTicks:
     """A run's bag at ``path``, tick by tick: :meth:`tick` a tick's messages, :meth:`event` one
     event, :meth:`close` the rest. A chunk is flushed at least every :data:`FLUSH_S` (run clock or
@@ -242,9 +249,8 @@ class TelemetryMCAP:
         """The loop's end of the run: a ``stop`` event (and a ``fault`` one for what failed)."""
         if self.rows == 0:
             return
-        if failed:
-            self.ticks.event(self._t, "fault", failed)
-        self.ticks.event(self._t, "stop", f"{reason}; ended {'in a hold' if ending == 'hold' else 'at the stand'}")
+        for kind, detail in end_events(reason, ending, failed):
+            self.ticks.event(self._t, kind, detail)
 
     def close(self) -> None:
         self.ticks.close()
