@@ -1,8 +1,8 @@
 """Issue 25's whole path through the CLI, one test per protocol: a robot out of the box
 (``emulate --scramble``), ``scan`` finds every servo, ``calibrate`` driven by an owner at the
 terminal whose hands are the emulator's test channel (``emulate --hands``), and the
-calibrated robot's stand check; for the AX-12A robot, then ``twin-check`` of the calibrated
-description against the true servos (``--servos-as``) on the MuJoCo twin."""
+calibrated robot's stand check, then ``twin-check`` of the calibrated description against the
+true servos (``--servos-as``) on the MuJoCo twin."""
 
 import json
 import math
@@ -116,34 +116,43 @@ def _path(tmp_path, robot_name, protocol, model):
     return truth_file, tmp_path / "mine.toml"
 
 
-# wall clock: hexcpg emulate (real time) in its own process, scan's 10 s goal, and twin-check's
-# walk on the twin against the wall clock
-@pytest.mark.wallclock
-def test_ax12a_robot_from_the_box_to_the_twin(tmp_path):
-    """Protocol 1.0, to issue 25's last step: the calibrated description walks the tripod on the
-    MuJoCo twin of the true servos (``twin-check --servos-as``) and passes."""
+def _twin_check(tmp_path, truth, mine, duration_s, *walk):
+    """``twin-check`` of the calibrated description ``mine`` against the true servos: its JSON,
+    asserted to pass by twin-check's criteria."""
     from test_twin import sim_keys
 
-    truth, mine = _path(tmp_path, "thesis-hexapod", "1", "AX-12A")
-    # 12 s: five whole 2 s cycles after the first; the attitude control on, as its one twin walk
     p = subprocess.run(
         [sys.executable, "-m", "hexcpg.cli", "twin-check", "--robot", str(mine), "--servos-as", str(truth),
-         "--gait", "tripod", "--attitude-control", "--duration", "12", "--json"],
+         "--gait", "tripod", *walk, "--duration", str(duration_s), "--json"],
         capture_output=True, text=True, timeout=300, cwd=tmp_path,
     )  # fmt: skip
     assert p.stdout.strip(), (p.returncode, p.stderr[-2000:])
     d = json.loads(p.stdout)
     twin, v = d["twin"], d["verdict"]
     assert p.returncode == 0 and v["passed"], d
-    assert not twin["fell"] and d["robot"]["ending"] == "stand" and 0 < d["robot"]["ticks"] <= 1200
+    ticks = d["robot"]["ticks"]
+    assert not twin["fell"] and d["robot"]["ending"] == "stand" and 0 < ticks <= 100 * duration_s, d["robot"]
     # judged per s of the controller's clock, on a host that kept at least 0.8 of real time
     # (experiments/twin_check.py's TWIN_PACE_MIN: the twin's physics shares this machine's 2 cores)
     assert v["host_pace"] >= 0.8 and v["speed_vs_sim"] >= 0.9 and twin["heading_drift_deg_per_m"] <= 2.0
     assert {k for k in twin if k not in ("walked", "window_s")} <= sim_keys()  # the names hexcpg sim uses
+    return d
 
 
-# wall clock: hexcpg emulate (real time) in its own process, and scan's 10 s goal
+# wall clock: hexcpg emulate (real time) in its own process, scan's 10 s goal, and twin-check's
+# walk on the twin against the wall clock
 @pytest.mark.wallclock
-def test_xl430_robot_from_the_box_to_the_stand(tmp_path):
-    """Protocol 2.0: the twin serves AX-12A robots only, so the path ends at calibrate's stand check."""
-    _path(tmp_path, "xl430-hexapod", "2", "XL430-W250")
+def test_ax12a_robot_from_the_box_to_the_twin(tmp_path):
+    """Protocol 1.0, to issue 25's last step: the calibrated description walks the tripod on the
+    MuJoCo twin of the true servos (``twin-check --servos-as``) and passes."""
+    truth, mine = _path(tmp_path, "thesis-hexapod", "1", "AX-12A")
+    # 12 s: five whole 2 s cycles after the first; the attitude control on, as its one twin walk
+    _twin_check(tmp_path, truth, mine, 12, "--attitude-control")
+
+
+@pytest.mark.wallclock
+def test_xl430_robot_from_the_box_to_the_twin(tmp_path):
+    """Protocol 2.0 and 3-joint legs, the same path: the twin answers in the XL430's units. 6 s:
+    two whole 2 s cycles after the first (the AX-12A's walk judges the drift over more)."""
+    truth, mine = _path(tmp_path, "xl430-hexapod", "2", "XL430-W250")
+    _twin_check(tmp_path, truth, mine, 6)

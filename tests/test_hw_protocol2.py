@@ -302,7 +302,6 @@ def test_corrupt_and_dropped_statuses_are_retried_and_counted():
     ("argv", "message"),
     [
         (["emulate", "--robot", "xl430-hexapod", "--baud", "230400"], "X-series bit rate"),
-        (["emulate", "--robot", "xl430-hexapod", "--sim"], "emulate --sim needs 4-joint legs"),
         (["robot", "--robot", "xl430-hexapod", "--port", "/dev/null", "--baud", "230400"], "--baud"),
     ],
 )

@@ -20,7 +20,7 @@ from hexcpg.hardware import protocol1 as p1
 from hexcpg.hardware.emulator import AX12Emulator, EmulatorClock, KinematicPlant
 from hexcpg.hardware.emulator2 import ModelPlant, XEmulator, robot_emulator
 from hexcpg.robots import resolve_robot
-from hexcpg.servos import servo_model
+from hexcpg.servos import FeedbackUnits, servo_model
 
 # the emulator answers on its own bus clock (the SDK patient): these run in the parallel part, but for the
 # walks marked wallclock (timed on the wall clock, or whose ticks must keep up with the emulator thread)
@@ -366,7 +366,46 @@ def test_an_emulator_refuses_what_it_cannot_serve_in_one_line():
     assert "\n" not in str(err.value)
     with pytest.raises(ParameterError, match="Protocol 2.0 servo models"):
         XEmulator({1: "MX-28"})
-    with pytest.raises(ParameterError, match="--sim"):  # the MuJoCo twin's plant speaks AX-12A units
-        robot_emulator(resolve_robot(ROBOT_OF["MX-28"]), plant=KinematicPlant([1]))
+    with pytest.raises(ParameterError, match="present load in %"):  # the twin reports loads, not currents
+        FeedbackUnits.of(servo_model("XM430-W350"))
     with pytest.raises(ParameterError, match="record_goals"):
         AX12Emulator(ids=[1]).goals()
+
+
+# e-manual: the present speed register's rev/min per count (the MX-28's is not its moving speed's 0.114)
+PRESENT_SPEED_RPM = {"AX-12A": 0.111, "AX-18A": 0.111, "MX-28": 0.11, "XL430-W250": 0.229}
+
+
+@pytest.mark.parametrize("name", list(ROBOT_OF))
+def test_the_twin_speaks_each_models_units_on_its_protocol(name):
+    """The MuJoCo twin as its servos: a goal in the model's ticks and goal-speed counts becomes the
+    joint's angle and rate, and the joint's angle, speed and torque come back as that model's
+    registers (Protocol 1.0: a 10-bit magnitude, bit 10 set when negative; 2.0: a signed count),
+    each computed here from the golden numbers."""
+    from hexcpg.sim.twin import MujocoPlant
+
+    protocol, n, range_deg, centre, _, goal_rpm, load_full = GOLDEN[name]
+    robot = resolve_robot(ROBOT_OF[name])
+    plant = MujocoPlant(robot, settle_s=0.2)
+    rad_per_tick, rad_s_per_rpm = math.radians(range_deg) / n, 2 * math.pi / 60
+    i, j = 2, 1  # L3's femur
+    sid, zero, d = int(robot.servo_id[i, j]), robot.servo_zero[i, j], robot.servo_direction[i, j]
+    tick = int(_ticks(robot.standing_q[j] + 0.2, zero, d, name))
+    plant.set_goal(sid, tick, 40)
+    assert plant._goal[i, j] == pytest.approx(zero + d * (tick - centre) * rad_per_tick, abs=1e-12)
+    assert plant._rate[i, j] == pytest.approx(40 * goal_rpm * rad_s_per_rpm, rel=1e-12)
+    plant.set_goal(sid, tick, 0)
+    assert plant._rate[i, j] == math.inf  # 0: as fast as it can
+
+    plant.advance(0.02)  # on its way to the goal: a speed to report
+    q, qd, torque = (float(v) for v in plant.backend.joint(i, j))
+    pos, speed, load = plant.present(sid)
+    assert pos == int(_ticks(q, zero, d, name))
+    speed_count = round(d * qd / (PRESENT_SPEED_RPM[name] * rad_s_per_rpm))
+    load_count = round(d * torque / (STALL_NM[name] / load_full))
+    if protocol == 1.0:  # sign and magnitude
+        assert speed == min(abs(speed_count), 1023) | (0x400 if d * qd < 0 else 0)
+        assert load == min(abs(load_count), 1023) | (0x400 if d * torque < 0 else 0)
+    else:
+        assert (speed, load) == (speed_count, max(-1000, min(1000, load_count)))
+    assert abs(torque) > 0.01 and abs(qd) > 0.1, (torque, qd)  # values to encode, not zeros by chance

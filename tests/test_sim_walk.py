@@ -3,13 +3,13 @@
 import numpy as np
 import pytest
 
+from hexcpg.ax12a import AX12A_NO_LOAD_SPEED_RAD_S, AX12A_RESOLUTION_RAD, AX12A_STALL_TORQUE_NM
 from hexcpg.cli import main
 from hexcpg.cpg.gaits import GAIT_NAMES
 from hexcpg.locomotion import touch as sensors
 from hexcpg.locomotion.config import parse_transitions
 from hexcpg.locomotion.controller import TOUCH_SIGN
 from hexcpg.sim.run import SimConfig, simulate_walk
-from hexcpg.sim.servo import AX12A_NO_LOAD_SPEED_RAD_S, AX12A_RESOLUTION_RAD, AX12A_STALL_TORQUE_NM
 
 SLOPES = {"uphill": "slope:10:0", "downhill": "slope:10:180", "across": "slope:10:90"}
 

@@ -10,12 +10,14 @@ import pytest
 
 from hexcpg.cpg.gaits import gait_spec
 from hexcpg.hardware.backend import DynamixelBackend
-from hexcpg.hardware.driver import DynamixelBus
-from hexcpg.hardware.emulator import AX12Emulator, EmulatorClock
+from hexcpg.hardware.driver2 import bus_for
+from hexcpg.hardware.emulator import EmulatorClock
+from hexcpg.hardware.emulator2 import robot_emulator
 from hexcpg.io.loop import run
 from hexcpg.locomotion.config import WalkConfig, parse_transitions
 from hexcpg.locomotion.controller import Controller
 from hexcpg.robot import load_robot
+from hexcpg.robots import resolve_robot
 from hexcpg.sim.run import SimConfig, WalkRef, simulate_walk
 from hexcpg.sim.sensors import EmulatedImu
 from hexcpg.sim.twin import MujocoPlant, truth_summary, walking_window
@@ -29,28 +31,42 @@ LATENCY_MS = 60.0
 SPEED_VS_SIM_MIN, DRIFT_MAX_DEG_PER_M = 0.9, 2.0
 
 
-def walk_the_twin(duration_s, terrain="flat", faults=None, **walk):
-    """(loop report, truth summary, the plant, the driver's counters) of a walk of ``duration_s``."""
-    plant = MujocoPlant(ROBOT, terrain)
-    ids = [int(v) for v in ROBOT.servo_id.ravel()]
-    controller = Controller(WalkConfig(duration_s=duration_s, **walk), ROBOT)
-    with AX12Emulator(ids=ids, plant=plant, faults=faults) as emu:
-        bus = DynamixelBus(emu.device, ROBOT, latency_ms=LATENCY_MS)
+def walk_the_twin(duration_s, terrain="flat", faults=None, robot=ROBOT, **walk):
+    """(loop report, truth summary, the plant, the driver's counters) of a walk of ``duration_s``,
+    through the emulator and the bus of the robot's protocol, in its servos' units."""
+    plant = MujocoPlant(robot, terrain)
+    controller = Controller(WalkConfig(duration_s=duration_s, **walk), robot)
+    with robot_emulator(robot, plant=plant, faults=faults) as emu:
+        bus = bus_for(emu.device, robot, latency_ms=LATENCY_MS)
         try:
-            backend = DynamixelBackend(bus, ROBOT, controller.dt, imu=EmulatedImu(plant.rpy), clock=EmulatorClock(emu))
+            backend = DynamixelBackend(bus, robot, controller.dt, imu=EmulatedImu(plant.rpy), clock=EmulatorClock(emu))
             rep = run(backend, controller, duration_s)
             stats = emu.stats()
         finally:
             bus.close()
     log, _ = plant.truth.log()
     ref = WalkRef.of(controller)
-    summary = truth_summary(log, plant.terrain, ROBOT, ref, walking_window(log, ref.period_s, duration_s=duration_s))
+    summary = truth_summary(log, plant.terrain, robot, ref, walking_window(log, ref.period_s, duration_s=duration_s))
     summary["client_bus_errors"] = bus.errors  # failed tries the driver retried (named in a failure's message)
     return rep, summary, log, stats
 
 
-def sim_speed(duration_s, terrain="flat", **walk):
-    return simulate_walk(SimConfig.of(terrain=terrain, duration_s=duration_s, **walk)).speed_mps
+def sim_speed(duration_s, terrain="flat", robot=ROBOT, **walk):
+    return simulate_walk(SimConfig.of(terrain=terrain, duration_s=duration_s, **walk), robot).speed_mps
+
+
+@pytest.mark.no_cover  # its lines are traced by other tests: tests/README.md
+def test_a_protocol_2_robot_of_three_joint_legs_walks_its_twin():
+    # 18 XL430-W250s: the twin answers in their units (4096 ticks a turn, signed velocity and load
+    # counts) through Protocol 2.0's emulator and bus; judged by twin-check's criteria, 8 s
+    robot = resolve_robot("xl430-hexapod")
+    rep, twin, log, _ = walk_the_twin(8.0, robot=robot)
+    assert rep.ending == "stand" and rep.overruns == 0 and not twin["fell"], (rep, twin)
+    assert twin["speed_mps"] >= SPEED_VS_SIM_MIN * sim_speed(8.0, robot=robot), twin
+    assert twin["heading_drift_deg_per_m"] <= DRIFT_MAX_DEG_PER_M, twin
+    walking = log.q_cmd[len(log.t) // 2 :]  # the goals the twin decoded from the bus, 3 joints a leg
+    assert log.q_cmd.shape[1:] == (6, 3) and np.all(np.isfinite(walking))
+    assert np.ptp(walking[:, :, 1], axis=0).min() > 0.1, np.ptp(walking, axis=0)  # every femur swung
 
 
 @pytest.mark.no_cover  # its lines are traced by other tests: tests/README.md

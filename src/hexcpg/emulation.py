@@ -96,12 +96,9 @@ def emulated_robot(opts: EmulateOptions) -> tuple[Robot, Scramble | None]:
     """The robot whose servos are served, as they really are: ``servos_as`` a truth file's horns
     and directions (IDs set up), ``scramble`` a robot out of the box (its truth written first)."""
     from .outputs import check_output_file, write_bytes_atomic
-    from .robot import require_four_joint_legs
     from .robots import resolve_robot
 
     robot = resolve_robot(opts.robot)
-    if opts.sim:
-        require_four_joint_legs(robot, "hexcpg emulate --sim")
     if opts.servos_as:
         from .hardware.scramble import scramble_from_dict
         from .inputs import parse_json, read_text

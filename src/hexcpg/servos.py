@@ -167,6 +167,11 @@ PERCENT = 100.0
 # The register a position goal's speed goes in: Protocol 1.0's moving speed, the X-series'
 # profile velocity (first found wins); both in rev/min per count, 0 meaning "no limit".
 GOAL_SPEED_REGISTERS = ("moving_speed", "profile_velocity")
+# The register a servo reports its speed in: Protocol 1.0's present speed, the X-series' velocity.
+PRESENT_SPEED_REGISTERS = ("present_speed", "present_velocity")
+# e-manual, Protocol 1.0 present speed and load: a 10-bit magnitude, bit 10 set for CW (negative).
+P1_MAGNITUDE_MAX = 0x3FF
+P1_DIRECTION_BIT = 0x400
 
 
 @dataclass(frozen=True)
@@ -238,6 +243,16 @@ class ModelServoMap(ServoMap):
             raise ParameterError("ticks", [tick], f"integers in 0..{int(top[joint])}")
         return float(zero[leg][joint] + d[leg][joint] * (tick - centre[joint]) * rpt[joint])
 
+    def rad_to_tick(self, leg: int, joint: int, q: float, lower: float, upper: float) -> int:
+        """One joint's position tick for ``q`` rad (a Python float) clamped to ``lower..upper``
+        rad, then to its model's 0..max_tick: :meth:`to_ticks`'s arithmetic without numpy's
+        per-call cost (a twin answers every READ with it). ParameterError on a non-finite ``q``."""
+        if not math.isfinite(q):
+            raise ParameterError("q", [q], "finite (no NaN or inf)")
+        zero, d, centre, rpt, top, _ = self._scalars
+        tick: int = round(centre[joint] + d[leg][joint] * (min(max(q, lower), upper) - zero[leg][joint]) / rpt[joint])
+        return min(max(tick, 0), int(top[joint]))
+
     def count_to_nm(self, leg: int, joint: int, count: int) -> float:
         """N m in the joint frame for one servo's signed present-load count (servo frame)."""
         _, d, _, _, _, scale = self._scalars
@@ -250,6 +265,71 @@ class ModelServoMap(ServoMap):
             raise ParameterError("speed", rad_s, "> 0 rad/s, for servo models with a goal-speed register")
         counts: np.ndarray = np.clip(np.rint(rad_s / self.speed_rad_s_per_count), 1, self.speed_max_count)
         return counts.astype(np.int64)
+
+
+@dataclass(frozen=True)
+class FeedbackUnits:
+    """What one model's registers hold of a servo's motion, as a plant (the MuJoCo twin) fills
+    them: the goal speed it is driven at, and the present speed and load it reports, each in
+    the model's counts (its catalogue scales). On Protocol 1.0 a present value is a 10-bit
+    magnitude with bit 10 set when negative (CW); on Protocol 2.0 a signed count. The full
+    scale of the load is the stall torque (:func:`load_nm_per_count`).
+    """
+
+    model: str
+    protocol: float
+    goal_rad_s_per_count: float  # the goal-speed register; 0 counts: as fast as it can
+    goal_max_count: int
+    speed_rad_s_per_count: float
+    speed_max_count: int
+    load_nm_per_count: float
+    load_max_count: int
+
+    @classmethod
+    def of(cls, model: ServoModel) -> FeedbackUnits:
+        """``model``'s units; ParameterError for a model whose goal speed, present speed or
+        present load (in %) the catalogue does not give (the XM430-W350 reports a current)."""
+        regs = {r.name: r for r in model.registers}
+        goal = _goal_speed_register(model)
+        speed = next((regs[n] for n in PRESENT_SPEED_REGISTERS if n in regs and regs[n].unit == "rev/min"), None)
+        per_nm = load_nm_per_count(model)
+        if goal is None or speed is None or speed.scale is None or goal.scale is None or not math.isfinite(per_nm):
+            raise ParameterError(
+                "servo model", model.name, "a model with a goal speed, a present speed and a present load in %"
+            )
+        p1 = model.protocol == 1.0
+        signed_max = (1 << (8 * speed.size - 1)) - 1
+        return cls(
+            model=model.name,
+            protocol=model.protocol,
+            goal_rad_s_per_count=_rpm(goal.scale),
+            goal_max_count=P1_MAGNITUDE_MAX if p1 else goal.hi,
+            speed_rad_s_per_count=_rpm(speed.scale),
+            speed_max_count=P1_MAGNITUDE_MAX if p1 else signed_max,
+            load_nm_per_count=per_nm,
+            load_max_count=int(round(model.stall_torque_nm / per_nm)),  # the stall torque: 100 %
+        )
+
+    def goal_rate_rad_s(self, count: int) -> float:
+        """rad/s a goal-speed register of ``count`` drives at (inf for 0: no limit; Protocol
+        1.0's bit 10, the wheel mode's direction, is dropped)."""
+        c = int(count) & P1_MAGNITUDE_MAX if self.protocol == 1.0 else int(count)
+        return math.inf if c == 0 else c * self.goal_rad_s_per_count
+
+    def speed_count(self, rad_s: float) -> int:
+        """The present speed register for ``rad_s`` in the servo's frame (a Python float)."""
+        return self._encode(rad_s, self.speed_rad_s_per_count, self.speed_max_count, "speed_rad_s")
+
+    def load_count(self, nm: float) -> int:
+        """The present load register for ``nm`` N m in the servo's frame (a Python float)."""
+        return self._encode(nm, self.load_nm_per_count, self.load_max_count, "load_nm")
+
+    def _encode(self, value: float, unit: float, top: int, name: str) -> int:
+        if not math.isfinite(value):
+            raise ParameterError(name, [value], "finite (no NaN or inf)")
+        if self.protocol == 1.0:
+            return min(round(abs(value) / unit), top) | (P1_DIRECTION_BIT if value < 0 else 0)
+        return max(-top, min(top, round(value / unit)))
 
 
 def _rpm(rev_per_min: float) -> float:
@@ -435,7 +515,11 @@ def servo_model(name: str) -> ServoModel:
 
 __all__ = [
     "GOAL_SPEED_REGISTERS",
+    "P1_DIRECTION_BIT",
     "P1_LOAD_FULL_SCALE",
+    "P1_MAGNITUDE_MAX",
+    "PRESENT_SPEED_REGISTERS",
+    "FeedbackUnits",
     "ModelServoMap",
     "ServoModel",
     "ServoRegister",

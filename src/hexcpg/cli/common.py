@@ -143,10 +143,9 @@ def robot_of(args: argparse.Namespace) -> Robot:
     from ..robots import resolve_robot
 
     robot = resolve_robot(args.robot)
-    # the kinematic walk, MuJoCo and the hardware path (robot, emulate without --sim) take 3-joint legs too
-    hardware = args.command == "robot" or (args.command == "emulate" and not args.sim)
-    if args.command not in ("export", "walk", "sim", "log", "compare") and not hardware:
-        require_four_joint_legs(robot, f"hexcpg {args.command}{' --sim' if args.command == 'emulate' else ''}")
+    # the kinematic walk, MuJoCo, the hardware path and the twin take 3-joint legs too
+    if args.command not in ("export", "walk", "sim", "log", "compare", "robot", "emulate", "twin-check"):
+        require_four_joint_legs(robot, f"hexcpg {args.command}")
     return robot
 
 

@@ -192,7 +192,7 @@ def twin_check(
     with tempfile.TemporaryDirectory(prefix="hexcpg-twin-") as tmp:
         truth_csv = Path(tmp) / "truth.csv"
         run = _walk_on_twin(cfg, robot, controller, twin, terrain.spec, truth_csv, [*observers, ticks], sources)
-        log, wall = read_truth_log(truth_csv)
+        log, wall = read_truth_log(truth_csv, robot.n_joints)
     ref = WalkRef.of(controller)
     truth = truth_summary(log, terrain, robot, ref, walk_window(wall, ticks.wall, ref.period_s))
     if truth_log and ticks.wall:  # the truth of the walk, on the controller's clock
@@ -250,12 +250,12 @@ def _walk(
     sources: Sequence[Any],
 ) -> RunResult:
     from ..hardware.backend import DynamixelBackend
-    from ..hardware.driver import DynamixelBus
+    from ..hardware.driver2 import bus_for
     from ..hardware.imu import SerialImuReader
     from ..io.loop import run
     from ..io.signals import StopSignals
 
-    bus = DynamixelBus(device, robot)
+    bus = bus_for(device, robot)  # the robot's protocol
     try:
         imu = SerialImuReader(imu_device)
     except BaseException:

@@ -30,8 +30,7 @@ from .geometry import BODY_NAME, FOOT_MASS_KG, FOOT_RADIUS_M, LINK_RADIUS_M, bod
 ROBOT_FILE = "robot.xml"
 SCENE_FILE = "scene.xml"
 TIMESTEP_S = 0.005  # as hexcpg.sim.mjcf: two physics steps per 100 Hz tick
-# hexcpg.sim.servo: kp = 1.5 N m / 0.15 rad for the AX-12A, i.e. the stall torque over 0.15 rad.
-SERVO_RAMP_RAD = sim_servo.AX12A_STALL_TORQUE_NM / sim_servo.SERVO_KP_NM_PER_RAD
+SERVO_RAMP_RAD = sim_servo.SERVO_RAMP_RAD  # each servo's gain is its stall torque over it
 FOOT_FRICTION = 1.0
 
 

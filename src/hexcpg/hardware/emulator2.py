@@ -64,7 +64,6 @@ SPEED_REGISTERS = ("profile_velocity", "moving_speed")
 FEEDBACK_VELOCITY = ("present_velocity", "present_speed")
 FEEDBACK_LOAD = ("present_load", "present_current")
 E = p2.ERROR_CODE
-TWIN_MODEL = "AX-12A"  # the units the MuJoCo twin's plant (hexcpg.sim.twin) speaks
 
 
 def _rpm_to_rad_s(rpm: float) -> float:
@@ -585,12 +584,8 @@ def robot_emulator(robot: Any, *, plant: Plant | None = None, **kw: Any) -> AX12
     """The emulator of a robot's servos (their IDs, models and protocol; every catalogue model
     on its protocol, each in its own units); ``kw`` as the emulators'."""
     models = {int(sid): robot.servo_models[j] for (_i, j), sid in np.ndenumerate(robot.servo_id)}
-    if plant is not None and set(models.values()) != {TWIN_MODEL}:
-        raise ParameterError(
-            "--sim", True, f"used with robots of {TWIN_MODEL}s only (the MuJoCo twin's plant speaks {TWIN_MODEL} units)"
-        )
     if robot_protocol(robot) == 2.0:
-        return XEmulator(models, **kw)
+        return XEmulator(models, plant=plant, **kw)
     return AX12Emulator(models=models, plant=plant, set_baud=True, **kw)
 
 

@@ -17,7 +17,6 @@ from typing import Any
 import numba
 import numpy as np
 
-from ..ax12a import AX12A_STALL_TORQUE_NM
 from ..errors import ParameterError
 from ..io.backend import StopRun
 from ..io.loop import CommandSource, Observer, RunResult, run
@@ -27,13 +26,13 @@ from ..locomotion.config import WalkConfig
 from ..locomotion.controller import Action, Controller, Observation
 from ..locomotion.excite import ExciteController
 from ..locomotion.touch import calibrate_direction_sign, touch_accuracy, touch_from_direction, touch_from_load
-from ..robot import Robot, load_robot
+from ..robot import DEFAULT_SERVO_MODEL, Robot, load_robot
 from ..servos import servo_model
 from ..stability import stability_trace
 from .backend import MujocoBackend
 from .mjcf import Terrain, build_model, parse_terrain, standing_height_m
 from .profile import ServoProfile, sag_compensation
-from .servo import SERVO_KP_NM_PER_RAD
+from .servo import SERVO_RAMP_RAD
 from .video import every_n_ticks
 
 FALL_HEIGHT_FRACTION = 0.5  # fell: base lower than this fraction of the standing height
@@ -43,6 +42,7 @@ JOINT2_TOUCH_NM = 0.2  # best of 0.2-0.7 on flat ground (thesis-notes P4)
 JOINT2_HYSTERESIS_NM = 0.1
 # An actuator at its force clamp reports exactly the stall torque (MuJoCo forcerange).
 TORQUE_CLAMP_TOL_NM = 1e-6
+THESIS_STALL_NM = servo_model(DEFAULT_SERVO_MODEL).stall_torque_nm  # the thesis's AX-12A (Table 2.1)
 
 
 @dataclass(frozen=True)
@@ -124,7 +124,7 @@ class SimResult:
     run: RunResult = field(repr=False)
     log: SimLog = field(repr=False)
     probes: tuple[Observer, ...] = field(default=(), repr=False)
-    stall_torque_nm: tuple[float, ...] = (AX12A_STALL_TORQUE_NM,)  # each joint's servo, N m
+    stall_torque_nm: tuple[float, ...] = (THESIS_STALL_NM,)  # each joint's servo, N m
 
     def to_dict(self) -> dict[str, object]:
         w = self.config.walk
@@ -353,7 +353,7 @@ class WalkRef:
     duty_factor: float
     step_length_m: float
     heading_rad: float = 0.0
-    stall_torque_nm: tuple[float, ...] = (AX12A_STALL_TORQUE_NM,)
+    stall_torque_nm: tuple[float, ...] = (THESIS_STALL_NM,)
 
     @classmethod
     def of(cls, controller: Controller) -> WalkRef:
@@ -430,7 +430,7 @@ def measure(
     load = np.abs(log.load[w])
     stall = np.asarray(ref.stall_torque_nm, dtype=float)
     # each actuator's gain scales with its stall torque (hexcpg.sim.mjcf._actuator_xml)
-    demand = SERVO_KP_NM_PER_RAD * stall / AX12A_STALL_TORQUE_NM * np.abs(q - log.q_meas[w])
+    demand = stall / SERVO_RAMP_RAD * np.abs(q - log.q_meas[w])
     return {
         "duration_s": n * dt,
         "fell": fell_at is not None,

@@ -1,15 +1,18 @@
-"""The digital twin: the MuJoCo robot behind the AX-12A emulator.
+"""The digital twin: the MuJoCo robot behind the servo emulator.
 
-:class:`MujocoPlant` is a plant for :class:`hexcpg.hardware.emulator.AX12Emulator`
-(it meets the emulator's ``Plant`` protocol without importing it): the emulator's
-servos take their goal positions from SYNC_WRITEs and report present position, speed
-and load from MuJoCo, while the emulator's bus clock advances the physics. The robot
-runner then walks the simulated robot through the real SDK and the real bytes.
+:class:`MujocoPlant` is a plant for the emulators of :mod:`hexcpg.hardware.emulator` and
+:mod:`hexcpg.hardware.emulator2` (it meets their ``Plant`` protocol without importing them):
+the emulator's servos take their goal positions from SYNC_WRITEs and report present
+position, speed and load from MuJoCo, while the emulator's bus clock advances the physics.
+The robot runner then walks the simulated robot through the real SDK and the real bytes.
+Every register is in its servo's own units, on either protocol: the catalogue's
+(:class:`hexcpg.servos.ModelServoMap` for positions, :class:`hexcpg.servos.FeedbackUnits`
+for speeds and loads).
 
-As the AX-12A does, a servo moves towards its goal at its moving speed (the position
-it is driven to slews at that speed; 0 means as fast as it can) and goes limp with the
-torque off (its actuator's gain is zero). The twin starts standing with the torque on,
-as a robot a previous run left holding.
+As a Dynamixel does, a servo moves towards its goal at its goal speed (moving speed or
+profile velocity: the position it is driven to slews at that speed; 0 means as fast as it
+can) and goes limp with the torque off (its actuator's gain is zero). The twin starts
+standing with the torque on, as a robot a previous run left holding.
 """
 
 from __future__ import annotations
@@ -24,11 +27,11 @@ from typing import Any
 
 import numpy as np
 
-from .. import ax12a
 from ..errors import ParameterError
 from ..io.telemetry import columns, format_row, load_log
 from ..legs import LEG_NAMES, N_LEGS
 from ..robot import Robot
+from ..servos import FeedbackUnits, ModelServoMap, servo_model
 from . import sensors
 from .backend import MujocoBackend
 from .mjcf import TIMESTEP_S, Terrain, build_model, parse_terrain
@@ -97,18 +100,12 @@ class MujocoPlant:
         self.backend.reset(self.terrain)
         n = robot.n_joints
         self._where = {int(robot.servo_id[i, j]): (i, j) for i in range(N_LEGS) for j in range(n)}
-        # each servo's horn, direction and reported range as Python floats, converted once: every
-        # READ and goal converts with them (ax12a's scalar conversions)
-        self._horn = {
-            (i, j): (
-                float(robot.servo_zero[i, j]),
-                float(robot.servo_direction[i, j]),
-                float(robot.lower[j]) - 1.0,
-                float(robot.upper[j]) + 1.0,
-            )
-            for i in range(N_LEGS)
-            for j in range(n)
-        }
+        # each servo's true horn and direction in its model's units (the catalogue's); the range it
+        # reports as Python floats, converted once: every READ and goal converts with them
+        self._map = ModelServoMap.of(robot)
+        self._units = [FeedbackUnits.of(servo_model(name)) for name in robot.servo_models]
+        self._direction = robot.servo_direction.astype(float).tolist()
+        self._reported = [(float(robot.lower[j]) - 1.0, float(robot.upper[j]) + 1.0) for j in range(n)]
         self._goal = np.tile(robot.standing_q, (N_LEGS, 1))
         self._setpoint = self._goal.copy()  # where each servo drives now, slewing to its goal
         self._rate = np.full((N_LEGS, n), np.inf)  # rad/s, the moving speed (inf: the servo's maximum)
@@ -126,15 +123,13 @@ class MujocoPlant:
 
     def _angle(self, i: int, j: int, ticks: int) -> float:
         """Joint (i, j)'s angle, rad, at its servo's ``ticks`` (the true horn and direction)."""
-        zero, direction, _, _ = self._horn[i, j]
-        return ax12a.tick_to_rad(int(ticks), zero, direction)
+        return self._map.tick_to_rad(i, j, int(ticks))
 
     def set_goal(self, servo_id: int, ticks: int, speed_raw: int = 0) -> None:
         i, j = self._where[int(servo_id)]
         q = self._angle(i, j, ticks)
         self._goal[i, j] = min(self.robot.upper[j], max(self.robot.lower[j], q))
-        speed = int(speed_raw) & (ax12a.AX12A_DIRECTION_BIT - 1)
-        self._rate[i, j] = np.inf if speed == 0 else speed * ax12a.AX12A_SPEED_UNIT_RAD_S
+        self._rate[i, j] = self._units[j].goal_rate_rad_s(speed_raw)
 
     def set_torque(self, servo_id: int, on: bool) -> None:
         """Torque off: the servo's actuator gives no force (limp); on: it drives to its goal again."""
@@ -192,12 +187,14 @@ class MujocoPlant:
         self.truth.n = i + 1
 
     def present(self, servo_id: int) -> tuple[int, int, int]:
-        """(position ticks, speed register, load register) as the servo reports them."""
+        """(position ticks, speed register, load register) as the servo reports them, in its
+        model's units on its protocol."""
         i, j = self._where[int(servo_id)]
         q, qd, torque = (float(v) for v in self.backend.joint(i, j))  # the backend's public accessors only
-        zero, direction, lower, upper = self._horn[i, j]
-        pos = ax12a.rad_to_tick(q, zero, direction, lower, upper)  # one servo's: plain floats, no numpy
-        return pos, ax12a.rad_s_to_speed_raw(qd * direction), ax12a.nm_to_load_raw(torque * direction)
+        lower, upper = self._reported[j]
+        direction, units = self._direction[i][j], self._units[j]
+        pos = self._map.rad_to_tick(i, j, q, lower, upper)  # one servo's: plain floats, no numpy
+        return pos, units.speed_count(qd * direction), units.load_count(torque * direction)
 
     def rpy(self) -> tuple[float, np.ndarray]:
         """(t, true roll/pitch/yaw) for an IMU: the last truth record's (every 10 ms), a consistent
@@ -274,8 +271,9 @@ def write_truth_log(path: str | Path, log: SimLog, wall: np.ndarray) -> Path:
     return p
 
 
-def read_truth_log(path: str | Path) -> tuple[SimLog, np.ndarray]:
-    """A truth CSV of :func:`write_truth_log` read back: (its :class:`SimLog`, its ``wall_s``)."""
+def read_truth_log(path: str | Path, n_joints: int = 4) -> tuple[SimLog, np.ndarray]:
+    """A truth CSV of :func:`write_truth_log` read back: (its :class:`SimLog`, its ``wall_s``), the
+    joints' arrays of a robot of ``n_joints`` a leg (the CSV pads 3-joint legs with empty columns)."""
     lg = load_log(path, extra=TRUTH_COLUMNS)
     x = lg.extra
     t = lg.t
@@ -290,9 +288,9 @@ def read_truth_log(path: str | Path) -> tuple[SimLog, np.ndarray]:
         foot_vel=np.gradient(feet, TRUTH_DT_S, axis=0) if len(t) > 1 else np.zeros_like(feet),
         contact=lg.touch,
         swing=np.zeros((len(t), N_LEGS), bool),
-        load=lg.load,
-        q_cmd=lg.q_cmd,
-        q_meas=lg.q_meas,
+        load=lg.load[:, :, :n_joints],
+        q_cmd=lg.q_cmd[:, :, :n_joints],
+        q_meas=lg.q_meas[:, :, :n_joints],
         frames=np.zeros((0, 0)),
     )
     return log, x["wall_s"]
