@@ -3,12 +3,13 @@
 from __future__ import annotations
 
 import argparse
+import sys
 from collections.abc import Callable
 
 from ..errors import ParameterError
 from ..experiments.progress import progress
 from ..outputs import check_output_file, write_bytes_atomic
-from .common import Add, add_robot_option, emit, robot_of, whole
+from .common import Add, add_robot_option, add_server_options, emit, robot_of, whole
 
 
 def cmd_scan(args: argparse.Namespace) -> None:
@@ -42,9 +43,24 @@ def cmd_calibrate(args: argparse.Namespace) -> None:
 
     robot = resolve_robot(args.robot)
     check_output_file(args.out, "--out", (".toml",))
-    ask, expected = answer_source(args.answers)
-    run = run_calibration(robot, args.port, args.out, ask, args.baud, args.latency_ms, expected_prompts=expected)
+    if args.dashboard:
+        from ..serve.calibration import calibrate_in_browser
+        from ..serve.server import bind
+
+        if args.answers:
+            raise ParameterError("--answers", args.answers, "left out with --dashboard (the page answers)")
+        sock = bind(args.host, args.http_port)  # a port in use is refused before anything is sent
+        run = calibrate_in_browser(robot, args.port, args.out, sock, args.host, _announce, args.baud, args.latency_ms)
+    else:
+        ask, expected = answer_source(args.answers)
+        run = run_calibration(robot, args.port, args.out, ask, args.baud, args.latency_ms, expected_prompts=expected)
     emit(args, {**run.to_dict(), "out": args.out}, run.summary(args.out))
+
+
+def _announce(url: str) -> None:
+    print(url, flush=True)
+    sys.stderr.write(f"hexcpg: calibration at {url} (each prompt there; Ctrl-C stops, every torque off)\n")
+    sys.stderr.flush()
 
 
 def cmd_robots(args: argparse.Namespace) -> None:
@@ -143,4 +159,9 @@ def add_calibrate(add: Add) -> None:
     p.add_argument("--baud", type=whole("--baud", 1), default=1_000_000, help="the servos' rate, bps")
     p.add_argument("--answers", metavar="FILE|-", default=None, help="one answer a prompt: ok (or empty), quit")
     p.add_argument("--latency-ms", type=float, default=8.0, help="USB adapter latency allowed in each reply, ms")
+    g = p.add_argument_group("the page (--dashboard)")
+    g.add_argument(
+        "--dashboard", action="store_true", help="the prompts in the browser, the 3D robot beside the pose asked"
+    )
+    add_server_options(g)
     p.set_defaults(func=cmd_calibrate)

@@ -9,7 +9,7 @@ import re
 import sys
 from collections.abc import Callable, Mapping
 from pathlib import Path
-from typing import TYPE_CHECKING, NoReturn, TypeVar
+from typing import TYPE_CHECKING, Any, NoReturn, TypeVar
 
 from ..checks import parse_finite, parse_in_range, parse_measure, parse_positive, parse_size, parse_whole
 from ..outputs import check_output_file, json_safe, output_suffixes
@@ -352,6 +352,20 @@ def add_video_format_options(parser: argparse.ArgumentParser) -> None:
         type=video_fps,
         default=DEFAULT_FPS,
         help=f"video frames per second, recorded every round(rate / N) ticks (default {DEFAULT_FPS:g})",
+    )
+
+
+def add_server_options(g: Any) -> None:  # a parser or an argument group
+    """``--host`` and ``--http-port`` of a page served (serve, calibrate --dashboard)."""
+    from ..serve import DEFAULT_HTTP_PORT
+
+    g.add_argument(
+        "--host",
+        default="127.0.0.1",
+        help="address to bind (default %(default)s); any but 127.0.0.1, ::1 and localhost needs the printed token",
+    )
+    g.add_argument(
+        "--http-port", type=int, default=DEFAULT_HTTP_PORT, help="TCP port (0 = any free one; default %(default)s)"
     )
 
 

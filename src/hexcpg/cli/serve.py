@@ -11,9 +11,9 @@ from pathlib import Path
 from ..errors import ParameterError
 from ..hardware.driver import ADAPTER_LATENCY_MS
 from ..locomotion.config import WalkConfig
-from ..serve import DEFAULT_HTTP_PORT, SERVE_DURATION_S
+from ..serve import SERVE_DURATION_S
 from ..serve.replay import MAX_REPLAY_BYTES
-from .common import Add, add_foxglove_options, add_walk_options, config_from_args
+from .common import Add, add_foxglove_options, add_server_options, add_walk_options, config_from_args
 
 
 def add_serve(add: Add) -> None:
@@ -34,14 +34,7 @@ def add_serve(add: Add) -> None:
     )
     add_walk_options(p, duration_s=SERVE_DURATION_S)
     g = p.add_argument_group("server")
-    g.add_argument(
-        "--host",
-        default="127.0.0.1",
-        help="address to bind (default %(default)s); any but 127.0.0.1, ::1 and localhost needs the printed token",
-    )
-    g.add_argument(
-        "--http-port", type=int, default=DEFAULT_HTTP_PORT, help="TCP port (0 = any free one; default %(default)s)"
-    )
+    add_server_options(g)
     g.add_argument("--terrain", default="flat", help="with --sim: flat, slope:DEG[:DIR_DEG], rough:HEIGHT_M")
     g.add_argument("--seed", type=int, default=0, help="with --sim: terrain and sensor noise seed (default 0)")
     g.add_argument("--baud", type=int, default=1_000_000, help="with --port: bus bit rate (default %(default)s)")

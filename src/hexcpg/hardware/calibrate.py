@@ -26,7 +26,7 @@ from __future__ import annotations
 import math
 import re
 from collections.abc import Callable
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -56,12 +56,20 @@ class CalibrationError(HexcpgError):
 @dataclass(frozen=True)
 class Ask:
     """One thing the owner is asked to do: hold ``leg`` in the reference pose (``joint`` None),
-    or move ``joint`` (0-based) by hand by ``sign`` times :data:`HAND_MOVE_DEG` from it."""
+    or move ``joint`` (0-based) by hand by ``sign`` times :data:`HAND_MOVE_DEG` from it.
+
+    ``target``: the leg's joint angles asked (rad, as the description's joints), the reference
+    pose or that pose with the joint moved; ``pose``: where an owner's view can read every
+    joint now (rad, (6, n), by the description as it stands, NaN for a servo that did not
+    answer), or None (:func:`run_calibration` gives it).
+    """
 
     leg: int
     joint: int | None
     sign: int
     text: str
+    target: tuple[float, ...] = ()
+    pose: Callable[[], np.ndarray] | None = field(default=None, compare=False, repr=False)
 
 
 @dataclass(frozen=True)
@@ -150,15 +158,18 @@ def calibrate(
     q_ref, pose_words = reference_pose(robot)
     signs, motion = hand_signs(robot, q_ref)
     out = []
+    at_ref = tuple(float(a) for a in q_ref)
     for i, leg in enumerate(LEG_NAMES):
-        ask(Ask(i, None, 0, f"Hold {leg} in the reference pose: {pose_words}; then press Enter"))
+        ask(Ask(i, None, 0, f"Hold {leg} in the reference pose: {pose_words}; then press Enter", at_ref))
         ref = read_ticks(i)
         for j in range(robot.n_joints):
             how = f"by hand about {HAND_MOVE_DEG:.0f} deg the way that {motion[j]}, hold it, then press Enter"
-            ask(Ask(i, j, int(signs[i, j]), f"Move {leg} joint {j + 1} {how}"))
+            moved_to = list(at_ref)
+            moved_to[j] += signs[i, j] * math.radians(HAND_MOVE_DEG)
+            ask(Ask(i, j, int(signs[i, j]), f"Move {leg} joint {j + 1} {how}", tuple(moved_to)))
             moved = read_ticks(i)[j]
             out.append(_joint(robot, units, i, j, ref[j], moved, int(signs[i, j]), float(q_ref[j])))
-            ask(Ask(i, None, 0, f"Put {leg} back in the reference pose; then press Enter"))
+            ask(Ask(i, None, 0, f"Put {leg} back in the reference pose; then press Enter", at_ref))
     cal = Calibration(tuple(out), tuple(float(math.degrees(a)) for a in q_ref))
     check_reach(robot, cal, limits)
     return cal
@@ -314,6 +325,29 @@ def check_stand(bus: Any, robot: Robot, clock: Any = None) -> StandCheck:
     return StandCheck(worst, tuple(err.ravel().tolist()), worst <= STAND_TOLERANCE_DEG, clock.now() - t0)
 
 
+def pose_reader(robot: Robot, read: Callable[[int, ServoModel], int | None]) -> Callable[[], np.ndarray]:
+    """:attr:`Ask.pose` over ``read(servo ID, model)``, one servo's present position ticks (None:
+    no answer): every joint in rad by ``robot`` as it stands, NaN where a servo did not answer."""
+    units = ModelServoMap.of(robot)
+    models = units.max_tick.tolist()
+
+    def pose() -> np.ndarray:
+        q = np.full(robot.servo_id.shape, np.nan)
+        for (i, j), sid in np.ndenumerate(robot.servo_id):
+            value = read(int(sid), _model(robot, j))
+            if value is not None and 0 <= value <= models[j]:
+                q[i, j] = units.tick_to_rad(i, j, value)
+        return q
+
+    return pose
+
+
+def _model(robot: Robot, joint: int) -> ServoModel:
+    from ..servos import servo_model
+
+    return servo_model(robot.servo_models[joint])
+
+
 def prompts_for(robot: Robot) -> int:
     """How many things :func:`calibrate` asks: a pose and, per joint, a move and the pose again, per leg."""
     return len(LEG_NAMES) * (1 + 2 * robot.n_joints)
@@ -392,8 +426,10 @@ def run_calibration(
                 ticks.append(value)
             return ticks
 
+        pose = pose_reader(robot, lambda sid, model: line.read(protocol, sid, model, "present_position")[0])
+
         def owner(a: Ask) -> None:
-            answer = ask(a)
+            answer = ask(replace(a, pose=pose))
             if answer != "ok":
                 raise CalibrationError(
                     LEG_NAMES[a.leg], f"{answer}: stopped by the owner: nothing written, every torque off"
@@ -440,6 +476,7 @@ __all__ = [
     "StandCheck",
     "calibrate",
     "check_stand",
+    "pose_reader",
     "reference_pose",
     "write_description",
 ]

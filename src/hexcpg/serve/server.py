@@ -121,6 +121,20 @@ class Served:
         return "\n".join(lines)
 
 
+def uvicorn_config(app: Any) -> uvicorn.Config:
+    """The server's settings for ``app``: quiet, no pings, WebSocket messages of at most
+    :data:`~.app.WS_MAX_BYTES`, and no proxy headers believed (nothing stands in front of it)."""
+    return uvicorn.Config(
+        app,
+        log_level="warning",
+        timeout_graceful_shutdown=GRACEFUL_SHUTDOWN_S,
+        ws_ping_interval=None,
+        ws_max_size=WS_MAX_BYTES,
+        lifespan="off",
+        proxy_headers=False,
+    )
+
+
 class DashboardServer:
     """The uvicorn server of one session on a bound socket; :meth:`run` blocks, or
     :meth:`start_thread` serves from a thread (tests, benchmarks)."""
@@ -131,16 +145,7 @@ class DashboardServer:
         shown = f"[{host}]" if ":" in host else host
         self.url = f"http://{shown}:{port}/" + (f"?token={token}" if token else "")
         self.urdf = RobotUrdf(session.robot)  # the 3D view's robot (:meth:`RobotUrdf.prepare`)
-        config = uvicorn.Config(
-            build_app(session, token, allowed_hosts(host, port), self.urdf),
-            log_level="warning",
-            timeout_graceful_shutdown=GRACEFUL_SHUTDOWN_S,
-            ws_ping_interval=None,
-            ws_max_size=WS_MAX_BYTES,
-            lifespan="off",
-            proxy_headers=False,  # no X-Forwarded-* is believed: nothing stands in front of it
-        )
-        self.server = uvicorn.Server(config)
+        self.server = uvicorn.Server(uvicorn_config(build_app(session, token, allowed_hosts(host, port), self.urdf)))
         self._thread: threading.Thread | None = None
         self.signal: str | None = None
 

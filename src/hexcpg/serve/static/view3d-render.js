@@ -14,6 +14,7 @@ const PATH_POINTS = 4000;  // the path's last points, one each PATH_STEP_M: 40 m
 const FLOOR_Z_M = 0.001;  // polygon, rings and path just above the floor (no z-fighting)
 const SHADOW_HALF_M = 0.45;  // the shadow camera's half width around the robot
 const MIN_FRAME_MS = 33;  // at most ~30 renders a second (frames come at 50 Hz)
+const GHOST_COLOR = "#9ad0ff", GHOST_OPACITY = 0.35;  // the pose asked (calibrate.html)
 const SOFTWARE_FRAME_MS = 200;  // at most 5 in software GL: each costs the CPU ~20-200 ms (2 cores, loaded)
 
 // -- the scene: floor, light and shadows, support polygon, contacts, path ---------------------
@@ -115,13 +116,28 @@ function odometry(odo, f) {
 }
 
 // -- one frame: the body placed on the floor, and the floor's marks ------------------------------
-function pose(view, f) {
-  const { robot, marks, world, odo } = view;
-  odometry(odo, f);
-  f.q.forEach((row, i) => row.forEach((v, k) => {
+function turn(robot, q) {
+  q.forEach((row, i) => row.forEach((v, k) => {
     const j = robot.joints.get(`${LEGS[i]}_j${k + 1}`);
     if (j && v !== null) j.pivot.quaternion.setFromAxisAngle(j.axis, v);
   }));
+}
+
+// a frame's ghost: the same robot, pale and see-through, in another pose on the same body
+function ghostOf(view) {
+  if (!view.ghost) {
+    view.ghost = buildRobot(view.model);
+    const pale = new THREE.MeshBasicMaterial({ color: GHOST_COLOR, transparent: true, opacity: GHOST_OPACITY, depthWrite: false });
+    view.ghost.root.traverse((obj) => { if (obj.isMesh) { obj.material = pale; obj.castShadow = false; } });
+    view.world.scene.add(view.ghost.root);
+  }
+  return view.ghost;
+}
+
+function pose(view, f) {
+  const { robot, marks, world, odo } = view;
+  odometry(odo, f);
+  turn(robot, f.q);
   const tilt = new THREE.Quaternion().setFromEuler(new THREE.Euler(f.rpy ? f.rpy[0] : 0, f.rpy ? f.rpy[1] : 0, 0, "ZYX"));
   const feet = f.legs.map((leg) => new THREE.Vector3(...leg[leg.length - 1]).applyQuaternion(tilt));
   const down = feet.filter((_, i) => f.contact[i]);
@@ -131,6 +147,12 @@ function pose(view, f) {
   robot.root.position.copy(at);
   robot.root.quaternion.copy(yaw).multiply(tilt);
   robot.root.visible = true;
+  if (f.ghost) {
+    const ghost = ghostOf(view);
+    turn(ghost, f.ghost);
+    ghost.root.position.copy(robot.root.position);
+    ghost.root.quaternion.copy(robot.root.quaternion);
+  }
   robot.feet.forEach((mat, i) => mat && mat.color.set(f.contact[i] ? FOOT_DOWN_COLOR : FOOT_UP_COLOR));
   marks.rings.forEach((r, i) => {
     const p = feet[i].applyQuaternion(yaw).add(at);
@@ -237,7 +259,8 @@ function init(m) {
   for (const obj of [...marked, robot.root]) obj.visible = false;  // until the first frame says where
   marks.pathGeo.setDrawRange(0, 0);
   const odo = { t: null, x: 0, y: 0, psi: 0, feet: null, down: null, fresh: true };
-  view = { world, robot, marks, odo, renders: 0, t: null, last: -Infinity, timer: null };
+  const model = { links: new Map(m.model.links), joints: m.model.joints };
+  view = { world, robot, marks, odo, model, ghost: null, renders: 0, t: null, last: -Infinity, timer: null };
   world.controls.addEventListener("change", redraw);
   postMessage({ type: "ready", links: robot.links, joints: robot.joints.size, software: world.software });
   redraw();
@@ -258,7 +281,7 @@ function draw() {
   view.world.renderer.render(view.world.scene, view.world.camera);
   view.renders += 1;
   const o = view.odo, ms = performance.now() - t0;
-  postMessage({ type: "rendered", renders: view.renders, t: view.t, ms, pathPoints: view.marks.n, pose: [o.x, o.y, o.psi] });
+  postMessage({ type: "rendered", renders: view.renders, t: view.t, ms, pathPoints: view.marks.n, pose: [o.x, o.y, o.psi], ghost: view.ghost !== null });
 }
 
 onmessage = (ev) => {
@@ -268,7 +291,9 @@ onmessage = (ev) => {
     else if (!view) return;
     else if (m.type === "frame") { pose(view, m.frame); view.t = m.frame.t; redraw(); }
     else if (m.type === "event") forward(view, m);
-    else if (m.type === "feet") postMessage({ type: "feet", id: m.id, feet: feetBody(view.robot) });
+    else if (m.type === "feet") {
+      postMessage({ type: "feet", id: m.id, which: m.which, feet: feetBody(view.robot), ghost: view.ghost ? feetBody(view.ghost) : null });
+    }
   } catch (e) {
     postMessage({ type: "error", message: String(e && e.message ? e.message : e) });
   }

@@ -8,8 +8,9 @@
 const $ = (id) => document.getElementById(id);
 const state = window.hexcpg;  // app.js (a classic script, run before this module)
 // what the view did, for a look from the console (and the tests): drawnT is the time of the last
-// frame drawn, renders how many renders there were, pose the body's [x, y, yaw] on the floor
-const view = { ready: false, error: null, renders: 0, drawnT: null, links: 0, joints: 0, pathPoints: 0, pose: null };
+// frame drawn, renders how many renders there were, pose the body's [x, y, yaw] on the floor, ghost
+// whether a second, pale robot is drawn in a frame's ghost pose (a calibration's pose asked)
+const view = { ready: false, error: null, renders: 0, drawnT: null, links: 0, joints: 0, pathPoints: 0, pose: null, ghost: false };
 state.view3d = view;
 
 function fail(text) {
@@ -118,7 +119,8 @@ function startWorker(canvas, model) {
     if (m.type === "ready") Object.assign(view, { ready: true, links: m.links, joints: m.joints, software: m.software });
     else if (m.type === "rendered") {
       Object.assign(view, { renders: m.renders, drawnT: m.t, renderMs: m.ms, pathPoints: m.pathPoints, pose: m.pose });
-    } else if (m.type === "feet") { asks.get(m.id)(m.feet); asks.delete(m.id); }
+      view.ghost = m.ghost;
+    } else if (m.type === "feet") { asks.get(m.id)(m.which === "ghost" ? m.ghost : m.feet); asks.delete(m.id); }
     else if (m.type === "error") fail(m.message);
   };
   worker.onerror = (e) => fail("the renderer failed: " + (e.message || "no WebGL 2 in a worker"));
@@ -126,7 +128,10 @@ function startWorker(canvas, model) {
   const plain = { name: model.name, links: [...model.links], joints: model.joints };
   worker.postMessage({ type: "init", canvas: offscreen, model: plain, rect }, [offscreen]);
   // the URDF's feet in the body frame, m (6, 3): a test holds them to the frame's own kinematics
-  view.feetBody = () => new Promise((done) => { asked += 1; asks.set(asked, done); worker.postMessage({ type: "feet", id: asked }); });
+  // (and the ghost's, the pose a calibration asks: calibrate.html)
+  const feet = (which) => new Promise((done) => { asked += 1; asks.set(asked, done); worker.postMessage({ type: "feet", id: asked, which }); });
+  view.feetBody = () => feet("robot");
+  view.ghostFeetBody = () => feet("ghost");
   return worker;
 }
 
@@ -143,7 +148,7 @@ async function start() {
   const worker = startWorker($("robot"), model);
   view.frame = (f) => {
     if (!f.q) return;
-    const frame = { t: f.t, q: f.q, legs: f.legs, contact: f.contact, rpy: f.rpy, support: f.support };
+    const frame = { t: f.t, q: f.q, legs: f.legs, contact: f.contact, rpy: f.rpy, support: f.support, ghost: f.ghost };
     worker.postMessage({ type: "frame", frame });
   };
   if (state.last) view.frame(state.last);
