@@ -133,3 +133,43 @@ def test_an_action_of_the_wrong_size_or_a_nan_is_refused_by_name():
         assert env.command_for(np.zeros(ACT_SIZE)).leg_scale == (1.0,) * 6
     finally:
         env.close()
+
+
+def test_the_env_ticks_through_the_loop_so_observers_see_every_tick_and_can_end_the_episode(tmp_path):
+    """The env's control ticks are the loop's (io.loop.Loop.tick): a telemetry CSV given as an
+    observer has a row a tick, flushed as it goes, and an observer's StopRun ends the episode."""
+    from hexcpg.io.backend import StopRun
+    from hexcpg.io.telemetry import TelemetryCSV, load_log
+
+    csv = tmp_path / "episode.csv"
+    env = HexapodEnv(decision_s=0.1, episode_s=1.0, observers=[TelemetryCSV(csv)])
+    env.reset(seed=1)
+    steps = 4
+    for _ in range(steps):
+        env.step(np.zeros(ACT_SIZE))
+    log = load_log(csv)  # before close: every row is on disk already
+    assert len(log.t) == steps * env.ticks_per_action
+    np.testing.assert_allclose(np.diff(log.t), 1.0 / env.walk.control_hz, atol=1e-6)
+    assert np.all(np.isfinite(log.q_cmd)) and np.all(np.isfinite(log.q_meas))
+    env.close()
+
+    class StopAt:
+        def __init__(self, k):
+            self.k, self.seen = k, 0
+
+        def on_tick(self, k, obs, action):
+            self.seen += 1
+            if k == self.k:
+                raise StopRun("the test's observer stopped it")
+
+        def close(self):
+            pass
+
+    stop = StopAt(15)  # in the second action's ticks (10 a decision)
+    env = HexapodEnv(decision_s=0.1, episode_s=1.0, observers=[stop])
+    env.reset(seed=1)
+    _, _, terminated, truncated, info = env.step(np.zeros(ACT_SIZE))
+    assert not terminated and info["stopped"] is None
+    _, _, terminated, truncated, info = env.step(np.zeros(ACT_SIZE))
+    assert terminated and not truncated and info["stopped"] == "the test's observer stopped it", info
+    assert stop.seen == 16

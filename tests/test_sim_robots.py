@@ -27,7 +27,6 @@ from hexcpg.locomotion.scaling import stroke_scale
 from hexcpg.locomotion.walker import DEFAULT_LIFT_GAIN_M, walk_mapping
 from hexcpg.robots import shipped_robot
 from hexcpg.servos import servo_model
-from hexcpg.sim import servo
 from hexcpg.sim.backend import MujocoBackend
 from hexcpg.sim.mjcf import build_model, parse_terrain
 
@@ -42,7 +41,7 @@ def test_three_joint_model_is_the_description_and_its_servo_catalogue(name):
     model = servo_model(robot.servo_models[0])
     np.testing.assert_allclose(m.actuator_forcerange, [[-model.stall_torque_nm, model.stall_torque_nm]] * 18)
     # the gain scales with the stall torque (the AX-12A's 10 N m/rad at 1.5 N m)
-    kp = servo.SERVO_KP_NM_PER_RAD * model.stall_torque_nm / servo.AX12A_STALL_TORQUE_NM
+    kp = KP_PER_STALL * model.stall_torque_nm
     np.testing.assert_allclose(m.actuator_gainprm[:, 0], kp)
     np.testing.assert_allclose(m.dof_damping[6:], model.stall_torque_nm / model.no_load_speed_rad_s)
     d = mujoco.MjData(m)
@@ -62,6 +61,10 @@ def test_three_joint_backend_stands_on_a_slope_without_warnings_and_checks_the_s
     assert be.truth().contact.sum() >= 5 and be.read().q.shape == (6, 3)
     with pytest.raises(ShapeError, match=r"expected \(6, 3\)"):
         be.command(np.zeros((6, 4)))  # the values are tests/test_sim_model.py's, for every shipped robot
+
+
+# docs/thesis-notes.md P1: 10 N m/rad for the AX-12A's 1.5 N m; each servo's gain scales with its stall torque
+KP_PER_STALL = 10.0 / 1.5
 
 
 def test_default_stroke_and_lift_scale_with_reach_and_servo_speed():

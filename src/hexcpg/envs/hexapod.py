@@ -28,14 +28,16 @@ thesis robot's 4-joint legs, 54 for 3-joint legs (:func:`obs_size`).
 Reward: by default forward speed along the heading the walk started with, minus
 ``energy_weight`` x the actuators' positive mechanical power / (m g) (both m/s); or any
 ``reward(info) -> float`` given. The episode terminates when the robot falls (the rule of
-:class:`hexcpg.sim.run.GroundTruth`) or the physics goes unstable, and is truncated at
-``episode_s``.
+:class:`hexcpg.sim.run.GroundTruth`), the physics goes unstable, or an observer stops it (a
+:class:`~hexcpg.io.backend.StopRun`, whose reason is ``info["stopped"]``), and is truncated at
+``episode_s``. Each control tick is the loop's own (:class:`hexcpg.io.loop.Loop`), as a walk's:
+the observers given see every one.
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import replace
 from typing import Any
 
@@ -43,6 +45,8 @@ import gymnasium as gym
 import numpy as np
 
 from ..errors import ParameterError
+from ..io.backend import StopRun
+from ..io.loop import Loop, Observer
 from ..legs import N_LEGS
 from ..locomotion.config import MAX_STEP_LENGTH_M, Command, WalkConfig
 from ..locomotion.controller import Controller
@@ -103,6 +107,9 @@ class HexapodEnv(gym.Env[np.ndarray, np.ndarray]):
     energy_weight : weight of power / (m g) in the default reward.
     reward : ``reward(info) -> float`` to replace the default (info: ``speed_mps``,
         ``power_w``, ``mass_kg``, ``fell``, ...).
+    observers : :class:`~hexcpg.io.loop.Observer` s that see every control tick, as a walk's do
+        (e.g. :class:`~hexcpg.io.telemetry.TelemetryCSV`): the env steps through the loop's own
+        tick (:class:`~hexcpg.io.loop.Loop`); :meth:`close` closes them.
     """
 
     metadata: dict[str, Any] = {"render_modes": []}
@@ -118,6 +125,7 @@ class HexapodEnv(gym.Env[np.ndarray, np.ndarray]):
         reward: Callable[[dict[str, Any]], float] | None = None,
         servo_profile: str | ServoProfile | None = None,
         randomize: bool = False,
+        observers: Sequence[Observer] = (),
     ):
         self.robot = robot if isinstance(robot, Robot) else resolve_robot(robot)
         # the servos (--servo-profile); randomize: one robot drawn from its uncertainty each episode
@@ -125,6 +133,7 @@ class HexapodEnv(gym.Env[np.ndarray, np.ndarray]):
         if randomize and (self.servo_profile is None or not self.servo_profile.uncertainty):
             raise ParameterError("randomize", randomize, "a servo_profile with [uncertainty] tables to draw from")
         self.randomize = randomize
+        self.observers = list(observers)
         parse_terrain(terrain)
         self.terrain = terrain
         self.walk = walk or WalkConfig()
@@ -162,6 +171,7 @@ class HexapodEnv(gym.Env[np.ndarray, np.ndarray]):
         self._controller: Controller | None = None
         self._walkers: dict[tuple[str, float | None], tuple[Walker, WalkerState]] = {}  # across episodes
         self._backend: MujocoBackend | None = None
+        self._loop: Loop | None = None
 
     # -- the modulation ---------------------------------------------------------------------
     def period_for(self, a: float) -> float:
@@ -202,7 +212,9 @@ class HexapodEnv(gym.Env[np.ndarray, np.ndarray]):
         if prof is not None and self.randomize:
             prof = sample_profile(prof, self.np_random)
         self._backend, self._terrain = scene(self.robot, SimConfig(walk, self.terrain, sim_seed, servo_profile=prof))
-        self._backend.start(self._controller.q_stand)
+        # the loop's own ticks (io.loop.Loop): its command answers, observers and fault handling
+        self._loop = Loop(self._backend, self._controller, self.max_actions * self.ticks_per_action, self.observers)
+        self._loop.start(self.max_actions * self.decision_s)
         self._mass = float(np.sum(self._backend.model.body_mass))
         self._g = float(np.linalg.norm(self._backend.model.opt.gravity))
         self._power = self._backend.data.actuator_force, self._backend.data.actuator_velocity
@@ -215,13 +227,13 @@ class HexapodEnv(gym.Env[np.ndarray, np.ndarray]):
         )
         self._n = 0
         self._heading0 = float(_rpy_of_quat(self._backend.truth().base_quat)[2])
-        self._obs = self._backend.read()
+        self._obs = self._loop.observe()
         self._rpy_prev = self._obs.rpy.copy() if self._obs.rpy is not None else np.zeros(3)
         return self._observation(np.zeros(3), np.zeros(N_LEGS)), {"sim_seed": sim_seed}
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
-        c, b = self._controller, self._backend
-        if c is None or b is None:
+        c, b, loop = self._controller, self._backend, self._loop
+        if c is None or b is None or loop is None:
             raise ParameterError("step", "before reset", "reset() first")
         cmd = self.command_for(action)
         change = {
@@ -235,19 +247,22 @@ class HexapodEnv(gym.Env[np.ndarray, np.ndarray]):
         p0 = b.truth().base_pos
         energy, fell, unstable, touch = 0.0, False, None, np.zeros(N_LEGS)
         force, vel = self._power
-        obs = self._obs
+        stopped = None
         for _ in range(self.ticks_per_action):
-            act = c.step(obs)
             try:
-                b.command(act.q)
-                b.advance()
+                act = loop.tick(loop.done)
             except SimulationError as e:
                 unstable = str(e)
                 break
+            except StopRun as e:  # an observer ended the episode (as it would end a walk)
+                stopped = e.reason
+                break
+            if act is None:  # the controller stopped
+                break
             energy += float(np.sum(np.maximum(force * vel, 0.0))) * c.dt
             touch = act.touch
-            obs = b.read()
-        self._obs = obs
+        ended = unstable is not None or stopped is not None  # mid-tick: the last tick's reading stands
+        obs = self._obs = (loop.obs if loop.obs is not None else self._obs) if ended else loop.observe()
         truth = b.truth()
         rpy_true = _rpy_of_quat(truth.base_quat)
         height = truth.base_pos[2] - self._terrain.height(*truth.base_pos[:2])
@@ -270,8 +285,9 @@ class HexapodEnv(gym.Env[np.ndarray, np.ndarray]):
             "step_length_m": cmd.step_length_m,
             "leg_scale": cmd.leg_scale,
             "t_s": self._n * self.decision_s,
+            "stopped": stopped,
         }
-        terminated = fell or unstable is not None
+        terminated = fell or unstable is not None or stopped is not None
         if self.reward_fn is not None:
             reward = float(self.reward_fn(info))
         else:
@@ -296,7 +312,9 @@ class HexapodEnv(gym.Env[np.ndarray, np.ndarray]):
         return clipped
 
     def close(self) -> None:
-        self._controller = self._backend = None
+        self._controller = self._backend = self._loop = None
+        for o in self.observers:
+            o.close()
 
 
 __all__ = ["HexapodEnv", "PERIOD_LEVELS", "OBS_SIZE", "ACT_SIZE", "LEG_AMPLITUDE_RANGE", "obs_size"]

@@ -282,6 +282,107 @@ def _heap_frozen(fn: F) -> F:
     return frozen  # type: ignore[return-value]
 
 
+class Loop:
+    """One walk of ``controller`` on ``backend``, a tick at a time: :meth:`tick` is the loop's one
+    tick (commands in, read, step, command, observers, a walker's build, advance), :func:`run`
+    its ``for`` over ``n_ticks`` with the stop, and :class:`hexcpg.envs.HexapodEnv` takes its
+    ticks an action at a time, with the same observers and command sources."""
+
+    def __init__(
+        self,
+        backend: Backend,
+        controller: Controller,
+        n_ticks: int,
+        observers: Iterable[Observer] = (),
+        sources: Iterable[CommandSource] = (),
+    ):
+        self.backend, self.controller, self.n = backend, controller, n_ticks
+        self.observers, self.sources = list(observers), list(sources)
+        self.answers = _Answers()
+        self.starts, self.work, self.busy = np.zeros(n_ticks), np.zeros(n_ticks), np.zeros(n_ticks)
+        self.done = 0  # ticks whose commands went out
+        self.reason = "completed"  # or why the controller stopped
+        self.t_end = math.inf
+        self.wall0 = time.perf_counter()
+        self._next: Observation | None = None
+        self.obs: Observation | None = None  # what the last tick acted on
+
+    def start(self, duration_s: float) -> None:
+        """The robot to its stand; the walk's ``duration_s`` of the backend's clock starts then (a
+        backend on a clock walks that long: ticks that overran leave fewer in it)."""
+        self.backend.start(self.controller.q_stand)
+        self.wall0 = time.perf_counter()
+        dt = self.controller.dt
+        self.t_end = self.backend.now() + duration_s - 0.5 * dt if self.backend.realtime else math.inf
+
+    def observe(self) -> Observation:
+        """What the next tick acts on, read now and kept for it (the tick reads nothing more): a
+        caller that looks between ticks sees what the controller will."""
+        if self._next is None:
+            self._next = self.backend.read()
+        return self._next
+
+    def tick(self, k: int) -> Action | None:
+        """Tick ``k``: its action, or None where the walk ends before its commands go out (the
+        clock's time is up, or the controller stopped: :attr:`reason` says why)."""
+        backend, controller, answers = self.backend, self.controller, self.answers
+        t0, w0 = backend.now(), time.perf_counter()
+        if t0 >= self.t_end:
+            return None
+        if k >= len(self.starts):  # a caller that ticks on past n_ticks (an env stepped after its time limit)
+            self.starts, self.work, self.busy = (
+                np.concatenate([a, np.zeros_like(a)]) for a in (self.starts, self.work, self.busy)
+            )
+        self.starts[k] = t0
+        for src in self.sources:
+            for cmd in src.poll():
+                try:
+                    controller.submit(cmd)
+                except HexcpgError as exc:
+                    answers.answer(cmd, exc, src)
+                else:
+                    if controller.defer_builds:
+                        answers.sent(cmd, src)
+                    else:
+                        answers.answer(cmd, None, src)
+        obs, self._next = (self._next if self._next is not None else backend.read()), None
+        self.obs = obs
+        action = controller.step(obs)
+        for cmd, err in controller.take_answers():
+            answers.answer(cmd, err)
+        if controller.stopped:
+            self.reason = controller.stop_reason  # a stop command's, or an excitation that ended itself
+            return None
+        backend.command(action.q)
+        try:
+            for o in self.observers:
+                o.on_tick(k, obs, action)
+        finally:  # the commands went out: the tick counts, whatever an observer did
+            self.done = k + 1
+            self.work[k], self.busy[k] = backend.now() - t0, time.perf_counter() - w0
+        if controller.building:  # in the period's slack, after the tick's work
+            controller.work(_before(backend, t0 + BUILD_SHARE * controller.dt))
+            for cmd, err in controller.take_answers():
+                answers.answer(cmd, err)
+        backend.advance()
+        return action
+
+    def close(self, reason: str, ending: str, failed: str | None) -> int:
+        """The walk ended (``reason``, at ``ending``): the commands never taken answered, the
+        observers told and closed. Returns the refusals counted, the sources' own among them."""
+        try:
+            self.answers.close()
+        finally:  # refusals during the return to the stand count too
+            rejected = self.answers.rejected + sum(int(getattr(src, "rejected", 0)) for src in self.sources)
+            for o in self.observers:
+                try:  # an observer with ``ended`` hears how the run ended (the bag's stop event)
+                    if hasattr(o, "ended") and self.done:
+                        o.ended(reason, ending, failed)
+                finally:
+                    o.close()
+        return rejected
+
+
 @_heap_frozen
 def run(
     backend: Backend,
@@ -301,59 +402,20 @@ def run(
     dt = controller.dt
     if abs(backend.dt_s - dt) > 1e-12:
         raise ParameterError("control period", backend.dt_s, f"the controller's {dt:g} s")
-    observers, sources = list(observers), list(sources)
     signals = signals if signals is not None else NoSignals()
-    answers = _Answers()
+    loop = Loop(backend, controller, int(round(duration_s / dt)), observers, sources)
     deferred = controller.defer_builds
     controller.defer_builds = bool(backend.realtime)  # a paced loop builds no walker in a tick
-    n = int(round(duration_s / dt))
-    starts, work, busy = np.zeros(n), np.zeros(n), np.zeros(n)
-    reason, failed, hold, rejected, done, stop_signal = "completed", None, False, 0, 0, None
-    phase, stop_failed, stopped_at = "start", None, 0.0
-    wall0 = wall = time.perf_counter()
+    reason, failed, hold, rejected, stop_signal = "completed", None, False, 0, None
+    phase, stop_failed, stopped_at, wall = "start", None, 0.0, 0.0
     try:
-        backend.start(controller.q_stand)
+        loop.start(duration_s)
         phase = "walk"
-        wall0 = time.perf_counter()
-        # a backend on a clock walks for duration_s of that clock (wall time on hardware): ticks
-        # that overran leave fewer ticks in it, and RunResult.overruns counts them
-        t_end = backend.now() + duration_s - 0.5 * dt if backend.realtime else math.inf
-        for k in range(n):
+        for k in range(loop.n):
             with signals.critical:  # a stop signal waits for the end of the tick
-                t0, w0 = backend.now(), time.perf_counter()
-                if t0 >= t_end:
+                if loop.tick(k) is None:
                     break
-                starts[k] = t0
-                for src in sources:
-                    for cmd in src.poll():
-                        try:
-                            controller.submit(cmd)
-                        except HexcpgError as exc:
-                            answers.answer(cmd, exc, src)
-                        else:
-                            if controller.defer_builds:
-                                answers.sent(cmd, src)
-                            else:
-                                answers.answer(cmd, None, src)
-                obs = backend.read()
-                action = controller.step(obs)
-                for cmd, err in controller.take_answers():
-                    answers.answer(cmd, err)
-                if controller.stopped:
-                    reason = controller.stop_reason  # a stop command's, or an excitation that ended itself
-                    break
-                backend.command(action.q)
-                try:
-                    for o in observers:
-                        o.on_tick(k, obs, action)
-                finally:  # the commands went out: the tick counts, whatever an observer did
-                    done = k + 1
-                    work[k], busy[k] = backend.now() - t0, time.perf_counter() - w0
-                if controller.building:  # in the period's slack, after the tick's work
-                    controller.work(_before(backend, t0 + BUILD_SHARE * dt))
-                    for cmd, err in controller.take_answers():
-                        answers.answer(cmd, err)
-                backend.advance()
+        reason = loop.reason
     except StopRun as exc:
         reason = exc.reason
     except BackendFault as exc:
@@ -366,25 +428,16 @@ def run(
             reason += f", then {signals.received[1]}: holding"
     finally:
         stopped_at = time.monotonic()
-        wall = time.perf_counter() - wall0
+        wall = time.perf_counter() - loop.wall0
         controller.defer_builds = deferred
         try:
             ending, stop_failed, interrupted = _end(backend, hold)  # the stop first, whatever follows
             if interrupted:  # a signal cut the stop short: the user stopped the run, in a hold
                 reason = f"stopped by the user on the way to the {'hold' if hold else 'stand'} (after: {reason})"
         finally:
-            try:
-                answers.close()
-            finally:  # refusals during the return to the stand count too
-                rejected = answers.rejected + sum(int(getattr(src, "rejected", 0)) for src in sources)
-                for o in observers:
-                    try:  # an observer with ``ended`` hears how the run ended (the bag's stop event)
-                        if hasattr(o, "ended") and done:
-                            o.ended(reason, ending, failed)
-                    finally:
-                        o.close()
-    ticks = done
-    st = starts[:ticks]
+            rejected = loop.close(reason, ending, failed)
+    ticks = loop.done
+    st = loop.starts[:ticks]
     intervals = np.diff(st) if ticks > 1 else np.array([dt])
     return RunResult(
         backend=backend.name,
@@ -395,19 +448,19 @@ def run(
         rate_hz=1.0 / dt,
         achieved_hz=float(1.0 / np.mean(intervals)),
         jitter_ms=float(np.std(intervals) * 1e3),
-        overruns=int(np.sum(work[:ticks] > dt)),
+        overruns=int(np.sum(loop.work[:ticks] > dt)),
         reason=reason,
         ending=ending,
         failed=failed,
         rejected=rejected,
-        lost_ticks=n - ticks if reason == "completed" else 0,
+        lost_ticks=loop.n - ticks if reason == "completed" else 0,
         stopped_in=phase,
         stop_failed=stop_failed,
         stop_monotonic_s=stopped_at,
         signal=stop_signal,
         interval_ms_max=float(np.max(intervals) * 1e3) if ticks > 1 else 0.0,
-        tick_ms=work[:ticks] * 1e3,
-        busy_ms=busy[:ticks] * 1e3,
+        tick_ms=loop.work[:ticks] * 1e3,
+        busy_ms=loop.busy[:ticks] * 1e3,
     )
 
 

@@ -67,7 +67,7 @@ def sense_kernel(
     imu_site: int,
     rpy_out: np.ndarray,
 ) -> None:
-    """Quantised joint positions and the actuator loads, (6, n) each, in place (servo.quantise);
+    """Quantised joint positions and the actuator loads, (6, n) each, in place (whole ticks of each joint's servo);
     ``res`` (n,) rad per tick of each joint's servo; the IMU site's true roll, pitch and yaw
     (3,) rad into ``rpy_out`` (:func:`mat_rpy`)."""
     n = q_out.shape[1]
