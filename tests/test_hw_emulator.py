@@ -165,6 +165,33 @@ def test_sync_write_moves_all_24_at_the_moving_speed_in_bus_time():
         assert ph.read1ByteTxRx(port, 1, A["moving"])[0] == 0
 
 
+def test_idle_comes_after_the_packets_sent_before_it():
+    """Unanswered packets (SYNC_WRITEs of goals) sent before an idle are the bus's before the
+    silence, as on a wire: the bus clock after them and the idle is their time plus the idle's,
+    exactly, however far the emulator thread lags behind the client. Before the emulator took
+    the bytes already sent first, 200 writes sent at once were taken after the idle in every
+    run here (the thread lags behind a burst), and a bring-up's 54 had landed in a walk's first
+    tick in some runs and not in others."""
+    n, size = 200, 8 + 5 * len(ROBOT_IDS)
+    with sdk_bus() as (emu, port, ph):
+        sync(port, ph)
+        moves = []
+        for k in range(n):
+            move = sdk.GroupSyncWrite(port, ph, A["goal_position"], 4)
+            for i in ROBOT_IDS:
+                g = 512 + (k % 7)
+                assert move.addParam(i, [g & 0xFF, g >> 8, 0, 0])
+            moves.append(move)
+        t0 = emu.time_s
+        for move in moves:  # all sent before the emulator has taken the first few
+            assert move.txPacket() == sdk.COMM_SUCCESS
+        emu.idle(0.5)
+        t_after_idle = emu.time_s  # read at once: no round trip that would wait for the writes
+        assert t_after_idle - t0 == pytest.approx(n * packet_time_s(size, BAUD) + 0.5, abs=1e-9)
+        pos, result, _ = ph.read2ByteTxRx(port, 1, A["present_position"])
+        assert result == sdk.COMM_SUCCESS
+
+
 def test_moving_flag_and_present_speed_during_motion():
     with sdk_bus(ids=[1]) as (emu, port, ph):
         ph.write1ByteTxRx(port, 1, A["torque_enable"], 1)

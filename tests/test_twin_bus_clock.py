@@ -72,9 +72,11 @@ def test_a_protocol_2_robot_of_three_joint_legs_walks_its_twin():
 @pytest.mark.no_cover  # its lines are traced by other tests: tests/README.md
 def test_a_ten_degree_slope_on_the_twin():
     # 12 s: six 2 s cycles, the first one settling (the walking window's). Beside other work the
-    # twin's walk sometimes starts 50 ms of bus time later (not root-caused: no driver retry is
-    # counted), and such walks drift more: 1.1-1.6 deg/m over 12 s beside 4 CPU hogs, where the
-    # others measured 0.35-0.7; over 8 s, which CI ran, one measured 2.5 against the bound of 2
+    # twin's walk sometimes started 50 ms of bus time later and drifted more (1.1-1.6 deg/m over
+    # 12 s beside 4 CPU hogs, the others 0.35-0.7; over 8 s one measured 2.5 against the bound of
+    # 2): the bring-up's unanswered goal writes, taken after an idle instead of before it (fixed:
+    # AX12Emulator._settle). Walks with the same bus traffic still differ a little from run to run
+    # (4 s: 0.28-0.60 deg/m, not root-caused), so the walk stays 12 s
     rep, twin, _, _ = walk_the_twin(12.0, "slope:10", attitude_control=True)
     assert rep.ending == "stand" and rep.overruns == 0 and not twin["fell"], (rep, twin)
     assert twin["speed_mps"] >= SPEED_VS_SIM_MIN * sim_speed(12.0, "slope:10", attitude_control=True), twin

@@ -46,10 +46,13 @@ garble each other's bytes; the emulator ANDs them, as a wired-AND line would).
 
 from __future__ import annotations
 
+import array
 import contextlib
+import fcntl
 import math
 import os
 import select
+import termios
 import threading
 import time
 import tty
@@ -80,6 +83,9 @@ LATE_DELAY_S = 0.050
 # A partial frame is dropped after this much silence, so a corrupted LENGTH byte cannot
 # swallow the next instruction (a real servo resets its receiver much sooner).
 RX_IDLE_FLUSH_S = 0.010
+SETTLE_WAIT_S = 1.0  # s of wall time idle() waits for the thread to take the bytes sent before it
+SETTLE_POLL_S = 0.0002
+SETTLE_QUIET_S = 0.0005  # nothing waiting or being taken for this long: the bytes sent are all taken
 STOP_JOIN_TIMEOUT_S = 2.0
 WRITE_WAIT_S = 0.1  # how long to wait for room in the pty before dropping a status
 # A status is held until its due time on the wall clock: time.sleep for all but the last
@@ -639,6 +645,7 @@ class AX12Emulator:
         self._device: str | None = None
         self._parser = self._new_parser()
         self._late: list[tuple[float, bytes]] = []
+        self._taking = False  # the thread has bytes it read and has not handled yet
         self._goal_log: list[tuple[float, int, int]] | None = [] if record_goals else None
 
     def _control_tables(self, models: Mapping[int, ServoModel]) -> dict[str, ControlTable]:
@@ -815,12 +822,36 @@ class AX12Emulator:
         return bool(s.get(s.control.reg["torque_enable"]))
 
     def idle(self, dt_s: float) -> None:
-        """Let ``dt_s`` seconds of silence pass on the bus (the plant moves on)."""
+        """Let ``dt_s`` seconds of silence pass on the bus (the plant moves on), after the bytes
+        already sent to it: a client's packets are the bus's before the silence that follows them,
+        as on a wire (:meth:`_settle`)."""
         if not (math.isfinite(dt_s) and dt_s >= 0.0):
             raise ParameterError("dt_s", dt_s, "a finite time >= 0 s")
+        self._settle()
         with self._lock:
             self._advance(dt_s, busy=False)
             self._sync_plant()  # idle time moves the plant now (the twin's physics follows it)
+
+    def _settle(self) -> None:
+        """Wait, for at most :data:`SETTLE_WAIT_S` of wall time, until the emulator thread has
+        taken every byte already written to the bus. Unanswered packets (a SYNC_WRITE of goals)
+        do not wait for the thread; taken after a silence instead of before it, the 54 goal writes
+        of a bring-up's move to the stand (56 ms of the wire) had landed in a walk's first tick in
+        some runs and not in others, as the thread happened to lag."""
+        fds, thread = self._fds, self._thread
+        if fds is None or thread is None or threading.current_thread() is thread:
+            return
+        waiting = array.array("i", [0])
+        now = time.monotonic()
+        end, quiet_since = now + SETTLE_WAIT_S, now
+        while now < end:
+            fcntl.ioctl(fds[0], termios.FIONREAD, waiting)
+            if waiting[0] or self._taking:
+                quiet_since = now
+            elif now - quiet_since >= SETTLE_QUIET_S:  # the kernel hands a pty's bytes over a little later
+                return
+            time.sleep(SETTLE_POLL_S)
+            now = time.monotonic()
 
     # -- the servo model --
     def _servo(self, servo: int) -> EmulatedServo:
@@ -1166,12 +1197,14 @@ class AX12Emulator:
                 if self._parser.pending:
                     deadlines.append(last_rx + RX_IDLE_FLUSH_S)
                 timeout = max(0.0, min(deadlines) - now) if deadlines else None
+                self._taking = now < poll_until  # bytes being taken: idle() waits for them (_settle)
                 data = _poll_read(master, min([poll_until, *deadlines])) if now < poll_until else b""
                 if not data:
                     readable, _, _ = select.select([master, wake_r], [], [], 0.0 if now < poll_until else timeout)
                     if wake_r in readable:
                         os.read(wake_r, 64)
                     if master in readable:
+                        self._taking = True
                         seen = time.monotonic()  # the bytes were there when select said so
                         try:
                             data = os.read(master, 4096)
@@ -1191,6 +1224,7 @@ class AX12Emulator:
                 elif self._parser.pending and time.monotonic() - last_rx >= RX_IDLE_FLUSH_S:
                     with self._lock:
                         out = self._handle(self._parser.flush())
+                self._taking = False  # what was read is the bus's now
                 built = time.monotonic()
                 for due, data, bus_time in out:
                     if due:
