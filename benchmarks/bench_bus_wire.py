@@ -611,7 +611,7 @@ def run_protocol2(quick: bool) -> dict:
     from hexcpg.hardware.driver2 import Protocol2Bus
     from hexcpg.hardware.plan import BusModel
     from hexcpg.hardware.plan2 import plan_for
-    from hexcpg.robots import resolve_robot
+    from hexcpg.shipped_robots import resolve_robot
 
     robot = resolve_robot(P2_ROBOT)
     rounds, round_s = (1, 0.5) if quick else (ROUNDS, ROUND_S)

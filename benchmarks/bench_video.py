@@ -13,7 +13,7 @@ NAME = "video"
 
 def run(quick: bool) -> dict:
     from hexcpg.robot import load_robot
-    from hexcpg.sim.mjcf import build_model, parse_terrain
+    from hexcpg.sim.model import build_model, parse_terrain
     from hexcpg.sim.run import SimConfig, simulate_walk
     from hexcpg.sim.video import DEFAULT_FPS, DEFAULT_HEIGHT, DEFAULT_WIDTH, render_video
 

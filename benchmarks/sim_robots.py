@@ -13,7 +13,7 @@ import time
 
 from hexcpg.experiments.every_robot import GOAL_DURATION_S, every_robot_walks, walk_table
 from hexcpg.outputs import check_output_file, json_safe, write_bytes_atomic
-from hexcpg.robots import SHIPPED_ROBOTS
+from hexcpg.shipped_robots import SHIPPED_ROBOTS
 
 
 def main() -> None:

@@ -12,7 +12,7 @@ from hexcpg.errors import ConfigError
 from hexcpg.kinematics.body import foot_jacobians, foot_positions, standing_q
 from hexcpg.locomotion.tracking import TrackingParams, joint_velocity, limited_step
 from hexcpg.robot import parse_robot
-from hexcpg.robots import shipped_robot
+from hexcpg.shipped_robots import shipped_robot
 
 THREE_JOINT = ("phantomx-ax12a", "xl430-hexapod")
 

@@ -18,8 +18,8 @@ import numpy as np
 import pytest
 from bringup_helpers import owner_pose
 
-from hexcpg.robots import resolve_robot
 from hexcpg.servos import servo_model
+from hexcpg.shipped_robots import resolve_robot
 
 LATENCY_MS = "8"  # the CLI default: two loaded cores run the emulator and the client processes
 PROMPT_END = b"press Enter: "

@@ -18,8 +18,8 @@ from hexcpg.hardware.calibrate import (
 from hexcpg.hardware.emulator import EmulatorClock
 from hexcpg.hardware.emulator2 import robot_emulator
 from hexcpg.hardware.scramble import hand_pose, scramble
-from hexcpg.robots import resolve_robot
 from hexcpg.servos import servo_model
+from hexcpg.shipped_robots import resolve_robot
 
 LATENCY_MS = IN_PROCESS_LATENCY_MS  # beside an in-process emulator (tests/sdk_helpers.py)
 STAND_ERROR_MAX_DEG = 2.0

@@ -20,10 +20,10 @@ from hexcpg.hardware.emulator import EmulatorClock
 from hexcpg.hardware.emulator2 import robot_emulator
 from hexcpg.hardware.scramble import hand_pose, scramble
 from hexcpg.kinematics.body import foot_positions
-from hexcpg.robots import resolve_robot
 from hexcpg.serve.calibration import calibrate_in_browser
 from hexcpg.serve.server import bind
 from hexcpg.servos import ModelServoMap, servo_model
+from hexcpg.shipped_robots import resolve_robot
 
 pytestmark = pytest.mark.wallclock  # a browser and the page's polls: runs alone, after the parallel part
 PROMPT_TIMEOUT_MS = 15_000

@@ -235,7 +235,7 @@ def test_x_series_servos_stop_when_the_host_goes_silent_and_hold_until_cleared()
     from hexcpg.hardware.backend import BUS_WATCHDOG_RAW, BUS_WATCHDOG_UNIT_S
     from hexcpg.hardware.emulator import EmulatorClock
     from hexcpg.hardware.emulator2 import robot_emulator
-    from hexcpg.robots import resolve_robot
+    from hexcpg.shipped_robots import resolve_robot
 
     robot = resolve_robot("xl430-hexapod")
     ids = [int(s) for s in robot.servo_id.ravel()]
@@ -335,7 +335,7 @@ def test_a_robot_idle_at_its_stand_between_walks_is_not_a_host_gone_silent(robot
     from hexcpg.hardware.driver2 import bus_for
     from hexcpg.hardware.emulator import EmulatorClock
     from hexcpg.hardware.emulator2 import robot_emulator
-    from hexcpg.robots import resolve_robot
+    from hexcpg.shipped_robots import resolve_robot
 
     robot = resolve_robot(robot_name)
     with robot_emulator(robot) as emu:

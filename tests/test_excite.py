@@ -33,7 +33,7 @@ from hexcpg.locomotion.excite import (
     walk_or_excite,
 )
 from hexcpg.robot import load_robot
-from hexcpg.robots import resolve_robot
+from hexcpg.shipped_robots import resolve_robot
 from hexcpg.sim.profile import parse_profile
 from hexcpg.sim.run import SimConfig, simulate_walk
 

@@ -16,8 +16,8 @@ from hexcpg.export.urdf import export_urdf
 from hexcpg.kinematics.body import foot_positions
 from hexcpg.legs import LEG_NAMES
 from hexcpg.robot import load_robot
-from hexcpg.robots import shipped_robot
 from hexcpg.servos import servo_model
+from hexcpg.shipped_robots import shipped_robot
 
 yourdfpy = pytest.importorskip("yourdfpy")
 

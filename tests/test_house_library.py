@@ -257,7 +257,7 @@ def test_an_imu_is_refused_on_the_dry_run_and_required_for_attitude_control():
 def test_bus_plan_refuses_a_baud_the_servos_do_not_speak_and_plans_the_rest():
     from hexcpg.hardware.bus_plan import bus_plan, check_request
     from hexcpg.hardware.plan import BusModel
-    from hexcpg.robots import resolve_robot
+    from hexcpg.shipped_robots import resolve_robot
 
     robot = resolve_robot(None)
     with pytest.raises(ParameterError, match="--baud"):
@@ -273,7 +273,7 @@ def test_bus_plan_refuses_a_baud_the_servos_do_not_speak_and_plans_the_rest():
 
 def test_the_robot_backend_refuses_its_ports_before_opening_any(tmp_path):
     from hexcpg.hardware.backend import open_robot_backend
-    from hexcpg.robots import resolve_robot
+    from hexcpg.shipped_robots import resolve_robot
 
     robot = resolve_robot(None)
     with pytest.raises(ParameterError, match="--port"):
@@ -412,7 +412,7 @@ def test_a_simulated_walks_early_streams_get_the_truth_and_are_closed_once():
     from hexcpg.robot import load_robot
     from hexcpg.sim.backend import MujocoBackend
     from hexcpg.sim.base_pose import TruthStreams
-    from hexcpg.sim.mjcf import BASE_BODY, build_model, parse_terrain
+    from hexcpg.sim.model import BASE_BODY, build_model, parse_terrain
 
     class Stream:
         def __init__(self) -> None:

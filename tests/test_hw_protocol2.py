@@ -10,8 +10,8 @@ from hexcpg.hardware import protocol2 as p2
 from hexcpg.hardware.emulator import EmulatorClock
 from hexcpg.hardware.emulator2 import XEmulator, robot_emulator
 from hexcpg.legs import LEG_NAMES
-from hexcpg.robots import resolve_robot
 from hexcpg.servos import servo_model
+from hexcpg.shipped_robots import resolve_robot
 
 # the emulator answers on its own bus clock (the SDK patient): these run in the parallel part, but for the
 # few marked wallclock (a walk timed on the wall clock, or whose ticks must keep up with the emulator thread)
@@ -248,7 +248,7 @@ def test_cli_bring_up_names_the_joint_whose_servo_is_another_model(tmp_path, cap
     from importlib import resources
 
     from hexcpg.cli import main
-    from hexcpg.robots import SHIPPED_ROBOTS
+    from hexcpg.shipped_robots import SHIPPED_ROBOTS
 
     text = (resources.files("hexcpg.data") / SHIPPED_ROBOTS["phantomx-ax12a"]).read_text()
     assert 'model = "AX-12A"' in text
@@ -429,7 +429,7 @@ def test_a_robot_whose_servos_speak_two_protocols_is_refused_on_the_bus(tmp_path
     from importlib import resources
 
     from hexcpg.cli import main
-    from hexcpg.robots import SHIPPED_ROBOTS
+    from hexcpg.shipped_robots import SHIPPED_ROBOTS
 
     text = (resources.files("hexcpg.data") / SHIPPED_ROBOTS["phantomx-ax12a"]).read_text()
     mixed = tmp_path / "mixed.toml"

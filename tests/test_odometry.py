@@ -12,7 +12,7 @@ from hexcpg.identify.replay import read_log
 from hexcpg.io.telemetry import TelemetryCSV
 from hexcpg.kinematics.odometry import leg_odometry
 from hexcpg.robot import load_robot
-from hexcpg.robots import resolve_robot
+from hexcpg.shipped_robots import resolve_robot
 from hexcpg.sim.run import SimConfig, simulate_walk
 
 ROBOT = load_robot()

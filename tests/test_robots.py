@@ -9,7 +9,7 @@ import pytest
 from hexcpg.cli import main
 from hexcpg.errors import ConfigError
 from hexcpg.robot import load_robot
-from hexcpg.robots import SHIPPED_ROBOTS, resolve_robot, robot_summary, shipped_robot
+from hexcpg.shipped_robots import SHIPPED_ROBOTS, resolve_robot, robot_summary, shipped_robot
 
 
 def _same(a, b):

@@ -15,8 +15,8 @@ from hexcpg.io.loop import run
 from hexcpg.io.ros2_bag import TelemetryMCAP
 from hexcpg.locomotion.config import WalkConfig
 from hexcpg.locomotion.controller import Controller
-from hexcpg.robots import SHIPPED_ROBOTS, resolve_robot
 from hexcpg.servos import servo_model
+from hexcpg.shipped_robots import SHIPPED_ROBOTS, resolve_robot
 
 
 @pytest.mark.parametrize("name", sorted(SHIPPED_ROBOTS))

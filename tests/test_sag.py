@@ -44,7 +44,7 @@ def test_the_weight_is_shared_so_that_the_stance_feet_balance_it_without_sliding
     weight, straight up, with no moment about the body's origin, every foot pushing; the feet's
     deflections ``J C J^T F`` are one rigid motion of the body (the feet do not slide); a swing
     leg is left alone. On three feet (a tripod) and on all six, of a 4-joint and a 3-joint robot."""
-    from hexcpg.robots import resolve_robot
+    from hexcpg.shipped_robots import resolve_robot
 
     robot = resolve_robot(name)
     sag = servo_sag(robot, None, 0.01)

@@ -14,8 +14,8 @@ from hexcpg.hardware.bauds import P1_BAUDS_BPS, P2_BAUDS_BPS, register_baud
 from hexcpg.hardware.emulator2 import robot_emulator
 from hexcpg.hardware.scan import ScanError, against, plan_scan, scan
 from hexcpg.hardware.scramble import HORN_OFFSET_MAX_DEG, SCRAMBLE_MAX_ID, hand_pose, scramble
-from hexcpg.robots import resolve_robot
 from hexcpg.servos import servo_model
+from hexcpg.shipped_robots import resolve_robot
 
 SEED = 3
 LATENCY_MS = IN_PROCESS_LATENCY_MS  # beside an in-process emulator (tests/sdk_helpers.py)

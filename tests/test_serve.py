@@ -262,7 +262,7 @@ def test_bad_input_is_one_line_and_exit_2(tmp_path, capsys):
 
 
 def test_a_replay_with_the_wrong_robot_is_refused_naming_both(tmp_path, capsys):
-    from hexcpg.robots import resolve_robot
+    from hexcpg.shipped_robots import resolve_robot
 
     three = resolve_robot("phantomx-ax12a")
     logs = {}

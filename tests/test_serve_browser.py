@@ -141,8 +141,8 @@ FOOT_RING_PX = 30
 
 
 def test_three_joint_robot_page_draws_its_feet(browser_context):
-    from hexcpg.robots import resolve_robot
     from hexcpg.servos import servo_model
+    from hexcpg.shipped_robots import resolve_robot
 
     robot = resolve_robot("phantomx-ax12a")
     assert robot.n_joints == 3

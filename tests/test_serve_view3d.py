@@ -23,9 +23,9 @@ from hexcpg.io.dryrun import DryRunBackend
 from hexcpg.locomotion.config import WalkConfig
 from hexcpg.locomotion.controller import Controller
 from hexcpg.robot import load_robot
-from hexcpg.robots import DEFAULT_ROBOT, SHIPPED_ROBOTS
 from hexcpg.serve.server import DashboardServer, bind
 from hexcpg.serve.session import LiveBackend, Session
+from hexcpg.shipped_robots import DEFAULT_ROBOT, SHIPPED_ROBOTS
 
 # A pixel "changed" when its R + G + B moved by more than this (of 765): above the antialiasing
 # and shadow-filter noise of one scene drawn twice (0 here), far below a moved leg's colour.
@@ -202,7 +202,7 @@ def _orbit_and_zoom(page, stood: np.ndarray) -> None:
 @BROWSER
 @pytest.mark.parametrize("name", list(SHIPPED_ROBOTS))
 def test_the_3d_view_draws_each_shipped_robot_from_its_urdf_as_it_walks_and_orbits_one(browser, name):
-    from hexcpg.robots import resolve_robot
+    from hexcpg.shipped_robots import resolve_robot
 
     robot = resolve_robot(name)
     urdf = urdf_robot(robot)

@@ -19,8 +19,8 @@ from sdk_helpers import PATIENT_LATENCY_MS
 from hexcpg.hardware import protocol1 as p1
 from hexcpg.hardware.emulator import AX12Emulator, EmulatorClock, KinematicPlant
 from hexcpg.hardware.emulator2 import ModelPlant, XEmulator, robot_emulator
-from hexcpg.robots import resolve_robot
 from hexcpg.servos import FeedbackUnits, servo_model
+from hexcpg.shipped_robots import resolve_robot
 
 # the emulator answers on its own bus clock (the SDK patient): these run in the parallel part, but for the
 # walks marked wallclock (timed on the wall clock, or whose ticks must keep up with the emulator thread)
@@ -170,7 +170,7 @@ def test_the_xm430_reports_a_current_and_its_robot_is_refused_in_one_line(tmp_pa
 
     from hexcpg.cli import main
     from hexcpg.errors import HexcpgError
-    from hexcpg.robots import SHIPPED_ROBOTS
+    from hexcpg.shipped_robots import SHIPPED_ROBOTS
 
     text = (resources.files("hexcpg.data") / SHIPPED_ROBOTS["xl430-hexapod"]).read_text()
     assert text.count('"XL430-W250"') == 1

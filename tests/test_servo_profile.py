@@ -11,7 +11,7 @@ from hexcpg.legs import N_LEGS
 from hexcpg.robot import load_robot
 from hexcpg.servos import servo_model
 from hexcpg.sim.backend import MujocoBackend
-from hexcpg.sim.mjcf import build_model, parse_terrain
+from hexcpg.sim.model import build_model, parse_terrain
 from hexcpg.sim.profile import (
     PROFILE_KEYS,
     ServoParams,

@@ -200,7 +200,7 @@ def test_joint_limits_must_fit_the_named_servo_s_range():
 
 def test_the_simulation_s_servo_model_comes_from_each_joint_s_catalogue_entry():
     from hexcpg.robot import parse_robot
-    from hexcpg.sim.mjcf import Terrain, build_model
+    from hexcpg.sim.model import Terrain, build_model
 
     data = _robot_data()
     data["servos"]["model"] = ["AX-12A", "MX-28", "AX-18A", "AX-12A"]

@@ -11,7 +11,7 @@ from hexcpg.cli import main
 from hexcpg.errors import ConfigError
 from hexcpg.hardware.emulator2 import XEmulator, robot_emulator
 from hexcpg.hardware.setup_ids import SetupError, read_answers, setup_ids
-from hexcpg.robots import resolve_robot
+from hexcpg.shipped_robots import resolve_robot
 
 LATENCY_MS = IN_PROCESS_LATENCY_MS  # beside an in-process emulator (tests/sdk_helpers.py)
 

@@ -10,10 +10,10 @@ from hexcpg.errors import ConfigError, ParameterError
 from hexcpg.kinematics.body import foot_positions
 from hexcpg.legs import LEG_NAMES
 from hexcpg.robot import load_robot
-from hexcpg.robots import SHIPPED_ROBOTS, shipped_robot
 from hexcpg.servos import servo_model
+from hexcpg.shipped_robots import SHIPPED_ROBOTS, shipped_robot
 from hexcpg.sim.backend import MujocoBackend, SimulationError
-from hexcpg.sim.mjcf import build_model, parse_terrain, robot_xml
+from hexcpg.sim.model import build_model, parse_terrain, robot_xml
 
 ROBOT = load_robot()
 SCENES = ["flat", "slope:10", "slope:20:45", "rough:0.02"]

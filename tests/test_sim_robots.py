@@ -25,10 +25,10 @@ from hexcpg.legs import LEG_NAMES
 from hexcpg.locomotion.mapping import THESIS_STEP_LENGTH_M
 from hexcpg.locomotion.scaling import stroke_scale
 from hexcpg.locomotion.walker import DEFAULT_LIFT_GAIN_M, walk_mapping
-from hexcpg.robots import shipped_robot
 from hexcpg.servos import servo_model
+from hexcpg.shipped_robots import shipped_robot
 from hexcpg.sim.backend import MujocoBackend
-from hexcpg.sim.mjcf import build_model, parse_terrain
+from hexcpg.sim.model import build_model, parse_terrain
 
 THREE_JOINT = ("phantomx-ax12a", "xl430-hexapod")
 

@@ -165,7 +165,7 @@ def test_failure_mid_video_closes_and_removes_file(falling_box, tmp_path, monkey
 @pytest.fixture(scope="module")
 def robot_walk():
     from hexcpg.robot import load_robot
-    from hexcpg.sim.mjcf import build_model, parse_terrain
+    from hexcpg.sim.model import build_model, parse_terrain
     from hexcpg.sim.run import SimConfig, simulate_walk
     from hexcpg.sim.video import DEFAULT_FPS
 

@@ -17,7 +17,7 @@ from hexcpg.io.loop import run
 from hexcpg.locomotion.config import WalkConfig, parse_transitions
 from hexcpg.locomotion.controller import Controller
 from hexcpg.robot import load_robot
-from hexcpg.robots import resolve_robot
+from hexcpg.shipped_robots import resolve_robot
 from hexcpg.sim.run import SimConfig, WalkRef, simulate_walk
 from hexcpg.sim.sensors import EmulatedImu
 from hexcpg.sim.twin import MujocoPlant, truth_summary, walking_window

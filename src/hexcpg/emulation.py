@@ -96,7 +96,7 @@ def emulated_robot(opts: EmulateOptions) -> tuple[Robot, Scramble | None]:
     """The robot whose servos are served, as they really are: ``servos_as`` a truth file's horns
     and directions (IDs set up), ``scramble`` a robot out of the box (its truth written first)."""
     from .outputs import check_output_file, write_bytes_atomic
-    from .robots import resolve_robot
+    from .shipped_robots import resolve_robot
 
     robot = resolve_robot(opts.robot)
     if opts.servos_as:

@@ -14,7 +14,7 @@ from .common import Add, add_robot_option, add_server_options, emit, robot_of, w
 
 def cmd_scan(args: argparse.Namespace) -> None:
     from ..hardware.scan import against, format_table, parse_bauds, parse_ids, plan_scan, scan
-    from ..robots import resolve_robot
+    from ..shipped_robots import resolve_robot
 
     protocols = (1.0, 2.0) if args.protocol is None else (float(args.protocol),)
     bauds = parse_bauds(args.bauds) if args.bauds else None
@@ -28,7 +28,7 @@ def cmd_scan(args: argparse.Namespace) -> None:
 
 def cmd_setup_ids(args: argparse.Namespace) -> None:
     from ..hardware.setup_ids import answer_source, setup_ids
-    from ..robots import resolve_robot
+    from ..shipped_robots import resolve_robot
 
     robot = resolve_robot(args.robot)
     ask, expected = answer_source(args.answers)
@@ -39,7 +39,7 @@ def cmd_setup_ids(args: argparse.Namespace) -> None:
 def cmd_calibrate(args: argparse.Namespace) -> None:
     from ..hardware.calibrate import run_calibration
     from ..hardware.setup_ids import answer_source
-    from ..robots import resolve_robot
+    from ..shipped_robots import resolve_robot
 
     robot = resolve_robot(args.robot)
     check_output_file(args.out, "--out", (".toml",))
@@ -64,7 +64,7 @@ def _announce(url: str) -> None:
 
 
 def cmd_robots(args: argparse.Namespace) -> None:
-    from ..robots import DEFAULT_ROBOT, SHIPPED_ROBOTS, robot_line, robot_summary, shipped_robot
+    from ..shipped_robots import DEFAULT_ROBOT, SHIPPED_ROBOTS, robot_line, robot_summary, shipped_robot
 
     if args.template or args.check:
         return _template_or_check(args, emit)

@@ -140,7 +140,7 @@ def written(args: argparse.Namespace) -> dict[str, int]:
 
 def robot_of(args: argparse.Namespace) -> Robot:
     from ..robot import require_four_joint_legs
-    from ..robots import resolve_robot
+    from ..shipped_robots import resolve_robot
 
     robot = resolve_robot(args.robot)
     # the kinematic walk, MuJoCo, the hardware path and the twin take 3-joint legs too

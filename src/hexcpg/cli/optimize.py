@@ -115,7 +115,7 @@ def cmd_optimize(args: argparse.Namespace) -> None:
     from ..optimize.pool import LocalPool, Pool, RayPool
     from ..optimize.search import Settings, check_run, generation_bar, optimize, remeasure, result_summary, run_files
     from ..optimize.space import check_space, parse_bound, space_from_bounds
-    from ..robots import resolve_robot
+    from ..shipped_robots import resolve_robot
     from ..sim.profile import load_profile
 
     base = load_config(args.config) if args.config else WalkConfig()

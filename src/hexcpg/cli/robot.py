@@ -57,7 +57,7 @@ def cmd_emulate(args: argparse.Namespace) -> None:
 def cmd_twin_check(args: argparse.Namespace) -> None:
     """``hexcpg robot``'s path against the MuJoCo twin, judged by its truth against ``hexcpg sim``."""
     from ..experiments.twin_check import TwinSpec, twin_check
-    from ..sim.mjcf import parse_terrain
+    from ..sim.model import parse_terrain
 
     cfg, sources = walk_setup(args)
     parse_terrain(args.terrain)  # checked before the twin starts, as the robot and the profile are
@@ -78,7 +78,7 @@ def cmd_bus_plan(args: argparse.Namespace) -> None:
     """``hexcpg bus-plan``: the highest loop rate and its traffic, from packet sizes."""
     from ..hardware.bus_plan import bus_plan, check_request
     from ..hardware.plan import BusModel
-    from ..robots import resolve_robot
+    from ..shipped_robots import resolve_robot
 
     robot = resolve_robot(args.robot)
     check_request(robot, args.baud, args.positions, args.rate)

@@ -59,10 +59,10 @@ def _announce(url: str) -> None:
 
 def cmd_serve(args: argparse.Namespace) -> None:
     from ..io.foxglove_live import foxglove_server
-    from ..robots import resolve_robot
     from ..serve.replay import read_replay
     from ..serve.server import bind, serve
     from ..serve.session import LiveBackend, open_session
+    from ..shipped_robots import resolve_robot
 
     if args.commands:
         raise ParameterError("--commands", args.commands, "left out: serve takes its live commands from the page")

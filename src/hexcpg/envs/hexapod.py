@@ -52,9 +52,9 @@ from ..locomotion.config import MAX_STEP_LENGTH_M, Command, WalkConfig
 from ..locomotion.controller import Controller
 from ..locomotion.walker import Walker, WalkerState, walk_mapping
 from ..robot import Robot
-from ..robots import resolve_robot
+from ..shipped_robots import resolve_robot
 from ..sim.backend import MujocoBackend, SimulationError, mat_rpy
-from ..sim.mjcf import parse_terrain, standing_height_m
+from ..sim.model import parse_terrain, standing_height_m
 from ..sim.profile import ServoProfile, load_profile, sag_compensation, sample_profile
 from ..sim.run import FALL_HEIGHT_FRACTION, FALL_TILT_DEG, SimConfig, scene
 

@@ -152,7 +152,7 @@ def _sim(
     video_fps: float,
 ) -> list[str]:
     from ..robot import load_robot
-    from ..sim.mjcf import build_model, parse_terrain
+    from ..sim.model import build_model, parse_terrain
     from ..sim.run import SimConfig, simulate_walk
     from ..sim.video import every_n_ticks, render_video
 

@@ -17,7 +17,7 @@ from collections.abc import Iterable
 from dataclasses import dataclass
 
 from ..cpg.gaits import GAIT_NAMES
-from ..robots import SHIPPED_ROBOTS, shipped_robot
+from ..shipped_robots import SHIPPED_ROBOTS, shipped_robot
 from ..sim.run import SimConfig, SimResult, simulate_walk
 
 # Issue 12, "Every shipped robot walks in MuJoCo".

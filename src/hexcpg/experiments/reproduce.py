@@ -664,7 +664,7 @@ def _still(rep: Report, cfg: SimConfig, frames: np.ndarray) -> None:
         import mujoco
 
         from ..robot import load_robot
-        from ..sim.mjcf import build_model, parse_terrain
+        from ..sim.model import build_model, parse_terrain
 
         model = build_model(load_robot(), parse_terrain(cfg.terrain), cfg.seed)
         data = mujoco.MjData(model)

@@ -181,7 +181,7 @@ def twin_check(
     signal waits for the bus transaction, and the tick, under way), then judge its truth against
     ``hexcpg sim``'s walk of ``cfg`` (``profile``: the servo profile both use)."""
     from ..locomotion.controller import Controller
-    from ..sim.mjcf import parse_terrain
+    from ..sim.model import parse_terrain
     from ..sim.profile import sag_compensation
     from ..sim.run import SimConfig, WalkRef, simulate_walk
     from ..sim.twin import read_truth_log, truth_summary, write_truth_log

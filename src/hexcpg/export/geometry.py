@@ -22,10 +22,10 @@ from ..legs import LEG_NAMES
 from ..robot import Robot
 from ..servos import ServoModel, servo_model
 
-# The same sizes as the simulation's model (hexcpg.sim.mjcf), so both exports look alike.
+# The same sizes as the simulation's model (hexcpg.sim.model), so both exports look alike.
 LINK_RADIUS_M = 0.012
 FOOT_RADIUS_M = 0.010
-FOOT_MASS_KG = 0.005  # a rubber foot cap (as hexcpg.sim.mjcf)
+FOOT_MASS_KG = 0.005  # a rubber foot cap (as hexcpg.sim.model)
 BODY_HALF_HEIGHT_M = 0.02
 BODY_NAME = "body"
 

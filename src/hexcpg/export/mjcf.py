@@ -29,7 +29,7 @@ from .geometry import BODY_NAME, FOOT_MASS_KG, FOOT_RADIUS_M, LINK_RADIUS_M, bod
 
 ROBOT_FILE = "robot.xml"
 SCENE_FILE = "scene.xml"
-TIMESTEP_S = 0.005  # as hexcpg.sim.mjcf: two physics steps per 100 Hz tick
+TIMESTEP_S = 0.005  # as hexcpg.sim.model: two physics steps per 100 Hz tick
 SERVO_RAMP_RAD = sim_servo.SERVO_RAMP_RAD  # each servo's gain is its stall torque over it
 FOOT_FRICTION = 1.0
 

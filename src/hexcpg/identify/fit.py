@@ -36,7 +36,7 @@ from ..errors import ParameterError
 from ..inputs import parse_toml, read_text
 from ..robot import Robot, parse_robot
 from ..servos import servo_model
-from ..sim.mjcf import build_model, parse_terrain
+from ..sim.model import build_model, parse_terrain
 from ..sim.profile import PROFILE_KEYS, ServoParams, ServoProfile, default_profile
 from .loads import delayed, gain_and_delay, shows_torque_limit
 from .replay import Replayed, Replayer, ReplayInput

@@ -21,8 +21,8 @@ from ..io.telemetry import TelemetryLog
 from ..legs import N_LEGS
 from ..robot import Robot
 from ..sim.backend import MujocoBackend
-from ..sim.mjcf import TIMESTEP_S as PHYSICS_STEP_S
-from ..sim.mjcf import build_model, parse_terrain
+from ..sim.model import TIMESTEP_S as PHYSICS_STEP_S
+from ..sim.model import build_model, parse_terrain
 from ..sim.profile import ServoProfile
 
 MIN_LOG_S = 3.0  # a 2 s cycle and a half: every joint moves both ways under load at least once

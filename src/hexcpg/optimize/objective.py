@@ -28,9 +28,9 @@ import numpy as np
 from ..errors import HexcpgError, ParameterError, UnknownNameError
 from ..locomotion.config import MAX_RECORDED_TICKS, WalkConfig
 from ..robot import Robot
-from ..robots import resolve_robot
+from ..shipped_robots import resolve_robot
 from ..sim.batch import simulate_batch
-from ..sim.mjcf import parse_terrain
+from ..sim.model import parse_terrain
 from ..sim.profile import ServoProfile, sample_profile
 from ..sim.run import ActuatorWork, SimConfig, SimResult, stall_torque_nm
 from .options import DEFAULT_CLAMP_SHARE_MAX, DEFAULT_TORQUE_MARGIN, MIN_MEASURED_S, OBJECTIVES

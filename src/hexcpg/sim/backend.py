@@ -25,7 +25,7 @@ from ..locomotion.controller import Observation
 from ..robot import Robot
 from ..servos import servo_model
 from . import sensors
-from .mjcf import BASE_BODY, Terrain
+from .model import BASE_BODY, Terrain
 from .profile import ServoProfile, servo_shaper
 
 SETTLE_S = 0.5  # standing still after the drop onto the ground, before the walk
@@ -194,7 +194,7 @@ class MujocoBackend:
 
     Parameters
     ----------
-    model : the compiled scene (:func:`hexcpg.sim.mjcf.build_model`).
+    model : the compiled scene (:func:`hexcpg.sim.model.build_model`).
     robot : its description.  control_dt : s, a whole multiple of the model's timestep.
     terrain : the scene's terrain (for :meth:`start`; default flat).
     rng : the IMU's noise and bias (default: seed 0).  imu : the IMU model (default mySen-M).
@@ -276,7 +276,7 @@ class MujocoBackend:
     # -- the backend interface ------------------------------------------------------------
     def start(self, q_stand: np.ndarray) -> None:
         """Drop the robot at ``q_stand`` onto the terrain and let it settle for :data:`SETTLE_S`."""
-        from .mjcf import parse_terrain
+        from .model import parse_terrain
 
         self.reset(self.terrain or parse_terrain("flat"), q_stand)
         self._stand = np.array(q_stand, dtype=float)

@@ -11,7 +11,7 @@ import numpy as np
 from ..io.loop import Fanout, Observer
 from ..io.ros2_topics import BasePose
 from .backend import MujocoBackend
-from .mjcf import BASE_BODY
+from .model import BASE_BODY
 
 
 def base_pose(backend: MujocoBackend) -> BasePose:

@@ -44,7 +44,7 @@ from ..locomotion.feedback import HEADING_MAX_RATE_RAD_S
 from ..locomotion.tick_kernel import TickBuffers, TickConstants, stroke_ends_kernel, tick_kernel
 from ..robot import Robot, load_robot
 from .backend import MujocoBackend, command_kernel, sense_kernel, truth_kernel
-from .mjcf import Terrain, build_model, parse_terrain, standing_height_m
+from .model import Terrain, build_model, parse_terrain, standing_height_m
 from .run import (
     FALL_HEIGHT_FRACTION,
     FALL_TILT_DEG,

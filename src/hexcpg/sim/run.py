@@ -30,7 +30,7 @@ from ..robot import DEFAULT_SERVO_MODEL, Robot, load_robot
 from ..servos import servo_model
 from ..stability import stability_trace
 from .backend import MujocoBackend
-from .mjcf import Terrain, build_model, parse_terrain, standing_height_m
+from .model import Terrain, build_model, parse_terrain, standing_height_m
 from .profile import ServoProfile, sag_compensation
 from .servo import SERVO_RAMP_RAD
 from .video import every_n_ticks
@@ -429,7 +429,7 @@ def measure(
     q = log.q_cmd[w]
     load = np.abs(log.load[w])
     stall = np.asarray(ref.stall_torque_nm, dtype=float)
-    # each actuator's gain scales with its stall torque (hexcpg.sim.mjcf._actuator_xml)
+    # each actuator's gain scales with its stall torque (hexcpg.sim.model._actuator_xml)
     demand = stall / SERVO_RAMP_RAD * np.abs(q - log.q_meas[w])
     return {
         "duration_s": n * dt,
@@ -508,7 +508,7 @@ def replay_walk(
 ) -> None:
     """A walk's recorded ``frames`` (recorded every round(rate / fps) ticks) rendered to ``video``
     (.mp4 or .gif, ``size`` pixels) and/or replayed in MuJoCo's interactive ``viewer``."""
-    from .mjcf import build_model, parse_terrain
+    from .model import build_model, parse_terrain
     from .video import every_n_ticks, render_video, view_frames
 
     model = build_model(robot, parse_terrain(terrain), seed)

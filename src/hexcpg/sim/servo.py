@@ -3,7 +3,7 @@ model's figures (the catalogue, :mod:`hexcpg.servos`).
 
 A position actuator ``tau = kp (q_cmd - q)``, clipped to the model's stall torque, acts on a
 joint whose viscous damping is chosen so that the stall torque balances it at the no-load
-speed: ``damping = stall / no_load`` (:mod:`hexcpg.sim.mjcf`). So an unloaded AX-12A tops out
+speed: ``damping = stall / no_load`` (:mod:`hexcpg.sim.model`). So an unloaded AX-12A tops out
 at 59 rpm and a loaded one is slower, as a DC motor's torque-speed line says. Commands and
 position readings are whole ticks of the model (:class:`hexcpg.sim.backend.MujocoBackend`).
 """

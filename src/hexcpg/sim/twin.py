@@ -34,7 +34,7 @@ from ..robot import Robot
 from ..servos import FeedbackUnits, ModelServoMap, servo_model
 from . import sensors
 from .backend import MujocoBackend
-from .mjcf import TIMESTEP_S, Terrain, build_model, parse_terrain
+from .model import TIMESTEP_S, Terrain, build_model, parse_terrain
 from .profile import ServoProfile
 from .run import SimLog, WalkRef, fall_time, measure
 
