@@ -345,3 +345,15 @@ def test_bring_up_reads_the_legs_in_swing_only_where_that_runs_faster(baud, late
     assert chosen.touch == min(each, key=lambda t: (each[t], t != "all"))
     assert chosen.read_interval_s(period) <= interval
     assert math.isfinite(max(each.values())) == (latency_ms != 1.6)  # each case's other plan
+
+
+def test_both_protocols_plans_are_the_one_plan_the_backend_asks_for():
+    # hardware.plan.BusPlan: what DynamixelBackend uses of a tick's plan, declared once (mypy holds
+    # the types; this, that neither plan lacks a member)
+    from hexcpg.hardware.plan import BusModel, BusPlan, TrafficPlan
+    from hexcpg.hardware.plan2 import SyncReadPlan
+
+    for plan in (TrafficPlan(BusModel(1_000_000.0)), SyncReadPlan(BusModel(1_000_000.0))):
+        assert isinstance(plan, BusPlan), type(plan).__name__
+        fitted = plan.fit(0.01)
+        assert isinstance(fitted, BusPlan) and fitted.tick_s <= 0.01 and fitted.bytes_per_tick > 0

@@ -41,7 +41,7 @@ from ..locomotion.controller import Observation
 from ..locomotion.tick_kernel import feet_kernel
 from ..servos import servo_catalogue, servo_model
 from .driver import CommError, DriverError
-from .plan import RATE_MARGIN, BusModel, TrafficPlan, UnwatchedError, legs_for, plan_for_period
+from .plan import RATE_MARGIN, BusModel, BusPlan, TrafficPlan, UnwatchedError, legs_for, plan_for_period
 from .plan2 import SyncReadPlan
 
 if TYPE_CHECKING:
@@ -256,7 +256,7 @@ class DynamixelBackend:
         self.torque_off_at_end = torque_off_at_end
         self.signals = signals if signals is not None else NoSignals()
         baud = float(getattr(bus, "baud", 1_000_000))
-        self.plan: TrafficPlan | SyncReadPlan = TrafficPlan(BusModel(baud), touch, self.positions_per_tick)
+        self.plan: BusPlan = TrafficPlan(BusModel(baud), touch, self.positions_per_tick)
         self._swinging = np.zeros(N_LEGS, bool)
         # the swing test's forward kinematics, built once (it runs every tick the plan reads swing legs)
         self._dh = np.array([[row.d_m, row.a_m, row.alpha_rad] for row in robot.dh], dtype=float)
@@ -410,16 +410,16 @@ class DynamixelBackend:
         """Fit the plan again, and say so, once the bus's measured time a tick (the median of
         the last ticks) leaves the plan's period no room: the host can be slower than the READs
         measured at bring-up. A bus too slow to read every servo in time holds the robot."""
-        timing = getattr(self.bus, "timing", None)
-        if timing is None or isinstance(self.plan, SyncReadPlan):
+        timing, plan = getattr(self.bus, "timing", None), self.plan
+        if timing is None or not isinstance(plan, TrafficPlan):  # a SYNC_READ's plan has no fit to redo
             return
         measured = timing(REFIT_TICKS)
         busy = measured.tick_median_s
         # the plan's room: 95 % of the period, or its own tick and 5 % where it is slower than asked
-        room = max(RATE_MARGIN * self.dt_s, self.plan.tick_s / RATE_MARGIN)
+        room = max(RATE_MARGIN * self.dt_s, plan.tick_s / RATE_MARGIN)
         if not (np.isfinite(busy) and busy > room):
             return
-        model = self.plan.calibrated(busy).model
+        model = plan.calibrated(busy).model
         sys.stderr.write(
             f"hexcpg: the bus took {busy * 1e3:.1f} ms a tick (median of the last {measured.ticks}), more than "
             f"the {room * 1e3:.1f} ms the plan has room for ({1 / busy:.0f} Hz at most); fitting the plan again\n"

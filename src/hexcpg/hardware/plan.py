@@ -19,7 +19,7 @@ import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, replace
-from typing import Any
+from typing import Any, Protocol, runtime_checkable
 
 from ..errors import HexcpgError, ParameterError
 from ..legs import N_LEGS
@@ -110,6 +110,48 @@ class UnwatchedError(HexcpgError):
             f"{self}, so a silent servo would not hold the robot within the "
             f"{(hold_budget_s or 0.0) * 1e3:.0f} ms hold budget: it needs a faster bus, adapter or host"
         )
+
+
+@runtime_checkable
+class BusPlan(Protocol):
+    """A control tick's traffic and its cost, as the robot's backend asks of it on either protocol:
+    :class:`TrafficPlan` (Protocol 1.0: a READ a servo, round-robin) and
+    :class:`~.plan2.SyncReadPlan` (Protocol 2.0: one SYNC_READ of every servo)."""
+
+    @property
+    def model(self) -> BusModel: ...
+
+    @property
+    def touch(self) -> str: ...
+
+    @property
+    def positions(self) -> int: ...
+
+    @property
+    def touch_reads(self) -> int: ...
+
+    @property
+    def refresh_ticks(self) -> float: ...
+
+    @property
+    def tick_s(self) -> float: ...
+
+    @property
+    def wire_s(self) -> float: ...
+
+    @property
+    def max_rate_hz(self) -> float: ...
+
+    def items(self) -> list[tuple[str, int, int, float]]: ...
+
+    @property
+    def bytes_per_tick(self) -> int: ...
+
+    def read_interval_s(self, period_s: float) -> float: ...
+
+    def fit(self, period_s: float, max_positions: int = ..., max_interval_s: float = ...) -> BusPlan: ...
+
+    def as_dict(self) -> dict: ...
 
 
 @dataclass(frozen=True)
