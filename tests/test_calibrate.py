@@ -227,3 +227,32 @@ def test_the_hands_socket_listens_before_the_emulator_announces_its_devices(tmp_
 
     serve_emulation(EmulateOptions(hands=str(sock), duration_s=5.0), announce)
     assert seen == [True]
+
+
+def test_an_interrupt_inside_a_pose_read_still_turns_every_torque_off(tmp_path, monkeypatch):
+    """A Ctrl-C that lands inside one of the page's pose reads (``Ask.pose``, every 0.1 s with
+    ``--dashboard``) leaves the SDK's port marked in use: every torque is still turned off, and
+    the interrupt, not a port error, ends the calibration (nothing written)."""
+    from hexcpg.hardware import scan
+
+    robot, _, truth, emu = _scrambled("phantomx-ax12a", 4)
+    out = tmp_path / "mine.toml"
+    ids = [int(s) for s in truth.servo_id.ravel()]
+
+    def ask(a):
+        for sid in ids:  # on, as if something had turned them on meanwhile: the stop must turn them off
+            emu.preset(sid, torque_enable=1)
+
+        def cut_short(self, *args, **kw):
+            self.port.is_using = True  # what an interrupt inside the SDK's transaction leaves
+            raise KeyboardInterrupt
+
+        monkeypatch.setattr(scan.ScanPort, "read", cut_short)
+        a.pose()
+
+    with emu:
+        with pytest.raises(KeyboardInterrupt):
+            run_calibration(robot, emu.device, out, ask, latency_ms=LATENCY_MS)
+        torque = [emu.register(sid, "torque_enable") for sid in ids]
+    assert not any(torque), torque
+    assert not out.exists()

@@ -105,8 +105,9 @@ def _answer(page, cal, q_ref, n, check=None):
     ]
     assert np.abs(np.array(shown) - want).max() <= SHOWN_TOL_DEG, (shown, want)
     if check is not None:
-        check(page, ask, q)
+        check(page, ask, want)
     page.click("#ok")
+    return want
 
 
 def test_a_calibration_in_the_page_recovers_every_zero_and_shows_the_pose_asked_and_read(browser, tmp_path):
@@ -121,7 +122,9 @@ def test_a_calibration_in_the_page_recovers_every_zero_and_shows_the_pose_asked_
     try:
         page.goto(url)
 
-        def the_3d_view_shows_both_poses(page, ask, q):
+        held = {}  # L1's joints read (deg, by the description) when it was held at the reference
+
+        def the_3d_view_shows_both_poses(page, ask, want):
             # prompt 4 (1 holds L1, 2 moves its joint 1, 3 puts it back), L1's joint 2 moved by hand:
             # the pale robot stands in the pose asked, the other in the pose read (their feet from the
             # page's own URDF model, body frame, against hexcpg's kinematics)
@@ -140,10 +143,15 @@ def test_a_calibration_in_the_page_recovers_every_zero_and_shows_the_pose_asked_
             read = np.array(page.evaluate("async () => await window.hexcpg.view3d.feetBody()"))
             assert np.abs(read - np.array(pose["legs"])[:, 0]).max() <= FEET_TOL_M
             assert page.eval_on_selector("#joints tr.asked td", "c => c.textContent") == "2"  # the asked row marked
+            # "moved": since the leg was held at the reference (the readings' own zeros are uncalibrated)
+            moved = float(page.eval_on_selector("#joints tr.asked td:nth-child(4)", "c => c.textContent"))
+            assert abs(moved - (want[1] - held["L1"][1])) <= SHOWN_TOL_DEG and abs(moved) > 10, (moved, want)
 
         prompts = 6 * (1 + 2 * robot.n_joints)
         for n in range(1, prompts + 1):
-            _answer(page, cal, q_ref, n, the_3d_view_shows_both_poses if n == 4 else None)
+            want = _answer(page, cal, q_ref, n, the_3d_view_shows_both_poses if n == 4 else None)
+            if n == 1:
+                held["L1"] = want
         page.wait_for_function("() => window.hexcpg.done !== null", timeout=PROMPT_TIMEOUT_MS)
         done = page.evaluate("window.hexcpg.done")
     finally:
@@ -165,6 +173,8 @@ def test_stop_in_the_page_writes_nothing_and_leaves_every_torque_off(browser, tm
     try:
         page.goto(url)
         page.wait_for_function("() => window.hexcpg.ask && window.hexcpg.ask.n === 1", timeout=PROMPT_TIMEOUT_MS)
+        for sid in cal.truth.servo_id.ravel():  # on, as if something had turned them on: the stop turns them off
+            cal.emu.preset(int(sid), torque_enable=1)
         page.click("#quit")
         page.wait_for_function("() => window.hexcpg.done !== null", timeout=PROMPT_TIMEOUT_MS)
         done = page.evaluate("window.hexcpg.done")

@@ -135,9 +135,10 @@ def test_an_action_of_the_wrong_size_or_a_nan_is_refused_by_name():
         env.close()
 
 
-def test_the_env_ticks_through_the_loop_so_observers_see_every_tick_and_can_end_the_episode(tmp_path):
+def test_the_env_ticks_through_the_loop_so_observers_see_every_tick_and_can_cut_the_episode_off(tmp_path):
     """The env's control ticks are the loop's (io.loop.Loop.tick): a telemetry CSV given as an
-    observer has a row a tick, flushed as it goes, and an observer's StopRun ends the episode."""
+    observer has a row a tick, flushed as it goes, and an observer's StopRun cuts the episode off
+    (truncated: an outside stop, not the robot's failure)."""
     from hexcpg.io.backend import StopRun
     from hexcpg.io.telemetry import TelemetryCSV, load_log
 
@@ -171,5 +172,5 @@ def test_the_env_ticks_through_the_loop_so_observers_see_every_tick_and_can_end_
     _, _, terminated, truncated, info = env.step(np.zeros(ACT_SIZE))
     assert not terminated and info["stopped"] is None
     _, _, terminated, truncated, info = env.step(np.zeros(ACT_SIZE))
-    assert terminated and not truncated and info["stopped"] == "the test's observer stopped it", info
+    assert truncated and not terminated and info["stopped"] == "the test's observer stopped it", info
     assert stop.seen == 16

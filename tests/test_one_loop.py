@@ -582,3 +582,31 @@ def test_the_heap_built_before_a_run_is_frozen_while_it_walks_and_given_back_aft
         assert gc.get_freeze_count() > 0
     finally:
         gc.unfreeze()
+
+
+def test_a_stop_that_raises_what_the_loop_does_not_catch_still_closes_every_observer():
+    """io.loop.run's cleanup: a backend whose stop raises (here SystemExit, which _end leaves to
+    propagate) ends the run with that exception, and every observer is still told and closed."""
+    robot = load_robot()
+    controller = Controller(WalkConfig(duration_s=0.05), robot)
+    backend = DryRunBackend(robot, controller.dt)
+
+    def stop(hold):
+        raise SystemExit(3)
+
+    backend.stop = stop
+    heard = []
+
+    class Seen:
+        def on_tick(self, k, obs, action):
+            pass
+
+        def ended(self, reason, ending, failed):
+            heard.append(("ended", ending))
+
+        def close(self):
+            heard.append(("closed", None))
+
+    with pytest.raises(SystemExit):
+        run(backend, controller, 0.05, [Seen()])
+    assert heard == [("ended", "hold"), ("closed", None)], heard

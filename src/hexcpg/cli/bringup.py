@@ -59,7 +59,7 @@ def cmd_calibrate(args: argparse.Namespace) -> None:
 
 def _announce(url: str) -> None:
     print(url, flush=True)
-    sys.stderr.write(f"hexcpg: calibration at {url} (each prompt there; Ctrl-C stops, every torque off)\n")
+    sys.stderr.write(f"hexcpg: calibration at {url} (each prompt there; Ctrl-C stops: nothing written, torque off)\n")
     sys.stderr.flush()
 
 

@@ -28,9 +28,9 @@ thesis robot's 4-joint legs, 54 for 3-joint legs (:func:`obs_size`).
 Reward: by default forward speed along the heading the walk started with, minus
 ``energy_weight`` x the actuators' positive mechanical power / (m g) (both m/s); or any
 ``reward(info) -> float`` given. The episode terminates when the robot falls (the rule of
-:class:`hexcpg.sim.run.GroundTruth`), the physics goes unstable, or an observer stops it (a
-:class:`~hexcpg.io.backend.StopRun`, whose reason is ``info["stopped"]``), and is truncated at
-``episode_s``. Each control tick is the loop's own (:class:`hexcpg.io.loop.Loop`), as a walk's:
+:class:`hexcpg.sim.run.GroundTruth`) or the physics goes unstable, and is truncated at
+``episode_s`` or when an observer stops it (a :class:`~hexcpg.io.backend.StopRun`, whose reason
+is ``info["stopped"]``). Each control tick is the loop's own (:class:`hexcpg.io.loop.Loop`), as a walk's:
 the observers given see every one.
 """
 
@@ -109,7 +109,9 @@ class HexapodEnv(gym.Env[np.ndarray, np.ndarray]):
         ``power_w``, ``mass_kg``, ``fell``, ...).
     observers : :class:`~hexcpg.io.loop.Observer` s that see every control tick, as a walk's do
         (e.g. :class:`~hexcpg.io.telemetry.TelemetryCSV`): the env steps through the loop's own
-        tick (:class:`~hexcpg.io.loop.Loop`); :meth:`close` closes them.
+        tick (:class:`~hexcpg.io.loop.Loop`). They see every episode's ticks, ``k`` from 0 in
+        each (one CSV holds them one after the other); :meth:`close` closes them, and the env is
+        not reset after that.
     """
 
     metadata: dict[str, Any] = {"render_modes": []}
@@ -287,14 +289,15 @@ class HexapodEnv(gym.Env[np.ndarray, np.ndarray]):
             "t_s": self._n * self.decision_s,
             "stopped": stopped,
         }
-        terminated = fell or unstable is not None or stopped is not None
+        terminated = fell or unstable is not None
         if self.reward_fn is not None:
             reward = float(self.reward_fn(info))
         else:
             reward = speed - self.energy_weight * power / (self._mass * self._g)
             if terminated:
                 reward += FALL_REWARD
-        truncated = not terminated and self._n >= self.max_actions
+        # an observer's stop cuts the episode off from outside (Gymnasium's truncation, no fall's penalty)
+        truncated = not terminated and (self._n >= self.max_actions or stopped is not None)
         rates = np.zeros(3)
         if obs.rpy is not None:
             rates = (np.unwrap(np.array([self._rpy_prev, obs.rpy]), axis=0)[1] - self._rpy_prev) / self.decision_s

@@ -325,6 +325,18 @@ def check_stand(bus: Any, robot: Robot, clock: Any = None) -> StandCheck:
     return StandCheck(worst, tuple(err.ravel().tolist()), worst <= STAND_TOLERANCE_DEG, clock.now() - t0)
 
 
+def _every_torque_off(line: Any, torque_off: Callable[[], None]) -> None:
+    """After a fault or an interrupt: the port freed (a read cut short leaves it in use), then every
+    torque off; a failure is said on stderr and the fault that came first goes on."""
+    import sys
+
+    try:
+        line.free()
+        torque_off()
+    except (HexcpgError, OSError) as exc:
+        sys.stderr.write(f"hexcpg: the torque could not be turned off on every servo ({exc}); it was off already\n")
+
+
 def pose_reader(robot: Robot, read: Callable[[int, ServoModel], int | None]) -> Callable[[], np.ndarray]:
     """:attr:`Ask.pose` over ``read(servo ID, model)``, one servo's present position ticks (None:
     no answer): every joint in rad by ``robot`` as it stands, NaN where a servo did not answer."""
@@ -452,7 +464,7 @@ def run_calibration(
         try:
             cal = calibrate(robot, read_ticks, owner, torque_off, limits())
         except BaseException:
-            torque_off()
+            _every_torque_off(line, torque_off)  # a Ctrl-C inside a read (the page's pose) too
             raise
     new = write_description(out, robot, cal)
     if not stand:

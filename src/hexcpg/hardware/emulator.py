@@ -844,8 +844,11 @@ class AX12Emulator:
         waiting = array.array("i", [0])
         now = time.monotonic()
         end, quiet_since = now + SETTLE_WAIT_S, now
-        while now < end:
-            fcntl.ioctl(fds[0], termios.FIONREAD, waiting)
+        while now < end and thread.is_alive() and not self._stopping.is_set():
+            try:
+                fcntl.ioctl(fds[0], termios.FIONREAD, waiting)
+            except OSError:  # the pty closed meanwhile (a stop): nothing more will be taken
+                return
             if waiting[0] or self._taking:
                 quiet_since = now
             elif now - quiet_since >= SETTLE_QUIET_S:  # the kernel hands a pty's bytes over a little later
@@ -1248,6 +1251,8 @@ class AX12Emulator:
                     self._send(master, item[1])
         except BaseException as exc:  # handed to stop(), which re-raises it
             self._error = exc
+        finally:
+            self._taking = False  # a thread that died takes nothing more: idle() need not wait for it
 
     def _catch_up(self, wall_s: float | None = None) -> None:
         """In realtime mode, count the wall time since the bus clock last moved as idle, up to

@@ -357,6 +357,13 @@ class ScanPort:
         data, result, _ = self._await(protocol, sid, MODEL_STATUS_PARAMS, result)
         return data, result
 
+    def free(self) -> None:
+        """A transaction cut short (an interrupt inside the SDK's read) leaves the port marked in
+        use, so that every later packet is refused (SDK result -1000): free it and drop what it
+        half read."""
+        self.port.is_using = False
+        self.port.clearPort()
+
     def write(self, protocol: float, sid: int, model: ServoModel, name: str, value: int) -> None:
         """Write register ``name``, no status awaited (after a new ID or rate the servo answers
         from its new settings): the caller verifies it."""

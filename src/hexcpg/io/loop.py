@@ -408,6 +408,7 @@ def run(
     controller.defer_builds = bool(backend.realtime)  # a paced loop builds no walker in a tick
     reason, failed, hold, rejected, stop_signal = "completed", None, False, 0, None
     phase, stop_failed, stopped_at, wall = "start", None, 0.0, 0.0
+    ending = "hold"  # what the observers hear if the stop itself raises what _end does not catch
     try:
         loop.start(duration_s)
         phase = "walk"

@@ -68,6 +68,7 @@ class CalibrationDesk:
         self._n = 0
         self._answer: str | None = None
         self._last: list[str] = []  # the prompt and the latest pose, for a page that opens now
+        self._reference = np.full(self.q_ref.shape, np.nan)  # each leg as read when it was held at the reference
         self.answered = 0
 
     def __call__(self, a: Ask) -> str:
@@ -78,25 +79,31 @@ class CalibrationDesk:
             self._last = [json.dumps(ask)]
         self.clients.publish(self._last[0])
         while True:
-            frame = self.frame(n, a, a.pose() if a.pose is not None else np.full(self.q_ref.shape, np.nan))
+            q = a.pose() if a.pose is not None else np.full(self.q_ref.shape, np.nan)
+            frame = self.frame(n, a, q)
             with self._lock:
                 self._last = [self._last[0], frame]
             self.clients.publish_frame(frame)
             with self._lock:
                 if self._lock.wait_for(lambda: self._answer is not None, timeout=POSE_S):
                     self.answered += 1
+                    if a.joint is None and self._answer == "ok":  # held at the reference: what the moves start from
+                        self._reference[a.leg] = q[a.leg]
                     return str(self._answer)
 
     def frame(self, n: int, a: Ask, q: np.ndarray) -> str:
         """The ``pose`` message of prompt ``n``: the joints read ``q``, the pose asked (every leg
-        at the reference pose, the asked leg at its target) and the feet read (where a servo did
-        not answer, its joint is drawn as asked)."""
+        at the reference pose, the asked leg at its target), the feet read (where a servo did
+        not answer, its joint is drawn as asked) and ``moved``, each joint of the asked leg since
+        it was read at the reference (null before): the readings are by the description as it
+        stands, whose zeros the calibration measures, so only their changes mean anything yet."""
         ghost = self.q_ref.copy()
         if a.target:
             ghost[a.leg] = a.target
         feet = foot_positions(self.robot, np.where(np.isfinite(q), q, ghost))
         legs = [[[round(float(v), 5) for v in foot]] for foot in feet]
-        return json.dumps({"type": "pose", "n": n, "q": _rows(q), "ghost": _rows(ghost), "legs": legs})
+        moved = _rows((q[a.leg] - self._reference[a.leg])[None, :])[0]
+        return json.dumps({"type": "pose", "n": n, "q": _rows(q), "ghost": _rows(ghost), "legs": legs, "moved": moved})
 
     def answer(self, obj: dict[str, Any]) -> None:
         """A page's answer (MessageError for one that is not ``{"answer": "ok" | "quit", "n": N}``
@@ -105,7 +112,9 @@ class CalibrationDesk:
         if set(obj) != {"answer", "n"} or text not in ANSWERS or isinstance(n, bool) or not isinstance(n, int):
             raise MessageError('answer: send {"answer": "ok" or "quit", "n": the prompt\'s n}')
         with self._lock:
-            if n != self._n or self._answer is not None:
+            if self._answer is not None and n == self._n:
+                raise MessageError(f"answer: prompt {n} is answered already")
+            if n != self._n:
                 raise MessageError(f"answer: prompt {n} is not the one asked now ({self._n})")
             self._answer = str(text)
             self._lock.notify_all()

@@ -41,9 +41,8 @@
       const row = table.insertRow();
       row.id = `joint-${k + 1}`;
       if (state.ask.joint === k) row.className = "asked";
-      const read = deg(m.q[leg][k]), want = deg(asked);
-      const off = read === null ? null : read - want;
-      for (const text of [`${k + 1}`, fmt(want), fmt(read), fmt(off)]) row.insertCell().textContent = text;
+      const moved = m.moved ? deg(m.moved[k]) : null;
+      for (const text of [`${k + 1}`, fmt(deg(asked)), fmt(deg(m.q[leg][k])), fmt(moved)]) row.insertCell().textContent = text;
     });
     const frame = { t: m.n, q: m.q, ghost: m.ghost, legs: m.legs, contact: [0, 0, 0, 0, 0, 0], rpy: null, support: [] };
     state.last = frame;
