@@ -154,7 +154,6 @@ def test_cli_refuses_an_answers_file_that_does_not_match(tmp_path, capsys):
 
 FOOT_STAND_MAX_MM = 2.0  # issue 25: the calibrated robot stands on the twin with every foot within 2 mm
 LYING_MIN_MM = 20.0  # before the stand check the robot lies limp: its feet that far from the stand at least
-SAG_MAX_MM = 6.0  # the twin's servos sag under the body's weight: a robot described perfectly stands 2.9-4.6 mm off
 
 
 def _stand_on_twin(truth, description=None, tmp_path=None):
@@ -197,11 +196,12 @@ def _stand_on_twin(truth, description=None, tmp_path=None):
     return check, lying, standing, stand
 
 
-def test_the_calibrated_robot_stands_on_the_twin_as_a_perfectly_described_one(tmp_path):
-    """Calibrated on the MuJoCo twin itself, the scrambled robot stands where the same robot,
-    described perfectly, stands by the same procedure: every foot within 2 mm of it. Against
-    the description's stand itself both are 2.9-4.6 mm off, the twin's servos sagging under the
-    body's weight (joint 2 by 1.2-1.7 deg), which no calibration removes."""
+def test_the_calibrated_robot_stands_on_the_twin_where_its_description_puts_it(tmp_path):
+    """Calibrated on the MuJoCo twin itself, the scrambled robot, raised from lying by calibrate's
+    stand check, stands with every foot within 2 mm of the description's stand (issue 25), and
+    within 2 mm of where the same robot described perfectly stands by the same procedure. Without
+    the check's trim the twin's servos sagged under the body's weight (joint 2 by 1.2-1.7 deg):
+    both stood 2.8-4.6 mm off."""
     robot = resolve_robot("thesis-hexapod")
     truth = scramble(robot, 4).truth_robot(robot)
     check, lying, standing, stand = _stand_on_twin(truth, tmp_path=tmp_path)
@@ -210,7 +210,9 @@ def test_the_calibrated_robot_stands_on_the_twin_as_a_perfectly_described_one(tm
     assert mm(lying, stand).min() >= LYING_MIN_MM, mm(lying, stand).round(1)
     assert check.passed, check
     assert mm(standing, ideal).max() <= FOOT_STAND_MAX_MM, (mm(standing, ideal).round(2), mm(standing, stand).round(2))
-    assert mm(standing, stand).max() <= SAG_MAX_MM, mm(standing, stand).round(2)
+    assert mm(standing, stand).max() <= FOOT_STAND_MAX_MM, mm(standing, stand).round(2)
+    assert mm(ideal, stand).max() <= FOOT_STAND_MAX_MM, mm(ideal, stand).round(2)
+    assert 0.5 < check.trim_deg < 5.0, check  # the sag was there, and the trim took it
 
 
 def test_the_hands_socket_listens_before_the_emulator_announces_its_devices(tmp_path):

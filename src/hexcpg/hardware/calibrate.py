@@ -44,6 +44,12 @@ STAND_SPEED_RAD_S = 1.0  # the stand check's goal speed: about 57 deg/s, slow en
 STAND_TOLERANCE_DEG = 2.0  # the stand check: every joint read within this of the stand pose
 STAND_TIMEOUT_S = 5.0  # s: at 1 rad/s any joint crosses its range within ~5 s
 STAND_POLL_S = 0.05
+STAND_TRIMS = 8  # reads and re-commands of the stand once reached (check_stand)
+STAND_SETTLE_S = 0.3  # s a trimmed goal is held before the joints are read again
+STAND_TRIM_GAIN = (
+    0.5  # half of what a joint lacks a trim: whole, the quantised reads and the gears' friction made it ring
+)
+STAND_TRIM_MAX_DEG = 5.0  # a trim never takes a goal further than this from the stand pose
 READ_TRIES = 3  # each read asked up to 3 times before its servo is called silent
 
 
@@ -296,15 +302,27 @@ def write_description(path: str | Path, robot: Robot, cal: Calibration) -> Robot
 
 @dataclass(frozen=True)
 class StandCheck:
+    """The stand check: every joint's error from the stand pose (deg, as read at the end), whether
+    it passed, how long it took, and the largest trim the servos' sag took (deg)."""
+
     max_error_deg: float
     errors_deg: tuple[float, ...]
     passed: bool
     took_s: float
+    trim_deg: float = 0.0
 
 
 def check_stand(bus: Any, robot: Robot, clock: Any = None) -> StandCheck:
     """Stand at :data:`STAND_SPEED_RAD_S` and compare the joints read with the stand pose;
-    ``clock`` (``now``, ``sleep_until``; default the wall clock) paces the reads."""
+    ``clock`` (``now``, ``sleep_until``; default the wall clock) paces the reads.
+
+    Once every joint is within :data:`STAND_TOLERANCE_DEG`, the stand is trimmed
+    :data:`STAND_TRIMS` times: each goal moves by what its joint still lacks, read after
+    :data:`STAND_SETTLE_S`, at most :data:`STAND_TRIM_MAX_DEG` from the stand pose in all and
+    within the joint's limits. A servo holds a load a little short of its goal (its compliance:
+    1.2-1.7 deg at the femur under the body on the twin, feet 2.8-4.6 mm from the description's
+    stand); trimmed, the joints read the stand pose to a tick or two, so the feet stand where
+    the description puts them as far as the calibration is right."""
     from ..io.clock import WallClock
 
     clock = clock if clock is not None else WallClock()
@@ -313,16 +331,30 @@ def check_stand(bus: Any, robot: Robot, clock: Any = None) -> StandCheck:
     bus.write_goals(q)
     bus.torque(True)
     t0 = clock.now()
-    err = np.full(q.shape, np.inf)
-    while clock.now() - t0 < STAND_TIMEOUT_S:
+
+    def error() -> np.ndarray:
         got = bus.read_positions()
         read = np.array([[got[(i, j)] for j in range(robot.n_joints)] for i in range(len(LEG_NAMES))])
-        err = np.degrees(np.abs(read - q))
-        if err.max() <= STAND_TOLERANCE_DEG:
+        return read - q  # rad; NaN where a joint did not answer
+
+    err = np.full(q.shape, np.inf)
+    while clock.now() - t0 < STAND_TIMEOUT_S:
+        err = error()
+        if np.degrees(np.abs(err)).max() <= STAND_TOLERANCE_DEG:
             break
         clock.sleep_until(clock.now() + STAND_POLL_S)
-    worst = float(err.max())
-    return StandCheck(worst, tuple(err.ravel().tolist()), worst <= STAND_TOLERANCE_DEG, clock.now() - t0)
+    goal, trim_max = q.copy(), math.radians(STAND_TRIM_MAX_DEG)
+    if np.degrees(np.abs(err)).max() <= STAND_TOLERANCE_DEG:
+        for _ in range(STAND_TRIMS):
+            lack = np.where(np.isfinite(err), err, 0.0)  # a joint that did not answer keeps its goal
+            goal = np.clip(np.clip(goal - STAND_TRIM_GAIN * lack, q - trim_max, q + trim_max), robot.lower, robot.upper)
+            bus.write_goals(goal)
+            clock.sleep_until(clock.now() + STAND_SETTLE_S)
+            err = error()
+    worst = float(np.degrees(np.abs(err)).max())
+    errors = tuple(np.degrees(np.abs(err)).ravel().tolist())
+    trim = float(np.degrees(np.abs(goal - q)).max())
+    return StandCheck(worst, errors, worst <= STAND_TOLERANCE_DEG, clock.now() - t0, trim)
 
 
 def _every_torque_off(line: Any, torque_off: Callable[[], None]) -> None:
@@ -380,7 +412,8 @@ class CalibrationRun:
             verdict = "stands" if self.stand.passed else "does NOT stand"
             lines.append(
                 f"{verdict}: every joint within {self.stand.max_error_deg:.2f} deg of the stand pose "
-                f"(limit {STAND_TOLERANCE_DEG:g} deg) after {self.stand.took_s:.1f} s at {STAND_SPEED_RAD_S:g} rad/s"
+                f"(limit {STAND_TOLERANCE_DEG:g} deg) after {self.stand.took_s:.1f} s at {STAND_SPEED_RAD_S:g} rad/s; "
+                f"its sag trimmed by at most {self.stand.trim_deg:.2f} deg"
             )
         return "\n".join(lines)
 
