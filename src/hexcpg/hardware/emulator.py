@@ -566,6 +566,8 @@ class AX12Emulator:
             print(emu.stats().bus_time_s)
     """
 
+    _taking = False  # the thread has bytes it read and has not handled yet (idle() waits: _settle)
+
     def __init__(
         self,
         ids: Sequence[int] | None = None,
@@ -645,7 +647,6 @@ class AX12Emulator:
         self._device: str | None = None
         self._parser = self._new_parser()
         self._late: list[tuple[float, bytes]] = []
-        self._taking = False  # the thread has bytes it read and has not handled yet
         self._goal_log: list[tuple[float, int, int]] | None = [] if record_goals else None
 
     def _control_tables(self, models: Mapping[int, ServoModel]) -> dict[str, ControlTable]:
