@@ -317,9 +317,9 @@ def check_stand(bus: Any, robot: Robot, clock: Any = None) -> StandCheck:
     ``clock`` (``now``, ``sleep_until``; default the wall clock) paces the reads.
 
     Once every joint is within :data:`STAND_TOLERANCE_DEG`, the stand is trimmed
-    :data:`STAND_TRIMS` times: each goal moves by what its joint still lacks, read after
-    :data:`STAND_SETTLE_S`, at most :data:`STAND_TRIM_MAX_DEG` from the stand pose in all and
-    within the joint's limits. A servo holds a load a little short of its goal (its compliance:
+    :data:`STAND_TRIMS` times: each goal moves by :data:`STAND_TRIM_GAIN` of what its joint
+    still lacks, read after :data:`STAND_SETTLE_S`, at most :data:`STAND_TRIM_MAX_DEG` from the
+    stand pose in all and within the joint's limits. A servo holds a load a little short of its goal (its compliance:
     1.2-1.7 deg at the femur under the body on the twin, feet 2.8-4.6 mm from the description's
     stand); trimmed, the joints read the stand pose to a tick or two, so the feet stand where
     the description puts them as far as the calibration is right."""
