@@ -3,6 +3,8 @@ walking speed from it (issue 28: compare reports speed; a log has no body veloci
 
 import json
 import math
+import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -57,15 +59,9 @@ def test_a_robot_whose_servos_lag_walks_its_speed_too(tmp_path):
     plan says, and the plan's own stance put this wave 29 % slow."""
     from hexcpg.sim.profile import parse_profile
 
-    lagging = {  # benchmarks/bench_identify.py's hidden twin
-        "ramp_rad": 0.24,
-        "damping_nm_s_per_rad": 0.40,
-        "friction_nm": 0.035,
-        "armature_kg_m2": 8e-3,
-        "backlash_rad": 0.012,
-        "delay_s": 0.03,
-        "torque_scale": 0.9,
-    }
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
+    from bench_identify import HIDDEN as lagging  # the benchmark's hidden twin
+
     path = tmp_path / "lagging.csv"
     cfg = SimConfig.of(gait="wave", heading_rad=0.5, duration_s=8.0)
     prof = parse_profile({"models": {"AX-12A": lagging}}, "lagging")

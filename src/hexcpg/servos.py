@@ -169,7 +169,8 @@ PERCENT = 100.0
 GOAL_SPEED_REGISTERS = ("moving_speed", "profile_velocity")
 # The register a servo reports its speed in: Protocol 1.0's present speed, the X-series' velocity.
 PRESENT_SPEED_REGISTERS = ("present_speed", "present_velocity")
-# e-manual, Protocol 1.0 present speed and load: a 10-bit magnitude, bit 10 set for CW (negative).
+# e-manual, the Protocol 1.0 models' (AX, MX) present speed and load: a 10-bit magnitude, bit 10
+# set for CW (negative); hexcpg.hardware.protocol1 decodes them with these.
 P1_MAGNITUDE_MAX = 0x3FF
 P1_DIRECTION_BIT = 0x400
 
@@ -279,7 +280,6 @@ class FeedbackUnits:
     model: str
     protocol: float
     goal_rad_s_per_count: float  # the goal-speed register; 0 counts: as fast as it can
-    goal_max_count: int
     speed_rad_s_per_count: float
     speed_max_count: int
     load_nm_per_count: float
@@ -303,7 +303,6 @@ class FeedbackUnits:
             model=model.name,
             protocol=model.protocol,
             goal_rad_s_per_count=_rpm(goal.scale),
-            goal_max_count=P1_MAGNITUDE_MAX if p1 else goal.hi,
             speed_rad_s_per_count=_rpm(speed.scale),
             speed_max_count=P1_MAGNITUDE_MAX if p1 else signed_max,
             load_nm_per_count=per_nm,

@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import math
 import re
+import sys
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
@@ -36,7 +37,7 @@ from ..errors import ConfigError, HexcpgError
 from ..kinematics.body import foot_jacobians, foot_positions
 from ..legs import LEG_NAMES
 from ..robot import Robot
-from ..servos import ModelServoMap, ServoModel
+from ..servos import ModelServoMap, ServoModel, robot_protocol, servo_model
 
 HAND_MOVE_DEG = 15.0  # asked of the owner: enough to read a sign well past the servo's dead band
 MIN_MOVE_DEG = 3.0  # a joint moved less than this by hand has not been moved (a sign would be noise)
@@ -46,9 +47,8 @@ STAND_TIMEOUT_S = 5.0  # s: at 1 rad/s any joint crosses its range within ~5 s
 STAND_POLL_S = 0.05
 STAND_TRIMS = 8  # reads and re-commands of the stand once reached (check_stand)
 STAND_SETTLE_S = 0.3  # s a trimmed goal is held before the joints are read again
-STAND_TRIM_GAIN = (
-    0.5  # half of what a joint lacks a trim: whole, the quantised reads and the gears' friction made it ring
-)
+# half of what a joint lacks, a trim: all of it, the quantised reads and the gears' friction made it ring
+STAND_TRIM_GAIN = 0.5
 STAND_TRIM_MAX_DEG = 5.0  # a trim never takes a goal further than this from the stand pose
 READ_TRIES = 3  # each read asked up to 3 times before its servo is called silent
 
@@ -319,10 +319,10 @@ def check_stand(bus: Any, robot: Robot, clock: Any = None) -> StandCheck:
     Once every joint is within :data:`STAND_TOLERANCE_DEG`, the stand is trimmed
     :data:`STAND_TRIMS` times: each goal moves by :data:`STAND_TRIM_GAIN` of what its joint
     still lacks, read after :data:`STAND_SETTLE_S`, at most :data:`STAND_TRIM_MAX_DEG` from the
-    stand pose in all and within the joint's limits. A servo holds a load a little short of its goal (its compliance:
-    1.2-1.7 deg at the femur under the body on the twin, feet 2.8-4.6 mm from the description's
-    stand); trimmed, the joints read the stand pose to a tick or two, so the feet stand where
-    the description puts them as far as the calibration is right."""
+    stand pose in all and within the joint's limits. A servo holds a load a little short of its
+    goal (its compliance: 1.2-1.7 deg at the femur under the body on the twin, feet 2.8-4.6 mm
+    from the description's stand); trimmed, the joints read the stand pose to a tick or two, so
+    the feet stand where the description puts them as far as the calibration is right."""
     from ..io.clock import WallClock
 
     clock = clock if clock is not None else WallClock()
@@ -337,31 +337,28 @@ def check_stand(bus: Any, robot: Robot, clock: Any = None) -> StandCheck:
         read = np.array([[got[(i, j)] for j in range(robot.n_joints)] for i in range(len(LEG_NAMES))])
         return read - q  # rad; NaN where a joint did not answer
 
-    err = np.full(q.shape, np.inf)
-    while clock.now() - t0 < STAND_TIMEOUT_S:
+    err, reached = np.full(q.shape, np.inf), False
+    while not reached and clock.now() - t0 < STAND_TIMEOUT_S:
         err = error()
-        if np.degrees(np.abs(err)).max() <= STAND_TOLERANCE_DEG:
-            break
-        clock.sleep_until(clock.now() + STAND_POLL_S)
+        reached = bool(np.degrees(np.abs(err)).max() <= STAND_TOLERANCE_DEG)
+        if not reached:
+            clock.sleep_until(clock.now() + STAND_POLL_S)
     goal, trim_max = q.copy(), math.radians(STAND_TRIM_MAX_DEG)
-    if np.degrees(np.abs(err)).max() <= STAND_TOLERANCE_DEG:
+    if reached:
         for _ in range(STAND_TRIMS):
             lack = np.where(np.isfinite(err), err, 0.0)  # a joint that did not answer keeps its goal
             goal = np.clip(np.clip(goal - STAND_TRIM_GAIN * lack, q - trim_max, q + trim_max), robot.lower, robot.upper)
             bus.write_goals(goal)
             clock.sleep_until(clock.now() + STAND_SETTLE_S)
             err = error()
-    worst = float(np.degrees(np.abs(err)).max())
-    errors = tuple(np.degrees(np.abs(err)).ravel().tolist())
-    trim = float(np.degrees(np.abs(goal - q)).max())
-    return StandCheck(worst, errors, worst <= STAND_TOLERANCE_DEG, clock.now() - t0, trim)
+    errors = np.degrees(np.abs(err))
+    worst, trim = float(errors.max()), float(np.degrees(np.abs(goal - q)).max())
+    return StandCheck(worst, tuple(errors.ravel().tolist()), worst <= STAND_TOLERANCE_DEG, clock.now() - t0, trim)
 
 
 def _every_torque_off(line: Any, torque_off: Callable[[], None]) -> None:
     """After a fault or an interrupt: the port freed (a read cut short leaves it in use), then every
     torque off; a failure is said on stderr and the fault that came first goes on."""
-    import sys
-
     try:
         line.free()
         torque_off()
@@ -373,23 +370,17 @@ def pose_reader(robot: Robot, read: Callable[[int, ServoModel], int | None]) -> 
     """:attr:`Ask.pose` over ``read(servo ID, model)``, one servo's present position ticks (None:
     no answer): every joint in rad by ``robot`` as it stands, NaN where a servo did not answer."""
     units = ModelServoMap.of(robot)
-    models = units.max_tick.tolist()
+    models, top = [servo_model(m) for m in robot.servo_models], units.max_tick.tolist()
 
     def pose() -> np.ndarray:
         q = np.full(robot.servo_id.shape, np.nan)
         for (i, j), sid in np.ndenumerate(robot.servo_id):
-            value = read(int(sid), _model(robot, j))
-            if value is not None and 0 <= value <= models[j]:
-                q[i, j] = units.tick_to_rad(i, j, value)
+            value = read(int(sid), models[j])
+            if value is not None and 0 <= value <= top[j]:
+                q[i, j] = units.tick_to_rad(i, j, value, checked=False)
         return q
 
     return pose
-
-
-def _model(robot: Robot, joint: int) -> ServoModel:
-    from ..servos import servo_model
-
-    return servo_model(robot.servo_models[joint])
 
 
 def prompts_for(robot: Robot) -> int:
@@ -434,7 +425,6 @@ def run_calibration(
     nothing written). Every torque is off after any fault or interrupt. ``clock``: the stand
     check's (default the wall clock; a test's emulator passes its bus clock). ``expected_prompts``:
     the answers there are (a file), refused unless one a prompt, before anything is sent."""
-    from ..servos import robot_protocol, servo_model
     from .driver2 import bus_for
     from .scan import ScanPort, plan_scan
 

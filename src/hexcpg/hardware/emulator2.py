@@ -38,7 +38,7 @@ from typing import Any
 import numpy as np
 
 from ..errors import ParameterError, UnknownNameError
-from ..servos import ServoModel, ServoRegister, robot_protocol, servo_model
+from ..servos import PRESENT_SPEED_REGISTERS, ServoModel, ServoRegister, robot_protocol, servo_model
 from . import protocol2 as p2
 from .emulator import (
     PRESENT_TEMPERATURE_RAW,
@@ -61,7 +61,6 @@ X_BAUD_TOLERANCE = 0.03  # as the AX-12A's: a 3 % bit-rate error is heard
 BUS_WATCHDOG_UNIT_S = 0.020  # e-manual, X-series Bus Watchdog (98): 20 ms a unit (issue 23)
 # The speed registers a goal is moved at, first found wins (X-series, then Protocol 1.0 names).
 SPEED_REGISTERS = ("profile_velocity", "moving_speed")
-FEEDBACK_VELOCITY = ("present_velocity", "present_speed")
 FEEDBACK_LOAD = ("present_load", "present_current")
 E = p2.ERROR_CODE
 
@@ -237,7 +236,7 @@ class XEmulator(AX12Emulator):
             self._sync_plant()
             self._refresh(s)
             r = s.regs[name]
-            signed = name in FEEDBACK_VELOCITY + FEEDBACK_LOAD
+            signed = name in PRESENT_SPEED_REGISTERS + FEEDBACK_LOAD
             return int.from_bytes(s.table[r.address : r.address + r.size], "little", signed=signed)
 
     # -- the servo model --
@@ -297,7 +296,7 @@ class XEmulator(AX12Emulator):
         self._sync_plant()
         pos, velocity, load = self.plant.present(x.key)
         x.set("present_position", pos)
-        for name in FEEDBACK_VELOCITY:
+        for name in PRESENT_SPEED_REGISTERS:
             x.set(name, velocity, signed=True)
         for name in FEEDBACK_LOAD:
             x.set(name, load, signed=True)

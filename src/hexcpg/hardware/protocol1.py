@@ -19,6 +19,7 @@ from dataclasses import dataclass
 from types import MappingProxyType
 
 from ..errors import ParameterError
+from ..servos import P1_DIRECTION_BIT, P1_MAGNITUDE_MAX
 
 HEADER = b"\xff\xff"
 BROADCAST_ID = 0xFE  # e-manual: every servo executes, none answers
@@ -26,10 +27,8 @@ MAX_ID = 0xFD  # 253, the highest unicast ID
 HEADER_AND_ID_LENGTH = 4  # FF FF ID LENGTH: bytes of a packet not counted in LENGTH
 MIN_LENGTH = 2  # instruction/error + checksum
 MAX_PARAMS = 0xFF - MIN_LENGTH  # LENGTH is one byte
-# e-manual, the Protocol 1.0 models' (AX, MX) present speed and present load: a 10-bit
-# magnitude and bit 10 the direction, set for CW (which hexcpg counts as negative).
-DIRECTION_BIT = 0x400
-MAGNITUDE_MASK = 0x3FF
+# the Protocol 1.0 models' present speed and load: a 10-bit magnitude, bit 10 set for CW (negative)
+DIRECTION_BIT, MAGNITUDE_MASK = P1_DIRECTION_BIT, P1_MAGNITUDE_MAX
 
 PING = 0x01
 READ = 0x02

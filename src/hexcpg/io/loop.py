@@ -331,7 +331,7 @@ class Loop:
             return None
         if k >= len(self.starts):  # a caller that ticks on past n_ticks (an env stepped after its time limit)
             self.starts, self.work, self.busy = (
-                np.concatenate([a, np.zeros_like(a)]) for a in (self.starts, self.work, self.busy)
+                np.concatenate([a, np.zeros(max(len(a), 1))]) for a in (self.starts, self.work, self.busy)
             )
         self.starts[k] = t0
         for src in self.sources:

@@ -194,8 +194,20 @@ class Guard:
         await self.app(scope, receive, guarded)
 
 
-def _error(message: str) -> str:
+def error_reply(message: str) -> str:
+    """An ``error`` message to a page."""
     return json.dumps({"type": "error", "message": message})
+
+
+async def send_outbox(websocket: WebSocket, box: Outbox) -> None:
+    """Send ``box``'s messages down ``websocket`` as they come, until the page is gone (its
+    receive loop then ends the connection): one page's sender, a task beside its receive loop."""
+    while True:
+        text = await box.get()
+        try:
+            await websocket.send_text(text)
+        except (OSError, RuntimeError, WebSocketDisconnect):
+            return
 
 
 def _parse_int(text: str) -> int:
@@ -233,7 +245,7 @@ def handle_message(session: Session, page: int, text: str) -> list[str]:
         return _handle(session, page, text)
     except HexcpgError as e:
         session.refused()
-        return [_error(str(e).splitlines()[0] if str(e) else type(e).__name__)]
+        return [error_reply(str(e).splitlines()[0] if str(e) else type(e).__name__)]
 
 
 def _handle(session: Session, page: int, text: str) -> list[str]:
@@ -290,15 +302,7 @@ def build_app(session: Session, token: str | None, hosts: Collection[str], urdf:
         session.joined(page)  # it controls if no page does; the others are told
         box.put(json.dumps(session.hello(page)), False)
 
-        async def sender() -> None:
-            while True:
-                text = await box.get()
-                try:
-                    await websocket.send_text(text)
-                except (OSError, RuntimeError, WebSocketDisconnect):  # gone: the receive loop ends it
-                    return
-
-        task = asyncio.create_task(sender())
+        task = asyncio.create_task(send_outbox(websocket, box))
         try:
             while True:
                 message = await websocket.receive()
@@ -308,14 +312,14 @@ def build_app(session: Session, token: str | None, hosts: Collection[str], urdf:
                 text = message.get("text")
                 if text is None:  # a binary frame
                     session.refused()
-                    box.put(_error("a binary frame: send a JSON text message"), False)
+                    box.put(error_reply("a binary frame: send a JSON text message"), False)
                     continue
                 try:
                     replies = handle_message(session, page, text)
                 except Exception as e:  # a bug: said on stderr and to the page; the connection stays
                     traceback.print_exc()
                     session.refused()
-                    replies = [_error(f"internal error: {type(e).__name__}: {e}".splitlines()[0])]
+                    replies = [error_reply(f"internal error: {type(e).__name__}: {e}".splitlines()[0])]
                 for reply in replies:
                     box.put(reply, False)
         except (WebSocketDisconnect, RuntimeError):

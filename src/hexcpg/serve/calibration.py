@@ -43,7 +43,7 @@ from ..errors import HexcpgError
 from ..hardware.calibrate import Ask, CalibrationRun, reference_pose
 from ..kinematics.body import foot_positions
 from ..robot import Robot
-from .app import PAGE_CSP, STATIC, ASGIApp, Guard, MessageError, parse_message
+from .app import PAGE_CSP, STATIC, ASGIApp, Guard, MessageError, error_reply, parse_message, send_outbox
 from .clients import Clients, Outbox
 from .robot_model import RobotUrdf
 
@@ -69,7 +69,6 @@ class CalibrationDesk:
         self._answer: str | None = None
         self._last: list[str] = []  # the prompt and the latest pose, for a page that opens now
         self._reference = np.full(self.q_ref.shape, np.nan)  # each leg as read when it was held at the reference
-        self.answered = 0
 
     def __call__(self, a: Ask) -> str:
         with self._lock:
@@ -86,7 +85,6 @@ class CalibrationDesk:
             self.clients.publish_frame(frame)
             with self._lock:
                 if self._lock.wait_for(lambda: self._answer is not None, timeout=POSE_S):
-                    self.answered += 1
                     if a.joint is None and self._answer == "ok":  # held at the reference: what the moves start from
                         self._reference[a.leg] = q[a.leg]
                     return str(self._answer)
@@ -148,15 +146,7 @@ def calibration_app(desk: CalibrationDesk, token: str | None, hosts: Collection[
         for text in desk.opened():
             box.put(text, False)
 
-        async def sender() -> None:
-            while True:
-                text = await box.get()
-                try:
-                    await websocket.send_text(text)
-                except (OSError, RuntimeError, WebSocketDisconnect):
-                    return
-
-        task = asyncio.create_task(sender())
+        task = asyncio.create_task(send_outbox(websocket, box))
         try:
             while True:
                 message = await websocket.receive()
@@ -165,7 +155,7 @@ def calibration_app(desk: CalibrationDesk, token: str | None, hosts: Collection[
                 try:
                     desk.answer(parse_message(message.get("text") or "{}"))
                 except HexcpgError as e:
-                    box.put(json.dumps({"type": "error", "message": str(e).splitlines()[0]}), False)
+                    box.put(error_reply(str(e).splitlines()[0]), False)
         except (WebSocketDisconnect, RuntimeError):
             pass
         finally:
@@ -186,12 +176,11 @@ class CalibrationServer:
     which keeps Ctrl-C: uvicorn takes no signal off the main thread)."""
 
     def __init__(self, desk: CalibrationDesk, sock: Any, host: str, token: str | None) -> None:
-        from .server import allowed_hosts, uvicorn_config
+        from .server import allowed_hosts, page_url, uvicorn_config
 
         self.sock = sock
         port = sock.getsockname()[1]
-        shown = f"[{host}]" if ":" in host else host
-        self.url = f"http://{shown}:{port}/" + (f"?token={token}" if token else "")
+        self.url = page_url(host, port, token)
         urdf = RobotUrdf(desk.robot)
         urdf.prepare()  # built before the address is out, as serve's
         self.server = uvicorn.Server(uvicorn_config(calibration_app(desk, token, allowed_hosts(host, port), urdf)))

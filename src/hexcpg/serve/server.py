@@ -121,6 +121,12 @@ class Served:
         return "\n".join(lines)
 
 
+def page_url(host: str, port: int, token: str | None) -> str:
+    """The address a server on ``host:port`` prints: its page, with the token where one is set."""
+    shown = f"[{host}]" if ":" in host else host
+    return f"http://{shown}:{port}/" + (f"?token={token}" if token else "")
+
+
 def uvicorn_config(app: Any) -> uvicorn.Config:
     """The server's settings for ``app``: quiet, no pings, WebSocket messages of at most
     :data:`~.app.WS_MAX_BYTES`, and no proxy headers believed (nothing stands in front of it)."""
@@ -142,8 +148,7 @@ class DashboardServer:
     def __init__(self, session: Session, sock: socket.socket, host: str, token: str | None) -> None:
         self.session, self.sock, self.token = session, sock, token
         port = sock.getsockname()[1]
-        shown = f"[{host}]" if ":" in host else host
-        self.url = f"http://{shown}:{port}/" + (f"?token={token}" if token else "")
+        self.url = page_url(host, port, token)
         self.urdf = RobotUrdf(session.robot)  # the 3D view's robot (:meth:`RobotUrdf.prepare`)
         self.server = uvicorn.Server(uvicorn_config(build_app(session, token, allowed_hosts(host, port), self.urdf)))
         self._thread: threading.Thread | None = None
