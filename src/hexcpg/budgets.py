@@ -8,9 +8,13 @@ every Command check them, whichever source they come from.
 
 from __future__ import annotations
 
-from collections.abc import Iterable
+from collections.abc import Iterable, Mapping
+from typing import TYPE_CHECKING, Any
 
 from .errors import ParameterError
+
+if TYPE_CHECKING:
+    from .locomotion.config import WalkConfig
 
 MAX_OSCILLATOR_STEPS = 50_000_000  # oscillator records every step: ~24 B a step -> ~1.2 GB
 MAX_GAIT_CYCLES = 3_000  # gait at 2 ms samples: ~0.3 MB a 2 s cycle -> ~1 GB, ~11 s
@@ -19,6 +23,7 @@ MAX_TRACK_STEPS = 200_000  # track: ~4.5 KB a step -> ~0.9 GB, ~20 s (--dt 1e-5 
 MAX_TRACK_DT_S = 0.01  # one 100 Hz control tick: 200 samples on the 2 s cycle
 MAX_LOOP_TICKS = 20_000_000  # robot / twin-check: the loop's 24 B a tick -> 480 MB (55 h at 100 Hz)
 TRACK_CYCLE_S = 2.0  # the Section 5.3 scenario's one cycle
+RECORDING_COMMANDS = ("walk", "sim")  # they keep every tick (locomotion.config.MAX_RECORDED_TICKS)
 
 
 def check_oscillator_steps(duration_s: float, dt_s: float, default_dt_s: float) -> None:
@@ -82,3 +87,29 @@ def check_walk_budget(
     late = [t for t in schedule_s if t is not None and t >= duration_s]
     if late:
         raise ParameterError(schedule_option, late[0], f"a time inside the walk, < --duration ({duration_s:g} s)")
+
+
+def check_command(command: str, options: Mapping[str, Any]) -> None:
+    """Refuse a run of ``hexcpg COMMAND`` whose memory or time cannot fit, from its parsed
+    ``options`` (by argparse's names), naming the option and its limit."""
+    if command == "oscillator":
+        from .cpg.oscillator import DEFAULT_DT_S
+
+        check_oscillator_steps(options["duration"], options["dt"], DEFAULT_DT_S)
+    elif command == "track":
+        check_track_dt(options["dt"])
+    elif command == "transition":
+        check_transition(options["from_gait"], options["to_gait"])
+    elif command == "map":
+        check_map_grid(options["beta_min"], options["beta_max"], options["wfe_min"], options["wfe_max"])
+
+
+def check_walk_ticks(cfg: WalkConfig, command: str, transitions: str | None, script: str | None) -> None:
+    """:func:`check_walk_budget` of ``hexcpg COMMAND``'s walk: at most MAX_RECORDED_TICKS where the
+    command keeps every tick (:data:`RECORDING_COMMANDS`), else :data:`MAX_LOOP_TICKS`; a late
+    schedule names ``--transitions`` or ``--script`` where given, else ``--config``."""
+    from .locomotion.config import MAX_RECORDED_TICKS
+
+    limit = MAX_RECORDED_TICKS if command in RECORDING_COMMANDS else MAX_LOOP_TICKS
+    option = "--transitions" if transitions else "--script" if script else "--config"
+    check_walk_budget(cfg.duration_s, cfg.control_hz, [c.t_s for c in cfg.schedule], limit, command, option)

@@ -23,7 +23,7 @@ import contextlib
 import math
 import os
 import tempfile
-from collections.abc import Iterator
+from collections.abc import Iterator, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -40,6 +40,18 @@ OUTPUT_SUFFIXES = {
     "urdf": (".urdf",),
     "log": LOG_SUFFIXES,
     "ros2_control_yaml": (".yaml", ".yml"),
+}
+# The option of every output file, by its name in a command's options (argparse's dest); its
+# suffixes: output_suffixes (``to``: a log, converted).
+OUTPUT_OPTIONS = {
+    "plot": "--plot",
+    "video": "--video",
+    "export": "--export",
+    "log": "--log",
+    "truth_log": "--truth-log",
+    "urdf": "--urdf",
+    "to": "--to",
+    "ros2_control_yaml": "--ros2-control-yaml",
 }
 
 
@@ -102,6 +114,50 @@ def check_output_dir(path: str | os.PathLike[str], option: str) -> list[str]:
         raise ParameterError(option, text, "a folder, but it is a file")
     _check_folder_writable(p, option, text)
     return sorted(q.name for q in p.iterdir()) if p.is_dir() else []
+
+
+def output_files(options: Mapping[str, object]) -> list[tuple[str, str]]:
+    """(kind, path) of every output file in a command's ``options`` (:data:`OUTPUT_OPTIONS`'s
+    names; a list of paths where an option may come twice, as ``--log``)."""
+    out = []
+    for kind in OUTPUT_OPTIONS:
+        value = options.get(kind)
+        out += [(kind, str(path)) for path in (value if isinstance(value, list) else [value] if value else [])]
+    return out
+
+
+def check_log_paths(paths: Sequence[str]) -> None:
+    """``--log`` given once or twice: at most one file of each suffix, each named once."""
+    suffixes = [Path(p).suffix for p in paths]
+    if len(set(suffixes)) != len(suffixes):
+        raise ParameterError("--log", list(paths), "one FILE.csv, one FILE.mcap, or one of each")
+
+
+def check_outputs(
+    options: Mapping[str, object], folders: Sequence[tuple[str, str]] = (), resume: bool = False
+) -> list[tuple[str, list[str]]]:
+    """Every output path of a command's ``options``, checked before any work starts: each file
+    (:func:`output_files`) by its kind's suffixes, ``--log``'s pair, and the ``folders``
+    ((name, option) pairs: demo, reproduce and optimize ``--out``, export ``--mjcf``) as folders.
+    Returns each non-empty folder with the names a rerun replaces (none where ``resume``:
+    optimize's ``--resume`` goes on there)."""
+    for kind, path in output_files(options):
+        check_output_file(path, OUTPUT_OPTIONS[kind], output_suffixes("log" if kind == "to" else kind))
+    if isinstance(options.get("log"), list):
+        check_log_paths(options["log"])  # type: ignore[arg-type]
+    replaced = []
+    for name, option in folders:
+        folder = options.get(name)
+        if folder and not resume:
+            names = check_output_dir(str(folder), option)
+            if names:
+                replaced.append((str(folder), names))
+    return replaced
+
+
+def written_files(options: Mapping[str, object]) -> dict[str, int]:
+    """The output files of a command's ``options`` (:func:`output_files`) that exist now: path -> bytes."""
+    return {path: Path(path).stat().st_size for _, path in output_files(options) if Path(path).is_file()}
 
 
 @contextlib.contextmanager

@@ -13,10 +13,11 @@ import sys
 from collections.abc import Sequence
 
 from .. import __version__
+from ..budgets import check_command
 from ..errors import HexcpgError
 from ..experiments.progress import close_bars
 from . import bringup, cpg, logs, optimize, robot, serve, walk
-from .common import Commands, Parser, check_budget, check_outputs, has_option
+from .common import Commands, Parser, check_outputs, has_option
 
 # The subcommands in the order ``hexcpg --help`` lists them.
 ADDERS = (
@@ -71,7 +72,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         except SystemExit as exc:  # argparse: --help, --version (0) or its one-line error (2)
             return int(exc.code or 0)
         check_outputs(args)  # every output path, before any work (hexcpg.outputs)
-        check_budget(args)  # sizes and times that cannot fit, before any work
+        check_command(args.command, vars(args))  # sizes and times that cannot fit, before any work (hexcpg.budgets)
         for folder, names in args.replaced:
             sys.stderr.write(
                 f"hexcpg: {folder} is not empty ({len(names)} entries): files of the same names there are replaced\n"

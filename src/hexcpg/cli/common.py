@@ -8,11 +8,11 @@ import json
 import re
 import sys
 from collections.abc import Callable, Mapping
-from pathlib import Path
 from typing import TYPE_CHECKING, Any, NoReturn, TypeVar
 
 from ..checks import parse_finite, parse_in_range, parse_measure, parse_positive, parse_size, parse_whole
-from ..outputs import check_output_file, json_safe, output_suffixes
+from ..outputs import check_outputs as check_output_paths
+from ..outputs import json_safe, written_files
 
 if TYPE_CHECKING:
     from ..io.foxglove_live import FoxgloveServer
@@ -120,22 +120,11 @@ def positive(name: str) -> Callable[[str], float]:
 
 def emit(args: argparse.Namespace, data: Mapping[str, object], summary: str) -> None:
     """Print the summary (or ``data`` as JSON), with the output files written ("wrote")."""
-    wrote = written(args)
+    wrote = written_files(vars(args))
     if args.json:
         print(json.dumps(json_safe({**data, "wrote": wrote} if wrote else data)))
     else:
         print(summary + "".join(f"\nwrote {path} ({size:,} bytes)" for path, size in wrote.items()))
-
-
-def written(args: argparse.Namespace) -> dict[str, int]:
-    """The output files of the command's options that exist now: path -> bytes."""
-    out = {}
-    for dest in OUTPUT_OPTIONS:
-        value = getattr(args, dest, None)
-        for path in value if isinstance(value, list) else [value] if value else []:  # --log may come twice
-            if Path(path).is_file():
-                out[str(path)] = Path(path).stat().st_size
-    return out
 
 
 def robot_of(args: argparse.Namespace) -> Robot:
@@ -151,10 +140,11 @@ def robot_of(args: argparse.Namespace) -> Robot:
 
 def walk_setup(args: argparse.Namespace) -> tuple[WalkConfig, list[CommandStream]]:
     """The shared walking options -> (validated config, command sources, telemetry); before anything moves."""
+    from ..budgets import check_walk_ticks
     from ..locomotion.config import CommandStream
 
     cfg = config_from_args(args)
-    check_walk_budget(args, cfg)
+    check_walk_ticks(cfg, args.command, args.transitions, args.script)
     sources = [CommandStream(sys.stdin.fileno())] if args.commands == "-" else []
     return cfg, sources
 
@@ -223,44 +213,11 @@ def add_servo_profile_option(p: argparse.ArgumentParser) -> None:
     )
 
 
-# argparse dest -> the option of every output file; its suffixes: hexcpg.outputs.
-OUTPUT_OPTIONS = {
-    "plot": "--plot",
-    "video": "--video",
-    "export": "--export",
-    "log": "--log",
-    "truth_log": "--truth-log",
-    "urdf": "--urdf",
-    "to": "--to",
-    "ros2_control_yaml": "--ros2-control-yaml",
-}
-
-
 def check_outputs(args: argparse.Namespace) -> None:
-    """Every output path of the command, checked before any work starts (hexcpg.outputs). The
-    folders a command names in ``output_folders`` ((dest, option) pairs: demo, reproduce and
-    optimize ``--out``, export ``--mjcf``) are checked as folders, and ``args.replaced`` gets
-    each non-empty one with the names a rerun replaces (not optimize's ``--resume``, which goes on there)."""
-    from ..outputs import check_output_dir
-
-    for dest, option in OUTPUT_OPTIONS.items():
-        value = getattr(args, dest, None)
-        for path in value if isinstance(value, list) else [value] if value else []:  # --log may come twice
-            check_output_file(path, option, output_suffixes("log" if dest == "to" else dest))  # --to: a log
-    if isinstance(getattr(args, "log", None), list):
-        from ..io.ros2_bag import check_log_paths
-
-        check_log_paths(args.log)
-    args.replaced = []
-    for dest, option in getattr(args, "output_folders", ()):  # set by the command
-        folder = getattr(args, dest, None)
-        if folder and not getattr(args, "resume", False):
-            names = check_output_dir(folder, option)
-            if names:
-                args.replaced.append((folder, names))
-
-
-# Sizes and times that cannot fit are refused before any work, with the limit named. The
+    """Every output path of the command, checked before any work starts (hexcpg.outputs.check_outputs,
+    with the folders the command names in ``output_folders``); ``args.replaced``: each non-empty one."""
+    folders = getattr(args, "output_folders", ())  # set by the command
+    args.replaced = check_output_paths(vars(args), folders, getattr(args, "resume", False))
 
 
 def walk_number(option: str, unit: str) -> Callable[[str], float]:
@@ -413,33 +370,6 @@ def add_robot_option(p: argparse.ArgumentParser, help_: str = "", required: bool
         required=required,
         help=help_ or "shipped robot or description file (default thesis-hexapod)",
     )
-
-
-def check_budget(args: argparse.Namespace) -> None:
-    """Refuse a run whose memory or time cannot fit, naming the option and its limit (hexcpg.budgets)."""
-    from .. import budgets
-
-    if args.command == "oscillator":
-        from ..cpg.oscillator import DEFAULT_DT_S
-
-        budgets.check_oscillator_steps(args.duration, args.dt, DEFAULT_DT_S)
-    elif args.command == "track":
-        budgets.check_track_dt(args.dt)
-    elif args.command == "transition":
-        budgets.check_transition(args.from_gait, args.to_gait)
-    elif args.command == "map":
-        budgets.check_map_grid(args.beta_min, args.beta_max, args.wfe_min, args.wfe_max)
-
-
-def check_walk_budget(args: argparse.Namespace, cfg: WalkConfig) -> None:
-    """The walk's ticks must fit in memory (walk and sim keep every tick), its schedule in its duration."""
-    from ..budgets import MAX_LOOP_TICKS
-    from ..budgets import check_walk_budget as check
-    from ..locomotion.config import MAX_RECORDED_TICKS
-
-    limit = MAX_RECORDED_TICKS if args.command in ("walk", "sim") else MAX_LOOP_TICKS
-    option = "--transitions" if args.transitions else "--script" if args.script else "--config"
-    check(cfg.duration_s, cfg.control_hz, [c.t_s for c in cfg.schedule], limit, args.command, option)
 
 
 class Commands:

@@ -9,7 +9,7 @@ from typing import TYPE_CHECKING
 
 from ..hardware.plan import TOUCH_MODES, adapter_latency_s
 from ..io.signals import raise_on_stop_signals
-from ..outputs import check_output_file, json_safe
+from ..outputs import json_safe
 from .common import (
     Add,
     add_adapter_options,
@@ -61,8 +61,6 @@ def cmd_twin_check(args: argparse.Namespace) -> None:
 
     cfg, sources = walk_setup(args)
     parse_terrain(args.terrain)  # checked before the twin starts, as the robot and the profile are
-    if args.truth_log:
-        check_output_file(args.truth_log, "--truth-log", (".csv",))
     robot, profile = robot_of(args), servo_profile(args)
     spec = TwinSpec(args.robot, args.terrain, args.faults, args.servo_profile, args.servos_as)
     obs = observers(args, robot=robot)

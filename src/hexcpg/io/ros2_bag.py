@@ -256,15 +256,6 @@ class TelemetryMCAP:
         self.ticks.close()
 
 
-def check_log_paths(paths: list[str]) -> None:
-    """``--log`` given once or twice: at most one file of each suffix, each named once."""
-    from ..errors import ParameterError
-
-    suffixes = [Path(p).suffix for p in paths]
-    if len(set(suffixes)) != len(suffixes):
-        raise ParameterError("--log", paths, "one FILE.csv, one FILE.mcap, or one of each")
-
-
 def check_log_folders(paths: list[str]) -> None:
     """Each ``--log`` path a ``.csv`` or ``.mcap`` file in an existing folder (``hexcpg serve``'s:
     walk 1 writes it, walk n > 1 ``STEM-n`` beside it)."""

@@ -1,0 +1,90 @@
+"""The library code that left the CLI's modules (issue 24's CLI goal): the output checks, the
+command budgets. Called directly, without argparse; fast; each check beside the input it refuses."""
+
+from __future__ import annotations
+
+import pytest
+
+from hexcpg.errors import ParameterError
+
+
+def test_output_files_lists_every_output_option_once_a_path_and_skips_the_rest():
+    from hexcpg.outputs import output_files
+
+    options = {"plot": "a.png", "log": ["w.csv", "w.mcap"], "video": None, "out": "folder", "json": True}
+    assert output_files(options) == [("plot", "a.png"), ("log", "w.csv"), ("log", "w.mcap")]
+    assert output_files({}) == []
+
+
+def test_check_outputs_refuses_a_wrong_suffix_naming_the_option_and_a_log_suffix_twice(tmp_path):
+    from hexcpg.outputs import check_outputs
+
+    with pytest.raises(ParameterError, match="--plot") as e:
+        check_outputs({"plot": str(tmp_path / "a.csv")})
+    assert e.value.value == str(tmp_path / "a.csv")
+    with pytest.raises(ParameterError, match="--to"):
+        check_outputs({"to": str(tmp_path / "a.png")})  # --to is a log: .csv or .mcap
+    logs = [str(tmp_path / "a.csv"), str(tmp_path / "b.csv")]
+    with pytest.raises(ParameterError, match="one FILE.csv, one FILE.mcap, or one of each") as e:
+        check_outputs({"log": logs})
+    assert e.value.value == logs
+    assert check_outputs({"log": [str(tmp_path / "a.csv"), str(tmp_path / "a.mcap")]}) == []
+
+
+def test_check_outputs_returns_each_non_empty_folder_with_its_names_unless_resumed(tmp_path):
+    from hexcpg.outputs import check_outputs
+
+    full, empty = tmp_path / "full", tmp_path / "empty"
+    full.mkdir()
+    empty.mkdir()
+    (full / "b.txt").write_text("b")
+    (full / "a.txt").write_text("a")
+    folders = (("out", "--out"), ("mjcf", "--mjcf"))
+    options = {"out": str(full), "mjcf": str(empty)}
+    assert check_outputs(options, folders) == [(str(full), ["a.txt", "b.txt"])]
+    assert check_outputs(options, folders, resume=True) == []
+    assert check_outputs(options) == []  # folders only where the command names them
+    (tmp_path / "file").write_text("")
+    with pytest.raises(ParameterError, match="--mjcf.*a folder, but it is a file"):
+        check_outputs({"mjcf": str(tmp_path / "file")}, folders)
+
+
+def test_written_files_are_the_outputs_that_exist_with_their_sizes(tmp_path):
+    from hexcpg.outputs import written_files
+
+    (tmp_path / "a.png").write_bytes(b"12345")
+    options = {"plot": str(tmp_path / "a.png"), "log": [str(tmp_path / "missing.csv")]}
+    assert written_files(options) == {str(tmp_path / "a.png"): 5}
+
+
+def test_check_command_refuses_each_commands_budget_and_passes_the_others():
+    from hexcpg.budgets import MAX_OSCILLATOR_STEPS, check_command
+
+    check_command("oscillator", {"duration": 30.0, "dt": 1e-3})
+    with pytest.raises(ParameterError, match="--duration"):
+        check_command("oscillator", {"duration": MAX_OSCILLATOR_STEPS * 1.01e-3, "dt": 1e-3})
+    with pytest.raises(ParameterError, match="--dt"):
+        check_command("track", {"dt": 1.0})
+    with pytest.raises(ParameterError, match="TO"):
+        check_command("transition", {"from_gait": "wave", "to_gait": "wave"})
+    with pytest.raises(ParameterError, match="--beta-max"):
+        check_command("map", {"beta_min": 2.0, "beta_max": 1.0, "wfe_min": 0.0, "wfe_max": 1.0})
+    check_command("walk", {})  # no budget of its own here: check_walk_ticks
+
+
+def test_check_walk_ticks_keeps_the_recording_commands_to_fewer_ticks_and_names_the_schedule():
+    from hexcpg.budgets import MAX_LOOP_TICKS, check_walk_ticks
+    from hexcpg.locomotion.config import MAX_RECORDED_TICKS, WalkConfig, parse_transitions
+
+    over = WalkConfig(duration_s=MAX_RECORDED_TICKS / 100.0 + 1.0, control_hz=100.0)
+    for command in ("walk", "sim"):
+        with pytest.raises(ParameterError, match=f"hexcpg {command} keeps at most {MAX_RECORDED_TICKS:,} ticks"):
+            check_walk_ticks(over, command, None, None)
+    check_walk_ticks(over, "robot", None, None)  # the loop's limit, far higher
+    assert MAX_LOOP_TICKS > over.duration_s * 100.0
+    late = WalkConfig(duration_s=5.0, schedule=parse_transitions("wave@6"))
+    for transitions, script, option in (("wave@6", None, "--transitions"), (None, "s.jsonl", "--script")):
+        with pytest.raises(ParameterError, match=option):
+            check_walk_ticks(late, "walk", transitions, script)
+    with pytest.raises(ParameterError, match="--config"):
+        check_walk_ticks(late, "walk", None, None)
