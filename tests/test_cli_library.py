@@ -88,3 +88,33 @@ def test_check_walk_ticks_keeps_the_recording_commands_to_fewer_ticks_and_names_
             check_walk_ticks(late, "walk", transitions, script)
     with pytest.raises(ParameterError, match="--config"):
         check_walk_ticks(late, "walk", None, None)
+
+
+def test_parse_int_takes_any_whole_number_and_names_the_option_otherwise():
+    from hexcpg.checks import parse_int
+
+    assert parse_int("-3", "--seed") == -3 and parse_int("120", "--budget") == 120
+    for text in ("1.5", "inf", "ten", ""):
+        with pytest.raises(ValueError, match=rf"--budget must be a whole number \(digits, e.g. 120\), got {text!r}"):
+            parse_int(text, "--budget")
+
+
+def test_search_request_builds_the_seeds_and_the_base_walk_and_checks_before_any_rollout(tmp_path):
+    from hexcpg.optimize.options import OptimizeOptions
+    from hexcpg.optimize.search import search_request
+
+    out = str(tmp_path / "opt")
+    problem, settings = search_request(OptimizeOptions(seed=5, seeds=2, budget=16, popsize=4, out=out))
+    assert problem.seeds == (5, 6) and problem.base.gait == "tripod" and problem.servo_profile is None
+    assert (settings.budget, settings.popsize, settings.seed) == (16, 4, 5)
+    assert not (tmp_path / "opt").exists()  # nothing written: checks only
+    for opts, option in (
+        (OptimizeOptions(seeds=0, out=out), "--seeds"),
+        (OptimizeOptions(resume=True, out=out), "--resume"),
+        (OptimizeOptions(ray="auto", workers=2, out=out), "--workers"),
+        (OptimizeOptions(bound=["lift=0:0.5"], out=out), "lift"),
+        (OptimizeOptions(gait="wave", out=out), "its wave swing"),  # --gait reaches the base walk
+    ):
+        with pytest.raises(ParameterError) as e:
+            search_request(opts)
+        assert option in str(e.value)

@@ -49,6 +49,14 @@ def parse_positive(text: str, name: str) -> float:
     return value
 
 
+def parse_int(text: str, name: str) -> int:
+    """``text`` as a whole number of any size or sign (its range is checked where it is used)."""
+    try:
+        return int(text)
+    except ValueError:
+        raise ValueError(f"{name} must be a whole number (digits, e.g. 120), got {text!r}") from None
+
+
 def parse_whole(text: str, name: str, lo: int, hi: int | None = None, why: str = "") -> int:
     """``text`` as a whole number in [lo, hi] (``why``: what the range is for, said when it is left)."""
     allowed = f"a whole number >= {lo}" if hi is None else f"a whole number in {lo}..{hi}"

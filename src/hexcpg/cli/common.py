@@ -10,7 +10,15 @@ import sys
 from collections.abc import Callable, Mapping
 from typing import TYPE_CHECKING, Any, NoReturn, TypeVar
 
-from ..checks import parse_finite, parse_in_range, parse_measure, parse_positive, parse_size, parse_whole
+from ..checks import (
+    parse_finite,
+    parse_in_range,
+    parse_int,
+    parse_measure,
+    parse_positive,
+    parse_size,
+    parse_whole,
+)
 from ..outputs import check_outputs as check_output_paths
 from ..outputs import json_safe, written_files
 
@@ -103,6 +111,11 @@ def arg_type(parse: Callable[..., T], *spec: object) -> Callable[[str], T]:
 
 def finite(name: str) -> Callable[[str], float]:
     return arg_type(parse_finite, name)
+
+
+def integer(name: str) -> Callable[[str], int]:
+    """An argparse type: a whole number of any sign (its range is checked by the library)."""
+    return arg_type(parse_int, name)
 
 
 def whole(name: str, lo: int, hi: int | None = None, why: str = "") -> Callable[[str], int]:
@@ -202,13 +215,14 @@ def servo_profile(args: argparse.Namespace) -> ServoProfile | None:
     return load_profile(path) if path else None
 
 
-def add_servo_profile_option(p: argparse.ArgumentParser) -> None:
+def add_servo_profile_option(p: argparse.ArgumentParser, help_: str = "") -> None:
     """``--servo-profile F`` of every command that runs the MuJoCo twin (read by :func:`servo_profile`)."""
     p.add_argument(
         "--servo-profile",
         metavar="F.toml",
         default=None,
-        help="servo profile: ramp, damping, friction, armature, backlash, delay, torque scale per servo model "
+        help=help_
+        or "servo profile: ramp, damping, friction, armature, backlash, delay, torque scale per servo model "
         "(docs/identify.md) (default: the shipped profile, the twin's constants)",
     )
 

@@ -1,6 +1,8 @@
 """The names and defaults ``hexcpg optimize`` offers, light to import (the CLI's parser reads them),
 and the checks of its seed options."""
 
+from dataclasses import dataclass, field
+
 from ..errors import ParameterError
 
 OBJECTIVES = ("speed", "cot", "terrain")
@@ -26,6 +28,37 @@ PARAMETER_NAMES = (
 )
 
 
+@dataclass(frozen=True)
+class OptimizeOptions:
+    """What ``hexcpg optimize`` was asked, by its options' names (``--bound`` as typed, NAME=LO:HI;
+    ``config``, ``robot``, ``servo_profile``: paths or names as given; docs/optimize.md).
+    :func:`~.search.run_optimize` checks them, before any rollout starts."""
+
+    objective: str = "speed"
+    config: str | None = None
+    gait: str | None = None
+    robot: str | None = None
+    terrain: str = "flat"
+    seed: int = 0
+    seeds: int = 3
+    rollout: float = 8.0
+    budget: int = 120
+    popsize: int = 8
+    bound: list[str] = field(default_factory=list)
+    torque_margin: float = DEFAULT_TORQUE_MARGIN
+    clamp_share: float = DEFAULT_CLAMP_SHARE_MAX
+    min_speed: float | None = None
+    static_stability: float | None = None
+    servo_profile: str | None = None
+    randomize: bool = False
+    holdout: int = 0
+    workers: int = 1
+    batch: int = 1
+    ray: str | None = None
+    out: str = "hexcpg-optimize"
+    resume: bool = False
+
+
 def check_seeds(seed: int, seeds: int, holdout: int) -> None:
     """Refuse fewer than one seed a candidate, a negative holdout, or a negative first seed."""
     for option, value, lo, allowed in (("--seeds", seeds, 1, ">= 1"), ("--holdout", holdout, 0, ">= 0")):
@@ -48,6 +81,7 @@ __all__ = [
     "DEFAULT_CLAMP_SHARE_MAX",
     "MIN_MEASURED_S",
     "HOLDOUT_SEED_OFFSET",
+    "OptimizeOptions",
     "check_seeds",
     "holdout_seeds",
 ]

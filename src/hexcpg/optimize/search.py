@@ -31,6 +31,7 @@ import numpy as np
 from ..errors import ConfigError, ParameterError
 from ..outputs import json_safe, write_bytes_atomic
 from .objective import Evaluation, Problem, evaluate
+from .options import OptimizeOptions, check_seeds, holdout_seeds
 from .pool import EvaluateFn, Pool
 
 CHECKPOINT_VERSION = 1
@@ -401,6 +402,60 @@ def result_summary(d: dict[str, Any]) -> str:
     return "\n".join(lines)
 
 
+def search_request(opts: OptimizeOptions) -> tuple[Problem, Settings]:
+    """The problem and the optimiser's settings of ``opts``, every option checked (the space
+    against the robot and its servos, the results folder, the workers) before any rollout."""
+    from ..locomotion.config import WalkConfig, load_config
+    from ..shipped_robots import resolve_robot
+    from ..sim.profile import load_profile
+    from .space import check_space, parse_bound, space_from_bounds
+
+    base = load_config(opts.config) if opts.config else WalkConfig()
+    if opts.gait:
+        base = replace(base, gait=opts.gait)
+    robot = resolve_robot(opts.robot)
+    space = space_from_bounds([parse_bound(b) for b in opts.bound], base)
+    check_seeds(opts.seed, opts.seeds, opts.holdout)
+    problem = Problem(
+        objective=opts.objective,
+        space=space,
+        base=base,
+        terrain=opts.terrain,
+        seeds=tuple(opts.seed + i for i in range(opts.seeds)),
+        rollout_s=opts.rollout,
+        robot_path=opts.robot,
+        torque_margin=opts.torque_margin,
+        clamp_share_max=opts.clamp_share,
+        min_speed_mps=opts.min_speed,
+        min_stability_m=opts.static_stability,
+        servo_profile=load_profile(opts.servo_profile) if opts.servo_profile else None,
+        randomize=opts.randomize,
+    )
+    settings = Settings(budget=opts.budget, popsize=opts.popsize, seed=opts.seed)
+    check_space(space, base, robot)
+    check_run(opts.out, opts.resume, opts.ray, opts.workers, opts.batch)
+    return problem, settings
+
+
+def run_optimize(opts: OptimizeOptions, progress: bool = False) -> dict[str, Any]:
+    """``hexcpg optimize``: the search of ``opts`` (:func:`search_request`) on local processes or
+    Ray, re-measured on ``opts.holdout`` unseen seeds; its result's JSON with every file written
+    (``files``; :func:`result_summary` says it). ``progress``: a bar of the candidates on stderr."""
+    from .pool import LocalPool, RayPool
+
+    problem, settings = search_request(opts)
+    pool: Pool = RayPool(opts.ray) if opts.ray is not None else LocalPool(opts.workers, opts.batch)
+    bar = generation_bar(settings.budget, progress, problem.objective)
+    try:
+        result = optimize(problem, settings, pool, opts.out, resume=opts.resume, on_generation=bar)
+        if opts.holdout:
+            result = replace(result, holdout=remeasure(result, pool, holdout_seeds(opts.seed, opts.holdout)))
+    finally:
+        pool.close()
+        bar(-1, settings.budget, None)
+    return {**result.to_dict(), "files": run_files(result, Path(opts.out))}
+
+
 __all__ = [
     "Settings",
     "OptimizeResult",
@@ -408,6 +463,8 @@ __all__ = [
     "remeasure",
     "write_results",
     "check_run",
+    "search_request",
+    "run_optimize",
     "generation_bar",
     "result_summary",
     "run_files",
