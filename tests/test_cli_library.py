@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import pytest
 
-from hexcpg.errors import ParameterError
+from hexcpg.errors import HexcpgError, ParameterError
 
 
 def test_output_files_lists_every_output_option_once_a_path_and_skips_the_rest():
@@ -118,3 +118,31 @@ def test_search_request_builds_the_seeds_and_the_base_walk_and_checks_before_any
         with pytest.raises(ParameterError) as e:
             search_request(opts)
         assert option in str(e.value)
+
+
+def test_serve_dashboard_refuses_before_anything_moves_and_frees_its_port_on_the_way_out(tmp_path):
+    import socket
+
+    from hexcpg.locomotion.config import WalkConfig
+    from hexcpg.serve.server import bind, serve_dashboard
+    from hexcpg.shipped_robots import resolve_robot
+
+    robot, cfg = resolve_robot(None), WalkConfig()
+
+    def never(url: str) -> None:
+        raise AssertionError(f"announced {url}")
+
+    busy = socket.socket()
+    busy.bind(("127.0.0.1", 0))
+    busy.listen(1)
+    port = busy.getsockname()[1]
+    try:
+        with pytest.raises(ParameterError, match="--http-port.*already in use"):
+            serve_dashboard(robot, cfg, "127.0.0.1", port, never, dry_run=True)
+        with pytest.raises(HexcpgError, match="missing.csv"):  # the replay is read before the port is bound
+            serve_dashboard(robot, cfg, "127.0.0.1", port, never, replay=str(tmp_path / "missing.csv"))
+    finally:
+        busy.close()
+    with pytest.raises(ParameterError, match="--foxglove"):  # after the bind: the socket is closed again
+        serve_dashboard(robot, cfg, "127.0.0.1", port, never, foxglove="1.2.3.4:99999", dry_run=True)
+    bind("127.0.0.1", port).close()  # the port is free

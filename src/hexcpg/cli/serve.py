@@ -5,8 +5,6 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-from dataclasses import replace
-from pathlib import Path
 
 from ..errors import ParameterError
 from ..hardware.driver import ADAPTER_LATENCY_MS
@@ -58,40 +56,19 @@ def _announce(url: str) -> None:
 
 
 def cmd_serve(args: argparse.Namespace) -> None:
-    from ..io.foxglove_live import foxglove_server
-    from ..serve.replay import read_replay
-    from ..serve.server import bind, serve
-    from ..serve.session import LiveBackend, open_session
+    from ..io.ros2_bag import check_log_folders  # the bag's writer pulls in the controller: not at the CLI's import
+    from ..serve.server import serve_dashboard
     from ..shipped_robots import resolve_robot
 
     if args.commands:
         raise ParameterError("--commands", args.commands, "left out: serve takes its live commands from the page")
     cfg = config_from_args(args, base=WalkConfig(duration_s=SERVE_DURATION_S))
-    if args.duration is None and args.config is None:
-        cfg = replace(cfg, duration_s=SERVE_DURATION_S)
-    from ..io.ros2_bag import check_log_folders  # the bag's writer pulls in the controller: not at the CLI's import
-
     check_log_folders(args.log or [])
     robot = resolve_robot(args.robot)
-    replay = read_replay(args.replay, robot) if args.replay else None
-    sock = bind(args.host, args.http_port)  # a port in use is refused before anything moves
-    backend: LiveBackend | None = None
-    fox = None
-    try:
-        fox = foxglove_server(
-            args.foxglove, args.foxglove_public, robot
-        )  # started before anything moves; a port in use is refused
-        live = {"sim": args.sim, "terrain": args.terrain, "seed": args.seed, "dry_run": args.dry_run}
-        live.update(port=args.port, baud=args.baud, latency_ms=args.latency_ms)
-        replay_name = Path(args.replay).name if args.replay else ""
-        session, backend = open_session(robot, cfg, replay, replay_name, args.log or [], fox, **live)
-        served = serve(session, sock, args.host, _announce)
-    finally:
-        sock.close()
-        if backend is not None:
-            backend.close()
-        if fox is not None:
-            fox.stop()
+    live = {"sim": args.sim, "terrain": args.terrain, "seed": args.seed, "dry_run": args.dry_run}
+    live.update(port=args.port, baud=args.baud, latency_ms=args.latency_ms)
+    logs, fox = args.log or [], {"foxglove": args.foxglove, "foxglove_public": args.foxglove_public}
+    served = serve_dashboard(robot, cfg, args.host, args.http_port, _announce, args.replay, logs, **fox, **live)
     print(json.dumps(served.to_dict()) if args.json else served.summary())
     if served.signal is not None:  # Ctrl-C or SIGTERM ended the serving: 128 + its number (docs/safety.md)
         from ..io.signals import signal_exit_code

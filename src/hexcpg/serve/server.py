@@ -19,10 +19,11 @@ import secrets
 import signal
 import socket
 import threading
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from pathlib import Path
 from types import FrameType
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import uvicorn
 
@@ -31,6 +32,10 @@ from ..io.signals import STOP_SIGNALS, restore_handlers, signal_of
 from .app import WS_MAX_BYTES, build_app
 from .robot_model import RobotUrdf
 from .session import Session
+
+if TYPE_CHECKING:
+    from ..locomotion.config import WalkConfig
+    from ..robot import Robot
 
 # the addresses served without a token: this machine's own loopback names (not the rest of
 # 127.0.0.0/8, which other users' containers or services may route to)
@@ -210,3 +215,41 @@ def serve(
         return Served(server.url, token, session, server.signal)
     finally:
         sock.close()
+
+
+def serve_dashboard(
+    robot: Robot,
+    config: WalkConfig,
+    host: str,
+    http_port: int,
+    announce: Callable[[str], None],
+    replay: str | None = None,
+    logs: Sequence[str] = (),
+    foxglove: str | None = None,
+    foxglove_public: bool = False,
+    **live: Any,
+) -> Served:
+    """``hexcpg serve``: the ``replay`` log read (or the live backend of the ``live`` options of
+    :func:`~.session.open_live_backend` started), the page served on ``host:http_port`` until
+    Ctrl-C / SIGTERM (:func:`serve`), with each walk's ``logs`` and the ``--foxglove`` stream.
+    A port in use is refused before anything moves; the socket, the backend and the stream are
+    closed on the way out, whatever ended it."""
+    from ..io.foxglove_live import foxglove_server
+    from .replay import read_replay
+    from .session import LiveBackend, open_session
+
+    replayed = read_replay(replay, robot) if replay else None
+    sock = bind(host, http_port)  # a port in use is refused before anything moves
+    backend: LiveBackend | None = None
+    fox = None
+    try:
+        fox = foxglove_server(foxglove, foxglove_public, robot)  # before anything moves; a port in use is refused
+        replay_name = Path(replay).name if replay else ""
+        session, backend = open_session(robot, config, replayed, replay_name, logs, fox, **live)
+        return serve(session, sock, host, announce)
+    finally:
+        sock.close()
+        if backend is not None:
+            backend.close()
+        if fox is not None:
+            fox.stop()
