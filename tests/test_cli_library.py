@@ -146,3 +146,54 @@ def test_serve_dashboard_refuses_before_anything_moves_and_frees_its_port_on_the
     with pytest.raises(ParameterError, match="--foxglove"):  # after the bind: the socket is closed again
         serve_dashboard(robot, cfg, "127.0.0.1", port, never, foxglove="1.2.3.4:99999", dry_run=True)
     bind("127.0.0.1", port).close()  # the port is free
+
+
+@pytest.fixture
+def stop_handlers_restored():
+    """measured_walk lets SIGTERM and SIGHUP raise as Ctrl-C does, as hexcpg walk does: put them back."""
+    import signal
+
+    old = {sig: signal.getsignal(sig) for sig in (signal.SIGTERM, signal.SIGHUP)}
+    yield
+    for sig, handler in old.items():
+        signal.signal(sig, handler)
+
+
+class _StopAt:
+    """An observer that stands in for a stop signal landing at tick ``k``."""
+
+    def __init__(self, k: int) -> None:
+        self.k = k
+
+    def on_tick(self, k, obs, action):
+        from hexcpg.io.signals import StopRequested
+
+        if k == self.k:
+            raise StopRequested("SIGTERM")
+
+    def close(self):
+        pass
+
+
+def test_measured_walk_checks_first_measures_its_walk_and_keeps_one_a_signal_cut_short(stop_handlers_restored):
+    from hexcpg.experiments.kinematic_walk import measured_walk
+    from hexcpg.locomotion.config import WalkConfig
+    from hexcpg.shipped_robots import resolve_robot
+
+    robot, made = resolve_robot(None), []
+
+    def observers(ticks: int) -> list:
+        made.append(ticks)
+        return []
+
+    with pytest.raises(ParameterError, match="--duration.*two CPG cycles"):
+        measured_walk(WalkConfig(duration_s=1.0), robot, observers)
+    assert made == []  # refused before any observer (a log file) is made
+    walked = measured_walk(WalkConfig(duration_s=4.5), robot, observers)
+    assert made == [450] and walked.run.ticks == 450 and walked.unmeasured is None
+    assert walked.result.period_s == pytest.approx(2.0, rel=0.05) and len(walked.log.t) == 450
+    cut = measured_walk(WalkConfig(duration_s=4.5), robot, lambda ticks: [_StopAt(30)])
+    assert cut.run.signal == "SIGTERM" and cut.measured is None and isinstance(cut.unmeasured, ParameterError)
+    with pytest.raises(ParameterError) as e:
+        _ = cut.result
+    assert e.value is cut.unmeasured

@@ -27,48 +27,25 @@ from .common import (
 
 
 def cmd_walk(args: argparse.Namespace) -> None:
-    from ..errors import ParameterError
-    from ..experiments.kinematic_walk import Recorder, check_measurable, check_no_imu, export_log, summarise_walk
-    from ..io.kinematic import KinematicBackend
-    from ..io.loop import run
-    from ..io.signals import StopSignals
-    from ..locomotion.controller import Controller
+    from ..experiments.fidelity import walk_report
+    from ..experiments.kinematic_walk import check_no_imu, export_log, measured_walk
 
     cfg, sources = walk_setup(args)
     check_no_imu(cfg)
     robot = robot_of(args)
-    controller = Controller(cfg, robot)
-    check_measurable(cfg, controller)
-    rec = Recorder()
-    raise_on_stop_signals()
-    ticks = int(round(cfg.duration_s * cfg.control_hz))
-    with StopSignals() as signals:  # a stop signal ends the walk between two ticks
-        r = run(
-            KinematicBackend(robot, controller.dt),
-            controller,
-            cfg.duration_s,
-            [rec, *observers(args, ticks, robot)],
-            sources,
-            signals=signals,
-        )
-    log = rec.log()
-    try:
-        res = summarise_walk(controller.walker, log, cfg.gait, cfg.preset, heading_rad=controller.heading_rad)
-    except ParameterError:
-        if r.signal is None:
-            raise
-        emit(args, {"run": r.to_dict()}, r.summary() + " (too short to measure a cycle)")  # stopped early
+    walked = measured_walk(cfg, robot, lambda ticks: observers(args, ticks, robot), sources)
+    r = walked.run
+    if walked.unmeasured is not None:  # stopped early
+        emit(args, {"run": r.to_dict()}, r.summary() + " (too short to measure a cycle)")
         exit_of(r)
-        raise
+    res = walked.result  # raises why it could not be measured
     if args.export:
-        export_log(log, args.export)
+        export_log(walked.log, args.export)
     if args.plot:
         from ..plotting import plot_footfall
 
         title = f"{cfg.gait} gait ({cfg.preset}): feet on the ground"
-        plot_footfall(log.t, log.swing, args.plot, title=title, period_s=res.period_s)
-    from ..experiments.fidelity import walk_report
-
+        plot_footfall(walked.log.t, walked.log.swing, args.plot, title=title, period_s=res.period_s)
     d, summary = walk_report(res, r.to_dict(), with_fidelity=not cfg.schedule)  # one gait: its fidelity
     emit(args, d, summary + "\n" + r.summary())
     exit_of(r)

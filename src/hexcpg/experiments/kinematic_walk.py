@@ -8,7 +8,7 @@ not simulated here: its speed is the one it would have if the stance feet did no
 
 from __future__ import annotations
 
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -17,7 +17,7 @@ import numpy as np
 
 from ..errors import ParameterError
 from ..io.kinematic import KinematicBackend
-from ..io.loop import CommandSource, Observer, run
+from ..io.loop import CommandSource, Observer, RunResult, run
 from ..io.signals import StopRequested
 from ..legs import LEG_NAMES
 from ..locomotion.config import WalkConfig
@@ -219,6 +219,55 @@ def kinematic_walk(
     if r.signal is not None:  # a walk a stop signal cut short is no result: the stop goes on to the caller
         raise StopRequested(r.signal)
     return summarise_walk(controller.walker, rec.log(), cfg.gait, cfg.preset, heading_rad=controller.heading_rad)
+
+
+@dataclass(frozen=True)
+class MeasuredWalk:
+    """``hexcpg walk``'s walk: the loop's ``run``, every tick (``log``) and what it achieved
+    (``measured``), or why it could not be measured (``unmeasured``: a stop signal cut it short
+    of a cycle)."""
+
+    run: RunResult
+    log: WalkLog
+    measured: WalkResult | None
+    unmeasured: ParameterError | None = None
+
+    @property
+    def result(self) -> WalkResult:
+        """The walk measured; raises :attr:`unmeasured` where it could not be."""
+        if self.measured is None:
+            raise self.unmeasured or ParameterError("walk", "unmeasured", "a measured walk")
+        return self.measured
+
+
+def measured_walk(
+    cfg: WalkConfig,
+    robot: Robot,
+    make_observers: Callable[[int], Sequence[Observer]] = lambda ticks: (),
+    sources: Iterable[CommandSource] = (),
+) -> MeasuredWalk:
+    """``cfg`` on the kinematic backend through the one loop, as ``hexcpg walk`` runs it: checked
+    first (:func:`check_measurable`), then SIGTERM and SIGHUP raise as Ctrl-C does and the
+    ``make_observers(ticks)`` (logs, a progress bar) are made; a stop signal ends the walk
+    between two ticks, and the walk it cut short is measured where it holds a cycle."""
+    from ..io.signals import StopSignals, raise_on_stop_signals
+
+    controller = Controller(cfg, robot)
+    check_measurable(cfg, controller)
+    rec = Recorder()
+    raise_on_stop_signals()
+    ticks = int(round(cfg.duration_s * cfg.control_hz))
+    with StopSignals() as signals:  # a stop signal ends the walk between two ticks
+        backend = KinematicBackend(robot, controller.dt)
+        r = run(backend, controller, cfg.duration_s, [rec, *make_observers(ticks)], sources, signals=signals)
+    log = rec.log()
+    try:
+        res = summarise_walk(controller.walker, log, cfg.gait, cfg.preset, heading_rad=controller.heading_rad)
+    except ParameterError as exc:
+        if r.signal is None:
+            raise
+        return MeasuredWalk(r, log, None, exc)  # stopped early
+    return MeasuredWalk(r, log, res)
 
 
 def printed_weights_walk(gait: str, cycles: int = 4, robot: Robot | None = None) -> WalkResult:
