@@ -197,3 +197,21 @@ def test_measured_walk_checks_first_measures_its_walk_and_keeps_one_a_signal_cut
     with pytest.raises(ParameterError) as e:
         _ = cut.result
     assert e.value is cut.unmeasured
+
+
+def test_streamed_walk_refuses_its_stream_before_anything_moves_logs_the_truth_and_reports_a_walk_cut_short(
+    tmp_path, stop_handlers_restored
+):
+    from hexcpg.io.telemetry import load_log
+    from hexcpg.shipped_robots import resolve_robot
+    from hexcpg.sim.base_pose import streamed_walk
+    from hexcpg.sim.run import SimConfig
+
+    robot, log = resolve_robot(None), tmp_path / "walk.csv"
+    cfg = SimConfig.of(duration_s=1.0)
+    with pytest.raises(ParameterError, match="--foxglove"):
+        streamed_walk(cfg, robot, [str(log)], foxglove="1.2.3.4:5")  # off loopback without --foxglove-public
+    assert not log.exists()  # refused before the log was opened
+    res = streamed_walk(cfg, robot, [str(log)], observers=[_StopAt(30)])
+    assert res.run.signal == "SIGTERM" and res.run.ending == "stand"  # reported, not raised
+    assert 30 <= len(load_log(log).t) <= res.run.ticks  # the ground truth logged up to the stop

@@ -25,7 +25,6 @@ from ..outputs import json_safe, written_files
 if TYPE_CHECKING:
     from ..io.foxglove_live import FoxgloveServer
     from ..io.loop import Observer, RunResult
-    from ..io.ros2_topics import BasePose
     from ..locomotion.config import CommandStream, WalkConfig
     from ..robot import Robot
     from ..sim.profile import ServoProfile
@@ -163,39 +162,26 @@ def walk_setup(args: argparse.Namespace) -> tuple[WalkConfig, list[CommandStream
 
 
 def observers(
-    args: argparse.Namespace,
-    progress_ticks: int = 0,
-    robot: Robot | None = None,
-    foxglove: FoxgloveServer | None = None,
-    with_streams: bool = True,
+    args: argparse.Namespace, robot: Robot, ticks: int = 0, foxglove: FoxgloveServer | None = None
 ) -> list[Observer]:
-    """The telemetry logs (``--log``, CSV or MCAP) and the live Foxglove stream (unless not
-    ``with_streams``: ``hexcpg sim`` builds them from its backend), and a progress bar of
-    ``progress_ticks`` ticks (0: none)."""
-    out: list[Observer] = streams(args, robot, foxglove) if with_streams else []
-    if progress_ticks and not args.json:
-        from ..experiments.progress import TickBar
+    """The telemetry logs (``--log``, CSV or MCAP) and the live Foxglove stream
+    (io.foxglove_live.walk_streams), and a progress bar of the walk's ``ticks`` (0: none)."""
+    out: list[Observer] = []
+    if args.log or foxglove is not None:
+        from ..io.foxglove_live import walk_streams
 
-        out.append(TickBar(f"{args.command} {progress_ticks:,} ticks", progress_ticks))
-    return out
+        unpaced = foxglove is None and args.command == "walk"  # a bag then encoded after the walk
+        out += walk_streams(args.log or [], robot, None, foxglove, False, unpaced)
+    return out + tick_bar(args, ticks)
 
 
-def streams(
-    args: argparse.Namespace,
-    robot: Robot | None,
-    foxglove: FoxgloveServer | None,
-    paced: bool = False,
-    base_pose: BasePose | None = None,
-    wait: bool = True,
-) -> list[Observer]:
-    """The ``--log`` files and the ``--foxglove`` stream of a walk (io.foxglove_live.walk_streams;
-    ``wait``: False starts a bag's recorder without waiting for it)."""
-    from ..io.foxglove_live import walk_streams
-
-    if not (args.log or foxglove is not None):
+def tick_bar(args: argparse.Namespace, ticks: int) -> list[Observer]:
+    """A progress bar of the walk's ``ticks`` on stderr (none with ``--json`` or 0 ticks)."""
+    if not ticks or args.json:
         return []
-    unpaced = foxglove is None and args.command in ("walk", "sim")  # a bag then encoded after the walk
-    return list(walk_streams(args.log or [], robot or robot_of(args), base_pose, foxglove, paced, unpaced, wait))
+    from ..experiments.progress import TickBar
+
+    return [TickBar(f"{args.command} {ticks:,} ticks", ticks)]
 
 
 def exit_of(r: RunResult) -> None:

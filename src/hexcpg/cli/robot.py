@@ -63,7 +63,7 @@ def cmd_twin_check(args: argparse.Namespace) -> None:
     parse_terrain(args.terrain)  # checked before the twin starts, as the robot and the profile are
     robot, profile = robot_of(args), servo_profile(args)
     spec = TwinSpec(args.robot, args.terrain, args.faults, args.servo_profile, args.servos_as)
-    obs = observers(args, robot=robot)
+    obs = observers(args, robot)
     raise_on_stop_signals()  # from here on SIGTERM stops the walk at the stand and the twin with it
     res = twin_check(cfg, robot, spec, profile, obs, sources, args.truth_log)
     emit(args, res.to_dict(with_rows=bool(args.log)), res.summary(res.run.summary()))
@@ -112,7 +112,7 @@ def cmd_robot(args: argparse.Namespace) -> None:
                 args.port, robot, controller.dt, **ports, torque_off=args.torque_off, signals=signals
             )
         try:
-            rep = run(backend, controller, cfg.duration_s, observers(args, 0, robot, fox), sources, signals=signals)
+            rep = run(backend, controller, cfg.duration_s, observers(args, robot, 0, fox), sources, signals=signals)
         finally:
             signals.disarm()  # the summary comes out whatever arrives now
             backend.close()

@@ -6,7 +6,6 @@ import argparse
 import sys
 from pathlib import Path
 
-from ..io.signals import raise_on_stop_signals
 from .common import (
     Add,
     add_foxglove_options,
@@ -21,7 +20,7 @@ from .common import (
     robot_of,
     seed_number,
     servo_profile,
-    streams,
+    tick_bar,
     walk_setup,
 )
 
@@ -33,7 +32,7 @@ def cmd_walk(args: argparse.Namespace) -> None:
     cfg, sources = walk_setup(args)
     check_no_imu(cfg)
     robot = robot_of(args)
-    walked = measured_walk(cfg, robot, lambda ticks: observers(args, ticks, robot), sources)
+    walked = measured_walk(cfg, robot, lambda ticks: observers(args, robot, ticks), sources)
     r = walked.run
     if walked.unmeasured is not None:  # stopped early
         emit(args, {"run": r.to_dict()}, r.summary() + " (too short to measure a cycle)")
@@ -56,8 +55,8 @@ def cmd_sim(args: argparse.Namespace) -> None:
 
     if args.video:
         ensure_offscreen_gl()  # before mujoco is imported
-    from ..io.signals import StopSignals
-    from ..sim.run import SimConfig, simulate_walk, truth_lines
+    from ..sim.base_pose import streamed_walk
+    from ..sim.run import SimConfig, truth_lines
 
     walk, sources = walk_setup(args)
     if args.excite:  # the excitation for identify, checked before anything moves (docs/identify.md)
@@ -68,30 +67,8 @@ def cmd_sim(args: argparse.Namespace) -> None:
     profile = servo_profile(args)
     cfg = SimConfig(walk, args.terrain, args.seed, video_fps, profile, excite=args.excite)
     robot = robot_of(args)
-    from ..io.foxglove_live import foxglove_server
-    from ..sim.base_pose import TruthStreams
-
-    fox = foxglove_server(args.foxglove, args.foxglove_public, robot)  # a port in use is refused before anything moves
-    early = TruthStreams(streams(args, robot, fox, True, wait=False))  # a bag's recorder starts while the walk is built
-    raise_on_stop_signals()
-    ticks = int(round(walk.duration_s * walk.control_hz))
-    try:
-        with StopSignals() as signals:  # a stop signal ends the walk between two ticks
-            res = simulate_walk(
-                cfg,
-                robot,
-                observers=observers(args, ticks, with_streams=False),
-                sources=sources,
-                probes=[early.probe],
-                report_signal=True,
-                signals=signals,
-            )
-    finally:
-        try:
-            early.close_unprobed()
-        finally:
-            if fox is not None:
-                fox.stop()
+    bar = tick_bar(args, int(round(walk.duration_s * walk.control_hz)))
+    res = streamed_walk(cfg, robot, args.log or [], args.foxglove, args.foxglove_public, bar, sources)
     log = res.log
     if args.plot:
         from ..plotting import plot_sim_log
