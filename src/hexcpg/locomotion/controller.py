@@ -44,15 +44,15 @@ from ..errors import HexcpgError, ParameterError
 from ..legs import N_LEGS
 from ..robot import Robot, load_robot
 from .config import MAX_STEP_LENGTH_M, Command, WalkConfig
-from .feedback import FeedbackGains, FeedbackState, feedback_init, feedback_step, heading_rate
+from .feedback import HEADING_MAX_RATE_RAD_S, FeedbackGains, FeedbackState, feedback_init, feedback_step
 from .mapping import Calibration, MapperState, strokes
 from .sag import SagCompensation
 from .stand import check_stand
 from .tick_kernel import (
     FLAG_INVALID,
-    FLAG_POSITION,
+    FLAG_SATURATED,
     FLAG_UNREACHABLE,
-    FLAG_VELOCITY,
+    N_FLAGS,
     TickBuffers,
     TickConstants,
     stroke_ends_kernel,
@@ -614,7 +614,7 @@ class Controller:
             foot=np.empty((N_LEGS, 3)),
             err=np.empty((N_LEGS, 3)),
             qdot=np.empty((N_LEGS, ws.q.shape[1])),
-            flags=np.zeros((N_LEGS, 4), dtype=np.bool_),  # the four FLAG_* columns
+            flags=np.zeros((N_LEGS, N_FLAGS), dtype=np.bool_),  # the FLAG_* columns
             y_now=np.empty(N_LEGS),
         )
 
@@ -739,34 +739,41 @@ class Controller:
                 self._seeding = None
         turning = self._stroke_goal is not self._stroke_now
         ps0 = b.phase_start.copy() if turning else None
-        if (self.gains.attitude and obs.rpy is not None) or (self.gains.touch and touch is not None):
-            feet0, aep, pep, rate = self._feedback(self._fs, obs, touch, walker)
+        g, fs = self.gains, self._fs
+        fed = (g.attitude and obs.rpy is not None) or (g.touch and touch is not None)
+        if fed:
+            feet0, aep, pep, rate = self._feedback(fs, obs, touch, walker)
             b = self._buf
-        else:  # the heading hold alone, or no feedback: its turning and the stroke's ends, compiled
-            yaw = float(obs.rpy[2]) if obs.rpy is not None else None
-            rate = heading_rate(self.gains, self._fs, yaw, self.yaw_rate_rad_s)
-            fs = self._fs
-            self._fs = FeedbackState(fs.attitude_i, fs.yaw_ref + self.yaw_rate_rad_s * dt, fs.ground_z)
-            feet0 = walker.feet0
-            aep, pep = self._lean_stroke(rate)
         swing0, q0, target0 = b.swing.copy(), b.q.copy(), b.target.copy()
-        self._cpg = walker.cpg_kernel(
-            self._cpg, walker.consts, b, self._t, feet0, aep, pep, _NO_FEED if feed is None else feed
-        )
+        feed = _NO_FEED if feed is None else feed
+        if fed:
+            self._cpg = walker.cpg_kernel(self._cpg, walker.consts, b, self._t, feet0, aep, pep, feed)
+        else:  # the heading hold alone, or no feedback: its turning, the stroke's ends and the tick, compiled
+            yaw = float(obs.rpy[2]) if obs.rpy is not None else None
+            self._cpg, rate = walker.lean_kernel(
+                self._cpg, walker.consts, b, self._t, walker.feet0, self._stroke_now, walker.calibration.stance_s,
+                walker.mapping.centred, self._aep, self._pep, feed, 0.0 if yaw is None else yaw, fs.yaw_ref,
+                self.yaw_rate_rad_s, bool(g.heading and yaw is not None), float(g.heading_gain),
+                HEADING_MAX_RATE_RAD_S,
+            )  # fmt: skip
+            if self.yaw_rate_rad_s != 0.0:  # the reference turns with the commanded turning
+                self._fs = FeedbackState(fs.attitude_i, fs.yaw_ref + self.yaw_rate_rad_s * dt, fs.ground_z)
         self._t += dt
         f = b.flags.T.copy()  # one copy: the rows below are views of it
+        # positional, in Tick's field order: a named tuple's keywords cost 0.5 us a tick
+        # (t, y, swing, q, qdot, foot, target, error, saturated, unreachable, invalid)
         tick = Tick(
-            t=t,
-            y=b.y_now.copy(),
-            swing=swing0,
-            q=q0,
-            qdot=b.qdot.copy(),
-            foot=b.foot.copy(),
-            target=target0,
-            error=b.err.copy(),
-            saturated=f[FLAG_VELOCITY] | f[FLAG_POSITION],
-            unreachable=f[FLAG_UNREACHABLE],
-            invalid=f[FLAG_INVALID],
+            t,
+            b.y_now.copy(),
+            swing0,
+            q0,
+            b.qdot.copy(),
+            b.foot.copy(),
+            target0,
+            b.err.copy(),
+            f[FLAG_SATURATED],
+            f[FLAG_UNREACHABLE],
+            f[FLAG_INVALID],
         )
         if turning:  # a new stroke starts with a leg's next phase (a swing onset, a touchdown)
             began = b.phase_start != ps0
@@ -775,12 +782,6 @@ class Controller:
                 if np.array_equal(self._stroke_now, self._stroke_goal):
                     self._stroke_now = self._stroke_goal
         self.k += 1
-        return Action(
-            t_s=t,
-            q=self._command(),
-            gait=self.gait,
-            tick=tick,
-            touch=self._touch,  # a new array every tick (touch_tick), never written in place
-            yaw_rate_rad_s=rate,
-            heading_rad=self.heading_rad,
-        )
+        # positional, in Action's field order (t_s, q, gait, tick, touch, yaw_rate_rad_s,
+        # heading_rad); touch is a new array every tick (touch_tick), never written in place
+        return Action(t, self._command(), self.gait, tick, self._touch, rate, self.heading_rad)

@@ -17,8 +17,9 @@ import numpy as np
 from ..cpg.kernels import step_single
 
 LAW_CODES = {"thesis": 0, "pinv": 1, "dls": 2}
-# Columns of the per-leg flag output.
-FLAG_VELOCITY, FLAG_POSITION, FLAG_INVALID, FLAG_UNREACHABLE = 0, 1, 2, 3
+# Columns of the per-leg flag output (saturated: a velocity or a position limit acted).
+FLAG_VELOCITY, FLAG_POSITION, FLAG_INVALID, FLAG_UNREACHABLE, FLAG_SATURATED = 0, 1, 2, 3, 4
+N_FLAGS = 5
 
 
 @numba.njit(cache=True, inline="always")
@@ -144,7 +145,7 @@ class TickBuffers(NamedTuple):
 
     In and out: swing (6,) bool; phase_start (6,) s; start_off, offset (6, 3) m; y_prev
     (6,); q (6, n) rad; target (6, 3) m. Out only: foot, err (6, 3) m; qdot (6, n) rad/s;
-    flags (6, 4) bool (columns ``FLAG_*``); y_now (6,), the outputs at the tick's start.
+    flags (6, N_FLAGS) bool (columns ``FLAG_*``); y_now (6,), the outputs at the tick's start.
     """
 
     swing: np.ndarray
@@ -342,6 +343,7 @@ def tick_kernel(cpg, c, b, t, feet0, aep, pep, F):
         flags[i, FLAG_POSITION] = pos_sat
         flags[i, FLAG_INVALID] = not ok
         flags[i, FLAG_UNREACHABLE] = unreachable
+        flags[i, FLAG_SATURATED] = vel_sat or pos_sat
         for c in range(3):
             target[i, c] = tnext[c]
     return x
@@ -378,3 +380,21 @@ def stroke_ends_kernel(base, base_rate, yaw_rate, feet0, stance_s, centred, aep,
         else:
             aep[i, 0], aep[i, 1], aep[i, 2] = s0, s1, s2
             pep[i, 0], pep[i, 1], pep[i, 2] = 0.0, 0.0, 0.0
+
+
+@numba.njit(cache=True)
+def lean_tick_kernel(
+    cpg, c, b, t, feet0, stroke, stance_s, centred, aep, pep, F, yaw, yaw_ref, yaw_rate, heading, gain, max_rate
+):
+    """A tick with no feedback but the heading hold, in one compiled call: the turning (the
+    commanded ``yaw_rate`` rad/s plus, where ``heading``, the hold's correction of the IMU's
+    ``yaw`` towards ``yaw_ref``, rad, at ``gain`` 1/s, within +-``max_rate`` rad/s:
+    ``feedback.heading_rate``), the ends of ``stroke`` turning at it into ``aep`` and ``pep``
+    (:func:`stroke_ends_kernel`), then :func:`tick_kernel`; the same arithmetic as those three.
+    Returns the CPG state after the tick and the turning applied."""
+    rate = yaw_rate
+    if heading:
+        err = (yaw - yaw_ref + math.pi) % (2 * math.pi) - math.pi
+        rate += max(-max_rate, min(max_rate, -gain * err))
+    stroke_ends_kernel(stroke, 0.0, rate, feet0, stance_s, centred, aep, pep)
+    return tick_kernel(cpg, c, b, t, feet0, aep, pep, F), rate

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Generator
 from dataclasses import dataclass, field
-from typing import NamedTuple, TypeVar
+from typing import Any, NamedTuple, TypeVar
 
 import numba
 import numpy as np
@@ -39,13 +39,14 @@ from .mapping import (
 from .scaling import stroke_scale
 from .tick_kernel import (
     FLAG_INVALID,
-    FLAG_POSITION,
+    FLAG_SATURATED,
     FLAG_UNREACHABLE,
-    FLAG_VELOCITY,
     LAW_CODES,
+    N_FLAGS,
     TickBuffers,
     TickConstants,
     feet_kernel,
+    lean_tick_kernel,
     tick_kernel,
 )
 from .tracking import TrackingParams, joint_velocity, limited_step
@@ -255,12 +256,23 @@ class Walker:
     def cpg_kernel(self, *args: object) -> np.ndarray:
         """:func:`tick_kernel` through its compiled entry point once its types are known: the
         dispatcher's type inference of the two named structures costs more than the tick."""
-        entry = self.__dict__.get("_entry")
+        x: np.ndarray = self._compiled("_entry", tick_kernel, args)
+        return x
+
+    def lean_kernel(self, *args: object) -> tuple[np.ndarray, float]:
+        """:func:`lean_tick_kernel` (the heading hold, the stroke's ends and the tick in one
+        call) through its compiled entry point, as :meth:`cpg_kernel`."""
+        out: tuple[np.ndarray, float] = self._compiled("_lean_entry", lean_tick_kernel, args)
+        return out
+
+    def _compiled(self, key: str, kernel: Any, args: tuple[object, ...]) -> Any:
+        """``kernel(*args)``; the first call finds its compiled overload for these argument
+        types, kept under ``key`` for the later calls (whose types are the same: this walker's)."""
+        entry = self.__dict__.get(key)
         if entry is None:
-            x: np.ndarray = tick_kernel(*args)
-            sig = tuple(numba.typeof(a) for a in args)
-            object.__setattr__(self, "_entry", tick_kernel.get_overload(sig))
-            return x
+            out = kernel(*args)
+            object.__setattr__(self, key, kernel.get_overload(tuple(numba.typeof(a) for a in args)))
+            return out
         return entry(*args)
 
     def feet(self, q: np.ndarray) -> np.ndarray:
@@ -302,7 +314,7 @@ class Walker:
             foot=np.empty((N_LEGS, 3)),
             err=np.empty((N_LEGS, 3)),
             qdot=np.empty((N_LEGS, state.q.shape[1])),
-            flags=np.zeros((N_LEGS, 4), dtype=np.bool_),  # the four FLAG_* columns
+            flags=np.zeros((N_LEGS, N_FLAGS), dtype=np.bool_),  # the FLAG_* columns
             y_now=np.empty(N_LEGS),
         )
         x = self.cpg_kernel(
@@ -334,7 +346,7 @@ class Walker:
             foot=buf.foot,
             target=state.target,
             error=buf.err,
-            saturated=flags[:, FLAG_VELOCITY] | flags[:, FLAG_POSITION],
+            saturated=flags[:, FLAG_SATURATED],
             unreachable=flags[:, FLAG_UNREACHABLE],
             invalid=flags[:, FLAG_INVALID],
         )
