@@ -41,7 +41,7 @@ from ..legs import N_LEGS
 from ..locomotion.config import WalkConfig
 from ..locomotion.controller import Built, Controller, LeanTick, WalkerKey
 from ..locomotion.feedback import HEADING_MAX_RATE_RAD_S
-from ..locomotion.tick_kernel import TickBuffers, TickConstants, stroke_ends_kernel, tick_kernel
+from ..locomotion.tick_kernel import TickBuffers, TickConstants, lean_tick_kernel
 from ..robot import Robot, load_robot
 from .backend import MujocoBackend, command_kernel, sense_kernel, truth_kernel
 from .model import Terrain, build_model, parse_terrain, standing_height_m
@@ -112,15 +112,15 @@ def _batch_tick(k, live, times, addr, dims, lay, st, imu, rec, status):
         # -- the controller's lean tick (Controller.step without feedback but the heading hold) --
         if k == 0:
             st.yaw_ref[i] = yaw  # feedback_init: the heading the IMU reads at the start
-        rate = st.yaw_rate[i]
-        if st.heading[i]:
-            err = (yaw - st.yaw_ref[i] + math.pi) % (2 * math.pi) - math.pi
-            rate += max(-HEADING_MAX_RATE_RAD_S, min(HEADING_MAX_RATE_RAD_S, -st.heading_gain[i] * err))
-        st.yaw_ref[i] = st.yaw_ref[i] + st.yaw_rate[i] * st.dt[i]
-        stroke_ends_kernel(st.stroke[i], 0.0, rate, st.feet0[i], st.stance_s[i], st.centred[i], aep, pep)
         b = _buffers(st, i)
         _put1(rec.swing[i, k], b.swing)
-        _put2(st.cpg[i], tick_kernel(st.cpg[i], _constants(st, i), b, st.t[i], st.feet0[i], aep, pep, F0))
+        x, _ = lean_tick_kernel(
+            st.cpg[i], _constants(st, i), b, st.t[i], st.feet0[i], st.stroke[i], st.stance_s[i], st.centred[i],
+            aep, pep, F0, yaw, st.yaw_ref[i], st.yaw_rate[i], st.heading[i], st.heading_gain[i],
+            HEADING_MAX_RATE_RAD_S,
+        )  # fmt: skip
+        _put2(st.cpg[i], x)
+        st.yaw_ref[i] = st.yaw_ref[i] + st.yaw_rate[i] * st.dt[i]
         st.t[i] += st.dt[i]
         _put2(rec.q_cmd[i, k], b.q)
         # -- the command: checked, quantised, into ctrl (nothing is sent if a joint is bad) --
