@@ -3,9 +3,13 @@ command budgets. Called directly, without argparse; fast; each check beside the 
 
 from __future__ import annotations
 
+import os
+import signal
+
 import pytest
 
 from hexcpg.errors import HexcpgError, ParameterError
+from hexcpg.io.signals import STOP_SIGNALS
 
 
 def test_output_files_lists_every_output_option_once_a_path_and_skips_the_rest():
@@ -148,39 +152,47 @@ def test_serve_dashboard_refuses_before_anything_moves_and_frees_its_port_on_the
     bind("127.0.0.1", port).close()  # the port is free
 
 
-@pytest.fixture
-def stop_handlers_restored():
-    """measured_walk lets SIGTERM and SIGHUP raise as Ctrl-C does, as hexcpg walk does: put them back."""
-    import signal
+class _KillsItselfAt:
+    """An observer that sends this process ``sig`` at tick ``k`` (a real stop signal: its handler
+    runs before os.kill returns), as tests/test_one_loop.py's does."""
 
-    old = {sig: signal.getsignal(sig) for sig in (signal.SIGTERM, signal.SIGHUP)}
-    yield
-    for sig, handler in old.items():
-        signal.signal(sig, handler)
-
-
-class _StopAt:
-    """An observer that stands in for a stop signal landing at tick ``k``."""
-
-    def __init__(self, k: int) -> None:
-        self.k = k
+    def __init__(self, k: int, sig: int) -> None:
+        self.k, self.sig = k, sig
 
     def on_tick(self, k, obs, action):
-        from hexcpg.io.signals import StopRequested
-
         if k == self.k:
-            raise StopRequested("SIGTERM")
+            os.kill(os.getpid(), self.sig)
 
     def close(self):
         pass
 
 
-def test_measured_walk_checks_first_measures_its_walk_and_keeps_one_a_signal_cut_short(stop_handlers_restored):
+@pytest.fixture
+def caught():
+    """SIGTERM and SIGHUP recorded, not fatal, while the test runs: a walk that owned no handler
+    would leave the signal here and walk on (the test fails, pytest lives). The names of those
+    that reached it; the handlers as they were come back after the test."""
+    reached: list[str] = []
+
+    def record(signum, frame):
+        reached.append(signal.Signals(signum).name)
+
+    old = {sig: signal.signal(sig, record) for sig in (signal.SIGTERM, signal.SIGHUP)}
+    yield reached
+    for sig, handler in old.items():
+        signal.signal(sig, handler)
+
+
+def handlers() -> dict:
+    return {sig: signal.getsignal(sig) for sig in STOP_SIGNALS}
+
+
+def test_measured_walk_checks_first_measures_its_walk_and_keeps_one_a_signal_cut_short(caught):
     from hexcpg.experiments.kinematic_walk import measured_walk
     from hexcpg.locomotion.config import WalkConfig
     from hexcpg.shipped_robots import resolve_robot
 
-    robot, made = resolve_robot(None), []
+    robot, made, before = resolve_robot(None), [], handlers()
 
     def observers(ticks: int) -> list:
         made.append(ticks)
@@ -192,26 +204,51 @@ def test_measured_walk_checks_first_measures_its_walk_and_keeps_one_a_signal_cut
     walked = measured_walk(WalkConfig(duration_s=4.5), robot, observers)
     assert made == [450] and walked.run.ticks == 450 and walked.unmeasured is None
     assert walked.result.period_s == pytest.approx(2.0, rel=0.05) and len(walked.log.t) == 450
-    cut = measured_walk(WalkConfig(duration_s=4.5), robot, lambda ticks: [_StopAt(30)])
-    assert cut.run.signal == "SIGTERM" and cut.measured is None and isinstance(cut.unmeasured, ParameterError)
+    cut = measured_walk(WalkConfig(duration_s=4.5), robot, lambda ticks: [_KillsItselfAt(30, signal.SIGTERM)])
+    assert cut.run.signal == "SIGTERM" and cut.run.ending == "stand" and caught == []
+    assert cut.measured is None and isinstance(cut.unmeasured, ParameterError)
     with pytest.raises(ParameterError) as e:
         _ = cut.result
     assert e.value is cut.unmeasured
+    assert handlers() == before  # a library call leaves the process's handlers as it found them
+
+
+def test_measured_walk_runs_off_the_main_thread_and_leaves_the_signals_to_their_owner():
+    import threading
+
+    from hexcpg.experiments.kinematic_walk import measured_walk
+    from hexcpg.locomotion.config import WalkConfig
+    from hexcpg.shipped_robots import resolve_robot
+
+    before, got = handlers(), []
+    walker = threading.Thread(target=lambda: got.append(measured_walk(WalkConfig(duration_s=4.5), resolve_robot(None))))
+    walker.start()
+    walker.join(60)
+    assert len(got) == 1 and got[0].run.ticks == 450 and got[0].run.signal is None  # no ValueError on the thread
+    assert handlers() == before
 
 
 def test_streamed_walk_refuses_its_stream_before_anything_moves_logs_the_truth_and_reports_a_walk_cut_short(
-    tmp_path, stop_handlers_restored
+    tmp_path, monkeypatch, caught
 ):
-    from hexcpg.io.telemetry import load_log
+    from hexcpg.io.telemetry import TelemetryCSV, load_log
     from hexcpg.shipped_robots import resolve_robot
     from hexcpg.sim.base_pose import streamed_walk
     from hexcpg.sim.run import SimConfig
 
-    robot, log = resolve_robot(None), tmp_path / "walk.csv"
+    robot, log, before = resolve_robot(None), tmp_path / "walk.csv", handlers()
     cfg = SimConfig.of(duration_s=1.0)
+    opened, init = [], TelemetryCSV.__init__
+
+    def opening(self, *args, **kwargs):
+        opened.append(args[0])
+        init(self, *args, **kwargs)
+
+    monkeypatch.setattr(TelemetryCSV, "__init__", opening)
     with pytest.raises(ParameterError, match="--foxglove"):
         streamed_walk(cfg, robot, [str(log)], foxglove="1.2.3.4:5")  # off loopback without --foxglove-public
-    assert not log.exists()  # refused before the log was opened
-    res = streamed_walk(cfg, robot, [str(log)], observers=[_StopAt(30)])
-    assert res.run.signal == "SIGTERM" and res.run.ending == "stand"  # reported, not raised
-    assert 30 <= len(load_log(log).t) <= res.run.ticks  # the ground truth logged up to the stop
+    assert opened == [] and list(tmp_path.iterdir()) == []  # refused before the log was made
+    res = streamed_walk(cfg, robot, [str(log)], observers=[_KillsItselfAt(30, signal.SIGHUP)])
+    assert res.run.signal == "SIGHUP" and res.run.ending == "stand" and caught == []  # reported, not raised
+    assert opened == [str(log)] and 30 <= len(load_log(log).t) <= res.run.ticks  # the truth logged up to the stop
+    assert handlers() == before

@@ -6,6 +6,7 @@ import argparse
 import sys
 from pathlib import Path
 
+from ..io.signals import raise_on_stop_signals
 from .common import (
     Add,
     add_foxglove_options,
@@ -32,6 +33,7 @@ def cmd_walk(args: argparse.Namespace) -> None:
     cfg, sources = walk_setup(args)
     check_no_imu(cfg)
     robot = robot_of(args)
+    raise_on_stop_signals()  # from here on SIGTERM and SIGHUP stop the command as Ctrl-C does
     walked = measured_walk(cfg, robot, lambda ticks: observers(args, robot, ticks), sources)
     r = walked.run
     if walked.unmeasured is not None:  # stopped early
@@ -68,6 +70,7 @@ def cmd_sim(args: argparse.Namespace) -> None:
     cfg = SimConfig(walk, args.terrain, args.seed, video_fps, profile, excite=args.excite)
     robot = robot_of(args)
     bar = tick_bar(args, int(round(walk.duration_s * walk.control_hz)))
+    raise_on_stop_signals()  # from here on SIGTERM and SIGHUP stop the command as Ctrl-C does
     res = streamed_walk(cfg, robot, args.log or [], args.foxglove, args.foxglove_public, bar, sources)
     log = res.log
     if args.plot:

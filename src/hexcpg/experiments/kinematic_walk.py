@@ -247,17 +247,17 @@ def measured_walk(
     sources: Iterable[CommandSource] = (),
 ) -> MeasuredWalk:
     """``cfg`` on the kinematic backend through the one loop, as ``hexcpg walk`` runs it: checked
-    first (:func:`check_measurable`), then SIGTERM and SIGHUP raise as Ctrl-C does and the
-    ``make_observers(ticks)`` (logs, a progress bar) are made; a stop signal ends the walk
-    between two ticks, and the walk it cut short is measured where it holds a cycle."""
-    from ..io.signals import StopSignals, raise_on_stop_signals
+    first (:func:`check_measurable`), then the ``make_observers(ticks)`` (logs, a progress bar)
+    are made; on the main thread a stop signal (SIGINT, SIGTERM, SIGHUP) ends the walk between
+    two ticks (:func:`~hexcpg.io.signals.main_thread_signals`, the previous handlers back at its
+    end), and the walk it cut short is measured where it holds a cycle."""
+    from ..io.signals import main_thread_signals
 
     controller = Controller(cfg, robot)
     check_measurable(cfg, controller)
     rec = Recorder()
-    raise_on_stop_signals()
     ticks = int(round(cfg.duration_s * cfg.control_hz))
-    with StopSignals() as signals:  # a stop signal ends the walk between two ticks
+    with main_thread_signals() as signals:  # a stop signal ends the walk between two ticks
         backend = KinematicBackend(robot, controller.dt)
         r = run(backend, controller, cfg.duration_s, [rec, *make_observers(ticks)], sources, signals=signals)
     log = rec.log()

@@ -18,14 +18,17 @@ between a tick's commands and its telemetry line. A stop that comes while anothe
 exception is under way (a lost servo) is recorded, not raised: that exception's stop, a
 hold, goes on.
 
-Signal handlers are process-wide, so the command line owns the one instance
-(``with StopSignals() as signals:``) and hands it to the loop and the backend; the
-previous handlers come back when the block ends.
+Signal handlers are process-wide, so the command line (or a library walk on the main thread,
+:func:`main_thread_signals`) owns the one instance (``with StopSignals() as signals:``) and
+hands it to the loop and the backend; the previous handlers come back when the block ends.
 """
 
 from __future__ import annotations
 
+import contextlib
 import signal
+import threading
+from collections.abc import Iterator
 from types import FrameType, TracebackType
 from typing import Any
 
@@ -137,6 +140,18 @@ class StopSignals:
     def repeated(self) -> bool:
         """A second stop signal came: stop now, in a hold."""
         return len(self.received) > 1
+
+
+@contextlib.contextmanager
+def main_thread_signals() -> Iterator[StopSignals | None]:
+    """``with StopSignals() as signals:`` on the main thread, the only one Python lets set a handler;
+    None elsewhere (the loop's :class:`NoSignals`: whoever owns the signals stops a walk run on
+    another thread). A library walk leaves the process's handlers as it found them."""
+    if threading.current_thread() is not threading.main_thread():
+        yield None
+        return
+    with StopSignals() as signals:
+        yield signals
 
 
 class NoSignals:

@@ -71,19 +71,19 @@ def streamed_walk(
     """``hexcpg sim``'s walk (:func:`~.run.simulate_walk`): the ``--foxglove`` server started
     first (a port in use is refused before anything moves), the ``logs`` and the stream
     (:class:`TruthStreams`, a bag's recorder starting while the walk is built) fed the ground
-    truth; SIGTERM and SIGHUP raise as Ctrl-C does, a stop signal ends the walk between two
-    ticks and the walk it cut short is reported. The streams and the server are closed on the
-    way out, whatever ended it."""
+    truth; on the main thread a stop signal (SIGINT, SIGTERM, SIGHUP) ends the walk between two
+    ticks (:func:`~hexcpg.io.signals.main_thread_signals`, the previous handlers back at its end)
+    and the walk it cut short is reported. The streams and the server are closed on the way
+    out, whatever ended it."""
     from ..io.foxglove_live import foxglove_server, walk_streams
-    from ..io.signals import StopSignals, raise_on_stop_signals
+    from ..io.signals import main_thread_signals
     from .run import simulate_walk
 
     fox = foxglove_server(foxglove, foxglove_public, robot)
     streams = walk_streams(logs, robot, None, fox, True, fox is None, wait=False) if logs or fox is not None else []
     early = TruthStreams(streams)  # a bag's recorder starts while the walk is built
-    raise_on_stop_signals()
     try:
-        with StopSignals() as signals:  # a stop signal ends the walk between two ticks
+        with main_thread_signals() as signals:  # a stop signal ends the walk between two ticks
             return simulate_walk(
                 cfg,
                 robot,
