@@ -252,3 +252,27 @@ def test_streamed_walk_refuses_its_stream_before_anything_moves_logs_the_truth_a
     assert res.run.signal == "SIGHUP" and res.run.ending == "stand" and caught == []  # reported, not raised
     assert opened == [str(log)] and 30 <= len(load_log(log).t) <= res.run.ticks  # the truth logged up to the stop
     assert handlers() == before
+
+
+def test_streamed_walk_stops_its_foxglove_server_when_a_log_cannot_be_opened(tmp_path, monkeypatch):
+    from hexcpg.io.foxglove_live import FoxgloveServer
+    from hexcpg.io.telemetry import TelemetryCSV
+    from hexcpg.shipped_robots import resolve_robot
+    from hexcpg.sim.base_pose import streamed_walk
+    from hexcpg.sim.run import SimConfig
+
+    stopped, stop = [], FoxgloveServer.stop
+
+    def stopping(self):
+        stopped.append(self)
+        stop(self)
+
+    def unopenable(self, path, *args, **kwargs):
+        raise PermissionError(13, "Permission denied", str(path))
+
+    monkeypatch.setattr(FoxgloveServer, "stop", stopping)
+    monkeypatch.setattr(TelemetryCSV, "__init__", unopenable)
+    cfg, logs = SimConfig.of(duration_s=1.0), [str(tmp_path / "w.csv")]
+    with pytest.raises(PermissionError):
+        streamed_walk(cfg, resolve_robot(None), logs, foxglove="127.0.0.1:0")
+    assert len(stopped) == 1  # the server started first is stopped on the way out

@@ -74,15 +74,16 @@ def streamed_walk(
     truth; on the main thread a stop signal (SIGINT, SIGTERM, SIGHUP) ends the walk between two
     ticks (:func:`~hexcpg.io.signals.main_thread_signals`, the previous handlers back at its end)
     and the walk it cut short is reported. The streams and the server are closed on the way
-    out, whatever ended it."""
+    out, whatever ended it (a log that cannot be opened included)."""
     from ..io.foxglove_live import foxglove_server, walk_streams
     from ..io.signals import main_thread_signals
     from .run import simulate_walk
 
     fox = foxglove_server(foxglove, foxglove_public, robot)
-    streams = walk_streams(logs, robot, None, fox, True, fox is None, wait=False) if logs or fox is not None else []
-    early = TruthStreams(streams)  # a bag's recorder starts while the walk is built
+    early = TruthStreams(())
     try:
+        if logs or fox is not None:  # a bag's recorder starts while the walk is built
+            early = TruthStreams(walk_streams(logs, robot, None, fox, True, fox is None, wait=False))
         with main_thread_signals() as signals:  # a stop signal ends the walk between two ticks
             return simulate_walk(
                 cfg,
