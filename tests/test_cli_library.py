@@ -124,9 +124,10 @@ def test_search_request_builds_the_seeds_and_the_base_walk_and_checks_before_any
         assert option in str(e.value)
 
 
-def test_serve_dashboard_refuses_before_anything_moves_and_frees_its_port_on_the_way_out(tmp_path):
+def test_serve_dashboard_refuses_before_anything_moves_and_frees_its_port_on_the_way_out(tmp_path, monkeypatch):
     import socket
 
+    import hexcpg.serve.server
     from hexcpg.locomotion.config import WalkConfig
     from hexcpg.serve.server import bind, serve_dashboard
     from hexcpg.shipped_robots import resolve_robot
@@ -147,9 +148,16 @@ def test_serve_dashboard_refuses_before_anything_moves_and_frees_its_port_on_the
             serve_dashboard(robot, cfg, "127.0.0.1", port, never, replay=str(tmp_path / "missing.csv"))
     finally:
         busy.close()
+    bound: list[socket.socket] = []  # held here, so only serve_dashboard's close can close it
+
+    def binding(host: str, port: int) -> socket.socket:
+        bound.append(bind(host, port))
+        return bound[-1]
+
+    monkeypatch.setattr(hexcpg.serve.server, "bind", binding)
     with pytest.raises(ParameterError, match="--foxglove"):  # after the bind: the socket is closed again
         serve_dashboard(robot, cfg, "127.0.0.1", port, never, foxglove="1.2.3.4:99999", dry_run=True)
-    bind("127.0.0.1", port).close()  # the port is free
+    assert len(bound) == 1 and bound[0].fileno() == -1  # closed
 
 
 class _KillsItselfAt:
