@@ -241,8 +241,7 @@ def test_streamed_walk_refuses_its_stream_before_anything_moves_logs_the_truth_a
 ):
     from hexcpg.io.telemetry import TelemetryCSV, load_log
     from hexcpg.shipped_robots import resolve_robot
-    from hexcpg.sim.base_pose import streamed_walk
-    from hexcpg.sim.run import SimConfig
+    from hexcpg.sim.run import SimConfig, streamed_walk
 
     robot, log, before = resolve_robot(None), tmp_path / "walk.csv", handlers()
     cfg = SimConfig.of(duration_s=1.0)
@@ -266,8 +265,7 @@ def test_streamed_walk_stops_its_foxglove_server_when_a_log_cannot_be_opened(tmp
     from hexcpg.io.foxglove_live import FoxgloveServer
     from hexcpg.io.telemetry import TelemetryCSV
     from hexcpg.shipped_robots import resolve_robot
-    from hexcpg.sim.base_pose import streamed_walk
-    from hexcpg.sim.run import SimConfig
+    from hexcpg.sim.run import SimConfig, streamed_walk
 
     stopped, stop = [], FoxgloveServer.stop
 

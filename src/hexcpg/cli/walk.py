@@ -57,8 +57,7 @@ def cmd_sim(args: argparse.Namespace) -> None:
 
     if args.video:
         ensure_offscreen_gl()  # before mujoco is imported
-    from ..sim.base_pose import streamed_walk
-    from ..sim.run import SimConfig, truth_lines
+    from ..sim.run import SimConfig, streamed_walk, truth_lines
 
     walk, sources = walk_setup(args)
     if args.excite:  # the excitation for identify, checked before anything moves (docs/identify.md)

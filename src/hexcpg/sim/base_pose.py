@@ -1,22 +1,18 @@
 """The simulation's ground truth of the body's pose, for the ROS 2 streams' ``odom -> base_link``,
-and ``hexcpg sim``'s walk with its ``--log`` files and ``--foxglove`` stream fed from it."""
+and the streams of ``hexcpg sim``'s walk it feeds (:class:`TruthStreams`)."""
 
 from __future__ import annotations
 
 import contextlib
-from collections.abc import Iterable, Sequence
-from typing import TYPE_CHECKING, Any
+from collections.abc import Iterable
+from typing import Any
 
 import numpy as np
 
-from ..io.loop import CommandSource, Fanout, Observer
+from ..io.loop import Fanout, Observer
 from ..io.ros2_topics import BasePose
 from .backend import MujocoBackend
 from .model import BASE_BODY
-
-if TYPE_CHECKING:
-    from ..robot import Robot
-    from .run import SimConfig, SimResult
 
 
 def base_pose(backend: MujocoBackend) -> BasePose:
@@ -57,46 +53,3 @@ class TruthStreams:
             for stream in self.streams:
                 with contextlib.suppress(Exception):
                     stream.close()
-
-
-def streamed_walk(
-    cfg: SimConfig,
-    robot: Robot,
-    logs: Sequence[str] = (),
-    foxglove: str | None = None,
-    foxglove_public: bool = False,
-    observers: Iterable[Observer] = (),
-    sources: Iterable[CommandSource] = (),
-) -> SimResult:
-    """``hexcpg sim``'s walk (:func:`~.run.simulate_walk`): the ``--foxglove`` server started
-    first (a port in use is refused before anything moves), the ``logs`` and the stream
-    (:class:`TruthStreams`, a bag's recorder starting while the walk is built) fed the ground
-    truth; on the main thread a stop signal (SIGINT, SIGTERM, SIGHUP) ends the walk between two
-    ticks (:func:`~hexcpg.io.signals.main_thread_signals`, the previous handlers back at its end)
-    and the walk it cut short is reported. The streams and the server are closed on the way
-    out, whatever ended it (a log that cannot be opened included)."""
-    from ..io.foxglove_live import foxglove_server, walk_streams
-    from ..io.signals import main_thread_signals
-    from .run import simulate_walk
-
-    fox = foxglove_server(foxglove, foxglove_public, robot)
-    early = TruthStreams(())
-    try:
-        if logs or fox is not None:  # a bag's recorder starts while the walk is built
-            early = TruthStreams(walk_streams(logs, robot, None, fox, True, fox is None, wait=False))
-        with main_thread_signals() as signals:  # a stop signal ends the walk between two ticks
-            return simulate_walk(
-                cfg,
-                robot,
-                observers=observers,
-                sources=sources,
-                probes=[early.probe],
-                report_signal=True,
-                signals=signals,
-            )
-    finally:
-        try:
-            early.close_unprobed()
-        finally:
-            if fox is not None:
-                fox.stop()

@@ -4,13 +4,14 @@
 the :class:`~hexcpg.sim.backend.MujocoBackend` and hands them to the one loop
 (:func:`hexcpg.io.loop.run`). :class:`GroundTruth` is an observer of that loop: it
 records what only a simulation knows (base pose, contacts, COM), ends the run when the
-robot falls, and turns the record into a :class:`SimResult`.
+robot falls, and turns the record into a :class:`SimResult`. :func:`streamed_walk` is
+``hexcpg sim``'s walk, with its ``--log`` files and ``--foxglove`` stream.
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field, replace
 from typing import Any
 
@@ -341,6 +342,49 @@ def simulate_walk(
             "at least 2 ticks for a measurement",
         )
     return replace(_measure(cfg, controller, terrain, truth.log(dt), dt, truth.fell_at, result), probes=tuple(built))
+
+
+def streamed_walk(
+    cfg: SimConfig,
+    robot: Robot,
+    logs: Sequence[str] = (),
+    foxglove: str | None = None,
+    foxglove_public: bool = False,
+    observers: Iterable[Observer] = (),
+    sources: Iterable[CommandSource] = (),
+) -> SimResult:
+    """``hexcpg sim``'s walk (:func:`simulate_walk`): the ``--foxglove`` server started first (a
+    port in use is refused before anything moves), the ``logs`` and the stream
+    (:class:`~.base_pose.TruthStreams`, a bag's recorder starting while the walk is built) fed
+    the ground truth; on the main thread a stop signal (SIGINT, SIGTERM, SIGHUP) ends the walk between two
+    ticks (:func:`~hexcpg.io.signals.main_thread_signals`, the previous handlers back at its end)
+    and the walk it cut short is reported. The streams and the server are closed on the way
+    out, whatever ended it (a log that cannot be opened included)."""
+    from ..io.foxglove_live import foxglove_server, walk_streams
+    from ..io.signals import main_thread_signals
+    from .base_pose import TruthStreams
+
+    fox = foxglove_server(foxglove, foxglove_public, robot)
+    early = TruthStreams(())
+    try:
+        if logs or fox is not None:  # a bag's recorder starts while the walk is built
+            early = TruthStreams(walk_streams(logs, robot, None, fox, True, fox is None, wait=False))
+        with main_thread_signals() as signals:  # a stop signal ends the walk between two ticks
+            return simulate_walk(
+                cfg,
+                robot,
+                observers=observers,
+                sources=sources,
+                probes=[early.probe],
+                report_signal=True,
+                signals=signals,
+            )
+    finally:
+        try:
+            early.close_unprobed()
+        finally:
+            if fox is not None:
+                fox.stop()
 
 
 @dataclass(frozen=True)
