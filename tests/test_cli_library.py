@@ -116,12 +116,42 @@ def test_search_request_builds_the_seeds_and_the_base_walk_and_checks_before_any
         (OptimizeOptions(seeds=0, out=out), "--seeds"),
         (OptimizeOptions(resume=True, out=out), "--resume"),
         (OptimizeOptions(ray="auto", workers=2, out=out), "--workers"),
-        (OptimizeOptions(bound=["lift=0:0.5"], out=out), "lift"),
+        (OptimizeOptions(bound=("lift=0:0.5",), out=out), "lift"),
         (OptimizeOptions(gait="wave", out=out), "its wave swing"),  # --gait reaches the base walk
     ):
         with pytest.raises(ParameterError) as e:
             search_request(opts)
         assert option in str(e.value)
+
+
+def test_search_request_refuses_a_missing_cma_before_any_rollout(tmp_path, monkeypatch):
+    import sys
+
+    from hexcpg.optimize.options import OptimizeOptions
+    from hexcpg.optimize.search import search_request
+
+    monkeypatch.setitem(sys.modules, "cma", None)  # what an environment without the optimize extra finds
+    with pytest.raises(ParameterError, match=r"cma missing.*hexcpg\[optimize\]"):
+        search_request(OptimizeOptions(out=str(tmp_path / "opt")))
+
+
+def test_every_optimize_option_is_a_parser_option_with_its_fields_default():
+    from dataclasses import fields
+
+    from hexcpg.cli import build_parser
+    from hexcpg.cli.common import has_option
+    from hexcpg.cli.optimize import options_of
+    from hexcpg.optimize.options import OptimizeOptions
+
+    parser = build_parser()
+    optimize = parser.commands["optimize"]
+    for f in fields(OptimizeOptions):
+        assert has_option(optimize, "--" + f.name.replace("_", "-")), f.name
+    assert options_of(parser.parse_args(["optimize"])) == OptimizeOptions()  # a field without its option: raises
+    typed = options_of(
+        parser.parse_args(["optimize", "--bound", "lift=0:0.5", "--bound", "period=1:2", "--seeds", "2"])
+    )
+    assert typed.bound == ("lift=0:0.5", "period=1:2") and typed.seeds == 2
 
 
 def test_serve_dashboard_refuses_before_anything_moves_and_frees_its_port_on_the_way_out(tmp_path, monkeypatch):

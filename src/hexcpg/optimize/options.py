@@ -1,7 +1,7 @@
 """The names and defaults ``hexcpg optimize`` offers, light to import (the CLI's parser reads them),
 and the checks of its seed options."""
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 from ..errors import ParameterError
 
@@ -44,7 +44,7 @@ class OptimizeOptions:
     rollout: float = 8.0
     budget: int = 120
     popsize: int = 8
-    bound: list[str] = field(default_factory=list)
+    bound: tuple[str, ...] = ()
     torque_margin: float = DEFAULT_TORQUE_MARGIN
     clamp_share: float = DEFAULT_CLAMP_SHARE_MAX
     min_speed: float | None = None

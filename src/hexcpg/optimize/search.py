@@ -343,10 +343,10 @@ def check_run(out_arg: str, resume: bool, ray: str | None, workers: int, batch: 
         raise ParameterError("--workers", workers, "1 (the default) with --ray: the cluster's CPUs run the tasks")
     if ray is not None and batch != 1:
         raise ParameterError("--batch", batch, "1 (the default) with --ray: each task walks one candidate")
-    try:
-        import cma  # noqa: F401
-    except ImportError:
-        raise ParameterError("optimize", "cma missing", "installed: pip install 'hexcpg[optimize]'") from None
+    import importlib.util
+
+    if importlib.util.find_spec("cma") is None:  # found, not imported: the search imports it (~2 s)
+        raise ParameterError("optimize", "cma missing", "installed: pip install 'hexcpg[optimize]'")
 
 
 def generation_bar(total: int, enabled: bool, objective: str) -> Callable[[int, int, object], None]:
