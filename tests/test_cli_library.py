@@ -244,7 +244,7 @@ def test_measured_walk_checks_first_measures_its_walk_and_keeps_one_a_signal_cut
     assert walked.result.period_s == pytest.approx(2.0, rel=0.05) and len(walked.log.t) == 450
     cut = measured_walk(WalkConfig(duration_s=4.5), robot, lambda ticks: [_KillsItselfAt(30, signal.SIGTERM)])
     assert cut.run.signal == "SIGTERM" and cut.run.ending == "stand" and caught == []
-    assert cut.measured is None and isinstance(cut.unmeasured, ParameterError)
+    assert isinstance(cut.measured, ParameterError) and cut.unmeasured is cut.measured
     with pytest.raises(ParameterError) as e:
         _ = cut.result
     assert e.value is cut.unmeasured

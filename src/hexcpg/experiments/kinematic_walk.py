@@ -224,19 +224,22 @@ def kinematic_walk(
 @dataclass(frozen=True)
 class MeasuredWalk:
     """``hexcpg walk``'s walk: the loop's ``run``, every tick (``log``) and what it achieved
-    (``measured``), or why it could not be measured (``unmeasured``: a stop signal cut it short
-    of a cycle)."""
+    (``measured``), or why it could not be measured (a stop signal cut it short of a cycle)."""
 
     run: RunResult
     log: WalkLog
-    measured: WalkResult | None
-    unmeasured: ParameterError | None = None
+    measured: WalkResult | ParameterError
+
+    @property
+    def unmeasured(self) -> ParameterError | None:
+        """Why the walk could not be measured, or None."""
+        return self.measured if isinstance(self.measured, ParameterError) else None
 
     @property
     def result(self) -> WalkResult:
         """The walk measured; raises :attr:`unmeasured` where it could not be."""
-        if self.measured is None:
-            raise self.unmeasured or ParameterError("walk", "unmeasured", "a measured walk")
+        if isinstance(self.measured, ParameterError):
+            raise self.measured
         return self.measured
 
 
@@ -266,7 +269,7 @@ def measured_walk(
     except ParameterError as exc:
         if r.signal is None:
             raise
-        return MeasuredWalk(r, log, None, exc)  # stopped early
+        return MeasuredWalk(r, log, exc)  # stopped early
     return MeasuredWalk(r, log, res)
 
 
