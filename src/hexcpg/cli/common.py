@@ -361,7 +361,7 @@ def add_adapter_options(p: argparse.ArgumentParser) -> None:
     )
 
 
-def add_robot_option(p: argparse.ArgumentParser, help_: str = "", required: bool = False) -> None:
+def add_robot_option(p: Any, help_: str = "", required: bool = False) -> None:  # a parser or an argument group
     """``--robot NAME|TOML``: a shipped robot (hexcpg robots) or a description file."""
     p.add_argument(
         "--robot",

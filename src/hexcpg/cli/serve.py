@@ -11,7 +11,7 @@ from ..hardware.driver import ADAPTER_LATENCY_MS
 from ..locomotion.config import WalkConfig
 from ..serve import SERVE_DURATION_S
 from ..serve.replay import MAX_REPLAY_BYTES
-from .common import Add, add_foxglove_options, add_server_options, add_walk_options, config_from_args
+from .common import Add, add_foxglove_options, add_robot_option, add_server_options, add_walk_options, config_from_args
 
 
 def add_serve(add: Add) -> None:
@@ -42,9 +42,7 @@ def add_serve(add: Add) -> None:
         default=ADAPTER_LATENCY_MS,
         help="with --port: the USB adapter's latency, which sets the reply timeout (default %(default)s ms)",
     )
-    g.add_argument(
-        "--robot", metavar="NAME|TOML", default=None, help="shipped robot or description file (default thesis-hexapod)"
-    )
+    add_robot_option(g)
     add_foxglove_options(p)
     p.set_defaults(func=cmd_serve)
 
@@ -67,8 +65,8 @@ def cmd_serve(args: argparse.Namespace) -> None:
     robot = resolve_robot(args.robot)
     live = {"sim": args.sim, "terrain": args.terrain, "seed": args.seed, "dry_run": args.dry_run}
     live.update(port=args.port, baud=args.baud, latency_ms=args.latency_ms)
-    logs, fox = args.log or [], {"foxglove": args.foxglove, "foxglove_public": args.foxglove_public}
-    served = serve_dashboard(robot, cfg, args.host, args.http_port, _announce, args.replay, logs, **fox, **live)
+    logs, stream = args.log or [], {"foxglove": args.foxglove, "foxglove_public": args.foxglove_public}
+    served = serve_dashboard(robot, cfg, args.host, args.http_port, _announce, args.replay, logs, **stream, **live)
     print(json.dumps(served.to_dict()) if args.json else served.summary())
     if served.signal is not None:  # Ctrl-C or SIGTERM ended the serving: 128 + its number (docs/safety.md)
         from ..io.signals import signal_exit_code
