@@ -1,5 +1,10 @@
-"""The library code that left the CLI's modules (issue 24's CLI goal): the output checks, the
-command budgets. Called directly, without argparse; fast; each check beside the input it refuses."""
+"""The library calls the CLI's commands became (issue 24), called directly without argparse: the
+output checks (hexcpg.outputs), the command budgets (hexcpg.budgets), optimize's options and
+checks (optimize.options, optimize.search.search_request; every option a parser option with its
+field's default), serve_dashboard (refusals before anything moves, its socket closed),
+measured_walk and streamed_walk (checks first, a real SIGTERM/SIGHUP from a tick ends the walk
+at the stand and is reported, the process's handlers as they were, off the main thread too for
+measured_walk, the Foxglove server stopped whatever ended the walk). Fast: no rollout."""
 
 from __future__ import annotations
 
