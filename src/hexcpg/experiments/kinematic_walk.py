@@ -224,19 +224,22 @@ def kinematic_walk(
 @dataclass(frozen=True)
 class MeasuredWalk:
     """``hexcpg walk``'s walk: the loop's ``run``, every tick (``log``) and what it achieved
-    (``measured``), or why it could not be measured (``unmeasured``: a stop signal cut it short
-    of a cycle)."""
+    (``measured``), or why it could not be measured (a stop signal cut it short of a cycle)."""
 
     run: RunResult
     log: WalkLog
-    measured: WalkResult | None
-    unmeasured: ParameterError | None = None
+    measured: WalkResult | ParameterError
+
+    @property
+    def unmeasured(self) -> ParameterError | None:
+        """Why the walk could not be measured, or None."""
+        return self.measured if isinstance(self.measured, ParameterError) else None
 
     @property
     def result(self) -> WalkResult:
         """The walk measured; raises :attr:`unmeasured` where it could not be."""
-        if self.measured is None:
-            raise self.unmeasured or ParameterError("walk", "unmeasured", "a measured walk")
+        if isinstance(self.measured, ParameterError):
+            raise self.measured
         return self.measured
 
 
@@ -247,17 +250,17 @@ def measured_walk(
     sources: Iterable[CommandSource] = (),
 ) -> MeasuredWalk:
     """``cfg`` on the kinematic backend through the one loop, as ``hexcpg walk`` runs it: checked
-    first (:func:`check_measurable`), then SIGTERM and SIGHUP raise as Ctrl-C does and the
-    ``make_observers(ticks)`` (logs, a progress bar) are made; a stop signal ends the walk
-    between two ticks, and the walk it cut short is measured where it holds a cycle."""
-    from ..io.signals import StopSignals, raise_on_stop_signals
+    first (:func:`check_measurable`), then the ``make_observers(ticks)`` (logs, a progress bar)
+    are made; on the main thread a stop signal (SIGINT, SIGTERM, SIGHUP) ends the walk between
+    two ticks (:func:`~hexcpg.io.signals.main_thread_signals`, the previous handlers back at its
+    end), and the walk it cut short is measured where it holds a cycle."""
+    from ..io.signals import main_thread_signals
 
     controller = Controller(cfg, robot)
     check_measurable(cfg, controller)
     rec = Recorder()
-    raise_on_stop_signals()
     ticks = int(round(cfg.duration_s * cfg.control_hz))
-    with StopSignals() as signals:  # a stop signal ends the walk between two ticks
+    with main_thread_signals() as signals:  # a stop signal ends the walk between two ticks
         backend = KinematicBackend(robot, controller.dt)
         r = run(backend, controller, cfg.duration_s, [rec, *make_observers(ticks)], sources, signals=signals)
     log = rec.log()
@@ -266,7 +269,7 @@ def measured_walk(
     except ParameterError as exc:
         if r.signal is None:
             raise
-        return MeasuredWalk(r, log, None, exc)  # stopped early
+        return MeasuredWalk(r, log, exc)  # stopped early
     return MeasuredWalk(r, log, res)
 
 
