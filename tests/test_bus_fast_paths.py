@@ -21,6 +21,7 @@ from hexcpg.errors import ParameterError
 from hexcpg.hardware import protocol1 as p1
 from hexcpg.hardware.driver import REPLY_SPIN_WINDOW_S, DynamixelBus
 from hexcpg.hardware.emulator import AX12Emulator, KinematicPlant
+from hexcpg.hardware.frames import Instruction
 from hexcpg.robot import load_robot
 
 ROBOT = load_robot()
@@ -103,12 +104,12 @@ def test_the_fast_path_is_off_where_random_faults_draw_per_status():
 def test_exact_status_takes_only_the_status_asked_for():
     status = p1.status_packet(7, 0, b"\x12\x02")
     got = p1.exact_status(status, 7, 2)
-    assert got == p1.PacketParser().feed(status)[0]
+    assert got == p1.PacketParser(statuses=True).feed(status)[0] and got.size == len(status)
     assert p1.exact_status(status, 8, 2) is None  # another servo's
     assert p1.exact_status(status, 7, 3) is None  # another length
     assert p1.exact_status(status[:-1] + bytes([status[-1] ^ 1]), 7, 2) is None  # its checksum
     assert p1.exact_status(status + status, 7, 2) is None  # more than one status
-    assert p1.exact_status(p1.status_packet(7, 32, b"\x12\x02"), 7, 2).code == 32  # an error byte
+    assert p1.exact_status(p1.status_packet(7, 32, b"\x12\x02"), 7, 2).error == 32  # an error byte
 
 
 def test_sync_write_words_builds_the_sync_write_packet():
@@ -179,7 +180,7 @@ class _SlowServo:
             except OSError:
                 return
             for ev in parser.feed(data):
-                if isinstance(ev, p1.Packet) and ev.code == p1.READ:
+                if isinstance(ev, Instruction) and ev.instruction == p1.READ:
                     time.sleep(self.delay_s)
                     os.write(self.master, p1.status_packet(ev.servo_id, 0, bytes(ev.params[1])))
 

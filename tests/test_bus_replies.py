@@ -19,6 +19,7 @@ from hexcpg.ax12a import REG, OverloadError, load_to_nm
 from hexcpg.hardware import protocol1 as p1
 from hexcpg.hardware.driver import CommError, DynamixelBus
 from hexcpg.hardware.emulator import AX12Emulator
+from hexcpg.hardware.frames import Instruction
 from hexcpg.robot import load_robot
 
 # timed on the wall clock (real-time emulator, subprocesses, browser): runs alone, after the parallel part
@@ -46,14 +47,14 @@ class ScriptedServos:
         self._thread.start()
 
     def _serve(self):
-        parser = p1.PacketParser()
+        parser = p1.PacketParser(statuses=False)
         while not self._stop:
             try:
                 data = os.read(self.master, 256)
             except OSError:
                 return
             for ev in parser.feed(data):
-                if isinstance(ev, p1.Packet):
+                if isinstance(ev, Instruction):
                     self.requests.append(ev)
                     out = self.script(ev)
                     if out:
@@ -74,7 +75,7 @@ def _late_load_then_position(state):
     just before that READ's own answer (position 600) -- a late status."""
 
     def script(pkt):
-        if pkt.code != p1.READ or pkt.servo_id != 3:
+        if pkt.instruction != p1.READ or pkt.servo_id != 3:
             return b""
         address, length = pkt.params
         state.append((address, length))
@@ -124,7 +125,7 @@ def test_the_raw_sdk_takes_the_late_status(monkeypatch):
 
 def test_a_status_from_another_servo_is_skipped_and_faults_name_the_sender():
     def script(pkt):
-        if pkt.code != p1.READ:
+        if pkt.instruction != p1.READ:
             return b""
         if pkt.servo_id == 3:  # servo 4 answers too, overloaded, before servo 3 answers
             return _status(4, b"\x00\x00", error=0x20) + _status(3, (512).to_bytes(2, "little"))
@@ -153,7 +154,7 @@ def test_a_write_status_is_not_a_reads_answer():
     servo: the SDK's READ would index past its end; the driver waits for the real one."""
 
     def script(pkt):
-        if pkt.code == p1.READ and pkt.servo_id == 3:
+        if pkt.instruction == p1.READ and pkt.servo_id == 3:
             return _status(3) + _status(3, (700).to_bytes(2, "little"))
         return b""
 

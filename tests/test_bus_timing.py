@@ -16,6 +16,7 @@ from hexcpg.ax12a import REG
 from hexcpg.errors import ParameterError
 from hexcpg.hardware import protocol1 as p1
 from hexcpg.hardware.emulator import PTY_HOP_CAP_S, AX12Emulator, packet_time_s
+from hexcpg.hardware.frames import Status
 
 A = {name: REG[name].address for name in REG}
 
@@ -35,7 +36,7 @@ def _transact(fd: int, packet: bytes, n_reply: int, timeout_s: float = 1.0) -> t
 def _round_trips(emu: AX12Emulator, baud: int, n: int) -> list[float]:
     with serial.Serial(emu.device, baud, timeout=0) as ser:
         reply, _ = _transact(ser.fd, p1.write_packet(1, A["return_delay_time"], [0]), 6)
-        assert p1.PacketParser().feed(reply) == [p1.Packet(1, 0, b"")]
+        assert p1.PacketParser(statuses=True).feed(reply) == [Status(1, 0, b"")]
         times = []
         for _ in range(n):
             reply, dt = _transact(ser.fd, p1.read_packet(1, A["present_position"], 2), 8)

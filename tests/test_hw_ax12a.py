@@ -34,6 +34,7 @@ from hexcpg.ax12a import (
 )
 from hexcpg.errors import HexcpgError, ParameterError
 from hexcpg.hardware import protocol1 as p1
+from hexcpg.hardware.frames import BadFrame, Discarded, Instruction, Status
 from hexcpg.robot import load_robot
 
 # --- control table ------------------------------------------------------------------------
@@ -244,7 +245,14 @@ GOLDEN_PACKETS = [
 def test_golden_packets(packet, expected):
     assert packet == bytes.fromhex(expected)
     (event,) = p1.PacketParser().feed(packet)
-    assert isinstance(event, p1.Packet) and event.raw == packet
+    assert isinstance(event, Instruction) and event.size == len(packet)  # both directions share the frame
+    assert p1.instruction_packet(event.servo_id, event.instruction, event.params) == packet
+    (status,) = p1.PacketParser(statuses=True).feed(packet)
+    assert isinstance(status, Status) and (status.servo_id, status.error, status.params) == (
+        event.servo_id,
+        event.instruction,
+        event.params,
+    )
 
 
 def test_builders_refuse_bad_fields():
@@ -262,12 +270,12 @@ def test_parser_byte_by_byte_and_resync():
     parser = p1.PacketParser()
     ping = p1.ping_packet(7)
     events = [e for b in ping for e in parser.feed(bytes((b,)))]
-    assert events == [p1.Packet(7, p1.PING, b"")]
+    assert events == [Instruction(7, p1.PING, b"")]
     # noise, an extra 0xFF before the ID, and a header with LENGTH < 2 are skipped
     events = parser.feed(b"\x00\x13\x37" + b"\xff" + ping + b"\xff\xff\x01\x01" + ping)
-    packets = [e for e in events if isinstance(e, p1.Packet)]
-    skipped = sum(len(e.data) for e in events if isinstance(e, p1.Discarded))
-    assert packets == [p1.Packet(7, p1.PING, b"")] * 2 and skipped == 3 + 1 + 4
+    packets = [e for e in events if isinstance(e, Instruction)]
+    skipped = sum(len(e.data) for e in events if isinstance(e, Discarded))
+    assert packets == [Instruction(7, p1.PING, b"")] * 2 and skipped == 3 + 1 + 4
     assert parser.pending == 0
 
 
@@ -275,10 +283,10 @@ def test_parser_reports_bad_checksum_and_recovers():
     bad = bytearray(p1.read_packet(3, 36, 2))
     bad[-1] ^= 0x01
     events = p1.PacketParser().feed(bytes(bad) + p1.ping_packet(3))
-    assert isinstance(events[0], p1.BadChecksum)
+    assert isinstance(events[0], BadFrame)
     assert (events[0].servo_id, events[0].code, events[0].received) == (3, p1.READ, bad[-1])
     assert events[0].expected == bad[-1] ^ 0x01
-    assert events[1] == p1.Packet(3, p1.PING, b"")
+    assert events[1] == Instruction(3, p1.PING, b"")
 
 
 @settings(max_examples=300, deadline=None)
@@ -286,8 +294,10 @@ def test_parser_reports_bad_checksum_and_recovers():
 def test_parser_on_random_bytes(noise, servo_id, params):
     parser = p1.PacketParser()
     events = parser.feed(noise)
-    consumed = sum(len(e.data) if isinstance(e, p1.Discarded) else len(e.raw) for e in events)
+    consumed = sum(
+        len(e.data) if isinstance(e, Discarded) else len(e.raw) if isinstance(e, BadFrame) else e.size for e in events
+    )
     assert consumed + parser.pending == len(noise)  # every byte is accounted for
     events = parser.flush() + parser.feed(p1.write_packet(servo_id, 30, params or b"\x00"))
-    assert events[-1] == p1.Packet(servo_id, p1.WRITE, bytes((30,)) + (params or b"\x00"))
+    assert events[-1] == Instruction(servo_id, p1.WRITE, bytes((30,)) + (params or b"\x00"))
     assert parser.pending == 0

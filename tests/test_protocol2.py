@@ -7,6 +7,7 @@ from hypothesis import strategies as st
 
 from hexcpg.errors import ParameterError
 from hexcpg.hardware import protocol2 as p2
+from hexcpg.hardware.frames import BadFrame, Discarded, Instruction, Status
 
 
 class CapturePort:
@@ -91,7 +92,7 @@ def test_stuffing_is_on_the_wire_and_in_length_and_crc():
     pkt = p2.write_packet(2, 116, b"\xff\xff\xfd\x00")
     assert b"\xff\xff\xfd\xfd" in pkt[7:] and pkt[5] == 1 + 2 + 4 + 1 + 2  # instruction, address, data, stuffed FD, CRC
     [ev] = p2.PacketParser().feed(pkt)
-    assert ev == p2.Packet(2, p2.WRITE, b"\x74\x00\xff\xff\xfd\x00") and ev.size == len(pkt)
+    assert ev == Instruction(2, p2.WRITE, b"\x74\x00\xff\xff\xfd\x00") and ev.size == len(pkt)
 
 
 def test_sync_read_and_write_bytes_equal_the_sdks():
@@ -136,12 +137,12 @@ def test_parser_finds_frames_in_noise_and_flags_bad_crcs():
     bad = bytearray(p2.read_packet(4, 132, 4))
     bad[-1] ^= 0x01
     events = p2.PacketParser().feed(b"\x00\xff" + good + bytes(bad) + b"\xff\xff")
-    assert events[0] == p2.Discarded(b"\x00\xff")
-    assert events[1] == p2.Status(4, 0, b"\x10\x20")
-    assert isinstance(events[2], p2.BadCrc) and events[2].expected != events[2].received
+    assert events[0] == Discarded(b"\x00\xff")
+    assert events[1] == Status(4, 0, b"\x10\x20")
+    assert isinstance(events[2], BadFrame) and events[2].expected != events[2].received
     parser = p2.PacketParser()
     assert parser.feed(good[:5]) == [] and parser.pending == 5
-    assert parser.flush() == [p2.Discarded(good[:5])] and parser.pending == 0
+    assert parser.flush() == [Discarded(good[:5])] and parser.pending == 0
 
 
 def test_bad_arguments_are_refused():
@@ -168,6 +169,12 @@ packets = st.one_of(
 )
 
 
+def _encoded(event: Instruction | Status) -> bytes:
+    if isinstance(event, Status):
+        return p2.status_packet(event.servo_id, event.error, event.params)
+    return p2.instruction_packet(event.servo_id, event.instruction, event.params)
+
+
 @settings(max_examples=200, deadline=None)
 @given(st.lists(packets, min_size=1, max_size=5), st.data())
 def test_parser_round_trips_packets_fed_in_any_pieces(frames, data):
@@ -177,7 +184,7 @@ def test_parser_round_trips_packets_fed_in_any_pieces(frames, data):
     events = []
     for a, b in zip([0, *cuts], [*cuts, len(stream)]):
         events += parser.feed(stream[a:b])
-    assert [e.raw for e in events] == frames  # raw re-encodes: the same bytes came back
+    assert [_encoded(e) for e in events] == frames  # re-encoded: the same bytes came back
 
 
 @settings(max_examples=300, deadline=None)
@@ -186,7 +193,7 @@ def test_parser_takes_any_bytes(noise):
     parser = p2.PacketParser()
     events = parser.feed(noise) + parser.flush()
     consumed = sum(
-        e.size if isinstance(e, (p2.Packet, p2.Status)) else len(getattr(e, "raw", getattr(e, "data", b"")))
+        e.size if isinstance(e, (Instruction, Status)) else len(getattr(e, "raw", getattr(e, "data", b"")))
         for e in events
     )
     assert consumed == len(noise) and parser.pending == 0

@@ -44,7 +44,6 @@ import os
 import select
 import time
 from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
 
@@ -54,6 +53,8 @@ from ..legs import N_LEGS
 from ..robot import Robot
 from ..servos import ModelServoMap, ServoModel, ServoRegister, servo_model
 from . import protocol1 as p1
+from .codec import Codec
+from .frames import BadFrame, Status
 
 PROTOCOL = 1.0
 SDK_BAUDS = (9600, 19200, 38400, 57600, 115200, 230400, 460800, 500000, 576000, 921600, 1000000)
@@ -147,6 +148,7 @@ class DynamixelBus:
 
     bauds: tuple[int, ...] = SDK_BAUDS  # the rates the SDK's port and the servos have in common
     protocol = PROTOCOL
+    codec: Codec = p1.PROTOCOL_1
     speed_register = "moving_speed"  # the speed a position goal is moved at (0 = the servo's maximum)
 
     def __init__(
@@ -271,26 +273,10 @@ class DynamixelBus:
             if not data:
                 return
             self.stale += 1  # a chunk of bytes nobody asked for
-            parser = parser or self._new_parser()
+            parser = parser or self.codec.parser(statuses=True)
             for ev in parser.feed(data):
-                if isinstance(ev, self._STATUS):
+                if isinstance(ev, Status):
                     self._forget_late(ev)
-
-    # The protocol's status packets: Protocol 1.0 here, 2.0 in driver2.Protocol2Bus.
-    _STATUS: type[Any] = p1.Packet
-    _CORRUPT: type[Any] = p1.BadChecksum
-    # a whole status in one read, checked without the parser (None: always the parser)
-    _exact_status: Any = staticmethod(p1.exact_status)
-
-    def _new_parser(self) -> Any:
-        return p1.PacketParser()
-
-    def _status_length(self, n_params: int) -> int:
-        """Bytes of a status with ``n_params`` parameters."""
-        return n_params + p1.HEADER_AND_ID_LENGTH + p1.MIN_LENGTH
-
-    def _corrupt_text(self, ev: Any) -> str:
-        return f"corrupt status (checksum {ev.received:#04x}, expected {ev.expected:#04x})"
 
     def _read_chunk(self) -> bytes:
         """What the port holds (b"" where a tty with VMIN 0 has nothing), counted in the tick's bytes."""
@@ -298,12 +284,12 @@ class DynamixelBus:
         self._tick_bytes += len(data)
         return data
 
-    def _skip_stale(self, status: Any) -> None:
+    def _skip_stale(self, status: Status) -> None:
         """A status nobody waits for: counted, and its late length freed."""
         self.stale += 1
         self._forget_late(status)
 
-    def _forget_late(self, status: p1.Packet) -> None:
+    def _forget_late(self, status: Status) -> None:
         """A late status of ``status``'s ID and length has come: stop avoiding its length."""
         late = self._late.get(status.servo_id, [])
         for k, (n, _until) in enumerate(late):
@@ -311,7 +297,7 @@ class DynamixelBus:
                 del late[k]
                 return
 
-    def _transact(self, servo_id: int, packet: bytes, n_params: int, what: str) -> p1.Packet | str:
+    def _transact(self, servo_id: int, packet: bytes, n_params: int, what: str) -> Status | str:
         """Send ``packet`` to ``servo_id`` and wait for its status with ``n_params`` parameters.
 
         Returns the status, or a one-line reason it did not come (a timeout, a corrupt
@@ -323,15 +309,16 @@ class DynamixelBus:
         finally:
             self._tick_busy += time.perf_counter() - t0
 
-    def _transact_timed(self, servo_id: int, packet: bytes, n_params: int, what: str, t0: float) -> Any:
+    def _transact_timed(self, servo_id: int, packet: bytes, n_params: int, what: str, t0: float) -> Status | str:
         self._drain()
         self._send(packet)
-        wire_s = self._byte_s * (len(packet) + self._status_length(n_params))
+        codec = self.codec
+        wire_s = self._byte_s * (len(packet) + codec.status_length(n_params))
         timeout_s = wire_s + self.reply_timeout_ms * 1e-3
         deadline = t0 + timeout_s
         due = t0 + wire_s + self._reply_extra_s
-        parser = self._new_parser()
-        status, corrupt, exact = self._STATUS, self._CORRUPT, self._exact_status
+        parser = codec.parser(statuses=True)
+        exact = codec.exact_status
         while True:
             if not self._wait_readable(deadline, due):
                 self._late.setdefault(servo_id, []).append((n_params, time.perf_counter() + STALE_HORIZON_S))
@@ -342,9 +329,9 @@ class DynamixelBus:
                 continue
             if not data:  # a tty with VMIN 0 reads b"" where a socket raises (pyserial's timeout=0)
                 continue
-            one = exact(data, servo_id, n_params) if exact is not None and not parser.pending else None
+            one = None if parser.pending else exact(data, servo_id, n_params)
             for ev in (one,) if one is not None else parser.feed(data):
-                if isinstance(ev, status):
+                if isinstance(ev, Status):
                     if ev.servo_id == servo_id and len(ev.params) == n_params:
                         took = time.perf_counter() - t0
                         if what.startswith("reading"):
@@ -352,8 +339,8 @@ class DynamixelBus:
                         self._learn_reply(took - wire_s)
                         return ev
                     self._skip_stale(ev)  # that late status came: it can match nothing now
-                elif isinstance(ev, corrupt) and ev.servo_id == servo_id:
-                    return f"{what}: {self._corrupt_text(ev)}"
+                elif isinstance(ev, BadFrame) and ev.servo_id == servo_id:
+                    return f"{what}: corrupt status ({codec.bad_frame_text(ev)})"
 
     def _wait_readable(self, deadline: float, due: float) -> bool:
         """Wait until the port has bytes (True) or ``time.perf_counter()`` reaches ``deadline``
@@ -388,15 +375,15 @@ class DynamixelBus:
         """``length`` bytes of the control table from ``address``, checked, after ``retries``
         further tries (default the bus's)."""
         servo_id = int(servo_id)
-        result: p1.Packet | str = ""
+        result: Status | str = ""
         for _attempt in range((self.retries if retries is None else int(retries)) + 1):
             asked = self._unambiguous_length(servo_id, length)
             key = (servo_id, address, asked)
             packet = self._read_packets.get(key) or self._read_packets.setdefault(key, p1.read_packet(*key))
             result = self._transact(servo_id, packet, asked, what)
-            if isinstance(result, p1.Packet):
-                if result.code:
-                    raise servo_error(servo_id, result.code)
+            if isinstance(result, Status):
+                if result.error:
+                    raise servo_error(servo_id, result.error)
                 self._tick_reads += 1
                 return result.params[:length]
             self.errors += 1
@@ -424,12 +411,12 @@ class DynamixelBus:
         reg = self._reg(servo_id, name)
         servo_id = int(servo_id)
         packet = p1.write_packet(servo_id, reg.address, int(value).to_bytes(reg.size, "little"))
-        result: p1.Packet | str = ""
+        result: Status | str = ""
         for _attempt in range(self.retries + 1):
             result = self._transact(servo_id, packet, 0, f"writing {name}")
-            if isinstance(result, p1.Packet):
-                if result.code:
-                    raise servo_error(servo_id, result.code)
+            if isinstance(result, Status):
+                if result.error:
+                    raise servo_error(servo_id, result.error)
                 return
             self.errors += 1
         raise CommError(servo_id, self.map.where(servo_id), str(result), silent=_silent(result))
@@ -454,7 +441,7 @@ class DynamixelBus:
         for sid in (int(s) for s in self.map.ids.ravel()):
             model = None
             for _ in range(self.retries + 1):
-                if isinstance(self._transact(sid, p1.ping_packet(sid), 0, "ping"), p1.Packet):
+                if isinstance(self._transact(sid, p1.ping_packet(sid), 0, "ping"), Status):
                     try:
                         model = self._read(sid, "model_number")
                     except (CommError, ServoError):
@@ -470,7 +457,7 @@ class DynamixelBus:
         also READs the model number, which a servo at level 0 does not answer)."""
         sid = int(servo_id)
         for _ in range(self.retries + 1):
-            if isinstance(self._transact(sid, p1.ping_packet(sid), 0, "ping"), p1.Packet):
+            if isinstance(self._transact(sid, p1.ping_packet(sid), 0, "ping"), Status):
                 return True
         return False
 
@@ -737,6 +724,6 @@ def _first_line(exc: BaseException) -> str:
     return text.splitlines()[0] if text else type(exc).__name__
 
 
-def _silent(result: p1.Packet | str) -> bool:
+def _silent(result: Status | str) -> bool:
     """Whether a failed transaction got no status at all (rather than a corrupt one)."""
     return isinstance(result, str) and "no status" in result

@@ -24,7 +24,6 @@ from __future__ import annotations
 
 import select
 import time
-from typing import Any
 
 import numpy as np
 
@@ -38,6 +37,7 @@ from .driver import (
     DriverError,
     DynamixelBus,
 )
+from .frames import BadFrame, Status
 
 PROTOCOL = 2.0
 # The bit rates dynamixel-sdk's port (PortHandler.getCFlagBaud) and the X-series (e-manual, "Baud
@@ -54,6 +54,7 @@ class Protocol2Bus(DynamixelBus):
     """The servos of a Protocol 2.0 robot on one serial port (parameters as :class:`~.driver.DynamixelBus`)."""
 
     protocol = PROTOCOL
+    codec = p2.PROTOCOL_2
     bauds = X_SDK_BAUDS
     speed_register = "profile_velocity"  # X-series: the speed a position goal is moved at; 0 = no limit
 
@@ -70,19 +71,6 @@ class Protocol2Bus(DynamixelBus):
             )
 
     # -- transactions --------------------------------------------------------------------
-
-    _STATUS = p2.Status
-    _CORRUPT = p2.BadCrc
-    _exact_status = None  # a Protocol 2.0 status (CRC-16, stuffing) always goes through the parser
-
-    def _new_parser(self) -> Any:
-        return p2.PacketParser()
-
-    def _status_length(self, n_params: int) -> int:
-        return p2.status_length(n_params)
-
-    def _corrupt_text(self, ev: Any) -> str:
-        return f"corrupt status (CRC {ev.received:#06x}, expected {ev.expected:#06x})"
 
     def _raise_error(self, servo_id: int, error: int) -> None:
         """Raise a status's non-zero error byte as the servo's :class:`~hexcpg.ax12a.ServoError`."""
@@ -105,11 +93,11 @@ class Protocol2Bus(DynamixelBus):
         self, servo_id: int, address: int, length: int, what: str, retries: int | None, check: bool
     ) -> bytes:
         servo_id = int(servo_id)
-        result: p2.Status | str = ""
+        result: Status | str = ""
         for _attempt in range((self.retries if retries is None else int(retries)) + 1):
             asked = self._unambiguous_length(servo_id, length)
-            result = self._transact(servo_id, p2.read_packet(servo_id, address, asked), asked, what)  # type: ignore[assignment]
-            if isinstance(result, p2.Status):
+            result = self._transact(servo_id, p2.read_packet(servo_id, address, asked), asked, what)
+            if isinstance(result, Status):
                 if result.error and check:
                     self._raise_error(servo_id, result.error)
                 self._tick_reads += 1
@@ -131,10 +119,10 @@ class Protocol2Bus(DynamixelBus):
         reg = self._reg(servo_id, name)
         servo_id = int(servo_id)
         packet = p2.write_packet(servo_id, reg.address, int(value).to_bytes(reg.size, "little"))
-        result: p2.Status | str = ""
+        result: Status | str = ""
         for _attempt in range(self.retries + 1):
-            result = self._transact(servo_id, packet, 0, f"writing {name}")  # type: ignore[assignment]
-            if isinstance(result, p2.Status):
+            result = self._transact(servo_id, packet, 0, f"writing {name}")
+            if isinstance(result, Status):
                 if result.error:
                     self._raise_error(servo_id, result.error)
                 return
@@ -187,7 +175,7 @@ class Protocol2Bus(DynamixelBus):
             n = len(todo)
             timeout_s = self._byte_s * (len(packet) + n * p2.status_length(length)) + self.reply_timeout_ms * 1e-3
             deadline = t0 + timeout_s
-            parser = p2.PacketParser()
+            parser = self.codec.parser(statuses=True)
             waiting = set(todo)
             while waiting:
                 left = deadline - time.perf_counter()
@@ -198,15 +186,15 @@ class Protocol2Bus(DynamixelBus):
                 except BlockingIOError:
                     continue
                 for ev in parser.feed(data):
-                    if isinstance(ev, p2.Status) and ev.servo_id in waiting and len(ev.params) == length:
+                    if isinstance(ev, Status) and ev.servo_id in waiting and len(ev.params) == length:
                         if ev.error:
                             self._raise_error(ev.servo_id, ev.error)
                         waiting.discard(ev.servo_id)
                         got[ev.servo_id] = ev.params
-                    elif isinstance(ev, p2.Status):
+                    elif isinstance(ev, Status):
                         self._skip_stale(ev)
-                    elif isinstance(ev, p2.BadCrc) and ev.servo_id in waiting:
-                        why[ev.servo_id] = f"corrupt status (CRC {ev.received:#06x}, expected {ev.expected:#06x})"
+                    elif isinstance(ev, BadFrame) and ev.servo_id in waiting:
+                        why[ev.servo_id] = f"corrupt status ({self.codec.bad_frame_text(ev)})"
             self._reads.append(time.perf_counter() - t0)
             self._tick_reads += len(todo) - len(waiting)
             if waiting:
@@ -227,7 +215,7 @@ class Protocol2Bus(DynamixelBus):
             found[sid] = None
             for _ in range(self.retries + 1):
                 result = self._transact(sid, p2.ping_packet(sid), p2.PING_STATUS_PARAMS, "ping")
-                if isinstance(result, p2.Status):
+                if isinstance(result, Status):
                     found[sid] = result.params[0] | result.params[1] << 8
                     break
                 self.errors += 1
@@ -236,7 +224,7 @@ class Protocol2Bus(DynamixelBus):
     def answers_ping(self, servo_id: int) -> bool:
         sid = int(servo_id)
         for _ in range(self.retries + 1):
-            if isinstance(self._transact(sid, p2.ping_packet(sid), p2.PING_STATUS_PARAMS, "ping"), p2.Status):
+            if isinstance(self._transact(sid, p2.ping_packet(sid), p2.PING_STATUS_PARAMS, "ping"), Status):
                 return True
         return False
 

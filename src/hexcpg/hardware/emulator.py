@@ -67,6 +67,7 @@ from ..ax12a import AX12A_BAUD_CLOCK_BPS, AX12A_BAUD_TOLERANCE, AX12A_RETURN_DEL
 from ..errors import HexcpgError, ParameterError, UnknownNameError
 from ..servos import ServoModel, ServoRegister, servo_model
 from . import protocol1 as p1
+from .frames import BadFrame, Discarded, Event, Instruction
 
 # What an emulator of bare IDs serves: the thesis's servo. The baud-rate formula (2 Mbps / (n + 1)),
 # the return delay's 2 us per count and the status error bits are those of every Protocol 1.0
@@ -659,7 +660,7 @@ class AX12Emulator:
 
     def _new_parser(self) -> Any:
         """The bus's packet parser (Protocol 1.0 here; hexcpg.hardware.emulator2 speaks 2.0)."""
-        return p1.PacketParser()
+        return p1.PacketParser(statuses=False)
 
     # -- lifecycle --
     @property
@@ -1007,9 +1008,9 @@ class AX12Emulator:
             self._apply(s, writes)
         return error
 
-    def _execute(self, s: EmulatedServo, pkt: p1.Packet) -> tuple[int, bytes] | None:
+    def _execute(self, s: EmulatedServo, pkt: Instruction) -> tuple[int, bytes] | None:
         """Run one unicast or broadcast instruction on ``s``; (error bits, params) to answer."""
-        code, params = pkt.code, pkt.params
+        code, params = pkt.instruction, pkt.params
         if code == p1.PING:
             return (0, b"") if not params else (ERROR_BIT["instruction"], b"")
         if code == p1.READ:
@@ -1047,7 +1048,7 @@ class AX12Emulator:
         level = s.table[_LEVEL_AT]  # e-manual: 0 PING only, 1 + READ, 2 all
         return instruction == p1.PING or level == 2 or (level == 1 and instruction == p1.READ)
 
-    def _handle_packet(self, pkt: p1.Packet) -> list[tuple[EmulatedServo, int, bytes]]:
+    def _handle_packet(self, pkt: Instruction) -> list[tuple[EmulatedServo, int, bytes]]:
         if pkt.servo_id != p1.BROADCAST_ID:  # the common case: find the addressee first
             if self._by_id is None:  # rebuilt after an ID changed (a WRITE of the ID, a reset)
                 self._by_id = {}
@@ -1056,7 +1057,7 @@ class AX12Emulator:
             targets = [s for s in self._by_id.get(pkt.servo_id, ()) if self._hears(s)]
             return self._run_on(targets, pkt)
         listeners = [s for s in self._servos.values() if self._hears(s)]
-        if pkt.code == p1.SYNC_WRITE:
+        if pkt.instruction == p1.SYNC_WRITE:
             if pkt.servo_id == p1.BROADCAST_ID and len(pkt.params) >= 2:
                 address, n = pkt.params[0], pkt.params[1]
                 body = pkt.params[2:]
@@ -1068,17 +1069,17 @@ class AX12Emulator:
             return []
         return self._run_on(listeners, pkt)
 
-    def _run_on(self, targets: list[EmulatedServo], pkt: p1.Packet) -> list[tuple[EmulatedServo, int, bytes]]:
+    def _run_on(self, targets: list[EmulatedServo], pkt: Instruction) -> list[tuple[EmulatedServo, int, bytes]]:
         replies = []
         for s in targets:
             result = self._execute(s, pkt)
-            if result is not None and pkt.servo_id != p1.BROADCAST_ID and self._answers(s, pkt.code):
+            if result is not None and pkt.servo_id != p1.BROADCAST_ID and self._answers(s, pkt.instruction):
                 replies.append((s, *result))
-            if pkt.code == p1.RESET:
+            if pkt.instruction == p1.RESET:
                 self._factory_reset(s)
         return replies
 
-    def _handle_bad_checksum(self, bad: p1.BadChecksum) -> list[tuple[EmulatedServo, int, bytes]]:
+    def _handle_bad_checksum(self, bad: BadFrame) -> list[tuple[EmulatedServo, int, bytes]]:
         if not self.answer_bad_checksum or bad.servo_id == p1.BROADCAST_ID:
             return []
         return [
@@ -1165,20 +1166,22 @@ class AX12Emulator:
         count["error_statuses"] += 1 if error else 0
         return [(0.0, frame, self._clock_s)]
 
-    def _handle(self, events: list[p1.Event]) -> list[tuple[float, bytes, float]]:
+    def _handle(self, events: list[Event]) -> list[tuple[float, bytes, float]]:
         out: list[tuple[float, bytes, float]] = []
         count = self._counts
         for ev in events:
-            if isinstance(ev, p1.Discarded):
+            if isinstance(ev, Discarded):
                 count["bytes_in"] += len(ev.data)
                 count["garbage_bytes"] += len(ev.data)
                 self._advance(packet_time_s(len(ev.data), self.baud))
                 continue
-            if isinstance(ev, p1.BadChecksum):
+            if isinstance(ev, BadFrame):
                 count["bytes_in"] += len(ev.raw)
                 count["checksum_errors"] += 1
                 self._advance(packet_time_s(len(ev.raw), self.baud))
                 out += self._status(self._handle_bad_checksum(ev), ev.servo_id)
+                continue
+            if not isinstance(ev, Instruction):  # a servo's parser reads instructions only
                 continue
             raw_len = len(ev.params) + p1.HEADER_AND_ID_LENGTH + p1.MIN_LENGTH
             count["bytes_in"] += raw_len

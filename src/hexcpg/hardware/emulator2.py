@@ -52,6 +52,7 @@ from .emulator import (
     packet_time_s,
     status_time_s,
 )
+from .frames import BadFrame, Discarded, Event, Instruction, Status
 
 # e-manual, X-series "Baud Rate (8)": register value -> bps.
 X_BAUD_BPS: Mapping[int, int] = MappingProxyType(
@@ -365,7 +366,7 @@ class XEmulator(AX12Emulator):
             return E["data range error"], b""
         return 0, bytes(x.table[address : address + length])
 
-    def _execute(self, s: EmulatedServo, pkt: p2.Packet) -> tuple[int, bytes] | None:  # type: ignore[override]
+    def _execute(self, s: EmulatedServo, pkt: Instruction) -> tuple[int, bytes] | None:
         """Run one instruction on ``s``; (error byte, params) to answer."""
         code, params = pkt.instruction, pkt.params
         x = self._x(s)
@@ -405,7 +406,7 @@ class XEmulator(AX12Emulator):
     def _listeners(self) -> list[_XServo]:
         return [self._x(s) for s in self._servos.values() if self._hears(s)]
 
-    def _handle_packet(self, pkt: p2.Packet) -> list[list[tuple[EmulatedServo, int, bytes]]]:  # type: ignore[override]
+    def _handle_packet(self, pkt: Instruction) -> list[list[tuple[EmulatedServo, int, bytes]]]:  # type: ignore[override]
         """The statuses one instruction draws, in order; each a list of the servos answering at once."""
         if pkt.servo_id != p2.BROADCAST_ID:
             targets: list[EmulatedServo] = [s for s in self._listeners() if s.bus_id == pkt.servo_id]
@@ -439,7 +440,7 @@ class XEmulator(AX12Emulator):
         self._run_on(list(self._listeners()), pkt)  # broadcast WRITE, ACTION, ...: no answer
         return []
 
-    def _run_on(self, targets: list[EmulatedServo], pkt: p2.Packet) -> list[tuple[EmulatedServo, int, bytes]]:  # type: ignore[override]
+    def _run_on(self, targets: list[EmulatedServo], pkt: Instruction) -> list[tuple[EmulatedServo, int, bytes]]:
         replies = []
         for s in targets:
             result = self._execute(s, pkt)
@@ -491,16 +492,16 @@ class XEmulator(AX12Emulator):
             count["late"] += 1
         return [(due, data, self._clock_s)]
 
-    def _handle(self, events: Iterable[p2.Event]) -> list[tuple[float, bytes, float]]:  # type: ignore[override]
+    def _handle(self, events: Iterable[Event]) -> list[tuple[float, bytes, float]]:
         out: list[tuple[float, bytes, float]] = []
         count = self._counts
         for ev in events:
-            if isinstance(ev, p2.Discarded):
+            if isinstance(ev, Discarded):
                 count["bytes_in"] += len(ev.data)
                 count["garbage_bytes"] += len(ev.data)
                 self._advance(packet_time_s(len(ev.data), self.baud))
                 continue
-            if isinstance(ev, p2.BadCrc):
+            if isinstance(ev, BadFrame):
                 count["bytes_in"] += len(ev.raw)
                 count["checksum_errors"] += 1
                 self._advance(packet_time_s(len(ev.raw), self.baud))
@@ -508,12 +509,12 @@ class XEmulator(AX12Emulator):
                     hit: list[tuple[EmulatedServo, int, bytes]] = [
                         (s, E["CRC error"], b"")
                         for s in self._listeners()
-                        if s.bus_id == ev.servo_id and self._answers(s, ev.instruction)
+                        if s.bus_id == ev.servo_id and self._answers(s, ev.code)
                     ]
                     if hit:
                         out += self._status2(hit, ev.servo_id)
                 continue
-            if isinstance(ev, p2.Status):  # another device's status (an echo): bus time only
+            if isinstance(ev, Status):  # another device's status (an echo): bus time only
                 n = ev.size
                 count["bytes_in"] += n
                 self._advance(packet_time_s(n, self.baud))

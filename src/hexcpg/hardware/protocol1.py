@@ -8,18 +8,19 @@ Frame (ROBOTIS e-manual, Protocol 1.0)::
     LENGTH   = N + 2
     CHECKSUM = ~(ID + LENGTH + INSTRUCTION/ERROR + PARAM_1 + .. + PARAM_N) & 0xFF
 
-Both directions share the frame, so one :class:`PacketParser` reads either; a
-:class:`Packet`'s ``code`` is the instruction or the error byte depending on who sent it.
+Both directions share the frame, so one :class:`PacketParser` reads either, told which:
+a frame's code byte is the instruction or the error byte depending on who sent it.
+:data:`PROTOCOL_1` is all of it as a :class:`~.codec.Codec`.
 """
 
 from __future__ import annotations
 
 from collections.abc import Iterable, Mapping, Sequence
-from dataclasses import dataclass
 from types import MappingProxyType
 
 from ..errors import ParameterError
 from ..servos import P1_DIRECTION_BIT, P1_MAGNITUDE_MAX
+from .frames import BadFrame, Discarded, Event, Instruction, Status
 
 HEADER = b"\xff\xff"
 BROADCAST_ID = 0xFE  # e-manual: every servo executes, none answers
@@ -159,44 +160,7 @@ def sync_write_words(address: int, ids: Sequence[int], words: Sequence[int]) -> 
 
 
 # --- parsing -------------------------------------------------------------------------
-@dataclass(frozen=True)
-class Packet:
-    """A complete packet with a good checksum.
-
-    ``code`` is the instruction (instruction packet) or error byte (status packet).
-    """
-
-    servo_id: int
-    code: int
-    params: bytes
-
-    @property
-    def raw(self) -> bytes:
-        return _frame(self.servo_id, self.code, self.params)
-
-
-@dataclass(frozen=True)
-class BadChecksum:
-    """A complete frame whose checksum byte is wrong; ``raw`` is the whole frame."""
-
-    servo_id: int
-    code: int
-    raw: bytes
-    expected: int
-    received: int
-
-
-@dataclass(frozen=True)
-class Discarded:
-    """Bytes skipped while looking for the next header (noise, or a cut-off frame)."""
-
-    data: bytes
-
-
-Event = Packet | BadChecksum | Discarded
-
-
-def exact_status(data: bytes, servo_id: int, n_params: int) -> Packet | None:
+def exact_status(data: bytes, servo_id: int, n_params: int) -> Status | None:
     """``data`` as the one status of ``servo_id`` with ``n_params`` parameters and a good
     checksum, or None (anything else: a :class:`PacketParser` then reads it).
 
@@ -210,23 +174,26 @@ def exact_status(data: bytes, servo_id: int, n_params: int) -> Packet | None:
         and data[3] == n_params + MIN_LENGTH
         and data[-1] == checksum(data[2:-1])
     ):
-        return Packet(servo_id, data[4], data[5:-1])
+        return Status(servo_id, data[4], data[5:-1], len(data))
     return None
 
 
 class PacketParser:
     """Finds Protocol 1.0 frames in a byte stream fed in arbitrary pieces.
 
-    :meth:`feed` returns the events completed by the new bytes, in stream order:
-    :class:`Packet`, :class:`BadChecksum` (the frame is consumed, as a servo does) or
-    :class:`Discarded` (bytes before a header, an extra 0xFF before the ID, or a
-    header with a LENGTH below 2). A frame whose LENGTH promises more bytes than will
+    Both directions share the frame, so the parser is told which it reads: ``statuses``
+    (the host's side) or instructions (a servo's). :meth:`feed` returns the events completed
+    by the new bytes, in stream order (:mod:`.frames`): :class:`~.frames.Status` or
+    :class:`~.frames.Instruction`, :class:`~.frames.BadFrame` (a wrong checksum: the frame is
+    consumed, as a servo does) or :class:`~.frames.Discarded` (bytes before a header, an extra
+    0xFF before the ID, or a header with a LENGTH below 2). A frame whose LENGTH promises more bytes than will
     come waits for them; :meth:`flush` drops such a partial frame when the line has
     gone quiet, so a corrupted LENGTH cannot swallow what follows for ever.
     """
 
-    def __init__(self) -> None:
+    def __init__(self, statuses: bool = False) -> None:
         self._buf = bytearray()
+        self.statuses = statuses
 
     @property
     def pending(self) -> int:
@@ -263,10 +230,12 @@ class PacketParser:
             frame = bytes(buf[:total])
             del buf[:total]
             expected = checksum(frame[2:-1])
-            if frame[-1] == expected:
-                events.append(Packet(servo_id, frame[4], frame[5:-1]))
+            if frame[-1] != expected:
+                events.append(BadFrame(servo_id, frame[4], frame, expected, frame[-1]))
+            elif self.statuses:
+                events.append(Status(servo_id, frame[4], frame[5:-1], total))
             else:
-                events.append(BadChecksum(servo_id, frame[4], frame, expected, frame[-1]))
+                events.append(Instruction(servo_id, frame[4], frame[5:-1], total))
         return events
 
     def flush(self) -> list[Event]:
@@ -276,3 +245,39 @@ class PacketParser:
         dropped = Discarded(bytes(self._buf))
         self._buf.clear()
         return [dropped]
+
+
+def status_length(n_params: int) -> int:
+    """Bytes on the wire of a status with ``n_params`` parameters."""
+    return n_params + HEADER_AND_ID_LENGTH + MIN_LENGTH
+
+
+class Protocol1Codec:
+    """Protocol 1.0 as a :class:`~.codec.Codec` (:data:`PROTOCOL_1`): this module's packets and
+    parser, and what the bus says of a frame with a wrong checksum."""
+
+    version = 1.0
+    broadcast_id = BROADCAST_ID
+    max_id = MAX_ID
+    ping_status_params = 0  # a PING's status carries no parameters
+    instruction_packet = staticmethod(instruction_packet)
+    status_packet = staticmethod(status_packet)
+    ping_packet = staticmethod(ping_packet)
+    read_packet = staticmethod(read_packet)
+    write_packet = staticmethod(write_packet)
+    sync_write_packet = staticmethod(sync_write_packet)
+    status_length = staticmethod(status_length)
+    exact_status = staticmethod(exact_status)
+
+    def parser(self, statuses: bool) -> PacketParser:
+        """A parser of ``statuses`` (the host's side of the bus) or of instructions (a servo's)."""
+        return PacketParser(statuses)
+
+    def bad_frame_text(self, bad: BadFrame) -> str:
+        return f"checksum {bad.received:#04x}, expected {bad.expected:#04x}"
+
+    def __repr__(self) -> str:
+        return "PROTOCOL_1"
+
+
+PROTOCOL_1 = Protocol1Codec()

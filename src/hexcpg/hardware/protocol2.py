@@ -13,17 +13,18 @@ Byte stuffing: wherever the instruction and parameters hold ``FF FF FD``, an ext
 follows it on the wire (so no header appears inside a packet); LENGTH and the CRC count
 the stuffed bytes, and the receiver removes them. Multi-byte values are little endian.
 
-One :class:`PacketParser` reads both directions: an instruction comes out as a
-:class:`Packet`, a status (instruction 0x55) as a :class:`Status` with its error byte apart.
+One :class:`PacketParser` reads both directions: an instruction comes out as an
+:class:`~.frames.Instruction`, a status (instruction 0x55) as a :class:`~.frames.Status` with
+its error byte apart. :data:`PROTOCOL_2` is all of it as a :class:`~.codec.Codec`.
 """
 
 from __future__ import annotations
 
 from collections.abc import Iterable, Mapping, Sequence
-from dataclasses import dataclass, field
 from types import MappingProxyType
 
 from ..errors import ParameterError
+from .frames import BadFrame, Discarded, Event, Instruction, Status
 
 HEADER = b"\xff\xff\xfd\x00"  # e-manual: FF FF FD, then a reserved 00
 STUFF_PATTERN = b"\xff\xff\xfd"  # e-manual: followed by an extra FD inside a packet
@@ -215,67 +216,19 @@ def describe_error(error: int) -> str:
 
 
 # --- parsing -------------------------------------------------------------------------
-@dataclass(frozen=True)
-class Packet:
-    """A complete instruction packet with a good CRC (parameters unstuffed)."""
-
-    servo_id: int
-    instruction: int
-    params: bytes
-    size: int = field(default=0, compare=False)  # bytes it took on the wire (stuffing included)
-
-    @property
-    def raw(self) -> bytes:
-        return instruction_packet(self.servo_id, self.instruction, self.params)
-
-
-@dataclass(frozen=True)
-class Status:
-    """A complete status packet with a good CRC (parameters unstuffed)."""
-
-    servo_id: int
-    error: int
-    params: bytes
-    size: int = field(default=0, compare=False)  # bytes it took on the wire (stuffing included)
-
-    @property
-    def raw(self) -> bytes:
-        return status_packet(self.servo_id, self.error, self.params)
-
-
-@dataclass(frozen=True)
-class BadCrc:
-    """A complete frame whose CRC is wrong; ``raw`` is the whole frame."""
-
-    servo_id: int
-    instruction: int
-    raw: bytes
-    expected: int
-    received: int
-
-
-@dataclass(frozen=True)
-class Discarded:
-    """Bytes skipped while looking for the next header (noise, or a cut-off frame)."""
-
-    data: bytes
-
-
-Event = Packet | Status | BadCrc | Discarded
-
-
 class PacketParser:
     """Finds Protocol 2.0 frames in a byte stream fed in arbitrary pieces.
 
-    :meth:`feed` returns the events completed by the new bytes, in stream order:
-    :class:`Packet`, :class:`Status`, :class:`BadCrc` (the frame is consumed) or
-    :class:`Discarded` (bytes before a header, or a header whose ID or LENGTH cannot be,
-    or a status too short for its error byte). A frame whose LENGTH promises more bytes
-    than will come waits for them; :meth:`flush` drops it when the line has gone quiet.
+    :meth:`feed` returns the events completed by the new bytes, in stream order (:mod:`.frames`):
+    :class:`~.frames.Instruction`, :class:`~.frames.Status`, :class:`~.frames.BadFrame` (a wrong
+    CRC: the frame is consumed) or :class:`~.frames.Discarded` (bytes before a header, or a
+    header whose ID or LENGTH cannot be, or a status too short for its error byte). A frame
+    whose LENGTH promises more bytes than will come waits for them; :meth:`flush` drops it
+    when the line has gone quiet.
     """
 
-    def __init__(self) -> None:
-        self._buf = bytearray()
+    def __init__(self, statuses: bool = False) -> None:
+        self._buf = bytearray()  # ``statuses`` changes nothing: a status says so (0x55)
 
     @property
     def pending(self) -> int:
@@ -316,13 +269,13 @@ class PacketParser:
             expected = crc16(frame[:-CRC_BYTES])
             received = frame[-2] | frame[-1] << 8
             if received != expected:
-                events.append(BadCrc(servo_id, instruction, frame, expected, received))
+                events.append(BadFrame(servo_id, instruction, frame, expected, received))
                 continue
             body = unstuff(frame[HEADER_ID_LENGTH:-CRC_BYTES])  # instruction [error] params
             if instruction == STATUS:
                 events.append(Status(servo_id, body[1], body[2:], total))
             else:
-                events.append(Packet(servo_id, instruction, body[1:], total))
+                events.append(Instruction(servo_id, instruction, body[1:], total))
         return events
 
     def flush(self) -> list[Event]:
@@ -332,3 +285,39 @@ class PacketParser:
         dropped = Discarded(bytes(self._buf))
         self._buf.clear()
         return [dropped]
+
+
+def exact_status(data: bytes, servo_id: int, n_params: int) -> None:
+    """No fast path: a Protocol 2.0 status (CRC-16, byte stuffing) always goes through the parser."""
+    return None
+
+
+class Protocol2Codec:
+    """Protocol 2.0 as a :class:`~.codec.Codec` (:data:`PROTOCOL_2`): this module's packets and
+    parser, and what the bus says of a frame with a wrong CRC."""
+
+    version = 2.0
+    broadcast_id = BROADCAST_ID
+    max_id = MAX_ID
+    ping_status_params = PING_STATUS_PARAMS
+    instruction_packet = staticmethod(instruction_packet)
+    status_packet = staticmethod(status_packet)
+    ping_packet = staticmethod(ping_packet)
+    read_packet = staticmethod(read_packet)
+    write_packet = staticmethod(write_packet)
+    sync_write_packet = staticmethod(sync_write_packet)
+    status_length = staticmethod(status_length)
+    exact_status = staticmethod(exact_status)
+
+    def parser(self, statuses: bool) -> PacketParser:
+        """A parser of either direction (a status says it is one)."""
+        return PacketParser(statuses)
+
+    def bad_frame_text(self, bad: BadFrame) -> str:
+        return f"CRC {bad.received:#06x}, expected {bad.expected:#06x}"
+
+    def __repr__(self) -> str:
+        return "PROTOCOL_2"
+
+
+PROTOCOL_2 = Protocol2Codec()
