@@ -2,6 +2,7 @@
 and the backend reads loads only where the plan says (and says so when they do not fit)."""
 
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -11,7 +12,7 @@ from hexcpg.hardware import protocol1 as p1
 from hexcpg.hardware.backend import DynamixelBackend
 from hexcpg.hardware.driver import DynamixelBus
 from hexcpg.hardware.emulator import AX12Emulator, EmulatorClock
-from hexcpg.hardware.plan import BusModel, TrafficPlan
+from hexcpg.hardware.plan import BusModel, TrafficPlan, plan_for_period
 from hexcpg.io.loop import run
 from hexcpg.locomotion.config import WalkConfig
 from hexcpg.locomotion.controller import Controller
@@ -130,7 +131,7 @@ def test_the_planned_rate_is_the_rate_measured_on_the_emulator():
     17-21 ms on the wire, so the host's own delays (0.2-0.9 ms a transaction measured on
     a loaded 2-core machine) stay within a few per cent; the median tick is used, as a
     stall of the shared machine is not the bus."""
-    from hexcpg.hardware.plan import measure_rate
+    from hexcpg.hardware.plan_check import measure_rate
 
     plan = TrafficPlan(BusModel(9600), "all", 1)
     check = measure_rate(plan, ROBOT, duration_s=3.0)
@@ -152,12 +153,17 @@ def _bring_up_plan(latency_s: float, period_s: float = 0.010):
     from hexcpg.hardware.backend import BringUpError
     from hexcpg.hardware.driver import DEFAULT_RETRIES, reply_timeout_ms_for
 
-    bus = SimpleNamespace(baud=1_000_000, reply_timeout_ms=reply_timeout_ms_for(), retries=DEFAULT_RETRIES)
+    bus = SimpleNamespace(
+        baud=1_000_000,
+        reply_timeout_ms=reply_timeout_ms_for(),
+        retries=DEFAULT_RETRIES,
+        traffic_plan=lambda touch, positions: TrafficPlan(BusModel(1_000_000), touch, positions),
+    )
     backend = DynamixelBackend(bus, ROBOT, period_s)  # the robot's defaults: positions_per_tick, hold budget
     err = io.StringIO()
     with contextlib.redirect_stderr(err):
         try:
-            got = backend._choose_plan(BusModel(1_000_000, latency_s), "all", "")
+            got = backend._choose_plan(TrafficPlan(BusModel(1_000_000, latency_s), "all", 0), "")
         except BringUpError as exc:
             got = exc
     return got, err.getvalue()
@@ -357,3 +363,24 @@ def test_both_protocols_plans_are_the_one_plan_the_backend_asks_for():
         assert isinstance(plan, BusPlan), type(plan).__name__
         fitted = plan.fit(0.01)
         assert isinstance(fitted, BusPlan) and fitted.tick_s <= 0.01 and fitted.bytes_per_tick > 0
+
+
+def test_what_the_backend_asks_of_either_plan_differs_only_in_the_plan():
+    """What bring-up does with a plan is the plan's to say (no protocol branch in the backend):
+    a READ a servo is fitted to the measured bus and read one READ at a time; a SYNC_READ is the
+    same at every rate and reads a tick in one call; either, calibrated to a tick it measured
+    longer than planned, counts the difference as latency (and changes nothing on a NaN)."""
+    from hexcpg.hardware.plan import BusModel, TrafficPlan
+    from hexcpg.hardware.plan2 import SyncReadPlan
+
+    p1_plan, p2_plan = TrafficPlan(BusModel(1_000_000.0), "all", 2), SyncReadPlan(BusModel(1_000_000.0))
+    assert p1_plan.fits_to_bus and not p2_plan.fits_to_bus
+    legs, pairs = [0, 1], [(2, 1), (3, 2)]
+    assert p1_plan.batches(legs, pairs) == [([0], []), ([1], []), ([], [(2, 1)]), ([], [(3, 2)])]
+    assert p2_plan.batches(legs, pairs) == [(legs, pairs)]
+    assert p2_plan.for_period(0.05, max_positions=4, hold_budget_s=0.1, when=" from now on") == p2_plan
+    assert p1_plan.for_period(0.05, max_positions=4) == plan_for_period(replace(p1_plan, positions=0), 0.05, 4)
+    for plan in (p1_plan, p2_plan):
+        slower = plan.calibrated(plan.tick_s + 0.002)
+        assert slower.tick_s == pytest.approx(plan.tick_s + 0.002) and slower.model.latency_s > plan.model.latency_s
+        assert plan.calibrated(float("nan")) == plan

@@ -41,8 +41,7 @@ from ..locomotion.controller import Observation
 from ..locomotion.tick_kernel import feet_kernel
 from ..servos import servo_catalogue, servo_model
 from .driver import CommError, DriverError
-from .plan import RATE_MARGIN, BusModel, BusPlan, TrafficPlan, UnwatchedError, legs_for, plan_for_period
-from .plan2 import SyncReadPlan
+from .plan import RATE_MARGIN, BusPlan, TrafficPlan, UnwatchedError, legs_for
 
 if TYPE_CHECKING:
     from ..robot import Robot
@@ -104,6 +103,7 @@ class ServoBus(Protocol):
     def read_load(self, leg: int, joint: int = 0, retries: int | None = None) -> float: ...
     def read_position(self, leg: int, joint: int, retries: int | None = None) -> float: ...
     def read_loads(self, joint: int = 0) -> np.ndarray: ...
+    def traffic_plan(self, touch: str, positions: int) -> BusPlan: ...
     def read_state(
         self,
         load_legs: list[int],
@@ -255,8 +255,7 @@ class DynamixelBackend:
         self.positions_per_tick = int(positions_per_tick)
         self.torque_off_at_end = torque_off_at_end
         self.signals = signals if signals is not None else NoSignals()
-        baud = float(getattr(bus, "baud", 1_000_000))
-        self.plan: BusPlan = TrafficPlan(BusModel(baud), touch, self.positions_per_tick)
+        self.plan: BusPlan = bus.traffic_plan(touch, self.positions_per_tick)  # as the bus's protocol reads
         self._swinging = np.zeros(N_LEGS, bool)
         # the swing test's forward kinematics, built once (it runs every tick the plan reads swing legs)
         self._dh = np.array([[row.d_m, row.a_m, row.alpha_rad] for row in robot.dh], dtype=float)
@@ -264,8 +263,6 @@ class DynamixelBackend:
         self._checked_k, self._check_due = 0, float("inf")  # the plan's last check: tick, and when the next is due
         self._feet_stand: np.ndarray | None = None
         self._n_joints = int(robot.n_joints)
-        if getattr(bus, "protocol", 1.0) == 2.0:  # one SYNC_READ a tick reads every servo
-            self.plan = SyncReadPlan(BusModel(baud), n_servos=N_LEGS * self._n_joints)
         self._rr = [(i, j) for i in range(N_LEGS) for j in range(self._n_joints)]
         self._k = 0
         self.q_meas = np.full((N_LEGS, self._n_joints), np.nan)
@@ -357,11 +354,8 @@ class DynamixelBackend:
         """Fit the tick's traffic to the period, from the bus time measured at bring-up: every
         servo's position read once the servos answer without their factory return delay (0.5 ms), then
         :data:`BRINGUP_TICKS` ticks of the touch reads asked for, holding ``here`` (nothing moves)."""
-        if isinstance(self.plan, SyncReadPlan):
-            try:
-                self.plan = self.plan.for_period(self.dt_s, self._max_interval_s(), _say)
-            except UnwatchedError as exc:
-                raise BringUpError([exc.refusal(self.hold_budget_s)]) from None
+        if not self.plan.fits_to_bus:  # the same traffic at every rate: only its refusal to check
+            self.plan = self._choose_plan(self.plan, "")
             return
         timing = getattr(self.bus, "timing", None)
         if timing is None:
@@ -378,8 +372,7 @@ class DynamixelBackend:
                 self.bus.write_goals(here)  # ends the last tick's timing
         except BUS_ERRORS as exc:
             raise BackendFault(f"bring-up: {exc}", failed="bus") from None
-        model = touch.calibrated(timing(last=BRINGUP_TICKS).tick_median_s).model
-        self.plan = self._choose_plan(model, self.plan.touch, "")
+        self.plan = self._choose_plan(touch.calibrated(timing(last=BRINGUP_TICKS).tick_median_s), "")
 
     def _max_interval_s(self) -> float:
         """s, the longest a servo may go unread: the hold budget less the watchdog's time to
@@ -388,20 +381,20 @@ class DynamixelBackend:
             return math.inf
         return self.hold_budget_s - watchdog_detect_s(self.bus, self.dt_s)
 
-    def _choose_plan(self, model: BusModel, touch: str, when: str) -> TrafficPlan:
-        """The tick's traffic on the bus ``model`` (:func:`~.plan.plan_for_period`, as ``hexcpg
-        bus-plan --rate`` reports it): every servo read within :meth:`_max_interval_s`; each
-        change from what was asked said on one line of stderr (``when``: " from now on" after
-        bring-up). Raises :class:`BringUpError` where no rate reads every servo in time."""
+    def _choose_plan(self, plan: BusPlan, when: str) -> BusPlan:
+        """``plan``'s traffic at the period (its ``for_period``: :func:`~.plan.plan_for_period` on
+        Protocol 1.0, as ``hexcpg bus-plan --rate`` reports it): every servo read within
+        :meth:`_max_interval_s`; each change from what was asked said on one line of stderr
+        (``when``: " from now on" after bring-up). Raises :class:`BringUpError` where no rate
+        reads every servo in time."""
         try:
-            return plan_for_period(
-                TrafficPlan(model, touch, 0),
+            return plan.for_period(
                 self.dt_s,
-                self.positions_per_tick,
                 self._max_interval_s(),
-                self.hold_budget_s,
                 _say,
-                when,
+                max_positions=self.positions_per_tick,
+                hold_budget_s=self.hold_budget_s,
+                when=when,
             )
         except UnwatchedError as exc:
             raise BringUpError([exc.refusal(self.hold_budget_s)]) from None
@@ -411,7 +404,7 @@ class DynamixelBackend:
         the last ticks) leaves the plan's period no room: the host can be slower than the READs
         measured at bring-up. A bus too slow to read every servo in time holds the robot."""
         timing, plan = getattr(self.bus, "timing", None), self.plan
-        if timing is None or not isinstance(plan, TrafficPlan):  # a SYNC_READ's plan has no fit to redo
+        if timing is None or not plan.fits_to_bus:  # a SYNC_READ's plan has no fit to redo
             return
         measured = timing(REFIT_TICKS)
         busy = measured.tick_median_s
@@ -419,13 +412,12 @@ class DynamixelBackend:
         room = max(RATE_MARGIN * self.dt_s, plan.tick_s / RATE_MARGIN)
         if not (np.isfinite(busy) and busy > room):
             return
-        model = plan.calibrated(busy).model
         sys.stderr.write(
             f"hexcpg: the bus took {busy * 1e3:.1f} ms a tick (median of the last {measured.ticks}), more than "
             f"the {room * 1e3:.1f} ms the plan has room for ({1 / busy:.0f} Hz at most); fitting the plan again\n"
         )
         try:
-            self.plan = self._choose_plan(model, self.plan.touch, " from now on")
+            self.plan = self._choose_plan(plan.calibrated(busy), " from now on")
         except BringUpError as exc:
             raise BackendFault(str(exc).removeprefix("refusing to start: "), failed="bus") from None
 
@@ -528,11 +520,7 @@ class DynamixelBackend:
         # a failing servo is read every tick (with one try), whatever the plan, until it answers or is lost
         pairs += [p for p in self._failing if p not in pairs and not (p[1] == 0 and p[0] in legs)]
         retries = dict.fromkeys(self._failing, FAILING_SERVO_RETRIES)
-        if isinstance(plan, SyncReadPlan):  # one SYNC_READ reads them all
-            batches: list[tuple[list[int], list[tuple[int, int]]]] = [(legs, pairs)]
-        else:  # one READ at a time: a lost servo holds at once, not after the tick's other reads
-            batches = [([i], []) for i in legs] + [([], [p]) for p in pairs]
-        for batch_legs, batch_pairs in batches:
+        for batch_legs, batch_pairs in plan.batches(legs, pairs):  # a READ a servo, or one SYNC_READ
             failures: dict[tuple[int, int], tuple[CommError, float]] = {}
             try:
                 with self.signals.critical:

@@ -16,9 +16,9 @@ from .plan import (
     BusModel,
     TrafficPlan,
     UnwatchedError,
-    measure_rate,
     plan_for_period,
 )
+from .plan_check import measure_rate, measure_sync_read_rate
 
 
 @dataclass
@@ -114,7 +114,7 @@ def _bus_plan2(
 ) -> BusPlanReport:
     """``bus-plan`` for a Protocol 2.0 robot (``touch``/``positions`` change nothing: one SYNC_READ
     reads every servo); with ``rate_hz``, the rate bring-up runs the loop at, or its refusal."""
-    from .plan2 import measure_sync_read_rate, plan_for
+    from .plan2 import plan_for
 
     plan = plan_for(robot, model)
     rep = BusPlanReport({"plan": plan.as_dict()}, [str(plan)])

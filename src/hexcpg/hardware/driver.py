@@ -55,6 +55,7 @@ from ..servos import ModelServoMap, ServoModel, ServoRegister, servo_model
 from . import protocol1 as p1
 from .codec import Codec
 from .frames import BadFrame, Status
+from .plan import BusModel, BusPlan, TrafficPlan
 
 PROTOCOL = 1.0
 SDK_BAUDS = (9600, 19200, 38400, 57600, 115200, 230400, 460800, 500000, 576000, 921600, 1000000)
@@ -589,6 +590,11 @@ class DynamixelBus:
             stale=self.stale,
             errors=self.errors,
         )
+
+    def traffic_plan(self, touch: str, positions: int) -> BusPlan:
+        """A control tick's traffic on this bus (:class:`~.plan.TrafficPlan`: Protocol 1.0 has no
+        sync read, so a READ a servo): ``touch`` reads and ``positions`` position reads a tick."""
+        return TrafficPlan(BusModel(self.baud), touch, positions)
 
     def set_speed(self, rad_s: float) -> None:
         """The goal speed of every servo, in its model's units (0 = no limit: the servo's maximum)."""

@@ -38,6 +38,8 @@ from .driver import (
     DynamixelBus,
 )
 from .frames import BadFrame, Status
+from .plan import BusModel, BusPlan
+from .plan2 import SyncReadPlan
 
 PROTOCOL = 2.0
 # The bit rates dynamixel-sdk's port (PortHandler.getCFlagBaud) and the X-series (e-manual, "Baud
@@ -245,6 +247,12 @@ class Protocol2Bus(DynamixelBus):
             ) from None
 
     # -- every tick ------------------------------------------------------------------
+
+    def traffic_plan(self, touch: str, positions: int) -> BusPlan:
+        """A control tick's traffic on this bus: one SYNC_READ of every servo
+        (:class:`~.plan2.SyncReadPlan`; ``touch`` and ``positions`` change nothing)."""
+        n_legs, n_joints = self.map.ids.shape
+        return SyncReadPlan(BusModel(self.baud), n_servos=n_legs * n_joints, n_legs=n_legs)
 
     def _feedback(
         self, pairs: list[tuple[int, int]], retries: int | None = None

@@ -1,7 +1,7 @@
 """The emulator beside a client: as a process of its own, and the threads that keep it on the wall clock.
 
 :class:`EmulatorProcess` is the one way the library starts an emulator in another process
-(``bus-plan --check``'s :func:`~.plan.measure_rate` and :func:`~.plan2.measure_sync_read_rate`, and
+(``bus-plan --check``'s :func:`~.plan_check.measure_rate` and :func:`~.plan_check.measure_sync_read_rate`, and
 ``twin-check``): it runs the library entry point ``python -m hexcpg.emulation OPTIONS`` (the
 options as one JSON object; :mod:`hexcpg.emulation` serves them as ``hexcpg emulate`` does),
 reads the device paths it prints, and stops it as Ctrl-C would, returning its last line (the

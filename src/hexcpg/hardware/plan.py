@@ -16,14 +16,13 @@ allow and the traffic that achieves it (``hexcpg bus-plan``).
 from __future__ import annotations
 
 import math
-import time
 from collections.abc import Callable
 from dataclasses import dataclass, replace
-from typing import Any, Protocol, runtime_checkable
+from typing import Any, ClassVar, Protocol, runtime_checkable
 
 from ..errors import HexcpgError, ParameterError
 from ..legs import N_LEGS
-from .emulator import ADAPTER_LATENCY_S, DEFAULT_BAUD_BPS, MAX_LATENCY_S, packet_time_s
+from .emulator import ADAPTER_LATENCY_S, MAX_LATENCY_S, packet_time_s
 
 # Packet sizes, bytes (Protocol 1.0: FF FF ID LEN INST/ERR params CHK = 6 + params).
 PACKET_OVERHEAD_BYTES = 6
@@ -149,7 +148,35 @@ class BusPlan(Protocol):
 
     def read_interval_s(self, period_s: float) -> float: ...
 
+    @property
+    def fits_to_bus(self) -> bool:
+        """Whether the plan is fitted to the bus time measured (at bring-up, and again when the bus
+        runs slower than planned): a READ a servo is; a SYNC_READ of every servo is the same at every rate."""
+        ...
+
     def fit(self, period_s: float, max_positions: int = ..., max_interval_s: float = ...) -> BusPlan: ...
+
+    def for_period(
+        self,
+        period_s: float,
+        max_interval_s: float = ...,
+        say: Callable[[str], None] = ...,
+        *,
+        max_positions: int = ...,
+        hold_budget_s: float | None = ...,
+        when: str = ...,
+    ) -> BusPlan:
+        """The plan bring-up uses at ``period_s`` (and ``hexcpg bus-plan --rate`` reports), each
+        change from what was asked said as one line to ``say``; :class:`UnwatchedError` where no
+        rate reads every servo within ``max_interval_s``."""
+        ...
+
+    def calibrated(self, tick_s: float) -> BusPlan: ...
+
+    def batches(self, legs: list[int], pairs: list[tuple[int, int]]) -> list[tuple[list[int], list[tuple[int, int]]]]:
+        """A tick's reads (joint 1's position and load of ``legs``, the positions of ``pairs``) as
+        the ``read_state`` calls that make them, in order."""
+        ...
 
     def as_dict(self) -> dict: ...
 
@@ -167,6 +194,7 @@ class TrafficPlan:
     model: BusModel
     touch: str = "all"
     positions: int = 1
+    fits_to_bus: ClassVar[bool] = True  # fitted to the bus time measured (BusPlan.fits_to_bus)
 
     def __post_init__(self) -> None:
         if self.touch not in TOUCH_MODES:
@@ -278,6 +306,25 @@ class TrafficPlan:
             raise UnwatchedError(best, period_s, max_interval_s)
         return min(slower, key=lambda t: t.period_s(period_s))
 
+    def for_period(
+        self,
+        period_s: float,
+        max_interval_s: float = math.inf,
+        say: Callable[[str], None] = lambda line: None,
+        *,
+        max_positions: int = N_SERVOS,
+        hold_budget_s: float | None = None,
+        when: str = "",
+    ) -> TrafficPlan:
+        """This plan's touch reads on its bus at ``period_s``, as :func:`plan_for_period` fits them."""
+        return plan_for_period(
+            replace(self, positions=0), period_s, max_positions, max_interval_s, hold_budget_s, say, when
+        )
+
+    def batches(self, legs: list[int], pairs: list[tuple[int, int]]) -> list[tuple[list[int], list[tuple[int, int]]]]:
+        """One READ at a time: a lost servo holds at once, not after the tick's other reads."""
+        return [([i], []) for i in legs] + [([], [p]) for p in pairs]
+
     def as_dict(self) -> dict:
         return {
             "baud": self.model.baud,
@@ -385,80 +432,9 @@ def rate_plans(model: BusModel, rate_hz: float) -> dict[str, TrafficPlan]:
     return {mode: TrafficPlan(model, mode, 0).fit(1.0 / rate_hz) for mode in TOUCH_MODES}
 
 
-CHECK_DURATION_S = 2.0  # s of planned traffic timed on the emulator by `bus-plan --check`
-CHECK_START_TIMEOUT_S = 30.0
-
-
 def legs_for(plan: TrafficPlan) -> list[int]:
     """The legs whose touch a timed tick reads: every leg, three (a tripod's swing), none."""
     return list(range(plan.touch_reads))
-
-
-def measure_rate(
-    plan: TrafficPlan, robot: Any, duration_s: float = CHECK_DURATION_S, robot_path: str | None = None
-) -> dict[str, Any]:
-    """Run ``plan``'s traffic back to back on the emulator (its own process,
-    :class:`~.emulate_process.EmulatorProcess`, paced to the wall clock, with the plan's baud and
-    adapter latency) for ``duration_s``; the loop rate
-    the client reaches on the wall clock, beside the predicted one: ``measured_hz`` from
-    the median tick (robust to the stalls of a shared machine), ``mean_hz`` from the total.
-
-    The emulator stands for the servos and the adapter; the client is the real driver
-    (:class:`~.driver.DynamixelBus`) with nothing else to do, so this is the bus's limit.
-    """
-    import numpy as np
-
-    from .driver import DynamixelBus
-    from .emulate_process import EmulatorProcess, last_json
-
-    model = plan.model
-    options: dict[str, Any] = {"baud": int(model.baud), "latency_s": model.latency_s, "duration_s": duration_s + 30}
-    # off 1 Mbps the servos stay at theirs; the link runs at the plan's baud
-    options.update(relayed=model.baud != DEFAULT_BAUD_BPS, robot=robot_path)
-    with EmulatorProcess(options) as emu:
-        bus = DynamixelBus(emu.device, robot, baud=int(model.baud), latency_ms=60.0)
-        try:
-            bus.ping_all()
-            bus.configure()
-            bus.read_positions()  # as DynamixelBackend fits its plan at bring-up: the 24 READs after configure
-            bring_up_read_s = bus.timing(reads=N_SERVOS).read_median_s
-            q = np.asarray(robot.standing_q, dtype=float)
-            q = np.tile(q, (6, 1)) if q.ndim == 1 else q
-            legs = legs_for(plan)
-            rest = [(i, j) for i in range(N_LEGS) for j in range(4) if not (j == 0 and plan.touch == "all")]
-            starts, k = [], 0
-            t0 = time.perf_counter()
-            while time.perf_counter() - t0 < duration_s:
-                starts.append(time.perf_counter())
-                bus.write_goals(q)
-                bus.read_state(legs, [rest[(k + m) % len(rest)] for m in range(plan.positions)])
-                k += plan.positions
-            starts.append(time.perf_counter())
-            bus.write_goals(q)  # closes the last tick's timing
-            timing = bus.timing()
-        finally:
-            bus.close()
-        _, tail = emu.stop()  # SIGTERM ends the emulation as Ctrl-C does: it prints its statistics
-    emu_timing = last_json(tail).get("timing") or {}
-    periods = np.diff(starts)
-    measured = 1.0 / float(np.median(periods))
-    calibrated = replace(plan, model=model.calibrated(bring_up_read_s))
-    return {
-        "measured_hz": measured,
-        "mean_hz": len(periods) / float(np.sum(periods)),
-        "predicted_hz": plan.max_rate_hz,
-        "measured_over_predicted": measured / plan.max_rate_hz,
-        "bring_up_read_ms": bring_up_read_s * 1e3,
-        "predicted_at_bring_up_hz": calibrated.max_rate_hz,
-        "measured_over_predicted_at_bring_up": measured / calibrated.max_rate_hz,
-        "ticks": len(periods),
-        "bus_tick_median_ms": timing.tick_median_s * 1e3,
-        "read_median_ms": timing.read_median_s * 1e3,
-        "bytes_per_tick_counted": timing.bytes_per_tick,
-        "errors": timing.errors,
-        "emulator_processing_median_ms": (emu_timing.get("processing_median_s") or math.nan) * 1e3,
-        "emulator_lateness_median_ms": (emu_timing.get("lateness_median_s") or math.nan) * 1e3,
-    }
 
 
 __all__ = [
@@ -468,7 +444,6 @@ __all__ = [
     "adapter_latency_s",
     "best_plan",
     "legs_for",
-    "measure_rate",
     "packet_time_s",
     "plan_for_period",
     "rate_plans",

@@ -18,13 +18,12 @@ rate the wire allows is ``1 / tick``.
 from __future__ import annotations
 
 import math
-import time
 from collections.abc import Callable
-from dataclasses import dataclass
-from typing import Any
+from dataclasses import dataclass, replace
+from typing import Any, ClassVar
 
 from . import protocol2 as p2
-from .emulator import packet_time_s
+from .emulator import MAX_LATENCY_S, packet_time_s
 from .plan import BusModel, UnwatchedError, traffic_table
 
 GOAL_BYTES = 4  # X-series goal_position, 4 bytes (hexcpg/data/servos.toml)
@@ -46,6 +45,7 @@ class SyncReadPlan:
     block_bytes: int = FEEDBACK_BLOCK_BYTES
     goal_bytes: int = GOAL_BYTES
     touch: str = "all"
+    fits_to_bus: ClassVar[bool] = False  # the same traffic at every rate (BusPlan.fits_to_bus)
 
     @property
     def positions(self) -> int:
@@ -101,10 +101,18 @@ class SyncReadPlan:
         return self
 
     def for_period(
-        self, period_s: float, max_interval_s: float = math.inf, say: Callable[[str], None] = lambda line: None
+        self,
+        period_s: float,
+        max_interval_s: float = math.inf,
+        say: Callable[[str], None] = lambda line: None,
+        *,
+        max_positions: int = 0,
+        hold_budget_s: float | None = None,
+        when: str = "",
     ) -> SyncReadPlan:
         """The plan bring-up uses at ``period_s``, and ``hexcpg bus-plan --rate`` reports: this one
-        (:meth:`fit`), the loop's lower rate said as one line to ``say`` where a tick outlasts the period."""
+        (:meth:`fit`), the loop's lower rate said as one line to ``say`` where a tick outlasts the period
+        (``max_positions``, ``hold_budget_s`` and ``when`` change nothing: every servo is read a tick)."""
         plan = self.fit(period_s, 0, max_interval_s)
         if plan.tick_s > period_s:
             say(
@@ -112,6 +120,18 @@ class SyncReadPlan:
                 f"{plan.max_rate_hz:.0f} Hz, not {1 / period_s:.0f} Hz (ticks overrun)"
             )
         return plan
+
+    def calibrated(self, tick_s: float) -> SyncReadPlan:
+        """This plan on a bus whose tick measured ``tick_s`` (wall clock): what it took beyond the
+        plan counted as the SYNC_READ's adapter latency."""
+        if not math.isfinite(tick_s):
+            return self
+        latency = self.model.latency_s + max(tick_s - self.tick_s, 0.0)
+        return replace(self, model=replace(self.model, latency_s=min(latency, MAX_LATENCY_S)))
+
+    def batches(self, legs: list[int], pairs: list[tuple[int, int]]) -> list[tuple[list[int], list[tuple[int, int]]]]:
+        """One SYNC_READ reads them all."""
+        return [(legs, pairs)]
 
     def as_dict(self) -> dict:
         return {
@@ -133,53 +153,9 @@ class SyncReadPlan:
         return traffic_table(self, "Protocol 2.0 traffic")
 
 
-def measure_sync_read_rate(plan: SyncReadPlan, robot: Any, robot_spec: str, duration_s: float = 2.0) -> dict[str, Any]:
-    """Run ``plan``'s traffic back to back (the goals, then the feedback of every servo by one
-    SYNC_READ) on the emulator of ``robot_spec`` (its own process,
-    :class:`~.emulate_process.EmulatorProcess`, paced to the wall clock, the plan's baud and adapter
-    latency) for ``duration_s``, through :class:`~.driver2.Protocol2Bus`:
-    the loop rate the client reaches on the wall clock (median tick), beside the predicted one."""
-    import numpy as np
-
-    from .driver2 import Protocol2Bus
-    from .emulate_process import EmulatorProcess
-
-    model = plan.model
-    options = {"robot": robot_spec, "baud": int(model.baud), "latency_s": model.latency_s}
-    with EmulatorProcess({**options, "duration_s": duration_s + 30}) as emu:
-        bus = Protocol2Bus(emu.device, robot, baud=int(model.baud), latency_ms=60.0)
-        try:
-            bus.ping_all()
-            bus.configure()
-            q = np.tile(np.asarray(robot.standing_q, dtype=float), (robot.servo_id.shape[0], 1))
-            legs = list(range(robot.servo_id.shape[0]))
-            rest = [(i, j) for i in legs for j in range(1, robot.n_joints)]
-            starts = []
-            t0 = time.perf_counter()
-            while time.perf_counter() - t0 < duration_s:
-                starts.append(time.perf_counter())
-                bus.write_goals(q)
-                bus.read_state(legs, rest)
-            starts.append(time.perf_counter())
-            bus.write_goals(q)  # closes the last tick's timing
-            timing = bus.timing()
-        finally:
-            bus.close()
-    measured = 1.0 / float(np.median(np.diff(starts)))
-    return {
-        "measured_hz": measured,
-        "predicted_hz": plan.max_rate_hz,
-        "measured_over_predicted": measured / plan.max_rate_hz,
-        "ticks": len(starts) - 1,
-        "bytes_per_tick_counted": timing.bytes_per_tick,
-        "bus_tick_median_ms": timing.tick_median_s * 1e3,
-        "errors": timing.errors,
-    }
-
-
 def plan_for(robot: Any, model: BusModel) -> SyncReadPlan:
     """The Protocol 2.0 plan of ``robot``'s servos on the bus ``model``."""
     return SyncReadPlan(model, n_servos=int(robot.servo_id.size), n_legs=int(robot.servo_id.shape[0]))
 
 
-__all__ = ["SyncReadPlan", "measure_sync_read_rate", "plan_for"]
+__all__ = ["SyncReadPlan", "plan_for"]
