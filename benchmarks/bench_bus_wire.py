@@ -17,7 +17,7 @@ pypot is in the ``bench`` extra (``pip install -e ".[bench]"``); without it its 
 
 Protocol 2.0 (:func:`run_protocol2`): the 18 XL430-W250s of ``xl430-hexapod`` on
 ``hexcpg emulate --robot xl430-hexapod``; per tick one SYNC_WRITE of the 18 goals and one SYNC_READ
-of every servo's load, velocity and position (10 bytes each), by hexcpg's Protocol2Bus and by the
+of every servo's load, velocity and position (10 bytes each), by hexcpg's DynamixelBus and by the
 raw SDK's GroupSyncWrite/GroupSyncRead taking turns, against the wire's limit from the packet sizes
 (:class:`hexcpg.hardware.plan2.SyncReadPlan`); at 1 Mbps (0 and 1 ms adapter latency) and at
 4 Mbps, the fastest rate the SDK's port and the X-series have in common (the AX-12A's is 1 Mbps).
@@ -547,9 +547,9 @@ class _Hexcpg2:
     """hexcpg's Protocol 2.0 tick: the goals by SYNC_WRITE, every servo's feedback by one SYNC_READ."""
 
     def __init__(self, device, robot, baud):
-        from hexcpg.hardware.driver2 import Protocol2Bus
+        from hexcpg.hardware.driver import DynamixelBus
 
-        self.bus = Protocol2Bus(device, robot, baud=baud, latency_ms=60.0)
+        self.bus = DynamixelBus(device, robot, baud=baud, latency_ms=60.0)
         self.q = np.tile(robot.standing_q, (6, 1))
         self.rest = [(i, j) for i in range(6) for j in range(1, robot.n_joints)]
 
@@ -608,7 +608,7 @@ def _emulator2(baud: int, latency_ms: float) -> tuple[subprocess.Popen, str]:
 
 def run_protocol2(quick: bool) -> dict:
     """The X-series robot's loop rate with Sync Read against the wire's limit (issue 12)."""
-    from hexcpg.hardware.driver2 import Protocol2Bus
+    from hexcpg.hardware.driver import DynamixelBus
     from hexcpg.hardware.plan import BusModel
     from hexcpg.hardware.plan2 import plan_for
     from hexcpg.shipped_robots import resolve_robot
@@ -622,7 +622,7 @@ def run_protocol2(quick: bool) -> dict:
         res["bytes_per_tick"] = plan.bytes_per_tick
         emu, device = _emulator2(baud, latency_ms)
         try:
-            setup = Protocol2Bus(device, robot, baud=baud, latency_ms=60.0)
+            setup = DynamixelBus(device, robot, baud=baud, latency_ms=60.0)
             try:
                 setup.ping_all()
                 setup.configure()  # return delay 0, status on READ only

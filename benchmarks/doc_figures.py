@@ -139,7 +139,8 @@ def p2_table(res: dict, _: dict) -> str:
     lines = [
         "",
         f"Measured on the wall clock (`python benchmarks/run.py --only bus_wire`, its `protocol2` rows: "
-        "hexcpg's `Protocol2Bus` and the raw SDK's `GroupSyncWrite` + `GroupSyncRead` of the same packets "
+        "hexcpg's `DynamixelBus` on Protocol 2.0 and the raw SDK's `GroupSyncWrite` + `GroupSyncRead` of the "
+        "same packets "
         f"take turns on one `hexcpg emulate --robot {p2['robot']}`, {p2['rounds']} rounds of {p2['round_s']:g} s, "
         f"each the median tick; the median of the rounds, their range in brackets), {prov['date']} "
         f"(load average {prov['load_average_before']:.1f} before the section, {prov['load_average_after']:.1f} "

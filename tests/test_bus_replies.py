@@ -94,8 +94,8 @@ def test_a_late_status_is_not_read_as_the_next_registers_value():
     bus = DynamixelBus(servos.device, ROBOT, retries=0, latency_ms=SCRIPT_LATENCY_MS)
     try:
         with pytest.raises(CommError, match="servo 3 .*no status"):
-            bus._read(3, "present_load")
-        assert bus._read(3, "present_position") == 600  # not the late load
+            bus.read_register(3, "present_load")
+        assert bus.read_register(3, "present_position") == 600  # not the late load
         assert seen == [(LOAD, 2), (POS, 3)]  # asked one byte more: the late status cannot match
         assert bus.stale >= 1
     finally:
@@ -138,12 +138,12 @@ def test_a_status_from_another_servo_is_skipped_and_faults_name_the_sender():
     servos = ScriptedServos(script)
     bus = DynamixelBus(servos.device, ROBOT, retries=0, latency_ms=SCRIPT_LATENCY_MS)
     try:
-        assert bus._read(3, "present_position") == 512
+        assert bus.read_register(3, "present_position") == 512
         with pytest.raises(CommError) as info:
-            bus._read(5, "present_position")
+            bus.read_register(5, "present_position")
         assert info.value.servo_id == 5 and "no status" in str(info.value)
         with pytest.raises(OverloadError, match="servo 4"):
-            bus._read(4, "present_position")
+            bus.read_register(4, "present_position")
     finally:
         bus.close()
         servos.close()
@@ -161,7 +161,7 @@ def test_a_write_status_is_not_a_reads_answer():
     servos = ScriptedServos(script)
     bus = DynamixelBus(servos.device, ROBOT, retries=0, latency_ms=SCRIPT_LATENCY_MS)
     try:
-        assert bus._read(3, "present_position") == 700
+        assert bus.read_register(3, "present_position") == 700
     finally:
         bus.close()
         servos.close()
@@ -179,8 +179,8 @@ def test_no_phantom_load_under_random_late_statuses():
         try:
             for _ in range(60):
                 try:
-                    loads.append(bus._read(sid, "present_load"))
-                    positions.append(bus._read(sid, "present_position"))
+                    loads.append(bus.read_register(sid, "present_load"))
+                    positions.append(bus.read_register(sid, "present_position"))
                 except CommError:
                     failed += 1
         finally:

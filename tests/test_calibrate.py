@@ -162,7 +162,7 @@ def _stand_on_twin(truth, description=None, tmp_path=None):
     given), let go to fall limp for 1.5 s, then raised by calibrate's own stand check at
     1 rad/s: (the check, its feet lying and 0.5 s after the check, mm from the stand, body frame)."""
     from hexcpg.hardware.calibrate import check_stand
-    from hexcpg.hardware.driver2 import bus_for
+    from hexcpg.hardware.driver import bus_for
     from hexcpg.kinematics.body import foot_positions
     from hexcpg.sim.twin import MujocoPlant
 

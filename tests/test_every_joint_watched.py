@@ -223,7 +223,7 @@ def test_a_bus_that_cannot_watch_every_servo_in_time_refuses_before_anything_mov
 
 
 def _x_bus(emu, robot):
-    from hexcpg.hardware.driver2 import bus_for
+    from hexcpg.hardware.driver import bus_for
 
     return bus_for(emu.device, robot, latency_ms=PATIENT_LATENCY_MS)
 
@@ -332,7 +332,7 @@ def test_a_robot_idle_at_its_stand_between_walks_is_not_a_host_gone_silent(robot
     again between walks: the host's watch (and the X-series Bus Watchdog) arm at each walk's
     first read, so two walks after seconds of idling both run, and the second is watched too
     (a stall in it holds). On the emulator's bus clock."""
-    from hexcpg.hardware.driver2 import bus_for
+    from hexcpg.hardware.driver import bus_for
     from hexcpg.hardware.emulator import EmulatorClock
     from hexcpg.hardware.emulator2 import robot_emulator
     from hexcpg.shipped_robots import resolve_robot

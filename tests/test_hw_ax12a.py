@@ -287,17 +287,3 @@ def test_parser_reports_bad_checksum_and_recovers():
     assert (events[0].servo_id, events[0].code, events[0].received) == (3, p1.READ, bad[-1])
     assert events[0].expected == bad[-1] ^ 0x01
     assert events[1] == Instruction(3, p1.PING, b"")
-
-
-@settings(max_examples=300, deadline=None)
-@given(st.binary(max_size=300), st.integers(0, 253), st.binary(max_size=20))
-def test_parser_on_random_bytes(noise, servo_id, params):
-    parser = p1.PacketParser()
-    events = parser.feed(noise)
-    consumed = sum(
-        len(e.data) if isinstance(e, Discarded) else len(e.raw) if isinstance(e, BadFrame) else e.size for e in events
-    )
-    assert consumed + parser.pending == len(noise)  # every byte is accounted for
-    events = parser.flush() + parser.feed(p1.write_packet(servo_id, 30, params or b"\x00"))
-    assert events[-1] == Instruction(servo_id, p1.WRITE, bytes((30,)) + (params or b"\x00"))
-    assert parser.pending == 0

@@ -84,18 +84,18 @@ def test_sync_read_answers_in_order_and_a_missing_servo_leaves_a_gap():
 
 
 def _bus(emu, robot=XL430, latency_ms=TEST_LATENCY_MS, **kw):
-    from hexcpg.hardware.driver2 import bus_for
+    from hexcpg.hardware.driver import bus_for
 
     return bus_for(emu.device, robot, latency_ms=latency_ms, **kw)
 
 
 def test_the_driver_reads_positions_and_loads_with_one_sync_read():
-    from hexcpg.hardware.driver2 import Protocol2Bus
+    from hexcpg.hardware.codec import PROTOCOL_2
 
     with robot_emulator(XL430) as emu:
         bus = _bus(emu)
         try:
-            assert isinstance(bus, Protocol2Bus)
+            assert bus.codec is PROTOCOL_2 and bus.protocol == 2.0 and bus.has_bus_watchdog
             assert set(bus.ping_all().values()) == {1060}
             bus.configure()
             sid = int(XL430.servo_id[2, 1])

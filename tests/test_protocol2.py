@@ -185,15 +185,3 @@ def test_parser_round_trips_packets_fed_in_any_pieces(frames, data):
     for a, b in zip([0, *cuts], [*cuts, len(stream)]):
         events += parser.feed(stream[a:b])
     assert [_encoded(e) for e in events] == frames  # re-encoded: the same bytes came back
-
-
-@settings(max_examples=300, deadline=None)
-@given(st.binary(max_size=200))
-def test_parser_takes_any_bytes(noise):
-    parser = p2.PacketParser()
-    events = parser.feed(noise) + parser.flush()
-    consumed = sum(
-        e.size if isinstance(e, (Instruction, Status)) else len(getattr(e, "raw", getattr(e, "data", b"")))
-        for e in events
-    )
-    assert consumed == len(noise) and parser.pending == 0

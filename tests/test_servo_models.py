@@ -63,7 +63,7 @@ def _backend(bus, robot, dt, emu):
 
 
 def _bus(emu, robot):
-    from hexcpg.hardware.driver2 import bus_for
+    from hexcpg.hardware.driver import bus_for
 
     return bus_for(emu.device, robot, latency_ms=PATIENT_LATENCY_MS)
 

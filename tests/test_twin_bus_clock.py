@@ -10,7 +10,7 @@ import pytest
 
 from hexcpg.cpg.gaits import gait_spec
 from hexcpg.hardware.backend import DynamixelBackend
-from hexcpg.hardware.driver2 import bus_for
+from hexcpg.hardware.driver import bus_for
 from hexcpg.hardware.emulator import EmulatorClock
 from hexcpg.hardware.emulator2 import robot_emulator
 from hexcpg.io.loop import run

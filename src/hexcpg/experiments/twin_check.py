@@ -250,7 +250,7 @@ def _walk(
     sources: Sequence[Any],
 ) -> RunResult:
     from ..hardware.backend import DynamixelBackend
-    from ..hardware.driver2 import bus_for
+    from ..hardware.driver import bus_for
     from ..hardware.imu import SerialImuReader
     from ..io.loop import run
     from ..io.signals import StopSignals

@@ -104,6 +104,9 @@ class ServoBus(Protocol):
     def read_position(self, leg: int, joint: int, retries: int | None = None) -> float: ...
     def read_loads(self, joint: int = 0) -> np.ndarray: ...
     def traffic_plan(self, touch: str, positions: int) -> BusPlan: ...
+    @property
+    def has_bus_watchdog(self) -> bool: ...
+    def set_bus_watchdog(self, raw: int) -> None: ...
     def read_state(
         self,
         load_legs: list[int],
@@ -310,7 +313,7 @@ class DynamixelBackend:
             raise BringUpError([str(exc)]) from None
         # goals where the servos are (inside the limits) before the torque comes on: nothing jumps
         here = np.clip(np.where(np.isfinite(self.q_meas), self.q_meas, stand), self.robot.lower, self.robot.upper)
-        p2_watchdog = callable(getattr(self.bus, "set_bus_watchdog", None))
+        p2_watchdog = self.bus.has_bus_watchdog
         try:
             with crit:
                 if p2_watchdog:  # one a previous run left triggered refuses every goal until cleared
@@ -459,8 +462,8 @@ class DynamixelBackend:
         self.tolerated_reads += 1
 
     def _set_bus_watchdog(self, raw: int) -> None:
-        """Protocol 2.0 (:meth:`~.driver2.Protocol2Bus.set_bus_watchdog`): every servo's Bus Watchdog."""
-        self.bus.set_bus_watchdog(raw)  # type: ignore[attr-defined]
+        """The X-series (:meth:`~.driver.DynamixelBus.set_bus_watchdog`): every servo's Bus Watchdog."""
+        self.bus.set_bus_watchdog(raw)
 
     def _check_host_silence(self) -> None:
         """Hold once the host has been silent between two ticks (a stall: a frozen process, a
@@ -489,7 +492,7 @@ class DynamixelBackend:
         idle before its walk (``hexcpg serve``, between two walks) is not a host gone silent.
         :meth:`stop` turns both off and leaves them to the next walk's first read."""
         self._arm_pending = False
-        if callable(getattr(self.bus, "set_bus_watchdog", None)):
+        if self.bus.has_bus_watchdog:
             try:
                 with self.signals.critical:
                     self._set_bus_watchdog(0)  # one a hold left on, tripped since, refuses every goal
@@ -699,7 +702,7 @@ def open_robot_backend(
     (the bus closed again where the IMU fails to open)."""
     from pathlib import Path
 
-    from .driver2 import bus_for
+    from .driver import bus_for
 
     if not port:
         raise ParameterError("--port", None, "a serial device (or --dry-run)")

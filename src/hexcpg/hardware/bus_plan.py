@@ -50,9 +50,9 @@ def robot_hold(period_s: float) -> dict[str, float]:
 def check_request(robot: Any, baud: int, positions: int | None, rate_hz: float | None) -> None:
     """Refuse a baud the robot's servos do not speak, more position reads than servos, a rate
     off (0, 1000] Hz."""
-    from .driver2 import bus_class
+    from .codec import codec_for
 
-    bauds = bus_class(robot).bauds
+    bauds = codec_for(robot).bauds
     if baud not in bauds:
         raise ParameterError("--baud", baud, f"one of {', '.join(map(str, bauds))} bps")
     if positions is not None and not (0 <= positions <= N_SERVOS):

@@ -425,7 +425,7 @@ def run_calibration(
     nothing written). Every torque is off after any fault or interrupt. ``clock``: the stand
     check's (default the wall clock; a test's emulator passes its bus clock). ``expected_prompts``:
     the answers there are (a file), refused unless one a prompt, before anything is sent."""
-    from .driver2 import bus_for
+    from .driver import bus_for
     from .scan import ScanPort, plan_scan
 
     if expected_prompts is not None and expected_prompts != prompts_for(robot):

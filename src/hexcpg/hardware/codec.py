@@ -9,10 +9,10 @@ signed-magnitude loads) stays in its own module.
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Mapping
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from typing import Protocol
 
-from ..ax12a import ServoLayout
+from ..ax12a import ServoError, ServoLayout
 from ..errors import ParameterError
 from ..servos import robot_protocol
 from .frames import BadFrame, Event, Status
@@ -48,6 +48,21 @@ class Codec(Protocol):
         """Parameters of a PING's status (Protocol 2.0: the model number and firmware, 3)."""
         ...
 
+    @property
+    def bauds(self) -> tuple[int, ...]:
+        """bps, the rates dynamixel-sdk's port and this protocol's servos have in common."""
+        ...
+
+    @property
+    def sync_read_packet(self) -> Callable[[int, int, Sequence[int]], bytes] | None:
+        """SYNC_READ's builder (``address, length, ids``), None where the protocol has none (1.0)."""
+        ...
+
+    @property
+    def torque_locks_eeprom(self) -> bool:
+        """Whether the servos refuse EEPROM writes while their torque is on (the X-series)."""
+        ...
+
     def instruction_packet(self, servo_id: int, instruction: int, params: bytes | Iterable[int] = b"") -> bytes: ...
 
     def status_packet(self, servo_id: int, error: int, params: bytes | Iterable[int] = b"") -> bytes: ...
@@ -59,6 +74,10 @@ class Codec(Protocol):
     def write_packet(self, servo_id: int, address: int, data: bytes | Iterable[int]) -> bytes: ...
 
     def sync_write_packet(self, address: int, data_length: int, data: Mapping[int, bytes]) -> bytes: ...
+
+    def sync_write_values(self, address: int, size: int, ids: Sequence[int], values: Sequence[int]) -> bytes:
+        """SYNC_WRITE of one ``size``-byte value per servo, ``values[k]`` to ``ids[k]``."""
+        ...
 
     def status_length(self, n_params: int) -> int:
         """Bytes on the wire of a status with ``n_params`` parameters (no stuffing)."""
@@ -75,6 +94,19 @@ class Codec(Protocol):
 
     def bad_frame_text(self, bad: BadFrame) -> str:
         """A frame's wrong checksum or CRC in words, beside the expected one."""
+        ...
+
+    def ping_model(self, status: Status) -> int | None:
+        """The model number a PING's status carries, None where it carries none (then it is READ)."""
+        ...
+
+    def alert(self, error: int) -> bool:
+        """Whether status error byte ``error`` asks for the servo's Hardware Error Status."""
+        ...
+
+    def servo_error(self, servo_id: int, error: int, hardware_error: int = 0) -> ServoError:
+        """A non-zero status error byte (and, after an alert, the Hardware Error Status) as the
+        servo's typed exception, not raised."""
         ...
 
 

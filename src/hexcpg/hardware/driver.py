@@ -1,13 +1,16 @@
-"""The Protocol 1.0 servo bus (AX-12A, AX-18A, MX-28): ROBOTIS's dynamixel-sdk port over pyserial.
+"""The servo bus of a robot, on either Dynamixel protocol: ROBOTIS's dynamixel-sdk port over pyserial.
 
 :class:`DynamixelBus` is the only place that knows servo IDs and ticks: it takes and
-returns joint angles in radians (6, 4), converting with each joint's ID, direction and
+returns joint angles in radians (6, n), converting with each joint's ID, direction and
 zero from the robot description and each joint's servo model from the catalogue
 (:class:`hexcpg.servos.ModelServoMap`: ticks per radian, centre tick, speed and load units;
-the registers' addresses and sizes from the model's control table). Each tick it sends the
-24 goal positions as one SYNC_WRITE (no reply to wait for); Protocol 1.0 has no sync
-read, so feedback is read servo by servo (:meth:`read_state`, :meth:`read_loads`,
-:meth:`read_positions`), as the tick's :class:`~.plan.TrafficPlan` asks.
+the registers' addresses and sizes from the model's control table). It speaks the protocol
+its servo models speak through that protocol's :class:`~.codec.Codec` (:data:`~.codec.PROTOCOL_1`:
+AX-12A, AX-18A, MX-28; :data:`~.codec.PROTOCOL_2`: X-series), one class for both. Each tick it
+sends the goal positions as one SYNC_WRITE (no reply to wait for), then reads the feedback as
+the protocol allows (:mod:`.tick_reads`): Protocol 1.0 has no sync read, so a READ a servo, as
+the tick's :class:`~.plan.TrafficPlan` asks; Protocol 2.0 reads every servo's feedback block in
+one SYNC_READ (:class:`~.plan2.SyncReadPlan`).
 
 Replies are checked against their request. The SDK's port (``PortHandler``) opens the
 line and sets the baud; the transactions are hexcpg's own (:meth:`DynamixelBus._transact`),
@@ -21,7 +24,13 @@ that servo (a position read as a load, a phantom touch). Here:
 * after a request to a servo goes unanswered, its late status may still come: until
   :data:`STALE_HORIZON_S` has passed, or it has come, reads of that servo ask for one
   byte more than the timed-out request did, so that the late status cannot match them;
-* an error status is raised as the servo that sent it (:func:`~hexcpg.ax12a.servo_error`).
+* an error status is raised as the servo that sent it (the codec's ``servo_error``; on
+  Protocol 2.0 an alert is read out of Hardware Error Status and raised as the matching
+  :class:`~hexcpg.ax12a.ServoError`: overload, overheating, input voltage).
+
+Protocol 2.0's PING answers with the model number, so :meth:`ping_all` needs no READ there.
+Note: dynamixel-sdk 4.1.0's ``txPacket`` sends a packet that needs byte stuffing (its data holds
+``FF FF FD``) unstuffed; packets here are built by the codec (:mod:`.protocol2` stuffs).
 
 The usual AX-12 pitfalls, handled here:
 
@@ -43,22 +52,21 @@ from __future__ import annotations
 import os
 import select
 import time
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
 
-from ..ax12a import ServoError, ServoMap, servo_error
-from ..errors import HexcpgError, ParameterError
-from ..legs import N_LEGS
+from ..ax12a import ServoError, ServoMap
+from ..errors import ParameterError
 from ..robot import Robot
-from ..servos import ModelServoMap, ServoModel, ServoRegister, servo_model
-from . import protocol1 as p1
-from .codec import Codec
+from ..servos import GOAL_SPEED_REGISTERS, ModelServoMap, ServoModel, ServoRegister, servo_model
+from .bus_errors import CommError, DriverError
+from .codec import Codec, codec_for
 from .frames import BadFrame, Status
-from .plan import BusModel, BusPlan, TrafficPlan
+from .plan import BusPlan
+from .tick_reads import FailureLog, Feedback, Pair, Retries, TickReads, tick_reads_for
 
-PROTOCOL = 1.0
-SDK_BAUDS = (9600, 19200, 38400, 57600, 115200, 230400, 460800, 500000, 576000, 921600, 1000000)
 DEFAULT_RETRIES = 2  # two retries: 1 % corrupt replies almost never fail a read
 # The SDK assumes a 16 ms USB latency in every reply timeout (2 x 16 + 2 ms). With the
 # adapter's latency timer at 1 ms (see above) 8 ms is ample, and a missing servo is
@@ -77,8 +85,7 @@ def reply_timeout_ms_for(latency_ms: float = ADAPTER_LATENCY_MS) -> float:
 # servo avoid its length until then.
 STALE_HORIZON_S = 0.5
 READ_CHUNK = 256  # bytes taken from the port per os.read
-# Joint 1's feedback in one READ: present position, speed and load (36..41 on the AX and MX series).
-POSITION_LOAD_REGISTERS = ("present_position", "present_load")
+BUS_WATCHDOG_MAX_RAW = 127  # X-series Bus Watchdog (98): 1..127 x 20 ms, 0 off (e-manual)
 TIMING_TICKS = 2000  # ticks kept for the bus's own timing figures
 # Waiting for a status: a process asleep in select wakes late after the bytes come (a virtual
 # CPU that has halted is woken by the host), late enough to matter against a READ's 160 us on
@@ -94,22 +101,6 @@ REPLY_SPIN_S = 300e-6
 REPLY_SPIN_SHARE = 0.5
 REPLY_SPIN_WINDOW_S = 600e-6
 REPLY_EXTRA_WINDOW = 16
-
-
-class DriverError(HexcpgError):
-    """The bus cannot be used (port, baud, configuration)."""
-
-
-class CommError(DriverError):
-    """A servo did not answer, or its answer was corrupt, after the retries.
-
-    Attributes: ``servo_id``, ``where`` (leg and joint), ``result`` (why, in words) and
-    ``silent`` (the last try got no status back at all: the servo is off the bus, not garbled).
-    """
-
-    def __init__(self, servo_id: int, where: str, result: str, silent: bool = False):
-        self.servo_id, self.where, self.result, self.silent = servo_id, where, result, silent
-        super().__init__(f"servo {servo_id} ({where}): {result}")
 
 
 @dataclass(frozen=True)
@@ -137,20 +128,16 @@ class BusTiming:
 
 
 class DynamixelBus:
-    """The Protocol 1.0 servos of a robot on one serial port (a USB-TTL adapter, or a Bluetooth
-    RFCOMM bridge), each in its catalogue model's units and control table.
+    """The servos of a robot on one serial port (a USB-TTL adapter, or a Bluetooth RFCOMM bridge),
+    each in its catalogue model's units and control table, in the protocol they speak.
 
     Parameters
     ----------
     port : the serial device.  robot : the description (IDs, directions, zeros, servo models).
-    baud : bps, one the SDK supports.  retries : further tries of a failed transaction.
-    latency_ms : ms, the adapter's latency allowed for in every reply timeout.
+    baud : bps, one the SDK and the servos support (:attr:`bauds`).  retries : further tries of a
+    failed transaction.  latency_ms : ms, the adapter's latency allowed for in every reply timeout.
+    codec : the protocol (default: the one the robot's servo models speak, :func:`~.codec.codec_for`).
     """
-
-    bauds: tuple[int, ...] = SDK_BAUDS  # the rates the SDK's port and the servos have in common
-    protocol = PROTOCOL
-    codec: Codec = p1.PROTOCOL_1
-    speed_register = "moving_speed"  # the speed a position goal is moved at (0 = the servo's maximum)
 
     def __init__(
         self,
@@ -159,9 +146,11 @@ class DynamixelBus:
         baud: int = 1_000_000,
         retries: int = DEFAULT_RETRIES,
         latency_ms: float = ADAPTER_LATENCY_MS,
+        codec: Codec | None = None,
     ):
         import dynamixel_sdk as sdk
 
+        self.codec: Codec = codec if codec is not None else codec_for(robot)
         if baud not in self.bauds:
             raise ParameterError("baud", baud, f"one of {', '.join(map(str, self.bauds))} bps")
         self.models: list[ServoModel] = [servo_model(m) for m in robot.servo_models]  # per joint
@@ -179,7 +168,6 @@ class DynamixelBus:
         self.units = ModelServoMap.of(robot)
         self.map: ServoMap = self.units  # IDs, directions, zeros, limits: what the backend asks of a bus
         self.sdk, self.retries, self.baud = sdk, int(retries), int(baud)
-        self._ids: list[list[int]] = self.map.ids.tolist()  # Python ints: indexed on every READ
         self._flat_ids: list[int] = self.map.ids.ravel().tolist()
         self._check_units()
         self._read_packets: dict[tuple[int, int, int], bytes] = {}  # (ID, address, length): built once
@@ -213,24 +201,29 @@ class DynamixelBus:
         self._reply_extra_s = 0.0  # the least time a status took beyond its wire time, lately
         self._extras: list[float] = []  # the last replies' time beyond the wire (REPLY_EXTRA_WINDOW)
 
+    @property
+    def protocol(self) -> float:
+        """The protocol the bus speaks (1.0 or 2.0): its codec's."""
+        return self.codec.version
+
+    @property
+    def bauds(self) -> tuple[int, ...]:
+        """bps, the rates the SDK's port and the servos have in common (the codec's)."""
+        return self.codec.bauds
+
     # -- registers and units -----------------------------------------------------------
 
     def _check_units(self) -> None:
-        """Refuse (DriverError) a robot whose models leave a tick's transactions undefined:
-        goals by one SYNC_WRITE of 2-byte words, joint 1's position to load in one READ."""
-        goal = self._sync_reg("goal_position")
-        if goal.size != 2:
-            raise DriverError(f"goal_position is {goal.size} bytes in {self.models[0].name}: Protocol 1.0 goals are 2")
-        self._goal_address = goal.address
-        blocks = set()
-        for regs in self._regs:
-            pos, load = (regs.get(n) for n in POSITION_LOAD_REGISTERS)
-            if pos is None or load is None or load.address < pos.address:
-                raise DriverError("a servo model lacks present_position before present_load (hexcpg.servos)")
-            blocks.add((pos.address, load.address + load.size - pos.address, load.address - pos.address))
-        if len(blocks) != 1:
-            raise DriverError("the robot's servo models keep their feedback at different addresses")
-        self._pos_load = blocks.pop()  # (address, length, the load's offset in it)
+        """Refuse (DriverError) a robot whose models leave a tick's transactions undefined: goals
+        by one SYNC_WRITE, the tick's feedback as its protocol reads it (:mod:`.tick_reads`), loads."""
+        self._goal = self._sync_reg("goal_position")
+        # the speed a position goal is moved at (0 = the servo's maximum): moving_speed on
+        # Protocol 1.0, profile_velocity on the X-series
+        self.speed_register = next(
+            (n for n in GOAL_SPEED_REGISTERS if all(any(r.name == n for r in m.registers) for m in self.models)),
+            GOAL_SPEED_REGISTERS[0],
+        )
+        self.reads: TickReads = tick_reads_for(self, can_sync_read=self.codec.sync_read_packet is not None)
         if not np.all(np.isfinite(self.units.load_nm_per_count)):
             names = sorted({m.name for m, s in zip(self.models, self.units.load_nm_per_count) if not np.isfinite(s)})
             raise DriverError(
@@ -372,23 +365,42 @@ class DynamixelBus:
             self._reply_extra_s = max(0.0, min(extras))
             extras.clear()
 
-    def _read_bytes(self, servo_id: int, address: int, length: int, what: str, retries: int | None = None) -> bytes:
-        """``length`` bytes of the control table from ``address``, checked, after ``retries``
-        further tries (default the bus's)."""
+    def read_bytes(self, servo_id: int, address: int, length: int, what: str, retries: int | None = None) -> bytes:
+        """``length`` bytes of the control table from ``address``, checked (an error status is
+        raised as the servo's :class:`~hexcpg.ax12a.ServoError`), after ``retries`` further tries
+        (default the bus's)."""
+        return self._read_checked(servo_id, address, length, what, retries, check=True)
+
+    def _read_checked(
+        self, servo_id: int, address: int, length: int, what: str, retries: int | None, check: bool
+    ) -> bytes:
+        """:meth:`read_bytes`; ``check`` False: a status's error byte is not raised (the read of an
+        alert's Hardware Error Status)."""
         servo_id = int(servo_id)
         result: Status | str = ""
         for _attempt in range((self.retries if retries is None else int(retries)) + 1):
             asked = self._unambiguous_length(servo_id, length)
             key = (servo_id, address, asked)
-            packet = self._read_packets.get(key) or self._read_packets.setdefault(key, p1.read_packet(*key))
+            packet = self._read_packets.get(key) or self._read_packets.setdefault(key, self.codec.read_packet(*key))
             result = self._transact(servo_id, packet, asked, what)
             if isinstance(result, Status):
-                if result.error:
-                    raise servo_error(servo_id, result.error)
+                if result.error and check:
+                    self._raise_error(servo_id, result.error)
                 self._tick_reads += 1
                 return result.params[:length]
             self.errors += 1
         raise CommError(servo_id, self.map.where(servo_id), str(result), silent=_silent(result))
+
+    def _raise_error(self, servo_id: int, error: int) -> None:
+        """Raise a status's non-zero error byte as the servo's :class:`~hexcpg.ax12a.ServoError`
+        (after an alert, with what its Hardware Error Status says, read with no retry)."""
+        hardware_error = 0
+        if self.codec.alert(error):
+            try:
+                hardware_error = self.read_register(servo_id, "hardware_error_status", retries=0, check=False)
+            except CommError:
+                pass
+        raise self.codec.servo_error(servo_id, error, hardware_error)
 
     def _unambiguous_length(self, servo_id: int, length: int) -> int:
         """The READ length to ask of ``servo_id``: ``length``, or more where a late status
@@ -403,21 +415,23 @@ class DynamixelBus:
             length += 1
         return length
 
-    def _read(self, servo_id: int, name: str, retries: int | None = None) -> int:
+    def read_register(self, servo_id: int, name: str, retries: int | None = None, check: bool = True) -> int:
+        """Register ``name`` of ``servo_id``'s model, read and checked (``check``: see :meth:`_read_checked`)."""
         reg = self._reg(servo_id, name)
-        return int.from_bytes(self._read_bytes(servo_id, reg.address, reg.size, f"reading {name}", retries), "little")
+        data = self._read_checked(servo_id, reg.address, reg.size, f"reading {name}", retries, check)
+        return int.from_bytes(data, "little")
 
     def _write(self, servo_id: int, name: str, value: int) -> None:
         """A WRITE that waits for its status (checked: ID, no parameters, error bits)."""
         reg = self._reg(servo_id, name)
         servo_id = int(servo_id)
-        packet = p1.write_packet(servo_id, reg.address, int(value).to_bytes(reg.size, "little"))
+        packet = self.codec.write_packet(servo_id, reg.address, int(value).to_bytes(reg.size, "little"))
         result: Status | str = ""
         for _attempt in range(self.retries + 1):
             result = self._transact(servo_id, packet, 0, f"writing {name}")
             if isinstance(result, Status):
                 if result.error:
-                    raise servo_error(servo_id, result.error)
+                    self._raise_error(servo_id, result.error)
                 return
             self.errors += 1
         raise CommError(servo_id, self.map.where(servo_id), str(result), silent=_silent(result))
@@ -425,26 +439,95 @@ class DynamixelBus:
     def _write_tx_only(self, servo_id: int, name: str, value: int) -> None:
         reg = self._reg(servo_id, name)
         self._drain()
-        self._send(p1.write_packet(int(servo_id), reg.address, int(value).to_bytes(reg.size, "little")))
+        self._send(self.codec.write_packet(int(servo_id), reg.address, int(value).to_bytes(reg.size, "little")))
 
     def _sync(self, name: str, values: dict[int, int]) -> None:
         reg = self._sync_reg(name)
         data = {int(sid): int(v).to_bytes(reg.size, "little") for sid, v in values.items()}
         t0 = time.perf_counter()
-        self._send(p1.sync_write_packet(reg.address, reg.size, data))
+        self._send(self.codec.sync_write_packet(reg.address, reg.size, data))
         self._tick_busy += time.perf_counter() - t0
+
+    def sync_read(
+        self, ids: list[int], address: int, length: int, retries: int | None = None
+    ) -> tuple[dict[int, bytes], dict[int, CommError]]:
+        """``length`` bytes at ``address`` of every servo of ``ids`` by SYNC_READ (Protocol 2.0; a
+        DriverError on a protocol without one): (data by ID, the CommError of each servo that did
+        not answer after ``retries`` further tries (default the bus's), asked again in a SYNC_READ
+        of the missing). A status with an error byte is raised."""
+        build = self.codec.sync_read_packet
+        if build is None:
+            raise DriverError(f"Protocol {self.protocol:.1f} has no SYNC_READ: read the servos one by one")
+        t0 = time.perf_counter()
+        try:
+            return self._sync_read(build, ids, address, length, self.retries if retries is None else int(retries))
+        finally:
+            self._tick_busy += time.perf_counter() - t0
+
+    def _sync_read(
+        self, build: Callable[[int, int, Sequence[int]], bytes], ids: list[int], address: int, length: int, retries: int
+    ) -> tuple[dict[int, bytes], dict[int, CommError]]:
+        got: dict[int, bytes] = {}
+        why: dict[int, str] = {}
+        todo = [int(s) for s in dict.fromkeys(ids)]
+        codec = self.codec
+        for _attempt in range(retries + 1):
+            if not todo:
+                break
+            t0 = time.perf_counter()
+            self._drain()
+            packet = build(address, length, todo)
+            self._send(packet)
+            n = len(todo)
+            timeout_s = self._byte_s * (len(packet) + n * codec.status_length(length)) + self.reply_timeout_ms * 1e-3
+            deadline = t0 + timeout_s
+            parser = codec.parser(statuses=True)
+            waiting = set(todo)
+            while waiting:
+                left = deadline - time.perf_counter()
+                if left <= 0 or not select.select([self._fd], [], [], left)[0]:
+                    break
+                try:
+                    data = self._read_chunk()
+                except BlockingIOError:
+                    continue
+                for ev in parser.feed(data):
+                    if isinstance(ev, Status) and ev.servo_id in waiting and len(ev.params) == length:
+                        if ev.error:
+                            self._raise_error(ev.servo_id, ev.error)
+                        waiting.discard(ev.servo_id)
+                        got[ev.servo_id] = ev.params
+                    elif isinstance(ev, Status):
+                        self._skip_stale(ev)
+                    elif isinstance(ev, BadFrame) and ev.servo_id in waiting:
+                        why[ev.servo_id] = f"corrupt status ({codec.bad_frame_text(ev)})"
+            self._reads.append(time.perf_counter() - t0)
+            self._tick_reads += len(todo) - len(waiting)
+            if waiting:
+                self.errors += 1
+            for sid in waiting:
+                why.setdefault(sid, f"sync read: no status within {timeout_s * 1e3:.1f} ms")
+            todo = [s for s in todo if s in waiting]
+        failures = {sid: CommError(sid, self.map.where(sid), why[sid], silent="no status" in why[sid]) for sid in todo}
+        return got, failures
 
     # -- bring-up --------------------------------------------------------------------
 
     def ping_all(self) -> dict[int, int | None]:
-        """Model number of every servo of the description, None for those that do not answer."""
+        """Model number of every servo of the description (what its PING's status says, or a READ
+        of it where the status says nothing: Protocol 1.0), None for those that do not answer."""
         found: dict[int, int | None] = {}
+        n_params = self.codec.ping_status_params
         for sid in (int(s) for s in self.map.ids.ravel()):
             model = None
             for _ in range(self.retries + 1):
-                if isinstance(self._transact(sid, p1.ping_packet(sid), 0, "ping"), Status):
+                result = self._transact(sid, self.codec.ping_packet(sid), n_params, "ping")
+                if isinstance(result, Status):
+                    model = self.codec.ping_model(result)
+                    if model is not None:
+                        break
                     try:
-                        model = self._read(sid, "model_number")
+                        model = self.read_register(sid, "model_number")
                     except (CommError, ServoError):
                         self.errors += 1
                         continue
@@ -455,10 +538,11 @@ class DynamixelBus:
 
     def answers_ping(self, servo_id: int) -> bool:
         """A bare PING, which a servo answers at every status return level (:meth:`ping_all`
-        also READs the model number, which a servo at level 0 does not answer)."""
+        also READs the model number on Protocol 1.0, which a servo at level 0 does not answer)."""
         sid = int(servo_id)
         for _ in range(self.retries + 1):
-            if isinstance(self._transact(sid, p1.ping_packet(sid), 0, "ping"), Status):
+            packet = self.codec.ping_packet(sid)
+            if isinstance(self._transact(sid, packet, self.codec.ping_status_params, "ping"), Status):
                 return True
         return False
 
@@ -476,24 +560,44 @@ class DynamixelBus:
         left as it is: a robot a previous run left holding keeps standing. Returns what was
         changed, ``{register: {servo ID: the value it had}}`` (level 0 for a servo that
         answered no READ).
+
+        Where the servos lock their EEPROM while the torque is on (the X-series: the codec's
+        ``torque_locks_eeprom``), a return delay or level that does not change is said so,
+        naming a servo that holds.
         """
+        try:
+            return self._configure(return_delay_raw, status_return_level)
+        except DriverError as exc:
+            if not self.codec.torque_locks_eeprom:
+                raise
+            holding = [int(s) for s in self.map.ids.ravel() if self._probe(int(s), "torque_enable")]
+            if not holding:
+                raise
+            sid = holding[0]
+            raise DriverError(
+                f"{exc}: the X-series locks its EEPROM while the torque is on (servo {sid}, "
+                f"{self.map.where(sid)}, and {len(holding) - 1} more hold); turn the torque off once "
+                "(hexcpg robot --torque-off ends with it off) and start again"
+            ) from None
+
+    def _configure(self, return_delay_raw: int, status_return_level: int) -> dict[str, dict[int, int]]:
         ids = [int(s) for s in self.map.ids.ravel()]
         levels = {sid: self._probe(sid, "status_return_level") for sid in ids}
         srl = {sid: (0 if v is None else v) for sid, v in levels.items() if v != status_return_level}
         if srl:
             self._sync("status_return_level", dict.fromkeys(srl, status_return_level))
         for sid in ids:
-            if self._read(sid, "status_return_level") != status_return_level:
+            if self.read_register(sid, "status_return_level") != status_return_level:
                 raise DriverError(
                     f"servo {sid} ({self.map.where(sid)}): its status return level did not change to "
                     f"{status_return_level} (is its EEPROM locked by register 47? power-cycle it)"
                 )
-        delays = {sid: self._read(sid, "return_delay_time") for sid in ids}
+        delays = {sid: self.read_register(sid, "return_delay_time") for sid in ids}
         delay = {sid: v for sid, v in delays.items() if v != return_delay_raw}
         if delay:
             self._sync("return_delay_time", dict.fromkeys(delay, return_delay_raw))
             for sid in delay:
-                if self._read(sid, "return_delay_time") != return_delay_raw:
+                if self.read_register(sid, "return_delay_time") != return_delay_raw:
                     raise DriverError(f"servo {sid} ({self.map.where(sid)}): its return delay did not change")
         self._write_only = status_return_level < 2
         return {"status_return_level": srl, "return_delay_time": delay}
@@ -505,7 +609,7 @@ class DynamixelBus:
         errors = self.errors
         for _ in range(2):
             try:
-                return self._read(servo_id, name)
+                return self.read_register(servo_id, name)
             except CommError:
                 pass
         self.errors = errors
@@ -536,7 +640,7 @@ class DynamixelBus:
     # -- every tick ------------------------------------------------------------------
 
     def write_goals(self, q: np.ndarray) -> np.ndarray:
-        """Send 24 goal angles (6, 4) rad in one SYNC_WRITE; returns the ticks sent.
+        """Send the goal angles (6, n) rad in one SYNC_WRITE; returns the ticks sent.
 
         It starts a tick of :meth:`timing`: the reads that follow, until the next
         :meth:`write_goals`, are counted in it.
@@ -555,7 +659,8 @@ class DynamixelBus:
     def _send_goals(self, ticks: np.ndarray) -> None:
         """One SYNC_WRITE of the goal ticks, in the order of the robot's servo IDs."""
         t0 = time.perf_counter()
-        self._send(p1.sync_write_words(self._goal_address, self._flat_ids, ticks.ravel().tolist()))
+        goal = self._goal
+        self._send(self.codec.sync_write_values(goal.address, goal.size, self._flat_ids, ticks.ravel().tolist()))
         self._tick_busy += time.perf_counter() - t0
 
     def _end_tick(self) -> None:
@@ -591,11 +696,6 @@ class DynamixelBus:
             errors=self.errors,
         )
 
-    def traffic_plan(self, touch: str, positions: int) -> BusPlan:
-        """A control tick's traffic on this bus (:class:`~.plan.TrafficPlan`: Protocol 1.0 has no
-        sync read, so a READ a servo): ``touch`` reads and ``positions`` position reads a tick."""
-        return TrafficPlan(BusModel(self.baud), touch, positions)
-
     def set_speed(self, rad_s: float) -> None:
         """The goal speed of every servo, in its model's units (0 = no limit: the servo's maximum)."""
         if not np.isfinite(rad_s) or rad_s < 0:
@@ -604,92 +704,62 @@ class DynamixelBus:
         counts = np.zeros(n, dtype=np.int64) if rad_s == 0 else self.units.speed_counts(rad_s)
         self._sync(self.speed_register, {int(sid): int(counts[j]) for (_i, j), sid in np.ndenumerate(self.map.ids)})
 
-    def read_positions(self, legs_joints: list[tuple[int, int]] | None = None) -> dict[tuple[int, int], float]:
+    # the tick's reads, as the protocol makes them (:mod:`.tick_reads`)
+
+    def traffic_plan(self, touch: str, positions: int) -> BusPlan:
+        """A control tick's traffic on this bus: ``touch`` reads and ``positions`` position reads a
+        tick (:class:`~.plan.TrafficPlan`), or one SYNC_READ of every servo (:class:`~.plan2.SyncReadPlan`)."""
+        return self.reads.traffic_plan(touch, positions)
+
+    def read_positions(self, legs_joints: list[Pair] | None = None) -> dict[Pair, float]:
         """Present angles (rad) of the given (leg, joint) pairs (default: every servo's)."""
-        n_joints = self.map.ids.shape[1]
-        pairs = legs_joints if legs_joints is not None else [(i, j) for i in range(N_LEGS) for j in range(n_joints)]
-        ids = self._ids
-        raw = [self._read(ids[i][j], "present_position") for i, j in pairs]
-        return self._angles(pairs, raw)
-
-    def _angles(self, pairs: list[tuple[int, int]], raw: list[int]) -> dict[tuple[int, int], float]:
-        """{(leg, joint): rad} for the position ticks ``raw`` of ``pairs`` (Python floats: a
-        numpy call a READ would cost ~20 us)."""
-        rad = self.units.tick_to_rad
-        return {(i, j): rad(i, j, r) for (i, j), r in zip(pairs, raw)}
-
-    def _load(self, leg: int, joint: int, raw: int) -> float:
-        """N m in the joint frame for one servo's present_load register value."""
-        return self.units.count_to_nm(leg, joint, p1.signed_magnitude(raw))
+        return self.reads.read_positions(legs_joints)
 
     def read_load(self, leg: int, joint: int = 0, retries: int | None = None) -> float:
         """N m, the present load of one servo (joint 0 = joint 1), with ``retries`` (default the bus's)."""
-        return self._load(leg, joint, self._read(self._ids[leg][joint], "present_load", retries))
+        return self.reads.read_load(leg, joint, retries)
 
     def read_position(self, leg: int, joint: int, retries: int | None = None) -> float:
         """rad, the present angle of one servo, with ``retries`` (default the bus's)."""
-        raw = self._read(self._ids[leg][joint], "present_position", retries)
-        return self.units.tick_to_rad(leg, joint, raw)
+        return self.reads.read_position(leg, joint, retries)
 
     def read_loads(self, joint: int = 0) -> np.ndarray:
         """(6,) N m, the present load of one joint of every leg (joint 0 = joint 1)."""
-        raw = [self._read(self._ids[i][joint], "present_load") for i in range(N_LEGS)]
-        return np.array([self._load(i, joint, r) for i, r in enumerate(raw)])
+        return self.reads.read_loads(joint)
 
     def read_state(
-        self,
-        load_legs: list[int],
-        positions: list[tuple[int, int]],
-        retries: dict[tuple[int, int], int] | None = None,
-        failures: dict[tuple[int, int], tuple[CommError, float]] | None = None,
-    ) -> tuple[np.ndarray, dict[tuple[int, int], float]]:
-        """One tick's reads: joint 1's position and load of ``load_legs`` in one READ each
-        (present position to present load: 36..41 on the AX and MX series), then the positions
-        of ``positions``.
+        self, load_legs: list[int], positions: list[Pair], retries: Retries = None, failures: FailureLog = None
+    ) -> Feedback:
+        """One tick's reads: joint 1's position and load of ``load_legs`` (present position to
+        present load: one READ each on Protocol 1.0, 36..41 on the AX and MX series), then the
+        positions of ``positions``; on Protocol 2.0 all of them in one SYNC_READ, a servo that fails
+        asked again with the fewest tries any of ``retries`` gives.
 
         ``retries``: further tries of the read of a (leg, joint), where not the bus's (the
         watchdog asks a servo already failing once). ``failures``: when given, a read that
         fails after its tries is recorded in it, ``{(leg, joint): (the CommError, the
         perf_counter time its read began)}``, and the tick's other reads go on (the caller
         judges each servo); without it the first :class:`CommError` is raised. A servo's
-        alarm (:class:`~hexcpg.ax12a.ServoError`, the Protocol 1.0 status error byte) is always raised.
+        alarm (:class:`~hexcpg.ax12a.ServoError`, the status error byte) is always raised.
 
         Returns ((6,) N m joint-1 loads, NaN for legs not read; {(leg, joint): rad}).
         """
-        loads = np.full(N_LEGS, np.nan)
-        ids, tries = self._ids, retries or {}
-        start, length, at = self._pos_load
-        read_legs, raw_loads, pairs, raw = [], [], [], []
-        for i in load_legs:
-            t0 = time.perf_counter()
-            try:
-                block = self._read_bytes(ids[i][0], start, length, "reading position+load", tries.get((i, 0)))
-            except CommError as exc:
-                if failures is None:
-                    raise
-                failures[(i, 0)] = (exc, t0)
-                continue
-            pairs.append((i, 0))
-            raw.append(block[0] | block[1] << 8)
-            read_legs.append(i)
-            raw_loads.append(block[at] | block[at + 1] << 8)
-        done = {(i, 0) for i in load_legs}
-        for i, j in positions:
-            if (i, j) in done:
-                continue
-            done.add((i, j))
-            t0 = time.perf_counter()
-            try:
-                raw.append(self._read(ids[i][j], "present_position", tries.get((i, j))))
-            except CommError as exc:
-                if failures is None:
-                    raise
-                failures[(i, j)] = (exc, t0)
-                continue
-            pairs.append((i, j))
-        for i, r in zip(read_legs, raw_loads):
-            loads[i] = self._load(i, 0, r)
-        return loads, self._angles(pairs, raw)
+        return self.reads.read_state(load_legs, positions, retries, failures)
+
+    # --- Bus Watchdog (issue 23; hexcpg.hardware.backend enables it) -------------------
+    @property
+    def has_bus_watchdog(self) -> bool:
+        """Whether every servo has a Bus Watchdog register (the X-series; :meth:`set_bus_watchdog`)."""
+        return all(any(r.name == "bus_watchdog" for r in m.registers) for m in self.models)
+
+    def set_bus_watchdog(self, raw: int) -> None:
+        """Every servo's Bus Watchdog (X-series address 98, 1 byte, 20 ms a unit; e-manual): with
+        the torque on, a servo that hears no instruction packet for ``raw`` x 20 ms stops and
+        refuses new goals until it is cleared; 0 turns it off and clears a triggered one. By
+        SYNC_WRITE (never answered, whatever the status return level)."""
+        if not (isinstance(raw, int) and 0 <= raw <= BUS_WATCHDOG_MAX_RAW):
+            raise ParameterError("bus_watchdog", raw, f"0 (off) or 1..{BUS_WATCHDOG_MAX_RAW} (x 20 ms)")
+        self._sync("bus_watchdog", dict.fromkeys((int(s) for s in self.map.ids.ravel()), raw))
 
     def close(self) -> None:
         try:
@@ -733,3 +803,20 @@ def _first_line(exc: BaseException) -> str:
 def _silent(result: Status | str) -> bool:
     """Whether a failed transaction got no status at all (rather than a corrupt one)."""
     return isinstance(result, str) and "no status" in result
+
+
+def bus_for(port: str, robot: Robot, **kw) -> DynamixelBus:
+    """The bus that speaks the robot's protocol, opened on ``port`` (``kw`` as :class:`DynamixelBus`'s)."""
+    return DynamixelBus(port, robot, **kw)
+
+
+__all__ = [
+    "ADAPTER_LATENCY_MS",
+    "DEFAULT_RETRIES",
+    "BusTiming",
+    "CommError",
+    "DriverError",
+    "DynamixelBus",
+    "bus_for",
+    "reply_timeout_ms_for",
+]

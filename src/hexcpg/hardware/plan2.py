@@ -1,7 +1,7 @@
 """The Protocol 2.0 tick's traffic and its timing model, from packet sizes (Sync Read).
 
-A Protocol 2.0 tick (:class:`~.driver2.Protocol2Bus`) is one SYNC_WRITE of the N goals (no
-reply) and one SYNC_READ of the feedback block (present load, velocity, position) of all N
+A Protocol 2.0 tick (:class:`~.driver.DynamixelBus`, :class:`~.tick_reads.SyncReadAll`) is one
+SYNC_WRITE of the N goals (no reply) and one SYNC_READ of the feedback block (present load, velocity, position) of all N
 servos, whose statuses follow each other with no request in between::
 
     SYNC_WRITE  = 14 + N x (1 + 4)          bytes  (header 4, ID, LEN 2, INST, address 2, length 2, CRC 2)
@@ -27,7 +27,7 @@ from .emulator import MAX_LATENCY_S, packet_time_s
 from .plan import BusModel, UnwatchedError, traffic_table
 
 GOAL_BYTES = 4  # X-series goal_position, 4 bytes (hexcpg/data/servos.toml)
-FEEDBACK_BLOCK_BYTES = 10  # X-series present_load .. present_position, 126..135 (driver2.FEEDBACK_REGISTERS)
+FEEDBACK_BLOCK_BYTES = 10  # X-series present_load .. present_position, 126..135 (tick_reads.FEEDBACK_REGISTERS)
 SYNC_OVERHEAD_BYTES = p2.HEADER_ID_LENGTH + 1 + 4 + p2.CRC_BYTES  # + instruction, address 2, length 2
 
 

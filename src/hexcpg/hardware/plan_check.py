@@ -89,17 +89,17 @@ def measure_sync_read_rate(plan: SyncReadPlan, robot: Any, robot_spec: str, dura
     """Run ``plan``'s traffic back to back (the goals, then the feedback of every servo by one
     SYNC_READ) on the emulator of ``robot_spec`` (its own process,
     :class:`~.emulate_process.EmulatorProcess`, paced to the wall clock, the plan's baud and adapter
-    latency) for ``duration_s``, through :class:`~.driver2.Protocol2Bus`:
+    latency) for ``duration_s``, through :class:`~.driver.DynamixelBus` (Protocol 2.0):
     the loop rate the client reaches on the wall clock (median tick), beside the predicted one."""
     import numpy as np
 
-    from .driver2 import Protocol2Bus
+    from .driver import DynamixelBus
     from .emulate_process import EmulatorProcess
 
     model = plan.model
     options = {"robot": robot_spec, "baud": int(model.baud), "latency_s": model.latency_s}
     with EmulatorProcess({**options, "duration_s": duration_s + 30}) as emu:
-        bus = Protocol2Bus(emu.device, robot, baud=int(model.baud), latency_ms=60.0)
+        bus = DynamixelBus(emu.device, robot, baud=int(model.baud), latency_ms=60.0)
         try:
             bus.ping_all()
             bus.configure()

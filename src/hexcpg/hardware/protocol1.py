@@ -18,11 +18,14 @@ from __future__ import annotations
 from collections.abc import Iterable, Mapping, Sequence
 from types import MappingProxyType
 
+from ..ax12a import ServoError, servo_error
 from ..errors import ParameterError
 from ..servos import P1_DIRECTION_BIT, P1_MAGNITUDE_MAX
 from .frames import BadFrame, Discarded, Event, Instruction, Status
 
 HEADER = b"\xff\xff"
+# The bit rates dynamixel-sdk's port (PortHandler.getCFlagBaud) offers that the AX and MX series run.
+SDK_BAUDS = (9600, 19200, 38400, 57600, 115200, 230400, 460800, 500000, 576000, 921600, 1000000)
 BROADCAST_ID = 0xFE  # e-manual: every servo executes, none answers
 MAX_ID = 0xFD  # 253, the highest unicast ID
 HEADER_AND_ID_LENGTH = 4  # FF FF ID LENGTH: bytes of a packet not counted in LENGTH
@@ -252,6 +255,14 @@ def status_length(n_params: int) -> int:
     return n_params + HEADER_AND_ID_LENGTH + MIN_LENGTH
 
 
+def sync_write_values(address: int, size: int, ids: Sequence[int], values: Sequence[int]) -> bytes:
+    """SYNC_WRITE of one ``size``-byte value per servo, ``values[k]`` to ``ids[k]``: for 2-byte
+    values (every tick's goals) :func:`sync_write_words`, built in one pass."""
+    if size == 2:
+        return sync_write_words(address, ids, values)
+    return sync_write_packet(address, size, {int(i): int(v).to_bytes(size, "little") for i, v in zip(ids, values)})
+
+
 class Protocol1Codec:
     """Protocol 1.0 as a :class:`~.codec.Codec` (:data:`PROTOCOL_1`): this module's packets and
     parser, and what the bus says of a frame with a wrong checksum."""
@@ -259,19 +270,35 @@ class Protocol1Codec:
     version = 1.0
     broadcast_id = BROADCAST_ID
     max_id = MAX_ID
-    ping_status_params = 0  # a PING's status carries no parameters
+    ping_status_params = 0  # a PING's status carries no parameters: the model number is READ
+    bauds = SDK_BAUDS
+    sync_read_packet = None  # Protocol 1.0 has no SYNC_READ: a READ a servo
+    torque_locks_eeprom = False  # the AX and MX series lock their EEPROM by register 47 instead
     instruction_packet = staticmethod(instruction_packet)
     status_packet = staticmethod(status_packet)
     ping_packet = staticmethod(ping_packet)
     read_packet = staticmethod(read_packet)
     write_packet = staticmethod(write_packet)
     sync_write_packet = staticmethod(sync_write_packet)
+    sync_write_values = staticmethod(sync_write_values)
     status_length = staticmethod(status_length)
     exact_status = staticmethod(exact_status)
 
     def parser(self, statuses: bool) -> PacketParser:
         """A parser of ``statuses`` (the host's side of the bus) or of instructions (a servo's)."""
         return PacketParser(statuses)
+
+    def ping_model(self, status: Status) -> int | None:
+        """None: a Protocol 1.0 PING's status carries no model number."""
+        return None
+
+    def alert(self, error: int) -> bool:
+        """False: a Protocol 1.0 error byte is the whole story (its bits name the alarms)."""
+        return False
+
+    def servo_error(self, servo_id: int, error: int, hardware_error: int = 0) -> ServoError:
+        """The status error byte ``error`` (non-zero) as the servo's typed exception, not raised."""
+        return servo_error(servo_id, error)
 
     def bad_frame_text(self, bad: BadFrame) -> str:
         return f"checksum {bad.received:#04x}, expected {bad.expected:#04x}"

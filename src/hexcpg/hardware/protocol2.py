@@ -23,6 +23,7 @@ from __future__ import annotations
 from collections.abc import Iterable, Mapping, Sequence
 from types import MappingProxyType
 
+from ..ax12a import OverheatingError, OverloadError, ServoError
 from ..errors import ParameterError
 from .frames import BadFrame, Discarded, Event, Instruction, Status
 
@@ -38,6 +39,11 @@ MIN_STATUS_LENGTH = 4  # 0x55 + error + CRC
 # The longest frame the parser waits for; a LENGTH above it is taken for a corrupted header.
 # (dynamixel-sdk's RXPACKET_MAX_LEN is 1024 bytes.)
 MAX_LENGTH = 1024
+# The bit rates dynamixel-sdk's port (PortHandler.getCFlagBaud) and the X-series (e-manual, "Baud
+# Rate (8)") have in common; the AX-12A's end at 1 Mbps (protocol1.SDK_BAUDS).
+SDK_BAUDS = (9600, 57600, 115200, 1_000_000, 2_000_000, 3_000_000, 4_000_000)
+# Hardware Error Status (X-series, address 70) bits -> the names hexcpg's ServoError uses.
+HW_ERROR_FLAGS = {0: "input_voltage", 2: "overheating", 3: "motor_encoder", 4: "electrical_shock", 5: "overload"}
 
 PING = 0x01
 READ = 0x02
@@ -287,6 +293,22 @@ class PacketParser:
         return [dropped]
 
 
+def sync_write_values(address: int, size: int, ids: Sequence[int], values: Sequence[int]) -> bytes:
+    """SYNC_WRITE of one ``size``-byte value per servo, ``values[k]`` to ``ids[k]``."""
+    return sync_write_packet(address, size, {int(i): int(v).to_bytes(size, "little") for i, v in zip(ids, values)})
+
+
+def servo_error(servo_id: int, error: int, hardware_error: int = 0) -> ServoError:
+    """A status's non-zero error byte as the servo's typed exception (not raised): its error number
+    in words, and with the alert bit the flags of its Hardware Error Status ``hardware_error``."""
+    flags = [describe_error(error & 0x7F)] if error & 0x7F else []
+    cls = ServoError
+    if error & ALERT_BIT:
+        flags += [name for bit, name in HW_ERROR_FLAGS.items() if hardware_error & (1 << bit)] or ["hardware alert"]
+        cls = OverheatingError if "overheating" in flags else OverloadError if "overload" in flags else ServoError
+    return cls(servo_id, tuple(flags), error)
+
+
 def exact_status(data: bytes, servo_id: int, n_params: int) -> None:
     """No fast path: a Protocol 2.0 status (CRC-16, byte stuffing) always goes through the parser."""
     return None
@@ -300,18 +322,31 @@ class Protocol2Codec:
     broadcast_id = BROADCAST_ID
     max_id = MAX_ID
     ping_status_params = PING_STATUS_PARAMS
+    bauds = SDK_BAUDS
+    sync_read_packet = staticmethod(sync_read_packet)
+    torque_locks_eeprom = True  # X-series e-manual: the EEPROM area is locked while the torque is on
     instruction_packet = staticmethod(instruction_packet)
     status_packet = staticmethod(status_packet)
     ping_packet = staticmethod(ping_packet)
     read_packet = staticmethod(read_packet)
     write_packet = staticmethod(write_packet)
     sync_write_packet = staticmethod(sync_write_packet)
+    sync_write_values = staticmethod(sync_write_values)
     status_length = staticmethod(status_length)
     exact_status = staticmethod(exact_status)
+    servo_error = staticmethod(servo_error)
 
     def parser(self, statuses: bool) -> PacketParser:
         """A parser of either direction (a status says it is one)."""
         return PacketParser(statuses)
+
+    def ping_model(self, status: Status) -> int | None:
+        """The model number a PING's status carries (its first 2 parameters)."""
+        return status.params[0] | status.params[1] << 8
+
+    def alert(self, error: int) -> bool:
+        """The alert bit: the servo's Hardware Error Status tells what went wrong."""
+        return bool(error & ALERT_BIT)
 
     def bad_frame_text(self, bad: BadFrame) -> str:
         return f"CRC {bad.received:#06x}, expected {bad.expected:#06x}"

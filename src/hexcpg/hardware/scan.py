@@ -35,7 +35,7 @@ from ..robot import Robot
 from ..servos import ServoModel, servo_catalogue
 from .bauds import protocol_bauds
 from .driver import reply_timeout_ms_for
-from .driver2 import HW_ERROR_FLAGS
+from .protocol2 import HW_ERROR_FLAGS
 
 PROTOCOLS = (1.0, 2.0)
 MAX_SCAN_ID = 252  # the highest unicast ID both protocols have (2.0: 0..252; 1.0: 0..253)
