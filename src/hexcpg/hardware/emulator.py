@@ -67,6 +67,7 @@ from ..ax12a import AX12A_BAUD_CLOCK_BPS, AX12A_BAUD_TOLERANCE, AX12A_RETURN_DEL
 from ..errors import HexcpgError, ParameterError, UnknownNameError
 from ..servos import ServoModel, ServoRegister, servo_model
 from . import protocol1 as p1
+from .codec import PROTOCOL_1, Codec, Parser
 from .frames import BadFrame, Discarded, Event, Instruction
 
 # What an emulator of bare IDs serves: the thesis's servo. The baud-rate formula (2 Mbps / (n + 1)),
@@ -568,6 +569,7 @@ class AX12Emulator:
     """
 
     _taking = False  # the thread has bytes it read and has not handled yet (idle() waits: _settle)
+    codec: Codec = PROTOCOL_1  # the protocol the servos speak (emulator2.XEmulator: PROTOCOL_2)
 
     def __init__(
         self,
@@ -658,9 +660,9 @@ class AX12Emulator:
         if self._goal_log is not None:
             self._goal_log.append((self._clock_s, s.key, int(ticks)))
 
-    def _new_parser(self) -> Any:
-        """The bus's packet parser (Protocol 1.0 here; hexcpg.hardware.emulator2 speaks 2.0)."""
-        return p1.PacketParser(statuses=False)
+    def _new_parser(self) -> Parser:
+        """The bus's packet parser, a servo's side of it (the instructions), in the codec's protocol."""
+        return self.codec.parser(statuses=False)
 
     # -- lifecycle --
     @property
@@ -1166,7 +1168,9 @@ class AX12Emulator:
         count["error_statuses"] += 1 if error else 0
         return [(0.0, frame, self._clock_s)]
 
-    def _handle(self, events: list[Event]) -> list[tuple[float, bytes, float]]:
+    def _handle(self, events: Iterable[Event]) -> list[tuple[float, bytes, float]]:
+        """The parser's events in stream order, on either protocol: each one's bus time, counted,
+        and the statuses they call for, [(wall due or 0, bytes, bus time)]."""
         out: list[tuple[float, bytes, float]] = []
         count = self._counts
         for ev in events:
@@ -1175,20 +1179,25 @@ class AX12Emulator:
                 count["garbage_bytes"] += len(ev.data)
                 self._advance(packet_time_s(len(ev.data), self.baud))
                 continue
+            n = len(ev.raw) if isinstance(ev, BadFrame) else ev.size
+            count["bytes_in"] += n
+            self._advance(packet_time_s(n, self.baud))
             if isinstance(ev, BadFrame):
-                count["bytes_in"] += len(ev.raw)
                 count["checksum_errors"] += 1
-                self._advance(packet_time_s(len(ev.raw), self.baud))
-                out += self._status(self._handle_bad_checksum(ev), ev.servo_id)
-                continue
-            if not isinstance(ev, Instruction):  # a servo's parser reads instructions only
-                continue
-            raw_len = len(ev.params) + p1.HEADER_AND_ID_LENGTH + p1.MIN_LENGTH
-            count["bytes_in"] += raw_len
-            count["packets_in"] += 1
-            self._advance(packet_time_s(raw_len, self.baud))
-            out += self._status(self._handle_packet(ev), ev.servo_id)
+                out += self._answer_bad_frame(ev)
+            elif isinstance(ev, Instruction):
+                count["packets_in"] += 1
+                out += self._answer(ev)
+            # a Status is another device's (an echo, on Protocol 2.0): bus time only
         return out
+
+    def _answer(self, pkt: Instruction) -> list[tuple[float, bytes, float]]:
+        """The status an instruction packet calls for (timed and faulted), if any."""
+        return self._status(self._handle_packet(pkt), pkt.servo_id)
+
+    def _answer_bad_frame(self, bad: BadFrame) -> list[tuple[float, bytes, float]]:
+        """The status a frame with a bad checksum calls for, if any (:attr:`answer_bad_checksum`)."""
+        return self._status(self._handle_bad_checksum(bad), bad.servo_id)
 
     # -- the thread --
     def _run(self, fds: tuple[int, int, int, int]) -> None:

@@ -30,7 +30,7 @@ next servo answers after the gap).
 from __future__ import annotations
 
 import math
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from types import MappingProxyType
 from typing import Any
@@ -40,6 +40,7 @@ import numpy as np
 from ..errors import ParameterError, UnknownNameError
 from ..servos import PRESENT_SPEED_REGISTERS, ServoModel, ServoRegister, robot_protocol, servo_model
 from . import protocol2 as p2
+from .codec import PROTOCOL_2, Codec
 from .emulator import (
     PRESENT_TEMPERATURE_RAW,
     PRESENT_VOLTAGE_RAW,
@@ -49,10 +50,9 @@ from .emulator import (
     FaultSpec,
     KinematicPlant,
     Plant,
-    packet_time_s,
     status_time_s,
 )
-from .frames import BadFrame, Discarded, Event, Instruction, Status
+from .frames import BadFrame, Instruction
 
 # e-manual, X-series "Baud Rate (8)": register value -> bps.
 X_BAUD_BPS: Mapping[int, int] = MappingProxyType(
@@ -173,6 +173,8 @@ class XEmulator(AX12Emulator):
     >>> emu = XEmulator({1: "XL430-W250"})
     """
 
+    codec: Codec = PROTOCOL_2
+
     def __init__(
         self,
         models: Mapping[int, str | ServoModel],
@@ -223,9 +225,6 @@ class XEmulator(AX12Emulator):
     def _fast_read(self, data: bytes) -> None:
         """No fast path on Protocol 2.0: every packet goes through the parser."""
         return None
-
-    def _new_parser(self) -> Any:
-        return p2.PacketParser()
 
     # -- inspection --
     def register(self, servo: int, name: str) -> int:
@@ -492,42 +491,27 @@ class XEmulator(AX12Emulator):
             count["late"] += 1
         return [(due, data, self._clock_s)]
 
-    def _handle(self, events: Iterable[Event]) -> list[tuple[float, bytes, float]]:
+    def _answer_bad_frame(self, bad: BadFrame) -> list[tuple[float, bytes, float]]:
+        """A bad CRC: the CRC error status, where :attr:`answer_bad_checksum` and a servo was addressed."""
+        if not self.answer_bad_checksum or bad.servo_id == p2.BROADCAST_ID:
+            return []
+        hit: list[tuple[EmulatedServo, int, bytes]] = [
+            (s, E["CRC error"], b"")
+            for s in self._listeners()
+            if s.bus_id == bad.servo_id and self._answers(s, bad.code)
+        ]
+        return self._status2(hit, bad.servo_id) if hit else []
+
+    def _answer(self, pkt: Instruction) -> list[tuple[float, bytes, float]]:
+        """The statuses an instruction calls for: one group a servo (a SYNC_READ's or broadcast
+        PING's answer in turn), each timed and faulted; every servo that heard it restarts its
+        Bus Watchdog (issue 23)."""
+        groups = self._handle_packet(pkt)
+        self._bus_watchdog_heard()
         out: list[tuple[float, bytes, float]] = []
-        count = self._counts
-        for ev in events:
-            if isinstance(ev, Discarded):
-                count["bytes_in"] += len(ev.data)
-                count["garbage_bytes"] += len(ev.data)
-                self._advance(packet_time_s(len(ev.data), self.baud))
-                continue
-            if isinstance(ev, BadFrame):
-                count["bytes_in"] += len(ev.raw)
-                count["checksum_errors"] += 1
-                self._advance(packet_time_s(len(ev.raw), self.baud))
-                if self.answer_bad_checksum and ev.servo_id != p2.BROADCAST_ID:
-                    hit: list[tuple[EmulatedServo, int, bytes]] = [
-                        (s, E["CRC error"], b"")
-                        for s in self._listeners()
-                        if s.bus_id == ev.servo_id and self._answers(s, ev.code)
-                    ]
-                    if hit:
-                        out += self._status2(hit, ev.servo_id)
-                continue
-            if isinstance(ev, Status):  # another device's status (an echo): bus time only
-                n = ev.size
-                count["bytes_in"] += n
-                self._advance(packet_time_s(n, self.baud))
-                continue
-            n = ev.size
-            count["bytes_in"] += n
-            count["packets_in"] += 1
-            self._advance(packet_time_s(n, self.baud))
-            groups = self._handle_packet(ev)
-            self._bus_watchdog_heard()  # issue 23: every servo that heard it restarts its Bus Watchdog
-            for group in groups:
-                addressed = ev.servo_id if ev.servo_id != p2.BROADCAST_ID else group[0][0].bus_id
-                out += self._status2(group, addressed)
+        for group in groups:
+            addressed = pkt.servo_id if pkt.servo_id != p2.BROADCAST_ID else group[0][0].bus_id
+            out += self._status2(group, addressed)
         return out
 
     # --- Bus Watchdog (issue 23; added by the engineer of hardware/backend.py) ---------------
