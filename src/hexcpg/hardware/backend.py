@@ -210,8 +210,10 @@ class DynamixelBackend:
         :data:`HOLD_BUDGET_S`); the plan reads every servo often enough for it, or bring-up
         refuses. None: no bound (a test whose reply timeout outlasts a loaded machine's stalls).
 
-    The tick's traffic is a :class:`~.plan.TrafficPlan` (``self.plan``). On the wall clock
-    it is fitted at :meth:`start` to the control period with the bus time measured there
+    The tick's traffic is the bus's :class:`~.plan.BusPlan` (``self.plan``, its ``traffic_plan``: a
+    :class:`~.plan.TrafficPlan` on Protocol 1.0, a :class:`~.plan2.SyncReadPlan` on 2.0, the same at
+    every rate and only checked against the hold budget). A TrafficPlan, on the wall clock, is
+    fitted at :meth:`start` to the control period with the bus time measured there
     (the READs after configuration, then :data:`BRINGUP_TICKS` ticks of the touch reads;
     ``positions_per_tick`` position reads, fewer where they do not fit, and more where fewer
     would leave a servo unread for longer than the hold budget allows); when the touch reads
@@ -313,10 +315,9 @@ class DynamixelBackend:
             raise BringUpError([str(exc)]) from None
         # goals where the servos are (inside the limits) before the torque comes on: nothing jumps
         here = np.clip(np.where(np.isfinite(self.q_meas), self.q_meas, stand), self.robot.lower, self.robot.upper)
-        p2_watchdog = self.bus.has_bus_watchdog
         try:
             with crit:
-                if p2_watchdog:  # one a previous run left triggered refuses every goal until cleared
+                if self.bus.has_bus_watchdog:  # one a previous run left triggered refuses every goal until cleared
                     self._set_bus_watchdog(0)
                 self.last_command = here
                 self.bus.write_goals(here)
