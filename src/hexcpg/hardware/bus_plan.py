@@ -16,9 +16,9 @@ from .plan import (
     BusModel,
     TrafficPlan,
     UnwatchedError,
-    measure_rate,
     plan_for_period,
 )
+from .plan_check import measure_rate, measure_sync_read_rate
 
 
 @dataclass
@@ -50,9 +50,9 @@ def robot_hold(period_s: float) -> dict[str, float]:
 def check_request(robot: Any, baud: int, positions: int | None, rate_hz: float | None) -> None:
     """Refuse a baud the robot's servos do not speak, more position reads than servos, a rate
     off (0, 1000] Hz."""
-    from .driver2 import bus_class
+    from .codec import codec_for
 
-    bauds = bus_class(robot).bauds
+    bauds = codec_for(robot).bauds
     if baud not in bauds:
         raise ParameterError("--baud", baud, f"one of {', '.join(map(str, bauds))} bps")
     if positions is not None and not (0 <= positions <= N_SERVOS):
@@ -114,7 +114,7 @@ def _bus_plan2(
 ) -> BusPlanReport:
     """``bus-plan`` for a Protocol 2.0 robot (``touch``/``positions`` change nothing: one SYNC_READ
     reads every servo); with ``rate_hz``, the rate bring-up runs the loop at, or its refusal."""
-    from .plan2 import measure_sync_read_rate, plan_for
+    from .plan2 import plan_for
 
     plan = plan_for(robot, model)
     rep = BusPlanReport({"plan": plan.as_dict()}, [str(plan)])

@@ -13,17 +13,19 @@ Byte stuffing: wherever the instruction and parameters hold ``FF FF FD``, an ext
 follows it on the wire (so no header appears inside a packet); LENGTH and the CRC count
 the stuffed bytes, and the receiver removes them. Multi-byte values are little endian.
 
-One :class:`PacketParser` reads both directions: an instruction comes out as a
-:class:`Packet`, a status (instruction 0x55) as a :class:`Status` with its error byte apart.
+One :class:`PacketParser` reads both directions: an instruction comes out as an
+:class:`~.frames.Instruction`, a status (instruction 0x55) as a :class:`~.frames.Status` with
+its error byte apart. :data:`PROTOCOL_2` is all of it as a :class:`~.codec.Codec`.
 """
 
 from __future__ import annotations
 
 from collections.abc import Iterable, Mapping, Sequence
-from dataclasses import dataclass, field
 from types import MappingProxyType
 
+from ..ax12a import OverheatingError, OverloadError, ServoError
 from ..errors import ParameterError
+from .frames import BadFrame, Discarded, Event, Instruction, Status
 
 HEADER = b"\xff\xff\xfd\x00"  # e-manual: FF FF FD, then a reserved 00
 STUFF_PATTERN = b"\xff\xff\xfd"  # e-manual: followed by an extra FD inside a packet
@@ -37,6 +39,11 @@ MIN_STATUS_LENGTH = 4  # 0x55 + error + CRC
 # The longest frame the parser waits for; a LENGTH above it is taken for a corrupted header.
 # (dynamixel-sdk's RXPACKET_MAX_LEN is 1024 bytes.)
 MAX_LENGTH = 1024
+# The bit rates dynamixel-sdk's port (PortHandler.getCFlagBaud) and the X-series (e-manual, "Baud
+# Rate (8)") have in common; the AX-12A's end at 1 Mbps (protocol1.SDK_BAUDS).
+SDK_BAUDS = (9600, 57600, 115200, 1_000_000, 2_000_000, 3_000_000, 4_000_000)
+# Hardware Error Status (X-series, address 70) bits -> the names hexcpg's ServoError uses.
+HW_ERROR_FLAGS = {0: "input_voltage", 2: "overheating", 3: "motor_encoder", 4: "electrical_shock", 5: "overload"}
 
 PING = 0x01
 READ = 0x02
@@ -215,67 +222,19 @@ def describe_error(error: int) -> str:
 
 
 # --- parsing -------------------------------------------------------------------------
-@dataclass(frozen=True)
-class Packet:
-    """A complete instruction packet with a good CRC (parameters unstuffed)."""
-
-    servo_id: int
-    instruction: int
-    params: bytes
-    size: int = field(default=0, compare=False)  # bytes it took on the wire (stuffing included)
-
-    @property
-    def raw(self) -> bytes:
-        return instruction_packet(self.servo_id, self.instruction, self.params)
-
-
-@dataclass(frozen=True)
-class Status:
-    """A complete status packet with a good CRC (parameters unstuffed)."""
-
-    servo_id: int
-    error: int
-    params: bytes
-    size: int = field(default=0, compare=False)  # bytes it took on the wire (stuffing included)
-
-    @property
-    def raw(self) -> bytes:
-        return status_packet(self.servo_id, self.error, self.params)
-
-
-@dataclass(frozen=True)
-class BadCrc:
-    """A complete frame whose CRC is wrong; ``raw`` is the whole frame."""
-
-    servo_id: int
-    instruction: int
-    raw: bytes
-    expected: int
-    received: int
-
-
-@dataclass(frozen=True)
-class Discarded:
-    """Bytes skipped while looking for the next header (noise, or a cut-off frame)."""
-
-    data: bytes
-
-
-Event = Packet | Status | BadCrc | Discarded
-
-
 class PacketParser:
     """Finds Protocol 2.0 frames in a byte stream fed in arbitrary pieces.
 
-    :meth:`feed` returns the events completed by the new bytes, in stream order:
-    :class:`Packet`, :class:`Status`, :class:`BadCrc` (the frame is consumed) or
-    :class:`Discarded` (bytes before a header, or a header whose ID or LENGTH cannot be,
-    or a status too short for its error byte). A frame whose LENGTH promises more bytes
-    than will come waits for them; :meth:`flush` drops it when the line has gone quiet.
+    :meth:`feed` returns the events completed by the new bytes, in stream order (:mod:`.frames`):
+    :class:`~.frames.Instruction`, :class:`~.frames.Status`, :class:`~.frames.BadFrame` (a wrong
+    CRC: the frame is consumed) or :class:`~.frames.Discarded` (bytes before a header, or a
+    header whose ID or LENGTH cannot be, or a status too short for its error byte). A frame
+    whose LENGTH promises more bytes than will come waits for them; :meth:`flush` drops it
+    when the line has gone quiet.
     """
 
-    def __init__(self) -> None:
-        self._buf = bytearray()
+    def __init__(self, statuses: bool = False) -> None:
+        self._buf = bytearray()  # ``statuses`` changes nothing: a status says so (0x55)
 
     @property
     def pending(self) -> int:
@@ -316,13 +275,13 @@ class PacketParser:
             expected = crc16(frame[:-CRC_BYTES])
             received = frame[-2] | frame[-1] << 8
             if received != expected:
-                events.append(BadCrc(servo_id, instruction, frame, expected, received))
+                events.append(BadFrame(servo_id, instruction, frame, expected, received))
                 continue
             body = unstuff(frame[HEADER_ID_LENGTH:-CRC_BYTES])  # instruction [error] params
             if instruction == STATUS:
                 events.append(Status(servo_id, body[1], body[2:], total))
             else:
-                events.append(Packet(servo_id, instruction, body[1:], total))
+                events.append(Instruction(servo_id, instruction, body[1:], total))
         return events
 
     def flush(self) -> list[Event]:
@@ -332,3 +291,68 @@ class PacketParser:
         dropped = Discarded(bytes(self._buf))
         self._buf.clear()
         return [dropped]
+
+
+def sync_write_values(address: int, size: int, ids: Sequence[int], values: Sequence[int]) -> bytes:
+    """SYNC_WRITE of one ``size``-byte value per servo, ``values[k]`` to ``ids[k]``."""
+    return sync_write_packet(address, size, {int(i): int(v).to_bytes(size, "little") for i, v in zip(ids, values)})
+
+
+def servo_error(servo_id: int, error: int, hardware_error: int = 0) -> ServoError:
+    """A status's non-zero error byte as the servo's typed exception (not raised): its error number
+    in words, and with the alert bit the flags of its Hardware Error Status ``hardware_error``."""
+    flags = [describe_error(error & 0x7F)] if error & 0x7F else []
+    cls = ServoError
+    if error & ALERT_BIT:
+        flags += [name for bit, name in HW_ERROR_FLAGS.items() if hardware_error & (1 << bit)] or ["hardware alert"]
+        cls = OverheatingError if "overheating" in flags else OverloadError if "overload" in flags else ServoError
+    return cls(servo_id, tuple(flags), error)
+
+
+def exact_status(data: bytes, servo_id: int, n_params: int) -> None:
+    """No fast path: a Protocol 2.0 status (CRC-16, byte stuffing) always goes through the parser."""
+    return None
+
+
+class Protocol2Codec:
+    """Protocol 2.0 as a :class:`~.codec.Codec` (:data:`PROTOCOL_2`): this module's packets and
+    parser, and what the bus says of a frame with a wrong CRC."""
+
+    version = 2.0
+    broadcast_id = BROADCAST_ID
+    max_id = MAX_ID
+    ping_status_params = PING_STATUS_PARAMS
+    bauds = SDK_BAUDS
+    sync_read_packet = staticmethod(sync_read_packet)
+    torque_locks_eeprom = True  # X-series e-manual: the EEPROM area is locked while the torque is on
+    instruction_packet = staticmethod(instruction_packet)
+    status_packet = staticmethod(status_packet)
+    ping_packet = staticmethod(ping_packet)
+    read_packet = staticmethod(read_packet)
+    write_packet = staticmethod(write_packet)
+    sync_write_packet = staticmethod(sync_write_packet)
+    sync_write_values = staticmethod(sync_write_values)
+    status_length = staticmethod(status_length)
+    exact_status = staticmethod(exact_status)
+    servo_error = staticmethod(servo_error)
+
+    def parser(self, statuses: bool) -> PacketParser:
+        """A parser of either direction (a status says it is one)."""
+        return PacketParser(statuses)
+
+    def ping_model(self, status: Status) -> int | None:
+        """The model number a PING's status carries (its first 2 parameters)."""
+        return status.params[0] | status.params[1] << 8
+
+    def alert(self, error: int) -> bool:
+        """The alert bit: the servo's Hardware Error Status tells what went wrong."""
+        return bool(error & ALERT_BIT)
+
+    def bad_frame_text(self, bad: BadFrame) -> str:
+        return f"CRC {bad.received:#06x}, expected {bad.expected:#06x}"
+
+    def __repr__(self) -> str:
+        return "PROTOCOL_2"
+
+
+PROTOCOL_2 = Protocol2Codec()
