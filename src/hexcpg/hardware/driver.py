@@ -64,7 +64,7 @@ from ..servos import GOAL_SPEED_REGISTERS, ModelServoMap, ServoModel, ServoRegis
 from .bus_errors import CommError, DriverError
 from .codec import Codec, codec_for
 from .frames import BadFrame, Status
-from .plan import BusPlan
+from .plan import BusPlan, check_tick_reads
 from .tick_reads import FailureLog, Feedback, Pair, Retries, TickReads, tick_reads_for
 
 DEFAULT_RETRIES = 2  # two retries: 1 % corrupt replies almost never fail a read
@@ -708,7 +708,10 @@ class DynamixelBus:
 
     def traffic_plan(self, touch: str, positions: int) -> BusPlan:
         """A control tick's traffic on this bus: ``touch`` reads and ``positions`` position reads a
-        tick (:class:`~.plan.TrafficPlan`), or one SYNC_READ of every servo (:class:`~.plan2.SyncReadPlan`)."""
+        tick (:class:`~.plan.TrafficPlan`), or one SYNC_READ of every servo (:class:`~.plan2.SyncReadPlan`);
+        either refuses (ParameterError) a ``touch`` or ``positions`` no tick can read
+        (:func:`~.plan.check_tick_reads`)."""
+        check_tick_reads(touch, positions)
         return self.reads.traffic_plan(touch, positions)
 
     def read_positions(self, legs_joints: list[Pair] | None = None) -> dict[Pair, float]:

@@ -181,6 +181,15 @@ class BusPlan(Protocol):
     def as_dict(self) -> dict: ...
 
 
+def check_tick_reads(touch: str, positions: int) -> None:
+    """Refuse (ParameterError, naming the values allowed) the reads a tick is asked for whatever
+    the protocol reads: ``touch`` one of :data:`TOUCH_MODES`, ``positions`` in 0..24."""
+    if touch not in TOUCH_MODES:
+        raise ParameterError("touch", touch, f"one of {', '.join(TOUCH_MODES)}")
+    if not (isinstance(positions, int) and 0 <= positions <= N_SERVOS):
+        raise ParameterError("positions", positions, f"an integer in 0..{N_SERVOS}")
+
+
 @dataclass(frozen=True)
 class TrafficPlan:
     """One control tick's traffic on the bus, and what it costs.
@@ -197,10 +206,7 @@ class TrafficPlan:
     fits_to_bus: ClassVar[bool] = True  # fitted to the bus time measured (BusPlan.fits_to_bus)
 
     def __post_init__(self) -> None:
-        if self.touch not in TOUCH_MODES:
-            raise ParameterError("touch", self.touch, f"one of {', '.join(TOUCH_MODES)}")
-        if not (isinstance(self.positions, int) and 0 <= self.positions <= N_SERVOS):
-            raise ParameterError("positions", self.positions, f"an integer in 0..{N_SERVOS}")
+        check_tick_reads(self.touch, self.positions)
 
     @property
     def touch_reads(self) -> int:
@@ -443,6 +449,7 @@ __all__ = [
     "UnwatchedError",
     "adapter_latency_s",
     "best_plan",
+    "check_tick_reads",
     "legs_for",
     "packet_time_s",
     "plan_for_period",
