@@ -133,6 +133,28 @@ def test_no_control_table_overlaps_and_protocol_1_stays_below_256():
 
 
 @pytest.mark.parametrize(
+    ("model", "edit", "message"),
+    [
+        (
+            "AX-12A",
+            {"size": 1, "range": [0, 255]},
+            "AX-12A's goal_position is 1 byte(s): on Protocol 1.0 it is 2 bytes",
+        ),
+        ("XL430-W250", {"size": 2}, "XL430-W250's goal_position is 2 byte(s): on Protocol 2.0 it is 4 bytes"),
+        ("MX-28", {"range": [0, 1023]}, "MX-28's goal_position range 0..1023 must hold every tick, 0..4095"),
+    ],
+)
+def test_a_goal_position_register_a_sync_write_would_write_wrongly_is_refused(model, edit, message):
+    # a 1-byte goal on Protocol 1.0 would move a real servo to the low byte of its goal
+    data = copy.deepcopy(_raw())
+    parse_catalogue(data, "servos.toml")  # the shipped entries pass
+    _register_row(data, model, "goal_position").update(edit)
+    with pytest.raises(ConfigError) as info:
+        parse_catalogue(data, "servos.toml")
+    assert info.value.key == f'models."{model}".registers' and message in str(info.value), str(info.value)
+
+
+@pytest.mark.parametrize(
     ("edit", "key", "message"),
     [
         (

@@ -32,6 +32,8 @@ from .errors import ConfigError, ParameterError, UnknownNameError
 
 SERVO_CATALOGUE_FILE = "servos.toml"
 PROTOCOLS = (1.0, 2.0)  # Dynamixel protocol versions (ROBOTIS e-manual, "Protocol 1.0/2.0")
+# bytes of the goal position register, by protocol (e-manual control tables: AX/MX 30, 2 bytes; X-series 116, 4)
+GOAL_POSITION_BYTES = {1.0: 2, 2.0: 4}
 ACCESS = ("R", "RW")
 AREAS = ("eeprom", "ram")
 REGISTER_SIZES = (1, 2, 4)  # bytes; Protocol 1.0 uses 1 and 2, Protocol 2.0 also 4
@@ -422,6 +424,24 @@ def _register(path: str, prefix: str, row: object) -> ServoRegister:
     )
 
 
+def _check_goal_position(path: str, prefix: str, model: str, protocol: float, ticks: int, goal: ServoRegister) -> None:
+    """Refuse a goal position register that a bus's SYNC_WRITE would write wrongly: not the
+    protocol's size (a 1-byte goal would write the low byte only), or a range short of a tick."""
+    size = GOAL_POSITION_BYTES[protocol]
+    if goal.size != size:
+        raise ConfigError(
+            path,
+            prefix + "registers",
+            f"{model}'s goal_position is {goal.size} byte(s): on Protocol {protocol:.1f} it is {size} bytes",
+        )
+    if not (goal.lo <= 0 and ticks - 1 <= goal.hi):
+        raise ConfigError(
+            path,
+            prefix + "registers",
+            f"{model}'s goal_position range {goal.lo}..{goal.hi} must hold every tick, 0..{ticks - 1}",
+        )
+
+
 def parse_servo_model(name: str, table: Mapping[str, Any], path: str) -> ServoModel:
     """A validated :class:`ServoModel` from its parsed TOML table ``models."NAME"``."""
     prefix = f'models."{name}".'
@@ -449,6 +469,7 @@ def parse_servo_model(name: str, table: Mapping[str, Any], path: str) -> ServoMo
     if protocol == 1.0 and max(taken) > 0xFF:
         raise ConfigError(path, prefix + "registers", "Protocol 1.0 addresses are 0..255")
     ticks = _int(path, prefix + "position_ticks", table["position_ticks"], 2, 1 << 20)
+    _check_goal_position(path, prefix, name, protocol, ticks, regs[names.index("goal_position")])
     model_number = _int(path, prefix + "model_number", table["model_number"], 0, 0xFFFF)
     if regs[names.index("model_number")].initial != model_number:
         raise ConfigError(path, prefix + "registers", "model_number's initial value must equal model_number")
