@@ -77,7 +77,7 @@ def _emulator_reply(device: str, baud: int, n: int) -> dict:
     import serial
 
     from hexcpg.hardware import protocol1 as p1
-    from hexcpg.hardware.emulator import packet_time_s
+    from hexcpg.hardware.wire_time import packet_time_s
 
     with serial.Serial(device, baud, timeout=0) as ser:
         fd = ser.fileno()

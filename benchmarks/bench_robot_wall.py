@@ -59,7 +59,8 @@ def run(quick: bool) -> dict:
 
     from hexcpg.hardware.backend import DynamixelBackend, watchdog_detect_s
     from hexcpg.hardware.driver import DEFAULT_RETRIES, DynamixelBus, reply_timeout_ms_for
-    from hexcpg.hardware.emulator import AX12Emulator, EmulatorClock, packet_time_s
+    from hexcpg.hardware.emulator import AX12Emulator, EmulatorClock
+    from hexcpg.hardware.wire_time import packet_time_s
     from hexcpg.io.loop import run as run_loop
     from hexcpg.locomotion.config import WalkConfig
     from hexcpg.locomotion.controller import Controller

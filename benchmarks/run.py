@@ -273,7 +273,8 @@ def bench_bus(quick: bool) -> dict:
     """
     from hexcpg.hardware.backend import DynamixelBackend
     from hexcpg.hardware.driver import DynamixelBus
-    from hexcpg.hardware.emulator import AX12Emulator, EmulatorClock, packet_time_s, status_time_s
+    from hexcpg.hardware.emulator import AX12Emulator, EmulatorClock
+    from hexcpg.hardware.wire_time import packet_time_s, status_time_s
     from hexcpg.io.loop import run
     from hexcpg.locomotion.config import WalkConfig
     from hexcpg.locomotion.controller import Controller

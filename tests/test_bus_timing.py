@@ -15,8 +15,9 @@ import serial
 from hexcpg.ax12a import REG
 from hexcpg.errors import ParameterError
 from hexcpg.hardware import protocol1 as p1
-from hexcpg.hardware.emulator import PTY_HOP_CAP_S, AX12Emulator, packet_time_s
+from hexcpg.hardware.emulator import PTY_HOP_CAP_S, AX12Emulator
 from hexcpg.hardware.frames import Status
+from hexcpg.hardware.wire_time import packet_time_s
 
 A = {name: REG[name].address for name in REG}
 

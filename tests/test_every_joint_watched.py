@@ -16,8 +16,9 @@ import pytest
 
 from hexcpg.hardware.backend import HOLD_BUDGET_S, BringUpError, DynamixelBackend, watchdog_detect_s
 from hexcpg.hardware.driver import ADAPTER_LATENCY_MS, BusTiming, DynamixelBus
-from hexcpg.hardware.emulator import ADAPTER_LATENCY_S, AX12Emulator
+from hexcpg.hardware.emulator import AX12Emulator
 from hexcpg.hardware.plan import POSITION_READ_BYTES, SYNC_WRITE_BYTES, TOUCH_READ_BYTES, BusModel
+from hexcpg.hardware.wire_time import ADAPTER_LATENCY_S
 from hexcpg.io.loop import run
 from hexcpg.locomotion.config import WalkConfig
 from hexcpg.locomotion.controller import Controller

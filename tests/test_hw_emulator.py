@@ -37,10 +37,9 @@ from hexcpg.hardware.emulator import (
     FaultSpec,
     KinematicPlant,
     Plant,
-    packet_time_s,
     parse_faults,
-    status_time_s,
 )
+from hexcpg.hardware.wire_time import packet_time_s, status_time_s
 
 # the emulator runs on its own bus clock (the SDK patient, tests/sdk_helpers.py): these run in the parallel part,
 # but for the few marked wallclock (a real-time emulator, a status late by wall time): those run alone, after it

@@ -12,11 +12,11 @@ import sys
 HEAVY = ("numba", "mujoco", "matplotlib", "ray", "mcap", "starlette")
 
 
-def _imported(*modules: str) -> list[str]:
+def _imported(*modules: str, heavy: tuple[str, ...] = HEAVY) -> list[str]:
     code = (
         "import importlib, json, sys\n"
         f"for m in {list(modules)!r}: importlib.import_module(m)\n"
-        f"print(json.dumps([h for h in {list(HEAVY)!r} if h in sys.modules]))"
+        f"print(json.dumps([h for h in {list(heavy)!r} if h in sys.modules]))"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60, check=True)
     return json.loads(out.stdout)
@@ -31,3 +31,9 @@ def test_the_cli_and_the_servo_side_commands_import_no_compiler_physics_or_plott
         "hexcpg.hardware.calibrate",
     )
     assert _imported(*modules) == []
+
+
+def test_the_production_bus_loads_no_emulator():
+    # the bus's traffic plans count the wire's time from hexcpg.hardware.wire_time, not the emulator
+    emulators = ("hexcpg.hardware.emulator", "hexcpg.hardware.emulator2")
+    assert _imported("hexcpg.hardware.driver", "hexcpg.hardware.backend", heavy=emulators) == []

@@ -345,7 +345,7 @@ def add_foxglove_options(p: argparse.ArgumentParser) -> None:
 
 def add_adapter_options(p: argparse.ArgumentParser) -> None:
     """``--latency-ms`` and ``--adapter``: the USB adapter's latency, the same on every command."""
-    from ..hardware.emulator import ADAPTER_LATENCY_S, MAX_LATENCY_S
+    from ..hardware.wire_time import ADAPTER_LATENCY_S, MAX_LATENCY_S
 
     p.add_argument(
         "--latency-ms",

@@ -54,6 +54,7 @@ import select
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -64,8 +65,11 @@ from ..servos import GOAL_SPEED_REGISTERS, ModelServoMap, ServoModel, ServoRegis
 from .bus_errors import CommError, DriverError
 from .codec import Codec, codec_for
 from .frames import BadFrame, Status
-from .plan import BusPlan, check_tick_reads
+from .plan import check_tick_reads
 from .tick_reads import FailureLog, Feedback, Pair, Retries, TickReads, tick_reads_for
+
+if TYPE_CHECKING:
+    from .plan import BusPlan
 
 DEFAULT_RETRIES = 2  # two retries: 1 % corrupt replies almost never fail a read
 # The SDK assumes a 16 ms USB latency in every reply timeout (2 x 16 + 2 ms). With the

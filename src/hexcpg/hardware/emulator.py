@@ -15,7 +15,7 @@ answers PING, READ, WRITE, REG_WRITE/ACTION, SYNC_WRITE and RESET as the e-manua
 
 Time. Nothing here depends on the CPU's speed: the emulator keeps a *virtual bus
 clock*. Every byte that crosses the bus costs ``10 / baud`` seconds (8N1 framing), and a
-status packet costs the servo's return delay on top. The clock, and the :class:`Plant`
+status packet costs the servo's return delay on top (:mod:`.wire_time`). The clock, and the :class:`Plant`
 that moves the servos, advance only by that bus time (and by :meth:`AX12Emulator.idle`),
 so a test that polls positions sees motion at the commanded speed in bus time. With
 ``realtime=True`` the bus clock follows the wall clock instead: silence on the line
@@ -63,12 +63,13 @@ from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
-from ..ax12a import AX12A_BAUD_CLOCK_BPS, AX12A_BAUD_TOLERANCE, AX12A_RETURN_DELAY_UNIT_S, ERROR_BIT
+from ..ax12a import AX12A_BAUD_CLOCK_BPS, AX12A_BAUD_TOLERANCE, ERROR_BIT
 from ..errors import HexcpgError, ParameterError, UnknownNameError
 from ..servos import ServoModel, ServoRegister, servo_model
 from . import protocol1 as p1
 from .codec import PROTOCOL_1, Codec, Parser
 from .frames import BadFrame, Discarded, Event, Instruction
+from .wire_time import MAX_LATENCY_S, packet_time_s, status_time_s
 
 # What an emulator of bare IDs serves: the thesis's servo. The baud-rate formula (2 Mbps / (n + 1)),
 # the return delay's 2 us per count and the status error bits are those of every Protocol 1.0
@@ -78,7 +79,6 @@ PRESENT_VOLTAGE_RAW = 120  # 0.1 V: a 12 V supply
 PRESENT_TEMPERATURE_RAW = 25  # deg C: room temperature
 
 DEFAULT_BAUD_BPS = 1_000_000  # e-manual: AX-12A factory baud (register value 1)
-BITS_PER_BYTE = 10  # 8N1 framing: start bit, 8 data bits, stop bit
 # dynamixel_sdk PortHandler.setPacketTimeout: 2 x 16 ms latency timer + 2 ms + bytes;
 # a status sent 50 ms late therefore arrives after the SDK has given up on it.
 LATE_DELAY_S = 0.050
@@ -108,24 +108,7 @@ PTY_HOP_SAMPLES = 64
 PTY_HOP_CAP_S = 8e-6
 MAX_POLL_S = 1.0  # the longest ``poll_s`` taken (a second of a core after each status)
 TIMING_SAMPLES = 4096  # replies kept for the emulator's own timing figures
-# USB adapter latency presets, s: the time from a status's last byte on the wire to the
-# client's read. FTDI FT232R: the latency timer flushes a partial USB packet after 1..255
-# ms, 16 ms by default (FTDI AN232B-04, "Data Throughput, Latency and Handshaking"); set
-# to 1 ms on a robot (see hexcpg.hardware.driver). "none": a pty, or an ideal adapter.
-ADAPTER_LATENCY_S = {"none": 0.0, "ftdi": 1e-3, "ftdi-default": 16e-3}
-MAX_LATENCY_S = 0.255  # the FTDI latency timer's largest setting
 FAULT_KEYS = ("corrupt", "drop", "late", "late_s", "missing", "overload", "overheat", "reset_id", "seed")
-
-
-# --- analytic bus timing ---------------------------------------------------------------
-def packet_time_s(n_bytes: int, baud: float) -> float:
-    """Seconds that ``n_bytes`` take on the wire at ``baud`` (8N1: 10 bits a byte)."""
-    return n_bytes * BITS_PER_BYTE / baud
-
-
-def status_time_s(n_bytes: int, baud: float, return_delay_raw: int) -> float:
-    """Seconds from the end of an instruction to the end of its ``n_bytes`` status packet."""
-    return return_delay_raw * AX12A_RETURN_DELAY_UNIT_S + packet_time_s(n_bytes, baud)
 
 
 # --- plants ------------------------------------------------------------------------------
@@ -544,7 +527,7 @@ class AX12Emulator:
     answer_bad_checksum : answer an instruction with a wrong checksum with a status
         carrying the checksum bit (as a real servo does), or stay silent.
     latency_s : s, the USB adapter's latency: a status reaches the client this long
-        after its last byte crossed the wire (:data:`ADAPTER_LATENCY_S` has presets).
+        after its last byte crossed the wire (:data:`~.wire_time.ADAPTER_LATENCY_S` has presets).
     poll_s : s, after each status, poll the pty this long for the next request instead of
         sleeping in ``select`` (0: never). The emulator's own wake-up then leaves its reply;
         it takes a core meanwhile, so only where one is free (``hexcpg emulate --poll-ms``,

@@ -50,9 +50,9 @@ from .emulator import (
     FaultSpec,
     KinematicPlant,
     Plant,
-    status_time_s,
 )
 from .frames import BadFrame, Instruction
+from .wire_time import status_time_s
 
 # e-manual, X-series "Baud Rate (8)": register value -> bps.
 X_BAUD_BPS: Mapping[int, int] = MappingProxyType(

@@ -22,7 +22,7 @@ from typing import Any, ClassVar, Protocol, runtime_checkable
 
 from ..errors import HexcpgError, ParameterError
 from ..legs import N_LEGS
-from .emulator import ADAPTER_LATENCY_S, MAX_LATENCY_S, packet_time_s
+from .wire_time import ADAPTER_LATENCY_S, MAX_LATENCY_S, packet_time_s
 
 # Packet sizes, bytes (Protocol 1.0: FF FF ID LEN INST/ERR params CHK = 6 + params).
 PACKET_OVERHEAD_BYTES = 6

@@ -23,8 +23,8 @@ from dataclasses import dataclass, replace
 from typing import Any, ClassVar
 
 from . import protocol2 as p2
-from .emulator import MAX_LATENCY_S, packet_time_s
 from .plan import BusModel, UnwatchedError, traffic_table
+from .wire_time import MAX_LATENCY_S, packet_time_s
 
 GOAL_BYTES = 4  # X-series goal_position, 4 bytes (hexcpg/data/servos.toml)
 FEEDBACK_BLOCK_BYTES = 10  # X-series present_load .. present_position, 126..135 (tick_reads.FEEDBACK_REGISTERS)
