@@ -171,7 +171,10 @@ class BusPlan(Protocol):
         rate reads every servo within ``max_interval_s``."""
         ...
 
-    def calibrated(self, tick_s: float) -> BusPlan: ...
+    def calibrated(self, tick_s: float) -> BusPlan:
+        """This plan on a bus whose tick of this traffic measured ``tick_s`` s (wall clock), the
+        time beyond the plan counted as adapter latency (a NaN ``tick_s``: this plan)."""
+        ...
 
     def batches(self, legs: list[int], pairs: list[tuple[int, int]]) -> list[tuple[list[int], list[tuple[int, int]]]]:
         """A tick's reads (joint 1's position and load of ``legs``, the positions of ``pairs``) as

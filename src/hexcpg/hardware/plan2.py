@@ -123,7 +123,10 @@ class SyncReadPlan:
 
     def calibrated(self, tick_s: float) -> SyncReadPlan:
         """This plan on a bus whose tick measured ``tick_s`` (wall clock): what it took beyond the
-        plan counted as the SYNC_READ's adapter latency."""
+        plan counted as the SYNC_READ's adapter latency, so that :attr:`tick_s` is the tick measured
+        where that is longer (a NaN ``tick_s``: this plan). :class:`~.plan.BusPlan`'s, as
+        :meth:`~.plan.TrafficPlan.calibrated`; the backend never calls it (``fits_to_bus`` False:
+        the same traffic at every rate)."""
         if not math.isfinite(tick_s):
             return self
         latency = self.model.latency_s + max(tick_s - self.tick_s, 0.0)

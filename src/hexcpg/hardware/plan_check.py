@@ -15,7 +15,6 @@ from .plan import N_SERVOS, TrafficPlan, legs_for
 from .plan2 import SyncReadPlan
 
 CHECK_DURATION_S = 2.0  # s of planned traffic timed on the emulator by `bus-plan --check`
-CHECK_START_TIMEOUT_S = 30.0
 
 
 def measure_rate(

@@ -268,13 +268,11 @@ class Protocol1Codec:
     parser, and what the bus says of a frame with a wrong checksum."""
 
     version = 1.0
-    broadcast_id = BROADCAST_ID
     max_id = MAX_ID
     ping_status_params = 0  # a PING's status carries no parameters: the model number is READ
     bauds = SDK_BAUDS
     sync_read_packet = None  # Protocol 1.0 has no SYNC_READ: a READ a servo
     torque_locks_eeprom = False  # the AX and MX series lock their EEPROM by register 47 instead
-    instruction_packet = staticmethod(instruction_packet)
     status_packet = staticmethod(status_packet)
     ping_packet = staticmethod(ping_packet)
     read_packet = staticmethod(read_packet)

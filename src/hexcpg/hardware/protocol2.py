@@ -319,13 +319,11 @@ class Protocol2Codec:
     parser, and what the bus says of a frame with a wrong CRC."""
 
     version = 2.0
-    broadcast_id = BROADCAST_ID
     max_id = MAX_ID
     ping_status_params = PING_STATUS_PARAMS
     bauds = SDK_BAUDS
     sync_read_packet = staticmethod(sync_read_packet)
     torque_locks_eeprom = True  # X-series e-manual: the EEPROM area is locked while the torque is on
-    instruction_packet = staticmethod(instruction_packet)
     status_packet = staticmethod(status_packet)
     ping_packet = staticmethod(ping_packet)
     read_packet = staticmethod(read_packet)

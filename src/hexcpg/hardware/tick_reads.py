@@ -43,7 +43,6 @@ class Transactions(Protocol):
     """What a tick's reads ask of the bus: its checked transactions and its units."""
 
     baud: int
-    retries: int
     units: ModelServoMap
     map: ServoMap
     models: list[ServoModel]
