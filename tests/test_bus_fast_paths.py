@@ -173,7 +173,7 @@ class _SlowServo:
         threading.Thread(target=self._serve, daemon=True).start()
 
     def _serve(self):
-        parser = p1.PacketParser()
+        parser = p1.PacketParser(statuses=False)
         while True:
             try:
                 data = os.read(self.master, 256)

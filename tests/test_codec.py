@@ -101,3 +101,12 @@ def test_the_error_byte_means_what_its_protocol_says():
 def test_a_robot_gets_the_codec_its_servo_models_speak(name, version):
     assert codec_for(resolve_robot(name)).version == version
     assert codec_for(load_robot()) is PROTOCOL_1
+
+
+@pytest.mark.parametrize("module", [p1, p2], ids=["protocol1", "protocol2"])
+def test_a_parser_is_always_told_which_side_it_reads(module):
+    # on Protocol 1.0 a host-side parser left to a default would read statuses as instructions
+    for call in (lambda: module.PacketParser(), lambda: module.PacketParser(True)):
+        with pytest.raises(TypeError, match="statuses|positional"):
+            call()
+    assert module.PacketParser(statuses=True).feed(module.status_packet(3, 0, b"\x01")) == [Status(3, 0, b"\x01")]

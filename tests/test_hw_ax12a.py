@@ -244,7 +244,7 @@ GOLDEN_PACKETS = [
 @pytest.mark.parametrize("packet, expected", GOLDEN_PACKETS)
 def test_golden_packets(packet, expected):
     assert packet == bytes.fromhex(expected)
-    (event,) = p1.PacketParser().feed(packet)
+    (event,) = p1.PacketParser(statuses=False).feed(packet)
     assert isinstance(event, Instruction) and event.size == len(packet)  # both directions share the frame
     assert p1.instruction_packet(event.servo_id, event.instruction, event.params) == packet
     (status,) = p1.PacketParser(statuses=True).feed(packet)
@@ -267,7 +267,7 @@ def test_builders_refuse_bad_fields():
 
 
 def test_parser_byte_by_byte_and_resync():
-    parser = p1.PacketParser()
+    parser = p1.PacketParser(statuses=False)
     ping = p1.ping_packet(7)
     events = [e for b in ping for e in parser.feed(bytes((b,)))]
     assert events == [Instruction(7, p1.PING, b"")]
@@ -282,7 +282,7 @@ def test_parser_byte_by_byte_and_resync():
 def test_parser_reports_bad_checksum_and_recovers():
     bad = bytearray(p1.read_packet(3, 36, 2))
     bad[-1] ^= 0x01
-    events = p1.PacketParser().feed(bytes(bad) + p1.ping_packet(3))
+    events = p1.PacketParser(statuses=False).feed(bytes(bad) + p1.ping_packet(3))
     assert isinstance(events[0], BadFrame)
     assert (events[0].servo_id, events[0].code, events[0].received) == (3, p1.READ, bad[-1])
     assert events[0].expected == bad[-1] ^ 0x01

@@ -91,7 +91,7 @@ def test_instruction_bytes_equal_the_sdks(ours, theirs):
 def test_stuffing_is_on_the_wire_and_in_length_and_crc():
     pkt = p2.write_packet(2, 116, b"\xff\xff\xfd\x00")
     assert b"\xff\xff\xfd\xfd" in pkt[7:] and pkt[5] == 1 + 2 + 4 + 1 + 2  # instruction, address, data, stuffed FD, CRC
-    [ev] = p2.PacketParser().feed(pkt)
+    [ev] = p2.PacketParser(statuses=False).feed(pkt)
     assert ev == Instruction(2, p2.WRITE, b"\x74\x00\xff\xff\xfd\x00") and ev.size == len(pkt)
 
 
@@ -136,11 +136,11 @@ def test_parser_finds_frames_in_noise_and_flags_bad_crcs():
     good = p2.status_packet(4, 0, b"\x10\x20")
     bad = bytearray(p2.read_packet(4, 132, 4))
     bad[-1] ^= 0x01
-    events = p2.PacketParser().feed(b"\x00\xff" + good + bytes(bad) + b"\xff\xff")
+    events = p2.PacketParser(statuses=False).feed(b"\x00\xff" + good + bytes(bad) + b"\xff\xff")
     assert events[0] == Discarded(b"\x00\xff")
     assert events[1] == Status(4, 0, b"\x10\x20")
     assert isinstance(events[2], BadFrame) and events[2].expected != events[2].received
-    parser = p2.PacketParser()
+    parser = p2.PacketParser(statuses=False)
     assert parser.feed(good[:5]) == [] and parser.pending == 5
     assert parser.flush() == [Discarded(good[:5])] and parser.pending == 0
 
@@ -180,7 +180,7 @@ def _encoded(event: Instruction | Status) -> bytes:
 def test_parser_round_trips_packets_fed_in_any_pieces(frames, data):
     stream = b"".join(frames)
     cuts = sorted(data.draw(st.lists(st.integers(0, len(stream)), max_size=6)))
-    parser = p2.PacketParser()
+    parser = p2.PacketParser(statuses=False)
     events = []
     for a, b in zip([0, *cuts], [*cuts, len(stream)]):
         events += parser.feed(stream[a:b])

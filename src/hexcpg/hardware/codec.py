@@ -83,7 +83,7 @@ class Codec(Protocol):
         None (then a parser reads it): a transaction's common case without the parser's search."""
         ...
 
-    def parser(self, statuses: bool) -> Parser:
+    def parser(self, *, statuses: bool) -> Parser:
         """A parser of ``statuses`` (the host's side of the bus) or of instructions (a servo's)."""
         ...
 

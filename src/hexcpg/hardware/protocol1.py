@@ -194,7 +194,7 @@ class PacketParser:
     gone quiet, so a corrupted LENGTH cannot swallow what follows for ever.
     """
 
-    def __init__(self, statuses: bool = False) -> None:
+    def __init__(self, *, statuses: bool) -> None:
         self._buf = bytearray()
         self.statuses = statuses
 
@@ -282,9 +282,9 @@ class Protocol1Codec:
     status_length = staticmethod(status_length)
     exact_status = staticmethod(exact_status)
 
-    def parser(self, statuses: bool) -> PacketParser:
+    def parser(self, *, statuses: bool) -> PacketParser:
         """A parser of ``statuses`` (the host's side of the bus) or of instructions (a servo's)."""
-        return PacketParser(statuses)
+        return PacketParser(statuses=statuses)
 
     def ping_model(self, status: Status) -> int | None:
         """None: a Protocol 1.0 PING's status carries no model number."""

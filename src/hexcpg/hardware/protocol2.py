@@ -233,7 +233,7 @@ class PacketParser:
     when the line has gone quiet.
     """
 
-    def __init__(self, statuses: bool = False) -> None:
+    def __init__(self, *, statuses: bool) -> None:
         self._buf = bytearray()  # ``statuses`` changes nothing: a status says so (0x55)
 
     @property
@@ -334,9 +334,9 @@ class Protocol2Codec:
     exact_status = staticmethod(exact_status)
     servo_error = staticmethod(servo_error)
 
-    def parser(self, statuses: bool) -> PacketParser:
+    def parser(self, *, statuses: bool) -> PacketParser:
         """A parser of either direction (a status says it is one)."""
-        return PacketParser(statuses)
+        return PacketParser(statuses=statuses)
 
     def ping_model(self, status: Status) -> int | None:
         """The model number a PING's status carries (its first 2 parameters)."""
