@@ -59,7 +59,7 @@ class ModelledBus:
         self.answered: dict[tuple[int, int], float] = {}
         self.last_read_end = 0.0
         self._ticks: list[float] = []
-        self._reads: list[float] = []
+        self._read_times_s: list[float] = []
         self._busy, self._tick_reads = 0.0, 0
 
     def __getattr__(self, name):
@@ -94,7 +94,7 @@ class ModelledBus:
             failures[pair] = (exc, t0)  # begun at t0 on this clock (watch_clock)
             return loads, {}
         self._spend(self._model.read_s(TOUCH_READ_BYTES if load else POSITION_READ_BYTES))
-        self._reads.append(self._clock.t - t0)
+        self._read_times_s.append(self._clock.t - t0)
         self._tick_reads += 1
         self.answered[pair] = self._clock.t
         return loads, q
@@ -114,7 +114,7 @@ class ModelledBus:
 
     def timing(self, last=None, reads=None) -> BusTiming:
         ticks = np.array(self._ticks[-last:] if last else self._ticks)
-        reads_s = np.array(self._reads[-reads:] if reads else self._reads)
+        reads_s = np.array(self._read_times_s[-reads:] if reads else self._read_times_s)
 
         def q(a, f):
             return float(np.quantile(a, f)) if a.size else float("nan")

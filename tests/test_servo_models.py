@@ -16,7 +16,6 @@ import numpy as np
 import pytest
 from sdk_helpers import PATIENT_LATENCY_MS
 
-from hexcpg.errors import UnknownNameError
 from hexcpg.hardware import protocol1 as p1
 from hexcpg.hardware.driver import DriverError
 from hexcpg.hardware.emulator import AX12Emulator, EmulatorClock, KinematicPlant
@@ -116,13 +115,13 @@ def test_the_bus_pings_configures_and_round_trips_positions_speeds_and_loads(nam
         try:
             # one bus class: the codec, the tick's reads and the goal-speed register from the models
             assert bus.protocol == protocol and bus.codec.version == protocol
-            assert type(bus.reads).__name__ == ("ReadEachServo" if protocol == 1.0 else "SyncReadAll")
+            assert type(bus.read_strategy).__name__ == ("ReadEachServo" if protocol == 1.0 else "SyncReadAll")
             assert bus.speed_register == ("moving_speed" if protocol == 1.0 else "profile_velocity")
             assert bus.has_bus_watchdog == (protocol == 2.0)
             if protocol == 1.0:  # no SYNC_READ on Protocol 1.0: refused, nothing sent
                 with pytest.raises(DriverError, match="Protocol 1.0 has no SYNC_READ"):
                     bus.sync_read([1], 36, 2)
-                with pytest.raises(UnknownNameError, match="bus_watchdog"):
+                with pytest.raises(DriverError, match=f"servos.model: {name} lack a Bus Watchdog"):
                     bus.set_bus_watchdog(0)
             assert set(bus.ping_all().values()) == {MODEL_NUMBER[name]}
             bus.configure()

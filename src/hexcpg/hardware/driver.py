@@ -197,7 +197,7 @@ class DynamixelBus:
         # servo -> [(parameter count of a status it may still send late, until when)]
         self._late: dict[int, list[tuple[int, float]]] = {}
         self._ticks: list[float] = []  # bus time of each tick (wall), the last TIMING_TICKS
-        self._reads: list[float] = []
+        self._read_times_s: list[float] = []  # s, each READ request to checked reply (wall), for timing()
         self._tick_open = False
         self._tick_busy = 0.0  # s the bus worked for this tick: sends and transactions
         self._tick_reads = self._tick_bytes = 0
@@ -227,7 +227,8 @@ class DynamixelBus:
             (n for n in GOAL_SPEED_REGISTERS if all(any(r.name == n for r in m.registers) for m in self.models)),
             GOAL_SPEED_REGISTERS[0],
         )
-        self.reads: TickReads = tick_reads_for(self, can_sync_read=self.codec.sync_read_packet is not None)
+        # how a tick reads the feedback on this protocol (a READ a servo, or one SYNC_READ)
+        self.read_strategy: TickReads = tick_reads_for(self, can_sync_read=self.codec.sync_read_packet is not None)
         if not np.all(np.isfinite(self.units.load_nm_per_count)):
             names = sorted({m.name for m, s in zip(self.models, self.units.load_nm_per_count) if not np.isfinite(s)})
             raise DriverError(
@@ -333,7 +334,7 @@ class DynamixelBus:
                     if ev.servo_id == servo_id and len(ev.params) == n_params:
                         took = time.perf_counter() - t0
                         if what.startswith("reading"):
-                            self._reads.append(took)
+                            self._read_times_s.append(took)
                         self._learn_reply(took - wire_s)
                         return ev
                     self._skip_stale(ev)  # that late status came: it can match nothing now
@@ -505,7 +506,7 @@ class DynamixelBus:
                         self._skip_stale(ev)
                     elif isinstance(ev, BadFrame) and ev.servo_id in waiting:
                         why[ev.servo_id] = f"corrupt status ({codec.bad_frame_text(ev)})"
-            self._reads.append(time.perf_counter() - t0)
+            self._read_times_s.append(time.perf_counter() - t0)
             self._tick_reads += len(todo) - len(waiting)
             if waiting:
                 self.errors += 1
@@ -673,8 +674,8 @@ class DynamixelBus:
         self._ticks.append(self._tick_busy)
         if len(self._ticks) > TIMING_TICKS:
             del self._ticks[:-TIMING_TICKS]
-        if len(self._reads) > TIMING_TICKS * 4:
-            del self._reads[: -TIMING_TICKS * 4]
+        if len(self._read_times_s) > TIMING_TICKS * 4:
+            del self._read_times_s[: -TIMING_TICKS * 4]
         t = self._traffic
         t[0], t[1], t[2] = t[0] + 1, t[1] + self._tick_reads, t[2] + self._tick_bytes
 
@@ -682,7 +683,7 @@ class DynamixelBus:
         """The bus's measured budget per tick (see :class:`BusTiming`), over the ``last`` ticks
         and the ``reads`` last READs (default: all those kept)."""
         ticks = np.array(self._ticks[-last:] if last else self._ticks)
-        reads_s = np.array(self._reads[-reads:] if reads else self._reads)
+        reads_s = np.array(self._read_times_s[-reads:] if reads else self._read_times_s)
         n = max(self._traffic[0], 1)
 
         def q(a: np.ndarray, f: float) -> float:
@@ -716,23 +717,23 @@ class DynamixelBus:
         either refuses (ParameterError) a ``touch`` or ``positions`` no tick can read
         (:func:`~.plan.check_tick_reads`)."""
         check_tick_reads(touch, positions)
-        return self.reads.traffic_plan(touch, positions)
+        return self.read_strategy.traffic_plan(touch, positions)
 
     def read_positions(self, legs_joints: list[Pair] | None = None) -> dict[Pair, float]:
         """Present angles (rad) of the given (leg, joint) pairs (default: every servo's)."""
-        return self.reads.read_positions(legs_joints)
+        return self.read_strategy.read_positions(legs_joints)
 
     def read_load(self, leg: int, joint: int = 0, retries: int | None = None) -> float:
         """N m, the present load of one servo (joint 0 = joint 1), with ``retries`` (default the bus's)."""
-        return self.reads.read_load(leg, joint, retries)
+        return self.read_strategy.read_load(leg, joint, retries)
 
     def read_position(self, leg: int, joint: int, retries: int | None = None) -> float:
         """rad, the present angle of one servo, with ``retries`` (default the bus's)."""
-        return self.reads.read_position(leg, joint, retries)
+        return self.read_strategy.read_position(leg, joint, retries)
 
     def read_loads(self, joint: int = 0) -> np.ndarray:
         """(6,) N m, the present load of one joint of every leg (joint 0 = joint 1)."""
-        return self.reads.read_loads(joint)
+        return self.read_strategy.read_loads(joint)
 
     def read_state(
         self, load_legs: list[int], positions: list[Pair], retries: Retries = None, failures: FailureLog = None
@@ -751,7 +752,7 @@ class DynamixelBus:
 
         Returns ((6,) N m joint-1 loads, NaN for legs not read; {(leg, joint): rad}).
         """
-        return self.reads.read_state(load_legs, positions, retries, failures)
+        return self.read_strategy.read_state(load_legs, positions, retries, failures)
 
     # --- Bus Watchdog (issue 23; hexcpg.hardware.backend enables it) -------------------
     @property
@@ -763,7 +764,14 @@ class DynamixelBus:
         """Every servo's Bus Watchdog (X-series address 98, 1 byte, 20 ms a unit; e-manual): with
         the torque on, a servo that hears no instruction packet for ``raw`` x 20 ms stops and
         refuses new goals until it is cleared; 0 turns it off and clears a triggered one. By
-        SYNC_WRITE (never answered, whatever the status return level)."""
+        SYNC_WRITE (never answered, whatever the status return level). A DriverError where a
+        model has none (:attr:`has_bus_watchdog`: Protocol 1.0's)."""
+        lacking = sorted({m.name for m in self.models if not any(r.name == "bus_watchdog" for r in m.registers)})
+        if lacking:
+            raise DriverError(
+                f"{self._source}: servos.model: {', '.join(lacking)} lack a Bus Watchdog "
+                "(the X-series' register 98): none to set"
+            )
         if not (isinstance(raw, int) and 0 <= raw <= BUS_WATCHDOG_MAX_RAW):
             raise ParameterError("bus_watchdog", raw, f"0 (off) or 1..{BUS_WATCHDOG_MAX_RAW} (x 20 ms)")
         self._sync("bus_watchdog", dict.fromkeys((int(s) for s in self.map.ids.ravel()), raw))
