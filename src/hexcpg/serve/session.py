@@ -413,9 +413,9 @@ def open_live_backend(
         session.backend_label = "dry run"
     else:
         from ..hardware.backend import DynamixelBackend
-        from ..hardware.driver import DynamixelBus
+        from ..hardware.driver import bus_for
 
-        bus = DynamixelBus(port, robot, baud=baud, latency_ms=latency_ms)
+        bus = bus_for(port, robot, baud=baud, latency_ms=latency_ms)  # the robot's protocol
         backend = LiveBackend(DynamixelBackend(bus, robot, controller.dt))
         session.backend_label = f"Dynamixel bus on {port}"
     backend.start(controller.q_stand)  # a backend that fails to start: one line, exit 2
