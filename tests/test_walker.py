@@ -51,8 +51,9 @@ def test_feedback_overrides_match_the_reference():
             np.testing.assert_allclose(getattr(a, f), getattr(b, f), atol=1e-9, err_msg=f)
 
 
+@pytest.mark.parametrize("heading", [True, False])
 @pytest.mark.parametrize("yaw_rate", [0.0, 0.3])
-def test_the_controllers_one_call_tick_equals_the_python_heading_hold_and_stroke(yaw_rate):
+def test_the_controllers_one_call_tick_equals_the_python_heading_hold_and_stroke(yaw_rate, heading):
     # Controller.step's plain tick (tick_kernel.lean_tick_kernel: the heading hold's turning, the
     # stroke's ends, the tick) against the Python it stands for: feedback_step's heading hold
     # and stroke (heading only), Walker.stroke_ends, then the tick kernel alone. Yaw errors
@@ -71,7 +72,7 @@ def test_the_controllers_one_call_tick_equals_the_python_heading_hold_and_stroke
     ctl = Controller(cfg)
     lean = ctl.lean()
     assert lean is not None and lean.heading
-    walker, gains = ctl.walker, FeedbackGains(heading=True, heading_gain=lean.heading_gain)
+    walker, gains = ctl.walker, FeedbackGains(heading=heading, heading_gain=lean.heading_gain)
     rng = np.random.default_rng(29)
     cpg1, b1 = lean.cpg.copy(), TickBuffers(*(a.copy() for a in lean.buffers))
     cpg2, b2 = lean.cpg.copy(), TickBuffers(*(a.copy() for a in lean.buffers))
@@ -90,7 +91,7 @@ def test_the_controllers_one_call_tick_equals_the_python_heading_hold_and_stroke
         aep, pep = np.empty((6, 3)), np.empty((6, 3))
         cpg2, rate = lean_tick_kernel(
             cpg2, lean.consts, b2, t, lean.feet0, lean.stroke, lean.stance_s, lean.centred, aep, pep, feed,
-            float(yaw), float(yaw_ref), lean.yaw_rate_rad_s, True, lean.heading_gain, HEADING_MAX_RATE_RAD_S,
+            float(yaw), float(yaw_ref), lean.yaw_rate_rad_s, heading, lean.heading_gain, HEADING_MAX_RATE_RAD_S,
         )  # fmt: skip
         assert rate == ov.yaw_rate_rad_s, (k, rate, ov.yaw_rate_rad_s)
         limited += abs(rate - lean.yaw_rate_rad_s) == HEADING_MAX_RATE_RAD_S
@@ -99,4 +100,5 @@ def test_the_controllers_one_call_tick_equals_the_python_heading_hold_and_stroke
         np.testing.assert_array_equal(cpg2, cpg1)
         for name, x, y in zip(TickBuffers._fields, b2, b1, strict=True):
             np.testing.assert_array_equal(x, y, err_msg=name)
-    assert 0 < limited < 300  # both sides of the hold's limit were reached
+    # with the hold: some ticks at its limit, some inside it; without it, the commanded turning alone
+    assert (0 < limited < 300) if heading else limited == 0

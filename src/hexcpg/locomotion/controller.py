@@ -55,7 +55,6 @@ from .tick_kernel import (
     N_FLAGS,
     TickBuffers,
     TickConstants,
-    stroke_ends_kernel,
 )
 from .touch import JOINT1_TOUCH_SIGN, touch_tick
 from .walker import Tick, Walker, WalkerState, finish, make_walker_steps, walk_mapping
@@ -287,7 +286,7 @@ class Controller:
         # load the compiled kernels now, not in the first tick (a paced loop would overrun)
         self.walker.tick(first)
         touch_tick(np.zeros((N_LEGS, 1)), self._touch, TOUCH_SIGN)
-        self._lean_stroke(0.0)
+        self._lean_tick(TickBuffers(*(a.copy() for a in self._buf)), self._cpg.copy(), _NO_FEED, 0.0, 0.0)
 
     # -- building walkers ---------------------------------------------------------------
     def _build(self, gait: str, period_s: float | None) -> Built:
@@ -634,15 +633,20 @@ class Controller:
         self._seeding = (self._t, spec.target_phase(), new_walker.calibration.period_s, new_walker.network.params.u0)
         self.gait, self.period_s, self._switch = gait, period, None
 
-    def _lean_stroke(self, yaw_rate: float) -> tuple[np.ndarray, np.ndarray]:
-        """The ends (6, 3) m of the stroke in force turning at ``yaw_rate`` rad/s (the controller's
-        own buffers, rewritten each tick): ``feedback_step``'s stroke and ``Walker.stroke_ends``, compiled."""
-        w = self.walker
-        c = w.calibration
-        stroke_ends_kernel(
-            self._stroke_now, 0.0, yaw_rate, w.feet0, c.stance_s, w.mapping.centred, self._aep, self._pep
-        )
-        return self._aep, self._pep
+    def _lean_tick(
+        self, b: TickBuffers, cpg: np.ndarray, feed: np.ndarray, yaw: float | None, yaw_ref: float
+    ) -> tuple[np.ndarray, float]:
+        """A tick of the walker in force with no feedback but the heading hold, on buffers ``b``
+        and CPG state ``cpg``, in one compiled call (:func:`~.tick_kernel.lean_tick_kernel`): the
+        hold's turning of the IMU's ``yaw`` (rad; None without an IMU) towards ``yaw_ref``, the
+        ends of the stroke in force turning at it (the controller's own buffers, rewritten), the
+        tick. Returns the CPG state after it and the turning applied (rad/s)."""
+        w, g = self.walker, self.gains
+        return w.lean_kernel(
+            cpg, w.consts, b, self._t, w.feet0, self._stroke_now, w.calibration.stance_s, w.mapping.centred,
+            self._aep, self._pep, feed, 0.0 if yaw is None else yaw, yaw_ref, self.yaw_rate_rad_s,
+            bool(g.heading and yaw is not None), float(g.heading_gain), HEADING_MAX_RATE_RAD_S,
+        )  # fmt: skip
 
     def _feedback(
         self, fs: FeedbackState, obs: Observation, touch: np.ndarray | None, walker: Walker
@@ -750,12 +754,7 @@ class Controller:
             self._cpg = walker.cpg_kernel(self._cpg, walker.consts, b, self._t, feet0, aep, pep, feed)
         else:  # the heading hold alone, or no feedback: its turning, the stroke's ends and the tick, compiled
             yaw = float(obs.rpy[2]) if obs.rpy is not None else None
-            self._cpg, rate = walker.lean_kernel(
-                self._cpg, walker.consts, b, self._t, walker.feet0, self._stroke_now, walker.calibration.stance_s,
-                walker.mapping.centred, self._aep, self._pep, feed, 0.0 if yaw is None else yaw, fs.yaw_ref,
-                self.yaw_rate_rad_s, bool(g.heading and yaw is not None), float(g.heading_gain),
-                HEADING_MAX_RATE_RAD_S,
-            )  # fmt: skip
+            self._cpg, rate = self._lean_tick(b, self._cpg, feed, yaw, fs.yaw_ref)
             if self.yaw_rate_rad_s != 0.0:  # the reference turns with the commanded turning
                 self._fs = FeedbackState(fs.attitude_i, fs.yaw_ref + self.yaw_rate_rad_s * dt, fs.ground_z)
         self._t += dt
