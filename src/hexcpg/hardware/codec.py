@@ -15,6 +15,7 @@ from typing import Protocol
 from ..ax12a import ServoError, ServoLayout
 from ..errors import ParameterError
 from ..servos import robot_protocol
+from .dialect import ServoDialect
 from .frames import BadFrame, Event, Status
 from .protocol1 import PROTOCOL_1
 from .protocol2 import PROTOCOL_2
@@ -58,6 +59,11 @@ class Codec(Protocol):
     @property
     def torque_locks_eeprom(self) -> bool:
         """Whether the servos refuse EEPROM writes while their torque is on (the X-series)."""
+        ...
+
+    @property
+    def servo(self) -> ServoDialect:
+        """What a servo of this protocol answers (:mod:`.dialect`), for the emulator."""
         ...
 
     def status_packet(self, servo_id: int, error: int, params: bytes | Iterable[int] = b"") -> bytes: ...

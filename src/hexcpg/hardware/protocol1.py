@@ -18,9 +18,10 @@ from __future__ import annotations
 from collections.abc import Iterable, Mapping, Sequence
 from types import MappingProxyType
 
-from ..ax12a import ServoError, servo_error
+from ..ax12a import ERROR_BIT, ServoError, servo_error
 from ..errors import ParameterError
 from ..servos import P1_DIRECTION_BIT, P1_MAGNITUDE_MAX
+from .dialect import ServoDialect
 from .frames import BadFrame, Discarded, Event, Instruction, Status
 
 HEADER = b"\xff\xff"
@@ -181,6 +182,21 @@ def exact_status(data: bytes, servo_id: int, n_params: int) -> Status | None:
     return None
 
 
+def exact_read(data: bytes) -> tuple[int, int, int] | None:
+    """``data`` as exactly one READ instruction with a good checksum, (ID, address, length), or
+    None (anything else: a :class:`PacketParser` then reads it): a servo's side of every tick."""
+    if (
+        len(data) != 8
+        or data[0] != 0xFF
+        or data[1] != 0xFF
+        or data[3] != 4
+        or data[4] != READ
+        or data[7] != checksum(data[2:7])
+    ):
+        return None
+    return data[2], data[5], data[6]
+
+
 class PacketParser:
     """Finds Protocol 1.0 frames in a byte stream fed in arbitrary pieces.
 
@@ -263,6 +279,26 @@ def sync_write_values(address: int, size: int, ids: Sequence[int], values: Seque
     return sync_write_packet(address, size, {int(i): int(v).to_bytes(size, "little") for i, v in zip(ids, values)})
 
 
+# e-manual, Protocol 1.0 status packet: the error byte's bits (hexcpg.ax12a.ERROR_BIT) for each refusal
+SERVO_DIALECT = ServoDialect(
+    address_bytes=1,
+    instruction_error=ERROR_BIT["instruction"],
+    checksum_error=ERROR_BIT["checksum"],
+    params_error=ERROR_BIT["instruction"],
+    range_error=ERROR_BIT["range"],
+    partial_error=ERROR_BIT["range"],
+    access_error=ERROR_BIT["range"],
+    value_error=ERROR_BIT["range"],
+    limit_error=ERROR_BIT["angle_limit"],
+    alert_bit=None,
+    magnitude_mask=MAGNITUDE_MASK,
+    read_pad_max=MAX_PARAMS,
+    sync_read=None,
+    broadcast_ping=False,
+    exact_read=exact_read,
+)
+
+
 class Protocol1Codec:
     """Protocol 1.0 as a :class:`~.codec.Codec` (:data:`PROTOCOL_1`): this module's packets and
     parser, and what the bus says of a frame with a wrong checksum."""
@@ -273,6 +309,7 @@ class Protocol1Codec:
     bauds = SDK_BAUDS
     sync_read_packet = None  # Protocol 1.0 has no SYNC_READ: a READ a servo
     torque_locks_eeprom = False  # the AX and MX series lock their EEPROM by register 47 instead
+    servo = SERVO_DIALECT
     status_packet = staticmethod(status_packet)
     ping_packet = staticmethod(ping_packet)
     read_packet = staticmethod(read_packet)

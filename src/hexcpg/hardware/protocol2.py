@@ -25,6 +25,7 @@ from types import MappingProxyType
 
 from ..ax12a import OverheatingError, OverloadError, ServoError
 from ..errors import ParameterError
+from .dialect import ServoDialect, no_exact_read
 from .frames import BadFrame, Discarded, Event, Instruction, Status
 
 HEADER = b"\xff\xff\xfd\x00"  # e-manual: FF FF FD, then a reserved 00
@@ -314,6 +315,26 @@ def exact_status(data: bytes, servo_id: int, n_params: int) -> None:
     return None
 
 
+# e-manual, Protocol 2.0 status packet: an error number for each refusal, the alert bit for an alarm
+SERVO_DIALECT = ServoDialect(
+    address_bytes=2,
+    instruction_error=ERROR_CODE["instruction error"],
+    checksum_error=ERROR_CODE["CRC error"],
+    params_error=ERROR_CODE["data length error"],
+    range_error=ERROR_CODE["data range error"],
+    partial_error=ERROR_CODE["data length error"],
+    access_error=ERROR_CODE["access error"],
+    value_error=ERROR_CODE["data limit error"],
+    limit_error=ERROR_CODE["data limit error"],
+    alert_bit=ALERT_BIT,
+    magnitude_mask=None,
+    read_pad_max=0,
+    sync_read=SYNC_READ,
+    broadcast_ping=True,
+    exact_read=no_exact_read,
+)
+
+
 class Protocol2Codec:
     """Protocol 2.0 as a :class:`~.codec.Codec` (:data:`PROTOCOL_2`): this module's packets and
     parser, and what the bus says of a frame with a wrong CRC."""
@@ -333,6 +354,7 @@ class Protocol2Codec:
     status_length = staticmethod(status_length)
     exact_status = staticmethod(exact_status)
     servo_error = staticmethod(servo_error)
+    servo = SERVO_DIALECT
 
     def parser(self, *, statuses: bool) -> PacketParser:
         """A parser of either direction (a status says it is one)."""
