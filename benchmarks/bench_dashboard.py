@@ -174,7 +174,7 @@ def stand_reached_after(goals: list[tuple[float, int, int]], stand: dict[int, in
 
 def _stop_on_emulator(browser, walks: int) -> dict:
     from hexcpg.ax12a import ServoMap
-    from hexcpg.hardware.emulator import AX12Emulator, KinematicPlant
+    from hexcpg.hardware.emulator import Emulator, KinematicPlant
     from hexcpg.locomotion.config import WalkConfig
     from hexcpg.locomotion.controller import Controller
     from hexcpg.robot import load_robot
@@ -196,7 +196,7 @@ def _stop_on_emulator(browser, walks: int) -> dict:
     # recorded 113 ms after the server saw the press, against 11-34 in the other walks)
     gc.collect()
     gc.freeze()
-    with AX12Emulator(ids=ids, plant=Recording(ids)) as emu:
+    with Emulator(ids=ids, plant=Recording(ids)) as emu:
         cmd = [sys.executable, "-m", "hexcpg.cli", "serve", "--port", emu.device]  # the default adapter latency
         proc = subprocess.Popen(
             [*cmd, "--http-port", "0", "--json"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True

@@ -2,13 +2,13 @@
 
 ``hexcpg robot`` runs in its own process, through the real dynamixel-sdk and the driver's
 real-hardware reply timeout, against the emulator paced to the wall clock
-(``AX12Emulator(realtime=True)``, as ``hexcpg emulate`` serves it); both processes on the
+(``Emulator(realtime=True)``, as ``hexcpg emulate`` serves it); both processes on the
 cores the benchmark was given (``taskset -c 0``: one). Two figures, each next to
 the model's, computed in the same run:
 
 * the loop: ticks per second and the mean work of a tick, measured on the wall clock, beside
   the same loop on the emulator's byte clock (``EmulatorClock``: every byte 10 bit times);
-* the watchdog: from the moment a joint-1 servo is cut (``AX12Emulator.disconnect``) to the
+* the watchdog: from the moment a joint-1 servo is cut (``Emulator.disconnect``) to the
   loop's hold, on the machine's monotonic clock (shared by both processes), median of three
   cuts, beside the model: one tick until the servo is read, then the watchdog's time to tell
   a silent servo (``backend.watchdog_detect_s``: a servo is lost once its failures have lasted
@@ -59,7 +59,7 @@ def run(quick: bool) -> dict:
 
     from hexcpg.hardware.backend import DynamixelBackend, watchdog_detect_s
     from hexcpg.hardware.driver import DEFAULT_RETRIES, DynamixelBus, reply_timeout_ms_for
-    from hexcpg.hardware.emulator import AX12Emulator, EmulatorClock
+    from hexcpg.hardware.emulator import Emulator, EmulatorClock
     from hexcpg.hardware.wire_time import packet_time_s
     from hexcpg.io.loop import run as run_loop
     from hexcpg.locomotion.config import WalkConfig
@@ -70,7 +70,7 @@ def run(quick: bool) -> dict:
     walk_s = 3.0 if quick else 10.0
     # the model: the same loop on the emulator's byte clock
     controller = Controller(WalkConfig(), robot)
-    with AX12Emulator() as emu:
+    with Emulator() as emu:
         bus = DynamixelBus(emu.device, robot, latency_ms=60.0)  # CPU stalls are not bus time
         try:
             rep = run_loop(DynamixelBackend(bus, robot, controller.dt, clock=EmulatorClock(emu)), controller, walk_s)
@@ -80,14 +80,14 @@ def run(quick: bool) -> dict:
     # measured: hexcpg robot on the wall clock, the better of two runs (the machine is shared)
     runs = []
     for _ in range(2):
-        with AX12Emulator(realtime=True) as emu:
+        with Emulator(realtime=True) as emu:
             runs.append(_json(_robot(emu.device, walk_s)))
     d = max(runs, key=lambda r: r["achieved_hz"])
     # the watchdog: three cuts of a joint-1 servo, 2 s after the first packet (walking by then)
     latencies, reasons = [], []
     for leg in (4, 1, 2):
         sid = int(robot.servo_id[leg, 0])
-        with AX12Emulator(realtime=True) as emu:
+        with Emulator(realtime=True) as emu:
             proc = _robot(emu.device, 6.0)
             t0 = _first_packet(emu, proc)
             time.sleep(max(0.0, t0 + 2.0 - time.monotonic()))

@@ -273,7 +273,7 @@ def bench_bus(quick: bool) -> dict:
     """
     from hexcpg.hardware.backend import DynamixelBackend
     from hexcpg.hardware.driver import DynamixelBus
-    from hexcpg.hardware.emulator import AX12Emulator, EmulatorClock
+    from hexcpg.hardware.emulator import Emulator, EmulatorClock
     from hexcpg.hardware.wire_time import packet_time_s, status_time_s
     from hexcpg.io.loop import run
     from hexcpg.locomotion.config import WalkConfig
@@ -296,7 +296,7 @@ def bench_bus(quick: bool) -> dict:
         best = None
         for rate in (400, 350, 300, 250, 200, 150, 125, 110, 100, 90, 80, 70, 60):
             controller = Controller(WalkConfig(control_hz=rate), robot)
-            with AX12Emulator(baud=baud, relayed=baud != 1_000_000) as emu:
+            with Emulator(baud=baud, relayed=baud != 1_000_000) as emu:
                 bus = DynamixelBus(emu.device, robot, baud=baud, latency_ms=60.0)  # CPU stalls are not bus time
                 try:
                     backend = DynamixelBackend(

@@ -20,7 +20,7 @@ from hexcpg import ax12a
 from hexcpg.errors import ParameterError
 from hexcpg.hardware import protocol1 as p1
 from hexcpg.hardware.driver import REPLY_SPIN_WINDOW_S, DynamixelBus
-from hexcpg.hardware.emulator import AX12Emulator, KinematicPlant
+from hexcpg.hardware.emulator import Emulator, KinematicPlant
 from hexcpg.hardware.frames import Instruction
 from hexcpg.robot import load_robot
 
@@ -29,21 +29,21 @@ IDS = ROBOT.servo_id.ravel().tolist()
 TABLE = 50  # the AX-12A control table's bytes (addresses 0..49)
 
 
-def _emulator(faults=None) -> AX12Emulator:
-    emu = AX12Emulator(IDS, faults=faults, plant=KinematicPlant(IDS))
+def _emulator(faults=None) -> Emulator:
+    emu = Emulator(ids=IDS, faults=faults, plant=KinematicPlant(IDS))
     emu._handle(emu._parser.feed(p1.ping_packet(IDS[0])))  # the general path builds the ID index
     return emu
 
 
-def _general(emu: AX12Emulator, packet: bytes):
+def _general(emu: Emulator, packet: bytes):
     return emu._handle(emu._parser.feed(packet))
 
 
-def _state(emu: AX12Emulator):
+def _state(emu: Emulator):
     return dict(emu._counts), emu._clock_s, {k: bytes(s.table) for k, s in emu._servos.items()}
 
 
-def _same_moves(a: AX12Emulator, b: AX12Emulator, packets) -> None:
+def _same_moves(a: Emulator, b: Emulator, packets) -> None:
     for packet in packets:
         _general(a, packet)
         _general(b, packet)

@@ -11,7 +11,7 @@ from hexcpg.errors import ParameterError
 from hexcpg.hardware import protocol1 as p1
 from hexcpg.hardware.backend import DynamixelBackend
 from hexcpg.hardware.driver import DynamixelBus
-from hexcpg.hardware.emulator import AX12Emulator, EmulatorClock
+from hexcpg.hardware.emulator import Emulator, EmulatorClock
 from hexcpg.hardware.plan import BusModel, TrafficPlan, plan_for_period
 from hexcpg.io.loop import run
 from hexcpg.locomotion.config import WalkConfig
@@ -64,7 +64,7 @@ def _walk(emu, duration_s=1.0, **kw):
 
 
 def test_the_driver_sends_what_the_plan_counts():
-    with AX12Emulator() as emu:
+    with Emulator() as emu:
         rep, backend, timing = _walk(emu, positions_per_tick=2)
     plan = backend.plan
     assert rep.reason == "completed" and plan.touch == "all" and plan.positions == 2
@@ -76,7 +76,7 @@ def test_the_driver_sends_what_the_plan_counts():
 
 
 def test_swing_reads_only_the_legs_in_swing():
-    with AX12Emulator() as emu:
+    with Emulator() as emu:
         rep, backend, timing = _walk(emu, duration_s=2.0, positions_per_tick=1, touch="swing")
     assert rep.reason == "completed" and backend.plan.touch == "swing"
     touch_reads = timing.reads_per_tick - 1
@@ -88,7 +88,7 @@ def test_swing_reads_only_the_legs_in_swing():
 @wallclock
 def test_bring_up_says_when_all_six_loads_do_not_fit(capsys):
     # 2 ms of adapter latency: six touch reads are 6 x 2.2 ms + 0.8 ms = 14 ms > 10 ms
-    with AX12Emulator(realtime=True, latency_s=2e-3) as emu:
+    with Emulator(realtime=True, latency_s=2e-3) as emu:
         controller = Controller(WalkConfig(), ROBOT)
         bus = DynamixelBus(emu.device, ROBOT, latency_ms=TEST_LATENCY_MS)
         backend = DynamixelBackend(bus, ROBOT, controller.dt, hold_budget_s=None)  # see NO_BUDGET
@@ -110,7 +110,7 @@ def test_bring_up_names_the_rate_the_loop_will_run_at(capsys):
     named rate above what the loop holds fails it), short of the 100 Hz asked."""
     import re
 
-    with AX12Emulator(realtime=True, latency_s=4e-3) as emu:
+    with Emulator(realtime=True, latency_s=4e-3) as emu:
         controller = Controller(WalkConfig(), ROBOT)
         bus = DynamixelBus(emu.device, ROBOT, latency_ms=TEST_LATENCY_MS)
         backend = DynamixelBackend(bus, ROBOT, controller.dt, hold_budget_s=None)  # see NO_BUDGET
@@ -261,7 +261,7 @@ def test_a_bus_that_becomes_slow_falls_back_to_swing_and_says_so(capsys):
     """All six touch reads fit at bring-up (no adapter latency); then every status takes 3 ms
     more (0.8 + 6 x 3.2 ms > 10 ms): within the next check the backend reads the legs in swing
     only and says so on stderr, naming the rate it measured."""
-    with AX12Emulator(realtime=True) as emu:
+    with Emulator(realtime=True) as emu:
         controller = Controller(WalkConfig(), ROBOT)
         bus = DynamixelBus(emu.device, ROBOT, latency_ms=TEST_LATENCY_MS)
         backend = DynamixelBackend(bus, ROBOT, controller.dt, hold_budget_s=None)  # see NO_BUDGET

@@ -5,7 +5,7 @@ import pytest
 from hexcpg.errors import ParameterError
 from hexcpg.hardware.backend import DynamixelBackend
 from hexcpg.hardware.driver import bus_for
-from hexcpg.hardware.emulator2 import robot_emulator
+from hexcpg.hardware.emulator import robot_emulator
 from hexcpg.robot import load_robot
 from hexcpg.shipped_robots import resolve_robot
 

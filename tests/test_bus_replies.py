@@ -18,7 +18,7 @@ import pytest
 from hexcpg.ax12a import REG, OverloadError, load_to_nm
 from hexcpg.hardware import protocol1 as p1
 from hexcpg.hardware.driver import CommError, DynamixelBus
-from hexcpg.hardware.emulator import AX12Emulator
+from hexcpg.hardware.emulator import Emulator
 from hexcpg.hardware.frames import Instruction
 from hexcpg.robot import load_robot
 
@@ -171,7 +171,7 @@ def test_no_phantom_load_under_random_late_statuses():
     """The emulator's 'late' fault on 30 % of statuses, later than the driver's timeout:
     every load the driver returns is the plant's (0, a KinematicPlant has no load) and every
     position the servo's."""
-    with AX12Emulator(faults="late=0.3,late_s=0.02,seed=3") as emu:
+    with Emulator(faults="late=0.3,late_s=0.02,seed=3") as emu:
         bus = DynamixelBus(emu.device, ROBOT, retries=2, latency_ms=4.0)  # 10 ms timeout < 20 ms late
         loads, positions, failed = [], [], 0
         sid = int(ROBOT.servo_id[0, 0])

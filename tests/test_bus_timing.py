@@ -15,7 +15,7 @@ import serial
 from hexcpg.ax12a import REG
 from hexcpg.errors import ParameterError
 from hexcpg.hardware import protocol1 as p1
-from hexcpg.hardware.emulator import PTY_HOP_CAP_S, AX12Emulator
+from hexcpg.hardware.emulator import PTY_HOP_CAP_S, Emulator
 from hexcpg.hardware.frames import Status
 from hexcpg.hardware.wire_time import packet_time_s
 
@@ -34,7 +34,7 @@ def _transact(fd: int, packet: bytes, n_reply: int, timeout_s: float = 1.0) -> t
     return got, time.perf_counter() - t0
 
 
-def _round_trips(emu: AX12Emulator, baud: int, n: int) -> list[float]:
+def _round_trips(emu: Emulator, baud: int, n: int) -> list[float]:
     with serial.Serial(emu.device, baud, timeout=0) as ser:
         reply, _ = _transact(ser.fd, p1.write_packet(1, A["return_delay_time"], [0]), 6)
         assert p1.PacketParser(statuses=True).feed(reply) == [Status(1, 0, b"")]
@@ -50,7 +50,7 @@ def _round_trips(emu: AX12Emulator, baud: int, n: int) -> list[float]:
 def test_realtime_statuses_wait_for_the_wire():
     # 9600 bps: a READ of 2 bytes (8) and its status (8) are 16.7 ms on the wire
     baud = 9600
-    with AX12Emulator(ids=[1], baud=baud, realtime=True, relayed=True) as emu:
+    with Emulator(ids=[1], baud=baud, realtime=True, relayed=True) as emu:
         times = _round_trips(emu, baud, 5)
         # the emulator records a status's timing after it wrote it: the client may read it first
         deadline = time.monotonic() + 1.0
@@ -70,7 +70,7 @@ def test_the_pty_hop_credited_never_makes_a_status_beat_the_wire():
     200 may be shorter, however quiet the machine (a credit above the real hop would show here:
     an uncapped one measured on a loaded machine gave a median of 159 us)."""
     baud = 1_000_000
-    with AX12Emulator(ids=[1], baud=baud, realtime=True) as emu:
+    with Emulator(ids=[1], baud=baud, realtime=True) as emu:
         times = _round_trips(emu, baud, 200)
         timing = emu.timing()
     assert 0.0 < timing.pty_hop_in_s <= PTY_HOP_CAP_S and 0.0 < timing.pty_hop_out_s <= PTY_HOP_CAP_S
@@ -80,10 +80,10 @@ def test_the_pty_hop_credited_never_makes_a_status_beat_the_wire():
 @pytest.mark.wallclock
 def test_adapter_latency_delays_every_status():
     latency = 0.02  # 20 ms: far above a pty's and a loaded machine's own delays
-    with AX12Emulator(ids=[1], realtime=True, latency_s=latency) as emu:
+    with Emulator(ids=[1], realtime=True, latency_s=latency) as emu:
         times = _round_trips(emu, 1_000_000, 5)
     assert min(times) >= latency + packet_time_s(16, 1_000_000)
-    with AX12Emulator(ids=[1], realtime=True) as emu:
+    with Emulator(ids=[1], realtime=True) as emu:
         quick = _round_trips(emu, 1_000_000, 5)
     assert min(quick) < latency  # the same reads without the latency model
 
@@ -91,7 +91,7 @@ def test_adapter_latency_delays_every_status():
 @pytest.mark.parametrize("bad", [-0.001, 0.3, float("nan")])
 def test_latency_is_checked(bad):
     with pytest.raises(ParameterError, match="latency_s"):
-        AX12Emulator(ids=[1], latency_s=bad)
+        Emulator(ids=[1], latency_s=bad)
 
 
 @pytest.mark.parametrize(

@@ -15,8 +15,7 @@ from hexcpg.hardware.calibrate import (
     reference_pose,
     run_calibration,
 )
-from hexcpg.hardware.emulator import EmulatorClock
-from hexcpg.hardware.emulator2 import robot_emulator
+from hexcpg.hardware.emulator import EmulatorClock, robot_emulator
 from hexcpg.hardware.scramble import hand_pose, scramble
 from hexcpg.servos import servo_model
 from hexcpg.shipped_robots import resolve_robot

@@ -16,8 +16,7 @@ from sdk_helpers import IN_PROCESS_LATENCY_MS
 from test_serve_view3d import FEET_TOL_M, _launch
 
 from hexcpg.hardware.calibrate import reference_pose
-from hexcpg.hardware.emulator import EmulatorClock
-from hexcpg.hardware.emulator2 import robot_emulator
+from hexcpg.hardware.emulator import EmulatorClock, robot_emulator
 from hexcpg.hardware.scramble import hand_pose, scramble
 from hexcpg.kinematics.body import foot_positions
 from hexcpg.serve.calibration import calibrate_in_browser

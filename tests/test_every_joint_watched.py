@@ -16,7 +16,7 @@ import pytest
 
 from hexcpg.hardware.backend import HOLD_BUDGET_S, BringUpError, DynamixelBackend, watchdog_detect_s
 from hexcpg.hardware.driver import ADAPTER_LATENCY_MS, BusTiming, DynamixelBus
-from hexcpg.hardware.emulator import AX12Emulator
+from hexcpg.hardware.emulator import Emulator
 from hexcpg.hardware.plan import POSITION_READ_BYTES, SYNC_WRITE_BYTES, TOUCH_READ_BYTES, BusModel
 from hexcpg.hardware.wire_time import ADAPTER_LATENCY_S
 from hexcpg.io.loop import run
@@ -161,7 +161,7 @@ def _cut_walk(joint: int, after: int = 30, **kw):
     at the worst moment: (backend, run result, cut servo, s from its last answer to the hold)."""
     controller = Controller(WalkConfig(), ROBOT)
     clock = ModelClock()
-    with AX12Emulator() as emu:
+    with Emulator() as emu:
         inner = DynamixelBus(emu.device, ROBOT, latency_ms=PATIENT_LATENCY_MS)
         bus = ModelledBus(inner, FTDI, clock)
         cut = CutTheNextRead(emu, bus, joint, after)
@@ -205,7 +205,7 @@ def test_a_bus_that_cannot_watch_every_servo_in_time_refuses_before_anything_mov
     # 4 ms of adapter latency: even every servo read every tick leaves one unread too long
     controller = Controller(WalkConfig(), ROBOT)
     clock = ModelClock()
-    with AX12Emulator() as emu:
+    with Emulator() as emu:
         inner = DynamixelBus(emu.device, ROBOT, latency_ms=PATIENT_LATENCY_MS)
         bus = ModelledBus(inner, BusModel(1_000_000, 4e-3), clock)
         backend = DynamixelBackend(bus, ROBOT, controller.dt, clock=clock)
@@ -234,8 +234,7 @@ def test_x_series_servos_stop_when_the_host_goes_silent_and_hold_until_cleared()
     talking (frozen, or dead) leaves them stopped where they were, on the emulator's bus clock,
     refusing goals until the watchdog is cleared; a host that talks every tick never trips it."""
     from hexcpg.hardware.backend import BUS_WATCHDOG_RAW, BUS_WATCHDOG_UNIT_S
-    from hexcpg.hardware.emulator import EmulatorClock
-    from hexcpg.hardware.emulator2 import robot_emulator
+    from hexcpg.hardware.emulator import EmulatorClock, robot_emulator
     from hexcpg.shipped_robots import resolve_robot
 
     robot = resolve_robot("xl430-hexapod")
@@ -312,7 +311,7 @@ def test_a_host_stall_past_the_hold_budget_ends_in_a_hold_on_protocol_1(stall_s)
     from hexcpg.hardware.emulator import EmulatorClock
 
     controller = Controller(WalkConfig(), ROBOT)
-    with AX12Emulator() as emu:
+    with Emulator() as emu:
         bus = DynamixelBus(emu.device, ROBOT, latency_ms=PATIENT_LATENCY_MS)
         try:
             backend = DynamixelBackend(bus, ROBOT, controller.dt, clock=EmulatorClock(emu))
@@ -334,8 +333,7 @@ def test_a_robot_idle_at_its_stand_between_walks_is_not_a_host_gone_silent(robot
     first read, so two walks after seconds of idling both run, and the second is watched too
     (a stall in it holds). On the emulator's bus clock."""
     from hexcpg.hardware.driver import bus_for
-    from hexcpg.hardware.emulator import EmulatorClock
-    from hexcpg.hardware.emulator2 import robot_emulator
+    from hexcpg.hardware.emulator import EmulatorClock, robot_emulator
     from hexcpg.shipped_robots import resolve_robot
 
     robot = resolve_robot(robot_name)
@@ -371,7 +369,7 @@ def test_a_present_position_outside_its_models_ticks_holds_the_robot(monkeypatch
         return real(self, leg, joint, 5000 if calls[0] > 400 else tick, checked)
 
     controller = Controller(WalkConfig(), ROBOT)
-    with AX12Emulator() as emu:
+    with Emulator() as emu:
         bus = DynamixelBus(emu.device, ROBOT, latency_ms=PATIENT_LATENCY_MS)
         try:
             backend = DynamixelBackend(bus, ROBOT, controller.dt, clock=EmulatorClock(emu))

@@ -33,7 +33,7 @@ from hexcpg.errors import ParameterError
 from hexcpg.hardware import protocol1 as p1
 from hexcpg.hardware.emulator import (
     FAULT_KEYS,
-    AX12Emulator,
+    Emulator,
     FaultSpec,
     KinematicPlant,
     Plant,
@@ -54,7 +54,7 @@ A = {name: REG[name].address for name in REG}
 @contextmanager
 def sdk_bus(**kwargs):
     """(emulator, PortHandler, PacketHandler) with the port open; all closed after."""
-    with AX12Emulator(**kwargs) as emu:
+    with Emulator(**kwargs) as emu:
         port = sdk.PortHandler(emu.device)
         assert port.openPort()
         try:
@@ -352,7 +352,7 @@ def test_parse_faults():
         with pytest.raises(ParameterError):
             parse_faults(bad)
     with pytest.raises(ParameterError, match="emulated"):
-        AX12Emulator(ids=[1, 2], faults="missing=9")
+        Emulator(ids=[1, 2], faults="missing=9")
 
 
 def test_missing_ids_time_out():
@@ -481,20 +481,20 @@ def test_a_plant_can_be_passed_in():
         bus_time = emu.time_s  # hands the plant any bus time it has not seen yet
         assert plant.elapsed_s == pytest.approx(bus_time, rel=1e-12)
     with pytest.raises(ParameterError, match="plant"):
-        AX12Emulator(ids=[1], plant=object())
+        Emulator(ids=[1], plant=object())
 
 
 def test_stop_ends_the_thread_and_closes_the_pty():
-    emu = AX12Emulator(ids=[1]).start()
+    emu = Emulator(ids=[1]).start()
     fds = emu._fds
     assert os.path.exists(emu.device)
     emu.stop()
-    assert not any(t.name == "AX12Emulator" for t in threading.enumerate())
+    assert not any(t.name == "Emulator" for t in threading.enumerate())
     for fd in fds:
         with pytest.raises(OSError):
             os.fstat(fd)
     emu.stop()  # a second stop is harmless
-    with AX12Emulator(ids=[1]) as again:  # and a new one starts cleanly
+    with Emulator(ids=[1]) as again:  # and a new one starts cleanly
         assert again.device
 
 

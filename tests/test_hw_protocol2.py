@@ -7,8 +7,7 @@ from sdk_helpers import PATIENT_LATENCY_MS, expect_silence
 
 from hexcpg.ax12a import OverloadError
 from hexcpg.hardware import protocol2 as p2
-from hexcpg.hardware.emulator import EmulatorClock
-from hexcpg.hardware.emulator2 import XEmulator, robot_emulator
+from hexcpg.hardware.emulator import Emulator, EmulatorClock, robot_emulator
 from hexcpg.legs import LEG_NAMES
 from hexcpg.servos import servo_model
 from hexcpg.shipped_robots import resolve_robot
@@ -47,7 +46,7 @@ def test_the_sdk_pings_all_18_servos_and_gets_the_catalogues_model_number():
 def test_a_goal_written_at_the_x_series_address_moves_the_present_position():
     goal, present, torque = (MODEL.register(n) for n in ("goal_position", "present_position", "torque_enable"))
     assert (goal.address, present.address, torque.address) == (116, 132, 64)  # e-manual, XL430-W250
-    with XEmulator({5: "XL430-W250"}) as emu:
+    with Emulator({5: "XL430-W250"}, set_baud=True) as emu:
         port, handler = _sdk_port(emu), sdk.PacketHandler(2.0)
         try:
             start, result, error = handler.read4ByteTxRx(port, 5, present.address)
@@ -68,7 +67,7 @@ def test_a_goal_written_at_the_x_series_address_moves_the_present_position():
 
 
 def test_sync_read_answers_in_order_and_a_missing_servo_leaves_a_gap():
-    with XEmulator(dict.fromkeys((1, 2, 3), "XL430-W250"), faults="missing=2") as emu:
+    with Emulator(dict.fromkeys((1, 2, 3), "XL430-W250"), faults="missing=2", set_baud=True) as emu:
         port, handler = _sdk_port(emu), sdk.PacketHandler(2.0)
         try:
             group = sdk.GroupSyncRead(port, handler, 132, 4)
@@ -134,7 +133,7 @@ def test_a_servo_of_another_model_stops_bring_up_naming_leg_and_joint():
 
     models = {int(s): "XL430-W250" for s in XL430.servo_id.ravel()}
     models[int(XL430.servo_id[1, 1])] = "XM430-W350"  # L2's femur
-    with XEmulator(models) as emu:
+    with Emulator(models, set_baud=True) as emu:
         bus = _bus(emu)
         try:
             backend = DynamixelBackend(bus, XL430, 0.01, clock=EmulatorClock(emu))

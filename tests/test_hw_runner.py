@@ -8,7 +8,7 @@ import pytest
 from hexcpg.errors import ParameterError
 from hexcpg.hardware.backend import BringUpError, DynamixelBackend
 from hexcpg.hardware.driver import DEFAULT_RETRIES, DriverError, DynamixelBus
-from hexcpg.hardware.emulator import AX12Emulator, EmulatorClock
+from hexcpg.hardware.emulator import Emulator, EmulatorClock
 from hexcpg.io.dryrun import DryRunBackend
 from hexcpg.io.loop import run
 from hexcpg.io.telemetry import TelemetryCSV
@@ -45,7 +45,7 @@ def run_robot(bus, duration_s, telemetry=None, clock=None, imu=None, observers=(
 
 
 def test_goals_go_out_as_ticks_and_come_back_as_angles():
-    with AX12Emulator() as emu:
+    with Emulator() as emu:
         bus = _bus(emu)
         try:
             assert all(m == 12 for m in bus.ping_all().values())
@@ -88,7 +88,7 @@ def test_dry_run_logs_every_tick(tmp_path):
 
 @pytest.mark.wallclock
 def test_runner_walks_the_emulated_bus_at_100_hz(tmp_path):
-    with AX12Emulator() as emu:
+    with Emulator() as emu:
         bus = _bus(emu)
         try:
             rep, _ = run_robot(bus, 2.0, telemetry=tmp_path / "run.csv", clock=EmulatorClock(emu))
@@ -102,7 +102,7 @@ def test_runner_walks_the_emulated_bus_at_100_hz(tmp_path):
 
 
 def test_missing_servo_refuses_to_start_and_names_it():
-    with AX12Emulator(faults="missing=7") as emu:
+    with Emulator(faults="missing=7") as emu:
         bus = _bus(emu)
         try:
             with pytest.raises(BringUpError, match=r"servo 7 \(L2 joint 3\) does not answer"):
@@ -114,7 +114,7 @@ def test_missing_servo_refuses_to_start_and_names_it():
 
 @pytest.mark.wallclock
 def test_corrupted_packets_are_retried_and_reported(tmp_path):
-    with AX12Emulator(faults="corrupt=0.01,seed=2") as emu:
+    with Emulator(faults="corrupt=0.01,seed=2") as emu:
         bus = _bus(emu)
         try:
             rep, backend = run_robot(bus, 3.0, telemetry=tmp_path / "c.csv", clock=EmulatorClock(emu))
@@ -130,7 +130,7 @@ def test_a_servo_lost_mid_run_triggers_the_watchdog_hold(tmp_path):
     import time
 
     log = tmp_path / "lost.csv"
-    with AX12Emulator() as emu:
+    with Emulator() as emu:
         bus = _bus(emu)
         lost_at = {}
 
@@ -179,7 +179,7 @@ def test_digital_twin_walks_like_the_direct_simulation():
     # tick to spare. Measured: 0.99-1.00 of the direct speed at 6, 8 and 12 s alike.
     duration_s = 6.1
     plant = MujocoPlant(ROBOT)
-    with AX12Emulator(ids=[int(v) for v in ROBOT.servo_id.ravel()], plant=plant) as emu:
+    with Emulator(ids=[int(v) for v in ROBOT.servo_id.ravel()], plant=plant) as emu:
         bus = _bus(emu)
         try:
             rep, _ = run_robot(bus, duration_s, imu=EmulatedImu(plant.rpy), clock=EmulatorClock(emu))
@@ -202,7 +202,7 @@ def test_a_busy_port_and_clashing_ids_are_one_line_errors(tmp_path):
     from hexcpg.errors import ConfigError
     from hexcpg.robot import load_robot as load
 
-    with AX12Emulator() as emu:
+    with Emulator() as emu:
         first = _bus(emu)
         try:
             with pytest.raises(DriverError, match="busy"):
@@ -252,7 +252,7 @@ def test_cli_robot_and_emulate(capsys, tmp_path):
 
 def test_a_baud_the_servos_do_not_speak():
     # the line runs at 57600 bps; the servos are at their factory 1 Mbps and hear noise
-    with AX12Emulator(baud=57600) as emu:
+    with Emulator(baud=57600) as emu:
         bus = DynamixelBus(emu.device, ROBOT, baud=57600, latency_ms=TEST_LATENCY_MS / 4, retries=0)
         try:
             with pytest.raises(BringUpError, match="no servo answers at 57600 bps: check the baud rate"):

@@ -16,7 +16,7 @@ import pytest
 
 from hexcpg.ax12a import REG, ServoMap
 from hexcpg.cli import main
-from hexcpg.hardware.emulator import AX12Emulator, KinematicPlant
+from hexcpg.hardware.emulator import Emulator, KinematicPlant
 from hexcpg.locomotion.config import WalkConfig
 from hexcpg.locomotion.controller import Controller
 from hexcpg.robot import load_robot
@@ -68,7 +68,7 @@ WALK_S = "3"
 
 def _stopped_run(k, delay, sig):
     """One run of `hexcpg robot` against its own emulator, stopped by ``sig`` ``delay`` s after its first packet."""
-    with AX12Emulator(realtime=True, plant=KinematicPlant(IDS, AWAY_TICKS)) as emu:
+    with Emulator(realtime=True, plant=KinematicPlant(IDS, AWAY_TICKS)) as emu:
         before = _goals(emu)
         proc = _robot(emu.device, "--duration", WALK_S)
         t0 = _wait_for_bus(emu, proc)
@@ -128,7 +128,7 @@ def test_a_stop_signal_at_any_moment_ends_at_the_stand_or_in_a_hold():
 
 @WALL
 def test_a_second_signal_on_the_way_to_the_stand_holds():
-    with AX12Emulator(realtime=True, plant=KinematicPlant(IDS, AWAY_TICKS)) as emu:
+    with Emulator(realtime=True, plant=KinematicPlant(IDS, AWAY_TICKS)) as emu:
         proc = _robot(emu.device, "--duration", "5")
         t0 = _wait_for_bus(emu, proc)
         time.sleep(max(0.0, t0 + 0.5 - time.monotonic()))  # in the ~1 s move to the stand
@@ -179,7 +179,7 @@ def _run(device, *extra):
 
 @WALL
 def test_bring_up_works_again_whatever_the_servos_were_left_at():
-    with AX12Emulator(realtime=True) as emu:
+    with Emulator(realtime=True) as emu:
         rc, d = _run(emu.device)  # factory servos: level 2, return delay 250
         assert rc == 0, d
         assert d["bringup_changed"]["status_return_level"] == {str(s): 2 for s in IDS}
@@ -219,7 +219,7 @@ def test_a_servo_cut_mid_walk_holds_within_100_ms_of_wall_time():
     latencies, rates = [], []
     for leg in (4, 1, 2):
         sid = int(MAP.ids[leg, 0])
-        with AX12Emulator(realtime=True) as emu:
+        with Emulator(realtime=True) as emu:
             proc = _robot(emu.device, "--duration", "5")
             t0 = _wait_for_bus(emu, proc)
             time.sleep(max(0.0, t0 + 2.0 - time.monotonic()))
@@ -258,7 +258,7 @@ def test_five_percent_corrupt_replies_do_not_stop_the_walk():
     from hexcpg.hardware.emulator import EmulatorClock
     from hexcpg.io.loop import run
 
-    with AX12Emulator(faults="corrupt=0.05,seed=1") as emu:
+    with Emulator(faults="corrupt=0.05,seed=1") as emu:
         backend = _backend(emu, clock=EmulatorClock(emu))
         try:
             rep = run(backend, Controller(WalkConfig(), ROBOT), 10.0)
@@ -331,7 +331,7 @@ def test_a_stale_imu_holds_the_robot_and_bad_frames_are_counted():
             pass
 
     try:
-        with AX12Emulator(realtime=True) as emu:
+        with Emulator(realtime=True) as emu:
             backend = _backend(emu, imu=SerialImuReader(pump.device))
             try:
                 rep = run(backend, Controller(WalkConfig(), ROBOT), 5.0, [SilenceTheImu()])
@@ -350,7 +350,7 @@ def test_a_stop_that_fails_says_what_failed():
     from hexcpg.io.backend import StopRun
     from hexcpg.io.loop import run
 
-    with AX12Emulator() as emu:
+    with Emulator() as emu:
 
         class PullThePlug:  # the bus is gone at tick 20, then the walk is told to stop
             def on_tick(self, k, obs, action):
@@ -372,7 +372,7 @@ def test_a_stop_that_fails_says_what_failed():
 
 @WALL
 def test_the_cli_exits_non_zero_when_the_torque_cannot_be_turned_off(capsys):
-    with AX12Emulator(realtime=True) as emu:
+    with Emulator(realtime=True) as emu:
         timer = threading.Timer(2.5, emu.stop)  # the adapter unplugged mid-walk
         timer.start()
         try:
@@ -398,7 +398,7 @@ def test_every_path_is_checked_before_anything_is_sent(capsys, tmp_path):
         ["--imu-port", str(tmp_path / "no-such-device")],
         ["--imu-baud", "-5", "--imu-port", "/dev/null"],
     ]
-    with AX12Emulator() as emu:
+    with Emulator() as emu:
         for extra in bad:
             assert main(["robot", "--port", emu.device, "--duration", "1", *extra]) == 2, extra
             err = capsys.readouterr().err

@@ -11,7 +11,7 @@ from sdk_helpers import IN_PROCESS_LATENCY_MS
 from hexcpg.cli import main
 from hexcpg.errors import ParameterError
 from hexcpg.hardware.bauds import P1_BAUDS_BPS, P2_BAUDS_BPS, register_baud
-from hexcpg.hardware.emulator2 import robot_emulator
+from hexcpg.hardware.emulator import robot_emulator
 from hexcpg.hardware.scan import ScanError, against, plan_scan, scan
 from hexcpg.hardware.scramble import HORN_OFFSET_MAX_DEG, SCRAMBLE_MAX_ID, hand_pose, scramble
 from hexcpg.servos import servo_model

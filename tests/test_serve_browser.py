@@ -19,7 +19,7 @@ import pytest
 from serve_helpers import CHROMIUM_ARGS, NO_WEBGL_ARGS, chromium_path, foot_down_px, orange_px, serving, shown_once
 
 from hexcpg.ax12a import ServoMap
-from hexcpg.hardware.emulator import AX12Emulator, KinematicPlant
+from hexcpg.hardware.emulator import Emulator, KinematicPlant
 from hexcpg.locomotion.config import WalkConfig
 from hexcpg.locomotion.controller import Controller
 from hexcpg.robot import load_robot
@@ -210,7 +210,7 @@ def test_stop_button_and_closed_page_bring_the_servos_to_the_stand(plain_context
     stand_ticks = smap.to_ticks(stand_q)
     stand = {int(robot.servo_id[i, j]): int(stand_ticks[i, j]) for i in range(6) for j in range(4)}
     acts = []  # the user's acts, on the monotonic clock the goals are recorded on
-    with AX12Emulator(ids=ids, plant=plant) as emu, serving("--port", emu.device) as srv:
+    with Emulator(ids=ids, plant=plant) as emu, serving("--port", emu.device) as srv:
         page, errors = _open(plain_context, srv.url)
         page.click("#walk")
         _wait_sim_time(page, 1.3)  # mid-stride

@@ -15,7 +15,7 @@ from serve_helpers import NO_WEBGL_ARGS, busy_processes, chromium_path, serving
 from test_serve_browser import STOP_WITHIN_S, RecordingPlant, _at_stand_from
 
 from hexcpg.ax12a import ServoMap
-from hexcpg.hardware.emulator import AX12Emulator
+from hexcpg.hardware.emulator import Emulator
 from hexcpg.locomotion.config import LIMITS, WalkConfig
 from hexcpg.locomotion.controller import Controller
 from hexcpg.robot import load_robot
@@ -121,7 +121,7 @@ def test_gamepad_drives_while_its_dead_man_is_held_and_stops_at_the_stand_on_rel
     plant = RecordingPlant(ids)
     ticks = ServoMap.of(robot).to_ticks(Controller(WalkConfig(), robot).q_stand)
     stand = {int(robot.servo_id[i, j]): int(ticks[i, j]) for i in range(6) for j in range(4)}
-    with AX12Emulator(ids=ids, plant=plant) as emu, serving("--port", emu.device) as srv:
+    with Emulator(ids=ids, plant=plant) as emu, serving("--port", emu.device) as srv:
         page, errors = _open(browser_context, srv.url)
         page.evaluate("window.__pad.buttons[4].pressed = true")  # the dead-man: the walk starts
         _walking(page)

@@ -17,9 +17,9 @@ import pytest
 from sdk_helpers import PATIENT_LATENCY_MS
 
 from hexcpg.hardware import protocol1 as p1
+from hexcpg.hardware.codec import PROTOCOL_1, PROTOCOL_2
 from hexcpg.hardware.driver import DriverError
-from hexcpg.hardware.emulator import AX12Emulator, EmulatorClock, KinematicPlant
-from hexcpg.hardware.emulator2 import ModelPlant, XEmulator, robot_emulator
+from hexcpg.hardware.emulator import Emulator, EmulatorClock, KinematicPlant, ModelPlant, robot_emulator
 from hexcpg.servos import FeedbackUnits, servo_model
 from hexcpg.shipped_robots import resolve_robot
 
@@ -109,7 +109,7 @@ def test_the_bus_pings_configures_and_round_trips_positions_speeds_and_loads(nam
     load_count = -300  # CW: the sign the direction bit (Protocol 1.0) or two's complement (2.0) carries
     models = {int(sid): robot.servo_models[j] for (_i, j), sid in np.ndenumerate(robot.servo_id)}
     plant = _LoadedP1(models, load_count) if protocol == 1.0 else _LoadedP2(models, load_count)
-    emu = AX12Emulator(models=models, plant=plant, set_baud=True) if protocol == 1.0 else XEmulator(models, plant=plant)
+    emu = Emulator(models, plant=plant, set_baud=True)
     with emu:
         bus = _bus(emu, robot)
         try:
@@ -219,7 +219,7 @@ def test_bring_up_refuses_a_servo_whose_model_is_not_the_descriptions(descriptio
     robot = resolve_robot(ROBOT_OF[description])
     models = {int(s): robot.servo_models[0] for s in robot.servo_id.ravel()}
     models[int(robot.servo_id[0, 0])] = on_the_bus  # L1's coxa
-    with AX12Emulator(models=models, set_baud=True) as emu:
+    with Emulator(models, set_baud=True) as emu:
         bus = _bus(emu, robot)
         try:
             backend = _backend(bus, robot, 0.01, emu)
@@ -235,7 +235,7 @@ def test_the_emulator_serves_each_protocol_1_model_in_its_own_units(name):
     """Through the raw SDK: its model number, its goal range (one past the last tick is a range
     error), and motion at its moving speed in its ticks, in bus time."""
     _, n, range_deg, centre, (goal_at, _), speed_rpm, _ = GOLDEN[name]
-    with AX12Emulator(models={3: name}, set_baud=True) as emu:
+    with Emulator({3: name}, set_baud=True) as emu:
         port, ph = sdk.PortHandler(emu.device), sdk.PacketHandler(1.0)
         assert port.openPort()
         try:
@@ -373,14 +373,14 @@ def test_an_emulator_refuses_what_it_cannot_serve_in_one_line():
     from hexcpg.errors import ParameterError
 
     with pytest.raises(ParameterError, match="Protocol 1.0 servo models") as err:
-        AX12Emulator(models={1: "XL430-W250"})
+        Emulator({1: "XL430-W250"}, codec=PROTOCOL_1)
     assert "\n" not in str(err.value)
     with pytest.raises(ParameterError, match="Protocol 2.0 servo models"):
-        XEmulator({1: "MX-28"})
+        Emulator({1: "MX-28"}, codec=PROTOCOL_2, set_baud=True)
     with pytest.raises(ParameterError, match="present load in %"):  # the twin reports loads, not currents
         FeedbackUnits.of(servo_model("XM430-W350"))
     with pytest.raises(ParameterError, match="record_goals"):
-        AX12Emulator(ids=[1]).goals()
+        Emulator(ids=[1]).goals()
 
 
 # e-manual: the present speed register's rev/min per count (the MX-28's is not its moving speed's 0.114)

@@ -9,7 +9,7 @@ from sdk_helpers import IN_PROCESS_LATENCY_MS
 
 from hexcpg.cli import main
 from hexcpg.errors import ConfigError
-from hexcpg.hardware.emulator2 import XEmulator, robot_emulator
+from hexcpg.hardware.emulator import Emulator, robot_emulator
 from hexcpg.hardware.setup_ids import SetupError, read_answers, setup_ids
 from hexcpg.shipped_robots import resolve_robot
 
@@ -72,7 +72,7 @@ def test_refuses_to_write_an_id_already_on_the_bus():
     """A stray servo (not in the description) sits at ID 2 at the fresh servo's rate: nothing is written."""
     robot = resolve_robot("xl430-hexapod")
     models = {int(s): robot.servo_models[0] for s in robot.servo_id.ravel()}
-    emu = XEmulator({**models, 99: "XL430-W250"}, line_baud=True)
+    emu = Emulator({**models, 99: "XL430-W250"}, line_baud=True, set_baud=True)
     for key in models:
         emu.preset(key, id=1, baud_rate=1)  # factory-fresh, 57600 bps
         emu.disconnect(key)

@@ -35,5 +35,5 @@ def test_the_cli_and_the_servo_side_commands_import_no_compiler_physics_or_plott
 
 def test_the_production_bus_loads_no_emulator():
     # the bus's traffic plans count the wire's time from hexcpg.hardware.wire_time, not the emulator
-    emulators = ("hexcpg.hardware.emulator", "hexcpg.hardware.emulator2")
+    emulators = ("hexcpg.hardware.emulator", "hexcpg.hardware.emulator_plants", "hexcpg.hardware.emulator_table")
     assert _imported("hexcpg.hardware.driver", "hexcpg.hardware.backend", heavy=emulators) == []

@@ -11,8 +11,7 @@ import pytest
 from hexcpg.cpg.gaits import gait_spec
 from hexcpg.hardware.backend import DynamixelBackend
 from hexcpg.hardware.driver import bus_for
-from hexcpg.hardware.emulator import EmulatorClock
-from hexcpg.hardware.emulator2 import robot_emulator
+from hexcpg.hardware.emulator import EmulatorClock, robot_emulator
 from hexcpg.io.loop import run
 from hexcpg.locomotion.config import WalkConfig, parse_transitions
 from hexcpg.locomotion.controller import Controller
@@ -75,7 +74,7 @@ def test_a_ten_degree_slope_on_the_twin():
     # twin's walk sometimes started 50 ms of bus time later and drifted more (1.1-1.6 deg/m over
     # 12 s beside 4 CPU hogs, the others 0.35-0.7; over 8 s one measured 2.5 against the bound of
     # 2): the bring-up's unanswered goal writes, taken after an idle instead of before it (fixed:
-    # AX12Emulator._settle). Walks with the same bus traffic still differ a little from run to run
+    # Emulator._settle). Walks with the same bus traffic still differ a little from run to run
     # (4 s: 0.28-0.60 deg/m, not root-caused), so the walk stays 12 s
     rep, twin, _, _ = walk_the_twin(12.0, "slope:10", attitude_control=True)
     assert rep.ending == "stand" and rep.overruns == 0 and not twin["fell"], (rep, twin)

@@ -25,7 +25,7 @@ import numpy as np
 from .errors import HexcpgError, ParameterError
 
 if TYPE_CHECKING:
-    from .hardware.emulator import AX12Emulator
+    from .hardware.emulator import Emulator
     from .hardware.scramble import HandsChannel, Scramble
     from .robot import Robot
     from .sim.twin import MujocoPlant
@@ -131,8 +131,7 @@ def serve_emulation(opts: EmulateOptions, announce: Callable[[list[str], str], N
     line that says what is served, once the emulator is up.
     """
     from .hardware.emulate_process import BusClockPacer, ImuPty
-    from .hardware.emulator import parse_faults
-    from .hardware.emulator2 import robot_emulator
+    from .hardware.emulator import parse_faults, robot_emulator
 
     opts.check()
     robot, scrambled = emulated_robot(opts)
@@ -207,7 +206,7 @@ def _serving_line(opts: EmulateOptions, robot: Robot, device: str, imu: Any) -> 
     )
 
 
-def _hands(opts: EmulateOptions, emu: AX12Emulator, robot: Robot) -> HandsChannel | None:
+def _hands(opts: EmulateOptions, emu: Emulator, robot: Robot) -> HandsChannel | None:
     """The owner's hands' socket (``hands`` SOCKET), listening, or None."""
     if not opts.hands:
         return None

@@ -2,15 +2,22 @@
 
 Protocol 1.0 servos (AX-12A, AX-18A, MX-28) run ``2 Mbps / (n + 1)`` for register value ``n``
 (heard within 3 %); X-series servos (Protocol 2.0) take one value per rate from a table
-(:data:`~.emulator2.X_BAUD_BPS`). The rates listed are those ``hexcpg scan`` tries (issue 25).
+(:data:`X_BAUD_BPS`). The rates listed are those ``hexcpg scan`` tries (issue 25).
 """
 
 from __future__ import annotations
 
+from collections.abc import Mapping
+from types import MappingProxyType
+
 from ..ax12a import AX12A_BAUD_CLOCK_BPS, AX12A_BAUD_TOLERANCE
 from ..errors import ParameterError
 from ..servos import ServoModel
-from .emulator2 import X_BAUD_BPS
+
+# e-manual, X-series "Baud Rate (8)": register value -> bps.
+X_BAUD_BPS: Mapping[int, int] = MappingProxyType(
+    {0: 9600, 1: 57600, 2: 115200, 3: 1_000_000, 4: 2_000_000, 5: 3_000_000, 6: 4_000_000, 7: 4_500_000}
+)
 
 # issue 25, from the e-manuals' baud tables: Protocol 1.0 fastest first, then Protocol 2.0
 P1_BAUDS_BPS = (1_000_000, 500_000, 400_000, 250_000, 200_000, 115_200, 57_600, 9_600)
@@ -35,6 +42,28 @@ def baud_register(model: ServoModel, bps: float) -> int | None:
     return n
 
 
+def register_rate_bps(model: ServoModel, raw: int) -> float | None:
+    """bps, the bit rate ``model``'s baud-rate register value ``raw`` runs (None: a value of no rate)."""
+    if model.protocol == 2.0:
+        rate = X_BAUD_BPS.get(raw)
+        return None if rate is None else float(rate)
+    return AX12A_BAUD_CLOCK_BPS / (raw + 1)
+
+
+def hears(model: ServoModel, raw: int, bps: float) -> bool:
+    """Whether a servo of ``model`` whose baud-rate register holds ``raw`` hears a line at ``bps`` (3 %)."""
+    rate = register_rate_bps(model, raw)
+    return rate is not None and abs(rate - bps) <= AX12A_BAUD_TOLERANCE * bps
+
+
+def model_rates(model: ServoModel) -> str:
+    """The bit rates ``model`` runs, in words (for a refusal)."""
+    if model.protocol == 2.0:
+        return f"an X-series bit rate: {', '.join(map(str, X_BAUD_BPS.values()))} bps"
+    reg = model.register("baud_rate")
+    return f"2 Mbps / (n + 1) within 3 %, n in {reg.lo}..{reg.hi} (the {model.name})"
+
+
 def register_baud(model: ServoModel, raw: int) -> int:
     """The standard rate (bps) that ``model``'s baud-rate register value ``raw`` runs: one of its
     protocol's list where within 3 %, else the register's own rate rounded to 1 bps."""
@@ -47,4 +76,14 @@ def register_baud(model: ServoModel, raw: int) -> int:
     return near[0] if near else round(rate)
 
 
-__all__ = ["P1_BAUDS_BPS", "P2_BAUDS_BPS", "baud_register", "protocol_bauds", "register_baud"]
+__all__ = [
+    "P1_BAUDS_BPS",
+    "P2_BAUDS_BPS",
+    "X_BAUD_BPS",
+    "baud_register",
+    "hears",
+    "model_rates",
+    "protocol_bauds",
+    "register_baud",
+    "register_rate_bps",
+]

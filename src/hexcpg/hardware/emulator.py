@@ -1,27 +1,39 @@
-"""A byte-level emulator of a bus of Protocol 1.0 servos (AX-12A, AX-18A, MX-28), served on a pseudo-terminal.
+"""A byte-level emulator of a bus of Dynamixel servos on either protocol, served on a pseudo-terminal.
 
 The emulator lets the real driver stack (pyserial, ``dynamixel_sdk``) run with no
-hardware: :class:`AX12Emulator` opens a pty, and anything that opens ``emulator.device``
-as a serial port talks Protocol 1.0 to N virtual servos::
+hardware: :class:`Emulator` opens a pty, and anything that opens ``emulator.device``
+as a serial port talks to N virtual servos::
 
     client (SDK)  --instruction bytes-->  pty slave | pty master  --> emulator thread
                   <--status bytes-------                          <-- servos + Plant
 
-Each servo has its catalogue model's control table (:mod:`hexcpg.servos`, ``data/servos.toml``:
-addresses, sizes, access, EEPROM/RAM, factory values and write ranges; the AX-12A's 50 bytes
-by default) and its model's units (ticks over its travel, centre tick, speed counts), and
-answers PING, READ, WRITE, REG_WRITE/ACTION, SYNC_WRITE and RESET as the e-manual says.
-``record_goals`` keeps every goal position a servo is written, to check a driver's units.
+One class for both protocols, parametrised by a codec (:mod:`.codec`: ``PROTOCOL_1`` for the AX
+and MX series, ``PROTOCOL_2`` for the X-series; by default the one the models speak) and the
+catalogue's models (``{servo ID: ServoModel}``). The codec builds and parses the packets and
+carries its servos' dialect (:mod:`.dialect`: the status error byte's values, SYNC_READ, the
+broadcast PING); each servo's control table is its catalogue model's (:mod:`.emulator_table`:
+addresses, sizes, access, EEPROM/RAM, factory values, write ranges, the registers of each role)
+and its units are its model's (:mod:`.emulator_plants`). Nothing here asks which protocol it is.
+
+Instructions: PING (Protocol 2.0: its status carries the model number and firmware, and every
+servo answers a broadcast PING in ID order), READ, WRITE, REG_WRITE/ACTION, SYNC_WRITE, RESET
+(2.0: FACTORY_RESET) and, where the codec has it, SYNC_READ (the statuses follow each other,
+each after its own return delay). Writes are checked as the e-manuals say: whole registers
+only, read-only registers refused, values outside a register's range refused, the EEPROM
+refused while the lock register is set (AX, MX) or while the torque is on (X-series, the
+codec's ``torque_locks_eeprom``), a goal outside the position limits refused. An alarm shows in
+the error byte: its own bits (Protocol 1.0) or the alert bit with the Hardware Error Status
+(2.0). ``record_goals`` keeps every goal position a servo is written, to check a driver's units.
 
 Time. Nothing here depends on the CPU's speed: the emulator keeps a *virtual bus
 clock*. Every byte that crosses the bus costs ``10 / baud`` seconds (8N1 framing), and a
 status packet costs the servo's return delay on top (:mod:`.wire_time`). The clock, and the :class:`Plant`
-that moves the servos, advance only by that bus time (and by :meth:`AX12Emulator.idle`),
+that moves the servos, advance only by that bus time (and by :meth:`Emulator.idle`),
 so a test that polls positions sees motion at the commanded speed in bus time. With
 ``realtime=True`` the bus clock follows the wall clock instead: silence on the line
 counts as idle bus time (the plant moves on), and no status reaches the client before its
 bytes could have crossed the wire (the pty's own hop, measured at start, is counted as wire
-time: the bytes were on their way; see :data:`PTY_HOP_CAP_S`).
+time: the bytes were on their way; see :data:`~.emulator_pty.PTY_HOP_CAP_S`).
 
 Wall time still matters at one place: the SDK gives up on a status after
 ``2 * LATENCY_TIMER + 2`` ms of *wall* time (34 ms by default). A slow
@@ -31,17 +43,20 @@ machine can push a good answer past that; tests that need every answer raise
 
 Motion. A :class:`Plant` owns the servos' physical state. It is keyed by each servo's
 *original* ID (the one it had when the emulator was built), which stays its identity
-when its bus ID changes. :class:`KinematicPlant` moves each servo to its goal at the
-moving speed; a physics-backed plant can replace it.
+when its bus ID changes. :class:`KinematicPlant` and :class:`ModelPlant` move each servo to
+its goal at its goal speed; a physics-backed plant can replace them.
 
 Faults. :class:`FaultSpec` (or its string form, :func:`parse_faults`) corrupts, drops or
 delays status packets at random (a seeded generator), removes servos from the bus,
 raises overload/overheating alarms, and resets a servo to factory settings (ID 1) after
-some bus time, as a brown-out does.
+some bus time, as a brown-out does. A servo with a Bus Watchdog (X-series) stops itself when
+the host falls silent (issue 23).
 
-Not modelled: wheel mode (both angle limits 0), compliance, punch, temperature and
-voltage dynamics, and the timing of byte collisions (two servos answering one packet
-garble each other's bytes; the emulator ANDs them, as a wired-AND line would).
+Not modelled: wheel mode (both angle limits 0), velocity, PWM and current control modes,
+compliance, punch, profiles (a servo moves at its goal speed), secondary IDs, BULK_READ/WRITE
+and REBOOT, temperature and voltage dynamics, a SYNC_READ's wait for a missing servo's status
+(the next servo answers after the gap), and the timing of byte collisions (two servos
+answering one packet garble each other's bytes; the emulator ANDs them, as a wired-AND line would).
 """
 
 from __future__ import annotations
@@ -57,31 +72,36 @@ import threading
 import time
 import tty
 from collections.abc import Iterable, Iterator, Mapping, Sequence
-from dataclasses import asdict, dataclass, field
+from functools import reduce
 from types import MappingProxyType
-from typing import Any, Protocol, runtime_checkable
+from typing import Any
 
 import numpy as np
 
-from ..ax12a import AX12A_BAUD_CLOCK_BPS, AX12A_BAUD_TOLERANCE, ERROR_BIT
+from ..ax12a import AX12A_BAUD_TOLERANCE as BAUD_TOLERANCE
+from ..ax12a import ERROR_BIT
 from ..errors import HexcpgError, ParameterError, UnknownNameError
-from ..servos import ServoModel, ServoRegister, servo_model
-from . import protocol1 as p1
-from .codec import PROTOCOL_1, Codec, Parser
+from ..servos import PRESENT_SPEED_REGISTERS, ServoModel, ServoRegister
+from .bauds import baud_register, model_rates
+from .codec import Codec, Parser, codec_for, codec_of
+from .dialect import ACTION, BROADCAST_ID, PING, READ, REG_WRITE, RESET, SYNC_WRITE, WRITE
+from .emulator_faults import (
+    FAULT_KEYS,
+    LATE_DELAY_S,
+    TIMING_SAMPLES,
+    BusStats,
+    EmulatorTiming,
+    FaultSpec,
+    parse_faults,
+    zero_counts,
+)
+from .emulator_plants import DEFAULT_MODEL, KinematicPlant, ModelPlant, Plant, default_plant, resolve_model
+from .emulator_pty import PTY_HOP_CAP_S, line_rate_bps, poll_read, precise_sleeps, pty_hops, wait_until
+from .emulator_table import LOAD_REGISTERS, REFRESHED, ControlTable, EmulatedServo
 from .frames import BadFrame, Discarded, Event, Instruction
 from .wire_time import MAX_LATENCY_S, packet_time_s, status_time_s
 
-# What an emulator of bare IDs serves: the thesis's servo. The baud-rate formula (2 Mbps / (n + 1)),
-# the return delay's 2 us per count and the status error bits are those of every Protocol 1.0
-# model here (e-manual, AX-12A, AX-18A and MX-28 pages: n < 250).
-DEFAULT_MODEL = "AX-12A"
-PRESENT_VOLTAGE_RAW = 120  # 0.1 V: a 12 V supply
-PRESENT_TEMPERATURE_RAW = 25  # deg C: room temperature
-
 DEFAULT_BAUD_BPS = 1_000_000  # e-manual: AX-12A factory baud (register value 1)
-# dynamixel_sdk PortHandler.setPacketTimeout: 2 x 16 ms latency timer + 2 ms + bytes;
-# a status sent 50 ms late therefore arrives after the SDK has given up on it.
-LATE_DELAY_S = 0.050
 # A partial frame is dropped after this much silence, so a corrupted LENGTH byte cannot
 # swallow the next instruction (a real servo resets its receiver much sooner).
 RX_IDLE_FLUSH_S = 0.010
@@ -90,442 +110,69 @@ SETTLE_POLL_S = 0.0002
 SETTLE_QUIET_S = 0.0005  # nothing waiting or being taken for this long: the bytes sent are all taken
 STOP_JOIN_TIMEOUT_S = 2.0
 WRITE_WAIT_S = 0.1  # how long to wait for room in the pty before dropping a status
-# A status is held until its due time on the wall clock: time.sleep for all but the last
-# SPIN_S of the wait, then a spin to the due time. Linux lets a sleep overshoot by the thread's
-# timer slack (50 us by default) plus its wake-up; the emulator's thread sets its slack to
-# TIMER_SLACK_NS, so that its spin is short and leaves the other core to the client and to the
-# kernel's worker that moves the pty's bytes (on a 2-core machine, two spinning processes hold
-# that worker off).
-SPIN_S = 80e-6
-TIMER_SLACK_NS = 1000
-PR_SET_TIMERSLACK = 29  # linux/prctl.h
-# The pty's own hop (the kernel moving bytes from one side to the other) stands for the wire,
-# not for the servos: it is measured at start (the least of PTY_HOP_SAMPLES one-way hops) and
-# credited, at most PTY_HOP_CAP_S each way, an instruction's bytes being on the wire while they
-# crossed it, a status leaving that much early. The cap keeps the credit below every hop: the
-# least of a start's samples was 9-24 us on the 2-core development machine, as its load varied.
-PTY_HOP_SAMPLES = 64
-PTY_HOP_CAP_S = 8e-6
 MAX_POLL_S = 1.0  # the longest ``poll_s`` taken (a second of a core after each status)
-TIMING_SAMPLES = 4096  # replies kept for the emulator's own timing figures
-FAULT_KEYS = ("corrupt", "drop", "late", "late_s", "missing", "overload", "overheat", "reset_id", "seed")
-
-
-# --- plants ------------------------------------------------------------------------------
-@runtime_checkable
-class Plant(Protocol):
-    """The physical side of the servos, driven by the emulator.
-
-    ``servo`` is a servo's original ID (stable across ID changes). Ticks, speed and
-    load are raw register values of the servo's model. The emulator calls
-    :meth:`advance` with bus time only, never wall time; a plant is used from the
-    emulator's thread alone, under its lock.
-    """
-
-    def set_torque(self, servo: int, enabled: bool) -> None:
-        """Torque on (hold/track the goal) or off (limp)."""
-
-    def set_goal(self, servo: int, ticks: int, speed_raw: int) -> None:
-        """New goal position (0..max tick) and moving speed (0..1023, 0 = maximum)."""
-
-    def advance(self, dt_s: float) -> None:
-        """Let ``dt_s`` seconds of bus time pass."""
-
-    def present(self, servo: int) -> tuple[int, int, int]:
-        """(present_position 0..max tick, present_speed 0..2047, present_load 0..2047)."""
-
-
-class KinematicPlant:
-    """Servos that move straight to their goal at the moving speed, with no load.
-
-    Each servo in its model's units (``models``: {ID: catalogue model}, default the AX-12A):
-    with torque on, a servo moves towards its goal at ``moving_speed`` counts of its model's
-    scale (0 means the maximum, 1023 counts: 114 rpm on an AX-12A) and stops there; with
-    torque off it stays where it is. Present speed is the commanded speed while moving (bit
-    10 set when moving CW, towards lower ticks) and 0 at rest; present load is always 0.
-    Motion is piecewise linear, so the result does not depend on how time is split into
-    ``advance`` calls. ``initial_ticks``: where the servos start, default each model's centre.
-    """
-
-    def __init__(
-        self,
-        servos: Iterable[int],
-        initial_ticks: int | Mapping[int, int] | None = None,
-        models: Mapping[int, str | ServoModel] | None = None,
-    ):
-        servos = tuple(int(s) for s in servos)
-        named = models or {}
-        self._units = {s: _speed_units(_model(named.get(s, DEFAULT_MODEL))) for s in servos}
-        if initial_ticks is None:
-            start: Mapping[int, int] = {s: self._centre_tick(s) for s in servos}
-        else:
-            start = initial_ticks if isinstance(initial_ticks, Mapping) else {s: initial_ticks for s in servos}
-        self._pos: dict[int, float] = {}
-        for s in servos:
-            t = start.get(s, self._centre_tick(s))
-            if not 0 <= t <= self._max_tick(s):
-                raise ParameterError(f"initial_ticks[{s}]", t, f"in 0..{self._max_tick(s)}")
-            self._pos[s] = float(t)
-        self._goal = {s: self._pos[s] for s in servos}
-        self._speed_raw = {s: 0 for s in servos}
-        self._rate = {s: self._ticks_per_s(s, 0) for s in servos}
-        self._torque = {s: False for s in servos}
-        self._moving = {s: False for s in servos}
-        self._t = 0.0  # s of bus time handed to the plant
-        self._t_of = {s: 0.0 for s in servos}  # the time each servo was last moved to
-
-    def _update(self, s: int) -> None:
-        """Move servo ``s`` through the time that has passed since it was last looked at.
-
-        Motion is piecewise linear, so moving one servo when it is read or commanded is the
-        same as moving all of them at every ``advance`` -- and a packet costs O(1), not O(24).
-        """
-        dt_s = self._t - self._t_of[s]
-        if dt_s <= 0.0:
-            return
-        self._t_of[s] = self._t
-        pos = self._pos[s]
-        remaining = self._goal[s] - pos
-        if not self._torque[s] or remaining == 0.0:
-            self._moving[s] = False
-            return
-        step = self._rate[s] * dt_s
-        self._pos[s] = self._goal[s] if abs(remaining) <= step else pos + math.copysign(step, remaining)
-        self._moving[s] = self._pos[s] != self._goal[s]
-
-    # The servo's units (its model's); a plant of X-series servos (hexcpg.hardware.emulator2) overrides these.
-    def _centre_tick(self, servo: int) -> int:
-        return self._units[servo][0]
-
-    def _max_tick(self, servo: int) -> int:
-        return self._units[servo][1]
-
-    def _ticks_per_s(self, servo: int, speed_raw: int) -> float:
-        """Position ticks per second at moving_speed ``speed_raw`` (0 means the maximum count)."""
-        _, _, ticks_per_s_per_count, top = self._units[servo]
-        return (speed_raw or top) * ticks_per_s_per_count
-
-    def set_torque(self, servo: int, enabled: bool) -> None:
-        self._update(servo)
-        self._torque[servo] = bool(enabled)
-        if not enabled:
-            self._moving[servo] = False
-
-    def set_goal(self, servo: int, ticks: int, speed_raw: int) -> None:
-        self._update(servo)
-        self._goal[servo] = float(ticks)
-        self._speed_raw[servo] = int(speed_raw)
-        self._rate[servo] = self._ticks_per_s(servo, int(speed_raw))
-        self._moving[servo] = self._torque[servo] and self._pos[servo] != self._goal[servo]
-
-    def advance(self, dt_s: float) -> None:
-        self._t += dt_s
-
-    def move_by_hand(self, servo: int, ticks: int) -> None:
-        """A hand turns a torque-off servo to ``ticks`` (ParameterError outside its travel)."""
-        self._update(servo)
-        if not 0 <= ticks <= self._max_tick(servo):
-            raise ParameterError(f"ticks[{servo}]", ticks, f"in 0..{self._max_tick(servo)}")
-        self._pos[servo] = float(ticks)
-        self._moving[servo] = False
-
-    def present(self, servo: int) -> tuple[int, int, int]:
-        self._update(servo)
-        pos = self._pos[servo]
-        speed = 0
-        if self._moving[servo]:
-            speed = self._speed_raw[servo] or self._units[servo][3]
-            if self._goal[servo] < pos:
-                speed |= p1.DIRECTION_BIT
-        return min(max(int(round(pos)), 0), self._max_tick(servo)), speed, 0
-
-
-def _baud_value(bps: float) -> int | None:
-    """The Protocol 1.0 baud-rate register value that runs ``bps`` within 3 % (2 Mbps / (n + 1)), or None."""
-    n = max(round(AX12A_BAUD_CLOCK_BPS / bps - 1), 0)
-    return n if abs(AX12A_BAUD_CLOCK_BPS / (n + 1) - bps) <= AX12A_BAUD_TOLERANCE * bps else None
-
-
-def _model(model: str | ServoModel) -> ServoModel:
-    return model if isinstance(model, ServoModel) else servo_model(model)
-
-
-def _speed_units(model: ServoModel) -> tuple[int, int, float, int]:
-    """(centre tick, max tick, ticks/s per moving_speed count, the largest count) of a model
-    (no moving speed: its no-load speed, whatever the count)."""
-    reg = next((r for r in model.registers if r.name == "moving_speed"), None)
-    if reg is None or reg.scale is None:
-        return model.centre_tick, model.max_tick, model.no_load_speed_rad_s / model.rad_per_tick, 1
-    rad_s = reg.scale * 2.0 * math.pi / 60.0  # rev/min per count
-    return model.centre_tick, model.max_tick, rad_s / model.rad_per_tick, reg.hi
-
-
-# --- faults ------------------------------------------------------------------------------
-@dataclass(frozen=True)
-class FaultSpec:
-    """Faults to inject, all off by default.
-
-    Attributes
-    ----------
-    corrupt, drop, late : probability, per status packet, of flipping bits in one of
-        its bytes, of not sending it, of sending it ``late_s`` late.
-    late_s : how late, in wall-clock seconds; the default beats the SDK's default
-        34 ms timeout (raise it where the SDK's latency timer is raised).
-    missing : original IDs of servos that are not on the bus at all.
-    overload, overheat : (original ID, onset in s of bus time) pairs: from the onset
-        the servo's status carries that alarm bit and, as its shutdown register asks
-        (factory: both), its torque drops.
-    reset_id : (original ID, time in s of bus time) pairs: at that time the servo loses
-        its settings as in a brown-out: factory control table, ID 1, torque off.
-    seed : seed of the generator that draws the random faults.
-    """
-
-    corrupt: float = 0.0
-    drop: float = 0.0
-    late: float = 0.0
-    late_s: float = LATE_DELAY_S
-    missing: tuple[int, ...] = ()
-    overload: tuple[tuple[int, float], ...] = ()
-    overheat: tuple[tuple[int, float], ...] = ()
-    reset_id: tuple[tuple[int, float], ...] = ()
-    seed: int = 0
-
-    def __post_init__(self) -> None:
-        for name in ("corrupt", "drop", "late"):
-            v = getattr(self, name)
-            if not (isinstance(v, (int, float)) and 0.0 <= v <= 1.0):
-                raise ParameterError(name, v, "a probability in [0, 1]")
-        if not (isinstance(self.late_s, (int, float)) and 0.0 < self.late_s < math.inf):
-            raise ParameterError("late_s", self.late_s, "a finite time > 0 s")
-        for name in ("overload", "overheat", "reset_id"):
-            for _servo, t in getattr(self, name):
-                if not (math.isfinite(t) and t >= 0.0):
-                    raise ParameterError(f"{name} time", t, "a finite time >= 0 s")
-        if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
-            raise ParameterError("faults seed", self.seed, "a whole number >= 0")
-
-    @property
-    def servos(self) -> set[int]:
-        """Every original ID named by a fault."""
-        named = set(self.missing)
-        for pairs in (self.overload, self.overheat, self.reset_id):
-            named.update(s for s, _ in pairs)
-        return named
-
-
-def parse_faults(spec: str) -> FaultSpec:
-    """A :class:`FaultSpec` from ``"key=value,..."``.
-
-    Keys: ``corrupt``, ``drop``, ``late`` (probabilities), ``late_s`` (seconds),
-    ``missing`` (IDs joined by
-    ``+``), ``overload``, ``overheat``, ``reset_id`` (``ID`` or ``ID@seconds`` joined by
-    ``+``) and ``seed`` (an integer). Example:
-    ``"corrupt=0.01,drop=0.01,late=0.005,missing=5+7,overload=12,reset_id=1@2.0,seed=0"``.
-    """
-    allowed = f"comma-separated key=value pairs with keys from {', '.join(FAULT_KEYS)}"
-    values: dict[str, Any] = {}  # FaultSpec's keyword arguments, each of its field's type
-    for item in (s.strip() for s in spec.split(",")):
-        if not item:
-            continue
-        key, sep, value = (x.strip() for x in item.partition("="))
-        if not sep or key not in FAULT_KEYS or key in values:
-            raise ParameterError("faults", item, allowed + ", each at most once")
-        try:
-            if key in ("corrupt", "drop", "late", "late_s"):
-                values[key] = float(value)
-            elif key == "seed":
-                values[key] = int(value)
-            elif key == "missing":
-                values[key] = tuple(int(x) for x in value.split("+"))
-            else:
-                pairs = []
-                for x in value.split("+"):
-                    servo, _, at = x.partition("@")
-                    pairs.append((int(servo), float(at) if at else 0.0))
-                values[key] = tuple(pairs)
-        except ValueError:
-            raise ParameterError(key, value, "a number, or IDs like 5+7, or ID@seconds like 1@2.0") from None
-    return FaultSpec(**values)
-
-
-# --- statistics --------------------------------------------------------------------------
-@dataclass(frozen=True)
-class BusStats:
-    """What crossed the virtual bus since the last :meth:`AX12Emulator.reset_stats`.
-
-    ``bus_time_s`` is the sum of the byte times of every byte in and out plus the
-    return delay of every status sent: the bus's busy time, while
-    :attr:`AX12Emulator.time_s` also counts idle time. ``packets_in`` counts well-formed instruction
-    packets; frames with a bad checksum are ``checksum_errors``, noise between frames
-    ``garbage_bytes``. ``packets_out`` counts statuses written (late ones included,
-    dropped ones not); ``error_statuses`` those with a non-zero error byte.
-    """
-
-    bus_time_s: float = 0.0
-    packets_in: int = 0
-    packets_out: int = 0
-    bytes_in: int = 0
-    bytes_out: int = 0
-    checksum_errors: int = 0
-    garbage_bytes: int = 0
-    error_statuses: int = 0
-    dropped: int = 0
-    corrupted: int = 0
-    late: int = 0
-    collisions: int = 0
-
-
-def _zero_counts() -> dict[str, Any]:
-    return asdict(BusStats())
-
-
-@dataclass(frozen=True)
-class EmulatorTiming:
-    """How fast the emulator itself is, on the wall clock (:meth:`AX12Emulator.timing`).
-
-    ``processing_*_s``: from the instruction's bytes read off the pty to its status
-    built (the emulator's own work, all Python); ``lateness_*_s``: how long after its
-    due time (instruction + status on the wire + return delay + adapter latency) a status
-    was written to the pty (its due time less the pty's hop out). Medians and 90th
-    percentiles over the last ``replies`` statuses (at most :data:`TIMING_SAMPLES`).
-    ``pty_hop_in_s``, ``pty_hop_out_s``: the pty's one-way hop measured at start
-    (realtime mode; see :data:`PTY_HOP_SAMPLES`), credited to the wire.
-    """
-
-    replies: int
-    processing_median_s: float
-    processing_p90_s: float
-    lateness_median_s: float
-    lateness_p90_s: float
-    latency_s: float
-    pty_hop_in_s: float = 0.0
-    pty_hop_out_s: float = 0.0
-
-
-# --- the emulator ------------------------------------------------------------------------
-# The registers the emulator addresses directly (its fast paths: byte stores, no lookups): at one
-# address and size in every Protocol 1.0 model it serves, as in the AX and MX series' tables
-# (each model's layout is checked against the default model's when an emulator is built).
-LAYOUT_REGISTERS = (
-    "id",
-    "baud_rate",
-    "return_delay_time",
-    "cw_angle_limit",
-    "ccw_angle_limit",
-    "min_voltage",
-    "max_voltage",
-    "status_return_level",
-    "alarm_led",
-    "shutdown",
-    "torque_enable",
-    "led",
-    "goal_position",
-    "moving_speed",
-    "present_position",
-    "present_speed",
-    "present_load",
-    "present_voltage",
-    "present_temperature",
-    "registered",
-    "moving",
-    "lock",
-)
-_L = {r.name: r for r in servo_model(DEFAULT_MODEL).registers if r.name in LAYOUT_REGISTERS}
-_GOAL, _SPEED = _L["goal_position"], _L["moving_speed"]
-_CW_LIMIT, _CCW_LIMIT = _L["cw_angle_limit"], _L["ccw_angle_limit"]
-_POSITION_AT, _PSPEED_AT, _LOAD_AT = (_L[n].address for n in ("present_position", "present_speed", "present_load"))
-_MOVING_AT, _REGISTERED_AT = _L["moving"].address, _L["registered"].address
-_DELAY_AT, _VOLTS_AT = _L["return_delay_time"].address, _L["present_voltage"].address
-_LEVEL_AT = _L["status_return_level"].address
-_MIN_VOLTS_AT, _MAX_VOLTS_AT = _L["min_voltage"].address, _L["max_voltage"].address
+BUS_WATCHDOG_UNIT_S = 0.020  # e-manual, X-series Bus Watchdog (98): 20 ms a unit (issue 23)
+BUS_WATCHDOG_MAX = 127  # its largest window, units
+BUS_WATCHDOG_ERROR = 0xFF  # the register reads -1 once it has fired
+# The alarms a FaultSpec raises: the same bits in Protocol 1.0's error byte and in the X-series'
+# Hardware Error Status (e-manual).
+ALARM_BITS = (("overload", ERROR_BIT["overload"]), ("overheat", ERROR_BIT["overheating"]))
 _VOLTAGE_BIT = ERROR_BIT["input_voltage"]
+# An instruction's statuses, in order; each the servos answering at once: (servo, error, params)
+Replies = list[tuple[EmulatedServo, int, bytes]]
 
 
-@dataclass(frozen=True)
-class ControlTable:
-    """One Protocol 1.0 model's control table as the emulator serves it (its catalogue entry).
+def resolve_models(models: Mapping[int, str | ServoModel] | None, ids: Sequence[int] | None) -> dict[int, ServoModel]:
+    """``{ID: ServoModel}`` of an emulator's ``models`` (names or models), or of ``ids`` each the
+    :data:`~.emulator_plants.DEFAULT_MODEL`, or of the default robot's 24 IDs."""
+    if models is not None:
+        if not isinstance(models, Mapping) or not models:
+            raise ParameterError("models", models, "a mapping {servo ID: servo model}, at least one")
+        if ids is not None and tuple(int(i) for i in ids) != tuple(int(i) for i in models):
+            raise ParameterError("ids", ids, "left out, or the IDs of models in their order")
+        return {int(i): resolve_model(m) for i, m in models.items()}
+    if ids is None:
+        from ..robot import load_robot
 
-    ``rows``: the registers (address, size, access, area, write range, factory value);
-    ``factory``: the bytes of a servo fresh from the factory and just powered on (present
-    voltage and temperature as read at 12 V and room temperature); ``goal_hi``: the largest
-    goal position (the model's last tick).
-    """
-
-    model: ServoModel
-    rows: tuple[ServoRegister, ...]
-    reg: Mapping[str, ServoRegister]
-    factory: bytes
-    goal_hi: int
-
-    @classmethod
-    def of(cls, model: ServoModel) -> ControlTable:
-        if model.protocol != 1.0:
-            raise ParameterError("models", model.name, "Protocol 1.0 servo models (see hexcpg.servos)")
-        reg = {r.name: r for r in model.registers}
-        moved = [n for n, r in _L.items() if n not in reg or (reg[n].address, reg[n].size) != (r.address, r.size)]
-        if moved:
-            raise ParameterError(
-                "models", model.name, f"models with {', '.join(moved)} at the Protocol 1.0 addresses of the emulator"
-            )
-        table = bytearray(max(r.address + r.size for r in model.registers))
-        for r in model.registers:
-            table[r.address : r.address + r.size] = r.default.to_bytes(r.size, "little")
-        table[_VOLTS_AT] = PRESENT_VOLTAGE_RAW
-        table[_L["present_temperature"].address] = PRESENT_TEMPERATURE_RAW
-        return cls(model, tuple(model.registers), MappingProxyType(reg), bytes(table), reg["goal_position"].hi)
-
-    def registers_in(self, address: int, length: int) -> tuple[ServoRegister, ...]:
-        """The registers that overlap the byte range ``[address, address + length)``."""
-        end = address + length
-        return tuple(r for r in self.rows if r.address < end and address < r.address + r.size)
+        ids = load_robot().servo_id.ravel().tolist()
+    return {int(i): resolve_model(DEFAULT_MODEL) for i in ids}
 
 
-@dataclass
-class EmulatedServo:
-    """One virtual servo's mutable state (private to the emulator thread)."""
-
-    key: int  # original ID, the plant's key
-    table: bytearray
-    registered: tuple[int, bytes] | None = None
-    alarm: int = 0  # hardware alarm bits held until the fault goes away (never, here)
-    reset_done: bool = False
-    onsets_done: set[tuple[str, float]] = field(default_factory=set)
-    tab: ControlTable | None = None  # its model's table (Protocol 1.0)
-
-    @property
-    def bus_id(self) -> int:
-        return self.table[_L["id"].address]
-
-    def get(self, reg: ServoRegister) -> int:
-        return int.from_bytes(self.table[reg.address : reg.address + reg.size], "little")
-
-    def put(self, reg: ServoRegister, value: int) -> None:
-        self.table[reg.address : reg.address + reg.size] = int(value).to_bytes(reg.size, "little")
-
-    @property
-    def control(self) -> ControlTable:
-        assert self.tab is not None  # every Protocol 1.0 servo has one
-        return self.tab
+def _speaks(models: Mapping[int, ServoModel], codec: Codec | None) -> Codec:
+    """The codec the models speak (``codec``, or theirs); ParameterError for a model that speaks another."""
+    versions = sorted({m.protocol for m in models.values()})
+    if codec is None:
+        if len(versions) != 1:
+            raise ParameterError("models", versions, "servo models of one protocol (one bus speaks one)")
+        return codec_of(versions[0])
+    wrong = sorted({m.name for m in models.values() if m.protocol != codec.version})
+    if wrong:
+        raise ParameterError("models", wrong, f"Protocol {codec.version:.1f} servo models (see hexcpg.servos)")
+    return codec
 
 
-class AX12Emulator:
-    """Virtual Protocol 1.0 servos (AX-12As by default) behind a pseudo-terminal, served by a
+class Emulator:
+    """Virtual Dynamixel servos of either protocol behind a pseudo-terminal, served by a
     background thread.
 
     Parameters
     ----------
-    ids : the servos' IDs; default the 24 IDs of :func:`hexcpg.robot.load_robot`.
-    models : ``{servo ID: catalogue model name or ServoModel}`` instead of ``ids``: the servos
-        and the model each is (AX-12A, AX-18A, MX-28); default AX-12As.
-    plant : a :class:`Plant` keyed by these IDs; default a :class:`KinematicPlant` in the models' units.
+    models : ``{servo ID: catalogue model name or ServoModel}``: the servos and the model each is
+        (AX-12A, AX-18A, MX-28, XL430-W250, ...); default ``ids``, each an AX-12A.
+    ids : the servos' IDs, each the default model (the thesis's AX-12A), instead of ``models``;
+        default the 24 IDs of :func:`hexcpg.robot.load_robot`.
+    codec : the protocol the servos speak (:data:`~.codec.PROTOCOL_1` or :data:`~.codec.PROTOCOL_2`);
+        default the one their models speak (ParameterError for a model that speaks another).
+    plant : a :class:`Plant` keyed by these IDs; default :func:`~.emulator_plants.default_plant`,
+        in the models' units.
     faults : a :class:`FaultSpec`, its string form, or None for none.
     baud : the bus bit rate; servos whose baud_rate register disagrees by more than
         3 % hear noise and never answer.
     realtime : let the bus clock follow the wall clock: idle wall time is added to it
         when the next bytes arrive, and a status waits until the wall clock reaches the
         bus time at which it is complete.
-    answer_bad_checksum : answer an instruction with a wrong checksum with a status
-        carrying the checksum bit (as a real servo does), or stay silent.
+    answer_bad_checksum : answer an instruction with a wrong checksum or CRC with a status
+        carrying that error (as a real servo does), or stay silent.
     latency_s : s, the USB adapter's latency: a status reaches the client this long
         after its last byte crossed the wire (:data:`~.wire_time.ADAPTER_LATENCY_S` has presets).
     poll_s : s, after each status, poll the pty this long for the next request instead of
@@ -540,25 +187,28 @@ class AX12Emulator:
         ``TCGETS2`` before each packet; ``baud`` until the client sets one): servos left at
         different baud rates each answer only at their own, as on a real bus (``hexcpg scan``).
     set_baud : the servos' baud-rate registers start at ``baud`` (a robot set up for its bus,
-        as :func:`~.emulator2.robot_emulator` serves it: the MX-28 ships at 57600 bps), where
-        their model can run it within 3 %; otherwise (and after a brown-out) the factory value.
+        as :func:`robot_emulator` serves it: the MX-28 and the X-series ship at 57600 bps;
+        ParameterError for a model that cannot run it within 3 %, unless ``relayed``); without
+        it (and after a brown-out) the factory value.
 
     Use as a context manager, or call :meth:`start` and :meth:`stop`::
 
-        with AX12Emulator() as emu:
+        with Emulator() as emu:  # 24 AX-12As on Protocol 1.0
             port = dynamixel_sdk.PortHandler(emu.device)
             ...
             print(emu.stats().bus_time_s)
+
+    >>> emu = Emulator({1: "XL430-W250"}, set_baud=True)  # one X-series servo on Protocol 2.0
     """
 
     _taking = False  # the thread has bytes it read and has not handled yet (idle() waits: _settle)
-    codec: Codec = PROTOCOL_1  # the protocol the servos speak (emulator2.XEmulator: PROTOCOL_2)
 
     def __init__(
         self,
-        ids: Sequence[int] | None = None,
-        *,
         models: Mapping[int, str | ServoModel] | None = None,
+        *,
+        ids: Sequence[int] | None = None,
+        codec: Codec | None = None,
         plant: Plant | None = None,
         faults: FaultSpec | str | None = None,
         baud: float = DEFAULT_BAUD_BPS,
@@ -571,22 +221,14 @@ class AX12Emulator:
         set_baud: bool = False,
         line_baud: bool = False,
     ):
-        if models is not None:
-            if not isinstance(models, Mapping) or not models:
-                raise ParameterError("models", models, "a mapping {servo ID: servo model}, at least one")
-            if ids is not None and tuple(int(i) for i in ids) != tuple(int(i) for i in models):
-                raise ParameterError("ids", ids, "left out, or the IDs of models in their order")
-            ids = [int(i) for i in models]
-        if ids is None:
-            from ..robot import load_robot
-
-            ids = load_robot().servo_id.ravel().tolist()
-        ids = tuple(int(i) for i in ids)
-        if not ids or len(set(ids)) != len(ids) or not all(0 <= i <= p1.MAX_ID for i in ids):
-            raise ParameterError("ids", ids, f"distinct integers in 0..{p1.MAX_ID}, at least one")
-        resolved = {i: _model(models[i] if models is not None else DEFAULT_MODEL) for i in ids}
+        resolved = resolve_models(models, ids)
+        self.codec: Codec = _speaks(resolved, codec)
+        self._dialect = self.codec.servo
+        ids = tuple(resolved)
+        if not ids or len(set(ids)) != len(ids) or not all(0 <= i <= self.codec.max_id for i in ids):
+            raise ParameterError("ids", ids, f"distinct integers in 0..{self.codec.max_id}, at least one")
         self.models: Mapping[int, ServoModel] = MappingProxyType(resolved)
-        self._tables = self._control_tables(resolved)
+        self._tables = {m.name: ControlTable.of(m) for m in resolved.values()}
         if not (isinstance(baud, (int, float)) and math.isfinite(baud) and baud > 0):
             raise ParameterError("baud", baud, "a finite bit rate > 0")
         if not (isinstance(latency_s, (int, float)) and 0.0 <= latency_s <= MAX_LATENCY_S):
@@ -599,7 +241,7 @@ class AX12Emulator:
         unknown = sorted(self.faults.servos - set(ids))
         if unknown:
             raise ParameterError("faults", unknown, f"IDs among the emulated servos {ids}")
-        self.plant: Plant = plant if plant is not None else KinematicPlant(ids, models=resolved)
+        self.plant: Plant = plant if plant is not None else default_plant(resolved)
         if not isinstance(self.plant, Plant):
             raise ParameterError(
                 "plant", type(self.plant).__name__, "an object with set_torque, set_goal, advance and present"
@@ -608,7 +250,7 @@ class AX12Emulator:
         self.baud, self.line_baud = float(baud), bool(line_baud)
         self.realtime, self.answer_bad_checksum = bool(realtime), bool(answer_bad_checksum)
         self.relayed = bool(relayed)
-        self._p1_baud = _baud_value(self.baud) if set_baud and not self.relayed else None
+        self._baud_raw = self._baud_registers(resolved) if set_baud and not self.relayed else {}
         self.latency_s = float(latency_s)
         if not (isinstance(poll_s, (int, float)) and 0.0 <= poll_s <= MAX_POLL_S):
             raise ParameterError("poll_s", poll_s, f"a polling time in 0..{MAX_POLL_S:g} s")
@@ -616,6 +258,8 @@ class AX12Emulator:
         self._hop_s = (0.0, 0.0)  # the pty's hop, s: (client to emulator, emulator to client)
         self._random_faults = bool(self.faults.corrupt or self.faults.drop or self.faults.late)
         self._timed_faults = bool(self.faults.overload or self.faults.overheat or self.faults.reset_id)
+        self._watchdogs = any(t.watchdog_at is not None for t in self._tables.values())
+        self._watchdog_due_s, self._watchdog_heard_s = math.inf, 0.0
         self._plant_dt = 0.0  # bus time not yet handed to the plant (see _sync_plant)
         self._processing: list[float] = []
         self._lateness: list[float] = []
@@ -624,7 +268,7 @@ class AX12Emulator:
         self._by_id: dict[int, list[EmulatedServo]] | None = None  # bus ID -> its servos, built when needed
         self._missing = frozenset(self.faults.missing)
         self._clock_s = 0.0
-        self._counts = _zero_counts()
+        self._counts = zero_counts()
         self._lock = threading.Lock()
         self._thread: threading.Thread | None = None
         self._stopping = threading.Event()
@@ -635,9 +279,15 @@ class AX12Emulator:
         self._late: list[tuple[float, bytes]] = []
         self._goal_log: list[tuple[float, int, int]] | None = [] if record_goals else None
 
-    def _control_tables(self, models: Mapping[int, ServoModel]) -> dict[str, ControlTable]:
-        """Each model's control table, by name (ParameterError for a model it cannot serve)."""
-        return {m.name: ControlTable.of(m) for m in models.values()}
+    def _baud_registers(self, models: Mapping[int, ServoModel]) -> dict[str, int]:
+        """Each model's baud-rate register value for the bus's rate (ParameterError where it has none)."""
+        out = {}
+        for m in models.values():
+            raw = baud_register(m, self.baud)
+            if raw is None:
+                raise ParameterError("baud", self.baud, model_rates(m))
+            out[m.name] = raw
+        return out
 
     def _log_goal(self, s: EmulatedServo, ticks: int) -> None:
         if self._goal_log is not None:
@@ -655,7 +305,7 @@ class AX12Emulator:
             raise HexcpgError("the emulator has no device until start() (or `with`)")
         return self._device
 
-    def start(self) -> AX12Emulator:
+    def start(self) -> Emulator:
         if self._thread is not None:
             raise HexcpgError("the emulator is already running")
         master, slave = os.openpty()
@@ -667,10 +317,10 @@ class AX12Emulator:
         self._stopping.clear()
         self._parser, self._late = self._new_parser(), []
         if self.realtime:
-            hop_in, hop_out = _pty_hops(master, slave)
+            hop_in, hop_out = pty_hops(master, slave)
             self._hop_s = (min(hop_in, PTY_HOP_CAP_S), min(hop_out, PTY_HOP_CAP_S))
         self._wall_origin = (time.monotonic(), self._clock_s)
-        self._thread = threading.Thread(target=self._run, args=(fds,), name="AX12Emulator", daemon=True)
+        self._thread = threading.Thread(target=self._run, args=(fds,), name="Emulator", daemon=True)
         self._thread.start()
         return self
 
@@ -693,7 +343,7 @@ class AX12Emulator:
             error, self._error = self._error, None
             raise error
 
-    def __enter__(self) -> AX12Emulator:
+    def __enter__(self) -> Emulator:
         return self.start()
 
     def __exit__(self, *exc: object) -> None:
@@ -713,7 +363,7 @@ class AX12Emulator:
 
     def reset_stats(self) -> None:
         with self._lock:
-            self._counts = _zero_counts()
+            self._counts = zero_counts()
             self._processing, self._lateness = [], []
 
     def timing(self) -> EmulatorTiming:
@@ -744,9 +394,9 @@ class AX12Emulator:
             if reg is None:
                 raise UnknownNameError(f"{s.control.model.name} register", name, tuple(s.control.reg))
             self._sync_plant()
-            if name in ("present_position", "present_speed", "present_load", "moving", "registered"):
+            if name in REFRESHED:
                 self._refresh(s)
-            return s.get(reg)
+            return s.get(reg, signed=name in PRESENT_SPEED_REGISTERS + LOAD_REGISTERS)
 
     def bus_id(self, servo: int) -> int:
         """The ID the servo with original ID ``servo`` answers to now."""
@@ -799,14 +449,11 @@ class AX12Emulator:
             if move is None:
                 raise ParameterError("plant", type(self.plant).__name__, "a plant that hands can move (KinematicPlant)")
             self._sync_plant()
-            if self._torque_on(s):
+            if s.torque_on:
                 return False
             move(s.key, int(ticks))
             self._refresh(s)
             return True
-
-    def _torque_on(self, s: EmulatedServo) -> bool:
-        return bool(s.get(s.control.reg["torque_enable"]))
 
     def idle(self, dt_s: float) -> None:
         """Let ``dt_s`` seconds of silence pass on the bus (the plant moves on), after the bytes
@@ -851,14 +498,14 @@ class AX12Emulator:
 
     def _fresh_servo(self, key: int, bus_id: int | None = None) -> EmulatedServo:
         tab = self._tables[self.models[key].name]
-        s = EmulatedServo(key, bytearray(tab.factory), tab=tab)
-        s.put(_L["id"], key if bus_id is None else bus_id)
-        if self._p1_baud is not None and bus_id is None and tab.reg["baud_rate"].accepts(self._p1_baud):
-            s.put(_L["baud_rate"], self._p1_baud)
+        s = EmulatedServo(key, bytearray(tab.factory), tab)
+        s.put(tab.reg["id"], key if bus_id is None else bus_id)
+        if bus_id is None and tab.model.name in self._baud_raw:
+            s.put(tab.reg["baud_rate"], self._baud_raw[tab.model.name])
         # After power-on a servo holds where it is: goal = present position.
         pos, _, _ = self.plant.present(key)
-        s.put(_GOAL, pos)
-        s.put(_L["present_position"], pos)
+        s.put(tab.goal, pos)
+        s.put(tab.present_position, pos)
         return s
 
     def _factory_reset(self, s: EmulatedServo) -> None:
@@ -868,11 +515,11 @@ class AX12Emulator:
         s.registered = None
         self._by_id = None  # its ID is 1 now
         self.plant.set_torque(s.key, False)
-        self.plant.set_goal(s.key, s.get(_GOAL), s.get(_SPEED))
+        self.plant.set_goal(s.key, s.get(s.control.goal), s.speed)
         self._enforce_alarms(s)
 
     def _advance(self, dt_s: float, busy: bool = True) -> None:
-        """Advance the bus clock and the plant, and fire the faults that are due.
+        """Advance the bus clock and the plant, and fire the faults and watchdogs that are due.
 
         ``busy`` time (bytes on the wire, return delays) also counts in the statistics.
         """
@@ -880,9 +527,11 @@ class AX12Emulator:
         if busy:
             self._counts["bus_time_s"] += dt_s
         self._plant_dt += dt_s
+        if self._clock_s > self._watchdog_due_s:
+            self._bus_watchdog_fire()
         if not self._timed_faults:
             return
-        for name, bit in (("overload", ERROR_BIT["overload"]), ("overheat", ERROR_BIT["overheating"])):
+        for name, bit in ALARM_BITS:
             for key, onset in getattr(self.faults, name):
                 s = self._servos[key]
                 if self._clock_s >= onset and (name, onset) not in s.onsets_done:
@@ -907,190 +556,270 @@ class AX12Emulator:
             self.plant.advance(dt)
 
     def _enforce_alarms(self, s: EmulatedServo) -> None:
+        """What a held alarm does: it shows in the Hardware Error Status (X-series), drops the
+        torque where the shutdown register asks, and lights the LED where the alarm LED asks."""
+        tab = s.control
         alarm = self._alarm_bits(s)
-        if alarm & s.get(_L["shutdown"]) and s.get(_L["torque_enable"]):
+        if tab.hardware_error is not None:
+            s.put(tab.hardware_error, alarm)
+        if alarm & s.get(tab.shutdown) and s.torque_on:
             self._sync_plant()
-            s.put(_L["torque_enable"], 0)
+            s.table[tab.torque_at] = 0
             self.plant.set_torque(s.key, False)
-        if alarm & s.get(_L["alarm_led"]):
-            s.put(_L["led"], 1)
+        if tab.alarm_led is not None and tab.led is not None and alarm & s.get(tab.alarm_led):
+            s.put(tab.led, 1)
 
     def _alarm_bits(self, s: EmulatedServo) -> int:
-        t = s.table  # the three voltages are one byte each
-        return s.alarm | (_VOLTAGE_BIT if not t[_MIN_VOLTS_AT] <= t[_VOLTS_AT] <= t[_MAX_VOLTS_AT] else 0)
+        volts = s.control.voltage_alarm  # the three voltages are one byte each
+        if volts is None:
+            return s.alarm
+        t = s.table
+        return s.alarm | (_VOLTAGE_BIT if not t[volts[0]] <= t[volts[2]] <= t[volts[1]] else 0)
 
     def _refresh(self, s: EmulatedServo) -> None:
-        """The present registers from the plant (before every READ: byte stores, no Register lookups)."""
+        """The present registers from the plant (before every READ)."""
         self._sync_plant()
         pos, speed, load = self.plant.present(s.key)
-        t = s.table
-        for address, value in ((_POSITION_AT, pos), (_PSPEED_AT, speed), (_LOAD_AT, load)):  # 2 bytes each
-            t[address], t[address + 1] = value & 0xFF, value >> 8
-        t[_MOVING_AT] = 1 if speed & p1.MAGNITUDE_MASK else 0
-        t[_REGISTERED_AT] = 1 if s.registered else 0
+        tab = s.control
+        s.put(tab.present_position, pos)
+        for reg in tab.present_speeds:
+            s.put(reg, speed, signed=True)
+        for reg in tab.present_loads:
+            s.put(reg, load, signed=True)
+        if tab.moving is not None:
+            s.table[tab.moving.address] = 1 if self._dialect.moving(speed) else 0
+        if tab.registered is not None:
+            s.table[tab.registered.address] = 1 if s.registered else 0
 
     def _hears(self, s: EmulatedServo) -> bool:
         if s.key in self._missing:
             return False
         if self.relayed:
             return True
-        servo_baud = AX12A_BAUD_CLOCK_BPS / (s.table[_L["baud_rate"].address] + 1)
-        return abs(servo_baud - self.baud) <= AX12A_BAUD_TOLERANCE * self.baud
+        rate = s.control.rates_bps[s.table[s.control.baud_at]]
+        return rate is not None and abs(rate - self.baud) <= BAUD_TOLERANCE * self.baud
+
+    def _listeners(self) -> list[EmulatedServo]:
+        return [s for s in self._servos.values() if self._hears(s)]
 
     def _check_write(self, s: EmulatedServo, address: int, data: bytes) -> tuple[int, list[tuple[ServoRegister, int]]]:
-        """Error bits of writing ``data`` at ``address``, and the (register, value) writes."""
+        """Error of writing ``data`` at ``address`` (0: none), and the (register, value) writes."""
+        d, tab = self._dialect, s.control
         end = address + len(data)
         if not data or end > len(s.table):
-            return ERROR_BIT["range"], []
-        locked = s.get(_L["lock"]) == 1
+            return d.range_error, []
+        locked = tab.lock is not None and s.get(tab.lock) == 1
+        eeprom_locked = locked or (self.codec.torque_locks_eeprom and s.torque_on)
         writes: list[tuple[ServoRegister, int]] = []
-        for reg in s.control.registers_in(address, len(data)):
+        for reg in tab.registers_in(address, len(data)):
             if reg.address < address or reg.address + reg.size > end:
-                return ERROR_BIT["range"], []  # a register written only in part
+                return d.partial_error, []  # a register written only in part
             value = int.from_bytes(data[reg.address - address : reg.address - address + reg.size], "little")
-            if not reg.writable or not reg.accepts(value) or (locked and (reg.eeprom or reg.name == "lock")):
-                return ERROR_BIT["range"], []
+            if not reg.writable or (reg.eeprom and eeprom_locked) or (locked and reg is tab.lock):
+                return d.access_error, []
+            if not reg.accepts(value):
+                return d.value_error, []
             writes.append((reg, value))
-        new = dict((r.name, v) for r, v in writes)
+        new = {r.name: v for r, v in writes}
         if "goal_position" in new:
-            cw = new.get("cw_angle_limit", s.get(_CW_LIMIT))
-            ccw = new.get("ccw_angle_limit", s.get(_CCW_LIMIT))
-            if not cw <= new["goal_position"] <= ccw:
-                return ERROR_BIT["angle_limit"], []
+            if self._bus_watchdog_triggered(s):  # issue 23: until it is cleared
+                return d.range_error, []
+            if tab.limits is not None:
+                lo = new.get(tab.limits[0].name, s.get(tab.limits[0]))
+                hi = new.get(tab.limits[1].name, s.get(tab.limits[1]))
+                if not lo <= new["goal_position"] <= hi:
+                    return d.limit_error, []
         return 0, writes
 
     def _apply(self, s: EmulatedServo, writes: list[tuple[ServoRegister, int]]) -> None:
+        tab = s.control
         for reg, value in writes:
             s.put(reg, value)
         names = {r.name for r, _ in writes}
+        speed = () if tab.speed is None else (tab.speed.name,)
         if "id" in names:
             self._by_id = None
-        if names & {"torque_enable", "goal_position", "moving_speed"}:
+        if names & {"torque_enable", "goal_position", *speed}:
             self._sync_plant()
         if "torque_enable" in names:
-            self.plant.set_torque(s.key, bool(s.get(_L["torque_enable"])))
+            self.plant.set_torque(s.key, s.torque_on)
         if "goal_position" in names:
-            self._log_goal(s, s.get(_GOAL))
-        if names & {"goal_position", "moving_speed"}:
-            self.plant.set_goal(s.key, s.get(_GOAL), s.get(_SPEED))
+            self._log_goal(s, s.get(tab.goal))
+        if names & {"goal_position", *speed}:
+            self.plant.set_goal(s.key, s.get(tab.goal), s.speed)
         self._enforce_alarms(s)
 
     def _write(self, s: EmulatedServo, address: int, data: bytes) -> int:
-        if address == _GOAL.address and len(data) == _GOAL.size:  # every tick's SYNC_WRITE: a fast path
-            value = data[0] | data[1] << 8
-            if value <= s.control.goal_hi:
-                if not s.get(_CW_LIMIT) <= value <= s.get(_CCW_LIMIT):
-                    return ERROR_BIT["angle_limit"]
+        goal = s.control.goal
+        if address == goal.address and len(data) == goal.size:  # every tick's SYNC_WRITE: a fast path
+            value = int.from_bytes(data, "little")
+            if goal.accepts(value) and not self._bus_watchdog_triggered(s):
+                limits = s.control.limits
+                if limits is not None and not s.get(limits[0]) <= value <= s.get(limits[1]):
+                    return self._dialect.limit_error
                 # the same as _check_write + _apply for this one register (a goal changes no alarm)
-                s.table[address : address + 2] = data
+                s.table[address : address + goal.size] = data
                 if self._goal_log is not None:
                     self._log_goal(s, value)
                 self._sync_plant()
-                self.plant.set_goal(s.key, value, s.get(_SPEED))
+                self.plant.set_goal(s.key, value, s.speed)
                 return 0
         error, writes = self._check_write(s, address, data)
         if not error:
             self._apply(s, writes)
         return error
 
+    def _read(self, s: EmulatedServo, address: int, length: int) -> tuple[int, bytes]:
+        """(error, data) of a READ of ``length`` bytes at ``address``."""
+        self._refresh(s)
+        pad = self._dialect.read_pad_max
+        if address + length > len(s.table) or not (length or pad):
+            # Beyond the table (Protocol 1.0): zeros, so a client always gets the length it asked
+            # for (as far as one status packet can hold).
+            data = bytes(s.table[address : address + length]) if pad else b""
+            return self._dialect.range_error, data.ljust(min(length, pad), b"\x00")
+        return 0, bytes(s.table[address : address + length])
+
     def _execute(self, s: EmulatedServo, pkt: Instruction) -> tuple[int, bytes] | None:
-        """Run one unicast or broadcast instruction on ``s``; (error bits, params) to answer."""
-        code, params = pkt.instruction, pkt.params
-        if code == p1.PING:
-            return (0, b"") if not params else (ERROR_BIT["instruction"], b"")
-        if code == p1.READ:
-            if len(params) != 2:
-                return ERROR_BIT["instruction"], b""
-            address, length = params
-            self._refresh(s)
-            data = bytes(s.table[address : address + length])
-            error = ERROR_BIT["range"] if address + length > len(s.table) else 0
-            # Beyond the table: zeros, so a client always gets the length it asked for
-            # (as far as one status packet can hold).
-            return error, data.ljust(min(length, p1.MAX_PARAMS), b"\x00")
-        if code == p1.WRITE:
-            if len(params) < 2:
-                return ERROR_BIT["instruction"], b""
-            return self._write(s, params[0], params[1:]), b""
-        if code == p1.REG_WRITE:
-            if len(params) < 2:
-                return ERROR_BIT["instruction"], b""
-            error, _ = self._check_write(s, params[0], params[1:])
+        """Run one unicast or broadcast instruction on ``s``; (error byte, params) to answer."""
+        code, params, d = pkt.instruction, pkt.params, self._dialect
+        w = d.address_bytes
+        if code == PING:
+            if params:
+                return d.params_error, b""
+            return 0, self._ping_params(s)
+        if code == READ:
+            if len(params) != 2 * w:
+                return d.params_error, b""
+            return self._read(s, d.address(params), d.address(params, w))
+        if code in (WRITE, REG_WRITE):
+            if len(params) < w + 1:
+                return d.params_error, b""
+            address, data = d.address(params), bytes(params[w:])
+            if code == WRITE:
+                return self._write(s, address, data), b""
+            error, _ = self._check_write(s, address, data)
             if not error:
-                s.registered = (params[0], bytes(params[1:]))
+                s.registered = (address, data)
             return error, b""
-        if code == p1.ACTION:
+        if code == ACTION:
             if s.registered is None:
-                return ERROR_BIT["instruction"], b""
+                return d.instruction_error, b""
             address, data = s.registered
             s.registered = None
             return self._write(s, address, data), b""
-        if code == p1.RESET:
-            return 0, b""  # the reset itself happens after the answer (see _handle_packet)
-        return ERROR_BIT["instruction"], b""
+        if code == RESET:
+            return 0, b""  # the reset itself happens after the answer (see _run_on)
+        return d.instruction_error, b""
+
+    def _ping_params(self, s: EmulatedServo) -> bytes:
+        """A PING's status parameters: as many of the model number (2 bytes) and the firmware
+        (1 byte) as the protocol's PING status carries (Protocol 1.0: none)."""
+        n = self.codec.ping_status_params
+        if not n:
+            return b""
+        reg = s.control.reg
+        return (s.get(reg["model_number"]).to_bytes(2, "little") + bytes((s.get(reg["firmware"]),)))[:n]
 
     def _answers(self, s: EmulatedServo, instruction: int) -> bool:
-        level = s.table[_LEVEL_AT]  # e-manual: 0 PING only, 1 + READ, 2 all
-        return instruction == p1.PING or level == 2 or (level == 1 and instruction == p1.READ)
+        level = s.table[s.control.level_at]  # e-manual: 0 PING only, 1 + READ (and SYNC_READ), 2 all
+        sync_read = self._dialect.sync_read
+        reads = instruction == READ or (sync_read is not None and instruction == sync_read)
+        return instruction == PING or level == 2 or (level == 1 and reads)
 
-    def _handle_packet(self, pkt: Instruction) -> list[tuple[EmulatedServo, int, bytes]]:
-        if pkt.servo_id != p1.BROADCAST_ID:  # the common case: find the addressee first
+    def _handle_packet(self, pkt: Instruction) -> list[Replies]:
+        """The statuses one instruction draws, in order; each a list of the servos answering at once."""
+        if pkt.servo_id != BROADCAST_ID:  # the common case: find the addressee first
             if self._by_id is None:  # rebuilt after an ID changed (a WRITE of the ID, a reset)
                 self._by_id = {}
                 for s in self._servos.values():
                     self._by_id.setdefault(s.bus_id, []).append(s)
             targets = [s for s in self._by_id.get(pkt.servo_id, ()) if self._hears(s)]
-            return self._run_on(targets, pkt)
-        listeners = [s for s in self._servos.values() if self._hears(s)]
-        if pkt.instruction == p1.SYNC_WRITE:
-            if pkt.servo_id == p1.BROADCAST_ID and len(pkt.params) >= 2:
-                address, n = pkt.params[0], pkt.params[1]
-                body = pkt.params[2:]
+            replies = self._run_on(targets, pkt)
+            return [replies] if replies else []
+        d, params, w = self._dialect, pkt.params, self._dialect.address_bytes
+        if pkt.instruction == SYNC_WRITE:
+            if len(params) >= 2 * w:
+                address, n = d.address(params), d.address(params, w)
+                body = params[2 * w :]
                 if n and len(body) % (n + 1) == 0:
-                    chunks = {body[i]: body[i + 1 : i + 1 + n] for i in range(0, len(body), n + 1)}
-                    for s in listeners:
+                    chunks = {body[i]: bytes(body[i + 1 : i + 1 + n]) for i in range(0, len(body), n + 1)}
+                    for s in self._listeners():
                         if s.bus_id in chunks:
                             self._write(s, address, chunks[s.bus_id])
             return []
-        return self._run_on(listeners, pkt)
+        if d.sync_read is not None and pkt.instruction == d.sync_read:
+            return self._sync_read(d.sync_read, params)
+        if pkt.instruction == PING and d.broadcast_ping:  # every servo answers, in ID order
+            listeners = sorted(self._listeners(), key=lambda s: s.bus_id)
+            return [[(s, *r)] for s in listeners if (r := self._execute(s, pkt)) is not None]
+        self._run_on(self._listeners(), pkt)  # broadcast WRITE, ACTION, ...: no answer
+        return []
 
-    def _run_on(self, targets: list[EmulatedServo], pkt: Instruction) -> list[tuple[EmulatedServo, int, bytes]]:
+    def _sync_read(self, instruction: int, params: bytes) -> list[Replies]:
+        """A SYNC_READ's statuses: each servo named, in the order named, that hears and answers it."""
+        d = self._dialect
+        w = d.address_bytes
+        if len(params) < 2 * w + 1:
+            return []
+        address, n = d.address(params), d.address(params, w)
+        by_id = {s.bus_id: s for s in self._listeners()}
+        out: list[Replies] = []
+        for sid in params[2 * w :]:
+            servo = by_id.get(sid)
+            if servo is not None and self._answers(servo, instruction):
+                out.append([(servo, *self._read(servo, address, n))])
+        return out
+
+    def _run_on(self, targets: list[EmulatedServo], pkt: Instruction) -> Replies:
         replies = []
         for s in targets:
             result = self._execute(s, pkt)
-            if result is not None and pkt.servo_id != p1.BROADCAST_ID and self._answers(s, pkt.instruction):
+            if result is not None and pkt.servo_id != BROADCAST_ID and self._answers(s, pkt.instruction):
                 replies.append((s, *result))
-            if pkt.instruction == p1.RESET:
+            if pkt.instruction == RESET:
                 self._factory_reset(s)
         return replies
 
-    def _handle_bad_checksum(self, bad: BadFrame) -> list[tuple[EmulatedServo, int, bytes]]:
-        if not self.answer_bad_checksum or bad.servo_id == p1.BROADCAST_ID:
+    def _answer(self, pkt: Instruction) -> list[tuple[float, bytes, float]]:
+        """The statuses an instruction calls for: one group a status (a SYNC_READ's or a broadcast
+        PING's answer in turn), each timed and faulted; every servo that heard it restarts its
+        Bus Watchdog (issue 23)."""
+        groups = self._handle_packet(pkt)
+        if self._watchdogs:
+            self._bus_watchdog_heard()
+        out: list[tuple[float, bytes, float]] = []
+        for group in groups:
+            addressed = pkt.servo_id if pkt.servo_id != BROADCAST_ID else group[0][0].bus_id
+            out += self._status(group, addressed)
+        return out
+
+    def _answer_bad_frame(self, bad: BadFrame) -> list[tuple[float, bytes, float]]:
+        """A bad checksum or CRC: its error status, where :attr:`answer_bad_checksum` and a servo was addressed."""
+        if not self.answer_bad_checksum or bad.servo_id == BROADCAST_ID:
             return []
-        return [
-            (s, ERROR_BIT["checksum"], b"")
+        hit: Replies = [
+            (s, self._dialect.checksum_error, b"")
             for s in self._servos.values()
             if self._hears(s) and s.bus_id == bad.servo_id and self._answers(s, bad.code)
         ]
+        return self._status(hit, bad.servo_id) if hit else []
 
-    def _status(
-        self, replies: list[tuple[EmulatedServo, int, bytes]], addressed_id: int
-    ) -> list[tuple[float, bytes, float]]:
-        """Build, time and fault one instruction's status: [(wall due or 0, bytes, bus time)]."""
-        if not replies:
-            return []
-        packets = [p1.status_packet(addressed_id, err | self._alarm_bits(s), params) for s, err, params in replies]
-        delay_raw = min(s.table[_DELAY_AT] for s, _, _ in replies)  # one byte
+    def _status(self, replies: Replies, addressed_id: int) -> list[tuple[float, bytes, float]]:
+        """Build, time and fault one status (several servos at once collide): [(wall due or 0, bytes, bus time)]."""
+        errors = [self._dialect.status_error(err, self._alarm_bits(s)) for s, err, _ in replies]
+        packets = [self.codec.status_packet(addressed_id, e, params) for e, (_, _, params) in zip(errors, replies)]
+        delay_raw = min(s.table[s.control.delay_at] for s, _, _ in replies)  # one byte
         data = packets[0]
         count = self._counts
-        if len(packets) > 1:  # several servos answer at once: the bytes collide
-            width = max(len(p) for p in packets)
-            out = bytearray(b"\xff" * width)
+        if len(packets) > 1:  # several servos answer at once: the bytes collide on the wired-AND line
+            out = bytearray(b"\xff" * max(len(p) for p in packets))
             for p in packets:
                 for i, b in enumerate(p):
                     out[i] &= b
             data = bytes(out)
             count["collisions"] += 1
+        error = reduce(lambda a, b: a & b, errors)  # the error byte, as it collided
         # One draw of each kind per status, always in this order, so runs repeat.
         u_drop, u_late, u_corrupt = self._rng.random(3) if self._random_faults else (1.0, 1.0, 1.0)
         if u_drop < self.faults.drop:
@@ -1099,7 +828,7 @@ class AX12Emulator:
         self._advance(status_time_s(len(data), self.baud, delay_raw))
         count["packets_out"] += 1
         count["bytes_out"] += len(data)
-        count["error_statuses"] += 1 if data[4] else 0
+        count["error_statuses"] += 1 if error else 0
         if u_corrupt < self.faults.corrupt:
             i = int(self._rng.integers(len(data)))
             mask = int(self._rng.integers(1, 256))
@@ -1113,43 +842,80 @@ class AX12Emulator:
 
     def _fast_read(self, data: bytes) -> list[tuple[float, bytes, float]] | None:
         """``data`` when it is one READ of one servo that hears and answers it, on a bus without
-        random faults (every control tick's READs): its status as :meth:`_handle` gives it, the
-        same counts, bus time and alarms, without the parser and the general dispatch; None for
-        anything else (then :meth:`_handle` takes it). ``tests/test_bus_fast_paths.py`` compares
-        the two on every READ the control table allows."""
-        if (
-            len(data) != 8
-            or data[0] != 0xFF
-            or data[1] != 0xFF
-            or data[3] != 4
-            or data[4] != p1.READ
-            or self._random_faults
-            or data[7] != p1.checksum(data[2:7])
-        ):
+        random faults (every control tick's READs, where the codec has a fast path: Protocol 1.0):
+        its status as :meth:`_handle` gives it, the same counts, bus time and alarms, without the
+        parser and the general dispatch; None for anything else (then :meth:`_handle` takes it).
+        ``tests/test_bus_fast_paths.py`` compares the two on every READ the control table allows."""
+        if self._random_faults or self._by_id is None:
             return None
-        servo_id, address, length = data[2], data[5], data[6]
-        if self._by_id is None:
+        read = self._dialect.exact_read(data)
+        if read is None:
             return None
+        servo_id, address, length = read
         targets = self._by_id.get(servo_id, ())
         if len(targets) != 1:
             return None
         s = targets[0]
         if not 0 < length <= len(s.table) - address:
             return None
-        if not self._hears(s) or not s.table[_LEVEL_AT]:
+        if not self._hears(s) or not s.table[s.control.level_at]:
             return None  # status return level 0: no status (the general path counts it)
         count = self._counts
-        count["bytes_in"] += 8
+        count["bytes_in"] += len(data)
         count["packets_in"] += 1
-        self._advance(packet_time_s(8, self.baud))
+        self._advance(packet_time_s(len(data), self.baud))
         self._refresh(s)
-        error = self._alarm_bits(s)
-        frame = p1.status_packet(servo_id, error, s.table[address : address + length])
-        self._advance(status_time_s(len(frame), self.baud, s.table[_DELAY_AT]))
+        error = self._dialect.status_error(0, self._alarm_bits(s))
+        frame = self.codec.status_packet(servo_id, error, s.table[address : address + length])
+        self._advance(status_time_s(len(frame), self.baud, s.table[s.control.delay_at]))
         count["packets_out"] += 1
         count["bytes_out"] += len(frame)
         count["error_statuses"] += 1 if error else 0
+        if self._watchdogs:
+            self._bus_watchdog_heard()
         return [(0.0, frame, self._clock_s)]
+
+    # --- Bus Watchdog (issue 23) ---------------------------------------------------------------
+    # X-series Bus Watchdog (98, 1 byte, 20 ms a unit; e-manual): with the torque on, a servo
+    # that hears no instruction packet for its value x 20 ms stops where it is (its goal becomes
+    # its present position), the register reads -1, and a goal written is refused (data range
+    # error) until 0 is written. Timed on the bus clock: idle time counts (``idle``; in realtime
+    # mode the silence on the line, once the next bytes come). Only models with the register have one.
+    def _bus_watchdog_heard(self) -> None:
+        """An instruction packet was heard: the armed watchdogs' next deadline from now."""
+        windows = [
+            s.table[at] * BUS_WATCHDOG_UNIT_S
+            for s in self._listeners()
+            if (at := s.control.watchdog_at) is not None and s.torque_on
+        ]
+        armed = [w for w in windows if 0 < w <= BUS_WATCHDOG_MAX * BUS_WATCHDOG_UNIT_S]
+        self._watchdog_due_s = self._clock_s + min(armed) if armed else math.inf
+        self._watchdog_heard_s = self._clock_s
+
+    def _bus_watchdog_triggered(self, s: EmulatedServo) -> bool:
+        at = s.control.watchdog_at
+        return at is not None and s.table[at] == BUS_WATCHDOG_ERROR
+
+    def _bus_watchdog_fire(self) -> None:
+        """Stop every armed servo whose window has passed since the last instruction heard."""
+        silent_s = self._clock_s - self._watchdog_heard_s
+        later = math.inf
+        for s in self._servos.values():
+            at = s.control.watchdog_at
+            if at is None or not s.torque_on:
+                continue
+            raw = s.table[at]
+            if not 0 < raw <= BUS_WATCHDOG_MAX:
+                continue
+            if silent_s <= raw * BUS_WATCHDOG_UNIT_S:
+                later = min(later, self._watchdog_heard_s + raw * BUS_WATCHDOG_UNIT_S)
+                continue
+            self._refresh(s)
+            s.table[at] = BUS_WATCHDOG_ERROR  # -1: Bus Watchdog Error
+            pos = s.get(s.control.present_position)
+            s.put(s.control.goal, pos)
+            self.plant.set_goal(s.key, pos, s.speed)
+        self._watchdog_due_s = later
 
     def _handle(self, events: Iterable[Event]) -> list[tuple[float, bytes, float]]:
         """The parser's events in stream order, on either protocol: each one's bus time, counted,
@@ -1174,19 +940,11 @@ class AX12Emulator:
             # a Status is another device's (an echo, on Protocol 2.0): bus time only
         return out
 
-    def _answer(self, pkt: Instruction) -> list[tuple[float, bytes, float]]:
-        """The status an instruction packet calls for (timed and faulted), if any."""
-        return self._status(self._handle_packet(pkt), pkt.servo_id)
-
-    def _answer_bad_frame(self, bad: BadFrame) -> list[tuple[float, bytes, float]]:
-        """The status a frame with a bad checksum calls for, if any (:attr:`answer_bad_checksum`)."""
-        return self._status(self._handle_bad_checksum(bad), bad.servo_id)
-
     # -- the thread --
     def _run(self, fds: tuple[int, int, int, int]) -> None:
         master, _, wake_r, _ = fds
         if self.realtime:
-            _precise_sleeps()
+            precise_sleeps()
         last_rx = got = seen = time.monotonic()  # bytes last seen, and read
         poll_until = 0.0  # after a status, with poll_s: the pty is polled until then
         try:
@@ -1197,7 +955,7 @@ class AX12Emulator:
                     deadlines.append(last_rx + RX_IDLE_FLUSH_S)
                 timeout = max(0.0, min(deadlines) - now) if deadlines else None
                 self._taking = now < poll_until  # bytes being taken: idle() waits for them (_settle)
-                data = _poll_read(master, min([poll_until, *deadlines])) if now < poll_until else b""
+                data = poll_read(master, min([poll_until, *deadlines])) if now < poll_until else b""
                 if not data:
                     readable, _, _ = select.select([master, wake_r], [], [], 0.0 if now < poll_until else timeout)
                     if wake_r in readable:
@@ -1230,7 +988,7 @@ class AX12Emulator:
                         self._late.append((due, data))
                     else:
                         due = self._due(bus_time, built) - self._hop_s[1]  # it reaches the client at its due time
-                        _wait_until(due)
+                        wait_until(due)
                         left = time.monotonic()
                         if self.line_baud and line_rate_bps(fds[1], self.baud) != self.baud:
                             # the client changed its rate meanwhile (it gave up on this reply): at its
@@ -1288,87 +1046,11 @@ class AX12Emulator:
                     return  # nobody reads the port: the status is lost, as on a real bus
 
 
-TCGETS2 = 0x802C542A  # linux asm-generic/ioctls.h: _IOR('T', 0x2A, struct termios2)
-TERMIOS2_SIZE = 44  # struct termios2: 4 flags, c_line, 19 c_cc, c_ispeed, c_ospeed
-
-
-def line_rate_bps(fd: int, default: float) -> float:
-    """The output bit rate the pty's client last set (any rate, BOTHER included), or ``default``
-    where the line has none (0) or the ioctl is not there."""
-    import fcntl
-    import struct
-
-    try:
-        raw = fcntl.ioctl(fd, TCGETS2, bytes(TERMIOS2_SIZE))
-    except OSError:
-        return default
-    ospeed = struct.unpack("4IB19sII", raw)[-1]
-    return float(ospeed) if ospeed > 0 else default
-
-
-def _precise_sleeps() -> None:
-    """Set the calling thread's timer slack to :data:`TIMER_SLACK_NS` (Linux; elsewhere, or
-    where the call fails, sleeps keep their slack and the spin still ends on time)."""
-    try:
-        import ctypes
-
-        ctypes.CDLL(None, use_errno=True).prctl(PR_SET_TIMERSLACK, TIMER_SLACK_NS, 0, 0, 0)
-    except (OSError, AttributeError):
-        pass
-
-
-def _wait_until(t: float) -> None:
-    """Sleep, then spin, until ``time.monotonic()`` reaches ``t`` (a precise short wait)."""
-    ahead = t - time.monotonic()
-    if ahead > SPIN_S:
-        time.sleep(ahead - SPIN_S)
-    while time.monotonic() < t:
-        pass
-
-
-def _poll_read(fd: int, until: float) -> bytes:
-    """Poll the non-blocking ``fd`` until bytes come or ``time.monotonic()`` reaches ``until``."""
-    while True:
-        try:
-            data = os.read(fd, 4096)
-        except BlockingIOError:
-            data = b""
-        if data or time.monotonic() >= until:
-            return data
-
-
-def _pty_hops(master: int, slave: int) -> tuple[float, float]:
-    """The pty's one-way hop, s, each way (slave to master, master to slave): the least of
-    :data:`PTY_HOP_SAMPLES` bytes written on one side and polled for on the other, so that
-    crediting it never makes a status come sooner than its wire time."""
-    blocking = os.get_blocking(slave)
-    os.set_blocking(slave, False)
-    try:
-        hops = []
-        for src, dst in ((slave, master), (master, slave)):
-            best = math.inf
-            for _ in range(PTY_HOP_SAMPLES):
-                t0 = time.monotonic()
-                os.write(src, b"\xff")
-                got = b""
-                while not got and time.monotonic() - t0 < 0.1:
-                    got = _poll_read(dst, t0 + 0.1)
-                best = min(best, time.monotonic() - t0)
-            hops.append(best if math.isfinite(best) else 0.0)
-        time.sleep(0.01)
-        for fd in (master, slave):  # a byte that came after its sample's time ran out
-            while _poll_read(fd, 0.0):
-                pass
-        return hops[0], hops[1]
-    finally:
-        os.set_blocking(slave, blocking)
-
-
 class EmulatorClock:
     """The emulator's bus clock as the runner's clock: waiting lets bus time (and the
     twin's physics) pass, so a run's timing is the timing model's, not the CPU's."""
 
-    def __init__(self, emulator: AX12Emulator) -> None:
+    def __init__(self, emulator: Emulator) -> None:
         self.emulator = emulator
 
     def now(self) -> float:
@@ -1378,3 +1060,32 @@ class EmulatorClock:
         dt = t - self.now()
         if dt > 0:
             self.emulator.idle(dt)
+
+
+def robot_emulator(robot: Any, *, plant: Plant | None = None, **kw: Any) -> Emulator:
+    """The emulator of a robot's servos: their IDs and models, the protocol those speak, each in
+    its own units, their baud-rate registers set to the bus's (``set_baud``); ``kw`` as
+    :class:`Emulator`'s."""
+    models = {int(sid): robot.servo_models[j] for (_i, j), sid in np.ndenumerate(robot.servo_id)}
+    return Emulator(models, codec=codec_for(robot), plant=plant, set_baud=True, **kw)
+
+
+__all__ = [
+    "DEFAULT_BAUD_BPS",
+    "FAULT_KEYS",
+    "LATE_DELAY_S",
+    "MAX_POLL_S",
+    "PTY_HOP_CAP_S",
+    "TIMING_SAMPLES",
+    "BusStats",
+    "Emulator",
+    "EmulatorClock",
+    "EmulatorTiming",
+    "FaultSpec",
+    "KinematicPlant",
+    "ModelPlant",
+    "Plant",
+    "line_rate_bps",
+    "parse_faults",
+    "robot_emulator",
+]

@@ -36,7 +36,7 @@ from ..legs import LEG_NAMES
 from ..robot import Robot
 from ..servos import ModelServoMap, robot_protocol, servo_model
 from .bauds import P1_BAUDS_BPS, P2_BAUDS_BPS, baud_register, register_baud
-from .emulator import AX12Emulator
+from .emulator import Emulator
 
 SCRAMBLE_MAX_ID = 30  # issue 25: a scan of IDs 0-30 finds every servo
 HORN_OFFSET_MAX_DEG = 30.0  # issue 25: horn offsets within +-30 deg
@@ -86,7 +86,7 @@ class Scramble:
             robot, servo_zero=zero, servo_direction=direction.astype(robot.servo_direction.dtype)
         )
 
-    def apply(self, emulator: AX12Emulator) -> None:
+    def apply(self, emulator: Emulator) -> None:
         """Leave ``emulator``'s servos (keyed by the description's IDs) at their bus IDs and baud rates."""
         for j in self.joints:
             raw = baud_register(servo_model(j.model), j.baud_bps)
@@ -174,7 +174,7 @@ def _factory_baud(model: str) -> int:
     return register_baud(m, m.register("baud_rate").initial or 0)
 
 
-def hand_pose(emulator: AX12Emulator, truth: Robot, leg: int, q: Sequence[float]) -> list[bool]:
+def hand_pose(emulator: Emulator, truth: Robot, leg: int, q: Sequence[float]) -> list[bool]:
     """The owner's hands hold leg ``leg`` at joint angles ``q`` (rad, joint 1 first): each of its
     torque-off servos is turned to the ticks that ``q`` is on the true robot ``truth``. Returns,
     per joint, whether the servo followed (False: its torque was on)."""
@@ -198,7 +198,7 @@ class HandsChannel:
     ``{"moved": [true, true, true]}`` (or ``{"error": "..."}``). Served without a thread:
     :meth:`serve_for` waits on the socket."""
 
-    def __init__(self, path: str | Path, emulator: AX12Emulator, truth: Robot):
+    def __init__(self, path: str | Path, emulator: Emulator, truth: Robot):
         import socket
 
         self.path, self.emulator, self.truth = Path(path), emulator, truth

@@ -1,7 +1,7 @@
 """The digital twin: the MuJoCo robot behind the servo emulator.
 
-:class:`MujocoPlant` is a plant for the emulators of :mod:`hexcpg.hardware.emulator` and
-:mod:`hexcpg.hardware.emulator2` (it meets their ``Plant`` protocol without importing them):
+:class:`MujocoPlant` is a plant for the emulator of :mod:`hexcpg.hardware.emulator` (either
+protocol; it meets its ``Plant`` protocol without importing it):
 the emulator's servos take their goal positions from SYNC_WRITEs and report present
 position, speed and load from MuJoCo, while the emulator's bus clock advances the physics.
 The robot runner then walks the simulated robot through the real SDK and the real bytes.
