@@ -567,14 +567,14 @@ class _Sdk2:
     def __init__(self, device, robot, baud):
         import dynamixel_sdk as sdk
 
-        from hexcpg.servos import ModelServoMap
+        from hexcpg.servo_units import ServoMap
 
         self.port = sdk.PortHandler(device)
         if not (self.port.openPort() and self.port.setBaudRate(baud)):
             raise RuntimeError("the SDK cannot open the port")
         ph = sdk.PacketHandler(2.0)
         self.ids = [int(v) for v in robot.servo_id.ravel()]
-        ticks = ModelServoMap.of(robot).to_ticks(np.tile(robot.standing_q, (6, 1))).ravel()
+        ticks = ServoMap.of(robot).to_ticks(np.tile(robot.standing_q, (6, 1))).ravel()
         self.goals = {sid: list(int(t).to_bytes(4, "little")) for sid, t in zip(self.ids, ticks)}
         self.write = sdk.GroupSyncWrite(self.port, ph, 116, 4)
         self.read = sdk.GroupSyncRead(self.port, ph, 126, 10)

@@ -173,11 +173,11 @@ def stand_reached_after(goals: list[tuple[float, int, int]], stand: dict[int, in
 
 
 def _stop_on_emulator(browser, walks: int) -> dict:
-    from hexcpg.ax12a import ServoMap
     from hexcpg.hardware.emulator import AX12Emulator, KinematicPlant
     from hexcpg.locomotion.config import WalkConfig
     from hexcpg.locomotion.controller import Controller
     from hexcpg.robot import load_robot
+    from hexcpg.servo_units import ServoMap
 
     robot = load_robot()
     ids = [int(i) for i in robot.servo_id.ravel()]

@@ -16,15 +16,19 @@ import tty
 import numpy as np
 import pytest
 
-from hexcpg import ax12a
+from hexcpg import servo_units as su
 from hexcpg.errors import ParameterError
 from hexcpg.hardware import protocol1 as p1
 from hexcpg.hardware.driver import REPLY_SPIN_WINDOW_S, DynamixelBus
 from hexcpg.hardware.emulator import AX12Emulator, KinematicPlant
 from hexcpg.hardware.frames import Instruction
+from hexcpg.hardware.protocol1 import ERROR_BIT
 from hexcpg.robot import load_robot
+from hexcpg.servo_units import FeedbackUnits, ServoMap
+from hexcpg.servos import servo_model
 
 ROBOT = load_robot()
+AX12A = servo_model("AX-12A")  # every joint of the thesis robot
 IDS = ROBOT.servo_id.ravel().tolist()
 TABLE = 50  # the AX-12A control table's bytes (addresses 0..49)
 
@@ -62,7 +66,7 @@ def test_the_emulators_read_fast_path_answers_as_the_general_path_does():
     ]
     _same_moves(fast, slow, moves)
     for emu in (fast, slow):
-        emu._servos[IDS[2]].alarm |= ax12a.ERROR_BIT["overload"]
+        emu._servos[IDS[2]].alarm |= ERROR_BIT["overload"]
     taken = 0
     for servo_id in IDS[:6] + [99]:  # 99: no servo has it
         for address in range(TABLE):
@@ -127,39 +131,44 @@ def test_sync_write_words_builds_the_sync_write_packet():
 
 
 def test_the_scalar_conversions_are_the_array_ones():
-    m = ax12a.ServoMap.of(ROBOT)
-    encode = ax12a.GoalEncoder(m.zero, m.direction, m.lower, m.upper)
+    """The bus's per-read conversions (ServoMap's scalars) and the twin's READ answers
+    (FeedbackUnits: one joint's speed and load encoded in plain floats) equal the units module's
+    array functions of the joint's model, at the clamps and at ties (k + 0.5 steps, which both
+    round to even) too."""
+    m = ServoMap.of(ROBOT)
     rng = np.random.default_rng(1)
     for _ in range(200):
         q = rng.uniform(-3.5, 3.5, m.zero.shape)  # beyond the limits too: both clamp
-        assert np.array_equal(encode(q), m.to_ticks(q))
+        pure = su.rad_to_ticks(AX12A, q, m.zero, m.direction, m.lower, m.upper)
+        assert np.array_equal(pure, m.to_ticks(q))
     with pytest.raises(ParameterError, match="q"):
-        encode(np.full(m.zero.shape, np.nan))
+        m.to_ticks(np.full(m.zero.shape, np.nan))
     for tick in (0, 1, 511, 512, 513, 1023):
-        for zero, d in ((0.0, 1.0), (0.3, -1.0), (-1.2, 1.0)):
-            assert ax12a.tick_to_rad(tick, zero, d) == float(ax12a.ticks_to_rad(tick, zero, int(d)))
+        for i, j in ((0, 0), (3, 2), (5, 3)):
+            want = float(su.ticks_to_rad(AX12A, tick, m.zero[i, j], int(m.direction[i, j])))
+            assert m.tick_to_rad(i, j, tick) == pytest.approx(want, abs=1e-15)
     for raw in (0, 1, 700, 1023, 1024, 1025, 1724, 2047):
-        assert ax12a.load_raw_to_nm(raw) == float(ax12a.load_to_nm(raw))
+        want = float(m.direction[0, 0] * su.load_to_nm(AX12A, raw))
+        assert m.count_to_nm(0, 0, p1.signed_magnitude(raw)) == pytest.approx(want, rel=1e-12)
     with pytest.raises(ParameterError):
-        ax12a.tick_to_rad(1024, 0.0, 1.0)
+        m.tick_to_rad(0, 0, 1024)
     with pytest.raises(ParameterError):
-        ax12a.load_raw_to_nm(2048)
-    # the twin's READ answers (sim.twin.MujocoPlant.present): one joint's angle, speed and load
-    # encoded in plain floats, equal to the array functions, at the clamps and at ties (k + 0.5
-    # steps, which both round to even) too
-    unit, load_unit = ax12a.AX12A_SPEED_UNIT_RAD_S, ax12a.AX12A_STALL_TORQUE_NM / ax12a.AX12A_LOAD_MAX_RAW
+        p1.signed_magnitude(2048)
+    units = FeedbackUnits.of(AX12A)
+    unit, load_unit = su.speed_rad_s_per_count(AX12A), su.load_nm_per_count(AX12A)
     ties = [k * u for k in (0.5, 1.5, 2.5, 1022.5, 1023.5) for u in (unit, -unit)]
     for q in [*rng.uniform(-4.0, 4.0, 300), -3.0, 3.0, 0.0, *ties]:
-        for zero, d, lo, hi in ((0.0, 1.0, -2.6, 2.6), (0.3, -1.0, -1.5, 2.0), (-1.2, 1.0, -3.0, 1.0)):
-            assert ax12a.rad_to_tick(float(q), zero, d, lo, hi) == int(ax12a.rad_to_ticks(q, zero, d, lo, hi))
-        assert ax12a.rad_s_to_speed_raw(float(q)) == int(ax12a.rad_s_to_present_speed(q))
+        for i, j, lo, hi in ((0, 0, -2.6, 2.6), (3, 1, -1.5, 2.0), (5, 3, -3.0, 1.0)):
+            want = int(su.rad_to_ticks(AX12A, q, m.zero[i, j], m.direction[i, j], lo, hi))
+            assert m.rad_to_tick(i, j, float(q), lo, hi) == want
+        assert units.speed_count(float(q)) == int(su.rad_s_to_present_speed(AX12A, q))
         torque = float(q) * load_unit / unit  # the same ties, in N m
-        assert ax12a.nm_to_load_raw(torque) == int(ax12a.nm_to_load(torque))
+        assert units.load_count(torque) == int(su.nm_to_load(AX12A, torque))
     for bad in (math.nan, math.inf):
         with pytest.raises(ParameterError):
-            ax12a.rad_to_tick(bad, 0.0, 1.0, -2.6, 2.6)
+            m.rad_to_tick(0, 0, bad, -2.6, 2.6)
         with pytest.raises(ParameterError):
-            ax12a.nm_to_load_raw(bad)
+            units.load_count(bad)
 
 
 class _SlowServo:
@@ -191,8 +200,8 @@ def test_a_status_later_than_the_spin_window_is_still_read():
     delay = 5 * REPLY_SPIN_WINDOW_S
     servo = _SlowServo(delay)
     bus = DynamixelBus(servo.device, ROBOT, latency_ms=150.0)  # 302 ms: no retry for a stall of this process
-    m = ax12a.ServoMap.of(ROBOT)
-    at_tick_0 = float(ax12a.ticks_to_rad(0, m.zero[0, 0], m.direction[0, 0]))  # the status's zero bytes
+    m = ServoMap.of(ROBOT)
+    at_tick_0 = float(su.ticks_to_rad(AX12A, 0, m.zero[0, 0], m.direction[0, 0]))  # the status's zero bytes
     try:
         for _ in range(3):
             assert bus.read_position(0, 0) == at_tick_0

@@ -15,17 +15,21 @@ import dynamixel_sdk.port_handler as sdk_port
 import numpy as np
 import pytest
 
-from hexcpg.ax12a import REG, OverloadError, load_to_nm
 from hexcpg.hardware import protocol1 as p1
+from hexcpg.hardware.bus_errors import OverloadError
 from hexcpg.hardware.driver import CommError, DynamixelBus
 from hexcpg.hardware.emulator import AX12Emulator
 from hexcpg.hardware.frames import Instruction
 from hexcpg.robot import load_robot
+from hexcpg.servo_units import load_to_nm
+from hexcpg.servos import servo_model
 
 # timed on the wall clock (real-time emulator, subprocesses, browser): runs alone, after the parallel part
 pytestmark = pytest.mark.wallclock
 
 ROBOT = load_robot()
+AX12A = servo_model("AX-12A")
+REG = {r.name: r for r in AX12A.registers}  # the catalogue's AX-12A control table
 POS, LOAD = REG["present_position"].address, REG["present_load"].address
 PHANTOM_LOAD_RAW = 1024 | 700  # a CW load of 0.68 x stall: a leg pushing hard
 # The scripted servo is a Python thread: on a loaded 2-core machine it can take several ms
@@ -190,4 +194,4 @@ def test_no_phantom_load_under_random_late_statuses():
     assert len(loads) >= 30
     assert all(v == 0 for v in loads), sorted(set(loads))
     assert all(p == truth for p in positions), sorted(set(positions))
-    assert np.all(load_to_nm(np.array(loads)) == 0.0)
+    assert np.all(load_to_nm(AX12A, np.array(loads)) == 0.0)

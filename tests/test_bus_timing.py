@@ -12,14 +12,14 @@ import time
 import pytest
 import serial
 
-from hexcpg.ax12a import REG
 from hexcpg.errors import ParameterError
 from hexcpg.hardware import protocol1 as p1
 from hexcpg.hardware.emulator import PTY_HOP_CAP_S, AX12Emulator
 from hexcpg.hardware.frames import Status
 from hexcpg.hardware.wire_time import packet_time_s
+from hexcpg.servos import servo_model
 
-A = {name: REG[name].address for name in REG}
+A = {r.name: r.address for r in servo_model("AX-12A").registers}  # the catalogue's AX-12A control table
 
 
 def _transact(fd: int, packet: bytes, n_reply: int, timeout_s: float = 1.0) -> tuple[bytes, float]:

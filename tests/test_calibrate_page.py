@@ -22,7 +22,8 @@ from hexcpg.hardware.scramble import hand_pose, scramble
 from hexcpg.kinematics.body import foot_positions
 from hexcpg.serve.calibration import calibrate_in_browser
 from hexcpg.serve.server import bind
-from hexcpg.servos import ModelServoMap, servo_model
+from hexcpg.servo_units import ServoMap
+from hexcpg.servos import servo_model
 from hexcpg.shipped_robots import resolve_robot
 
 pytestmark = pytest.mark.wallclock  # a browser and the page's polls: runs alone, after the parallel part
@@ -92,8 +93,8 @@ def _answer(page, cal, q_ref, n, check=None):
     leg, q = owner_pose(cal.truth, q_ref, ask["text"])
     hand_pose(cal.emu, cal.truth, leg, q)
     # what the description reads at the ticks the hands set: the page's "read" column must show it
-    ticks = ModelServoMap.of(cal.truth).to_ticks(np.tile(q, (6, 1)))[leg]
-    want = np.degrees(ModelServoMap.of(cal.robot).to_rad(np.tile(ticks, (6, 1)))[leg])
+    ticks = ServoMap.of(cal.truth).to_ticks(np.tile(q, (6, 1)))[leg]
+    want = np.degrees(ServoMap.of(cal.robot).to_rad(np.tile(ticks, (6, 1)))[leg])
     page.wait_for_function(
         """([n, leg, want, tol]) => { const p = window.hexcpg.pose; return p && p.n === n &&
            p.q[leg].every((v, k) => v !== null && Math.abs(v * 180 / Math.PI - want[k]) <= tol); }""",

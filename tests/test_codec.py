@@ -86,7 +86,7 @@ def test_the_codecs_differ_where_the_protocols_do():
 
 
 def test_the_error_byte_means_what_its_protocol_says():
-    from hexcpg.ax12a import OverheatingError, OverloadError, ServoError
+    from hexcpg.hardware.bus_errors import OverheatingError, OverloadError, ServoError
 
     assert isinstance(PROTOCOL_1.servo_error(5, 0x04), OverheatingError)  # bit 2, overheating
     assert not PROTOCOL_1.alert(0xFF) and PROTOCOL_2.alert(p2.ALERT_BIT) and not PROTOCOL_2.alert(4)

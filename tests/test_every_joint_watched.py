@@ -362,9 +362,9 @@ def test_a_present_position_outside_its_models_ticks_holds_the_robot(monkeypatch
     passed its checksum) is a bus fault: the walk ends in a hold, not as bad input at the stand."""
     from hexcpg.errors import ParameterError
     from hexcpg.hardware.emulator import EmulatorClock
-    from hexcpg.servos import ModelServoMap
+    from hexcpg.servo_units import ServoMap
 
-    real, calls = ModelServoMap.tick_to_rad, [0]
+    real, calls = ServoMap.tick_to_rad, [0]
 
     def after_a_while(self, leg, joint, tick, checked=True):
         calls[0] += 1
@@ -375,7 +375,7 @@ def test_a_present_position_outside_its_models_ticks_holds_the_robot(monkeypatch
         bus = DynamixelBus(emu.device, ROBOT, latency_ms=PATIENT_LATENCY_MS)
         try:
             backend = DynamixelBackend(bus, ROBOT, controller.dt, clock=EmulatorClock(emu))
-            monkeypatch.setattr(ModelServoMap, "tick_to_rad", after_a_while)
+            monkeypatch.setattr(ServoMap, "tick_to_rad", after_a_while)
             rep = run(backend, controller, 2.0)
         finally:
             bus.close()

@@ -1,4 +1,4 @@
-"""AX-12A units, control table and error bits; Protocol 1.0 packets and parser."""
+"""The AX-12A: its catalogue control table and units, its status error bits; Protocol 1.0 packets and parser."""
 
 import math
 
@@ -7,35 +7,15 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from hexcpg.ax12a import (
-    AX12A_RAD_PER_TICK,
-    AX12A_SPEED_UNIT_RAD_S,
-    CONTROL_TABLE,
-    CONTROL_TABLE_SIZE,
-    REG,
-    REG_AT,
-    OverheatingError,
-    OverloadError,
-    RangeError,
-    ServoError,
-    baud_rate_bps,
-    baud_rate_register,
-    decode_error,
-    factory_table,
-    load_to_nm,
-    moving_speed_to_rad_s,
-    present_speed_to_rad_s,
-    rad_s_to_moving_speed,
-    rad_to_ticks,
-    registers_in,
-    return_delay_s,
-    servo_error,
-    ticks_to_rad,
-)
+from hexcpg import servo_units as su
 from hexcpg.errors import HexcpgError, ParameterError
 from hexcpg.hardware import protocol1 as p1
+from hexcpg.hardware.bauds import baud_register, register_baud
+from hexcpg.hardware.bus_errors import OverheatingError, OverloadError, RangeError, ServoError
 from hexcpg.hardware.frames import BadFrame, Discarded, Instruction, Status
+from hexcpg.hardware.protocol1 import decode_error, servo_error
 from hexcpg.robot import load_robot
+from hexcpg.servos import servo_model
 
 # --- control table ------------------------------------------------------------------------
 # Golden rows from the e-manual (Protocol 1.0, AX-12A): name -> (address, size, default).
@@ -75,39 +55,41 @@ GOLDEN_TABLE = {
 }
 
 
+AX12A = servo_model("AX-12A")  # the thesis robot's servo, as the catalogue has it
+REG = {r.name: r for r in AX12A.registers}
+RAD_PER_TICK = AX12A.rad_per_tick
+SPEED_UNIT_RAD_S = su.speed_rad_s_per_count(AX12A)
+
+
 def test_control_table_matches_the_e_manual():
     for name, (address, size, default) in GOLDEN_TABLE.items():
         r = REG[name]
         assert (r.address, r.size) == (address, size), name
-        if default is not None:
-            assert r.default == default, name
-    assert REG_AT[30] is REG["goal_position"]
+        if default is not None and r.initial is not None:
+            assert r.initial == default, name
+    assert set(REG) == set(GOLDEN_TABLE)
 
 
 def test_control_table_is_consistent():
     used = set()
-    for r in CONTROL_TABLE:
+    for r in AX12A.registers:
         span = set(range(r.address, r.address + r.size))
         assert not span & used, f"{r.name} overlaps"
         used |= span
-        assert r.address + r.size <= CONTROL_TABLE_SIZE
+        assert r.address + r.size <= 50  # e-manual: addresses 0..49
         assert r.lo <= r.default <= r.hi, r.name
         assert r.eeprom == (r.address < 24), r.name  # e-manual: EEPROM area is 0..23
-    table = factory_table()
-    assert len(table) == CONTROL_TABLE_SIZE
-    assert table[0:2] == bytes((12, 0)) and table[3] == 1 and table[5] == 250
-    assert REG["goal_position"].decode(table[30:32]) == 512
-    assert [r.name for r in registers_in(30, 4)] == ["goal_position", "moving_speed"]
-    with pytest.raises(ParameterError, match="0..1023"):
-        REG["goal_position"].encode(1024)
+    assert not REG["goal_position"].accepts(1024) and REG["goal_position"].accepts(1023)
 
 
 def test_baud_and_return_delay():
-    assert baud_rate_bps(1) == 1_000_000 and baud_rate_bps(34) == pytest.approx(57142.86, abs=0.01)
-    assert baud_rate_register(1_000_000) == 1 and baud_rate_register(57600) == 34  # 0.8 % off
-    with pytest.raises(ParameterError, match="3 %"):
-        baud_rate_register(3_000_000)
-    assert return_delay_s(250) == pytest.approx(500e-6)
+    assert su.baud_rate_bps(AX12A, 1) == 1_000_000 and su.baud_rate_bps(AX12A, 34) == pytest.approx(57142.86, abs=0.01)
+    assert baud_register(AX12A, 1_000_000) == 1 and baud_register(AX12A, 57600) == 34  # 0.8 % off
+    assert register_baud(AX12A, 34) == 57600
+    assert baud_register(AX12A, 3_000_000) is None  # 2e6/(n+1) is never within 3 % of it
+    assert su.return_delay_s(AX12A, 250) == pytest.approx(500e-6)
+    with pytest.raises(ParameterError, match="divides a clock"):
+        su.baud_rate_bps(servo_model("XL430-W250"), 1)
 
 
 # --- error bits ----------------------------------------------------------------------------
@@ -148,13 +130,13 @@ ROBOT = load_robot()
 
 def test_centre_tick_and_direction():
     zero, lo, hi = ROBOT.servo_zero[0], ROBOT.lower, ROBOT.upper
-    assert rad_to_ticks(zero, zero, 1, lo, hi).tolist() == [512] * 4
+    assert su.rad_to_ticks(AX12A, zero, zero, 1, lo, hi).tolist() == [512] * 4
     q = zero + 0.1
-    up = rad_to_ticks(q, zero, 1, lo, hi)
-    down = rad_to_ticks(q, zero, -1, lo, hi)
+    up = su.rad_to_ticks(AX12A, q, zero, 1, lo, hi)
+    down = su.rad_to_ticks(AX12A, q, zero, -1, lo, hi)
     assert np.all(up - 512 == 512 - down)
-    assert up[0] == 512 + round(0.1 / AX12A_RAD_PER_TICK)  # 0.1 rad = 19.56 ticks
-    assert ticks_to_rad(up, zero, 1) == pytest.approx(zero + (up - 512) * AX12A_RAD_PER_TICK)
+    assert up[0] == 512 + round(0.1 / RAD_PER_TICK)  # 0.1 rad = 19.56 ticks
+    assert su.ticks_to_rad(AX12A, up, zero, 1) == pytest.approx(zero + (up - 512) * RAD_PER_TICK)
 
 
 @settings(max_examples=100, deadline=None)
@@ -167,18 +149,20 @@ def test_round_trip_within_half_a_tick(fraction):
         np.array(fraction) < 0, zero + np.array(fraction) * (zero - lo), zero + np.array(fraction) * (hi - zero)
     )
     direction = ROBOT.servo_direction[2]
-    ticks = rad_to_ticks(q, zero, direction, lo, hi)
-    assert np.all(np.abs(ticks_to_rad(ticks, zero, direction) - q) <= AX12A_RAD_PER_TICK / 2 + 1e-12)
+    ticks = su.rad_to_ticks(AX12A, q, zero, direction, lo, hi)
+    assert np.all(np.abs(su.ticks_to_rad(AX12A, ticks, zero, direction) - q) <= RAD_PER_TICK / 2 + 1e-12)
 
 
 def test_clamped_to_joint_limits_then_to_servo_range():
     lo, hi, zero = ROBOT.lower, ROBOT.upper, ROBOT.servo_zero[0]
-    beyond = rad_to_ticks(hi + 0.5, zero, 1, lo, hi)
-    assert np.array_equal(beyond, rad_to_ticks(hi, zero, 1, lo, hi))
-    assert np.array_equal(rad_to_ticks(lo - 0.5, zero, 1, lo, hi), rad_to_ticks(lo, zero, 1, lo, hi))
-    wide = rad_to_ticks(np.array([-10.0, 10.0]), 0.0, 1, -20.0, 20.0)
+    beyond = su.rad_to_ticks(AX12A, hi + 0.5, zero, 1, lo, hi)
+    assert np.array_equal(beyond, su.rad_to_ticks(AX12A, hi, zero, 1, lo, hi))
+    assert np.array_equal(
+        su.rad_to_ticks(AX12A, lo - 0.5, zero, 1, lo, hi), su.rad_to_ticks(AX12A, lo, zero, 1, lo, hi)
+    )
+    wide = su.rad_to_ticks(AX12A, np.array([-10.0, 10.0]), 0.0, 1, -20.0, 20.0)
     assert wide.tolist() == [0, 1023]
-    batch = rad_to_ticks(np.tile(zero, (6, 1)), ROBOT.servo_zero, ROBOT.servo_direction, lo, hi)
+    batch = su.rad_to_ticks(AX12A, np.tile(zero, (6, 1)), ROBOT.servo_zero, ROBOT.servo_direction, lo, hi)
     assert batch.shape == (6, 4) and np.all(batch == 512) and batch.dtype.kind == "i"
 
 
@@ -186,34 +170,47 @@ def test_clamped_to_joint_limits_then_to_servo_range():
 def test_non_finite_angles_refused(bad):
     q = np.array([0.0, bad, 0.0, 0.0])
     with pytest.raises(ParameterError, match="finite"):
-        rad_to_ticks(q, ROBOT.servo_zero[0], 1, ROBOT.lower, ROBOT.upper)
+        su.rad_to_ticks(AX12A, q, ROBOT.servo_zero[0], 1, ROBOT.lower, ROBOT.upper)
 
 
 def test_bad_ticks_and_direction_refused():
     with pytest.raises(ParameterError):
-        ticks_to_rad(1024, 0.0, 1)
+        su.ticks_to_rad(AX12A, 1024, 0.0, 1)
     with pytest.raises(ParameterError):
-        ticks_to_rad(100.5, 0.0, 1)
+        su.ticks_to_rad(AX12A, 100.5, 0.0, 1)
     with pytest.raises(ParameterError, match=r"\+1 or -1"):
-        rad_to_ticks(0.0, 0.0, 2, -1.0, 1.0)
+        su.rad_to_ticks(AX12A, 0.0, 0.0, 2, -1.0, 1.0)
 
 
 def test_speed_and_load_conversions():
     max_rad_s = 1023 * 0.111 * 2 * math.pi / 60  # e-manual: 114 rpm
-    assert moving_speed_to_rad_s(0) == pytest.approx(max_rad_s)  # 0 means maximum
-    assert moving_speed_to_rad_s(1023) == pytest.approx(max_rad_s)
-    assert moving_speed_to_rad_s(100) == pytest.approx(100 * AX12A_SPEED_UNIT_RAD_S)
-    assert rad_s_to_moving_speed(0.0) == 1  # never 0, which would mean "full speed"
-    assert rad_s_to_moving_speed(100.0) == 1023
-    assert rad_s_to_moving_speed(-moving_speed_to_rad_s(300)) == 300
-    assert present_speed_to_rad_s(100) == pytest.approx(100 * AX12A_SPEED_UNIT_RAD_S)
-    assert present_speed_to_rad_s(1024 + 100) == pytest.approx(-100 * AX12A_SPEED_UNIT_RAD_S)
-    assert load_to_nm(1023) == pytest.approx(1.5)
-    assert load_to_nm(1024 | 1023) == pytest.approx(-1.5)  # bit 10 = CW = negative
-    assert load_to_nm(512, stall_nm=1.0) == pytest.approx(512 / 1023)
-    assert load_to_nm(np.array([0, 1024])).tolist() == [0.0, -0.0]
+    assert su.goal_speed_to_rad_s(AX12A, 0) == pytest.approx(max_rad_s)  # 0 means maximum
+    assert su.goal_speed_to_rad_s(AX12A, 1023) == pytest.approx(max_rad_s)
+    assert su.goal_speed_to_rad_s(AX12A, 100) == pytest.approx(100 * SPEED_UNIT_RAD_S)
+    assert su.rad_s_to_goal_speed(AX12A, 0.0) == 1  # never 0, which would mean "full speed"
+    assert su.rad_s_to_goal_speed(AX12A, 100.0) == 1023
+    assert su.rad_s_to_goal_speed(AX12A, -su.goal_speed_to_rad_s(AX12A, 300)) == 300
+    assert su.present_speed_to_rad_s(AX12A, 100) == pytest.approx(100 * SPEED_UNIT_RAD_S)
+    assert su.present_speed_to_rad_s(AX12A, 1024 + 100) == pytest.approx(-100 * SPEED_UNIT_RAD_S)
+    assert su.load_to_nm(AX12A, 1023) == pytest.approx(1.5)
+    assert su.load_to_nm(AX12A, 1024 | 1023) == pytest.approx(-1.5)  # bit 10 = CW = negative
+    assert su.load_to_nm(AX12A, 512, stall_nm=1.0) == pytest.approx(512 / 1023)
+    assert su.load_to_nm(AX12A, np.array([0, 1024])).tolist() == [0.0, -0.0]
     with pytest.raises(ParameterError):
-        load_to_nm(2048)
+        su.load_to_nm(AX12A, 2048)
+    # the inverses: a magnitude and bit 10 (CW, negative), the magnitude clipped to 1023
+    assert su.rad_s_to_present_speed(AX12A, [100 * SPEED_UNIT_RAD_S, -100 * SPEED_UNIT_RAD_S]).tolist() == [100, 1124]
+    assert su.nm_to_load(AX12A, [1.5, -1.5, -9.0, 0.75]).tolist() == [1023, 2047, 2047, 512]
+
+
+def test_a_protocol_2_model_s_present_values_are_signed_counts():
+    xl = servo_model("XL430-W250")  # present velocity: 4 bytes, 0.229 rev/min a count; load 2 bytes, 0.1 %
+    unit = su.speed_rad_s_per_count(xl)
+    assert unit == 0.229 * 2 * math.pi / 60 and su.direction_mask(xl) == 0
+    assert su.rad_s_to_present_speed(xl, [3 * unit, -3 * unit]).tolist() == [3, 2**32 - 3]
+    assert su.present_speed_to_rad_s(xl, [3, 2**32 - 3]) == pytest.approx([3 * unit, -3 * unit])
+    assert su.nm_to_load(xl, [-xl.stall_torque_nm]).tolist() == [2**16 - 1000]  # -100.0 %
+    assert su.load_to_nm(xl, 2**16 - 500) == pytest.approx(-0.5 * xl.stall_torque_nm)
 
 
 # --- packets -------------------------------------------------------------------------------

@@ -21,16 +21,9 @@ import dynamixel_sdk as sdk
 import pytest
 from sdk_helpers import expect_silence
 
-from hexcpg.ax12a import (
-    AX12A_RAD_PER_TICK,
-    REG,
-    OverloadError,
-    load_to_nm,
-    moving_speed_to_rad_s,
-    servo_error,
-)
 from hexcpg.errors import ParameterError
 from hexcpg.hardware import protocol1 as p1
+from hexcpg.hardware.bus_errors import OverloadError
 from hexcpg.hardware.emulator import (
     FAULT_KEYS,
     AX12Emulator,
@@ -40,10 +33,15 @@ from hexcpg.hardware.emulator import (
     parse_faults,
 )
 from hexcpg.hardware.wire_time import packet_time_s, status_time_s
+from hexcpg.servo_units import goal_speed_to_rad_s, load_to_nm
+from hexcpg.servos import servo_model
 
 # the emulator runs on its own bus clock (the SDK patient, tests/sdk_helpers.py): these run in the parallel part,
 # but for the few marked wallclock (a real-time emulator, a status late by wall time): those run alone, after it
 pytestmark = pytest.mark.usefixtures("patient_sdk")
+
+AX12A = servo_model("AX-12A")  # the catalogue's: its control table and units
+REG = {r.name: r for r in AX12A.registers}
 
 BAUD = 1_000_000
 DELAY_RAW = REG["return_delay_time"].default  # 250 -> 500 us
@@ -127,7 +125,7 @@ def test_id_change_takes_effect_at_once():
 
 def test_sync_write_moves_all_24_at_the_moving_speed_in_bus_time():
     speed_raw, step = 500, 100
-    ticks_per_s = float(moving_speed_to_rad_s(speed_raw)) / AX12A_RAD_PER_TICK  # 1137 ticks/s
+    ticks_per_s = float(goal_speed_to_rad_s(AX12A, speed_raw)) / AX12A.rad_per_tick  # 1137 ticks/s
     move_s = step / ticks_per_s  # 88 ms, about 6 sweeps of 24 reads
     read_s = packet_time_s(8, BAUD) + status_time_s(8, BAUD, DELAY_RAW)
     with sdk_bus() as (emu, port, ph):
@@ -419,7 +417,7 @@ def test_overload_and_overheat_alarms_drop_torque():
     with sdk_bus(faults="overload=12,overheat=3") as (emu, port, ph):
         value, result, error = ph.read1ByteTxRx(port, 12, A["torque_enable"])
         assert result == sdk.COMM_SUCCESS and error & 0x20
-        assert isinstance(servo_error(12, error), OverloadError)
+        assert isinstance(p1.servo_error(12, error), OverloadError)
         assert ph.write1ByteTxRx(port, 12, A["torque_enable"], 1) == (sdk.COMM_SUCCESS, 0x20)
         assert ph.read1ByteTxRx(port, 12, A["torque_enable"])[0] == 0  # shut down
         assert ph.read1ByteTxRx(port, 12, A["led"])[0] == 1  # alarm LED
@@ -477,7 +475,7 @@ def test_a_plant_can_be_passed_in():
         assert ph.read2ByteTxRx(port, 1, A["present_position"])[0] == 100
         assert ph.read2ByteTxRx(port, 1, A["goal_position"])[0] == 100  # holds where it is
         raw = ph.read2ByteTxRx(port, 2, A["present_load"])[0]
-        assert load_to_nm(raw) == pytest.approx(-1.5 * 512 / 1023)
+        assert load_to_nm(AX12A, raw) == pytest.approx(-1.5 * 512 / 1023)
         bus_time = emu.time_s  # hands the plant any bus time it has not seen yet
         assert plant.elapsed_s == pytest.approx(bus_time, rel=1e-12)
     with pytest.raises(ParameterError, match="plant"):

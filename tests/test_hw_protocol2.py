@@ -5,8 +5,8 @@ import numpy as np
 import pytest
 from sdk_helpers import PATIENT_LATENCY_MS, expect_silence
 
-from hexcpg.ax12a import OverloadError
 from hexcpg.hardware import protocol2 as p2
+from hexcpg.hardware.bus_errors import OverloadError
 from hexcpg.hardware.emulator import EmulatorClock
 from hexcpg.hardware.emulator2 import XEmulator, robot_emulator
 from hexcpg.legs import LEG_NAMES
@@ -315,8 +315,8 @@ def test_bad_protocol_2_input_is_one_line_and_exit_2(argv, message, capsys):
 
 @pytest.mark.parametrize("name", ["xl430-hexapod", "phantomx-ax12a", "thesis-hexapod"])
 def test_the_dry_run_echoes_whole_ticks_of_each_joints_servo_model(name):
-    from hexcpg.ax12a import ServoMap
     from hexcpg.io.dryrun import DryRunBackend
+    from hexcpg.servo_units import rad_to_ticks
 
     robot = resolve_robot(name)
     dry = DryRunBackend(robot, 0.01, paced=False)
@@ -329,8 +329,10 @@ def test_the_dry_run_echoes_whole_ticks_of_each_joints_servo_model(name):
     ticks = (dry.read().q - robot.servo_zero) * robot.servo_direction / rad_per_tick
     np.testing.assert_allclose(ticks, np.rint(ticks), atol=1e-6)  # whole ticks of the model
     assert np.max(np.abs(dry.read().q - q)) <= rad_per_tick.max() / 2 + 1e-12
-    if set(robot.servo_models) == {"AX-12A"}:  # the catalogue's AX-12A is ax12a's: the same ticks
-        np.testing.assert_array_equal(dry.map.to_ticks(q), ServoMap.of(robot).to_ticks(q))
+    # the map's ticks are the units module's, joint by joint from its catalogue model
+    args = (robot.servo_zero, robot.servo_direction, robot.lower, robot.upper)
+    each = [rad_to_ticks(servo_model(m), q[:, j], *(a[..., j] for a in args)) for j, m in enumerate(robot.servo_models)]
+    np.testing.assert_array_equal(dry.map.to_ticks(q), np.stack(each, axis=1))
 
 
 def test_a_servo_lost_mid_walk_holds_the_x_series_robot_naming_it():

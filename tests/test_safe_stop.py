@@ -14,12 +14,13 @@ import time
 import numpy as np
 import pytest
 
-from hexcpg.ax12a import REG, ServoMap
 from hexcpg.cli import main
 from hexcpg.hardware.emulator import AX12Emulator, KinematicPlant
 from hexcpg.locomotion.config import WalkConfig
 from hexcpg.locomotion.controller import Controller
 from hexcpg.robot import load_robot
+from hexcpg.servo_units import ServoMap
+from hexcpg.servos import servo_model
 
 # The tests with a real-time emulator and `hexcpg robot` processes (signals, holds and stands on
 # the wall clock) are marked wallclock: they run alone, after the parallel part. Those on the
@@ -27,6 +28,7 @@ from hexcpg.robot import load_robot
 WALL = pytest.mark.wallclock
 
 ROBOT = load_robot()
+REG = {r.name: r for r in servo_model("AX-12A").registers}  # the catalogue's AX-12A control table
 MAP = ServoMap.of(ROBOT)
 IDS = [int(v) for v in MAP.ids.ravel()]
 STAND_TICKS = MAP.to_ticks(Controller(WalkConfig(), ROBOT).q_stand).ravel()

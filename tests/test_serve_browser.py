@@ -18,11 +18,11 @@ import playwright.sync_api as playwright_sync  # a test dependency: these safety
 import pytest
 from serve_helpers import CHROMIUM_ARGS, NO_WEBGL_ARGS, chromium_path, foot_down_px, orange_px, serving, shown_once
 
-from hexcpg.ax12a import ServoMap
 from hexcpg.hardware.emulator import AX12Emulator, KinematicPlant
 from hexcpg.locomotion.config import WalkConfig
 from hexcpg.locomotion.controller import Controller
 from hexcpg.robot import load_robot
+from hexcpg.servo_units import ServoMap
 
 # timed on the wall clock (real-time emulator, subprocesses, browser): runs alone, after the parallel part
 pytestmark = pytest.mark.wallclock

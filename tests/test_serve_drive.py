@@ -14,11 +14,11 @@ import pytest
 from serve_helpers import NO_WEBGL_ARGS, busy_processes, chromium_path, serving
 from test_serve_browser import STOP_WITHIN_S, RecordingPlant, _at_stand_from
 
-from hexcpg.ax12a import ServoMap
 from hexcpg.hardware.emulator import AX12Emulator
 from hexcpg.locomotion.config import LIMITS, WalkConfig
 from hexcpg.locomotion.controller import Controller
 from hexcpg.robot import load_robot
+from hexcpg.servo_units import ServoMap
 
 # A standard-mapping gamepad the test holds: window.__pad's axes and buttons are the sticks and
 # buttons (the dead-man is button 4); connected until the test says otherwise.

@@ -20,7 +20,8 @@ from hexcpg.hardware import protocol1 as p1
 from hexcpg.hardware.driver import DriverError
 from hexcpg.hardware.emulator import AX12Emulator, EmulatorClock, KinematicPlant
 from hexcpg.hardware.emulator2 import ModelPlant, XEmulator, robot_emulator
-from hexcpg.servos import FeedbackUnits, servo_model
+from hexcpg.servo_units import FeedbackUnits
+from hexcpg.servos import servo_model
 from hexcpg.shipped_robots import resolve_robot
 
 # the emulator answers on its own bus clock (the SDK patient): these run in the parallel part, but for the

@@ -1,4 +1,4 @@
-"""The servo catalogue: loads, agrees with hexcpg.ax12a, and refuses broken entries."""
+"""The servo catalogue: loads, holds the AX-12A's old constants, and refuses broken entries."""
 
 import copy
 import dataclasses
@@ -9,7 +9,7 @@ from importlib import resources
 import numpy as np
 import pytest
 
-from hexcpg import ax12a
+from hexcpg import servo_units as su
 from hexcpg.errors import ConfigError, UnknownNameError
 from hexcpg.servos import parse_catalogue, servo_catalogue, servo_model
 
@@ -29,22 +29,84 @@ def test_catalogue_has_the_issue_s_five_models_with_their_protocols():
         assert m.sources and all(s.startswith("https://emanual.robotis.com/") for s in m.sources)
 
 
-def test_ax12a_module_agrees_with_its_catalogue_entry():
+# The AX-12A's facts as hexcpg.ax12a held them before they became catalogue data (issue 24): its
+# control table (name, address, size, eeprom, writable, lo, hi, factory value) from the e-manual ...
+OLD_AX12A_TABLE = (
+    ("model_number", 0, 2, True, False, 0, 65535, 12),
+    ("firmware", 2, 1, True, False, 0, 255, 24),
+    ("id", 3, 1, True, True, 0, 253, 1),
+    ("baud_rate", 4, 1, True, True, 0, 254, 1),
+    ("return_delay_time", 5, 1, True, True, 0, 254, 250),
+    ("cw_angle_limit", 6, 2, True, True, 0, 1023, 0),
+    ("ccw_angle_limit", 8, 2, True, True, 0, 1023, 1023),
+    ("temperature_limit", 11, 1, True, True, 0, 99, 70),
+    ("min_voltage", 12, 1, True, True, 50, 250, 60),
+    ("max_voltage", 13, 1, True, True, 50, 250, 140),
+    ("max_torque", 14, 2, True, True, 0, 1023, 1023),
+    ("status_return_level", 16, 1, True, True, 0, 2, 2),
+    ("alarm_led", 17, 1, True, True, 0, 127, 36),
+    ("shutdown", 18, 1, True, True, 0, 127, 36),
+    ("torque_enable", 24, 1, False, True, 0, 1, 0),
+    ("led", 25, 1, False, True, 0, 1, 0),
+    ("cw_compliance_margin", 26, 1, False, True, 0, 255, 1),
+    ("ccw_compliance_margin", 27, 1, False, True, 0, 255, 1),
+    ("cw_compliance_slope", 28, 1, False, True, 0, 254, 32),
+    ("ccw_compliance_slope", 29, 1, False, True, 0, 254, 32),
+    ("goal_position", 30, 2, False, True, 0, 1023, 512),
+    ("moving_speed", 32, 2, False, True, 0, 1023, 0),
+    ("torque_limit", 34, 2, False, True, 0, 1023, 1023),
+    ("present_position", 36, 2, False, False, 0, 65535, 512),
+    ("present_speed", 38, 2, False, False, 0, 65535, 0),
+    ("present_load", 40, 2, False, False, 0, 65535, 0),
+    ("present_voltage", 42, 1, False, False, 0, 255, 120),
+    ("present_temperature", 43, 1, False, False, 0, 255, 25),
+    ("registered", 44, 1, False, False, 0, 255, 0),
+    ("moving", 46, 1, False, False, 0, 255, 0),
+    ("lock", 47, 1, False, True, 0, 1, 0),
+    ("punch", 48, 2, False, True, 32, 1023, 32),
+)
+
+
+def test_the_catalogue_s_ax12a_is_the_old_ax12a_module_s():
+    """Every AX-12A number hexcpg.ax12a held (e-manual, thesis Table 2.1), now the catalogue's and
+    the units module's, equal to the last bit where the old module computed it the same way."""
     m = servo_model("AX-12A")
-    assert m.model_number == ax12a.AX12A_MODEL_NUMBER
-    assert m.stall_torque_nm == ax12a.AX12A_STALL_TORQUE_NM
-    assert math.isclose(m.no_load_speed_rad_s, ax12a.AX12A_NO_LOAD_SPEED_RAD_S, rel_tol=1e-12)
-    assert m.mass_kg == ax12a.AX12A_MASS_KG
-    assert math.isclose(m.rad_per_tick, ax12a.AX12A_RAD_PER_TICK, rel_tol=1e-12)
-    assert (m.position_ticks, m.centre_tick) == (ax12a.AX12A_TICKS, ax12a.AX12A_CENTRE_TICK)
-    rows = {(r.name, r.address, r.size, r.writable, r.eeprom) for r in m.registers}
-    table = {(r.name, r.address, r.size, r.writable, r.eeprom) for r in ax12a.CONTROL_TABLE}
-    assert rows == table
+    assert (m.model_number, m.protocol) == (12, 1.0)
+    assert m.stall_torque_nm == 1.5  # thesis Table 2.1
+    assert m.no_load_speed_rad_s == 59.0 * 2.0 * math.pi / 60.0 == 6.178465552059927  # Table 2.1: 59 rpm
+    assert m.mass_kg == 0.0546  # Table 2.1
+    assert (m.position_ticks, m.max_tick, m.centre_tick) == (1024, 1023, 512)
+    assert m.rad_per_tick == math.radians(300.0 / 1024) == 0.0051132692929521375  # 0.29 deg
+    assert m.position_range_rad == math.radians(300.0)
+    assert su.speed_rad_s_per_count(m) == 0.111 * 2.0 * math.pi / 60.0 == 0.011623892818282236  # 0.111 rpm
+    assert su.rpm_to_rad_s(su.goal_speed_register(m).scale) == su.speed_rad_s_per_count(m)
+    assert (su.direction_mask(m), su.load_full_scale(m)) == (0x400, 1023)
+    assert su.load_nm_per_count(m) == 1.5 / 1023
+    assert 1.0 / su.load_full_scale(m) == 0.0009775171065493646  # the old AX12A_LOAD_RESOLUTION
+    assert su.return_delay_s(m, 1) == 2e-6 == su.RETURN_DELAY_UNIT_S
+    assert su.baud_rate_bps(m, 1) == 1_000_000 and m.baud_clock_bps == su.P1_BAUD_CLOCK_BPS == 2_000_000
+    assert (su.P1_DIRECTION_BIT, su.P1_MAGNITUDE_MAX, su.BAUD_TOLERANCE) == (0x400, 0x3FF, 0.03)
+    rows = {(r.name, r.address, r.size, r.eeprom, r.writable) for r in m.registers}
+    assert rows == {row[:5] for row in OLD_AX12A_TABLE}
+    old = {row[0]: row for row in OLD_AX12A_TABLE}
     for r in m.registers:
         if r.initial is not None:
-            assert r.initial == ax12a.REG[r.name].default, r.name
-        if r.writable:  # the write ranges the emulator enforces: the e-manual's, as hexcpg.ax12a has them
-            assert (r.lo, r.hi) == (ax12a.REG[r.name].lo, ax12a.REG[r.name].hi), r.name
+            assert r.initial == old[r.name][7], r.name
+        if r.writable:  # the write ranges the emulator enforces: the e-manual's
+            assert (r.lo, r.hi) == old[r.name][5:7], r.name
+
+
+def test_a_protocol_1_model_needs_its_sign_and_baud_and_a_protocol_2_model_refuses_them():
+    data = copy.deepcopy(_raw())
+    del data["models"]["AX-18A"]["direction_bit"]
+    with pytest.raises(ConfigError, match="required on a Protocol 1.0 model") as info:
+        parse_catalogue(data, "servos.toml")
+    assert info.value.key == 'models."AX-18A".direction_bit'
+    data = copy.deepcopy(_raw())
+    data["models"]["XL430-W250"]["baud_clock_bps"] = 2_000_000
+    with pytest.raises(ConfigError, match="signed counts") as info:
+        parse_catalogue(data, "servos.toml")
+    assert info.value.key == 'models."XL430-W250".baud_clock_bps'
 
 
 def test_each_protocol_1_models_position_registers_span_its_own_ticks():
@@ -83,13 +145,13 @@ def test_a_broken_register_range_is_refused_naming_the_register(edit, message):
 @pytest.mark.parametrize("name", ["AX-12A", "AX-18A", "MX-28", "XL430-W250"])
 def test_model_servo_map_scalar_conversions_are_its_array_ones(name, rng):
     """The bus's per-read paths (tick_to_rad, count_to_nm) give what the array conversions give,
-    for each model; on the AX-12A both are hexcpg.ax12a's (the twin's and the touch detector's units)."""
+    for each model, and they are the units module's pure functions of the joint's model."""
     from hexcpg.robot import load_robot
-    from hexcpg.servos import ModelServoMap
+    from hexcpg.servo_units import ServoMap
 
     base = load_robot()
     robot = dataclasses.replace(base, servo_models=(name,) * base.n_joints)
-    m = ModelServoMap.of(robot)
+    m = ServoMap.of(robot)
     model = servo_model(name)
     for _ in range(50):
         ticks = rng.integers(0, model.position_ticks, m.ids.shape)
@@ -100,14 +162,15 @@ def test_model_servo_map_scalar_conversions_are_its_array_ones(name, rng):
         assert m.tick_to_rad(i, j, int(ticks[i, j])) == pytest.approx(q[i, j], abs=1e-12)
     with pytest.raises(Exception, match=f"0..{model.max_tick}"):
         m.tick_to_rad(0, 0, model.position_ticks)
-    if name == "AX-12A":
-        q = rng.uniform(-2.0, 2.0, m.ids.shape)
-        assert np.array_equal(m.to_ticks(q), ax12a.ServoMap.of(robot).to_ticks(q))
-        for raw in (0, 700, 1023, 1724, 2047):
-            signed = -(raw & 0x3FF) if raw & 0x400 else raw
-            assert m.count_to_nm(0, 0, signed) == pytest.approx(
-                float(base.servo_direction[0, 0] * ax12a.load_to_nm(raw)), rel=1e-12
-            )
+    q = rng.uniform(-2.0, 2.0, m.ids.shape)
+    pure = su.rad_to_ticks(model, q, robot.servo_zero, robot.servo_direction, robot.lower, robot.upper)
+    assert np.array_equal(m.to_ticks(q), pure)
+    np.testing.assert_allclose(m.to_rad(pure), su.ticks_to_rad(model, pure, robot.servo_zero, robot.servo_direction))
+    for raw in (0, 700, 1023, 1724, 2047):
+        signed = -(raw & 0x3FF) if su.direction_mask(model) and raw & 0x400 else raw
+        assert m.count_to_nm(0, 0, signed) == pytest.approx(
+            float(base.servo_direction[0, 0] * su.load_to_nm(model, raw)), rel=1e-12
+        )
 
 
 def test_si_properties_follow_from_the_e_manual_units():

@@ -5,7 +5,6 @@ import mujoco
 import numpy as np
 import pytest
 
-from hexcpg.ax12a import AX12A_NO_LOAD_SPEED_RAD_S, AX12A_STALL_TORQUE_NM
 from hexcpg.errors import ConfigError, ParameterError
 from hexcpg.kinematics.body import foot_positions
 from hexcpg.legs import LEG_NAMES
@@ -16,6 +15,7 @@ from hexcpg.sim.backend import MujocoBackend, SimulationError
 from hexcpg.sim.model import build_model, parse_terrain, robot_xml
 
 ROBOT = load_robot()
+AX12A = servo_model("AX-12A")  # the thesis robot's servo (Table 2.1), the catalogue's entry
 SCENES = ["flat", "slope:10", "slope:20:45", "rough:0.02"]
 
 
@@ -35,7 +35,7 @@ def test_model_is_the_description():
     m = build_model(ROBOT, parse_terrain("flat"))
     assert m.nu == 24 and m.njnt == 25  # 24 hinges + the free base
     assert np.allclose(m.actuator_forcerange, [[-1.5, 1.5]] * 24)
-    np.testing.assert_allclose(m.dof_damping[6:], AX12A_STALL_TORQUE_NM / AX12A_NO_LOAD_SPEED_RAD_S)
+    np.testing.assert_allclose(m.dof_damping[6:], AX12A.stall_torque_nm / AX12A.no_load_speed_rad_s)
     feet_mass = 6 * 0.005
     assert sum(m.body_mass) == pytest.approx(ROBOT.total_mass_kg + feet_mass, rel=1e-9)
     d = mujoco.MjData(m)
@@ -65,8 +65,8 @@ def test_servo_tops_out_at_the_no_load_speed_and_the_stall_torque():
         forces.append(np.abs(be.data.actuator_force).max())
     # the motor line: stall torque at zero speed, zero torque at 59 rpm (6.18 rad/s); the
     # light, unloaded leg gets within 15 % of the no-load speed and never past it
-    assert 0.85 * AX12A_NO_LOAD_SPEED_RAD_S < max(speeds) <= AX12A_NO_LOAD_SPEED_RAD_S * 1.01
-    assert max(forces) <= AX12A_STALL_TORQUE_NM + 1e-9
+    assert 0.85 * AX12A.no_load_speed_rad_s < max(speeds) <= AX12A.no_load_speed_rad_s * 1.01
+    assert max(forces) <= AX12A.stall_torque_nm + 1e-9
 
 
 @pytest.mark.parametrize("name", SHIPPED_ROBOTS)

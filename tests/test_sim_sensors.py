@@ -14,10 +14,11 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from hexcpg.ax12a import AX12A_LOAD_DIRECTION_BIT, AX12A_LOAD_RESOLUTION
 from hexcpg.errors import ParameterError, ShapeError
 from hexcpg.locomotion.touch import (
     DIRECTION_DEADBAND_NM,
+    LOAD_DIRECTION_BIT,
+    LOAD_RESOLUTION,
     calibrate_direction_sign,
     load_register,
     quantise_load,
@@ -416,7 +417,7 @@ def test_load_detector_hysteresis():
 
 def test_quantise_load_matches_the_register():
     step = 1.5 / 1023
-    assert AX12A_LOAD_RESOLUTION == pytest.approx(1 / 1023)
+    assert LOAD_RESOLUTION == pytest.approx(1 / 1023)
     np.testing.assert_allclose(
         quantise_load([0.0, 0.4 * step, 0.6 * step, -0.6 * step, 512 * step + 1e-6]),
         [0.0, 0.0, step, -step, 512 * step],
@@ -425,7 +426,7 @@ def test_quantise_load_matches_the_register():
     np.testing.assert_allclose(quantise_load([2.0, -5.0]), [1.5, -1.5])  # saturates at stall
     np.testing.assert_allclose(quantise_load(1.0, stall_nm=2.0), round(1.0 / (2.0 / 1023)) * 2.0 / 1023)
     np.testing.assert_array_equal(
-        load_register([0.0, 0.75, -0.75, -9.0, -1e-9]), [0, 512, 512 | AX12A_LOAD_DIRECTION_BIT, 1023 | 1024, 0]
+        load_register([0.0, 0.75, -0.75, -9.0, -1e-9]), [0, 512, 512 | LOAD_DIRECTION_BIT, 1023 | 1024, 0]
     )
     assert quantise_load(np.zeros((3, 6))).shape == (3, 6)
     with pytest.raises(ParameterError):

@@ -3,14 +3,15 @@
 import numpy as np
 import pytest
 
-from hexcpg.ax12a import AX12A_NO_LOAD_SPEED_RAD_S, AX12A_RESOLUTION_RAD, AX12A_STALL_TORQUE_NM
 from hexcpg.cli import main
 from hexcpg.cpg.gaits import GAIT_NAMES
 from hexcpg.locomotion import touch as sensors
 from hexcpg.locomotion.config import parse_transitions
 from hexcpg.locomotion.controller import TOUCH_SIGN
+from hexcpg.servos import servo_model
 from hexcpg.sim.run import SimConfig, simulate_walk
 
+AX12A = servo_model("AX-12A")  # the thesis robot's servo (Table 2.1), the catalogue's entry
 SLOPES = {"uphill": "slope:10:0", "downhill": "slope:10:180", "across": "slope:10:90"}
 
 
@@ -31,7 +32,7 @@ def test_flat_ground_each_gait(flat, gait):
     # of joint-ticks and the torque the servo law demands before the clamp instead (measured
     # 60 s: no tick at the clamp; demand max 0.97-1.17 N m, p99 0.55-0.78 N m).
     assert r.torque_clamp_share <= 1e-3
-    assert r.torque_demand_max_nm <= AX12A_STALL_TORQUE_NM and r.torque_demand_p99_nm <= 0.6 * AX12A_STALL_TORQUE_NM
+    assert r.torque_demand_max_nm <= AX12A.stall_torque_nm and r.torque_demand_p99_nm <= 0.6 * AX12A.stall_torque_nm
     # actual contacts: duty factors near the design, and the body stays level
     # (feet touch a little longer than the schedule says: they land before the swing ends)
     designed = {"tripod": 0.5, "quadruped": 2 / 3, "wave": 5 / 6}[gait]
@@ -92,7 +93,7 @@ def test_gait_transitions_while_walking():
     assert not r.fell
     # no jump in joint commands: no tick moves a joint further than the servo can turn in
     # it (59 rpm x 10 ms) plus one tick of quantisation
-    assert r.command_step_max_rad <= AX12A_NO_LOAD_SPEED_RAD_S * 0.01 + AX12A_RESOLUTION_RAD
+    assert r.command_step_max_rad <= AX12A.no_load_speed_rad_s * 0.01 + AX12A.rad_per_tick
     swing = r.log.swing
     assert swing[:1000].mean() == pytest.approx(0.5, abs=0.05)  # tripod ...
     assert swing[2200:3000].mean() == pytest.approx(1 / 6, abs=0.05)  # ... wave ...
@@ -105,7 +106,7 @@ def test_a_fast_tripod_within_the_servo_limits():
     assert not r.fell and r.speed_mps >= 2 * 0.082
     # within the limits: (almost) no tick at the clamp, and 99 % of joint-ticks demand less than
     # stall (measured 20 s: share 0, p99 1.21 N m; the max demand, 1.56 N m, passes stall briefly)
-    assert r.torque_clamp_share <= 1e-3 and r.torque_demand_p99_nm < AX12A_STALL_TORQUE_NM
+    assert r.torque_clamp_share <= 1e-3 and r.torque_demand_p99_nm < AX12A.stall_torque_nm
 
 
 def test_sim_cli_contract(capsys, tmp_path):

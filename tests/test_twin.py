@@ -145,23 +145,25 @@ def test_the_twin_reports_its_ground_truth_when_it_ends(twin):
 def test_the_twin_honours_the_moving_speed_and_torque_off():
     import numpy as np
 
-    from hexcpg import ax12a
     from hexcpg.robot import load_robot
+    from hexcpg.servo_units import rad_s_to_goal_speed, rad_to_ticks
+    from hexcpg.servos import servo_model
     from hexcpg.sim.twin import MujocoPlant
 
     robot = load_robot()
     i, j = 0, 2  # L1 joint 3
     sid = int(robot.servo_id[i, j])
+    model = servo_model(robot.servo_models[j])
 
     def goal_ticks(q):
         zero, direction = robot.servo_zero[i, j], robot.servo_direction[i, j]
-        return int(ax12a.rad_to_ticks(np.array(q), zero, direction, robot.lower[j], robot.upper[j]))
+        return int(rad_to_ticks(model, np.array(q), zero, direction, robot.lower[j], robot.upper[j]))
 
     for speed in (0.5, 0.0):  # rad/s; 0: the servo's maximum (moving speed register 0)
         plant = MujocoPlant(robot)
         q0 = plant.backend.joint(i, j)[0]
         assert q0 + 0.3 < robot.upper[j]
-        plant.set_goal(sid, goal_ticks(q0 + 0.3), int(ax12a.rad_s_to_moving_speed(speed)) if speed else 0)
+        plant.set_goal(sid, goal_ticks(q0 + 0.3), int(rad_s_to_goal_speed(model, speed)) if speed else 0)
         qs = []
         for _ in range(8):
             plant.advance(0.05)

@@ -1,12 +1,14 @@
 """The servo catalogue: Dynamixel models as data (``hexcpg/data/servos.toml``).
 
 Each model is a frozen :class:`ServoModel`: model number, protocol, stall torque,
-no-load speed, position resolution and range, mass, its control table (a tuple of
-:class:`ServoRegister`) and the sources those facts come from. Nothing in hexcpg
-branches on a model's name: code asks the model for the number it needs.
+no-load speed, position resolution and range, mass, how its registers encode a sign and
+a baud rate, its control table (a tuple of :class:`ServoRegister`, each with its unit)
+and the sources those facts come from. Nothing in hexcpg branches on a model's name:
+code asks the model for the number it needs.
 
 Units: the file gives the e-manual's units (N m, rev/min, degrees, kilograms); the
-properties here give SI (rad, rad/s) for the library.
+properties here give SI (rad, rad/s) for the library. Converting register values to SI
+and back is :mod:`hexcpg.servo_units`'s (the one units module), from these facts.
 
 >>> from hexcpg.servos import servo_model
 >>> servo_model("XL430-W250").model_number
@@ -19,16 +21,15 @@ import difflib
 import math
 import tomllib
 from collections.abc import Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from functools import cache
 from importlib import resources
 from types import MappingProxyType
-from typing import Any
+from typing import Any, Protocol
 
 import numpy as np
 
-from .ax12a import ServoLayout, ServoMap
-from .errors import ConfigError, ParameterError, UnknownNameError
+from .errors import ConfigError, UnknownNameError
 
 SERVO_CATALOGUE_FILE = "servos.toml"
 PROTOCOLS = (1.0, 2.0)  # Dynamixel protocol versions (ROBOTIS e-manual, "Protocol 1.0/2.0")
@@ -53,6 +54,10 @@ _MODEL_KEYS = (
     "sources",
     "registers",
 )
+# Keys of a model whose present speed and load are a magnitude and a direction bit and whose
+# baud rate is a clock divided (the Protocol 1.0 models): required there, refused elsewhere
+# (the X-series' are signed counts and a table of rates).
+_SIGN_MAGNITUDE_KEYS = ("direction_bit", "load_full_scale", "baud_clock_bps")
 _REGISTER_KEYS = ("name", "address", "size", "access", "area", "initial", "scale", "unit", "range")
 _REGISTER_REQUIRED = ("name", "address", "size", "access", "area")
 
@@ -126,6 +131,9 @@ class ServoModel:
     mass_kg: float
     registers: tuple[ServoRegister, ...]
     sources: tuple[str, ...]
+    direction_bit: int | None = None  # the bit of present speed/load set for CW; None: signed counts
+    load_full_scale: int | None = None  # present load's count at the stall torque (sign-magnitude models)
+    baud_clock_bps: float | None = None  # baud = clock / (register + 1); None: a table of rates
 
     @property
     def no_load_speed_rad_s(self) -> float:
@@ -161,196 +169,11 @@ class ServoModel:
         raise UnknownNameError(f"{self.name} register", name, tuple(r.name for r in self.registers))
 
 
-# e-manual, Protocol 1.0 models (AX-12A, AX-18A, MX-28), "Present Load": a 10-bit magnitude
-# whose 1023 is 100 % of the maximum torque ("512 is 50 %"; the "about 0.1 %" per count of the
-# table), bit 10 the direction. Protocol 2.0's present load is a signed count of its scale (0.1 %).
-P1_LOAD_FULL_SCALE = 1023
-PERCENT = 100.0
 # The register a position goal's speed goes in: Protocol 1.0's moving speed, the X-series'
 # profile velocity (first found wins); both in rev/min per count, 0 meaning "no limit".
 GOAL_SPEED_REGISTERS = ("moving_speed", "profile_velocity")
 # The register a servo reports its speed in: Protocol 1.0's present speed, the X-series' velocity.
 PRESENT_SPEED_REGISTERS = ("present_speed", "present_velocity")
-# e-manual, the Protocol 1.0 models' (AX, MX) present speed and load: a 10-bit magnitude, bit 10
-# set for CW (negative); hexcpg.hardware.protocol1 decodes them with these.
-P1_MAGNITUDE_MAX = 0x3FF
-P1_DIRECTION_BIT = 0x400
-
-
-@dataclass(frozen=True)
-class ModelServoMap(ServoMap):
-    """:class:`~hexcpg.ax12a.ServoMap` in each joint's servo units (its catalogue model): the one
-    place where radians, rad/s and N m become ticks and counts, and back (as pypot's
-    ``conversion.py``), for every model on either protocol.
-
-    Every array below is (n,), one value per joint, from the joint's catalogue entry:
-
-    * position: ``q = zero + direction * (ticks - centre) * rad_per_tick``, ticks in 0..max_tick;
-    * load: ``tau = direction * count * load_nm_per_count`` N m, for the signed count of the
-      present load (the protocol's bus decodes its sign; the full scale is the stall torque);
-    * goal speed: ``s`` rad/s is ``round(s / speed_rad_s_per_count)`` counts, in 1..speed_max_count.
-    """
-
-    centre: np.ndarray = field(default_factory=lambda: np.zeros(0))
-    rad_per_tick: np.ndarray = field(default_factory=lambda: np.zeros(0))
-    max_tick: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
-    load_nm_per_count: np.ndarray = field(default_factory=lambda: np.zeros(0))
-    speed_rad_s_per_count: np.ndarray = field(default_factory=lambda: np.zeros(0))
-    speed_max_count: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
-    _scalars: tuple[Any, ...] = field(default=(), init=False, repr=False, compare=False)
-
-    @classmethod
-    def of(cls, robot: ServoLayout) -> ModelServoMap:
-        models = [servo_model(m) for m in robot.servo_models]
-        speed = [_goal_speed_register(m) for m in models]
-        return cls(
-            ids=robot.servo_id,
-            direction=robot.servo_direction,
-            zero=robot.servo_zero,
-            lower=robot.lower,
-            upper=robot.upper,
-            centre=np.array([m.centre_tick for m in models], dtype=float),
-            rad_per_tick=np.array([m.rad_per_tick for m in models]),
-            max_tick=np.array([m.max_tick for m in models], dtype=np.int64),
-            load_nm_per_count=np.array([load_nm_per_count(m) for m in models]),
-            speed_rad_s_per_count=np.array([_rpm(r.scale) if r and r.scale else math.nan for r in speed]),
-            speed_max_count=np.array([r.hi if r else 0 for r in speed], dtype=np.int64),
-        )
-
-    def __post_init__(self) -> None:
-        # the per-read conversions' constants as Python floats: a numpy call costs ~20 us a read
-        scalars = (self.zero, self.direction, self.centre, self.rad_per_tick, self.max_tick, self.load_nm_per_count)
-        object.__setattr__(self, "_scalars", tuple(np.asarray(a, dtype=float).tolist() for a in scalars))
-
-    def to_ticks(self, q: np.ndarray) -> np.ndarray:
-        """(6, n) int ticks, the angles clamped to the joint limits; ParameterError on a
-        non-finite angle (nothing is sent)."""
-        q = np.asarray(q, dtype=float)
-        if q.shape != self.ids.shape or not np.all(np.isfinite(q)):
-            raise ParameterError("q", q.tolist(), f"finite angles of shape {self.ids.shape}, rad")
-        q = np.clip(q, self.lower, self.upper)
-        ticks = np.rint(self.centre + self.direction * (q - self.zero) / self.rad_per_tick)
-        out: np.ndarray = np.clip(ticks, 0, self.max_tick).astype(np.int64)
-        return out
-
-    def to_rad(self, ticks: np.ndarray) -> np.ndarray:
-        """(6, n) rad for position ticks, the inverse of :meth:`to_ticks`."""
-        q: np.ndarray = self.zero + self.direction * (np.asarray(ticks, dtype=float) - self.centre) * self.rad_per_tick
-        return q
-
-    def tick_to_rad(self, leg: int, joint: int, tick: int, checked: bool = True) -> float:
-        """rad, :meth:`to_rad` of one joint's position tick (a Python int); ``checked``:
-        ParameterError unless the tick is in its model's 0..max_tick."""
-        zero, d, centre, rpt, top, _ = self._scalars
-        if checked and not 0 <= tick <= top[joint]:
-            raise ParameterError("ticks", [tick], f"integers in 0..{int(top[joint])}")
-        return float(zero[leg][joint] + d[leg][joint] * (tick - centre[joint]) * rpt[joint])
-
-    def rad_to_tick(self, leg: int, joint: int, q: float, lower: float, upper: float) -> int:
-        """One joint's position tick for ``q`` rad (a Python float) clamped to ``lower..upper``
-        rad, then to its model's 0..max_tick: :meth:`to_ticks`'s arithmetic without numpy's
-        per-call cost (a twin answers every READ with it). ParameterError on a non-finite ``q``."""
-        if not math.isfinite(q):
-            raise ParameterError("q", [q], "finite (no NaN or inf)")
-        zero, d, centre, rpt, top, _ = self._scalars
-        tick: int = round(centre[joint] + d[leg][joint] * (min(max(q, lower), upper) - zero[leg][joint]) / rpt[joint])
-        return min(max(tick, 0), int(top[joint]))
-
-    def count_to_nm(self, leg: int, joint: int, count: int) -> float:
-        """N m in the joint frame for one servo's signed present-load count (servo frame)."""
-        _, d, _, _, _, scale = self._scalars
-        return float(d[leg][joint] * count * scale[joint])
-
-    def speed_counts(self, rad_s: float) -> np.ndarray:
-        """(n,) int goal-speed counts of each joint's model for ``rad_s`` (> 0) rad/s, in
-        1..speed_max_count (never 0, which a servo reads as "no limit")."""
-        if not (math.isfinite(rad_s) and rad_s > 0) or not np.all(np.isfinite(self.speed_rad_s_per_count)):
-            raise ParameterError("speed", rad_s, "> 0 rad/s, for servo models with a goal-speed register")
-        counts: np.ndarray = np.clip(np.rint(rad_s / self.speed_rad_s_per_count), 1, self.speed_max_count)
-        return counts.astype(np.int64)
-
-
-@dataclass(frozen=True)
-class FeedbackUnits:
-    """What one model's registers hold of a servo's motion, as a plant (the MuJoCo twin) fills
-    them: the goal speed it is driven at, and the present speed and load it reports, each in
-    the model's counts (its catalogue scales). On Protocol 1.0 a present value is a 10-bit
-    magnitude with bit 10 set when negative (CW); on Protocol 2.0 a signed count. The full
-    scale of the load is the stall torque (:func:`load_nm_per_count`).
-    """
-
-    model: str
-    protocol: float
-    goal_rad_s_per_count: float  # the goal-speed register; 0 counts: as fast as it can
-    speed_rad_s_per_count: float
-    speed_max_count: int
-    load_nm_per_count: float
-    load_max_count: int
-
-    @classmethod
-    def of(cls, model: ServoModel) -> FeedbackUnits:
-        """``model``'s units; ParameterError for a model whose goal speed, present speed or
-        present load (in %) the catalogue does not give (the XM430-W350 reports a current)."""
-        regs = {r.name: r for r in model.registers}
-        goal = _goal_speed_register(model)
-        speed = next((regs[n] for n in PRESENT_SPEED_REGISTERS if n in regs and regs[n].unit == "rev/min"), None)
-        per_nm = load_nm_per_count(model)
-        if goal is None or speed is None or speed.scale is None or goal.scale is None or not math.isfinite(per_nm):
-            raise ParameterError(
-                "servo model", model.name, "a model with a goal speed, a present speed and a present load in %"
-            )
-        p1 = model.protocol == 1.0
-        signed_max = (1 << (8 * speed.size - 1)) - 1
-        return cls(
-            model=model.name,
-            protocol=model.protocol,
-            goal_rad_s_per_count=_rpm(goal.scale),
-            speed_rad_s_per_count=_rpm(speed.scale),
-            speed_max_count=P1_MAGNITUDE_MAX if p1 else signed_max,
-            load_nm_per_count=per_nm,
-            load_max_count=int(round(model.stall_torque_nm / per_nm)),  # the stall torque: 100 %
-        )
-
-    def goal_rate_rad_s(self, count: int) -> float:
-        """rad/s a goal-speed register of ``count`` drives at (inf for 0: no limit; Protocol
-        1.0's bit 10, the wheel mode's direction, is dropped)."""
-        c = int(count) & P1_MAGNITUDE_MAX if self.protocol == 1.0 else int(count)
-        return math.inf if c == 0 else c * self.goal_rad_s_per_count
-
-    def speed_count(self, rad_s: float) -> int:
-        """The present speed register for ``rad_s`` in the servo's frame (a Python float)."""
-        return self._encode(rad_s, self.speed_rad_s_per_count, self.speed_max_count, "speed_rad_s")
-
-    def load_count(self, nm: float) -> int:
-        """The present load register for ``nm`` N m in the servo's frame (a Python float)."""
-        return self._encode(nm, self.load_nm_per_count, self.load_max_count, "load_nm")
-
-    def _encode(self, value: float, unit: float, top: int, name: str) -> int:
-        if not math.isfinite(value):
-            raise ParameterError(name, [value], "finite (no NaN or inf)")
-        if self.protocol == 1.0:
-            return min(round(abs(value) / unit), top) | (P1_DIRECTION_BIT if value < 0 else 0)
-        return max(-top, min(top, round(value / unit)))
-
-
-def _rpm(rev_per_min: float) -> float:
-    return rev_per_min * 2.0 * math.pi / 60.0
-
-
-def _goal_speed_register(model: ServoModel) -> ServoRegister | None:
-    regs = {r.name: r for r in model.registers}
-    return next((regs[n] for n in GOAL_SPEED_REGISTERS if n in regs and regs[n].unit == "rev/min"), None)
-
-
-def load_nm_per_count(model: ServoModel) -> float:
-    """N m per count of ``model``'s present load (its full scale taken as the stall torque), NaN
-    where the model reports no load in % (the XM430-W350 reports a current)."""
-    reg = next((r for r in model.registers if r.name == "present_load"), None)
-    if reg is None or reg.unit != "%" or reg.scale is None:
-        return math.nan
-    if model.protocol == 1.0:
-        return model.stall_torque_nm / P1_LOAD_FULL_SCALE
-    return model.stall_torque_nm * reg.scale / PERCENT
 
 
 def _did_you_mean(key: str, allowed: tuple[str, ...]) -> str:
@@ -445,7 +268,7 @@ def _check_goal_position(path: str, prefix: str, model: str, protocol: float, ti
 def parse_servo_model(name: str, table: Mapping[str, Any], path: str) -> ServoModel:
     """A validated :class:`ServoModel` from its parsed TOML table ``models."NAME"``."""
     prefix = f'models."{name}".'
-    _check_keys(path, prefix, table, _MODEL_KEYS)
+    _check_keys(path, prefix, table, _MODEL_KEYS + _SIGN_MAGNITUDE_KEYS)
     for key in _MODEL_KEYS:
         if key not in table:
             raise ConfigError(path, prefix + key, "is required")
@@ -492,7 +315,25 @@ def parse_servo_model(name: str, table: Mapping[str, Any], path: str) -> ServoMo
         mass_kg=_positive(path, prefix + "mass_kg", table["mass_kg"]),
         registers=regs,
         sources=tuple(sources),
+        **_sign_magnitude(path, prefix, table, protocol),
     )
+
+
+def _sign_magnitude(path: str, prefix: str, table: Mapping[str, Any], protocol: float) -> dict[str, Any]:
+    """The keys of :data:`_SIGN_MAGNITUDE_KEYS`, validated: each given on Protocol 1.0, none on 2.0."""
+    given = [k for k in _SIGN_MAGNITUDE_KEYS if k in table]
+    if protocol == 2.0:
+        if given:
+            raise ConfigError(path, prefix + given[0], "Protocol 2.0 models report signed counts and a baud table")
+        return {}
+    for key in _SIGN_MAGNITUDE_KEYS:
+        if key not in table:
+            raise ConfigError(path, prefix + key, "is required on a Protocol 1.0 model")
+    return {
+        "direction_bit": _int(path, prefix + "direction_bit", table["direction_bit"], 1, 15),
+        "load_full_scale": _int(path, prefix + "load_full_scale", table["load_full_scale"], 1, 0x7FFF),
+        "baud_clock_bps": _positive(path, prefix + "baud_clock_bps", table["baud_clock_bps"]),
+    }
 
 
 def parse_catalogue(data: Mapping[str, Any], path: str) -> Mapping[str, ServoModel]:
@@ -516,6 +357,26 @@ def servo_catalogue() -> Mapping[str, ServoModel]:
     return parse_catalogue(tomllib.loads(ref.read_text()), f"<hexcpg>/{SERVO_CATALOGUE_FILE}")
 
 
+class ServoLayout(Protocol):
+    """What a servo map is built from: the description's servo fields (:class:`hexcpg.robot.Robot`
+    has them; a protocol, so that this module does not import the description's)."""
+
+    @property
+    def servo_id(self) -> np.ndarray: ...
+    @property
+    def servo_direction(self) -> np.ndarray: ...
+    @property
+    def servo_zero(self) -> np.ndarray: ...
+    @property
+    def lower(self) -> np.ndarray: ...
+    @property
+    def upper(self) -> np.ndarray: ...
+    @property
+    def servo_models(self) -> tuple[str, ...]: ...
+    @property
+    def source(self) -> str: ...
+
+
 def robot_protocol(robot: ServoLayout) -> float:
     """The protocol a robot's bus speaks: the one every servo model of its description speaks
     (ConfigError naming ``servos.model`` when they differ: one bus speaks one protocol)."""
@@ -535,15 +396,10 @@ def servo_model(name: str) -> ServoModel:
 
 __all__ = [
     "GOAL_SPEED_REGISTERS",
-    "P1_DIRECTION_BIT",
-    "P1_LOAD_FULL_SCALE",
-    "P1_MAGNITUDE_MAX",
     "PRESENT_SPEED_REGISTERS",
-    "FeedbackUnits",
-    "ModelServoMap",
+    "ServoLayout",
     "ServoModel",
     "ServoRegister",
-    "load_nm_per_count",
     "parse_catalogue",
     "parse_servo_model",
     "robot_protocol",

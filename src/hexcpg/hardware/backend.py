@@ -28,7 +28,6 @@ from typing import TYPE_CHECKING, Protocol
 
 import numpy as np
 
-from ..ax12a import ServoError, ServoMap
 from ..errors import HexcpgError, ParameterError
 from ..io.backend import BackendFault
 from ..io.clock import Pacer, WallClock
@@ -39,7 +38,9 @@ from ..io.signals import NoSignals, StopSignals
 from ..legs import N_LEGS
 from ..locomotion.controller import Observation
 from ..locomotion.tick_kernel import feet_kernel
+from ..servo_units import ServoMap
 from ..servos import servo_catalogue, servo_model
+from .bus_errors import ServoError
 from .driver import CommError, DriverError
 from .plan import RATE_MARGIN, BusPlan, TrafficPlan, UnwatchedError, legs_for
 

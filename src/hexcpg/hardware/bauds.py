@@ -1,14 +1,15 @@
 """The standard baud rates of each protocol and a model's baud-rate register, both ways.
 
-Protocol 1.0 servos (AX-12A, AX-18A, MX-28) run ``2 Mbps / (n + 1)`` for register value ``n``
-(heard within 3 %); X-series servos (Protocol 2.0) take one value per rate from a table
-(:data:`~.emulator2.X_BAUD_BPS`). The rates listed are those ``hexcpg scan`` tries (issue 25).
+Protocol 1.0 servos (AX-12A, AX-18A, MX-28) run their catalogue ``baud_clock_bps / (n + 1)``
+(2 Mbps / (n + 1)) for register value ``n`` (heard within 3 %); X-series servos (Protocol 2.0),
+which have no baud clock, take one value per rate from a table (:data:`~.emulator2.X_BAUD_BPS`).
+The rates listed are those ``hexcpg scan`` tries (issue 25).
 """
 
 from __future__ import annotations
 
-from ..ax12a import AX12A_BAUD_CLOCK_BPS, AX12A_BAUD_TOLERANCE
 from ..errors import ParameterError
+from ..servo_units import BAUD_TOLERANCE, baud_rate_bps
 from ..servos import ServoModel
 from .emulator2 import X_BAUD_BPS
 
@@ -26,11 +27,11 @@ def protocol_bauds(protocol: float) -> tuple[int, ...]:
 
 def baud_register(model: ServoModel, bps: float) -> int | None:
     """The value of ``model``'s baud-rate register that runs ``bps`` (within 3 %), or None."""
-    if model.protocol == 2.0:
-        return next((v for v, rate in X_BAUD_BPS.items() if abs(rate - bps) <= AX12A_BAUD_TOLERANCE * bps), None)
-    n = max(round(AX12A_BAUD_CLOCK_BPS / bps - 1), 0)
+    if model.baud_clock_bps is None:
+        return next((v for v, rate in X_BAUD_BPS.items() if abs(rate - bps) <= BAUD_TOLERANCE * bps), None)
+    n = max(round(model.baud_clock_bps / bps - 1), 0)
     reg = model.register("baud_rate")
-    if not reg.accepts(n) or abs(AX12A_BAUD_CLOCK_BPS / (n + 1) - bps) > AX12A_BAUD_TOLERANCE * bps:
+    if not reg.accepts(n) or abs(baud_rate_bps(model, n) - bps) > BAUD_TOLERANCE * bps:
         return None
     return n
 
@@ -38,12 +39,12 @@ def baud_register(model: ServoModel, bps: float) -> int | None:
 def register_baud(model: ServoModel, raw: int) -> int:
     """The standard rate (bps) that ``model``'s baud-rate register value ``raw`` runs: one of its
     protocol's list where within 3 %, else the register's own rate rounded to 1 bps."""
-    if model.protocol == 2.0:
+    if model.baud_clock_bps is None:
         if raw not in X_BAUD_BPS:
             raise ParameterError("baud_rate", raw, f"one of {sorted(X_BAUD_BPS)} ({model.name})")
         return X_BAUD_BPS[raw]
-    rate = AX12A_BAUD_CLOCK_BPS / (raw + 1)
-    near = [b for b in P1_BAUDS_BPS if abs(rate - b) <= AX12A_BAUD_TOLERANCE * b]
+    rate = baud_rate_bps(model, raw)
+    near = [b for b in P1_BAUDS_BPS if abs(rate - b) <= BAUD_TOLERANCE * b]
     return near[0] if near else round(rate)
 
 

@@ -10,7 +10,7 @@ With every torque off, leg by leg:
    change against the sign that motion has in joint angle (the leg's Jacobian at the
    reference pose) is the servo's ``direction``;
 3. the zero follows: ``zero = q_ref - direction * (ticks - centre) * rad_per_tick``
-   (:class:`~hexcpg.servos.ModelServoMap`'s position formula solved for ``zero``).
+   (:class:`~hexcpg.servo_units.ServoMap`'s position formula solved for ``zero``).
 
 Refused, before anything is written (:class:`CalibrationError`): a joint that did not move
 (under :data:`MIN_MOVE_DEG`), a servo whose measured zero leaves part of its joint's range
@@ -37,7 +37,8 @@ from ..errors import ConfigError, HexcpgError
 from ..kinematics.body import foot_jacobians, foot_positions
 from ..legs import LEG_NAMES
 from ..robot import Robot
-from ..servos import ModelServoMap, ServoModel, robot_protocol, servo_model
+from ..servo_units import ServoMap
+from ..servos import ServoModel, robot_protocol, servo_model
 
 HAND_MOVE_DEG = 15.0  # asked of the owner: enough to read a sign well past the servo's dead band
 MIN_MOVE_DEG = 3.0  # a joint moved less than this by hand has not been moved (a sign would be noise)
@@ -160,7 +161,7 @@ def calibrate(
     ticks of that leg's joints; ``ask`` waits for the owner; ``torque_off`` is called first;
     ``limits``: the servos' angle limits in ticks (:func:`check_reach`)."""
     torque_off()
-    units = ModelServoMap.of(robot)
+    units = ServoMap.of(robot)
     q_ref, pose_words = reference_pose(robot)
     signs, motion = hand_signs(robot, q_ref)
     out = []
@@ -182,7 +183,7 @@ def calibrate(
 
 
 def _joint(
-    robot: Robot, units: ModelServoMap, i: int, j: int, ref: int, moved: int, sign: int, q_ref: float
+    robot: Robot, units: ServoMap, i: int, j: int, ref: int, moved: int, sign: int, q_ref: float
 ) -> JointCalibration:
     name = f"{LEG_NAMES[i]} joint {j + 1}"
     rpt, centre = float(units.rad_per_tick[j]), float(units.centre[j])
@@ -220,7 +221,7 @@ def check_reach(robot: Robot, cal: Calibration, limits: np.ndarray | None = None
     """CalibrationError unless, with the measured zeros and directions, every joint's range fits
     its servo's travel (else the pose read cannot have been the reference) and the stand its
     servo's angle limits ``limits`` ((6, n, 2) ticks, low and high; default the whole travel)."""
-    units = ModelServoMap.of(calibrated(robot, cal))
+    units = ServoMap.of(calibrated(robot, cal))
     for k, jc in enumerate(cal.joints):
         i, j = divmod(k, robot.n_joints)
         name, top = f"{jc.leg} joint {jc.joint}", int(units.max_tick[j])
@@ -369,7 +370,7 @@ def _every_torque_off(line: Any, torque_off: Callable[[], None]) -> None:
 def pose_reader(robot: Robot, read: Callable[[int, ServoModel], int | None]) -> Callable[[], np.ndarray]:
     """:attr:`Ask.pose` over ``read(servo ID, model)``, one servo's present position ticks (None:
     no answer): every joint in rad by ``robot`` as it stands, NaN where a servo did not answer."""
-    units = ModelServoMap.of(robot)
+    units = ServoMap.of(robot)
     models, top = [servo_model(m) for m in robot.servo_models], units.max_tick.tolist()
 
     def pose() -> np.ndarray:

@@ -12,9 +12,9 @@ from __future__ import annotations
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from typing import Protocol
 
-from ..ax12a import ServoError, ServoLayout
 from ..errors import ParameterError
-from ..servos import robot_protocol
+from ..servos import ServoLayout, robot_protocol
+from .bus_errors import ServoError
 from .frames import BadFrame, Event, Status
 from .protocol1 import PROTOCOL_1
 from .protocol2 import PROTOCOL_2

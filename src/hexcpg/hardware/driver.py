@@ -3,7 +3,7 @@
 :class:`DynamixelBus` is the only place that knows servo IDs and ticks: it takes and
 returns joint angles in radians (6, n), converting with each joint's ID, direction and
 zero from the robot description and each joint's servo model from the catalogue
-(:class:`hexcpg.servos.ModelServoMap`: ticks per radian, centre tick, speed and load units;
+(:class:`hexcpg.servo_units.ServoMap`: ticks per radian, centre tick, speed and load units;
 the registers' addresses and sizes from the model's control table). It speaks the protocol
 its servo models speak through that protocol's :class:`~.codec.Codec` (:data:`~.codec.PROTOCOL_1`:
 AX-12A, AX-18A, MX-28; :data:`~.codec.PROTOCOL_2`: X-series), one class for both. Each tick it
@@ -26,7 +26,7 @@ that servo (a position read as a load, a phantom touch). Here:
   byte more than the timed-out request did, so that the late status cannot match them;
 * an error status is raised as the servo that sent it (the codec's ``servo_error``; on
   Protocol 2.0 an alert is read out of Hardware Error Status and raised as the matching
-  :class:`~hexcpg.ax12a.ServoError`: overload, overheating, input voltage).
+  :class:`~.bus_errors.ServoError`: overload, overheating, input voltage).
 
 Protocol 2.0's PING answers with the model number, so :meth:`ping_all` needs no READ there.
 Note: dynamixel-sdk 4.1.0's ``txPacket`` sends a packet that needs byte stuffing (its data holds
@@ -58,11 +58,11 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from ..ax12a import ServoError, ServoMap
 from ..errors import ParameterError
 from ..robot import Robot
-from ..servos import GOAL_SPEED_REGISTERS, ModelServoMap, ServoModel, ServoRegister, servo_model
-from .bus_errors import CommError, DriverError
+from ..servo_units import ServoMap
+from ..servos import GOAL_SPEED_REGISTERS, ServoModel, ServoRegister, servo_model
+from .bus_errors import CommError, DriverError, ServoError
 from .codec import Codec, codec_for
 from .frames import BadFrame, Status
 from .plan import check_tick_reads
@@ -169,7 +169,7 @@ class DynamixelBus:
         self._joint = {int(sid): (i, j) for (i, j), sid in np.ndenumerate(robot.servo_id)}
         self._source = robot.source
         # every conversion between radians, rad/s, N m and the servos' counts: each joint's model's
-        self.units = ModelServoMap.of(robot)
+        self.units = ServoMap.of(robot)
         self.map: ServoMap = self.units  # IDs, directions, zeros, limits: what the backend asks of a bus
         self.sdk, self.retries, self.baud = sdk, int(retries), int(baud)
         self._flat_ids: list[int] = self.map.ids.ravel().tolist()
@@ -372,7 +372,7 @@ class DynamixelBus:
 
     def read_bytes(self, servo_id: int, address: int, length: int, what: str, retries: int | None = None) -> bytes:
         """``length`` bytes of the control table from ``address``, checked (an error status is
-        raised as the servo's :class:`~hexcpg.ax12a.ServoError`), after ``retries`` further tries
+        raised as the servo's :class:`~.bus_errors.ServoError`), after ``retries`` further tries
         (default the bus's)."""
         return self._read_checked(servo_id, address, length, what, retries, check=True)
 
@@ -397,7 +397,7 @@ class DynamixelBus:
         raise CommError(servo_id, self.map.where(servo_id), str(result), silent=_silent(result))
 
     def _raise_error(self, servo_id: int, error: int) -> None:
-        """Raise a status's non-zero error byte as the servo's :class:`~hexcpg.ax12a.ServoError`
+        """Raise a status's non-zero error byte as the servo's :class:`~.bus_errors.ServoError`
         (after an alert, with what its Hardware Error Status says, read with no retry)."""
         hardware_error = 0
         if self.codec.alert(error):
@@ -748,7 +748,7 @@ class DynamixelBus:
         fails after its tries is recorded in it, ``{(leg, joint): (the CommError, the
         perf_counter time its read began)}``, and the tick's other reads go on (the caller
         judges each servo); without it the first :class:`CommError` is raised. A servo's
-        alarm (:class:`~hexcpg.ax12a.ServoError`, the status error byte) is always raised.
+        alarm (:class:`~.bus_errors.ServoError`, the status error byte) is always raised.
 
         Returns ((6,) N m joint-1 loads, NaN for legs not read; {(leg, joint): rad}).
         """

@@ -63,12 +63,14 @@ from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
-from ..ax12a import AX12A_BAUD_CLOCK_BPS, AX12A_BAUD_TOLERANCE, ERROR_BIT
 from ..errors import HexcpgError, ParameterError, UnknownNameError
+from ..servo_units import BAUD_TOLERANCE as AX12A_BAUD_TOLERANCE
+from ..servo_units import P1_BAUD_CLOCK_BPS as AX12A_BAUD_CLOCK_BPS
 from ..servos import ServoModel, ServoRegister, servo_model
 from . import protocol1 as p1
 from .codec import PROTOCOL_1, Codec, Parser
 from .frames import BadFrame, Discarded, Event, Instruction
+from .protocol1 import ERROR_BIT
 from .wire_time import MAX_LATENCY_S, packet_time_s, status_time_s
 
 # What an emulator of bare IDs serves: the thesis's servo. The baud-rate formula (2 Mbps / (n + 1)),

@@ -18,9 +18,20 @@ from __future__ import annotations
 from collections.abc import Iterable, Mapping, Sequence
 from types import MappingProxyType
 
-from ..ax12a import ServoError, servo_error
+import numpy as np
+
 from ..errors import ParameterError
-from ..servos import P1_DIRECTION_BIT, P1_MAGNITUDE_MAX
+from ..servo_units import P1_DIRECTION_BIT, P1_MAGNITUDE_MAX
+from .bus_errors import (
+    AngleLimitError,
+    ChecksumError,
+    InputVoltageError,
+    InstructionError,
+    OverheatingError,
+    OverloadError,
+    RangeError,
+    ServoError,
+)
 from .frames import BadFrame, Discarded, Event, Instruction, Status
 
 HEADER = b"\xff\xff"
@@ -31,7 +42,8 @@ MAX_ID = 0xFD  # 253, the highest unicast ID
 HEADER_AND_ID_LENGTH = 4  # FF FF ID LENGTH: bytes of a packet not counted in LENGTH
 MIN_LENGTH = 2  # instruction/error + checksum
 MAX_PARAMS = 0xFF - MIN_LENGTH  # LENGTH is one byte
-# the Protocol 1.0 models' present speed and load: a 10-bit magnitude, bit 10 set for CW (negative)
+# the Protocol 1.0 models' present speed and load: a magnitude and a direction bit, set for CW
+# (negative): bit 10 and 0..1023 on every catalogue model (hexcpg.servo_units)
 DIRECTION_BIT, MAGNITUDE_MASK = P1_DIRECTION_BIT, P1_MAGNITUDE_MAX
 
 PING = 0x01
@@ -52,6 +64,48 @@ INSTRUCTIONS: Mapping[int, str] = MappingProxyType(
         SYNC_WRITE: "SYNC_WRITE",
     }
 )
+
+
+# The status packet's error byte (e-manual, Protocol 1.0): a bit for each alarm.
+ERROR_FLAGS: tuple[str, ...] = (  # e-manual, Protocol 1.0 status packet: bits 0..6
+    "input_voltage",
+    "angle_limit",
+    "overheating",
+    "range",
+    "checksum",
+    "overload",
+    "instruction",
+)
+ERROR_BIT: Mapping[str, int] = MappingProxyType({f: 1 << i for i, f in enumerate(ERROR_FLAGS)})
+
+
+def decode_error(byte: int) -> tuple[str, ...]:
+    """The names of the error bits set in a status packet's error byte, bit 0 first."""
+    if isinstance(byte, bool) or not isinstance(byte, (int, np.integer)) or not 0 <= byte <= 0x7F:
+        raise ParameterError("error byte", byte, "an integer in 0..127 (bit 7 is unused)")
+    return tuple(f for f in ERROR_FLAGS if byte & ERROR_BIT[f])
+
+
+# The class servo_error picks when several bits are set: hardware alarms (which shut
+# the servo down) before protocol complaints.
+_ERROR_PRIORITY: tuple[tuple[str, type[ServoError]], ...] = (
+    ("overheating", OverheatingError),
+    ("overload", OverloadError),
+    ("input_voltage", InputVoltageError),
+    ("checksum", ChecksumError),
+    ("instruction", InstructionError),
+    ("range", RangeError),
+    ("angle_limit", AngleLimitError),
+)
+
+
+def servo_error(servo_id: int, byte: int) -> ServoError:
+    """The typed exception (not raised) for a non-zero status error byte."""
+    flags = decode_error(byte)
+    if not flags:
+        raise ParameterError("error byte", byte, "non-zero (a zero error byte is no error)")
+    cls = next(c for f, c in _ERROR_PRIORITY if f in flags)
+    return cls(servo_id, flags, byte)
 
 
 def signed_magnitude(raw: int) -> int:

@@ -23,8 +23,8 @@ from __future__ import annotations
 from collections.abc import Iterable, Mapping, Sequence
 from types import MappingProxyType
 
-from ..ax12a import OverheatingError, OverloadError, ServoError
 from ..errors import ParameterError
+from .bus_errors import OverheatingError, OverloadError, ServoError
 from .frames import BadFrame, Discarded, Event, Instruction, Status
 
 HEADER = b"\xff\xff\xfd\x00"  # e-manual: FF FF FD, then a reserved 00

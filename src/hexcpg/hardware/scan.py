@@ -28,13 +28,13 @@ from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, replace
 from typing import Any
 
-from ..ax12a import ERROR_BIT
 from ..errors import HexcpgError, ParameterError
 from ..legs import LEG_NAMES
 from ..robot import Robot
 from ..servos import ServoModel, servo_catalogue
 from .bauds import protocol_bauds
 from .driver import reply_timeout_ms_for
+from .protocol1 import ERROR_BIT
 from .protocol2 import HW_ERROR_FLAGS
 
 PROTOCOLS = (1.0, 2.0)

@@ -34,7 +34,8 @@ import numpy as np
 from ..errors import HexcpgError, ParameterError
 from ..legs import LEG_NAMES
 from ..robot import Robot
-from ..servos import ModelServoMap, robot_protocol, servo_model
+from ..servo_units import ServoMap
+from ..servos import robot_protocol, servo_model
 from .bauds import P1_BAUDS_BPS, P2_BAUDS_BPS, baud_register, register_baud
 from .emulator import AX12Emulator
 
@@ -178,7 +179,7 @@ def hand_pose(emulator: AX12Emulator, truth: Robot, leg: int, q: Sequence[float]
     """The owner's hands hold leg ``leg`` at joint angles ``q`` (rad, joint 1 first): each of its
     torque-off servos is turned to the ticks that ``q`` is on the true robot ``truth``. Returns,
     per joint, whether the servo followed (False: its torque was on)."""
-    units = ModelServoMap.of(truth)
+    units = ServoMap.of(truth)
     if len(q) != truth.n_joints or not all(math.isfinite(a) for a in q):
         raise ParameterError("q", list(q), f"{truth.n_joints} finite joint angles, rad")
     moved = []

@@ -9,7 +9,7 @@ the codec can send (:func:`tick_reads_for`).
   one after another with no request in between.
 
 Both take and return radians and N m through the bus's catalogue units
-(:class:`~hexcpg.servos.ModelServoMap`), and give the tick's traffic plan (:mod:`.plan`, :mod:`.plan2`).
+(:class:`~hexcpg.servo_units.ServoMap`), and give the tick's traffic plan (:mod:`.plan`, :mod:`.plan2`).
 """
 
 from __future__ import annotations
@@ -19,9 +19,9 @@ from typing import Protocol
 
 import numpy as np
 
-from ..ax12a import ServoMap
 from ..legs import N_LEGS
-from ..servos import ModelServoMap, ServoModel, ServoRegister
+from ..servo_units import ServoMap
+from ..servos import ServoModel, ServoRegister
 from . import protocol1 as p1
 from .bus_errors import CommError, DriverError
 from .plan import BusModel, BusPlan, TrafficPlan
@@ -43,7 +43,7 @@ class Transactions(Protocol):
     """What a tick's reads ask of the bus: its checked transactions and its units."""
 
     baud: int
-    units: ModelServoMap
+    units: ServoMap
     map: ServoMap
     models: list[ServoModel]
 

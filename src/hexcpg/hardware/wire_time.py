@@ -7,7 +7,7 @@ host its USB adapter's latency after its last byte (:data:`ADAPTER_LATENCY_S`).
 
 from __future__ import annotations
 
-from ..ax12a import AX12A_RETURN_DELAY_UNIT_S
+from ..servo_units import RETURN_DELAY_UNIT_S
 
 BITS_PER_BYTE = 10  # 8N1 framing: start bit, 8 data bits, stop bit
 # USB adapter latency presets, s: the time from a status's last byte on the wire to the
@@ -25,8 +25,8 @@ def packet_time_s(n_bytes: int, baud: float) -> float:
 
 def status_time_s(n_bytes: int, baud: float, return_delay_raw: int) -> float:
     """Seconds from the end of an instruction to the end of its ``n_bytes`` status packet
-    (the return delay is 2 us a unit on every catalogue model, e-manual)."""
-    return return_delay_raw * AX12A_RETURN_DELAY_UNIT_S + packet_time_s(n_bytes, baud)
+    (the return delay's unit is the catalogue's: 2 us on every model, e-manual)."""
+    return return_delay_raw * RETURN_DELAY_UNIT_S + packet_time_s(n_bytes, baud)
 
 
 __all__ = ["ADAPTER_LATENCY_S", "BITS_PER_BYTE", "MAX_LATENCY_S", "packet_time_s", "status_time_s"]

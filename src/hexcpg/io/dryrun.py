@@ -1,7 +1,7 @@
 """The dry run: the robot runner's path without a port.
 
 Every command goes through the same checks and tick conversion as the servo bus
-(:class:`hexcpg.servos.ModelServoMap`, in each joint's servo model's ticks), and the positions
+(:class:`hexcpg.servo_units.ServoMap`, in each joint's servo model's ticks), and the positions
 read back are the commanded ones as whole ticks. Paced to the wall clock by default, as the robot is.
 """
 
@@ -12,7 +12,7 @@ import numpy as np
 from ..legs import N_LEGS
 from ..locomotion.controller import Observation
 from ..robot import Robot
-from ..servos import ModelServoMap
+from ..servo_units import ServoMap
 from .clock import Pacer, WallClock
 from .kinematic import KinematicBackend, check_command
 from .loop import move_to
@@ -26,7 +26,7 @@ class DryRunBackend(KinematicBackend):
     def __init__(self, robot: Robot, dt_s: float, paced: bool = True, clock=None):
         super().__init__(robot, dt_s)
         self.realtime = bool(paced)
-        self.map = ModelServoMap.of(robot)
+        self.map = ServoMap.of(robot)
         self.clock = clock or WallClock()
         self._pacer = Pacer(dt_s, self.clock) if paced else None
         self._k = 0

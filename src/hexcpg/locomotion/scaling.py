@@ -20,15 +20,16 @@ are unchanged. ``hexcpg robots --json`` prints each shipped robot's scale and de
 
 from __future__ import annotations
 
-from ..ax12a import AX12A_NO_LOAD_SPEED_RAD_S
 from ..kinematics.body import max_reach_m
 from ..kinematics.dh import thesis_dh_rows
-from ..robot import Robot
+from ..robot import DEFAULT_SERVO_MODEL, Robot
 from ..servos import servo_model
 
 # m, the thesis leg stretched (Table 2.4 rows, Table 5.3 lengths), summed as
 # hexcpg.kinematics.body.max_reach_m sums a robot's: 0.067 + 0.0605 + (0.0225 + 0.062) + 0.1127.
 THESIS_LEG_REACH_M = float(sum(abs(a) + abs(d) for d, a, _ in thesis_dh_rows()))
+# rad/s, the thesis robot's servo's no-load speed (its AX-12A's catalogue entry: Table 2.1, 59 rpm)
+THESIS_NO_LOAD_SPEED_RAD_S = servo_model(DEFAULT_SERVO_MODEL).no_load_speed_rad_s
 
 
 def slowest_servo_rad_s(robot: Robot) -> float:
@@ -39,8 +40,8 @@ def slowest_servo_rad_s(robot: Robot) -> float:
 def stroke_scale(robot: Robot) -> float:
     """The factor on the thesis robot's stroke and lift for ``robot`` (module docstring); 1 for the thesis robot."""
     reach = max_reach_m(robot) / THESIS_LEG_REACH_M
-    speed = min(1.0, slowest_servo_rad_s(robot) / AX12A_NO_LOAD_SPEED_RAD_S)
+    speed = min(1.0, slowest_servo_rad_s(robot) / THESIS_NO_LOAD_SPEED_RAD_S)
     return reach * speed
 
 
-__all__ = ["THESIS_LEG_REACH_M", "slowest_servo_rad_s", "stroke_scale"]
+__all__ = ["THESIS_LEG_REACH_M", "THESIS_NO_LOAD_SPEED_RAD_S", "slowest_servo_rad_s", "stroke_scale"]

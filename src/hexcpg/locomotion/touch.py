@@ -16,24 +16,31 @@ import math
 import numba
 import numpy as np
 
-from ..ax12a import AX12A_LOAD_DIRECTION_BIT, AX12A_LOAD_MAX_COUNT, AX12A_LOAD_RESOLUTION, AX12A_STALL_TORQUE_NM
 from ..checks import as_float_or_none as _as_float_or_none
 from ..checks import check_scalar as _check_scalar
 from ..errors import ParameterError, ShapeError
 from ..legs import N_LEGS
+from ..robot import DEFAULT_SERVO_MODEL
+from ..servo_units import direction_mask, load_full_scale
+from ..servos import servo_model
 
 # ---------------------------------------------------------------------------------------
 # Touch from joint loads (thesis 2.2.2, Fig. 2.8)
 # ---------------------------------------------------------------------------------------
 
-# AX-12A Present Load (ROBOTIS e-manual, address 40): bits 0-9 the magnitude, 0..1023,
-# "about 0.1 %" of the maximum torque per unit (512 is ~50 %); bit 10 the direction
-# (clear: CCW, set: CW). A fraction of the stall torque per register unit:
+# The thesis robot's servo, the AX-12A (Table 2.1), as the catalogue has it: its Present Load
+# (ROBOTIS e-manual, address 40) is a magnitude, 0..1023, "about 0.1 %" of the maximum torque
+# per unit (512 is ~50 %), and a direction bit, bit 10 (clear: CCW, set: CW).
+THESIS_SERVO = servo_model(DEFAULT_SERVO_MODEL)
+THESIS_STALL_TORQUE_NM = THESIS_SERVO.stall_torque_nm  # thesis Table 2.1: 1.5 N m
+LOAD_MAX_COUNT = int(load_full_scale(THESIS_SERVO))  # 1023, the stall torque
+LOAD_RESOLUTION = 1.0 / LOAD_MAX_COUNT  # a fraction of the stall torque per register unit
+LOAD_DIRECTION_BIT = direction_mask(THESIS_SERVO)  # 0x400
 
 # N m, default deadband of the direction detector. Chosen, not from the thesis: ten
 # register units at the 1.5 N m stall torque (0.0147 N m, 1 % of stall), so that the
 # register's last bits and a lightly loaded joint in swing do not flip the decision.
-DIRECTION_DEADBAND_NM = 10 * AX12A_LOAD_RESOLUTION * AX12A_STALL_TORQUE_NM
+DIRECTION_DEADBAND_NM = 10 * LOAD_RESOLUTION * THESIS_STALL_TORQUE_NM
 
 
 def _check_load(load, name: str = "load") -> np.ndarray:
@@ -201,7 +208,7 @@ def _check_sign(sign) -> np.ndarray:
     return s
 
 
-def quantise_load(load_nm, stall_nm: float = AX12A_STALL_TORQUE_NM) -> np.ndarray:
+def quantise_load(load_nm, stall_nm: float = THESIS_STALL_TORQUE_NM) -> np.ndarray:
     """The load as the AX-12A's Present Load register reports it, back in N m.
 
     The magnitude is rounded to whole register units of ``stall_nm / 1023`` and
@@ -223,12 +230,12 @@ def quantise_load(load_nm, stall_nm: float = AX12A_STALL_TORQUE_NM) -> np.ndarra
     ParameterError : ``stall_nm`` is not a finite number > 0.
     """
     counts = load_register(load_nm, stall_nm)
-    mag = (counts & (AX12A_LOAD_DIRECTION_BIT - 1)).astype(float)
-    sign = np.where(counts & AX12A_LOAD_DIRECTION_BIT, -1.0, 1.0)
-    return sign * mag * (AX12A_LOAD_RESOLUTION * stall_nm)
+    mag = (counts & (LOAD_DIRECTION_BIT - 1)).astype(float)
+    sign = np.where(counts & LOAD_DIRECTION_BIT, -1.0, 1.0)
+    return sign * mag * (LOAD_RESOLUTION * stall_nm)
 
 
-def load_register(load_nm, stall_nm: float = AX12A_STALL_TORQUE_NM) -> np.ndarray:
+def load_register(load_nm, stall_nm: float = THESIS_STALL_TORQUE_NM) -> np.ndarray:
     """The raw Present Load register value, 0..2047: magnitude in bits 0-9, bit 10 set for CW (< 0).
 
     Parameters and errors as :func:`quantise_load`; returns an int array of ``load_nm``'s shape.
@@ -237,8 +244,8 @@ def load_register(load_nm, stall_nm: float = AX12A_STALL_TORQUE_NM) -> np.ndarra
     if a is None or not np.all(np.isfinite(a)):
         raise ShapeError("load_nm", np.shape(load_nm) if a is None else a.shape, "finite numbers (N m)")
     stall = _check_scalar("stall_nm", stall_nm, "a finite number > 0 (N m)", strict=True)
-    mag = np.minimum(np.round(np.abs(a) / (AX12A_LOAD_RESOLUTION * stall)), AX12A_LOAD_MAX_COUNT).astype(int)
-    return np.where((a < 0) & (mag > 0), mag | AX12A_LOAD_DIRECTION_BIT, mag)
+    mag = np.minimum(np.round(np.abs(a) / (LOAD_RESOLUTION * stall)), LOAD_MAX_COUNT).astype(int)
+    return np.where((a < 0) & (mag > 0), mag | LOAD_DIRECTION_BIT, mag)
 
 
 def touch_accuracy(detected, truth) -> dict:

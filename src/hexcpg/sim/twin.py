@@ -6,7 +6,7 @@ the emulator's servos take their goal positions from SYNC_WRITEs and report pres
 position, speed and load from MuJoCo, while the emulator's bus clock advances the physics.
 The robot runner then walks the simulated robot through the real SDK and the real bytes.
 Every register is in its servo's own units, on either protocol: the catalogue's
-(:class:`hexcpg.servos.ModelServoMap` for positions, :class:`hexcpg.servos.FeedbackUnits`
+(:class:`hexcpg.servo_units.ServoMap` for positions, :class:`hexcpg.servo_units.FeedbackUnits`
 for speeds and loads).
 
 As a Dynamixel does, a servo moves towards its goal at its goal speed (moving speed or
@@ -31,7 +31,8 @@ from ..errors import ParameterError
 from ..io.telemetry import columns, format_row, load_log
 from ..legs import LEG_NAMES, N_LEGS
 from ..robot import Robot
-from ..servos import FeedbackUnits, ModelServoMap, servo_model
+from ..servo_units import FeedbackUnits, ServoMap
+from ..servos import servo_model
 from . import sensors
 from .backend import MujocoBackend
 from .model import TIMESTEP_S, Terrain, build_model, parse_terrain
@@ -102,7 +103,7 @@ class MujocoPlant:
         self._where = {int(robot.servo_id[i, j]): (i, j) for i in range(N_LEGS) for j in range(n)}
         # each servo's true horn and direction in its model's units (the catalogue's); the range it
         # reports as Python floats, converted once: every READ and goal converts with them
-        self._map = ModelServoMap.of(robot)
+        self._map = ServoMap.of(robot)
         self._units = [FeedbackUnits.of(servo_model(name)) for name in robot.servo_models]
         self._direction = robot.servo_direction.astype(float).tolist()
         self._reported = [(float(robot.lower[j]) - 1.0, float(robot.upper[j]) + 1.0) for j in range(n)]
