@@ -128,7 +128,9 @@ def _shared(what: str, values: Iterable[Any]) -> Any:
     """The one value every catalogue model concerned has; ConfigError naming them otherwise."""
     found = set(values)
     if len(found) != 1:
-        raise ConfigError(f"<hexcpg>/{SERVO_CATALOGUE_FILE}", what, f"one value on every model, got {sorted(found)}")
+        raise ConfigError(
+            f"<hexcpg>/{SERVO_CATALOGUE_FILE}", what, f"one value on every model, got {sorted(map(str, found))}"
+        )
     return found.pop()
 
 
