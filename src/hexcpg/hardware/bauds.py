@@ -1,8 +1,9 @@
 """The standard baud rates of each protocol and a model's baud-rate register, both ways.
 
-Protocol 1.0 servos (AX-12A, AX-18A, MX-28) run ``2 Mbps / (n + 1)`` for register value ``n``
-(heard within 3 %); X-series servos (Protocol 2.0) take one value per rate from a table
-(:data:`X_BAUD_BPS`). The rates listed are those ``hexcpg scan`` tries (issue 25).
+Protocol 1.0 servos (AX-12A, AX-18A, MX-28) run their catalogue ``baud_clock_bps / (n + 1)``
+(2 Mbps / (n + 1)) for register value ``n`` (heard within 3 %); X-series servos (Protocol 2.0),
+which have no baud clock, take one value per rate from a table (:data:`X_BAUD_BPS`).
+The rates listed are those ``hexcpg scan`` tries (issue 25).
 """
 
 from __future__ import annotations
@@ -10,8 +11,8 @@ from __future__ import annotations
 from collections.abc import Mapping
 from types import MappingProxyType
 
-from ..ax12a import AX12A_BAUD_CLOCK_BPS, AX12A_BAUD_TOLERANCE
 from ..errors import ParameterError
+from ..servo_units import BAUD_TOLERANCE, baud_rate_bps
 from ..servos import ServoModel
 
 # e-manual, X-series "Baud Rate (8)": register value -> bps.
@@ -33,32 +34,32 @@ def protocol_bauds(protocol: float) -> tuple[int, ...]:
 
 def baud_register(model: ServoModel, bps: float) -> int | None:
     """The value of ``model``'s baud-rate register that runs ``bps`` (within 3 %), or None."""
-    if model.protocol == 2.0:
-        return next((v for v, rate in X_BAUD_BPS.items() if abs(rate - bps) <= AX12A_BAUD_TOLERANCE * bps), None)
-    n = max(round(AX12A_BAUD_CLOCK_BPS / bps - 1), 0)
+    if model.baud_clock_bps is None:
+        return next((v for v, rate in X_BAUD_BPS.items() if abs(rate - bps) <= BAUD_TOLERANCE * bps), None)
+    n = max(round(model.baud_clock_bps / bps - 1), 0)
     reg = model.register("baud_rate")
-    if not reg.accepts(n) or abs(AX12A_BAUD_CLOCK_BPS / (n + 1) - bps) > AX12A_BAUD_TOLERANCE * bps:
+    if not reg.accepts(n) or abs(baud_rate_bps(model, n) - bps) > BAUD_TOLERANCE * bps:
         return None
     return n
 
 
 def register_rate_bps(model: ServoModel, raw: int) -> float | None:
     """bps, the bit rate ``model``'s baud-rate register value ``raw`` runs (None: a value of no rate)."""
-    if model.protocol == 2.0:
+    if model.baud_clock_bps is None:
         rate = X_BAUD_BPS.get(raw)
         return None if rate is None else float(rate)
-    return AX12A_BAUD_CLOCK_BPS / (raw + 1)
+    return baud_rate_bps(model, raw)
 
 
 def hears(model: ServoModel, raw: int, bps: float) -> bool:
     """Whether a servo of ``model`` whose baud-rate register holds ``raw`` hears a line at ``bps`` (3 %)."""
     rate = register_rate_bps(model, raw)
-    return rate is not None and abs(rate - bps) <= AX12A_BAUD_TOLERANCE * bps
+    return rate is not None and abs(rate - bps) <= BAUD_TOLERANCE * bps
 
 
 def model_rates(model: ServoModel) -> str:
     """The bit rates ``model`` runs, in words (for a refusal)."""
-    if model.protocol == 2.0:
+    if model.baud_clock_bps is None:
         return f"an X-series bit rate: {', '.join(map(str, X_BAUD_BPS.values()))} bps"
     reg = model.register("baud_rate")
     return f"2 Mbps / (n + 1) within 3 %, n in {reg.lo}..{reg.hi} (the {model.name})"
@@ -67,12 +68,12 @@ def model_rates(model: ServoModel) -> str:
 def register_baud(model: ServoModel, raw: int) -> int:
     """The standard rate (bps) that ``model``'s baud-rate register value ``raw`` runs: one of its
     protocol's list where within 3 %, else the register's own rate rounded to 1 bps."""
-    if model.protocol == 2.0:
+    if model.baud_clock_bps is None:
         if raw not in X_BAUD_BPS:
             raise ParameterError("baud_rate", raw, f"one of {sorted(X_BAUD_BPS)} ({model.name})")
         return X_BAUD_BPS[raw]
-    rate = AX12A_BAUD_CLOCK_BPS / (raw + 1)
-    near = [b for b in P1_BAUDS_BPS if abs(rate - b) <= AX12A_BAUD_TOLERANCE * b]
+    rate = baud_rate_bps(model, raw)
+    near = [b for b in P1_BAUDS_BPS if abs(rate - b) <= BAUD_TOLERANCE * b]
     return near[0] if near else round(rate)
 
 

@@ -78,9 +78,8 @@ from typing import Any
 
 import numpy as np
 
-from ..ax12a import AX12A_BAUD_TOLERANCE as BAUD_TOLERANCE
-from ..ax12a import ERROR_BIT
 from ..errors import HexcpgError, ParameterError, UnknownNameError
+from ..servo_units import BAUD_TOLERANCE
 from ..servos import PRESENT_SPEED_REGISTERS, ServoModel, ServoRegister
 from .bauds import baud_register, model_rates
 from .codec import Codec, Parser, codec_for, codec_of
@@ -99,6 +98,7 @@ from .emulator_plants import DEFAULT_MODEL, KinematicPlant, ModelPlant, Plant, d
 from .emulator_pty import PTY_HOP_CAP_S, line_rate_bps, poll_read, precise_sleeps, pty_hops, wait_until
 from .emulator_table import LOAD_REGISTERS, REFRESHED, ControlTable, EmulatedServo
 from .frames import BadFrame, Discarded, Event, Instruction
+from .protocol1 import ERROR_BIT
 from .wire_time import MAX_LATENCY_S, packet_time_s, status_time_s
 
 DEFAULT_BAUD_BPS = 1_000_000  # e-manual: AX-12A factory baud (register value 1)
