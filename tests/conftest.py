@@ -128,6 +128,30 @@ def _short_gil_switch_interval():
     sys.setswitchinterval(old)
 
 
+@pytest.fixture(autouse=True)
+def _sdk_timeouts_on_the_quiet_clock(request, monkeypatch):
+    """Outside the wall-clock tests, the SDK times its replies on :class:`quiet_clock.QuietClock`:
+    a stall of this host while an in-process emulator answers is not a lost status (see
+    tests/quiet_clock.py). The emulators this test starts are watched from their ``start``."""
+    if request.node.get_closest_marker("wallclock") is not None:
+        yield
+        return
+    import dynamixel_sdk.port_handler as sdk_port
+    from quiet_clock import QuietClock
+
+    from hexcpg.hardware.emulator import Emulator
+
+    clock, start = QuietClock(), Emulator.start
+
+    def watched_start(emulator):
+        clock.emulators.add(emulator)
+        return start(emulator)
+
+    monkeypatch.setattr(Emulator, "start", watched_start)
+    monkeypatch.setattr(sdk_port.PortHandler, "getCurrentTime", lambda port: clock.now_ms())
+    yield
+
+
 @pytest.fixture
 def patient_sdk(monkeypatch):
     """The raw dynamixel-sdk beside an in-process emulator: see tests/sdk_helpers.py."""

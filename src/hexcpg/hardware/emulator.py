@@ -201,7 +201,7 @@ class Emulator:
     >>> emu = Emulator({1: "XL430-W250"}, set_baud=True)  # one X-series servo on Protocol 2.0
     """
 
-    _taking = False  # the thread has bytes it read and has not handled yet (idle() waits: _settle)
+    _taking = False  # the thread has bytes it read and has not handled and answered yet (idle() waits: _settle)
 
     def __init__(
         self,
@@ -465,6 +465,22 @@ class Emulator:
         with self._lock:
             self._advance(dt_s, busy=False)
             self._sync_plant()  # idle time moves the plant now (the twin's physics follows it)
+
+    def answering(self) -> bool:
+        """Whether bytes written to the bus wait for the emulator thread, or it is still taking
+        or answering them: while it is, silence on the line is the host's stall, not the servos'
+        (a client's reply timeout can be judged on a clock that stops meanwhile)."""
+        fds, thread = self._fds, self._thread
+        if fds is None or thread is None or not thread.is_alive():
+            return False
+        if self._taking:
+            return True
+        waiting = array.array("i", [0])
+        try:
+            fcntl.ioctl(fds[0], termios.FIONREAD, waiting)
+        except OSError:  # the pty closed meanwhile (a stop)
+            return False
+        return waiting[0] > 0
 
     def _settle(self) -> None:
         """Wait, for at most :data:`SETTLE_WAIT_S` of wall time, until the emulator thread has
@@ -981,7 +997,6 @@ class Emulator:
                 elif self._parser.pending and time.monotonic() - last_rx >= RX_IDLE_FLUSH_S:
                     with self._lock:
                         out = self._handle(self._parser.flush())
-                self._taking = False  # what was read is the bus's now
                 built = time.monotonic()
                 for due, data, bus_time in out:
                     if due:
@@ -997,6 +1012,7 @@ class Emulator:
                             continue
                         self._send(master, data)
                         self._record(built - got, left - due)
+                self._taking = False  # what was read is the bus's now, and its answers are sent
                 if out and self.poll_s:
                     poll_until = time.monotonic() + self.poll_s
                 now = time.monotonic()
