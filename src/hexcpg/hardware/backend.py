@@ -42,7 +42,7 @@ from ..servo_units import ServoMap
 from ..servos import servo_catalogue, servo_model
 from .bus_errors import ServoError
 from .driver import CommError, DriverError
-from .plan import RATE_MARGIN, BusPlan, TrafficPlan, UnwatchedError, legs_for
+from .plan import POSITIONS_PER_TICK, RATE_MARGIN, BusPlan, TrafficPlan, UnwatchedError, legs_for
 
 if TYPE_CHECKING:
     from ..robot import Robot
@@ -50,7 +50,6 @@ if TYPE_CHECKING:
 # what a bus that went away raises: the SDK's errors, pyserial's (OSError) and termios's (a tcflush)
 BUS_ERRORS = (DriverError, ServoError, OSError, termios.error)
 
-POSITIONS_PER_TICK = 4  # round-robin: all 24 every 6 ticks
 FAILING_SERVO_RETRIES = 0  # a servo already failing is asked once a tick, so the tick goes on
 IMU_FRAME_PERIOD_S = 0.01  # the mySen-M sends 100 frames a second (thesis Fig. 2.10)
 IMU_BRINGUP_PERIODS = 3  # no valid frame within 3 periods at bring-up: not the IMU's port

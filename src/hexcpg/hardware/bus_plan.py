@@ -1,6 +1,8 @@
 """``hexcpg bus-plan`` as library code: the highest loop rate of a robot's bus and its traffic,
-from packet sizes (:mod:`.plan`, Protocol 1.0; :mod:`.plan2`, Protocol 2.0), what bring-up plans
-at a rate (the hold budget, :mod:`.backend`), and optionally the plan timed on the emulator."""
+from packet sizes (the robot's plan, :func:`~.tick_reads.robot_traffic_plan`: :mod:`.plan` on
+Protocol 1.0, :mod:`.plan2` on Protocol 2.0), what bring-up plans at a rate (the hold budget,
+:mod:`.backend`), and optionally the plan timed on the emulator. What the two plans report
+differently each says itself (:class:`~.plan.ReportedPlan`): here is one path for both."""
 
 from __future__ import annotations
 
@@ -9,16 +11,9 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from ..errors import HexcpgError, ParameterError
-from .plan import (
-    N_SERVOS,
-    RATE_MARGIN,
-    TOUCH_MODES,
-    BusModel,
-    TrafficPlan,
-    UnwatchedError,
-    plan_for_period,
-)
-from .plan_check import measure_rate, measure_sync_read_rate
+from . import plan_check
+from .plan import N_SERVOS, RATE_MARGIN, BusModel, BusPlan, UnwatchedError
+from .tick_reads import robot_traffic_plan
 
 
 @dataclass
@@ -74,82 +69,30 @@ def bus_plan(
     ``positions`` reads a tick; Protocol 2.0 reads every servo in one SYNC_READ); with ``rate_hz``
     the plan bring-up uses at that rate (or its refusal); with ``check`` the plan timed on the
     emulator of ``robot_spec`` (wall clock)."""
-    from ..servos import robot_protocol
-
-    if robot_protocol(robot) == 2.0:  # one SYNC_READ a tick: hexcpg.hardware.plan2
-        return _bus_plan2(robot, model, rate_hz, check, robot_spec)
-    if robot.servo_id.size != N_SERVOS:
-        raise ParameterError("--robot", robot.servo_id.size, f"a robot of {N_SERVOS} servos")
+    plan = robot_traffic_plan(robot, model, touch, 1 if positions is None else positions)
+    plan.check_robot(robot)
     notes: list[str] = []
     hold: dict[str, float] = {}
-    if rate_hz is not None:
+    if rate_hz is not None:  # what bring-up plans at this rate, or its refusal
         hold = robot_hold(1.0 / rate_hz)
-        asked = TrafficPlan(model, touch, 0)
         try:
-            most, budget_s = max_positions(positions), hold["hold_budget_s"]
-            plan = plan_for_period(asked, 1.0 / rate_hz, most, hold["max_interval_s"], budget_s, notes.append)
+            plan = plan.bring_up_plan(
+                1.0 / rate_hz, positions, hold["max_interval_s"], hold["hold_budget_s"], notes.append
+            )
         except UnwatchedError as exc:
             raise HexcpgError(f"at {rate_hz:g} Hz bring-up refuses: {exc.refusal(hold['hold_budget_s'])}") from None
-    else:
-        plan = TrafficPlan(model, touch, 1 if positions is None else positions)
-    modes = {m: TrafficPlan(model, m, plan.positions).max_rate_hz for m in TOUCH_MODES}
-    rep = BusPlanReport({"plan": plan.as_dict(), "max_rate_hz_by_touch": modes}, [str(plan)])
+    fields, lines = plan.report_fields()
+    rep = BusPlanReport({"plan": plan.as_dict(), **fields}, [str(plan)])
     if rate_hz is not None:
         rate_report(rate_hz, plan, hold, notes, rep)
-    rep.lines.append("highest rate by touch reads: " + ", ".join(f"{m} {hz:.1f} Hz" for m, hz in modes.items()))
+    rep.lines.extend(lines)
     if check:
-        c = measure_rate(plan, robot, robot_path=robot_spec)
-        rep.data["check"] = c
-        rep.lines.append(
-            f"measured on the emulator (wall clock): {c['measured_hz']:.1f} Hz, "
-            f"{c['measured_over_predicted']:.3f} x the prediction from packet sizes; "
-            f"{c['measured_over_predicted_at_bring_up']:.3f} x the {c['predicted_at_bring_up_hz']:.1f} Hz "
-            f"predicted with the READ time measured at bring-up ({c['bring_up_read_ms']:.3f} ms)"
-        )
+        rep.data["check"], line = plan.emulator_check(robot, robot_spec, plan_check)
+        rep.lines.append(line)
     return rep
 
 
-def _bus_plan2(
-    robot: Any, model: BusModel, rate_hz: float | None, check: bool, robot_spec: str | None
-) -> BusPlanReport:
-    """``bus-plan`` for a Protocol 2.0 robot (``touch``/``positions`` change nothing: one SYNC_READ
-    reads every servo); with ``rate_hz``, the rate bring-up runs the loop at, or its refusal."""
-    from .plan2 import plan_for
-
-    plan = plan_for(robot, model)
-    rep = BusPlanReport({"plan": plan.as_dict()}, [str(plan)])
-    if rate_hz is not None:  # what bring-up plans at this rate: the same traffic, or its refusal
-        hold = robot_hold(1.0 / rate_hz)
-        notes: list[str] = []
-        try:
-            plan.for_period(1.0 / rate_hz, hold["max_interval_s"], notes.append)
-        except UnwatchedError as exc:
-            raise HexcpgError(f"at {rate_hz:g} Hz bring-up refuses: {exc.refusal(hold['hold_budget_s'])}") from None
-        rate_report(rate_hz, plan, hold, notes, rep)
-    if check:
-        c = measure_sync_read_rate(plan, robot, robot_spec)  # type: ignore[arg-type]
-        rep.data["check"] = c
-        rep.lines.append(
-            f"measured on the emulator (wall clock): {c['measured_hz']:.1f} Hz, "
-            f"{c['measured_over_predicted']:.3f} x the prediction"
-        )
-    return rep
-
-
-def max_positions(positions: int | None) -> int:
-    """``--positions`` with ``--rate``: the most position reads a tick, as the backend's
-    ``positions_per_tick`` (default its :data:`~.backend.POSITIONS_PER_TICK`, as ``hexcpg robot``)."""
-    from .backend import POSITIONS_PER_TICK
-
-    if positions is None:
-        return POSITIONS_PER_TICK
-    if positions < 1:
-        allowed = f"an integer in 1..{N_SERVOS} with --rate (every servo is watched)"
-        raise ParameterError("--positions", positions, allowed)
-    return int(positions)
-
-
-def rate_report(rate_hz: float, plan: Any, hold: dict[str, float], notes: list[str], rep: BusPlanReport) -> None:
+def rate_report(rate_hz: float, plan: BusPlan, hold: dict[str, float], notes: list[str], rep: BusPlanReport) -> None:
     """``bus-plan --rate``'s lines and JSON: what bring-up says, and the rate the loop runs at."""
     period_s = 1.0 / rate_hz
     fits = plan.tick_s <= RATE_MARGIN * period_s
@@ -173,4 +116,4 @@ def rate_report(rate_hz: float, plan: Any, hold: dict[str, float], notes: list[s
     )
 
 
-__all__ = ["BusPlanReport", "bus_plan", "check_request", "max_positions", "rate_report", "robot_hold"]
+__all__ = ["BusPlanReport", "bus_plan", "check_request", "rate_report", "robot_hold"]

@@ -38,6 +38,7 @@ TOUCH_MODES = ("all", "swing", "none")
 # three at a time in the gaits hexcpg walks (tripod; the tetrapod and wave lift fewer).
 TOUCH_LEGS = {"all": N_LEGS, "swing": N_LEGS // 2, "none": 0}
 RATE_MARGIN = 0.95  # plan a tick to fill at most 95 % of its period (jitter of the host)
+POSITIONS_PER_TICK = 4  # bring-up's most position reads a tick (round-robin: all 24 every 6 ticks)
 
 
 def adapter_latency_s(latency_ms: float | None, adapter: str = "none") -> float:
@@ -182,6 +183,58 @@ class BusPlan(Protocol):
         ...
 
     def as_dict(self) -> dict: ...
+
+
+class EmulatorChecks(Protocol):
+    """The timings ``hexcpg bus-plan --check`` runs on the emulator, one for each kind of plan
+    (:mod:`.plan_check`): a plan calls its own (:meth:`ReportedPlan.emulator_check`), so that the
+    caller picks none."""
+
+    def measure_rate(self, plan: TrafficPlan, robot: Any, *, robot_path: str | None = None) -> dict[str, Any]: ...
+
+    def measure_sync_read_rate(self, plan: Any, robot: Any, robot_spec: str | None) -> dict[str, Any]: ...
+
+
+class ReportedPlan(BusPlan, Protocol):
+    """A :class:`BusPlan` with what ``hexcpg bus-plan`` (:func:`~.bus_plan.bus_plan`) reports of it
+    beyond the plan's table, each plan its own: :class:`TrafficPlan` (touch reads and position
+    reads asked for, 24 servos) and :class:`~.plan2.SyncReadPlan` (every servo a tick)."""
+
+    def check_robot(self, robot: Any) -> None:
+        """Refuse (ParameterError) a robot this plan cannot count the traffic of."""
+        ...
+
+    def bring_up_plan(
+        self,
+        period_s: float,
+        positions: int | None,
+        max_interval_s: float,
+        hold_budget_s: float,
+        say: Callable[[str], None],
+    ) -> ReportedPlan:
+        """The plan bring-up uses at ``period_s`` (:meth:`BusPlan.for_period`) with ``positions``
+        (``--positions``: None is bring-up's default) position reads a tick at most."""
+        ...
+
+    def report_fields(self) -> tuple[dict[str, Any], list[str]]:
+        """The report's further JSON fields and lines of text (none, or the rates of other reads)."""
+        ...
+
+    def emulator_check(self, robot: Any, robot_spec: str | None, checks: EmulatorChecks) -> tuple[dict[str, Any], str]:
+        """This plan's traffic timed on the emulator of ``robot_spec`` (``checks``' timing of this
+        kind of plan, wall clock): its JSON and its line."""
+        ...
+
+
+def max_positions(positions: int | None) -> int:
+    """``--positions`` with ``--rate``: the most position reads a tick, as the backend's
+    ``positions_per_tick`` (default :data:`POSITIONS_PER_TICK`, as ``hexcpg robot``)."""
+    if positions is None:
+        return POSITIONS_PER_TICK
+    if positions < 1:
+        allowed = f"an integer in 1..{N_SERVOS} with --rate (every servo is watched)"
+        raise ParameterError("--positions", positions, allowed)
+    return int(positions)
 
 
 def check_tick_reads(touch: str, positions: int) -> None:
@@ -351,6 +404,41 @@ class TrafficPlan:
     def __str__(self) -> str:
         return traffic_table(self, "traffic")
 
+    def check_robot(self, robot: Any) -> None:
+        """Refuse a robot of other than 24 servos: the plan counts the thesis's SYNC_WRITE and reads."""
+        if robot.servo_id.size != N_SERVOS:
+            raise ParameterError("--robot", robot.servo_id.size, f"a robot of {N_SERVOS} servos")
+
+    def bring_up_plan(
+        self,
+        period_s: float,
+        positions: int | None,
+        max_interval_s: float,
+        hold_budget_s: float,
+        say: Callable[[str], None],
+    ) -> TrafficPlan:
+        """:func:`plan_for_period` with this plan's touch reads and at most ``positions`` position
+        reads (:func:`max_positions`: at least one, every servo is watched)."""
+        most = max_positions(positions)
+        return self.for_period(period_s, max_interval_s, say, max_positions=most, hold_budget_s=hold_budget_s)
+
+    def report_fields(self) -> tuple[dict[str, Any], list[str]]:
+        """``max_rate_hz_by_touch``: the highest rate of each touch mode with this plan's position reads."""
+        modes = {m: TrafficPlan(self.model, m, self.positions).max_rate_hz for m in TOUCH_MODES}
+        line = "highest rate by touch reads: " + ", ".join(f"{m} {hz:.1f} Hz" for m, hz in modes.items())
+        return {"max_rate_hz_by_touch": modes}, [line]
+
+    def emulator_check(self, robot: Any, robot_spec: str | None, checks: EmulatorChecks) -> tuple[dict[str, Any], str]:
+        """:func:`~.plan_check.measure_rate`, beside the rate predicted with the READ time measured at bring-up."""
+        c = checks.measure_rate(self, robot, robot_path=robot_spec)
+        line = (
+            f"measured on the emulator (wall clock): {c['measured_hz']:.1f} Hz, "
+            f"{c['measured_over_predicted']:.3f} x the prediction from packet sizes; "
+            f"{c['measured_over_predicted_at_bring_up']:.3f} x the {c['predicted_at_bring_up_hz']:.1f} Hz "
+            f"predicted with the READ time measured at bring-up ({c['bring_up_read_ms']:.3f} ms)"
+        )
+        return c, line
+
 
 def traffic_table(plan: Any, title: str) -> str:
     """A plan's packets a tick as a table (``plan``: a :class:`TrafficPlan` or a
@@ -447,13 +535,17 @@ def legs_for(plan: TrafficPlan) -> list[int]:
 
 
 __all__ = [
+    "POSITIONS_PER_TICK",
     "BusModel",
+    "EmulatorChecks",
+    "ReportedPlan",
     "TrafficPlan",
     "UnwatchedError",
     "adapter_latency_s",
     "best_plan",
     "check_tick_reads",
     "legs_for",
+    "max_positions",
     "packet_time_s",
     "plan_for_period",
     "rate_plans",

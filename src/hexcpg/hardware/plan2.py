@@ -23,7 +23,7 @@ from dataclasses import dataclass, replace
 from typing import Any, ClassVar
 
 from . import protocol2 as p2
-from .plan import BusModel, UnwatchedError, traffic_table
+from .plan import BusModel, EmulatorChecks, UnwatchedError, traffic_table
 from .wire_time import MAX_LATENCY_S, packet_time_s
 
 GOAL_BYTES = 4  # X-series goal_position, 4 bytes (hexcpg/data/servos.toml)
@@ -154,6 +154,33 @@ class SyncReadPlan:
 
     def __str__(self) -> str:
         return traffic_table(self, "Protocol 2.0 traffic")
+
+    def check_robot(self, robot: Any) -> None:
+        """Any number of servos: the plan counts the robot's own (``n_servos``)."""
+
+    def bring_up_plan(
+        self,
+        period_s: float,
+        positions: int | None,
+        max_interval_s: float,
+        hold_budget_s: float,
+        say: Callable[[str], None],
+    ) -> SyncReadPlan:
+        """:meth:`for_period` (``positions`` changes nothing: one SYNC_READ reads every servo)."""
+        return self.for_period(period_s, max_interval_s, say, hold_budget_s=hold_budget_s)
+
+    def report_fields(self) -> tuple[dict[str, Any], list[str]]:
+        """None: the touch reads asked for change nothing."""
+        return {}, []
+
+    def emulator_check(self, robot: Any, robot_spec: str | None, checks: EmulatorChecks) -> tuple[dict[str, Any], str]:
+        """:func:`~.plan_check.measure_sync_read_rate`."""
+        c = checks.measure_sync_read_rate(self, robot, robot_spec)
+        line = (
+            f"measured on the emulator (wall clock): {c['measured_hz']:.1f} Hz, "
+            f"{c['measured_over_predicted']:.3f} x the prediction"
+        )
+        return c, line
 
 
 def plan_for(robot: Any, model: BusModel) -> SyncReadPlan:

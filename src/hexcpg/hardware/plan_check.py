@@ -84,7 +84,9 @@ def measure_rate(
     }
 
 
-def measure_sync_read_rate(plan: SyncReadPlan, robot: Any, robot_spec: str, duration_s: float = 2.0) -> dict[str, Any]:
+def measure_sync_read_rate(
+    plan: SyncReadPlan, robot: Any, robot_spec: str | None, duration_s: float = CHECK_DURATION_S
+) -> dict[str, Any]:
     """Run ``plan``'s traffic back to back (the goals, then the feedback of every servo by one
     SYNC_READ) on the emulator of ``robot_spec`` (its own process,
     :class:`~.emulate_process.EmulatorProcess`, paced to the wall clock, the plan's baud and adapter

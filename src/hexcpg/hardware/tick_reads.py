@@ -9,13 +9,15 @@ the codec can send (:func:`tick_reads_for`).
   one after another with no request in between.
 
 Both take and return radians and N m through the bus's catalogue units
-(:class:`~hexcpg.servo_units.ServoMap`), and give the tick's traffic plan (:mod:`.plan`, :mod:`.plan2`).
+(:class:`~hexcpg.servo_units.ServoMap`), and give the tick's traffic plan (:mod:`.plan`, :mod:`.plan2`):
+the bus's (:meth:`TickReads.traffic_plan`), or a robot's on a bus model without a bus
+(:func:`robot_traffic_plan`, ``hexcpg bus-plan``), the one choice of :func:`tick_reads_class`.
 """
 
 from __future__ import annotations
 
 import time
-from typing import Protocol
+from typing import Any, Protocol
 
 import numpy as np
 
@@ -24,7 +26,8 @@ from ..servo_units import ServoMap
 from ..servos import ServoModel, ServoRegister
 from . import protocol1 as p1
 from .bus_errors import CommError, DriverError
-from .plan import BusModel, BusPlan, TrafficPlan
+from .codec import codec_for
+from .plan import BusModel, BusPlan, ReportedPlan, TrafficPlan
 from .plan2 import SyncReadPlan
 
 # Joint 1's feedback in one READ: present position, speed and load (36..41 on the AX and MX series).
@@ -96,9 +99,14 @@ class ReadEachServo:
             raise DriverError("the robot's servo models keep their feedback at different addresses")
         self._pos_load = blocks.pop()  # (address, length, the load's offset in it)
 
+    @staticmethod
+    def plan_of(model: BusModel, ids_shape: tuple[int, ...], touch: str, positions: int) -> TrafficPlan:
+        """:class:`~.plan.TrafficPlan` on ``model``: ``touch`` reads and ``positions`` position reads a tick."""
+        return TrafficPlan(model, touch, positions)
+
     def traffic_plan(self, touch: str, positions: int) -> BusPlan:
-        """:class:`~.plan.TrafficPlan`: ``touch`` reads and ``positions`` position reads a tick."""
-        return TrafficPlan(BusModel(self.bus.baud), touch, positions)
+        """:meth:`plan_of` on this bus."""
+        return self.plan_of(BusModel(self.bus.baud), self.bus.map.ids.shape, touch, positions)
 
     def read_positions(self, legs_joints: list[Pair] | None = None) -> dict[Pair, float]:
         pairs = legs_joints if legs_joints is not None else _all_pairs(self.bus)
@@ -178,10 +186,16 @@ class SyncReadAll:
         self._regs: list[dict[str, ServoRegister]] = [{r.name: r for r in m.registers} for m in bus.models]
         self._joint = {int(sid): (i, j) for (i, j), sid in np.ndenumerate(bus.map.ids)}
 
+    @staticmethod
+    def plan_of(model: BusModel, ids_shape: tuple[int, ...], touch: str, positions: int) -> SyncReadPlan:
+        """:class:`~.plan2.SyncReadPlan` on ``model`` of the servos ``ids_shape`` (legs, joints):
+        ``touch`` and ``positions`` change nothing."""
+        n_legs, n_joints = ids_shape
+        return SyncReadPlan(model, n_servos=n_legs * n_joints, n_legs=n_legs)
+
     def traffic_plan(self, touch: str, positions: int) -> BusPlan:
-        """:class:`~.plan2.SyncReadPlan` (``touch`` and ``positions`` change nothing)."""
-        n_legs, n_joints = self.bus.map.ids.shape
-        return SyncReadPlan(BusModel(self.bus.baud), n_servos=n_legs * n_joints, n_legs=n_legs)
+        """:meth:`plan_of` on this bus."""
+        return self.plan_of(BusModel(self.bus.baud), self.bus.map.ids.shape, touch, positions)
 
     def _feedback(
         self, pairs: list[Pair], retries: int | None = None
@@ -270,9 +284,23 @@ def _feedback_block(models: list[ServoModel]) -> tuple[int, int]:
     return blocks.pop()
 
 
+def tick_reads_class(can_sync_read: bool) -> type[ReadEachServo] | type[SyncReadAll]:
+    """How a tick reads on a codec: one SYNC_READ where it can send one, else a READ a servo (the
+    one place the two protocols' reads, and their traffic plans, are chosen)."""
+    return SyncReadAll if can_sync_read else ReadEachServo
+
+
 def tick_reads_for(bus: Transactions, can_sync_read: bool) -> TickReads:
-    """The tick's reads on ``bus``: one SYNC_READ where its codec can send one, else a READ a servo."""
-    return SyncReadAll(bus) if can_sync_read else ReadEachServo(bus)
+    """The tick's reads on ``bus`` (:func:`tick_reads_class`)."""
+    return tick_reads_class(can_sync_read)(bus)
+
+
+def robot_traffic_plan(robot: Any, model: BusModel, touch: str = "all", positions: int = 1) -> ReportedPlan:
+    """The tick's traffic plan of ``robot``'s servos on the bus ``model``: the plan its bus's tick
+    reads give (:func:`tick_reads_class` by what the codec of its servo models can send), with
+    ``touch`` reads and ``positions`` position reads a tick where the plan reads by choice."""
+    can_sync_read = codec_for(robot).sync_read_packet is not None
+    return tick_reads_class(can_sync_read).plan_of(model, tuple(robot.servo_id.shape), touch, positions)
 
 
 __all__ = [
@@ -286,5 +314,7 @@ __all__ = [
     "SyncReadAll",
     "TickReads",
     "Transactions",
+    "robot_traffic_plan",
+    "tick_reads_class",
     "tick_reads_for",
 ]
