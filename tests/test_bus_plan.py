@@ -384,3 +384,36 @@ def test_what_the_backend_asks_of_either_plan_differs_only_in_the_plan():
         slower = plan.calibrated(plan.tick_s + 0.002)
         assert slower.tick_s == pytest.approx(plan.tick_s + 0.002) and slower.model.latency_s > plan.model.latency_s
         assert plan.calibrated(float("nan")) == plan
+
+
+def test_a_robots_plan_is_its_buss_and_says_what_bus_plan_reports_of_it():
+    """``bus-plan`` has one path (no protocol branch): the robot's plan is the one its bus's tick
+    reads give (tick_reads.robot_traffic_plan, the same choice as the driver's), and what the
+    report shows beyond the table is the plan's to say (plan.ReportedPlan)."""
+    from hexcpg.hardware.driver import bus_for
+    from hexcpg.hardware.emulator import robot_emulator
+    from hexcpg.hardware.plan2 import SyncReadPlan
+    from hexcpg.hardware.tick_reads import robot_traffic_plan
+    from hexcpg.shipped_robots import resolve_robot
+
+    xl430, ax18 = resolve_robot("xl430-hexapod"), resolve_robot("phantomx-ax18a")
+    model = BusModel(1_000_000.0)
+    p1_plan, p2_plan = robot_traffic_plan(ROBOT, model, "swing", 3), robot_traffic_plan(xl430, model, "none", 0)
+    assert p1_plan == TrafficPlan(model, "swing", 3)
+    assert p2_plan == SyncReadPlan(model, n_servos=18, n_legs=6)
+    for robot in (ROBOT, xl430):  # the bus's own plan: the same choice, on its baud
+        with robot_emulator(robot) as emu:
+            bus = bus_for(emu.device, robot, latency_ms=TEST_LATENCY_MS)
+            try:
+                assert bus.traffic_plan("swing", 2) == robot_traffic_plan(robot, BusModel(bus.baud), "swing", 2)
+            finally:
+                bus.close()
+    p2_plan.check_robot(xl430)
+    with pytest.raises(ParameterError, match="24 servos"):
+        p1_plan.check_robot(ax18)
+    fields, lines = p1_plan.report_fields()
+    assert set(fields) == {"max_rate_hz_by_touch"} and lines[0].startswith("highest rate by touch reads: ")
+    assert p2_plan.report_fields() == ({}, [])
+    with pytest.raises(ParameterError, match="--positions"):  # every servo is watched: a READ a tick at least
+        p1_plan.bring_up_plan(0.01, 0, math.inf, 0.1, print)
+    assert p2_plan.bring_up_plan(0.01, 0, math.inf, 0.1, print) == p2_plan  # positions change nothing
