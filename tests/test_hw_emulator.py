@@ -482,6 +482,23 @@ def test_a_plant_can_be_passed_in():
         Emulator(ids=[1], plant=object())
 
 
+class SignedPlant(KinematicPlant):
+    """A plant with a bug on Protocol 1.0: a signed speed and load (the X-series' counts)."""
+
+    def present(self, servo):
+        pos, _, _ = super().present(servo)
+        return pos, -5, -7
+
+
+def test_a_negative_count_from_a_plant_is_raised_on_protocol_1_and_stored_signed_on_2():
+    emu = Emulator(ids=[1], plant=SignedPlant([1]))  # AX-12A: a magnitude and bit 10, never 0xFFFB
+    for name in ("present_speed", "present_load"):
+        with pytest.raises(OverflowError):
+            emu.register(1, name)
+    x = Emulator({1: "XL430-W250"}, plant=SignedPlant([1], models={1: "XL430-W250"}), set_baud=True)
+    assert (x.register(1, "present_velocity"), x.register(1, "present_load")) == (-5, -7)
+
+
 def test_stop_ends_the_thread_and_closes_the_pty():
     emu = Emulator(ids=[1]).start()
     fds = emu._fds

@@ -396,7 +396,8 @@ class Emulator:
             self._sync_plant()
             if name in REFRESHED:
                 self._refresh(s)
-            return s.get(reg, signed=name in PRESENT_SPEED_REGISTERS + LOAD_REGISTERS)
+            signed = self._dialect.magnitude_mask is None and name in PRESENT_SPEED_REGISTERS + LOAD_REGISTERS
+            return s.get(reg, signed=signed)
 
     def bus_id(self, servo: int) -> int:
         """The ID the servo with original ID ``servo`` answers to now."""
@@ -582,10 +583,13 @@ class Emulator:
         pos, speed, load = self.plant.present(s.key)
         tab = s.control
         s.put(tab.present_position, pos)
+        # signed counts only where the protocol has them (2.0): on Protocol 1.0 a plant's negative
+        # value is a bug (a magnitude and its direction bit are due), raised, not stored as 0xFFxx
+        signed = self._dialect.magnitude_mask is None
         for reg in tab.present_speeds:
-            s.put(reg, speed, signed=True)
+            s.put(reg, speed, signed=signed)
         for reg in tab.present_loads:
-            s.put(reg, load, signed=True)
+            s.put(reg, load, signed=signed)
         if tab.moving is not None:
             s.table[tab.moving.address] = 1 if self._dialect.moving(speed) else 0
         if tab.registered is not None:
