@@ -117,6 +117,39 @@ def test_the_driver_reads_positions_and_loads_with_one_sync_read():
             bus.close()
 
 
+# e-manual, Protocol 2.0 "Factory Reset": option -> (the ID after it, the baud-rate register after it)
+FACTORY_RESETS = {0xFF: (1, 1), 0x01: (3, 1), 0x02: (3, 3)}  # baud_rate 1: 57600 (factory), 3: 1 Mbps
+
+
+@pytest.mark.parametrize("option", sorted(FACTORY_RESETS))
+def test_factory_reset_keeps_what_its_option_says(option):
+    delay = MODEL.register("return_delay_time")
+    with Emulator({3: "XL430-W250"}, set_baud=True) as emu:  # ID 3 at 1 Mbps
+        port, handler = _sdk_port(emu), sdk.PacketHandler(2.0)
+        try:
+            assert handler.write1ByteTxRx(port, 3, delay.address, 10) == (sdk.COMM_SUCCESS, 0)
+            assert handler.factoryReset(port, 3, option) == (sdk.COMM_SUCCESS, 0)  # answered as ID 3
+            assert (emu.bus_id(3), emu.register(3, "baud_rate")) == FACTORY_RESETS[option]
+            assert emu.register(3, "return_delay_time") == delay.initial == 250  # the rest: factory
+            if option == 0x02:  # still on the bus, at its ID and rate
+                assert handler.read1ByteTxRx(port, 3, delay.address) == (250, sdk.COMM_SUCCESS, 0)
+            else:  # at 57600 bps now: deaf to the 1 Mbps line
+                with expect_silence():
+                    assert handler.ping(port, emu.bus_id(3))[1] == sdk.COMM_RX_TIMEOUT
+        finally:
+            port.closePort()
+
+
+def test_factory_reset_with_an_option_the_e_manual_does_not_list_resets_nothing():
+    with Emulator({3: "XL430-W250"}, set_baud=True) as emu:
+        port, handler = _sdk_port(emu), sdk.PacketHandler(2.0)
+        try:
+            assert handler.factoryReset(port, 3, 0x03) == (sdk.COMM_SUCCESS, p2.ERROR_CODE["data length error"])
+            assert (emu.bus_id(3), emu.register(3, "baud_rate")) == (3, 3)
+        finally:
+            port.closePort()
+
+
 def test_an_overloaded_servo_is_raised_as_an_overload():
     with robot_emulator(XL430, faults="overload=4") as emu:
         bus = _bus(emu)

@@ -9,7 +9,7 @@ Protocol 2.0's FACTORY_RESET is Protocol 1.0's RESET, and both broadcast on 0xFE
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 
 PING = 0x01
@@ -48,6 +48,9 @@ class ServoDialect:
     broadcast_ping : every servo answers a broadcast PING, in ID order.
     exact_read : ``data`` as exactly one READ with a good checksum, (ID, address, length), or
         None: the emulator's fast path for every tick's READs (None where it has none).
+    reset_keeps : a RESET's option byte -> the registers that reset keeps (Protocol 2.0's
+        FACTORY_RESET, :data:`~.protocol2.FACTORY_RESET_KEEPS`); None: a RESET has no option and
+        resets every register (Protocol 1.0).
     """
 
     address_bytes: int
@@ -65,6 +68,7 @@ class ServoDialect:
     sync_read: int | None
     broadcast_ping: bool
     exact_read: Callable[[bytes], tuple[int, int, int] | None]
+    reset_keeps: Mapping[int, tuple[str, ...]] | None = None
 
     def status_error(self, error: int, alarm: int) -> int:
         """The status's error byte for ``error`` while the servo holds the alarm bits ``alarm``."""

@@ -17,8 +17,9 @@ and its units are its model's (:mod:`.emulator_plants`). Nothing here asks which
 
 Instructions: PING (Protocol 2.0: its status carries the model number and firmware, and every
 servo answers a broadcast PING in ID order), READ, WRITE, REG_WRITE/ACTION, SYNC_WRITE, RESET
-(2.0: FACTORY_RESET) and, where the codec has it, SYNC_READ (the statuses follow each other,
-each after its own return delay). Writes are checked as the e-manuals say: whole registers
+(2.0: FACTORY_RESET, whose option resets all, all but the ID, or all but the ID and the baud
+rate) and, where the codec has it, SYNC_READ (the statuses follow each other, each after its
+own return delay). Writes are checked as the e-manuals say: whole registers
 only, read-only registers refused, values outside a register's range refused, the EEPROM
 refused while the lock register is set (AX, MX) or while the torque is on (X-series, the
 codec's ``torque_locks_eeprom``), a goal outside the position limits refused. An alarm shows in
@@ -509,12 +510,18 @@ class Emulator:
         s.put(tab.present_position, pos)
         return s
 
-    def _factory_reset(self, s: EmulatedServo) -> None:
+    def _factory_reset(self, s: EmulatedServo, keep: Sequence[str] = ()) -> None:
+        """Factory settings but the registers ``keep`` (Protocol 2.0's option: the ID, and the baud
+        rate); by default all of them: ID 1 and the factory baud rate (a brown-out's reset too)."""
         self._sync_plant()
-        fresh = self._fresh_servo(s.key, bus_id=s.control.reg["id"].default)
+        reg = s.control.reg
+        kept = {name: s.get(reg[name]) for name in keep}
+        fresh = self._fresh_servo(s.key, bus_id=kept.get("id", reg["id"].default))
         s.table[:] = fresh.table
+        for name, value in kept.items():
+            s.put(reg[name], value)
         s.registered = None
-        self._by_id = None  # its ID is 1 now
+        self._by_id = None  # its ID may be 1 now
         self.plant.set_torque(s.key, False)
         self.plant.set_goal(s.key, s.get(s.control.goal), s.speed)
         self._enforce_alarms(s)
@@ -712,8 +719,12 @@ class Emulator:
             address, data = s.registered
             s.registered = None
             return self._write(s, address, data), b""
-        if code == RESET:
-            return 0, b""  # the reset itself happens after the answer (see _run_on)
+        if code == RESET:  # the reset itself happens after the answer (see _run_on)
+            keeps = d.reset_keeps
+            if keeps is not None and (len(params) != 1 or params[0] not in keeps):
+                # an option the e-manual does not list: refused, nothing reset (it says no more)
+                return d.params_error, b""
+            return 0, b""
         return d.instruction_error, b""
 
     def _ping_params(self, s: EmulatedServo) -> bytes:
@@ -781,8 +792,9 @@ class Emulator:
             result = self._execute(s, pkt)
             if result is not None and pkt.servo_id != BROADCAST_ID and self._answers(s, pkt.instruction):
                 replies.append((s, *result))
-            if pkt.instruction == RESET:
-                self._factory_reset(s)
+            if pkt.instruction == RESET and result is not None and not result[0]:
+                keeps = self._dialect.reset_keeps
+                self._factory_reset(s, () if keeps is None else keeps[pkt.params[0]])
         return replies
 
     def _answer(self, pkt: Instruction) -> list[tuple[float, bytes, float]]:

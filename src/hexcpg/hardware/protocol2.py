@@ -85,6 +85,13 @@ ERROR_NUMBERS: Mapping[int, str] = MappingProxyType(
     }
 )
 ERROR_CODE = MappingProxyType({name: code for code, name in ERROR_NUMBERS.items()})
+# e-manual, Protocol 2.0 "Factory Reset": its option byte -> the registers it keeps. 0xFF resets
+# all (ID 1, the factory baud rate), 0x01 all but the ID, 0x02 all but the ID and the baud rate.
+# (From firmware v42 a broadcast 0xFF is ignored; the emulator serves no firmware version, so it
+# resets, as the older firmware does.)
+FACTORY_RESET_KEEPS: Mapping[int, tuple[str, ...]] = MappingProxyType(
+    {0xFF: (), 0x01: ("id",), 0x02: ("id", "baud_rate")}
+)
 # PING's status parameters: model number (2 bytes) and firmware version (1 byte).
 PING_STATUS_PARAMS = 3
 
@@ -332,6 +339,7 @@ SERVO_DIALECT = ServoDialect(
     sync_read=SYNC_READ,
     broadcast_ping=True,
     exact_read=no_exact_read,
+    reset_keeps=FACTORY_RESET_KEEPS,
 )
 
 
