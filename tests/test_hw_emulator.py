@@ -272,6 +272,16 @@ def test_baud_register_mismatch_makes_the_servo_deaf():
         assert ph.ping(port, 1)[1] == sdk.COMM_SUCCESS
 
 
+def test_set_baud_to_a_rate_the_ax12a_cannot_run_is_one_line_error():
+    # e-manual: the AX-12A runs 2 Mbps / (n + 1) within 3 %; 230400 bps lies between n = 7
+    # (250000, 8.5 % off) and n = 8 (222222, 3.5 % off): no register value runs it
+    assert all(abs(2e6 / (n + 1) - 230400) > 0.03 * 230400 for n in range(255))
+    with pytest.raises(ParameterError, match="baud") as raised:
+        Emulator(ids=[1], baud=230400, set_baud=True)
+    message = str(raised.value)
+    assert "\n" not in message and "AX-12A" in message and "230400" in message
+
+
 # --- timing --------------------------------------------------------------------------------
 def test_analytic_byte_times():
     assert packet_time_s(6, 1_000_000) == pytest.approx(60e-6)
