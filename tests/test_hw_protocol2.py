@@ -5,6 +5,7 @@ import numpy as np
 import pytest
 from sdk_helpers import PATIENT_LATENCY_MS, expect_silence
 
+from hexcpg.errors import ParameterError
 from hexcpg.hardware import protocol2 as p2
 from hexcpg.hardware.bus_errors import OverloadError
 from hexcpg.hardware.emulator import Emulator, EmulatorClock, robot_emulator
@@ -115,6 +116,20 @@ def test_the_driver_reads_positions_and_loads_with_one_sync_read():
                 bus.write_goals(q * np.nan)
         finally:
             bus.close()
+
+
+def test_a_bus_no_servo_hears_is_refused_unless_asked_for():
+    # the XL430-W250 ships at 57600 bps; the bus runs 1 Mbps: a silent bus, by mistake
+    with pytest.raises(ParameterError, match="XL430-W250 57600 bps.*set_baud=True"):
+        Emulator({1: "XL430-W250"})
+    assert Emulator({1: "XL430-W250"}, set_baud=True).register(1, "baud_rate") == 3  # 1 Mbps
+    assert Emulator({1: "XL430-W250"}, baud=57600).register(1, "baud_rate") == 1  # its factory rate
+    # one servo hearing is enough (a scan's bus has others elsewhere), and a caller may ask for none
+    assert Emulator({1: "XL430-W250", 2: "XL430-W250"}, baud=57600).ids == (1, 2)
+    for deaf in ({"deaf_ok": True}, {"line_baud": True}, {"relayed": True}):
+        assert Emulator({1: "XL430-W250"}, **deaf).ids == (1,)
+    with pytest.raises(ParameterError, match="AX-12A 1000000 bps"):
+        Emulator(ids=[1], baud=57600)  # AX-12As at their factory 1 Mbps
 
 
 # e-manual, Protocol 2.0 "Factory Reset": option -> (the ID after it, the baud-rate register after it)

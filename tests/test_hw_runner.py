@@ -252,7 +252,7 @@ def test_cli_robot_and_emulate(capsys, tmp_path):
 
 def test_a_baud_the_servos_do_not_speak():
     # the line runs at 57600 bps; the servos are at their factory 1 Mbps and hear noise
-    with Emulator(baud=57600) as emu:
+    with Emulator(baud=57600, deaf_ok=True) as emu:
         bus = DynamixelBus(emu.device, ROBOT, baud=57600, latency_ms=TEST_LATENCY_MS / 4, retries=0)
         try:
             with pytest.raises(BringUpError, match="no servo answers at 57600 bps: check the baud rate"):

@@ -191,6 +191,11 @@ class Emulator:
         as :func:`robot_emulator` serves it: the MX-28 and the X-series ship at 57600 bps;
         ParameterError for a model that cannot run it within 3 %, unless ``relayed``); without
         it (and after a brown-out) the factory value.
+    deaf_ok : allow a bus on which no servo hears ``baud`` when it is built (a test of a wrong
+        rate: ``hexcpg robot``'s "no servo answers"); otherwise that is a ParameterError (e.g.
+        ``Emulator({1: "XL430-W250"})``: it ships at 57600 bps, the bus runs 1 Mbps; pass
+        ``set_baud=True``). Never refused with ``relayed`` or ``line_baud`` (the client's rate
+        decides; a scan finds servos left at other rates).
 
     Use as a context manager, or call :meth:`start` and :meth:`stop`::
 
@@ -221,6 +226,7 @@ class Emulator:
         record_goals: bool = False,
         set_baud: bool = False,
         line_baud: bool = False,
+        deaf_ok: bool = False,
     ):
         resolved = resolve_models(models, ids)
         self.codec: Codec = _speaks(resolved, codec)
@@ -266,6 +272,8 @@ class Emulator:
         self._lateness: list[float] = []
         self._rng = np.random.default_rng(self.faults.seed)
         self._servos = {i: self._fresh_servo(i) for i in ids}
+        if not (deaf_ok or self.relayed or self.line_baud or any(map(self._rate_heard, self._servos.values()))):
+            raise ParameterError("baud", self.baud, self._deaf_hint())
         self._by_id: dict[int, list[EmulatedServo]] | None = None  # bus ID -> its servos, built when needed
         self._missing = frozenset(self.faults.missing)
         self._clock_s = 0.0
@@ -289,6 +297,12 @@ class Emulator:
                 raise ParameterError("baud", self.baud, model_rates(m))
             out[m.name] = raw
         return out
+
+    def _deaf_hint(self) -> str:
+        """What a bus no servo hears should be, in words (the servos' rates now)."""
+        rates = {s.control.model.name: s.control.rates_bps[s.table[s.control.baud_at]] for s in self._servos.values()}
+        now = ", ".join(f"{name} {'no rate' if r is None else f'{round(r)} bps'}" for name, r in sorted(rates.items()))
+        return f"a rate one of the servos hears ({now}), or set_baud=True (deaf_ok=True: a bus none hears)"
 
     def _log_goal(self, s: EmulatedServo, ticks: int) -> None:
         if self._goal_log is not None:
@@ -605,8 +619,10 @@ class Emulator:
     def _hears(self, s: EmulatedServo) -> bool:
         if s.key in self._missing:
             return False
-        if self.relayed:
-            return True
+        return self.relayed or self._rate_heard(s)
+
+    def _rate_heard(self, s: EmulatedServo) -> bool:
+        """Whether the rate ``s``'s baud-rate register runs is the bus's, within 3 %."""
         rate = s.control.rates_bps[s.table[s.control.baud_at]]
         return rate is not None and abs(rate - self.baud) <= BAUD_TOLERANCE * self.baud
 
