@@ -10,7 +10,7 @@ from hypothesis import strategies as st
 from hexcpg import servo_units as su
 from hexcpg.errors import HexcpgError, ParameterError
 from hexcpg.hardware import protocol1 as p1
-from hexcpg.hardware.bauds import baud_register, register_baud
+from hexcpg.hardware.bauds import baud_register, model_rates, register_baud, register_rate_bps
 from hexcpg.hardware.bus_errors import OverheatingError, OverloadError, RangeError, ServoError
 from hexcpg.hardware.frames import BadFrame, Discarded, Instruction, Status
 from hexcpg.hardware.protocol1 import decode_error, servo_error
@@ -87,6 +87,12 @@ def test_baud_and_return_delay():
     assert baud_register(AX12A, 1_000_000) == 1 and baud_register(AX12A, 57600) == 34  # 0.8 % off
     assert register_baud(AX12A, 34) == 57600
     assert baud_register(AX12A, 3_000_000) is None  # 2e6/(n+1) is never within 3 % of it
+    # e-manual: the register holds 0..254; 255 is no rate (it was 7812.5 bps by the formula alone)
+    assert su.baud_rate_bps(AX12A, 254) == pytest.approx(7843.14, abs=0.01)
+    with pytest.raises(ParameterError, match=r"0\.\.254"):
+        su.baud_rate_bps(AX12A, 255)
+    assert register_rate_bps(AX12A, 255) is None
+    assert "2000000 bps / (n + 1)" in model_rates(AX12A) and "0..254" in model_rates(AX12A)
     assert su.return_delay_s(AX12A, 250) == pytest.approx(500e-6)
     with pytest.raises(ParameterError, match="divides a clock"):
         su.baud_rate_bps(servo_model("XL430-W250"), 1)

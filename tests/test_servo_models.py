@@ -362,6 +362,26 @@ def test_cli_robot_walks_the_phantomx_2_5_s_on_hexcpg_emulate(capsys, name):
     assert 0 < d["ticks"] <= 250, d
 
 
+def test_the_mx28s_baud_register_values_250_to_252_are_its_e_manuals_fast_rates():
+    from hexcpg.hardware.bauds import baud_register, register_baud
+    from hexcpg.servo_units import baud_rate_bps
+
+    mx = servo_model("MX-28")
+    # e-manual, MX-28 "Baud Rate": 2 Mbps / (n + 1), but 250: 2.25 Mbps, 251: 2.5 Mbps, 252: 3 Mbps
+    assert [baud_rate_bps(mx, n) for n in (249, 250, 251, 252, 253)] == [8000.0, 2.25e6, 2.5e6, 3e6, 2e6 / 254]
+    assert [baud_register(mx, bps) for bps in (2.25e6, 2.5e6, 3e6, 1e6, 8000)] == [250, 251, 252, 1, 249]
+    assert register_baud(mx, 252) == 3_000_000
+    assert baud_register(servo_model("AX-12A"), 3e6) is None  # an AX-12A has no such value
+    with Emulator({1: "MX-28"}, baud=3_000_000, set_baud=True) as emu:  # heard at 3 Mbps
+        assert emu.register(1, "baud_rate") == 252
+        port, handler = sdk.PortHandler(emu.device), sdk.PacketHandler(1.0)
+        assert port.openPort()
+        try:
+            assert handler.ping(port, 1)[1:] == (sdk.COMM_SUCCESS, 0)
+        finally:
+            port.closePort()
+
+
 def test_protocol_1_load_and_speed_registers_are_sign_and_magnitude():
     assert [p1.signed_magnitude(r) for r in (0, 300, 0x400 | 300, 0x7FF)] == [0, 300, -300, -1023]
     for count in (-1023, -1, 0, 1, 512, 1023):

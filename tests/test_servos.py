@@ -107,6 +107,12 @@ def test_a_protocol_1_model_needs_its_sign_and_baud_and_a_protocol_2_model_refus
     with pytest.raises(ConfigError, match="signed counts") as info:
         parse_catalogue(data, "servos.toml")
     assert info.value.key == 'models."XL430-W250".baud_clock_bps'
+    for model, table in (("XL430-W250", {"1": 57600}), ("AX-12A", {"255": 7812.5}), ("AX-12A", {"x": 1e6})):
+        data = copy.deepcopy(_raw())
+        data["models"][model]["baud_table_bps"] = table
+        with pytest.raises(ConfigError) as info:
+            parse_catalogue(data, "servos.toml")
+        assert info.value.key == f'models."{model}".baud_table_bps'
 
 
 def test_each_protocol_1_models_position_registers_span_its_own_ticks():

@@ -14,7 +14,7 @@ of hexcpg works in radians, rad/s, N m and seconds; the bus converts at its edge
 * sign: on a model with a ``direction_bit`` (Protocol 1.0), present speed and load are a
   magnitude and that bit, set for CW (negative here); otherwise signed counts;
 * time: a return delay count is its register's scale in microseconds; a Protocol 1.0 baud
-  is ``baud_clock_bps / (value + 1)``.
+  is ``baud_clock_bps / (value + 1)`` (but for the values of a model's ``baud_table_bps``).
 
 The pure functions take the :class:`~hexcpg.servos.ServoModel` first; :class:`ServoMap`
 (each joint of a robot) and :class:`FeedbackUnits` (what a plant writes into a model's
@@ -118,10 +118,15 @@ def return_delay_s(model: ServoModel, value: int) -> float:
 
 
 def baud_rate_bps(model: ServoModel, value: int) -> float:
-    """bps that baud-rate register ``value`` selects on a model with a baud clock (Protocol 1.0)."""
+    """bps that baud-rate register ``value`` selects on a model with a baud clock (Protocol 1.0):
+    ``baud_clock_bps / (value + 1)``, or the rate the model's ``baud_table_bps`` gives ``value``
+    (the MX-28's 250-252); ParameterError for a value outside the register's range."""
     if model.baud_clock_bps is None:
         raise ParameterError("servo model", model.name, "a model whose baud rate divides a clock (Protocol 1.0)")
-    return model.baud_clock_bps / (int(value) + 1)
+    reg = model.register("baud_rate")
+    if not reg.accepts(int(value)):
+        raise ParameterError("baud_rate", value, f"in {reg.lo}..{reg.hi} (the {model.name}'s baud-rate register)")
+    return dict(model.baud_table_bps).get(int(value), model.baud_clock_bps / (int(value) + 1))
 
 
 def _shared(what: str, values: Iterable[Any]) -> Any:

@@ -58,6 +58,7 @@ _MODEL_KEYS = (
 # baud rate is a clock divided (the Protocol 1.0 models): required there, refused elsewhere
 # (the X-series' are signed counts and a table of rates).
 _SIGN_MAGNITUDE_KEYS = ("direction_bit", "load_full_scale", "baud_clock_bps")
+_BAUD_TABLE_KEY = "baud_table_bps"  # optional, Protocol 1.0: register values with rates of their own
 _REGISTER_KEYS = ("name", "address", "size", "access", "area", "initial", "scale", "unit", "range")
 _REGISTER_REQUIRED = ("name", "address", "size", "access", "area")
 
@@ -134,6 +135,8 @@ class ServoModel:
     direction_bit: int | None = None  # the bit of present speed/load set for CW; None: signed counts
     load_full_scale: int | None = None  # present load's count at the stall torque (sign-magnitude models)
     baud_clock_bps: float | None = None  # baud = clock / (register + 1); None: a table of rates
+    # (register value, bps): values that run a rate of their own, not the clock's division (MX-28: 250-252)
+    baud_table_bps: tuple[tuple[int, float], ...] = ()
 
     @property
     def no_load_speed_rad_s(self) -> float:
@@ -268,7 +271,7 @@ def _check_goal_position(path: str, prefix: str, model: str, protocol: float, ti
 def parse_servo_model(name: str, table: Mapping[str, Any], path: str) -> ServoModel:
     """A validated :class:`ServoModel` from its parsed TOML table ``models."NAME"``."""
     prefix = f'models."{name}".'
-    _check_keys(path, prefix, table, _MODEL_KEYS + _SIGN_MAGNITUDE_KEYS)
+    _check_keys(path, prefix, table, (*_MODEL_KEYS, *_SIGN_MAGNITUDE_KEYS, _BAUD_TABLE_KEY))
     for key in _MODEL_KEYS:
         if key not in table:
             raise ConfigError(path, prefix + key, "is required")
@@ -316,7 +319,25 @@ def parse_servo_model(name: str, table: Mapping[str, Any], path: str) -> ServoMo
         registers=regs,
         sources=tuple(sources),
         **_sign_magnitude(path, prefix, table, protocol),
+        baud_table_bps=_baud_table(path, prefix, table, regs[names.index("baud_rate")]),
     )
+
+
+def _baud_table(path: str, prefix: str, table: Mapping[str, Any], baud: ServoRegister) -> tuple[tuple[int, float], ...]:
+    """The optional ``baud_table_bps`` (``{register value = bps}``), validated: a Protocol 1.0 model's,
+    each value within its baud-rate register's range."""
+    key = prefix + _BAUD_TABLE_KEY
+    given = table.get(_BAUD_TABLE_KEY, {})
+    if given and "baud_clock_bps" not in table:
+        raise ConfigError(path, key, "only beside baud_clock_bps (a Protocol 1.0 model)")
+    if not isinstance(given, Mapping):
+        raise ConfigError(path, key, "a table {register value = bps}")
+    out = []
+    for raw, bps in given.items():
+        if not (str(raw).isdigit() and baud.accepts(int(raw))):
+            raise ConfigError(path, key, f"register values in {baud.lo}..{baud.hi}, got {raw!r}")
+        out.append((int(raw), _positive(path, f"{key}.{raw}", bps)))
+    return tuple(sorted(out))
 
 
 def _sign_magnitude(path: str, prefix: str, table: Mapping[str, Any], protocol: float) -> dict[str, Any]:

@@ -1,7 +1,8 @@
 """The standard baud rates of each protocol and a model's baud-rate register, both ways.
 
 Protocol 1.0 servos (AX-12A, AX-18A, MX-28) run their catalogue ``baud_clock_bps / (n + 1)``
-(2 Mbps / (n + 1)) for register value ``n`` (heard within 3 %); X-series servos (Protocol 2.0),
+(2 Mbps / (n + 1)) for register value ``n`` in the register's range (heard within 3 %), but for
+the values of their ``baud_table_bps`` (the MX-28's 250-252: 2.25, 2.5, 3 Mbps); X-series servos (Protocol 2.0),
 which have no baud clock, take one value per rate from a table (:data:`X_BAUD_BPS`).
 The rates listed are those ``hexcpg scan`` tries (issue 25).
 """
@@ -36,6 +37,9 @@ def baud_register(model: ServoModel, bps: float) -> int | None:
     """The value of ``model``'s baud-rate register that runs ``bps`` (within 3 %), or None."""
     if model.baud_clock_bps is None:
         return next((v for v, rate in X_BAUD_BPS.items() if abs(rate - bps) <= BAUD_TOLERANCE * bps), None)
+    own = next((v for v, rate in model.baud_table_bps if abs(rate - bps) <= BAUD_TOLERANCE * bps), None)
+    if own is not None:
+        return own
     n = max(round(model.baud_clock_bps / bps - 1), 0)
     reg = model.register("baud_rate")
     if not reg.accepts(n) or abs(baud_rate_bps(model, n) - bps) > BAUD_TOLERANCE * bps:
@@ -48,13 +52,7 @@ def register_rate_bps(model: ServoModel, raw: int) -> float | None:
     if model.baud_clock_bps is None:
         rate = X_BAUD_BPS.get(raw)
         return None if rate is None else float(rate)
-    return baud_rate_bps(model, raw)
-
-
-def hears(model: ServoModel, raw: int, bps: float) -> bool:
-    """Whether a servo of ``model`` whose baud-rate register holds ``raw`` hears a line at ``bps`` (3 %)."""
-    rate = register_rate_bps(model, raw)
-    return rate is not None and abs(rate - bps) <= BAUD_TOLERANCE * bps
+    return baud_rate_bps(model, raw) if model.register("baud_rate").accepts(raw) else None
 
 
 def model_rates(model: ServoModel) -> str:
@@ -62,7 +60,10 @@ def model_rates(model: ServoModel) -> str:
     if model.baud_clock_bps is None:
         return f"an X-series bit rate: {', '.join(map(str, X_BAUD_BPS.values()))} bps"
     reg = model.register("baud_rate")
-    return f"2 Mbps / (n + 1) within 3 %, n in {reg.lo}..{reg.hi} (the {model.name})"
+    own = ", ".join(f"{v}: {round(rate)} bps" for v, rate in model.baud_table_bps)
+    clock = round(model.baud_clock_bps)
+    but = f", but n = {own}" if own else ""
+    return f"{clock} bps / (n + 1) within 3 %, n its baud-rate register in {reg.lo}..{reg.hi}{but} (the {model.name})"
 
 
 def register_baud(model: ServoModel, raw: int) -> int:
@@ -82,7 +83,6 @@ __all__ = [
     "P2_BAUDS_BPS",
     "X_BAUD_BPS",
     "baud_register",
-    "hears",
     "model_rates",
     "protocol_bauds",
     "register_baud",
