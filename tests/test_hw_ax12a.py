@@ -12,6 +12,7 @@ from hexcpg.errors import HexcpgError, ParameterError
 from hexcpg.hardware import protocol1 as p1
 from hexcpg.hardware.bauds import baud_register, model_rates, register_baud, register_rate_bps
 from hexcpg.hardware.bus_errors import OverheatingError, OverloadError, RangeError, ServoError
+from hexcpg.hardware.emulator import Emulator
 from hexcpg.hardware.frames import BadFrame, Discarded, Instruction, Status
 from hexcpg.hardware.protocol1 import decode_error, servo_error
 from hexcpg.robot import load_robot
@@ -51,8 +52,11 @@ GOLDEN_TABLE = {
     "moving": (46, 1, 0),
     "lock": (47, 1, 0),
     "punch": (48, 2, 32),
-    "firmware": (2, 1, None),
+    "firmware": (2, 1, None),  # the e-manual gives none: it varies with the unit (see data/servos.toml)
 }
+# No initial value in the e-manual ("-"): what a servo just powered on holds, as the emulator serves
+# it (its plant's centre, at rest), not a catalogue fact.
+POWER_ON = ("goal_position", "present_position", "moving_speed", "present_speed", "present_load")
 
 
 AX12A = servo_model("AX-12A")  # the thesis robot's servo, as the catalogue has it
@@ -62,11 +66,14 @@ SPEED_UNIT_RAD_S = su.speed_rad_s_per_count(AX12A)
 
 
 def test_control_table_matches_the_e_manual():
+    emu = Emulator(ids=[1])  # a servo just powered on (torque_limit: its Max Torque, 1023)
     for name, (address, size, default) in GOLDEN_TABLE.items():
         r = REG[name]
         assert (r.address, r.size) == (address, size), name
-        if default is not None and r.initial is not None:
-            assert r.initial == default, name
+        if default is None:
+            continue
+        assert r.initial == (None if name in POWER_ON else default), name
+        assert emu.register(1, name) == default, name
     assert set(REG) == set(GOLDEN_TABLE)
 
 
