@@ -146,10 +146,10 @@ def test_the_scalar_conversions_are_the_array_ones():
     for tick in (0, 1, 511, 512, 513, 1023):
         for i, j in ((0, 0), (3, 2), (5, 3)):
             want = float(su.ticks_to_rad(AX12A, tick, m.zero[i, j], int(m.direction[i, j])))
-            assert m.tick_to_rad(i, j, tick) == pytest.approx(want, abs=1e-15)
-    for raw in (0, 1, 700, 1023, 1024, 1025, 1724, 2047):
+            assert m.tick_to_rad(i, j, tick) == want
+    for raw in range(2048):  # every count, either sign
         want = float(m.direction[0, 0] * su.load_to_nm(AX12A, raw))
-        assert m.count_to_nm(0, 0, p1.signed_magnitude(raw)) == pytest.approx(want, rel=1e-12)
+        assert m.count_to_nm(0, 0, p1.signed_magnitude(raw)) == want
     with pytest.raises(ParameterError):
         m.tick_to_rad(0, 0, 1024)
     with pytest.raises(ParameterError):

@@ -275,7 +275,8 @@ def load_to_nm(model: ServoModel, raw: ArrayLike, stall_nm: float | None = None)
     """
     stall = model.stall_torque_nm if stall_nm is None else float(stall_nm)
     size = model.register("present_load").size
-    return _signed_count(model, raw, size) / load_full_scale(model) * stall
+    # count x N m per count, as ServoMap.count_to_nm (load_nm_per_count): the same float, bit for bit
+    return _signed_count(model, raw, size) * (stall / load_full_scale(model))
 
 
 def nm_to_load(model: ServoModel, load_nm: ArrayLike, stall_nm: float | None = None) -> np.ndarray:
