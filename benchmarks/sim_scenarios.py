@@ -52,7 +52,7 @@ def fastest() -> None:
     """The fastest tripods of the speed grid under three readings of "within the servo limits":
     the peak (clamped) torque below stall, which the clamp makes nearly always true; no joint-tick
     at the clamp; and no tick whose demanded (pre-clamp) torque passes stall."""
-    from hexcpg.sim.run import THESIS_STALL_NM as STALL
+    from hexcpg.locomotion.touch import THESIS_STALL_TORQUE_NM as STALL
 
     grid = {k: v for k, v in OUT.items() if k.startswith("speed/") and not v["fell"]}
     tests = {

@@ -885,7 +885,8 @@ def _tuner(rep: Report) -> None:
 
 
 def _touch_and_rough(rep: Report) -> None:
-    from ..sim.run import THESIS_STALL_NM, SimConfig, simulate_walk
+    from ..locomotion.touch import THESIS_STALL_TORQUE_NM
+    from ..sim.run import SimConfig, simulate_walk
 
     dur = 10.0 if rep.quick else 60.0
     flat = simulate_walk(SimConfig.of(duration_s=dur))
@@ -916,7 +917,7 @@ def _touch_and_rough(rep: Report) -> None:
         "the AX-12A's 1.5 N m carries the walk (Table 2.1)",
         "stall torque",
         f"default tripod: {100 * flat.torque_clamp_share:.2f} % of joint-ticks at the clamp, demanded torque "
-        f"max {flat.torque_demand_max_nm:.2f} N m (stall {THESIS_STALL_NM:g}), p99 "
+        f"max {flat.torque_demand_max_nm:.2f} N m (stall {THESIS_STALL_TORQUE_NM:g}), p99 "
         f"{flat.torque_demand_p99_nm:.2f} N m",
         "P10",
     )

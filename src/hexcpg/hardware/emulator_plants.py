@@ -15,6 +15,7 @@ from collections.abc import Iterable, Mapping, Sequence
 from typing import Protocol, runtime_checkable
 
 from ..errors import ParameterError
+from ..servo_units import rpm_to_rad_s
 from ..servos import ServoModel, ServoRegister, servo_model
 from . import protocol1 as p1
 
@@ -158,15 +159,10 @@ def resolve_model(model: str | ServoModel) -> ServoModel:
 def _speed_units(model: ServoModel) -> tuple[int, int, float, int]:
     """(centre tick, max tick, ticks/s per moving_speed count, the largest count) of a model
     (no moving speed: its no-load speed, whatever the count)."""
-    reg = next((r for r in model.registers if r.name == "moving_speed"), None)
+    reg = first_register(model, ("moving_speed",))
     if reg is None or reg.scale is None:
         return model.centre_tick, model.max_tick, model.no_load_speed_rad_s / model.rad_per_tick, 1
-    rad_s = reg.scale * 2.0 * math.pi / 60.0  # rev/min per count
-    return model.centre_tick, model.max_tick, rad_s / model.rad_per_tick, reg.hi
-
-
-def _rpm_to_rad_s(rpm: float) -> float:
-    return rpm * 2.0 * math.pi / 60.0
+    return model.centre_tick, model.max_tick, rpm_to_rad_s(reg.scale) / model.rad_per_tick, reg.hi
 
 
 class ModelPlant(KinematicPlant):
@@ -179,7 +175,7 @@ class ModelPlant(KinematicPlant):
 
     def __init__(self, models: Mapping[int, ServoModel], initial_ticks: int | Mapping[int, int] | None = None):
         self._models = dict(models)
-        self._speed_reg = {s: _first(m, SPEED_REGISTERS) for s, m in self._models.items()}
+        self._speed_reg = {s: first_register(m, SPEED_REGISTERS) for s, m in self._models.items()}
         start = initial_ticks if initial_ticks is not None else {s: m.centre_tick for s, m in self._models.items()}
         super().__init__(self._models, start)
 
@@ -194,7 +190,7 @@ class ModelPlant(KinematicPlant):
         reg = self._speed_reg[servo]
         rad_s = m.no_load_speed_rad_s
         if speed_raw and reg is not None and reg.scale is not None:
-            rad_s = min(_rpm_to_rad_s(speed_raw * reg.scale), rad_s)
+            rad_s = min(rpm_to_rad_s(speed_raw * reg.scale), rad_s)
         return rad_s / m.rad_per_tick
 
     def present(self, servo: int) -> tuple[int, int, int]:
@@ -208,8 +204,9 @@ class ModelPlant(KinematicPlant):
         return min(max(int(round(pos)), 0), self._max_tick(servo)), velocity, 0
 
 
-def _first(model: ServoModel, names: Sequence[str]) -> ServoRegister | None:
-    have = {r.name: r for r in model.registers}
+def first_register(model: ServoModel | Mapping[str, ServoRegister], names: Sequence[str]) -> ServoRegister | None:
+    """The first of the registers ``names`` that ``model`` (or its registers by name) has, None if none."""
+    have = model if isinstance(model, Mapping) else {r.name: r for r in model.registers}
     return next((have[n] for n in names if n in have), None)
 
 
@@ -223,7 +220,7 @@ def default_plant(models: Mapping[int, ServoModel]) -> Plant:
     """The plant a bus of ``models`` is served with by default: a :class:`ModelPlant` where a
     model moves at a profile velocity (the X-series), else a :class:`KinematicPlant` (a moving
     speed: the AX and MX series)."""
-    if any(_first(m, SPEED_REGISTERS[:1]) is not None for m in models.values()):
+    if any(first_register(m, SPEED_REGISTERS[:1]) is not None for m in models.values()):
         return ModelPlant(models)
     return KinematicPlant(models, models=models)
 
@@ -235,5 +232,6 @@ __all__ = [
     "ModelPlant",
     "Plant",
     "default_plant",
+    "first_register",
     "resolve_model",
 ]

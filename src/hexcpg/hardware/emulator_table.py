@@ -12,13 +12,13 @@ of the AX and MX series), a Hardware Error Status and a Bus Watchdog (X-series).
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from types import MappingProxyType
 
 from ..servos import PRESENT_SPEED_REGISTERS, ServoModel, ServoRegister
 from .bauds import register_rate_bps
-from .emulator_plants import SPEED_REGISTERS
+from .emulator_plants import SPEED_REGISTERS, first_register
 
 PRESENT_VOLTAGE_RAW = 120  # 0.1 V: a 12 V supply
 PRESENT_TEMPERATURE_RAW = 25  # deg C: room temperature
@@ -31,10 +31,6 @@ VOLTAGE_ALARM = ("min_voltage", "max_voltage", "present_voltage")
 # what a READ (or register()) must see fresh from the plant
 REFRESHED = ("present_position", *PRESENT_SPEED_REGISTERS, *LOAD_REGISTERS, "moving", *REGISTERED_REGISTERS)
 BAUD_VALUES = 256  # a baud-rate register is one byte
-
-
-def _first(reg: Mapping[str, ServoRegister], names: Sequence[str]) -> ServoRegister | None:
-    return next((reg[n] for n in names if n in reg), None)
 
 
 def _address(reg: ServoRegister | None) -> int | None:
@@ -84,7 +80,7 @@ class ControlTable:
         table = bytearray(max(r.address + r.size for r in model.registers))
         for r in model.registers:
             table[r.address : r.address + r.size] = r.default.to_bytes(r.size, "little")
-        volts = _first(reg, VOLTAGE_REGISTERS)
+        volts = first_register(reg, VOLTAGE_REGISTERS)
         for present, raw in ((volts, PRESENT_VOLTAGE_RAW), (reg.get("present_temperature"), PRESENT_TEMPERATURE_RAW)):
             if present is not None:
                 table[present.address : present.address + present.size] = raw.to_bytes(present.size, "little")
@@ -99,13 +95,13 @@ class ControlTable:
             reg=reg,
             factory=bytes(table),
             goal=reg["goal_position"],
-            speed=_first(reg, SPEED_REGISTERS),
+            speed=first_register(reg, SPEED_REGISTERS),
             limits=limits,
             present_position=reg["present_position"],
             present_speeds=tuple(reg[n] for n in PRESENT_SPEED_REGISTERS if n in reg),
             present_loads=tuple(reg[n] for n in LOAD_REGISTERS if n in reg),
             moving=reg.get("moving"),
-            registered=_first(reg, REGISTERED_REGISTERS),
+            registered=first_register(reg, REGISTERED_REGISTERS),
             voltage_alarm=alarm,
             lock=reg.get("lock"),
             alarm_led=reg.get("alarm_led"),

@@ -26,8 +26,14 @@ from ..legs import LEG_NAMES, N_LEGS
 from ..locomotion.config import WalkConfig
 from ..locomotion.controller import Action, Controller, Observation
 from ..locomotion.excite import ExciteController
-from ..locomotion.touch import calibrate_direction_sign, touch_accuracy, touch_from_direction, touch_from_load
-from ..robot import DEFAULT_SERVO_MODEL, Robot, load_robot
+from ..locomotion.touch import (
+    THESIS_STALL_TORQUE_NM,
+    calibrate_direction_sign,
+    touch_accuracy,
+    touch_from_direction,
+    touch_from_load,
+)
+from ..robot import Robot, load_robot
 from ..servos import servo_model
 from ..stability import stability_trace
 from .backend import MujocoBackend
@@ -43,7 +49,6 @@ JOINT2_TOUCH_NM = 0.2  # best of 0.2-0.7 on flat ground (thesis-notes P4)
 JOINT2_HYSTERESIS_NM = 0.1
 # An actuator at its force clamp reports exactly the stall torque (MuJoCo forcerange).
 TORQUE_CLAMP_TOL_NM = 1e-6
-THESIS_STALL_NM = servo_model(DEFAULT_SERVO_MODEL).stall_torque_nm  # the thesis's AX-12A (Table 2.1)
 
 
 @dataclass(frozen=True)
@@ -125,7 +130,7 @@ class SimResult:
     run: RunResult = field(repr=False)
     log: SimLog = field(repr=False)
     probes: tuple[Observer, ...] = field(default=(), repr=False)
-    stall_torque_nm: tuple[float, ...] = (THESIS_STALL_NM,)  # each joint's servo, N m
+    stall_torque_nm: tuple[float, ...] = (THESIS_STALL_TORQUE_NM,)  # each joint's servo, N m
 
     def to_dict(self) -> dict[str, object]:
         w = self.config.walk
@@ -397,7 +402,7 @@ class WalkRef:
     duty_factor: float
     step_length_m: float
     heading_rad: float = 0.0
-    stall_torque_nm: tuple[float, ...] = (THESIS_STALL_NM,)
+    stall_torque_nm: tuple[float, ...] = (THESIS_STALL_TORQUE_NM,)
 
     @classmethod
     def of(cls, controller: Controller) -> WalkRef:
