@@ -272,6 +272,16 @@ def test_baud_register_mismatch_makes_the_servo_deaf():
         assert ph.ping(port, 1)[1] == sdk.COMM_SUCCESS
 
 
+def test_set_baud_to_a_rate_the_ax12a_cannot_run_is_one_line_error():
+    # e-manual: the AX-12A runs 2 Mbps / (n + 1) within 3 %; 230400 bps lies between n = 7
+    # (250000, 8.5 % off) and n = 8 (222222, 3.5 % off): no register value runs it
+    assert all(abs(2e6 / (n + 1) - 230400) > 0.03 * 230400 for n in range(255))
+    with pytest.raises(ParameterError, match="baud") as raised:
+        Emulator(ids=[1], baud=230400, set_baud=True)
+    message = str(raised.value)
+    assert "\n" not in message and "AX-12A" in message and "230400" in message
+
+
 # --- timing --------------------------------------------------------------------------------
 def test_analytic_byte_times():
     assert packet_time_s(6, 1_000_000) == pytest.approx(60e-6)
@@ -480,6 +490,23 @@ def test_a_plant_can_be_passed_in():
         assert plant.elapsed_s == pytest.approx(bus_time, rel=1e-12)
     with pytest.raises(ParameterError, match="plant"):
         Emulator(ids=[1], plant=object())
+
+
+class SignedPlant(KinematicPlant):
+    """A plant with a bug on Protocol 1.0: a signed speed and load (the X-series' counts)."""
+
+    def present(self, servo):
+        pos, _, _ = super().present(servo)
+        return pos, -5, -7
+
+
+def test_a_negative_count_from_a_plant_is_raised_on_protocol_1_and_stored_signed_on_2():
+    emu = Emulator(ids=[1], plant=SignedPlant([1]))  # AX-12A: a magnitude and bit 10, never 0xFFFB
+    for name in ("present_speed", "present_load"):
+        with pytest.raises(OverflowError):
+            emu.register(1, name)
+    x = Emulator({1: "XL430-W250"}, plant=SignedPlant([1], models={1: "XL430-W250"}), set_baud=True)
+    assert (x.register(1, "present_velocity"), x.register(1, "present_load")) == (-5, -7)
 
 
 def test_stop_ends_the_thread_and_closes_the_pty():

@@ -5,6 +5,7 @@ import numpy as np
 import pytest
 from sdk_helpers import PATIENT_LATENCY_MS, expect_silence
 
+from hexcpg.errors import ParameterError
 from hexcpg.hardware import protocol2 as p2
 from hexcpg.hardware.bus_errors import OverloadError
 from hexcpg.hardware.emulator import Emulator, EmulatorClock, robot_emulator
@@ -115,6 +116,53 @@ def test_the_driver_reads_positions_and_loads_with_one_sync_read():
                 bus.write_goals(q * np.nan)
         finally:
             bus.close()
+
+
+def test_a_bus_no_servo_hears_is_refused_unless_asked_for():
+    # the XL430-W250 ships at 57600 bps; the bus runs 1 Mbps: a silent bus, by mistake
+    with pytest.raises(ParameterError, match="XL430-W250 57600 bps.*set_baud=True"):
+        Emulator({1: "XL430-W250"})
+    assert Emulator({1: "XL430-W250"}, set_baud=True).register(1, "baud_rate") == 3  # 1 Mbps
+    assert Emulator({1: "XL430-W250"}, baud=57600).register(1, "baud_rate") == 1  # its factory rate
+    # one servo hearing is enough (a scan's bus has others elsewhere), and a caller may ask for none
+    assert Emulator({1: "XL430-W250", 2: "XL430-W250"}, baud=57600).ids == (1, 2)
+    for deaf in ({"deaf_ok": True}, {"line_baud": True}, {"relayed": True}):
+        assert Emulator({1: "XL430-W250"}, **deaf).ids == (1,)
+    with pytest.raises(ParameterError, match="AX-12A 1000000 bps"):
+        Emulator(ids=[1], baud=57600)  # AX-12As at their factory 1 Mbps
+
+
+# e-manual, Protocol 2.0 "Factory Reset": option -> (the ID after it, the baud-rate register after it)
+FACTORY_RESETS = {0xFF: (1, 1), 0x01: (3, 1), 0x02: (3, 3)}  # baud_rate 1: 57600 (factory), 3: 1 Mbps
+
+
+@pytest.mark.parametrize("option", sorted(FACTORY_RESETS))
+def test_factory_reset_keeps_what_its_option_says(option):
+    delay = MODEL.register("return_delay_time")
+    with Emulator({3: "XL430-W250"}, set_baud=True) as emu:  # ID 3 at 1 Mbps
+        port, handler = _sdk_port(emu), sdk.PacketHandler(2.0)
+        try:
+            assert handler.write1ByteTxRx(port, 3, delay.address, 10) == (sdk.COMM_SUCCESS, 0)
+            assert handler.factoryReset(port, 3, option) == (sdk.COMM_SUCCESS, 0)  # answered as ID 3
+            assert (emu.bus_id(3), emu.register(3, "baud_rate")) == FACTORY_RESETS[option]
+            assert emu.register(3, "return_delay_time") == delay.initial == 250  # the rest: factory
+            if option == 0x02:  # still on the bus, at its ID and rate
+                assert handler.read1ByteTxRx(port, 3, delay.address) == (250, sdk.COMM_SUCCESS, 0)
+            else:  # at 57600 bps now: deaf to the 1 Mbps line
+                with expect_silence():
+                    assert handler.ping(port, emu.bus_id(3))[1] == sdk.COMM_RX_TIMEOUT
+        finally:
+            port.closePort()
+
+
+def test_factory_reset_with_an_option_the_e_manual_does_not_list_resets_nothing():
+    with Emulator({3: "XL430-W250"}, set_baud=True) as emu:
+        port, handler = _sdk_port(emu), sdk.PacketHandler(2.0)
+        try:
+            assert handler.factoryReset(port, 3, 0x03) == (sdk.COMM_SUCCESS, p2.ERROR_CODE["data length error"])
+            assert (emu.bus_id(3), emu.register(3, "baud_rate")) == (3, 3)
+        finally:
+            port.closePort()
 
 
 def test_an_overloaded_servo_is_raised_as_an_overload():

@@ -17,8 +17,9 @@ and its units are its model's (:mod:`.emulator_plants`). Nothing here asks which
 
 Instructions: PING (Protocol 2.0: its status carries the model number and firmware, and every
 servo answers a broadcast PING in ID order), READ, WRITE, REG_WRITE/ACTION, SYNC_WRITE, RESET
-(2.0: FACTORY_RESET) and, where the codec has it, SYNC_READ (the statuses follow each other,
-each after its own return delay). Writes are checked as the e-manuals say: whole registers
+(2.0: FACTORY_RESET, whose option resets all, all but the ID, or all but the ID and the baud
+rate) and, where the codec has it, SYNC_READ (the statuses follow each other, each after its
+own return delay). Writes are checked as the e-manuals say: whole registers
 only, read-only registers refused, values outside a register's range refused, the EEPROM
 refused while the lock register is set (AX, MX) or while the torque is on (X-series, the
 codec's ``torque_locks_eeprom``), a goal outside the position limits refused. An alarm shows in
@@ -190,6 +191,11 @@ class Emulator:
         as :func:`robot_emulator` serves it: the MX-28 and the X-series ship at 57600 bps;
         ParameterError for a model that cannot run it within 3 %, unless ``relayed``); without
         it (and after a brown-out) the factory value.
+    deaf_ok : allow a bus on which no servo hears ``baud`` when it is built (a test of a wrong
+        rate: ``hexcpg robot``'s "no servo answers"); otherwise that is a ParameterError (e.g.
+        ``Emulator({1: "XL430-W250"})``: it ships at 57600 bps, the bus runs 1 Mbps; pass
+        ``set_baud=True``). Never refused with ``relayed`` or ``line_baud`` (the client's rate
+        decides; a scan finds servos left at other rates).
 
     Use as a context manager, or call :meth:`start` and :meth:`stop`::
 
@@ -220,6 +226,7 @@ class Emulator:
         record_goals: bool = False,
         set_baud: bool = False,
         line_baud: bool = False,
+        deaf_ok: bool = False,
     ):
         resolved = resolve_models(models, ids)
         self.codec: Codec = _speaks(resolved, codec)
@@ -265,6 +272,8 @@ class Emulator:
         self._lateness: list[float] = []
         self._rng = np.random.default_rng(self.faults.seed)
         self._servos = {i: self._fresh_servo(i) for i in ids}
+        if not (deaf_ok or self.relayed or self.line_baud or any(map(self._rate_heard, self._servos.values()))):
+            raise ParameterError("baud", self.baud, self._deaf_hint())
         self._by_id: dict[int, list[EmulatedServo]] | None = None  # bus ID -> its servos, built when needed
         self._missing = frozenset(self.faults.missing)
         self._clock_s = 0.0
@@ -288,6 +297,12 @@ class Emulator:
                 raise ParameterError("baud", self.baud, model_rates(m))
             out[m.name] = raw
         return out
+
+    def _deaf_hint(self) -> str:
+        """What a bus no servo hears should be, in words (the servos' rates now)."""
+        rates = {s.control.model.name: s.control.rates_bps[s.table[s.control.baud_at]] for s in self._servos.values()}
+        now = ", ".join(f"{name} {'no rate' if r is None else f'{round(r)} bps'}" for name, r in sorted(rates.items()))
+        return f"a rate one of the servos hears ({now}), or set_baud=True (deaf_ok=True: a bus none hears)"
 
     def _log_goal(self, s: EmulatedServo, ticks: int) -> None:
         if self._goal_log is not None:
@@ -396,7 +411,8 @@ class Emulator:
             self._sync_plant()
             if name in REFRESHED:
                 self._refresh(s)
-            return s.get(reg, signed=name in PRESENT_SPEED_REGISTERS + LOAD_REGISTERS)
+            signed = self._dialect.magnitude_mask is None and name in PRESENT_SPEED_REGISTERS + LOAD_REGISTERS
+            return s.get(reg, signed=signed)
 
     def bus_id(self, servo: int) -> int:
         """The ID the servo with original ID ``servo`` answers to now."""
@@ -524,12 +540,18 @@ class Emulator:
         s.put(tab.present_position, pos)
         return s
 
-    def _factory_reset(self, s: EmulatedServo) -> None:
+    def _factory_reset(self, s: EmulatedServo, keep: Sequence[str] = ()) -> None:
+        """Factory settings but the registers ``keep`` (Protocol 2.0's option: the ID, and the baud
+        rate); by default all of them: ID 1 and the factory baud rate (a brown-out's reset too)."""
         self._sync_plant()
-        fresh = self._fresh_servo(s.key, bus_id=s.control.reg["id"].default)
+        reg = s.control.reg
+        kept = {name: s.get(reg[name]) for name in keep}
+        fresh = self._fresh_servo(s.key, bus_id=kept.get("id", reg["id"].default))
         s.table[:] = fresh.table
+        for name, value in kept.items():
+            s.put(reg[name], value)
         s.registered = None
-        self._by_id = None  # its ID is 1 now
+        self._by_id = None  # its ID may be 1 now
         self.plant.set_torque(s.key, False)
         self.plant.set_goal(s.key, s.get(s.control.goal), s.speed)
         self._enforce_alarms(s)
@@ -598,10 +620,13 @@ class Emulator:
         pos, speed, load = self.plant.present(s.key)
         tab = s.control
         s.put(tab.present_position, pos)
+        # signed counts only where the protocol has them (2.0): on Protocol 1.0 a plant's negative
+        # value is a bug (a magnitude and its direction bit are due), raised, not stored as 0xFFxx
+        signed = self._dialect.magnitude_mask is None
         for reg in tab.present_speeds:
-            s.put(reg, speed, signed=True)
+            s.put(reg, speed, signed=signed)
         for reg in tab.present_loads:
-            s.put(reg, load, signed=True)
+            s.put(reg, load, signed=signed)
         if tab.moving is not None:
             s.table[tab.moving.address] = 1 if self._dialect.moving(speed) else 0
         if tab.registered is not None:
@@ -610,8 +635,10 @@ class Emulator:
     def _hears(self, s: EmulatedServo) -> bool:
         if s.key in self._missing:
             return False
-        if self.relayed:
-            return True
+        return self.relayed or self._rate_heard(s)
+
+    def _rate_heard(self, s: EmulatedServo) -> bool:
+        """Whether the rate ``s``'s baud-rate register runs is the bus's, within 3 %."""
         rate = s.control.rates_bps[s.table[s.control.baud_at]]
         return rate is not None and abs(rate - self.baud) <= BAUD_TOLERANCE * self.baud
 
@@ -724,8 +751,12 @@ class Emulator:
             address, data = s.registered
             s.registered = None
             return self._write(s, address, data), b""
-        if code == RESET:
-            return 0, b""  # the reset itself happens after the answer (see _run_on)
+        if code == RESET:  # the reset itself happens after the answer (see _run_on)
+            keeps = d.reset_keeps
+            if keeps is not None and (len(params) != 1 or params[0] not in keeps):
+                # an option the e-manual does not list: refused, nothing reset (it says no more)
+                return d.params_error, b""
+            return 0, b""
         return d.instruction_error, b""
 
     def _ping_params(self, s: EmulatedServo) -> bytes:
@@ -793,8 +824,9 @@ class Emulator:
             result = self._execute(s, pkt)
             if result is not None and pkt.servo_id != BROADCAST_ID and self._answers(s, pkt.instruction):
                 replies.append((s, *result))
-            if pkt.instruction == RESET:
-                self._factory_reset(s)
+            if pkt.instruction == RESET and result is not None and not result[0]:
+                keeps = self._dialect.reset_keeps
+                self._factory_reset(s, () if keeps is None else keeps[pkt.params[0]])
         return replies
 
     def _answer(self, pkt: Instruction) -> list[tuple[float, bytes, float]]:
