@@ -52,10 +52,10 @@ from .tick_kernel import (
     FLAG_INVALID,
     FLAG_SATURATED,
     FLAG_UNREACHABLE,
-    N_FLAGS,
     TickBuffers,
     TickConstants,
 )
+from .tick_pack import PackedTick
 from .touch import JOINT1_TOUCH_SIGN, touch_tick
 from .walker import Tick, Walker, WalkerState, finish, make_walker_steps, walk_mapping
 
@@ -278,7 +278,6 @@ class Controller:
         self._old = self._target = self.walker
         self._use_new = np.ones(N_LEGS, bool)
         self._all_new = True  # self._use_new.all(), kept beside it (the tick asks every time)
-        self._aep, self._pep = np.empty((N_LEGS, 3)), np.empty((N_LEGS, 3))  # the stroke's ends, each tick
         self._seeding: tuple[float, np.ndarray, float, float] | None = None
         self.k = 0
         self.stopped = False
@@ -286,7 +285,7 @@ class Controller:
         # load the compiled kernels now, not in the first tick (a paced loop would overrun)
         self.walker.tick(first)
         touch_tick(np.zeros((N_LEGS, 1)), self._touch, TOUCH_SIGN)
-        self._lean_tick(TickBuffers(*(a.copy() for a in self._buf)), self._cpg.copy(), _NO_FEED, 0.0, 0.0)
+        self._lean_tick(self._packed.copy(), _NO_FEED, 0.0, 0.0)
 
     # -- building walkers ---------------------------------------------------------------
     def _build(self, gait: str, period_s: float | None) -> Built:
@@ -601,21 +600,11 @@ class Controller:
     def _load(self, ws: WalkerState) -> None:
         """Take ``ws`` into the controller's own buffers (the tick then updates them in place)."""
         m = ws.mapper
-        self._t, self._cpg = float(ws.t), np.array(ws.cpg, dtype=float)
-        self._buf = TickBuffers(
-            swing=m.swing.copy(),
-            phase_start=np.array(m.phase_start_s, dtype=float),
-            start_off=np.array(m.start_offset, dtype=float),
-            offset=np.array(m.offset, dtype=float),
-            y_prev=np.array(m.y_prev, dtype=float),
-            q=np.array(ws.q, dtype=float),
-            target=np.array(ws.target, dtype=float),
-            foot=np.empty((N_LEGS, 3)),
-            err=np.empty((N_LEGS, 3)),
-            qdot=np.empty((N_LEGS, ws.q.shape[1])),
-            flags=np.zeros((N_LEGS, N_FLAGS), dtype=np.bool_),  # the FLAG_* columns
-            y_now=np.empty(N_LEGS),
-        )
+        p = PackedTick.of(np.shape(ws.q)[1])  # foot, err, qdot, y_now and flags (FLAG_*) out only
+        b = p.buffers
+        b.swing[:], b.phase_start[:], b.start_off[:], b.offset[:] = m.swing, m.phase_start_s, m.start_offset, m.offset
+        b.y_prev[:], b.q[:], b.target[:], p.cpg[:] = m.y_prev, ws.q, ws.target, ws.cpg
+        self._t, self._packed, self._buf, self._cpg = float(ws.t), p, b, p.cpg
 
     def _start_switch(self) -> None:
         if self._switch is None:  # called only with a switch pending
@@ -633,19 +622,15 @@ class Controller:
         self._seeding = (self._t, spec.target_phase(), new_walker.calibration.period_s, new_walker.network.params.u0)
         self.gait, self.period_s, self._switch = gait, period, None
 
-    def _lean_tick(
-        self, b: TickBuffers, cpg: np.ndarray, feed: np.ndarray, yaw: float | None, yaw_ref: float
-    ) -> tuple[np.ndarray, float]:
-        """A tick of the walker in force with no feedback but the heading hold, on buffers ``b``
-        and CPG state ``cpg``, in one compiled call (:func:`~.tick_kernel.lean_tick_kernel`): the
+    def _lean_tick(self, p: PackedTick, feed: np.ndarray, yaw: float | None, yaw_ref: float) -> float:
+        """A tick of the walker in force with no feedback but the heading hold, on the tick state
+        ``p`` (updated in place), in one compiled call (:func:`~.tick_pack.packed_tick_kernel`): the
         hold's turning of the IMU's ``yaw`` (rad; None without an IMU) towards ``yaw_ref``, the
-        ends of the stroke in force turning at it (the controller's own buffers, rewritten), the
-        tick. Returns the CPG state after it and the turning applied (rad/s)."""
+        ends of the stroke in force turning at it, the tick. Returns the turning applied (rad/s)."""
         w, g = self.walker, self.gains
-        return w.lean_kernel(
-            cpg, w.consts, b, self._t, w.feet0, self._stroke_now, w.calibration.stance_s, w.mapping.centred,
-            self._aep, self._pep, feed, 0.0 if yaw is None else yaw, yaw_ref, self.yaw_rate_rad_s,
-            bool(g.heading and yaw is not None), float(g.heading_gain), HEADING_MAX_RATE_RAD_S,
+        return w.packed_kernel(
+            w.packed, p.floats, p.bools, self._stroke_now, feed, self._t, 0.0 if yaw is None else yaw, yaw_ref,
+            self.yaw_rate_rad_s, bool(g.heading and yaw is not None), float(g.heading_gain), HEADING_MAX_RATE_RAD_S,
         )  # fmt: skip
 
     def _feedback(
@@ -751,10 +736,10 @@ class Controller:
         swing0, q0, target0 = b.swing.copy(), b.q.copy(), b.target.copy()
         feed = _NO_FEED if feed is None else feed
         if fed:
-            self._cpg = walker.cpg_kernel(self._cpg, walker.consts, b, self._t, feet0, aep, pep, feed)
+            self._cpg[:] = walker.cpg_kernel(self._cpg, walker.consts, b, self._t, feet0, aep, pep, feed)
         else:  # the heading hold alone, or no feedback: its turning, the stroke's ends and the tick, compiled
             yaw = float(obs.rpy[2]) if obs.rpy is not None else None
-            self._cpg, rate = self._lean_tick(b, self._cpg, feed, yaw, fs.yaw_ref)
+            rate = self._lean_tick(self._packed, feed, yaw, fs.yaw_ref)
             if self.yaw_rate_rad_s != 0.0:  # the reference turns with the commanded turning
                 self._fs = FeedbackState(fs.attitude_i, fs.yaw_ref + self.yaw_rate_rad_s * dt, fs.ground_z)
         self._t += dt

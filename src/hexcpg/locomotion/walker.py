@@ -46,9 +46,9 @@ from .tick_kernel import (
     TickBuffers,
     TickConstants,
     feet_kernel,
-    lean_tick_kernel,
     tick_kernel,
 )
+from .tick_pack import pack_constants, packed_tick_kernel
 from .tracking import TrackingParams, joint_velocity, limited_step
 
 DEFAULT_CONTROL_HZ = 100.0
@@ -137,6 +137,8 @@ class Walker:
     reach_m: float = field(default=0.0)
     # Derived in __post_init__: what the compiled tick reads, and the stroke's ends.
     consts: TickConstants = field(init=False, repr=False, compare=False)
+    # consts, feet0 and the strokes' centring packed in one array (:func:`.tick_pack.pack_constants`)
+    packed: np.ndarray = field(init=False, repr=False, compare=False)
     _aep_pep: tuple[np.ndarray, np.ndarray] = field(init=False, repr=False, compare=False)
 
     @classmethod
@@ -251,6 +253,7 @@ class Walker:
             reach=float(self.reach_m),
         )
         object.__setattr__(self, "consts", consts)
+        object.__setattr__(self, "packed", pack_constants(consts, self.feet0, bool(m.centred)))
         object.__setattr__(self, "_aep_pep", (aep, pep))
 
     def cpg_kernel(self, *args: object) -> np.ndarray:
@@ -259,11 +262,11 @@ class Walker:
         x: np.ndarray = self._compiled("_entry", tick_kernel, args)
         return x
 
-    def lean_kernel(self, *args: object) -> tuple[np.ndarray, float]:
-        """:func:`lean_tick_kernel` (the heading hold, the stroke's ends and the tick in one
-        call) through its compiled entry point, as :meth:`cpg_kernel`."""
-        out: tuple[np.ndarray, float] = self._compiled("_lean_entry", lean_tick_kernel, args)
-        return out
+    def packed_kernel(self, *args: object) -> float:
+        """:func:`~.tick_pack.packed_tick_kernel` (the lean tick on this walker's :attr:`packed`
+        constants and a controller's packed state) through its compiled entry point, as :meth:`cpg_kernel`."""
+        rate: float = self._compiled("_packed_entry", packed_tick_kernel, args)
+        return rate
 
     def _compiled(self, key: str, kernel: Any, args: tuple[object, ...]) -> Any:
         """``kernel(*args)``; the first call finds its compiled overload for these argument
