@@ -156,7 +156,9 @@ class LeanTick(NamedTuple):
     cpg (6, 4) oscillator states; consts and buffers: the walker's :class:`TickConstants` and
     the controller's :class:`TickBuffers`; t_s s, the walker's clock; feet0 (6, 3) m, P_0;
     stroke (6, 3) m, the stroke in force; stance_s (6,) s; centred: the stroke's ends about P_0;
-    yaw_rate_rad_s, the commanded turning; heading: the heading hold is on, at heading_gain 1/s.
+    yaw_rate_rad_s, the commanded turning; heading: the heading hold is on, at heading_gain 1/s;
+    constants: the walker's consts, feet0 and centred packed (:attr:`.walker.Walker.packed`);
+    packed: the controller's tick state, whose views cpg and buffers are (:class:`.tick_pack.PackedTick`).
     """
 
     cpg: np.ndarray
@@ -170,6 +172,8 @@ class LeanTick(NamedTuple):
     yaw_rate_rad_s: float
     heading: bool
     heading_gain: float
+    constants: np.ndarray
+    packed: PackedTick
 
 
 def _mixed(old: Walker, new: Walker, use_new: np.ndarray) -> Walker:
@@ -693,6 +697,8 @@ class Controller:
             yaw_rate_rad_s=float(self.yaw_rate_rad_s),
             heading=bool(g.heading),
             heading_gain=float(g.heading_gain),
+            constants=w.packed,
+            packed=self._packed,
         )
 
     def step(self, obs: Observation) -> Action:

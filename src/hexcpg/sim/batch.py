@@ -41,7 +41,7 @@ from ..legs import N_LEGS
 from ..locomotion.config import WalkConfig
 from ..locomotion.controller import Built, Controller, LeanTick, WalkerKey
 from ..locomotion.feedback import HEADING_MAX_RATE_RAD_S
-from ..locomotion.tick_kernel import TickBuffers, TickConstants, lean_tick_kernel
+from ..locomotion.tick_pack import C_N_JOINTS, PackedTick, packed_tick_kernel, unpack_buffers
 from ..robot import Robot, load_robot
 from .backend import MujocoBackend, command_kernel, sense_kernel, truth_kernel
 from .model import Terrain, build_model, parse_terrain, standing_height_m
@@ -101,9 +101,7 @@ def _put2(dst, src):
 @numba.njit(cache=True)
 def _batch_tick(k, live, times, addr, dims, lay, st, imu, rec, status):
     """Tick ``k`` of every live robot (see the module's docstring); ``status`` says how it went."""
-    n_legs = lay.zero.shape[0]
-    F0 = np.zeros((n_legs, 2))
-    aep, pep = np.empty((n_legs, 3)), np.empty((n_legs, 3))
+    F0 = np.zeros((lay.zero.shape[0], 2))
     rpy_true = np.empty(3)
     for i in range(live.shape[0]):
         if not live[i]:
@@ -112,14 +110,13 @@ def _batch_tick(k, live, times, addr, dims, lay, st, imu, rec, status):
         # -- the controller's lean tick (Controller.step without feedback but the heading hold) --
         if k == 0:
             st.yaw_ref[i] = yaw  # feedback_init: the heading the IMU reads at the start
-        b = _buffers(st, i)
+        cf, bf, bb = st.consts[i], st.floats[i], st.bools[i]
+        b, _, _, _ = unpack_buffers(int(cf[C_N_JOINTS]), bf, bb)
         _put1(rec.swing[i, k], b.swing)
-        x, _ = lean_tick_kernel(
-            st.cpg[i], _constants(st, i), b, st.t[i], st.feet0[i], st.stroke[i], st.stance_s[i], st.centred[i],
-            aep, pep, F0, yaw, st.yaw_ref[i], st.yaw_rate[i], st.heading[i], st.heading_gain[i],
-            HEADING_MAX_RATE_RAD_S,
+        packed_tick_kernel(
+            cf, bf, bb, st.stroke[i], F0, st.t[i], yaw, st.yaw_ref[i], st.yaw_rate[i], st.heading[i],
+            st.heading_gain[i], HEADING_MAX_RATE_RAD_S,
         )  # fmt: skip
-        _put2(st.cpg[i], x)
         st.yaw_ref[i] = st.yaw_ref[i] + st.yaw_rate[i] * st.dt[i]
         st.t[i] += st.dt[i]
         _put2(rec.q_cmd[i, k], b.q)
@@ -199,53 +196,6 @@ def _observe(k, i, addr, dims, lay, st, rec):
     return height < st.fall_height[i] or tilt < st.fall_cos
 
 
-@numba.njit(cache=True, inline="always")
-def _buffers(st, i):
-    return TickBuffers(
-        st.swing[i],
-        st.phase_start[i],
-        st.start_off[i],
-        st.offset[i],
-        st.y_prev[i],
-        st.q[i],
-        st.target[i],
-        st.foot[i],
-        st.err[i],
-        st.qdot[i],
-        st.flags[i],
-        st.y_now[i],
-    )
-
-
-@numba.njit(cache=True, inline="always")
-def _constants(st, i):
-    return TickConstants(
-        st.W[i],
-        st.P[i],
-        st.cpg_dt[i],
-        st.substeps[i],
-        st.thr[i],
-        st.lift[i],
-        st.swing_s[i],
-        st.stance_s[i],
-        st.max_lifted[i],
-        st.cosine[i],
-        st.law[i],
-        st.K[i],
-        st.k0[i],
-        st.eps[i],
-        st.lam[i],
-        st.dt[i],
-        st.lower[i],
-        st.upper[i],
-        st.vmax[i],
-        st.dh[i],
-        st.mount_rot[i],
-        st.mount_xyz[i],
-        st.reach[i],
-    )
-
-
 class _Layout(NamedTuple):
     qadr: np.ndarray
     act: np.ndarray
@@ -259,55 +209,17 @@ class _Layout(NamedTuple):
     touch: np.ndarray
 
 
-# The fields of the controllers' buffers and constants, stacked over the batch (leading axis N).
-_BUFFER_FIELDS = tuple(TickBuffers.__annotations__)
-_CONST_FIELDS = tuple(TickConstants.__annotations__)
-
-
 class _State(NamedTuple):
-    """The batch's controllers (TickBuffers and TickConstants fields, stacked) and what else a lean
-    tick reads or keeps: the walk's clock, P_0, the stroke, the heading hold, the terrain's slope."""
+    """The batch's controllers (their packed constants and tick states, stacked: LeanTick's
+    constants and packed) and what else a lean tick reads or keeps: the tick dt s, the walk's clock,
+    the stroke, the heading hold, the terrain's slope."""
 
-    cpg: np.ndarray
-    swing: np.ndarray
-    phase_start: np.ndarray
-    start_off: np.ndarray
-    offset: np.ndarray
-    y_prev: np.ndarray
-    q: np.ndarray
-    target: np.ndarray
-    foot: np.ndarray
-    err: np.ndarray
-    qdot: np.ndarray
-    flags: np.ndarray
-    y_now: np.ndarray
-    W: np.ndarray
-    P: np.ndarray
-    cpg_dt: np.ndarray
-    substeps: np.ndarray
-    thr: np.ndarray
-    lift: np.ndarray
-    swing_s: np.ndarray
-    stance_s: np.ndarray
-    max_lifted: np.ndarray
-    cosine: np.ndarray
-    law: np.ndarray
-    K: np.ndarray
-    k0: np.ndarray
-    eps: np.ndarray
-    lam: np.ndarray
+    consts: np.ndarray
+    floats: np.ndarray
+    bools: np.ndarray
     dt: np.ndarray
-    lower: np.ndarray
-    upper: np.ndarray
-    vmax: np.ndarray
-    dh: np.ndarray
-    mount_rot: np.ndarray
-    mount_xyz: np.ndarray
-    reach: np.ndarray
     t: np.ndarray
-    feet0: np.ndarray
     stroke: np.ndarray
-    centred: np.ndarray
     yaw_rate: np.ndarray
     heading: np.ndarray
     heading_gain: np.ndarray
@@ -429,17 +341,14 @@ class _Batch:
 
     def _state(self) -> _State:
         leans = [w.lean for w in self.walks]
-        bufs = {f: _stack([getattr(le.buffers, f) for le in leans]) for f in _BUFFER_FIELDS}
-        consts = {f: _stack([getattr(le.consts, f) for le in leans]) for f in _CONST_FIELDS}
         stand = standing_height_m(self.robot)
         return _State(
-            cpg=_stack([le.cpg for le in leans], float),
-            **bufs,
-            **consts,
+            consts=_stack([le.constants for le in leans], float),
+            floats=_stack([le.packed.floats for le in leans], float),
+            bools=_stack([le.packed.bools for le in leans], bool),
+            dt=np.array([le.consts.dt for le in leans], dtype=float),
             t=np.array([le.t_s for le in leans], dtype=float),
-            feet0=_stack([le.feet0 for le in leans], float),
             stroke=_stack([le.stroke for le in leans], float),
-            centred=np.array([le.centred for le in leans]),
             yaw_rate=np.array([le.yaw_rate_rad_s for le in leans]),
             heading=np.array([le.heading for le in leans]),
             heading_gain=np.array([le.heading_gain for le in leans]),
@@ -580,11 +489,15 @@ class _Batch:
             else:
                 done[i] = k
                 try:
-                    be.command(st.q[i])  # raises what the one loop's backend raises
+                    be.command(self._tick_state(st, i).buffers.q)  # raises what the one loop's backend raises
                 except HexcpgError as exc:
                     errors[i] = exc
             status[i], live[i] = RUNNING, False
             self._stop(i, st, hold=False, errors=errors)
+
+    def _tick_state(self, st: _State, i: int) -> PackedTick:
+        """Robot ``i``'s controller state in the batch's (views of its rows)."""
+        return PackedTick.of(self.robot.n_joints, st.floats[i], st.bools[i])
 
     def _stop(self, i: int, st: _State, hold: bool, errors: dict[int, HexcpgError]) -> str:
         """Robot ``i`` back at its stand from its last command (or held where its physics failed)."""
