@@ -1,6 +1,8 @@
 """The lean tick's packed arguments (tick_pack): the compiled unpacking cuts what Python packed, and
 the packed tick is the lean tick, bit for bit."""
 
+from dataclasses import replace
+
 import numba
 import numpy as np
 import pytest
@@ -11,6 +13,7 @@ from hexcpg.locomotion.feedback import HEADING_MAX_RATE_RAD_S
 from hexcpg.locomotion.tick_kernel import TickBuffers, TickConstants, lean_tick_kernel
 from hexcpg.locomotion.tick_pack import (
     BOOL_PACKING,
+    C_LAYOUT,
     PackedTick,
     constants_packing,
     float_packing,
@@ -66,7 +69,8 @@ def test_the_compiled_unpacking_cuts_the_views_python_reads(nj):
         np.testing.assert_array_equal(got, want)
     assert float_packing(nj).size == p.floats.size and BOOL_PACKING.size == p.bools.size
     # every view is of the two bases
-    assert all(np.shares_memory(v, p.floats) or np.shares_memory(v, p.bools) for v in (*p.buffers, p.cpg, p.aep))
+    views = (*p.buffers, p.cpg, p.aep, p.pep)
+    assert all(np.shares_memory(v, p.floats) or np.shares_memory(v, p.bools) for v in views)
 
 
 @pytest.mark.parametrize("robot", ROBOTS)
@@ -92,3 +96,42 @@ def test_the_packed_tick_is_the_lean_tick(robot, heading):
         np.testing.assert_array_equal(p.pep, pep)
         for name, x, y in zip(TickBuffers._fields, p.buffers, b, strict=True):
             np.testing.assert_array_equal(x, y, err_msg=name)
+
+
+def test_a_packing_refuses_a_value_of_another_shape():
+    # a (3,) gain where the layout holds K (3, 3) would be broadcast into every row: refused
+    w = _controller(None).walker
+    p = constants_packing(4)
+    values = {name: v for name, v in zip(TickConstants._fields, w.consts, strict=True)}
+    values.update(feet0=w.feet0, centred=True, n_joints=4, layout=0.0)
+    p.pack(values)  # as the walker packs them
+    with pytest.raises(ValueError, match="K: shape \\(3,\\)"):
+        p.pack({**values, "K": np.ones(3)})
+
+
+def test_a_kernel_refuses_constants_of_another_layout():
+    # what a kernel compiled (and cached) before the layout changed would meet
+    ctl = _controller(None)
+    cf, p = ctl.walker.packed.copy(), ctl._packed.copy()
+    cf[C_LAYOUT] += 1.0
+    with pytest.raises(ValueError, match="another layout"):
+        packed_tick_kernel(cf, p.floats, p.bools, np.zeros((6, 3)), np.zeros((6, 2)), 0.0, 0.0, 0.0, 0.0, False, 0, 1)
+
+
+@pytest.mark.parametrize("robot", ROBOTS)
+def test_a_load_refills_the_same_arrays_and_keeps_a_cpg_state_given_as_their_own_view(robot):
+    # the touch feedback's touchdown loads a state whose CPG is the controller's own view
+    from hexcpg.locomotion.controller import Observation
+
+    ctl = _controller(robot)
+    for k in range(60):
+        ctl.step(Observation(k * ctl.dt, q=ctl.q_stand.copy()))
+    floats, bools, cpg = ctl._packed.floats, ctl._packed.bools, ctl._cpg.copy()
+    ws = ctl.state
+    ctl._load(replace(ws, cpg=ctl._cpg))
+    assert ctl._packed.floats is floats and ctl._packed.bools is bools  # no new arrays a touchdown
+    assert np.shares_memory(ctl._buf.q, floats) and np.shares_memory(ctl._cpg, floats)
+    np.testing.assert_array_equal(ctl._cpg, cpg)
+    np.testing.assert_array_equal(ctl._buf.q, ws.q)
+    np.testing.assert_array_equal(ctl._buf.swing, ws.mapper.swing)
+    assert not ctl._buf.flags.any() and not ctl._buf.qdot.any()  # a tick's outputs zero, as a fresh state's

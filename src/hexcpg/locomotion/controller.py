@@ -257,6 +257,7 @@ class Controller:
         self._switch: WalkerKey | None = None
         self.gait, self.period_s = config.gait, config.period_s
         self.walker, first = self._build(self.gait, self.period_s)
+        self._packed = PackedTick.of(np.shape(first.q)[1])  # the tick's state, which _load fills
         self._load(first)
         self.q_stand = first.q.copy() if sag is None else sag.stand(first.q)
         self._last_q = self.q_stand.copy()  # the previous command (the sag's velocity limit)
@@ -604,7 +605,10 @@ class Controller:
     def _load(self, ws: WalkerState) -> None:
         """Take ``ws`` into the controller's own buffers (the tick then updates them in place)."""
         m = ws.mapper
-        p = PackedTick.of(np.shape(ws.q)[1])  # foot, err, qdot, y_now and flags (FLAG_*) out only
+        p = self._packed
+        if p.buffers.q.shape != np.shape(ws.q):
+            p = PackedTick.of(np.shape(ws.q)[1])
+        p.clear_outputs()  # in place: ws's arrays may be views of it (the CPG's state is)
         b = p.buffers
         b.swing[:], b.phase_start[:], b.start_off[:], b.offset[:] = m.swing, m.phase_start_s, m.start_offset, m.offset
         b.y_prev[:], b.q[:], b.target[:], p.cpg[:] = m.y_prev, ws.q, ws.target, ws.cpg
@@ -675,7 +679,9 @@ class Controller:
     def lean(self) -> LeanTick | None:
         """This walk's state for ticks that only the compiled kernels make, or None where a tick may
         need Python (attitude or touch feedback, a command or a gait change waiting or under way, a
-        stroke turning to a new one): a fresh controller of a plain walk, before its first step."""
+        stroke turning to a new one): a fresh controller of a plain walk, before its first step.
+        Its ``packed`` state is the controller's own, which later ticks rewrite in place: copy it
+        to keep it."""
         g = self.gains
         if self.sag is not None:  # the compensation is a tick of Python
             return None

@@ -10,12 +10,20 @@ out of them (:func:`unpack_constants`, :func:`unpack_buffers`) before the same l
 
 Each base array's fields lie end to end in the order of its :class:`Packing`; the two unpacking
 functions cut them in that order (``tests/test_tick_pack.py`` holds them to it).
+
+Numba's cache notices edits only to the file a compiled function lives in: a kernel elsewhere that
+inlines these unpackers (``sim/batch.py``'s) could keep cutting an older layout after this file
+changed. So the constants carry :data:`LAYOUT_VERSION`, a checksum of the layouts, and
+:func:`packed_tick_kernel` refuses constants whose checksum is not the one it was compiled with.
 """
 
 from __future__ import annotations
 
+import zlib
 from collections.abc import Mapping
 from dataclasses import dataclass, field
+from functools import cache
+from types import MappingProxyType
 from typing import NamedTuple
 
 import numba
@@ -28,6 +36,7 @@ from .tick_kernel import N_FLAGS, TickBuffers, TickConstants, lean_tick_kernel
 N_STATE, N_P_ROWS = 4, 5
 # The walker's scalars, at the head of its packed constants (as float64: the whole numbers exactly).
 CONST_SCALARS = (
+    "layout",
     "n_joints",
     "cpg_dt",
     "substeps",
@@ -42,9 +51,8 @@ CONST_SCALARS = (
     "centred",
 )
 N_CONST_SCALARS = len(CONST_SCALARS)
-C_N_JOINTS, C_CPG_DT, C_SUBSTEPS, C_MAX_LIFTED, C_COSINE, C_LAW, C_K0, C_EPS, C_LAM, C_DT, C_REACH, C_CENTRED = range(
-    N_CONST_SCALARS
-)
+(C_LAYOUT, C_N_JOINTS, C_CPG_DT, C_SUBSTEPS, C_MAX_LIFTED, C_COSINE, C_LAW, C_K0, C_EPS, C_LAM, C_DT, C_REACH,
+ C_CENTRED) = range(N_CONST_SCALARS)  # fmt: skip
 
 
 @dataclass(frozen=True)
@@ -61,7 +69,7 @@ class Packing:
         for name, shape in self.fields:
             offsets[name] = o
             o += int(np.prod(shape, dtype=np.int64))
-        object.__setattr__(self, "offsets", offsets)
+        object.__setattr__(self, "offsets", MappingProxyType(offsets))
         object.__setattr__(self, "size", o)
 
     def views(self, base: np.ndarray) -> dict[str, np.ndarray]:
@@ -73,13 +81,18 @@ class Packing:
         return out
 
     def pack(self, values: Mapping[str, object], dtype: type = np.float64) -> np.ndarray:
-        """A new base array holding ``values``, one for each field."""
+        """A new base array holding ``values``, one for each field, each of its field's shape
+        (ValueError otherwise: nothing is broadcast)."""
         base: np.ndarray = np.zeros(self.size, dtype=dtype)
         for name, view in self.views(base).items():
-            view[...] = values[name]
+            value = np.asarray(values[name])
+            if value.shape != view.shape:
+                raise ValueError(f"packing {name}: shape {value.shape}, the layout's is {view.shape}")
+            view[...] = value
         return base
 
 
+@cache
 def constants_packing(n_joints: int) -> Packing:
     """Where a walker's packed constants lie: :data:`CONST_SCALARS`, then the arrays of
     :class:`~.tick_kernel.TickConstants` and feet0 (6, 3) m, P_0, for legs of ``n_joints``."""
@@ -105,6 +118,7 @@ def constants_packing(n_joints: int) -> Packing:
     )
 
 
+@cache
 def float_packing(n_joints: int) -> Packing:
     """Where a controller's float tick state lies: the CPG's state, the float fields of
     :class:`~.tick_kernel.TickBuffers` and the stroke's ends (aep, pep)."""
@@ -132,13 +146,24 @@ def float_packing(n_joints: int) -> Packing:
 CONSTANT_FIELDS = tuple(TickConstants.__annotations__)
 BUFFER_FIELDS = tuple(TickBuffers.__annotations__)
 BOOL_PACKING = Packing((("swing", (N_LEGS,)), ("flags", (N_LEGS, N_FLAGS))))
+# A checksum of every layout (3- and 4-joint legs), exact in a float64; kept in the constants.
+LAYOUT_VERSION = float(
+    zlib.crc32(repr([p.fields for nj in (3, 4) for p in (constants_packing(nj), float_packing(nj))]).encode())
+    ^ zlib.crc32(repr(BOOL_PACKING.fields).encode())
+)
 
 
 def pack_constants(c: TickConstants, feet0: np.ndarray, centred: bool) -> np.ndarray:
     """A walker's constants ``c``, P_0 ``feet0`` and its strokes' centring, packed (:func:`constants_packing`)."""
     n_joints = c.dh.shape[0]
     return constants_packing(n_joints).pack(
-        {**dict(zip(CONSTANT_FIELDS, c)), "feet0": feet0, "centred": centred, "n_joints": n_joints}
+        {
+            **dict(zip(CONSTANT_FIELDS, c)),
+            "feet0": feet0,
+            "centred": centred,
+            "n_joints": n_joints,
+            "layout": LAYOUT_VERSION,
+        }
     )
 
 
@@ -168,6 +193,15 @@ class PackedTick(NamedTuple):
     def copy(self) -> PackedTick:
         """Another state, equal to this one."""
         return PackedTick.of(self.buffers.q.shape[1], self.floats.copy(), self.bools.copy())
+
+    def clear_outputs(self) -> None:
+        """The fields a tick only writes (foot, err, qdot, y_now, the flags) and the stroke's ends
+        zero, as :meth:`of` makes them, in place: the views stay valid, and the state a tick reads
+        (the CPG's, the phases, offsets, q and the targets) is left as it is."""
+        b = self.buffers
+        for a in (b.foot, b.err, b.qdot, b.y_now, self.aep, self.pep):
+            a[...] = 0.0
+        b.flags[...] = False
 
 
 @numba.njit(cache=True, inline="always")
@@ -264,7 +298,10 @@ def unpack_buffers(nj, bf, bb):
 def packed_tick_kernel(cf, bf, bb, stroke, F, t, yaw, yaw_ref, yaw_rate, heading, gain, max_rate):
     """:func:`~.tick_kernel.lean_tick_kernel` on a walker's packed constants ``cf`` and a
     controller's packed state ``bf``, ``bb`` (:class:`PackedTick`), whose CPG state it advances in
-    place; ``stroke`` (6, 3) m, ``F`` (6, 2) and the scalars as there. Returns the turning applied."""
+    place; ``stroke`` (6, 3) m, ``F`` (6, 2) and the scalars as there. Returns the turning applied.
+    Constants packed to another layout than the one compiled here are refused (ValueError)."""
+    if cf[C_LAYOUT] != LAYOUT_VERSION:
+        raise ValueError("packed constants of another layout than this kernel's: clear numba's cache")
     c, feet0, centred = unpack_constants(cf)
     b, cpg, aep, pep = unpack_buffers(int(cf[C_N_JOINTS]), bf, bb)
     x, rate = lean_tick_kernel(

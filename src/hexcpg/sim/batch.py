@@ -111,6 +111,8 @@ def _batch_tick(k, live, times, addr, dims, lay, st, imu, rec, status):
         if k == 0:
             st.yaw_ref[i] = yaw  # feedback_init: the heading the IMU reads at the start
         cf, bf, bb = st.consts[i], st.floats[i], st.bools[i]
+        # (packed_tick_kernel refuses constants of another layout than the one compiled here, as a
+        # cache of this kernel from before tick_pack.py changed would meet: nothing is commanded)
         b, _, _, _ = unpack_buffers(int(cf[C_N_JOINTS]), bf, bb)
         _put1(rec.swing[i, k], b.swing)
         packed_tick_kernel(
