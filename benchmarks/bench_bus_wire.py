@@ -595,7 +595,7 @@ class _Sdk2:
         self.port.closePort()
 
 
-def _emulator2(baud: int, latency_ms: float) -> tuple[subprocess.Popen, str]:
+def _x_series_emulator(baud: int, latency_ms: float) -> tuple[subprocess.Popen, str]:
     argv = [sys.executable, "-m", "hexcpg.cli", "emulate", "--json", "--robot", P2_ROBOT, "--baud", str(baud)]
     argv += ["--latency-ms", f"{latency_ms:g}", "--duration", "600"]
     emu = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
@@ -620,7 +620,7 @@ def run_protocol2(quick: bool) -> dict:
         plan = plan_for(robot, BusModel(baud, latency_ms * 1e-3))
         res: dict = {"baud": baud, "latency_ms": latency_ms, "wire_limit_hz": plan.max_rate_hz}
         res["bytes_per_tick"] = plan.bytes_per_tick
-        emu, device = _emulator2(baud, latency_ms)
+        emu, device = _x_series_emulator(baud, latency_ms)
         try:
             setup = DynamixelBus(device, robot, baud=baud, latency_ms=60.0)
             try:
