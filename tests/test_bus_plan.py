@@ -52,10 +52,10 @@ def test_fit_takes_the_most_positions_that_fit():
         TrafficPlan(model, "some")
 
 
-def _walk(emu, duration_s=1.0, **kw):
-    controller = Controller(WalkConfig(), ROBOT)
-    bus = DynamixelBus(emu.device, ROBOT, latency_ms=TEST_LATENCY_MS)
-    backend = DynamixelBackend(bus, ROBOT, controller.dt, clock=EmulatorClock(emu), **kw)
+def _walk(emu, duration_s=1.0, robot=ROBOT, **kw):
+    controller = Controller(WalkConfig(), robot)
+    bus = DynamixelBus(emu.device, robot, latency_ms=TEST_LATENCY_MS)
+    backend = DynamixelBackend(bus, robot, controller.dt, clock=EmulatorClock(emu), **kw)
     try:
         rep = run(backend, controller, duration_s)
     finally:
@@ -73,6 +73,28 @@ def test_the_driver_sends_what_the_plan_counts():
     assert timing.errors == 0 and timing.stale == 0
     assert timing.bytes_per_tick == pytest.approx(plan.bytes_per_tick, rel=0.01)
     assert timing.reads_per_tick == pytest.approx(plan.touch_reads + plan.positions, rel=0.01)
+
+
+def test_an_18_servo_robot_s_plan_counts_its_own_servos():
+    # a Protocol 1.0 robot of 3-joint legs: 18 goals a SYNC_WRITE and 12 servos for the round-robin
+    # (joint 1's come with the touch reads), as its bus sends; bus-plan plans it (it refused any
+    # robot but 24 servos)
+    from hexcpg.hardware.bus_plan import bus_plan
+    from hexcpg.hardware.emulator import robot_emulator
+    from hexcpg.shipped_robots import shipped_robot
+
+    robot = shipped_robot("phantomx-mx28")
+    with robot_emulator(robot) as emu:
+        rep, backend, timing = _walk(emu, robot=robot, positions_per_tick=2)
+    plan = backend.plan
+    assert rep.reason == "completed" and plan.n_servos == 18 and plan.rest_servos == 12, plan
+    assert timing.errors == 0 and timing.stale == 0
+    assert timing.bytes_per_tick == pytest.approx(plan.bytes_per_tick, rel=0.01)
+    assert plan.refresh_ticks == 6 and "SYNC_WRITE 18 goals" in str(plan)
+    report = bus_plan(robot, BusModel(1_000_000), rate_hz=100.0)
+    assert report.data["plan"]["positions_per_tick"] >= 1 and "18 goals" in report.summary()
+    with pytest.raises(ParameterError, match="0..18"):
+        TrafficPlan(BusModel(1_000_000), "none", 19, n_servos=18)
 
 
 def test_swing_reads_only_the_legs_in_swing():

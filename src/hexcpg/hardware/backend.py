@@ -366,7 +366,7 @@ class DynamixelBackend:
             return
         n_servos = int(self.bus.map.ids.size)  # the positions just read, one a servo
         model = self.plan.model.calibrated(timing(reads=n_servos).read_median_s)  # beyond the wire: adapter, host
-        touch = TrafficPlan(model, self.plan.touch, 0)
+        touch = TrafficPlan(model, self.plan.touch, 0, n_servos=n_servos)
         legs = legs_for(touch)
         try:
             with self.signals.critical:

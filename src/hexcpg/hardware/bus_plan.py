@@ -12,7 +12,7 @@ from typing import Any
 
 from ..errors import HexcpgError, ParameterError
 from . import plan_check
-from .plan import N_SERVOS, RATE_MARGIN, BusModel, BusPlan, UnwatchedError
+from .plan import RATE_MARGIN, BusModel, BusPlan, UnwatchedError
 from .tick_reads import robot_traffic_plan
 
 
@@ -50,8 +50,9 @@ def check_request(robot: Any, baud: int, positions: int | None, rate_hz: float |
     bauds = codec_for(robot).bauds
     if baud not in bauds:
         raise ParameterError("--baud", baud, f"one of {', '.join(map(str, bauds))} bps")
-    if positions is not None and not (0 <= positions <= N_SERVOS):
-        raise ParameterError("--positions", positions, f"an integer in 0..{N_SERVOS}")
+    servos = int(robot.servo_id.size)
+    if positions is not None and not (0 <= positions <= servos):
+        raise ParameterError("--positions", positions, f"an integer in 0..{servos} (the robot's servos)")
     if rate_hz is not None and not (math.isfinite(rate_hz) and 0 < rate_hz <= 1000):
         raise ParameterError("--rate", rate_hz, "a loop rate in (0, 1000] Hz")
 

@@ -30,7 +30,15 @@ READ_REQUEST_BYTES = PACKET_OVERHEAD_BYTES + 2  # params: address, length
 N_SERVOS = 4 * N_LEGS
 GOAL_BYTES = 2  # goal_position, 2 bytes a servo
 # SYNC_WRITE: params = address, data length, then (ID + data) for each servo
-SYNC_WRITE_BYTES = PACKET_OVERHEAD_BYTES + 2 + N_SERVOS * (1 + GOAL_BYTES)
+SYNC_WRITE_BYTES = PACKET_OVERHEAD_BYTES + 2 + N_SERVOS * (1 + GOAL_BYTES)  # the thesis's 24 servos
+
+
+def sync_write_bytes(n_servos: int) -> int:
+    """Bytes of a SYNC_WRITE of ``n_servos`` goal positions (its header, address and length, then
+    each servo's ID and goal)."""
+    return PACKET_OVERHEAD_BYTES + 2 + n_servos * (1 + GOAL_BYTES)
+
+
 POSITION_READ_BYTES = 2  # present_position
 TOUCH_READ_BYTES = 6  # present_position, speed, load (36..41): joint 1's angle and load in one READ
 TOUCH_MODES = ("all", "swing", "none")
@@ -250,19 +258,26 @@ def check_tick_reads(touch: str, positions: int) -> None:
 class TrafficPlan:
     """One control tick's traffic on the bus, and what it costs.
 
-    Per tick: one SYNC_WRITE of the 24 goals (sent without waiting), one READ of joint
-    1's position, speed and load for each leg whose touch is read (``touch``: every leg,
-    the legs in swing, or none), and ``positions`` READs of present positions,
-    round-robin over the rest. ``str(plan)`` prints the table.
+    Per tick: one SYNC_WRITE of the ``n_servos`` goals (sent without waiting; the thesis's
+    robot has 24), one READ of joint 1's position, speed and load for each leg whose touch is
+    read (``touch``: every leg, the legs in swing, or none), and ``positions`` READs of present
+    positions, round-robin over the rest. ``str(plan)`` prints the table.
     """
 
     model: BusModel
     touch: str = "all"
     positions: int = 1
+    n_servos: int = N_SERVOS
     fits_to_bus: ClassVar[bool] = True  # fitted to the bus time measured (BusPlan.fits_to_bus)
 
     def __post_init__(self) -> None:
         check_tick_reads(self.touch, self.positions)
+        if not (isinstance(self.n_servos, int) and N_LEGS <= self.n_servos <= N_SERVOS and self.n_servos % N_LEGS == 0):
+            raise ParameterError(
+                "n_servos", self.n_servos, f"a whole number of servos a leg for {N_LEGS} legs, at most {N_SERVOS}"
+            )
+        if self.positions > self.n_servos:
+            raise ParameterError("positions", self.positions, f"an integer in 0..{self.n_servos} (the robot's servos)")
 
     @property
     def touch_reads(self) -> int:
@@ -272,7 +287,8 @@ class TrafficPlan:
     def items(self) -> list[tuple[str, int, int, float]]:
         """(what, count, bytes each, s each) of a tick's packets."""
         m = self.model
-        rows = [("SYNC_WRITE 24 goals", 1, SYNC_WRITE_BYTES, m.write_s(SYNC_WRITE_BYTES))]
+        write = sync_write_bytes(self.n_servos)
+        rows = [(f"SYNC_WRITE {self.n_servos} goals", 1, write, m.write_s(write))]
         touch_bytes = READ_REQUEST_BYTES + PACKET_OVERHEAD_BYTES + TOUCH_READ_BYTES
         pos_bytes = READ_REQUEST_BYTES + PACKET_OVERHEAD_BYTES + POSITION_READ_BYTES
         if self.touch_reads:
@@ -309,13 +325,13 @@ class TrafficPlan:
 
     @property
     def rest_servos(self) -> int:
-        """Servos read by the round-robin position reads: all 24, but joint 1's where every
+        """Servos read by the round-robin position reads: every servo, but joint 1's where every
         leg's touch READ reads it (with its load) every tick."""
-        return N_SERVOS - (self.touch_reads if self.touch == "all" else 0)
+        return self.n_servos - (self.touch_reads if self.touch == "all" else 0)
 
     @property
     def refresh_ticks(self) -> float:
-        """Ticks to read all 24 positions once (joint 1's come with the touch reads)."""
+        """Ticks to read every servo's position once (joint 1's come with the touch reads)."""
         return math.inf if not self.positions else math.ceil(self.rest_servos / self.positions)
 
     def period_s(self, period_s: float) -> float:
@@ -405,9 +421,9 @@ class TrafficPlan:
         return traffic_table(self, "traffic")
 
     def check_robot(self, robot: Any) -> None:
-        """Refuse a robot of other than 24 servos: the plan counts the thesis's SYNC_WRITE and reads."""
-        if robot.servo_id.size != N_SERVOS:
-            raise ParameterError("--robot", robot.servo_id.size, f"a robot of {N_SERVOS} servos")
+        """Refuse a robot of another number of servos than the plan's SYNC_WRITE and reads count."""
+        if robot.servo_id.size != self.n_servos:
+            raise ParameterError("--robot", robot.servo_id.size, f"a robot of {self.n_servos} servos (this plan's)")
 
     def bring_up_plan(
         self,
@@ -424,7 +440,7 @@ class TrafficPlan:
 
     def report_fields(self) -> tuple[dict[str, Any], list[str]]:
         """``max_rate_hz_by_touch``: the highest rate of each touch mode with this plan's position reads."""
-        modes = {m: TrafficPlan(self.model, m, self.positions).max_rate_hz for m in TOUCH_MODES}
+        modes = {m: replace(self, touch=m).max_rate_hz for m in TOUCH_MODES}
         line = "highest rate by touch reads: " + ", ".join(f"{m} {hz:.1f} Hz" for m, hz in modes.items())
         return {"max_rate_hz_by_touch": modes}, [line]
 
@@ -483,7 +499,7 @@ def plan_for_period(
     model = asked.model
     alone = replace(asked, positions=0)
     if alone.touch == "all" and alone.tick_s > RATE_MARGIN * period_s:
-        swing = TrafficPlan(model, "swing", 0)
+        swing = replace(alone, touch="swing")
         # the legs in swing only where that runs faster: under the hold budget it reads all 24
         # positions by round-robin, which can cost more than the six touch reads it saves
         if _faster(swing, alone, period_s, max_positions, max_interval_s):

@@ -11,7 +11,7 @@ from typing import Any
 
 from ..legs import N_LEGS
 from .emulator import DEFAULT_BAUD_BPS
-from .plan import N_SERVOS, TrafficPlan, legs_for
+from .plan import TrafficPlan, legs_for
 from .plan2 import SyncReadPlan
 
 CHECK_DURATION_S = 2.0  # s of planned traffic timed on the emulator by `bus-plan --check`
@@ -44,7 +44,7 @@ def measure_rate(
             bus.ping_all()
             bus.configure()
             bus.read_positions()  # as DynamixelBackend fits its plan at bring-up: the 24 READs after configure
-            bring_up_read_s = bus.timing(reads=N_SERVOS).read_median_s
+            bring_up_read_s = bus.timing(reads=plan.n_servos).read_median_s
             q = np.asarray(robot.standing_q, dtype=float)
             q = np.tile(q, (6, 1)) if q.ndim == 1 else q
             legs = legs_for(plan)

@@ -102,7 +102,7 @@ class ReadEachServo:
     @staticmethod
     def plan_of(model: BusModel, ids_shape: tuple[int, ...], touch: str, positions: int) -> TrafficPlan:
         """:class:`~.plan.TrafficPlan` on ``model``: ``touch`` reads and ``positions`` position reads a tick."""
-        return TrafficPlan(model, touch, positions)
+        return TrafficPlan(model, touch, positions, n_servos=int(np.prod(ids_shape)))
 
     def traffic_plan(self, touch: str, positions: int) -> BusPlan:
         """:meth:`plan_of` on this bus."""
