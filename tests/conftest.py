@@ -130,15 +130,17 @@ def _short_gil_switch_interval():
 
 @pytest.fixture(autouse=True)
 def _sdk_timeouts_on_the_quiet_clock(request, monkeypatch):
-    """Outside the wall-clock tests, the SDK times its replies on :class:`quiet_clock.QuietClock`:
-    a stall of this host while an in-process emulator answers is not a lost status (see
-    tests/quiet_clock.py). The emulators this test starts are watched from their ``start``."""
+    """Outside the wall-clock tests, the SDK and the driver time their replies on
+    :class:`quiet_clock.QuietClock`: a stall of this host while an in-process emulator answers is
+    not a lost status (see tests/quiet_clock.py). The emulators this test starts are watched from
+    their ``start``."""
     if request.node.get_closest_marker("wallclock") is not None:
         yield
         return
     import dynamixel_sdk.port_handler as sdk_port
     from quiet_clock import QuietClock
 
+    from hexcpg.hardware.driver import DynamixelBus
     from hexcpg.hardware.emulator import Emulator
 
     clock, start = QuietClock(), Emulator.start
@@ -149,6 +151,7 @@ def _sdk_timeouts_on_the_quiet_clock(request, monkeypatch):
 
     monkeypatch.setattr(Emulator, "start", watched_start)
     monkeypatch.setattr(sdk_port.PortHandler, "getCurrentTime", lambda port: clock.now_ms())
+    monkeypatch.setattr(DynamixelBus, "reply_clock", staticmethod(clock.now_s))
     yield
 
 

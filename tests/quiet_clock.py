@@ -1,41 +1,45 @@
-"""The SDK's reply timeout, in the parallel part, on a clock that stops while the host stalls.
+"""Reply timeouts, in the parallel part, on a clock that stops while the host stalls an emulator.
 
 dynamixel-sdk gives up on a status after its timeout of wall time (``PortHandler.getCurrentTime``,
-polled in a loop that never sleeps). An emulator that answers from a thread of the test's own
+polled in a loop that never sleeps), and so does hexcpg's driver (``DynamixelBus.reply_clock``,
+checked between its waits in ``select``). An emulator that answers from a thread of the test's own
 process (a real servo never shares the client's process) can be starved past that timeout by a
 loaded host: the parallel part runs at idle priority beside the wall-clock part, and under
 coverage's tracer. Such a timeout is the host's, not the bus's, and the tests judge the bus.
 
-:class:`QuietClock` is the SDK's clock for a test that is not ``wallclock``. It counts wall time
-only while every in-process emulator is quiet (it has taken and answered every byte written to
-it: ``Emulator.answering``), and at most :data:`MAX_STEP_S` between two of the client's
-polls, so a stall of the client's own thread between two polls counts as one step. Silence on a
-quiet bus (a dropped status, a missing servo) still times out after the SDK's own timeout: the
-client's loop polls every few microseconds. A wall-clock test keeps the SDK's wall clock.
+:class:`QuietClock` is those clocks' for a test that is not ``wallclock``. It counts the wall time
+between two of its readings only where every in-process emulator was quiet at both (it had taken
+and answered every byte written to it: ``Emulator.answering``): the time a request waited for a
+starved emulator, or its answer was being made, never counts, and neither does a stall of the
+client's own that began while the emulator still had the request. Silence on a quiet bus (a
+dropped status, a missing servo) times out as on the wall clock. A wall-clock test keeps the
+wall's clock.
 """
 
 import threading
 import time
 import weakref
 
-# s, the most wall time one poll of the client counts. The SDK's loop polls every 5-30 us; a
-# thread that waits for the GIL polls every switch interval (0.2 ms in the tests: conftest).
-MAX_STEP_S = 0.002
-
 
 class QuietClock:
-    """A monotonic clock in ms (the SDK's unit) that stands still while an emulator answers."""
+    """A monotonic clock that stands still while an emulator answers: :meth:`now_s` (the
+    driver's unit) and :meth:`now_ms` (the SDK's); ``wall`` the wall clock it follows otherwise."""
 
-    def __init__(self) -> None:
+    def __init__(self, wall=time.monotonic) -> None:
         self.emulators: weakref.WeakSet = weakref.WeakSet()
+        self._wall_clock = wall
         self._lock = threading.Lock()
-        self._wall = time.monotonic()
-        self._ms = self._wall * 1e3
+        self._wall = self._s = wall()
+        self._quiet = True
+
+    def now_s(self) -> float:
+        with self._lock:
+            wall = self._wall_clock()
+            quiet = not any(emulator.answering() for emulator in list(self.emulators))
+            if quiet and self._quiet:
+                self._s += wall - self._wall
+            self._wall, self._quiet = wall, quiet
+            return self._s
 
     def now_ms(self) -> float:
-        with self._lock:
-            wall = time.monotonic()
-            step, self._wall = min(wall - self._wall, MAX_STEP_S), wall
-            if not any(emulator.answering() for emulator in list(self.emulators)):
-                self._ms += step * 1e3
-            return self._ms
+        return self.now_s() * 1e3

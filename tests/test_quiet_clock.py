@@ -8,7 +8,7 @@ import time
 import dynamixel_sdk as sdk
 import dynamixel_sdk.port_handler as sdk_port
 import pytest
-from quiet_clock import MAX_STEP_S, QuietClock
+from quiet_clock import QuietClock
 
 from hexcpg.hardware.emulator import Emulator
 
@@ -58,18 +58,30 @@ class _Emulator:
         return self.busy
 
 
-def test_the_clock_stands_while_an_emulator_answers_and_steps_at_most_max_step():
-    clock, emu = QuietClock(), _Emulator(True)
+class _Wall:
+    """A wall clock that the test moves."""
+
+    def __init__(self):
+        self.t = 100.0
+
+    def __call__(self):
+        return self.t
+
+
+def test_the_clock_counts_only_what_passed_with_every_emulator_quiet_at_both_ends():
+    wall, emu = _Wall(), _Emulator(False)
+    clock = QuietClock(wall)
     clock.emulators.add(emu)
-    t0 = clock.now_ms()
-    time.sleep(0.05)
-    assert clock.now_ms() == t0  # answering: no time passes
+    t0 = clock.now_s()
+    wall.t += 0.05
+    assert clock.now_s() - t0 == pytest.approx(0.05)  # a quiet bus: the wall's time
+    emu.busy = True  # a request waits for the emulator (or it answers)
+    wall.t += 0.3
+    t1 = clock.now_s()
+    assert t1 - t0 == pytest.approx(0.05)  # answering at the end: not counted
     emu.busy = False
-    time.sleep(0.05)
-    step = clock.now_ms() - t0
-    assert 0 < step <= MAX_STEP_S * 1e3 + 1e-9  # 50 ms between two polls counts as one step
-    t1 = clock.now_ms()
-    end = time.monotonic() + 0.02
-    while time.monotonic() < end:
-        last = clock.now_ms()
-    assert last - t1 == pytest.approx(20.0, abs=5.0)  # polled often, it keeps the wall's time
+    wall.t += 0.2  # it answered meanwhile; the client read the clock only now (its own stall)
+    assert clock.now_s() == t1  # answering at the start: not counted either
+    wall.t += 0.01
+    assert clock.now_s() - t1 == pytest.approx(0.01)  # quiet at both ends again
+    assert clock.now_ms() == pytest.approx(clock.now_s() * 1e3)

@@ -143,6 +143,10 @@ class DynamixelBus:
     codec : the protocol (default: the one the robot's servo models speak, :func:`~.codec.codec_for`).
     """
 
+    # s, the clock a status's timeout runs on: the wall's. (The tests on an emulator in their own
+    # process give it one that stops while the emulator answers: tests/quiet_clock.py.)
+    reply_clock: Callable[[], float] = time.perf_counter
+
     def __init__(
         self,
         port: str,
@@ -314,7 +318,7 @@ class DynamixelBus:
         codec = self.codec
         wire_s = self._byte_s * (len(packet) + codec.status_length(n_params))
         timeout_s = wire_s + self.reply_timeout_ms * 1e-3
-        deadline = t0 + timeout_s
+        deadline = self.reply_clock() + timeout_s  # on the reply clock; due on perf_counter's
         due = t0 + wire_s + self._reply_extra_s
         parser = codec.parser(statuses=True)
         exact = codec.exact_status
@@ -342,23 +346,23 @@ class DynamixelBus:
                     return f"{what}: corrupt status ({codec.bad_frame_text(ev)})"
 
     def _wait_readable(self, deadline: float, due: float) -> bool:
-        """Wait until the port has bytes (True) or ``time.perf_counter()`` reaches ``deadline``
+        """Wait until the port has bytes (True) or :attr:`reply_clock` reaches ``deadline``
         (False): asleep in ``select`` until :data:`REPLY_SPIN_S` (at most
-        :data:`REPLY_SPIN_SHARE` of the wait) before ``due``, when the status is expected, then
-        polling for at most :data:`REPLY_SPIN_WINDOW_S`, then asleep."""
-        fd, sel = self._fd, select.select
+        :data:`REPLY_SPIN_SHARE` of the wait) before ``due`` (``time.perf_counter()``), when the
+        status is expected, then polling for at most :data:`REPLY_SPIN_WINDOW_S`, then asleep."""
+        fd, sel, clock = self._fd, select.select, self.reply_clock
         spin_from = due - min(REPLY_SPIN_S, REPLY_SPIN_SHARE * max(0.0, due - time.perf_counter()))
-        spin_to = min(spin_from + REPLY_SPIN_WINDOW_S, deadline)
+        spin_to = spin_from + REPLY_SPIN_WINDOW_S
         while True:
-            now = time.perf_counter()
-            if now >= deadline:
+            left = deadline - clock()
+            if left <= 0.0:
                 return False
+            now = time.perf_counter()
             if spin_from <= now < spin_to:
                 if sel([fd], [], [], 0.0)[0]:
                     return True
                 continue
-            until = spin_from if now < spin_from else deadline
-            if sel([fd], [], [], until - now)[0]:
+            if sel([fd], [], [], min(spin_from - now, left) if now < spin_from else left)[0]:
                 return True
 
     def _learn_reply(self, extra_s: float) -> None:
@@ -485,11 +489,11 @@ class DynamixelBus:
             self._send(packet)
             n = len(todo)
             timeout_s = self._byte_s * (len(packet) + n * codec.status_length(length)) + self.reply_timeout_ms * 1e-3
-            deadline = t0 + timeout_s
+            deadline = self.reply_clock() + timeout_s
             parser = codec.parser(statuses=True)
             waiting = set(todo)
             while waiting:
-                left = deadline - time.perf_counter()
+                left = deadline - self.reply_clock()
                 if left <= 0 or not select.select([self._fd], [], [], left)[0]:
                     break
                 try:
