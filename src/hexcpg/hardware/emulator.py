@@ -106,7 +106,10 @@ DEFAULT_BAUD_BPS = 1_000_000  # e-manual: AX-12A factory baud (register value 1)
 # A partial frame is dropped after this much silence, so a corrupted LENGTH byte cannot
 # swallow the next instruction (a real servo resets its receiver much sooner).
 RX_IDLE_FLUSH_S = 0.010
-SETTLE_WAIT_S = 1.0  # s of wall time idle() waits for the thread to take the bytes sent before it
+# s of wall time idle() waits at most for the thread to take the bytes sent before it: a guard
+# against a thread that no longer takes any, not a deadline (a starved host's thread took 200
+# SYNC_WRITEs in more than 1 s, and the idle then came before some of them)
+SETTLE_WAIT_S = 10.0
 SETTLE_POLL_S = 0.0002
 SETTLE_QUIET_S = 0.0005  # nothing waiting or being taken for this long: the bytes sent are all taken
 STOP_JOIN_TIMEOUT_S = 2.0
