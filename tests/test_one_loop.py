@@ -589,7 +589,9 @@ def test_a_stop_that_raises_what_the_loop_does_not_catch_still_closes_every_obse
     propagate) ends the run with that exception, and every observer is still told and closed."""
     robot = load_robot()
     controller = Controller(WalkConfig(duration_s=0.05), robot)
-    backend = DryRunBackend(robot, controller.dt)
+    # unpaced: a paced dry run on a starved host (the parallel part runs at idle priority) could end
+    # before its first tick, and observers hear how a run ended only after a tick
+    backend = DryRunBackend(robot, controller.dt, paced=False)
 
     def stop(hold):
         raise SystemExit(3)
