@@ -62,13 +62,10 @@ answering one packet garble each other's bytes; the emulator ANDs them, as a wir
 
 from __future__ import annotations
 
-import array
 import contextlib
-import fcntl
 import math
 import os
 import select
-import termios
 import threading
 import time
 import tty
@@ -96,7 +93,7 @@ from .emulator_faults import (
     zero_counts,
 )
 from .emulator_plants import DEFAULT_MODEL, KinematicPlant, ModelPlant, Plant, default_plant, resolve_model
-from .emulator_pty import PTY_HOP_CAP_S, line_rate_bps, poll_read, precise_sleeps, pty_hops, wait_until
+from .emulator_pty import PTY_HOP_CAP_S, bytes_waiting, line_rate_bps, poll_read, precise_sleeps, pty_hops, wait_until
 from .emulator_table import LOAD_REGISTERS, REFRESHED, ControlTable, EmulatedServo
 from .frames import BadFrame, Discarded, Event, Instruction
 from .protocol1 import ERROR_BIT
@@ -492,14 +489,7 @@ class Emulator:
         fds, thread = self._fds, self._thread
         if fds is None or thread is None or not thread.is_alive():
             return False
-        if self._taking:
-            return True
-        waiting = array.array("i", [0])
-        try:
-            fcntl.ioctl(fds[0], termios.FIONREAD, waiting)
-        except OSError:  # the pty closed meanwhile (a stop)
-            return False
-        return waiting[0] > 0
+        return self._taking or bool(bytes_waiting(fds[0]))  # None: the pty closed meanwhile (a stop)
 
     def _settle(self) -> None:
         """Wait, for at most :data:`SETTLE_WAIT_S` of wall time, until the emulator thread has
@@ -510,15 +500,13 @@ class Emulator:
         fds, thread = self._fds, self._thread
         if fds is None or thread is None or threading.current_thread() is thread:
             return
-        waiting = array.array("i", [0])
         now = time.monotonic()
         end, quiet_since = now + SETTLE_WAIT_S, now
         while now < end and thread.is_alive() and not self._stopping.is_set():
-            try:
-                fcntl.ioctl(fds[0], termios.FIONREAD, waiting)
-            except OSError:  # the pty closed meanwhile (a stop): nothing more will be taken
+            waiting = bytes_waiting(fds[0])
+            if waiting is None:  # the pty closed meanwhile (a stop): nothing more will be taken
                 return
-            if waiting[0] or self._taking:
+            if waiting or self._taking:
                 quiet_since = now
             elif now - quiet_since >= SETTLE_QUIET_S:  # the kernel hands a pty's bytes over a little later
                 return

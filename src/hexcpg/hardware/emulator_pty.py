@@ -4,8 +4,11 @@ the pty's own hop measured at start, and precise short waits.
 
 from __future__ import annotations
 
+import array
+import fcntl
 import math
 import os
+import termios
 import time
 
 # A status is held until its due time on the wall clock: time.sleep for all but the last
@@ -101,7 +104,19 @@ def pty_hops(master: int, slave: int) -> tuple[float, float]:
         os.set_blocking(slave, blocking)
 
 
+def bytes_waiting(fd: int) -> int | None:
+    """Bytes written to the pty that ``fd`` reads and not read yet (FIONREAD), or None where the
+    pty is closed (a stop)."""
+    waiting = array.array("i", [0])
+    try:
+        fcntl.ioctl(fd, termios.FIONREAD, waiting)
+    except OSError:
+        return None
+    return waiting[0]
+
+
 __all__ = [
+    "bytes_waiting",
     "PTY_HOP_CAP_S",
     "PTY_HOP_SAMPLES",
     "SPIN_S",

@@ -30,13 +30,15 @@ READ_REQUEST_BYTES = PACKET_OVERHEAD_BYTES + 2  # params: address, length
 N_SERVOS = 4 * N_LEGS
 GOAL_BYTES = 2  # goal_position, 2 bytes a servo
 # SYNC_WRITE: params = address, data length, then (ID + data) for each servo
-SYNC_WRITE_BYTES = PACKET_OVERHEAD_BYTES + 2 + N_SERVOS * (1 + GOAL_BYTES)  # the thesis's 24 servos
 
 
 def sync_write_bytes(n_servos: int) -> int:
     """Bytes of a SYNC_WRITE of ``n_servos`` goal positions (its header, address and length, then
     each servo's ID and goal)."""
     return PACKET_OVERHEAD_BYTES + 2 + n_servos * (1 + GOAL_BYTES)
+
+
+SYNC_WRITE_BYTES = sync_write_bytes(N_SERVOS)  # the thesis's 24 servos
 
 
 POSITION_READ_BYTES = 2  # present_position
