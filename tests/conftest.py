@@ -8,8 +8,22 @@ import warnings
 # renders, whichever test module imports mujoco first (as `hexcpg sim`/`demo` do).
 os.environ.setdefault("MUJOCO_GL", "egl")
 
+import subprocess
+
+import cli_zygote
+import hypothesis
 import numpy as np
 import pytest
+
+# Every `python -m hexcpg.cli ...` a test starts forks from a process that has imported hexcpg and
+# loaded its kernels once, and is otherwise the command a user runs (tests/cli_zygote.py): 1.5 CPU-s
+# less a command, some 130 commands a run. Other processes start as before.
+subprocess.Popen = cli_zygote.ZygotePopen  # type: ignore[misc]
+
+# Hypothesis's 200 ms deadline per example is a wall-clock check of the host, not of the property:
+# at idle priority beside the wall-clock part, one quaternion example took 320 ms (2026-12-25).
+hypothesis.settings.register_profile("hexcpg", deadline=None)
+hypothesis.settings.load_profile("hexcpg")
 
 
 @pytest.fixture
@@ -161,3 +175,7 @@ def patient_sdk(monkeypatch):
     import sdk_helpers
 
     sdk_helpers.patient_sdk(monkeypatch)
+
+
+def pytest_unconfigure(config):
+    cli_zygote.shutdown()

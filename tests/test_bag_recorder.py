@@ -92,6 +92,21 @@ def _recorder_of(pid: int) -> int | None:
 
 
 @pytest.mark.wallclock
+def _wait_until_ended(pid: int, timeout_s: float) -> None:
+    """Until process ``pid`` has exited. An orphan is reparented to the nearest subreaper: the
+    test process, where the command was forked from tests/cli_zygote.py, which must reap it (it
+    stays a zombie in /proc till then); else init, which does."""
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        try:
+            if os.waitpid(pid, os.WNOHANG)[0] == pid:
+                return
+        except ChildProcessError:  # not this process's child
+            if not os.path.exists(f"/proc/{pid}"):
+                return
+        time.sleep(0.05)
+
+
 def test_a_run_killed_outright_leaves_a_finished_bag_of_its_ticks(tmp_path):
     """SIGKILL to `hexcpg robot --dry-run` (paced at 100 Hz) mid-walk: the recorder, left with a
     closed pipe, finishes the bag: it reads whole (no truncation), with every tick it was sent."""
@@ -111,9 +126,7 @@ def test_a_run_killed_outright_leaves_a_finished_bag_of_its_ticks(tmp_path):
         time.sleep(1.5)  # 1.5 s of walking
         proc.send_signal(signal.SIGKILL)
         proc.wait(10)
-        deadline = time.monotonic() + 30
-        while os.path.exists(f"/proc/{recorder}") and time.monotonic() < deadline:
-            time.sleep(0.05)
+        _wait_until_ended(recorder, 30.0)
     finally:
         if proc.poll() is None:
             proc.kill()
