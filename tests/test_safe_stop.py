@@ -106,7 +106,8 @@ def test_a_stop_signal_at_any_moment_ends_at_the_stand_or_in_a_hold():
         sig, delay = sigs[k], delays[k]
         if not out.strip():  # a stall made bring-up refuse: nothing moved
             assert "refusing to start" in err, (k, sig.name, delay, rc, err)
-            np.testing.assert_array_equal(goals, before)
+            moved = f"run {k}, {sig.name} at {delay:.3f} s, rc {rc}: {err}"
+            np.testing.assert_array_equal(goals, before, err_msg=moved)
             stalls += 1
             continue
         d = json.loads(out.strip().splitlines()[-1])
@@ -179,29 +180,40 @@ def _run(device, *extra):
     return 0 if walked else proc.returncode, d
 
 
-@WALL
+def _bring_up_and_walk(emu) -> dict[str, dict[int, int]]:
+    """Bring-up and a 0.5 s walk on the emulator's bus clock (this process's backend, as `hexcpg
+    robot`'s): what bring-up changed (the summary's ``bringup_changed``, by register and ID)."""
+    from hexcpg.hardware.emulator import EmulatorClock
+    from hexcpg.io.loop import run
+
+    backend = _backend(emu, clock=EmulatorClock(emu))
+    try:
+        rep = run(backend, Controller(WalkConfig(), ROBOT), 0.5)
+    finally:
+        backend.close()
+    assert rep.reason == "completed" and rep.ending == "stand", rep
+    return backend.changed
+
+
+# on the bus clock: bring-up's changes are the servos' registers, not their timing
 def test_bring_up_works_again_whatever_the_servos_were_left_at():
-    with Emulator(realtime=True) as emu:
-        rc, d = _run(emu.device)  # factory servos: level 2, return delay 250
-        assert rc == 0, d
-        assert d["bringup_changed"]["status_return_level"] == {str(s): 2 for s in IDS}
-        assert d["bringup_changed"]["return_delay_time"] == {str(s): 250 for s in IDS}
+    with Emulator() as emu:
+        changed = _bring_up_and_walk(emu)  # factory servos: level 2, return delay 250
+        assert changed["status_return_level"] == dict.fromkeys(IDS, 2)
+        assert changed["return_delay_time"] == dict.fromkeys(IDS, 250)
         # servos left by other programs: one at each level, some with a long return delay; every
         # other servo is as the first run left it, and is not written again
         _set_register(emu, "status_return_level", {3: 0, 4: 2})
         _set_register(emu, "return_delay_time", {5: 100, 6: 254})
-        rc, d = _run(emu.device)
-        assert rc == 0, d
-        assert d["bringup_changed"] == {
-            "status_return_level": {"3": 0, "4": 2},
-            "return_delay_time": {"5": 100, "6": 254},
+        assert _bring_up_and_walk(emu) == {
+            "status_return_level": {3: 0, 4: 2},
+            "return_delay_time": {5: 100, 6: 254},
         }
         # every servo at level 0 (they answer PING only; every servo at level 2, which answers every
         # write, is the factory servos' first run above)
         _set_register(emu, "status_return_level", dict.fromkeys(IDS, 0))
-        rc, d = _run(emu.device)
-        assert rc == 0, d
-        assert d["bringup_changed"]["status_return_level"] == {str(s): 0 for s in IDS}
+        changed = _bring_up_and_walk(emu)
+        assert changed["status_return_level"] == dict.fromkeys(IDS, 0)
         assert {emu.register(s, "status_return_level") for s in IDS} == {1}
         assert {emu.register(s, "return_delay_time") for s in IDS} == {0}
 
@@ -253,9 +265,10 @@ def _backend(emu, clock=None, imu=None, **kw):
     return DynamixelBackend(bus, ROBOT, 0.01, imu=imu, clock=clock, hold_budget_s=None, **kw)
 
 
-# wall clock: the ticks are on the bus clock, but the watchdog's "failing for" is the machine's
-# (a read stalled 51 ms beside xdist's other worker held the walk)
-@WALL
+# on the bus clock: the ticks on the emulator's, and the watchdog's "failing for" on the driver's
+# reply clock (DynamixelBus.watch_clock), which here is tests/quiet_clock.py's: a stall of this host
+# while the emulator answers is not a lost servo (on the wall clock, a read stalled 51 ms beside
+# xdist's other worker held the walk; tests/run, 2026-12-25: another held it at tick 890)
 def test_five_percent_corrupt_replies_do_not_stop_the_walk():
     from hexcpg.hardware.emulator import EmulatorClock
     from hexcpg.io.loop import run

@@ -83,9 +83,8 @@ def test_a_ten_degree_slope_on_the_twin():
     assert twin["pitch_max_deg"] < 5.0, twin  # the attitude control holds the body level on the slope
 
 
-# wall clock: the ticks are on the bus clock, but the watchdog times a failing servo on the
-# machine's (tests/test_safe_stop.py's 5 % walk was held by a 51 ms stall beside xdist's other worker)
-@pytest.mark.wallclock
+# on the bus clock: the ticks, and the watchdog's time of a failing servo (the driver's reply clock,
+# here tests/quiet_clock.py's: see tests/test_safe_stop.py's 5 % walk)
 def test_the_twin_with_corrupted_packets_still_walks():
     # 1 % of the statuses corrupted: the driver's retries keep the walk; 8 s, as the slope's
     rep, twin, _, stats = walk_the_twin(8.0, faults="corrupt=0.01,seed=1", attitude_control=True)

@@ -448,7 +448,7 @@ class DynamixelBackend:
             time.sleep(0.002)
 
     def _judge(self, pair: tuple[int, int], exc: CommError, t0: float) -> None:
-        """A read of ``pair`` that failed after its tries, begun at ``t0`` (perf_counter):
+        """A read of ``pair`` that failed after its tries, begun at ``t0`` (:meth:`_watch_now`'s clock):
         tolerated (its last value stands) until the servo's failures have lasted
         :data:`SERVO_LOST_BUDGET_S`; then a :class:`BackendFault`."""
         since, reads = self._failing.get(pair, (t0, 0))

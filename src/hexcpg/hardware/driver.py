@@ -739,6 +739,11 @@ class DynamixelBus:
         """(6,) N m, the present load of one joint of every leg (joint 0 = joint 1)."""
         return self.read_strategy.read_loads(joint)
 
+    def watch_clock(self) -> float:
+        """s, the clock the watchdog times a servo's failed reads on (from the start of the first):
+        :attr:`reply_clock`, the clock their replies time out on."""
+        return self.reply_clock()
+
     def read_state(
         self, load_legs: list[int], positions: list[Pair], retries: Retries = None, failures: FailureLog = None
     ) -> Feedback:

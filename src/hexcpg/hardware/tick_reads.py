@@ -16,7 +16,6 @@ the bus's (:meth:`TickReads.traffic_plan`), or a robot's on a bus model without 
 
 from __future__ import annotations
 
-import time
 from typing import Any, Protocol
 
 import numpy as np
@@ -38,7 +37,7 @@ FEEDBACK_REGISTERS = ("present_load", "present_velocity", "present_position")
 
 Pair = tuple[int, int]  # (leg, joint)
 Retries = dict[Pair, int] | None  # further tries of a (leg, joint)'s read, where not the bus's
-FailureLog = dict[Pair, tuple[CommError, float]] | None  # a failed read's error, and when it began
+FailureLog = dict[Pair, tuple[CommError, float]] | None  # a failed read's error, and when it began (watch_clock)
 Feedback = tuple[np.ndarray, dict[Pair, float]]  # (6,) N m joint-1 loads (NaN: not read), {(leg, joint): rad}
 
 
@@ -57,6 +56,8 @@ class Transactions(Protocol):
     def sync_read(
         self, ids: list[int], address: int, length: int, retries: int | None = None
     ) -> tuple[dict[int, bytes], dict[int, CommError]]: ...
+
+    def watch_clock(self) -> float: ...
 
 
 class TickReads(Protocol):
@@ -145,7 +146,7 @@ class ReadEachServo:
         start, length, at = self._pos_load
         read_legs, raw_loads, pairs, raw = [], [], [], []
         for i in load_legs:
-            t0 = time.perf_counter()
+            t0 = bus.watch_clock()
             try:
                 block = bus.read_bytes(ids[i][0], start, length, "reading position+load", tries.get((i, 0)))
             except CommError as exc:
@@ -162,7 +163,7 @@ class ReadEachServo:
             if (i, j) in done:
                 continue
             done.add((i, j))
-            t0 = time.perf_counter()
+            t0 = bus.watch_clock()
             try:
                 raw.append(bus.read_register(ids[i][j], "present_position", tries.get((i, j))))
             except CommError as exc:
@@ -257,7 +258,7 @@ class SyncReadAll:
         if not pairs:
             return loads, {}
         tries = min(retries.values()) if retries else None
-        t0 = time.perf_counter()
+        t0 = self.bus.watch_clock()
         out, failed = self._feedback(pairs, tries)
         if failed and failures is None:
             raise next(iter(failed.values()))
