@@ -18,6 +18,11 @@ A command is forked only where it would run the same as a fresh one: exactly
 group change, and an environment that agrees with the zygote's on every variable read when a
 library is imported (``IMPORT_TIME_ENV``). Anything else, or no zygote (not Linux, or it died),
 starts as before. ``HEXCPG_TEST_NO_ZYGOTE=1`` turns it off.
+
+What a forked command cannot show, a fresh one must: a module that uses another it never imports
+runs here (the zygote imported them all), and every command has the zygote's string hash seed.
+``tests/test_startup.py``, ``test_cli_zygote.py``'s fresh runs and CI's own ``hexcpg demo`` start
+afresh.
 """
 
 from __future__ import annotations
@@ -36,8 +41,24 @@ PR_SET_CHILD_SUBREAPER = 36  # <linux/prctl.h>
 OFF_ENV = "HEXCPG_TEST_NO_ZYGOTE"
 # prefixes of the variables a library reads when it is imported (MUJOCO_GL, NUMBA_*, PYTHON*...):
 # a command whose environment differs from the zygote's in one of them starts afresh
-IMPORT_TIME_ENV = ("MUJOCO_", "NUMBA_", "PYTHON", "COVERAGE_", "LD_", "OMP_", "OPENBLAS", "MKL_", "PYOPENGL")
+IMPORT_TIME_ENV = (
+    "MUJOCO_",
+    "NUMBA_",
+    "PYTHON",
+    "COVERAGE_",
+    "LD_",
+    "OMP_",
+    "OPENBLAS",
+    "MKL_",
+    "PYOPENGL",
+    "LANG",
+    "LC_",
+    "TZ",
+)
 _HEADER = struct.Struct("!I")
+# s, its imports and the kernels' load: ~3 s, longer at idle priority beside the wall-clock part
+READY_TIMEOUT_S = 300.0
+_SAID = struct.Struct("!ii")  # the command's pid, and 0 or the errno of its setup (a bad cwd)
 
 
 def _import_time_env(env) -> dict[str, str]:
@@ -77,17 +98,33 @@ class Zygote:
         theirs.close()
         self.sock = ours
         self.lock = threading.Lock()
-        ready = _recv_exact(self.sock, 1)  # after its imports and the kernels' first load
+        self.sock.settimeout(READY_TIMEOUT_S)
+        try:
+            ready = _recv_exact(self.sock, 1)  # after its imports and the kernels' first load
+        except (OSError, EOFError):
+            self.close()
+            raise
+        self.sock.settimeout(None)
         if ready != b"R":
+            self.close()
             raise RuntimeError(f"the zygote did not start: {ready!r}")
 
     def spawn(self, message: dict, fds: list[int]) -> int:
-        """The pid of the forked command (a child of this process, once its parent has exited)."""
+        """The pid of the forked command: a child of this process, its cwd, session and group
+        set. Raises the OSError of its setup (a bad cwd, as ``fork_exec`` does), EOFError or
+        ConnectionError where the zygote is gone (then it is closed: a reply left unread would
+        answer the next request)."""
         with self.lock:
-            _send(self.sock, message, fds)
-            (pid,) = struct.unpack("!i", _recv_exact(self.sock, 4))
-        if pid < 0:
-            raise OSError(-pid, os.strerror(-pid), message.get("cwd"))
+            try:
+                _send(self.sock, message, fds)
+                pid, err = _SAID.unpack(_recv_exact(self.sock, _SAID.size))
+            except BaseException:
+                self.sock.close()
+                raise
+        if err:
+            if pid > 0:
+                os.waitpid(pid, 0)  # it exited at once
+            raise OSError(err, os.strerror(err), message["cwd"])
         return pid
 
     def close(self) -> None:
@@ -167,14 +204,18 @@ class ZygotePopen(subprocess.Popen):
         fds = [p2cread if p2cread != -1 else 0, c2pwrite if c2pwrite != -1 else 1, errwrite if errwrite != -1 else 2]
         message = {
             "argv": argv[3:],
-            "cwd": os.fspath(cwd) if cwd is not None else os.getcwd(),
+            "cwd": os.path.abspath(os.fspath(cwd)) if cwd is not None else os.getcwd(),
             "env": {os.fsdecode(k): os.fsdecode(v) for k, v in child_env.items()},
             "new_session": bool(start_new_session),
             "process_group": process_group,
         }
         try:
             self.pid = z.spawn(message, fds)
-        except (EOFError, ConnectionError):  # the zygote died: this command, and those after, afresh
+        except (EOFError, ConnectionError, OSError) as exc:
+            if isinstance(exc, OSError) and not isinstance(exc, ConnectionError) and exc.filename is not None:
+                self._close_pipe_fds(p2cread, p2cwrite, c2pread, c2pwrite, errread, errwrite)
+                raise OSError(exc.errno, exc.strerror, cwd) from None  # its cwd: as a fresh start says it
+            # the zygote died: this command, and those after, afresh
             _lost(z)
             return super()._execute_child(
                 args, executable, preexec_fn, close_fds, pass_fds, cwd, env, startupinfo, creationflags, shell,
@@ -182,6 +223,7 @@ class ZygotePopen(subprocess.Popen):
                 gid, gids, uid, umask, start_new_session, process_group,
             )  # fmt: skip
         except BaseException:
+            _lost(z)
             self._close_pipe_fds(p2cread, p2cwrite, c2pread, c2pwrite, errread, errwrite)
             raise
         self._child_created = True
@@ -215,16 +257,12 @@ def _warm() -> None:
         controller.step(Observation(0.01 * k, np.zeros((6, 4)), np.zeros((6, 4)), np.zeros(3)))
 
 
-def _child(message: dict, fds: list[int]) -> None:
-    """In the forked command: become ``python -m hexcpg.cli *argv`` (returns to run it)."""
-    import io
-    import random
-
-    for target, fd in enumerate(fds):
+def _setup(message: dict, fds: list[int]) -> None:
+    """In the forked command, before its pid is told: its standard descriptors (and no other, as
+    ``close_fds``), signals, session or group, and cwd (an OSError: a command that cannot run)."""
+    for target, fd in enumerate(fds):  # each fd received is 3 or more (the zygote has its own 0-2)
         os.dup2(fd, target)
-    for fd in set(fds):
-        if fd > 2:
-            os.close(fd)
+    os.closerange(len(fds), os.sysconf("SC_OPEN_MAX"))
     # the signals as a fresh interpreter started by the test has them: SIGINT at Python's handler
     # (the test process keeps it so, conftest), SIGPIPE and SIGXFSZ ignored, the rest at their
     # default, none blocked; whatever the zygote's imports or its own parent set
@@ -239,39 +277,46 @@ def _child(message: dict, fds: list[int]) -> None:
     signal.pthread_sigmask(signal.SIG_SETMASK, set())
     if message["new_session"]:
         os.setsid()
-    elif message["process_group"] >= 0:
+    if message["process_group"] >= 0:
         os.setpgid(0, message["process_group"])
     os.chdir(message["cwd"])
+
+
+def _child(message: dict) -> None:
+    """In the forked command, set up: become ``python -m hexcpg.cli *argv`` (returns to run it)."""
+    import io
+    import random
+
     os.environ.clear()
     os.environ.update(message["env"])
     unbuffered = bool(os.environ.get("PYTHONUNBUFFERED"))
 
-    def stream(fd: int, mode: str, errors: str, line_buffering: bool) -> io.TextIOWrapper:
-        """As the interpreter opens its standard streams (Python's ``create_stdio``)."""
-        raw = io.FileIO(fd, mode, closefd=False)
-        binary: io.RawIOBase | io.BufferedIOBase = raw
-        if mode == "r":
-            binary = io.BufferedReader(raw)
-        elif not unbuffered:  # -u / PYTHONUNBUFFERED: the binary layer is the raw file
-            binary = io.BufferedWriter(raw)
+    def stream(fd: int, like: io.TextIOWrapper) -> io.TextIOWrapper:
+        """As the interpreter opens its standard streams (pylifecycle.c's ``create_stdio``): the
+        encoding and errors of the zygote's own (the same environment, the same locale); stdin
+        always buffered; -u / PYTHONUNBUFFERED: stdout and stderr raw and written through; line
+        buffering on a tty, and always on stderr."""
+        raw_out = unbuffered and fd > 0
+        binary = open(fd, "rb" if fd == 0 else "wb", buffering=0 if raw_out else -1, closefd=False)
         return io.TextIOWrapper(
-            binary,  # type: ignore[arg-type]
-            encoding=os.environ.get("PYTHONIOENCODING", "utf-8").split(":")[0] or "utf-8",
-            errors=errors,
-            line_buffering=line_buffering,
-            write_through=unbuffered and mode == "w",
+            binary,
+            encoding=like.encoding,
+            errors=like.errors,
+            newline="\n",
+            line_buffering=not raw_out and (os.isatty(fd) or fd == 2),
+            write_through=raw_out,
         )
 
-    sys.stdin = sys.__stdin__ = stream(0, "r", "strict", False)
-    sys.stdout = sys.__stdout__ = stream(1, "w", "strict", os.isatty(1))
-    sys.stderr = sys.__stderr__ = stream(2, "w", "backslashreplace", True)  # line-buffered (3.9+)
+    sys.stdin = sys.__stdin__ = stream(0, sys.__stdin__)  # type: ignore[arg-type]
+    sys.stdout = sys.__stdout__ = stream(1, sys.__stdout__)  # type: ignore[arg-type]
+    sys.stderr = sys.__stderr__ = stream(2, sys.__stderr__)  # type: ignore[arg-type]
     sys.path[0] = os.getcwd()  # as `python -m` sets it
     random.seed()
     if "numpy" in sys.modules:
         sys.modules["numpy"].random.seed()
 
 
-def _serve(fd: int) -> tuple[dict, list[int]] | None:
+def _serve(fd: int) -> dict | None:
     """Fork a command for each request; returns in the command (its request), None at the end."""
     sock = socket.socket(fileno=fd)
     _warm()
@@ -285,32 +330,39 @@ def _serve(fd: int) -> tuple[dict, list[int]] | None:
         (n,) = _HEADER.unpack(head)
         message = json.loads(_recv_exact(sock, n))
         said_r, said_w = os.pipe()
+        sys.stdout.flush()
+        sys.stderr.flush()
         middle = os.fork()
-        if middle == 0:  # the middle process: fork the command, say its pid, exit
+        if middle == 0:  # the middle process: fork the command and exit
             os.close(said_r)
             try:
-                pid = os.fork()
+                if os.fork() == 0:  # the command: set up, say its pid (or why it cannot run), run
+                    sock.close()
+                    try:
+                        _setup(message, [*fds, said_w])  # said_w is kept (as fd 3) to say it
+                    except OSError as exc:
+                        os.write(3, _SAID.pack(os.getpid(), exc.errno or 1))
+                        os._exit(255)
+                    os.write(3, _SAID.pack(os.getpid(), 0))
+                    os.close(3)
+                    _child(message)
+                    return message
             except OSError as exc:
-                pid = -exc.errno
-            if pid == 0:
-                sock.close()
-                os.close(said_w)
-                try:
-                    _child(message, fds)
-                except OSError as exc:  # a bad cwd, as fork_exec reports it: a command that never ran
-                    os.write(2, f"hexcpg zygote: {exc}\n".encode())
-                    os._exit(255)
-                return message, fds
-            os.write(said_w, struct.pack("!i", pid))
+                os.write(said_w, _SAID.pack(-1, exc.errno or 1))
             os._exit(0)
         os.close(said_w)
-        said = os.read(said_r, 4)
-        os.close(said_r)
-        # the command is the test process's child once the middle has exited: only then its pid
+        # the command is the test process's child once the middle has exited
         os.waitpid(middle, 0)
         for f in fds:
             os.close(f)
-        sock.sendall(said if len(said) == 4 else struct.pack("!i", -1))
+        said = b""
+        while len(said) < _SAID.size:
+            part = os.read(said_r, _SAID.size - len(said))
+            if not part:
+                break
+            said += part
+        os.close(said_r)
+        sock.sendall(said if len(said) == _SAID.size else _SAID.pack(-1, 5))  # EIO: it died unheard
 
 
 if __name__ == "__main__":
@@ -318,6 +370,6 @@ if __name__ == "__main__":
     if request is not None:
         import runpy
 
-        sys.argv = [sys.argv[0], *request[0]["argv"]]
+        sys.argv = [sys.argv[0], *request["argv"]]
         del request
         runpy.run_module("hexcpg.cli", run_name="__main__", alter_sys=True)

@@ -91,7 +91,6 @@ def _recorder_of(pid: int) -> int | None:
     return None
 
 
-@pytest.mark.wallclock
 def _wait_until_ended(pid: int, timeout_s: float) -> None:
     """Until process ``pid`` has exited. An orphan is reparented to the nearest subreaper: the
     test process, where the command was forked from tests/cli_zygote.py, which must reap it (it
@@ -107,6 +106,7 @@ def _wait_until_ended(pid: int, timeout_s: float) -> None:
         time.sleep(0.05)
 
 
+@pytest.mark.wallclock
 def test_a_run_killed_outright_leaves_a_finished_bag_of_its_ticks(tmp_path):
     """SIGKILL to `hexcpg robot --dry-run` (paced at 100 Hz) mid-walk: the recorder, left with a
     closed pipe, finishes the bag: it reads whole (no truncation), with every tick it was sent."""

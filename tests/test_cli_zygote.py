@@ -9,6 +9,9 @@ import sys
 import time
 from pathlib import Path
 
+import cli_zygote
+import pytest
+
 CLI = [sys.executable, "-m", "hexcpg.cli"]
 
 
@@ -24,6 +27,7 @@ def _cmdline(pid: int) -> list[str]:
 
 
 def test_a_forked_command_prints_and_exits_as_a_fresh_one(tmp_path):
+    assert cli_zygote.zygote() is not None  # (else both would be fresh)
     forked, fresh = _both(["bus-plan", "--rate", "100", "--json"], cwd=tmp_path)
     assert forked.returncode == fresh.returncode == 0, (forked.stderr, fresh.stderr)
     assert json.loads(forked.stdout) == json.loads(fresh.stdout) and forked.stderr == fresh.stderr
@@ -71,3 +75,10 @@ def test_a_forked_command_is_this_process_s_child_and_takes_its_signals(tmp_path
             proc.kill()
     d = json.loads(out.strip().splitlines()[-1])
     assert proc.returncode == 130 and d["signal"] == "SIGINT" and d["ending"] == "stand", (proc.returncode, err)
+
+
+def test_a_command_that_cannot_enter_its_directory_raises_as_a_fresh_start_does(tmp_path):
+    for kw in ({}, {"executable": sys.executable}):
+        with pytest.raises(FileNotFoundError) as caught:
+            subprocess.run([*CLI, "robots"], cwd=tmp_path / "no-such", capture_output=True, timeout=60, **kw)
+        assert str(caught.value.filename) == str(tmp_path / "no-such"), kw

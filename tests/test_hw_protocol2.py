@@ -383,6 +383,8 @@ def test_the_dry_run_echoes_whole_ticks_of_each_joints_servo_model(name):
 
 
 def test_a_servo_lost_mid_walk_holds_the_x_series_robot_naming_it():
+    import time
+
     from hexcpg.hardware.backend import DynamixelBackend
     from hexcpg.io.loop import run
     from hexcpg.locomotion.config import WalkConfig
@@ -400,6 +402,10 @@ def test_a_servo_lost_mid_walk_holds_the_x_series_robot_naming_it():
 
     with robot_emulator(XL430) as emu:
         bus = _bus(emu)
+        # "1 reads" is a wall-time property (a 126 ms reply timeout outlasts the 50 ms budget at the
+        # first failed read): the watchdog on the wall clock, not the quiet one, on which a starved
+        # first read was judged before the budget and the hold came at the second (CI, 2026-12-25)
+        bus.watch_clock = time.perf_counter  # type: ignore[method-assign]
         try:
             controller = Controller(WalkConfig(), XL430)
             backend = DynamixelBackend(bus, XL430, controller.dt, clock=EmulatorClock(emu))

@@ -180,11 +180,13 @@ def _run(device, *extra):
     return 0 if walked else proc.returncode, d
 
 
-def _bring_up_and_walk(emu) -> dict[str, dict[int, int]]:
+def _bring_up_and_walk(emu) -> dict[str, dict[str, int]]:
     """Bring-up and a 0.5 s walk on the emulator's bus clock (this process's backend, as `hexcpg
-    robot`'s): what bring-up changed (the summary's ``bringup_changed``, by register and ID)."""
+    robot`'s): what bring-up changed, as `hexcpg robot`'s summary says it (``bringup_changed``:
+    the old value by register and ID)."""
     from hexcpg.hardware.emulator import EmulatorClock
     from hexcpg.io.loop import run
+    from hexcpg.io.run_report import robot_run_report
 
     backend = _backend(emu, clock=EmulatorClock(emu))
     try:
@@ -192,28 +194,28 @@ def _bring_up_and_walk(emu) -> dict[str, dict[int, int]]:
     finally:
         backend.close()
     assert rep.reason == "completed" and rep.ending == "stand", rep
-    return backend.changed
+    return robot_run_report(rep, backend, 0.5, with_imu=False)[0]["bringup_changed"]
 
 
 # on the bus clock: bring-up's changes are the servos' registers, not their timing
 def test_bring_up_works_again_whatever_the_servos_were_left_at():
     with Emulator() as emu:
         changed = _bring_up_and_walk(emu)  # factory servos: level 2, return delay 250
-        assert changed["status_return_level"] == dict.fromkeys(IDS, 2)
-        assert changed["return_delay_time"] == dict.fromkeys(IDS, 250)
+        assert changed["status_return_level"] == {str(s): 2 for s in IDS}
+        assert changed["return_delay_time"] == {str(s): 250 for s in IDS}
         # servos left by other programs: one at each level, some with a long return delay; every
         # other servo is as the first run left it, and is not written again
         _set_register(emu, "status_return_level", {3: 0, 4: 2})
         _set_register(emu, "return_delay_time", {5: 100, 6: 254})
         assert _bring_up_and_walk(emu) == {
-            "status_return_level": {3: 0, 4: 2},
-            "return_delay_time": {5: 100, 6: 254},
+            "status_return_level": {"3": 0, "4": 2},
+            "return_delay_time": {"5": 100, "6": 254},
         }
         # every servo at level 0 (they answer PING only; every servo at level 2, which answers every
         # write, is the factory servos' first run above)
         _set_register(emu, "status_return_level", dict.fromkeys(IDS, 0))
         changed = _bring_up_and_walk(emu)
-        assert changed["status_return_level"] == dict.fromkeys(IDS, 0)
+        assert changed["status_return_level"] == {str(s): 0 for s in IDS}
         assert {emu.register(s, "status_return_level") for s in IDS} == {1}
         assert {emu.register(s, "return_delay_time") for s in IDS} == {0}
 

@@ -84,7 +84,9 @@ def test_a_ten_degree_slope_on_the_twin():
 
 
 # on the bus clock: the ticks, and the watchdog's time of a failing servo (the driver's reply clock,
-# here tests/quiet_clock.py's: see tests/test_safe_stop.py's 5 % walk)
+# here tests/quiet_clock.py's: see tests/test_safe_stop.py's 5 % walk); untraced, as the other twin
+# walks: its lines are traced by other tests
+@pytest.mark.no_cover
 def test_the_twin_with_corrupted_packets_still_walks():
     # 1 % of the statuses corrupted: the driver's retries keep the walk; 8 s, as the slope's
     rep, twin, _, stats = walk_the_twin(8.0, faults="corrupt=0.01,seed=1", attitude_control=True)

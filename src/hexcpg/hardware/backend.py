@@ -68,7 +68,7 @@ STAND_WAIT_MARGIN = 1.25
 # for it (HOLD_BUDGET_S less the watchdog's time to tell a silent servo, watchdog_detect_s).
 HOLD_BUDGET_S = 0.100
 # The watchdog. A servo whose reads fail (after the driver's retries) is lost once its
-# failures have lasted this long (wall clock, from the start of its first failed read); until
+# failures have lasted this long (the bus's watch clock, the wall's: from the start of its first failed read); until
 # then its last value stands, and it is read again every tick, with one try. A silent servo
 # fails its read's 3 tries in 3 x (2 x 8 + 2) ms = 54 ms (driver.ADAPTER_LATENCY_MS): lost at
 # that read, 54 ms after it began. Noise garbles replies, and a garbled reply fails a try at
@@ -230,7 +230,7 @@ class DynamixelBackend:
     tolerated_reads : reads that failed after their retries and were tolerated (noise).
     imu_bad_frames : IMU frames dropped for a bad checksum or fields.
     hold_latency_s : for a servo declared lost, s from the start of its first failed read
-        to the hold (wall clock).
+        to the hold (on the bus's ``watch_clock``, the wall clock).
     """
 
     name = "dynamixel"

@@ -755,7 +755,7 @@ class DynamixelBus:
         ``retries``: further tries of the read of a (leg, joint), where not the bus's (the
         watchdog asks a servo already failing once). ``failures``: when given, a read that
         fails after its tries is recorded in it, ``{(leg, joint): (the CommError, the
-        perf_counter time its read began)}``, and the tick's other reads go on (the caller
+        :meth:`watch_clock` time its read began)}``, and the tick's other reads go on (the caller
         judges each servo); without it the first :class:`CommError` is raised. A servo's
         alarm (:class:`~.bus_errors.ServoError`, the status error byte) is always raised.
 
