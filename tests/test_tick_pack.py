@@ -116,7 +116,9 @@ def test_a_kernel_refuses_constants_of_another_layout():
     cf[C_LAYOUT] += 1.0
     # the argument types of the controller's own call (_lean_tick): the cached compilation, not a new one
     with pytest.raises(ValueError, match="another layout"):
-        packed_tick_kernel(cf, p.floats, p.bools, np.zeros((6, 3)), np.zeros((6, 2)), 0.0, 0.0, 0.0, 0.0, False, 0.0, 1.0)
+        packed_tick_kernel(
+            cf, p.floats, p.bools, np.zeros((6, 3)), np.zeros((6, 2)), 0.0, 0.0, 0.0, 0.0, False, 0.0, 1.0
+        )
 
 
 @pytest.mark.parametrize("robot", ROBOTS)
