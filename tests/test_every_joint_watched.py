@@ -16,13 +16,14 @@ import pytest
 
 from hexcpg.hardware.backend import HOLD_BUDGET_S, BringUpError, DynamixelBackend, watchdog_detect_s
 from hexcpg.hardware.driver import ADAPTER_LATENCY_MS, BusTiming, DynamixelBus
-from hexcpg.hardware.emulator import Emulator
+from hexcpg.hardware.emulator import Emulator, KinematicPlant
 from hexcpg.hardware.plan import POSITION_READ_BYTES, SYNC_WRITE_BYTES, TOUCH_READ_BYTES, BusModel
 from hexcpg.hardware.wire_time import ADAPTER_LATENCY_S
 from hexcpg.io.loop import run
 from hexcpg.locomotion.config import WalkConfig
 from hexcpg.locomotion.controller import Controller
 from hexcpg.robot import load_robot
+from hexcpg.servo_units import ServoMap
 
 # on the bus model's clock, not the wall clock: runs in the parallel part
 ROBOT = load_robot()
@@ -202,22 +203,29 @@ def test_without_the_hold_budget_the_same_cut_is_caught_too_late(capsys):
 
 
 def test_a_bus_that_cannot_watch_every_servo_in_time_refuses_before_anything_moves(capsys):
-    # 4 ms of adapter latency: even every servo read every tick leaves one unread too long
+    # 4 ms of adapter latency: even every servo read every tick leaves one unread too long. The
+    # refusal comes from the bus time measured at bring-up, after the torque came on at the goals
+    # where the servos were: the servos are left as found, there and limp, not taken to the stand
+    # (the stop did take them there, 2026-12-25: 412/612 ticks to 512, with "refusing to start")
     controller = Controller(WalkConfig(), ROBOT)
     clock = ModelClock()
-    with Emulator() as emu:
+    ids = [int(s) for s in ServoMap.of(ROBOT).ids.ravel()]
+    stand = ServoMap.of(ROBOT).to_ticks(controller.q_stand).ravel()
+    away = {sid: int(t) + (60 if k % 2 else -60) for k, (sid, t) in enumerate(zip(ids, stand))}
+    with Emulator(plant=KinematicPlant(ids, away)) as emu:
         inner = DynamixelBus(emu.device, ROBOT, latency_ms=PATIENT_LATENCY_MS)
         bus = ModelledBus(inner, BusModel(1_000_000, 4e-3), clock)
         backend = DynamixelBackend(bus, ROBOT, controller.dt, clock=clock)
         try:
             with pytest.raises(BringUpError, match="cannot read every servo within .* ms at any rate") as refused:
                 run(backend, controller, 1.0)
-            goals = {emu.register(int(s), "goal_position") for s in ROBOT.servo_id.ravel()}
-            present = {emu.register(int(s), "present_position") for s in ROBOT.servo_id.ravel()}
+            emu.idle(0.0)  # every byte sent taken (the torque off is a SYNC_WRITE, never answered)
+            goals = {sid: emu.register(sid, "goal_position") for sid in ids}
+            torque = {emu.register(sid, "torque_enable") for sid in ids}
         finally:
             inner.close()
     assert len(str(refused.value).splitlines()) == 1 and "hold budget" in str(refused.value)
-    assert goals == present  # the goals are where the servos were: nothing moved
+    assert goals == away and torque == {0}  # as found: nothing moved, the torque off again
 
 
 # --- Protocol 2.0: the servos' own Bus Watchdog -------------------------------------------------

@@ -328,13 +328,31 @@ class DynamixelBackend:
             raise BackendFault(f"bring-up: {exc}", failed="bus") from None
         self._feet_stand = self._feet_z(stand).copy()  # _feet_z returns a view of a reused buffer
         if self._on_wall_clock:
-            self._fit_plan(here)
+            try:
+                self._fit_plan(here)
+            except BringUpError:
+                self._as_found()
+                raise
         move_to(self, here, stand)
         self._talked_at = self.clock.now()
         self._arm_pending = True  # the walk's first read arms the host's watch (_arm_walk)
         self._imu_fresh_at = self.clock.now()
         self._checked_k, self._check_due = self._k, self.clock.now() + REFIT_TICKS * self.dt_s
         self._pacer.reset()
+
+    def _as_found(self) -> None:
+        """A refusal after the torque came on (the bus time measured at bring-up leaves no plan):
+        the servos as bring-up found them, limp at their goals where they stood, so that "nothing
+        was moved" stays true and no stop takes them to a stand they never left for. A torque that
+        will not go off is a fault: the run then ends in a hold, and says so."""
+        self._stand = None
+        try:
+            with self.signals.critical:
+                self.bus.torque(False)
+        except BUS_ERRORS as exc:
+            raise BackendFault(
+                f"bring-up refused, and the torque could not be turned off ({exc})", failed="bus"
+            ) from None
 
     @property
     def _on_wall_clock(self) -> bool:
