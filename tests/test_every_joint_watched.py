@@ -205,8 +205,8 @@ def test_without_the_hold_budget_the_same_cut_is_caught_too_late(capsys):
 def test_a_bus_that_cannot_watch_every_servo_in_time_refuses_before_anything_moves(capsys):
     # 4 ms of adapter latency: even every servo read every tick leaves one unread too long. The
     # refusal comes from the bus time measured at bring-up, after the torque came on at the goals
-    # where the servos were: the servos are left as found, there and limp, not taken to the stand
-    # (the stop did take them there, 2026-12-25: 412/612 ticks to 512, with "refusing to start")
+    # where the servos were: they hold there, and are not taken to the stand (the stop did take
+    # them there, 2026-12-25: 412/612 ticks to 512, with "refusing to start")
     controller = Controller(WalkConfig(), ROBOT)
     clock = ModelClock()
     ids = [int(s) for s in ServoMap.of(ROBOT).ids.ravel()]
@@ -219,13 +219,14 @@ def test_a_bus_that_cannot_watch_every_servo_in_time_refuses_before_anything_mov
         try:
             with pytest.raises(BringUpError, match="cannot read every servo within .* ms at any rate") as refused:
                 run(backend, controller, 1.0)
-            emu.idle(0.0)  # every byte sent taken (the torque off is a SYNC_WRITE, never answered)
+            emu.idle(0.0)  # every byte sent taken
             goals = {sid: emu.register(sid, "goal_position") for sid in ids}
             torque = {emu.register(sid, "torque_enable") for sid in ids}
         finally:
             inner.close()
-    assert len(str(refused.value).splitlines()) == 1 and "hold budget" in str(refused.value)
-    assert goals == away and torque == {0}  # as found: nothing moved, the torque off again
+    said = str(refused.value)
+    assert len(said.splitlines()) == 1 and "hold budget" in said and "hold where they stood (torque on)" in said
+    assert goals == away and torque == {1}  # nothing moved: holding where they were
 
 
 # --- Protocol 2.0: the servos' own Bus Watchdog -------------------------------------------------

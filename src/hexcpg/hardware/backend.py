@@ -330,9 +330,8 @@ class DynamixelBackend:
         if self._on_wall_clock:
             try:
                 self._fit_plan(here)
-            except BringUpError:
-                self._as_found()
-                raise
+            except BringUpError as exc:
+                raise self._as_found(exc) from None
         move_to(self, here, stand)
         self._talked_at = self.clock.now()
         self._arm_pending = True  # the walk's first read arms the host's watch (_arm_walk)
@@ -340,19 +339,13 @@ class DynamixelBackend:
         self._checked_k, self._check_due = self._k, self.clock.now() + REFIT_TICKS * self.dt_s
         self._pacer.reset()
 
-    def _as_found(self) -> None:
+    def _as_found(self, refusal: BringUpError) -> BringUpError:
         """A refusal after the torque came on (the bus time measured at bring-up leaves no plan):
-        the servos as bring-up found them, limp at their goals where they stood, so that "nothing
-        was moved" stays true and no stop takes them to a stand they never left for. A torque that
-        will not go off is a fault: the run then ends in a hold, and says so."""
+        no stop takes the servos to a stand they never left for. They hold at their goals where
+        they stood (``here``), torque on, as a robot a previous run left standing must (its torque
+        is not known to have been off), and the refusal says so."""
         self._stand = None
-        try:
-            with self.signals.critical:
-                self.bus.torque(False)
-        except BUS_ERRORS as exc:
-            raise BackendFault(
-                f"bring-up refused, and the torque could not be turned off ({exc})", failed="bus"
-            ) from None
+        return BringUpError([*refusal.problems, "the servos hold where they stood (torque on)"])
 
     @property
     def _on_wall_clock(self) -> bool:
