@@ -80,6 +80,10 @@ def _recv_exact(sock: socket.socket, n: int) -> bytes:
     return out
 
 
+class CommandSetupError(OSError):
+    """The forked command could not be set up (its cwd): it never ran, as ``fork_exec`` reports."""
+
+
 class Zygote:
     """The fork server of one test process: started on first use, ended with the process."""
 
@@ -111,8 +115,8 @@ class Zygote:
 
     def spawn(self, message: dict, fds: list[int]) -> int:
         """The pid of the forked command: a child of this process, its cwd, session and group
-        set. Raises the OSError of its setup (a bad cwd, as ``fork_exec`` does), EOFError or
-        ConnectionError where the zygote is gone (then it is closed: a reply left unread would
+        set. Raises :class:`CommandSetupError` where it could not be set up (a bad cwd), EOFError
+        or another OSError where the zygote is gone (then it is closed: a reply left unread would
         answer the next request)."""
         with self.lock:
             try:
@@ -124,7 +128,7 @@ class Zygote:
         if err:
             if pid > 0:
                 os.waitpid(pid, 0)  # it exited at once
-            raise OSError(err, os.strerror(err), message["cwd"])
+            raise CommandSetupError(err, os.strerror(err))
         return pid
 
     def close(self) -> None:
@@ -179,9 +183,13 @@ class ZygotePopen(subprocess.Popen):
         p2cread, p2cwrite, c2pread, c2pwrite, errread, errwrite, restore_signals,
         gid, gids, uid, umask, start_new_session, process_group,
     ):  # fmt: skip
+        everything = (
+            args, executable, preexec_fn, close_fds, pass_fds, cwd, env, startupinfo, creationflags, shell,
+            p2cread, p2cwrite, c2pread, c2pwrite, errread, errwrite, restore_signals,
+            gid, gids, uid, umask, start_new_session, process_group,
+        )  # fmt: skip
         argv = [os.fsdecode(a) for a in args] if isinstance(args, (list, tuple)) else None
-        z = None
-        if (
+        forkable = (
             argv is not None
             and argv[:3] == [sys.executable, "-m", "hexcpg.cli"]
             and not shell
@@ -190,18 +198,11 @@ class ZygotePopen(subprocess.Popen):
             and not pass_fds
             and (gid, gids, uid) == (None, None, None)
             and umask < 0
-        ):
-            child_env = dict(os.environ if env is None else env)
-            z = zygote()
-            if z is not None and _import_time_env(child_env) != z.env:
-                z = None
-        if z is None:
-            return super()._execute_child(
-                args, executable, preexec_fn, close_fds, pass_fds, cwd, env, startupinfo, creationflags, shell,
-                p2cread, p2cwrite, c2pread, c2pwrite, errread, errwrite, restore_signals,
-                gid, gids, uid, umask, start_new_session, process_group,
-            )  # fmt: skip
-        fds = [p2cread if p2cread != -1 else 0, c2pwrite if c2pwrite != -1 else 1, errwrite if errwrite != -1 else 2]
+        )
+        child_env = dict(os.environ if env is None else env)
+        z = zygote() if forkable else None
+        if argv is None or z is None or _import_time_env(child_env) != z.env:
+            return super()._execute_child(*everything)
         message = {
             "argv": argv[3:],
             "cwd": os.path.abspath(os.fspath(cwd)) if cwd is not None else os.getcwd(),
@@ -209,19 +210,15 @@ class ZygotePopen(subprocess.Popen):
             "new_session": bool(start_new_session),
             "process_group": process_group,
         }
+        fds = [p2cread if p2cread != -1 else 0, c2pwrite if c2pwrite != -1 else 1, errwrite if errwrite != -1 else 2]
         try:
             self.pid = z.spawn(message, fds)
-        except (EOFError, ConnectionError, OSError) as exc:
-            if isinstance(exc, OSError) and not isinstance(exc, ConnectionError) and exc.filename is not None:
-                self._close_pipe_fds(p2cread, p2cwrite, c2pread, c2pwrite, errread, errwrite)
-                raise OSError(exc.errno, exc.strerror, cwd) from None  # its cwd: as a fresh start says it
-            # the zygote died: this command, and those after, afresh
+        except CommandSetupError as exc:
+            self._close_pipe_fds(p2cread, p2cwrite, c2pread, c2pwrite, errread, errwrite)
+            raise OSError(exc.errno, exc.strerror, cwd) from None  # as a fresh start says it
+        except (EOFError, OSError):  # the zygote is gone: this command, and those after, afresh
             _lost(z)
-            return super()._execute_child(
-                args, executable, preexec_fn, close_fds, pass_fds, cwd, env, startupinfo, creationflags, shell,
-                p2cread, p2cwrite, c2pread, c2pwrite, errread, errwrite, restore_signals,
-                gid, gids, uid, umask, start_new_session, process_group,
-            )  # fmt: skip
+            return super()._execute_child(*everything)
         except BaseException:
             _lost(z)
             self._close_pipe_fds(p2cread, p2cwrite, c2pread, c2pwrite, errread, errwrite)

@@ -29,10 +29,9 @@ from typing import TYPE_CHECKING, Protocol
 import numpy as np
 
 from ..errors import HexcpgError, ParameterError
-from ..io.backend import BackendFault
+from ..io.backend import BackendFault, check_command
 from ..io.clock import Pacer, WallClock
 from ..io.imu import ImuReader
-from ..io.kinematic import check_command
 from ..io.loop import STAND_SPEED_RAD_S, StopFailed, move_to
 from ..io.signals import NoSignals, StopSignals
 from ..legs import N_LEGS
@@ -331,7 +330,7 @@ class DynamixelBackend:
             try:
                 self._fit_plan(here)
             except BringUpError as exc:
-                raise self._as_found(exc) from None
+                raise self._holding_refusal(exc) from None
         move_to(self, here, stand)
         self._talked_at = self.clock.now()
         self._arm_pending = True  # the walk's first read arms the host's watch (_arm_walk)
@@ -339,7 +338,7 @@ class DynamixelBackend:
         self._checked_k, self._check_due = self._k, self.clock.now() + REFIT_TICKS * self.dt_s
         self._pacer.reset()
 
-    def _as_found(self, refusal: BringUpError) -> BringUpError:
+    def _holding_refusal(self, refusal: BringUpError) -> BringUpError:
         """A refusal after the torque came on (the bus time measured at bring-up leaves no plan):
         no stop takes the servos to a stand they never left for. They hold at their goals where
         they stood (``here``), torque on, as a robot a previous run left standing must (its torque

@@ -17,10 +17,31 @@ from typing import Protocol
 
 import numpy as np
 
-from ..errors import HexcpgError
+from ..errors import HexcpgError, ParameterError, ShapeError
+from ..legs import LEG_NAMES, N_LEGS
 from ..locomotion.controller import Observation
+from ..robot import Robot
 
 ENDINGS = ("stand", "hold")  # every run ends at the stand or in a hold
+
+
+def check_command(robot: Robot, q: np.ndarray) -> np.ndarray:
+    """``q`` as a (6, n) float array (n joints per leg), or an error naming the first bad joint (nothing is sent)."""
+    q = np.asarray(q, dtype=float)
+    if q.shape != (N_LEGS, robot.n_joints):
+        raise ShapeError("q", q.shape, f"({N_LEGS}, {robot.n_joints})")
+    if not np.isfinite(q).all():
+        raise ParameterError("q", "non-finite", "finite joint angles (nothing was sent)")
+    lo, hi = robot.lower - 1e-9, robot.upper + 1e-9
+    bad = (q < lo) | (q > hi)
+    if bad.any():
+        i, j = np.argwhere(bad)[0]
+        raise ParameterError(
+            f"q[{LEG_NAMES[i]} joint {j + 1}]",
+            float(q[i, j]),
+            f"within [{robot.lower[j]:.3f}, {robot.upper[j]:.3f}] rad (nothing was sent)",
+        )
+    return q
 
 
 class Backend(Protocol):

@@ -13,8 +13,9 @@ from ..legs import N_LEGS
 from ..locomotion.controller import Observation
 from ..robot import Robot
 from ..servo_units import ServoMap
+from .backend import check_command
 from .clock import Pacer, WallClock
-from .kinematic import KinematicBackend, check_command
+from .kinematic import KinematicBackend
 from .loop import move_to
 
 
