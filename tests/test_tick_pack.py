@@ -8,19 +8,28 @@ import numpy as np
 import pytest
 
 from hexcpg.locomotion.config import WalkConfig
-from hexcpg.locomotion.controller import Controller
+from hexcpg.locomotion.controller import Controller, Observation
 from hexcpg.locomotion.feedback import HEADING_MAX_RATE_RAD_S
-from hexcpg.locomotion.tick_kernel import TickBuffers, TickConstants, lean_tick_kernel
+from hexcpg.locomotion.tick_kernel import (
+    FLAG_INVALID,
+    FLAG_SATURATED,
+    FLAG_UNREACHABLE,
+    TickBuffers,
+    TickConstants,
+    lean_tick_kernel,
+)
 from hexcpg.locomotion.tick_pack import (
     BOOL_PACKING,
     C_LAYOUT,
     PackedTick,
+    TickView,
     constants_packing,
     float_packing,
     packed_tick_kernel,
     unpack_buffers,
     unpack_constants,
 )
+from hexcpg.locomotion.walker import Tick
 from hexcpg.shipped_robots import shipped_robot
 
 ROBOTS = [None, "phantomx-ax12a"]  # the shipped 4-joint robot, a 3-joint one
@@ -138,3 +147,49 @@ def test_a_load_refills_the_same_arrays_and_keeps_a_cpg_state_given_as_their_own
     np.testing.assert_array_equal(ctl._buf.q, ws.q)
     np.testing.assert_array_equal(ctl._buf.swing, ws.mapper.swing)
     assert not ctl._buf.flags.any() and not ctl._buf.qdot.any()  # a tick's outputs zero, as a fresh state's
+
+
+@pytest.mark.parametrize("robot", ROBOTS)
+def test_a_controller_s_tick_view_holds_the_walker_s_tick(robot):
+    """The controller's record of a tick (:class:`TickView`, views of two copies of its packed
+    state) is the pure :meth:`Walker.tick`'s :class:`Tick` of the same state, field by field,
+    and stays so while later ticks rewrite the controller's state."""
+    ctl = _controller(robot)
+    obs = Observation(0.0, q=ctl.q_stand.copy())  # no load, no IMU: the walker's plain tick
+    kept = []
+    for _ in range(150):  # through swing onsets and touchdowns
+        ws = ctl.state
+        _, want = ctl.walker.tick(ws)
+        got = ctl.step(obs).tick
+        assert isinstance(got, TickView)
+        kept.append((got, want))
+    assert any(w.swing.any() for _, w in kept) and any((~w.swing).any() for _, w in kept)
+    for got, want in kept:  # every field, after 150 more ticks of the controller's state
+        assert got.t == pytest.approx(want.t, abs=1e-12)  # k dt against the walker's sum of dt
+        for name in Tick._fields[1:]:
+            g, w = getattr(got, name), getattr(want, name)
+            assert g.dtype == w.dtype and g.shape == w.shape, name
+            np.testing.assert_array_equal(g, w, err_msg=name)
+            assert not np.shares_memory(g, ctl._packed.floats) and not np.shares_memory(g, ctl._packed.bools)
+
+
+@pytest.mark.parametrize("nj", [3, 4])
+def test_a_tick_view_cuts_each_field_from_its_own_copy(nj):
+    """Each field of a :class:`TickView` is its packed field, from the copy before the tick
+    (swing, q, target) or after it (the rest; each flag its own column), on distinct values."""
+    before, after = PackedTick.of(nj), PackedTick.of(nj)
+    before.floats[:] = np.arange(before.floats.size)
+    after.floats[:] = -np.arange(after.floats.size)
+    before.bools[:] = np.arange(before.bools.size) % 2 == 0
+    after.bools[:] = np.random.default_rng(nj).random(after.bools.size) < 0.5
+    view = TickView(0.5, (before.floats, before.bools), (after.floats, after.bools), nj)
+    bb, ab = before.buffers, after.buffers
+    want = {
+        "y": ab.y_now, "swing": bb.swing, "q": bb.q, "qdot": ab.qdot, "foot": ab.foot, "target": bb.target,
+        "error": ab.err, "saturated": ab.flags[:, FLAG_SATURATED], "unreachable": ab.flags[:, FLAG_UNREACHABLE],
+        "invalid": ab.flags[:, FLAG_INVALID],
+    }  # fmt: skip
+    assert set(want) == set(Tick._fields[1:]) and view.t == 0.5
+    for name, w in want.items():
+        np.testing.assert_array_equal(getattr(view, name), w, err_msg=name)
+        assert getattr(view, name).shape == w.shape, name

@@ -22,6 +22,7 @@ from ..io.signals import StopRequested
 from ..legs import LEG_NAMES
 from ..locomotion.config import WalkConfig
 from ..locomotion.controller import Action, Controller, Observation
+from ..locomotion.tick_pack import TickView
 from ..locomotion.walker import DEFAULT_CONTROL_HZ, Tick, Walker, WalkLog
 from ..outputs import atomic_output
 from ..robot import Robot, load_robot
@@ -160,7 +161,7 @@ class Recorder:
     """Observer: keeps every tick the controller computed, for :func:`summarise_walk`."""
 
     def __init__(self) -> None:
-        self.ticks: list[Tick] = []
+        self.ticks: list[Tick | TickView] = []
 
     def on_tick(self, k: int, obs: Observation, action: Action) -> None:
         self.ticks.append(action.tick)

@@ -48,14 +48,8 @@ from .feedback import HEADING_MAX_RATE_RAD_S, FeedbackGains, FeedbackState, feed
 from .mapping import Calibration, MapperState, strokes
 from .sag import SagCompensation
 from .stand import check_stand
-from .tick_kernel import (
-    FLAG_INVALID,
-    FLAG_SATURATED,
-    FLAG_UNREACHABLE,
-    TickBuffers,
-    TickConstants,
-)
-from .tick_pack import PackedTick
+from .tick_kernel import TickBuffers, TickConstants
+from .tick_pack import PackedTick, TickView
 from .touch import JOINT1_TOUCH_SIGN, touch_tick
 from .walker import Tick, Walker, WalkerState, finish, make_walker_steps, walk_mapping
 
@@ -135,7 +129,8 @@ class Action(NamedTuple):
     Attributes
     ----------
     t_s : s, the tick's time (tick index x dt).  q : (6, 4) rad, the joint commands.
-    gait : the gait in force.  tick : what the walker computed (:class:`Tick`).
+    gait : the gait in force.  tick : what the walker computed (:class:`Tick`, or the
+    controller's :class:`~.tick_pack.TickView` of the same fields).
     touch : (6,) bool, the touch detector's state.  yaw_rate_rad_s : the turning applied.
     heading_rad : the walking direction in force.
     """
@@ -143,7 +138,7 @@ class Action(NamedTuple):
     t_s: float
     q: np.ndarray
     gait: str
-    tick: Tick
+    tick: Tick | TickView
     touch: np.ndarray
     yaw_rate_rad_s: float
     heading_rad: float
@@ -745,7 +740,8 @@ class Controller:
         if fed:
             feet0, aep, pep, rate = self._feedback(fs, obs, touch, walker)
             b = self._buf
-        swing0, q0, target0 = b.swing.copy(), b.q.copy(), b.target.copy()
+        p = self._packed  # its state before the tick: the Tick's swing, q and target
+        before = (p.floats.copy(), p.bools.copy())
         feed = _NO_FEED if feed is None else feed
         if fed:
             self._cpg[:] = walker.cpg_kernel(self._cpg, walker.consts, b, self._t, feet0, aep, pep, feed)
@@ -755,22 +751,8 @@ class Controller:
             if self.yaw_rate_rad_s != 0.0:  # the reference turns with the commanded turning
                 self._fs = FeedbackState(fs.attitude_i, fs.yaw_ref + self.yaw_rate_rad_s * dt, fs.ground_z)
         self._t += dt
-        f = b.flags.T.copy()  # one copy: the rows below are views of it
-        # positional, in Tick's field order: a named tuple's keywords cost 0.5 us a tick
-        # (t, y, swing, q, qdot, foot, target, error, saturated, unreachable, invalid)
-        tick = Tick(
-            t,
-            b.y_now.copy(),
-            swing0,
-            q0,
-            b.qdot.copy(),
-            b.foot.copy(),
-            target0,
-            b.err.copy(),
-            f[FLAG_SATURATED],
-            f[FLAG_UNREACHABLE],
-            f[FLAG_INVALID],
-        )
+        p = self._packed
+        tick = TickView(t, before, (p.floats.copy(), p.bools.copy()), p.buffers.q.shape[1])
         if turning:  # a new stroke starts with a leg's next phase (a swing onset, a touchdown)
             began = b.phase_start != ps0
             if began.any():

@@ -30,7 +30,15 @@ import numba
 import numpy as np
 
 from ..legs import N_LEGS
-from .tick_kernel import N_FLAGS, TickBuffers, TickConstants, lean_tick_kernel
+from .tick_kernel import (
+    FLAG_INVALID,
+    FLAG_SATURATED,
+    FLAG_UNREACHABLE,
+    N_FLAGS,
+    TickBuffers,
+    TickConstants,
+    lean_tick_kernel,
+)
 
 # The oscillator's state columns (u_e, v_e, u_f, v_f) and the CPG's rows of P (eq. 3.2).
 N_STATE, N_P_ROWS = 4, 5
@@ -311,3 +319,61 @@ def packed_tick_kernel(cf, bf, bb, stroke, F, t, yaw, yaw_ref, yaw_rate, heading
         for j in range(cpg.shape[1]):
             cpg[i, j] = x[i, j]
     return rate
+
+
+@cache
+def _tick_fields(n_joints: int) -> dict[str, tuple[bool, bool, int, int, tuple[int, ...]]]:
+    """Where each :class:`~.walker.Tick` array field lies in a controller's packed state: for each,
+    whether it is read before the tick, whether it is a bool, its offset, size and shape."""
+    fp, n = float_packing(n_joints), N_LEGS
+    out: dict[str, tuple[bool, bool, int, int, tuple[int, ...]]] = {}
+    for name, field_name, before in (
+        ("y", "y_now", False),
+        ("q", "q", True),
+        ("qdot", "qdot", False),
+        ("foot", "foot", False),
+        ("target", "target", True),
+        ("error", "err", False),
+    ):
+        shape = dict(fp.fields)[field_name]
+        out[name] = (before, False, fp.offsets[field_name], int(np.prod(shape)), shape)
+    out["swing"] = (True, True, BOOL_PACKING.offsets["swing"], n, (n,))
+    flags = BOOL_PACKING.offsets["flags"]
+    for name, column in (("saturated", FLAG_SATURATED), ("unreachable", FLAG_UNREACHABLE), ("invalid", FLAG_INVALID)):
+        out[name] = (False, True, flags + column, -1, (n,))  # a column of the (6, N_FLAGS) flags
+    return out
+
+
+class TickView:
+    """What a controller's tick computed: :class:`~.walker.Tick`'s fields (the same names,
+    shapes and values), cut on demand from copies of the controller's packed state taken before
+    and after the tick (:class:`PackedTick`; the swing, q and target are those at the tick's
+    start, as a ``Tick``'s). Four copies a tick where a ``Tick`` takes nine, and a field nobody
+    reads is never cut (issue 29). Each read of a field is a new view of the same copy."""
+
+    __slots__ = ("t", "_floats", "_bools", "_n_joints")
+
+    def __init__(
+        self, t: float, before: tuple[np.ndarray, np.ndarray], after: tuple[np.ndarray, np.ndarray], n_joints: int
+    ) -> None:
+        self.t = t
+        self._floats, self._bools = (before[0], after[0]), (before[1], after[1])
+        self._n_joints = n_joints
+
+    def _field(self, name: str) -> np.ndarray:
+        before, is_bool, o, size, shape = _tick_fields(self._n_joints)[name]
+        base = (self._bools if is_bool else self._floats)[0 if before else 1]
+        if size < 0:  # a flags column
+            return base[o : o + (N_LEGS - 1) * N_FLAGS + 1 : N_FLAGS]
+        return base[o : o + size].reshape(shape)
+
+    y = property(lambda self: self._field("y"), doc="(6,) the CPG outputs at the tick's start")
+    swing = property(lambda self: self._field("swing"), doc="(6,) bool")
+    q = property(lambda self: self._field("q"), doc="(6, n) rad, the joint angles at ``t``")
+    qdot = property(lambda self: self._field("qdot"), doc="(6, n) rad/s, the velocity applied")
+    foot = property(lambda self: self._field("foot"), doc="(6, 3) m, where ``q`` puts the feet")
+    target = property(lambda self: self._field("target"), doc="(6, 3) m")
+    error = property(lambda self: self._field("error"), doc="(6, 3) m")
+    saturated = property(lambda self: self._field("saturated"), doc="(6,) bool, a velocity or position limit acted")
+    unreachable = property(lambda self: self._field("unreachable"), doc="(6,) bool, the target is beyond reach")
+    invalid = property(lambda self: self._field("invalid"), doc="(6,) bool, the target was not finite")

@@ -8,7 +8,7 @@ tick. :func:`walk` runs it for a while and records a :class:`WalkLog`.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Generator
+from collections.abc import Callable, Generator, Sequence
 from dataclasses import dataclass, field
 from typing import Any, NamedTuple, TypeVar
 
@@ -48,7 +48,7 @@ from .tick_kernel import (
     feet_kernel,
     tick_kernel,
 )
-from .tick_pack import pack_constants, packed_tick_kernel
+from .tick_pack import TickView, pack_constants, packed_tick_kernel
 from .tracking import TrackingParams, joint_velocity, limited_step
 
 DEFAULT_CONTROL_HZ = 100.0
@@ -518,7 +518,7 @@ class WalkLog:
     invalid: np.ndarray
 
     @classmethod
-    def stack(cls, ticks: list[Tick]) -> WalkLog:
+    def stack(cls, ticks: Sequence[Tick | TickView]) -> WalkLog:
         names = cls.__dataclass_fields__.keys()
         return cls(**{k: np.array([getattr(tk, k) for tk in ticks]) for k in names})
 
