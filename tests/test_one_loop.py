@@ -18,7 +18,7 @@ from hexcpg.io.backend import BackendFault
 from hexcpg.io.dryrun import DryRunBackend
 from hexcpg.io.kinematic import KinematicBackend
 from hexcpg.io.loop import run
-from hexcpg.io.signals import StopRequested
+from hexcpg.io.signals import StopRequested, stop_within
 from hexcpg.io.telemetry import TelemetryCSV, columns, load_log
 from hexcpg.kinematics.body import foot_positions
 from hexcpg.legs import LEG_NAMES
@@ -148,6 +148,42 @@ def test_an_impossible_speed_is_refused_before_anything_moves():
         Controller(WalkConfig(schedule=(Command(t_s=1.0, speed_mps=5.0),)), ROBOT)
 
 
+def _from_c_extension(stop: BaseException) -> SystemError:
+    """What the interpreter raises where a C function returns a result with ``stop`` set (seen once
+    from a numba dispatcher: a stop signal's handler ran inside it): a SystemError caused by it."""
+    exc = SystemError("CPUDispatcher(feet_kernel) returned a result with an exception set")
+    exc.__cause__ = stop
+    return exc
+
+
+def test_a_system_error_is_a_stop_only_when_a_stop_caused_it():
+    stop = StopRequested("SIGINT")
+    assert stop_within(stop) is stop and stop_within(_from_c_extension(_from_c_extension(stop))) is stop
+    assert stop_within(SystemError("a bug")) is None and stop_within(_from_c_extension(ValueError())) is None
+    c = Controller(WalkConfig(duration_s=5.0), ROBOT)
+    be = _FailingBackend(ROBOT, c.dt, SystemError("a bug"))
+    with pytest.raises(SystemError, match="a bug"):  # a bug is not a stop: it is raised, after the stop
+        run(be, c, 5.0)
+    assert np.max(np.abs(be.q - c.q_stand)) < 1e-9
+
+
+@pytest.mark.parametrize(
+    "error, code, line",
+    [
+        (_from_c_extension(StopRequested("SIGTERM")), 143, "hexcpg: interrupted"),
+        (SystemError("a bug"), 1, "hexcpg: internal error: SystemError: a bug"),
+    ],
+)
+def test_the_command_line_tells_a_stop_inside_a_c_call_from_a_bug(monkeypatch, capsys, error, code, line):
+    def fail(*_):
+        raise error
+
+    monkeypatch.setattr("hexcpg.cli.check_outputs", fail)
+    monkeypatch.delenv("HEXCPG_DEBUG", raising=False)
+    assert main(["gait", "tripod"]) == code
+    assert capsys.readouterr().err.startswith(line)
+
+
 class _FailingBackend(KinematicBackend):
     """The ideal robot whose 51st read fails: a servo lost, or Ctrl-C arriving there."""
 
@@ -168,6 +204,8 @@ class _FailingBackend(KinematicBackend):
         (BackendFault("servo 17 (R2 joint 1): no status packet", failed="17"), "watchdog hold", "hold"),
         (KeyboardInterrupt(), "stopped by the user (SIGINT)", "stand"),  # Python's own Ctrl-C
         (StopRequested("SIGHUP"), "stopped by the user (SIGHUP)", "stand"),
+        # a stop that landed inside a C extension's call into Python, which returned a result anyway
+        (_from_c_extension(StopRequested("SIGTERM")), "stopped by the user (SIGTERM)", "stand"),
     ],
 )
 def test_every_stop_ends_at_the_stand_or_in_a_hold(error, reason, ending):
@@ -175,7 +213,7 @@ def test_every_stop_ends_at_the_stand_or_in_a_hold(error, reason, ending):
     be = _FailingBackend(ROBOT, c.dt, error)
     res = run(be, c, 5.0)
     assert reason in res.reason and res.ending == ending and res.ticks == 50
-    assert res.signal == (None if isinstance(error, BackendFault) else getattr(error, "signal", "SIGINT"))
+    assert res.signal == (None if isinstance(error, BackendFault) else getattr(stop_within(error), "signal", "SIGINT"))
     at_stand = np.max(np.abs(be.q - c.q_stand)) < 1e-9
     assert at_stand == (ending == "stand")
 

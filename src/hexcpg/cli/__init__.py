@@ -82,29 +82,35 @@ def main(argv: Sequence[str] | None = None) -> int:
         close_bars()
         sys.stderr.write(f"hexcpg: error: {as_typed(parser, args, exc)}\n")
         return 2
-    except KeyboardInterrupt as exc:  # outside a walk (a walk ends at the stand and reports it)
-        from ..io.signals import signal_exit_code, signal_of
+    except (KeyboardInterrupt, SystemError) as exc:  # outside a walk (a walk ends at the stand and reports it)
+        from ..io.signals import signal_exit_code, signal_of, stop_within
 
+        stop = stop_within(exc)  # a stop that landed inside a C extension's call comes as a SystemError
+        if stop is None:
+            return _internal_error(exc)
         close_bars()
         sys.stderr.write("hexcpg: interrupted\n")
-        return signal_exit_code(signal_of(exc))
+        return signal_exit_code(signal_of(stop))
     except BrokenPipeError:  # e.g. `hexcpg ... --json | head`: the reader left; nothing more to say
         import os
 
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 0
-    except Exception as exc:  # a bug, not the user's input: one line, exit 1 (HEXCPG_DEBUG=1: the traceback)
-        import os
-
-        if os.environ.get(DEBUG_ENV) == "1":
-            raise
-        close_bars()
-        message = " ".join(str(exc).split())  # one line, whatever the message holds
-        sys.stderr.write(
-            f"hexcpg: internal error: {type(exc).__name__}: {message} (set {DEBUG_ENV}=1 for the traceback)\n"
-        )
-        return 1
+    except Exception as exc:
+        return _internal_error(exc)
     return 0
+
+
+def _internal_error(exc: BaseException) -> int:
+    """A bug, not the user's input: one line, exit 1 (``HEXCPG_DEBUG=1``: the traceback)."""
+    import os
+
+    if os.environ.get(DEBUG_ENV) == "1":
+        raise exc
+    close_bars()
+    message = " ".join(str(exc).split())  # one line, whatever the message holds
+    sys.stderr.write(f"hexcpg: internal error: {type(exc).__name__}: {message} (set {DEBUG_ENV}=1 for the traceback)\n")
+    return 1
 
 
 DEBUG_ENV = "HEXCPG_DEBUG"  # =1: an internal error shows its traceback instead of one line

@@ -46,7 +46,7 @@ from ..errors import HexcpgError, ParameterError
 from ..locomotion.config import Command
 from ..locomotion.controller import Action, Controller, Observation
 from .backend import Backend, BackendFault, StopRun
-from .signals import NoSignals, StopSignals, signal_exit_code, signal_of
+from .signals import NoSignals, StopSignals, signal_exit_code, signal_of, stop_within
 
 STAND_SPEED_RAD_S = 0.5  # the slow moves to and from the stand
 
@@ -421,12 +421,8 @@ def run(
         reason = exc.reason
     except BackendFault as exc:
         reason, failed, hold = f"watchdog hold: {exc.reason}", exc.failed, True
-    except KeyboardInterrupt as exc:
-        stop_signal = signal_of(exc)
-        reason = f"stopped by the user ({stop_signal})"
-        if signals.repeated:  # a second signal before the stop began: stop now
-            hold = True
-            reason += f", then {signals.received[1]}: holding"
+    except (KeyboardInterrupt, SystemError) as exc:
+        stop_signal, reason, hold = _user_stop(exc, signals)
     finally:
         stopped_at = time.monotonic()
         wall = time.perf_counter() - loop.wall0
@@ -463,6 +459,20 @@ def run(
         tick_ms=loop.work[:ticks] * 1e3,
         busy_ms=loop.busy[:ticks] * 1e3,
     )
+
+
+def _user_stop(exc: BaseException, signals: StopSignals | NoSignals) -> tuple[str, str, bool]:
+    """The stop signal ``exc`` stands for, the run's reason and whether it holds (a second signal
+    before the stop began: stop now); ``exc`` is raised again where it stands for no stop (a
+    stop that landed inside a C extension's call comes as a SystemError: :func:`.signals.stop_within`)."""
+    stop = stop_within(exc)
+    if stop is None:
+        raise exc
+    name = signal_of(stop)
+    reason = f"stopped by the user ({name})"
+    if signals.repeated:
+        return name, f"{reason}, then {signals.received[1]}: holding", True
+    return name, reason, False
 
 
 def _end(backend: Backend, hold: bool) -> tuple[str, str | None, bool]:

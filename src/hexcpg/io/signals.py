@@ -67,6 +67,22 @@ def signal_of(exc: KeyboardInterrupt) -> str:
     return getattr(exc, "signal", "SIGINT")
 
 
+def stop_within(exc: BaseException) -> KeyboardInterrupt | None:
+    """The stop signal ``exc`` stands for: ``exc`` itself where it is a ``KeyboardInterrupt``;
+    where a stop was raised inside a C extension's call into Python and the extension returned a
+    result regardless, the interpreter's ``SystemError`` ("... returned a result with an
+    exception set", seen once from a numba dispatcher on a forked ``hexcpg robot``), the stop it
+    carries as its cause; None for any other exception."""
+    seen: BaseException | None = exc
+    for _ in range(8):  # a chain of SystemErrors, each caused by the one inside it
+        if isinstance(seen, KeyboardInterrupt):
+            return seen
+        if not isinstance(seen, SystemError):
+            return None
+        seen = seen.__cause__ or seen.__context__
+    return None
+
+
 class StopRequested(KeyboardInterrupt):
     """A stop signal arrived; ``signal`` is its name ("SIGINT", "SIGTERM", "SIGHUP")."""
 
