@@ -28,6 +28,7 @@ afresh.
 from __future__ import annotations
 
 import ctypes
+import gc
 import json
 import os
 import signal
@@ -317,6 +318,11 @@ def _serve(fd: int) -> dict | None:
     """Fork a command for each request; returns in the command (its request), None at the end."""
     sock = socket.socket(fileno=fd)
     _warm()
+    # The warm heap goes to the collector's permanent generation: a command's collections (its
+    # exit's among them) would otherwise walk all of it and write to every page it shares with
+    # the zygote (about 1 s a command at exit, measured; 0.15 s frozen).
+    gc.collect()
+    gc.freeze()
     sock.sendall(b"R")
     while True:
         # the header carries the descriptors (a plain recv of it would drop them)
