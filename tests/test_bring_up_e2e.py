@@ -146,8 +146,9 @@ def test_ax12a_robot_from_the_box_to_the_twin(tmp_path):
     """Protocol 1.0, to issue 25's last step: the calibrated description walks the tripod on the
     MuJoCo twin of the true servos (``twin-check --servos-as``) and passes."""
     truth, mine = _path(tmp_path, "thesis-hexapod", "1", "AX-12A")
-    # 12 s: five whole 2 s cycles after the first; the attitude control on, as its one twin walk
-    _twin_check(tmp_path, truth, mine, 12, "--attitude-control")
+    # 8 s: three whole 2 s cycles after the first (the drift measured 0.10 deg/m at 12 s, 0.19 at
+    # 8 s, against 2); the attitude control on, as its one twin walk
+    _twin_check(tmp_path, truth, mine, 8, "--attitude-control")
 
 
 @pytest.mark.wallclock

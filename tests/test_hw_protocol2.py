@@ -447,7 +447,7 @@ def test_a_servo_cut_mid_walk_holds_the_x_series_robot_within_100_ms_of_wall_tim
             while emu.stats().packets_in == 0:
                 assert proc.poll() is None and time.monotonic() < end, proc.communicate()
                 time.sleep(0.001)
-            time.sleep(2.0)
+            time.sleep(1.5)  # walking by then (the walk began 0.65 s after the first packet, measured)
             t_cut = time.monotonic()
             emu.disconnect(sid)
             out, err = proc.communicate(timeout=60)

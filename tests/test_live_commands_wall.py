@@ -44,8 +44,9 @@ def test_a_burst_of_100_live_changes_keeps_the_dry_run_on_time():
             burst.append({"gait": GAITS[(i // 3) % 3]})
         else:
             burst.append({"step_length": round(0.02 + 0.0005 * i, 4)})
-    quiet, rss_quiet = _robot([], 2.0)  # the baseline's memory (the 6 s walk's tick records add ~15 kB)
-    d, rss = _robot([json.dumps(c) for c in burst], 6.0)
+    quiet, rss_quiet = _robot([], 1.0)  # the baseline's memory (the 4 s walk's tick records add ~10 kB)
+    # 4 s: every command answered by 0.6 s and the walkers they asked for built by 2.3 s (measured)
+    d, rss = _robot([json.dumps(c) for c in burst], 4.0)
     dt_ms = 10.0
     # measured on 2 cores: longest tick 3-7 ms, longest gap between ticks 12-13 ms (the old
     # code's first tick after 40 periods: 2.6-4.5 s). 3 x dt: a walker built in a tick (100-700 ms)

@@ -351,7 +351,7 @@ def test_live_commands_drive_the_emulated_robot(tmp_path):
     emu, device = _emulator(60)
     try:
         robot = subprocess.Popen(
-            # the stop command ends it at tick 1100; --duration (wall time) leaves room for overruns
+            # the stop command ends it at tick 950; --duration (wall time) leaves room for overruns
             _robot_cmd(device, "--duration", "55", "--commands", "-", "--log", str(log), "--json"),
             stdin=subprocess.PIPE,
             stdout=subprocess.PIPE,
@@ -372,9 +372,9 @@ def test_live_commands_drive_the_emulated_robot(tmp_path):
 
         sent = {
             "wave": send({"gait": "wave"}, 200),
-            "bad": send('{"gait": "gallop"}', 300),
-            "heading": send({"heading": 0.4}, 500),
-            "stop": send({"stop": True}, 1100),
+            "bad": send('{"gait": "gallop"}', 250),
+            "heading": send({"heading": 0.4}, 350),
+            "stop": send({"stop": True}, 950),  # past the second window below (heading + 550)
         }
         out, err = robot.communicate(timeout=60)
     finally:

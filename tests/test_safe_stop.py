@@ -222,8 +222,8 @@ def test_bring_up_works_again_whatever_the_servos_were_left_at():
 
 @WALL
 def test_a_servo_cut_mid_walk_holds_within_100_ms_of_wall_time():
-    # A joint-1 servo (read every tick) goes silent 2 s after the first packet (walking by then:
-    # bring-up ~0.3 s, the move to the stand from the power-on pose ~0.2 s). The hold is the
+    # A joint-1 servo (read every tick) goes silent 1.2 s after the first packet (walking by then:
+    # bring-up and the move to the stand from the power-on pose, 0.2-0.5 s measured). The hold is the
     # loop's stop, on the machine's monotonic clock, which both processes share. Expected:
     # <= 10 ms until the servo is read + 3 x 18 ms (its read's tries, the real reply timeout) =
     # 64 ms. Every cut is a measurement (issue 23: no run dropped, no skip): a hold that is not
@@ -238,7 +238,7 @@ def test_a_servo_cut_mid_walk_holds_within_100_ms_of_wall_time():
         with Emulator(realtime=True) as emu:
             proc = _robot(emu.device, "--duration", "5")
             t0 = _wait_for_bus(emu, proc)
-            time.sleep(max(0.0, t0 + 2.0 - time.monotonic()))
+            time.sleep(max(0.0, t0 + 1.2 - time.monotonic()))
             t_cut = time.monotonic()
             emu.disconnect(sid)
             out, err = proc.communicate(timeout=60)

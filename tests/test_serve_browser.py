@@ -82,9 +82,15 @@ def _last(page) -> dict:
 
 
 def _wait_sim_time(page, dt_s: float) -> dict:
+    """The newest frame once the walk's clock has run ``dt_s`` on from its newest frame now."""
     page.wait_for_function("() => window.hexcpg.last !== null", timeout=15_000)
-    t0 = _last(page)["t"]
-    page.wait_for_function(f"() => window.hexcpg.last.t >= {t0 + dt_s}", timeout=int(1e3 * (3 * dt_s + 10)))
+    return _wait_sim_until(page, _last(page)["t"] + dt_s)
+
+
+def _wait_sim_until(page, t_s: float) -> dict:
+    """The newest frame once the walk's clock reads ``t_s``."""
+    page.wait_for_function("() => window.hexcpg.last !== null", timeout=15_000)
+    page.wait_for_function(f"() => window.hexcpg.last.t >= {t_s}", timeout=int(1e3 * (3 * t_s + 10)))
     return _last(page)
 
 
@@ -107,8 +113,8 @@ def test_sim_page_draws_the_robot_and_the_wave_button_changes_the_gait(browser_c
         page.wait_for_function("() => window.hexcpg.view3d.drawnT !== null", timeout=20_000)
         px = shown_once(page, lambda px: orange_px(px) > ORANGE_MIN_PX)
         assert orange_px(px) > ORANGE_MIN_PX, orange_px(px)
-        # two tripod cycles, then the duty factors of MuJoCo's true contacts over the last cycle
-        _wait_sim_time(page, 2 * tripod.period_s)
+        # two tripod cycles into the walk, then the duty factors of MuJoCo's true contacts over the last cycle
+        _wait_sim_until(page, 2 * tripod.period_s)
         before = np.mean(list(_last(page)["live"]["duty"].values()))
         t_click, acks = _last(page)["t"], page.evaluate("window.hexcpg.acks")
         page.click("#gait-wave")
@@ -226,9 +232,9 @@ def test_stop_button_and_closed_page_bring_the_servos_to_the_stand(plain_context
         page.wait_for_function("() => window.hexcpg.summary !== null", timeout=15_000)
         assert errors == []
         walk2 = time.monotonic()
-        page.evaluate("window.hexcpg.summary = null")
+        page.evaluate("window.hexcpg.summary = null; window.hexcpg.last = null")  # the first walk's are done
         page.click("#walk")
-        _wait_sim_time(page, 1.3)
+        _wait_sim_until(page, 1.3)  # mid-stride of the second walk
         acts.append(time.monotonic())
         page.close()
         # the second walk ends without a browser; a new page's renderer would take this 2-core
@@ -356,8 +362,10 @@ def test_a_second_page_watches_and_takes_control_only_by_its_button(browser_cont
         first.wait_for_function("() => window.hexcpg.walking === false", timeout=15_000)
         # a page of another site cannot frame the dashboard
         framer = browser_context.new_page()
-        framer.set_content(f'<iframe id="f" src="{srv.url}" width="400" height="300"></iframe>')
-        framer.wait_for_timeout(1000)
+        framer.set_content(
+            f'<iframe id="f" src="{srv.url}" onload="window.__framed = true" width="400" height="300"></iframe>'
+        )
+        framer.wait_for_function("() => window.__framed === true", timeout=10_000)  # loaded, or refused
         assert framer.frame_locator("#f").locator("#walk").count() == 0
         framer.close()
         assert errors1 == [] and errors2 == []

@@ -101,7 +101,7 @@ def test_keys_change_heading_stroke_and_yaw_rate_within_the_limits(browser_conte
         page.wait_for_function(f"() => window.hexcpg.acks >= {acks + 3}", timeout=5_000)
         assert page.evaluate("window.hexcpgDrive.step_length") == pytest.approx(start + 0.01)
         assert page.input_value("#step-length") == str(round(start + 0.01, 3))
-        for _ in range(80):  # far past the limit: the commands stay inside it (none is refused)
+        for _ in range(80):  # past the limit (65 presses reach it): the commands stay inside it (none is refused)
             page.keyboard.press("KeyE")
         _applied(page, "yaw_rate", round(LIMITS["yaw_rate_rad_s"].low, 3))  # drive.js sends mrad
         assert page.evaluate("window.hexcpg.errors") == []
@@ -130,7 +130,7 @@ def test_gamepad_drives_while_its_dead_man_is_held_and_stops_at_the_stand_on_rel
         _applied(page, "yaw_rate", -0.5)
         page.evaluate("window.__pad.axes[0] = 0.05")  # inside the dead zone: centred
         _applied(page, "heading", 0.0)
-        time.sleep(1.0)  # mid-stride
+        time.sleep(0.5)  # mid-stride
         # the release happens in the page: its moment on the page's clock (the epoch, as time.time()),
         # put on the monotonic clock the goals are recorded on (Playwright's own hop is not the user's)
         released_ms = page.evaluate(

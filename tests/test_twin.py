@@ -90,9 +90,10 @@ def test_wrong_ports_are_refused_before_anything_moves(capsys, twin):
     assert len(err.splitlines()) == 1 and "no servo answers" in err, err
 
 
-# 10 s: the truth's window runs from one cycle after the goals first move (the move to the stand
-# among them) to their last change (a 6 s walk measured 0.22 of the simulation's speed there)
-WALK_S = "10"
+# 6 s: the truth's window runs from one cycle after the goals first move (the move to the stand
+# among them) to their last change, two whole 2 s cycles of walking (the ratio below measured
+# 1.000 at 10 s, 1.002 at 7 s and 0.998 at 5 s on this 2-core machine, 2026-12-25)
+WALK_S = "6"
 
 
 def test_the_twin_reports_its_ground_truth_when_it_ends(twin):
@@ -114,7 +115,7 @@ def test_the_twin_reports_its_ground_truth_when_it_ends(twin):
     truth = d["truth"]
     assert emu.returncode == 0 and truth["walked"] and not truth["fell"]
     # the window runs from one cycle after the goals first move to their last change, so it holds
-    # the slow return to the stand (~1 s of 9): the mean speed is ~0.9 of the walk's. On the
+    # the slow return to the stand (~1 s of 5). On the
     # controller's clock, as twin-check judges it: a tick late on the wall clock walks the CPG's
     # cycle slower on the twin's (the robot kept 65-86 Hz of 100 against the twin on the 2-core
     # machine on 2026-12-24, its ticks waiting on the twin's answers, and walked 0.47-0.59 of the
@@ -138,7 +139,7 @@ def test_the_twin_reports_its_ground_truth_when_it_ends(twin):
     } <= set(truth)
     # A sync write and ten reads a tick, or, where bring-up measured a host too slow for all six
     # legs' touch (a tracer, a loaded machine), the legs in swing: a sync write and at least three
-    # reads a tick. Either way, for ~10 s at 100 Hz (less a slow host's lost ticks: 0.75 of them).
+    # reads a tick. Either way, for WALK_S at 100 Hz (less a slow host's lost ticks: 0.75 of them).
     assert d["bus"]["packets_in"] > 4 * 100 * float(WALK_S) * 0.75
 
 
