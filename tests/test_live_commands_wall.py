@@ -3,6 +3,7 @@
 run alone (``-m wallclock``); tests/test_live_commands.py checks the same on this thread's CPU time."""
 
 import json
+import os
 import subprocess
 import sys
 
@@ -14,25 +15,24 @@ GAITS = ("wave", "quadruped", "tripod")
 
 
 def _robot(lines: list[str], duration_s: float) -> tuple[dict, int]:
-    """The dry run's summary and its peak memory (KB), fed ``lines`` on stdin at once."""
-    code = (
-        "import resource, subprocess, sys\n"
-        "p = subprocess.run(sys.argv[1:], stdin=sys.stdin, capture_output=True, text=True)\n"
-        "sys.stderr.write(p.stderr)\n"
-        "print(p.stdout)\n"
-        "print(resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss)\n"
-    )
+    """The dry run's summary and its peak memory (KB), fed ``lines`` on stdin at once: the
+    command is this process's child (forked from the tests' zygote, tests/cli_zygote.py), reaped
+    here by ``os.wait4`` for its own resource usage."""
     argv = [sys.executable, "-m", "hexcpg.cli", "robot", "--dry-run", "--duration", str(duration_s)]
-    p = subprocess.run(
-        [sys.executable, "-c", code, *argv, "--commands", "-", "--json"],
-        input="".join(line + "\n" for line in lines),
-        capture_output=True,
+    p = subprocess.Popen(
+        [*argv, "--commands", "-", "--json"],
+        stdin=subprocess.PIPE,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
         text=True,
-        timeout=120,
     )
-    assert p.returncode == 0, p.stderr
-    *summary, rss = p.stdout.strip().splitlines()
-    return json.loads("\n".join(summary)), int(rss)
+    p.stdin.write("".join(line + "\n" for line in lines))
+    p.stdin.close()
+    out, err = p.stdout.read(), p.stderr.read()  # a summary and a few lines: no pipe fills
+    _, status, usage = os.wait4(p.pid, 0)
+    p.returncode = os.waitstatus_to_exitcode(status)
+    assert p.returncode == 0, err
+    return json.loads(out), usage.ru_maxrss
 
 
 def test_a_burst_of_100_live_changes_keeps_the_dry_run_on_time():
