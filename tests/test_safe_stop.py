@@ -33,10 +33,17 @@ MAP = ServoMap.of(ROBOT)
 IDS = [int(v) for v in MAP.ids.ravel()]
 STAND_TICKS = MAP.to_ticks(Controller(WalkConfig(), ROBOT).q_stand).ravel()
 SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
+
+
+def _away(ticks: int) -> dict[int, int]:
+    """Servos left ``ticks`` either side of the stand, alternately."""
+    return {
+        sid: int(np.clip(t + (ticks if k % 2 else -ticks), 0, 1023)) for k, (sid, t) in enumerate(zip(IDS, STAND_TICKS))
+    }
+
+
 # servos left 100 ticks (0.51 rad) either side of the stand: a ~1 s move to it at 0.5 rad/s
-AWAY_TICKS = {
-    sid: int(np.clip(t + (100 if k % 2 else -100), 0, 1023)) for k, (sid, t) in enumerate(zip(IDS, STAND_TICKS))
-}
+AWAY_TICKS = _away(100)
 
 
 def _goals(emu):
@@ -62,15 +69,19 @@ def _wait_for_bus(emu, proc, timeout_s=60.0):
 
 
 RUNS, LANES = 20, 2  # issue 11: 20 of 20; two runs at a time, each with its own emulator and robot process
-WINDOW_S = 3.2  # s from the first packet: bring-up (~0.3 s), the move to the stand (~1 s), then the walk
-# wall time on the robot: the walk (from ~1.3 s) outlasts the window's end, and a run stopped at
-# the stand has ended by its wait for the servos (1.25 x span / speed, ~1.3 s)
+# servos left 60 ticks (0.31 rad) either side of the stand: a ~0.6 s move to it at 0.5 rad/s
+NEAR_TICKS = _away(60)
+# s from the first packet: bring-up (~0.3 s), the move to the stand (~0.6 s), then the walk; the
+# runs' moments are stratified over the three
+PHASES_S = ((0.0, 0.3, 8), (0.3, 0.9, 6), (0.9, 2.6, 6))  # (from, to, runs)
+# wall time on the robot: the walk (from ~0.9 s) outlasts the window's end, and a run stopped at
+# the stand has ended by its wait for the servos (1.25 x span / speed)
 WALK_S = "3"
 
 
 def _stopped_run(k, delay, sig):
     """One run of `hexcpg robot` against its own emulator, stopped by ``sig`` ``delay`` s after its first packet."""
-    with Emulator(realtime=True, plant=KinematicPlant(IDS, AWAY_TICKS)) as emu:
+    with Emulator(realtime=True, plant=KinematicPlant(IDS, NEAR_TICKS)) as emu:
         before = _goals(emu)
         proc = _robot(emu.device, "--duration", WALK_S)
         t0 = _wait_for_bus(emu, proc)
@@ -95,8 +106,11 @@ def test_a_stop_signal_at_any_moment_ends_at_the_stand_or_in_a_hold():
 
     rng = np.random.default_rng(11)
     u = rng.uniform(size=RUNS)
-    # stratified, so every phase is hit: eight in the first 0.3 s, twelve over the rest
-    delays = [0.3 * (k + u[k]) / 8 if k < 8 else 0.3 + (WINDOW_S - 0.3) * (k - 8 + u[k]) / 12 for k in range(RUNS)]
+    # stratified, so every phase is hit: eight in bring-up's 0.3 s, six in the move, six in the walk
+    delays: list[float] = []
+    for a, b, n in PHASES_S:
+        delays += [a + (b - a) * (i + u[len(delays) + i]) / n for i in range(n)]
+    assert len(delays) == RUNS
     sigs = [SIGNALS[k % 3] for k in range(RUNS)]
     with ThreadPoolExecutor(LANES) as pool:
         runs = list(pool.map(_stopped_run, range(RUNS), delays, sigs))
