@@ -77,6 +77,7 @@ def test_demo_writes_figures_and_metrics(tmp_path, capsys, monkeypatch):
     # measure (the default 20 s at 640x480 and 25 fps is CI's own `hexcpg demo`, and
     # test_sim_video's): every file, every gait and both laws, as the full demo writes
     monkeypatch.setattr(demo, "SIM_DURATION_S", 3.0)
+    monkeypatch.setattr(demo, "DEMO_CYCLES", 15)  # each network's run, as `reproduce --quick`'s
     d = run_json(capsys, "demo", "--out", str(tmp_path), "--video-size", "320x240", "--video-fps", "10")
     metrics = json.loads((tmp_path / "metrics.json").read_text())
     assert metrics["complete"] and metrics["gaits"]["default/tripod"]["matches_intended"]

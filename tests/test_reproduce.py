@@ -73,7 +73,11 @@ THESIS_TEXT = Path(os.environ.get("HEXCPG_THESIS_TEXT", "/work/shared/seed/000_8
 def report(tmp_path_factory):
     out = tmp_path_factory.mktemp("report")
     buf = io.StringIO()
-    with contextlib.redirect_stdout(buf):
+    # the figures at half the resolution and uncropped (each PNG is still every figure's, drawn
+    # once, not twice): what these tests read is which figures exist and the report's text
+    with contextlib.redirect_stdout(buf), pytest.MonkeyPatch.context() as mp:
+        mp.setattr("hexcpg.plotting.SAVE_DPI", 60)
+        mp.setattr("hexcpg.plotting.SAVE_BBOX", None)
         assert main(["reproduce", "--out", str(out), "--quick", "--json"]) == 0
     return out, (out / "index.html").read_text(), json.loads(buf.getvalue())
 

@@ -6,7 +6,6 @@ import time
 
 import numpy as np
 import pytest
-from sdk_helpers import IN_PROCESS_LATENCY_MS
 
 from hexcpg.cli import main
 from hexcpg.errors import ParameterError
@@ -18,7 +17,11 @@ from hexcpg.servos import servo_model
 from hexcpg.shipped_robots import resolve_robot
 
 SEED = 3
-LATENCY_MS = IN_PROCESS_LATENCY_MS  # beside an in-process emulator (tests/sdk_helpers.py)
+# A real adapter's 8 ms (an 18 ms reply timeout), not IN_PROCESS_LATENCY_MS: the scan waits out
+# that timeout at every silent ID, polling (about half this file's CPU at 30 ms), and the quiet
+# clock (tests/quiet_clock.py) stops while the in-process emulator holds a request, so its
+# starved answers do not time out (the 30 ms predates that clock)
+LATENCY_MS = 8.0
 SCAN_GOAL_S = 10.0  # issue 25: a one-protocol scan of all baud rates at IDs 0-30
 
 

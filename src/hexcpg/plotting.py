@@ -25,11 +25,15 @@ from .outputs import atomic_output
 plt.rcParams.update({"font.size": 10, "axes.grid": True, "grid.alpha": 0.3})
 
 
+SAVE_DPI = 120  # every figure's resolution, dots per inch
+SAVE_BBOX: str | None = "tight"  # cropped to what is drawn (matplotlib then draws each figure twice)
+
+
 def _save(fig: Figure, path: str | Path) -> Path:
     path = Path(path)
     try:
         with atomic_output(path) as tmp:  # a temporary file renamed over `path` (hexcpg.outputs)
-            fig.savefig(tmp, dpi=120, bbox_inches="tight")
+            fig.savefig(tmp, dpi=SAVE_DPI, bbox_inches=SAVE_BBOX)
     finally:
         plt.close(fig)
     return path
