@@ -69,8 +69,7 @@ def test_events_keep_their_place_among_the_ticks_on_a_kinematic_walk(tmp_path):
     cfg = WalkConfig(duration_s=2.5, schedule=schedule)
     a, b = tmp_path / "recorder.mcap", tmp_path / "loop.mcap"
     c = Controller(cfg, ROBOT)
-    # 3 s of its 16.4: the name, and the bags' start and stop events, are there from the first tick
-    run(KinematicBackend(ROBOT, c.dt), c, 3.0, [BagRecorder(a, ROBOT), TelemetryMCAP(b, ROBOT)])
+    run(KinematicBackend(ROBOT, c.dt), c, cfg.duration_s, [BagRecorder(a, ROBOT), TelemetryMCAP(b, ROBOT)])
     msgs = _same_bag(a, b)
     kinds = [m for m in msgs if m[0] == "/hexcpg/events"]
     assert len(kinds) >= 4  # start, the command, the gait, stop
@@ -184,7 +183,8 @@ def test_the_excitation_s_gait_reaches_the_bag_by_its_name(tmp_path):
     cfg = excite_config({}, WalkConfig(), ROBOT)
     c = ExciteController(cfg, ROBOT)
     a, b = tmp_path / "recorder.mcap", tmp_path / "loop.mcap"
-    run(KinematicBackend(ROBOT, c.dt), c, cfg.duration_s, [BagRecorder(a, ROBOT), TelemetryMCAP(b, ROBOT)])
+    # 3 s of its 16.4: the name, and the bags' start and stop events, are there from the first tick
+    run(KinematicBackend(ROBOT, c.dt), c, 3.0, [BagRecorder(a, ROBOT), TelemetryMCAP(b, ROBOT)])
     _same_bag(a, b)
     assert set(read_log(a).gait) == {"excite"}
 
