@@ -5,8 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from hexcpg.cpg.gaits import gait_network
-from hexcpg.cpg.kernels import step_single
-from hexcpg.locomotion.tick_kernel import _euler_substeps
+from hexcpg.cpg.kernels import euler_steps, step_single
 
 
 def test_the_tick_s_substeps_are_step_single_s_euler_steps_bit_for_bit():
@@ -21,6 +20,6 @@ def test_the_tick_s_substeps_are_step_single_s_euler_steps_bit_for_bit():
             ref = x
             for _ in range(substeps):
                 ref = step_single(ref, W, P, F, 1e-3, False)
-            got = _euler_substeps(x, W, P, F, 1e-3, substeps)
+            got = euler_steps(x, W, P, F, 1e-3, substeps)
             assert np.array_equal(got, ref), f"{substeps} substeps: {np.max(np.abs(got - ref))} off"
             assert np.array_equal(x, x0)  # the state it was given is not modified

@@ -103,6 +103,44 @@ def integrate_soa(X, W, P, F, dt, n_steps, rk4, record_every):
     return Y
 
 
+@numba.njit(cache=True, inline="always")
+def _rates(x, W, P, F, i):
+    """d/dt of oscillator ``i``'s state (u_e, v_e, u_f, v_f) in the network's state ``x`` (N, 4), eq. 3.2."""
+    n = x.shape[0]
+    se = 0.0
+    sf = 0.0
+    for j in range(n):
+        se += W[i, j] * max(x[j, 0], 0.0)
+        sf += W[i, j] * max(x[j, 2], 0.0)
+    ye = max(x[i, 0], 0.0)
+    yf = max(x[i, 2], 0.0)
+    return (
+        (-x[i, 0] - P[4, i] * yf - P[2, i] * x[i, 1] + se + P[3, i] + F[i, 0]) * P[0, i],
+        (-x[i, 1] + ye) * P[1, i],
+        (-x[i, 2] - P[4, i] * ye - P[2, i] * x[i, 3] + sf + P[3, i] + F[i, 1]) * P[0, i],
+        (-x[i, 3] + yf) * P[1, i],
+    )
+
+
+@numba.njit(cache=True, inline="always")
+def euler_steps(x, W, P, F, dt, steps):
+    """``steps`` of :func:`step_single`'s Euler step from ``x`` (N, 4) (not modified), the same
+    numbers bit for bit, in two buffers for all of them where each ``step_single`` allocates
+    three: the control tick's CPG substeps. Returns the new state."""
+    n = x.shape[0]
+    cur = x.copy()
+    nxt = np.empty_like(cur)
+    for _ in range(steps):
+        for i in range(n):
+            k0, k1, k2, k3 = _rates(cur, W, P, F, i)
+            nxt[i, 0] = cur[i, 0] + dt * k0
+            nxt[i, 1] = cur[i, 1] + dt * k1
+            nxt[i, 2] = cur[i, 2] + dt * k2
+            nxt[i, 3] = cur[i, 3] + dt * k3
+        cur, nxt = nxt, cur
+    return cur
+
+
 @numba.njit(cache=True)
 def step_single(x, W, P, F, dt, rk4):
     """One step of one network, for the real-time loop.
@@ -128,17 +166,7 @@ def step_single(x, W, P, F, dt, rk4):
                 for c in range(4):
                     cur[i, c] = x[i, c] + h * kk[stage - 1, i, c]
         for i in range(n):
-            se = 0.0
-            sf = 0.0
-            for j in range(n):
-                se += W[i, j] * max(cur[j, 0], 0.0)
-                sf += W[i, j] * max(cur[j, 2], 0.0)
-            ye = max(cur[i, 0], 0.0)
-            yf = max(cur[i, 2], 0.0)
-            kk[stage, i, 0] = (-cur[i, 0] - P[4, i] * yf - P[2, i] * cur[i, 1] + se + P[3, i] + F[i, 0]) * P[0, i]
-            kk[stage, i, 1] = (-cur[i, 1] + ye) * P[1, i]
-            kk[stage, i, 2] = (-cur[i, 2] - P[4, i] * ye - P[2, i] * cur[i, 3] + sf + P[3, i] + F[i, 1]) * P[0, i]
-            kk[stage, i, 3] = (-cur[i, 3] + yf) * P[1, i]
+            kk[stage, i, 0], kk[stage, i, 1], kk[stage, i, 2], kk[stage, i, 3] = _rates(cur, W, P, F, i)
     for i in range(n):
         for c in range(4):
             if rk4:

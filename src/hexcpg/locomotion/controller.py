@@ -747,11 +747,10 @@ class Controller:
             self._cpg[:] = walker.cpg_kernel(self._cpg, walker.consts, b, self._t, feet0, aep, pep, feed)
         else:  # the heading hold alone, or no feedback: its turning, the stroke's ends and the tick, compiled
             yaw = float(obs.rpy[2]) if obs.rpy is not None else None
-            rate = self._lean_tick(self._packed, feed, yaw, fs.yaw_ref)
+            rate = self._lean_tick(p, feed, yaw, fs.yaw_ref)
             if self.yaw_rate_rad_s != 0.0:  # the reference turns with the commanded turning
                 self._fs = FeedbackState(fs.attitude_i, fs.yaw_ref + self.yaw_rate_rad_s * dt, fs.ground_z)
         self._t += dt
-        p = self._packed
         tick = TickView(t, before, (p.floats.copy(), p.bools.copy()), p.buffers.q.shape[1])
         if turning:  # a new stroke starts with a leg's next phase (a swing onset, a touchdown)
             began = b.phase_start != ps0

@@ -14,6 +14,8 @@ from typing import NamedTuple
 import numba
 import numpy as np
 
+from ..cpg.kernels import euler_steps
+
 LAW_CODES = {"thesis": 0, "pinv": 1, "dls": 2}
 # Columns of the per-leg flag output (saturated: a velocity or a position limit acted).
 FLAG_VELOCITY, FLAG_POSITION, FLAG_INVALID, FLAG_UNREACHABLE, FLAG_SATURATED = 0, 1, 2, 3, 4
@@ -66,37 +68,6 @@ def _min_eig_sym3(a):
     r = min(1.0, max(-1.0, r))
     phi = math.acos(r) / 3.0
     return q + 2.0 * p * math.cos(phi + 2.0 * math.pi / 3.0)
-
-
-@numba.njit(cache=True, inline="always")
-def _euler_substeps(x, W, P, F, dt, substeps):
-    """``substeps`` Euler steps of eq. 3.2 from ``x`` (6, 4) (not modified): the new state.
-
-    The arithmetic of :func:`~hexcpg.cpg.kernels.step_single`'s Euler step, term for term (so
-    the same numbers, bit for bit: ``tests/test_tick_kernel.py``), in two buffers for the whole
-    tick, where each ``step_single`` allocates three."""
-    n = x.shape[0]
-    cur = x.copy()
-    nxt = np.empty_like(cur)
-    for _ in range(substeps):
-        for i in range(n):
-            se = 0.0
-            sf = 0.0
-            for j in range(n):
-                se += W[i, j] * max(cur[j, 0], 0.0)
-                sf += W[i, j] * max(cur[j, 2], 0.0)
-            ye = max(cur[i, 0], 0.0)
-            yf = max(cur[i, 2], 0.0)
-            k0 = (-cur[i, 0] - P[4, i] * yf - P[2, i] * cur[i, 1] + se + P[3, i] + F[i, 0]) * P[0, i]
-            k1 = (-cur[i, 1] + ye) * P[1, i]
-            k2 = (-cur[i, 2] - P[4, i] * ye - P[2, i] * cur[i, 3] + sf + P[3, i] + F[i, 1]) * P[0, i]
-            k3 = (-cur[i, 3] + yf) * P[1, i]
-            nxt[i, 0] = cur[i, 0] + dt * k0
-            nxt[i, 1] = cur[i, 1] + dt * k1
-            nxt[i, 2] = cur[i, 2] + dt * k2
-            nxt[i, 3] = cur[i, 3] + dt * k3
-        cur, nxt = nxt, cur
-    return cur
 
 
 @numba.njit(cache=True, inline="always")
@@ -218,7 +189,7 @@ def tick_kernel(cpg, c, b, t, feet0, aep, pep, F):
     n = q.shape[0]
     for i in range(n):
         y_now[i] = max(cpg[i, 2], 0.0) - max(cpg[i, 0], 0.0)
-    x = _euler_substeps(cpg, W, P, F, cpg_dt, substeps)
+    x = euler_steps(cpg, W, P, F, cpg_dt, substeps)
     t_next = t + dt
     nj = dh.shape[0]
     frames = np.empty((nj + 1, 4, 4))

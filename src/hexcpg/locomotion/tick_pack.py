@@ -321,26 +321,31 @@ def packed_tick_kernel(cf, bf, bb, stroke, F, t, yaw, yaw_ref, yaw_rate, heading
     return rate
 
 
+# TickView's copies of a controller's packed state, in the order it keeps them.
+BEFORE_FLOATS, BEFORE_BOOLS, AFTER_FLOATS, AFTER_BOOLS = range(4)
+
+
 @cache
-def _tick_fields(n_joints: int) -> dict[str, tuple[bool, bool, int, int, tuple[int, ...]]]:
-    """Where each :class:`~.walker.Tick` array field lies in a controller's packed state: for each,
-    whether it is read before the tick, whether it is a bool, its offset, size and shape."""
-    fp, n = float_packing(n_joints), N_LEGS
-    out: dict[str, tuple[bool, bool, int, int, tuple[int, ...]]] = {}
-    for name, field_name, before in (
-        ("y", "y_now", False),
-        ("q", "q", True),
-        ("qdot", "qdot", False),
-        ("foot", "foot", False),
-        ("target", "target", True),
-        ("error", "err", False),
+def _tick_fields(n_joints: int) -> dict[str, tuple[int, slice, tuple[int, ...] | None]]:
+    """Where each :class:`~.walker.Tick` array field lies in a controller's packed state: which
+    copy (``BEFORE_*``, ``AFTER_*``), the slice of it, and the shape (None: the slice's own)."""
+    fp, bools, n = float_packing(n_joints), BOOL_PACKING.offsets, N_LEGS
+    shapes = dict(fp.fields)
+    out: dict[str, tuple[int, slice, tuple[int, ...] | None]] = {}
+    for name, packed, copy in (
+        ("y", "y_now", AFTER_FLOATS),
+        ("q", "q", BEFORE_FLOATS),
+        ("qdot", "qdot", AFTER_FLOATS),
+        ("foot", "foot", AFTER_FLOATS),
+        ("target", "target", BEFORE_FLOATS),
+        ("error", "err", AFTER_FLOATS),
     ):
-        shape = dict(fp.fields)[field_name]
-        out[name] = (before, False, fp.offsets[field_name], int(np.prod(shape)), shape)
-    out["swing"] = (True, True, BOOL_PACKING.offsets["swing"], n, (n,))
-    flags = BOOL_PACKING.offsets["flags"]
+        o = fp.offsets[packed]
+        out[name] = (copy, slice(o, o + int(np.prod(shapes[packed]))), shapes[packed])
+    out["swing"] = (BEFORE_BOOLS, slice(bools["swing"], bools["swing"] + n), None)
     for name, column in (("saturated", FLAG_SATURATED), ("unreachable", FLAG_UNREACHABLE), ("invalid", FLAG_INVALID)):
-        out[name] = (False, True, flags + column, -1, (n,))  # a column of the (6, N_FLAGS) flags
+        o = bools["flags"] + column  # a column of the (6, N_FLAGS) flags
+        out[name] = (AFTER_BOOLS, slice(o, o + (n - 1) * N_FLAGS + 1, N_FLAGS), None)
     return out
 
 
@@ -351,21 +356,19 @@ class TickView:
     start, as a ``Tick``'s). Four copies a tick where a ``Tick`` takes nine, and a field nobody
     reads is never cut (issue 29). Each read of a field is a new view of the same copy."""
 
-    __slots__ = ("t", "_floats", "_bools", "_n_joints")
+    __slots__ = ("t", "_copies", "_n_joints")
 
     def __init__(
         self, t: float, before: tuple[np.ndarray, np.ndarray], after: tuple[np.ndarray, np.ndarray], n_joints: int
     ) -> None:
         self.t = t
-        self._floats, self._bools = (before[0], after[0]), (before[1], after[1])
+        self._copies = (*before, *after)  # BEFORE_FLOATS, BEFORE_BOOLS, AFTER_FLOATS, AFTER_BOOLS
         self._n_joints = n_joints
 
     def _field(self, name: str) -> np.ndarray:
-        before, is_bool, o, size, shape = _tick_fields(self._n_joints)[name]
-        base = (self._bools if is_bool else self._floats)[0 if before else 1]
-        if size < 0:  # a flags column
-            return base[o : o + (N_LEGS - 1) * N_FLAGS + 1 : N_FLAGS]
-        return base[o : o + size].reshape(shape)
+        copy, cut, shape = _tick_fields(self._n_joints)[name]
+        view = self._copies[copy][cut]
+        return view if shape is None else view.reshape(shape)
 
     y = property(lambda self: self._field("y"), doc="(6,) the CPG outputs at the tick's start")
     swing = property(lambda self: self._field("swing"), doc="(6,) bool")
