@@ -104,3 +104,53 @@ def test_only_a_plain_walk_is_ticked_without_python():
 def test_bad_threads_are_refused():
     with pytest.raises(HexcpgError, match="threads"):
         simulate_batch(MIXED[:1], threads=0)
+
+
+def _backend(model, robot, seed):
+    from hexcpg.sim.backend import MujocoBackend
+    from hexcpg.sim.model import parse_terrain
+
+    return MujocoBackend(model, robot, 0.01, terrain=parse_terrain("flat"), rng=np.random.default_rng(seed))
+
+
+def test_a_backend_started_from_a_settled_one_is_where_its_own_settling_ends():
+    """start_as copies the state a backend of the same scene and stand settled to: the state (with
+    the solver's warm start and the contacts) and the first readings are those of its own start,
+    exactly; one of another model, or one that has stepped since, is refused."""
+    from hexcpg.errors import ParameterError
+    from hexcpg.locomotion.config import WalkConfig
+    from hexcpg.locomotion.controller import Controller
+    from hexcpg.robot import load_robot
+    from hexcpg.sim.model import build_model, parse_terrain
+
+    robot = load_robot()
+    stand = Controller(WalkConfig(), robot).q_stand
+    model = build_model(robot, parse_terrain("flat"), 0)
+    settled, copied, own = _backend(model, robot, 1), _backend(model, robot, 2), _backend(model, robot, 2)
+    settled.start(stand)
+    copied.start_as(stand, settled)
+    own.start(stand)
+    for name in ("time", "qpos", "qvel", "qacc", "qacc_warmstart", "ctrl", "actuator_force", "sensordata", "xpos"):
+        assert np.array_equal(getattr(copied.data, name), getattr(own.data, name)), name
+    assert copied.data.ncon == own.data.ncon > 0
+    for _ in range(30):  # the walk on from both: the same physics, the same IMU draws
+        a, b = copied.read(), own.read()
+        assert np.array_equal(a.q, b.q) and np.array_equal(a.load, b.load) and np.array_equal(a.rpy, b.rpy)
+        copied.command(stand), own.command(stand)
+        copied.advance(), own.advance()
+    other = _backend(build_model(robot, parse_terrain("flat"), 0), robot, 3)
+    with pytest.raises(ParameterError, match="settled"):
+        other.start_as(stand, own)  # another model (built alike, but not this one)
+    with pytest.raises(ParameterError, match="settled"):
+        _backend(model, robot, 4).start_as(stand, own)  # own has walked since its start
+    fresh = _backend(model, robot, 5)
+    fresh.start(stand)
+    with pytest.raises(ParameterError, match="settled"):
+        _backend(model, robot, 6).start_as(stand + 0.01, fresh)  # another stand
+
+
+def test_the_seeds_of_one_walk_settle_once_and_each_walks_as_the_one_loop_walks_it():
+    cfgs = [SimConfig.of(duration_s=0.6, seed=s) for s in (3, 7, 11)]
+    cfgs.append(SimConfig.of(duration_s=0.6, seed=12, period_s=1.3))  # another walk on the same scene
+    for cfg, b in zip(cfgs, simulate_batch(cfgs)):
+        _same_walk(b, simulate_walk(cfg))

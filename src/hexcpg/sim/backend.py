@@ -269,6 +269,16 @@ class MujocoBackend:
         )
 
     @property
+    def stand(self) -> np.ndarray | None:
+        """The joint angles (6, n) rad it started at (:meth:`start`), or None before."""
+        return self._stand
+
+    @property
+    def shaped(self) -> bool:
+        """Whether a servo profile delays or plays its commands (:func:`~.profile.servo_shaper`)."""
+        return self._shaper is not None
+
+    @property
     def imu(self) -> tuple[sensors.ImuSampler, float] | None:
         """The IMU's sampler and the time it reads 0 at (the walk's start), once :meth:`start` ran."""
         return None if self._imu is None else (self._imu, self._t_start)
@@ -285,19 +295,60 @@ class MujocoBackend:
             self.step()
         self._imu = sensors.ImuSampler(self._imu_model, self._rng)
         self._t_start = self.t
+        self.warm()  # compiled before the walk
+
+    def warm(self) -> None:
+        """Compile (or load from numba's cache) every kernel this backend's reads, commands, steps
+        and truth records call, and write nothing: a process that serves the backend (the twin's
+        emulator) does it before it announces its device, where a cold compile, holding the GIL,
+        kept its first client's PINGs unanswered for seconds ("servo 6 does not answer")."""
+        n = (N_LEGS, self.n_joints)
         sense_kernel(
-            self.data.qpos,
-            self._qadr,
-            self.zero,
-            self._res,
-            self.data.actuator_force,
-            self._act,
-            np.empty((N_LEGS, self.n_joints)),
-            np.empty((N_LEGS, self.n_joints)),
-            self._site_xmat,
-            self._imu_site,
-            self._rpy_true,
-        )  # compiled before the walk
+            self._qpos, self._qadr, self.zero, self._res, self._force, self._act, np.empty(n), np.empty(n),
+            self._site_xmat, self._imu_site, np.empty(3),
+        )  # fmt: skip
+        ctrl = self._ctrl.copy()
+        command_kernel(self.last_command.copy(), self._lo, self._hi, self.zero, self._res, ctrl, self._act, np.empty(n))
+        feet = (1, N_LEGS)
+        truth_kernel(
+            self._xpos, self._xmat, self._com, self._site_xpos, self._sensordata, self._base, self._foot_site,
+            self._touch, 0, np.empty((1, 3)), np.empty((1, 3)), np.empty((1, 3)), np.empty((*feet, 3)),
+            np.empty(feet, dtype=bool),
+        )  # fmt: skip
+        _healthy(self._warnings, self._qpos, self._qvel)
+
+    def start_as(self, q_stand: np.ndarray, settled: MujocoBackend) -> None:
+        """:meth:`start`, from the state ``settled`` reached in its own :meth:`start` at the same
+        stand: the drop and the settling are not simulated again (for a batch of walks on one scene).
+
+        ``settled`` must share this backend's model (its terrain and seed), control period and
+        command path, and not have stepped since its start: MuJoCo steps the same model from the same
+        state to the same state, so the copy (``mj_copyData``: positions, velocities, contacts and the
+        solver's warm start) is the state this backend's own settling reaches, bit for bit
+        (``tests/test_sim_batch.py``). The IMU is this backend's own, drawn from its own generator."""
+        stand = np.array(q_stand, dtype=float)
+        started = settled.imu
+        same = (
+            settled.model is self.model
+            and settled.dt_s == self.dt_s
+            and settled.terrain == self.terrain
+            and not (self.shaped or settled.shaped)
+            and settled.stand is not None
+            and np.array_equal(settled.stand, stand)
+            and started is not None
+            and settled.t == started[1]
+        )
+        if not same:
+            raise ParameterError(
+                "settled",
+                "a backend of another scene or stand, or one that walked",
+                "one settled at this stand on this model, not stepped since",
+            )
+        mujoco.mj_copyData(self.data, self.model, settled.data)
+        self._stand = stand
+        self.last_command = settled.last_command.copy()
+        self._imu = sensors.ImuSampler(self._imu_model, self._rng)
+        self._t_start = self.t
 
     def read(self) -> Observation:
         """Servo positions (ticks), joint loads and the IMU's attitude (bias, noise, 100 Hz)."""
@@ -397,9 +448,7 @@ class MujocoBackend:
 
     def step(self) -> None:
         """One control period of physics; raises :class:`SimulationError` if it goes unstable."""
-        m, d = self.model, self.data
-        for _ in range(self.substeps):
-            mujoco.mj_step(m, d)
+        mujoco.mj_step(self.model, self.data, self.substeps)  # MuJoCo's loop of mj_step: one call
         if not _healthy(self._warnings, self._qpos, self._qvel):
             bad = [mujoco.mjtWarning(i).name for i in np.flatnonzero(self._warnings)]
             raise SimulationError(self.t, ", ".join(bad) or "non-finite state")

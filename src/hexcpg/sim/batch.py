@@ -13,6 +13,10 @@ numbers, so each walk is the walk :func:`~.run.simulate_walk` makes of its confi
 (``tests/test_sim_batch.py`` holds them equal to 1e-9), with no Python per joint or per robot in
 the tick but the physics call.
 
+Walks of one scene and stand (the seeds of one configuration, on flat ground or a slope) settle
+onto the ground once: the others start from that state (:meth:`~.backend.MujocoBackend.start_as`),
+as they share one compiled model and, where their configuration is the same, one walker.
+
 Only a plain walk ticks without Python (:meth:`~hexcpg.locomotion.controller.Controller.lean`:
 no attitude or touch feedback, no schedule, no video); any other configuration is walked by
 :func:`~.run.simulate_walk` beside the batch, so every configuration gets its result.
@@ -429,9 +433,16 @@ class _Batch:
         N = len(self.walks)
         live = np.ones(N, dtype=bool)
         errors: dict[int, HexcpgError] = {}
+        settled: dict[tuple[int, bytes], MujocoBackend] = {}  # a scene and stand settle once
         for i, (be, w) in enumerate(zip(self.backends, self.walks)):
+            stand = np.asarray(w.controller.q_stand, dtype=float)
+            key = (id(be.model), stand.tobytes())
             try:
-                be.start(w.controller.q_stand)
+                if key in settled:
+                    be.start_as(stand, settled[key])
+                else:
+                    be.start(stand)
+                    settled[key] = be
             except HexcpgError as exc:  # the drop onto the ground went unstable: as the loop, held
                 errors[i], live[i] = exc, False
                 be.stop(True)

@@ -121,6 +121,7 @@ class MujocoPlant:
         self.truth = TruthRecord(n_joints=n)
         for _ in range(int(round(settle_s / TIMESTEP_S))):
             self.backend.step()
+        self.backend.warm()  # nothing compiles while it serves (its advance commands and records)
 
     def _angle(self, i: int, j: int, ticks: int) -> float:
         """Joint (i, j)'s angle, rad, at its servo's ``ticks`` (the true horn and direction)."""
