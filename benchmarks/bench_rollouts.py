@@ -175,5 +175,8 @@ def notes(r: dict) -> str:
         f"The rollouts rows were measured with {r['cores_allowed']} core(s) allowed, load average "
         f"{lb[0]:.1f} before and {la[0]:.1f} after (other work on the machine slows both sides of each "
         "round alike; the ratios are taken round by round). A batch's walks are the walks `simulate_walk` "
-        "makes, bit for bit (`tests/test_sim_batch.py`)."
+        "makes, bit for bit (`tests/test_sim_batch.py`). The batch shares what its walks have in common: "
+        "one compiled model a scene, one walker a configuration (so the 16 seeds build one, where the 16 "
+        "single rollouts build 16, and the 16 periods build 16 on both sides) and one settling onto the "
+        "ground a scene and stand (`MujocoBackend.start_as`)."
     )

@@ -292,11 +292,13 @@ def test_five_percent_corrupt_replies_do_not_stop_the_walk():
     with Emulator(faults="corrupt=0.05,seed=1") as emu:
         backend = _backend(emu, clock=EmulatorClock(emu))
         try:
-            rep = run(backend, Controller(WalkConfig(), ROBOT), 10.0)
+            rep = run(backend, Controller(WalkConfig(), ROBOT), 5.0)
         finally:
             backend.close()
-    # (10 s of bus time: a tick may not fit where ticks started a packet time late; see test_hw_runner)
-    assert rep.reason == "completed" and rep.ending == "stand" and rep.ticks >= 995, rep
+    # (5 s of bus time: a tick may not fit where ticks started a packet time late; see test_hw_runner;
+    # the bus clock makes the faults' draws the same each run: the first read that failed all its
+    # tries came at tick 377, with 293 errors in the 500 ticks, where 10 s held 3 and 561)
+    assert rep.reason == "completed" and rep.ending == "stand" and rep.ticks >= 495, rep
     # reads failed all their tries and were tolerated: before the hold budget, each of these held the robot
     assert backend.tolerated_reads >= 1 and backend.comm_errors > 100
 

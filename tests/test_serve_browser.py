@@ -55,7 +55,9 @@ def browser_context(playwright, tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def plain_context(playwright):
-    """A browser with the 3D view off (serve_helpers.NO_WEBGL_ARGS), where a stop is timed."""
+    """A browser with the 3D view off (serve_helpers.NO_WEBGL_ARGS), where a stop is timed, and
+    where a test is not of the view (its software renders cost this GPU-less machine's CPU: the
+    two pages of the control test took 10.6 CPU-s with it on, 8.1 off)."""
     browser = playwright.chromium.launch(executable_path=chromium_path(), headless=True, args=NO_WEBGL_ARGS)
     try:
         yield browser.new_context()
@@ -263,7 +265,7 @@ def test_stop_button_and_closed_page_bring_the_servos_to_the_stand(plain_context
         assert 0.0 <= reached - since <= STOP_WITHIN_S, (reached - act, seen - act)
 
 
-def test_token_required_off_loopback(browser_context):
+def test_token_required_off_loopback(plain_context):
     with serving("--dry-run", "--host", "0.0.0.0") as srv:
         assert "token=" in srv.url
         token = srv.url.split("token=")[1]
@@ -273,7 +275,7 @@ def test_token_required_off_loopback(browser_context):
                 urllib.request.urlopen(local + path, timeout=5)
             assert e.value.code == 403
         assert urllib.request.urlopen(f"{local}?token={token}", timeout=5).status == 200
-        page, errors = _open(browser_context, f"{local}?token={token}&echo=0")
+        page, errors = _open(plain_context, f"{local}?token={token}&echo=0")
         page.wait_for_function("() => window.hexcpg.connected === true", timeout=10_000)
         # once loaded, the token is out of the address bar (replaced, not a new history entry)
         assert "token" not in page.url and page.url.endswith("/?echo=0"), page.url
@@ -288,7 +290,7 @@ def test_token_required_off_loopback(browser_context):
                 ws.recv(timeout=5)
 
 
-def test_replay_shows_the_csv_values_at_chosen_times(browser_context, tmp_path):
+def test_replay_shows_the_csv_values_at_chosen_times(plain_context, tmp_path):
     from hexcpg.io.telemetry import TelemetryCSV
     from hexcpg.sim.run import SimConfig, simulate_walk
 
@@ -298,7 +300,7 @@ def test_replay_shows_the_csv_values_at_chosen_times(browser_context, tmp_path):
         rows = list(csv.DictReader(f))
     times = np.array([float(r["t_s"]) for r in rows])
     with serving("--replay", str(log)) as srv:
-        page, errors = _open(browser_context, srv.url)
+        page, errors = _open(plain_context, srv.url)
         for t in (0.53, 1.377, 2.91):
             page.evaluate(
                 f"() => {{ const s = document.getElementById('slider'); s.value = {t};"
@@ -322,15 +324,15 @@ def test_replay_shows_the_csv_values_at_chosen_times(browser_context, tmp_path):
         page.close()
 
 
-def test_a_second_page_watches_and_takes_control_only_by_its_button(browser_context):
+def test_a_second_page_watches_and_takes_control_only_by_its_button(plain_context):
     # issue 23 item 7: a second tab's gait, heading and stop acted on the first tab's walk, untold.
     # Both pages open before the walk: a renderer starting on this 2-core machine can hold the
     # walking page's heartbeat past the 0.5 s bound.
     with serving("--dry-run") as srv:
-        first, errors1 = _open(browser_context, srv.url)
+        first, errors1 = _open(plain_context, srv.url)
         assert first.text_content("#control") == "this page controls this walk"
         assert first.is_hidden("#take-control")
-        second, errors2 = _open(browser_context, srv.url)
+        second, errors2 = _open(plain_context, srv.url)
         mine = first.evaluate("window.hexcpg.control.page")
         assert second.text_content("#control") == f"another page (page {mine}) controls this walk"
         assert second.is_visible("#take-control") and second.is_disabled("#walk")
@@ -361,7 +363,7 @@ def test_a_second_page_watches_and_takes_control_only_by_its_button(browser_cont
         second.wait_for_function("() => window.hexcpg.summary !== null", timeout=15_000)
         first.wait_for_function("() => window.hexcpg.walking === false", timeout=15_000)
         # a page of another site cannot frame the dashboard
-        framer = browser_context.new_page()
+        framer = plain_context.new_page()
         framer.set_content(
             f'<iframe id="f" src="{srv.url}" onload="window.__framed = true" width="400" height="300"></iframe>'
         )
