@@ -98,6 +98,34 @@ def pytest_collection_modifyitems(config, items):
             item.add_marker(pytest.mark.no_cover)
 
 
+def _paused_coverage(item):
+    """The tracer's controller (pytest-cov's, as its ``cov`` fixture reaches it) where ``item`` is
+    marked ``no_cover`` in its file and coverage runs, else None (a wall-clock test's fixtures stay
+    traced, as before: the part's coverage counts them)."""
+    if item.get_closest_marker("no_cover") is None or item.get_closest_marker("wallclock") is not None:
+        return None
+    if not item.config.pluginmanager.hasplugin("_cov"):
+        return None
+    controller = item.config.pluginmanager.getplugin("_cov").cov_controller
+    return controller if controller is not None and controller.started else None
+
+
+@pytest.hookimpl(hookwrapper=True)
+def pytest_runtest_setup(item):
+    """A ``no_cover`` test's fixtures are set up untraced too (pytest-cov pauses the tracer for the
+    test's call only): where a slow test's cost is its fixture (a module's walks, its fit), that
+    is where the tracer cost it. Its lines are traced by other tests (tests/README.md)."""
+    controller = _paused_coverage(item)
+    if controller is None:
+        yield
+        return
+    controller.pause()
+    try:
+        yield
+    finally:
+        controller.resume()
+
+
 def _sigint_ignored_or_blocked() -> bool:
     """SIGINT's state in the kernel (a library's C code can change it without Python's knowing)."""
     with open("/proc/self/status") as status:

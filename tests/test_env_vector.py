@@ -66,6 +66,7 @@ def _vector(actions, threads):
     return np.array(obs), np.array(rew), np.array(term), np.array(trunc)
 
 
+@pytest.mark.no_cover  # its lines are traced by other tests: tests/README.md
 def test_the_vector_env_walks_as_single_envs_with_the_same_seeds_to_1e_9():
     actions = _actions()
     want = _singles(actions)

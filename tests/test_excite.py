@@ -177,6 +177,7 @@ def excite_fit(logs):
     return _fit(logs["excite"])
 
 
+@pytest.mark.no_cover  # its lines are traced by other tests: tests/README.md
 def test_identify_fixes_every_key_from_an_excitation(excite_fit) -> None:
     """From 4.6 s of the excitation (~5 s of CPU, one process): all four keys identified, the
     torque limit among them. Measured: ramp +4.4 %, damping +1.2 %, delay +0.7 %, torque scale

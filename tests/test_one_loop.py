@@ -269,6 +269,7 @@ def test_a_bad_config_file_or_script_line_is_one_line_before_anything_moves(tmp_
             assert not log.exists()  # nothing ran, nothing was written
 
 
+@pytest.mark.no_cover  # its lines are traced by other tests: tests/README.md
 def test_a_config_file_runs_unchanged_on_walk_sim_and_robot(tmp_path, capsys):
     cfg = WalkConfig(gait="quadruped", duration_s=4.0, heading_rad=0.2, control_hz=100.0)
     path = tmp_path / "walk.toml"

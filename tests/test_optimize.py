@@ -12,6 +12,7 @@ import subprocess
 import sys
 import threading
 import time
+from functools import partial
 from pathlib import Path
 
 import numpy as np
@@ -195,10 +196,17 @@ def test_unstable_physics_is_scored_as_failed_with_its_parameters(monkeypatch):
 
 
 # -- pools, determinism, checkpoints ----------------------------------------------------------
-def _dying_evaluate(problem, index, x):
+def _calls(calls: str | None) -> Path:
+    """The folder a planted evaluation leaves its files in: given (a local pool's workers fork from a
+    server whose environment is the one of the first pool: hexcpg.optimize.pool), or
+    HEXCPG_TEST_CALLS (a Ray worker's, set before ``ray.init``)."""
+    return Path(calls or os.environ["HEXCPG_TEST_CALLS"])
+
+
+def _dying_evaluate(problem, index, x, calls=None):
     """evaluate, but the worker running candidate 2 dies the first time (a marker file says so);
     every call leaves a file named after its candidate."""
-    calls = Path(os.environ["HEXCPG_TEST_CALLS"])
+    calls = _calls(calls)
     (calls / f"{index}.{os.getpid()}.{time.monotonic_ns()}").touch()
     if index == 2 and not (calls / "died").exists():
         (calls / "died").touch()
@@ -206,9 +214,9 @@ def _dying_evaluate(problem, index, x):
     return evaluate(problem, index, x)
 
 
-def _stalled_evaluate(problem, index, x):
+def _stalled_evaluate(problem, index, x, calls=None):
     """evaluate, but the worker given candidate 2 the first time names itself and waits to be killed."""
-    calls = Path(os.environ["HEXCPG_TEST_CALLS"])
+    calls = _calls(calls)
     if index == 2 and not (calls / "died").exists():
         (calls / "victim.tmp").write_text(str(os.getpid()))
         os.replace(calls / "victim.tmp", calls / "victim")
@@ -216,9 +224,9 @@ def _stalled_evaluate(problem, index, x):
     return evaluate(problem, index, x)
 
 
-def _raising_evaluate(problem, index, x):
+def _raising_evaluate(problem, index, x, calls=None):
     """evaluate, but candidate 1 raises (as numpy's MemoryError did for a 1e9 s rollout)."""
-    calls = Path(os.environ["HEXCPG_TEST_CALLS"])
+    calls = _calls(calls)
     (calls / f"{index}.{os.getpid()}.{time.monotonic_ns()}").touch()
     if index == 1:
         raise MemoryError("Unable to allocate 745. GiB for an array")  # numpy's _ArrayMemoryError is one
@@ -291,13 +299,12 @@ def test_batched_workers_find_what_single_candidate_workers_find(local_run, tmp_
     ]
 
 
-def test_a_worker_killed_mid_run_loses_only_its_candidate(local_run, tmp_path, monkeypatch):
+def test_a_worker_killed_mid_run_loses_only_its_candidate(local_run, tmp_path):
     calls = tmp_path / "calls"
     calls.mkdir()
-    monkeypatch.setenv("HEXCPG_TEST_CALLS", str(calls))
     pool = LocalPool(2)
     try:
-        result = optimize(_problem(), SETTINGS, pool, tmp_path / "run", fn=_dying_evaluate)
+        result = optimize(_problem(), SETTINGS, pool, tmp_path / "run", fn=partial(_dying_evaluate, calls=str(calls)))
     finally:
         pool.close()
     assert (calls / "died").exists()
@@ -317,10 +324,9 @@ def test_every_local_worker_starts_with_the_first_generation():
 
 
 @pytest.mark.no_cover  # its lines are traced by other tests: tests/README.md
-def test_a_worker_process_killed_from_outside_loses_only_its_candidate(local_run, tmp_path, monkeypatch):
+def test_a_worker_process_killed_from_outside_loses_only_its_candidate(local_run, tmp_path):
     calls = tmp_path / "calls"
     calls.mkdir()
-    monkeypatch.setenv("HEXCPG_TEST_CALLS", str(calls))
     killed = []
 
     def kill_the_victim():  # SIGKILL, as the kernel's OOM killer or a user would
@@ -336,7 +342,7 @@ def test_a_worker_process_killed_from_outside_loses_only_its_candidate(local_run
     killer.start()
     pool = LocalPool(2)
     try:
-        result = optimize(_problem(), SETTINGS, pool, tmp_path / "run", fn=_stalled_evaluate)
+        result = optimize(_problem(), SETTINGS, pool, tmp_path / "run", fn=partial(_stalled_evaluate, calls=str(calls)))
     finally:
         pool.close()
     killer.join(timeout=5)
@@ -382,18 +388,17 @@ class TestRay:
         assert _key(result) == _key(local_run)
 
 
-def test_a_candidate_that_raises_ends_the_search_at_once_and_is_not_run_again(tmp_path, monkeypatch):
+def test_a_candidate_that_raises_ends_the_search_at_once_and_is_not_run_again(tmp_path):
     """Not a dying worker: the same candidate would raise again, so it is run once and the search ends."""
     from hexcpg.optimize.pool import CandidateRaised
 
     calls = tmp_path / "calls"
     calls.mkdir()
-    monkeypatch.setenv("HEXCPG_TEST_CALLS", str(calls))
     pool = LocalPool(2)
     t0 = time.monotonic()
     try:
         with pytest.raises(CandidateRaised, match="candidate 1 raised MemoryError: Unable to allocate") as exc:
-            optimize(_problem(), SETTINGS, pool, tmp_path / "run", fn=_raising_evaluate)
+            optimize(_problem(), SETTINGS, pool, tmp_path / "run", fn=partial(_raising_evaluate, calls=str(calls)))
     finally:
         pool.close()
     assert _runs(calls)[1] == 1 and pool.reruns == 0 and exc.value.kind == "MemoryError"

@@ -38,7 +38,8 @@ def _profile(keys: dict) -> object:
     return parse_profile({"models": {"AX-12A": keys}}, "test")
 
 
-@pytest.mark.parametrize("name", ["thesis-hexapod", "phantomx-ax12a"])
+# the thesis robot untraced: its lines are traced by other tests (tests/README.md)
+@pytest.mark.parametrize("name", [pytest.param("thesis-hexapod", marks=pytest.mark.no_cover), "phantomx-ax12a"])
 def test_the_weight_is_shared_so_that_the_stance_feet_balance_it_without_sliding(name):
     """The offsets are -C J^T F: recovered from them, the stance feet's forces sum to the robot's
     weight, straight up, with no moment about the body's origin, every foot pushing; the feet's

@@ -36,7 +36,8 @@ def _owner(emu, asked):
     return ask
 
 
-@pytest.mark.parametrize("name", ["xl430-hexapod", "phantomx-ax12a"])
+# the X series untraced: its lines are traced by other tests (tests/README.md)
+@pytest.mark.parametrize("name", [pytest.param("xl430-hexapod", marks=pytest.mark.no_cover), "phantomx-ax12a"])
 def test_eighteen_fresh_servos_get_the_description_ids(name):
     robot, emu = _fresh_bus(name)
     asked = []

@@ -20,6 +20,7 @@ def flat():
     return {g: simulate_walk(SimConfig.of(gait=g, duration_s=60.0)) for g in GAIT_NAMES}
 
 
+@pytest.mark.no_cover  # its lines are traced by other tests: tests/README.md
 @pytest.mark.parametrize("gait", GAIT_NAMES)
 def test_flat_ground_each_gait(flat, gait):
     # Goals (thesis parameters: 2 s cycle, r = 70 mm): >= 90 % of the kinematic speed,

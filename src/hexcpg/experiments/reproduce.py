@@ -402,7 +402,7 @@ def _mapping(rep: Report) -> None:
     from ..plotting import plot_mapping_cycle
     from .tracking_scenario import track_section_5_3
 
-    res = track_section_5_3("pinv")
+    res = rep.shared["track_pinv"] = track_section_5_3("pinv")  # the tracking section's pinv cycle too
     lg = res.log
     rep.section(
         "mapping",
@@ -481,7 +481,7 @@ def _tracking(rep: Report) -> None:
     )
     rows = []
     for law in ("thesis", "pinv"):
-        res = track_section_5_3(law)
+        res = rep.shared.pop(f"track_{law}", None) or track_section_5_3(law)  # pinv's: the mapping's cycle
         lg = res.log
         name = f"tracking_{law}.png"
         plot_tracking_log(lg, rep.out / name, leg=0, title=f"Section 5.3, L1, {law} law")

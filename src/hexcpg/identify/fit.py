@@ -26,7 +26,6 @@ from collections.abc import Sequence
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field, replace
 from importlib import resources
-from multiprocessing import get_context
 
 import mujoco
 import numpy as np
@@ -38,6 +37,7 @@ from ..robot import Robot, parse_robot
 from ..servos import servo_model
 from ..sim.model import build_model, parse_terrain
 from ..sim.profile import PROFILE_KEYS, ServoParams, ServoProfile, default_profile
+from ..workers import worker_context
 from .loads import delayed, gain_and_delay, shows_torque_limit
 from .replay import Replayed, Replayer, ReplayInput
 
@@ -327,7 +327,7 @@ def identify(
     problem = _Problem(robot, robot_text(robot), prior, groups, per_joint, fitted, start)
     lo, hi = problem.bounds()
     x0 = np.clip(problem.x0(), lo, hi)
-    ctx = get_context("spawn")
+    ctx = worker_context()  # forked from a server that imported this module once
     with ProcessPoolExecutor(workers, mp_context=ctx) if workers > 1 else _NoPool() as pool:
         res = _Residuals(problem, data, pool if workers > 1 else None)
         r_default = res.of_profile(prior)

@@ -24,10 +24,11 @@ from typing import Any, Protocol, cast
 import numpy as np
 
 from ..errors import HexcpgError, ParameterError
+from ..workers import worker_context
 from .objective import Evaluation, Problem, evaluate, evaluate_many, failed_evaluation
 
 MAX_ATTEMPTS = 3  # runs of one candidate before a dying worker counts against it
-# More local workers than this many per CPU only time-share the CPUs, each a spawned process
+# More local workers than this many per CPU only time-share the CPUs, each a process
 # with its own interpreter and MuJoCo model (--workers 100000 would fork-bomb the machine).
 MAX_WORKERS_PER_CPU = 4
 RAY_CONNECT_TIMEOUT_S = 5.0  # reachability check of a Ray address, before ray.init
@@ -87,7 +88,8 @@ def max_workers() -> int:
 
 
 class LocalPool:
-    """``workers`` local processes (spawned: nothing of the parent's state is shared).
+    """``workers`` local processes (:func:`hexcpg.workers.worker_context`: nothing of the parent's
+    state is shared).
 
     Every worker starts with the first generation (the base walk's): a worker's start-up (its
     imports, then loading the compiled kernels on its first candidate) costs several candidates'
@@ -108,7 +110,7 @@ class LocalPool:
             )
         self.workers = int(workers)
         self.reruns = 0
-        self._ctx = mp.get_context("spawn")
+        self._ctx = worker_context()
         self._procs: dict[Connection, mp.process.BaseProcess] = {}
         self._key: tuple[EvaluateFn, Problem] | None = None
 
