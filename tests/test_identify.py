@@ -206,3 +206,15 @@ def test_the_torque_scale_is_identified_by_one_rule_for_the_estimate_and_the_wri
         assert ts.identifiable == (ts_spread < 0.25), (ts_spread, ts)
         written = _written(problem, est).models[groups[0]]
         assert written.ramp_rad / written.torque_scale == pytest.approx(0.24), (ts_spread, written)
+
+
+def test_a_fit_on_two_worker_processes_is_the_fit_on_one(hidden_log: Path) -> None:
+    """identify's default: the replays of its Jacobian on 2 worker processes (forked from a server
+    that imported them: hexcpg.workers), each with its own model; the estimates are the one-process
+    fit's, bit for bit (each replay is the same computation wherever it runs)."""
+    data = replay_input(read_log(hidden_log), load_robot(), "h")
+    keys = ("ramp_rad", "delay_s")
+    one = identify(data, load_robot(), workers=1, max_iterations=1, coarse_s=LOG_S, keys=keys, starts=1)
+    two = identify(data, load_robot(), workers=2, max_iterations=1, coarse_s=LOG_S, keys=keys, starts=1)
+    assert [(e.key, e.value, e.sd) for e in two.estimates] == [(e.key, e.value, e.sd) for e in one.estimates]
+    assert two.joint_rms_rad == one.joint_rms_rad
