@@ -150,7 +150,14 @@ def render(res: dict) -> str:
                 else f" (best of 3, measured before the rounds were kept): {sim['physics_replay_realtime_factor']:.0f}x"
             )
             + f" (holding the stand: {sim['physics_held_realtime_factor']:.0f}x)",
-            f"{sim['ratio_to_physics_replay']:.2f} ({sim['ratio_to_physics_held']:.2f} against the stand)",
+            f"{sim['ratio_to_physics_replay']:.2f}"
+            + (
+                f" ({min(sim['ratio_to_physics_replay_rounds']):.2f}-{max(sim['ratio_to_physics_replay_rounds']):.2f}:"
+                " each round's walk against its own replay)"
+                if "ratio_to_physics_replay_rounds" in sim
+                else ""
+            )
+            + f" ({sim['ratio_to_physics_held']:.2f} against the stand)",
             f">= {sim['goal_ratio']:g}"
             + (" (met)" if sim["ratio_to_physics_replay"] >= sim["goal_ratio"] else " (not met)"),
         )

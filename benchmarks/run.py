@@ -224,14 +224,14 @@ def bench_sim(quick: bool) -> dict:
 
     duration = 10.0 if quick else 30.0
     simulate_walk(SimConfig.of(duration_s=1.0))  # load the compiled kernels
-    runs = [simulate_walk(SimConfig.of(duration_s=duration)) for _ in range(3)]
-    rtf = statistics.median(r.realtime_factor for r in runs)
-    share = statistics.median(r.controller_share for r in runs)
     robot = load_robot()
-    q_cmd = runs[0].log.q_cmd
-    replays: list[float] = []
-    helds: list[float] = []
+    runs, replays, helds = [], [], []
+    # Three rounds, each the loop's walk and then the physics alone on that walk's commands, and
+    # each round's ratio: the shared host's speed changes between spells of seconds (a run that
+    # timed the three walks, then the three replays, gave 0.57 and, a minute later, 0.96)
     for _ in range(3):
+        runs.append(simulate_walk(SimConfig.of(duration_s=duration)))
+        q_cmd = runs[-1].log.q_cmd
         for mode in ("replay", "held"):
             be, _ = scene(robot, SimConfig(walk=WalkConfig(duration_s=duration)))
             be.start(q_cmd[0])
@@ -247,7 +247,11 @@ def bench_sim(quick: bool) -> dict:
                     be.step()
                 helds.append(time.perf_counter() - t0)
     sim_s = len(q_cmd) * 0.01
+    rtf = statistics.median(r.realtime_factor for r in runs)
+    share = statistics.median(r.controller_share for r in runs)
     replay, held = statistics.median(replays), statistics.median(helds)
+    ratios = [r.realtime_factor / (sim_s / v) for r, v in zip(runs, replays)]
+    ratios_held = [r.realtime_factor / (sim_s / v) for r, v in zip(runs, helds)]
     return {
         "sim_s": duration,
         "realtime_factor": rtf,
@@ -256,8 +260,9 @@ def bench_sim(quick: bool) -> dict:
         "physics_held_realtime_factor": sim_s / held,
         "realtime_factor_rounds": [r.realtime_factor for r in runs],
         "physics_replay_realtime_factor_rounds": [sim_s / v for v in replays],
-        "ratio_to_physics_replay": rtf / (sim_s / replay),
-        "ratio_to_physics_held": rtf / (sim_s / held),
+        "ratio_to_physics_replay": statistics.median(ratios),
+        "ratio_to_physics_replay_rounds": ratios,
+        "ratio_to_physics_held": statistics.median(ratios_held),
         "speed_mps": runs[0].speed_mps,
         "goal_ratio": 0.75,
         "mujoco": mujoco.__version__,
