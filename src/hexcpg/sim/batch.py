@@ -43,7 +43,7 @@ from ..errors import HexcpgError, ParameterError
 from ..io.loop import RunResult
 from ..legs import N_LEGS
 from ..locomotion.config import WalkConfig
-from ..locomotion.controller import Built, Controller, LeanTick, WalkerKey
+from ..locomotion.controller import Controller, LeanTick
 from ..locomotion.feedback import HEADING_MAX_RATE_RAD_S
 from ..locomotion.tick_pack import C_N_JOINTS, PackedTick, packed_tick_kernel, unpack_buffers
 from ..robot import Robot, load_robot
@@ -307,13 +307,17 @@ def simulate_batch(
     robot = robot or load_robot()
     out: list[BatchItem | None] = [None] * len(cfgs)
     walks = []
-    shared: dict[WalkConfig, dict[WalkerKey, Built]] = {}  # walks of one configuration build its walker once
+    # walks of one configuration (an optimiser's seeds) share one controller: the batch only reads it
+    # (its lean tick's state is stacked, a copy for each walk), and its walker is built once
+    made: dict[WalkConfig, tuple[Controller, LeanTick | None]] = {}
     for j, cfg in enumerate(cfgs):
         if not _batchable(cfg):
             out[j] = _single(cfg, robot, actuator_work)
             continue
-        controller = Controller(cfg.walk, robot, shared.setdefault(cfg.walk, {}))
-        lean = controller.lean()
+        if cfg.walk not in made:
+            controller = Controller(cfg.walk, robot)
+            made[cfg.walk] = (controller, controller.lean())
+        controller, lean = made[cfg.walk]
         if lean is None:
             out[j] = _single(cfg, robot, actuator_work)
         else:
