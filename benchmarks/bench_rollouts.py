@@ -140,8 +140,8 @@ def rows(r: dict) -> list[tuple[str, str, str, str, str]]:
             f"{r['physics_share']:.2f}",
             f"the loop >= {r['goal_loop_ratio']:g} of the physics alone"
             + _met(r["physics_share"] >= 0.75)
-            + f"; `Controller.step` <= {r['goal_step_us']:g} us"
-            + _met(t["controller_step"] <= r["goal_step_us"]),
+            + "; `Controller.step`'s goal is judged in its own row (the `control_tick` section: this "
+            "section's parts share their rounds' spells of the host's speed with the physics)",
         )
     ]
     for key, what in (
