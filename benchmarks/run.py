@@ -226,12 +226,15 @@ def bench_sim(quick: bool) -> dict:
     simulate_walk(SimConfig.of(duration_s=1.0))  # load the compiled kernels
     robot = load_robot()
     runs, replays, helds = [], [], []
-    # Three rounds, each the loop's walk and then the physics alone on that walk's commands, and
-    # each round's ratio: the shared host's speed changes between spells of seconds (a run that
+    # Three rounds, each the loop's walk and the physics alone on its commands, and each round's
+    # ratio: the shared host's speed changes between spells of seconds (a run that
     # timed the three walks, then the three replays, gave 0.57 and, a minute later, 0.96)
-    for _ in range(3):
-        runs.append(simulate_walk(SimConfig.of(duration_s=duration)))
-        q_cmd = runs[-1].log.q_cmd
+    # (the middle round times the physics first, on the first walk's commands: the walk is the same
+    # each time, and an order's bias cancels)
+    for k in range(3):
+        if k != 1:
+            runs.append(simulate_walk(SimConfig.of(duration_s=duration)))
+        q_cmd = runs[0].log.q_cmd
         for mode in ("replay", "held"):
             be, _ = scene(robot, SimConfig(walk=WalkConfig(duration_s=duration)))
             be.start(q_cmd[0])
@@ -246,6 +249,8 @@ def bench_sim(quick: bool) -> dict:
                 for _ in range(len(q_cmd)):
                     be.step()
                 helds.append(time.perf_counter() - t0)
+        if k == 1:
+            runs.append(simulate_walk(SimConfig.of(duration_s=duration)))
     sim_s = len(q_cmd) * 0.01
     rtf = statistics.median(r.realtime_factor for r in runs)
     share = statistics.median(r.controller_share for r in runs)

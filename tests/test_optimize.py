@@ -198,7 +198,7 @@ def test_unstable_physics_is_scored_as_failed_with_its_parameters(monkeypatch):
 # -- pools, determinism, checkpoints ----------------------------------------------------------
 def _calls(calls: str | None) -> Path:
     """The folder a planted evaluation leaves its files in: given (a local pool's workers fork from a
-    server whose environment is the one of the first pool: hexcpg.optimize.pool), or
+    server whose environment is the one of the first pool: hexcpg.workers), or
     HEXCPG_TEST_CALLS (a Ray worker's, set before ``ray.init``)."""
     return Path(calls or os.environ["HEXCPG_TEST_CALLS"])
 

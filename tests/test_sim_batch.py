@@ -143,14 +143,30 @@ def test_a_backend_started_from_a_settled_one_is_where_its_own_settling_ends():
         other.start_as(stand, own)  # another model (built alike, but not this one)
     with pytest.raises(ParameterError, match="settled"):
         _backend(model, robot, 4).start_as(stand, own)  # own has walked since its start
+    commanded = _backend(model, robot, 7)
+    commanded.start(stand)
+    commanded.command(stand + 0.01)  # a new goal, not yet stepped: its state is no longer the settle's
+    with pytest.raises(ParameterError, match="settled"):
+        _backend(model, robot, 8).start_as(stand, commanded)
     fresh = _backend(model, robot, 5)
     fresh.start(stand)
     with pytest.raises(ParameterError, match="settled"):
         _backend(model, robot, 6).start_as(stand + 0.01, fresh)  # another stand
 
 
-def test_the_seeds_of_one_walk_settle_once_and_each_walks_as_the_one_loop_walks_it():
+def test_the_seeds_of_one_walk_settle_once_and_each_walks_as_the_one_loop_walks_it(monkeypatch):
+    """Three seeds and another period on one scene settle once (one start); a walk at another
+    control rate on the same scene (the same model) settles on its own. Each is simulate_walk's."""
+    from hexcpg.sim.backend import MujocoBackend
+
     cfgs = [SimConfig.of(duration_s=0.6, seed=s) for s in (3, 7, 11)]
     cfgs.append(SimConfig.of(duration_s=0.6, seed=12, period_s=1.3))  # another walk on the same scene
-    for cfg, b in zip(cfgs, simulate_batch(cfgs)):
+    cfgs.append(SimConfig.of(duration_s=0.6, seed=13, control_hz=50.0))  # another control period
+    starts = []
+    real = MujocoBackend.start
+    monkeypatch.setattr(MujocoBackend, "start", lambda self, q: (starts.append(self.dt_s), real(self, q))[1])
+    batched = simulate_batch(cfgs)
+    monkeypatch.undo()
+    assert sorted(starts) == [0.01, 0.02], starts
+    for cfg, b in zip(cfgs, batched):
         _same_walk(b, simulate_walk(cfg))

@@ -89,7 +89,7 @@ def max_workers() -> int:
 
 class LocalPool:
     """``workers`` local processes (:func:`hexcpg.workers.worker_context`: nothing of the parent's
-    state is shared).
+    state is shared; they see the environment of this process when its first pool started).
 
     Every worker starts with the first generation (the base walk's): a worker's start-up (its
     imports, then loading the compiled kernels on its first candidate) costs several candidates'

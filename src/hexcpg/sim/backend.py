@@ -247,6 +247,7 @@ class MujocoBackend:
         self.zero = np.asarray(robot.servo_zero, dtype=float)
         self._lo, self._hi = np.asarray(robot.lower, float) - 1e-9, np.asarray(robot.upper, float) + 1e-9
         self.last_command = np.tile(robot.standing_q, (N_LEGS, 1))
+        self._just_started = False
 
     @property
     def t(self) -> float:
@@ -267,6 +268,11 @@ class MujocoBackend:
             self._foot_site,
             self._touch,
         )
+
+    @property
+    def just_started(self) -> bool:
+        """Whether it has not been commanded, stepped, reset or moved since :meth:`start` ended."""
+        return self._just_started
 
     @property
     def stand(self) -> np.ndarray | None:
@@ -296,6 +302,7 @@ class MujocoBackend:
         self._imu = sensors.ImuSampler(self._imu_model, self._rng)
         self._t_start = self.t
         self.warm()  # compiled before the walk
+        self._just_started = True
 
     def warm(self) -> None:
         """Compile (or load from numba's cache) every kernel this backend's reads, commands, steps
@@ -322,7 +329,8 @@ class MujocoBackend:
         stand: the drop and the settling are not simulated again (for a batch of walks on one scene).
 
         ``settled`` must share this backend's model (its terrain and seed), control period and
-        command path, and not have stepped since its start: MuJoCo steps the same model from the same
+        command path, and not have been commanded, stepped or moved since its start (``just_started``):
+        MuJoCo steps the same model from the same
         state to the same state, so the copy (``mj_copyData``: positions, velocities, contacts and the
         solver's warm start) is the state this backend's own settling reaches, bit for bit
         (``tests/test_sim_batch.py``). The IMU is this backend's own, drawn from its own generator."""
@@ -336,7 +344,7 @@ class MujocoBackend:
             and settled.stand is not None
             and np.array_equal(settled.stand, stand)
             and started is not None
-            and settled.t == started[1]
+            and settled.just_started
         )
         if not same:
             raise ParameterError(
@@ -349,6 +357,7 @@ class MujocoBackend:
         self.last_command = settled.last_command.copy()
         self._imu = sensors.ImuSampler(self._imu_model, self._rng)
         self._t_start = self.t
+        self._just_started = True
 
     def read(self) -> Observation:
         """Servo positions (ticks), joint loads and the IMU's attitude (bias, noise, 100 Hz)."""
@@ -405,10 +414,12 @@ class MujocoBackend:
         k = leg * self.n_joints + joint
         self._qpos[self._qadr[k]] = q
         self._qvel[self._dadr[k]] = 0.0
+        self._just_started = False
 
     def reset(self, terrain: Terrain, q: np.ndarray | None = None, clearance_m: float = 0.005) -> None:
         """The ``home`` keyframe, lifted so the lowest foot is ``clearance_m`` above the ground."""
         m, d = self.model, self.data
+        self._just_started = False
         mujoco.mj_resetDataKeyframe(m, d, m.key("home").id)
         if q is not None:
             d.qpos[self._qadr] = np.asarray(q).ravel()
@@ -442,13 +453,14 @@ class MujocoBackend:
                 float(q[i, j]),
                 f"within [{self.robot.lower[j]:.3f}, {self.robot.upper[j]:.3f}] rad (nothing was sent)",
             )
-        self.last_command = cmd
+        self.last_command, self._just_started = cmd, False
         if self._shaper is not None:  # the profile's delay and backlash (sim.servo.CommandShaper)
             self._ctrl[self._act] = self._shaper.shape(cmd).ravel()
 
     def step(self) -> None:
         """One control period of physics; raises :class:`SimulationError` if it goes unstable."""
         mujoco.mj_step(self.model, self.data, self.substeps)  # MuJoCo's loop of mj_step: one call
+        self._just_started = False
         if not _healthy(self._warnings, self._qpos, self._qvel):
             bad = [mujoco.mjtWarning(i).name for i in np.flatnonzero(self._warnings)]
             raise SimulationError(self.t, ", ".join(bad) or "non-finite state")

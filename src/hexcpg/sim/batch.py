@@ -13,8 +13,8 @@ numbers, so each walk is the walk :func:`~.run.simulate_walk` makes of its confi
 (``tests/test_sim_batch.py`` holds them equal to 1e-9), with no Python per joint or per robot in
 the tick but the physics call.
 
-Walks of one scene and stand (the seeds of one configuration, on flat ground or a slope) settle
-onto the ground once: the others start from that state (:meth:`~.backend.MujocoBackend.start_as`),
+Walks of one scene, control period and stand (the seeds of one configuration, on flat ground or a
+slope) settle onto the ground once: the others start from that state (:meth:`~.backend.MujocoBackend.start_as`),
 as they share one compiled model and, where their configuration is the same, one walker.
 
 Only a plain walk ticks without Python (:meth:`~hexcpg.locomotion.controller.Controller.lean`:
@@ -437,10 +437,11 @@ class _Batch:
         N = len(self.walks)
         live = np.ones(N, dtype=bool)
         errors: dict[int, HexcpgError] = {}
-        settled: dict[tuple[int, bytes], MujocoBackend] = {}  # a scene and stand settle once
+        # a scene (its model), control period and stand settle once
+        settled: dict[tuple[int, float, bytes], MujocoBackend] = {}
         for i, (be, w) in enumerate(zip(self.backends, self.walks)):
             stand = np.asarray(w.controller.q_stand, dtype=float)
-            key = (id(be.model), stand.tobytes())
+            key = (id(be.model), be.dt_s, stand.tobytes())
             try:
                 if key in settled:
                     be.start_as(stand, settled[key])
