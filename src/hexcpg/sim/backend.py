@@ -247,7 +247,7 @@ class MujocoBackend:
         self.zero = np.asarray(robot.servo_zero, dtype=float)
         self._lo, self._hi = np.asarray(robot.lower, float) - 1e-9, np.asarray(robot.upper, float) + 1e-9
         self.last_command = np.tile(robot.standing_q, (N_LEGS, 1))
-        self._just_started = False
+        self._started: np.ndarray | None = None  # the integration state its start ended at
 
     @property
     def t(self) -> float:
@@ -269,10 +269,18 @@ class MujocoBackend:
             self._touch,
         )
 
+    def _integration_state(self) -> np.ndarray:
+        """MuJoCo's integration state (time, positions, velocities, controls, warm start, ...)."""
+        sig = mujoco.mjtState.mjSTATE_INTEGRATION
+        state = np.empty(mujoco.mj_stateSize(self.model, sig))
+        mujoco.mj_getState(self.model, self.data, state, sig)
+        return state
+
     @property
     def just_started(self) -> bool:
-        """Whether it has not been commanded, stepped, reset or moved since :meth:`start` ended."""
-        return self._just_started
+        """Whether its state is the one :meth:`start` ended at: not commanded, stepped, reset or moved
+        since (MuJoCo's integration state, compared with the one taken then)."""
+        return self._started is not None and np.array_equal(self._integration_state(), self._started)
 
     @property
     def stand(self) -> np.ndarray | None:
@@ -302,7 +310,7 @@ class MujocoBackend:
         self._imu = sensors.ImuSampler(self._imu_model, self._rng)
         self._t_start = self.t
         self.warm()  # compiled before the walk
-        self._just_started = True
+        self._started = self._integration_state()
 
     def warm(self) -> None:
         """Compile (or load from numba's cache) every kernel this backend's reads, commands, steps
@@ -335,15 +343,13 @@ class MujocoBackend:
         solver's warm start) is the state this backend's own settling reaches, bit for bit
         (``tests/test_sim_batch.py``). The IMU is this backend's own, drawn from its own generator."""
         stand = np.array(q_stand, dtype=float)
-        started = settled.imu
         same = (
             settled.model is self.model
             and settled.dt_s == self.dt_s
             and settled.terrain == self.terrain
             and not (self.shaped or settled.shaped)
-            and settled.stand is not None
+            and settled.stand is not None  # (set with just_started: for the type)
             and np.array_equal(settled.stand, stand)
-            and started is not None
             and settled.just_started
         )
         if not same:
@@ -357,7 +363,7 @@ class MujocoBackend:
         self.last_command = settled.last_command.copy()
         self._imu = sensors.ImuSampler(self._imu_model, self._rng)
         self._t_start = self.t
-        self._just_started = True
+        self._started = self._integration_state()
 
     def read(self) -> Observation:
         """Servo positions (ticks), joint loads and the IMU's attitude (bias, noise, 100 Hz)."""
@@ -414,12 +420,10 @@ class MujocoBackend:
         k = leg * self.n_joints + joint
         self._qpos[self._qadr[k]] = q
         self._qvel[self._dadr[k]] = 0.0
-        self._just_started = False
 
     def reset(self, terrain: Terrain, q: np.ndarray | None = None, clearance_m: float = 0.005) -> None:
         """The ``home`` keyframe, lifted so the lowest foot is ``clearance_m`` above the ground."""
         m, d = self.model, self.data
-        self._just_started = False
         mujoco.mj_resetDataKeyframe(m, d, m.key("home").id)
         if q is not None:
             d.qpos[self._qadr] = np.asarray(q).ravel()
@@ -453,14 +457,13 @@ class MujocoBackend:
                 float(q[i, j]),
                 f"within [{self.robot.lower[j]:.3f}, {self.robot.upper[j]:.3f}] rad (nothing was sent)",
             )
-        self.last_command, self._just_started = cmd, False
+        self.last_command = cmd
         if self._shaper is not None:  # the profile's delay and backlash (sim.servo.CommandShaper)
             self._ctrl[self._act] = self._shaper.shape(cmd).ravel()
 
     def step(self) -> None:
         """One control period of physics; raises :class:`SimulationError` if it goes unstable."""
         mujoco.mj_step(self.model, self.data, self.substeps)  # MuJoCo's loop of mj_step: one call
-        self._just_started = False
         if not _healthy(self._warnings, self._qpos, self._qvel):
             bad = [mujoco.mjtWarning(i).name for i in np.flatnonzero(self._warnings)]
             raise SimulationError(self.t, ", ".join(bad) or "non-finite state")
